@@ -1,0 +1,1 @@
+"""peekpass application: settings, FastAPI app, control loop, viser view, CLI."""

@@ -1,0 +1,1 @@
+"""Benchmarks behind ``peekpass bench NAME`` (one module each)."""

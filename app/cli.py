@@ -1,0 +1,131 @@
+"""The ``peekpass`` command line.
+
+Each subcommand's handler lives in the module that owns the feature and is
+imported only when that subcommand runs, so ``peekpass run`` never pays for
+torch or FastAPI imports it does not need. Handlers take the parsed arguments
+and return an exit code; a ``UsageError`` becomes exit code 2 with its message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+
+
+class UsageError(Exception):
+    """Bad command-line input: printed without a traceback, exit code 2."""
+
+
+Handler = Callable[[argparse.Namespace], int]
+
+#: subcommand -> "module:function"
+HANDLERS: dict[str, str] = {
+    "serve": "app.server:cli_serve",
+    "run": "sim.episode:cli_run",
+    "sweep": "sim.experiments:cli_sweep",
+    "bench": "app.bench.dispatch:cli_bench",
+    "train-predictor": "app.train.predictor:cli_train",
+    "eval-predictor": "app.train.predictor:cli_eval",
+    "train-baseline": "app.train.baseline:cli_train",
+}
+
+
+def _non_negative(text: str) -> float:
+    value = float(text)
+    if not value >= 0.0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="peekpass", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    serve = sub.add_parser("serve", help="start the dashboard server")
+    serve.add_argument("--backend", choices=["sim", "can"], default=None)
+    serve.add_argument("--host", default=None)
+    serve.add_argument("--port", type=int, default=None)
+    serve.add_argument("--scenario", default=None)
+    serve.add_argument("--planner", default=None)
+    serve.add_argument("--no-demo", action="store_true", help="do not start the demo mission")
+    serve.add_argument("--fake-odrive", action="store_true", help="simulated ODrive nodes on a virtual CAN bus")
+    serve.add_argument("--viser-port", type=int, default=None)
+
+    run = sub.add_parser("run", help="run one headless episode and print its metrics")
+    run.add_argument("--scenario", required=True)
+    run.add_argument("--planner", required=True)
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--human-speed", type=float, default=None, help="walker speed [m/s]")
+    run.add_argument("--width", type=float, default=None, help="hallway width [m]")
+    run.add_argument("--density", type=float, default=None, help="humans per 10 m of hallway")
+    run.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
+    run.add_argument("--json", action="store_true", help="print one JSON object")
+
+    sweep = sub.add_parser("sweep", help="run an experiment sweep (CSV, PNG, summary)")
+    sweep.add_argument("--figure", required=True)
+    sweep.add_argument("--seeds", type=int, default=None)
+    sweep.add_argument("--workers", type=int, default=None)
+    sweep.add_argument("--quick", action="store_true")
+    sweep.add_argument("--out", default="results")
+    sweep.add_argument("--cluster", default=None, help="Dask scheduler address")
+    sweep.add_argument("--env", choices=["peekpass", "highway"], default="peekpass")
+
+    bench = sub.add_parser("bench", help="benchmarks")
+    bench.add_argument("target", choices=["sim", "planner", "predictor", "stream", "load", "can"])
+    bench.add_argument("--json", action="store_true")
+    bench.add_argument("--humans", type=int, default=None)
+    bench.add_argument("--planner", default=None)
+    bench.add_argument("--repeats", type=int, default=None)
+    bench.add_argument("--duration", type=float, default=None, help="seconds")
+
+    train = sub.add_parser("train-predictor", help="train the Social GAN predictor")
+    train.add_argument("--data", required=True)
+    train.add_argument("--leave-out", default=None)
+    train.add_argument("--epochs", type=int, default=None)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--out", default=None)
+    train.add_argument("--device", default=None)
+
+    ev = sub.add_parser("eval-predictor", help="evaluate a predictor (minADE/minFDE)")
+    ev.add_argument("--data", required=True)
+    ev.add_argument("--predictor", choices=["sgan", "cv"], default="sgan")
+    ev.add_argument("--samples", type=int, default=20)
+    ev.add_argument("--weights", default=None)
+    ev.add_argument("--json", action="store_true")
+
+    tb = sub.add_parser("train-baseline", help="train a learned baseline")
+    tb.add_argument("name", choices=["cadrl"])
+    tb.add_argument("--seed", type=int, default=0)
+    tb.add_argument("--episodes", type=int, default=None)
+    tb.add_argument("--out", default=None)
+    return parser
+
+
+def _load(spec: str) -> Handler:
+    module_name, func = spec.split(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name and module_name.startswith(exc.name):
+            raise UsageError(f"this command is not available yet ({module_name} missing)") from None
+        raise
+    handler: Handler = getattr(module, func)
+    return handler
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return _load(HANDLERS[args.command])(args)
+    except UsageError as exc:
+        print(f"peekpass {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

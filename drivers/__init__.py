@@ -1,0 +1,1 @@
+"""Robot backends: one interface (``RobotBackend``), chosen by name, imported on demand."""

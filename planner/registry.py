@@ -1,0 +1,55 @@
+"""Planners by name, imported on demand (python-can's BACKENDS pattern).
+
+Every entry maps a name to ``(module, factory)``; the factory takes keyword
+overrides of its parameters and returns an object following
+``planner.state.Planner``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from planner.state import Planner
+
+PLANNERS: dict[str, tuple[str, str]] = {
+    "follow": ("planner.follow", "FollowPlanner"),
+    "peek": ("planner.peek_pass", "make_peek_planner"),
+    "nopeek": ("planner.peek_pass", "make_nopeek_planner"),
+    "cadrl": ("planner.baselines.cadrl", "CadrlPlanner"),
+    "psmm": ("planner.baselines.psmm", "PsmmPlanner"),
+    "hateb": ("planner.baselines.hateb", "HatebPlanner"),
+}
+
+
+class UnknownPlannerError(ValueError):
+    """No planner is registered under the requested name."""
+
+
+def available_planners() -> list[str]:
+    """Names whose module can be imported (others are listed but not built yet)."""
+    names = []
+    for name, (module_name, attr) in PLANNERS.items():
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError:
+            continue
+        if hasattr(module, attr):
+            names.append(name)
+    return names
+
+
+def make_planner(name: str, **overrides: Any) -> Planner:
+    """Build the planner registered as ``name``.
+
+    Raises: UnknownPlannerError naming the valid planners.
+    """
+    valid = available_planners()
+    if name not in valid:
+        raise UnknownPlannerError(
+            f"unknown planner {name!r}; valid planners: {', '.join(valid)}"
+        )
+    module_name, attr = PLANNERS[name]
+    factory = getattr(importlib.import_module(module_name), attr)
+    planner: Planner = factory(**overrides)
+    return planner
