@@ -1,5 +1,5 @@
 """Sampled human-motion prediction behind one ``Predictor`` protocol."""
 
-from planner.prediction.base import PredictionRequest, Predictor, Prediction
+from planner.prediction.base import Prediction, PredictionRequest, Predictor
 
 __all__ = ["Prediction", "PredictionRequest", "Predictor"]
