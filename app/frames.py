@@ -1,0 +1,226 @@
+"""Stream frames: one tick's snapshot as compact JSON, and the grid as a PNG.
+
+The dashboard for the peek-and-pass planner of Sharma & How ("Look Before You
+Leap", MIT) draws what the planner saw and chose. Each tick is encoded once, in
+the loop thread, and the same bytes go to every WebSocket client.
+
+Frame (``type: "frame"``): time, robot, goal, seen humans, simulator truth,
+predicted samples ``(H, S', T, 2)`` and Psi rollouts ``(P', T, 2)`` decimated
+to the configured counts, the top-N candidates with their cost terms, the
+chosen plan, maneuver label, governor decision, params with their version,
+metrics and mission. Positions are rounded to centimetres.
+
+Grid (``type: "grid"``): an RGB PNG, base64, one pixel per map cell, row 0 at
+``origin_y`` (the client flips it): R = static cost (255 in walls, decaying
+over ``INFLATION_M``), G = 255 where the sensors see the cell now (Y(t)),
+B = 255 on static obstacles. Sent when it changes; the stream resends the
+latest one at least once a second.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import struct
+import zlib
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.ndimage import distance_transform_edt
+
+from app.settings import Settings
+from planner.state import GridSpec, Observation, ScoredCandidate
+
+if TYPE_CHECKING:
+    from app.runtime import Snapshot
+
+#: distance over which the static cost decays to zero [m]
+INFLATION_M = 0.8
+
+
+def encode_png_rgb(rgb: np.ndarray) -> bytes:
+    """Encode an ``(rows, cols, 3)`` uint8 image as PNG (filter 0, zlib level 6)."""
+    rows, cols, _ = rgb.shape
+    raw = np.zeros((rows, 1 + cols * 3), dtype=np.uint8)
+    raw[:, 1:] = rgb.reshape(rows, cols * 3)
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
+
+    header = struct.pack(">IIBBBBB", cols, rows, 8, 2, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", header)
+        + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6))
+        + chunk(b"IEND", b"")
+    )
+
+
+def static_cost(occupied: np.ndarray, resolution_m: float) -> np.ndarray:
+    """Static cost ``(rows, cols)`` uint8: 255 in obstacles, linear decay to 0 at ``INFLATION_M``."""
+    if not occupied.any():
+        return np.zeros(occupied.shape, dtype=np.uint8)
+    dist_m = distance_transform_edt(~occupied) * resolution_m
+    cost = np.clip(1.0 - dist_m / INFLATION_M, 0.0, 1.0) * 254.0
+    out = cost.astype(np.uint8)
+    out[occupied] = 255
+    return out
+
+
+def _xy(array: np.ndarray | None) -> Any:
+    if array is None:
+        return None
+    arr = np.asarray(array, dtype=float)
+    return np.round(np.nan_to_num(arr, nan=0.0, posinf=0.0, neginf=0.0), 2).tolist()
+
+
+def _finite(value: float) -> float | None:
+    return round(float(value), 4) if math.isfinite(value) else None
+
+
+def _decimate(n: int, keep: int) -> np.ndarray:
+    if keep <= 0 or n == 0:
+        return np.zeros(0, dtype=int)
+    if n <= keep:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, keep).round().astype(int))
+
+
+def _candidate(c: ScoredCandidate) -> dict[str, Any]:
+    return {
+        "xy": _xy(np.asarray(c.states)[:, :2]),
+        "total": _finite(c.total),
+        "terms": {k: _finite(v) for k, v in c.terms.items()},
+    }
+
+
+class FrameEncoder:
+    """Turns snapshots into frame and grid bytes; keeps the grid cache between ticks."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self._static_key: tuple[int, bytes] | None = None
+        self._static_cost: np.ndarray | None = None
+        self._visible_bytes: bytes | None = None
+        self._grid_version = 0
+        self._grid_bytes = b""
+
+    def encode(self, snap: Snapshot, hallway: tuple[float, float] | None) -> Snapshot:
+        """Return ``snap`` with ``frame``, ``grid`` and ``grid_version`` filled in."""
+        if snap.obs is not None:
+            self._update_grid(snap.obs)
+        frame = self.frame_dict(snap, hallway)
+        data = json.dumps(frame, separators=(",", ":"), allow_nan=False).encode()
+        return replace(snap, frame=data, grid=self._grid_bytes, grid_version=self._grid_version)
+
+    def _update_grid(self, obs: Observation) -> None:
+        occupied = np.asarray(obs.static_occupied, dtype=bool)
+        key = (hash(obs.grid), np.packbits(occupied).tobytes())
+        static_changed = key != self._static_key
+        if static_changed:
+            self._static_key = key
+            self._static_cost = static_cost(occupied, obs.grid.resolution_m)
+        visible = np.asarray(obs.visible, dtype=bool)
+        visible_bytes = np.packbits(visible).tobytes()
+        if not static_changed and visible_bytes == self._visible_bytes:
+            return
+        self._visible_bytes = visible_bytes
+        assert self._static_cost is not None
+        rgb = np.zeros(occupied.shape + (3,), dtype=np.uint8)
+        rgb[..., 0] = self._static_cost
+        rgb[..., 1] = visible * np.uint8(255)
+        rgb[..., 2] = occupied * np.uint8(255)
+        self._grid_version += 1
+        self._grid_bytes = json.dumps(
+            self.grid_dict(obs.grid, encode_png_rgb(rgb), self._grid_version),
+            separators=(",", ":"),
+        ).encode()
+
+    @staticmethod
+    def grid_dict(grid: GridSpec, png: bytes, version: int) -> dict[str, Any]:
+        return {
+            "type": "grid",
+            "version": version,
+            "origin": [grid.origin_x_m, grid.origin_y_m],
+            "resolution": grid.resolution_m,
+            "rows": grid.rows,
+            "cols": grid.cols,
+            "png": base64.b64encode(png).decode(),
+        }
+
+    def frame_dict(self, snap: Snapshot, hallway: tuple[float, float] | None) -> dict[str, Any]:
+        """The JSON-ready frame of one snapshot."""
+        s = self.settings
+        obs, plan, dec = snap.obs, snap.plan, snap.decision
+        frame: dict[str, Any] = {
+            "type": "frame",
+            "seq": snap.seq,
+            "wall": snap.wall_s,
+            "t": None if obs is None else round(obs.time_s, 3),
+            "scenario": snap.scenario,
+            "hallway": None if hallway is None else {"length": hallway[0], "width": hallway[1]},
+            "mode": snap.mode,
+            "estop": snap.estop,
+            "faults": list(snap.faults),
+            "drive": snap.drive.state,
+            "planner": snap.planner,
+            "predictor": snap.predictor,
+            "params": snap.params,
+            "params_version": snap.params_version,
+            "maneuver": str(plan.maneuver),
+            "reason": plan.reason,
+            "compute_ms": round(plan.compute_ms, 2),
+            "tick_ms": round(snap.tick_ms, 2),
+            "rate_hz": round(snap.rate_hz, 2),
+            "metrics": {k: v for k, v in snap.metrics.items() if _json_scalar(v)},
+            "grid_version": self._grid_version,
+        }
+        if snap.mission is not None:
+            m = snap.mission
+            frame["mission"] = {"id": m.mission_id, "goal": [m.goal_x_m, m.goal_y_m],
+                                "status": str(m.status), "demo": m.demo}
+        else:
+            frame["mission"] = None
+        if dec is not None:
+            frame["command"] = {"v": round(dec.command.v_mps, 3),
+                                "omega": round(dec.command.omega_radps, 3)}
+            frame["source"] = str(dec.source)
+            frame["safety"] = list(dec.reasons)
+            frame["nearest_human_m"] = _finite(dec.nearest_human_m)
+        if obs is not None:
+            r = obs.robot
+            frame["robot"] = {"x": round(r.x_m, 3), "y": round(r.y_m, 3),
+                              "theta": round(r.theta_rad, 4), "v": round(r.v_mps, 3),
+                              "omega": round(r.omega_radps, 3), "radius": obs.robot_radius_m}
+            frame["goal"] = None if obs.goal_W is None else _xy(obs.goal_W)
+            frame["humans"] = [
+                {"id": h.track_id, "x": round(float(h.position_W[0]), 2),
+                 "y": round(float(h.position_W[1]), 2), "vx": round(float(h.velocity_W[0]), 2),
+                 "vy": round(float(h.velocity_W[1]), 2), "r": h.radius_m}
+                for h in obs.tracks
+            ]
+            laser = np.asarray(obs.laser_W).reshape(-1, 2)
+            frame["laser"] = _xy(laser[_decimate(len(laser), 180)])
+        if snap.truth:
+            humans = snap.truth["humans_W"]
+            radii = snap.truth.get("radii_m", np.full(len(humans), 0.25))
+            frame["truth"] = [[round(float(x), 2), round(float(y), 2), round(float(rr), 2)]
+                              for (x, y), rr in zip(humans, radii, strict=False)]
+        if plan.predicted_W is not None and plan.predicted_W.size:
+            pred = np.asarray(plan.predicted_W)
+            frame["predicted"] = _xy(pred[:, _decimate(pred.shape[1], s.stream_samples)])
+        if plan.psi_W is not None and plan.psi_W.size:
+            psi = np.asarray(plan.psi_W)
+            frame["psi"] = _xy(psi[_decimate(psi.shape[0], s.stream_psi)])
+        frame["candidates"] = [_candidate(c) for c in plan.candidates[: s.stream_candidates]]
+        frame["chosen"] = None if plan.chosen is None else _candidate(plan.chosen)
+        return frame
+
+
+def _json_scalar(value: Any) -> bool:
+    if isinstance(value, bool | int | str) or value is None:
+        return True
+    return isinstance(value, float) and math.isfinite(value)

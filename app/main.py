@@ -1,0 +1,80 @@
+"""The FastAPI app of the peekpass dashboard.
+
+Operators watch and steer the risk-aware peek-and-pass planner of Sharma & How
+("Look Before You Leap: Socially Acceptable High-Speed Ground Robot Navigation
+in Crowded Hallways"). ``create_app()`` builds the settings (``PEEKPASS_*``),
+the runtime (backend, planner, safety governor, control loop) and, unless
+switched off, the viser 3D view; the loop starts and stops with the app's
+lifespan. Routes live in ``app.routes``, one router per resource.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI
+from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
+
+from app.routes import control, health, missions, params, sim, state, stream
+from app.runtime import Runtime
+from app.settings import Settings
+
+log = logging.getLogger(__name__)
+
+#: the dashboard page (plain HTML/JS/CSS, no build step)
+STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
+
+
+def create_app(settings: Settings | None = None, *, runtime: Runtime | None = None) -> FastAPI:
+    """Build the app.
+
+    Args:
+        settings: app settings; read from ``PEEKPASS_*`` variables when None.
+        runtime: an already-built runtime (tests inject one with a custom backend).
+    """
+    settings = settings or Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        rt = runtime if runtime is not None else Runtime(settings)
+        app.state.runtime = rt
+        rt.start()
+        viz = None
+        if settings.viser:
+            try:
+                from app.viz.scene import VizScene
+
+                viz = VizScene(rt, host=settings.viser_host, port=settings.viser_port)
+                viz.start()
+            except Exception:  # noqa: BLE001 - the dashboard works without the 3D view
+                log.exception("viser 3D view failed to start")
+                viz = None
+        app.state.viz = viz
+        try:
+            yield
+        finally:
+            if viz is not None:
+                viz.stop()
+            rt.stop()
+
+    app = FastAPI(
+        title="peekpass",
+        description="Risk-aware peek-and-pass navigation: live planner, safety governor, stream.",
+        version="0.1.0",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    for module in (health, state, params, missions, control, sim, stream):
+        app.include_router(module.router)
+
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(STATIC_DIR / "index.html")
+
+    if STATIC_DIR.is_dir():
+        app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    return app

@@ -1,0 +1,53 @@
+"""Operator control: ``POST /api/mode``, ``/api/teleop``, ``/api/estop``, ``/api/estop/reset``.
+
+Arbitration lives in ``app.safety.SafetyGovernor``: e-stop > drive fault >
+teleop > planner. Teleop is hold-to-drive: each command is valid for the
+teleop timeout, so a client that goes silent stops the robot. The e-stop
+latches; its reset leaves the planner on hold until the operator resumes
+(``POST /api/mode``) or posts a mission.
+"""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from app.routes.deps import RuntimeDep
+from app.schemas import EstopOut, ModeIn, ModeOut, TeleopIn, TeleopOut
+
+router = APIRouter(prefix="/api", tags=["control"])
+
+
+@router.post("/mode", response_model=ModeOut)
+async def set_mode(body: ModeIn, runtime: RuntimeDep) -> ModeOut:
+    """Choose who drives; also resumes the planner after an e-stop reset."""
+    runtime.set_mode(body.mode)
+    return ModeOut(mode=runtime.governor.mode, on_hold=runtime.governor.on_hold)
+
+
+@router.post("/teleop", response_model=TeleopOut)
+async def teleop(body: TeleopIn, runtime: RuntimeDep) -> TeleopOut:
+    """Drive by hand; keep sending (e.g. every 100 ms) to keep moving."""
+    runtime.teleop(body.v, body.omega)
+    gov = runtime.governor
+    return TeleopOut(
+        accepted=not gov.estopped,
+        valid_for_s=gov.limits.teleop_timeout_s,
+        mode=gov.mode,
+        estop=gov.estopped,
+    )
+
+
+@router.post("/estop", response_model=EstopOut)
+async def estop(runtime: RuntimeDep) -> EstopOut:
+    """Latch the e-stop: zero velocity from the next tick on, until reset."""
+    runtime.estop()
+    gov = runtime.governor
+    return EstopOut(estop=gov.estopped, reason=gov.estop_reason, on_hold=gov.on_hold)
+
+
+@router.post("/estop/reset", response_model=EstopOut)
+def estop_reset(runtime: RuntimeDep) -> EstopOut:
+    """Clear the e-stop and latched drive faults; nothing moves until a fresh command."""
+    runtime.reset_estop()
+    gov = runtime.governor
+    return EstopOut(estop=gov.estopped, reason=gov.estop_reason, on_hold=gov.on_hold)

@@ -1,0 +1,85 @@
+"""Planner parameters and the active planner.
+
+``GET /api/params``, ``PATCH /api/params`` (partial update, e.g. alpha_peek,
+eps_peek, c1, c2, c3; returns the full new set, effective on the next tick);
+``GET /api/planner``, ``PUT /api/planner`` (choose a planner by name).
+Validation belongs to the planner's own parameter model; a bad value is a 422
+naming the field.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Body, HTTPException
+from pydantic import ValidationError
+
+from app.routes.deps import RuntimeDep, unprocessable
+from app.runtime import NotSupported
+from app.schemas import ParamsOut, PlannerIn, PlannerOut
+from planner.registry import UnknownPlannerError, available_planners
+
+router = APIRouter(prefix="/api", tags=["params"])
+
+ParamsPatch = Annotated[
+    dict[str, float | int | bool | str],
+    Body(examples=[{"alpha_peek": 0.2, "eps_peek": 0.05}]),
+]
+
+
+def _params_out(runtime: RuntimeDep, params: dict[str, Any] | None = None) -> ParamsOut:
+    with runtime.lock:
+        return ParamsOut(
+            planner=runtime.planner_name,
+            version=runtime.params_version,
+            params=runtime.params() if params is None else params,
+        )
+
+
+@router.get("/params", response_model=ParamsOut)
+def get_params(runtime: RuntimeDep) -> ParamsOut:
+    return _params_out(runtime)
+
+
+@router.patch("/params", response_model=ParamsOut)
+def patch_params(changes: ParamsPatch, runtime: RuntimeDep) -> ParamsOut:
+    """Change some parameters; unknown names and non-finite numbers are refused."""
+    with runtime.lock:
+        current = runtime.params()
+        for name, value in changes.items():
+            if name not in current:
+                known = ", ".join(sorted(current)) or "none"
+                raise unprocessable(
+                    (name,), f"unknown parameter {name!r} of planner {runtime.planner_name!r}; "
+                    f"known: {known}", "extra_forbidden",
+                )
+            if isinstance(value, float) and not math.isfinite(value):
+                raise unprocessable((name,), f"{name} must be a finite number", "finite_number")
+        try:
+            params = runtime.update_params(dict(changes))
+        except NotSupported as exc:
+            raise HTTPException(status_code=409, detail=str(exc)) from None
+        except ValidationError as exc:
+            errors = exc.errors()
+            first = errors[0] if errors else {"loc": (), "msg": str(exc), "type": "value_error"}
+            loc = tuple(first.get("loc", ())) or ("params",)
+            name = ".".join(str(p) for p in loc)
+            raise unprocessable(loc, f"{name}: {first.get('msg', 'invalid')}",
+                                str(first.get("type", "value_error"))) from None
+        return _params_out(runtime, params)
+
+
+@router.get("/planner", response_model=PlannerOut)
+def get_planner(runtime: RuntimeDep) -> PlannerOut:
+    return PlannerOut(name=runtime.planner_name, available=available_planners())
+
+
+@router.put("/planner", response_model=PlannerOut)
+def put_planner(body: PlannerIn, runtime: RuntimeDep) -> PlannerOut:
+    """Switch to another registered planner (its parameters start at their defaults)."""
+    try:
+        name = runtime.set_planner(body.name)
+    except UnknownPlannerError as exc:
+        raise unprocessable(("name",), str(exc)) from None
+    return PlannerOut(name=name, available=available_planners())

@@ -1,0 +1,58 @@
+"""Simulator: ``GET /api/scenarios`` and ``POST /api/sim/reset`` (simulator backend only)."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from fastapi import APIRouter, HTTPException
+
+from app.routes.deps import RuntimeDep, unprocessable
+from app.runtime import NotSupported
+from app.schemas import ScenariosOut, SimResetIn, SimResetOut
+
+router = APIRouter(prefix="/api", tags=["simulator"])
+
+
+def scenario_names() -> list[str]:
+    """Scenario names the simulator knows (empty when the simulator is not installed)."""
+    try:
+        scenarios: Any = importlib.import_module("sim.scenarios").SCENARIOS
+    except (ImportError, AttributeError):
+        return []
+    return [str(name) for name in scenarios]
+
+
+def _scenario_error() -> type[Exception]:
+    try:
+        err: type[Exception] = importlib.import_module("sim.scenarios").ScenarioError
+    except (ImportError, AttributeError):
+        return ValueError
+    return err
+
+
+@router.get("/scenarios", response_model=ScenariosOut)
+def list_scenarios(runtime: RuntimeDep) -> ScenariosOut:
+    return ScenariosOut(scenarios=scenario_names(), current=runtime.snapshot.scenario)
+
+
+@router.post("/sim/reset", response_model=SimResetOut)
+def reset_sim(body: SimResetIn, runtime: RuntimeDep) -> SimResetOut:
+    """Restart the simulated episode; fields left out keep their current values."""
+    names = scenario_names()
+    if body.scenario is not None and names and body.scenario not in names:
+        raise unprocessable(
+            ("scenario",), f"unknown scenario {body.scenario!r}; valid: {', '.join(names)}"
+        )
+    if body.demo is not None:
+        runtime.set_demo(body.demo)
+    kwargs = body.model_dump(exclude={"demo"}, exclude_none=True)
+    try:
+        runtime.reset_sim(**kwargs)
+    except NotSupported as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from None
+    except (_scenario_error(), ValueError) as exc:
+        field = "scenario" if "scenario" in str(exc).lower() else next(iter(kwargs), "scenario")
+        raise unprocessable((field,), str(exc)) from None
+    return SimResetOut(scenario=runtime.snapshot.scenario if not body.scenario else body.scenario,
+                       reset=True)

@@ -1,0 +1,49 @@
+"""``GET /api/state``: the latest tick (pose, mode, maneuver, mission, metrics, drive)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from app.routes.deps import RuntimeDep
+from app.routes.missions import mission_out
+from app.runtime import source_label
+from app.schemas import DriveOut, RobotOut, StateOut, Twist
+
+router = APIRouter(prefix="/api/state", tags=["state"])
+
+
+@router.get("", response_model=StateOut)
+async def get_state(runtime: RuntimeDep) -> StateOut:
+    """Read from the published snapshot: never waits for the control loop."""
+    snap = runtime.snapshot
+    obs, dec = snap.obs, snap.decision
+    robot = None
+    if obs is not None:
+        r = obs.robot
+        robot = RobotOut(x=r.x_m, y=r.y_m, theta=r.theta_rad, v=r.v_mps, omega=r.omega_radps)
+    return StateOut(
+        seq=snap.seq,
+        time_s=None if obs is None else obs.time_s,
+        backend=runtime.backend.name,
+        scenario=snap.scenario,
+        robot=robot,
+        mode=snap.mode,
+        estop=snap.estop,
+        on_hold=runtime.governor.on_hold,
+        maneuver=str(snap.plan.maneuver),
+        reason=snap.plan.reason,
+        command=None if dec is None else Twist(v=dec.command.v_mps, omega=dec.command.omega_radps),
+        source=source_label(dec),
+        safety=[] if dec is None else list(dec.reasons),
+        mission=None if snap.mission is None else mission_out(snap.mission),
+        metrics=snap.metrics,
+        planner=snap.planner,
+        predictor=snap.predictor,
+        drive=DriveOut(
+            state=snap.drive.state, faults=list(snap.drive.faults), details=snap.drive.details
+        ),
+        faults=list(snap.faults),
+        rate_hz=snap.rate_hz,
+        tick_ms=snap.tick_ms,
+        compute_ms=snap.plan.compute_ms,
+    )

@@ -1,0 +1,58 @@
+"""``WS /ws/stream``: one frame per control tick, latest-only for slow clients.
+
+The loop thread encodes each snapshot once (``app.frames``); this route only
+forwards bytes. A client that is slower than the loop skips to the newest
+frame instead of queueing old ones, so it never slows the loop or the other
+clients. The costmap/visibility grid goes out as its own ``grid`` message when
+it changes and at least every ``grid_period_s``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+from app.routes.deps import RuntimeDep
+from app.runtime import Snapshot
+
+router = APIRouter(tags=["stream"])
+
+
+@router.websocket("/ws/stream")
+async def stream(websocket: WebSocket, runtime: RuntimeDep) -> None:
+    await websocket.accept()
+    loop = asyncio.get_running_loop()
+    fresh = asyncio.Event()
+
+    def notify(_: Snapshot) -> None:
+        if not loop.is_closed():
+            with contextlib.suppress(RuntimeError):
+                loop.call_soon_threadsafe(fresh.set)
+
+    unsubscribe = runtime.subscribe(notify)
+    period = runtime.settings.grid_period_s
+    last_seq = -1
+    grid_version = -1
+    grid_sent_s = 0.0
+    try:
+        fresh.set()
+        while True:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(fresh.wait(), timeout=1.0)
+            fresh.clear()
+            snap = runtime.snapshot
+            if snap.seq == last_seq or not snap.frame:
+                continue
+            last_seq = snap.seq
+            now = time.monotonic()
+            if snap.grid and (snap.grid_version != grid_version or now - grid_sent_s >= period):
+                await websocket.send_text(snap.grid.decode())
+                grid_version, grid_sent_s = snap.grid_version, now
+            await websocket.send_text(snap.frame.decode())
+    except (WebSocketDisconnect, RuntimeError):
+        pass
+    finally:
+        unsubscribe()

@@ -1,0 +1,546 @@
+"""The control loop: observe -> plan -> govern -> send -> advance, in its own thread.
+
+This runs the risk-aware peek-and-pass planner of Sharma & How ("Look Before
+You Leap: Socially Acceptable High-Speed Ground Robot Navigation in Crowded
+Hallways") against a robot backend (simulator or CAN drive). Every tick
+publishes one immutable ``Snapshot``; the web layer, the stream and the viser
+view only read snapshots and call the methods here, under one lock
+(``Runtime.lock``) that the loop also holds while it computes a tick.
+
+Failures never stop the loop: a planner exception or non-finite command
+becomes a stop with the fault shown; a backend error becomes a stop and a
+drive fault until the backend recovers.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from app.frames import FrameEncoder
+from app.missions import Mission, MissionQueue, MissionStatus
+from app.safety import Decision, Mode, SafetyGovernor, SafetyLimits, Source
+from app.settings import Settings
+from drivers.base import BackendError, DriveStatus, RobotBackend, backend_class
+from planner.registry import available_planners, make_planner
+from planner.state import Command, Observation, Planner, PlanResult
+
+log = logging.getLogger(__name__)
+
+#: called with every new snapshot, from the loop thread; must return quickly.
+Subscriber = Callable[["Snapshot"], None]
+
+
+class RuntimeError_(Exception):
+    """Base of runtime errors the web layer turns into HTTP answers."""
+
+
+class NotSupported(RuntimeError_):
+    """The active backend or planner cannot do this (e.g. sim reset on CAN)."""
+
+
+class InvalidRequest(RuntimeError_):
+    """A value is outside what the world allows; ``field`` names the culprit."""
+
+    def __init__(self, field_path: tuple[str, ...], message: str) -> None:
+        super().__init__(message)
+        self.field_path = field_path
+        self.message = message
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything one tick produced; never mutated after publishing.
+
+    Attributes:
+        seq: tick counter.
+        wall_s: epoch time when it was published [s].
+        obs: the observation the planner saw (None before the first tick or on a backend error).
+        plan: the planner's result.
+        decision: what the safety governor sent.
+        mode: ``auto`` or ``teleop``.
+        estop: e-stop latched.
+        drive: drive status from the backend.
+        faults: active faults (drive, planner, backend).
+        mission: the active mission, if any.
+        metrics: live episode metrics (simulator).
+        params: planner parameters in effect; ``params_version`` counts their changes.
+        planner: active planner name; ``predictor``: predictor in use.
+        truth: simulator ground truth for display (all humans, seen or not).
+        tick_ms: time the tick took to compute [ms]; ``rate_hz``: measured loop rate.
+        frame: the stream frame, JSON-encoded once for every client.
+        grid: the costmap/visibility grid message, JSON-encoded; ``grid_version`` changes with it.
+    """
+
+    seq: int
+    wall_s: float
+    obs: Observation | None
+    plan: PlanResult
+    decision: Decision | None
+    mode: Mode
+    estop: bool
+    drive: DriveStatus
+    faults: tuple[str, ...]
+    mission: Mission | None
+    metrics: dict[str, Any]
+    params: dict[str, Any]
+    params_version: int
+    planner: str
+    predictor: str
+    scenario: str
+    truth: dict[str, Any] = field(default_factory=dict)
+    tick_ms: float = 0.0
+    rate_hz: float = 0.0
+    frame: bytes = b""
+    grid: bytes = b""
+    grid_version: int = 0
+
+
+def _planner_params(planner: Planner) -> dict[str, Any]:
+    params = getattr(planner, "params", None)
+    if params is None or not hasattr(params, "model_dump"):
+        return {}
+    dumped: dict[str, Any] = params.model_dump()
+    return dumped
+
+
+def _plain(values: Any) -> dict[str, Any]:
+    """Metrics as JSON-ready Python scalars (numpy scalars unwrapped, non-finite -> None)."""
+    out: dict[str, Any] = {}
+    for key, value in dict(values).items():
+        if isinstance(value, np.generic):
+            value = value.item()
+        if isinstance(value, float) and not math.isfinite(value):
+            value = None
+        if value is None or isinstance(value, bool | int | float | str):
+            out[str(key)] = value
+    return out
+
+
+def _predictor_name(planner: Planner, plan: PlanResult) -> str:
+    for attr in ("predictor_name", "predictor"):
+        value = getattr(planner, attr, None)
+        if isinstance(value, str):
+            return value
+        if value is not None and isinstance(getattr(value, "name", None), str):
+            return str(value.name)
+    return ""
+
+
+def build_backend(settings: Settings) -> RobotBackend:
+    """Build the backend named in the settings (``from_settings`` when the class has it)."""
+    cls = backend_class(settings.backend)
+    factory = getattr(cls, "from_settings", None)
+    if callable(factory):
+        backend: RobotBackend = factory(settings)
+        return backend
+    return cls(scenario=settings.scenario, seed=settings.seed)  # type: ignore[call-arg]
+
+
+class Runtime:
+    """Owns the backend, the planner, the governor and the mission queue; runs the loop.
+
+    Args:
+        settings: app settings.
+        backend: a backend to use instead of building one from the settings.
+        planner: a planner to use instead of ``settings.planner``.
+    """
+
+    def __init__(
+        self,
+        settings: Settings,
+        backend: RobotBackend | None = None,
+        planner: Planner | None = None,
+    ) -> None:
+        self.settings = settings
+        self.lock = threading.RLock()
+        self.governor = SafetyGovernor(
+            SafetyLimits(
+                v_max_mps=settings.v_max_mps,
+                omega_max_radps=settings.omega_max_radps,
+                accel_max_mps2=settings.accel_max_mps2,
+                ang_accel_max_radps2=settings.ang_accel_max_radps2,
+                command_timeout_s=settings.command_timeout_s,
+                teleop_timeout_s=settings.teleop_timeout_s,
+                separation_gain_per_s=settings.separation_gain_per_s,
+                separation_min_m=settings.separation_min_m,
+                teleop_v_max_mps=settings.teleop_v_max_mps,
+            )
+        )
+        self.backend = backend if backend is not None else build_backend(settings)
+        self.planner: Planner = planner if planner is not None else self._initial_planner()
+        self.missions = MissionQueue()
+        self.demo = settings.demo
+        self.params_version = 1
+        self._encoder = FrameEncoder(settings)
+        self._subscribers: list[Subscriber] = []
+        self._faults: dict[str, str] = {}
+        self._seq = 0
+        self._scenario = str(getattr(self.backend, "scenario_name", settings.scenario))
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._last_tick_mono: float | None = None
+        self._rate_hz = 0.0
+        self._last_obs: Observation | None = None
+        self._snapshot = Snapshot(
+            seq=0, wall_s=time.time(), obs=None, plan=PlanResult.stopped("starting"),
+            decision=None, mode="auto", estop=False, drive=DriveStatus(state="idle"),
+            faults=(), mission=None, metrics={}, params=_planner_params(self.planner),
+            params_version=self.params_version, planner=self.planner_name, predictor="",
+            scenario=self._scenario,
+        )
+
+    # -- lifecycle ----------------------------------------------------------
+    def _initial_planner(self) -> Planner:
+        names = available_planners()
+        if not names:
+            raise RuntimeError_("no planner is available")
+        name = self.settings.planner if self.settings.planner in names else names[0]
+        if name != self.settings.planner:
+            log.warning("planner %r not available, using %r", self.settings.planner, name)
+        return make_planner(name)
+
+    @property
+    def planner_name(self) -> str:
+        return str(getattr(self.planner, "name", type(self.planner).__name__))
+
+    def start(self) -> None:
+        """Open the backend, queue the demo mission and start the loop thread."""
+        with self.lock:
+            self.backend.start()
+            if self.demo and not self.missions.pending():
+                self._queue_demo()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="peekpass-loop", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the loop, send a final stop and close the backend."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        with self.lock:
+            try:
+                self.backend.send(Command.stop())
+            except Exception:  # noqa: BLE001 - best effort on shutdown
+                pass
+            self.backend.close()
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    # -- reading ------------------------------------------------------------
+    @property
+    def snapshot(self) -> Snapshot:
+        """The latest published snapshot (a plain reference read, no lock)."""
+        return self._snapshot
+
+    def subscribe(self, callback: Subscriber) -> Callable[[], None]:
+        """Call ``callback(snapshot)`` after every tick; returns the unsubscribe function."""
+        with self.lock:
+            self._subscribers.append(callback)
+
+        def unsubscribe() -> None:
+            with self.lock:
+                if callback in self._subscribers:
+                    self._subscribers.remove(callback)
+
+        return unsubscribe
+
+    def hallway(self) -> tuple[float, float] | None:
+        """``(length_m, width_m)`` of the hallway when the backend knows it."""
+        length = getattr(self.backend, "hallway_length_m", None)
+        width = getattr(self.backend, "hallway_width_m", None)
+        if length is None or width is None:
+            return None
+        return float(length), float(width)
+
+    # -- commands (REST, viser) -----------------------------------------------
+    def update_params(self, changes: dict[str, Any]) -> dict[str, Any]:
+        """Apply a partial parameter update; effective on the next tick.
+
+        Raises:
+            NotSupported: the planner has no tunable parameters.
+            pydantic.ValidationError: from the planner, naming the field.
+        """
+        with self.lock:
+            update = getattr(self.planner, "update_params", None)
+            if update is None:
+                raise NotSupported(f"planner {self.planner_name!r} has no tunable parameters")
+            if changes:
+                update(changes)
+                self.params_version += 1
+            return _planner_params(self.planner)
+
+    def params(self) -> dict[str, Any]:
+        with self.lock:
+            return _planner_params(self.planner)
+
+    def set_planner(self, name: str) -> str:
+        """Switch planner by name (built outside the lock, swapped under it).
+
+        Raises: planner.registry.UnknownPlannerError.
+        """
+        new = make_planner(name)
+        with self.lock:
+            self.planner = new
+            self.params_version += 1
+        return self.planner_name
+
+    def set_mode(self, mode: Mode) -> None:
+        self.governor.set_mode(mode)
+
+    def teleop(self, v_mps: float, omega_radps: float) -> None:
+        self.governor.teleop(Command(v_mps, omega_radps), time.monotonic())
+
+    def estop(self, reason: str = "operator e-stop") -> None:
+        self.governor.estop(reason)
+
+    def reset_estop(self) -> bool:
+        """Clear the e-stop and latched drive faults; the robot waits for a fresh command."""
+        was = self.governor.reset_estop()
+        with self.lock:
+            try:
+                self.backend.reset_faults()
+            except BackendError as exc:
+                self._faults["backend"] = f"reset failed: {exc}"
+            self._faults.pop("planner", None)
+        return was
+
+    def add_mission(self, x_m: float, y_m: float, tolerance_m: float) -> Mission:
+        """Queue a goal. Raises InvalidRequest for goals outside the hallway or in a wall."""
+        with self.lock:
+            self._check_goal(x_m, y_m)
+            self.missions.cancel_demo()
+            self.demo = False
+            mission = self.missions.add(x_m, y_m, tolerance_m)
+            self._activate_missions()
+            found = self.missions.get(mission.mission_id)
+            return found if found is not None else mission
+
+    def cancel_mission(self, mission_id: str) -> Mission | None:
+        with self.lock:
+            mission = self.missions.cancel(mission_id)
+            self._activate_missions()
+            return mission
+
+    def reset_sim(self, **kwargs: Any) -> None:
+        """Reset the simulator (scenario, seed, human_speed, ...).
+
+        Raises: NotSupported on backends without ``reset``; sim.scenarios.ScenarioError.
+        """
+        reset = getattr(self.backend, "reset", None)
+        if reset is None:
+            raise NotSupported(f"backend {self.backend.name!r} has no simulator to reset")
+        with self.lock:
+            reset(**{k: v for k, v in kwargs.items() if v is not None})
+            self.planner.reset()
+            self._scenario = str(getattr(self.backend, "scenario_name", kwargs.get("scenario")))
+            for mission in self.missions.all():
+                if not mission.status.finished:
+                    self.missions.finish(mission.mission_id, MissionStatus.CANCELLED, "sim reset")
+            self._last_obs = None
+            if self.demo:
+                self._queue_demo()
+            self._activate_missions()
+
+    def set_demo(self, on: bool) -> None:
+        with self.lock:
+            self.demo = on
+            if on and not self.missions.pending():
+                self._queue_demo()
+                self._activate_missions()
+
+    # -- internals (lock held) --------------------------------------------------
+    def _check_goal(self, x_m: float, y_m: float) -> None:
+        if not (math.isfinite(x_m) and math.isfinite(y_m)):
+            raise InvalidRequest(("goal",), "goal must be finite")
+        hallway = self.hallway()
+        if hallway is not None:
+            length, width = hallway
+            if not 0.0 <= x_m <= length:
+                raise InvalidRequest(("goal", "x"), f"goal.x outside the hallway [0, {length:g}] m")
+            if abs(y_m) > width / 2.0:
+                raise InvalidRequest(
+                    ("goal", "y"), f"goal.y outside the hallway [{-width / 2:g}, {width / 2:g}] m"
+                )
+        obs = self._last_obs
+        if obs is not None:
+            point = np.array([x_m, y_m])
+            if not bool(obs.grid.contains(point)):
+                raise InvalidRequest(("goal",), "goal outside the map")
+            row, col = obs.grid.world_to_cell(point)
+            if bool(obs.static_occupied[int(row), int(col)]):
+                raise InvalidRequest(("goal",), "goal lies inside a wall or obstacle")
+
+    def _queue_demo(self) -> None:
+        hallway = self.hallway()
+        if hallway is None:
+            return
+        length, _ = hallway
+        self.missions.add(max(0.0, length - 1.0), 0.0, 1.0, demo=True)
+
+    def _activate_missions(self) -> None:
+        mission = self.missions.activate_next()
+        set_goal = getattr(self.backend, "set_goal", None)
+        if set_goal is not None:
+            set_goal(None if mission is None else (mission.goal_x_m, mission.goal_y_m))
+
+    def _update_missions(self, obs: Observation) -> None:
+        mission = self.missions.active
+        if mission is not None:
+            dist = math.hypot(obs.robot.x_m - mission.goal_x_m, obs.robot.y_m - mission.goal_y_m)
+            if dist <= mission.tolerance_m:
+                self.missions.finish(mission.mission_id, MissionStatus.SUCCEEDED)
+            elif getattr(self.backend, "done", False):
+                outcome = str(getattr(self.backend, "outcome", "episode ended"))
+                self.missions.finish(mission.mission_id, MissionStatus.FAILED, outcome)
+        if self.demo and getattr(self.backend, "done", False) and hasattr(self.backend, "reset"):
+            seed = int(getattr(self.backend, "seed", self.settings.seed)) + 1
+            try:
+                self.backend.reset(seed=seed)  # type: ignore[attr-defined]
+            except TypeError:
+                self.backend.reset()  # type: ignore[attr-defined]
+            self.planner.reset()
+        if self.demo and not self.missions.pending():
+            self._queue_demo()
+        self._activate_missions()
+
+    # -- the loop -----------------------------------------------------------------
+    def _run(self) -> None:
+        period = 1.0 / self.settings.tick_hz
+        deadline = time.monotonic()
+        while not self._stop.is_set():
+            self.tick()
+            deadline += period
+            if self.settings.realtime:
+                delay = deadline - time.monotonic()
+                if delay < -period:
+                    deadline = time.monotonic()
+                elif delay > 0:
+                    self._stop.wait(delay)
+            else:
+                self._stop.wait(0.0)
+
+    def tick(self) -> Snapshot:
+        """Run one control tick and publish its snapshot (called by the loop thread)."""
+        t0 = time.perf_counter()
+        now = time.monotonic()
+        period = 1.0 / self.settings.tick_hz
+        if self._last_tick_mono is not None:
+            elapsed = now - self._last_tick_mono
+            if elapsed > 0:
+                self._rate_hz = 0.8 * self._rate_hz + 0.2 / elapsed if self._rate_hz else 1 / elapsed
+        dt = period
+        if self.settings.realtime and self._last_tick_mono is not None:
+            dt = min(max(now - self._last_tick_mono, 1e-3), 3 * period)
+        self._last_tick_mono = now
+        with self.lock:
+            snapshot = self._tick_locked(now, dt, t0)
+            subscribers = list(self._subscribers)
+        self._snapshot = snapshot
+        for callback in subscribers:
+            try:
+                callback(snapshot)
+            except Exception:  # noqa: BLE001 - a viewer must never stop the loop
+                log.exception("snapshot subscriber failed")
+        return snapshot
+
+    def _tick_locked(self, now: float, dt: float, t0: float) -> Snapshot:
+        obs: Observation | None
+        try:
+            obs = self.backend.observe()
+            self._faults.pop("backend", None)
+        except BackendError as exc:
+            obs = None
+            self._faults["backend"] = f"observe failed: {exc}"
+        plan = PlanResult.stopped("no observation")
+        if obs is not None:
+            self._last_obs = obs
+            plan = self._plan(obs)
+        drive = self.backend.status()
+        faults = tuple(drive.faults) + tuple(self._faults.values())
+        decision: Decision | None = None
+        if obs is not None:
+            self.governor.planner_command(plan.command, now)
+            decision = self.governor.govern(
+                now, obs.robot, obs.tracks, obs.robot_radius_m, faults
+            )
+            command = decision.command
+        else:
+            command = Command.stop()
+        try:
+            self.backend.send(command)
+            self._faults.pop("send", None)
+        except BackendError as exc:
+            self._faults["send"] = f"send failed: {exc}"
+        try:
+            self.backend.advance(dt)
+        except BackendError as exc:
+            self._faults["backend"] = f"advance failed: {exc}"
+        if obs is not None:
+            self._update_missions(obs)
+        metrics_fn = getattr(self.backend, "metrics", None)
+        metrics = _plain(metrics_fn()) if callable(metrics_fn) else {}
+        self._seq += 1
+        snapshot = Snapshot(
+            seq=self._seq,
+            wall_s=time.time(),
+            obs=obs,
+            plan=plan,
+            decision=decision,
+            mode=self.governor.mode,
+            estop=self.governor.estopped,
+            drive=drive,
+            faults=tuple(drive.faults) + tuple(self._faults.values()),
+            mission=self.missions.active,
+            metrics=metrics,
+            params=_planner_params(self.planner),
+            params_version=self.params_version,
+            planner=self.planner_name,
+            predictor=_predictor_name(self.planner, plan),
+            scenario=self._scenario,
+            truth=self._truth(),
+            tick_ms=(time.perf_counter() - t0) * 1e3,
+            rate_hz=self._rate_hz,
+        )
+        return self._encoder.encode(snapshot, self.hallway())
+
+    def _plan(self, obs: Observation) -> PlanResult:
+        try:
+            plan = self.planner.plan(obs)
+        except Exception as exc:  # noqa: BLE001 - the loop must go on
+            log.exception("planner failed")
+            self._faults["planner"] = f"planner error: {type(exc).__name__}: {exc}"
+            return PlanResult.stopped(f"planner error: {exc}")
+        if not plan.command.is_finite():
+            self._faults["planner"] = "planner returned a non-finite command"
+            return PlanResult.stopped("non-finite command")
+        self._faults.pop("planner", None)
+        return plan
+
+    def _truth(self) -> dict[str, Any]:
+        humans = getattr(self.backend, "humans_W", None)
+        if humans is None:
+            return {}
+        truth: dict[str, Any] = {"humans_W": np.asarray(humans, dtype=float).reshape(-1, 2)}
+        radii = getattr(self.backend, "human_radii_m", None)
+        if radii is not None:
+            truth["radii_m"] = np.asarray(radii, dtype=float).reshape(-1)
+        vel = getattr(self.backend, "human_velocities_W", None)
+        if vel is not None:
+            truth["velocities_W"] = np.asarray(vel, dtype=float).reshape(-1, 2)
+        return truth
+
+
+def source_label(decision: Decision | None) -> str:
+    """The decision's source as text (``"none"`` before the first tick)."""
+    return "none" if decision is None else Source(decision.source).value

@@ -1,0 +1,320 @@
+"""The safety governor: the last word between planner/teleop and every robot backend.
+
+It sits outside the planner of Sharma & How ("Look Before You Leap: Socially
+Acceptable High-Speed Ground Robot Navigation in Crowded Hallways") so that no
+planner bug, slider value or API call can make the robot unsafe. Layers, in the
+order they act on each tick:
+
+1. Arbitration: latched e-stop > drive fault > teleop > planner.
+2. Command timeout: a source is only used while its last command is fresh
+   (planner: ``command_timeout_s``; teleop: ``teleop_timeout_s``, hold-to-drive).
+   Nothing fresh -> zero velocity.
+3. Non-finite commands -> zero velocity.
+4. Velocity limits (``v_max``, ``omega_max``; teleop has its own lower cap).
+5. Acceleration limits relative to the last output (stops bypass them: braking
+   is left to the drive).
+6. Speed-and-separation clamp in the spirit of ISO/TS 15066: the robot's
+   closing speed towards each seen human is bounded by
+   ``k * (d - d_min)``, ``d`` the surface-to-surface distance. Motion away from
+   or sideways to a human is not restricted by that human. ``k`` and ``d_min``
+   come from deploy-time settings; no runtime parameter can loosen them.
+
+The e-stop latches: it clears only on an explicit ``reset_estop()`` and even
+then the robot stays still until a fresh command arrives (no automatic restart).
+All times are passed in (monotonic seconds), so every layer is unit-testable.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Literal
+
+import numpy as np
+
+from planner.state import Command, HumanTrack, RobotState
+
+Mode = Literal["auto", "teleop"]
+
+
+class Source(StrEnum):
+    """Which layer decided the command sent this tick."""
+
+    ESTOP = "estop"
+    FAULT = "fault"
+    TELEOP = "teleop"
+    PLANNER = "planner"
+    TIMEOUT = "timeout"
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Deploy-time limits of the governor (read once, never changed at runtime).
+
+    Attributes:
+        v_max_mps: absolute speed limit [m/s].
+        omega_max_radps: absolute turn-rate limit [rad/s].
+        accel_max_mps2: linear acceleration limit [m/s^2].
+        ang_accel_max_radps2: angular acceleration limit [rad/s^2].
+        command_timeout_s: planner command freshness [s].
+        teleop_timeout_s: teleop command freshness [s].
+        separation_gain_per_s: ``k`` of the separation clamp [1/s].
+        separation_min_m: ``d_min`` of the separation clamp [m].
+        teleop_v_max_mps: teleop speed cap [m/s].
+    """
+
+    v_max_mps: float = 3.0
+    omega_max_radps: float = 2.5
+    accel_max_mps2: float = 3.0
+    ang_accel_max_radps2: float = 6.0
+    command_timeout_s: float = 0.5
+    teleop_timeout_s: float = 0.5
+    separation_gain_per_s: float = 1.5
+    separation_min_m: float = 0.15
+    teleop_v_max_mps: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {value}")
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the governor sent this tick and why.
+
+    Attributes:
+        command: the twist handed to the backend.
+        source: the layer that decided it.
+        reasons: active restrictions, e.g. ``"separation clamp: 0.42 m"``.
+        requested: the twist the chosen source asked for (before limits).
+        nearest_human_m: surface distance to the nearest seen human [m] (inf if none).
+        v_allowed_mps: the separation clamp's closing-speed bound towards that human [m/s].
+    """
+
+    command: Command
+    source: Source
+    reasons: tuple[str, ...]
+    requested: Command
+    nearest_human_m: float
+    v_allowed_mps: float
+
+
+@dataclass(frozen=True)
+class _Stamped:
+    command: Command
+    time_s: float
+
+
+def separation_bound(
+    robot: RobotState,
+    robot_radius_m: float,
+    tracks: tuple[HumanTrack, ...],
+    direction: float,
+    gain_per_s: float,
+    d_min_m: float,
+) -> tuple[float, float, float]:
+    """The largest speed along ``direction * heading`` the separation clamp allows.
+
+    Args:
+        robot: current robot state.
+        robot_radius_m: robot body radius [m].
+        tracks: seen humans.
+        direction: +1 driving forward, -1 reversing.
+        gain_per_s: ``k`` [1/s].
+        d_min_m: ``d_min`` [m].
+
+    Returns:
+        ``(v_bound_mps, nearest_m, nearest_bound_mps)``: the speed bound over
+        all humans (inf when none constrains), the surface distance to the
+        nearest human and the closing-speed bound towards that one.
+    """
+    if not tracks:
+        return math.inf, math.inf, math.inf
+    positions = np.array([t.position_W for t in tracks], dtype=float).reshape(-1, 2)
+    radii = np.array([t.radius_m for t in tracks], dtype=float)
+    offset = positions - robot.position_W
+    centre = np.linalg.norm(offset, axis=1)
+    surface = centre - radii - robot_radius_m
+    closing_bound = np.maximum(0.0, gain_per_s * (surface - d_min_m))
+    heading = direction * np.array([math.cos(robot.theta_rad), math.sin(robot.theta_rad)])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_phi = np.where(centre > 1e-9, offset @ heading / np.maximum(centre, 1e-9), 1.0)
+    # closing speed = v * cos_phi <= bound  ->  v <= bound / cos_phi (only when approaching)
+    bounds = np.where(cos_phi > 1e-6, closing_bound / np.maximum(cos_phi, 1e-6), math.inf)
+    nearest = int(np.argmin(surface))
+    return float(bounds.min()), float(surface[nearest]), float(closing_bound[nearest])
+
+
+class SafetyGovernor:
+    """Arbitrates and limits commands; thread-safe (REST, viser and the loop call it)."""
+
+    def __init__(self, limits: SafetyLimits | None = None) -> None:
+        self.limits = limits or SafetyLimits()
+        self._lock = threading.Lock()
+        self._estop_reason = ""
+        self._mode: Mode = "auto"
+        self._teleop: _Stamped | None = None
+        self._planner: _Stamped | None = None
+        self._last = Command.stop()
+        self._last_time_s: float | None = None
+        self._hold = False
+
+    # -- operator inputs ----------------------------------------------------
+    def estop(self, reason: str = "operator e-stop") -> None:
+        """Latch the e-stop: zero velocity until ``reset_estop()``."""
+        with self._lock:
+            self._estop_reason = reason or "e-stop"
+            self._hold = True
+            self._teleop = None
+            self._planner = None
+
+    def reset_estop(self) -> bool:
+        """Clear a latched e-stop; returns whether one was latched.
+
+        Old commands are dropped and the planner stays on hold until the
+        operator resumes it (``resume()``, ``set_mode()``); only a fresh teleop
+        command moves the robot before that.
+        """
+        with self._lock:
+            was = bool(self._estop_reason)
+            self._estop_reason = ""
+            self._teleop = None
+            self._planner = None
+            return was
+
+    def resume(self) -> None:
+        """Let the planner drive again after an e-stop reset (no-op while latched)."""
+        with self._lock:
+            if not self._estop_reason:
+                self._hold = False
+
+    @property
+    def on_hold(self) -> bool:
+        """The planner waits for an explicit resume after an e-stop reset."""
+        return self._hold and not self._estop_reason
+
+    @property
+    def estopped(self) -> bool:
+        return bool(self._estop_reason)
+
+    @property
+    def estop_reason(self) -> str:
+        return self._estop_reason
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    def set_mode(self, mode: Mode) -> None:
+        """``auto``: planner drives (a fresh teleop command still overrides it).
+        ``teleop``: only teleop drives; planner output is ignored."""
+        if mode not in ("auto", "teleop"):
+            raise ValueError(f"mode must be 'auto' or 'teleop', got {mode!r}")
+        with self._lock:
+            self._mode = mode
+            self._teleop = None
+            if not self._estop_reason:
+                self._hold = False
+
+    def teleop(self, command: Command, now_s: float) -> None:
+        """Record a teleop command, valid for ``teleop_timeout_s``."""
+        with self._lock:
+            self._teleop = _Stamped(command, now_s)
+
+    def planner_command(self, command: Command, now_s: float) -> None:
+        """Record the planner's command, valid for ``command_timeout_s``."""
+        with self._lock:
+            self._planner = _Stamped(command, now_s)
+
+    # -- per tick -----------------------------------------------------------
+    def govern(
+        self,
+        now_s: float,
+        robot: RobotState,
+        tracks: tuple[HumanTrack, ...] = (),
+        robot_radius_m: float = 0.3,
+        faults: tuple[str, ...] = (),
+    ) -> Decision:
+        """Decide the twist to send at ``now_s`` [s]."""
+        with self._lock:
+            decision = self._decide(now_s, robot, tracks, robot_radius_m, faults)
+            self._last = decision.command
+            self._last_time_s = now_s
+            return decision
+
+    def _decide(
+        self,
+        now_s: float,
+        robot: RobotState,
+        tracks: tuple[HumanTrack, ...],
+        robot_radius_m: float,
+        faults: tuple[str, ...],
+    ) -> Decision:
+        lim = self.limits
+        stop = Command.stop()
+        _, nearest, nearest_bound = separation_bound(
+            robot, robot_radius_m, tracks, 1.0, lim.separation_gain_per_s, lim.separation_min_m
+        )
+
+        def halt(source: Source, reason: str, requested: Command = stop) -> Decision:
+            return Decision(stop, source, (reason,), requested, nearest, nearest_bound)
+
+        if self._estop_reason:
+            return halt(Source.ESTOP, f"e-stop latched: {self._estop_reason}")
+        if faults:
+            return halt(Source.FAULT, "drive fault: " + "; ".join(faults))
+
+        teleop_fresh = (
+            self._teleop is not None and now_s - self._teleop.time_s <= lim.teleop_timeout_s
+        )
+        planner_fresh = (
+            self._mode == "auto"
+            and not self._hold
+            and self._planner is not None
+            and now_s - self._planner.time_s <= lim.command_timeout_s
+        )
+        if teleop_fresh and self._teleop is not None:
+            source, requested, v_cap = Source.TELEOP, self._teleop.command, lim.teleop_v_max_mps
+        elif planner_fresh and self._planner is not None:
+            source, requested, v_cap = Source.PLANNER, self._planner.command, lim.v_max_mps
+        else:
+            if self._hold and self._mode == "auto":
+                return halt(Source.TIMEOUT, "on hold after e-stop: resume to drive")
+            what = "teleop" if self._mode == "teleop" else "planner"
+            return halt(Source.TIMEOUT, f"no fresh {what} command")
+        if not requested.is_finite():
+            return halt(source, "non-finite command", requested)
+
+        reasons: list[str] = []
+        v = float(np.clip(requested.v_mps, -min(v_cap, lim.v_max_mps), min(v_cap, lim.v_max_mps)))
+        w = float(np.clip(requested.omega_radps, -lim.omega_max_radps, lim.omega_max_radps))
+        if (v, w) != (requested.v_mps, requested.omega_radps):
+            reasons.append("velocity limit")
+
+        if self._last_time_s is not None:
+            dt = max(0.0, now_s - self._last_time_s)
+            dv = lim.accel_max_mps2 * dt
+            dw = lim.ang_accel_max_radps2 * dt
+            v_acc = float(np.clip(v, self._last.v_mps - dv, self._last.v_mps + dv))
+            w_acc = float(np.clip(w, self._last.omega_radps - dw, self._last.omega_radps + dw))
+            # Slowing down towards zero is never held back by the ramp.
+            if abs(v) < abs(self._last.v_mps) and v * self._last.v_mps >= 0.0:
+                v_acc = v
+            if abs(w) < abs(self._last.omega_radps) and w * self._last.omega_radps >= 0.0:
+                w_acc = w
+            if (v_acc, w_acc) != (v, w):
+                reasons.append("acceleration limit")
+            v, w = v_acc, w_acc
+
+        direction = 1.0 if v >= 0.0 else -1.0
+        bound, _, _ = separation_bound(
+            robot, robot_radius_m, tracks, direction, lim.separation_gain_per_s,
+            lim.separation_min_m,
+        )
+        if abs(v) > bound:
+            v = direction * bound
+            reasons.append(f"separation clamp: {nearest:.2f} m")
+        return Decision(Command(v, w), source, tuple(reasons), requested, nearest, nearest_bound)

@@ -1,0 +1,159 @@
+"""REST request and response models of the dashboard API.
+
+The API operates the peek-and-pass planner of Sharma & How ("Look Before You
+Leap", MIT). Requests forbid unknown fields and non-finite numbers, so a typo
+or a NaN is a 422 naming the field instead of a silent default.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class Request(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Point(Request):
+    """A position in the hallway frame W [m] (x along the hallway, y across it)."""
+
+    x: FiniteFloat
+    y: FiniteFloat
+
+
+class MissionCreate(Request):
+    goal: Point
+    tolerance_m: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = 0.5
+
+
+class MissionOut(BaseModel):
+    id: str
+    goal: Point
+    tolerance_m: float
+    status: Literal["queued", "active", "succeeded", "failed", "cancelled"]
+    demo: bool
+    created_s: float
+    started_s: float | None
+    finished_s: float | None
+    reason: str
+
+
+class ModeIn(Request):
+    mode: Literal["auto", "teleop"]
+
+
+class ModeOut(BaseModel):
+    mode: Literal["auto", "teleop"]
+    on_hold: bool
+
+
+class TeleopIn(Request):
+    """A hold-to-drive twist, valid for the teleop timeout (0.5 s by default)."""
+
+    v: Annotated[float, Field(ge=-10.0, le=10.0, allow_inf_nan=False)]
+    omega: Annotated[float, Field(ge=-10.0, le=10.0, allow_inf_nan=False)]
+
+
+class TeleopOut(BaseModel):
+    accepted: bool
+    valid_for_s: float
+    mode: Literal["auto", "teleop"]
+    estop: bool
+
+
+class EstopOut(BaseModel):
+    estop: bool
+    reason: str
+    on_hold: bool
+
+
+class Twist(BaseModel):
+    v: float
+    omega: float
+
+
+class RobotOut(BaseModel):
+    x: float
+    y: float
+    theta: float
+    v: float
+    omega: float
+
+
+class DriveOut(BaseModel):
+    state: str
+    faults: list[str]
+    details: dict[str, Any]
+
+
+class StateOut(BaseModel):
+    """The latest tick as seen by operators."""
+
+    seq: int
+    time_s: float | None
+    backend: str
+    scenario: str
+    robot: RobotOut | None
+    mode: Literal["auto", "teleop"]
+    estop: bool
+    on_hold: bool
+    maneuver: str
+    reason: str
+    command: Twist | None
+    source: str
+    safety: list[str]
+    mission: MissionOut | None
+    metrics: dict[str, Any]
+    planner: str
+    predictor: str
+    drive: DriveOut
+    faults: list[str]
+    rate_hz: float
+    tick_ms: float
+    compute_ms: float
+
+
+class HealthOut(BaseModel):
+    status: Literal["ok", "degraded"]
+    loop_running: bool
+    seq: int
+    backend: str
+    viser_port: int | None
+
+
+class ParamsOut(BaseModel):
+    planner: str
+    version: int
+    params: dict[str, Any]
+
+
+class PlannerIn(Request):
+    name: str
+
+
+class PlannerOut(BaseModel):
+    name: str
+    available: list[str]
+
+
+class ScenariosOut(BaseModel):
+    scenarios: list[str]
+    current: str
+
+
+class SimResetIn(Request):
+    scenario: str | None = None
+    seed: Annotated[int, Field(ge=0)] | None = None
+    human_speed: Annotated[float, Field(ge=0.0, le=5.0, allow_inf_nan=False)] | None = None
+    width_m: Annotated[float, Field(gt=0.5, le=20.0, allow_inf_nan=False)] | None = None
+    density: Annotated[float, Field(ge=0.0, le=50.0, allow_inf_nan=False)] | None = None
+    demo: bool | None = None
+
+
+class SimResetOut(BaseModel):
+    scenario: str
+    reset: bool

@@ -1,0 +1,50 @@
+"""``peekpass serve``: the dashboard server (uvicorn) for the peek-and-pass planner.
+
+Serves the app of ``app.main`` for Sharma & How's "Look Before You Leap"
+planner. CLI flags override ``PEEKPASS_*`` environment settings; the server
+binds 127.0.0.1:8000 unless told otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from pydantic import ValidationError
+
+from app.cli import UsageError
+from app.settings import Settings
+
+
+def settings_from_args(args: argparse.Namespace) -> Settings:
+    """Environment settings with the given CLI flags laid over them.
+
+    Raises: UsageError for invalid values.
+    """
+    overrides: dict[str, Any] = {}
+    for flag in ("backend", "host", "port", "scenario", "planner", "viser_port"):
+        value = getattr(args, flag, None)
+        if value is not None:
+            overrides[flag] = value
+    if getattr(args, "no_demo", False):
+        overrides["demo"] = False
+    if getattr(args, "fake_odrive", False):
+        overrides["fake_odrive"] = True
+    try:
+        base = Settings()
+        return Settings(**{**base.model_dump(), **overrides})
+    except ValidationError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def cli_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from app.main import create_app
+
+    settings = settings_from_args(args)
+    app = create_app(settings)
+    viser = f", 3D view on http://{settings.viser_host}:{settings.viser_port}" if settings.viser else ""
+    print(f"peekpass dashboard on http://{settings.host}:{settings.port}{viser}", flush=True)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    return 0
