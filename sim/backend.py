@@ -1,0 +1,360 @@
+"""``SimBackend``: the built-in hallway crowd simulator behind the ``RobotBackend`` seam.
+
+It composes the world (``sim.world``), the social-force crowd of Helbing &
+Molnár (``sim.crowd``), the unicycle robot (``sim.robot``), the ray-cast
+sensors (``sim.sensors``) and the episode metrics (``sim.metrics``) into the
+hallway trials of Sharma & How, "Look Before You Leap". Per control tick:
+``observe()`` returns what the robot's sensors see, ``send()`` stores the
+twist, ``advance(dt)`` steps the robot and the crowd in physics steps of at
+most ``physics_dt_s``.
+
+Humans are tracked only while some ray hits them; a track's history covers
+the time since it was (continuously) seen, up to ``HISTORY_S``, at
+``HISTORY_DT_S`` spacing, newest last.
+
+For hardware-in-the-loop, ``set_robot_state`` lets the CAN backend drive the
+robot pose from odometry while this simulator provides humans and sensors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drivers.base import RobotBackend
+from planner.state import Command, HumanTrack, Observation, RobotState
+from sim.crowd import Crowd
+from sim.metrics import EpisodeMetrics
+from sim.populate import build_crowd
+from sim.robot import PROFILES, SimRobot
+from sim.scenarios import Scenario, make_scenario
+from sim.sensors import SensorParams, SensorSuite
+from sim.world import Hallway
+
+#: Spacing of track histories [s].
+HISTORY_DT_S = 0.1
+#: Span of track histories [s] (rows = HISTORY_S / HISTORY_DT_S + 1).
+HISTORY_S = 3.2
+#: Success tolerance around a goal set with ``set_goal`` [m].
+GOAL_TOLERANCE_M = 0.5
+#: Ground-truth positions are buffered this often for track histories [s].
+_RECORD_EVERY_S = 0.5 * HISTORY_DT_S
+
+
+class SimBackend(RobotBackend):
+    """Simulated hallway, crowd, robot and sensors.
+
+    Args:
+        scenario: scenario name (see ``sim.scenarios.SCENARIOS``) or a ``Scenario``.
+        seed: seed of the crowd and the sensor noise.
+        human_speed: trial-wide human speed override [m/s].
+        width_m: hallway width override [m].
+        density: crowd density override [humans per 10 m].
+        sensor_params: sensor geometry and noise.
+        stop_on_collision: end the episode at the first collision.
+        physics_dt_s: largest physics step [s].
+
+    Raises:
+        sim.scenarios.ScenarioError: unknown scenario or bad parameter.
+    """
+
+    name = "sim"
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "hallway-50",
+        seed: int = 0,
+        human_speed: float | None = None,
+        width_m: float | None = None,
+        density: float | None = None,
+        *,
+        sensor_params: SensorParams | None = None,
+        stop_on_collision: bool = True,
+        physics_dt_s: float = 0.05,
+    ) -> None:
+        super().__init__()
+        self.sensor_params = sensor_params or SensorParams()
+        self.stop_on_collision = stop_on_collision
+        self.physics_dt_s = physics_dt_s
+        self._args: dict[str, float | None] = {"human_speed": human_speed, "width_m": width_m, "density": density}
+        self._build(scenario, seed)
+
+    # -- construction ------------------------------------------------------
+    def _build(self, scenario: str | Scenario, seed: int) -> None:
+        if isinstance(scenario, Scenario):
+            sc = scenario
+        else:
+            sc = make_scenario(scenario, seed=seed, **self._args)  # type: ignore[arg-type]
+        self.scenario = sc
+        self.seed = sc.seed
+        rng = np.random.default_rng(sc.seed)
+        self.hallway = Hallway(sc.length_m, sc.width_m, sc.obstacles)
+        self.crowd: Crowd = build_crowd(sc, self.hallway, rng)
+        self.profile = PROFILES[sc.profile]
+        x, y, th = sc.robot_start
+        self.robot = SimRobot(self.profile, RobotState(x, y, th))
+        self.sensors = SensorSuite(self.hallway, self.sensor_params, np.random.default_rng(sc.seed + 1))
+        self._noise_rng = np.random.default_rng(sc.seed + 2)
+        self.goal_W: np.ndarray | None = np.array(sc.goal_xy, dtype=float)
+        self._goal_is_far_end = True
+        self.time_s = 0.0
+        self.done = False
+        self.outcome: str | None = None
+        self._metrics = EpisodeMetrics(self.goal_W)
+        self._slow = [
+            (i, h.slow_at_s, h.slow_to_mps) for i, h in enumerate(sc.placed) if h.slow_at_s is not None
+        ]
+        n = self.crowd.size
+        keep = int(np.ceil(HISTORY_S / _RECORD_EVERY_S)) + 4
+        self._hist_t = np.full(keep, -np.inf)
+        self._hist_xy = np.zeros((keep, n, 2))
+        self._hist_ids = np.full((keep, n), -1, dtype=np.int64)
+        self._hist_head = 0
+        self._last_record_s = -np.inf
+        self._seen_since = np.full(n, np.inf)
+        self._seen_ids = np.full(n, -1, dtype=np.int64)
+        self._record_history()
+
+    def reset(
+        self,
+        scenario: str | Scenario | None = None,
+        seed: int | None = None,
+        human_speed: float | None = None,
+        width_m: float | None = None,
+        density: float | None = None,
+    ) -> None:
+        """Start a fresh episode; arguments left as None keep their current values.
+
+        Raises:
+            sim.scenarios.ScenarioError: unknown scenario or bad parameter.
+        """
+        for key, value in (("human_speed", human_speed), ("width_m", width_m), ("density", density)):
+            if value is not None:
+                self._args[key] = value
+        self._build(scenario if scenario is not None else self.scenario.name, self.seed if seed is None else seed)
+
+    def set_goal(self, xy_W: np.ndarray | tuple[float, float] | None) -> None:
+        """Set (or clear, with None) the goal; success is then reaching it within 0.5 m."""
+        self.goal_W = None if xy_W is None else np.asarray(xy_W, dtype=float).reshape(2)
+        self._goal_is_far_end = False
+        if self.goal_W is not None:
+            self._metrics.goal_xy_W = self.goal_W
+
+    def set_robot_state(self, state: RobotState) -> None:
+        """Overwrite the robot state (odometry from hardware in the loop)."""
+        self.robot.state = state
+
+    # -- ground truth for visualisation -------------------------------------
+    @property
+    def scenario_name(self) -> str:
+        return self.scenario.name
+
+    @property
+    def hallway_length_m(self) -> float:
+        return self.hallway.length_m
+
+    @property
+    def hallway_width_m(self) -> float:
+        return self.hallway.width_m
+
+    @property
+    def humans_W(self) -> np.ndarray:
+        """``(N, 2)`` [m] positions of the humans in the hallway (a copy)."""
+        return self.crowd.positions_W[self.crowd.active].copy()
+
+    @property
+    def human_velocities_W(self) -> np.ndarray:
+        """``(N, 2)`` [m/s], rows as ``humans_W``."""
+        return self.crowd.velocities_W[self.crowd.active].copy()
+
+    @property
+    def human_radii_m(self) -> np.ndarray:
+        """``(N,)`` [m], rows as ``humans_W``."""
+        return self.crowd.radii_m[self.crowd.active].copy()
+
+    @property
+    def human_ids(self) -> np.ndarray:
+        """``(N,)`` ids, rows as ``humans_W``."""
+        return self.crowd.ids[self.crowd.active].copy()
+
+    @property
+    def robot_state(self) -> RobotState:
+        return self.robot.state
+
+    def metrics(self) -> dict[str, float | int | bool | str | None]:
+        """Live metrics of the current episode (see ``sim.metrics``) plus its identity."""
+        out: dict[str, float | int | bool | str | None] = {
+            "scenario": self.scenario.name,
+            "seed": self.seed,
+            "human_speed": self.scenario.human_speed_mps,
+            "width_m": self.scenario.width_m,
+            "density": self.scenario.density,
+            "outcome": self.outcome,
+        }
+        out.update(self._metrics.as_dict())
+        return out
+
+    # -- hooks ---------------------------------------------------------------
+    def _observe(self) -> Observation:
+        crowd = self.crowd
+        s = self.robot.state
+        positions = np.where(crowd.active[:, None], crowd.positions_W, np.inf)
+        reading = self.sensors.update(s.x_m, s.y_m, s.theta_rad, positions, crowd.radii_m)
+        seen = reading.seen_humans & crowd.active
+        # Tracks start when a human is first seen (again) and end when unseen.
+        restart = seen & ((self._seen_ids != crowd.ids) | ~np.isfinite(self._seen_since))
+        self._seen_since[restart] = self.time_s
+        self._seen_ids[restart] = crowd.ids[restart]
+        self._seen_since[~seen] = np.inf
+        visible = reading.visible
+        visible.flags.writeable = False
+        return Observation(
+            time_s=self.time_s,
+            robot=s,
+            goal_W=None if self.goal_W is None else self.goal_W.copy(),
+            tracks=self._tracks(np.flatnonzero(seen)),
+            grid=self.hallway.grid,
+            static_occupied=self.hallway.static_occupied,
+            visible=visible,
+            laser_W=reading.laser_W,
+            robot_radius_m=self.profile.radius_m,
+            v_max_mps=self.profile.v_max_mps,
+        )
+
+    def _tracks(self, slots: np.ndarray) -> tuple[HumanTrack, ...]:
+        if len(slots) == 0:
+            return ()
+        crowd = self.crowd
+        k = np.arange(int(round(HISTORY_S / HISTORY_DT_S)), -1, -1)
+        query = self.time_s - k * HISTORY_DT_S
+        order = np.argsort(self._hist_t)
+        t = self._hist_t[order]
+        valid = np.isfinite(t)
+        t = t[valid]
+        xy = self._hist_xy[order][valid][:, slots]
+        ids = self._hist_ids[order][valid][:, slots]
+        # Interpolate the ring buffer at the query times, for all tracked humans at once.
+        hi = np.clip(np.searchsorted(t, query), 1, len(t) - 1) if len(t) > 1 else np.zeros(len(query), dtype=np.int64)
+        lo = np.maximum(hi - 1, 0)
+        span = np.where(t[hi] > t[lo], t[hi] - t[lo], 1.0)
+        w = np.clip((query - t[lo]) / span, 0.0, 1.0)[:, None, None]
+        hist = xy[lo] * (1 - w) + xy[hi] * w  # (K, H, 2)
+        hist[-1] = crowd.positions_W[slots]
+        noise = self.sensor_params.track_noise_std_m
+        tracks = []
+        for j, slot in enumerate(slots):
+            hid = crowd.ids[slot]
+            since = self._seen_since[slot]
+            ok = (query >= since - 1e-9) & (query >= t[0] - 1e-9) & (ids[lo, j] == hid) & (ids[hi, j] == hid)
+            ok[-1] = True
+            first = int(np.flatnonzero(ok)[0]) if not ok.all() else 0
+            # Keep the contiguous newest block only.
+            bad = np.flatnonzero(~ok)
+            if len(bad):
+                first = int(bad[-1]) + 1
+            h = hist[first:, j].copy()
+            pos = crowd.positions_W[slot].copy()
+            if noise > 0:
+                h += self._noise_rng.normal(0.0, noise, h.shape)
+                pos = h[-1].copy()
+            h[-1] = pos
+            h.flags.writeable = False
+            pos.flags.writeable = False
+            vel = crowd.velocities_W[slot].copy()
+            vel.flags.writeable = False
+            tracks.append(
+                HumanTrack(
+                    track_id=int(hid),
+                    position_W=pos,
+                    velocity_W=vel,
+                    history_W=h,
+                    history_dt_s=HISTORY_DT_S,
+                    radius_m=float(crowd.radii_m[slot]),
+                )
+            )
+        return tuple(tracks)
+
+    def _send(self, command: Command) -> None:
+        self.robot.set_command(command)
+
+    def _advance(self, dt_s: float) -> None:
+        if self.done or dt_s <= 0:
+            return
+        steps = max(1, int(np.ceil(dt_s / self.physics_dt_s - 1e-9)))
+        h = dt_s / steps
+        for _ in range(steps):
+            self._physics_step(h)
+            if self.done:
+                break
+
+    def _physics_step(self, dt_s: float) -> None:
+        crowd = self.crowd
+        for i, at, to in self._slow:
+            if self.time_s + dt_s >= at and crowd.ids[i] == i:
+                crowd.desired_speeds_mps[i] = to
+        before = self.robot.state
+        self.robot.step(dt_s)
+        wall_contact = self._keep_robot_inside(before)
+        robot_xy = self.robot.position_W
+        robot_vel = self.robot.velocity_W
+        radius = self.profile.radius_m
+        # Contacts are judged after the robot moved and before the crowd reacts
+        # (the crowd's hard projection would otherwise hide them).
+        self._metrics.update(
+            dt_s,
+            robot_xy,
+            self.robot.state.theta_rad,
+            robot_vel,
+            radius,
+            crowd.ids,
+            crowd.positions_W,
+            crowd.velocities_W,
+            crowd.radii_m,
+            crowd.robot_deviation_W,
+            wall_contact,
+        )
+        crowd.step(dt_s, robot_xy, robot_vel, radius)
+        self.time_s += dt_s
+        self._record_history()
+        self._check_done(robot_xy)
+
+    def _keep_robot_inside(self, before: RobotState) -> bool:
+        """Stop the robot at walls and boxes; returns whether it touched one."""
+        s = self.robot.state
+        r = self.profile.radius_m
+        xy = np.array([[s.x_m, s.y_m]])
+        if bool(self.hallway.is_free(xy, r - 1e-3)[0]):
+            return False
+        limit = self.hallway.half_width_m - r
+        y = float(np.clip(s.y_m, -limit, limit))
+        x = s.x_m
+        if not bool(self.hallway.is_free(np.array([[x, y]]), r - 1e-3)[0]):
+            x, y = before.x_m, before.y_m
+        self.robot.state = RobotState(x, y, s.theta_rad, 0.0, s.omega_radps)
+        return True
+
+    def _record_history(self) -> None:
+        if self.time_s - self._last_record_s < _RECORD_EVERY_S - 1e-9:
+            return
+        i = self._hist_head
+        self._hist_t[i] = self.time_s
+        self._hist_xy[i] = self.crowd.positions_W
+        self._hist_ids[i] = self.crowd.ids
+        self._hist_head = (i + 1) % len(self._hist_t)
+        self._last_record_s = self.time_s
+
+    def _check_done(self, robot_xy: np.ndarray) -> None:
+        m = self._metrics
+        if self.stop_on_collision and (m.collisions_human or m.collisions_wall):
+            self.done, self.outcome = True, "collision"
+            return
+        if self.goal_W is not None:
+            if self._goal_is_far_end:
+                reached = robot_xy[0] >= self.goal_W[0] - GOAL_TOLERANCE_M
+            else:
+                reached = float(np.hypot(*(robot_xy - self.goal_W))) <= GOAL_TOLERANCE_M
+            if reached:
+                m.mark_success()
+                self.done, self.outcome = True, "success"
+                return
+        if self.time_s >= self.scenario.max_time_s - 1e-9:
+            self.done, self.outcome = True, "timeout"

@@ -1,0 +1,317 @@
+"""A vectorised social-force crowd walking a hallway both ways.
+
+Each human ``i`` follows Helbing & Molnár, "Social force model for pedestrian
+dynamics" (Phys. Rev. E 51, 1995):
+
+    dv_i/dt = (v0_i e_i - v_i) / tau                              (driving)
+            + sum_j w(phi_ij) A exp((r_i + r_j - d_ij) / B) n_ij    (other agents, incl. the robot)
+            + sum_walls A_w exp(-(c_iw) / B_w) n_iw                  (walls and boxes)
+
+with the anisotropic field-of-view weight ``w(phi) = lam + (1 - lam)(1 + cos phi)/2``
+(``phi`` is the angle between i's heading and the direction to j), so people
+react more to what is ahead of them than to what is behind. The desired
+direction ``e_i`` points to the human's exit end and is tilted towards a lane
+centre ``lane_y_i``: in two-way traffic that is the right-hand half of the
+hallway, which is what makes lanes form. The robot enters the sum like any
+other agent, so a robot that cuts someone off makes them steer.
+
+After integrating, a hard projection separates overlapping bodies and keeps
+everyone inside the walls, so nobody walks through anyone or anything even
+when forces are not strong enough on their own.
+
+Counterfactual bookkeeping for the human-path-change metric: ``robot_deviation_W``
+integrates the robot's own term with the same relaxation as the driving term,
+``d(dv)/dt = a_robot - dv / tau``: to first order, the difference between a
+human's velocity and the velocity they would have had without the robot.
+
+Humans that reach their exit end are removed and re-enter at their entry end
+(same direction and speed, new id) once there is room, which holds the density.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.world import Hallway
+
+
+@dataclass(frozen=True)
+class CrowdParams:
+    """Social-force parameters (units per unit mass).
+
+    Attributes:
+        tau_s: relaxation time of the driving term [s].
+        agent_strength_mps2: A, agent repulsion at contact [m/s^2].
+        agent_range_m: B, agent repulsion decay length [m].
+        fov_lambda: lam in [0, 1], weight of what is straight behind.
+        wall_strength_mps2: A_w, wall repulsion at contact [m/s^2].
+        wall_range_m: B_w, wall repulsion decay length [m].
+        lane_gain_per_m: lateral tilt of the desired direction per metre off the lane centre.
+        max_speed_factor: speed cap as a multiple of the desired speed.
+        min_speed_cap_mps: speed cap floor, so standing people can step aside [m/s].
+        projection_iterations: passes of the overlap projection per step.
+        spawn_clearance_m: free gap needed around a re-entering human [m].
+    """
+
+    tau_s: float = 0.5
+    agent_strength_mps2: float = 2.1
+    agent_range_m: float = 0.3
+    fov_lambda: float = 0.35
+    wall_strength_mps2: float = 5.0
+    wall_range_m: float = 0.15
+    lane_gain_per_m: float = 0.8
+    max_speed_factor: float = 1.3
+    min_speed_cap_mps: float = 0.5
+    projection_iterations: int = 2
+    spawn_clearance_m: float = 0.4
+
+    def __post_init__(self) -> None:
+        if not self.tau_s > 0:
+            raise ValueError(f"tau_s must be > 0, got {self.tau_s}")
+        if not 0.0 <= self.fov_lambda <= 1.0:
+            raise ValueError(f"fov_lambda must be in [0, 1], got {self.fov_lambda}")
+        if self.agent_range_m <= 0 or self.wall_range_m <= 0:
+            raise ValueError("agent_range_m and wall_range_m must be > 0")
+
+
+#: x where inactive (waiting to re-enter) humans are parked, far from everything [m].
+_PARKED_X_M = -1.0e4
+
+
+class Crowd:
+    """Humans as flat arrays; ``step`` advances all of them at once.
+
+    Args:
+        hallway: the world they walk in.
+        positions_W: ``(N, 2)`` [m] initial positions.
+        directions: ``(N,)`` +1 (walking to +x) or -1.
+        desired_speeds_mps: ``(N,)`` [m/s], >= 0.
+        lane_y_m: ``(N,)`` [m] lane centre each human drifts to.
+        radii_m: ``(N,)`` [m] body radii.
+        rng: generator for re-entry positions.
+        params: social-force parameters.
+        respawn: re-enter humans at their entry end when they leave.
+    """
+
+    def __init__(
+        self,
+        hallway: Hallway,
+        positions_W: np.ndarray,
+        directions: np.ndarray,
+        desired_speeds_mps: np.ndarray,
+        lane_y_m: np.ndarray,
+        radii_m: np.ndarray,
+        rng: np.random.Generator,
+        params: CrowdParams | None = None,
+        respawn: bool = True,
+    ) -> None:
+        self.hallway = hallway
+        self.params = params or CrowdParams()
+        self.rng = rng
+        self.respawn = respawn
+        n = len(positions_W)
+        self.positions_W = np.array(positions_W, dtype=float).reshape(n, 2)
+        self.directions = np.asarray(directions, dtype=float).reshape(n).copy()
+        self.desired_speeds_mps = np.asarray(desired_speeds_mps, dtype=float).reshape(n).copy()
+        if np.any(self.desired_speeds_mps < 0):
+            raise ValueError("desired speeds must be >= 0")
+        self.lane_y_m = np.asarray(lane_y_m, dtype=float).reshape(n).copy()
+        self.radii_m = np.asarray(radii_m, dtype=float).reshape(n).copy()
+        self.velocities_W = np.zeros((n, 2))
+        self.velocities_W[:, 0] = self.directions * self.desired_speeds_mps
+        self.ids = np.arange(n, dtype=np.int64)
+        self._next_id = n
+        self.active = np.ones(n, dtype=bool)
+        self.robot_accel_W = np.zeros((n, 2))
+        self.robot_deviation_W = np.zeros((n, 2))
+        self.total_accel_W = np.zeros((n, 2))
+
+    @property
+    def size(self) -> int:
+        """Number of human slots (active or waiting to re-enter)."""
+        return len(self.ids)
+
+    def desired_directions(self) -> np.ndarray:
+        """Unit desired directions ``(N, 2)``: towards the exit, tilted to the lane centre."""
+        p = self.params
+        e = np.empty_like(self.positions_W)
+        e[:, 0] = self.directions
+        e[:, 1] = p.lane_gain_per_m * (self.lane_y_m - self.positions_W[:, 1])
+        e /= np.sqrt(e[:, 0] ** 2 + e[:, 1] ** 2)[:, None]
+        return e
+
+    def step(
+        self,
+        dt_s: float,
+        robot_xy_W: np.ndarray | None = None,
+        robot_velocity_W: np.ndarray | None = None,
+        robot_radius_m: float = 0.3,
+    ) -> None:
+        """Advance every active human by ``dt_s`` [s], reacting to the robot if given."""
+        p = self.params
+        n = self.size
+        pos = self.positions_W
+        vel = self.velocities_W
+        act = self.active
+        e = self.desired_directions()
+        accel = (self.desired_speeds_mps[:, None] * e - vel) / p.tau_s
+
+        # Others: humans plus (optionally) the robot as the last column.
+        if robot_xy_W is not None:
+            ox = np.append(pos[:, 0], robot_xy_W[0])
+            oy = np.append(pos[:, 1], robot_xy_W[1])
+            orad = np.append(self.radii_m, robot_radius_m)
+            oact = np.append(act, True)
+        else:
+            ox, oy, orad, oact = pos[:, 0], pos[:, 1], self.radii_m, act
+        dx = pos[:, 0:1] - ox[None, :]
+        dy = pos[:, 1:2] - oy[None, :]
+        dist = np.sqrt(dx * dx + dy * dy)
+        np.fill_diagonal(dist[:, :n], np.inf)
+        dist = np.maximum(dist, 1e-6)
+        nx = dx / dist
+        ny = dy / dist
+        mag = p.agent_strength_mps2 * np.exp(
+            (self.radii_m[:, None] + orad[None, :] - dist) / p.agent_range_m
+        )
+        # Heading for the field of view: velocity when moving, else desired direction.
+        speed = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
+        moving = speed > 0.1
+        safe_speed = np.where(moving, speed, 1.0)
+        hx = np.where(moving, vel[:, 0] / safe_speed, e[:, 0])
+        hy = np.where(moving, vel[:, 1] / safe_speed, e[:, 1])
+        cos_phi = -(nx * hx[:, None] + ny * hy[:, None])
+        mag *= (p.fov_lambda + (1.0 - p.fov_lambda) * 0.5 * (1.0 + cos_phi)) * oact[None, :]
+        fx = mag * nx
+        fy = mag * ny
+        accel[:, 0] += fx.sum(axis=1)
+        accel[:, 1] += fy.sum(axis=1)
+        if robot_xy_W is not None:
+            self.robot_accel_W[:, 0] = fx[:, -1]
+            self.robot_accel_W[:, 1] = fy[:, -1]
+        else:
+            self.robot_accel_W[:] = 0.0
+
+        # Walls (two lines) and boxes.
+        h = self.hallway.half_width_m
+        c_top = h - pos[:, 1] - self.radii_m
+        c_bot = pos[:, 1] + h - self.radii_m
+        accel[:, 1] += p.wall_strength_mps2 * (
+            np.exp(-np.maximum(c_bot, 0.0) / p.wall_range_m)
+            - np.exp(-np.maximum(c_top, 0.0) / p.wall_range_m)
+        )
+        if len(self.hallway.boxes):
+            accel += self._box_accel()
+
+        accel[~act] = 0.0
+        self.total_accel_W = accel
+        self.robot_deviation_W += (self.robot_accel_W - self.robot_deviation_W / p.tau_s) * dt_s
+        self.robot_deviation_W[~act] = 0.0
+
+        vel += accel * dt_s
+        cap = np.maximum(self.desired_speeds_mps * p.max_speed_factor, p.min_speed_cap_mps)
+        speed = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
+        over = speed > cap
+        vel[over] *= (cap[over] / speed[over])[:, None]
+        vel[~act] = 0.0
+        pos += vel * dt_s
+        self._project(robot_xy_W, robot_radius_m)
+        if self.respawn:
+            self._cycle_ends(robot_xy_W, robot_radius_m)
+
+    def _box_accel(self) -> np.ndarray:
+        p = self.params
+        near = self.hallway.nearest_box_points(self.positions_W)  # (N, B, 2)
+        d = self.positions_W[:, None, :] - near
+        dist = np.maximum(np.linalg.norm(d, axis=-1), 1e-6)
+        clearance = np.maximum(dist - self.radii_m[:, None], 0.0)
+        mag = p.wall_strength_mps2 * np.exp(-clearance / p.wall_range_m)
+        result: np.ndarray = (mag[..., None] * d / dist[..., None]).sum(axis=1)
+        return result
+
+    def _project(self, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
+        """Separate overlapping bodies and clamp inside walls (hard constraints)."""
+        pos = self.positions_W
+        act = self.active
+        r = self.radii_m
+        h = self.hallway.half_width_m
+        for _ in range(self.params.projection_iterations):
+            dx = pos[:, 0:1] - pos[None, :, 0]
+            dy = pos[:, 1:2] - pos[None, :, 1]
+            dist = np.sqrt(dx * dx + dy * dy)
+            np.fill_diagonal(dist, np.inf)
+            overlap = (r[:, None] + r[None, :]) - dist
+            overlap *= act[:, None] & act[None, :]
+            if np.any(overlap > 0):
+                push = np.where(overlap > 0, 0.5 * overlap / np.maximum(dist, 1e-9), 0.0)
+                pos[:, 0] += (push * dx).sum(axis=1)
+                pos[:, 1] += (push * dy).sum(axis=1)
+            if robot_xy_W is not None:
+                rx = pos[:, 0] - robot_xy_W[0]
+                ry = pos[:, 1] - robot_xy_W[1]
+                rd = np.maximum(np.sqrt(rx * rx + ry * ry), 1e-9)
+                ov = np.where(act, r + robot_radius_m - rd, 0.0)
+                hit = ov > 0
+                if np.any(hit):
+                    pos[hit, 0] += ov[hit] * rx[hit] / rd[hit]
+                    pos[hit, 1] += ov[hit] * ry[hit] / rd[hit]
+            if len(self.hallway.boxes):
+                self._push_out_of_boxes()
+            np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
+
+    def _push_out_of_boxes(self) -> None:
+        pos = self.positions_W
+        near = self.hallway.nearest_box_points(pos)
+        d = pos[:, None, :] - near
+        dist = np.linalg.norm(d, axis=-1)
+        for b in range(near.shape[1]):
+            inside = dist[:, b] < 1e-9
+            ov = self.radii_m - dist[:, b]
+            hit = (ov > 0) & ~inside & self.active
+            pos[hit] += (ov[hit] / dist[hit, b])[:, None] * d[hit, b]
+            if np.any(inside & self.active):
+                x_min, y_min, x_max, y_max = self.hallway.boxes[b]
+                for i in np.flatnonzero(inside & self.active):
+                    # Centre inside the box: leave through the nearest side.
+                    gaps = [pos[i, 1] - y_min, y_max - pos[i, 1]]
+                    pos[i, 1] = y_min - self.radii_m[i] if gaps[0] < gaps[1] else y_max + self.radii_m[i]
+
+    def _cycle_ends(self, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
+        """Remove humans past their exit end; re-enter waiting ones when there is room."""
+        pos = self.positions_W
+        length = self.hallway.length_m
+        gone = self.active & (
+            ((self.directions > 0) & (pos[:, 0] > length)) | ((self.directions < 0) & (pos[:, 0] < 0.0))
+        )
+        if np.any(gone):
+            self.active[gone] = False
+            pos[gone, 0] = _PARKED_X_M
+            pos[gone, 1] = 0.0
+            self.velocities_W[gone] = 0.0
+            self.robot_deviation_W[gone] = 0.0
+        waiting = np.flatnonzero(~self.active)
+        for i in waiting:
+            self._try_enter(int(i), robot_xy_W, robot_radius_m)
+
+    def _try_enter(self, i: int, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
+        h = self.hallway.half_width_m
+        r = self.radii_m[i]
+        x = self.radii_m[i] if self.directions[i] > 0 else self.hallway.length_m - r
+        spread = max(h - r, 0.0)
+        y = float(np.clip(self.lane_y_m[i] + self.rng.uniform(-0.3, 0.3), -spread, spread))
+        gap = self.params.spawn_clearance_m
+        others = self.active.copy()
+        d = np.hypot(self.positions_W[others, 0] - x, self.positions_W[others, 1] - y)
+        if np.any(d < self.radii_m[others] + r + gap):
+            return
+        if robot_xy_W is not None and np.hypot(robot_xy_W[0] - x, robot_xy_W[1] - y) < robot_radius_m + r + gap:
+            return
+        if not self.hallway.is_free(np.array([[x, y]]), r)[0]:
+            return
+        self.positions_W[i] = (x, y)
+        self.velocities_W[i] = (self.directions[i] * self.desired_speeds_mps[i], 0.0)
+        self.active[i] = True
+        self.ids[i] = self._next_id
+        self._next_id += 1

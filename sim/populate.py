@@ -1,0 +1,109 @@
+"""Turn a scenario description into a crowd: placed humans plus a seeded random crowd.
+
+Random humans are drawn uniformly along the hallway near their lane centre
+(keep-right lanes for two-way traffic, Helbing & Molnár 1995's lane formation
+then holds them there; fixed lanes for the laned trial) and rejected when they
+would overlap anyone, the walls, a box or the robot's start.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.crowd import Crowd, CrowdParams
+from sim.robot import PROFILES
+from sim.scenarios import HUMAN_RADIUS_M, Scenario, ScenarioError
+from sim.world import Hallway
+
+#: Free gap kept between drawn humans [m].
+_PLACEMENT_GAP_M = 0.2
+#: Free radius kept around the robot's start [m].
+_ROBOT_KEEP_OUT_M = 1.2
+_MAX_TRIES_PER_HUMAN = 200
+
+
+def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) -> Crowd:
+    """Place the scenario's humans and draw its random crowd.
+
+    Raises:
+        ScenarioError: naming ``density`` (or ``humans``) when the crowd does not fit.
+    """
+    xs: list[float] = []
+    ys: list[float] = []
+    dirs: list[float] = []
+    speeds: list[float] = []
+    lanes: list[float] = []
+    for h in scenario.placed:
+        xs.append(h.x_m)
+        ys.append(h.y_m)
+        dirs.append(h.direction)
+        speeds.append(h.speed_mps)
+        lanes.append(h.lane_y_m)
+    r = HUMAN_RADIUS_M
+    half = hallway.half_width_m
+    spread = max(half - r - 0.02, 0.0)
+    robot_xy = np.array(scenario.robot_start[:2])
+    robot_r = PROFILES[scenario.profile].radius_m
+    leads = [h.x_m for h in scenario.placed if h.role == "lead"]
+    lead_x = leads[0] if leads else float(robot_xy[0])
+    for k in range(scenario.crowd_humans):
+        if scenario.lanes_y_m:
+            lane_idx = int(rng.integers(len(scenario.lanes_y_m)))
+            lane = scenario.lanes_y_m[lane_idx]
+            direction = 1.0
+            speed = scenario.human_speed_mps * scenario.lane_speed_factors[lane_idx]
+        else:
+            direction = 1.0 if k % 2 == 0 else -1.0
+            lane = float(np.clip(-direction * 0.25 * hallway.width_m, -spread, spread))
+            speed = scenario.human_speed_mps
+        for _ in range(_MAX_TRIES_PER_HUMAN):
+            x = float(rng.uniform(r, hallway.length_m - r))
+            y = float(np.clip(lane + rng.normal(0.0, 0.25), -spread, spread))
+            if _fits(x, y, xs, ys, robot_xy, robot_r, hallway, lead_x):
+                break
+        else:
+            which = "density" if scenario.crowd_humans == round(scenario.density * scenario.length_m / 10) else "humans"
+            raise ScenarioError(
+                f"{which} too high: could not place {scenario.crowd_humans} humans in a "
+                f"{hallway.length_m:g} m x {hallway.width_m:g} m hallway"
+            )
+        xs.append(x)
+        ys.append(y)
+        dirs.append(direction)
+        speeds.append(speed)
+        lanes.append(lane)
+    n = len(xs)
+    params = CrowdParams(lane_gain_per_m=scenario.lane_gain_per_m)
+    return Crowd(
+        hallway,
+        positions_W=np.column_stack([xs, ys]) if n else np.zeros((0, 2)),
+        directions=np.array(dirs),
+        desired_speeds_mps=np.array(speeds),
+        lane_y_m=np.array(lanes),
+        radii_m=np.full(n, r),
+        rng=rng,
+        params=params,
+    )
+
+
+def _fits(
+    x: float,
+    y: float,
+    xs: list[float],
+    ys: list[float],
+    robot_xy: np.ndarray,
+    robot_r: float,
+    hallway: Hallway,
+    lead_x: float,
+) -> bool:
+    r = HUMAN_RADIUS_M
+    if xs:
+        d = np.hypot(np.asarray(xs) - x, np.asarray(ys) - y)
+        if np.any(d < 2 * r + _PLACEMENT_GAP_M):
+            return False
+    if np.hypot(robot_xy[0] - x, robot_xy[1] - y) < max(_ROBOT_KEEP_OUT_M, robot_r + r + _PLACEMENT_GAP_M):
+        return False
+    # Keep the lane between the robot and the walker ahead of it clear.
+    if robot_xy[0] <= x <= lead_x + 0.6 and abs(y - robot_xy[1]) < 0.8:
+        return False
+    return bool(hallway.is_free(np.array([[x, y]]), r)[0])

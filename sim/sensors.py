@@ -1,0 +1,237 @@
+"""Ray-cast sensors: a 360° lidar and two depth-camera fans, occluded by walls and bodies.
+
+The robot of Sharma & How ("Look Before You Leap", §V) carries a 2D laser
+scanner and a forward- and a backward-facing depth camera. Here each sensor is
+a fan of rays cast against the hallway walls, the static boxes and every human
+disc (vectorised ray-line, ray-box slab and ray-circle intersection); the first
+hit ends a ray. From the ray ranges follow:
+
+- the lidar hit points (walls and bodies), optionally with range noise;
+- which humans are seen (some ray's first hit is their body);
+- the visibility grid Y(t): a cell is seen when its centre lies, for some
+  sensor, inside the fan and no farther than the range of the ray through it
+  (plus half a cell, so the cell a ray ends in counts as seen). Cells behind a
+  human's body, beyond a wall or out of range stay unseen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.world import Hallway
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Sensor geometry and noise.
+
+    Attributes:
+        lidar_rays: rays of the 360° lidar.
+        lidar_range_m: lidar maximum range [m].
+        camera_rays: rays per depth-camera fan.
+        camera_fov_rad: horizontal field of view of each camera [rad].
+        camera_range_m: camera maximum range [m].
+        camera_offset_m: cameras sit this far ahead of / behind the robot centre [m].
+        range_noise_std_m: Gaussian noise on reported lidar ranges [m] (0: none).
+        track_noise_std_m: Gaussian noise on reported track positions [m] (0: none).
+    """
+
+    lidar_rays: int = 1440
+    lidar_range_m: float = 8.0
+    camera_rays: int = 256
+    camera_fov_rad: float = float(np.deg2rad(87.0))
+    camera_range_m: float = 12.0
+    camera_offset_m: float = 0.2
+    range_noise_std_m: float = 0.0
+    track_noise_std_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.lidar_rays < 8 or self.camera_rays < 2:
+            raise ValueError("lidar_rays must be >= 8 and camera_rays >= 2")
+        if not (self.lidar_range_m > 0 and self.camera_range_m > 0):
+            raise ValueError("sensor ranges must be > 0")
+        if not 0 < self.camera_fov_rad < 2 * np.pi:
+            raise ValueError(f"camera_fov_rad must be in (0, 2 pi), got {self.camera_fov_rad}")
+        if self.range_noise_std_m < 0 or self.track_noise_std_m < 0:
+            raise ValueError("noise standard deviations must be >= 0")
+
+
+@dataclass(frozen=True)
+class SensorReading:
+    """One sensor update.
+
+    Attributes:
+        lidar_ranges_m: ``(L,)`` [m] lidar ranges (max range where nothing was hit).
+        laser_W: ``(K, 2)`` [m] lidar hit points (rays that hit something in range).
+        seen_humans: ``(H,)`` bool, humans some ray hit first.
+        visible: ``(rows, cols)`` bool visibility grid on the hallway grid.
+    """
+
+    lidar_ranges_m: np.ndarray
+    laser_W: np.ndarray
+    seen_humans: np.ndarray
+    visible: np.ndarray
+
+
+def cast_rays(
+    origins_W: np.ndarray,
+    angles_rad: np.ndarray,
+    max_range_m: float,
+    hallway: Hallway,
+    humans_W: np.ndarray,
+    radii_m: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """First hit along each ray.
+
+    Args:
+        origins_W: ``(R, 2)`` or ``(2,)`` [m] ray origins.
+        angles_rad: ``(R,)`` world-frame ray directions [rad].
+        max_range_m: range where rays end without a hit [m].
+        hallway: walls and boxes.
+        humans_W: ``(H, 2)`` [m] body centres.
+        radii_m: ``(H,)`` [m] body radii.
+
+    Returns:
+        ``ranges (R,)`` [m] and ``hit_human (R,)`` int: index of the human hit first, or -1.
+    """
+    c = np.cos(angles_rad)
+    s = np.sin(angles_rad)
+    o = np.broadcast_to(np.asarray(origins_W, dtype=float), (len(angles_rad), 2))
+    ox, oy = o[:, 0], o[:, 1]
+    h = hallway.half_width_m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_wall = np.where(s > 0, (h - oy) / s, np.where(s < 0, (-h - oy) / s, np.inf))
+    ranges = np.minimum(np.where(t_wall >= 0, t_wall, 0.0), max_range_m)
+    if len(hallway.boxes):
+        ranges = np.minimum(ranges, _ray_boxes(ox, oy, c, s, hallway.boxes))
+    hit = np.full(len(angles_rad), -1, dtype=np.int64)
+    if len(humans_W):
+        rx = humans_W[None, :, 0] - ox[:, None]
+        ry = humans_W[None, :, 1] - oy[:, None]
+        b = rx * c[:, None] + ry * s[:, None]
+        disc = b * b - (rx * rx + ry * ry) + (radii_m * radii_m)[None, :]
+        ok = disc >= 0
+        t = np.where(ok, b - np.sqrt(np.where(ok, disc, 0.0)), np.inf)
+        t = np.where(t >= 0, t, np.where(ok & (b >= 0), 0.0, np.inf))
+        nearest = np.argmin(t, axis=1)
+        t_h = t[np.arange(len(t)), nearest]
+        closer = t_h < ranges
+        ranges = np.where(closer, t_h, ranges)
+        hit[closer] = nearest[closer]
+    return ranges, hit
+
+
+def _ray_boxes(ox: np.ndarray, oy: np.ndarray, c: np.ndarray, s: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Slab-method distance from each ray to the nearest box, ``(R,)`` (inf when missed)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_c = np.where(np.abs(c) > 1e-12, 1.0 / c, np.inf)[:, None]
+        inv_s = np.where(np.abs(s) > 1e-12, 1.0 / s, np.inf)[:, None]
+        tx1 = (boxes[None, :, 0] - ox[:, None]) * inv_c
+        tx2 = (boxes[None, :, 2] - ox[:, None]) * inv_c
+        ty1 = (boxes[None, :, 1] - oy[:, None]) * inv_s
+        ty2 = (boxes[None, :, 3] - oy[:, None]) * inv_s
+    t_near = np.maximum(np.fmin(tx1, tx2), np.fmin(ty1, ty2))
+    t_far = np.minimum(np.fmax(tx1, tx2), np.fmax(ty1, ty2))
+    hit = (t_far >= np.maximum(t_near, 0.0)) & np.isfinite(t_near)
+    t = np.where(hit, np.maximum(t_near, 0.0), np.inf)
+    result: np.ndarray = t.min(axis=1)
+    return result
+
+
+class SensorSuite:
+    """The lidar and both cameras of one robot on one hallway.
+
+    Args:
+        hallway: walls, boxes and the grid the visibility map lives on.
+        params: sensor geometry and noise.
+        rng: generator for the noise.
+    """
+
+    def __init__(self, hallway: Hallway, params: SensorParams | None = None, rng: np.random.Generator | None = None) -> None:
+        self.hallway = hallway
+        self.params = params or SensorParams()
+        self.rng = rng or np.random.default_rng(0)
+        p = self.params
+        self._lidar_rel = np.arange(p.lidar_rays) * (2 * np.pi / p.lidar_rays)
+        self._cam_rel = np.linspace(-0.5 * p.camera_fov_rad, 0.5 * p.camera_fov_rad, p.camera_rays)
+        xs, ys = hallway.grid.cell_centres()
+        self._xs = xs
+        self._ys = ys
+        self._reach_m = max(p.lidar_range_m, p.camera_range_m + p.camera_offset_m)
+
+    def update(self, x_m: float, y_m: float, theta_rad: float, humans_W: np.ndarray, radii_m: np.ndarray) -> SensorReading:
+        """Cast every ray from the robot pose and build the visibility grid."""
+        p = self.params
+        grid = self.hallway.grid
+        robot = np.array([x_m, y_m])
+        # Only bodies that any ray can reach matter.
+        near = np.flatnonzero(
+            np.abs(humans_W[:, 0] - x_m) < self._reach_m + radii_m
+        ) if len(humans_W) else np.zeros(0, dtype=np.int64)
+        hx, hr = humans_W[near], radii_m[near]
+
+        heading = np.array([np.cos(theta_rad), np.sin(theta_rad)])
+        cam_front = robot + p.camera_offset_m * heading
+        cam_back = robot - p.camera_offset_m * heading
+        lidar_ang = theta_rad + self._lidar_rel
+        front_ang = theta_rad + self._cam_rel
+        back_ang = theta_rad + np.pi + self._cam_rel
+        r_lidar, h_lidar = cast_rays(robot, lidar_ang, p.lidar_range_m, self.hallway, hx, hr)
+        origins = np.concatenate([np.broadcast_to(cam_front, (p.camera_rays, 2)), np.broadcast_to(cam_back, (p.camera_rays, 2))])
+        r_cam, h_cam = cast_rays(origins, np.concatenate([front_ang, back_ang]), p.camera_range_m, self.hallway, hx, hr)
+
+        seen = np.zeros(len(humans_W), dtype=bool)
+        hits = np.concatenate([h_lidar, h_cam])
+        seen[near[np.unique(hits[hits >= 0])]] = True
+
+        ranges = r_lidar
+        if p.range_noise_std_m > 0:
+            ranges = np.maximum(ranges + self.rng.normal(0.0, p.range_noise_std_m, ranges.shape), 0.0)
+        hit_mask = r_lidar < p.lidar_range_m - 1e-9
+        laser = robot + ranges[hit_mask, None] * np.stack([np.cos(lidar_ang[hit_mask]), np.sin(lidar_ang[hit_mask])], axis=1)
+
+        visible = np.zeros((grid.rows, grid.cols), dtype=bool)
+        c0 = max(int((x_m - self._reach_m - grid.origin_x_m) / grid.resolution_m), 0)
+        c1 = min(int((x_m + self._reach_m - grid.origin_x_m) / grid.resolution_m) + 1, grid.cols)
+        if c1 > c0:
+            visible[:, c0:c1] = self._visible_window(
+                robot, theta_rad, cam_front, cam_back, r_lidar, r_cam, self._xs[c0:c1]
+            )
+        return SensorReading(lidar_ranges_m=ranges, laser_W=laser, seen_humans=seen, visible=visible)
+
+    def _visible_window(
+        self,
+        robot: np.ndarray,
+        theta_rad: float,
+        cam_front: np.ndarray,
+        cam_back: np.ndarray,
+        r_lidar: np.ndarray,
+        r_cam: np.ndarray,
+        xs: np.ndarray,
+    ) -> np.ndarray:
+        """Visibility of the cells with centres ``xs x self._ys`` (rows, len(xs))."""
+        p = self.params
+        half_cell = 0.5 * self.hallway.grid.resolution_m
+        dx = (xs - robot[0]).astype(np.float32)[None, :]
+        dy = (self._ys - robot[1]).astype(np.float32)[:, None]
+        dist = np.sqrt(dx * dx + dy * dy)
+        step = 2 * np.pi / p.lidar_rays
+        rel = np.arctan2(dy, dx) - np.float32(theta_rad)
+        idx = np.rint(rel / np.float32(step)).astype(np.int64) % p.lidar_rays
+        visible = dist <= r_lidar.astype(np.float32)[idx] + half_cell
+        n = p.camera_rays
+        cam_step = p.camera_fov_rad / (n - 1)
+        for k, cam in enumerate((cam_front, cam_back)):
+            cx = dx - np.float32(cam[0] - robot[0])
+            cy = dy - np.float32(cam[1] - robot[1])
+            cdist = np.sqrt(cx * cx + cy * cy)
+            facing = theta_rad + (np.pi if k else 0.0)
+            crel = np.arctan2(cy, cx) - np.float32(facing)
+            crel = (crel + np.float32(np.pi)) % np.float32(2 * np.pi) - np.float32(np.pi)
+            cidx = np.rint((crel + np.float32(0.5 * p.camera_fov_rad)) / np.float32(cam_step)).astype(np.int64)
+            in_fov = (cidx >= 0) & (cidx < n)
+            cr = r_cam[k * n:(k + 1) * n].astype(np.float32)
+            visible |= in_fov & (cdist <= cr[np.clip(cidx, 0, n - 1)] + half_cell)
+        return visible
