@@ -1,0 +1,123 @@
+"""Validated, frozen parameters of the peek-and-pass planner.
+
+One pydantic model holds every tunable of the planner of Sharma & How, "Look
+Before You Leap: Socially Acceptable High-Speed Ground Robot Navigation in
+Crowded Hallways": the cost weights ``c1, c2, c3`` of
+``J = c1 ||x(t_f) - x_g||^2 + c2 p_coll + c3 rho``, the risk parameters
+``alpha_peek, eps_peek`` of ``rho = max(0, CVaR_alpha_peek(Psi) - eps_peek)``
+(CVaR as in Rockafellar & Uryasev 2000; Majumdar & Pavone 2020 for risk in
+robotics), the hypothetical-human model, the motion-primitive set, the robot
+limits and the predictor. Operators change some of them live (the dashboard
+PATCHes them between ticks), so the model refuses anything that is not finite
+or out of range with an error that names the field.
+
+How the defaults were chosen is written down in docs/PLANNER.md.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class PlannerParams(BaseModel):
+    """Every parameter of the peek-and-pass planner (SI units).
+
+    Attributes are grouped as: cost weights and risk, hypothetical humans
+    (Psi), horizon and primitives, robot limits, prediction, mapping.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    # -- cost weights and risk ------------------------------------------------
+    c1: float = Field(default=1.0, ge=0.0, description="weight of the squared distance to the (local) goal [1/m^2]")
+    c2: float = Field(default=60.0, ge=0.0, description="weight of the collision probability p_coll")
+    c3: float = Field(default=60.0, ge=0.0, description="weight of the unseen-human risk rho")
+    alpha_coll: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over a human's predicted samples")
+    alpha_peek: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over the hypothetical humans Psi")
+    eps_peek: float = Field(default=0.02, ge=0.0, description="tolerated unseen-human risk before rho counts")
+    local_goal_m: float = Field(
+        default=12.0, gt=0.0, description="the goal is pulled to at most this distance from the robot [m]"
+    )
+
+    # -- hypothetical humans (Psi) --------------------------------------------
+    psi_samples: int = Field(default=256, ge=1, le=8192, description="hypothetical humans sampled per tick")
+    human_top_speed_mps: float = Field(default=1.5, gt=0.0, le=10.0, description="top speed of a hypothetical human [m/s]")
+    psi_min_speed_fraction: float = Field(
+        default=0.3, ge=0.0, le=1.0, description="hypothetical speeds are uniform in [fraction, 1] x top speed"
+    )
+    psi_spread_rad: float = Field(
+        default=1.0, ge=0.0, le=1.5707963267948966, description="half-angle of hypothetical headings about the inward normal [rad]"
+    )
+    psi_time_constant_s: float = Field(
+        default=1.0, gt=0.0, description="a conflict at time t weighs exp(-t / this): later ones leave time to react [s]"
+    )
+    human_radius_m: float = Field(default=0.25, gt=0.0, le=1.0, description="body radius of a hypothetical human [m]")
+
+    # -- horizon and motion primitives ---------------------------------------
+    horizon_s: float = Field(default=3.0, gt=0.0, le=10.0, description="planning horizon [s]")
+    dt_s: float = Field(default=0.1, gt=0.0, le=1.0, description="rollout and prediction step [s]")
+    primitive_duration_s: float = Field(default=1.0, gt=0.0, description="how long one (v, omega) target is held [s]")
+    first_speed_levels: int = Field(default=5, ge=2, le=20, description="speed targets of the first primitive, 0..v_max")
+    first_turn_levels: int = Field(default=7, ge=1, le=31, description="turn-rate targets of the first primitive (odd: includes 0)")
+    branch_speed_levels: int = Field(default=3, ge=1, le=9, description="speed changes of each later primitive")
+    branch_turn_levels: int = Field(default=5, ge=1, le=15, description="turn-rate targets of each later primitive")
+
+    # -- robot limits ---------------------------------------------------------
+    v_max_mps: float | None = Field(
+        default=None, gt=0.0, description="top speed; None uses the observation's profile (the lower of the two wins)"
+    )
+    a_max_mps2: float = Field(default=2.0, gt=0.0, description="acceleration limit [m/s^2]")
+    a_brake_mps2: float = Field(default=3.0, gt=0.0, description="braking limit [m/s^2]")
+    omega_max_radps: float = Field(default=1.2, gt=0.0, description="turn-rate limit [rad/s]")
+    omega_acc_max_radps2: float = Field(default=4.0, gt=0.0, description="turn-rate acceleration limit [rad/s^2]")
+
+    # -- prediction -----------------------------------------------------------
+    predictor: Literal["cv", "sgan"] = Field(default="cv", description="human predictor")
+    prediction_samples: int = Field(default=20, ge=1, le=256, description="samples per tracked human")
+    personal_space_m: float = Field(
+        default=0.5, ge=0.0, le=3.0, description="soft band around a human body where the collision loss decays to 0 [m]"
+    )
+
+    # -- mapping ---------------------------------------------------------------
+    costmap_resolution_m: float = Field(default=0.05, gt=0.005, le=0.5, description="local costmap cell size [m]")
+    inflation_m: float = Field(default=0.4, ge=0.0, le=3.0, description="width of the decaying band around obstacles [m]")
+    inflation_peak: float = Field(default=0.5, ge=0.0, le=1.0, description="band cost right next to the lethal zone")
+    seed: int = Field(default=0, ge=0, description="base seed of the per-tick sampling")
+
+    @model_validator(mode="after")
+    def _check_horizon(self) -> PlannerParams:
+        steps = self.horizon_s / self.dt_s
+        if abs(steps - round(steps)) > 1e-6:
+            raise ValueError(f"horizon_s ({self.horizon_s}) must be a whole number of dt_s ({self.dt_s})")
+        per = self.primitive_duration_s / self.dt_s
+        if abs(per - round(per)) > 1e-6 or self.primitive_duration_s > self.horizon_s:
+            raise ValueError(
+                f"primitive_duration_s ({self.primitive_duration_s}) must be a whole number of dt_s "
+                f"and not longer than horizon_s ({self.horizon_s})"
+            )
+        return self
+
+    @property
+    def horizon_steps(self) -> int:
+        """Number of rollout steps T."""
+        return int(round(self.horizon_s / self.dt_s))
+
+    @property
+    def steps_per_primitive(self) -> int:
+        """Rollout steps per primitive."""
+        return int(round(self.primitive_duration_s / self.dt_s))
+
+    def with_changes(self, changes: dict[str, object]) -> PlannerParams:
+        """A validated copy with ``changes`` applied.
+
+        Raises: pydantic.ValidationError naming the offending field.
+        """
+        merged = self.model_dump()
+        merged.update(changes)
+        return PlannerParams.model_validate(merged)
+
+
+#: c3 of the paper's "peek-off" variant: unseen-space risk above eps is never worth taking.
+NOPEEK_C3 = 1.0e4

@@ -1,0 +1,154 @@
+"""Maneuver labels read off the chosen plan and the scene: they describe, they never decide.
+
+Sharma & How, "Look Before You Leap: Socially Acceptable High-Speed Ground
+Robot Navigation in Crowded Hallways", describe the behaviour their cost
+produces as following, peeking, passing and merging. This module names what
+the already-chosen plan does, for display and metrics; the planner's choice
+never depends on it. Geometry is measured along the direction to the goal
+(``u``) and across it (``n``):
+
+- CRUISE: no slower human blocks the robot's lane ahead.
+- FOLLOW: a slower human blocks the lane and the plan stays behind them.
+- PEEK: the plan moves sideways out of the blocking human's line but does not
+  get past them by the end of the horizon.
+- PASS: the plan (or the robot already) is beside or ahead of that human with
+  lateral clearance.
+- MERGE: the plan moves back towards the human's line: in front of them after
+  a pass, or behind them after a peek (a *failed peek*, counted once).
+
+Memory (which human is being peeked at or passed) only keeps a label stable
+across ticks; it is cleared by ``reset``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.state import HumanTrack, Maneuver, RobotState
+
+
+@dataclass(frozen=True)
+class LabelGeometry:
+    """Thresholds of the labeller [m, m/s].
+
+    Attributes:
+        lane_halfwidth_m: a human this close to the robot's line across ``u`` is in its lane.
+        lookahead_m: how far ahead a human can block the robot.
+        side_offset_m: lateral separation that counts as out of the human's line.
+        slower_fraction: a human is "slower" below this fraction of the robot's top speed.
+    """
+
+    lane_halfwidth_m: float = 0.6
+    lookahead_m: float = 6.0
+    side_offset_m: float = 0.45
+    slower_fraction: float = 0.8
+
+
+@dataclass(frozen=True)
+class Label:
+    """A label and whether this tick ends a peek back behind the same human."""
+
+    maneuver: Maneuver
+    failed_peek: bool = False
+    lead_id: int | None = None
+
+
+class ManeuverLabeler:
+    """Names the chosen plan; keeps which human a peek or pass is about."""
+
+    def __init__(self, geometry: LabelGeometry | None = None) -> None:
+        self.geometry = geometry or LabelGeometry()
+        self._peek_id: int | None = None
+        self._pass_id: int | None = None
+
+    def reset(self) -> None:
+        self._peek_id = None
+        self._pass_id = None
+
+    def label(
+        self,
+        robot: RobotState,
+        goal_W: np.ndarray,
+        plan_xy: np.ndarray,
+        tracks: tuple[HumanTrack, ...],
+        predicted_mean_W: np.ndarray,
+        v_max_mps: float,
+    ) -> Label:
+        """Label the chosen plan.
+
+        Args:
+            robot: current robot state.
+            goal_W: ``(2,)`` [m] goal.
+            plan_xy: ``(T+1, 2)`` [m] chosen plan, row 0 the robot now.
+            tracks: tracked humans.
+            predicted_mean_W: ``(H, T, 2)`` [m] mean prediction of each track (steps 1..T).
+            v_max_mps: robot top speed [m/s].
+        """
+        geo = self.geometry
+        here = robot.position_W
+        to_goal = np.asarray(goal_W, dtype=float) - here
+        dist = float(np.linalg.norm(to_goal))
+        u = to_goal / dist if dist > 1e-6 else np.array([np.cos(robot.theta_rad), np.sin(robot.theta_rad)])
+        n = np.array([-u[1], u[0]])
+        ids = [t.track_id for t in tracks]
+
+        def rel(i: int) -> tuple[float, float, float, np.ndarray]:
+            """Along, across, along-speed of track i now; its mean path (T+1, 2)."""
+            p = np.asarray(tracks[i].position_W, dtype=float)
+            d = p - here
+            path = np.vstack([p[None, :], predicted_mean_W[i]])
+            return float(d @ u), float(d @ n), float(np.asarray(tracks[i].velocity_W) @ u), path
+
+        # Memory of a pass in progress: label PASS while beside, MERGE while moving back in front.
+        if self._pass_id is not None and self._pass_id in ids:
+            along, across, _, path = rel(ids.index(self._pass_id))
+            sep_now = abs(across)
+            sep_end = abs(float((plan_xy[-1] - path[-1]) @ n))
+            if along > -3.0 and sep_now > 0.3:
+                if along > -0.5:
+                    return Label(Maneuver.PASS, lead_id=self._pass_id)
+                if sep_end < sep_now - 0.05:
+                    return Label(Maneuver.MERGE, lead_id=self._pass_id)
+                return Label(Maneuver.PASS, lead_id=self._pass_id)
+        self._pass_id = None
+
+        lead = None
+        best_along = np.inf
+        for i, track in enumerate(tracks):
+            along, across, v_along, _ = rel(i)
+            keep = track.track_id == self._peek_id and -0.5 < along <= geo.lookahead_m and abs(across) < 2.5
+            blocking = (
+                0.0 < along <= geo.lookahead_m
+                and abs(across) < geo.lane_halfwidth_m
+                and -0.3 < v_along < geo.slower_fraction * v_max_mps
+            )
+            if (keep or blocking) and along < best_along:
+                lead, best_along = i, along
+        if lead is None:
+            self._peek_id = None
+            return Label(Maneuver.CRUISE)
+
+        lead_id = tracks[lead].track_id
+        along, across, _, path = rel(lead)
+        steps = min(plan_xy.shape[0], path.shape[0])
+        offset = plan_xy[:steps] - path[:steps]
+        plan_along = offset @ u
+        plan_sep = np.abs(offset @ n)
+        sep_now = abs(across)
+        sep_end = float(plan_sep[-1])
+        beside = plan_along > -0.6
+        if (sep_now > geo.side_offset_m and along < 0.6) or bool(np.any(beside & (plan_sep > geo.side_offset_m))):
+            self._pass_id, self._peek_id = lead_id, None
+            return Label(Maneuver.PASS, lead_id=lead_id)
+        peeking = self._peek_id == lead_id
+        if sep_end > max(geo.side_offset_m, sep_now + 0.05) or (
+            peeking and sep_now > geo.side_offset_m * 0.5 and sep_end >= sep_now - 0.1
+        ):
+            self._peek_id = lead_id
+            return Label(Maneuver.PEEK, lead_id=lead_id)
+        if peeking:
+            self._peek_id = None
+            return Label(Maneuver.MERGE, failed_peek=True, lead_id=lead_id)
+        return Label(Maneuver.FOLLOW, lead_id=lead_id)

@@ -1,0 +1,190 @@
+"""Local costmap, visibility and frontier around the robot.
+
+The mapping stage of the planner of Sharma & How, "Look Before You Leap:
+Socially Acceptable High-Speed Ground Robot Navigation in Crowded Hallways"
+(§IV): inside a window around the robot, the known static map plus the laser
+returns that no tracked human explains give an occupancy grid; scipy's
+Euclidean distance transform turns it into clearance, and the costmap is
+lethal (1) within the robot radius and decays over an inflation band beyond
+it. The visibility map Y(t) splits free space into seen and unseen cells; the
+frontier is the seen free cells that touch unseen free space, with an inward
+normal (pointing into the seen region) from the gradient of the distance to
+the unseen cells. Hypothetical humans (planner.risk) enter from there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from planner.state import GridSpec, Observation
+
+
+@dataclass(frozen=True)
+class LocalMap:
+    """The robot's local window at one tick.
+
+    Attributes:
+        grid: geometry of the window arrays.
+        occupied: ``(rows, cols)`` bool, static map plus unexplained laser hits.
+        clearance_m: ``(rows, cols)`` [m] distance to the nearest occupied cell.
+        cost: ``(rows, cols)`` in [0, 1], the static collision probability p_coll^0 per cell.
+        visible: ``(rows, cols)`` bool, Y(t) in the window.
+        unknown: ``(rows, cols)`` bool, free cells not seen (and not explained by a track).
+        frontier_W: ``(F, 2)`` [m] centres of seen free cells bordering unknown space.
+        frontier_normal_W: ``(F, 2)`` unit inward normals (into the seen region).
+    """
+
+    grid: GridSpec
+    occupied: np.ndarray
+    clearance_m: np.ndarray
+    cost: np.ndarray
+    visible: np.ndarray
+    unknown: np.ndarray
+    frontier_W: np.ndarray
+    frontier_normal_W: np.ndarray
+
+
+def window_grid(obs: Observation, reach_m: float, resolution_m: float) -> GridSpec:
+    """A grid of cell size ``resolution_m`` covering ``robot +- reach_m``, cut to the map's extent."""
+    g = obs.grid
+    x_lo = max(obs.robot.x_m - reach_m, g.origin_x_m)
+    x_hi = min(obs.robot.x_m + reach_m, g.origin_x_m + g.cols * g.resolution_m)
+    y_lo = max(obs.robot.y_m - reach_m, g.origin_y_m)
+    y_hi = min(obs.robot.y_m + reach_m, g.origin_y_m + g.rows * g.resolution_m)
+    cols = max(1, int(np.ceil((x_hi - x_lo) / resolution_m)))
+    rows = max(1, int(np.ceil((y_hi - y_lo) / resolution_m)))
+    return GridSpec(x_lo, y_lo, resolution_m, rows, cols)
+
+
+def _resample(obs: Observation, grid: GridSpec, layer: np.ndarray, outside: bool) -> np.ndarray:
+    """Nearest-cell lookup of an observation layer at the window's cell centres."""
+    xs, ys = grid.cell_centres()
+    src = obs.grid
+    col = np.floor((xs - src.origin_x_m) / src.resolution_m).astype(np.int64)
+    row = np.floor((ys - src.origin_y_m) / src.resolution_m).astype(np.int64)
+    col_ok = (col >= 0) & (col < src.cols)
+    row_ok = (row >= 0) & (row < src.rows)
+    out = np.full((grid.rows, grid.cols), outside, dtype=bool)
+    inner = layer[np.ix_(np.clip(row, 0, src.rows - 1), np.clip(col, 0, src.cols - 1))]
+    mask = row_ok[:, None] & col_ok[None, :]
+    out[mask] = inner[mask]
+    return out
+
+
+def _track_disc_mask(obs: Observation, grid: GridSpec, margin_m: float) -> np.ndarray:
+    """Cells within ``radius + margin`` of any tracked human."""
+    mask = np.zeros((grid.rows, grid.cols), dtype=bool)
+    if not obs.tracks:
+        return mask
+    xs, ys = grid.cell_centres()
+    for track in obs.tracks:
+        r = track.radius_m + margin_m
+        px, py = float(track.position_W[0]), float(track.position_W[1])
+        c0, c1 = np.searchsorted(xs, [px - r, px + r])
+        r0, r1 = np.searchsorted(ys, [py - r, py + r])
+        if c0 >= c1 or r0 >= r1:
+            continue
+        dx = xs[c0:c1][None, :] - px
+        dy = ys[r0:r1][:, None] - py
+        mask[r0:r1, c0:c1] |= dx * dx + dy * dy <= r * r
+    return mask
+
+
+def unexplained_laser(obs: Observation, margin_m: float) -> np.ndarray:
+    """Laser hits ``(N, 2)`` [m] farther than ``radius + margin`` from every tracked human."""
+    hits = np.asarray(obs.laser_W, dtype=float).reshape(-1, 2)
+    if hits.size == 0 or not obs.tracks:
+        return hits
+    centres = np.stack([np.asarray(t.position_W, dtype=float) for t in obs.tracks])
+    radii = np.array([t.radius_m for t in obs.tracks]) + margin_m
+    d2 = ((hits[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
+    return hits[np.all(d2 > radii[None, :] ** 2, axis=1)]
+
+
+def build_local_map(
+    obs: Observation,
+    reach_m: float,
+    resolution_m: float,
+    inflation_m: float,
+    inflation_peak: float,
+    track_margin_m: float = 0.25,
+) -> LocalMap:
+    """Costmap, visibility and frontier in the window ``robot +- reach_m``.
+
+    Args:
+        obs: this tick's observation.
+        reach_m: half-size of the window [m].
+        resolution_m: window cell size [m].
+        inflation_m: width of the decaying band beyond the robot radius [m].
+        inflation_peak: band cost at the edge of the lethal zone, in [0, 1].
+        track_margin_m: cells and laser hits this close to a tracked body are
+            explained by the track (they are the human, not a wall or a hidden space).
+    """
+    grid = window_grid(obs, reach_m, resolution_m)
+    occupied = _resample(obs, grid, np.asarray(obs.static_occupied, dtype=bool), outside=True)
+    hits = unexplained_laser(obs, track_margin_m)
+    if hits.size:
+        inside = grid.contains(hits)
+        row, col = grid.world_to_cell(hits[inside])
+        occupied[row, col] = True
+    clearance = ndimage.distance_transform_edt(~occupied, sampling=resolution_m)
+    clearance = np.asarray(clearance, dtype=float)
+    cost = static_cost_from_clearance(clearance, obs.robot_radius_m, inflation_m, inflation_peak)
+
+    visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
+    explained = _track_disc_mask(obs, grid, track_margin_m)
+    unknown = ~visible & ~occupied & ~explained
+    seen_free = visible & ~occupied
+    touching = ndimage.binary_dilation(unknown, structure=ndimage.generate_binary_structure(2, 1))
+    frontier = seen_free & touching
+    rows, cols = np.nonzero(frontier)
+    xs, ys = grid.cell_centres()
+    frontier_W = np.stack([xs[cols], ys[rows]], axis=1) if rows.size else np.zeros((0, 2))
+    if rows.size:
+        to_unknown = np.asarray(ndimage.distance_transform_edt(~unknown), dtype=float)
+        g_row, g_col = np.gradient(to_unknown)
+        normal = np.stack([g_col[rows, cols], g_row[rows, cols]], axis=1)
+        norm = np.linalg.norm(normal, axis=1, keepdims=True)
+        normal = np.where(norm > 1e-9, normal / np.maximum(norm, 1e-9), 0.0)
+    else:
+        normal = np.zeros((0, 2))
+    return LocalMap(
+        grid=grid,
+        occupied=occupied,
+        clearance_m=clearance,
+        cost=cost,
+        visible=visible,
+        unknown=unknown,
+        frontier_W=frontier_W,
+        frontier_normal_W=normal,
+    )
+
+
+def static_cost_from_clearance(
+    clearance_m: np.ndarray, robot_radius_m: float, inflation_m: float, peak: float
+) -> np.ndarray:
+    """p_coll^0 per cell: 1 within the robot radius, ``peak`` decaying linearly to 0 over the band."""
+    cost = np.zeros_like(clearance_m)
+    lethal = clearance_m <= robot_radius_m
+    cost[lethal] = 1.0
+    if inflation_m > 0.0:
+        beyond = clearance_m - robot_radius_m
+        band = ~lethal & (beyond < inflation_m)
+        cost[band] = peak * (1.0 - beyond[band] / inflation_m) ** 2
+    return cost
+
+
+def static_collision_prob(local_map: LocalMap, xy_W: np.ndarray) -> np.ndarray:
+    """p_coll^0 of trajectories ``(N, T, 2)`` [m]: the worst costmap value along each.
+
+    Points outside the window count as lethal.
+    """
+    grid = local_map.grid
+    row, col = grid.world_to_cell(xy_W)
+    inside = (row >= 0) & (row < grid.rows) & (col >= 0) & (col < grid.cols)
+    values = np.ones(row.shape)
+    values[inside] = local_map.cost[row[inside], col[inside]]
+    return np.asarray(values.max(axis=-1), dtype=float)

@@ -1,0 +1,164 @@
+"""Motion primitives: a library of (v, omega) targets and their feasible unicycle rollouts.
+
+Candidate trajectories of the planner of Sharma & How, "Look Before You Leap:
+Socially Acceptable High-Speed Ground Robot Navigation in Crowded Hallways"
+(§IV) are chains of primitives. A primitive holds a speed target and a
+turn-rate target for ``primitive_duration_s``; the rollout approaches each
+target no faster than the acceleration and turn-rate-acceleration limits
+allow, so every candidate is dynamically feasible and smooth. The unicycle
+``x' = v cos(theta), y' = v sin(theta), theta' = omega`` is integrated with the
+midpoint rule, vectorised over all candidates at once.
+
+The library is a tree: the first primitive picks an absolute speed target in
+``[0, v_max]`` and a turn-rate target; the second changes the speed by at most
+one level and picks a new turn rate; later primitives hold the speed and
+straighten out (omega target 0). Candidate 0 is always the full stop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.config import PlannerParams
+from planner.state import RobotState
+
+#: Column indices of a rollout row ``(x, y, theta, v, omega)``.
+X, Y, THETA, V, OMEGA = range(5)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Robot limits a rollout respects.
+
+    Attributes:
+        v_max_mps: top speed of the speed targets [m/s].
+        a_max_mps2: acceleration limit [m/s^2].
+        a_brake_mps2: braking limit [m/s^2].
+        omega_max_radps: turn-rate limit of the targets [rad/s].
+        omega_acc_max_radps2: turn-rate acceleration limit [rad/s^2].
+    """
+
+    v_max_mps: float
+    a_max_mps2: float
+    a_brake_mps2: float
+    omega_max_radps: float
+    omega_acc_max_radps2: float
+
+    @staticmethod
+    def from_params(params: PlannerParams, v_max_mps: float) -> Limits:
+        return Limits(
+            v_max_mps=v_max_mps,
+            a_max_mps2=params.a_max_mps2,
+            a_brake_mps2=params.a_brake_mps2,
+            omega_max_radps=params.omega_max_radps,
+            omega_acc_max_radps2=params.omega_acc_max_radps2,
+        )
+
+
+@dataclass(frozen=True)
+class PrimitiveLibrary:
+    """Targets of every candidate.
+
+    Attributes:
+        v_targets: ``(N, K)`` [m/s] speed target of each of the K primitives.
+        omega_targets: ``(N, K)`` [rad/s] turn-rate target of each primitive.
+        steps_per_primitive: rollout steps each primitive is held.
+        dt_s: rollout step [s].
+    """
+
+    v_targets: np.ndarray
+    omega_targets: np.ndarray
+    steps_per_primitive: int
+    dt_s: float
+
+    @property
+    def size(self) -> int:
+        return int(self.v_targets.shape[0])
+
+    @property
+    def horizon_steps(self) -> int:
+        return int(self.v_targets.shape[1] * self.steps_per_primitive)
+
+
+def _levels(count: int, high: float) -> np.ndarray:
+    """``count`` values symmetric about 0 in ``[-high, high]`` (just 0 when count is 1)."""
+    if count == 1:
+        return np.zeros(1)
+    return np.linspace(-high, high, count)
+
+
+def build_library(params: PlannerParams, limits: Limits) -> PrimitiveLibrary:
+    """The primitive tree for the current limits; candidate 0 is the full stop."""
+    k = max(1, int(np.ceil(params.horizon_steps / params.steps_per_primitive)))
+    v_first = np.linspace(0.0, limits.v_max_mps, params.first_speed_levels)
+    w_first = _levels(params.first_turn_levels, limits.omega_max_radps)
+    v_step = limits.v_max_mps / (params.first_speed_levels - 1)
+    dv_branch = _levels(params.branch_speed_levels, v_step * (params.branch_speed_levels // 2))
+    w_branch = _levels(params.branch_turn_levels, limits.omega_max_radps)
+
+    v1, w1 = np.meshgrid(v_first, w_first, indexing="ij")
+    v1, w1 = v1.ravel(), w1.ravel()
+    if k == 1:
+        v_t, w_t = v1[:, None], w1[:, None]
+    else:
+        n1, nb_v, nb_w = v1.size, dv_branch.size, w_branch.size
+        v1r = np.repeat(v1, nb_v * nb_w)
+        w1r = np.repeat(w1, nb_v * nb_w)
+        dv = np.tile(np.repeat(dv_branch, nb_w), n1)
+        w2 = np.tile(np.tile(w_branch, nb_v), n1)
+        v2 = np.clip(v1r + dv, 0.0, limits.v_max_mps)
+        cols_v = [v1r, v2] + [v2] * (k - 2)
+        cols_w = [w1r, w2] + [np.zeros_like(w2)] * (k - 2)
+        v_t, w_t = np.stack(cols_v, axis=1), np.stack(cols_w, axis=1)
+    stop_v = np.zeros((1, k))
+    stop_w = np.zeros((1, k))
+    return PrimitiveLibrary(
+        v_targets=np.vstack([stop_v, v_t]),
+        omega_targets=np.vstack([stop_w, w_t]),
+        steps_per_primitive=params.steps_per_primitive,
+        dt_s=params.dt_s,
+    )
+
+
+def rollout(library: PrimitiveLibrary, robot: RobotState, limits: Limits, horizon_steps: int) -> np.ndarray:
+    """Roll every candidate out from ``robot`` under the limits.
+
+    Args:
+        library: targets of the candidates.
+        robot: start state.
+        limits: acceleration and turn-rate-acceleration limits.
+        horizon_steps: number of steps T to integrate.
+
+    Returns:
+        ``(N, T+1, 5)`` rows ``(x, y, theta, v, omega)``; row 0 is the start state.
+    """
+    n = library.size
+    dt = library.dt_s
+    out = np.empty((n, horizon_steps + 1, 5))
+    x = np.full(n, robot.x_m)
+    y = np.full(n, robot.y_m)
+    th = np.full(n, robot.theta_rad)
+    v = np.full(n, robot.v_mps)
+    w = np.full(n, robot.omega_radps)
+    out[:, 0] = np.stack([x, y, th, v, w], axis=1)
+    dv_up, dv_down = limits.a_max_mps2 * dt, limits.a_brake_mps2 * dt
+    dw_max = limits.omega_acc_max_radps2 * dt
+    last = library.v_targets.shape[1] - 1
+    for t in range(horizon_steps):
+        seg = min(t // library.steps_per_primitive, last)
+        v_new = v + np.clip(library.v_targets[:, seg] - v, -dv_down, dv_up)
+        w_new = w + np.clip(library.omega_targets[:, seg] - w, -dw_max, dw_max)
+        th_new = th + 0.5 * (w + w_new) * dt
+        th_mid = 0.5 * (th + th_new)
+        v_mid = 0.5 * (v + v_new)
+        x = x + v_mid * np.cos(th_mid) * dt
+        y = y + v_mid * np.sin(th_mid) * dt
+        v, w, th = v_new, w_new, th_new
+        out[:, t + 1, X] = x
+        out[:, t + 1, Y] = y
+        out[:, t + 1, THETA] = th
+        out[:, t + 1, V] = v
+        out[:, t + 1, OMEGA] = w
+    return out
