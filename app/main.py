@@ -11,12 +11,16 @@ lifespan. Routes live in ``app.routes``, one router per resource.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
-from fastapi import FastAPI
-from fastapi.responses import FileResponse
+from fastapi import FastAPI, Request
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from app.routes import control, health, missions, params, sim, state, stream
@@ -27,6 +31,22 @@ log = logging.getLogger(__name__)
 
 #: the dashboard page (plain HTML/JS/CSS, no build step)
 STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
+
+
+def _json_safe(value: Any) -> Any:
+    """Replace NaN/inf (e.g. echoed bad input) with their text so the 422 body stays JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+async def _validation_error(request: Request, exc: Exception) -> JSONResponse:
+    errors = exc.errors() if isinstance(exc, RequestValidationError) else []
+    return JSONResponse(status_code=422, content={"detail": _json_safe(jsonable_encoder(errors))})
 
 
 def create_app(settings: Settings | None = None, *, runtime: Runtime | None = None) -> FastAPI:
@@ -68,6 +88,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         lifespan=lifespan,
     )
     app.state.settings = settings
+    app.add_exception_handler(RequestValidationError, _validation_error)
     for module in (health, state, params, missions, control, sim, stream):
         app.include_router(module.router)
 

@@ -12,18 +12,25 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
+from collections.abc import Awaitable, Callable
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from app.routes.deps import RuntimeDep
-from app.runtime import Snapshot
+from app.runtime import Runtime, Snapshot
 
 router = APIRouter(tags=["stream"])
 
 
-@router.websocket("/ws/stream")
-async def stream(websocket: WebSocket, runtime: RuntimeDep) -> None:
-    await websocket.accept()
+SendText = Callable[[str], Awaitable[None]]
+
+
+async def pump_frames(runtime: Runtime, send_text: SendText) -> None:
+    """Send the newest frame after each tick until ``send_text`` raises.
+
+    While a send is in progress, newer ticks only set a flag; the next send
+    takes whatever snapshot is newest then, so stale frames are skipped.
+    """
     loop = asyncio.get_running_loop()
     fresh = asyncio.Event()
 
@@ -49,10 +56,15 @@ async def stream(websocket: WebSocket, runtime: RuntimeDep) -> None:
             last_seq = snap.seq
             now = time.monotonic()
             if snap.grid and (snap.grid_version != grid_version or now - grid_sent_s >= period):
-                await websocket.send_text(snap.grid.decode())
+                await send_text(snap.grid.decode())
                 grid_version, grid_sent_s = snap.grid_version, now
-            await websocket.send_text(snap.frame.decode())
-    except (WebSocketDisconnect, RuntimeError):
-        pass
+            await send_text(snap.frame.decode())
     finally:
         unsubscribe()
+
+
+@router.websocket("/ws/stream")
+async def stream(websocket: WebSocket, runtime: RuntimeDep) -> None:
+    await websocket.accept()
+    with contextlib.suppress(WebSocketDisconnect, RuntimeError):
+        await pump_frames(runtime, websocket.send_text)

@@ -1,0 +1,110 @@
+"""``peekpass bench predictor``: latency of one Social GAN prediction call.
+
+Social GAN (Gupta et al., CVPR 2018) as the planner calls it: one scene of
+``--humans`` humans (default 20) x 20 samples, histories of 8 observed steps.
+Two cases are timed in the same run:
+
+- ``model_step``: 8 positions at 0.4 s, 12 steps out at 0.4 s (the model's own
+  grid: the issue's target case, p50 <= 6 ms);
+- ``planner_step``: 33 positions at 0.1 s resampled in, 48 steps out at 0.1 s
+  (what the planner passes online).
+
+The constant-velocity predictor is timed beside it when
+``planner.prediction.cv`` is importable. Each case is warmed up, then timed
+``--repeats`` times (default 300) with ``time.perf_counter``; p50/p95/mean in ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+from app.cli import UsageError
+from planner.prediction.base import PredictionRequest, Predictor
+
+SAMPLES = 20
+WARMUP = 30
+
+
+def _walkers(humans: int, k: int, dt_s: float, seed: int) -> np.ndarray:
+    """``(humans, k, 2)`` [m] straight walks with random speed and heading."""
+    rng = np.random.default_rng(seed)
+    start = rng.uniform([0.0, -1.5], [20.0, 1.5], size=(humans, 2))
+    vel = rng.normal(0.0, 1.0, size=(humans, 2))
+    t = (np.arange(k) - (k - 1)) * dt_s
+    hist: np.ndarray = start[:, None, :] + t[None, :, None] * vel[:, None, :]
+    return hist
+
+
+def time_predictor(predictor: Predictor, request: PredictionRequest, repeats: int) -> dict[str, float]:
+    """Latency of ``predictor.predict(request)``: p50, p95, mean [ms]."""
+    for _ in range(WARMUP):
+        predictor.predict(request)
+    times = np.empty(repeats)
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        predictor.predict(request)
+        times[i] = time.perf_counter() - t0
+    ms = times * 1e3
+    return {
+        "p50_ms": float(np.median(ms)),
+        "p95_ms": float(np.percentile(ms, 95)),
+        "mean_ms": float(ms.mean()),
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    """Time the shipped Social GAN (and CV if present); print a table or JSON."""
+    from planner.prediction.sgan import WeightsError, load_default_predictor
+
+    humans = args.humans or 20
+    repeats = args.repeats or 300
+    if humans < 1 or repeats < 1:
+        raise UsageError("--humans and --repeats must be >= 1")
+    try:
+        predictors: list[Predictor] = [load_default_predictor()]
+    except WeightsError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        from planner.prediction.cv import ConstantVelocityPredictor
+
+        predictors.append(ConstantVelocityPredictor())
+    except ImportError:
+        pass
+    cases = {
+        "model_step": PredictionRequest(_walkers(humans, 8, 0.4, 0), 0.4, 12, SAMPLES, seed=0),
+        "planner_step": PredictionRequest(_walkers(humans, 33, 0.1, 0), 0.1, 48, SAMPLES, seed=0),
+    }
+    rows: list[dict[str, Any]] = []
+    for predictor in predictors:
+        for case, request in cases.items():
+            rows.append({"predictor": predictor.name, "case": case, **time_predictor(predictor, request, repeats)})
+    target = next(r for r in rows if r["predictor"] == "sgan" and r["case"] == "model_step")
+    payload = {
+        "benchmark": "predictor",
+        "humans": humans,
+        "samples": SAMPLES,
+        "repeats": repeats,
+        "torch_threads": torch.get_num_threads(),
+        "cpu_count": os.cpu_count(),
+        "machine": platform.processor() or platform.machine(),
+        "target_p50_ms": 6.0,
+        "meets_target": bool(target["p50_ms"] <= 6.0),
+        "results": rows,
+    }
+    if args.json:
+        print(json.dumps(payload, indent=2))
+    else:
+        print(f"{humans} humans x {SAMPLES} samples, {repeats} repeats, torch threads {payload['torch_threads']}")
+        print(f"{'predictor':<10} {'case':<13} {'p50 ms':>8} {'p95 ms':>8} {'mean ms':>8}")
+        for r in rows:
+            print(f"{r['predictor']:<10} {r['case']:<13} {r['p50_ms']:>8.2f} {r['p95_ms']:>8.2f} {r['mean_ms']:>8.2f}")
+        print(f"target: sgan model_step p50 <= 6 ms: {'met' if payload['meets_target'] else 'NOT met'}")
+    return 0
