@@ -1,0 +1,169 @@
+"""``peekpass sweep --figure NAME``: run a figure's episodes, then write CSV, PNG and summary.
+
+Outputs under ``--out`` (default ``results/``): ``episodes/<hash>.json`` (one
+per episode, reused on re-runs and across figures), ``<figure>.csv`` (one row
+per episode with its seed and full config), ``<figure>.png`` and
+``<figure>.md``. With ``--env highway`` the files are named
+``<figure>-highway.*``. Planners or scenarios that are not built yet are
+skipped and named, never replaced by other numbers.
+
+Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
+High-Speed Ground Robot Navigation in Crowded Hallways".
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from app.cli import UsageError
+from sim.experiments import plots, summary
+from sim.experiments.config import EpisodeConfig
+from sim.experiments.figures import FIGURES, Figure, SweepOptions
+from sim.experiments.runner import SweepReport, run_sweep
+from sim.experiments.stats import Row
+
+
+@dataclass
+class SweepOutput:
+    """Where a sweep wrote its files, and what it skipped."""
+
+    csv: Path
+    png: Path
+    markdown: Path
+    report: SweepReport
+    notes: list[str] = field(default_factory=list)
+
+
+PLOTTERS: dict[str, Callable[[Sequence[Row], Path], None]] = {
+    "laned": lambda rows, path: plots.plot_laned(rows, path, "average speed vs exploration (R1)"),
+    "length": plots.plot_length,
+    "social": plots.plot_social,
+    "speed": plots.plot_speed,
+    "demos": plots.plot_demos,
+}
+
+
+def _peek_weights() -> tuple[float, float]:
+    """The peek planner's default c1 and c3 (R1 scales both)."""
+    from planner.registry import make_planner
+
+    planner = make_planner("peek")
+    for attr in ("params", "config", "parameters"):
+        params = getattr(planner, attr, None)
+        if params is not None and hasattr(params, "c1") and hasattr(params, "c3"):
+            return float(params.c1), float(params.c3)
+    raise UsageError("the peek planner does not expose its weights c1, c3 (planner.params)")
+
+
+def _available(env: str) -> tuple[set[str], set[str] | None]:
+    """Planners that can be built, and scenario names (None: any name, checked by the env)."""
+    from planner.registry import available_planners
+
+    planners = set(available_planners())
+    if env == "highway":
+        from sim.highway import require_highway
+
+        try:
+            require_highway()
+        except ImportError as exc:
+            raise UsageError(str(exc)) from None
+        return planners, None
+    try:
+        scenarios = importlib.import_module("sim.scenarios")
+        importlib.import_module("sim.episode")
+    except ModuleNotFoundError as exc:
+        raise UsageError(f"the simulator is not available yet ({exc.name} missing)") from None
+    return planners, set(scenarios.SCENARIOS)
+
+
+def _filter(configs: list[EpisodeConfig], planners: set[str], scenarios: set[str] | None) -> tuple[
+    list[EpisodeConfig], list[str]
+]:
+    notes = []
+    missing_p = sorted({c.planner for c in configs} - planners)
+    if missing_p:
+        notes.append(f"Skipped planners not available yet: {', '.join(missing_p)} (no rows for them).")
+    missing_s = sorted({c.scenario for c in configs} - scenarios) if scenarios is not None else []
+    if missing_s:
+        notes.append(f"Skipped scenarios not available yet: {', '.join(missing_s)} (no rows for them).")
+    kept = [c for c in configs if c.planner in planners and (scenarios is None or c.scenario in scenarios)]
+    return kept, notes
+
+
+def write_csv(rows: Sequence[Row], path: Path) -> None:
+    """One row per episode; columns are the union of all rows' keys, config first."""
+    columns: dict[str, None] = {}
+    for row in rows:
+        columns.update(dict.fromkeys(row))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(columns), restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def sweep(
+    figure_name: str,
+    opts: SweepOptions,
+    out_dir: Path,
+    *,
+    workers: int = 1,
+    cluster: str | None = None,
+    progress: bool = True,
+) -> SweepOutput:
+    """Run one figure and write its CSV, PNG and markdown summary.
+
+    Raises:
+        UsageError: unknown figure, an env the figure cannot use, or the
+            simulator / a required planner is missing.
+    """
+    figure: Figure | None = FIGURES.get(figure_name)
+    if figure is None:
+        raise UsageError(f"unknown figure {figure_name!r}; valid figures: {', '.join(FIGURES)}")
+    if opts.env not in figure.envs:
+        raise UsageError(f"figure {figure_name!r} runs only in: {', '.join(figure.envs)}")
+    if opts.seeds is not None and opts.seeds < 1:
+        raise UsageError(f"--seeds must be >= 1, got {opts.seeds}")
+    if workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {workers}")
+    planners, scenarios = _available(opts.env)
+    if figure_name == "laned":
+        if "peek" not in planners:
+            raise UsageError("figure 'laned' needs the peek planner, which is not available yet")
+        c1, c3 = _peek_weights()
+        opts = SweepOptions(quick=opts.quick, seeds=opts.seeds, env=opts.env, c1=c1, c3=c3)
+    configs, notes = _filter(figure.build(opts), planners, scenarios)
+    if opts.quick:
+        notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
+    stem = figure_name if opts.env == "peekpass" else f"{figure_name}-{opts.env}"
+    report = run_sweep(configs, out_dir, workers=workers, cluster=cluster, desc=stem, progress=progress)
+    rows = [o.row() for o in report.outcomes]
+    out = SweepOutput(out_dir / f"{stem}.csv", out_dir / f"{stem}.png", out_dir / f"{stem}.md", report, notes)
+    write_csv(rows, out.csv)
+    PLOTTERS[figure_name]([r for r in rows if not r.get("error")], out.png)
+    out.markdown.write_text(summary.render(figure, rows, out.png.name, notes))
+    return out
+
+
+def cli_sweep(args: argparse.Namespace) -> int:
+    """Handler of ``peekpass sweep``; returns 0 when every episode ran, 1 otherwise."""
+    opts = SweepOptions(quick=bool(args.quick), seeds=args.seeds, env=getattr(args, "env", "peekpass"))
+    out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
+    for note in out.notes:
+        print(note, file=sys.stderr)
+    report = out.report
+    print(f"{args.figure}: {len(report.outcomes)} episodes ({report.reused} reused, {report.ran} run, "
+          f"{len(report.failed)} failed)")
+    for path in (out.csv, out.png, out.markdown):
+        print(f"wrote {path}")
+    if not report.outcomes:
+        print("nothing ran: no planner or scenario of this figure is available yet", file=sys.stderr)
+        return 1
+    return 1 if report.failed else 0
+

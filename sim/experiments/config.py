@@ -1,0 +1,118 @@
+"""One episode of an experiment sweep, named by a content hash.
+
+A sweep is a list of ``EpisodeConfig``: which scenario, which planner (with any
+parameter overrides, e.g. the weights ``c1`` and ``c3`` of Sharma & How's cost
+``J = c1 ||x(t_f) - x_g||^2 + c2 p_coll + c3 rho``), which seed and which
+simulator knobs. Its ``key`` hashes exactly those fields, so an episode run for
+one figure is found again by every other figure that needs the same run (the
+social figure reuses the length figure's episodes this way), and a sweep that
+is stopped and restarted skips what is already done.
+
+Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
+High-Speed Ground Robot Navigation in Crowded Hallways".
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+#: Bump when the meaning of a stored result changes, so old results are not reused.
+RESULT_SCHEMA = 1
+
+#: Environments an episode can run in.
+ENVS = ("peekpass", "highway")
+
+
+class ConfigError(ValueError):
+    """An episode configuration is invalid (names the offending field)."""
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """Everything that determines one episode's outcome.
+
+    Attributes:
+        scenario: scenario name (``sim.scenarios.SCENARIOS``), or the highway
+            adapter's scenario when ``env == "highway"``.
+        planner: planner name (``planner.registry.PLANNERS``).
+        seed: episode seed.
+        human_speed_mps: walker speed override [m/s], None for the scenario's.
+        width_m: hallway width override [m], None for the scenario's.
+        density: humans per 10 m of hallway, None for the scenario's.
+        max_time_s: episode time limit [s], None for the scenario's.
+        planner_params: planner keyword overrides, sorted by name.
+        env: ``"peekpass"`` (built-in simulator) or ``"highway"`` (highway-env).
+    """
+
+    scenario: str
+    planner: str
+    seed: int
+    human_speed_mps: float | None = None
+    width_m: float | None = None
+    density: float | None = None
+    max_time_s: float | None = None
+    planner_params: tuple[tuple[str, float], ...] = field(default=())
+    env: str = "peekpass"
+
+    def __post_init__(self) -> None:
+        if not self.scenario:
+            raise ConfigError("scenario must be a non-empty name")
+        if not self.planner:
+            raise ConfigError("planner must be a non-empty name")
+        if self.env not in ENVS:
+            raise ConfigError(f"env must be one of {ENVS}, got {self.env!r}")
+        for name in ("human_speed_mps", "width_m", "density", "max_time_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value >= 0.0):
+                raise ConfigError(f"{name} must be a finite number >= 0, got {value}")
+        names = [name for name, _ in self.planner_params]
+        if names != sorted(set(names)):
+            raise ConfigError("planner_params must be sorted by name without repeats")
+
+    @staticmethod
+    def with_params(
+        scenario: str, planner: str, seed: int, params: dict[str, float] | None = None, **kw: Any
+    ) -> EpisodeConfig:
+        """Build a config from a plain parameter dict (sorted for a stable key)."""
+        items = tuple(sorted((k, float(v)) for k, v in (params or {}).items()))
+        return EpisodeConfig(scenario=scenario, planner=planner, seed=seed, planner_params=items, **kw)
+
+    @property
+    def params(self) -> dict[str, float]:
+        """Planner overrides as keyword arguments."""
+        return dict(self.planner_params)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (planner_params as a dict)."""
+        data = asdict(self)
+        data["planner_params"] = self.params
+        return data
+
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> EpisodeConfig:
+        """Inverse of ``to_dict``."""
+        fields = dict(data)
+        params = fields.pop("planner_params", {}) or {}
+        return EpisodeConfig.with_params(
+            fields.pop("scenario"), fields.pop("planner"), int(fields.pop("seed")), params, **fields
+        )
+
+    @property
+    def key(self) -> str:
+        """Content hash of the config (16 hex digits), stable across runs and machines."""
+        text = json.dumps({"schema": RESULT_SCHEMA, **self.to_dict()}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def row_fields(self) -> dict[str, Any]:
+        """Flat CSV columns for this config: its fields plus one ``param_<name>`` per override."""
+        row: dict[str, Any] = {"config_hash": self.key}
+        for name, value in self.to_dict().items():
+            if name != "planner_params":
+                row[name] = value
+        for name, value in self.planner_params:
+            row[f"param_{name}"] = value
+        return row

@@ -1,0 +1,181 @@
+"""The paper's figures as sweeps: which episodes each one needs.
+
+Each ``Figure`` names the claim it tests (R1-R5 of Sharma & How, see
+docs/RESULTS.md) and builds its list of ``EpisodeConfig``; the plot and the
+summary for it live in ``plots`` and ``summary``. ``--quick`` shrinks every
+figure (fewer speeds and seeds, the short hallway, tighter time limits) so all
+of them together run in a few minutes; the full versions are the paper's grids.
+
+Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
+High-Speed Ground Robot Navigation in Crowded Hallways", §V (simulation) and
+§VI (hardware).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.experiments.config import EpisodeConfig
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    """How large a sweep to build.
+
+    Attributes:
+        quick: the shrunken version (CI-sized).
+        seeds: seeds per cell, None for the figure's default.
+        env: ``"peekpass"`` or ``"highway"`` (only ``laned`` runs in highway-env).
+        c1: the peek planner's default goal weight (R1 scales it).
+        c3: the peek planner's default unseen-risk weight (R1 scales it).
+    """
+
+    quick: bool = False
+    seeds: int | None = None
+    env: str = "peekpass"
+    c1: float = 1.0
+    c3: float = 1.0
+
+    def seed_range(self, full: int, quick: int = 1) -> range:
+        return range(self.seeds if self.seeds is not None else (quick if self.quick else full))
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One figure of the report.
+
+    Attributes:
+        name: the ``--figure`` name.
+        claim_id: R1..R5.
+        claim: the paper's claim, in a sentence.
+        build: options -> the episodes it needs.
+        envs: environments it can run in.
+    """
+
+    name: str
+    claim_id: str
+    claim: str
+    build: Callable[[SweepOptions], list[EpisodeConfig]]
+    envs: tuple[str, ...] = ("peekpass",)
+
+
+#: Full grid of R1's scale factor k on the default ratio 1/(c1 c3): 10^-2 .. 10^2.
+LANED_SCALES = tuple(float(k) for k in np.logspace(-2.0, 2.0, 9))
+LANED_SCALES_QUICK = (0.01, 1.0, 100.0)
+#: R2/R3 walker speeds 0..3.5 m/s in 0.25 steps (15 values).
+LENGTH_SPEEDS = tuple(round(float(s), 2) for s in np.arange(0.0, 3.5 + 1e-9, 0.25))
+LENGTH_SPEEDS_QUICK = (0.5, 1.5)
+LENGTH_PLANNERS = ("peek", "cadrl", "psmm", "hateb")
+LENGTH_SCENARIOS = ("hallway-25", "hallway-50", "hallway-100")
+#: R4 walker speeds 0..2.5 m/s in 0.25 steps (11 values).
+SPEED_SPEEDS = tuple(round(float(s), 2) for s in np.arange(0.0, 2.5 + 1e-9, 0.25))
+SPEED_SPEEDS_QUICK = (0.0, 1.0, 2.0)
+DEMO_SCENARIOS = ("demo-follow", "demo-pass-slowing", "demo-oncoming")
+
+
+def exploration_weights(scale: float, c1: float, c3: float) -> dict[str, float]:
+    """Weights whose exploration ratio 1/(c1 c3) is ``scale`` times the default.
+
+    The factor is split evenly between the two weights (each divided by
+    sqrt(scale)), so neither the goal pull nor the unseen-space risk alone
+    carries the whole change.
+    """
+    root = float(np.sqrt(scale))
+    return {"c1": c1 / root, "c3": c3 / root}
+
+
+def _laned(opts: SweepOptions) -> list[EpisodeConfig]:
+    scales = LANED_SCALES_QUICK if opts.quick else LANED_SCALES
+    max_time = 20.0 if opts.quick else None
+    scenario = "laned"
+    return [
+        EpisodeConfig.with_params(
+            scenario, "peek", seed, exploration_weights(k, opts.c1, opts.c3), max_time_s=max_time, env=opts.env
+        )
+        for k in scales
+        for seed in opts.seed_range(5)
+    ]
+
+
+def _length(opts: SweepOptions) -> list[EpisodeConfig]:
+    scenarios = ("hallway-25",) if opts.quick else LENGTH_SCENARIOS
+    speeds = LENGTH_SPEEDS_QUICK if opts.quick else LENGTH_SPEEDS
+    max_time = 30.0 if opts.quick else None
+    return [
+        EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
+        for scenario in scenarios
+        for planner in LENGTH_PLANNERS
+        for speed in speeds
+        for seed in opts.seed_range(5)
+    ]
+
+
+def _speed(opts: SweepOptions) -> list[EpisodeConfig]:
+    scenario = "hallway-25" if opts.quick else "hallway-50"
+    speeds = SPEED_SPEEDS_QUICK if opts.quick else SPEED_SPEEDS
+    max_time = 30.0 if opts.quick else None
+    return [
+        EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
+        for planner in ("peek", "nopeek")
+        for speed in speeds
+        for seed in opts.seed_range(5)
+    ]
+
+
+def _demos(opts: SweepOptions) -> list[EpisodeConfig]:
+    max_time = 40.0 if opts.quick else None
+    return [
+        EpisodeConfig(scenario, "peek", seed, max_time_s=max_time)
+        for scenario in DEMO_SCENARIOS
+        for seed in opts.seed_range(3)
+    ]
+
+
+FIGURES: dict[str, Figure] = {
+    fig.name: fig
+    for fig in (
+        Figure(
+            "laned",
+            "R1",
+            "In laned traffic with the robot at 3 m/s, average speed against the exploration "
+            "ratio 1/(c1 c3) is an inverted U: low with a wide spread at low exploration, a clear "
+            "peak at intermediate values, and a decline at high exploration.",
+            _laned,
+            envs=("peekpass", "highway"),
+        ),
+        Figure(
+            "length",
+            "R2",
+            "In unlaned hallways of 25, 50 and 100 m with walkers at 0-3.5 m/s, peek-and-pass "
+            "reaches the goal sooner than CADRL, PSMM and HATEB: close at 25 m, clearly at 100 m.",
+            _length,
+        ),
+        Figure(
+            "social",
+            "R3",
+            "Over the same runs, peek-and-pass causes fewer human path changes than every "
+            "baseline (HATEB comparable) and slightly more personal-space entries than HATEB.",
+            _length,
+        ),
+        Figure(
+            "speed",
+            "R4",
+            "On 50 m with walkers at 0-2.5 m/s, peek-on stays near top speed while walkers are "
+            "slow and passes them; above about 1.25 m/s it follows instead, and faster walkers "
+            "behind it cause rear-end-panic dodges. Peek-off is hesitant even at low speeds, "
+            "drops sharply near 1.25 m/s, then improves by following faster walkers.",
+            _speed,
+        ),
+        Figure(
+            "demos",
+            "R5",
+            "With the hardware profile (1 m/s) the robot follows a walker at an acceptable "
+            "distance, slows and then passes a walker who slows down unexpectedly, and postpones "
+            "a pass while an unseen walker comes down the passing lane.",
+            _demos,
+        ),
+    )
+}

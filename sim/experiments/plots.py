@@ -1,0 +1,170 @@
+"""Matplotlib figures in the form of the paper's result plots (Agg, no display).
+
+Each function takes the sweep rows of one figure and writes a PNG. Figures are
+built with ``matplotlib.figure.Figure`` directly (no pyplot state), so they
+render headless in any process. Means are over seeds with a one-standard-
+deviation band; single episodes are drawn as dots where the spread matters
+(R1).
+
+Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
+High-Speed Ground Robot Navigation in Crowded Hallways", Figs. of §V-§VI.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from sim.experiments.stats import Row, group, spread, time_to_goal
+
+MANEUVERS = ("CRUISE", "FOLLOW", "PEEK", "PASS", "MERGE", "STOP")
+COLOURS = {
+    "peek": "tab:blue",
+    "nopeek": "tab:orange",
+    "cadrl": "tab:green",
+    "psmm": "tab:red",
+    "hateb": "tab:purple",
+    "follow": "tab:gray",
+}
+
+
+def exploration_ratio(row: Row) -> float:
+    """The row's 1/(c1 c3) (NaN when the weights are not in the config)."""
+    try:
+        return 1.0 / (float(row["param_c1"]) * float(row["param_c3"]))
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return float("nan")
+
+
+def _save(fig: Figure, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+
+
+def _line_with_band(ax: Axes, xs: Sequence[float], groups: Sequence[Sequence[float]], label: str) -> None:
+    means = np.array([np.nanmean(g) if np.isfinite(g).any() else np.nan for g in map(np.asarray, groups)])
+    stds = np.array([np.nanstd(g) if np.isfinite(g).any() else np.nan for g in map(np.asarray, groups)])
+    colour = COLOURS.get(label)
+    ax.plot(xs, means, marker="o", ms=3, label=label, color=colour)
+    ax.fill_between(xs, means - stds, means + stds, alpha=0.2, color=colour)
+
+
+def plot_laned(rows: Sequence[Row], path: Path, title: str) -> None:
+    """R1: average speed vs exploration ratio (log x), mean ± std and each seed."""
+    fig = Figure(figsize=(6, 4))
+    ax = fig.add_subplot()
+    by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
+    xs = [key[0] for key in by_ratio]
+    values = [[float(r.get("avg_speed") or np.nan) for r in rs] for rs in by_ratio.values()]
+    for x, vs in zip(xs, values, strict=True):
+        ax.scatter([x] * len(vs), vs, s=10, color="k", alpha=0.4)
+    if xs:
+        _line_with_band(ax, xs, values, "peek")
+    ax.set_xscale("log")
+    ax.set_xlabel("exploration ratio 1/(c1 c3)")
+    ax.set_ylabel("average speed [m/s]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    _save(fig, path)
+
+
+def plot_length(rows: Sequence[Row], path: Path) -> None:
+    """R2: time to goal vs walker speed, one panel per hallway length, line per planner."""
+    scenarios = list(group(rows, ["scenario"]))
+    fig = Figure(figsize=(4.2 * max(1, len(scenarios)), 6.5))
+    for i, (scenario,) in enumerate(scenarios):
+        top = fig.add_subplot(2, len(scenarios), i + 1)
+        bottom = fig.add_subplot(2, len(scenarios), len(scenarios) + i + 1)
+        mine = [r for r in rows if r.get("scenario") == scenario]
+        for (planner,), prow in group(mine, ["planner"]).items():
+            by_speed = group(prow, ["human_speed_mps"])
+            xs = [k[0] for k in by_speed]
+            _line_with_band(top, xs, [[time_to_goal(r) for r in rs] for rs in by_speed.values()], planner)
+            success = [np.mean([bool(r.get("success")) for r in rs]) for rs in by_speed.values()]
+            bottom.plot(xs, success, marker="o", ms=3, label=planner, color=COLOURS.get(planner))
+        top.set_title(f"{scenario}")
+        top.set_ylabel("time to goal [s] (successful runs)")
+        bottom.set_ylabel("success rate")
+        bottom.set_ylim(-0.05, 1.05)
+        bottom.set_xlabel("human speed [m/s]")
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3)
+        top.legend(fontsize=8)
+    _save(fig, path)
+
+
+def plot_social(rows: Sequence[Row], path: Path) -> None:
+    """R3: mean human path changes and personal-space violations per planner and length."""
+    fig = Figure(figsize=(10, 4))
+    scenarios = [k[0] for k in group(rows, ["scenario"])]
+    planners = [k[0] for k in group(rows, ["planner"])]
+    width = 0.8 / max(1, len(planners))
+    for j, (metric, label) in enumerate(
+        (("human_path_changes", "human path changes / episode"),
+         ("personal_space_violations", "personal-space entries / episode"))
+    ):
+        ax = fig.add_subplot(1, 2, j + 1)
+        for p, planner in enumerate(planners):
+            stats = [spread([r for r in rows if r.get("scenario") == s and r.get("planner") == planner], metric)
+                     for s in scenarios]
+            xs = np.arange(len(scenarios)) + (p - (len(planners) - 1) / 2) * width
+            ax.bar(xs, [s.mean for s in stats], width, yerr=[s.std for s in stats], label=planner,
+                   color=COLOURS.get(planner), capsize=2)
+        ax.set_xticks(np.arange(len(scenarios)), scenarios)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def plot_speed(rows: Sequence[Row], path: Path) -> None:
+    """R4: average speed, time to goal and rear-end dodges vs walker speed, peek on vs off."""
+    fig = Figure(figsize=(12, 3.8))
+    panels = (
+        ("average speed [m/s]", lambda r: float(r.get("avg_speed") or np.nan)),
+        ("time to goal [s] (successful runs)", time_to_goal),
+        ("rear-end-panic dodges / episode", lambda r: float(r.get("rear_dodges") or 0.0)),
+    )
+    for j, (label, value) in enumerate(panels):
+        ax = fig.add_subplot(1, 3, j + 1)
+        for (planner,), prow in group(rows, ["planner"]).items():
+            by_speed = group(prow, ["human_speed_mps"])
+            _line_with_band(ax, [k[0] for k in by_speed], [[value(r) for r in rs] for rs in by_speed.values()],
+                            planner)
+        ax.axvline(1.25, color="k", ls=":", lw=0.8)
+        ax.set_xlabel("human speed [m/s]")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def plot_demos(rows: Sequence[Row], path: Path) -> None:
+    """R5: time spent in each maneuver per demo scenario (mean over seeds), outcome beside it."""
+    scenarios = list(group(rows, ["scenario"]).items())
+    fig = Figure(figsize=(9, 1.2 + 0.9 * max(1, len(scenarios))))
+    ax = fig.add_subplot()
+    seen: set[str] = set()
+    for i, (_key, srows) in enumerate(scenarios):
+        left = 0.0
+        for label in MANEUVERS:
+            t = spread(srows, f"time_in_{label.lower()}_s").mean
+            if np.isfinite(t) and t > 0:
+                ax.barh(i, t, left=left, color=f"C{MANEUVERS.index(label)}",
+                        label=None if label in seen else label)
+                seen.add(label)
+                left += t
+        ok = sum(bool(r.get("success")) for r in srows)
+        hits = sum(float(r.get("collisions_human") or 0) for r in srows)
+        ax.text(left + 0.5, i, f"success {ok}/{len(srows)}, human collisions {hits:g}", va="center", fontsize=8)
+    ax.set_yticks(range(len(scenarios)), [k[0] for k, _ in scenarios])
+    ax.set_xlabel("time [s] (mean over seeds)")
+    if seen:
+        ax.legend(fontsize=8, ncol=6, loc="upper center", bbox_to_anchor=(0.5, 1.3))
+    ax.margins(x=0.35)
+    _save(fig, path)

@@ -1,0 +1,256 @@
+"""Run a list of episodes: resumable, in local processes or on a Dask cluster.
+
+Each finished episode is stored as one JSON file ``OUT/episodes/<key>.json``
+named by its config hash (``EpisodeConfig.key``); a re-run loads those and
+runs only what is missing. Episodes run through joblib's process pool locally
+(one torch thread per worker, so ``--workers N`` uses N cores) or, with
+``--cluster ADDRESS``, as Dask futures on a distributed scheduler. Results are
+written by the driving process as they arrive, so the workers never need the
+output folder. Failed episodes are reported, kept out of the store (a re-run
+tries them again) and never turned into numbers.
+
+Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
+High-Speed Ground Robot Navigation in Crowded Hallways" (the experiments of §V).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import time
+import traceback
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from sim.experiments.config import EpisodeConfig
+
+
+@dataclass(frozen=True)
+class EpisodeOutcome:
+    """What one episode produced.
+
+    Attributes:
+        config: the episode's configuration.
+        metrics: flat metric name -> value (empty when the episode failed).
+        wall_s: wall-clock time the episode took [s].
+        error: empty on success, else the exception's one-line description.
+    """
+
+    config: EpisodeConfig
+    metrics: dict[str, Any] = field(default_factory=dict)
+    wall_s: float = 0.0
+    error: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return not self.error
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "key": self.config.key,
+            "config": self.config.to_dict(),
+            "metrics": self.metrics,
+            "wall_s": self.wall_s,
+            "error": self.error,
+        }
+
+    @staticmethod
+    def from_json(data: dict[str, Any]) -> EpisodeOutcome:
+        return EpisodeOutcome(
+            config=EpisodeConfig.from_dict(data["config"]),
+            metrics=dict(data["metrics"]),
+            wall_s=float(data["wall_s"]),
+            error=str(data.get("error", "")),
+        )
+
+    def row(self) -> dict[str, Any]:
+        """One CSV row: the full config, the metrics, the wall time and any error."""
+        return {**self.config.row_fields(), **self.metrics, "wall_s": round(self.wall_s, 3), "error": self.error}
+
+
+def _plain(value: Any) -> Any:
+    """Turn numpy scalars into JSON-ready Python numbers (NaN/inf become None)."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, bool | int | float | str) or value is None:
+        return value
+    return str(value)
+
+
+def _limit_threads() -> None:
+    """One torch thread per worker process, so N workers use N cores."""
+    try:
+        import torch
+    except ImportError:  # pragma: no cover - torch is a hard dependency
+        return
+    torch.set_num_threads(1)
+
+
+def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
+    from planner.registry import make_planner
+    from sim.episode import run_episode
+    from sim.scenarios import make_scenario
+
+    scenario = make_scenario(config.scenario)
+    planner = make_planner(config.planner, **config.params)
+    result = run_episode(
+        scenario,
+        planner,
+        seed=config.seed,
+        human_speed=config.human_speed_mps,
+        width_m=config.width_m,
+        density=config.density,
+        max_time_s=config.max_time_s,
+    )
+    return dict(result.metrics)
+
+
+def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
+    from planner.registry import make_planner
+    from sim.highway import HighwayLanedConfig, run_highway_episode
+
+    planner = make_planner(config.planner, **config.params)
+    settings = HighwayLanedConfig()
+    if config.max_time_s is not None:
+        settings = settings.replace(max_time_s=config.max_time_s)
+    result = run_highway_episode(planner, settings, seed=config.seed)
+    return dict(result.metrics)
+
+
+def run_one(config_data: dict[str, Any]) -> dict[str, Any]:
+    """Run one episode in the calling process; never raises (errors are returned).
+
+    Takes and returns plain dicts so it travels to joblib and Dask workers.
+    """
+    _limit_threads()
+    config = EpisodeConfig.from_dict(config_data)
+    start = time.perf_counter()
+    try:
+        raw = _run_highway(config) if config.env == "highway" else _run_peekpass(config)
+        metrics = {name: _plain(value) for name, value in raw.items()}
+        outcome = EpisodeOutcome(config, metrics, time.perf_counter() - start)
+    except Exception as exc:  # an episode failing must not stop the sweep
+        last = traceback.extract_tb(exc.__traceback__)[-1]
+        where = f"{Path(last.filename).name}:{last.lineno}"
+        outcome = EpisodeOutcome(config, {}, time.perf_counter() - start, f"{type(exc).__name__}: {exc} ({where})")
+    return outcome.to_json()
+
+
+class EpisodeStore:
+    """Finished episodes on disk, one JSON file per config hash."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+
+    def path(self, config: EpisodeConfig) -> Path:
+        return self.root / f"{config.key}.json"
+
+    def load(self, config: EpisodeConfig) -> EpisodeOutcome | None:
+        """The stored outcome for ``config``, or None (also for an unreadable file)."""
+        path = self.path(config)
+        if not path.is_file():
+            return None
+        try:
+            outcome = EpisodeOutcome.from_json(json.loads(path.read_text()))
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        return outcome if outcome.config == config and outcome.ok else None
+
+    def save(self, outcome: EpisodeOutcome) -> None:
+        """Write atomically (temp file + rename) so a killed sweep leaves no half file."""
+        fd, tmp = tempfile.mkstemp(dir=self.root, suffix=".tmp")
+        with os.fdopen(fd, "w") as handle:
+            json.dump(outcome.to_json(), handle, indent=1, sort_keys=True)
+        os.replace(tmp, self.path(outcome.config))
+
+
+def _local_results(configs: Sequence[EpisodeConfig], workers: int) -> Iterator[dict[str, Any]]:
+    payloads = [c.to_dict() for c in configs]
+    if workers <= 1:
+        yield from (run_one(p) for p in payloads)
+        return
+    from joblib import Parallel, delayed
+
+    parallel = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered")
+    yield from parallel(delayed(run_one)(p) for p in payloads)
+
+
+def _cluster_results(configs: Sequence[EpisodeConfig], address: str) -> Iterator[dict[str, Any]]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:
+        raise RuntimeError("--cluster needs dask distributed: pip install 'peekpass[cluster]'") from exc
+    client = Client(address)
+    try:
+        futures = client.map(run_one, [c.to_dict() for c in configs], pure=False)
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        client.close()
+
+
+@dataclass
+class SweepReport:
+    """The outcomes of a sweep, in the order of its configs, plus what was reused."""
+
+    outcomes: list[EpisodeOutcome]
+    reused: int
+    ran: int
+
+    @property
+    def failed(self) -> list[EpisodeOutcome]:
+        return [o for o in self.outcomes if not o.ok]
+
+
+def run_sweep(
+    configs: Iterable[EpisodeConfig],
+    out_dir: Path,
+    *,
+    workers: int = 1,
+    cluster: str | None = None,
+    desc: str = "sweep",
+    progress: bool = True,
+) -> SweepReport:
+    """Run every config not already stored under ``out_dir/episodes``.
+
+    Args:
+        configs: the episodes (duplicates by key run once).
+        out_dir: output folder; episodes go to ``out_dir/episodes``.
+        workers: local worker processes (ignored with ``cluster``).
+        cluster: Dask scheduler address, or None to run locally.
+        desc: progress bar label.
+        progress: show a tqdm progress bar (with ETA) on stderr.
+
+    Returns:
+        the outcomes in config order, with how many were reused and run.
+    """
+    unique = list({c.key: c for c in configs}.values())
+    store = EpisodeStore(Path(out_dir) / "episodes")
+    done: dict[str, EpisodeOutcome] = {}
+    for config in unique:
+        stored = store.load(config)
+        if stored is not None:
+            done[config.key] = stored
+    todo = [c for c in unique if c.key not in done]
+    reused = len(done)
+    results = _cluster_results(todo, cluster) if cluster else _local_results(todo, workers)
+    with tqdm(total=len(todo), desc=desc, unit="ep", disable=not progress or not todo) as bar:
+        for data in results:
+            outcome = EpisodeOutcome.from_json(data)
+            if outcome.ok:
+                store.save(outcome)
+            else:
+                bar.write(f"episode {outcome.config.key} failed: {outcome.error}")
+            done[outcome.config.key] = outcome
+            bar.update(1)
+    return SweepReport([done[c.key] for c in unique], reused=reused, ran=len(todo))

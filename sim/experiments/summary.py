@@ -1,0 +1,180 @@
+"""Markdown summaries: the measured numbers of each figure beside the paper's claim.
+
+Every summary states its verdict from the numbers alone (``agrees``,
+``disagrees`` or ``not measured``) with the rule it used, so a reader can
+check it; nothing here is tuned to make a claim come out true.
+
+Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
+High-Speed Ground Robot Navigation in Crowded Hallways", claims of §V-§VI.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from sim.experiments.figures import Figure
+from sim.experiments.plots import exploration_ratio
+from sim.experiments.stats import Row, Spread, fraction, group, spread, time_to_goal
+
+
+def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return "\n".join(lines)
+
+
+def _standard_error(s: Spread) -> float:
+    return s.std / math.sqrt(s.n) if s.n > 0 else math.nan
+
+
+def laned(rows: Sequence[Row]) -> str:
+    """R1: mean/spread of average speed per ratio; inverted U if the peak is interior and clear."""
+    by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
+    stats = [(key[0], spread(rs, "avg_speed")) for key, rs in by_ratio.items()]
+    body = [[f"{ratio:.4g}", s.text(), f"{s.lo:.2f}-{s.hi:.2f}" if s.n else "n/a"] for ratio, s in stats]
+    out = [_table(["1/(c1 c3)", "avg speed [m/s]", "range"], body)]
+    means = [s.mean for _, s in stats]
+    if len(stats) < 3 or not all(np.isfinite(means)):
+        out.append("Verdict: **not measured** (fewer than three ratios with results).")
+        return "\n\n".join(out)
+    peak = int(np.nanargmax(means))
+    peak_s = stats[peak][1]
+    margin = _standard_error(peak_s) if peak_s.n > 1 else 0.0
+    interior = 0 < peak < len(stats) - 1
+    clear = interior and means[0] < peak_s.mean - margin and means[-1] < peak_s.mean - margin
+    out.append(
+        f"Peak mean {peak_s.mean:.2f} m/s at 1/(c1 c3) = {stats[peak][0]:.4g}; lowest ratio "
+        f"{means[0]:.2f} m/s, highest ratio {means[-1]:.2f} m/s. Rule: inverted U when the peak is "
+        "at an interior ratio and both ends lie below it by more than its standard error."
+    )
+    out.append(f"Verdict: **{'agrees' if clear else 'disagrees'}**.")
+    return "\n\n".join(out)
+
+
+def _paired_times(rows: Sequence[Row], a: str, b: str) -> tuple[float, float, int]:
+    """Mean time to goal of planners a and b over (speed, seed) cells where both succeeded."""
+    cells: dict[tuple[object, object], dict[str, float]] = {}
+    for r in rows:
+        t = time_to_goal(r)
+        if np.isfinite(t):
+            cells.setdefault((r.get("human_speed_mps"), r.get("seed")), {})[str(r.get("planner"))] = t
+    both = [c for c in cells.values() if a in c and b in c]
+    if not both:
+        return math.nan, math.nan, 0
+    return float(np.mean([c[a] for c in both])), float(np.mean([c[b] for c in both])), len(both)
+
+
+def length(rows: Sequence[Row]) -> str:
+    """R2: time to goal per planner and length; peek vs each baseline on paired successful runs."""
+    out = []
+    body = []
+    for (scenario, planner), rs in group(rows, ["scenario", "planner"]).items():
+        t = Spread.of(time_to_goal(r) for r in rs)
+        body.append([str(scenario), str(planner), t.text(1), f"{fraction(rs, 'success'):.2f}", str(len(rs))])
+    out.append(_table(["hallway", "planner", "time to goal [s] (successes)", "success rate", "episodes"], body))
+    verdicts = []
+    for (scenario,), rs in group(rows, ["scenario"]).items():
+        baselines = sorted({str(r["planner"]) for r in rs} - {"peek"})
+        for base in baselines:
+            tp, tb, n = _paired_times(rs, "peek", base)
+            if n == 0:
+                verdicts.append(f"- {scenario}: peek vs {base}: no run where both succeeded")
+                continue
+            word = "faster" if tp < tb else "not faster"
+            verdicts.append(f"- {scenario}: peek {tp:.1f} s vs {base} {tb:.1f} s over {n} paired runs: {word}")
+    out.append("Paired comparison (same walker speed and seed, both successful):\n" + "\n".join(verdicts))
+    longest = [r for r in rows if r.get("scenario") == "hallway-100"]
+    if not longest:
+        out.append("Verdict: **not measured** at 100 m (no hallway-100 runs in this sweep).")
+    else:
+        others = sorted({str(r["planner"]) for r in longest} - {"peek"})
+        pairs = [_paired_times(longest, "peek", b) for b in others]
+        wins = [p[2] > 0 and p[0] < p[1] for p in pairs]
+        if not others:
+            out.append("Verdict: **not measured** (no baseline ran).")
+        else:
+            out.append(f"Verdict at 100 m: **{'agrees' if all(wins) else 'disagrees'}** "
+                       f"(peek faster than {sum(wins)} of {len(others)} baselines).")
+    return "\n\n".join(out)
+
+
+def social(rows: Sequence[Row]) -> str:
+    """R3: path changes and personal-space entries per planner over all lengths."""
+    body = []
+    changes: dict[str, Spread] = {}
+    entries: dict[str, Spread] = {}
+    for (planner,), rs in group(rows, ["planner"]).items():
+        changes[str(planner)] = spread(rs, "human_path_changes")
+        entries[str(planner)] = spread(rs, "personal_space_violations")
+        body.append([str(planner), changes[str(planner)].text(), entries[str(planner)].text()])
+    out = [_table(["planner", "human path changes / episode", "personal-space entries / episode"], body)]
+    if "peek" not in changes or len(changes) < 2:
+        out.append("Verdict: **not measured** (needs peek and at least one baseline).")
+        return "\n\n".join(out)
+    peek = changes["peek"]
+    fewer = [p for p, s in changes.items() if p != "peek" and peek.mean < s.mean]
+    out.append(f"Peek causes fewer path changes than {len(fewer)} of {len(changes) - 1} other planners "
+               f"({', '.join(fewer) or 'none'}).")
+    if "hateb" in entries:
+        out.append(f"Personal-space entries: peek {entries['peek'].mean:.2f} vs hateb {entries['hateb'].mean:.2f} "
+                   "per episode (paper: peek slightly more).")
+    out.append(f"Verdict (fewest path changes): **{'agrees' if len(fewer) == len(changes) - 1 else 'disagrees'}**.")
+    return "\n\n".join(out)
+
+
+def speed(rows: Sequence[Row]) -> str:
+    """R4: peek on vs off by walker speed, with rear-end-panic dodges."""
+    body = []
+    for (speed_mps,), rs in group(rows, ["human_speed_mps"]).items():
+        cells = [f"{speed_mps:.2f}"]
+        for planner in ("peek", "nopeek"):
+            mine = [r for r in rs if r.get("planner") == planner]
+            cells += [spread(mine, "avg_speed").text(), spread(mine, "rear_dodges").text(1)]
+        body.append(cells)
+    out = [_table(["human speed", "peek avg speed", "peek rear dodges", "nopeek avg speed", "nopeek rear dodges"],
+                  body)]
+    slow = [r for r in rows if float(r.get("human_speed_mps") or 0.0) < 1.25]
+    on = spread([r for r in slow if r.get("planner") == "peek"], "avg_speed")
+    off = spread([r for r in slow if r.get("planner") == "nopeek"], "avg_speed")
+    if on.n == 0 or off.n == 0:
+        out.append("Verdict: **not measured** (needs peek and nopeek runs below 1.25 m/s).")
+        return "\n\n".join(out)
+    out.append(f"Below 1.25 m/s: peek-on {on.mean:.2f} m/s vs peek-off {off.mean:.2f} m/s average speed.")
+    out.append(f"Verdict (peek-on faster than peek-off among slow walkers): "
+               f"**{'agrees' if on.mean > off.mean else 'disagrees'}**.")
+    return "\n\n".join(out)
+
+
+def demos(rows: Sequence[Row]) -> str:
+    """R5: the outcome of each hardware-profile scenario."""
+    body = []
+    for (scenario,), rs in group(rows, ["scenario"]).items():
+        body.append([
+            str(scenario),
+            f"{fraction(rs, 'success'):.2f}",
+            f"{sum(float(r.get('collisions_human') or 0) for r in rs):g}",
+            spread(rs, "min_distance_m").text(2),
+            spread(rs, "personal_space_violations").text(1),
+            spread(rs, "peeks").text(1),
+            spread(rs, "time_in_pass_s").text(1),
+            spread(rs, "time_in_follow_s").text(1),
+        ])
+    return _table(["scenario", "success", "human collisions", "min distance [m]", "personal-space entries",
+                   "peeks", "time passing [s]", "time following [s]"], body)
+
+
+SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos}
+
+
+def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]) -> str:
+    """The whole markdown summary of one figure."""
+    parts = [f"# {figure.claim_id}: `{figure.name}`", f"Paper: {figure.claim}", f"![{figure.name}]({image})"]
+    parts += [f"> {note}" for note in notes]
+    ran = [r for r in rows if not r.get("error")]
+    failed = len(rows) - len(ran)
+    parts.append(f"Episodes: {len(ran)} ran" + (f", {failed} crashed (left out)" if failed else "") + ".")
+    parts.append(SUMMARIES[figure.name](ran))
+    return "\n\n".join(parts) + "\n"
