@@ -242,8 +242,7 @@ class Crowd:
             dy = pos[:, 1:2] - pos[None, :, 1]
             dist = np.sqrt(dx * dx + dy * dy)
             np.fill_diagonal(dist, np.inf)
-            overlap = (r[:, None] + r[None, :]) - dist
-            overlap *= act[:, None] & act[None, :]
+            overlap = np.where(act[:, None] & act[None, :], (r[:, None] + r[None, :]) - dist, 0.0)
             if np.any(overlap > 0):
                 push = np.where(overlap > 0, 0.5 * overlap / np.maximum(dist, 1e-9), 0.0)
                 pos[:, 0] += (push * dx).sum(axis=1)

@@ -1,0 +1,196 @@
+"""Headless episodes: one planner against one simulated scenario, and ``peekpass run``.
+
+The loop is the pipeline of Sharma & How ("Look Before You Leap") without the
+app: ``observe -> plan -> send -> advance`` every ``dt_s`` until the robot
+reaches the far end, collides or runs out of time. Besides the simulator's
+ground-truth metrics (``sim.metrics``) the runner records each tick's
+``PlanResult.maneuver`` label and adds:
+
+- ``time_in_<label>_s`` for every ``planner.state.Maneuver`` label: ticks
+  labelled so, times ``dt_s`` [s];
+- ``peeks``: PEEK segments entered (a tick labelled PEEK after one that was not);
+- ``failed_peeks``: the sum over ticks of ``PlanResult.extras["failed_peek"]``
+  (the planner flags a merge back behind the human it peeked past);
+- ``planner_ms_mean`` / ``planner_ms_max``: planning time per tick [ms]
+  (wall-clock, so they are left out of ``deterministic_metrics``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from planner.registry import UnknownPlannerError, make_planner
+from planner.state import Maneuver, Planner
+from sim.backend import SimBackend
+from sim.scenarios import Scenario, ScenarioError, make_scenario
+
+#: Metrics that depend on wall-clock time, not on the seed.
+TIMING_KEYS = ("planner_ms_mean", "planner_ms_max")
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One finished episode.
+
+    Attributes:
+        metrics: flat JSON-able metrics (scenario, planner, seed, human_speed, ...).
+        trajectory: ``(T+1, 5)`` robot states ``(x, y, theta, v, omega)`` per tick.
+        maneuvers: label of each tick's plan.
+        wall_time_s: wall-clock duration of the episode [s].
+    """
+
+    metrics: dict[str, Any]
+    trajectory: np.ndarray
+    maneuvers: tuple[str, ...] = field(default=())
+    wall_time_s: float = 0.0
+
+    @property
+    def deterministic_metrics(self) -> dict[str, Any]:
+        """``metrics`` without the wall-clock timing entries."""
+        return {k: v for k, v in self.metrics.items() if k not in TIMING_KEYS}
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return float(self.metrics["elapsed_s"]) / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+
+def run_episode(
+    scenario: str | Scenario,
+    planner: str | Planner,
+    *,
+    seed: int = 0,
+    human_speed: float | None = None,
+    width_m: float | None = None,
+    density: float | None = None,
+    max_time_s: float | None = None,
+    dt_s: float = 0.1,
+    progress: bool = False,
+) -> EpisodeResult:
+    """Run one episode to success, collision or timeout.
+
+    Args:
+        scenario: a name from ``sim.scenarios.SCENARIOS`` or a ``Scenario``.
+        planner: a name from ``planner.registry`` or a Planner object.
+        seed, human_speed, width_m, density: scenario overrides (names only).
+        max_time_s: episode time limit [s] (None: the scenario's).
+        dt_s: control period [s].
+        progress: show a tqdm bar of simulated time on stderr.
+
+    Raises:
+        ScenarioError: unknown scenario or bad parameter.
+        UnknownPlannerError: unknown planner name.
+        ValueError: non-positive ``dt_s`` or ``max_time_s``.
+    """
+    if not dt_s > 0:
+        raise ValueError(f"dt_s must be > 0, got {dt_s}")
+    if max_time_s is not None and not max_time_s > 0:
+        raise ScenarioError(f"max_time must be > 0, got {max_time_s:g}")
+    if isinstance(scenario, str):
+        scenario = make_scenario(scenario, seed=seed, human_speed=human_speed, width_m=width_m, density=density)
+    if max_time_s is not None:
+        scenario = dataclasses.replace(scenario, max_time_s=float(max_time_s))
+    plan_obj = make_planner(planner) if isinstance(planner, str) else planner
+    plan_obj.reset()
+    backend = SimBackend(scenario)
+    labels: list[str] = []
+    states = [_row(backend)]
+    failed_peeks = 0.0
+    plan_ms: list[float] = []
+    bar = _progress_bar(scenario.max_time_s) if progress else None
+    start = time.perf_counter()
+    with backend:
+        while not backend.done:
+            obs = backend.observe()
+            t0 = time.perf_counter()
+            result = plan_obj.plan(obs)
+            plan_ms.append((time.perf_counter() - t0) * 1e3)
+            backend.send(result.command)
+            backend.advance(dt_s)
+            labels.append(str(result.maneuver))
+            failed_peeks += float(result.extras.get("failed_peek", 0.0))
+            states.append(_row(backend))
+            if bar is not None:
+                bar.update(dt_s)
+        metrics: dict[str, Any] = backend.metrics()
+    wall = time.perf_counter() - start
+    if bar is not None:
+        bar.close()
+    metrics["planner"] = getattr(plan_obj, "name", type(plan_obj).__name__)
+    metrics["dt_s"] = dt_s
+    metrics["ticks"] = len(labels)
+    metrics.update(_maneuver_metrics(labels, dt_s))
+    metrics["failed_peeks"] = int(round(failed_peeks))
+    metrics["planner_ms_mean"] = float(np.mean(plan_ms)) if plan_ms else 0.0
+    metrics["planner_ms_max"] = float(np.max(plan_ms)) if plan_ms else 0.0
+    return EpisodeResult(metrics=metrics, trajectory=np.array(states), maneuvers=tuple(labels), wall_time_s=wall)
+
+
+def _row(backend: SimBackend) -> tuple[float, float, float, float, float]:
+    s = backend.robot_state
+    return (s.x_m, s.y_m, s.theta_rad, s.v_mps, s.omega_radps)
+
+
+def _maneuver_metrics(labels: list[str], dt_s: float) -> dict[str, float | int]:
+    out: dict[str, float | int] = {}
+    for m in Maneuver:
+        out[f"time_in_{m.value.lower()}_s"] = round(sum(1 for lab in labels if lab == m.value) * dt_s, 4)
+    peek = Maneuver.PEEK.value
+    out["peeks"] = sum(1 for i, lab in enumerate(labels) if lab == peek and (i == 0 or labels[i - 1] != peek))
+    return out
+
+
+def _progress_bar(total_s: float) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total_s, unit="sim s", file=sys.stderr, leave=False, bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s")
+
+
+def cli_run(args: argparse.Namespace) -> int:
+    """``peekpass run``: one episode, metrics printed as JSON (``--json``) or a table.
+
+    Raises:
+        app.cli.UsageError: unknown scenario or planner (listing the valid
+            names) or a bad parameter (naming it).
+    """
+    from app.cli import UsageError
+
+    try:
+        result = run_episode(
+            args.scenario,
+            args.planner,
+            seed=args.seed,
+            human_speed=args.human_speed,
+            width_m=args.width,
+            density=args.density,
+            max_time_s=getattr(args, "max_time", None),
+            progress=not args.json and sys.stderr.isatty(),
+        )
+    except (ScenarioError, UnknownPlannerError) as exc:
+        raise UsageError(_cli_message(str(exc))) from None
+    if args.json:
+        print(json.dumps(result.metrics, sort_keys=True))
+    else:
+        width = max(len(k) for k in result.metrics)
+        for key in sorted(result.metrics):
+            value = result.metrics[key]
+            text = f"{value:.3f}" if isinstance(value, float) else str(value)
+            print(f"{key:<{width}}  {text}")
+        print(f"{'real_time_factor':<{width}}  {result.real_time_factor:.1f}")
+    return 0
+
+
+def _cli_message(text: str) -> str:
+    """Use the CLI's flag names in messages about scenario parameters."""
+    for name, flag in (("human_speed", "--human-speed"), ("width_m", "--width"), ("density", "--density"), ("max_time", "--max-time")):
+        if text.startswith(name + " "):
+            return f"{flag} ({name}) {text[len(name) + 1:]}"
+    return text
