@@ -1,0 +1,292 @@
+"""PSMM: the proactive social motion model as a peekpass baseline.
+
+Truong, X.-T. and Ngo, T. D. (2017), "Toward socially aware robot navigation in
+dynamic and crowded environments: a proactive social motion model", IEEE
+Transactions on Automation Science and Engineering 14(4).
+
+The robot is driven by an extended social force (Helbing & Molnár 1995): an
+attraction that relaxes its velocity toward the preferred velocity to the
+goal, plus repulsions from each human, each human group and the walls. The
+*proactive* part of PSMM is that human forces are computed not only from where
+a human is but from where they will be: the human's motion is predicted
+(constant velocity over a short horizon) and the robot reacts to the
+predicted relative position at the time of closest approach, weighted higher
+the sooner that approach is. Human forces are anisotropic (humans ahead of
+the robot matter more than those behind) and respect the human's personal
+space, which is stretched in front of a walking human so the robot does not
+cut across their path. Humans walking close together with similar velocity
+form a group whose shared interaction space (centre and spread) also repels
+the robot, so it does not split groups.
+
+Departures from the paper, and why:
+
+- Human motion is predicted by constant velocity from the tracked velocity
+  (the paper uses a dedicated human-motion predictor); peekpass gives the
+  baselines the same tracks as every planner and no privileged predictor.
+- The paper's human states include body pose and field of view estimated
+  from a camera; here a human's heading is the direction of their tracked
+  velocity.
+- A small tangential bias around a human ahead picks a side (left of a
+  human in line, otherwise the side the robot is already on), so a robot
+  exactly behind a human does not sit in the force's saddle point; the paper
+  relies on sensor noise for that.
+- The resulting force is integrated over one control period and turned into
+  a unicycle twist (heading-tracking), since the paper's robot is driven
+  through the same kind of velocity interface; speed, turn-rate and
+  acceleration limits are applied there.
+- Walls come from the known static map's distance field rather than from
+  laser-segmented obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from planner.baselines.common import (
+    UnicycleLimits,
+    WallFieldCache,
+    label_maneuver,
+    local_goal,
+    rollout_twist,
+    track_velocity,
+)
+from planner.state import HumanTrack, Observation, PlanResult, ScoredCandidate
+
+
+@dataclass(frozen=True)
+class PsmmParams:
+    """Force-model parameters (SI units).
+
+    Attributes:
+        relax_time_s: relaxation time of the goal attraction [s].
+        v_pref_frac: preferred speed as a fraction of the profile's v_max.
+        lookahead_m: distance of the receding local goal [m].
+        human_strength_mps2: repulsion strength of a human [m/s^2].
+        human_range_m: repulsion range of a human [m].
+        personal_space_m: personal-space radius added to the bodies [m].
+        front_stretch: extra personal space in front of a walking human, as a fraction.
+        anisotropy: weight of humans directly behind the robot (1 = isotropic).
+        predict_horizon_s: horizon of the proactive closest-approach prediction [s].
+        proactive_gain: weight of the predicted-approach force relative to the present one.
+        pass_bias: tangential share of a human-ahead repulsion that picks a passing side.
+        wall_strength_mps2: repulsion strength of walls [m/s^2].
+        wall_range_m: repulsion range of walls [m].
+        wall_lookahead_s: walls also repel from where the robot will be this soon [s].
+        group_distance_m: humans closer than this and moving alike form a group [m].
+        group_speed_tol_mps: largest velocity difference within a group [m/s].
+        group_strength_mps2: repulsion strength of a group's interaction space [m/s^2].
+        omega_max_radps: top turn rate [rad/s].
+        accel_mps2: top acceleration [m/s^2].
+        dt_s: control period [s].
+        horizon_steps: steps of the displayed rollout.
+    """
+
+    relax_time_s: float = 0.5
+    v_pref_frac: float = 1.0
+    lookahead_m: float = 6.0
+    human_strength_mps2: float = 5.0
+    human_range_m: float = 0.45
+    personal_space_m: float = 0.45
+    front_stretch: float = 0.8
+    anisotropy: float = 0.3
+    predict_horizon_s: float = 2.5
+    proactive_gain: float = 1.0
+    pass_bias: float = 0.8
+    wall_strength_mps2: float = 20.0
+    wall_range_m: float = 0.2
+    wall_lookahead_s: float = 0.4
+    group_distance_m: float = 1.2
+    group_speed_tol_mps: float = 0.4
+    group_strength_mps2: float = 4.0
+    omega_max_radps: float = 3.0
+    accel_mps2: float = 3.0
+    dt_s: float = 0.1
+    horizon_steps: int = 15
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "anisotropy":
+                if not 0.0 <= value <= 1.0:
+                    raise ValueError("anisotropy must be in [0, 1]")
+            elif f.name in {"front_stretch", "proactive_gain", "pass_bias"}:
+                if value < 0:
+                    raise ValueError(f"{f.name} must be >= 0")
+            elif not value > 0:
+                raise ValueError(f"{f.name} must be > 0, got {value}")
+
+
+class PsmmPlanner:
+    """Proactive social-force robot controller (Truong & Ngo 2017)."""
+
+    name = "psmm"
+
+    def __init__(self, **overrides: Any) -> None:
+        self.params = replace(PsmmParams(), **overrides)
+        self._walls = WallFieldCache()
+
+    def reset(self) -> None:
+        """PSMM is memoryless apart from the cached wall field."""
+
+    def plan(self, obs: Observation) -> PlanResult:
+        start = time.perf_counter()
+        try:
+            result = self._plan(obs)
+        except Exception as exc:  # the control loop must never see an exception
+            return PlanResult.stopped(f"psmm failed: {type(exc).__name__}: {exc}")
+        return replace(result, compute_ms=(time.perf_counter() - start) * 1e3)
+
+    # --- forces -----------------------------------------------------------------
+
+    def _goal_force(self, obs: Observation, v_r: np.ndarray) -> np.ndarray:
+        p = self.params
+        robot = obs.robot.position_W
+        target = local_goal(obs, p.lookahead_m)
+        delta = target - robot
+        dist_goal = float(np.linalg.norm(np.asarray(obs.goal_W) - robot))
+        norm = float(np.linalg.norm(delta))
+        if norm < 1e-6:
+            return np.asarray(-v_r / p.relax_time_s)
+        speed = p.v_pref_frac * obs.v_max_mps * min(1.0, dist_goal / 1.0)
+        v_des = delta / norm * speed
+        return np.asarray((v_des - v_r) / p.relax_time_s)
+
+    def _repulsion(
+        self,
+        rel_W: np.ndarray,
+        radius_m: float,
+        walk_dir: np.ndarray | None,
+        heading: np.ndarray,
+        strength: float,
+    ) -> np.ndarray:
+        """Anisotropic exponential repulsion from a body at ``-rel_W`` relative to the robot.
+
+        Args:
+            rel_W: robot position minus body position ``(2,)`` [m].
+            radius_m: body radius plus robot radius [m].
+            walk_dir: unit walking direction of the body, or None when standing.
+            heading: unit direction the robot moves in (or wants to).
+            strength: force scale [m/s^2].
+        """
+        p = self.params
+        dist = float(np.linalg.norm(rel_W))
+        n = rel_W / dist if dist > 1e-6 else -heading
+        space = p.personal_space_m
+        if walk_dir is not None:
+            space *= 1.0 + p.front_stretch * max(float(walk_dir @ n), 0.0)
+        gap = dist - radius_m - space
+        cos_phi = float(heading @ -n)  # 1 when the body is straight ahead
+        weight = p.anisotropy + (1.0 - p.anisotropy) * (1.0 + cos_phi) / 2.0
+        return np.asarray(strength * weight * math.exp(min(-gap / p.human_range_m, 30.0)) * n)
+
+    def _human_forces(
+        self, obs: Observation, v_r: np.ndarray, heading: np.ndarray, tracks: tuple[HumanTrack, ...]
+    ) -> np.ndarray:
+        p = self.params
+        robot = obs.robot.position_W
+        left = np.array([-heading[1], heading[0]])
+        total = np.zeros(2)
+        for track in tracks:
+            rel = robot - track.position_W
+            speed_h = float(np.linalg.norm(track.velocity_W))
+            walk = track.velocity_W / speed_h if speed_h > 0.1 else None
+            radius = obs.robot_radius_m + track.radius_m
+            force = self._repulsion(rel, radius, walk, heading, p.human_strength_mps2)
+            # proactive: the relative position at the predicted closest approach
+            v_rel = v_r - track.velocity_W
+            vv = float(v_rel @ v_rel)
+            t_star = 0.0 if vv < 1e-9 else float(np.clip(-(rel @ v_rel) / vv, 0.0, p.predict_horizon_s))
+            if t_star > 0.0:
+                rel_star = rel + v_rel * t_star
+                if float(np.linalg.norm(rel_star)) < 1e-3:
+                    rel_star = rel / max(float(np.linalg.norm(rel)), 1e-6) * 1e-3
+                urgency = 1.0 - t_star / p.predict_horizon_s
+                force = force + p.proactive_gain * urgency * self._repulsion(
+                    rel_star, radius, walk, heading, p.human_strength_mps2
+                )
+            # pick a passing side around a human ahead
+            ahead = float(heading @ -rel)
+            if ahead > 0.0:
+                across = float(left @ -rel)  # > 0: human is to the robot's left
+                side = -left if across > 0.1 else left
+                total += p.pass_bias * float(np.linalg.norm(force)) * side
+            total += force
+        return total
+
+    def _group_forces(
+        self, obs: Observation, heading: np.ndarray, tracks: tuple[HumanTrack, ...]
+    ) -> np.ndarray:
+        p = self.params
+        robot = obs.robot.position_W
+        total = np.zeros(2)
+        for i, a in enumerate(tracks):
+            for b in tracks[i + 1 :]:
+                gap = float(np.linalg.norm(a.position_W - b.position_W))
+                alike = float(np.linalg.norm(a.velocity_W - b.velocity_W)) < p.group_speed_tol_mps
+                if gap < p.group_distance_m and alike:
+                    centre = 0.5 * (a.position_W + b.position_W)
+                    velocity = 0.5 * (a.velocity_W + b.velocity_W)
+                    speed = float(np.linalg.norm(velocity))
+                    walk = velocity / speed if speed > 0.1 else None
+                    radius = obs.robot_radius_m + 0.5 * gap + max(a.radius_m, b.radius_m)
+                    total += self._repulsion(
+                        robot - centre, radius, walk, heading, p.group_strength_mps2
+                    )
+        return total
+
+    def _wall_force(self, obs: Observation, v_r: np.ndarray) -> np.ndarray:
+        p = self.params
+        walls = self._walls.get(obs)
+        points = obs.robot.position_W[None, :] + np.outer([0.0, p.wall_lookahead_s], v_r)
+        gaps = walls.distance(points) - obs.robot_radius_m
+        worst = int(np.argmin(gaps))
+        clearance = float(gaps[worst])
+        away = walls.gradient(points[worst : worst + 1])[0]
+        return np.asarray(p.wall_strength_mps2 * math.exp(min(-clearance / p.wall_range_m, 30.0)) * away)
+
+    # --- plan ----------------------------------------------------------------------
+
+    def _plan(self, obs: Observation) -> PlanResult:
+        if obs.goal_W is None:
+            return PlanResult.stopped("no goal")
+        p = self.params
+        limits = UnicycleLimits(obs.v_max_mps, p.omega_max_radps, p.accel_mps2, p.dt_s)
+        robot = obs.robot
+        heading_vec = np.array([math.cos(robot.theta_rad), math.sin(robot.theta_rad)])
+        v_r = robot.v_mps * heading_vec
+        to_goal = np.asarray(obs.goal_W) - robot.position_W
+        if float(np.linalg.norm(to_goal)) < 0.15:
+            return PlanResult.stopped("at goal")
+        move_dir = heading_vec if robot.v_mps > 0.2 else to_goal / np.linalg.norm(to_goal)
+        tracks = obs.tracks
+        f_goal = self._goal_force(obs, v_r)
+        f_human = self._human_forces(obs, v_r, move_dir, tracks)
+        f_group = self._group_forces(obs, move_dir, tracks)
+        f_wall = self._wall_force(obs, v_r)
+        force = f_goal + f_human + f_group + f_wall
+        v_next = v_r + force * p.dt_s
+        speed = float(np.linalg.norm(v_next))
+        if speed > obs.v_max_mps:
+            v_next *= obs.v_max_mps / speed
+        command = track_velocity(robot, v_next, limits)
+        states = rollout_twist(robot, command, p.dt_s, p.horizon_steps)
+        terms = {
+            "goal": float(np.linalg.norm(f_goal)),
+            "humans": float(np.linalg.norm(f_human)),
+            "groups": float(np.linalg.norm(f_group)),
+            "walls": float(np.linalg.norm(f_wall)),
+        }
+        chosen = ScoredCandidate(states=states, terms=terms, total=float(np.linalg.norm(force)))
+        maneuver = label_maneuver(obs, states, horizon_s=p.dt_s * p.horizon_steps)
+        return PlanResult(
+            command=command,
+            maneuver=maneuver,
+            chosen=chosen,
+            candidates=(chosen,),
+            extras={"force_x": float(force[0]), "force_y": float(force[1])},
+        )
