@@ -33,7 +33,7 @@ class PlannerParams(BaseModel):
     # -- cost weights and risk ------------------------------------------------
     c1: float = Field(default=1.0, ge=0.0, description="weight of the squared distance to the (local) goal [1/m^2]")
     c2: float = Field(default=60.0, ge=0.0, description="weight of the collision probability p_coll")
-    c3: float = Field(default=60.0, ge=0.0, description="weight of the unseen-human risk rho")
+    c3: float = Field(default=200.0, ge=0.0, description="weight of the unseen-human risk rho")
     alpha_coll: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over a human's predicted samples")
     alpha_peek: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over the hypothetical humans Psi")
     eps_peek: float = Field(default=0.02, ge=0.0, description="tolerated unseen-human risk before rho counts")
@@ -69,7 +69,7 @@ class PlannerParams(BaseModel):
         default=None, gt=0.0, description="top speed; None uses the observation's profile (the lower of the two wins)"
     )
     a_max_mps2: float = Field(default=2.0, gt=0.0, description="acceleration limit [m/s^2]")
-    a_brake_mps2: float = Field(default=3.0, gt=0.0, description="braking limit [m/s^2]")
+    a_brake_mps2: float = Field(default=2.0, gt=0.0, description="braking limit [m/s^2]")
     omega_max_radps: float = Field(default=1.2, gt=0.0, description="turn-rate limit [rad/s]")
     omega_acc_max_radps2: float = Field(default=4.0, gt=0.0, description="turn-rate acceleration limit [rad/s^2]")
 

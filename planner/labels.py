@@ -9,10 +9,10 @@ never depends on it. Geometry is measured along the direction to the goal
 
 - CRUISE: no slower human blocks the robot's lane ahead.
 - FOLLOW: a slower human blocks the lane and the plan stays behind them.
-- PEEK: the plan moves sideways out of the blocking human's line but does not
-  get past them by the end of the horizon.
-- PASS: the plan (or the robot already) is beside or ahead of that human with
-  lateral clearance.
+- PEEK: the plan moves sideways out of the blocking human's line while its
+  first primitive keeps the robot behind them.
+- PASS: the robot is beside or ahead of that human with lateral clearance, or
+  its first primitive gets it there.
 - MERGE: the plan moves back towards the human's line: in front of them after
   a pass, or behind them after a peek (a *failed peek*, counted once).
 
@@ -75,6 +75,7 @@ class ManeuverLabeler:
         tracks: tuple[HumanTrack, ...],
         predicted_mean_W: np.ndarray,
         v_max_mps: float,
+        near_steps: int = 10,
     ) -> Label:
         """Label the chosen plan.
 
@@ -85,6 +86,8 @@ class ManeuverLabeler:
             tracks: tracked humans.
             predicted_mean_W: ``(H, T, 2)`` [m] mean prediction of each track (steps 1..T).
             v_max_mps: robot top speed [m/s].
+            near_steps: steps of the plan the robot commits to now (its first
+                primitive): PASS means it gets beside the human within them.
         """
         geo = self.geometry
         here = robot.position_W
@@ -138,8 +141,9 @@ class ManeuverLabeler:
         plan_sep = np.abs(offset @ n)
         sep_now = abs(across)
         sep_end = float(plan_sep[-1])
-        beside = plan_along > -0.6
-        if (sep_now > geo.side_offset_m and along < 0.6) or bool(np.any(beside & (plan_sep > geo.side_offset_m))):
+        near = slice(0, min(steps, near_steps + 1))
+        beside = (plan_along[near] > -0.6) & (plan_sep[near] > geo.side_offset_m)
+        if (sep_now > geo.side_offset_m and along < 0.6) or bool(np.any(beside)):
             self._pass_id, self._peek_id = lead_id, None
             return Label(Maneuver.PASS, lead_id=lead_id)
         peeking = self._peek_id == lead_id

@@ -228,7 +228,7 @@ class PeekPassPlanner:
         to_goal = goal - here
         dist = float(np.linalg.norm(to_goal))
         local_goal = here + to_goal * min(1.0, params.local_goal_m / max(dist, 1e-9))
-        goal_term = params.c1 * ((xy[:, -1] - local_goal) ** 2).sum(axis=1)
+        goal_term = params.c1 * ((xy - local_goal) ** 2).sum(axis=-1).mean(axis=1)
         static_term = params.c2 * p_static
         human_term = params.c2 * p_human
         rho_term = params.c3 * rho
@@ -261,7 +261,9 @@ class PeekPassPlanner:
 
         candidates = tuple(scored(int(k)) for k in order)
         mean_path = samples.mean(axis=1) if samples.shape[0] else np.zeros((0, t_steps, 2))
-        label = self._labeler.label(robot, goal, states[best, :, :2], obs.tracks, mean_path, float(v_max))
+        label = self._labeler.label(
+            robot, goal, states[best, :, :2], obs.tracks, mean_path, float(v_max), params.steps_per_primitive
+        )
         extras.update(
             {
                 "rho": float(rho[best]),
