@@ -395,24 +395,33 @@ class Runtime:
             set_goal(None if mission is None else (mission.goal_x_m, mission.goal_y_m))
 
     def _update_missions(self, obs: Observation) -> None:
+        done = bool(getattr(self.backend, "done", False))
         mission = self.missions.active
+        finished_demo = False
         if mission is not None:
             dist = math.hypot(obs.robot.x_m - mission.goal_x_m, obs.robot.y_m - mission.goal_y_m)
             if dist <= mission.tolerance_m:
                 self.missions.finish(mission.mission_id, MissionStatus.SUCCEEDED)
-            elif getattr(self.backend, "done", False):
-                outcome = str(getattr(self.backend, "outcome", "episode ended"))
+                finished_demo = mission.demo
+            elif done:
+                outcome = str(getattr(self.backend, "outcome", None) or "episode ended")
                 self.missions.finish(mission.mission_id, MissionStatus.FAILED, outcome)
-        if self.demo and getattr(self.backend, "done", False) and hasattr(self.backend, "reset"):
+                finished_demo = mission.demo
+        if self.demo and (finished_demo or done) and not self.missions.pending():
+            self._restart_demo_episode()
+        self._activate_missions()
+
+    def _restart_demo_episode(self) -> None:
+        """A new demo episode: next seed, same scenario, a fresh mission to the far end."""
+        reset = getattr(self.backend, "reset", None)
+        if reset is not None:
             seed = int(getattr(self.backend, "seed", self.settings.seed)) + 1
             try:
-                self.backend.reset(seed=seed)  # type: ignore[attr-defined]
+                reset(seed=seed)
             except TypeError:
-                self.backend.reset()  # type: ignore[attr-defined]
+                reset()
             self.planner.reset()
-        if self.demo and not self.missions.pending():
-            self._queue_demo()
-        self._activate_missions()
+        self._queue_demo()
 
     # -- the loop -----------------------------------------------------------------
     def _run(self) -> None:
