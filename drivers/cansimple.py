@@ -114,6 +114,14 @@ def describe_axis_error(code: int) -> str:
     return "|".join(names)
 
 
+def state_name(state: int) -> str:
+    """Name of an axis state, or its number when unknown."""
+    try:
+        return AxisState(state).name
+    except ValueError:
+        return str(state)
+
+
 # -- arbitration ids --------------------------------------------------------
 def arbitration_id(node_id: int, cmd_id: int) -> int:
     """The 11-bit id ``node_id << 5 | cmd_id``.

@@ -53,7 +53,7 @@ from drivers.kinematics import (
     wheels_to_twist,
 )
 from drivers.odrive_link import DriveListener, NodeReport
-from drivers.world import OpenFloorWorld, World, make_world
+from drivers.world import OpenFloorWorld, World, WorldView, make_world
 from planner.state import Command, Observation, RobotState
 
 _ZERO = MotorSpeeds(0.0, 0.0)
@@ -119,7 +119,7 @@ class OdriveConfig:
         return self.heartbeat_loss_periods * self.heartbeat_period_s
 
 
-class OdriveBackend(RobotBackend):
+class OdriveBackend(WorldView, RobotBackend):
     """Two ODrive axes as a ``RobotBackend`` (see the module docstring).
 
     Args:
@@ -299,13 +299,31 @@ class OdriveBackend(RobotBackend):
                 self._setpoint_at = time.monotonic()
         if faults:
             if stop:
+                self._forward_command(Command.stop())
                 return
             raise fault_error(faults)
         if driving:
             self._transmit(motors)
+        geom = self.config.geometry
+        self._forward_command(wheels_to_twist(motors_to_wheels(motors, geom), geom))
 
     def _advance(self, dt_s: float) -> None:
         self._world.advance(dt_s)
+
+    def reset(self, **kwargs: Any) -> None:
+        """Restart the simulated world's episode around the robot.
+
+        The robot stays where it is; the world's start pose is mapped onto its
+        current pose, so odometry continues from the scenario's start.
+        Keyword arguments go to the world's ``reset`` (scenario, seed, ...).
+        Raises: BackendError when there is no simulated world.
+        """
+        self._require_open()
+        self._reset_world(**kwargs)
+        start = self._world.observe().robot
+        with self._link.lock:
+            self._link.odometry.reset()
+            self._start_pose = start
 
     def _status(self) -> DriveStatus:
         now = time.monotonic()
@@ -339,7 +357,7 @@ class OdriveBackend(RobotBackend):
             details[side] = {
                 "node_id": rep.node_id,
                 "heartbeat_age_s": round(age, 4) if math.isfinite(age) else None,
-                "axis_state": _state_name(rep.axis_state),
+                "axis_state": cs.state_name(rep.axis_state),
                 "axis_error": cs.describe_axis_error(rep.axis_error),
                 "vel_turns_s": rep.vel_turns_s,
             }
@@ -419,7 +437,7 @@ class OdriveBackend(RobotBackend):
                         FaultKind.LEFT_CLOSED_LOOP,
                         side,
                         f"{side} node {rep.node_id} did not enter closed loop "
-                        f"(state {_state_name(rep.axis_state)})",
+                        f"(state {cs.state_name(rep.axis_state)})",
                         now,
                     )
             self._check_health(now)
@@ -494,7 +512,7 @@ class OdriveBackend(RobotBackend):
                     FaultKind.LEFT_CLOSED_LOOP,
                     side,
                     f"{side} node {rep.node_id} left closed loop "
-                    f"(state {_state_name(rep.axis_state)})",
+                    f"(state {cs.state_name(rep.axis_state)})",
                     now,
                 )
 
@@ -559,10 +577,3 @@ class OdriveBackend(RobotBackend):
     def fake(self) -> FakeOdrive | None:
         """The in-process fake nodes when ``fake_odrive`` is set (for tests and demos)."""
         return self._fake
-
-
-def _state_name(state: int) -> str:
-    try:
-        return AxisState(state).name
-    except ValueError:
-        return str(state)

@@ -12,11 +12,12 @@ still runs (no humans, nothing occupied, everything visible).
 from __future__ import annotations
 
 import logging
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from planner.state import GridSpec, Observation, RobotState
+from drivers.base import BackendError
+from planner.state import Command, GridSpec, Observation, RobotState
 
 _log = logging.getLogger(__name__)
 
@@ -93,6 +94,82 @@ class OpenFloorWorld:
         pass
 
 
+class WorldView:
+    """Mixin for a hardware backend: shows its ``World``'s hallway, humans and metrics.
+
+    The app reads these (when present) to draw the scene and run missions, so
+    with hardware in the loop the dashboard works as on the simulator. Names
+    the world lacks read as None (or an empty dict for ``metrics``).
+    """
+
+    _world: World
+
+    def _world_attr(self, name: str) -> Any:
+        return getattr(self._world, name, None)
+
+    @property
+    def scenario_name(self) -> str | None:
+        return self._world_attr("scenario_name")
+
+    @property
+    def hallway_length_m(self) -> float | None:
+        return self._world_attr("hallway_length_m")
+
+    @property
+    def hallway_width_m(self) -> float | None:
+        return self._world_attr("hallway_width_m")
+
+    @property
+    def humans_W(self) -> np.ndarray | None:
+        """``(N, 2)`` [m] simulated humans, or None."""
+        return self._world_attr("humans_W")
+
+    @property
+    def human_velocities_W(self) -> np.ndarray | None:
+        return self._world_attr("human_velocities_W")
+
+    @property
+    def human_radii_m(self) -> np.ndarray | None:
+        return self._world_attr("human_radii_m")
+
+    @property
+    def done(self) -> bool:
+        """Whether the simulated episode ended (goal, collision or time limit)."""
+        return bool(self._world_attr("done"))
+
+    @property
+    def outcome(self) -> str | None:
+        return self._world_attr("outcome")
+
+    @property
+    def seed(self) -> int | None:
+        return self._world_attr("seed")
+
+    def metrics(self) -> dict[str, Any]:
+        """The world's episode metrics (empty without a simulator)."""
+        fn = self._world_attr("metrics")
+        return dict(fn()) if callable(fn) else {}
+
+    def set_goal(self, xy_W: Any) -> None:
+        """Set or clear (None) the mission goal in the world."""
+        fn = self._world_attr("set_goal")
+        if callable(fn):
+            fn(xy_W)
+
+    def _forward_command(self, command: Command) -> None:
+        """Let the world's robot model coast on the command between odometry fixes."""
+        fn = self._world_attr("send")
+        if callable(fn):
+            fn(command)
+
+    def _reset_world(self, **kwargs: Any) -> None:
+        """Restart the world's episode. Raises: BackendError without a simulator."""
+        fn = self._world_attr("reset")
+        if not callable(fn):
+            raise BackendError("this backend has no simulated world to reset")
+        fn(**kwargs)
+
+
 def make_world(scenario: str | None, seed: int = 0) -> World:
     """The simulator's world for ``scenario`` (its robot is driven from odometry).
 
@@ -104,8 +181,5 @@ def make_world(scenario: str | None, seed: int = 0) -> World:
     except ImportError:
         _log.warning("simulator not available: the CAN backend runs on an empty open floor")
         return OpenFloorWorld()
-    kwargs: dict[str, object] = {"seed": seed}
-    if scenario is not None:
-        kwargs["scenario"] = scenario
-    world: World = SimBackend(**kwargs)
+    world: World = SimBackend(seed=seed) if scenario is None else SimBackend(scenario, seed=seed)
     return world
