@@ -140,6 +140,40 @@ def _ray_boxes(ox: np.ndarray, oy: np.ndarray, c: np.ndarray, s: np.ndarray, box
     return result
 
 
+class _PolarTable:
+    """Distance and bearing of grid cells from a point on a half-cell lattice.
+
+    Entry ``[iy, ix]`` holds the distance [m] and the lidar bearing bin of the
+    offset ``((ix - mx), (iy - my)) * res / 2``. A cell centre's offset from a
+    lattice point is always a whole number of half cells, so the offsets of a
+    grid window from any lattice point are a strided view of this table: the
+    visibility grid then needs no trigonometry per tick. Sensor origins are
+    rounded to the nearest lattice point (error <= res / (2 sqrt 2), about 1.8 cm at 5 cm cells).
+    """
+
+    def __init__(self, resolution_m: float, rows: int, half_cols: int, bins: int) -> None:
+        self.half = 0.5 * resolution_m
+        self.my = 2 * rows + 2
+        self.mx = 2 * half_cols + 4
+        oy = np.arange(-self.my, self.my + 1) * self.half
+        ox = np.arange(-self.mx, self.mx + 1) * self.half
+        dx, dy = np.meshgrid(ox, oy)
+        self.dist = np.hypot(dx, dy).astype(np.float32)
+        step = 2 * np.pi / bins
+        self.bin = (np.rint(np.arctan2(dy, dx) / step).astype(np.int64) % bins).astype(np.int32)
+
+    def window(self, grid_origin: tuple[float, float], origin_W: np.ndarray, rows: int, c0: int, c1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Views ``(rows, c1 - c0)`` of distance and bearing bin of cells from ``origin_W``."""
+        qx = int(np.rint((origin_W[0] - grid_origin[0]) / self.half))
+        qy = int(np.rint((origin_W[1] - grid_origin[1]) / self.half))
+        # Cell centre offset in half cells: 2 * index + 1 - q.
+        y0 = 1 - qy + self.my
+        x0 = 2 * c0 + 1 - qx + self.mx
+        ys = slice(y0, y0 + 2 * rows, 2)
+        xs = slice(x0, x0 + 2 * (c1 - c0), 2)
+        return self.dist[ys, xs], self.bin[ys, xs]
+
+
 class SensorSuite:
     """The lidar and both cameras of one robot on one hallway.
 
@@ -154,12 +188,18 @@ class SensorSuite:
         self.params = params or SensorParams()
         self.rng = rng or np.random.default_rng(0)
         p = self.params
-        self._lidar_rel = np.arange(p.lidar_rays) * (2 * np.pi / p.lidar_rays)
+        self._lidar_step = 2 * np.pi / p.lidar_rays
+        self._lidar_rel = np.arange(p.lidar_rays) * self._lidar_step
         self._cam_rel = np.linspace(-0.5 * p.camera_fov_rad, 0.5 * p.camera_fov_rad, p.camera_rays)
-        xs, ys = hallway.grid.cell_centres()
-        self._xs = xs
-        self._ys = ys
         self._reach_m = max(p.lidar_range_m, p.camera_range_m + p.camera_offset_m)
+        grid = hallway.grid
+        half_cols = int(np.ceil(self._reach_m / grid.resolution_m)) + 2
+        self._table = _PolarTable(grid.resolution_m, grid.rows, half_cols, p.lidar_rays)
+        # Camera ray index for each lidar bearing bin relative to the camera's facing (-1: outside).
+        rel = (np.arange(p.lidar_rays) * self._lidar_step + np.pi) % (2 * np.pi) - np.pi
+        cam_step = p.camera_fov_rad / (p.camera_rays - 1)
+        j = np.rint((rel + 0.5 * p.camera_fov_rad) / cam_step).astype(np.int64)
+        self._cam_lookup = np.where((j >= 0) & (j < p.camera_rays), j, -1)
 
     def update(self, x_m: float, y_m: float, theta_rad: float, humans_W: np.ndarray, radii_m: np.ndarray) -> SensorReading:
         """Cast every ray from the robot pose and build the visibility grid."""
@@ -167,24 +207,23 @@ class SensorSuite:
         grid = self.hallway.grid
         robot = np.array([x_m, y_m])
         # Only bodies that any ray can reach matter.
-        near = np.flatnonzero(
-            np.abs(humans_W[:, 0] - x_m) < self._reach_m + radii_m
-        ) if len(humans_W) else np.zeros(0, dtype=np.int64)
+        if len(humans_W):
+            near = np.flatnonzero(np.abs(humans_W[:, 0] - x_m) < self._reach_m + radii_m)
+        else:
+            near = np.zeros(0, dtype=np.int64)
         hx, hr = humans_W[near], radii_m[near]
 
         heading = np.array([np.cos(theta_rad), np.sin(theta_rad)])
-        cam_front = robot + p.camera_offset_m * heading
-        cam_back = robot - p.camera_offset_m * heading
+        cams = (robot + p.camera_offset_m * heading, robot - p.camera_offset_m * heading)
         lidar_ang = theta_rad + self._lidar_rel
-        front_ang = theta_rad + self._cam_rel
-        back_ang = theta_rad + np.pi + self._cam_rel
+        cam_ang = np.concatenate([theta_rad + self._cam_rel, theta_rad + np.pi + self._cam_rel])
         r_lidar, h_lidar = cast_rays(robot, lidar_ang, p.lidar_range_m, self.hallway, hx, hr)
-        origins = np.concatenate([np.broadcast_to(cam_front, (p.camera_rays, 2)), np.broadcast_to(cam_back, (p.camera_rays, 2))])
-        r_cam, h_cam = cast_rays(origins, np.concatenate([front_ang, back_ang]), p.camera_range_m, self.hallway, hx, hr)
+        origins = np.repeat(np.stack(cams), p.camera_rays, axis=0)
+        r_cam, h_cam = cast_rays(origins, cam_ang, p.camera_range_m, self.hallway, hx, hr)
 
         seen = np.zeros(len(humans_W), dtype=bool)
         hits = np.concatenate([h_lidar, h_cam])
-        seen[near[np.unique(hits[hits >= 0])]] = True
+        seen[near[hits[hits >= 0]]] = True
 
         ranges = r_lidar
         if p.range_noise_std_m > 0:
@@ -193,45 +232,35 @@ class SensorSuite:
         laser = robot + ranges[hit_mask, None] * np.stack([np.cos(lidar_ang[hit_mask]), np.sin(lidar_ang[hit_mask])], axis=1)
 
         visible = np.zeros((grid.rows, grid.cols), dtype=bool)
-        c0 = max(int((x_m - self._reach_m - grid.origin_x_m) / grid.resolution_m), 0)
-        c1 = min(int((x_m + self._reach_m - grid.origin_x_m) / grid.resolution_m) + 1, grid.cols)
-        if c1 > c0:
-            visible[:, c0:c1] = self._visible_window(
-                robot, theta_rad, cam_front, cam_back, r_lidar, r_cam, self._xs[c0:c1]
-            )
+        half_cell = np.float32(0.5 * grid.resolution_m)
+        k_theta = int(np.rint(theta_rad / self._lidar_step))
+        self._mark(visible, robot, p.lidar_range_m, (r_lidar + half_cell).astype(np.float32), k_theta, None)
+        n = p.camera_rays
+        for k, cam in enumerate(cams):
+            r_ext = np.append(r_cam[k * n:(k + 1) * n] + half_cell, -np.inf).astype(np.float32)
+            facing = k_theta + (p.lidar_rays // 2 if k else 0)
+            self._mark(visible, cam, p.camera_range_m, r_ext, facing, self._cam_lookup)
         return SensorReading(lidar_ranges_m=ranges, laser_W=laser, seen_humans=seen, visible=visible)
 
-    def _visible_window(
+    def _mark(
         self,
-        robot: np.ndarray,
-        theta_rad: float,
-        cam_front: np.ndarray,
-        cam_back: np.ndarray,
-        r_lidar: np.ndarray,
-        r_cam: np.ndarray,
-        xs: np.ndarray,
-    ) -> np.ndarray:
-        """Visibility of the cells with centres ``xs x self._ys`` (rows, len(xs))."""
-        p = self.params
-        half_cell = 0.5 * self.hallway.grid.resolution_m
-        dx = (xs - robot[0]).astype(np.float32)[None, :]
-        dy = (self._ys - robot[1]).astype(np.float32)[:, None]
-        dist = np.sqrt(dx * dx + dy * dy)
-        step = 2 * np.pi / p.lidar_rays
-        rel = np.arctan2(dy, dx) - np.float32(theta_rad)
-        idx = np.rint(rel / np.float32(step)).astype(np.int64) % p.lidar_rays
-        visible = dist <= r_lidar.astype(np.float32)[idx] + half_cell
-        n = p.camera_rays
-        cam_step = p.camera_fov_rad / (n - 1)
-        for k, cam in enumerate((cam_front, cam_back)):
-            cx = dx - np.float32(cam[0] - robot[0])
-            cy = dy - np.float32(cam[1] - robot[1])
-            cdist = np.sqrt(cx * cx + cy * cy)
-            facing = theta_rad + (np.pi if k else 0.0)
-            crel = np.arctan2(cy, cx) - np.float32(facing)
-            crel = (crel + np.float32(np.pi)) % np.float32(2 * np.pi) - np.float32(np.pi)
-            cidx = np.rint((crel + np.float32(0.5 * p.camera_fov_rad)) / np.float32(cam_step)).astype(np.int64)
-            in_fov = (cidx >= 0) & (cidx < n)
-            cr = r_cam[k * n:(k + 1) * n].astype(np.float32)
-            visible |= in_fov & (cdist <= cr[np.clip(cidx, 0, n - 1)] + half_cell)
-        return visible
+        visible: np.ndarray,
+        origin_W: np.ndarray,
+        reach_m: float,
+        ranges_m: np.ndarray,
+        facing_bin: int,
+        lookup: np.ndarray | None,
+    ) -> None:
+        """OR into ``visible`` the cells one sensor sees (centre within the range of its ray)."""
+        grid = self.hallway.grid
+        c0 = max(int((origin_W[0] - reach_m - grid.origin_x_m) / grid.resolution_m), 0)
+        c1 = min(int((origin_W[0] + reach_m - grid.origin_x_m) / grid.resolution_m) + 2, grid.cols)
+        if c1 <= c0:
+            return
+        dist, bearing = self._table.window((grid.origin_x_m, grid.origin_y_m), origin_W, grid.rows, c0, c1)
+        rel = bearing - facing_bin
+        if lookup is None:
+            limit = np.take(ranges_m, rel, mode="wrap")
+        else:
+            limit = ranges_m[np.take(lookup, rel, mode="wrap")]
+        visible[:, c0:c1] |= dist <= limit
