@@ -1,0 +1,248 @@
+"""Social GAN online predictor (Gupta et al., CVPR 2018).
+
+Wraps the generator of :mod:`planner.prediction.sgan_model` as a
+:class:`~planner.prediction.base.Predictor`:
+
+1. **Resample in.** The planner's histories come at its own step (e.g. 0.1 s,
+   up to ~33 rows, fewer for a newly seen human). Each history is linearly
+   interpolated in time to the model's 8 positions at 0.4 s, ending at the
+   newest row. Where a history is shorter than the 2.8 s the model looks back,
+   the missing early positions are extrapolated backwards at the track's mean
+   velocity over what is known (a single-row track is treated as standing
+   still). So a short track is predicted as if it had walked steadily before
+   it was seen; the predictor never drops it.
+2. **Predict.** All humans of the request are one scene: they are encoded and
+   pooled once, then every human x sample is decoded in one batched rollout.
+3. **Resample out.** The 12 predicted positions (0.4 s to 4.8 s) are linearly
+   interpolated, from the current position at t = 0, to the request's step
+   ``dt_s`` and ``horizon_steps``. Past 4.8 s each sample is extrapolated at
+   its own last predicted velocity (constant velocity beyond the model's
+   horizon): an honest continuation, not a learned one.
+
+Weights are a ``torch.save`` dict ``{"format", "config", "generator", "meta"}``
+read with ``weights_only=True``; :func:`load_default_predictor` raises
+:class:`WeightsError` when they are missing or unreadable, so the caller can
+fall back to constant velocity explicitly.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from planner.prediction.base import Prediction, PredictionRequest
+from planner.prediction.sgan_model import Generator, SganConfig
+
+MODEL_STEP_S = 0.4
+"""Time step the model was trained at (ETH/UCY annotation rate) [s]."""
+
+WEIGHTS_FORMAT = "peekpass-sgan-v1"
+"""Tag stored in every weights file."""
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "sgan_zara1.pt"
+"""Shipped weights used online: the Zara1-held-out run (see docs/PREDICTOR.md)."""
+
+
+class WeightsError(RuntimeError):
+    """Social GAN weights are missing, unreadable or do not fit the model."""
+
+
+def save_weights(path: Path, generator: Generator, meta: dict[str, Any]) -> None:
+    """Write a generator and its provenance (command, data, seed, ...) to ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().cpu().clone() for k, v in generator.state_dict().items()}
+    torch.save(
+        {
+            "format": WEIGHTS_FORMAT,
+            "config": generator.cfg.to_dict(),
+            "generator": state,
+            "meta": meta,
+        },
+        path,
+    )
+
+
+def load_generator(path: Path, device: str | torch.device = "cpu") -> tuple[Generator, dict[str, Any]]:
+    """Read a weights file written by :func:`save_weights`.
+
+    Returns:
+        the generator in eval mode, and its ``meta`` dict.
+
+    Raises:
+        WeightsError: missing file, not a torch file, wrong format tag, or
+            tensors that do not match the stored configuration.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"Social GAN weights not found: {path}")
+    try:
+        blob = torch.load(path, map_location=device, weights_only=True)
+    except Exception as exc:  # torch raises many types for a corrupt file
+        raise WeightsError(f"cannot read Social GAN weights {path}: {exc}") from None
+    if not isinstance(blob, dict) or blob.get("format") != WEIGHTS_FORMAT:
+        raise WeightsError(f"{path} is not a {WEIGHTS_FORMAT} weights file")
+    try:
+        cfg = SganConfig.from_dict(dict(blob["config"]))
+        gen = Generator(cfg)
+        gen.load_state_dict(blob["generator"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        raise WeightsError(f"{path}: weights do not fit the model: {exc}") from None
+    gen.to(device).eval()
+    return gen, dict(blob.get("meta", {}))
+
+
+def resample_histories(histories_W: np.ndarray, dt_s: float, obs_len: int) -> np.ndarray:
+    """Resample histories to ``obs_len`` positions at :data:`MODEL_STEP_S`.
+
+    Args:
+        histories_W: ``(H, K, 2)`` [m], oldest first, spaced ``dt_s``; K >= 1.
+        dt_s: spacing of the rows [s].
+        obs_len: number of output positions.
+
+    Returns:
+        ``(H, obs_len, 2)`` [m], the last one equal to the newest row. Times
+        before the oldest row are extrapolated at the mean velocity of the
+        known rows (zero when K == 1).
+    """
+    h, k, _ = histories_W.shape
+    if k < 1:
+        raise ValueError("histories need at least one row")
+    t_in = (np.arange(k) - (k - 1)) * dt_s  # (K,) <= 0, newest at 0
+    t_out = (np.arange(obs_len) - (obs_len - 1)) * MODEL_STEP_S
+    out = np.empty((h, obs_len, 2))
+    if k == 1:
+        out[:] = histories_W[:, :1, :]
+        return out
+    for axis in range(2):
+        vals = histories_W[:, :, axis]  # (H, K)
+        idx = np.clip(np.searchsorted(t_in, t_out, side="right") - 1, 0, k - 2)
+        frac = (t_out - t_in[idx]) / dt_s
+        inner = vals[:, idx] + frac * (vals[:, idx + 1] - vals[:, idx])
+        vel = (vals[:, -1] - vals[:, 0]) / (t_in[-1] - t_in[0])
+        before = vals[:, :1] + (t_out - t_in[0])[None, :] * vel[:, None]
+        out[:, :, axis] = np.where((t_out < t_in[0])[None, :], before, inner)
+    return out
+
+
+def resample_futures(future: np.ndarray, current: np.ndarray, dt_s: float, horizon_steps: int) -> np.ndarray:
+    """Interpolate model-step futures to the request's time grid.
+
+    Args:
+        future: ``(H, S, T_model, 2)`` [m] positions at ``(t+1) * MODEL_STEP_S``.
+        current: ``(H, 2)`` [m] positions now (t = 0).
+        dt_s: requested step [s].
+        horizon_steps: requested number of steps T.
+
+    Returns:
+        ``(H, S, T, 2)`` [m] at ``(t+1) * dt_s``; beyond the model horizon each
+        sample continues at its last predicted velocity.
+    """
+    h, s, t_model, _ = future.shape
+    knots = np.concatenate([np.broadcast_to(current[:, None, None, :], (h, s, 1, 2)), future], axis=2)
+    t_knots = np.arange(t_model + 1) * MODEL_STEP_S
+    t_query = (np.arange(horizon_steps) + 1) * dt_s
+    idx = np.clip(np.searchsorted(t_knots, t_query, side="right") - 1, 0, t_model - 1)
+    frac = ((t_query - t_knots[idx]) / MODEL_STEP_S)[None, None, :, None]
+    # frac > 1 past the last knot: linear continuation of the last segment.
+    out: np.ndarray = knots[:, :, idx] + frac * (knots[:, :, idx + 1] - knots[:, :, idx])
+    return out
+
+
+class SganPredictor:
+    """Social GAN as a planner :class:`~planner.prediction.base.Predictor`.
+
+    Args:
+        generator: trained generator (eval mode).
+        meta: provenance of its weights.
+        device: torch device to run on.
+    """
+
+    name = "sgan"
+
+    def __init__(self, generator: Generator, meta: dict[str, Any] | None = None, device: str = "cpu") -> None:
+        self.generator = generator
+        self.meta = meta or {}
+        self.device = torch.device(device)
+
+    def sample_model_steps(self, obs_W: np.ndarray, samples: int, seed: int | None) -> np.ndarray:
+        """Run the model on one scene at its own step.
+
+        Args:
+            obs_W: ``(H, obs_len, 2)`` [m] positions at 0.4 s, oldest first.
+            samples: S samples per human.
+            seed: noise seed (None: nondeterministic).
+
+        Returns:
+            ``(H, S, pred_len, 2)`` [m] at 0.4 s .. 4.8 s.
+        """
+        gen = torch.Generator(device=self.device)
+        if seed is None:
+            gen.seed()
+        else:
+            gen.manual_seed(int(seed))
+        # Centre the scene: the model sees only differences, this keeps float32 precise.
+        origin = obs_W[:, -1].mean(axis=0)
+        obs = torch.as_tensor(obs_W - origin, dtype=torch.float32, device=self.device)[None]
+        mask = torch.ones(1, obs_W.shape[0], dtype=torch.bool, device=self.device)
+        with torch.inference_mode():
+            out = self.generator(obs, mask, samples, generator=gen)[0]
+        result: np.ndarray = out.cpu().numpy().astype(np.float64) + origin
+        return result
+
+    def predict(self, request: PredictionRequest) -> Prediction:
+        """Sample futures for all humans of the request in one batched call.
+
+        Raises:
+            ValueError: histories not ``(H, K, 2)`` with K >= 1, or non-finite.
+        """
+        hist = np.asarray(request.histories_W, dtype=np.float64)
+        if hist.ndim != 3 or hist.shape[2] != 2 or hist.shape[1] < 1:
+            raise ValueError(f"histories_W must be (H, K>=1, 2), got {hist.shape}")
+        if not np.all(np.isfinite(hist)):
+            raise ValueError("histories_W holds non-finite values")
+        h = hist.shape[0]
+        t = request.horizon_steps
+        if h == 0 or t == 0 or request.samples == 0:
+            return Prediction(np.zeros((h, request.samples, t, 2)), request.dt_s, self.name)
+        obs = resample_histories(hist, request.dt_s, self.generator.cfg.obs_len)
+        future = self.sample_model_steps(obs, request.samples, request.seed)
+        samples = resample_futures(future, hist[:, -1], request.dt_s, t)
+        return Prediction(samples_W=samples, dt_s=request.dt_s, predictor=self.name)
+
+
+def load_predictor(weights_path: str | Path, device: str | None = None) -> SganPredictor:
+    """A predictor from a weights file.
+
+    Raises:
+        WeightsError: see :func:`load_generator`.
+    """
+    dev = device or "cpu"
+    gen, meta = load_generator(Path(weights_path), dev)
+    return SganPredictor(gen, meta, dev)
+
+
+def load_default_predictor(
+    weights_path: str | Path | None = None,
+    device: str | None = None,
+    torch_threads: int | None = 1,
+) -> SganPredictor:
+    """The predictor the planner uses online (``make_predictor("sgan")``).
+
+    Args:
+        weights_path: weights file; None uses the shipped :data:`DEFAULT_WEIGHTS`.
+        device: torch device; None runs on the CPU (the planner's per-tick
+            batch is tiny, where a GPU's launch overhead does not pay).
+        torch_threads: if set, ``torch.set_num_threads`` for the process. One
+            thread is the fastest for these small tensors and leaves the other
+            cores to the planner and simulator; None leaves torch's setting.
+
+    Raises:
+        WeightsError: missing or corrupt weights (the caller falls back to CV).
+    """
+    predictor = load_predictor(weights_path or DEFAULT_WEIGHTS, device)
+    if torch_threads is not None:
+        torch.set_num_threads(torch_threads)
+    return predictor
