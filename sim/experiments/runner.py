@@ -71,8 +71,13 @@ class EpisodeOutcome:
         )
 
     def row(self) -> dict[str, Any]:
-        """One CSV row: the full config, the metrics, the wall time and any error."""
-        return {**self.config.row_fields(), **self.metrics, "wall_s": round(self.wall_s, 3), "error": self.error}
+        """One CSV row: the full config, the metrics, the wall time and any error.
+
+        Config columns come first and win over a metric of the same name.
+        """
+        config = self.config.row_fields()
+        metrics = {k: v for k, v in self.metrics.items() if k not in config}
+        return {**config, **metrics, "wall_s": round(self.wall_s, 3), "error": self.error}
 
 
 def _plain(value: Any) -> Any:
@@ -98,12 +103,10 @@ def _limit_threads() -> None:
 def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
     from planner.registry import make_planner
     from sim.episode import run_episode
-    from sim.scenarios import make_scenario
 
-    scenario = make_scenario(config.scenario)
     planner = make_planner(config.planner, **config.params)
     result = run_episode(
-        scenario,
+        config.scenario,
         planner,
         seed=config.seed,
         human_speed=config.human_speed_mps,

@@ -1,0 +1,147 @@
+"""Sweep runner: config hashing, resume, failures, Dask, and the verdict rules."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+from app.cli import UsageError
+from sim.experiments import summary
+from sim.experiments.cli import _filter, cli_sweep, sweep
+from sim.experiments.config import ConfigError, EpisodeConfig
+from sim.experiments.figures import FIGURES, SweepOptions, exploration_weights
+from sim.experiments.runner import EpisodeStore, run_sweep
+
+
+def _cheap(seed: int, speed: float = 0.5) -> EpisodeConfig:
+    """A real simulator episode that takes well under a second (follow planner, 2 s)."""
+    return EpisodeConfig("hallway-25", "follow", seed, human_speed_mps=speed, max_time_s=2.0)
+
+
+def test_key_is_stable_and_depends_on_every_field() -> None:
+    base = EpisodeConfig.with_params("laned", "peek", 0, {"c3": 2.0, "c1": 1.0})
+    same = EpisodeConfig.with_params("laned", "peek", 0, {"c1": 1.0, "c3": 2.0})
+    assert base.key == same.key
+    assert EpisodeConfig.from_dict(json.loads(json.dumps(base.to_dict()))) == base
+    others = [
+        EpisodeConfig.with_params("laned", "peek", 1, {"c1": 1.0, "c3": 2.0}),
+        EpisodeConfig.with_params("laned", "peek", 0, {"c1": 1.0, "c3": 2.5}),
+        EpisodeConfig.with_params("laned", "nopeek", 0, {"c1": 1.0, "c3": 2.0}),
+        EpisodeConfig.with_params("laned", "peek", 0, {"c1": 1.0, "c3": 2.0}, max_time_s=5.0),
+        EpisodeConfig.with_params("laned", "peek", 0, {"c1": 1.0, "c3": 2.0}, env="highway"),
+    ]
+    assert len({base.key, *(o.key for o in others)}) == len(others) + 1
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [({"human_speed_mps": -1.0}, "human_speed_mps"), ({"max_time_s": float("nan")}, "max_time_s"),
+     ({"env": "carla"}, "env")],
+)
+def test_invalid_config_names_the_field(kwargs: dict[str, object], field: str) -> None:
+    with pytest.raises(ConfigError, match=field):
+        EpisodeConfig("hallway-25", "follow", 0, **kwargs)  # type: ignore[arg-type]
+
+
+def test_exploration_weights_scale_the_ratio() -> None:
+    for k in (0.01, 1.0, 100.0):
+        w = exploration_weights(k, 2.0, 30.0)
+        assert 1.0 / (w["c1"] * w["c3"]) == pytest.approx(k / (2.0 * 30.0))
+
+
+def test_sweep_stores_one_file_per_episode_and_resumes(tmp_path: Path) -> None:
+    configs = [_cheap(0), _cheap(1)]
+    first = run_sweep(configs, tmp_path, progress=False)
+    assert (first.ran, first.reused, len(first.failed)) == (2, 0, 0)
+    files = sorted((tmp_path / "episodes").glob("*.json"))
+    assert [f.stem for f in files] == sorted(c.key for c in configs)
+    stamps = {f: f.stat().st_mtime_ns for f in files}
+
+    again = run_sweep(configs, tmp_path, progress=False)
+    assert (again.ran, again.reused) == (0, 2)
+    assert {f: f.stat().st_mtime_ns for f in files} == stamps
+    assert [o.metrics for o in again.outcomes] == [o.metrics for o in first.outcomes]
+
+    EpisodeStore(tmp_path / "episodes").path(configs[1]).unlink()
+    third = run_sweep([*configs, _cheap(2)], tmp_path, progress=False)
+    assert (third.ran, third.reused) == (2, 1)
+
+
+def test_a_failing_episode_is_reported_not_stored(tmp_path: Path) -> None:
+    bad = EpisodeConfig("no-such-hallway", "follow", 0)
+    report = run_sweep([bad, _cheap(0)], tmp_path, progress=False)
+    assert len(report.failed) == 1
+    assert "no-such-hallway" in report.failed[0].error
+    assert not EpisodeStore(tmp_path / "episodes").path(bad).exists()
+    assert report.outcomes[1].ok and report.outcomes[1].metrics["elapsed_s"] > 0
+
+
+def test_local_processes_and_dask_cluster_give_the_same_metrics(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    configs = [_cheap(0), _cheap(1, speed=1.0)]
+    local = run_sweep(configs, tmp_path / "local", workers=2, progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        remote = run_sweep(configs, tmp_path / "dask", cluster=cluster.scheduler_address, progress=False)
+    assert remote.ran == 2 and not remote.failed
+    drop = {"planner_ms_mean", "planner_ms_max"}
+    for a, b in zip(local.outcomes, remote.outcomes, strict=True):
+        assert {k: v for k, v in a.metrics.items() if k not in drop} == {
+            k: v for k, v in b.metrics.items() if k not in drop
+        }
+    assert len(list((tmp_path / "dask" / "episodes").glob("*.json"))) == 2
+
+
+def test_missing_planners_are_named_and_skipped() -> None:
+    configs = FIGURES["length"].build(SweepOptions(quick=True))
+    kept, notes = _filter(configs, {"peek", "psmm"}, {"hallway-25"})
+    assert {c.planner for c in kept} == {"peek", "psmm"}
+    assert any("cadrl" in n and "hateb" in n for n in notes)
+
+
+def test_bad_figure_and_env_are_usage_errors(tmp_path: Path) -> None:
+    with pytest.raises(UsageError, match="valid figures"):
+        sweep("nope", SweepOptions(), tmp_path)
+    with pytest.raises(UsageError, match="runs only in"):
+        sweep("length", SweepOptions(env="highway"), tmp_path)
+    args = argparse.Namespace(figure="speed", quick=True, seeds=0, workers=1, cluster=None, out=str(tmp_path),
+                              env="peekpass")
+    with pytest.raises(UsageError, match="--seeds"):
+        cli_sweep(args)
+
+
+def test_full_length_grid_is_the_papers() -> None:
+    configs = FIGURES["length"].build(SweepOptions())
+    assert len(configs) == 3 * 15 * 4 * 5
+    assert sorted({c.human_speed_mps for c in configs})[-1] == 3.5
+    assert FIGURES["social"].build(SweepOptions()) == configs
+
+
+def _laned_rows(means: list[float]) -> list[dict[str, object]]:
+    rows: list[dict[str, object]] = []
+    for i, m in enumerate(means):
+        for s, jitter in enumerate((-0.05, 0.0, 0.05)):
+            rows.append({"param_c1": 1.0, "param_c3": 10.0 ** -i, "avg_speed": m + jitter, "seed": s})
+    return rows
+
+
+def test_inverted_u_rule_can_fail() -> None:
+    assert "**agrees**" in summary.laned(_laned_rows([0.8, 1.6, 1.0]))
+    assert "**disagrees**" in summary.laned(_laned_rows([0.8, 1.0, 1.6]))
+    assert "**disagrees**" in summary.laned(_laned_rows([1.0, 1.02, 1.0]))
+
+
+def test_length_verdict_uses_paired_successful_runs() -> None:
+    rows = []
+    for seed in range(3):
+        rows.append({"scenario": "hallway-100", "planner": "peek", "human_speed_mps": 0.5, "seed": seed,
+                     "success": True, "time_to_goal_s": 40.0})
+        rows.append({"scenario": "hallway-100", "planner": "psmm", "human_speed_mps": 0.5, "seed": seed,
+                     "success": True, "time_to_goal_s": 60.0})
+        rows.append({"scenario": "hallway-100", "planner": "hateb", "human_speed_mps": 0.5, "seed": seed,
+                     "success": True, "time_to_goal_s": 30.0})
+    text = summary.length(rows)
+    assert "**disagrees**" in text and "faster than 1 of 2" in text
