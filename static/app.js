@@ -1,0 +1,268 @@
+// peekpass dashboard: a thin client of the REST API and the /ws/stream telemetry.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const map = new MapView($("map"));
+const speedPlot = new SpeedPlot($("speed-plot"));
+
+const SLIDERS = [
+  { name: "alpha_peek", label: "α peek", min: 0.01, max: 1, step: 0.01 },
+  { name: "eps_peek", label: "ε peek", min: 0, max: 0.5, step: 0.005 },
+  { name: "alpha_coll", label: "α coll", min: 0.01, max: 1, step: 0.01 },
+  { name: "c1", label: "c1 goal", min: 0, max: 5, step: 0.05 },
+  { name: "c2", label: "c2 coll", min: 0, max: 200, step: 1 },
+  { name: "c3", label: "c3 peek", min: 0, max: 300, step: 1 },
+];
+
+const ui = { dragging: new Set(), paramsVersion: -1, lastFrame: null, frames: 0, fpsT0: performance.now() };
+
+async function api(method, path, body) {
+  const opts = { method, headers: {} };
+  if (body !== undefined) { opts.headers["content-type"] = "application/json"; opts.body = JSON.stringify(body); }
+  const r = await fetch(path, opts);
+  const data = await r.json().catch(() => ({}));
+  if (!r.ok) {
+    const msg = Array.isArray(data.detail) ? data.detail.map((d) => d.msg).join("; ") : data.detail;
+    flash(`${method} ${path}: ${msg || r.status}`);
+    throw new Error(msg);
+  }
+  return data;
+}
+
+function flash(text) {
+  const el = $("faults");
+  el.textContent = text;
+  setTimeout(() => { if (el.textContent === text) el.textContent = ""; }, 4000);
+}
+
+// ---- stream ---------------------------------------------------------------------------
+function connect(delayMs = 500) {
+  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws/stream`);
+  ws.onopen = () => { setConn(true); delayMs = 500; };
+  ws.onclose = () => { setConn(false); setTimeout(() => connect(Math.min(delayMs * 2, 5000)), delayMs); };
+  ws.onerror = () => ws.close();
+  ws.onmessage = (ev) => {
+    const msg = JSON.parse(ev.data);
+    if (msg.type === "grid") map.setGrid(msg);
+    else if (msg.type === "frame") onFrame(msg);
+  };
+}
+
+function setConn(ok) {
+  const el = $("conn");
+  el.textContent = ok ? "connected" : "disconnected";
+  el.className = "pill " + (ok ? "good" : "bad");
+  document.body.dataset.connected = ok ? "1" : "0";
+}
+
+function onFrame(f) {
+  ui.lastFrame = f;
+  ui.frames += 1;
+  map.setFrame(f);
+  document.body.dataset.seq = String(f.seq);
+  const m = $("maneuver");
+  m.textContent = f.maneuver;
+  m.className = "pill maneuver " + f.maneuver;
+  $("mode-pill").textContent = `mode: ${f.mode}`;
+  $("source-pill").textContent = `source: ${f.source || "—"}`;
+  const faults = (f.faults || []).join("; ");
+  if (faults) $("faults").textContent = faults;
+  else if ($("faults").dataset.fromFrame) $("faults").textContent = "";
+  $("faults").dataset.fromFrame = faults ? "1" : "";
+  $("time-label").textContent = `t = ${f.t === null ? "—" : f.t.toFixed(1)} s`;
+  $("latency-label").textContent = `latency ${Math.max(0, Date.now() - f.wall * 1000).toFixed(0)} ms`;
+  const now = performance.now();
+  if (now - ui.fpsT0 > 1000) {
+    $("rate-label").textContent = `${(ui.frames * 1000 / (now - ui.fpsT0)).toFixed(1)} Hz stream, loop ${f.rate_hz.toFixed(1)} Hz, plan ${f.compute_ms.toFixed(0)} ms`;
+    ui.frames = 0; ui.fpsT0 = now;
+  }
+  $("estop").classList.toggle("latched", f.estop);
+  $("estop-state").textContent = f.estop ? "E-STOP LATCHED — reset, then resume" : (f.safety || []).join("; ") || "e-stop clear";
+  $("estop-state").classList.toggle("latched", f.estop);
+  $("mode-auto").classList.toggle("active", f.mode === "auto");
+  $("mode-teleop").classList.toggle("active", f.mode === "teleop");
+  if (f.robot) {
+    speedPlot.add(f.t, f.robot.v, f.command ? f.command.v : 0);
+    speedPlot.draw();
+  }
+  updateMission(f.mission);
+  updateCost(f.chosen, f.reason);
+  updateMetrics(f);
+  if (f.params_version !== ui.paramsVersion) { ui.paramsVersion = f.params_version; syncSliders(f.params, f.params_version); }
+}
+
+// ---- panels ----------------------------------------------------------------------------
+function updateMission(mission) {
+  $("mission").textContent = mission
+    ? `mission ${mission.id}${mission.demo ? " (demo)" : ""}: ${mission.status} → (${mission.goal[0].toFixed(1)}, ${mission.goal[1].toFixed(1)})`
+    : "no mission (click the map to send a goal)";
+}
+
+function fmt(v) {
+  if (v === null || v === undefined) return "—";
+  if (typeof v === "number") return Math.abs(v) >= 100 ? v.toFixed(0) : v.toFixed(3).replace(/\.?0+$/, "") || "0";
+  return String(v);
+}
+
+function updateCost(chosen, reason) {
+  const body = $("cost-table").tBodies[0];
+  const rows = [];
+  if (chosen) {
+    const terms = Object.entries(chosen.terms);
+    const maxAbs = Math.max(1e-9, ...terms.map(([, v]) => Math.abs(v || 0)));
+    for (const [k, v] of terms) {
+      if (k === "total") continue;
+      const w = Math.round(80 * Math.abs(v || 0) / maxAbs);
+      rows.push(`<tr><td>${k}</td><td><span class="bar" style="width:${w}px"></span></td><td>${fmt(v)}</td></tr>`);
+    }
+    rows.push(`<tr class="total"><td>total J</td><td></td><td>${fmt(chosen.total)}</td></tr>`);
+  } else rows.push("<tr><td>no plan</td><td></td><td></td></tr>");
+  body.innerHTML = rows.join("");
+  $("reason").textContent = reason ? `reason: ${reason}` : "";
+}
+
+const METRIC_KEYS = ["elapsed_s", "avg_speed", "path_length_m", "min_distance_m", "collisions_human",
+  "collisions_wall", "personal_space_violations", "human_path_changes", "peeks", "failed_peeks",
+  "rear_dodges", "jerk", "outcome"];
+
+function updateMetrics(f) {
+  const m = f.metrics || {};
+  const keys = METRIC_KEYS.filter((k) => k in m).concat(Object.keys(m).filter((k) => !METRIC_KEYS.includes(k) && typeof m[k] === "number").slice(0, 4));
+  const rows = [["planner", f.planner], ["predictor", f.predictor || "—"], ["speed", f.robot ? `${f.robot.v.toFixed(2)} m/s` : "—"],
+    ["nearest human", f.nearest_human_m === null || f.nearest_human_m === undefined ? "—" : `${f.nearest_human_m.toFixed(2)} m`]]
+    .concat(keys.map((k) => [k, fmt(m[k])]));
+  $("metrics-table").tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${v}</td></tr>`).join("");
+}
+
+// ---- parameters ----------------------------------------------------------------------------
+let patchTimer = null;
+const pendingPatch = {};
+
+function buildSliders(params) {
+  const box = $("sliders");
+  box.innerHTML = "";
+  for (const s of SLIDERS) {
+    if (!(s.name in params)) continue;
+    const row = document.createElement("div");
+    row.className = "slider";
+    row.innerHTML = `<label for="p-${s.name}">${s.label}</label>
+      <input id="p-${s.name}" name="${s.name}" type="range" min="${s.min}" max="${s.max}" step="${s.step}">
+      <output id="p-${s.name}-out"></output>`;
+    box.appendChild(row);
+    const input = row.querySelector("input");
+    input.value = params[s.name];
+    row.querySelector("output").textContent = fmt(params[s.name]);
+    input.addEventListener("pointerdown", () => ui.dragging.add(s.name));
+    input.addEventListener("pointerup", () => ui.dragging.delete(s.name));
+    input.addEventListener("input", () => {
+      row.querySelector("output").textContent = fmt(Number(input.value));
+      pendingPatch[s.name] = Number(input.value);
+      clearTimeout(patchTimer);
+      patchTimer = setTimeout(sendPatch, 80);
+    });
+    input.addEventListener("change", () => { ui.dragging.delete(s.name); sendPatch(); });
+  }
+  if (!box.children.length) box.innerHTML = '<div class="muted">this planner has no tunable risk parameters</div>';
+}
+
+async function sendPatch() {
+  const body = { ...pendingPatch };
+  for (const k of Object.keys(pendingPatch)) delete pendingPatch[k];
+  if (!Object.keys(body).length) return;
+  const out = await api("PATCH", "/api/params", body).catch(() => null);
+  if (out) syncSliders(out.params, out.version);
+}
+
+function syncSliders(params, version) {
+  $("params-version").textContent = `v${version}`;
+  const names = SLIDERS.filter((s) => s.name in params).map((s) => s.name).join();
+  if ($("sliders").dataset.names !== names) { buildSliders(params); $("sliders").dataset.names = names; return; }
+  for (const s of SLIDERS) {
+    if (!(s.name in params) || ui.dragging.has(s.name) || s.name in pendingPatch) continue;
+    const input = $(`p-${s.name}`);
+    if (input) { input.value = params[s.name]; $(`p-${s.name}-out`).textContent = fmt(params[s.name]); }
+  }
+}
+
+// ---- goals, safety, mode --------------------------------------------------------------------
+$("map").addEventListener("click", async (ev) => {
+  const goal = map.clientToWorld(ev.clientX, ev.clientY);
+  const m = await api("POST", "/api/missions", { goal: { x: goal.x, y: goal.y }, tolerance_m: 0.5 }).catch(() => null);
+  if (m) flash(`goal ${m.id} (${goal.x.toFixed(1)}, ${goal.y.toFixed(1)}): ${m.status}`);
+});
+$("estop").addEventListener("click", () => api("POST", "/api/estop"));
+$("estop-reset").addEventListener("click", () => api("POST", "/api/estop/reset"));
+$("mode-auto").addEventListener("click", () => api("POST", "/api/mode", { mode: "auto" }));
+$("mode-teleop").addEventListener("click", () => api("POST", "/api/mode", { mode: "teleop" }));
+
+// ---- teleop: hold to drive ---------------------------------------------------------------------
+const held = new Set();
+const KEYS = { w: "forward", arrowup: "forward", s: "back", arrowdown: "back", a: "left", arrowleft: "left", d: "right", arrowright: "right", " ": "stop" };
+const OMEGA = 1.0;  // rad/s for left/right
+
+function teleopTwist() {
+  const v = Number($("teleop-speed").value);
+  let lin = 0, ang = 0;
+  if (held.has("forward")) lin += v;
+  if (held.has("back")) lin -= v;
+  if (held.has("left")) ang += OMEGA;
+  if (held.has("right")) ang -= OMEGA;
+  if (held.has("stop")) { lin = 0; ang = 0; }
+  return { v: lin, omega: ang };
+}
+
+setInterval(() => { if (held.size) api("POST", "/api/teleop", teleopTwist()).catch(() => null); }, 100);
+
+function press(dir) { if (!held.has(dir)) { held.add(dir); api("POST", "/api/teleop", teleopTwist()).catch(() => null); } markHeld(); }
+function release(dir) { held.delete(dir); markHeld(); }
+function markHeld() { document.querySelectorAll("[data-drive]").forEach((b) => b.classList.toggle("held", held.has(b.dataset.drive))); }
+
+document.addEventListener("keydown", (ev) => {
+  if (ev.target.tagName === "INPUT" || ev.target.tagName === "SELECT") return;
+  const dir = KEYS[ev.key.toLowerCase()];
+  if (dir) { ev.preventDefault(); press(dir); }
+});
+document.addEventListener("keyup", (ev) => { const dir = KEYS[ev.key.toLowerCase()]; if (dir) release(dir); });
+window.addEventListener("blur", () => { held.clear(); markHeld(); });
+document.querySelectorAll("[data-drive]").forEach((b) => {
+  b.addEventListener("pointerdown", (ev) => { ev.preventDefault(); b.setPointerCapture(ev.pointerId); press(b.dataset.drive); });
+  for (const type of ["pointerup", "pointercancel", "lostpointercapture"]) b.addEventListener(type, () => release(b.dataset.drive));
+});
+$("teleop-speed").addEventListener("input", () => { $("teleop-speed-out").textContent = $("teleop-speed").value; });
+
+// ---- planner and scenario pickers ---------------------------------------------------------------------
+async function loadPickers() {
+  const planner = await api("GET", "/api/planner");
+  $("planner-select").innerHTML = planner.available.map((n) => `<option ${n === planner.name ? "selected" : ""}>${n}</option>`).join("");
+  const sc = await api("GET", "/api/scenarios").catch(() => ({ scenarios: [], current: "" }));
+  const names = sc.scenarios.length ? sc.scenarios : [sc.current];
+  $("scenario-select").innerHTML = names.map((n) => `<option ${n === sc.current ? "selected" : ""}>${n}</option>`).join("");
+  const params = await api("GET", "/api/params");
+  syncSliders(params.params, params.version);
+  const health = await api("GET", "/api/health");
+  if (health.viser_port) {
+    const link = $("viser-link");
+    link.href = `http://${location.hostname}:${health.viser_port}`;
+    link.textContent = `3D view (:${health.viser_port})`;
+    link.hidden = false;
+  }
+}
+$("planner-select").addEventListener("change", async () => {
+  const out = await api("PUT", "/api/planner", { name: $("planner-select").value }).catch(() => null);
+  if (out) { const p = await api("GET", "/api/params"); syncSliders(p.params, p.version); }
+});
+$("sim-reset").addEventListener("click", () => {
+  const body = { scenario: $("scenario-select").value };
+  const hs = $("human-speed").value;
+  if (hs !== "") body.human_speed = Number(hs);
+  api("POST", "/api/sim/reset", body).catch(() => null);
+});
+
+loadPickers().catch(() => null);
+connect();
+
+// ---- layer toggles -----------------------------------------------------------------------------
+document.querySelectorAll("#layers input[data-layer]").forEach((box) => {
+  map.layers[box.dataset.layer] = box.checked;
+  box.addEventListener("change", () => { map.layers[box.dataset.layer] = box.checked; map.draw(); });
+});
