@@ -202,3 +202,15 @@ def test_real_scenes_parse_into_windows(shared_dir: Path) -> None:
         assert len(windows) > 300
         steps = np.linalg.norm(np.diff(np.concatenate(windows, axis=0), axis=1), axis=-1)
         assert np.median(steps) < 1.0  # metres per 0.4 s: walking speed, not pixels
+
+
+def test_simulator_export_is_trainable_data(tmp_path: Path) -> None:
+    from app.train.sim_export import export_sim_tracks
+
+    out = tmp_path / "sim" / "hallway.txt"
+    rows = export_sim_tracks(out, "hallway-25", seeds=(0, 1), duration_s=12.0)
+    assert rows > 0
+    windows = load_windows(data_files(out.parent))
+    assert windows
+    steps = np.linalg.norm(np.diff(np.concatenate(windows, axis=0), axis=1), axis=-1)
+    assert 0.0 < np.median(steps) < 1.5  # metres per 0.4 s
