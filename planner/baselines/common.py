@@ -43,8 +43,8 @@ class UnicycleLimits:
     """
 
     v_max_mps: float = 3.0
-    omega_max_radps: float = 3.0
-    accel_mps2: float = 3.0
+    omega_max_radps: float = 2.0
+    accel_mps2: float = 2.0
     dt_s: float = 0.1
 
     def __post_init__(self) -> None:
@@ -127,6 +127,42 @@ def local_goal(obs: Observation, lookahead_m: float) -> np.ndarray:
     return np.asarray(robot + delta * (lookahead_m / dist))
 
 
+class RouteLine:
+    """The straight route from where a mission started to its goal, and a carrot on it.
+
+    The baselines' papers follow a global plan; in a straight hallway the plan
+    is the line from the robot's position when the goal was set to the goal
+    (which keeps the robot in the lane it started in, its right-hand lane).
+    The carrot is the point ``lookahead_m`` beyond the robot's projection on
+    that line, clipped to the goal.
+    """
+
+    def __init__(self) -> None:
+        self._origin_W: np.ndarray | None = None
+        self._goal_W: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._origin_W = None
+        self._goal_W = None
+
+    def carrot(self, obs: Observation, lookahead_m: float) -> np.ndarray:
+        """Point ``(2,)`` [m] on the route ``lookahead_m`` ahead of the robot's projection."""
+        assert obs.goal_W is not None
+        goal = np.asarray(obs.goal_W, dtype=float)
+        robot = obs.robot.position_W
+        if self._goal_W is None or self._origin_W is None or float(np.linalg.norm(goal - self._goal_W)) > 0.5:
+            self._origin_W, self._goal_W = robot.copy(), goal.copy()
+        origin = self._origin_W
+        route = goal - origin
+        length = float(np.linalg.norm(route))
+        if length < 1e-6:
+            return goal
+        along = float((robot - origin) @ route) / length
+        if along + lookahead_m >= length:
+            return goal
+        return np.asarray(origin + route * (max(along, 0.0) + lookahead_m) / length)
+
+
 def wrap_angle(angle: float | np.ndarray) -> np.ndarray:
     """Wrap angles to ``(-pi, pi]``."""
     return np.asarray(np.arctan2(np.sin(angle), np.cos(angle)))
@@ -176,6 +212,33 @@ def rollout_twist(robot: RobotState, command: Command, dt_s: float, steps: int) 
         th += command.omega_radps * dt_s
         out[k] = (x, y, th, command.v_mps, command.omega_radps)
     return out
+
+
+def time_to_collision(
+    position_W: np.ndarray,
+    velocity_W: np.ndarray,
+    tracks: tuple[HumanTrack, ...],
+    contact_m: float,
+) -> float:
+    """Smallest time [s] until a disc at ``position_W`` moving at ``velocity_W`` touches a
+    human moving at constant velocity (``inf`` when on no collision course).
+
+    ``contact_m`` is the robot radius plus any padding; each track adds its own radius.
+    """
+    best = math.inf
+    for track in tracks:
+        rel = track.position_W - position_W
+        w = track.velocity_W - velocity_W
+        reach = contact_m + track.radius_m
+        c = float(rel @ rel) - reach * reach
+        if c <= 0.0:
+            return 0.0
+        a = float(w @ w)
+        b = 2.0 * float(rel @ w)
+        disc = b * b - 4.0 * a * c
+        if a > 1e-12 and b < 0.0 and disc > 0.0:
+            best = min(best, (-b - math.sqrt(disc)) / (2.0 * a))
+    return best
 
 
 def nearest_tracks(obs: Observation, count: int) -> tuple[HumanTrack, ...]:

@@ -34,8 +34,9 @@ Departures from the paper, and why:
 - One band is optimised per tick, plus a second band started on the other
   side of the nearest human in the robot's way when there is one (a
   two-class version of the distinctive-topology search), keeping the cheaper.
-- The band's end is pulled to a receding local goal on the line to the goal
-  rather than fixed to a global plan's via-point; the hallway needs no global
+- The band's end is pulled to a receding local goal on the straight route
+  from where the mission started to its goal (``common.RouteLine``) rather
+  than fixed to a global plan's via-point; the hallway needs no global
   planner.
 - CoHAN's modes (single band, dual band, velocity obstacle, backoff) are
   reduced to its default dual-band-free mode.
@@ -52,11 +53,11 @@ from scipy.optimize import least_squares
 
 from planner.baselines.band_terms import BandProblem, BandWeights
 from planner.baselines.common import (
+    RouteLine,
     UnicycleLimits,
     WallFieldCache,
     label_maneuver,
     limit_twist,
-    local_goal,
     nearest_tracks,
     wrap_angle,
 )
@@ -84,8 +85,8 @@ class HatebParams:
     poses: int = 10
     lookahead_m: float = 7.0
     max_humans: int = 4
-    omega_max_radps: float = 3.0
-    accel_mps2: float = 3.0
+    omega_max_radps: float = 2.0
+    accel_mps2: float = 2.0
     dt_s: float = 0.1
     dt_min_s: float = 0.03
     dt_max_s: float = 1.5
@@ -121,10 +122,12 @@ class HatebPlanner:
         self.params = replace(HatebParams(), **overrides)
         self._walls = WallFieldCache()
         self._band: _Band | None = None
+        self._route = RouteLine()
 
     def reset(self) -> None:
-        """Forget the warm start."""
+        """Forget the warm start and the route."""
         self._band = None
+        self._route.reset()
 
     def plan(self, obs: Observation) -> PlanResult:
         start = time.perf_counter()
@@ -268,7 +271,7 @@ class HatebPlanner:
             self._band = None
             return PlanResult.stopped("at goal")
         limits = UnicycleLimits(obs.v_max_mps, p.omega_max_radps, p.accel_mps2, p.dt_s)
-        goal = local_goal(obs, p.lookahead_m)
+        goal = self._route.carrot(obs, p.lookahead_m)
         humans = nearest_tracks(obs, p.max_humans)
         walls = self._walls.get(obs)
         starts = []

@@ -26,16 +26,25 @@ Departures from the paper, and why:
 - The paper's human states include body pose and field of view estimated
   from a camera; here a human's heading is the direction of their tracked
   velocity.
-- A small tangential bias around a human ahead picks a side (left of a
-  human in line, otherwise the side the robot is already on), so a robot
-  exactly behind a human does not sit in the force's saddle point; the paper
-  relies on sensor noise for that.
+- A tangential bias around a human ahead picks a passing side that stays
+  clear of the walls and of the other humans' predicted positions (none:
+  no bias, the robot follows), so a robot exactly behind a human does not sit
+  in the force's saddle point and does not squeeze between a human and a wall
+  or an oncoming walker; the paper's open-space experiments do not need it.
+- The velocity the force yields is scaled down when it puts the robot on a
+  collision course sooner than ``ttc_brake_s`` (time to collision under
+  constant velocity, as in the power-law model of Karamouzas, Skinner and Guy
+  2014): a social force acting across a head-on encounter does not brake, and
+  at 3 m/s the robot needs to.
 - The resulting force is integrated over one control period and turned into
   a unicycle twist (heading-tracking), since the paper's robot is driven
   through the same kind of velocity interface; speed, turn-rate and
   acceleration limits are applied there.
 - Walls come from the known static map's distance field rather than from
   laser-segmented obstacles.
+- The goal attraction points at a carrot on the straight route from where the
+  mission started to its goal (``common.RouteLine``), standing in for the
+  paper's global path.
 """
 
 from __future__ import annotations
@@ -48,11 +57,12 @@ from typing import Any
 import numpy as np
 
 from planner.baselines.common import (
+    RouteLine,
     UnicycleLimits,
     WallFieldCache,
     label_maneuver,
-    local_goal,
     rollout_twist,
+    time_to_collision,
     track_velocity,
 )
 from planner.state import HumanTrack, Observation, PlanResult, ScoredCandidate
@@ -77,6 +87,9 @@ class PsmmParams:
         wall_strength_mps2: repulsion strength of walls [m/s^2].
         wall_range_m: repulsion range of walls [m].
         wall_lookahead_s: walls also repel from where the robot will be this soon [s].
+        pass_window_s: how long a passing side must stay clear of other humans [s].
+        ttc_brake_s: speed is scaled down by ``ttc / ttc_brake_s`` below this time to collision [s].
+        ttc_padding_m: padding of the bodies in that time to collision [m].
         group_distance_m: humans closer than this and moving alike form a group [m].
         group_speed_tol_mps: largest velocity difference within a group [m/s].
         group_strength_mps2: repulsion strength of a group's interaction space [m/s^2].
@@ -88,23 +101,26 @@ class PsmmParams:
 
     relax_time_s: float = 0.5
     v_pref_frac: float = 1.0
-    lookahead_m: float = 6.0
+    lookahead_m: float = 3.0
     human_strength_mps2: float = 5.0
-    human_range_m: float = 0.45
+    human_range_m: float = 0.3
     personal_space_m: float = 0.45
     front_stretch: float = 0.8
     anisotropy: float = 0.3
     predict_horizon_s: float = 2.5
     proactive_gain: float = 1.0
-    pass_bias: float = 0.8
+    pass_bias: float = 0.2
     wall_strength_mps2: float = 20.0
     wall_range_m: float = 0.2
     wall_lookahead_s: float = 0.4
+    pass_window_s: float = 2.0
+    ttc_brake_s: float = 1.5
+    ttc_padding_m: float = 0.15
     group_distance_m: float = 1.2
     group_speed_tol_mps: float = 0.4
     group_strength_mps2: float = 4.0
-    omega_max_radps: float = 3.0
-    accel_mps2: float = 3.0
+    omega_max_radps: float = 2.0
+    accel_mps2: float = 2.0
     dt_s: float = 0.1
     horizon_steps: int = 15
 
@@ -129,9 +145,11 @@ class PsmmPlanner:
     def __init__(self, **overrides: Any) -> None:
         self.params = replace(PsmmParams(), **overrides)
         self._walls = WallFieldCache()
+        self._route = RouteLine()
 
     def reset(self) -> None:
-        """PSMM is memoryless apart from the cached wall field."""
+        """Forget the route (PSMM is otherwise memoryless)."""
+        self._route.reset()
 
     def plan(self, obs: Observation) -> PlanResult:
         start = time.perf_counter()
@@ -146,7 +164,7 @@ class PsmmPlanner:
     def _goal_force(self, obs: Observation, v_r: np.ndarray) -> np.ndarray:
         p = self.params
         robot = obs.robot.position_W
-        target = local_goal(obs, p.lookahead_m)
+        target = self._route.carrot(obs, p.lookahead_m)
         delta = target - robot
         dist_goal = float(np.linalg.norm(np.asarray(obs.goal_W) - robot))
         norm = float(np.linalg.norm(delta))
@@ -209,14 +227,42 @@ class PsmmPlanner:
                 force = force + p.proactive_gain * urgency * self._repulsion(
                     rel_star, radius, walk, heading, p.human_strength_mps2
                 )
-            # pick a passing side around a human ahead
+            # pick a passing side around a human ahead: the one with more room
             ahead = float(heading @ -rel)
             if ahead > 0.0:
-                across = float(left @ -rel)  # > 0: human is to the robot's left
-                side = -left if across > 0.1 else left
-                total += p.pass_bias * float(np.linalg.norm(force)) * side
+                total += p.pass_bias * float(np.linalg.norm(force)) * self._free_side(obs, track, left, tracks)
             total += force
         return total
+
+    def _free_side(
+        self, obs: Observation, track: HumanTrack, left: np.ndarray, tracks: tuple[HumanTrack, ...]
+    ) -> np.ndarray:
+        """Lateral direction (``left``, ``-left`` or zero) in which to pass ``track``.
+
+        A side is open when a robot beside the human stays clear of the walls
+        and of every other human's predicted position over the next
+        ``pass_window_s`` (constant velocity); of the open sides the roomier
+        wins, and with none open the robot gets no passing bias (it follows).
+        """
+        p = self.params
+        walls = self._walls.get(obs)
+        reach = track.radius_m + obs.robot_radius_m + 0.3
+        times = np.linspace(0.0, p.pass_window_s, 5)
+        room = np.empty(2)
+        for i, side in enumerate((left, -left)):
+            beside = track.position_W + reach * side + times[:, None] * track.velocity_W  # (5, 2)
+            clearance = float(np.min(walls.distance(beside)))
+            for other in tracks:
+                if other is track:
+                    continue
+                at = other.position_W + times[:, None] * other.velocity_W
+                gap = np.linalg.norm(beside - at, axis=1) - other.radius_m
+                clearance = min(clearance, float(np.min(gap)))
+            room[i] = clearance
+        best = int(np.argmax(room))
+        if room[best] < obs.robot_radius_m + 0.1:
+            return np.zeros(2)
+        return np.asarray(left if best == 0 else -left)
 
     def _group_forces(
         self, obs: Observation, heading: np.ndarray, tracks: tuple[HumanTrack, ...]
@@ -273,6 +319,9 @@ class PsmmPlanner:
         speed = float(np.linalg.norm(v_next))
         if speed > obs.v_max_mps:
             v_next *= obs.v_max_mps / speed
+        ttc = time_to_collision(robot.position_W, v_next, tracks, obs.robot_radius_m + p.ttc_padding_m)
+        if ttc < p.ttc_brake_s:
+            v_next *= ttc / p.ttc_brake_s
         command = track_velocity(robot, v_next, limits)
         states = rollout_twist(robot, command, p.dt_s, p.horizon_steps)
         terms = {
