@@ -11,10 +11,18 @@ REST or GUI parameter can loosen them: the governor reads them once at start.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def default_data_dir() -> Path:
+    """``$XDG_DATA_HOME/peekpass``, or ``~/.local/share/peekpass``."""
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "peekpass"
 
 
 class Settings(BaseSettings):
@@ -30,6 +38,18 @@ class Settings(BaseSettings):
     """Bind address of the HTTP server."""
     port: int = Field(default=8000, ge=0, le=65535)
     """HTTP port (0 picks a free one)."""
+
+    # -- access and records (see app.security, app.store) ---------------------
+    token: SecretStr | None = None
+    """Access token (``PEEKPASS_TOKEN``); required to bind anything but loopback."""
+    allowed_origins: list[str] = Field(default_factory=list)
+    """Extra browser origins (``scheme://host:port``) allowed besides the server's own."""
+    docs: bool | None = None
+    """Serve /docs and the OpenAPI schema (None: only when bound to loopback)."""
+    data_dir: Path = Field(default_factory=default_data_dir)
+    """Where the run history database lives (``PEEKPASS_DATA_DIR``)."""
+    store: bool = True
+    """Record missions and run results in ``data_dir`` (tests may switch it off)."""
 
     # -- runtime ------------------------------------------------------------
     backend: Literal["sim", "can"] = "sim"
