@@ -9,8 +9,8 @@ never depends on it. Geometry is measured along the direction to the goal
 
 - CRUISE: no slower human blocks the robot's lane ahead.
 - FOLLOW: a slower human blocks the lane and the plan stays behind them.
-- PEEK: the plan moves sideways out of the blocking human's line while its
-  first primitive keeps the robot behind them.
+- PEEK: the first primitive moves the robot sideways out of the blocking
+  human's line (and the plan ends out of it) while keeping it behind them.
 - PASS: the robot is beside or ahead of that human with lateral clearance, or
   its first primitive gets it there.
 - MERGE: the plan moves back towards the human's line: in front of them after
@@ -43,7 +43,7 @@ class LabelGeometry:
     lane_halfwidth_m: float = 0.6
     lookahead_m: float = 6.0
     side_offset_m: float = 0.45
-    slower_fraction: float = 0.8
+    slower_fraction: float = 0.9
 
 
 @dataclass(frozen=True)
@@ -61,11 +61,15 @@ class ManeuverLabeler:
     def __init__(self, geometry: LabelGeometry | None = None) -> None:
         self.geometry = geometry or LabelGeometry()
         self._peek_id: int | None = None
+        self._peek_max_sep = 0.0
         self._pass_id: int | None = None
+        self._back_id: int | None = None
 
     def reset(self) -> None:
         self._peek_id = None
+        self._peek_max_sep = 0.0
         self._pass_id = None
+        self._back_id = None
 
     def label(
         self,
@@ -104,24 +108,36 @@ class ManeuverLabeler:
             path = np.vstack([p[None, :], predicted_mean_W[i]])
             return float(d @ u), float(d @ n), float(np.asarray(tracks[i].velocity_W) @ u), path
 
-        # Memory of a pass in progress: label PASS while beside, MERGE while moving back in front.
+        def plan_rel(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Plan minus the human's path, along and (absolute) across ``u``."""
+            steps = min(plan_xy.shape[0], path.shape[0])
+            offset = plan_xy[:steps] - path[:steps]
+            return offset @ u, np.abs(offset @ n)
+
+        near_end = near_steps
+
+        # Memory of a pass in progress: PASS while beside (or still closing in without
+        # backing off), MERGE while moving back in line in front of the human.
         if self._pass_id is not None and self._pass_id in ids:
             along, across, _, path = rel(ids.index(self._pass_id))
             sep_now = abs(across)
-            sep_end = abs(float((plan_xy[-1] - path[-1]) @ n))
-            if along > -3.0 and sep_now > 0.3:
-                if along > -0.5:
-                    return Label(Maneuver.PASS, lead_id=self._pass_id)
-                if sep_end < sep_now - 0.05:
-                    return Label(Maneuver.MERGE, lead_id=self._pass_id)
+            _, plan_sep = plan_rel(path)
+            sep_near = float(plan_sep[min(near_end, plan_sep.size - 1)])
+            if along > 0.6 and sep_near >= sep_now - 0.05:
                 return Label(Maneuver.PASS, lead_id=self._pass_id)
+            if -3.0 < along <= 0.6 and sep_now > 0.3:
+                if sep_near < sep_now - 0.1 and along < -0.5:
+                    return Label(Maneuver.MERGE, lead_id=self._pass_id)
+                if along > -1.0:
+                    return Label(Maneuver.PASS, lead_id=self._pass_id)
         self._pass_id = None
 
         lead = None
         best_along = np.inf
         for i, track in enumerate(tracks):
             along, across, v_along, _ = rel(i)
-            keep = track.track_id == self._peek_id and -0.5 < along <= geo.lookahead_m and abs(across) < 2.5
+            remembered = track.track_id in (self._peek_id, self._back_id)
+            keep = remembered and -0.5 < along <= geo.lookahead_m and abs(across) < 2.5
             blocking = (
                 0.0 < along <= geo.lookahead_m
                 and abs(across) < geo.lane_halfwidth_m
@@ -130,29 +146,35 @@ class ManeuverLabeler:
             if (keep or blocking) and along < best_along:
                 lead, best_along = i, along
         if lead is None:
-            self._peek_id = None
+            self._peek_id = self._back_id = None
             return Label(Maneuver.CRUISE)
 
         lead_id = tracks[lead].track_id
         along, across, _, path = rel(lead)
-        steps = min(plan_xy.shape[0], path.shape[0])
-        offset = plan_xy[:steps] - path[:steps]
-        plan_along = offset @ u
-        plan_sep = np.abs(offset @ n)
+        plan_along, plan_sep = plan_rel(path)
         sep_now = abs(across)
         sep_end = float(plan_sep[-1])
-        near = slice(0, min(steps, near_steps + 1))
+        near = slice(0, min(plan_sep.size, near_end + 1))
         beside = (plan_along[near] > -0.6) & (plan_sep[near] > geo.side_offset_m)
         if (sep_now > geo.side_offset_m and along < 0.6) or bool(np.any(beside)):
             self._pass_id, self._peek_id = lead_id, None
             return Label(Maneuver.PASS, lead_id=lead_id)
         peeking = self._peek_id == lead_id
-        if sep_end > max(geo.side_offset_m, sep_now + 0.05) or (
-            peeking and sep_now > geo.side_offset_m * 0.5 and sep_end >= sep_now - 0.1
-        ):
-            self._peek_id = lead_id
+        sep_near = float(plan_sep[near][-1])
+        moving_out = sep_near > sep_now + 0.05 and sep_end > geo.side_offset_m
+        staying_out = peeking and sep_near >= sep_now - 0.05
+        if moving_out or staying_out:
+            if not peeking:
+                self._peek_id, self._peek_max_sep, self._back_id = lead_id, sep_now, None
+            self._peek_max_sep = max(self._peek_max_sep, sep_now)
             return Label(Maneuver.PEEK, lead_id=lead_id)
         if peeking:
+            # The peek ends here: a failed peek if the robot had got out of line and now comes back.
             self._peek_id = None
-            return Label(Maneuver.MERGE, failed_peek=True, lead_id=lead_id)
+            if self._peek_max_sep > geo.side_offset_m * 0.5:
+                self._back_id = lead_id
+                return Label(Maneuver.MERGE, failed_peek=True, lead_id=lead_id)
+        if self._back_id == lead_id and sep_now > geo.side_offset_m * 0.5:
+            return Label(Maneuver.MERGE, lead_id=lead_id)
+        self._back_id = None
         return Label(Maneuver.FOLLOW, lead_id=lead_id)

@@ -1,0 +1,64 @@
+"""CVM-S constant-velocity prediction and the predictor factory."""
+
+from __future__ import annotations
+
+import logging
+import sys
+import types
+
+import numpy as np
+import pytest
+
+from planner.prediction.base import PredictionRequest, Predictor
+from planner.prediction.cv import ConstantVelocityPredictor
+from planner.prediction.factory import FallbackPredictor, UnknownPredictorError, make_predictor
+
+
+def _request(seed: int | None = 3) -> PredictionRequest:
+    hist = np.array([[[0.0, 0.0], [0.1, 0.0]], [[5.0, 1.0], [5.0, 1.0]]])  # walking +x at 1 m/s; standing
+    return PredictionRequest(histories_W=hist, dt_s=0.1, horizon_steps=30, samples=200, seed=seed)
+
+
+def test_cv_samples_follow_the_last_velocity_with_spread_growing_in_time() -> None:
+    pred = ConstantVelocityPredictor().predict(_request())
+    assert isinstance(ConstantVelocityPredictor(), Predictor)
+    assert pred.samples_W.shape == (2, 200, 30, 2)
+    assert pred.predictor == "cv" and pred.fallback_reason == ""
+    walker = pred.samples_W[0]
+    mean_end = walker[:, -1].mean(axis=0)
+    assert mean_end[0] == pytest.approx(0.1 + 3.0, abs=0.15)
+    assert abs(mean_end[1]) < 0.15
+    spread = walker.std(axis=0).sum(axis=-1)  # (T,)
+    assert np.all(np.diff(spread) > 0.0)
+    np.testing.assert_allclose(pred.samples_W[1], np.broadcast_to([5.0, 1.0], (200, 30, 2)), atol=1e-12)
+
+
+def test_cv_is_deterministic_under_a_seed() -> None:
+    a = ConstantVelocityPredictor().predict(_request(7)).samples_W
+    b = ConstantVelocityPredictor().predict(_request(7)).samples_W
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError):
+        ConstantVelocityPredictor(heading_sigma_rad=-1.0)
+
+
+def test_factory_builds_cv_and_refuses_unknown_names() -> None:
+    assert isinstance(make_predictor("cv"), ConstantVelocityPredictor)
+    with pytest.raises(UnknownPredictorError, match="cv, sgan"):
+        make_predictor("oracle")
+
+
+def test_sgan_failure_falls_back_to_cv_loudly(monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture) -> None:
+    broken = types.ModuleType("planner.prediction.sgan")
+
+    def load_default_predictor(**_: object) -> Predictor:
+        raise FileNotFoundError("weights missing")
+
+    broken.load_default_predictor = load_default_predictor  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "planner.prediction.sgan", broken)
+    with caplog.at_level(logging.WARNING):
+        predictor = make_predictor("sgan")
+    assert isinstance(predictor, FallbackPredictor)
+    assert "weights missing" in caplog.text
+    out = predictor.predict(_request())
+    assert out.predictor == "cv"
+    assert "weights missing" in out.fallback_reason

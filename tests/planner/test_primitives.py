@@ -1,0 +1,65 @@
+"""Motion primitives: enough candidates, a stop, and every rollout within the limits."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner.config import PlannerParams
+from planner.primitives import OMEGA, THETA, Limits, V, X, Y, build_library, rollout
+from planner.state import RobotState
+
+
+def _limits(v_max: float = 3.0) -> Limits:
+    return Limits.from_params(PlannerParams(), v_max)
+
+
+def test_default_library_has_500_candidates_over_3_s_and_a_stop_first() -> None:
+    params = PlannerParams()
+    lib = build_library(params, _limits())
+    assert lib.size >= 500
+    assert lib.horizon_steps * lib.dt_s >= 3.0 - 1e-9
+    states = rollout(lib, RobotState(0.0, 0.0, 0.0, 2.0, 0.3), _limits(), params.horizon_steps)
+    assert states.shape == (lib.size, params.horizon_steps + 1, 5)
+    assert states[0, -1, V] == 0.0 and states[0, -1, OMEGA] == 0.0
+    # Braking from 2 m/s at 2 m/s^2 covers at most 1 m.
+    assert np.hypot(states[0, -1, X], states[0, -1, Y]) <= 1.0 + 1e-9
+
+
+def test_library_spans_straight_left_and_right() -> None:
+    params = PlannerParams()
+    states = rollout(build_library(params, _limits()), RobotState(0.0, 0.0, 0.0, 1.0), _limits(), params.horizon_steps)
+    end_y = states[:, -1, Y]
+    assert end_y.min() < -1.0 and end_y.max() > 1.0
+    assert states[:, -1, X].max() > 6.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    v0=st.floats(0.0, 3.5),
+    w0=st.floats(-2.0, 2.0),
+    th0=st.floats(-np.pi, np.pi),
+    v_max=st.floats(0.5, 3.0),
+    a_max=st.floats(0.5, 4.0),
+    w_max=st.floats(0.3, 2.0),
+)
+def test_every_rollout_respects_the_limits(v0: float, w0: float, th0: float, v_max: float, a_max: float, w_max: float) -> None:
+    params = PlannerParams(a_max_mps2=a_max, a_brake_mps2=a_max, omega_max_radps=w_max, first_turn_levels=5)
+    limits = Limits.from_params(params, v_max)
+    states = rollout(build_library(params, limits), RobotState(1.0, -0.5, th0, v0, w0), limits, params.horizon_steps)
+    dt = params.dt_s
+    dv = np.diff(states[:, :, V], axis=1)
+    dw = np.diff(states[:, :, OMEGA], axis=1)
+    assert np.all(dv <= a_max * dt + 1e-9) and np.all(dv >= -a_max * dt - 1e-9)
+    assert np.all(np.abs(dw) <= params.omega_acc_max_radps2 * dt + 1e-9)
+    assert np.all(states[:, :, V] >= -1e-12)
+    assert np.all(states[:, :, V] <= max(v_max, v0) + 1e-9)
+    assert np.all(np.abs(states[:, :, OMEGA]) <= max(w_max, abs(w0)) + 1e-9)
+    # Positions follow the unicycle: each step moves at most the mean speed times dt.
+    step = np.hypot(np.diff(states[:, :, X], axis=1), np.diff(states[:, :, Y], axis=1))
+    v_mid = 0.5 * (states[:, 1:, V] + states[:, :-1, V])
+    assert np.all(step <= v_mid * dt + 1e-9)
+    dth = np.diff(states[:, :, THETA], axis=1)
+    w_mid = 0.5 * (states[:, 1:, OMEGA] + states[:, :-1, OMEGA])
+    np.testing.assert_allclose(dth, w_mid * dt, atol=1e-9)
