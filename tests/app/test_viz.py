@@ -1,0 +1,63 @@
+"""The viser 3D view: scene nodes follow the snapshots; sliders stay in sync with REST params."""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Iterator
+
+import pytest
+
+from app.runtime import Runtime
+from app.viz.scene import VizScene
+from tests.app.conftest import wait_for
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def viz(runtime: Runtime) -> Iterator[VizScene]:
+    runtime.backend.start()
+    runtime.set_demo(True)
+    runtime.tick()
+    scene = VizScene(runtime, host="127.0.0.1", port=free_port())
+    scene.start()
+    yield scene
+    scene.stop()
+    runtime.backend.close()
+
+
+def test_scene_mirrors_the_snapshot(viz: VizScene, runtime: Runtime) -> None:
+    snap = runtime.tick()
+    viz.update(snap)
+    assert snap.obs is not None
+    robot = viz._handles["robot"]
+    assert tuple(robot.position)[:2] == pytest.approx((snap.obs.robot.x_m, snap.obs.robot.y_m))
+    for name in ("/plan/candidates", "/plan/chosen", "/plan/psi", "/world/all_humans", "costmap"):
+        assert name in viz._handles, name
+    assert viz._handles["/plan/candidates"].points.shape == (3 * 10, 2, 3)
+    assert viz._handles["/plan/chosen"].visible
+
+
+def test_sliders_and_rest_params_stay_in_sync(viz: VizScene, runtime: Runtime) -> None:
+    slider = viz._sliders["alpha_peek"]
+    slider.value = 0.55
+    viz._on_slider("alpha_peek")  # what viser's thread pool runs on a GUI change
+    assert runtime.params()["alpha_peek"] == pytest.approx(0.55)
+    runtime.update_params({"eps_peek": 0.2})
+    viz.update(runtime.tick())
+    assert viz._sliders["eps_peek"].value == pytest.approx(0.2)
+
+
+def test_scene_thread_follows_the_loop(viz: VizScene, runtime: Runtime) -> None:
+    runtime.start()
+    try:
+        x0 = runtime.snapshot.obs.robot.x_m  # type: ignore[union-attr]
+        wait_for(lambda: viz._handles["robot"].position[0] > x0 + 0.05)
+    finally:
+        runtime._stop.set()
+        if runtime._thread is not None:
+            runtime._thread.join()
