@@ -1,0 +1,141 @@
+"""Browser tests: Debian's Chromium drives the dashboard through Playwright.
+
+Skipped when /usr/bin/chromium is absent (``make browser-deps`` installs it).
+The server runs in a thread on a free 127.0.0.1 port over the fake hallway.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import uvicorn
+
+from app.main import create_app
+from app.runtime import Runtime
+from tests.app.conftest import fast_settings, wait_for
+from tests.app.fakes import GoalPlanner, HallwayBackend
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync"]
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
+]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def served() -> Iterator[tuple[str, Runtime]]:
+    runtime = Runtime(fast_settings(), backend=HallwayBackend(), planner=GoalPlanner(speed_mps=0.6))
+    port = free_port()
+    config = uvicorn.Config(create_app(runtime.settings, runtime=runtime), host="127.0.0.1",
+                            port=port, log_level="warning", ws="websockets-sansio")
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    wait_for(lambda: server.started, timeout_s=10.0)
+    yield f"http://127.0.0.1:{port}", runtime
+    server.should_exit = True
+    thread.join(timeout=10.0)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser: Any, served: tuple[str, Runtime]) -> Iterator[Any]:
+    url, runtime = served
+    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url + "/")
+    page.wait_for_selector("body[data-connected='1']", timeout=10_000)
+    page.wait_for_function("Number(document.body.dataset.seq || 0) > 0", timeout=10_000)
+    yield page
+    page.close()
+    assert errors == []
+    runtime.reset_estop()
+    runtime.set_mode("auto")
+
+
+def test_page_loads_and_canvas_draws(page: Any) -> None:
+    assert page.locator("#conn").inner_text() == "connected"
+    page.wait_for_function("map.grid !== null", timeout=5_000)
+    colours = page.evaluate("""() => {
+        const c = document.getElementById('map');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        const seen = new Set();
+        for (let i = 0; i < d.length; i += 97 * 4) seen.add((d[i] << 16) | (d[i+1] << 8) | d[i+2]);
+        return seen.size;
+    }""")
+    assert colours > 5  # more than a blank background: grid, robot, plan
+    assert page.locator("#maneuver").inner_text() == "CRUISE"
+    assert page.locator("#cost-table").inner_text().count("rho") == 1
+
+
+def test_alpha_slider_changes_params(page: Any, served: tuple[str, Runtime]) -> None:
+    _, runtime = served
+    before = runtime.params()["alpha_peek"]
+    slider = page.locator("#p-alpha_peek")
+    slider.focus()
+    for _ in range(10):
+        page.keyboard.press("ArrowRight")
+    wait_for(lambda: runtime.params()["alpha_peek"] > before + 0.05, timeout_s=3.0)
+    wait_for(lambda: runtime.snapshot.params["alpha_peek"] > before + 0.05, timeout_s=1.0)
+
+
+def test_click_on_map_sends_a_goal(page: Any, served: tuple[str, Runtime]) -> None:
+    _, runtime = served
+    box = page.locator("#map").bounding_box()
+    expected = page.evaluate(
+        f"() => map.clientToWorld({box['x'] + box['width'] * 0.6}, {box['y'] + box['height'] / 2})"
+    )
+    page.mouse.click(box["x"] + box["width"] * 0.6, box["y"] + box["height"] / 2)
+
+    def goal_posted() -> bool:
+        with runtime.lock:
+            return any(not m.demo for m in runtime.missions.all())
+
+    wait_for(goal_posted, timeout_s=3.0)
+    with runtime.lock:
+        mission = [m for m in runtime.missions.all() if not m.demo][-1]
+    # the view follows the robot (0.6 m/s), so the map may shift a little before the click lands
+    assert mission.goal_x_m == pytest.approx(expected["x"], abs=0.3)
+    assert mission.goal_y_m == pytest.approx(expected["y"], abs=0.05)
+
+
+def test_estop_button_stops_the_robot(page: Any, served: tuple[str, Runtime]) -> None:
+    _, runtime = served
+    runtime.set_mode("auto")
+    with runtime.lock:
+        runtime.add_mission(18.0, 0.0, 0.5)
+    wait_for(lambda: runtime.snapshot.decision is not None
+             and runtime.snapshot.decision.command.v_mps > 0.1, timeout_s=3.0)
+    page.click("#estop")
+    clicked = time.monotonic()
+    wait_for(lambda: runtime.snapshot.obs is not None and runtime.snapshot.obs.robot.v_mps == 0.0,
+             timeout_s=2.0)
+    assert time.monotonic() - clicked < 1.0
+    assert runtime.snapshot.estop
+    page.wait_for_selector("#estop.latched", timeout=2_000)
+    time.sleep(0.3)
+    assert runtime.snapshot.obs is not None and runtime.snapshot.obs.robot.v_mps == 0.0
