@@ -20,7 +20,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -36,6 +36,16 @@ log = logging.getLogger(__name__)
 
 #: called with every new snapshot, from the loop thread; must return quickly.
 Subscriber = Callable[["Snapshot"], None]
+
+
+class MissionRecorder(Protocol):
+    """Told about mission changes, with the runtime lock held (``app.store.RunRecorder``).
+
+    ``live`` is True when called from the control loop before any episode
+    restart, so the backend's metrics still describe the mission's episode.
+    """
+
+    def sync(self, runtime: Runtime, live: bool) -> None: ...
 
 
 class RuntimeError_(Exception):
@@ -189,6 +199,7 @@ class Runtime:
         self._last_tick_mono: float | None = None
         self._rate_hz = 0.0
         self._last_obs: Observation | None = None
+        self.recorder: MissionRecorder | None = None
         self._snapshot = Snapshot(
             seq=0, wall_s=time.time(), obs=None, plan=PlanResult.stopped("starting"),
             decision=None, mode="auto", estop=False, drive=DriveStatus(state="idle"),
@@ -393,6 +404,15 @@ class Runtime:
         set_goal = getattr(self.backend, "set_goal", None)
         if set_goal is not None:
             set_goal(None if mission is None else (mission.goal_x_m, mission.goal_y_m))
+        self._record_missions(live=False)
+
+    def _record_missions(self, live: bool) -> None:
+        if self.recorder is None:
+            return
+        try:
+            self.recorder.sync(self, live)
+        except Exception:  # noqa: BLE001 - record keeping must never stop the robot's loop
+            log.exception("mission recorder failed")
 
     def _update_missions(self, obs: Observation) -> None:
         done = bool(getattr(self.backend, "done", False))
@@ -407,6 +427,7 @@ class Runtime:
                 outcome = str(getattr(self.backend, "outcome", None) or "episode ended")
                 self.missions.finish(mission.mission_id, MissionStatus.FAILED, outcome)
                 finished_demo = mission.demo
+        self._record_missions(live=True)
         if self.demo and (finished_demo or done) and not self.missions.pending():
             self._restart_demo_episode()
         self._activate_missions()
