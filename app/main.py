@@ -23,9 +23,11 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from app.routes import control, health, missions, params, sim, state, stream
+from app.routes import control, health, missions, params, runs, sim, state, stream
 from app.runtime import Runtime
+from app.security import AccessControl, AccessPolicy, docs_enabled
 from app.settings import Settings
+from app.store import open_recorder
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +64,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         rt = runtime if runtime is not None else Runtime(settings)
         app.state.runtime = rt
+        app.state.store, recorder = open_recorder(settings, rt)
         rt.start()
         viz = None
         if settings.viser:
@@ -80,16 +83,24 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
             if viz is not None:
                 viz.stop()
             rt.stop()
+            if recorder is not None:
+                recorder.close(rt)
 
+    docs = docs_enabled(settings.host, settings.docs)
     app = FastAPI(
         title="peekpass",
         description="Risk-aware peek-and-pass navigation: live planner, safety governor, stream.",
         version="0.1.0",
         lifespan=lifespan,
+        docs_url="/docs" if docs else None,
+        redoc_url="/redoc" if docs else None,
+        openapi_url="/openapi.json" if docs else None,
     )
+    token = settings.token.get_secret_value() if settings.token is not None else None
+    app.add_middleware(AccessControl, policy=AccessPolicy.build(token, settings.allowed_origins))
     app.state.settings = settings
     app.add_exception_handler(RequestValidationError, _validation_error)
-    for module in (health, state, params, missions, control, sim, stream):
+    for module in (health, state, params, missions, control, sim, stream, runs):
         app.include_router(module.router)
 
     @app.get("/", include_in_schema=False)
