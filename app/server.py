@@ -37,12 +37,27 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         raise UsageError(str(exc)) from None
 
 
+def check_serve_settings(settings: Settings) -> None:
+    """Refuse to serve a non-loopback address without a token (see ``app.security``).
+
+    Raises: UsageError saying why.
+    """
+    from app.security import InsecureBindError, check_bind
+
+    token = settings.token.get_secret_value() if settings.token is not None else None
+    try:
+        check_bind(settings.host, token, viser_host=settings.viser_host if settings.viser else None)
+    except InsecureBindError as exc:
+        raise UsageError(str(exc)) from None
+
+
 def cli_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from app.main import create_app
 
     settings = settings_from_args(args)
+    check_serve_settings(settings)
     app = create_app(settings)
     viser = f", 3D view on http://{settings.viser_host}:{settings.viser_port}" if settings.viser else ""
     print(f"peekpass dashboard on http://{settings.host}:{settings.port}{viser}", flush=True)
