@@ -72,7 +72,7 @@ LENGTH_PLANNERS = ("peek", "cadrl", "psmm", "hateb")
 LENGTH_SCENARIOS = ("hallway-25", "hallway-50", "hallway-100")
 #: R4 walker speeds 0..2.5 m/s in 0.25 steps (11 values).
 SPEED_SPEEDS = tuple(round(float(s), 2) for s in np.arange(0.0, 2.5 + 1e-9, 0.25))
-SPEED_SPEEDS_QUICK = (0.0, 1.0, 2.0)
+SPEED_SPEEDS_QUICK = (0.25, 1.5)
 DEMO_SCENARIOS = ("demo-follow", "demo-pass-slowing", "demo-oncoming")
 
 
@@ -89,7 +89,7 @@ def exploration_weights(scale: float, c1: float, c3: float) -> dict[str, float]:
 
 def _laned(opts: SweepOptions) -> list[EpisodeConfig]:
     scales = LANED_SCALES_QUICK if opts.quick else LANED_SCALES
-    max_time = 20.0 if opts.quick else None
+    max_time = 12.0 if opts.quick else None
     scenario = "laned"
     return [
         EpisodeConfig.with_params(
@@ -103,7 +103,7 @@ def _laned(opts: SweepOptions) -> list[EpisodeConfig]:
 def _length(opts: SweepOptions) -> list[EpisodeConfig]:
     scenarios = ("hallway-25",) if opts.quick else LENGTH_SCENARIOS
     speeds = LENGTH_SPEEDS_QUICK if opts.quick else LENGTH_SPEEDS
-    max_time = 30.0 if opts.quick else None
+    max_time = 25.0 if opts.quick else None
     return [
         EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
         for scenario in scenarios
@@ -116,7 +116,7 @@ def _length(opts: SweepOptions) -> list[EpisodeConfig]:
 def _speed(opts: SweepOptions) -> list[EpisodeConfig]:
     scenario = "hallway-25" if opts.quick else "hallway-50"
     speeds = SPEED_SPEEDS_QUICK if opts.quick else SPEED_SPEEDS
-    max_time = 30.0 if opts.quick else None
+    max_time = 25.0 if opts.quick else None
     return [
         EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
         for planner in ("peek", "nopeek")
@@ -126,7 +126,7 @@ def _speed(opts: SweepOptions) -> list[EpisodeConfig]:
 
 
 def _demos(opts: SweepOptions) -> list[EpisodeConfig]:
-    max_time = 40.0 if opts.quick else None
+    max_time = 30.0 if opts.quick else None
     return [
         EpisodeConfig(scenario, "peek", seed, max_time_s=max_time)
         for scenario in DEMO_SCENARIOS

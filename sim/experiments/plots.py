@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from sim.experiments.stats import Row, group, spread, time_to_goal
+from sim.experiments.stats import Row, collided, group, spread, time_to_goal
 
 MANEUVERS = ("CRUISE", "FOLLOW", "PEEK", "PASS", "MERGE", "STOP")
 COLOURS = {
@@ -55,14 +55,20 @@ def _line_with_band(ax: Axes, xs: Sequence[float], groups: Sequence[Sequence[flo
 
 
 def plot_laned(rows: Sequence[Row], path: Path, title: str) -> None:
-    """R1: average speed vs exploration ratio (log x), mean ± std and each seed."""
+    """R1: average speed vs exploration ratio (log x), mean ± std and each seed.
+
+    Collision-free episodes make the curve; episodes that ended in a
+    collision are drawn as red crosses at their (run-up) average speed.
+    """
     fig = Figure(figsize=(6, 4))
     ax = fig.add_subplot()
     by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
     xs = [key[0] for key in by_ratio]
-    values = [[float(r.get("avg_speed") or np.nan) for r in rs] for rs in by_ratio.values()]
-    for x, vs in zip(xs, values, strict=True):
+    values = [[float(r.get("avg_speed") or np.nan) for r in rs if not collided(r)] for rs in by_ratio.values()]
+    crashed = [[float(r.get("avg_speed") or np.nan) for r in rs if collided(r)] for rs in by_ratio.values()]
+    for x, vs, cs in zip(xs, values, crashed, strict=True):
         ax.scatter([x] * len(vs), vs, s=10, color="k", alpha=0.4)
+        ax.scatter([x] * len(cs), cs, s=25, color="tab:red", marker="x")
     if xs:
         _line_with_band(ax, xs, values, "peek")
     ax.set_xscale("log")

@@ -99,3 +99,8 @@ def time_to_goal(row: Row) -> float:
         return math.nan
     value = row.get("time_to_goal_s")
     return float(value) if value is not None and _finite(value) else math.nan
+
+
+def collided(row: Row) -> bool:
+    """The episode ended in contact with a human or a wall."""
+    return any(_finite(row.get(k)) and float(row[k]) > 0 for k in ("collisions_human", "collisions_wall"))

@@ -17,7 +17,7 @@ import numpy as np
 
 from sim.experiments.figures import Figure
 from sim.experiments.plots import exploration_ratio
-from sim.experiments.stats import Row, Spread, fraction, group, spread, time_to_goal
+from sim.experiments.stats import Row, Spread, collided, fraction, group, spread, time_to_goal
 
 
 def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
@@ -31,14 +31,23 @@ def _standard_error(s: Spread) -> float:
 
 
 def laned(rows: Sequence[Row]) -> str:
-    """R1: mean/spread of average speed per ratio; inverted U if the peak is interior and clear."""
+    """R1: mean/spread of average speed per ratio; inverted U if the peak is interior and clear.
+
+    Episodes that ended in a collision are left out of the speed statistics
+    (their average speed covers only the run-up to the crash) and counted in
+    their own column.
+    """
     by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
-    stats = [(key[0], spread(rs, "avg_speed")) for key, rs in by_ratio.items()]
-    body = [[f"{ratio:.4g}", s.text(), f"{s.lo:.2f}-{s.hi:.2f}" if s.n else "n/a"] for ratio, s in stats]
-    out = [_table(["1/(c1 c3)", "avg speed [m/s]", "range"], body)]
+    stats = [(key[0], spread([r for r in rs if not collided(r)], "avg_speed")) for key, rs in by_ratio.items()]
+    crashes = [sum(collided(r) for r in rs) for rs in by_ratio.values()]
+    body = [
+        [f"{ratio:.4g}", s.text(), f"{s.lo:.2f}-{s.hi:.2f}" if s.n else "n/a", f"{c}/{len(rs)}"]
+        for (ratio, s), c, rs in zip(stats, crashes, by_ratio.values(), strict=True)
+    ]
+    out = [_table(["1/(c1 c3)", "avg speed [m/s] (collision-free)", "range", "collisions"], body)]
     means = [s.mean for _, s in stats]
     if len(stats) < 3 or not all(np.isfinite(means)):
-        out.append("Verdict: **not measured** (fewer than three ratios with results).")
+        out.append("Verdict: **not measured** (fewer than three ratios with collision-free results).")
         return "\n\n".join(out)
     peak = int(np.nanargmax(means))
     peak_s = stats[peak][1]

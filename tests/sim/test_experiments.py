@@ -116,7 +116,7 @@ def test_bad_figure_and_env_are_usage_errors(tmp_path: Path) -> None:
 def test_full_length_grid_is_the_papers() -> None:
     configs = FIGURES["length"].build(SweepOptions())
     assert len(configs) == 3 * 15 * 4 * 5
-    assert sorted({c.human_speed_mps for c in configs})[-1] == 3.5
+    assert max(c.human_speed_mps or 0.0 for c in configs) == 3.5
     assert FIGURES["social"].build(SweepOptions()) == configs
 
 
@@ -145,3 +145,12 @@ def test_length_verdict_uses_paired_successful_runs() -> None:
                      "success": True, "time_to_goal_s": 30.0})
     text = summary.length(rows)
     assert "**disagrees**" in text and "faster than 1 of 2" in text
+
+
+def test_collided_episodes_do_not_count_as_speed() -> None:
+    rows = _laned_rows([0.8, 1.6, 1.0])
+    for row in rows:
+        if row["param_c3"] == 1.0:  # the lowest ratio: every episode crashed, fast
+            row.update(avg_speed=2.5, collisions_human=1)
+    text = summary.laned(rows)
+    assert "3/3" in text and "**not measured**" in text

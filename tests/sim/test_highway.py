@@ -20,10 +20,10 @@ from sim.highway.episode import _Observer, run_highway_episode  # noqa: E402
 def test_missing_extra_gives_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
     real = importlib.import_module
 
-    def fake(name: str, *args: object) -> object:
+    def fake(name: str, package: str | None = None) -> object:
         if name == "highway_env":
             raise ImportError("No module named 'highway_env'")
-        return real(name, *args)
+        return real(name, package)
 
     monkeypatch.setattr(highway.importlib, "import_module", fake)
     with pytest.raises(HighwayUnavailableError, match=r"peekpass\[highway\]"):
