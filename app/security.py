@@ -287,8 +287,7 @@ class AccessControl:
         client = scope.get("client")
         if not client:
             return False
-        host = str(client[0])
-        return host == "testclient" or is_loopback(host)
+        return is_loopback(str(client[0]))
 
     def _signs_in(self, scope: Scope) -> bool:
         """A ``GET /?token=...`` with the right token: answer it with the session cookie."""
