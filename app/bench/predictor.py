@@ -11,7 +11,9 @@ Two cases are timed in the same run:
 
 The constant-velocity predictor is timed beside it when
 ``planner.prediction.cv`` is importable. Each case is warmed up, then timed
-``--repeats`` times (default 300) with ``time.perf_counter``; p50/p95/mean in ms.
+``--repeats`` times (default 300) with ``time.perf_counter``; p50/p95/mean in ms,
+plus the p50 of the thread's CPU time. The load average at the start is
+reported so a run on a busy shared machine can be recognised.
 """
 
 from __future__ import annotations
@@ -44,19 +46,25 @@ def _walkers(humans: int, k: int, dt_s: float, seed: int) -> np.ndarray:
 
 
 def time_predictor(predictor: Predictor, request: PredictionRequest, repeats: int) -> dict[str, float]:
-    """Latency of ``predictor.predict(request)``: p50, p95, mean [ms]."""
+    """Latency of ``predictor.predict(request)``: wall-clock p50, p95, mean [ms].
+
+    Also the p50 of the calling thread's CPU time (``cpu_p50_ms``), which a
+    busy shared machine inflates far less than wall-clock time (with one torch
+    thread all the work runs on the calling thread).
+    """
     for _ in range(WARMUP):
         predictor.predict(request)
-    times = np.empty(repeats)
+    wall, cpu = np.empty(repeats), np.empty(repeats)
     for i in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         predictor.predict(request)
-        times[i] = time.perf_counter() - t0
-    ms = times * 1e3
+        wall[i], cpu[i] = time.perf_counter() - t0, time.thread_time() - c0
+    ms, cpu_ms = wall * 1e3, cpu * 1e3
     return {
         "p50_ms": float(np.median(ms)),
         "p95_ms": float(np.percentile(ms, 95)),
         "mean_ms": float(ms.mean()),
+        "cpu_p50_ms": float(np.median(cpu_ms)),
     }
 
 
@@ -95,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
         "torch_threads": torch.get_num_threads(),
         "cpu_count": os.cpu_count(),
         "machine": platform.processor() or platform.machine(),
+        "load_average_1min": os.getloadavg()[0],
         "target_p50_ms": 6.0,
         "meets_target": bool(target["p50_ms"] <= 6.0),
         "results": rows,
@@ -102,9 +111,15 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(payload, indent=2))
     else:
-        print(f"{humans} humans x {SAMPLES} samples, {repeats} repeats, torch threads {payload['torch_threads']}")
-        print(f"{'predictor':<10} {'case':<13} {'p50 ms':>8} {'p95 ms':>8} {'mean ms':>8}")
+        print(
+            f"{humans} humans x {SAMPLES} samples, {repeats} repeats, torch threads "
+            f"{payload['torch_threads']}, load average {payload['load_average_1min']:.2f}"
+        )
+        print(f"{'predictor':<10} {'case':<13} {'p50 ms':>8} {'p95 ms':>8} {'mean ms':>8} {'cpu p50':>8}")
         for r in rows:
-            print(f"{r['predictor']:<10} {r['case']:<13} {r['p50_ms']:>8.2f} {r['p95_ms']:>8.2f} {r['mean_ms']:>8.2f}")
+            print(
+                f"{r['predictor']:<10} {r['case']:<13} {r['p50_ms']:>8.2f} {r['p95_ms']:>8.2f} "
+                f"{r['mean_ms']:>8.2f} {r['cpu_p50_ms']:>8.2f}"
+            )
         print(f"target: sgan model_step p50 <= 6 ms: {'met' if payload['meets_target'] else 'NOT met'}")
     return 0

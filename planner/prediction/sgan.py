@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from planner.prediction.base import Prediction, PredictionRequest
-from planner.prediction.sgan_model import Generator, SganConfig
+from planner.prediction.sgan_model import FoldedDecoder, Generator, SganConfig
 
 MODEL_STEP_S = 0.4
 """Time step the model was trained at (ETH/UCY annotation rate) [s]."""
@@ -164,6 +164,7 @@ class SganPredictor:
 
     def __init__(self, generator: Generator, meta: dict[str, Any] | None = None, device: str = "cpu") -> None:
         self.generator = generator
+        self.folded = FoldedDecoder(generator).to(device)
         self.meta = meta or {}
         self.device = torch.device(device)
 
@@ -188,7 +189,7 @@ class SganPredictor:
         obs = torch.as_tensor(obs_W - origin, dtype=torch.float32, device=self.device)[None]
         mask = torch.ones(1, obs_W.shape[0], dtype=torch.bool, device=self.device)
         with torch.inference_mode():
-            out = self.generator(obs, mask, samples, generator=gen)[0]
+            out = self.generator(obs, mask, samples, generator=gen, folded=self.folded)[0]
         result: np.ndarray = out.cpu().numpy().astype(np.float64) + origin
         return result
 

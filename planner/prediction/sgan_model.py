@@ -146,27 +146,37 @@ class Generator(nn.Module):
         ctx: torch.Tensor = self.context(torch.cat([h_enc, pooled], dim=-1))
         return ctx
 
-    def decode(self, ctx: torch.Tensor, last_rel: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
-        """Roll out future displacements for every (human, sample) pair at once.
+    def initial_states(self, ctx: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """Decoder initial states: context and noise side by side.
 
         Args:
             ctx: ``(M, D_dec - D_noise)`` context per human.
-            last_rel: ``(M, 2)`` [m] last observed displacement per human.
             noise: ``(M, K, D_noise)`` noise per human and sample.
 
         Returns:
-            ``(M, K, T_pred, 2)`` [m] predicted displacements per step.
+            ``(M * K, D_dec)``, human-major.
         """
         m, k, _ = noise.shape
-        h = torch.cat([ctx[:, None, :].expand(-1, k, -1), noise], dim=-1).reshape(m * k, -1)
-        c = torch.zeros_like(h)
-        step = last_rel[:, None, :].expand(-1, k, -1).reshape(m * k, 2)
+        return torch.cat([ctx[:, None, :].expand(-1, k, -1), noise], dim=-1).reshape(m * k, -1)
+
+    def decode(self, h0: torch.Tensor, first_rel: torch.Tensor) -> torch.Tensor:
+        """Roll out future displacements for every (human, sample) pair at once.
+
+        Args:
+            h0: ``(M, D_dec)`` initial decoder states.
+            first_rel: ``(M, 2)`` [m] last observed displacement of each row's human.
+
+        Returns:
+            ``(M, T_pred, 2)`` [m] predicted displacements per step.
+        """
+        h, c = h0, torch.zeros_like(h0)
+        step = first_rel
         out = []
         for _ in range(self.cfg.pred_len):
             h, c = self.decoder(self.dec_embed(step), (h, c))
             step = self.head(h)
             out.append(step)
-        return torch.stack(out, dim=1).reshape(m, k, self.cfg.pred_len, 2)
+        return torch.stack(out, dim=1)
 
     def forward(
         self,
@@ -174,6 +184,7 @@ class Generator(nn.Module):
         mask: torch.Tensor,
         samples: int,
         generator: torch.Generator | None = None,
+        folded: FoldedDecoder | None = None,
     ) -> torch.Tensor:
         """Sample futures for padded scenes.
 
@@ -182,17 +193,21 @@ class Generator(nn.Module):
             mask: ``(B, N)`` True where a human exists.
             samples: K samples per human.
             generator: torch RNG for the noise (None: the global one).
+            folded: a :class:`FoldedDecoder` of this generator to decode with
+                (inference only; the same result, faster).
 
         Returns:
             ``(B, N, K, T_pred, 2)`` [m] absolute future positions.
         """
         b, n = mask.shape
         ctx = self.encode(obs_pos, mask).reshape(b * n, -1)
-        last_rel = (obs_pos[:, :, -1] - obs_pos[:, :, -2]).reshape(b * n, 2)
         noise = torch.randn(
             b * n, samples, self.cfg.noise_dim, generator=generator, device=obs_pos.device
         )
-        disp = self.decode(ctx, last_rel, noise)
+        h0 = self.initial_states(ctx, noise)
+        last_rel = (obs_pos[:, :, -1] - obs_pos[:, :, -2]).reshape(b * n, 1, 2)
+        first_rel = last_rel.expand(-1, samples, -1).reshape(b * n * samples, 2)
+        disp = (folded or self.decode)(h0, first_rel).reshape(b * n, samples, self.cfg.pred_len, 2)
         pos = obs_pos[:, :, -1].reshape(b * n, 1, 1, 2) + torch.cumsum(disp, dim=2)
         return pos.reshape(b, n, samples, self.cfg.pred_len, 2)
 
@@ -221,3 +236,48 @@ class Discriminator(nn.Module):
         _, (h, _) = self.encoder(self.embed(rel))
         logits: torch.Tensor = self.classifier(h[-1]).squeeze(-1)
         return logits
+
+
+class FoldedDecoder(nn.Module):
+    """The generator's decoder with its feedback folded in, for fast inference.
+
+    After the first step the decoder's input is ``dec_embed(head(h))``, a
+    linear map of its own hidden state, so ``W_ih @ input`` equals
+    ``W_ih W_embed W_head h + const``: that product joins the recurrent matrix
+    ``W_hh`` and the remaining steps become an input-free LSTM, which torch
+    runs as one fused ``nn.LSTM`` call instead of a Python loop. Mathematically
+    the same as :meth:`Generator.decode` (up to float rounding); build it
+    again if the generator's weights change.
+
+    Args:
+        gen: the trained generator to fold.
+    """
+
+    def __init__(self, gen: Generator) -> None:
+        super().__init__()
+        self.cfg = gen.cfg
+        self.first_embed = gen.dec_embed
+        self.first = gen.decoder
+        self.head = gen.head
+        d = gen.cfg.decoder_dim
+        self.rest = nn.LSTM(1, d, batch_first=True)
+        with torch.no_grad():
+            w_ih, w_hh = gen.decoder.weight_ih, gen.decoder.weight_hh
+            e_w, e_b = gen.dec_embed.weight, gen.dec_embed.bias
+            o_w, o_b = gen.head.weight, gen.head.bias
+            rest = dict(self.rest.named_parameters())
+            rest["weight_ih_l0"].zero_()
+            rest["weight_hh_l0"].copy_(w_hh + w_ih @ e_w @ o_w)
+            rest["bias_ih_l0"].copy_(w_ih @ (e_w @ o_b + e_b) + gen.decoder.bias_ih)
+            rest["bias_hh_l0"].copy_(gen.decoder.bias_hh)
+        self.requires_grad_(False)
+
+    def forward(self, h0: torch.Tensor, first_rel: torch.Tensor) -> torch.Tensor:
+        """Displacements ``(M, T_pred, 2)`` [m] from initial states ``(M, D)`` and last displacements ``(M, 2)``."""
+        h1, c1 = self.first(self.first_embed(first_rel), (h0, torch.zeros_like(h0)))
+        if self.cfg.pred_len == 1:
+            return self.head(h1)[:, None]
+        zeros = h1.new_zeros(h1.shape[0], self.cfg.pred_len - 1, 1)
+        rest, _ = self.rest(zeros, (h1[None], c1[None]))
+        out: torch.Tensor = self.head(torch.cat([h1[:, None], rest], dim=1))
+        return out

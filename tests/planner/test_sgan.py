@@ -20,7 +20,7 @@ from planner.prediction.sgan import (
     resample_histories,
     save_weights,
 )
-from planner.prediction.sgan_model import Generator, SganConfig
+from planner.prediction.sgan_model import FoldedDecoder, Generator, SganConfig
 
 
 def _predictor(seed: int = 0) -> SganPredictor:
@@ -167,3 +167,15 @@ def test_trained_default_beats_standing_still_on_a_straight_walk() -> None:
     err = np.linalg.norm(out - truth[:, None], axis=-1).mean(axis=-1).min(axis=1)
     still = np.linalg.norm(hist[:, -1, None] - truth, axis=-1).mean(axis=-1)
     assert np.all(err < 0.3 * still)
+
+
+def test_folded_decoder_matches_the_step_by_step_decoder() -> None:
+    torch.manual_seed(2)
+    gen = Generator(SganConfig()).eval()
+    folded = FoldedDecoder(gen)
+    obs = torch.randn(2, 5, 8, 2).cumsum(dim=2)
+    mask = torch.tensor([[True] * 5, [True] * 3 + [False] * 2])
+    with torch.no_grad():
+        slow = gen(obs, mask, 6, generator=torch.Generator().manual_seed(9))
+        fast = gen(obs, mask, 6, generator=torch.Generator().manual_seed(9), folded=folded)
+    torch.testing.assert_close(fast, slow, atol=1e-5, rtol=1e-5)
