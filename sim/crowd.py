@@ -24,6 +24,10 @@ integrates the robot's own term with the same relaxation as the driving term,
 ``d(dv)/dt = a_robot - dv / tau``: to first order, the difference between a
 human's velocity and the velocity they would have had without the robot.
 
+Standing humans (desired speed ~0) are held to their spot by a weak spring,
+so they step aside when pressed and return, instead of creeping away under the
+far tails of the exponential forces.
+
 Humans that reach their exit end are removed and re-enter at their entry end
 (same direction and speed, new id) once there is room, which holds the density.
 """
@@ -51,8 +55,12 @@ class CrowdParams:
         lane_gain_per_m: lateral tilt of the desired direction per metre off the lane centre.
         max_speed_factor: speed cap as a multiple of the desired speed.
         min_speed_cap_mps: speed cap floor, so standing people can step aside [m/s].
-        projection_iterations: passes of the overlap projection per step.
+        projection_iterations: most passes of the overlap projection per step.
+        projection_tolerance_m: overlap left after which projection passes stop [m].
         spawn_clearance_m: free gap needed around a re-entering human [m].
+        anchor_gain_per_s2: spring pulling standing humans (desired speed ~0)
+            back to their spot, so they step aside and return instead of creeping
+            away under weak far-field forces [1/s^2].
     """
 
     tau_s: float = 0.5
@@ -64,8 +72,10 @@ class CrowdParams:
     lane_gain_per_m: float = 0.8
     max_speed_factor: float = 1.3
     min_speed_cap_mps: float = 0.5
-    projection_iterations: int = 2
+    projection_iterations: int = 20
+    projection_tolerance_m: float = 0.002
     spawn_clearance_m: float = 0.4
+    anchor_gain_per_s2: float = 2.0
 
     def __post_init__(self) -> None:
         if not self.tau_s > 0:
@@ -121,6 +131,7 @@ class Crowd:
         self.radii_m = np.asarray(radii_m, dtype=float).reshape(n).copy()
         self.velocities_W = np.zeros((n, 2))
         self.velocities_W[:, 0] = self.directions * self.desired_speeds_mps
+        self.anchors_W = self.positions_W.copy()
         self.ids = np.arange(n, dtype=np.int64)
         self._next_id = n
         self.active = np.ones(n, dtype=bool)
@@ -157,6 +168,9 @@ class Crowd:
         act = self.active
         e = self.desired_directions()
         accel = (self.desired_speeds_mps[:, None] * e - vel) / p.tau_s
+        standing = self.desired_speeds_mps < 0.05
+        if np.any(standing):
+            accel[standing] -= p.anchor_gain_per_s2 * (pos[standing] - self.anchors_W[standing])
 
         # Others: humans plus (optionally) the robot as the last column.
         if robot_xy_W is not None:
@@ -237,28 +251,36 @@ class Crowd:
         act = self.active
         r = self.radii_m
         h = self.hallway.half_width_m
+        tol = self.params.projection_tolerance_m
         for _ in range(self.params.projection_iterations):
             dx = pos[:, 0:1] - pos[None, :, 0]
             dy = pos[:, 1:2] - pos[None, :, 1]
             dist = np.sqrt(dx * dx + dy * dy)
-            np.fill_diagonal(dist, np.inf)
+            np.fill_diagonal(dist, 1e9)
             overlap = np.where(act[:, None] & act[None, :], (r[:, None] + r[None, :]) - dist, 0.0)
-            if np.any(overlap > 0):
-                push = np.where(overlap > 0, 0.5 * overlap / np.maximum(dist, 1e-9), 0.0)
-                pos[:, 0] += (push * dx).sum(axis=1)
-                pos[:, 1] += (push * dy).sum(axis=1)
             if robot_xy_W is not None:
                 rx = pos[:, 0] - robot_xy_W[0]
                 ry = pos[:, 1] - robot_xy_W[1]
                 rd = np.maximum(np.sqrt(rx * rx + ry * ry), 1e-9)
                 ov = np.where(act, r + robot_radius_m - rd, 0.0)
-                hit = ov > 0
-                if np.any(hit):
-                    pos[hit, 0] += ov[hit] * rx[hit] / rd[hit]
-                    pos[hit, 1] += ov[hit] * ry[hit] / rd[hit]
-            if len(self.hallway.boxes):
+            else:
+                ov = np.zeros(len(r))
+            worst = max(float(overlap.max()) if overlap.size else 0.0, float(ov.max()) if ov.size else 0.0)
+            boxes = len(self.hallway.boxes) > 0
+            if worst <= tol and not boxes:
+                break
+            push = np.where(overlap > 0, 0.5 * overlap / np.maximum(dist, 1e-9), 0.0)
+            pos[:, 0] += (push * dx).sum(axis=1)
+            pos[:, 1] += (push * dy).sum(axis=1)
+            hit = ov > 0
+            if np.any(hit):
+                pos[hit, 0] += ov[hit] * rx[hit] / rd[hit]
+                pos[hit, 1] += ov[hit] * ry[hit] / rd[hit]
+            if boxes:
                 self._push_out_of_boxes()
             np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
+            if worst <= tol:
+                break
 
     def _push_out_of_boxes(self) -> None:
         pos = self.positions_W
@@ -310,6 +332,7 @@ class Crowd:
         if not self.hallway.is_free(np.array([[x, y]]), r)[0]:
             return
         self.positions_W[i] = (x, y)
+        self.anchors_W[i] = (x, y)
         self.velocities_W[i] = (self.directions[i] * self.desired_speeds_mps[i], 0.0)
         self.active[i] = True
         self.ids[i] = self._next_id
