@@ -71,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", default="results")
     sweep.add_argument("--cluster", default=None, help="Dask scheduler address")
     sweep.add_argument("--env", choices=["peekpass", "highway"], default="peekpass")
+    sweep.add_argument("--speeds", default=None, help="comma-separated walker speeds [m/s] (overrides the grid)")
+    sweep.add_argument("--scenarios", default=None, help="comma-separated scenarios (overrides the figure's)")
+    sweep.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
 
     bench = sub.add_parser("bench", help="benchmarks")
     bench.add_argument("target", choices=["sim", "planner", "predictor", "stream", "load", "can"])

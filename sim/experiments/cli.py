@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import importlib
 import sys
 from collections.abc import Callable, Sequence
@@ -130,6 +131,8 @@ def sweep(
         raise UsageError(f"figure {figure_name!r} runs only in: {', '.join(figure.envs)}")
     if opts.seeds is not None and opts.seeds < 1:
         raise UsageError(f"--seeds must be >= 1, got {opts.seeds}")
+    if opts.max_time_s is not None and not opts.max_time_s > 0:
+        raise UsageError(f"--max-time must be > 0, got {opts.max_time_s}")
     if workers < 1:
         raise UsageError(f"--workers must be >= 1, got {workers}")
     planners, scenarios = _available(opts.env)
@@ -137,10 +140,13 @@ def sweep(
         if "peek" not in planners:
             raise UsageError("figure 'laned' needs the peek planner, which is not available yet")
         c1, c3 = _peek_weights()
-        opts = SweepOptions(quick=opts.quick, seeds=opts.seeds, env=opts.env, c1=c1, c3=c3)
+        opts = dataclasses.replace(opts, c1=c1, c3=c3)
     configs, notes = _filter(figure.build(opts), planners, scenarios)
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
+    if opts.speeds is not None or opts.scenarios is not None or opts.max_time_s is not None:
+        notes.append(f"Reduced grid: speeds={opts.speeds or 'figure default'}, scenarios="
+                     f"{opts.scenarios or 'figure default'}, max_time_s={opts.max_time_s or 'scenario default'}.")
     stem = figure_name if opts.env == "peekpass" else f"{figure_name}-{opts.env}"
     report = run_sweep(configs, out_dir, workers=workers, cluster=cluster, desc=stem, progress=progress)
     rows = [o.row() for o in report.outcomes]
@@ -151,9 +157,37 @@ def sweep(
     return out
 
 
+def _floats(text: str | None) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise UsageError(f"--speeds must be comma-separated numbers, got {text!r}") from None
+    if not values or any(not (v >= 0.0) for v in values):
+        raise UsageError(f"--speeds must be numbers >= 0, got {text!r}")
+    return values
+
+
+def _names(text: str | None) -> tuple[str, ...] | None:
+    if text is None:
+        return None
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    if not names:
+        raise UsageError("--scenarios needs at least one name")
+    return names
+
+
 def cli_sweep(args: argparse.Namespace) -> int:
     """Handler of ``peekpass sweep``; returns 0 when every episode ran, 1 otherwise."""
-    opts = SweepOptions(quick=bool(args.quick), seeds=args.seeds, env=getattr(args, "env", "peekpass"))
+    opts = SweepOptions(
+        quick=bool(args.quick),
+        seeds=args.seeds,
+        env=getattr(args, "env", "peekpass"),
+        speeds=_floats(getattr(args, "speeds", None)),
+        scenarios=_names(getattr(args, "scenarios", None)),
+        max_time_s=getattr(args, "max_time", None),
+    )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:
         print(note, file=sys.stderr)

@@ -31,6 +31,9 @@ class SweepOptions:
         env: ``"peekpass"`` or ``"highway"`` (only ``laned`` runs in highway-env).
         c1: the peek planner's default goal weight (R1 scales it).
         c3: the peek planner's default unseen-risk weight (R1 scales it).
+        speeds: walker speeds replacing the figure's grid [m/s] (None: the grid).
+        scenarios: scenarios replacing the figure's (None: the figure's).
+        max_time_s: episode time limit replacing the figure's [s] (None: the figure's).
     """
 
     quick: bool = False
@@ -38,9 +41,21 @@ class SweepOptions:
     env: str = "peekpass"
     c1: float = 1.0
     c3: float = 1.0
+    speeds: tuple[float, ...] | None = None
+    scenarios: tuple[str, ...] | None = None
+    max_time_s: float | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         return range(self.seeds if self.seeds is not None else (quick if self.quick else full))
+
+    def pick_speeds(self, full: tuple[float, ...], quick: tuple[float, ...]) -> tuple[float, ...]:
+        return self.speeds if self.speeds is not None else (quick if self.quick else full)
+
+    def pick_scenarios(self, full: tuple[str, ...], quick: tuple[str, ...]) -> tuple[str, ...]:
+        return self.scenarios if self.scenarios is not None else (quick if self.quick else full)
+
+    def pick_max_time(self, quick: float | None) -> float | None:
+        return self.max_time_s if self.max_time_s is not None else (quick if self.quick else None)
 
 
 @dataclass(frozen=True)
@@ -89,8 +104,8 @@ def exploration_weights(scale: float, c1: float, c3: float) -> dict[str, float]:
 
 def _laned(opts: SweepOptions) -> list[EpisodeConfig]:
     scales = LANED_SCALES_QUICK if opts.quick else LANED_SCALES
-    max_time = 12.0 if opts.quick else None
-    scenario = "laned"
+    max_time = opts.pick_max_time(12.0)
+    scenario = opts.pick_scenarios(("laned",), ("laned",))[0]
     return [
         EpisodeConfig.with_params(
             scenario, "peek", seed, exploration_weights(k, opts.c1, opts.c3), max_time_s=max_time, env=opts.env
@@ -101,9 +116,9 @@ def _laned(opts: SweepOptions) -> list[EpisodeConfig]:
 
 
 def _length(opts: SweepOptions) -> list[EpisodeConfig]:
-    scenarios = ("hallway-25",) if opts.quick else LENGTH_SCENARIOS
-    speeds = LENGTH_SPEEDS_QUICK if opts.quick else LENGTH_SPEEDS
-    max_time = 25.0 if opts.quick else None
+    scenarios = opts.pick_scenarios(LENGTH_SCENARIOS, ("hallway-25",))
+    speeds = opts.pick_speeds(LENGTH_SPEEDS, LENGTH_SPEEDS_QUICK)
+    max_time = opts.pick_max_time(25.0)
     return [
         EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
         for scenario in scenarios
@@ -114,11 +129,12 @@ def _length(opts: SweepOptions) -> list[EpisodeConfig]:
 
 
 def _speed(opts: SweepOptions) -> list[EpisodeConfig]:
-    scenario = "hallway-25" if opts.quick else "hallway-50"
-    speeds = SPEED_SPEEDS_QUICK if opts.quick else SPEED_SPEEDS
-    max_time = 25.0 if opts.quick else None
+    scenarios = opts.pick_scenarios(("hallway-50",), ("hallway-25",))
+    speeds = opts.pick_speeds(SPEED_SPEEDS, SPEED_SPEEDS_QUICK)
+    max_time = opts.pick_max_time(25.0)
     return [
         EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
+        for scenario in scenarios
         for planner in ("peek", "nopeek")
         for speed in speeds
         for seed in opts.seed_range(5)
@@ -126,10 +142,10 @@ def _speed(opts: SweepOptions) -> list[EpisodeConfig]:
 
 
 def _demos(opts: SweepOptions) -> list[EpisodeConfig]:
-    max_time = 30.0 if opts.quick else None
+    max_time = opts.pick_max_time(30.0)
     return [
         EpisodeConfig(scenario, "peek", seed, max_time_s=max_time)
-        for scenario in DEMO_SCENARIOS
+        for scenario in opts.pick_scenarios(DEMO_SCENARIOS, DEMO_SCENARIOS)
         for seed in opts.seed_range(3)
     ]
 
