@@ -1,0 +1,201 @@
+"""Run history: missions stored with params, scenario, metrics and outcome; nothing lost.
+
+Restarts keep the history, a killed server leaves its run marked interrupted
+at the next start, and a stuck database never slows the control loop.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+import app.store as store_module
+from app.main import create_app
+from app.runtime import Runtime
+from app.store import RunStore, owner_alive, process_owner
+from tests.app.conftest import fast_settings, wait_for
+from tests.app.fakes import GoalPlanner, HallwayBackend
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def make_runtime(data_dir: Path, **overrides: Any) -> Runtime:
+    settings = fast_settings(data_dir=data_dir, demo=False, **overrides)
+    return Runtime(settings, backend=HallwayBackend(), planner=GoalPlanner(speed_mps=2.0))
+
+
+@pytest.fixture
+def served(tmp_path: Path) -> Iterator[tuple[TestClient, Runtime]]:
+    runtime = make_runtime(tmp_path, tick_hz=50.0)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        wait_for(lambda: runtime.snapshot.seq >= 2)
+        yield client, runtime
+
+
+def runs(client: TestClient, **params: Any) -> list[dict[str, Any]]:
+    response = client.get("/api/runs", params=params)
+    assert response.status_code == 200, response.text
+    body = response.json()
+    assert body["total"] >= len(body["runs"])
+    return list(body["runs"])
+
+
+def wait_for_run(client: TestClient, mission_id: str, status: str) -> dict[str, Any]:
+    found: dict[str, Any] = {}
+
+    def done() -> bool:
+        client.app.state.store.flush()  # type: ignore[attr-defined]
+        for run in runs(client):
+            if run["mission_id"] == mission_id and run["status"] == status:
+                found.update(run)
+                return True
+        return False
+
+    wait_for(done, timeout_s=5.0, step_s=0.05)
+    return found
+
+
+def test_a_finished_mission_is_stored_with_its_result(served: tuple[TestClient, Runtime]) -> None:
+    client, runtime = served
+    client.patch("/api/params", json={"alpha_peek": 0.45})
+    mission = client.post("/api/missions", json={"goal": {"x": 3.0, "y": 0.0}}).json()
+    run = wait_for_run(client, mission["id"], "succeeded")
+    assert run["scenario"] == "fake-hallway" and run["planner"] == "fake"
+    assert run["params"]["alpha_peek"] == pytest.approx(0.45)
+    assert run["goal_x"] == pytest.approx(3.0) and run["outcome"] == "reached the goal"
+    assert run["metrics"]["distance_m"] == pytest.approx(2.0, abs=0.6)
+    assert run["metrics"]["time_s"] > 0.5
+    assert run["finished_s"] >= run["started_s"] >= run["created_s"]
+    assert client.get(f"/api/runs/{run['id']}").json() == run
+    missing = client.get("/api/runs/nope")
+    assert missing.status_code == 404 and "nope" in missing.json()["detail"]
+
+
+def test_cancelled_and_queued_missions_are_stored(served: tuple[TestClient, Runtime]) -> None:
+    client, _ = served
+    first = client.post("/api/missions", json={"goal": {"x": 18.0, "y": 0.0}}).json()
+    second = client.post("/api/missions", json={"goal": {"x": 19.0, "y": 0.0}}).json()
+    client.delete(f"/api/missions/{second['id']}")
+    client.delete(f"/api/missions/{first['id']}")
+    ran = wait_for_run(client, first["id"], "cancelled")
+    assert ran["outcome"] == "cancelled by operator" and ran["started_s"] is not None
+    never_ran = wait_for_run(client, second["id"], "cancelled")
+    assert never_ran["started_s"] is None
+    assert [r["id"] for r in runs(client, status="cancelled")] == [never_ran["id"], ran["id"]]
+    assert client.get("/api/runs", params={"status": "bogus"}).status_code == 422
+
+
+def test_history_survives_a_restart_and_shutdown_marks_the_active_run(tmp_path: Path) -> None:
+    runtime = make_runtime(tmp_path)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        wait_for(lambda: runtime.snapshot.seq >= 2)
+        done = client.post("/api/missions", json={"goal": {"x": 2.0, "y": 0.0}}).json()
+        wait_for_run(client, done["id"], "succeeded")
+        open_run = client.post("/api/missions", json={"goal": {"x": 19.0, "y": 0.0}}).json()
+        wait_for_run(client, open_run["id"], "running")
+    again = make_runtime(tmp_path)
+    with TestClient(create_app(again.settings, runtime=again)) as client:
+        by_mission = {r["mission_id"]: r for r in runs(client)}
+        assert by_mission[done["id"]]["status"] == "succeeded"
+        assert by_mission[open_run["id"]]["status"] == "interrupted"
+        assert "shut down" in by_mission[open_run["id"]]["outcome"]
+
+
+CRASHING_SERVER = textwrap.dedent(
+    """
+    import os, signal, sys, time
+    sys.path.insert(0, {repo!r})
+    from fastapi.testclient import TestClient
+    from app.main import create_app
+    from app.runtime import Runtime
+    from tests.app.conftest import fast_settings
+    from tests.app.fakes import GoalPlanner, HallwayBackend
+
+    settings = fast_settings(data_dir={data_dir!r}, demo=False)
+    runtime = Runtime(settings, backend=HallwayBackend(), planner=GoalPlanner(speed_mps=0.2))
+    with TestClient(create_app(settings, runtime=runtime)) as client:
+        client.post("/api/missions", json={{"goal": {{"x": 19.0, "y": 0.0}}}})
+        client.app.state.store.flush()
+        print("running", flush=True)
+        os.kill(os.getpid(), signal.SIGKILL)
+    """
+)
+
+
+def test_a_killed_server_leaves_its_run_marked_interrupted(tmp_path: Path) -> None:
+    script = CRASHING_SERVER.format(repo=str(REPO), data_dir=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, cwd=REPO)
+    assert proc.returncode == -9, proc.stderr
+    assert "running" in proc.stdout
+    conn = sqlite3.connect(tmp_path / store_module.DB_NAME)
+    assert conn.execute("SELECT status FROM runs").fetchall() == [("running",)]
+    conn.close()
+    runtime = make_runtime(tmp_path)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        assert client.app.state.store.interrupted_at_start == 1  # type: ignore[attr-defined]
+        (run,) = runs(client, status="interrupted")
+        assert "crash" in run["outcome"] and run["finished_s"] is not None
+
+
+def test_runs_of_a_live_server_are_not_marked_interrupted(tmp_path: Path) -> None:
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        first = RunStore(tmp_path)
+        first.submit("insert", {
+            "id": "s-m1", "mission_id": "m1", "demo": 0, "status": "running", "goal_x_m": 1.0,
+            "goal_y_m": 0.0, "tolerance_m": 0.5, "scenario": "x", "planner": "p", "params": "{}",
+            "metrics": "{}", "outcome": "", "created_s": 1.0, "started_s": 1.0,
+            "finished_s": None, "owner": process_owner(child.pid),
+        })
+        assert first.flush()
+        first.close()
+        assert owner_alive(process_owner(child.pid))
+        assert RunStore(tmp_path).interrupted_at_start == 0
+    finally:
+        child.kill()
+        child.wait()
+    assert not owner_alive(process_owner(child.pid))
+    assert RunStore(tmp_path).interrupted_at_start == 1
+
+
+def test_a_locked_database_never_blocks_the_loop(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(store_module, "QUEUE_SIZE", 8)
+    runtime = make_runtime(tmp_path, tick_hz=20.0)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        store: RunStore = client.app.state.store  # type: ignore[attr-defined]
+        wait_for(lambda: runtime.snapshot.seq >= 2)
+        blocker = sqlite3.connect(tmp_path / store_module.DB_NAME, timeout=0.1)
+        blocker.execute("BEGIN EXCLUSIVE")
+        try:
+            seq0, t0 = runtime.snapshot.seq, time.monotonic()
+            worst_s = 0.0
+            for i in range(30):
+                start = time.perf_counter()
+                store.submit("finish", {"id": f"none-{i}", "status": "failed", "metrics": "{}",
+                                        "outcome": "", "finished_s": 0.0})
+                worst_s = max(worst_s, time.perf_counter() - start)
+            for x in (3.0, 4.0, 5.0):
+                assert client.post("/api/missions", json={"goal": {"x": x, "y": 0.0}}).status_code == 201
+            time.sleep(1.0)
+            rate_hz = (runtime.snapshot.seq - seq0) / (time.monotonic() - t0)
+        finally:
+            blocker.rollback()
+            blocker.close()
+        assert worst_s < 0.01
+        # at most one batch (the queue's worth plus one) is with the stuck writer, one queued
+        assert store.dropped >= 30 - 2 * 8 - 1
+        assert rate_hz >= 0.8 * 20.0
+        assert not runtime.snapshot.faults
+        assert store.flush()
