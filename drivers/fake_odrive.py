@@ -239,7 +239,7 @@ class FakeOdrive:
             with self._lock:
                 due = min(min(a.next_heartbeat, a.next_encoder) for a in self._axes.values())
             try:
-                msg = bus.recv(timeout=max(0.0, min(due - now, 0.005)))
+                msg = bus.recv(timeout=max(0.0, due - now))
             except can.CanError:
                 break
             now = time.monotonic()

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import threading
 import time
 from collections import deque
@@ -78,6 +79,10 @@ class OdriveConfig:
         startup_timeout_s: time allowed for heartbeats and state changes at start and reset [s].
         fake_odrive: start fake ODrive nodes in-process on the (virtual) channel.
         fake_watchdog_s: watchdog timeout of the fake nodes [s].
+        motor_thread_priority: SCHED_FIFO priority (1..99) for the motor-loop
+            thread on Linux, 0 to leave it at the default policy. Needs
+            CAP_SYS_NICE; when refused, the loop runs at normal priority and
+            ``status()`` says so.
     """
 
     interface: str = "virtual"
@@ -94,6 +99,7 @@ class OdriveConfig:
     startup_timeout_s: float = 1.0
     fake_odrive: bool = False
     fake_watchdog_s: float = 0.2
+    motor_thread_priority: int = 0
 
     def __post_init__(self) -> None:
         if self.left_node == self.right_node:
@@ -110,6 +116,8 @@ class OdriveConfig:
         ):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0")
+        if not 0 <= self.motor_thread_priority <= 99:
+            raise ValueError("motor_thread_priority must be in 0..99")
         if self.fake_odrive and self.interface != "virtual":
             raise ValueError("fake ODrive nodes need the virtual interface")
 
@@ -155,7 +163,8 @@ class OdriveBackend(WorldView, RobotBackend):
         self._setpoint_at = 0.0
         self._frames_sent = 0
         self._send_errors = 0
-        self._ticks: deque[float] = deque(maxlen=100)
+        self._ticks: deque[float] = deque(maxlen=4096)
+        self._priority_note = "not started"
 
     @classmethod
     def from_settings(cls, settings: Any) -> OdriveBackend:
@@ -183,6 +192,7 @@ class OdriveBackend(WorldView, RobotBackend):
             right_node=settings.odrive_right_node,
             geometry=geometry,
             fake_odrive=fake,
+            motor_thread_priority=int(getattr(settings, "motor_thread_priority", 0)),
         )
         world = make_world(getattr(settings, "scenario", None), getattr(settings, "seed", 0))
         return cls(config=config, world=world)
@@ -332,7 +342,7 @@ class OdriveBackend(WorldView, RobotBackend):
             faults = tuple(f.reason for f in self._faults)
             enabled = self._enabled
             setpoint = self._setpoint
-            ticks = list(self._ticks)
+            ticks = list(self._ticks)[-100:]
             sent, errors = self._frames_sent, self._send_errors
         with self._link.lock:
             reports = {
@@ -348,6 +358,7 @@ class OdriveBackend(WorldView, RobotBackend):
             "interface": f"{self.config.interface}:{self.config.channel}",
             "fake_odrive": self.config.fake_odrive,
             "motor_loop_hz": round(rate, 2),
+            "motor_loop_scheduling": self._priority_note,
             "frames_sent": sent,
             "send_errors": errors,
             "setpoint_turns_s": {"left": setpoint.left_turns_s, "right": setpoint.right_turns_s},
@@ -445,6 +456,7 @@ class OdriveBackend(WorldView, RobotBackend):
         raise fault_error(faults)
 
     def _motor_loop(self) -> None:
+        self._raise_priority()
         period = 1.0 / self.config.motor_rate_hz
         next_tick = time.monotonic()
         while not self._halt.is_set():
@@ -457,6 +469,18 @@ class OdriveBackend(WorldView, RobotBackend):
             if due:
                 next_tick = max(next_tick + period, now)
             self._tick(now, send_velocity=due)
+
+    def _raise_priority(self) -> None:
+        """Real-time scheduling for this (the motor-loop) thread when configured."""
+        priority = self.config.motor_thread_priority
+        if priority <= 0:
+            self._priority_note = "default"
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            self._priority_note = f"SCHED_FIFO {priority}"
+        except (AttributeError, OSError) as exc:
+            self._priority_note = f"default (SCHED_FIFO refused: {exc})"
 
     def _tick(self, now: float, send_velocity: bool) -> None:
         with self._lock:
@@ -534,28 +558,38 @@ class OdriveBackend(WorldView, RobotBackend):
                 pass
 
     def _transmit(self, motors: MotorSpeeds) -> None:
-        """``Set_Input_Vel`` to both nodes. Raises: BusFault."""
+        """``Set_Input_Vel`` to both nodes, back to back. Raises: BusFault."""
         cfg = self.config
-        self._send_frame(cs.set_input_vel(cfg.left_node, motors.left_turns_s))
-        self._send_frame(cs.set_input_vel(cfg.right_node, motors.right_turns_s))
+        self._send_frames(
+            cs.set_input_vel(cfg.left_node, motors.left_turns_s),
+            cs.set_input_vel(cfg.right_node, motors.right_turns_s),
+        )
 
     def _send_frame(self, frame: can.Message) -> None:
         """Send one frame. Raises: BusFault (latched) on ``can.CanOperationError``."""
+        self._send_frames(frame)
+
+    def _send_frames(self, *frames: can.Message) -> None:
+        """Send frames in order under one lock. Raises: BusFault (latched) on ``can.CanError``."""
         bus = self._bus
         if bus is None:
             raise BusFault(())
+        sent = 0
         try:
             with self._send_lock:
-                bus.send(frame, timeout=self.config.send_timeout_s)
+                for frame in frames:
+                    bus.send(frame, timeout=self.config.send_timeout_s)
+                    sent += 1
         except can.CanError as exc:
             now = time.monotonic()
             with self._lock:
+                self._frames_sent += sent
                 self._send_errors += 1
                 self._latch(FaultKind.BUS_ERROR, "bus", f"CAN send failed: {exc}", now)
                 faults = tuple(self._faults)
             raise BusFault(faults) from exc
         with self._lock:
-            self._frames_sent += 1
+            self._frames_sent += sent
 
     # -- helpers -----------------------------------------------------------
     def _nodes(self) -> tuple[int, int]:
@@ -572,6 +606,11 @@ class OdriveBackend(WorldView, RobotBackend):
                 return True
             time.sleep(0.005)
         return condition()
+
+    def motor_loop_ticks(self) -> tuple[float, ...]:
+        """Monotonic times [s] of the motor loop's recent velocity ticks (up to 4096)."""
+        with self._lock:
+            return tuple(self._ticks)
 
     @property
     def fake(self) -> FakeOdrive | None:

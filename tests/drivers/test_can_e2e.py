@@ -65,6 +65,7 @@ def teleop(client: TestClient, v: float, omega: float, seconds: float) -> None:
 def test_teleop_reaches_the_wheels_through_the_kinematics(client: TestClient) -> None:
     backend = client.app.state.runtime.backend
     assert isinstance(backend, OdriveBackend)
+    wait_until(lambda: client.get("/api/state").json()["seq"] > 0, 2.0)  # first tick published
     state = client.get("/api/state").json()
     assert state["backend"] == "can"
     assert state["drive"]["state"] == "ready"
