@@ -18,6 +18,8 @@ robot pose from odometry while this simulator provides humans and sensors.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from drivers.base import RobotBackend
@@ -180,9 +182,9 @@ class SimBackend(RobotBackend):
     def robot_state(self) -> RobotState:
         return self.robot.state
 
-    def metrics(self) -> dict[str, float | int | bool | str | None]:
+    def metrics(self) -> dict[str, Any]:
         """Live metrics of the current episode (see ``sim.metrics``) plus its identity."""
-        out: dict[str, float | int | bool | str | None] = {
+        out: dict[str, Any] = {
             "scenario": self.scenario.name,
             "seed": self.seed,
             "human_speed": self.scenario.human_speed_mps,

@@ -101,7 +101,7 @@ def cast_rays(
     o = np.broadcast_to(np.asarray(origins_W, dtype=float), (len(angles_rad), 2))
     ox, oy = o[:, 0], o[:, 1]
     h = hallway.half_width_m
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t_wall = np.where(s > 0, (h - oy) / s, np.where(s < 0, (-h - oy) / s, np.inf))
     ranges = np.minimum(np.where(t_wall >= 0, t_wall, 0.0), max_range_m)
     if len(hallway.boxes):
@@ -125,7 +125,7 @@ def cast_rays(
 
 def _ray_boxes(ox: np.ndarray, oy: np.ndarray, c: np.ndarray, s: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     """Slab-method distance from each ray to the nearest box, ``(R,)`` (inf when missed)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         inv_c = np.where(np.abs(c) > 1e-12, 1.0 / c, np.inf)[:, None]
         inv_s = np.where(np.abs(s) > 1e-12, 1.0 / s, np.inf)[:, None]
         tx1 = (boxes[None, :, 0] - ox[:, None]) * inv_c

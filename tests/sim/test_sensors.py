@@ -1,0 +1,83 @@
+"""Ray-cast sensors: exact ray geometry, occlusion by bodies, visibility grid, who is seen."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sim.sensors import SensorParams, SensorSuite, cast_rays
+from sim.world import Hallway
+
+
+def _cell_visible(visible: np.ndarray, hall: Hallway, x: float, y: float) -> bool:
+    row, col = hall.grid.world_to_cell(np.array([x, y]))
+    return bool(visible[row, col])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    d=st.floats(1.0, 6.0),
+    angle=st.floats(-np.pi, np.pi),
+    r=st.floats(0.1, 0.5),
+)
+def test_a_ray_through_a_disc_centre_stops_at_its_surface(d: float, angle: float, r: float) -> None:
+    hall = Hallway(40.0, 40.0)
+    origin = np.array([20.0, 0.0])
+    centre = origin + d * np.array([np.cos(angle), np.sin(angle)])
+    ranges, hit = cast_rays(origin, np.array([angle]), 30.0, hall, centre[None], np.array([r]))
+    assert hit[0] == 0
+    assert np.isclose(ranges[0], d - r, atol=1e-9)
+
+
+def test_rays_end_at_walls_and_max_range() -> None:
+    hall = Hallway(50.0, 3.0)
+    angles = np.array([np.pi / 2, -np.pi / 2, 0.0, np.pi / 4])
+    ranges, hit = cast_rays(np.array([10.0, 0.5]), angles, 8.0, hall, np.zeros((0, 2)), np.zeros(0))
+    assert np.allclose(ranges, [1.0, 2.0, 8.0, np.sqrt(2.0)])
+    assert np.all(hit == -1)
+
+
+def test_a_human_right_in_front_hides_the_cells_behind_them() -> None:
+    hall = Hallway(25.0, 3.0)
+    sensors = SensorSuite(hall)
+    robot = (2.0, -0.75, 0.0)
+    empty = sensors.update(*robot, np.zeros((0, 2)), np.zeros(0))
+    blocked = sensors.update(*robot, np.array([[3.0, -0.75]]), np.array([0.25]))
+    for x in (5.0, 7.0, 10.0):
+        assert _cell_visible(empty.visible, hall, x, -0.75)
+        assert not _cell_visible(blocked.visible, hall, x, -0.75)
+    # Cells between robot and human, and beside the shadow, stay visible.
+    assert _cell_visible(blocked.visible, hall, 2.5, -0.75)
+    assert _cell_visible(blocked.visible, hall, 5.0, 1.0)
+    assert _cell_visible(blocked.visible, hall, 1.0, -0.75)  # behind the robot: back camera and lidar
+    assert blocked.visible.sum() < empty.visible.sum()
+
+
+def test_only_humans_a_ray_reaches_are_seen() -> None:
+    hall = Hallway(25.0, 3.0)
+    sensors = SensorSuite(hall)
+    humans = np.array([[3.0, -0.75], [6.0, -0.75], [5.0, 0.9], [40.0, 0.0]])
+    reading = sensors.update(2.0, -0.75, 0.0, humans, np.full(4, 0.25))
+    assert reading.seen_humans.tolist() == [True, False, True, False]
+
+
+def test_lidar_hits_lie_on_walls_or_bodies_and_noise_is_optional() -> None:
+    hall = Hallway(25.0, 3.0)
+    humans = np.array([[4.0, 0.0]])
+    clean = SensorSuite(hall).update(10.0, 0.0, 0.3, humans, np.array([0.25]))
+    on_wall = np.isclose(np.abs(clean.laser_W[:, 1]), 1.5, atol=1e-6)
+    on_body = np.isclose(np.hypot(*(clean.laser_W - humans[0]).T), 0.25, atol=1e-6)
+    assert np.all(on_wall | on_body)
+    assert on_body.any()
+    noisy = SensorSuite(hall, SensorParams(range_noise_std_m=0.05), np.random.default_rng(1)).update(10.0, 0.0, 0.3, humans, np.array([0.25]))
+    assert not np.allclose(noisy.lidar_ranges_m, clean.lidar_ranges_m)
+    assert np.abs(noisy.lidar_ranges_m - clean.lidar_ranges_m).max() < 0.5
+
+
+def test_cameras_see_farther_than_the_lidar_only_inside_their_fans() -> None:
+    hall = Hallway(50.0, 3.0)
+    reading = SensorSuite(hall).update(20.0, 0.0, 0.0, np.zeros((0, 2)), np.zeros(0))
+    assert _cell_visible(reading.visible, hall, 30.0, 0.0)  # 10 m ahead: front camera (12 m)
+    assert _cell_visible(reading.visible, hall, 10.5, 0.0)  # behind: back camera
+    assert not _cell_visible(reading.visible, hall, 34.0, 0.0)  # beyond every range
