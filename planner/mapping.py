@@ -47,31 +47,53 @@ class LocalMap:
     frontier_normal_W: np.ndarray
 
 
-def window_grid(obs: Observation, reach_m: float, resolution_m: float) -> GridSpec:
-    """A grid of cell size ``resolution_m`` covering ``robot +- reach_m``, cut to the map's extent."""
+def window_grid(obs: Observation, bounds_W: tuple[float, float, float, float], resolution_m: float) -> GridSpec:
+    """A grid of cell size ``resolution_m`` over ``(x_lo, x_hi, y_lo, y_hi)``, cut to the map.
+
+    When the map has the same cell size, the window snaps to the map's cells so
+    that resampling is a plain slice.
+    """
     g = obs.grid
-    x_lo = max(obs.robot.x_m - reach_m, g.origin_x_m)
-    x_hi = min(obs.robot.x_m + reach_m, g.origin_x_m + g.cols * g.resolution_m)
-    y_lo = max(obs.robot.y_m - reach_m, g.origin_y_m)
-    y_hi = min(obs.robot.y_m + reach_m, g.origin_y_m + g.rows * g.resolution_m)
-    cols = max(1, int(np.ceil((x_hi - x_lo) / resolution_m)))
-    rows = max(1, int(np.ceil((y_hi - y_lo) / resolution_m)))
-    return GridSpec(x_lo, y_lo, resolution_m, rows, cols)
+    x_lo = max(bounds_W[0], g.origin_x_m)
+    x_hi = min(bounds_W[1], g.origin_x_m + g.cols * g.resolution_m)
+    y_lo = max(bounds_W[2], g.origin_y_m)
+    y_hi = min(bounds_W[3], g.origin_y_m + g.rows * g.resolution_m)
+    if abs(g.resolution_m - resolution_m) < 1e-9:
+        x_lo = g.origin_x_m + np.floor((x_lo - g.origin_x_m) / resolution_m) * resolution_m
+        y_lo = g.origin_y_m + np.floor((y_lo - g.origin_y_m) / resolution_m) * resolution_m
+    cols = max(1, int(np.ceil((x_hi - x_lo) / resolution_m - 1e-9)))
+    rows = max(1, int(np.ceil((y_hi - y_lo) / resolution_m - 1e-9)))
+    return GridSpec(float(x_lo), float(y_lo), resolution_m, rows, cols)
 
 
 def _resample(obs: Observation, grid: GridSpec, layer: np.ndarray, outside: bool) -> np.ndarray:
-    """Nearest-cell lookup of an observation layer at the window's cell centres."""
-    xs, ys = grid.cell_centres()
+    """An observation layer at the window's cells (nearest cell; outside the map: ``outside``)."""
     src = obs.grid
+    out = np.full((grid.rows, grid.cols), outside, dtype=bool)
+    if abs(src.resolution_m - grid.resolution_m) < 1e-9:
+        c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
+        r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
+        rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
+        cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
+        if rs < re_ and cs < ce:
+            out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = layer[rs:re_, cs:ce]
+        return out
+    xs, ys = grid.cell_centres()
     col = np.floor((xs - src.origin_x_m) / src.resolution_m).astype(np.int64)
     row = np.floor((ys - src.origin_y_m) / src.resolution_m).astype(np.int64)
     col_ok = (col >= 0) & (col < src.cols)
     row_ok = (row >= 0) & (row < src.rows)
-    out = np.full((grid.rows, grid.cols), outside, dtype=bool)
     inner = layer[np.ix_(np.clip(row, 0, src.rows - 1), np.clip(col, 0, src.cols - 1))]
     mask = row_ok[:, None] & col_ok[None, :]
     out[mask] = inner[mask]
     return out
+
+
+def window_around(xy_W: np.ndarray, margin_m: float) -> tuple[float, float, float, float]:
+    """Bounds ``(x_lo, x_hi, y_lo, y_hi)`` of points ``(..., 2)`` [m] grown by ``margin_m``."""
+    pts = np.asarray(xy_W, dtype=float).reshape(-1, 2)
+    lo, hi = pts.min(axis=0) - margin_m, pts.max(axis=0) + margin_m
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
 def _track_disc_mask(obs: Observation, grid: GridSpec, margin_m: float) -> np.ndarray:
@@ -106,24 +128,24 @@ def unexplained_laser(obs: Observation, margin_m: float) -> np.ndarray:
 
 def build_local_map(
     obs: Observation,
-    reach_m: float,
+    bounds_W: tuple[float, float, float, float],
     resolution_m: float,
     inflation_m: float,
     inflation_peak: float,
     track_margin_m: float = 0.25,
 ) -> LocalMap:
-    """Costmap, visibility and frontier in the window ``robot +- reach_m``.
+    """Costmap, visibility and frontier in the window ``bounds_W``.
 
     Args:
         obs: this tick's observation.
-        reach_m: half-size of the window [m].
+        bounds_W: window ``(x_lo, x_hi, y_lo, y_hi)`` [m] (see ``window_around``).
         resolution_m: window cell size [m].
         inflation_m: width of the decaying band beyond the robot radius [m].
         inflation_peak: band cost at the edge of the lethal zone, in [0, 1].
         track_margin_m: cells and laser hits this close to a tracked body are
             explained by the track (they are the human, not a wall or a hidden space).
     """
-    grid = window_grid(obs, reach_m, resolution_m)
+    grid = window_grid(obs, bounds_W, resolution_m)
     occupied = _resample(obs, grid, np.asarray(obs.static_occupied, dtype=bool), outside=True)
     hits = unexplained_laser(obs, track_margin_m)
     if hits.size:
@@ -144,9 +166,10 @@ def build_local_map(
     xs, ys = grid.cell_centres()
     frontier_W = np.stack([xs[cols], ys[rows]], axis=1) if rows.size else np.zeros((0, 2))
     if rows.size:
-        to_unknown = np.asarray(ndimage.distance_transform_edt(~unknown), dtype=float)
-        g_row, g_col = np.gradient(to_unknown)
-        normal = np.stack([g_col[rows, cols], g_row[rows, cols]], axis=1)
+        # Central differences of the distance to unknown space, at the frontier cells only.
+        dist = np.pad(np.asarray(ndimage.distance_transform_edt(~unknown), dtype=float), 1, mode="edge")
+        r, c = rows + 1, cols + 1
+        normal = np.stack([dist[r, c + 1] - dist[r, c - 1], dist[r + 1, c] - dist[r - 1, c]], axis=1)
         norm = np.linalg.norm(normal, axis=1, keepdims=True)
         normal = np.where(norm > 1e-9, normal / np.maximum(norm, 1e-9), 0.0)
     else:

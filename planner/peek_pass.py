@@ -31,7 +31,7 @@ import numpy as np
 
 from planner.config import NOPEEK_C3, PlannerParams
 from planner.labels import ManeuverLabeler
-from planner.mapping import build_local_map, static_collision_prob
+from planner.mapping import build_local_map, static_collision_prob, window_around
 from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
@@ -186,17 +186,29 @@ class PeekPassPlanner:
         states = rollout(library, robot, limits, t_steps)
         xy, speed = states[:, 1:, :2], states[:, 1:, V]
 
-        reach = float(v_max) * params.horizon_s + 2.0
+        # Hypothetical humans that matter start within reach of a candidate before the
+        # time discount has faded their conflicts (two time constants).
+        margin = params.human_top_speed_mps * min(params.horizon_s, 2.0 * params.psi_time_constant_s)
+        margin = max(margin, params.inflation_m + obs.robot_radius_m) + params.costmap_resolution_m
         local = build_local_map(
-            obs, reach, params.costmap_resolution_m, params.inflation_m, params.inflation_peak
+            obs,
+            window_around(states[:, :, :2], margin),
+            params.costmap_resolution_m,
+            params.inflation_m,
+            params.inflation_peak,
         )
         p_static = static_collision_prob(local, xy)
+        # Rollouts that hit a wall are out whatever else they do: score the rest only.
+        free = np.flatnonzero(p_static < 1.0)
+        xy_f, speed_f = xy[free], speed[free]
+        prefix = library.shared_prefix.subset(free)
 
         seed = _tick_seed(params, obs)
         samples, fallback = self._predict(obs, params, seed)
         contact = np.array([obs.robot_radius_m + t.radius_m for t in obs.tracks])
-        p_each = human_collision_probs(xy, samples, contact, params.personal_space_m, params.alpha_coll)
-        p_human = p_each.sum(axis=1)
+        p_each = human_collision_probs(
+            xy_f, samples, contact, params.personal_space_m, params.alpha_coll, prefix=prefix
+        )
 
         rng = np.random.default_rng([seed, 1])
         psi = sample_hypothetical_humans(
@@ -211,9 +223,9 @@ class PeekPassPlanner:
             params.costmap_resolution_m,
             rng,
         )
-        rho, risk = unseen_risk(
-            xy,
-            speed,
+        rho_f, risk_f = unseen_risk(
+            xy_f,
+            speed_f,
             psi,
             obs.robot_radius_m + params.human_radius_m,
             params.personal_space_m,
@@ -222,7 +234,12 @@ class PeekPassPlanner:
             params.dt_s,
             params.alpha_peek,
             params.eps_peek,
+            prefix=prefix,
         )
+        n = library.size
+        p_human, rho, risk = np.zeros(n), np.zeros(n), np.zeros(n)
+        p_human[free] = p_each.sum(axis=1)
+        rho[free], risk[free] = rho_f, risk_f
 
         here = state[:2]
         to_goal = goal - here
@@ -236,7 +253,7 @@ class PeekPassPlanner:
 
         feasible = (p_static < 1.0) & np.isfinite(total)
         extras: dict[str, float] = {
-            "n_candidates": float(library.size),
+            "n_candidates": float(n),
             "n_feasible": float(feasible.sum()),
             "n_psi": float(psi.shape[0]),
             "failed_peek": 0.0,

@@ -17,11 +17,13 @@ straighten out (omega target 0). Candidate 0 is always the full stop.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from planner.config import PlannerParams
+from planner.risk import SharedPrefix
 from planner.state import RobotState
 
 #: Column indices of a rollout row ``(x, y, theta, v, omega)``.
@@ -64,6 +66,8 @@ class PrimitiveLibrary:
     Attributes:
         v_targets: ``(N, K)`` [m/s] speed target of each of the K primitives.
         omega_targets: ``(N, K)`` [rad/s] turn-rate target of each primitive.
+            Rows with equal first targets roll out identically over the first
+            primitive from the same start (``shared_prefix``).
         steps_per_primitive: rollout steps each primitive is held.
         dt_s: rollout step [s].
     """
@@ -72,6 +76,13 @@ class PrimitiveLibrary:
     omega_targets: np.ndarray
     steps_per_primitive: int
     dt_s: float
+
+    @functools.cached_property
+    def shared_prefix(self) -> SharedPrefix:
+        """Candidates with the same first primitive coincide over its steps."""
+        first = np.stack([self.v_targets[:, 0], self.omega_targets[:, 0]], axis=1)
+        _, representative, group = np.unique(first, axis=0, return_index=True, return_inverse=True)
+        return SharedPrefix(self.steps_per_primitive, group.reshape(-1), representative)
 
     @property
     def size(self) -> int:

@@ -9,8 +9,9 @@ Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV):
   counted fractionally. alpha = 1 is the mean; small alpha looks at the worst
   cases (Majumdar & Pavone 2020 argue for CVaR as the risk metric in robotics).
 - ``pairwise_max_loss``: for every candidate trajectory and every sampled
-  trajectory of another agent, the worst per-step loss of a distance kernel,
-  evaluated only on pairs whose time-block bounding boxes can overlap.
+  trajectory of another agent, the worst per-step loss of a distance kernel;
+  the closest approach of all pairs comes from one small matrix product per
+  step, and only pairs that come close are evaluated step by step.
 - ``sample_hypothetical_humans``: Psi, humans that may enter the seen region
   from the frontier, sampled uniformly along it with headings around the
   inward normal and speeds up to the human top speed, rolled forward at
@@ -22,6 +23,8 @@ Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV):
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,14 +48,17 @@ def cvar(losses: np.ndarray, alpha: float, axis: int = -1) -> np.ndarray:
     s = values.shape[-1]
     if s == 0:
         raise ValueError("cvar needs at least one sample")
-    worst_first = -np.sort(-values, axis=-1)
     mass = alpha * s
-    whole = int(np.floor(mass + 1e-12))
-    whole = min(whole, s)
-    total = worst_first[..., :whole].sum(axis=-1)
+    whole = min(int(np.floor(mass + 1e-12)), s)
     frac = mass - whole
-    if whole < s and frac > 1e-12:
-        total = total + frac * worst_first[..., whole]
+    if whole >= s:
+        return np.asarray(values.mean(axis=-1), dtype=float)
+    # After partitioning, the `whole` largest values sit above index s - whole - 1,
+    # which holds the next largest: the boundary sample counted with weight `frac`.
+    part = np.partition(values, s - whole - 1, axis=-1)
+    total = part[..., s - whole :].sum(axis=-1)
+    if frac > 1e-12:
+        total = total + frac * part[..., s - whole - 1]
     return np.asarray(total / mass, dtype=float)
 
 
@@ -60,8 +66,123 @@ def hit_kernel(d2: np.ndarray, contact_m: float, band_m: float) -> np.ndarray:
     """Collision loss of a squared centre distance: 1 at contact, decaying to 0 over ``band_m``."""
     if band_m <= 0.0:
         return (d2 < contact_m * contact_m).astype(d2.dtype)
-    d = np.sqrt(d2)
-    return np.clip((contact_m + band_m - d) / band_m, 0.0, 1.0) ** 2
+    out = np.sqrt(d2)
+    out *= -1.0 / band_m
+    out += (contact_m + band_m) / band_m
+    np.clip(out, 0.0, 1.0, out=out)
+    out *= out
+    return out
+
+
+@dataclass(frozen=True)
+class SharedPrefix:
+    """Candidates that coincide over their first steps (the primitive tree's first level).
+
+    Attributes:
+        steps: how many leading steps (of steps 1..T) the members of a group share.
+        group: ``(N,)`` group index of each candidate.
+        representative: ``(G,)`` one candidate of each group.
+    """
+
+    steps: int
+    group: np.ndarray
+    representative: np.ndarray
+
+    def subset(self, rows: np.ndarray) -> SharedPrefix:
+        """The prefix structure of the candidates ``rows`` (in their new order)."""
+        _, first, group = np.unique(self.group[rows], return_index=True, return_inverse=True)
+        return SharedPrefix(self.steps, group.reshape(-1), first)
+
+
+def _min_d2_steps(lhs: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``min_t |a_t|^2 - 2 a_t.b_t + |b_t|^2`` from stacked ``(T, A, 4)`` and ``(T, 4, B)``."""
+    best = np.full((lhs.shape[1], rhs.shape[2]), np.inf, dtype=np.float32)
+    step = np.empty_like(best)
+    for t in range(lhs.shape[0]):
+        np.matmul(lhs[t], rhs[t], out=step)
+        np.minimum(best, step, out=best)
+    return best
+
+
+def _min_d2_parts(
+    cand_xy: np.ndarray, other_xy: np.ndarray, prefix: SharedPrefix | None
+) -> tuple[np.ndarray, np.ndarray | None, int]:
+    """Closest approach over the steps after the shared prefix ``(N, M)``, over the
+    prefix per group ``(G, M)`` (None without a prefix), and the prefix length."""
+    n, t_steps, _ = cand_xy.shape
+    m = other_xy.shape[0]
+    centre = cand_xy[:, 0].mean(axis=0) if n else np.zeros(2)
+    c_t = np.moveaxis(np.asarray(cand_xy - centre, dtype=np.float32), 1, 0)  # (T, N, 2)
+    o_t = np.moveaxis(np.asarray(other_xy - centre, dtype=np.float32), 1, 0)  # (T, M, 2)
+    lhs = np.empty((t_steps, n, 4), dtype=np.float32)
+    lhs[..., :2] = c_t
+    lhs[..., 2] = (c_t**2).sum(axis=-1)
+    lhs[..., 3] = 1.0
+    rhs = np.empty((t_steps, 4, m), dtype=np.float32)
+    rhs[:, 0] = -2.0 * o_t[..., 0]
+    rhs[:, 1] = -2.0 * o_t[..., 1]
+    rhs[:, 2] = 1.0
+    rhs[:, 3] = (o_t**2).sum(axis=-1)
+    k = 0 if prefix is None else min(prefix.steps, t_steps)
+    rest = _min_d2_steps(lhs[k:], rhs[k:])
+    np.maximum(rest, 0.0, out=rest)
+    if prefix is None or k == 0:
+        return rest, None, 0
+    shared = _min_d2_steps(lhs[:k, prefix.representative], rhs[:k])
+    np.maximum(shared, 0.0, out=shared)
+    return rest, shared, k
+
+
+def pairwise_min_d2(
+    cand_xy: np.ndarray, other_xy: np.ndarray, prefix: SharedPrefix | None = None
+) -> np.ndarray:
+    """Smallest squared distance over time of every (candidate, other) pair.
+
+    Each step is one small matrix product, ``|c|^2 - 2 c.o + |o|^2``, in
+    coordinates centred on the candidates' start so float32 keeps mm accuracy.
+    Over a shared prefix only one candidate per group is evaluated.
+
+    Args:
+        cand_xy: ``(N, T, 2)`` [m].
+        other_xy: ``(M, T, 2)`` [m] at the same times.
+        prefix: candidates known to coincide over their first steps.
+
+    Returns:
+        ``(N, M)`` float32 [m^2].
+    """
+    rest, shared, _ = _min_d2_parts(cand_xy, other_xy, prefix)
+    if shared is not None and prefix is not None:
+        np.minimum(rest, shared[prefix.group], out=rest)
+    return rest
+
+
+def _weighted_max_on_pairs(
+    cx: np.ndarray,
+    cy: np.ndarray,
+    ox: np.ndarray,
+    oy: np.ndarray,
+    w: np.ndarray,
+    near: np.ndarray,
+    contact_m: float,
+    band_m: float,
+    chunk: int,
+) -> np.ndarray:
+    """``max_t w * kernel`` for the pairs where ``near`` (A, B) is set; 0 elsewhere."""
+    loss = np.zeros(near.shape, dtype=np.float32)
+    ci, oi = np.nonzero(near)
+    for lo in range(0, ci.size, chunk):
+        a, b = ci[lo : lo + chunk], oi[lo : lo + chunk]
+        dx = cx[a]
+        dx -= ox[b]
+        dy = cy[a]
+        dy -= oy[b]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        val = hit_kernel(dx, contact_m, band_m)
+        val *= w[a]
+        loss[a, b] = val.max(axis=1)
+    return loss
 
 
 def pairwise_max_loss(
@@ -70,49 +191,68 @@ def pairwise_max_loss(
     contact_m: float,
     band_m: float,
     weight: np.ndarray | None = None,
-    block: int = 5,
+    prefix: SharedPrefix | None = None,
+    chunk: int = 16384,
 ) -> np.ndarray:
     """Worst per-step kernel loss of every (candidate, other trajectory) pair.
+
+    Without weights the kernel is monotone in distance, so the worst step is the
+    closest one and ``pairwise_min_d2`` gives the answer. With weights, only the
+    pairs that come within ``contact_m + band_m`` can have a loss; those are
+    evaluated step by step (all others are pruned, their loss is 0), per group
+    over the shared prefix and per candidate after it.
 
     Args:
         cand_xy: ``(N, T, 2)`` [m] candidate positions at steps 1..T.
         other_xy: ``(M, T, 2)`` [m] positions of the other agents' samples at the same times.
         contact_m: centre distance of contact [m].
         band_m: width of the decaying band beyond contact [m].
-        weight: ``(N, T)`` per-step weight of a candidate's conflicts (None: 1).
-        block: steps per pruning block; pairs whose block bounding boxes lie
-            farther apart than ``contact_m + band_m`` are skipped (loss 0 there).
+        weight: ``(N, T)`` per-step weight of a candidate's conflicts (None: 1);
+            members of a prefix group must share it over the prefix.
+        prefix: candidates known to coincide over their first steps.
+        chunk: pairs evaluated per batch in the weighted case.
 
     Returns:
         ``(N, M)`` ``max_t weight[n, t] * kernel(|cand[n, t] - other[m, t]|)``.
     """
-    n, t_steps, _ = cand_xy.shape
+    n = cand_xy.shape[0]
     m = other_xy.shape[0]
-    loss = np.zeros((n, m), dtype=np.float32)
     if n == 0 or m == 0:
-        return loss
-    reach = contact_m + band_m
-    cand32 = np.asarray(cand_xy, dtype=np.float32)
-    other32 = np.asarray(other_xy, dtype=np.float32)
-    w32 = None if weight is None else np.asarray(weight, dtype=np.float32)
-    for start in range(0, t_steps, block):
-        sl = slice(start, min(start + block, t_steps))
-        cb, ob = cand32[:, sl], other32[:, sl]
-        c_lo, c_hi = cb.min(axis=1) - reach, cb.max(axis=1) + reach
-        o_lo, o_hi = ob.min(axis=1), ob.max(axis=1)
-        # Sweep in x first (cheap reject), then y, on the (N, M) grid of pairs.
-        near = (c_lo[:, None, 0] <= o_hi[None, :, 0]) & (c_hi[:, None, 0] >= o_lo[None, :, 0])
-        near &= (c_lo[:, None, 1] <= o_hi[None, :, 1]) & (c_hi[:, None, 1] >= o_lo[None, :, 1])
-        ci, oi = np.nonzero(near)
-        if ci.size == 0:
-            continue
-        diff = cb[ci] - ob[oi]
-        d2 = np.einsum("ktj,ktj->kt", diff, diff)
-        val = hit_kernel(d2, contact_m, band_m)
-        if w32 is not None:
-            val *= w32[ci, sl]
-        best = val.max(axis=1)
-        loss[ci, oi] = np.maximum(loss[ci, oi], best)
+        return np.zeros((n, m), dtype=np.float32)
+    if weight is None:
+        return hit_kernel(pairwise_min_d2(cand_xy, other_xy, prefix), contact_m, band_m)
+    rest, shared, k = _min_d2_parts(cand_xy, other_xy, prefix)
+    reach2 = (contact_m + band_m) ** 2
+    w32 = np.asarray(weight, dtype=np.float32)
+    cx = np.asarray(cand_xy[..., 0], dtype=np.float32)
+    cy = np.asarray(cand_xy[..., 1], dtype=np.float32)
+    ox = np.asarray(other_xy[..., 0], dtype=np.float32)
+    oy = np.asarray(other_xy[..., 1], dtype=np.float32)
+    loss = _weighted_max_on_pairs(
+        np.ascontiguousarray(cx[:, k:]),
+        np.ascontiguousarray(cy[:, k:]),
+        np.ascontiguousarray(ox[:, k:]),
+        np.ascontiguousarray(oy[:, k:]),
+        np.ascontiguousarray(w32[:, k:]),
+        rest < reach2,
+        contact_m,
+        band_m,
+        chunk,
+    )
+    if shared is not None and prefix is not None:
+        rep = prefix.representative
+        head = _weighted_max_on_pairs(
+            np.ascontiguousarray(cx[rep, :k]),
+            np.ascontiguousarray(cy[rep, :k]),
+            np.ascontiguousarray(ox[:, :k]),
+            np.ascontiguousarray(oy[:, :k]),
+            np.ascontiguousarray(w32[rep, :k]),
+            shared < reach2,
+            contact_m,
+            band_m,
+            chunk,
+        )
+        np.maximum(loss, head[prefix.group], out=loss)
     return loss
 
 
@@ -122,6 +262,7 @@ def human_collision_probs(
     contact_m: np.ndarray,
     band_m: float,
     alpha_coll: float,
+    prefix: SharedPrefix | None = None,
 ) -> np.ndarray:
     """p_coll^i for every candidate and tracked human: CVaR over the human's samples.
 
@@ -131,6 +272,7 @@ def human_collision_probs(
         contact_m: ``(H,)`` [m] contact distance (robot radius + human radius).
         band_m: soft band beyond contact [m] (personal space).
         alpha_coll: CVaR level over the S samples.
+        prefix: candidates known to coincide over their first steps.
 
     Returns:
         ``(N, H)`` in [0, 1].
@@ -144,8 +286,13 @@ def human_collision_probs(
     for radius in np.unique(contact_m):
         idx = np.nonzero(contact_m == radius)[0]
         flat = samples_W[idx].reshape(idx.size * s, samples_W.shape[2], 2)
-        loss = pairwise_max_loss(cand_xy, flat, float(radius), band_m)
-        out[:, idx] = cvar(loss.reshape(n, idx.size, s), alpha_coll, axis=-1)
+        loss = pairwise_max_loss(cand_xy, flat, float(radius), band_m, prefix=prefix).reshape(n, idx.size, s)
+        # Only (candidate, human) rows with some loss need the CVaR; the rest are 0.
+        risky = loss.max(axis=-1) > 0.0
+        block = np.zeros((n, idx.size))
+        if risky.any():
+            block[risky] = cvar(loss[risky], alpha_coll, axis=-1)
+        out[:, idx] = block
     return out
 
 
@@ -194,6 +341,7 @@ def unseen_risk(
     dt_s: float,
     alpha_peek: float,
     eps_peek: float,
+    prefix: SharedPrefix | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """rho for every candidate, and the CVaR it came from.
 
@@ -207,6 +355,7 @@ def unseen_risk(
         time_constant_s: conflicts at time t weigh ``exp(-t / tau)``.
         dt_s: step [s].
         alpha_peek, eps_peek: CVaR level and tolerance.
+        prefix: candidates known to coincide over their first steps.
 
     Returns:
         ``(rho (N,), cvar (N,))``.
@@ -218,6 +367,6 @@ def unseen_risk(
     times = dt_s * np.arange(1, t_steps + 1)
     speed_factor = np.clip(cand_speed / max(v_ref_mps, 1e-6), 0.0, None) ** 2
     weight = speed_factor * np.exp(-times / time_constant_s)[None, :]
-    loss = pairwise_max_loss(cand_xy, psi_W, contact_m, band_m, weight=weight)
+    loss = pairwise_max_loss(cand_xy, psi_W, contact_m, band_m, weight=weight, prefix=prefix)
     risk = cvar(loss, alpha_peek, axis=-1)
     return np.maximum(0.0, risk - eps_peek), risk

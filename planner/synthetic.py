@@ -75,8 +75,10 @@ def hallway_observation(
     v_max_mps: float = 3.0,
     robot_radius_m: float = 0.3,
     history_dt_s: float = 0.1,
+    track_hidden: bool = False,
 ) -> Observation:
-    """An observation of ``walkers`` in a hallway; walkers hidden by others are not tracked."""
+    """An observation of ``walkers`` in a hallway; walkers hidden by others are not
+    tracked unless ``track_hidden`` (the benchmark tracks a fixed number of humans)."""
     grid, occupied = hallway_grid(length_m, width_m)
     eye = robot.position_W
     visible = shadow_visibility(grid, eye, walkers, range_m)
@@ -86,7 +88,7 @@ def hallway_observation(
         seen_here = shadow_visibility(
             GridSpec(w.x_m - 0.025, w.y_m - 0.025, 0.05, 1, 1), eye, others, range_m
         )
-        if not bool(seen_here[0, 0]):
+        if not (track_hidden or bool(seen_here[0, 0])):
             continue
         pos = np.array([w.x_m, w.y_m])
         vel = np.array([w.vx_mps, w.vy_mps])

@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from planner.mapping import build_local_map, static_collision_prob, unexplained_laser
+from planner.mapping import build_local_map, static_collision_prob, unexplained_laser, window_grid
 from planner.state import RobotState
 from planner.synthetic import Walker, hallway_observation
 
 
 def _scene(walkers: tuple[Walker, ...] = (Walker(7.0, -0.75, 0.5),), robot_y: float = -0.75):
     obs = hallway_observation(RobotState(5.0, robot_y, 0.0, 0.5), walkers, goal_x_m=48.0)
-    return obs, build_local_map(obs, 10.0, 0.05, 0.4, 0.5)
+    return obs, build_local_map(obs, (-5.0, 15.0, -5.0, 5.0), 0.05, 0.4, 0.5)
 
 
 def test_costmap_is_lethal_at_the_wall_and_decays_into_the_hallway() -> None:
@@ -61,6 +62,18 @@ def test_laser_hits_on_tracked_bodies_are_not_obstacles() -> None:
     obs = type(obs)(**{**obs.__dict__, "laser_W": hits})
     kept = unexplained_laser(obs, 0.25)
     np.testing.assert_allclose(kept, [[9.0, 0.0]])
-    m = build_local_map(obs, 10.0, 0.05, 0.4, 0.5)
+    m = build_local_map(obs, (-5.0, 15.0, -5.0, 5.0), 0.05, 0.4, 0.5)
     assert static_collision_prob(m, np.array([[[9.0, 0.0]], [[6.75, -0.75]]])).tolist()[0] == 1.0
     assert static_collision_prob(m, np.array([[[6.75, -0.75]]]))[0] < 1.0
+
+
+def test_window_snaps_to_the_map_cells_and_slices_like_nearest_lookup() -> None:
+    obs, _ = _scene()
+    grid = window_grid(obs, (3.01, 9.37, -2.0, 2.0), 0.05)
+    assert (grid.origin_x_m - obs.grid.origin_x_m) / 0.05 == pytest.approx(round((grid.origin_x_m - obs.grid.origin_x_m) / 0.05))
+    coarse = build_local_map(obs, (3.01, 9.37, -2.0, 2.0), 0.1, 0.4, 0.5)
+    fine = build_local_map(obs, (3.01, 9.37, -2.0, 2.0), 0.05, 0.4, 0.5)
+    # Same geometry at two resolutions: lethal band at the walls, shadow behind the walker.
+    for m in (coarse, fine):
+        assert static_collision_prob(m, np.array([[[6.0, 1.3]]]))[0] == 1.0
+        assert m.unknown.any()

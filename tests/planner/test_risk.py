@@ -8,13 +8,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from planner.config import PlannerParams
+from planner.primitives import Limits, build_library, rollout
 from planner.risk import (
     cvar,
     hit_kernel,
     pairwise_max_loss,
+    pairwise_min_d2,
     sample_hypothetical_humans,
     unseen_risk,
 )
+from planner.state import RobotState
 
 losses = arrays(np.float64, st.integers(1, 60), elements=st.floats(0.0, 10.0, allow_nan=False))
 alphas = st.floats(0.001, 1.0)
@@ -67,8 +71,8 @@ def test_pruned_pair_losses_equal_brute_force(seed: int, weighted: bool) -> None
     cand = np.cumsum(rng.normal(0, 0.3, (n, t, 2)), axis=1)
     other = np.cumsum(rng.normal(0, 0.3, (m, t, 2)), axis=1) + rng.normal(0, 1.0, (m, 1, 2))
     weight = rng.uniform(0, 1, (n, t)) if weighted else None
-    got = pairwise_max_loss(cand, other, 0.55, 0.5, weight=weight, block=4)
-    np.testing.assert_allclose(got, _brute(cand, other, 0.55, 0.5, weight), atol=1e-5)
+    got = pairwise_max_loss(cand, other, 0.55, 0.5, weight=weight, chunk=7)
+    np.testing.assert_allclose(got, _brute(cand, other, 0.55, 0.5, weight), atol=1e-3)
 
 
 def test_hit_kernel_is_one_at_contact_and_zero_past_the_band() -> None:
@@ -104,3 +108,38 @@ def test_unseen_risk_grows_with_the_robot_speed_at_the_conflict() -> None:
     assert np.all(np.diff(risk) > 0.0)
     rho_eps, _ = unseen_risk(cand_xy, cand_v, psi, 0.55, 0.5, 3.0, 1.0, 0.1, 1.0, 0.05)
     np.testing.assert_allclose(rho_eps, np.maximum(0.0, risk - 0.05))
+
+
+def test_shared_prefix_gives_the_same_losses_as_evaluating_every_candidate() -> None:
+    params = PlannerParams()
+    limits = Limits.from_params(params, 3.0)
+    library = build_library(params, limits)
+    states = rollout(library, RobotState(0.0, -0.7, 0.05, 1.5, 0.1), limits, params.horizon_steps)
+    xy, speed = states[:, 1:, :2], states[:, 1:, 3]
+    rng = np.random.default_rng(4)
+    other = rng.uniform([0.0, -1.5], [8.0, 1.5], (60, 1, 2)) + np.cumsum(rng.normal(0, 0.1, (60, 30, 2)), axis=1)
+    weight = (speed / 3.0) ** 2
+    prefix = library.shared_prefix
+    assert prefix.representative.size < library.size / 5
+    np.testing.assert_allclose(pairwise_min_d2(xy, other, prefix), pairwise_min_d2(xy, other), atol=1e-4)
+    np.testing.assert_allclose(
+        pairwise_max_loss(xy, other, 0.55, 0.5, weight=weight, prefix=prefix),
+        pairwise_max_loss(xy, other, 0.55, 0.5, weight=weight),
+        atol=1e-5,
+    )
+    np.testing.assert_allclose(
+        pairwise_max_loss(xy, other, 0.55, 0.5, weight=weight), _brute(xy, other, 0.55, 0.5, weight), atol=1e-3
+    )
+
+
+def test_prefix_subset_keeps_groups_consistent() -> None:
+    params = PlannerParams()
+    library = build_library(params, Limits.from_params(params, 3.0))
+    full = library.shared_prefix
+    rows = np.arange(3, library.size, 4)
+    sub = full.subset(rows)
+    assert sub.group.shape == rows.shape
+    # Members of a subset group share the full group, and each representative is a member.
+    for g, rep in enumerate(sub.representative):
+        members = rows[sub.group == g]
+        assert np.all(full.group[members] == full.group[rows[rep]])

@@ -1,0 +1,121 @@
+"""``peekpass bench planner``: tick time of a planner on a standard hallway scene.
+
+The scene exercises the peek-and-pass planner of Sharma & How ("Look Before
+You Leap", §IV) at the issue's standard size: a 3 m hallway, the robot at
+2 m/s behind a slow walker, 20 tracked humans walking both ways within the
+local window, 20 prediction samples each, 256 hypothetical humans, a 3 s
+horizon at 0.1 s and the 0.05 m costmap window. Each repeat nudges the scene
+(time, humans' positions) so sampling differs between ticks. Reports the
+p50/p95 tick time (wall clock, and the process's CPU time, which is less
+disturbed by other work on a shared machine) and candidate-sample
+evaluations per second (candidates x (human samples + Psi samples) / tick).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from app.cli import UsageError
+from planner.registry import UnknownPlannerError, make_planner
+from planner.state import Observation, RobotState
+from planner.synthetic import Walker, hallway_observation
+
+#: Humans in the standard scene.
+DEFAULT_HUMANS = 20
+#: Timed ticks after the warm-up.
+DEFAULT_REPEATS = 200
+WARMUP = 5
+
+
+def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Observation:
+    """The benchmark scene: robot at x = 10 m, 2 m/s, a 0.5 m/s walker 2 m ahead, others around."""
+    walkers = [Walker(12.0, -0.75, 0.5, 0.0)]
+    for _ in range(max(0, humans - 1)):
+        direction = 1.0 if rng.random() < 0.5 else -1.0
+        y = -0.75 * direction + rng.uniform(-0.35, 0.35)
+        walkers.append(Walker(float(rng.uniform(4.0, 22.0)), float(y), direction * float(rng.uniform(0.5, 1.5)), 0.0))
+    return hallway_observation(
+        RobotState(10.0, -0.75, 0.0, 2.0),
+        tuple(walkers),
+        goal_x_m=48.0,
+        time_s=time_s,
+        track_hidden=True,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Time ``--repeats`` ticks of ``--planner`` (default ``peek``); print a table or ``--json``."""
+    name = args.planner or "peek"
+    humans = DEFAULT_HUMANS if args.humans is None else int(args.humans)
+    repeats = DEFAULT_REPEATS if args.repeats is None else int(args.repeats)
+    if humans < 1 or repeats < 1:
+        raise UsageError("--humans and --repeats must be >= 1")
+    try:
+        planner = make_planner(name)
+    except UnknownPlannerError as exc:
+        raise UsageError(str(exc)) from None
+    rng = np.random.default_rng(0)
+    scenes = [standard_scene(humans, rng, 0.1 * k) for k in range(8)]
+    ticks_ms: list[float] = []
+    cpu_ms: list[float] = []
+    evaluations: list[float] = []
+    feasible = 0
+    candidates = psi = samples = steps = 0
+    for k in tqdm(range(WARMUP + repeats), desc=f"bench planner {name}", disable=args.json, leave=False):
+        scene = scenes[k % len(scenes)]
+        obs = Observation(**{**scene.__dict__, "time_s": 0.1 * k})
+        start, cpu_start = time.perf_counter(), time.process_time()
+        result = planner.plan(obs)
+        elapsed = (time.perf_counter() - start) * 1000.0
+        cpu = (time.process_time() - cpu_start) * 1000.0
+        if result.reason and result.chosen is None:
+            raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
+        if k < WARMUP:
+            continue
+        ticks_ms.append(elapsed)
+        cpu_ms.append(cpu)
+        candidates = int(result.extras.get("n_candidates", 0))
+        feasible = int(result.extras.get("n_feasible", 0))
+        psi = 0 if result.psi_W is None else int(result.psi_W.shape[0])
+        samples = 0 if result.predicted_W is None else int(np.prod(result.predicted_W.shape[:2]))
+        steps = 0 if result.chosen is None else int(result.chosen.states.shape[0] - 1)
+        evaluations.append(candidates * (samples + psi) / (elapsed / 1000.0))
+    arr = np.array(ticks_ms)
+    report = {
+        "planner": name,
+        "humans": humans,
+        "repeats": repeats,
+        "candidates": candidates,
+        "candidates_clear_of_walls": feasible,
+        "human_samples": samples,
+        "psi_samples": psi,
+        "horizon_steps": steps,
+        "tick_ms_p50": round(float(np.percentile(arr, 50)), 3),
+        "tick_ms_p95": round(float(np.percentile(arr, 95)), 3),
+        "tick_ms_max": round(float(arr.max()), 3),
+        "cpu_ms_p50": round(float(np.percentile(cpu_ms, 50)), 3),
+        "cpu_ms_p95": round(float(np.percentile(cpu_ms, 95)), 3),
+        "candidate_sample_evals_per_s": round(float(np.median(evaluations)), 1),
+        "target_p95_ms": 20.0,
+        "meets_target": bool(np.percentile(arr, 95) <= 20.0),
+        "machine": f"{platform.machine()}, {_cpu_count()} cores, python {platform.python_version()}",
+    }
+    if args.json:
+        print(json.dumps(report))
+    else:
+        width = max(len(k) for k in report)
+        for key, value in report.items():
+            print(f"{key:<{width}}  {value}")
+    return 0
+
+
+def _cpu_count() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
