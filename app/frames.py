@@ -89,6 +89,12 @@ def _decimate(n: int, keep: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, keep).round().astype(int))
 
 
+def _strided(n: int, stride: int) -> np.ndarray:
+    """Every ``stride``-th index of ``n``, always keeping the last one."""
+    idx = np.arange(0, n, stride)
+    return idx if n == 0 or idx[-1] == n - 1 else np.append(idx, n - 1)
+
+
 def _candidate(c: ScoredCandidate) -> dict[str, Any]:
     return {
         "xy": _xy(np.asarray(c.states)[:, :2]),
@@ -211,10 +217,12 @@ class FrameEncoder:
                               for (x, y), rr in zip(humans, radii, strict=False)]
         if plan.predicted_W is not None and plan.predicted_W.size:
             pred = np.asarray(plan.predicted_W)
-            frame["predicted"] = _xy(pred[:, _decimate(pred.shape[1], s.stream_samples)])
+            pred = pred[:, _decimate(pred.shape[1], s.stream_samples)]
+            frame["predicted"] = _xy(pred[:, :, _strided(pred.shape[2], s.stream_time_stride)])
         if plan.psi_W is not None and plan.psi_W.size:
             psi = np.asarray(plan.psi_W)
-            frame["psi"] = _xy(psi[_decimate(psi.shape[0], s.stream_psi)])
+            psi = psi[_decimate(psi.shape[0], s.stream_psi)]
+            frame["psi"] = _xy(psi[:, _strided(psi.shape[1], s.stream_time_stride)])
         frame["candidates"] = [_candidate(c) for c in plan.candidates[: s.stream_candidates]]
         frame["chosen"] = None if plan.chosen is None else _candidate(plan.chosen)
         return frame

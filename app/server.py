@@ -8,12 +8,19 @@ binds 127.0.0.1:8000 unless told otherwise.
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from pydantic import ValidationError
 
 from app.cli import UsageError
 from app.settings import Settings
+
+
+#: The control loop (planner, simulator) and the web server share one GIL; a
+#: 1 ms switch interval (Python's default is 5 ms) bounds how long a planning
+#: tick can hold off a REST request or a stream send.
+GIL_SWITCH_INTERVAL_S = 0.001
 
 
 def settings_from_args(args: argparse.Namespace) -> Settings:

@@ -53,7 +53,7 @@ def test_stream_sends_grid_then_frames_with_the_plan(client: TestClient, runtime
         assert key in f, key
     assert len(f["candidates"]) == 3 and f["chosen"]["terms"]["rho"] == 0.3
     assert len(f["candidates"][0]["xy"]) == 11
-    assert np.asarray(f["psi"]).shape[1:] == (10, 2)
+    assert np.asarray(f["psi"]).shape[1:] == (6, 2)  # 10 steps at stride 2, last kept
 
 
 def test_grid_image_matches_the_map(client: TestClient, runtime: Runtime) -> None:

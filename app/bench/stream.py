@@ -1,0 +1,195 @@
+"""``peekpass bench stream``: the live stream and REST under load.
+
+Runs the dashboard app (simulator backend, the peek-and-pass planner of Sharma
+& How's "Look Before You Leap" unless ``--planner`` says otherwise) on a free
+127.0.0.1 port, connects 4 WebSocket clients to ``/ws/stream`` and polls
+``GET /api/state`` while the control loop runs. Reports per-client frame rate,
+publish-to-client frame latency (the snapshot's publish time to its arrival at
+the client, same clock), mean frame and grid message sizes, REST latency, and
+the loop's own rate and tick time.
+
+Targets (issue 5): >= 10 Hz per client, latency p95 <= 50 ms, REST p99 <= 25 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import multiprocessing
+import socket
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import httpx
+import numpy as np
+import uvicorn
+import websockets
+
+from app.main import create_app
+from app.server import GIL_SWITCH_INTERVAL_S
+from app.runtime import Runtime
+from app.settings import Settings
+
+CLIENTS = 4
+DEFAULT_DURATION_S = 10.0
+STATE_POLL_HZ = 20.0
+
+
+@dataclass
+class ClientStats:
+    frames: int = 0
+    grids: int = 0
+    frame_bytes: int = 0
+    grid_bytes: int = 0
+    latencies_ms: list[float] = field(default_factory=list)
+    seqs: list[int] = field(default_factory=list)
+    first_s: float = 0.0
+    last_s: float = 0.0
+
+    @property
+    def rate_hz(self) -> float:
+        """Frames per second between the first and the last frame received."""
+        span = self.last_s - self.first_s
+        return (self.frames - 1) / span if self.frames > 1 and span > 0 else 0.0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+async def _client(url: str, stats: ClientStats, until: float) -> None:
+    async with websockets.connect(url, max_size=None) as ws:
+        while time.monotonic() < until:
+            try:
+                text = await asyncio.wait_for(ws.recv(), timeout=max(0.01, until - time.monotonic()))
+            except TimeoutError:
+                break
+            arrived = time.time()
+            size = len(text)
+            message = json.loads(text)
+            if message["type"] == "grid":
+                stats.grids += 1
+                stats.grid_bytes += size
+                continue
+            if stats.frames == 0:
+                stats.first_s = arrived
+            stats.last_s = arrived
+            stats.frames += 1
+            stats.frame_bytes += size
+            stats.latencies_ms.append((arrived - message["wall"]) * 1e3)
+            stats.seqs.append(message["seq"])
+
+
+async def _poll_state(base: str, until: float, out: list[float]) -> None:
+    async with httpx.AsyncClient(base_url=base) as client:
+        while time.monotonic() < until:
+            t0 = time.perf_counter()
+            r = await client.get("/api/state")
+            out.append((time.perf_counter() - t0) * 1e3)
+            r.raise_for_status()
+            await asyncio.sleep(1.0 / STATE_POLL_HZ)
+
+
+async def _measure(port: int, duration_s: float) -> tuple[list[ClientStats], list[float]]:
+    until = time.monotonic() + duration_s
+    stats = [ClientStats() for _ in range(CLIENTS)]
+    state_ms: list[float] = []
+    url = f"ws://127.0.0.1:{port}/ws/stream"
+    await asyncio.gather(
+        *(_client(url, s, until) for s in stats),
+        _poll_state(f"http://127.0.0.1:{port}", until, state_ms),
+    )
+    return stats, state_ms
+
+
+def _client_process(port: int, duration_s: float, out: Any) -> None:
+    """Child process: the clients, so their JSON parsing does not share the server's GIL."""
+    stats, state_ms = asyncio.run(_measure(port, duration_s))
+    out.put(([vars(s) for s in stats], state_ms))
+
+
+def _pct(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else float("nan")
+
+
+def run(args: argparse.Namespace) -> int:
+    duration = float(args.duration or DEFAULT_DURATION_S)
+    overrides: dict[str, Any] = {"viser": False, "demo": True}
+    sys.setswitchinterval(getattr(args, "switch_interval", None) or GIL_SWITCH_INTERVAL_S)
+    if args.planner:
+        overrides["planner"] = args.planner
+    settings = Settings(**overrides)
+    runtime = Runtime(settings)
+    port = _free_port()
+    config = uvicorn.Config(create_app(settings, runtime=runtime), host="127.0.0.1", port=port,
+                            log_level="warning")
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30.0
+    while not server.started:
+        if time.monotonic() > deadline:
+            raise RuntimeError("server did not start")
+        time.sleep(0.05)
+    time.sleep(1.0)  # warm-up: first plans, first grid
+    seq0, t0 = runtime.snapshot.seq, time.monotonic()
+    tick_ms: list[float] = []
+    unsubscribe = runtime.subscribe(lambda snap: tick_ms.append(snap.tick_ms))
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_client_process, args=(port, duration, queue))
+    try:
+        child.start()
+        raw, state_ms = queue.get(timeout=duration + 60.0)
+        child.join(timeout=10.0)
+        stats = [ClientStats(**r) for r in raw]
+    finally:
+        unsubscribe()
+        loop_hz = (runtime.snapshot.seq - seq0) / (time.monotonic() - t0)
+        server.should_exit = True
+        thread.join(timeout=10.0)
+
+    rates = [s.rate_hz for s in stats]
+    latencies = [v for s in stats for v in s.latencies_ms]
+    frames = sum(s.frames for s in stats)
+    grids = sum(s.grids for s in stats)
+    skipped = [int(np.sum(np.diff(s.seqs) - 1)) if len(s.seqs) > 1 else 0 for s in stats]
+    client_hz_min = min(rates)
+    latency_p95 = _pct(latencies, 95)
+    state_p99 = _pct(state_ms, 99)
+    result: dict[str, Any] = {
+        "planner": runtime.planner_name,
+        "duration_s": duration,
+        "clients": CLIENTS,
+        "loop_hz": round(loop_hz, 2),
+        "tick_ms_median": round(_pct(tick_ms, 50), 2),
+        "tick_ms_p95": round(_pct(tick_ms, 95), 2),
+        "client_hz": [round(r, 2) for r in rates],
+        "client_hz_min": round(client_hz_min, 2),
+        "frames_skipped": skipped,
+        "latency_ms_median": round(_pct(latencies, 50), 2),
+        "latency_ms_p95": round(latency_p95, 2),
+        "frame_bytes_mean": round(sum(s.frame_bytes for s in stats) / max(frames, 1)),
+        "grid_bytes_mean": round(sum(s.grid_bytes for s in stats) / max(grids, 1)),
+        "grids_per_client_s": round(grids / CLIENTS / duration, 2),
+        "state_requests": len(state_ms),
+        "state_ms_median": round(_pct(state_ms, 50), 2),
+        "state_ms_p99": round(state_p99, 2),
+    }
+    result["targets_met"] = {
+        "client_hz>=10": client_hz_min >= 10.0,
+        "latency_p95<=50ms": latency_p95 <= 50.0,
+        "state_p99<=25ms": state_p99 <= 25.0,
+    }
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:>22}: {value}")
+    return 0
