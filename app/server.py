@@ -16,7 +16,6 @@ from pydantic import ValidationError
 from app.cli import UsageError
 from app.settings import Settings
 
-
 #: The control loop (planner, simulator) and the web server share one GIL; a
 #: 1 ms switch interval (Python's default is 5 ms) bounds how long a planning
 #: tick can hold off a REST request or a stream send.
@@ -65,6 +64,7 @@ def cli_serve(args: argparse.Namespace) -> int:
 
     settings = settings_from_args(args)
     check_serve_settings(settings)
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     app = create_app(settings)
     viser = f", 3D view on http://{settings.viser_host}:{settings.viser_port}" if settings.viser else ""
     print(f"peekpass dashboard on http://{settings.host}:{settings.port}{viser}", flush=True)

@@ -30,8 +30,8 @@ import uvicorn
 import websockets
 
 from app.main import create_app
-from app.server import GIL_SWITCH_INTERVAL_S
 from app.runtime import Runtime
+from app.server import GIL_SWITCH_INTERVAL_S
 from app.settings import Settings
 
 CLIENTS = 4
