@@ -12,7 +12,7 @@ from sim.backend import SimBackend
 from sim.metrics import PERSONAL_SPACE_M, EpisodeMetrics
 from sim.scenarios import HumanSpec
 
-from .conftest import placed_scenario
+from .scenes import placed_scenario
 
 
 def _overtake(walker: HumanSpec, lane_y: float, cut_in: bool) -> dict[str, Any]:
