@@ -150,27 +150,41 @@ def plot_speed(rows: Sequence[Row], path: Path) -> None:
     _save(fig, path)
 
 
+def _timeline(text: object) -> list[tuple[str, float, float]]:
+    """``(label, start, duration)`` segments of a ``maneuver_timeline`` string."""
+    segments, start = [], 0.0
+    for part in str(text or "").split():
+        label, _, seconds = part.partition(":")
+        try:
+            duration = float(seconds)
+        except ValueError:
+            continue
+        segments.append((label, start, duration))
+        start += duration
+    return segments
+
+
 def plot_demos(rows: Sequence[Row], path: Path) -> None:
-    """R5: time spent in each maneuver per demo scenario (mean over seeds), outcome beside it."""
-    scenarios = list(group(rows, ["scenario"]).items())
-    fig = Figure(figsize=(9, 1.2 + 0.9 * max(1, len(scenarios))))
+    """R5: each demo episode's maneuvers over time (one strip per episode), outcome beside it."""
+    ordered = sorted(rows, key=lambda r: (str(r.get("scenario")), int(r.get("seed") or 0)))
+    fig = Figure(figsize=(10, 1.4 + 0.5 * max(1, len(ordered))))
     ax = fig.add_subplot()
     seen: set[str] = set()
-    for i, (_key, srows) in enumerate(scenarios):
-        left = 0.0
-        for label in MANEUVERS:
-            t = spread(srows, f"time_in_{label.lower()}_s").mean
-            if np.isfinite(t) and t > 0:
-                ax.barh(i, t, left=left, color=f"C{MANEUVERS.index(label)}",
-                        label=None if label in seen else label)
-                seen.add(label)
-                left += t
-        ok = sum(bool(r.get("success")) for r in srows)
-        hits = sum(float(r.get("collisions_human") or 0) for r in srows)
-        ax.text(left + 0.5, i, f"success {ok}/{len(srows)}, human collisions {hits:g}", va="center", fontsize=8)
-    ax.set_yticks(range(len(scenarios)), [k[0] for k, _ in scenarios])
-    ax.set_xlabel("time [s] (mean over seeds)")
+    for i, row in enumerate(ordered):
+        end = 0.0
+        for label, start, duration in _timeline(row.get("maneuver_timeline")):
+            colour = f"C{MANEUVERS.index(label)}" if label in MANEUVERS else "k"
+            ax.broken_barh([(start, duration)], (i - 0.4, 0.8), color=colour,
+                           label=None if label in seen else label)
+            seen.add(label)
+            end = start + duration
+        outcome = "goal" if row.get("success") else "no goal"
+        hits = float(row.get("collisions_human") or 0)
+        ax.text(end + 0.5, i, f"{outcome}, human collisions {hits:g}", va="center", fontsize=8)
+    ax.set_yticks(range(len(ordered)), [f"{r.get('scenario')} s{r.get('seed')}" for r in ordered])
+    ax.set_xlabel("time [s]")
     if seen:
-        ax.legend(fontsize=8, ncol=6, loc="upper center", bbox_to_anchor=(0.5, 1.3))
-    ax.margins(x=0.35)
+        ax.legend(fontsize=8, ncol=6, loc="lower center", bbox_to_anchor=(0.5, 1.0))
+    ax.margins(x=0.2)
+    ax.grid(alpha=0.3, axis="x")
     _save(fig, path)

@@ -100,6 +100,20 @@ def _limit_threads() -> None:
     torch.set_num_threads(1)
 
 
+def maneuver_timeline(labels: Sequence[str], dt_s: float) -> str:
+    """Run-length code of the per-tick labels, ``LABEL:seconds`` joined by spaces, in time order."""
+    parts: list[str] = []
+    run_label, run_ticks = "", 0
+    for label in [*labels, ""]:
+        if label == run_label:
+            run_ticks += 1
+            continue
+        if run_ticks:
+            parts.append(f"{run_label}:{run_ticks * dt_s:.1f}")
+        run_label, run_ticks = label, 1
+    return " ".join(parts)
+
+
 def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
     from planner.registry import make_planner
     from sim.episode import run_episode
@@ -114,7 +128,9 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
         density=config.density,
         max_time_s=config.max_time_s,
     )
-    return dict(result.metrics)
+    metrics = dict(result.metrics)
+    metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))
+    return metrics
 
 
 def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
@@ -126,7 +142,9 @@ def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
     if config.max_time_s is not None:
         settings = settings.replace(max_time_s=config.max_time_s)
     result = run_highway_episode(planner, settings, seed=config.seed)
-    return dict(result.metrics)
+    metrics = dict(result.metrics)
+    metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, settings.dt_s)
+    return metrics
 
 
 def run_one(config_data: dict[str, Any]) -> dict[str, Any]:

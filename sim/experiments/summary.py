@@ -11,7 +11,7 @@ High-Speed Ground Robot Navigation in Crowded Hallways", claims of §V-§VI.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -157,9 +157,43 @@ def speed(rows: Sequence[Row]) -> str:
     return "\n\n".join(out)
 
 
+def _first_start(timeline: object, label: str) -> float:
+    """Start time [s] of the first ``label`` segment of a ``maneuver_timeline``, NaN if none."""
+    start = 0.0
+    for part in str(timeline or "").split():
+        name, _, seconds = part.partition(":")
+        if name == label:
+            return start
+        try:
+            start += float(seconds)
+        except ValueError:
+            return math.nan
+    return math.nan
+
+
+#: R5 rule per demo: (what is checked, check on one episode row).
+DEMO_RULES: dict[str, tuple[str, Callable[[Row], bool]]] = {
+    "demo-follow": (
+        "reaches the goal with no human collision and no personal-space entry",
+        lambda r: bool(r.get("success")) and not collided(r) and float(r.get("personal_space_violations") or 0) == 0,
+    ),
+    "demo-pass-slowing": (
+        "reaches the goal with no collision and passes (some PASS ticks)",
+        lambda r: bool(r.get("success")) and not collided(r) and float(r.get("time_in_pass_s") or 0) > 0,
+    ),
+    "demo-oncoming": (
+        "peeks first, passes only later, no collision and no personal-space entry, reaches the goal",
+        lambda r: bool(r.get("success")) and not collided(r)
+        and float(r.get("personal_space_violations") or 0) == 0
+        and _first_start(r.get("maneuver_timeline"), "PEEK") < _first_start(r.get("maneuver_timeline"), "PASS"),
+    ),
+}
+
+
 def demos(rows: Sequence[Row]) -> str:
-    """R5: the outcome of each hardware-profile scenario."""
+    """R5: the outcome of each hardware-profile scenario, and whether it shows the paper's behaviour."""
     body = []
+    verdicts = []
     for (scenario,), rs in group(rows, ["scenario"]).items():
         body.append([
             str(scenario),
@@ -171,8 +205,16 @@ def demos(rows: Sequence[Row]) -> str:
             spread(rs, "time_in_pass_s").text(1),
             spread(rs, "time_in_follow_s").text(1),
         ])
-    return _table(["scenario", "success", "human collisions", "min distance [m]", "personal-space entries",
-                   "peeks", "time passing [s]", "time following [s]"], body)
+        if scenario in DEMO_RULES:
+            rule, check = DEMO_RULES[str(scenario)]
+            ok = sum(check(r) for r in rs)
+            word = "agrees" if ok == len(rs) else "disagrees"
+            verdicts.append(f"- {scenario}: {rule}: {ok}/{len(rs)} episodes: **{word}**")
+    table = _table(["scenario", "success", "human collisions", "min distance [m]", "personal-space entries",
+                    "peeks", "time passing [s]", "time following [s]"], body)
+    timelines = "\n".join(f"- {r.get('scenario')} seed {r.get('seed')}: `{r.get('maneuver_timeline', '')}`"
+                          for r in rows)
+    return "\n\n".join([table, "Verdicts:\n" + "\n".join(verdicts), "Maneuver timelines:\n" + timelines])
 
 
 SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos}

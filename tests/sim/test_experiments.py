@@ -154,3 +154,18 @@ def test_collided_episodes_do_not_count_as_speed() -> None:
             row.update(avg_speed=2.5, collisions_human=1)
     text = summary.laned(rows)
     assert "3/3" in text and "**not measured**" in text
+
+
+def test_maneuver_timeline_keeps_time_order() -> None:
+    from sim.experiments.runner import maneuver_timeline
+
+    assert maneuver_timeline(["CRUISE", "CRUISE", "PEEK", "PASS", "PASS", "PASS"], 0.1) == "CRUISE:0.2 PEEK:0.1 PASS:0.3"
+    assert maneuver_timeline([], 0.1) == ""
+
+
+def test_oncoming_demo_rule_needs_a_peek_before_the_pass() -> None:
+    good = {"scenario": "demo-oncoming", "seed": 0, "success": True, "collisions_human": 0,
+            "personal_space_violations": 0, "maneuver_timeline": "CRUISE:2.0 PEEK:3.0 FOLLOW:4.0 PASS:5.0"}
+    blind = {**good, "seed": 1, "maneuver_timeline": "CRUISE:2.0 PASS:5.0 PEEK:1.0"}
+    assert "1/1 episodes: **agrees**" in summary.demos([good])
+    assert "1/2 episodes: **disagrees**" in summary.demos([good, blind])
