@@ -63,55 +63,91 @@ def laned(rows: Sequence[Row]) -> str:
     return "\n\n".join(out)
 
 
-def _paired_times(rows: Sequence[Row], a: str, b: str) -> tuple[float, float, int]:
-    """Mean time to goal of planners a and b over (speed, seed) cells where both succeeded."""
-    cells: dict[tuple[object, object], dict[str, float]] = {}
+#: A gain must be at least this share of the reference value to count (practical significance).
+MIN_RELATIVE_GAIN = 0.05
+
+
+def clear_gain(diffs: Sequence[float], reference: float) -> bool | None:
+    """Whether paired differences show a clear positive gain.
+
+    Clear means: mean difference above ``MIN_RELATIVE_GAIN * |reference|`` and
+    above two standard errors of the paired differences. None when fewer than
+    two pairs exist (no spread to judge by).
+    """
+    d = np.array([x for x in diffs if np.isfinite(x)], dtype=float)
+    if d.size < 2:
+        return None
+    mean = float(d.mean())
+    se = float(d.std(ddof=1)) / math.sqrt(d.size)
+    return mean > MIN_RELATIVE_GAIN * abs(reference) and mean > 2.0 * se
+
+
+def _pairs(rows: Sequence[Row], value: Callable[[Row], float], a: str, b: str) -> list[tuple[float, float]]:
+    """``(a, b)`` values of planners a and b in the same (scenario, speed, seed) cell, both finite."""
+    cells: dict[tuple[object, ...], dict[str, float]] = {}
     for r in rows:
-        t = time_to_goal(r)
-        if np.isfinite(t):
-            cells.setdefault((r.get("human_speed_mps"), r.get("seed")), {})[str(r.get("planner"))] = t
-    both = [c for c in cells.values() if a in c and b in c]
-    if not both:
-        return math.nan, math.nan, 0
-    return float(np.mean([c[a] for c in both])), float(np.mean([c[b] for c in both])), len(both)
+        v = value(r)
+        if np.isfinite(v):
+            key = (r.get("scenario"), r.get("human_speed_mps"), r.get("seed"))
+            cells.setdefault(key, {})[str(r.get("planner"))] = v
+    return [(c[a], c[b]) for c in cells.values() if a in c and b in c]
+
+
+def _word(gain: bool | None) -> str:
+    return "not measured" if gain is None else ("agrees" if gain else "disagrees")
 
 
 def length(rows: Sequence[Row]) -> str:
-    """R2: time to goal per planner and length; peek vs each baseline on paired successful runs."""
+    """R2: time to goal per planner and length; peek vs each baseline on paired successful runs.
+
+    Peek beats a baseline at a length when its success rate is at least the
+    baseline's and, over runs where both succeeded (same speed and seed), it
+    is clearly faster (``clear_gain``).
+    """
     out = []
     body = []
     for (scenario, planner), rs in group(rows, ["scenario", "planner"]).items():
         t = Spread.of(time_to_goal(r) for r in rs)
         body.append([str(scenario), str(planner), t.text(1), f"{fraction(rs, 'success'):.2f}", str(len(rs))])
     out.append(_table(["hallway", "planner", "time to goal [s] (successes)", "success rate", "episodes"], body))
-    verdicts = []
+    lines = []
+    beats: dict[str, dict[str, bool | None]] = {}
     for (scenario,), rs in group(rows, ["scenario"]).items():
-        baselines = sorted({str(r["planner"]) for r in rs} - {"peek"})
-        for base in baselines:
-            tp, tb, n = _paired_times(rs, "peek", base)
-            if n == 0:
-                verdicts.append(f"- {scenario}: peek vs {base}: no run where both succeeded")
-                continue
-            word = "faster" if tp < tb else "not faster"
-            verdicts.append(f"- {scenario}: peek {tp:.1f} s vs {base} {tb:.1f} s over {n} paired runs: {word}")
-    out.append("Paired comparison (same walker speed and seed, both successful):\n" + "\n".join(verdicts))
-    longest = [r for r in rows if r.get("scenario") == "hallway-100"]
-    if not longest:
-        out.append("Verdict: **not measured** at 100 m (no hallway-100 runs in this sweep).")
+        for base in sorted({str(r["planner"]) for r in rs} - {"peek"}):
+            pairs = _pairs(rs, time_to_goal, "peek", base)
+            sp = fraction([r for r in rs if r.get("planner") == "peek"], "success")
+            sb = fraction([r for r in rs if r.get("planner") == base], "success")
+            if not pairs:
+                gain = None
+                lines.append(f"- {scenario}: peek vs {base}: no run where both succeeded "
+                             f"(success {sp:.2f} vs {sb:.2f})")
+            else:
+                tp, tb = float(np.mean([p[0] for p in pairs])), float(np.mean([p[1] for p in pairs]))
+                faster = clear_gain([q - p for p, q in pairs], tb)
+                gain = None if faster is None else bool(faster and sp >= sb)
+                lines.append(f"- {scenario}: peek {tp:.1f} s vs {base} {tb:.1f} s over {len(pairs)} paired runs, "
+                             f"success {sp:.2f} vs {sb:.2f}: {_word(gain)}")
+            beats.setdefault(str(scenario), {})[base] = gain
+    out.append("Paired comparison (same walker speed and seed, both successful):\n" + "\n".join(lines))
+    at_100 = beats.get("hallway-100")
+    if not at_100:
+        out.append("Verdict: **not measured** at 100 m (no hallway-100 runs with a baseline in this sweep).")
     else:
-        others = sorted({str(r["planner"]) for r in longest} - {"peek"})
-        pairs = [_paired_times(longest, "peek", b) for b in others]
-        wins = [p[2] > 0 and p[0] < p[1] for p in pairs]
-        if not others:
-            out.append("Verdict: **not measured** (no baseline ran).")
-        else:
-            out.append(f"Verdict at 100 m: **{'agrees' if all(wins) else 'disagrees'}** "
-                       f"(peek faster than {sum(wins)} of {len(others)} baselines).")
+        wins = sum(1 for g in at_100.values() if g)
+        unknown = sum(1 for g in at_100.values() if g is None)
+        word = "agrees" if wins == len(at_100) else ("not measured" if unknown else "disagrees")
+        out.append(f"Verdict at 100 m: **{word}** (peek clearly faster than {wins} of {len(at_100)} baselines"
+                   + (f", {unknown} without enough paired runs" if unknown else "") + ").")
     return "\n\n".join(out)
 
 
 def social(rows: Sequence[Row]) -> str:
-    """R3: path changes and personal-space entries per planner over all lengths."""
+    """R3: path changes and personal-space entries per planner over all lengths.
+
+    Peek "causes fewer path changes" than a baseline when, paired by
+    (length, speed, seed), the baseline's count minus peek's is clearly
+    positive (``clear_gain``, reference the baseline's mean).
+    """
     body = []
     changes: dict[str, Spread] = {}
     entries: dict[str, Spread] = {}
@@ -123,14 +159,25 @@ def social(rows: Sequence[Row]) -> str:
     if "peek" not in changes or len(changes) < 2:
         out.append("Verdict: **not measured** (needs peek and at least one baseline).")
         return "\n\n".join(out)
-    peek = changes["peek"]
-    fewer = [p for p, s in changes.items() if p != "peek" and peek.mean < s.mean]
-    out.append(f"Peek causes fewer path changes than {len(fewer)} of {len(changes) - 1} other planners "
-               f"({', '.join(fewer) or 'none'}).")
+
+    def count(r: Row) -> float:
+        v = r.get("human_path_changes")
+        return float(v) if v is not None and not isinstance(v, str) else math.nan
+
+    gains = {}
+    for base in sorted(set(changes) - {"peek"}):
+        pairs = _pairs(rows, count, "peek", base)
+        gains[base] = clear_gain([q - p for p, q in pairs], changes[base].mean)
+    fewer = [b for b, g in gains.items() if g]
+    out.append(f"Peek causes clearly fewer path changes than {len(fewer)} of {len(gains)} baselines "
+               f"({', '.join(fewer) or 'none'}); per baseline: "
+               + ", ".join(f"{b} {_word(g)}" for b, g in gains.items()) + ".")
     if "hateb" in entries:
         out.append(f"Personal-space entries: peek {entries['peek'].mean:.2f} vs hateb {entries['hateb'].mean:.2f} "
                    "per episode (paper: peek slightly more).")
-    out.append(f"Verdict (fewest path changes): **{'agrees' if len(fewer) == len(changes) - 1 else 'disagrees'}**.")
+    verdict = "agrees" if len(fewer) == len(gains) else (
+        "not measured" if any(g is None for g in gains.values()) else "disagrees")
+    out.append(f"Verdict (fewest path changes): **{verdict}**.")
     return "\n\n".join(out)
 
 
@@ -146,14 +193,20 @@ def speed(rows: Sequence[Row]) -> str:
     out = [_table(["human speed", "peek avg speed", "peek rear dodges", "nopeek avg speed", "nopeek rear dodges"],
                   body)]
     slow = [r for r in rows if float(r.get("human_speed_mps") or 0.0) < 1.25]
-    on = spread([r for r in slow if r.get("planner") == "peek"], "avg_speed")
-    off = spread([r for r in slow if r.get("planner") == "nopeek"], "avg_speed")
-    if on.n == 0 or off.n == 0:
+
+    def avg(r: Row) -> float:
+        v = r.get("avg_speed")
+        return float(v) if v is not None and not isinstance(v, str) else math.nan
+
+    pairs = _pairs(slow, avg, "peek", "nopeek")
+    if not pairs:
         out.append("Verdict: **not measured** (needs peek and nopeek runs below 1.25 m/s).")
         return "\n\n".join(out)
-    out.append(f"Below 1.25 m/s: peek-on {on.mean:.2f} m/s vs peek-off {off.mean:.2f} m/s average speed.")
-    out.append(f"Verdict (peek-on faster than peek-off among slow walkers): "
-               f"**{'agrees' if on.mean > off.mean else 'disagrees'}**.")
+    on, off = float(np.mean([p[0] for p in pairs])), float(np.mean([p[1] for p in pairs]))
+    gain = clear_gain([p - q for p, q in pairs], off)
+    out.append(f"Below 1.25 m/s, over {len(pairs)} paired runs: peek-on {on:.2f} m/s vs peek-off {off:.2f} m/s "
+               "average speed. Rule: peek-on clearly faster (mean paired gain above 5 % and two standard errors).")
+    out.append(f"Verdict (peek-on faster than peek-off among slow walkers): **{_word(gain)}**.")
     return "\n\n".join(out)
 
 

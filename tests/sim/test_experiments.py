@@ -144,7 +144,14 @@ def test_length_verdict_uses_paired_successful_runs() -> None:
         rows.append({"scenario": "hallway-100", "planner": "hateb", "human_speed_mps": 0.5, "seed": seed,
                      "success": True, "time_to_goal_s": 30.0})
     text = summary.length(rows)
-    assert "**disagrees**" in text and "faster than 1 of 2" in text
+    assert "**disagrees**" in text and "clearly faster than 1 of 2" in text
+
+
+def test_a_tiny_or_noisy_gain_is_not_a_clear_gain() -> None:
+    assert summary.clear_gain([0.5, 0.6, 0.55], reference=1.5) is True
+    assert summary.clear_gain([0.02, 0.01, 0.03], reference=1.3) is False  # below 5 %
+    assert summary.clear_gain([0.9, -0.8, 0.3], reference=1.5) is False  # within the noise
+    assert summary.clear_gain([0.5], reference=1.5) is None
 
 
 def test_collided_episodes_do_not_count_as_speed() -> None:
