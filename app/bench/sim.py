@@ -10,7 +10,11 @@ Three figures, each against its target (issue #2):
 - sensors: one full sensor update (1440 lidar rays, both camera fans, the
   visibility grid) among the same crowd, median and p95 [ms] (target <= 3 ms);
 - episode: ``hallway-100`` with the ``follow`` planner, simulated seconds per
-  wall-clock second (target >= 25x).
+  wall-clock second (target >= 25x), median of three runs.
+
+Wall-clock figures on a shared machine suffer from other processes; medians
+of per-call times (and CPU-time figures) are printed beside the totals, and
+the ``targets_met`` verdicts use the medians.
 """
 
 from __future__ import annotations
@@ -136,16 +140,24 @@ def _sensors(backend: SimBackend, updates: int) -> dict[str, float]:
     }
 
 
-def _episode() -> dict[str, Any]:
-    cpu_start = time.process_time()
-    result = run_episode("hallway-100", "follow", seed=0)
-    cpu = time.process_time() - cpu_start
+def _episode(runs: int) -> dict[str, Any]:
+    rtf, rtf_cpu = [], []
+    result = None
+    for _ in range(runs):
+        cpu_start = time.process_time()
+        result = run_episode("hallway-100", "follow", seed=0)
+        cpu = time.process_time() - cpu_start
+        rtf.append(result.real_time_factor)
+        rtf_cpu.append(float(result.metrics["elapsed_s"]) / cpu)
+    assert result is not None
     return {
-        "real_time_factor_cpu": float(result.metrics["elapsed_s"]) / cpu,
+        "runs": runs,
         "outcome": result.metrics["outcome"],
         "sim_s": float(result.metrics["elapsed_s"]),
         "wall_s": result.wall_time_s,
-        "real_time_factor": result.real_time_factor,
+        "real_time_factor": float(np.median(rtf)),
+        "real_time_factor_min": float(np.min(rtf)),
+        "real_time_factor_cpu": float(np.median(rtf_cpu)),
     }
 
 
@@ -158,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
     crowd_stats, backend = _crowd(humans, steps=2000 * repeats)
     psf_stats = _pysocialforce(backend, steps=100 * repeats)
     sensor_stats = _sensors(backend, updates=500 * repeats)
-    episode_stats = _episode()
+    episode_stats = _episode(runs=3 * repeats)
     ratio = crowd_stats["agent_steps_per_s"] / psf_stats["agent_steps_per_s"] if psf_stats else None
     report: dict[str, Any] = {
         "machine": {"cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]},
@@ -168,7 +180,7 @@ def run(args: argparse.Namespace) -> int:
         "sensors": sensor_stats,
         "episode_hallway100_follow": episode_stats,
         "targets_met": {
-            "crowd_agent_steps": crowd_stats["agent_steps_per_s"] >= CROWD_TARGET_AGENT_STEPS,
+            "crowd_agent_steps": crowd_stats["agent_steps_per_s_at_median_step"] >= CROWD_TARGET_AGENT_STEPS,
             "sensor_update_ms": sensor_stats["update_ms_median"] <= SENSOR_TARGET_MS,
             "episode_real_time": episode_stats["real_time_factor"] >= EPISODE_TARGET_RTF,
         },
@@ -198,8 +210,9 @@ def run(args: argparse.Namespace) -> int:
         f"{s['observe_ms_median']:.3f} ms"
     )
     print(
-        f"hallway-100 + follow: {e['sim_s']:.1f} sim s in {e['wall_s']:.2f} s wall = "
-        f"{e['real_time_factor']:.1f}x real time ({e['real_time_factor_cpu']:.1f}x per CPU-second; "
+        f"hallway-100 + follow ({e['runs']} runs of {e['sim_s']:.1f} sim s): median "
+        f"{e['real_time_factor']:.1f}x real time, worst {e['real_time_factor_min']:.1f}x "
+        f"({e['real_time_factor_cpu']:.1f}x per CPU-second; "
         f"target >= {EPISODE_TARGET_RTF:.0f}x), outcome {e['outcome']}"
     )
     return 0
