@@ -176,3 +176,16 @@ def test_oncoming_demo_rule_needs_a_peek_before_the_pass() -> None:
     blind = {**good, "seed": 1, "maneuver_timeline": "CRUISE:2.0 PASS:5.0 PEEK:1.0"}
     assert "1/1 episodes: **agrees**" in summary.demos([good])
     assert "1/2 episodes: **disagrees**" in summary.demos([good, blind])
+
+
+def test_full_sweep_estimate_extrapolates_measured_cells_and_names_stand_ins() -> None:
+    from sim.experiments.estimate import estimate
+
+    rows = [{"scenario": s, "planner": p, "wall_s": w, "error": ""}
+            for s in ("hallway-25", "hallway-50", "hallway-100")
+            for p, w in (("peek", 4.0), ("psmm", 1.0), ("hateb", 3.0))]
+    cells = estimate(rows)
+    assert sum(c.episodes for c in cells) == 900
+    cadrl = [c for c in cells if c.planner == "cadrl"]
+    assert all(c.stand_in and c.mean_wall_s == 2.0 for c in cadrl)
+    assert sum(c.total_s for c in cells) == pytest.approx(75 * 3 * (4.0 + 1.0 + 3.0 + 2.0))
