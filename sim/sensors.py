@@ -112,9 +112,8 @@ def cast_rays(
         ry = humans_W[None, :, 1] - oy[:, None]
         b = rx * c[:, None] + ry * s[:, None]
         disc = b * b - (rx * rx + ry * ry) + (radii_m * radii_m)[None, :]
-        ok = disc >= 0
-        t = np.where(ok, b - np.sqrt(np.where(ok, disc, 0.0)), np.inf)
-        t = np.where(t >= 0, t, np.where(ok & (b >= 0), 0.0, np.inf))
+        # Entry distance along the ray; 0 when the origin is inside the disc.
+        t = np.where((disc >= 0) & (b >= 0), np.maximum(b - np.sqrt(np.maximum(disc, 0.0)), 0.0), np.inf)
         nearest = np.argmin(t, axis=1)
         t_h = t[np.arange(len(t)), nearest]
         closer = t_h < ranges
@@ -138,6 +137,14 @@ def _ray_boxes(ox: np.ndarray, oy: np.ndarray, c: np.ndarray, s: np.ndarray, box
     t = np.where(hit, np.maximum(t_near, 0.0), np.inf)
     result: np.ndarray = t.min(axis=1)
     return result
+
+
+def _sector_x_extent(facing_rad: float, half_fov_rad: float, range_m: float) -> tuple[float, float]:
+    """x-extent [m], relative to its apex, of a circular sector (a camera fan)."""
+    a0, a1 = facing_rad - half_fov_rad, facing_rad + half_fov_rad
+    angles = [a0, a1] + [k * np.pi for k in range(int(np.ceil(a0 / np.pi)), int(np.floor(a1 / np.pi)) + 1)]
+    xs = [range_m * float(np.cos(a)) for a in angles] + [0.0]
+    return min(xs), max(xs)
 
 
 class _PolarTable:
@@ -234,27 +241,29 @@ class SensorSuite:
         visible = np.zeros((grid.rows, grid.cols), dtype=bool)
         half_cell = np.float32(0.5 * grid.resolution_m)
         k_theta = int(np.rint(theta_rad / self._lidar_step))
-        self._mark(visible, robot, p.lidar_range_m, (r_lidar + half_cell).astype(np.float32), k_theta, None)
+        reach = p.lidar_range_m
+        self._mark(visible, robot, (-reach, reach), (r_lidar + half_cell).astype(np.float32), k_theta, None)
         n = p.camera_rays
         for k, cam in enumerate(cams):
             r_ext = np.append(r_cam[k * n:(k + 1) * n] + half_cell, -np.inf).astype(np.float32)
             facing = k_theta + (p.lidar_rays // 2 if k else 0)
-            self._mark(visible, cam, p.camera_range_m, r_ext, facing, self._cam_lookup)
+            extent = _sector_x_extent(theta_rad + (np.pi if k else 0.0), 0.5 * p.camera_fov_rad, p.camera_range_m)
+            self._mark(visible, cam, extent, r_ext, facing, self._cam_lookup)
         return SensorReading(lidar_ranges_m=ranges, laser_W=laser, seen_humans=seen, visible=visible)
 
     def _mark(
         self,
         visible: np.ndarray,
         origin_W: np.ndarray,
-        reach_m: float,
+        x_extent_m: tuple[float, float],
         ranges_m: np.ndarray,
         facing_bin: int,
         lookup: np.ndarray | None,
     ) -> None:
         """OR into ``visible`` the cells one sensor sees (centre within the range of its ray)."""
         grid = self.hallway.grid
-        c0 = max(int((origin_W[0] - reach_m - grid.origin_x_m) / grid.resolution_m), 0)
-        c1 = min(int((origin_W[0] + reach_m - grid.origin_x_m) / grid.resolution_m) + 2, grid.cols)
+        c0 = max(int(np.floor((origin_W[0] + x_extent_m[0] - grid.origin_x_m) / grid.resolution_m)) - 1, 0)
+        c1 = min(int((origin_W[0] + x_extent_m[1] - grid.origin_x_m) / grid.resolution_m) + 2, grid.cols)
         if c1 <= c0:
             return
         dist, bearing = self._table.window((grid.origin_x_m, grid.origin_y_m), origin_W, grid.rows, c0, c1)
