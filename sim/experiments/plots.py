@@ -32,6 +32,16 @@ COLOURS = {
 }
 
 
+PLANNER_ORDER = ("peek", "nopeek", "cadrl", "psmm", "hateb", "follow")
+
+
+def _by_planner(rows: Sequence[Row]) -> list[tuple[str, list[Row]]]:
+    """Rows per planner, peek first, then the baselines in the paper's order."""
+    groups = {str(k[0]): rs for k, rs in group(rows, ["planner"]).items()}
+    rank = {name: i for i, name in enumerate(PLANNER_ORDER)}
+    return sorted(groups.items(), key=lambda item: (rank.get(item[0], len(rank)), item[0]))
+
+
 def exploration_ratio(row: Row) -> float:
     """The row's 1/(c1 c3) (NaN when the weights are not in the config)."""
     try:
@@ -87,7 +97,7 @@ def plot_length(rows: Sequence[Row], path: Path) -> None:
         top = fig.add_subplot(2, len(scenarios), i + 1)
         bottom = fig.add_subplot(2, len(scenarios), len(scenarios) + i + 1)
         mine = [r for r in rows if r.get("scenario") == scenario]
-        for (planner,), prow in group(mine, ["planner"]).items():
+        for planner, prow in _by_planner(mine):
             by_speed = group(prow, ["human_speed_mps"])
             xs = [k[0] for k in by_speed]
             _line_with_band(top, xs, [[time_to_goal(r) for r in rs] for rs in by_speed.values()], planner)
@@ -108,7 +118,7 @@ def plot_social(rows: Sequence[Row], path: Path) -> None:
     """R3: mean human path changes and personal-space violations per planner and length."""
     fig = Figure(figsize=(10, 4))
     scenarios = [k[0] for k in group(rows, ["scenario"])]
-    planners = [k[0] for k in group(rows, ["planner"])]
+    planners = [name for name, _ in _by_planner(rows)]
     width = 0.8 / max(1, len(planners))
     for j, (metric, label) in enumerate(
         (("human_path_changes", "human path changes / episode"),
@@ -138,7 +148,7 @@ def plot_speed(rows: Sequence[Row], path: Path) -> None:
     )
     for j, (label, value) in enumerate(panels):
         ax = fig.add_subplot(1, 3, j + 1)
-        for (planner,), prow in group(rows, ["planner"]).items():
+        for planner, prow in _by_planner(rows):
             by_speed = group(prow, ["human_speed_mps"])
             _line_with_band(ax, [k[0] for k in by_speed], [[value(r) for r in rs] for rs in by_speed.values()],
                             planner)
