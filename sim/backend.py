@@ -228,12 +228,12 @@ class SimBackend(RobotBackend):
         crowd = self.crowd
         k = np.arange(int(round(HISTORY_S / HISTORY_DT_S)), -1, -1)
         query = self.time_s - k * HISTORY_DT_S
-        order = np.argsort(self._hist_t)
+        # Ring buffer oldest first; unfilled entries (time -inf) come first and are dropped.
+        order = np.roll(np.arange(len(self._hist_t)), -self._hist_head)
+        order = order[np.isfinite(self._hist_t[order])]
         t = self._hist_t[order]
-        valid = np.isfinite(t)
-        t = t[valid]
-        xy = self._hist_xy[order][valid][:, slots]
-        ids = self._hist_ids[order][valid][:, slots]
+        xy = self._hist_xy[order[:, None], slots[None, :]]
+        ids = self._hist_ids[order[:, None], slots[None, :]]
         # Interpolate the ring buffer at the query times, for all tracked humans at once.
         hi = np.clip(np.searchsorted(t, query), 1, len(t) - 1) if len(t) > 1 else np.zeros(len(query), dtype=np.int64)
         lo = np.maximum(hi - 1, 0)
