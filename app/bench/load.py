@@ -1,0 +1,360 @@
+"""``peekpass bench load``: the whole server under sustained client load, loopback only.
+
+The peek-and-pass planner of Sharma & How ("Look Before You Leap: Socially
+Acceptable High-Speed Ground Robot Navigation in Crowded Hallways") must keep
+its control rate while people watch and operate it. This benchmark starts
+``peekpass serve`` itself in a child process on a free 127.0.0.1 port (the
+simulator, the demo mission, a throw-away data directory, no viser), measures
+the loop with no clients, then runs for ``--duration`` seconds (default 60):
+
+- ``STREAM_CLIENTS`` (20) WebSocket clients reading ``/ws/stream``;
+- ``REST_RPS`` (50) REST requests per second on an open-loop schedule (each
+  request leaves on time whether or not earlier ones have answered, so a slow
+  server cannot hide its latency): mostly ``GET /api/state``, plus params,
+  health, missions, run history and a small ``PATCH /api/params``.
+
+It reports the loop rate against its nominal rate (target >= 95 %), REST
+latency (target p99 <= 50 ms), per-client frame rate and latency, and the
+server's resident memory growth between the end of warm-up and the end of the
+run (bound: ``MEMORY_BOUND_MIB``). The child process is stopped at the end in
+every case; nothing listens beyond loopback and nothing runs past the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import websockets
+
+from app.cli import UsageError
+
+HOST = "127.0.0.1"
+STREAM_CLIENTS = 20
+REST_RPS = 50.0
+DEFAULT_DURATION_S = 60.0
+WARMUP_S = 5.0
+LOOP_RATE_TARGET = 0.95
+REST_P99_TARGET_MS = 50.0
+MEMORY_BOUND_MIB = 32.0
+"""Allowed resident-memory growth of the server over the loaded run [MiB]."""
+
+#: (weight, method, path, json body) of the REST mix
+REST_MIX: tuple[tuple[float, str, str, Any], ...] = (
+    (0.60, "GET", "/api/state", None),
+    (0.10, "GET", "/api/params", None),
+    (0.10, "GET", "/api/health", None),
+    (0.08, "GET", "/api/missions", None),
+    (0.07, "GET", "/api/runs?limit=20", None),
+    (0.05, "PATCH", "/api/params", "alpha_peek"),
+)
+
+
+def free_port() -> int:
+    """A port that was free on 127.0.0.1 a moment ago."""
+    with socket.socket() as sock:
+        sock.bind((HOST, 0))
+        return int(sock.getsockname()[1])
+
+
+def rss_mib(pid: int) -> float:
+    """Resident memory of a process [MiB] (Linux ``/proc``; NaN elsewhere)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
+@dataclass
+class StreamStats:
+    """What one stream client saw."""
+
+    frames: int = 0
+    grids: int = 0
+    bytes: int = 0
+    latencies_ms: list[float] = field(default_factory=list)
+    first_s: float = 0.0
+    last_s: float = 0.0
+    error: str = ""
+
+    @property
+    def rate_hz(self) -> float:
+        span = self.last_s - self.first_s
+        return (self.frames - 1) / span if self.frames > 1 and span > 0 else 0.0
+
+
+@dataclass
+class LoadReport:
+    """Figures of one run; ``passed`` holds each target's verdict."""
+
+    duration_s: float
+    stream_clients: int
+    rest_rps_target: float
+    nominal_hz: float
+    idle_loop_hz: float
+    loaded_loop_hz: float
+    loop_ratio: float
+    rest_sent: int
+    rest_failed: int
+    rest_p50_ms: float
+    rest_p95_ms: float
+    rest_p99_ms: float
+    rest_max_ms: float
+    stream_min_hz: float
+    stream_median_hz: float
+    stream_latency_p95_ms: float
+    stream_errors: int
+    mean_message_bytes: float
+    rss_start_mib: float
+    rss_end_mib: float
+    rss_growth_mib: float
+    memory_bound_mib: float
+    passed: dict[str, bool] = field(default_factory=dict)
+
+
+def _pct(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else float("nan")
+
+
+async def _stream_client(url: str, stats: StreamStats, until: float) -> None:
+    try:
+        async with websockets.connect(url, max_size=None, open_timeout=10.0) as ws:
+            while (left := until - time.monotonic()) > 0:
+                try:
+                    text = await asyncio.wait_for(ws.recv(), timeout=left)
+                except TimeoutError:
+                    break
+                now = time.time()
+                stats.bytes += len(text)
+                message = json.loads(text)
+                if message.get("type") != "frame":
+                    stats.grids += 1
+                    continue
+                if stats.frames == 0:
+                    stats.first_s = now
+                stats.last_s = now
+                stats.frames += 1
+                stats.latencies_ms.append((now - float(message["wall"])) * 1e3)
+    except Exception as exc:  # noqa: BLE001 - counted and reported, the run goes on
+        stats.error = f"{type(exc).__name__}: {exc}"
+
+
+async def _rest_load(base: str, rps: float, until: float, latencies: list[float],
+                     failures: list[str], seqs: list[tuple[float, int]]) -> int:
+    rng = random.Random(0)
+    weights = [w for w, *_ in REST_MIX]
+    limits = httpx.Limits(max_connections=64, max_keepalive_connections=32)
+    sent = 0
+    async with httpx.AsyncClient(base_url=base, timeout=5.0, limits=limits) as client:
+        pending: set[asyncio.Task[None]] = set()
+
+        async def one(method: str, path: str, body: Any) -> None:
+            t0 = time.perf_counter()
+            try:
+                if body == "alpha_peek":
+                    response = await client.request(method, path, json={"alpha_peek": rng.choice((0.2, 0.3))})
+                else:
+                    response = await client.request(method, path)
+                latencies.append((time.perf_counter() - t0) * 1e3)
+                if response.status_code >= 400:
+                    failures.append(f"{method} {path}: {response.status_code}")
+                elif path == "/api/state":
+                    seqs.append((time.monotonic(), int(response.json()["seq"])))
+            except Exception as exc:  # noqa: BLE001 - a failed request is a counted result
+                failures.append(f"{method} {path}: {type(exc).__name__}")
+
+        next_at = time.monotonic()
+        while next_at < until:
+            _, method, path, body = rng.choices(REST_MIX, weights)[0]
+            task = asyncio.create_task(one(method, path, body))
+            pending.add(task)
+            task.add_done_callback(pending.discard)
+            sent += 1
+            next_at += 1.0 / rps
+            await asyncio.sleep(max(0.0, next_at - time.monotonic()))
+        if pending:
+            await asyncio.wait(pending, timeout=10.0)
+    return sent
+
+
+def _loop_hz(seqs: list[tuple[float, int]]) -> float:
+    if len(seqs) < 2:
+        return float("nan")
+    seqs = sorted(seqs)
+    (t0, s0), (t1, s1) = seqs[0], seqs[-1]
+    return (s1 - s0) / (t1 - t0) if t1 > t0 else float("nan")
+
+
+async def _idle_rate(base: str, seconds: float) -> float:
+    async with httpx.AsyncClient(base_url=base, timeout=5.0) as client:
+        first = (time.monotonic(), int((await client.get("/api/state")).json()["seq"]))
+        await asyncio.sleep(seconds)
+        last = (time.monotonic(), int((await client.get("/api/state")).json()["seq"]))
+    return _loop_hz([first, last])
+
+
+async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: float,
+                  nominal_hz: float, server_pid: int | None, idle_s: float = 3.0) -> LoadReport:
+    """Measure a running server: idle loop rate, then ``clients`` streams plus ``rps`` REST."""
+    idle_hz = await _idle_rate(base, idle_s)
+    rss0 = rss_mib(server_pid) if server_pid else float("nan")
+    until = time.monotonic() + duration_s
+    streams = [StreamStats() for _ in range(clients)]
+    latencies: list[float] = []
+    failures: list[str] = []
+    seqs: list[tuple[float, int]] = []
+    rest = asyncio.create_task(_rest_load(base, rps, until, latencies, failures, seqs))
+    await asyncio.gather(*(_stream_client(ws_url, s, until) for s in streams))
+    sent = await rest
+    rss1 = rss_mib(server_pid) if server_pid else float("nan")
+    loaded_hz = _loop_hz(seqs)
+    rates = [s.rate_hz for s in streams]
+    frames = sum(s.frames + s.grids for s in streams)
+    report = LoadReport(
+        duration_s=duration_s, stream_clients=clients, rest_rps_target=rps,
+        nominal_hz=nominal_hz, idle_loop_hz=idle_hz, loaded_loop_hz=loaded_hz,
+        loop_ratio=loaded_hz / nominal_hz, rest_sent=sent, rest_failed=len(failures),
+        rest_p50_ms=_pct(latencies, 50), rest_p95_ms=_pct(latencies, 95),
+        rest_p99_ms=_pct(latencies, 99), rest_max_ms=max(latencies, default=float("nan")),
+        stream_min_hz=min(rates, default=0.0), stream_median_hz=float(np.median(rates)) if rates else 0.0,
+        stream_latency_p95_ms=_pct([x for s in streams for x in s.latencies_ms], 95),
+        stream_errors=sum(bool(s.error) for s in streams),
+        mean_message_bytes=sum(s.bytes for s in streams) / frames if frames else 0.0,
+        rss_start_mib=rss0, rss_end_mib=rss1, rss_growth_mib=rss1 - rss0,
+        memory_bound_mib=MEMORY_BOUND_MIB,
+    )
+    report.passed = {
+        "loop_rate": report.loop_ratio >= LOOP_RATE_TARGET,
+        "rest_p99": report.rest_p99_ms <= REST_P99_TARGET_MS,
+        "memory": not report.rss_growth_mib > MEMORY_BOUND_MIB,
+        "no_failures": report.rest_failed == 0 and report.stream_errors == 0,
+    }
+    return report
+
+
+@contextlib.contextmanager
+def serve_child(port: int, data_dir: Path, extra_env: dict[str, str] | None = None,
+                start_timeout_s: float = 60.0) -> Iterator[subprocess.Popen[bytes]]:
+    """``peekpass serve`` on 127.0.0.1:``port`` in a child process, stopped on exit."""
+    env = {**os.environ, "PEEKPASS_VISER": "false", "PEEKPASS_DATA_DIR": str(data_dir),
+           "PEEKPASS_HOST": HOST, **(extra_env or {})}
+    env.pop("PEEKPASS_TOKEN", None)
+    cmd = [sys.executable, "-m", "app.cli", "serve", "--host", HOST, "--port", str(port)]
+    child = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + start_timeout_s
+        while True:
+            if child.poll() is not None:
+                err = child.stderr.read().decode(errors="replace") if child.stderr else ""
+                raise RuntimeError(f"server exited with {child.returncode}: {err[-2000:]}")
+            with contextlib.suppress(httpx.HTTPError):
+                if httpx.get(f"http://{HOST}:{port}/api/health", timeout=1.0).status_code == 200:
+                    break
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"server did not answer within {start_timeout_s:g} s")
+            time.sleep(0.2)
+        yield child
+    finally:
+        if child.poll() is None:
+            child.send_signal(signal.SIGINT)
+            try:
+                child.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+
+
+class ThreadedServer:
+    """The app served by uvicorn in a thread on 127.0.0.1 (tests); a context manager.
+
+    Args:
+        app: the ASGI app.
+        port: port to bind (0: a free one, see ``port`` after start).
+    """
+
+    def __init__(self, app: Any, port: int = 0) -> None:
+        import uvicorn
+
+        self.port = port or free_port()
+        config = uvicorn.Config(app, host=HOST, port=self.port, log_level="warning",
+                                ws_max_size=1 << 20)
+        self.server = uvicorn.Server(config)
+        self._thread = threading.Thread(target=self.server.run, name="uvicorn", daemon=True)
+
+    @property
+    def base_url(self) -> str:
+        return f"http://{HOST}:{self.port}"
+
+    @property
+    def ws_url(self) -> str:
+        return f"ws://{HOST}:{self.port}/ws/stream"
+
+    def __enter__(self) -> ThreadedServer:
+        self._thread.start()
+        deadline = time.monotonic() + 20.0
+        while not self.server.started:
+            if time.monotonic() > deadline or not self._thread.is_alive():
+                raise RuntimeError("test server did not start")
+            time.sleep(0.02)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.should_exit = True
+        self._thread.join(timeout=10.0)
+
+
+def _print(report: LoadReport) -> None:
+    ok = {True: "ok", False: "MISSED"}
+    p = report.passed
+    print(f"load: {report.stream_clients} stream clients + {report.rest_rps_target:g} REST req/s "
+          f"for {report.duration_s:g} s against 127.0.0.1")
+    print(f"  loop rate      {report.loaded_loop_hz:6.2f} Hz loaded, {report.idle_loop_hz:6.2f} Hz idle, "
+          f"nominal {report.nominal_hz:g} Hz: {100 * report.loop_ratio:5.1f} % "
+          f"(target >= {100 * LOOP_RATE_TARGET:g} %) {ok[p['loop_rate']]}")
+    print(f"  REST           {report.rest_sent} sent, {report.rest_failed} failed; p50 "
+          f"{report.rest_p50_ms:.1f} ms, p95 {report.rest_p95_ms:.1f} ms, p99 {report.rest_p99_ms:.1f} ms "
+          f"(target <= {REST_P99_TARGET_MS:g}), max {report.rest_max_ms:.1f} ms {ok[p['rest_p99']]}")
+    print(f"  stream         min {report.stream_min_hz:.1f} Hz, median {report.stream_median_hz:.1f} Hz "
+          f"per client, latency p95 {report.stream_latency_p95_ms:.1f} ms, "
+          f"{report.mean_message_bytes / 1024:.1f} KiB/message, {report.stream_errors} client errors")
+    print(f"  server memory  {report.rss_start_mib:.1f} -> {report.rss_end_mib:.1f} MiB "
+          f"(growth {report.rss_growth_mib:+.1f}, bound {MEMORY_BOUND_MIB:g}) {ok[p['memory']]}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``peekpass bench load``; exit code 1 when a target is missed."""
+    duration = DEFAULT_DURATION_S if args.duration is None else float(args.duration)
+    if not 1.0 <= duration <= 600.0:
+        raise UsageError("--duration must be between 1 and 600 seconds")
+    nominal_hz = float(os.environ.get("PEEKPASS_TICK_HZ", "10.0"))
+    port = free_port()
+    with tempfile.TemporaryDirectory(prefix="peekpass-load-") as tmp, \
+            serve_child(port, Path(tmp)) as child:
+        time.sleep(WARMUP_S)
+        report = asyncio.run(measure(f"http://{HOST}:{port}", f"ws://{HOST}:{port}/ws/stream",
+                                     duration, STREAM_CLIENTS, REST_RPS, nominal_hz, child.pid))
+    if args.json:
+        print(json.dumps(asdict(report), allow_nan=True))
+    else:
+        _print(report)
+    return 0 if all(report.passed.values()) else 1
