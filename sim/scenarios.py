@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from sim.robot import PROFILES
 from sim.world import Box
 
@@ -33,6 +35,8 @@ SCENARIOS: tuple[str, ...] = (
 
 #: Highest trial-wide human speed accepted [m/s] (the paper sweeps 0 to 3.5).
 MAX_HUMAN_SPEED_MPS = 3.5
+#: Widest hallway accepted [m].
+MAX_WIDTH_M = 20.0
 #: Default human body radius [m].
 HUMAN_RADIUS_M = 0.25
 #: Robot start x [m] and its goal's distance from the far end [m].
@@ -163,7 +167,7 @@ def make_scenario(
         name: one of ``SCENARIOS``.
         seed: seed of the random crowd.
         human_speed: trial-wide human speed [m/s] in [0, 3.5] (None: the scenario's default).
-        width_m: hallway width [m]; must fit the robot with a margin (None: 3.0).
+        width_m: hallway width [m]; must fit the robot with a margin, at most 20 (None: 3.0).
         density: random crowd humans per 10 m (None: the scenario's default).
         humans: exact number of random crowd humans (overrides ``density``).
 
@@ -174,6 +178,9 @@ def make_scenario(
     if name not in _TEMPLATES:
         raise ScenarioError(f"unknown scenario {name!r}; valid scenarios: {', '.join(SCENARIOS)}")
     t = _TEMPLATES[name]
+    if not (isinstance(seed, int | np.integer) and seed >= 0):
+        raise ScenarioError(f"seed must be an integer >= 0, got {seed!r}")
+    _check("width_m", width_m, minimum=0.0, maximum=MAX_WIDTH_M)
     _check("human_speed", human_speed, minimum=0.0, maximum=MAX_HUMAN_SPEED_MPS)
     _check("density", density, minimum=0.0, maximum=20.0)
     if humans is not None and humans < 0:

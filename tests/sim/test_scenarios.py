@@ -39,6 +39,9 @@ def test_unknown_names_list_the_valid_ones() -> None:
         ({"human_speed": 9.0}, "human_speed"),
         ({"width_m": 0.5}, "width_m"),
         ({"density": -1.0}, "density"),
+        ({"width_m": 500.0}, "width_m"),
+        ({"human_speed": float("nan")}, "human_speed"),
+        ({"seed": -3}, "seed"),
     ],
 )
 def test_bad_parameters_are_named(kwargs: dict[str, float], word: str) -> None:
