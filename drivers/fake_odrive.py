@@ -31,6 +31,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, replace
 from types import TracebackType
+from typing import Any
 
 import can
 
@@ -131,9 +132,11 @@ class FakeOdrive:
         config: FakeOdriveConfig | None = None,
         interface: str = "virtual",
         seed: int = 0,
+        **bus_kwargs: Any,
     ) -> None:
         self.channel = channel
         self.interface = interface
+        self._bus_kwargs = bus_kwargs
         self.config = config or FakeOdriveConfig()
         now = time.monotonic()
         self._axes = {node: _Axis(node, now) for node in node_ids}
@@ -154,7 +157,10 @@ class FakeOdrive:
         if self._thread is not None:
             return
         self._bus = can.Bus(
-            interface=self.interface, channel=self.channel, receive_own_messages=False
+            interface=self.interface,
+            channel=self.channel,
+            receive_own_messages=False,
+            **self._bus_kwargs,
         )
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="fake-odrive", daemon=True)

@@ -133,13 +133,20 @@ class OdriveBackend(WorldView, RobotBackend):
     Args:
         config: bus, nodes, geometry and safety timing.
         world: the simulated surroundings; an empty open floor when None.
+        bus_kwargs: extra interface-specific ``can.Bus`` arguments (e.g. ``port``).
     """
 
     name = "can"
 
-    def __init__(self, config: OdriveConfig | None = None, world: World | None = None) -> None:
+    def __init__(
+        self,
+        config: OdriveConfig | None = None,
+        world: World | None = None,
+        bus_kwargs: dict[str, Any] | None = None,
+    ) -> None:
         super().__init__()
         self.config = config or OdriveConfig()
+        self._bus_kwargs = dict(bus_kwargs or {})
         self._world: World = world if world is not None else OpenFloorWorld()
         self._wake = threading.Event()
         self._halt = threading.Event()
@@ -223,6 +230,7 @@ class OdriveBackend(WorldView, RobotBackend):
                 bitrate=cfg.bitrate,
                 receive_own_messages=False,
                 can_filters=self._link.filters(),
+                **self._bus_kwargs,
             )
             self._notifier = can.Notifier(self._bus, [self._link], timeout=0.05)
             if not self._wait_for(lambda: all(r.heartbeats for r in self._reports())):
