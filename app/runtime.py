@@ -26,6 +26,7 @@ import numpy as np
 
 from app.frames import FrameEncoder
 from app.missions import Mission, MissionQueue, MissionStatus
+from app.planner_process import ProcessPlanner
 from app.safety import Decision, Mode, SafetyGovernor, SafetyLimits, Source
 from app.settings import Settings
 from drivers.base import BackendError, DriveStatus, RobotBackend, backend_class
@@ -144,6 +145,15 @@ def _predictor_name(planner: Planner, plan: PlanResult) -> str:
     return ""
 
 
+def _close_planner(planner: Planner) -> None:
+    close = getattr(planner, "close", None)
+    if callable(close):
+        try:
+            close()
+        except Exception:  # noqa: BLE001 - shutting down
+            log.exception("closing planner failed")
+
+
 def build_backend(settings: Settings) -> RobotBackend:
     """Build the backend named in the settings (``from_settings`` when the class has it)."""
     cls = backend_class(settings.backend)
@@ -216,6 +226,12 @@ class Runtime:
         name = self.settings.planner if self.settings.planner in names else names[0]
         if name != self.settings.planner:
             log.warning("planner %r not available, using %r", self.settings.planner, name)
+        return self._build_planner(name)
+
+    def _build_planner(self, name: str) -> Planner:
+        """A registered planner, in its own process when ``settings.planner_process``."""
+        if self.settings.planner_process:
+            return ProcessPlanner(name, timeout_s=self.settings.planner_timeout_s)
         return make_planner(name)
 
     @property
@@ -223,7 +239,11 @@ class Runtime:
         return str(getattr(self.planner, "name", type(self.planner).__name__))
 
     def start(self) -> None:
-        """Open the backend, queue the demo mission and start the loop thread."""
+        """Start the planner process (if any), open the backend, queue the demo mission
+        and start the loop thread."""
+        start = getattr(self.planner, "start", None)
+        if callable(start):
+            start()
         with self.lock:
             self.backend.start()
             if self.demo and not self.missions.pending():
@@ -243,6 +263,7 @@ class Runtime:
             except Exception:  # noqa: BLE001 - best effort on shutdown
                 pass
             self.backend.close()
+        _close_planner(self.planner)
 
     @property
     def running(self) -> bool:
@@ -300,10 +321,14 @@ class Runtime:
 
         Raises: planner.registry.UnknownPlannerError.
         """
-        new = make_planner(name)
+        new = self._build_planner(name)
+        start = getattr(new, "start", None)
+        if callable(start):
+            start()
         with self.lock:
-            self.planner = new
+            old, self.planner = self.planner, new
             self.params_version += 1
+        _close_planner(old)
         return self.planner_name
 
     def set_mode(self, mode: Mode) -> None:

@@ -66,6 +66,10 @@ class Settings(BaseSettings):
     """Control-loop rate [Hz]; the simulator advances in real time."""
     realtime: bool = True
     """Sleep to hold the tick rate (False: run ticks back to back, for tests)."""
+    planner_process: bool = True
+    """Run the planner in its own process so planning never holds the web server's GIL."""
+    planner_timeout_s: float = Field(default=2.0, gt=0.0, le=30.0)
+    """A planner process that does not answer a tick within this is restarted [s]."""
     stream_candidates: int = Field(default=12, ge=0, le=200)
     """Top-N candidate trajectories sent per stream frame."""
     stream_samples: int = Field(default=6, ge=0, le=100)

@@ -56,7 +56,7 @@ def test_scene_thread_follows_the_loop(viz: VizScene, runtime: Runtime) -> None:
     runtime.start()
     try:
         x0 = runtime.snapshot.obs.robot.x_m  # type: ignore[union-attr]
-        wait_for(lambda: viz._handles["robot"].position[0] > x0 + 0.05)
+        wait_for(lambda: "robot" in viz._handles and viz._handles["robot"].position[0] > x0 + 0.05)
     finally:
         runtime._stop.set()
         if runtime._thread is not None:

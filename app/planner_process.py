@@ -1,0 +1,159 @@
+"""Run a registered planner in a child process, behind the same ``Planner`` interface.
+
+The risk-aware peek-and-pass planner of Sharma & How ("Look Before You Leap:
+Socially Acceptable High-Speed Ground Robot Navigation in Crowded Hallways")
+spends tens of milliseconds of Python per tick. In the server's process that
+time holds the GIL the web server needs, so REST answers and stream frames
+wait behind it. ``ProcessPlanner`` moves ``plan()`` into a child process: the
+control loop sends the observation over a pipe and blocks on the answer
+without holding the GIL.
+
+Parameters stay validated in the parent: a local instance of the same planner
+checks every change (so a bad value is refused at once, naming the field) and
+is what ``params`` shows; accepted changes and resets travel with the next
+observation. If the child dies or does not answer within ``timeout_s``, the
+tick returns a stop with the reason and the child is restarted.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import multiprocessing.connection
+import threading
+from typing import Any
+
+from planner.registry import make_planner
+from planner.state import Observation, PlanResult
+
+log = logging.getLogger(__name__)
+
+#: how long the child may take to import and build its planner [s]
+START_TIMEOUT_S = 60.0
+
+
+def _serve(conn: multiprocessing.connection.Connection, name: str) -> None:
+    """Child process: build the planner, then answer one observation at a time."""
+    planner = make_planner(name)
+    conn.send("ready")
+    while True:
+        try:
+            message = conn.recv()
+        except EOFError:
+            return
+        if message is None:
+            return
+        changes, reset, obs = message
+        if changes:
+            planner.update_params(changes)  # type: ignore[attr-defined]
+        if reset:
+            planner.reset()
+        plan = planner.plan(obs)
+        conn.send((plan, str(getattr(planner, "predictor_name", ""))))
+
+
+class ProcessPlanner:
+    """A registered planner running in its own process.
+
+    Args:
+        name: registered planner name (``planner.registry``).
+        timeout_s: longest a tick may wait for a plan before it is a fault [s].
+
+    Raises:
+        planner.registry.UnknownPlannerError: unknown name (raised at once, in the parent).
+    """
+
+    def __init__(self, name: str, timeout_s: float = 2.0) -> None:
+        self._local = make_planner(name)
+        self.name = str(getattr(self._local, "name", name))
+        self._registered = name
+        self.timeout_s = timeout_s
+        self.predictor_name = ""
+        self._lock = threading.Lock()
+        self._changes: dict[str, Any] = {}
+        self._reset = False
+        self._ctx = multiprocessing.get_context("spawn")
+        self._proc: Any = None
+        self._conn: multiprocessing.connection.Connection | None = None
+        if hasattr(self._local, "update_params"):
+            self.update_params = self._update_params
+
+    # -- the Planner interface -------------------------------------------------
+    @property
+    def params(self) -> Any:
+        return getattr(self._local, "params", None)
+
+    def _update_params(self, changes: dict[str, Any]) -> Any:
+        """Validate in the parent (raises pydantic.ValidationError), apply in the child next tick."""
+        new = self._local.update_params(changes)  # type: ignore[attr-defined]
+        with self._lock:
+            self._changes.update(changes)
+        return new
+
+    def reset(self) -> None:
+        self._local.reset()
+        with self._lock:
+            self._reset = True
+
+    def plan(self, obs: Observation) -> PlanResult:
+        """One tick in the child; never raises."""
+        try:
+            conn = self._ensure_started()
+            with self._lock:
+                changes, reset = self._changes, self._reset
+                self._changes, self._reset = {}, False
+            conn.send((changes, reset, obs))
+            if not conn.poll(self.timeout_s):
+                self._restart(f"no plan within {self.timeout_s:g} s")
+                return PlanResult.stopped(f"planner process timed out ({self.timeout_s:g} s)")
+            plan, predictor = conn.recv()
+        except (EOFError, OSError, BrokenPipeError) as exc:
+            self._restart(f"{type(exc).__name__}: {exc}")
+            return PlanResult.stopped("planner process died; restarting it")
+        self.predictor_name = predictor
+        result: PlanResult = plan
+        return result
+
+    # -- process lifecycle -------------------------------------------------------
+    def start(self) -> None:
+        """Start the child and wait until its planner is built."""
+        self._ensure_started()
+
+    def _ensure_started(self) -> multiprocessing.connection.Connection:
+        if self._conn is not None and self._proc is not None and self._proc.is_alive():
+            return self._conn
+        parent, child = self._ctx.Pipe()
+        proc = self._ctx.Process(target=_serve, args=(child, self._registered),
+                                 name=f"peekpass-planner-{self._registered}", daemon=True)
+        proc.start()
+        child.close()
+        if not parent.poll(START_TIMEOUT_S) or parent.recv() != "ready":
+            proc.kill()
+            raise OSError(f"planner process {self._registered!r} did not start")
+        self._proc, self._conn = proc, parent
+        # the fresh child starts from defaults: replay the parameters in effect
+        params = self.params
+        with self._lock:
+            if params is not None and hasattr(params, "model_dump"):
+                self._changes = {**params.model_dump(), **self._changes}
+        return parent
+
+    def _restart(self, why: str) -> None:
+        log.warning("planner process %s restarting: %s", self._registered, why)
+        self.close()
+
+    def close(self) -> None:
+        """Stop the child (the next ``plan`` starts a new one)."""
+        conn, proc = self._conn, self._proc
+        self._conn, self._proc = None, None
+        if conn is not None:
+            try:
+                conn.send(None)
+            except (OSError, BrokenPipeError):
+                pass
+            conn.close()
+        if proc is not None:
+            proc.join(timeout=1.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=1.0)
