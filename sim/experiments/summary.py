@@ -45,8 +45,13 @@ def laned(rows: Sequence[Row]) -> str:
         for (ratio, s), c, rs in zip(stats, crashes, by_ratio.values(), strict=True)
     ]
     out = [_table(["1/(c1 c3)", "avg speed [m/s] (collision-free)", "range", "collisions"], body)]
+    skipped = [ratio for ratio, s in stats if s.n == 0]
+    stats = [(ratio, s) for ratio, s in stats if s.n > 0]
     means = [s.mean for _, s in stats]
-    if len(stats) < 3 or not all(np.isfinite(means)):
+    if skipped:
+        out.append(f"Every episode collided at 1/(c1 c3) = {', '.join(f'{r:.4g}' for r in skipped)}; "
+                   "the curve is judged on the other ratios.")
+    if len(stats) < 3:
         out.append("Verdict: **not measured** (fewer than three ratios with collision-free results).")
         return "\n\n".join(out)
     peak = int(np.nanargmax(means))
@@ -57,7 +62,7 @@ def laned(rows: Sequence[Row]) -> str:
     out.append(
         f"Peak mean {peak_s.mean:.2f} m/s at 1/(c1 c3) = {stats[peak][0]:.4g}; lowest ratio "
         f"{means[0]:.2f} m/s, highest ratio {means[-1]:.2f} m/s. Rule: inverted U when the peak is "
-        "at an interior ratio and both ends lie below it by more than its standard error."
+        "at an interior ratio and both end ratios lie below it by more than its standard error."
     )
     out.append(f"Verdict: **{'agrees' if clear else 'disagrees'}**.")
     return "\n\n".join(out)

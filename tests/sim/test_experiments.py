@@ -160,7 +160,8 @@ def test_collided_episodes_do_not_count_as_speed() -> None:
         if row["param_c3"] == 1.0:  # the lowest ratio: every episode crashed, fast
             row.update(avg_speed=2.5, collisions_human=1)
     text = summary.laned(rows)
-    assert "3/3" in text and "**not measured**" in text
+    assert "3/3" in text and "Every episode collided at 1/(c1 c3) = 1" in text
+    assert "**not measured**" in text  # two collision-free ratios left: too few for a U
 
 
 def test_maneuver_timeline_keeps_time_order() -> None:
