@@ -67,7 +67,7 @@ class BandWeights:
     wall_margin_m: float = 0.15
     safety: float = 20.0
     safety_margin_m: float = 0.5
-    ttc: float = 4.0
+    ttc: float = 12.0
     ttc_threshold_s: float = 2.0
     direction: float = 1.5
     goal: float = 1.5

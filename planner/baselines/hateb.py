@@ -31,9 +31,11 @@ Departures from the paper, and why:
 - Costs are hinge penalties solved by scipy's trust-region least squares
   rather than g2o's Levenberg-Marquardt; the structure of the problem is the
   same.
-- One band is optimised per tick, plus a second band started on the other
-  side of the nearest human in the robot's way when there is one (a
-  two-class version of the distinctive-topology search), keeping the cheaper.
+- One band is optimised per tick, plus, when its human-aware cost is high,
+  a band started on the other side of the nearest human in the robot's way
+  and one that falls in behind the nearest walker going the robot's way (a
+  small version of the distinctive-topology search, and of CoHAN's choice
+  between passing and yielding), keeping the cheapest.
 - The band's end is pulled to a receding local goal on the straight route
   from where the mission started to its goal (``common.RouteLine``) rather
   than fixed to a global plan's via-point; the hallway needs no global
@@ -55,13 +57,14 @@ from planner.baselines.band_terms import BandProblem, BandWeights
 from planner.baselines.common import (
     RouteLine,
     UnicycleLimits,
+    WallField,
     WallFieldCache,
     label_maneuver,
     limit_twist,
     nearest_tracks,
     wrap_angle,
 )
-from planner.state import Observation, PlanResult, ScoredCandidate
+from planner.state import HumanTrack, Observation, PlanResult, ScoredCandidate
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,8 @@ class HatebParams:
         dt_max_s: largest time interval between poses [s].
         max_nfev: budget of residual evaluations per solve.
         alt_band: also optimise a band started on the other side of a blocking human.
+        alt_band_cost: ...when the first band's human-aware cost exceeds this.
+        follow_gap_m: gap between bodies of the candidate band that follows a walker [m].
         weights: weights of the band's terms.
     """
 
@@ -90,8 +95,10 @@ class HatebParams:
     dt_s: float = 0.1
     dt_min_s: float = 0.03
     dt_max_s: float = 1.5
-    max_nfev: int = 12
+    max_nfev: int = 8
     alt_band: bool = True
+    alt_band_cost: float = 0.5
+    follow_gap_m: float = 1.0
     weights: BandWeights = BandWeights()
 
     def __post_init__(self) -> None:
@@ -243,10 +250,57 @@ class HatebPlanner:
                 return np.asarray(sides[i])
         return None
 
+    def _follow_band(self, obs: Observation, goal: np.ndarray, band: _Band) -> _Band | None:
+        """A band that ends a following gap behind the nearest human ahead walking the robot's way."""
+        robot = obs.robot.position_W
+        to_goal = goal - robot
+        dist = float(np.linalg.norm(to_goal))
+        if dist < 1e-6:
+            return None
+        forward = to_goal / dist
+        left = np.array([-forward[1], forward[0]])
+        lead: HumanTrack | None = None
+        for track in obs.tracks:
+            rel = track.position_W - robot
+            along, across = float(rel @ forward), float(rel @ left)
+            same_way = float(track.velocity_W @ forward) > 0.1
+            if same_way and 0.0 < along < dist + 2.0 and abs(across) < 1.2:
+                if lead is None or along < float((lead.position_W - robot) @ forward):
+                    lead = track
+        if lead is None:
+            return None
+        horizon = max(float(np.sum(band.dts)), 1.0)
+        gap = obs.robot_radius_m + lead.radius_m + self.params.follow_gap_m
+        end = lead.position_W + lead.velocity_W * horizon - forward * gap
+        if float((end - robot) @ forward) < 0.2:
+            return None
+        points = robot + np.linspace(0.0, 1.0, self.params.poses + 1)[:, None] * (end - robot)
+        speed = max(float(np.linalg.norm(end - robot)) / horizon, 0.1)
+        return self._band_through(obs, points, speed, goal)
+
     # --- solve ----------------------------------------------------------------------
 
-    def _solve(self, problem: BandProblem, band: _Band) -> tuple[_Band, float]:
+    def _solve(
+        self,
+        obs: Observation,
+        goal: np.ndarray,
+        humans: tuple[HumanTrack, ...],
+        walls: WallField,
+        limits: UnicycleLimits,
+        band: _Band,
+    ) -> tuple[float, _Band, BandProblem]:
+        """Optimise ``band``; returns its cost, the optimised band and its problem."""
         p = self.params
+        problem = BandProblem(
+            robot=obs.robot,
+            goal_W=goal,
+            humans=humans,
+            walls=walls,
+            limits=limits,
+            robot_radius_m=obs.robot_radius_m,
+            pose_times_s=np.concatenate([[0.0], np.cumsum(band.dts)]),
+            weights=p.weights,
+        )
         z0 = problem.pack(band.poses, band.dts)
         lower, upper = problem.bounds(p.dt_min_s, p.dt_max_s)
         z0 = np.clip(z0, lower + 1e-9, upper - 1e-9)
@@ -260,7 +314,13 @@ class HatebPlanner:
             x_scale="jac",
         )
         poses, dts = problem.unpack(sol.x)
-        return _Band(poses, dts, band.time_s, band.goal_W), float(2.0 * sol.cost)
+        return float(2.0 * sol.cost), _Band(poses, dts, band.time_s, band.goal_W), problem
+
+    @staticmethod
+    def _human_cost(problem: BandProblem, band: _Band) -> float:
+        """Cost of the human-aware terms of ``band``."""
+        terms = problem.term_costs(problem.pack(band.poses, band.dts))
+        return terms["safety"] + terms["ttc"] + terms["direction"]
 
     def _plan(self, obs: Observation) -> PlanResult:
         if obs.goal_W is None:
@@ -274,27 +334,16 @@ class HatebPlanner:
         goal = self._route.carrot(obs, p.lookahead_m)
         humans = nearest_tracks(obs, p.max_humans)
         walls = self._walls.get(obs)
-        starts = []
         warm = self._shifted(obs, goal)
-        starts.append(warm if warm is not None else self._straight(obs, goal))
-        if p.alt_band:
-            via = self._alternative_via(obs, goal, starts[0])
+        first = warm if warm is not None else self._straight(obs, goal)
+        solved = [self._solve(obs, goal, humans, walls, limits, first)]
+        if p.alt_band and self._human_cost(solved[0][2], solved[0][1]) > p.alt_band_cost:
+            via = self._alternative_via(obs, goal, solved[0][1])
             if via is not None:
-                starts.append(self._straight(obs, goal, via))
-        solved: list[tuple[float, _Band, BandProblem]] = []
-        for band in starts:
-            problem = BandProblem(
-                robot=obs.robot,
-                goal_W=goal,
-                humans=humans,
-                walls=walls,
-                limits=limits,
-                robot_radius_m=obs.robot_radius_m,
-                pose_times_s=np.concatenate([[0.0], np.cumsum(band.dts)]),
-                weights=p.weights,
-            )
-            new_band, cost = self._solve(problem, band)
-            solved.append((cost, new_band, problem))
+                solved.append(self._solve(obs, goal, humans, walls, limits, self._straight(obs, goal, via)))
+            behind = self._follow_band(obs, goal, solved[0][1])
+            if behind is not None:
+                solved.append(self._solve(obs, goal, humans, walls, limits, behind))
         solved.sort(key=lambda item: item[0])
         cost, best, problem = solved[0]
         self._band = best
