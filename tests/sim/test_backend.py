@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from planner.state import Command, Observation, RobotState
 from sim.backend import HISTORY_DT_S, SimBackend
 from sim.scenarios import HumanSpec
+from sim.sensors import SensorParams
 
 from .scenes import placed_scenario
 
@@ -119,3 +122,17 @@ def test_same_seed_same_world_different_seed_different_world() -> None:
     assert np.array_equal(a.humans_W, b.humans_W)
     assert a.metrics() == b.metrics()
     assert a.humans_W.shape != c.humans_W.shape or not np.allclose(a.humans_W, c.humans_W)
+
+
+def test_track_noise_is_optional_bounded_and_seeded(walker: HumanSpec) -> None:
+    def first_track(seed: int, noise: float) -> np.ndarray:
+        sc = dataclasses.replace(placed_scenario((walker,)), seed=seed)
+        sim = SimBackend(sc, sensor_params=SensorParams(track_noise_std_m=noise))
+        obs = _drive(sim, 1.0)
+        return np.array(obs.tracks[0].history_W)
+
+    clean = first_track(0, 0.0)
+    noisy = first_track(0, 0.05)
+    assert not np.allclose(clean, noisy)
+    assert np.abs(clean - noisy).max() < 0.3
+    assert np.array_equal(noisy, first_track(0, 0.05))
