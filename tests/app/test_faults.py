@@ -1,0 +1,292 @@
+"""Faults survived: each test injects one and checks what the robot and the operators see.
+
+Planner exceptions and NaN output, a failing predictor, stalled and vanishing
+stream clients, a simulator reset under connected clients, and a parameter
+patch that lands in the middle of a tick. CAN faults (heartbeat loss, axis and
+bus errors) are injected by the drive tests in ``tests/drivers``.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+import socket
+import struct
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from websockets.sync.client import connect as ws_connect
+
+from app.bench.load import ThreadedServer
+from app.main import create_app
+from app.runtime import Runtime
+from planner.peek_pass import PeekPassPlanner
+from planner.prediction.base import PredictionRequest
+from planner.state import Command, Observation, PlanResult
+from tests.app.conftest import fast_settings, wait_for
+from tests.app.fakes import GoalPlanner, HallwayBackend
+
+TICK_HZ = 20.0
+
+
+def loop_rate(runtime: Runtime, seconds: float) -> float:
+    seq0, t0 = runtime.snapshot.seq, time.monotonic()
+    time.sleep(seconds)
+    return (runtime.snapshot.seq - seq0) / (time.monotonic() - t0)
+
+
+@pytest.fixture
+def live(tmp_path: Path) -> Iterator[tuple[ThreadedServer, Runtime]]:
+    runtime = Runtime(fast_settings(data_dir=tmp_path, tick_hz=TICK_HZ), backend=HallwayBackend(),
+                      planner=GoalPlanner(speed_mps=0.5))
+    with ThreadedServer(create_app(runtime.settings, runtime=runtime)) as server:
+        wait_for(lambda: runtime.snapshot.seq >= 3, timeout_s=10.0)
+        yield server, runtime
+
+
+# -- planner faults ----------------------------------------------------------------
+
+
+class NaNPlanner(GoalPlanner):
+    """A planner that returns a non-finite command while ``broken`` is set."""
+
+    broken = False
+
+    def plan(self, obs: Observation) -> PlanResult:
+        result = super().plan(obs)
+        if self.broken:
+            return PlanResult(command=Command(math.nan, 0.0), maneuver=result.maneuver,
+                              candidates=result.candidates, chosen=result.chosen)
+        return result
+
+
+@pytest.mark.parametrize("fault", ["exception", "nan"])
+def test_planner_fault_stops_the_robot_shows_the_fault_and_the_loop_goes_on(
+    tmp_path: Path, fault: str
+) -> None:
+    backend, planner = HallwayBackend(), NaNPlanner(speed_mps=1.0)
+    runtime = Runtime(fast_settings(data_dir=tmp_path, tick_hz=TICK_HZ), backend=backend,
+                      planner=planner)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        wait_for(lambda: runtime.snapshot.decision is not None
+                 and runtime.snapshot.decision.command.v_mps > 0.2)
+        if fault == "nan":
+            planner.broken = True
+        else:
+            planner.fail = True
+        wait_for(lambda: bool(client.get("/api/state").json()["faults"]))
+        faults = client.get("/api/state").json()["faults"]
+        assert any("non-finite" in f if fault == "nan" else "planner error" in f for f in faults)
+        seq = runtime.snapshot.seq
+        wait_for(lambda: runtime.snapshot.seq >= seq + 5)  # the loop keeps ticking
+        assert backend.sent[-1].v_mps == 0.0 and backend.sent[-1].omega_radps == 0.0
+        assert all(c.is_finite() for c in backend.sent)
+        frame = json.loads(runtime.snapshot.frame)
+        assert frame["faults"] and frame["command"]["v"] == 0.0
+        planner.broken = planner.fail = False
+        wait_for(lambda: not client.get("/api/state").json()["faults"])
+        wait_for(lambda: backend.sent[-1].v_mps > 0.2)  # and it drives again on its own plan
+
+
+class BrokenPredictor:
+    """A learned predictor that dies at inference (e.g. its accelerator went away)."""
+
+    name = "sgan"
+
+    def predict(self, request: PredictionRequest) -> Any:
+        raise RuntimeError("inference device lost")
+
+
+def test_predictor_failure_falls_back_to_constant_velocity_and_says_so(tmp_path: Path) -> None:
+    backend = HallwayBackend(human_x_m=4.0)
+    planner = PeekPassPlanner()
+    planner._predictor = BrokenPredictor()  # type: ignore[assignment]
+    planner._predictor_key = planner.params.predictor
+    runtime = Runtime(fast_settings(data_dir=tmp_path, realtime=False, demo=True),
+                      backend=backend, planner=planner)
+    runtime.missions.add(15.0, 0.0, 0.5)
+    snaps = [runtime.tick() for _ in range(4)]
+    last = snaps[-1]
+    assert last.obs is not None and last.obs.tracks, "the human must be seen for a prediction"
+    assert last.predictor == "cv"
+    assert "predictor fallback" in last.plan.reason and "inference device lost" in last.plan.reason
+    assert not any("planner" in f for f in last.faults)
+    assert last.plan.command.is_finite()
+    assert last.plan.candidates and last.plan.predicted_W is not None
+    assert np.asarray(last.plan.predicted_W).shape[0] == len(last.obs.tracks)
+    frame = json.loads(last.frame)
+    assert frame["predictor"] == "cv" and "predictor fallback" in frame["reason"]
+
+
+# -- stream clients that misbehave ---------------------------------------------------
+
+
+def raw_ws(port: int, rcvbuf: int | None = None) -> socket.socket:
+    """A WebSocket opened by hand on /ws/stream (handshake only; reading is up to the caller)."""
+    sock = socket.create_connection(("127.0.0.1", port), timeout=5.0)
+    if rcvbuf is not None:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(
+        f"GET /ws/stream HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+        f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+        .encode()
+    )
+    head = b""
+    while b"\r\n\r\n" not in head:
+        chunk = sock.recv(1)
+        if not chunk:
+            raise ConnectionError("handshake refused")
+        head += chunk
+    assert head.startswith(b"HTTP/1.1 101"), head
+    return sock
+
+
+def reset_close(sock: socket.socket) -> None:
+    """Close with a TCP reset, as a client that vanishes does."""
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+    sock.close()
+
+
+def count_frames(url: str, seconds: float) -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = []
+    end = time.monotonic() + seconds
+    with ws_connect(url, open_timeout=5.0, max_size=None) as ws:
+        while (left := end - time.monotonic()) > 0:
+            try:
+                out.append(json.loads(ws.recv(timeout=left)))
+            except TimeoutError:
+                break
+    return out
+
+
+def test_a_stalled_client_slows_neither_the_loop_nor_other_clients(
+    live: tuple[ThreadedServer, Runtime],
+) -> None:
+    server, runtime = live
+    baseline = len(runtime._subscribers)
+    stalled = [raw_ws(server.port, rcvbuf=2048) for _ in range(3)]  # they never read
+    try:
+        result: dict[str, float] = {}
+        reader = threading.Thread(target=lambda: result.update(
+            frames=sum(m["type"] == "frame" for m in count_frames(server.ws_url, 2.5))))
+        reader.start()
+        result["loop_hz"] = loop_rate(runtime, 2.5)
+        reader.join(10.0)
+        assert result["loop_hz"] >= 0.9 * TICK_HZ
+        assert result["frames"] >= 0.8 * TICK_HZ * 2.5
+        assert httpx.get(f"{server.base_url}/api/health", timeout=2.0).status_code == 200
+    finally:
+        for sock in stalled:
+            reset_close(sock)
+    wait_for(lambda: len(runtime._subscribers) == baseline, timeout_s=5.0)
+    assert runtime.running and not runtime.snapshot.faults
+
+
+def test_clients_vanishing_mid_frame_or_mid_handshake_leave_no_trace(
+    live: tuple[ThreadedServer, Runtime],
+) -> None:
+    server, runtime = live
+    baseline = len(runtime._subscribers)
+    seq0, t0 = runtime.snapshot.seq, time.monotonic()
+    for i in range(20):
+        if i % 4 == 3:  # half a handshake, then gone
+            sock = socket.create_connection(("127.0.0.1", server.port), timeout=5.0)
+            sock.sendall(b"GET /ws/stream HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: webs")
+            reset_close(sock)
+            continue
+        sock = raw_ws(server.port)
+        sock.recv(64 if i % 2 else 3)  # a few bytes of the first message
+        reset_close(sock) if i % 3 else sock.close()
+    frames = count_frames(server.ws_url, 1.0)
+    assert sum(m["type"] == "frame" for m in frames) >= 0.7 * TICK_HZ
+    wait_for(lambda: len(runtime._subscribers) == baseline, timeout_s=5.0)
+    ticks, elapsed_s = runtime.snapshot.seq - seq0, time.monotonic() - t0
+    assert ticks >= 0.9 * TICK_HZ * elapsed_s - 1, "the loop kept its rate through it all"
+    assert runtime.running and not runtime.snapshot.faults
+
+
+def test_sim_reset_while_clients_stream(tmp_path: Path) -> None:
+    from sim.backend import SimBackend
+
+    runtime = Runtime(fast_settings(data_dir=tmp_path, tick_hz=10.0),
+                      backend=SimBackend(scenario="hallway-25", seed=1), planner=GoalPlanner())
+    with ThreadedServer(create_app(runtime.settings, runtime=runtime)) as server:
+        wait_for(lambda: runtime.snapshot.seq >= 3, timeout_s=10.0)
+        received: list[list[dict[str, Any]]] = [[] for _ in range(3)]
+        readers = [threading.Thread(target=lambda out=out: out.extend(
+            count_frames(server.ws_url, 4.0))) for out in received]
+        for reader in readers:
+            reader.start()
+        time.sleep(0.8)
+        for body in ({"scenario": "hallway-50", "seed": 2}, {"human_speed": 1.5},
+                     {"scenario": "hallway-25"}):
+            response = httpx.post(f"{server.base_url}/api/sim/reset", json=body, timeout=5.0)
+            assert response.status_code == 200, response.text
+            time.sleep(0.8)
+        for reader in readers:
+            reader.join(10.0)
+        assert runtime.running and not runtime.snapshot.faults
+    for messages in received:
+        frames = [m for m in messages if m["type"] == "frame"]
+        seqs = [f["seq"] for f in frames]
+        assert len(frames) >= 25 and seqs == sorted(seqs)
+        assert {f["scenario"] for f in frames} >= {"hallway-25", "hallway-50"}
+        shapes = {(g["rows"], g["cols"]) for g in messages if g["type"] == "grid"}
+        assert len(shapes) >= 2, "the grid is resent when the hallway changes"
+        gaps = np.diff([f["wall"] for f in frames])
+        assert gaps.max() < 1.0, "no client stalls across a reset"
+
+
+# -- parameters during a tick -----------------------------------------------------------
+
+
+class SlowPlanner(GoalPlanner):
+    """Takes ``delay_s`` per plan and records the parameters at its start and end."""
+
+    def __init__(self, delay_s: float) -> None:
+        super().__init__()
+        self.delay_s = delay_s
+        self.seen: list[tuple[tuple[float, float], tuple[float, float]]] = []
+        self.planning = threading.Event()
+
+    def plan(self, obs: Observation) -> PlanResult:
+        start = (self.params.alpha_peek, self.params.eps_peek)
+        self.planning.set()
+        time.sleep(self.delay_s)
+        result = super().plan(obs)
+        self.seen.append((start, (self.params.alpha_peek, self.params.eps_peek)))
+        self.planning.clear()
+        return result
+
+
+def test_params_patched_during_a_tick_apply_together_on_the_next(tmp_path: Path) -> None:
+    planner = SlowPlanner(delay_s=0.12)
+    runtime = Runtime(fast_settings(data_dir=tmp_path, tick_hz=5.0), backend=HallwayBackend(),
+                      planner=planner)
+    old, new = (0.3, 0.1), (0.8, 0.4)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        wait_for(lambda: len(planner.seen) >= 1)
+        assert planner.planning.wait(2.0)
+        in_flight = len(planner.seen)  # index of the plan now running
+        version = runtime.snapshot.params_version
+        start = time.monotonic()
+        response = client.patch("/api/params", json={"alpha_peek": new[0], "eps_peek": new[1]})
+        waited_s = time.monotonic() - start
+        assert response.status_code == 200
+        wait_for(lambda: len(planner.seen) >= in_flight + 2)
+    assert planner.seen[in_flight] == (old, old), "the tick in flight finished on the old set"
+    assert planner.seen[in_flight + 1] == (new, new), "the next tick saw the whole new set"
+    assert all(pair in ((old, old), (new, new)) for pair in planner.seen)
+    assert waited_s > 0.02, "the patch waited for the tick instead of changing it midway"
+    snaps_version = runtime.snapshot.params_version
+    assert snaps_version == version + 1
