@@ -76,8 +76,15 @@ class PlannerParams(BaseModel):
     # -- prediction -----------------------------------------------------------
     predictor: Literal["cv", "sgan"] = Field(default="cv", description="human predictor")
     prediction_samples: int = Field(default=20, ge=1, le=256, description="samples per tracked human")
-    personal_space_m: float = Field(
-        default=0.5, ge=0.0, le=3.0, description="soft band around a human body where the collision loss decays to 0 [m]"
+    human_band_m: float = Field(
+        default=0.8,
+        ge=0.0,
+        le=3.0,
+        description="soft band beyond body contact where a tracked human's collision loss decays to 0 [m]; "
+        "wider than the 0.5 m personal space so the robot keeps out of it",
+    )
+    psi_band_m: float = Field(
+        default=0.3, ge=0.0, le=3.0, description="soft band beyond contact for hypothetical humans [m]"
     )
 
     # -- mapping ---------------------------------------------------------------

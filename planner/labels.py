@@ -56,20 +56,24 @@ class Label:
 
 
 class ManeuverLabeler:
-    """Names the chosen plan; keeps which human a peek or pass is about."""
+    """Names the chosen plan; remembers which human a peek or pass is about.
+
+    Phases of the remembered maneuver: ``"peek"``, ``"pass"``, ``"merge"``
+    (moving back in line in front of the human) and ``"back"`` (moving back in
+    line behind them after a failed peek).
+    """
 
     def __init__(self, geometry: LabelGeometry | None = None) -> None:
         self.geometry = geometry or LabelGeometry()
-        self._peek_id: int | None = None
-        self._peek_max_sep = 0.0
-        self._pass_id: int | None = None
-        self._back_id: int | None = None
+        self.reset()
 
     def reset(self) -> None:
-        self._peek_id = None
-        self._peek_max_sep = 0.0
-        self._pass_id = None
-        self._back_id = None
+        self._target: int | None = None
+        self._phase: str | None = None
+        self._max_sep = 0.0
+
+    def _forget(self) -> None:
+        self.reset()
 
     def label(
         self,
@@ -99,82 +103,79 @@ class ManeuverLabeler:
         dist = float(np.linalg.norm(to_goal))
         u = to_goal / dist if dist > 1e-6 else np.array([np.cos(robot.theta_rad), np.sin(robot.theta_rad)])
         n = np.array([-u[1], u[0]])
+
+        def rel(i: int) -> tuple[float, float, float]:
+            d = np.asarray(tracks[i].position_W, dtype=float) - here
+            return float(d @ u), float(d @ n), float(np.asarray(tracks[i].velocity_W, dtype=float) @ u)
+
+        # Which human is the maneuver about: the remembered one while it is near, else the
+        # nearest slower human ahead in the robot's lane.
         ids = [t.track_id for t in tracks]
-
-        def rel(i: int) -> tuple[float, float, float, np.ndarray]:
-            """Along, across, along-speed of track i now; its mean path (T+1, 2)."""
-            p = np.asarray(tracks[i].position_W, dtype=float)
-            d = p - here
-            path = np.vstack([p[None, :], predicted_mean_W[i]])
-            return float(d @ u), float(d @ n), float(np.asarray(tracks[i].velocity_W) @ u), path
-
-        def plan_rel(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            """Plan minus the human's path, along and (absolute) across ``u``."""
-            steps = min(plan_xy.shape[0], path.shape[0])
-            offset = plan_xy[:steps] - path[:steps]
-            return offset @ u, np.abs(offset @ n)
-
-        near_end = near_steps
-
-        # Memory of a pass in progress: PASS while beside (or still closing in without
-        # backing off), MERGE while moving back in line in front of the human.
-        if self._pass_id is not None and self._pass_id in ids:
-            along, across, _, path = rel(ids.index(self._pass_id))
-            sep_now = abs(across)
-            _, plan_sep = plan_rel(path)
-            sep_near = float(plan_sep[min(near_end, plan_sep.size - 1)])
-            if along > 0.6 and sep_near >= sep_now - 0.05:
-                return Label(Maneuver.PASS, lead_id=self._pass_id)
-            if -3.0 < along <= 0.6 and sep_now > 0.3:
-                if sep_near < sep_now - 0.1 and along < -0.5:
-                    return Label(Maneuver.MERGE, lead_id=self._pass_id)
-                if along > -1.0:
-                    return Label(Maneuver.PASS, lead_id=self._pass_id)
-        self._pass_id = None
-
-        lead = None
-        best_along = np.inf
-        for i, track in enumerate(tracks):
-            along, across, v_along, _ = rel(i)
-            remembered = track.track_id in (self._peek_id, self._back_id)
-            keep = remembered and -0.5 < along <= geo.lookahead_m and abs(across) < 2.5
-            blocking = (
-                0.0 < along <= geo.lookahead_m
-                and abs(across) < geo.lane_halfwidth_m
-                and -0.3 < v_along < geo.slower_fraction * v_max_mps
-            )
-            if (keep or blocking) and along < best_along:
-                lead, best_along = i, along
-        if lead is None:
-            self._peek_id = self._back_id = None
+        target = None
+        if self._target is not None and self._target in ids:
+            i = ids.index(self._target)
+            along, across, _ = rel(i)
+            if -3.0 < along <= geo.lookahead_m and abs(across) < 2.5:
+                target = i
+        if target is None:
+            self._forget()
+            best = np.inf
+            for i in range(len(tracks)):
+                along, across, v_along = rel(i)
+                blocking = (
+                    0.0 < along <= geo.lookahead_m
+                    and abs(across) < geo.lane_halfwidth_m
+                    and -0.3 < v_along < geo.slower_fraction * v_max_mps
+                )
+                if blocking and along < best:
+                    target, best = i, along
+        if target is None:
             return Label(Maneuver.CRUISE)
-
-        lead_id = tracks[lead].track_id
-        along, across, _, path = rel(lead)
-        plan_along, plan_sep = plan_rel(path)
+        target_id = tracks[target].track_id
+        self._target = target_id
+        along, across, _ = rel(target)
         sep_now = abs(across)
-        sep_end = float(plan_sep[-1])
-        near = slice(0, min(plan_sep.size, near_end + 1))
-        beside = (plan_along[near] > -0.6) & (plan_sep[near] > geo.side_offset_m)
-        if (sep_now > geo.side_offset_m and along < 0.6) or bool(np.any(beside)):
-            self._pass_id, self._peek_id = lead_id, None
-            return Label(Maneuver.PASS, lead_id=lead_id)
-        peeking = self._peek_id == lead_id
-        sep_near = float(plan_sep[near][-1])
-        moving_out = sep_near > sep_now + 0.05 and sep_end > geo.side_offset_m
-        staying_out = peeking and sep_near >= sep_now - 0.05
-        if moving_out or staying_out:
-            if not peeking:
-                self._peek_id, self._peek_max_sep, self._back_id = lead_id, sep_now, None
-            self._peek_max_sep = max(self._peek_max_sep, sep_now)
-            return Label(Maneuver.PEEK, lead_id=lead_id)
-        if peeking:
-            # The peek ends here: a failed peek if the robot had got out of line and now comes back.
-            self._peek_id = None
-            if self._peek_max_sep > geo.side_offset_m * 0.5:
-                self._back_id = lead_id
-                return Label(Maneuver.MERGE, failed_peek=True, lead_id=lead_id)
-        if self._back_id == lead_id and sep_now > geo.side_offset_m * 0.5:
-            return Label(Maneuver.MERGE, lead_id=lead_id)
-        self._back_id = None
-        return Label(Maneuver.FOLLOW, lead_id=lead_id)
+
+        p = np.asarray(tracks[target].position_W, dtype=float)
+        path = np.vstack([p[None, :], predicted_mean_W[target]])
+        steps = min(plan_xy.shape[0], path.shape[0])
+        offset = plan_xy[:steps] - path[:steps]
+        plan_along, plan_sep = offset @ u, np.abs(offset @ n)
+        near = slice(0, min(steps, near_steps + 1))
+        sep_near, sep_end = float(plan_sep[near][-1]), float(plan_sep[-1])
+        retreating = sep_near < sep_now - 0.1
+        phase = self._phase
+        self._max_sep = max(self._max_sep, sep_now) if phase in ("peek", "pass") else sep_now
+
+        def out(maneuver: Maneuver, new_phase: str | None, failed: bool = False) -> Label:
+            self._phase = new_phase
+            return Label(maneuver, failed_peek=failed, lead_id=target_id)
+
+        # Ahead of the human: merging back in line in front of them, or done.
+        if along < -0.5:
+            if phase in ("pass", "merge") and sep_now > 0.3 and (retreating or (phase == "merge" and sep_near < sep_now)):
+                return out(Maneuver.MERGE, "merge")
+            if along < -1.0 or sep_now <= 0.3:
+                self._forget()
+                return Label(Maneuver.CRUISE)
+            return out(Maneuver.PASS, "pass")
+        # Beside the human with clearance, or the committed primitive gets there.
+        beside_now = sep_now > geo.side_offset_m and along < 0.6
+        beside_soon = bool(np.any((plan_along[near] > -0.6) & (plan_sep[near] > geo.side_offset_m)))
+        if beside_now or (beside_soon and not retreating):
+            return out(Maneuver.PASS, "pass")
+        # Behind the human.
+        moving_out = sep_near > sep_now + 0.1 and sep_end > geo.side_offset_m
+        if phase == "pass" and not retreating:
+            return out(Maneuver.PASS, "pass")
+        if phase == "peek" and not retreating:
+            return out(Maneuver.PEEK, "peek")
+        if moving_out:
+            self._max_sep = sep_now
+            return out(Maneuver.PEEK, "peek")
+        if phase in ("peek", "pass") and self._max_sep > geo.side_offset_m:
+            # Out of line and now back towards it behind the same human: a failed peek.
+            return out(Maneuver.MERGE, "back", failed=True)
+        if phase == "back" and sep_now > geo.side_offset_m * 0.5:
+            return out(Maneuver.MERGE, "back")
+        return out(Maneuver.FOLLOW, None)

@@ -207,7 +207,7 @@ class PeekPassPlanner:
         samples, fallback = self._predict(obs, params, seed)
         contact = np.array([obs.robot_radius_m + t.radius_m for t in obs.tracks])
         p_each = human_collision_probs(
-            xy_f, samples, contact, params.personal_space_m, params.alpha_coll, prefix=prefix
+            xy_f, samples, contact, params.human_band_m, params.alpha_coll, prefix=prefix
         )
 
         rng = np.random.default_rng([seed, 1])
@@ -228,7 +228,7 @@ class PeekPassPlanner:
             speed_f,
             psi,
             obs.robot_radius_m + params.human_radius_m,
-            params.personal_space_m,
+            params.psi_band_m,
             float(v_max),
             params.psi_time_constant_s,
             params.dt_s,
