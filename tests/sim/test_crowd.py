@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.crowd import Crowd
-from sim.world import Hallway
+from sim.world import Box, Hallway
 
 
 def _two_way(n: int, seed: int, length: float = 30.0, speed: float = 1.2) -> Crowd:
@@ -99,3 +99,22 @@ def test_humans_leave_at_their_exit_and_re_enter_to_hold_the_density() -> None:
     assert set(crowd.ids.tolist()) - first_ids, "no human re-entered"
     assert np.all(crowd.positions_W[crowd.active, 0] >= -0.01)
     assert np.all(crowd.positions_W[crowd.active, 0] <= 10.01)
+
+
+def test_humans_never_enter_a_static_box() -> None:
+    box = Box(5.0, -1.5, 6.0, -0.3)
+    hall = Hallway(12.0, 3.0, (box,))
+    n = 6
+    crowd = Crowd(
+        hall,
+        positions_W=np.column_stack([np.linspace(1.0, 3.5, n), np.tile([-0.9, -0.4], n // 2)]),
+        directions=np.ones(n),
+        desired_speeds_mps=np.full(n, 1.5),
+        lane_y_m=np.full(n, -0.75),
+        radii_m=np.full(n, 0.25),
+        rng=np.random.default_rng(0),
+        respawn=False,
+    )
+    for _ in range(200):
+        crowd.step(0.05)
+        assert hall.box_clearance(crowd.positions_W).min() >= 0.25 - 0.02
