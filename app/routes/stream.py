@@ -18,6 +18,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from app.routes.deps import RuntimeDep
 from app.runtime import Runtime, Snapshot
+from app.ws_input import answer_client_messages, serialised
 
 router = APIRouter(tags=["stream"])
 
@@ -66,5 +67,15 @@ async def pump_frames(runtime: Runtime, send_text: SendText) -> None:
 @router.websocket("/ws/stream")
 async def stream(websocket: WebSocket, runtime: RuntimeDep) -> None:
     await websocket.accept()
-    with contextlib.suppress(WebSocketDisconnect, RuntimeError):
-        await pump_frames(runtime, websocket.send_text)
+    send = serialised(websocket.send_text)
+    # client messages get an error answer (app.ws_input); a disconnect ends the pump at once
+    tasks = {asyncio.create_task(pump_frames(runtime, send)),
+             asyncio.create_task(answer_client_messages(websocket, send))}
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(WebSocketDisconnect, RuntimeError, asyncio.CancelledError):
+                await task
