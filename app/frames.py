@@ -8,7 +8,9 @@ Frame (``type: "frame"``): time, robot, goal, seen humans, simulator truth,
 predicted samples ``(H, S', T, 2)`` and Psi rollouts ``(P', T, 2)`` decimated
 to the configured counts, the top-N candidates with their cost terms, the
 chosen plan, maneuver label, governor decision, params with their version,
-metrics and mission. Positions are rounded to centimetres.
+metrics and mission. Bulk positions (keys ending ``_cm``: candidate and plan
+paths, predicted samples, Psi, laser points) are integer centimetres; the rest
+are metres rounded to centimetres.
 
 Grid (``type: "grid"``): an RGB PNG, base64, one pixel per map cell, row 0 at
 ``origin_y`` (the client flips it): R = static cost (255 in walls, decaying
@@ -77,6 +79,12 @@ def _xy(array: np.ndarray | None) -> Any:
     return np.round(np.nan_to_num(arr, nan=0.0, posinf=0.0, neginf=0.0), 2).tolist()
 
 
+def _cm(array: np.ndarray) -> Any:
+    """Positions [m] as nested lists of integer centimetres (compact, fast to encode)."""
+    arr = np.nan_to_num(np.asarray(array, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+    return np.rint(arr * 100.0).astype(np.int32).tolist()
+
+
 def _finite(value: float) -> float | None:
     return round(float(value), 4) if math.isfinite(value) else None
 
@@ -97,7 +105,7 @@ def _strided(n: int, stride: int) -> np.ndarray:
 
 def _candidate(c: ScoredCandidate) -> dict[str, Any]:
     return {
-        "xy": _xy(np.asarray(c.states)[:, :2]),
+        "xy_cm": _cm(np.asarray(c.states)[:, :2]),
         "total": _finite(c.total),
         "terms": {k: _finite(v) for k, v in c.terms.items()},
     }
@@ -209,7 +217,7 @@ class FrameEncoder:
                 for h in obs.tracks
             ]
             laser = np.asarray(obs.laser_W).reshape(-1, 2)
-            frame["laser"] = _xy(laser[_decimate(len(laser), 180)])
+            frame["laser_cm"] = _cm(laser[_decimate(len(laser), 180)])
         if snap.truth:
             humans = snap.truth["humans_W"]
             radii = snap.truth.get("radii_m", np.full(len(humans), 0.25))
@@ -218,11 +226,11 @@ class FrameEncoder:
         if plan.predicted_W is not None and plan.predicted_W.size:
             pred = np.asarray(plan.predicted_W)
             pred = pred[:, _decimate(pred.shape[1], s.stream_samples)]
-            frame["predicted"] = _xy(pred[:, :, _strided(pred.shape[2], s.stream_time_stride)])
+            frame["predicted_cm"] = _cm(pred[:, :, _strided(pred.shape[2], s.stream_time_stride)])
         if plan.psi_W is not None and plan.psi_W.size:
             psi = np.asarray(plan.psi_W)
             psi = psi[_decimate(psi.shape[0], s.stream_psi)]
-            frame["psi"] = _xy(psi[:, _strided(psi.shape[1], s.stream_time_stride)])
+            frame["psi_cm"] = _cm(psi[:, _strided(psi.shape[1], s.stream_time_stride)])
         frame["candidates"] = [_candidate(c) for c in plan.candidates[: s.stream_candidates]]
         frame["chosen"] = None if plan.chosen is None else _candidate(plan.chosen)
         return frame

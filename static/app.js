@@ -55,7 +55,17 @@ function setConn(ok) {
   document.body.dataset.connected = ok ? "1" : "0";
 }
 
+// Bulk positions arrive as integer centimetres (keys ending in _cm): metres once, here.
+function metres(a) { return Array.isArray(a) ? a.map(metres) : a / 100; }
+
+function decodeFrame(f) {
+  for (const key of ["predicted", "psi", "laser"]) if (f[key + "_cm"]) f[key] = metres(f[key + "_cm"]);
+  for (const c of (f.candidates || []).concat(f.chosen ? [f.chosen] : [])) c.xy = metres(c.xy_cm);
+  return f;
+}
+
 function onFrame(f) {
+  decodeFrame(f);
   ui.lastFrame = f;
   ui.frames += 1;
   map.setFrame(f);

@@ -140,6 +140,14 @@ class MapView {
     if (this.on("truth") && f.truth) {
       for (const [x, y, r] of f.truth) this.disc(x, y, r, "rgba(243,156,18,0.18)", "rgba(243,156,18,0.5)");
     }
+    ctx.save();
+    if (this.grid) {  // rollouts are drawn inside the mapped area only
+      const g = this.grid;
+      ctx.beginPath();
+      ctx.rect(this.sx(g.origin[0]), this.sy(g.origin[1] + g.rows * g.resolution),
+               g.cols * g.resolution * this.pxPerM, g.rows * g.resolution * this.pxPerM);
+      ctx.clip();
+    }
     if (this.on("psi") && f.psi) {
       for (const traj of f.psi) {
         this.polyline(traj, "#16a085", 1, 0.35);
@@ -152,6 +160,7 @@ class MapView {
     if (this.on("predicted") && f.predicted) {
       for (const human of f.predicted) for (const sample of human) this.polyline(sample, "#9b59b6", 1, 0.45);
     }
+    ctx.restore();
     if (this.on("candidates") && f.candidates && f.candidates.length) {
       const totals = f.candidates.map((c) => c.total).filter((t) => t !== null);
       const lo = Math.min(...totals), hi = Math.max(...totals);

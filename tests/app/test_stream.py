@@ -52,8 +52,10 @@ def test_stream_sends_grid_then_frames_with_the_plan(client: TestClient, runtime
                 "metrics", "mission", "command", "t", "wall"):
         assert key in f, key
     assert len(f["candidates"]) == 3 and f["chosen"]["terms"]["rho"] == 0.3
-    assert len(f["candidates"][0]["xy"]) == 11
-    assert np.asarray(f["psi"]).shape[1:] == (6, 2)  # 10 steps at stride 2, last kept
+    assert len(f["candidates"][0]["xy_cm"]) == 11
+    assert np.asarray(f["psi_cm"]).shape[1:] == (6, 2)  # 10 steps at stride 2, last kept
+    assert f["psi_cm"][0][0] == [800, 800]  # the fake planner's Psi sits at (8 m, 8 m)
+    assert abs(f["candidates"][0]["xy_cm"][0][0] / 100 - f["robot"]["x"]) < 0.5
 
 
 def test_grid_image_matches_the_map(client: TestClient, runtime: Runtime) -> None:
