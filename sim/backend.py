@@ -248,11 +248,9 @@ class SimBackend(RobotBackend):
             since = self._seen_since[slot]
             ok = (query >= since - 1e-9) & (query >= t[0] - 1e-9) & (ids[lo, j] == hid) & (ids[hi, j] == hid)
             ok[-1] = True
-            first = int(np.flatnonzero(ok)[0]) if not ok.all() else 0
             # Keep the contiguous newest block only.
             bad = np.flatnonzero(~ok)
-            if len(bad):
-                first = int(bad[-1]) + 1
+            first = int(bad[-1]) + 1 if len(bad) else 0
             h = hist[first:, j].copy()
             pos = crowd.positions_W[slot].copy()
             if noise > 0:
