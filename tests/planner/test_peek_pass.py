@@ -122,7 +122,8 @@ def _chosen_and_rho(planner: PeekPassPlanner, obs: Observation) -> tuple[np.ndar
 
 
 def test_changing_alpha_or_eps_between_ticks_changes_the_next_plan() -> None:
-    obs = _behind_walker()
+    # At 2 m/s, 2.5 m behind the walker: passing now is limited by the unseen risk.
+    obs = hallway_observation(RobotState(5.0, -0.75, 0.0, 2.0), (Walker(7.5, -0.75, 0.5),), goal_x_m=48.0)
     planner = make_peek_planner()
     base, _ = _chosen_and_rho(planner, obs)
     again, _ = _chosen_and_rho(planner, obs)

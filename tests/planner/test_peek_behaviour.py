@@ -1,0 +1,162 @@
+"""Behaviour of the peek-and-pass planner in the simulator (the paper's hallway and demo trials).
+
+Sharma & How, "Look Before You Leap": behind a slow walker the robot peeks
+into the space the walker hides and passes when it is clear; an unseen
+walker coming down the passing lane makes it postpone the pass; a walker who
+slows down is followed at a polite gap and then passed. The scenarios place
+their humans deterministically, so each "seed" also seeds the planner's own
+sampling (predictions and hypothetical humans), which changes its choices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_planner
+from planner.state import Maneuver
+from sim.backend import SimBackend
+
+SEEDS = (0, 1, 2)
+#: Personal-space bubble of the metrics: body gap below this is an entry [m].
+PERSONAL_SPACE_M = 0.5
+
+
+@dataclass
+class Trace:
+    """Per-tick record of one episode."""
+
+    metrics: dict[str, object]
+    times: list[float] = field(default_factory=list)
+    robot: list[np.ndarray] = field(default_factory=list)
+    labels: list[Maneuver] = field(default_factory=list)
+    humans: list[dict[int, np.ndarray]] = field(default_factory=list)
+    gaps: list[dict[int, float]] = field(default_factory=list)
+
+    def first(self, label: Maneuver) -> float | None:
+        return next((t for t, lab in zip(self.times, self.labels, strict=True) if lab == label), None)
+
+    def x_of(self, human_id: int) -> np.ndarray:
+        return np.array([h[human_id][0] if human_id in h else np.nan for h in self.humans])
+
+
+def drive(scenario: str, planner: PeekPassPlanner, seed: int) -> tuple[Trace, dict[str, int]]:
+    """Run ``planner`` through ``scenario`` at 10 Hz; returns the trace and the ids of placed humans by role."""
+    backend = SimBackend(scenario, seed=seed)
+    planner.reset()
+    placed = backend.scenario.placed
+    start = backend.humans_W
+    roles = {}
+    for spec in placed:
+        k = int(np.argmin(np.hypot(start[:, 0] - spec.x_m, start[:, 1] - spec.y_m)))
+        roles[spec.role] = int(backend.human_ids[k])
+    trace = Trace(metrics={})
+    radius = backend.profile.radius_m
+    with backend:
+        while not backend.done:
+            obs = backend.observe()
+            result = planner.plan(obs)
+            backend.send(result.command)
+            backend.advance(0.1)
+            here = np.array([backend.robot_state.x_m, backend.robot_state.y_m])
+            ids = [int(i) for i in backend.human_ids]
+            pos = backend.humans_W
+            trace.times.append(obs.time_s)
+            trace.robot.append(here)
+            trace.labels.append(result.maneuver)
+            trace.humans.append({i: pos[k].copy() for k, i in enumerate(ids)})
+            gap = np.hypot(*(pos - here).T) - backend.human_radii_m - radius
+            trace.gaps.append({i: float(gap[k]) for k, i in enumerate(ids)})
+        trace.metrics = dict(backend.metrics())
+    return trace, roles
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off(seed: int) -> None:
+    walker = 0.5
+    peek, roles = drive("overtake", make_peek_planner(seed=seed), seed)
+    m = peek.metrics
+    assert m["outcome"] == "success"
+    assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
+    assert float(m["avg_speed"]) >= 2.0 * walker  # type: ignore[arg-type]
+    lead_x = peek.x_of(roles["lead"])
+    robot_x = np.array([r[0] for r in peek.robot])
+    ahead = np.flatnonzero(robot_x > lead_x)
+    assert ahead.size, "the robot never got past the walker"
+    t_peek = peek.first(Maneuver.PEEK)
+    assert t_peek is not None and t_peek < peek.times[ahead[0]], "no peek before the pass"
+    assert Maneuver.PASS in peek.labels
+
+    nopeek, _ = drive("overtake", make_nopeek_planner(seed=seed), seed)
+    assert nopeek.metrics["collisions_human"] == 0
+    t_on = float(m["time_to_goal_s"])  # type: ignore[arg-type]
+    t_off = nopeek.metrics["time_to_goal_s"]
+    # Peek-off is hesitant: measurably slower (or never arrives).
+    assert t_off is None or float(t_off) >= 1.1 * t_on  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_demo_oncoming_postpones_the_pass_until_the_unseen_walker_has_gone_by(seed: int) -> None:
+    trace, roles = drive("demo-oncoming", make_peek_planner(seed=seed), seed)
+    m = trace.metrics
+    assert m["outcome"] == "success"
+    assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
+    oncoming = roles["oncoming"]
+    assert min(g[oncoming] for g in trace.gaps if oncoming in g) >= PERSONAL_SPACE_M
+    robot_x = np.array([r[0] for r in trace.robot])
+    lead_x, oncoming_x = trace.x_of(roles["lead"]), trace.x_of(oncoming)
+    passed = np.flatnonzero(robot_x > lead_x + 0.5)
+    assert passed.size, "the robot never passed the walker"
+    t_peek = trace.first(Maneuver.PEEK)
+    crossed = np.flatnonzero(~(oncoming_x > robot_x))  # the oncoming walker is level or behind (or gone)
+    assert t_peek is not None and t_peek < trace.times[crossed[0]], "no peek before the oncoming walker went by"
+    assert passed[0] > crossed[0], "passed before the oncoming walker had gone by"
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_demo_pass_slowing_follows_out_of_personal_space_then_passes(seed: int) -> None:
+    trace, roles = drive("demo-pass-slowing", make_peek_planner(seed=seed), seed)
+    m = trace.metrics
+    assert m["outcome"] == "success"
+    assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
+    lead = roles["lead"]
+    times = np.array(trace.times)
+    robot_x = np.array([r[0] for r in trace.robot])
+    lead_x = trace.x_of(lead)
+    slow_at = 6.0  # the scenario's walker slows down here
+    following = times < slow_at
+    assert np.all(robot_x[following] < lead_x[following]), "passed before the walker slowed"
+    assert min(g[lead] for g, f in zip(trace.gaps, following, strict=True) if f) >= PERSONAL_SPACE_M
+    assert Maneuver.FOLLOW in trace.labels[: int(following.sum())]
+    passed = np.flatnonzero(robot_x > lead_x + 0.5)
+    assert passed.size and times[passed[0]] > slow_at
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_demo_follow_follows_in_a_two_way_crowd_without_collisions(seed: int) -> None:
+    trace, _ = drive("demo-follow", make_peek_planner(seed=seed), seed)
+    m = trace.metrics
+    assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
+    assert m["outcome"] == "success"
+    assert Maneuver.FOLLOW in trace.labels
+
+
+@pytest.mark.parametrize("change", [{"eps_peek": 1.0}, {"alpha_peek": 1.0}, {"alpha_peek": 0.02}])
+def test_changing_alpha_or_eps_mid_episode_changes_the_next_plan(change: dict[str, float]) -> None:
+    backend = SimBackend("overtake", seed=0)
+    steady, changed = make_peek_planner(), make_peek_planner()
+    with backend:
+        for tick in range(6):
+            obs = backend.observe()
+            a, b = steady.plan(obs), changed.plan(obs)
+            assert a.chosen is not None and b.chosen is not None
+            if tick < 5:
+                np.testing.assert_array_equal(a.chosen.states, b.chosen.states)
+            else:  # the tick right after the change, while the robot edges out behind the walker
+                assert not np.array_equal(a.chosen.states, b.chosen.states)
+            if tick == 4:
+                changed.update_params(change)
+            backend.send(a.command)
+            backend.advance(0.1)
