@@ -18,6 +18,7 @@ robot pose from odometry while this simulator provides humans and sensors.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -77,20 +78,25 @@ class SimBackend(RobotBackend):
         self.sensor_params = sensor_params or SensorParams()
         self.stop_on_collision = stop_on_collision
         self.physics_dt_s = physics_dt_s
+        self._source: str | Scenario = scenario
         self._args: dict[str, float | None] = {"human_speed": human_speed, "width_m": width_m, "density": density}
-        self._build(scenario, seed)
+        self._build(scenario, seed, self._args)
 
     # -- construction ------------------------------------------------------
-    def _build(self, scenario: str | Scenario, seed: int) -> None:
+    def _build(self, scenario: str | Scenario, seed: int, args: dict[str, float | None]) -> None:
+        """Build a fresh world; nothing changes when the scenario is invalid."""
         if isinstance(scenario, Scenario):
             sc = scenario
         else:
-            sc = make_scenario(scenario, seed=seed, **self._args)  # type: ignore[arg-type]
+            sc = make_scenario(scenario, seed=seed, **args)  # type: ignore[arg-type]
+        rng = np.random.default_rng(sc.seed)
+        hallway = Hallway(sc.length_m, sc.width_m, sc.obstacles)
+        crowd = build_crowd(sc, hallway, rng)
+        self._source, self._args = scenario, dict(args)
         self.scenario = sc
         self.seed = sc.seed
-        rng = np.random.default_rng(sc.seed)
-        self.hallway = Hallway(sc.length_m, sc.width_m, sc.obstacles)
-        self.crowd: Crowd = build_crowd(sc, self.hallway, rng)
+        self.hallway = hallway
+        self.crowd: Crowd = crowd
         self.profile = PROFILES[sc.profile]
         x, y, th = sc.robot_start
         self.robot = SimRobot(self.profile, RobotState(x, y, th))
@@ -126,13 +132,26 @@ class SimBackend(RobotBackend):
     ) -> None:
         """Start a fresh episode; arguments left as None keep their current values.
 
+        A backend built from a ``Scenario`` object restarts that same scenario
+        (with a new seed if given) unless a name or an override is passed.
+
         Raises:
-            sim.scenarios.ScenarioError: unknown scenario or bad parameter.
+            sim.scenarios.ScenarioError: unknown scenario or bad parameter (the
+                current episode is then left untouched).
         """
+        args = dict(self._args)
         for key, value in (("human_speed", human_speed), ("width_m", width_m), ("density", density)):
             if value is not None:
-                self._args[key] = value
-        self._build(scenario if scenario is not None else self.scenario.name, self.seed if seed is None else seed)
+                args[key] = value
+        source = self._source if scenario is None else scenario
+        if isinstance(source, Scenario) and args != self._args:
+            source = source.name
+        if isinstance(source, Scenario):
+            if seed is not None:
+                source = dataclasses.replace(source, seed=int(seed))
+            self._build(source, source.seed, args)
+        else:
+            self._build(source, self.seed if seed is None else seed, args)
 
     def set_goal(self, xy_W: np.ndarray | tuple[float, float] | None) -> None:
         """Set (or clear, with None) the goal; success is then reaching it within 0.5 m."""

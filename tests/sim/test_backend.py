@@ -9,7 +9,7 @@ import pytest
 
 from planner.state import Command, Observation, RobotState
 from sim.backend import HISTORY_DT_S, SimBackend
-from sim.scenarios import HumanSpec
+from sim.scenarios import HumanSpec, ScenarioError
 from sim.sensors import SensorParams
 
 from .scenes import placed_scenario
@@ -136,3 +136,25 @@ def test_track_noise_is_optional_bounded_and_seeded(walker: HumanSpec) -> None:
     assert not np.allclose(clean, noisy)
     assert np.abs(clean - noisy).max() < 0.3
     assert np.array_equal(noisy, first_track(0, 0.05))
+
+
+def test_a_failed_reset_leaves_the_episode_untouched() -> None:
+    sim = SimBackend("hallway-25", seed=1)
+    _drive(sim, 1.0, Command(1.0, 0.0))
+    t, humans = sim.time_s, sim.humans_W.copy()
+    with pytest.raises(ScenarioError, match="human_speed"):
+        sim.reset(human_speed=-1.0)
+    with pytest.raises(ScenarioError, match="density"):
+        sim.reset(density=20.0, width_m=1.0)
+    assert sim.time_s == t and np.array_equal(sim.humans_W, humans)
+    sim.reset()
+    assert sim.scenario.human_speed_mps == 1.0 and sim.hallway_width_m == 3.0
+
+
+def test_reset_restarts_a_hand_made_scenario(walker: HumanSpec) -> None:
+    sim = SimBackend(placed_scenario((walker,), length_m=15.0))
+    _drive(sim, 1.0, Command(1.0, 0.0))
+    sim.reset()
+    assert sim.hallway_length_m == 15.0 and len(sim.humans_W) == 1 and sim.time_s == 0.0
+    sim.reset(seed=9)
+    assert sim.seed == 9 and sim.hallway_length_m == 15.0
