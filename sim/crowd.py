@@ -86,6 +86,8 @@ class CrowdParams:
             raise ValueError("agent_range_m and wall_range_m must be > 0")
 
 
+#: How far ahead a box makes a human pick a side to pass it [m].
+_DETOUR_LOOKAHEAD_M = 3.0
 #: x where inactive (waiting to re-enter) humans are parked, far from everything [m].
 _PARKED_X_M = -1.0e4
 
@@ -147,11 +149,40 @@ class Crowd:
     def desired_directions(self) -> np.ndarray:
         """Unit desired directions ``(N, 2)``: towards the exit, tilted to the lane centre."""
         p = self.params
+        target_y = self.lane_y_m if len(self.hallway.boxes) == 0 else self._detour_lanes()
         e = np.empty_like(self.positions_W)
         e[:, 0] = self.directions
-        e[:, 1] = p.lane_gain_per_m * (self.lane_y_m - self.positions_W[:, 1])
+        e[:, 1] = p.lane_gain_per_m * (target_y - self.positions_W[:, 1])
         e /= np.sqrt(e[:, 0] ** 2 + e[:, 1] ** 2)[:, None]
         return e
+
+    def _detour_lanes(self) -> np.ndarray:
+        """Lane centres, moved beside any box that blocks a human's way in the next few metres.
+
+        Forces alone leave a human stuck in front of a box that sits squarely in
+        their lane; like a person choosing a side, they aim past the side of the
+        box with more room instead.
+        """
+        pos, r = self.positions_W, self.radii_m
+        boxes = self.hallway.boxes
+        h = self.hallway.half_width_m
+        ahead = np.where(self.directions[:, None] > 0, boxes[None, :, 0] - pos[:, 0:1], pos[:, 0:1] - boxes[None, :, 2])
+        behind_end = np.where(self.directions[:, None] > 0, boxes[None, :, 2] - pos[:, 0:1], pos[:, 0:1] - boxes[None, :, 0])
+        soon = (ahead < _DETOUR_LOOKAHEAD_M) & (behind_end > -r[:, None])
+        margin = r[:, None] + 0.1
+        lane = self.lane_y_m[:, None]
+        blocks = soon & (boxes[None, :, 1] - margin < lane) & (lane < boxes[None, :, 3] + margin)
+        target = self.lane_y_m.copy()
+        if not blocks.any():
+            return target
+        room_above = h - boxes[:, 3]
+        room_below = boxes[:, 1] + h
+        above = np.broadcast_to(boxes[None, :, 3] + margin, blocks.shape)
+        below = np.broadcast_to(boxes[None, :, 1] - margin, blocks.shape)
+        side = np.where((room_above >= room_below)[None, :], above, below)
+        i, b = np.nonzero(blocks)
+        target[i] = side[i, b]
+        return target
 
     def step(
         self,

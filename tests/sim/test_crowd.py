@@ -101,7 +101,7 @@ def test_humans_leave_at_their_exit_and_re_enter_to_hold_the_density() -> None:
     assert np.all(crowd.positions_W[crowd.active, 0] <= 10.01)
 
 
-def test_humans_never_enter_a_static_box() -> None:
+def test_humans_walk_around_a_static_box_and_never_enter_it() -> None:
     box = Box(5.0, -1.5, 6.0, -0.3)
     hall = Hallway(12.0, 3.0, (box,))
     n = 6
@@ -118,3 +118,4 @@ def test_humans_never_enter_a_static_box() -> None:
     for _ in range(200):
         crowd.step(0.05)
         assert hall.box_clearance(crowd.positions_W).min() >= 0.25 - 0.02
+    assert np.all(crowd.positions_W[:, 0] > 6.5), "someone is stuck in front of the box"
