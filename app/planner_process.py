@@ -21,6 +21,7 @@ import logging
 import multiprocessing
 import multiprocessing.connection
 import threading
+import time
 from typing import Any
 
 from planner.registry import make_planner
@@ -30,6 +31,8 @@ log = logging.getLogger(__name__)
 
 #: how long the child may take to import and build its planner [s]
 START_TIMEOUT_S = 60.0
+#: after a failed start, ticks stop without retrying for this long [s]
+RETRY_AFTER_S = 5.0
 
 
 def _serve(conn: multiprocessing.connection.Connection, name: str) -> None:
@@ -75,6 +78,7 @@ class ProcessPlanner:
         self._ctx = multiprocessing.get_context("spawn")
         self._proc: Any = None
         self._conn: multiprocessing.connection.Connection | None = None
+        self._retry_at = 0.0
         if hasattr(self._local, "update_params"):
             self.update_params = self._update_params
 
@@ -97,6 +101,8 @@ class ProcessPlanner:
 
     def plan(self, obs: Observation) -> PlanResult:
         """One tick in the child; never raises."""
+        if time.monotonic() < self._retry_at:
+            return PlanResult.stopped("planner process failed to start; retrying soon")
         try:
             conn = self._ensure_started()
             with self._lock:
@@ -108,7 +114,11 @@ class ProcessPlanner:
                 return PlanResult.stopped(f"planner process timed out ({self.timeout_s:g} s)")
             plan, predictor = conn.recv()
         except (EOFError, OSError, BrokenPipeError) as exc:
+            started = self._proc is not None
             self._restart(f"{type(exc).__name__}: {exc}")
+            if not started:
+                self._retry_at = time.monotonic() + RETRY_AFTER_S
+                return PlanResult.stopped(f"planner process failed to start: {exc}")
             return PlanResult.stopped("planner process died; restarting it")
         self.predictor_name = predictor
         result: PlanResult = plan
@@ -122,13 +132,20 @@ class ProcessPlanner:
     def _ensure_started(self) -> multiprocessing.connection.Connection:
         if self._conn is not None and self._proc is not None and self._proc.is_alive():
             return self._conn
+        self.close()  # a dead child: drop its pipe before starting a fresh one
         parent, child = self._ctx.Pipe()
         proc = self._ctx.Process(target=_serve, args=(child, self._registered),
                                  name=f"peekpass-planner-{self._registered}", daemon=True)
         proc.start()
         child.close()
-        if not parent.poll(START_TIMEOUT_S) or parent.recv() != "ready":
+        try:
+            ready = parent.poll(START_TIMEOUT_S) and parent.recv() == "ready"
+        except EOFError:
+            ready = False
+        if not ready:
             proc.kill()
+            proc.join(timeout=1.0)
+            parent.close()
             raise OSError(f"planner process {self._registered!r} did not start")
         self._proc, self._conn = proc, parent
         # the fresh child starts from defaults: replay the parameters in effect
