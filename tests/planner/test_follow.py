@@ -81,3 +81,12 @@ def test_no_goal_means_stop() -> None:
     sim.set_goal(None)
     result = FollowPlanner().plan(sim.observe())
     assert result.maneuver == Maneuver.STOP and result.command.v_mps == 0.0 and result.reason
+
+
+def test_it_slows_down_behind_the_walker_who_slows_in_demo_pass_slowing() -> None:
+    sim = SimBackend("demo-pass-slowing")
+    rows = _run(sim, FollowPlanner(), 16.0)
+    speeds = np.array([r[2] for r in rows])
+    assert speeds[40:60].mean() > 0.6  # following at about 0.8 m/s before the walker slows at 6 s
+    assert speeds[-20:].mean() < 0.3  # then at their 0.2 m/s
+    assert sim.metrics()["collisions_human"] == 0
