@@ -36,7 +36,7 @@ from app.settings import Settings
 from planner.state import GridSpec, Observation, ScoredCandidate
 
 if TYPE_CHECKING:
-    from app.runtime import Snapshot
+    from app.snapshot import Snapshot
 
 #: distance over which the static cost decays to zero [m]
 INFLATION_M = 0.8

@@ -19,7 +19,6 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -27,17 +26,20 @@ import numpy as np
 from app.frames import FrameEncoder
 from app.missions import Mission, MissionQueue, MissionStatus
 from app.planner_process import ProcessPlanner
-from app.safety import Decision, Mode, SafetyGovernor, SafetyLimits, Source
+from app.safety import Decision, Mode, SafetyGovernor, SafetyLimits
 from app.settings import Settings
+from app.snapshot import (
+    Snapshot,
+    Subscriber,
+    plain_metrics,
+    planner_params,
+    predictor_name,
+)
 from drivers.base import BackendError, DriveStatus, RobotBackend, backend_class
 from planner.registry import available_planners, make_planner
 from planner.state import Command, Observation, Planner, PlanResult
 
 log = logging.getLogger(__name__)
-
-#: called with every new snapshot, from the loop thread; must return quickly.
-Subscriber = Callable[["Snapshot"], None]
-
 
 class MissionRecorder(Protocol):
     """Told about mission changes, with the runtime lock held (``app.store.RunRecorder``).
@@ -64,85 +66,6 @@ class InvalidRequest(RuntimeError_):
         super().__init__(message)
         self.field_path = field_path
         self.message = message
-
-
-@dataclass(frozen=True)
-class Snapshot:
-    """Everything one tick produced; never mutated after publishing.
-
-    Attributes:
-        seq: tick counter.
-        wall_s: epoch time when it was published [s].
-        obs: the observation the planner saw (None before the first tick or on a backend error).
-        plan: the planner's result.
-        decision: what the safety governor sent.
-        mode: ``auto`` or ``teleop``.
-        estop: e-stop latched.
-        drive: drive status from the backend.
-        faults: active faults (drive, planner, backend).
-        mission: the active mission, if any.
-        metrics: live episode metrics (simulator).
-        params: planner parameters in effect; ``params_version`` counts their changes.
-        planner: active planner name; ``predictor``: predictor in use.
-        truth: simulator ground truth for display (all humans, seen or not).
-        tick_ms: time the tick took to compute [ms]; ``rate_hz``: measured loop rate.
-        frame: the stream frame, JSON-encoded once for every client.
-        grid: the costmap/visibility grid message, JSON-encoded; ``grid_version`` changes with it.
-    """
-
-    seq: int
-    wall_s: float
-    obs: Observation | None
-    plan: PlanResult
-    decision: Decision | None
-    mode: Mode
-    estop: bool
-    drive: DriveStatus
-    faults: tuple[str, ...]
-    mission: Mission | None
-    metrics: dict[str, Any]
-    params: dict[str, Any]
-    params_version: int
-    planner: str
-    predictor: str
-    scenario: str
-    truth: dict[str, Any] = field(default_factory=dict)
-    tick_ms: float = 0.0
-    rate_hz: float = 0.0
-    frame: bytes = b""
-    grid: bytes = b""
-    grid_version: int = 0
-
-
-def _planner_params(planner: Planner) -> dict[str, Any]:
-    params = getattr(planner, "params", None)
-    if params is None or not hasattr(params, "model_dump"):
-        return {}
-    dumped: dict[str, Any] = params.model_dump()
-    return dumped
-
-
-def _plain(values: Any) -> dict[str, Any]:
-    """Metrics as JSON-ready Python scalars (numpy scalars unwrapped, non-finite -> None)."""
-    out: dict[str, Any] = {}
-    for key, value in dict(values).items():
-        if isinstance(value, np.generic):
-            value = value.item()
-        if isinstance(value, float) and not math.isfinite(value):
-            value = None
-        if value is None or isinstance(value, bool | int | float | str):
-            out[str(key)] = value
-    return out
-
-
-def _predictor_name(planner: Planner, plan: PlanResult) -> str:
-    for attr in ("predictor_name", "predictor"):
-        value = getattr(planner, attr, None)
-        if isinstance(value, str):
-            return value
-        if value is not None and isinstance(getattr(value, "name", None), str):
-            return str(value.name)
-    return ""
 
 
 def _close_planner(planner: Planner) -> None:
@@ -213,7 +136,7 @@ class Runtime:
         self._snapshot = Snapshot(
             seq=0, wall_s=time.time(), obs=None, plan=PlanResult.stopped("starting"),
             decision=None, mode="auto", estop=False, drive=DriveStatus(state="idle"),
-            faults=(), mission=None, metrics={}, params=_planner_params(self.planner),
+            faults=(), mission=None, metrics={}, params=planner_params(self.planner),
             params_version=self.params_version, planner=self.planner_name, predictor="",
             scenario=self._scenario,
         )
@@ -310,11 +233,11 @@ class Runtime:
             if changes:
                 update(changes)
                 self.params_version += 1
-            return _planner_params(self.planner)
+            return planner_params(self.planner)
 
     def params(self) -> dict[str, Any]:
         with self.lock:
-            return _planner_params(self.planner)
+            return planner_params(self.planner)
 
     def set_planner(self, name: str) -> str:
         """Switch planner by name (built outside the lock, swapped under it).
@@ -544,7 +467,7 @@ class Runtime:
         if obs is not None:
             self._update_missions(obs)
         metrics_fn = getattr(self.backend, "metrics", None)
-        metrics = _plain(metrics_fn()) if callable(metrics_fn) else {}
+        metrics = plain_metrics(metrics_fn()) if callable(metrics_fn) else {}
         self._seq += 1
         snapshot = Snapshot(
             seq=self._seq,
@@ -558,10 +481,10 @@ class Runtime:
             faults=tuple(drive.faults) + tuple(self._faults.values()),
             mission=self.missions.active,
             metrics=metrics,
-            params=_planner_params(self.planner),
+            params=planner_params(self.planner),
             params_version=self.params_version,
             planner=self.planner_name,
-            predictor=_predictor_name(self.planner, plan),
+            predictor=predictor_name(self.planner, plan),
             scenario=self._scenario,
             truth=self._truth(),
             tick_ms=(time.perf_counter() - t0) * 1e3,
@@ -594,8 +517,3 @@ class Runtime:
         if vel is not None:
             truth["velocities_W"] = np.asarray(vel, dtype=float).reshape(-1, 2)
         return truth
-
-
-def source_label(decision: Decision | None) -> str:
-    """The decision's source as text (``"none"`` before the first tick)."""
-    return "none" if decision is None else Source(decision.source).value

@@ -6,8 +6,8 @@ from fastapi import APIRouter
 
 from app.routes.deps import RuntimeDep
 from app.routes.missions import mission_out
-from app.runtime import source_label
 from app.schemas import DriveOut, RobotOut, StateOut, Twist
+from app.snapshot import source_label
 
 router = APIRouter(prefix="/api/state", tags=["state"])
 

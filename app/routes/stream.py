@@ -17,7 +17,8 @@ from collections.abc import Awaitable, Callable
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from app.routes.deps import RuntimeDep
-from app.runtime import Runtime, Snapshot
+from app.runtime import Runtime
+from app.snapshot import Snapshot
 from app.ws_input import answer_client_messages, serialised
 
 router = APIRouter(tags=["stream"])

@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 import viser
 
-from app.runtime import Runtime, Snapshot
+from app.runtime import Runtime
+from app.snapshot import Snapshot
 from planner.state import Observation
 
 log = logging.getLogger(__name__)
