@@ -16,7 +16,8 @@ from tests.app.fakes import GoalPlanner, HallwayBackend
 
 
 def fast_settings(**overrides: Any) -> Settings:
-    base: dict[str, Any] = {"viser": False, "tick_hz": 20.0, "demo": True, "port": 0}
+    base: dict[str, Any] = {"viser": False, "tick_hz": 20.0, "demo": True, "port": 0,
+                            "planner_process": False}
     return Settings(**{**base, **overrides})
 
 

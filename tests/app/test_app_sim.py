@@ -17,7 +17,7 @@ pytest.importorskip("sim.backend")
 
 @pytest.fixture(scope="module")
 def sim_app() -> Iterator[tuple[TestClient, Runtime]]:
-    settings = fast_settings(planner="follow", tick_hz=10.0)
+    settings = fast_settings(planner="follow", tick_hz=10.0, planner_process=True)
     runtime = Runtime(settings)
     with TestClient(create_app(settings, runtime=runtime)) as client:
         wait_for(lambda: runtime.snapshot.seq >= 3, timeout_s=10.0)
