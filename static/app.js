@@ -95,6 +95,8 @@ function onFrame(f) {
     speedPlot.add(f.t, f.robot.v, f.command ? f.command.v : 0);
     speedPlot.draw();
   }
+  syncSelect("planner-select", f.planner);
+  syncSelect("scenario-select", f.scenario);
   updateMission(f.mission);
   updateCost(f.chosen, f.reason);
   updateMetrics(f);
@@ -102,6 +104,12 @@ function onFrame(f) {
 }
 
 // ---- panels ----------------------------------------------------------------------------
+function syncSelect(id, value) {
+  const el = $(id);
+  if (document.activeElement === el || !value || el.value === value) return;
+  if ([...el.options].some((o) => o.value === value)) el.value = value;
+}
+
 function updateMission(mission) {
   $("mission").textContent = mission
     ? `mission ${mission.id}${mission.demo ? " (demo)" : ""}: ${mission.status} → (${mission.goal[0].toFixed(1)}, ${mission.goal[1].toFixed(1)})`
@@ -138,7 +146,7 @@ const METRIC_KEYS = ["elapsed_s", "avg_speed", "path_length_m", "min_distance_m"
 function updateMetrics(f) {
   const m = f.metrics || {};
   const keys = METRIC_KEYS.filter((k) => k in m).concat(Object.keys(m).filter((k) => !METRIC_KEYS.includes(k) && typeof m[k] === "number").slice(0, 4));
-  const rows = [["planner", f.planner], ["predictor", f.predictor || "—"], ["speed", f.robot ? `${f.robot.v.toFixed(2)} m/s` : "—"],
+  const rows = [["planner", f.planner], ["predictor", f.predictor || "—"], ["drive", f.drive], ["speed", f.robot ? `${f.robot.v.toFixed(2)} m/s` : "—"],
     ["nearest human", f.nearest_human_m === null || f.nearest_human_m === undefined ? "—" : `${f.nearest_human_m.toFixed(2)} m`]]
     .concat(keys.map((k) => [k, fmt(m[k])]));
   $("metrics-table").tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${v}</td></tr>`).join("");
