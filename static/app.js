@@ -96,7 +96,7 @@ function onFrame(f) {
     speedPlot.draw();
   }
   syncSelect("planner-select", f.planner);
-  syncSelect("scenario-select", f.scenario);
+  if (f.scenario !== ui.scenario) { ui.scenario = f.scenario; syncSelect("scenario-select", f.scenario); }
   updateMission(f.mission);
   updateCost(f.chosen, f.reason);
   updateMetrics(f);
