@@ -139,3 +139,21 @@ def test_estop_button_stops_the_robot(page: Any, served: tuple[str, Runtime]) ->
     page.wait_for_selector("#estop.latched", timeout=2_000)
     time.sleep(0.3)
     assert runtime.snapshot.obs is not None and runtime.snapshot.obs.robot.v_mps == 0.0
+
+
+def test_holding_w_drives_and_letting_go_stops(page: Any, served: tuple[str, Runtime]) -> None:
+    _, runtime = served
+    page.click("#mode-teleop")
+    wait_for(lambda: runtime.governor.mode == "teleop", timeout_s=2.0)
+    page.locator("#map").hover()
+    page.keyboard.down("w")
+    try:
+        wait_for(lambda: runtime.snapshot.decision is not None
+                 and runtime.snapshot.decision.source == "teleop"
+                 and runtime.snapshot.decision.command.v_mps > 0.3, timeout_s=2.0)
+    finally:
+        page.keyboard.up("w")
+    released = time.monotonic()
+    wait_for(lambda: runtime.snapshot.decision is not None
+             and runtime.snapshot.decision.command.v_mps == 0.0, timeout_s=2.0, step_s=0.005)
+    assert time.monotonic() - released <= 0.5 + 2.0 / runtime.settings.tick_hz
