@@ -232,7 +232,12 @@ function teleopTwist() {
 setInterval(() => { if (held.size) api("POST", "/api/teleop", teleopTwist()).catch(() => null); }, 100);
 
 function press(dir) { if (!held.has(dir)) { held.add(dir); api("POST", "/api/teleop", teleopTwist()).catch(() => null); } markHeld(); }
-function release(dir) { held.delete(dir); markHeld(); }
+function release(dir) {
+  if (!held.delete(dir)) return;
+  markHeld();
+  // let go of everything: stop now rather than when the last command expires
+  if (!held.size) api("POST", "/api/teleop", { v: 0, omega: 0 }).catch(() => null);
+}
 function markHeld() { document.querySelectorAll("[data-drive]").forEach((b) => b.classList.toggle("held", held.has(b.dataset.drive))); }
 
 document.addEventListener("keydown", (ev) => {
@@ -241,7 +246,7 @@ document.addEventListener("keydown", (ev) => {
   if (dir) { ev.preventDefault(); press(dir); }
 });
 document.addEventListener("keyup", (ev) => { const dir = KEYS[ev.key.toLowerCase()]; if (dir) release(dir); });
-window.addEventListener("blur", () => { held.clear(); markHeld(); });
+window.addEventListener("blur", () => { for (const dir of [...held]) release(dir); });
 document.querySelectorAll("[data-drive]").forEach((b) => {
   b.addEventListener("pointerdown", (ev) => { ev.preventDefault(); b.setPointerCapture(ev.pointerId); press(b.dataset.drive); });
   for (const type of ["pointerup", "pointercancel", "lostpointercapture"]) b.addEventListener(type, () => release(b.dataset.drive));
