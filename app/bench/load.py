@@ -4,7 +4,8 @@ The peek-and-pass planner of Sharma & How ("Look Before You Leap: Socially
 Acceptable High-Speed Ground Robot Navigation in Crowded Hallways") must keep
 its control rate while people watch and operate it. This benchmark starts
 ``peekpass serve`` itself in a child process on a free 127.0.0.1 port (the
-simulator, the demo mission, a throw-away data directory, no viser), measures
+simulator, the demo mission, the default planner unless ``--planner`` names
+another, a throw-away data directory, no viser), measures
 the loop with no clients, then runs for ``--duration`` seconds (default 60):
 
 - ``STREAM_CLIENTS`` (20) WebSocket clients reading ``/ws/stream``;
@@ -26,8 +27,10 @@ import argparse
 import asyncio
 import contextlib
 import json
+import multiprocessing
 import os
 import random
+import re
 import signal
 import socket
 import subprocess
@@ -125,6 +128,7 @@ class LoadReport:
     stream_latency_p95_ms: float
     stream_errors: int
     mean_message_bytes: float
+    errors: list[str]
     rss_start_mib: float
     rss_end_mib: float
     rss_growth_mib: float
@@ -136,9 +140,15 @@ def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
 
 
+#: the start of a frame message: ``{"type": "frame", "seq": N, "wall": T, ...`` (see app.frames);
+#: the clients read only this, so their own CPU use does not distort the figures
+_FRAME_HEAD = re.compile(r'\{"type": ?"frame", ?"seq": ?(\d+), ?"wall": ?([0-9.eE+-]+)')
+
+
 async def _stream_client(url: str, stats: StreamStats, until: float) -> None:
     try:
-        async with websockets.connect(url, max_size=None, open_timeout=10.0) as ws:
+        async with websockets.connect(url, max_size=None, open_timeout=10.0,
+                                      ping_interval=None) as ws:
             while (left := until - time.monotonic()) > 0:
                 try:
                     text = await asyncio.wait_for(ws.recv(), timeout=left)
@@ -146,15 +156,15 @@ async def _stream_client(url: str, stats: StreamStats, until: float) -> None:
                     break
                 now = time.time()
                 stats.bytes += len(text)
-                message = json.loads(text)
-                if message.get("type") != "frame":
+                head = _FRAME_HEAD.match(text if isinstance(text, str) else text.decode())
+                if head is None:
                     stats.grids += 1
                     continue
                 if stats.frames == 0:
                     stats.first_s = now
                 stats.last_s = now
                 stats.frames += 1
-                stats.latencies_ms.append((now - float(message["wall"])) * 1e3)
+                stats.latencies_ms.append((now - float(head.group(2))) * 1e3)
     except Exception as exc:  # noqa: BLE001 - counted and reported, the run goes on
         stats.error = f"{type(exc).__name__}: {exc}"
 
@@ -213,9 +223,25 @@ async def _idle_rate(base: str, seconds: float) -> float:
     return _loop_hz([first, last])
 
 
+def _rest_process(base: str, rps: float, duration_s: float, out: Any) -> None:
+    """Child process: the REST load, so its latencies do not wait on the stream clients."""
+    latencies: list[float] = []
+    failures: list[str] = []
+    seqs: list[tuple[float, int]] = []
+    until = time.monotonic() + duration_s
+    sent = asyncio.run(_rest_load(base, rps, until, latencies, failures, seqs))
+    out.put((sent, latencies, failures, seqs))
+
+
 async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: float,
-                  nominal_hz: float, server_pid: int | None, idle_s: float = 3.0) -> LoadReport:
-    """Measure a running server: idle loop rate, then ``clients`` streams plus ``rps`` REST."""
+                  nominal_hz: float, server_pid: int | None, idle_s: float = 3.0,
+                  rest_in_child: bool = True) -> LoadReport:
+    """Measure a running server: idle loop rate, then ``clients`` streams plus ``rps`` REST.
+
+    Args:
+        rest_in_child: send the REST load from a child process (the benchmark); False keeps
+            it in this event loop (short tests).
+    """
     idle_hz = await _idle_rate(base, idle_s)
     rss0 = rss_mib(server_pid) if server_pid else float("nan")
     until = time.monotonic() + duration_s
@@ -223,9 +249,18 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
     latencies: list[float] = []
     failures: list[str] = []
     seqs: list[tuple[float, int]] = []
-    rest = asyncio.create_task(_rest_load(base, rps, until, latencies, failures, seqs))
-    await asyncio.gather(*(_stream_client(ws_url, s, until) for s in streams))
-    sent = await rest
+    if rest_in_child:
+        ctx = multiprocessing.get_context("spawn")
+        out: Any = ctx.Queue()
+        child = ctx.Process(target=_rest_process, args=(base, rps, duration_s, out), daemon=True)
+        child.start()
+        await asyncio.gather(*(_stream_client(ws_url, s, until) for s in streams))
+        sent, latencies, failures, seqs = await asyncio.to_thread(out.get, True, 60.0)
+        child.join(10.0)
+    else:
+        rest = asyncio.create_task(_rest_load(base, rps, until, latencies, failures, seqs))
+        await asyncio.gather(*(_stream_client(ws_url, s, until) for s in streams))
+        sent = await rest
     rss1 = rss_mib(server_pid) if server_pid else float("nan")
     loaded_hz = _loop_hz(seqs)
     rates = [s.rate_hz for s in streams]
@@ -240,6 +275,7 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
         stream_latency_p95_ms=_pct([x for s in streams for x in s.latencies_ms], 95),
         stream_errors=sum(bool(s.error) for s in streams),
         mean_message_bytes=sum(s.bytes for s in streams) / frames if frames else 0.0,
+        errors=sorted({s.error for s in streams if s.error} | set(failures))[:10],
         rss_start_mib=rss0, rss_end_mib=rss1, rss_growth_mib=rss1 - rss0,
         memory_bound_mib=MEMORY_BOUND_MIB,
     )
@@ -337,6 +373,8 @@ def _print(report: LoadReport) -> None:
     print(f"  stream         min {report.stream_min_hz:.1f} Hz, median {report.stream_median_hz:.1f} Hz "
           f"per client, latency p95 {report.stream_latency_p95_ms:.1f} ms, "
           f"{report.mean_message_bytes / 1024:.1f} KiB/message, {report.stream_errors} client errors")
+    for error in report.errors:
+        print(f"    error: {error}")
     print(f"  server memory  {report.rss_start_mib:.1f} -> {report.rss_end_mib:.1f} MiB "
           f"(growth {report.rss_growth_mib:+.1f}, bound {MEMORY_BOUND_MIB:g}) {ok[p['memory']]}")
 
@@ -348,8 +386,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--duration must be between 1 and 600 seconds")
     nominal_hz = float(os.environ.get("PEEKPASS_TICK_HZ", "10.0"))
     port = free_port()
+    extra = {"PEEKPASS_PLANNER": args.planner} if getattr(args, "planner", None) else {}
     with tempfile.TemporaryDirectory(prefix="peekpass-load-") as tmp, \
-            serve_child(port, Path(tmp)) as child:
+            serve_child(port, Path(tmp), extra) as child:
         time.sleep(WARMUP_S)
         report = asyncio.run(measure(f"http://{HOST}:{port}", f"ws://{HOST}:{port}/ws/stream",
                                      duration, STREAM_CLIENTS, REST_RPS, nominal_hz, child.pid))

@@ -44,7 +44,7 @@ def test_loop_keeps_its_rate_and_everyone_is_served(server: tuple[ThreadedServer
     baseline = len(runtime._subscribers)
     report: LoadReport = asyncio.run(
         measure(live.base_url, live.ws_url, DURATION_S, clients=20, rps=50.0,
-                nominal_hz=TICK_HZ, server_pid=None, idle_s=0.5)
+                nominal_hz=TICK_HZ, server_pid=None, idle_s=0.5, rest_in_child=False)
     )
     assert report.rest_failed == 0 and report.stream_errors == 0
     assert report.rest_sent >= 0.9 * 50.0 * DURATION_S
