@@ -58,6 +58,7 @@ class CrowdParams:
         projection_iterations: most passes of the overlap projection per step.
         projection_tolerance_m: overlap left after which projection passes stop [m].
         spawn_clearance_m: free gap needed around a re-entering human [m].
+        respawn_every_s: how often humans waiting at an end retry entering [s].
         anchor_gain_per_s2: spring pulling standing humans (desired speed ~0)
             back to their spot, so they step aside and return instead of creeping
             away under weak far-field forces [1/s^2].
@@ -76,6 +77,7 @@ class CrowdParams:
     projection_tolerance_m: float = 0.002
     spawn_clearance_m: float = 0.4
     anchor_gain_per_s2: float = 2.0
+    respawn_every_s: float = 0.2
 
     def __post_init__(self) -> None:
         if not self.tau_s > 0:
@@ -86,6 +88,9 @@ class CrowdParams:
             raise ValueError("agent_range_m and wall_range_m must be > 0")
 
 
+#: Extra gap [m] under which a pair is checked for overlap after a step
+#: (covers the robot pushing a human into a neighbour).
+_PROJECTION_MARGIN_M = 0.4
 #: How far ahead a box makes a human pick a side to pass it [m].
 _DETOUR_LOOKAHEAD_M = 3.0
 #: x where inactive (waiting to re-enter) humans are parked, far from everything [m].
@@ -140,6 +145,9 @@ class Crowd:
         self.robot_accel_W = np.zeros((n, 2))
         self.robot_deviation_W = np.zeros((n, 2))
         self.total_accel_W = np.zeros((n, 2))
+        self._since_entry_try_s = 0.0
+        self._pair_cache_key: tuple[bytes, float | None] | None = None
+        self._pair_cache: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 0)), np.zeros((0, 0)))
 
     @property
     def size(self) -> int:
@@ -203,41 +211,43 @@ class Crowd:
         if np.any(standing):
             accel[standing] -= p.anchor_gain_per_s2 * (pos[standing] - self.anchors_W[standing])
 
-        # Others: humans plus (optionally) the robot as the last column.
+        # Others: humans plus (optionally) the robot as the last column. Parked
+        # (inactive) humans sit far away, so the exponential makes their terms
+        # vanish without masking.
+        with_robot = robot_xy_W is not None
         if robot_xy_W is not None:
             ox = np.append(pos[:, 0], robot_xy_W[0])
             oy = np.append(pos[:, 1], robot_xy_W[1])
-            orad = np.append(self.radii_m, robot_radius_m)
-            oact = np.append(act, True)
         else:
-            ox, oy, orad, oact = pos[:, 0], pos[:, 1], self.radii_m, act
+            ox, oy = pos[:, 0], pos[:, 1]
+        gain, reach = self._pair_constants(robot_radius_m if with_robot else None)
         dx = pos[:, 0:1] - ox[None, :]
         dy = pos[:, 1:2] - oy[None, :]
         dist = np.sqrt(dx * dx + dy * dy)
         np.fill_diagonal(dist[:, :n], np.inf)
-        dist = np.maximum(dist, 1e-6)
-        nx = dx / dist
-        ny = dy / dist
-        mag = p.agent_strength_mps2 * np.exp(
-            (self.radii_m[:, None] + orad[None, :] - dist) / p.agent_range_m
-        )
-        # Heading for the field of view: velocity when moving, else desired direction.
+        np.maximum(dist, 1e-6, out=dist)
+        inv = 1.0 / dist
+        # Field of view: heading is the velocity when moving, else the desired direction.
         speed = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
         moving = speed > 0.1
         safe_speed = np.where(moving, speed, 1.0)
         hx = np.where(moving, vel[:, 0] / safe_speed, e[:, 0])
         hy = np.where(moving, vel[:, 1] / safe_speed, e[:, 1])
-        cos_phi = -(nx * hx[:, None] + ny * hy[:, None])
-        mag *= (p.fov_lambda + (1.0 - p.fov_lambda) * 0.5 * (1.0 + cos_phi)) * oact[None, :]
-        fx = mag * nx
-        fy = mag * ny
+        # w = lam + (1 - lam)(1 + cos phi)/2 with cos phi = -(unit . heading).
+        c1 = 0.5 * (1.0 - p.fov_lambda)
+        weight = (p.fov_lambda + c1) - c1 * (dx * hx[:, None] + dy * hy[:, None]) * inv
+        # Force / distance, so that multiplying by (dx, dy) gives the vector.
+        scale = gain * np.exp(dist * (-1.0 / p.agent_range_m)) * weight * inv
+        fx = scale * dx
+        fy = scale * dy
         accel[:, 0] += fx.sum(axis=1)
         accel[:, 1] += fy.sum(axis=1)
-        if robot_xy_W is not None:
+        if with_robot:
             self.robot_accel_W[:, 0] = fx[:, -1]
             self.robot_accel_W[:, 1] = fy[:, -1]
         else:
             self.robot_accel_W[:] = 0.0
+        pair_gaps = dist[:, :n] - reach[:, :n]
 
         # Walls (two lines) and boxes.
         h = self.hallway.half_width_m
@@ -262,9 +272,25 @@ class Crowd:
         vel[over] *= (cap[over] / speed[over])[:, None]
         vel[~act] = 0.0
         pos += vel * dt_s
-        self._project(robot_xy_W, robot_radius_m)
+        moved = float(np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2).max() * dt_s) if n else 0.0
+        # Only pairs that were close before this step can overlap now (margin for
+        # the robot shoving someone into a neighbour): project those alone.
+        near = (pair_gaps < 2.0 * moved + _PROJECTION_MARGIN_M) & act[:, None] & act[None, :]
+        i, j = np.nonzero(np.triu(near, 1))
+        self._project(i, j, robot_xy_W, robot_radius_m)
         if self.respawn:
-            self._cycle_ends(robot_xy_W, robot_radius_m)
+            self._cycle_ends(dt_s, robot_xy_W, robot_radius_m)
+
+    def _pair_constants(self, robot_radius_m: float | None) -> tuple[np.ndarray, np.ndarray]:
+        """``A exp((r_i + r_j) / B)`` and ``r_i + r_j`` for humans x (humans [+ robot]), cached."""
+        key = (self.radii_m.tobytes(), robot_radius_m)
+        if self._pair_cache_key != key:
+            others = self.radii_m if robot_radius_m is None else np.append(self.radii_m, robot_radius_m)
+            reach = self.radii_m[:, None] + others[None, :]
+            gain = self.params.agent_strength_mps2 * np.exp(reach / self.params.agent_range_m)
+            self._pair_cache = (gain, reach)
+            self._pair_cache_key = key
+        return self._pair_cache
 
     def _box_accel(self) -> np.ndarray:
         p = self.params
@@ -276,33 +302,41 @@ class Crowd:
         result: np.ndarray = (mag[..., None] * d / dist[..., None]).sum(axis=1)
         return result
 
-    def _project(self, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
-        """Separate overlapping bodies and clamp inside walls (hard constraints)."""
+    def _project(self, i: np.ndarray, j: np.ndarray, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
+        """Separate overlapping bodies and clamp inside walls (hard constraints).
+
+        Jacobi passes over the candidate pairs ``(i[k], j[k])``: each overlapping
+        pair moves apart by half the overlap each; the robot does not yield, so
+        a human it overlaps moves the whole overlap. Passes stop when nothing
+        overlaps by more than ``projection_tolerance_m``.
+        """
         pos = self.positions_W
         act = self.active
         r = self.radii_m
+        n = len(r)
         h = self.hallway.half_width_m
         tol = self.params.projection_tolerance_m
+        reach = r[i] + r[j]
+        boxes = len(self.hallway.boxes) > 0
         for _ in range(self.params.projection_iterations):
-            dx = pos[:, 0:1] - pos[None, :, 0]
-            dy = pos[:, 1:2] - pos[None, :, 1]
-            dist = np.sqrt(dx * dx + dy * dy)
-            np.fill_diagonal(dist, 1e9)
-            overlap = np.where(act[:, None] & act[None, :], (r[:, None] + r[None, :]) - dist, 0.0)
+            dx = pos[i, 0] - pos[j, 0]
+            dy = pos[i, 1] - pos[j, 1]
+            dist = np.maximum(np.sqrt(dx * dx + dy * dy), 1e-9)
+            overlap = reach - dist
             if robot_xy_W is not None:
                 rx = pos[:, 0] - robot_xy_W[0]
                 ry = pos[:, 1] - robot_xy_W[1]
                 rd = np.maximum(np.sqrt(rx * rx + ry * ry), 1e-9)
                 ov = np.where(act, r + robot_radius_m - rd, 0.0)
             else:
-                ov = np.zeros(len(r))
-            worst = max(float(overlap.max()) if overlap.size else 0.0, float(ov.max()) if ov.size else 0.0)
-            boxes = len(self.hallway.boxes) > 0
+                ov = np.zeros(n)
+            worst = max(float(overlap.max()) if overlap.size else 0.0, float(ov.max()) if n else 0.0)
             if worst <= tol and not boxes:
                 break
-            push = np.where(overlap > 0, 0.5 * overlap / np.maximum(dist, 1e-9), 0.0)
-            pos[:, 0] += (push * dx).sum(axis=1)
-            pos[:, 1] += (push * dy).sum(axis=1)
+            push = np.where(overlap > 0, 0.5 * overlap / dist, 0.0)
+            px, py = push * dx, push * dy
+            pos[:, 0] += np.bincount(i, px, n) - np.bincount(j, px, n)
+            pos[:, 1] += np.bincount(i, py, n) - np.bincount(j, py, n)
             hit = ov > 0
             if np.any(hit):
                 pos[hit, 0] += ov[hit] * rx[hit] / rd[hit]
@@ -312,6 +346,7 @@ class Crowd:
             np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
             if worst <= tol:
                 break
+        np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
 
     def _push_out_of_boxes(self) -> None:
         pos = self.positions_W
@@ -330,7 +365,7 @@ class Crowd:
                     gaps = [pos[i, 1] - y_min, y_max - pos[i, 1]]
                     pos[i, 1] = y_min - self.radii_m[i] if gaps[0] < gaps[1] else y_max + self.radii_m[i]
 
-    def _cycle_ends(self, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
+    def _cycle_ends(self, dt_s: float, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
         """Remove humans past their exit end; re-enter waiting ones when there is room."""
         pos = self.positions_W
         length = self.hallway.length_m
@@ -343,6 +378,11 @@ class Crowd:
             pos[gone, 1] = 0.0
             self.velocities_W[gone] = 0.0
             self.robot_deviation_W[gone] = 0.0
+        # Waiting humans retry their entry every ``respawn_every_s``, not every step.
+        self._since_entry_try_s += dt_s
+        if self._since_entry_try_s < self.params.respawn_every_s - 1e-9:
+            return
+        self._since_entry_try_s = 0.0
         waiting = np.flatnonzero(~self.active)
         for i in waiting:
             self._try_enter(int(i), robot_xy_W, robot_radius_m)
