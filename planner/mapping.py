@@ -8,8 +8,8 @@ Euclidean distance transform turns it into clearance, and the costmap is
 lethal (1) within the robot radius and decays over an inflation band beyond
 it. The visibility map Y(t) splits free space into seen and unseen cells; the
 frontier is the seen free cells that touch unseen free space, with an inward
-normal (pointing into the seen region) from the gradient of the distance to
-the unseen cells. Hypothetical humans (planner.risk) enter from there.
+normal (pointing into the seen region) down the gradient of the unseen-cell
+indicator. Hypothetical humans (planner.risk) enter from there.
 """
 
 from __future__ import annotations
@@ -126,6 +126,50 @@ def unexplained_laser(obs: Observation, margin_m: float) -> np.ndarray:
     return hits[np.all(d2 > radii[None, :] ** 2, axis=1)]
 
 
+class StaticClearance:
+    """Clearance of the static map, computed once per map and sliced per window.
+
+    The known map does not change between ticks, so its distance transform is
+    kept; ``build_local_map`` only recomputes one when laser hits show an
+    obstacle the map does not have.
+    """
+
+    def __init__(self) -> None:
+        self._key: tuple[object, ...] | None = None
+        self._clearance: np.ndarray | None = None
+
+    @staticmethod
+    def _key_of(obs: Observation) -> tuple[object, ...]:
+        occ = np.asarray(obs.static_occupied, dtype=bool)
+        return (obs.grid, occ.shape, hash(np.packbits(occ).tobytes()))
+
+    def matches(self, obs: Observation, resolution_m: float) -> bool:
+        """Whether the cache can serve windows of ``resolution_m`` for this map (computing it if new)."""
+        if abs(obs.grid.resolution_m - resolution_m) >= 1e-9:
+            return False
+        key = self._key_of(obs)
+        if key != self._key:
+            occ = np.asarray(obs.static_occupied, dtype=bool)
+            self._clearance = np.asarray(
+                ndimage.distance_transform_edt(~occ, sampling=obs.grid.resolution_m), dtype=float
+            )
+            self._key = key
+        return True
+
+    def window(self, obs: Observation, grid: GridSpec) -> np.ndarray:
+        """The cached clearance on a window snapped to the map's cells (0 outside the map)."""
+        assert self._clearance is not None
+        src = obs.grid
+        out = np.zeros((grid.rows, grid.cols))
+        c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
+        r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
+        rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
+        cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
+        if rs < re_ and cs < ce:
+            out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = self._clearance[rs:re_, cs:ce]
+        return out
+
+
 def build_local_map(
     obs: Observation,
     bounds_W: tuple[float, float, float, float],
@@ -133,6 +177,7 @@ def build_local_map(
     inflation_m: float,
     inflation_peak: float,
     track_margin_m: float = 0.25,
+    static_clearance: StaticClearance | None = None,
 ) -> LocalMap:
     """Costmap, visibility and frontier in the window ``bounds_W``.
 
@@ -144,16 +189,26 @@ def build_local_map(
         inflation_peak: band cost at the edge of the lethal zone, in [0, 1].
         track_margin_m: cells and laser hits this close to a tracked body are
             explained by the track (they are the human, not a wall or a hidden space).
+        static_clearance: the static map's clearance, computed once (None: from scratch).
     """
     grid = window_grid(obs, bounds_W, resolution_m)
     occupied = _resample(obs, grid, np.asarray(obs.static_occupied, dtype=bool), outside=True)
+    clearance = None
+    if static_clearance is not None and static_clearance.matches(obs, resolution_m):
+        clearance = static_clearance.window(obs, grid)
     hits = unexplained_laser(obs, track_margin_m)
     if hits.size:
         inside = grid.contains(hits)
         row, col = grid.world_to_cell(hits[inside])
-        occupied[row, col] = True
-    clearance = ndimage.distance_transform_edt(~occupied, sampling=resolution_m)
-    clearance = np.asarray(clearance, dtype=float)
+        # A hit next to a known obstacle is that obstacle's surface; only new ones need a new transform.
+        new = ~occupied[row, col]
+        if clearance is not None:
+            new &= clearance[row, col] > 1.5 * resolution_m
+        if new.any():
+            occupied[row[new], col[new]] = True
+            clearance = None
+    if clearance is None:
+        clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=resolution_m), dtype=float)
     cost = static_cost_from_clearance(clearance, obs.robot_radius_m, inflation_m, inflation_peak)
 
     visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
@@ -166,10 +221,11 @@ def build_local_map(
     xs, ys = grid.cell_centres()
     frontier_W = np.stack([xs[cols], ys[rows]], axis=1) if rows.size else np.zeros((0, 2))
     if rows.size:
-        # Central differences of the distance to unknown space, at the frontier cells only.
-        dist = np.pad(np.asarray(ndimage.distance_transform_edt(~unknown), dtype=float), 1, mode="edge")
-        r, c = rows + 1, cols + 1
-        normal = np.stack([dist[r, c + 1] - dist[r, c - 1], dist[r + 1, c] - dist[r - 1, c]], axis=1)
+        # Inward normal: down the Sobel gradient of the unknown-space indicator, at the frontier.
+        density = unknown.astype(np.float32)
+        g_col = ndimage.sobel(density, axis=1, mode="nearest")[rows, cols]
+        g_row = ndimage.sobel(density, axis=0, mode="nearest")[rows, cols]
+        normal = -np.stack([g_col, g_row], axis=1).astype(float)
         norm = np.linalg.norm(normal, axis=1, keepdims=True)
         normal = np.where(norm > 1e-9, normal / np.maximum(norm, 1e-9), 0.0)
     else:

@@ -31,7 +31,7 @@ import numpy as np
 
 from planner.config import NOPEEK_C3, PlannerParams
 from planner.labels import ManeuverLabeler
-from planner.mapping import build_local_map, static_collision_prob, window_around
+from planner.mapping import StaticClearance, build_local_map, static_collision_prob, window_around
 from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
@@ -92,6 +92,7 @@ class PeekPassPlanner:
         self._library_key: tuple[Any, ...] | None = None
         self._library: PrimitiveLibrary | None = None
         self._labeler = ManeuverLabeler()
+        self._clearance = StaticClearance()
         self.predictor_name = ""
 
     # -- parameters ------------------------------------------------------------
@@ -196,6 +197,7 @@ class PeekPassPlanner:
             params.costmap_resolution_m,
             params.inflation_m,
             params.inflation_peak,
+            static_clearance=self._clearance,
         )
         p_static = static_collision_prob(local, xy)
         # Rollouts that hit a wall are out whatever else they do: score the rest only.

@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from planner.mapping import build_local_map, static_collision_prob, unexplained_laser, window_grid
+from planner.mapping import (
+    StaticClearance,
+    build_local_map,
+    static_collision_prob,
+    unexplained_laser,
+    window_grid,
+)
 from planner.state import RobotState
 from planner.synthetic import Walker, hallway_observation
 
@@ -77,3 +85,14 @@ def test_window_snaps_to_the_map_cells_and_slices_like_nearest_lookup() -> None:
     for m in (coarse, fine):
         assert static_collision_prob(m, np.array([[[6.0, 1.3]]]))[0] == 1.0
         assert m.unknown.any()
+
+
+def test_cached_static_clearance_matches_a_fresh_transform_inside_the_hallway() -> None:
+    obs, fresh = _scene()
+    cached = build_local_map(obs, (-5.0, 15.0, -5.0, 5.0), 0.05, 0.4, 0.5, static_clearance=StaticClearance())
+    np.testing.assert_allclose(cached.cost[:, 5:-5], fresh.cost[:, 5:-5])
+    np.testing.assert_array_equal(cached.frontier_W, fresh.frontier_W)
+    # A new obstacle seen by the laser is added even with the cache.
+    box = dataclasses.replace(obs, laser_W=np.array([[9.0, 0.0]]))
+    with_hit = build_local_map(box, (-5.0, 15.0, -5.0, 5.0), 0.05, 0.4, 0.5, static_clearance=StaticClearance())
+    assert static_collision_prob(with_hit, np.array([[[9.0, 0.1]]]))[0] == 1.0

@@ -73,28 +73,32 @@ def drive(scenario: str, planner: PeekPassPlanner, seed: int) -> tuple[Trace, di
     return trace, roles
 
 
-@pytest.mark.parametrize("seed", SEEDS)
-def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off(seed: int) -> None:
+def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off() -> None:
     walker = 0.5
-    peek, roles = drive("overtake", make_peek_planner(seed=seed), seed)
-    m = peek.metrics
-    assert m["outcome"] == "success"
-    assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
-    assert float(m["avg_speed"]) >= 2.0 * walker  # type: ignore[arg-type]
-    lead_x = peek.x_of(roles["lead"])
-    robot_x = np.array([r[0] for r in peek.robot])
-    ahead = np.flatnonzero(robot_x > lead_x)
-    assert ahead.size, "the robot never got past the walker"
-    t_peek = peek.first(Maneuver.PEEK)
-    assert t_peek is not None and t_peek < peek.times[ahead[0]], "no peek before the pass"
-    assert Maneuver.PASS in peek.labels
+    times_on, times_off = [], []
+    for seed in SEEDS:
+        peek, roles = drive("overtake", make_peek_planner(seed=seed), seed)
+        m = peek.metrics
+        assert m["outcome"] == "success"
+        assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
+        assert float(m["avg_speed"]) >= 2.0 * walker  # type: ignore[arg-type]
+        lead_x = peek.x_of(roles["lead"])
+        robot_x = np.array([r[0] for r in peek.robot])
+        ahead = np.flatnonzero(robot_x > lead_x)
+        assert ahead.size, "the robot never got past the walker"
+        t_peek = peek.first(Maneuver.PEEK)
+        assert t_peek is not None and t_peek < peek.times[ahead[0]], "no peek before the pass"
+        assert Maneuver.PASS in peek.labels
+        times_on.append(float(m["time_to_goal_s"]))  # type: ignore[arg-type]
 
-    nopeek, _ = drive("overtake", make_nopeek_planner(seed=seed), seed)
-    assert nopeek.metrics["collisions_human"] == 0
-    t_on = float(m["time_to_goal_s"])  # type: ignore[arg-type]
-    t_off = nopeek.metrics["time_to_goal_s"]
-    # Peek-off is hesitant: measurably slower (or never arrives).
-    assert t_off is None or float(t_off) >= 1.1 * t_on  # type: ignore[arg-type]
+        nopeek, _ = drive("overtake", make_nopeek_planner(seed=seed), seed)
+        assert nopeek.metrics["collisions_human"] == 0
+        t_off = nopeek.metrics["time_to_goal_s"]
+        times_off.append(np.inf if t_off is None else float(t_off))  # type: ignore[arg-type]
+    # Peek-off is hesitant: slower in every seed by far more than the seeds' spread
+    # (half a second is 10 physics steps), and slower on average by at least 10 %.
+    assert min(times_off) - max(times_on) >= 0.5, (times_on, times_off)
+    assert np.mean(times_off) >= 1.1 * np.mean(times_on), (times_on, times_off)
 
 
 @pytest.mark.parametrize("seed", SEEDS)
