@@ -140,3 +140,11 @@ def test_console_script_run_without_a_traceback() -> None:
     )
     assert bad.returncode == 2
     assert "Traceback" not in bad.stderr and "hallway-100" in bad.stderr
+
+
+def test_cli_without_json_prints_a_readable_table(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--scenario", "overtake", "--planner", "follow", "--max-time", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    table = dict(line.split(None, 1) for line in lines)
+    assert table["scenario"] == "overtake" and table["outcome"] == "timeout"
+    assert float(table["real_time_factor"]) > 0
