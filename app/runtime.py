@@ -236,8 +236,10 @@ class Runtime:
             return planner_params(self.planner)
 
     def params(self) -> dict[str, Any]:
-        with self.lock:
-            return planner_params(self.planner)
+        """Parameters in effect now. No lock: planners swap their (frozen) params
+        model in one assignment, so a plain read never sees half an update and
+        never waits for a planning tick."""
+        return planner_params(self.planner)
 
     def set_planner(self, name: str) -> str:
         """Switch planner by name (built outside the lock, swapped under it).

@@ -29,12 +29,12 @@ ParamsPatch = Annotated[
 
 
 def _params_out(runtime: RuntimeDep, params: dict[str, Any] | None = None) -> ParamsOut:
-    with runtime.lock:
-        return ParamsOut(
-            planner=runtime.planner_name,
-            version=runtime.params_version,
-            params=runtime.params() if params is None else params,
-        )
+    """Plain reads (no lock), so a GET never waits for a planning tick."""
+    return ParamsOut(
+        planner=runtime.planner_name,
+        version=runtime.params_version,
+        params=runtime.params() if params is None else params,
+    )
 
 
 @router.get("/params", response_model=ParamsOut)
