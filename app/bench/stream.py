@@ -6,7 +6,9 @@ Runs the dashboard app (simulator backend, the peek-and-pass planner of Sharma
 ``GET /api/state`` while the control loop runs. Reports per-client frame rate,
 publish-to-client frame latency (the snapshot's publish time to its arrival at
 the client, same clock), mean frame and grid message sizes, REST latency, and
-the loop's own rate and tick time.
+the loop's own rate and tick time, and the server process's CPU time per tick
+(loop, encoding, web server; a planner process is not included), which
+contention on a shared machine does not inflate the way it inflates latency.
 
 Targets (issue 5): >= 10 Hz per client, latency p95 <= 50 ms, REST p99 <= 25 ms.
 """
@@ -138,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
             raise RuntimeError("server did not start")
         time.sleep(0.05)
     time.sleep(1.0)  # warm-up: first plans, first grid
-    seq0, t0 = runtime.snapshot.seq, time.monotonic()
+    seq0, t0, cpu0 = runtime.snapshot.seq, time.monotonic(), time.process_time()
     tick_ms: list[float] = []
     unsubscribe = runtime.subscribe(lambda snap: tick_ms.append(snap.tick_ms))
     ctx = multiprocessing.get_context("spawn")
@@ -151,7 +153,9 @@ def run(args: argparse.Namespace) -> int:
         stats = [ClientStats(**r) for r in raw]
     finally:
         unsubscribe()
-        loop_hz = (runtime.snapshot.seq - seq0) / (time.monotonic() - t0)
+        ticks = runtime.snapshot.seq - seq0
+        loop_hz = ticks / (time.monotonic() - t0)
+        cpu_ms_per_tick = (time.process_time() - cpu0) * 1e3 / max(ticks, 1)
         server.should_exit = True
         thread.join(timeout=10.0)
 
@@ -170,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
         "loop_hz": round(loop_hz, 2),
         "tick_ms_median": round(_pct(tick_ms, 50), 2),
         "tick_ms_p95": round(_pct(tick_ms, 95), 2),
+        "server_cpu_ms_per_tick": round(cpu_ms_per_tick, 2),
         "client_hz": [round(r, 2) for r in rates],
         "client_hz_min": round(client_hz_min, 2),
         "frames_skipped": skipped,
