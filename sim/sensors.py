@@ -78,7 +78,7 @@ class SensorReading:
 def cast_rays(
     origins_W: np.ndarray,
     angles_rad: np.ndarray,
-    max_range_m: float,
+    max_range_m: float | np.ndarray,
     hallway: Hallway,
     humans_W: np.ndarray,
     radii_m: np.ndarray,
@@ -88,7 +88,7 @@ def cast_rays(
     Args:
         origins_W: ``(R, 2)`` or ``(2,)`` [m] ray origins.
         angles_rad: ``(R,)`` world-frame ray directions [rad].
-        max_range_m: range where rays end without a hit [m].
+        max_range_m: range where rays end without a hit [m], one for all or ``(R,)``.
         hallway: walls and boxes.
         humans_W: ``(H, 2)`` [m] body centres.
         radii_m: ``(H,)`` [m] body radii.
@@ -199,6 +199,9 @@ class SensorSuite:
         self._lidar_rel = np.arange(p.lidar_rays) * self._lidar_step
         self._cam_rel = np.linspace(-0.5 * p.camera_fov_rad, 0.5 * p.camera_fov_rad, p.camera_rays)
         self._reach_m = max(p.lidar_range_m, p.camera_range_m + p.camera_offset_m)
+        self._max_ranges = np.concatenate(
+            [np.full(p.lidar_rays, p.lidar_range_m), np.full(2 * p.camera_rays, p.camera_range_m)]
+        )
         grid = hallway.grid
         half_cols = int(np.ceil(self._reach_m / grid.resolution_m)) + 2
         self._table = _PolarTable(grid.resolution_m, grid.rows, half_cols, p.lidar_rays)
@@ -224,12 +227,19 @@ class SensorSuite:
         cams = (robot + p.camera_offset_m * heading, robot - p.camera_offset_m * heading)
         lidar_ang = theta_rad + self._lidar_rel
         cam_ang = np.concatenate([theta_rad + self._cam_rel, theta_rad + np.pi + self._cam_rel])
-        r_lidar, h_lidar = cast_rays(robot, lidar_ang, p.lidar_range_m, self.hallway, hx, hr)
-        origins = np.repeat(np.stack(cams), p.camera_rays, axis=0)
-        r_cam, h_cam = cast_rays(origins, cam_ang, p.camera_range_m, self.hallway, hx, hr)
+        # All rays in one cast: lidar rays from the centre, then both camera fans.
+        nl = p.lidar_rays
+        r_all, hits = cast_rays(
+            np.concatenate([np.broadcast_to(robot, (nl, 2)), np.repeat(np.stack(cams), p.camera_rays, axis=0)]),
+            np.concatenate([lidar_ang, cam_ang]),
+            self._max_ranges,
+            self.hallway,
+            hx,
+            hr,
+        )
+        r_lidar, r_cam = r_all[:nl], r_all[nl:]
 
         seen = np.zeros(len(humans_W), dtype=bool)
-        hits = np.concatenate([h_lidar, h_cam])
         seen[near[hits[hits >= 0]]] = True
 
         ranges = r_lidar
