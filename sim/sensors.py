@@ -96,17 +96,28 @@ def cast_rays(
     Returns:
         ``ranges (R,)`` [m] and ``hit_human (R,)`` int: index of the human hit first, or -1.
     """
-    c = np.cos(angles_rad)
-    s = np.sin(angles_rad)
     o = np.broadcast_to(np.asarray(origins_W, dtype=float), (len(angles_rad), 2))
-    ox, oy = o[:, 0], o[:, 1]
+    return _cast(o[:, 0], o[:, 1], np.cos(angles_rad), np.sin(angles_rad), max_range_m, hallway, humans_W, radii_m)
+
+
+def _cast(
+    ox: np.ndarray,
+    oy: np.ndarray,
+    c: np.ndarray,
+    s: np.ndarray,
+    max_range_m: float | np.ndarray,
+    hallway: Hallway,
+    humans_W: np.ndarray,
+    radii_m: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``cast_rays`` with origins ``(ox, oy)`` and unit directions ``(c, s)`` given."""
     h = hallway.half_width_m
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t_wall = np.where(s > 0, (h - oy) / s, np.where(s < 0, (-h - oy) / s, np.inf))
     ranges = np.minimum(np.where(t_wall >= 0, t_wall, 0.0), max_range_m)
     if len(hallway.boxes):
         ranges = np.minimum(ranges, _ray_boxes(ox, oy, c, s, hallway.boxes))
-    hit = np.full(len(angles_rad), -1, dtype=np.int64)
+    hit = np.full(len(c), -1, dtype=np.int64)
     if len(humans_W):
         rx = humans_W[None, :, 0] - ox[:, None]
         ry = humans_W[None, :, 1] - oy[:, None]
@@ -199,6 +210,8 @@ class SensorSuite:
         self._lidar_rel = np.arange(p.lidar_rays) * self._lidar_step
         self._cam_rel = np.linspace(-0.5 * p.camera_fov_rad, 0.5 * p.camera_fov_rad, p.camera_rays)
         self._reach_m = max(p.lidar_range_m, p.camera_range_m + p.camera_offset_m)
+        rel = np.concatenate([self._lidar_rel, self._cam_rel, np.pi + self._cam_rel])
+        self._rel_cos, self._rel_sin = np.cos(rel), np.sin(rel)
         self._max_ranges = np.concatenate(
             [np.full(p.lidar_rays, p.lidar_range_m), np.full(2 * p.camera_rays, p.camera_range_m)]
         )
@@ -223,20 +236,17 @@ class SensorSuite:
             near = np.zeros(0, dtype=np.int64)
         hx, hr = humans_W[near], radii_m[near]
 
-        heading = np.array([np.cos(theta_rad), np.sin(theta_rad)])
+        ct, st = float(np.cos(theta_rad)), float(np.sin(theta_rad))
+        heading = np.array([ct, st])
         cams = (robot + p.camera_offset_m * heading, robot - p.camera_offset_m * heading)
-        lidar_ang = theta_rad + self._lidar_rel
-        cam_ang = np.concatenate([theta_rad + self._cam_rel, theta_rad + np.pi + self._cam_rel])
-        # All rays in one cast: lidar rays from the centre, then both camera fans.
-        nl = p.lidar_rays
-        r_all, hits = cast_rays(
-            np.concatenate([np.broadcast_to(robot, (nl, 2)), np.repeat(np.stack(cams), p.camera_rays, axis=0)]),
-            np.concatenate([lidar_ang, cam_ang]),
-            self._max_ranges,
-            self.hallway,
-            hx,
-            hr,
-        )
+        # All rays in one cast: lidar rays from the centre, then both camera fans;
+        # directions are the fixed relative ones rotated by the heading.
+        nl, nc = p.lidar_rays, p.camera_rays
+        dir_c = ct * self._rel_cos - st * self._rel_sin
+        dir_s = st * self._rel_cos + ct * self._rel_sin
+        ox = np.repeat([x_m, cams[0][0], cams[1][0]], [nl, nc, nc])
+        oy = np.repeat([y_m, cams[0][1], cams[1][1]], [nl, nc, nc])
+        r_all, hits = _cast(ox, oy, dir_c, dir_s, self._max_ranges, self.hallway, hx, hr)
         r_lidar, r_cam = r_all[:nl], r_all[nl:]
 
         seen = np.zeros(len(humans_W), dtype=bool)
@@ -246,7 +256,7 @@ class SensorSuite:
         if p.range_noise_std_m > 0:
             ranges = np.maximum(ranges + self.rng.normal(0.0, p.range_noise_std_m, ranges.shape), 0.0)
         hit_mask = r_lidar < p.lidar_range_m - 1e-9
-        laser = robot + ranges[hit_mask, None] * np.stack([np.cos(lidar_ang[hit_mask]), np.sin(lidar_ang[hit_mask])], axis=1)
+        laser = robot + ranges[hit_mask, None] * np.stack([dir_c[:nl][hit_mask], dir_s[:nl][hit_mask]], axis=1)
 
         visible = np.zeros((grid.rows, grid.cols), dtype=bool)
         half_cell = np.float32(0.5 * grid.resolution_m)
