@@ -199,7 +199,15 @@ class Crowd:
         robot_velocity_W: np.ndarray | None = None,
         robot_radius_m: float = 0.3,
     ) -> None:
-        """Advance every active human by ``dt_s`` [s], reacting to the robot if given."""
+        """Advance every active human by ``dt_s`` [s], reacting to the robot if given.
+
+        Args:
+            dt_s: step [s].
+            robot_xy_W: ``(2,)`` [m] robot centre, or None for a crowd alone.
+            robot_velocity_W: ``(2,)`` [m/s]; unused by this circular force
+                (which reads positions only), kept so callers pass the full robot state.
+            robot_radius_m: robot body radius [m].
+        """
         p = self.params
         n = self.size
         pos = self.positions_W
