@@ -39,6 +39,11 @@ SLIDERS: dict[str, tuple[str, float, float, float]] = {
 #: scene refresh rate [Hz] and costmap texture refresh period [s]
 SCENE_HZ = 10.0
 TEXTURE_PERIOD_S = 1.0
+#: chase camera: offset behind/beside/above the robot and look-ahead [m]
+CAMERA_OFFSET_M = (-7.0, -5.0, 6.0)
+CAMERA_LOOK_AHEAD_M = 5.0
+#: the chase camera moves once the robot has moved this far from where it looked [m]
+CAMERA_STEP_M = 2.0
 HUMAN_HEIGHT_M = 1.7
 ROBOT_HEIGHT_M = 0.4
 
@@ -87,6 +92,7 @@ class VizScene:
         self._params_version = -1
         self._texture_s = 0.0
         self._grid_version = -1
+        self._camera_x: float | None = None
 
     # -- lifecycle ----------------------------------------------------------
     def start(self) -> None:
@@ -94,8 +100,9 @@ class VizScene:
         self.port = int(self.server.get_port())
         obs = self.runtime.snapshot.obs
         x0 = 0.0 if obs is None else obs.robot.x_m
-        self.server.initial_camera.position = (x0 - 7.0, -5.0, 6.0)
-        self.server.initial_camera.look_at = (x0 + 5.0, 0.0, 0.0)
+        dx, dy, dz = CAMERA_OFFSET_M
+        self.server.initial_camera.position = (x0 + dx, dy, dz)
+        self.server.initial_camera.look_at = (x0 + CAMERA_LOOK_AHEAD_M, 0.0, 0.0)
         self._build_gui()
         self._unsubscribe = self.runtime.subscribe(lambda _: self._fresh.set())
         self._thread = threading.Thread(target=self._run, name="peekpass-viser", daemon=True)
@@ -123,6 +130,7 @@ class VizScene:
                                                     disabled=name not in params)
                 slider.on_update(functools.partial(self._on_slider_event, name))
                 self._sliders[name] = slider
+        self._follow = self.server.gui.add_checkbox("Camera follows robot", True)
         self._status = self.server.gui.add_markdown("starting")
 
     def _on_slider_event(self, name: str, _event: Any) -> None:
@@ -184,6 +192,7 @@ class VizScene:
                 self._build_world(obs, hallway)
             self._update_costmap(snap, obs)
             self._update_dynamic(snap, obs)
+        self._chase(obs.robot.x_m)
         m = snap.mission
         goal = "none" if m is None else f"{m.mission_id} ({m.goal_x_m:.1f}, {m.goal_y_m:.1f})"
         self._status.content = (
@@ -191,6 +200,20 @@ class VizScene:
             f"v = {obs.robot.v_mps:.2f} m/s · mission {goal}"
             + ("  \n**E-STOP LATCHED**" if snap.estop else "")
         )
+
+    def _chase(self, x_m: float) -> None:
+        """Move every client's camera along with the robot, in steps (orbiting stays usable)."""
+        assert self.server is not None
+        if not self._follow.value:
+            self._camera_x = None
+            return
+        if self._camera_x is not None and abs(x_m - self._camera_x) < CAMERA_STEP_M:
+            return
+        self._camera_x = x_m
+        dx, dy, dz = CAMERA_OFFSET_M
+        for client in self.server.get_clients().values():
+            client.camera.position = (x_m + dx, dy, dz)
+            client.camera.look_at = (x_m + CAMERA_LOOK_AHEAD_M, 0.0, 0.0)
 
     def _build_world(self, obs: Observation, hallway: tuple[float, float] | None) -> None:
         assert self.server is not None
