@@ -277,9 +277,17 @@ class Runtime:
         return was
 
     def add_mission(self, x_m: float, y_m: float, tolerance_m: float) -> Mission:
-        """Queue a goal. Raises InvalidRequest for goals outside the hallway or in a wall."""
+        """Queue a goal.
+
+        Raises:
+            InvalidRequest: goal outside the hallway or inside a wall.
+            NotSupported: the simulated episode has ended (reset the simulation first).
+        """
         with self.lock:
             self._check_goal(x_m, y_m)
+            if getattr(self.backend, "done", False):
+                outcome = getattr(self.backend, "outcome", None) or "ended"
+                raise NotSupported(f"the episode has ended ({outcome}); reset the simulation first")
             self.missions.cancel_demo()
             self.demo = False
             mission = self.missions.add(x_m, y_m, tolerance_m)

@@ -10,7 +10,7 @@ from fastapi import APIRouter, HTTPException, status
 
 from app.missions import Mission
 from app.routes.deps import RuntimeDep, unprocessable
-from app.runtime import InvalidRequest
+from app.runtime import InvalidRequest, NotSupported
 from app.schemas import MissionCreate, MissionOut, Point
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
@@ -37,6 +37,8 @@ def create_mission(body: MissionCreate, runtime: RuntimeDep) -> MissionOut:
         mission = runtime.add_mission(body.goal.x, body.goal.y, body.tolerance_m)
     except InvalidRequest as exc:
         raise unprocessable(exc.field_path, exc.message) from None
+    except NotSupported as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from None
     return mission_out(mission)
 
 

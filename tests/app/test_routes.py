@@ -87,6 +87,16 @@ def test_missions_run_in_order_and_cancel(client: TestClient) -> None:
     assert client.delete("/api/missions/nope").status_code == 404
 
 
+def test_goal_after_the_episode_ended_is_409(client: TestClient, runtime: Runtime) -> None:
+    runtime.demo = False
+    runtime.backend.done = True  # type: ignore[attr-defined]
+    runtime.backend.outcome = "collision"  # type: ignore[attr-defined]
+    r = client.post("/api/missions", json={"goal": {"x": 5.0, "y": 0.0}})
+    assert r.status_code == 409 and "collision" in r.json()["detail"]
+    assert client.post("/api/sim/reset", json={}).status_code == 200
+    assert client.post("/api/missions", json={"goal": {"x": 5.0, "y": 0.0}}).status_code == 201
+
+
 def test_goal_outside_hallway_or_in_wall_is_422(client: TestClient) -> None:
     r = client.post("/api/missions", json={"goal": {"x": 50.0, "y": 0.0}})
     assert r.status_code == 422 and ["body", "goal", "x"] in error_locs(r)
