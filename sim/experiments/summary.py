@@ -140,7 +140,8 @@ def length(rows: Sequence[Row]) -> str:
     else:
         wins = sum(1 for g in at_100.values() if g)
         unknown = sum(1 for g in at_100.values() if g is None)
-        word = "agrees" if wins == len(at_100) else ("not measured" if unknown else "disagrees")
+        lost = sum(1 for g in at_100.values() if g is False)
+        word = "disagrees" if lost else ("not measured" if unknown else "agrees")
         out.append(f"Verdict at 100 m: **{word}** (peek clearly faster than {wins} of {len(at_100)} baselines"
                    + (f", {unknown} without enough paired runs" if unknown else "") + ").")
     return "\n\n".join(out)
