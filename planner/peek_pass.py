@@ -87,8 +87,7 @@ class PeekPassPlanner:
     def __init__(self, params: PlannerParams | None = None, name: str = "peek") -> None:
         self.name = name
         self._params = params if params is not None else PlannerParams()
-        self._predictor: Predictor | None = None
-        self._predictor_key: str | None = None
+        self._predictors: dict[str, Predictor] = {}
         self._library_key: tuple[Any, ...] | None = None
         self._library: PrimitiveLibrary | None = None
         self._labeler = ManeuverLabeler()
@@ -104,9 +103,13 @@ class PeekPassPlanner:
     def update_params(self, changes: dict[str, Any]) -> PlannerParams:
         """Validate ``changes`` and swap them in for the next ``plan``.
 
+        A newly chosen predictor is built here, before the swap, so that loading
+        it (torch and weights for ``sgan``) does not stall a control tick.
+
         Raises: pydantic.ValidationError naming the field; the old parameters stay.
         """
         new = self._params.with_changes(changes)
+        self._get_predictor(new)
         self._params = new
         return new
 
@@ -128,10 +131,11 @@ class PeekPassPlanner:
         return _with_time(result, elapsed)
 
     def _get_predictor(self, params: PlannerParams) -> Predictor:
-        if self._predictor is None or self._predictor_key != params.predictor:
-            self._predictor = make_predictor(params.predictor)
-            self._predictor_key = params.predictor
-        return self._predictor
+        predictor = self._predictors.get(params.predictor)
+        if predictor is None:
+            predictor = make_predictor(params.predictor)
+            self._predictors[params.predictor] = predictor
+        return predictor
 
     def _get_library(self, params: PlannerParams, limits: Limits) -> PrimitiveLibrary:
         key = (params, limits)

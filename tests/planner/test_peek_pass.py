@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
+import types
 
 import numpy as np
 import pytest
@@ -148,3 +150,19 @@ def test_labels_follow_behind_a_walker_when_the_passing_lane_is_taken() -> None:
     result = make_peek_planner().plan(obs)
     assert result.maneuver is Maneuver.FOLLOW
     assert result.chosen is not None and result.chosen.states[-1, 1] < 0.0
+
+
+def test_switching_to_an_unavailable_sgan_reports_the_cv_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
+    broken = types.ModuleType("planner.prediction.sgan")
+
+    def load_default_predictor(**_: object) -> object:
+        raise FileNotFoundError("no weights file")
+
+    broken.load_default_predictor = load_default_predictor  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "planner.prediction.sgan", broken)
+    planner = make_peek_planner()
+    planner.update_params({"predictor": "sgan"})
+    result = planner.plan(_behind_walker())
+    assert result.chosen is not None
+    assert "sgan unavailable" in result.reason and "no weights file" in result.reason
+    assert result.extras["predictor_fallback"] == 1.0
