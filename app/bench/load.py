@@ -66,8 +66,10 @@ REST_MIX: tuple[tuple[float, str, str, Any], ...] = (
     (0.10, "GET", "/api/health", None),
     (0.08, "GET", "/api/missions", None),
     (0.07, "GET", "/api/runs?limit=20", None),
-    (0.05, "PATCH", "/api/params", "alpha_peek"),
+    (0.05, "PATCH", "/api/params", "current"),
 )
+"""The PATCH sets one of the planner's own numeric parameters to its current value:
+validation, the runtime lock and a version bump, without changing how the robot drives."""
 
 
 def free_port() -> int:
@@ -123,6 +125,7 @@ class LoadReport:
     rest_p95_ms: float
     rest_p99_ms: float
     rest_max_ms: float
+    rest_p99_by_route_ms: dict[str, float]
     stream_min_hz: float
     stream_median_hz: float
     stream_latency_p95_ms: float
@@ -169,23 +172,31 @@ async def _stream_client(url: str, stats: StreamStats, until: float) -> None:
         stats.error = f"{type(exc).__name__}: {exc}"
 
 
-async def _rest_load(base: str, rps: float, until: float, latencies: list[float],
+async def _patch_body(client: httpx.AsyncClient) -> dict[str, Any] | None:
+    """``{name: current value}`` of the first numeric planner parameter (None: none)."""
+    params = (await client.get("/api/params")).json().get("params", {})
+    for name, value in sorted(params.items()):
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return {name: value}
+    return None
+
+
+async def _rest_load(base: str, rps: float, until: float, latencies: list[tuple[str, float]],
                      failures: list[str], seqs: list[tuple[float, int]]) -> int:
     rng = random.Random(0)
     weights = [w for w, *_ in REST_MIX]
     limits = httpx.Limits(max_connections=64, max_keepalive_connections=32)
     sent = 0
     async with httpx.AsyncClient(base_url=base, timeout=5.0, limits=limits) as client:
+        patch = await _patch_body(client)
         pending: set[asyncio.Task[None]] = set()
 
-        async def one(method: str, path: str, body: Any) -> None:
+        async def one(method: str, path: str) -> None:
             t0 = time.perf_counter()
             try:
-                if body == "alpha_peek":
-                    response = await client.request(method, path, json={"alpha_peek": rng.choice((0.2, 0.3))})
-                else:
-                    response = await client.request(method, path)
-                latencies.append((time.perf_counter() - t0) * 1e3)
+                body = patch if method == "PATCH" else None
+                response = await client.request(method, path, json=body)
+                latencies.append((f"{method} {path}", (time.perf_counter() - t0) * 1e3))
                 if response.status_code >= 400:
                     failures.append(f"{method} {path}: {response.status_code}")
                 elif path == "/api/state":
@@ -195,11 +206,12 @@ async def _rest_load(base: str, rps: float, until: float, latencies: list[float]
 
         next_at = time.monotonic()
         while next_at < until:
-            _, method, path, body = rng.choices(REST_MIX, weights)[0]
-            task = asyncio.create_task(one(method, path, body))
-            pending.add(task)
-            task.add_done_callback(pending.discard)
-            sent += 1
+            _, method, path, _ = rng.choices(REST_MIX, weights)[0]
+            if method != "PATCH" or patch is not None:
+                task = asyncio.create_task(one(method, path))
+                pending.add(task)
+                task.add_done_callback(pending.discard)
+                sent += 1
             next_at += 1.0 / rps
             await asyncio.sleep(max(0.0, next_at - time.monotonic()))
         if pending:
@@ -225,7 +237,7 @@ async def _idle_rate(base: str, seconds: float) -> float:
 
 def _rest_process(base: str, rps: float, duration_s: float, out: Any) -> None:
     """Child process: the REST load, so its latencies do not wait on the stream clients."""
-    latencies: list[float] = []
+    latencies: list[tuple[str, float]] = []
     failures: list[str] = []
     seqs: list[tuple[float, int]] = []
     until = time.monotonic() + duration_s
@@ -246,7 +258,7 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
     rss0 = rss_mib(server_pid) if server_pid else float("nan")
     until = time.monotonic() + duration_s
     streams = [StreamStats() for _ in range(clients)]
-    latencies: list[float] = []
+    latencies: list[tuple[str, float]] = []
     failures: list[str] = []
     seqs: list[tuple[float, int]] = []
     if rest_in_child:
@@ -263,14 +275,19 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
         sent = await rest
     rss1 = rss_mib(server_pid) if server_pid else float("nan")
     loaded_hz = _loop_hz(seqs)
+    all_ms = [ms for _, ms in latencies]
+    by_route: dict[str, list[float]] = {}
+    for route, ms in latencies:
+        by_route.setdefault(route, []).append(ms)
     rates = [s.rate_hz for s in streams]
     frames = sum(s.frames + s.grids for s in streams)
     report = LoadReport(
         duration_s=duration_s, stream_clients=clients, rest_rps_target=rps,
         nominal_hz=nominal_hz, idle_loop_hz=idle_hz, loaded_loop_hz=loaded_hz,
         loop_ratio=loaded_hz / nominal_hz, rest_sent=sent, rest_failed=len(failures),
-        rest_p50_ms=_pct(latencies, 50), rest_p95_ms=_pct(latencies, 95),
-        rest_p99_ms=_pct(latencies, 99), rest_max_ms=max(latencies, default=float("nan")),
+        rest_p50_ms=_pct(all_ms, 50), rest_p95_ms=_pct(all_ms, 95),
+        rest_p99_ms=_pct(all_ms, 99), rest_max_ms=max(all_ms, default=float("nan")),
+        rest_p99_by_route_ms={route: round(_pct(ms, 99), 1) for route, ms in sorted(by_route.items())},
         stream_min_hz=min(rates, default=0.0), stream_median_hz=float(np.median(rates)) if rates else 0.0,
         stream_latency_p95_ms=_pct([x for s in streams for x in s.latencies_ms], 95),
         stream_errors=sum(bool(s.error) for s in streams),
@@ -373,6 +390,8 @@ def _print(report: LoadReport) -> None:
     print(f"  stream         min {report.stream_min_hz:.1f} Hz, median {report.stream_median_hz:.1f} Hz "
           f"per client, latency p95 {report.stream_latency_p95_ms:.1f} ms, "
           f"{report.mean_message_bytes / 1024:.1f} KiB/message, {report.stream_errors} client errors")
+    print("  REST p99 by route: " + ", ".join(f"{r} {v:g} ms" for r, v in
+                                             report.rest_p99_by_route_ms.items()))
     for error in report.errors:
         print(f"    error: {error}")
     print(f"  server memory  {report.rss_start_mib:.1f} -> {report.rss_end_mib:.1f} MiB "
