@@ -12,8 +12,11 @@ with the anisotropic field-of-view weight ``w(phi) = lam + (1 - lam)(1 + cos phi
 react more to what is ahead of them than to what is behind. The desired
 direction ``e_i`` points to the human's exit end and is tilted towards a lane
 centre ``lane_y_i``: in two-way traffic that is the right-hand half of the
-hallway, which is what makes lanes form. The robot enters the sum like any
-other agent, so a robot that cuts someone off makes them steer.
+hallway, which is what makes lanes form. A human with a slower (or standing)
+body ahead in their way aims beside it instead, on its left, to overtake it;
+forces alone would have them press into it from behind. The robot enters both
+the sum and the overtaking rule like any other agent, so a robot that cuts
+someone off, or stands in their way, makes them steer.
 
 After integrating, a hard projection separates overlapping bodies and keeps
 everyone inside the walls, so nobody walks through anyone or anything even
@@ -23,6 +26,8 @@ Counterfactual bookkeeping for the human-path-change metric: ``robot_deviation_W
 integrates the robot's own term with the same relaxation as the driving term,
 ``d(dv)/dt = a_robot - dv / tau``: to first order, the difference between a
 human's velocity and the velocity they would have had without the robot.
+``a_robot`` is the robot's social-force term plus, while a human overtakes
+the robot, the change in their driving term against aiming for their lane.
 
 Standing humans (desired speed ~0) are held to their spot by a weak spring,
 so they step aside when pressed and return, instead of creeping away under the
@@ -58,6 +63,8 @@ class CrowdParams:
         projection_iterations: most passes of the overlap projection per step.
         projection_tolerance_m: overlap left after which projection passes stop [m].
         spawn_clearance_m: free gap needed around a re-entering human [m].
+        overtake_lookahead_m: how far ahead a slower body makes a human overtake it [m].
+        overtake_margin_mps: how much slower than a human's desired speed that body must be [m/s].
         respawn_every_s: how often humans waiting at an end retry entering [s].
         anchor_gain_per_s2: spring pulling standing humans (desired speed ~0)
             back to their spot, so they step aside and return instead of creeping
@@ -78,6 +85,8 @@ class CrowdParams:
     spawn_clearance_m: float = 0.4
     anchor_gain_per_s2: float = 2.0
     respawn_every_s: float = 0.2
+    overtake_lookahead_m: float = 2.5
+    overtake_margin_mps: float = 0.2
 
     def __post_init__(self) -> None:
         if not self.tau_s > 0:
@@ -91,6 +100,8 @@ class CrowdParams:
 #: Extra gap [m] under which a pair is checked for overlap after a step
 #: (covers the robot pushing a human into a neighbour).
 _PROJECTION_MARGIN_M = 0.4
+#: A body coming towards a human faster than this is oncoming, not overtaken [m/s].
+_ONCOMING_MPS = 0.3
 #: How far ahead a box makes a human pick a side to pass it [m].
 _DETOUR_LOOKAHEAD_M = 3.0
 #: x where inactive (waiting to re-enter) humans are parked, far from everything [m].
@@ -154,15 +165,66 @@ class Crowd:
         """Number of human slots (active or waiting to re-enter)."""
         return len(self.ids)
 
-    def desired_directions(self) -> np.ndarray:
-        """Unit desired directions ``(N, 2)``: towards the exit, tilted to the lane centre."""
+    def desired_directions(self, target_y_m: np.ndarray | None = None) -> np.ndarray:
+        """Unit desired directions ``(N, 2)``: towards the exit, tilted to a target lateral position.
+
+        Args:
+            target_y_m: ``(N,)`` [m] where each human steers to; None: their lane
+                centre, moved aside for boxes in the way.
+        """
         p = self.params
-        target_y = self.lane_y_m if len(self.hallway.boxes) == 0 else self._detour_lanes()
+        if target_y_m is None:
+            target_y_m = self.lane_y_m if len(self.hallway.boxes) == 0 else self._detour_lanes()
+        target_y = target_y_m
         e = np.empty_like(self.positions_W)
         e[:, 0] = self.directions
         e[:, 1] = p.lane_gain_per_m * (target_y - self.positions_W[:, 1])
         e /= np.sqrt(e[:, 0] ** 2 + e[:, 1] ** 2)[:, None]
         return e
+
+    def _overtake_targets(
+        self,
+        lanes: np.ndarray,
+        dx: np.ndarray,
+        dy: np.ndarray,
+        oy: np.ndarray,
+        reach: np.ndarray,
+        ovx: np.ndarray,
+        with_robot: bool,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Lateral targets ``(N,)`` [m] and which humans are overtaking the robot ``(N,)``.
+
+        A human whose way ahead (within ``overtake_lookahead_m``, laterally
+        within both radii plus 0.1 m) holds a body standing or moving their way
+        more than ``overtake_margin_mps`` slower than they want to walk aims to
+        pass the nearest such body on its left (the overtaking side in keep-right
+        traffic), or on its right when the left does not fit. Forces alone would
+        have them press into it from behind.
+        """
+        p = self.params
+        n = len(lanes)
+        d = self.directions[:, None]
+        ahead = -dx * d
+        along = ovx[None, :] * d
+        # Standing or walking the same way, but slower (oncoming people are met by keeping right).
+        slower = (along > -_ONCOMING_MPS) & (along < self.desired_speeds_mps[:, None] - p.overtake_margin_mps)
+        block = (ahead > 0) & (ahead < p.overtake_lookahead_m) & (np.abs(dy) < reach + 0.1) & slower
+        rows = np.flatnonzero(block.any(axis=1) & self.active)
+        target = lanes.copy()
+        by_robot = np.zeros(n, dtype=bool)
+        if len(rows) == 0:
+            return target, by_robot
+        j = np.argmin(np.where(block[rows], ahead[rows], np.inf), axis=1)
+        side = self.directions[rows]
+        offset = reach[rows, j] + 0.15
+        limit = self.hallway.half_width_m - self.radii_m[rows]
+        left = oy[j] + side * offset
+        right = oy[j] - side * offset
+        want = np.where(np.abs(left) <= limit, left, np.where(np.abs(right) <= limit, right, lanes[rows]))
+        target[rows] = want
+        if with_robot:
+            by_robot[rows] = (j == n) & (want != lanes[rows])
+        return target, by_robot
 
     def _detour_lanes(self) -> np.ndarray:
         """Lane centres, moved beside any box that blocks a human's way in the next few metres.
@@ -213,12 +275,6 @@ class Crowd:
         pos = self.positions_W
         vel = self.velocities_W
         act = self.active
-        e = self.desired_directions()
-        accel = (self.desired_speeds_mps[:, None] * e - vel) / p.tau_s
-        standing = self.desired_speeds_mps < 0.05
-        if np.any(standing):
-            accel[standing] -= p.anchor_gain_per_s2 * (pos[standing] - self.anchors_W[standing])
-
         # Others: humans plus (optionally) the robot as the last column. Parked
         # (inactive) humans sit far away, so the exponential makes their terms
         # vanish without masking.
@@ -235,6 +291,22 @@ class Crowd:
         np.fill_diagonal(dist[:, :n], np.inf)
         np.maximum(dist, 1e-6, out=dist)
         inv = 1.0 / dist
+
+        # Driving term towards the lane, or beside a slower body ahead to overtake it.
+        lanes = self.lane_y_m if len(self.hallway.boxes) == 0 else self._detour_lanes()
+        if robot_xy_W is not None:
+            rv = np.zeros(2) if robot_velocity_W is None else robot_velocity_W
+            ovx = np.append(vel[:, 0], rv[0])
+        else:
+            ovx = vel[:, 0]
+        target, by_robot = self._overtake_targets(lanes, dx, dy, oy, reach, ovx, with_robot)
+        e = self.desired_directions(target)
+        v0 = self.desired_speeds_mps[:, None]
+        accel = (v0 * e - vel) / p.tau_s
+        standing = self.desired_speeds_mps < 0.05
+        if np.any(standing):
+            accel[standing] -= p.anchor_gain_per_s2 * (pos[standing] - self.anchors_W[standing])
+
         # Field of view: heading is the velocity when moving, else the desired direction.
         speed = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
         moving = speed > 0.1
@@ -253,6 +325,11 @@ class Crowd:
         if with_robot:
             self.robot_accel_W[:, 0] = fx[:, -1]
             self.robot_accel_W[:, 1] = fy[:, -1]
+            if np.any(by_robot):
+                # Steering around the robot is the robot's doing too: the change of
+                # the driving term against aiming for the lane as if it were absent.
+                e_lane = self.desired_directions(lanes)
+                self.robot_accel_W[by_robot] += (v0[by_robot] * (e[by_robot] - e_lane[by_robot])) / p.tau_s
         else:
             self.robot_accel_W[:] = 0.0
         pair_gaps = dist[:, :n] - reach[:, :n]

@@ -158,3 +158,11 @@ def test_reset_restarts_a_hand_made_scenario(walker: HumanSpec) -> None:
     assert sim.hallway_length_m == 15.0 and len(sim.humans_W) == 1 and sim.time_s == 0.0
     sim.reset(seed=9)
     assert sim.seed == 9 and sim.hallway_length_m == 15.0
+
+
+def test_a_standing_robot_in_a_busy_hallway_is_walked_around_not_into() -> None:
+    sim = SimBackend("hallway-50", seed=2, density=6.0)
+    _drive(sim, 25.0, Command(0.0, 0.0))
+    m = sim.metrics()
+    assert sim.outcome is None and m["collisions_human"] == 0
+    assert m["human_path_changes"] >= 1

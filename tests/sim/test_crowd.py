@@ -119,3 +119,43 @@ def test_humans_walk_around_a_static_box_and_never_enter_it() -> None:
         crowd.step(0.05)
         assert hall.box_clearance(crowd.positions_W).min() >= 0.25 - 0.02
     assert np.all(crowd.positions_W[:, 0] > 6.5), "someone is stuck in front of the box"
+
+
+def _line(xs: list[float], speeds: list[float]) -> Crowd:
+    """Humans in the right-hand lane, all walking +x."""
+    n = len(xs)
+    return Crowd(
+        Hallway(30.0, 3.0),
+        positions_W=np.column_stack([xs, np.full(n, -0.75)]),
+        directions=np.ones(n),
+        desired_speeds_mps=np.array(speeds),
+        lane_y_m=np.full(n, -0.75),
+        radii_m=np.full(n, 0.25),
+        rng=np.random.default_rng(0),
+        respawn=False,
+    )
+
+
+def test_a_faster_walker_overtakes_a_slower_one_on_the_left_and_merges_back() -> None:
+    crowd = _line([2.0, 5.0], [1.5, 0.5])
+    max_y = -np.inf
+    for _ in range(300):
+        crowd.step(0.05)
+        p = crowd.positions_W
+        assert np.hypot(*(p[0] - p[1])) > 0.5 - 0.02
+        max_y = max(max_y, p[0, 1])
+    assert crowd.positions_W[0, 0] > crowd.positions_W[1, 0] + 2.0
+    assert max_y > -0.2  # went round on the left (+y for +x walkers)
+    assert abs(crowd.positions_W[0, 1] + 0.75) < 0.2  # and back in lane
+
+
+def test_walkers_go_round_a_standing_robot_and_it_counts_as_the_robots_doing() -> None:
+    crowd = _line([1.0], [1.2])
+    robot = np.array([5.0, -0.75])
+    peak = 0.0
+    for _ in range(200):
+        crowd.step(0.05, robot, np.zeros(2), 0.3)
+        assert np.hypot(*(crowd.positions_W[0] - robot)) > 0.55 - 0.02
+        peak = max(peak, float(np.hypot(*crowd.robot_deviation_W[0])))
+    assert crowd.positions_W[0, 0] > 7.0
+    assert peak > 0.15
