@@ -166,3 +166,11 @@ def test_switching_to_an_unavailable_sgan_reports_the_cv_fallback(monkeypatch: p
     assert result.chosen is not None
     assert "sgan unavailable" in result.reason and "no weights file" in result.reason
     assert result.extras["predictor_fallback"] == 1.0
+
+
+def test_a_non_finite_track_stops_the_robot_with_a_reason_instead_of_raising() -> None:
+    obs = _behind_walker()
+    bad = dataclasses.replace(obs.tracks[0], position_W=np.array([math.nan, 0.0]), history_W=np.full((8, 2), math.nan))
+    result = make_peek_planner().plan(dataclasses.replace(obs, tracks=(bad,)))
+    assert result.maneuver is Maneuver.STOP and result.command.v_mps == 0.0
+    assert "not finite" in result.reason
