@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import httpx
 import pytest
 import uvicorn
 
@@ -93,13 +94,19 @@ def test_page_loads_and_canvas_draws(page: Any) -> None:
 
 
 def test_alpha_slider_changes_params(page: Any, served: tuple[str, Runtime]) -> None:
-    _, runtime = served
-    before = runtime.params()["alpha_peek"]
+    url, runtime = served
+
+    def alpha() -> float:
+        return float(httpx.get(url + "/api/params").json()["params"]["alpha_peek"])
+
+    before = alpha()
     slider = page.locator("#p-alpha_peek")
     slider.focus()
     for _ in range(10):
         page.keyboard.press("ArrowRight")
-    wait_for(lambda: runtime.params()["alpha_peek"] > before + 0.05, timeout_s=3.0)
+    wait_for(lambda: alpha() > before + 0.05, timeout_s=3.0)
+    shown = float(page.locator("#p-alpha_peek").input_value())
+    assert alpha() == pytest.approx(shown)
     wait_for(lambda: runtime.snapshot.params["alpha_peek"] > before + 0.05, timeout_s=1.0)
 
 
