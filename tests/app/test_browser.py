@@ -104,9 +104,9 @@ def test_alpha_slider_changes_params(page: Any, served: tuple[str, Runtime]) -> 
     slider.focus()
     for _ in range(10):
         page.keyboard.press("ArrowRight")
-    wait_for(lambda: alpha() > before + 0.05, timeout_s=3.0)
     shown = float(page.locator("#p-alpha_peek").input_value())
-    assert alpha() == pytest.approx(shown)
+    assert shown > before + 0.05
+    wait_for(lambda: alpha() == pytest.approx(shown), timeout_s=3.0)
     wait_for(lambda: runtime.snapshot.params["alpha_peek"] > before + 0.05, timeout_s=1.0)
 
 
