@@ -135,6 +135,7 @@ class LoadReport:
     rss_start_mib: float
     rss_end_mib: float
     rss_growth_mib: float
+    rss_second_half_growth_mib: float
     memory_bound_mib: float
     passed: dict[str, bool] = field(default_factory=dict)
 
@@ -257,6 +258,14 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
     idle_hz = await _idle_rate(base, idle_s)
     rss0 = rss_mib(server_pid) if server_pid else float("nan")
     until = time.monotonic() + duration_s
+    rss_samples: list[float] = []
+
+    async def sample_rss() -> None:
+        while server_pid and time.monotonic() < until:
+            rss_samples.append(rss_mib(server_pid))
+            await asyncio.sleep(min(2.0, max(0.0, until - time.monotonic())))
+
+    sampler = asyncio.create_task(sample_rss())
     streams = [StreamStats() for _ in range(clients)]
     latencies: list[tuple[str, float]] = []
     failures: list[str] = []
@@ -273,7 +282,9 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
         rest = asyncio.create_task(_rest_load(base, rps, until, latencies, failures, seqs))
         await asyncio.gather(*(_stream_client(ws_url, s, until) for s in streams))
         sent = await rest
+    sampler.cancel()
     rss1 = rss_mib(server_pid) if server_pid else float("nan")
+    half = rss_samples[len(rss_samples) // 2:] + [rss1]
     loaded_hz = _loop_hz(seqs)
     all_ms = [ms for _, ms in latencies]
     by_route: dict[str, list[float]] = {}
@@ -294,6 +305,7 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
         mean_message_bytes=sum(s.bytes for s in streams) / frames if frames else 0.0,
         errors=sorted({s.error for s in streams if s.error} | set(failures))[:10],
         rss_start_mib=rss0, rss_end_mib=rss1, rss_growth_mib=rss1 - rss0,
+        rss_second_half_growth_mib=half[-1] - half[0] if server_pid else float("nan"),
         memory_bound_mib=MEMORY_BOUND_MIB,
     )
     report.passed = {
@@ -395,7 +407,8 @@ def _print(report: LoadReport) -> None:
     for error in report.errors:
         print(f"    error: {error}")
     print(f"  server memory  {report.rss_start_mib:.1f} -> {report.rss_end_mib:.1f} MiB "
-          f"(growth {report.rss_growth_mib:+.1f}, bound {MEMORY_BOUND_MIB:g}) {ok[p['memory']]}")
+          f"(growth {report.rss_growth_mib:+.1f}, of which {report.rss_second_half_growth_mib:+.1f} in "
+          f"the second half; bound {MEMORY_BOUND_MIB:g}) {ok[p['memory']]}")
 
 
 def run(args: argparse.Namespace) -> int:
