@@ -133,8 +133,20 @@ def build_library(params: PlannerParams, limits: Limits) -> PrimitiveLibrary:
     )
 
 
+def _ramp(start: np.ndarray, target: np.ndarray, up: float, down: float, steps: int) -> np.ndarray:
+    """``(N, steps)`` values after 1..steps steps of approaching ``target`` by at most up/down per step."""
+    j = np.arange(1, steps + 1, dtype=float)[None, :]
+    rising = np.minimum(target[:, None], start[:, None] + up * j)
+    falling = np.maximum(target[:, None], start[:, None] - down * j)
+    return np.where((target >= start)[:, None], rising, falling)
+
+
 def rollout(library: PrimitiveLibrary, robot: RobotState, limits: Limits, horizon_steps: int) -> np.ndarray:
     """Roll every candidate out from ``robot`` under the limits.
+
+    Within a primitive, speed and turn rate ramp towards their targets at the
+    limits (closed form of stepping ``v += clip(target - v, -brake dt, accel dt)``);
+    heading and position follow by the midpoint rule as cumulative sums.
 
     Args:
         library: targets of the candidates.
@@ -147,29 +159,33 @@ def rollout(library: PrimitiveLibrary, robot: RobotState, limits: Limits, horizo
     """
     n = library.size
     dt = library.dt_s
-    out = np.empty((n, horizon_steps + 1, 5))
-    x = np.full(n, robot.x_m)
-    y = np.full(n, robot.y_m)
-    th = np.full(n, robot.theta_rad)
-    v = np.full(n, robot.v_mps)
-    w = np.full(n, robot.omega_radps)
-    out[:, 0] = np.stack([x, y, th, v, w], axis=1)
+    t_steps = horizon_steps
+    v = np.empty((n, t_steps + 1))
+    w = np.empty((n, t_steps + 1))
+    v[:, 0] = robot.v_mps
+    w[:, 0] = robot.omega_radps
     dv_up, dv_down = limits.a_max_mps2 * dt, limits.a_brake_mps2 * dt
     dw_max = limits.omega_acc_max_radps2 * dt
-    last = library.v_targets.shape[1] - 1
-    for t in range(horizon_steps):
-        seg = min(t // library.steps_per_primitive, last)
-        v_new = v + np.clip(library.v_targets[:, seg] - v, -dv_down, dv_up)
-        w_new = w + np.clip(library.omega_targets[:, seg] - w, -dw_max, dw_max)
-        th_new = th + 0.5 * (w + w_new) * dt
-        th_mid = 0.5 * (th + th_new)
-        v_mid = 0.5 * (v + v_new)
-        x = x + v_mid * np.cos(th_mid) * dt
-        y = y + v_mid * np.sin(th_mid) * dt
-        v, w, th = v_new, w_new, th_new
-        out[:, t + 1, X] = x
-        out[:, t + 1, Y] = y
-        out[:, t + 1, THETA] = th
-        out[:, t + 1, V] = v
-        out[:, t + 1, OMEGA] = w
+    segments = library.v_targets.shape[1]
+    per = library.steps_per_primitive
+    for k in range(segments):
+        lo = k * per
+        hi = t_steps if k == segments - 1 else min(lo + per, t_steps)
+        if lo >= hi:
+            break
+        v[:, lo + 1 : hi + 1] = _ramp(v[:, lo], library.v_targets[:, k], dv_up, dv_down, hi - lo)
+        w[:, lo + 1 : hi + 1] = _ramp(w[:, lo], library.omega_targets[:, k], dw_max, dw_max, hi - lo)
+    th = np.empty((n, t_steps + 1))
+    th[:, 0] = robot.theta_rad
+    th[:, 1:] = robot.theta_rad + np.cumsum(0.5 * (w[:, :-1] + w[:, 1:]) * dt, axis=1)
+    th_mid = 0.5 * (th[:, :-1] + th[:, 1:])
+    step = 0.5 * (v[:, :-1] + v[:, 1:]) * dt
+    out = np.empty((n, t_steps + 1, 5))
+    out[:, 0, X] = robot.x_m
+    out[:, 0, Y] = robot.y_m
+    out[:, 1:, X] = robot.x_m + np.cumsum(step * np.cos(th_mid), axis=1)
+    out[:, 1:, Y] = robot.y_m + np.cumsum(step * np.sin(th_mid), axis=1)
+    out[:, :, THETA] = th
+    out[:, :, V] = v
+    out[:, :, OMEGA] = w
     return out

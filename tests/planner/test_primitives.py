@@ -63,3 +63,36 @@ def test_every_rollout_respects_the_limits(v0: float, w0: float, th0: float, v_m
     dth = np.diff(states[:, :, THETA], axis=1)
     w_mid = 0.5 * (states[:, 1:, OMEGA] + states[:, :-1, OMEGA])
     np.testing.assert_allclose(dth, w_mid * dt, atol=1e-9)
+
+
+def _stepwise(library, robot: RobotState, limits: Limits, steps: int) -> np.ndarray:
+    """Reference: integrate one step at a time."""
+    n, dt = library.size, library.dt_s
+    x, y, th = np.full(n, robot.x_m), np.full(n, robot.y_m), np.full(n, robot.theta_rad)
+    v, w = np.full(n, robot.v_mps), np.full(n, robot.omega_radps)
+    rows = [np.stack([x, y, th, v, w], axis=1)]
+    for t in range(steps):
+        seg = min(t // library.steps_per_primitive, library.v_targets.shape[1] - 1)
+        v1 = v + np.clip(library.v_targets[:, seg] - v, -limits.a_brake_mps2 * dt, limits.a_max_mps2 * dt)
+        dw = limits.omega_acc_max_radps2 * dt
+        w1 = w + np.clip(library.omega_targets[:, seg] - w, -dw, dw)
+        th1 = th + 0.5 * (w + w1) * dt
+        x = x + 0.5 * (v + v1) * np.cos(0.5 * (th + th1)) * dt
+        y = y + 0.5 * (v + v1) * np.sin(0.5 * (th + th1)) * dt
+        v, w, th = v1, w1, th1
+        rows.append(np.stack([x, y, th, v, w], axis=1))
+    return np.stack(rows, axis=1)
+
+
+@settings(max_examples=30, deadline=None)
+@given(v0=st.floats(0.0, 3.5), w0=st.floats(-2.0, 2.0), a_brake=st.floats(0.5, 4.0))
+def test_closed_form_rollout_equals_stepwise_integration(v0: float, w0: float, a_brake: float) -> None:
+    params = PlannerParams(a_brake_mps2=a_brake)
+    limits = Limits.from_params(params, 3.0)
+    library = build_library(params, limits)
+    robot = RobotState(3.0, 0.2, 0.3, v0, w0)
+    np.testing.assert_allclose(
+        rollout(library, robot, limits, params.horizon_steps),
+        _stepwise(library, robot, limits, params.horizon_steps),
+        atol=1e-9,
+    )
