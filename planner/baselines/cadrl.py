@@ -45,6 +45,8 @@ from typing import Any
 import numpy as np
 
 from planner.baselines.cadrl_state import (
+    COLLISION_REWARD,
+    GOAL_REWARD,
     ActionSet,
     closest_approach,
     pad_humans,
@@ -70,6 +72,7 @@ class CadrlParams:
     Attributes:
         gamma: discount per metre of ``t * v_pref`` (the paper's 0.8).
         lookahead_s: duration of the one-step lookahead [s].
+        turn_time_s: an action's heading change is commanded as a turn rate over this time [s].
         lookahead_m: distance of the route carrot used as the goal [m].
         goal_tolerance_m: reaching the mission goal within this ends the task [m].
         max_humans: humans (nearest first) in the joint state.
@@ -82,7 +85,8 @@ class CadrlParams:
     """
 
     gamma: float = 0.8
-    lookahead_s: float = 0.4
+    lookahead_s: float = 1.2
+    turn_time_s: float = 0.4
     lookahead_m: float = 4.0
     goal_tolerance_m: float = 0.3
     max_humans: int = 6
@@ -197,13 +201,17 @@ class CadrlPlanner:
         mid = start[None, :] + vel * (0.5 * p.lookahead_s)
         clear = np.minimum(walls.distance(mid), walls.distance(end))
         hit_wall = clear < obs.robot_radius_m + p.wall_margin_m
-        reached = np.linalg.norm(end - final_goal[None, :], axis=1) < p.goal_tolerance_m
+        reached = (
+            closest_approach(start, vel, final_goal[None, :], np.zeros((1, 2)), p.lookahead_s)[:, 0]
+            < p.goal_tolerance_m
+        )
         rewards = step_reward(gap, reached, hit_wall)
         terminal = reached | hit_wall | (gap < 0.0)
         hxy, hvel, hr = pad_humans(start, hxy, hvel, hr, goal)
         hxy_next = hxy[None, :, :] + hvel[None, :, :] * p.lookahead_s
         feats = pair_features(end, vel, headings, goal, v_pref, obs.robot_radius_m, hxy_next, hvel, hr)
-        v_next = np.min(self._value(feats), axis=1)
+        # V is a discounted time to goal: keep the network inside its range
+        v_next = np.clip(np.min(self._value(feats), axis=1), COLLISION_REWARD, GOAL_REWARD)
         discount = p.gamma ** (p.lookahead_s * v_pref)
         values = np.where(terminal, rewards, rewards + discount * v_next)
         best = int(np.argmax(values))
@@ -226,14 +234,14 @@ class CadrlPlanner:
         limits = UnicycleLimits(obs.v_max_mps, p.omega_max_radps, p.accel_mps2, p.dt_s)
         turn = float(np.arctan2(math.sin(look.headings[choice] - obs.robot.theta_rad),
                                 math.cos(look.headings[choice] - obs.robot.theta_rad)))
-        command = limit_twist(obs.robot, float(look.speeds[choice]), turn / p.lookahead_s, limits)
-        steps = max(1, int(round(p.lookahead_s * 4 / p.dt_s)))
+        command = limit_twist(obs.robot, float(look.speeds[choice]), turn / p.turn_time_s, limits)
+        steps = max(1, int(round(max(p.lookahead_s, 1.0) / p.dt_s)))
         order = np.argsort(-look.values)[:5]
         candidates = []
         for idx in order:
             t = float(np.arctan2(math.sin(look.headings[idx] - obs.robot.theta_rad),
                                  math.cos(look.headings[idx] - obs.robot.theta_rad)))
-            cmd = limit_twist(obs.robot, float(look.speeds[idx]), t / p.lookahead_s, limits)
+            cmd = limit_twist(obs.robot, float(look.speeds[idx]), t / p.turn_time_s, limits)
             reward = float(look.rewards[idx])
             future = float(look.values[idx]) - reward
             candidates.append(
