@@ -179,6 +179,9 @@ function buildSliders(params) {
       patchTimer = setTimeout(sendPatch, 80);
     });
     input.addEventListener("change", () => { ui.dragging.delete(s.name); sendPatch(); });
+    input.addEventListener("blur", () => {  // catch up with changes made elsewhere meanwhile
+      if (ui.lastFrame && !(s.name in pendingPatch)) syncSliders(ui.lastFrame.params, ui.lastFrame.params_version);
+    });
   }
   if (!box.children.length) box.innerHTML = '<div class="muted">this planner has no tunable risk parameters</div>';
 }
@@ -198,7 +201,9 @@ function syncSliders(params, version) {
   for (const s of SLIDERS) {
     if (!(s.name in params) || ui.dragging.has(s.name) || s.name in pendingPatch) continue;
     const input = $(`p-${s.name}`);
-    if (input) { input.value = params[s.name]; $(`p-${s.name}-out`).textContent = fmt(params[s.name]); }
+    if (!input || document.activeElement === input) continue;  // the operator is adjusting it
+    input.value = params[s.name];
+    $(`p-${s.name}-out`).textContent = fmt(params[s.name]);
   }
 }
 
