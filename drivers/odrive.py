@@ -326,6 +326,7 @@ class OdriveBackend(WorldView, RobotBackend):
         with self._lock:
             self._faults.clear()
             self._stopped = False
+            self._setpoint, self._setpoint_at = _ZERO, time.monotonic()
         self._enable()
 
     # -- drive control -----------------------------------------------------
@@ -465,6 +466,7 @@ class OdriveBackend(WorldView, RobotBackend):
             return
         self._faults.append(Fault(kind=kind, side=side, reason=reason, at_s=now))
         self._enabled = False
+        self._setpoint = _ZERO  # nothing from before the fault survives a reset
         self._wake.set()
 
     def _stop_drives(self) -> None:

@@ -190,3 +190,17 @@ def test_start_with_an_axis_error_stays_idle_and_faulted(
         assert fake.axis(1).state == AxisState.IDLE
         drive.reset_faults()
         assert drive.status().state == "ready"
+
+
+def test_reset_does_not_resume_the_command_from_before_the_fault(
+    drive: OdriveBackend, fake: FakeOdrive
+) -> None:
+    drive.send(Command(0.5, 0.0))
+    wait_until(lambda: fake.axis(0).vel_setpoint_turns_s > 0.0, 0.5)
+    fake.raise_axis_error(0, AxisError.ENCODER_FAILED)
+    wait_until(lambda: both_stopped(fake), 1.0)
+    drive.reset_faults()  # well within the setpoint hold time of the last command
+    time.sleep(0.1)
+    for node in (0, 1):
+        assert fake.axis(node).state == AxisState.CLOSED_LOOP_CONTROL
+        assert fake.axis(node).vel_setpoint_turns_s == 0.0
