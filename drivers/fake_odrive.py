@@ -321,7 +321,7 @@ class FakeOdrive:
             if axis.snap.error:
                 axis.set(error=axis.snap.error | int(AxisError.INVALID_STATE))
             else:
-                axis.set(state=AxisState.CLOSED_LOOP_CONTROL, vel_setpoint_turns_s=0.0)
+                axis.set(state=AxisState.CLOSED_LOOP_CONTROL)  # input_vel is kept
         else:
             axis.fault(AxisError.INVALID_STATE)  # calibration is not modelled
 
