@@ -122,3 +122,26 @@ def test_odometry_pose_maps_into_the_start_frame() -> None:
     pose = odom.pose_in(RobotState(2.0, 1.0, math.pi / 2), Command(1.0, 0.0))
     assert (pose.x_m, pose.y_m, pose.theta_rad) == pytest.approx((2.0, 2.0, math.pi / 2), abs=1e-9)
     assert pose.v_mps == 1.0
+
+
+@given(
+    v=st.floats(min_value=-2.0, max_value=2.0),
+    omega=st.floats(min_value=-2.0, max_value=2.0),
+    seconds=st.floats(min_value=0.1, max_value=3.0),
+    steps=st.integers(min_value=1, max_value=30),
+)
+def test_odometry_matches_the_closed_form_unicycle(
+    v: float, omega: float, seconds: float, steps: int
+) -> None:
+    odom = Odometry(GEOM)
+    odom.update(0.0, 0.0)
+    _drive(odom, Command(v, omega), seconds, steps, (0.0, 0.0))
+    theta = omega * seconds
+    if abs(omega) < 1e-6:
+        x, y = v * seconds, 0.0
+    else:
+        x, y = v / omega * math.sin(theta), v / omega * (1.0 - math.cos(theta))
+    assert odom.x_m == pytest.approx(x, abs=1e-6)
+    assert odom.y_m == pytest.approx(y, abs=1e-6)
+    assert math.cos(odom.theta_rad) == pytest.approx(math.cos(theta), abs=1e-9)
+    assert math.sin(odom.theta_rad) == pytest.approx(math.sin(theta), abs=1e-9)
