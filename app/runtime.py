@@ -263,7 +263,17 @@ class Runtime:
         self.governor.teleop(Command(v_mps, omega_radps), time.monotonic())
 
     def estop(self, reason: str = "operator e-stop") -> None:
+        """Latch the e-stop and send a stop at once, without waiting for the loop's tick.
+
+        Backends accept ``send`` from any thread (the CAN backend locks its
+        setpoint; the simulator stores the command); the loop re-checks the
+        e-stop right before its own send, so it cannot overwrite this stop.
+        """
         self.governor.estop(reason)
+        try:
+            self.backend.send(Command.stop())
+        except BackendError as exc:
+            log.warning("immediate e-stop send failed (the next tick stops): %s", exc)
 
     def reset_estop(self) -> bool:
         """Clear the e-stop and latched drive faults; the robot waits for a fresh command."""
@@ -464,6 +474,8 @@ class Runtime:
             )
             command = decision.command
         else:
+            command = Command.stop()
+        if self.governor.estopped:  # latched while this tick was planning
             command = Command.stop()
         try:
             self.backend.send(command)

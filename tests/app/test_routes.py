@@ -7,6 +7,7 @@ import time
 from fastapi.testclient import TestClient
 
 from app.runtime import Runtime
+from planner.state import Command
 from tests.app.conftest import wait_for
 
 
@@ -133,6 +134,8 @@ def test_estop_latches_over_rest(client: TestClient, runtime: Runtime) -> None:
     wait_for(lambda: runtime.snapshot.decision is not None
              and runtime.snapshot.decision.command.v_mps > 0.0)
     assert client.post("/api/estop").json()["estop"] is True
+    assert runtime.backend.sent[-1] == Command.stop()  # type: ignore[attr-defined]
+    assert runtime.backend.robot.v_mps == 0.0  # type: ignore[attr-defined]
     wait_for(lambda: client.get("/api/state").json()["command"]["v"] == 0.0, timeout_s=0.5)
     client.post("/api/teleop", json={"v": 1.0, "omega": 0.0})
     time.sleep(0.3)
