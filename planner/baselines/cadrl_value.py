@@ -9,8 +9,10 @@ standard deviation of the imitation data) stored beside the weights.
 
 The planner evaluates hundreds of joint states per tick; a numpy forward pass
 of the small network (``NumpyValue``) does that in well under a millisecond
-without torch's per-call overhead, and keeps planning free of torch's global
-thread settings. Weights are written with ``torch.save`` as a plain dict of
+without torch's per-call overhead, on one BLAS thread (threadpoolctl: a
+multi-threaded BLAS on a tiny product mostly waits for its threads, badly so
+on a busy machine), and keeps planning free of torch's global thread
+settings. Weights are written with ``torch.save`` as a plain dict of
 tensors (loaded back with ``weights_only=True``).
 """
 
@@ -21,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from threadpoolctl import ThreadpoolController
 from torch import nn
 
 from planner.baselines.cadrl_state import N_FEATURES
@@ -68,6 +71,7 @@ class NumpyValue:
             k += 2
         if not self.layers:
             raise ValueError("no layers in the CADRL weights")
+        self._threads = ThreadpoolController()
 
     @staticmethod
     def from_network(net: ValueNetwork) -> NumpyValue:
@@ -78,10 +82,12 @@ class NumpyValue:
         x = (np.asarray(features, dtype=np.float64) - self.mean) / self.std
         shape = x.shape[:-1]
         h = x.reshape(-1, x.shape[-1])
-        for i, (w, b) in enumerate(self.layers):
-            h = h @ w + b
-            if i < len(self.layers) - 1:
-                np.maximum(h, 0.0, out=h)
+        # a few hundred rows: one BLAS thread is fastest, and does not fight the control loop
+        with self._threads.limit(limits=1, user_api="blas"):
+            for i, (w, b) in enumerate(self.layers):
+                h = h @ w + b
+                if i < len(self.layers) - 1:
+                    np.maximum(h, 0.0, out=h)
         return np.asarray(h.reshape(shape))
 
 

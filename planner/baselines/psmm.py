@@ -248,16 +248,19 @@ class PsmmPlanner:
         walls = self._walls.get(obs)
         reach = track.radius_m + obs.robot_radius_m + 0.3
         times = np.linspace(0.0, p.pass_window_s, 5)
+        others = [o for o in tracks if o is not track]
+        if others:
+            pos = np.stack([o.position_W for o in others])  # (M, 2)
+            vel = np.stack([o.velocity_W for o in others])
+            radii = np.array([o.radius_m for o in others])
+            at = pos[:, None, :] + times[None, :, None] * vel[:, None, :]  # (M, 5, 2)
         room = np.empty(2)
         for i, side in enumerate((left, -left)):
             beside = track.position_W + reach * side + times[:, None] * track.velocity_W  # (5, 2)
             clearance = float(np.min(walls.distance(beside)))
-            for other in tracks:
-                if other is track:
-                    continue
-                at = other.position_W + times[:, None] * other.velocity_W
-                gap = np.linalg.norm(beside - at, axis=1) - other.radius_m
-                clearance = min(clearance, float(np.min(gap)))
+            if others:
+                gaps = np.linalg.norm(beside[None] - at, axis=-1) - radii[:, None]
+                clearance = min(clearance, float(np.min(gaps)))
             room[i] = clearance
         best = int(np.argmax(room))
         if room[best] < obs.robot_radius_m + 0.1:
