@@ -106,11 +106,17 @@ class BrokenPredictor:
         raise RuntimeError("inference device lost")
 
 
-def test_predictor_failure_falls_back_to_constant_velocity_and_says_so(tmp_path: Path) -> None:
+def test_predictor_failure_falls_back_to_constant_velocity_and_says_so(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import planner.peek_pass as peek_pass
+
+    real_factory = peek_pass.make_predictor
+    monkeypatch.setattr(peek_pass, "make_predictor",
+                        lambda name: BrokenPredictor() if name == "sgan" else real_factory(name))
     backend = HallwayBackend(human_x_m=4.0)
     planner = PeekPassPlanner()
-    planner._predictor = BrokenPredictor()  # type: ignore[assignment]
-    planner._predictor_key = planner.params.predictor
+    planner.update_params({"predictor": "sgan"})  # the operator picks the learned predictor
     runtime = Runtime(fast_settings(data_dir=tmp_path, realtime=False, demo=True),
                       backend=backend, planner=planner)
     runtime.missions.add(15.0, 0.0, 0.5)
