@@ -30,6 +30,10 @@ def _standard_error(s: Spread) -> float:
     return s.std / math.sqrt(s.n) if s.n > 0 else math.nan
 
 
+#: A ratio needs this many collision-free episodes to be a point of the R1 curve.
+MIN_CURVE_EPISODES = 2
+
+
 def laned(rows: Sequence[Row]) -> str:
     """R1: mean/spread of average speed per ratio; inverted U if the peak is interior and clear.
 
@@ -45,18 +49,23 @@ def laned(rows: Sequence[Row]) -> str:
         for (ratio, s), c, rs in zip(stats, crashes, by_ratio.values(), strict=True)
     ]
     out = [_table(["1/(c1 c3)", "avg speed [m/s] (collision-free)", "range", "collisions"], body)]
-    skipped = [ratio for ratio, s in stats if s.n == 0]
-    stats = [(ratio, s) for ratio, s in stats if s.n > 0]
+    crashed_all = [ratio for ratio, s in stats if s.n == 0]
+    thin = [ratio for ratio, s in stats if 0 < s.n < MIN_CURVE_EPISODES]
+    stats = [(ratio, s) for ratio, s in stats if s.n >= MIN_CURVE_EPISODES]
     means = [s.mean for _, s in stats]
-    if skipped:
-        out.append(f"Every episode collided at 1/(c1 c3) = {', '.join(f'{r:.4g}' for r in skipped)}; "
-                   "the curve is judged on the other ratios.")
+    if crashed_all:
+        out.append(f"Every episode collided at 1/(c1 c3) = {', '.join(f'{r:.4g}' for r in crashed_all)}.")
+    if thin:
+        out.append(f"Fewer than {MIN_CURVE_EPISODES} collision-free episodes at 1/(c1 c3) = "
+                   f"{', '.join(f'{r:.4g}' for r in thin)}.")
+    if crashed_all or thin:
+        out.append("The curve is judged on the remaining ratios.")
     if len(stats) < 3:
         out.append("Verdict: **not measured** (fewer than three ratios with collision-free results).")
         return "\n\n".join(out)
     peak = int(np.nanargmax(means))
     peak_s = stats[peak][1]
-    margin = _standard_error(peak_s) if peak_s.n > 1 else 0.0
+    margin = _standard_error(peak_s)
     interior = 0 < peak < len(stats) - 1
     clear = interior and means[0] < peak_s.mean - margin and means[-1] < peak_s.mean - margin
     out.append(
