@@ -257,7 +257,10 @@ def test_sim_reset_while_clients_stream(tmp_path: Path) -> None:
 
 
 class SlowPlanner(GoalPlanner):
-    """Takes ``delay_s`` per plan and records the parameters at its start and end."""
+    """Takes ``delay_s`` per plan; like the real planner it reads its (frozen) params once.
+
+    ``seen`` holds, per plan, the set it planned with and the set in effect when it ended.
+    """
 
     def __init__(self, delay_s: float) -> None:
         super().__init__()
@@ -266,33 +269,49 @@ class SlowPlanner(GoalPlanner):
         self.planning = threading.Event()
 
     def plan(self, obs: Observation) -> PlanResult:
-        start = (self.params.alpha_peek, self.params.eps_peek)
+        params = self.params
         self.planning.set()
         time.sleep(self.delay_s)
         result = super().plan(obs)
-        self.seen.append((start, (self.params.alpha_peek, self.params.eps_peek)))
+        self.seen.append(((params.alpha_peek, params.eps_peek),
+                          (self.params.alpha_peek, self.params.eps_peek)))
         self.planning.clear()
         return result
 
 
 def test_params_patched_during_a_tick_apply_together_on_the_next(tmp_path: Path) -> None:
-    planner = SlowPlanner(delay_s=0.12)
-    runtime = Runtime(fast_settings(data_dir=tmp_path, tick_hz=5.0), backend=HallwayBackend(),
+    planner = SlowPlanner(delay_s=0.25)
+    runtime = Runtime(fast_settings(data_dir=tmp_path, tick_hz=2.0), backend=HallwayBackend(),
                       planner=planner)
     old, new = (0.3, 0.1), (0.8, 0.4)
+    mixed: list[tuple[float, float]] = []
+    watching = threading.Event()
+
+    def watch() -> None:  # reads the live set as fast as it can while the patch lands
+        while watching.is_set():
+            current = planner.params
+            pair = (current.alpha_peek, current.eps_peek)
+            if pair not in (old, new):
+                mixed.append(pair)
+
     with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
-        wait_for(lambda: len(planner.seen) >= 1)
-        assert planner.planning.wait(2.0)
+        wait_for(lambda: len(planner.seen) >= 1 and not planner.planning.is_set())
+        assert planner.planning.wait(3.0)  # a plan has just begun: 0.25 s to land the patch
         in_flight = len(planner.seen)  # index of the plan now running
-        version = runtime.snapshot.params_version
+        version = client.get("/api/params").json()["version"]
+        watching.set()
+        watcher = threading.Thread(target=watch)
+        watcher.start()
         start = time.monotonic()
         response = client.patch("/api/params", json={"alpha_peek": new[0], "eps_peek": new[1]})
         waited_s = time.monotonic() - start
-        assert response.status_code == 200
-        wait_for(lambda: len(planner.seen) >= in_flight + 2)
-    assert planner.seen[in_flight] == (old, old), "the tick in flight finished on the old set"
-    assert planner.seen[in_flight + 1] == (new, new), "the next tick saw the whole new set"
-    assert all(pair in ((old, old), (new, new)) for pair in planner.seen)
-    assert waited_s > 0.02, "the patch waited for the tick instead of changing it midway"
-    snaps_version = runtime.snapshot.params_version
-    assert snaps_version == version + 1
+        still_planning = planner.planning.is_set()
+        watching.clear()
+        watcher.join()
+        assert response.status_code == 200 and response.json()["version"] == version + 1
+        wait_for(lambda: len(planner.seen) >= in_flight + 2, timeout_s=5.0)
+    assert still_planning and waited_s < planner.delay_s, "the patch never waits for a plan"
+    assert planner.seen[in_flight] == (old, new), "the plan in flight kept the set it began with"
+    assert planner.seen[in_flight + 1][0] == new, "the next plan used the whole new set"
+    assert all(used in (old, new) for used, _ in planner.seen)
+    assert not mixed, f"half-applied parameter sets seen: {mixed[:3]}"
