@@ -148,8 +148,7 @@ class FakeOdrive:
         self._bus: can.BusABC | None = None
         self._jam: can.BusABC | None = None
         self._last_physics = now
-        self.input_vel_log: deque[tuple[float, int, float]] = deque(maxlen=8192)
-        """``(monotonic time [s], node, velocity [turn/s])`` of every ``Set_Input_Vel`` received."""
+        self._input_vel_log: deque[tuple[float, int, float]] = deque(maxlen=8192)
 
     # -- lifecycle ---------------------------------------------------------
     def start(self) -> None:
@@ -194,6 +193,11 @@ class FakeOdrive:
         """The current state of one axis."""
         with self._lock:
             return self._axes[node_id].snap
+
+    def input_vel_log(self) -> list[tuple[float, int, float]]:
+        """``(monotonic time [s], node, velocity [turn/s])`` of the last 8192 ``Set_Input_Vel`` received."""
+        with self._lock:
+            return list(self._input_vel_log)
 
     # -- fault injection ---------------------------------------------------
     def stop_heartbeats(self, node_id: int) -> None:
@@ -298,7 +302,7 @@ class FakeOdrive:
             if cmd == CmdId.SET_INPUT_VEL:
                 vel, _torque = cs.decode_set_input_vel(msg)
                 axis.set(input_vel_frames=axis.snap.input_vel_frames + 1)
-                self.input_vel_log.append((now, node, vel))
+                self._input_vel_log.append((now, node, vel))
                 if math.isfinite(vel):
                     axis.set(vel_setpoint_turns_s=vel)
             elif cmd == CmdId.SET_AXIS_STATE:

@@ -11,8 +11,9 @@ import pytest
 from drivers.fake_odrive import FakeOdrive, FakeOdriveConfig
 from drivers.odrive import OdriveBackend, OdriveConfig
 
-#: heartbeat period of the fast test drives [s] (the firmware default is 0.1 s)
-HEARTBEAT_S = 0.02
+#: heartbeat period of the fast test drives [s] (the firmware default is 0.1 s);
+#: the loss timeout is 3 periods, which must outlast scheduling stalls on a loaded machine
+HEARTBEAT_S = 0.05
 
 
 def wait_until(condition: Callable[[], bool], timeout_s: float = 2.0) -> float:

@@ -29,9 +29,7 @@ def make_backend(kind: str) -> RobotBackend:
         return world
     from drivers.odrive import OdriveBackend, OdriveConfig
 
-    config = OdriveConfig(
-        channel=f"contract-{uuid.uuid4().hex[:8]}", fake_odrive=True, heartbeat_period_s=0.02
-    )
+    config = OdriveConfig(channel=f"contract-{uuid.uuid4().hex[:8]}", fake_odrive=True)
     return OdriveBackend(config, world=world)
 
 

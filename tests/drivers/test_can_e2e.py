@@ -50,7 +50,7 @@ def last_setpoints(backend: OdriveBackend) -> dict[int, float]:
     """The newest ``Set_Input_Vel`` each node received [turn/s]."""
     assert backend.fake is not None
     latest: dict[int, float] = {}
-    for _t, node, vel in list(backend.fake.input_vel_log):
+    for _t, node, vel in backend.fake.input_vel_log():
         latest[node] = vel
     return latest
 
@@ -66,7 +66,10 @@ def teleop_until(client: TestClient, v: float, omega: float, done, timeout_s: fl
     """Hold the teleop command until ``done()`` (the loop may tick slowly on a loaded machine)."""
     end = time.monotonic() + timeout_s
     while not done():
-        assert time.monotonic() < end, client.get("/api/state").json()
+        if time.monotonic() > end:
+            state = client.get("/api/state").json()
+            keys = ("command", "safety", "faults", "mode", "source", "rate_hz")
+            pytest.fail(f"not reached within {timeout_s} s: {[(k, state[k]) for k in keys]}")
         teleop(client, v, omega, 0.1)
 
 

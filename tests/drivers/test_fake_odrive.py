@@ -38,8 +38,9 @@ def test_heartbeats_and_encoder_estimates_at_their_rates(
     encoders = [
         f for f in frames if cs.split_id(f.arbitration_id) == (1, cs.CmdId.GET_ENCODER_ESTIMATES)
     ]
-    # 0.4 s at 20 ms and 10 ms periods: allow for a loaded test machine
-    assert 12 <= len(beats) <= 22
+    # 0.4 s of heartbeats and 10 ms encoder estimates: allow for a loaded test machine
+    expected_beats = 0.4 / HEARTBEAT_S
+    assert 0.6 * expected_beats <= len(beats) <= expected_beats + 2
     assert 25 <= len(encoders) <= 42
     beat = cs.decode_heartbeat(beats[-1])
     assert (beat.axis_error, beat.axis_state) == (0, AxisState.IDLE)
@@ -103,13 +104,13 @@ def test_axis_error_shows_in_the_next_heartbeat(fake: FakeOdrive, host: can.BusA
 def test_stopped_heartbeats_go_silent_and_resume(fake: FakeOdrive, host: can.BusABC) -> None:
     fake.stop_heartbeats(0)
     collect(host, 0.03)  # drain what was in flight
-    frames = collect(host, 0.1)
+    frames = collect(host, 3 * HEARTBEAT_S)
     ids = {cs.split_id(f.arbitration_id) for f in frames}
     assert (0, cs.CmdId.HEARTBEAT) not in ids
     assert (1, cs.CmdId.HEARTBEAT) in ids
     assert (0, cs.CmdId.GET_ENCODER_ESTIMATES) in ids
     fake.resume_heartbeats(0)
-    ids = {cs.split_id(f.arbitration_id) for f in collect(host, 0.1)}
+    ids = {cs.split_id(f.arbitration_id) for f in collect(host, 3 * HEARTBEAT_S)}
     assert (0, cs.CmdId.HEARTBEAT) in ids
 
 

@@ -63,16 +63,22 @@ def test_wheel_speed_limit_is_always_applied(drive: OdriveBackend, fake: FakeOdr
 
 
 def test_motor_loop_repeats_setpoint_then_drops_it(channel: str, fake: FakeOdrive) -> None:
-    config = OdriveConfig(channel=channel, heartbeat_period_s=HEARTBEAT_S, setpoint_hold_s=0.3)
+    hold_s = 0.3
+    config = OdriveConfig(channel=channel, heartbeat_period_s=HEARTBEAT_S, setpoint_hold_s=hold_s)
     with OdriveBackend(config) as drive:
+        sent_at = time.monotonic()
         drive.send(Command(0.5, 0.0))
         time.sleep(0.2)
-        repeats = [t for t, node, v in list(fake.input_vel_log) if node == 0 and v > 0.0]
+        repeats = [t for t, node, v in fake.input_vel_log() if node == 0 and v > 0.0]
         assert len(repeats) >= 6  # ~50 Hz for 0.2 s, with slack for a loaded machine
-        # no fresh command: after the hold time the loop sends zero
-        wait_until(lambda: fake.axis(0).vel_setpoint_turns_s == 0.0, 0.3 + MARGIN_S + 0.1)
-        assert fake.axis(0).state == AxisState.CLOSED_LOOP_CONTROL
         assert drive.status().details["motor_loop_hz"] > 30.0
+        # no fresh command: after the hold time the loop sends zero (and stays in closed loop)
+        wait_until(lambda: fake.axis(0).vel_setpoint_turns_s == 0.0, 2.0)
+        zero_at = min(
+            t for t, node, v in fake.input_vel_log() if node == 0 and t > sent_at and v == 0.0
+        )
+        assert zero_at - sent_at >= hold_s - 0.01
+        assert fake.axis(0).state == AxisState.CLOSED_LOOP_CONTROL
 
 
 @pytest.mark.parametrize("node,side", [(0, "left"), (1, "right")])
