@@ -39,13 +39,9 @@ speeds = st.floats(-5.0, 5.0, allow_nan=False)
 
 
 @given(geom=geometries, v=speeds, omega=speeds)
-def test_twist_round_trips_for_any_geometry(
-    geom: DiffDriveGeometry, v: float, omega: float
-) -> None:
-    back = wheels_to_twist(
-        motors_to_wheels(wheels_to_motors(twist_to_wheels(Command(v, omega), geom), geom), geom),
-        geom,
-    )
+def test_twist_round_trips_for_any_geometry(geom: DiffDriveGeometry, v: float, omega: float) -> None:
+    back = wheels_to_twist(motors_to_wheels(wheels_to_motors(twist_to_wheels(Command(v, omega), geom),
+                                                             geom), geom), geom)
     assert back.v_mps == pytest.approx(v, abs=1e-9)
     assert back.omega_radps == pytest.approx(omega, abs=1e-9)
 
@@ -66,14 +62,8 @@ def test_limited_command_never_exceeds_the_limit_and_keeps_the_path(
     assert got.omega_radps == pytest.approx(scale * omega, abs=1e-9)
 
 
-def _drive(
-    odo: Odometry,
-    geom: DiffDriveGeometry,
-    d_left_m: float,
-    d_right_m: float,
-    pieces: int,
-    start: tuple[float, float],
-) -> tuple[float, float]:
+def _drive(odo: Odometry, geom: DiffDriveGeometry, d_left_m: float, d_right_m: float,
+           pieces: int, start: tuple[float, float]) -> tuple[float, float]:
     """Feed ``pieces`` equal increments of wheel travel [m]; returns the final motor positions."""
     k = geom.gear_ratio / (TURN_RAD * geom.wheel_radius_m)  # motor turns per metre of wheel travel
     left, right = start
@@ -85,12 +75,8 @@ def _drive(
 
 
 @settings(max_examples=60, deadline=None)
-@given(
-    geom=geometries,
-    d_left=st.floats(-3.0, 3.0),
-    d_right=st.floats(-3.0, 3.0),
-    pieces=st.integers(1, 40),
-)
+@given(geom=geometries, d_left=st.floats(-3.0, 3.0), d_right=st.floats(-3.0, 3.0),
+       pieces=st.integers(1, 40))
 def test_odometry_of_one_arc_does_not_depend_on_the_read_rate(
     geom: DiffDriveGeometry, d_left: float, d_right: float, pieces: int
 ) -> None:
@@ -101,9 +87,7 @@ def test_odometry_of_one_arc_does_not_depend_on_the_read_rate(
     _drive(fine, geom, d_left, d_right, pieces, (0.0, 0.0))
     assert fine.x_m == pytest.approx(coarse.x_m, abs=1e-7)
     assert fine.y_m == pytest.approx(coarse.y_m, abs=1e-7)
-    assert math.remainder(fine.theta_rad - coarse.theta_rad, TURN_RAD) == pytest.approx(
-        0.0, abs=1e-9
-    )
+    assert math.remainder(fine.theta_rad - coarse.theta_rad, TURN_RAD) == pytest.approx(0.0, abs=1e-9)
     # An arc's chord is never longer than the path.
     assert math.hypot(coarse.x_m, coarse.y_m) <= 0.5 * abs(d_left + d_right) + 1e-9
 
@@ -137,9 +121,8 @@ def test_swapping_the_wheels_mirrors_the_path(
 
 
 @given(geom=geometries, left=st.floats(-1e6, 1e6), right=st.floats(-1e6, 1e6))
-def test_non_finite_readings_never_move_the_pose(
-    geom: DiffDriveGeometry, left: float, right: float
-) -> None:
+def test_non_finite_readings_never_move_the_pose(geom: DiffDriveGeometry, left: float,
+                                                 right: float) -> None:
     odo = Odometry(geom)
     odo.update(left, right)
     for bad in (math.nan, math.inf, -math.inf):
