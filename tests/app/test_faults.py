@@ -293,12 +293,13 @@ def test_params_patched_during_a_tick_apply_together_on_the_next(tmp_path: Path)
             pair = (current.alpha_peek, current.eps_peek)
             if pair not in (old, new):
                 mixed.append(pair)
+            time.sleep(0.0002)
 
     with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        version = client.get("/api/params").json()["version"]  # (also warms the thread pool)
         wait_for(lambda: len(planner.seen) >= 1 and not planner.planning.is_set())
         assert planner.planning.wait(3.0)  # a plan has just begun: 0.25 s to land the patch
         in_flight = len(planner.seen)  # index of the plan now running
-        version = client.get("/api/params").json()["version"]
         watching.set()
         watcher = threading.Thread(target=watch)
         watcher.start()
@@ -310,7 +311,7 @@ def test_params_patched_during_a_tick_apply_together_on_the_next(tmp_path: Path)
         watcher.join()
         assert response.status_code == 200 and response.json()["version"] == version + 1
         wait_for(lambda: len(planner.seen) >= in_flight + 2, timeout_s=5.0)
-    assert still_planning and waited_s < planner.delay_s, "the patch never waits for a plan"
+    assert still_planning and waited_s < planner.delay_s, f"the patch waited {waited_s:.3f} s"
     assert planner.seen[in_flight] == (old, new), "the plan in flight kept the set it began with"
     assert planner.seen[in_flight + 1][0] == new, "the next plan used the whole new set"
     assert all(used in (old, new) for used, _ in planner.seen)
