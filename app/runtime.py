@@ -5,7 +5,8 @@ You Leap: Socially Acceptable High-Speed Ground Robot Navigation in Crowded
 Hallways") against a robot backend (simulator or CAN drive). Every tick
 publishes one immutable ``Snapshot``; the web layer, the stream and the viser
 view only read snapshots and call the methods here, under one lock
-(``Runtime.lock``) that the loop also holds while it computes a tick.
+(``Runtime.lock``) that the loop holds while it observes and while it acts on
+a plan (govern, send, advance, missions), but not while the planner plans.
 
 Failures never stop the loop: a planner exception or non-finite command
 becomes a stop with the fault shown; a backend error becomes a stop and a
@@ -442,7 +443,12 @@ class Runtime:
             dt = min(max(now - self._last_tick_mono, 1e-3), 3 * period)
         self._last_tick_mono = now
         with self.lock:
-            snapshot = self._tick_locked(now, dt, t0)
+            obs = self._observe()
+            planner = self.planner
+        # Planning runs without the lock, so REST and viser changes never wait for it.
+        plan = PlanResult.stopped("no observation") if obs is None else self._plan(planner, obs)
+        with self.lock:
+            snapshot = self._act(obs, plan, now, dt, t0)
             subscribers = list(self._subscribers)
         self._snapshot = snapshot
         for callback in subscribers:
@@ -452,18 +458,20 @@ class Runtime:
                 log.exception("snapshot subscriber failed")
         return snapshot
 
-    def _tick_locked(self, now: float, dt: float, t0: float) -> Snapshot:
-        obs: Observation | None
+    def _observe(self) -> Observation | None:
         try:
             obs = self.backend.observe()
-            self._faults.pop("backend", None)
         except BackendError as exc:
-            obs = None
             self._faults["backend"] = f"observe failed: {exc}"
-        plan = PlanResult.stopped("no observation")
-        if obs is not None:
-            self._last_obs = obs
-            plan = self._plan(obs)
+            return None
+        self._faults.pop("backend", None)
+        self._last_obs = obs
+        return obs
+
+    def _act(
+        self, obs: Observation | None, plan: PlanResult, now: float, dt: float, t0: float
+    ) -> Snapshot:
+        """Govern, send, advance, update missions and build the snapshot (lock held)."""
         drive = self.backend.status()
         faults = tuple(drive.faults) + tuple(self._faults.values())
         decision: Decision | None = None
@@ -514,9 +522,9 @@ class Runtime:
         )
         return self._encoder.encode(snapshot, self.hallway())
 
-    def _plan(self, obs: Observation) -> PlanResult:
+    def _plan(self, planner: Planner, obs: Observation) -> PlanResult:
         try:
-            plan = self.planner.plan(obs)
+            plan = planner.plan(obs)
         except Exception as exc:  # noqa: BLE001 - the loop must go on
             log.exception("planner failed")
             self._faults["planner"] = f"planner error: {type(exc).__name__}: {exc}"
