@@ -46,8 +46,8 @@ def test_loop_keeps_its_rate_and_everyone_is_served(server: tuple[ThreadedServer
         measure(live.base_url, live.ws_url, DURATION_S, clients=20, rps=50.0,
                 nominal_hz=TICK_HZ, server_pid=None, idle_s=0.5, rest_in_child=False)
     )
-    assert report.rest_failed == 0 and report.stream_errors == 0
-    assert report.rest_sent >= 0.8 * 50.0 * DURATION_S  # the generator kept its schedule
+    assert report.rest_failed == 0 and report.stream_errors == 0, report.errors
+    assert report.rest_sent >= 0.8 * 50.0 * DURATION_S, report  # the generator kept its schedule
     assert report.loop_ratio >= 0.9, report
     assert report.stream_min_hz >= 5.0, report
     assert runtime.running and not runtime.snapshot.faults

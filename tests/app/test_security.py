@@ -113,12 +113,12 @@ def test_reads_stay_open_on_loopback_only(tmp_path: Path) -> None:
     app = create_app(runtime.settings, runtime=runtime)
     with TestClient(app, client=LOCAL) as local:
         assert local.get("/api/state").status_code == 200
-        with TestClient(app, client=REMOTE) as remote:
-            assert remote.get("/api/state").status_code == 401
-            assert remote.get("/api/runs").status_code == 401
-            authed = remote.get("/api/state", headers={"Authorization": f"Bearer {TOKEN}"})
-            assert authed.status_code == 200
-            assert remote.get("/").status_code == 200  # the page itself holds nothing secret
+        remote = TestClient(app, client=REMOTE)  # same app, already started: no second lifespan
+        assert remote.get("/api/state").status_code == 401
+        assert remote.get("/api/runs").status_code == 401
+        authed = remote.get("/api/state", headers={"Authorization": f"Bearer {TOKEN}"})
+        assert authed.status_code == 200
+        assert remote.get("/").status_code == 200  # the page itself holds nothing secret
 
 
 def test_cross_site_requests_are_refused_even_without_a_token(tmp_path: Path) -> None:
