@@ -52,7 +52,10 @@ def _serve(conn: multiprocessing.connection.Connection, name: str) -> None:
         if reset:
             planner.reset()
         plan = planner.plan(obs)
-        conn.send((plan, str(getattr(planner, "predictor_name", ""))))
+        try:
+            conn.send((plan, str(getattr(planner, "predictor_name", ""))))
+        except (BrokenPipeError, OSError):
+            return  # the parent closed this planner (e.g. switched to another one)
 
 
 class ProcessPlanner:
@@ -79,6 +82,7 @@ class ProcessPlanner:
         self._proc: Any = None
         self._conn: multiprocessing.connection.Connection | None = None
         self._retry_at = 0.0
+        self._closed = False
         if hasattr(self._local, "update_params"):
             self.update_params = self._update_params
 
@@ -101,6 +105,8 @@ class ProcessPlanner:
 
     def plan(self, obs: Observation) -> PlanResult:
         """One tick in the child; never raises."""
+        if self._closed:
+            return PlanResult.stopped("planner closed")
         if time.monotonic() < self._retry_at:
             return PlanResult.stopped("planner process failed to start; retrying soon")
         try:
@@ -114,6 +120,8 @@ class ProcessPlanner:
                 return PlanResult.stopped(f"planner process timed out ({self.timeout_s:g} s)")
             plan, predictor = conn.recv()
         except (EOFError, OSError, BrokenPipeError) as exc:
+            if self._closed:  # closed by its owner while this tick was planning
+                return PlanResult.stopped("planner closed")
             started = self._proc is not None
             self._restart(f"{type(exc).__name__}: {exc}")
             if not started:
@@ -130,9 +138,12 @@ class ProcessPlanner:
         self._ensure_started()
 
     def _ensure_started(self) -> multiprocessing.connection.Connection:
-        if self._conn is not None and self._proc is not None and self._proc.is_alive():
-            return self._conn
-        self.close()  # a dead child: drop its pipe before starting a fresh one
+        conn, proc = self._conn, self._proc  # close() may run on another thread
+        if conn is not None and proc is not None and proc.is_alive():
+            return conn
+        if self._closed:
+            raise OSError("planner closed")
+        self._stop_child()  # a dead child: drop its pipe before starting a fresh one
         parent, child = self._ctx.Pipe()
         proc = self._ctx.Process(target=_serve, args=(child, self._registered),
                                  name=f"peekpass-planner-{self._registered}", daemon=True)
@@ -157,9 +168,14 @@ class ProcessPlanner:
 
     def _restart(self, why: str) -> None:
         log.warning("planner process %s restarting: %s", self._registered, why)
-        self.close()
+        self._stop_child()
 
     def close(self) -> None:
+        """Stop the child for good: later ``plan`` calls return a stop."""
+        self._closed = True
+        self._stop_child()
+
+    def _stop_child(self) -> None:
         """Stop the child (the next ``plan`` starts a new one)."""
         conn, proc = self._conn, self._proc
         self._conn, self._proc = None, None

@@ -67,3 +67,12 @@ def test_a_slow_child_becomes_a_stop_with_the_reason(obs: Observation) -> None:
         assert slow._proc is None  # killed; the next tick starts a fresh child
     finally:
         slow.close()
+
+
+def test_a_closed_planner_only_stops(obs: Observation) -> None:
+    p = ProcessPlanner("follow")
+    p.start()
+    p.close()
+    result = p.plan(obs)
+    assert result.command.v_mps == 0.0 and result.reason == "planner closed"
+    assert p._proc is None
