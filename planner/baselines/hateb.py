@@ -84,6 +84,7 @@ class HatebParams:
         alt_band: also optimise a band started on the other side of a blocking human.
         alt_band_cost: ...when the first band's human-aware cost exceeds this.
         follow_gap_m: gap between bodies of the candidate band that follows a walker [m].
+        alt_max_nfev: budget of residual evaluations for each alternative band.
         weights: weights of the band's terms.
     """
 
@@ -99,6 +100,7 @@ class HatebParams:
     alt_band: bool = True
     alt_band_cost: float = 0.5
     follow_gap_m: float = 1.0
+    alt_max_nfev: int = 8
     weights: BandWeights = BandWeights()
 
     def __post_init__(self) -> None:
@@ -288,6 +290,7 @@ class HatebPlanner:
         walls: WallField,
         limits: UnicycleLimits,
         band: _Band,
+        max_nfev: int | None = None,
     ) -> tuple[float, _Band, BandProblem]:
         """Optimise ``band``; returns its cost, the optimised band and its problem."""
         p = self.params
@@ -310,7 +313,7 @@ class HatebPlanner:
             jac=problem.jacobian,
             bounds=(lower, upper),
             method="trf",
-            max_nfev=p.max_nfev,
+            max_nfev=p.max_nfev if max_nfev is None else max_nfev,
             x_scale="jac",
         )
         poses, dts = problem.unpack(sol.x)
@@ -340,10 +343,12 @@ class HatebPlanner:
         if p.alt_band and self._human_cost(solved[0][2], solved[0][1]) > p.alt_band_cost:
             via = self._alternative_via(obs, goal, solved[0][1])
             if via is not None:
-                solved.append(self._solve(obs, goal, humans, walls, limits, self._straight(obs, goal, via)))
+                solved.append(
+                    self._solve(obs, goal, humans, walls, limits, self._straight(obs, goal, via), p.alt_max_nfev)
+                )
             behind = self._follow_band(obs, goal, solved[0][1])
             if behind is not None:
-                solved.append(self._solve(obs, goal, humans, walls, limits, behind))
+                solved.append(self._solve(obs, goal, humans, walls, limits, behind, p.alt_max_nfev))
         solved.sort(key=lambda item: item[0])
         cost, best, problem = solved[0]
         self._band = best
