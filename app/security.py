@@ -18,7 +18,7 @@ than who may watch it. The rules, enforced by one ASGI middleware
   only; other clients need the token for them too.
 - A browser signs in by opening ``/?token=<token>`` once: the page answer sets
   the token as an HttpOnly, SameSite=Strict cookie, which REST calls and the
-  stream then carry (the cookie is accepted only from same-origin requests).
+  stream then carry (for changes, only together with a same-origin ``Origin``).
 - A request that carries an ``Origin`` header (every browser WebSocket and
   cross-site form or fetch) must come from the server's own origin or an
   allowed one, so another web page cannot drive the robot through the
@@ -257,7 +257,9 @@ class AccessControl:
             loc = ["query", QUERY_NAME]
         else:
             presented = self._header_token(headers)
-            if presented is None and origin is not None:
+            # The session cookie counts for reads, and for changes only with a (same-)origin
+            # header: browsers send Origin on every cross-origin or state-changing fetch.
+            if presented is None and (method in SAFE_METHODS or origin is not None):
                 presented = _cookie(headers, COOKIE_NAME)
             loc = ["header", "authorization"]
         if token_matches(presented, policy.token):

@@ -119,6 +119,10 @@ def test_reads_stay_open_on_loopback_only(tmp_path: Path) -> None:
         authed = remote.get("/api/state", headers={"Authorization": f"Bearer {TOKEN}"})
         assert authed.status_code == 200
         assert remote.get("/").status_code == 200  # the page itself holds nothing secret
+        remote.get(f"/?token={TOKEN}")  # a remote browser signs in: its polls carry the cookie
+        assert remote.get("/api/state").status_code == 200
+        assert remote.post("/api/estop").status_code == 401  # but no change without an Origin
+        assert remote.post("/api/estop", headers={"Origin": "http://testserver"}).status_code == 200
 
 
 def test_cross_site_requests_are_refused_even_without_a_token(tmp_path: Path) -> None:
