@@ -204,3 +204,19 @@ def test_docs_only_on_loopback_unless_asked(tmp_path: Path) -> None:
         with TestClient(create_app(runtime.settings, runtime=runtime), client=LOCAL) as client:
             assert client.get("/docs").status_code == expected
             assert client.get("/openapi.json").status_code == expected
+
+
+def test_every_mutating_operation_of_the_schema_needs_the_token(
+    guarded: tuple[TestClient, Runtime],
+) -> None:
+    client, runtime = guarded
+    schema = client.get("/openapi.json").json()
+    mutating = [(method.upper(), path) for path, ops in schema["paths"].items()
+                for method in ops if method.upper() not in ("GET", "HEAD", "OPTIONS")]
+    assert len(mutating) >= 8
+    for method, path in mutating:
+        url = path.replace("{mission_id}", "m1").replace("{run_id}", "x")
+        response = client.request(method, url, json={})
+        assert response.status_code == 401, (method, path, response.text)
+        assert detail_loc(response) == ["header", "authorization"]
+    assert not runtime.governor.estopped and runtime.governor.mode == "auto"
