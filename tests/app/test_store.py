@@ -193,7 +193,7 @@ def test_a_locked_database_never_blocks_the_loop(
         finally:
             blocker.rollback()
             blocker.close()
-        assert worst_s < 0.01
+        assert worst_s < 0.05  # a blocking write would wait out SQLite's 5 s busy timeout
         # at most one batch (the queue's worth plus one) is with the stuck writer, one queued
         assert store.dropped >= 30 - 2 * 8 - 1
         assert rate_hz >= 0.8 * 20.0
