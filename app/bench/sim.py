@@ -47,17 +47,22 @@ def _crowd(humans: int, steps: int) -> tuple[dict[str, float], SimBackend]:
     for _ in range(50):
         crowd.step(0.05, robot_xy, robot_v, 0.3)
     times = np.empty(steps)
-    agent_steps = 0
+    active = np.empty(steps)
     cpu_start = time.process_time()
     start = time.perf_counter()
     for k in range(steps):
         t0 = time.perf_counter()
         crowd.step(0.05, robot_xy, robot_v, 0.3)
         times[k] = time.perf_counter() - t0
-        agent_steps += int(crowd.active.sum())
+        active[k] = crowd.active.sum()
     total = time.perf_counter() - start
     cpu = time.process_time() - cpu_start
+    agent_steps = float(active.sum())
+    # Best of ten equal blocks, as timeit advises for a machine shared with other work.
+    blocks = np.array_split(np.arange(steps), 10)
+    best_block = max(active[b].sum() / times[b].sum() for b in blocks)
     return {
+        "agent_steps_per_s_best_block": float(best_block),
         "humans": float(crowd.size),
         "agent_steps_per_cpu_s": agent_steps / cpu,
         "steps_per_s": steps / total,
@@ -194,6 +199,7 @@ def run(args: argparse.Namespace) -> int:
         f"crowd ({int(c['humans'])} humans, hallway-50): {c['steps_per_s']:.0f} steps/s, "
         f"{c['agent_steps_per_s']:.0f} agent-steps/s (target >= {CROWD_TARGET_AGENT_STEPS:.0f}; "
         f"{c['agent_steps_per_s_at_median_step']:.0f} at the median step time, "
+        f"{c['agent_steps_per_s_best_block']:.0f} in the best tenth, "
         f"{c['agent_steps_per_cpu_s']:.0f} per CPU-second); "
         f"step median {c['step_ms_median']:.3f} ms, p95 {c['step_ms_p95']:.3f} ms"
     )
