@@ -60,7 +60,7 @@ def _crowd(humans: int, steps: int) -> tuple[dict[str, float], SimBackend]:
     agent_steps = float(active.sum())
     # Best of ten equal blocks, as timeit advises for a machine shared with other work.
     blocks = np.array_split(np.arange(steps), 10)
-    best_block = max(active[b].sum() / times[b].sum() for b in blocks)
+    best_block = max(active[b].sum() / times[b].sum() for b in blocks if len(b))
     return {
         "agent_steps_per_s_best_block": float(best_block),
         "humans": float(crowd.size),
