@@ -34,6 +34,11 @@ class PlannerParams(BaseModel):
     c1: float = Field(default=1.0, ge=0.0, description="weight of the squared distance to the (local) goal [1/m^2]")
     c2: float = Field(default=60.0, ge=0.0, description="weight of the collision probability p_coll")
     c3: float = Field(default=200.0, ge=0.0, description="weight of the unseen-human risk rho")
+    c_heading: float = Field(
+        default=5.0,
+        ge=0.0,
+        description="weight of max(0, -cos(heading error to the goal)) at the end of the horizon",
+    )
     alpha_coll: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over a human's predicted samples")
     alpha_peek: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over the hypothetical humans Psi")
     eps_peek: float = Field(default=0.02, ge=0.0, description="tolerated unseen-human risk before rho counts")
@@ -77,7 +82,7 @@ class PlannerParams(BaseModel):
     predictor: Literal["cv", "sgan"] = Field(default="cv", description="human predictor")
     prediction_samples: int = Field(default=20, ge=1, le=256, description="samples per tracked human")
     human_band_m: float = Field(
-        default=0.8,
+        default=1.0,
         ge=0.0,
         le=3.0,
         description="soft band beyond body contact where a tracked human's collision loss decays to 0 [m]; "

@@ -13,6 +13,12 @@ Robot Navigation in Crowded Hallways" (§IV). Every tick:
    ``rho = max(0, CVaR_alpha_peek(Psi) - eps_peek)``;
 6. execute the first step of the cheapest feasible candidate (receding horizon).
 
+One small term is added to the paper's J: ``c_heading max(0, -cos(heading
+error))`` at the end of the horizon, zero unless the robot ends facing more
+than 90 degrees away from the goal. Without it a robot that an evasive turn
+left facing away from the goal sees no gain in turning back (turning in place
+does not shorten any distance within 3 s) and stays stopped.
+
 Peeking is not programmed: a slow sideways move is cheap under rho and reveals
 the space a walker hides, after which passing is cheap too. ``x_g`` is the
 mission goal pulled to at most ``local_goal_m`` from the robot, so the weight
@@ -35,7 +41,7 @@ from planner.mapping import StaticClearance, build_local_map, static_collision_p
 from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
-from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, build_library, rollout
+from planner.primitives import OMEGA, THETA, Limits, PrimitiveLibrary, V, build_library, rollout
 from planner.risk import human_collision_probs, sample_hypothetical_humans, unseen_risk
 from planner.state import Command, Observation, PlanResult, ScoredCandidate
 
@@ -65,6 +71,22 @@ def _histories(obs: Observation, dt_s: float) -> np.ndarray:
         older = t_dst < t_src[0]
         out[i, older] = hist[0][None, :] + vel[None, :] * (t_dst[older] - t_src[0])[:, None]
     return out
+
+
+def _heading_error_cost(final: np.ndarray, goal_W: np.ndarray) -> np.ndarray:
+    """How much each final heading faces away from the goal: ``max(0, -cos(error))``,
+    0 while the goal is less than 90 degrees off; faded out from 3 m to 1 m before
+    the goal, where arriving matters and the bearing means little.
+
+    Args:
+        final: ``(N, 5)`` final rollout rows.
+        goal_W: ``(2,)`` [m].
+    """
+    to_goal = goal_W[None, :] - final[:, :2]
+    dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+    bearing = np.arctan2(to_goal[:, 1], to_goal[:, 0])
+    fade = np.clip((dist - 1.0) / 2.0, 0.0, 1.0)
+    return np.asarray(np.maximum(0.0, -np.cos(final[:, THETA] - bearing)) * fade, dtype=float)
 
 
 def _tick_seed(params: PlannerParams, obs: Observation) -> int:
@@ -252,10 +274,11 @@ class PeekPassPlanner:
         dist = float(np.linalg.norm(to_goal))
         local_goal = here + to_goal * min(1.0, params.local_goal_m / max(dist, 1e-9))
         goal_term = params.c1 * ((xy - local_goal) ** 2).sum(axis=-1).mean(axis=1)
+        heading_term = params.c_heading * _heading_error_cost(states[:, -1], local_goal)
         static_term = params.c2 * p_static
         human_term = params.c2 * p_human
         rho_term = params.c3 * rho
-        total = goal_term + static_term + human_term + rho_term
+        total = goal_term + heading_term + static_term + human_term + rho_term
 
         feasible = (p_static < 1.0) & np.isfinite(total)
         extras: dict[str, float] = {
@@ -276,6 +299,7 @@ class PeekPassPlanner:
         def scored(k: int) -> ScoredCandidate:
             terms = {
                 "goal": float(goal_term[k]),
+                "heading": float(heading_term[k]),
                 "static": float(static_term[k]),
                 "human": float(human_term[k]),
                 "rho": float(rho_term[k]),

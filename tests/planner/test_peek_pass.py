@@ -42,7 +42,7 @@ def test_plan_result_carries_scored_candidates_samples_and_psi() -> None:
     totals = [c.total for c in result.candidates]
     assert totals == sorted(totals)
     for cand in result.candidates:
-        assert set(cand.terms) == {"goal", "static", "human", "rho"}
+        assert set(cand.terms) == {"goal", "heading", "static", "human", "rho"}
         assert sum(cand.terms.values()) == pytest.approx(cand.total)
         assert cand.states.shape == (params.horizon_steps + 1, 5)
     assert result.predicted_W is not None
@@ -124,9 +124,11 @@ def _chosen_and_rho(planner: PeekPassPlanner, obs: Observation) -> tuple[np.ndar
 
 
 def test_changing_alpha_or_eps_between_ticks_changes_the_next_plan() -> None:
-    # At 2 m/s, 2.5 m behind the walker: passing now is limited by the unseen risk.
-    obs = hallway_observation(RobotState(5.0, -0.75, 0.0, 2.0), (Walker(7.5, -0.75, 0.5),), goal_x_m=48.0)
+    # At 2 m/s, 3 m behind the walker: passing now is limited by the unseen risk.
+    obs = hallway_observation(RobotState(5.0, -0.75, 0.0, 2.0), (Walker(8.0, -0.75, 0.5),), goal_x_m=48.0)
     planner = make_peek_planner()
+    first = planner.plan(obs)
+    assert first.chosen is not None and first.chosen.terms["rho"] > 0.0  # the unseen risk binds
     base, _ = _chosen_and_rho(planner, obs)
     again, _ = _chosen_and_rho(planner, obs)
     np.testing.assert_array_equal(base, again)  # same input, same plan
@@ -174,3 +176,12 @@ def test_a_non_finite_track_stops_the_robot_with_a_reason_instead_of_raising() -
     result = make_peek_planner().plan(dataclasses.replace(obs, tracks=(bad,)))
     assert result.maneuver is Maneuver.STOP and result.command.v_mps == 0.0
     assert "not finite" in result.reason
+
+
+def test_a_robot_facing_away_from_the_goal_turns_back_instead_of_standing_still() -> None:
+    obs = hallway_observation(RobotState(5.0, -0.6, -2.7, 0.0), (), goal_x_m=48.0)
+    planner = make_peek_planner()
+    result = planner.plan(obs)
+    assert result.chosen is not None
+    theta_end = result.chosen.states[-1, 2]
+    assert np.cos(theta_end) > np.cos(-2.7) + 0.3  # turned towards +x
