@@ -15,3 +15,9 @@ def shared_dir() -> Path:
     if not SHARED_DIR.is_dir():
         pytest.skip("../shared is not present")
     return SHARED_DIR
+
+
+@pytest.fixture(autouse=True)
+def _isolated_data_dir(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Keep every test's run history out of the operator's real data directory."""
+    monkeypatch.setenv("PEEKPASS_DATA_DIR", str(tmp_path_factory.mktemp("peekpass-data")))
