@@ -161,7 +161,9 @@ def social(rows: Sequence[Row]) -> str:
 
     Peek "causes fewer path changes" than a baseline when, paired by
     (length, speed, seed), the baseline's count minus peek's is clearly
-    positive (``clear_gain``, reference the baseline's mean).
+    positive (``clear_gain``, reference the baseline's mean). The claim holds
+    when that is so for every baseline but HATEB, and HATEB (which the paper
+    calls comparable) is not clearly better than peek.
     """
     body = []
     changes: dict[str, Spread] = {}
@@ -190,8 +192,21 @@ def social(rows: Sequence[Row]) -> str:
     if "hateb" in entries:
         out.append(f"Personal-space entries: peek {entries['peek'].mean:.2f} vs hateb {entries['hateb'].mean:.2f} "
                    "per episode (paper: peek slightly more).")
-    verdict = "agrees" if len(fewer) == len(gains) else (
-        "not measured" if any(g is None for g in gains.values()) else "disagrees")
+    # The paper: fewer than every baseline, HATEB comparable. So HATEB only has to not be clearly
+    # better than peek; every other baseline must be clearly worse.
+    others = {b: g for b, g in gains.items() if b != "hateb"}
+    hateb_better = None
+    if "hateb" in changes:
+        pairs = _pairs(rows, count, "peek", "hateb")
+        hateb_better = clear_gain([p - q for p, q in pairs], changes["peek"].mean)
+        answer = {None: "not measured", True: "yes", False: "no"}[hateb_better]
+        out.append(f"HATEB clearly fewer path changes than peek: {answer} (the paper calls HATEB comparable).")
+    if any(g is False for g in others.values()) or hateb_better:
+        verdict = "disagrees"
+    elif any(g is None for g in others.values()) or ("hateb" in changes and hateb_better is None):
+        verdict = "not measured"
+    else:
+        verdict = "agrees"
     out.append(f"Verdict (fewest path changes): **{verdict}**.")
     return "\n\n".join(out)
 

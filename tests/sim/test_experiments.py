@@ -190,3 +190,16 @@ def test_full_sweep_estimate_extrapolates_measured_cells_and_names_stand_ins() -
     cadrl = [c for c in cells if c.planner == "cadrl"]
     assert all(c.stand_in and c.mean_wall_s == 2.0 for c in cadrl)
     assert sum(c.total_s for c in cells) == pytest.approx(75 * 3 * (4.0 + 1.0 + 3.0 + 2.0))
+
+
+def test_social_rule_lets_hateb_be_comparable_but_not_better() -> None:
+    def rows(hateb: list[int], peek: list[int]) -> list[dict[str, object]]:
+        out: list[dict[str, object]] = []
+        for seed, (h, p, c) in enumerate(zip(hateb, peek, [4, 5, 4, 6], strict=True)):
+            for planner, n in (("hateb", h), ("peek", p), ("cadrl", c)):
+                out.append({"scenario": "hallway-50", "planner": planner, "human_speed_mps": 1.0, "seed": seed,
+                            "human_path_changes": n, "personal_space_violations": 0})
+        return out
+
+    assert "Verdict (fewest path changes): **agrees**" in summary.social(rows([1, 0, 1, 1], [0, 1, 0, 1]))
+    assert "Verdict (fewest path changes): **disagrees**" in summary.social(rows([0, 0, 0, 0], [2, 3, 2, 3]))
