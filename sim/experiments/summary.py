@@ -107,6 +107,10 @@ def _pairs(rows: Sequence[Row], value: Callable[[Row], float], a: str, b: str) -
     return [(c[a], c[b]) for c in cells.values() if a in c and b in c]
 
 
+def _yes_no(gain: bool | None) -> str:
+    return "not measured" if gain is None else ("yes" if gain else "no")
+
+
 def _word(gain: bool | None) -> str:
     return "not measured" if gain is None else ("agrees" if gain else "disagrees")
 
@@ -188,7 +192,7 @@ def social(rows: Sequence[Row]) -> str:
     fewer = [b for b, g in gains.items() if g]
     out.append(f"Peek causes clearly fewer path changes than {len(fewer)} of {len(gains)} baselines "
                f"({', '.join(fewer) or 'none'}); per baseline: "
-               + ", ".join(f"{b} {_word(g)}" for b, g in gains.items()) + ".")
+               + ", ".join(f"{b} {_yes_no(g)}" for b, g in gains.items()) + ".")
     if "hateb" in entries:
         out.append(f"Personal-space entries: peek {entries['peek'].mean:.2f} vs hateb {entries['hateb'].mean:.2f} "
                    "per episode (paper: peek slightly more).")
@@ -199,8 +203,8 @@ def social(rows: Sequence[Row]) -> str:
     if "hateb" in changes:
         pairs = _pairs(rows, count, "peek", "hateb")
         hateb_better = clear_gain([p - q for p, q in pairs], changes["peek"].mean)
-        answer = {None: "not measured", True: "yes", False: "no"}[hateb_better]
-        out.append(f"HATEB clearly fewer path changes than peek: {answer} (the paper calls HATEB comparable).")
+        out.append(f"HATEB clearly fewer path changes than peek: {_yes_no(hateb_better)} "
+                   "(the paper calls HATEB comparable).")
     if any(g is False for g in others.values()) or hateb_better:
         verdict = "disagrees"
     elif any(g is None for g in others.values()) or ("hateb" in changes and hateb_better is None):
