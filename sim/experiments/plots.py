@@ -42,6 +42,16 @@ def _by_planner(rows: Sequence[Row]) -> list[tuple[str, list[Row]]]:
     return sorted(groups.items(), key=lambda item: (rank.get(item[0], len(rank)), item[0]))
 
 
+def _scenarios(rows: Sequence[Row]) -> list[str]:
+    """Scenario names in natural order (hallway-25 before hallway-100)."""
+
+    def key(name: str) -> tuple[str, int]:
+        head, _, tail = name.rpartition("-")
+        return (head, int(tail)) if tail.isdigit() else (name, 0)
+
+    return sorted({str(r.get("scenario")) for r in rows}, key=key)
+
+
 def exploration_ratio(row: Row) -> float:
     """The row's 1/(c1 c3) (NaN when the weights are not in the config)."""
     try:
@@ -91,9 +101,9 @@ def plot_laned(rows: Sequence[Row], path: Path, title: str) -> None:
 
 def plot_length(rows: Sequence[Row], path: Path) -> None:
     """R2: time to goal vs walker speed, one panel per hallway length, line per planner."""
-    scenarios = list(group(rows, ["scenario"]))
+    scenarios = _scenarios(rows)
     fig = Figure(figsize=(4.2 * max(1, len(scenarios)), 6.5))
-    for i, (scenario,) in enumerate(scenarios):
+    for i, scenario in enumerate(scenarios):
         top = fig.add_subplot(2, len(scenarios), i + 1)
         bottom = fig.add_subplot(2, len(scenarios), len(scenarios) + i + 1)
         mine = [r for r in rows if r.get("scenario") == scenario]
@@ -117,7 +127,7 @@ def plot_length(rows: Sequence[Row], path: Path) -> None:
 def plot_social(rows: Sequence[Row], path: Path) -> None:
     """R3: mean human path changes and personal-space violations per planner and length."""
     fig = Figure(figsize=(10, 4))
-    scenarios = [k[0] for k in group(rows, ["scenario"])]
+    scenarios = _scenarios(rows)
     planners = [name for name, _ in _by_planner(rows)]
     width = 0.8 / max(1, len(planners))
     for j, (metric, label) in enumerate(
