@@ -55,14 +55,19 @@ DISCOMFORT_DIST_M = 0.2
 
 @dataclass(frozen=True)
 class ActionSet:
-    """Speeds (fractions of v_pref, the paper's exponential spacing plus stop) x heading changes.
+    """Speeds (fractions of v_pref) x heading changes.
+
+    The speeds are the paper's exponentially spaced ones (0.13, 0.29, 0.48,
+    0.7, 1) plus stop and the midpoints between them: with a 3 m/s v_pref the
+    paper's set jumps from 0.87 to 1.44 m/s, and a robot following a 1 m/s
+    walker at the faster step closes on them.
 
     Attributes:
         speed_fracs: ``(S,)`` speeds as fractions of v_pref.
         heading_changes_rad: ``(K,)`` heading changes relative to the current heading [rad].
     """
 
-    speed_fracs: tuple[float, ...] = (0.0, 0.13, 0.29, 0.48, 0.7, 1.0)
+    speed_fracs: tuple[float, ...] = (0.0, 0.13, 0.22, 0.29, 0.38, 0.48, 0.58, 0.7, 0.85, 1.0)
     heading_changes_rad: tuple[float, ...] = (-0.8, -0.5, -0.25, 0.0, 0.25, 0.5, 0.8)
 
     def grid(self, v_pref: float, theta: float) -> tuple[np.ndarray, np.ndarray]:
