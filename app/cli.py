@@ -128,7 +128,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # Output piped into a command that stopped reading (e.g. ``| head``).
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run through the package module so UsageError is the class handlers raise.
+    from app.cli import main as package_main
+
+    sys.exit(package_main())

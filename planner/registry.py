@@ -40,16 +40,21 @@ def available_planners() -> list[str]:
 
 
 def make_planner(name: str, **overrides: Any) -> Planner:
-    """Build the planner registered as ``name``.
+    """Build the planner registered as ``name``; imports only that planner's module.
 
     Raises: UnknownPlannerError naming the valid planners.
     """
-    valid = available_planners()
-    if name not in valid:
+    entry = PLANNERS.get(name)
+    factory = None
+    if entry is not None:
+        module_name, attr = entry
+        try:
+            factory = getattr(importlib.import_module(module_name), attr, None)
+        except ImportError:
+            factory = None
+    if factory is None:
         raise UnknownPlannerError(
-            f"unknown planner {name!r}; valid planners: {', '.join(valid)}"
+            f"unknown planner {name!r}; valid planners: {', '.join(available_planners())}"
         )
-    module_name, attr = PLANNERS[name]
-    factory = getattr(importlib.import_module(module_name), attr)
     planner: Planner = factory(**overrides)
     return planner
