@@ -41,8 +41,8 @@ class SweepOutput:
     notes: list[str] = field(default_factory=list)
 
 
+#: Plot of each figure but ``laned``, whose title names its environment.
 PLOTTERS: dict[str, Callable[[Sequence[Row], Path], None]] = {
-    "laned": lambda rows, path: plots.plot_laned(rows, path, "average speed vs exploration (R1)"),
     "length": plots.plot_length,
     "social": plots.plot_social,
     "speed": plots.plot_speed,
@@ -152,7 +152,12 @@ def sweep(
     rows = [o.row() for o in report.outcomes]
     out = SweepOutput(out_dir / f"{stem}.csv", out_dir / f"{stem}.png", out_dir / f"{stem}.md", report, notes)
     write_csv(rows, out.csv)
-    PLOTTERS[figure_name]([r for r in rows if not r.get("error")], out.png)
+    ok_rows = [r for r in rows if not r.get("error")]
+    if figure_name == "laned":
+        where = "highway-env" if opts.env == "highway" else "peekpass simulator"
+        plots.plot_laned(ok_rows, out.png, f"average speed vs exploration (R1, {where})")
+    else:
+        PLOTTERS[figure_name](ok_rows, out.png)
     out.markdown.write_text(summary.render(figure, rows, out.png.name, notes))
     return out
 
