@@ -28,6 +28,11 @@ Departures from the paper, and why:
 - The robot is a unicycle: an action's heading change is executed as a turn
   rate over the lookahead, clipped to the turn-rate limit, and its speed is
   ramped under the acceleration limit.
+- The network is trained at the simulator robot's 3 m/s; for another top
+  speed (the 1 m/s hardware profile) every speed in the joint state is
+  scaled by ``3 / v_pref`` before the network sees it, which leaves the
+  value ``gamma^(t_g v_pref)`` of the situation unchanged (time scales
+  inversely). The paper trains on a range of preferred speeds instead.
 - Humans' velocities come from the tracks (the paper filters observed
   positions); their radii come from the tracks too.
 - The reference policy imitated first is peekpass's PSMM baseline (the paper
@@ -47,6 +52,7 @@ import numpy as np
 from planner.baselines.cadrl_state import (
     COLLISION_REWARD,
     GOAL_REWARD,
+    SPEED_FEATURES,
     ActionSet,
     closest_approach,
     pad_humans,
@@ -82,6 +88,8 @@ class CadrlParams:
         dt_s: control period [s].
         epsilon: probability of a random (non-colliding) action, for exploration in training.
         seed: seed of the exploration.
+        trained_v_pref_mps: preferred speed of the training trials [m/s]; joint
+            states of a robot with another top speed are rescaled to it.
     """
 
     gamma: float = 0.8
@@ -96,6 +104,7 @@ class CadrlParams:
     dt_s: float = 0.1
     epsilon: float = 0.0
     seed: int = 0
+    trained_v_pref_mps: float = 3.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:
@@ -210,6 +219,9 @@ class CadrlPlanner:
         hxy, hvel, hr = pad_humans(start, hxy, hvel, hr, goal)
         hxy_next = hxy[None, :, :] + hvel[None, :, :] * p.lookahead_s
         feats = pair_features(end, vel, headings, goal, v_pref, obs.robot_radius_m, hxy_next, hvel, hr)
+        # the value gamma^(t_g v_pref) is unchanged when every speed scales alike:
+        # present other robot profiles at the speed the network was trained at
+        feats[..., SPEED_FEATURES] *= p.trained_v_pref_mps / v_pref
         # V is a discounted time to goal: keep the network inside its range
         v_next = np.clip(np.min(self._value(feats), axis=1), COLLISION_REWARD, GOAL_REWARD)
         discount = p.gamma ** (p.lookahead_s * v_pref)

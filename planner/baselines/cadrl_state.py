@@ -44,6 +44,8 @@ FEATURES = (
     "distance",
 )
 N_FEATURES = len(FEATURES)
+#: Indices of the features that are speeds (v_pref and both velocities).
+SPEED_FEATURES = [1, 2, 3, 9, 10]
 
 #: Where an absent human is put in the robot frame (far behind, standing) [m].
 NO_HUMAN_OFFSET_M = (-8.0, 0.0)

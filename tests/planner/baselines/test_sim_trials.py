@@ -29,3 +29,11 @@ def test_reaches_the_goal_without_collisions(name: str, density: float | None, s
     assert m["collisions_wall"] == 0
     assert m["success"], m["outcome"]
     assert m["planner"] == name
+
+
+@pytest.mark.parametrize("name", ["cadrl", "psmm", "hateb"])
+def test_hardware_profile_meets_an_oncoming_walker_without_collisions(name: str) -> None:
+    """The 1 m/s robot behind a walker, with another coming down the passing lane."""
+    m = run_episode("demo-oncoming", name, seed=0).metrics
+    assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
+    assert m["success"], m["outcome"]
