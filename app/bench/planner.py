@@ -31,6 +31,9 @@ DEFAULT_HUMANS = 20
 #: Timed ticks after the warm-up.
 DEFAULT_REPEATS = 200
 WARMUP = 5
+#: p95 tick-time targets [ms]: the paper's planner (issue target) and the 10 Hz loop's budget.
+TARGET_P95_MS = {"peek": 20.0, "nopeek": 20.0}
+LOOP_BUDGET_P95_MS = 50.0
 
 
 def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Observation:
@@ -102,8 +105,10 @@ def run(args: argparse.Namespace) -> int:
         "cpu_ms_p50": round(float(np.percentile(cpu_ms, 50)), 3),
         "cpu_ms_p95": round(float(np.percentile(cpu_ms, 95)), 3),
         "candidate_sample_evals_per_s": round(float(np.median(evaluations)), 1),
-        "target_p95_ms": 20.0,
-        "meets_target": bool(np.percentile(arr, 95) <= 20.0),
+        "target_p95_ms": TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS),
+        "meets_target": bool(
+            np.percentile(arr, 95) <= TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS)
+        ),
         "machine": f"{platform.machine()}, {_cpu_count()} cores, python {platform.python_version()}",
     }
     if args.json:
