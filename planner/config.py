@@ -88,6 +88,19 @@ class PlannerParams(BaseModel):
         description="soft band beyond body contact where a tracked human's collision loss decays to 0 [m]; "
         "wider than the 0.5 m personal space so the robot keeps out of it",
     )
+    human_band_speed_floor: float = Field(
+        default=0.2,
+        ge=0.0,
+        le=1.0,
+        description="the tracked-human band weighs max(floor, v / v_max) at each step (contact always weighs 1); "
+        "1 gives the unweighted band",
+    )
+    human_band_walking_mps: float = Field(
+        default=0.5,
+        gt=0.0,
+        le=5.0,
+        description="a tracked human moving at least this fast keeps the full band, whatever the robot's speed [m/s]",
+    )
     psi_band_m: float = Field(
         default=0.3, ge=0.0, le=3.0, description="soft band beyond contact for hypothetical humans [m]"
     )

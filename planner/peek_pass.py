@@ -234,8 +234,24 @@ class PeekPassPlanner:
         seed = _tick_seed(params, obs)
         samples, fallback = self._predict(obs, params, seed)
         contact = np.array([obs.robot_radius_m + t.radius_m for t in obs.tracks])
+        floor = params.human_band_speed_floor
+        band_weight = human_weight = None
+        if floor < 1.0:
+            # The band (personal space, not contact) counts in proportion to the faster
+            # of the robot and the human: creeping past a standing walker is allowed.
+            v_ref = max(float(v_max), 1e-6)
+            band_weight = np.maximum(floor, np.clip(speed_f / v_ref, 0.0, 1.0))
+            walking = params.human_band_walking_mps
+            human_weight = np.array([min(1.0, float(np.hypot(*t.velocity_W)) / walking) for t in obs.tracks])
         p_each = human_collision_probs(
-            xy_f, samples, contact, params.human_band_m, params.alpha_coll, prefix=prefix
+            xy_f,
+            samples,
+            contact,
+            params.human_band_m,
+            params.alpha_coll,
+            prefix=prefix,
+            band_weight=band_weight,
+            human_weight=human_weight,
         )
 
         rng = np.random.default_rng([seed, 1])

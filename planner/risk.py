@@ -263,8 +263,15 @@ def human_collision_probs(
     band_m: float,
     alpha_coll: float,
     prefix: SharedPrefix | None = None,
+    band_weight: np.ndarray | None = None,
+    human_weight: np.ndarray | None = None,
 ) -> np.ndarray:
     """p_coll^i for every candidate and tracked human: CVaR over the human's samples.
+
+    A sample's loss is 1 when it touches the candidate's body at some step; otherwise
+    the soft band's kernel times ``max(band_weight[t], human_weight[i])``: the
+    band counts in full when the robot or the human moves fast, and little when a
+    robot creeps past a standing human.
 
     Args:
         cand_xy: ``(N, T, 2)`` [m] candidate positions at steps 1..T.
@@ -273,6 +280,8 @@ def human_collision_probs(
         band_m: soft band beyond contact [m] (personal space).
         alpha_coll: CVaR level over the S samples.
         prefix: candidates known to coincide over their first steps.
+        band_weight: ``(N, T)`` weight of the band at each step (None: 1); contact always counts 1.
+        human_weight: ``(H,)`` least weight of each human's band (None: 0), used with ``band_weight``.
 
     Returns:
         ``(N, H)`` in [0, 1].
@@ -286,7 +295,16 @@ def human_collision_probs(
     for radius in np.unique(contact_m):
         idx = np.nonzero(contact_m == radius)[0]
         flat = samples_W[idx].reshape(idx.size * s, samples_W.shape[2], 2)
-        loss = pairwise_max_loss(cand_xy, flat, float(radius), band_m, prefix=prefix).reshape(n, idx.size, s)
+        if band_weight is None:
+            loss = pairwise_max_loss(cand_xy, flat, float(radius), band_m, prefix=prefix)
+        else:
+            d2 = pairwise_min_d2(cand_xy, flat, prefix)
+            loss = pairwise_max_loss(cand_xy, flat, float(radius), band_m, weight=band_weight, prefix=prefix)
+            np.maximum(loss, hit_kernel(d2, float(radius), 0.0), out=loss)
+            if human_weight is not None:
+                per_sample = np.repeat(np.asarray(human_weight, dtype=np.float32)[idx], s)
+                np.maximum(loss, hit_kernel(d2, float(radius), band_m) * per_sample[None, :], out=loss)
+        loss = loss.reshape(n, idx.size, s)
         # Only (candidate, human) rows with some loss need the CVaR; the rest are 0.
         risky = loss.max(axis=-1) > 0.0
         block = np.zeros((n, idx.size))
