@@ -209,7 +209,11 @@ def build_local_map(
             clearance = None
     if clearance is None:
         clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=resolution_m), dtype=float)
-    cost = static_cost_from_clearance(clearance, obs.robot_radius_m, inflation_m, inflation_peak)
+    # The transform measures from a free cell's centre to an occupied cell's centre,
+    # but the obstacle's surface is that cell's edge, half a cell nearer: without the
+    # half cell a rollout could touch a wall while every cell it visits looks clear.
+    lethal_m = obs.robot_radius_m + 0.5 * resolution_m
+    cost = static_cost_from_clearance(clearance, lethal_m, inflation_m, inflation_peak)
 
     visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
     explained = _track_disc_mask(obs, grid, track_margin_m)
