@@ -34,6 +34,12 @@ class PlannerParams(BaseModel):
     c1: float = Field(default=1.0, ge=0.0, description="weight of the squared distance to the (local) goal [1/m^2]")
     c2: float = Field(default=60.0, ge=0.0, description="weight of the collision probability p_coll")
     c3: float = Field(default=200.0, ge=0.0, description="weight of the unseen-human risk rho")
+    c_contact: float = Field(
+        default=1.0e4,
+        ge=0.0,
+        description="weight of the CVaR of body contact with a tracked human (on top of c2 p_coll): "
+        "large, so that no progress towards the goal ever pays for a likely collision",
+    )
     c_heading: float = Field(
         default=5.0,
         ge=0.0,

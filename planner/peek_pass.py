@@ -42,7 +42,7 @@ from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
 from planner.primitives import OMEGA, THETA, Limits, PrimitiveLibrary, V, build_library, rollout
-from planner.risk import human_collision_probs, sample_hypothetical_humans, unseen_risk
+from planner.risk import human_risk_terms, sample_hypothetical_humans, unseen_risk
 from planner.state import Command, Observation, PlanResult, ScoredCandidate
 
 log = logging.getLogger(__name__)
@@ -243,7 +243,7 @@ class PeekPassPlanner:
             band_weight = np.maximum(floor, np.clip(speed_f / v_ref, 0.0, 1.0))
             walking = params.human_band_walking_mps
             human_weight = np.array([min(1.0, float(np.hypot(*t.velocity_W)) / walking) for t in obs.tracks])
-        p_each = human_collision_probs(
+        p_each, touch_each = human_risk_terms(
             xy_f,
             samples,
             contact,
@@ -281,8 +281,9 @@ class PeekPassPlanner:
             prefix=prefix,
         )
         n = library.size
-        p_human, rho, risk = np.zeros(n), np.zeros(n), np.zeros(n)
+        p_human, p_contact, rho, risk = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
         p_human[free] = p_each.sum(axis=1)
+        p_contact[free] = touch_each.sum(axis=1)
         rho[free], risk[free] = rho_f, risk_f
 
         here = state[:2]
@@ -292,7 +293,7 @@ class PeekPassPlanner:
         goal_term = params.c1 * ((xy - local_goal) ** 2).sum(axis=-1).mean(axis=1)
         heading_term = params.c_heading * _heading_error_cost(states[:, -1], local_goal)
         static_term = params.c2 * p_static
-        human_term = params.c2 * p_human
+        human_term = params.c2 * p_human + params.c_contact * p_contact
         rho_term = params.c3 * rho
         total = goal_term + heading_term + static_term + human_term + rho_term
 
@@ -334,6 +335,7 @@ class PeekPassPlanner:
                 "p_coll": float(p_static[best] + p_human[best]),
                 "p_static": float(p_static[best]),
                 "p_human": float(p_human[best]),
+                "p_contact": float(p_contact[best]),
                 "failed_peek": 1.0 if label.failed_peek else 0.0,
             }
         )

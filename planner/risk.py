@@ -268,10 +268,32 @@ def human_collision_probs(
 ) -> np.ndarray:
     """p_coll^i for every candidate and tracked human: CVaR over the human's samples.
 
+    The first output of ``human_risk_terms``; see there for the arguments.
+
+    Returns:
+        ``(N, H)`` in [0, 1].
+    """
+    return human_risk_terms(
+        cand_xy, samples_W, contact_m, band_m, alpha_coll, prefix, band_weight, human_weight
+    )[0]
+
+
+def human_risk_terms(
+    cand_xy: np.ndarray,
+    samples_W: np.ndarray,
+    contact_m: np.ndarray,
+    band_m: float,
+    alpha_coll: float,
+    prefix: SharedPrefix | None = None,
+    band_weight: np.ndarray | None = None,
+    human_weight: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """p_coll^i (contact or band) and the contact-only CVaR, per candidate and tracked human.
+
     A sample's loss is 1 when it touches the candidate's body at some step; otherwise
     the soft band's kernel times ``max(band_weight[t], human_weight[i])``: the
     band counts in full when the robot or the human moves fast, and little when a
-    robot creeps past a standing human.
+    robot creeps past a standing human. The contact CVaR counts touching samples only.
 
     Args:
         cand_xy: ``(N, T, 2)`` [m] candidate positions at steps 1..T.
@@ -284,34 +306,37 @@ def human_collision_probs(
         human_weight: ``(H,)`` least weight of each human's band (None: 0), used with ``band_weight``.
 
     Returns:
-        ``(N, H)`` in [0, 1].
+        ``(p_coll (N, H), p_contact (N, H))``, both in [0, 1].
     """
     n = cand_xy.shape[0]
     h, s = samples_W.shape[:2]
     if h == 0:
-        return np.zeros((n, 0))
-    out = np.empty((n, h))
+        return np.zeros((n, 0)), np.zeros((n, 0))
+    out = np.zeros((n, h))
+    touch = np.zeros((n, h))
     # Humans share contact distances in practice; group them to batch the pair search.
     for radius in np.unique(contact_m):
         idx = np.nonzero(contact_m == radius)[0]
         flat = samples_W[idx].reshape(idx.size * s, samples_W.shape[2], 2)
+        d2 = pairwise_min_d2(cand_xy, flat, prefix)
+        hit = hit_kernel(d2, float(radius), 0.0)
         if band_weight is None:
-            loss = pairwise_max_loss(cand_xy, flat, float(radius), band_m, prefix=prefix)
+            loss = hit_kernel(d2, float(radius), band_m)
         else:
-            d2 = pairwise_min_d2(cand_xy, flat, prefix)
             loss = pairwise_max_loss(cand_xy, flat, float(radius), band_m, weight=band_weight, prefix=prefix)
-            np.maximum(loss, hit_kernel(d2, float(radius), 0.0), out=loss)
+            np.maximum(loss, hit, out=loss)
             if human_weight is not None:
                 per_sample = np.repeat(np.asarray(human_weight, dtype=np.float32)[idx], s)
                 np.maximum(loss, hit_kernel(d2, float(radius), band_m) * per_sample[None, :], out=loss)
-        loss = loss.reshape(n, idx.size, s)
-        # Only (candidate, human) rows with some loss need the CVaR; the rest are 0.
-        risky = loss.max(axis=-1) > 0.0
-        block = np.zeros((n, idx.size))
-        if risky.any():
-            block[risky] = cvar(loss[risky], alpha_coll, axis=-1)
-        out[:, idx] = block
-    return out
+        for values, dest in ((loss, out), (hit, touch)):
+            values = values.reshape(n, idx.size, s)
+            # Only (candidate, human) rows with some loss need the CVaR; the rest are 0.
+            risky = values.max(axis=-1) > 0.0
+            block = np.zeros((n, idx.size))
+            if risky.any():
+                block[risky] = cvar(values[risky], alpha_coll, axis=-1)
+            dest[:, idx] = block
+    return out, touch
 
 
 def sample_hypothetical_humans(
