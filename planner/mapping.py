@@ -209,9 +209,11 @@ def build_local_map(
             clearance = None
     if clearance is None:
         clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=resolution_m), dtype=float)
-    # The transform measures from a free cell's centre to an occupied cell's centre,
-    # but the obstacle's surface is that cell's edge, half a cell nearer: without the
-    # half cell a rollout could touch a wall while every cell it visits looks clear.
+    # Half a cell of margin beyond the robot radius. Rollouts are checked at their
+    # 0.1 s points in the cell each falls in, and the robot's executed motion differs
+    # a little from its rollout (finer physics, its own turn-rate limits); without the
+    # margin the robot touched a wall in hallway-50 (1 m/s walkers, seed 0) while its
+    # chosen rollout never entered the lethal zone.
     lethal_m = obs.robot_radius_m + 0.5 * resolution_m
     cost = static_cost_from_clearance(clearance, lethal_m, inflation_m, inflation_peak)
 
