@@ -1,0 +1,42 @@
+"""Behaviour of the peek-and-pass planner in the hallway situations where it once failed.
+
+Sharma & How, "Look Before You Leap": the robot must get past slow and
+standing walkers, and the collision term of J must keep it off people whatever
+the weights of the goal and the unseen-risk terms. Each test reproduces one
+failure found by the experiment sweeps (docs/PLANNER.md, "Deviations") and checks
+that it is gone, over the seeds given; the scenario seed also draws the crowd.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from planner.peek_pass import make_peek_planner
+from sim.episode import run_episode
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_passes_a_standing_walker_in_hallway_25(seed: int) -> None:
+    # Seed 1 is left out: there two standing humans and the walls leave no gap wider
+    # than 0.77 m for the 0.6 m robot, and no planner of the project gets through.
+    m = run_episode("hallway-25", make_peek_planner(), seed=seed, human_speed=0.0, max_time_s=60).metrics
+    assert m["outcome"] == "success", m["outcome"]
+    assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
+    # Moving, not edging: well under half the time limit for 22 m.
+    assert float(m["time_to_goal_s"]) < 30.0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_low_exploration_ratio_in_laned_traffic_does_not_hit_the_walker_ahead(seed: int) -> None:
+    # The R1 sweep's lowest ratio 1 / (c1 c3): c1 and c3 both ten times the defaults'
+    # square-root split (c1 = 10, c3 = 2000). The goal term then outweighs c2 p_coll.
+    planner = make_peek_planner(c1=10.0, c3=2000.0)
+    m = run_episode("laned", planner, seed=seed, max_time_s=40).metrics
+    assert m["collisions_human"] == 0, m
+    assert m["collisions_wall"] == 0, m
+
+
+def test_no_wall_contact_in_hallway_50_with_walkers() -> None:
+    m = run_episode("hallway-50", make_peek_planner(), seed=0, human_speed=1.0, max_time_s=60).metrics
+    assert m["collisions_wall"] == 0 and m["collisions_human"] == 0
+    assert m["outcome"] == "success"
