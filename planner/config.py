@@ -35,10 +35,16 @@ class PlannerParams(BaseModel):
     c2: float = Field(default=60.0, ge=0.0, description="weight of the collision probability p_coll")
     c3: float = Field(default=200.0, ge=0.0, description="weight of the unseen-human risk rho")
     c_contact: float = Field(
-        default=1.0e4,
+        default=1.0e3,
         ge=0.0,
-        description="weight of the CVaR of body contact with a tracked human (on top of c2 p_coll): "
-        "large, so that no progress towards the goal ever pays for a likely collision",
+        description="weight of the chance of body contact with a tracked human (on top of c2 p_coll): "
+        "large, so that progress towards the goal does not pay for a likely collision",
+    )
+    alpha_contact: float = Field(
+        default=1.0,
+        gt=0.0,
+        le=1.0,
+        description="CVaR level of the contact term (1: the fraction of a human's samples that touch the robot)",
     )
     c_heading: float = Field(
         default=5.0,

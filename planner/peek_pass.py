@@ -252,6 +252,7 @@ class PeekPassPlanner:
             prefix=prefix,
             band_weight=band_weight,
             human_weight=human_weight,
+            alpha_contact=params.alpha_contact,
         )
 
         rng = np.random.default_rng([seed, 1])

@@ -287,6 +287,7 @@ def human_risk_terms(
     prefix: SharedPrefix | None = None,
     band_weight: np.ndarray | None = None,
     human_weight: np.ndarray | None = None,
+    alpha_contact: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """p_coll^i (contact or band) and the contact-only CVaR, per candidate and tracked human.
 
@@ -304,6 +305,7 @@ def human_risk_terms(
         prefix: candidates known to coincide over their first steps.
         band_weight: ``(N, T)`` weight of the band at each step (None: 1); contact always counts 1.
         human_weight: ``(H,)`` least weight of each human's band (None: 0), used with ``band_weight``.
+        alpha_contact: CVaR level of the contact-only term (1: the fraction of samples that touch).
 
     Returns:
         ``(p_coll (N, H), p_contact (N, H))``, both in [0, 1].
@@ -328,13 +330,13 @@ def human_risk_terms(
             if human_weight is not None:
                 per_sample = np.repeat(np.asarray(human_weight, dtype=np.float32)[idx], s)
                 np.maximum(loss, hit_kernel(d2, float(radius), band_m) * per_sample[None, :], out=loss)
-        for values, dest in ((loss, out), (hit, touch)):
+        for values, dest, alpha in ((loss, out, alpha_coll), (hit, touch, alpha_contact)):
             values = values.reshape(n, idx.size, s)
             # Only (candidate, human) rows with some loss need the CVaR; the rest are 0.
             risky = values.max(axis=-1) > 0.0
             block = np.zeros((n, idx.size))
             if risky.any():
-                block[risky] = cvar(values[risky], alpha_coll, axis=-1)
+                block[risky] = cvar(values[risky], alpha, axis=-1)
             dest[:, idx] = block
     return out, touch
 
