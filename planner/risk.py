@@ -150,10 +150,17 @@ def pairwise_min_d2(
     Returns:
         ``(N, M)`` float32 [m^2].
     """
-    rest, shared, _ = _min_d2_parts(cand_xy, other_xy, prefix)
+    return _combine_parts(_min_d2_parts(cand_xy, other_xy, prefix), prefix)
+
+
+def _combine_parts(
+    parts: tuple[np.ndarray, np.ndarray | None, int], prefix: SharedPrefix | None
+) -> np.ndarray:
+    """Closest approach over all steps from the parts of ``_min_d2_parts``."""
+    rest, shared, _ = parts
     if shared is not None and prefix is not None:
-        np.minimum(rest, shared[prefix.group], out=rest)
-    return rest
+        return np.minimum(rest, shared[prefix.group])
+    return rest.copy()
 
 
 def _weighted_max_on_pairs(
@@ -193,6 +200,7 @@ def pairwise_max_loss(
     weight: np.ndarray | None = None,
     prefix: SharedPrefix | None = None,
     chunk: int = 16384,
+    parts: tuple[np.ndarray, np.ndarray | None, int] | None = None,
 ) -> np.ndarray:
     """Worst per-step kernel loss of every (candidate, other trajectory) pair.
 
@@ -211,6 +219,7 @@ def pairwise_max_loss(
             members of a prefix group must share it over the prefix.
         prefix: candidates known to coincide over their first steps.
         chunk: pairs evaluated per batch in the weighted case.
+        parts: the closest-approach parts of these very arguments, when already computed.
 
     Returns:
         ``(N, M)`` ``max_t weight[n, t] * kernel(|cand[n, t] - other[m, t]|)``.
@@ -221,7 +230,7 @@ def pairwise_max_loss(
         return np.zeros((n, m), dtype=np.float32)
     if weight is None:
         return hit_kernel(pairwise_min_d2(cand_xy, other_xy, prefix), contact_m, band_m)
-    rest, shared, k = _min_d2_parts(cand_xy, other_xy, prefix)
+    rest, shared, k = parts if parts is not None else _min_d2_parts(cand_xy, other_xy, prefix)
     reach2 = (contact_m + band_m) ** 2
     w32 = np.asarray(weight, dtype=np.float32)
     cx = np.asarray(cand_xy[..., 0], dtype=np.float32)
@@ -320,12 +329,15 @@ def human_risk_terms(
     for radius in np.unique(contact_m):
         idx = np.nonzero(contact_m == radius)[0]
         flat = samples_W[idx].reshape(idx.size * s, samples_W.shape[2], 2)
-        d2 = pairwise_min_d2(cand_xy, flat, prefix)
+        parts = _min_d2_parts(cand_xy, flat, prefix)
+        d2 = _combine_parts(parts, prefix)
         hit = hit_kernel(d2, float(radius), 0.0)
         if band_weight is None:
             loss = hit_kernel(d2, float(radius), band_m)
         else:
-            loss = pairwise_max_loss(cand_xy, flat, float(radius), band_m, weight=band_weight, prefix=prefix)
+            loss = pairwise_max_loss(
+                cand_xy, flat, float(radius), band_m, weight=band_weight, prefix=prefix, parts=parts
+            )
             np.maximum(loss, hit, out=loss)
             if human_weight is not None:
                 per_sample = np.repeat(np.asarray(human_weight, dtype=np.float32)[idx], s)
