@@ -107,6 +107,12 @@ class PlannerParams(BaseModel):
         description="the tracked-human band weighs max(floor, v / v_max) at each step (contact always weighs 1); "
         "1 gives the unweighted band",
     )
+    human_band_speed_power: float = Field(
+        default=2.0,
+        ge=0.5,
+        le=4.0,
+        description="the robot's share of the band weight is (v / v_max) ** this",
+    )
     human_band_walking_mps: float = Field(
         default=0.5,
         gt=0.0,

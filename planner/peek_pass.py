@@ -240,7 +240,8 @@ class PeekPassPlanner:
             # The band (personal space, not contact) counts in proportion to the faster
             # of the robot and the human: creeping past a standing walker is allowed.
             v_ref = max(float(v_max), 1e-6)
-            band_weight = np.maximum(floor, np.clip(speed_f / v_ref, 0.0, 1.0))
+            share = np.clip(speed_f / v_ref, 0.0, 1.0) ** params.human_band_speed_power
+            band_weight = np.maximum(floor, share)
             walking = params.human_band_walking_mps
             human_weight = np.array([min(1.0, float(np.hypot(*t.velocity_W)) / walking) for t in obs.tracks])
         p_each, touch_each = human_risk_terms(
