@@ -15,15 +15,15 @@ from planner.peek_pass import make_peek_planner
 from sim.episode import run_episode
 
 
-@pytest.mark.parametrize("seed", [0, 2])
-def test_passes_a_standing_walker_in_hallway_25(seed: int) -> None:
-    # Seed 1 is left out: there two standing humans and the walls leave no gap wider
-    # than 0.77 m for the 0.6 m robot, and no planner of the project gets through.
-    m = run_episode("hallway-25", make_peek_planner(), seed=seed, human_speed=0.0, max_time_s=60).metrics
+@pytest.mark.parametrize(("scenario", "seed"), [("hallway-25", 0), ("hallway-25", 2), ("hallway-50", 0), ("hallway-50", 1)])
+def test_passes_standing_walkers(scenario: str, seed: int) -> None:
+    # hallway-25 seed 1 is left out: there two standing humans and the walls leave no
+    # gap wider than 0.77 m for the 0.6 m robot, and no planner of the project gets through.
+    m = run_episode(scenario, make_peek_planner(), seed=seed, human_speed=0.0, max_time_s=60).metrics
     assert m["outcome"] == "success", m["outcome"]
     assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
-    # Moving, not edging: well under half the time limit for 22 m.
-    assert float(m["time_to_goal_s"]) < 30.0
+    # Moving, not edging: at least 1 m/s on average over the hallway.
+    assert float(m["avg_speed"]) >= 1.0, m["avg_speed"]
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
