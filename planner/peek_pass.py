@@ -19,6 +19,12 @@ than 90 degrees away from the goal. Without it a robot that an evasive turn
 left facing away from the goal sees no gain in turning back (turning in place
 does not shorten any distance within 3 s) and stays stopped.
 
+Two more departures, both in docs/PLANNER.md: the chance of touching a tracked
+human is weighed again by ``c_contact`` (the goal term must never pay for a
+likely collision), and the personal-space band around a standing human weighs
+with the robot's squared speed (so the robot creeps past people who stand still
+instead of stopping behind them for good).
+
 Peeking is not programmed: a slow sideways move is cheap under rho and reveals
 the space a walker hides, after which passing is cheap too. ``x_g`` is the
 mission goal pulled to at most ``local_goal_m`` from the robot, so the weight
