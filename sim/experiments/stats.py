@@ -102,5 +102,12 @@ def time_to_goal(row: Row) -> float:
 
 
 def collided(row: Row) -> bool:
-    """The episode ended in contact with a human or a wall."""
+    """The episode ended in contact with a human or a wall.
+
+    An episode whose outcome is ``"collision"`` counts too: highway-env ends an
+    episode when its box bodies overlap, which the circle-based contact counts
+    of the metrics can miss.
+    """
+    if row.get("outcome") == "collision":
+        return True
     return any(_finite(row.get(k)) and float(row[k]) > 0 for k in ("collisions_human", "collisions_wall"))

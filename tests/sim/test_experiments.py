@@ -164,6 +164,19 @@ def test_collided_episodes_do_not_count_as_speed() -> None:
     assert "**not measured**" in text  # two collision-free ratios left: too few for a U
 
 
+def test_crash_outcome_counts_as_collision_without_contact_counts() -> None:
+    from sim.experiments.stats import collided
+
+    crashed = {"outcome": "collision", "collisions_human": 0, "collisions_wall": 0}
+    assert collided(crashed)
+    assert not collided({**crashed, "outcome": "timeout"})
+    rows = _laned_rows([0.8, 1.6, 1.0])
+    for row in rows:
+        if row["param_c3"] == 1.0:  # highway-env crash: outcome only, no contact counted
+            row.update(avg_speed=2.5, outcome="collision", collisions_human=0)
+    assert "Every episode collided at 1/(c1 c3) = 1" in summary.laned(rows)
+
+
 def test_maneuver_timeline_keeps_time_order() -> None:
     from sim.experiments.runner import maneuver_timeline
 
