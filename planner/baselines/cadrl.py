@@ -42,7 +42,6 @@ Departures from the paper, and why:
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -67,6 +66,7 @@ from planner.baselines.common import (
     limit_twist,
     nearest_tracks,
     rollout_twist,
+    timed_plan,
 )
 from planner.state import Observation, PlanResult, ScoredCandidate
 
@@ -178,12 +178,7 @@ class CadrlPlanner:
         self._value = value
 
     def plan(self, obs: Observation) -> PlanResult:
-        start = time.perf_counter()
-        try:
-            result = self._plan(obs)
-        except Exception as exc:  # the control loop must never see an exception
-            return PlanResult.stopped(f"cadrl failed: {type(exc).__name__}: {exc}")
-        return replace(result, compute_ms=(time.perf_counter() - start) * 1e3)
+        return timed_plan("cadrl", self._plan, obs)
 
     def evaluate(self, obs: Observation) -> Lookahead:
         """Score every action by one-step lookahead (no exploration)."""

@@ -16,7 +16,9 @@ implemented by ``scipy.ndimage.distance_transform_edt``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import ndimage
@@ -27,6 +29,7 @@ from planner.state import (
     HumanTrack,
     Maneuver,
     Observation,
+    PlanResult,
     RobotState,
 )
 
@@ -300,3 +303,20 @@ def label_maneuver(
     if moved_out and faster:
         return Maneuver.PASS
     return Maneuver.FOLLOW
+
+
+def timed_plan(
+    name: str, plan: Callable[[Observation], PlanResult], obs: Observation
+) -> PlanResult:
+    """Run ``plan(obs)`` so it never raises into the control loop, and time it.
+
+    Returns:
+        the plan with ``compute_ms`` filled in, or a stop that names the failure.
+    """
+    start = time.perf_counter()
+    try:
+        result = plan(obs)
+    except Exception as exc:  # the control loop must never see an exception
+        return PlanResult.stopped(f"{name} failed: {type(exc).__name__}: {exc}")
+    return replace(result, compute_ms=(time.perf_counter() - start) * 1e3)
+

@@ -46,7 +46,6 @@ Departures from the paper, and why:
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -62,6 +61,7 @@ from planner.baselines.common import (
     label_maneuver,
     limit_twist,
     nearest_tracks,
+    timed_plan,
     wrap_angle,
 )
 from planner.state import HumanTrack, Observation, PlanResult, ScoredCandidate
@@ -139,13 +139,10 @@ class HatebPlanner:
         self._route.reset()
 
     def plan(self, obs: Observation) -> PlanResult:
-        start = time.perf_counter()
-        try:
-            result = self._plan(obs)
-        except Exception as exc:  # the control loop must never see an exception
-            self._band = None
-            return PlanResult.stopped(f"hateb failed: {type(exc).__name__}: {exc}")
-        return replace(result, compute_ms=(time.perf_counter() - start) * 1e3)
+        result = timed_plan("hateb", self._plan, obs)
+        if result.reason.startswith("hateb failed"):
+            self._band = None  # do not warm-start from a band that broke the solver
+        return result
 
     # --- initial bands --------------------------------------------------------------
 
@@ -216,12 +213,10 @@ class HatebPlanner:
         runs through the human, the one with more room to the walls.
         """
         robot = obs.robot.position_W
-        to_goal = goal - robot
-        dist = float(np.linalg.norm(to_goal))
-        if dist < 1e-6:
+        frame = _goal_frame(robot, goal)
+        if frame is None:
             return None
-        forward = to_goal / dist
-        left = np.array([-forward[1], forward[0]])
+        dist, forward, left = frame
         v_fwd = max(obs.robot.v_mps, 1.0)
         horizon = float(np.sum(band.dts))
         best: tuple[float, np.ndarray] | None = None
@@ -255,12 +250,10 @@ class HatebPlanner:
     def _follow_band(self, obs: Observation, goal: np.ndarray, band: _Band) -> _Band | None:
         """A band that ends a following gap behind the nearest human ahead walking the robot's way."""
         robot = obs.robot.position_W
-        to_goal = goal - robot
-        dist = float(np.linalg.norm(to_goal))
-        if dist < 1e-6:
+        frame = _goal_frame(robot, goal)
+        if frame is None:
             return None
-        forward = to_goal / dist
-        left = np.array([-forward[1], forward[0]])
+        dist, forward, left = frame
         lead: HumanTrack | None = None
         for track in obs.tracks:
             rel = track.position_W - robot
@@ -368,3 +361,16 @@ class HatebPlanner:
             candidates=tuple(candidates),
             extras={"band_time_s": horizon, "band_cost": cost, "bands": float(len(solved))},
         )
+
+
+def _goal_frame(
+    robot_W: np.ndarray, goal_W: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """Distance to the goal and the unit ``forward`` (towards it) and ``left`` axes; None at the goal."""
+    to_goal = goal_W - robot_W
+    dist = float(np.linalg.norm(to_goal))
+    if dist < 1e-6:
+        return None
+    forward = to_goal / dist
+    return dist, forward, np.array([-forward[1], forward[0]])
+

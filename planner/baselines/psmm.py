@@ -50,7 +50,6 @@ Departures from the paper, and why:
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -63,6 +62,7 @@ from planner.baselines.common import (
     label_maneuver,
     rollout_twist,
     time_to_collision,
+    timed_plan,
     track_velocity,
 )
 from planner.state import HumanTrack, Observation, PlanResult, ScoredCandidate
@@ -152,12 +152,7 @@ class PsmmPlanner:
         self._route.reset()
 
     def plan(self, obs: Observation) -> PlanResult:
-        start = time.perf_counter()
-        try:
-            result = self._plan(obs)
-        except Exception as exc:  # the control loop must never see an exception
-            return PlanResult.stopped(f"psmm failed: {type(exc).__name__}: {exc}")
-        return replace(result, compute_ms=(time.perf_counter() - start) * 1e3)
+        return timed_plan("psmm", self._plan, obs)
 
     # --- forces -----------------------------------------------------------------
 
