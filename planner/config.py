@@ -31,7 +31,12 @@ class PlannerParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     # -- cost weights and risk ------------------------------------------------
-    c1: float = Field(default=1.0, ge=0.0, description="weight of the squared distance to the (local) goal [1/m^2]")
+    c1: float = Field(
+        default=1.0,
+        ge=0.0,
+        description="weight of the goal term: goal_linear_gain_m times the distance to the (local) goal, "
+        "or the squared distance when the gain is None",
+    )
     c2: float = Field(default=60.0, ge=0.0, description="weight of the collision probability p_coll")
     c3: float = Field(default=200.0, ge=0.0, description="weight of the unseen-human risk rho")
     c_contact: float = Field(
@@ -47,7 +52,7 @@ class PlannerParams(BaseModel):
         description="CVaR level of the contact term (1: the fraction of a human's samples that touch the robot)",
     )
     c_heading: float = Field(
-        default=5.0,
+        default=50.0,
         ge=0.0,
         description="weight of max(0, -cos(heading error to the goal)) at the end of the horizon",
     )
@@ -56,6 +61,13 @@ class PlannerParams(BaseModel):
     eps_peek: float = Field(default=0.02, ge=0.0, description="tolerated unseen-human risk before rho counts")
     local_goal_m: float = Field(
         default=12.0, gt=0.0, description="the goal is pulled to at most this distance from the robot [m]"
+    )
+    goal_linear_gain_m: float | None = Field(
+        default=24.0,
+        gt=0.0,
+        description="the goal term is c1 * gain * distance (None: c1 * distance^2, the paper's form), so the "
+        "pull towards the goal does not fade in its last metres; 2 * local_goal_m matches the squared "
+        "form's slope at the pull distance [m]",
     )
 
     # -- hypothetical humans (Psi) --------------------------------------------
@@ -92,6 +104,15 @@ class PlannerParams(BaseModel):
 
     # -- prediction -----------------------------------------------------------
     predictor: Literal["cv", "sgan"] = Field(default="cv", description="human predictor")
+    cv_lateral_sigma_cap_mps: float | None = Field(
+        default=0.15,
+        gt=0.0,
+        description="cap on the sideways velocity spread of the cv predictor's heading noise [m/s] "
+        "(None: plain CVM-S, whose spread grows with the walker's speed)",
+    )
+    cv_speed_sigma_cap_mps: float | None = Field(
+        default=0.15, gt=0.0, description="cap on the std of the cv predictor's sampled speed [m/s] (None: no cap)"
+    )
     prediction_samples: int = Field(default=20, ge=1, le=256, description="samples per tracked human")
     human_band_m: float = Field(
         default=1.0,

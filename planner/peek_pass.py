@@ -95,6 +95,29 @@ def _heading_error_cost(final: np.ndarray, goal_W: np.ndarray) -> np.ndarray:
     return np.asarray(np.maximum(0.0, -np.cos(final[:, THETA] - bearing)) * fade, dtype=float)
 
 
+def _cv_caps(params: PlannerParams) -> dict[str, float | None]:
+    """Noise caps of the cv predictor (also used when it stands in for another)."""
+    return {
+        "lateral_sigma_cap_mps": params.cv_lateral_sigma_cap_mps,
+        "speed_sigma_cap_mps": params.cv_speed_sigma_cap_mps,
+    }
+
+
+def _goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -> np.ndarray:
+    """``(N,)`` mean over the horizon of the squared distance to the goal, or of
+    ``linear_gain_m`` times the distance.
+
+    Args:
+        xy: ``(N, T, 2)`` rollout positions [m].
+        goal_W: ``(2,)`` the (local) goal [m].
+        linear_gain_m: None for the squared distance.
+    """
+    squared = ((xy - goal_W) ** 2).sum(axis=-1)
+    if linear_gain_m is None:
+        return np.asarray(squared.mean(axis=1), dtype=float)
+    return np.asarray(linear_gain_m * np.sqrt(squared).mean(axis=1), dtype=float)
+
+
 def _tick_seed(params: PlannerParams, obs: Observation) -> int:
     """Deterministic per-tick seed: same observation and parameters, same samples."""
     return int(params.seed * 1_000_003 + int(round(obs.time_s * 1000.0))) % (2**32)
@@ -115,7 +138,7 @@ class PeekPassPlanner:
     def __init__(self, params: PlannerParams | None = None, name: str = "peek") -> None:
         self.name = name
         self._params = params if params is not None else PlannerParams()
-        self._predictors: dict[str, Predictor] = {}
+        self._predictors: dict[tuple[Any, ...], Predictor] = {}
         self._library_key: tuple[Any, ...] | None = None
         self._library: PrimitiveLibrary | None = None
         self._labeler = ManeuverLabeler()
@@ -159,10 +182,12 @@ class PeekPassPlanner:
         return _with_time(result, elapsed)
 
     def _get_predictor(self, params: PlannerParams) -> Predictor:
-        predictor = self._predictors.get(params.predictor)
+        key = (params.predictor, params.cv_lateral_sigma_cap_mps, params.cv_speed_sigma_cap_mps)
+        predictor = self._predictors.get(key)
         if predictor is None:
-            predictor = make_predictor(params.predictor)
-            self._predictors[params.predictor] = predictor
+            kwargs = _cv_caps(params) if params.predictor == "cv" else {}
+            predictor = make_predictor(params.predictor, **kwargs)
+            self._predictors[key] = predictor
         return predictor
 
     def _get_library(self, params: PlannerParams, limits: Limits) -> PrimitiveLibrary:
@@ -196,7 +221,10 @@ class PeekPassPlanner:
                 raise
             reason = f"{predictor.name} predictor failed ({type(exc).__name__}: {exc}); using cv"
             log.warning("predictor fallback: %s", reason)
-            prediction = ConstantVelocityPredictor().predict(request)
+            prediction = ConstantVelocityPredictor(
+                lateral_sigma_cap_mps=params.cv_lateral_sigma_cap_mps,
+                speed_sigma_cap_mps=params.cv_speed_sigma_cap_mps,
+            ).predict(request)
             samples = prediction.samples_W
             self.predictor_name = prediction.predictor
         return samples, reason
@@ -298,7 +326,7 @@ class PeekPassPlanner:
         to_goal = goal - here
         dist = float(np.linalg.norm(to_goal))
         local_goal = here + to_goal * min(1.0, params.local_goal_m / max(dist, 1e-9))
-        goal_term = params.c1 * ((xy - local_goal) ** 2).sum(axis=-1).mean(axis=1)
+        goal_term = params.c1 * _goal_cost(xy, local_goal, params.goal_linear_gain_m)
         heading_term = params.c_heading * _heading_error_cost(states[:, -1], local_goal)
         static_term = params.c2 * p_static
         human_term = params.c2 * p_human + params.c_contact * p_contact

@@ -41,7 +41,7 @@ MAX_WIDTH_M = 20.0
 HUMAN_RADIUS_M = 0.25
 #: Robot start x [m] and its goal's distance from the far end [m].
 ROBOT_START_X_M = 2.0
-GOAL_MARGIN_M = 1.0
+GOAL_MARGIN_M = 3.0
 
 
 class ScenarioError(ValueError):

@@ -346,6 +346,10 @@ class HatebPlanner:
         cost, best, problem = solved[0]
         self._band = best
         v, omega = problem.first_twist(best.poses, best.dts)
+        # TEB ends its band at rest on the goal; the band alone does not start braking in
+        # time (it bent into a side wall 2 m before the goal at 3 m/s), so the speed is
+        # held to what can stop at the goal braking at half the acceleration limit.
+        v = min(v, float(np.sqrt(p.accel_mps2 * np.linalg.norm(goal_far - obs.robot.position_W))))
         command = limit_twist(obs.robot, v, omega, limits)
         candidates = []
         for c, band, prob in solved:

@@ -23,6 +23,11 @@ class ConstantVelocityPredictor:
         heading_sigma_rad: std of the per-sample heading offset [rad].
         heading_walk_sigma_radps: std of the heading random walk per sqrt(second).
         speed_sigma: std of the multiplicative speed factor (around 1, clipped at 0).
+        lateral_sigma_cap_mps: cap on the sideways velocity spread a heading offset
+            gives [m/s]: for a walker faster than ``cap / heading_sigma_rad`` the
+            heading noise shrinks so that the sideways spread stays at the cap
+            (None: no cap, plain CVM-S).
+        speed_sigma_cap_mps: cap on the std of the speed itself [m/s] (None: no cap).
     """
 
     name = "cv"
@@ -32,17 +37,23 @@ class ConstantVelocityPredictor:
         heading_sigma_rad: float = 0.15,
         heading_walk_sigma_radps: float = 0.1,
         speed_sigma: float = 0.15,
+        lateral_sigma_cap_mps: float | None = None,
+        speed_sigma_cap_mps: float | None = None,
     ) -> None:
         for label, value in (
             ("heading_sigma_rad", heading_sigma_rad),
             ("heading_walk_sigma_radps", heading_walk_sigma_radps),
             ("speed_sigma", speed_sigma),
+            ("lateral_sigma_cap_mps", 1.0 if lateral_sigma_cap_mps is None else lateral_sigma_cap_mps),
+            ("speed_sigma_cap_mps", 1.0 if speed_sigma_cap_mps is None else speed_sigma_cap_mps),
         ):
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{label} must be finite and >= 0, got {value}")
         self.heading_sigma_rad = heading_sigma_rad
         self.heading_walk_sigma_radps = heading_walk_sigma_radps
         self.speed_sigma = speed_sigma
+        self.lateral_sigma_cap_mps = lateral_sigma_cap_mps
+        self.speed_sigma_cap_mps = speed_sigma_cap_mps
 
     def predict(self, request: PredictionRequest) -> Prediction:
         """Sample ``(H, S, T, 2)`` futures; step t is at ``(t + 1) * dt_s`` after now.
@@ -66,10 +77,20 @@ class ConstantVelocityPredictor:
         walk = np.cumsum(
             rng.normal(0.0, self.heading_walk_sigma_radps * np.sqrt(dt), size=(h, s, t)), axis=-1
         )
-        angle = offset + walk
-        factor = np.clip(1.0 + rng.normal(0.0, self.speed_sigma, size=(h, s, 1)), 0.0, None)
+        speed = np.hypot(velocity[:, 0], velocity[:, 1])
+        angle = (offset + walk) * self._noise_scale(speed, self.heading_sigma_rad, self.lateral_sigma_cap_mps)
+        speed_scale = self._noise_scale(speed, self.speed_sigma, self.speed_sigma_cap_mps)
+        factor = np.clip(1.0 + rng.normal(0.0, self.speed_sigma, size=(h, s, 1)) * speed_scale, 0.0, None)
         cos, sin = np.cos(angle), np.sin(angle)
         vx, vy = velocity[:, None, None, 0], velocity[:, None, None, 1]
         step = np.stack([cos * vx - sin * vy, sin * vx + cos * vy], axis=-1) * factor[..., None] * dt
         samples = last[:, None, None, :] + np.cumsum(step, axis=2)
         return Prediction(samples_W=samples, dt_s=dt, predictor=self.name)
+
+    @staticmethod
+    def _noise_scale(speed: np.ndarray, sigma: float, cap_mps: float | None) -> np.ndarray:
+        """``(H, 1, 1)`` factor on a relative noise of std ``sigma`` so that ``sigma * speed``
+        stays within ``cap_mps`` (1 where there is no cap or the walker is slow)."""
+        if cap_mps is None or sigma <= 0.0:
+            return np.ones((speed.size, 1, 1))
+        return np.minimum(1.0, cap_mps / np.maximum(sigma * speed, 1e-9))[:, None, None]

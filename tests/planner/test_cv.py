@@ -62,3 +62,28 @@ def test_sgan_failure_falls_back_to_cv_loudly(monkeypatch: pytest.MonkeyPatch, c
     out = predictor.predict(_request())
     assert out.predictor == "cv"
     assert "weights missing" in out.fallback_reason
+
+
+def _walker_request(speed_mps: float) -> PredictionRequest:
+    hist = np.array([[[0.0, 0.0], [speed_mps * 0.1, 0.0]]])
+    return PredictionRequest(histories_W=hist, dt_s=0.1, horizon_steps=30, samples=400, seed=5)
+
+
+def test_noise_caps_bound_the_spread_of_a_runner_and_leave_a_walker_alone() -> None:
+    plain = ConstantVelocityPredictor()
+    capped = ConstantVelocityPredictor(lateral_sigma_cap_mps=0.15, speed_sigma_cap_mps=0.15)
+    # A 1 m/s walker's heading noise gives 0.15 m/s sideways: under the cap, nothing changes.
+    slow = _walker_request(1.0)
+    np.testing.assert_array_equal(plain.predict(slow).samples_W, capped.predict(slow).samples_W)
+    # A 3 m/s runner: plain CVM-S spreads three times as far sideways and along the way.
+    fast = _walker_request(3.0)
+    end_plain = plain.predict(fast).samples_W[0, :, -1]
+    end_capped = capped.predict(fast).samples_W[0, :, -1]
+    assert end_plain.std(axis=0)[1] > 2.5 * end_capped.std(axis=0)[1]
+    assert end_plain.std(axis=0)[0] > 2.5 * end_capped.std(axis=0)[0]
+    # the capped sideways spread after 3 s is what 0.15 m/s (offset) plus the walk gives a 1 m/s walker, x3 s
+    end_slow = plain.predict(slow).samples_W[0, :, -1]
+    assert end_capped.std(axis=0)[1] == pytest.approx(end_slow.std(axis=0)[1], rel=0.05)
+    assert end_capped.mean(axis=0)[0] == pytest.approx(0.3 + 9.0, abs=0.1)
+    with pytest.raises(ValueError, match="lateral_sigma_cap_mps"):
+        ConstantVelocityPredictor(lateral_sigma_cap_mps=-1.0)

@@ -9,6 +9,7 @@ that it is gone, over the seeds given; the scenario seed also draws the crowd.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from planner.peek_pass import make_peek_planner
@@ -40,3 +41,19 @@ def test_no_wall_contact_in_hallway_50_with_walkers() -> None:
     m = run_episode("hallway-50", make_peek_planner(), seed=0, human_speed=1.0, max_time_s=60).metrics
     assert m["collisions_wall"] == 0 and m["collisions_human"] == 0
     assert m["outcome"] == "success"
+
+
+def test_the_goal_pull_per_metre_does_not_fade_near_the_goal() -> None:
+    from planner.peek_pass import _goal_cost
+
+    goal = np.array([20.0, 0.0])
+
+    def pull(x_m: float, gain: float | None) -> float:
+        """Cost saved by standing 0.5 m closer to the goal at ``x_m``."""
+        here = np.full((1, 5, 2), [x_m, 0.0])
+        nearer = np.full((1, 5, 2), [x_m + 0.5, 0.0])
+        return float(_goal_cost(here, goal, gain)[0] - _goal_cost(nearer, goal, gain)[0])
+
+    assert pull(19.0, 24.0) == pytest.approx(pull(10.0, 24.0)) == pytest.approx(12.0)
+    # the paper's squared distance pulls ten times less 1 m before the goal than 10 m before it
+    assert pull(19.0, None) < 0.1 * pull(10.0, None)
