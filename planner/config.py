@@ -37,7 +37,7 @@ class PlannerParams(BaseModel):
         description="weight of the goal term: goal_linear_gain_m times the distance to the (local) goal, "
         "or the squared distance when the gain is None",
     )
-    c2: float = Field(default=60.0, ge=0.0, description="weight of the collision probability p_coll")
+    c2: float = Field(default=30.0, ge=0.0, description="weight of the collision probability p_coll")
     c3: float = Field(default=200.0, ge=0.0, description="weight of the unseen-human risk rho")
     c_contact: float = Field(
         default=1.0e3,
@@ -115,7 +115,7 @@ class PlannerParams(BaseModel):
     )
     prediction_samples: int = Field(default=20, ge=1, le=256, description="samples per tracked human")
     human_band_m: float = Field(
-        default=1.0,
+        default=0.8,
         ge=0.0,
         le=3.0,
         description="soft band beyond body contact where a tracked human's collision loss decays to 0 [m]; "

@@ -29,7 +29,7 @@ from sim.crowd import Crowd
 from sim.metrics import EpisodeMetrics
 from sim.populate import build_crowd
 from sim.robot import PROFILES, SimRobot
-from sim.scenarios import Scenario, make_scenario
+from sim.scenarios import FINISH_BEFORE_GOAL_M, Scenario, make_scenario
 from sim.sensors import SensorParams, SensorSuite
 from sim.world import Hallway
 
@@ -368,7 +368,7 @@ class SimBackend(RobotBackend):
             return
         if self.goal_W is not None:
             if self._goal_is_far_end:
-                reached = robot_xy[0] >= self.goal_W[0] - GOAL_TOLERANCE_M
+                reached = robot_xy[0] >= self.goal_W[0] - FINISH_BEFORE_GOAL_M
             else:
                 reached = float(np.hypot(*(robot_xy - self.goal_W))) <= GOAL_TOLERANCE_M
             if reached:

@@ -41,7 +41,12 @@ MAX_WIDTH_M = 20.0
 HUMAN_RADIUS_M = 0.25
 #: Robot start x [m] and its goal's distance from the far end [m].
 ROBOT_START_X_M = 2.0
-GOAL_MARGIN_M = 3.0
+GOAL_MARGIN_M = 1.0
+#: A far-end goal counts as reached on crossing the finish line this far before it
+#: [m]: the robot is sent to the end of the hallway and crosses the line at speed,
+#: with room to brake before the end wall, so braking (and people catching up with a
+#: robot that slows to stop at its goal) does not enter the time to goal.
+FINISH_BEFORE_GOAL_M = 2.5
 
 
 class ScenarioError(ValueError):

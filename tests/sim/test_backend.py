@@ -166,3 +166,18 @@ def test_a_standing_robot_in_a_busy_hallway_is_walked_around_not_into() -> None:
     m = sim.metrics()
     assert sim.outcome is None and m["collisions_human"] == 0
     assert m["human_path_changes"] >= 1
+
+
+def test_a_far_end_goal_is_reached_on_the_finish_line_before_it() -> None:
+    from sim.scenarios import FINISH_BEFORE_GOAL_M
+
+    sim = SimBackend("hallway-25", seed=0, density=0.0, human_speed=0.0)
+    goal = sim.observe().goal_W
+    assert goal is not None and goal[0] == pytest.approx(24.0)  # the planner is sent to the end
+    finish = goal[0] - FINISH_BEFORE_GOAL_M
+    sim.set_robot_state(RobotState(finish - 0.05, -0.75, 0.0))
+    sim.advance(0.05)
+    assert not sim.done
+    sim.set_robot_state(RobotState(finish + 0.01, -0.75, 0.0, v_mps=2.0))
+    sim.advance(0.05)
+    assert sim.done and sim.outcome == "success"

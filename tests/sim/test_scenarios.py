@@ -14,7 +14,7 @@ def test_every_scenario_starts_the_robot_behind_a_human_walking_its_way(name: st
     obs = sim.observe()
     robot = obs.robot
     assert robot.x_m == pytest.approx(2.0)
-    assert obs.goal_W is not None and obs.goal_W[0] == pytest.approx(sim.hallway_length_m - GOAL_MARGIN_M)
+    assert obs.goal_W is not None and obs.goal_W[0] == pytest.approx(sim.hallway_length_m - GOAL_MARGIN_M) == pytest.approx(sim.hallway_length_m - 1.0)
     ahead = [
         (p, v)
         for p, v in zip(sim.humans_W, sim.human_velocities_W, strict=True)
