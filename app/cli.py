@@ -74,6 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--speeds", default=None, help="comma-separated walker speeds [m/s] (overrides the grid)")
     sweep.add_argument("--scenarios", default=None, help="comma-separated scenarios (overrides the figure's)")
     sweep.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
+    sweep.add_argument(
+        "--vary",
+        choices=["both", "c1", "c3"],
+        default="both",
+        help="laned (R1): which weights move the ratio 1/(c1 c3) (both: each by the square root)",
+    )
 
     bench = sub.add_parser("bench", help="benchmarks")
     bench.add_argument("target", choices=["sim", "planner", "predictor", "stream", "load", "can"])

@@ -25,7 +25,7 @@ from pathlib import Path
 from app.cli import UsageError
 from sim.experiments import plots, summary
 from sim.experiments.config import EpisodeConfig
-from sim.experiments.figures import FIGURES, Figure, SweepOptions
+from sim.experiments.figures import FIGURES, VARY_CHOICES, Figure, SweepOptions
 from sim.experiments.runner import SweepReport, run_sweep
 from sim.experiments.stats import Row
 
@@ -147,7 +147,14 @@ def sweep(
     if opts.speeds is not None or opts.scenarios is not None or opts.max_time_s is not None:
         notes.append(f"Reduced grid: speeds={opts.speeds or 'figure default'}, scenarios="
                      f"{opts.scenarios or 'figure default'}, max_time_s={opts.max_time_s or 'scenario default'}.")
+    if opts.vary not in VARY_CHOICES:
+        raise UsageError(f"--vary must be one of {', '.join(VARY_CHOICES)}, got {opts.vary!r}")
+    if opts.vary != "both" and figure_name != "laned":
+        raise UsageError(f"--vary applies to figure 'laned' only, not {figure_name!r}")
     stem = figure_name if opts.env == "peekpass" else f"{figure_name}-{opts.env}"
+    if opts.vary != "both":
+        stem += f"-vary-{opts.vary}"
+        notes.append(f"R1 moves the ratio 1/(c1 c3) with {opts.vary} alone (the other weight at its default).")
     report = run_sweep(configs, out_dir, workers=workers, cluster=cluster, desc=stem, progress=progress)
     rows = [o.row() for o in report.outcomes]
     out = SweepOutput(out_dir / f"{stem}.csv", out_dir / f"{stem}.png", out_dir / f"{stem}.md", report, notes)
@@ -192,6 +199,7 @@ def cli_sweep(args: argparse.Namespace) -> int:
         speeds=_floats(getattr(args, "speeds", None)),
         scenarios=_names(getattr(args, "scenarios", None)),
         max_time_s=getattr(args, "max_time", None),
+        vary=getattr(args, "vary", "both"),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

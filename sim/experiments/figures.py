@@ -31,6 +31,8 @@ class SweepOptions:
         env: ``"peekpass"`` or ``"highway"`` (only ``laned`` runs in highway-env).
         c1: the peek planner's default goal weight (R1 scales it).
         c3: the peek planner's default unseen-risk weight (R1 scales it).
+        vary: which weights R1 scales to move the ratio 1/(c1 c3): ``"both"``
+            (each by the square root of the factor), ``"c1"`` or ``"c3"`` alone.
         speeds: walker speeds replacing the figure's grid [m/s] (None: the grid).
         scenarios: scenarios replacing the figure's (None: the figure's).
         max_time_s: episode time limit replacing the figure's [s] (None: the figure's).
@@ -41,6 +43,7 @@ class SweepOptions:
     env: str = "peekpass"
     c1: float = 1.0
     c3: float = 1.0
+    vary: str = "both"
     speeds: tuple[float, ...] | None = None
     scenarios: tuple[str, ...] | None = None
     max_time_s: float | None = None
@@ -91,15 +94,29 @@ SPEED_SPEEDS_QUICK = (0.25, 1.5)
 DEMO_SCENARIOS = ("demo-follow", "demo-pass-slowing", "demo-oncoming")
 
 
-def exploration_weights(scale: float, c1: float, c3: float) -> dict[str, float]:
+#: Ways R1 can move the exploration ratio.
+VARY_CHOICES = ("both", "c1", "c3")
+
+
+def exploration_weights(scale: float, c1: float, c3: float, vary: str = "both") -> dict[str, float]:
     """Weights whose exploration ratio 1/(c1 c3) is ``scale`` times the default.
 
-    The factor is split evenly between the two weights (each divided by
-    sqrt(scale)), so neither the goal pull nor the unseen-space risk alone
-    carries the whole change.
+    With ``vary="both"`` the factor is split evenly between the two weights
+    (each divided by sqrt(scale)), so neither the goal pull nor the
+    unseen-space risk alone carries the whole change; ``"c1"`` or ``"c3"``
+    divides that weight alone by the factor (the paper names the ratio, not
+    which weight moves it).
+
+    Raises: ValueError for another ``vary``.
     """
-    root = float(np.sqrt(scale))
-    return {"c1": c1 / root, "c3": c3 / root}
+    if vary == "both":
+        root = float(np.sqrt(scale))
+        return {"c1": c1 / root, "c3": c3 / root}
+    if vary == "c1":
+        return {"c1": c1 / scale, "c3": c3}
+    if vary == "c3":
+        return {"c1": c1, "c3": c3 / scale}
+    raise ValueError(f"vary must be one of {', '.join(VARY_CHOICES)}, got {vary!r}")
 
 
 def _laned(opts: SweepOptions) -> list[EpisodeConfig]:
@@ -108,7 +125,7 @@ def _laned(opts: SweepOptions) -> list[EpisodeConfig]:
     scenario = opts.pick_scenarios(("laned",), ("laned",))[0]
     return [
         EpisodeConfig.with_params(
-            scenario, "peek", seed, exploration_weights(k, opts.c1, opts.c3), max_time_s=max_time, env=opts.env
+            scenario, "peek", seed, exploration_weights(k, opts.c1, opts.c3, opts.vary), max_time_s=max_time, env=opts.env
         )
         for k in scales
         for seed in opts.seed_range(5)

@@ -49,6 +49,12 @@ def test_reset_respawns_the_world_around_the_robot(channel: str) -> None:
         drive_forward(drive, 0.5)
         drive.send(Command.stop())
         assert drive.observe().robot.x_m > start.x_m + 0.1
+        # let the wheels come to rest first: roll-out after the reset would move the new pose
+        deadline = time.monotonic() + 2.0
+        while abs(drive.observe().robot.v_mps) > 0.005 and time.monotonic() < deadline:
+            drive.send(Command.stop())
+            drive.advance(0.05)
+            time.sleep(0.05)
         drive.reset(seed=2)
         time.sleep(0.05)  # the next encoder frames re-anchor odometry
         obs = drive.observe()

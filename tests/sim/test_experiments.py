@@ -48,8 +48,18 @@ def test_invalid_config_names_the_field(kwargs: dict[str, object], field: str) -
 
 def test_exploration_weights_scale_the_ratio() -> None:
     for k in (0.01, 1.0, 100.0):
-        w = exploration_weights(k, 2.0, 30.0)
-        assert 1.0 / (w["c1"] * w["c3"]) == pytest.approx(k / (2.0 * 30.0))
+        for vary in ("both", "c1", "c3"):
+            w = exploration_weights(k, 2.0, 30.0, vary)
+            assert 1.0 / (w["c1"] * w["c3"]) == pytest.approx(k / (2.0 * 30.0))
+    assert exploration_weights(100.0, 2.0, 30.0, "c1") == pytest.approx({"c1": 0.02, "c3": 30.0})
+    assert exploration_weights(100.0, 2.0, 30.0, "c3") == pytest.approx({"c1": 2.0, "c3": 0.3})
+    with pytest.raises(ValueError, match="vary"):
+        exploration_weights(1.0, 2.0, 30.0, "c2")
+
+
+def test_vary_is_for_the_laned_figure_only(tmp_path: Path) -> None:
+    with pytest.raises(UsageError, match="laned"):
+        sweep("speed", SweepOptions(quick=True, vary="c3"), tmp_path)
 
 
 def test_sweep_stores_one_file_per_episode_and_resumes(tmp_path: Path) -> None:
