@@ -186,12 +186,23 @@ function buildSliders(params) {
   if (!box.children.length) box.innerHTML = '<div class="muted">this planner has no tunable risk parameters</div>';
 }
 
+// One PATCH in flight at a time: concurrent requests may reach the server out of order,
+// and the last slider value must be the one that lands. Changes made while a request is
+// out are gathered in pendingPatch and sent when it returns.
+let patching = false;
 async function sendPatch() {
-  const body = { ...pendingPatch };
-  for (const k of Object.keys(pendingPatch)) delete pendingPatch[k];
-  if (!Object.keys(body).length) return;
-  const out = await api("PATCH", "/api/params", body).catch(() => null);
-  if (out) syncSliders(out.params, out.version);
+  if (patching) return;
+  patching = true;
+  try {
+    while (Object.keys(pendingPatch).length) {
+      const body = { ...pendingPatch };
+      for (const k of Object.keys(body)) delete pendingPatch[k];
+      const out = await api("PATCH", "/api/params", body).catch(() => null);
+      if (out) syncSliders(out.params, out.version);
+    }
+  } finally {
+    patching = false;
+  }
 }
 
 function syncSliders(params, version) {
