@@ -95,12 +95,11 @@ def _heading_error_cost(final: np.ndarray, goal_W: np.ndarray) -> np.ndarray:
     return np.asarray(np.maximum(0.0, -np.cos(final[:, THETA] - bearing)) * fade, dtype=float)
 
 
-def _cv_caps(params: PlannerParams) -> dict[str, float | None]:
-    """Noise caps of the cv predictor (also used when it stands in for another)."""
-    return {
-        "lateral_sigma_cap_mps": params.cv_lateral_sigma_cap_mps,
-        "speed_sigma_cap_mps": params.cv_speed_sigma_cap_mps,
-    }
+def _cv_predictor(params: PlannerParams) -> ConstantVelocityPredictor:
+    """The cv predictor with the parameters' noise caps (also the stand-in for a failing one)."""
+    return ConstantVelocityPredictor(
+        lateral_sigma_cap_mps=params.cv_lateral_sigma_cap_mps, speed_sigma_cap_mps=params.cv_speed_sigma_cap_mps
+    )
 
 
 def _goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -> np.ndarray:
@@ -182,11 +181,12 @@ class PeekPassPlanner:
         return _with_time(result, elapsed)
 
     def _get_predictor(self, params: PlannerParams) -> Predictor:
-        key = (params.predictor, params.cv_lateral_sigma_cap_mps, params.cv_speed_sigma_cap_mps)
+        """``params.predictor``, built once (cv with the noise caps)."""
+        name = params.predictor
+        key = (name, params.cv_lateral_sigma_cap_mps, params.cv_speed_sigma_cap_mps) if name == "cv" else (name,)
         predictor = self._predictors.get(key)
         if predictor is None:
-            kwargs = _cv_caps(params) if params.predictor == "cv" else {}
-            predictor = make_predictor(params.predictor, **kwargs)
+            predictor = _cv_predictor(params) if name == "cv" else make_predictor(name)
             self._predictors[key] = predictor
         return predictor
 
@@ -221,10 +221,7 @@ class PeekPassPlanner:
                 raise
             reason = f"{predictor.name} predictor failed ({type(exc).__name__}: {exc}); using cv"
             log.warning("predictor fallback: %s", reason)
-            prediction = ConstantVelocityPredictor(
-                lateral_sigma_cap_mps=params.cv_lateral_sigma_cap_mps,
-                speed_sigma_cap_mps=params.cv_speed_sigma_cap_mps,
-            ).predict(request)
+            prediction = _cv_predictor(params).predict(request)
             samples = prediction.samples_W
             self.predictor_name = prediction.predictor
         return samples, reason

@@ -44,10 +44,10 @@ class ConstantVelocityPredictor:
             ("heading_sigma_rad", heading_sigma_rad),
             ("heading_walk_sigma_radps", heading_walk_sigma_radps),
             ("speed_sigma", speed_sigma),
-            ("lateral_sigma_cap_mps", 1.0 if lateral_sigma_cap_mps is None else lateral_sigma_cap_mps),
-            ("speed_sigma_cap_mps", 1.0 if speed_sigma_cap_mps is None else speed_sigma_cap_mps),
+            ("lateral_sigma_cap_mps", lateral_sigma_cap_mps),
+            ("speed_sigma_cap_mps", speed_sigma_cap_mps),
         ):
-            if not (np.isfinite(value) and value >= 0.0):
+            if value is not None and not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{label} must be finite and >= 0, got {value}")
         self.heading_sigma_rad = heading_sigma_rad
         self.heading_walk_sigma_radps = heading_walk_sigma_radps

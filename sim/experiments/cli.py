@@ -135,6 +135,10 @@ def sweep(
         raise UsageError(f"--max-time must be > 0, got {opts.max_time_s}")
     if workers < 1:
         raise UsageError(f"--workers must be >= 1, got {workers}")
+    if opts.vary not in VARY_CHOICES:
+        raise UsageError(f"--vary must be one of {', '.join(VARY_CHOICES)}, got {opts.vary!r}")
+    if opts.vary != "both" and figure_name != "laned":
+        raise UsageError(f"--vary applies to figure 'laned' only, not {figure_name!r}")
     planners, scenarios = _available(opts.env)
     if figure_name == "laned":
         if "peek" not in planners:
@@ -147,10 +151,6 @@ def sweep(
     if opts.speeds is not None or opts.scenarios is not None or opts.max_time_s is not None:
         notes.append(f"Reduced grid: speeds={opts.speeds or 'figure default'}, scenarios="
                      f"{opts.scenarios or 'figure default'}, max_time_s={opts.max_time_s or 'scenario default'}.")
-    if opts.vary not in VARY_CHOICES:
-        raise UsageError(f"--vary must be one of {', '.join(VARY_CHOICES)}, got {opts.vary!r}")
-    if opts.vary != "both" and figure_name != "laned":
-        raise UsageError(f"--vary applies to figure 'laned' only, not {figure_name!r}")
     stem = figure_name if opts.env == "peekpass" else f"{figure_name}-{opts.env}"
     if opts.vary != "both":
         stem += f"-vary-{opts.vary}"
