@@ -29,6 +29,7 @@ HANDLERS: dict[str, str] = {
     "train-predictor": "app.train.predictor:cli_train",
     "eval-predictor": "app.train.predictor:cli_eval",
     "train-baseline": "app.train.baseline:cli_train",
+    "golden": "experiments.golden:cli_golden",
 }
 
 
@@ -109,6 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
     tb.add_argument("--seed", type=int, default=0)
     tb.add_argument("--episodes", type=int, default=None)
     tb.add_argument("--out", default=None)
+
+    golden = sub.add_parser("golden", help="record or check the behaviour golden set (refactors must keep it)")
+    golden.add_argument("action", choices=["record", "check"])
+    golden.add_argument("--dir", default=None, help="golden set folder (default tests/golden)")
     return parser
 
 

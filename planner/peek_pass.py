@@ -143,6 +143,8 @@ class PeekPassPlanner:
         self._labeler = ManeuverLabeler()
         self._clearance = StaticClearance()
         self.predictor_name = ""
+        #: Weighted cost terms of every candidate of the last scored tick, name -> ``(N,)``.
+        self.last_terms: dict[str, np.ndarray] = {}
 
     # -- parameters ------------------------------------------------------------
     @property
@@ -329,6 +331,15 @@ class PeekPassPlanner:
         human_term = params.c2 * p_human + params.c_contact * p_contact
         rho_term = params.c3 * rho
         total = goal_term + heading_term + static_term + human_term + rho_term
+        self.last_terms = {
+            "goal": goal_term,
+            "heading": heading_term,
+            "static": static_term,
+            "human": params.c2 * p_human,
+            "contact": params.c_contact * p_contact,
+            "rho": rho_term,
+            "total": total,
+        }
 
         feasible = (p_static < 1.0) & np.isfinite(total)
         extras: dict[str, float] = {

@@ -1,0 +1,53 @@
+"""The golden set: refactors keep the recorded behaviour (``peekpass golden check``)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from experiments import golden
+
+
+@pytest.fixture(scope="module")
+def recorded() -> golden.OpenLoop:
+    return golden.load_open_loop()
+
+
+def test_the_peek_planner_reproduces_the_recorded_open_loop_costs_and_commands(recorded: golden.OpenLoop) -> None:
+    now = golden.open_loop(golden.load_observations())
+    assert golden.compare_open_loop(recorded, now) == []
+    assert recorded.commands.shape == (golden.OPEN_LOOP_TICKS, 2)
+
+
+def test_the_twelve_golden_episodes_are_identical() -> None:
+    import json
+
+    expected = json.loads((golden.DEFAULT_DIR / golden.EPISODES_FILE).read_text())
+    assert len(expected) == len(golden.EPISODE_PLANNERS) * len(golden.EPISODE_SCENARIOS)
+    assert golden.compare_episodes(expected, golden.episode_metrics()) == []
+
+
+def test_a_cost_moved_beyond_the_tolerance_or_a_changed_command_is_reported(recorded: golden.OpenLoop) -> None:
+    terms = dict(recorded.terms)
+    rho = terms["rho"].copy()
+    tick, cand = np.argwhere(np.isfinite(rho) & (rho != 0.0))[0] if np.any(np.isfinite(rho) & (rho != 0.0)) else (0, 0)
+    rho[tick, cand] = rho[tick, cand] * (1 + 1e-6) + 1e-12
+    terms["rho"] = rho
+    commands = recorded.commands.copy()
+    commands[7, 0] += 1e-12
+    changed = dataclasses.replace(recorded, terms=terms, commands=commands)
+    problems = golden.compare_open_loop(recorded, changed)
+    assert len(problems) == 2
+    assert problems[0].startswith("term rho") and "ticks [7]" in problems[1]
+    within = dataclasses.replace(recorded, terms={**recorded.terms, "goal": recorded.terms["goal"] * (1 + 1e-12)})
+    assert golden.compare_open_loop(recorded, within) == []
+
+
+def test_observations_round_trip_through_plain_data() -> None:
+    obs = golden.load_observations()[:3]
+    again = [golden.observation_from_plain(golden.observation_to_plain(o)) for o in obs]
+    for a, b in zip(obs, again, strict=True):
+        assert a.time_s == b.time_s and a.robot == b.robot and len(a.tracks) == len(b.tracks)
+        assert np.array_equal(a.visible, b.visible)
