@@ -12,9 +12,10 @@ import sys
 from typing import Any
 
 from pydantic import ValidationError
+from pydantic_settings import SettingsError
 
 from app.cli import UsageError
-from app.settings import Settings
+from app.settings import Settings, describe_error, warn_unknown_variables
 
 #: The control loop (planner, simulator) and the web server share one GIL; a
 #: 1 ms switch interval (Python's default is 5 ms) bounds how long a planning
@@ -25,22 +26,32 @@ GIL_SWITCH_INTERVAL_S = 0.001
 def settings_from_args(args: argparse.Namespace) -> Settings:
     """Environment settings with the given CLI flags laid over them.
 
-    Raises: UsageError for invalid values.
+    Warns on stderr (and in the log) about ``PEEKPASS_*`` variables that name
+    no setting, with the closest valid name.
+
+    Raises: UsageError, one line naming each bad setting (flag or variable) and why.
     """
     overrides: dict[str, Any] = {}
+    flags: dict[str, str] = {}
     for flag in ("backend", "host", "port", "scenario", "planner", "viser_port"):
         value = getattr(args, flag, None)
         if value is not None:
             overrides[flag] = value
+            flags[flag] = "--" + flag.replace("_", "-")
     if getattr(args, "no_demo", False):
         overrides["demo"] = False
+        flags["demo"] = "--no-demo"
     if getattr(args, "fake_odrive", False):
         overrides["fake_odrive"] = True
+        flags["fake_odrive"] = "--fake-odrive"
+    warn_unknown_variables(stream=sys.stderr, prefix="peekpass serve: warning: ")
     try:
-        base = Settings()
-        return Settings(**{**base.model_dump(), **overrides})
+        # Keyword arguments take precedence over the environment.
+        return Settings(**overrides)
     except ValidationError as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(describe_error(exc, flags)) from None
+    except SettingsError as exc:
+        raise UsageError(str(exc).replace("\n", " ")) from None
 
 
 def check_serve_settings(settings: Settings) -> None:

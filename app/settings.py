@@ -7,16 +7,29 @@ import); ``peekpass serve`` flags override the environment.
 
 The safety limits here are upper bounds set by whoever deploys the robot. No
 REST or GUI parameter can loosen them: the governor reads them once at start.
+Every number has physical bounds (a limit of 1e9 would switch the clamp or the
+ramp off), every value is checked when the settings are built, and a
+``PEEKPASS_*`` variable that names no setting is reported with the closest
+valid name (``unknown_variables``). docs/DASHBOARD.md lists the bounds.
 """
 
 from __future__ import annotations
 
+import difflib
+import json
+import logging
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Any, Literal, TextIO
 
-from pydantic import Field, SecretStr
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field, SecretStr, ValidationError, field_validator, model_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+log = logging.getLogger(__name__)
+
+#: prefix of every setting's environment variable
+ENV_PREFIX = "PEEKPASS_"
 
 
 def default_data_dir() -> Path:
@@ -29,9 +42,17 @@ class Settings(BaseSettings):
     """Everything the server needs, with ``PEEKPASS_`` environment names.
 
     Attributes are grouped: server, runtime, safety governor, viser, CAN drive.
+    Numbers are finite and bounded; names (scenario, planner, CAN interface)
+    must be ones the program knows.
+
+    Raises:
+        pydantic.ValidationError: a value out of bounds or unknown (the error's
+            location is the field name; ``describe_error`` makes one line of it).
     """
 
-    model_config = SettingsConfigDict(env_prefix="PEEKPASS_", extra="ignore", frozen=True)
+    model_config = SettingsConfigDict(
+        env_prefix=ENV_PREFIX, extra="ignore", frozen=True, allow_inf_nan=False
+    )
 
     # -- server -------------------------------------------------------------
     host: str = "127.0.0.1"
@@ -42,8 +63,11 @@ class Settings(BaseSettings):
     # -- access and records (see app.security, app.store) ---------------------
     token: SecretStr | None = None
     """Access token (``PEEKPASS_TOKEN``); required to bind anything but loopback."""
-    allowed_origins: list[str] = Field(default_factory=list)
-    """Extra browser origins (``scheme://host:port``) allowed besides the server's own."""
+    allowed_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    """Extra browser origins (``scheme://host:port``) allowed besides the server's own.
+
+    From the environment: a JSON list, e.g. ``["https://console.lab:9000"]``.
+    """
     docs: bool | None = None
     """Serve /docs and the OpenAPI schema (None: only when bound to loopback)."""
     data_dir: Path = Field(default_factory=default_data_dir)
@@ -55,20 +79,20 @@ class Settings(BaseSettings):
     backend: Literal["sim", "can"] = "sim"
     """Robot backend name (see ``drivers.base.BACKENDS``)."""
     scenario: str = "hallway-50"
-    """Simulator scenario at start."""
-    seed: int = 0
+    """Simulator scenario at start (one of ``sim.scenarios.SCENARIOS``)."""
+    seed: int = Field(default=0, ge=0, le=2**32 - 1)
     """Simulator seed at start."""
     planner: str = "peek"
-    """Planner name at start; falls back to the first available one."""
+    """Planner at start (a name of ``planner.registry.PLANNERS``); falls back to the first available one."""
     demo: bool = True
     """Start a demo mission to the far end of the hallway that restarts when done."""
-    tick_hz: float = Field(default=10.0, gt=0.0, le=100.0)
+    tick_hz: float = Field(default=10.0, ge=1.0, le=100.0)
     """Control-loop rate [Hz]; the simulator advances in real time."""
     realtime: bool = True
     """Sleep to hold the tick rate (False: run ticks back to back, for tests)."""
     planner_process: bool = True
     """Run the planner in its own process so planning never holds the web server's GIL."""
-    planner_timeout_s: float = Field(default=2.0, gt=0.0, le=30.0)
+    planner_timeout_s: float = Field(default=2.0, ge=0.05, le=30.0)
     """A planner process that does not answer a tick within this is restarted [s]."""
     stream_candidates: int = Field(default=12, ge=0, le=200)
     """Top-N candidate trajectories sent per stream frame."""
@@ -78,7 +102,7 @@ class Settings(BaseSettings):
     """Hypothetical-human (Psi) rollouts sent per stream frame (decimated)."""
     stream_time_stride: int = Field(default=2, ge=1, le=10)
     """Send every n-th time step of predicted and Psi rollouts."""
-    grid_period_s: float = Field(default=1.0, gt=0.0)
+    grid_period_s: float = Field(default=1.0, ge=0.1, le=60.0)
     """The costmap/visibility image is resent at least this often [s]."""
 
     # -- safety governor ----------------------------------------------------
@@ -86,40 +110,193 @@ class Settings(BaseSettings):
     """Absolute speed limit [m/s] (the robot profile may be lower)."""
     omega_max_radps: float = Field(default=2.5, gt=0.0, le=10.0)
     """Absolute turn-rate limit [rad/s]."""
-    accel_max_mps2: float = Field(default=3.0, gt=0.0)
-    """Linear acceleration limit [m/s^2] (braking to a stop is always allowed at this rate)."""
-    ang_accel_max_radps2: float = Field(default=6.0, gt=0.0)
+    accel_max_mps2: float = Field(default=3.0, gt=0.0, le=10.0)
+    """Linear acceleration limit [m/s^2] (braking to a stop is always allowed at this rate); at most ~1 g."""
+    ang_accel_max_radps2: float = Field(default=6.0, gt=0.0, le=30.0)
     """Angular acceleration limit [rad/s^2]."""
-    command_timeout_s: float = Field(default=0.5, gt=0.0, le=5.0)
+    command_timeout_s: float = Field(default=0.5, ge=0.01, le=5.0)
     """No fresh planner command for this long -> zero velocity [s]."""
-    teleop_timeout_s: float = Field(default=0.5, gt=0.0, le=5.0)
+    teleop_timeout_s: float = Field(default=0.5, ge=0.01, le=5.0)
     """A teleop command is valid for this long (hold-to-drive) [s]."""
-    separation_gain_per_s: float = Field(default=1.5, gt=0.0)
-    """k in v <= k * (d - d_min): speed allowed per metre of clearance [1/s]."""
-    separation_min_m: float = Field(default=0.15, ge=0.0)
+    separation_gain_per_s: float = Field(default=1.5, ge=0.1, le=5.0)
+    """k in v <= k * (d - d_min): speed allowed per metre of clearance [1/s].
+
+    At most 5/s: 3 m/s then needs 0.6 m of clearance, already less than the
+    1.5 m a 3 m/s^2 brake needs, so a larger k would no longer be a clamp.
+    """
+    separation_min_m: float = Field(default=0.15, ge=0.0, le=2.0)
     """d_min: surface-to-surface clearance at which the robot must be stopped [m]."""
-    teleop_v_max_mps: float = Field(default=1.5, gt=0.0)
+    teleop_v_max_mps: float = Field(default=1.5, gt=0.0, le=10.0)
     """Teleop speed limit [m/s]."""
 
     # -- viser 3D view ------------------------------------------------------
     viser: bool = True
     """Start the viser 3D view (tests switch it off)."""
     viser_host: str = "127.0.0.1"
+    """Bind address of the viser server (loopback only, see app.security)."""
     viser_port: int = Field(default=8080, ge=0, le=65535)
+    """Port of the viser server."""
 
     # -- CAN drive (ODrive CAN Simple) ----------------------------------------
     can_interface: str = "virtual"
-    """python-can interface name (socketcan, virtual, ...)."""
+    """python-can interface name (socketcan, virtual, ...; one of ``can.VALID_INTERFACES``)."""
     can_channel: str = "peekpass"
     """python-can channel (e.g. can0)."""
-    can_bitrate: int = Field(default=500_000, gt=0)
+    can_bitrate: int = Field(default=500_000, ge=10_000, le=1_000_000)
+    """CAN bitrate [bit/s]: classic CAN, 10 kbit/s to 1 Mbit/s; must match the ODrive."""
     odrive_left_node: int = Field(default=0, ge=0, le=63)
+    """CAN node id of the left wheel's axis."""
     odrive_right_node: int = Field(default=1, ge=0, le=63)
-    wheel_radius_m: float = Field(default=0.08, gt=0.0)
-    track_width_m: float = Field(default=0.45, gt=0.0)
-    gear_ratio: float = Field(default=1.0, gt=0.0)
+    """CAN node id of the right wheel's axis."""
+    wheel_radius_m: float = Field(default=0.08, ge=0.01, le=1.0)
+    """Wheel radius [m]."""
+    track_width_m: float = Field(default=0.45, ge=0.05, le=3.0)
+    """Distance between the wheels' contact points [m]."""
+    gear_ratio: float = Field(default=1.0, ge=0.1, le=200.0)
     """Motor turns per wheel turn."""
-    left_sign: Literal[-1, 1] = 1
-    right_sign: Literal[-1, 1] = -1
+    left_sign: int = 1
+    """+1 if a positive motor velocity drives the left wheel forward, else -1."""
+    right_sign: int = -1
+    """+1 if a positive motor velocity drives the right wheel forward, else -1."""
     fake_odrive: bool = False
     """Run fake ODrive nodes in-process on the virtual bus (no hardware)."""
+
+    @field_validator("allowed_origins", mode="before")
+    @classmethod
+    def _origins_from_json(cls, value: Any) -> Any:
+        if not isinstance(value, str):
+            return value
+        try:
+            return json.loads(value)
+        except json.JSONDecodeError:
+            raise ValueError(
+                'must be a JSON list of origins, e.g. ["https://console.lab:9000"]'
+            ) from None
+
+    @field_validator("scenario")
+    @classmethod
+    def _known_scenario(cls, value: str) -> str:
+        from sim.scenarios import SCENARIOS
+
+        if value not in SCENARIOS:
+            raise ValueError(f"unknown scenario {value!r}; valid: {', '.join(SCENARIOS)}")
+        return value
+
+    @field_validator("planner")
+    @classmethod
+    def _known_planner(cls, value: str) -> str:
+        from planner.registry import PLANNERS
+
+        if value not in PLANNERS:
+            raise ValueError(f"unknown planner {value!r}; valid: {', '.join(PLANNERS)}")
+        return value
+
+    @field_validator("can_interface")
+    @classmethod
+    def _known_interface(cls, value: str) -> str:
+        import can
+
+        if value not in can.VALID_INTERFACES:
+            raise ValueError(
+                f"unknown python-can interface {value!r}; valid: {', '.join(sorted(can.VALID_INTERFACES))}"
+            )
+        return value
+
+    @field_validator("left_sign", "right_sign")
+    @classmethod
+    def _unit_sign(cls, value: int) -> int:
+        if value not in (-1, 1):
+            raise ValueError(f"must be 1 or -1, got {value}")
+        return value
+
+    @model_validator(mode="after")
+    def _distinct_nodes(self) -> Settings:
+        if self.odrive_left_node == self.odrive_right_node:
+            raise ValueError(
+                f"{env_name('odrive_left_node')} and {env_name('odrive_right_node')} must differ "
+                f"(both {self.odrive_left_node})"
+            )
+        return self
+
+
+def env_name(field: str) -> str:
+    """The environment variable of a setting: ``tick_hz`` -> ``PEEKPASS_TICK_HZ``."""
+    return f"{ENV_PREFIX}{field.upper()}"
+
+
+def unknown_variables(environ: Mapping[str, str] | None = None) -> list[str]:
+    """One message per ``PEEKPASS_*`` variable that names no setting, with the closest valid name.
+
+    Args:
+        environ: the environment to check (``os.environ`` when None).
+
+    Returns: messages such as ``"PEEKPASS_V_MAX is not a setting (did you mean
+    PEEKPASS_V_MAX_MPS?); it is ignored"``, sorted by variable name.
+    """
+    environ = os.environ if environ is None else environ
+    valid = [env_name(f) for f in Settings.model_fields]
+    messages = []
+    for name in sorted(environ):
+        upper = name.upper()
+        if not upper.startswith(ENV_PREFIX) or upper in valid:
+            continue
+        # A dropped unit suffix (PEEKPASS_V_MAX for PEEKPASS_V_MAX_MPS) is the usual slip.
+        close = [v for v in valid if v.startswith(upper + "_")][:1]
+        if not close:
+            # Compare without the common prefix, which would make every name look close.
+            stems = {v.removeprefix(ENV_PREFIX): v for v in valid}
+            found = difflib.get_close_matches(upper.removeprefix(ENV_PREFIX), list(stems), n=1, cutoff=0.6)
+            close = [stems[f] for f in found]
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        messages.append(f"{name} is not a setting{hint}; it is ignored")
+    return messages
+
+
+def warn_unknown_variables(
+    environ: Mapping[str, str] | None = None, stream: TextIO | None = None, prefix: str = ""
+) -> list[str]:
+    """Warn about each message of ``unknown_variables``; returns them.
+
+    Each is written to ``stream`` (with ``prefix``) when one is given, and
+    logged as a warning when logging is configured (with no handler at all,
+    logging's last-resort handler would print it to stderr a second time).
+    """
+    messages = unknown_variables(environ)
+    for message in messages:
+        if stream is not None:
+            print(f"{prefix}{message}", file=stream)
+        if stream is None or log.hasHandlers():
+            log.warning("%s", message)
+    return messages
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def describe_error(exc: ValidationError, flags: Mapping[str, str] | None = None) -> str:
+    """One line naming each bad setting (its flag, or its environment variable) and why.
+
+    Args:
+        exc: the error raised while building ``Settings``.
+        flags: field name -> command-line flag, for values given as flags.
+    """
+    flags = flags or {}
+    parts = []
+    for error in exc.errors():
+        loc = error.get("loc", ())
+        field = str(loc[0]) if loc else ""
+        if field in flags:
+            where = flags[field]
+        elif field in Settings.model_fields:
+            where = env_name(field)
+        else:
+            where = "settings"
+        message = str(error.get("msg", "invalid"))
+        if message.startswith("Value error, "):
+            message = message.removeprefix("Value error, ")
+        elif field != "token" and "input" in error:
+            message += f", got {_short(error['input'])}"
+        parts.append(f"{where}: {message}")
+    return "; ".join(parts).replace("\n", " ")

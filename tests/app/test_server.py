@@ -30,8 +30,8 @@ def test_flags_override_the_environment(monkeypatch: pytest.MonkeyPatch) -> None
 
 def test_bad_values_are_usage_errors(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("PEEKPASS_TICK_HZ", "-3")
-    with pytest.raises(UsageError, match="tick_hz"):
+    with pytest.raises(UsageError, match="^PEEKPASS_TICK_HZ: "):
         settings_from_args(build_parser().parse_args(["serve"]))
     monkeypatch.delenv("PEEKPASS_TICK_HZ")
-    with pytest.raises(UsageError, match="port"):
+    with pytest.raises(UsageError, match="^--port: "):
         settings_from_args(build_parser().parse_args(["serve", "--port", "70000"]))
