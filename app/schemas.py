@@ -1,8 +1,10 @@
 """REST request and response models of the dashboard API.
 
 The API operates the peek-and-pass planner of Sharma & How ("Look Before You
-Leap", MIT). Requests forbid unknown fields and non-finite numbers, so a typo
-or a NaN is a 422 naming the field instead of a silent default.
+Leap", MIT). Requests forbid unknown fields and are strict: numbers must be
+JSON numbers (not ``true`` or ``"1"``), finite and within bounds, so a typo,
+a NaN or a bool is a 422 naming the field instead of a silent default or a
+drive at 1 m/s.
 """
 
 from __future__ import annotations
@@ -11,18 +13,21 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+#: a coordinate in the hallway frame W [m]: finite, within 10 km of the origin
+CoordinateM = Annotated[float, Field(ge=-1.0e4, le=1.0e4, allow_inf_nan=False)]
 
 
 class Request(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """Base of every request body: unknown fields refused, no type coercion."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
 
 
 class Point(Request):
     """A position in the hallway frame W [m] (x along the hallway, y across it)."""
 
-    x: FiniteFloat
-    y: FiniteFloat
+    x: CoordinateM
+    y: CoordinateM
 
 
 class MissionCreate(Request):
@@ -147,7 +152,7 @@ class ScenariosOut(BaseModel):
 
 class SimResetIn(Request):
     scenario: str | None = None
-    seed: Annotated[int, Field(ge=0)] | None = None
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] | None = None
     human_speed: Annotated[float, Field(ge=0.0, le=5.0, allow_inf_nan=False)] | None = None
     width_m: Annotated[float, Field(gt=0.5, le=20.0, allow_inf_nan=False)] | None = None
     density: Annotated[float, Field(ge=0.0, le=50.0, allow_inf_nan=False)] | None = None

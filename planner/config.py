@@ -8,17 +8,22 @@ Crowded Hallways": the cost weights ``c1, c2, c3`` of
 (CVaR as in Rockafellar & Uryasev 2000; Majumdar & Pavone 2020 for risk in
 robotics), the hypothetical-human model, the motion-primitive set, the robot
 limits and the predictor. Operators change some of them live (the dashboard
-PATCHes them between ticks), so the model refuses anything that is not finite
-or out of range with an error that names the field.
+PATCHes them between ticks), so the model refuses anything that is not a
+number (``True`` or ``"1"`` for a weight), not finite or out of range with an
+error that names the field. Every numeric field has a lower and an upper bound
+(the dashboard's slider ranges come from them); the upper bounds are wide
+enough for every configuration in use: ``nopeek`` runs with ``c3 = 1e4``, and
+the R1 sweep scales the default ``c1`` and ``c3`` by up to 100.
 
 How the defaults were chosen is written down in docs/PLANNER.md.
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal, get_origin
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 
 class PlannerParams(BaseModel):
@@ -34,14 +39,16 @@ class PlannerParams(BaseModel):
     c1: float = Field(
         default=1.0,
         ge=0.0,
+        le=1.0e3,
         description="weight of the goal term: goal_linear_gain_m times the distance to the (local) goal, "
         "or the squared distance when the gain is None",
     )
-    c2: float = Field(default=30.0, ge=0.0, description="weight of the collision probability p_coll")
-    c3: float = Field(default=200.0, ge=0.0, description="weight of the unseen-human risk rho")
+    c2: float = Field(default=30.0, ge=0.0, le=1.0e4, description="weight of the collision probability p_coll")
+    c3: float = Field(default=200.0, ge=0.0, le=1.0e5, description="weight of the unseen-human risk rho")
     c_contact: float = Field(
         default=1.0e3,
         ge=0.0,
+        le=1.0e6,
         description="weight of the chance of body contact with a tracked human (on top of c2 p_coll): "
         "large, so that progress towards the goal does not pay for a likely collision",
     )
@@ -54,17 +61,19 @@ class PlannerParams(BaseModel):
     c_heading: float = Field(
         default=50.0,
         ge=0.0,
+        le=1.0e4,
         description="weight of max(0, -cos(heading error to the goal)) at the end of the horizon",
     )
     alpha_coll: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over a human's predicted samples")
     alpha_peek: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over the hypothetical humans Psi")
-    eps_peek: float = Field(default=0.02, ge=0.0, description="tolerated unseen-human risk before rho counts")
+    eps_peek: float = Field(default=0.02, ge=0.0, le=1.0, description="tolerated unseen-human risk before rho counts")
     local_goal_m: float = Field(
-        default=12.0, gt=0.0, description="the goal is pulled to at most this distance from the robot [m]"
+        default=12.0, gt=0.0, le=100.0, description="the goal is pulled to at most this distance from the robot [m]"
     )
     goal_linear_gain_m: float | None = Field(
         default=24.0,
         gt=0.0,
+        le=200.0,
         description="the goal term is c1 * gain * distance (None: c1 * distance^2, the paper's form), so the "
         "pull towards the goal does not fade in its last metres; 2 * local_goal_m matches the squared "
         "form's slope at the pull distance [m]",
@@ -80,14 +89,14 @@ class PlannerParams(BaseModel):
         default=1.0, ge=0.0, le=1.5707963267948966, description="half-angle of hypothetical headings about the inward normal [rad]"
     )
     psi_time_constant_s: float = Field(
-        default=1.0, gt=0.0, description="a conflict at time t weighs exp(-t / this): later ones leave time to react [s]"
+        default=1.0, gt=0.0, le=60.0, description="a conflict at time t weighs exp(-t / this): later ones leave time to react [s]"
     )
     human_radius_m: float = Field(default=0.25, gt=0.0, le=1.0, description="body radius of a hypothetical human [m]")
 
     # -- horizon and motion primitives ---------------------------------------
     horizon_s: float = Field(default=3.0, gt=0.0, le=10.0, description="planning horizon [s]")
     dt_s: float = Field(default=0.1, gt=0.0, le=1.0, description="rollout and prediction step [s]")
-    primitive_duration_s: float = Field(default=1.0, gt=0.0, description="how long one (v, omega) target is held [s]")
+    primitive_duration_s: float = Field(default=1.0, gt=0.0, le=10.0, description="how long one (v, omega) target is held [s]")
     first_speed_levels: int = Field(default=5, ge=2, le=20, description="speed targets of the first primitive, 0..v_max")
     first_turn_levels: int = Field(default=7, ge=1, le=31, description="turn-rate targets of the first primitive (odd: includes 0)")
     branch_speed_levels: int = Field(default=3, ge=1, le=9, description="speed changes of each later primitive")
@@ -95,23 +104,24 @@ class PlannerParams(BaseModel):
 
     # -- robot limits ---------------------------------------------------------
     v_max_mps: float | None = Field(
-        default=None, gt=0.0, description="top speed; None uses the observation's profile (the lower of the two wins)"
+        default=None, gt=0.0, le=10.0, description="top speed; None uses the observation's profile (the lower of the two wins)"
     )
-    a_max_mps2: float = Field(default=2.0, gt=0.0, description="acceleration limit [m/s^2]")
-    a_brake_mps2: float = Field(default=2.0, gt=0.0, description="braking limit [m/s^2]")
-    omega_max_radps: float = Field(default=1.2, gt=0.0, description="turn-rate limit [rad/s]")
-    omega_acc_max_radps2: float = Field(default=4.0, gt=0.0, description="turn-rate acceleration limit [rad/s^2]")
+    a_max_mps2: float = Field(default=2.0, gt=0.0, le=10.0, description="acceleration limit [m/s^2]")
+    a_brake_mps2: float = Field(default=2.0, gt=0.0, le=10.0, description="braking limit [m/s^2]")
+    omega_max_radps: float = Field(default=1.2, gt=0.0, le=10.0, description="turn-rate limit [rad/s]")
+    omega_acc_max_radps2: float = Field(default=4.0, gt=0.0, le=30.0, description="turn-rate acceleration limit [rad/s^2]")
 
     # -- prediction -----------------------------------------------------------
     predictor: Literal["cv", "sgan"] = Field(default="cv", description="human predictor")
     cv_lateral_sigma_cap_mps: float | None = Field(
         default=0.15,
         gt=0.0,
+        le=5.0,
         description="cap on the sideways velocity spread of the cv predictor's heading noise [m/s] "
         "(None: plain CVM-S, whose spread grows with the walker's speed)",
     )
     cv_speed_sigma_cap_mps: float | None = Field(
-        default=0.15, gt=0.0, description="cap on the std of the cv predictor's sampled speed [m/s] (None: no cap)"
+        default=0.15, gt=0.0, le=5.0, description="cap on the std of the cv predictor's sampled speed [m/s] (None: no cap)"
     )
     prediction_samples: int = Field(default=20, ge=1, le=256, description="samples per tracked human")
     human_band_m: float = Field(
@@ -148,7 +158,19 @@ class PlannerParams(BaseModel):
     costmap_resolution_m: float = Field(default=0.05, gt=0.005, le=0.5, description="local costmap cell size [m]")
     inflation_m: float = Field(default=0.4, ge=0.0, le=3.0, description="width of the decaying band around obstacles [m]")
     inflation_peak: float = Field(default=0.5, ge=0.0, le=1.0, description="band cost right next to the lethal zone")
-    seed: int = Field(default=0, ge=0, description="base seed of the per-tick sampling")
+    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="base seed of the per-tick sampling")
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _numbers_only(cls, value: Any, info: ValidationInfo) -> Any:
+        """A bool or a string is not a number here (lax pydantic would take True as 1.0)."""
+        name = info.field_name
+        if isinstance(value, bool | str) and name is not None:
+            if get_origin(cls.model_fields[name].annotation) is not Literal:
+                raise PydanticCustomError(
+                    "number_type", "Input should be a number, not {kind}", {"kind": type(value).__name__}
+                )
+        return value
 
     @model_validator(mode="after")
     def _check_horizon(self) -> PlannerParams:
