@@ -123,11 +123,15 @@ class StateOut(BaseModel):
 
 
 class HealthOut(BaseModel):
+    """``degraded`` when the loop is down, a fault is active, or run history lost something."""
+
     status: Literal["ok", "degraded"]
     loop_running: bool
     seq: int
     backend: str
     viser_port: int | None
+    reasons: list[str] = Field(default_factory=list)
+    """Why the status is ``degraded`` (empty when ``ok``)."""
 
 
 class ParamsOut(BaseModel):

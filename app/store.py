@@ -16,6 +16,13 @@ A run is written as ``running`` when its mission starts. A server that stops
 cleanly marks its unfinished runs ``interrupted``; a server that crashes
 leaves them ``running``, and the next server to open the database marks every
 ``running`` run whose owning process is gone as ``interrupted``.
+
+A database file that is corrupt at start (truncated, a bad header, a bad
+page, or emptied to 0 bytes) is never silently replaced and never switches
+history off: it is moved aside as ``runs.sqlite3.corrupt-<UTC time>`` (with
+its ``-wal`` and ``-shm`` files), logged, and a fresh database is started;
+``RunStore.problems()`` (shown by ``/api/health`` as ``degraded``) says so
+for the rest of the session.
 """
 
 from __future__ import annotations
@@ -49,6 +56,8 @@ log = logging.getLogger(__name__)
 DB_NAME = "runs.sqlite3"
 #: pending writes kept before new ones are dropped (a full queue never blocks)
 QUEUE_SIZE = 10_000
+#: SQLite result codes that mean the file is damaged (not locked, not missing)
+CORRUPT_CODES = frozenset({"SQLITE_CORRUPT", "SQLITE_NOTADB"})
 #: statuses a run record can have
 RUN_STATUSES = ("running", "succeeded", "failed", "cancelled", "interrupted")
 
@@ -186,6 +195,10 @@ class RunStore:
     Args:
         data_dir: directory of the database (created when missing).
 
+    Attributes:
+        moved_aside: where a corrupt database found at start was moved, if one was.
+        corrupt_reason: what was wrong with it.
+
     Raises:
         sqlite3.Error, OSError: the database cannot be created or opened.
     """
@@ -197,10 +210,22 @@ class RunStore:
         self.session = uuid.uuid4().hex[:8]
         self.dropped = 0
         self.write_errors = 0
+        self.moved_aside: Path | None = None
+        self.corrupt_reason: str | None = None
         self._queue: queue.Queue[tuple[str, dict[str, Any]] | threading.Event | None] = (
             queue.Queue(maxsize=QUEUE_SIZE)
         )
-        self.interrupted_at_start = self._prepare()
+        why = self._damage()
+        if why is not None:
+            self._move_aside(why)
+        try:
+            self.interrupted_at_start = self._prepare()
+        except sqlite3.DatabaseError as exc:
+            # Damage the check did not see (it reads every page, so this is rare).
+            if self.moved_aside is not None or exc.sqlite_errorname not in CORRUPT_CODES:
+                raise
+            self._move_aside(str(exc))
+            self.interrupted_at_start = self._prepare()
         self._thread = threading.Thread(target=self._write_loop, name="peekpass-store", daemon=True)
         self._thread.start()
 
@@ -212,6 +237,55 @@ class RunStore:
             conn = sqlite3.connect(self.path, timeout=5.0)
         conn.row_factory = sqlite3.Row
         return conn
+
+    def _damage(self) -> str | None:
+        """What is wrong with the existing database file; None when it is sound or absent."""
+        try:
+            size = self.path.stat().st_size
+        except FileNotFoundError:
+            return None
+        if size == 0:
+            return "the file is empty (0 bytes): it was truncated"
+        try:
+            conn = sqlite3.connect(f"file:{self.path}?mode=rw", uri=True, timeout=5.0)
+            try:
+                rows = [str(r[0]) for r in conn.execute("PRAGMA quick_check(3)")]
+            finally:
+                conn.close()
+        except sqlite3.DatabaseError as exc:
+            if exc.sqlite_errorname in CORRUPT_CODES:
+                return str(exc)
+            raise
+        return None if rows == ["ok"] else "; ".join(rows)
+
+    def _move_aside(self, why: str) -> None:
+        """Rename the damaged database (and its WAL files) with a UTC timestamp."""
+        stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+        aside = self.path.with_name(f"{DB_NAME}.corrupt-{stamp}")
+        n = 1
+        while aside.exists():
+            n += 1
+            aside = self.path.with_name(f"{DB_NAME}.corrupt-{stamp}-{n}")
+        for suffix in ("-wal", "-shm"):
+            extra = self.path.with_name(DB_NAME + suffix)
+            if extra.exists():
+                extra.rename(aside.with_name(aside.name + suffix))
+        self.path.rename(aside)
+        self.moved_aside, self.corrupt_reason = aside, " ".join(why.split())
+        log.error("run database %s is corrupt (%s): moved to %s; started a fresh one; "
+                  "its history is not in the dashboard", self.path, self.corrupt_reason, aside.name)
+
+    def problems(self) -> list[str]:
+        """What went wrong with the history this session (empty when nothing did)."""
+        out = []
+        if self.moved_aside is not None:
+            out.append(f"run database was corrupt ({self.corrupt_reason}); moved to "
+                       f"{self.moved_aside.name}; a fresh one was started")
+        if self.write_errors:
+            out.append(f"run database: {self.write_errors} write(s) failed; those runs are lost")
+        if self.dropped:
+            out.append(f"run database: {self.dropped} write(s) dropped (queue full)")
+        return out
 
     def _prepare(self) -> int:
         """Create the schema and mark runs of dead servers interrupted; returns how many."""

@@ -199,3 +199,107 @@ def test_a_locked_database_never_blocks_the_loop(
         assert rate_hz >= 0.8 * 20.0
         assert not runtime.snapshot.faults
         assert store.flush()
+
+
+# -- a corrupt database at start: moved aside, a fresh one, reported -----------------------
+
+
+def _filled_database(data_dir: Path, count: int = 200) -> Path:
+    """A closed, checkpointed run database of ``count`` runs, several pages long."""
+    store = RunStore(data_dir)
+    for i in range(count):
+        store.submit("insert", {
+            "id": f"old-{i}", "mission_id": str(i), "demo": 0, "status": "succeeded",
+            "goal_x_m": 1.0, "goal_y_m": 0.0, "tolerance_m": 0.5, "scenario": "s" * 200,
+            "planner": "fake", "params": "{}", "metrics": "{}", "outcome": "reached the goal",
+            "created_s": float(i), "started_s": None, "finished_s": None, "owner": store.owner,
+        })
+    assert store.flush()
+    store.close()
+    conn = sqlite3.connect(store.path)
+    conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    conn.close()
+    assert store.path.stat().st_size > (count // 20) * 4096
+    return store.path
+
+
+def _truncate(path: Path) -> None:
+    with path.open("r+b") as f:
+        f.truncate(path.stat().st_size // 2)
+
+
+def _bad_header(path: Path) -> None:
+    with path.open("r+b") as f:
+        f.write(b"not a database!\0")
+
+
+def _bad_page(path: Path) -> None:
+    with path.open("r+b") as f:
+        f.seek(4096 * 3)
+        f.write(b"\xff" * 4096)
+
+
+def _empty(path: Path) -> None:
+    with path.open("r+b") as f:
+        f.truncate(0)
+
+
+@pytest.mark.parametrize(
+    ("damage", "why"),
+    [
+        (_truncate, "malformed"),
+        (_bad_header, "not a database"),
+        (_bad_page, "page"),
+        (_empty, "0 bytes"),
+    ],
+    ids=["truncated", "bad-header", "bad-page", "zero-bytes"],
+)
+def test_a_corrupt_database_is_moved_aside_and_reported(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture, damage: Any, why: str
+) -> None:
+    path = _filled_database(tmp_path)
+    damage(path)
+    damaged = path.read_bytes()
+    runtime = make_runtime(tmp_path)
+    with caplog.at_level("ERROR", logger="app.store"), \
+            TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        wait_for(lambda: runtime.snapshot.seq >= 2)
+        health = client.get("/api/health").json()
+        assert health["status"] == "degraded"
+        [reason] = health["reasons"]
+        assert reason.startswith("run database was corrupt") and why in reason.lower()
+        [aside] = tmp_path.glob("runs.sqlite3.corrupt-*")
+        assert aside.name in reason
+        assert aside.read_bytes() == damaged
+        # History is on: the new run lands in the fresh database, the old ones are not mixed in.
+        mission = client.post("/api/missions", json={"goal": {"x": 2.0, "y": 0.0}}).json()
+        wait_for_run(client, mission["id"], "succeeded")
+        assert [r["mission_id"] for r in runs(client)] == [mission["id"]]
+    assert [r.getMessage() for r in caplog.records if "corrupt" in r.getMessage()] != []
+    reopened = RunStore(tmp_path)
+    try:
+        assert reopened.problems() == [] and reopened.count_runs() == 1
+    finally:
+        reopened.close()
+
+
+def test_a_sound_database_is_left_in_place_and_health_is_ok(tmp_path: Path) -> None:
+    _filled_database(tmp_path, count=20)
+    runtime = make_runtime(tmp_path)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        wait_for(lambda: runtime.snapshot.seq >= 2)
+        health = client.get("/api/health").json()
+        assert (health["status"], health["reasons"]) == ("ok", [])
+        assert len(runs(client, limit=100)) == 20
+    assert list(tmp_path.glob("runs.sqlite3.corrupt-*")) == []
+
+
+def test_history_that_cannot_be_opened_is_degraded(tmp_path: Path) -> None:
+    blocked = tmp_path / "not-a-dir"
+    blocked.write_text("a file where the data directory should be")
+    runtime = make_runtime(blocked)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        wait_for(lambda: runtime.snapshot.seq >= 2)
+        health = client.get("/api/health").json()
+        assert health["status"] == "degraded"
+        assert health["reasons"][0].startswith("run history unavailable")
