@@ -23,11 +23,30 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.config import PlannerParams
-from planner.risk import SharedPrefix
 from planner.state import RobotState
 
 #: Column indices of a rollout row ``(x, y, theta, v, omega)``.
 X, Y, THETA, V, OMEGA = range(5)
+
+
+@dataclass(frozen=True)
+class SharedPrefix:
+    """Candidates that coincide over their first steps (the primitive tree's first level).
+
+    Attributes:
+        steps: how many leading steps (of steps 1..T) the members of a group share.
+        group: ``(N,)`` group index of each candidate.
+        representative: ``(G,)`` one candidate of each group.
+    """
+
+    steps: int
+    group: np.ndarray
+    representative: np.ndarray
+
+    def subset(self, rows: np.ndarray) -> SharedPrefix:
+        """The prefix structure of the candidates ``rows`` (in their new order)."""
+        _, first, group = np.unique(self.group[rows], return_index=True, return_inverse=True)
+        return SharedPrefix(self.steps, group.reshape(-1), first)
 
 
 @dataclass(frozen=True)

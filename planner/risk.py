@@ -8,10 +8,9 @@ Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV):
   samples it is the mean of the worst ``alpha * S`` of them, the boundary sample
   counted fractionally. alpha = 1 is the mean; small alpha looks at the worst
   cases (Majumdar & Pavone 2020 argue for CVaR as the risk metric in robotics).
-- ``pairwise_max_loss``: for every candidate trajectory and every sampled
-  trajectory of another agent, the worst per-step loss of a distance kernel;
-  the closest approach of all pairs comes from one small matrix product per
-  step, and only pairs that come close are evaluated step by step.
+- ``human_risk_terms``: p_coll^i against each tracked human's predicted
+  samples, and the contact-only CVaR, from the pairwise kernels of
+  ``planner.closest_approach``.
 - ``sample_hypothetical_humans``: Psi, humans that may enter the seen region
   from the frontier, sampled uniformly along it with headings around the
   inward normal and speeds up to the human top speed, rolled forward at
@@ -24,9 +23,15 @@ Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+
+from planner.closest_approach import (
+    closest_approach_parts,
+    hit_kernel,
+    min_d2_from_parts,
+    pairwise_max_loss,
+)
+from planner.primitives import SharedPrefix
 
 
 def cvar(losses: np.ndarray, alpha: float, axis: int = -1) -> np.ndarray:
@@ -60,209 +65,6 @@ def cvar(losses: np.ndarray, alpha: float, axis: int = -1) -> np.ndarray:
     if frac > 1e-12:
         total = total + frac * part[..., s - whole - 1]
     return np.asarray(total / mass, dtype=float)
-
-
-def hit_kernel(d2: np.ndarray, contact_m: float, band_m: float) -> np.ndarray:
-    """Collision loss of a squared centre distance: 1 at contact, decaying to 0 over ``band_m``."""
-    if band_m <= 0.0:
-        return (d2 < contact_m * contact_m).astype(d2.dtype)
-    out = np.sqrt(d2)
-    out *= -1.0 / band_m
-    out += (contact_m + band_m) / band_m
-    np.clip(out, 0.0, 1.0, out=out)
-    out *= out
-    return out
-
-
-@dataclass(frozen=True)
-class SharedPrefix:
-    """Candidates that coincide over their first steps (the primitive tree's first level).
-
-    Attributes:
-        steps: how many leading steps (of steps 1..T) the members of a group share.
-        group: ``(N,)`` group index of each candidate.
-        representative: ``(G,)`` one candidate of each group.
-    """
-
-    steps: int
-    group: np.ndarray
-    representative: np.ndarray
-
-    def subset(self, rows: np.ndarray) -> SharedPrefix:
-        """The prefix structure of the candidates ``rows`` (in their new order)."""
-        _, first, group = np.unique(self.group[rows], return_index=True, return_inverse=True)
-        return SharedPrefix(self.steps, group.reshape(-1), first)
-
-
-def _min_d2_steps(lhs: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """``min_t |a_t|^2 - 2 a_t.b_t + |b_t|^2`` from stacked ``(T, A, 4)`` and ``(T, 4, B)``."""
-    best = np.full((lhs.shape[1], rhs.shape[2]), np.inf, dtype=np.float32)
-    step = np.empty_like(best)
-    for t in range(lhs.shape[0]):
-        np.matmul(lhs[t], rhs[t], out=step)
-        np.minimum(best, step, out=best)
-    return best
-
-
-def _min_d2_parts(
-    cand_xy: np.ndarray, other_xy: np.ndarray, prefix: SharedPrefix | None
-) -> tuple[np.ndarray, np.ndarray | None, int]:
-    """Closest approach over the steps after the shared prefix ``(N, M)``, over the
-    prefix per group ``(G, M)`` (None without a prefix), and the prefix length."""
-    n, t_steps, _ = cand_xy.shape
-    m = other_xy.shape[0]
-    centre = cand_xy[:, 0].mean(axis=0) if n else np.zeros(2)
-    c_t = np.moveaxis(np.asarray(cand_xy - centre, dtype=np.float32), 1, 0)  # (T, N, 2)
-    o_t = np.moveaxis(np.asarray(other_xy - centre, dtype=np.float32), 1, 0)  # (T, M, 2)
-    lhs = np.empty((t_steps, n, 4), dtype=np.float32)
-    lhs[..., :2] = c_t
-    lhs[..., 2] = (c_t**2).sum(axis=-1)
-    lhs[..., 3] = 1.0
-    rhs = np.empty((t_steps, 4, m), dtype=np.float32)
-    rhs[:, 0] = -2.0 * o_t[..., 0]
-    rhs[:, 1] = -2.0 * o_t[..., 1]
-    rhs[:, 2] = 1.0
-    rhs[:, 3] = (o_t**2).sum(axis=-1)
-    k = 0 if prefix is None else min(prefix.steps, t_steps)
-    rest = _min_d2_steps(lhs[k:], rhs[k:])
-    np.maximum(rest, 0.0, out=rest)
-    if prefix is None or k == 0:
-        return rest, None, 0
-    shared = _min_d2_steps(lhs[:k, prefix.representative], rhs[:k])
-    np.maximum(shared, 0.0, out=shared)
-    return rest, shared, k
-
-
-def pairwise_min_d2(
-    cand_xy: np.ndarray, other_xy: np.ndarray, prefix: SharedPrefix | None = None
-) -> np.ndarray:
-    """Smallest squared distance over time of every (candidate, other) pair.
-
-    Each step is one small matrix product, ``|c|^2 - 2 c.o + |o|^2``, in
-    coordinates centred on the candidates' start so float32 keeps mm accuracy.
-    Over a shared prefix only one candidate per group is evaluated.
-
-    Args:
-        cand_xy: ``(N, T, 2)`` [m].
-        other_xy: ``(M, T, 2)`` [m] at the same times.
-        prefix: candidates known to coincide over their first steps.
-
-    Returns:
-        ``(N, M)`` float32 [m^2].
-    """
-    return _combine_parts(_min_d2_parts(cand_xy, other_xy, prefix), prefix)
-
-
-def _combine_parts(
-    parts: tuple[np.ndarray, np.ndarray | None, int], prefix: SharedPrefix | None
-) -> np.ndarray:
-    """Closest approach over all steps from the parts of ``_min_d2_parts``."""
-    rest, shared, _ = parts
-    if shared is not None and prefix is not None:
-        return np.minimum(rest, shared[prefix.group])
-    return rest.copy()
-
-
-def _weighted_max_on_pairs(
-    cx: np.ndarray,
-    cy: np.ndarray,
-    ox: np.ndarray,
-    oy: np.ndarray,
-    w: np.ndarray,
-    near: np.ndarray,
-    contact_m: float,
-    band_m: float,
-    chunk: int,
-) -> np.ndarray:
-    """``max_t w * kernel`` for the pairs where ``near`` (A, B) is set; 0 elsewhere."""
-    loss = np.zeros(near.shape, dtype=np.float32)
-    ci, oi = np.nonzero(near)
-    for lo in range(0, ci.size, chunk):
-        a, b = ci[lo : lo + chunk], oi[lo : lo + chunk]
-        dx = cx[a]
-        dx -= ox[b]
-        dy = cy[a]
-        dy -= oy[b]
-        dx *= dx
-        dy *= dy
-        dx += dy
-        val = hit_kernel(dx, contact_m, band_m)
-        val *= w[a]
-        loss[a, b] = val.max(axis=1)
-    return loss
-
-
-def pairwise_max_loss(
-    cand_xy: np.ndarray,
-    other_xy: np.ndarray,
-    contact_m: float,
-    band_m: float,
-    weight: np.ndarray | None = None,
-    prefix: SharedPrefix | None = None,
-    chunk: int = 16384,
-    parts: tuple[np.ndarray, np.ndarray | None, int] | None = None,
-) -> np.ndarray:
-    """Worst per-step kernel loss of every (candidate, other trajectory) pair.
-
-    Without weights the kernel is monotone in distance, so the worst step is the
-    closest one and ``pairwise_min_d2`` gives the answer. With weights, only the
-    pairs that come within ``contact_m + band_m`` can have a loss; those are
-    evaluated step by step (all others are pruned, their loss is 0), per group
-    over the shared prefix and per candidate after it.
-
-    Args:
-        cand_xy: ``(N, T, 2)`` [m] candidate positions at steps 1..T.
-        other_xy: ``(M, T, 2)`` [m] positions of the other agents' samples at the same times.
-        contact_m: centre distance of contact [m].
-        band_m: width of the decaying band beyond contact [m].
-        weight: ``(N, T)`` per-step weight of a candidate's conflicts (None: 1);
-            members of a prefix group must share it over the prefix.
-        prefix: candidates known to coincide over their first steps.
-        chunk: pairs evaluated per batch in the weighted case.
-        parts: the closest-approach parts of these very arguments, when already computed.
-
-    Returns:
-        ``(N, M)`` ``max_t weight[n, t] * kernel(|cand[n, t] - other[m, t]|)``.
-    """
-    n = cand_xy.shape[0]
-    m = other_xy.shape[0]
-    if n == 0 or m == 0:
-        return np.zeros((n, m), dtype=np.float32)
-    if weight is None:
-        return hit_kernel(pairwise_min_d2(cand_xy, other_xy, prefix), contact_m, band_m)
-    rest, shared, k = parts if parts is not None else _min_d2_parts(cand_xy, other_xy, prefix)
-    reach2 = (contact_m + band_m) ** 2
-    w32 = np.asarray(weight, dtype=np.float32)
-    cx = np.asarray(cand_xy[..., 0], dtype=np.float32)
-    cy = np.asarray(cand_xy[..., 1], dtype=np.float32)
-    ox = np.asarray(other_xy[..., 0], dtype=np.float32)
-    oy = np.asarray(other_xy[..., 1], dtype=np.float32)
-    loss = _weighted_max_on_pairs(
-        np.ascontiguousarray(cx[:, k:]),
-        np.ascontiguousarray(cy[:, k:]),
-        np.ascontiguousarray(ox[:, k:]),
-        np.ascontiguousarray(oy[:, k:]),
-        np.ascontiguousarray(w32[:, k:]),
-        rest < reach2,
-        contact_m,
-        band_m,
-        chunk,
-    )
-    if shared is not None and prefix is not None:
-        rep = prefix.representative
-        head = _weighted_max_on_pairs(
-            np.ascontiguousarray(cx[rep, :k]),
-            np.ascontiguousarray(cy[rep, :k]),
-            np.ascontiguousarray(ox[:, :k]),
-            np.ascontiguousarray(oy[:, :k]),
-            np.ascontiguousarray(w32[rep, :k]),
-            shared < reach2,
-            contact_m,
-            band_m,
-            chunk,
-        )
-        np.maximum(loss, head[prefix.group], out=loss)
-    return loss
 
 
 def human_collision_probs(
@@ -329,8 +131,8 @@ def human_risk_terms(
     for radius in np.unique(contact_m):
         idx = np.nonzero(contact_m == radius)[0]
         flat = samples_W[idx].reshape(idx.size * s, samples_W.shape[2], 2)
-        parts = _min_d2_parts(cand_xy, flat, prefix)
-        d2 = _combine_parts(parts, prefix)
+        parts = closest_approach_parts(cand_xy, flat, prefix)
+        d2 = min_d2_from_parts(parts, prefix)
         hit = hit_kernel(d2, float(radius), 0.0)
         if band_weight is None:
             loss = hit_kernel(d2, float(radius), band_m)

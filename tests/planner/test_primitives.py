@@ -96,3 +96,16 @@ def test_closed_form_rollout_equals_stepwise_integration(v0: float, w0: float, a
         _stepwise(library, robot, limits, params.horizon_steps),
         atol=1e-9,
     )
+
+
+def test_prefix_subset_keeps_groups_consistent() -> None:
+    params = PlannerParams()
+    library = build_library(params, Limits.from_params(params, 3.0))
+    full = library.shared_prefix
+    rows = np.arange(3, library.size, 4)
+    sub = full.subset(rows)
+    assert sub.group.shape == rows.shape
+    # Members of a subset group share the full group, and each representative is a member.
+    for g, rep in enumerate(sub.representative):
+        members = rows[sub.group == g]
+        assert np.all(full.group[members] == full.group[rows[rep]])

@@ -1,24 +1,14 @@
-"""CVaR, pairwise collision losses and the unseen-human risk."""
+"""CVaR, hypothetical humans and the unseen-human risk (pairwise kernels: test_closest_approach.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from planner.config import PlannerParams
-from planner.primitives import Limits, build_library, rollout
-from planner.risk import (
-    cvar,
-    hit_kernel,
-    pairwise_max_loss,
-    pairwise_min_d2,
-    sample_hypothetical_humans,
-    unseen_risk,
-)
-from planner.state import RobotState
+from planner.risk import cvar, sample_hypothetical_humans, unseen_risk
 
 losses = arrays(np.float64, st.integers(1, 60), elements=st.floats(0.0, 10.0, allow_nan=False))
 alphas = st.floats(0.001, 1.0)
@@ -55,34 +45,6 @@ def test_cvar_reduces_along_an_axis_and_refuses_bad_alpha() -> None:
         cvar(x, 0.0)
 
 
-def _brute(cand: np.ndarray, other: np.ndarray, contact: float, band: float, weight: np.ndarray | None) -> np.ndarray:
-    d2 = ((cand[:, None] - other[None]) ** 2).sum(-1)  # (N, M, T)
-    val = hit_kernel(d2, contact, band)
-    if weight is not None:
-        val = val * weight[:, None, :]
-    return val.max(axis=-1)
-
-
-@settings(max_examples=40, deadline=None)
-@given(st.integers(0, 10_000), st.booleans())
-def test_pruned_pair_losses_equal_brute_force(seed: int, weighted: bool) -> None:
-    rng = np.random.default_rng(seed)
-    n, m, t = 13, 11, 17
-    cand = np.cumsum(rng.normal(0, 0.3, (n, t, 2)), axis=1)
-    other = np.cumsum(rng.normal(0, 0.3, (m, t, 2)), axis=1) + rng.normal(0, 1.0, (m, 1, 2))
-    weight = rng.uniform(0, 1, (n, t)) if weighted else None
-    got = pairwise_max_loss(cand, other, 0.55, 0.5, weight=weight, chunk=7)
-    np.testing.assert_allclose(got, _brute(cand, other, 0.55, 0.5, weight), atol=1e-3)
-
-
-def test_hit_kernel_is_one_at_contact_and_zero_past_the_band() -> None:
-    d = np.array([0.0, 0.5, 0.55, 0.8, 1.05, 2.0])
-    k = hit_kernel(d**2, 0.55, 0.5)
-    assert k[0] == 1.0 and k[2] == pytest.approx(1.0)
-    assert 0.0 < k[3] < 1.0
-    assert k[4] == pytest.approx(0.0) and k[5] == 0.0
-
-
 def test_hypothetical_humans_start_on_the_frontier_and_move_inward() -> None:
     frontier = np.array([[5.0, 0.0], [5.0, 0.5]])
     normal = np.array([[-1.0, 0.0], [-1.0, 0.0]])
@@ -108,38 +70,3 @@ def test_unseen_risk_grows_with_the_robot_speed_at_the_conflict() -> None:
     assert np.all(np.diff(risk) > 0.0)
     rho_eps, _ = unseen_risk(cand_xy, cand_v, psi, 0.55, 0.5, 3.0, 1.0, 0.1, 1.0, 0.05)
     np.testing.assert_allclose(rho_eps, np.maximum(0.0, risk - 0.05))
-
-
-def test_shared_prefix_gives_the_same_losses_as_evaluating_every_candidate() -> None:
-    params = PlannerParams()
-    limits = Limits.from_params(params, 3.0)
-    library = build_library(params, limits)
-    states = rollout(library, RobotState(0.0, -0.7, 0.05, 1.5, 0.1), limits, params.horizon_steps)
-    xy, speed = states[:, 1:, :2], states[:, 1:, 3]
-    rng = np.random.default_rng(4)
-    other = rng.uniform([0.0, -1.5], [8.0, 1.5], (60, 1, 2)) + np.cumsum(rng.normal(0, 0.1, (60, 30, 2)), axis=1)
-    weight = (speed / 3.0) ** 2
-    prefix = library.shared_prefix
-    assert prefix.representative.size < library.size / 5
-    np.testing.assert_allclose(pairwise_min_d2(xy, other, prefix), pairwise_min_d2(xy, other), atol=1e-4)
-    np.testing.assert_allclose(
-        pairwise_max_loss(xy, other, 0.55, 0.5, weight=weight, prefix=prefix),
-        pairwise_max_loss(xy, other, 0.55, 0.5, weight=weight),
-        atol=1e-5,
-    )
-    np.testing.assert_allclose(
-        pairwise_max_loss(xy, other, 0.55, 0.5, weight=weight), _brute(xy, other, 0.55, 0.5, weight), atol=1e-3
-    )
-
-
-def test_prefix_subset_keeps_groups_consistent() -> None:
-    params = PlannerParams()
-    library = build_library(params, Limits.from_params(params, 3.0))
-    full = library.shared_prefix
-    rows = np.arange(3, library.size, 4)
-    sub = full.subset(rows)
-    assert sub.group.shape == rows.shape
-    # Members of a subset group share the full group, and each representative is a member.
-    for g, rep in enumerate(sub.representative):
-        members = rows[sub.group == g]
-        assert np.all(full.group[members] == full.group[rows[rep]])
