@@ -3,33 +3,22 @@
 Sharma & How, "Look Before You Leap: Socially Acceptable High-Speed Ground
 Robot Navigation in Crowded Hallways" (§IV). Every tick:
 
-1. roll the primitive tree out from the robot state (planner.primitives);
-2. build the local costmap, visibility and frontier (planner.mapping);
-3. sample each tracked human's future (planner.prediction);
-4. sample hypothetical humans Psi on the frontier (planner.risk);
-5. score every candidate with
-   ``J = c1 ||x(t_f) - x_g||^2 + c2 (p_coll^0 + sum_i p_coll^i) + c3 rho``
-   where ``p_coll^i`` is a CVaR over human i's samples and
-   ``rho = max(0, CVaR_alpha_peek(Psi) - eps_peek)``;
-6. execute the first step of the cheapest feasible candidate (receding horizon).
+1. search: roll the primitive tree out from the robot state (planner.primitives),
+   build the local costmap, visibility and frontier (planner.mapping), sample
+   each tracked human's future (planner.prediction) and the hypothetical humans
+   Psi on the frontier (planner.risk), all into one ``TickContext``;
+2. sum the critics (planner.critics, one module per term):
+   ``J = c1 goal + c_heading heading + c2 p_coll^0 + c2 sum_i p_coll^i
+   + c_contact p_contact + c3 rho``, where ``p_coll^i`` is a CVaR over human i's
+   samples and ``rho = max(0, CVaR_alpha_peek(Psi) - eps_peek)``;
+3. pick: execute the first step of the cheapest feasible candidate (receding horizon);
+4. label the chosen plan (planner.labels).
 
-One small term is added to the paper's J: ``c_heading max(0, -cos(heading
-error))`` at the end of the horizon, zero unless the robot ends facing more
-than 90 degrees away from the goal. Without it a robot that an evasive turn
-left facing away from the goal sees no gain in turning back (turning in place
-does not shorten any distance within 3 s) and stays stopped.
-
-Two more departures, both in docs/PLANNER.md: the chance of touching a tracked
-human is weighed again by ``c_contact`` (the goal term must never pay for a
-likely collision), and the personal-space band around a standing human weighs
-with the robot's squared speed (so the robot creeps past people who stand still
-instead of stopping behind them for good).
-
-Peeking is not programmed: a slow sideways move is cheap under rho and reveals
-the space a walker hides, after which passing is cheap too. ``x_g`` is the
-mission goal pulled to at most ``local_goal_m`` from the robot, so the weight
-``c1`` means the same far from and close to the goal (a documented deviation).
-The maneuver label is read off the chosen plan afterwards (planner.labels).
+The paper's J has three terms; the heading and contact critics, and the
+modifiers inside the goal, human and rho critics, are departures documented
+in docs/PLANNER.md and in each critic's module. Peeking is not programmed: a
+slow sideways move is cheap under rho and reveals the space a walker hides,
+after which passing is cheap too.
 """
 
 from __future__ import annotations
@@ -37,18 +26,22 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from planner.config import NOPEEK_C3, PlannerParams
+from planner.critics import CRITICS, Critic, TickContext
+from planner.critics.observed_humans import observed_human_risk
+from planner.critics.unseen_space import unseen_space_risk
 from planner.labels import ManeuverLabeler
 from planner.mapping import StaticClearance, build_local_map, static_collision_prob, window_around
 from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
-from planner.primitives import OMEGA, THETA, Limits, PrimitiveLibrary, V, build_library, rollout
-from planner.risk import human_risk_terms, sample_hypothetical_humans, unseen_risk
+from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, build_library, rollout
+from planner.risk import sample_hypothetical_humans
 from planner.state import Command, Observation, PlanResult, ScoredCandidate
 
 log = logging.getLogger(__name__)
@@ -79,42 +72,11 @@ def _histories(obs: Observation, dt_s: float) -> np.ndarray:
     return out
 
 
-def _heading_error_cost(final: np.ndarray, goal_W: np.ndarray) -> np.ndarray:
-    """How much each final heading faces away from the goal: ``max(0, -cos(error))``,
-    0 while the goal is less than 90 degrees off; faded out from 3 m to 1 m before
-    the goal, where arriving matters and the bearing means little.
-
-    Args:
-        final: ``(N, 5)`` final rollout rows.
-        goal_W: ``(2,)`` [m].
-    """
-    to_goal = goal_W[None, :] - final[:, :2]
-    dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-    bearing = np.arctan2(to_goal[:, 1], to_goal[:, 0])
-    fade = np.clip((dist - 1.0) / 2.0, 0.0, 1.0)
-    return np.asarray(np.maximum(0.0, -np.cos(final[:, THETA] - bearing)) * fade, dtype=float)
-
-
 def _cv_predictor(params: PlannerParams) -> ConstantVelocityPredictor:
     """The cv predictor with the parameters' noise caps (also the stand-in for a failing one)."""
     return ConstantVelocityPredictor(
         lateral_sigma_cap_mps=params.cv_lateral_sigma_cap_mps, speed_sigma_cap_mps=params.cv_speed_sigma_cap_mps
     )
-
-
-def _goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -> np.ndarray:
-    """``(N,)`` mean over the horizon of the squared distance to the goal, or of
-    ``linear_gain_m`` times the distance.
-
-    Args:
-        xy: ``(N, T, 2)`` rollout positions [m].
-        goal_W: ``(2,)`` the (local) goal [m].
-        linear_gain_m: None for the squared distance.
-    """
-    squared = ((xy - goal_W) ** 2).sum(axis=-1)
-    if linear_gain_m is None:
-        return np.asarray(squared.mean(axis=1), dtype=float)
-    return np.asarray(linear_gain_m * np.sqrt(squared).mean(axis=1), dtype=float)
 
 
 def _tick_seed(params: PlannerParams, obs: Observation) -> int:
@@ -128,14 +90,22 @@ class PeekPassPlanner:
     Args:
         params: planner parameters (defaults: ``PlannerParams()``).
         name: registry name reported by the planner.
+        critics: the cost terms summed, in order (default: every critic of ``planner.critics.CRITICS``).
 
     Attributes:
         name: planner name.
+        critics: the cost terms this planner sums.
         predictor_name: predictor that produced the last prediction.
     """
 
-    def __init__(self, params: PlannerParams | None = None, name: str = "peek") -> None:
+    def __init__(
+        self, params: PlannerParams | None = None, name: str = "peek", critics: Sequence[Critic] = CRITICS
+    ) -> None:
         self.name = name
+        self.critics = tuple(critics)
+        names = [c.name for c in self.critics]
+        if not names or len(set(names)) != len(names) or "total" in names:
+            raise ValueError(f"critics need distinct names other than 'total', got {names}")
         self._params = params if params is not None else PlannerParams()
         self._predictors: dict[tuple[Any, ...], Predictor] = {}
         self._library_key: tuple[Any, ...] | None = None
@@ -239,12 +209,32 @@ class PeekPassPlanner:
         if goal.shape != (2,) or not np.all(np.isfinite(goal)):
             return PlanResult.stopped("goal is not a finite (2,) point")
 
+        ctx = self.build_context(obs, params)
+        # The cost: every critic's weighted term, summed in order.
+        terms = {critic.name: critic.score(ctx) for critic in self.critics}
+        total = sum(terms.values(), np.zeros(ctx.size))
+        self.last_terms = {**terms, "total": total}
+        return self._pick(obs, ctx, terms, total)
+
+    def build_context(self, obs: Observation, params: PlannerParams | None = None) -> TickContext:
+        """What the critics score this tick: roll out the candidates, map, predict, sample Psi.
+
+        Args:
+            obs: an observation with a finite robot state and goal (``plan`` checks both first).
+            params: the parameters of the tick (default: ``self.params``).
+
+        Raises:
+            ValueError: the observation has no goal.
+        """
+        params = params if params is not None else self._params
+        if obs.goal_W is None:
+            raise ValueError("the observation has no goal")
+        goal = np.asarray(obs.goal_W, dtype=float)
+        robot = obs.robot
         v_max = min(params.v_max_mps or np.inf, obs.v_max_mps)
         limits = Limits.from_params(params, float(v_max))
         library = self._get_library(params, limits)
-        t_steps = params.horizon_steps
-        states = rollout(library, robot, limits, t_steps)
-        xy, speed = states[:, 1:, :2], states[:, 1:, V]
+        states = rollout(library, robot, limits, params.horizon_steps)
 
         # Hypothetical humans that matter start within reach of a candidate before the
         # time discount has faded their conflicts (two time constants).
@@ -258,38 +248,12 @@ class PeekPassPlanner:
             params.inflation_peak,
             static_clearance=self._clearance,
         )
-        p_static = static_collision_prob(local, xy)
-        # Rollouts that hit a wall are out whatever else they do: score the rest only.
+        p_static = static_collision_prob(local, states[:, 1:, :2])
+        # Rollouts that hit a wall are out whatever else they do: the risk terms score the rest only.
         free = np.flatnonzero(p_static < 1.0)
-        xy_f, speed_f = xy[free], speed[free]
-        prefix = library.shared_prefix.subset(free)
 
         seed = _tick_seed(params, obs)
         samples, fallback = self._predict(obs, params, seed)
-        contact = np.array([obs.robot_radius_m + t.radius_m for t in obs.tracks])
-        floor = params.human_band_speed_floor
-        band_weight = human_weight = None
-        if floor < 1.0:
-            # The band (personal space, not contact) counts in proportion to the faster
-            # of the robot and the human: creeping past a standing walker is allowed.
-            v_ref = max(float(v_max), 1e-6)
-            share = np.clip(speed_f / v_ref, 0.0, 1.0) ** params.human_band_speed_power
-            band_weight = np.maximum(floor, share)
-            walking = params.human_band_walking_mps
-            human_weight = np.array([min(1.0, float(np.hypot(*t.velocity_W)) / walking) for t in obs.tracks])
-        p_each, touch_each = human_risk_terms(
-            xy_f,
-            samples,
-            contact,
-            params.human_band_m,
-            params.alpha_coll,
-            prefix=prefix,
-            band_weight=band_weight,
-            human_weight=human_weight,
-            alpha_contact=params.alpha_contact,
-        )
-
-        rng = np.random.default_rng([seed, 1])
         psi = sample_hypothetical_humans(
             local.frontier_W,
             local.frontier_normal_W,
@@ -297,53 +261,37 @@ class PeekPassPlanner:
             params.human_top_speed_mps,
             params.psi_min_speed_fraction,
             params.psi_spread_rad,
-            t_steps,
+            params.horizon_steps,
             params.dt_s,
             params.costmap_resolution_m,
-            rng,
+            np.random.default_rng([seed, 1]),
         )
-        rho_f, risk_f = unseen_risk(
-            xy_f,
-            speed_f,
-            psi,
-            obs.robot_radius_m + params.human_radius_m,
-            params.psi_band_m,
-            float(v_max),
-            params.psi_time_constant_s,
-            params.dt_s,
-            params.alpha_peek,
-            params.eps_peek,
-            prefix=prefix,
-        )
-        n = library.size
-        p_human, p_contact, rho, risk = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-        p_human[free] = p_each.sum(axis=1)
-        p_contact[free] = touch_each.sum(axis=1)
-        rho[free], risk[free] = rho_f, risk_f
-
-        here = state[:2]
+        here = np.array([robot.x_m, robot.y_m])
         to_goal = goal - here
         dist = float(np.linalg.norm(to_goal))
-        local_goal = here + to_goal * min(1.0, params.local_goal_m / max(dist, 1e-9))
-        goal_term = params.c1 * _goal_cost(xy, local_goal, params.goal_linear_gain_m)
-        heading_term = params.c_heading * _heading_error_cost(states[:, -1], local_goal)
-        static_term = params.c2 * p_static
-        human_term = params.c2 * p_human + params.c_contact * p_contact
-        rho_term = params.c3 * rho
-        total = goal_term + heading_term + static_term + human_term + rho_term
-        self.last_terms = {
-            "goal": goal_term,
-            "heading": heading_term,
-            "static": static_term,
-            "human": params.c2 * p_human,
-            "contact": params.c_contact * p_contact,
-            "rho": rho_term,
-            "total": total,
-        }
+        return TickContext(
+            params=params,
+            states=states,
+            local_goal_W=here + to_goal * min(1.0, params.local_goal_m / max(dist, 1e-9)),
+            v_max_mps=float(v_max),
+            robot_radius_m=obs.robot_radius_m,
+            tracks=obs.tracks,
+            local=local,
+            p_static=p_static,
+            free=free,
+            prefix=library.shared_prefix.subset(free),
+            samples_W=samples,
+            psi_W=psi,
+            prediction_fallback=fallback,
+        )
 
-        feasible = (p_static < 1.0) & np.isfinite(total)
+    def _pick(self, obs: Observation, ctx: TickContext, terms: dict[str, np.ndarray], total: np.ndarray) -> PlanResult:
+        """The cheapest feasible candidate's first step, its label and the best candidates."""
+        params, states, samples, psi = ctx.params, ctx.states, ctx.samples_W, ctx.psi_W
+        fallback = ctx.prediction_fallback
+        feasible = (ctx.p_static < 1.0) & np.isfinite(total)
         extras: dict[str, float] = {
-            "n_candidates": float(n),
+            "n_candidates": float(ctx.size),
             "n_feasible": float(feasible.sum()),
             "n_psi": float(psi.shape[0]),
             "failed_peek": 0.0,
@@ -358,28 +306,24 @@ class PeekPassPlanner:
         best = int(order[0])
 
         def scored(k: int) -> ScoredCandidate:
-            terms = {
-                "goal": float(goal_term[k]),
-                "heading": float(heading_term[k]),
-                "static": float(static_term[k]),
-                "human": float(human_term[k]),
-                "rho": float(rho_term[k]),
-            }
-            return ScoredCandidate(states=states[k], terms=terms, total=float(total[k]))
+            values = {name: float(term[k]) for name, term in terms.items()}
+            return ScoredCandidate(states=states[k], terms=values, total=float(total[k]))
 
         candidates = tuple(scored(int(k)) for k in order)
-        mean_path = samples.mean(axis=1) if samples.shape[0] else np.zeros((0, t_steps, 2))
+        mean_path = samples.mean(axis=1) if samples.shape[0] else np.zeros((0, params.horizon_steps, 2))
         label = self._labeler.label(
-            robot, goal, states[best, :, :2], obs.tracks, mean_path, float(v_max), params.steps_per_primitive
+            obs.robot, np.asarray(obs.goal_W, dtype=float), states[best, :, :2], obs.tracks, mean_path, ctx.v_max_mps, params.steps_per_primitive
         )
+        humans = ctx.shared(observed_human_risk)
+        unseen = ctx.shared(unseen_space_risk)
         extras.update(
             {
-                "rho": float(rho[best]),
-                "cvar_peek": float(risk[best]),
-                "p_coll": float(p_static[best] + p_human[best]),
-                "p_static": float(p_static[best]),
-                "p_human": float(p_human[best]),
-                "p_contact": float(p_contact[best]),
+                "rho": float(unseen.rho[best]),
+                "cvar_peek": float(unseen.cvar[best]),
+                "p_coll": float(ctx.p_static[best] + humans.p_coll[best]),
+                "p_static": float(ctx.p_static[best]),
+                "p_human": float(humans.p_coll[best]),
+                "p_contact": float(humans.p_contact[best]),
                 "failed_peek": 1.0 if label.failed_peek else 0.0,
             }
         )

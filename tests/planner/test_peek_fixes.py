@@ -44,7 +44,7 @@ def test_no_wall_contact_in_hallway_50_with_walkers() -> None:
 
 
 def test_the_goal_pull_per_metre_does_not_fade_near_the_goal() -> None:
-    from planner.peek_pass import _goal_cost
+    from planner.critics.goal import goal_cost
 
     goal = np.array([20.0, 0.0])
 
@@ -52,7 +52,7 @@ def test_the_goal_pull_per_metre_does_not_fade_near_the_goal() -> None:
         """Cost saved by standing 0.5 m closer to the goal at ``x_m``."""
         here = np.full((1, 5, 2), [x_m, 0.0])
         nearer = np.full((1, 5, 2), [x_m + 0.5, 0.0])
-        return float(_goal_cost(here, goal, gain)[0] - _goal_cost(nearer, goal, gain)[0])
+        return float(goal_cost(here, goal, gain)[0] - goal_cost(nearer, goal, gain)[0])
 
     assert pull(19.0, 24.0) == pytest.approx(pull(10.0, 24.0)) == pytest.approx(12.0)
     # the paper's squared distance pulls ten times less 1 m before the goal than 10 m before it

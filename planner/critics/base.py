@@ -1,0 +1,134 @@
+"""The critic interface and the tick context every critic scores.
+
+A critic is one term of the peek-and-pass cost of Sharma & How, "Look Before
+You Leap: Socially Acceptable High-Speed Ground Robot Navigation in Crowded
+Hallways" (§IV), shaped like a critic of Nav2's MPPI controller: a name, the
+parameters it reads (its weight among them) and ``score(context)``, the
+weighted cost of every candidate. The planner builds one ``TickContext`` per
+tick (rollouts, local map, predicted samples, Psi, the shared-prefix
+structure) and sums the critics' scores.
+
+Parameters stay flat fields of ``planner.config.PlannerParams`` (the names the
+dashboard PATCHes, the CLI and the tests use); a critic declares which of them
+it reads, and a declaration that names no field fails when the class is
+defined.
+"""
+
+from __future__ import annotations
+
+import functools
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+
+from planner.config import PlannerParams
+from planner.mapping import LocalMap
+from planner.primitives import SharedPrefix, V
+from planner.state import HumanTrack
+
+_T = TypeVar("_T")
+
+
+@dataclass(frozen=True)
+class TickContext:
+    """Everything the critics of one tick read; built once by the planner.
+
+    Attributes:
+        params: the parameters of this tick.
+        states: ``(N, T+1, 5)`` rollout rows ``(x, y, theta, v, omega)``; row 0 is the start.
+        local_goal_W: ``(2,)`` [m] the goal pulled to at most ``params.local_goal_m`` from the robot.
+        v_max_mps: top speed of this tick (the lower of the parameters' and the observation's) [m/s].
+        robot_radius_m: robot body radius [m].
+        tracks: the tracked humans, in the order of ``samples_W``.
+        local: the local costmap, visibility and frontier.
+        p_static: ``(N,)`` p_coll^0, the worst costmap value along each rollout (1: hits a wall).
+        free: ``(F,)`` indices of the candidates clear of walls (``p_static < 1``); the
+            risk terms score only these and are 0 elsewhere.
+        prefix: shared-prefix structure of the ``free`` candidates, in that order.
+        samples_W: ``(H, S, T, 2)`` [m] predicted samples of each tracked human.
+        psi_W: ``(P, T, 2)`` [m] hypothetical humans entering from the frontier.
+        prediction_fallback: why the chosen predictor did not give ``samples_W`` ('' when it did).
+    """
+
+    params: PlannerParams
+    states: np.ndarray
+    local_goal_W: np.ndarray
+    v_max_mps: float
+    robot_radius_m: float
+    tracks: tuple[HumanTrack, ...]
+    local: LocalMap
+    p_static: np.ndarray
+    free: np.ndarray
+    prefix: SharedPrefix
+    samples_W: np.ndarray
+    psi_W: np.ndarray
+    prediction_fallback: str = ""
+    # Results of ``shared``; not an argument, so ``dataclasses.replace`` starts a fresh one.
+    _memo: dict[Callable[..., Any], Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    @property
+    def size(self) -> int:
+        """Number of candidates N."""
+        return int(self.states.shape[0])
+
+    @functools.cached_property
+    def xy(self) -> np.ndarray:
+        """``(N, T, 2)`` [m] candidate positions at steps 1..T."""
+        return self.states[:, 1:, :2]
+
+    @functools.cached_property
+    def free_xy(self) -> np.ndarray:
+        """``(F, T, 2)`` [m] positions of the ``free`` candidates at steps 1..T."""
+        return self.xy[self.free]
+
+    @functools.cached_property
+    def free_speed_mps(self) -> np.ndarray:
+        """``(F, T)`` [m/s] speeds of the ``free`` candidates at steps 1..T."""
+        return self.states[:, 1:, V][self.free]
+
+    def scatter(self, values_free: np.ndarray) -> np.ndarray:
+        """``(N,)`` with ``values_free`` ``(F,)`` at the ``free`` candidates, 0 elsewhere."""
+        out = np.zeros(self.size)
+        out[self.free] = values_free
+        return out
+
+    def shared(self, evaluate: Callable[[TickContext], _T]) -> _T:
+        """``evaluate(self)``, computed once per tick however many critics ask for it.
+
+        Critics whose terms come out of one computation (the observed-human
+        CVaR and the contact CVaR share their pairwise distances) call the same
+        module-level function through this.
+        """
+        if evaluate not in self._memo:
+            self._memo[evaluate] = evaluate(self)
+        result: _T = self._memo[evaluate]
+        return result
+
+
+class Critic(ABC):
+    """One weighted cost term over every candidate.
+
+    Class attributes:
+        name: key of the term in ``ScoredCandidate.terms`` and ``PeekPassPlanner.last_terms``.
+        weight: the ``PlannerParams`` field that weighs the term.
+        params: every ``PlannerParams`` field the term reads, ``weight`` included.
+    """
+
+    name: ClassVar[str]
+    weight: ClassVar[str]
+    params: ClassVar[tuple[str, ...]]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        unknown = [p for p in cls.params if p not in PlannerParams.model_fields]
+        if unknown:
+            raise TypeError(f"critic {cls.__name__} declares unknown PlannerParams fields {unknown}")
+        if cls.weight not in cls.params:
+            raise TypeError(f"critic {cls.__name__} must declare its weight {cls.weight!r} among its params")
+
+    @abstractmethod
+    def score(self, ctx: TickContext) -> np.ndarray:
+        """``(N,)`` weighted cost of every candidate (finite; 0 where the term does not apply)."""
