@@ -79,6 +79,13 @@ def _cv_predictor(params: PlannerParams) -> ConstantVelocityPredictor:
     )
 
 
+def _local_goal(here_W: np.ndarray, goal_W: np.ndarray, pull_m: float) -> np.ndarray:
+    """``(2,)`` the goal pulled to at most ``pull_m`` from ``here_W`` [m]."""
+    to_goal = goal_W - here_W
+    dist = float(np.linalg.norm(to_goal))
+    return np.asarray(here_W + to_goal * min(1.0, pull_m / max(dist, 1e-9)), dtype=float)
+
+
 def _tick_seed(params: PlannerParams, obs: Observation) -> int:
     """Deterministic per-tick seed: same observation and parameters, same samples."""
     return int(params.seed * 1_000_003 + int(round(obs.time_s * 1000.0))) % (2**32)
@@ -266,13 +273,10 @@ class PeekPassPlanner:
             params.costmap_resolution_m,
             np.random.default_rng([seed, 1]),
         )
-        here = np.array([robot.x_m, robot.y_m])
-        to_goal = goal - here
-        dist = float(np.linalg.norm(to_goal))
         return TickContext(
             params=params,
             states=states,
-            local_goal_W=here + to_goal * min(1.0, params.local_goal_m / max(dist, 1e-9)),
+            local_goal_W=_local_goal(robot.position_W, goal, params.local_goal_m),
             v_max_mps=float(v_max),
             robot_radius_m=obs.robot_radius_m,
             tracks=obs.tracks,
@@ -311,8 +315,9 @@ class PeekPassPlanner:
 
         candidates = tuple(scored(int(k)) for k in order)
         mean_path = samples.mean(axis=1) if samples.shape[0] else np.zeros((0, params.horizon_steps, 2))
+        goal = np.asarray(obs.goal_W, dtype=float)
         label = self._labeler.label(
-            obs.robot, np.asarray(obs.goal_W, dtype=float), states[best, :, :2], obs.tracks, mean_path, ctx.v_max_mps, params.steps_per_primitive
+            obs.robot, goal, states[best, :, :2], obs.tracks, mean_path, ctx.v_max_mps, params.steps_per_primitive
         )
         humans = ctx.shared(observed_human_risk)
         unseen = ctx.shared(unseen_space_risk)
