@@ -6,10 +6,13 @@ Robot Navigation in Crowded Hallways"), so who may command it matters more
 than who may watch it. The rules, enforced by one ASGI middleware
 (``AccessControl``) in front of every route:
 
-- Binding any address that is not loopback needs a token (``PEEKPASS_TOKEN``,
-  at least ``MIN_TOKEN_CHARS`` characters): ``check_bind`` refuses otherwise
-  and says why. The viser 3D view cannot check a token at all, so it may only
-  bind loopback.
+- Binding any address that is not loopback needs a token (``PEEKPASS_TOKEN``):
+  ``check_bind`` refuses otherwise and says why. A token, wherever it is
+  used, must look random (``token_weakness``: at least ``MIN_TOKEN_CHARS``
+  printable characters without spaces, ``MIN_TOKEN_DISTINCT`` distinct ones,
+  and ``MIN_TOKEN_BITS`` bits by its character statistics). The viser 3D view
+  has no access control of its own: it listens on an internal loopback port
+  behind ``app.viz.gate``, which applies these same rules.
 - With a token set, every mutating request (anything but GET/HEAD/OPTIONS)
   and every WebSocket must carry it. REST: ``Authorization: Bearer <token>``
   or ``X-Peekpass-Token: <token>``; WebSockets: ``?token=<token>`` or the
@@ -23,8 +26,13 @@ than who may watch it. The rules, enforced by one ASGI middleware
   cross-site form or fetch) must come from the server's own origin or an
   allowed one, so another web page cannot drive the robot through the
   operator's browser.
-- Without a token (loopback only), the ``Host`` header must name the loopback
-  host, which stops DNS-rebinding pages from reaching the API.
+- The ``Host`` header is checked in every mode, which stops DNS-rebinding
+  pages: without a token it must name the loopback host; with a token, a
+  Host that is neither a known name nor an IP address needs the token on
+  that very request (header, query or cookie), reads and page included.
+
+``AccessPolicy.refusal`` takes an ASGI-style scope, so the e-stop listener
+(``app.estop_listener``) and the viser gate apply the very same decision.
 
 Errors are JSON shaped like FastAPI's validation errors, naming the header,
 query parameter or cookie at fault.
@@ -35,19 +43,26 @@ from __future__ import annotations
 import ipaddress
 import json
 import logging
+import math
 import secrets
+from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from http.cookies import SimpleCookie
-from typing import Any
+from typing import Any, NamedTuple
 from urllib.parse import parse_qs, urlsplit
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 log = logging.getLogger(__name__)
 
-#: shortest token accepted for a non-loopback bind [characters]
+#: shortest token accepted [characters]
 MIN_TOKEN_CHARS = 16
+#: fewest distinct characters a token must use
+MIN_TOKEN_DISTINCT = 8
+#: least entropy a token must show: its length times the Shannon entropy of its
+#: character frequencies [bit] (``secrets.token_urlsafe(12)`` scores >= 49)
+MIN_TOKEN_BITS = 48.0
 #: the cookie a browser session carries the token in
 COOKIE_NAME = "peekpass_token"
 #: the query parameter WebSockets (and the sign-in page) carry the token in
@@ -78,6 +93,53 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def token_bits(token: str) -> float:
+    """Entropy estimate of ``token``: length x Shannon entropy of its character frequencies [bit].
+
+    An upper bound on what a guesser faces (it knows nothing of words or
+    keyboard runs), so it only refuses tokens that are plainly not random.
+    """
+    n = len(token)
+    if n == 0:
+        return 0.0
+    return -n * sum(c / n * math.log2(c / n) for c in Counter(token).values())
+
+
+def token_weakness(token: str) -> str | None:
+    """Why ``token`` is too weak to guard the robot, or None when it is acceptable.
+
+    Rule: at least ``MIN_TOKEN_CHARS`` characters, all printable ASCII without
+    spaces (tokens travel in headers, which strip whitespace), at least
+    ``MIN_TOKEN_DISTINCT`` distinct characters and ``token_bits`` >= ``MIN_TOKEN_BITS``.
+    """
+    if len(token) < MIN_TOKEN_CHARS:
+        return f"it is {len(token)} characters, shorter than the {MIN_TOKEN_CHARS} required"
+    if not all("!" <= ch <= "~" for ch in token):
+        return "it contains spaces, control or non-ASCII characters"
+    distinct = len(set(token))
+    if distinct < MIN_TOKEN_DISTINCT:
+        return f"it uses only {distinct} distinct characters (at least {MIN_TOKEN_DISTINCT} required)"
+    bits = token_bits(token)
+    if bits < MIN_TOKEN_BITS:
+        return (f"its characters carry about {bits:.0f} bits of entropy "
+                f"(at least {MIN_TOKEN_BITS:.0f} required)")
+    return None
+
+
+def check_token(token: str) -> None:
+    """Refuse a weak token (see ``token_weakness``).
+
+    Raises:
+        InsecureBindError: naming the rule the token breaks and how to make a good one.
+    """
+    why = token_weakness(token)
+    if why is not None:
+        raise InsecureBindError(
+            f"PEEKPASS_TOKEN is too weak: {why}. Make one with "
+            "`python -c 'import secrets; print(secrets.token_urlsafe(24))'`."
+        )
+
+
 def check_bind(
     host: str,
     token: str | None,
@@ -92,7 +154,8 @@ def check_bind(
         viser_host: the viser 3D view's bind address (None: viser is off).
 
     Raises:
-        InsecureBindError: with a message saying why and what to do.
+        InsecureBindError: with a message saying why and what to do (also for a
+            weak token on any bind, see ``check_token``).
     """
     if not is_loopback(host):
         if not token:
@@ -102,11 +165,8 @@ def check_bind(
                 f"{MIN_TOKEN_CHARS} random characters, e.g. `python -c 'import secrets; "
                 "print(secrets.token_urlsafe(24))'`) or bind 127.0.0.1."
             )
-        if len(token) < MIN_TOKEN_CHARS:
-            raise InsecureBindError(
-                f"refusing to listen on {host}: PEEKPASS_TOKEN is {len(token)} characters, "
-                f"shorter than the {MIN_TOKEN_CHARS} a network-facing server needs."
-            )
+    if token:
+        check_token(token)
     if viser_host is not None and not is_loopback(viser_host):
         raise InsecureBindError(
             f"refusing to bind the viser 3D view on {viser_host}: viser has no access control "
@@ -120,6 +180,15 @@ def docs_enabled(host: str, requested: bool | None) -> bool:
     return is_loopback(host) if requested is None else requested
 
 
+def is_ip_literal(host: str) -> bool:
+    """Whether ``host`` is an IP address (which DNS rebinding cannot produce)."""
+    try:
+        ipaddress.ip_address(host.strip().strip("[]"))
+    except ValueError:
+        return False
+    return True
+
+
 def token_matches(given: str | None, expected: str) -> bool:
     """Constant-time comparison of a presented token with the configured one."""
     if given is None:
@@ -127,14 +196,24 @@ def token_matches(given: str | None, expected: str) -> bool:
     return secrets.compare_digest(given.encode("utf-8"), expected.encode("utf-8"))
 
 
+class Refusal(NamedTuple):
+    """Why a request is refused: HTTP status, error location, message and type."""
+
+    status: int
+    loc: list[str]
+    message: str
+    kind: str
+
+
 @dataclass(frozen=True)
 class AccessPolicy:
-    """What the middleware enforces.
+    """What the middleware (and the e-stop listener and viser gate) enforce.
 
     Attributes:
         token: the access token; None leaves the server open to loopback clients only.
         allowed_origins: extra ``scheme://host[:port]`` origins besides the server's own.
-        allowed_hosts: Host header names accepted when no token is set.
+        allowed_hosts: Host header names always accepted (with a token, any IP
+            address is accepted as well; other names need the token).
     """
 
     token: str | None = None
@@ -148,11 +227,85 @@ class AccessPolicy:
         allowed_origins: Iterable[str] = (),
         allowed_hosts: Iterable[str] = DEFAULT_ALLOWED_HOSTS,
     ) -> AccessPolicy:
+        """A policy from settings values.
+
+        Raises:
+            InsecureBindError: the token is too weak (see ``check_token``).
+        """
+        if token:
+            check_token(token)
         return cls(
             token=token or None,
             allowed_origins=frozenset(o.rstrip("/").lower() for o in allowed_origins),
-            allowed_hosts=frozenset(h.lower() for h in allowed_hosts),
+            allowed_hosts=frozenset(h.strip("[]").lower() for h in allowed_hosts),
         )
+
+    def refusal(self, scope: Scope) -> Refusal | None:
+        """Why the request or WebSocket of ``scope`` (ASGI ``http``/``websocket``) is refused, or None."""
+        headers = _headers(scope)
+        websocket = scope["type"] == "websocket"
+        method = "GET" if websocket else str(scope.get("method", "GET")).upper()
+        host = _host_name(headers.get("host", ""))
+        if self.token is None:
+            if host not in self.allowed_hosts and not is_loopback(host):
+                return Refusal(421, ["header", "host"],
+                               f"host {host!r} is not served: without a token this server answers "
+                               "only to its loopback name", "host_not_allowed")
+        elif host not in self.allowed_hosts and not is_ip_literal(host) \
+                and not token_matches(self._any_token(scope, headers), self.token):
+            # A name this server does not know may be a DNS-rebinding page, which
+            # never holds the token: it gets nothing, not even loopback reads.
+            return Refusal(421, ["header", "host"],
+                           f"host {host!r} is not a name of this server: send the access token "
+                           "with the request", "host_not_allowed")
+        origin = headers.get("origin")
+        same_origin = origin is None or self._origin_allowed(origin, headers)
+        if not same_origin and (websocket or method not in SAFE_METHODS):
+            return Refusal(403, ["header", "origin"],
+                           f"origin {origin!r} may not use this server", "origin_not_allowed")
+        if self.token is None:
+            return None
+        path = str(scope.get("path", ""))
+        if not websocket and method in SAFE_METHODS:
+            if not path.startswith("/api") or _client_is_loopback(scope):
+                return None
+        if websocket:
+            presented = _query(scope, QUERY_NAME) or _cookie(headers, COOKIE_NAME) \
+                or _header_token(headers)
+            loc = ["query", QUERY_NAME]
+        else:
+            presented = _header_token(headers)
+            # The session cookie counts for reads, and for changes only with a (same-)origin
+            # header: browsers send Origin on every cross-origin or state-changing fetch.
+            if presented is None and (method in SAFE_METHODS or origin is not None):
+                presented = _cookie(headers, COOKIE_NAME)
+            loc = ["header", "authorization"]
+        if token_matches(presented, self.token):
+            return None
+        message = "missing access token" if presented is None else "wrong access token"
+        return Refusal(401, loc, message, "unauthorized")
+
+    def signs_in(self, scope: Scope) -> bool:
+        """A ``GET /?token=...`` with the right token: answer it with the session cookie."""
+        if self.token is None or scope.get("path") != "/" or scope.get("method") != "GET":
+            return False
+        return token_matches(_query(scope, QUERY_NAME), self.token)
+
+    def session_cookie(self) -> str:
+        """The ``Set-Cookie`` value that signs a browser in (HttpOnly, SameSite=Strict)."""
+        return f"{COOKIE_NAME}={self.token or ''}; Path=/; HttpOnly; SameSite=Strict"
+
+    def _origin_allowed(self, origin: str, headers: dict[str, str]) -> bool:
+        origin = origin.strip().rstrip("/").lower()
+        if origin in self.allowed_origins:
+            return True
+        parts = urlsplit(origin)
+        host = headers.get("host", "").strip().lower()
+        return bool(parts.netloc) and parts.netloc == host and parts.scheme in ("http", "https")
+
+    @staticmethod
+    def _any_token(scope: Scope, headers: dict[str, str]) -> str | None:
+        return _header_token(headers) or _query(scope, QUERY_NAME) or _cookie(headers, COOKIE_NAME)
 
 
 def _headers(scope: Scope) -> dict[str, str]:
@@ -193,7 +346,24 @@ def _query(scope: Scope, name: str) -> str | None:
     return values[0] if values else None
 
 
-def _error_body(loc: list[str], message: str, kind: str) -> bytes:
+def _header_token(headers: dict[str, str]) -> str | None:
+    auth = headers.get("authorization", "")
+    scheme, _, value = auth.partition(" ")
+    if scheme.lower() == "bearer" and value.strip():
+        return value.strip()
+    token = headers.get(TOKEN_HEADER)
+    return token.strip() if token else None
+
+
+def _client_is_loopback(scope: Scope) -> bool:
+    client = scope.get("client")
+    if not client:
+        return False
+    return is_loopback(str(client[0]))
+
+
+def error_body(loc: list[str], message: str, kind: str) -> bytes:
+    """A JSON error body shaped like FastAPI's validation errors."""
     return json.dumps({"detail": [{"loc": loc, "msg": message, "type": kind}]}).encode()
 
 
@@ -213,95 +383,22 @@ class AccessControl:
         if scope["type"] not in ("http", "websocket"):
             await self.app(scope, receive, send)
             return
-        headers = _headers(scope)
-        refusal = self._refusal(scope, headers)
+        refusal = self.policy.refusal(scope)
         if refusal is not None:
-            status, loc, message, kind = refusal
-            log.warning("refused %s %s: %s", scope["type"], scope.get("path"), message)
+            log.warning("refused %s %s: %s", scope["type"], scope.get("path"), refusal.message)
             if scope["type"] == "websocket":
-                await self._close_websocket(receive, send, message)
+                await self._close_websocket(receive, send, refusal.message)
             else:
-                await self._http_error(send, status, loc, message, kind)
+                await self._http_error(send, refusal)
             return
-        if scope["type"] == "http" and self._signs_in(scope):
+        if scope["type"] == "http" and self.policy.signs_in(scope):
             await self.app(scope, receive, self._with_cookie(send))
             return
         await self.app(scope, receive, send)
 
-    # -- decisions --------------------------------------------------------------
-    def _refusal(self, scope: Scope, headers: dict[str, str]) -> tuple[int, list[str], str, str] | None:
-        """``(status, loc, message, type)`` when the request must be refused, else None."""
-        policy = self.policy
-        websocket = scope["type"] == "websocket"
-        method = "GET" if websocket else str(scope.get("method", "GET")).upper()
-        if policy.token is None:
-            host = _host_name(headers.get("host", ""))
-            if host not in policy.allowed_hosts and not is_loopback(host):
-                return (421, ["header", "host"],
-                        f"host {host!r} is not served: without a token this server answers "
-                        "only to its loopback name", "host_not_allowed")
-        origin = headers.get("origin")
-        same_origin = origin is None or self._origin_allowed(origin, headers)
-        if not same_origin and (websocket or method not in SAFE_METHODS):
-            return (403, ["header", "origin"],
-                    f"origin {origin!r} may not use this server", "origin_not_allowed")
-        if policy.token is None:
-            return None
-        path = str(scope.get("path", ""))
-        if not websocket and method in SAFE_METHODS:
-            if not path.startswith("/api") or self._client_is_loopback(scope):
-                return None
-        if websocket:
-            presented = _query(scope, QUERY_NAME) or _cookie(headers, COOKIE_NAME) \
-                or self._header_token(headers)
-            loc = ["query", QUERY_NAME]
-        else:
-            presented = self._header_token(headers)
-            # The session cookie counts for reads, and for changes only with a (same-)origin
-            # header: browsers send Origin on every cross-origin or state-changing fetch.
-            if presented is None and (method in SAFE_METHODS or origin is not None):
-                presented = _cookie(headers, COOKIE_NAME)
-            loc = ["header", "authorization"]
-        if token_matches(presented, policy.token):
-            return None
-        message = "missing access token" if presented is None else "wrong access token"
-        return 401, loc, message, "unauthorized"
-
-    def _origin_allowed(self, origin: str, headers: dict[str, str]) -> bool:
-        origin = origin.strip().rstrip("/").lower()
-        if origin in self.policy.allowed_origins:
-            return True
-        parts = urlsplit(origin)
-        host = headers.get("host", "").strip().lower()
-        return bool(parts.netloc) and parts.netloc == host and parts.scheme in ("http", "https")
-
-    @staticmethod
-    def _header_token(headers: dict[str, str]) -> str | None:
-        auth = headers.get("authorization", "")
-        scheme, _, value = auth.partition(" ")
-        if scheme.lower() == "bearer" and value.strip():
-            return value.strip()
-        token = headers.get(TOKEN_HEADER)
-        return token.strip() if token else None
-
-    @staticmethod
-    def _client_is_loopback(scope: Scope) -> bool:
-        client = scope.get("client")
-        if not client:
-            return False
-        return is_loopback(str(client[0]))
-
-    def _signs_in(self, scope: Scope) -> bool:
-        """A ``GET /?token=...`` with the right token: answer it with the session cookie."""
-        token = self.policy.token
-        if token is None or scope.get("path") != "/" or scope.get("method") != "GET":
-            return False
-        return token_matches(_query(scope, QUERY_NAME), token)
-
     # -- answers ------------------------------------------------------------------
     def _with_cookie(self, send: Send) -> Send:
-        token = self.policy.token or ""
-        cookie = f"{COOKIE_NAME}={token}; Path=/; HttpOnly; SameSite=Strict"
+        cookie = self.policy.session_cookie()
 
         async def send_with_cookie(message: Message) -> None:
             if message["type"] == "http.response.start":
@@ -313,13 +410,13 @@ class AccessControl:
         return send_with_cookie
 
     @staticmethod
-    async def _http_error(send: Send, status: int, loc: list[str], message: str, kind: str) -> None:
-        body = _error_body(loc, message, kind)
+    async def _http_error(send: Send, refusal: Refusal) -> None:
+        body = error_body(refusal.loc, refusal.message, refusal.kind)
         headers = [(b"content-type", b"application/json"),
                    (b"content-length", str(len(body)).encode())]
-        if status == 401:
+        if refusal.status == 401:
             headers.append((b"www-authenticate", b'Bearer realm="peekpass"'))
-        await send({"type": "http.response.start", "status": status, "headers": headers})
+        await send({"type": "http.response.start", "status": refusal.status, "headers": headers})
         await send({"type": "http.response.body", "body": body})
 
     @staticmethod

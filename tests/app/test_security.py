@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -14,7 +15,13 @@ from starlette.websockets import WebSocketDisconnect
 from app.cli import main as cli_main
 from app.main import create_app
 from app.runtime import Runtime
-from app.security import InsecureBindError, check_bind, docs_enabled, is_loopback
+from app.security import (
+    InsecureBindError,
+    check_bind,
+    docs_enabled,
+    is_loopback,
+    token_weakness,
+)
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 
@@ -73,6 +80,39 @@ def test_serve_on_all_interfaces_without_token_exits_2(
     assert cli_main(["serve", "--host", "0.0.0.0", "--port", "0"]) == 2
     err = capsys.readouterr().err
     assert "refusing to listen on 0.0.0.0" in err and "PEEKPASS_TOKEN" in err
+
+
+@pytest.mark.parametrize(("token", "reason"), [
+    (" " * 16, "spaces"),
+    ("a" * 16, "distinct"),
+    ("ab" * 8, "distinct"),
+    ("abcd" * 4, "distinct"),
+    ("abcdefgh" + "a" * 8, "entropy"),
+    ("\tpeekpass-token-42", "spaces"),
+])
+def test_tokens_without_entropy_are_refused_on_any_bind(token: str, reason: str) -> None:
+    assert token_weakness(token) is not None
+    for host in ("127.0.0.1", "0.0.0.0"):
+        with pytest.raises(InsecureBindError, match=f"too weak: .*{reason}"):
+            check_bind(host, token)
+
+
+def test_random_tokens_pass_the_entropy_rule() -> None:
+    assert token_weakness(TOKEN) is None
+    for _ in range(200):
+        assert token_weakness(secrets.token_urlsafe(12)) is None
+        assert token_weakness(secrets.token_urlsafe(24)) is None
+
+
+def test_a_weak_token_stops_serve_and_create_app(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    monkeypatch.setenv("PEEKPASS_TOKEN", "x" * 16)
+    monkeypatch.setenv("PEEKPASS_DATA_DIR", str(tmp_path))
+    assert cli_main(["serve", "--port", "0"]) == 2
+    assert "PEEKPASS_TOKEN is too weak" in capsys.readouterr().err
+    with pytest.raises(InsecureBindError, match="too weak"):
+        create_app(fast_settings(data_dir=tmp_path, token=" " * 16))
 
 
 # -- REST -------------------------------------------------------------------------
@@ -140,6 +180,32 @@ def test_dns_rebinding_host_is_refused_without_a_token(tmp_path: Path) -> None:
         response = client.get("/api/state", headers={"Host": "attacker.example:8000"})
         assert response.status_code == 421 and detail_loc(response) == ["header", "host"]
         assert client.get("/api/state", headers={"Host": "127.0.0.1:8000"}).status_code == 200
+
+
+@pytest.mark.parametrize("path", ["/api/state", "/api/runs", "/api/params", "/openapi.json", "/docs", "/"])
+def test_dns_rebinding_host_is_refused_with_a_token_too(
+    guarded: tuple[TestClient, Runtime], path: str
+) -> None:
+    client, _ = guarded
+    evil = {"Host": "evil.com"}
+    response = client.get(path, headers=evil)
+    assert response.status_code == 421 and detail_loc(response) == ["header", "host"]
+    assert client.get(path, headers={"Host": "evil.com:8000", "Cookie": "peekpass_token=nope"}) \
+        .status_code == 421
+    # a client that holds the token may use any name for the server
+    assert client.get(path, headers={**evil, "Authorization": f"Bearer {TOKEN}"}).status_code == 200
+    # loopback names and plain IP addresses (which DNS rebinding cannot produce) are served
+    for host in ("127.0.0.1:8000", "localhost", "192.168.1.20:8000", "[::1]:8000"):
+        assert client.get(path, headers={"Host": host}).status_code == 200, host
+
+
+def test_dns_rebinding_cannot_open_the_stream_with_a_token_set(
+    guarded: tuple[TestClient, Runtime],
+) -> None:
+    client, _ = guarded
+    assert ws_refused(client, "/ws/stream", {"Host": "evil.com"}) == 1008
+    with client.websocket_connect(f"/ws/stream?token={TOKEN}", headers={"Host": "evil.com"}) as ws:
+        assert json.loads(ws.receive_text())["type"] in ("grid", "frame")
 
 
 def test_browser_signs_in_with_the_token_query_once(guarded: tuple[TestClient, Runtime]) -> None:
