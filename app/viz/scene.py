@@ -8,6 +8,10 @@ fan and the chosen plan. Scene nodes are created once under tree paths
 (``/world/...``, ``/plan/...``) and updated through their handles inside
 ``server.atomic()``.
 
+Access: viser has no access control of its own, so it listens on an internal
+loopback port and ``app.viz.gate.ViserGate`` serves the configured host and
+port with the API's rules (Host, Origin, token) in front of it.
+
 Threads: the scene is updated from this module's own thread, which only reads
 immutable snapshots. GUI callbacks run in viser's thread pool and call
 ``Runtime.update_params``, which takes the same lock as the REST routes.
@@ -26,7 +30,9 @@ import numpy as np
 import viser
 
 from app.runtime import Runtime
+from app.security import AccessPolicy
 from app.snapshot import Snapshot
+from app.viz.gate import ViserGate
 from planner.state import Observation
 
 log = logging.getLogger(__name__)
@@ -72,15 +78,19 @@ class VizScene:
 
     Args:
         runtime: the runtime to mirror and control.
-        host: bind address (127.0.0.1 by default, never all interfaces unless asked).
-        port: viser port.
+        host: public bind address of the gate (127.0.0.1 by default).
+        port: public port of the gate (0: a free one, see ``port`` after ``start``).
+        policy: access rules applied by the gate (default: loopback only, no token).
     """
 
-    def __init__(self, runtime: Runtime, host: str = "127.0.0.1", port: int = 8080) -> None:
+    def __init__(self, runtime: Runtime, host: str = "127.0.0.1", port: int = 8080,
+                 policy: AccessPolicy | None = None) -> None:
         self.runtime = runtime
         self.host = host
         self.port = port
+        self.policy = policy if policy is not None else AccessPolicy()
         self.server: viser.ViserServer | None = None
+        self.gate: ViserGate | None = None
         self._sliders: dict[str, Any] = {}
         self._handles: dict[str, Any] = {}
         self._fresh = threading.Event()
@@ -96,8 +106,14 @@ class VizScene:
 
     # -- lifecycle ----------------------------------------------------------
     def start(self) -> None:
-        self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
-        self.port = int(self.server.get_port())
+        self.server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)  # internal
+        try:
+            self.gate = ViserGate(self.policy, self.host, self.port,
+                                  int(self.server.get_port())).start()
+        except OSError:
+            self.server.stop()
+            raise
+        self.port = self.gate.port
         obs = self.runtime.snapshot.obs
         x0 = 0.0 if obs is None else obs.robot.x_m
         dx, dy, dz = CAMERA_OFFSET_M
@@ -115,6 +131,8 @@ class VizScene:
             self._unsubscribe()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+        if self.gate is not None:
+            self.gate.stop()
         if self.server is not None:
             self.server.stop()
 
