@@ -52,6 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--no-demo", action="store_true", help="do not start the demo mission")
     serve.add_argument("--fake-odrive", action="store_true", help="simulated ODrive nodes on a virtual CAN bus")
     serve.add_argument("--viser-port", type=int, default=None)
+    serve.add_argument("--estop-port", type=int, default=None,
+                       help="port of the reserved e-stop listener (PEEKPASS_ESTOP_PORT)")
 
     run = sub.add_parser("run", help="run one headless episode and print its metrics")
     run.add_argument("--scenario", required=True)

@@ -10,6 +10,7 @@ lifespan. Routes live in ``app.routes``, one router per resource.
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 from collections.abc import AsyncIterator
@@ -23,14 +24,17 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
+from app.http_guard import MAX_BODY_BYTES
 from app.routes import control, health, missions, params, runs, sim, state, stream
 from app.runtime import Runtime
-from app.security import AccessControl, AccessPolicy, docs_enabled
+from app.security import DEFAULT_ALLOWED_HOSTS, AccessControl, AccessPolicy, docs_enabled
 from app.settings import Settings
 from app.store import open_recorder
 
 log = logging.getLogger(__name__)
 
+#: longest echoed input in a 422 answer; longer ones are summarised, not echoed [characters]
+MAX_ECHO_CHARS = 200
 #: the dashboard page (plain HTML/JS/CSS, no build step)
 STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
 
@@ -46,9 +50,37 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+def _short_input(error: Any) -> Any:
+    """An error with its echoed ``input`` summarised when long, so a huge body is never echoed."""
+    if not isinstance(error, dict) or "input" not in error:
+        return error
+    text = json.dumps(error["input"], default=str)
+    if len(text) <= MAX_ECHO_CHARS:
+        return error
+    return {**error, "input": f"{type(error['input']).__name__} of {len(text)} characters, not echoed"}
+
+
 async def _validation_error(request: Request, exc: Exception) -> JSONResponse:
     errors = exc.errors() if isinstance(exc, RequestValidationError) else []
-    return JSONResponse(status_code=422, content={"detail": _json_safe(jsonable_encoder(errors))})
+    detail = [_short_input(e) for e in _json_safe(jsonable_encoder(errors))]
+    return JSONResponse(status_code=422, content={"detail": detail})
+
+
+def _start_estop_listener(settings: Settings, runtime: Runtime, policy: AccessPolicy) -> Any:
+    """The reserved e-stop listener (``app.estop_listener``), or None when off or unbindable."""
+    if not settings.estop_listener:
+        return None
+    from app.estop_listener import EstopListener
+
+    try:
+        listener = EstopListener(runtime, policy, settings.estop_host, settings.estop_port).start()
+    except OSError as exc:
+        log.error("reserved e-stop listener NOT running: cannot bind %s:%d (%s); "
+                  "only POST /api/estop on the HTTP server can stop the robot",
+                  settings.estop_host, settings.estop_port, exc)
+        return None
+    log.info("reserved e-stop listener on http://%s:%d/estop", settings.estop_host, listener.port)
+    return listener
 
 
 def create_app(settings: Settings | None = None, *, runtime: Runtime | None = None) -> FastAPI:
@@ -59,6 +91,10 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         runtime: an already-built runtime (tests inject one with a custom backend).
     """
     settings = settings or Settings()
+    token = settings.token.get_secret_value() if settings.token is not None else None
+    hosts = (*DEFAULT_ALLOWED_HOSTS, settings.host) if settings.host not in ("0.0.0.0", "::") \
+        else DEFAULT_ALLOWED_HOSTS
+    policy = AccessPolicy.build(token, settings.allowed_origins, hosts)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -66,12 +102,14 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         app.state.runtime = rt
         app.state.store, recorder = open_recorder(settings, rt)
         rt.start()
+        app.state.estop_listener = _start_estop_listener(settings, rt, policy)
         viz = None
         if settings.viser:
             try:
                 from app.viz.scene import VizScene
 
-                viz = VizScene(rt, host=settings.viser_host, port=settings.viser_port)
+                viz = VizScene(rt, host=settings.viser_host, port=settings.viser_port,
+                               policy=policy)
                 viz.start()
             except Exception:  # noqa: BLE001 - the dashboard works without the 3D view
                 log.exception("viser 3D view failed to start")
@@ -82,6 +120,8 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         finally:
             if viz is not None:
                 viz.stop()
+            if app.state.estop_listener is not None:
+                app.state.estop_listener.stop()
             rt.stop()
             if recorder is not None:
                 recorder.close(rt)
@@ -95,9 +135,9 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         docs_url="/docs" if docs else None,
         redoc_url="/redoc" if docs else None,
         openapi_url="/openapi.json" if docs else None,
+        max_body_size=MAX_BODY_BYTES,  # a 413 before a larger body is read
     )
-    token = settings.token.get_secret_value() if settings.token is not None else None
-    app.add_middleware(AccessControl, policy=AccessPolicy.build(token, settings.allowed_origins))
+    app.add_middleware(AccessControl, policy=policy)
     app.state.settings = settings
     app.add_exception_handler(RequestValidationError, _validation_error)
     for module in (health, state, params, missions, control, sim, stream, runs):

@@ -28,7 +28,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
     Raises: UsageError for invalid values.
     """
     overrides: dict[str, Any] = {}
-    for flag in ("backend", "host", "port", "scenario", "planner", "viser_port"):
+    for flag in ("backend", "host", "port", "scenario", "planner", "viser_port", "estop_port"):
         value = getattr(args, flag, None)
         if value is not None:
             overrides[flag] = value
@@ -53,6 +53,8 @@ def check_serve_settings(settings: Settings) -> None:
     token = settings.token.get_secret_value() if settings.token is not None else None
     try:
         check_bind(settings.host, token, viser_host=settings.viser_host if settings.viser else None)
+        if settings.estop_listener:
+            check_bind(settings.estop_host, token)
     except InsecureBindError as exc:
         raise UsageError(str(exc)) from None
 
@@ -60,6 +62,7 @@ def check_serve_settings(settings: Settings) -> None:
 def cli_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from app.http_guard import uvicorn_config
     from app.main import create_app
 
     settings = settings_from_args(args)
@@ -67,6 +70,9 @@ def cli_serve(args: argparse.Namespace) -> int:
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     app = create_app(settings)
     viser = f", 3D view on http://{settings.viser_host}:{settings.viser_port}" if settings.viser else ""
-    print(f"peekpass dashboard on http://{settings.host}:{settings.port}{viser}", flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning")
+    estop = (f", reserved e-stop POST http://{settings.estop_host}:{settings.estop_port}/estop"
+             if settings.estop_listener else "")
+    print(f"peekpass dashboard on http://{settings.host}:{settings.port}{viser}{estop}", flush=True)
+    # Header deadline, connection cap and size limits: see app.http_guard.
+    uvicorn.Server(uvicorn_config(app, settings)).run()
     return 0

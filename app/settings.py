@@ -38,6 +38,16 @@ class Settings(BaseSettings):
     """Bind address of the HTTP server."""
     port: int = Field(default=8000, ge=0, le=65535)
     """HTTP port (0 picks a free one)."""
+    http_max_connections: int = Field(default=256, ge=8, le=4096)
+    """Open HTTP/WebSocket connections at most (lowered to stay below the fd limit)."""
+    http_header_timeout_s: float = Field(default=5.0, ge=0.2, le=60.0)
+    """A whole request (head and body) must arrive within this [s] (see app.http_guard)."""
+    estop_listener: bool = True
+    """Serve the reserved e-stop listener (app.estop_listener) beside the HTTP server."""
+    estop_host: str = "127.0.0.1"
+    """Bind address of the e-stop listener (non-loopback needs a token)."""
+    estop_port: int = Field(default=8001, ge=0, le=65535)
+    """Port of the e-stop listener (0 picks a free one)."""
 
     # -- access and records (see app.security, app.store) ---------------------
     token: SecretStr | None = None

@@ -17,7 +17,7 @@ from tests.app.fakes import GoalPlanner, HallwayBackend
 
 def fast_settings(**overrides: Any) -> Settings:
     base: dict[str, Any] = {"viser": False, "tick_hz": 20.0, "demo": True, "port": 0,
-                            "planner_process": False}
+                            "planner_process": False, "estop_port": 0}
     return Settings(**{**base, **overrides})
 
 

@@ -1,0 +1,122 @@
+"""The reserved e-stop listener: the API's access rules, its own small budget, one job."""
+
+from __future__ import annotations
+
+import json
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from app.cli import main as cli_main
+from app.estop_listener import MAX_CLIENTS, MAX_REQUEST_BYTES, EstopListener
+from app.main import create_app
+from app.runtime import Runtime
+from app.security import AccessPolicy
+from planner.state import Command
+from tests.app.conftest import fast_settings, wait_for
+from tests.app.fakes import GoalPlanner, HallwayBackend
+
+TOKEN = "correct-horse-battery-staple-42"
+
+
+def ask(port: int, request: bytes) -> tuple[int, dict[str, object]]:
+    """Send one raw request; the status and JSON body of the answer."""
+    with socket.create_connection(("127.0.0.1", port), timeout=5.0) as sock:
+        sock.sendall(request)
+        data = b""
+        while chunk := sock.recv(65536):
+            data += chunk
+    head, _, body = data.partition(b"\r\n\r\n")
+    return int(head.split()[1]), json.loads(body)
+
+
+def post(path: str = "/estop", *headers: str, host: str = "127.0.0.1") -> bytes:
+    lines = [f"POST {path} HTTP/1.1", f"Host: {host}", *headers, "", ""]
+    return "\r\n".join(lines).encode()
+
+
+@pytest.fixture
+def runtime(tmp_path: Path) -> Iterator[Runtime]:
+    rt = Runtime(fast_settings(data_dir=tmp_path, demo=True), backend=HallwayBackend(),
+                 planner=GoalPlanner())
+    rt.start()
+    wait_for(lambda: rt.snapshot.decision is not None and rt.snapshot.decision.command.v_mps > 0)
+    try:
+        yield rt
+    finally:
+        rt.stop()
+
+
+def test_the_token_origin_and_host_rules_of_the_api_apply(runtime: Runtime) -> None:
+    with EstopListener(runtime, AccessPolicy.build(TOKEN)) as listener:
+        assert ask(listener.port, post())[0] == 401
+        assert ask(listener.port, post("/estop", "Authorization: Bearer nope"))[0] == 401
+        auth = f"Authorization: Bearer {TOKEN}"
+        status, body = ask(listener.port, post("/estop", auth, "Origin: http://evil.com"))
+        assert status == 403 and body["detail"][0]["loc"] == ["header", "origin"]  # type: ignore[index]
+        assert ask(listener.port, post("/estop", "Cookie: peekpass_token=x", host="evil.com"))[0] == 421
+        assert not runtime.governor.estopped
+        status, body = ask(listener.port, post("/api/estop", auth))
+        assert status == 200 and body["estop"] is True
+        assert runtime.governor.estopped
+        assert runtime.backend.sent[-1] == Command.stop()  # type: ignore[attr-defined]
+        assert listener.answered == {401: 2, 403: 1, 421: 1, 200: 1}
+
+
+def test_it_does_one_thing_and_refuses_the_rest(runtime: Runtime) -> None:
+    with EstopListener(runtime, AccessPolicy()) as listener:
+        assert ask(listener.port, b"GET /estop HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")[0] == 405
+        assert ask(listener.port, post("/api/estop/reset"))[0] == 404
+        assert ask(listener.port, b"\x16\x03\x01junk\r\n\r\n")[0] == 400
+        big = post("/estop", "X-Pad: " + "p" * MAX_REQUEST_BYTES)
+        assert ask(listener.port, big)[0] in (400, 413)
+        assert not runtime.governor.estopped
+        assert ask(listener.port, post())[0] == 200  # loopback, no token configured
+        assert runtime.governor.estopped
+
+
+def test_idle_connections_cannot_lock_it(runtime: Runtime) -> None:
+    with EstopListener(runtime, AccessPolicy.build(TOKEN)) as listener:
+        idle = []
+        for _ in range(3 * MAX_CLIENTS):
+            sock = socket.create_connection(("127.0.0.1", listener.port), timeout=5.0)
+            sock.sendall(b"POST /estop HTTP/1.1\r\nHost: 127.0.0.1\r\n")
+            idle.append(sock)
+        try:
+            wait_for(lambda: listener.dropped >= 2 * MAX_CLIENTS)  # the oldest make way
+            status, _ = ask(listener.port, post("/estop", f"X-Peekpass-Token: {TOKEN}"))
+            assert status == 200 and runtime.governor.estopped
+        finally:
+            for sock in idle:
+                sock.close()
+
+
+def test_the_app_starts_it_beside_the_http_server(tmp_path: Path) -> None:
+    runtime = Runtime(fast_settings(data_dir=tmp_path, demo=True), backend=HallwayBackend(),
+                      planner=GoalPlanner())
+    app = create_app(runtime.settings, runtime=runtime)
+    with TestClient(app):
+        listener = app.state.estop_listener
+        assert isinstance(listener, EstopListener) and listener.port > 0
+        assert ask(listener.port, post())[0] == 200
+        assert runtime.governor.estopped
+    with pytest.raises(OSError):
+        socket.create_connection(("127.0.0.1", listener.port), timeout=1.0).close()
+    off = Runtime(fast_settings(data_dir=tmp_path, estop_listener=False), backend=HallwayBackend(),
+                  planner=GoalPlanner())
+    app = create_app(off.settings, runtime=off)
+    with TestClient(app):
+        assert app.state.estop_listener is None
+
+
+def test_a_network_facing_estop_listener_needs_a_token(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    monkeypatch.delenv("PEEKPASS_TOKEN", raising=False)
+    monkeypatch.setenv("PEEKPASS_DATA_DIR", str(tmp_path))
+    monkeypatch.setenv("PEEKPASS_ESTOP_HOST", "0.0.0.0")
+    assert cli_main(["serve", "--port", "0", "--estop-port", "0"]) == 2
+    assert "refusing to listen on 0.0.0.0" in capsys.readouterr().err
