@@ -224,3 +224,95 @@ def test_viser_socket_survives_junk(viz: Any, app_client: tuple[TestClient, Runt
         assert ws.recv(timeout=5.0)  # a fresh client still gets the scene
     assert robot_facts(client, runtime) == before
     assert runtime.running
+
+
+# -- the viser port applies the API's access rules (gate in front of viser) ---------------
+
+VISER_TOKEN = "correct-horse-battery-staple-42"
+
+
+@pytest.fixture
+def guarded_viz(tmp_path: Path) -> Iterator[tuple[Any, Runtime]]:
+    from app.security import AccessPolicy
+    from app.viz.scene import VizScene
+
+    runtime = Runtime(fast_settings(data_dir=tmp_path, demo=False, token=VISER_TOKEN),
+                      backend=HallwayBackend(), planner=GoalPlanner())
+    runtime.start()
+    scene = VizScene(runtime, host="127.0.0.1", port=0, policy=AccessPolicy.build(VISER_TOKEN))
+    scene.start()
+    try:
+        wait_for(lambda: runtime.snapshot.seq >= 2)
+        yield scene, runtime
+    finally:
+        scene.stop()
+        runtime.stop()
+
+
+def move_slider(viz: Any, value: float, host: str = "127.0.0.1", **connect: Any) -> None:
+    """What the issue's attacker did: a viser GUI update for alpha_peek, sent over the viser socket.
+
+    viser counts a client as connected once it reports its camera, so that comes first.
+    """
+    import msgspec
+    import viser
+
+    camera = {"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
+              "position": (0.0, 0.0, 5.0), "fov": 1.0, "near": 0.01, "far": 100.0,
+              "image_height": 480, "image_width": 640, "look_at": (0.0, 0.0, 0.0),
+              "up_direction": (0.0, 0.0, 1.0)}
+    update = {"type": "GuiUpdateMessage", "uuid": viz._sliders["alpha_peek"]._impl.uuid,
+              "updates": {"value": value}}
+    sock = socket.create_connection(("127.0.0.1", viz.port), timeout=5.0)
+    with ws_connect(f"ws://{host}:{viz.port}", sock=sock, open_timeout=5.0,
+                    subprotocols=[f"viser-v{viser.__version__}"], **connect) as ws:  # type: ignore[list-item]
+        ws.recv(timeout=5.0)
+        ws.send(msgspec.msgpack.encode(camera))
+        ws.send(msgspec.msgpack.encode(update))
+        time.sleep(0.3)  # let viser's thread pool run the callback before closing
+
+
+def test_viser_refuses_other_origins_and_tokenless_sockets(guarded_viz: tuple[Any, Runtime]) -> None:
+    from websockets.exceptions import InvalidStatus
+
+    viz, runtime = guarded_viz
+    alpha = runtime.params()["alpha_peek"]
+    cookie = {"Cookie": f"peekpass_token={VISER_TOKEN}"}
+    for connect, status in [
+        ({"origin": "http://evil.com", "additional_headers": cookie}, 403),
+        ({"origin": "http://evil.com"}, 403),
+        ({}, 401),
+        ({"additional_headers": {"Cookie": "peekpass_token=guess"}}, 401),
+        ({"host": "evil.com"}, 421),  # DNS rebinding: the page's name, no token
+    ]:
+        with pytest.raises(InvalidStatus) as info:
+            move_slider(viz, 1.0, **connect)
+        assert info.value.response.status_code == status, connect
+    assert runtime.params()["alpha_peek"] == alpha
+    assert viz.gate.refused == {403: 2, 401: 2, 421: 1}
+    # the same message from the signed-in viewer's own page moves the slider: the attack was real
+    move_slider(viz, 0.9, origin=f"http://127.0.0.1:{viz.port}", additional_headers=cookie)
+    wait_for(lambda: runtime.params()["alpha_peek"] == pytest.approx(0.9))
+
+
+def test_viser_page_signs_in_and_serves_without_the_token(guarded_viz: tuple[Any, Runtime]) -> None:
+    import httpx
+
+    viz, _ = guarded_viz
+    base = f"http://127.0.0.1:{viz.port}"
+    assert httpx.get(base + "/", timeout=5.0).status_code == 200  # the page holds nothing secret
+    signed = httpx.get(f"{base}/?token={VISER_TOKEN}", timeout=5.0, follow_redirects=False)
+    assert signed.status_code == 303 and "HttpOnly" in signed.headers["set-cookie"]
+    assert httpx.get(base + "/", headers={"Host": "evil.com"}, timeout=5.0).status_code == 421
+
+
+def test_viser_refuses_other_origins_without_a_token_too(viz: Any) -> None:
+    from websockets.exceptions import InvalidStatus
+
+    alpha = viz.runtime.params()["alpha_peek"]
+    with pytest.raises(InvalidStatus) as info:
+        move_slider(viz, 1.0, origin="http://evil.com")
+    assert info.value.response.status_code == 403
+    assert viz.runtime.params()["alpha_peek"] == alpha
+    move_slider(viz, 0.8)  # a local script without a browser Origin is a loopback client
+    wait_for(lambda: viz.runtime.params()["alpha_peek"] == pytest.approx(0.8))
