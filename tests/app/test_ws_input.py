@@ -278,13 +278,14 @@ def test_viser_refuses_other_origins_and_tokenless_sockets(guarded_viz: tuple[An
     viz, runtime = guarded_viz
     alpha = runtime.params()["alpha_peek"]
     cookie = {"Cookie": f"peekpass_token={VISER_TOKEN}"}
-    for connect, status in [
+    attempts: list[tuple[dict[str, Any], int]] = [
         ({"origin": "http://evil.com", "additional_headers": cookie}, 403),
         ({"origin": "http://evil.com"}, 403),
         ({}, 401),
         ({"additional_headers": {"Cookie": "peekpass_token=guess"}}, 401),
         ({"host": "evil.com"}, 421),  # DNS rebinding: the page's name, no token
-    ]:
+    ]
+    for connect, status in attempts:
         with pytest.raises(InvalidStatus) as info:
             move_slider(viz, 1.0, **connect)
         assert info.value.response.status_code == status, connect
