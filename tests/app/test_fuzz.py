@@ -122,7 +122,8 @@ BAD_BODIES: list[tuple[str, str, bytes, str]] = [
     ("POST", "/api/sim/reset", b'{"scenario": null, "seed": -1}', "seed"),
     ("POST", "/api/mode", b'{"mode": "\\u0000auto"}', "mode"),
     ("PUT", "/api/planner", b'{"name": "../../etc/passwd"}', "name"),
-    ("POST", "/api/missions", b'{"goal": {"x": 5, "y": 0}, "pad": "' + b"A" * 2_000_000 + b'"}',
+    # near the 64 KiB body cap (larger bodies are a 413: tests/app/test_http_guard.py)
+    ("POST", "/api/missions", b'{"goal": {"x": 5, "y": 0}, "pad": "' + b"A" * 60_000 + b'"}',
      "pad"),
 ]
 
