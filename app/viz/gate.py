@@ -90,17 +90,26 @@ class ViserGate:
         self._server: asyncio.Server | None = None
 
     def start(self) -> ViserGate:
-        """Bind and serve.
+        """Bind and serve (callable from inside another running event loop, e.g. a lifespan).
 
         Raises:
             OSError: the public address cannot be bound.
         """
-        self._server = self._loop.run_until_complete(asyncio.start_server(
-            self._handle, self.host.strip("[]"), self.port, limit=MAX_HEAD_BYTES))
-        self.port = int(self._server.sockets[0].getsockname()[1])
         self._thread = threading.Thread(target=self._loop.run_forever, name="peekpass-viser-gate",
                                         daemon=True)
         self._thread.start()
+
+        async def bind() -> asyncio.Server:
+            return await asyncio.start_server(self._handle, self.host.strip("[]"), self.port,
+                                              limit=MAX_HEAD_BYTES)
+
+        try:
+            self._server = asyncio.run_coroutine_threadsafe(bind(), self._loop).result(timeout=10.0)
+        except BaseException:
+            self._loop.call_soon_threadsafe(self._loop.stop)
+            self._thread.join(timeout=2.0)
+            raise
+        self.port = int(self._server.sockets[0].getsockname()[1])
         return self
 
     def stop(self) -> None:

@@ -317,3 +317,18 @@ def test_viser_refuses_other_origins_without_a_token_too(viz: Any) -> None:
     assert viz.runtime.params()["alpha_peek"] == alpha
     move_slider(viz, 0.8)  # a local script without a browser Origin is a loopback client
     wait_for(lambda: viz.runtime.params()["alpha_peek"] == pytest.approx(0.8))
+
+
+def test_the_app_starts_the_gated_viser_view_in_its_lifespan(tmp_path: Path) -> None:
+    from websockets.exceptions import InvalidStatus
+
+    runtime = Runtime(fast_settings(data_dir=tmp_path, demo=False, viser=True, viser_port=0),
+                      backend=HallwayBackend(), planner=GoalPlanner())
+    app = create_app(runtime.settings, runtime=runtime)
+    with TestClient(app):  # the lifespan runs inside a running event loop, as under uvicorn
+        viz = app.state.viz
+        assert viz is not None and viz.gate is not None and viz.port == viz.gate.port
+        with pytest.raises(InvalidStatus) as info:
+            move_slider(viz, 1.0, origin="http://evil.com")
+        assert info.value.response.status_code == 403
+    assert app.state.viz.gate._server is None  # stopped with the app
