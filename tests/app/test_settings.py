@@ -17,6 +17,11 @@ from app.settings import Settings, describe_error, env_name, unknown_variables
 ENV_VALUES: dict[str, tuple[str, Any]] = {
     "host": ("0.0.0.0", "0.0.0.0"),
     "port": ("9001", 9001),
+    "http_max_connections": ("128", 128),
+    "http_header_timeout_s": ("2.5", 2.5),
+    "estop_listener": ("false", False),
+    "estop_host": ("::1", "::1"),
+    "estop_port": ("9002", 9002),
     "token": ("k3Jd9-qL2xV7pR4m", "k3Jd9-qL2xV7pR4m"),
     "allowed_origins": ('["https://console.lab:9000"]', ["https://console.lab:9000"]),
     "docs": ("false", False),
