@@ -8,8 +8,9 @@ Robot Navigation in Crowded Hallways" (§IV). Every tick:
 3. sample each tracked human's future (planner.prediction);
 4. sample hypothetical humans Psi on the frontier (planner.risk);
 5. score every candidate with
-   ``J = c1 ||x(t_f) - x_g||^2 + c2 (p_coll^0 + sum_i p_coll^i) + c3 rho``
-   where ``p_coll^i`` is a CVaR over human i's samples and
+   ``J = c1 * goal_linear_gain_m * mean_t ||x(t) - x_g|| + c2 (p_coll^0 + sum_i p_coll^i) + c3 rho``
+   (the paper's goal term is ``c1 ||x(t_f) - x_g||^2``; docs/PLANNER.md says why it
+   changed), where ``p_coll^i`` is a CVaR over human i's samples and
    ``rho = max(0, CVaR_alpha_peek(Psi) - eps_peek)``;
 6. execute the first step of the cheapest feasible candidate (receding horizon).
 

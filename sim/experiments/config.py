@@ -2,7 +2,7 @@
 
 A sweep is a list of ``EpisodeConfig``: which scenario, which planner (with any
 parameter overrides, e.g. the weights ``c1`` and ``c3`` of Sharma & How's cost
-``J = c1 ||x(t_f) - x_g||^2 + c2 p_coll + c3 rho``), which seed and which
+``J = c1 * goal_linear_gain_m * mean_t ||x(t) - x_g|| + c2 p_coll + c3 rho``), which seed and which
 simulator knobs. Its ``key`` hashes exactly those fields, so an episode run for
 one figure is found again by every other figure that needs the same run (the
 social figure reuses the length figure's episodes this way), and a sweep that
