@@ -300,6 +300,7 @@ class PeekPassPlanner:
             params.dt_s,
             params.costmap_resolution_m,
             rng,
+            walls=((local.grid, local.occupied), (obs.grid, np.asarray(obs.static_occupied, dtype=bool))),
         )
         rho_f, risk_f = unseen_risk(
             xy_f,

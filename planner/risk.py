@@ -15,7 +15,8 @@ Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV):
 - ``sample_hypothetical_humans``: Psi, humans that may enter the seen region
   from the frontier, sampled uniformly along it with headings around the
   inward normal and speeds up to the human top speed, rolled forward at
-  constant velocity.
+  constant velocity; a human that would walk into a wall stops at its last
+  free position (and still counts as a sample).
 - ``unseen_risk``: rho = max(0, CVaR_alpha_peek(loss over Psi) - eps_peek), where
   a conflict weighs ``(v / v_max)^2`` (the robot's speed at the conflict, so a
   slow peek is cheap and a blind fast pass is expensive) times
@@ -24,9 +25,12 @@ Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from planner.state import GridSpec
 
 
 def cvar(losses: np.ndarray, alpha: float, axis: int = -1) -> np.ndarray:
@@ -364,12 +368,20 @@ def sample_hypothetical_humans(
     dt_s: float,
     cell_m: float,
     rng: np.random.Generator,
+    walls: Sequence[tuple[GridSpec, np.ndarray]] = (),
 ) -> np.ndarray:
     """Psi: hypothetical humans entering the seen region, rolled forward at constant velocity.
 
     Entry points are frontier cells drawn uniformly (jittered within the cell);
     headings are the inward normal turned by a uniform angle in
     ``[-spread, spread]``; speeds are uniform in ``[min_fraction, 1] * top speed``.
+    With ``walls``, a human that would walk into an occupied cell stops at its
+    last free position and stays there (``stop_at_walls``): it is kept, so the
+    CVaR over Psi always has ``count`` samples.
+
+    Args:
+        walls: occupancy layers ``(grid, occupied (rows, cols) bool)``, e.g. the
+            local map's and the whole static map's; empty: free rollouts.
 
     Returns:
         ``(P, T, 2)`` [m] positions at steps 1..T (P = 0 when there is no frontier).
@@ -384,7 +396,58 @@ def sample_hypothetical_humans(
     speed = top_speed_mps * rng.uniform(min_speed_fraction, 1.0, size=count)
     vel = np.stack([np.cos(heading), np.sin(heading)], axis=1) * speed[:, None]
     times = dt_s * np.arange(1, horizon_steps + 1)
-    return start[:, None, :] + vel[:, None, :] * times[None, :, None]
+    free = start[:, None, :] + vel[:, None, :] * times[None, :, None]
+    if not walls:
+        return free
+    return stop_at_walls(start, free, walls)
+
+
+def stop_at_walls(
+    start_W: np.ndarray, path_W: np.ndarray, walls: Sequence[tuple[GridSpec, np.ndarray]]
+) -> np.ndarray:
+    """Straight-line rollouts that stop at the first occupied cell on their way.
+
+    Each step's segment is checked at points at most half a cell apart, so a
+    straight wall one cell thick is not stepped over. From the first occupied point on, the
+    rollout stays at the last free point before it. A point is occupied when
+    some layer that covers it says so (outside a layer's grid, that layer says
+    nothing: a local window ends there, not a wall).
+
+    Args:
+        start_W: ``(P, 2)`` [m] positions at step 0.
+        path_W: ``(P, T, 2)`` [m] positions at steps 1..T.
+        walls: occupancy layers ``(grid, occupied (rows, cols) bool)``.
+
+    Returns:
+        ``(P, T, 2)`` [m] the stopped rollouts (``path_W`` where nothing is in the way).
+    """
+    p, t_steps, _ = path_W.shape
+    if p == 0 or t_steps == 0:
+        return path_W
+    prev = np.concatenate([start_W[:, None, :], path_W[:, :-1]], axis=1)  # (P, T, 2)
+    longest = float(np.sqrt(((path_W - prev) ** 2).sum(-1)).max())
+    cell_m = min(grid.resolution_m for grid, _ in walls)
+    sub = max(1, int(np.ceil(longest / (0.5 * cell_m))))
+    frac = np.arange(1, sub + 1) / sub  # (K,)
+    # fine points: (P, T, K, 2), flattened in time order to (P, T*K, 2)
+    fine = prev[:, :, None, :] + (path_W - prev)[:, :, None, :] * frac[None, None, :, None]
+    fine = fine.reshape(p, t_steps * sub, 2)
+    hit = np.zeros(fine.shape[:2], dtype=bool)
+    for grid, occupied in walls:
+        row, col = grid.world_to_cell(fine)
+        inside = (row >= 0) & (row < grid.rows) & (col >= 0) & (col < grid.cols)
+        hit[inside] |= np.asarray(occupied, dtype=bool)[row[inside], col[inside]]
+    blocked = hit.any(axis=1)
+    if not blocked.any():
+        return path_W
+    first = np.where(blocked, hit.argmax(axis=1), t_steps * sub)  # first occupied fine index
+    # the last free point: the fine point before the first hit (the start for a hit at 0)
+    last_free = np.where(
+        (first > 0)[:, None], fine[np.arange(p), np.maximum(first - 1, 0)], start_W
+    )
+    step_end = (np.arange(t_steps) + 1) * sub - 1  # fine index of each step's end point
+    stopped = step_end[None, :] >= first[:, None]  # (P, T)
+    return np.where(stopped[..., None], last_free[:, None, :], path_W)
 
 
 def unseen_risk(

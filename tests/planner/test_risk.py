@@ -16,9 +16,10 @@ from planner.risk import (
     pairwise_max_loss,
     pairwise_min_d2,
     sample_hypothetical_humans,
+    stop_at_walls,
     unseen_risk,
 )
-from planner.state import RobotState
+from planner.state import GridSpec, RobotState
 
 losses = arrays(np.float64, st.integers(1, 60), elements=st.floats(0.0, 10.0, allow_nan=False))
 alphas = st.floats(0.001, 1.0)
@@ -93,6 +94,69 @@ def test_hypothetical_humans_start_on_the_frontier_and_move_inward() -> None:
     assert np.all(speed <= 1.5 + 1e-9) and np.all(speed >= 0.45 - 1e-9)
     assert np.all(step[:, 0] < 0.0)  # into the seen side (-x)
     assert sample_hypothetical_humans(np.zeros((0, 2)), np.zeros((0, 2)), 10, 1.5, 0.3, 0.5, 30, 0.1, 0.05, np.random.default_rng(0)).shape == (0, 30, 2)
+
+
+def _wall_at_x3() -> tuple[GridSpec, np.ndarray]:
+    """A 10 m x 4 m grid (0.05 m cells) with a one-cell wall across it at x = 3.0 .. 3.05 m."""
+    grid = GridSpec(0.0, -2.0, 0.05, 80, 200)
+    occupied = np.zeros((grid.rows, grid.cols), dtype=bool)
+    occupied[:, 60] = True
+    return grid, occupied
+
+
+def test_hypothetical_humans_stop_at_a_wall_and_stay_in_the_sample() -> None:
+    frontier = np.array([[5.0, 0.0], [5.0, 0.5]])
+    normal = np.array([[-1.0, 0.0], [-1.0, 0.0]])
+    grid, occupied = _wall_at_x3()
+    args = (frontier, normal, 200, 1.5, 0.3, 0.5, 30, 0.1, 0.05)
+    free = sample_hypothetical_humans(*args, np.random.default_rng(0))
+    walled = sample_hypothetical_humans(*args, np.random.default_rng(0), walls=[(grid, occupied)])
+    assert walled.shape == free.shape == (200, 30, 2)  # no sample dropped
+    crossing = (free[:, :, 0] < 3.05).any(axis=1)
+    assert 20 < crossing.sum() < 180  # the scene has both kinds
+    # the ones that never reach the wall are untouched
+    np.testing.assert_array_equal(walled[~crossing], free[~crossing])
+    # the others stop just before it and stay there for the rest of the horizon
+    assert np.all(walled[:, :, 0] >= 3.05)
+    stopped = walled[crossing]
+    assert np.all(stopped[:, -1, 0] < 3.05 + 0.05)
+    early = free[:, -2, 0] < 3.05  # these reached the wall before the last step
+    assert early.sum() > 10
+    np.testing.assert_array_equal(walled[early, -1], walled[early, -2])
+    row, col = grid.world_to_cell(walled)
+    assert not occupied[row, col].any()
+
+
+def test_a_stopped_hypothetical_human_costs_nothing_beyond_the_wall() -> None:
+    """The CVaR keeps every sample: stopped ones still count, with the loss they have."""
+    t = 30
+    times = 0.1 * np.arange(1, t + 1)
+    grid, occupied = _wall_at_x3()
+    start = np.array([[5.0, 0.0], [5.0, 0.0]])
+    # two humans walking -x at 1.5 m/s; the robot drives +y at x = 1.5 m, behind the wall
+    path = start[:, None, :] + np.array([-1.5, 0.0])[None, None, :] * times[None, :, None]
+    cand_xy = np.stack([np.full(t, 1.5), -1.5 + 1.0 * times], axis=1)[None]
+    cand_v = np.full((1, t), 1.0)
+    args = (cand_xy, cand_v)
+    rest = (0.55, 0.3, 3.0, 1.0, 0.1, 1.0, 0.0)
+    _, through = unseen_risk(*args, path, *rest)
+    stopped = stop_at_walls(start, path, [(grid, occupied)])
+    _, blocked = unseen_risk(*args, stopped, *rest)
+    assert stopped.shape == path.shape
+    assert through[0] > 0.0 and blocked[0] == 0.0
+
+
+def test_the_planners_psi_never_enters_a_wall() -> None:
+    from planner.peek_pass import PeekPassPlanner
+    from planner.synthetic import Walker, hallway_observation
+
+    # a slow walker ahead hides a cone of the hallway; Psi comes out of it towards the walls
+    obs = hallway_observation(RobotState(2.0, 0.0, 0.0, 1.0, 0.0), (Walker(4.0, 0.0, 0.5),), goal_x_m=40.0)
+    params = PlannerParams(psi_spread_rad=1.5)
+    plan = PeekPassPlanner(params).plan(obs)
+    assert plan.psi_W is not None and plan.psi_W.shape == (params.psi_samples, params.horizon_steps, 2)
+    row, col = obs.grid.world_to_cell(plan.psi_W)
+    assert not np.asarray(obs.static_occupied)[row, col].any()
 
 
 def test_unseen_risk_grows_with_the_robot_speed_at_the_conflict() -> None:
