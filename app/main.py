@@ -31,8 +31,11 @@ from app.store import open_recorder
 
 log = logging.getLogger(__name__)
 
-#: the dashboard page (plain HTML/JS/CSS, no build step)
-STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
+#: the dashboard page (plain HTML/JS/CSS, no build step): ``app/static`` in an
+#: installed package (pyproject maps the top-level folder there), else ``static/``
+#: beside ``app/`` in a source checkout
+_PACKAGED_STATIC = Path(__file__).resolve().parent / "static"
+STATIC_DIR = _PACKAGED_STATIC if _PACKAGED_STATIC.is_dir() else Path(__file__).resolve().parents[1] / "static"
 
 
 def _json_safe(value: Any) -> Any:
