@@ -12,35 +12,41 @@ metrics and mission. Bulk positions (keys ending ``_cm``: candidate and plan
 paths, predicted samples, Psi, laser points) are integer centimetres; the rest
 are metres rounded to centimetres.
 
-Grid (``type: "grid"``): an RGB PNG, base64, one pixel per map cell, row 0 at
-``origin_y`` (the client flips it): R = static cost (255 in walls, decaying
-over ``INFLATION_M``), G = 255 where the sensors see the cell now (Y(t)),
-B = 255 on static obstacles. Sent when it changes; the stream resends the
-latest one at least once a second.
+Grid (``type: "grid"``): an RGB PNG, base64, one pixel per cell of the
+planner's own costmap (``planner.mapping.build_costmap`` over the whole map,
+at the planner's cell size, inflation band and peak), row 0 at ``origin_y``
+(the client flips it): R = p_coll^0 x 255 (255 in the lethal zone), G = 255
+where the sensors see the cell now (Y(t)), B = 255 on occupied cells. Sent
+when it changes; the stream resends the latest one at least once a second.
+
+Both messages are pydantic models (``app.stream_schema``), so the frame has a
+published JSON Schema; pydantic-core encodes them. Encoding runs in the loop
+thread after the loop has released its lock.
 """
 
 from __future__ import annotations
 
 import base64
-import json
 import math
 import struct
 import zlib
+from collections.abc import Mapping
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 
 from app.settings import Settings
+from app.stream_schema import GridMessage, StreamFrame
+from planner.config import PlannerParams
+from planner.mapping import Costmap, StaticClearance, build_costmap, map_bounds, resample_layer
 from planner.state import GridSpec, Observation, ScoredCandidate
 
 if TYPE_CHECKING:
     from app.snapshot import Snapshot
 
-#: distance over which the static cost decays to zero [m]
-INFLATION_M = 0.8
-
+#: the peek-and-pass planner's defaults, for planners whose parameters have no costmap fields
+_DEFAULTS = PlannerParams()
 
 def encode_png_rgb(rgb: np.ndarray) -> bytes:
     """Encode an ``(rows, cols, 3)`` uint8 image as PNG (filter 0, zlib level 6)."""
@@ -61,15 +67,30 @@ def encode_png_rgb(rgb: np.ndarray) -> bytes:
     )
 
 
-def static_cost(occupied: np.ndarray, resolution_m: float) -> np.ndarray:
-    """Static cost ``(rows, cols)`` uint8: 255 in obstacles, linear decay to 0 at ``INFLATION_M``."""
-    if not occupied.any():
-        return np.zeros(occupied.shape, dtype=np.uint8)
-    dist_m = distance_transform_edt(~occupied) * resolution_m
-    cost = np.clip(1.0 - dist_m / INFLATION_M, 0.0, 1.0) * 254.0
-    out = cost.astype(np.uint8)
-    out[occupied] = 255
-    return out
+def planner_costmap(
+    obs: Observation, params: Mapping[str, Any], clearance: StaticClearance | None = None
+) -> Costmap:
+    """The costmap the planner scores rollouts on, over the whole map of ``obs``.
+
+    Cell size, inflation band and peak come from the planner's ``params``
+    (``costmap_resolution_m``, ``inflation_m``, ``inflation_peak``), the
+    peek-and-pass defaults where it has none.
+    """
+    def get(name: str) -> float:
+        value = params.get(name)
+        return float(value) if isinstance(value, int | float) else float(getattr(_DEFAULTS, name))
+
+    return build_costmap(obs, map_bounds(obs.grid), get("costmap_resolution_m"), get("inflation_m"),
+                         get("inflation_peak"), static_clearance=clearance)
+
+
+def grid_rgb(costmap: Costmap, visible: np.ndarray) -> np.ndarray:
+    """``(rows, cols, 3)`` uint8: R = cost x 255, G = visible, B = occupied."""
+    rgb = np.empty(costmap.cost.shape + (3,), dtype=np.uint8)
+    rgb[..., 0] = np.rint(np.clip(costmap.cost, 0.0, 1.0) * 255.0)
+    rgb[..., 1] = np.asarray(visible, dtype=bool) * np.uint8(255)
+    rgb[..., 2] = costmap.occupied * np.uint8(255)
+    return rgb
 
 
 def _xy(array: np.ndarray | None) -> Any:
@@ -112,61 +133,50 @@ def _candidate(c: ScoredCandidate) -> dict[str, Any]:
 
 
 class FrameEncoder:
-    """Turns snapshots into frame and grid bytes; keeps the grid cache between ticks."""
+    """Turns snapshots into frame and grid bytes; keeps the grid cache between ticks.
+
+    Used by the loop thread only (not thread-safe).
+    """
 
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
-        self._static_key: tuple[int, bytes] | None = None
-        self._static_cost: np.ndarray | None = None
-        self._visible_bytes: bytes | None = None
+        self._clearance = StaticClearance()
+        self._grid_key: tuple[GridSpec, int] | None = None
         self._grid_version = 0
         self._grid_bytes = b""
 
     def encode(self, snap: Snapshot, hallway: tuple[float, float] | None) -> Snapshot:
         """Return ``snap`` with ``frame``, ``grid`` and ``grid_version`` filled in."""
         if snap.obs is not None:
-            self._update_grid(snap.obs)
-        frame = self.frame_dict(snap, hallway)
-        data = json.dumps(frame, separators=(",", ":"), allow_nan=False).encode()
+            self._update_grid(snap.obs, snap.params)
+        data = self.frame_model(snap, hallway).model_dump_json().encode()
         return replace(snap, frame=data, grid=self._grid_bytes, grid_version=self._grid_version)
 
-    def _update_grid(self, obs: Observation) -> None:
-        occupied = np.asarray(obs.static_occupied, dtype=bool)
-        key = (hash(obs.grid), np.packbits(occupied).tobytes())
-        static_changed = key != self._static_key
-        if static_changed:
-            self._static_key = key
-            self._static_cost = static_cost(occupied, obs.grid.resolution_m)
-        visible = np.asarray(obs.visible, dtype=bool)
-        visible_bytes = np.packbits(visible).tobytes()
-        if not static_changed and visible_bytes == self._visible_bytes:
+    def _update_grid(self, obs: Observation, params: Mapping[str, Any]) -> None:
+        costmap = planner_costmap(obs, params, self._clearance)
+        visible = resample_layer(obs, costmap.grid, obs.visible, outside=False)
+        rgb = grid_rgb(costmap, visible)
+        key = (costmap.grid, zlib.crc32(rgb.tobytes()))
+        if key == self._grid_key:
             return
-        self._visible_bytes = visible_bytes
-        assert self._static_cost is not None
-        rgb = np.zeros(occupied.shape + (3,), dtype=np.uint8)
-        rgb[..., 0] = self._static_cost
-        rgb[..., 1] = visible * np.uint8(255)
-        rgb[..., 2] = occupied * np.uint8(255)
+        self._grid_key = key
         self._grid_version += 1
-        self._grid_bytes = json.dumps(
-            self.grid_dict(obs.grid, encode_png_rgb(rgb), self._grid_version),
-            separators=(",", ":"),
-        ).encode()
+        self._grid_bytes = self.grid_message(costmap.grid, encode_png_rgb(rgb),
+                                             self._grid_version).model_dump_json().encode()
 
     @staticmethod
-    def grid_dict(grid: GridSpec, png: bytes, version: int) -> dict[str, Any]:
-        return {
-            "type": "grid",
-            "version": version,
-            "origin": [grid.origin_x_m, grid.origin_y_m],
-            "resolution": grid.resolution_m,
-            "rows": grid.rows,
-            "cols": grid.cols,
-            "png": base64.b64encode(png).decode(),
-        }
+    def grid_message(grid: GridSpec, png: bytes, version: int) -> GridMessage:
+        return GridMessage(
+            version=version,
+            origin=(grid.origin_x_m, grid.origin_y_m),
+            resolution=grid.resolution_m,
+            rows=grid.rows,
+            cols=grid.cols,
+            png=base64.b64encode(png).decode(),
+        )
 
     def frame_dict(self, snap: Snapshot, hallway: tuple[float, float] | None) -> dict[str, Any]:
-        """The JSON-ready frame of one snapshot."""
+        """The frame of one snapshot as plain JSON-ready data (what ``frame_model`` validates)."""
         s = self.settings
         obs, plan, dec = snap.obs, snap.plan, snap.decision
         frame: dict[str, Any] = {
@@ -234,6 +244,10 @@ class FrameEncoder:
         frame["candidates"] = [_candidate(c) for c in plan.candidates[: s.stream_candidates]]
         frame["chosen"] = None if plan.chosen is None else _candidate(plan.chosen)
         return frame
+
+    def frame_model(self, snap: Snapshot, hallway: tuple[float, float] | None) -> StreamFrame:
+        """The typed frame of one snapshot (pydantic-core validates the plain data)."""
+        return StreamFrame.model_validate(self.frame_dict(snap, hallway))
 
 
 def _json_scalar(value: Any) -> bool:

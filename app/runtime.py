@@ -449,7 +449,10 @@ class Runtime:
         plan = PlanResult.stopped("no observation") if obs is None else self._plan(planner, obs)
         with self.lock:
             snapshot = self._act(obs, plan, now, dt, t0)
+            hallway = self.hallway()
             subscribers = list(self._subscribers)
+        # Encoding reads only the immutable snapshot: outside the lock (the loop thread owns the encoder).
+        snapshot = self._encoder.encode(snapshot, hallway)
         self._snapshot = snapshot
         for callback in subscribers:
             try:
@@ -471,7 +474,7 @@ class Runtime:
     def _act(
         self, obs: Observation | None, plan: PlanResult, now: float, dt: float, t0: float
     ) -> Snapshot:
-        """Govern, send, advance, update missions and build the snapshot (lock held)."""
+        """Govern, send, advance, update missions and build the snapshot, not yet encoded (lock held)."""
         drive = self.backend.status()
         faults = tuple(drive.faults) + tuple(self._faults.values())
         decision: Decision | None = None
@@ -520,7 +523,7 @@ class Runtime:
             tick_ms=(time.perf_counter() - t0) * 1e3,
             rate_hz=self._rate_hz,
         )
-        return self._encoder.encode(snapshot, self.hallway())
+        return snapshot
 
     def _plan(self, planner: Planner, obs: Observation) -> PlanResult:
         try:

@@ -170,7 +170,35 @@ class StaticClearance:
         return out
 
 
-def build_local_map(
+@dataclass(frozen=True)
+class Costmap:
+    """The static-collision costmap p_coll^0 of a window.
+
+    Attributes:
+        grid: geometry of the arrays.
+        occupied: ``(rows, cols)`` bool, static map plus unexplained laser hits.
+        clearance_m: ``(rows, cols)`` [m] distance to the nearest occupied cell.
+        cost: ``(rows, cols)`` in [0, 1]: 1 in the lethal zone, the band beyond it.
+    """
+
+    grid: GridSpec
+    occupied: np.ndarray
+    clearance_m: np.ndarray
+    cost: np.ndarray
+
+
+def map_bounds(grid: GridSpec) -> tuple[float, float, float, float]:
+    """Bounds ``(x_lo, x_hi, y_lo, y_hi)`` [m] of a whole grid (for a window over all of it)."""
+    return (grid.origin_x_m, grid.origin_x_m + grid.cols * grid.resolution_m,
+            grid.origin_y_m, grid.origin_y_m + grid.rows * grid.resolution_m)
+
+
+def resample_layer(obs: Observation, grid: GridSpec, layer: np.ndarray, outside: bool) -> np.ndarray:
+    """An observation layer ``(rows, cols)`` on another grid (nearest cell; outside the map: ``outside``)."""
+    return _resample(obs, grid, np.asarray(layer, dtype=bool), outside)
+
+
+def build_costmap(
     obs: Observation,
     bounds_W: tuple[float, float, float, float],
     resolution_m: float,
@@ -178,18 +206,10 @@ def build_local_map(
     inflation_peak: float,
     track_margin_m: float = 0.25,
     static_clearance: StaticClearance | None = None,
-) -> LocalMap:
-    """Costmap, visibility and frontier in the window ``bounds_W``.
+) -> Costmap:
+    """The costmap the planner scores rollouts on, in the window ``bounds_W``.
 
-    Args:
-        obs: this tick's observation.
-        bounds_W: window ``(x_lo, x_hi, y_lo, y_hi)`` [m] (see ``window_around``).
-        resolution_m: window cell size [m].
-        inflation_m: width of the decaying band beyond the robot radius [m].
-        inflation_peak: band cost at the edge of the lethal zone, in [0, 1].
-        track_margin_m: cells and laser hits this close to a tracked body are
-            explained by the track (they are the human, not a wall or a hidden space).
-        static_clearance: the static map's clearance, computed once (None: from scratch).
+    Args: as ``build_local_map``.
     """
     grid = window_grid(obs, bounds_W, resolution_m)
     occupied = _resample(obs, grid, np.asarray(obs.static_occupied, dtype=bool), outside=True)
@@ -216,6 +236,33 @@ def build_local_map(
     # chosen rollout never entered the lethal zone.
     lethal_m = obs.robot_radius_m + 0.5 * resolution_m
     cost = static_cost_from_clearance(clearance, lethal_m, inflation_m, inflation_peak)
+    return Costmap(grid=grid, occupied=occupied, clearance_m=clearance, cost=cost)
+
+
+def build_local_map(
+    obs: Observation,
+    bounds_W: tuple[float, float, float, float],
+    resolution_m: float,
+    inflation_m: float,
+    inflation_peak: float,
+    track_margin_m: float = 0.25,
+    static_clearance: StaticClearance | None = None,
+) -> LocalMap:
+    """Costmap, visibility and frontier in the window ``bounds_W``.
+
+    Args:
+        obs: this tick's observation.
+        bounds_W: window ``(x_lo, x_hi, y_lo, y_hi)`` [m] (see ``window_around``).
+        resolution_m: window cell size [m].
+        inflation_m: width of the decaying band beyond the robot radius [m].
+        inflation_peak: band cost at the edge of the lethal zone, in [0, 1].
+        track_margin_m: cells and laser hits this close to a tracked body are
+            explained by the track (they are the human, not a wall or a hidden space).
+        static_clearance: the static map's clearance, computed once (None: from scratch).
+    """
+    costmap = build_costmap(obs, bounds_W, resolution_m, inflation_m, inflation_peak,
+                            track_margin_m, static_clearance)
+    grid, occupied, clearance, cost = costmap.grid, costmap.occupied, costmap.clearance_m, costmap.cost
 
     visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
     explained = _track_disc_mask(obs, grid, track_margin_m)

@@ -4,7 +4,8 @@ The loop thread encodes each snapshot once (``app.frames``); this route only
 forwards bytes. A client that is slower than the loop skips to the newest
 frame instead of queueing old ones, so it never slows the loop or the other
 clients. The costmap/visibility grid goes out as its own ``grid`` message when
-it changes and at least every ``grid_period_s``.
+it changes and at least every ``grid_period_s``. ``GET /api/stream/schema``
+publishes the JSON Schema of both messages (``app.stream_schema``).
 """
 
 from __future__ import annotations
@@ -13,12 +14,14 @@ import asyncio
 import contextlib
 import time
 from collections.abc import Awaitable, Callable
+from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from app.routes.deps import RuntimeDep
 from app.runtime import Runtime
 from app.snapshot import Snapshot
+from app.stream_schema import stream_schema
 from app.ws_input import answer_client_messages, serialised
 
 router = APIRouter(tags=["stream"])
@@ -63,6 +66,12 @@ async def pump_frames(runtime: Runtime, send_text: SendText) -> None:
             await send_text(snap.frame.decode())
     finally:
         unsubscribe()
+
+
+@router.get("/api/stream/schema")
+def get_stream_schema() -> dict[str, Any]:
+    """JSON Schema of the ``/ws/stream`` messages: ``StreamFrame`` and ``GridMessage``."""
+    return stream_schema()
 
 
 @router.websocket("/ws/stream")

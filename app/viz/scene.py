@@ -25,8 +25,10 @@ from typing import Any
 import numpy as np
 import viser
 
+from app.frames import planner_costmap
 from app.runtime import Runtime
 from app.snapshot import Snapshot
+from planner.mapping import Costmap, StaticClearance, resample_layer
 from planner.state import Observation
 
 log = logging.getLogger(__name__)
@@ -92,6 +94,7 @@ class VizScene:
         self._params_version = -1
         self._texture_s = 0.0
         self._grid_version = -1
+        self._clearance = StaticClearance()
         self._camera_x: float | None = None
 
     # -- lifecycle ----------------------------------------------------------
@@ -239,11 +242,13 @@ class VizScene:
             return
         assert self.server is not None
         self._grid_version, self._texture_s = snap.grid_version, now
-        grid = obs.grid
+        costmap = planner_costmap(obs, snap.params, self._clearance)
+        grid = costmap.grid
         width, height = grid.cols * grid.resolution_m, grid.rows * grid.resolution_m
         centre = (grid.origin_x_m + width / 2, grid.origin_y_m + height / 2, 0.0)
         # image row 0 is the top of the texture: flip so that grid row 0 sits at origin_y.
-        texture = self._texture(obs)[::-1]
+        visible = resample_layer(obs, grid, obs.visible, outside=False)
+        texture = self._texture(costmap, visible)[::-1]
         handle = self._handles.get("costmap")
         if handle is None:
             self._handles["costmap"] = self.server.scene.add_image(
@@ -255,17 +260,15 @@ class VizScene:
             handle.position = centre
 
     @staticmethod
-    def _texture(obs: Observation) -> np.ndarray:
-        from app.frames import static_cost
-
-        cost = static_cost(np.asarray(obs.static_occupied, bool), obs.grid.resolution_m) / 255.0
-        visible = np.asarray(obs.visible, bool)
+    def _texture(costmap: Costmap, visible: np.ndarray) -> np.ndarray:
+        """The planner's costmap (red where it costs), unseen cells darker, walls grey."""
+        cost = np.asarray(costmap.cost, dtype=np.float32)
         rgb = np.empty(cost.shape + (3,), dtype=np.float32)
         rgb[...] = 0.91
         rgb[..., 1] -= 0.7 * cost
         rgb[..., 2] -= 0.7 * cost
-        rgb[~visible] *= 0.55
-        rgb[np.asarray(obs.static_occupied, bool)] = (0.24, 0.25, 0.28)
+        rgb[~np.asarray(visible, bool)] *= 0.55
+        rgb[costmap.occupied] = (0.24, 0.25, 0.28)
         out: np.ndarray = (np.clip(rgb, 0, 1) * 255).astype(np.uint8)
         return out
 

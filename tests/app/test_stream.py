@@ -8,13 +8,19 @@ import json
 import time
 import zlib
 
+import jsonschema_rs
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from app.frames import encode_png_rgb, static_cost
+from app.frames import encode_png_rgb, planner_costmap
 from app.routes.stream import pump_frames
 from app.runtime import Runtime
+from app.stream_schema import GridMessage, StreamFrame
+from planner.config import PlannerParams
+from planner.mapping import build_local_map, map_bounds
+from planner.state import RobotState
+from planner.synthetic import Walker, hallway_observation
 
 
 def read_messages(client: TestClient, count: int) -> list[dict]:  # type: ignore[type-arg]
@@ -62,12 +68,61 @@ def test_grid_image_matches_the_map(client: TestClient, runtime: Runtime) -> Non
     grid_msg = read_messages(client, 1)[0]
     obs = runtime.snapshot.obs
     assert obs is not None
+    GridMessage.model_validate(grid_msg)
     rgb = decode_png_rgb(base64.b64decode(grid_msg["png"]))
-    assert rgb.shape == (obs.grid.rows, obs.grid.cols, 3)
+    assert rgb.shape == (grid_msg["rows"], grid_msg["cols"], 3)
+    # the planner's cell size (0.05 m) over the fake's 0.1 m map: the same area
+    assert grid_msg["resolution"] == PlannerParams().costmap_resolution_m
+    assert grid_msg["rows"] * grid_msg["resolution"] == pytest.approx(obs.grid.rows * obs.grid.resolution_m)
     assert grid_msg["origin"] == [obs.grid.origin_x_m, obs.grid.origin_y_m]
-    assert ((rgb[..., 2] == 255) == obs.static_occupied).all()
-    assert (rgb[obs.static_occupied, 0] == 255).all()
+    assert (rgb[rgb[..., 2] == 255, 0] == 255).all()  # occupied cells are lethal
     assert (rgb[..., 1] > 0).any() and (rgb[..., 1] == 0).any()
+
+
+def test_streamed_cost_grid_is_the_planners_costmap() -> None:
+    """The grid's R channel is p_coll^0 as the planner scores it (lethal zone plus the
+    quadratic inflation band), not a display-only cost."""
+    from app.frames import FrameEncoder, grid_rgb
+    from tests.app.conftest import fast_settings
+
+    obs = hallway_observation(RobotState(3.0, 0.0, 0.0, 1.0, 0.0), (Walker(6.0, 0.3, 0.8),), goal_x_m=40.0,
+                              length_m=20.0)
+    params = PlannerParams(inflation_m=0.6, inflation_peak=0.7)
+    planner_map = build_local_map(obs, map_bounds(obs.grid), params.costmap_resolution_m,
+                                  params.inflation_m, params.inflation_peak)
+    encoder = FrameEncoder(fast_settings())
+    encoder._update_grid(obs, params.model_dump())
+    msg = json.loads(encoder._grid_bytes)
+    rgb = decode_png_rgb(base64.b64decode(msg["png"]))
+    assert (msg["rows"], msg["cols"]) == planner_map.cost.shape
+    np.testing.assert_array_equal(rgb[..., 0], np.rint(planner_map.cost * 255).astype(np.uint8))
+    np.testing.assert_array_equal(rgb[..., 1] == 255, planner_map.visible)
+    np.testing.assert_array_equal(rgb[..., 2] == 255, planner_map.occupied)
+    # the band is the planner's: 0.7 * 255 next to the lethal zone, nothing 0.6 m beyond it
+    band = planner_map.cost[(planner_map.cost > 0) & (planner_map.cost < 1)]
+    assert band.max() <= 0.7 and band.max() > 0.6
+    assert planner_map.clearance_m[planner_map.cost > 0].max() <= obs.robot_radius_m + 0.025 + 0.6
+    np.testing.assert_array_equal(grid_rgb(planner_costmap(obs, params.model_dump()), planner_map.visible),
+                                  rgb)
+
+
+def test_a_real_frame_validates_against_the_published_schema(client: TestClient) -> None:
+    schema = client.get("/api/stream/schema").json()
+    assert {"StreamFrame", "GridMessage"} <= set(schema["$defs"])
+    frame_schema = schema["$defs"]["StreamFrame"]
+    messages = read_messages(client, 4)
+    frames = [m for m in messages if m["type"] == "frame"]
+    assert frames
+    for frame in frames:
+        StreamFrame.model_validate(frame)
+        # every key the server sends is declared in the schema, and every required key is sent
+        assert set(frame) <= set(frame_schema["properties"])
+        assert set(frame_schema["required"]) <= set(frame)
+    validator = jsonschema_rs.validator_for(schema)
+    for message in messages:
+        validator.validate(message)
+    broken = dict(frames[0], seq="seven")
+    assert not validator.is_valid(broken)
 
 
 def test_grid_is_resent_at_least_once_a_second(client: TestClient) -> None:
@@ -115,10 +170,6 @@ def test_slow_client_skips_stale_frames_and_never_slows_the_loop(runtime: Runtim
     assert ticks >= 0.8 * runtime.settings.tick_hz * elapsed  # the loop kept its rate
 
 
-def test_png_encoder_roundtrip_and_static_cost() -> None:
+def test_png_encoder_roundtrip() -> None:
     rgb = np.random.default_rng(0).integers(0, 256, (7, 5, 3), dtype=np.uint8)
     assert (decode_png_rgb(encode_png_rgb(rgb)) == rgb).all()
-    occ = np.zeros((5, 20), dtype=bool)
-    occ[:, 0] = True
-    cost = static_cost(occ, 0.1)
-    assert cost[0, 0] == 255 and cost[0, 1] > cost[0, 5] > cost[0, 15] == 0
