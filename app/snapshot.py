@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel
 
 from app.missions import Mission
 from app.safety import Decision, Mode, Source
@@ -72,9 +73,15 @@ class Snapshot:
     grid_version: int = 0
 
 
-def planner_params(planner: Planner) -> dict[str, Any]:
+def planner_params_model(planner: Planner) -> BaseModel | None:
+    """The planner's parameter model (pydantic), or None for a planner without one."""
     params = getattr(planner, "params", None)
-    if params is None or not hasattr(params, "model_dump"):
+    return params if isinstance(params, BaseModel) else None
+
+
+def planner_params(planner: Planner) -> dict[str, Any]:
+    params = planner_params_model(planner)
+    if params is None:
         return {}
     dumped: dict[str, Any] = params.model_dump()
     return dumped

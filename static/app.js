@@ -5,16 +5,13 @@ const $ = (id) => document.getElementById(id);
 const map = new MapView($("map"));
 const speedPlot = new SpeedPlot($("speed-plot"));
 
-const SLIDERS = [
-  { name: "alpha_peek", label: "α peek", min: 0.01, max: 1, step: 0.01 },
-  { name: "eps_peek", label: "ε peek", min: 0, max: 0.5, step: 0.005 },
-  { name: "alpha_coll", label: "α coll", min: 0.01, max: 1, step: 0.01 },
-  { name: "c1", label: "c1 goal", min: 0, max: 5, step: 0.05 },
-  { name: "c2", label: "c2 coll", min: 0, max: 200, step: 1 },
-  { name: "c3", label: "c3 peek", min: 0, max: 300, step: 1 },
-];
+// Slider ranges come from the server (GET /api/params/schema, read from the planner's
+// parameter model): only the labels live here.
+const LABELS = { alpha_peek: "α peek", eps_peek: "ε peek", alpha_coll: "α coll", c1: "c1 goal", c2: "c2 coll", c3: "c3 peek" };
+const SYMLOG_POSITIONS = 1000;  // positions of a symmetric-log slider
 
-const ui = { dragging: new Set(), paramsVersion: -1, lastFrame: null, frames: 0, fpsT0: performance.now() };
+const ui = { dragging: new Set(), paramsVersion: -1, lastFrame: null, frames: 0, fpsT0: performance.now(),
+  ranges: [], rangesPlanner: null, loadingRanges: null };
 
 async function api(method, path, body) {
   const opts = { method, headers: {} };
@@ -100,7 +97,10 @@ function onFrame(f) {
   updateMission(f.mission);
   updateCost(f.chosen, f.reason);
   updateMetrics(f);
-  if (f.params_version !== ui.paramsVersion) { ui.paramsVersion = f.params_version; syncSliders(f.params, f.params_version); }
+  if (f.params_version !== ui.paramsVersion || (ui.rangesPlanner !== null && f.planner !== ui.rangesPlanner)) {
+    ui.paramsVersion = f.params_version;
+    syncSliders(f.params, f.params_version, f.planner);
+  }
 }
 
 // ---- panels ----------------------------------------------------------------------------
@@ -156,31 +156,89 @@ function updateMetrics(f) {
 let patchTimer = null;
 const pendingPatch = {};
 
+// Symmetric-log scale: u = sign(x) log10(1 + |x| / C), linear near 0 and logarithmic beyond C.
+const symlog = (x, c) => Math.sign(x) * Math.log10(1 + Math.abs(x) / c);
+const symexp = (u, c) => Math.sign(u) * c * (10 ** Math.abs(u) - 1);
+function roundSig(x, digits = 3) {
+  if (x === 0 || !Number.isFinite(x)) return x;
+  const p = 10 ** (digits - 1 - Math.floor(Math.log10(Math.abs(x))));
+  return Math.round(x * p) / p;
+}
+
+// Widen a range so that it holds the value the server has: a slider never clamps it.
+function widen(r, value) {
+  if (typeof value !== "number" || !Number.isFinite(value)) return;
+  if (value > r.maximum) r.maximum = value;
+  if (value < r.minimum) r.minimum = value;
+}
+
+function toPosition(r, value) {
+  if (r.scale !== "symlog") return value;
+  const lo = symlog(r.minimum, r.linear_threshold), hi = symlog(r.maximum, r.linear_threshold);
+  return Math.round(SYMLOG_POSITIONS * (symlog(value, r.linear_threshold) - lo) / (hi - lo || 1));
+}
+
+function fromPosition(r, position) {
+  if (r.scale !== "symlog") return Number(position);
+  const lo = symlog(r.minimum, r.linear_threshold), hi = symlog(r.maximum, r.linear_threshold);
+  const value = roundSig(symexp(lo + (hi - lo) * Number(position) / SYMLOG_POSITIONS, r.linear_threshold));
+  return Math.min(r.maximum, Math.max(r.minimum, value));
+}
+
+function setInputRange(input, r) {
+  if (r.scale === "symlog") { input.min = 0; input.max = SYMLOG_POSITIONS; input.step = 1; }
+  else { input.min = r.minimum; input.max = r.maximum; input.step = r.step; }
+}
+
+// Show the server's value: the exact number in the output and data-value, the knob where it lies.
+function showValue(r, value) {
+  const input = $(`p-${r.name}`);
+  if (!input) return;
+  const before = [r.minimum, r.maximum].join();
+  widen(r, value);
+  if ([r.minimum, r.maximum].join() !== before) setInputRange(input, r);
+  input.value = toPosition(r, value);
+  input.dataset.value = String(value);
+  $(`p-${r.name}-out`).textContent = fmt(value);
+}
+
+async function loadRanges() {
+  if (!ui.loadingRanges) {
+    ui.loadingRanges = api("GET", "/api/params/schema")
+      .then((schema) => { ui.ranges = schema.sliders; ui.rangesPlanner = schema.planner; return schema; })
+      .finally(() => { ui.loadingRanges = null; });
+  }
+  return ui.loadingRanges;
+}
+
 function buildSliders(params) {
   const box = $("sliders");
   box.innerHTML = "";
-  for (const s of SLIDERS) {
-    if (!(s.name in params)) continue;
+  for (const r of ui.ranges) {
+    if (!(r.name in params)) continue;
     const row = document.createElement("div");
     row.className = "slider";
-    row.innerHTML = `<label for="p-${s.name}">${s.label}</label>
-      <input id="p-${s.name}" name="${s.name}" type="range" min="${s.min}" max="${s.max}" step="${s.step}">
-      <output id="p-${s.name}-out"></output>`;
+    const scale = r.scale === "symlog" ? " (log)" : "";
+    row.innerHTML = `<label for="p-${r.name}" title="${r.description.replace(/"/g, "&quot;")}">${LABELS[r.name] || r.name}${scale}</label>
+      <input id="p-${r.name}" name="${r.name}" data-param="${r.name}" data-scale="${r.scale}" type="range">
+      <output id="p-${r.name}-out"></output>`;
     box.appendChild(row);
     const input = row.querySelector("input");
-    input.value = params[s.name];
-    row.querySelector("output").textContent = fmt(params[s.name]);
-    input.addEventListener("pointerdown", () => ui.dragging.add(s.name));
-    input.addEventListener("pointerup", () => ui.dragging.delete(s.name));
+    setInputRange(input, r);
+    showValue(r, params[r.name]);
+    input.addEventListener("pointerdown", () => ui.dragging.add(r.name));
+    input.addEventListener("pointerup", () => ui.dragging.delete(r.name));
     input.addEventListener("input", () => {
-      row.querySelector("output").textContent = fmt(Number(input.value));
-      pendingPatch[s.name] = Number(input.value);
+      const value = fromPosition(r, input.value);
+      input.dataset.value = String(value);
+      row.querySelector("output").textContent = fmt(value);
+      pendingPatch[r.name] = value;
       clearTimeout(patchTimer);
       patchTimer = setTimeout(sendPatch, 80);
     });
-    input.addEventListener("change", () => { ui.dragging.delete(s.name); sendPatch(); });
+    input.addEventListener("change", () => { ui.dragging.delete(r.name); sendPatch(); });
     input.addEventListener("blur", () => {  // catch up with changes made elsewhere meanwhile
-      if (ui.lastFrame && !(s.name in pendingPatch)) syncSliders(ui.lastFrame.params, ui.lastFrame.params_version);
+      if (ui.lastFrame && !(r.name in pendingPatch)) syncSliders(ui.lastFrame.params, ui.lastFrame.params_version);
     });
   }
   if (!box.children.length) box.innerHTML = '<div class="muted">this planner has no tunable risk parameters</div>';
@@ -205,16 +263,19 @@ async function sendPatch() {
   }
 }
 
-function syncSliders(params, version) {
+async function syncSliders(params, version, planner) {
   $("params-version").textContent = `v${version}`;
-  const names = SLIDERS.filter((s) => s.name in params).map((s) => s.name).join();
+  if (ui.rangesPlanner === null || (planner && planner !== ui.rangesPlanner)) {
+    await loadRanges().catch(() => null);
+    $("sliders").dataset.names = "";
+  }
+  const names = ui.ranges.filter((r) => r.name in params).map((r) => r.name).join();
   if ($("sliders").dataset.names !== names) { buildSliders(params); $("sliders").dataset.names = names; return; }
-  for (const s of SLIDERS) {
-    if (!(s.name in params) || ui.dragging.has(s.name) || s.name in pendingPatch) continue;
-    const input = $(`p-${s.name}`);
+  for (const r of ui.ranges) {
+    if (!(r.name in params) || ui.dragging.has(r.name) || r.name in pendingPatch) continue;
+    const input = $(`p-${r.name}`);
     if (!input || document.activeElement === input) continue;  // the operator is adjusting it
-    input.value = params[s.name];
-    $(`p-${s.name}-out`).textContent = fmt(params[s.name]);
+    showValue(r, params[r.name]);
   }
 }
 
@@ -277,7 +338,7 @@ async function loadPickers() {
   const names = sc.scenarios.length ? sc.scenarios : [sc.current];
   $("scenario-select").innerHTML = names.map((n) => `<option ${n === sc.current ? "selected" : ""}>${n}</option>`).join("");
   const params = await api("GET", "/api/params");
-  syncSliders(params.params, params.version);
+  await syncSliders(params.params, params.version, params.planner);
   const health = await api("GET", "/api/health");
   if (health.viser_port) {
     const link = $("viser-link");
@@ -288,7 +349,7 @@ async function loadPickers() {
 }
 $("planner-select").addEventListener("change", async () => {
   const out = await api("PUT", "/api/planner", { name: $("planner-select").value }).catch(() => null);
-  if (out) { const p = await api("GET", "/api/params"); syncSliders(p.params, p.version); }
+  if (out) { const p = await api("GET", "/api/params"); syncSliders(p.params, p.version, p.planner); }
 });
 $("sim-reset").addEventListener("click", () => {
   const body = { scenario: $("scenario-select").value };

@@ -2,7 +2,8 @@
 
 ``GET /api/params``, ``PATCH /api/params`` (partial update, e.g. alpha_peek,
 eps_peek, c1, c2, c3; returns the full new set, effective on the next tick);
-``GET /api/planner``, ``PUT /api/planner`` (choose a planner by name).
+``GET /api/planner``, ``PUT /api/planner`` (choose a planner by name);
+``GET /api/params/schema`` (slider ranges from the parameter model's schema).
 Validation belongs to the planner's own parameter model; a bad value is a 422
 naming the field.
 """
@@ -15,9 +16,11 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, HTTPException
 from pydantic import ValidationError
 
+from app.param_ranges import ParamsSchemaOut, slider_ranges
 from app.routes.deps import RuntimeDep, unprocessable
 from app.runtime import NotSupported
 from app.schemas import ParamsOut, PlannerIn, PlannerOut
+from app.snapshot import planner_params_model
 from planner.registry import UnknownPlannerError, available_planners
 
 router = APIRouter(prefix="/api", tags=["params"])
@@ -83,3 +86,15 @@ def put_planner(body: PlannerIn, runtime: RuntimeDep) -> PlannerOut:
     except UnknownPlannerError as exc:
         raise unprocessable(("name",), str(exc)) from None
     return PlannerOut(name=name, available=available_planners())
+
+
+@router.get("/params/schema", response_model=ParamsSchemaOut)
+def get_params_schema(runtime: RuntimeDep) -> ParamsSchemaOut:
+    """Slider ranges of the active planner's parameters, from its model's JSON Schema
+    (``app.param_ranges``), and that schema itself."""
+    model = planner_params_model(runtime.planner)
+    return ParamsSchemaOut(
+        planner=runtime.planner_name,
+        sliders=slider_ranges(model),
+        json_schema={} if model is None else type(model).model_json_schema(),
+    )

@@ -26,18 +26,16 @@ import numpy as np
 import viser
 
 from app.frames import planner_costmap
+from app.param_ranges import slider_ranges
 from app.runtime import Runtime
-from app.snapshot import Snapshot
+from app.snapshot import Snapshot, planner_params_model
 from planner.mapping import Costmap, StaticClearance, resample_layer
 from planner.state import Observation
 
 log = logging.getLogger(__name__)
 
-#: GUI sliders: parameter name -> (label, min, max, step)
-SLIDERS: dict[str, tuple[str, float, float, float]] = {
-    "alpha_peek": ("alpha_peek", 0.01, 1.0, 0.01),
-    "eps_peek": ("eps_peek", 0.0, 0.5, 0.005),
-}
+#: precision of the number boxes that stand in for symmetric-log sliders
+SYMLOG_BOX_STEP = 0.001
 #: scene refresh rate [Hz] and costmap texture refresh period [s]
 SCENE_HZ = 10.0
 TEXTURE_PERIOD_S = 1.0
@@ -123,16 +121,27 @@ class VizScene:
 
     # -- GUI ------------------------------------------------------------------
     def _build_gui(self) -> None:
+        """Sliders from the parameter model's schema (``app.param_ranges``), as the page builds them.
+
+        A symmetric-log range (c2, c3: decades above 0) gets a number box, which
+        viser does not quantise to a coarse linear step; every control starts at
+        the value in effect, unclamped.
+        """
         assert self.server is not None
-        params = self.runtime.snapshot.params
-        folder = self.server.gui.add_folder("Risk parameters")
+        gui = self.server.gui
+        folder = gui.add_folder("Risk parameters")
         with folder:
-            for name, (label, lo, hi, step) in SLIDERS.items():
-                value = float(params.get(name, lo))
-                slider = self.server.gui.add_slider(label, lo, hi, step, value,
-                                                    disabled=name not in params)
-                slider.on_update(functools.partial(self._on_slider_event, name))
-                self._sliders[name] = slider
+            for r in slider_ranges(planner_params_model(self.runtime.planner)):
+                value = float(self.runtime.params().get(r.name, r.minimum))
+                hint = r.description or None
+                control: Any
+                if r.scale == "symlog":
+                    control = gui.add_number(r.name, value, min=r.minimum, max=r.maximum,
+                                             step=SYMLOG_BOX_STEP, hint=hint)
+                else:
+                    control = gui.add_slider(r.name, r.minimum, r.maximum, r.step, value, hint=hint)
+                control.on_update(functools.partial(self._on_slider_event, r.name))
+                self._sliders[r.name] = control
         self._follow = self.server.gui.add_checkbox("Camera follows robot", True)
         self._status = self.server.gui.add_markdown("starting")
 
@@ -159,6 +168,10 @@ class VizScene:
             if name in snap.params:
                 slider.disabled = False
                 value = float(snap.params[name])
+                if value > slider.max:  # never clamp the value in effect
+                    slider.max = value
+                if value < slider.min:
+                    slider.min = value
                 if not math.isclose(float(slider.value), value, abs_tol=1e-12):
                     slider.value = value
             else:

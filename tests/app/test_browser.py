@@ -164,3 +164,66 @@ def test_holding_w_drives_and_letting_go_stops(page: Any, served: tuple[str, Run
     wait_for(lambda: runtime.snapshot.decision is not None
              and runtime.snapshot.decision.command.v_mps == 0.0, timeout_s=2.0, step_s=0.005)
     assert time.monotonic() - released <= 0.5 + 2.0 / runtime.settings.tick_hz
+
+
+@pytest.fixture(scope="module")
+def served_nopeek() -> Iterator[tuple[str, Runtime]]:
+    """The real peek-off planner (c3 = 1e4) over the fake hallway."""
+    runtime = Runtime(fast_settings(planner="nopeek", tick_hz=10.0), backend=HallwayBackend())
+    port = free_port()
+    config = uvicorn.Config(create_app(runtime.settings, runtime=runtime), host="127.0.0.1",
+                            port=port, log_level="warning", ws="websockets-sansio")
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    wait_for(lambda: server.started, timeout_s=10.0)
+    yield f"http://127.0.0.1:{port}", runtime
+    server.should_exit = True
+    thread.join(timeout=10.0)
+
+
+def test_nopeek_c3_slider_shows_the_servers_value_and_other_sliders_leave_it(
+    browser: Any, served_nopeek: tuple[str, Runtime]
+) -> None:
+    from planner.config import NOPEEK_C3
+
+    url, runtime = served_nopeek
+    assert runtime.planner_name == "nopeek" and runtime.params()["c3"] == NOPEEK_C3
+
+    def params() -> dict[str, Any]:
+        return dict(httpx.get(url + "/api/params").json()["params"])
+
+    before = params()
+    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    try:
+        page.goto(url + "/")
+        page.wait_for_selector("[data-param='c3']", timeout=10_000)
+        c3 = page.locator("[data-param='c3']")
+        assert float(c3.get_attribute("data-value") or "nan") == NOPEEK_C3
+        assert page.locator("#p-c3-out").inner_text() == "10000"
+        assert c3.get_attribute("data-scale") == "symlog"
+        # every slider carries its parameter's name and the server's value
+        for name in ("alpha_peek", "eps_peek", "alpha_coll", "c1", "c2", "c3"):
+            value = page.locator(f"[data-param='{name}']").get_attribute("data-value")
+            assert float(value or "nan") == pytest.approx(params()[name]), name
+
+        alpha = page.locator("[data-param='alpha_peek']")
+        alpha.focus()
+        for _ in range(5):
+            page.keyboard.press("ArrowRight")
+        wait_for(lambda: params()["alpha_peek"] > before["alpha_peek"] + 0.03, timeout_s=3.0)
+        after = params()
+        assert after["c3"] == NOPEEK_C3
+        assert {k for k in after if after[k] != before[k]} == {"alpha_peek"}
+
+        # touching c3 itself moves it one step from 1e4, not to a page-side maximum
+        c3.focus()
+        page.keyboard.press("ArrowRight")
+        wait_for(lambda: params()["c3"] != NOPEEK_C3, timeout_s=3.0)
+        assert NOPEEK_C3 < params()["c3"] < 1.05 * NOPEEK_C3
+    finally:
+        page.close()
+        runtime.update_params({"c3": NOPEEK_C3, "alpha_peek": before["alpha_peek"]})
+    assert errors == []

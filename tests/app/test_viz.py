@@ -61,3 +61,25 @@ def test_scene_thread_follows_the_loop(viz: VizScene, runtime: Runtime) -> None:
         runtime._stop.set()
         if runtime._thread is not None:
             runtime._thread.join()
+
+
+def test_viser_controls_come_from_the_schema_and_hold_nopeeks_c3() -> None:
+    from planner.config import NOPEEK_C3
+    from tests.app.conftest import fast_settings
+    from tests.app.fakes import HallwayBackend
+
+    runtime = Runtime(fast_settings(planner="nopeek"), backend=HallwayBackend())
+    scene = VizScene(runtime, host="127.0.0.1", port=free_port())
+    scene.start()
+    try:
+        assert set(scene._sliders) == {"alpha_peek", "eps_peek", "alpha_coll", "c1", "c2", "c3"}
+        c3 = scene._sliders["c3"]
+        assert c3.value == NOPEEK_C3 and c3.max >= NOPEEK_C3
+        scene._on_slider("alpha_peek")  # an untouched control sends nothing
+        assert runtime.params()["c3"] == NOPEEK_C3
+        c3.max = 100.0  # a control narrower than the value in effect is widened, not clamped
+        scene._params_version = -1
+        scene.update(runtime.tick())
+        assert c3.max >= NOPEEK_C3 and c3.value == NOPEEK_C3
+    finally:
+        scene.stop()
