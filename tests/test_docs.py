@@ -1,0 +1,47 @@
+"""The docs say what the code does: success is the finish line, the goal term is linear,
+and the software e-stop is not sold as a safety function."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+from sim.backend import GOAL_TOLERANCE_M
+from sim.scenarios import FINISH_BEFORE_GOAL_M
+
+ROOT = Path(__file__).resolve().parents[1]
+#: the paper's terminal squared goal term, written as if it were this planner's J
+OLD_GOAL_TERM = re.compile(r"J\s*=\s*c1\s*\|\|x\(t_f\)\s*-\s*x_g\|\|\^2")
+
+
+def test_metrics_doc_defines_success_by_the_finish_line() -> None:
+    text = (ROOT / "docs" / "METRICS.md").read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| `success` |"))
+    assert "finish line" in row and f"{FINISH_BEFORE_GOAL_M:g} m" in row
+    assert "FINISH_BEFORE_GOAL_M" in row
+    # 0.5 m is only the tolerance of a goal set by hand (a dashboard mission)
+    assert "within 0.5 m of the goal's x" not in row
+    assert f"`GOAL_TOLERANCE_M` = {GOAL_TOLERANCE_M:g} m" in row
+
+
+def test_no_docstring_gives_the_squared_goal_term_as_the_planners_cost() -> None:
+    offenders = []
+    for package in ("planner", "sim", "app"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            if path == ROOT / "planner" / "config.py":
+                continue  # its docstring is fixed on the branch that owns the file (issue 13, item 20)
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+                    doc = ast.get_docstring(node) or ""
+                    if OLD_GOAL_TERM.search(doc):
+                        offenders.append(f"{path.relative_to(ROOT)}:{getattr(node, 'name', '<module>')}")
+    assert offenders == []
+
+
+def test_hardware_doc_says_the_software_estop_is_not_a_safety_function() -> None:
+    text = (ROOT / "docs" / "HARDWARE.md").read_text()
+    assert "the software e-stop is not a safety function" in text.lower()
+    section = text.split("## Emergency stop", 1)[1].split("\n## ", 1)[0]
+    assert "cut motor power" in section.lower()
+    assert "enable input" in section.lower()
