@@ -272,6 +272,7 @@ class PeekPassPlanner:
             params.dt_s,
             params.costmap_resolution_m,
             np.random.default_rng([seed, 1]),
+            walls=((local.grid, local.occupied), (obs.grid, np.asarray(obs.static_occupied, dtype=bool))),
         )
         return TickContext(
             params=params,
