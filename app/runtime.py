@@ -277,7 +277,8 @@ class Runtime:
             log.warning("immediate e-stop send failed (the next tick stops): %s", exc)
 
     def reset_estop(self) -> bool:
-        """Clear the e-stop and latched drive faults; the robot waits for a fresh command."""
+        """Clear the e-stop and latched drive faults; the planner stays on hold until the
+        operator resumes it (``set_mode``), whatever was reset (no automatic restart)."""
         was = self.governor.reset_estop()
         with self.lock:
             try:
@@ -483,6 +484,8 @@ class Runtime:
             command = decision.command
         else:
             command = Command.stop()
+            if faults:  # e.g. observe failed: no automatic restart when it recovers
+                self.governor.hold("fault: " + "; ".join(faults))
         if self.governor.estopped:  # latched while this tick was planning
             command = Command.stop()
         try:

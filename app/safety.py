@@ -19,8 +19,11 @@ order they act on each tick:
    or sideways to a human is not restricted by that human. ``k`` and ``d_min``
    come from deploy-time settings; no runtime parameter can loosen them.
 
-The e-stop latches: it clears only on an explicit ``reset_estop()`` and even
-then the robot stays still until a fresh command arrives (no automatic restart).
+The e-stop latches: it clears only on an explicit ``reset_estop()``. No
+automatic restart (ISO 3691-4): an e-stop, any fault the governor sees and any
+reset put the planner on hold, and it stays on hold after the cause is gone
+until the operator resumes it (``resume()`` or ``set_mode()``); only a fresh
+teleop command moves the robot before that.
 All times are passed in (monotonic seconds), so every layer is unit-testable.
 """
 
@@ -160,41 +163,62 @@ class SafetyGovernor:
         self._planner: _Stamped | None = None
         self._last = Command.stop()
         self._last_time_s: float | None = None
-        self._hold = False
+        self._hold_reason = ""
 
     # -- operator inputs ----------------------------------------------------
     def estop(self, reason: str = "operator e-stop") -> None:
         """Latch the e-stop: zero velocity until ``reset_estop()``."""
         with self._lock:
             self._estop_reason = reason or "e-stop"
-            self._hold = True
-            self._teleop = None
-            self._planner = None
+            self._hold_locked("e-stop")
 
-    def reset_estop(self) -> bool:
+    def hold(self, reason: str) -> None:
+        """Put the planner on hold until ``resume()`` (faults, resets); drops old commands."""
+        with self._lock:
+            self._hold_locked(reason)
+
+    def _hold_locked(self, reason: str) -> None:
+        self._hold_reason = reason or "hold"
+        self._teleop = None
+        self._planner = None
+
+    def reset_estop(self, reason: str = "reset") -> bool:
         """Clear a latched e-stop; returns whether one was latched.
 
-        Old commands are dropped and the planner stays on hold until the
-        operator resumes it (``resume()``, ``set_mode()``); only a fresh teleop
+        Whatever was reset (e-stop, drive faults, or nothing), the planner is
+        on hold afterwards until the operator resumes it (``resume()``,
+        ``set_mode()``); old commands are dropped, and only a fresh teleop
         command moves the robot before that.
         """
         with self._lock:
             was = bool(self._estop_reason)
             self._estop_reason = ""
-            self._teleop = None
-            self._planner = None
+            if not (was and self._hold_reason):  # keep the first cause on display
+                self._hold_locked(reason)
+            else:
+                self._teleop = None
+                self._planner = None
             return was
 
     def resume(self) -> None:
-        """Let the planner drive again after an e-stop reset (no-op while latched)."""
+        """Let the planner drive again after a hold (no-op while the e-stop is latched).
+
+        A fault still present when the planner is resumed puts it back on hold
+        at the next ``govern``.
+        """
         with self._lock:
             if not self._estop_reason:
-                self._hold = False
+                self._hold_reason = ""
 
     @property
     def on_hold(self) -> bool:
-        """The planner waits for an explicit resume after an e-stop reset."""
-        return self._hold and not self._estop_reason
+        """The planner waits for an explicit resume (after a fault, a reset or an e-stop)."""
+        return bool(self._hold_reason) and not self._estop_reason
+
+    @property
+    def hold_reason(self) -> str:
+        """Why the planner is on hold ('' when it is not)."""
+        return self._hold_reason if self.on_hold else ""
 
     @property
     def estopped(self) -> bool:
@@ -217,7 +241,7 @@ class SafetyGovernor:
             self._mode = mode
             self._teleop = None
             if not self._estop_reason:
-                self._hold = False
+                self._hold_reason = ""
 
     def teleop(self, command: Command, now_s: float) -> None:
         """Record a teleop command, valid for ``teleop_timeout_s``."""
@@ -265,6 +289,8 @@ class SafetyGovernor:
         if self._estop_reason:
             return halt(Source.ESTOP, f"e-stop latched: {self._estop_reason}")
         if faults:
+            # No automatic restart once the fault is gone: the planner waits for a resume.
+            self._hold_locked("fault: " + "; ".join(faults))
             return halt(Source.FAULT, "drive fault: " + "; ".join(faults))
 
         teleop_fresh = (
@@ -272,7 +298,7 @@ class SafetyGovernor:
         )
         planner_fresh = (
             self._mode == "auto"
-            and not self._hold
+            and not self._hold_reason
             and self._planner is not None
             and now_s - self._planner.time_s <= lim.command_timeout_s
         )
@@ -281,8 +307,8 @@ class SafetyGovernor:
         elif planner_fresh and self._planner is not None:
             source, requested, v_cap = Source.PLANNER, self._planner.command, lim.v_max_mps
         else:
-            if self._hold and self._mode == "auto":
-                return halt(Source.TIMEOUT, "on hold after e-stop: resume to drive")
+            if self._hold_reason and self._mode == "auto":
+                return halt(Source.TIMEOUT, f"on hold after {self._hold_reason}: resume to drive")
             what = "teleop" if self._mode == "teleop" else "planner"
             return halt(Source.TIMEOUT, f"no fresh {what} command")
         if not requested.is_finite():

@@ -101,6 +101,8 @@ class StateOut(BaseModel):
     mode: Literal["auto", "teleop"]
     estop: bool
     on_hold: bool
+    hold_reason: str = ""
+    """Why the planner waits for Auto / resume (a fault, a reset, an e-stop); '' when not on hold."""
     maneuver: str
     reason: str
     command: Twist | None

@@ -3,8 +3,8 @@
 Arbitration lives in ``app.safety.SafetyGovernor``: e-stop > drive fault >
 teleop > planner. Teleop is hold-to-drive: each command is valid for the
 teleop timeout, so a client that goes silent stops the robot. The e-stop
-latches; its reset leaves the planner on hold until the operator resumes
-(``POST /api/mode``) or posts a mission.
+latches; its reset (like any fault) leaves the planner on hold until the
+operator resumes it (``POST /api/mode``): no automatic restart.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ async def estop(runtime: RuntimeDep) -> EstopOut:
 
 @router.post("/estop/reset", response_model=EstopOut)
 def estop_reset(runtime: RuntimeDep) -> EstopOut:
-    """Clear the e-stop and latched drive faults; nothing moves until a fresh command."""
+    """Clear the e-stop and latched drive faults; the planner stays on hold until resumed."""
     runtime.reset_estop()
     gov = runtime.governor
     return EstopOut(estop=gov.estopped, reason=gov.estop_reason, on_hold=gov.on_hold)

@@ -30,6 +30,7 @@ async def get_state(runtime: RuntimeDep) -> StateOut:
         mode=snap.mode,
         estop=snap.estop,
         on_hold=runtime.governor.on_hold,
+        hold_reason=runtime.governor.hold_reason,
         maneuver=str(snap.plan.maneuver),
         reason=snap.plan.reason,
         command=None if dec is None else Twist(v=dec.command.v_mps, omega=dec.command.omega_radps),

@@ -94,7 +94,13 @@ def test_planner_fault_stops_the_robot_shows_the_fault_and_the_loop_goes_on(
         assert frame["faults"] and frame["command"]["v"] == 0.0
         planner.broken = planner.fail = False
         wait_for(lambda: not client.get("/api/state").json()["faults"])
-        wait_for(lambda: backend.sent[-1].v_mps > 0.2)  # and it drives again on its own plan
+        state = client.get("/api/state").json()
+        assert state["on_hold"] and state["hold_reason"].startswith("fault: ")
+        seq = runtime.snapshot.seq
+        wait_for(lambda: runtime.snapshot.seq >= seq + 5)
+        assert backend.sent[-1] == Command.stop(), "no automatic restart once the fault is gone"
+        assert client.post("/api/mode", json={"mode": "auto"}).json()["on_hold"] is False
+        wait_for(lambda: backend.sent[-1].v_mps > 0.2)  # resumed: it drives on its own plan
 
 
 class BrokenPredictor:

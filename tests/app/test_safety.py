@@ -105,6 +105,32 @@ def test_estop_latches_until_reset_and_nothing_restarts_by_itself() -> None:
     assert gov.govern(6.1, ROBOT).command.v_mps == pytest.approx(1.0)
 
 
+def test_a_fault_puts_the_planner_on_hold_until_resume() -> None:
+    gov = fast_governor()
+    gov.planner_command(Command(1.0, 0.0), 0.0)
+    assert gov.govern(0.0, ROBOT).source is Source.PLANNER
+    d = gov.govern(0.1, ROBOT, faults=("left node 0: no heartbeat",))
+    assert d.source is Source.FAULT and gov.on_hold
+    assert gov.hold_reason == "fault: left node 0: no heartbeat"
+    for t in (0.2, 0.3, 5.0):  # the fault is gone; fresh planner commands keep coming
+        gov.planner_command(Command(1.0, 0.0), t)
+        d = gov.govern(t, ROBOT)
+        assert d.command == Command.stop() and "resume" in d.reasons[0]
+    gov.resume()
+    gov.planner_command(Command(1.0, 0.0), 5.1)
+    assert gov.govern(5.1, ROBOT).command.v_mps == pytest.approx(1.0)
+
+
+def test_any_reset_puts_the_planner_on_hold() -> None:
+    gov = fast_governor()
+    assert gov.reset_estop() is False  # nothing was latched: still a reset
+    gov.planner_command(Command(1.0, 0.0), 0.0)
+    assert gov.govern(0.0, ROBOT).command == Command.stop() and gov.on_hold
+    gov.set_mode("auto")
+    gov.planner_command(Command(1.0, 0.0), 0.1)
+    assert gov.govern(0.1, ROBOT).source is Source.PLANNER
+
+
 def test_drive_fault_zeroes_velocity_and_names_the_fault() -> None:
     gov = fast_governor()
     gov.teleop(Command(1.0, 0.0), 0.0)

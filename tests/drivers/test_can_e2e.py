@@ -143,3 +143,37 @@ def test_settings_map_onto_the_drive(client: TestClient) -> None:
     assert (geom.wheel_radius_m, geom.track_width_m, geom.gear_ratio) == (0.1, 0.5, 2.0)
     assert (geom.left_sign, geom.right_sign) == (-1, 1)
     assert backend.scenario_name == "hallway-25"
+
+
+def moving_frames(backend: OdriveBackend, since_s: float) -> int:
+    """Non-zero ``Set_Input_Vel`` frames the fake nodes received after ``since_s`` (monotonic)."""
+    assert backend.fake is not None
+    return sum(1 for t, _node, vel in backend.fake.input_vel_log() if t >= since_s and vel != 0.0)
+
+
+def test_a_fault_reset_leaves_the_mission_on_hold_until_resume(client: TestClient) -> None:
+    """ISO 3691-4, no automatic restart: heartbeat loss during a mission, heartbeats back,
+    reset; the wheels get no non-zero setpoint until the operator resumes."""
+    runtime = client.app.state.runtime
+    backend = runtime.backend
+    assert backend.fake is not None
+    wait_until(lambda: client.get("/api/state").json()["drive"]["state"] == "ready", 2.0)
+    assert client.post("/api/missions", json={"goal": {"x": 20.0, "y": 0.0}}).status_code == 201
+    assert client.post("/api/mode", json={"mode": "auto"}).status_code == 200
+    start = time.monotonic()
+    wait_until(lambda: moving_frames(backend, start) > 0, 5.0)  # the planner drives
+    backend.fake.stop_heartbeats(1)
+    wait_until(lambda: client.get("/api/state").json()["drive"]["state"] == "fault", 2.0)
+    backend.fake.resume_heartbeats(1)
+    reset_at = time.monotonic()
+    assert client.post("/api/estop/reset").json()["on_hold"] is True
+    wait_until(lambda: client.get("/api/state").json()["drive"]["state"] == "ready", 2.0)
+    seq = runtime.snapshot.seq
+    wait_until(lambda: runtime.snapshot.seq >= seq + 20, 10.0)  # 20 control ticks on hold
+    state = client.get("/api/state").json()
+    assert state["on_hold"] and state["mission"]["status"] == "active"
+    assert state["command"] == {"v": 0.0, "omega": 0.0}
+    assert moving_frames(backend, reset_at) == 0, "the planner restarted without a resume"
+    resumed_at = time.monotonic()
+    assert client.post("/api/mode", json={"mode": "auto"}).json()["on_hold"] is False
+    wait_until(lambda: moving_frames(backend, resumed_at) > 0, 5.0)  # resume drives again

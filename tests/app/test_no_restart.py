@@ -1,0 +1,174 @@
+"""No automatic restart (ISO 3691-4): after a fault or a reset the planner waits for the operator.
+
+Each test runs a mission in ``auto`` on the simulator, injects a stop (drive
+fault, planner exception, observe failure, e-stop), removes its cause, resets,
+and counts the non-zero commands that reach the backend over the next ticks:
+none until the operator resumes (``POST /api/mode`` -> ``Runtime.set_mode``),
+then the planner drives again. Ticks are run by hand (``realtime=False``), so
+the counts do not depend on the machine's speed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from app.runtime import Runtime
+from drivers.base import BackendError, DriveStatus
+from planner.state import Command, Observation
+from sim.backend import SimBackend
+from tests.app.conftest import fast_settings
+from tests.app.fakes import GoalPlanner
+
+HOLD_TICKS = 30
+
+
+class RecordingSim(SimBackend):
+    """The simulator, with every command it was sent kept and a drive fault to inject."""
+
+    def __init__(self) -> None:
+        super().__init__(scenario="hallway-25", seed=1)
+        self.sent: list[Command] = []
+        self.fault = ""
+        self.observe_error = False
+        self.resets = 0
+
+    def _send(self, command: Command) -> None:
+        self.sent.append(command)
+        super()._send(command)
+
+    def _observe(self) -> Observation:
+        if self.observe_error:
+            raise BackendError("sensor link lost")
+        return super()._observe()
+
+    def _status(self) -> DriveStatus:
+        return DriveStatus(state="fault", faults=(self.fault,)) if self.fault else DriveStatus()
+
+    def _reset_faults(self) -> None:
+        self.resets += 1
+
+
+def moving(commands: list[Command]) -> int:
+    return sum(1 for c in commands if c.v_mps != 0.0 or c.omega_radps != 0.0)
+
+
+@pytest.fixture
+def driving(tmp_path: Path) -> tuple[Runtime, RecordingSim, GoalPlanner]:
+    """A runtime driving a mission in auto on the simulator (no loop thread)."""
+    backend, planner = RecordingSim(), GoalPlanner(speed_mps=0.5)
+    runtime = Runtime(fast_settings(data_dir=tmp_path, realtime=False, demo=False, store=False),
+                      backend=backend, planner=planner)
+    runtime.add_mission(20.0, 0.0, 0.5)
+    for _ in range(5):
+        runtime.tick()
+    assert moving(backend.sent[-3:]) == 3, "the mission drives before the fault"
+    return runtime, backend, planner
+
+
+def ticks(runtime: Runtime, n: int) -> None:
+    for _ in range(n):
+        runtime.tick()
+
+
+def assert_held_then_resumed(runtime: Runtime, backend: RecordingSim) -> None:
+    """After the reset: HOLD_TICKS ticks of zero commands, then resume drives."""
+    mark = len(backend.sent)
+    ticks(runtime, HOLD_TICKS)
+    assert len(backend.sent) - mark == HOLD_TICKS
+    assert moving(backend.sent[mark:]) == 0, "the planner restarted without a resume"
+    assert runtime.governor.on_hold and runtime.snapshot.decision is not None
+    assert "resume" in runtime.snapshot.decision.reasons[0]
+    assert runtime.missions.active is not None, "the mission is still there, waiting"
+    runtime.set_mode("auto")  # the operator's explicit Auto / resume
+    mark = len(backend.sent)
+    ticks(runtime, 3)
+    assert moving(backend.sent[mark:]) == 3
+    assert not runtime.governor.on_hold
+
+
+def test_a_drive_fault_reset_leaves_the_planner_on_hold(
+    driving: tuple[Runtime, RecordingSim, GoalPlanner],
+) -> None:
+    runtime, backend, _ = driving
+    backend.fault = "right node 1: no heartbeat"
+    ticks(runtime, 3)
+    assert backend.sent[-1] == Command.stop()
+    assert runtime.governor.hold_reason.startswith("fault: right node 1")
+    backend.fault = ""  # the cause is gone (heartbeats back) ...
+    runtime.reset_estop()  # ... and the operator resets
+    assert backend.resets == 1
+    assert_held_then_resumed(runtime, backend)
+
+
+def test_a_fault_that_clears_by_itself_does_not_restart_the_robot(
+    driving: tuple[Runtime, RecordingSim, GoalPlanner],
+) -> None:
+    runtime, backend, _ = driving
+    backend.fault = "bus error"
+    ticks(runtime, 2)
+    backend.fault = ""  # gone without any reset
+    assert_held_then_resumed(runtime, backend)
+
+
+def test_a_planner_exception_that_stops_does_not_restart_the_robot(
+    driving: tuple[Runtime, RecordingSim, GoalPlanner],
+) -> None:
+    runtime, backend, planner = driving
+    planner.fail = True
+    ticks(runtime, 2)
+    assert any("planner error" in f for f in runtime.snapshot.faults)
+    planner.fail = False
+    runtime.tick()
+    assert not runtime.snapshot.faults
+    assert_held_then_resumed(runtime, backend)
+
+
+def test_an_observe_failure_does_not_restart_the_robot(
+    driving: tuple[Runtime, RecordingSim, GoalPlanner],
+) -> None:
+    runtime, backend, _ = driving
+    backend.observe_error = True
+    ticks(runtime, 2)
+    assert backend.sent[-1] == Command.stop()
+    backend.observe_error = False
+    assert_held_then_resumed(runtime, backend)
+
+
+def test_an_estop_reset_leaves_the_planner_on_hold(
+    driving: tuple[Runtime, RecordingSim, GoalPlanner],
+) -> None:
+    runtime, backend, _ = driving
+    runtime.estop()
+    ticks(runtime, 2)
+    assert runtime.reset_estop() is True
+    assert_held_then_resumed(runtime, backend)
+
+
+def test_resuming_while_the_fault_is_still_there_does_not_drive(
+    driving: tuple[Runtime, RecordingSim, GoalPlanner],
+) -> None:
+    runtime, backend, _ = driving
+    backend.fault = "axis error"
+    ticks(runtime, 2)
+    runtime.set_mode("auto")  # pressed too early: the fault is still active
+    mark = len(backend.sent)
+    ticks(runtime, 5)
+    assert moving(backend.sent[mark:]) == 0
+    backend.fault = ""
+    assert_held_then_resumed(runtime, backend)
+
+
+def test_teleop_still_drives_while_the_planner_is_on_hold(
+    driving: tuple[Runtime, RecordingSim, GoalPlanner],
+) -> None:
+    runtime, backend, _ = driving
+    backend.fault = "axis error"
+    ticks(runtime, 2)
+    backend.fault = ""
+    runtime.reset_estop()
+    runtime.teleop(0.3, 0.0)  # a deliberate operator command
+    mark = len(backend.sent)
+    runtime.tick()
+    assert moving(backend.sent[mark:]) == 1 and runtime.governor.on_hold
