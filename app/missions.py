@@ -53,15 +53,41 @@ class Mission:
     reason: str = ""
 
 
-class MissionQueue:
-    """Ordered missions; at most one active. Not thread-safe: callers hold the runtime lock."""
+class QueueFull(Exception):
+    """The queue already holds ``max_pending`` unfinished missions."""
 
-    def __init__(self, keep_finished: int = 100) -> None:
+
+class MissionQueue:
+    """Ordered missions; at most one active. Not thread-safe: callers hold the runtime lock.
+
+    Args:
+        keep_finished: finished missions kept for display; older ones are dropped.
+        max_pending: most unfinished (queued or active) missions at once.
+    """
+
+    def __init__(self, keep_finished: int = 100, max_pending: int = 100) -> None:
+        if max_pending < 1:
+            raise ValueError(f"max_pending must be >= 1, got {max_pending}")
         self._missions: dict[str, Mission] = {}
         self._ids = itertools.count(1)
         self._keep_finished = keep_finished
+        self.max_pending = max_pending
+
+    def pending_count(self) -> int:
+        """Queued and active missions."""
+        return sum(1 for m in self._missions.values() if not m.status.finished)
 
     def add(self, goal_x_m: float, goal_y_m: float, tolerance_m: float, demo: bool = False) -> Mission:
+        """Queue a goal.
+
+        Raises:
+            QueueFull: ``max_pending`` missions are already queued or active.
+        """
+        if self.pending_count() >= self.max_pending:
+            raise QueueFull(
+                f"the mission queue is full ({self.max_pending} queued or active); "
+                "wait for some to finish or cancel some"
+            )
         mission = Mission(
             mission_id=f"m{next(self._ids)}",
             goal_x_m=goal_x_m,

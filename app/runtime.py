@@ -25,7 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from app.frames import FrameEncoder
-from app.missions import Mission, MissionQueue, MissionStatus
+from app.missions import Mission, MissionQueue, MissionStatus, QueueFull
 from app.planner_process import ProcessPlanner
 from app.safety import Decision, Mode, SafetyGovernor, SafetyLimits
 from app.settings import Settings
@@ -58,6 +58,10 @@ class RuntimeError_(Exception):
 
 class NotSupported(RuntimeError_):
     """The active backend or planner cannot do this (e.g. sim reset on CAN)."""
+
+
+class Conflict(RuntimeError_):
+    """The request is valid but the runtime's state refuses it now (e.g. a full mission queue)."""
 
 
 class InvalidRequest(RuntimeError_):
@@ -120,7 +124,7 @@ class Runtime:
         )
         self.backend = backend if backend is not None else build_backend(settings)
         self.planner: Planner = planner if planner is not None else self._initial_planner()
-        self.missions = MissionQueue()
+        self.missions = MissionQueue(max_pending=settings.mission_queue_max)
         self.demo = settings.demo
         self.params_version = 1
         self._encoder = FrameEncoder(settings)
@@ -294,6 +298,7 @@ class Runtime:
         Raises:
             InvalidRequest: goal outside the hallway or inside a wall.
             NotSupported: the simulated episode has ended (reset the simulation first).
+            Conflict: the mission queue is full (``settings.mission_queue_max``).
         """
         with self.lock:
             self._check_goal(x_m, y_m)
@@ -301,8 +306,11 @@ class Runtime:
                 outcome = getattr(self.backend, "outcome", None) or "ended"
                 raise NotSupported(f"the episode has ended ({outcome}); reset the simulation first")
             self.missions.cancel_demo()
+            try:
+                mission = self.missions.add(x_m, y_m, tolerance_m)
+            except QueueFull as exc:
+                raise Conflict(str(exc)) from None
             self.demo = False
-            mission = self.missions.add(x_m, y_m, tolerance_m)
             self._activate_missions()
             found = self.missions.get(mission.mission_id)
             return found if found is not None else mission

@@ -62,6 +62,8 @@ class Settings(BaseSettings):
     """Planner name at start; falls back to the first available one."""
     demo: bool = True
     """Start a demo mission to the far end of the hallway that restarts when done."""
+    mission_queue_max: int = Field(default=100, ge=1, le=10_000)
+    """Most queued or active missions; ``POST /api/missions`` past it is a 409."""
     tick_hz: float = Field(default=10.0, gt=0.0, le=100.0)
     """Control-loop rate [Hz]; the simulator advances in real time."""
     realtime: bool = True

@@ -1,7 +1,8 @@
 """Missions: ``POST/GET /api/missions``, ``GET/DELETE /api/missions/{id}``.
 
 Goals run in order, one at a time; a goal outside the hallway or inside a wall
-is a 422 naming ``goal``.
+is a 422 naming ``goal``; a goal past the queue's cap (``PEEKPASS_MISSION_QUEUE_MAX``
+queued or active missions) is a 409.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from fastapi import APIRouter, HTTPException, status
 
 from app.missions import Mission
 from app.routes.deps import RuntimeDep, unprocessable
-from app.runtime import InvalidRequest, NotSupported
+from app.runtime import Conflict, InvalidRequest, NotSupported
 from app.schemas import MissionCreate, MissionOut, Point
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
@@ -37,7 +38,7 @@ def create_mission(body: MissionCreate, runtime: RuntimeDep) -> MissionOut:
         mission = runtime.add_mission(body.goal.x, body.goal.y, body.tolerance_m)
     except InvalidRequest as exc:
         raise unprocessable(exc.field_path, exc.message) from None
-    except NotSupported as exc:
+    except (NotSupported, Conflict) as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from None
     return mission_out(mission)
 
