@@ -18,8 +18,8 @@ from typing import Any
 import pytest
 import schemathesis
 from fastapi.testclient import TestClient
-from hypothesis import HealthCheck, settings
-from schemathesis import openapi
+from hypothesis import HealthCheck, given, settings
+from schemathesis import GenerationMode, openapi
 from schemathesis.checks import not_a_server_error
 from schemathesis.specs.openapi.checks import response_schema_conformance
 
@@ -30,9 +30,6 @@ from tests.app.fakes import GoalPlanner
 
 #: generated requests per operation (18 operations: ~1-2 s each on a busy core)
 MAX_EXAMPLES = 25
-
-#: status codes answered during the run (checked at the end: the fuzzer must reach errors too)
-STATUS_SEEN: list[int] = []
 
 schema = openapi.from_dict(create_app(fast_settings(store=False)).openapi())
 
@@ -75,9 +72,7 @@ def send(client: TestClient, case: Any) -> Any:
     kwargs.pop("allow_redirects", None)
     if not kwargs.get("cookies"):
         kwargs.pop("cookies", None)
-    response = client.request(**kwargs)
-    STATUS_SEEN.append(response.status_code)
-    return response
+    return client.request(**kwargs)
 
 
 @schema.parametrize()
@@ -96,12 +91,37 @@ def test_api_never_fails_and_names_bad_fields(
     assert runtime.running
 
 
-def test_the_fuzzer_reached_both_success_and_rejection() -> None:
-    if not STATUS_SEEN:
-        pytest.skip("run together with the schema fuzz test")
-    assert any(code < 300 for code in STATUS_SEEN)
-    assert sum(code == 422 for code in STATUS_SEEN) >= 20
-    assert 404 in STATUS_SEEN
+#: operations (and generation modes) whose requests must reach success, 422 and 404 answers
+#: (a free-form path parameter has no invalid form: only valid ids are drawn for it)
+REACH = (
+    ("PATCH", "/api/params", (GenerationMode.POSITIVE, GenerationMode.NEGATIVE)),
+    ("POST", "/api/missions", (GenerationMode.POSITIVE, GenerationMode.NEGATIVE)),
+    ("GET", "/api/missions/{mission_id}", (GenerationMode.POSITIVE,)),
+)
+
+
+def test_the_fuzzer_reaches_both_success_and_rejection(
+    fuzz_client: tuple[TestClient, Runtime],
+) -> None:
+    """The generated requests exercise both sides of validation (or the fuzz test above
+    proves little): drawn here, on their own, so this test runs and can fail alone."""
+    client, _ = fuzz_client
+    seen: list[int] = []
+    for method, path, modes in REACH:
+        operation = schema[path][method]
+        for mode in modes:
+
+            @given(case=operation.as_strategy(generation_mode=mode))
+            @settings(max_examples=MAX_EXAMPLES, deadline=None, derandomize=True,
+                      suppress_health_check=list(HealthCheck), database=None)
+            def draw(case: schemathesis.Case) -> None:
+                seen.append(send(client, case).status_code)
+
+            draw()
+    assert any(code < 300 for code in seen), seen
+    assert sum(code == 422 for code in seen) >= 20, seen
+    assert 404 in seen, seen
+    assert not any(code >= 500 for code in seen), seen
 
 
 # -- bodies schemathesis does not write: NaN/inf tokens, broken JSON, huge, wrong types ---
