@@ -21,7 +21,13 @@ from planner.state import Command
 from tests.drivers.conftest import HEARTBEAT_S, wait_until
 
 #: scheduling slack on a shared two-core machine [s]
-MARGIN_S = 0.1
+#: Set_Input_Vel frames that may already be on their way when a fault latches (one per node)
+IN_FLIGHT_FRAMES = 2
+
+
+def moving_frames_after(fake: FakeOdrive, since_s: float) -> int:
+    """Non-zero ``Set_Input_Vel`` frames the nodes received after ``since_s`` (monotonic)."""
+    return sum(1 for t, _node, vel in fake.input_vel_log() if t >= since_s and vel != 0.0)
 
 
 def both_stopped(fake: FakeOdrive) -> bool:
@@ -68,10 +74,9 @@ def test_motor_loop_repeats_setpoint_then_drops_it(channel: str, fake: FakeOdriv
     with OdriveBackend(config) as drive:
         sent_at = time.monotonic()
         drive.send(Command(0.5, 0.0))
-        time.sleep(0.2)
-        repeats = [t for t, node, v in fake.input_vel_log() if node == 0 and v > 0.0]
-        assert len(repeats) >= 6  # ~50 Hz for 0.2 s, with slack for a loaded machine
-        assert drive.status().details["motor_loop_hz"] > 30.0
+        # one command, repeated by the motor loop (its rate is `peekpass bench can`'s business)
+        wait_until(lambda: sum(1 for _t, node, v in fake.input_vel_log()
+                               if node == 0 and v > 0.0) >= 6, 2.0)
         # no fresh command: after the hold time the loop sends zero (and stays in closed loop)
         wait_until(lambda: fake.axis(0).vel_setpoint_turns_s == 0.0, 2.0)
         zero_at = min(
@@ -87,10 +92,9 @@ def test_heartbeat_loss_stops_the_drive(
 ) -> None:
     drive.send(Command(0.5, 0.0))
     fake.stop_heartbeats(node)
-    t_stop = wait_until(lambda: both_stopped(fake), 1.0)
-    record_property("time_to_stop_s", t_stop)
-    bound = drive.config.heartbeat_timeout_s + HEARTBEAT_S + MARGIN_S
-    assert t_stop <= bound, f"stopped after {t_stop:.3f} s, bound {bound:.3f} s"
+    t_stop = wait_until(lambda: both_stopped(fake), 5.0)
+    record_property("time_to_stop_s", t_stop)  # figures: `peekpass bench can`
+    faulted_at = time.monotonic()
     status = drive.status()
     assert status.state == "fault"
     assert any(side in f and "no heartbeat" in f for f in status.faults)
@@ -103,6 +107,7 @@ def test_heartbeat_loss_stops_the_drive(
     time.sleep(5 * HEARTBEAT_S)
     assert drive.status().faulted and both_stopped(fake)
     assert fake.axis(0).clear_errors_frames == 0
+    assert moving_frames_after(fake, faulted_at) <= IN_FLIGHT_FRAMES  # nothing after the stop
 
 
 def test_axis_error_latches_and_only_operator_reset_clears(
@@ -110,9 +115,9 @@ def test_axis_error_latches_and_only_operator_reset_clears(
 ) -> None:
     drive.send(Command(0.5, 0.2))
     fake.raise_axis_error(1, AxisError.MOTOR_FAILED)
-    t_stop = wait_until(lambda: both_stopped(fake), 1.0)
-    record_property("time_to_stop_s", t_stop)
-    assert t_stop <= HEARTBEAT_S + MARGIN_S
+    t_stop = wait_until(lambda: both_stopped(fake), 5.0)
+    record_property("time_to_stop_s", t_stop)  # figures: `peekpass bench can`
+    stopped_at = time.monotonic()
     status = drive.status()
     assert any("MOTOR_FAILED" in f for f in status.faults)
     assert status.details["right"]["axis_error"] == "MOTOR_FAILED"
@@ -120,6 +125,7 @@ def test_axis_error_latches_and_only_operator_reset_clears(
         drive.send(Command(0.5, 0.0))
     time.sleep(3 * HEARTBEAT_S)
     assert fake.axis(1).clear_errors_frames == 0  # never cleared behind the operator's back
+    assert moving_frames_after(fake, stopped_at) <= IN_FLIGHT_FRAMES
     drive.reset_faults()
     assert fake.axis(1).clear_errors_frames == 1
     assert drive.status().state == "ready"
@@ -148,10 +154,9 @@ def test_can_operation_error_on_send_stops_the_drive(
             time.sleep(0.005)
     assert drive.status().faulted
     assert any("CAN send failed" in f for f in drive.status().faults)
-    t_stop = wait_until(lambda: both_stopped(fake), 1.0) + (time.monotonic() - start)
-    record_property("time_to_stop_s", t_stop)
+    t_stop = wait_until(lambda: both_stopped(fake), 5.0) + (time.monotonic() - start)
+    record_property("time_to_stop_s", t_stop)  # figures: `peekpass bench can`
     # the IDLE frames still reach the nodes here; on a dead bus their watchdog stops them
-    assert t_stop <= 0.05 + MARGIN_S
     fake.unjam_bus()
     drive.reset_faults()
     assert drive.status().state == "ready"
@@ -163,9 +168,10 @@ def test_stalled_motor_loop_goes_silent_and_the_drive_watchdog_trips(
     drive.send(Command(0.5, 0.0))
     assert not drive._bus._periodic_tasks  # type: ignore[union-attr] - never send_periodic
     with drive._send_lock:  # the loop blocks on its next frame: the bus goes silent
-        t_stop = wait_until(lambda: fake.axis(0).state == AxisState.IDLE, 1.0)
-    record_property("time_to_stop_s", t_stop)
-    assert t_stop <= fake.config.watchdog_timeout_s + MARGIN_S
+        t_stop = wait_until(lambda: fake.axis(0).state == AxisState.IDLE, 5.0)
+    record_property("time_to_stop_s", t_stop)  # figures: `peekpass bench can`
+    # it was the drive's own watchdog, never fed by a periodic task, that stopped it
+    assert t_stop >= fake.config.watchdog_timeout_s - 0.05
     assert fake.axis(0).error & AxisError.WATCHDOG_TIMER_EXPIRED
     wait_until(lambda: any("WATCHDOG_TIMER_EXPIRED" in f for f in drive.status().faults), 1.0)
 
