@@ -99,6 +99,8 @@ class Runtime:
         settings: app settings.
         backend: a backend to use instead of building one from the settings.
         planner: a planner to use instead of ``settings.planner``.
+        clock: monotonic seconds for tick times, command ages and deadlines
+            (tests inject one; ``time.monotonic`` otherwise).
     """
 
     def __init__(
@@ -106,8 +108,10 @@ class Runtime:
         settings: Settings,
         backend: RobotBackend | None = None,
         planner: Planner | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.settings = settings
+        self._clock = clock
         self.lock = threading.RLock()
         self.governor = SafetyGovernor(
             SafetyLimits(
@@ -122,6 +126,10 @@ class Runtime:
                 teleop_v_max_mps=settings.teleop_v_max_mps,
             )
         )
+        if 1.0 / settings.tick_hz >= settings.teleop_timeout_s:
+            log.warning("tick period %.3f s >= teleop timeout %.3f s: teleop cannot drive "
+                        "(each command would outlive its timeout)", 1.0 / settings.tick_hz,
+                        settings.teleop_timeout_s)
         self.backend = backend if backend is not None else build_backend(settings)
         self.planner: Planner = planner if planner is not None else self._initial_planner()
         self.missions = MissionQueue(max_pending=settings.mission_queue_max)
@@ -265,7 +273,7 @@ class Runtime:
         self.governor.set_mode(mode)
 
     def teleop(self, v_mps: float, omega_radps: float) -> None:
-        self.governor.teleop(Command(v_mps, omega_radps), time.monotonic())
+        self.governor.teleop(Command(v_mps, omega_radps), self._clock())
 
     def estop(self, reason: str = "operator e-stop") -> None:
         """Latch the e-stop and send a stop at once, without waiting for the loop's tick.
@@ -441,7 +449,7 @@ class Runtime:
     def tick(self) -> Snapshot:
         """Run one control tick and publish its snapshot (called by the loop thread)."""
         t0 = time.perf_counter()
-        now = time.monotonic()
+        now = self._clock()
         period = 1.0 / self.settings.tick_hz
         if self._last_tick_mono is not None:
             elapsed = now - self._last_tick_mono
@@ -486,8 +494,10 @@ class Runtime:
         decision: Decision | None = None
         if obs is not None:
             self.governor.planner_command(plan.command, now)
+            # the command stays in force until the next tick, one period from now
             decision = self.governor.govern(
-                now, obs.robot, obs.tracks, obs.robot_radius_m, faults
+                now, obs.robot, obs.tracks, obs.robot_radius_m, faults,
+                hold_s=1.0 / self.settings.tick_hz,
             )
             command = decision.command
         else:

@@ -8,7 +8,10 @@ order they act on each tick:
 1. Arbitration: latched e-stop > drive fault > teleop > planner.
 2. Command timeout: a source is only used while its last command is fresh
    (planner: ``command_timeout_s``; teleop: ``teleop_timeout_s``, hold-to-drive).
-   Nothing fresh -> zero velocity.
+   Nothing fresh -> zero velocity. A command sent at a tick stays in force
+   until the next one, so teleop counts as fresh only while it will still be
+   fresh at the end of that hold (``hold_s``): silence gets a zero command at
+   the last tick within the timeout, not at the first one after it.
 3. Non-finite commands -> zero velocity.
 4. Velocity limits (``v_max``, ``omega_max``; teleop has its own lower cap).
 5. Acceleration limits relative to the last output (stops bypass them: braking
@@ -261,10 +264,22 @@ class SafetyGovernor:
         tracks: tuple[HumanTrack, ...] = (),
         robot_radius_m: float = 0.3,
         faults: tuple[str, ...] = (),
+        hold_s: float = 0.0,
     ) -> Decision:
-        """Decide the twist to send at ``now_s`` [s]."""
+        """Decide the twist to send at ``now_s`` [s].
+
+        Args:
+            now_s: monotonic time of this tick [s].
+            robot: current robot state.
+            tracks: seen humans.
+            robot_radius_m: robot body radius [m].
+            faults: active drive and runtime faults (any of them stops and holds).
+            hold_s: how long the decided command stays in force, i.e. until the
+                next tick [s]; a teleop command is used only if it is still
+                fresh at ``now_s + hold_s``.
+        """
         with self._lock:
-            decision = self._decide(now_s, robot, tracks, robot_radius_m, faults)
+            decision = self._decide(now_s, robot, tracks, robot_radius_m, faults, hold_s)
             self._last = decision.command
             self._last_time_s = now_s
             return decision
@@ -276,6 +291,7 @@ class SafetyGovernor:
         tracks: tuple[HumanTrack, ...],
         robot_radius_m: float,
         faults: tuple[str, ...],
+        hold_s: float,
     ) -> Decision:
         lim = self.limits
         stop = Command.stop()
@@ -294,7 +310,8 @@ class SafetyGovernor:
             return halt(Source.FAULT, "drive fault: " + "; ".join(faults))
 
         teleop_fresh = (
-            self._teleop is not None and now_s - self._teleop.time_s <= lim.teleop_timeout_s
+            self._teleop is not None
+            and now_s + max(0.0, hold_s) - self._teleop.time_s <= lim.teleop_timeout_s
         )
         planner_fresh = (
             self._mode == "auto"

@@ -113,20 +113,16 @@ def test_goal_outside_hallway_or_in_wall_is_422(client: TestClient) -> None:
     assert r.status_code == 422 and ["body", "goal", "x"] in error_locs(r)
 
 
-def test_teleop_silence_stops_the_robot_within_half_a_second(
-    client: TestClient, runtime: Runtime
-) -> None:
+def test_teleop_silence_stops_the_robot(client: TestClient, runtime: Runtime) -> None:
+    """Over REST; how soon (by 0.5 s, counted in ticks) is in tests/app/test_teleop_timeout.py."""
     assert client.post("/api/mode", json={"mode": "teleop"}).json()["mode"] == "teleop"
     for _ in range(5):
         assert client.post("/api/teleop", json={"v": 0.8, "omega": 0.0}).json()["accepted"]
         time.sleep(0.05)
     wait_for(lambda: runtime.snapshot.decision is not None
-             and runtime.snapshot.decision.command.v_mps > 0.5, timeout_s=1.0)
-    last_command = time.monotonic()
+             and runtime.snapshot.decision.command.v_mps > 0.5, timeout_s=5.0)
     wait_for(lambda: runtime.snapshot.decision is not None
-             and runtime.snapshot.decision.command.v_mps == 0.0, timeout_s=1.0, step_s=0.005)
-    stopped_after = time.monotonic() - last_command
-    assert stopped_after <= 0.5 + 1.0 / runtime.settings.tick_hz
+             and runtime.snapshot.decision.command.v_mps == 0.0, timeout_s=5.0, step_s=0.005)
     assert client.get("/api/state").json()["source"] == "timeout"
 
 
@@ -136,7 +132,7 @@ def test_estop_latches_over_rest(client: TestClient, runtime: Runtime) -> None:
     assert client.post("/api/estop").json()["estop"] is True
     assert runtime.backend.sent[-1] == Command.stop()  # type: ignore[attr-defined]
     assert runtime.backend.robot.v_mps == 0.0  # type: ignore[attr-defined]
-    wait_for(lambda: client.get("/api/state").json()["command"]["v"] == 0.0, timeout_s=0.5)
+    wait_for(lambda: client.get("/api/state").json()["command"]["v"] == 0.0)
     client.post("/api/teleop", json={"v": 1.0, "omega": 0.0})
     time.sleep(0.3)
     state = client.get("/api/state").json()

@@ -61,6 +61,24 @@ def test_stale_commands_time_out_to_zero() -> None:
     assert gov.govern(1.6, ROBOT).command == Command.stop()
 
 
+def test_teleop_silence_is_zero_by_the_timeout_whatever_the_tick_phase() -> None:
+    """A command sent at a tick is in force until the next: no non-zero teleop command may
+    still be in force after ``teleop_timeout_s`` of silence (0.5 s), at any tick phase."""
+    period = 0.1
+    for phase in (0.0, 0.01, 0.03, 0.05, 0.07, 0.099):
+        gov = fast_governor(teleop_timeout_s=0.5)
+        gov.set_mode("teleop")
+        gov.teleop(Command(0.8, 0.0), 0.0)  # the last command before silence
+        tick_times = [phase + k * period for k in range(10)]
+        sent = [gov.govern(t, ROBOT, hold_s=period).command.v_mps for t in tick_times]
+        moving = [t for t, v in zip(tick_times, sent, strict=True) if v != 0.0]
+        first_zero = next(t for t, v in zip(tick_times, sent, strict=True) if v == 0.0)
+        assert moving, phase  # it drove until the last tick that keeps the promise ...
+        assert moving[-1] + period <= 0.5 + 1e-9, (phase, moving[-1])
+        assert first_zero <= 0.5 + 1e-9, (phase, first_zero)  # ... and zero goes out by 0.5 s
+        assert first_zero == pytest.approx(moving[-1] + period)
+
+
 def test_non_finite_command_becomes_stop() -> None:
     gov = fast_governor()
     gov.planner_command(Command(math.nan, 0.0), 0.0)
