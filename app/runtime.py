@@ -36,7 +36,9 @@ from app.snapshot import (
     planner_params,
     predictor_name,
 )
+from app.tick_budget import DeadlineMonitor, TickBudget, calibrate_s_per_op
 from drivers.base import BackendError, DriveStatus, RobotBackend, backend_class
+from planner.config import PlannerParams
 from planner.registry import available_planners, make_planner
 from planner.state import Command, Observation, Planner, PlanResult
 
@@ -101,6 +103,8 @@ class Runtime:
         planner: a planner to use instead of ``settings.planner``.
         clock: monotonic seconds for tick times, command ages and deadlines
             (tests inject one; ``time.monotonic`` otherwise).
+        s_per_op: seconds per planner operation for the tick budget (None:
+            calibrated at ``start()`` when the planner has ``PlannerParams``).
     """
 
     def __init__(
@@ -109,9 +113,14 @@ class Runtime:
         backend: RobotBackend | None = None,
         planner: Planner | None = None,
         clock: Callable[[], float] = time.monotonic,
+        s_per_op: float | None = None,
     ) -> None:
         self.settings = settings
         self._clock = clock
+        period_s = 1.0 / settings.tick_hz
+        self.tick_budget = None if s_per_op is None else TickBudget(s_per_op, period_s)
+        self.deadlines = DeadlineMonitor(period_s)
+        self._warm_up = True  # the next tick rebuilds the planner's caches
         self.lock = threading.RLock()
         self.governor = SafetyGovernor(
             SafetyLimits(
@@ -180,6 +189,10 @@ class Runtime:
         start = getattr(self.planner, "start", None)
         if callable(start):
             start()
+        if self.tick_budget is None and isinstance(self.params_model(), PlannerParams):
+            self.tick_budget = TickBudget(calibrate_s_per_op(), 1.0 / self.settings.tick_hz)
+            log.info("tick budget: %.2f ns per planner operation, %.0f ms per tick",
+                     self.tick_budget.s_per_op * 1e9, self.tick_budget.budget_s * 1e3)
         with self.lock:
             self.backend.start()
             if self.demo and not self.missions.pending():
@@ -232,20 +245,35 @@ class Runtime:
         return float(length), float(width)
 
     # -- commands (REST, viser) -----------------------------------------------
+    def params_model(self) -> Any:
+        """The planner's parameter model itself (None when it has none)."""
+        return getattr(self.planner, "params", None)
+
+    def warnings(self) -> tuple[str, ...]:
+        """Recent warnings, oldest first (each planner deadline miss)."""
+        return tuple(self.deadlines.warnings)
+
     def update_params(self, changes: dict[str, Any]) -> dict[str, Any]:
         """Apply a partial parameter update; effective on the next tick.
 
         Raises:
             NotSupported: the planner has no tunable parameters.
             pydantic.ValidationError: from the planner, naming the field.
+            app.tick_budget.TooCostly: the new set's estimated tick cost exceeds
+                half the tick period (``fields`` names the culprits).
         """
         with self.lock:
             update = getattr(self.planner, "update_params", None)
             if update is None:
                 raise NotSupported(f"planner {self.planner_name!r} has no tunable parameters")
+            current = self.params_model()
+            if changes and self.tick_budget is not None and isinstance(current, PlannerParams):
+                new = current.with_changes(changes)  # raises ValidationError first
+                self.tick_budget.check(current, new, tuple(changes))
             if changes:
                 update(changes)
                 self.params_version += 1
+                self._warm_up = True
             return planner_params(self.planner)
 
     def params(self) -> dict[str, Any]:
@@ -263,9 +291,12 @@ class Runtime:
         start = getattr(new, "start", None)
         if callable(start):
             start()
+        if self.tick_budget is None and isinstance(getattr(new, "params", None), PlannerParams):
+            self.tick_budget = TickBudget(calibrate_s_per_op(), 1.0 / self.settings.tick_hz)
         with self.lock:
             old, self.planner = self.planner, new
             self.params_version += 1
+            self._warm_up = True
         _close_planner(old)
         return self.planner_name
 
@@ -463,8 +494,12 @@ class Runtime:
             obs = self._observe()
             planner = self.planner
         # Planning runs without the lock, so REST and viser changes never wait for it.
+        plan_started = self._clock()
         plan = PlanResult.stopped("no observation") if obs is None else self._plan(planner, obs)
+        plan_s = self._clock() - plan_started
         with self.lock:
+            if obs is not None:
+                self._check_deadline(plan_s)
             snapshot = self._act(obs, plan, now, dt, t0)
             subscribers = list(self._subscribers)
         self._snapshot = snapshot
@@ -474,6 +509,15 @@ class Runtime:
             except Exception:  # noqa: BLE001 - a viewer must never stop the loop
                 log.exception("snapshot subscriber failed")
         return snapshot
+
+    def _check_deadline(self, plan_s: float) -> None:
+        """Every planning overrun is a warning; a run of them (or a gross one) a fault."""
+        self.deadlines.record(self._seq + 1, plan_s, warm_up=self._warm_up)
+        self._warm_up = False
+        if self.deadlines.fault:
+            self._faults["deadline"] = self.deadlines.fault
+        else:
+            self._faults.pop("deadline", None)
 
     def _observe(self) -> Observation | None:
         try:

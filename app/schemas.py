@@ -117,6 +117,10 @@ class StateOut(BaseModel):
     rate_hz: float
     tick_ms: float
     compute_ms: float
+    warnings: list[str] = []
+    """Recent warnings, oldest first: each planner deadline miss (a run of them is a fault)."""
+    deadline_misses: int = 0
+    """Planner deadline misses since start."""
 
 
 class HealthOut(BaseModel):

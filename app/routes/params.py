@@ -4,7 +4,8 @@
 eps_peek, c1, c2, c3; returns the full new set, effective on the next tick);
 ``GET /api/planner``, ``PUT /api/planner`` (choose a planner by name).
 Validation belongs to the planner's own parameter model; a bad value is a 422
-naming the field.
+naming the field. A set whose estimated tick cost exceeds half the tick period
+(``app.tick_budget``) is a 422 naming the fields that drive the cost.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pydantic import ValidationError
 from app.routes.deps import RuntimeDep, unprocessable
 from app.runtime import NotSupported
 from app.schemas import ParamsOut, PlannerIn, PlannerOut
+from app.tick_budget import TooCostly
 from planner.registry import UnknownPlannerError, available_planners
 
 router = APIRouter(prefix="/api", tags=["params"])
@@ -60,6 +62,11 @@ def patch_params(changes: ParamsPatch, runtime: RuntimeDep) -> ParamsOut:
             params = runtime.update_params(dict(changes))
         except NotSupported as exc:
             raise HTTPException(status_code=409, detail=str(exc)) from None
+        except TooCostly as exc:  # each field that drives the estimated tick cost
+            raise HTTPException(status_code=422, detail=[
+                {"loc": ["body", name], "msg": str(exc), "type": "tick_budget"}
+                for name in exc.fields
+            ]) from None
         except ValidationError as exc:
             errors = exc.errors()
             first = errors[0] if errors else {"loc": (), "msg": str(exc), "type": "value_error"}

@@ -47,4 +47,6 @@ async def get_state(runtime: RuntimeDep) -> StateOut:
         rate_hz=snap.rate_hz,
         tick_ms=snap.tick_ms,
         compute_ms=snap.plan.compute_ms,
+        warnings=list(runtime.warnings()),
+        deadline_misses=runtime.deadlines.misses,
     )

@@ -158,9 +158,11 @@ def test_holding_w_drives_and_letting_go_stops(page: Any, served: tuple[str, Run
                  and runtime.snapshot.decision.command.v_mps > 0.3, timeout_s=2.0)
     finally:
         page.keyboard.up("w")
-    # the page stops repeating the command; the governor's teleop timeout zeroes it (how
-    # soon, in ticks, is tested with an injected clock in tests/app/test_safety.py)
+    # the page sends a stop and stops repeating (the teleop timeout, counted in ticks with
+    # an injected clock, is tested in tests/app/test_teleop_timeout.py)
     wait_for(lambda: runtime.snapshot.decision is not None
              and runtime.snapshot.decision.command.v_mps == 0.0, timeout_s=5.0, step_s=0.005)
+    seq = runtime.snapshot.seq
+    wait_for(lambda: runtime.snapshot.seq >= seq + 10, timeout_s=10.0)
     assert runtime.snapshot.decision is not None
-    assert runtime.snapshot.decision.source == "timeout"
+    assert runtime.snapshot.decision.command.v_mps == 0.0  # and it stays stopped
