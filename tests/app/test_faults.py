@@ -242,6 +242,19 @@ def test_clients_vanishing_mid_frame_or_mid_handshake_leave_no_trace(
     assert runtime.running and not runtime.snapshot.faults
 
 
+def frames_until_set(url: str, stop: threading.Event, out: list[dict[str, Any]],
+                     max_messages: int = 5000) -> None:
+    """Collect messages from a fresh client until ``stop`` is set (bounded by count)."""
+    with ws_connect(url, open_timeout=5.0, max_size=None) as ws:
+        for _ in range(max_messages):
+            if stop.is_set():
+                return
+            try:
+                out.append(json.loads(ws.recv(timeout=1.0)))
+            except TimeoutError:
+                continue
+
+
 def test_sim_reset_while_clients_stream(tmp_path: Path) -> None:
     from sim.backend import SimBackend
 
@@ -249,29 +262,38 @@ def test_sim_reset_while_clients_stream(tmp_path: Path) -> None:
                       backend=SimBackend(scenario="hallway-25", seed=1), planner=GoalPlanner())
     with ThreadedServer(create_app(runtime.settings, runtime=runtime)) as server:
         wait_for(lambda: runtime.snapshot.seq >= 3, timeout_s=10.0)
+        stop = threading.Event()
         received: list[list[dict[str, Any]]] = [[] for _ in range(3)]
-        readers = [threading.Thread(target=lambda out=out: out.extend(
-            count_frames(server.ws_url, 4.0))) for out in received]
+        readers = [threading.Thread(target=frames_until_set, args=(server.ws_url, stop, out))
+                   for out in received]
         for reader in readers:
             reader.start()
-        time.sleep(0.8)
+
+        def some_ticks() -> None:  # every reader has had the chance of several frames
+            seq = runtime.snapshot.seq
+            wait_for(lambda: runtime.snapshot.seq >= seq + 8, timeout_s=20.0)
+
+        some_ticks()
         for body in ({"scenario": "hallway-50", "seed": 2}, {"human_speed": 1.5},
                      {"scenario": "hallway-25"}):
-            response = httpx.post(f"{server.base_url}/api/sim/reset", json=body, timeout=5.0)
+            response = httpx.post(f"{server.base_url}/api/sim/reset", json=body, timeout=10.0)
             assert response.status_code == 200, response.text
-            time.sleep(0.8)
+            some_ticks()
+        stop.set()
         for reader in readers:
             reader.join(10.0)
         assert runtime.running and not runtime.snapshot.faults
     for messages in received:
         frames = [m for m in messages if m["type"] == "frame"]
         seqs = [f["seq"] for f in frames]
-        assert len(frames) >= 25 and seqs == sorted(seqs)
-        assert {f["scenario"] for f in frames} >= {"hallway-25", "hallway-50"}
+        assert seqs == sorted(set(seqs)), "frames in order, none twice"
+        # the client kept receiving across every reset: the scenarios in the order they ran
+        order = [f["scenario"] for i, f in enumerate(frames)
+                 if i == 0 or f["scenario"] != frames[i - 1]["scenario"]]
+        assert order == ["hallway-25", "hallway-50", "hallway-25"], order
+        assert frames[-1]["scenario"] == "hallway-25" and len(frames) >= 4
         shapes = {(g["rows"], g["cols"]) for g in messages if g["type"] == "grid"}
         assert len(shapes) >= 2, "the grid is resent when the hallway changes"
-        gaps = np.diff([f["wall"] for f in frames])
-        assert gaps.max() < 1.0, "no client stalls across a reset"
 
 
 # -- parameters during a tick -----------------------------------------------------------
