@@ -25,7 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from app.frames import FrameEncoder
-from app.missions import Mission, MissionQueue, MissionStatus
+from app.missions import Mission, MissionQueue, MissionStatus, QueueFull
 from app.planner_process import ProcessPlanner
 from app.safety import Decision, Mode, SafetyGovernor, SafetyLimits
 from app.settings import Settings
@@ -36,7 +36,9 @@ from app.snapshot import (
     planner_params,
     predictor_name,
 )
+from app.tick_budget import DeadlineMonitor, TickBudget, calibrate_s_per_op
 from drivers.base import BackendError, DriveStatus, RobotBackend, backend_class
+from planner.config import PlannerParams
 from planner.registry import available_planners, make_planner
 from planner.state import Command, Observation, Planner, PlanResult
 
@@ -58,6 +60,10 @@ class RuntimeError_(Exception):
 
 class NotSupported(RuntimeError_):
     """The active backend or planner cannot do this (e.g. sim reset on CAN)."""
+
+
+class Conflict(RuntimeError_):
+    """The request is valid but the runtime's state refuses it now (e.g. a full mission queue)."""
 
 
 class InvalidRequest(RuntimeError_):
@@ -95,6 +101,10 @@ class Runtime:
         settings: app settings.
         backend: a backend to use instead of building one from the settings.
         planner: a planner to use instead of ``settings.planner``.
+        clock: monotonic seconds for tick times, command ages and deadlines
+            (tests inject one; ``time.monotonic`` otherwise).
+        s_per_op: seconds per planner operation for the tick budget (None:
+            calibrated at ``start()`` when the planner has ``PlannerParams``).
     """
 
     def __init__(
@@ -102,8 +112,15 @@ class Runtime:
         settings: Settings,
         backend: RobotBackend | None = None,
         planner: Planner | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        s_per_op: float | None = None,
     ) -> None:
         self.settings = settings
+        self._clock = clock
+        period_s = 1.0 / settings.tick_hz
+        self.tick_budget = None if s_per_op is None else TickBudget(s_per_op, period_s)
+        self.deadlines = DeadlineMonitor(period_s)
+        self._warm_up = True  # the next tick rebuilds the planner's caches
         self.lock = threading.RLock()
         self.governor = SafetyGovernor(
             SafetyLimits(
@@ -118,9 +135,13 @@ class Runtime:
                 teleop_v_max_mps=settings.teleop_v_max_mps,
             )
         )
+        if 1.0 / settings.tick_hz >= settings.teleop_timeout_s:
+            log.warning("tick period %.3f s >= teleop timeout %.3f s: teleop cannot drive "
+                        "(each command would outlive its timeout)", 1.0 / settings.tick_hz,
+                        settings.teleop_timeout_s)
         self.backend = backend if backend is not None else build_backend(settings)
         self.planner: Planner = planner if planner is not None else self._initial_planner()
-        self.missions = MissionQueue()
+        self.missions = MissionQueue(max_pending=settings.mission_queue_max)
         self.demo = settings.demo
         self.params_version = 1
         self._encoder = FrameEncoder(settings)
@@ -168,6 +189,10 @@ class Runtime:
         start = getattr(self.planner, "start", None)
         if callable(start):
             start()
+        if self.tick_budget is None and isinstance(self.params_model(), PlannerParams):
+            self.tick_budget = TickBudget(calibrate_s_per_op(), 1.0 / self.settings.tick_hz)
+            log.info("tick budget: %.2f ns per planner operation, %.0f ms per tick",
+                     self.tick_budget.s_per_op * 1e9, self.tick_budget.budget_s * 1e3)
         with self.lock:
             self.backend.start()
             if self.demo and not self.missions.pending():
@@ -220,20 +245,35 @@ class Runtime:
         return float(length), float(width)
 
     # -- commands (REST, viser) -----------------------------------------------
+    def params_model(self) -> Any:
+        """The planner's parameter model itself (None when it has none)."""
+        return getattr(self.planner, "params", None)
+
+    def warnings(self) -> tuple[str, ...]:
+        """Recent warnings, oldest first (each planner deadline miss)."""
+        return tuple(self.deadlines.warnings)
+
     def update_params(self, changes: dict[str, Any]) -> dict[str, Any]:
         """Apply a partial parameter update; effective on the next tick.
 
         Raises:
             NotSupported: the planner has no tunable parameters.
             pydantic.ValidationError: from the planner, naming the field.
+            app.tick_budget.TooCostly: the new set's estimated tick cost exceeds
+                half the tick period (``fields`` names the culprits).
         """
         with self.lock:
             update = getattr(self.planner, "update_params", None)
             if update is None:
                 raise NotSupported(f"planner {self.planner_name!r} has no tunable parameters")
+            current = self.params_model()
+            if changes and self.tick_budget is not None and isinstance(current, PlannerParams):
+                new = current.with_changes(changes)  # raises ValidationError first
+                self.tick_budget.check(current, new, tuple(changes))
             if changes:
                 update(changes)
                 self.params_version += 1
+                self._warm_up = True
             return planner_params(self.planner)
 
     def params(self) -> dict[str, Any]:
@@ -251,9 +291,12 @@ class Runtime:
         start = getattr(new, "start", None)
         if callable(start):
             start()
+        if self.tick_budget is None and isinstance(getattr(new, "params", None), PlannerParams):
+            self.tick_budget = TickBudget(calibrate_s_per_op(), 1.0 / self.settings.tick_hz)
         with self.lock:
             old, self.planner = self.planner, new
             self.params_version += 1
+            self._warm_up = True
         _close_planner(old)
         return self.planner_name
 
@@ -261,7 +304,7 @@ class Runtime:
         self.governor.set_mode(mode)
 
     def teleop(self, v_mps: float, omega_radps: float) -> None:
-        self.governor.teleop(Command(v_mps, omega_radps), time.monotonic())
+        self.governor.teleop(Command(v_mps, omega_radps), self._clock())
 
     def estop(self, reason: str = "operator e-stop") -> None:
         """Latch the e-stop and send a stop at once, without waiting for the loop's tick.
@@ -277,7 +320,8 @@ class Runtime:
             log.warning("immediate e-stop send failed (the next tick stops): %s", exc)
 
     def reset_estop(self) -> bool:
-        """Clear the e-stop and latched drive faults; the robot waits for a fresh command."""
+        """Clear the e-stop and latched drive faults; the planner stays on hold until the
+        operator resumes it (``set_mode``), whatever was reset (no automatic restart)."""
         was = self.governor.reset_estop()
         with self.lock:
             try:
@@ -293,6 +337,7 @@ class Runtime:
         Raises:
             InvalidRequest: goal outside the hallway or inside a wall.
             NotSupported: the simulated episode has ended (reset the simulation first).
+            Conflict: the mission queue is full (``settings.mission_queue_max``).
         """
         with self.lock:
             self._check_goal(x_m, y_m)
@@ -300,8 +345,11 @@ class Runtime:
                 outcome = getattr(self.backend, "outcome", None) or "ended"
                 raise NotSupported(f"the episode has ended ({outcome}); reset the simulation first")
             self.missions.cancel_demo()
+            try:
+                mission = self.missions.add(x_m, y_m, tolerance_m)
+            except QueueFull as exc:
+                raise Conflict(str(exc)) from None
             self.demo = False
-            mission = self.missions.add(x_m, y_m, tolerance_m)
             self._activate_missions()
             found = self.missions.get(mission.mission_id)
             return found if found is not None else mission
@@ -432,7 +480,7 @@ class Runtime:
     def tick(self) -> Snapshot:
         """Run one control tick and publish its snapshot (called by the loop thread)."""
         t0 = time.perf_counter()
-        now = time.monotonic()
+        now = self._clock()
         period = 1.0 / self.settings.tick_hz
         if self._last_tick_mono is not None:
             elapsed = now - self._last_tick_mono
@@ -446,8 +494,12 @@ class Runtime:
             obs = self._observe()
             planner = self.planner
         # Planning runs without the lock, so REST and viser changes never wait for it.
+        plan_started = self._clock()
         plan = PlanResult.stopped("no observation") if obs is None else self._plan(planner, obs)
+        plan_s = self._clock() - plan_started
         with self.lock:
+            if obs is not None:
+                self._check_deadline(plan_s)
             snapshot = self._act(obs, plan, now, dt, t0)
             hallway = self.hallway()
             subscribers = list(self._subscribers)
@@ -460,6 +512,15 @@ class Runtime:
             except Exception:  # noqa: BLE001 - a viewer must never stop the loop
                 log.exception("snapshot subscriber failed")
         return snapshot
+
+    def _check_deadline(self, plan_s: float) -> None:
+        """Every planning overrun is a warning; a run of them (or a gross one) a fault."""
+        self.deadlines.record(self._seq + 1, plan_s, warm_up=self._warm_up)
+        self._warm_up = False
+        if self.deadlines.fault:
+            self._faults["deadline"] = self.deadlines.fault
+        else:
+            self._faults.pop("deadline", None)
 
     def _observe(self) -> Observation | None:
         try:
@@ -480,12 +541,16 @@ class Runtime:
         decision: Decision | None = None
         if obs is not None:
             self.governor.planner_command(plan.command, now)
+            # the command stays in force until the next tick, one period from now
             decision = self.governor.govern(
-                now, obs.robot, obs.tracks, obs.robot_radius_m, faults
+                now, obs.robot, obs.tracks, obs.robot_radius_m, faults,
+                hold_s=1.0 / self.settings.tick_hz,
             )
             command = decision.command
         else:
             command = Command.stop()
+            if faults:  # e.g. observe failed: no automatic restart when it recovers
+                self.governor.hold("fault: " + "; ".join(faults))
         if self.governor.estopped:  # latched while this tick was planning
             command = Command.stop()
         try:

@@ -106,6 +106,8 @@ class StateOut(BaseModel):
     mode: Literal["auto", "teleop"]
     estop: bool
     on_hold: bool
+    hold_reason: str = ""
+    """Why the planner waits for Auto / resume (a fault, a reset, an e-stop); '' when not on hold."""
     maneuver: str
     reason: str
     command: Twist | None
@@ -120,6 +122,10 @@ class StateOut(BaseModel):
     rate_hz: float
     tick_ms: float
     compute_ms: float
+    warnings: list[str] = []
+    """Recent warnings, oldest first: each planner deadline miss (a run of them is a fault)."""
+    deadline_misses: int = 0
+    """Planner deadline misses since start."""
 
 
 class HealthOut(BaseModel):

@@ -32,6 +32,7 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "seed": ("7", 7),
     "planner": ("nopeek", "nopeek"),
     "demo": ("0", False),
+    "mission_queue_max": ("50", 50),
     "tick_hz": ("20", 20.0),
     "realtime": ("false", False),
     "planner_process": ("false", False),
