@@ -1,40 +1,25 @@
-"""A vectorised social-force crowd walking a hallway both ways.
+"""The crowd: a vectorised social-force crowd walking a hallway both ways.
 
-Each human ``i`` follows Helbing & Molnár, "Social force model for pedestrian
+This module holds the crowd's state (flat arrays over ``N`` human slots) and
+one step of it, after Helbing & Molnár, "Social force model for pedestrian
 dynamics" (Phys. Rev. E 51, 1995):
 
-    dv_i/dt = (v0_i e_i - v_i) / tau                              (driving)
-            + sum_j w(phi_ij) A exp((r_i + r_j - d_ij) / B) n_ij    (other agents, incl. the robot)
-            + sum_walls A_w exp(-(c_iw) / B_w) n_iw                  (walls and boxes)
-
-with the anisotropic field-of-view weight ``w(phi) = lam + (1 - lam)(1 + cos phi)/2``
-(``phi`` is the angle between i's heading and the direction to j), so people
-react more to what is ahead of them than to what is behind. The desired
-direction ``e_i`` points to the human's exit end and is tilted towards a lane
-centre ``lane_y_i``: in two-way traffic that is the right-hand half of the
-hallway, which is what makes lanes form. A human with a slower (or standing)
-body ahead in their way aims beside it instead, on its left, to overtake it;
-forces alone would have them press into it from behind. The robot enters both
-the sum and the overtaking rule like any other agent, so a robot that cuts
-someone off, or stands in their way, makes them steer.
-
-After integrating, a hard projection separates overlapping bodies and keeps
-everyone inside the walls, so nobody walks through anyone or anything even
-when forces are not strong enough on their own.
+1. **decide** where each human wants to walk (``sim.steering``: lane centre,
+   detour round a box, overtaking a slower body, the robot included);
+2. **sum the force terms** (``sim.forces``): driving, anchors, agents (with the
+   anisotropic field of view; the robot is one of the agents), walls,
+   obstacles; the robot's share is kept apart for the metrics;
+3. **integrate and project** (``Crowd._integrate``): explicit Euler, a speed
+   cap, a hard projection that separates overlapping bodies and keeps everyone
+   inside the walls (forces alone do not prevent overlaps), and re-entry of
+   humans who left at their exit end (same direction and speed, new id, once
+   there is room), which holds the density.
 
 Counterfactual bookkeeping for the human-path-change metric: ``robot_deviation_W``
-integrates the robot's own term with the same relaxation as the driving term,
-``d(dv)/dt = a_robot - dv / tau``: to first order, the difference between a
-human's velocity and the velocity they would have had without the robot.
-``a_robot`` is the robot's social-force term plus, while a human overtakes
-the robot, the change in their driving term against aiming for their lane.
-
-Standing humans (desired speed ~0) are held to their spot by a weak spring,
-so they step aside when pressed and return, instead of creeping away under the
-far tails of the exponential forces.
-
-Humans that reach their exit end are removed and re-enter at their entry end
-(same direction and speed, new id) once there is room, which holds the density.
+integrates the robot's share of the acceleration (``ForceTerms.robot_W``) with
+the same relaxation as the driving term, ``d(dv)/dt = a_robot - dv / tau``: to
+first order, the difference between a human's velocity and the velocity they
+would have had without the robot.
 """
 
 from __future__ import annotations
@@ -43,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim import forces, steering
 from sim.world import Hallway
 
 
@@ -100,10 +86,6 @@ class CrowdParams:
 #: Extra gap [m] under which a pair is checked for overlap after a step
 #: (covers the robot pushing a human into a neighbour).
 _PROJECTION_MARGIN_M = 0.4
-#: A body coming towards a human faster than this is oncoming, not overtaken [m/s].
-_ONCOMING_MPS = 0.3
-#: How far ahead a box makes a human pick a side to pass it [m].
-_DETOUR_LOOKAHEAD_M = 3.0
 #: x where inactive (waiting to re-enter) humans are parked, far from everything [m].
 _PARKED_X_M = -1.0e4
 
@@ -121,6 +103,13 @@ class Crowd:
         rng: generator for re-entry positions.
         params: social-force parameters.
         respawn: re-enter humans at their entry end when they leave.
+
+    Attributes:
+        last_forces: the force terms of the latest ``step`` (None before one).
+        total_accel_W: ``(N, 2)`` [m/s^2] their sum, zero on parked slots.
+        robot_accel_W: ``(N, 2)`` [m/s^2] the robot's share of it.
+        robot_deviation_W: ``(N, 2)`` [m/s] that share, relaxed over time: the
+            counterfactual velocity change the robot caused.
     """
 
     def __init__(
@@ -156,6 +145,7 @@ class Crowd:
         self.robot_accel_W = np.zeros((n, 2))
         self.robot_deviation_W = np.zeros((n, 2))
         self.total_accel_W = np.zeros((n, 2))
+        self.last_forces: forces.ForceTerms | None = None
         self._since_entry_try_s = 0.0
         self._pair_cache_key: tuple[bytes, float | None] | None = None
         self._pair_cache: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 0)), np.zeros((0, 0)))
@@ -172,87 +162,14 @@ class Crowd:
             target_y_m: ``(N,)`` [m] where each human steers to; None: their lane
                 centre, moved aside for boxes in the way.
         """
-        p = self.params
-        if target_y_m is None:
-            target_y_m = self.lane_y_m if len(self.hallway.boxes) == 0 else self._detour_lanes()
-        target_y = target_y_m
-        e = np.empty_like(self.positions_W)
-        e[:, 0] = self.directions
-        e[:, 1] = p.lane_gain_per_m * (target_y - self.positions_W[:, 1])
-        e /= np.sqrt(e[:, 0] ** 2 + e[:, 1] ** 2)[:, None]
-        return e
+        target = self._lanes() if target_y_m is None else target_y_m
+        return steering.desired_directions(self.positions_W, self.directions, target, self.params.lane_gain_per_m)
 
-    def _overtake_targets(
-        self,
-        lanes: np.ndarray,
-        dx: np.ndarray,
-        dy: np.ndarray,
-        oy: np.ndarray,
-        reach: np.ndarray,
-        ovx: np.ndarray,
-        with_robot: bool,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Lateral targets ``(N,)`` [m] and which humans are overtaking the robot ``(N,)``.
-
-        A human whose way ahead (within ``overtake_lookahead_m``, laterally
-        within both radii plus 0.1 m) holds a body standing or moving their way
-        more than ``overtake_margin_mps`` slower than they want to walk aims to
-        pass the nearest such body on its left (the overtaking side in keep-right
-        traffic), or on its right when the left does not fit. Forces alone would
-        have them press into it from behind.
-        """
-        p = self.params
-        n = len(lanes)
-        d = self.directions[:, None]
-        ahead = -dx * d
-        along = ovx[None, :] * d
-        # Standing or walking the same way, but slower (oncoming people are met by keeping right).
-        slower = (along > -_ONCOMING_MPS) & (along < self.desired_speeds_mps[:, None] - p.overtake_margin_mps)
-        block = (ahead > 0) & (ahead < p.overtake_lookahead_m) & (np.abs(dy) < reach + 0.1) & slower
-        rows = np.flatnonzero(block.any(axis=1) & self.active)
-        target = lanes.copy()
-        by_robot = np.zeros(n, dtype=bool)
-        if len(rows) == 0:
-            return target, by_robot
-        j = np.argmin(np.where(block[rows], ahead[rows], np.inf), axis=1)
-        side = self.directions[rows]
-        offset = reach[rows, j] + 0.15
-        limit = self.hallway.half_width_m - self.radii_m[rows]
-        left = oy[j] + side * offset
-        right = oy[j] - side * offset
-        want = np.where(np.abs(left) <= limit, left, np.where(np.abs(right) <= limit, right, lanes[rows]))
-        target[rows] = want
-        if with_robot:
-            by_robot[rows] = (j == n) & (want != lanes[rows])
-        return target, by_robot
-
-    def _detour_lanes(self) -> np.ndarray:
-        """Lane centres, moved beside any box that blocks a human's way in the next few metres.
-
-        Forces alone leave a human stuck in front of a box that sits squarely in
-        their lane; like a person choosing a side, they aim past the side of the
-        box with more room instead.
-        """
-        pos, r = self.positions_W, self.radii_m
-        boxes = self.hallway.boxes
-        h = self.hallway.half_width_m
-        ahead = np.where(self.directions[:, None] > 0, boxes[None, :, 0] - pos[:, 0:1], pos[:, 0:1] - boxes[None, :, 2])
-        behind_end = np.where(self.directions[:, None] > 0, boxes[None, :, 2] - pos[:, 0:1], pos[:, 0:1] - boxes[None, :, 0])
-        soon = (ahead < _DETOUR_LOOKAHEAD_M) & (behind_end > -r[:, None])
-        margin = r[:, None] + 0.1
-        lane = self.lane_y_m[:, None]
-        blocks = soon & (boxes[None, :, 1] - margin < lane) & (lane < boxes[None, :, 3] + margin)
-        target = self.lane_y_m.copy()
-        if not blocks.any():
-            return target
-        room_above = h - boxes[:, 3]
-        room_below = boxes[:, 1] + h
-        above = np.broadcast_to(boxes[None, :, 3] + margin, blocks.shape)
-        below = np.broadcast_to(boxes[None, :, 1] - margin, blocks.shape)
-        side = np.where((room_above >= room_below)[None, :], above, below)
-        i, b = np.nonzero(blocks)
-        target[i] = side[i, b]
-        return target
+    def _lanes(self) -> np.ndarray:
+        """Lane centres ``(N,)`` [m], moved beside boxes in the way (``sim.steering.detour_lanes``)."""
+        if len(self.hallway.boxes) == 0:
+            return self.lane_y_m
+        return steering.detour_lanes(self.positions_W, self.radii_m, self.directions, self.lane_y_m, self.hallway)
 
     def step(
         self,
@@ -263,104 +180,95 @@ class Crowd:
     ) -> None:
         """Advance every active human by ``dt_s`` [s], reacting to the robot if given.
 
+        The force terms (``forces``) are summed, then ``_integrate`` moves
+        everyone, caps speeds, separates overlaps and cycles the ends.
+
         Args:
             dt_s: step [s].
             robot_xy_W: ``(2,)`` [m] robot centre, or None for a crowd alone.
-            robot_velocity_W: ``(2,)`` [m/s]; unused by this circular force
-                (which reads positions only), kept so callers pass the full robot state.
+            robot_velocity_W: ``(2,)`` [m/s]; read by the overtaking rule (is the
+                robot slower than the human behind it?), not by the circular force.
+            robot_radius_m: robot body radius [m].
+        """
+        with_robot = robot_xy_W is not None
+        gain, reach = self._pair_constants(robot_radius_m if with_robot else None)
+        pairs = forces.pair_geometry(self.positions_W, self.velocities_W, robot_xy_W, robot_velocity_W, gain, reach)
+        terms = self.force_terms(pairs)
+        accel = terms.total_W()
+        accel[~self.active] = 0.0
+        self.last_forces = terms
+        self.total_accel_W = accel
+        self.robot_accel_W = terms.robot_W
+        self._integrate(dt_s, accel, pairs.human_gaps_m(), robot_xy_W, robot_radius_m)
+
+    def force_terms(self, pairs: forces.Pairs) -> forces.ForceTerms:
+        """Every force term on every slot for the current state (nothing is moved).
+
+        Args:
+            pairs: pair geometry of the humans against the humans [and the robot].
+        """
+        p = self.params
+        pos, vel, v0 = self.positions_W, self.velocities_W, self.desired_speeds_mps
+        lanes = self._lanes()
+        target, by_robot = steering.overtake_targets(
+            lanes,
+            pairs,
+            self.directions,
+            v0,
+            self.active,
+            self.radii_m,
+            self.hallway.half_width_m,
+            p.overtake_lookahead_m,
+            p.overtake_margin_mps,
+        )
+        e = self.desired_directions(target)
+        weights = forces.fov_weights(pairs, forces.headings(vel, e), p.fov_lambda)
+        pair_x, pair_y = forces.agent_pair_accels(pairs, weights, p.agent_range_m)
+        e_lane = self.desired_directions(lanes) if np.any(by_robot) else None
+        return forces.ForceTerms(
+            driving_W=forces.driving_accel(v0, e, vel, p.tau_s),
+            anchors_W=forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2),
+            agents_W=forces.agents_accel(pair_x, pair_y),
+            walls_W=forces.wall_accel(pos, self.radii_m, self.hallway.half_width_m, p.wall_strength_mps2, p.wall_range_m),
+            obstacles_W=forces.obstacle_accel(self.hallway, pos, self.radii_m, p.wall_strength_mps2, p.wall_range_m),
+            robot_W=forces.robot_accel(pairs, pair_x, pair_y, by_robot, v0, e, e_lane, p.tau_s),
+        )
+
+    def _integrate(
+        self,
+        dt_s: float,
+        accel_W: np.ndarray,
+        human_gaps_m: np.ndarray,
+        robot_xy_W: np.ndarray | None,
+        robot_radius_m: float,
+    ) -> None:
+        """Integrate and project: explicit Euler, speed cap, overlap projection, re-entry.
+
+        Args:
+            dt_s: step [s].
+            accel_W: ``(N, 2)`` [m/s^2] summed force terms, zero on parked slots.
+            human_gaps_m: ``(N, N)`` [m] surface gaps before the step.
+            robot_xy_W: ``(2,)`` [m] robot centre, or None.
             robot_radius_m: robot body radius [m].
         """
         p = self.params
         n = self.size
-        pos = self.positions_W
-        vel = self.velocities_W
         act = self.active
-        # Others: humans plus (optionally) the robot as the last column. Parked
-        # (inactive) humans sit far away, so the exponential makes their terms
-        # vanish without masking.
-        with_robot = robot_xy_W is not None
-        if robot_xy_W is not None:
-            ox = np.append(pos[:, 0], robot_xy_W[0])
-            oy = np.append(pos[:, 1], robot_xy_W[1])
-        else:
-            ox, oy = pos[:, 0], pos[:, 1]
-        gain, reach = self._pair_constants(robot_radius_m if with_robot else None)
-        dx = pos[:, 0:1] - ox[None, :]
-        dy = pos[:, 1:2] - oy[None, :]
-        dist = np.sqrt(dx * dx + dy * dy)
-        np.fill_diagonal(dist[:, :n], np.inf)
-        np.maximum(dist, 1e-6, out=dist)
-        inv = 1.0 / dist
-
-        # Driving term towards the lane, or beside a slower body ahead to overtake it.
-        lanes = self.lane_y_m if len(self.hallway.boxes) == 0 else self._detour_lanes()
-        if robot_xy_W is not None:
-            rv = np.zeros(2) if robot_velocity_W is None else robot_velocity_W
-            ovx = np.append(vel[:, 0], rv[0])
-        else:
-            ovx = vel[:, 0]
-        target, by_robot = self._overtake_targets(lanes, dx, dy, oy, reach, ovx, with_robot)
-        e = self.desired_directions(target)
-        v0 = self.desired_speeds_mps[:, None]
-        accel = (v0 * e - vel) / p.tau_s
-        standing = self.desired_speeds_mps < 0.05
-        if np.any(standing):
-            accel[standing] -= p.anchor_gain_per_s2 * (pos[standing] - self.anchors_W[standing])
-
-        # Field of view: heading is the velocity when moving, else the desired direction.
-        speed = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
-        moving = speed > 0.1
-        safe_speed = np.where(moving, speed, 1.0)
-        hx = np.where(moving, vel[:, 0] / safe_speed, e[:, 0])
-        hy = np.where(moving, vel[:, 1] / safe_speed, e[:, 1])
-        # w = lam + (1 - lam)(1 + cos phi)/2 with cos phi = -(unit . heading).
-        c1 = 0.5 * (1.0 - p.fov_lambda)
-        weight = (p.fov_lambda + c1) - c1 * (dx * hx[:, None] + dy * hy[:, None]) * inv
-        # Force / distance, so that multiplying by (dx, dy) gives the vector.
-        scale = gain * np.exp(dist * (-1.0 / p.agent_range_m)) * weight * inv
-        fx = scale * dx
-        fy = scale * dy
-        accel[:, 0] += fx.sum(axis=1)
-        accel[:, 1] += fy.sum(axis=1)
-        if with_robot:
-            self.robot_accel_W[:, 0] = fx[:, -1]
-            self.robot_accel_W[:, 1] = fy[:, -1]
-            if np.any(by_robot):
-                # Steering around the robot is the robot's doing too: the change of
-                # the driving term against aiming for the lane as if it were absent.
-                e_lane = self.desired_directions(lanes)
-                self.robot_accel_W[by_robot] += (v0[by_robot] * (e[by_robot] - e_lane[by_robot])) / p.tau_s
-        else:
-            self.robot_accel_W[:] = 0.0
-        pair_gaps = dist[:, :n] - reach[:, :n]
-
-        # Walls (two lines) and boxes.
-        h = self.hallway.half_width_m
-        c_top = h - pos[:, 1] - self.radii_m
-        c_bot = pos[:, 1] + h - self.radii_m
-        accel[:, 1] += p.wall_strength_mps2 * (
-            np.exp(-np.maximum(c_bot, 0.0) / p.wall_range_m)
-            - np.exp(-np.maximum(c_top, 0.0) / p.wall_range_m)
-        )
-        if len(self.hallway.boxes):
-            accel += self._box_accel()
-
-        accel[~act] = 0.0
-        self.total_accel_W = accel
+        vel = self.velocities_W
         self.robot_deviation_W += (self.robot_accel_W - self.robot_deviation_W / p.tau_s) * dt_s
         self.robot_deviation_W[~act] = 0.0
 
-        vel += accel * dt_s
+        vel += accel_W * dt_s
         cap = np.maximum(self.desired_speeds_mps * p.max_speed_factor, p.min_speed_cap_mps)
         speed = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
         over = speed > cap
         vel[over] *= (cap[over] / speed[over])[:, None]
         vel[~act] = 0.0
-        pos += vel * dt_s
+        self.positions_W += vel * dt_s
         moved = float(np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2).max() * dt_s) if n else 0.0
         # Only pairs that were close before this step can overlap now (margin for
         # the robot shoving someone into a neighbour): project those alone.
-        near = (pair_gaps < 2.0 * moved + _PROJECTION_MARGIN_M) & act[:, None] & act[None, :]
+        near = (human_gaps_m < 2.0 * moved + _PROJECTION_MARGIN_M) & act[:, None] & act[None, :]
         i, j = np.nonzero(np.triu(near, 1))
         self._project(i, j, robot_xy_W, robot_radius_m)
         if self.respawn:
@@ -376,16 +284,6 @@ class Crowd:
             self._pair_cache = (gain, reach)
             self._pair_cache_key = key
         return self._pair_cache
-
-    def _box_accel(self) -> np.ndarray:
-        p = self.params
-        near = self.hallway.nearest_box_points(self.positions_W)  # (N, B, 2)
-        d = self.positions_W[:, None, :] - near
-        dist = np.maximum(np.linalg.norm(d, axis=-1), 1e-6)
-        clearance = np.maximum(dist - self.radii_m[:, None], 0.0)
-        mag = p.wall_strength_mps2 * np.exp(-clearance / p.wall_range_m)
-        result: np.ndarray = (mag[..., None] * d / dist[..., None]).sum(axis=1)
-        return result
 
     def _project(self, i: np.ndarray, j: np.ndarray, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
         """Separate overlapping bodies and clamp inside walls (hard constraints).
