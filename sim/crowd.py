@@ -180,8 +180,9 @@ class Crowd:
     ) -> None:
         """Advance every active human by ``dt_s`` [s], reacting to the robot if given.
 
-        The force terms (``forces``) are summed, then ``_integrate`` moves
-        everyone, caps speeds, separates overlaps and cycles the ends.
+        ``force_terms`` (``sim.steering`` then ``sim.forces``) are summed in
+        ``ForceTerms.SUMMED`` order, then ``_integrate`` moves everyone, caps
+        speeds, separates overlaps and cycles the ends.
 
         Args:
             dt_s: step [s].
@@ -224,7 +225,7 @@ class Crowd:
         e = self.desired_directions(target)
         weights = forces.fov_weights(pairs, forces.headings(vel, e), p.fov_lambda)
         pair_x, pair_y = forces.agent_pair_accels(pairs, weights, p.agent_range_m)
-        e_lane = self.desired_directions(lanes) if np.any(by_robot) else None
+        e_lane = self.desired_directions(lanes) if by_robot.any() else None
         return forces.ForceTerms(
             driving_W=forces.driving_accel(v0, e, vel, p.tau_s),
             anchors_W=forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2),

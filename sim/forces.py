@@ -41,9 +41,12 @@ HEADING_MIN_SPEED_MPS = 0.1
 STANDING_SPEED_MPS = 0.05
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Pairs:
-    """Every human (rows, ``N``) against every other body (columns, ``M``).
+    """Every human (rows, ``N``) against every other body (columns, ``M``), for one step.
+
+    Built afresh each step and read only (a slotted, not a frozen, dataclass:
+    frozen ones cost microseconds to build, a noticeable share of a 0.2 ms step).
 
     The columns are the ``N`` humans, then the robot when there is one
     (``M = N + 1``). Parked slots sit far away, so terms against them vanish.
@@ -148,9 +151,9 @@ def anchor_accel(
         desired_speeds_mps: ``(N,)`` [m/s].
         gain_per_s2: spring constant k [1/s^2].
     """
-    accel = np.zeros_like(positions_W)
+    accel = np.zeros((len(positions_W), 2))
     standing = desired_speeds_mps < STANDING_SPEED_MPS
-    if np.any(standing):
+    if standing.any():
         accel[standing] = -(gain_per_s2 * (positions_W[standing] - anchors_W[standing]))
     return accel
 
@@ -161,9 +164,7 @@ def headings(velocities_W: np.ndarray, desired_directions: np.ndarray) -> np.nda
     speed = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
     moving = speed > HEADING_MIN_SPEED_MPS
     safe_speed = np.where(moving, speed, 1.0)
-    heading = np.empty_like(vel)
-    heading[:, 0] = np.where(moving, vel[:, 0] / safe_speed, desired_directions[:, 0])
-    heading[:, 1] = np.where(moving, vel[:, 1] / safe_speed, desired_directions[:, 1])
+    heading: np.ndarray = np.where(moving[:, None], vel / safe_speed[:, None], desired_directions)
     return heading
 
 
@@ -221,7 +222,7 @@ def wall_accel(
     h = half_width_m
     c_top = h - positions_W[:, 1] - radii_m
     c_bot = positions_W[:, 1] + h - radii_m
-    accel = np.zeros_like(positions_W)
+    accel = np.zeros((len(positions_W), 2))
     accel[:, 1] = strength_mps2 * (np.exp(-np.maximum(c_bot, 0.0) / range_m) - np.exp(-np.maximum(c_top, 0.0) / range_m))
     return accel
 
@@ -239,7 +240,7 @@ def obstacle_accel(
         range_m: B_w, decay length [m].
     """
     if len(hallway.boxes) == 0:
-        return np.zeros_like(positions_W)
+        return np.zeros((len(positions_W), 2))
     near = hallway.nearest_box_points(positions_W)  # (N, B, 2)
     d = positions_W[:, None, :] - near
     dist = np.maximum(np.linalg.norm(d, axis=-1), 1e-6)
@@ -283,7 +284,7 @@ def robot_accel(
         return accel
     accel[:, 0] = pair_x[:, -1]
     accel[:, 1] = pair_y[:, -1]
-    if np.any(overtaking_robot):
+    if overtaking_robot.any():
         if lane_directions is None:
             raise ValueError("lane_directions is needed when someone overtakes the robot")
         k = overtaking_robot
@@ -292,9 +293,9 @@ def robot_accel(
     return accel
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ForceTerms:
-    """One step's force terms on every human slot, each ``(N, 2)`` [m/s^2].
+    """One step's force terms on every human slot, each ``(N, 2)`` [m/s^2]; read only.
 
     Attributes:
         driving_W: ``driving_accel``.
