@@ -24,17 +24,28 @@ import pytest
 from setuptools import find_packages
 
 ROOT = Path(__file__).resolve().parents[1]
-#: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
-TREE = ("app", "planner", "sim", "drivers", "static", "pyproject.toml", "README.md")
 
 
 def _pyproject() -> dict:  # type: ignore[type-arg]
     return tomllib.loads((ROOT / "pyproject.toml").read_text())
 
 
+def _top_level_packages() -> list[str]:
+    """The listed packages' top-level names (``app.static`` is the mapped ``static/``)."""
+    listed = _pyproject()["tool"]["setuptools"]["packages"]
+    return sorted({name.split(".")[0] for name in listed})
+
+
+#: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
+TREE = (*_top_level_packages(), "static", "pyproject.toml", "README.md")
+
+
 def test_every_python_package_is_listed_for_the_wheel() -> None:
     listed = set(_pyproject()["tool"]["setuptools"]["packages"])
-    found = set(find_packages(str(ROOT), include=["app*", "planner*", "sim*", "drivers*"]))
+    found = set(find_packages(str(ROOT), include=[f"{top}*" for top in _top_level_packages()]))
+    # a top-level folder with an __init__.py that the list forgot entirely
+    tops = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file() and p.name != "tests"}
+    assert tops <= set(_top_level_packages()), f"add to [tool.setuptools] packages: {sorted(tops - set(_top_level_packages()))}"
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
     assert listed - found == {"app.static"}
 
