@@ -13,10 +13,9 @@ import importlib
 import sys
 from collections.abc import Callable, Sequence
 
+from experiments.errors import UsageError
 
-class UsageError(Exception):
-    """Bad command-line input: printed without a traceback, exit code 2."""
-
+__all__ = ["HANDLERS", "UsageError", "build_parser", "main"]
 
 Handler = Callable[[argparse.Namespace], int]
 

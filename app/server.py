@@ -14,8 +14,8 @@ from typing import Any
 from pydantic import ValidationError
 from pydantic_settings import SettingsError
 
-from app.cli import UsageError
 from app.settings import Settings, describe_error, warn_unknown_variables
+from experiments.errors import UsageError
 
 #: The control loop (planner, simulator) and the web server share one GIL; a
 #: 1 ms switch interval (Python's default is 5 ms) bounds how long a planning

@@ -161,7 +161,7 @@ def cli_run(args: argparse.Namespace) -> int:
         app.cli.UsageError: unknown scenario or planner (listing the valid
             names) or a bad parameter (naming it).
     """
-    from app.cli import UsageError
+    from experiments.errors import UsageError
 
     try:
         result = run_episode(

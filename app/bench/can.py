@@ -36,7 +36,6 @@ from typing import Any
 import can
 import numpy as np
 
-from app.cli import UsageError
 from drivers import cansimple as cs
 from drivers.base import BackendError
 from drivers.cansimple import AxisError, AxisState, CmdId
@@ -44,6 +43,7 @@ from drivers.fake_odrive import FakeOdrive
 from drivers.kinematics import command_to_motors
 from drivers.odrive import OdriveBackend, OdriveConfig
 from drivers.world import make_world
+from experiments.errors import UsageError
 from planner.registry import available_planners, make_planner
 from planner.state import Command
 

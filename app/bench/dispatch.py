@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 
-from app.cli import UsageError
+from experiments.errors import UsageError
 
 
 def cli_bench(args: argparse.Namespace) -> int:

@@ -47,7 +47,7 @@ import httpx
 import numpy as np
 import websockets
 
-from app.cli import UsageError
+from experiments.errors import UsageError
 
 HOST = "127.0.0.1"
 STREAM_CLIENTS = 20

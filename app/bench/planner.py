@@ -21,7 +21,7 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from app.cli import UsageError
+from experiments.errors import UsageError
 from planner.registry import UnknownPlannerError, make_planner
 from planner.state import Observation, RobotState
 from planner.synthetic import Walker, hallway_observation

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from app.cli import UsageError
+from experiments.errors import UsageError
 from planner.prediction.base import PredictionRequest, Predictor
 
 SAMPLES = 20

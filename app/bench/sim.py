@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from app.cli import UsageError
+from experiments.errors import UsageError
 from sim.backend import SimBackend
 from sim.episode import run_episode
 from sim.scenarios import make_scenario

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from app.cli import UsageError
+from experiments.errors import UsageError
 from planner.baselines.cadrl import CadrlPlanner
 from planner.baselines.cadrl_state import (
     COLLISION_REWARD,

@@ -19,7 +19,6 @@ from typing import Any
 
 import torch
 
-from app.cli import UsageError
 from app.train.trajectories import (
     SCENES,
     TrajectoryFormatError,
@@ -27,6 +26,7 @@ from app.train.trajectories import (
     load_windows,
     split_leave_out,
 )
+from experiments.errors import UsageError
 
 DEFAULT_EPOCHS = 20
 """Epochs when ``--epochs`` is not given."""

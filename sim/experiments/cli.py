@@ -22,7 +22,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from app.cli import UsageError
+from experiments.errors import UsageError
 from sim.experiments import plots, summary
 from sim.experiments.config import EpisodeConfig
 from sim.experiments.figures import FIGURES, VARY_CHOICES, Figure, SweepOptions
