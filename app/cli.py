@@ -22,12 +22,12 @@ Handler = Callable[[argparse.Namespace], int]
 #: subcommand -> "module:function"
 HANDLERS: dict[str, str] = {
     "serve": "app.server:cli_serve",
-    "run": "sim.episode:cli_run",
-    "sweep": "sim.experiments:cli_sweep",
+    "run": "experiments.episode:cli_run",
+    "sweep": "experiments.sweeps:cli_sweep",
     "bench": "app.bench.dispatch:cli_bench",
-    "train-predictor": "app.train.predictor:cli_train",
-    "eval-predictor": "app.train.predictor:cli_eval",
-    "train-baseline": "app.train.baseline:cli_train",
+    "train-predictor": "training.predictor:cli_train",
+    "eval-predictor": "training.predictor:cli_eval",
+    "train-baseline": "training.baseline:cli_train",
     "golden": "experiments.golden:cli_golden",
 }
 

@@ -111,7 +111,7 @@ def record_observations(ticks: int = OPEN_LOOP_TICKS) -> list[Observation]:
 
 def episode_metrics() -> dict[str, dict[str, Any]]:
     """Deterministic metrics of the twelve golden episodes, keyed ``planner/scenario``."""
-    from sim.episode import run_episode
+    from experiments.episode import run_episode
 
     out: dict[str, dict[str, Any]] = {}
     for scenario in EPISODE_SCENARIOS:

@@ -1,4 +1,11 @@
-"""``peekpass bench TARGET``: each target lives in ``app.bench.<target>`` as ``run(args) -> int``."""
+"""``peekpass bench TARGET``: each target is a module with ``run(args) -> int``.
+
+Benchmarks of the planner, simulator and predictor live in the top-level
+``bench`` package, which never imports ``app``; those of the web app itself
+(``stream``, ``load``) and the CAN drive under the app's safety governor
+(``can``) live here in ``app.bench``. This table is the one place that names
+them all.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +14,21 @@ import importlib
 
 from experiments.errors import UsageError
 
+#: target -> module holding ``run(args) -> int`` (order: as ``peekpass bench --help`` lists them)
+BENCHMARKS: dict[str, str] = {
+    "sim": "bench.sim",
+    "planner": "bench.planner",
+    "predictor": "bench.predictor",
+    "stream": "app.bench.stream",
+    "load": "app.bench.load",
+    "can": "app.bench.can",
+}
+
 
 def cli_bench(args: argparse.Namespace) -> int:
     try:
-        module = importlib.import_module(f"app.bench.{args.target}")
-    except ModuleNotFoundError:
+        module = importlib.import_module(BENCHMARKS[args.target])
+    except (KeyError, ModuleNotFoundError):
         raise UsageError(f"benchmark {args.target!r} is not available yet") from None
     code: int = module.run(args)
     return code

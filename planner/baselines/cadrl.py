@@ -11,7 +11,7 @@ action for ``lookahead_s``, the seen humans at constant velocity, the step is
 scored with the paper's reward (collision, discomfort, goal) and ``V`` is
 the trained value network evaluated on the next joint state, taking the
 minimum over robot-human pairs as the paper does for several agents. The
-network is trained by ``peekpass train-baseline cadrl`` (``app.train.baseline``):
+network is trained by ``peekpass train-baseline cadrl`` (``training.baseline``):
 first by imitation of a reference policy, then by value iteration with
 experience replay in peekpass's simulator.
 

@@ -94,9 +94,9 @@ def test_every_numeric_field_has_both_bounds_in_the_schema() -> None:
 
 
 def test_configurations_in_use_still_validate() -> None:
+    from experiments.sweeps.figures import LANED_SCALES, VARY_CHOICES, exploration_weights
     from planner.config import NOPEEK_C3
     from planner.registry import PLANNERS, make_planner
-    from sim.experiments.figures import LANED_SCALES, VARY_CHOICES, exploration_weights
 
     p = PlannerParams()
     assert PlannerParams(c3=NOPEEK_C3).c3 == NOPEEK_C3

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from experiments.episode import run_episode
 from planner.follow import FollowPlanner
 from planner.registry import make_planner
 from planner.state import Maneuver, Planner
 from sim.backend import SimBackend
-from sim.episode import run_episode
 from sim.scenarios import HumanSpec
 from tests.sim.scenes import placed_scenario
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from experiments.episode import run_episode
 from planner.peek_pass import make_peek_planner
-from sim.episode import run_episode
 
 
 @pytest.mark.parametrize(("scenario", "seed"), [("hallway-25", 0), ("hallway-25", 2), ("hallway-50", 0), ("hallway-50", 1)])

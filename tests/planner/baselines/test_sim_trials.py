@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from sim.episode import run_episode
+from experiments.episode import run_episode
 
 TRIALS = [
     pytest.param(0.0, 0, id="empty-seed0"),

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.experiments.config import EpisodeConfig
+from experiments.sweeps.config import EpisodeConfig
 
 
 @dataclass(frozen=True)

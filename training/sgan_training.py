@@ -25,8 +25,8 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from app.train.trajectories import iter_batches
 from planner.prediction.sgan_model import Discriminator, Generator, SganConfig
+from training.trajectories import iter_batches
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ def train_sgan(
 
     Args:
         windows: ``(N, obs_len + pred_len, 2)`` [m] arrays (see
-            :func:`app.train.trajectories.windows_of`).
+            :func:`training.trajectories.windows_of`).
         cfg: hyper-parameters.
         device: torch device.
         progress: show a tqdm bar.

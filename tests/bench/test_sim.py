@@ -6,8 +6,8 @@ import argparse
 
 import pytest
 
-from app.bench import sim as bench
 from app.cli import UsageError
+from bench import sim as bench
 
 
 def test_crowd_and_sensor_measurements_report_positive_rates() -> None:

@@ -23,11 +23,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from experiments.errors import UsageError
-from sim.experiments import plots, summary
-from sim.experiments.config import EpisodeConfig
-from sim.experiments.figures import FIGURES, VARY_CHOICES, Figure, SweepOptions
-from sim.experiments.runner import SweepReport, run_sweep
-from sim.experiments.stats import Row
+from experiments.sweeps import plots, summary
+from experiments.sweeps.config import EpisodeConfig
+from experiments.sweeps.figures import FIGURES, VARY_CHOICES, Figure, SweepOptions
+from experiments.sweeps.runner import SweepReport, run_sweep
+from experiments.sweeps.stats import Row
 
 
 @dataclass
@@ -68,7 +68,7 @@ def _available(env: str) -> tuple[set[str], set[str] | None]:
 
     planners = set(available_planners())
     if env == "highway":
-        from sim.highway import require_highway
+        from experiments.highway import require_highway
 
         try:
             require_highway()
@@ -77,7 +77,7 @@ def _available(env: str) -> tuple[set[str], set[str] | None]:
         return planners, None
     try:
         scenarios = importlib.import_module("sim.scenarios")
-        importlib.import_module("sim.episode")
+        importlib.import_module("experiments.episode")
     except ModuleNotFoundError as exc:
         raise UsageError(f"the simulator is not available yet ({exc.name} missing)") from None
     return planners, set(scenarios.SCENARIOS)

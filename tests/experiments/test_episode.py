@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from app.cli import main
+from experiments.episode import run_episode
 from planner.registry import UnknownPlannerError
 from planner.state import Command, Maneuver, Observation, PlanResult
-from sim.episode import run_episode
 from sim.scenarios import SCENARIOS, ScenarioError
 
 #: The console script installed beside this interpreter.

@@ -12,7 +12,7 @@ empirical observations and microscopic simulations" (2000) for IDM; Sharma &
 How, "Look Before You Leap" §V-A for the laned experiment.
 
 This module imports highway-env at import time; import it only through
-``sim.highway.run_highway_episode``, which checks the extra is installed.
+``experiments.highway.run_highway_episode``, which checks the extra is installed.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 
-from sim.highway.config import HighwayLanedConfig
+from experiments.highway.config import HighwayLanedConfig
 
 #: Robot start along the road [m] (as in peekpass's scenarios).
 ROBOT_START_X_M = 2.0

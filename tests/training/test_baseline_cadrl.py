@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from app.cli import UsageError, build_parser
-from app.train.baseline import TrainConfig, cli_train, train_cadrl
 from planner.baselines.cadrl import CadrlPlanner
 from planner.baselines.cadrl_value import load_weights
 from tests.planner.baselines.helpers import GOAL, START, crossing_hallway
+from training.baseline import TrainConfig, cli_train, train_cadrl
 
 TINY = TrainConfig(
     seed=3, imitation_episodes=2, rl_episodes=2, imitation_epochs=2, steps_per_episode=3, episode_time_s=4.0

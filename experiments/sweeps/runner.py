@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from sim.experiments.config import EpisodeConfig
+from experiments.sweeps.config import EpisodeConfig
 
 
 @dataclass(frozen=True)
@@ -115,8 +115,8 @@ def maneuver_timeline(labels: Sequence[str], dt_s: float) -> str:
 
 
 def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
+    from experiments.episode import run_episode
     from planner.registry import make_planner
-    from sim.episode import run_episode
 
     planner = make_planner(config.planner, **config.params)
     result = run_episode(
@@ -134,8 +134,8 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
 
 
 def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
+    from experiments.highway import HighwayLanedConfig, run_highway_episode
     from planner.registry import make_planner
-    from sim.highway import HighwayLanedConfig, run_highway_episode
 
     planner = make_planner(config.planner, **config.params)
     settings = HighwayLanedConfig()

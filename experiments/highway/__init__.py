@@ -20,10 +20,10 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from sim.highway.config import HighwayLanedConfig
+from experiments.highway.config import HighwayLanedConfig
 
 if TYPE_CHECKING:
-    from sim.highway.episode import HighwayEpisodeResult
+    from experiments.highway.episode import HighwayEpisodeResult
 
 
 class HighwayUnavailableError(ImportError):
@@ -47,9 +47,9 @@ def require_highway() -> None:
 
 
 def run_highway_episode(planner: Any, settings: HighwayLanedConfig | None = None, *, seed: int = 0) -> HighwayEpisodeResult:
-    """Run one laned episode in highway-env with ``planner`` (see ``sim.highway.episode``)."""
+    """Run one laned episode in highway-env with ``planner`` (see ``experiments.highway.episode``)."""
     require_highway()
-    from sim.highway.episode import run_highway_episode as run
+    from experiments.highway.episode import run_highway_episode as run
 
     return run(planner, settings or HighwayLanedConfig(), seed=seed)
 

@@ -15,9 +15,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from sim.experiments.figures import Figure
-from sim.experiments.plots import exploration_ratio
-from sim.experiments.stats import Row, Spread, collided, fraction, group, spread, time_to_goal
+from experiments.sweeps.figures import Figure
+from experiments.sweeps.plots import exploration_ratio
+from experiments.sweeps.stats import Row, Spread, collided, fraction, group, spread, time_to_goal
 
 
 def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:

@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from experiments.highway.config import HighwayLanedConfig
+from experiments.highway.env import ROBOT_START_X_M, WalkingLanesEnv, command_to_action
 from planner.state import HumanTrack, Maneuver, Observation, Planner, RobotState
-from sim.highway.config import HighwayLanedConfig
-from sim.highway.env import ROBOT_START_X_M, WalkingLanesEnv, command_to_action
 from sim.metrics import EpisodeMetrics
 from sim.sensors import SensorSuite
 from sim.world import Hallway

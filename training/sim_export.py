@@ -12,7 +12,7 @@ gets a new id (the simulator's own ids), so no track jumps. Several seeds go
 into one file with disjoint frame ranges, separated by a gap of frames, so no
 window spans two runs. Usage::
 
-    python -m app.train.sim_export --scenario hallway-50 --seeds 4 --duration 120 --out sim/hallway.txt
+    python -m training.sim_export --scenario hallway-50 --seeds 4 --duration 120 --out sim/hallway.txt
     peekpass train-predictor --data sim/ --epochs 20
 """
 
@@ -66,7 +66,7 @@ def export_sim_tracks(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command-line entry point (``python -m app.train.sim_export``)."""
+    """Command-line entry point (``python -m training.sim_export``)."""
     from sim.scenarios import ScenarioError
 
     parser = argparse.ArgumentParser(description="export simulator crowds as ETH/UCY-format tracks")

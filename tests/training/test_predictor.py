@@ -11,9 +11,12 @@ import torch
 from scipy.stats import gaussian_kde
 
 from app.cli import main
-from app.train.metrics import evaluate, kde_log_density
-from app.train.sgan_training import TrainConfig, train_sgan
-from app.train.trajectories import (
+from planner.prediction.base import Prediction, PredictionRequest
+from planner.prediction.sgan import SganPredictor, load_generator
+from planner.prediction.sgan_model import Generator, SganConfig
+from training.metrics import evaluate, kde_log_density
+from training.sgan_training import TrainConfig, train_sgan
+from training.trajectories import (
     SCENES,
     TrajectoryFormatError,
     data_files,
@@ -23,9 +26,6 @@ from app.train.trajectories import (
     split_leave_out,
     windows_of,
 )
-from planner.prediction.base import Prediction, PredictionRequest
-from planner.prediction.sgan import SganPredictor, load_generator
-from planner.prediction.sgan_model import Generator, SganConfig
 
 
 def write_walkers(path: Path, peds: int = 6, frames: int = 40, seed: int = 0, gap_ped: int | None = None) -> None:
@@ -205,7 +205,7 @@ def test_real_scenes_parse_into_windows(shared_dir: Path) -> None:
 
 
 def test_simulator_export_is_trainable_data(tmp_path: Path) -> None:
-    from app.train.sim_export import export_sim_tracks
+    from training.sim_export import export_sim_tracks
 
     out = tmp_path / "sim" / "hallway.txt"
     rows = export_sim_tracks(out, "hallway-25", seeds=(0, 1), duration_s=12.0)

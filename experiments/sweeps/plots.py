@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from sim.experiments.stats import Row, collided, group, spread, time_to_goal
+from experiments.sweeps.stats import Row, collided, group, spread, time_to_goal
 
 MANEUVERS = ("CRUISE", "FOLLOW", "PEEK", "PASS", "MERGE", "STOP")
 COLOURS = {

@@ -6,10 +6,10 @@ High-Speed Ground Robot Navigation in Crowded Hallways".
 
 from __future__ import annotations
 
-from sim.experiments.cli import cli_sweep, sweep
-from sim.experiments.config import EpisodeConfig
-from sim.experiments.figures import FIGURES, SweepOptions
-from sim.experiments.runner import EpisodeOutcome, EpisodeStore, run_sweep
+from experiments.sweeps.cli import cli_sweep, sweep
+from experiments.sweeps.config import EpisodeConfig
+from experiments.sweeps.figures import FIGURES, SweepOptions
+from experiments.sweeps.runner import EpisodeOutcome, EpisodeStore, run_sweep
 
 __all__ = [
     "FIGURES",

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 from app.cli import main
+from experiments.sweeps.cli import sweep
+from experiments.sweeps.figures import FIGURES, SweepOptions
 from planner.registry import available_planners
-from sim.experiments.cli import sweep
-from sim.experiments.figures import FIGURES, SweepOptions
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 RUNS = [("laned", "peekpass"), ("length", "peekpass"), ("social", "peekpass"), ("speed", "peekpass"),

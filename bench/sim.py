@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
+from experiments.episode import run_episode
 from experiments.errors import UsageError
 from sim.backend import SimBackend
-from sim.episode import run_episode
 from sim.scenarios import make_scenario
 
 CROWD_TARGET_AGENT_STEPS = 100_000.0

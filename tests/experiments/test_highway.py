@@ -7,14 +7,14 @@ import importlib
 import numpy as np
 import pytest
 
-import sim.highway as highway
+import experiments.highway as highway
+from experiments.highway import HighwayLanedConfig, HighwayUnavailableError, require_highway
 from planner.registry import make_planner
-from sim.highway import HighwayLanedConfig, HighwayUnavailableError, require_highway
 
 pytest.importorskip("highway_env")
 
-from sim.highway.env import ROBOT_START_X_M, WalkingLanesEnv, command_to_action  # noqa: E402
-from sim.highway.episode import _Observer, run_highway_episode  # noqa: E402
+from experiments.highway.env import ROBOT_START_X_M, WalkingLanesEnv, command_to_action  # noqa: E402
+from experiments.highway.episode import _Observer, run_highway_episode  # noqa: E402
 
 
 def test_missing_extra_gives_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:

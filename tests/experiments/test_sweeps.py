@@ -9,11 +9,11 @@ from pathlib import Path
 import pytest
 
 from app.cli import UsageError
-from sim.experiments import summary
-from sim.experiments.cli import _filter, cli_sweep, sweep
-from sim.experiments.config import ConfigError, EpisodeConfig
-from sim.experiments.figures import FIGURES, SweepOptions, exploration_weights
-from sim.experiments.runner import EpisodeStore, run_sweep
+from experiments.sweeps import summary
+from experiments.sweeps.cli import _filter, cli_sweep, sweep
+from experiments.sweeps.config import ConfigError, EpisodeConfig
+from experiments.sweeps.figures import FIGURES, SweepOptions, exploration_weights
+from experiments.sweeps.runner import EpisodeStore, run_sweep
 
 
 def _cheap(seed: int, speed: float = 0.5) -> EpisodeConfig:
@@ -175,7 +175,7 @@ def test_collided_episodes_do_not_count_as_speed() -> None:
 
 
 def test_crash_outcome_counts_as_collision_without_contact_counts() -> None:
-    from sim.experiments.stats import collided
+    from experiments.sweeps.stats import collided
 
     crashed = {"outcome": "collision", "collisions_human": 0, "collisions_wall": 0}
     assert collided(crashed)
@@ -188,7 +188,7 @@ def test_crash_outcome_counts_as_collision_without_contact_counts() -> None:
 
 
 def test_maneuver_timeline_keeps_time_order() -> None:
-    from sim.experiments.runner import maneuver_timeline
+    from experiments.sweeps.runner import maneuver_timeline
 
     assert maneuver_timeline(["CRUISE", "CRUISE", "PEEK", "PASS", "PASS", "PASS"], 0.1) == "CRUISE:0.2 PEEK:0.1 PASS:0.3"
     assert maneuver_timeline([], 0.1) == ""
@@ -203,7 +203,7 @@ def test_oncoming_demo_rule_needs_a_peek_before_the_pass() -> None:
 
 
 def test_full_sweep_estimate_extrapolates_measured_cells_and_names_stand_ins() -> None:
-    from sim.experiments.estimate import estimate
+    from experiments.sweeps.estimate import estimate
 
     rows = [{"scenario": s, "planner": p, "wall_s": w, "error": ""}
             for s in ("hallway-25", "hallway-50", "hallway-100")

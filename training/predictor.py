@@ -19,14 +19,14 @@ from typing import Any
 
 import torch
 
-from app.train.trajectories import (
+from experiments.errors import UsageError
+from training.trajectories import (
     SCENES,
     TrajectoryFormatError,
     data_files,
     load_windows,
     split_leave_out,
 )
-from experiments.errors import UsageError
 
 DEFAULT_EPOCHS = 20
 """Epochs when ``--epochs`` is not given."""
@@ -40,8 +40,8 @@ def _pick_device(requested: str | None) -> str:
 
 def cli_train(args: argparse.Namespace) -> int:
     """Train Social GAN on every file of ``--data`` except the ``--leave-out`` scene."""
-    from app.train.sgan_training import TrainConfig, train_sgan
     from planner.prediction.sgan import save_weights
+    from training.sgan_training import TrainConfig, train_sgan
 
     device = _pick_device(args.device)
     if device == "cpu":
@@ -86,7 +86,7 @@ def cli_train(args: argparse.Namespace) -> int:
 
 def cli_eval(args: argparse.Namespace) -> int:
     """minADE/minFDE and KDE NLL of ``--predictor`` and of CVM-S on ``--data``."""
-    from app.train.metrics import evaluate, format_table
+    from training.metrics import evaluate, format_table
 
     torch.set_num_threads(1)
     try:

@@ -10,7 +10,7 @@ episodes are independent). A planner with no measurement is given the mean
 of the measured baselines on the same hallway, and the output says so. It is
 an estimate, never a measurement.
 
-Usage: ``python -m sim.experiments.estimate CSV [CSV ...] [--workers 2]``.
+Usage: ``python -m experiments.sweeps.estimate CSV [CSV ...] [--workers 2]``.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.experiments.figures import FIGURES, SweepOptions
-from sim.experiments.stats import Row, group
+from experiments.sweeps.figures import FIGURES, SweepOptions
+from experiments.sweeps.stats import Row, group
 
 
 @dataclass(frozen=True)
