@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint typecheck pytest browser-deps bench clean
+.PHONY: run test lint imports typecheck pytest browser-deps bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -27,13 +27,17 @@ run: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check app bench drivers experiments planner sim training tests
 
+# The import graph of pyproject.toml's [tool.importlinter] contracts (dependencies point one way).
+imports: $(STAMP)
+	$(BIN)/lint-imports
+
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
 pytest: $(STAMP) browser-deps
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
-test: lint typecheck pytest
+test: lint imports typecheck pytest
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache
