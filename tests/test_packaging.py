@@ -24,8 +24,10 @@ import pytest
 from setuptools import find_packages
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the top-level packages: the six of the design, plus the consumers cut by role (issue 14)
+PACKAGES = ("app", "bench", "drivers", "experiments", "planner", "sim", "training")
 #: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
-TREE = ("app", "planner", "sim", "drivers", "static", "pyproject.toml", "README.md")
+TREE = (*PACKAGES, "static", "pyproject.toml", "README.md")
 
 
 def _pyproject() -> dict:  # type: ignore[type-arg]
@@ -34,9 +36,16 @@ def _pyproject() -> dict:  # type: ignore[type-arg]
 
 def test_every_python_package_is_listed_for_the_wheel() -> None:
     listed = set(_pyproject()["tool"]["setuptools"]["packages"])
-    found = set(find_packages(str(ROOT), include=["app*", "planner*", "sim*", "drivers*"]))
+    found = set(find_packages(str(ROOT), include=[f"{name}*" for name in PACKAGES]))
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
     assert listed - found == {"app.static"}
+
+
+def test_every_top_level_package_is_listed_and_in_the_import_contracts() -> None:
+    tops = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file() and p.name != "tests"}
+    assert tops == set(PACKAGES)
+    assert set(_pyproject()["tool"]["importlinter"]["root_packages"]) == tops
+    assert set(_pyproject()["tool"]["mypy"]["packages"]) == tops
 
 
 def test_the_dashboard_files_are_package_data() -> None:
