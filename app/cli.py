@@ -13,6 +13,7 @@ import importlib
 import sys
 from collections.abc import Callable, Sequence
 
+from app.bench.dispatch import BENCHMARKS
 from experiments.errors import UsageError
 
 __all__ = ["HANDLERS", "UsageError", "build_parser", "main"]
@@ -84,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     bench = sub.add_parser("bench", help="benchmarks")
-    bench.add_argument("target", choices=["sim", "planner", "predictor", "stream", "load", "can"])
+    bench.add_argument("target", choices=list(BENCHMARKS))
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--humans", type=int, default=None)
     bench.add_argument("--planner", default=None)

@@ -6,8 +6,8 @@ import argparse
 
 import pytest
 
-from app.cli import UsageError
 from bench import sim as bench
+from experiments.errors import UsageError
 
 
 def test_crowd_and_sensor_measurements_report_positive_rates() -> None:

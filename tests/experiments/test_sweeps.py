@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from app.cli import UsageError
+from experiments.errors import UsageError
 from experiments.sweeps import summary
 from experiments.sweeps.cli import _filter, cli_sweep, sweep
 from experiments.sweeps.config import ConfigError, EpisodeConfig

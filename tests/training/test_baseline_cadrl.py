@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from app.cli import UsageError, build_parser
+from app.cli import build_parser
+from experiments.errors import UsageError
 from planner.baselines.cadrl import CadrlPlanner
 from planner.baselines.cadrl_value import load_weights
 from tests.planner.baselines.helpers import GOAL, START, crossing_hallway

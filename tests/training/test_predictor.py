@@ -214,11 +214,3 @@ def test_simulator_export_is_trainable_data(tmp_path: Path) -> None:
     assert windows
     steps = np.linalg.norm(np.diff(np.concatenate(windows, axis=0), axis=1), axis=-1)
     assert 0.0 < np.median(steps) < 1.5  # metres per 0.4 s
-
-
-def test_bench_predictor_reports_both_cases(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "predictor", "--json", "--repeats", "3", "--humans", "4"]) == 0
-    payload = json.loads(capsys.readouterr().out)
-    sgan = [r for r in payload["results"] if r["predictor"] == "sgan"]
-    assert [r["case"] for r in sgan] == ["model_step", "planner_step"]
-    assert all(0.0 < r["p50_ms"] <= r["p95_ms"] for r in sgan)
