@@ -1,4 +1,5 @@
-"""Motion primitives: enough candidates, a stop, and every rollout within the limits."""
+"""Motion primitives: enough candidates, a stop, every rollout within the limits, and rollouts that
+commute with rigid motions (and mirror) of the start pose."""
 
 from __future__ import annotations
 
@@ -109,3 +110,43 @@ def test_prefix_subset_keeps_groups_consistent() -> None:
     for g, rep in enumerate(sub.representative):
         members = rows[sub.group == g]
         assert np.all(full.group[members] == full.group[rows[rep]])
+
+
+# -- rollouts commute with rigid motions of the start pose and mirror with it -------
+
+PARAMS = PlannerParams(first_turn_levels=5)
+LIMITS = Limits.from_params(PARAMS, 2.0)
+LIBRARY = build_library(PARAMS, LIMITS)
+finite = st.floats(-50.0, 50.0, allow_nan=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(x=finite, y=finite, th=st.floats(-np.pi, np.pi), v=st.floats(0.0, 2.5),
+       w=st.floats(-1.5, 1.5), dx=finite, dy=finite, phi=st.floats(-np.pi, np.pi))
+def test_rollouts_commute_with_rigid_motions(x: float, y: float, th: float, v: float, w: float,
+                                             dx: float, dy: float, phi: float) -> None:
+    steps = PARAMS.horizon_steps
+    base = rollout(LIBRARY, RobotState(x, y, th, v, w), LIMITS, steps)
+    c, s = np.cos(phi), np.sin(phi)
+    moved_x, moved_y = c * x - s * y + dx, s * x + c * y + dy
+    moved = rollout(LIBRARY, RobotState(moved_x, moved_y, th + phi, v, w), LIMITS, steps)
+    expect_x = c * base[..., X] - s * base[..., Y] + dx
+    expect_y = s * base[..., X] + c * base[..., Y] + dy
+    np.testing.assert_allclose(moved[..., X], expect_x, atol=1e-7)
+    np.testing.assert_allclose(moved[..., Y], expect_y, atol=1e-7)
+    np.testing.assert_allclose(moved[..., THETA], base[..., THETA] + phi, atol=1e-9)
+    np.testing.assert_array_equal(moved[..., V], base[..., V])
+    np.testing.assert_array_equal(moved[..., OMEGA], base[..., OMEGA])
+
+
+@settings(max_examples=40, deadline=None)
+@given(v=st.floats(0.0, 2.5), w=st.floats(-1.5, 1.5))
+def test_mirrored_start_gives_mirrored_candidates(v: float, w: float) -> None:
+    steps = PARAMS.horizon_steps
+    left = rollout(LIBRARY, RobotState(0.0, 0.0, 0.0, v, w), LIMITS, steps)
+    right = rollout(LIBRARY, RobotState(0.0, 0.0, 0.0, v, -w), LIMITS, steps)
+    # The library's turn levels are symmetric, so the mirrored fan is the same set of paths.
+    ends = left[:, -1, [X, Y]]
+    mirrored = right[:, -1, [X, Y]] * np.array([1.0, -1.0])
+    gap = np.linalg.norm(ends[:, None, :] - mirrored[None, :, :], axis=-1)
+    assert gap.min(axis=1).max() < 1e-6 and gap.min(axis=0).max() < 1e-6

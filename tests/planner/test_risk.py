@@ -1,15 +1,24 @@
-"""CVaR, hypothetical humans and the unseen-human risk (pairwise kernels: test_closest_approach.py)."""
+"""CVaR (its definition and coherence), hypothetical humans, and the human and unseen-human risks.
+
+Pairwise closest-approach kernels: test_closest_approach.py.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from planner.config import PlannerParams
-from planner.risk import cvar, sample_hypothetical_humans, stop_at_walls, unseen_risk
+from planner.risk import (
+    cvar,
+    human_collision_probs,
+    sample_hypothetical_humans,
+    stop_at_walls,
+    unseen_risk,
+)
 from planner.state import GridSpec, RobotState
 
 losses = arrays(np.float64, st.integers(1, 60), elements=st.floats(0.0, 10.0, allow_nan=False))
@@ -135,3 +144,110 @@ def test_unseen_risk_grows_with_the_robot_speed_at_the_conflict() -> None:
     assert np.all(np.diff(risk) > 0.0)
     rho_eps, _ = unseen_risk(cand_xy, cand_v, psi, 0.55, 0.5, 3.0, 1.0, 0.1, 1.0, 0.05)
     np.testing.assert_allclose(rho_eps, np.maximum(0.0, risk - 0.05))
+
+
+# -- CVaR is a coherent risk measure (Majumdar & Pavone, "How Should a Robot Assess Risk?",
+# 2017: translation equivariant, positively homogeneous, monotone, subadditive) and depends
+# only on the sample distribution -----------------------------------------------------
+
+pair_sizes = st.integers(1, 40)
+coherent_alphas = st.floats(0.01, 1.0)
+finite = st.floats(-50.0, 50.0, allow_nan=False)
+
+
+@st.composite
+def loss_pairs(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray]:
+    n = draw(pair_sizes)
+    a = draw(arrays(np.float64, n, elements=finite))
+    b = draw(arrays(np.float64, n, elements=finite))
+    return a, b
+
+
+@given(loss_pairs(), coherent_alphas, finite)
+def test_cvar_is_translation_equivariant(pair: tuple[np.ndarray, np.ndarray], alpha: float,
+                                         shift: float) -> None:
+    values, _ = pair
+    assert cvar(values + shift, alpha) == pytest.approx(cvar(values, alpha) + shift, abs=1e-9)
+
+
+@given(loss_pairs(), coherent_alphas, st.floats(0.0, 20.0))
+def test_cvar_is_positively_homogeneous(pair: tuple[np.ndarray, np.ndarray], alpha: float,
+                                        scale: float) -> None:
+    values, _ = pair
+    assert cvar(scale * values, alpha) == pytest.approx(scale * cvar(values, alpha), abs=1e-8)
+
+
+@given(loss_pairs(), coherent_alphas)
+def test_cvar_is_monotone(pair: tuple[np.ndarray, np.ndarray], alpha: float) -> None:
+    a, b = pair
+    worse = np.maximum(a, b)
+    assert cvar(a, alpha) <= cvar(worse, alpha) + 1e-9
+
+
+@given(loss_pairs(), coherent_alphas)
+def test_cvar_is_subadditive(pair: tuple[np.ndarray, np.ndarray], alpha: float) -> None:
+    a, b = pair
+    assert cvar(a + b, alpha) <= cvar(a, alpha) + cvar(b, alpha) + 1e-8
+
+
+@given(loss_pairs(), coherent_alphas, st.integers(2, 5), st.integers(0, 2**32 - 1))
+def test_cvar_depends_only_on_the_distribution(pair: tuple[np.ndarray, np.ndarray], alpha: float,
+                                               copies: int, seed: int) -> None:
+    values, _ = pair
+    shuffled = np.random.default_rng(seed).permutation(values)
+    assert cvar(shuffled, alpha) == pytest.approx(cvar(values, alpha), abs=1e-9)
+    # Every sample repeated k times is the same distribution, so the same CVaR.
+    assert cvar(np.repeat(values, copies), alpha) == pytest.approx(cvar(values, alpha), abs=1e-8)
+
+
+@given(arrays(np.float64, st.tuples(st.integers(1, 4), st.integers(1, 5), st.integers(1, 20)),
+              elements=finite), coherent_alphas)
+def test_cvar_along_an_axis_equals_cvar_of_each_slice(values: np.ndarray, alpha: float) -> None:
+    along = cvar(values, alpha, axis=1)
+    for i in range(values.shape[0]):
+        for k in range(values.shape[2]):
+            assert along[i, k] == pytest.approx(cvar(values[i, :, k], alpha), abs=1e-9)
+
+
+# -- collision risks stay probabilities and shrink as alpha grows ---------------------
+
+
+@st.composite
+def scenes(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    n, h, s, t = draw(st.integers(1, 12)), draw(st.integers(1, 3)), draw(st.integers(1, 12)), 8
+    cand = np.cumsum(rng.normal(0.3, 0.2, size=(n, t, 2)), axis=1)
+    humans = rng.uniform(-1.0, 4.0, size=(h, 1, 1, 2)) + np.cumsum(
+        rng.normal(0.0, 0.2, size=(h, s, t, 2)), axis=2)
+    speeds = rng.uniform(0.0, 3.0, size=(n, t))
+    return cand, humans, speeds
+
+
+@settings(max_examples=40, deadline=None)
+@given(scenes(), coherent_alphas, coherent_alphas)
+def test_human_collision_probabilities_are_bounded_and_grow_as_alpha_shrinks(
+    scene: tuple[np.ndarray, np.ndarray, np.ndarray], a: float, b: float
+) -> None:
+    cand, humans, _ = scene
+    contact = np.full(humans.shape[0], 0.55)
+    lo, hi = sorted((a, b))
+    p_lo = human_collision_probs(cand, humans, contact, 0.5, lo)
+    p_hi = human_collision_probs(cand, humans, contact, 0.5, hi)
+    assert p_lo.shape == (cand.shape[0], humans.shape[0])
+    assert np.all((p_lo >= 0.0) & (p_lo <= 1.0 + 1e-9))
+    assert np.all(p_lo >= p_hi - 1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(scenes(), coherent_alphas, st.floats(0.0, 0.5))
+def test_unseen_risk_is_cvar_minus_tolerance_and_slower_is_never_riskier(
+    scene: tuple[np.ndarray, np.ndarray, np.ndarray], alpha: float, eps: float
+) -> None:
+    cand, humans, speeds = scene
+    psi = humans.reshape(-1, humans.shape[2], 2)
+    rho, risk = unseen_risk(cand, speeds, psi, 0.55, 0.5, 3.0, 1.5, 0.1, alpha, eps)
+    assert np.all(risk >= -1e-12)
+    np.testing.assert_allclose(rho, np.maximum(0.0, risk - eps), atol=1e-12)
+    _, slower = unseen_risk(cand, 0.5 * speeds, psi, 0.55, 0.5, 3.0, 1.5, 0.1, alpha, eps)
+    assert np.all(slower <= risk + 1e-6)
