@@ -158,3 +158,19 @@ def test_a_planner_sums_only_the_critics_it_is_given() -> None:
     assert result.chosen is not None and list(result.chosen.terms) == ["goal"]
     with pytest.raises(ValueError, match="distinct"):
         PeekPassPlanner(critics=(GoalCritic(), GoalCritic()))
+
+
+def test_the_goal_pull_per_metre_does_not_fade_near_the_goal() -> None:
+    from planner.critics.goal import goal_cost
+
+    goal = np.array([20.0, 0.0])
+
+    def pull(x_m: float, gain: float | None) -> float:
+        """Cost saved by standing 0.5 m closer to the goal at ``x_m``."""
+        here = np.full((1, 5, 2), [x_m, 0.0])
+        nearer = np.full((1, 5, 2), [x_m + 0.5, 0.0])
+        return float(goal_cost(here, goal, gain)[0] - goal_cost(nearer, goal, gain)[0])
+
+    assert pull(19.0, 24.0) == pytest.approx(pull(10.0, 24.0)) == pytest.approx(12.0)
+    # the paper's squared distance pulls ten times less 1 m before the goal than 10 m before it
+    assert pull(19.0, None) < 0.1 * pull(10.0, None)
