@@ -11,7 +11,7 @@ from planner.registry import make_planner
 from planner.state import Maneuver, Planner
 from sim.backend import SimBackend
 from sim.scenarios import HumanSpec
-from tests.sim.scenes import placed_scenario
+from tests.scenes import placed_scenario
 
 
 def _walker(speed: float, x: float = 5.0) -> HumanSpec:

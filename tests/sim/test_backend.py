@@ -11,8 +11,7 @@ from planner.state import Command, Observation, RobotState
 from sim.backend import HISTORY_DT_S, SimBackend
 from sim.scenarios import HumanSpec, ScenarioError
 from sim.sensors import SensorParams
-
-from .scenes import placed_scenario
+from tests.scenes import placed_scenario
 
 
 def _drive(sim: SimBackend, seconds: float, command: Command = Command(0.0, 0.0), dt: float = 0.1) -> Observation:

@@ -11,8 +11,7 @@ from planner.state import Command
 from sim.backend import SimBackend
 from sim.metrics import PERSONAL_SPACE_M, EpisodeMetrics
 from sim.scenarios import HumanSpec
-
-from .scenes import placed_scenario
+from tests.scenes import placed_scenario
 
 
 def _overtake(walker: HumanSpec, lane_y: float, cut_in: bool) -> dict[str, Any]:

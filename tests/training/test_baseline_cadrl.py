@@ -12,7 +12,7 @@ from app.cli import build_parser
 from experiments.errors import UsageError
 from planner.baselines.cadrl import CadrlPlanner
 from planner.baselines.cadrl_value import load_weights
-from tests.planner.baselines.helpers import GOAL, START, crossing_hallway
+from tests.scenes import GOAL, START, crossing_hallway
 from training.baseline import TrainConfig, cli_train, train_cadrl
 
 TINY = TrainConfig(

@@ -12,8 +12,7 @@ import pytest
 
 from planner.registry import make_planner
 from planner.state import Maneuver, Planner, RobotState
-from tests.planner.baselines.helpers import GOAL, START, crossing_hallway, oncoming_hallway
-from tests.planner.baselines.world import Hallway, drive
+from tests.scenes import GOAL, START, Hallway, crossing_hallway, drive, oncoming_hallway
 
 BASELINES = ("cadrl", "psmm", "hateb")
 

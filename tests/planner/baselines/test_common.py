@@ -18,7 +18,7 @@ from planner.baselines.common import (
     track_velocity,
 )
 from planner.state import HumanTrack, Maneuver, RobotState
-from tests.planner.baselines.world import Hallway, Walker
+from tests.scenes import Hallway, Walker
 
 
 def _track(x: float, y: float, vx: float, vy: float = 0.0) -> HumanTrack:
@@ -80,7 +80,7 @@ def test_labels_cruise_follow_pass() -> None:
     goal = np.array([24.0, -0.75])
     empty = Hallway().observe(0.0, RobotState(2.0, -0.75, 0.0, 2.0), goal)
     assert label_maneuver(empty, None) is Maneuver.CRUISE
-    hall = Hallway(walkers=[Walker(np.array([4.0, -0.75]), np.array([1.0, 0.0]))])
+    hall = Hallway(walkers=[Walker(4.0, -0.75, 1.0, 0.0)])
     obs = hall.observe(0.0, RobotState(2.0, -0.75, 0.0, 1.0), goal)
     behind = np.array([[2.0, -0.75, 0, 1, 0], [3.0, -0.75, 0, 1, 0]])
     assert label_maneuver(obs, behind, horizon_s=1.0) is Maneuver.FOLLOW
