@@ -10,8 +10,10 @@ data-flow order:
 - ``sensors``: lidar and depth-camera ray casting, visibility grid;
 - ``scenarios`` and ``populate``: named scenarios and the seeded crowd they draw;
 - ``metrics``: per-episode social-navigation measures (docs/METRICS.md);
-- ``backend``: ``SimBackend``, all of the above behind ``drivers.base.RobotBackend``;
-- ``episode``: headless episodes and ``peekpass run``.
+- ``backend``: ``SimBackend``, all of the above behind ``drivers.base.RobotBackend``.
+
+Its consumers live outside it: headless episodes (``peekpass run``), sweeps and
+the HighwayEnv adapter in ``experiments``, benchmarks in ``bench``.
 
 Modules are imported on demand (``import sim.backend``); this package imports nothing.
 """

@@ -1,5 +1,5 @@
 """The docs say what the code does: success is the finish line, the goal term is linear,
-and the software e-stop is not sold as a safety function."""
+the software e-stop is not sold as a safety function, and every file they name exists."""
 
 from __future__ import annotations
 
@@ -13,6 +13,21 @@ from sim.scenarios import FINISH_BEFORE_GOAL_M
 ROOT = Path(__file__).resolve().parents[1]
 #: the paper's terminal squared goal term, written as if it were this planner's J
 OLD_GOAL_TERM = re.compile(r"J\s*=\s*c1\s*\|\|x\(t_f\)\s*-\s*x_g\|\|\^2")
+#: a repository path in backticks, e.g. `experiments/sweeps/figures.py` or `planner/critics/`
+REPO_PATH = re.compile(
+    r"`((?:app|bench|drivers|experiments|planner|sim|training|tests|docs|static)/[A-Za-z0-9_./*-]*)"
+)
+
+
+def test_every_repository_path_the_readme_and_docs_name_exists() -> None:
+    missing = []
+    for doc in (ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))):
+        for match in REPO_PATH.finditer(doc.read_text()):
+            path = match.group(1).rstrip(".")
+            found = any(ROOT.glob(path)) if "*" in path else (ROOT / path).exists()
+            if not found:
+                missing.append(f"{doc.name}: {path}")
+    assert not missing, missing
 
 
 def test_metrics_doc_defines_success_by_the_finish_line() -> None:
