@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint typecheck pytest browser-deps bench clean
+.PHONY: run test lint imports typecheck pytest browser-deps bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -25,7 +25,11 @@ run: $(STAMP)
 	$(BIN)/peekpass serve --backend sim
 
 lint: $(STAMP)
-	$(BIN)/ruff check app planner sim drivers experiments tests
+	$(BIN)/ruff check app bench drivers experiments planner sim training tests
+
+# The import graph of pyproject.toml's [tool.importlinter] contracts (dependencies point one way).
+imports: $(STAMP)
+	$(BIN)/lint-imports
 
 typecheck: $(STAMP)
 	$(BIN)/mypy
@@ -33,7 +37,7 @@ typecheck: $(STAMP)
 pytest: $(STAMP) browser-deps
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
-test: lint typecheck pytest
+test: lint imports typecheck pytest
 
 clean:
 	rm -rf $(VENV) .mypy_cache .ruff_cache

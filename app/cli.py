@@ -13,22 +13,22 @@ import importlib
 import sys
 from collections.abc import Callable, Sequence
 
+from app.bench.dispatch import BENCHMARKS
+from experiments.errors import UsageError
 
-class UsageError(Exception):
-    """Bad command-line input: printed without a traceback, exit code 2."""
-
+__all__ = ["HANDLERS", "UsageError", "build_parser", "main"]
 
 Handler = Callable[[argparse.Namespace], int]
 
 #: subcommand -> "module:function"
 HANDLERS: dict[str, str] = {
     "serve": "app.server:cli_serve",
-    "run": "sim.episode:cli_run",
-    "sweep": "sim.experiments:cli_sweep",
+    "run": "experiments.episode:cli_run",
+    "sweep": "experiments.sweeps:cli_sweep",
     "bench": "app.bench.dispatch:cli_bench",
-    "train-predictor": "app.train.predictor:cli_train",
-    "eval-predictor": "app.train.predictor:cli_eval",
-    "train-baseline": "app.train.baseline:cli_train",
+    "train-predictor": "training.predictor:cli_train",
+    "eval-predictor": "training.predictor:cli_eval",
+    "train-baseline": "training.baseline:cli_train",
     "golden": "experiments.golden:cli_golden",
 }
 
@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     bench = sub.add_parser("bench", help="benchmarks")
-    bench.add_argument("target", choices=["sim", "planner", "predictor", "stream", "load", "can"])
+    bench.add_argument("target", choices=list(BENCHMARKS))
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--humans", type=int, default=None)
     bench.add_argument("--planner", default=None)

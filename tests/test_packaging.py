@@ -24,30 +24,28 @@ import pytest
 from setuptools import find_packages
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the top-level packages: the six of the design, plus the consumers cut by role (issue 14)
+PACKAGES = ("app", "bench", "drivers", "experiments", "planner", "sim", "training")
+#: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
+TREE = (*PACKAGES, "static", "pyproject.toml", "README.md")
 
 
 def _pyproject() -> dict:  # type: ignore[type-arg]
     return tomllib.loads((ROOT / "pyproject.toml").read_text())
 
 
-def _top_level_packages() -> list[str]:
-    """The listed packages' top-level names (``app.static`` is the mapped ``static/``)."""
-    listed = _pyproject()["tool"]["setuptools"]["packages"]
-    return sorted({name.split(".")[0] for name in listed})
-
-
-#: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
-TREE = (*_top_level_packages(), "static", "pyproject.toml", "README.md")
-
-
 def test_every_python_package_is_listed_for_the_wheel() -> None:
     listed = set(_pyproject()["tool"]["setuptools"]["packages"])
-    found = set(find_packages(str(ROOT), include=[f"{top}*" for top in _top_level_packages()]))
-    # a top-level folder with an __init__.py that the list forgot entirely
-    tops = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file() and p.name != "tests"}
-    assert tops <= set(_top_level_packages()), f"add to [tool.setuptools] packages: {sorted(tops - set(_top_level_packages()))}"
+    found = set(find_packages(str(ROOT), include=[f"{name}*" for name in PACKAGES]))
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
     assert listed - found == {"app.static"}
+
+
+def test_every_top_level_package_is_listed_and_in_the_import_contracts() -> None:
+    tops = {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file() and p.name != "tests"}
+    assert tops == set(PACKAGES)
+    assert set(_pyproject()["tool"]["importlinter"]["root_packages"]) == tops
+    assert set(_pyproject()["tool"]["mypy"]["packages"]) == tops
 
 
 def test_the_dashboard_files_are_package_data() -> None:

@@ -1,0 +1,214 @@
+"""The paper's figures as sweeps: which episodes each one needs.
+
+Each ``Figure`` names the claim it tests (R1-R5 of Sharma & How, see
+docs/RESULTS.md) and builds its list of ``EpisodeConfig``; the plot and the
+summary for it live in ``plots`` and ``summary``. ``--quick`` shrinks every
+figure (fewer speeds and seeds, the short hallway, tighter time limits) so all
+of them together run in a few minutes; the full versions are the paper's grids.
+
+Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
+High-Speed Ground Robot Navigation in Crowded Hallways", §V (simulation) and
+§VI (hardware).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from experiments.sweeps.config import EpisodeConfig
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    """How large a sweep to build.
+
+    Attributes:
+        quick: the shrunken version (CI-sized).
+        seeds: seeds per cell, None for the figure's default.
+        env: ``"peekpass"`` or ``"highway"`` (only ``laned`` runs in highway-env).
+        c1: the peek planner's default goal weight (R1 scales it).
+        c3: the peek planner's default unseen-risk weight (R1 scales it).
+        vary: which weights R1 scales to move the ratio 1/(c1 c3): ``"both"``
+            (each by the square root of the factor), ``"c1"`` or ``"c3"`` alone.
+        speeds: walker speeds replacing the figure's grid [m/s] (None: the grid).
+        scenarios: scenarios replacing the figure's (None: the figure's).
+        max_time_s: episode time limit replacing the figure's [s] (None: the figure's).
+    """
+
+    quick: bool = False
+    seeds: int | None = None
+    env: str = "peekpass"
+    c1: float = 1.0
+    c3: float = 1.0
+    vary: str = "both"
+    speeds: tuple[float, ...] | None = None
+    scenarios: tuple[str, ...] | None = None
+    max_time_s: float | None = None
+
+    def seed_range(self, full: int, quick: int = 1) -> range:
+        return range(self.seeds if self.seeds is not None else (quick if self.quick else full))
+
+    def pick_speeds(self, full: tuple[float, ...], quick: tuple[float, ...]) -> tuple[float, ...]:
+        return self.speeds if self.speeds is not None else (quick if self.quick else full)
+
+    def pick_scenarios(self, full: tuple[str, ...], quick: tuple[str, ...]) -> tuple[str, ...]:
+        return self.scenarios if self.scenarios is not None else (quick if self.quick else full)
+
+    def pick_max_time(self, quick: float | None) -> float | None:
+        return self.max_time_s if self.max_time_s is not None else (quick if self.quick else None)
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One figure of the report.
+
+    Attributes:
+        name: the ``--figure`` name.
+        claim_id: R1..R5.
+        claim: the paper's claim, in a sentence.
+        build: options -> the episodes it needs.
+        envs: environments it can run in.
+    """
+
+    name: str
+    claim_id: str
+    claim: str
+    build: Callable[[SweepOptions], list[EpisodeConfig]]
+    envs: tuple[str, ...] = ("peekpass",)
+
+
+#: Full grid of R1's scale factor k on the default ratio 1/(c1 c3): 10^-2 .. 10^2.
+LANED_SCALES = tuple(float(k) for k in np.logspace(-2.0, 2.0, 9))
+LANED_SCALES_QUICK = (0.01, 1.0, 100.0)
+#: R2/R3 walker speeds 0..3.5 m/s in 0.25 steps (15 values).
+LENGTH_SPEEDS = tuple(round(float(s), 2) for s in np.arange(0.0, 3.5 + 1e-9, 0.25))
+LENGTH_SPEEDS_QUICK = (0.5, 1.5)
+LENGTH_PLANNERS = ("peek", "cadrl", "psmm", "hateb")
+LENGTH_SCENARIOS = ("hallway-25", "hallway-50", "hallway-100")
+#: R4 walker speeds 0..2.5 m/s in 0.25 steps (11 values).
+SPEED_SPEEDS = tuple(round(float(s), 2) for s in np.arange(0.0, 2.5 + 1e-9, 0.25))
+SPEED_SPEEDS_QUICK = (0.25, 1.5)
+DEMO_SCENARIOS = ("demo-follow", "demo-pass-slowing", "demo-oncoming")
+
+
+#: Ways R1 can move the exploration ratio.
+VARY_CHOICES = ("both", "c1", "c3")
+
+
+def exploration_weights(scale: float, c1: float, c3: float, vary: str = "both") -> dict[str, float]:
+    """Weights whose exploration ratio 1/(c1 c3) is ``scale`` times the default.
+
+    With ``vary="both"`` the factor is split evenly between the two weights
+    (each divided by sqrt(scale)), so neither the goal pull nor the
+    unseen-space risk alone carries the whole change; ``"c1"`` or ``"c3"``
+    divides that weight alone by the factor (the paper names the ratio, not
+    which weight moves it).
+
+    Raises: ValueError for another ``vary``.
+    """
+    if vary == "both":
+        root = float(np.sqrt(scale))
+        return {"c1": c1 / root, "c3": c3 / root}
+    if vary == "c1":
+        return {"c1": c1 / scale, "c3": c3}
+    if vary == "c3":
+        return {"c1": c1, "c3": c3 / scale}
+    raise ValueError(f"vary must be one of {', '.join(VARY_CHOICES)}, got {vary!r}")
+
+
+def _laned(opts: SweepOptions) -> list[EpisodeConfig]:
+    scales = LANED_SCALES_QUICK if opts.quick else LANED_SCALES
+    max_time = opts.pick_max_time(12.0)
+    scenario = opts.pick_scenarios(("laned",), ("laned",))[0]
+    return [
+        EpisodeConfig.with_params(
+            scenario, "peek", seed, exploration_weights(k, opts.c1, opts.c3, opts.vary), max_time_s=max_time, env=opts.env
+        )
+        for k in scales
+        for seed in opts.seed_range(5)
+    ]
+
+
+def _length(opts: SweepOptions) -> list[EpisodeConfig]:
+    scenarios = opts.pick_scenarios(LENGTH_SCENARIOS, ("hallway-25",))
+    speeds = opts.pick_speeds(LENGTH_SPEEDS, LENGTH_SPEEDS_QUICK)
+    max_time = opts.pick_max_time(25.0)
+    return [
+        EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
+        for scenario in scenarios
+        for planner in LENGTH_PLANNERS
+        for speed in speeds
+        for seed in opts.seed_range(5)
+    ]
+
+
+def _speed(opts: SweepOptions) -> list[EpisodeConfig]:
+    scenarios = opts.pick_scenarios(("hallway-50",), ("hallway-25",))
+    speeds = opts.pick_speeds(SPEED_SPEEDS, SPEED_SPEEDS_QUICK)
+    max_time = opts.pick_max_time(25.0)
+    return [
+        EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
+        for scenario in scenarios
+        for planner in ("peek", "nopeek")
+        for speed in speeds
+        for seed in opts.seed_range(5)
+    ]
+
+
+def _demos(opts: SweepOptions) -> list[EpisodeConfig]:
+    max_time = opts.pick_max_time(30.0)
+    return [
+        EpisodeConfig(scenario, "peek", seed, max_time_s=max_time)
+        for scenario in opts.pick_scenarios(DEMO_SCENARIOS, DEMO_SCENARIOS)
+        for seed in opts.seed_range(3)
+    ]
+
+
+FIGURES: dict[str, Figure] = {
+    fig.name: fig
+    for fig in (
+        Figure(
+            "laned",
+            "R1",
+            "In laned traffic with the robot at 3 m/s, average speed against the exploration "
+            "ratio 1/(c1 c3) is an inverted U: low with a wide spread at low exploration, a clear "
+            "peak at intermediate values, and a decline at high exploration.",
+            _laned,
+            envs=("peekpass", "highway"),
+        ),
+        Figure(
+            "length",
+            "R2",
+            "In unlaned hallways of 25, 50 and 100 m with walkers at 0-3.5 m/s, peek-and-pass "
+            "reaches the goal sooner than CADRL, PSMM and HATEB: close at 25 m, clearly at 100 m.",
+            _length,
+        ),
+        Figure(
+            "social",
+            "R3",
+            "Over the same runs, peek-and-pass causes fewer human path changes than every "
+            "baseline (HATEB comparable) and slightly more personal-space entries than HATEB.",
+            _length,
+        ),
+        Figure(
+            "speed",
+            "R4",
+            "On 50 m with walkers at 0-2.5 m/s, peek-on stays near top speed while walkers are "
+            "slow and passes them; above about 1.25 m/s it follows instead, and faster walkers "
+            "behind it cause rear-end-panic dodges. Peek-off is hesitant even at low speeds, "
+            "drops sharply near 1.25 m/s, then improves by following faster walkers.",
+            _speed,
+        ),
+        Figure(
+            "demos",
+            "R5",
+            "With the hardware profile (1 m/s) the robot follows a walker at an acceptable "
+            "distance, slows and then passes a walker who slows down unexpectedly, and postpones "
+            "a pass while an unseen walker comes down the passing lane.",
+            _demos,
+        ),
+    )
+}

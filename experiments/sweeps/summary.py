@@ -1,0 +1,318 @@
+"""Markdown summaries: the measured numbers of each figure beside the paper's claim.
+
+Every summary states its verdict from the numbers alone (``agrees``,
+``disagrees`` or ``not measured``) with the rule it used, so a reader can
+check it; nothing here is tuned to make a claim come out true.
+
+Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
+High-Speed Ground Robot Navigation in Crowded Hallways", claims of §V-§VI.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from experiments.sweeps.figures import Figure
+from experiments.sweeps.plots import exploration_ratio
+from experiments.sweeps.stats import Row, Spread, collided, fraction, group, spread, time_to_goal
+
+
+def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return "\n".join(lines)
+
+
+def _standard_error(s: Spread) -> float:
+    return s.std / math.sqrt(s.n) if s.n > 0 else math.nan
+
+
+#: A ratio needs this many collision-free episodes to be a point of the R1 curve.
+MIN_CURVE_EPISODES = 2
+
+
+def laned(rows: Sequence[Row]) -> str:
+    """R1: mean/spread of average speed per ratio; inverted U if the peak is interior and clear.
+
+    Episodes that ended in a collision are left out of the speed statistics
+    (their average speed covers only the run-up to the crash) and counted in
+    their own column.
+    """
+    by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
+    stats = [(key[0], spread([r for r in rs if not collided(r)], "avg_speed")) for key, rs in by_ratio.items()]
+    crashes = [sum(collided(r) for r in rs) for rs in by_ratio.values()]
+    body = [
+        [f"{ratio:.4g}", s.text(), f"{s.lo:.2f}-{s.hi:.2f}" if s.n else "n/a", f"{c}/{len(rs)}"]
+        for (ratio, s), c, rs in zip(stats, crashes, by_ratio.values(), strict=True)
+    ]
+    out = [_table(["1/(c1 c3)", "avg speed [m/s] (collision-free)", "range", "collisions"], body)]
+    crashed_all = [ratio for ratio, s in stats if s.n == 0]
+    thin = [ratio for ratio, s in stats if 0 < s.n < MIN_CURVE_EPISODES]
+    stats = [(ratio, s) for ratio, s in stats if s.n >= MIN_CURVE_EPISODES]
+    means = [s.mean for _, s in stats]
+    if crashed_all:
+        out.append(f"Every episode collided at 1/(c1 c3) = {', '.join(f'{r:.4g}' for r in crashed_all)}.")
+    if thin:
+        out.append(f"Fewer than {MIN_CURVE_EPISODES} collision-free episodes at 1/(c1 c3) = "
+                   f"{', '.join(f'{r:.4g}' for r in thin)}.")
+    if crashed_all or thin:
+        out.append("The curve is judged on the remaining ratios.")
+    if len(stats) < 3:
+        out.append("Verdict: **not measured** (fewer than three ratios with collision-free results).")
+        return "\n\n".join(out)
+    peak = int(np.nanargmax(means))
+    peak_s = stats[peak][1]
+    margin = _standard_error(peak_s)
+    interior = 0 < peak < len(stats) - 1
+    clear = interior and means[0] < peak_s.mean - margin and means[-1] < peak_s.mean - margin
+    out.append(
+        f"Peak mean {peak_s.mean:.2f} m/s at 1/(c1 c3) = {stats[peak][0]:.4g}; lowest ratio "
+        f"{means[0]:.2f} m/s, highest ratio {means[-1]:.2f} m/s. Rule: inverted U when the peak is "
+        "at an interior ratio and both end ratios lie below it by more than its standard error."
+    )
+    out.append(f"Verdict: **{'agrees' if clear else 'disagrees'}**.")
+    return "\n\n".join(out)
+
+
+#: A gain must be at least this share of the reference value to count (practical significance).
+MIN_RELATIVE_GAIN = 0.05
+
+
+def clear_gain(diffs: Sequence[float], reference: float) -> bool | None:
+    """Whether paired differences show a clear positive gain.
+
+    Clear means: mean difference above ``MIN_RELATIVE_GAIN * |reference|`` and
+    above two standard errors of the paired differences. None when fewer than
+    two pairs exist (no spread to judge by).
+    """
+    d = np.array([x for x in diffs if np.isfinite(x)], dtype=float)
+    if d.size < 2:
+        return None
+    mean = float(d.mean())
+    se = float(d.std(ddof=1)) / math.sqrt(d.size)
+    return mean > MIN_RELATIVE_GAIN * abs(reference) and mean > 2.0 * se
+
+
+def _pairs(rows: Sequence[Row], value: Callable[[Row], float], a: str, b: str) -> list[tuple[float, float]]:
+    """``(a, b)`` values of planners a and b in the same (scenario, speed, seed) cell, both finite."""
+    cells: dict[tuple[object, ...], dict[str, float]] = {}
+    for r in rows:
+        v = value(r)
+        if np.isfinite(v):
+            key = (r.get("scenario"), r.get("human_speed_mps"), r.get("seed"))
+            cells.setdefault(key, {})[str(r.get("planner"))] = v
+    return [(c[a], c[b]) for c in cells.values() if a in c and b in c]
+
+
+def _yes_no(gain: bool | None) -> str:
+    return "not measured" if gain is None else ("yes" if gain else "no")
+
+
+def _word(gain: bool | None) -> str:
+    return "not measured" if gain is None else ("agrees" if gain else "disagrees")
+
+
+def length(rows: Sequence[Row]) -> str:
+    """R2: time to goal per planner and length; peek vs each baseline on paired successful runs.
+
+    Peek beats a baseline at a length when its success rate is at least the
+    baseline's and, over runs where both succeeded (same speed and seed), it
+    is clearly faster (``clear_gain``).
+    """
+    out = []
+    body = []
+    for (scenario, planner), rs in group(rows, ["scenario", "planner"]).items():
+        t = Spread.of(time_to_goal(r) for r in rs)
+        body.append([str(scenario), str(planner), t.text(1), f"{fraction(rs, 'success'):.2f}", str(len(rs))])
+    out.append(_table(["hallway", "planner", "time to goal [s] (successes)", "success rate", "episodes"], body))
+    lines = []
+    beats: dict[str, dict[str, bool | None]] = {}
+    for (scenario,), rs in group(rows, ["scenario"]).items():
+        for base in sorted({str(r["planner"]) for r in rs} - {"peek"}):
+            pairs = _pairs(rs, time_to_goal, "peek", base)
+            sp = fraction([r for r in rs if r.get("planner") == "peek"], "success")
+            sb = fraction([r for r in rs if r.get("planner") == base], "success")
+            if not pairs:
+                gain = None
+                lines.append(f"- {scenario}: peek vs {base}: no run where both succeeded "
+                             f"(success {sp:.2f} vs {sb:.2f})")
+            else:
+                tp, tb = float(np.mean([p[0] for p in pairs])), float(np.mean([p[1] for p in pairs]))
+                faster = clear_gain([q - p for p, q in pairs], tb)
+                gain = None if faster is None else bool(faster and sp >= sb)
+                lines.append(f"- {scenario}: peek {tp:.1f} s vs {base} {tb:.1f} s over {len(pairs)} paired runs, "
+                             f"success {sp:.2f} vs {sb:.2f}: {_word(gain)}")
+            beats.setdefault(str(scenario), {})[base] = gain
+    out.append("Paired comparison (same walker speed and seed, both successful):\n" + "\n".join(lines))
+    at_100 = beats.get("hallway-100")
+    if not at_100:
+        out.append("Verdict: **not measured** at 100 m (no hallway-100 runs with a baseline in this sweep).")
+    else:
+        wins = sum(1 for g in at_100.values() if g)
+        unknown = sum(1 for g in at_100.values() if g is None)
+        lost = sum(1 for g in at_100.values() if g is False)
+        word = "disagrees" if lost else ("not measured" if unknown else "agrees")
+        out.append(f"Verdict at 100 m: **{word}** (peek clearly faster than {wins} of {len(at_100)} baselines"
+                   + (f", {unknown} without enough paired runs" if unknown else "") + ").")
+    return "\n\n".join(out)
+
+
+def social(rows: Sequence[Row]) -> str:
+    """R3: path changes and personal-space entries per planner over all lengths.
+
+    Peek "causes fewer path changes" than a baseline when, paired by
+    (length, speed, seed), the baseline's count minus peek's is clearly
+    positive (``clear_gain``, reference the baseline's mean). The claim holds
+    when that is so for every baseline but HATEB, and HATEB (which the paper
+    calls comparable) is not clearly better than peek.
+    """
+    body = []
+    changes: dict[str, Spread] = {}
+    entries: dict[str, Spread] = {}
+    for (planner,), rs in group(rows, ["planner"]).items():
+        changes[str(planner)] = spread(rs, "human_path_changes")
+        entries[str(planner)] = spread(rs, "personal_space_violations")
+        body.append([str(planner), changes[str(planner)].text(), entries[str(planner)].text()])
+    out = [_table(["planner", "human path changes / episode", "personal-space entries / episode"], body)]
+    if "peek" not in changes or len(changes) < 2:
+        out.append("Verdict: **not measured** (needs peek and at least one baseline).")
+        return "\n\n".join(out)
+
+    def count(r: Row) -> float:
+        v = r.get("human_path_changes")
+        return float(v) if v is not None and not isinstance(v, str) else math.nan
+
+    gains = {}
+    for base in sorted(set(changes) - {"peek"}):
+        pairs = _pairs(rows, count, "peek", base)
+        gains[base] = clear_gain([q - p for p, q in pairs], changes[base].mean)
+    fewer = [b for b, g in gains.items() if g]
+    out.append(f"Peek causes clearly fewer path changes than {len(fewer)} of {len(gains)} baselines "
+               f"({', '.join(fewer) or 'none'}); per baseline: "
+               + ", ".join(f"{b} {_yes_no(g)}" for b, g in gains.items()) + ".")
+    if "hateb" in entries:
+        out.append(f"Personal-space entries: peek {entries['peek'].mean:.2f} vs hateb {entries['hateb'].mean:.2f} "
+                   "per episode (paper: peek slightly more).")
+    # The paper: fewer than every baseline, HATEB comparable. So HATEB only has to not be clearly
+    # better than peek; every other baseline must be clearly worse.
+    others = {b: g for b, g in gains.items() if b != "hateb"}
+    hateb_better = None
+    if "hateb" in changes:
+        pairs = _pairs(rows, count, "peek", "hateb")
+        hateb_better = clear_gain([p - q for p, q in pairs], changes["peek"].mean)
+        out.append(f"HATEB clearly fewer path changes than peek: {_yes_no(hateb_better)} "
+                   "(the paper calls HATEB comparable).")
+    if any(g is False for g in others.values()) or hateb_better:
+        verdict = "disagrees"
+    elif any(g is None for g in others.values()) or ("hateb" in changes and hateb_better is None):
+        verdict = "not measured"
+    else:
+        verdict = "agrees"
+    out.append(f"Verdict (fewest path changes): **{verdict}**.")
+    return "\n\n".join(out)
+
+
+def speed(rows: Sequence[Row]) -> str:
+    """R4: peek on vs off by walker speed, with rear-end-panic dodges."""
+    body = []
+    for (speed_mps,), rs in group(rows, ["human_speed_mps"]).items():
+        cells = [f"{speed_mps:.2f}"]
+        for planner in ("peek", "nopeek"):
+            mine = [r for r in rs if r.get("planner") == planner]
+            cells += [spread(mine, "avg_speed").text(), spread(mine, "rear_dodges").text(1)]
+        body.append(cells)
+    out = [_table(["human speed", "peek avg speed", "peek rear dodges", "nopeek avg speed", "nopeek rear dodges"],
+                  body)]
+    slow = [r for r in rows if float(r.get("human_speed_mps") or 0.0) < 1.25]
+
+    def avg(r: Row) -> float:
+        v = r.get("avg_speed")
+        return float(v) if v is not None and not isinstance(v, str) else math.nan
+
+    pairs = _pairs(slow, avg, "peek", "nopeek")
+    if not pairs:
+        out.append("Verdict: **not measured** (needs peek and nopeek runs below 1.25 m/s).")
+        return "\n\n".join(out)
+    on, off = float(np.mean([p[0] for p in pairs])), float(np.mean([p[1] for p in pairs]))
+    gain = clear_gain([p - q for p, q in pairs], off)
+    out.append(f"Below 1.25 m/s, over {len(pairs)} paired runs: peek-on {on:.2f} m/s vs peek-off {off:.2f} m/s "
+               "average speed. Rule: peek-on clearly faster (mean paired gain above 5 % and two standard errors).")
+    out.append(f"Verdict (peek-on faster than peek-off among slow walkers): **{_word(gain)}**.")
+    return "\n\n".join(out)
+
+
+def _first_start(timeline: object, label: str) -> float:
+    """Start time [s] of the first ``label`` segment of a ``maneuver_timeline``, NaN if none."""
+    start = 0.0
+    for part in str(timeline or "").split():
+        name, _, seconds = part.partition(":")
+        if name == label:
+            return start
+        try:
+            start += float(seconds)
+        except ValueError:
+            return math.nan
+    return math.nan
+
+
+#: R5 rule per demo: (what is checked, check on one episode row).
+DEMO_RULES: dict[str, tuple[str, Callable[[Row], bool]]] = {
+    "demo-follow": (
+        "reaches the goal with no human collision and no personal-space entry",
+        lambda r: bool(r.get("success")) and not collided(r) and float(r.get("personal_space_violations") or 0) == 0,
+    ),
+    "demo-pass-slowing": (
+        "reaches the goal with no collision and passes (some PASS ticks)",
+        lambda r: bool(r.get("success")) and not collided(r) and float(r.get("time_in_pass_s") or 0) > 0,
+    ),
+    "demo-oncoming": (
+        "peeks first, passes only later, no collision and no personal-space entry, reaches the goal",
+        lambda r: bool(r.get("success")) and not collided(r)
+        and float(r.get("personal_space_violations") or 0) == 0
+        and _first_start(r.get("maneuver_timeline"), "PEEK") < _first_start(r.get("maneuver_timeline"), "PASS"),
+    ),
+}
+
+
+def demos(rows: Sequence[Row]) -> str:
+    """R5: the outcome of each hardware-profile scenario, and whether it shows the paper's behaviour."""
+    body = []
+    verdicts = []
+    for (scenario,), rs in group(rows, ["scenario"]).items():
+        body.append([
+            str(scenario),
+            f"{fraction(rs, 'success'):.2f}",
+            f"{sum(float(r.get('collisions_human') or 0) for r in rs):g}",
+            spread(rs, "min_distance_m").text(2),
+            spread(rs, "personal_space_violations").text(1),
+            spread(rs, "peeks").text(1),
+            spread(rs, "time_in_pass_s").text(1),
+            spread(rs, "time_in_follow_s").text(1),
+        ])
+        if scenario in DEMO_RULES:
+            rule, check = DEMO_RULES[str(scenario)]
+            ok = sum(check(r) for r in rs)
+            word = "agrees" if ok == len(rs) else "disagrees"
+            verdicts.append(f"- {scenario}: {rule}: {ok}/{len(rs)} episodes: **{word}**")
+    table = _table(["scenario", "success", "human collisions", "min distance [m]", "personal-space entries",
+                    "peeks", "time passing [s]", "time following [s]"], body)
+    timelines = "\n".join(f"- {r.get('scenario')} seed {r.get('seed')}: `{r.get('maneuver_timeline', '')}`"
+                          for r in rows)
+    return "\n\n".join([table, "Verdicts:\n" + "\n".join(verdicts), "Maneuver timelines:\n" + timelines])
+
+
+SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos}
+
+
+def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]) -> str:
+    """The whole markdown summary of one figure."""
+    parts = [f"# {figure.claim_id}: `{figure.name}`", f"Paper: {figure.claim}", f"![{figure.name}]({image})"]
+    parts += [f"> {note}" for note in notes]
+    ran = [r for r in rows if not r.get("error")]
+    failed = len(rows) - len(ran)
+    parts.append(f"Episodes: {len(ran)} ran" + (f", {failed} crashed (left out)" if failed else "") + ".")
+    parts.append(SUMMARIES[figure.name](ran))
+    return "\n\n".join(parts) + "\n"
