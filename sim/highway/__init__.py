@@ -46,12 +46,14 @@ def require_highway() -> None:
             ) from exc
 
 
-def run_highway_episode(planner: Any, settings: HighwayLanedConfig | None = None, *, seed: int = 0) -> HighwayEpisodeResult:
+def run_highway_episode(
+    planner: Any, settings: HighwayLanedConfig | None = None, *, seed: int = 0, on_tick: Any = None
+) -> HighwayEpisodeResult:
     """Run one laned episode in highway-env with ``planner`` (see ``sim.highway.episode``)."""
     require_highway()
     from sim.highway.episode import run_highway_episode as run
 
-    return run(planner, settings or HighwayLanedConfig(), seed=seed)
+    return run(planner, settings or HighwayLanedConfig(), seed=seed, on_tick=on_tick)
 
 
 __all__ = ["HighwayLanedConfig", "HighwayUnavailableError", "require_highway", "run_highway_episode"]

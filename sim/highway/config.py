@@ -13,6 +13,11 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+#: Collision shapes an agent may have.
+AGENT_SHAPES = ("disc", "box")
+
 
 @dataclass(frozen=True)
 class HighwayLanedConfig:
@@ -26,7 +31,11 @@ class HighwayLanedConfig:
         speed_jitter: each agent's speed is its lane's times U(1 - j, 1 + j).
         density: agents per 10 m of road (all lanes together).
         lead_gap_m: centre distance from the robot to the agent ahead of it [m].
-        agent_size_m: side of an agent's square body (highway-env bodies are boxes) [m].
+        agent_size_m: an agent's diameter (``disc``) or the side of its square (``box``) [m].
+        agent_shape: ``"disc"``: agents collide as (the polygon of) a disc of
+            ``agent_size_m``, like the walkers of peekpass's own simulator;
+            ``"box"``: as highway-env's axis-aligned squares, which the
+            planner then sees as the disc covering the square.
         robot_radius_m: robot body radius; its box is twice this on each side [m].
         robot_v_max_mps: robot top speed [m/s].
         robot_a_max_mps2: robot acceleration limit [m/s^2].
@@ -44,6 +53,7 @@ class HighwayLanedConfig:
     density: float = 3.0
     lead_gap_m: float = 2.0
     agent_size_m: float = 0.5
+    agent_shape: str = "disc"
     robot_radius_m: float = 0.3
     robot_v_max_mps: float = 3.0
     robot_a_max_mps2: float = 3.0
@@ -65,12 +75,21 @@ class HighwayLanedConfig:
                      "robot_a_max_mps2", "max_time_s", "dt_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.agent_shape not in AGENT_SHAPES:
+            raise ValueError(f"agent_shape must be one of {AGENT_SHAPES}, got {self.agent_shape!r}")
         if not 0 <= self.speed_jitter < 1:
             raise ValueError(f"speed_jitter must be in [0, 1), got {self.speed_jitter}")
         if self.density < 0:
             raise ValueError(f"density must be >= 0, got {self.density}")
         if self.substeps < 1:
             raise ValueError(f"substeps must be >= 1, got {self.substeps}")
+
+    @property
+    def agent_radius_m(self) -> float:
+        """Radius of the disc the planner is told an agent is: the body's, or half the square's diagonal [m]."""
+        if self.agent_shape == "disc":
+            return 0.5 * self.agent_size_m
+        return 0.5 * float(np.hypot(self.agent_size_m, self.agent_size_m))
 
     @property
     def width_m(self) -> float:

@@ -2,14 +2,16 @@
 
 Every tick the env's state becomes a ``planner.state.Observation``: the road
 is a straight hallway (``sim.world.Hallway``: the outer lane edges are its
-walls), the agents are discs of half their body size, and peekpass's own
+walls), the agents are the discs they collide as (or, with ``agent_shape="box"``,
+the discs covering their squares: half the diagonal, so a disc clearance is
+never a box overlap), and peekpass's own
 ray-cast sensor suite (``sim.sensors``, occluded by walls and bodies) gives
 the visibility grid Y(t), the lidar points and which agents are seen; only
 those become tracks, with a history kept since they were last seen. The
 planner's command goes back as highway-env's continuous action
 (``env.command_to_action``) and highway-env moves every body. Metrics come
 from ``sim.metrics.EpisodeMetrics`` (same definitions as the built-in
-simulator); human path changes are not measured here (no counterfactual of the
+simulator, and a highway-env crash is always one human collision); human path changes are not measured here (no counterfactual of the
 IDM agents) and are reported as None. Reference: Sharma & How, "Look Before
 You Leap" §V-A; Leurent, highway-env (2018).
 """
@@ -17,12 +19,13 @@ You Leap" §V-A; Leurent, highway-env (2018).
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from planner.state import HumanTrack, Maneuver, Observation, Planner, RobotState
+from planner.state import HumanTrack, Maneuver, Observation, Planner, PlanResult, RobotState
 from sim.highway.config import HighwayLanedConfig
 from sim.highway.env import ROBOT_START_X_M, WalkingLanesEnv, command_to_action
 from sim.metrics import EpisodeMetrics
@@ -31,6 +34,9 @@ from sim.world import Hallway
 
 #: Track history length kept per agent (newest last) [samples].
 HISTORY_SAMPLES = 33
+
+#: Called once per tick, after the env stepped: ``(tick, observation, plan, env)``.
+TickHook = Callable[[int, Observation, PlanResult, WalkingLanesEnv], None]
 
 
 @dataclass
@@ -65,7 +71,7 @@ class _Observer:
         agents = self.env.agents
         pos = np.array([a.position for a in agents], dtype=float).reshape(-1, 2)
         vel = np.array([a.velocity for a in agents], dtype=float).reshape(-1, 2)
-        radii = np.full(len(agents), 0.5 * self.settings.agent_size_m)
+        radii = np.full(len(agents), self.settings.agent_radius_m)
         return pos, vel, radii
 
     def robot_state(self) -> RobotState:
@@ -98,8 +104,18 @@ class _Observer:
         )
 
 
-def run_highway_episode(planner: Planner, settings: HighwayLanedConfig, *, seed: int = 0) -> HighwayEpisodeResult:
-    """Run ``planner`` on the laned highway-env road until goal, collision, leaving the road or time out."""
+def run_highway_episode(
+    planner: Planner, settings: HighwayLanedConfig, *, seed: int = 0, on_tick: TickHook | None = None
+) -> HighwayEpisodeResult:
+    """Run ``planner`` on the laned highway-env road until goal, collision, leaving the road or time out.
+
+    Args:
+        planner: the planner under test.
+        settings: the episode's geometry, speeds and limits.
+        seed: highway-env's seed (agent placement and speeds).
+        on_tick: called after every env step with what the planner saw and chose
+            (``sim.highway.trace`` records it); None for no hook.
+    """
     env = WalkingLanesEnv(settings)
     env.reset(seed=seed)
     planner.reset()
@@ -123,6 +139,8 @@ def run_highway_episode(planner: Planner, settings: HighwayLanedConfig, *, seed:
         compute_ms.append(plan.compute_ms)
         body = env.robot
         env.step(command_to_action(plan.command.v_mps, plan.command.omega_radps, float(body.speed), settings))
+        if on_tick is not None:
+            on_tick(tick, obs, plan, env)
         r = observer.robot_state()
         states.append([r.x_m, r.y_m, r.theta_rad, r.v_mps, r.omega_radps])
         pos, vel, radii = observer.bodies()
@@ -143,6 +161,10 @@ def run_highway_episode(planner: Planner, settings: HighwayLanedConfig, *, seed:
             break
     env.close()
     result: dict[str, Any] = dict(metrics.as_dict())
+    if outcome == "collision":
+        # highway-env's polygon test ended the episode: one contact however the discs measured it,
+        # so every planner's crash is counted the same way (sim.experiments.stats.collided).
+        result["collisions_human"] = max(1, int(result["collisions_human"]))
     result.update({
         "human_path_changes": None,
         "env_crashed": bool(env.robot.crashed),
