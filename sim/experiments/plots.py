@@ -74,14 +74,19 @@ def _line_with_band(ax: Axes, xs: Sequence[float], groups: Sequence[Sequence[flo
     ax.fill_between(xs, means - stds, means + stds, alpha=0.2, color=colour)
 
 
-def plot_laned(rows: Sequence[Row], path: Path, title: str) -> None:
-    """R1: average speed vs exploration ratio (log x), mean ± std and each seed.
+def laned_figure(rows: Sequence[Row], title: str) -> Figure:
+    """R1 in two panels sharing the log ratio axis: average speed above, crash rate below.
 
-    Collision-free episodes make the curve; episodes that ended in a
-    collision are drawn as red crosses at their (run-up) average speed.
+    Top: the mean ± std of collision-free episodes (the curve the verdict
+    judges), each collision-free episode as a dot, and each episode that
+    ended in a collision as a red cross at its average speed up to the crash.
+    Bottom: the share of episodes that collided at each ratio
+    (``stats.collided``, the same count for every planner), so no crash is
+    dropped from the figure.
     """
-    fig = Figure(figsize=(6, 4))
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(6, 5.5))
+    ax = fig.add_subplot(2, 1, 1)
+    rate_ax = fig.add_subplot(2, 1, 2, sharex=ax)
     by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
     xs = [key[0] for key in by_ratio]
     values = [[float(r.get("avg_speed") or np.nan) for r in rs if not collided(r)] for rs in by_ratio.values()]
@@ -91,12 +96,22 @@ def plot_laned(rows: Sequence[Row], path: Path, title: str) -> None:
         ax.scatter([x] * len(cs), cs, s=25, color="tab:red", marker="x")
     if xs:
         _line_with_band(ax, xs, values, "peek")
+    rates = [len(cs) / (len(cs) + len(vs)) for vs, cs in zip(values, crashed, strict=True)]
+    rate_ax.plot(xs, rates, marker="o", ms=3, color="tab:red")
     ax.set_xscale("log")
-    ax.set_xlabel("exploration ratio 1/(c1 c3)")
     ax.set_ylabel("average speed [m/s]")
     ax.set_title(title)
-    ax.grid(alpha=0.3)
-    _save(fig, path)
+    rate_ax.set_ylabel("collision rate")
+    rate_ax.set_ylim(-0.05, 1.05)
+    rate_ax.set_xlabel("exploration ratio 1/(c1 c3)")
+    for axis in (ax, rate_ax):
+        axis.grid(alpha=0.3)
+    return fig
+
+
+def plot_laned(rows: Sequence[Row], path: Path, title: str) -> None:
+    """R1: ``laned_figure`` written as a PNG."""
+    _save(laned_figure(rows, title), path)
 
 
 def plot_length(rows: Sequence[Row], path: Path) -> None:

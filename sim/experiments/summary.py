@@ -37,18 +37,24 @@ MIN_CURVE_EPISODES = 2
 def laned(rows: Sequence[Row]) -> str:
     """R1: mean/spread of average speed per ratio; inverted U if the peak is interior and clear.
 
-    Episodes that ended in a collision are left out of the speed statistics
-    (their average speed covers only the run-up to the crash) and counted in
-    their own column.
+    Episodes that ended in a collision are left out of the curve's speed
+    statistics (their average speed covers only the run-up to the crash) and
+    counted in their own column; a second speed column keeps them (speed up
+    to the crash), and the total number of collisions is stated, so no crash
+    is dropped from the summary.
     """
     by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
     stats = [(key[0], spread([r for r in rs if not collided(r)], "avg_speed")) for key, rs in by_ratio.items()]
     crashes = [sum(collided(r) for r in rs) for rs in by_ratio.values()]
     body = [
-        [f"{ratio:.4g}", s.text(), f"{s.lo:.2f}-{s.hi:.2f}" if s.n else "n/a", f"{c}/{len(rs)}"]
+        [f"{ratio:.4g}", s.text(), f"{s.lo:.2f}-{s.hi:.2f}" if s.n else "n/a", spread(rs, "avg_speed").text(),
+         f"{c}/{len(rs)}"]
         for (ratio, s), c, rs in zip(stats, crashes, by_ratio.values(), strict=True)
     ]
-    out = [_table(["1/(c1 c3)", "avg speed [m/s] (collision-free)", "range", "collisions"], body)]
+    out = [_table(["1/(c1 c3)", "avg speed [m/s] (collision-free)", "range",
+                   "avg speed [m/s] (all, a crash counts up to it)", "collisions"], body)]
+    out.append(f"Collisions: {sum(crashes)} of {sum(len(rs) for rs in by_ratio.values())} episodes "
+               "(highway-env's crash or a contact, counted alike for every planner).")
     crashed_all = [ratio for ratio, s in stats if s.n == 0]
     thin = [ratio for ratio, s in stats if 0 < s.n < MIN_CURVE_EPISODES]
     stats = [(ratio, s) for ratio, s in stats if s.n >= MIN_CURVE_EPISODES]

@@ -226,3 +226,20 @@ def test_social_rule_lets_hateb_be_comparable_but_not_better() -> None:
 
     assert "Verdict (fewest path changes): **agrees**" in summary.social(rows([1, 0, 1, 1], [0, 1, 0, 1]))
     assert "Verdict (fewest path changes): **disagrees**" in summary.social(rows([0, 0, 0, 0], [2, 3, 2, 3]))
+
+
+def test_r1_figure_shows_the_collision_rate_of_every_ratio() -> None:
+    from sim.experiments.plots import laned_figure
+
+    rows = _laned_rows([0.8, 1.6, 1.0])
+    for row in rows:
+        if row["param_c3"] == 1.0 and row["seed"] in (0, 1):  # two of three crashed at the lowest ratio
+            row.update(outcome="collision", collisions_human=0)
+    fig = laned_figure(rows, "R1")
+    speed_ax, rate_ax = fig.axes
+    xs, rates = rate_ax.lines[0].get_data()
+    assert list(xs) == [1.0, 10.0, 100.0] and list(rates) == [pytest.approx(2 / 3), 0.0, 0.0]
+    crosses = [c for c in speed_ax.collections if c.get_offsets().shape[0] and c.get_facecolor()[0][0] > 0.8]
+    assert sum(c.get_offsets().shape[0] for c in crosses) == 2  # the crashed episodes are drawn, not dropped
+    text = summary.laned(rows)
+    assert "Collisions: 2 of 9 episodes" in text and "2/3" in text
