@@ -144,3 +144,17 @@ def test_peek_no_longer_collides_in_the_issue_22_reproducer() -> None:
     m = result.metrics
     assert m["outcome"] == "timeout" and not m["env_crashed"]
     assert m["collisions_human"] == 0 and m["min_distance_m"] > 0.0
+
+
+def test_the_trace_records_every_tick_and_the_gap_between_bodies() -> None:
+    from sim.highway.trace import collision_summary, polygon_gap_m, trace_highway_episode
+
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    assert polygon_gap_m(square, square + [1.5, 0.0]) == pytest.approx(0.5)
+    assert polygon_gap_m(square, square + [0.5, 0.5]) == 0.0
+    settings = HighwayLanedConfig(max_time_s=1.0)
+    trace = trace_highway_episode(make_planner("follow"), settings, seed=1)
+    assert [t["tick"] for t in trace.ticks] == list(range(10))
+    lead = [a for a in trace.ticks[0]["agents"] if a["lane"] == 0 and a["xy"][0] > ROBOT_START_X_M]
+    assert lead and lead[0]["seen"] and lead[0]["box_gap_m"] == pytest.approx(lead[0]["disc_gap_m"], abs=0.01)
+    assert collision_summary(trace) is None
