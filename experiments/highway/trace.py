@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from planner.state import Observation, PlanResult
 from experiments.highway.config import HighwayLanedConfig
+from planner.state import Observation, PlanResult
 
 #: Agents whose centre is this close to the robot's are recorded [m].
 NEAR_M = 4.0
