@@ -25,7 +25,7 @@ run: $(STAMP)
 	$(BIN)/peekpass serve --backend sim
 
 lint: $(STAMP)
-	$(BIN)/ruff check app planner sim drivers experiments tests
+	$(BIN)/ruff check app backend planner sim drivers experiments tests
 
 typecheck: $(STAMP)
 	$(BIN)/mypy

@@ -25,7 +25,8 @@ from setuptools import find_packages
 
 ROOT = Path(__file__).resolve().parents[1]
 #: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
-TREE = ("app", "planner", "sim", "drivers", "static", "pyproject.toml", "README.md")
+TREE = ("app", "backend", "planner", "sim", "drivers", "experiments", "static", "pyproject.toml",
+        "README.md")
 
 
 def _pyproject() -> dict:  # type: ignore[type-arg]
@@ -34,7 +35,7 @@ def _pyproject() -> dict:  # type: ignore[type-arg]
 
 def test_every_python_package_is_listed_for_the_wheel() -> None:
     listed = set(_pyproject()["tool"]["setuptools"]["packages"])
-    found = set(find_packages(str(ROOT), include=["app*", "planner*", "sim*", "drivers*"]))
+    found = set(find_packages(str(ROOT), include=["app*", "backend*", "planner*", "sim*", "drivers*", "experiments*"]))
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
     assert listed - found == {"app.static"}
 
