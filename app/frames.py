@@ -189,7 +189,7 @@ class FrameEncoder:
             "mode": snap.mode,
             "estop": snap.estop,
             "faults": list(snap.faults),
-            "drive": snap.drive.state,
+            "drive": snap.drive.state.value,
             "planner": snap.planner,
             "predictor": snap.predictor,
             "params": snap.params,

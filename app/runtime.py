@@ -24,6 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from app.backends import build_backend
 from app.frames import FrameEncoder
 from app.missions import Mission, MissionQueue, MissionStatus, QueueFull
 from app.planner_process import ProcessPlanner
@@ -37,12 +38,15 @@ from app.snapshot import (
     predictor_name,
 )
 from app.tick_budget import DeadlineMonitor, TickBudget, calibrate_s_per_op
-from drivers.base import BackendError, DriveStatus, RobotBackend, backend_class
+from backend import BackendError, BackendNotSupported, DriveState, DriveStatus, RobotBackend
 from planner.config import PlannerParams
 from planner.registry import available_planners, make_planner
 from planner.state import Command, Observation, Planner, PlanResult
 
 log = logging.getLogger(__name__)
+
+__all__ = ["MissionRecorder", "Runtime", "build_backend"]
+
 
 class MissionRecorder(Protocol):
     """Told about mission changes, with the runtime lock held (``app.store.RunRecorder``).
@@ -82,16 +86,6 @@ def _close_planner(planner: Planner) -> None:
             close()
         except Exception:  # noqa: BLE001 - shutting down
             log.exception("closing planner failed")
-
-
-def build_backend(settings: Settings) -> RobotBackend:
-    """Build the backend named in the settings (``from_settings`` when the class has it)."""
-    cls = backend_class(settings.backend)
-    factory = getattr(cls, "from_settings", None)
-    if callable(factory):
-        backend: RobotBackend = factory(settings)
-        return backend
-    return cls(scenario=settings.scenario, seed=settings.seed)  # type: ignore[call-arg]
 
 
 class Runtime:
@@ -148,7 +142,7 @@ class Runtime:
         self._subscribers: list[Subscriber] = []
         self._faults: dict[str, str] = {}
         self._seq = 0
-        self._scenario = str(getattr(self.backend, "scenario_name", settings.scenario))
+        self._scenario = self.backend.scenario_name or settings.scenario
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._last_tick_mono: float | None = None
@@ -157,7 +151,7 @@ class Runtime:
         self.recorder: MissionRecorder | None = None
         self._snapshot = Snapshot(
             seq=0, wall_s=time.time(), obs=None, plan=PlanResult.stopped("starting"),
-            decision=None, mode="auto", estop=False, drive=DriveStatus(state="idle"),
+            decision=None, mode="auto", estop=False, drive=DriveStatus(state=DriveState.IDLE),
             faults=(), mission=None, metrics={}, params=planner_params(self.planner),
             params_version=self.params_version, planner=self.planner_name, predictor="",
             scenario=self._scenario,
@@ -238,8 +232,7 @@ class Runtime:
 
     def hallway(self) -> tuple[float, float] | None:
         """``(length_m, width_m)`` of the hallway when the backend knows it."""
-        length = getattr(self.backend, "hallway_length_m", None)
-        width = getattr(self.backend, "hallway_width_m", None)
+        length, width = self.backend.hallway_length_m, self.backend.hallway_width_m
         if length is None or width is None:
             return None
         return float(length), float(width)
@@ -341,8 +334,8 @@ class Runtime:
         """
         with self.lock:
             self._check_goal(x_m, y_m)
-            if getattr(self.backend, "done", False):
-                outcome = getattr(self.backend, "outcome", None) or "ended"
+            if self.backend.done:
+                outcome = self.backend.outcome or "ended"
                 raise NotSupported(f"the episode has ended ({outcome}); reset the simulation first")
             self.missions.cancel_demo()
             try:
@@ -363,15 +356,17 @@ class Runtime:
     def reset_sim(self, **kwargs: Any) -> None:
         """Reset the simulator (scenario, seed, human_speed, ...).
 
-        Raises: NotSupported on backends without ``reset``; sim.scenarios.ScenarioError.
+        Raises: NotSupported on backends without a simulated world; sim.scenarios.ScenarioError.
         """
-        reset = getattr(self.backend, "reset", None)
-        if reset is None:
-            raise NotSupported(f"backend {self.backend.name!r} has no simulator to reset")
         with self.lock:
-            reset(**{k: v for k, v in kwargs.items() if v is not None})
+            try:
+                self.backend.reset(**{k: v for k, v in kwargs.items() if v is not None})
+            except BackendNotSupported:
+                raise NotSupported(
+                    f"backend {self.backend.name!r} has no simulator to reset"
+                ) from None
             self.planner.reset()
-            self._scenario = str(getattr(self.backend, "scenario_name", kwargs.get("scenario")))
+            self._scenario = str(self.backend.scenario_name or kwargs.get("scenario"))
             for mission in self.missions.all():
                 if not mission.status.finished:
                     self.missions.finish(mission.mission_id, MissionStatus.CANCELLED, "sim reset")
@@ -418,9 +413,7 @@ class Runtime:
 
     def _activate_missions(self) -> None:
         mission = self.missions.activate_next()
-        set_goal = getattr(self.backend, "set_goal", None)
-        if set_goal is not None:
-            set_goal(None if mission is None else (mission.goal_x_m, mission.goal_y_m))
+        self.backend.set_goal(None if mission is None else (mission.goal_x_m, mission.goal_y_m))
         self._record_missions(live=False)
 
     def _record_missions(self, live: bool) -> None:
@@ -432,7 +425,7 @@ class Runtime:
             log.exception("mission recorder failed")
 
     def _update_missions(self, obs: Observation) -> None:
-        done = bool(getattr(self.backend, "done", False))
+        done = self.backend.done
         mission = self.missions.active
         finished_demo = False
         if mission is not None:
@@ -441,7 +434,7 @@ class Runtime:
                 self.missions.finish(mission.mission_id, MissionStatus.SUCCEEDED)
                 finished_demo = mission.demo
             elif done:
-                outcome = str(getattr(self.backend, "outcome", None) or "episode ended")
+                outcome = self.backend.outcome or "episode ended"
                 self.missions.finish(mission.mission_id, MissionStatus.FAILED, outcome)
                 finished_demo = mission.demo
         self._record_missions(live=True)
@@ -451,13 +444,12 @@ class Runtime:
 
     def _restart_demo_episode(self) -> None:
         """A new demo episode: next seed, same scenario, a fresh mission to the far end."""
-        reset = getattr(self.backend, "reset", None)
-        if reset is not None:
-            seed = int(getattr(self.backend, "seed", self.settings.seed)) + 1
-            try:
-                reset(seed=seed)
-            except TypeError:
-                reset()
+        seed = self.backend.seed
+        try:
+            self.backend.reset(seed=(self.settings.seed if seed is None else seed) + 1)
+        except BackendNotSupported:
+            pass
+        else:
             self.planner.reset()
         self._queue_demo()
 
@@ -564,8 +556,7 @@ class Runtime:
             self._faults["backend"] = f"advance failed: {exc}"
         if obs is not None:
             self._update_missions(obs)
-        metrics_fn = getattr(self.backend, "metrics", None)
-        metrics = plain_metrics(metrics_fn()) if callable(metrics_fn) else {}
+        metrics = plain_metrics(self.backend.metrics())
         self._seq += 1
         snapshot = Snapshot(
             seq=self._seq,
@@ -604,14 +595,7 @@ class Runtime:
         return plan
 
     def _truth(self) -> dict[str, Any]:
-        humans = getattr(self.backend, "humans_W", None)
-        if humans is None:
+        truth = self.backend.truth()
+        if truth is None:
             return {}
-        truth: dict[str, Any] = {"humans_W": np.asarray(humans, dtype=float).reshape(-1, 2)}
-        radii = getattr(self.backend, "human_radii_m", None)
-        if radii is not None:
-            truth["radii_m"] = np.asarray(radii, dtype=float).reshape(-1)
-        vel = getattr(self.backend, "human_velocities_W", None)
-        if vel is not None:
-            truth["velocities_W"] = np.asarray(vel, dtype=float).reshape(-1, 2)
-        return truth
+        return {"humans_W": truth.humans_W, "radii_m": truth.radii_m, "velocities_W": truth.velocities_W}

@@ -87,7 +87,7 @@ class Settings(BaseSettings):
 
     # -- runtime ------------------------------------------------------------
     backend: Literal["sim", "can"] = "sim"
-    """Robot backend name (see ``drivers.base.BACKENDS``)."""
+    """Robot backend name (see ``backend.BACKENDS``)."""
     scenario: str = "hallway-50"
     """Simulator scenario at start (one of ``sim.scenarios.SCENARIOS``)."""
     seed: int = Field(default=0, ge=0, le=2**32 - 1)

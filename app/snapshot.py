@@ -18,7 +18,7 @@ from pydantic import BaseModel
 
 from app.missions import Mission
 from app.safety import Decision, Mode, Source
-from drivers.base import DriveStatus
+from backend import DriveStatus
 from planner.state import Observation, Planner, PlanResult
 
 #: called with every new snapshot, from the loop thread; must return quickly.

@@ -479,7 +479,7 @@ class RunRecorder:
 
     # -- rows -------------------------------------------------------------------------
     def _start_row(self, runtime: Runtime, mission: Mission) -> dict[str, Any]:
-        scenario = getattr(runtime.backend, "scenario_name", None) or runtime.snapshot.scenario
+        scenario = runtime.backend.scenario_name or runtime.snapshot.scenario
         return {
             "id": self.run_id(mission), "mission_id": mission.mission_id, "demo": int(mission.demo),
             "status": "running", "goal_x_m": mission.goal_x_m, "goal_y_m": mission.goal_y_m,
@@ -496,12 +496,10 @@ class RunRecorder:
 
     def _metrics(self, runtime: Runtime, mission: Mission, live: bool) -> Mapping[str, Any]:
         if live:
-            metrics_fn: Callable[[], Mapping[str, Any]] | None = getattr(runtime.backend, "metrics", None)
-            if callable(metrics_fn):
-                try:
-                    return dict(metrics_fn())
-                except Exception:  # noqa: BLE001 - a record without metrics beats no record
-                    log.exception("backend metrics failed while recording a run")
+            try:
+                return dict(runtime.backend.metrics())
+            except Exception:  # noqa: BLE001 - a record without metrics beats no record
+                log.exception("backend metrics failed while recording a run")
         last = self._last_metrics
         if last is not None and last[0] == mission.mission_id:
             return last[1]
@@ -509,7 +507,7 @@ class RunRecorder:
 
     def close(self, runtime: Runtime) -> None:
         """Detach from the runtime (after its loop stopped), mark unfinished runs, close the store."""
-        if getattr(runtime, "recorder", None) is self:
+        if runtime.recorder is self:
             runtime.recorder = None
         if self._unsubscribe is not None:
             self._unsubscribe()

@@ -1,1 +1,1 @@
-"""Robot backends: one interface (``RobotBackend``), chosen by name, imported on demand."""
+"""The CAN driver: ODrive axes over CAN Simple behind ``backend.RobotBackend``, kinematics, a fake ODrive node."""

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-from drivers.base import BackendError, BackendTimeout, MotorFault
+from backend import BackendError, BackendTimeout, MotorFault
 
 
 class FaultKind(StrEnum):

@@ -4,8 +4,8 @@ Drives the differential-drive robot of Sharma & How, "Look Before You Leap:
 Socially Acceptable High-Speed Ground Robot Navigation in Crowded Hallways",
 with the same ``RobotBackend`` interface as the simulator, so the planner,
 stream and dashboard run unchanged. The robot's pose comes from wheel odometry;
-the hallway, humans and sensors come from the simulated ``World``
-(hardware-in-the-loop).
+the hallway, humans and sensors come from the ``backend.SimulatedWorld`` it is
+given (hardware-in-the-loop; ``app`` builds it from the simulator).
 
 Protocol use (ODrive 0.5.x CAN Simple):
 
@@ -40,8 +40,15 @@ from typing import Any
 
 import can
 
+from backend import (
+    BackendInitError,
+    DriveState,
+    DriveStatus,
+    MotorFault,
+    RobotBackend,
+    SimulatedWorld,
+)
 from drivers import cansimple as cs
-from drivers.base import BackendInitError, DriveStatus, MotorFault, RobotBackend
 from drivers.cansimple import AxisState
 from drivers.fake_odrive import FakeOdrive, FakeOdriveConfig
 from drivers.faults import BusFault, Fault, FaultKind, fault_error
@@ -53,7 +60,7 @@ from drivers.kinematics import (
 )
 from drivers.odrive_config import OdriveConfig, config_from_settings
 from drivers.odrive_link import DriveListener, NodeReport
-from drivers.world import OpenFloorWorld, World, WorldView, make_world
+from drivers.world import OpenFloorWorld, WorldView
 from planner.state import Command, Observation, RobotState
 
 _ZERO = MotorSpeeds(0.0, 0.0)
@@ -69,17 +76,18 @@ class OdriveBackend(WorldView, RobotBackend):
     """
 
     name = "can"
+    uses_world = True
 
     def __init__(
         self,
         config: OdriveConfig | None = None,
-        world: World | None = None,
+        world: SimulatedWorld | None = None,
         bus_kwargs: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         self.config = config or OdriveConfig()
         self._bus_kwargs = dict(bus_kwargs or {})
-        self._world: World = world if world is not None else OpenFloorWorld()
+        self._world: SimulatedWorld = world if world is not None else OpenFloorWorld()
         self._wake = threading.Event()
         self._halt = threading.Event()
         self._lock = threading.Lock()
@@ -106,15 +114,16 @@ class OdriveBackend(WorldView, RobotBackend):
         self._priority_note = "not started"
 
     @classmethod
-    def from_settings(cls, settings: Any) -> OdriveBackend:
+    def from_settings(cls, settings: Any, world: SimulatedWorld | None = None) -> OdriveBackend:
         """Build from the app's settings (``PEEKPASS_*`` names, see ``app.settings``).
 
-        Reads backend-independent ``scenario``/``seed`` for the simulated world.
+        Args:
+            settings: the app's settings (see ``config_from_settings``).
+            world: the simulated surroundings; an empty open floor when None.
+
         Raises: ValueError for inconsistent settings.
         """
-        config = config_from_settings(settings)
-        world = make_world(getattr(settings, "scenario", None), getattr(settings, "seed", 0))
-        return cls(config=config, world=world)
+        return cls(config=config_from_settings(settings), world=world)
 
     # -- lifecycle hooks ---------------------------------------------------
     def _start(self) -> None:
@@ -240,16 +249,25 @@ class OdriveBackend(WorldView, RobotBackend):
     def _advance(self, dt_s: float) -> None:
         self._world.advance(dt_s)
 
-    def reset(self, **kwargs: Any) -> None:
+    def reset(
+        self,
+        scenario: str | None = None,
+        seed: int | None = None,
+        human_speed: float | None = None,
+        width_m: float | None = None,
+        density: float | None = None,
+    ) -> None:
         """Restart the simulated world's episode around the robot.
 
         The robot stays where it is; the world's start pose is mapped onto its
         current pose, so odometry continues from the scenario's start.
-        Keyword arguments go to the world's ``reset`` (scenario, seed, ...).
-        Raises: BackendError when there is no simulated world.
+        The arguments go to the world's ``reset``.
+        Raises: BackendNotSupported when there is no simulated world.
         """
         self._require_open()
-        self._reset_world(**kwargs)
+        self._world.reset(
+            scenario=scenario, seed=seed, human_speed=human_speed, width_m=width_m, density=density
+        )
         start = self._world.observe().robot
         with self._link.lock:
             self._link.odometry.reset()
@@ -292,7 +310,7 @@ class OdriveBackend(WorldView, RobotBackend):
                 "axis_error": cs.describe_axis_error(rep.axis_error),
                 "vel_turns_s": rep.vel_turns_s,
             }
-        state = "fault" if faults else ("ready" if enabled else "idle")
+        state = DriveState.FAULT if faults else (DriveState.READY if enabled else DriveState.IDLE)
         return DriveStatus(state=state, faults=faults, details=details)
 
     def _reset_faults(self) -> None:

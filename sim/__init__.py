@@ -10,7 +10,7 @@ data-flow order:
 - ``sensors``: lidar and depth-camera ray casting, visibility grid;
 - ``scenarios`` and ``populate``: named scenarios and the seeded crowd they draw;
 - ``metrics``: per-episode social-navigation measures (docs/METRICS.md);
-- ``backend``: ``SimBackend``, all of the above behind ``drivers.base.RobotBackend``;
+- ``backend``: ``SimBackend``, all of the above behind ``backend.RobotBackend``;
 - ``episode``: headless episodes and ``peekpass run``.
 
 Modules are imported on demand (``import sim.backend``); this package imports nothing.

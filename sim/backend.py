@@ -12,8 +12,9 @@ Humans are tracked only while some ray hits them; a track's history covers
 the time since it was (continuously) seen, up to ``HISTORY_S``, at
 ``HISTORY_DT_S`` spacing, newest last.
 
-For hardware-in-the-loop, ``set_robot_state`` lets the CAN backend drive the
-robot pose from odometry while this simulator provides humans and sensors.
+For hardware-in-the-loop it is a ``backend.SimulatedWorld``:
+``set_robot_state`` lets the CAN backend drive the robot pose from odometry
+while this simulator provides humans, sensors and the episode.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from drivers.base import RobotBackend
+from backend import GroundTruth, SimulatedWorld
 from planner.state import Command, HumanTrack, Observation, RobotState
 from sim.crowd import Crowd
 from sim.metrics import EpisodeMetrics
@@ -43,7 +44,7 @@ GOAL_TOLERANCE_M = 0.5
 _RECORD_EVERY_S = 0.5 * HISTORY_DT_S
 
 
-class SimBackend(RobotBackend):
+class SimBackend(SimulatedWorld):
     """Simulated hallway, crowd, robot and sensors.
 
     Args:
@@ -82,6 +83,14 @@ class SimBackend(RobotBackend):
         self._args: dict[str, float | None] = {"human_speed": human_speed, "width_m": width_m, "density": density}
         self._build(scenario, seed, self._args)
 
+    @classmethod
+    def from_settings(cls, settings: Any, world: SimulatedWorld | None = None) -> SimBackend:
+        """The settings' ``scenario`` with its ``seed`` (``world`` is unused: this is the world).
+
+        Raises: sim.scenarios.ScenarioError for an unknown scenario.
+        """
+        return cls(scenario=settings.scenario, seed=settings.seed)
+
     # -- construction ------------------------------------------------------
     def _build(self, scenario: str | Scenario, seed: int, args: dict[str, float | None]) -> None:
         """Build a fresh world; nothing changes when the scenario is invalid."""
@@ -94,7 +103,7 @@ class SimBackend(RobotBackend):
         crowd = build_crowd(sc, hallway, rng)
         self._source, self._args = scenario, dict(args)
         self.scenario = sc
-        self.seed = sc.seed
+        self._seed = sc.seed
         self.hallway = hallway
         self.crowd: Crowd = crowd
         self.profile = PROFILES[sc.profile]
@@ -105,8 +114,8 @@ class SimBackend(RobotBackend):
         self.goal_W: np.ndarray | None = np.array(sc.goal_xy, dtype=float)
         self._goal_is_far_end = True
         self.time_s = 0.0
-        self.done = False
-        self.outcome: str | None = None
+        self._done = False
+        self._outcome: str | None = None
         self._metrics = EpisodeMetrics(self.goal_W)
         self._slow = [
             (i, h.slow_at_s, h.slow_to_mps) for i, h in enumerate(sc.placed) if h.slow_at_s is not None
@@ -164,7 +173,26 @@ class SimBackend(RobotBackend):
         """Overwrite the robot state (odometry from hardware in the loop)."""
         self.robot.state = state
 
+    # -- the episode ------------------------------------------------------------
+    @property
+    def done(self) -> bool:
+        """Whether the episode ended (goal, collision or time limit)."""
+        return self._done
+
+    @property
+    def outcome(self) -> str | None:
+        """``"success"``, ``"collision"`` or ``"timeout"`` once ``done``, else None."""
+        return self._outcome
+
+    @property
+    def seed(self) -> int:
+        return self._seed
+
     # -- ground truth for visualisation -------------------------------------
+    def truth(self) -> GroundTruth:
+        """Every active human, seen or not (copies)."""
+        return GroundTruth(self.humans_W, self.human_radii_m, self.human_velocities_W)
+
     @property
     def scenario_name(self) -> str:
         return self.scenario.name
@@ -364,7 +392,7 @@ class SimBackend(RobotBackend):
     def _check_done(self, robot_xy: np.ndarray) -> None:
         m = self._metrics
         if self.stop_on_collision and (m.collisions_human or m.collisions_wall):
-            self.done, self.outcome = True, "collision"
+            self._done, self._outcome = True, "collision"
             return
         if self.goal_W is not None:
             if self._goal_is_far_end:
@@ -373,7 +401,7 @@ class SimBackend(RobotBackend):
                 reached = float(np.hypot(*(robot_xy - self.goal_W))) <= GOAL_TOLERANCE_M
             if reached:
                 m.mark_success()
-                self.done, self.outcome = True, "success"
+                self._done, self._outcome = True, "success"
                 return
         if self.time_s >= self.scenario.max_time_s - 1e-9:
-            self.done, self.outcome = True, "timeout"
+            self._done, self._outcome = True, "timeout"

@@ -37,15 +37,15 @@ import can
 import numpy as np
 
 from app.cli import UsageError
+from backend import BackendError
 from drivers import cansimple as cs
-from drivers.base import BackendError
 from drivers.cansimple import AxisError, AxisState, CmdId
 from drivers.fake_odrive import FakeOdrive
 from drivers.kinematics import command_to_motors
 from drivers.odrive import OdriveBackend, OdriveConfig
-from drivers.world import make_world
 from planner.registry import available_planners, make_planner
 from planner.state import Command
+from sim.backend import SimBackend
 
 LATENCY_TARGET_P95_MS = 5.0
 MOTOR_RATE_HZ = 50.0
@@ -196,7 +196,7 @@ def _run_in_process(planner: str, duration_s: float) -> dict[str, Any]:
     clock = _FrameClock(channel)
     try:
         drive = OdriveBackend(
-            OdriveConfig(channel=channel, fake_odrive=True), world=make_world("hallway-50", 0)
+            OdriveConfig(channel=channel, fake_odrive=True), world=SimBackend("hallway-50", seed=0)
         )
         with drive:
             rec = _planning_loop(drive, planner, duration_s)

@@ -41,7 +41,7 @@ async def get_state(runtime: RuntimeDep) -> StateOut:
         planner=snap.planner,
         predictor=snap.predictor,
         drive=DriveOut(
-            state=snap.drive.state, faults=list(snap.drive.faults), details=snap.drive.details
+            state=snap.drive.state.value, faults=list(snap.drive.faults), details=snap.drive.details
         ),
         faults=list(snap.faults),
         rate_hz=snap.rate_hz,

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from drivers.base import DriveStatus, RobotBackend
+from backend import DriveStatus, GroundTruth, RobotBackend
 from planner.state import (
     Command,
     GridSpec,
@@ -29,6 +29,13 @@ class HallwayBackend(RobotBackend):
     """A 20 m x 3 m hallway, a unicycle robot and one human standing far ahead."""
 
     name = "sim"
+    # Plain attributes (tests set them) in place of the base's read-only episode properties.
+    hallway_length_m: float | None = None
+    hallway_width_m: float | None = None
+    scenario_name: str | None = None
+    seed: int | None = None
+    done: bool = False
+    outcome: str | None = None
 
     def __init__(self, human_x_m: float = 15.0, length_m: float = 20.0) -> None:
         super().__init__()
@@ -66,6 +73,9 @@ class HallwayBackend(RobotBackend):
     @property
     def human_radii_m(self) -> np.ndarray:
         return np.array([0.25])
+
+    def truth(self) -> GroundTruth:
+        return GroundTruth(self.humans_W, self.human_radii_m, np.zeros((1, 2)))
 
     def metrics(self) -> dict[str, Any]:
         return {"time_s": self.time_s, "distance_m": self.robot.x_m - 1.0, "collisions": 0}

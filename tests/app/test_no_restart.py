@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from app.runtime import Runtime
-from drivers.base import BackendError, DriveStatus
+from backend import BackendError, DriveStatus
 from planner.state import Command, Observation
 from sim.backend import SimBackend
 from tests.app.conftest import fast_settings

@@ -2,22 +2,38 @@
 
 Like python-can's back-to-back tests, the same behaviour is required of both:
 lifecycle, context manager, observation shapes, non-finite commands become a
-stop, time advances, status, idempotent close. On the CAN backend the robot
-really moves (wall-clock time through the fake motors), so "driving" waits in
-real time as well as advancing the world.
+stop, time advances, status (a ``DriveState``), idempotent close, and the
+episode and ground-truth members the app reads (the CAN backend forwards them
+to its simulated world). Hardware alone (the CAN backend on an open floor)
+keeps the base class's defaults: no episode, no metrics, ``truth()`` is None.
+On the CAN backend the robot really moves (wall-clock time through the fake
+motors), so "driving" waits in real time as well as advancing the world.
 """
 
 from __future__ import annotations
 
+import ast
 import math
 import time
 import uuid
 from collections.abc import Iterator
+from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from drivers.base import BackendError, DriveStatus, RobotBackend, UnknownBackendError, backend_class
+from backend import (
+    BackendError,
+    BackendInitError,
+    BackendNotSupported,
+    DriveState,
+    DriveStatus,
+    GroundTruth,
+    RobotBackend,
+    UnknownBackendError,
+    backend_class,
+)
 from planner.state import Command, HumanTrack, Observation
 
 sim_backend = pytest.importorskip("sim.backend")
@@ -60,6 +76,11 @@ def test_registry_names_both_backends() -> None:
         backend_class("serial")
 
 
+def test_only_hardware_asks_for_a_simulated_world() -> None:
+    assert backend_class("sim").uses_world is False
+    assert backend_class("can").uses_world is True
+
+
 def test_lifecycle_start_is_idempotent(backend: RobotBackend) -> None:
     backend.start()
     backend.start()
@@ -70,7 +91,7 @@ def test_context_manager_opens_and_closes(backend: RobotBackend) -> None:
     with backend as be:
         assert be is backend
         be.observe()
-    assert backend.status().state == "closed"
+    assert backend.status().state is DriveState.CLOSED
     with pytest.raises(BackendError):
         backend.observe()
     with pytest.raises(BackendError):
@@ -120,7 +141,7 @@ def test_status_is_healthy_and_reset_is_harmless(backend: RobotBackend) -> None:
     backend.start()
     status = backend.status()
     assert isinstance(status, DriveStatus)
-    assert status.state in ("ready", "idle") and not status.faulted
+    assert status.state in (DriveState.READY, DriveState.IDLE) and not status.faulted
     backend.reset_faults()
     assert not backend.status().faulted
 
@@ -129,14 +150,113 @@ def test_close_is_idempotent(backend: RobotBackend) -> None:
     backend.start()
     backend.close()
     backend.close()
-    assert backend.status().state == "closed"
+    assert backend.status().state is DriveState.CLOSED
     assert backend.status().faults == ()
 
 
 def test_world_attributes_match_on_both(backend: RobotBackend) -> None:
-    """The app reads hallway size and humans from either backend the same way."""
+    """The app reads hallway size, episode and humans from either backend the same way."""
     backend.start()
     assert backend.hallway_length_m == pytest.approx(25.0)
-    humans = np.asarray(backend.humans_W)
-    assert humans.ndim == 2 and humans.shape[1] == 2
-    assert isinstance(backend.metrics(), dict)
+    assert backend.hallway_width_m is not None and backend.hallway_width_m > 0.0
+    assert (backend.scenario_name, backend.seed) == ("hallway-25", 3)
+    assert backend.done is False and backend.outcome is None
+    metrics = backend.metrics()
+    assert isinstance(metrics, dict) and metrics["scenario"] == "hallway-25"
+
+
+def test_truth_is_typed_ground_truth_on_both(backend: RobotBackend) -> None:
+    backend.start()
+    truth = backend.truth()
+    assert isinstance(truth, GroundTruth)
+    n = len(truth.humans_W)
+    assert n > 0
+    assert truth.humans_W.shape == (n, 2) and truth.velocities_W.shape == (n, 2)
+    assert truth.radii_m.shape == (n,) and bool(np.all(truth.radii_m > 0.0))
+
+
+def test_set_goal_reaches_the_observation(backend: RobotBackend) -> None:
+    backend.set_goal((10.0, 0.5))
+    goal = backend.observe().goal_W
+    assert goal is not None and tuple(goal) == pytest.approx((10.0, 0.5))
+    backend.set_goal(None)
+    assert backend.observe().goal_W is None
+
+
+def test_reset_starts_a_new_episode_with_the_seed_asked_for(backend: RobotBackend) -> None:
+    backend.start()
+    backend.advance(0.5)
+    backend.reset(seed=4)
+    assert backend.seed == 4 and backend.scenario_name == "hallway-25"
+    assert backend.observe().time_s == pytest.approx(0.0)
+    assert backend.done is False
+
+
+def test_hardware_alone_keeps_the_base_defaults() -> None:
+    """The CAN backend on an open floor: no episode, no metrics, no ground truth."""
+    from drivers.odrive import OdriveBackend, OdriveConfig
+    from drivers.world import OpenFloorWorld
+
+    config = OdriveConfig(channel=f"contract-{uuid.uuid4().hex[:8]}", fake_odrive=True)
+    with OdriveBackend(config, world=OpenFloorWorld()) as drive:
+        assert drive.truth() is None and drive.metrics() == {}
+        assert (drive.done, drive.outcome, drive.seed, drive.scenario_name) == (False, None, None, None)
+        assert (drive.hallway_length_m, drive.hallway_width_m) == (None, None)
+        drive.set_goal((5.0, 0.0))  # harmless: nothing judges the goal
+        with pytest.raises(BackendNotSupported, match="no simulated world"):
+            drive.reset(seed=1)
+        assert drive.status().state in (DriveState.READY, DriveState.IDLE)
+
+
+def test_drive_state_is_an_enum_and_text_is_checked() -> None:
+    assert DriveStatus().state is DriveState.READY
+    assert DriveStatus(state="fault", faults=("x",)).state is DriveState.FAULT  # type: ignore[arg-type]
+    assert [s.value for s in DriveState] == ["ready", "idle", "fault", "closed"]
+    with pytest.raises(ValueError):
+        DriveStatus(state="broken")  # type: ignore[arg-type]
+
+
+def test_ground_truth_rows_must_agree() -> None:
+    with pytest.raises(ValueError, match="rows disagree"):
+        GroundTruth(np.zeros((2, 2)), np.zeros(3), np.zeros((2, 2)))
+
+
+def test_from_settings_builds_the_sim_for_the_settings_scenario() -> None:
+    sim = backend_class("sim").from_settings(SimpleNamespace(scenario="overtake", seed=5))
+    assert (sim.scenario_name, sim.seed) == ("overtake", 5)
+
+
+def test_a_backend_without_from_settings_says_so() -> None:
+    class Bare(RobotBackend):
+        name = "bare"
+
+        def _observe(self) -> Observation:
+            raise NotImplementedError
+
+        def _send(self, command: Command) -> None:
+            pass
+
+    with pytest.raises(BackendInitError, match="bare backend cannot be built from settings"):
+        Bare.from_settings(SimpleNamespace())
+    bare = Bare()
+    assert bare.truth() is None and bare.metrics() == {} and bare.done is False
+    with pytest.raises(BackendNotSupported):
+        bare.reset()
+
+
+def _probes(path: Path) -> list[str]:
+    """``getattr(x, ...)`` calls in ``path`` whose object ``x`` names a backend or world."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "getattr":
+            target = ast.unparse(node.args[0]).lower()
+            if "backend" in target or "world" in target:
+                found.append(f"{path}:{node.lineno}: getattr({target}, ...)")
+    return found
+
+
+def test_nothing_probes_a_backend_with_getattr() -> None:
+    """Every member the app uses is on ``RobotBackend``: no ``getattr`` on a backend or world."""
+    root = Path(__file__).resolve().parents[2]
+    probes = [p for pkg in ("app", "drivers") for f in sorted((root / pkg).rglob("*.py")) for p in _probes(f)]
+    assert probes == []

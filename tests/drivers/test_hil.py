@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from drivers.base import BackendError
+from backend import BackendError
 from drivers.odrive import OdriveBackend, OdriveConfig
 from drivers.odrive_config import config_from_settings
 from drivers.world import OpenFloorWorld
@@ -38,7 +38,7 @@ def test_world_sees_the_robot_where_odometry_puts_it(channel: str) -> None:
         assert obs.robot.x_m > start.x_m + 0.15
         # the simulator senses from the odometry pose, not from its own robot model
         assert world.robot_state.x_m == pytest.approx(obs.robot.x_m)
-        assert drive.humans_W is not None and drive.hallway_length_m == pytest.approx(25.0)
+        assert drive.truth() is not None and drive.hallway_length_m == pytest.approx(25.0)
 
 
 def test_reset_respawns_the_world_around_the_robot(channel: str) -> None:
@@ -68,7 +68,7 @@ def test_without_a_simulator_the_drive_runs_on_an_open_floor(channel: str) -> No
     with OdriveBackend(config, world=OpenFloorWorld()) as drive:
         obs = drive.observe()
         assert obs.tracks == () and not obs.static_occupied.any() and obs.visible.all()
-        assert drive.humans_W is None and drive.metrics() == {}
+        assert drive.truth() is None and drive.metrics() == {}
         drive.set_goal((5.0, 0.0))  # harmless without a simulator
         with pytest.raises(BackendError, match="no simulated world"):
             drive.reset()

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from drivers.base import BackendInitError, BackendTimeout, MotorFault
+from backend import BackendInitError, BackendTimeout, MotorFault
 from drivers.cansimple import AxisError, AxisState, ControlMode
 from drivers.fake_odrive import FakeOdrive
 from drivers.faults import AxisErrorFault, BusFault, HeartbeatLost
