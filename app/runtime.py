@@ -2,7 +2,9 @@
 
 This runs the risk-aware peek-and-pass planner of Sharma & How ("Look Before
 You Leap: Socially Acceptable High-Speed Ground Robot Navigation in Crowded
-Hallways") against a robot backend (simulator or CAN drive). Every tick
+Hallways") against a robot backend (simulator or CAN drive, built by
+``app.backends``); missions, the demo and goal checks are the
+``MissionController``'s (``app.mission_controller``). Every tick
 publishes one immutable ``Snapshot``; the web layer, the stream and the viser
 view only read snapshots and call the methods here, under one lock
 (``Runtime.lock``) that the loop holds while it observes and while it acts on
@@ -16,18 +18,17 @@ drive fault until the backend recovers.
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
-import numpy as np
-
 from app.backends import build_backend
 from app.frames import FrameEncoder
-from app.missions import Mission, MissionQueue, MissionStatus, QueueFull
+from app.mission_controller import MissionController
+from app.missions import Mission, MissionQueue
 from app.planner_process import ProcessPlanner
+from app.runtime_errors import Conflict, InvalidRequest, NotSupported, RuntimeError_
 from app.safety import Decision, Mode, SafetyGovernor, SafetyLimits
 from app.settings import Settings
 from app.snapshot import (
@@ -45,7 +46,10 @@ from planner.state import Command, Observation, Planner, PlanResult
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MissionRecorder", "Runtime", "build_backend"]
+__all__ = [
+    "Conflict", "InvalidRequest", "MissionRecorder", "NotSupported", "Runtime", "RuntimeError_",
+    "build_backend",
+]
 
 
 class MissionRecorder(Protocol):
@@ -56,27 +60,6 @@ class MissionRecorder(Protocol):
     """
 
     def sync(self, runtime: Runtime, live: bool) -> None: ...
-
-
-class RuntimeError_(Exception):
-    """Base of runtime errors the web layer turns into HTTP answers."""
-
-
-class NotSupported(RuntimeError_):
-    """The active backend or planner cannot do this (e.g. sim reset on CAN)."""
-
-
-class Conflict(RuntimeError_):
-    """The request is valid but the runtime's state refuses it now (e.g. a full mission queue)."""
-
-
-class InvalidRequest(RuntimeError_):
-    """A value is outside what the world allows; ``field`` names the culprit."""
-
-    def __init__(self, field_path: tuple[str, ...], message: str) -> None:
-        super().__init__(message)
-        self.field_path = field_path
-        self.message = message
 
 
 def _close_planner(planner: Planner) -> None:
@@ -136,7 +119,11 @@ class Runtime:
         self.backend = backend if backend is not None else build_backend(settings)
         self.planner: Planner = planner if planner is not None else self._initial_planner()
         self.missions = MissionQueue(max_pending=settings.mission_queue_max)
-        self.demo = settings.demo
+        self.recorder: MissionRecorder | None = None
+        self.mission_control = MissionController(
+            self.backend, self.missions, demo=settings.demo, default_seed=settings.seed,
+            reset_planner=lambda: self.planner.reset(), record=self._record_missions,
+        )
         self.params_version = 1
         self._encoder = FrameEncoder(settings)
         self._subscribers: list[Subscriber] = []
@@ -148,7 +135,6 @@ class Runtime:
         self._last_tick_mono: float | None = None
         self._rate_hz = 0.0
         self._last_obs: Observation | None = None
-        self.recorder: MissionRecorder | None = None
         self._snapshot = Snapshot(
             seq=0, wall_s=time.time(), obs=None, plan=PlanResult.stopped("starting"),
             decision=None, mode="auto", estop=False, drive=DriveStatus(state=DriveState.IDLE),
@@ -189,8 +175,7 @@ class Runtime:
                      self.tick_budget.s_per_op * 1e9, self.tick_budget.budget_s * 1e3)
         with self.lock:
             self.backend.start()
-            if self.demo and not self.missions.pending():
-                self._queue_demo()
+            self.mission_control.start()
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="peekpass-loop", daemon=True)
         self._thread.start()
@@ -232,10 +217,16 @@ class Runtime:
 
     def hallway(self) -> tuple[float, float] | None:
         """``(length_m, width_m)`` of the hallway when the backend knows it."""
-        length, width = self.backend.hallway_length_m, self.backend.hallway_width_m
-        if length is None or width is None:
-            return None
-        return float(length), float(width)
+        return self.mission_control.hallway()
+
+    @property
+    def demo(self) -> bool:
+        """Whether the demo mission runs (an operator goal turns it off)."""
+        return self.mission_control.demo
+
+    @demo.setter
+    def demo(self, on: bool) -> None:
+        self.mission_control.demo = on
 
     # -- commands (REST, viser) -----------------------------------------------
     def params_model(self) -> Any:
@@ -333,25 +324,11 @@ class Runtime:
             Conflict: the mission queue is full (``settings.mission_queue_max``).
         """
         with self.lock:
-            self._check_goal(x_m, y_m)
-            if self.backend.done:
-                outcome = self.backend.outcome or "ended"
-                raise NotSupported(f"the episode has ended ({outcome}); reset the simulation first")
-            self.missions.cancel_demo()
-            try:
-                mission = self.missions.add(x_m, y_m, tolerance_m)
-            except QueueFull as exc:
-                raise Conflict(str(exc)) from None
-            self.demo = False
-            self._activate_missions()
-            found = self.missions.get(mission.mission_id)
-            return found if found is not None else mission
+            return self.mission_control.add(x_m, y_m, tolerance_m, self._last_obs)
 
     def cancel_mission(self, mission_id: str) -> Mission | None:
         with self.lock:
-            mission = self.missions.cancel(mission_id)
-            self._activate_missions()
-            return mission
+            return self.mission_control.cancel(mission_id)
 
     def reset_sim(self, **kwargs: Any) -> None:
         """Reset the simulator (scenario, seed, human_speed, ...).
@@ -367,55 +344,14 @@ class Runtime:
                 ) from None
             self.planner.reset()
             self._scenario = str(self.backend.scenario_name or kwargs.get("scenario"))
-            for mission in self.missions.all():
-                if not mission.status.finished:
-                    self.missions.finish(mission.mission_id, MissionStatus.CANCELLED, "sim reset")
             self._last_obs = None
-            if self.demo:
-                self._queue_demo()
-            self._activate_missions()
+            self.mission_control.episode_reset()
 
     def set_demo(self, on: bool) -> None:
         with self.lock:
-            self.demo = on
-            if on and not self.missions.pending():
-                self._queue_demo()
-                self._activate_missions()
+            self.mission_control.set_demo(on)
 
     # -- internals (lock held) --------------------------------------------------
-    def _check_goal(self, x_m: float, y_m: float) -> None:
-        if not (math.isfinite(x_m) and math.isfinite(y_m)):
-            raise InvalidRequest(("goal",), "goal must be finite")
-        hallway = self.hallway()
-        if hallway is not None:
-            length, width = hallway
-            if not 0.0 <= x_m <= length:
-                raise InvalidRequest(("goal", "x"), f"goal.x outside the hallway [0, {length:g}] m")
-            if abs(y_m) > width / 2.0:
-                raise InvalidRequest(
-                    ("goal", "y"), f"goal.y outside the hallway [{-width / 2:g}, {width / 2:g}] m"
-                )
-        obs = self._last_obs
-        if obs is not None:
-            point = np.array([x_m, y_m])
-            if not bool(obs.grid.contains(point)):
-                raise InvalidRequest(("goal",), "goal outside the map")
-            row, col = obs.grid.world_to_cell(point)
-            if bool(obs.static_occupied[int(row), int(col)]):
-                raise InvalidRequest(("goal",), "goal lies inside a wall or obstacle")
-
-    def _queue_demo(self) -> None:
-        hallway = self.hallway()
-        if hallway is None:
-            return
-        length, _ = hallway
-        self.missions.add(max(0.0, length - 1.0), 0.0, 1.0, demo=True)
-
-    def _activate_missions(self) -> None:
-        mission = self.missions.activate_next()
-        self.backend.set_goal(None if mission is None else (mission.goal_x_m, mission.goal_y_m))
-        self._record_missions(live=False)
-
     def _record_missions(self, live: bool) -> None:
         if self.recorder is None:
             return
@@ -423,35 +359,6 @@ class Runtime:
             self.recorder.sync(self, live)
         except Exception:  # noqa: BLE001 - record keeping must never stop the robot's loop
             log.exception("mission recorder failed")
-
-    def _update_missions(self, obs: Observation) -> None:
-        done = self.backend.done
-        mission = self.missions.active
-        finished_demo = False
-        if mission is not None:
-            dist = math.hypot(obs.robot.x_m - mission.goal_x_m, obs.robot.y_m - mission.goal_y_m)
-            if dist <= mission.tolerance_m:
-                self.missions.finish(mission.mission_id, MissionStatus.SUCCEEDED)
-                finished_demo = mission.demo
-            elif done:
-                outcome = self.backend.outcome or "episode ended"
-                self.missions.finish(mission.mission_id, MissionStatus.FAILED, outcome)
-                finished_demo = mission.demo
-        self._record_missions(live=True)
-        if self.demo and (finished_demo or done) and not self.missions.pending():
-            self._restart_demo_episode()
-        self._activate_missions()
-
-    def _restart_demo_episode(self) -> None:
-        """A new demo episode: next seed, same scenario, a fresh mission to the far end."""
-        seed = self.backend.seed
-        try:
-            self.backend.reset(seed=(self.settings.seed if seed is None else seed) + 1)
-        except BackendNotSupported:
-            pass
-        else:
-            self.planner.reset()
-        self._queue_demo()
 
     # -- the loop -----------------------------------------------------------------
     def _run(self) -> None:
@@ -555,7 +462,7 @@ class Runtime:
         except BackendError as exc:
             self._faults["backend"] = f"advance failed: {exc}"
         if obs is not None:
-            self._update_missions(obs)
+            self.mission_control.update(obs)
         metrics = plain_metrics(self.backend.metrics())
         self._seq += 1
         snapshot = Snapshot(

@@ -11,7 +11,7 @@ from fastapi import APIRouter, HTTPException, status
 
 from app.missions import Mission
 from app.routes.deps import RuntimeDep, unprocessable
-from app.runtime import Conflict, InvalidRequest, NotSupported
+from app.runtime_errors import Conflict, InvalidRequest, NotSupported
 from app.schemas import MissionCreate, MissionOut, Point
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])

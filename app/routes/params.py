@@ -19,7 +19,7 @@ from pydantic import ValidationError
 
 from app.param_ranges import ParamsSchemaOut, slider_ranges
 from app.routes.deps import RuntimeDep, unprocessable
-from app.runtime import NotSupported
+from app.runtime_errors import NotSupported
 from app.schemas import ParamsOut, PlannerIn, PlannerOut
 from app.snapshot import planner_params_model
 from app.tick_budget import TooCostly

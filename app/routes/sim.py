@@ -8,7 +8,7 @@ from typing import Any
 from fastapi import APIRouter, HTTPException
 
 from app.routes.deps import RuntimeDep, unprocessable
-from app.runtime import NotSupported
+from app.runtime_errors import NotSupported
 from app.schemas import ScenariosOut, SimResetIn, SimResetOut
 
 router = APIRouter(prefix="/api", tags=["simulator"])

@@ -1,0 +1,183 @@
+"""Missions, the demo and goal validation: what the runtime does between REST goals and the episode.
+
+Part of the dashboard app for the peek-and-pass planner of Sharma & How ("Look
+Before You Leap", MIT). The ``MissionQueue`` (``app.missions``) is plain data;
+this controller decides what happens to it: goals are checked against the
+hallway and the map before they are queued, the active mission's goal goes to
+the backend (``set_goal``), a mission succeeds within its tolerance and fails
+when the backend's episode ends, and the demo keeps a mission to the far end
+of the hallway running, restarting the episode with the next seed when one
+ends. The control loop stays in ``app.runtime``; it calls this controller with
+its lock held.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from app.missions import Mission, MissionQueue, MissionStatus, QueueFull
+from app.runtime_errors import Conflict, InvalidRequest, NotSupported
+from backend import BackendNotSupported, RobotBackend
+from planner.state import Observation
+
+
+class MissionController:
+    """Mission, demo and goal-validation logic. Not thread-safe: callers hold the runtime lock.
+
+    Args:
+        backend: the robot backend whose episode the missions run in.
+        queue: the mission queue it manages.
+        demo: whether the demo mission runs at start.
+        default_seed: the seed a demo restart counts on from when the backend has none.
+        reset_planner: called after the backend started a new demo episode.
+        record: told about mission changes; its argument (``live``) is True when
+            called from the control loop before any episode restart, so the
+            backend's metrics still describe the mission's episode.
+    """
+
+    def __init__(
+        self,
+        backend: RobotBackend,
+        queue: MissionQueue,
+        *,
+        demo: bool,
+        default_seed: int,
+        reset_planner: Callable[[], None],
+        record: Callable[[bool], None],
+    ) -> None:
+        self.backend = backend
+        self.queue = queue
+        self.demo = demo
+        self._default_seed = default_seed
+        self._reset_planner = reset_planner
+        self._record = record
+
+    def hallway(self) -> tuple[float, float] | None:
+        """``(length_m, width_m)`` of the hallway when the backend knows it."""
+        length, width = self.backend.hallway_length_m, self.backend.hallway_width_m
+        if length is None or width is None:
+            return None
+        return float(length), float(width)
+
+    # -- operator requests --------------------------------------------------------
+    def add(self, x_m: float, y_m: float, tolerance_m: float, obs: Observation | None) -> Mission:
+        """Check and queue a goal; an operator goal ends the demo.
+
+        Args:
+            x_m, y_m: goal in ``W`` [m].
+            tolerance_m: success radius [m].
+            obs: the latest observation (its map checks the goal), or None.
+
+        Raises:
+            InvalidRequest: goal outside the hallway or inside a wall.
+            NotSupported: the simulated episode has ended (reset the simulation first).
+            Conflict: the mission queue is full.
+        """
+        self.check_goal(x_m, y_m, obs)
+        if self.backend.done:
+            outcome = self.backend.outcome or "ended"
+            raise NotSupported(f"the episode has ended ({outcome}); reset the simulation first")
+        self.queue.cancel_demo()
+        try:
+            mission = self.queue.add(x_m, y_m, tolerance_m)
+        except QueueFull as exc:
+            raise Conflict(str(exc)) from None
+        self.demo = False
+        self.activate()
+        found = self.queue.get(mission.mission_id)
+        return found if found is not None else mission
+
+    def cancel(self, mission_id: str) -> Mission | None:
+        mission = self.queue.cancel(mission_id)
+        self.activate()
+        return mission
+
+    def set_demo(self, on: bool) -> None:
+        self.demo = on
+        if on and not self.queue.pending():
+            self.queue_demo()
+            self.activate()
+
+    def start(self) -> None:
+        """Queue the demo mission when the demo is on and nothing is pending."""
+        if self.demo and not self.queue.pending():
+            self.queue_demo()
+
+    def episode_reset(self) -> None:
+        """After an operator reset of the episode: unfinished missions are cancelled."""
+        for mission in self.queue.all():
+            if not mission.status.finished:
+                self.queue.finish(mission.mission_id, MissionStatus.CANCELLED, "sim reset")
+        if self.demo:
+            self.queue_demo()
+        self.activate()
+
+    # -- goals --------------------------------------------------------------------
+    def check_goal(self, x_m: float, y_m: float, obs: Observation | None) -> None:
+        """Raises: InvalidRequest when the goal is not finite, outside the hallway or map, or in a wall."""
+        if not (math.isfinite(x_m) and math.isfinite(y_m)):
+            raise InvalidRequest(("goal",), "goal must be finite")
+        hallway = self.hallway()
+        if hallway is not None:
+            length, width = hallway
+            if not 0.0 <= x_m <= length:
+                raise InvalidRequest(("goal", "x"), f"goal.x outside the hallway [0, {length:g}] m")
+            if abs(y_m) > width / 2.0:
+                raise InvalidRequest(
+                    ("goal", "y"), f"goal.y outside the hallway [{-width / 2:g}, {width / 2:g}] m"
+                )
+        if obs is not None:
+            point = np.array([x_m, y_m])
+            if not bool(obs.grid.contains(point)):
+                raise InvalidRequest(("goal",), "goal outside the map")
+            row, col = obs.grid.world_to_cell(point)
+            if bool(obs.static_occupied[int(row), int(col)]):
+                raise InvalidRequest(("goal",), "goal lies inside a wall or obstacle")
+
+    def queue_demo(self) -> None:
+        """Queue a demo mission to 1 m before the far end (nothing without a known hallway)."""
+        hallway = self.hallway()
+        if hallway is None:
+            return
+        length, _ = hallway
+        self.queue.add(max(0.0, length - 1.0), 0.0, 1.0, demo=True)
+
+    def activate(self) -> None:
+        """Start the next queued mission when none is active and hand its goal to the backend."""
+        mission = self.queue.activate_next()
+        self.backend.set_goal(None if mission is None else (mission.goal_x_m, mission.goal_y_m))
+        self._record(False)
+
+    # -- per tick -----------------------------------------------------------------
+    def update(self, obs: Observation) -> None:
+        """Finish the active mission on arrival or episode end; keep the demo going."""
+        done = self.backend.done
+        mission = self.queue.active
+        finished_demo = False
+        if mission is not None:
+            dist = math.hypot(obs.robot.x_m - mission.goal_x_m, obs.robot.y_m - mission.goal_y_m)
+            if dist <= mission.tolerance_m:
+                self.queue.finish(mission.mission_id, MissionStatus.SUCCEEDED)
+                finished_demo = mission.demo
+            elif done:
+                outcome = self.backend.outcome or "episode ended"
+                self.queue.finish(mission.mission_id, MissionStatus.FAILED, outcome)
+                finished_demo = mission.demo
+        self._record(True)
+        if self.demo and (finished_demo or done) and not self.queue.pending():
+            self._restart_demo_episode()
+        self.activate()
+
+    def _restart_demo_episode(self) -> None:
+        """A new demo episode: next seed, same scenario, a fresh mission to the far end."""
+        seed = self.backend.seed
+        try:
+            self.backend.reset(seed=(self._default_seed if seed is None else seed) + 1)
+        except BackendNotSupported:
+            pass
+        else:
+            self._reset_planner()
+        self.queue_demo()
