@@ -110,6 +110,9 @@ class StateOut(BaseModel):
     """Why the planner waits for Auto / resume (a fault, a reset, an e-stop); '' when not on hold."""
     maneuver: str
     reason: str
+    cost_terms: dict[str, float] = Field(default_factory=dict)
+    """The chosen plan's cost, one weighted entry per critic (e.g. goal, heading, static,
+    human, contact, rho for the peek planner), in summation order; empty when stopped."""
     command: Twist | None
     source: str
     safety: list[str]

@@ -33,6 +33,7 @@ async def get_state(runtime: RuntimeDep) -> StateOut:
         hold_reason=runtime.governor.hold_reason,
         maneuver=str(snap.plan.maneuver),
         reason=snap.plan.reason,
+        cost_terms={} if snap.plan.chosen is None else dict(snap.plan.chosen.terms),
         command=None if dec is None else Twist(v=dec.command.v_mps, omega=dec.command.omega_radps),
         source=source_label(dec),
         safety=[] if dec is None else list(dec.reasons),

@@ -6,9 +6,11 @@ import time
 
 from fastapi.testclient import TestClient
 
+from app.main import create_app
 from app.runtime import Runtime
 from planner.state import Command
-from tests.app.conftest import wait_for
+from tests.app.conftest import fast_settings, wait_for
+from tests.app.fakes import HallwayBackend
 
 
 def error_locs(response) -> list[list[str | int]]:  # type: ignore[no-untyped-def]
@@ -184,3 +186,15 @@ def test_scenarios_and_sim_reset(client: TestClient, runtime: Runtime) -> None:
     assert r.status_code == 422 and ["body", "human_speed"] in error_locs(r)
     r = client.post("/api/sim/reset", json={"colour": "red"})
     assert r.status_code == 422 and ["body", "colour"] in error_locs(r)
+
+
+def test_state_shows_one_cost_entry_per_critic_with_contact_apart() -> None:
+    from planner.critics import CRITICS
+    from planner.peek_pass import PeekPassPlanner
+
+    runtime = Runtime(fast_settings(), backend=HallwayBackend(), planner=PeekPassPlanner())
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        wait_for(lambda: runtime.snapshot.plan.chosen is not None, timeout_s=20.0)
+        terms = client.get("/api/state").json()["cost_terms"]
+    assert list(terms) == [critic.name for critic in CRITICS]
+    assert "contact" in terms and "human" in terms
