@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.route_frame import route_frame
 from planner.state import Command, Maneuver, Observation, PlanResult, ScoredCandidate
 
 
@@ -102,6 +103,8 @@ class FollowPlanner:
         if self._lane_y is None:
             self._lane_y = s.y_m
         to_goal = obs.goal_W - s.position_W
+        if obs.route_W is not None:
+            return self._plan_on_route(obs, obs.route_W)
         u = 1.0 if to_goal[0] >= 0 else -1.0
         dist_goal = float(np.hypot(*to_goal))
         if dist_goal < 0.1:
@@ -133,23 +136,65 @@ class FollowPlanner:
         )
         return PlanResult(command=command, maneuver=label, chosen=chosen, candidates=(chosen,))
 
-    def _nearest_ahead(self, obs: Observation, u: float) -> tuple[float | None, float]:
+    def _plan_on_route(self, obs: Observation, route_W: np.ndarray) -> PlanResult:
+        """The same law in the frame of the route segment the robot is on (a bent route)."""
+        p = self.params
+        s = obs.robot
+        frame = route_frame(route_W, s.position_W)
+        if frame.remaining_m < 0.1:
+            return PlanResult(command=Command.stop(), maneuver=Maneuver.STOP, reason="at goal")
+        gap, lead_speed = self._nearest_ahead(obs, 1.0, frame.tangent)
+        v = obs.v_max_mps
+        following = False
+        if gap is not None:
+            lead = max(lead_speed, 0.0)
+            v_gap = lead + p.gap_gain_per_s * (gap - p.standoff_m - p.headway_s * lead)
+            v_brake = float(np.sqrt(2.0 * p.brake_mps2 * max(gap - p.standoff_m, 0.0))) + lead
+            v_follow = max(0.0, min(v_gap, v_brake))
+            if v_follow < v:
+                v, following = v_follow, True
+        v = min(v, max(0.3, p.goal_ramp_per_s * frame.remaining_m))
+        # The lane is the route itself (the route starts at the robot).
+        along_heading = float(np.arctan2(frame.tangent[1], frame.tangent[0]))
+        heading_des = along_heading + float(np.arctan2(-p.lane_gain_per_m * frame.lateral_m, 1.0))
+        err = float((heading_des - s.theta_rad + np.pi) % (2 * np.pi) - np.pi)
+        omega = float(np.clip(p.heading_gain_per_s * err, -p.omega_max_radps, p.omega_max_radps))
+        if abs(err) > 0.6:
+            v = min(v, 0.5)
+        command = Command(float(v), omega)
+        label = Maneuver.FOLLOW if following else Maneuver.CRUISE
+        if following and v < 1e-3:
+            label = Maneuver.STOP
+        chosen = ScoredCandidate(
+            states=self._rollout(s.x_m, s.y_m, s.theta_rad, command),
+            terms={"gap_m": float(gap) if gap is not None else float("inf"), "lead_speed_mps": float(lead_speed)},
+            total=0.0,
+        )
+        return PlanResult(command=command, maneuver=label, chosen=chosen, candidates=(chosen,))
+
+    def _nearest_ahead(self, obs: Observation, u: float, axis: np.ndarray | None = None) -> tuple[float | None, float]:
         """Gap [m] to the nearest body in the corridor ahead and its speed along ``u`` [m/s]."""
         p = self.params
         s = obs.robot
         best: float | None = None
         speed = 0.0
+        ax = np.array([u, 0.0]) if axis is None else axis
         for tr in obs.tracks:
-            along = float((tr.position_W[0] - s.x_m) * u)
-            lateral = abs(float(tr.position_W[1] - s.y_m))
+            if axis is None:
+                along = float((tr.position_W[0] - s.x_m) * u)
+                lateral = abs(float(tr.position_W[1] - s.y_m))
+            else:
+                d = np.asarray(tr.position_W, dtype=float) - s.position_W
+                along = float(d @ ax)
+                lateral = abs(float(d[0] * ax[1] - d[1] * ax[0]))
             if along <= 0 or along > p.lookahead_m:
                 continue
             if lateral > obs.robot_radius_m + tr.radius_m + p.corridor_margin_m:
                 continue
             gap = along - obs.robot_radius_m - tr.radius_m
             if best is None or gap < best:
-                best, speed = gap, float(tr.velocity_W[0] * u)
-        static_gap = self._static_gap(obs, u)
+                best, speed = gap, float(tr.velocity_W[0] * u) if axis is None else float(tr.velocity_W @ ax)
+        static_gap = self._static_gap(obs, u) if axis is None else self._static_gap_along(obs, ax)
         if static_gap is not None and (best is None or static_gap < best):
             best, speed = static_gap, 0.0
         return best, speed
@@ -165,6 +210,25 @@ class FollowPlanner:
         xs = np.broadcast_to(s.x_m + u * along[:, None], (len(along), len(offsets)))
         ys = np.broadcast_to(s.y_m + offsets[None, :], (len(along), len(offsets)))
         pts = np.stack([xs, ys], axis=-1)
+        inside = obs.grid.contains(pts)
+        row, col = obs.grid.world_to_cell(pts)
+        occ = np.zeros(pts.shape[:2], dtype=bool)
+        occ[inside] = obs.static_occupied[row[inside], col[inside]]
+        hit = np.flatnonzero(occ.any(axis=1))
+        if len(hit) == 0:
+            return None
+        return float(along[hit[0]] - obs.robot_radius_m)
+
+    def _static_gap_along(self, obs: Observation, axis: np.ndarray) -> float | None:
+        """Gap [m] to the first occupied static cell in the corridor along ``axis``, or None."""
+        p = self.params
+        s = obs.robot
+        step = obs.grid.resolution_m
+        along = np.arange(step, p.lookahead_m, step)
+        r = 0.9 * obs.robot_radius_m
+        offsets = np.linspace(-r, r, 5)
+        normal = np.array([-axis[1], axis[0]])
+        pts = s.position_W[None, None, :] + along[:, None, None] * axis + offsets[None, :, None] * normal
         inside = obs.grid.contains(pts)
         row, col = obs.grid.world_to_cell(pts)
         occ = np.zeros(pts.shape[:2], dtype=bool)

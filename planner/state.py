@@ -116,6 +116,8 @@ class Observation:
         laser_W: ``(N, 2)`` [m] lidar hit points this tick (walls and bodies).
         robot_radius_m: robot body radius [m].
         v_max_mps: robot top speed of the active profile [m/s].
+        route_W: ``(K, 2)`` [m] the robot's route from start to goal when it bends
+            (``goal_W`` is then its current waypoint), else None.
     """
 
     time_s: float
@@ -128,6 +130,7 @@ class Observation:
     laser_W: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     robot_radius_m: float = 0.3
     v_max_mps: float = 3.0
+    route_W: np.ndarray | None = None
 
 
 class Maneuver(StrEnum):

@@ -29,6 +29,7 @@ from sim.crowd import Crowd
 from sim.metrics import EpisodeMetrics
 from sim.populate import build_crowd
 from sim.robot import PROFILES, SimRobot
+from sim.route import Route
 from sim.scenarios import FINISH_BEFORE_GOAL_M, Scenario, make_scenario
 from sim.sensors import SensorParams, SensorSuite
 from sim.world import Hallway
@@ -90,7 +91,7 @@ class SimBackend(RobotBackend):
         else:
             sc = make_scenario(scenario, seed=seed, **args)  # type: ignore[arg-type]
         rng = np.random.default_rng(sc.seed)
-        hallway = Hallway(sc.length_m, sc.width_m, sc.obstacles)
+        hallway = Hallway(sc.length_m, sc.width_m, sc.obstacles, sc.areas, sc.open_ends)
         crowd = build_crowd(sc, hallway, rng)
         self._source, self._args = scenario, dict(args)
         self.scenario = sc
@@ -102,6 +103,7 @@ class SimBackend(RobotBackend):
         self.robot = SimRobot(self.profile, RobotState(x, y, th))
         self.sensors = SensorSuite(self.hallway, self.sensor_params, np.random.default_rng(sc.seed + 1))
         self._noise_rng = np.random.default_rng(sc.seed + 2)
+        self.route = Route(sc.route)
         self.goal_W: np.ndarray | None = np.array(sc.goal_xy, dtype=float)
         self._goal_is_far_end = True
         self.time_s = 0.0
@@ -231,7 +233,7 @@ class SimBackend(RobotBackend):
         return Observation(
             time_s=self.time_s,
             robot=s,
-            goal_W=None if self.goal_W is None else self.goal_W.copy(),
+            goal_W=self._planner_goal(s),
             tracks=self._tracks(np.flatnonzero(seen)),
             grid=self.hallway.grid,
             static_occupied=self.hallway.static_occupied,
@@ -239,7 +241,16 @@ class SimBackend(RobotBackend):
             laser_W=reading.laser_W,
             robot_radius_m=self.profile.radius_m,
             v_max_mps=self.profile.v_max_mps,
+            route_W=self.route.waypoints_W if self._goal_is_far_end and len(self.route.waypoints_W) > 2 else None,
         )
+
+    def _planner_goal(self, s: RobotState) -> np.ndarray | None:
+        """The goal planners steer to: the route's current waypoint on a bent route, else the goal."""
+        if self.goal_W is None:
+            return None
+        if self._goal_is_far_end and len(self.route.waypoints_W) > 2:
+            return self.route.target(np.array([s.x_m, s.y_m]))
+        return self.goal_W.copy()
 
     def _tracks(self, slots: np.ndarray) -> tuple[HumanTrack, ...]:
         if len(slots) == 0:
@@ -343,6 +354,9 @@ class SimBackend(RobotBackend):
         xy = np.array([[s.x_m, s.y_m]])
         if bool(self.hallway.is_free(xy, r - 1e-3)[0]):
             return False
+        if not self.hallway.straight:
+            self.robot.state = RobotState(before.x_m, before.y_m, s.theta_rad, 0.0, s.omega_radps)
+            return True
         limit = self.hallway.half_width_m - r
         y = float(np.clip(s.y_m, -limit, limit))
         x = s.x_m
@@ -367,7 +381,9 @@ class SimBackend(RobotBackend):
             self.done, self.outcome = True, "collision"
             return
         if self.goal_W is not None:
-            if self._goal_is_far_end:
+            if self._goal_is_far_end and len(self.route.waypoints_W) > 2:
+                reached = self.route.locate(robot_xy).along_m >= self.route.length_m - FINISH_BEFORE_GOAL_M
+            elif self._goal_is_far_end:
                 reached = robot_xy[0] >= self.goal_W[0] - FINISH_BEFORE_GOAL_M
             else:
                 reached = float(np.hypot(*(robot_xy - self.goal_W))) <= GOAL_TOLERANCE_M

@@ -28,8 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim import forces, steering
+from sim import forces, sight, steering
 from sim.world import Hallway
+
+#: A routed human moves on to their next waypoint within this distance of it [m].
+WAYPOINT_REACHED_M = 0.5
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,10 @@ class CrowdParams:
         anchor_gain_per_s2: spring pulling standing humans (desired speed ~0)
             back to their spot, so they step aside and return instead of creeping
             away under weak far-field forces [1/s^2].
+        robot_by_sight: humans react to the robot only once they have seen it
+            (``sim.sight``); False: always (the straight-hallway trials).
+        sight_half_fov_rad: half a human's field of view [rad].
+        sight_range_m: how far a human notices the robot [m].
     """
 
     tau_s: float = 0.5
@@ -73,6 +80,9 @@ class CrowdParams:
     respawn_every_s: float = 0.2
     overtake_lookahead_m: float = 2.5
     overtake_margin_mps: float = 0.2
+    robot_by_sight: bool = False
+    sight_half_fov_rad: float = float(np.deg2rad(100.0))
+    sight_range_m: float = 15.0
 
     def __post_init__(self) -> None:
         if not self.tau_s > 0:
@@ -103,6 +113,12 @@ class Crowd:
         rng: generator for re-entry positions.
         params: social-force parameters.
         respawn: re-enter humans at their entry end when they leave.
+        routes: per slot, None (walk the hallway along x, in a lane) or a
+            ``(K, 2)`` [m] polyline the human walks to its end and then leaves
+            (goals across or into the hallway, round a bend). Routed humans
+            never re-enter.
+        depart_s: ``(N,)`` [s] when each routed human appears at its route's
+            first point (before: parked); 0 for everyone present from the start.
 
     Attributes:
         last_forces: the force terms of the latest ``step`` (None before one).
@@ -110,6 +126,9 @@ class Crowd:
         robot_accel_W: ``(N, 2)`` [m/s^2] the robot's share of it.
         robot_deviation_W: ``(N, 2)`` [m/s] that share, relaxed over time: the
             counterfactual velocity change the robot caused.
+        aware: ``(N,)`` which humans have seen the robot (all True unless
+            ``params.robot_by_sight``).
+        time_s: crowd time since construction [s].
     """
 
     def __init__(
@@ -123,6 +142,8 @@ class Crowd:
         rng: np.random.Generator,
         params: CrowdParams | None = None,
         respawn: bool = True,
+        routes: list[np.ndarray | None] | None = None,
+        depart_s: np.ndarray | None = None,
     ) -> None:
         self.hallway = hallway
         self.params = params or CrowdParams()
@@ -149,6 +170,20 @@ class Crowd:
         self._since_entry_try_s = 0.0
         self._pair_cache_key: tuple[bytes, float | None] | None = None
         self._pair_cache: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 0)), np.zeros((0, 0)))
+        self.time_s = 0.0
+        self._robot_xy_W: np.ndarray | None = None
+        self.aware = np.ones(n, dtype=bool) if not self.params.robot_by_sight else np.zeros(n, dtype=bool)
+        self.routes: list[np.ndarray | None] = [None] * n if routes is None else [
+            None if r is None else np.asarray(r, dtype=float).reshape(-1, 2) for r in routes
+        ]
+        if len(self.routes) != n:
+            raise ValueError(f"routes must have one entry per human ({n}), got {len(self.routes)}")
+        self.routed = np.array([r is not None for r in self.routes], dtype=bool)
+        self.route_index = np.ones(n, dtype=np.int64)
+        self.depart_s = np.zeros(n) if depart_s is None else np.asarray(depart_s, dtype=float).reshape(n).copy()
+        self._waiting_departure = self.routed & (self.depart_s > 0)
+        for i in np.flatnonzero(self._waiting_departure):
+            self._park(int(i))
 
     @property
     def size(self) -> int:
@@ -192,6 +227,9 @@ class Crowd:
             robot_radius_m: robot body radius [m].
         """
         with_robot = robot_xy_W is not None
+        self._robot_xy_W = None if robot_xy_W is None else np.asarray(robot_xy_W, dtype=float)
+        if self.routed.any():
+            self._depart(robot_xy_W, robot_radius_m)
         gain, reach = self._pair_constants(robot_radius_m if with_robot else None)
         pairs = forces.pair_geometry(self.positions_W, self.velocities_W, robot_xy_W, robot_velocity_W, gain, reach)
         terms = self.force_terms(pairs)
@@ -201,6 +239,7 @@ class Crowd:
         self.total_accel_W = accel
         self.robot_accel_W = terms.robot_W
         self._integrate(dt_s, accel, pairs.human_gaps_m(), robot_xy_W, robot_radius_m)
+        self.time_s += dt_s
 
     def force_terms(self, pairs: forces.Pairs) -> forces.ForceTerms:
         """Every force term on every slot for the current state (nothing is moved).
@@ -223,17 +262,117 @@ class Crowd:
             p.overtake_margin_mps,
         )
         e = self.desired_directions(target)
-        weights = forces.fov_weights(pairs, forces.headings(vel, e), p.fov_lambda)
+        if self.routed.any():
+            e = self._route_directions(e)
+        heading = forces.headings(vel, e)
+        weights = forces.fov_weights(pairs, heading, p.fov_lambda)
+        if p.robot_by_sight and pairs.with_robot:
+            by_robot = self._unaware_ignore_robot(pairs, heading, weights, target, lanes, by_robot)
+            if (target != lanes).any():
+                e = self.desired_directions(target)
+                if self.routed.any():
+                    e = self._route_directions(e)
         pair_x, pair_y = forces.agent_pair_accels(pairs, weights, p.agent_range_m)
         e_lane = self.desired_directions(lanes) if by_robot.any() else None
         return forces.ForceTerms(
             driving_W=forces.driving_accel(v0, e, vel, p.tau_s),
             anchors_W=forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2),
             agents_W=forces.agents_accel(pair_x, pair_y),
-            walls_W=forces.wall_accel(pos, self.radii_m, self.hallway.half_width_m, p.wall_strength_mps2, p.wall_range_m),
+            walls_W=self._walls(pos, p),
             obstacles_W=forces.obstacle_accel(self.hallway, pos, self.radii_m, p.wall_strength_mps2, p.wall_range_m),
             robot_W=forces.robot_accel(pairs, pair_x, pair_y, by_robot, v0, e, e_lane, p.tau_s),
         )
+
+    def _walls(self, pos: np.ndarray, p: CrowdParams) -> np.ndarray:
+        """The walls term: two wall lines for the straight hallway, the nearest wall otherwise."""
+        if self.hallway.straight:
+            return forces.wall_accel(pos, self.radii_m, self.hallway.half_width_m, p.wall_strength_mps2, p.wall_range_m)
+        walls = forces.wall_field_accel(self.hallway, pos, self.radii_m, p.wall_strength_mps2, p.wall_range_m)
+        walls[~self.active] = 0.0
+        return walls
+
+    def _route_directions(self, e: np.ndarray) -> np.ndarray:
+        """``e`` with routed humans' rows pointing at their next waypoint."""
+        out = e.copy()
+        for i in np.flatnonzero(self.routed & self.active):
+            route = self.routes[i]
+            assert route is not None
+            d = route[min(self.route_index[i], len(route) - 1)] - self.positions_W[i]
+            norm = float(np.hypot(d[0], d[1]))
+            if norm > 1e-9:
+                out[i] = d / norm
+        return out
+
+    def _unaware_ignore_robot(
+        self,
+        pairs: forces.Pairs,
+        heading: np.ndarray,
+        weights: np.ndarray,
+        target: np.ndarray,
+        lanes: np.ndarray,
+        by_robot: np.ndarray,
+    ) -> np.ndarray:
+        """Update who has seen the robot; those who have not feel no social force from it.
+
+        Zeroes the robot column of ``weights`` and resets ``target`` to the lane
+        for unaware humans, in place; returns ``by_robot`` without them.
+        """
+        p = self.params
+        robot = self._robot_xy_W
+        if robot is None:
+            return by_robot
+        now = sight.sees_robot(
+            self.hallway, self.positions_W, heading, self.radii_m, self.active, robot, p.sight_half_fov_rad, p.sight_range_m
+        )
+        self.aware |= now
+        blind = ~self.aware
+        weights[blind, -1] = 0.0
+        target[blind & by_robot] = lanes[blind & by_robot]
+        result: np.ndarray = by_robot & ~blind
+        return result
+
+    def _depart(self, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
+        """Put routed humans whose departure time has come on their route's first point, if free."""
+        due = np.flatnonzero(self._waiting_departure & (self.depart_s <= self.time_s + 1e-9))
+        # Room is judged against those already walking, so a group departs abreast.
+        walking = self.active.copy()
+        for i in due:
+            route = self.routes[i]
+            assert route is not None
+            x, y = float(route[0, 0]), float(route[0, 1])
+            r = self.radii_m[i]
+            gap = self.params.spawn_clearance_m
+            d = np.hypot(self.positions_W[walking, 0] - x, self.positions_W[walking, 1] - y)
+            if np.any(d < self.radii_m[walking] + r + gap):
+                continue
+            if robot_xy_W is not None and np.hypot(robot_xy_W[0] - x, robot_xy_W[1] - y) < robot_radius_m + r + gap:
+                continue
+            self.positions_W[i] = (x, y)
+            self.anchors_W[i] = (x, y)
+            step = route[1] - route[0]
+            self.velocities_W[i] = self.desired_speeds_mps[i] * step / max(float(np.hypot(*step)), 1e-9)
+            self.active[i] = True
+            self.route_index[i] = 1
+            self._waiting_departure[i] = False
+
+    def _park(self, i: int) -> None:
+        self.active[i] = False
+        self.positions_W[i] = (_PARKED_X_M, 0.0)
+        self.velocities_W[i] = 0.0
+        self.robot_deviation_W[i] = 0.0
+
+    def _advance_routes(self) -> None:
+        """Move routed humans on to their next waypoint; those at their route's end leave."""
+        for i in np.flatnonzero(self.routed & self.active):
+            route = self.routes[i]
+            assert route is not None
+            k = self.route_index[i]
+            if float(np.hypot(*(route[k] - self.positions_W[i]))) > WAYPOINT_REACHED_M:
+                continue
+            if k + 1 < len(route):
+                self.route_index[i] = k + 1
+            else:
+                self._park(int(i))
 
     def _integrate(
         self,
@@ -272,6 +411,8 @@ class Crowd:
         near = (human_gaps_m < 2.0 * moved + _PROJECTION_MARGIN_M) & act[:, None] & act[None, :]
         i, j = np.nonzero(np.triu(near, 1))
         self._project(i, j, robot_xy_W, robot_radius_m)
+        if self.routed.any():
+            self._advance_routes()
         if self.respawn:
             self._cycle_ends(dt_s, robot_xy_W, robot_radius_m)
 
@@ -302,6 +443,7 @@ class Crowd:
         tol = self.params.projection_tolerance_m
         reach = r[i] + r[j]
         boxes = len(self.hallway.boxes) > 0
+        straight = self.hallway.straight
         for _ in range(self.params.projection_iterations):
             dx = pos[i, 0] - pos[j, 0]
             dy = pos[i, 1] - pos[j, 1]
@@ -327,10 +469,16 @@ class Crowd:
                 pos[hit, 1] += ov[hit] * ry[hit] / rd[hit]
             if boxes:
                 self._push_out_of_boxes()
-            np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
+            if straight:
+                np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
+            else:
+                self.hallway.push_inside(pos, r, act)
             if worst <= tol:
                 break
-        np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
+        if straight:
+            np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
+        else:
+            self.hallway.push_inside(pos, r, act)
 
     def _push_out_of_boxes(self) -> None:
         pos = self.positions_W
@@ -356,6 +504,8 @@ class Crowd:
         gone = self.active & (
             ((self.directions > 0) & (pos[:, 0] > length)) | ((self.directions < 0) & (pos[:, 0] < 0.0))
         )
+        if self.routed.any():
+            gone &= ~self.routed
         if np.any(gone):
             self.active[gone] = False
             pos[gone, 0] = _PARKED_X_M
@@ -367,7 +517,7 @@ class Crowd:
         if self._since_entry_try_s < self.params.respawn_every_s - 1e-9:
             return
         self._since_entry_try_s = 0.0
-        waiting = np.flatnonzero(~self.active)
+        waiting = np.flatnonzero(~self.active & ~self.routed)
         for i in waiting:
             self._try_enter(int(i), robot_xy_W, robot_radius_m)
 

@@ -7,7 +7,8 @@ named terms, as PySocialForce sums small ``Force`` classes:
     a_i = (v0_i e_i - v_i) / tau                                   driving
         - k (p_i - anchor_i)           (standing humans only)       anchors
         + sum_j w(phi_ij) A exp((r_i + r_j - d_ij) / B) n_ij        agents (the robot is one of them)
-        + A_w exp(-c_iw / B_w) n_iw    (the two hallway walls)      walls
+        + A_w exp(-c_iw / B_w) n_iw    (the two hallway walls, or   walls
+                                        the nearest wall of a general world)
         + sum_b A_w exp(-c_ib / B_w) n_ib   (boxes)                 obstacles
 
 with the anisotropic field-of-view weight ``w(phi) = lam + (1 - lam)(1 + cos
@@ -224,6 +225,34 @@ def wall_accel(
     c_bot = positions_W[:, 1] + h - radii_m
     accel = np.zeros((len(positions_W), 2))
     accel[:, 1] = strength_mps2 * (np.exp(-np.maximum(c_bot, 0.0) / range_m) - np.exp(-np.maximum(c_top, 0.0) / range_m))
+    return accel
+
+
+def wall_field_accel(
+    hallway: Hallway, positions_W: np.ndarray, radii_m: np.ndarray, strength_mps2: float, range_m: float
+) -> np.ndarray:
+    """Repulsion ``A_w exp(-clearance / B_w)`` of the nearest wall of a general world, ``(N, 2)`` [m/s^2].
+
+    Rooms, doors, corridors and bends (``sim.world.Area``): the clearance and
+    the normal away from the nearest wall come from the distance field of the
+    wall raster (``Hallway.wall_normals``). Only the nearest wall pushes, where
+    the straight hallway's ``wall_accel`` sums both of its wall lines (that
+    term is kept, float for float, for the straight hallway).
+
+    Args:
+        hallway: a general world (``hallway.straight`` False).
+        positions_W: ``(N, 2)`` [m] human centres (parked slots far away get no force).
+        radii_m: ``(N,)`` [m] body radii.
+        strength_mps2: A_w, repulsion at contact [m/s^2].
+        range_m: B_w, decay length [m].
+    """
+    accel = np.zeros((len(positions_W), 2))
+    finite = np.all(np.isfinite(positions_W), axis=1) & (np.abs(positions_W[:, 0]) < 1.0e3)
+    if not finite.any():
+        return accel
+    clearance, normal = hallway.wall_normals(positions_W[finite])
+    gap = np.maximum(clearance - radii_m[finite], 0.0)
+    accel[finite] = (strength_mps2 * np.exp(-gap / range_m))[:, None] * normal
     return accel
 
 

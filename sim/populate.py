@@ -3,7 +3,10 @@
 Random humans are drawn uniformly along the hallway near their lane centre
 (keep-right lanes for two-way traffic, Helbing & Molnár 1995's lane formation
 then holds them there; fixed lanes for the laned trial) and rejected when they
-would overlap anyone, the walls, a box or the robot's start.
+would overlap anyone, the walls, a box or the robot's start. Scenarios with
+``group_sizes`` draw groups walking abreast (same speed, side-by-side lanes)
+and with ``speed_spread`` a per-group speed spread; placed humans with a
+route walk it (``sim.crowd.Crowd`` ``routes``) from their departure time.
 """
 
 from __future__ import annotations
@@ -33,9 +36,13 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
     dirs: list[float] = []
     speeds: list[float] = []
     lanes: list[float] = []
+    routes: list[np.ndarray | None] = []
+    departs: list[float] = []
     for h in scenario.placed:
-        xs.append(h.x_m)
-        ys.append(h.y_m)
+        routes.append(np.asarray(h.route, dtype=float) if h.route else None)
+        departs.append(h.depart_s if h.route else 0.0)
+        xs.append(h.route[0][0] if h.route else h.x_m)
+        ys.append(h.route[0][1] if h.route else h.y_m)
         dirs.append(h.direction)
         speeds.append(h.speed_mps)
         lanes.append(h.lane_y_m)
@@ -46,7 +53,11 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
     robot_r = PROFILES[scenario.profile].radius_m
     leads = [h.x_m for h in scenario.placed if h.role == "lead"]
     lead_x = leads[0] if leads else float(robot_xy[0])
-    for k in range(scenario.crowd_humans):
+    if scenario.group_sizes or scenario.speed_spread > 0:
+        _draw_groups(scenario, hallway, rng, xs, ys, dirs, speeds, lanes, robot_xy, robot_r, lead_x)
+        routes += [None] * (len(xs) - len(routes))
+        departs += [0.0] * (len(xs) - len(departs))
+    for k in range(scenario.crowd_humans if not (scenario.group_sizes or scenario.speed_spread > 0) else 0):
         if scenario.lanes_y_m:
             lane_idx = int(rng.integers(len(scenario.lanes_y_m)))
             lane = scenario.lanes_y_m[lane_idx]
@@ -72,8 +83,10 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
         dirs.append(direction)
         speeds.append(speed)
         lanes.append(lane)
+        routes.append(None)
+        departs.append(0.0)
     n = len(xs)
-    params = CrowdParams(lane_gain_per_m=scenario.lane_gain_per_m)
+    params = CrowdParams(lane_gain_per_m=scenario.lane_gain_per_m, robot_by_sight=scenario.robot_by_sight)
     return Crowd(
         hallway,
         positions_W=np.column_stack([xs, ys]) if n else np.zeros((0, 2)),
@@ -83,7 +96,60 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
         radii_m=np.full(n, r),
         rng=rng,
         params=params,
+        routes=routes if any(r is not None for r in routes) else None,
+        depart_s=np.array(departs) if n else None,
     )
+
+
+def _draw_groups(
+    scenario: Scenario,
+    hallway: Hallway,
+    rng: np.random.Generator,
+    xs: list[float],
+    ys: list[float],
+    dirs: list[float],
+    speeds: list[float],
+    lanes: list[float],
+    robot_xy: np.ndarray,
+    robot_r: float,
+    lead_x: float,
+) -> None:
+    """Draw the random crowd as groups walking abreast, with a per-group speed spread (appends)."""
+    r = HUMAN_RADIUS_M
+    spread = max(hallway.half_width_m - r - 0.02, 0.0)
+    sizes = scenario.group_sizes or (1,)
+    left = scenario.crowd_humans
+    k = 0
+    while left > 0:
+        size = min(int(rng.choice(sizes)), left)
+        direction = 1.0 if k % 2 == 0 else -1.0
+        lane = float(np.clip(-direction * 0.25 * hallway.width_m, -spread, spread))
+        factor = max(0.2, 1.0 + scenario.speed_spread * float(rng.normal()))
+        offsets = (np.arange(size) - 0.5 * (size - 1)) * 0.6
+        for _ in range(_MAX_TRIES_PER_HUMAN):
+            x = float(rng.uniform(r, hallway.length_m - r))
+            centre = float(np.clip(lane + rng.normal(0.0, 0.15), -spread + offsets[-1], spread - offsets[-1]))
+            members = [(x, centre + float(o)) for o in offsets]
+            ok = True
+            for mx, my in members:
+                if not _fits(mx, my, xs, ys, robot_xy, robot_r, hallway, lead_x):
+                    ok = False
+                    break
+            if ok:
+                break
+        else:
+            raise ScenarioError(
+                f"density too high: could not place {scenario.crowd_humans} humans in a "
+                f"{hallway.length_m:g} m x {hallway.width_m:g} m hallway"
+            )
+        for mx, my in members:
+            xs.append(mx)
+            ys.append(my)
+            dirs.append(direction)
+            speeds.append(scenario.human_speed_mps * factor)
+            lanes.append(my)
+        left -= size
+        k += 1
 
 
 def _fits(

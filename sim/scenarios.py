@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.robot import PROFILES
-from sim.world import Box
+from sim.world import Area, Box
 
 SCENARIOS: tuple[str, ...] = (
     "hallway-25",
@@ -31,6 +31,10 @@ SCENARIOS: tuple[str, ...] = (
     "demo-follow",
     "demo-pass-slowing",
     "demo-oncoming",
+    "occluded-oncoming",
+    "doorways",
+    "crossing",
+    "blind-corner",
 )
 
 #: Highest trial-wide human speed accepted [m/s] (the paper sweeps 0 to 3.5).
@@ -64,7 +68,13 @@ class HumanSpec:
         lane_y_m: lane centre they drift to [m].
         slow_at_s: time at which they slow down [s], or None.
         slow_to_mps: their desired speed from ``slow_at_s`` on [m/s].
-        role: ``"lead"`` (the walker ahead of the robot), ``"oncoming"`` or ``"crowd"``.
+        role: ``"lead"`` (the walker ahead of the robot), ``"oncoming"``, ``"crowd"``,
+            or, for walkers that come out of unseen space, ``"hidden-oncoming"``,
+            ``"door"``, ``"crosser"``, ``"corner"``.
+        route: waypoints ``((x, y), ...)`` [m] the human walks and then leaves
+            (empty: walk the hallway along ``direction`` in a lane).
+        depart_s: when a routed human appears at its route's first point [s].
+        group: index of the group walking abreast it belongs to (-1: alone).
     """
 
     x_m: float
@@ -75,6 +85,9 @@ class HumanSpec:
     slow_at_s: float | None = None
     slow_to_mps: float = 0.0
     role: str = "crowd"
+    route: tuple[tuple[float, float], ...] = ()
+    depart_s: float = 0.0
+    group: int = -1
 
 
 @dataclass(frozen=True)
@@ -98,6 +111,13 @@ class Scenario:
         goal_xy: ``(x, y)`` [m], the far end.
         max_time_s: episode time limit [s].
         obstacles: static boxes.
+        areas: free space joined to the main hallway (rooms, doors, corridors, a bend's leg).
+        open_ends: whether the hallway's ``x = 0`` and ``x = length_m`` ends are open.
+        route_W: the robot's waypoints from start to goal (empty: start, then goal).
+        robot_by_sight: humans react to the robot only once they see it (``sim.sight``).
+        speed_spread: relative standard deviation of random crowd humans' speeds (0: all equal).
+        group_sizes: sizes of the random crowd's groups walking abreast, drawn per
+            group with equal chance (empty: everyone alone).
     """
 
     name: str
@@ -117,6 +137,19 @@ class Scenario:
     goal_xy: tuple[float, float]
     max_time_s: float
     obstacles: tuple[Box, ...] = ()
+    areas: tuple[Area, ...] = ()
+    open_ends: tuple[bool, bool] = (True, True)
+    route_W: tuple[tuple[float, float], ...] = ()
+    robot_by_sight: bool = False
+    speed_spread: float = 0.0
+    group_sizes: tuple[int, ...] = ()
+
+    @property
+    def route(self) -> tuple[tuple[float, float], ...]:
+        """The robot's waypoints from start to goal [m]."""
+        if self.route_W:
+            return self.route_W
+        return ((self.robot_start[0], self.robot_start[1]), self.goal_xy)
 
     @property
     def total_humans(self) -> int:
@@ -180,9 +213,11 @@ def make_scenario(
         ScenarioError: unknown name (message lists the valid ones) or a bad
             parameter (message names it).
     """
-    if name not in _TEMPLATES:
+    from sim import layouts  # the scenes with hidden people build on this module
+
+    if name not in _TEMPLATES and name not in layouts.LAYOUTS:
         raise ScenarioError(f"unknown scenario {name!r}; valid scenarios: {', '.join(SCENARIOS)}")
-    t = _TEMPLATES[name]
+    t = _TEMPLATES.get(name, _Template(0.0, 0.0, 0.0))
     if not (isinstance(seed, int | np.integer) and seed >= 0):
         raise ScenarioError(f"seed must be an integer >= 0, got {seed!r}")
     _check("width_m", width_m, minimum=0.0, maximum=MAX_WIDTH_M)
@@ -196,6 +231,8 @@ def make_scenario(
         raise ScenarioError(
             f"width_m must be >= {min_width:g} m (the robot is {2 * robot_radius:g} m wide), got {width_m:g}"
         )
+    if name in layouts.LAYOUTS:
+        return layouts.make_layout_scenario(name, int(seed), human_speed, width_m, density, humans)
     width = 3.0 if width_m is None else float(width_m)
     speed = t.human_speed_mps if human_speed is None else float(human_speed)
     dens = t.density if density is None else float(density)

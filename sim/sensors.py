@@ -4,7 +4,10 @@ The robot of Sharma & How ("Look Before You Leap", §V) carries a 2D laser
 scanner and a forward- and a backward-facing depth camera. Here each sensor is
 a fan of rays cast against the hallway walls, the static boxes and every human
 disc (vectorised ray-line, ray-box slab and ray-circle intersection); the first
-hit ends a ray. From the ray ranges follow:
+hit ends a ray. In a general world (side rooms, doors, cross corridors, bends:
+``sim.world.Area``) the walls are wherever a ray leaves the union of free
+rectangles (``Hallway.ray_free_range``), so rooms are seen only through their
+doors and a corner hides what is round it. From the ray ranges follow:
 
 - the lidar hit points (walls and bodies), optionally with range noise;
 - which humans are seen (some ray's first hit is their body);
@@ -111,10 +114,13 @@ def _cast(
     radii_m: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``cast_rays`` with origins ``(ox, oy)`` and unit directions ``(c, s)`` given."""
-    h = hallway.half_width_m
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t_wall = np.where(s > 0, (h - oy) / s, np.where(s < 0, (-h - oy) / s, np.inf))
-    ranges = np.minimum(np.where(t_wall >= 0, t_wall, 0.0), max_range_m)
+    if hallway.straight:
+        h = hallway.half_width_m
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            t_wall = np.where(s > 0, (h - oy) / s, np.where(s < 0, (-h - oy) / s, np.inf))
+        ranges = np.minimum(np.where(t_wall >= 0, t_wall, 0.0), max_range_m)
+    else:
+        ranges = np.minimum(hallway.ray_free_range(ox, oy, c, s), max_range_m)
     if len(hallway.boxes):
         ranges = np.minimum(ranges, _ray_boxes(ox, oy, c, s, hallway.boxes))
     hit = np.full(len(c), -1, dtype=np.int64)
