@@ -211,8 +211,12 @@ class Hallway:
         inside = (row >= 0) & (row < g.rows) & (col >= 0) & (col < g.cols)
         r = np.clip(row, 0, g.rows - 1)
         c = np.clip(col, 0, g.cols - 1)
-        clearance = self._clearance_m[r, c]
-        away = xy - self._nearest_wall_W[r, c]
+        # The nearest point of the nearest wall cell (a square), exact for axis-aligned walls.
+        half = 0.5 * g.resolution_m
+        cell = self._nearest_wall_W[r, c]
+        away = xy - np.clip(xy, cell - half, cell + half)
+        in_wall = self._clearance_m[r, c] < 0
+        clearance = np.where(in_wall, self._clearance_m[r, c], np.linalg.norm(away, axis=1))
         # Outside the grid: only the open hallway ends are free; their walls are the two lines.
         h = self.half_width_m
         beyond = ~inside & (np.abs(xy[:, 1]) < h) & (
@@ -230,8 +234,8 @@ class Hallway:
         """Distance ``(R,)`` [m] each ray travels inside the free rectangles before a wall.
 
         The union of intervals the ray spends in each rectangle (slab method),
-        grown from 0 until its first gap; 0 for a ray starting in a wall, inf for
-        one leaving through an open end.
+        grown from 0 until its first gap; 0 for a ray starting in a wall, at
+        least 1e9 for one leaving through an open end.
         """
         rect = self.free_rects
         inv_c = 1.0 / np.where(np.abs(c) > 1.0 / _INV_PARALLEL, c, 1.0 / _INV_PARALLEL)

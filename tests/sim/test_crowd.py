@@ -6,8 +6,11 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.crowd import Crowd
-from sim.world import Box, Hallway
+from sim import forces, sight
+from sim.crowd import Crowd, CrowdParams
+from sim.populate import build_crowd
+from sim.scenarios import make_scenario
+from sim.world import Area, Box, Hallway
 
 
 def _two_way(n: int, seed: int, length: float = 30.0, speed: float = 1.2) -> Crowd:
@@ -159,3 +162,98 @@ def test_walkers_go_round_a_standing_robot_and_it_counts_as_the_robots_doing() -
         peak = max(peak, float(np.hypot(*crowd.robot_deviation_W[0])))
     assert crowd.positions_W[0, 0] > 7.0
     assert peak > 0.15
+
+
+def _cross_world() -> Hallway:
+    return Hallway(30.0, 3.0, areas=(Area(13.5, 1.5, 16.5, 9.5, "corridor"),))
+
+
+def test_a_routed_walker_follows_its_waypoints_round_a_corner_and_leaves() -> None:
+    hall = _cross_world()
+    route = np.array([[15.0, 8.0], [15.0, 0.0], [25.0, 0.0]])
+    crowd = Crowd(hall, route[:1], np.array([1.0]), np.array([1.2]), np.array([0.0]), np.array([0.25]),
+                  np.random.default_rng(0), routes=[route])
+    ys, xs = [], []
+    for _ in range(400):
+        crowd.step(0.05)
+        if crowd.active[0]:
+            xs.append(crowd.positions_W[0, 0])
+            ys.append(crowd.positions_W[0, 1])
+    assert min(ys) < 0.5 and max(xs) > 24.0  # went down the corridor, then along the hallway
+    assert not crowd.active[0]  # left at the route's end, never re-entered
+
+
+def test_a_walker_departs_at_its_time_and_not_before() -> None:
+    hall = _cross_world()
+    route = np.array([[15.0, 8.0], [15.0, -1.0]])
+    crowd = Crowd(hall, route[:1], np.array([1.0]), np.array([1.0]), np.array([0.0]), np.array([0.25]),
+                  np.random.default_rng(0), routes=[route], depart_s=np.array([1.0]))
+    for _ in range(19):
+        crowd.step(0.05)
+        assert not crowd.active[0]
+    crowd.step(0.05)
+    crowd.step(0.05)
+    assert crowd.active[0]
+
+
+def test_a_hidden_walker_does_not_react_to_the_robot_until_it_can_see_it() -> None:
+    """Behind the corner the robot's force on them is zero; in sight it is not."""
+    hall = _cross_world()
+    route = np.array([[15.0, 8.0], [15.0, -5.0]])
+    params = CrowdParams(robot_by_sight=True)
+    crowd = Crowd(hall, route[:1], np.array([1.0]), np.array([1.0]), np.array([0.0]), np.array([0.25]),
+                  np.random.default_rng(0), params=params, routes=[route])
+    robot = np.array([12.0, 0.3])
+    crowd.step(0.05, robot, np.zeros(2))
+    assert not crowd.aware[0] and np.allclose(crowd.robot_accel_W[0], 0.0)
+    for _ in range(200):
+        crowd.step(0.05, robot, np.zeros(2))
+        if crowd.aware[0]:
+            break
+    assert crowd.aware[0] and crowd.positions_W[0, 1] < 3.5  # noticed only near the corridor mouth
+    crowd.step(0.05, robot, np.zeros(2))
+    assert np.linalg.norm(crowd.robot_accel_W[0]) > 0.0
+    always = Crowd(hall, route[:1], np.array([1.0]), np.array([1.0]), np.array([0.0]), np.array([0.25]),
+                   np.random.default_rng(0), routes=[route])
+    always.step(0.05, robot, np.zeros(2))
+    assert always.aware[0] and np.linalg.norm(always.robot_accel_W[0]) > 0.0
+
+
+def test_a_person_behind_another_does_not_see_the_robot() -> None:
+    hall = Hallway(30.0, 3.0)
+    pos = np.array([[10.0, 0.0], [8.0, 0.0]])
+    heading = np.array([[-1.0, 0.0], [-1.0, 0.0]])
+    seen = sight.sees_robot(hall, pos, heading, np.full(2, 0.25), np.ones(2, bool), np.array([5.0, 0.0]),
+                            np.deg2rad(100.0), 15.0)
+    assert list(seen) == [False, True]
+    behind = sight.sees_robot(hall, pos[1:], -heading[1:], np.full(1, 0.25), np.ones(1, bool),
+                              np.array([5.0, 0.0]), np.deg2rad(100.0), 15.0)
+    assert not behind[0]  # the robot is behind them, outside their field of view
+
+
+def test_the_random_crowd_of_the_new_scenes_walks_in_groups_abreast_with_a_speed_spread() -> None:
+    sc = make_scenario("crossing", seed=4, density=4.0)
+    hall = Hallway(sc.length_m, sc.width_m, sc.obstacles, sc.areas, sc.open_ends)
+    crowd = build_crowd(sc, hall, np.random.default_rng(sc.seed))
+    n_placed = len(sc.placed)
+    x = crowd.positions_W[n_placed:, 0]
+    v = crowd.desired_speeds_mps[n_placed:]
+    pairs = [(i, j) for i in range(len(x)) for j in range(i + 1, len(x)) if x[i] == x[j]]
+    assert pairs, "no group was drawn"
+    assert all(v[i] == v[j] for i, j in pairs)
+    assert len(set(np.round(v, 6))) > 2  # speeds spread between groups
+    i, j = (n_placed + k for k in pairs[0])
+    for _ in range(60):
+        crowd.step(0.05)
+    if crowd.active[i] and crowd.active[j] and crowd.ids[i] == i and crowd.ids[j] == j:
+        assert abs(crowd.positions_W[i, 0] - crowd.positions_W[j, 0]) < 0.6  # still abreast after 3 s
+    old = make_scenario("hallway-25", seed=4, density=4.0)
+    old_crowd = build_crowd(old, Hallway(old.length_m, old.width_m), np.random.default_rng(4))
+    assert len(set(old_crowd.desired_speeds_mps)) == 1  # the paper's trials keep one speed
+
+
+def test_the_general_wall_force_pushes_away_from_the_nearest_wall() -> None:
+    hall = _cross_world()
+    acc = forces.wall_field_accel(hall, np.array([[5.0, 1.1], [14.0, 5.0]]), np.full(2, 0.25), 5.0, 0.15)
+    assert acc[0, 1] < 0 and abs(acc[0, 0]) < 1e-9
+    assert acc[1, 0] > 0 and abs(acc[1, 1]) < 1e-9

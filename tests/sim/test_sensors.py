@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.sensors import SensorParams, SensorSuite, cast_rays
-from sim.world import Hallway
+from sim.world import Area, Hallway
 
 
 def _cell_visible(visible: np.ndarray, hall: Hallway, x: float, y: float) -> bool:
@@ -81,3 +81,18 @@ def test_cameras_see_farther_than_the_lidar_only_inside_their_fans() -> None:
     assert _cell_visible(reading.visible, hall, 30.0, 0.0)  # 10 m ahead: front camera (12 m)
     assert _cell_visible(reading.visible, hall, 10.5, 0.0)  # behind: back camera
     assert not _cell_visible(reading.visible, hall, 34.0, 0.0)  # beyond every range
+
+
+def test_a_room_is_seen_only_through_its_door_and_a_corner_hides_a_cross_corridor() -> None:
+    room = Hallway(20.0, 3.0, areas=(Area(9.5, 1.5, 10.5, 1.7, "door"), Area(8.0, 1.7, 12.0, 4.7, "room")))
+    suite = SensorSuite(room)
+    person = np.array([[10.8, 4.0]])
+    beside = suite.update(4.0, -0.75, 0.0, person, np.array([0.25]))
+    assert not beside.seen_humans[0] and not _cell_visible(beside.visible, room, 10.8, 4.0)
+    below = suite.update(10.0, 0.0, 0.0, person, np.array([0.25]))
+    assert below.seen_humans[0] and _cell_visible(below.visible, room, 10.0, 4.0)
+    cross = Hallway(30.0, 3.0, areas=(Area(13.5, 1.5, 16.5, 9.5, "corridor"),))
+    suite = SensorSuite(cross)
+    walker = np.array([[15.0, 4.5]])
+    assert not suite.update(8.0, -0.75, 0.0, walker, np.array([0.25])).seen_humans[0]
+    assert suite.update(15.0, 0.0, 0.0, walker, np.array([0.25])).seen_humans[0]
