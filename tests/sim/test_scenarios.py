@@ -5,10 +5,14 @@ from __future__ import annotations
 import pytest
 
 from sim.backend import SimBackend
+from sim.layouts import LAYOUTS
 from sim.scenarios import GOAL_MARGIN_M, SCENARIOS, ScenarioError, make_scenario
 
+#: The paper's hallway trials; the scenes of ``sim.layouts`` (doors, corners) start otherwise.
+HALLWAY_TRIALS = tuple(name for name in SCENARIOS if name not in LAYOUTS)
 
-@pytest.mark.parametrize("name", SCENARIOS)
+
+@pytest.mark.parametrize("name", HALLWAY_TRIALS)
 def test_every_scenario_starts_the_robot_behind_a_human_walking_its_way(name: str) -> None:
     sim = SimBackend(name, seed=1)
     obs = sim.observe()
