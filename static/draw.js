@@ -79,7 +79,9 @@ class MapView {
       const halfW = this.canvas.width / 2 / this.pxPerM;
       let cx = frame.robot.x + this.lookAheadM;
       if (frame.hallway) cx = Math.max(Math.min(cx, frame.hallway.length + 1 - halfW), halfW - 1);
-      this.center = { x: cx, y: 0 };
+      // Off the main hallway (a bend's leg, a cross corridor) the view follows the robot across too.
+      const halfWidth = frame.hallway ? frame.hallway.width / 2 : Infinity;
+      this.center = { x: cx, y: Math.abs(frame.robot.y) > halfWidth ? frame.robot.y : 0 };
     }
     this.draw();
   }
