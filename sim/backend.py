@@ -25,6 +25,7 @@ import numpy as np
 
 from drivers.base import RobotBackend
 from planner.state import Command, HumanTrack, Observation, RobotState
+from sim.blind_metrics import BlindMetrics
 from sim.crowd import Crowd
 from sim.metrics import EpisodeMetrics
 from sim.populate import build_crowd
@@ -108,6 +109,9 @@ class SimBackend(RobotBackend):
         self.done = False
         self.outcome: str | None = None
         self._metrics = EpisodeMetrics(self.goal_W)
+        self._blind = BlindMetrics(
+            hallway.grid, hallway.static_occupied, brake_mps2=self.profile.a_max_mps2, v_max_mps=self.profile.v_max_mps
+        )
         self._slow = [
             (i, h.slow_at_s, h.slow_to_mps) for i, h in enumerate(sc.placed) if h.slow_at_s is not None
         ]
@@ -212,6 +216,7 @@ class SimBackend(RobotBackend):
             "outcome": self.outcome,
         }
         out.update(self._metrics.as_dict())
+        out.update(self._blind.as_dict())
         return out
 
     # -- hooks ---------------------------------------------------------------
@@ -228,6 +233,10 @@ class SimBackend(RobotBackend):
         self._seen_since[~seen] = np.inf
         visible = reading.visible
         visible.flags.writeable = False
+        self._blind.observe(
+            self.time_s, self.robot.position_W, s.theta_rad, s.v_mps, self.profile.radius_m,
+            crowd.ids, crowd.positions_W, crowd.velocities_W, crowd.radii_m, seen, visible,
+        )
         return Observation(
             time_s=self.time_s,
             robot=s,
@@ -330,6 +339,9 @@ class SimBackend(RobotBackend):
             crowd.radii_m,
             crowd.robot_deviation_W,
             wall_contact,
+        )
+        self._blind.step(
+            dt_s, self.time_s + dt_s, robot_xy, self.robot.state.v_mps, radius, crowd.ids, crowd.positions_W, crowd.radii_m
         )
         crowd.step(dt_s, robot_xy, robot_vel, radius)
         self.time_s += dt_s
