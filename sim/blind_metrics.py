@@ -259,8 +259,8 @@ class BlindMetrics:
     def _robot_component(self, robot_xy_W: np.ndarray, robot_radius_m: float) -> int:
         """Label of the free-space component the robot is in (the last one found when on an occupied cell)."""
         g = self.grid
-        row, col = g.world_to_cell(robot_xy_W)
-        row, col = int(row), int(col)
+        rows, cols = g.world_to_cell(robot_xy_W)
+        row, col = int(rows), int(cols)
         if 0 <= row < g.rows and 0 <= col < g.cols:
             label = int(self._labels[row, col])
             if label == 0:
