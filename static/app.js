@@ -141,7 +141,7 @@ function updateCost(chosen, reason) {
 
 const METRIC_KEYS = ["elapsed_s", "avg_speed", "path_length_m", "min_distance_m", "collisions_human",
   "collisions_wall", "personal_space_violations", "human_path_changes", "peeks", "failed_peeks",
-  "rear_dodges", "jerk", "outcome"];
+  "rear_dodges", "late_detections", "hidden_collisions", "hidden_ps_entries", "blind_overspeed", "jerk", "outcome"];
 
 function updateMetrics(f) {
   const m = f.metrics || {};
