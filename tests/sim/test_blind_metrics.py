@@ -229,3 +229,12 @@ def test_full_speed_down_an_empty_hallway_is_not_blind(lane_y_m: float) -> None:
     assert {k: m[k] for k in ("late_detections", "hidden_collisions", "hidden_ps_entries", "blind_overspeed")} == {
         "late_detections": 0, "hidden_collisions": 0, "hidden_ps_entries": 0, "blind_overspeed": 0.0
     }
+
+
+def test_a_robot_centre_on_an_occupied_cell_uses_the_free_space_around_it() -> None:
+    # A rasterised obstacle under the robot's centre (a cell the body overlaps) must not hide the hallway.
+    static = _walls()
+    static[_cells(-0.05, 0.05, -0.05, 0.05)] = True
+    visible = _unseen_beyond(ROBOT_R_M + 1.0)
+    assert _drive(_metrics(static), 3.0, visible) == pytest.approx(_drive(_metrics(), 3.0, visible))
+    assert _drive(_metrics(static), 3.0, visible) > 0.0
