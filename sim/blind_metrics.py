@@ -28,6 +28,8 @@ definitions and the reasons for them.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy import ndimage
 
@@ -40,8 +42,13 @@ REACTION_S = 0.3
 HIDDEN_MIN_S = 0.5
 #: Window before a contact in which the human must have been hidden [s].
 HIDDEN_WINDOW_S = 2.0
-#: Extra corridor length searched beyond the stopping distance at top speed [m].
-_CORRIDOR_MARGIN_M = 1.0
+#: Extra corridor length searched beyond the distance that can matter before the next update [m].
+_CORRIDOR_MARGIN_M = 0.1
+#: The corridor searched covers what can matter before the next sensor update, assumed to come
+#: within this many times the last update interval ...
+_LOOKAHEAD_INTERVALS = 2.0
+#: ... and no less than this [s].
+_LOOKAHEAD_MIN_S = 0.2
 #: Tolerance on sampled times [s].
 _EPS_S = 1e-9
 
@@ -58,11 +65,11 @@ def safe_speed_mps(d_m: float, reaction_s: float, brake_mps2: float) -> float:
 
     Solves ``v * t_r + v^2 / (2 a) = d`` for ``v >= 0``.
     """
-    if not np.isfinite(d_m):
-        return float("inf")
+    if not math.isfinite(d_m):
+        return math.inf
     d = max(float(d_m), 0.0)
     a, t = brake_mps2, reaction_s
-    return float(a * (np.sqrt(t * t + 2.0 * d / a) - t))
+    return a * (math.sqrt(t * t + 2.0 * d / a) - t)
 
 
 class BlindMetrics:
@@ -73,6 +80,8 @@ class BlindMetrics:
         static_occupied: ``(rows, cols)`` bool, the static map (walls, rooms, boxes).
         brake_mps2: the robot's braking (deceleration) limit [m/s^2], > 0.
         v_max_mps: the robot's top speed [m/s] (bounds the corridor searched), > 0.
+        accel_mps2: the robot's acceleration limit [m/s^2] (bounds the corridor searched);
+            None: the same as ``brake_mps2``.
         reaction_s: the robot's reaction time [s], >= 0 (default ``REACTION_S``).
         hidden_min_s: continuous unseen time that makes a human hidden [s].
         hidden_window_s: how far before a contact the hiding may lie [s].
@@ -88,6 +97,7 @@ class BlindMetrics:
         *,
         brake_mps2: float,
         v_max_mps: float,
+        accel_mps2: float | None = None,
         reaction_s: float = REACTION_S,
         hidden_min_s: float = HIDDEN_MIN_S,
         hidden_window_s: float = HIDDEN_WINDOW_S,
@@ -101,11 +111,18 @@ class BlindMetrics:
         self.reaction_s = float(reaction_s)
         self.hidden_min_s = float(hidden_min_s)
         self.hidden_window_s = float(hidden_window_s)
-        self.corridor_m = float(stopping_distance_m(v_max_mps, reaction_s, brake_mps2)) + _CORRIDOR_MARGIN_M
+        self.v_max_mps = float(v_max_mps)
+        self.accel_mps2 = self.brake_mps2 if accel_mps2 is None else float(accel_mps2)
+        if not self.accel_mps2 > 0:
+            raise ValueError(f"accel_mps2 must be > 0, got {accel_mps2}")
+        self._last_observe_s = -math.inf
+        self._lookahead_s = _LOOKAHEAD_MIN_S
         # Free-space components, once per static map (4-connected: no leaks through diagonal wall cells).
         labels, _ = ndimage.label(~np.asarray(static_occupied, dtype=bool))
         self._labels: np.ndarray = labels
         self._robot_label = 0
+        self._reach_label = 0
+        self._reach = np.zeros(0, dtype=bool)
         self._cx, self._cy = grid.cell_centres()
         self.late_detections = 0
         self.hidden_collisions = 0
@@ -114,8 +131,8 @@ class BlindMetrics:
         self._resize(0)
         # Latest sensor reading's free distance ahead, and the pose it was measured from.
         self._d_obs_m = float("inf")
-        self._obs_xy_W = np.zeros(2)
-        self._obs_dir_W = np.array([1.0, 0.0])
+        self._obs_xy_W = (0.0, 0.0)
+        self._obs_dir_W = (1.0, 0.0)
 
     def _resize(self, n: int) -> None:
         self._ids = np.full(n, -1, dtype=np.int64)
@@ -125,6 +142,7 @@ class BlindMetrics:
         self._long_spell_end_s = np.full(n, -np.inf)
         self._in_contact = np.zeros(n, dtype=bool)
         self._in_ps = np.zeros(n, dtype=bool)
+        self._any_in_ps = False
 
     def _sync_ids(self, human_ids: np.ndarray, time_s: float) -> None:
         """Start fresh on slots whose human changed (a new id entering): unseen since ``time_s``."""
@@ -138,6 +156,7 @@ class BlindMetrics:
             self._long_spell_end_s[fresh] = -np.inf
             self._in_contact[fresh] = False
             self._in_ps[fresh] = False
+            self._any_in_ps = bool(self._in_ps.any())
             self._ids = human_ids.copy()
 
     # -- per sensor update ---------------------------------------------------
@@ -173,6 +192,27 @@ class BlindMetrics:
         self._sync_ids(human_ids, time_s)
         robot_xy_W = np.asarray(robot_xy_W, dtype=float)
         seen = np.asarray(seen, dtype=bool)
+        if not np.array_equal(seen, self._seen):  # nobody appeared or vanished: nothing to fold in
+            self._fold_in_sightings(time_s, robot_xy_W, robot_theta_rad, robot_v_mps, robot_radius_m, humans_W, human_velocities_W, radii_m, seen)
+        if time_s > self._last_observe_s:
+            interval = time_s - self._last_observe_s
+            self._lookahead_s = max(_LOOKAHEAD_INTERVALS * interval, _LOOKAHEAD_MIN_S) if math.isfinite(interval) else _LOOKAHEAD_MIN_S
+            self._last_observe_s = time_s
+        self._measure_free_ahead(robot_xy_W, robot_theta_rad, robot_v_mps, robot_radius_m, humans_W, radii_m, seen, visible)
+
+    def _fold_in_sightings(
+        self,
+        time_s: float,
+        robot_xy_W: np.ndarray,
+        robot_theta_rad: float,
+        robot_v_mps: float,
+        robot_radius_m: float,
+        humans_W: np.ndarray,
+        human_velocities_W: np.ndarray,
+        radii_m: np.ndarray,
+        seen: np.ndarray,
+    ) -> None:
+        """Humans who appeared (late detections, end of hidden spells) or vanished (start of one)."""
         appear = seen & ~self._seen
         spell_s = time_s - self._hidden_since_s
         long_spell = appear & (spell_s >= self.hidden_min_s - _EPS_S)
@@ -183,7 +223,6 @@ class BlindMetrics:
         self._hidden_since_s[~seen & self._seen] = time_s
         self._seen = seen.copy()
         self._ever_seen |= seen
-        self._measure_free_ahead(robot_xy_W, robot_theta_rad, robot_v_mps, robot_radius_m, humans_W, radii_m, seen, visible)
 
     def _count_late(
         self,
@@ -210,6 +249,19 @@ class BlindMetrics:
         need = self.reaction_s + abs(robot_v_mps) / self.brake_mps2
         self.late_detections += int(np.count_nonzero(ttc < need))
 
+    def corridor_length_m(self, robot_v_mps: float) -> float:
+        """Corridor length searched ahead of the robot's front [m].
+
+        Unseen space farther than the stopping distance from the highest speed
+        reachable before the next sensor update, plus the distance driven until
+        then, cannot make ``v > v_safe(d)`` before that update: the search stops
+        there (the next update is assumed within ``_LOOKAHEAD_INTERVALS`` times
+        the last interval, at least ``_LOOKAHEAD_MIN_S``).
+        """
+        t = self._lookahead_s
+        v = min(abs(robot_v_mps) + self.accel_mps2 * t, max(self.v_max_mps, abs(robot_v_mps)))
+        return float(stopping_distance_m(v, self.reaction_s, self.brake_mps2)) + v * t + _CORRIDOR_MARGIN_M
+
     def _measure_free_ahead(
         self,
         robot_xy_W: np.ndarray,
@@ -222,45 +274,70 @@ class BlindMetrics:
         visible: np.ndarray,
     ) -> None:
         """Free distance from the robot's front to the nearest unseen reachable free cell in its corridor."""
-        u = np.array([np.cos(robot_theta_rad), np.sin(robot_theta_rad)]) * (-1.0 if robot_v_mps < 0 else 1.0)
-        self._obs_xy_W = robot_xy_W.copy()
-        self._obs_dir_W = u
-        self._d_obs_m = float("inf")
-        g = self.grid
-        label = self._robot_component(robot_xy_W, robot_radius_m)
-        if label == 0:
+        sign = -1.0 if robot_v_mps < 0 else 1.0
+        ux, uy = sign * math.cos(robot_theta_rad), sign * math.sin(robot_theta_rad)
+        x, y = float(robot_xy_W[0]), float(robot_xy_W[1])
+        self._obs_xy_W = (x, y)
+        self._obs_dir_W = (ux, uy)
+        self._d_obs_m = math.inf
+        reach = self._reachable(robot_xy_W, robot_radius_m)
+        if reach is None:
             return
-        # Bounding box of the corridor [0, L] x [-r, r] in the robot's frame.
-        length, r = self.corridor_m, robot_radius_m
-        n = np.array([-u[1], u[0]])
-        corners = robot_xy_W + np.array([[0, -r], [0, r], [length, -r], [length, r]]) @ np.stack([u, n])
-        c0 = max(int(np.floor((corners[:, 0].min() - g.origin_x_m) / g.resolution_m)), 0)
-        c1 = min(int(np.floor((corners[:, 0].max() - g.origin_x_m) / g.resolution_m)) + 1, g.cols)
-        r0 = max(int(np.floor((corners[:, 1].min() - g.origin_y_m) / g.resolution_m)), 0)
-        r1 = min(int(np.floor((corners[:, 1].max() - g.origin_y_m) / g.resolution_m)) + 1, g.rows)
+        # Cells of the corridor's bounding box [0, L] x [-r, r] (robot frame) that are unseen and reachable.
+        g = self.grid
+        length, r = self.corridor_length_m(robot_v_mps) + robot_radius_m, robot_radius_m
+        xs = (x - abs(uy) * r + min(0.0, ux * length), x + abs(uy) * r + max(0.0, ux * length))
+        ys = (y - abs(ux) * r + min(0.0, uy * length), y + abs(ux) * r + max(0.0, uy * length))
+        c0 = max(int(math.floor((xs[0] - g.origin_x_m) / g.resolution_m)), 0)
+        c1 = min(int(math.floor((xs[1] - g.origin_x_m) / g.resolution_m)) + 1, g.cols)
+        r0 = max(int(math.floor((ys[0] - g.origin_y_m) / g.resolution_m)), 0)
+        r1 = min(int(math.floor((ys[1] - g.origin_y_m) / g.resolution_m)) + 1, g.rows)
         if c1 <= c0 or r1 <= r0:
             return
-        dx = self._cx[c0:c1][None, :] - robot_xy_W[0]
-        dy = self._cy[r0:r1][:, None] - robot_xy_W[1]
-        along = dx * u[0] + dy * u[1]
-        across = dx * n[0] + dy * n[1]
-        blind = (self._labels[r0:r1, c0:c1] == label) & ~visible[r0:r1, c0:c1]
-        blind &= (along >= 0) & (along <= length) & (np.abs(across) <= r)
-        if not np.any(blind):
+        # Along and across the heading, separably: (rows, 1) + (1, cols).
+        ex = self._cx[c0:c1] - x
+        ey = (self._cy[r0:r1] - y)[:, None]
+        along = ey * uy + ex * ux
+        across = ey * ux - ex * uy
+        blind = (reach[r0:r1, c0:c1] > visible[r0:r1, c0:c1]) & (along >= 0) & (along <= length) & (np.abs(across) <= r)
+        if not blind.any():
             return
-        # Cells under a seen human's body are known to be that human, not unseen free space.
-        near = np.flatnonzero(seen & (np.hypot(*(humans_W - robot_xy_W).T) <= length + r + radii_m))
-        for i in near:
-            hx, hy = humans_W[i]
-            blind &= (self._cx[c0:c1][None, :] - hx) ** 2 + (self._cy[r0:r1][:, None] - hy) ** 2 > radii_m[i] ** 2
-        if np.any(blind):
-            self._d_obs_m = max(float(along[blind].min()) - r, 0.0)
+        # Cells under a seen human's body are known to be that human, not unseen free space
+        # (only bodies that reach into the corridor can cover a cell of it).
+        idx = np.flatnonzero(seen)
+        hx, hy, hr = humans_W[idx, 0] - x, humans_W[idx, 1] - y, radii_m[idx]
+        h_along = hx * ux + hy * uy
+        h_in = (h_along >= -hr) & (h_along <= length + hr) & (np.abs(hy * ux - hx * uy) <= r + hr)
+        res = g.resolution_m
+        for i in np.flatnonzero(h_in):
+            # The disc's bounding box, in window cells.
+            b0 = max(int((x + hx[i] - hr[i] - g.origin_x_m) / res) - c0, 0)
+            b1 = min(int((x + hx[i] + hr[i] - g.origin_x_m) / res) + 1 - c0, c1 - c0)
+            a0 = max(int((y + hy[i] - hr[i] - g.origin_y_m) / res) - r0, 0)
+            a1 = min(int((y + hy[i] + hr[i] - g.origin_y_m) / res) + 1 - r0, r1 - r0)
+            if b1 > b0 and a1 > a0:
+                qx = ex[b0:b1] - hx[i]
+                qy = ey[a0:a1] - hy[i]
+                blind[a0:a1, b0:b1] &= qx * qx + qy * qy > hr[i] * hr[i]
+        nearest = float(np.where(blind, along, math.inf).min())
+        if nearest < math.inf:
+            self._d_obs_m = max(nearest - r, 0.0)
+
+    def _reachable(self, robot_xy_W: np.ndarray, robot_radius_m: float) -> np.ndarray | None:
+        """Free cells in the robot's free-space component, ``(rows, cols)`` bool (None when off the map)."""
+        label = self._robot_component(robot_xy_W, robot_radius_m)
+        if label == 0:
+            return None
+        if label != self._reach_label:
+            self._reach = self._labels == label
+            self._reach_label = label
+        return self._reach
 
     def _robot_component(self, robot_xy_W: np.ndarray, robot_radius_m: float) -> int:
         """Label of the free-space component the robot is in (the last one found when on an occupied cell)."""
         g = self.grid
-        rows, cols = g.world_to_cell(robot_xy_W)
-        row, col = int(rows), int(cols)
+        col = math.floor((float(robot_xy_W[0]) - g.origin_x_m) / g.resolution_m)
+        row = math.floor((float(robot_xy_W[1]) - g.origin_y_m) / g.resolution_m)
         if 0 <= row < g.rows and 0 <= col < g.cols:
             label = int(self._labels[row, col])
             if label == 0:
@@ -294,20 +371,24 @@ class BlindMetrics:
             robot_radius_m: robot body radius [m].
             human_ids, humans_W, radii_m: crowd slots as in ``observe``.
         """
-        self._sync_ids(human_ids, time_s)
-        if np.isfinite(self._d_obs_m):
-            travelled = float((np.asarray(robot_xy_W) - self._obs_xy_W) @ self._obs_dir_W)
+        if self._d_obs_m < math.inf:
+            (x0, y0), (ux, uy) = self._obs_xy_W, self._obs_dir_W
+            travelled = (float(robot_xy_W[0]) - x0) * ux + (float(robot_xy_W[1]) - y0) * uy
             v_safe = safe_speed_mps(self._d_obs_m - travelled, self.reaction_s, self.brake_mps2)
             self.blind_overspeed_m += max(0.0, abs(robot_v_mps) - v_safe) * dt_s
         if len(humans_W) == 0:
             return
         d = humans_W - robot_xy_W
         gap = np.hypot(d[:, 0], d[:, 1]) - radii_m - robot_radius_m
-        contact = gap < CONTACT_GAP_M
         in_ps = gap < PERSONAL_SPACE_M
+        if not (self._any_in_ps or in_ps.any()):
+            return  # nobody inside a bubble, before or now: no entries, state stays all False
+        self._sync_ids(human_ids, time_s)
+        contact = gap < CONTACT_GAP_M
         enter_contact = contact & ~self._in_contact
         enter_ps = in_ps & ~self._in_ps
         self._in_contact, self._in_ps = contact, in_ps
+        self._any_in_ps = bool(in_ps.any())
         if np.any(enter_contact | enter_ps):
             hidden = self.hidden_recently(time_s)
             self.hidden_collisions += int(np.count_nonzero(enter_contact & hidden))
