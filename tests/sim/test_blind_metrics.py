@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from planner.state import Command, GridSpec
 from sim.backend import SimBackend
 from sim.blind_metrics import REACTION_S, BlindMetrics, safe_speed_mps
+from sim.scenarios import HumanSpec
+from sim.world import Box
 
 from .scenes import placed_scenario
 
@@ -238,3 +242,24 @@ def test_a_robot_centre_on_an_occupied_cell_uses_the_free_space_around_it() -> N
     visible = _unseen_beyond(ROBOT_R_M + 1.0)
     assert _drive(_metrics(static), 3.0, visible) == pytest.approx(_drive(_metrics(), 3.0, visible))
     assert _drive(_metrics(static), 3.0, visible) > 0.0
+
+
+def _drive_past_box(with_box: bool) -> dict[str, object]:
+    """Full speed along y = -0.9 past a person standing at (9.5, 0.5), optionally behind a box."""
+    person = HumanSpec(x_m=9.5, y_m=0.5, direction=1, speed_mps=0.0, lane_y_m=0.5)
+    scenario = placed_scenario((person,), robot_start=(2.0, -0.9, 0.0))
+    if with_box:
+        scenario = dataclasses.replace(scenario, obstacles=(Box(8.0, -0.3, 8.5, 1.5),))
+    sim = SimBackend(scenario, stop_on_collision=False)
+    for _ in range(30):
+        sim.observe()
+        sim.send(Command(3.0, 0.0))
+        sim.advance(DT_S)
+    return sim.metrics()
+
+
+def test_a_person_stepping_into_view_from_behind_a_box_at_speed_is_a_late_detection() -> None:
+    # Through SimBackend's real sensors: the box hides the person until the robot is about 2 m
+    # away; in the open the person is seen from the start, while the robot still stands.
+    assert _drive_past_box(with_box=True)["late_detections"] == 1
+    assert _drive_past_box(with_box=False)["late_detections"] == 0
