@@ -110,6 +110,9 @@ class Runtime:
                 separation_gain_per_s=settings.separation_gain_per_s,
                 separation_min_m=settings.separation_min_m,
                 teleop_v_max_mps=settings.teleop_v_max_mps,
+                visibility_cap=settings.visibility_cap,
+                visibility_margin_m=settings.visibility_margin_m,
+                visibility_reaction_s=settings.visibility_reaction_s,
             )
         )
         if 1.0 / settings.tick_hz >= settings.teleop_timeout_s:
@@ -443,7 +446,7 @@ class Runtime:
             # the command stays in force until the next tick, one period from now
             decision = self.governor.govern(
                 now, obs.robot, obs.tracks, obs.robot_radius_m, faults,
-                hold_s=1.0 / self.settings.tick_hz,
+                hold_s=1.0 / self.settings.tick_hz, obs=obs,
             )
             command = decision.command
         else:

@@ -21,6 +21,11 @@ order they act on each tick:
    ``k * (d - d_min)``, ``d`` the surface-to-surface distance. Motion away from
    or sideways to a human is not restricted by that human. ``k`` and ``d_min``
    come from deploy-time settings; no runtime parameter can loosen them.
+7. Visibility speed cap (``app.visibility_cap``): no faster than the speed from
+   which the robot, after a reaction time and braking at ``accel_max``, stops
+   a margin short of the nearest unseen free space along its commanded arc.
+   It needs the tick's ``Observation`` (``govern(..., obs=...)``); it caps
+   teleop too, and like the separation clamp it only ever lowers ``|v|``.
 
 The e-stop latches: it clears only on an explicit ``reset_estop()``. No
 automatic restart (ISO 3691-4): an e-stop, any fault the governor sees and any
@@ -34,13 +39,19 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 from typing import Literal
 
 import numpy as np
 
-from planner.state import Command, HumanTrack, RobotState
+from app.visibility_cap import (
+    FreeRegions,
+    stopping_distance_m,
+    stopping_speed_mps,
+    unseen_distance_m,
+)
+from planner.state import Command, HumanTrack, Observation, RobotState
 
 Mode = Literal["auto", "teleop"]
 
@@ -69,6 +80,10 @@ class SafetyLimits:
         separation_gain_per_s: ``k`` of the separation clamp [1/s].
         separation_min_m: ``d_min`` of the separation clamp [m].
         teleop_v_max_mps: teleop speed cap [m/s].
+        visibility_cap: apply the visibility speed cap (when ``govern`` gets an observation).
+        visibility_margin_m: distance kept short of unseen free space [m].
+        visibility_reaction_s: delay before braking starts, on top of the tick's
+            hold (perception and drive latency) [s].
     """
 
     v_max_mps: float = 3.0
@@ -80,6 +95,9 @@ class SafetyLimits:
     separation_gain_per_s: float = 1.5
     separation_min_m: float = 0.15
     teleop_v_max_mps: float = 1.5
+    visibility_cap: bool = True
+    visibility_margin_m: float = 0.3
+    visibility_reaction_s: float = 0.2
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -98,6 +116,9 @@ class Decision:
         requested: the twist the chosen source asked for (before limits).
         nearest_human_m: surface distance to the nearest seen human [m] (inf if none).
         v_allowed_mps: the separation clamp's closing-speed bound towards that human [m/s].
+        unseen_ahead_m: travel to the nearest unseen free space along the
+            commanded arc, within the stopping distance [m] (inf if none or not checked).
+        v_visibility_mps: the visibility cap's speed bound [m/s] (inf if none).
     """
 
     command: Command
@@ -106,6 +127,8 @@ class Decision:
     requested: Command
     nearest_human_m: float
     v_allowed_mps: float
+    unseen_ahead_m: float = math.inf
+    v_visibility_mps: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -167,6 +190,7 @@ class SafetyGovernor:
         self._last = Command.stop()
         self._last_time_s: float | None = None
         self._hold_reason = ""
+        self._regions = FreeRegions()
 
     # -- operator inputs ----------------------------------------------------
     def estop(self, reason: str = "operator e-stop") -> None:
@@ -265,6 +289,7 @@ class SafetyGovernor:
         robot_radius_m: float = 0.3,
         faults: tuple[str, ...] = (),
         hold_s: float = 0.0,
+        obs: Observation | None = None,
     ) -> Decision:
         """Decide the twist to send at ``now_s`` [s].
 
@@ -277,9 +302,13 @@ class SafetyGovernor:
             hold_s: how long the decided command stays in force, i.e. until the
                 next tick [s]; a teleop command is used only if it is still
                 fresh at ``now_s + hold_s``.
+            obs: this tick's observation; its ``visible`` and ``static_occupied``
+                grids feed the visibility speed cap (None: no cap this tick).
         """
         with self._lock:
             decision = self._decide(now_s, robot, tracks, robot_radius_m, faults, hold_s)
+            if obs is not None and self.limits.visibility_cap and decision.command.v_mps != 0.0:
+                decision = self._visibility_capped(decision, robot, tracks, robot_radius_m, hold_s, obs)
             self._last = decision.command
             self._last_time_s = now_s
             return decision
@@ -361,3 +390,40 @@ class SafetyGovernor:
             v = direction * bound
             reasons.append(f"separation clamp: {nearest:.2f} m")
         return Decision(Command(v, w), source, tuple(reasons), requested, nearest, nearest_bound)
+
+    def _visibility_capped(
+        self,
+        decision: Decision,
+        robot: RobotState,
+        tracks: tuple[HumanTrack, ...],
+        robot_radius_m: float,
+        hold_s: float,
+        obs: Observation,
+    ) -> Decision:
+        """Lower ``|v|`` to the speed that stops short of the nearest unseen free space ahead.
+
+        The corridor follows the arc of the command as limited so far; only
+        space within the stopping distance at that speed is searched. The
+        command stays in force for ``hold_s`` before the next tick can brake,
+        so that hold adds to the reaction time.
+        """
+        lim = self.limits
+        v, w = decision.command.v_mps, decision.command.omega_radps
+        reaction_s = lim.visibility_reaction_s + max(0.0, hold_s)
+        accel = max(lim.accel_max_mps2, 1e-6)
+        horizon_m = stopping_distance_m(v, reaction_s, accel, lim.visibility_margin_m)
+        ahead_m = unseen_distance_m(
+            robot, v, w, robot_radius_m, horizon_m, obs.grid, obs.static_occupied, obs.visible,
+            self._regions, tracks,
+        )
+        bound = stopping_speed_mps(ahead_m, reaction_s, accel, lim.visibility_margin_m)
+        if abs(v) <= bound:
+            return replace(decision, unseen_ahead_m=ahead_m, v_visibility_mps=bound)
+        reason = f"visibility cap {bound:.1f} m/s (unseen space {ahead_m:.1f} m ahead)"
+        return replace(
+            decision,
+            command=Command(math.copysign(bound, v), w),
+            reasons=(*decision.reasons, reason),
+            unseen_ahead_m=ahead_m,
+            v_visibility_mps=bound,
+        )

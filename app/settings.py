@@ -140,6 +140,17 @@ class Settings(BaseSettings):
     """d_min: surface-to-surface clearance at which the robot must be stopped [m]."""
     teleop_v_max_mps: float = Field(default=1.5, gt=0.0, le=10.0)
     """Teleop speed limit [m/s]."""
+    visibility_cap: bool = True
+    """Visibility speed cap: never faster than the speed that stops short of the nearest
+    unseen free space along the commanded path (planner and teleop alike; see app.visibility_cap).
+
+    On for ``serve`` on either backend; experiment episodes never run the governor.
+    """
+    visibility_margin_m: float = Field(default=0.3, ge=0.05, le=3.0)
+    """Distance the visibility cap keeps between the stopped robot and unseen space [m]."""
+    visibility_reaction_s: float = Field(default=0.2, ge=0.05, le=2.0)
+    """Reaction time of the visibility cap before braking starts, added to the tick period [s]
+    (perception and drive latency)."""
 
     # -- viser 3D view ------------------------------------------------------
     viser: bool = True
