@@ -419,7 +419,7 @@ class SafetyGovernor:
         bound = stopping_speed_mps(ahead_m, reaction_s, accel, lim.visibility_margin_m)
         if abs(v) <= bound:
             return replace(decision, unseen_ahead_m=ahead_m, v_visibility_mps=bound)
-        reason = f"visibility cap {bound:.1f} m/s (unseen space {ahead_m:.1f} m ahead)"
+        reason = f"visibility cap {bound:.2f} m/s (unseen space {ahead_m:.2f} m ahead)"
         return replace(
             decision,
             command=Command(math.copysign(bound, v), w),

@@ -90,8 +90,8 @@ def test_unseen_free_space_one_metre_ahead_binds_at_the_stopping_speed() -> None
     assert 1.3 < v < 1.6  # 0.2 s reaction, 3 m/s^2, 0.3 m margin: about 1.5 m/s
     assert decision.command.omega_radps == 0.0
     (reason,) = [r for r in decision.reasons if r.startswith("visibility cap")]
-    assert re.fullmatch(r"visibility cap \d+\.\d m/s \(unseen space \d+\.\d m ahead\)", reason)
-    assert f"{v:.1f} m/s" in reason and f"{decision.unseen_ahead_m:.1f} m ahead" in reason
+    assert re.fullmatch(r"visibility cap \d+\.\d\d m/s \(unseen space \d+\.\d\d m ahead\)", reason)
+    assert f"{v:.2f} m/s" in reason and f"{decision.unseen_ahead_m:.2f} m ahead" in reason
 
 
 def test_a_slower_command_within_the_bound_is_left_alone() -> None:
@@ -265,7 +265,7 @@ def test_the_runtime_shows_the_cap_in_api_state(cap: bool, tmp_path: Path) -> No
         bound = stopping_speed_mps(decision.unseen_ahead_m, settings.visibility_reaction_s + hold_s,
                                    settings.accel_max_mps2, settings.visibility_margin_m)
         assert sent == pytest.approx(bound) and sent < 3.0
-        assert caps == [f"visibility cap {bound:.1f} m/s (unseen space {decision.unseen_ahead_m:.1f} m ahead)"]
+        assert caps == [f"visibility cap {bound:.2f} m/s (unseen space {decision.unseen_ahead_m:.2f} m ahead)"]
         assert state["command"]["v"] == pytest.approx(sent, abs=1e-3)
     else:
         assert caps == [] and sent > 2.0
@@ -297,3 +297,15 @@ def test_free_regions_are_labelled_once_per_static_map(monkeypatch: pytest.Monke
     governor.planner_command(Command(3.0, 0.0), 0.6)
     governor.govern(0.6, robot, (), RADIUS_M, obs=world.obs(robot))
     assert len(calls) == 2
+
+
+def test_experiment_episodes_do_not_run_the_governor() -> None:
+    """The arms measure the planners: the episode runner never loads the governor (or its cap)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, experiments.episode, experiments.sweeps.runner; "
+            "print(sorted(m for m in sys.modules if m in ('app.safety', 'app.visibility_cap', 'app.runtime')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         check=True, cwd=Path(__file__).resolve().parents[2])
+    assert out.stdout.strip() == "[]"
