@@ -200,9 +200,10 @@ def test_serve_refuses_a_bad_value_in_one_line(variable: str, text: str, why: st
 def test_serve_names_the_flag_when_a_flag_is_bad() -> None:
     done = _serve({}, "--scenario", "mars")
     assert done.returncode == 2
+    from sim.scenarios import SCENARIOS
+
     assert done.stderr.splitlines() == [
-        "peekpass serve: error: --scenario: unknown scenario 'mars'; valid: hallway-25, hallway-50, "
-        "hallway-100, laned, overtake, demo-follow, demo-pass-slowing, demo-oncoming"
+        f"peekpass serve: error: --scenario: unknown scenario 'mars'; valid: {', '.join(SCENARIOS)}"
     ]
 
 
