@@ -12,8 +12,7 @@ from sim.backend import SimBackend
 from sim.blind_metrics import REACTION_S, BlindMetrics, safe_speed_mps
 from sim.scenarios import HumanSpec
 from sim.world import Box
-
-from .scenes import placed_scenario
+from tests.scenes import placed_scenario
 
 RES_M = 0.05
 #: A 30 m x 3 m hallway: walls at |y| >= 1.5 m.
