@@ -16,6 +16,7 @@ PLANNERS: dict[str, tuple[str, str]] = {
     "follow": ("planner.follow", "FollowPlanner"),
     "peek": ("planner.peek_pass", "make_peek_planner"),
     "nopeek": ("planner.peek_pass", "make_nopeek_planner"),
+    "blind": ("planner.blind", "make_blind_planner"),
     "cadrl": ("planner.baselines.cadrl", "CadrlPlanner"),
     "psmm": ("planner.baselines.psmm", "PsmmPlanner"),
     "hateb": ("planner.baselines.hateb", "HatebPlanner"),
