@@ -47,6 +47,7 @@ PLOTTERS: dict[str, Callable[[Sequence[Row], Path], None]] = {
     "social": plots.plot_social,
     "speed": plots.plot_speed,
     "demos": plots.plot_demos,
+    "occlusion": plots.plot_occlusion,
 }
 
 

@@ -48,8 +48,10 @@ class SweepOptions:
     scenarios: tuple[str, ...] | None = None
     max_time_s: float | None = None
 
-    def seed_range(self, full: int, quick: int = 1) -> range:
-        return range(self.seeds if self.seeds is not None else (quick if self.quick else full))
+    def seed_range(self, full: int, quick: int = 1, start: int = 0) -> range:
+        """``seeds`` (or the figure's full / quick count) consecutive seeds from ``start``."""
+        count = self.seeds if self.seeds is not None else (quick if self.quick else full)
+        return range(start, start + count)
 
     def pick_speeds(self, full: tuple[float, ...], quick: tuple[float, ...]) -> tuple[float, ...]:
         return self.speeds if self.speeds is not None else (quick if self.quick else full)
@@ -67,7 +69,7 @@ class Figure:
 
     Attributes:
         name: the ``--figure`` name.
-        claim_id: R1..R5.
+        claim_id: R1..R5 (the paper's claims), R6 (the occlusion claim of issue 16).
         claim: the paper's claim, in a sentence.
         build: options -> the episodes it needs.
         envs: environments it can run in.
@@ -92,6 +94,16 @@ LENGTH_SCENARIOS = ("hallway-25", "hallway-50", "hallway-100")
 SPEED_SPEEDS = tuple(round(float(s), 2) for s in np.arange(0.0, 2.5 + 1e-9, 0.25))
 SPEED_SPEEDS_QUICK = (0.25, 1.5)
 DEMO_SCENARIOS = ("demo-follow", "demo-pass-slowing", "demo-oncoming")
+#: The scenes with people who come out of unseen space (``sim.layouts.LAYOUTS``).
+OCCLUSION_SCENARIOS = ("occluded-oncoming", "doorways", "crossing", "blind-corner")
+#: The three arms of the planner (fear and credit / fear only / no fear), then the paper's baselines.
+OCCLUSION_PLANNERS = ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb")
+#: Walker speeds [m/s]: the slow walker's in ``occluded-oncoming``, the base speed of the
+#: door walkers, crossers and corner walkers in the others (see sim/layouts.py).
+OCCLUSION_SPEEDS = (0.5, 1.0, 1.5)
+OCCLUSION_SPEEDS_QUICK = (0.5,)
+#: First evaluation seed (docs/DESIGN.md §4: tune below 1000, evaluate from 1000 up).
+EVAL_SEED_START = 1000
 
 
 #: Ways R1 can move the exploration ratio.
@@ -167,6 +179,17 @@ def _demos(opts: SweepOptions) -> list[EpisodeConfig]:
     ]
 
 
+def _occlusion(opts: SweepOptions) -> list[EpisodeConfig]:
+    max_time = opts.pick_max_time(30.0)
+    return [
+        EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
+        for scenario in opts.pick_scenarios(OCCLUSION_SCENARIOS, OCCLUSION_SCENARIOS)
+        for planner in OCCLUSION_PLANNERS
+        for speed in opts.pick_speeds(OCCLUSION_SPEEDS, OCCLUSION_SPEEDS_QUICK)
+        for seed in opts.seed_range(10, start=EVAL_SEED_START)
+    ]
+
+
 FIGURES: dict[str, Figure] = {
     fig.name: fig
     for fig in (
@@ -209,6 +232,15 @@ FIGURES: dict[str, Figure] = {
             "distance, slows and then passes a walker who slows down unexpectedly, and postpones "
             "a pass while an unseen walker comes down the passing lane.",
             _demos,
+        ),
+        Figure(
+            "occlusion",
+            "R6",
+            "Peeking buys safety at speed (issue 16, from the paper's central risk of unseen "
+            "humans in the space needed to pass): with people coming out of unseen space, peek "
+            "leaps blind far less often than the same planner without fear of unseen space "
+            "(blind), at little cost in time, and is faster than fear without credit (nopeek).",
+            _occlusion,
         ),
     )
 }

@@ -19,12 +19,13 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from experiments.sweeps.stats import Row, collided, group, spread, time_to_goal
+from experiments.sweeps.stats import Row, bootstrap_mean, collided, group, spread, time_to_goal
 
 MANEUVERS = ("CRUISE", "FOLLOW", "PEEK", "PASS", "MERGE", "STOP")
 COLOURS = {
     "peek": "tab:blue",
     "nopeek": "tab:orange",
+    "blind": "tab:brown",
     "cadrl": "tab:green",
     "psmm": "tab:red",
     "hateb": "tab:purple",
@@ -32,7 +33,7 @@ COLOURS = {
 }
 
 
-PLANNER_ORDER = ("peek", "nopeek", "cadrl", "psmm", "hateb", "follow")
+PLANNER_ORDER = ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb", "follow")
 
 
 def _by_planner(rows: Sequence[Row]) -> list[tuple[str, list[Row]]]:
@@ -222,4 +223,39 @@ def plot_demos(rows: Sequence[Row], path: Path) -> None:
         ax.legend(fontsize=8, ncol=6, loc="lower center", bbox_to_anchor=(0.5, 1.0))
     ax.margins(x=0.2)
     ax.grid(alpha=0.3, axis="x")
+    _save(fig, path)
+
+
+def plot_occlusion(rows: Sequence[Row], path: Path) -> None:
+    """R6: one panel per column of the occlusion table, a bar per planner and scenario, bootstrap 95 % whiskers.
+
+    The panels are ``summary.occlusion_columns`` (success, collisions, the
+    leap-blind metrics the rows record, hidden harm, time to goal), so the
+    figure draws exactly the numbers the table states.
+    """
+    from experiments.sweeps.summary import occlusion_columns
+
+    cols = occlusion_columns(rows)
+    scenarios = sorted({str(r.get("scenario")) for r in rows})
+    planners = [name for name, _ in _by_planner(rows)]
+    n_cols = min(4, len(cols))
+    n_rows = -(-len(cols) // n_cols)
+    fig = Figure(figsize=(4.2 * n_cols, 3.6 * n_rows))
+    width = 0.8 / max(1, len(planners))
+    for j, (label, value) in enumerate(cols):
+        ax = fig.add_subplot(n_rows, n_cols, j + 1)
+        for p, planner in enumerate(planners):
+            cis = [bootstrap_mean(value(r) for r in rows if r.get("scenario") == s and r.get("planner") == planner)
+                   for s in scenarios]
+            means = np.array([c.value for c in cis])
+            lo = np.array([c.value - c.lo if np.isfinite(c.lo) else 0.0 for c in cis])
+            hi = np.array([c.hi - c.value if np.isfinite(c.hi) else 0.0 for c in cis])
+            xs = np.arange(len(scenarios)) + (p - (len(planners) - 1) / 2) * width
+            ax.bar(xs, np.nan_to_num(means), width, yerr=np.vstack([lo, hi]), label=planner,
+                   color=COLOURS.get(planner), capsize=2)
+        ax.set_xticks(np.arange(len(scenarios)), scenarios, fontsize=7, rotation=15)
+        ax.set_title(f"{label} / episode" if label not in ("success", "time to goal [s]") else label, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+        if j == 0:
+            ax.legend(fontsize=7)
     _save(fig, path)

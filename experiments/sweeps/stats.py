@@ -111,3 +111,94 @@ def collided(row: Row) -> bool:
     if row.get("outcome") == "collision":
         return True
     return any(_finite(row.get(k)) and float(row[k]) > 0 for k in ("collisions_human", "collisions_wall"))
+
+
+#: Resamples and seed of every bootstrap interval (fixed, so a summary is a pure function of its rows).
+BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with its bootstrap 95 % interval and the sample count(s) behind it.
+
+    ``lo``/``hi`` are NaN when there are too few samples to resample (n < 2).
+    """
+
+    value: float
+    lo: float
+    hi: float
+    n: int
+
+    def text(self, digits: int = 2) -> str:
+        """``value [lo, hi] (n)``, or ``n/a`` without samples."""
+        if self.n == 0 or not math.isfinite(self.value):
+            return "n/a"
+        if not (math.isfinite(self.lo) and math.isfinite(self.hi)):
+            return f"{self.value:.{digits}f} (n={self.n})"
+        return f"{self.value:.{digits}f} [{self.lo:.{digits}f}, {self.hi:.{digits}f}] (n={self.n})"
+
+
+def _values(values: Iterable[Any]) -> np.ndarray:
+    return np.array([float(v) for v in values if _finite(v)], dtype=float)
+
+
+def bootstrap_mean(values: Iterable[Any], confidence: float = 0.95) -> Interval:
+    """Mean of the finite ``values`` with a percentile bootstrap interval (``scipy.stats.bootstrap``).
+
+    Percentile rather than BCa: BCa is undefined for constant samples (all
+    zeros is common for collision counts), percentile gives the point there.
+    Resamples and seed are ``BOOTSTRAP_RESAMPLES`` / ``BOOTSTRAP_SEED``.
+    """
+    from scipy import stats
+
+    data = _values(values)
+    if data.size == 0:
+        return Interval(math.nan, math.nan, math.nan, 0)
+    mean = float(data.mean())
+    if data.size < 2:
+        return Interval(mean, math.nan, math.nan, 1)
+    res = stats.bootstrap((data,), np.mean, confidence_level=confidence, n_resamples=BOOTSTRAP_RESAMPLES,
+                          method="percentile", random_state=np.random.default_rng(BOOTSTRAP_SEED))
+    ci = res.confidence_interval
+    return Interval(mean, float(ci.low), float(ci.high), int(data.size))
+
+
+def bootstrap_ratio(
+    numerator: Iterable[Any], denominator: Iterable[Any], confidence: float = 0.95, *, paired: bool = False
+) -> Interval:
+    """mean(numerator) / mean(denominator), with a percentile bootstrap interval.
+
+    Independent samples are resampled each on its own; with ``paired=True``
+    the two sequences are pairs (same length, e.g. the same scenario, speed
+    and seed) resampled together (``scipy.stats.bootstrap``'s ``paired``),
+    and only pairs with both values finite are kept. ``n`` is the smaller
+    sample (the pair count when paired). The value is NaN (and the
+    interval too) when the denominator's mean is 0; resamples whose
+    denominator mean is 0 count as an infinite ratio, so ``hi`` may be inf.
+    """
+    from scipy import stats
+
+    if paired:
+        pairs = [(x, y) for x, y in zip(numerator, denominator, strict=True) if _finite(x) and _finite(y)]
+        a = np.array([float(x) for x, _ in pairs], dtype=float)
+        b = np.array([float(y) for _, y in pairs], dtype=float)
+    else:
+        a, b = _values(numerator), _values(denominator)
+    n = int(min(a.size, b.size))
+    if n == 0 or float(b.mean()) == 0.0:
+        return Interval(math.nan, math.nan, math.nan, n)
+    value = float(a.mean()) / float(b.mean())
+    if n < 2:
+        return Interval(value, math.nan, math.nan, n)
+
+    def ratio(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
+        den = np.mean(y, axis=axis)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(den > 0, np.mean(x, axis=axis) / np.where(den > 0, den, 1.0), np.inf)
+
+    with np.errstate(invalid="ignore"):  # resamples whose denominator mean is 0 give inf (an open interval)
+        res = stats.bootstrap((a, b), ratio, confidence_level=confidence, n_resamples=BOOTSTRAP_RESAMPLES,
+                              method="percentile", paired=paired, random_state=np.random.default_rng(BOOTSTRAP_SEED))
+    ci = res.confidence_interval
+    return Interval(value, float(ci.low), float(ci.high), n)

@@ -17,7 +17,17 @@ import numpy as np
 
 from experiments.sweeps.figures import Figure
 from experiments.sweeps.plots import exploration_ratio
-from experiments.sweeps.stats import Row, Spread, collided, fraction, group, spread, time_to_goal
+from experiments.sweeps.stats import (
+    Row,
+    Spread,
+    bootstrap_mean,
+    bootstrap_ratio,
+    collided,
+    fraction,
+    group,
+    spread,
+    time_to_goal,
+)
 
 
 def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
@@ -310,7 +320,138 @@ def demos(rows: Sequence[Row]) -> str:
     return "\n\n".join([table, "Verdicts:\n" + "\n".join(verdicts), "Maneuver timelines:\n" + timelines])
 
 
-SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos}
+#: The leap-blind metrics of docs/METRICS.md, in the order the tables show them.
+LEAP_BLIND_METRICS = ("late_detections", "hidden_collisions", "hidden_ps_entries", "blind_overspeed")
+#: The counts summed into an episode's "hidden harm" (one leap into unseen space gone wrong each).
+HIDDEN_HARM_METRICS = ("hidden_collisions", "hidden_ps_entries", "late_detections")
+#: R6 bounds: peek's hidden harm at most this share of blind's; its time to goal at most this factor of blind's.
+HARM_RATIO_MAX = 0.5
+TIME_RATIO_MAX = 1.15
+#: R6's rule, fixed before any occlusion run (issue 16).
+OCCLUSION_RULE = (
+    "peek's hidden collisions + hidden personal-space entries + late detections are at most half of blind's, "
+    "its time to goal is within 15 % of blind's, and it is faster than nopeek. Measured as: (1) mean hidden "
+    "harm per episode over every occlusion episode, peek / blind <= 0.5 (point estimate; not measured while "
+    "the metrics are not recorded or blind's mean is 0, since then there is nothing to halve); (2) mean time "
+    "to goal over (scenario, walker speed, seed) cells where both succeeded, peek / blind <= 1.15 (point "
+    "estimate); (3) over cells where peek and nopeek both succeeded, the 95 % bootstrap interval of the mean "
+    "paired difference nopeek - peek lies above 0. Agrees when all three hold, disagrees when one fails."
+)
+
+
+def hidden_harm(row: Row) -> float:
+    """Hidden collisions + hidden personal-space entries + late detections of one episode (NaN if any is missing)."""
+    total = 0.0
+    for name in HIDDEN_HARM_METRICS:
+        value = row.get(name)
+        if value is None or isinstance(value, str) or not math.isfinite(float(value)):
+            return math.nan
+        total += float(value)
+    return total
+
+
+def _collisions(row: Row) -> float:
+    return float(row.get("collisions_human") or 0) + float(row.get("collisions_wall") or 0)
+
+
+def _recorded(rows: Sequence[Row], name: str) -> bool:
+    return any(r.get(name) is not None and not isinstance(r.get(name), str) for r in rows)
+
+
+def _metric(name: str) -> Callable[[Row], float]:
+    def value(row: Row) -> float:
+        v = row.get(name)
+        return float(v) if v is not None and not isinstance(v, str) else math.nan
+
+    return value
+
+
+def occlusion_columns(rows: Sequence[Row]) -> list[tuple[str, Callable[[Row], float]]]:
+    """(header, value per episode) of the R6 table; leap-blind metrics only when the rows record them."""
+    cols: list[tuple[str, Callable[[Row], float]]] = [
+        ("success", lambda r: 1.0 if bool(r.get("success")) else 0.0),
+        ("collisions", _collisions),
+    ]
+    for name in LEAP_BLIND_METRICS:
+        if _recorded(rows, name):
+            cols.append((name, _metric(name)))
+    if all(_recorded(rows, n) for n in HIDDEN_HARM_METRICS):
+        cols.append(("hidden harm", hidden_harm))
+    cols.append(("time to goal [s]", time_to_goal))
+    return cols
+
+
+def occlusion_verdict(rows: Sequence[Row]) -> tuple[str, list[str]]:
+    """R6's verdict word and one line per part of ``OCCLUSION_RULE``."""
+    mine = {p: [r for r in rows if r.get("planner") == p] for p in ("peek", "blind", "nopeek")}
+    lines: list[str] = []
+    parts: list[bool | None] = []
+    harm = bootstrap_ratio([hidden_harm(r) for r in mine["peek"]], [hidden_harm(r) for r in mine["blind"]])
+    blind_harm = bootstrap_mean(hidden_harm(r) for r in mine["blind"])
+    peek_harm = bootstrap_mean(hidden_harm(r) for r in mine["peek"])
+    if peek_harm.n == 0 or blind_harm.n == 0:
+        parts.append(None)
+        lines.append("- (1) hidden harm: **not measured** (the leap-blind metrics are not in these episodes).")
+    elif blind_harm.value == 0.0:
+        parts.append(None)
+        lines.append(f"- (1) hidden harm: peek {peek_harm.text()} vs blind {blind_harm.text()} per episode: "
+                     "**not measured** (blind never came to hidden harm, nothing to halve).")
+    else:
+        ok = harm.value <= HARM_RATIO_MAX
+        parts.append(ok)
+        lines.append(f"- (1) hidden harm: peek {peek_harm.text()} vs blind {blind_harm.text()} per episode, "
+                     f"ratio {harm.text()} (<= {HARM_RATIO_MAX:g}): **{'holds' if ok else 'fails'}**.")
+    pairs = _pairs(rows, time_to_goal, "peek", "blind")
+    if not pairs:
+        parts.append(None)
+        lines.append("- (2) time to goal vs blind: **not measured** (no cell where both succeeded).")
+    else:
+        ratio = bootstrap_ratio([p for p, _ in pairs], [b for _, b in pairs], paired=True)
+        ok = ratio.value <= TIME_RATIO_MAX
+        parts.append(ok)
+        lines.append(f"- (2) time to goal peek / blind over {len(pairs)} paired successes: {ratio.text(3)} "
+                     f"(<= {TIME_RATIO_MAX:g}): **{'holds' if ok else 'fails'}**.")
+    pairs = _pairs(rows, time_to_goal, "peek", "nopeek")
+    diff = bootstrap_mean(q - p for p, q in pairs)
+    if diff.n < 2:
+        parts.append(None)
+        lines.append(f"- (3) faster than nopeek: **not measured** ({diff.n} paired successes, need 2).")
+    else:
+        ok = diff.lo > 0.0
+        parts.append(ok)
+        lines.append(f"- (3) nopeek - peek time to goal over {diff.n} paired successes: {diff.text()} s "
+                     f"(interval above 0): **{'holds' if ok else 'fails'}**.")
+    word = "disagrees" if any(p is False for p in parts) else ("not measured" if None in parts else "agrees")
+    return word, lines
+
+
+def occlusion(rows: Sequence[Row]) -> str:
+    """R6: per scenario and planner, outcomes and leap-blind metrics with bootstrap 95 % intervals; the rule."""
+    cols = occlusion_columns(rows)
+    header = ["scenario", "planner", *(name for name, _ in cols)]
+    body = []
+    order = {name: i for i, name in enumerate(("peek", "nopeek", "blind", "cadrl", "psmm", "hateb"))}
+    by_scenario = [(str(k[0]), rs) for k, rs in group(rows, ["scenario"]).items()] + [("all", list(rows))]
+    for scenario, rs in by_scenario:
+        planners = sorted({str(r.get("planner")) for r in rs}, key=lambda p: (order.get(p, len(order)), p))
+        for planner in planners:
+            mine = [r for r in rs if r.get("planner") == planner]
+            body.append([scenario, planner, *(bootstrap_mean(value(r) for r in mine).text() for _, value in cols)])
+    out = [_table(header, body)]
+    missing = [n for n in LEAP_BLIND_METRICS if not _recorded(rows, n)]
+    out.append("Cells: mean [bootstrap 95 % interval] (episodes); time to goal over successful episodes only. "
+               "Collisions count human and wall contacts. Hidden harm = " + " + ".join(HIDDEN_HARM_METRICS) + ".")
+    if missing:
+        out.append(f"Not recorded by these episodes: {', '.join(missing)}.")
+    word, lines = occlusion_verdict(rows)
+    out.append(f"Rule (fixed before the run): {OCCLUSION_RULE}")
+    out.append("\n".join(lines))
+    out.append(f"Verdict: **{word}**.")
+    return "\n\n".join(out)
+
+
+SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos,
+             "occlusion": occlusion}
 
 
 def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]) -> str:
