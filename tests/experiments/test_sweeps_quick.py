@@ -14,7 +14,7 @@ from planner.registry import available_planners
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 RUNS = [("laned", "peekpass"), ("length", "peekpass"), ("social", "peekpass"), ("speed", "peekpass"),
-        ("demos", "peekpass"), ("laned", "highway")]
+        ("demos", "peekpass"), ("occlusion", "peekpass"), ("laned", "highway")]
 
 
 @pytest.fixture(scope="module")

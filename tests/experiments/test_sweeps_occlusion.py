@@ -1,0 +1,107 @@
+"""The occlusion figure (R6): its grid, its bootstrap intervals and its rule, on hand-made rows."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pytest
+
+from experiments.sweeps import summary
+from experiments.sweeps.figures import (
+    EVAL_SEED_START,
+    FIGURES,
+    OCCLUSION_PLANNERS,
+    OCCLUSION_SCENARIOS,
+    SweepOptions,
+)
+from experiments.sweeps.stats import bootstrap_mean, bootstrap_ratio
+from sim.layouts import LAYOUTS
+
+
+def test_full_grid_is_four_scenes_six_planners_three_speeds_ten_fresh_seeds() -> None:
+    configs = FIGURES["occlusion"].build(SweepOptions())
+    assert set(OCCLUSION_SCENARIOS) == set(LAYOUTS)
+    assert OCCLUSION_PLANNERS == ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb")
+    assert len(configs) == 4 * 6 * 3 * 10 == len({c.key for c in configs})
+    assert sorted({c.seed for c in configs}) == list(range(EVAL_SEED_START, EVAL_SEED_START + 10))
+    assert min(c.seed for c in configs) >= 1000
+    quick = FIGURES["occlusion"].build(SweepOptions(quick=True))
+    assert len(quick) == 4 * 6 and {c.seed for c in quick} == {1000}
+    assert {c.seed for c in FIGURES["occlusion"].build(SweepOptions(seeds=3))} == {1000, 1001, 1002}
+
+
+def test_bootstrap_intervals_are_seeded_and_bracket_the_mean() -> None:
+    values = [0.0, 1.0, 3.0, 0.0, 2.0, 5.0, 1.0]
+    a, b = bootstrap_mean(values), bootstrap_mean(values)
+    assert a == b and a.n == 7 and a.value == pytest.approx(12 / 7)
+    assert a.lo <= a.value <= a.hi and a.lo < a.hi
+    zeros = bootstrap_mean([0, 0, 0, 0])
+    assert (zeros.value, zeros.lo, zeros.hi) == (0.0, 0.0, 0.0)
+    one = bootstrap_mean([2.0, None, "x", math.nan])
+    assert one.n == 1 and one.value == 2.0 and math.isnan(one.lo)
+    ratio = bootstrap_ratio([1, 0, 1, 0], [2, 2, 2, 2])
+    assert ratio.value == pytest.approx(0.25) and ratio.lo <= 0.25 <= ratio.hi
+    paired = bootstrap_ratio([10.0, 20.0, math.nan], [10.0, 10.0, 5.0], paired=True)
+    assert paired.n == 2 and paired.value == pytest.approx(1.5)
+
+
+def _row(planner: str, seed: int, *, harm: tuple[int, int, int] | None = (0, 0, 0), time_s: float = 10.0,
+         scenario: str = "occluded-oncoming", success: bool = True) -> dict[str, Any]:
+    row: dict[str, Any] = {"scenario": scenario, "planner": planner, "seed": seed, "human_speed_mps": 0.5,
+                           "success": success, "time_to_goal_s": time_s if success else None,
+                           "collisions_human": 0, "collisions_wall": 0}
+    if harm is not None:
+        row.update(hidden_collisions=harm[0], hidden_ps_entries=harm[1], late_detections=harm[2],
+                   blind_overspeed=0.5 * sum(harm))
+    return row
+
+
+def _arms(peek_harm: int, blind_harm: int, peek_s: float, blind_s: float, nopeek_s: float,
+          recorded: bool = True) -> list[dict[str, Any]]:
+    rows = []
+    for seed in range(1000, 1006):
+        rows.append(_row("peek", seed, harm=(0, peek_harm, 0) if recorded else None, time_s=peek_s + 0.1 * (seed % 3)))
+        rows.append(_row("blind", seed, harm=(1, blind_harm - 1, 0) if recorded else None,
+                         time_s=blind_s + 0.1 * (seed % 3)))
+        rows.append(_row("nopeek", seed, harm=(0, 0, 0) if recorded else None, time_s=nopeek_s + 0.1 * (seed % 3)))
+    return rows
+
+
+def test_rule_agrees_when_peek_halves_hidden_harm_near_blinds_time_and_beats_nopeek() -> None:
+    word, lines = summary.occlusion_verdict(_arms(peek_harm=1, blind_harm=3, peek_s=11.0, blind_s=10.0, nopeek_s=14.0))
+    assert word == "agrees" and all("**holds**" in line for line in lines) and len(lines) == 3
+
+
+@pytest.mark.parametrize(
+    "arms, failing",
+    [
+        (dict(peek_harm=2, blind_harm=3, peek_s=10.0, blind_s=10.0, nopeek_s=14.0), "(1)"),  # 2/3 > half
+        (dict(peek_harm=1, blind_harm=3, peek_s=11.6, blind_s=10.0, nopeek_s=14.0), "(2)"),  # 16 % slower
+        (dict(peek_harm=1, blind_harm=3, peek_s=11.0, blind_s=10.0, nopeek_s=11.0), "(3)"),  # not faster
+    ],
+)
+def test_rule_disagrees_when_any_part_fails(arms: dict[str, Any], failing: str) -> None:
+    word, lines = summary.occlusion_verdict(_arms(**arms))
+    assert word == "disagrees"
+    assert [line.startswith(f"- {failing}") for line in lines if "**fails**" in line] == [True]
+
+
+def test_rule_is_not_measured_without_the_leap_blind_metrics_or_when_blind_never_came_to_harm() -> None:
+    word, lines = summary.occlusion_verdict(_arms(1, 3, 11.0, 10.0, 14.0, recorded=False))
+    assert word == "not measured" and "not in these episodes" in lines[0]
+    harmless = [{**r, "hidden_collisions": 0, "hidden_ps_entries": 0} for r in _arms(0, 1, 11.0, 10.0, 14.0)]
+    word, lines = summary.occlusion_verdict(harmless)
+    assert word == "not measured" and "nothing to halve" in lines[0]
+
+
+def test_summary_shows_leap_blind_columns_only_when_recorded() -> None:
+    with_metrics = summary.occlusion(_arms(1, 3, 11.0, 10.0, 14.0))
+    header = with_metrics.splitlines()[0]
+    for name in ("late_detections", "hidden_collisions", "hidden_ps_entries", "blind_overspeed", "hidden harm"):
+        assert name in header
+    assert "| all | peek |" in with_metrics and "[" in with_metrics and "Verdict: **agrees**" in with_metrics
+    without = summary.occlusion(_arms(1, 3, 11.0, 10.0, 14.0, recorded=False))
+    assert "late_detections" not in without.splitlines()[0]
+    assert "Not recorded by these episodes: late_detections, hidden_collisions" in without
+    assert "Verdict: **not measured**" in without
