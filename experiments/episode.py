@@ -12,7 +12,14 @@ ground-truth metrics (``sim.metrics``) the runner records each tick's
 - ``failed_peeks``: the sum over ticks of ``PlanResult.extras["failed_peek"]``
   (the planner flags a merge back behind the human it peeked past);
 - ``planner_ms_mean`` / ``planner_ms_max``: planning time per tick [ms]
-  (wall-clock, so they are left out of ``deterministic_metrics``).
+  (wall-clock, so they are left out of ``deterministic_metrics``);
+- ``oncoming_gone_by_s``: in scenes with placed walkers of role
+  ``"oncoming"`` (``demo-oncoming``), the time of the first tick whose
+  observation has every one of them behind the robot along the route (or
+  out of the hallway), None if that never happened; absent in other scenes.
+  Ticks are labelled at the same observation times, so R5's rule "the pass
+  starts only after the oncoming walker has gone by" compares it with the
+  first PASS tick of the maneuver timeline.
 """
 
 from __future__ import annotations
@@ -105,11 +112,15 @@ def run_episode(
     states = [_row(backend)]
     failed_peeks = 0.0
     plan_ms: list[float] = []
+    oncoming = [i for i, h in enumerate(scenario.placed) if h.role == "oncoming"]
+    gone_by_s: float | None = None
     bar = _progress_bar(scenario.max_time_s) if progress else None
     start = time.perf_counter()
     with backend:
         while not backend.done:
             obs = backend.observe()
+            if oncoming and gone_by_s is None and _behind_robot(backend, oncoming):
+                gone_by_s = float(backend.time_s)
             t0 = time.perf_counter()
             result = plan_obj.plan(obs)
             plan_ms.append((time.perf_counter() - t0) * 1e3)
@@ -131,7 +142,24 @@ def run_episode(
     metrics["failed_peeks"] = int(round(failed_peeks))
     metrics["planner_ms_mean"] = float(np.mean(plan_ms)) if plan_ms else 0.0
     metrics["planner_ms_max"] = float(np.max(plan_ms)) if plan_ms else 0.0
+    if oncoming:
+        metrics["oncoming_gone_by_s"] = gone_by_s
     return EpisodeResult(metrics=metrics, trajectory=np.array(states), maneuvers=tuple(labels), wall_time_s=wall)
+
+
+def _behind_robot(backend: SimBackend, slots: list[int]) -> bool:
+    """Whether each placed walker in ``slots`` is behind the robot along the route, or gone from the hallway.
+
+    A slot keeps its placed walker while its id equals its index (a walker
+    who leaves is replaced under a new id).
+    """
+    crowd = backend.crowd
+    s = backend.robot_state
+    robot_along_m = backend.route.locate(np.array([s.x_m, s.y_m])).along_m
+    for i in slots:
+        if crowd.active[i] and crowd.ids[i] == i and backend.route.locate(crowd.positions_W[i]).along_m >= robot_along_m:
+            return False
+    return True
 
 
 def _row(backend: SimBackend) -> tuple[float, float, float, float, float]:

@@ -274,8 +274,35 @@ def _first_start(timeline: object, label: str) -> float:
     return math.nan
 
 
-#: R5 rule per demo: (what is checked, check on one episode row).
-DEMO_RULES: dict[str, tuple[str, Callable[[Row], bool]]] = {
+#: Slack when comparing a PASS start from the timeline with a recorded time [s] (both are multiples of dt).
+_TIME_SLACK_S = 1e-6
+
+
+def pass_after_oncoming(row: Row) -> bool | None:
+    """Whether the first PASS starts only once the oncoming walker has gone by (None: not recorded).
+
+    Needs the episode's ``oncoming_gone_by_s`` (``experiments.episode``); a
+    row without it (an episode stored before it was recorded) cannot be
+    judged. No PASS at all fails, as does a walker who never went by.
+    """
+    if "oncoming_gone_by_s" not in row:
+        return None
+    pass_s = _first_start(row.get("maneuver_timeline"), "PASS")
+    gone = row.get("oncoming_gone_by_s")
+    if not math.isfinite(pass_s) or gone is None or isinstance(gone, str) or not math.isfinite(float(gone)):
+        return False
+    return pass_s >= float(gone) - _TIME_SLACK_S
+
+
+def _oncoming_rule(r: Row) -> bool | None:
+    base = (bool(r.get("success")) and not collided(r) and float(r.get("personal_space_violations") or 0) == 0
+            and _first_start(r.get("maneuver_timeline"), "PEEK") < _first_start(r.get("maneuver_timeline"), "PASS"))
+    after = pass_after_oncoming(r)
+    return (base and after) if after is not None else (False if not base else None)
+
+
+#: R5 rule per demo: (what is checked, check on one episode row; None when the row cannot be judged).
+DEMO_RULES: dict[str, tuple[str, Callable[[Row], bool | None]]] = {
     "demo-follow": (
         "reaches the goal with no human collision and no personal-space entry",
         lambda r: bool(r.get("success")) and not collided(r) and float(r.get("personal_space_violations") or 0) == 0,
@@ -285,21 +312,37 @@ DEMO_RULES: dict[str, tuple[str, Callable[[Row], bool]]] = {
         lambda r: bool(r.get("success")) and not collided(r) and float(r.get("time_in_pass_s") or 0) > 0,
     ),
     "demo-oncoming": (
-        "peeks first, passes only later, no collision and no personal-space entry, reaches the goal",
-        lambda r: bool(r.get("success")) and not collided(r)
-        and float(r.get("personal_space_violations") or 0) == 0
-        and _first_start(r.get("maneuver_timeline"), "PEEK") < _first_start(r.get("maneuver_timeline"), "PASS"),
+        "peeks first, starts the pass only after the oncoming walker has gone by, no collision and no "
+        "personal-space entry, reaches the goal",
+        _oncoming_rule,
     ),
 }
 
 
+def _rule_line(label: str, rule: str, checks: Sequence[bool | None]) -> str:
+    ok = sum(1 for c in checks if c)
+    unknown = sum(1 for c in checks if c is None)
+    word = "disagrees" if ok + unknown < len(checks) else ("not measured" if unknown else "agrees")
+    extra = f", {unknown} not recorded (re-run them)" if unknown else ""
+    return f"- {label}: {rule}: {ok}/{len(checks)} episodes{extra}: **{word}**"
+
+
 def demos(rows: Sequence[Row]) -> str:
-    """R5: the outcome of each hardware-profile scenario, and whether it shows the paper's behaviour."""
+    """R5: the outcome of each hardware-profile scenario, and whether it shows the paper's behaviour.
+
+    The verdict is peek's (rows without a planner count as peek's); other
+    planners' episodes (the blind arm) are checked by the same rule as a
+    contrast, outside the verdict: a rule the blind planner also meets does
+    not tell looking from leaping.
+    """
     body = []
-    verdicts = []
-    for (scenario,), rs in group(rows, ["scenario"]).items():
+    verdicts: list[str] = []
+    contrasts: list[str] = []
+    for (scenario, planner), rs in group([{**r, "planner": r.get("planner") or "peek"} for r in rows],
+                                         ["scenario", "planner"]).items():
         body.append([
             str(scenario),
+            str(planner),
             f"{fraction(rs, 'success'):.2f}",
             f"{sum(float(r.get('collisions_human') or 0) for r in rs):g}",
             spread(rs, "min_distance_m").text(2),
@@ -310,14 +353,20 @@ def demos(rows: Sequence[Row]) -> str:
         ])
         if scenario in DEMO_RULES:
             rule, check = DEMO_RULES[str(scenario)]
-            ok = sum(check(r) for r in rs)
-            word = "agrees" if ok == len(rs) else "disagrees"
-            verdicts.append(f"- {scenario}: {rule}: {ok}/{len(rs)} episodes: **{word}**")
-    table = _table(["scenario", "success", "human collisions", "min distance [m]", "personal-space entries",
-                    "peeks", "time passing [s]", "time following [s]"], body)
-    timelines = "\n".join(f"- {r.get('scenario')} seed {r.get('seed')}: `{r.get('maneuver_timeline', '')}`"
+            line = _rule_line(f"{scenario}" if planner == "peek" else f"{scenario} ({planner})", rule,
+                              [check(r) for r in rs])
+            (verdicts if planner == "peek" else contrasts).append(line)
+    table = _table(["scenario", "planner", "success", "human collisions", "min distance [m]",
+                    "personal-space entries", "peeks", "time passing [s]", "time following [s]"], body)
+    timelines = "\n".join(f"- {r.get('scenario')} {r.get('planner') or 'peek'} seed {r.get('seed')}: "
+                          f"`{r.get('maneuver_timeline', '')}`"
+                          + (f" (oncoming walker gone by at {r['oncoming_gone_by_s']} s)"
+                             if r.get("oncoming_gone_by_s") is not None else "")
                           for r in rows)
-    return "\n\n".join([table, "Verdicts:\n" + "\n".join(verdicts), "Maneuver timelines:\n" + timelines])
+    parts = [table, "Verdicts (peek):\n" + "\n".join(verdicts)]
+    if contrasts:
+        parts.append("Same rules on the other arms (contrast, not part of the verdict):\n" + "\n".join(contrasts))
+    return "\n\n".join([*parts, "Maneuver timelines:\n" + timelines])
 
 
 #: The leap-blind metrics of docs/METRICS.md, in the order the tables show them.

@@ -196,7 +196,8 @@ def test_maneuver_timeline_keeps_time_order() -> None:
 
 def test_oncoming_demo_rule_needs_a_peek_before_the_pass() -> None:
     good = {"scenario": "demo-oncoming", "seed": 0, "success": True, "collisions_human": 0,
-            "personal_space_violations": 0, "maneuver_timeline": "CRUISE:2.0 PEEK:3.0 FOLLOW:4.0 PASS:5.0"}
+            "personal_space_violations": 0, "maneuver_timeline": "CRUISE:2.0 PEEK:3.0 FOLLOW:4.0 PASS:5.0",
+            "oncoming_gone_by_s": 8.5}
     blind = {**good, "seed": 1, "maneuver_timeline": "CRUISE:2.0 PASS:5.0 PEEK:1.0"}
     assert "1/1 episodes: **agrees**" in summary.demos([good])
     assert "1/2 episodes: **disagrees**" in summary.demos([good, blind])
