@@ -88,7 +88,14 @@ LANED_SCALES_QUICK = (0.01, 1.0, 100.0)
 #: R2/R3 walker speeds 0..3.5 m/s in 0.25 steps (15 values).
 LENGTH_SPEEDS = tuple(round(float(s), 2) for s in np.arange(0.0, 3.5 + 1e-9, 0.25))
 LENGTH_SPEEDS_QUICK = (0.5, 1.5)
-LENGTH_PLANNERS = ("peek", "cadrl", "psmm", "hateb")
+#: The paper's baselines (the R2/R3 verdicts compare peek with these).
+PAPER_BASELINES = ("cadrl", "psmm", "hateb")
+#: R2/R3 planners: peek, the blind arm (c3 = 0, a reference outside the verdicts), the baselines.
+LENGTH_PLANNERS = ("peek", "blind", *PAPER_BASELINES)
+#: R4's arms: peek on, peek off, and blind (c3 = 0) as the no-fear reference.
+SPEED_PLANNERS = ("peek", "nopeek", "blind")
+#: R5's planners: peek (the verdict) and blind (a contrast: what leaping without looking does).
+DEMO_PLANNERS = ("peek", "blind")
 LENGTH_SCENARIOS = ("hallway-25", "hallway-50", "hallway-100")
 #: R4 walker speeds 0..2.5 m/s in 0.25 steps (11 values).
 SPEED_SPEEDS = tuple(round(float(s), 2) for s in np.arange(0.0, 2.5 + 1e-9, 0.25))
@@ -135,13 +142,16 @@ def _laned(opts: SweepOptions) -> list[EpisodeConfig]:
     scales = LANED_SCALES_QUICK if opts.quick else LANED_SCALES
     max_time = opts.pick_max_time(12.0)
     scenario = opts.pick_scenarios(("laned",), ("laned",))[0]
-    return [
+    peek = [
         EpisodeConfig.with_params(
             scenario, "peek", seed, exploration_weights(k, opts.c1, opts.c3, opts.vary), max_time_s=max_time, env=opts.env
         )
         for k in scales
         for seed in opts.seed_range(5)
     ]
+    # The blind arm (c3 = 0: the ratio 1/(c1 c3) is infinite) at the default c1: a reference level.
+    blind = [EpisodeConfig(scenario, "blind", seed, max_time_s=max_time, env=opts.env) for seed in opts.seed_range(5)]
+    return peek + blind
 
 
 def _length(opts: SweepOptions) -> list[EpisodeConfig]:
@@ -164,7 +174,7 @@ def _speed(opts: SweepOptions) -> list[EpisodeConfig]:
     return [
         EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time)
         for scenario in scenarios
-        for planner in ("peek", "nopeek")
+        for planner in SPEED_PLANNERS
         for speed in speeds
         for seed in opts.seed_range(5)
     ]
@@ -173,8 +183,9 @@ def _speed(opts: SweepOptions) -> list[EpisodeConfig]:
 def _demos(opts: SweepOptions) -> list[EpisodeConfig]:
     max_time = opts.pick_max_time(30.0)
     return [
-        EpisodeConfig(scenario, "peek", seed, max_time_s=max_time)
+        EpisodeConfig(scenario, planner, seed, max_time_s=max_time)
         for scenario in opts.pick_scenarios(DEMO_SCENARIOS, DEMO_SCENARIOS)
+        for planner in DEMO_PLANNERS
         for seed in opts.seed_range(3)
     ]
 

@@ -83,11 +83,14 @@ def laned_figure(rows: Sequence[Row], title: str) -> Figure:
     ended in a collision as a red cross at its average speed up to the crash.
     Bottom: the share of episodes that collided at each ratio
     (``stats.collided``, the same count for every planner), so no crash is
-    dropped from the figure.
+    dropped from the figure. The blind arm (c3 = 0, an infinite ratio) is a
+    dashed horizontal reference in both panels.
     """
     fig = Figure(figsize=(6, 5.5))
     ax = fig.add_subplot(2, 1, 1)
     rate_ax = fig.add_subplot(2, 1, 2, sharex=ax)
+    blind = [r for r in rows if r.get("planner") == "blind"]
+    rows = [r for r in rows if r.get("planner") in (None, "peek")]
     by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
     xs = [key[0] for key in by_ratio]
     values = [[float(r.get("avg_speed") or np.nan) for r in rs if not collided(r)] for rs in by_ratio.values()]
@@ -99,12 +102,19 @@ def laned_figure(rows: Sequence[Row], title: str) -> Figure:
         _line_with_band(ax, xs, values, "peek")
     rates = [len(cs) / (len(cs) + len(vs)) for vs, cs in zip(values, crashed, strict=True)]
     rate_ax.plot(xs, rates, marker="o", ms=3, color="tab:red")
+    if blind:
+        free = spread([r for r in blind if not collided(r)], "avg_speed")
+        if free.n:
+            ax.axhline(free.mean, color=COLOURS["blind"], ls="--", lw=1.0, label="blind (c3 = 0)")
+        rate_ax.axhline(sum(collided(r) for r in blind) / len(blind), color=COLOURS["blind"], ls="--", lw=1.0)
     ax.set_xscale("log")
     ax.set_ylabel("average speed [m/s]")
     ax.set_title(title)
     rate_ax.set_ylabel("collision rate")
     rate_ax.set_ylim(-0.05, 1.05)
     rate_ax.set_xlabel("exploration ratio 1/(c1 c3)")
+    if blind:
+        ax.legend(fontsize=8)
     for axis in (ax, rate_ax):
         axis.grid(alpha=0.3)
     return fig
@@ -202,7 +212,8 @@ def _timeline(text: object) -> list[tuple[str, float, float]]:
 
 def plot_demos(rows: Sequence[Row], path: Path) -> None:
     """R5: each demo episode's maneuvers over time (one strip per episode), outcome beside it."""
-    ordered = sorted(rows, key=lambda r: (str(r.get("scenario")), int(r.get("seed") or 0)))
+    ordered = sorted(rows, key=lambda r: (str(r.get("scenario")), str(r.get("planner") or "peek"),
+                                          int(r.get("seed") or 0)))
     fig = Figure(figsize=(10, 1.4 + 0.5 * max(1, len(ordered))))
     ax = fig.add_subplot()
     seen: set[str] = set()
@@ -217,7 +228,8 @@ def plot_demos(rows: Sequence[Row], path: Path) -> None:
         outcome = "goal" if row.get("success") else "no goal"
         hits = float(row.get("collisions_human") or 0)
         ax.text(end + 0.5, i, f"{outcome}, human collisions {hits:g}", va="center", fontsize=8)
-    ax.set_yticks(range(len(ordered)), [f"{r.get('scenario')} s{r.get('seed')}" for r in ordered])
+    ax.set_yticks(range(len(ordered)), [f"{r.get('scenario')} {r.get('planner') or 'peek'} s{r.get('seed')}"
+                                        for r in ordered])
     ax.set_xlabel("time [s]")
     if seen:
         ax.legend(fontsize=8, ncol=6, loc="lower center", bbox_to_anchor=(0.5, 1.0))

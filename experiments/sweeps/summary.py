@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from experiments.sweeps.figures import Figure
+from experiments.sweeps.figures import PAPER_BASELINES, Figure
 from experiments.sweeps.plots import exploration_ratio
 from experiments.sweeps.stats import (
     Row,
@@ -51,8 +51,12 @@ def laned(rows: Sequence[Row]) -> str:
     statistics (their average speed covers only the run-up to the crash) and
     counted in their own column; a second speed column keeps them (speed up
     to the crash), and the total number of collisions is stated, so no crash
-    is dropped from the summary.
+    is dropped from the summary. Rows of the blind arm (c3 = 0, an infinite
+    ratio) are stated beside the curve as a reference level, not a point of it.
     """
+    blind = [r for r in rows if r.get("planner") == "blind"]
+    rows = [r for r in rows if r.get("planner") in (None, "peek")]
+    reference = _blind_reference(blind)
     by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
     stats = [(key[0], spread([r for r in rs if not collided(r)], "avg_speed")) for key, rs in by_ratio.items()]
     crashes = [sum(collided(r) for r in rs) for rs in by_ratio.values()]
@@ -65,6 +69,8 @@ def laned(rows: Sequence[Row]) -> str:
                    "avg speed [m/s] (all, a crash counts up to it)", "collisions"], body)]
     out.append(f"Collisions: {sum(crashes)} of {sum(len(rs) for rs in by_ratio.values())} episodes "
                "(highway-env's crash or a contact, counted alike for every planner).")
+    if reference:
+        out.append(reference)
     crashed_all = [ratio for ratio, s in stats if s.n == 0]
     thin = [ratio for ratio, s in stats if 0 < s.n < MIN_CURVE_EPISODES]
     stats = [(ratio, s) for ratio, s in stats if s.n >= MIN_CURVE_EPISODES]
@@ -91,6 +97,16 @@ def laned(rows: Sequence[Row]) -> str:
     )
     out.append(f"Verdict: **{'agrees' if clear else 'disagrees'}**.")
     return "\n\n".join(out)
+
+
+def _blind_reference(blind: Sequence[Row]) -> str:
+    """One line on the blind arm's R1 episodes (empty without any)."""
+    if not blind:
+        return ""
+    crashes = sum(collided(r) for r in blind)
+    free = spread([r for r in blind if not collided(r)], "avg_speed")
+    return (f"Blind arm (c3 = 0, ratio infinite, default c1; a reference, not a point of the curve): average speed "
+            f"{free.text()} collision-free, collisions {crashes}/{len(blind)}.")
 
 
 #: A gain must be at least this share of the reference value to count (practical significance).
@@ -136,7 +152,8 @@ def length(rows: Sequence[Row]) -> str:
 
     Peek beats a baseline at a length when its success rate is at least the
     baseline's and, over runs where both succeeded (same speed and seed), it
-    is clearly faster (``clear_gain``).
+    is clearly faster (``clear_gain``). The verdict counts the paper's
+    baselines only; other arms (blind) get the same comparison as a reference.
     """
     out = []
     body = []
@@ -163,7 +180,7 @@ def length(rows: Sequence[Row]) -> str:
                              f"success {sp:.2f} vs {sb:.2f}: {_word(gain)}")
             beats.setdefault(str(scenario), {})[base] = gain
     out.append("Paired comparison (same walker speed and seed, both successful):\n" + "\n".join(lines))
-    at_100 = beats.get("hallway-100")
+    at_100 = {b: g for b, g in beats.get("hallway-100", {}).items() if b in PAPER_BASELINES}
     if not at_100:
         out.append("Verdict: **not measured** at 100 m (no hallway-100 runs with a baseline in this sweep).")
     else:
@@ -193,7 +210,7 @@ def social(rows: Sequence[Row]) -> str:
         entries[str(planner)] = spread(rs, "personal_space_violations")
         body.append([str(planner), changes[str(planner)].text(), entries[str(planner)].text()])
     out = [_table(["planner", "human path changes / episode", "personal-space entries / episode"], body)]
-    if "peek" not in changes or len(changes) < 2:
+    if "peek" not in changes or not set(changes) & set(PAPER_BASELINES):
         out.append("Verdict: **not measured** (needs peek and at least one baseline).")
         return "\n\n".join(out)
 
@@ -202,9 +219,13 @@ def social(rows: Sequence[Row]) -> str:
         return float(v) if v is not None and not isinstance(v, str) else math.nan
 
     gains = {}
-    for base in sorted(set(changes) - {"peek"}):
+    for base in sorted(set(changes) & set(PAPER_BASELINES)):
         pairs = _pairs(rows, count, "peek", base)
         gains[base] = clear_gain([q - p for p, q in pairs], changes[base].mean)
+    for arm in sorted(set(changes) - set(PAPER_BASELINES) - {"peek"}):
+        pairs = _pairs(rows, count, "peek", arm)
+        gain = clear_gain([q - p for p, q in pairs], changes[arm].mean)
+        out.append(f"Reference arm {arm} (outside the verdict): peek clearly fewer path changes: {_yes_no(gain)}.")
     fewer = [b for b, g in gains.items() if g]
     out.append(f"Peek causes clearly fewer path changes than {len(fewer)} of {len(gains)} baselines "
                f"({', '.join(fewer) or 'none'}); per baseline: "
@@ -232,16 +253,17 @@ def social(rows: Sequence[Row]) -> str:
 
 
 def speed(rows: Sequence[Row]) -> str:
-    """R4: peek on vs off by walker speed, with rear-end-panic dodges."""
+    """R4: peek on vs off by walker speed, with rear-end-panic dodges (blind, c3 = 0, as a reference column)."""
+    arms = [p for p in ("peek", "nopeek", "blind") if p in ("peek", "nopeek") or any(r.get("planner") == p for r in rows)]
     body = []
     for (speed_mps,), rs in group(rows, ["human_speed_mps"]).items():
         cells = [f"{speed_mps:.2f}"]
-        for planner in ("peek", "nopeek"):
+        for planner in arms:
             mine = [r for r in rs if r.get("planner") == planner]
             cells += [spread(mine, "avg_speed").text(), spread(mine, "rear_dodges").text(1)]
         body.append(cells)
-    out = [_table(["human speed", "peek avg speed", "peek rear dodges", "nopeek avg speed", "nopeek rear dodges"],
-                  body)]
+    header = ["human speed"] + [f"{p} {what}" for p in arms for what in ("avg speed", "rear dodges")]
+    out = [_table(header, body)]
     slow = [r for r in rows if float(r.get("human_speed_mps") or 0.0) < 1.25]
 
     def avg(r: Row) -> float:

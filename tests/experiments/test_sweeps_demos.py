@@ -6,6 +6,7 @@ from typing import Any
 
 from experiments.episode import run_episode
 from experiments.sweeps import summary
+from experiments.sweeps.figures import FIGURES, SweepOptions
 
 #: Peeks at 2 s, follows, starts passing at 9 s.
 PEEK_THEN_PASS = "CRUISE:2.0 PEEK:3.0 FOLLOW:4.0 PASS:5.0 CRUISE:3.0"
@@ -60,3 +61,29 @@ def test_demo_oncoming_episodes_record_when_the_walker_went_by() -> None:
     assert round(gone / 0.1) < result.metrics["ticks"]
     assert "oncoming_gone_by_s" not in run_episode("hallway-25", "follow", seed=0, max_time_s=1.0).metrics
 
+
+
+def test_r1_r2_r4_r5_figures_run_the_blind_arm() -> None:
+    for name in ("laned", "length", "speed", "demos"):
+        planners = {c.planner for c in FIGURES[name].build(SweepOptions())}
+        assert "blind" in planners and "peek" in planners, name
+
+
+def test_blind_is_a_reference_in_r1_r2_r3_not_a_point_or_a_baseline() -> None:
+    peek = [{"planner": "peek", "param_c1": 1.0, "param_c3": 10.0 ** -i, "avg_speed": m + j, "seed": s}
+            for i, m in enumerate((0.8, 1.6, 1.0)) for s, j in enumerate((-0.05, 0.0, 0.05))]
+    blind = [{"planner": "blind", "avg_speed": 2.9, "seed": s} for s in range(3)]
+    text = summary.laned(peek + blind)
+    assert "**agrees**" in text and "Blind arm (c3 = 0" in text and "2.90" in text
+    assert summary.laned(peek + blind).split("Blind arm")[0] == summary.laned(peek).split("Peak mean")[0]
+    rows = []
+    for seed in range(3):
+        for planner, t in (("peek", 40.0), ("cadrl", 60.0), ("blind", 20.0)):
+            rows.append({"scenario": "hallway-100", "planner": planner, "human_speed_mps": 0.5, "seed": seed,
+                         "success": True, "time_to_goal_s": t + seed, "human_path_changes": 1 if planner == "peek"
+                         else 0 if planner == "blind" else 4, "personal_space_violations": 0})
+    length = summary.length(rows)
+    assert "peek 41.0 s vs blind 21.0 s" in length  # reported ...
+    assert "Verdict at 100 m: **agrees** (peek clearly faster than 1 of 1 baselines)" in length  # ... not judged
+    social = summary.social(rows)
+    assert "Reference arm blind (outside the verdict)" in social and "**agrees**" in social
