@@ -120,7 +120,7 @@ def run_episode(
         while not backend.done:
             obs = backend.observe()
             if oncoming and gone_by_s is None and _behind_robot(backend, oncoming):
-                gone_by_s = float(backend.time_s)
+                gone_by_s = round(float(backend.time_s), 6)
             t0 = time.perf_counter()
             result = plan_obj.plan(obs)
             plan_ms.append((time.perf_counter() - t0) * 1e3)

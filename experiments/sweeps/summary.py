@@ -382,7 +382,7 @@ def demos(rows: Sequence[Row]) -> str:
                     "personal-space entries", "peeks", "time passing [s]", "time following [s]"], body)
     timelines = "\n".join(f"- {r.get('scenario')} {r.get('planner') or 'peek'} seed {r.get('seed')}: "
                           f"`{r.get('maneuver_timeline', '')}`"
-                          + (f" (oncoming walker gone by at {r['oncoming_gone_by_s']} s)"
+                          + (f" (oncoming walker gone by at {float(r['oncoming_gone_by_s']):.1f} s)"
                              if r.get("oncoming_gone_by_s") is not None else "")
                           for r in rows)
     parts = [table, "Verdicts (peek):\n" + "\n".join(verdicts)]
