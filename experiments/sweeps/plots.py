@@ -19,12 +19,13 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from experiments.sweeps.stats import Row, collided, group, spread, time_to_goal
+from experiments.sweeps.stats import Row, bootstrap_mean, collided, group, spread, time_to_goal
 
 MANEUVERS = ("CRUISE", "FOLLOW", "PEEK", "PASS", "MERGE", "STOP")
 COLOURS = {
     "peek": "tab:blue",
     "nopeek": "tab:orange",
+    "blind": "tab:brown",
     "cadrl": "tab:green",
     "psmm": "tab:red",
     "hateb": "tab:purple",
@@ -32,7 +33,7 @@ COLOURS = {
 }
 
 
-PLANNER_ORDER = ("peek", "nopeek", "cadrl", "psmm", "hateb", "follow")
+PLANNER_ORDER = ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb", "follow")
 
 
 def _by_planner(rows: Sequence[Row]) -> list[tuple[str, list[Row]]]:
@@ -82,11 +83,14 @@ def laned_figure(rows: Sequence[Row], title: str) -> Figure:
     ended in a collision as a red cross at its average speed up to the crash.
     Bottom: the share of episodes that collided at each ratio
     (``stats.collided``, the same count for every planner), so no crash is
-    dropped from the figure.
+    dropped from the figure. The blind arm (c3 = 0, an infinite ratio) is a
+    dashed horizontal reference in both panels.
     """
     fig = Figure(figsize=(6, 5.5))
     ax = fig.add_subplot(2, 1, 1)
     rate_ax = fig.add_subplot(2, 1, 2, sharex=ax)
+    blind = [r for r in rows if r.get("planner") == "blind"]
+    rows = [r for r in rows if r.get("planner") in (None, "peek")]
     by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
     xs = [key[0] for key in by_ratio]
     values = [[float(r.get("avg_speed") or np.nan) for r in rs if not collided(r)] for rs in by_ratio.values()]
@@ -98,12 +102,19 @@ def laned_figure(rows: Sequence[Row], title: str) -> Figure:
         _line_with_band(ax, xs, values, "peek")
     rates = [len(cs) / (len(cs) + len(vs)) for vs, cs in zip(values, crashed, strict=True)]
     rate_ax.plot(xs, rates, marker="o", ms=3, color="tab:red")
+    if blind:
+        free = spread([r for r in blind if not collided(r)], "avg_speed")
+        if free.n:
+            ax.axhline(free.mean, color=COLOURS["blind"], ls="--", lw=1.0, label="blind (c3 = 0)")
+        rate_ax.axhline(sum(collided(r) for r in blind) / len(blind), color=COLOURS["blind"], ls="--", lw=1.0)
     ax.set_xscale("log")
     ax.set_ylabel("average speed [m/s]")
     ax.set_title(title)
     rate_ax.set_ylabel("collision rate")
     rate_ax.set_ylim(-0.05, 1.05)
     rate_ax.set_xlabel("exploration ratio 1/(c1 c3)")
+    if blind:
+        ax.legend(fontsize=8)
     for axis in (ax, rate_ax):
         axis.grid(alpha=0.3)
     return fig
@@ -201,7 +212,8 @@ def _timeline(text: object) -> list[tuple[str, float, float]]:
 
 def plot_demos(rows: Sequence[Row], path: Path) -> None:
     """R5: each demo episode's maneuvers over time (one strip per episode), outcome beside it."""
-    ordered = sorted(rows, key=lambda r: (str(r.get("scenario")), int(r.get("seed") or 0)))
+    ordered = sorted(rows, key=lambda r: (str(r.get("scenario")), str(r.get("planner") or "peek"),
+                                          int(r.get("seed") or 0)))
     fig = Figure(figsize=(10, 1.4 + 0.5 * max(1, len(ordered))))
     ax = fig.add_subplot()
     seen: set[str] = set()
@@ -216,10 +228,46 @@ def plot_demos(rows: Sequence[Row], path: Path) -> None:
         outcome = "goal" if row.get("success") else "no goal"
         hits = float(row.get("collisions_human") or 0)
         ax.text(end + 0.5, i, f"{outcome}, human collisions {hits:g}", va="center", fontsize=8)
-    ax.set_yticks(range(len(ordered)), [f"{r.get('scenario')} s{r.get('seed')}" for r in ordered])
+    ax.set_yticks(range(len(ordered)), [f"{r.get('scenario')} {r.get('planner') or 'peek'} s{r.get('seed')}"
+                                        for r in ordered])
     ax.set_xlabel("time [s]")
     if seen:
         ax.legend(fontsize=8, ncol=6, loc="lower center", bbox_to_anchor=(0.5, 1.0))
     ax.margins(x=0.2)
     ax.grid(alpha=0.3, axis="x")
+    _save(fig, path)
+
+
+def plot_occlusion(rows: Sequence[Row], path: Path) -> None:
+    """R6: one panel per column of the occlusion table, a bar per planner and scenario, bootstrap 95 % whiskers.
+
+    The panels are ``summary.occlusion_columns`` (success, collisions, the
+    leap-blind metrics the rows record, hidden harm, time to goal), so the
+    figure draws exactly the numbers the table states.
+    """
+    from experiments.sweeps.summary import occlusion_columns
+
+    cols = occlusion_columns(rows)
+    scenarios = sorted({str(r.get("scenario")) for r in rows})
+    planners = [name for name, _ in _by_planner(rows)]
+    n_cols = min(4, len(cols))
+    n_rows = -(-len(cols) // n_cols)
+    fig = Figure(figsize=(4.2 * n_cols, 3.6 * n_rows))
+    width = 0.8 / max(1, len(planners))
+    for j, (label, value) in enumerate(cols):
+        ax = fig.add_subplot(n_rows, n_cols, j + 1)
+        for p, planner in enumerate(planners):
+            cis = [bootstrap_mean(value(r) for r in rows if r.get("scenario") == s and r.get("planner") == planner)
+                   for s in scenarios]
+            means = np.array([c.value for c in cis])
+            lo = np.array([c.value - c.lo if np.isfinite(c.lo) else 0.0 for c in cis])
+            hi = np.array([c.hi - c.value if np.isfinite(c.hi) else 0.0 for c in cis])
+            xs = np.arange(len(scenarios)) + (p - (len(planners) - 1) / 2) * width
+            ax.bar(xs, np.nan_to_num(means), width, yerr=np.vstack([lo, hi]), label=planner,
+                   color=COLOURS.get(planner), capsize=2)
+        ax.set_xticks(np.arange(len(scenarios)), scenarios, fontsize=7, rotation=15)
+        ax.set_title(f"{label} / episode" if label not in ("success", "time to goal [s]") else label, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+        if j == 0:
+            ax.legend(fontsize=7)
     _save(fig, path)

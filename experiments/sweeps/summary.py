@@ -15,9 +15,19 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from experiments.sweeps.figures import Figure
+from experiments.sweeps.figures import PAPER_BASELINES, Figure
 from experiments.sweeps.plots import exploration_ratio
-from experiments.sweeps.stats import Row, Spread, collided, fraction, group, spread, time_to_goal
+from experiments.sweeps.stats import (
+    Row,
+    Spread,
+    bootstrap_mean,
+    bootstrap_ratio,
+    collided,
+    fraction,
+    group,
+    spread,
+    time_to_goal,
+)
 
 
 def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
@@ -41,8 +51,12 @@ def laned(rows: Sequence[Row]) -> str:
     statistics (their average speed covers only the run-up to the crash) and
     counted in their own column; a second speed column keeps them (speed up
     to the crash), and the total number of collisions is stated, so no crash
-    is dropped from the summary.
+    is dropped from the summary. Rows of the blind arm (c3 = 0, an infinite
+    ratio) are stated beside the curve as a reference level, not a point of it.
     """
+    blind = [r for r in rows if r.get("planner") == "blind"]
+    rows = [r for r in rows if r.get("planner") in (None, "peek")]
+    reference = _blind_reference(blind)
     by_ratio = group([{**r, "ratio": exploration_ratio(r)} for r in rows], ["ratio"])
     stats = [(key[0], spread([r for r in rs if not collided(r)], "avg_speed")) for key, rs in by_ratio.items()]
     crashes = [sum(collided(r) for r in rs) for rs in by_ratio.values()]
@@ -55,6 +69,8 @@ def laned(rows: Sequence[Row]) -> str:
                    "avg speed [m/s] (all, a crash counts up to it)", "collisions"], body)]
     out.append(f"Collisions: {sum(crashes)} of {sum(len(rs) for rs in by_ratio.values())} episodes "
                "(highway-env's crash or a contact, counted alike for every planner).")
+    if reference:
+        out.append(reference)
     crashed_all = [ratio for ratio, s in stats if s.n == 0]
     thin = [ratio for ratio, s in stats if 0 < s.n < MIN_CURVE_EPISODES]
     stats = [(ratio, s) for ratio, s in stats if s.n >= MIN_CURVE_EPISODES]
@@ -81,6 +97,16 @@ def laned(rows: Sequence[Row]) -> str:
     )
     out.append(f"Verdict: **{'agrees' if clear else 'disagrees'}**.")
     return "\n\n".join(out)
+
+
+def _blind_reference(blind: Sequence[Row]) -> str:
+    """One line on the blind arm's R1 episodes (empty without any)."""
+    if not blind:
+        return ""
+    crashes = sum(collided(r) for r in blind)
+    free = spread([r for r in blind if not collided(r)], "avg_speed")
+    return (f"Blind arm (c3 = 0, ratio infinite, default c1; a reference, not a point of the curve): average speed "
+            f"{free.text()} collision-free, collisions {crashes}/{len(blind)}.")
 
 
 #: A gain must be at least this share of the reference value to count (practical significance).
@@ -126,7 +152,8 @@ def length(rows: Sequence[Row]) -> str:
 
     Peek beats a baseline at a length when its success rate is at least the
     baseline's and, over runs where both succeeded (same speed and seed), it
-    is clearly faster (``clear_gain``).
+    is clearly faster (``clear_gain``). The verdict counts the paper's
+    baselines only; other arms (blind) get the same comparison as a reference.
     """
     out = []
     body = []
@@ -153,7 +180,7 @@ def length(rows: Sequence[Row]) -> str:
                              f"success {sp:.2f} vs {sb:.2f}: {_word(gain)}")
             beats.setdefault(str(scenario), {})[base] = gain
     out.append("Paired comparison (same walker speed and seed, both successful):\n" + "\n".join(lines))
-    at_100 = beats.get("hallway-100")
+    at_100 = {b: g for b, g in beats.get("hallway-100", {}).items() if b in PAPER_BASELINES}
     if not at_100:
         out.append("Verdict: **not measured** at 100 m (no hallway-100 runs with a baseline in this sweep).")
     else:
@@ -183,7 +210,7 @@ def social(rows: Sequence[Row]) -> str:
         entries[str(planner)] = spread(rs, "personal_space_violations")
         body.append([str(planner), changes[str(planner)].text(), entries[str(planner)].text()])
     out = [_table(["planner", "human path changes / episode", "personal-space entries / episode"], body)]
-    if "peek" not in changes or len(changes) < 2:
+    if "peek" not in changes or not set(changes) & set(PAPER_BASELINES):
         out.append("Verdict: **not measured** (needs peek and at least one baseline).")
         return "\n\n".join(out)
 
@@ -192,9 +219,13 @@ def social(rows: Sequence[Row]) -> str:
         return float(v) if v is not None and not isinstance(v, str) else math.nan
 
     gains = {}
-    for base in sorted(set(changes) - {"peek"}):
+    for base in sorted(set(changes) & set(PAPER_BASELINES)):
         pairs = _pairs(rows, count, "peek", base)
         gains[base] = clear_gain([q - p for p, q in pairs], changes[base].mean)
+    for arm in sorted(set(changes) - set(PAPER_BASELINES) - {"peek"}):
+        pairs = _pairs(rows, count, "peek", arm)
+        gain = clear_gain([q - p for p, q in pairs], changes[arm].mean)
+        out.append(f"Reference arm {arm} (outside the verdict): peek clearly fewer path changes: {_yes_no(gain)}.")
     fewer = [b for b, g in gains.items() if g]
     out.append(f"Peek causes clearly fewer path changes than {len(fewer)} of {len(gains)} baselines "
                f"({', '.join(fewer) or 'none'}); per baseline: "
@@ -222,16 +253,17 @@ def social(rows: Sequence[Row]) -> str:
 
 
 def speed(rows: Sequence[Row]) -> str:
-    """R4: peek on vs off by walker speed, with rear-end-panic dodges."""
+    """R4: peek on vs off by walker speed, with rear-end-panic dodges (blind, c3 = 0, as a reference column)."""
+    arms = [p for p in ("peek", "nopeek", "blind") if p in ("peek", "nopeek") or any(r.get("planner") == p for r in rows)]
     body = []
     for (speed_mps,), rs in group(rows, ["human_speed_mps"]).items():
         cells = [f"{speed_mps:.2f}"]
-        for planner in ("peek", "nopeek"):
+        for planner in arms:
             mine = [r for r in rs if r.get("planner") == planner]
             cells += [spread(mine, "avg_speed").text(), spread(mine, "rear_dodges").text(1)]
         body.append(cells)
-    out = [_table(["human speed", "peek avg speed", "peek rear dodges", "nopeek avg speed", "nopeek rear dodges"],
-                  body)]
+    header = ["human speed"] + [f"{p} {what}" for p in arms for what in ("avg speed", "rear dodges")]
+    out = [_table(header, body)]
     slow = [r for r in rows if float(r.get("human_speed_mps") or 0.0) < 1.25]
 
     def avg(r: Row) -> float:
@@ -264,8 +296,35 @@ def _first_start(timeline: object, label: str) -> float:
     return math.nan
 
 
-#: R5 rule per demo: (what is checked, check on one episode row).
-DEMO_RULES: dict[str, tuple[str, Callable[[Row], bool]]] = {
+#: Slack when comparing a PASS start from the timeline with a recorded time [s] (both are multiples of dt).
+_TIME_SLACK_S = 1e-6
+
+
+def pass_after_oncoming(row: Row) -> bool | None:
+    """Whether the first PASS starts only once the oncoming walker has gone by (None: not recorded).
+
+    Needs the episode's ``oncoming_gone_by_s`` (``experiments.episode``); a
+    row without it (an episode stored before it was recorded) cannot be
+    judged. No PASS at all fails, as does a walker who never went by.
+    """
+    if "oncoming_gone_by_s" not in row:
+        return None
+    pass_s = _first_start(row.get("maneuver_timeline"), "PASS")
+    gone = row.get("oncoming_gone_by_s")
+    if not math.isfinite(pass_s) or gone is None or isinstance(gone, str) or not math.isfinite(float(gone)):
+        return False
+    return pass_s >= float(gone) - _TIME_SLACK_S
+
+
+def _oncoming_rule(r: Row) -> bool | None:
+    base = (bool(r.get("success")) and not collided(r) and float(r.get("personal_space_violations") or 0) == 0
+            and _first_start(r.get("maneuver_timeline"), "PEEK") < _first_start(r.get("maneuver_timeline"), "PASS"))
+    after = pass_after_oncoming(r)
+    return (base and after) if after is not None else (False if not base else None)
+
+
+#: R5 rule per demo: (what is checked, check on one episode row; None when the row cannot be judged).
+DEMO_RULES: dict[str, tuple[str, Callable[[Row], bool | None]]] = {
     "demo-follow": (
         "reaches the goal with no human collision and no personal-space entry",
         lambda r: bool(r.get("success")) and not collided(r) and float(r.get("personal_space_violations") or 0) == 0,
@@ -275,21 +334,37 @@ DEMO_RULES: dict[str, tuple[str, Callable[[Row], bool]]] = {
         lambda r: bool(r.get("success")) and not collided(r) and float(r.get("time_in_pass_s") or 0) > 0,
     ),
     "demo-oncoming": (
-        "peeks first, passes only later, no collision and no personal-space entry, reaches the goal",
-        lambda r: bool(r.get("success")) and not collided(r)
-        and float(r.get("personal_space_violations") or 0) == 0
-        and _first_start(r.get("maneuver_timeline"), "PEEK") < _first_start(r.get("maneuver_timeline"), "PASS"),
+        "peeks first, starts the pass only after the oncoming walker has gone by, no collision and no "
+        "personal-space entry, reaches the goal",
+        _oncoming_rule,
     ),
 }
 
 
+def _rule_line(label: str, rule: str, checks: Sequence[bool | None]) -> str:
+    ok = sum(1 for c in checks if c)
+    unknown = sum(1 for c in checks if c is None)
+    word = "disagrees" if ok + unknown < len(checks) else ("not measured" if unknown else "agrees")
+    extra = f", {unknown} not recorded (re-run them)" if unknown else ""
+    return f"- {label}: {rule}: {ok}/{len(checks)} episodes{extra}: **{word}**"
+
+
 def demos(rows: Sequence[Row]) -> str:
-    """R5: the outcome of each hardware-profile scenario, and whether it shows the paper's behaviour."""
+    """R5: the outcome of each hardware-profile scenario, and whether it shows the paper's behaviour.
+
+    The verdict is peek's (rows without a planner count as peek's); other
+    planners' episodes (the blind arm) are checked by the same rule as a
+    contrast, outside the verdict: a rule the blind planner also meets does
+    not tell looking from leaping.
+    """
     body = []
-    verdicts = []
-    for (scenario,), rs in group(rows, ["scenario"]).items():
+    verdicts: list[str] = []
+    contrasts: list[str] = []
+    for (scenario, planner), rs in group([{**r, "planner": r.get("planner") or "peek"} for r in rows],
+                                         ["scenario", "planner"]).items():
         body.append([
             str(scenario),
+            str(planner),
             f"{fraction(rs, 'success'):.2f}",
             f"{sum(float(r.get('collisions_human') or 0) for r in rs):g}",
             spread(rs, "min_distance_m").text(2),
@@ -300,17 +375,154 @@ def demos(rows: Sequence[Row]) -> str:
         ])
         if scenario in DEMO_RULES:
             rule, check = DEMO_RULES[str(scenario)]
-            ok = sum(check(r) for r in rs)
-            word = "agrees" if ok == len(rs) else "disagrees"
-            verdicts.append(f"- {scenario}: {rule}: {ok}/{len(rs)} episodes: **{word}**")
-    table = _table(["scenario", "success", "human collisions", "min distance [m]", "personal-space entries",
-                    "peeks", "time passing [s]", "time following [s]"], body)
-    timelines = "\n".join(f"- {r.get('scenario')} seed {r.get('seed')}: `{r.get('maneuver_timeline', '')}`"
+            line = _rule_line(f"{scenario}" if planner == "peek" else f"{scenario} ({planner})", rule,
+                              [check(r) for r in rs])
+            (verdicts if planner == "peek" else contrasts).append(line)
+    table = _table(["scenario", "planner", "success", "human collisions", "min distance [m]",
+                    "personal-space entries", "peeks", "time passing [s]", "time following [s]"], body)
+    timelines = "\n".join(f"- {r.get('scenario')} {r.get('planner') or 'peek'} seed {r.get('seed')}: "
+                          f"`{r.get('maneuver_timeline', '')}`"
+                          + (f" (oncoming walker gone by at {float(r['oncoming_gone_by_s']):.1f} s)"
+                             if r.get("oncoming_gone_by_s") is not None else "")
                           for r in rows)
-    return "\n\n".join([table, "Verdicts:\n" + "\n".join(verdicts), "Maneuver timelines:\n" + timelines])
+    parts = [table, "Verdicts (peek):\n" + "\n".join(verdicts)]
+    if contrasts:
+        parts.append("Same rules on the other arms (contrast, not part of the verdict):\n" + "\n".join(contrasts))
+    return "\n\n".join([*parts, "Maneuver timelines:\n" + timelines])
 
 
-SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos}
+#: The leap-blind metrics of docs/METRICS.md, in the order the tables show them.
+LEAP_BLIND_METRICS = ("late_detections", "hidden_collisions", "hidden_ps_entries", "blind_overspeed")
+#: The counts summed into an episode's "hidden harm" (one leap into unseen space gone wrong each).
+HIDDEN_HARM_METRICS = ("hidden_collisions", "hidden_ps_entries", "late_detections")
+#: R6 bounds: peek's hidden harm at most this share of blind's; its time to goal at most this factor of blind's.
+HARM_RATIO_MAX = 0.5
+TIME_RATIO_MAX = 1.15
+#: R6's rule, fixed before any occlusion run (issue 16).
+OCCLUSION_RULE = (
+    "peek's hidden collisions + hidden personal-space entries + late detections are at most half of blind's, "
+    "its time to goal is within 15 % of blind's, and it is faster than nopeek. Measured as: (1) mean hidden "
+    "harm per episode over every occlusion episode, peek / blind <= 0.5 (point estimate; not measured while "
+    "the metrics are not recorded or blind's mean is 0, since then there is nothing to halve); (2) mean time "
+    "to goal over (scenario, walker speed, seed) cells where both succeeded, peek / blind <= 1.15 (point "
+    "estimate); (3) over cells where peek and nopeek both succeeded, the 95 % bootstrap interval of the mean "
+    "paired difference nopeek - peek lies above 0. Agrees when all three hold, disagrees when one fails."
+)
+
+
+def hidden_harm(row: Row) -> float:
+    """Hidden collisions + hidden personal-space entries + late detections of one episode (NaN if any is missing)."""
+    total = 0.0
+    for name in HIDDEN_HARM_METRICS:
+        value = row.get(name)
+        if value is None or isinstance(value, str) or not math.isfinite(float(value)):
+            return math.nan
+        total += float(value)
+    return total
+
+
+def _collisions(row: Row) -> float:
+    return float(row.get("collisions_human") or 0) + float(row.get("collisions_wall") or 0)
+
+
+def _recorded(rows: Sequence[Row], name: str) -> bool:
+    return any(r.get(name) is not None and not isinstance(r.get(name), str) for r in rows)
+
+
+def _metric(name: str) -> Callable[[Row], float]:
+    def value(row: Row) -> float:
+        v = row.get(name)
+        return float(v) if v is not None and not isinstance(v, str) else math.nan
+
+    return value
+
+
+def occlusion_columns(rows: Sequence[Row]) -> list[tuple[str, Callable[[Row], float]]]:
+    """(header, value per episode) of the R6 table; leap-blind metrics only when the rows record them."""
+    cols: list[tuple[str, Callable[[Row], float]]] = [
+        ("success", lambda r: 1.0 if bool(r.get("success")) else 0.0),
+        ("collisions", _collisions),
+    ]
+    for name in LEAP_BLIND_METRICS:
+        if _recorded(rows, name):
+            cols.append((name, _metric(name)))
+    if all(_recorded(rows, n) for n in HIDDEN_HARM_METRICS):
+        cols.append(("hidden harm", hidden_harm))
+    cols.append(("time to goal [s]", time_to_goal))
+    return cols
+
+
+def occlusion_verdict(rows: Sequence[Row]) -> tuple[str, list[str]]:
+    """R6's verdict word and one line per part of ``OCCLUSION_RULE``."""
+    mine = {p: [r for r in rows if r.get("planner") == p] for p in ("peek", "blind", "nopeek")}
+    lines: list[str] = []
+    parts: list[bool | None] = []
+    harm = bootstrap_ratio([hidden_harm(r) for r in mine["peek"]], [hidden_harm(r) for r in mine["blind"]])
+    blind_harm = bootstrap_mean(hidden_harm(r) for r in mine["blind"])
+    peek_harm = bootstrap_mean(hidden_harm(r) for r in mine["peek"])
+    if peek_harm.n == 0 or blind_harm.n == 0:
+        parts.append(None)
+        lines.append("- (1) hidden harm: **not measured** (the leap-blind metrics are not in these episodes).")
+    elif blind_harm.value == 0.0:
+        parts.append(None)
+        lines.append(f"- (1) hidden harm: peek {peek_harm.text()} vs blind {blind_harm.text()} per episode: "
+                     "**not measured** (blind never came to hidden harm, nothing to halve).")
+    else:
+        ok = harm.value <= HARM_RATIO_MAX
+        parts.append(ok)
+        lines.append(f"- (1) hidden harm: peek {peek_harm.text()} vs blind {blind_harm.text()} per episode, "
+                     f"ratio {harm.text()} (<= {HARM_RATIO_MAX:g}): **{'holds' if ok else 'fails'}**.")
+    pairs = _pairs(rows, time_to_goal, "peek", "blind")
+    if not pairs:
+        parts.append(None)
+        lines.append("- (2) time to goal vs blind: **not measured** (no cell where both succeeded).")
+    else:
+        ratio = bootstrap_ratio([p for p, _ in pairs], [b for _, b in pairs], paired=True)
+        ok = ratio.value <= TIME_RATIO_MAX
+        parts.append(ok)
+        lines.append(f"- (2) time to goal peek / blind over {len(pairs)} paired successes: {ratio.text(3)} "
+                     f"(<= {TIME_RATIO_MAX:g}): **{'holds' if ok else 'fails'}**.")
+    pairs = _pairs(rows, time_to_goal, "peek", "nopeek")
+    diff = bootstrap_mean(q - p for p, q in pairs)
+    if diff.n < 2:
+        parts.append(None)
+        lines.append(f"- (3) faster than nopeek: **not measured** ({diff.n} paired successes, need 2).")
+    else:
+        ok = diff.lo > 0.0
+        parts.append(ok)
+        lines.append(f"- (3) nopeek - peek time to goal over {diff.n} paired successes: {diff.text()} s "
+                     f"(interval above 0): **{'holds' if ok else 'fails'}**.")
+    word = "disagrees" if any(p is False for p in parts) else ("not measured" if None in parts else "agrees")
+    return word, lines
+
+
+def occlusion(rows: Sequence[Row]) -> str:
+    """R6: per scenario and planner, outcomes and leap-blind metrics with bootstrap 95 % intervals; the rule."""
+    cols = occlusion_columns(rows)
+    header = ["scenario", "planner", *(name for name, _ in cols)]
+    body = []
+    order = {name: i for i, name in enumerate(("peek", "nopeek", "blind", "cadrl", "psmm", "hateb"))}
+    by_scenario = [(str(k[0]), rs) for k, rs in group(rows, ["scenario"]).items()] + [("all", list(rows))]
+    for scenario, rs in by_scenario:
+        planners = sorted({str(r.get("planner")) for r in rs}, key=lambda p: (order.get(p, len(order)), p))
+        for planner in planners:
+            mine = [r for r in rs if r.get("planner") == planner]
+            body.append([scenario, planner, *(bootstrap_mean(value(r) for r in mine).text() for _, value in cols)])
+    out = [_table(header, body)]
+    missing = [n for n in LEAP_BLIND_METRICS if not _recorded(rows, n)]
+    out.append("Cells: mean [bootstrap 95 % interval] (episodes); time to goal over successful episodes only. "
+               "Collisions count human and wall contacts. Hidden harm = " + " + ".join(HIDDEN_HARM_METRICS) + ".")
+    if missing:
+        out.append(f"Not recorded by these episodes: {', '.join(missing)}.")
+    word, lines = occlusion_verdict(rows)
+    out.append(f"Rule (fixed before the run): {OCCLUSION_RULE}")
+    out.append("\n".join(lines))
+    out.append(f"Verdict: **{word}**.")
+    return "\n\n".join(out)
+
+
+SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos,
+             "occlusion": occlusion}
 
 
 def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]) -> str:

@@ -125,7 +125,7 @@ def test_bad_figure_and_env_are_usage_errors(tmp_path: Path) -> None:
 
 def test_full_length_grid_is_the_papers() -> None:
     configs = FIGURES["length"].build(SweepOptions())
-    assert len(configs) == 3 * 15 * 4 * 5
+    assert len(configs) == 3 * 15 * 5 * 5  # peek, blind and the three baselines
     assert max(c.human_speed_mps or 0.0 for c in configs) == 3.5
     assert FIGURES["social"].build(SweepOptions()) == configs
 
@@ -196,7 +196,8 @@ def test_maneuver_timeline_keeps_time_order() -> None:
 
 def test_oncoming_demo_rule_needs_a_peek_before_the_pass() -> None:
     good = {"scenario": "demo-oncoming", "seed": 0, "success": True, "collisions_human": 0,
-            "personal_space_violations": 0, "maneuver_timeline": "CRUISE:2.0 PEEK:3.0 FOLLOW:4.0 PASS:5.0"}
+            "personal_space_violations": 0, "maneuver_timeline": "CRUISE:2.0 PEEK:3.0 FOLLOW:4.0 PASS:5.0",
+            "oncoming_gone_by_s": 8.5}
     blind = {**good, "seed": 1, "maneuver_timeline": "CRUISE:2.0 PASS:5.0 PEEK:1.0"}
     assert "1/1 episodes: **agrees**" in summary.demos([good])
     assert "1/2 episodes: **disagrees**" in summary.demos([good, blind])
@@ -209,10 +210,10 @@ def test_full_sweep_estimate_extrapolates_measured_cells_and_names_stand_ins() -
             for s in ("hallway-25", "hallway-50", "hallway-100")
             for p, w in (("peek", 4.0), ("psmm", 1.0), ("hateb", 3.0))]
     cells = estimate(rows)
-    assert sum(c.episodes for c in cells) == 900
-    cadrl = [c for c in cells if c.planner == "cadrl"]
-    assert all(c.stand_in and c.mean_wall_s == 2.0 for c in cadrl)
-    assert sum(c.total_s for c in cells) == pytest.approx(75 * 3 * (4.0 + 1.0 + 3.0 + 2.0))
+    assert sum(c.episodes for c in cells) == 1125
+    unmeasured = [c for c in cells if c.planner in ("cadrl", "blind")]
+    assert len(unmeasured) == 6 and all(c.stand_in and c.mean_wall_s == 2.0 for c in unmeasured)
+    assert sum(c.total_s for c in cells) == pytest.approx(75 * 3 * (4.0 + 1.0 + 3.0 + 2.0 + 2.0))
 
 
 def test_social_rule_lets_hateb_be_comparable_but_not_better() -> None:
