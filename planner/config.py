@@ -92,6 +92,31 @@ class PlannerParams(BaseModel):
         default=1.0, gt=0.0, le=60.0, description="a conflict at time t weighs exp(-t / this): later ones leave time to react [s]"
     )
     human_radius_m: float = Field(default=0.25, gt=0.0, le=1.0, description="body radius of a hypothetical human [m]")
+    psi_toward_eye_fraction: float = Field(
+        default=0.5,
+        ge=0.0,
+        le=1.0,
+        description="visibility-aware rho: share of the hidden hypothetical humans that walk towards the robot "
+        "(the others towards their nearest seen cell)",
+    )
+    reaction_time_s: float = Field(
+        default=0.3, ge=0.0, le=5.0, description="visibility-aware rho: time from seeing a human to braking [s]"
+    )
+    reveal_check_steps: int = Field(
+        default=3, ge=1, le=50, description="visibility-aware rho: a candidate's footprint is checked every this many steps"
+    )
+    footprint_lidar_range_m: float = Field(
+        default=8.0, gt=0.0, le=50.0, description="visibility-aware rho: range of the modelled 360 deg laser [m]"
+    )
+    footprint_camera_range_m: float = Field(
+        default=12.0, gt=0.0, le=50.0, description="visibility-aware rho: range of the modelled forward and backward cameras [m]"
+    )
+    footprint_camera_half_fov_rad: float = Field(
+        default=0.7592182246175333,
+        gt=0.0,
+        le=1.5707963267948966,
+        description="visibility-aware rho: half the field of view of each modelled camera [rad] (43.5 deg)",
+    )
 
     # -- horizon and motion primitives ---------------------------------------
     horizon_s: float = Field(default=3.0, gt=0.0, le=10.0, description="planning horizon [s]")

@@ -32,17 +32,23 @@ from typing import Any
 import numpy as np
 
 from planner.config import NOPEEK_C3, PlannerParams
-from planner.critics import CRITICS, Critic, TickContext
+from planner.critics import CRITICS, NOPEEK_CRITICS, Critic, TickContext
 from planner.critics.observed_humans import observed_human_risk
-from planner.critics.unseen_space import unseen_space_risk
+from planner.footprint import WallSegmentCache
 from planner.labels import ManeuverLabeler
-from planner.mapping import StaticClearance, build_local_map, static_collision_prob, window_around
+from planner.mapping import (
+    LocalMap,
+    StaticClearance,
+    build_local_map,
+    static_collision_prob,
+    window_around,
+)
 from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
 from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, build_library, rollout
 from planner.risk import sample_hypothetical_humans
-from planner.state import Command, Observation, PlanResult, ScoredCandidate
+from planner.state import Command, GridSpec, Observation, PlanResult, ScoredCandidate
 
 log = logging.getLogger(__name__)
 
@@ -119,6 +125,7 @@ class PeekPassPlanner:
         self._library: PrimitiveLibrary | None = None
         self._labeler = ManeuverLabeler()
         self._clearance = StaticClearance()
+        self._walls = WallSegmentCache()
         self.predictor_name = ""
         #: Weighted cost terms of every candidate of the last scored tick, name -> ``(N,)``.
         self.last_terms: dict[str, np.ndarray] = {}
@@ -261,19 +268,15 @@ class PeekPassPlanner:
 
         seed = _tick_seed(params, obs)
         samples, fallback = self._predict(obs, params, seed)
-        psi = sample_hypothetical_humans(
-            local.frontier_W,
-            local.frontier_normal_W,
-            params.psi_samples,
-            params.human_top_speed_mps,
-            params.psi_min_speed_fraction,
-            params.psi_spread_rad,
-            params.horizon_steps,
-            params.dt_s,
-            params.costmap_resolution_m,
-            np.random.default_rng([seed, 1]),
-            walls=((local.grid, local.occupied), (obs.grid, np.asarray(obs.static_occupied, dtype=bool))),
+        static_occupied = np.asarray(obs.static_occupied, dtype=bool)
+        wall_layers = ((local.grid, local.occupied), (obs.grid, static_occupied))
+        g = local.grid
+        walls = self._walls.get(obs.grid, static_occupied).within(
+            (g.origin_x_m, g.origin_x_m + g.cols * g.resolution_m, g.origin_y_m, g.origin_y_m + g.rows * g.resolution_m)
         )
+        psi = np.zeros((0, params.horizon_steps, 2))
+        if any(critic.uses_frontier_psi for critic in self.critics):
+            psi = self._frontier_psi(local, params, seed, wall_layers)
         return TickContext(
             params=params,
             states=states,
@@ -288,11 +291,34 @@ class PeekPassPlanner:
             samples_W=samples,
             psi_W=psi,
             prediction_fallback=fallback,
+            seed=seed,
+            walls=walls,
+        )
+
+    @staticmethod
+    def _frontier_psi(
+        local: LocalMap, params: PlannerParams, seed: int, wall_layers: tuple[tuple[GridSpec, np.ndarray], ...]
+    ) -> np.ndarray:
+        """The frontier-only Psi (the ``nopeek`` arm's rho)."""
+        return sample_hypothetical_humans(
+            local.frontier_W,
+            local.frontier_normal_W,
+            params.psi_samples,
+            params.human_top_speed_mps,
+            params.psi_min_speed_fraction,
+            params.psi_spread_rad,
+            params.horizon_steps,
+            params.dt_s,
+            params.costmap_resolution_m,
+            np.random.default_rng([seed, 1]),
+            walls=wall_layers,
         )
 
     def _pick(self, obs: Observation, ctx: TickContext, terms: dict[str, np.ndarray], total: np.ndarray) -> PlanResult:
         """The cheapest feasible candidate's first step, its label and the best candidates."""
-        params, states, samples, psi = ctx.params, ctx.states, ctx.samples_W, ctx.psi_W
+        params, states, samples = ctx.params, ctx.states, ctx.samples_W
+        # The hypothetical humans shown are those the rho critic scored.
+        psi = next((p for p in (c.psi_W(ctx) for c in self.critics) if p is not None), ctx.psi_W)
         fallback = ctx.prediction_fallback
         feasible = (ctx.p_static < 1.0) & np.isfinite(total)
         extras: dict[str, float] = {
@@ -321,11 +347,10 @@ class PeekPassPlanner:
             obs.robot, goal, states[best, :, :2], obs.tracks, mean_path, ctx.v_max_mps, params.steps_per_primitive
         )
         humans = ctx.shared(observed_human_risk)
-        unseen = ctx.shared(unseen_space_risk)
         extras.update(
             {
-                "rho": float(unseen.rho[best]),
-                "cvar_peek": float(unseen.cvar[best]),
+                "rho": 0.0,
+                "cvar_peek": 0.0,
                 "p_coll": float(ctx.p_static[best] + humans.p_coll[best]),
                 "p_static": float(ctx.p_static[best]),
                 "p_human": float(humans.p_coll[best]),
@@ -333,6 +358,8 @@ class PeekPassPlanner:
                 "failed_peek": 1.0 if label.failed_peek else 0.0,
             }
         )
+        for critic in self.critics:
+            extras.update(critic.extras(ctx, best))
         command = Command(float(states[best, 1, V]), float(states[best, 1, OMEGA]))
         return PlanResult(
             command=command,
@@ -351,7 +378,7 @@ def _with_time(result: PlanResult, compute_ms: float) -> PlanResult:
 
 
 def make_peek_planner(**overrides: Any) -> PeekPassPlanner:
-    """The paper's peek-and-pass planner; keyword overrides go to ``PlannerParams``.
+    """The paper's peek-and-pass planner with the visibility-aware rho; overrides go to ``PlannerParams``.
 
     Raises: pydantic.ValidationError naming a bad field.
     """
@@ -359,6 +386,6 @@ def make_peek_planner(**overrides: Any) -> PeekPassPlanner:
 
 
 def make_nopeek_planner(**overrides: Any) -> PeekPassPlanner:
-    """The peek-off variant: the same planner with c3 high (unless overridden)."""
+    """The peek-off variant: the frontier-only rho (no credit for looking) with c3 high (unless overridden)."""
     overrides.setdefault("c3", NOPEEK_C3)
-    return PeekPassPlanner(PlannerParams(**overrides), name="nopeek")
+    return PeekPassPlanner(PlannerParams(**overrides), name="nopeek", critics=NOPEEK_CRITICS)

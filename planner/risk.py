@@ -27,6 +27,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy import ndimage
 
 from planner.closest_approach import (
     closest_approach_parts,
@@ -34,6 +35,7 @@ from planner.closest_approach import (
     min_d2_from_parts,
     pairwise_max_loss,
 )
+from planner.mapping import LocalMap
 from planner.primitives import SharedPrefix
 from planner.state import GridSpec
 
@@ -292,3 +294,94 @@ def unseen_risk(
     loss = pairwise_max_loss(cand_xy, psi_W, contact_m, band_m, weight=weight, prefix=prefix)
     risk = cvar(loss, alpha_peek, axis=-1)
     return np.maximum(0.0, risk - eps_peek), risk
+
+
+def sample_unseen_humans(
+    local: LocalMap,
+    eye_W: np.ndarray,
+    count: int,
+    top_speed_mps: float,
+    min_speed_fraction: float,
+    spread_rad: float,
+    horizon_steps: int,
+    dt_s: float,
+    rng: np.random.Generator,
+    toward_eye_fraction: float = 0.5,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Psi of the visibility-aware rho: hypothetical humans *in* unseen free space.
+
+    Start cells are drawn uniformly (so by area) among the unknown free cells
+    of the local window from which a human at the top speed reaches the seen
+    region within the horizon (straight-line distance to the nearest seen
+    free cell), jittered within the cell. Each walks into the seen region:
+    a ``toward_eye_fraction`` of them towards the robot's eye (the way an
+    oncoming walker hidden behind a slow one comes), the others towards their
+    nearest seen cell (out of a door, round a corner); headings turned by a
+    uniform angle in ``[-spread, spread]``, speeds uniform in
+    ``[min_fraction, 1] * top speed``, constant velocity, stopped half a cell
+    before the first wall on the way (``free_run_m``).
+
+    Returns:
+        ``(start (P, 2), path (P, T, 2))`` [m]; P = 0 when no unseen free cell is in reach.
+    """
+    empty = (np.zeros((0, 2)), np.zeros((0, horizon_steps, 2)))
+    seen_free = local.visible & ~local.occupied
+    if count == 0 or not local.unknown.any() or not seen_free.any():
+        return empty
+    res = local.grid.resolution_m
+    dist_m, nearest = ndimage.distance_transform_edt(~seen_free, sampling=res, return_indices=True)
+    reach = local.unknown & (dist_m <= top_speed_mps * horizon_steps * dt_s)
+    rows, cols = np.nonzero(reach)
+    if rows.size == 0:
+        return empty
+    pick = rng.integers(0, rows.size, size=count)
+    xs, ys = local.grid.cell_centres()
+    start = np.stack([xs[cols[pick]], ys[rows[pick]]], axis=1) + rng.uniform(-0.5, 0.5, size=(count, 2)) * res
+    to_seen = np.stack(
+        [xs[nearest[1][rows[pick], cols[pick]]], ys[nearest[0][rows[pick], cols[pick]]]], axis=1
+    ) - start
+    to_eye = np.asarray(eye_W, dtype=float)[None, :] - start
+    aim = np.where((rng.random(count) < toward_eye_fraction)[:, None], to_eye, to_seen)
+    heading = np.arctan2(aim[:, 1], aim[:, 0]) + rng.uniform(-spread_rad, spread_rad, size=count)
+    speed = top_speed_mps * rng.uniform(min_speed_fraction, 1.0, size=count)
+    vel = np.stack([np.cos(heading), np.sin(heading)], axis=1) * speed[:, None]
+    times = dt_s * np.arange(1, horizon_steps + 1)
+    travel = speed[:, None] * times[None, :]  # (P, T) [m]
+    free_m = free_run_m(local, start, vel / np.maximum(speed, 1e-9)[:, None], float(travel[:, -1].max()))
+    travel = np.minimum(travel, free_m[:, None])
+    unit = vel / np.maximum(speed, 1e-9)[:, None]
+    return start, start[:, None, :] + unit[:, None, :] * travel[..., None]
+
+
+def free_run_m(
+    local: LocalMap, start_W: np.ndarray, unit_W: np.ndarray, limit_m: float, max_strides: int = 24
+) -> np.ndarray:
+    """``(P,)`` [m] how far each straight walk from ``start_W`` along ``unit_W`` stays clear of walls.
+
+    Sphere tracing on the window's clearance (distance to the nearest occupied
+    cell): each stride is the clearance where the walker stands less 1.5 cells, which
+    cannot cross a wall; a walk ends within 1.5 cells of one, or at the window's
+    edge (beyond it no candidate is in reach), or at ``limit_m``. A walk that
+    grazes a wall for more than ``max_strides`` strides stops where it got to
+    (short of the wall, never through it).
+    """
+    grid, clearance = local.grid, local.clearance_m
+    # Clearance is measured between cell centres: a point anywhere in its cell is at least this
+    # much (half a diagonal, plus half a cell to the wall cell's edge) closer to the wall's surface.
+    stop_m = 1.5 * grid.resolution_m
+    s = np.zeros(start_W.shape[0])
+    live = np.ones(start_W.shape[0], dtype=bool)
+    for _ in range(max_strides):
+        idx = np.flatnonzero(live)
+        if idx.size == 0:
+            break
+        pos = start_W[idx] + unit_W[idx] * s[idx, None]
+        row, col = grid.world_to_cell(pos)
+        inside = (row >= 0) & (row < grid.rows) & (col >= 0) & (col < grid.cols)
+        gap = np.zeros(idx.size)
+        gap[inside] = clearance[row[inside], col[inside]] - stop_m
+        done = gap <= 0.25 * grid.resolution_m
+        s[idx[~done]] = np.minimum(s[idx[~done]] + gap[~done], limit_m)
+        live[idx[done]] = False
+        live[idx[s[idx] >= limit_m]] = False
+    return s

@@ -5,6 +5,8 @@ scores and keeps each one's value per candidate under the critic's name. To
 add a term: write a module here with a ``Critic`` subclass (name, weight,
 params, ``score``), add its parameters to ``planner.config.PlannerParams``,
 and add one line below. docs/PLANNER.md maps each critic to the paper.
+``NOPEEK_CRITICS`` is the ``nopeek`` arm's set: the frontier-only rho in
+place of the visibility-aware one.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from planner.critics.heading import HeadingCritic
 from planner.critics.observed_humans import ObservedHumanCritic
 from planner.critics.static_obstacles import StaticObstacleCritic
 from planner.critics.unseen_space import UnseenSpaceCritic
+from planner.critics.visibility_rho import VisibilityRhoCritic
 
 #: Every critic of the peek planner, in summation order.
 CRITICS: tuple[Critic, ...] = (
@@ -24,7 +27,10 @@ CRITICS: tuple[Critic, ...] = (
     StaticObstacleCritic(),
     ObservedHumanCritic(),
     ContactCritic(),
-    UnseenSpaceCritic(),
+    VisibilityRhoCritic(),
 )
 
-__all__ = ["CRITICS", "Critic", "TickContext"]
+#: The nopeek arm's critics: the same, with the frontier-only rho (fear of unseen space, no credit for looking).
+NOPEEK_CRITICS: tuple[Critic, ...] = CRITICS[:-1] + (UnseenSpaceCritic(),)
+
+__all__ = ["CRITICS", "NOPEEK_CRITICS", "Critic", "TickContext"]

@@ -25,6 +25,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 
 from planner.config import PlannerParams
+from planner.footprint import WallSegments
 from planner.mapping import LocalMap
 from planner.primitives import SharedPrefix, V
 from planner.state import HumanTrack
@@ -49,8 +50,11 @@ class TickContext:
             risk terms score only these and are 0 elsewhere.
         prefix: shared-prefix structure of the ``free`` candidates, in that order.
         samples_W: ``(H, S, T, 2)`` [m] predicted samples of each tracked human.
-        psi_W: ``(P, T, 2)`` [m] hypothetical humans entering from the frontier.
+        psi_W: ``(P, T, 2)`` [m] hypothetical humans entering from the frontier (P = 0 when no
+            critic of the planner ``uses_frontier_psi``).
         prediction_fallback: why the chosen predictor did not give ``samples_W`` ('' when it did).
+        seed: the tick's sampling seed (a critic that samples draws from ``[seed, its own stream]``).
+        walls: the static map's walls as segments near the candidates (``planner.footprint``).
     """
 
     params: PlannerParams
@@ -66,6 +70,8 @@ class TickContext:
     samples_W: np.ndarray
     psi_W: np.ndarray
     prediction_fallback: str = ""
+    seed: int = 0
+    walls: WallSegments = field(default_factory=WallSegments.empty)
     # Results of ``shared``; not an argument, so ``dataclasses.replace`` starts a fresh one.
     _memo: dict[Callable[..., Any], Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
@@ -115,11 +121,14 @@ class Critic(ABC):
         name: key of the term in ``ScoredCandidate.terms`` and ``PeekPassPlanner.last_terms``.
         weight: the ``PlannerParams`` field that weighs the term.
         params: every ``PlannerParams`` field the term reads, ``weight`` included.
+        uses_frontier_psi: the term reads ``TickContext.psi_W``.
     """
 
     name: ClassVar[str]
     weight: ClassVar[str]
     params: ClassVar[tuple[str, ...]]
+    #: Whether the term scores ``TickContext.psi_W`` (the frontier Psi); the planner samples it only then.
+    uses_frontier_psi: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -132,3 +141,11 @@ class Critic(ABC):
     @abstractmethod
     def score(self, ctx: TickContext) -> np.ndarray:
         """``(N,)`` weighted cost of every candidate (finite; 0 where the term does not apply)."""
+
+    def extras(self, ctx: TickContext, best: int) -> dict[str, float]:
+        """Unweighted values of the term at the chosen candidate ``best`` for ``PlanResult.extras``."""
+        return {}
+
+    def psi_W(self, ctx: TickContext) -> np.ndarray | None:
+        """``(P, T, 2)`` [m] the hypothetical humans this term scored, when not ``ctx.psi_W`` (None)."""
+        return None

@@ -1,4 +1,4 @@
-"""Unseen-space critic: the paper's ``c3 rho``, the risk from humans the robot cannot see.
+"""Unseen-space critic (frontier-only): the paper's ``c3 rho``, the risk from humans the robot cannot see.
 
 Sharma & How (§IV): ``rho = max(0, CVaR_alpha_peek(Psi) - eps_peek)`` over the
 hypothetical humans Psi that enter the seen region from the frontier (sampled
@@ -7,6 +7,8 @@ them is ``max_t (v(t) / v_max)^2 exp(-t / tau) k(d)`` (``planner.risk.unseen_ris
 it grows with the robot's speed at the conflict, so a slow peek is cheap and a
 blind fast pass is expensive; the time discount ``tau`` is a documented
 departure ("Time discount in the unseen-human loss" in docs/PLANNER.md).
+This is the ``nopeek`` arm's term: fear of unseen space without credit for
+looking (``planner.critics.visibility_rho`` is ``peek``'s).
 """
 
 from __future__ import annotations
@@ -57,6 +59,11 @@ class UnseenSpaceCritic(Critic):
     name = "rho"
     weight = "c3"
     params = ("c3", "alpha_peek", "eps_peek", "psi_band_m", "psi_time_constant_s", "human_radius_m")
+    uses_frontier_psi = True
 
     def score(self, ctx: TickContext) -> np.ndarray:
         return ctx.params.c3 * ctx.shared(unseen_space_risk).rho
+
+    def extras(self, ctx: TickContext, best: int) -> dict[str, float]:
+        unseen = ctx.shared(unseen_space_risk)
+        return {"rho": float(unseen.rho[best]), "cvar_peek": float(unseen.cvar[best])}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planner.config import PlannerParams
-from planner.critics import CRITICS, Critic, TickContext
+from planner.critics import CRITICS, NOPEEK_CRITICS, Critic, TickContext
 from planner.critics.goal import GoalCritic
 from planner.critics.observed_humans import observed_human_risk
 from planner.peek_pass import PeekPassPlanner
@@ -21,6 +21,8 @@ COST_PARAMS = {
     "c1", "c2", "c3", "c_contact", "c_heading", "alpha_coll", "alpha_contact", "alpha_peek", "eps_peek",
     "goal_linear_gain_m", "human_band_m", "human_band_speed_floor", "human_band_speed_power",
     "human_band_walking_mps", "psi_band_m", "psi_time_constant_s", "human_radius_m",
+    "psi_toward_eye_fraction", "reaction_time_s", "reveal_check_steps", "footprint_lidar_range_m",
+    "footprint_camera_range_m", "footprint_camera_half_fov_rad",
 }  # fmt: skip
 
 
@@ -41,7 +43,7 @@ def test_the_registry_holds_one_critic_per_term_in_summation_order() -> None:
 
 
 def test_every_cost_parameter_is_declared_by_a_critic_and_every_declaration_is_a_field() -> None:
-    declared = {p for c in CRITICS for p in c.params}
+    declared = {p for c in CRITICS + NOPEEK_CRITICS for p in c.params}
     assert declared == COST_PARAMS
     assert declared <= set(PlannerParams.model_fields)
     for critic in CRITICS:

@@ -1,0 +1,215 @@
+"""Visibility-aware unseen risk: a hidden human costs only until the candidate would see it in time.
+
+The paper's rho (Sharma & How, "Look Before You Leap: Socially Acceptable
+High-Speed Ground Robot Navigation in Crowded Hallways", §IV) is
+``max(0, CVaR_alpha_peek(L over Psi) - eps_peek)``. Here Psi are hypothetical
+humans in unseen free space (``planner.risk.sample_unseen_humans``) and the
+loss of candidate n against one of them, p, is
+
+    L(n, p) = max over steps t < c(n, p) of (v_n(t) / v_max)^2 k(|x_n(t) - h_p(t)|)
+
+where ``k`` is the contact kernel (1 at contact, decaying over a band) and
+``c(n, p) = r + (t_react + v_n(r) / a_brake) / dt`` is the first step the robot
+could have stopped by, had it reacted to the human revealed at step ``r(n, p)``:
+the first check step at which candidate n's own sensor footprint (its rollout
+pose, ``planner.footprint``) sees h_p(r) past the walls and the seen humans'
+mean predicted positions. A candidate that never reveals p is charged for its
+whole horizon; one that reveals p early enough to stop is charged nothing for
+the conflict that follows. So a sideways peek that reveals the passing lane
+makes the pass after it cheap, and a blind full-speed pass stays expensive.
+
+Cheap paths, so the term fits the tick budget: only (candidate, Psi) pairs
+whose closest approach comes within contact plus band are evaluated
+(``planner.closest_approach``); reveal checks run every ``check_every`` steps,
+only for pairs not yet revealed whose loss lies late enough to be removed by a
+reveal, and over the primitive tree's shared first primitive once per group;
+walls are segments extracted once per map.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.closest_approach import closest_approach_parts, hit_kernel, min_d2_from_parts
+from planner.footprint import Footprint, WallSegments, blocked_by_walls
+from planner.primitives import SharedPrefix
+from planner.risk import cvar
+
+
+@dataclass(frozen=True)
+class RevealRisk:
+    """The visibility-aware rho of every candidate and what it came from.
+
+    Attributes:
+        rho: ``(N,)`` ``max(0, cvar - eps_peek)``.
+        cvar: ``(N,)`` ``CVaR_alpha_peek`` of the loss over Psi.
+        loss: ``(N, P)`` the loss of each candidate against each hypothetical human.
+        pair_candidate: ``(M,)`` candidate of each evaluated (close enough) pair.
+        pair_psi: ``(M,)`` hypothetical human of each evaluated pair.
+        pair_reveal_step: ``(M,)`` first step (1..T) at which the candidate sees the human,
+            or ``T + 1`` when it never does within the horizon.
+    """
+
+    rho: np.ndarray
+    cvar: np.ndarray
+    loss: np.ndarray
+    pair_candidate: np.ndarray
+    pair_psi: np.ndarray
+    pair_reveal_step: np.ndarray
+
+
+@dataclass(frozen=True)
+class Occluders:
+    """What can hide a hypothetical human from a candidate's pose.
+
+    Attributes:
+        centre_W: ``(H, T, 2)`` [m] the seen humans' mean predicted positions at steps 1..T.
+        radius_m: ``(H,)`` [m] their body radii.
+        walls: the static map's wall segments near the candidates.
+    """
+
+    centre_W: np.ndarray
+    radius_m: np.ndarray
+    walls: WallSegments
+
+
+def _sees(
+    eye_W: np.ndarray,
+    heading_rad: np.ndarray,
+    target_W: np.ndarray,
+    target_index: np.ndarray,
+    to_occluder_W: np.ndarray,
+    occluders: Occluders,
+    footprint: Footprint,
+) -> np.ndarray:
+    """``(Q,)`` bool: from the poses ``eye_W``, the hypothetical humans at ``target_W`` are seen.
+
+    Args:
+        eye_W, heading_rad: ``(Q, 2)``, ``(Q,)`` candidate poses.
+        target_W: ``(Q, 2)`` [m] positions of the hypothetical humans.
+        target_index: ``(Q,)`` row of each target in ``to_occluder_W``.
+        to_occluder_W: ``(2, P, H)`` float32 [m] x and y from each hypothetical human to each
+            occluding human at this step (computed once per step for all rays).
+    """
+    seen = footprint.covers(eye_W, heading_rad, target_W)
+    idx = np.flatnonzero(seen)
+    if idx.size and occluders.walls.size:
+        hidden = blocked_by_walls(eye_W[idx], target_W[idx], occluders.walls)
+        seen[idx[hidden]] = False
+        idx = idx[~hidden]
+    if idx.size and occluders.radius_m.size:
+        # Disc i hides the target from the eye when it projects inside the segment target -> eye
+        # and its centre lies within a radius of it: (Q, H) float32 arithmetic, no gathers of pairs.
+        u = np.asarray(eye_W[idx] - target_W[idx], dtype=np.float32)  # (Q, 2)
+        length2 = np.maximum(u[:, 0:1] ** 2 + u[:, 1:2] ** 2, 1e-9)
+        rx, ry = to_occluder_W[0][target_index[idx]], to_occluder_W[1][target_index[idx]]  # (Q, H)
+        along = rx * u[:, 0:1] + ry * u[:, 1:2]
+        off2 = rx * rx + ry * ry - along * along / length2
+        r2 = (occluders.radius_m.astype(np.float32) ** 2)[None, :]
+        hidden = ((along > 0.0) & (along < length2) & (off2 < r2)).any(axis=1)
+        seen[idx[hidden]] = False
+    return seen
+
+
+def reveal_aware_risk(
+    cand_xy: np.ndarray,
+    cand_heading_rad: np.ndarray,
+    cand_speed_mps: np.ndarray,
+    psi_W: np.ndarray,
+    occluders: Occluders,
+    footprint: Footprint,
+    contact_m: float,
+    band_m: float,
+    v_ref_mps: float,
+    dt_s: float,
+    reaction_time_s: float,
+    brake_mps2: float,
+    check_every: int,
+    alpha_peek: float,
+    eps_peek: float,
+    prefix: SharedPrefix | None = None,
+) -> RevealRisk:
+    """rho for every candidate against hypothetical humans in unseen space.
+
+    Args:
+        cand_xy: ``(N, T, 2)`` [m] candidate positions at steps 1..T.
+        cand_heading_rad: ``(N, T)`` [rad] headings at the same steps.
+        cand_speed_mps: ``(N, T)`` [m/s] speeds at the same steps.
+        psi_W: ``(P, T, 2)`` [m] hypothetical humans (all unseen at step 0).
+        occluders: seen humans' mean paths and the walls.
+        footprint: the sensors' ranges and fields of view.
+        contact_m: robot radius + hypothetical human radius [m].
+        band_m: soft band beyond contact [m].
+        v_ref_mps: speed at which a conflict costs its full loss (the robot's top speed).
+        dt_s: step [s].
+        reaction_time_s: time from seeing a human to braking [s].
+        brake_mps2: braking deceleration [m/s^2].
+        check_every: reveal checks at steps check_every, 2 check_every, ... (1: every step).
+        alpha_peek, eps_peek: CVaR level and tolerance.
+        prefix: candidates known to coincide over their first steps.
+    """
+    n, t_steps = cand_speed_mps.shape
+    p = psi_W.shape[0]
+    none = np.zeros(0, dtype=np.int64)
+    if p == 0 or n == 0:
+        zeros = np.zeros(n)
+        return RevealRisk(zeros, zeros, np.zeros((n, p)), none, none, none)
+    parts = closest_approach_parts(cand_xy, psi_W, prefix)
+    d2 = min_d2_from_parts(parts, prefix)
+    ca, pb = np.nonzero(d2 < (contact_m + band_m) ** 2)
+    loss = np.zeros((n, p))
+    reveal = np.full(ca.size, t_steps + 1, dtype=np.int64)
+    if ca.size:
+        # Per-step loss of the close pairs: (M, T).
+        cx, cy = cand_xy[..., 0].astype(np.float32), cand_xy[..., 1].astype(np.float32)
+        hx, hy = psi_W[..., 0].astype(np.float32), psi_W[..., 1].astype(np.float32)
+        dx, dy = cx[ca] - hx[pb], cy[ca] - hy[pb]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        per_step = hit_kernel(dx, contact_m, band_m)
+        speed_w = (np.clip(cand_speed_mps / max(v_ref_mps, 1e-6), 0.0, None) ** 2).astype(np.float32)
+        per_step *= speed_w[ca]
+        steps = np.arange(1, t_steps + 1)
+        positive = per_step > 0.0
+        last = np.where(positive.any(axis=1), t_steps - positive[:, ::-1].argmax(axis=1), 0)  # 0: no loss
+        # A reveal at step k removes the loss from step k + stop(k) on, stop(k) the steps
+        # to react and brake from the speed at k: pairs with no loss that late need no check.
+        stop_steps = (reaction_time_s + cand_speed_mps / brake_mps2) / dt_s  # (N, T)
+        group = prefix.group if prefix is not None else None
+        shared = prefix.steps if prefix is not None else 0
+        for step in range(max(1, check_every), t_steps + 1, max(1, check_every)):
+            useful = last >= step + stop_steps[ca, step - 1]
+            active = np.flatnonzero((reveal > t_steps) & useful)
+            if active.size == 0:
+                break
+            if group is not None and step <= shared:
+                # Over the shared first primitive, members of a group stand at the same pose.
+                key = group[ca[active]] * p + pb[active]
+                _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+                rep = active[first]
+            else:
+                rep, inverse = active, np.arange(active.size)
+            rel = occluders.centre_W[None, :, step - 1] - psi_W[:, None, step - 1]  # (P, H, 2)
+            to_occ = np.moveaxis(rel, -1, 0).astype(np.float32)  # (2, P, H)
+            seen = _sees(
+                cand_xy[ca[rep], step - 1],
+                cand_heading_rad[ca[rep], step - 1],
+                psi_W[pb[rep], step - 1],
+                pb[rep],
+                to_occ,
+                occluders,
+                footprint,
+            )
+            reveal[active[seen[inverse.reshape(-1)]]] = step
+        # The robot stops by step c: reaction, then braking from its speed at the reveal.
+        at = np.minimum(reveal, t_steps) - 1
+        stop_s = reaction_time_s + cand_speed_mps[ca, at] / brake_mps2
+        cutoff = np.where(reveal > t_steps, t_steps + 1, reveal + stop_s / dt_s)
+        cut = np.flatnonzero(cutoff <= last)  # pairs whose loss the reveal removes in part
+        per_step[cut] *= steps[None, :] < cutoff[cut, None]
+        loss[ca, pb] = per_step.max(axis=1)
+    risk = cvar(loss, alpha_peek, axis=-1)
+    return RevealRisk(np.maximum(0.0, risk - eps_peek), risk, loss, ca, pb, reveal)
