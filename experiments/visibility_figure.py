@@ -46,7 +46,7 @@ def _footprint_cells(ctx, cand: int, step: int) -> tuple[np.ndarray, np.ndarray]
     seen = footprint_of(ctx).covers(eye, heading, pts)
     seen &= ~blocked_by_walls(eye, pts, ctx.walls)
     occ = occluders_of(ctx)
-    for centre, radius in zip(occ.centre_W[:, step - 1], occ.radius_m):
+    for centre, radius in zip(occ.centre_W[:, step - 1], occ.radius_m, strict=True):
         u = pts - eye
         length2 = np.maximum((u * u).sum(-1), 1e-9)
         rel = centre[None] - eye

@@ -67,7 +67,7 @@ def test_a_candidate_that_reveals_the_hidden_lane_gets_a_lower_rho_than_one_of_e
     risk = _risk([blind, peek], PSI, occluders)
     assert risk.rho[1] < risk.rho[0]
     assert risk.rho[0] > 0.0
-    reveal = {(int(c), int(p)): int(r) for c, p, r in zip(risk.pair_candidate, risk.pair_psi, risk.pair_reveal_step)}
+    reveal = {(int(c), int(p)): int(r) for c, p, r in zip(risk.pair_candidate, risk.pair_psi, risk.pair_reveal_step, strict=True)}
     for p in range(PSI.shape[0]):
         assert reveal[(1, p)] < reveal[(0, p)]  # the peek saw every hidden human first
 
@@ -86,7 +86,7 @@ def test_removing_an_occluder_never_increases_rho() -> None:
     rng = np.random.default_rng(7)
     cands = [_straight(0.0, y1, v, shift_steps=s) for y1 in (-0.6, 0.0, 0.6) for v in (1.0, 2.0, 3.0) for s in (5, 15)]
     psi = np.stack([_oncoming(float(x), float(y), float(v)) for x, y, v in zip(
-        rng.uniform(5.0, 12.0, 64), rng.uniform(-1.0, 1.0, 64), rng.uniform(0.5, 1.5, 64))])
+        rng.uniform(5.0, 12.0, 64), rng.uniform(-1.0, 1.0, 64), rng.uniform(0.5, 1.5, 64), strict=True)])
     centres = np.tile(np.array([[3.0, 0.0], [5.0, 0.6], [6.0, -0.7]])[:, None, :], (1, T, 1))
     radii = np.array([0.4, 0.3, 0.3])
     walls = WallSegments(np.array([[4.0, 1.2]]), np.array([[8.0, 1.2]]))
