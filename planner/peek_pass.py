@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from planner.config import NOPEEK_C3, PlannerParams
-from planner.critics import CRITICS, NOPEEK_CRITICS, Critic, TickContext
+from planner.critics import CRITICS, NOPEEK_CRITICS, VISIBILITY_CRITICS, Critic, TickContext
 from planner.critics.observed_humans import observed_human_risk
 from planner.footprint import WallSegmentCache
 from planner.labels import ManeuverLabeler
@@ -378,11 +378,19 @@ def _with_time(result: PlanResult, compute_ms: float) -> PlanResult:
 
 
 def make_peek_planner(**overrides: Any) -> PeekPassPlanner:
-    """The paper's peek-and-pass planner with the visibility-aware rho; overrides go to ``PlannerParams``.
+    """The paper's peek-and-pass planner (frontier rho); keyword overrides go to ``PlannerParams``.
 
     Raises: pydantic.ValidationError naming a bad field.
     """
     return PeekPassPlanner(PlannerParams(**overrides), name="peek")
+
+
+def make_peek_visibility_planner(**overrides: Any) -> PeekPassPlanner:
+    """``peek-vis``: the peek planner with the visibility-aware rho (credit for looking).
+
+    Raises: pydantic.ValidationError naming a bad field.
+    """
+    return PeekPassPlanner(PlannerParams(**overrides), name="peek-vis", critics=VISIBILITY_CRITICS)
 
 
 def make_nopeek_planner(**overrides: Any) -> PeekPassPlanner:

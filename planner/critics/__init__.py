@@ -5,8 +5,12 @@ scores and keeps each one's value per candidate under the critic's name. To
 add a term: write a module here with a ``Critic`` subclass (name, weight,
 params, ``score``), add its parameters to ``planner.config.PlannerParams``,
 and add one line below. docs/PLANNER.md maps each critic to the paper.
-``NOPEEK_CRITICS`` is the ``nopeek`` arm's set: the frontier-only rho in
-place of the visibility-aware one.
+``CRITICS`` (frontier-only rho) is still the ``peek`` and ``nopeek`` arms'
+set; ``VISIBILITY_CRITICS`` puts the visibility-aware rho (credit for what a
+candidate's own sensors would reveal) in its place, for the ``peek-vis`` arm.
+It is not yet ``peek``'s default: with it the robot peeks where the R5
+behaviour tests expect it to follow (demo-pass-slowing), and its tick is over
+the 20 ms p95 budget on this machine (docs/PLANNER.md, "Visibility-aware rho").
 """
 
 from __future__ import annotations
@@ -27,10 +31,13 @@ CRITICS: tuple[Critic, ...] = (
     StaticObstacleCritic(),
     ObservedHumanCritic(),
     ContactCritic(),
-    VisibilityRhoCritic(),
+    UnseenSpaceCritic(),
 )
 
-#: The nopeek arm's critics: the same, with the frontier-only rho (fear of unseen space, no credit for looking).
-NOPEEK_CRITICS: tuple[Critic, ...] = CRITICS[:-1] + (UnseenSpaceCritic(),)
+#: The nopeek arm's critics: the frontier-only rho (fear of unseen space, no credit for looking).
+NOPEEK_CRITICS: tuple[Critic, ...] = CRITICS
 
-__all__ = ["CRITICS", "NOPEEK_CRITICS", "Critic", "TickContext"]
+#: The same with the visibility-aware rho in place of the frontier-only one (the ``peek-vis`` arm).
+VISIBILITY_CRITICS: tuple[Critic, ...] = CRITICS[:-1] + (VisibilityRhoCritic(),)
+
+__all__ = ["CRITICS", "NOPEEK_CRITICS", "VISIBILITY_CRITICS", "Critic", "TickContext"]
