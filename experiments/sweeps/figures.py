@@ -103,8 +103,9 @@ SPEED_SPEEDS_QUICK = (0.25, 1.5)
 DEMO_SCENARIOS = ("demo-follow", "demo-pass-slowing", "demo-oncoming")
 #: The scenes with people who come out of unseen space (``sim.layouts.LAYOUTS``).
 OCCLUSION_SCENARIOS = ("occluded-oncoming", "doorways", "crossing", "blind-corner")
-#: The three arms of the planner (fear and credit / fear only / no fear), then the paper's baselines.
-OCCLUSION_PLANNERS = ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb")
+#: The three arms of the planner (peek and nopeek: fear only, frontier rho; blind: no fear),
+#: peek-vis (fear and credit for looking, the visibility-aware rho), then the paper's baselines.
+OCCLUSION_PLANNERS = ("peek", "nopeek", "blind", "peek-vis", "cadrl", "psmm", "hateb")
 #: Walker speeds [m/s]: the slow walker's in ``occluded-oncoming``, the base speed of the
 #: door walkers, crossers and corner walkers in the others (see sim/layouts.py).
 OCCLUSION_SPEEDS = (0.5, 1.0, 1.5)
