@@ -119,7 +119,7 @@ class SimBackend(SimulatedWorld):
         self.time_s = 0.0
         self._done = False
         self._outcome: str | None = None
-        self._metrics = EpisodeMetrics(self.goal_W)
+        self._metrics = EpisodeMetrics(self.goal_W, route=self.route)
         self._blind = BlindMetrics(
             hallway.grid, hallway.static_occupied, brake_mps2=self.profile.a_max_mps2, v_max_mps=self.profile.v_max_mps
         )

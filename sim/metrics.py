@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.route import Route
+
 #: Personal-space bubble: a gap below this is an intrusion [m].
 PERSONAL_SPACE_M = 0.5
 #: Bodies closer than this gap are in contact (a collision) [m].
@@ -57,8 +59,11 @@ class _Events:
 class EpisodeMetrics:
     """Accumulates one episode's metrics; ``as_dict`` gives the flat JSON-able result."""
 
-    def __init__(self, goal_xy_W: np.ndarray) -> None:
+    def __init__(self, goal_xy_W: np.ndarray, route: Route | None = None) -> None:
         self.goal_xy_W = np.asarray(goal_xy_W, dtype=float)
+        #: A bent route (three or more waypoints): "ahead" and "lateral" follow its tangent
+        #: at the robot; a straight hallway keeps the x axis (and its exact arithmetic).
+        self._bent_route = route if route is not None and len(route.waypoints_W) > 2 else None
         self.elapsed_s = 0.0
         self.path_length_m = 0.0
         self.turning_rad = 0.0
@@ -146,11 +151,30 @@ class EpisodeMetrics:
         i.e. moving along ``u`` at least ``DODGE_CLOSING_MPS`` faster than the
         robot.
         """
+        if self._bent_route is not None and self._prev_xy is not None:
+            self._update_dodge_along_route(self._bent_route, robot_velocity_W, rel_W, human_velocities_W)
+            return
         u = 1.0 if self.goal_xy_W[0] >= (self._prev_xy[0] if self._prev_xy is not None else 0.0) else -1.0
         along = rel_W[:, 0] * u
         closing = human_velocities_W[:, 0] * u - robot_velocity_W[0] * u
         behind = (along < 0) & (along >= -DODGE_BEHIND_M) & (np.abs(rel_W[:, 1]) < 1.5) & (closing > DODGE_CLOSING_MPS)
         dodging = bool(np.any(behind)) and abs(float(robot_velocity_W[1])) > DODGE_LATERAL_MPS
+        if dodging and not self._dodging:
+            self.rear_dodges += 1
+        self._dodging = dodging
+
+    def _update_dodge_along_route(
+        self, route: Route, robot_velocity_W: np.ndarray, rel_W: np.ndarray, human_velocities_W: np.ndarray
+    ) -> None:
+        """The rear-dodge rule of ``_update_dodge`` with the route's tangent at the robot as ``u``."""
+        assert self._prev_xy is not None
+        u = route.locate(self._prev_xy).tangent
+        left = np.array([-u[1], u[0]])
+        along = rel_W @ u
+        lateral = rel_W @ left
+        closing = human_velocities_W @ u - float(robot_velocity_W @ u)
+        behind = (along < 0) & (along >= -DODGE_BEHIND_M) & (np.abs(lateral) < 1.5) & (closing > DODGE_CLOSING_MPS)
+        dodging = bool(np.any(behind)) and abs(float(robot_velocity_W @ left)) > DODGE_LATERAL_MPS
         if dodging and not self._dodging:
             self.rear_dodges += 1
         self._dodging = dodging

@@ -120,3 +120,32 @@ def test_no_rear_dodge_without_a_human_behind() -> None:
         sim.send(Command(0.8, 1.5))
         sim.advance(0.1)
     assert sim.metrics()["rear_dodges"] == 0
+
+
+def test_a_rear_dodge_is_read_along_a_bent_route() -> None:
+    """Up the leg of an L-bend, "behind" and "sideways" follow the route, not the x axis."""
+    import numpy as np
+
+    from sim.metrics import EpisodeMetrics
+    from sim.route import Route
+
+    route = Route(((0.0, 0.0), (10.0, 0.0), (10.0, 10.0)))
+    counts = []
+    for bent in (route, None):
+        m = EpisodeMetrics(np.array([10.0, 10.0]), route=bent)
+        for _ in range(3):
+            m.update(
+                0.1,
+                np.array([10.0, 3.0]),
+                float(np.pi / 2),
+                np.array([-0.6, 1.0]),  # up the leg, sliding sideways at 0.6 m/s
+                0.3,
+                np.array([7]),
+                np.array([[10.0, 1.2]]),  # 1.8 m behind along the leg
+                np.array([[0.0, 2.5]]),  # closing in from behind
+                np.array([0.25]),
+                np.zeros((1, 2)),
+                False,
+            )
+        counts.append(m.rear_dodges)
+    assert counts == [1, 0]
