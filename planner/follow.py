@@ -111,30 +111,13 @@ class FollowPlanner:
             return PlanResult(command=Command.stop(), maneuver=Maneuver.STOP, reason="at goal")
 
         gap, lead_speed = self._nearest_ahead(obs, u)
-        v = obs.v_max_mps
-        following = False
-        if gap is not None:
-            lead = max(lead_speed, 0.0)
-            v_gap = lead + p.gap_gain_per_s * (gap - p.standoff_m - p.headway_s * lead)
-            v_brake = float(np.sqrt(2.0 * p.brake_mps2 * max(gap - p.standoff_m, 0.0))) + lead
-            v_follow = max(0.0, min(v_gap, v_brake))
-            if v_follow < v:
-                v, following = v_follow, True
+        v, following = self._follow_speed(obs.v_max_mps, gap, lead_speed)
         v = min(v, max(0.3, p.goal_ramp_per_s * abs(float(to_goal[0]))))
 
         heading_des = float(np.arctan2(p.lane_gain_per_m * (self._lane_y - s.y_m), u))
         err = float((heading_des - s.theta_rad + np.pi) % (2 * np.pi) - np.pi)
         omega = float(np.clip(p.heading_gain_per_s * err, -p.omega_max_radps, p.omega_max_radps))
-        command = Command(float(v), omega)
-        label = Maneuver.FOLLOW if following else Maneuver.CRUISE
-        if following and v < 1e-3:
-            label = Maneuver.STOP
-        chosen = ScoredCandidate(
-            states=self._rollout(s.x_m, s.y_m, s.theta_rad, command),
-            terms={"gap_m": float(gap) if gap is not None else float("inf"), "lead_speed_mps": float(lead_speed)},
-            total=0.0,
-        )
-        return PlanResult(command=command, maneuver=label, chosen=chosen, candidates=(chosen,))
+        return self._result(obs, Command(float(v), omega), following, gap, lead_speed)
 
     def _plan_on_route(self, obs: Observation, route_W: np.ndarray) -> PlanResult:
         """The same law in the frame of the route segment the robot is on (a bent route)."""
@@ -144,15 +127,7 @@ class FollowPlanner:
         if frame.remaining_m < 0.1:
             return PlanResult(command=Command.stop(), maneuver=Maneuver.STOP, reason="at goal")
         gap, lead_speed = self._nearest_ahead(obs, 1.0, frame.tangent)
-        v = obs.v_max_mps
-        following = False
-        if gap is not None:
-            lead = max(lead_speed, 0.0)
-            v_gap = lead + p.gap_gain_per_s * (gap - p.standoff_m - p.headway_s * lead)
-            v_brake = float(np.sqrt(2.0 * p.brake_mps2 * max(gap - p.standoff_m, 0.0))) + lead
-            v_follow = max(0.0, min(v_gap, v_brake))
-            if v_follow < v:
-                v, following = v_follow, True
+        v, following = self._follow_speed(obs.v_max_mps, gap, lead_speed)
         v = min(v, max(0.3, p.goal_ramp_per_s * frame.remaining_m))
         # The lane is the route itself (the route starts at the robot).
         along_heading = float(np.arctan2(frame.tangent[1], frame.tangent[0]))
@@ -161,9 +136,28 @@ class FollowPlanner:
         omega = float(np.clip(p.heading_gain_per_s * err, -p.omega_max_radps, p.omega_max_radps))
         if abs(err) > 0.6:
             v = min(v, 0.5)
-        command = Command(float(v), omega)
+        return self._result(obs, Command(float(v), omega), following, gap, lead_speed)
+
+    def _follow_speed(self, v_max: float, gap: float | None, lead_speed: float) -> tuple[float, bool]:
+        """The speed that keeps the standoff and headway behind the lead (and whether it binds)."""
+        p = self.params
+        if gap is None:
+            return v_max, False
+        lead = max(lead_speed, 0.0)
+        v_gap = lead + p.gap_gain_per_s * (gap - p.standoff_m - p.headway_s * lead)
+        v_brake = float(np.sqrt(2.0 * p.brake_mps2 * max(gap - p.standoff_m, 0.0))) + lead
+        v_follow = max(0.0, min(v_gap, v_brake))
+        if v_follow < v_max:
+            return v_follow, True
+        return v_max, False
+
+    def _result(
+        self, obs: Observation, command: Command, following: bool, gap: float | None, lead_speed: float
+    ) -> PlanResult:
+        """The plan for ``command``, labelled FOLLOW / CRUISE / STOP, with the gap as its terms."""
+        s = obs.robot
         label = Maneuver.FOLLOW if following else Maneuver.CRUISE
-        if following and v < 1e-3:
+        if following and command.v_mps < 1e-3:
             label = Maneuver.STOP
         chosen = ScoredCandidate(
             states=self._rollout(s.x_m, s.y_m, s.theta_rad, command),
