@@ -188,30 +188,11 @@ class FollowPlanner:
             gap = along - obs.robot_radius_m - tr.radius_m
             if best is None or gap < best:
                 best, speed = gap, float(tr.velocity_W[0] * u) if axis is None else float(tr.velocity_W @ ax)
-        static_gap = self._static_gap(obs, u) if axis is None else self._static_gap_along(obs, ax)
+        # Along (u, 0) this gives the same cells as a straight corridor (the offsets' order aside).
+        static_gap = self._static_gap_along(obs, ax)
         if static_gap is not None and (best is None or static_gap < best):
             best, speed = static_gap, 0.0
         return best, speed
-
-    def _static_gap(self, obs: Observation, u: float) -> float | None:
-        """Gap [m] to the first occupied static cell in the corridor ahead, or None."""
-        p = self.params
-        s = obs.robot
-        step = obs.grid.resolution_m
-        along = np.arange(step, p.lookahead_m, step)
-        r = 0.9 * obs.robot_radius_m
-        offsets = np.linspace(-r, r, 5)
-        xs = np.broadcast_to(s.x_m + u * along[:, None], (len(along), len(offsets)))
-        ys = np.broadcast_to(s.y_m + offsets[None, :], (len(along), len(offsets)))
-        pts = np.stack([xs, ys], axis=-1)
-        inside = obs.grid.contains(pts)
-        row, col = obs.grid.world_to_cell(pts)
-        occ = np.zeros(pts.shape[:2], dtype=bool)
-        occ[inside] = obs.static_occupied[row[inside], col[inside]]
-        hit = np.flatnonzero(occ.any(axis=1))
-        if len(hit) == 0:
-            return None
-        return float(along[hit[0]] - obs.robot_radius_m)
 
     def _static_gap_along(self, obs: Observation, axis: np.ndarray) -> float | None:
         """Gap [m] to the first occupied static cell in the corridor along ``axis``, or None."""
