@@ -179,6 +179,9 @@ class Crowd:
         if len(self.routes) != n:
             raise ValueError(f"routes must have one entry per human ({n}), got {len(self.routes)}")
         self.routed = np.array([r is not None for r in self.routes], dtype=bool)
+        self.routed.flags.writeable = False
+        #: Whether any slot is routed (fixed at construction; checked every step).
+        self._any_routed = bool(self.routed.any())
         self.route_index = np.ones(n, dtype=np.int64)
         self.depart_s = np.zeros(n) if depart_s is None else np.asarray(depart_s, dtype=float).reshape(n).copy()
         self._waiting_departure = self.routed & (self.depart_s > 0)
@@ -228,7 +231,7 @@ class Crowd:
         """
         with_robot = robot_xy_W is not None
         self._robot_xy_W = None if robot_xy_W is None else np.asarray(robot_xy_W, dtype=float)
-        if self.routed.any():
+        if self._any_routed:
             self._depart(robot_xy_W, robot_radius_m)
         gain, reach = self._pair_constants(robot_radius_m if with_robot else None)
         pairs = forces.pair_geometry(self.positions_W, self.velocities_W, robot_xy_W, robot_velocity_W, gain, reach)
@@ -262,7 +265,7 @@ class Crowd:
             p.overtake_margin_mps,
         )
         e = self.desired_directions(target)
-        if self.routed.any():
+        if self._any_routed:
             e = self._route_directions(e)
         heading = forces.headings(vel, e)
         weights = forces.fov_weights(pairs, heading, p.fov_lambda)
@@ -270,7 +273,7 @@ class Crowd:
             by_robot = self._unaware_ignore_robot(pairs, heading, weights, target, lanes, by_robot)
             if (target != lanes).any():
                 e = self.desired_directions(target)
-                if self.routed.any():
+                if self._any_routed:
                     e = self._route_directions(e)
         pair_x, pair_y = forces.agent_pair_accels(pairs, weights, p.agent_range_m)
         e_lane = self.desired_directions(lanes) if by_robot.any() else None
@@ -411,7 +414,7 @@ class Crowd:
         near = (human_gaps_m < 2.0 * moved + _PROJECTION_MARGIN_M) & act[:, None] & act[None, :]
         i, j = np.nonzero(np.triu(near, 1))
         self._project(i, j, robot_xy_W, robot_radius_m)
-        if self.routed.any():
+        if self._any_routed:
             self._advance_routes()
         if self.respawn:
             self._cycle_ends(dt_s, robot_xy_W, robot_radius_m)
@@ -504,7 +507,7 @@ class Crowd:
         gone = self.active & (
             ((self.directions > 0) & (pos[:, 0] > length)) | ((self.directions < 0) & (pos[:, 0] < 0.0))
         )
-        if self.routed.any():
+        if self._any_routed:
             gone &= ~self.routed
         if np.any(gone):
             self.active[gone] = False
