@@ -176,4 +176,11 @@ def test_a_fault_reset_leaves_the_mission_on_hold_until_resume(client: TestClien
     assert moving_frames(backend, reset_at) == 0, "the planner restarted without a resume"
     resumed_at = time.monotonic()
     assert client.post("/api/mode", json={"mode": "auto"}).json()["on_hold"] is False
-    wait_until(lambda: moving_frames(backend, resumed_at) > 0, 5.0)  # resume drives again
+    # Resume drives again. The simulated crowd moved on in real time during the hold, so
+    # the planner may first wait for a walker in its way: the bound only guards a hang.
+    try:
+        wait_until(lambda: moving_frames(backend, resumed_at) > 0, 15.0)
+    except BaseException:
+        after = client.get("/api/state").json()
+        keys = ("on_hold", "hold_reason", "maneuver", "reason", "command", "source", "safety", "faults", "warnings")
+        pytest.fail(f"no wheel motion after resume: {({k: after.get(k) for k in keys})}")
