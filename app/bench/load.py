@@ -126,6 +126,7 @@ class LoadReport:
     rest_p99_ms: float
     rest_max_ms: float
     rest_p99_by_route_ms: dict[str, float]
+    stream_min_frames: int
     stream_min_hz: float
     stream_median_hz: float
     stream_latency_p95_ms: float
@@ -299,6 +300,7 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
         rest_p50_ms=_pct(all_ms, 50), rest_p95_ms=_pct(all_ms, 95),
         rest_p99_ms=_pct(all_ms, 99), rest_max_ms=max(all_ms, default=float("nan")),
         rest_p99_by_route_ms={route: round(_pct(ms, 99), 1) for route, ms in sorted(by_route.items())},
+        stream_min_frames=min((s.frames for s in streams), default=0),
         stream_min_hz=min(rates, default=0.0), stream_median_hz=float(np.median(rates)) if rates else 0.0,
         stream_latency_p95_ms=_pct([x for s in streams for x in s.latencies_ms], 95),
         stream_errors=sum(bool(s.error) for s in streams),

@@ -51,7 +51,6 @@ def test_loop_keeps_ticking_and_everyone_is_served(server: tuple[ThreadedServer,
     assert report.rest_failed == 0 and report.stream_errors == 0, report.errors
     assert report.rest_sent > 0, report
     assert runtime.snapshot.seq > seq_before, "the loop went on ticking under the load"
-    # every stream client received at least two frames (its rate is only > 0 then)
-    assert report.stream_min_hz > 0.0, report
+    assert report.stream_min_frames >= 2, report  # every stream client was served frames
     assert runtime.running and not runtime.snapshot.faults
     wait_for(lambda: len(runtime._subscribers) == baseline, timeout_s=3.0)  # no leaked pumps
