@@ -69,6 +69,10 @@ def build_parser() -> argparse.ArgumentParser:
     sweep = sub.add_parser("sweep", help="run an experiment sweep (CSV, PNG, summary)")
     sweep.add_argument("--figure", required=True)
     sweep.add_argument("--seeds", type=int, default=None)
+    sweep.add_argument(
+        "--first-seed", type=int, default=None,
+        help="first seed of every cell (default 1000, the evaluation range; below 1000 to tune)",
+    )
     sweep.add_argument("--workers", type=int, default=None)
     sweep.add_argument("--quick", action="store_true")
     sweep.add_argument("--out", default="results")

@@ -9,6 +9,8 @@ horizon at 0.1 s and the 0.05 m costmap window. Each repeat nudges the scene
 p50/p95 tick time (wall clock, and the process's CPU time, which is less
 disturbed by other work on a shared machine) and candidate-sample
 evaluations per second (candidates x (human samples + Psi samples) / tick).
+For ``peek`` the planner it replaced (``peek-frontier``, the frontier-only
+rho) is timed in the same run on the same scenes, tick for tick.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 from tqdm import tqdm
 
 from experiments.errors import UsageError
+from planner import pair_kernels
 from planner.registry import UnknownPlannerError, make_planner
 from planner.state import Observation, RobotState
 from planner.synthetic import Walker, hallway_observation
@@ -32,7 +35,9 @@ DEFAULT_HUMANS = 20
 DEFAULT_REPEATS = 200
 WARMUP = 5
 #: p95 tick-time targets [ms]: the paper's planner (issue target) and the 10 Hz loop's budget.
-TARGET_P95_MS = {"peek": 20.0, "nopeek": 20.0}
+TARGET_P95_MS = {"peek": 20.0, "nopeek": 20.0, "peek-frontier": 20.0}
+#: Planners timed in the same run as another, tick for tick on the same scenes: the term they replaced.
+REFERENCE = {"peek": "peek-frontier"}
 LOOP_BUDGET_P95_MS = 50.0
 
 
@@ -61,8 +66,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--humans and --repeats must be >= 1")
     try:
         planner = make_planner(name)
+        reference = make_planner(REFERENCE[name]) if name in REFERENCE else None
     except UnknownPlannerError as exc:
         raise UsageError(str(exc)) from None
+    reference_cpu_ms: list[float] = []
     rng = np.random.default_rng(0)
     scenes = [standard_scene(humans, rng, 0.1 * k) for k in range(8)]
     ticks_ms: list[float] = []
@@ -77,6 +84,11 @@ def run(args: argparse.Namespace) -> int:
         result = planner.plan(obs)
         elapsed = (time.perf_counter() - start) * 1000.0
         cpu = (time.process_time() - cpu_start) * 1000.0
+        if reference is not None:
+            ref_start = time.process_time()
+            reference.plan(obs)
+            if k >= WARMUP:
+                reference_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
         if result.reason and result.chosen is None:
             raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
         if k < WARMUP:
@@ -105,6 +117,16 @@ def run(args: argparse.Namespace) -> int:
         "cpu_ms_p50": round(float(np.percentile(cpu_ms, 50)), 3),
         "cpu_ms_p95": round(float(np.percentile(cpu_ms, 95)), 3),
         "candidate_sample_evals_per_s": round(float(np.median(evaluations)), 1),
+        **(
+            {
+                "reference_planner": REFERENCE[name],
+                "reference_cpu_ms_p50": round(float(np.percentile(reference_cpu_ms, 50)), 3),
+                "reference_cpu_ms_p95": round(float(np.percentile(reference_cpu_ms, 95)), 3),
+            }
+            if reference_cpu_ms
+            else {}
+        ),
+        "pair_kernels": pair_kernels.BACKEND,
         "target_p95_ms": TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS),
         "meets_target": bool(
             np.percentile(arr, 95) <= TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS)

@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 
 from planner.critics.visibility_rho import footprint_of, occluders_of, unseen_psi, visibility_rho  # noqa: E402
 from planner.footprint import blocked_by_walls  # noqa: E402
-from planner.peek_pass import make_peek_visibility_planner  # noqa: E402
+from planner.peek_pass import make_peek_planner  # noqa: E402
 from planner.primitives import THETA, V  # noqa: E402
 from planner.state import RobotState  # noqa: E402
 from planner.synthetic import Walker, hallway_observation  # noqa: E402
@@ -61,7 +61,7 @@ def main(argv: list[str]) -> int:
     obs = hallway_observation(
         RobotState(8.0, -0.75, 0.0, 2.0), (Walker(10.0, -0.75, 0.5),), goal_x_m=40.0, length_m=30.0
     )
-    planner = make_peek_visibility_planner()
+    planner = make_peek_planner()
     ctx = planner.build_context(obs)
     risk = ctx.shared(visibility_rho)
     psi = ctx.shared(unseen_psi)

@@ -6,7 +6,8 @@ measure what looking is worth (docs/DESIGN.md §2): ``peek`` (fear of unseen
 space and credit for looking), ``nopeek`` (fear without credit) and this one,
 which drops rho altogether, so it passes a slow walker as soon as the seen
 humans allow, whatever the walker hides. Everything else (critics, search,
-labels, parameters) is the ``peek`` planner's.
+labels, parameters) is the ``peek`` planner's; its rho critic is the frontier one,
+cheaper and multiplied by 0 all the same.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 from planner.config import PlannerParams
+from planner.critics import NOPEEK_CRITICS
 from planner.peek_pass import PeekPassPlanner
 
 
@@ -27,4 +29,5 @@ def make_blind_planner(**overrides: Any) -> PeekPassPlanner:
     c3 = overrides.pop("c3", 0.0)
     if float(c3) != 0.0:
         raise ValueError(f"the blind planner has c3 = 0 by definition, got c3={c3!r} (use 'peek' or 'nopeek')")
-    return PeekPassPlanner(PlannerParams(c3=0.0, **overrides), name="blind")
+    # With c3 = 0 either rho scores nothing; the frontier one is the cheaper to compute.
+    return PeekPassPlanner(PlannerParams(c3=0.0, **overrides), name="blind", critics=NOPEEK_CRITICS)

@@ -21,6 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from planner import pair_kernels
 from planner.primitives import SharedPrefix
 
 
@@ -38,16 +39,8 @@ class ClosestApproachParts(NamedTuple):
     prefix_steps: int
 
 
-def hit_kernel(d2: np.ndarray, contact_m: float, band_m: float) -> np.ndarray:
-    """Collision loss of a squared centre distance: 1 at contact, decaying to 0 over ``band_m``."""
-    if band_m <= 0.0:
-        return (d2 < contact_m * contact_m).astype(d2.dtype)
-    out = np.sqrt(d2)
-    out *= -1.0 / band_m
-    out += (contact_m + band_m) / band_m
-    np.clip(out, 0.0, 1.0, out=out)
-    out *= out
-    return out
+#: Collision loss of a squared centre distance: 1 at contact, decaying to 0 over a band.
+hit_kernel = pair_kernels.kernel_numpy
 
 
 def _min_d2_steps(lhs: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -137,19 +130,9 @@ def _weighted_max_on_pairs(
     """``max_t w * kernel`` for the pairs where ``near`` (A, B) is set; 0 elsewhere."""
     loss = np.zeros(near.shape, dtype=np.float32)
     ci, oi = np.nonzero(near)
-    for lo in range(0, ci.size, chunk):
-        a, b = ci[lo : lo + chunk], oi[lo : lo + chunk]
-        dx = cx[a]
-        dx -= ox[b]
-        dy = cy[a]
-        dy -= oy[b]
-        dx *= dx
-        dy *= dy
-        dx += dy
-        val = hit_kernel(dx, contact_m, band_m)
-        val *= w[a]
-        loss[a, b] = val.max(axis=1)
-    return loss
+    if pair_kernels.BACKEND == "numpy":
+        return pair_kernels.weighted_max_numpy(cx, cy, ox, oy, w, ci, oi, contact_m, band_m, loss, chunk)
+    return pair_kernels.weighted_max(cx, cy, ox, oy, w, ci, oi, contact_m, band_m, loss)
 
 
 def pairwise_max_loss(

@@ -103,7 +103,7 @@ class PlannerParams(BaseModel):
         default=0.3, ge=0.0, le=5.0, description="visibility-aware rho: time from seeing a human to braking [s]"
     )
     reveal_check_steps: int = Field(
-        default=3, ge=1, le=50, description="visibility-aware rho: a candidate's footprint is checked every this many steps"
+        default=5, ge=1, le=50, description="visibility-aware rho: a candidate's footprint is checked every this many steps"
     )
     footprint_lidar_range_m: float = Field(
         default=8.0, gt=0.0, le=50.0, description="visibility-aware rho: range of the modelled 360 deg laser [m]"

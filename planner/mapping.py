@@ -91,9 +91,9 @@ def _resample(obs: Observation, grid: GridSpec, layer: np.ndarray, outside: bool
 
 def window_around(xy_W: np.ndarray, margin_m: float) -> tuple[float, float, float, float]:
     """Bounds ``(x_lo, x_hi, y_lo, y_hi)`` of points ``(..., 2)`` [m] grown by ``margin_m``."""
-    pts = np.asarray(xy_W, dtype=float).reshape(-1, 2)
-    lo, hi = pts.min(axis=0) - margin_m, pts.max(axis=0) + margin_m
-    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+    pts = np.asarray(xy_W, dtype=float)
+    x, y = pts[..., 0], pts[..., 1]  # one reduction per coordinate: no copy of a strided view
+    return float(x.min()) - margin_m, float(x.max()) + margin_m, float(y.min()) - margin_m, float(y.max()) + margin_m
 
 
 def _track_disc_mask(obs: Observation, grid: GridSpec, margin_m: float) -> np.ndarray:

@@ -31,8 +31,9 @@ from typing import Any
 
 import numpy as np
 
+from planner import pair_kernels
 from planner.config import NOPEEK_C3, PlannerParams
-from planner.critics import CRITICS, NOPEEK_CRITICS, VISIBILITY_CRITICS, Critic, TickContext
+from planner.critics import CRITICS, NOPEEK_CRITICS, Critic, TickContext
 from planner.critics.observed_humans import observed_human_risk
 from planner.footprint import WallSegmentCache
 from planner.labels import ManeuverLabeler
@@ -114,6 +115,7 @@ class PeekPassPlanner:
     def __init__(
         self, params: PlannerParams | None = None, name: str = "peek", critics: Sequence[Critic] = CRITICS
     ) -> None:
+        pair_kernels.warm_up()
         self.name = name
         self.critics = tuple(critics)
         names = [c.name for c in self.critics]
@@ -378,19 +380,23 @@ def _with_time(result: PlanResult, compute_ms: float) -> PlanResult:
 
 
 def make_peek_planner(**overrides: Any) -> PeekPassPlanner:
-    """The paper's peek-and-pass planner (frontier rho); keyword overrides go to ``PlannerParams``.
+    """The paper's peek-and-pass planner with the visibility-aware rho (credit for looking).
+
+    Keyword overrides go to ``PlannerParams``.
 
     Raises: pydantic.ValidationError naming a bad field.
     """
     return PeekPassPlanner(PlannerParams(**overrides), name="peek")
 
 
-def make_peek_visibility_planner(**overrides: Any) -> PeekPassPlanner:
-    """``peek-vis``: the peek planner with the visibility-aware rho (credit for looking).
+def make_peek_frontier_planner(**overrides: Any) -> PeekPassPlanner:
+    """``peek-frontier``: the peek planner as it was before the visibility-aware rho (frontier rho).
+
+    The reference the benchmark and the regression checks measure the new term against.
 
     Raises: pydantic.ValidationError naming a bad field.
     """
-    return PeekPassPlanner(PlannerParams(**overrides), name="peek-vis", critics=VISIBILITY_CRITICS)
+    return PeekPassPlanner(PlannerParams(**overrides), name="peek-frontier", critics=NOPEEK_CRITICS)
 
 
 def make_nopeek_planner(**overrides: Any) -> PeekPassPlanner:

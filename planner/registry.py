@@ -17,7 +17,7 @@ PLANNERS: dict[str, tuple[str, str]] = {
     "peek": ("planner.peek_pass", "make_peek_planner"),
     "nopeek": ("planner.peek_pass", "make_nopeek_planner"),
     "blind": ("planner.blind", "make_blind_planner"),
-    "peek-vis": ("planner.peek_pass", "make_peek_visibility_planner"),
+    "peek-frontier": ("planner.peek_pass", "make_peek_frontier_planner"),
     "cadrl": ("planner.baselines.cadrl", "CadrlPlanner"),
     "psmm": ("planner.baselines.psmm", "PsmmPlanner"),
     "hateb": ("planner.baselines.hateb", "HatebPlanner"),

@@ -32,8 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.closest_approach import closest_approach_parts, hit_kernel, min_d2_from_parts
+from planner.closest_approach import closest_approach_parts, min_d2_from_parts
 from planner.footprint import Footprint, WallSegments, blocked_by_walls
+from planner.pair_kernels import capped_max, pair_steps
 from planner.primitives import SharedPrefix
 from planner.risk import cvar
 
@@ -162,19 +163,11 @@ def reveal_aware_risk(
     loss = np.zeros((n, p))
     reveal = np.full(ca.size, t_steps + 1, dtype=np.int64)
     if ca.size:
-        # Per-step loss of the close pairs: (M, T).
+        # Per-step loss of the close pairs, (M, T), and the last step with a loss (0: none).
         cx, cy = cand_xy[..., 0].astype(np.float32), cand_xy[..., 1].astype(np.float32)
         hx, hy = psi_W[..., 0].astype(np.float32), psi_W[..., 1].astype(np.float32)
-        dx, dy = cx[ca] - hx[pb], cy[ca] - hy[pb]
-        dx *= dx
-        dy *= dy
-        dx += dy
-        per_step = hit_kernel(dx, contact_m, band_m)
         speed_w = (np.clip(cand_speed_mps / max(v_ref_mps, 1e-6), 0.0, None) ** 2).astype(np.float32)
-        per_step *= speed_w[ca]
-        steps = np.arange(1, t_steps + 1)
-        positive = per_step > 0.0
-        last = np.where(positive.any(axis=1), t_steps - positive[:, ::-1].argmax(axis=1), 0)  # 0: no loss
+        per_step, last = pair_steps(cx, cy, hx, hy, speed_w, ca, pb, contact_m, band_m)
         # A reveal at step k removes the loss from step k + stop(k) on, stop(k) the steps
         # to react and brake from the speed at k: pairs with no loss that late need no check.
         stop_steps = (reaction_time_s + cand_speed_mps / brake_mps2) / dt_s  # (N, T)
@@ -208,8 +201,6 @@ def reveal_aware_risk(
         at = np.minimum(reveal, t_steps) - 1
         stop_s = reaction_time_s + cand_speed_mps[ca, at] / brake_mps2
         cutoff = np.where(reveal > t_steps, t_steps + 1, reveal + stop_s / dt_s)
-        cut = np.flatnonzero(cutoff <= last)  # pairs whose loss the reveal removes in part
-        per_step[cut] *= steps[None, :] < cutoff[cut, None]
-        loss[ca, pb] = per_step.max(axis=1)
+        loss[ca, pb] = capped_max(per_step, cutoff)  # the loss before the robot could have stopped
     risk = cvar(loss, alpha_peek, axis=-1)
     return RevealRisk(np.maximum(0.0, risk - eps_peek), risk, loss, ca, pb, reveal)

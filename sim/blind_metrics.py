@@ -10,6 +10,10 @@ truth with what the robot's sensors saw (``sim.sensors.SensorReading``):
   ``hidden_min_s`` continuously hidden, whose time to contact at that moment
   is below the robot's reaction time plus its stopping time at the braking
   limit (too late to stop for them).
+- ``late_conflicts``: the late detections on a conflict course: with both
+  keeping their velocities, the body gap would drop below the personal-space
+  distance within that reaction-plus-stopping time. A person seen late deep in
+  a room beside the robot's path is a late detection, not a late conflict.
 - ``hidden_collisions`` / ``hidden_ps_entries``: the collisions and
   personal-space entries of ``sim.metrics`` (same gaps, same per-entry rule)
   with a human who, within the ``hidden_window_s`` before, was hidden from the
@@ -125,6 +129,7 @@ class BlindMetrics:
         self._reach = np.zeros(0, dtype=bool)
         self._cx, self._cy = grid.cell_centres()
         self.late_detections = 0
+        self.late_conflicts = 0
         self.hidden_collisions = 0
         self.hidden_ps_entries = 0
         self.blind_overspeed_m = 0.0
@@ -247,7 +252,16 @@ class BlindMetrics:
             ttc = np.where(closing > 0, gap / closing, np.inf)
         ttc = np.where(dist > 0, ttc, 0.0)
         need = self.reaction_s + abs(robot_v_mps) / self.brake_mps2
-        self.late_detections += int(np.count_nonzero(ttc < need))
+        late = ttc < need
+        self.late_detections += int(np.count_nonzero(late))
+        # Closest approach at constant velocities within the time the robot needs to stop.
+        speed2 = np.einsum("ij,ij->i", rel_vel, rel_vel)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_min = np.where(speed2 > 0, -np.einsum("ij,ij->i", rel, rel_vel) / speed2, 0.0)
+        t_min = np.clip(t_min, 0.0, need)
+        closest = rel + rel_vel * t_min[:, None]
+        gap_min = np.hypot(closest[:, 0], closest[:, 1]) - radii_m[idx] - robot_radius_m
+        self.late_conflicts += int(np.count_nonzero(late & (gap_min < PERSONAL_SPACE_M)))
 
     def corridor_length_m(self, robot_v_mps: float) -> float:
         """Corridor length searched ahead of the robot's front [m].
@@ -410,9 +424,10 @@ class BlindMetrics:
         return result
 
     def as_dict(self) -> dict[str, float | int]:
-        """The four metrics, flat and JSON-able (see the module docstring and docs/METRICS.md)."""
+        """The five metrics, flat and JSON-able (see the module docstring and docs/METRICS.md)."""
         return {
             "late_detections": self.late_detections,
+            "late_conflicts": self.late_conflicts,
             "hidden_collisions": self.hidden_collisions,
             "hidden_ps_entries": self.hidden_ps_entries,
             "blind_overspeed": round(self.blind_overspeed_m, 6),

@@ -130,6 +130,8 @@ def sweep(
         raise UsageError(f"unknown figure {figure_name!r}; valid figures: {', '.join(FIGURES)}")
     if opts.env not in figure.envs:
         raise UsageError(f"figure {figure_name!r} runs only in: {', '.join(figure.envs)}")
+    if opts.first_seed is not None and opts.first_seed < 0:
+        raise UsageError(f"--first-seed must be >= 0, got {opts.first_seed}")
     if opts.seeds is not None and opts.seeds < 1:
         raise UsageError(f"--seeds must be >= 1, got {opts.seeds}")
     if opts.max_time_s is not None and not opts.max_time_s > 0:
@@ -201,6 +203,7 @@ def cli_sweep(args: argparse.Namespace) -> int:
         scenarios=_names(getattr(args, "scenarios", None)),
         max_time_s=getattr(args, "max_time", None),
         vary=getattr(args, "vary", "both"),
+        first_seed=getattr(args, "first_seed", None),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 #: Bump when the meaning of a stored result changes, so old results are not reused.
-RESULT_SCHEMA = 2
+RESULT_SCHEMA = 3
 
 #: Environments an episode can run in.
 ENVS = ("peekpass", "highway")

@@ -36,6 +36,8 @@ class SweepOptions:
         speeds: walker speeds replacing the figure's grid [m/s] (None: the grid).
         scenarios: scenarios replacing the figure's (None: the figure's).
         max_time_s: episode time limit replacing the figure's [s] (None: the figure's).
+        first_seed: the first seed of every cell (None: ``EVAL_SEED_START``, the evaluation
+            range of docs/DESIGN.md §4; below 1000 for tuning runs).
     """
 
     quick: bool = False
@@ -47,10 +49,12 @@ class SweepOptions:
     speeds: tuple[float, ...] | None = None
     scenarios: tuple[str, ...] | None = None
     max_time_s: float | None = None
+    first_seed: int | None = None
 
-    def seed_range(self, full: int, quick: int = 1, start: int = 0) -> range:
-        """``seeds`` (or the figure's full / quick count) consecutive seeds from ``start``."""
+    def seed_range(self, full: int, quick: int = 1) -> range:
+        """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""
         count = self.seeds if self.seeds is not None else (quick if self.quick else full)
+        start = EVAL_SEED_START if self.first_seed is None else self.first_seed
         return range(start, start + count)
 
     def pick_speeds(self, full: tuple[float, ...], quick: tuple[float, ...]) -> tuple[float, ...]:
@@ -103,9 +107,10 @@ SPEED_SPEEDS_QUICK = (0.25, 1.5)
 DEMO_SCENARIOS = ("demo-follow", "demo-pass-slowing", "demo-oncoming")
 #: The scenes with people who come out of unseen space (``sim.layouts.LAYOUTS``).
 OCCLUSION_SCENARIOS = ("occluded-oncoming", "doorways", "crossing", "blind-corner")
-#: The three arms of the planner (peek and nopeek: fear only, frontier rho; blind: no fear),
-#: peek-vis (fear and credit for looking, the visibility-aware rho), then the paper's baselines.
-OCCLUSION_PLANNERS = ("peek", "nopeek", "blind", "peek-vis", "cadrl", "psmm", "hateb")
+#: The three arms of the planner (peek: fear of unseen space and credit for looking, the
+#: visibility-aware rho; nopeek: fear only, the frontier rho; blind: no fear), then the
+#: paper's baselines.
+OCCLUSION_PLANNERS = ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb")
 #: Walker speeds [m/s]: the slow walker's in ``occluded-oncoming``, the base speed of the
 #: door walkers, crossers and corner walkers in the others (see sim/layouts.py).
 OCCLUSION_SPEEDS = (0.5, 1.0, 1.5)
@@ -198,7 +203,7 @@ def _occlusion(opts: SweepOptions) -> list[EpisodeConfig]:
         for scenario in opts.pick_scenarios(OCCLUSION_SCENARIOS, OCCLUSION_SCENARIOS)
         for planner in OCCLUSION_PLANNERS
         for speed in opts.pick_speeds(OCCLUSION_SPEEDS, OCCLUSION_SPEEDS_QUICK)
-        for seed in opts.seed_range(10, start=EVAL_SEED_START)
+        for seed in opts.seed_range(10)
     ]
 
 

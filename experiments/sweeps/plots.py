@@ -26,7 +26,7 @@ COLOURS = {
     "peek": "tab:blue",
     "nopeek": "tab:orange",
     "blind": "tab:brown",
-    "peek-vis": "tab:cyan",
+    "peek-frontier": "tab:cyan",
     "cadrl": "tab:green",
     "psmm": "tab:red",
     "hateb": "tab:purple",
@@ -34,7 +34,7 @@ COLOURS = {
 }
 
 
-PLANNER_ORDER = ("peek", "nopeek", "blind", "peek-vis", "cadrl", "psmm", "hateb", "follow")
+PLANNER_ORDER = ("peek", "nopeek", "blind", "peek-frontier", "cadrl", "psmm", "hateb", "follow")
 
 
 def _by_planner(rows: Sequence[Row]) -> list[tuple[str, list[Row]]]:

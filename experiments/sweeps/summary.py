@@ -392,9 +392,11 @@ def demos(rows: Sequence[Row]) -> str:
 
 
 #: The leap-blind metrics of docs/METRICS.md, in the order the tables show them.
-LEAP_BLIND_METRICS = ("late_detections", "hidden_collisions", "hidden_ps_entries", "blind_overspeed")
+LEAP_BLIND_METRICS = ("late_detections", "late_conflicts", "hidden_collisions", "hidden_ps_entries", "blind_overspeed")
 #: The counts summed into an episode's "hidden harm" (one leap into unseen space gone wrong each).
 HIDDEN_HARM_METRICS = ("hidden_collisions", "hidden_ps_entries", "late_detections")
+#: The same with late conflicts (late detections on a conflict course) in place of late detections.
+CONFLICT_HARM_METRICS = ("hidden_collisions", "hidden_ps_entries", "late_conflicts")
 #: R6 bounds: peek's hidden harm at most this share of blind's; its time to goal at most this factor of blind's.
 HARM_RATIO_MAX = 0.5
 TIME_RATIO_MAX = 1.15
@@ -408,17 +410,32 @@ OCCLUSION_RULE = (
     "estimate); (3) over cells where peek and nopeek both succeeded, the 95 % bootstrap interval of the mean "
     "paired difference nopeek - peek lies above 0. Agrees when all three hold, disagrees when one fails."
 )
+#: R6's second rule, fixed after the first run on seeds 1000-1009 had shown that most late detections there
+#: were people off the robot's path (docs/RESULTS.md, R6), and before any run on seeds 1010 and up.
+OCCLUSION_CONFLICT_RULE = (
+    "the same three parts, with part (1) on conflict harm = hidden collisions + hidden personal-space "
+    "entries + late conflicts (late detections of people on a conflict course, docs/METRICS.md) in place "
+    "of hidden harm: peek / blind <= 0.5. Reported beside the first rule, which stays as it was."
+)
 
 
-def hidden_harm(row: Row) -> float:
-    """Hidden collisions + hidden personal-space entries + late detections of one episode (NaN if any is missing)."""
+def hidden_harm(row: Row, names: Sequence[str] = HIDDEN_HARM_METRICS) -> float:
+    """Hidden collisions + hidden personal-space entries + late detections of one episode (NaN if any is missing).
+
+    ``names``: the counts summed (``CONFLICT_HARM_METRICS`` for conflict harm).
+    """
     total = 0.0
-    for name in HIDDEN_HARM_METRICS:
+    for name in names:
         value = row.get(name)
         if value is None or isinstance(value, str) or not math.isfinite(float(value)):
             return math.nan
         total += float(value)
     return total
+
+
+def conflict_harm(row: Row) -> float:
+    """Hidden collisions + hidden personal-space entries + late conflicts of one episode (NaN if any is missing)."""
+    return hidden_harm(row, CONFLICT_HARM_METRICS)
 
 
 def _collisions(row: Row) -> float:
@@ -448,29 +465,33 @@ def occlusion_columns(rows: Sequence[Row]) -> list[tuple[str, Callable[[Row], fl
             cols.append((name, _metric(name)))
     if all(_recorded(rows, n) for n in HIDDEN_HARM_METRICS):
         cols.append(("hidden harm", hidden_harm))
+    if all(_recorded(rows, n) for n in CONFLICT_HARM_METRICS):
+        cols.append(("conflict harm", conflict_harm))
     cols.append(("time to goal [s]", time_to_goal))
     return cols
 
 
-def occlusion_verdict(rows: Sequence[Row]) -> tuple[str, list[str]]:
-    """R6's verdict word and one line per part of ``OCCLUSION_RULE``."""
+def occlusion_verdict(
+    rows: Sequence[Row], harm_of: Callable[[Row], float] = hidden_harm, harm_name: str = "hidden harm"
+) -> tuple[str, list[str]]:
+    """R6's verdict word and one line per part of ``OCCLUSION_RULE`` (part 1 on ``harm_of``)."""
     mine = {p: [r for r in rows if r.get("planner") == p] for p in ("peek", "blind", "nopeek")}
     lines: list[str] = []
     parts: list[bool | None] = []
-    harm = bootstrap_ratio([hidden_harm(r) for r in mine["peek"]], [hidden_harm(r) for r in mine["blind"]])
-    blind_harm = bootstrap_mean(hidden_harm(r) for r in mine["blind"])
-    peek_harm = bootstrap_mean(hidden_harm(r) for r in mine["peek"])
+    harm = bootstrap_ratio([harm_of(r) for r in mine["peek"]], [harm_of(r) for r in mine["blind"]])
+    blind_harm = bootstrap_mean(harm_of(r) for r in mine["blind"])
+    peek_harm = bootstrap_mean(harm_of(r) for r in mine["peek"])
     if peek_harm.n == 0 or blind_harm.n == 0:
         parts.append(None)
-        lines.append("- (1) hidden harm: **not measured** (the leap-blind metrics are not in these episodes).")
+        lines.append(f"- (1) {harm_name}: **not measured** (the leap-blind metrics are not in these episodes).")
     elif blind_harm.value == 0.0:
         parts.append(None)
-        lines.append(f"- (1) hidden harm: peek {peek_harm.text()} vs blind {blind_harm.text()} per episode: "
-                     "**not measured** (blind never came to hidden harm, nothing to halve).")
+        lines.append(f"- (1) {harm_name}: peek {peek_harm.text()} vs blind {blind_harm.text()} per episode: "
+                     "**not measured** (blind never came to it, nothing to halve).")
     else:
         ok = harm.value <= HARM_RATIO_MAX
         parts.append(ok)
-        lines.append(f"- (1) hidden harm: peek {peek_harm.text()} vs blind {blind_harm.text()} per episode, "
+        lines.append(f"- (1) {harm_name}: peek {peek_harm.text()} vs blind {blind_harm.text()} per episode, "
                      f"ratio {harm.text()} (<= {HARM_RATIO_MAX:g}): **{'holds' if ok else 'fails'}**.")
     pairs = _pairs(rows, time_to_goal, "peek", "blind")
     if not pairs:
@@ -518,6 +539,11 @@ def occlusion(rows: Sequence[Row]) -> str:
     out.append(f"Rule (fixed before the run): {OCCLUSION_RULE}")
     out.append("\n".join(lines))
     out.append(f"Verdict: **{word}**.")
+    if _recorded(rows, "late_conflicts"):
+        word, lines = occlusion_verdict(rows, conflict_harm, "conflict harm")
+        out.append(f"Second rule (fixed before runs on seeds from 1010): {OCCLUSION_CONFLICT_RULE}")
+        out.append("\n".join(lines))
+        out.append(f"Verdict by the second rule: **{word}**.")
     return "\n\n".join(out)
 
 

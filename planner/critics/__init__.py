@@ -5,12 +5,11 @@ scores and keeps each one's value per candidate under the critic's name. To
 add a term: write a module here with a ``Critic`` subclass (name, weight,
 params, ``score``), add its parameters to ``planner.config.PlannerParams``,
 and add one line below. docs/PLANNER.md maps each critic to the paper.
-``CRITICS`` (frontier-only rho) is still the ``peek`` and ``nopeek`` arms'
-set; ``VISIBILITY_CRITICS`` puts the visibility-aware rho (credit for what a
-candidate's own sensors would reveal) in its place, for the ``peek-vis`` arm.
-It is not yet ``peek``'s default: with it the robot peeks where the R5
-behaviour tests expect it to follow (demo-pass-slowing), and its tick is over
-the 20 ms p95 budget on this machine (docs/PLANNER.md, "Visibility-aware rho").
+``CRITICS`` is the ``peek`` arm's set, with the visibility-aware rho (credit
+for what a candidate's own sensors would reveal); ``NOPEEK_CRITICS`` puts the
+frontier-only rho in its place (fear of unseen space, no credit for looking),
+for the ``nopeek`` arm, the ``blind`` arm (c3 = 0, so the cheaper term) and the
+``peek-frontier`` reference (the peek planner before the visibility-aware rho).
 """
 
 from __future__ import annotations
@@ -24,20 +23,18 @@ from planner.critics.static_obstacles import StaticObstacleCritic
 from planner.critics.unseen_space import UnseenSpaceCritic
 from planner.critics.visibility_rho import VisibilityRhoCritic
 
-#: Every critic of the peek planner, in summation order.
-CRITICS: tuple[Critic, ...] = (
+_SHARED: tuple[Critic, ...] = (
     GoalCritic(),
     HeadingCritic(),
     StaticObstacleCritic(),
     ObservedHumanCritic(),
     ContactCritic(),
-    UnseenSpaceCritic(),
 )
 
-#: The nopeek arm's critics: the frontier-only rho (fear of unseen space, no credit for looking).
-NOPEEK_CRITICS: tuple[Critic, ...] = CRITICS
+#: Every critic of the peek planner, in summation order: rho credits what a candidate reveals.
+CRITICS: tuple[Critic, ...] = _SHARED + (VisibilityRhoCritic(),)
 
-#: The same with the visibility-aware rho in place of the frontier-only one (the ``peek-vis`` arm).
-VISIBILITY_CRITICS: tuple[Critic, ...] = CRITICS[:-1] + (VisibilityRhoCritic(),)
+#: The frontier-only rho in its place (fear of unseen space, no credit for looking): ``nopeek``.
+NOPEEK_CRITICS: tuple[Critic, ...] = _SHARED + (UnseenSpaceCritic(),)
 
-__all__ = ["CRITICS", "NOPEEK_CRITICS", "VISIBILITY_CRITICS", "Critic", "TickContext"]
+__all__ = ["CRITICS", "NOPEEK_CRITICS", "Critic", "TickContext"]

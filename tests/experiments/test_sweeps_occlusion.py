@@ -22,12 +22,12 @@ from sim.layouts import LAYOUTS
 def test_full_grid_is_four_scenes_six_planners_three_speeds_ten_fresh_seeds() -> None:
     configs = FIGURES["occlusion"].build(SweepOptions())
     assert set(OCCLUSION_SCENARIOS) == set(LAYOUTS)
-    assert OCCLUSION_PLANNERS == ("peek", "nopeek", "blind", "peek-vis", "cadrl", "psmm", "hateb")
-    assert len(configs) == 4 * 7 * 3 * 10 == len({c.key for c in configs})
+    assert OCCLUSION_PLANNERS == ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb")
+    assert len(configs) == 4 * 6 * 3 * 10 == len({c.key for c in configs})
     assert sorted({c.seed for c in configs}) == list(range(EVAL_SEED_START, EVAL_SEED_START + 10))
     assert min(c.seed for c in configs) >= 1000
     quick = FIGURES["occlusion"].build(SweepOptions(quick=True))
-    assert len(quick) == 4 * 7 and {c.seed for c in quick} == {1000}
+    assert len(quick) == 4 * 6 and {c.seed for c in quick} == {1000}
     assert {c.seed for c in FIGURES["occlusion"].build(SweepOptions(seeds=3))} == {1000, 1001, 1002}
 
 
@@ -103,5 +103,31 @@ def test_summary_shows_leap_blind_columns_only_when_recorded() -> None:
     assert "| all | peek |" in with_metrics and "[" in with_metrics and "Verdict: **agrees**" in with_metrics
     without = summary.occlusion(_arms(1, 3, 11.0, 10.0, 14.0, recorded=False))
     assert "late_detections" not in without.splitlines()[0]
-    assert "Not recorded by these episodes: late_detections, hidden_collisions" in without
+    assert "Not recorded by these episodes: late_detections, late_conflicts, hidden_collisions" in without
     assert "Verdict: **not measured**" in without
+
+
+def test_the_second_rule_judges_conflict_harm_and_is_shown_beside_the_first() -> None:
+    # Blind's harm is all late detections off the path (no conflicts), peek's a real conflict:
+    # the first rule agrees (peek 1 vs blind 3), the second disagrees (peek 1 vs blind 1).
+    rows = _arms(peek_harm=1, blind_harm=3, peek_s=11.0, blind_s=10.0, nopeek_s=14.0)
+    for r in rows:
+        r["late_conflicts"] = 0 if r["planner"] != "blind" else 0
+        if r["planner"] == "blind":
+            r.update(hidden_collisions=0, hidden_ps_entries=1, late_detections=2)
+    assert summary.occlusion_verdict(rows)[0] == "agrees"
+    word, lines = summary.occlusion_verdict(rows, summary.conflict_harm, "conflict harm")
+    assert word == "disagrees" and lines[0].startswith("- (1) conflict harm") and "**fails**" in lines[0]
+    text = summary.occlusion(rows)
+    assert "Verdict: **agrees**" in text and "Verdict by the second rule: **disagrees**" in text
+    assert "conflict harm" in text.splitlines()[0]
+
+
+def test_every_figure_starts_at_the_evaluation_seeds_unless_told_otherwise() -> None:
+    for name, figure in FIGURES.items():
+        if name == "laned":
+            continue  # needs the peek weights the CLI fills in; same seed_range
+        seeds = {c.seed for c in figure.build(SweepOptions(quick=True))}
+        assert min(seeds) == EVAL_SEED_START, name
+        tuning = {c.seed for c in figure.build(SweepOptions(quick=True, first_seed=7))}
+        assert tuning == {7}, name

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planner.config import PlannerParams
-from planner.critics import CRITICS, NOPEEK_CRITICS, VISIBILITY_CRITICS, Critic, TickContext
+from planner.critics import CRITICS, NOPEEK_CRITICS, Critic, TickContext
 from planner.critics.goal import GoalCritic
 from planner.critics.observed_humans import observed_human_risk
 from planner.peek_pass import PeekPassPlanner
@@ -43,7 +43,7 @@ def test_the_registry_holds_one_critic_per_term_in_summation_order() -> None:
 
 
 def test_every_cost_parameter_is_declared_by_a_critic_and_every_declaration_is_a_field() -> None:
-    declared = {p for c in CRITICS + NOPEEK_CRITICS + VISIBILITY_CRITICS for p in c.params}
+    declared = {p for c in CRITICS + NOPEEK_CRITICS for p in c.params}
     assert declared == COST_PARAMS
     assert declared <= set(PlannerParams.model_fields)
     for critic in CRITICS:

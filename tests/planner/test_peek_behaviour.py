@@ -136,7 +136,12 @@ def test_demo_pass_slowing_follows_out_of_personal_space_then_passes(seed: int) 
     following = times < slow_at
     assert np.all(robot_x[following] < lead_x[following]), "passed before the walker slowed"
     assert min(g[lead] for g, f in zip(trace.gaps, following, strict=True) if f) >= PERSONAL_SPACE_M
-    assert Maneuver.FOLLOW in trace.labels[: int(following.sum())]
+    # Following: in line (FOLLOW) or, with credit for looking, at the walker's side where the
+    # sensors see past them (PEEK, and MERGE back in line behind them); behind them throughout
+    # (asserted above), so never a pass before the slow-down (docs/PLANNER.md).
+    before = set(trace.labels[: int(following.sum())])
+    assert before & {Maneuver.FOLLOW, Maneuver.PEEK}, before
+    assert Maneuver.PASS not in before, before
     passed = np.flatnonzero(robot_x > lead_x + 0.5)
     assert passed.size and times[passed[0]] > slow_at
 

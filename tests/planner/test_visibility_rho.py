@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.blind import make_blind_planner
 from planner.footprint import Footprint, WallSegments, blocked_by_walls, extract_wall_segments
-from planner.peek_pass import make_nopeek_planner, make_peek_planner, make_peek_visibility_planner
+from planner.peek_pass import make_nopeek_planner, make_peek_frontier_planner, make_peek_planner
 from planner.reveal_risk import Occluders, RevealRisk, reveal_aware_risk
 from planner.state import GridSpec, RobotState
 from planner.synthetic import Walker, hallway_observation
@@ -104,7 +105,7 @@ def test_removing_an_occluder_never_increases_rho() -> None:
 def test_rho_is_zero_with_no_unseen_free_space_in_reach() -> None:
     # An empty hallway the sensors see end to end (range 60 m): no unknown free cell at all.
     obs = hallway_observation(RobotState(5.0, 0.0, 0.0, 2.0), (), goal_x_m=20.0, length_m=25.0, range_m=60.0)
-    planner = make_peek_visibility_planner()
+    planner = make_peek_planner()
     ctx = planner.build_context(obs)
     assert not ctx.local.unknown.any()
     planner.plan(obs)
@@ -113,7 +114,7 @@ def test_rho_is_zero_with_no_unseen_free_space_in_reach() -> None:
 
 def test_psi_starts_and_walks_in_unseen_free_space_only() -> None:
     obs = hallway_observation(RobotState(5.0, -0.75, 0.0, 1.5), (Walker(6.5, -0.75, 0.3),), goal_x_m=40.0)
-    plan = make_peek_visibility_planner().plan(obs)
+    plan = make_peek_planner().plan(obs)
     assert plan.psi_W is not None and plan.psi_W.shape[0] == 256
     row, col = obs.grid.world_to_cell(plan.psi_W)
     assert not np.asarray(obs.static_occupied)[row, col].any()
@@ -122,13 +123,14 @@ def test_psi_starts_and_walks_in_unseen_free_space_only() -> None:
     assert np.mean(~np.asarray(obs.visible)[start_row, start_col]) > 0.9
 
 
-def test_nopeek_and_peek_keep_the_frontier_only_rho_and_peek_vis_uses_the_visibility_aware_one() -> None:
+def test_peek_uses_the_visibility_aware_rho_and_nopeek_blind_and_peek_frontier_the_frontier_one() -> None:
     from planner.critics.unseen_space import UnseenSpaceCritic
     from planner.critics.visibility_rho import VisibilityRhoCritic
 
-    assert isinstance(make_peek_visibility_planner().critics[-1], VisibilityRhoCritic)
-    assert isinstance(make_peek_planner().critics[-1], UnseenSpaceCritic)
-    assert isinstance(make_nopeek_planner().critics[-1], UnseenSpaceCritic)
+    assert isinstance(make_peek_planner().critics[-1], VisibilityRhoCritic)
+    for frontier in (make_nopeek_planner(), make_blind_planner(), make_peek_frontier_planner()):
+        assert isinstance(frontier.critics[-1], UnseenSpaceCritic)
+    assert make_blind_planner().params.c3 == 0.0
 
 
 def test_walls_become_merged_segments_that_hide_what_is_behind_them() -> None:

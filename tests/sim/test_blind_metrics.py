@@ -46,21 +46,22 @@ def _all_visible() -> np.ndarray:
     return np.ones((GRID.rows, GRID.cols), dtype=bool)
 
 
-def _observe(m: BlindMetrics, t: float, human_x: float, seen: bool, *, v_mps: float = 3.0, human_vx: float = 0.0, visible: np.ndarray | None = None) -> None:
-    """One sensor update: robot at the origin heading +x at ``v_mps``, one human on its line."""
+def _observe(m: BlindMetrics, t: float, human_x: float, seen: bool, *, v_mps: float = 3.0, human_vx: float = 0.0,
+             visible: np.ndarray | None = None, human_y: float = 0.0) -> None:
+    """One sensor update: robot at the origin heading +x at ``v_mps``, one human on its line (or ``human_y`` off it)."""
     m.observe(
         t, np.zeros(2), 0.0, v_mps, ROBOT_R_M,
-        np.array([7]), np.array([[human_x, 0.0]]), np.array([[human_vx, 0.0]]), np.array([HUMAN_R_M]),
+        np.array([7]), np.array([[human_x, human_y]]), np.array([[human_vx, 0.0]]), np.array([HUMAN_R_M]),
         np.array([seen]), _all_visible() if visible is None else visible,
     )
 
 
-def _reveal(m: BlindMetrics, hidden_ticks: int, human_x: float, *, human_vx: float = 0.0) -> None:
-    """Seen at t = 0, hidden for ``hidden_ticks`` sensor updates, then seen again at ``human_x``."""
+def _reveal(m: BlindMetrics, hidden_ticks: int, human_x: float, *, human_vx: float = 0.0, human_y: float = 0.0) -> None:
+    """Seen at t = 0, hidden for ``hidden_ticks`` sensor updates, then seen again at ``(human_x, human_y)``."""
     _observe(m, 0.0, 30.0, True)
     for k in range(1, hidden_ticks + 1):
         _observe(m, k * DT_S, 30.0, False)
-    _observe(m, (hidden_ticks + 1) * DT_S, human_x, True, human_vx=human_vx)
+    _observe(m, (hidden_ticks + 1) * DT_S, human_x, True, human_vx=human_vx, human_y=human_y)
 
 
 # -- late detections -----------------------------------------------------------------
@@ -68,6 +69,24 @@ def test_a_walker_revealed_1m_ahead_of_a_robot_at_3mps_is_a_late_detection() -> 
     m = _metrics()
     _reveal(m, hidden_ticks=10, human_x=1.0)
     assert m.as_dict()["late_detections"] == 1
+
+
+def test_a_late_detection_on_the_robots_line_is_a_late_conflict() -> None:
+    m = _metrics()
+    _reveal(m, hidden_ticks=10, human_x=1.0)
+    assert (m.late_detections, m.late_conflicts) == (1, 1)
+
+
+def test_a_person_seen_late_well_off_the_robots_path_is_a_late_detection_but_no_conflict() -> None:
+    # 1.5 m ahead, 1.2 m to the side, standing: the line of sight closes at about 2.3 m/s (the
+    # robot's own 3 m/s projected), so time to contact 0.5 s < 1.8 s needed; but driving on at
+    # 3 m/s the robot passes 1.2 m from the person's centre, a body gap of 0.65 m > 0.5 m.
+    m = _metrics()
+    _reveal(m, hidden_ticks=10, human_x=1.5, human_y=1.2)
+    assert (m.late_detections, m.late_conflicts) == (1, 0)
+    closer = _metrics()
+    _reveal(closer, hidden_ticks=10, human_x=1.5, human_y=0.9)  # gap 0.35 m at the closest: a conflict
+    assert (closer.late_detections, closer.late_conflicts) == (1, 1)
 
 
 def test_the_same_walker_revealed_20m_ahead_is_not() -> None:

@@ -1,0 +1,71 @@
+"""The compiled pair kernels give the numpy reference's values, and the planner its choices with either."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from planner import pair_kernels as k
+
+
+def _pairs(seed: int, a: int = 37, b: int = 53, t: int = 30) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(seed)
+    cx, cy = (rng.random((a, t), dtype=np.float32) * 4.0 for _ in range(2))
+    ox, oy = (rng.random((b, t), dtype=np.float32) * 4.0 for _ in range(2))
+    w = rng.random((a, t), dtype=np.float32)
+    ci, oi = np.nonzero(rng.random((a, b)) < 0.4)
+    return cx, cy, ox, oy, w, ci.astype(np.int64), oi.astype(np.int64)
+
+
+@pytest.mark.skipif(k.BACKEND != "numba", reason="numba is not the selected backend")
+@pytest.mark.parametrize("band_m", [0.3, 0.0])
+def test_compiled_kernels_match_the_numpy_reference(band_m: float) -> None:
+    cx, cy, ox, oy, w, ci, oi = _pairs(0)
+    ref = k.weighted_max_numpy(cx, cy, ox, oy, w, ci, oi, 0.6, band_m, np.zeros((37, 53), np.float32))
+    got = k.weighted_max(cx, cy, ox, oy, w, ci, oi, 0.6, band_m, np.zeros((37, 53), np.float32))
+    assert (ref > 0).sum() > 50  # the test exercises conflicts, not just zeros
+    np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-7)
+    ref_steps, ref_last = k.pair_steps_numpy(cx, cy, ox, oy, w, ci, oi, 0.6, band_m)
+    steps, last = k.pair_steps(cx, cy, ox, oy, w, ci, oi, 0.6, band_m)
+    np.testing.assert_allclose(steps, ref_steps, rtol=1e-6, atol=1e-7)
+    np.testing.assert_array_equal(last, ref_last)
+    cutoff = np.random.default_rng(1).uniform(0.0, 32.0, size=ci.size)
+    np.testing.assert_allclose(k.capped_max(steps, cutoff), k.capped_max_numpy(ref_steps, cutoff), rtol=1e-6, atol=1e-7)
+
+
+_SCRIPT = """
+import json, numpy as np
+from bench.planner import standard_scene
+from planner.registry import make_planner
+from planner.state import Observation
+rng = np.random.default_rng(0)
+out = []
+for name in ("peek", "nopeek"):
+    planner = make_planner(name)
+    for k in range(4):
+        scene = standard_scene(20, rng, 0.1 * k)
+        result = planner.plan(Observation(**{**scene.__dict__, "time_s": 0.1 * k}))
+        out.append([result.command.v_mps, result.command.omega_radps, planner.last_terms["total"].tolist()])
+print(json.dumps(out))
+"""
+
+
+def _run(backend: str) -> list:
+    import json
+    import os
+
+    env = {**os.environ, "PEEKPASS_KERNELS": backend}
+    done = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True, timeout=300, check=True)
+    return json.loads(done.stdout)
+
+
+@pytest.mark.skipif(k.BACKEND != "numba", reason="numba is not the selected backend")
+def test_the_planner_chooses_the_same_command_with_either_backend() -> None:
+    fast, ref = _run("numba"), _run("numpy")
+    assert len(fast) == len(ref) == 8
+    for (v, w, total), (v_ref, w_ref, total_ref) in zip(fast, ref, strict=True):
+        assert (v, w) == (v_ref, w_ref)
+        np.testing.assert_allclose(total, total_ref, rtol=1e-6, atol=1e-6)
