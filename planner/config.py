@@ -137,7 +137,9 @@ class PlannerParams(BaseModel):
     omega_acc_max_radps2: float = Field(default=4.0, gt=0.0, le=30.0, description="turn-rate acceleration limit [rad/s^2]")
 
     # -- prediction -----------------------------------------------------------
-    predictor: Literal["cv", "sgan"] = Field(default="cv", description="human predictor")
+    predictor: Literal["cv", "sgan", "resmix"] = Field(
+        default="cv", description="human predictor: cv (CVM-S), sgan (Social GAN) or resmix (learned residual over cv)"
+    )
     cv_lateral_sigma_cap_mps: float | None = Field(
         default=0.15,
         gt=0.0,

@@ -24,6 +24,15 @@ PLANNERS: dict[str, tuple[str, str]] = {
 }
 
 
+#: Planners whose ``predictor`` parameter chooses the human predictor (``PlannerParams``).
+PREDICTING_PLANNERS: frozenset[str] = frozenset({"peek", "nopeek", "blind", "peek-vis"})
+
+
+def uses_predictor(name: str) -> bool:
+    """Whether the planner registered as ``name`` takes a ``predictor`` parameter."""
+    return name in PREDICTING_PLANNERS
+
+
 class UnknownPlannerError(ValueError):
     """No planner is registered under the requested name."""
 

@@ -1,6 +1,7 @@
 """``peekpass train-predictor`` and ``peekpass eval-predictor``.
 
 Training and evaluation of the Social GAN predictor (Gupta et al., CVPR 2018)
+and of the residual mixture (``--model resmix``, :mod:`planner.prediction.resmix`)
 on ETH/UCY-format trajectory files (leave-one-scene-out), and its comparison
 with the constant-velocity predictor CVM-S (Schöller et al., RA-L 2020) in the
 same run. Bad input (missing files, wrong format, too-short tracks, unreadable
@@ -38,8 +39,23 @@ def _pick_device(requested: str | None) -> str:
     return "cuda" if torch.cuda.is_available() else "cpu"
 
 
+def _meta(args: argparse.Namespace, scene: str, train_files: list[Path], device: str, report: Any) -> dict[str, Any]:
+    return {
+        "command": "peekpass " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+        "leave_out": scene,
+        "train_files": [f.name for f in train_files],
+        "seed": args.seed,
+        "device": device,
+        "torch": str(torch.__version__),
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "report": vars(report),
+    }
+
+
 def cli_train(args: argparse.Namespace) -> int:
-    """Train Social GAN on every file of ``--data`` except the ``--leave-out`` scene."""
+    """Train ``--model`` on every file of ``--data`` except the ``--leave-out`` scene."""
+    if getattr(args, "model", "sgan") == "resmix":
+        return _train_resmix(args)
     from planner.prediction.sgan import save_weights
     from training.sgan_training import TrainConfig, train_sgan
 
@@ -65,20 +81,46 @@ def cli_train(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     gen, report = train_sgan(windows, cfg, device=device)
-    meta: dict[str, Any] = {
-        "command": "peekpass " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
-        "leave_out": scene,
-        "train_files": [f.name for f in train_files],
-        "seed": args.seed,
-        "device": device,
-        "torch": str(torch.__version__),
-        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "report": vars(report),
-    }
-    save_weights(out, gen, meta)
+    save_weights(out, gen, _meta(args, scene, train_files, device, report))
     print(
         f"wrote {out}: {report.steps} steps in {report.wall_s:.0f} s, "
         f"final variety loss {report.final_variety_m:.3f} m",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _train_resmix(args: argparse.Namespace) -> int:
+    """Train the residual mixture (CPU, one thread; early stopping on a validation split)."""
+    from planner.prediction.resmix import save_weights
+    from training.resmix_training import ResmixTrainConfig, train_resmix
+    from training.trajectories import read_track_file, windows_of
+
+    torch.set_num_threads(1)
+    try:
+        files = data_files(Path(args.data))
+        train_files, held = split_leave_out(files, args.leave_out)
+        per_file = [windows_of(read_track_file(f)) for f in train_files]
+    except TrajectoryFormatError as exc:
+        raise UsageError(str(exc)) from None
+    if not any(per_file):
+        raise UsageError(f"no 20-step windows in {args.data}: every track is shorter than 8 + 12 steps")
+    cfg = ResmixTrainConfig(max_epochs=args.epochs or ResmixTrainConfig.max_epochs, seed=args.seed)
+    scene = args.leave_out.lower() if args.leave_out else "none"
+    out = Path(args.out or f"resmix_{scene}.npz")
+    print(
+        f"training resmix on {len(train_files)} files, held out: {scene} "
+        f"({', '.join(f.name for f in held) or '-'}), cpu",
+        file=sys.stderr,
+    )
+    try:
+        net, report = train_resmix(per_file, cfg)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    save_weights(out, net.cfg, net.layer_arrays(), _meta(args, scene, train_files, "cpu", report))
+    print(
+        f"wrote {out}: {report.epochs} epochs (best {report.best_epoch}) in {report.wall_s:.0f} s, "
+        f"validation NLL {report.best_val_nll:.2f}",
         file=sys.stderr,
     )
     return 0
@@ -122,6 +164,13 @@ def _make(name: str, weights: str | None) -> Any:
         except ImportError:
             raise UsageError("the constant-velocity predictor (planner.prediction.cv) is not available") from None
         return ConstantVelocityPredictor()
+    if name == "resmix":
+        from planner.prediction import resmix
+
+        try:
+            return resmix.load_default_predictor(weights)
+        except resmix.WeightsError as exc:
+            raise UsageError(str(exc)) from None
     from planner.prediction.sgan import WeightsError, load_default_predictor
 
     try:

@@ -2,9 +2,11 @@
 
 ``make_predictor("cv")`` gives the CVM-S predictor (Schöller et al. 2020).
 ``make_predictor("sgan")`` imports the Social GAN predictor (Gupta et al.
-2018) only when asked; if it cannot be built (missing or corrupt weights, a
-missing dependency) the CV predictor is returned wrapped so that every
-prediction says why it is a fallback, and a warning is logged: never silent.
+2018) and ``make_predictor("resmix")`` the residual mixture over constant
+velocity (``planner.prediction.resmix``) only when asked; if one cannot be
+built (missing or corrupt weights, a missing dependency) the CV predictor is
+returned wrapped so that every prediction says why it is a fallback, and a
+warning is logged: never silent.
 """
 
 from __future__ import annotations
@@ -19,7 +21,10 @@ from planner.prediction.cv import ConstantVelocityPredictor
 log = logging.getLogger(__name__)
 
 #: Valid predictor names.
-PREDICTORS = ("cv", "sgan")
+PREDICTORS = ("cv", "sgan", "resmix")
+
+#: The learned predictors: name -> module with ``load_default_predictor(**kwargs)``.
+LEARNED = {"sgan": "planner.prediction.sgan", "resmix": "planner.prediction.resmix"}
 
 
 class UnknownPredictorError(ValueError):
@@ -52,7 +57,7 @@ class FallbackPredictor:
 
 
 def make_predictor(name: str, **kwargs: Any) -> Predictor:
-    """Build the predictor called ``name`` ("cv" or "sgan").
+    """Build the predictor called ``name`` (one of :data:`PREDICTORS`).
 
     Keyword arguments go to the chosen predictor's constructor / loader.
 
@@ -60,13 +65,13 @@ def make_predictor(name: str, **kwargs: Any) -> Predictor:
     """
     if name == "cv":
         return ConstantVelocityPredictor(**kwargs)
-    if name == "sgan":
+    if name in LEARNED:
         try:
-            module = importlib.import_module("planner.prediction.sgan")
+            module = importlib.import_module(LEARNED[name])
             predictor: Predictor = module.load_default_predictor(**kwargs)
             return predictor
         except Exception as exc:  # any failure to build it falls back, loudly
-            reason = f"sgan unavailable ({type(exc).__name__}: {exc}); using cv"
+            reason = f"{name} unavailable ({type(exc).__name__}: {exc}); using cv"
             log.warning("predictor fallback: %s", reason)
-            return FallbackPredictor(ConstantVelocityPredictor(), reason, requested="sgan")
+            return FallbackPredictor(ConstantVelocityPredictor(), reason, requested=name)
     raise UnknownPredictorError(f"unknown predictor {name!r}; valid predictors: {', '.join(PREDICTORS)}")
