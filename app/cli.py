@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 
 from app.bench.dispatch import BENCHMARKS
 from experiments.errors import UsageError
+from planner.prediction.factory import PREDICTORS
 
 __all__ = ["HANDLERS", "UsageError", "build_parser", "main"]
 
@@ -50,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--port", type=int, default=None)
     serve.add_argument("--scenario", default=None)
     serve.add_argument("--planner", default=None)
+    serve.add_argument("--predictor", choices=PREDICTORS, default=None,
+                       help="human predictor at start (PEEKPASS_PREDICTOR; default: the planner's, cv)")
     serve.add_argument("--no-demo", action="store_true", help="do not start the demo mission")
     serve.add_argument("--fake-odrive", action="store_true", help="simulated ODrive nodes on a virtual CAN bus")
     serve.add_argument("--viser-port", type=int, default=None)
@@ -65,6 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--density", type=float, default=None, help="humans per 10 m of hallway")
     run.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
     run.add_argument("--json", action="store_true", help="print one JSON object")
+    run.add_argument("--predictor", choices=PREDICTORS, default=None,
+                     help="human predictor of the peek planners (default: the planner's, cv)")
 
     sweep = sub.add_parser("sweep", help="run an experiment sweep (CSV, PNG, summary)")
     sweep.add_argument("--figure", required=True)
@@ -77,6 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--speeds", default=None, help="comma-separated walker speeds [m/s] (overrides the grid)")
     sweep.add_argument("--scenarios", default=None, help="comma-separated scenarios (overrides the figure's)")
     sweep.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
+    sweep.add_argument("--predictors", default=None,
+                       help=f"comma-separated predictors run as arms of the peek planners ({', '.join(PREDICTORS)})")
     sweep.add_argument(
         "--vary",
         choices=["both", "c1", "c3"],
@@ -89,20 +96,22 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--humans", type=int, default=None)
     bench.add_argument("--planner", default=None)
+    bench.add_argument("--predictor", choices=PREDICTORS, default=None, help="planner bench: the human predictor")
     bench.add_argument("--repeats", type=int, default=None)
     bench.add_argument("--duration", type=float, default=None, help="seconds")
 
-    train = sub.add_parser("train-predictor", help="train the Social GAN predictor")
+    train = sub.add_parser("train-predictor", help="train a learned predictor (Social GAN or resmix)")
+    train.add_argument("--model", choices=["sgan", "resmix"], default="sgan")
     train.add_argument("--data", required=True)
     train.add_argument("--leave-out", default=None)
-    train.add_argument("--epochs", type=int, default=None)
+    train.add_argument("--epochs", type=int, default=None, help="epochs (resmix: the most, early stopping decides)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--out", default=None)
     train.add_argument("--device", default=None)
 
     ev = sub.add_parser("eval-predictor", help="evaluate a predictor (minADE/minFDE)")
     ev.add_argument("--data", required=True)
-    ev.add_argument("--predictor", choices=["sgan", "cv"], default="sgan")
+    ev.add_argument("--predictor", choices=PREDICTORS, default="sgan")
     ev.add_argument("--samples", type=int, default=20)
     ev.add_argument("--weights", default=None)
     ev.add_argument("--json", action="store_true")

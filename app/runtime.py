@@ -41,7 +41,7 @@ from app.snapshot import (
 from app.tick_budget import DeadlineMonitor, TickBudget, calibrate_s_per_op
 from backend import BackendError, BackendNotSupported, DriveState, DriveStatus, RobotBackend
 from planner.config import PlannerParams
-from planner.registry import available_planners, make_planner
+from planner.registry import available_planners, make_planner, uses_predictor
 from planner.state import Command, Observation, Planner, PlanResult
 
 log = logging.getLogger(__name__)
@@ -157,10 +157,17 @@ class Runtime:
         return self._build_planner(name)
 
     def _build_planner(self, name: str) -> Planner:
-        """A registered planner, in its own process when ``settings.planner_process``."""
+        """A registered planner, in its own process when ``settings.planner_process``,
+        with ``settings.predictor`` when it takes one."""
+        planner: Planner
         if self.settings.planner_process:
-            return ProcessPlanner(name, timeout_s=self.settings.planner_timeout_s)
-        return make_planner(name)
+            planner = ProcessPlanner(name, timeout_s=self.settings.planner_timeout_s)
+        else:
+            planner = make_planner(name)
+        update = getattr(planner, "update_params", None)
+        if self.settings.predictor is not None and uses_predictor(name) and update is not None:
+            update({"predictor": self.settings.predictor})
+        return planner
 
     @property
     def planner_name(self) -> str:

@@ -33,7 +33,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
     """
     overrides: dict[str, Any] = {}
     flags: dict[str, str] = {}
-    for flag in ("backend", "host", "port", "scenario", "planner", "viser_port", "estop_port"):
+    for flag in ("backend", "host", "port", "scenario", "planner", "predictor", "viser_port", "estop_port"):
         value = getattr(args, flag, None)
         if value is not None:
             overrides[flag] = value

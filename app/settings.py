@@ -94,6 +94,9 @@ class Settings(BaseSettings):
     """Simulator seed at start."""
     planner: str = "peek"
     """Planner at start (a name of ``planner.registry.PLANNERS``); falls back to the first available one."""
+    predictor: str | None = None
+    """Human predictor of every peek-family planner the app builds (``cv``, ``sgan``, ``resmix``);
+    None keeps the planner's default (cv). Changed live through ``PATCH /api/params``."""
     demo: bool = True
     """Start a demo mission to the far end of the hallway that restarts when done."""
     mission_queue_max: int = Field(default=100, ge=1, le=10_000)
@@ -212,6 +215,15 @@ class Settings(BaseSettings):
 
         if value not in PLANNERS:
             raise ValueError(f"unknown planner {value!r}; valid: {', '.join(PLANNERS)}")
+        return value
+
+    @field_validator("predictor")
+    @classmethod
+    def _known_predictor(cls, value: str | None) -> str | None:
+        from planner.prediction.factory import PREDICTORS
+
+        if value is not None and value not in PREDICTORS:
+            raise ValueError(f"unknown predictor {value!r}; valid: {', '.join(PREDICTORS)}")
         return value
 
     @field_validator("can_interface")

@@ -22,7 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from experiments.errors import UsageError
-from planner.registry import UnknownPlannerError, make_planner
+from planner.registry import UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Observation, RobotState
 from planner.synthetic import Walker, hallway_observation
 
@@ -53,14 +53,17 @@ def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Obse
 
 
 def run(args: argparse.Namespace) -> int:
-    """Time ``--repeats`` ticks of ``--planner`` (default ``peek``); print a table or ``--json``."""
+    """Time ``--repeats`` ticks of ``--planner`` (default ``peek``) with ``--predictor``; print a table or ``--json``."""
     name = args.planner or "peek"
+    predictor = getattr(args, "predictor", None)
     humans = DEFAULT_HUMANS if args.humans is None else int(args.humans)
     repeats = DEFAULT_REPEATS if args.repeats is None else int(args.repeats)
     if humans < 1 or repeats < 1:
         raise UsageError("--humans and --repeats must be >= 1")
+    if predictor is not None and not uses_predictor(name):
+        raise UsageError(f"planner {name!r} takes no predictor")
     try:
-        planner = make_planner(name)
+        planner = make_planner(name) if predictor is None else make_planner(name, predictor=predictor)
     except UnknownPlannerError as exc:
         raise UsageError(str(exc)) from None
     rng = np.random.default_rng(0)
@@ -79,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
         cpu = (time.process_time() - cpu_start) * 1000.0
         if result.reason and result.chosen is None:
             raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
+        if predictor is not None and getattr(planner, "predictor_name", predictor) != predictor:
+            raise UsageError(f"predictor {predictor!r} did not run: {result.reason or 'fell back'}")
         if k < WARMUP:
             continue
         ticks_ms.append(elapsed)
@@ -92,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
     arr = np.array(ticks_ms)
     report = {
         "planner": name,
+        "predictor": str(getattr(planner, "predictor_name", "")) or None,
         "humans": humans,
         "repeats": repeats,
         "candidates": candidates,

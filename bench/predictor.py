@@ -1,11 +1,12 @@
-"""``peekpass bench predictor``: latency of one Social GAN prediction call.
+"""``peekpass bench predictor``: latency of one prediction call of each learned predictor.
 
-Social GAN (Gupta et al., CVPR 2018) as the planner calls it: one scene of
+Social GAN (Gupta et al., CVPR 2018) and the residual mixture ``resmix``
+(:mod:`planner.prediction.resmix`) as the planner calls them: one scene of
 ``--humans`` humans (default 20) x 20 samples, histories of 8 observed steps.
 Two cases are timed in the same run:
 
-- ``model_step``: 8 positions at 0.4 s, 12 steps out at 0.4 s (the model's own
-  grid: the issue's target case, p50 <= 6 ms);
+- ``model_step``: 8 positions at 0.4 s, 12 steps out at 0.4 s (the models' own
+  grid: the target case, p50 <= 6 ms for sgan and <= 3 ms for resmix);
 - ``planner_step``: 33 positions at 0.1 s resampled in, 48 steps out at 0.1 s
   (what the planner passes online).
 
@@ -33,6 +34,8 @@ from planner.prediction.base import PredictionRequest, Predictor
 
 SAMPLES = 20
 WARMUP = 30
+#: model_step p50 targets [ms] per learned predictor.
+TARGET_P50_MS = {"sgan": 6.0, "resmix": 3.0}
 
 
 def _walkers(humans: int, k: int, dt_s: float, seed: int) -> np.ndarray:
@@ -69,16 +72,16 @@ def time_predictor(predictor: Predictor, request: PredictionRequest, repeats: in
 
 
 def run(args: argparse.Namespace) -> int:
-    """Time the shipped Social GAN (and CV if present); print a table or JSON."""
-    from planner.prediction.sgan import WeightsError, load_default_predictor
+    """Time the shipped Social GAN and resmix (and CV if present); print a table or JSON."""
+    from planner.prediction import resmix, sgan
 
     humans = args.humans or 20
     repeats = args.repeats or 300
     if humans < 1 or repeats < 1:
         raise UsageError("--humans and --repeats must be >= 1")
     try:
-        predictors: list[Predictor] = [load_default_predictor()]
-    except WeightsError as exc:
+        predictors: list[Predictor] = [sgan.load_default_predictor(), resmix.load_default_predictor()]
+    except (sgan.WeightsError, resmix.WeightsError) as exc:
         raise UsageError(str(exc)) from None
     try:
         from planner.prediction.cv import ConstantVelocityPredictor
@@ -94,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     for predictor in predictors:
         for case, request in cases.items():
             rows.append({"predictor": predictor.name, "case": case, **time_predictor(predictor, request, repeats)})
-    target = next(r for r in rows if r["predictor"] == "sgan" and r["case"] == "model_step")
+    p50 = {r["predictor"]: r["p50_ms"] for r in rows if r["case"] == "model_step"}
+    meets = {name: bool(p50[name] <= limit) for name, limit in TARGET_P50_MS.items()}
     payload = {
         "benchmark": "predictor",
         "humans": humans,
@@ -104,8 +108,8 @@ def run(args: argparse.Namespace) -> int:
         "cpu_count": os.cpu_count(),
         "machine": platform.processor() or platform.machine(),
         "load_average_1min": os.getloadavg()[0],
-        "target_p50_ms": 6.0,
-        "meets_target": bool(target["p50_ms"] <= 6.0),
+        "target_p50_ms": TARGET_P50_MS,
+        "meets_target": meets,
         "results": rows,
     }
     if args.json:
@@ -121,5 +125,6 @@ def run(args: argparse.Namespace) -> int:
                 f"{r['predictor']:<10} {r['case']:<13} {r['p50_ms']:>8.2f} {r['p95_ms']:>8.2f} "
                 f"{r['mean_ms']:>8.2f} {r['cpu_p50_ms']:>8.2f}"
             )
-        print(f"target: sgan model_step p50 <= 6 ms: {'met' if payload['meets_target'] else 'NOT met'}")
+        for name, limit in TARGET_P50_MS.items():
+            print(f"target: {name} model_step p50 <= {limit:g} ms: {'met' if meets[name] else 'NOT met'}")
     return 0

@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from planner.registry import UnknownPlannerError, make_planner
+from planner.prediction.factory import PREDICTORS, UnknownPredictorError
+from planner.registry import PREDICTING_PLANNERS, UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Maneuver, Planner
 from sim.backend import SimBackend
 from sim.scenarios import Scenario, ScenarioError, make_scenario
@@ -81,6 +82,7 @@ def run_episode(
     max_time_s: float | None = None,
     dt_s: float = 0.1,
     progress: bool = False,
+    predictor: str | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision or timeout.
 
@@ -91,10 +93,15 @@ def run_episode(
         max_time_s: episode time limit [s] (None: the scenario's).
         dt_s: control period [s].
         progress: show a tqdm bar of simulated time on stderr.
+        predictor: human predictor of a planner given by name
+            (``planner.prediction.factory.PREDICTORS``; None: the planner's
+            default). The metrics then carry ``predictor``, the one that ran.
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
         UnknownPlannerError: unknown planner name.
+        UnknownPredictorError: unknown predictor, a planner that takes none, or
+            a predictor with a Planner object.
         ValueError: non-positive ``dt_s`` or ``max_time_s``.
     """
     if not dt_s > 0:
@@ -105,7 +112,7 @@ def run_episode(
         scenario = make_scenario(scenario, seed=seed, human_speed=human_speed, width_m=width_m, density=density)
     if max_time_s is not None:
         scenario = dataclasses.replace(scenario, max_time_s=float(max_time_s))
-    plan_obj = make_planner(planner) if isinstance(planner, str) else planner
+    plan_obj = _build_planner(planner, predictor)
     plan_obj.reset()
     backend = SimBackend(scenario)
     labels: list[str] = []
@@ -144,7 +151,28 @@ def run_episode(
     metrics["planner_ms_max"] = float(np.max(plan_ms)) if plan_ms else 0.0
     if oncoming:
         metrics["oncoming_gone_by_s"] = gone_by_s
+    if predictor is not None:
+        metrics["predictor"] = str(getattr(plan_obj, "predictor_name", "")) or predictor
     return EpisodeResult(metrics=metrics, trajectory=np.array(states), maneuvers=tuple(labels), wall_time_s=wall)
+
+
+def _build_planner(planner: str | Planner, predictor: str | None) -> Planner:
+    """The planner object, with ``predictor`` chosen for a planner given by name.
+
+    Raises: UnknownPlannerError; UnknownPredictorError (see :func:`run_episode`).
+    """
+    if predictor is None:
+        return make_planner(planner) if isinstance(planner, str) else planner
+    if predictor not in PREDICTORS:
+        raise UnknownPredictorError(f"unknown predictor {predictor!r}; valid predictors: {', '.join(PREDICTORS)}")
+    if not isinstance(planner, str):
+        raise UnknownPredictorError("a predictor is chosen with a planner name, not a Planner object")
+    if not uses_predictor(planner):
+        make_planner(planner)  # an unknown name fails here, naming the valid planners
+        raise UnknownPredictorError(
+            f"planner {planner!r} takes no predictor; planners with one: {', '.join(sorted(PREDICTING_PLANNERS))}"
+        )
+    return make_planner(planner, predictor=predictor)
 
 
 def _behind_robot(backend: SimBackend, slots: list[int]) -> bool:
@@ -201,8 +229,9 @@ def cli_run(args: argparse.Namespace) -> int:
             density=args.density,
             max_time_s=getattr(args, "max_time", None),
             progress=not args.json and sys.stderr.isatty(),
+            predictor=getattr(args, "predictor", None),
         )
-    except (ScenarioError, UnknownPlannerError) as exc:
+    except (ScenarioError, UnknownPlannerError, UnknownPredictorError) as exc:
         raise UsageError(_cli_message(str(exc))) from None
     if args.json:
         print(json.dumps(result.metrics, sort_keys=True))

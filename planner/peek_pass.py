@@ -54,15 +54,17 @@ log = logging.getLogger(__name__)
 
 #: Candidates returned for display, best first.
 TOP_CANDIDATES = 20
-#: Observed positions handed to the predictor per human (S-GAN's usual 8).
-HISTORY_STEPS = 8
+#: History handed to the predictor per human [s]: the 8 positions at 0.4 s (2.8 s) that the
+#: ETH/UCY-trained predictors (sgan, resmix) look at. CVM-S reads only the last two rows.
+HISTORY_S = 2.8
 
 
 def _histories(obs: Observation, dt_s: float) -> np.ndarray:
     """``(H, K, 2)`` histories at spacing ``dt_s``, oldest first, extrapolated back with the
     track's velocity where the observed history is shorter."""
-    out = np.empty((len(obs.tracks), HISTORY_STEPS, 2))
-    t_dst = -dt_s * np.arange(HISTORY_STEPS - 1, -1, -1)
+    steps = int(round(HISTORY_S / dt_s)) + 1
+    out = np.empty((len(obs.tracks), steps, 2))
+    t_dst = -dt_s * np.arange(steps - 1, -1, -1)
     for i, track in enumerate(obs.tracks):
         hist = np.asarray(track.history_W, dtype=float).reshape(-1, 2)
         pos = np.asarray(track.position_W, dtype=float)

@@ -11,7 +11,7 @@ const LABELS = { alpha_peek: "α peek", eps_peek: "ε peek", alpha_coll: "α col
 const SYMLOG_POSITIONS = 1000;  // positions of a symmetric-log slider
 
 const ui = { dragging: new Set(), paramsVersion: -1, lastFrame: null, frames: 0, fpsT0: performance.now(),
-  ranges: [], rangesPlanner: null, loadingRanges: null };
+  ranges: [], rangesPlanner: null, loadingRanges: null, predictors: [] };
 
 async function api(method, path, body) {
   const opts = { method, headers: {} };
@@ -205,7 +205,12 @@ function showValue(r, value) {
 async function loadRanges() {
   if (!ui.loadingRanges) {
     ui.loadingRanges = api("GET", "/api/params/schema")
-      .then((schema) => { ui.ranges = schema.sliders; ui.rangesPlanner = schema.planner; return schema; })
+      .then((schema) => {
+        ui.ranges = schema.sliders; ui.rangesPlanner = schema.planner;
+        const prop = ((schema.json_schema || {}).properties || {}).predictor;  // the choices, from the model
+        ui.predictors = prop && Array.isArray(prop.enum) ? prop.enum : [];
+        return schema;
+      })
       .finally(() => { ui.loadingRanges = null; });
   }
   return ui.loadingRanges;
@@ -269,6 +274,7 @@ async function syncSliders(params, version, planner) {
     await loadRanges().catch(() => null);
     $("sliders").dataset.names = "";
   }
+  syncPredictor(params);
   const names = ui.ranges.filter((r) => r.name in params).map((r) => r.name).join();
   if ($("sliders").dataset.names !== names) { buildSliders(params); $("sliders").dataset.names = names; return; }
   for (const r of ui.ranges) {
@@ -278,6 +284,23 @@ async function syncSliders(params, version, planner) {
     showValue(r, params[r.name]);
   }
 }
+
+// The human predictor of planners that have one: choices from the parameter model's schema.
+function syncPredictor(params) {
+  const label = $("predictor-label"), select = $("predictor-select");
+  const has = "predictor" in params && ui.predictors.length > 0;
+  label.hidden = !has;
+  if (!has) return;
+  if (select.dataset.names !== ui.predictors.join()) {
+    select.innerHTML = ui.predictors.map((n) => `<option value="${n}">${n}</option>`).join("");
+    select.dataset.names = ui.predictors.join();
+  }
+  if (document.activeElement !== select) select.value = params.predictor;
+}
+$("predictor-select").addEventListener("change", async () => {
+  const out = await api("PATCH", "/api/params", { predictor: $("predictor-select").value }).catch(() => null);
+  if (out) syncSliders(out.params, out.version);
+});
 
 // ---- goals, safety, mode --------------------------------------------------------------------
 $("map").addEventListener("click", async (ev) => {

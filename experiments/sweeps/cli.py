@@ -24,7 +24,7 @@ from pathlib import Path
 
 from experiments.errors import UsageError
 from experiments.sweeps import plots, summary
-from experiments.sweeps.config import EpisodeConfig
+from experiments.sweeps.config import ConfigError, EpisodeConfig, predictor_arms
 from experiments.sweeps.figures import FIGURES, VARY_CHOICES, Figure, SweepOptions
 from experiments.sweeps.runner import SweepReport, run_sweep
 from experiments.sweeps.stats import Row
@@ -147,6 +147,10 @@ def sweep(
         c1, c3 = _peek_weights()
         opts = dataclasses.replace(opts, c1=c1, c3=c3)
     configs, notes = _filter(figure.build(opts), planners, scenarios)
+    if opts.predictors is not None:
+        configs = _with_predictor_arms(configs, opts.predictors)
+        notes.append(f"Predictor arms: {', '.join(opts.predictors)} (rows of planner+predictor; "
+                     "the default predictor's arm keeps the plain planner name).")
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
     if opts.speeds is not None or opts.scenarios is not None or opts.max_time_s is not None:
@@ -170,6 +174,20 @@ def sweep(
     return out
 
 
+def _with_predictor_arms(configs: list[EpisodeConfig], predictors: Sequence[str]) -> list[EpisodeConfig]:
+    from planner.config import PlannerParams
+    from planner.prediction.factory import PREDICTORS
+    from planner.registry import uses_predictor
+
+    unknown = [p for p in predictors if p not in PREDICTORS]
+    if unknown:
+        raise UsageError(f"unknown predictor(s) {', '.join(unknown)}; valid predictors: {', '.join(PREDICTORS)}")
+    try:
+        return predictor_arms(configs, predictors, PlannerParams().predictor, uses_predictor)
+    except ConfigError as exc:
+        raise UsageError(f"--predictors: {exc}") from None
+
+
 def _floats(text: str | None) -> tuple[float, ...] | None:
     if text is None:
         return None
@@ -182,12 +200,12 @@ def _floats(text: str | None) -> tuple[float, ...] | None:
     return values
 
 
-def _names(text: str | None) -> tuple[str, ...] | None:
+def _names(text: str | None, flag: str = "--scenarios") -> tuple[str, ...] | None:
     if text is None:
         return None
     names = tuple(v.strip() for v in text.split(",") if v.strip())
     if not names:
-        raise UsageError("--scenarios needs at least one name")
+        raise UsageError(f"{flag} needs at least one name")
     return names
 
 
@@ -201,6 +219,7 @@ def cli_sweep(args: argparse.Namespace) -> int:
         scenarios=_names(getattr(args, "scenarios", None)),
         max_time_s=getattr(args, "max_time", None),
         vary=getattr(args, "vary", "both"),
+        predictors=_names(getattr(args, "predictors", None), "--predictors"),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

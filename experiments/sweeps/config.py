@@ -17,7 +17,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 #: Bump when the meaning of a stored result changes, so old results are not reused.
@@ -46,6 +47,10 @@ class EpisodeConfig:
         max_time_s: episode time limit [s], None for the scenario's.
         planner_params: planner keyword overrides, sorted by name.
         env: ``"peekpass"`` (built-in simulator) or ``"highway"`` (highway-env).
+        predictor: human predictor of a peek-family planner
+            (``planner.prediction.factory.PREDICTORS``), None for the planner's
+            default. Left out of ``to_dict`` and the key when None, so the
+            episodes of sweeps without predictor arms keep their keys.
     """
 
     scenario: str
@@ -57,6 +62,7 @@ class EpisodeConfig:
     max_time_s: float | None = None
     planner_params: tuple[tuple[str, float], ...] = field(default=())
     env: str = "peekpass"
+    predictor: str | None = None
 
     def __post_init__(self) -> None:
         if not self.scenario:
@@ -69,6 +75,8 @@ class EpisodeConfig:
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value}")
+        if self.predictor is not None and not self.predictor:
+            raise ConfigError("predictor must be a non-empty name or None")
         names = [name for name, _ in self.planner_params]
         if names != sorted(set(names)):
             raise ConfigError("planner_params must be sorted by name without repeats")
@@ -86,10 +94,17 @@ class EpisodeConfig:
         """Planner overrides as keyword arguments."""
         return dict(self.planner_params)
 
+    @property
+    def arm(self) -> str:
+        """The arm's label in rows and figures: the planner, ``+predictor`` when one is chosen."""
+        return self.planner if self.predictor is None else f"{self.planner}+{self.predictor}"
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form (planner_params as a dict)."""
+        """JSON-ready form (planner_params as a dict; no ``predictor`` entry when it is None)."""
         data = asdict(self)
         data["planner_params"] = self.params
+        if self.predictor is None:
+            del data["predictor"]
         return data
 
     @staticmethod
@@ -108,11 +123,44 @@ class EpisodeConfig:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def row_fields(self) -> dict[str, Any]:
-        """Flat CSV columns for this config: its fields plus one ``param_<name>`` per override."""
+        """Flat CSV columns for this config: its fields plus one ``param_<name>`` per override.
+
+        ``planner`` holds the :attr:`arm` label (``peek+resmix``), so figures and
+        summaries keep predictor arms apart; ``predictor`` (when set) the predictor itself.
+        """
         row: dict[str, Any] = {"config_hash": self.key}
         for name, value in self.to_dict().items():
             if name != "planner_params":
                 row[name] = value
+        row["planner"] = self.arm
         for name, value in self.planner_params:
             row[f"param_{name}"] = value
         return row
+
+
+def predictor_arms(
+    configs: Sequence[EpisodeConfig], predictors: Sequence[str], default: str, uses_predictor: Callable[[str], bool]
+) -> list[EpisodeConfig]:
+    """Run every predictor as an arm: each config of a predicting planner once per predictor.
+
+    Args:
+        configs: the figure's episodes.
+        predictors: predictor names, in arm order.
+        default: the planners' default predictor; its arm keeps ``predictor=None``,
+            so those episodes (and their keys) are the ones a sweep without arms runs.
+        uses_predictor: whether a planner name takes a predictor; other
+            planners' configs are kept once, unchanged.
+
+    Raises:
+        ConfigError: no predictors, or one named twice.
+    """
+    if not predictors or len(set(predictors)) != len(predictors):
+        raise ConfigError(f"predictors must be distinct names, got {list(predictors)}")
+    out: list[EpisodeConfig] = []
+    for config in configs:
+        if not uses_predictor(config.planner):
+            out.append(config)
+            continue
+        for name in predictors:
+            out.append(replace(config, predictor=None if name == default else name))
+    return out

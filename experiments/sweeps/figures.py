@@ -36,6 +36,8 @@ class SweepOptions:
         speeds: walker speeds replacing the figure's grid [m/s] (None: the grid).
         scenarios: scenarios replacing the figure's (None: the figure's).
         max_time_s: episode time limit replacing the figure's [s] (None: the figure's).
+        predictors: human predictors run as arms of the peek-family planners
+            (None: the planners' default only).
     """
 
     quick: bool = False
@@ -47,6 +49,7 @@ class SweepOptions:
     speeds: tuple[float, ...] | None = None
     scenarios: tuple[str, ...] | None = None
     max_time_s: float | None = None
+    predictors: tuple[str, ...] | None = None
 
     def seed_range(self, full: int, quick: int = 1, start: int = 0) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``start``."""

@@ -118,7 +118,8 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
     from experiments.episode import run_episode
     from planner.registry import make_planner
 
-    planner = make_planner(config.planner, **config.params)
+    predictor = {} if config.predictor is None else {"predictor": config.predictor}
+    planner = make_planner(config.planner, **config.params, **predictor)
     result = run_episode(
         config.scenario,
         planner,
@@ -130,6 +131,8 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
     )
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))
+    if config.predictor is not None:  # the one that produced the last prediction (cv after a fallback)
+        metrics["predictor_used"] = str(getattr(planner, "predictor_name", ""))
     return metrics
 
 
@@ -137,7 +140,8 @@ def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
     from experiments.highway import HighwayLanedConfig, run_highway_episode
     from planner.registry import make_planner
 
-    planner = make_planner(config.planner, **config.params)
+    predictor = {} if config.predictor is None else {"predictor": config.predictor}
+    planner = make_planner(config.planner, **config.params, **predictor)
     settings = HighwayLanedConfig()
     if config.max_time_s is not None:
         settings = settings.replace(max_time_s=config.max_time_s)

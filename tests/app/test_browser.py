@@ -229,3 +229,31 @@ def test_nopeek_c3_slider_shows_the_servers_value_and_other_sliders_leave_it(
         page.close()
         runtime.update_params({"c3": NOPEEK_C3, "alpha_peek": before["alpha_peek"]})
     assert errors == []
+
+
+def test_predictor_picker_switches_the_live_predictor_and_the_metrics_show_it(
+    browser: Any, served_nopeek: tuple[str, Runtime]
+) -> None:
+    url, runtime = served_nopeek
+    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    try:
+        page.goto(url + "/")
+        page.wait_for_selector("#predictor-select option[value='resmix']", state="attached", timeout=10_000)
+        picker = page.locator("#predictor-select")
+        options = picker.locator("option").all_inner_texts()
+        assert options == ["cv", "sgan", "resmix"] and picker.input_value() == "cv"
+        picker.select_option("resmix")
+        wait_for(lambda: httpx.get(url + "/api/params").json()["params"]["predictor"] == "resmix", timeout_s=5.0)
+        wait_for(lambda: runtime.snapshot.predictor == "resmix", timeout_s=10.0)
+        row = page.locator("#metrics-table tr", has_text="predictor")
+        page.wait_for_function(
+            "[...document.querySelectorAll('#metrics-table tr')].some((r) => r.innerText.includes('resmix'))",
+            timeout=10_000,
+        )
+        assert "resmix" in row.first.inner_text()
+    finally:
+        page.close()
+        runtime.update_params({"predictor": "cv"})
+    assert errors == []

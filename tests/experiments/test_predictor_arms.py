@@ -1,0 +1,55 @@
+"""The human predictor as a choice of ``peekpass run`` and as arms of a sweep."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from app.cli import main
+from experiments.errors import UsageError
+from experiments.sweeps.cli import _with_predictor_arms
+from experiments.sweeps.config import ConfigError, EpisodeConfig, predictor_arms
+from experiments.sweeps.runner import run_one
+from planner.registry import uses_predictor
+
+
+def test_run_uses_the_chosen_predictor_and_reports_it(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["run", "--scenario", "hallway-25", "--planner", "peek", "--max-time", "1", "--json"]
+    assert main([*argv, "--predictor", "resmix"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["predictor"] == "resmix" and metrics["ticks"] == 10
+    assert main(argv) == 0
+    assert "predictor" not in json.loads(capsys.readouterr().out)  # unchanged without the flag
+
+
+def test_run_refuses_a_predictor_for_a_planner_without_one(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["run", "--scenario", "hallway-25", "--planner", "psmm", "--max-time", "1", "--predictor", "resmix"]
+    assert main(argv) == 2
+    assert "takes no predictor" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["run", "--scenario", "hallway-25", "--planner", "peek", "--predictor", "oracle"])
+
+
+def test_predictor_arms_repeat_only_the_predicting_planners() -> None:
+    peek = EpisodeConfig.with_params("hallway-50", "peek", 1000, {"c3": 2.0}, human_speed_mps=1.5)
+    psmm = EpisodeConfig("hallway-50", "psmm", 1000, human_speed_mps=1.5)
+    arms = predictor_arms([peek, psmm], ("cv", "resmix"), "cv", uses_predictor)
+    assert [(c.planner, c.predictor) for c in arms] == [("peek", None), ("peek", "resmix"), ("psmm", None)]
+    # the default predictor's arm is the very episode a sweep without arms runs (same key as before arms existed)
+    assert arms[0] == peek and arms[0].key == "a977cfe917798e5d"
+    assert arms[1].key != peek.key
+    assert [c.row_fields()["planner"] for c in arms] == ["peek", "peek+resmix", "psmm"]
+    assert arms[1].row_fields()["predictor"] == "resmix" and "predictor" not in arms[0].row_fields()
+    assert EpisodeConfig.from_dict(json.loads(json.dumps(arms[1].to_dict()))) == arms[1]
+    with pytest.raises(ConfigError):
+        predictor_arms([peek], ("cv", "cv"), "cv", uses_predictor)
+    with pytest.raises(UsageError, match="unknown predictor"):
+        _with_predictor_arms([peek], ("cv", "oracle"))
+
+
+def test_a_sweep_episode_runs_its_arm_s_predictor() -> None:
+    config = EpisodeConfig("hallway-25", "peek", 0, max_time_s=0.5, predictor="resmix")
+    out = run_one(config.to_dict())
+    assert out["error"] == ""
+    assert out["metrics"]["predictor_used"] == "resmix" and out["metrics"]["ticks"] == 5
