@@ -247,9 +247,11 @@ class ResmixPredictor:
         cfg: network sizes.
         layers: ``[(W, b), ...]`` with ``W`` of shape ``(out, in)``, hidden layers ReLU.
         meta: provenance of the weights.
-        mode_sample: make sample 0 of every walker the mean of its most likely
-            component (no noise), so that one sample of the scene is "everyone
-            does the most likely thing"; the others are random draws.
+        mean_sample: make sample 0 of every walker the mixture's mean (the
+            expected future, no noise), so that one sample of the scene is
+            "everyone does the expected thing"; the others are random draws.
+            (Chosen over the most likely component's mean on the validation
+            split of the training scenes, not on a held-out scene.)
     """
 
     name = "resmix"
@@ -259,7 +261,7 @@ class ResmixPredictor:
         cfg: ResmixConfig,
         layers: Sequence[tuple[np.ndarray, np.ndarray]],
         meta: dict[str, Any] | None = None,
-        mode_sample: bool = True,
+        mean_sample: bool = True,
     ) -> None:
         dims = [cfg.feature_dim] + [cfg.hidden] * cfg.layers + [cfg.output_dim]
         if len(layers) != len(dims) - 1:
@@ -270,7 +272,7 @@ class ResmixPredictor:
         self.cfg = cfg
         self.layers = [(np.asarray(w, dtype=np.float64).T.copy(), np.asarray(b, dtype=np.float64)) for w, b in layers]
         self.meta = meta or {}
-        self.mode_sample = mode_sample
+        self.mean_sample = mean_sample
         self._mean_basis, self._var_basis = time_bases(cfg)
 
     def mixture(self, obs_W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -303,14 +305,14 @@ class ResmixPredictor:
         rows = np.arange(h)[:, None]
         eps = rng.standard_normal((h, samples, self.cfg.rank))
         eta = rng.standard_normal((h, samples, self.cfg.pred_len, 2))
-        if self.mode_sample:
-            comp[:, 0] = np.argmax(logits, axis=1)
-            eps[:, 0], eta[:, 0] = 0.0, 0.0
         residual = (
             loc[rows, comp]
             + np.einsum("hsr,hsrtc->hstc", eps, factor[rows, comp])
             + np.sqrt(diag[rows, comp]) * eta
         )
+        if self.mean_sample:
+            weights = probs / probs.sum(axis=1, keepdims=True)
+            residual[:, 0] = np.einsum("hm,hmtc->htc", weights, loc)
         origin_W, R_local_W = walker_frames(obs_W)
         local = cv_local(obs_W, R_local_W, self.cfg.pred_len)[:, None] + residual  # (H, S, T, 2)
         world: np.ndarray = np.einsum("hstj,hjk->hstk", local, R_local_W) + origin_W[:, None, None, :]

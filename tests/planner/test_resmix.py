@@ -69,7 +69,7 @@ def test_malformed_histories_raise(bad: np.ndarray) -> None:
         ResmixPredictor(SMALL, _layers(SMALL, 0.3)).predict(PredictionRequest(bad, 0.1, 10, 4))
 
 
-def test_a_network_that_outputs_zero_predicts_constant_velocity_in_its_mode_sample() -> None:
+def test_a_network_that_outputs_zero_predicts_constant_velocity_in_its_mean_sample() -> None:
     """The residual is relative to CVM-S's extrapolation: zero residual is exactly constant velocity."""
     zero = [(np.zeros_like(w), np.zeros_like(b)) for w, b in _layers(SMALL, 1.0)]
     predictor = ResmixPredictor(SMALL, zero)
@@ -175,3 +175,18 @@ def test_factory_builds_resmix_and_falls_back_loudly_without_weights(monkeypatch
     assert isinstance(fallback, factory.FallbackPredictor) and fallback.requested == "resmix"
     out = fallback.predict(PredictionRequest(_scene(2), 0.4, 5, 3, seed=0))
     assert out.predictor == "cv" and "resmix unavailable" in out.fallback_reason
+
+
+def test_sample_zero_is_the_mixture_mean_and_the_rest_are_draws() -> None:
+    predictor = ResmixPredictor(SMALL, _layers(SMALL, 0.3, seed=5))
+    obs = _scene(3)
+    logits, loc, _, _ = predictor.mixture(obs)
+    weights = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+    origin, rot = walker_frames(obs)
+    mean_local = resmix.cv_local(obs, rot, 12) + np.einsum("hm,hmtc->htc", weights, loc)
+    expected = np.einsum("htj,hjk->htk", mean_local, rot) + origin[:, None]
+    samples = predictor.sample_model_steps(obs, 4, seed=2)
+    np.testing.assert_allclose(samples[:, 0], expected, atol=1e-9)
+    plain = ResmixPredictor(SMALL, _layers(SMALL, 0.3, seed=5), mean_sample=False).sample_model_steps(obs, 4, seed=2)
+    np.testing.assert_allclose(plain[:, 1:], samples[:, 1:])  # same draws, only sample 0 differs
+    assert not np.allclose(plain[:, 0], samples[:, 0])
