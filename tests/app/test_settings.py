@@ -31,6 +31,7 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "scenario": ("hallway-25", "hallway-25"),
     "seed": ("7", 7),
     "planner": ("nopeek", "nopeek"),
+    "predictor": ("resmix", "resmix"),
     "demo": ("0", False),
     "mission_queue_max": ("50", 50),
     "tick_hz": ("20", 20.0),
