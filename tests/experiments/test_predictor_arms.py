@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import csv
 import json
+from pathlib import Path
 
 import pytest
 
 from app.cli import main
 from experiments.errors import UsageError
-from experiments.sweeps.cli import _with_predictor_arms
+from experiments.sweeps.cli import _with_predictor_arms, sweep
 from experiments.sweeps.config import ConfigError, EpisodeConfig, predictor_arms
+from experiments.sweeps.figures import SweepOptions
 from experiments.sweeps.runner import run_one
 from planner.registry import uses_predictor
 
@@ -53,3 +56,17 @@ def test_a_sweep_episode_runs_its_arm_s_predictor() -> None:
     out = run_one(config.to_dict())
     assert out["error"] == ""
     assert out["metrics"]["predictor_used"] == "resmix" and out["metrics"]["ticks"] == 5
+
+
+def test_a_figure_sweep_runs_each_predictor_as_its_own_arm(tmp_path: Path) -> None:
+    opts = SweepOptions(quick=True, seeds=1, speeds=(0.5,), scenarios=("hallway-25",), max_time_s=0.3,
+                        predictors=("cv", "resmix"))
+    out = sweep("speed", opts, tmp_path, progress=False)
+    assert not out.report.failed
+    with out.csv.open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert sorted(r["planner"] for r in rows) == sorted(
+        ["peek", "peek+resmix", "nopeek", "nopeek+resmix", "blind", "blind+resmix"]
+    )
+    assert {r["predictor_used"] for r in rows if r["planner"].endswith("+resmix")} == {"resmix"}
+    assert any("Predictor arms: cv, resmix" in note for note in out.notes)
