@@ -125,3 +125,11 @@ def test_the_wheel_serves_the_dashboard_without_the_source_tree(tmp_path: Path) 
         except subprocess.TimeoutExpired:
             server.kill()
             server.wait(timeout=10)
+
+
+def test_the_shipped_predictor_weights_are_package_data() -> None:
+    patterns = _pyproject()["tool"]["setuptools"]["package-data"]["planner"]
+    weights = sorted((ROOT / "planner" / "prediction" / "weights").iterdir())
+    assert weights, "no shipped predictor weights"
+    missing = [p.name for p in weights if not any(p.relative_to(ROOT / "planner").match(pat) for pat in patterns)]
+    assert not missing, f"add to [tool.setuptools.package-data] planner: {missing}"
