@@ -219,7 +219,7 @@ def cli_sweep(args: argparse.Namespace) -> int:
         scenarios=_names(getattr(args, "scenarios", None)),
         max_time_s=getattr(args, "max_time", None),
         vary=getattr(args, "vary", "both"),
-        predictors=_names(getattr(args, "predictors", None), "--predictors"),
+        predictors=_names(getattr(args, "predictors", None) or getattr(args, "predictor", None), "--predictors"),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

@@ -70,3 +70,23 @@ def test_a_figure_sweep_runs_each_predictor_as_its_own_arm(tmp_path: Path) -> No
     )
     assert {r["predictor_used"] for r in rows if r["planner"].endswith("+resmix")} == {"resmix"}
     assert any("Predictor arms: cv, resmix" in note for note in out.notes)
+
+
+def test_sweep_predictor_flag_is_the_one_arm_form(monkeypatch: pytest.MonkeyPatch) -> None:
+    import experiments.sweeps.cli as sweeps_cli
+    from app.cli import build_parser
+
+    seen: list[SweepOptions] = []
+
+    def fake_sweep(figure: str, opts: SweepOptions, out: Path, **kw: object) -> None:
+        seen.append(opts)
+        raise UsageError("stop here")
+
+    monkeypatch.setattr(sweeps_cli, "sweep", fake_sweep)
+    for argv, expected in ((["--predictor", "resmix"], ("resmix",)), (["--predictors", "cv,resmix"], ("cv", "resmix")), ([], None)):
+        args = build_parser().parse_args(["sweep", "--figure", "speed", *argv])
+        with pytest.raises(UsageError):
+            sweeps_cli.cli_sweep(args)
+        assert seen[-1].predictors == expected
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["sweep", "--figure", "speed", "--predictor", "cv", "--predictors", "cv,resmix"])
