@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from experiments.errors import UsageError
 from planner import pair_kernels
-from planner.registry import UnknownPlannerError, make_planner
+from planner.registry import UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Observation, RobotState
 from planner.synthetic import Walker, hallway_observation
 
@@ -58,15 +58,21 @@ def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Obse
 
 
 def run(args: argparse.Namespace) -> int:
-    """Time ``--repeats`` ticks of ``--planner`` (default ``peek``); print a table or ``--json``."""
+    """Time ``--repeats`` ticks of ``--planner`` (default ``peek``) with ``--predictor``; print a table or ``--json``."""
     name = args.planner or "peek"
+    predictor = getattr(args, "predictor", None)
     humans = DEFAULT_HUMANS if args.humans is None else int(args.humans)
     repeats = DEFAULT_REPEATS if args.repeats is None else int(args.repeats)
     if humans < 1 or repeats < 1:
         raise UsageError("--humans and --repeats must be >= 1")
+    if predictor is not None and not uses_predictor(name):
+        raise UsageError(f"planner {name!r} takes no predictor")
     try:
-        planner = make_planner(name)
-        reference = make_planner(REFERENCE[name]) if name in REFERENCE else None
+        planner = make_planner(name) if predictor is None else make_planner(name, predictor=predictor)
+        reference = None
+        if name in REFERENCE:
+            ref_name = REFERENCE[name]
+            reference = make_planner(ref_name) if predictor is None else make_planner(ref_name, predictor=predictor)
     except UnknownPlannerError as exc:
         raise UsageError(str(exc)) from None
     reference_cpu_ms: list[float] = []
@@ -91,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
                 reference_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
         if result.reason and result.chosen is None:
             raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
+        if predictor is not None and getattr(planner, "predictor_name", predictor) != predictor:
+            raise UsageError(f"predictor {predictor!r} did not run: {result.reason or 'fell back'}")
         if k < WARMUP:
             continue
         ticks_ms.append(elapsed)
@@ -104,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
     arr = np.array(ticks_ms)
     report = {
         "planner": name,
+        "predictor": str(getattr(planner, "predictor_name", "")) or None,
         "humans": humans,
         "repeats": repeats,
         "candidates": candidates,

@@ -38,6 +38,8 @@ class SweepOptions:
         max_time_s: episode time limit replacing the figure's [s] (None: the figure's).
         first_seed: the first seed of every cell (None: ``EVAL_SEED_START``, the evaluation
             range of docs/DESIGN.md §4; below 1000 for tuning runs).
+        predictors: human predictors run as arms of the peek-family planners
+            (None: the planners' default only).
     """
 
     quick: bool = False
@@ -50,6 +52,7 @@ class SweepOptions:
     scenarios: tuple[str, ...] | None = None
     max_time_s: float | None = None
     first_seed: int | None = None
+    predictors: tuple[str, ...] | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""
