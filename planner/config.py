@@ -102,6 +102,13 @@ class PlannerParams(BaseModel):
     reaction_time_s: float = Field(
         default=0.3, ge=0.0, le=5.0, description="visibility-aware rho: time from seeing a human to braking [s]"
     )
+    braking_check: int = Field(
+        default=0,
+        ge=0,
+        le=1,
+        description="1: accept a candidate only if the full stop from its state one step ahead is clear of walls "
+        "(so the next tick keeps a clear plan; off in the frozen results, docs/PLANNER.md)",
+    )
     reveal_check_steps: int = Field(
         default=5, ge=1, le=50, description="visibility-aware rho: a candidate's footprint is checked every this many steps"
     )

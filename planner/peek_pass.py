@@ -47,7 +47,7 @@ from planner.mapping import (
 from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
-from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, build_library, rollout
+from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, braking_rollouts, build_library, rollout
 from planner.risk import sample_hypothetical_humans
 from planner.state import Command, GridSpec, Observation, PlanResult, ScoredCandidate
 
@@ -267,6 +267,10 @@ class PeekPassPlanner:
             static_clearance=self._clearance,
         )
         p_static = static_collision_prob(local, states[:, 1:, :2])
+        if params.braking_check:
+            # Recursive feasibility: the next tick's full stop, from where this candidate takes the robot.
+            stops = braking_rollouts(states[:, 1], limits, params.horizon_steps, params.dt_s)
+            p_static = np.where(static_collision_prob(local, stops[:, 1:, :2]) >= 1.0, 1.0, p_static)
         # Rollouts that hit a wall are out whatever else they do: the risk terms score the rest only.
         free = np.flatnonzero(p_static < 1.0)
 

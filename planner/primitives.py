@@ -152,6 +152,45 @@ def build_library(params: PlannerParams, limits: Limits) -> PrimitiveLibrary:
     )
 
 
+def braking_rollouts(starts: np.ndarray, limits: Limits, steps: int, dt_s: float) -> np.ndarray:
+    """The full stop (candidate 0's targets, v -> 0 and omega -> 0 at the limits) from each of many states.
+
+    The same closed-form ramps and midpoint integration as ``rollout``, so the
+    stop rolled out from a candidate's state one step ahead is the stop the
+    next tick's candidate 0 drives, had the robot followed that candidate.
+
+    Args:
+        starts: ``(N, 5)`` rows ``(x, y, theta, v, omega)``.
+        limits: the robot's limits.
+        steps: steps to integrate.
+        dt_s: step [s].
+
+    Returns:
+        ``(N, steps + 1, 5)``; row 0 is the start state.
+    """
+    n = starts.shape[0]
+    zeros = np.zeros(n)
+    v = np.empty((n, steps + 1))
+    w = np.empty((n, steps + 1))
+    v[:, 0], w[:, 0] = starts[:, V], starts[:, OMEGA]
+    v[:, 1:] = _ramp(starts[:, V], zeros, limits.a_max_mps2 * dt_s, limits.a_brake_mps2 * dt_s, steps)
+    dw = limits.omega_acc_max_radps2 * dt_s
+    w[:, 1:] = _ramp(starts[:, OMEGA], zeros, dw, dw, steps)
+    th = np.empty((n, steps + 1))
+    th[:, 0] = starts[:, THETA]
+    th[:, 1:] = starts[:, THETA, None] + np.cumsum(0.5 * (w[:, :-1] + w[:, 1:]) * dt_s, axis=1)
+    th_mid = 0.5 * (th[:, :-1] + th[:, 1:])
+    step = 0.5 * (v[:, :-1] + v[:, 1:]) * dt_s
+    out = np.empty((n, steps + 1, 5))
+    out[:, 0] = starts
+    out[:, 1:, X] = starts[:, X, None] + np.cumsum(step * np.cos(th_mid), axis=1)
+    out[:, 1:, Y] = starts[:, Y, None] + np.cumsum(step * np.sin(th_mid), axis=1)
+    out[:, :, THETA] = th
+    out[:, :, V] = v
+    out[:, :, OMEGA] = w
+    return out
+
+
 def _ramp(start: np.ndarray, target: np.ndarray, up: float, down: float, steps: int) -> np.ndarray:
     """``(N, steps)`` values after 1..steps steps of approaching ``target`` by at most up/down per step."""
     j = np.arange(1, steps + 1, dtype=float)[None, :]
