@@ -23,7 +23,9 @@ Handler = Callable[[argparse.Namespace], int]
 #: subcommand -> "module:function"
 HANDLERS: dict[str, str] = {
     "serve": "app.server:cli_serve",
-    "run": "experiments.episode:cli_run",
+    "run": "app.recording.episode:cli_run",
+    "replay": "app.recording.replay:cli_replay",
+    "replan": "app.recording.replan:cli_replan",
     "sweep": "experiments.sweeps:cli_sweep",
     "bench": "app.bench.dispatch:cli_bench",
     "train-predictor": "training.predictor:cli_train",
@@ -65,6 +67,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--density", type=float, default=None, help="humans per 10 m of hallway")
     run.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
     run.add_argument("--json", action="store_true", help="print one JSON object")
+    run.add_argument("--record", default=None, metavar="FILE", help="record every tick to this MCAP file")
+
+    replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
+    replay.add_argument("file")
+    replay.add_argument("--host", default="127.0.0.1")
+    replay.add_argument("--port", type=int, default=8000)
+
+    replan = sub.add_parser("replan", help="re-plan a recording open loop and diff it per tick")
+    replan.add_argument("file")
+    replan.add_argument("--planner", required=True)
+    replan.add_argument("--json", action="store_true", help="print one JSON object")
+    replan.add_argument("--tolerance", type=float, default=1e-6, help="cost difference that counts [-]")
 
     sweep = sub.add_parser("sweep", help="run an experiment sweep (CSV, PNG, summary)")
     sweep.add_argument("--figure", required=True)

@@ -25,6 +25,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from app.http_guard import MAX_BODY_BYTES
+from app.recording.missions import open_recordings
 from app.routes import control, health, missions, params, runs, sim, state, stream
 from app.runtime import Runtime
 from app.security import DEFAULT_ALLOWED_HOSTS, AccessControl, AccessPolicy, docs_enabled
@@ -104,6 +105,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         rt = runtime if runtime is not None else Runtime(settings)
         app.state.runtime = rt
         app.state.store, recorder = open_recorder(settings, rt)
+        app.state.recordings = open_recordings(settings, rt, recorder)
         rt.start()
         app.state.estop_listener = _start_estop_listener(settings, rt, policy)
         viz = None
@@ -126,6 +128,8 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
             if app.state.estop_listener is not None:
                 app.state.estop_listener.stop()
             rt.stop()
+            if app.state.recordings is not None:
+                app.state.recordings.close()
             if recorder is not None:
                 recorder.close(rt)
 

@@ -130,6 +130,8 @@ class Runtime:
         self.params_version = 1
         self._encoder = FrameEncoder(settings)
         self._subscribers: list[Subscriber] = []
+        #: told about every operator command: ``(kind, data)``, from the caller's thread; must return quickly
+        self.operator_listeners: list[Callable[[str, dict[str, Any]], object]] = []
         self._faults: dict[str, str] = {}
         self._seq = 0
         self._scenario = self.backend.scenario_name or settings.scenario
@@ -261,6 +263,7 @@ class Runtime:
                 update(changes)
                 self.params_version += 1
                 self._warm_up = True
+                self._operator("params", changes=changes, params_version=self.params_version)
             return planner_params(self.planner)
 
     def params(self) -> dict[str, Any]:
@@ -285,13 +288,16 @@ class Runtime:
             self.params_version += 1
             self._warm_up = True
         _close_planner(old)
+        self._operator("planner", name=self.planner_name)
         return self.planner_name
 
     def set_mode(self, mode: Mode) -> None:
         self.governor.set_mode(mode)
+        self._operator("mode", mode=str(mode))
 
     def teleop(self, v_mps: float, omega_radps: float) -> None:
         self.governor.teleop(Command(v_mps, omega_radps), self._clock())
+        self._operator("teleop", v_mps=v_mps, omega_radps=omega_radps)
 
     def estop(self, reason: str = "operator e-stop") -> None:
         """Latch the e-stop and send a stop at once, without waiting for the loop's tick.
@@ -301,6 +307,7 @@ class Runtime:
         e-stop right before its own send, so it cannot overwrite this stop.
         """
         self.governor.estop(reason)
+        self._operator("estop", reason=reason)
         try:
             self.backend.send(Command.stop())
         except BackendError as exc:
@@ -316,6 +323,7 @@ class Runtime:
             except BackendError as exc:
                 self._faults["backend"] = f"reset failed: {exc}"
             self._faults.pop("planner", None)
+        self._operator("estop_reset", was_latched=was)
         return was
 
     def add_mission(self, x_m: float, y_m: float, tolerance_m: float) -> Mission:
@@ -327,11 +335,15 @@ class Runtime:
             Conflict: the mission queue is full (``settings.mission_queue_max``).
         """
         with self.lock:
-            return self.mission_control.add(x_m, y_m, tolerance_m, self._last_obs)
+            mission = self.mission_control.add(x_m, y_m, tolerance_m, self._last_obs)
+        self._operator("mission", mission_id=mission.mission_id, goal=[x_m, y_m], tolerance_m=tolerance_m)
+        return mission
 
     def cancel_mission(self, mission_id: str) -> Mission | None:
         with self.lock:
-            return self.mission_control.cancel(mission_id)
+            mission = self.mission_control.cancel(mission_id)
+        self._operator("mission_cancel", mission_id=mission_id, found=mission is not None)
+        return mission
 
     def reset_sim(self, **kwargs: Any) -> None:
         """Reset the simulator (scenario, seed, human_speed, ...).
@@ -349,10 +361,20 @@ class Runtime:
             self._scenario = str(self.backend.scenario_name or kwargs.get("scenario"))
             self._last_obs = None
             self.mission_control.episode_reset()
+        self._operator("sim_reset", **{k: v for k, v in kwargs.items() if v is not None})
 
     def set_demo(self, on: bool) -> None:
         with self.lock:
             self.mission_control.set_demo(on)
+        self._operator("demo", on=on)
+
+    def _operator(self, kind: str, **data: Any) -> None:
+        """Tell the operator listeners (the recording) about a command that took effect."""
+        for callback in list(self.operator_listeners):
+            try:
+                callback(kind, data)
+            except Exception:  # noqa: BLE001 - record keeping must never refuse a command
+                log.exception("operator listener failed")
 
     # -- internals (lock held) --------------------------------------------------
     def _record_missions(self, live: bool) -> None:

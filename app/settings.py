@@ -84,6 +84,13 @@ class Settings(BaseSettings):
     """Where the run history database lives (``PEEKPASS_DATA_DIR``)."""
     store: bool = True
     """Record missions and run results in ``data_dir`` (tests may switch it off)."""
+    record: bool = True
+    """Record each mission to MCAP under ``data_dir/recordings`` (``app.recording``)."""
+    recordings_max_mb: float = Field(default=2000.0, ge=1.0, le=10_000_000.0)
+    """Size cap of ``data_dir/recordings`` [MB]; past it the oldest recordings are deleted first."""
+    foxglove_port: int | None = Field(default=None, ge=0, le=65535)
+    """Publish the recorded channels live to Foxglove on 127.0.0.1 at this port (None: off;
+    refused with a token: the SDK's WebSocket server cannot check one)."""
 
     # -- runtime ------------------------------------------------------------
     backend: Literal["sim", "can"] = "sim"

@@ -29,18 +29,23 @@ import dataclasses
 import json
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from planner.registry import UnknownPlannerError, make_planner
-from planner.state import Maneuver, Planner
+from planner.state import Maneuver, Observation, Planner, PlanResult
 from sim.backend import SimBackend
 from sim.scenarios import Scenario, ScenarioError, make_scenario
 
 #: Metrics that depend on wall-clock time, not on the seed.
 TIMING_KEYS = ("planner_ms_mean", "planner_ms_max")
+
+#: called after every tick's advance with the backend, the planner, the tick's
+#: observation and its plan (``peekpass run --record`` records through it)
+TickHook = Callable[[SimBackend, Planner, Observation, PlanResult], None]
 
 
 @dataclass(frozen=True)
@@ -81,6 +86,7 @@ def run_episode(
     max_time_s: float | None = None,
     dt_s: float = 0.1,
     progress: bool = False,
+    on_tick: TickHook | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision or timeout.
 
@@ -91,6 +97,7 @@ def run_episode(
         max_time_s: episode time limit [s] (None: the scenario's).
         dt_s: control period [s].
         progress: show a tqdm bar of simulated time on stderr.
+        on_tick: called after each tick's advance (``TickHook``).
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -126,6 +133,8 @@ def run_episode(
             plan_ms.append((time.perf_counter() - t0) * 1e3)
             backend.send(result.command)
             backend.advance(dt_s)
+            if on_tick is not None:
+                on_tick(backend, plan_obj, obs, result)
             labels.append(str(result.maneuver))
             failed_peeks += float(result.extras.get("failed_peek", 0.0))
             states.append(_row(backend))
@@ -182,8 +191,10 @@ def _progress_bar(total_s: float) -> Any:
     return tqdm(total=total_s, unit="sim s", file=sys.stderr, leave=False, bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s")
 
 
-def cli_run(args: argparse.Namespace) -> int:
+def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
     """``peekpass run``: one episode, metrics printed as JSON (``--json``) or a table.
+
+    ``on_tick`` is passed to ``run_episode`` (the app's ``--record`` uses it).
 
     Raises:
         app.cli.UsageError: unknown scenario or planner (listing the valid
@@ -201,6 +212,7 @@ def cli_run(args: argparse.Namespace) -> int:
             density=args.density,
             max_time_s=getattr(args, "max_time", None),
             progress=not args.json and sys.stderr.isatty(),
+            on_tick=on_tick,
         )
     except (ScenarioError, UnknownPlannerError) as exc:
         raise UsageError(_cli_message(str(exc))) from None

@@ -1,4 +1,4 @@
-"""Run history: ``GET /api/runs`` and ``GET /api/runs/{id}``.
+"""Run history: ``GET /api/runs``, ``GET /api/runs/{id}`` and ``GET /api/runs/{id}/recording``.
 
 Every mission the peek-and-pass planner of Sharma & How ("Look Before You
 Leap", MIT) ran, with its scenario, parameters, metrics and outcome, as kept
@@ -10,14 +10,26 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query
-from pydantic import BaseModel
+from fastapi.responses import FileResponse
+from pydantic import BaseModel, Field
 from starlette.requests import HTTPConnection
 
+from app.recording.missions import recording_path
+from app.recording.reader import is_complete
 from app.store import RunRecord, RunStore
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 RunStatus = Literal["running", "succeeded", "failed", "cancelled", "interrupted"]
+
+
+class RecordingOut(BaseModel):
+    """The run's MCAP recording (``app.recording``)."""
+
+    bytes: int = Field(description="file size [bytes]")
+    complete: bool = Field(description="the writer closed it; False: still being written, or cut "
+                                        "short (server killed), readable up to its last flushed chunk")
+    url: str = Field(description="where to download it")
 
 
 class RunOut(BaseModel):
@@ -38,6 +50,7 @@ class RunOut(BaseModel):
     created_s: float
     started_s: float | None
     finished_s: float | None
+    recording: RecordingOut | None = None
 
 
 class RunsOut(BaseModel):
@@ -45,7 +58,16 @@ class RunsOut(BaseModel):
     runs: list[RunOut]
 
 
-def run_out(record: RunRecord) -> RunOut:
+def _recording(conn: HTTPConnection | None, run_id: str) -> RecordingOut | None:
+    settings = None if conn is None else getattr(conn.app.state, "settings", None)
+    path = None if settings is None else recording_path(settings, run_id)
+    if path is None:
+        return None
+    return RecordingOut(bytes=path.stat().st_size, complete=is_complete(path),
+                        url=f"/api/runs/{run_id}/recording")
+
+
+def run_out(record: RunRecord, conn: HTTPConnection | None = None) -> RunOut:
     return RunOut(
         id=record.run_id, mission_id=record.mission_id, demo=record.demo,
         status=record.status,  # type: ignore[arg-type]
@@ -53,6 +75,7 @@ def run_out(record: RunRecord) -> RunOut:
         scenario=record.scenario, planner=record.planner, params=record.params,
         metrics=record.metrics, outcome=record.outcome, created_s=record.created_s,
         started_s=record.started_s, finished_s=record.finished_s,
+        recording=_recording(conn, record.run_id),
     )
 
 
@@ -73,7 +96,7 @@ def list_runs(
     """Stored runs, newest first; ``status`` filters (e.g. ``interrupted``)."""
     store = get_store(conn)
     records = store.list_runs(limit=limit, offset=offset, status=status)
-    return RunsOut(total=store.count_runs(status), runs=[run_out(r) for r in records])
+    return RunsOut(total=store.count_runs(status), runs=[run_out(r, conn) for r in records])
 
 
 @router.get("/{run_id}", response_model=RunOut)
@@ -81,4 +104,14 @@ def get_run(run_id: str, conn: HTTPConnection) -> RunOut:
     record = get_store(conn).get_run(run_id)
     if record is None:
         raise HTTPException(status_code=404, detail=f"no run {run_id!r}")
-    return run_out(record)
+    return run_out(record, conn)
+
+
+@router.get("/{run_id}/recording", response_class=FileResponse,
+            responses={200: {"content": {"application/octet-stream": {}}}, 404: {}})
+def get_recording(run_id: str, conn: HTTPConnection) -> FileResponse:
+    """The run's MCAP file (open it in Foxglove or with ``peekpass replay``)."""
+    path = recording_path(conn.app.state.settings, run_id)
+    if path is None:
+        raise HTTPException(status_code=404, detail=f"no recording of run {run_id!r}")
+    return FileResponse(path, media_type="application/octet-stream", filename=path.name)

@@ -1,0 +1,173 @@
+"""The server's recordings: one MCAP file per mission, beside the run store, with a size cap.
+
+While a mission is active every published snapshot of the peek-and-pass
+loop (Sharma & How, "Look Before You Leap") goes to
+``<data_dir>/recordings/<run id>.mcap``, the run id being the run store's
+(``app.store.RunRecorder.run_id``), so ``GET /api/runs/{id}/recording``
+finds it. Operator commands go to the same file. ``PEEKPASS_RECORD=false``
+switches files off; ``PEEKPASS_FOXGLOVE_PORT`` publishes the same channels
+live (``foxglove.start_server`` on 127.0.0.1, a sink of the recorder's context).
+
+Retention: after each file closes (and at start) the folder is cut to
+``PEEKPASS_RECORDINGS_MAX_MB``, oldest modification time first; the file
+being written is never deleted.
+"""
+
+from __future__ import annotations
+
+import logging
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from app.missions import Mission, MissionStatus
+from app.recording.metadata import file_metadata
+from app.recording.recorder import FileSpec, Recorder
+
+if TYPE_CHECKING:
+    from app.runtime import Runtime
+    from app.settings import Settings
+    from app.snapshot import Snapshot
+
+log = logging.getLogger(__name__)
+
+#: the folder under the data directory
+RECORDINGS_DIR = "recordings"
+#: loopback only: the SDK's WebSocket server has no token check
+FOXGLOVE_HOST = "127.0.0.1"
+
+
+def recordings_dir(settings: Settings) -> Path:
+    return Path(settings.data_dir) / RECORDINGS_DIR
+
+
+def recording_path(settings: Settings, run_id: str) -> Path | None:
+    """The recording of a run, None when the id is not a plain file name or has no file."""
+    if not run_id or "/" in run_id or "\\" in run_id or run_id.startswith("."):
+        return None
+    path = recordings_dir(settings) / f"{run_id}.mcap"
+    return path if path.is_file() else None
+
+
+def enforce_cap(folder: Path, max_bytes: float, keep: Path | None = None) -> list[Path]:
+    """Delete the oldest ``*.mcap`` files of ``folder`` until they fit in ``max_bytes``.
+
+    Returns: the deleted files, oldest first.
+    """
+    files = []
+    for path in folder.glob("*.mcap"):
+        try:
+            st = path.stat()
+        except OSError:
+            continue
+        files.append((st.st_mtime, path.name, path, st.st_size))
+    files.sort()
+    total = sum(f[3] for f in files)
+    deleted: list[Path] = []
+    for _, _, path, size in files:
+        if total <= max_bytes:
+            break
+        if keep is not None and path == keep:
+            continue
+        try:
+            path.unlink()
+        except OSError:
+            log.exception("cannot delete old recording %s", path)
+            continue
+        total -= size
+        deleted.append(path)
+    if deleted:
+        log.info("recordings over %.0f MB: deleted %d oldest", max_bytes / 1e6, len(deleted))
+    return deleted
+
+
+class MissionRecordings:
+    """Records each active mission of a runtime to its own file.
+
+    Args:
+        settings: app settings (``record``, ``data_dir``, ``recordings_max_mb``, ``foxglove_port``).
+        runtime: the runtime whose snapshots and operator commands are recorded.
+        run_id: the run store's id of a mission (a per-session id when there is no store).
+    """
+
+    def __init__(self, settings: Settings, runtime: Runtime,
+                 run_id: Callable[[Mission], str] | None = None) -> None:
+        self.settings = settings
+        self.folder = recordings_dir(settings)
+        self.max_bytes = settings.recordings_max_mb * 1e6
+        session = uuid.uuid4().hex[:8]
+        self._run_id = run_id or (lambda m: f"{session}-{m.mission_id}")
+        self._runtime = runtime
+        self._spec: FileSpec | None = None
+        self.deleted: list[Path] = []
+        if settings.record:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            self.deleted += enforce_cap(self.folder, self.max_bytes)
+        self.recorder = Recorder(settings, router=self._route, on_closed=self._closed)
+        self.server: Any = None
+        self._unsubscribe = runtime.subscribe(self.recorder.submit)
+        runtime.operator_listeners.append(self.recorder.operator)
+
+    def start_live(self, port: int) -> int:
+        """Start the Foxglove WebSocket server on 127.0.0.1; returns its port."""
+        import foxglove
+
+        self.server = foxglove.start_server(name="peekpass", host=FOXGLOVE_HOST, port=port,
+                                            context=self.recorder.context)
+        self.recorder.live = True
+        return int(self.server.port)
+
+    def _route(self, snap: Snapshot) -> FileSpec | None:
+        """The file of the snapshot's mission (writer thread)."""
+        m = snap.mission
+        if not self.settings.record or m is None or m.status is not MissionStatus.ACTIVE:
+            return None
+        key = self._run_id(m)
+        if self._spec is None or self._spec.key != key:
+            self._spec = FileSpec(key, self.folder / f"{key}.mcap", file_metadata(
+                scenario=snap.scenario, seed=snap.metrics.get("seed", self.settings.seed),
+                planner=snap.planner, predictor=snap.predictor, params=snap.params, source="server",
+                run_id=key))
+        return self._spec
+
+    def _closed(self, spec: FileSpec) -> None:
+        self.deleted += enforce_cap(self.folder, self.max_bytes, keep=None)
+
+    def flush(self, timeout_s: float = 5.0) -> bool:
+        return self.recorder.flush(timeout_s)
+
+    def close(self) -> None:
+        """Stop recording (after the loop stopped): close the open file and the live server."""
+        self._unsubscribe()
+        if self.recorder.operator in self._runtime.operator_listeners:
+            self._runtime.operator_listeners.remove(self.recorder.operator)
+        self.recorder.close()
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+
+def open_recordings(settings: Settings, runtime: Runtime, store_recorder: Any = None) -> MissionRecordings | None:
+    """Mission recordings of a runtime (None when neither files nor the live server are on).
+
+    Args:
+        store_recorder: the run store's ``RunRecorder`` (its run ids name the files).
+
+    A live server that cannot start is logged; the files are still recorded.
+    """
+    if not settings.record and settings.foxglove_port is None:
+        return None
+    run_id = None if store_recorder is None else store_recorder.run_id
+    try:
+        recordings = MissionRecordings(settings, runtime, run_id)
+    except OSError:
+        log.exception("recordings unavailable: cannot use %s", recordings_dir(settings))
+        return None
+    if settings.foxglove_port is not None:
+        try:
+            port = recordings.start_live(settings.foxglove_port)
+            log.info("Foxglove live server on ws://%s:%d", FOXGLOVE_HOST, port)
+        except Exception:  # noqa: BLE001 - the dashboard works without it
+            log.exception("Foxglove live server failed to start")
+    return recordings

@@ -1,0 +1,153 @@
+"""Read a recording back with the ``mcap`` library, whole or truncated.
+
+``read_recording`` walks the file's records in order (``mcap.stream_reader``,
+chunks decompressed, CRCs checked), so it needs no summary section: a file
+whose writer was killed (SIGKILL, power loss) reads up to its last complete
+chunk, and ``Recording.truncated`` says the footer is missing or the file
+ends inside a record. JSON channels decode here; the Foxglove protobuf
+channels keep their bytes (``mcap-protobuf-support`` decodes them, e.g. in
+the tests). ``observation_from`` rebuilds the planner's input of a tick for
+``peekpass replan``.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.records import Channel, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from app.recording import channels as topics
+from app.recording.convert import unpack_bits
+from app.recording.recorder import METADATA_NAME
+from planner.state import GridSpec, HumanTrack, Observation, RobotState
+
+#: MCAP magic, at both ends of a complete file
+MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass
+class Recording:
+    """A recording's content.
+
+    Attributes:
+        path: the file.
+        metadata: the ``peekpass`` metadata record (version, commit, scenario, seed, planner, params).
+        schemas: topic -> schema name (``foxglove.Grid``, ... or a JSON schema id).
+        messages: topic -> ``[(log_time_ns, data)]`` in file order.
+        truncated: the file ends without its footer (the writer did not close it).
+        error: what stopped the reading early, if anything.
+    """
+
+    path: Path
+    metadata: dict[str, str] = field(default_factory=dict)
+    schemas: dict[str, str] = field(default_factory=dict)
+    messages: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
+    truncated: bool = False
+    error: str = ""
+
+    def count(self, topic: str) -> int:
+        return len(self.messages.get(topic, []))
+
+    def json(self, topic: str) -> list[Any]:
+        """Every message of a JSON topic, decoded, in order."""
+        return [json.loads(data) for _, data in self.messages.get(topic, [])]
+
+    @property
+    def ticks(self) -> int:
+        """Control ticks recorded (messages on the plan channel, one per tick)."""
+        return self.count(topics.PLAN.name)
+
+
+def is_complete(path: Path) -> bool:
+    """Whether the file ends with the MCAP magic (its writer closed it); cheap, reads 8 bytes."""
+    try:
+        with path.open("rb") as f:
+            f.seek(0, 2)
+            if f.tell() < 2 * len(MAGIC):
+                return False
+            f.seek(-len(MAGIC), 2)
+            return f.read() == MAGIC
+    except OSError:
+        return False
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Read every message of ``path``.
+
+    Raises:
+        OSError: the file cannot be opened.
+        ValueError: the file is not MCAP (bad magic).
+    """
+    rec = Recording(Path(path))
+    channels: dict[int, str] = {}
+    schemas: dict[int, str] = {}
+    with rec.path.open("rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise ValueError(f"{path} is not an MCAP file")
+        f.seek(0)
+        footer = False
+        try:
+            for record in StreamReader(f, skip_magic=False, validate_crcs=True).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = record.topic
+                    rec.schemas[record.topic] = schemas.get(record.schema_id, "")
+                    rec.messages.setdefault(record.topic, [])
+                elif isinstance(record, Message):
+                    rec.messages[channels[record.channel_id]].append((record.log_time, record.data))
+                elif isinstance(record, Metadata) and record.name == METADATA_NAME:
+                    rec.metadata = dict(record.metadata)
+                elif isinstance(record, Footer):
+                    footer = True
+        except (McapError, EOFError, ValueError, KeyError) as exc:
+            rec.error = f"{type(exc).__name__}: {exc}"
+        rec.truncated = not footer
+    return rec
+
+
+def static_maps(rec: Recording) -> dict[int, np.ndarray]:
+    """The recorded static maps, by CRC."""
+    out: dict[int, np.ndarray] = {}
+    for m in rec.json(topics.STATIC_MAP.name):
+        out[int(m["static_crc"])] = unpack_bits(m["bits"], (int(m["rows"]), int(m["cols"])))
+    return out
+
+
+def _opt(value: Any) -> np.ndarray | None:
+    return None if value is None else np.asarray(value, dtype=float)
+
+
+def observation_from(data: dict[str, Any], maps: dict[int, np.ndarray]) -> Observation:
+    """The ``Observation`` a recorded ``/planner/observation`` message describes.
+
+    Raises:
+        KeyError: the file lacks the static map the observation refers to.
+    """
+    g = GridSpec(**data["grid"])
+    laser = np.frombuffer(base64.b64decode(data["laser_f32"]), dtype="<f4")
+    return Observation(
+        time_s=float(data["time_s"]),
+        robot=RobotState(**data["robot"]),
+        goal_W=_opt(data["goal_W"]),
+        tracks=tuple(
+            HumanTrack(track_id=int(t["track_id"]), position_W=np.asarray(t["position_W"], dtype=float),
+                       velocity_W=np.asarray(t["velocity_W"], dtype=float),
+                       history_W=np.asarray(t["history_W"], dtype=float).reshape(-1, 2),
+                       history_dt_s=float(t["history_dt_s"]), radius_m=float(t["radius_m"]))
+            for t in data["tracks"]),
+        grid=g,
+        static_occupied=maps[int(data["static_crc"])],
+        visible=unpack_bits(data["visible_bits"], (g.rows, g.cols)),
+        laser_W=laser.astype(float).reshape(-1, 2),
+        robot_radius_m=float(data["robot_radius_m"]),
+        v_max_mps=float(data["v_max_mps"]),
+        route_W=_opt(data["route_W"]),
+    )
