@@ -57,6 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--viser-port", type=int, default=None)
     serve.add_argument("--estop-port", type=int, default=None,
                        help="port of the reserved e-stop listener (PEEKPASS_ESTOP_PORT)")
+    serve.add_argument("--foxglove-port", type=int, default=None,
+                       help="publish the recorded channels live to Foxglove on 127.0.0.1 (PEEKPASS_FOXGLOVE_PORT)")
 
     run = sub.add_parser("run", help="run one headless episode and print its metrics")
     run.add_argument("--scenario", required=True)

@@ -33,7 +33,8 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
     """
     overrides: dict[str, Any] = {}
     flags: dict[str, str] = {}
-    for flag in ("backend", "host", "port", "scenario", "planner", "viser_port", "estop_port"):
+    for flag in ("backend", "host", "port", "scenario", "planner", "viser_port", "estop_port",
+                 "foxglove_port"):
         value = getattr(args, flag, None)
         if value is not None:
             overrides[flag] = value
@@ -68,6 +69,10 @@ def check_serve_settings(settings: Settings) -> None:
             check_bind(settings.estop_host, token)
     except InsecureBindError as exc:
         raise UsageError(str(exc)) from None
+    if token is not None and settings.foxglove_port is not None:
+        raise UsageError("--foxglove-port (PEEKPASS_FOXGLOVE_PORT) is refused with a token: the "
+                         "Foxglove SDK's WebSocket server cannot check the token or the Origin; "
+                         "download recordings from /api/runs/{id}/recording instead")
 
 
 def cli_serve(args: argparse.Namespace) -> int:
@@ -83,7 +88,10 @@ def cli_serve(args: argparse.Namespace) -> int:
     viser = f", 3D view on http://{settings.viser_host}:{settings.viser_port}" if settings.viser else ""
     estop = (f", reserved e-stop POST http://{settings.estop_host}:{settings.estop_port}/estop"
              if settings.estop_listener else "")
-    print(f"peekpass dashboard on http://{settings.host}:{settings.port}{viser}{estop}", flush=True)
+    foxglove = ("" if settings.foxglove_port is None
+                else f", Foxglove live on ws://127.0.0.1:{settings.foxglove_port}")
+    print(f"peekpass dashboard on http://{settings.host}:{settings.port}{viser}{estop}{foxglove}",
+          flush=True)
     # Header deadline, connection cap and size limits: see app.http_guard.
     uvicorn.Server(uvicorn_config(app, settings)).run()
     return 0

@@ -14,7 +14,12 @@ from dataclasses import dataclass
 from typing import Literal
 
 import foxglove
-from foxglove.channels import FrameTransformChannel, GridChannel, LaserScanChannel, SceneUpdateChannel
+from foxglove.channels import (
+    FrameTransformChannel,
+    GridChannel,
+    LaserScanChannel,
+    SceneUpdateChannel,
+)
 
 #: how often a channel gets a message
 Rate = Literal["tick", "change", "event"]

@@ -203,7 +203,7 @@ def _grid(msg: dict[str, Any], ts: Timestamp, layers: dict[str, np.ndarray]) -> 
 
 
 def pack_bits(mask: np.ndarray) -> str:
-    return base64.b64encode(np.packbits(np.asarray(mask, dtype=bool).ravel())).decode()
+    return base64.b64encode(np.packbits(np.asarray(mask, dtype=bool).ravel()).tobytes()).decode()
 
 
 def unpack_bits(text: str, shape: tuple[int, int]) -> np.ndarray:

@@ -106,7 +106,7 @@ class MissionRecordings:
             self.deleted += enforce_cap(self.folder, self.max_bytes)
         self.recorder = Recorder(settings, router=self._route, on_closed=self._closed)
         self.server: Any = None
-        self._unsubscribe = runtime.subscribe(self.recorder.submit)
+        self._unsubscribe = runtime.subscribe(self._on_snapshot)
         runtime.operator_listeners.append(self.recorder.operator)
 
     def start_live(self, port: int) -> int:
@@ -117,6 +117,9 @@ class MissionRecordings:
                                             context=self.recorder.context)
         self.recorder.live = True
         return int(self.server.port)
+
+    def _on_snapshot(self, snap: Snapshot) -> None:
+        self.recorder.submit(snap)  # a reference on a queue; a full queue drops and counts
 
     def _route(self, snap: Snapshot) -> FileSpec | None:
         """The file of the snapshot's mission (writer thread)."""

@@ -19,6 +19,7 @@ import logging
 import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +44,10 @@ QUEUE_SIZE = 512
 FLUSH_PERIOD_S = 0.5
 #: MCAP metadata record name
 METADATA_NAME = "peekpass"
+#: operator commands kept while no file is open, written first into the next one
+#: (the command that starts a mission comes before its file) [commands, s]
+PENDING_OPS = 32
+PENDING_OPS_MAX_AGE_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,7 @@ class Recorder:
         self._file: FileSpec | None = None
         self._writer: Any = None
         self._last_flush = time.monotonic()
+        self._pending_ops: deque[tuple[float, bytes]] = deque(maxlen=PENDING_OPS)
         self._queue: queue.Queue[tuple[str, Any] | None] = queue.Queue(maxsize=queue_size)
         self._thread = threading.Thread(target=self._loop, name="peekpass-recorder", daemon=True)
         self._thread.start()
@@ -174,8 +180,11 @@ class Recorder:
                 self.ticks_written += 1
         elif kind == "op":
             wall_s, data = payload
-            self.channels.log_json(topics.OPERATOR.name, json.dumps(data, default=str).encode(),
-                                   log_time_ns(wall_s))
+            message = json.dumps(data, default=str).encode()
+            if self._writer is None and not self.live:
+                self._pending_ops.append((wall_s, message))
+            else:
+                self.channels.log_json(topics.OPERATOR.name, message, log_time_ns(wall_s))
         elif kind == "open":
             self._open_file(payload)
         elif kind == "close":
@@ -194,6 +203,11 @@ class Recorder:
         self._writer.write_metadata(METADATA_NAME, {k: str(v) for k, v in spec.metadata.items()})
         self._file = spec
         self._converter.restart()
+        now = time.time()
+        for wall_s, message in self._pending_ops:
+            if now - wall_s <= PENDING_OPS_MAX_AGE_S:
+                self.channels.log_json(topics.OPERATOR.name, message, log_time_ns(wall_s))
+        self._pending_ops.clear()
         self._flush()
 
     def _flush(self) -> None:

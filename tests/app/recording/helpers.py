@@ -23,8 +23,8 @@ def decode_all(rec: Recording) -> dict[str, list[Any]]:
                 out.setdefault(channel.topic, []).append(_decode(channel, _schema, message.data))
             return out
     # truncated: no summary, so decode what the stream reader found
-    from mcap.stream_reader import StreamReader
     from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
 
     schemas: dict[int, Any] = {}
     channels: dict[int, Any] = {}

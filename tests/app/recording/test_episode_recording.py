@@ -47,6 +47,7 @@ def test_every_channel_decodes_and_tick_channels_have_one_message_per_tick(recor
 def test_pose_and_human_count_at_each_tick_equal_the_snapshot(recorded) -> None:
     path, hook, _ = recorded
     decoded = decode_all(read_recording(path))
+    assert any(snap.obs.tracks for snap in hook.snapshots)  # the comparison sees humans
     for snap, tf, scene, plan in zip(hook.snapshots, decoded[topics.TF.name], decoded[topics.SCENE.name],
                                      decoded[topics.PLAN.name], strict=True):
         r = snap.obs.robot
