@@ -1,0 +1,222 @@
+"""Replay a recording in the dashboard: ``peekpass replay FILE`` and the history page's replays.
+
+A recording's ``/dashboard/frame`` channel holds each tick's stream frame
+byte for byte and ``/dashboard/grid`` each grid change, so the replay page
+(``static/replay.html``) draws them with the live dashboard's own map code
+(``static/draw.js``): the same layers, at the tick the timeline shows.
+
+``ReplayIndex`` reads a file once (``app.recording.reader``) and finds the
+events the timeline jumps to: maneuver changes (the plan's label differs
+from the previous tick's), collisions and personal-space entries (the
+episode metrics' counters grow). ``router`` serves recordings by id:
+``file`` for the file of ``peekpass replay``, a run id in the live server.
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+import json
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, FastAPI, HTTPException, Path as PathParam, Request
+from fastapi.responses import FileResponse, Response
+
+from app.recording import channels as topics
+from app.recording.reader import Recording, read_recording
+
+#: metric counters whose growth marks an event: event name -> metric keys (summed)
+EVENT_COUNTERS: dict[str, tuple[str, ...]] = {
+    "collision": ("collisions_human", "collisions_wall", "collisions"),
+    "personal_space": ("personal_space_violations",),
+}
+#: the recording id ``peekpass replay`` serves its file under
+FILE_ID = "file"
+
+
+def _counter(metrics: dict[str, Any], keys: tuple[str, ...]) -> float:
+    return float(sum(v for k in keys if isinstance(v := metrics.get(k), int | float)))
+
+
+@dataclass
+class ReplayIndex:
+    """A recording ready to replay.
+
+    Attributes:
+        rec: the recording.
+        frames: the dashboard frame of each tick (JSON bytes), in tick order.
+        grid_ticks: ticks at which a grid message was recorded, ascending; ``grids`` holds them.
+        plans, metrics: each tick's ``/planner/plan`` and ``/metrics`` message.
+        events: event name -> tick indices where it happens (``maneuver``, ``collision``,
+            ``personal_space``).
+    """
+
+    rec: Recording
+    frames: list[bytes] = field(default_factory=list)
+    grid_ticks: list[int] = field(default_factory=list)
+    grids: list[bytes] = field(default_factory=list)
+    plans: list[dict[str, Any]] = field(default_factory=list)
+    metrics: list[dict[str, Any]] = field(default_factory=list)
+    events: dict[str, list[int]] = field(default_factory=dict)
+
+    @classmethod
+    def load(cls, path: Path) -> ReplayIndex:
+        rec = read_recording(path)
+        frames = rec.messages.get(topics.FRAME.name, [])
+        plans = rec.json(topics.PLAN.name)
+        metrics = rec.json(topics.METRICS.name)
+        n = min(len(frames), len(plans), len(metrics))  # a truncated file may end mid-tick
+        index = cls(rec=rec, frames=[d for _, d in frames[:n]], plans=plans[:n], metrics=metrics[:n])
+        times = [t for t, _ in frames[:n]]
+        for t_ns, data in rec.messages.get(topics.GRID.name, []):
+            index.grid_ticks.append(max(0, bisect.bisect_left(times, t_ns)))
+            index.grids.append(data)
+        index.events = index._find_events()
+        return index
+
+    def _find_events(self) -> dict[str, list[int]]:
+        events: dict[str, list[int]] = {"maneuver": []}
+        for i in range(1, len(self.plans)):
+            if self.plans[i]["maneuver"] != self.plans[i - 1]["maneuver"]:
+                events["maneuver"].append(i)
+        for name, keys in EVENT_COUNTERS.items():
+            counts = [_counter(m.get("metrics", {}), keys) for m in self.metrics]
+            events[name] = [i for i in range(1, len(counts)) if counts[i] > counts[i - 1]]
+        return events
+
+    @property
+    def ticks(self) -> int:
+        return len(self.frames)
+
+    def grid_at(self, tick: int) -> bytes | None:
+        """The grid in force at ``tick`` (the latest recorded at or before it)."""
+        i = bisect.bisect_right(self.grid_ticks, tick) - 1
+        return self.grids[i] if i >= 0 else (self.grids[0] if self.grids else None)
+
+    def summary(self, rec_id: str) -> dict[str, Any]:
+        times = [json.loads(f).get("t") for f in (self.frames[:1] + self.frames[-1:])]
+        return {
+            "id": rec_id, "file": self.rec.path.name, "metadata": self.rec.metadata,
+            "ticks": self.ticks, "truncated": self.rec.truncated, "error": self.rec.error,
+            "events": self.events, "t_first": times[0] if times else None,
+            "t_last": times[-1] if times else None,
+            "maneuvers": [p["maneuver"] for p in self.plans],
+        }
+
+    def tick_json(self, tick: int) -> bytes:
+        """One tick for the page: its frame, the grid in force, plan and metrics."""
+        grid = self.grid_at(tick)
+        return b"".join([
+            b'{"index":', str(tick).encode(), b',"frame":', self.frames[tick],
+            b',"grid":', grid if grid is not None else b"null",
+            b',"plan":', json.dumps(self.plans[tick]).encode(),
+            b',"metrics":', json.dumps(self.metrics[tick]).encode(), b"}",
+        ])
+
+
+class ReplayCache:
+    """Loaded recordings by path, reloaded when the file changed (a run still being written).
+
+    Args:
+        resolve: recording id -> file, None when there is none.
+        size: recordings kept loaded.
+    """
+
+    def __init__(self, resolve: Callable[[str], Path | None], size: int = 3) -> None:
+        self.resolve = resolve
+        self.size = size
+        self._lock = threading.Lock()
+        self._loaded: dict[Path, tuple[tuple[float, int], ReplayIndex]] = {}
+
+    def get(self, rec_id: str) -> ReplayIndex:
+        """Raises: HTTPException 404 when there is no such recording, 422 when it is not MCAP."""
+        path = self.resolve(rec_id)
+        if path is None:
+            raise HTTPException(status_code=404, detail=f"no recording {rec_id!r}")
+        st = path.stat()
+        key = (st.st_mtime, st.st_size)
+        with self._lock:
+            hit = self._loaded.get(path)
+            if hit is not None and hit[0] == key:
+                return hit[1]
+        try:
+            index = ReplayIndex.load(path)
+        except ValueError as exc:
+            raise HTTPException(status_code=422, detail=str(exc)) from None
+        with self._lock:
+            self._loaded[path] = (key, index)
+            while len(self._loaded) > self.size:
+                self._loaded.pop(next(iter(self._loaded)))
+        return index
+
+
+def _cache(request: Request) -> ReplayCache:
+    cache: ReplayCache | None = getattr(request.app.state, "replays", None)
+    if cache is None:
+        raise HTTPException(status_code=503, detail="replay is not available")
+    return cache
+
+
+RecId = Annotated[str, PathParam(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_-]+$")]
+
+router = APIRouter(prefix="/api/replay", tags=["replay"])
+
+
+@router.get("/{rec_id}")
+def replay_summary(rec_id: RecId, request: Request) -> dict[str, Any]:
+    """A recording's metadata, tick count, truncation and the timeline's events."""
+    return _cache(request).get(rec_id).summary(rec_id)
+
+
+@router.get("/{rec_id}/ticks/{tick}")
+def replay_tick(rec_id: RecId, tick: Annotated[int, PathParam(ge=0, le=10_000_000)],
+                request: Request) -> Response:
+    """One tick: the dashboard frame, the grid in force, the plan and the metrics."""
+    index = _cache(request).get(rec_id)
+    if tick >= index.ticks:
+        raise HTTPException(status_code=404, detail=f"tick {tick} past the last ({index.ticks - 1})")
+    return Response(index.tick_json(tick), media_type="application/json")
+
+
+def create_replay_app(path: Path) -> FastAPI:
+    """The dashboard in replay mode over one file (``peekpass replay``)."""
+    from app.main import STATIC_DIR
+
+    app = FastAPI(title="peekpass replay", docs_url=None, redoc_url=None, openapi_url=None)
+    app.state.replays = ReplayCache(lambda rec_id: path if rec_id == FILE_ID else None)
+    app.include_router(router)
+
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(STATIC_DIR / "replay.html")
+
+    from fastapi.staticfiles import StaticFiles
+
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    return app
+
+
+def cli_replay(args: argparse.Namespace) -> int:
+    """``peekpass replay FILE``: serve the replay page on loopback (``--host``/``--port``)."""
+    import uvicorn
+
+    from app.security import InsecureBindError, check_bind
+    from experiments.errors import UsageError
+
+    path = Path(args.file)
+    if not path.is_file():
+        raise UsageError(f"no such file: {path}")
+    try:
+        check_bind(args.host, None)
+    except InsecureBindError as exc:
+        raise UsageError(str(exc)) from None
+    index = ReplayIndex.load(path)  # fail early on a non-MCAP file
+    state = "truncated (read up to its last complete chunk)" if index.rec.truncated else "complete"
+    print(f"peekpass replay of {path} ({index.ticks} ticks, {state}) on "
+          f"http://{args.host}:{args.port}/?rec={FILE_ID}", flush=True)
+    uvicorn.run(create_replay_app(path), host=args.host, port=args.port, log_level="warning")
+    return 0

@@ -1,0 +1,147 @@
+// peekpass replay: a recording's ticks drawn with the live dashboard's MapView (draw.js).
+// ?rec=ID picks the recording (`file` under `peekpass replay`, a run id in the live server).
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const recId = new URLSearchParams(location.search).get("rec") || "file";
+const map = new MapView($("map"));
+const MANEUVER_COLORS = { PEEK: "#8e44ad", PASS: "#1e8e3e", FOLLOW: "#d68910", CRUISE: "#2e86de",
+  MERGE: "#16a085", STOP: "#c0392b" };
+const player = { summary: null, tick: -1, playing: false, cache: new Map(), gridKey: null, timer: null,
+  shown: null };
+
+async function getJSON(path) {
+  const r = await fetch(path);
+  const data = await r.json().catch(() => ({}));
+  if (!r.ok) throw new Error(data.detail || `${path}: ${r.status}`);
+  return data;
+}
+
+// Bulk positions arrive as integer centimetres (keys ending in _cm), as in the live stream (app.js).
+function metres(a) { return Array.isArray(a) ? a.map(metres) : a / 100; }
+function decodeFrame(f) {
+  for (const key of ["predicted", "psi", "laser"]) if (f[key + "_cm"]) f[key] = metres(f[key + "_cm"]);
+  for (const c of (f.candidates || []).concat(f.chosen ? [f.chosen] : [])) c.xy = metres(c.xy_cm);
+  return f;
+}
+
+function fmt(v) {
+  if (v === null || v === undefined) return "—";
+  if (typeof v === "number") return Math.abs(v) >= 100 ? v.toFixed(0) : v.toFixed(3).replace(/\.?0+$/, "") || "0";
+  return String(v);
+}
+
+function table(id, rows) {
+  $(id).tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${fmt(v)}</td></tr>`).join("");
+}
+
+function tickData(i) {
+  if (!player.cache.has(i)) {
+    player.cache.set(i, getJSON(`/api/replay/${encodeURIComponent(recId)}/ticks/${i}`).then((d) => {
+      decodeFrame(d.frame);
+      return d;
+    }));
+    if (player.cache.size > 400) player.cache.delete(player.cache.keys().next().value);
+  }
+  return player.cache.get(i);
+}
+
+async function show(i) {
+  const s = player.summary;
+  i = Math.max(0, Math.min(s.ticks - 1, i));
+  const d = await tickData(i);
+  player.tick = i;
+  player.shown = d;
+  if (d.grid) {
+    const key = `${d.grid.version}:${d.grid.png.length}:${d.grid.png.slice(-32)}`;
+    if (key !== player.gridKey) { player.gridKey = key; map.setGrid(d.grid); }
+  }
+  map.setFrame(d.frame);
+  const f = d.frame;
+  $("timeline").value = String(i);
+  $("tick-label").textContent = `tick ${i + 1} / ${s.ticks} · t = ${f.t === null ? "—" : f.t.toFixed(1)} s · seq ${f.seq}`;
+  $("maneuver").textContent = f.maneuver;
+  $("maneuver").className = "pill maneuver " + f.maneuver;
+  const chosen = d.plan.chosen;
+  const rows = chosen ? Object.entries(chosen.terms).map(([k, v]) => [k, v]).concat([["total J", chosen.total]])
+    : [["no plan", null]];
+  table("cost-table", rows);
+  $("reason").textContent = d.plan.reason ? `reason: ${d.plan.reason}` : "";
+  table("metrics-table", Object.entries(d.metrics.metrics || {}));
+  document.body.dataset.tick = String(i);
+  document.body.dataset.seq = String(f.seq);
+}
+
+function drawEvents() {
+  const cv = $("events"), ctx = cv.getContext("2d"), s = player.summary, n = Math.max(1, s.ticks);
+  const x = (i) => (i / n) * cv.width;
+  s.maneuvers.forEach((m, i) => { ctx.fillStyle = MANEUVER_COLORS[m] || "#52606d"; ctx.fillRect(x(i), 0, x(1) + 1, 10); });
+  for (const [name, color] of [["collision", "#c0392b"], ["personal_space", "#f39c12"]]) {
+    ctx.fillStyle = color;
+    for (const i of s.events[name] || []) ctx.fillRect(x(i) - 1, 10, 3, 8);
+  }
+}
+
+function stop() {
+  player.playing = false;
+  clearTimeout(player.timer);
+  $("play").textContent = "play";
+}
+
+async function playStep() {
+  if (!player.playing) return;
+  const s = player.summary;
+  if (player.tick >= s.ticks - 1) { stop(); return; }
+  const t0 = player.shown.frame.t;
+  await show(player.tick + 1);
+  const next = player.tick < s.ticks - 1 ? await tickData(player.tick + 1) : null;
+  const dt = next && next.frame.t !== null && t0 !== null ? Math.max(0.01, next.frame.t - player.shown.frame.t) : 0.1;
+  player.timer = setTimeout(playStep, (dt * 1000) / Number($("speed").value));
+}
+
+function jump(name) {
+  stop();
+  const next = (player.summary.events[name] || []).find((i) => i > player.tick);
+  $("jump-note").textContent = next === undefined ? `no ${name.replace("_", "-")} after this tick` : "";
+  if (next !== undefined) show(next);
+}
+
+async function load() {
+  try {
+    player.summary = await getJSON(`/api/replay/${encodeURIComponent(recId)}`);
+  } catch (err) {
+    $("file").textContent = String(err.message || err);
+    document.body.dataset.ready = "error";
+    return;
+  }
+  const s = player.summary;
+  $("file").textContent = s.file;
+  $("truncated").hidden = !s.truncated;
+  if (s.truncated) $("truncated").title = `truncated: read up to the last complete chunk (${s.error || "no footer"})`;
+  $("timeline").max = String(Math.max(0, s.ticks - 1));
+  const meta = s.metadata || {};
+  table("meta-table", [["ticks", s.ticks], ["complete", s.truncated ? "no (truncated)" : "yes"],
+    ...["scenario", "seed", "planner", "predictor", "commit", "created", "run_id"].map((k) => [k, meta[k] || "—"])]);
+  drawEvents();
+  if (s.ticks) await show(0);
+  document.body.dataset.ticks = String(s.ticks);
+  document.body.dataset.truncated = s.truncated ? "1" : "0";
+  document.body.dataset.ready = "1";
+}
+
+$("play").addEventListener("click", () => {
+  if (player.playing) { stop(); return; }
+  player.playing = true;
+  $("play").textContent = "pause";
+  playStep();
+});
+$("step-fwd").addEventListener("click", () => { stop(); show(player.tick + 1); });
+$("step-back").addEventListener("click", () => { stop(); show(player.tick - 1); });
+$("timeline").addEventListener("input", (ev) => { stop(); show(Number(ev.target.value)); });
+for (const name of ["maneuver", "collision", "personal_space"]) $(`next-${name}`).addEventListener("click", () => jump(name));
+for (const box of document.querySelectorAll("#layers input[data-layer]")) {
+  map.layers[box.dataset.layer] = box.checked;
+  box.addEventListener("change", () => { map.layers[box.dataset.layer] = box.checked; map.draw(); });
+}
+window.replay = { map, player, show };
+load();
