@@ -99,7 +99,7 @@ def _apply_params(planner: Planner, params: dict[str, Any]) -> None:
     update = getattr(planner, "update_params", None)
     model = getattr(planner, "params", None)
     fields = getattr(type(model), "model_fields", None)
-    if update is None or fields is None:
+    if update is None or model is None or fields is None:
         return
     current = model.model_dump()
     changes = {k: v for k, v in params.items() if k in fields and current.get(k) != v}
