@@ -26,6 +26,7 @@ from fastapi.staticfiles import StaticFiles
 
 from app.http_guard import MAX_BODY_BYTES
 from app.recording.missions import open_recordings
+from app.recording.replay import mount_replays
 from app.routes import control, health, missions, params, runs, sim, state, stream
 from app.runtime import Runtime
 from app.security import DEFAULT_ALLOWED_HOSTS, AccessControl, AccessPolicy, docs_enabled
@@ -149,6 +150,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
     app.add_exception_handler(RequestValidationError, _validation_error)
     for module in (health, state, params, missions, control, sim, stream, runs):
         app.include_router(module.router)
+    mount_replays(app, settings)  # GET /api/replay/{run id}: the history page's replays
 
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:

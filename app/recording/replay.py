@@ -221,3 +221,11 @@ def cli_replay(args: argparse.Namespace) -> int:
           f"http://{args.host}:{args.port}/?rec={FILE_ID}", flush=True)
     uvicorn.run(create_replay_app(path), host=args.host, port=args.port, log_level="warning")
     return 0
+
+
+def mount_replays(app: FastAPI, settings: Any) -> None:
+    """Serve the run store's recordings to the replay page of the live dashboard (by run id)."""
+    from app.recording.missions import recording_path
+
+    app.state.replays = ReplayCache(lambda run_id: recording_path(settings, run_id))
+    app.include_router(router)

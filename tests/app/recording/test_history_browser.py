@@ -1,0 +1,96 @@
+"""The run history page: lists the stored runs, filters them, opens a replay, compares two.
+
+Debian's Chromium through Playwright, as tests/app/test_browser.py; skipped without it.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+import uvicorn
+
+from app.main import create_app
+from app.missions import MissionStatus
+from app.runtime import Runtime
+from tests.app.conftest import fast_settings, wait_for
+from tests.app.fakes import GoalPlanner, HallwayBackend
+from tests.app.test_browser import ARGS, CHROMIUM, free_port
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
+]
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runtime]]:
+    data_dir: Path = tmp_path_factory.mktemp("history")
+    runtime = Runtime(fast_settings(data_dir=data_dir, demo=False, tick_hz=50.0), backend=HallwayBackend(),
+                      planner=GoalPlanner(speed_mps=2.0))
+    app = create_app(runtime.settings, runtime=runtime)
+    port = free_port()
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
+                                           ws="websockets-sansio"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    wait_for(lambda: server.started, timeout_s=10.0)
+    url = f"http://127.0.0.1:{port}"
+    with httpx.Client(base_url=url, timeout=10.0) as client:
+        done = client.post("/api/missions", json={"goal": {"x": 4.0, "y": 0.0}}).json()["id"]
+        wait_for(lambda: runtime.missions.get(done).status is MissionStatus.SUCCEEDED, timeout_s=10.0)
+        far = client.post("/api/missions", json={"goal": {"x": 19.0, "y": 0.0}}).json()["id"]
+        recordings = app.state.recordings
+        wait_for(lambda: recordings.recorder.current is not None and far in recordings.recorder.current.key
+                 and recordings.recorder.ticks_written > 5, timeout_s=10.0)
+        client.delete(f"/api/missions/{far}")
+        wait_for(lambda: recordings.recorder.current is None, timeout_s=10.0)
+        app.state.store.flush()
+    yield url, runtime
+    server.should_exit = True
+    thread.join(timeout=10.0)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
+        yield b
+        b.close()
+
+
+def test_history_lists_filters_replays_and_compares(browser: Any, served: tuple[str, Runtime]) -> None:
+    url, _ = served
+    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url + "/static/history.html")
+    page.wait_for_selector("body[data-ready='1']", timeout=10_000)
+    assert page.get_attribute("body", "data-rows") == "2"
+    page.select_option("#filter-status", "cancelled")
+    assert page.get_attribute("body", "data-rows") == "1"
+    assert page.text_content("#runs tbody tr td:nth-child(6)") == "cancelled"
+    page.select_option("#filter-status", "")
+    assert page.get_attribute("body", "data-rows") == "2"
+    page.locator("#runs .pick").nth(0).click()  # each tick re-renders the table
+    page.locator("#runs .pick").nth(1).click()
+    page.wait_for_selector("#compare:not([disabled])")
+    page.click("#compare")
+    page.wait_for_selector("#comparison:not([hidden])")
+    header = page.text_content("#compare-table thead")
+    ids = [tr.get_attribute("data-run") for tr in page.query_selector_all("#runs tbody tr")]
+    assert all(run_id in header for run_id in ids)
+    assert len(page.query_selector_all("#compare-replays iframe")) == 2
+    for frame in page.frames[1:]:
+        frame.wait_for_selector("body[data-ready='1']", timeout=10_000)
+        assert int(frame.get_attribute("body", "data-ticks")) > 0
+    page.click("#runs tbody tr:nth-child(1) a.replay")
+    page.wait_for_selector("body[data-ready='1']", timeout=10_000)
+    assert "replay.html?rec=" in page.url and int(page.get_attribute("body", "data-ticks")) > 0
+    page.close()
+    assert errors == []
