@@ -107,6 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--planner", default=None)
     bench.add_argument("--repeats", type=int, default=None)
     bench.add_argument("--duration", type=float, default=None, help="seconds")
+    bench.add_argument("--recording", choices=["on", "off", "compare"], default=None,
+                       help="load: mission recording on (the server's default), off, or both in one run")
 
     train = sub.add_parser("train-predictor", help="train the Social GAN predictor")
     train.add_argument("--data", required=True)

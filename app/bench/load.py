@@ -101,6 +101,8 @@ class StreamStats:
     first_s: float = 0.0
     last_s: float = 0.0
     error: str = ""
+    ticks: list[tuple[int, float, float]] | None = None
+    """``(seq, wall [s], tick_ms)`` of every frame; collected by one client only (None: not this one)."""
 
     @property
     def rate_hz(self) -> float:
@@ -138,6 +140,12 @@ class LoadReport:
     rss_growth_mib: float
     rss_second_half_growth_mib: float
     memory_bound_mib: float
+    tick_ms_p50: float = float("nan")
+    """The loop's own compute time per tick (observe .. act, ``Snapshot.tick_ms``), median [ms]."""
+    tick_ms_p95: float = float("nan")
+    period_jitter_ms: float = float("nan")
+    """Standard deviation of the time between consecutive ticks' publication [ms]."""
+    period_p95_ms: float = float("nan")
     passed: dict[str, bool] = field(default_factory=dict)
 
 
@@ -148,6 +156,7 @@ def _pct(values: list[float], q: float) -> float:
 #: the start of a frame message: ``{"type": "frame", "seq": N, "wall": T, ...`` (see app.frames);
 #: the clients read only this, so their own CPU use does not distort the figures
 _FRAME_HEAD = re.compile(r'\{"type": ?"frame", ?"seq": ?(\d+), ?"wall": ?([0-9.eE+-]+)')
+_TICK_MS = re.compile(r'"tick_ms": ?([0-9.eE+-]+)')
 
 
 async def _stream_client(url: str, stats: StreamStats, until: float) -> None:
@@ -170,6 +179,10 @@ async def _stream_client(url: str, stats: StreamStats, until: float) -> None:
                 stats.last_s = now
                 stats.frames += 1
                 stats.latencies_ms.append((now - float(head.group(2))) * 1e3)
+                if stats.ticks is not None:
+                    tick = _TICK_MS.search(text if isinstance(text, str) else text.decode())
+                    stats.ticks.append((int(head.group(1)), float(head.group(2)),
+                                        float(tick.group(1)) if tick else float("nan")))
     except Exception as exc:  # noqa: BLE001 - counted and reported, the run goes on
         stats.error = f"{type(exc).__name__}: {exc}"
 
@@ -267,7 +280,7 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
             await asyncio.sleep(min(2.0, max(0.0, until - time.monotonic())))
 
     sampler = asyncio.create_task(sample_rss())
-    streams = [StreamStats() for _ in range(clients)]
+    streams = [StreamStats(ticks=[] if i == 0 else None) for i in range(clients)]
     latencies: list[tuple[str, float]] = []
     failures: list[str] = []
     seqs: list[tuple[float, int]] = []
@@ -310,6 +323,8 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
         rss_second_half_growth_mib=half[-1] - half[0] if server_pid else float("nan"),
         memory_bound_mib=MEMORY_BOUND_MIB,
     )
+    for name, value in _tick_figures(streams[0].ticks if streams else None).items():
+        setattr(report, name, value)
     report.passed = {
         "loop_rate": report.loop_ratio >= LOOP_RATE_TARGET,
         "rest_p99": report.rest_p99_ms <= REST_P99_TARGET_MS,
@@ -317,6 +332,19 @@ async def measure(base: str, ws_url: str, duration_s: float, clients: int, rps: 
         "no_failures": report.rest_failed == 0 and report.stream_errors == 0,
     }
     return report
+
+
+def _tick_figures(ticks: list[tuple[int, float, float]] | None) -> dict[str, float]:
+    """Tick time and period jitter from one client's frames (consecutive seqs only)."""
+    if not ticks:
+        return {}
+    ticks = sorted(ticks)
+    tick_ms = [t for _, _, t in ticks if np.isfinite(t)]
+    periods = [(w1 - w0) * 1e3 for (s0, w0, _), (s1, w1, _) in zip(ticks, ticks[1:], strict=False)
+               if s1 == s0 + 1]
+    return {"tick_ms_p50": _pct(tick_ms, 50), "tick_ms_p95": _pct(tick_ms, 95),
+            "period_jitter_ms": float(np.std(periods)) if len(periods) > 1 else float("nan"),
+            "period_p95_ms": _pct(periods, 95)}
 
 
 @contextlib.contextmanager
@@ -410,19 +438,31 @@ def _print(report: LoadReport) -> None:
                                              report.rest_p99_by_route_ms.items()))
     for error in report.errors:
         print(f"    error: {error}")
+    print(f"  tick           {report.tick_ms_p50:.1f} ms median, {report.tick_ms_p95:.1f} ms p95; "
+          f"period p95 {report.period_p95_ms:.1f} ms, jitter (sd) {report.period_jitter_ms:.1f} ms")
     print(f"  server memory  {report.rss_start_mib:.1f} -> {report.rss_end_mib:.1f} MiB "
           f"(growth {report.rss_growth_mib:+.1f}, of which {report.rss_second_half_growth_mib:+.1f} in "
           f"the second half; bound {MEMORY_BOUND_MIB:g}) {ok[p['memory']]}")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Entry point of ``peekpass bench load``; exit code 1 when a target is missed."""
+    """Entry point of ``peekpass bench load``; exit code 1 when a target is missed.
+
+    ``--recording compare`` runs it twice in one go, recording off then on
+    (``app.bench.load_recording``); ``on``/``off`` set ``PEEKPASS_RECORD`` for one run.
+    """
+    mode = getattr(args, "recording", None) or "on"
+    if mode == "compare":
+        from app.bench.load_recording import run_compare
+
+        return run_compare(args)
     duration = DEFAULT_DURATION_S if args.duration is None else float(args.duration)
     if not 1.0 <= duration <= 600.0:
         raise UsageError("--duration must be between 1 and 600 seconds")
     nominal_hz = float(os.environ.get("PEEKPASS_TICK_HZ", "10.0"))
     port = free_port()
     extra = {"PEEKPASS_PLANNER": args.planner} if getattr(args, "planner", None) else {}
+    extra["PEEKPASS_RECORD"] = "false" if mode == "off" else "true"
     with tempfile.TemporaryDirectory(prefix="peekpass-load-") as tmp, \
             serve_child(port, Path(tmp), extra) as child:
         time.sleep(WARMUP_S)
