@@ -63,9 +63,7 @@ class EpisodeRecorder:
         snap = self._encoder.encode(snap, hallway)
         if self.keep:
             self.snapshots.append(snap)
-        while not self.recorder.submit(snap):  # headless: wait rather than drop
-            time.sleep(0.005)
-            self.recorder.dropped -= 1
+        self.recorder.submit(snap, block=True)  # headless: wait rather than drop
 
     def close(self) -> None:
         """Write the rest and close the file (summary and footer)."""

@@ -22,8 +22,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from app.missions import Mission, MissionStatus
-from app.recording.metadata import file_metadata
-from app.recording.recorder import FileSpec, Recorder
+from app.recording.metadata import file_metadata, source_commit
+from app.recording.process import RecorderProcess
+from app.recording.recorder import FileSpec
 
 if TYPE_CHECKING:
     from app.runtime import Runtime
@@ -82,6 +83,17 @@ def enforce_cap(folder: Path, max_bytes: float, keep: Path | None = None) -> lis
     return deleted
 
 
+class FolderCap:
+    """After each closed file: cut the folder to the size cap (runs in the recorder process)."""
+
+    def __init__(self, folder: Path, max_bytes: float) -> None:
+        self.folder = folder
+        self.max_bytes = max_bytes
+
+    def __call__(self, spec: FileSpec) -> None:
+        enforce_cap(self.folder, self.max_bytes)
+
+
 class MissionRecordings:
     """Records each active mission of a runtime to its own file.
 
@@ -104,25 +116,24 @@ class MissionRecordings:
         if settings.record:
             self.folder.mkdir(parents=True, exist_ok=True)
             self.deleted += enforce_cap(self.folder, self.max_bytes)
-        self.recorder = Recorder(settings, router=self._route, on_closed=self._closed)
-        self.server: Any = None
+        source_commit()  # looked up once, here, not on the loop's first mission
+        self.recorder = RecorderProcess(settings, on_closed=FolderCap(self.folder, self.max_bytes))
         self._unsubscribe = runtime.subscribe(self._on_snapshot)
         runtime.operator_listeners.append(self.recorder.operator)
 
     def start_live(self, port: int) -> int:
-        """Start the Foxglove WebSocket server on 127.0.0.1; returns its port."""
-        import foxglove
+        """Start the Foxglove WebSocket server on 127.0.0.1 (in the recorder process); returns its port.
 
-        self.server = foxglove.start_server(name="peekpass", host=FOXGLOVE_HOST, port=port,
-                                            context=self.recorder.context)
-        self.recorder.live = True
-        return int(self.server.port)
+        Raises: RuntimeError when it cannot start.
+        """
+        return self.recorder.start_live(FOXGLOVE_HOST, port)
 
     def _on_snapshot(self, snap: Snapshot) -> None:
-        self.recorder.submit(snap)  # a reference on a queue; a full queue drops and counts
+        # The loop thread: a queue put; a full queue drops the tick and counts it.
+        self.recorder.submit(snap, self._route(snap))
 
     def _route(self, snap: Snapshot) -> FileSpec | None:
-        """The file of the snapshot's mission (writer thread)."""
+        """The file of the snapshot's mission (None: no mission, or recording off)."""
         m = snap.mission
         if not self.settings.record or m is None or m.status is not MissionStatus.ACTIVE:
             return None
@@ -134,9 +145,6 @@ class MissionRecordings:
                 run_id=key))
         return self._spec
 
-    def _closed(self, spec: FileSpec) -> None:
-        self.deleted += enforce_cap(self.folder, self.max_bytes, keep=None)
-
     def flush(self, timeout_s: float = 5.0) -> bool:
         return self.recorder.flush(timeout_s)
 
@@ -146,9 +154,6 @@ class MissionRecordings:
         if self.recorder.operator in self._runtime.operator_listeners:
             self._runtime.operator_listeners.remove(self.recorder.operator)
         self.recorder.close()
-        if self.server is not None:
-            self.server.stop()
-            self.server = None
 
 
 def open_recordings(settings: Settings, runtime: Runtime, store_recorder: Any = None) -> MissionRecordings | None:

@@ -23,7 +23,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Final, Literal
 
 import foxglove
 from foxglove.mcap import MCAPWriteOptions
@@ -65,8 +65,10 @@ class FileSpec:
     metadata: dict[str, str] = field(default_factory=dict)
 
 
-#: picks the file a snapshot belongs in (None: no file), called in the writer thread
-FileRouter = Callable[["Snapshot"], FileSpec | None]
+#: the file a tick goes to: a spec (opened when it is not the open one), None (close the
+#: open file, record nothing) or ``KEEP`` (the open file, whatever it is)
+KEEP: Final = "keep"
+Route = FileSpec | None | Literal["keep"]
 
 
 class Recorder:
@@ -74,8 +76,6 @@ class Recorder:
 
     Args:
         settings: app settings (the stream decimation counts are reused for the scene).
-        router: chooses each snapshot's file (server missions); None: files are
-            opened with ``open`` (``peekpass run --record``).
         on_closed: called with each closed file's spec (retention), in the writer thread.
         flush_period_s: longest time between chunk flushes [s].
         queue_size: pending items before new ones are dropped.
@@ -85,7 +85,6 @@ class Recorder:
         self,
         settings: Settings,
         *,
-        router: FileRouter | None = None,
         on_closed: Callable[[FileSpec], None] | None = None,
         flush_period_s: float = FLUSH_PERIOD_S,
         queue_size: int = QUEUE_SIZE,
@@ -93,7 +92,6 @@ class Recorder:
         self.context = foxglove.Context()
         self.channels = Channels(self.context)
         self._converter = TickConverter(self.channels, settings)
-        self._router = router
         self._on_closed = on_closed
         self.flush_period_s = flush_period_s
         self.dropped = 0
@@ -109,17 +107,20 @@ class Recorder:
         self._thread.start()
 
     # -- any thread ----------------------------------------------------------------
-    def _put(self, item: tuple[str, Any] | None) -> bool:
+    def _put(self, item: tuple[str, Any] | None, block: bool = False) -> bool:
         try:
-            self._queue.put_nowait(item)
+            self._queue.put(item, block=block)
             return True
         except queue.Full:
             self.dropped += 1
             return False
 
-    def submit(self, snapshot: Snapshot) -> bool:
-        """Queue one tick (a snapshot subscriber: returns at once). False: dropped."""
-        return self._put(("tick", snapshot))
+    def submit(self, snapshot: Snapshot, route: Route = KEEP, block: bool = False) -> bool:
+        """Queue one tick for the file ``route`` names. False: dropped (queue full, ``block`` off).
+
+        With ``block`` off it returns at once (a snapshot subscriber of the control loop).
+        """
+        return self._put(("tick", (snapshot, route)), block)
 
     def operator(self, kind: str, data: dict[str, Any]) -> bool:
         """Queue one operator command (teleop, estop, mission, params, ...). False: dropped."""
@@ -168,13 +169,11 @@ class Recorder:
 
     def _handle(self, kind: str, payload: Any) -> None:
         if kind == "tick":
-            snap: Snapshot = payload
-            if self._router is not None:
-                spec = self._router(snap)
-                if spec is None:
-                    self._close_file()
-                elif self._file is None or spec.key != self._file.key:
-                    self._open_file(spec)
+            snap, route = payload
+            if route is None:
+                self._close_file()
+            elif route != KEEP and (self._file is None or route.key != self._file.key):
+                self._open_file(route)
             if self._writer is not None or self.live:
                 self._converter.log(snap)
                 self.ticks_written += 1

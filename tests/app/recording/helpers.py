@@ -16,11 +16,12 @@ def decode_all(rec: Recording) -> dict[str, list[Any]]:
     from mcap.reader import make_reader
 
     out: dict[str, list[Any]] = {}
+    factory = DecoderFactory()
     with rec.path.open("rb") as f:
         if not rec.truncated:
             reader = make_reader(f, decoder_factories=[DecoderFactory()])
             for _schema, channel, message in reader.iter_messages():
-                out.setdefault(channel.topic, []).append(_decode(channel, _schema, message.data))
+                out.setdefault(channel.topic, []).append(_decode(channel, _schema, message.data, factory))
             return out
     # truncated: no summary, so decode what the stream reader found
     from mcap.records import Channel, Message, Schema
@@ -37,18 +38,16 @@ def decode_all(rec: Recording) -> dict[str, list[Any]]:
                     channels[record.id] = record
                 elif isinstance(record, Message):
                     ch = channels[record.channel_id]
-                    out.setdefault(ch.topic, []).append(_decode(ch, schemas.get(ch.schema_id), record.data))
+                    out.setdefault(ch.topic, []).append(_decode(ch, schemas.get(ch.schema_id), record.data, factory))
         except Exception:  # noqa: BLE001 - the truncated tail
             pass
     return out
 
 
-_FACTORY = DecoderFactory()
-
-
-def _decode(channel: Any, schema: Any, data: bytes) -> Any:
+def _decode(channel: Any, schema: Any, data: bytes, factory: DecoderFactory) -> Any:
     if channel.message_encoding == "json":
         return json.loads(data)
-    decoder = _FACTORY.decoder_for(channel.message_encoding, schema)
+    # one factory per file: it caches decoders by schema id, and ids are per file
+    decoder = factory.decoder_for(channel.message_encoding, schema)
     assert decoder is not None, channel.topic
     return decoder(data)

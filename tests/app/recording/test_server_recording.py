@@ -123,13 +123,16 @@ KILLED_SERVER = textwrap.dedent(
         client.app.state.store.flush()
         print("flushed", seq, flush=True)
         time.sleep(0.2)
+        if {kill_recorder!r}:
+            os.kill(client.app.state.recordings.recorder.pid, signal.SIGKILL)
         os.kill(os.getpid(), signal.SIGKILL)
     """
 )
 
 
-def test_a_killed_server_leaves_a_readable_truncated_recording(tmp_path: Path) -> None:
-    script = KILLED_SERVER.format(repo=str(REPO), data_dir=str(tmp_path))
+def test_a_killed_server_and_recorder_leave_a_readable_truncated_recording(tmp_path: Path) -> None:
+    """Both processes die at once (a power cut, the process group killed)."""
+    script = KILLED_SERVER.format(repo=str(REPO), data_dir=str(tmp_path), kill_recorder=True)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=60, cwd=REPO)
     assert proc.returncode == -9, proc.stderr
@@ -145,3 +148,17 @@ def test_a_killed_server_leaves_a_readable_truncated_recording(tmp_path: Path) -
     with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
         (run,) = client.get("/api/runs", params={"status": "interrupted"}).json()["runs"]
         assert run["recording"]["complete"] is False
+
+
+def test_a_killed_server_s_recorder_writes_what_it_has_and_closes_the_file(tmp_path: Path) -> None:
+    """Only the server dies: its recorder process sees it gone and closes the file properly."""
+    script = KILLED_SERVER.format(repo=str(REPO), data_dir=str(tmp_path), kill_recorder=False)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, cwd=REPO)
+    assert proc.returncode == -9, proc.stderr
+    flushed_seq = int(proc.stdout.split()[1])
+    (path,) = recordings_dir(fast_settings(data_dir=tmp_path)).glob("*.mcap")
+    wait_for(lambda: is_complete(path), timeout_s=20.0)
+    rec = read_recording(path)
+    seqs = [p["seq"] for p in rec.json(topics.PLAN.name)]
+    assert not rec.truncated and flushed_seq in seqs and seqs == list(range(seqs[0], seqs[-1] + 1))
