@@ -14,7 +14,8 @@ replay show the very costmap the planner scored on.
 Observations (``/planner/observation``) keep the planner's input exactly:
 floats as JSON numbers (``repr`` round-trips), boolean layers as base64
 ``numpy.packbits``, the static map once per file (``/planner/static_map``)
-under its CRC, and the laser as base64 float32 (display only).
+under its CRC, and the laser hits to 2^-20 m (about 1 um) as base64 int32
+first differences. Drawn points and laser ranges are rounded to 1/1024 m.
 """
 
 from __future__ import annotations
@@ -60,6 +61,14 @@ BASE = "base_link"
 LASER_BINS = 360
 #: height of drawn bodies [m]
 BODY_HEIGHT_M = 1.0
+#: drawn points and laser ranges are rounded to multiples of this [m] (1/1024 m, about 1 mm):
+#: a binary fraction leaves the low bits of each double zero, which compresses well
+DRAW_QUANTUM_M = 1.0 / 1024.0
+
+
+def quantize(values: np.ndarray) -> np.ndarray:
+    """Values [m] rounded to ``DRAW_QUANTUM_M`` (display only; the planner's input is kept exact)."""
+    return np.rint(np.asarray(values, dtype=float) / DRAW_QUANTUM_M) * DRAW_QUANTUM_M
 
 
 def log_time_ns(wall_s: float) -> int:
@@ -89,7 +98,7 @@ def _line(xy: np.ndarray, color: Color, thickness_m: float, stride: int = 1) -> 
     if stride > 1 and len(xy) > 2:
         keep = np.arange(0, len(xy), stride)
         xy = xy[keep if keep[-1] == len(xy) - 1 else np.append(keep, len(xy) - 1)]
-    pts = [Point3(x=float(x), y=float(y)) for x, y in xy]  # z = 0 costs no bytes
+    pts = [Point3(x=x, y=y) for x, y in quantize(xy).tolist()]  # z = 0 costs no bytes
     return LinePrimitive(pose=_pose(0.0, 0.0), thickness=thickness_m, points=pts, color=color)
 
 
@@ -170,7 +179,8 @@ def laser_scan(obs: Observation, ts: Timestamp) -> LaserScan:
         np.minimum.at(ranges, idx, np.hypot(pts[:, 0], pts[:, 1]))
     step = 2 * math.pi / LASER_BINS
     return LaserScan(timestamp=ts, frame_id=BASE, pose=_pose(0.0, 0.0), start_angle=-math.pi,
-                     end_angle=math.pi - step, ranges=ranges.tolist())
+                     end_angle=math.pi - step, ranges=np.where(np.isfinite(ranges), quantize(ranges),
+                                                               np.inf).tolist())
 
 
 def decode_grid_png(grid_message: bytes) -> tuple[dict[str, Any], np.ndarray]:
@@ -211,6 +221,22 @@ def unpack_bits(text: str, shape: tuple[int, int]) -> np.ndarray:
     return bits[: shape[0] * shape[1]].reshape(shape).astype(bool)
 
 
+#: laser hits in the observation: integer multiples of this [m] (2^-20 m, about 1 um, finer
+#: than float32 at hallway distances), x column then y column, first differences as int32
+LASER_QUANTUM_M = 2.0 ** -20
+
+
+def pack_laser(laser_W: np.ndarray) -> str:
+    """``(N, 2)`` [m] hits as base64 int32 first differences (consecutive hits are close: they compress)."""
+    q = np.rint(np.asarray(laser_W, dtype=float).reshape(-1, 2).T.ravel() / LASER_QUANTUM_M).astype(np.int64)
+    return base64.b64encode(np.diff(q, prepend=0).astype("<i4").tobytes()).decode()
+
+
+def unpack_laser(text: str) -> np.ndarray:
+    q = np.cumsum(np.frombuffer(base64.b64decode(text), dtype="<i4").astype(np.int64))
+    return (q.reshape(2, -1).T * LASER_QUANTUM_M).astype(float)
+
+
 def _array(value: np.ndarray | None) -> Any:
     return None if value is None else np.asarray(value, dtype=float).tolist()
 
@@ -235,7 +261,7 @@ def observation_dict(obs: Observation, crc: int) -> dict[str, Any]:
                  "resolution_m": g.resolution_m, "rows": g.rows, "cols": g.cols},
         "static_crc": crc,
         "visible_bits": pack_bits(obs.visible),
-        "laser_f32": base64.b64encode(np.asarray(obs.laser_W, dtype="<f4").tobytes()).decode(),
+        "laser_delta": pack_laser(obs.laser_W),
         "robot_radius_m": obs.robot_radius_m,
         "v_max_mps": obs.v_max_mps,
         "route_W": _array(obs.route_W),

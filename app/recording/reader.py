@@ -12,7 +12,6 @@ the tests). ``observation_from`` rebuilds the planner's input of a tick for
 
 from __future__ import annotations
 
-import base64
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +23,7 @@ from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from app.recording import channels as topics
-from app.recording.convert import unpack_bits
+from app.recording.convert import unpack_bits, unpack_laser
 from app.recording.recorder import METADATA_NAME
 from planner.state import GridSpec, HumanTrack, Observation, RobotState
 
@@ -132,7 +131,6 @@ def observation_from(data: dict[str, Any], maps: dict[int, np.ndarray]) -> Obser
         KeyError: the file lacks the static map the observation refers to.
     """
     g = GridSpec(**data["grid"])
-    laser = np.frombuffer(base64.b64decode(data["laser_f32"]), dtype="<f4")
     return Observation(
         time_s=float(data["time_s"]),
         robot=RobotState(**data["robot"]),
@@ -146,7 +144,7 @@ def observation_from(data: dict[str, Any], maps: dict[int, np.ndarray]) -> Obser
         grid=g,
         static_occupied=maps[int(data["static_crc"])],
         visible=unpack_bits(data["visible_bits"], (g.rows, g.cols)),
-        laser_W=laser.astype(float).reshape(-1, 2),
+        laser_W=unpack_laser(data["laser_delta"]),
         robot_radius_m=float(data["robot_radius_m"]),
         v_max_mps=float(data["v_max_mps"]),
         route_W=_opt(data["route_W"]),

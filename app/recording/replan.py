@@ -13,9 +13,9 @@ defaults (``blind`` is ``peek`` with c3 = 0: copying peek's c3 would hide
 the difference).
 
 Exit code 0 when no tick differs beyond ``--tolerance``, 1 when some do, so
-it gates a planner change as a regression check. The laser is recorded as
-float32 (the planner reads it to find obstacles the map lacks); everything
-else round-trips exactly.
+it gates a planner change as a regression check. The laser hits are recorded to
+2^-20 m (about 1 um; the planner reads them for obstacles the map lacks);
+everything else round-trips exactly.
 """
 
 from __future__ import annotations

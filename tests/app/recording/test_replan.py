@@ -40,7 +40,7 @@ def test_recorded_observations_rebuild_the_planner_input(recorded) -> None:
         assert [t.track_id for t in obs.tracks] == [t.track_id for t in snap.obs.tracks]
         for a, b in zip(obs.tracks, snap.obs.tracks, strict=True):
             assert np.array_equal(a.history_W, b.history_W) and np.array_equal(a.velocity_W, b.velocity_W)
-        assert np.allclose(obs.laser_W, snap.obs.laser_W, atol=1e-5)  # float32 in the file
+        assert np.allclose(obs.laser_W, snap.obs.laser_W, rtol=0.0, atol=1e-6)  # 2^-20 m in the file
 
 
 def test_the_same_planner_reproduces_every_tick(recorded, capsys: pytest.CaptureFixture[str]) -> None:
