@@ -1,5 +1,7 @@
 """``peekpass bench load --recording compare``: the load benchmark with mission recording off, then on.
 
+``--repeats N`` alternates off and on N times and compares the medians.
+
 Both halves run in one invocation against a fresh ``peekpass serve`` child
 each (``app.bench.load.serve_child``; the demo mission, so the server
 records it when recording is on), under the same stream and REST load for
@@ -70,6 +72,21 @@ def _half(record: bool, duration_s: float, nominal_hz: float, extra: dict[str, s
     return report, size
 
 
+#: the figures compared, medians over the repeats
+FIGURES = ("loaded_loop_hz", "tick_ms_p50", "tick_ms_p95", "period_p95_ms", "period_jitter_ms", "rest_p99_ms")
+
+
+def _median_report(reports: list[LoadReport]) -> LoadReport:
+    """The first report with each compared figure replaced by its median over ``reports``."""
+    import statistics
+    from dataclasses import replace
+
+    out = replace(reports[0])
+    for k in FIGURES:
+        setattr(out, k, float(statistics.median(getattr(r, k) for r in reports)))
+    return out
+
+
 def _ratio(on: float, off: float) -> float:
     return on / off if off > 0 else float("nan")
 
@@ -83,20 +100,30 @@ def run_compare(args: argparse.Namespace) -> int:
         raise UsageError("--duration must be between 1 and 600 seconds")
     nominal_hz = float(os.environ.get("PEEKPASS_TICK_HZ", "10.0"))
     extra = {"PEEKPASS_PLANNER": args.planner} if getattr(args, "planner", None) else {}
-    off, _ = _half(False, duration, nominal_hz, extra)
-    on, size = _half(True, duration, nominal_hz, extra)
+    repeats = max(1, int(getattr(args, "repeats", None) or 1))
+    offs: list[LoadReport] = []
+    ons: list[LoadReport] = []
+    sizes: list[dict[str, float]] = []
+    for _ in range(repeats):  # off, on, off, on, ...: slow drifts of the machine hit both alike
+        offs.append(_half(False, duration, nominal_hz, extra)[0])
+        report, size = _half(True, duration, nominal_hz, extra)
+        ons.append(report)
+        sizes.append(size)
+    off, on = _median_report(offs), _median_report(ons)
+    size = {k: float(sum(s[k] for s in sizes)) for k in ("bytes", "recorded_s", "ticks", "truncated_files")}
+    size["mb_per_min"] = size["bytes"] / 1e6 / (size["recorded_s"] / 60.0) if size["recorded_s"] > 0 else float("nan")
     ratios = {"tick_ms_p95": _ratio(on.tick_ms_p95, off.tick_ms_p95),
               "period_jitter_ms": _ratio(on.period_jitter_ms, off.period_jitter_ms),
               "loop_hz": _ratio(on.loaded_loop_hz, off.loaded_loop_hz)}
     passed = {"tick_p95_within_5pct": ratios["tick_ms_p95"] <= 1 + BOUND,
               "jitter_within_5pct": ratios["period_jitter_ms"] <= 1 + BOUND}
-    result: dict[str, Any] = {"duration_s": duration, "off": asdict(off), "on": asdict(on),
+    result: dict[str, Any] = {"duration_s": duration, "repeats": repeats, "off": asdict(off), "on": asdict(on),
                               "recording": size, "ratio_on_off": ratios, "passed": passed}
     if args.json:
         print(json.dumps(result, allow_nan=True))
     else:
-        print(f"load with recording off, then on: {STREAM_CLIENTS} stream clients + {REST_RPS:g} REST "
-              f"req/s for {duration:g} s each, 127.0.0.1")
+        print(f"load with recording off, then on ({repeats}x, medians): {STREAM_CLIENTS} stream clients "
+              f"+ {REST_RPS:g} REST req/s for {duration:g} s each, 127.0.0.1")
         print(f"  {'':22s} {'off':>9s} {'on':>9s} {'on/off':>7s}")
         for label, key in (("loop rate [Hz]", "loaded_loop_hz"), ("tick median [ms]", "tick_ms_p50"),
                            ("tick p95 [ms]", "tick_ms_p95"), ("period p95 [ms]", "period_p95_ms"),

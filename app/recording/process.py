@@ -8,6 +8,8 @@ need (the same reason the planner runs in a child, ``app.planner_process``).
 puts the tick's immutable snapshot on a bounded ``multiprocessing`` queue
 (``put_nowait``: a full queue drops the tick and counts it; the pickling
 happens in the queue's feeder thread, about 0.3 ms a tick, mostly memcpy).
+The child runs at a lower priority (``CHILD_NICENESS``), so on a machine
+short of cores the control loop's process is scheduled first.
 
 File changes travel with the ticks (the route of each tick), so a file
 always holds exactly the ticks routed to it, in order. The Foxglove live
@@ -41,12 +43,19 @@ log = logging.getLogger(__name__)
 PARENT_POLL_S = 0.5
 #: how long the child may take to start (imports) before a reply is given up on [s]
 START_TIMEOUT_S = 60.0
+#: scheduling niceness the child adds: on a busy machine the control loop's process
+#: gets the CPU first; the recorder catches up from its queue (or drops, counted)
+CHILD_NICENESS = 10
 
 
 def _child(settings: Settings, flush_period_s: float, inbox: Any, replies: Any, parent_pid: int,
            on_closed: Any) -> None:
     """Child process: forward the inbox to a ``Recorder`` until told to stop or orphaned."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when recording ends
+    try:
+        os.nice(CHILD_NICENESS)
+    except OSError:
+        pass
     recorder = Recorder(settings, flush_period_s=flush_period_s, on_closed=on_closed)
     server = None
     try:
@@ -86,6 +95,9 @@ def _child(settings: Settings, flush_period_s: float, inbox: Any, replies: Any, 
 class RecorderProcess:
     """A ``Recorder`` in a child process, with the calls the server needs.
 
+    The child starts with the first tick routed to a file, or with the live
+    server: a server that records nothing never starts one.
+
     Args:
         settings: app settings (the scene's decimation counts).
         flush_period_s: longest time between chunk flushes in the child [s].
@@ -102,7 +114,7 @@ class RecorderProcess:
         self._proc = ctx.Process(target=_child, name="peekpass-recorder", daemon=True,
                                  args=(settings, flush_period_s, self._inbox, self._replies,
                                        os.getpid(), on_closed))
-        self._proc.start()
+        self._started = False
         self.dropped = 0
         self.ticks_written = 0  # ticks handed to the child for a file or the live server
         self.live = False
@@ -110,10 +122,20 @@ class RecorderProcess:
 
     @property
     def pid(self) -> int | None:
+        """The child's pid (None before it started)."""
         return self._proc.pid
+
+    def _start(self) -> None:
+        if not self._started:
+            self._started = True
+            self._proc.start()
 
     def submit(self, snapshot: Snapshot, route: Route = KEEP) -> bool:
         """Queue one tick for ``route`` (returns at once). False: dropped, the queue is full."""
+        if not self._started:
+            if route is None or route == KEEP:
+                return True  # nothing is recorded and nothing listens
+            self._start()
         try:
             self._inbox.put_nowait(("tick", (snapshot, route)))
         except queue.Full:
@@ -137,6 +159,7 @@ class RecorderProcess:
             return False
 
     def _ask(self, kind: str, payload: Any, timeout_s: float) -> Any:
+        self._start()
         self._inbox.put((kind, payload), timeout=timeout_s)
         while True:
             got_kind, value = self._replies.get(timeout=timeout_s)
@@ -145,6 +168,8 @@ class RecorderProcess:
 
     def flush(self, timeout_s: float = 10.0) -> bool:
         """Wait until every tick queued so far is written and flushed to disk."""
+        if not self._started:
+            return True
         token = uuid.uuid4().hex
         try:
             return bool(self._ask("barrier", token, timeout_s) == token)
@@ -167,6 +192,10 @@ class RecorderProcess:
 
     def close(self, timeout_s: float = 15.0) -> None:
         """Write what is queued, close the open file and the live server, end the child."""
+        if not self._started:
+            self._inbox.close()
+            self._replies.close()
+            return
         try:
             self._inbox.put(None, timeout=timeout_s)
         except queue.Full:

@@ -16,8 +16,9 @@ from tests.app.fakes import GoalPlanner, HallwayBackend
 
 
 def fast_settings(**overrides: Any) -> Settings:
+    # record: no MCAP recorder process per test app (tests/app/recording/ switch it on)
     base: dict[str, Any] = {"viser": False, "tick_hz": 20.0, "demo": True, "port": 0,
-                            "planner_process": False, "estop_port": 0}
+                            "planner_process": False, "estop_port": 0, "record": False}
     return Settings(**{**base, **overrides})
 
 

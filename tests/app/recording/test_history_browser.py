@@ -30,7 +30,7 @@ pytestmark = [
 @pytest.fixture(scope="module")
 def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runtime]]:
     data_dir: Path = tmp_path_factory.mktemp("history")
-    runtime = Runtime(fast_settings(data_dir=data_dir, demo=False, tick_hz=50.0), backend=HallwayBackend(),
+    runtime = Runtime(fast_settings(data_dir=data_dir, demo=False, tick_hz=50.0, record=True), backend=HallwayBackend(),
                       planner=GoalPlanner(speed_mps=2.0))
     app = create_app(runtime.settings, runtime=runtime)
     port = free_port()

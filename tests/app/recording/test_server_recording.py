@@ -25,6 +25,7 @@ from app.recording import channels as topics
 from app.recording.missions import recordings_dir
 from app.recording.reader import MAGIC, is_complete, read_recording
 from app.runtime import Runtime
+from app.settings import Settings
 from app.snapshot import Snapshot
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
@@ -34,7 +35,7 @@ REPO = Path(__file__).resolve().parents[3]
 
 
 def make_runtime(data_dir: Path, **overrides: Any) -> Runtime:
-    settings = fast_settings(data_dir=data_dir, demo=False, tick_hz=50.0, **overrides)
+    settings = fast_settings(data_dir=data_dir, demo=False, tick_hz=50.0, **{"record": True, **overrides})
     return Runtime(settings, backend=HallwayBackend(), planner=GoalPlanner(speed_mps=2.0))
 
 
@@ -92,6 +93,7 @@ def test_a_mission_is_recorded_tick_for_tick(served: tuple[TestClient, Runtime, 
 
 
 def test_record_false_writes_no_file(tmp_path: Path) -> None:
+    assert Settings().record is True  # on by default: PEEKPASS_RECORD=false is the way off
     runtime = make_runtime(tmp_path, record=False)
     with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
         mission = client.post("/api/missions", json={"goal": {"x": 3.0, "y": 0.0}}).json()
@@ -110,7 +112,7 @@ KILLED_SERVER = textwrap.dedent(
     from tests.app.conftest import fast_settings, wait_for
     from tests.app.fakes import GoalPlanner, HallwayBackend
 
-    settings = fast_settings(data_dir={data_dir!r}, demo=False)
+    settings = fast_settings(data_dir={data_dir!r}, demo=False, record=True)
     runtime = Runtime(settings, backend=HallwayBackend(), planner=GoalPlanner(speed_mps=0.2))
     with TestClient(create_app(settings, runtime=runtime)) as client:
         client.post("/api/missions", json={{"goal": {{"x": 19.0, "y": 0.0}}}})
@@ -162,3 +164,14 @@ def test_a_killed_server_s_recorder_writes_what_it_has_and_closes_the_file(tmp_p
     rec = read_recording(path)
     seqs = [p["seq"] for p in rec.json(topics.PLAN.name)]
     assert not rec.truncated and flushed_seq in seqs and seqs == list(range(seqs[0], seqs[-1] + 1))
+
+
+def test_the_recorder_process_starts_with_the_first_recorded_tick(tmp_path: Path) -> None:
+    runtime = make_runtime(tmp_path)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        wait_for(lambda: runtime.snapshot.seq >= 5)
+        recorder = client.app.state.recordings.recorder
+        assert recorder.pid is None and recorder.ticks_written == 0  # no mission yet: no process
+        client.post("/api/missions", json={"goal": {"x": 3.0, "y": 0.0}})
+        wait_for(lambda: recorder.ticks_written >= 1, timeout_s=10.0)
+        assert recorder.pid is not None and recorder.dropped == 0
