@@ -29,17 +29,18 @@ class EpisodeRecorder:
     Args:
         path: the ``.mcap`` file (overwritten).
         settings: app settings (stream decimation, encoder); defaults when None.
+        keep: also keep every recorded snapshot in ``snapshots`` (tests compare them).
     """
 
-    def __init__(self, path: Path, settings: Settings | None = None) -> None:
+    def __init__(self, path: Path, settings: Settings | None = None, keep: bool = False) -> None:
         self.path = Path(path)
         self.settings = settings or Settings(viser=False, store=False)
         self.recorder = Recorder(self.settings)
         self._encoder = FrameEncoder(self.settings)
         self._seq = 0
         self._t0_s = time.time()
-        self.snapshots: list[Snapshot] = []  # kept only with keep=True (tests)
-        self.keep = False
+        self.snapshots: list[Snapshot] = []
+        self.keep = keep
 
     def __call__(self, backend: SimBackend, planner: Planner, obs: Observation, plan: PlanResult) -> None:
         self._seq += 1

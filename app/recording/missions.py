@@ -4,9 +4,12 @@ While a mission is active every published snapshot of the peek-and-pass
 loop (Sharma & How, "Look Before You Leap") goes to
 ``<data_dir>/recordings/<run id>.mcap``, the run id being the run store's
 (``app.store.RunRecorder.run_id``), so ``GET /api/runs/{id}/recording``
-finds it. Operator commands go to the same file. ``PEEKPASS_RECORD=false``
+finds it. Operator commands go to the same file. The writing happens in a
+child process (``app.recording.process``); this module decides, on the loop
+thread and cheaply, which file each tick belongs to. ``PEEKPASS_RECORD=false``
 switches files off; ``PEEKPASS_FOXGLOVE_PORT`` publishes the same channels
-live (``foxglove.start_server`` on 127.0.0.1, a sink of the recorder's context).
+live (``foxglove.start_server`` on 127.0.0.1 in the recorder process, a sink
+of the same context as the files).
 
 Retention: after each file closes (and at start) the folder is cut to
 ``PEEKPASS_RECORDINGS_MAX_MB``, oldest modification time first; the file

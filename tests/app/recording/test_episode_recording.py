@@ -18,8 +18,7 @@ from tests.app.recording.helpers import decode_all
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, EpisodeRecorder, int]:
     path = tmp_path_factory.mktemp("rec") / "episode.mcap"
-    hook = EpisodeRecorder(path)
-    hook.keep = True
+    hook = EpisodeRecorder(path, keep=True)
     try:
         result = run_episode("hallway-25", "peek", seed=3, max_time_s=2.0, on_tick=hook)
     finally:

@@ -19,8 +19,7 @@ from experiments.episode import run_episode
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, EpisodeRecorder]:
     path = tmp_path_factory.mktemp("replan") / "peek.mcap"
-    hook = EpisodeRecorder(path)
-    hook.keep = True
+    hook = EpisodeRecorder(path, keep=True)
     try:
         run_episode("hallway-25", "peek", seed=4, max_time_s=1.5, on_tick=hook)
     finally:
