@@ -215,7 +215,10 @@ def cli_replay(args: argparse.Namespace) -> int:
         check_bind(args.host, None)
     except InsecureBindError as exc:
         raise UsageError(str(exc)) from None
-    index = ReplayIndex.load(path)  # fail early on a non-MCAP file
+    try:
+        index = ReplayIndex.load(path)  # fail early on a non-MCAP file
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     state = "truncated (read up to its last complete chunk)" if index.rec.truncated else "complete"
     print(f"peekpass replay of {path} ({index.ticks} ticks, {state}) on "
           f"http://{args.host}:{args.port}/?rec={FILE_ID}", flush=True)
