@@ -26,7 +26,7 @@ HANDLERS: dict[str, str] = {
     "run": "app.recording.episode:cli_run",
     "replay": "app.recording.replay:cli_replay",
     "replan": "app.recording.replan:cli_replan",
-    "sweep": "experiments.sweeps:cli_sweep",
+    "sweep": "app.recording.sweep:cli_sweep",
     "bench": "app.bench.dispatch:cli_bench",
     "train-predictor": "training.predictor:cli_train",
     "eval-predictor": "training.predictor:cli_eval",
@@ -88,6 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=None)
     sweep.add_argument("--quick", action="store_true")
     sweep.add_argument("--out", default="results")
+    sweep.add_argument("--record", choices=["failures", "all"], default=None,
+                       help="re-run the failed (or all) episodes recorded to OUT/recordings/*.mcap")
     sweep.add_argument("--cluster", default=None, help="Dask scheduler address")
     sweep.add_argument("--env", choices=["peekpass", "highway"], default="peekpass")
     sweep.add_argument("--speeds", default=None, help="comma-separated walker speeds [m/s] (overrides the grid)")

@@ -191,8 +191,13 @@ def _names(text: str | None) -> tuple[str, ...] | None:
     return names
 
 
-def cli_sweep(args: argparse.Namespace) -> int:
-    """Handler of ``peekpass sweep``; returns 0 when every episode ran, 1 otherwise."""
+def cli_sweep(args: argparse.Namespace,
+              after: Callable[[SweepReport, Path], None] | None = None) -> int:
+    """Handler of ``peekpass sweep``; returns 0 when every episode ran, 1 otherwise.
+
+    ``after`` is called with the report and the output folder once the outputs
+    are written (the app's ``--record`` re-runs chosen episodes through it).
+    """
     opts = SweepOptions(
         quick=bool(args.quick),
         seeds=args.seeds,
@@ -210,6 +215,8 @@ def cli_sweep(args: argparse.Namespace) -> int:
           f"{len(report.failed)} failed)")
     for path in (out.csv, out.png, out.markdown):
         print(f"wrote {path}")
+    if after is not None:
+        after(report, Path(args.out))
     if not report.outcomes:
         print("nothing ran: no planner or scenario of this figure is available yet", file=sys.stderr)
         return 1

@@ -1,0 +1,75 @@
+"""``peekpass sweep --record failures|all``: MCAP recordings of chosen sweep episodes.
+
+Sweeps run their episodes in worker processes (or on a Dask cluster) through
+``experiments.sweeps``, which cannot import the app. Episodes are
+deterministic under their config (the behaviour golden set checks it), so
+once the sweep has written its outputs, the chosen episodes are run again
+here, in this process, with an ``EpisodeRecorder``, to
+``<out>/recordings/<episode key>.mcap``. ``failures``: every episode whose
+``success`` is false (collision, timeout); ``all``: every episode. Episodes
+that raised have nothing to replay; HighwayEnv episodes are not recorded.
+A re-run whose tick count or outcome differs from the sweep's is reported:
+it would mean the episode was not reproducible.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+
+from app.recording.episode import EpisodeRecorder
+from experiments.sweeps.runner import EpisodeOutcome, SweepReport
+
+
+def chosen(report: SweepReport, which: str) -> list[EpisodeOutcome]:
+    """The outcomes to record: ``all``, or ``failures`` (ran, but did not succeed)."""
+    ran = [o for o in report.outcomes if o.ok and o.config.env == "peekpass"]
+    return ran if which == "all" else [o for o in ran if not o.metrics.get("success", False)]
+
+
+def record_outcome(outcome: EpisodeOutcome, folder: Path) -> tuple[Path, str]:
+    """Run one sweep episode again, recorded; returns the file and a note (empty when it matches)."""
+    from experiments.episode import run_episode
+    from planner.registry import make_planner
+
+    c = outcome.config
+    path = folder / f"{c.key}.mcap"
+    hook = EpisodeRecorder(path)
+    try:
+        result = run_episode(c.scenario, make_planner(c.planner, **c.params), seed=c.seed,
+                             human_speed=c.human_speed_mps, width_m=c.width_m, density=c.density,
+                             max_time_s=c.max_time_s, on_tick=hook)
+    finally:
+        hook.close()
+    note = ""
+    for key in ("ticks", "outcome"):
+        if result.metrics.get(key) != outcome.metrics.get(key):
+            note = (f"{key} {result.metrics.get(key)!r} differs from the sweep's "
+                    f"{outcome.metrics.get(key)!r}: the episode did not reproduce")
+    return path, note
+
+
+def recorder(which: str) -> Callable[[SweepReport, Path], None]:
+    """The ``cli_sweep`` hook that records the ``which`` episodes of the finished sweep."""
+
+    def after(report: SweepReport, out: Path) -> None:
+        outcomes = chosen(report, which)
+        folder = out / "recordings"
+        for outcome in outcomes:
+            path, note = record_outcome(outcome, folder)
+            print(f"recorded {outcome.config.scenario} {outcome.config.planner} seed "
+                  f"{outcome.config.seed}: {path}" + (f" ({note})" if note else ""))
+        print(f"{len(outcomes)} episodes recorded ({which}) under {folder}")
+
+    return after
+
+
+def cli_sweep(args: argparse.Namespace) -> int:
+    """``peekpass sweep``, and with ``--record`` the chosen episodes recorded afterwards."""
+    from experiments.sweeps import cli_sweep as run
+
+    which = getattr(args, "record", None)
+    if not which:
+        return run(args)
+    return run(args, after=recorder(which))
