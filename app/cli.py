@@ -24,8 +24,10 @@ Handler = Callable[[argparse.Namespace], int]
 #: subcommand -> "module:function"
 HANDLERS: dict[str, str] = {
     "serve": "app.server:cli_serve",
-    "run": "experiments.episode:cli_run",
-    "sweep": "experiments.sweeps:cli_sweep",
+    "run": "app.recording.episode:cli_run",
+    "replay": "app.recording.replay:cli_replay",
+    "replan": "app.recording.replan:cli_replan",
+    "sweep": "app.recording.sweep:cli_sweep",
     "bench": "app.bench.dispatch:cli_bench",
     "train-predictor": "training.predictor:cli_train",
     "eval-predictor": "training.predictor:cli_eval",
@@ -58,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--viser-port", type=int, default=None)
     serve.add_argument("--estop-port", type=int, default=None,
                        help="port of the reserved e-stop listener (PEEKPASS_ESTOP_PORT)")
+    serve.add_argument("--foxglove-port", type=int, default=None,
+                       help="publish the recorded channels live to Foxglove on 127.0.0.1 (PEEKPASS_FOXGLOVE_PORT)")
 
     run = sub.add_parser("run", help="run one headless episode and print its metrics")
     run.add_argument("--scenario", required=True)
@@ -70,6 +74,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.add_argument("--predictor", choices=PREDICTORS, default=None,
                      help="human predictor of the peek planners (default: the planner's, cv)")
+    run.add_argument("--record", default=None, metavar="FILE", help="record every tick to this MCAP file")
+
+    replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
+    replay.add_argument("file")
+    replay.add_argument("--host", default="127.0.0.1")
+    replay.add_argument("--port", type=int, default=8000)
+
+    replan = sub.add_parser("replan", help="re-plan a recording open loop and diff it per tick")
+    replan.add_argument("file")
+    replan.add_argument("--planner", required=True)
+    replan.add_argument("--json", action="store_true", help="print one JSON object")
+    replan.add_argument("--tolerance", type=float, default=1e-6, help="cost difference that counts [-]")
 
     sweep = sub.add_parser("sweep", help="run an experiment sweep (CSV, PNG, summary)")
     sweep.add_argument("--figure", required=True)
@@ -81,6 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=None)
     sweep.add_argument("--quick", action="store_true")
     sweep.add_argument("--out", default="results")
+    sweep.add_argument("--record", choices=["failures", "all"], default=None,
+                       help="re-run the failed (or all) episodes recorded to OUT/recordings/*.mcap")
     sweep.add_argument("--cluster", default=None, help="Dask scheduler address")
     sweep.add_argument("--env", choices=["peekpass", "highway"], default="peekpass")
     sweep.add_argument("--speeds", default=None, help="comma-separated walker speeds [m/s] (overrides the grid)")
@@ -106,6 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--predictor", choices=PREDICTORS, default=None, help="planner bench: the human predictor")
     bench.add_argument("--repeats", type=int, default=None)
     bench.add_argument("--duration", type=float, default=None, help="seconds")
+    bench.add_argument("--recording", choices=["on", "off", "compare"], default=None,
+                       help="load: mission recording on (the server's default), off, or both in one run")
 
     train = sub.add_parser("train-predictor", help="train a learned predictor (Social GAN or resmix)")
     train.add_argument("--model", choices=["sgan", "resmix"], default="sgan")

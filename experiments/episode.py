@@ -29,6 +29,7 @@ import dataclasses
 import json
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -36,12 +37,16 @@ import numpy as np
 
 from planner.prediction.factory import PREDICTORS, UnknownPredictorError
 from planner.registry import PREDICTING_PLANNERS, UnknownPlannerError, make_planner, uses_predictor
-from planner.state import Maneuver, Planner
+from planner.state import Maneuver, Observation, Planner, PlanResult
 from sim.backend import SimBackend
 from sim.scenarios import Scenario, ScenarioError, make_scenario
 
 #: Metrics that depend on wall-clock time, not on the seed.
 TIMING_KEYS = ("planner_ms_mean", "planner_ms_max")
+
+#: called after every tick's advance with the backend, the planner, the tick's
+#: observation and its plan (``peekpass run --record`` records through it)
+TickHook = Callable[[SimBackend, Planner, Observation, PlanResult], None]
 
 
 @dataclass(frozen=True)
@@ -83,6 +88,7 @@ def run_episode(
     dt_s: float = 0.1,
     progress: bool = False,
     predictor: str | None = None,
+    on_tick: TickHook | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision or timeout.
 
@@ -96,6 +102,7 @@ def run_episode(
         predictor: human predictor of a planner given by name
             (``planner.prediction.factory.PREDICTORS``; None: the planner's
             default). The metrics then carry ``predictor``, the one that ran.
+        on_tick: called after each tick's advance (``TickHook``).
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -133,6 +140,8 @@ def run_episode(
             plan_ms.append((time.perf_counter() - t0) * 1e3)
             backend.send(result.command)
             backend.advance(dt_s)
+            if on_tick is not None:
+                on_tick(backend, plan_obj, obs, result)
             labels.append(str(result.maneuver))
             failed_peeks += float(result.extras.get("failed_peek", 0.0))
             states.append(_row(backend))
@@ -210,8 +219,10 @@ def _progress_bar(total_s: float) -> Any:
     return tqdm(total=total_s, unit="sim s", file=sys.stderr, leave=False, bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s")
 
 
-def cli_run(args: argparse.Namespace) -> int:
+def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
     """``peekpass run``: one episode, metrics printed as JSON (``--json``) or a table.
+
+    ``on_tick`` is passed to ``run_episode`` (the app's ``--record`` uses it).
 
     Raises:
         app.cli.UsageError: unknown scenario or planner (listing the valid
@@ -230,6 +241,7 @@ def cli_run(args: argparse.Namespace) -> int:
             max_time_s=getattr(args, "max_time", None),
             progress=not args.json and sys.stderr.isatty(),
             predictor=getattr(args, "predictor", None),
+            on_tick=on_tick,
         )
     except (ScenarioError, UnknownPlannerError, UnknownPredictorError) as exc:
         raise UsageError(_cli_message(str(exc))) from None

@@ -47,7 +47,15 @@ from planner.mapping import (
 from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
-from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, braking_rollouts, build_library, rollout
+from planner.primitives import (
+    OMEGA,
+    Limits,
+    PrimitiveLibrary,
+    V,
+    braking_rollouts,
+    build_library,
+    rollout,
+)
 from planner.risk import sample_hypothetical_humans
 from planner.state import Command, GridSpec, Observation, PlanResult, ScoredCandidate
 
