@@ -25,26 +25,28 @@ Row = dict[str, Any]
 
 @dataclass(frozen=True)
 class Spread:
-    """Mean, standard deviation, extremes and count of one group's values."""
+    """Mean, standard deviation, extremes and count of one group's values (and the values)."""
 
     mean: float
     std: float
     lo: float
     hi: float
     n: int
+    values: tuple[float, ...] = ()
 
     @staticmethod
     def of(values: Iterable[Any]) -> Spread:
         data = np.array([float(v) for v in values if _finite(v)], dtype=float)
         if data.size == 0:
             return Spread(math.nan, math.nan, math.nan, math.nan, 0)
-        return Spread(float(data.mean()), float(data.std()), float(data.min()), float(data.max()), int(data.size))
+        return Spread(float(data.mean()), float(data.std()), float(data.min()), float(data.max()), int(data.size),
+                      tuple(float(v) for v in data))
 
     def text(self, digits: int = 2) -> str:
-        """``mean ± std (n)`` or ``n/a``."""
+        """``mean [lo, hi] (n)``: the mean with its bootstrap 95 % interval (``bootstrap_mean``), or ``n/a``."""
         if self.n == 0:
             return "n/a"
-        return f"{self.mean:.{digits}f} ± {self.std:.{digits}f} (n={self.n})"
+        return bootstrap_mean(self.values).text(digits)
 
 
 def _finite(value: Any) -> bool:

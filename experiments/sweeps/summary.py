@@ -18,6 +18,8 @@ import numpy as np
 from experiments.sweeps.figures import PAPER_BASELINES, Figure
 from experiments.sweeps.plots import exploration_ratio
 from experiments.sweeps.stats import (
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
     Row,
     Spread,
     bootstrap_mean,
@@ -557,6 +559,8 @@ def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]
     parts += [f"> {note}" for note in notes]
     ran = [r for r in rows if not r.get("error")]
     failed = len(rows) - len(ran)
-    parts.append(f"Episodes: {len(ran)} ran" + (f", {failed} crashed (left out)" if failed else "") + ".")
+    parts.append(f"Episodes: {len(ran)} ran" + (f", {failed} crashed (left out)" if failed else "") + ". "
+                 "Table cells with a bracket are the mean [percentile bootstrap 95 % interval, "
+                 f"{BOOTSTRAP_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}] (episodes).")
     parts.append(SUMMARIES[figure.name](ran))
     return "\n\n".join(parts) + "\n"
