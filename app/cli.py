@@ -30,6 +30,7 @@ HANDLERS: dict[str, str] = {
     "eval-predictor": "training.predictor:cli_eval",
     "train-baseline": "training.baseline:cli_train",
     "golden": "experiments.golden:cli_golden",
+    "tune": "experiments.tuning.cli:cli_tune",
 }
 
 
@@ -112,6 +113,24 @@ def build_parser() -> argparse.ArgumentParser:
     tb.add_argument("--seed", type=int, default=0)
     tb.add_argument("--episodes", type=int, default=None)
     tb.add_argument("--out", default=None)
+
+    tune = sub.add_parser("tune", help="sweep planner parameters and print the speed-safety Pareto front")
+    tune.add_argument("--scenario", default=None, help="scenario name (required unless --resume)")
+    tune.add_argument("--planner", default="peek")
+    tune.add_argument("--range", dest="ranges", action="append", default=[], metavar="NAME=LO:HI:N",
+                      help="a planner parameter's values (repeatable), e.g. alpha_peek=0.05:0.5:6")
+    tune.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 (below 1000, the tuning range)")
+    tune.add_argument("--speeds", default=None, help="comma-separated walker speeds [m/s]")
+    tune.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
+    tune.add_argument("--progress-measure", default="time_to_goal_s", help="time_to_goal_s or avg_speed")
+    tune.add_argument("--safety", default="late_detections",
+                      help="late_detections, hidden_collisions, hidden_ps_entries, blind_overspeed, "
+                      "personal_space_violations, min_distance_m or collisions")
+    tune.add_argument("--out", default="results", help="folder of tuning.sqlite3")
+    tune.add_argument("--workers", type=int, default=1)
+    tune.add_argument("--cluster", default=None, help="Dask scheduler address (as for sweep)")
+    tune.add_argument("--resume", default=None, metavar="JOB", help="continue an interrupted job")
+    tune.add_argument("--json", action="store_true", help="print one JSON object")
 
     golden = sub.add_parser("golden", help="record or check the behaviour golden set (refactors must keep it)")
     golden.add_argument("action", choices=["record", "check"])

@@ -7,7 +7,10 @@ runs only what is missing. Episodes run through joblib's process pool locally
 ``--cluster ADDRESS``, as Dask futures on a distributed scheduler. Results are
 written by the driving process as they arrive, so the workers never need the
 output folder. Failed episodes are reported, kept out of the store (a re-run
-tries them again) and never turned into numbers.
+tries them again) and never turned into numbers. ``iter_outcomes`` is the
+engine under ``run_sweep`` and the tuning jobs (``experiments.tuning``): with
+``nice`` it runs even a single worker in a separate low-priority process, and
+a ``stop`` event ends a run early.
 
 Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
 High-Speed Ground Robot Navigation in Crowded Hallways" (the experiments of §V).
@@ -18,7 +21,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import queue
 import tempfile
+import threading
 import time
 import traceback
 from collections.abc import Iterable, Iterator, Sequence
@@ -30,6 +35,9 @@ import numpy as np
 from tqdm import tqdm
 
 from experiments.sweeps.config import EpisodeConfig
+
+#: how often a waiting local run checks its stop event [s]
+STOP_POLL_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -206,7 +214,44 @@ def _local_results(configs: Sequence[EpisodeConfig], workers: int) -> Iterator[d
     yield from parallel(delayed(run_one)(p) for p in payloads)
 
 
-def _cluster_results(configs: Sequence[EpisodeConfig], address: str) -> Iterator[dict[str, Any]]:
+def _lower_priority(nice: int) -> None:
+    """Worker initializer: raise the process's niceness (lower its CPU priority)."""
+    os.nice(nice)
+    _limit_threads()
+
+
+def _niced_results(
+    configs: Sequence[EpisodeConfig], workers: int, nice: int, stop: threading.Event | None
+) -> Iterator[dict[str, Any]]:
+    """Episodes in ``workers`` separate low-priority processes (spawned, never forked from a threaded server).
+
+    A set ``stop`` terminates the workers (episodes under way are dropped) and ends the iteration.
+    """
+    import multiprocessing
+
+    arrived: queue.Queue[dict[str, Any]] = queue.Queue()
+    pool = multiprocessing.get_context("spawn").Pool(max(1, workers), initializer=_lower_priority, initargs=(nice,))
+    try:
+        for config in configs:
+            pool.apply_async(run_one, (config.to_dict(),), callback=arrived.put)
+        pool.close()
+        for _ in configs:
+            while True:
+                if stop is not None and stop.is_set():
+                    return
+                try:
+                    yield arrived.get(timeout=STOP_POLL_S)
+                    break
+                except queue.Empty:
+                    continue
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+def _cluster_results(
+    configs: Sequence[EpisodeConfig], address: str, stop: threading.Event | None = None
+) -> Iterator[dict[str, Any]]:
     try:
         from distributed import Client, as_completed
     except ImportError as exc:
@@ -215,9 +260,42 @@ def _cluster_results(configs: Sequence[EpisodeConfig], address: str) -> Iterator
     try:
         futures = client.map(run_one, [c.to_dict() for c in configs], pure=False)
         for future in as_completed(futures):
+            if stop is not None and stop.is_set():
+                client.cancel(futures)
+                return
             yield future.result()
     finally:
         client.close()
+
+
+def iter_outcomes(
+    configs: Sequence[EpisodeConfig],
+    *,
+    workers: int = 1,
+    cluster: str | None = None,
+    nice: int = 0,
+    stop: threading.Event | None = None,
+) -> Iterator[EpisodeOutcome]:
+    """Run ``configs`` and yield each outcome as it arrives (not in config order).
+
+    Args:
+        configs: the episodes to run (none is looked up in a store).
+        workers: local worker processes (ignored with ``cluster``).
+        cluster: Dask scheduler address, or None to run locally.
+        nice: above 0, local episodes run in separate processes at this niceness
+            (even with one worker), so a live control loop on the same machine
+            keeps the CPU first.
+        stop: when set, no further outcome is yielded and local workers are
+            terminated (Dask futures cancelled).
+    """
+    if cluster:
+        results = _cluster_results(configs, cluster, stop)
+    elif nice > 0 or stop is not None:
+        results = _niced_results(configs, workers, nice, stop)
+    else:
+        results = _local_results(configs, workers)
+    for data in results:
+        yield EpisodeOutcome.from_json(data)
 
 
 @dataclass
@@ -264,10 +342,8 @@ def run_sweep(
             done[config.key] = stored
     todo = [c for c in unique if c.key not in done]
     reused = len(done)
-    results = _cluster_results(todo, cluster) if cluster else _local_results(todo, workers)
     with tqdm(total=len(todo), desc=desc, unit="ep", disable=not progress or not todo) as bar:
-        for data in results:
-            outcome = EpisodeOutcome.from_json(data)
+        for outcome in iter_outcomes(todo, workers=workers, cluster=cluster):
             if outcome.ok:
                 store.save(outcome)
             else:
