@@ -25,11 +25,12 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from app.http_guard import MAX_BODY_BYTES
-from app.routes import control, health, missions, params, runs, sim, state, stream
+from app.routes import control, health, missions, params, runs, sim, state, stream, tuning
 from app.runtime import Runtime
 from app.security import DEFAULT_ALLOWED_HOSTS, AccessControl, AccessPolicy, docs_enabled
 from app.settings import Settings
 from app.store import open_recorder
+from app.tuning import open_tuning
 
 log = logging.getLogger(__name__)
 
@@ -104,6 +105,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         rt = runtime if runtime is not None else Runtime(settings)
         app.state.runtime = rt
         app.state.store, recorder = open_recorder(settings, rt)
+        app.state.tuning = open_tuning(settings, app.state.store.path if app.state.store else None)
         rt.start()
         app.state.estop_listener = _start_estop_listener(settings, rt, policy)
         viz = None
@@ -121,6 +123,8 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         try:
             yield
         finally:
+            if app.state.tuning is not None:
+                app.state.tuning.close()
             if viz is not None:
                 viz.stop()
             if app.state.estop_listener is not None:
@@ -143,7 +147,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
     app.add_middleware(AccessControl, policy=policy)
     app.state.settings = settings
     app.add_exception_handler(RequestValidationError, _validation_error)
-    for module in (health, state, params, missions, control, sim, stream, runs):
+    for module in (health, state, params, missions, control, sim, stream, runs, tuning):
         app.include_router(module.router)
 
     @app.get("/", include_in_schema=False)

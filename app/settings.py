@@ -85,6 +85,13 @@ class Settings(BaseSettings):
     store: bool = True
     """Record missions and run results in ``data_dir`` (tests may switch it off)."""
 
+    tuning_workers: int = Field(default=1, ge=1, le=64)
+    """Local worker processes of a tuning job (``app.tuning``)."""
+    tuning_nice: int = Field(default=10, ge=0, le=19)
+    """Niceness of local tuning workers: they run at low priority beside the control loop."""
+    tuning_cluster: str | None = Field(default=None, max_length=200)
+    """Dask scheduler address for tuning jobs (as ``peekpass sweep --cluster``); None: local workers."""
+
     # -- runtime ------------------------------------------------------------
     backend: Literal["sim", "can"] = "sim"
     """Robot backend name (see ``backend.BACKENDS``)."""
