@@ -16,7 +16,7 @@ const tuning = (() => {
   };
   const num = (id) => document.getElementById(id);
   const fmt = (v) => (Math.abs(v) >= 100 ? v.toFixed(0) : Math.abs(v) >= 10 ? v.toFixed(1) : v.toFixed(3).replace(/\.?0+$/, "") || "0");
-  const state = { job: null, timer: null, selected: null, pixels: [], measures: null };
+  const state = { job: null, timer: null, selected: null, pixels: [], measures: null, fillForm: false };
   const PLOT = { left: 64, right: 14, top: 14, bottom: 40 };
 
   function rangeRow(i, name, lo, hi, n) {
@@ -82,7 +82,7 @@ const tuning = (() => {
       for (const m of jobs.progress_measures) num("tuning-x").append(el("option", { value: m.name, text: m.label }));
       for (const m of jobs.safety_measures) num("tuning-y").append(el("option", { value: m.name, text: m.label }));
       const latest = jobs.running || (jobs.jobs[0] && jobs.jobs[0].id);
-      if (latest) watch(latest);
+      if (latest) { state.fillForm = true; watch(latest); }
     }
     num("tuning-start").addEventListener("click", start);
     num("tuning-cancel").addEventListener("click", () => state.job && api("DELETE", `/api/tuning/${state.job.id}`)
@@ -120,7 +120,20 @@ const tuning = (() => {
     if (job) show(job);
   }
 
+  // The form shows what the job on display ran (once, when the page opens on a job).
+  function fillForm(spec) {
+    num("tuning-scenario").value = spec.scenario;
+    spec.ranges.slice(0, 2).forEach((r, i) => {
+      num(`tuning-name-${i}`).value = r.name;
+      num(`tuning-lo-${i}`).value = r.lo; num(`tuning-hi-${i}`).value = r.hi; num(`tuning-n-${i}`).value = r.n;
+    });
+    num("tuning-seeds").value = spec.seeds.join(",");
+    num("tuning-speeds").value = spec.human_speeds_mps.join(",");
+    num("tuning-max-time").value = spec.max_time_s == null ? "" : spec.max_time_s;
+  }
+
   function show(job) {
+    if (state.fillForm) { state.fillForm = false; fillForm(job.spec); }
     state.job = job;
     const running = job.status === "running";
     if (!running) clearInterval(state.timer);
@@ -228,8 +241,9 @@ const tuning = (() => {
       el("tr", {}, el("td", { text: job.safety_measure.label }), el("td", { text: spread(p.safety) })),
       el("tr", {}, el("td", { text: "episodes (failed)" }), el("td", { text: `${p.episodes} (${p.failures})` })),
       el("tr", {}, el("td", { text: "on the front" }), el("td", { text: p.on_front ? "yes" : "no" })))),
-    el("div", { class: "muted", text: `re-run: peekpass run --scenario ${job.spec.scenario} --planner ` +
-      `${job.spec.planner} --seed ${job.spec.seeds[0]} (with these parameters); episode ${p.keys[0]}` }));
+    el("div", { class: "muted", text: `${job.spec.planner} on ${job.spec.scenario}, seeds ${job.spec.seeds.join(",")}` +
+      (job.spec.human_speeds_mps.length ? `, walkers ${job.spec.human_speeds_mps.join(",")} m/s` : "") +
+      `; episode keys ${p.keys.join(" ")}` }));
   }
 
   async function apply() {

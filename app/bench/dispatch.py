@@ -21,6 +21,7 @@ BENCHMARKS: dict[str, str] = {
     "predictor": "bench.predictor",
     "stream": "app.bench.stream",
     "load": "app.bench.load",
+    "tuning": "app.bench.tuning",
     "can": "app.bench.can",
 }
 

@@ -75,6 +75,7 @@ def test_a_2x2_job_reaches_100_percent_and_a_front_point_applies_as_one_params_c
     assert float(page.locator("#tuning-progress").evaluate("e => e.value")) == 1.0
     assert "4/4 episodes" in page.locator("#tuning-status").inner_text()
 
+    page.locator("#tuning-plot").scroll_into_view_if_needed()
     target = page.evaluate("tuning.frontPoint(0)")
     assert target is not None and set(target["setting"]) == {"alpha_peek", "eps_peek"}
     page.mouse.click(target["x"], target["y"])
