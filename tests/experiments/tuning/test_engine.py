@@ -102,3 +102,23 @@ def test_final_statuses_are_checked(tmp_path: Path) -> None:
     store = TuningStore(tmp_path / "t.sqlite3")
     with pytest.raises(ValueError, match="final status"):
         store.finish_job("x", "running")
+
+
+def test_a_job_runs_on_a_dask_cluster_stops_there_and_resumes(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    store = TuningStore(tmp_path / "t.sqlite3")
+    job = store.create_job(_spec(n_alpha=3))
+    stop = StopSignal()
+
+    def stop_after_first(p: Progress) -> None:
+        if p.done >= 1:
+            stop.request("cancelled")
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        engine = TuningEngine(store, cluster=cluster.scheduler_address)
+        cancelled = engine.run(job.job_id, stop=stop, on_progress=stop_after_first)
+        assert cancelled.status == "cancelled" and 1 <= cancelled.done < 3
+        store.resume_job(job.job_id)
+        final = engine.run(job.job_id)
+    assert (final.status, final.done) == ("succeeded", 3)
