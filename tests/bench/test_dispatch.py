@@ -10,12 +10,12 @@ from app.bench.dispatch import BENCHMARKS
 from app.cli import build_parser
 
 #: benchmarks of the web app itself, or of the drive under the app's safety governor
-APP_TARGETS = {"stream", "load", "can"}
+APP_TARGETS = {"stream", "load", "can", "tuning"}
 
 
 def test_every_target_of_the_cli_contract_parses_and_has_a_module_with_run() -> None:
-    # DESIGN.md section 6 names planner|sim|predictor|stream; load and can came later
-    assert set(BENCHMARKS) == {"planner", "sim", "predictor", "stream", "load", "can"}
+    # DESIGN.md section 6 names planner|sim|predictor|stream; load, can and tuning came later
+    assert set(BENCHMARKS) == {"planner", "sim", "predictor", "stream", "load", "can", "tuning"}
     for target, module_name in BENCHMARKS.items():
         assert build_parser().parse_args(["bench", target]).target == target
         assert callable(importlib.import_module(module_name).run), target
