@@ -19,7 +19,15 @@ from collections.abc import Mapping
 from functools import lru_cache
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from experiments.sweeps.config import EpisodeConfig
 
@@ -132,13 +140,13 @@ class TuningSpec(BaseModel):
 
     scenario: str = Field(min_length=1, max_length=64, description="scenario name (sim.scenarios.SCENARIOS)")
     planner: str = Field(default="peek", min_length=1, max_length=64, description="planner name")
+    base_params: dict[str, float] = Field(
+        default_factory=dict, description="values of the parameters not varied (live values at the start)")
     ranges: tuple[ParamRange, ...] = Field(min_length=1, max_length=4, description="parameters to vary")
     seeds: tuple[int, ...] = Field(min_length=1, max_length=200,
                                    description=f"episode seeds, each in [0, {MAX_TUNING_SEED})")
     human_speeds_mps: tuple[float, ...] = Field(
         default=(), max_length=20, description="walker speeds [m/s] (empty: the scenario's own)")
-    base_params: dict[str, float] = Field(
-        default_factory=dict, description="values of the parameters not varied (live values at the start)")
     max_time_s: float | None = Field(default=None, gt=0.0, le=3600.0,
                                      description="episode time limit [s] (None: the scenario's)")
 
@@ -179,19 +187,34 @@ class TuningSpec(BaseModel):
             raise ValueError(f"walker speeds must lie in [0, {MAX_HUMAN_SPEED_MPS}] m/s; got {bad[:5]}")
         return value
 
-    @model_validator(mode="after")
-    def _valid_for_the_planner(self) -> TuningSpec:
-        names = [r.name for r in self.ranges]
+    @field_validator("base_params")
+    @classmethod
+    def _valid_base(cls, value: dict[str, float], info: ValidationInfo) -> dict[str, float]:
+        planner = info.data.get("planner")
+        if planner is not None:
+            problem = _check_values(planner, value, {})
+            if problem is not None:
+                raise ValueError(problem)
+        return value
+
+    @field_validator("ranges")
+    @classmethod
+    def _valid_for_the_planner(cls, value: tuple[ParamRange, ...], info: ValidationInfo) -> tuple[ParamRange, ...]:
+        planner, base = info.data.get("planner"), info.data.get("base_params")
+        names = [r.name for r in value]
         if len(set(names)) != len(names):
-            raise ValueError(f"ranges: each parameter at most once, got {names}")
-        problem = _check_values(self.planner, self.base_params, {})
-        if problem is not None:
-            raise ValueError(f"base_params: {problem}")
-        for i, rng in enumerate(self.ranges):
-            for end, value in (("lo", rng.lo), ("hi", rng.hi)):
-                problem = _check_values(self.planner, self.base_params, {rng.name: value})
+            raise ValueError(f"each parameter at most once, got {names}")
+        if planner is None or base is None:
+            return value  # reported under their own names
+        for i, rng in enumerate(value):
+            for end, bound in (("lo", rng.lo), ("hi", rng.hi)):
+                problem = _check_values(planner, base, {rng.name: bound})
                 if problem is not None:
-                    raise ValueError(f"ranges[{i}].{end} ({rng.name}={value:g}): {problem}")
+                    raise ValueError(f"ranges[{i}].{end} ({rng.name}={bound:g}): {problem}")
+        return value
+
+    @model_validator(mode="after")
+    def _not_too_many(self) -> TuningSpec:
         if self.episode_count > MAX_EPISODES:
             raise ValueError(f"{self.episode_count} episodes; at most {MAX_EPISODES} per job")
         return self

@@ -63,7 +63,11 @@ def test_seeds_from_1000_up_are_kept_for_evaluation(seeds: list[int]) -> None:
 def test_a_range_outside_the_planner_model_names_the_range_end_and_the_parameter() -> None:
     with pytest.raises(ValidationError) as info:
         _spec(ranges=[{"name": "alpha_peek", "lo": 0.1, "hi": 2.0, "n": 3}])
+    assert info.value.errors()[0]["loc"] == ("ranges",)
     assert "ranges[0].hi (alpha_peek=2)" in str(info.value)
+    with pytest.raises(ValidationError) as info:
+        _spec(base_params={"c3": -1.0})
+    assert info.value.errors()[0]["loc"] == ("base_params",)
 
 
 def test_an_unknown_parameter_scenario_or_planner_is_named() -> None:
