@@ -9,8 +9,9 @@ written by the driving process as they arrive, so the workers never need the
 output folder. Failed episodes are reported, kept out of the store (a re-run
 tries them again) and never turned into numbers. ``iter_outcomes`` is the
 engine under ``run_sweep`` and the tuning jobs (``experiments.tuning``): with
-``nice`` it runs even a single worker in a separate low-priority process, and
-a ``stop`` event ends a run early.
+``nice`` (or a ``stop`` event) it runs even a single worker in a separate
+low-priority process, a ``stop`` ends a run early, and a worker that dies
+fails the run (``WorkerDied``) instead of leaving it waiting.
 
 Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
 High-Speed Ground Robot Navigation in Crowded Hallways" (the experiments of §V).
@@ -214,39 +215,62 @@ def _local_results(configs: Sequence[EpisodeConfig], workers: int) -> Iterator[d
     yield from parallel(delayed(run_one)(p) for p in payloads)
 
 
-def _lower_priority(nice: int) -> None:
-    """Worker initializer: raise the process's niceness (lower its CPU priority)."""
+class WorkerDied(RuntimeError):
+    """A local episode worker process ended without being asked to (killed, out of memory)."""
+
+
+def _episode_worker(nice: int, tasks: Any, results: Any) -> None:
+    """Worker process: lower its priority, then run episodes from ``tasks`` until a None arrives."""
     os.nice(nice)
     _limit_threads()
+    for payload in iter(tasks.get, None):
+        results.put(run_one(payload))
 
 
 def _niced_results(
     configs: Sequence[EpisodeConfig], workers: int, nice: int, stop: threading.Event | None
 ) -> Iterator[dict[str, Any]]:
-    """Episodes in ``workers`` separate low-priority processes (spawned, never forked from a threaded server).
+    """Episodes in ``workers`` separate low-priority processes, started by spawn (never a fork of a
+    threaded server).
 
-    A set ``stop`` terminates the workers (episodes under way are dropped) and ends the iteration.
+    Written out rather than on a pool because a tuning job needs two things
+    the pools of Python 3.11 do not both give: a set ``stop`` terminates the
+    workers at once (episodes under way are dropped), and a worker that dies
+    raises ``WorkerDied`` instead of leaving the run waiting for its result.
     """
     import multiprocessing
 
-    arrived: queue.Queue[dict[str, Any]] = queue.Queue()
-    pool = multiprocessing.get_context("spawn").Pool(max(1, workers), initializer=_lower_priority, initargs=(nice,))
+    ctx = multiprocessing.get_context("spawn")
+    tasks, results = ctx.Queue(), ctx.Queue()
+    procs = [ctx.Process(target=_episode_worker, args=(nice, tasks, results), daemon=True,
+                         name=f"peekpass-episodes-{i}") for i in range(max(1, min(workers, len(configs))))]
+    for config in configs:
+        tasks.put(config.to_dict())
+    for _ in procs:
+        tasks.put(None)
+    for proc in procs:
+        proc.start()
     try:
-        for config in configs:
-            pool.apply_async(run_one, (config.to_dict(),), callback=arrived.put)
-        pool.close()
         for _ in configs:
             while True:
                 if stop is not None and stop.is_set():
                     return
                 try:
-                    yield arrived.get(timeout=STOP_POLL_S)
+                    yield results.get(timeout=STOP_POLL_S)
                     break
                 except queue.Empty:
-                    continue
+                    dead = [p for p in procs if p.exitcode not in (None, 0)]
+                    if dead:
+                        raise WorkerDied(f"episode worker {dead[0].pid} ended with exit code {dead[0].exitcode}; "
+                                         "the episodes it held did not finish") from None
     finally:
-        pool.terminate()
-        pool.join()
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in procs:
+            proc.join(timeout=5.0)
+        tasks.cancel_join_thread()
+        results.cancel_join_thread()
 
 
 def _cluster_results(

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +13,7 @@ import pytest
 from experiments.sweeps import runner
 from experiments.tuning.engine import Progress, StopSignal, TuningEngine, job_points
 from experiments.tuning.grid import TuningSpec
-from experiments.tuning.store import TuningStore
+from experiments.tuning.store import JobRecord, TuningStore
 
 #: short episodes: overtake reaches its goal in about 8 s of simulated time
 MAX_TIME_S = 12.0
@@ -83,6 +86,46 @@ def test_a_cancelled_job_stops_in_the_low_priority_worker_and_resumes_with_what_
     final = TuningEngine(store, nice=0).run(job.job_id, on_progress=runs.append)
     assert (final.status, final.done) == ("succeeded", 4)
     assert runs[-1].ran == 4 - cancelled.done
+
+
+def _worker_pids() -> list[int]:
+    """This process's episode worker processes (from /proc)."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rpartition(")")[2].split()[1])
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == os.getpid() and b"spawn_main" in cmdline:
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def test_a_worker_killed_mid_job_fails_the_job_instead_of_hanging_and_it_resumes(tmp_path: Path) -> None:
+    store = TuningStore(tmp_path / "t.sqlite3")
+    job = store.create_job(_spec(n_alpha=4))
+    killed: list[int] = []
+
+    def kill_worker(p: Progress) -> None:
+        if p.done >= 1 and not killed:
+            killed.extend(_worker_pids())
+            for pid in killed:
+                os.kill(pid, signal.SIGKILL)
+
+    ended: list[JobRecord] = []
+    runner_thread = threading.Thread(
+        target=lambda: ended.append(TuningEngine(store, nice=5).run(job.job_id, on_progress=kill_worker)), daemon=True)
+    runner_thread.start()
+    runner_thread.join(120.0)  # a bound against the hang this guards against, not a speed check
+    assert ended, "the job still waits for the killed worker"
+    broken = ended[0]
+    assert killed
+    assert broken.status == "failed"
+    assert broken.error.startswith("WorkerDied"), broken.error
+    assert 1 <= broken.done < 4
+    store.resume_job(job.job_id)
+    assert TuningEngine(store, nice=5).run(job.job_id).done == 4
 
 
 def test_a_job_left_running_by_a_dead_process_is_marked_interrupted(tmp_path: Path) -> None:
