@@ -27,11 +27,12 @@ from fastapi.staticfiles import StaticFiles
 from app.http_guard import MAX_BODY_BYTES
 from app.recording.missions import open_recordings
 from app.recording.replay import mount_replays
-from app.routes import control, health, missions, params, runs, sim, state, stream
+from app.routes import control, health, missions, params, runs, sim, state, stream, tuning
 from app.runtime import Runtime
 from app.security import DEFAULT_ALLOWED_HOSTS, AccessControl, AccessPolicy, docs_enabled
 from app.settings import Settings
 from app.store import open_recorder
+from app.tuning import open_tuning
 
 log = logging.getLogger(__name__)
 
@@ -107,6 +108,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         app.state.runtime = rt
         app.state.store, recorder = open_recorder(settings, rt)
         app.state.recordings = open_recordings(settings, rt, recorder)
+        app.state.tuning = open_tuning(settings, app.state.store.path if app.state.store else None)
         rt.start()
         app.state.estop_listener = _start_estop_listener(settings, rt, policy)
         viz = None
@@ -124,6 +126,8 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         try:
             yield
         finally:
+            if app.state.tuning is not None:
+                app.state.tuning.close()
             if viz is not None:
                 viz.stop()
             if app.state.estop_listener is not None:
@@ -148,7 +152,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
     app.add_middleware(AccessControl, policy=policy)
     app.state.settings = settings
     app.add_exception_handler(RequestValidationError, _validation_error)
-    for module in (health, state, params, missions, control, sim, stream, runs):
+    for module in (health, state, params, missions, control, sim, stream, runs, tuning):
         app.include_router(module.router)
     mount_replays(app, settings)  # GET /api/replay/{run id}: the history page's replays
 

@@ -7,7 +7,11 @@ runs only what is missing. Episodes run through joblib's process pool locally
 ``--cluster ADDRESS``, as Dask futures on a distributed scheduler. Results are
 written by the driving process as they arrive, so the workers never need the
 output folder. Failed episodes are reported, kept out of the store (a re-run
-tries them again) and never turned into numbers.
+tries them again) and never turned into numbers. ``iter_outcomes`` is the
+engine under ``run_sweep`` and the tuning jobs (``experiments.tuning``): with
+``nice`` (or a ``stop`` event) it runs even a single worker in a separate
+low-priority process, a ``stop`` ends a run early, and a worker that dies
+fails the run (``WorkerDied``) instead of leaving it waiting.
 
 Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
 High-Speed Ground Robot Navigation in Crowded Hallways" (the experiments of §V).
@@ -18,7 +22,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import queue
 import tempfile
+import threading
 import time
 import traceback
 from collections.abc import Iterable, Iterator, Sequence
@@ -30,6 +36,9 @@ import numpy as np
 from tqdm import tqdm
 
 from experiments.sweeps.config import EpisodeConfig
+
+#: how often a waiting local run checks its stop event [s]
+STOP_POLL_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -210,7 +219,67 @@ def _local_results(configs: Sequence[EpisodeConfig], workers: int) -> Iterator[d
     yield from parallel(delayed(run_one)(p) for p in payloads)
 
 
-def _cluster_results(configs: Sequence[EpisodeConfig], address: str) -> Iterator[dict[str, Any]]:
+class WorkerDied(RuntimeError):
+    """A local episode worker process ended without being asked to (killed, out of memory)."""
+
+
+def _episode_worker(nice: int, tasks: Any, results: Any) -> None:
+    """Worker process: lower its priority, then run episodes from ``tasks`` until a None arrives."""
+    os.nice(nice)
+    _limit_threads()
+    for payload in iter(tasks.get, None):
+        results.put(run_one(payload))
+
+
+def _niced_results(
+    configs: Sequence[EpisodeConfig], workers: int, nice: int, stop: threading.Event | None
+) -> Iterator[dict[str, Any]]:
+    """Episodes in ``workers`` separate low-priority processes, started by spawn (never a fork of a
+    threaded server).
+
+    Written out rather than on a pool because a tuning job needs two things
+    the pools of Python 3.11 do not both give: a set ``stop`` terminates the
+    workers at once (episodes under way are dropped), and a worker that dies
+    raises ``WorkerDied`` instead of leaving the run waiting for its result.
+    """
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    tasks, results = ctx.Queue(), ctx.Queue()
+    procs = [ctx.Process(target=_episode_worker, args=(nice, tasks, results), daemon=True,
+                         name=f"peekpass-episodes-{i}") for i in range(max(1, min(workers, len(configs))))]
+    for config in configs:
+        tasks.put(config.to_dict())
+    for _ in procs:
+        tasks.put(None)
+    for proc in procs:
+        proc.start()
+    try:
+        for _ in configs:
+            while True:
+                if stop is not None and stop.is_set():
+                    return
+                try:
+                    yield results.get(timeout=STOP_POLL_S)
+                    break
+                except queue.Empty:
+                    dead = [p for p in procs if p.exitcode not in (None, 0)]
+                    if dead:
+                        raise WorkerDied(f"episode worker {dead[0].pid} ended with exit code {dead[0].exitcode}; "
+                                         "the episodes it held did not finish") from None
+    finally:
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in procs:
+            proc.join(timeout=5.0)
+        tasks.cancel_join_thread()
+        results.cancel_join_thread()
+
+
+def _cluster_results(
+    configs: Sequence[EpisodeConfig], address: str, stop: threading.Event | None = None
+) -> Iterator[dict[str, Any]]:
     try:
         from distributed import Client, as_completed
     except ImportError as exc:
@@ -219,9 +288,42 @@ def _cluster_results(configs: Sequence[EpisodeConfig], address: str) -> Iterator
     try:
         futures = client.map(run_one, [c.to_dict() for c in configs], pure=False)
         for future in as_completed(futures):
+            if stop is not None and stop.is_set():
+                client.cancel(futures)
+                return
             yield future.result()
     finally:
         client.close()
+
+
+def iter_outcomes(
+    configs: Sequence[EpisodeConfig],
+    *,
+    workers: int = 1,
+    cluster: str | None = None,
+    nice: int = 0,
+    stop: threading.Event | None = None,
+) -> Iterator[EpisodeOutcome]:
+    """Run ``configs`` and yield each outcome as it arrives (not in config order).
+
+    Args:
+        configs: the episodes to run (none is looked up in a store).
+        workers: local worker processes (ignored with ``cluster``).
+        cluster: Dask scheduler address, or None to run locally.
+        nice: above 0, local episodes run in separate processes at this niceness
+            (even with one worker), so a live control loop on the same machine
+            keeps the CPU first.
+        stop: when set, no further outcome is yielded and local workers are
+            terminated (Dask futures cancelled).
+    """
+    if cluster:
+        results = _cluster_results(configs, cluster, stop)
+    elif nice > 0 or stop is not None:
+        results = _niced_results(configs, workers, nice, stop)
+    else:
+        results = _local_results(configs, workers)
+    for data in results:
+        yield EpisodeOutcome.from_json(data)
 
 
 @dataclass
@@ -268,10 +370,8 @@ def run_sweep(
             done[config.key] = stored
     todo = [c for c in unique if c.key not in done]
     reused = len(done)
-    results = _cluster_results(todo, cluster) if cluster else _local_results(todo, workers)
     with tqdm(total=len(todo), desc=desc, unit="ep", disable=not progress or not todo) as bar:
-        for data in results:
-            outcome = EpisodeOutcome.from_json(data)
+        for outcome in iter_outcomes(todo, workers=workers, cluster=cluster):
             if outcome.ok:
                 store.save(outcome)
             else:
