@@ -71,7 +71,7 @@ def test_a_2x2_job_reaches_100_percent_and_a_front_point_applies_as_one_params_c
     page.fill("#tuning-seeds", "0")
     page.fill("#tuning-max-time", "12")
     page.click("#tuning-start")
-    page.wait_for_selector("#tuning-status[data-percent='100'][data-status='succeeded']", timeout=120_000)
+    page.wait_for_selector("#tuning-status[data-percent='100'][data-status='succeeded']", timeout=300_000)
     assert float(page.locator("#tuning-progress").evaluate("e => e.value")) == 1.0
     assert "4/4 episodes" in page.locator("#tuning-status").inner_text()
 

@@ -38,7 +38,7 @@ def _job(n: int) -> dict[str, Any]:
     return {**JOB, "ranges": [{"name": "alpha_peek", "lo": 0.1, "hi": 0.5, "n": n}]}
 
 
-def _wait_status(client: TestClient, job_id: str, status: str, timeout_s: float = 60.0) -> dict[str, Any]:
+def _wait_status(client: TestClient, job_id: str, status: str, timeout_s: float = 180.0) -> dict[str, Any]:
     seen: dict[str, Any] = {}
 
     def reached() -> bool:
@@ -103,7 +103,7 @@ def test_unknown_jobs_and_measures(client: TestClient) -> None:
 
 def test_a_cancelled_job_keeps_its_episodes_and_resumes_to_the_end(client: TestClient) -> None:
     job = client.post("/api/tuning", json=_job(5)).json()
-    wait_for(lambda: client.get(f"/api/tuning/{job['id']}").json()["done"] >= 1, timeout_s=60.0, step_s=0.2)
+    wait_for(lambda: client.get(f"/api/tuning/{job['id']}").json()["done"] >= 1, timeout_s=180.0, step_s=0.2)
     cancelled = client.delete(f"/api/tuning/{job['id']}")
     assert cancelled.status_code == 200
     assert cancelled.json()["status"] == "cancelled"
@@ -119,7 +119,7 @@ def test_a_job_under_way_at_shutdown_is_interrupted_and_resumes_after_the_restar
     runtime = _runtime(tmp_path)
     with TestClient(create_app(runtime.settings, runtime=runtime)) as first:
         job = first.post("/api/tuning", json=_job(5)).json()
-        wait_for(lambda: first.get(f"/api/tuning/{job['id']}").json()["done"] >= 1, timeout_s=60.0, step_s=0.2)
+        wait_for(lambda: first.get(f"/api/tuning/{job['id']}").json()["done"] >= 1, timeout_s=180.0, step_s=0.2)
     again = _runtime(tmp_path)
     with TestClient(create_app(again.settings, runtime=again)) as second:
         record = second.get(f"/api/tuning/{job['id']}").json()

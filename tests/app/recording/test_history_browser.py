@@ -50,6 +50,12 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runt
         client.delete(f"/api/missions/{far}")
         wait_for(lambda: recordings.recorder.current is None, timeout_s=10.0)
         app.state.store.flush()
+
+        def both_closed() -> bool:  # the recorder process closes each file after its mission ends
+            runs = client.get("/api/runs").json()["runs"]
+            return len(runs) == 2 and all((r.get("recording") or {}).get("complete") for r in runs)
+
+        wait_for(both_closed, timeout_s=30.0, step_s=0.1)
     yield url, runtime
     server.should_exit = True
     thread.join(timeout=10.0)

@@ -83,6 +83,7 @@ def test_a_mission_is_recorded_tick_for_tick(served: tuple[TestClient, Runtime, 
     ops = [op["kind"] for op in decoded[topics.OPERATOR.name]]
     assert ops == ["params", "mission"]  # written first, before the mission's first tick
     assert rec.metadata["run_id"] == run["id"] and rec.metadata["source"] == "server"
+    run = client.get(f"/api/runs/{run['id']}").json()  # as listed now the file is closed (not at success)
     assert run["recording"] == {"bytes": path.stat().st_size, "complete": True,
                                 "url": f"/api/runs/{run['id']}/recording"}
     body = client.get(run["recording"]["url"])
