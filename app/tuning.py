@@ -21,6 +21,8 @@ import threading
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from app.recording.missions import recordings_dir
+from app.recording.tuning import TuningRecordings
 from app.store import owner_alive, process_owner
 from experiments.tuning.engine import Progress, StopSignal, TuningEngine
 from experiments.tuning.grid import TuningSpec
@@ -53,11 +55,14 @@ class TuningManager:
     Args:
         store: the tuning tables of the run database.
         engine: runs a job's episodes.
+        recordings: re-runs a job's episode recorded on demand ("open episode"); None: not offered.
     """
 
-    def __init__(self, store: TuningStore, engine: TuningEngine) -> None:
+    def __init__(self, store: TuningStore, engine: TuningEngine,
+                 recordings: TuningRecordings | None = None) -> None:
         self.store = store
         self.engine = engine
+        self.recordings = recordings
         self._lock = threading.Lock()
         self._job_id: str | None = None
         self._stop: StopSignal | None = None
@@ -166,4 +171,6 @@ def open_tuning(settings: Settings, db_path: Path | None) -> TuningManager | Non
         return None
     engine = TuningEngine(store, workers=settings.tuning_workers, cluster=settings.tuning_cluster,
                           nice=settings.tuning_nice)
-    return TuningManager(store, engine)
+    recordings = TuningRecordings(recordings_dir(settings), settings.recordings_max_mb * 1e6,
+                                  nice=settings.tuning_nice)
+    return TuningManager(store, engine, recordings)

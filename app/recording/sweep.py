@@ -17,8 +17,10 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from app.recording.episode import EpisodeRecorder
+from experiments.sweeps.config import EpisodeConfig
 from experiments.sweeps.runner import EpisodeOutcome, SweepReport
 
 
@@ -28,26 +30,38 @@ def chosen(report: SweepReport, which: str) -> list[EpisodeOutcome]:
     return ran if which == "all" else [o for o in ran if not o.metrics.get("success", False)]
 
 
-def record_outcome(outcome: EpisodeOutcome, folder: Path) -> tuple[Path, str]:
-    """Run one sweep episode again, recorded; returns the file and a note (empty when it matches)."""
+def rerun_recorded(config: EpisodeConfig, path: Path) -> dict[str, Any]:
+    """Run one ``peekpass`` episode config again in this process, recorded to ``path``; its metrics."""
     from experiments.episode import run_episode
     from planner.registry import make_planner
 
-    c = outcome.config
-    path = folder / f"{c.key}.mcap"
+    c = config
+    predictor = {} if c.predictor is None else {"predictor": c.predictor}
     hook = EpisodeRecorder(path)
     try:
-        result = run_episode(c.scenario, make_planner(c.planner, **c.params), seed=c.seed,
+        result = run_episode(c.scenario, make_planner(c.planner, **c.params, **predictor), seed=c.seed,
                              human_speed=c.human_speed_mps, width_m=c.width_m, density=c.density,
                              max_time_s=c.max_time_s, on_tick=hook)
     finally:
         hook.close()
+    return dict(result.metrics)
+
+
+def reproduction_note(rerun: dict[str, Any], stored: dict[str, Any]) -> str:
+    """Empty when the re-run's tick count and outcome equal the stored ones, else what differs."""
     note = ""
     for key in ("ticks", "outcome"):
-        if result.metrics.get(key) != outcome.metrics.get(key):
-            note = (f"{key} {result.metrics.get(key)!r} differs from the sweep's "
-                    f"{outcome.metrics.get(key)!r}: the episode did not reproduce")
-    return path, note
+        if rerun.get(key) != stored.get(key):
+            note = (f"{key} {rerun.get(key)!r} differs from the sweep's "
+                    f"{stored.get(key)!r}: the episode did not reproduce")
+    return note
+
+
+def record_outcome(outcome: EpisodeOutcome, folder: Path) -> tuple[Path, str]:
+    """Run one sweep episode again, recorded; returns the file and a note (empty when it matches)."""
+    path = folder / f"{outcome.config.key}.mcap"
+    metrics = rerun_recorded(outcome.config, path)
+    return path, reproduction_note(metrics, outcome.metrics)
 
 
 def recorder(which: str) -> Callable[[SweepReport, Path], None]:

@@ -8,10 +8,14 @@ Ranges are checked by the planner's own parameter model: a bad one is a 422
 naming the field. One job at a time: a second is a 409 naming the running
 job's id. ``GET /api/tuning/{id}?progress=..&safety=..`` picks the plot's
 measures; "apply" in the dashboard is a plain ``PATCH /api/params``.
+``POST /api/tuning/{id}/recording`` opens one episode of a point: it is run
+again, deterministically, with the recorder on (``app.recording.tuning``),
+and the answer names the replay page that shows it.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Query
@@ -19,8 +23,10 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from starlette.requests import HTTPConnection
 
+from app.recording.tuning import RecordFailed, RecordTimeout
 from app.routes.deps import RuntimeDep
 from app.tuning import JobRunning, NotResumable, TuningManager
+from experiments.sweeps.runner import EpisodeOutcome
 from experiments.tuning.engine import job_points
 from experiments.tuning.grid import (
     MAX_TUNING_SEED,
@@ -59,6 +65,15 @@ class SpreadOut(BaseModel):
     std: float
 
 
+class EpisodeRefOut(BaseModel):
+    """One finished episode of a point (what ``POST /api/tuning/{id}/recording`` takes)."""
+
+    key: str
+    seed: int
+    human_speed_mps: float | None
+    outcome: str
+
+
 class PointOut(BaseModel):
     """One parameter setting: its two measures over its episodes, and whether it is on the front."""
 
@@ -67,8 +82,33 @@ class PointOut(BaseModel):
     episodes: int
     failures: int
     keys: list[str]
+    runs: list[EpisodeRefOut] = Field(description="its episodes, in the order of keys")
     progress: SpreadOut
     safety: SpreadOut
+
+
+class EpisodeIn(BaseModel):
+    """One episode of a job's point: the point's setting, the episode's seed and walker speed."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    setting: dict[str, float] = Field(max_length=8, description="the point's setting, as in the job's points")
+    seed: int = Field(ge=0, lt=MAX_TUNING_SEED)
+    human_speed_mps: float | None = Field(default=None, ge=0.0, le=10.0,
+                                          description="the episode's walker speed [m/s] (null: the scenario's)")
+
+
+class EpisodeRecordingOut(BaseModel):
+    """Where the dashboard opens an episode's recording."""
+
+    id: str = Field(description="recording id (GET /api/replay/{id})")
+    replay_url: str
+    key: str
+    ticks: int = Field(description="control ticks of the recording (the re-run's; a reused file's own count)")
+    outcome: str = Field(description="the re-run's outcome")
+    stored_outcome: str = Field(description="the job's stored outcome of the episode")
+    note: str = Field(description="empty when the re-run reproduced the stored ticks and outcome")
+    reused: bool = Field(description="the recording existed already (nothing ran)")
 
 
 class MeasureOut(BaseModel):
@@ -126,10 +166,15 @@ def _measure(name: str, table: dict[str, Any]) -> MeasureOut:
     return MeasureOut(name=m.name, label=m.label, direction=m.direction)
 
 
-def _point_out(p: Point) -> PointOut:
+def _ref(o: EpisodeOutcome) -> EpisodeRefOut:
+    return EpisodeRefOut(key=o.config.key, seed=o.config.seed, human_speed_mps=o.config.human_speed_mps,
+                         outcome=str(o.metrics.get("outcome", "")))
+
+
+def _point_out(p: Point, outcomes: dict[str, EpisodeOutcome]) -> PointOut:
     return PointOut(setting=p.setting, on_front=p.on_front, episodes=p.episodes, failures=p.failures,
-                    keys=list(p.keys), progress=SpreadOut(**p.progress.__dict__),
-                    safety=SpreadOut(**p.safety.__dict__))
+                    keys=list(p.keys), runs=[_ref(outcomes[k]) for k in p.keys if k in outcomes],
+                    progress=SpreadOut(**p.progress.__dict__), safety=SpreadOut(**p.safety.__dict__))
 
 
 def _job_out(manager: TuningManager, runtime: RuntimeDep, job: JobRecord, progress: str, safety: str) -> JobOut:
@@ -138,6 +183,7 @@ def _job_out(manager: TuningManager, runtime: RuntimeDep, job: JobRecord, progre
     fraction = live_now.fraction if live_now is not None else (1.0 if job.total == 0 else total_done / job.total)
     live = runtime.params() if runtime.planner_name == job.spec.planner else {}
     names = [r.name for r in job.spec.ranges]
+    outcomes = {o.config.key: o for _, o in manager.store.episodes(job.job_id)}
     return JobOut(
         id=job.job_id, status=job.status, spec=job.spec.model_dump(mode="json"), total=job.total,
         done=job.done, failed=job.failed, fraction=min(1.0, fraction),
@@ -145,7 +191,7 @@ def _job_out(manager: TuningManager, runtime: RuntimeDep, job: JobRecord, progre
         created_s=job.created_s, started_s=job.started_s, finished_s=job.finished_s, error=job.error,
         progress_measure=_measure(progress, PROGRESS), safety_measure=_measure(safety, SAFETY),
         live={n: float(live[n]) for n in names if isinstance(live.get(n), int | float)},
-        points=[_point_out(p) for p in job_points(manager.store, job, progress, safety)],
+        points=[_point_out(p, outcomes) for p in job_points(manager.store, job, progress, safety)],
     )
 
 
@@ -242,3 +288,48 @@ def resume_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep) -> JobOut
     except NotResumable as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from None
     return _job_out(manager, runtime, job, "time_to_goal_s", "late_detections")
+
+
+def _close(a: float | None, b: float | None) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def _find_episode(manager: TuningManager, job_id: str, body: EpisodeIn) -> EpisodeOutcome:
+    """The job's finished episode of ``body``; 404 naming what is missing."""
+    if manager.store.get_job(job_id) is None:
+        raise HTTPException(status_code=404, detail=f"no tuning job {job_id!r}")
+    for setting, outcome in manager.store.episodes(job_id):
+        c = outcome.config
+        if (c.seed == body.seed and _close(c.human_speed_mps, body.human_speed_mps)
+                and setting.keys() == body.setting.keys()
+                and all(_close(float(setting[k]), v) for k, v in body.setting.items())):
+            return outcome
+    raise HTTPException(status_code=404, detail=f"tuning job {job_id} has no finished episode of setting "
+                                                f"{body.setting} with seed {body.seed} and walker speed "
+                                                f"{body.human_speed_mps}")
+
+
+@router.post("/{job_id}/recording", response_model=EpisodeRecordingOut,
+             responses={404: {"description": "no such job or episode"}, 504: {"description": "re-run too slow"}})
+def record_episode(job_id: str, body: EpisodeIn, conn: HTTPConnection) -> EpisodeRecordingOut:
+    """Record one episode of a job's point by running it again (deterministic), or reuse its file.
+
+    Runs in FastAPI's threadpool; the episode itself runs in a low-priority child process, bounded in
+    time (504 past it). The answer's ``replay_url`` opens it in the replay page.
+    """
+    manager = get_tuning(conn)
+    if manager.recordings is None:
+        raise HTTPException(status_code=503, detail="episode recordings are not available")
+    outcome = _find_episode(manager, job_id, body)
+    try:
+        rec = manager.recordings.record(outcome)
+    except RecordTimeout as exc:
+        raise HTTPException(status_code=504, detail=str(exc)) from None
+    except RecordFailed as exc:
+        raise HTTPException(status_code=500, detail=f"the episode's re-run failed: {exc}") from None
+    return EpisodeRecordingOut(id=rec.rec_id, replay_url=f"/static/replay.html?rec={rec.rec_id}",
+                               key=outcome.config.key, ticks=rec.ticks, outcome=rec.outcome,
+                               stored_outcome=str(outcome.metrics.get("outcome", "")), note=rec.note,
+                               reused=rec.reused)

@@ -1,0 +1,106 @@
+"""``POST /api/tuning/{id}/recording``: open one episode of a tuning point as a deterministic recorded re-run."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from app.main import create_app
+from app.recording.reader import read_recording
+from tests.app.test_tuning_routes import JOB, TOKEN, _runtime, _wait_status
+
+#: one setting, one seed: the smallest job that has an episode to open
+ONE: dict[str, Any] = {**JOB, "ranges": [{"name": "alpha_peek", "lo": 0.3, "hi": 0.3, "n": 1}]}
+
+
+@pytest.fixture
+def done(tmp_path: Path) -> Iterator[tuple[TestClient, dict[str, Any]]]:
+    runtime = _runtime(tmp_path)
+    with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
+        job = client.post("/api/tuning", json=ONE).json()
+        yield client, _wait_status(client, job["id"], "succeeded")
+
+
+def _body(point: dict[str, Any], run: dict[str, Any]) -> dict[str, Any]:
+    return {"setting": point["setting"], "seed": run["seed"], "human_speed_mps": run["human_speed_mps"]}
+
+
+def test_an_episode_reruns_recorded_to_the_stored_ticks_and_outcome_and_a_second_request_reuses_it(
+    done: tuple[TestClient, dict[str, Any]], tmp_path: Path
+) -> None:
+    client, job = done
+    [point] = job["points"]
+    [run] = point["runs"]
+    assert (run["key"], run["seed"], run["human_speed_mps"]) == (point["keys"][0], 0, None)
+    [(_, stored)] = client.app.state.tuning.store.episodes(job["id"])  # type: ignore[attr-defined]
+    assert run["outcome"] == stored.metrics["outcome"]
+
+    first = client.post(f"/api/tuning/{job['id']}/recording", json=_body(point, run))
+    assert first.status_code == 200, first.text
+    rec = first.json()
+    assert rec["id"] == f"tuning-{run['key']}"
+    assert rec["replay_url"] == f"/static/replay.html?rec={rec['id']}"
+    assert (rec["reused"], rec["note"]) == (False, "")
+    assert rec["outcome"] == rec["stored_outcome"] == stored.metrics["outcome"]
+    assert rec["ticks"] == stored.metrics["ticks"] > 0
+    path = tmp_path / "recordings" / f"{rec['id']}.mcap"
+    recording = read_recording(path)
+    assert (recording.truncated, recording.error) == (False, "")
+    assert recording.ticks == rec["ticks"]
+    assert recording.metadata["seed"] == "0" and recording.metadata["scenario"] == "overtake"
+    assert list((tmp_path / "recordings").iterdir()) == [path]  # no temporary file left
+
+    replay = client.get(f"/api/replay/{rec['id']}")
+    assert replay.status_code == 200
+    assert replay.json()["ticks"] == rec["ticks"]
+    assert client.get(f"/api/replay/{rec['id']}/ticks/{rec['ticks'] - 1}").status_code == 200
+
+    mtime_ns = path.stat().st_mtime_ns
+    again = client.post(f"/api/tuning/{job['id']}/recording", json=_body(point, run)).json()
+    assert {**again, "reused": False} == rec and again["reused"] is True
+    assert path.stat().st_mtime_ns == mtime_ns
+    assert client.app.state.tuning.recordings.runs == 1  # type: ignore[attr-defined]
+
+
+def test_unknown_jobs_and_episodes_are_404_and_bad_bodies_422(done: tuple[TestClient, dict[str, Any]],
+                                                              tmp_path: Path) -> None:
+    client, job = done
+    point, run = job["points"][0], job["points"][0]["runs"][0]
+    url = f"/api/tuning/{job['id']}/recording"
+    assert client.post("/api/tuning/nope/recording", json=_body(point, run)).status_code == 404
+    for change in ({"seed": 7}, {"human_speed_mps": 1.0}, {"setting": {"alpha_peek": 0.4}},
+                   {"setting": {"alpha_peek": 0.3, "eps_peek": 0.0}}):
+        missing = client.post(url, json={**_body(point, run), **change})
+        assert missing.status_code == 404, change
+        assert "no finished episode" in missing.json()["detail"]
+    for change, loc in (({"seed": 1000}, "seed"), ({"seed": -1}, "seed"), ({"human_speed_mps": -1.0}, "human_speed_mps"),
+                        ({"colour": "red"}, "colour")):
+        bad = client.post(url, json={**_body(point, run), **change})
+        assert bad.status_code == 422, change
+        assert bad.json()["detail"][0]["loc"] == ["body", loc]
+    assert not (tmp_path / "recordings").exists() or not list((tmp_path / "recordings").iterdir())
+
+
+def test_a_rerun_past_its_time_bound_is_504_and_leaves_no_file(done: tuple[TestClient, dict[str, Any]],
+                                                               tmp_path: Path) -> None:
+    client, job = done
+    point = job["points"][0]
+    client.app.state.tuning.recordings.timeout_s = 0.0  # type: ignore[attr-defined]
+    response = client.post(f"/api/tuning/{job['id']}/recording", json=_body(point, point["runs"][0]))
+    assert response.status_code == 504
+    assert list((tmp_path / "recordings").glob("tuning-*")) == []
+
+
+def test_recording_an_episode_needs_the_token(tmp_path: Path) -> None:
+    runtime = _runtime(tmp_path, token=TOKEN)
+    with TestClient(create_app(runtime.settings, runtime=runtime), client=("127.0.0.1", 50000)) as client:
+        body = {"setting": {"alpha_peek": 0.3}, "seed": 0}
+        assert client.post("/api/tuning/any/recording", json=body).status_code == 401
+        auth = {"Authorization": f"Bearer {TOKEN}"}
+        evil = client.post("/api/tuning/any/recording", json=body, headers={**auth, "Origin": "http://evil.example"})
+        assert evil.status_code == 403
+        assert client.post("/api/tuning/any/recording", json=body, headers=auth).status_code == 404
