@@ -1,7 +1,9 @@
 // peekpass risk-tuning workbench: a thin client of /api/tuning (issue 19).
 // Start a job (two planner parameters over lo:hi:n ranges, seeds below 1000, walker
 // speeds), watch its progress and ETA, cancel or resume it, and pick a point of the
-// speed-safety Pareto front; "apply" sends that setting as one PATCH /api/params.
+// speed-safety Pareto front; "apply" sends that setting as one PATCH /api/params, and
+// "open episode" records one of the point's episodes (a deterministic re-run,
+// POST /api/tuning/{id}/recording) and opens it in the replay page.
 // Uses api() and flash() of app.js.
 "use strict";
 
@@ -16,7 +18,8 @@ const tuning = (() => {
   };
   const num = (id) => document.getElementById(id);
   const fmt = (v) => (Math.abs(v) >= 100 ? v.toFixed(0) : Math.abs(v) >= 10 ? v.toFixed(1) : v.toFixed(3).replace(/\.?0+$/, "") || "0");
-  const state = { job: null, timer: null, selected: null, pixels: [], measures: null, fillForm: false };
+  const state = { job: null, timer: null, selected: null, pixels: [], measures: null, fillForm: false,
+    opened: new Map() };  // episode key -> replay URL, or "" while it is being recorded
   const PLOT = { left: 64, right: 14, top: 14, bottom: 40 };
 
   function rangeRow(i, name, lo, hi, n) {
@@ -242,8 +245,39 @@ const tuning = (() => {
       el("tr", {}, el("td", { text: "episodes (failed)" }), el("td", { text: `${p.episodes} (${p.failures})` })),
       el("tr", {}, el("td", { text: "on the front" }), el("td", { text: p.on_front ? "yes" : "no" })))),
     el("div", { class: "muted", text: `${job.spec.planner} on ${job.spec.scenario}, seeds ${job.spec.seeds.join(",")}` +
-      (job.spec.human_speeds_mps.length ? `, walkers ${job.spec.human_speeds_mps.join(",")} m/s` : "") +
-      `; episode keys ${p.keys.join(" ")}` }));
+      (job.spec.human_speeds_mps.length ? `, walkers ${job.spec.human_speeds_mps.join(",")} m/s` : "") }),
+    el("ul", { class: "tuning-episodes", "aria-label": "episodes" }, ...(p.runs || []).map((r) => episodeRow(p, r))));
+  }
+
+  // One episode of the selected point: seed, walker speed, outcome, and its replay once recorded.
+  function episodeRow(p, r) {
+    const url = state.opened.get(r.key);
+    const label = `seed ${r.seed}` + (r.human_speed_mps == null ? "" : ` · walkers ${fmt(r.human_speed_mps)} m/s`) +
+      ` · ${r.outcome} `;
+    const row = el("li", { "data-key": r.key, title: `episode ${r.key}` }, label);
+    if (url) row.append(el("a", { class: "tuning-replay", href: url, target: "_blank", rel: "noopener",
+      text: "replay" }));
+    else {
+      const button = el("button", { class: "tuning-open", text: url === "" ? "recording…" : "open episode",
+        title: "run this episode again with the recorder (deterministic) and open its replay" });
+      if (url === "") button.disabled = true;
+      button.addEventListener("click", () => openEpisode(p, r));
+      row.append(button);
+    }
+    return row;
+  }
+
+  async function openEpisode(p, r) {
+    if (!state.job || state.opened.has(r.key)) return;
+    const jobId = state.job.id;
+    state.opened.set(r.key, "");
+    showPoint(p);
+    const out = await api("POST", `/api/tuning/${jobId}/recording`,
+      { setting: p.setting, seed: r.seed, human_speed_mps: r.human_speed_mps }).catch(() => null);
+    if (out) state.opened.set(r.key, out.replay_url); else state.opened.delete(r.key);
+    if (out && out.note) flash(`episode ${r.key}: ${out.note}`);
+    if (state.selected && same(state.selected.setting, p.setting)) showPoint(state.selected);
+    if (out) window.open(out.replay_url, "_blank", "noopener");  // a blocked pop-up leaves the link
   }
 
   async function apply() {

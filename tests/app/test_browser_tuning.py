@@ -1,4 +1,4 @@
-"""Browser test of the risk-tuning workbench: a tiny job to 100 %, pick a front point, apply it live.
+"""Browser test of the risk-tuning workbench: a tiny job to 100 %, pick a front point, apply it live, open an episode.
 
 Debian's Chromium through Playwright, as in ``tests/app/test_browser.py``; skipped without it.
 """
@@ -58,7 +58,7 @@ def page(served: tuple[str, Runtime]) -> Iterator[Any]:
         assert errors == []
 
 
-def test_a_2x2_job_reaches_100_percent_and_a_front_point_applies_as_one_params_change(
+def test_a_2x2_job_reaches_100_percent_and_a_front_point_applies_and_opens_its_episode(
     page: Any, served: tuple[str, Runtime], tmp_path: Path
 ) -> None:
     url, runtime = served
@@ -90,3 +90,20 @@ def test_a_2x2_job_reaches_100_percent_and_a_front_point_applies_as_one_params_c
     for name, value in target["setting"].items():
         assert after["params"][name] == pytest.approx(value)
     assert runtime.params()["alpha_peek"] == pytest.approx(target["setting"]["alpha_peek"])
+
+    # "open episode": the point's episode re-run recorded, its replay link, the replay page draws it
+    [row] = page.locator("#tuning-point li").all()
+    key = row.get_attribute("data-key")
+    assert "seed 0" in row.inner_text()
+    with page.context.expect_page(timeout=120_000) as popup:
+        row.locator("button.tuning-open").click()
+    link = page.locator(f"#tuning-point li[data-key='{key}'] a.tuning-replay")
+    link.wait_for(timeout=120_000)
+    href = link.get_attribute("href")
+    assert href == f"/static/replay.html?rec=tuning-{key}"
+    replay = popup.value  # the replay page opens in a new tab
+    assert replay.url == url + href
+    replay.wait_for_selector("body[data-ready='1']", timeout=20_000)
+    ticks = httpx.get(url + f"/api/replay/tuning-{key}").json()["ticks"]
+    assert int(replay.locator("body").get_attribute("data-ticks")) == ticks > 0
+    assert (tmp_path / "recordings" / f"tuning-{key}.mcap").is_file()
