@@ -33,3 +33,12 @@ def test_a_recorded_rerun_reproduces_the_sweep_episode(tmp_path: Path) -> None:
     assert rec.ticks == o.metrics["ticks"] == 8 and rec.metadata["seed"] == "2"
     altered = EpisodeOutcome(o.config, {**o.metrics, "ticks": 9})
     assert "did not reproduce" in record_outcome(altered, tmp_path)[1]
+
+
+def test_a_recorded_rerun_uses_the_episodes_predictor(tmp_path: Path) -> None:
+    config = EpisodeConfig("hallway-25", "peek", 2, max_time_s=0.3, predictor="resmix")
+    o = EpisodeOutcome.from_json(run_one(config.to_dict()))
+    assert o.metrics["predictor_used"] == "resmix"
+    path, note = record_outcome(o, tmp_path)
+    assert note == ""
+    assert read_recording(path).metadata["predictor"] == "resmix"  # not the planner's default (cv)
