@@ -72,13 +72,16 @@ def test_unknown_jobs_and_episodes_are_404_and_bad_bodies_422(done: tuple[TestCl
     point, run = job["points"][0], job["points"][0]["runs"][0]
     url = f"/api/tuning/{job['id']}/recording"
     assert client.post("/api/tuning/nope/recording", json=_body(point, run)).status_code == 404
-    for change in ({"seed": 7}, {"human_speed_mps": 1.0}, {"setting": {"alpha_peek": 0.4}},
-                   {"setting": {"alpha_peek": 0.3, "eps_peek": 0.0}}):
+    absent: list[dict[str, Any]] = [{"seed": 7}, {"human_speed_mps": 1.0}, {"setting": {"alpha_peek": 0.4}},
+                                    {"setting": {"alpha_peek": 0.3, "eps_peek": 0.0}}]
+    for change in absent:
         missing = client.post(url, json={**_body(point, run), **change})
         assert missing.status_code == 404, change
         assert "no finished episode" in missing.json()["detail"]
-    for change, loc in (({"seed": 1000}, "seed"), ({"seed": -1}, "seed"), ({"human_speed_mps": -1.0}, "human_speed_mps"),
-                        ({"colour": "red"}, "colour")):
+    bad_bodies: list[tuple[dict[str, Any], str]] = [({"seed": 1000}, "seed"), ({"seed": -1}, "seed"),
+                                                     ({"human_speed_mps": -1.0}, "human_speed_mps"),
+                                                     ({"colour": "red"}, "colour")]
+    for change, loc in bad_bodies:
         bad = client.post(url, json={**_body(point, run), **change})
         assert bad.status_code == 422, change
         assert bad.json()["detail"][0]["loc"] == ["body", loc]
