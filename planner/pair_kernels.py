@@ -99,29 +99,26 @@ def capped_max_numpy(per_step: np.ndarray, cutoff: np.ndarray) -> np.ndarray:
 
 if numba is not None:
 
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _kernel_at(d2, contact, band):  # type: ignore[no-untyped-def]
+        """``kernel_numpy`` of one float32 squared distance, the same operations in the same order."""
+        if band <= 0.0:
+            return np.float32(1.0) if d2 < np.float32(contact * contact) else np.float32(0.0)
+        if d2 >= np.float32((contact + band) * (contact + band)):
+            return np.float32(0.0)
+        v = np.float32((contact + band) / band) - np.sqrt(d2) * np.float32(1.0 / band)
+        v = min(max(v, np.float32(0.0)), np.float32(1.0))
+        return v * v
+
     @numba.njit(cache=True, nogil=True)
     def _weighted_max_numba(cx, cy, ox, oy, w, ci, oi, contact, band, out):  # type: ignore[no-untyped-def]
-        reach2 = np.float32((contact + band) * (contact + band))
-        hard = band <= 0.0
-        inv = np.float32(1.0 / band) if not hard else np.float32(0.0)
-        top = np.float32((contact + band) / band) if not hard else np.float32(0.0)
-        c2 = np.float32(contact * contact)
         for k in range(ci.size):
             a, b = ci[k], oi[k]
             best = np.float32(0.0)
             for t in range(cx.shape[1]):
                 dx = cx[a, t] - ox[b, t]
                 dy = cy[a, t] - oy[b, t]
-                d2 = dx * dx + dy * dy
-                if hard:
-                    v = np.float32(1.0) if d2 < c2 else np.float32(0.0)
-                elif d2 < reach2:
-                    v = top - np.sqrt(d2) * inv
-                    v = min(max(v, np.float32(0.0)), np.float32(1.0))
-                    v = v * v
-                else:
-                    continue
-                v = v * w[a, t]
+                v = _kernel_at(dx * dx + dy * dy, contact, band) * w[a, t]
                 if v > best:
                     best = v
             out[a, b] = best
@@ -132,26 +129,12 @@ if numba is not None:
         k_pairs, t_steps = ca.size, cx.shape[1]
         per_step = np.zeros((k_pairs, t_steps), dtype=np.float32)
         last = np.zeros(k_pairs, dtype=np.int64)
-        reach2 = np.float32((contact + band) * (contact + band))
-        hard = band <= 0.0
-        inv = np.float32(1.0 / band) if not hard else np.float32(0.0)
-        top = np.float32((contact + band) / band) if not hard else np.float32(0.0)
-        c2 = np.float32(contact * contact)
         for k in range(k_pairs):
             a, b = ca[k], pb[k]
             for t in range(t_steps):
                 dx = cx[a, t] - hx[b, t]
                 dy = cy[a, t] - hy[b, t]
-                d2 = dx * dx + dy * dy
-                if hard:
-                    v = np.float32(1.0) if d2 < c2 else np.float32(0.0)
-                elif d2 < reach2:
-                    v = top - np.sqrt(d2) * inv
-                    v = min(max(v, np.float32(0.0)), np.float32(1.0))
-                    v = v * v
-                else:
-                    continue
-                v = v * w[a, t]
+                v = _kernel_at(dx * dx + dy * dy, contact, band) * w[a, t]
                 per_step[k, t] = v
                 if v > 0.0:
                     last[k] = t + 1
