@@ -11,6 +11,9 @@ ground-truth metrics (``sim.metrics``) the runner records each tick's
 - ``peeks``: PEEK segments entered (a tick labelled PEEK after one that was not);
 - ``failed_peeks``: the sum over ticks of ``PlanResult.extras["failed_peek"]``
   (the planner flags a merge back behind the human it peeked past);
+- ``panic_dodges``: dodges judged rear-end panic by a counterfactual re-plan
+  without the rear humans' predictions (``experiments.panic``), None for
+  planners without predictions or with ``panic=False``;
 - ``planner_ms_mean`` / ``planner_ms_max``: planning time per tick [ms]
   (wall-clock, so they are left out of ``deterministic_metrics``);
 - ``oncoming_gone_by_s``: in scenes with placed walkers of role
@@ -35,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.panic import PanicMeter, measures_panic
 from planner.prediction.factory import PREDICTORS, UnknownPredictorError
 from planner.registry import PREDICTING_PLANNERS, UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Maneuver, Observation, Planner, PlanResult
@@ -89,6 +93,7 @@ def run_episode(
     progress: bool = False,
     predictor: str | None = None,
     on_tick: TickHook | None = None,
+    panic: bool = True,
 ) -> EpisodeResult:
     """Run one episode to success, collision or timeout.
 
@@ -103,6 +108,9 @@ def run_episode(
             (``planner.prediction.factory.PREDICTORS``; None: the planner's
             default). The metrics then carry ``predictor``, the one that ran.
         on_tick: called after each tick's advance (``TickHook``).
+        panic: measure ``panic_dodges`` (``experiments.panic``); False (or a
+            planner without predictions) reports None. The episode itself is
+            the same either way.
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -128,6 +136,7 @@ def run_episode(
     plan_ms: list[float] = []
     oncoming = [i for i, h in enumerate(scenario.placed) if h.role == "oncoming"]
     gone_by_s: float | None = None
+    meter = PanicMeter(dt_s) if panic and measures_panic(plan_obj) else None
     bar = _progress_bar(scenario.max_time_s) if progress else None
     start = time.perf_counter()
     with backend:
@@ -138,6 +147,8 @@ def run_episode(
             t0 = time.perf_counter()
             result = plan_obj.plan(obs)
             plan_ms.append((time.perf_counter() - t0) * 1e3)
+            if meter is not None:
+                meter.tick(backend, plan_obj, obs, result.command)
             backend.send(result.command)
             backend.advance(dt_s)
             if on_tick is not None:
@@ -156,6 +167,8 @@ def run_episode(
     metrics["ticks"] = len(labels)
     metrics.update(_maneuver_metrics(labels, dt_s))
     metrics["failed_peeks"] = int(round(failed_peeks))
+    metrics["dodge_episodes"] = None if meter is None else meter.dodges
+    metrics["panic_dodges"] = None if meter is None else meter.panic_dodges
     metrics["planner_ms_mean"] = float(np.mean(plan_ms)) if plan_ms else 0.0
     metrics["planner_ms_max"] = float(np.max(plan_ms)) if plan_ms else 0.0
     if oncoming:

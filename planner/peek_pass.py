@@ -57,6 +57,7 @@ from planner.primitives import (
     rollout,
 )
 from planner.risk import sample_hypothetical_humans
+from planner.route_frame import rear_tracks
 from planner.state import Command, GridSpec, Observation, PlanResult, ScoredCandidate
 
 log = logging.getLogger(__name__)
@@ -139,6 +140,10 @@ class PeekPassPlanner:
         self._clearance = StaticClearance()
         self._walls = WallSegmentCache()
         self.predictor_name = ""
+        #: Drop the predicted samples of tracks behind the robot along the route (the
+        #: ``panic_dodges`` counterfactual of ``experiments.panic``); the tracks still
+        #: explain their laser hits in the map. Off by default.
+        self.drop_rear_samples = False
         #: Weighted cost terms of every candidate of the last scored tick, name -> ``(N,)``.
         self.last_terms: dict[str, np.ndarray] = {}
 
@@ -284,6 +289,11 @@ class PeekPassPlanner:
 
         seed = _tick_seed(params, obs)
         samples, fallback = self._predict(obs, params, seed)
+        tracks = obs.tracks
+        if self.drop_rear_samples and tracks:
+            keep = ~rear_tracks(obs)
+            samples = samples[keep]
+            tracks = tuple(t for t, k in zip(tracks, keep, strict=True) if k)
         static_occupied = np.asarray(obs.static_occupied, dtype=bool)
         wall_layers = ((local.grid, local.occupied), (obs.grid, static_occupied))
         g = local.grid
@@ -299,7 +309,7 @@ class PeekPassPlanner:
             local_goal_W=_local_goal(robot.position_W, goal, params.local_goal_m),
             v_max_mps=float(v_max),
             robot_radius_m=obs.robot_radius_m,
-            tracks=obs.tracks,
+            tracks=tracks,
             local=local,
             p_static=p_static,
             free=free,
@@ -360,7 +370,7 @@ class PeekPassPlanner:
         mean_path = samples.mean(axis=1) if samples.shape[0] else np.zeros((0, params.horizon_steps, 2))
         goal = np.asarray(obs.goal_W, dtype=float)
         label = self._labeler.label(
-            obs.robot, goal, states[best, :, :2], obs.tracks, mean_path, ctx.v_max_mps, params.steps_per_primitive
+            obs.robot, goal, states[best, :, :2], ctx.tracks, mean_path, ctx.v_max_mps, params.steps_per_primitive
         )
         humans = ctx.shared(observed_human_risk)
         extras.update(

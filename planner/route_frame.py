@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.state import Observation
+
 #: The robot takes the next segment's frame this far before the waypoint between them [m]
 #: (``sim.route.WAYPOINT_SWITCH_M`` on the simulator's side).
 SWITCH_M = 1.5
@@ -57,3 +59,26 @@ def route_frame(route_W: np.ndarray, xy_W: np.ndarray) -> RouteFrame:
     lateral = float(rel[k] @ normal)
     remaining = float(starts[-1] - along)
     return RouteFrame(tan.copy(), normal, lateral, remaining)
+
+
+def route_tangent(obs: Observation) -> np.ndarray:
+    """``(2,)`` unit "ahead" direction at the robot: its route's frame, else towards the goal, else its heading."""
+    xy = obs.robot.position_W
+    if obs.route_W is not None:
+        return route_frame(obs.route_W, xy).tangent
+    if obs.goal_W is not None:
+        d = np.asarray(obs.goal_W, dtype=float) - xy
+        n = float(np.hypot(*d))
+        if n > 1e-9:
+            return np.asarray(d / n, dtype=float)
+    th = obs.robot.theta_rad
+    return np.array([np.cos(th), np.sin(th)])
+
+
+def rear_tracks(obs: Observation) -> np.ndarray:
+    """``(H,)`` bool: which of ``obs.tracks`` are behind the robot along ``route_tangent``."""
+    if not obs.tracks:
+        return np.zeros(0, dtype=bool)
+    tangent = route_tangent(obs)
+    rel = np.array([t.position_W for t in obs.tracks], dtype=float) - obs.robot.position_W
+    return np.asarray(rel @ tangent < 0.0)
