@@ -157,6 +157,9 @@ def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
     result = run_highway_episode(planner, settings, seed=config.seed)
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, settings.dt_s)
+    # The panic meter forks the peekpass simulator; highway-env episodes are not forked.
+    metrics.setdefault("dodge_episodes", None)
+    metrics.setdefault("panic_dodges", None)
     return metrics
 
 

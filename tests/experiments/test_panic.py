@@ -106,3 +106,14 @@ def test_drop_rear_samples_drops_only_tracks_behind_the_robot() -> None:
     assert full.samples_W.shape[0] == 2 and front.samples_W.shape[0] == 1
     assert [t.track_id for t in front.tracks] == [t.track_id for t in obs.tracks if t.position_W[0] > 6.0]
     np.testing.assert_array_equal(front.samples_W[0], full.samples_W[[t.position_W[0] > 6.0 for t in obs.tracks]][0])
+
+
+def test_sweep_rows_carry_the_key_in_both_envs() -> None:
+    from experiments.sweeps.config import EpisodeConfig
+    from experiments.sweeps.runner import run_one
+
+    peekpass = run_one(EpisodeConfig("hallway-25", "follow", 0, max_time_s=0.5).to_dict())
+    assert "panic_dodges" in peekpass["metrics"] and peekpass["metrics"]["panic_dodges"] is None
+    pytest.importorskip("highway_env")
+    highway = run_one(EpisodeConfig("laned", "peek", 0, max_time_s=0.5, env="highway").to_dict())
+    assert highway["metrics"]["panic_dodges"] is None and highway["metrics"]["dodge_episodes"] is None
