@@ -117,3 +117,23 @@ def test_sweep_rows_carry_the_key_in_both_envs() -> None:
     pytest.importorskip("highway_env")
     highway = run_one(EpisodeConfig("laned", "peek", 0, max_time_s=0.5, env="highway").to_dict())
     assert highway["metrics"]["panic_dodges"] is None and highway["metrics"]["dodge_episodes"] is None
+
+
+@pytest.mark.parametrize(
+    ("robot_v_mps", "human_v_mps", "caused"),
+    [(1.0, 0.0, True), (0.0, 2.0, False), (1.0, 2.5, False), (1.0, -0.5, True)],
+)
+def test_a_personal_space_entry_is_robot_caused_when_the_robot_closes_in_faster(
+    robot_v_mps: float, human_v_mps: float, caused: bool
+) -> None:
+    from experiments.panic import _ids_in_personal_space
+    from planner.state import RobotState
+
+    # The human stands 0.9 m behind the robot's centre (gap 0.35 m, inside the 0.5 m bubble),
+    # the robot faces -x so positive v drives it towards them; the human walks +x.
+    backend = SimBackend(dataclasses.replace(rear_runner(), placed=(HumanSpec(5.1, -0.75, 1, 1.0, -0.75),)))
+    backend.set_robot_state(RobotState(6.0, -0.75, np.pi, robot_v_mps, 0.0))
+    backend.crowd.velocities_W[0] = (human_v_mps, 0.0)
+    ids, robot_caused = _ids_in_personal_space(backend)
+    assert ids == [int(backend.human_ids[0])]
+    assert robot_caused == [caused]
