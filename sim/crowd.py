@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim import forces, sight, steering
+from sim import crowd_kernels, forces, sight, steering
 from sim.world import Hallway
 
 #: A routed human moves on to their next waypoint within this distance of it [m].
@@ -119,6 +119,9 @@ class Crowd:
             never re-enter.
         depart_s: ``(N,)`` [s] when each routed human appears at its route's
             first point (before: parked); 0 for everyone present from the start.
+        kernels: ``"numba"`` (compiled loops, ``sim.crowd_kernels``) or
+            ``"numpy"`` (the reference); None: ``crowd_kernels.BACKEND``
+            (``PEEKPASS_KERNELS``). Both give bit-identical states.
 
     Attributes:
         last_forces: the force terms of the latest ``step`` (None before one).
@@ -144,8 +147,12 @@ class Crowd:
         respawn: bool = True,
         routes: list[np.ndarray | None] | None = None,
         depart_s: np.ndarray | None = None,
+        kernels: str | None = None,
     ) -> None:
         self.hallway = hallway
+        self.kernels = crowd_kernels.resolve(kernels)
+        if self.kernels == "numba":
+            crowd_kernels.warm_up()
         self.params = params or CrowdParams()
         self.rng = rng
         self.respawn = respawn
@@ -234,14 +241,20 @@ class Crowd:
         if self._any_routed:
             self._depart(robot_xy_W, robot_radius_m)
         gain, reach = self._pair_constants(robot_radius_m if with_robot else None)
-        pairs = forces.pair_geometry(self.positions_W, self.velocities_W, robot_xy_W, robot_velocity_W, gain, reach)
+        if self.kernels == "numba":
+            dx, dy, dist, inv, others_y, others_vx = crowd_kernels.pair_geometry(
+                self.positions_W, self.velocities_W, robot_xy_W, robot_velocity_W
+            )
+            pairs = forces.Pairs(dx, dy, dist, inv, reach, gain, others_y, others_vx, with_robot)
+        else:
+            pairs = forces.pair_geometry(self.positions_W, self.velocities_W, robot_xy_W, robot_velocity_W, gain, reach)
         terms = self.force_terms(pairs)
         accel = terms.total_W()
         accel[~self.active] = 0.0
         self.last_forces = terms
         self.total_accel_W = accel
         self.robot_accel_W = terms.robot_W
-        self._integrate(dt_s, accel, pairs.human_gaps_m(), robot_xy_W, robot_radius_m)
+        self._integrate(dt_s, accel, pairs, robot_xy_W, robot_radius_m)
         self.time_s += dt_s
 
     def force_terms(self, pairs: forces.Pairs) -> forces.ForceTerms:
@@ -268,19 +281,29 @@ class Crowd:
         if self._any_routed:
             e = self._route_directions(e)
         heading = forces.headings(vel, e)
-        weights = forces.fov_weights(pairs, heading, p.fov_lambda)
+        fast = self.kernels == "numba"
+        if fast:
+            weights = crowd_kernels.fov_weights(pairs.dx_m, pairs.dy_m, pairs.inv_dist_per_m, heading, p.fov_lambda)
+        else:
+            weights = forces.fov_weights(pairs, heading, p.fov_lambda)
         if p.robot_by_sight and pairs.with_robot:
             by_robot = self._unaware_ignore_robot(pairs, heading, weights, target, lanes, by_robot)
             if (target != lanes).any():
                 e = self.desired_directions(target)
                 if self._any_routed:
                     e = self._route_directions(e)
-        pair_x, pair_y = forces.agent_pair_accels(pairs, weights, p.agent_range_m)
+        if fast:
+            agents, pair_x, pair_y = crowd_kernels.agent_sums(
+                pairs.gain_mps2, pairs.dist_m, weights, pairs.inv_dist_per_m, pairs.dx_m, pairs.dy_m, p.agent_range_m
+            )
+        else:
+            pair_x, pair_y = forces.agent_pair_accels(pairs, weights, p.agent_range_m)
+            agents = forces.agents_accel(pair_x, pair_y)
         e_lane = self.desired_directions(lanes) if by_robot.any() else None
         return forces.ForceTerms(
             driving_W=forces.driving_accel(v0, e, vel, p.tau_s),
             anchors_W=forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2),
-            agents_W=forces.agents_accel(pair_x, pair_y),
+            agents_W=agents,
             walls_W=self._walls(pos, p),
             obstacles_W=forces.obstacle_accel(self.hallway, pos, self.radii_m, p.wall_strength_mps2, p.wall_range_m),
             robot_W=forces.robot_accel(pairs, pair_x, pair_y, by_robot, v0, e, e_lane, p.tau_s),
@@ -381,7 +404,7 @@ class Crowd:
         self,
         dt_s: float,
         accel_W: np.ndarray,
-        human_gaps_m: np.ndarray,
+        pairs: forces.Pairs,
         robot_xy_W: np.ndarray | None,
         robot_radius_m: float,
     ) -> None:
@@ -390,17 +413,48 @@ class Crowd:
         Args:
             dt_s: step [s].
             accel_W: ``(N, 2)`` [m/s^2] summed force terms, zero on parked slots.
-            human_gaps_m: ``(N, N)`` [m] surface gaps before the step.
+            pairs: pair geometry before the step (its surface gaps choose the pairs to project).
             robot_xy_W: ``(2,)`` [m] robot centre, or None.
             robot_radius_m: robot body radius [m].
+        """
+        p = self.params
+        act = self.active
+        vel = self.velocities_W
+        self.robot_deviation_W += (self.robot_accel_W - self.robot_deviation_W / p.tau_s) * dt_s
+        self.robot_deviation_W[~act] = 0.0
+        if self.kernels == "numba":
+            i, j = crowd_kernels.euler_and_near_pairs(
+                self.positions_W, vel, accel_W, self.desired_speeds_mps, act, dt_s, p.max_speed_factor,
+                p.min_speed_cap_mps, pairs.dist_m, pairs.reach_m, _PROJECTION_MARGIN_M,
+            )
+        else:
+            i, j = self._euler_and_near_pairs(dt_s, accel_W, pairs.human_gaps_m())
+        if self.kernels == "numba" and self.hallway.straight and len(self.hallway.boxes) == 0:
+            crowd_kernels.project_straight(
+                self.positions_W, self.radii_m, act, i, j, robot_xy_W, robot_radius_m, self.hallway.half_width_m,
+                p.projection_tolerance_m, p.projection_iterations,
+            )
+        else:
+            self._project(i, j, robot_xy_W, robot_radius_m)
+        if self._any_routed:
+            self._advance_routes()
+        if self.respawn:
+            self._cycle_ends(dt_s, robot_xy_W, robot_radius_m)
+
+    def _euler_and_near_pairs(
+        self, dt_s: float, accel_W: np.ndarray, human_gaps_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Explicit Euler and speed cap in place; the pairs ``(i, j)``, ``i < j``, to project (reference).
+
+        Args:
+            dt_s: step [s].
+            accel_W: ``(N, 2)`` [m/s^2] summed force terms.
+            human_gaps_m: ``(N, N)`` [m] surface gaps before the step.
         """
         p = self.params
         n = self.size
         act = self.active
         vel = self.velocities_W
-        self.robot_deviation_W += (self.robot_accel_W - self.robot_deviation_W / p.tau_s) * dt_s
-        self.robot_deviation_W[~act] = 0.0
-
         vel += accel_W * dt_s
         cap = np.maximum(self.desired_speeds_mps * p.max_speed_factor, p.min_speed_cap_mps)
         speed = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
@@ -413,11 +467,7 @@ class Crowd:
         # the robot shoving someone into a neighbour): project those alone.
         near = (human_gaps_m < 2.0 * moved + _PROJECTION_MARGIN_M) & act[:, None] & act[None, :]
         i, j = np.nonzero(np.triu(near, 1))
-        self._project(i, j, robot_xy_W, robot_radius_m)
-        if self._any_routed:
-            self._advance_routes()
-        if self.respawn:
-            self._cycle_ends(dt_s, robot_xy_W, robot_radius_m)
+        return i, j
 
     def _pair_constants(self, robot_radius_m: float | None) -> tuple[np.ndarray, np.ndarray]:
         """``A exp((r_i + r_j) / B)`` and ``r_i + r_j`` for humans x (humans [+ robot]), cached."""
