@@ -127,6 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--duration", type=float, default=None, help="seconds")
     bench.add_argument("--recording", choices=["on", "off", "compare"], default=None,
                        help="load: mission recording on (the server's default), off, or both in one run")
+    bench.add_argument("--scaling", action="store_true",
+                       help="sim: crowd step time from 10 to 1000 humans at constant density (CSV + PNG)")
+    bench.add_argument("--out", default=None, help="sim --scaling: folder for crowd-scaling.csv/png (default docs/figures)")
 
     train = sub.add_parser("train-predictor", help="train a learned predictor (Social GAN or resmix)")
     train.add_argument("--model", choices=["sgan", "resmix"], default="sgan")

@@ -1,12 +1,14 @@
 """``peekpass bench sim``: crowd throughput, sensor-update time and episode speed.
 
-Three figures, each against its target (issue #2):
+Three figures, each against its target (issues #2 and #20):
 
 - crowd: social-force steps (Helbing & Molnár 1995) of ``--humans`` humans
   (default 50) on the 50 m hallway with the robot present, in agent-steps/s
-  (target >= 100,000); pysocialforce steps the same humans on the same hallway
-  (walls as its line obstacles, the same 0.05 s step) in the same run and the
-  ratio is printed (aim: 10x);
+  (target >= 300,000, issue #20), with the compiled kernels
+  (``sim.crowd_kernels``); the numpy reference steps the same crowd in the
+  same run (``reference_numpy``, and the speedup), and pysocialforce steps
+  the same humans on the same hallway (walls as its line obstacles, the same
+  0.05 s step) and the ratio is printed (aim: 10x);
 - sensors: one full sensor update (1440 lidar rays, both camera fans, the
   visibility grid) among the same crowd, median and p95 [ms] (target <= 3 ms);
 - episode: ``hallway-100`` with the ``follow`` planner, simulated seconds per
@@ -15,16 +17,27 @@ Three figures, each against its target (issue #2):
 Wall-clock figures on a shared machine suffer from other processes; medians
 of per-call times (and CPU-time figures) are printed beside the totals, and
 the ``targets_met`` verdicts use the medians.
+
+``--scaling`` instead measures the crowd step from 10 to 1000 humans at
+constant density (one human per metre of the 3 m hallway, the 50-human
+figure's density: the hallway is as many metres long as there are humans),
+with the default kernels (dense below ``sim.crowd_grid.GRID_MIN_HUMANS``,
+the neighbour grid from there), the dense compiled step and the numpy
+reference, and writes ``crowd-scaling.csv`` and ``crowd-scaling.png`` to
+``docs/figures`` (or ``--out``).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import dataclasses
 import json
 import logging
 import os
 import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,16 +45,26 @@ import numpy as np
 from experiments.episode import run_episode
 from experiments.errors import UsageError
 from sim.backend import SimBackend
+from sim.crowd import Crowd
 from sim.scenarios import make_scenario
 
-CROWD_TARGET_AGENT_STEPS = 100_000.0
+CROWD_TARGET_AGENT_STEPS = 300_000.0
 SENSOR_TARGET_MS = 3.0
 EPISODE_TARGET_RTF = 25.0
 
 
-def _crowd(humans: int, steps: int) -> tuple[dict[str, float], SimBackend]:
+def _with_kernels(crowd: Crowd, kernels: str) -> Crowd:
+    """A copy of ``crowd``'s humans stepped with ``kernels`` (same state, same re-entry seed)."""
+    return Crowd(
+        crowd.hallway, crowd.positions_W, crowd.directions, crowd.desired_speeds_mps, crowd.lane_y_m,
+        crowd.radii_m, np.random.default_rng(0), crowd.params, crowd.respawn, crowd.routes, crowd.depart_s,
+        kernels=kernels,
+    )
+
+
+def _crowd(humans: int, steps: int, kernels: str | None = None) -> tuple[dict[str, Any], SimBackend]:
     backend = SimBackend(make_scenario("hallway-50", seed=0, humans=max(humans - 1, 0)))
-    crowd = backend.crowd
+    crowd = backend.crowd if kernels is None else _with_kernels(backend.crowd, kernels)
     robot_xy = backend.robot.position_W
     robot_v = np.array([1.0, 0.0])
     for _ in range(50):
@@ -63,6 +86,7 @@ def _crowd(humans: int, steps: int) -> tuple[dict[str, float], SimBackend]:
     best_block = max(active[b].sum() / times[b].sum() for b in blocks if len(b))
     return {
         "agent_steps_per_s_best_block": float(best_block),
+        "kernels": crowd.kernels,
         "humans": float(crowd.size),
         "agent_steps_per_cpu_s": agent_steps / cpu,
         "steps_per_s": steps / total,
@@ -166,13 +190,128 @@ def _episode(runs: int) -> dict[str, Any]:
     }
 
 
+#: Crowd sizes of the ``--scaling`` curve.
+SCALING_HUMANS = (10, 20, 50, 100, 200, 300, 500, 1000)
+#: Slowest variants stop here (the numpy reference forms all N^2 pairs).
+SCALING_REFERENCE_MAX = 500
+
+
+def _scaling_crowd(humans: int, kernels: str, grid: bool) -> tuple[Crowd, np.ndarray]:
+    """``humans`` humans in a hallway of ``humans`` metres (constant density), and the robot's position."""
+    scenario = dataclasses.replace(make_scenario("hallway-50", seed=0, humans=humans - 1), length_m=float(humans))
+    backend = SimBackend(scenario)
+    crowd = _with_kernels(backend.crowd, kernels)
+    if not grid:
+        crowd.grid_min_humans = humans + 1
+    return crowd, backend.robot.position_W
+
+
+def _step_times(crowd: Crowd, robot_xy: np.ndarray, steps: int) -> tuple[float, float]:
+    """Median wall time of one step [s] and CPU seconds per agent-step, after 20 warm-up steps."""
+    robot_v = np.array([1.0, 0.0])
+    for _ in range(20):
+        crowd.step(0.05, robot_xy, robot_v, 0.3)
+    times = np.empty(steps)
+    agents = 0
+    cpu_start = time.process_time()
+    for k in range(steps):
+        t0 = time.perf_counter()
+        crowd.step(0.05, robot_xy, robot_v, 0.3)
+        times[k] = time.perf_counter() - t0
+        agents += int(crowd.active.sum())
+    return float(np.median(times)), (time.process_time() - cpu_start) / max(agents, 1)
+
+
+def scaling(counts: tuple[int, ...] = SCALING_HUMANS, steps: int = 200, reference_max: int = SCALING_REFERENCE_MAX) -> list[dict[str, Any]]:
+    """Step time against crowd size at constant density, one row per size.
+
+    Columns: ``default`` (the kernels a crowd picks: dense, then the grid),
+    ``dense`` (compiled, all pairs), ``numpy`` (the reference); median step
+    [ms], agent-steps/s at the median, and CPU microseconds per agent-step.
+    """
+    rows: list[dict[str, Any]] = []
+    for n in counts:
+        row: dict[str, Any] = {"humans": n}
+        variants = [("default", "numba", True), ("dense", "numba", False), ("numpy", "numpy", False)]
+        for name, kernels, grid in variants:
+            if name != "default" and n > reference_max:
+                row[f"{name}_step_ms"] = row[f"{name}_agent_steps_per_s"] = row[f"{name}_cpu_us_per_agent_step"] = None
+                continue
+            crowd, robot_xy = _scaling_crowd(n, kernels, grid)
+            k_steps = steps if name != "numpy" else max(steps * 50 // n, 10)
+            median_s, cpu_per_agent = _step_times(crowd, robot_xy, k_steps)
+            row[f"{name}_step_ms"] = median_s * 1e3
+            row[f"{name}_agent_steps_per_s"] = crowd.size / median_s
+            row[f"{name}_cpu_us_per_agent_step"] = cpu_per_agent * 1e6
+        rows.append(row)
+    return rows
+
+
+def write_scaling(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path]:
+    """``crowd-scaling.csv`` and a log-log plot ``crowd-scaling.png`` of step time against humans."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv_path, png_path = out_dir / "crowd-scaling.csv", out_dir / "crowd-scaling.png"
+    with csv_path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    labels = {"default": "default (dense < 256, then neighbour grid)", "dense": "compiled, all pairs", "numpy": "numpy reference"}
+    for name, label in labels.items():
+        pts = [(r["humans"], r[f"{name}_step_ms"]) for r in rows if r[f"{name}_step_ms"] is not None]
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=label)
+    ns = np.array([r["humans"] for r in rows], dtype=float)
+    first = rows[0]["default_step_ms"]
+    ax.plot(ns, first * ns / ns[0], linestyle=":", color="grey", label="linear")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("humans (hallway length = humans x 1 m, 3 m wide)")
+    ax.set_ylabel("median crowd step [ms]")
+    ax.set_title("Crowd step against crowd size at constant density")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=120)
+    plt.close(fig)
+    return csv_path, png_path
+
+
+def _run_scaling(args: argparse.Namespace) -> int:
+    rows = scaling()
+    out_dir = Path(args.out) if getattr(args, "out", None) else Path(__file__).resolve().parent.parent / "docs" / "figures"
+    csv_path, png_path = write_scaling(rows, out_dir)
+    if args.json:
+        print(json.dumps({"machine": {"cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]}, "rows": rows}))
+        return 0
+    print(f"machine: {os.cpu_count()} CPUs, 1-min load {os.getloadavg()[0]:.2f}")
+    print("humans  default ms  agent-steps/s  CPU us/agent-step  dense ms  numpy ms")
+    for r in rows:
+        dense = "-" if r["dense_step_ms"] is None else f"{r['dense_step_ms']:.3f}"
+        ref = "-" if r["numpy_step_ms"] is None else f"{r['numpy_step_ms']:.3f}"
+        print(
+            f"{r['humans']:6d}  {r['default_step_ms']:10.3f}  {r['default_agent_steps_per_s']:13.0f}  "
+            f"{r['default_cpu_us_per_agent_step']:17.2f}  {dense:>8}  {ref:>8}"
+        )
+    print(f"written: {csv_path}, {png_path}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the simulator benchmark and print a table (or one JSON object with ``--json``)."""
+    if getattr(args, "scaling", False):
+        return _run_scaling(args)
     humans = 50 if args.humans is None else int(args.humans)
     if humans < 1:
         raise UsageError(f"--humans must be >= 1, got {humans}")
     repeats = 1 if args.repeats is None else max(int(args.repeats), 1)
     crowd_stats, backend = _crowd(humans, steps=2000 * repeats)
+    reference_stats, _ = _crowd(humans, steps=500 * repeats, kernels="numpy")
+    speedup = reference_stats["step_ms_median"] / crowd_stats["step_ms_median"]
     psf_stats = _pysocialforce(backend, steps=100 * repeats)
     sensor_stats = _sensors(backend, updates=500 * repeats)
     episode_stats = _episode(runs=3 * repeats)
@@ -180,6 +319,8 @@ def run(args: argparse.Namespace) -> int:
     report: dict[str, Any] = {
         "machine": {"cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]},
         "crowd": crowd_stats,
+        "reference_numpy": reference_stats,
+        "speedup_vs_numpy_at_median_step": speedup,
         "pysocialforce": psf_stats,
         "ratio_vs_pysocialforce": ratio,
         "sensors": sensor_stats,
@@ -201,7 +342,12 @@ def run(args: argparse.Namespace) -> int:
         f"{c['agent_steps_per_s_at_median_step']:.0f} at the median step time, "
         f"{c['agent_steps_per_s_best_block']:.0f} in the best tenth, "
         f"{c['agent_steps_per_cpu_s']:.0f} per CPU-second); "
-        f"step median {c['step_ms_median']:.3f} ms, p95 {c['step_ms_p95']:.3f} ms"
+        f"step median {c['step_ms_median']:.3f} ms, p95 {c['step_ms_p95']:.3f} ms ({c['kernels']} kernels)"
+    )
+    print(
+        f"numpy reference (same crowd, same run): step median {reference_stats['step_ms_median']:.3f} ms, "
+        f"{reference_stats['agent_steps_per_s_at_median_step']:.0f} agent-steps/s at the median; "
+        f"speedup {speedup:.2f}x"
     )
     if psf_stats:
         print(

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim import crowd_kernels, forces, sight, steering
+from sim import crowd_grid, crowd_kernels, forces, sight, steering
 from sim.world import Hallway
 
 #: A routed human moves on to their next waypoint within this distance of it [m].
@@ -121,7 +121,10 @@ class Crowd:
             first point (before: parked); 0 for everyone present from the start.
         kernels: ``"numba"`` (compiled loops, ``sim.crowd_kernels``) or
             ``"numpy"`` (the reference); None: ``crowd_kernels.BACKEND``
-            (``PEEKPASS_KERNELS``). Both give bit-identical states.
+            (``PEEKPASS_KERNELS``). Both give bit-identical states. With
+            numba, crowds of ``grid_min_humans`` slots or more in a straight
+            hallway without boxes, routes or sight use the neighbour grid
+            (``sim.crowd_grid``: pairs beyond 5 m dropped, under 1e-6 m/s^2 each).
 
     Attributes:
         last_forces: the force terms of the latest ``step`` (None before one).
@@ -132,6 +135,8 @@ class Crowd:
         aware: ``(N,)`` which humans have seen the robot (all True unless
             ``params.robot_by_sight``).
         time_s: crowd time since construction [s].
+        kernels: the kernels in use, ``"numba"`` or ``"numpy"``.
+        grid_min_humans: slots from which the numba kernels use the neighbour grid.
     """
 
     def __init__(
@@ -153,6 +158,7 @@ class Crowd:
         self.kernels = crowd_kernels.resolve(kernels)
         if self.kernels == "numba":
             crowd_kernels.warm_up()
+        self.grid_min_humans = crowd_grid.GRID_MIN_HUMANS
         self.params = params or CrowdParams()
         self.rng = rng
         self.respawn = respawn
@@ -240,6 +246,10 @@ class Crowd:
         self._robot_xy_W = None if robot_xy_W is None else np.asarray(robot_xy_W, dtype=float)
         if self._any_routed:
             self._depart(robot_xy_W, robot_radius_m)
+        if self._grid_applies(dt_s, robot_radius_m):
+            self._step_grid(dt_s, robot_xy_W, robot_velocity_W, robot_radius_m)
+            self.time_s += dt_s
+            return
         gain, reach = self._pair_constants(robot_radius_m if with_robot else None)
         if self.kernels == "numba":
             dx, dy, dist, inv, others_y, others_vx = crowd_kernels.pair_geometry(
@@ -256,6 +266,59 @@ class Crowd:
         self.robot_accel_W = terms.robot_W
         self._integrate(dt_s, accel, pairs, robot_xy_W, robot_radius_m)
         self.time_s += dt_s
+
+    def _grid_applies(self, dt_s: float, robot_radius_m: float) -> bool:
+        """Whether this step runs on the neighbour grid (``sim.crowd_grid``) rather than all pairs."""
+        h = self.hallway
+        if self.kernels != "numba" or self.size < self.grid_min_humans or not h.straight or len(h.boxes) > 0:
+            return False
+        if self._any_routed or self.params.robot_by_sight:
+            return False
+        # Every pair the projection may check must lie inside the cutoff.
+        p = self.params
+        cap = max(float(self.desired_speeds_mps.max()) * p.max_speed_factor, p.min_speed_cap_mps)
+        reach = 2.0 * max(float(self.radii_m.max()), robot_radius_m)
+        return 2.0 * cap * dt_s + _PROJECTION_MARGIN_M + reach < crowd_grid.CUTOFF_M
+
+    def _step_grid(
+        self,
+        dt_s: float,
+        robot_xy_W: np.ndarray | None,
+        robot_velocity_W: np.ndarray | None,
+        robot_radius_m: float,
+    ) -> None:
+        """``step`` over the neighbour grid: the same terms and rules, pairs beyond the cutoff dropped."""
+        p = self.params
+        pos, vel, v0, act, r = self.positions_W, self.velocities_W, self.desired_speeds_mps, self.active, self.radii_m
+        grid = crowd_grid.NeighbourGrid(pos, act, r)
+        lanes = self._lanes()
+        target, by_robot = grid.overtake_targets(
+            lanes, pos, vel, act, r, self.directions, v0, robot_xy_W, robot_velocity_W, robot_radius_m,
+            self.hallway.half_width_m, p.overtake_lookahead_m, p.overtake_margin_mps, steering.ONCOMING_MPS,
+        )
+        e = self.desired_directions(target)
+        heading = forces.headings(vel, e)
+        agents, robot_social = grid.agents(
+            pos, act, r, heading, robot_xy_W, robot_radius_m, p.agent_strength_mps2, p.agent_range_m, p.fov_lambda
+        )
+        robot = robot_social
+        if by_robot.any():  # the overtaking share, as in ``forces.robot_accel``
+            lane_e = self.desired_directions(lanes)
+            robot[by_robot] += (v0[by_robot, None] * (e[by_robot] - lane_e[by_robot])) / p.tau_s
+        terms = forces.ForceTerms(
+            driving_W=forces.driving_accel(v0, e, vel, p.tau_s),
+            anchors_W=forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2),
+            agents_W=agents,
+            walls_W=self._walls(pos, p),
+            obstacles_W=np.zeros((self.size, 2)),
+            robot_W=robot,
+        )
+        accel = terms.total_W()
+        accel[~act] = 0.0
+        self.last_forces = terms
+        self.total_accel_W = accel
+        self.robot_accel_W = terms.robot_W
+        self._integrate(dt_s, accel, grid, robot_xy_W, robot_radius_m)
 
     def force_terms(self, pairs: forces.Pairs) -> forces.ForceTerms:
         """Every force term on every slot for the current state (nothing is moved).
@@ -404,7 +467,7 @@ class Crowd:
         self,
         dt_s: float,
         accel_W: np.ndarray,
-        pairs: forces.Pairs,
+        pairs: forces.Pairs | crowd_grid.NeighbourGrid,
         robot_xy_W: np.ndarray | None,
         robot_radius_m: float,
     ) -> None:
@@ -413,7 +476,8 @@ class Crowd:
         Args:
             dt_s: step [s].
             accel_W: ``(N, 2)`` [m/s^2] summed force terms, zero on parked slots.
-            pairs: pair geometry before the step (its surface gaps choose the pairs to project).
+            pairs: pair geometry (or neighbour lists) before the step: its
+                surface gaps choose the pairs to project.
             robot_xy_W: ``(2,)`` [m] robot centre, or None.
             robot_radius_m: robot body radius [m].
         """
@@ -422,7 +486,12 @@ class Crowd:
         vel = self.velocities_W
         self.robot_deviation_W += (self.robot_accel_W - self.robot_deviation_W / p.tau_s) * dt_s
         self.robot_deviation_W[~act] = 0.0
-        if self.kernels == "numba":
+        if isinstance(pairs, crowd_grid.NeighbourGrid):
+            i, j = pairs.euler_and_near_pairs(
+                self.positions_W, vel, accel_W, self.desired_speeds_mps, act, dt_s, p.max_speed_factor,
+                p.min_speed_cap_mps, _PROJECTION_MARGIN_M,
+            )
+        elif self.kernels == "numba":
             i, j = crowd_kernels.euler_and_near_pairs(
                 self.positions_W, vel, accel_W, self.desired_speeds_mps, act, dt_s, p.max_speed_factor,
                 p.min_speed_cap_mps, pairs.dist_m, pairs.reach_m, _PROJECTION_MARGIN_M,

@@ -55,37 +55,72 @@ def resolve(kernels: str | None) -> str:
 if numba is not None:
 
     @numba.njit(cache=True, nogil=True)
-    def _pairwise_sum(a, lo, n):  # type: ignore[no-untyped-def]
-        """numpy's pairwise sum of ``a[lo:lo + n]`` (``np.add.reduce`` along a contiguous axis)."""
+    def _block_sum(a, lo, n):  # type: ignore[no-untyped-def]
+        """numpy's pairwise sum of ``a[lo:lo + n]`` for ``n <= 128``: one loop, or eight accumulators."""
         if n < 8:
             res = 0.0
             for k in range(lo, lo + n):
                 res += a[k]
             return res
+        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+        i = 8
+        whole = n - n % 8
+        while i < whole:
+            k = lo + i
+            r0 += a[k]
+            r1 += a[k + 1]
+            r2 += a[k + 2]
+            r3 += a[k + 3]
+            r4 += a[k + 4]
+            r5 += a[k + 5]
+            r6 += a[k + 6]
+            r7 += a[k + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[lo + i]
+            i += 1
+        return res
+
+    @numba.njit(cache=True, nogil=True)
+    def _pairwise_sum(a, lo, n):  # type: ignore[no-untyped-def]
+        """numpy's pairwise sum of ``a[lo:lo + n]`` (``np.add.reduce`` along a contiguous axis).
+
+        Above 128 values numpy sums the two halves (the first a multiple of 8
+        long) and adds them; this walks the same tree with an explicit stack
+        (numba's cache does not reload recursive functions safely).
+        """
         if n <= 128:
-            r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-            r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-            i = 8
-            whole = n - n % 8
-            while i < whole:
-                k = lo + i
-                r0 += a[k]
-                r1 += a[k + 1]
-                r2 += a[k + 2]
-                r3 += a[k + 3]
-                r4 += a[k + 4]
-                r5 += a[k + 5]
-                r6 += a[k + 6]
-                r7 += a[k + 7]
-                i += 8
-            res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-            while i < n:
-                res += a[lo + i]
-                i += 1
-            return res
-        half = n // 2
-        half -= half % 8
-        return _pairwise_sum(a, lo, half) + _pairwise_sum(a, lo + half, n - half)
+            return _block_sum(a, lo, n)
+        los = np.empty(64, dtype=np.int64)
+        ns = np.empty(64, dtype=np.int64)
+        right_done = np.zeros(64, dtype=np.bool_)
+        lefts = np.empty(64)
+        top = 0
+        los[0], ns[0], right_done[0] = lo, n, False
+        while True:
+            # Descend left while the frame is above one block.
+            while ns[top] > 128:
+                half = ns[top] // 2
+                half -= half % 8
+                los[top + 1], ns[top + 1], right_done[top + 1] = los[top], half, False
+                top += 1
+            val = _block_sum(a, los[top], ns[top])
+            # Return ``val`` up the stack.
+            while True:
+                if top == 0:
+                    return val
+                top -= 1
+                if not right_done[top]:
+                    lefts[top] = val
+                    right_done[top] = True
+                    half = ns[top] // 2
+                    half -= half % 8
+                    los[top + 1], ns[top + 1], right_done[top + 1] = los[top] + half, ns[top] - half, False
+                    top += 1
+                    break
+                val = lefts[top] + val
 
     @numba.njit(cache=True, nogil=True)
     def _pair_geometry(pos, vel, with_robot, robot_xy, robot_v):  # type: ignore[no-untyped-def]
