@@ -193,16 +193,19 @@ def _episode(runs: int) -> dict[str, Any]:
 #: Crowd sizes of the ``--scaling`` curve.
 SCALING_HUMANS = (10, 20, 50, 100, 200, 300, 500, 1000)
 #: Slowest variants stop here (the numpy reference forms all N^2 pairs).
-SCALING_REFERENCE_MAX = 500
+SCALING_REFERENCE_MAX = 1000
 
 
-def _scaling_crowd(humans: int, kernels: str, grid: bool) -> tuple[Crowd, np.ndarray]:
-    """``humans`` humans in a hallway of ``humans`` metres (constant density), and the robot's position."""
+def _scaling_crowd(humans: int, kernels: str, grid: bool | None) -> tuple[Crowd, np.ndarray]:
+    """``humans`` humans in a hallway of ``humans`` metres (constant density), and the robot's position.
+
+    ``grid``: True forces the neighbour grid, False the dense step, None leaves the crowd's own choice.
+    """
     scenario = dataclasses.replace(make_scenario("hallway-50", seed=0, humans=humans - 1), length_m=float(humans))
     backend = SimBackend(scenario)
     crowd = _with_kernels(backend.crowd, kernels)
-    if not grid:
-        crowd.grid_min_humans = humans + 1
+    if grid is not None:
+        crowd.grid_min_humans = 1 if grid else humans + 1
     return crowd, backend.robot.position_W
 
 
@@ -226,15 +229,16 @@ def scaling(counts: tuple[int, ...] = SCALING_HUMANS, steps: int = 200, referenc
     """Step time against crowd size at constant density, one row per size.
 
     Columns: ``default`` (the kernels a crowd picks: dense, then the grid),
-    ``dense`` (compiled, all pairs), ``numpy`` (the reference); median step
-    [ms], agent-steps/s at the median, and CPU microseconds per agent-step.
+    ``grid`` (the neighbour grid at every size), ``dense`` (compiled, all
+    pairs), ``numpy`` (the reference); median step [ms], agent-steps/s at the
+    median, and CPU microseconds per agent-step.
     """
     rows: list[dict[str, Any]] = []
     for n in counts:
         row: dict[str, Any] = {"humans": n}
-        variants = [("default", "numba", True), ("dense", "numba", False), ("numpy", "numpy", False)]
+        variants = [("default", "numba", None), ("grid", "numba", True), ("dense", "numba", False), ("numpy", "numpy", False)]
         for name, kernels, grid in variants:
-            if name != "default" and n > reference_max:
+            if name in ("dense", "numpy") and n > reference_max:
                 row[f"{name}_step_ms"] = row[f"{name}_agent_steps_per_s"] = row[f"{name}_cpu_us_per_agent_step"] = None
                 continue
             crowd, robot_xy = _scaling_crowd(n, kernels, grid)
@@ -261,13 +265,18 @@ def write_scaling(rows: list[dict[str, Any]], out_dir: Path) -> tuple[Path, Path
         writer.writeheader()
         writer.writerows(rows)
     fig, ax = plt.subplots(figsize=(6.0, 4.0))
-    labels = {"default": "default (dense < 256, then neighbour grid)", "dense": "compiled, all pairs", "numpy": "numpy reference"}
+    labels = {
+        "default": "default (dense below 256, then the grid)",
+        "grid": "neighbour grid (5 m cutoff)",
+        "dense": "compiled, all pairs (bit-exact)",
+        "numpy": "numpy reference",
+    }
     for name, label in labels.items():
         pts = [(r["humans"], r[f"{name}_step_ms"]) for r in rows if r[f"{name}_step_ms"] is not None]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=label)
     ns = np.array([r["humans"] for r in rows], dtype=float)
-    first = rows[0]["default_step_ms"]
-    ax.plot(ns, first * ns / ns[0], linestyle=":", color="grey", label="linear")
+    last = rows[-1]["grid_step_ms"]
+    ax.plot(ns, last * ns / ns[-1], linestyle=":", color="grey", label="linear (through the grid's last point)")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("humans (hallway length = humans x 1 m, 3 m wide)")
@@ -289,13 +298,13 @@ def _run_scaling(args: argparse.Namespace) -> int:
         print(json.dumps({"machine": {"cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]}, "rows": rows}))
         return 0
     print(f"machine: {os.cpu_count()} CPUs, 1-min load {os.getloadavg()[0]:.2f}")
-    print("humans  default ms  agent-steps/s  CPU us/agent-step  dense ms  numpy ms")
+    print("humans  default ms  agent-steps/s  CPU us/agent-step   grid ms  dense ms  numpy ms")
     for r in rows:
         dense = "-" if r["dense_step_ms"] is None else f"{r['dense_step_ms']:.3f}"
         ref = "-" if r["numpy_step_ms"] is None else f"{r['numpy_step_ms']:.3f}"
         print(
             f"{r['humans']:6d}  {r['default_step_ms']:10.3f}  {r['default_agent_steps_per_s']:13.0f}  "
-            f"{r['default_cpu_us_per_agent_step']:17.2f}  {dense:>8}  {ref:>8}"
+            f"{r['default_cpu_us_per_agent_step']:17.2f}  {r['grid_step_ms']:8.3f}  {dense:>8}  {ref:>8}"
         )
     print(f"written: {csv_path}, {png_path}")
     return 0

@@ -259,8 +259,7 @@ class Crowd:
         else:
             pairs = forces.pair_geometry(self.positions_W, self.velocities_W, robot_xy_W, robot_velocity_W, gain, reach)
         terms = self.force_terms(pairs)
-        accel = terms.total_W()
-        accel[~self.active] = 0.0
+        accel = self._total(terms)
         self.last_forces = terms
         self.total_accel_W = accel
         self.robot_accel_W = terms.robot_W
@@ -297,7 +296,7 @@ class Crowd:
             self.hallway.half_width_m, p.overtake_lookahead_m, p.overtake_margin_mps, steering.ONCOMING_MPS,
         )
         e = self.desired_directions(target)
-        heading = forces.headings(vel, e)
+        heading = self._headings(e)
         agents, robot_social = grid.agents(
             pos, act, r, heading, robot_xy_W, robot_radius_m, p.agent_strength_mps2, p.agent_range_m, p.fov_lambda
         )
@@ -305,20 +304,45 @@ class Crowd:
         if by_robot.any():  # the overtaking share, as in ``forces.robot_accel``
             lane_e = self.desired_directions(lanes)
             robot[by_robot] += (v0[by_robot, None] * (e[by_robot] - lane_e[by_robot])) / p.tau_s
+        driving, anchors = self._driving_anchors(e)
         terms = forces.ForceTerms(
-            driving_W=forces.driving_accel(v0, e, vel, p.tau_s),
-            anchors_W=forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2),
+            driving_W=driving,
+            anchors_W=anchors,
             agents_W=agents,
             walls_W=self._walls(pos, p),
             obstacles_W=np.zeros((self.size, 2)),
             robot_W=robot,
         )
-        accel = terms.total_W()
-        accel[~act] = 0.0
+        accel = self._total(terms)
         self.last_forces = terms
         self.total_accel_W = accel
         self.robot_accel_W = terms.robot_W
         self._integrate(dt_s, accel, grid, robot_xy_W, robot_radius_m)
+
+    def _total(self, terms: forces.ForceTerms) -> np.ndarray:
+        """``terms.total_W()`` with parked slots zeroed."""
+        if self.kernels == "numba":
+            t = terms
+            return crowd_kernels.total(t.driving_W, t.anchors_W, t.agents_W, t.walls_W, t.obstacles_W, self.active)
+        accel = terms.total_W()
+        accel[~self.active] = 0.0
+        return accel
+
+    def _driving_anchors(self, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The driving and anchor terms ``(N, 2)`` [m/s^2] for desired directions ``e``."""
+        p = self.params
+        pos, vel, v0 = self.positions_W, self.velocities_W, self.desired_speeds_mps
+        if self.kernels == "numba":
+            return crowd_kernels.driving_and_anchors(
+                v0, e, vel, p.tau_s, pos, self.anchors_W, p.anchor_gain_per_s2, forces.STANDING_SPEED_MPS
+            )
+        return forces.driving_accel(v0, e, vel, p.tau_s), forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2)
+
+    def _headings(self, e: np.ndarray) -> np.ndarray:
+        """``forces.headings`` of the current velocities."""
+        if self.kernels == "numba":
+            return crowd_kernels.headings(self.velocities_W, e, forces.HEADING_MIN_SPEED_MPS)
+        return forces.headings(self.velocities_W, e)
 
     def force_terms(self, pairs: forces.Pairs) -> forces.ForceTerms:
         """Every force term on every slot for the current state (nothing is moved).
@@ -327,7 +351,7 @@ class Crowd:
             pairs: pair geometry of the humans against the humans [and the robot].
         """
         p = self.params
-        pos, vel, v0 = self.positions_W, self.velocities_W, self.desired_speeds_mps
+        pos, v0 = self.positions_W, self.desired_speeds_mps
         lanes = self._lanes()
         target, by_robot = steering.overtake_targets(
             lanes,
@@ -343,7 +367,7 @@ class Crowd:
         e = self.desired_directions(target)
         if self._any_routed:
             e = self._route_directions(e)
-        heading = forces.headings(vel, e)
+        heading = self._headings(e)
         fast = self.kernels == "numba"
         if fast:
             weights = crowd_kernels.fov_weights(pairs.dx_m, pairs.dy_m, pairs.inv_dist_per_m, heading, p.fov_lambda)
@@ -363,9 +387,10 @@ class Crowd:
             pair_x, pair_y = forces.agent_pair_accels(pairs, weights, p.agent_range_m)
             agents = forces.agents_accel(pair_x, pair_y)
         e_lane = self.desired_directions(lanes) if by_robot.any() else None
+        driving, anchors = self._driving_anchors(e)
         return forces.ForceTerms(
-            driving_W=forces.driving_accel(v0, e, vel, p.tau_s),
-            anchors_W=forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2),
+            driving_W=driving,
+            anchors_W=anchors,
             agents_W=agents,
             walls_W=self._walls(pos, p),
             obstacles_W=forces.obstacle_accel(self.hallway, pos, self.radii_m, p.wall_strength_mps2, p.wall_range_m),
@@ -623,11 +648,14 @@ class Crowd:
         """Remove humans past their exit end; re-enter waiting ones when there is room."""
         pos = self.positions_W
         length = self.hallway.length_m
-        gone = self.active & (
-            ((self.directions > 0) & (pos[:, 0] > length)) | ((self.directions < 0) & (pos[:, 0] < 0.0))
-        )
-        if self._any_routed:
-            gone &= ~self.routed
+        if self.kernels == "numba":
+            gone = crowd_kernels.exits(pos, self.directions, self.active, self.routed, length)
+        else:
+            gone = self.active & (
+                ((self.directions > 0) & (pos[:, 0] > length)) | ((self.directions < 0) & (pos[:, 0] < 0.0))
+            )
+            if self._any_routed:
+                gone &= ~self.routed
         if np.any(gone):
             self.active[gone] = False
             pos[gone, 0] = _PARKED_X_M

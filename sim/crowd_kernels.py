@@ -286,6 +286,52 @@ if numba is not None:
         for k in range(n):
             pos[k, 1] = min(max(pos[k, 1], -half_width + r[k]), half_width - r[k])
 
+    @numba.njit(cache=True, nogil=True)
+    def _headings(vel, e, min_speed):  # type: ignore[no-untyped-def]
+        n = vel.shape[0]
+        out = np.empty((n, 2))
+        for k in range(n):
+            speed = np.sqrt(vel[k, 0] * vel[k, 0] + vel[k, 1] * vel[k, 1])
+            if speed > min_speed:
+                out[k, 0] = vel[k, 0] / speed
+                out[k, 1] = vel[k, 1] / speed
+            else:
+                out[k, 0] = e[k, 0]
+                out[k, 1] = e[k, 1]
+        return out
+
+    @numba.njit(cache=True, nogil=True)
+    def _driving_anchors(v0, e, vel, tau, pos, anchors, gain, standing_speed):  # type: ignore[no-untyped-def]
+        n = vel.shape[0]
+        driving = np.empty((n, 2))
+        anchor = np.zeros((n, 2))
+        for k in range(n):
+            for c in range(2):
+                driving[k, c] = (v0[k] * e[k, c] - vel[k, c]) / tau
+                if v0[k] < standing_speed:
+                    anchor[k, c] = -(gain * (pos[k, c] - anchors[k, c]))
+        return driving, anchor
+
+    @numba.njit(cache=True, nogil=True)
+    def _total(driving, anchors, agents, walls, obstacles, act):  # type: ignore[no-untyped-def]
+        n = driving.shape[0]
+        total = np.empty((n, 2))
+        for k in range(n):
+            for c in range(2):
+                total[k, c] = (((driving[k, c] + anchors[k, c]) + agents[k, c]) + walls[k, c]) + obstacles[k, c]
+                if not act[k]:
+                    total[k, c] = 0.0
+        return total
+
+    @numba.njit(cache=True, nogil=True)
+    def _exits(pos, directions, act, routed, length):  # type: ignore[no-untyped-def]
+        n = pos.shape[0]
+        gone = np.zeros(n, dtype=np.bool_)
+        for k in range(n):
+            if act[k] and not routed[k]:
+                gone[k] = (directions[k] > 0 and pos[k, 0] > length) or (directions[k] < 0 and pos[k, 0] < 0.0)
+        return gone
+
 
 def pair_geometry(
     positions_W: np.ndarray, velocities_W: np.ndarray, robot_xy_W: np.ndarray | None, robot_velocity_W: np.ndarray | None
@@ -317,6 +363,39 @@ def agent_sums(
     decay = dist_m * (-1.0 / range_m)
     np.exp(decay, out=decay)  # numpy's exp, as the reference (see the module docstring)
     out: tuple[np.ndarray, np.ndarray, np.ndarray] = _agent_sums(gain_mps2, decay, weights, inv_dist_per_m, dx_m, dy_m)
+    return out
+
+
+def headings(velocities_W: np.ndarray, desired_directions: np.ndarray, min_speed_mps: float) -> np.ndarray:
+    """``sim.forces.headings``."""
+    out: np.ndarray = _headings(velocities_W, np.ascontiguousarray(desired_directions), min_speed_mps)
+    return out
+
+
+def driving_and_anchors(
+    desired_speeds_mps: np.ndarray, desired_directions: np.ndarray, velocities_W: np.ndarray, tau_s: float,
+    positions_W: np.ndarray, anchors_W: np.ndarray, anchor_gain_per_s2: float, standing_speed_mps: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``sim.forces.driving_accel`` and ``anchor_accel``, each ``(N, 2)`` [m/s^2]."""
+    out: tuple[np.ndarray, np.ndarray] = _driving_anchors(
+        desired_speeds_mps, np.ascontiguousarray(desired_directions), velocities_W, tau_s, positions_W, anchors_W,
+        anchor_gain_per_s2, standing_speed_mps,
+    )
+    return out
+
+
+def total(
+    driving_W: np.ndarray, anchors_W: np.ndarray, agents_W: np.ndarray, walls_W: np.ndarray,
+    obstacles_W: np.ndarray, active: np.ndarray,
+) -> np.ndarray:
+    """``sim.forces.ForceTerms.total_W`` with parked slots zeroed, ``(N, 2)`` [m/s^2]."""
+    out: np.ndarray = _total(driving_W, anchors_W, agents_W, walls_W, obstacles_W, active)
+    return out
+
+
+def exits(positions_W: np.ndarray, directions: np.ndarray, active: np.ndarray, routed: np.ndarray, length_m: float) -> np.ndarray:
+    """Walking, unrouted humans past their exit end ``(N,)`` (``Crowd._cycle_ends``)."""
+    out: np.ndarray = _exits(positions_W, directions, active, routed, length_m)
     return out
 
 
@@ -357,9 +436,13 @@ def warm_up() -> None:
     pos = np.array([[0.0, 0.0], [1.0, 0.1]])
     vel = np.zeros((2, 2))
     dx, dy, dist, inv, _, _ = pair_geometry(pos, vel, np.array([2.0, 0.0]), None)
-    w = fov_weights(dx, dy, inv, np.tile([1.0, 0.0], (2, 1)), 0.35)
+    e = np.tile([1.0, 0.0], (2, 1))
+    w = fov_weights(dx, dy, inv, headings(vel, e, 0.1), 0.35)
+    driving, anchors = driving_and_anchors(np.ones(2), e, vel, 0.5, pos, pos, 2.0, 0.05)
+    act = np.ones(2, dtype=bool)
+    total(driving, anchors, driving, driving, driving, act)
+    exits(pos, np.ones(2), act, ~act, 10.0)
     reach = np.full(dx.shape, 0.5)
     agent_sums(reach, dist, w, inv, dx, dy, 0.3)
-    act = np.ones(2, dtype=bool)
     i, j = euler_and_near_pairs(pos, vel, np.zeros((2, 2)), np.ones(2), act, 0.05, 1.3, 0.5, dist, reach, 0.4)
     project_straight(pos, np.full(2, 0.25), act, i, j, np.array([2.0, 0.0]), 0.3, 1.5, 0.002, 20)

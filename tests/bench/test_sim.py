@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import pytest
 
@@ -31,3 +32,12 @@ def test_zero_humans_is_a_usage_error() -> None:
     args = argparse.Namespace(humans=0, repeats=None, json=True)
     with pytest.raises(UsageError, match="--humans"):
         bench.run(args)
+
+
+def test_the_scaling_curve_has_one_row_per_size_and_writes_its_csv_and_plot(tmp_path: Path) -> None:
+    rows = bench.scaling(counts=(10, 30), steps=3, reference_max=10)
+    assert [r["humans"] for r in rows] == [10, 30]
+    assert rows[0]["numpy_step_ms"] is not None and rows[1]["numpy_step_ms"] is None  # above reference_max
+    assert all(r["default_step_ms"] > 0 and r["grid_step_ms"] > 0 for r in rows)
+    csv_path, png_path = bench.write_scaling(rows, tmp_path)
+    assert len(csv_path.read_text().splitlines()) == 3 and png_path.stat().st_size > 0
