@@ -6,7 +6,7 @@ than everything else together. Helbing & Molnár's agent repulsion ("Social
 force model for pedestrian dynamics", Phys. Rev. E 51, 1995) decays as
 ``A exp((r_i + r_j - d) / B)``; past ``CUTOFF_M`` centre distance it is below
 
-    A exp((2 r_max - CUTOFF_M) / B) = 2.1 exp((0.6 - 5) / 0.3) < 1e-6 m/s^2
+    A exp((2 r_max - CUTOFF_M) / B) = 2.1 exp((0.6 - 5) / 0.3) < 1e-6 m/s^2   (radii up to 0.3 m)
 
 per pair (``truncation_bound_mps2``), so the grid drops those pairs. Humans
 are binned into square cells of ``CUTOFF_M``; each looks at the 3 x 3 cells
