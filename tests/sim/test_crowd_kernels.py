@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -64,6 +67,13 @@ def test_row_sums_follow_numpys_pairwise_order(length: int) -> None:
     rows = rng.standard_normal((20, length)) * np.exp(rng.uniform(-20.0, 5.0, (20, length)))
     got = np.array([crowd_kernels._pairwise_sum(row, 0, length) for row in rows])
     np.testing.assert_array_equal(got, rows.sum(axis=1))
+
+
+def test_peekpass_kernels_numpy_selects_the_reference_for_new_crowds() -> None:
+    script = "from sim import crowd_kernels as k; print(k.BACKEND, k.resolve(None), k.resolve('numba'))"
+    env = {**os.environ, "PEEKPASS_KERNELS": "numpy"}
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120, check=True)
+    assert done.stdout.split() == ["numpy", "numpy", "numba"]
 
 
 def test_unknown_kernels_are_named_in_the_error() -> None:
