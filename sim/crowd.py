@@ -10,8 +10,9 @@ dynamics" (Phys. Rev. E 51, 1995):
    anisotropic field of view; the robot is one of the agents), walls,
    obstacles; the robot's share is kept apart for the metrics;
 3. **integrate and project** (``Crowd._integrate``): explicit Euler, a speed
-   cap, a hard projection that separates overlapping bodies and keeps everyone
-   inside the walls (forces alone do not prevent overlaps), and re-entry of
+   cap, a hard projection (``sim.projection``) that separates overlapping
+   bodies and keeps everyone inside the walls (forces alone do not prevent
+   overlaps), and re-entry of
    humans who left at their exit end (same direction and speed, new id, once
    there is room), which holds the density.
 
@@ -28,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim import crowd_grid, crowd_kernels, forces, sight, steering
+from sim import crowd_grid, crowd_kernels, forces, projection, sight, steering
 from sim.world import Hallway
 
 #: A routed human moves on to their next waypoint within this distance of it [m].
@@ -529,7 +530,10 @@ class Crowd:
                 p.projection_tolerance_m, p.projection_iterations,
             )
         else:
-            self._project(i, j, robot_xy_W, robot_radius_m)
+            projection.project(
+                self.positions_W, self.radii_m, act, self.hallway, i, j, robot_xy_W, robot_radius_m,
+                p.projection_tolerance_m, p.projection_iterations,
+            )
         if self._any_routed:
             self._advance_routes()
         if self.respawn:
@@ -573,76 +577,6 @@ class Crowd:
             self._pair_cache = (gain, reach)
             self._pair_cache_key = key
         return self._pair_cache
-
-    def _project(self, i: np.ndarray, j: np.ndarray, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
-        """Separate overlapping bodies and clamp inside walls (hard constraints).
-
-        Jacobi passes over the candidate pairs ``(i[k], j[k])``: each overlapping
-        pair moves apart by half the overlap each; the robot does not yield, so
-        a human it overlaps moves the whole overlap. Passes stop when nothing
-        overlaps by more than ``projection_tolerance_m``.
-        """
-        pos = self.positions_W
-        act = self.active
-        r = self.radii_m
-        n = len(r)
-        h = self.hallway.half_width_m
-        tol = self.params.projection_tolerance_m
-        reach = r[i] + r[j]
-        boxes = len(self.hallway.boxes) > 0
-        straight = self.hallway.straight
-        for _ in range(self.params.projection_iterations):
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
-            dist = np.maximum(np.sqrt(dx * dx + dy * dy), 1e-9)
-            overlap = reach - dist
-            if robot_xy_W is not None:
-                rx = pos[:, 0] - robot_xy_W[0]
-                ry = pos[:, 1] - robot_xy_W[1]
-                rd = np.maximum(np.sqrt(rx * rx + ry * ry), 1e-9)
-                ov = np.where(act, r + robot_radius_m - rd, 0.0)
-            else:
-                ov = np.zeros(n)
-            worst = max(float(overlap.max()) if overlap.size else 0.0, float(ov.max()) if n else 0.0)
-            if worst <= tol and not boxes:
-                break
-            push = np.where(overlap > 0, 0.5 * overlap / dist, 0.0)
-            px, py = push * dx, push * dy
-            pos[:, 0] += np.bincount(i, px, n) - np.bincount(j, px, n)
-            pos[:, 1] += np.bincount(i, py, n) - np.bincount(j, py, n)
-            hit = ov > 0
-            if np.any(hit):
-                pos[hit, 0] += ov[hit] * rx[hit] / rd[hit]
-                pos[hit, 1] += ov[hit] * ry[hit] / rd[hit]
-            if boxes:
-                self._push_out_of_boxes()
-            if straight:
-                np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
-            else:
-                self.hallway.push_inside(pos, r, act)
-            if worst <= tol:
-                break
-        if straight:
-            np.clip(pos[:, 1], -h + r, h - r, out=pos[:, 1])
-        else:
-            self.hallway.push_inside(pos, r, act)
-
-    def _push_out_of_boxes(self) -> None:
-        pos = self.positions_W
-        near = self.hallway.nearest_box_points(pos)
-        d = pos[:, None, :] - near
-        dist = np.linalg.norm(d, axis=-1)
-        for b in range(near.shape[1]):
-            inside = dist[:, b] < 1e-9
-            ov = self.radii_m - dist[:, b]
-            hit = (ov > 0) & ~inside & self.active
-            pos[hit] += (ov[hit] / dist[hit, b])[:, None] * d[hit, b]
-            if np.any(inside & self.active):
-                x_min, y_min, x_max, y_max = self.hallway.boxes[b]
-                for i in np.flatnonzero(inside & self.active):
-                    # Centre inside the box: leave through the nearest side.
-                    gaps = [pos[i, 1] - y_min, y_max - pos[i, 1]]
-                    pos[i, 1] = y_min - self.radii_m[i] if gaps[0] < gaps[1] else y_max + self.radii_m[i]
 
     def _cycle_ends(self, dt_s: float, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
         """Remove humans past their exit end; re-enter waiting ones when there is room."""

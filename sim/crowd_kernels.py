@@ -15,7 +15,7 @@ checks positions after hundreds of steps with ``==``):
   left to numpy (``np.exp``): numba's ``exp`` (the C library's) differs from
   numpy's vectorised one in the last bit for about one value in twenty;
 - ``euler_and_near_pairs`` and ``project_straight``: ``Crowd._integrate``'s
-  Euler step, speed cap and candidate pairs, and ``Crowd._project`` for the
+  Euler step, speed cap and candidate pairs, and ``sim.projection.project`` for the
   straight hallway without boxes (``bincount`` sums in index order).
 
 ``PEEKPASS_KERNELS=numpy`` in the environment, read once at import (the same
@@ -416,7 +416,7 @@ def project_straight(
     positions_W: np.ndarray, radii_m: np.ndarray, active: np.ndarray, i: np.ndarray, j: np.ndarray,
     robot_xy_W: np.ndarray | None, robot_radius_m: float, half_width_m: float, tolerance_m: float, iterations: int,
 ) -> None:
-    """``Crowd._project`` in the straight hallway without boxes, in place."""
+    """``sim.projection.project`` in the straight hallway without boxes, in place."""
     rxy = np.zeros(2) if robot_xy_W is None else np.asarray(robot_xy_W, dtype=float)
     _project_straight(
         positions_W, radii_m, active, i, j, robot_xy_W is not None, rxy, robot_radius_m, half_width_m,
