@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from sim import forces, sight
@@ -31,6 +31,15 @@ def _two_way(n: int, seed: int, length: float = 30.0, speed: float = 1.2) -> Cro
     )
 
 
+def _worst_gap_m(crowd: Crowd) -> float:
+    """The smallest gap between two active humans' bodies [m] (negative: overlap)."""
+    p = crowd.positions_W[crowd.active]
+    r = crowd.radii_m[crowd.active]
+    d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+    np.fill_diagonal(d, np.inf)
+    return float((d - r[:, None] - r[None, :]).min())
+
+
 def test_lanes_form_in_two_way_traffic() -> None:
     crowd = _two_way(24, seed=3)
     before = np.mean(np.sign(crowd.positions_W[:, 1]) == -np.sign(crowd.directions))
@@ -48,18 +57,26 @@ def test_lanes_form_in_two_way_traffic() -> None:
 
 @settings(max_examples=6, deadline=None)
 @given(seed=st.integers(0, 10_000), speed=st.floats(0.5, 3.5))
+@example(seed=56, speed=0.5)
 def test_nobody_walks_through_anyone_or_the_walls(seed: int, speed: float) -> None:
+    # ``_two_way`` draws its start without clearance (seed 56: 9 pairs overlap, by up to
+    # 0.27 m), which one step's projection passes shrink but need not clear; the scenarios
+    # never start that way (sim.populate keeps clearance). So the first step must shrink the
+    # worst overlap, and from the second step on nobody may overlap anyone.
     crowd = _two_way(30, seed=seed, length=12.0, speed=speed)
     h = crowd.hallway.half_width_m
     robot = np.array([6.0, 0.0])
-    for _ in range(200):
+    start_gap_m = _worst_gap_m(crowd)
+    for step in range(200):
         crowd.step(0.05, robot, np.zeros(2), 0.3)
         act = crowd.active
         p = crowd.positions_W[act]
         r = crowd.radii_m[act]
-        d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
-        np.fill_diagonal(d, np.inf)
-        assert (d - r[:, None] - r[None, :]).min() > -0.02
+        gap_m = _worst_gap_m(crowd)
+        if step == 0:
+            assert gap_m > -0.02 or gap_m > 0.5 * start_gap_m
+        else:
+            assert gap_m > -0.02
         assert np.all(np.abs(p[:, 1]) <= h - r + 1e-9)
         assert (np.hypot(*(p - robot).T) - r - 0.3).min() > -0.02
 
