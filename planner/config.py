@@ -147,6 +147,11 @@ class PlannerParams(BaseModel):
     predictor: Literal["cv", "sgan", "resmix"] = Field(
         default="cv", description="human predictor: cv (CVM-S), sgan (Social GAN) or resmix (learned residual over cv)"
     )
+    rear_model: Literal["none", "yield"] = Field(
+        default="none",
+        description="prediction of humans closing in on the robot from behind: none (as the predictor says) "
+        "or yield (they slow or swerve to keep their clearance, fitted to ETH/UCY; planner.prediction.rear_yield)",
+    )
     cv_lateral_sigma_cap_mps: float | None = Field(
         default=0.15,
         gt=0.0,

@@ -47,6 +47,7 @@ from planner.mapping import (
 from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
+from planner.prediction.rear_yield import apply_rear_yield
 from planner.primitives import (
     OMEGA,
     Limits,
@@ -57,7 +58,7 @@ from planner.primitives import (
     rollout,
 )
 from planner.risk import sample_hypothetical_humans
-from planner.route_frame import rear_tracks
+from planner.route_frame import rear_tracks, route_tangent
 from planner.state import Command, GridSpec, Observation, PlanResult, ScoredCandidate
 
 log = logging.getLogger(__name__)
@@ -94,6 +95,22 @@ def _cv_predictor(params: PlannerParams) -> ConstantVelocityPredictor:
     """The cv predictor with the parameters' noise caps (also the stand-in for a failing one)."""
     return ConstantVelocityPredictor(
         lateral_sigma_cap_mps=params.cv_lateral_sigma_cap_mps, speed_sigma_cap_mps=params.cv_speed_sigma_cap_mps
+    )
+
+
+def _rear_yield(samples_W: np.ndarray, obs: Observation, dt_s: float) -> np.ndarray:
+    """``samples_W`` with the humans closing in from behind yielding (``planner.prediction.rear_yield``)."""
+    robot = obs.robot
+    velocity = robot.v_mps * np.array([np.cos(robot.theta_rad), np.sin(robot.theta_rad)])
+    return apply_rear_yield(
+        samples_W,
+        np.array([t.position_W for t in obs.tracks], dtype=float),
+        np.array([t.velocity_W for t in obs.tracks], dtype=float),
+        np.asarray(robot.position_W, dtype=float),
+        velocity,
+        route_tangent(obs),
+        obs.robot_radius_m,
+        dt_s,
     )
 
 
@@ -290,6 +307,8 @@ class PeekPassPlanner:
         seed = _tick_seed(params, obs)
         samples, fallback = self._predict(obs, params, seed)
         tracks = obs.tracks
+        if params.rear_model == "yield" and tracks:
+            samples = _rear_yield(samples, obs, params.dt_s)
         if self.drop_rear_samples and tracks:
             keep = ~rear_tracks(obs)
             samples = samples[keep]

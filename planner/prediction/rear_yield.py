@@ -1,0 +1,151 @@
+"""Rear-yield model: humans closing in on the robot from behind slow or swerve, as people do.
+
+A predictor extrapolates a fast human behind the robot straight through it;
+the planner then expects a rear-end collision and dodges (the "rear-end
+panic" of Sharma & How, "Look Before You Leap", §V). Real pedestrians adjust
+when they close in on a slower walker from behind. Measured on ETH/UCY
+(``training.rear_approach``, docs/PREDICTOR.md "Rear approaches"): of 1779
+rear approaches 47 % slow down, 32 % swerve, 20 % do neither within 4.8 s;
+the adjustment starts at a median time to contact of 4.9 s (p25 2.9 s); a
+swerve moves the follower a median 1.2 m sideways; the smallest centre gap
+kept is 1.0 m at p25.
+
+This module rewrites the samples of every tracked human who is behind the
+robot (along the route tangent), inside its corridor and closing in on it:
+
+- a ``SWERVE_SHARE`` of the samples (the measured swerve share of those who
+  adjust) moves sideways by ``SWERVE_OFFSET_M`` to the side the human is on
+  (the robot's left on a tie, the passing side in keep-right traffic), ramped
+  over ``ONSET_TTC_S`` from the step the sample's time to contact falls to
+  ``ONSET_TTC_S``, so the swerve is complete when it would have reached the
+  robot;
+- every sample still in the robot's corridor keeps its centre gap behind the
+  robot's constant-velocity path: its along-route speed is at most
+  ``v_robot + (gap - KEEP_GAP_M) / ONSET_TTC_S`` (zero or more, never above
+  the sample's own), which starts slowing it exactly when its time to reach
+  ``KEEP_GAP_M`` is ``ONSET_TTC_S`` and settles at ``KEEP_GAP_M``.
+
+Samples of every other human are returned untouched (the same array values).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Rear models by name: ``none`` leaves predictions as they are, ``yield`` applies this module.
+REAR_MODELS = ("none", "yield")
+#: Time to contact at which a closing follower starts adjusting (ETH/UCY p50) [s].
+ONSET_TTC_S = 4.9
+#: Share of adjusting followers who swerve rather than slow (ETH/UCY: 0.323 / (0.474 + 0.323)) [-].
+SWERVE_SHARE = 0.41
+#: Sideways displacement of a swerve (ETH/UCY p50) [m].
+SWERVE_OFFSET_M = 1.2
+#: Centre gap a slowing follower keeps behind the one ahead (ETH/UCY p25 of the smallest gap) [m].
+KEEP_GAP_M = 1.0
+#: A human counts as closing in when faster along the route than the robot by this [m/s].
+MIN_CLOSING_MPS = 0.3
+#: Human body radius assumed for the corridor [m].
+HUMAN_RADIUS_M = 0.3
+#: Extra lateral room of the corridor beyond both bodies [m].
+CORRIDOR_MARGIN_M = 0.1
+
+
+def closing_rear(
+    positions_W: np.ndarray,
+    velocities_W: np.ndarray,
+    robot_xy_W: np.ndarray,
+    robot_velocity_W: np.ndarray,
+    tangent: np.ndarray,
+    robot_radius_m: float,
+) -> np.ndarray:
+    """``(H,)`` which humans are behind the robot, in its corridor and closing in on it.
+
+    Args:
+        positions_W: ``(H, 2)`` [m] tracked positions.
+        velocities_W: ``(H, 2)`` [m/s] tracked velocities.
+        robot_xy_W: ``(2,)`` [m].
+        robot_velocity_W: ``(2,)`` [m/s].
+        tangent: ``(2,)`` unit along-route direction.
+        robot_radius_m: [m].
+    """
+    normal = np.array([-tangent[1], tangent[0]])
+    rel = np.asarray(positions_W, dtype=float).reshape(-1, 2) - robot_xy_W
+    along = rel @ tangent
+    lateral = rel @ normal
+    closing = np.asarray(velocities_W, dtype=float).reshape(-1, 2) @ tangent - float(robot_velocity_W @ tangent)
+    corridor = robot_radius_m + HUMAN_RADIUS_M + CORRIDOR_MARGIN_M
+    return np.asarray((along < 0.0) & (np.abs(lateral) < corridor) & (closing > MIN_CLOSING_MPS))
+
+
+def apply_rear_yield(
+    samples_W: np.ndarray,
+    positions_W: np.ndarray,
+    velocities_W: np.ndarray,
+    robot_xy_W: np.ndarray,
+    robot_velocity_W: np.ndarray,
+    tangent: np.ndarray,
+    robot_radius_m: float,
+    dt_s: float,
+) -> np.ndarray:
+    """Samples ``(H, S, T, 2)`` [m] with the closing rear humans' futures yielding to the robot.
+
+    Args:
+        samples_W: ``(H, S, T, 2)`` [m] predicted samples, step t at ``(t + 1) * dt_s``.
+        positions_W: ``(H, 2)`` [m] the humans now.
+        velocities_W: ``(H, 2)`` [m/s] their tracked velocities.
+        robot_xy_W: ``(2,)`` [m] the robot now.
+        robot_velocity_W: ``(2,)`` [m/s] its velocity (its path is extrapolated at it).
+        tangent: ``(2,)`` unit along-route direction.
+        robot_radius_m: [m].
+        dt_s: step of the samples [s].
+
+    Returns:
+        A new array when any human is changed; ``samples_W`` itself otherwise.
+    """
+    if samples_W.shape[0] == 0:
+        return samples_W
+    rows = np.flatnonzero(
+        closing_rear(positions_W, velocities_W, robot_xy_W, robot_velocity_W, tangent, robot_radius_m)
+    )
+    if len(rows) == 0:
+        return samples_W
+    out = np.array(samples_W, dtype=float, copy=True)
+    _, s, t, _ = out.shape
+    normal = np.array([-tangent[1], tangent[0]])
+    robot_along_now = float(robot_xy_W @ tangent)
+    robot_lateral_now = float(robot_xy_W @ normal)
+    v_robot = float(robot_velocity_W @ tangent)
+    robot_along = robot_along_now + v_robot * dt_s * np.arange(1, t + 1)  # (T,)
+    corridor = robot_radius_m + HUMAN_RADIUS_M + CORRIDOR_MARGIN_M
+    swerving = np.arange(s) < int(round(SWERVE_SHARE * s))  # (S,)
+    for h in rows:
+        start = np.asarray(positions_W[h], dtype=float)
+        along = out[h] @ tangent  # (S, T)
+        lateral = out[h] @ normal - robot_lateral_now
+        lateral_now = float(start @ normal) - robot_lateral_now
+        side = 1.0 if lateral_now >= 0.0 else -1.0
+        # Swerve: ramp the sideways offset in from the step the sample's time to contact is ONSET_TTC_S.
+        steps_along = np.diff(np.concatenate([np.full((s, 1), float(start @ tangent)), along], axis=1), axis=1)
+        closing = steps_along / dt_s - v_robot
+        gap = robot_along[None, :] - along
+        onset = (gap - KEEP_GAP_M) <= np.maximum(closing, 0.0) * ONSET_TTC_S
+        started = np.cumsum(onset, axis=1) > 0
+        since_s = np.cumsum(started, axis=1) * dt_s
+        ramp = np.clip(since_s / ONSET_TTC_S, 0.0, 1.0)
+        lateral = np.where(swerving[:, None], lateral + side * SWERVE_OFFSET_M * ramp, lateral)
+        # Slow: inside the corridor, the along-route speed keeps the gap behind the robot's path.
+        new_along = np.empty_like(along)
+        prev = np.full(s, float(start @ tangent))
+        for k in range(t):
+            step_v = steps_along[:, k] / dt_s
+            gap_k = robot_along_now + v_robot * dt_s * k - prev
+            cap = np.maximum(v_robot + (gap_k - KEEP_GAP_M) / ONSET_TTC_S, 0.0)
+            inside = np.abs(lateral[:, k]) < corridor
+            v = np.where(inside, np.minimum(step_v, cap), step_v)
+            prev = prev + v * dt_s
+            new_along[:, k] = prev
+        out[h] = (
+            new_along[..., None] * tangent[None, None, :]
+            + (lateral + robot_lateral_now)[..., None] * normal[None, None, :]
+        )
+    return out
