@@ -62,6 +62,11 @@ class CrowdParams:
             (``sim.sight``); False: always (the straight-hallway trials).
         sight_half_fov_rad: half a human's field of view [rad].
         sight_range_m: how far a human notices the robot [m].
+        rear_walkers: how walkers closing in on a slower body from behind behave
+            (``sim.steering.REAR_WALKERS``): ``legacy`` (overtake within
+            ``overtake_lookahead_m`` only), ``yield`` (slow to keep their gap and,
+            for a share of them, swerve early; fitted to ETH/UCY), ``blind``
+            (the stress arm: legacy, but they ignore the robot while it is ahead).
     """
 
     tau_s: float = 0.5
@@ -83,8 +88,11 @@ class CrowdParams:
     robot_by_sight: bool = False
     sight_half_fov_rad: float = float(np.deg2rad(100.0))
     sight_range_m: float = 15.0
+    rear_walkers: str = "legacy"
 
     def __post_init__(self) -> None:
+        if self.rear_walkers not in steering.REAR_WALKERS:
+            raise ValueError(f"rear_walkers must be one of {steering.REAR_WALKERS}, got {self.rear_walkers!r}")
         if not self.tau_s > 0:
             raise ValueError(f"tau_s must be > 0, got {self.tau_s}")
         if not 0.0 <= self.fov_lambda <= 1.0:
@@ -253,6 +261,11 @@ class Crowd:
         p = self.params
         pos, vel, v0 = self.positions_W, self.velocities_W, self.desired_speeds_mps
         lanes = self._lanes()
+        yielding = p.rear_walkers == "yield"
+        lookahead: float | np.ndarray = p.overtake_lookahead_m
+        if yielding:
+            swervers = steering.early_swervers(self.ids)
+            lookahead = steering.swerve_lookahead_m(pairs, v0, self.directions, swervers, p.overtake_lookahead_m)
         target, by_robot = steering.overtake_targets(
             lanes,
             pairs,
@@ -261,8 +274,9 @@ class Crowd:
             self.active,
             self.radii_m,
             self.hallway.half_width_m,
-            p.overtake_lookahead_m,
+            lookahead,
             p.overtake_margin_mps,
+            steering.YIELD_KEEP_SURFACE_M if yielding else 0.15,
         )
         e = self.desired_directions(target)
         if self._any_routed:
@@ -275,15 +289,29 @@ class Crowd:
                 e = self.desired_directions(target)
                 if self._any_routed:
                     e = self._route_directions(e)
+        if p.rear_walkers == "blind" and pairs.with_robot:
+            by_robot = self._ignore_robot_ahead(pairs, weights, target, lanes, by_robot)
+            e = self.desired_directions(target)
+            if self._any_routed:
+                e = self._route_directions(e)
+        v_drive, e_drive, slowed_by_robot = v0, e, None
+        if yielding:
+            caps, slowed_by_robot = steering.rear_yield_speeds(pairs, self.directions, v0, vel, self.active)
+            v_drive, e_drive = steering.capped_drive(v0, e, self.directions, caps)
         pair_x, pair_y = forces.agent_pair_accels(pairs, weights, p.agent_range_m)
         e_lane = self.desired_directions(lanes) if by_robot.any() else None
+        robot_W = forces.robot_accel(pairs, pair_x, pair_y, by_robot, v0, e, e_lane, p.tau_s)
+        if slowed_by_robot is not None and slowed_by_robot.any():
+            # Slowing for the robot is the robot's share of the driving term, too.
+            k = slowed_by_robot
+            robot_W[k] += (v_drive[k, None] * e_drive[k] - v0[k, None] * e[k]) / p.tau_s
         return forces.ForceTerms(
-            driving_W=forces.driving_accel(v0, e, vel, p.tau_s),
+            driving_W=forces.driving_accel(v_drive, e_drive, vel, p.tau_s),
             anchors_W=forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2),
             agents_W=forces.agents_accel(pair_x, pair_y),
             walls_W=self._walls(pos, p),
             obstacles_W=forces.obstacle_accel(self.hallway, pos, self.radii_m, p.wall_strength_mps2, p.wall_range_m),
-            robot_W=forces.robot_accel(pairs, pair_x, pair_y, by_robot, v0, e, e_lane, p.tau_s),
+            robot_W=robot_W,
         )
 
     def _walls(self, pos: np.ndarray, p: CrowdParams) -> np.ndarray:
@@ -332,6 +360,20 @@ class Crowd:
         weights[blind, -1] = 0.0
         target[blind & by_robot] = lanes[blind & by_robot]
         result: np.ndarray = by_robot & ~blind
+        return result
+
+    def _ignore_robot_ahead(
+        self, pairs: forces.Pairs, weights: np.ndarray, target: np.ndarray, lanes: np.ndarray, by_robot: np.ndarray
+    ) -> np.ndarray:
+        """The stress arm: humans with the robot ahead feel no force from it and do not overtake it.
+
+        Zeroes their robot column of ``weights`` and resets their ``target`` to the lane, in
+        place; returns ``by_robot`` without them.
+        """
+        ignore = steering.behind_robot(pairs, self.directions) & self.active
+        weights[ignore, -1] = 0.0
+        target[ignore & by_robot] = lanes[ignore & by_robot]
+        result: np.ndarray = by_robot & ~ignore
         return result
 
     def _depart(self, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:

@@ -86,7 +86,11 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
         routes.append(None)
         departs.append(0.0)
     n = len(xs)
-    params = CrowdParams(lane_gain_per_m=scenario.lane_gain_per_m, robot_by_sight=scenario.robot_by_sight)
+    params = CrowdParams(
+        lane_gain_per_m=scenario.lane_gain_per_m,
+        robot_by_sight=scenario.robot_by_sight,
+        rear_walkers=scenario.rear_walkers,
+    )
     return Crowd(
         hallway,
         positions_W=np.column_stack([xs, ys]) if n else np.zeros((0, 2)),

@@ -118,6 +118,9 @@ class Scenario:
         speed_spread: relative standard deviation of random crowd humans' speeds (0: all equal).
         group_sizes: sizes of the random crowd's groups walking abreast, drawn per
             group with equal chance (empty: everyone alone).
+        rear_walkers: how walkers closing in on a slower body from behind behave
+            (``sim.steering.REAR_WALKERS``: legacy, yield, or blind, the stress arm
+            that never yields to the robot from behind).
     """
 
     name: str
@@ -143,6 +146,7 @@ class Scenario:
     robot_by_sight: bool = False
     speed_spread: float = 0.0
     group_sizes: tuple[int, ...] = ()
+    rear_walkers: str = "legacy"
 
     @property
     def route(self) -> tuple[tuple[float, float], ...]:
