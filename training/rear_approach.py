@@ -127,7 +127,7 @@ def approaches_in(pos: np.ndarray, scene: str = "") -> list[Approach]:
                 j = idx[b]
                 if busy_until[i, j] >= f:
                     continue
-                event = _follow(pos, vel, f, i, j, scene)
+                event = _follow(pos, vel, f, int(i), int(j), scene)
                 busy_until[i, j] = f + WATCH_STEPS
                 if event is not None:
                     found.append(event)
