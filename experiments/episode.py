@@ -39,11 +39,13 @@ from typing import Any
 import numpy as np
 
 from experiments.panic import PanicMeter, measures_panic
+from experiments.rear_contacts import RearContactMeter
 from planner.prediction.factory import PREDICTORS, UnknownPredictorError
 from planner.registry import PREDICTING_PLANNERS, UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Maneuver, Observation, Planner, PlanResult
 from sim.backend import SimBackend
 from sim.scenarios import Scenario, ScenarioError, make_scenario
+from sim.steering import REAR_WALKERS
 
 #: Metrics that depend on wall-clock time, not on the seed.
 TIMING_KEYS = ("planner_ms_mean", "planner_ms_max")
@@ -94,6 +96,7 @@ def run_episode(
     predictor: str | None = None,
     on_tick: TickHook | None = None,
     panic: bool = True,
+    rear_walkers: str | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision or timeout.
 
@@ -111,6 +114,10 @@ def run_episode(
         panic: measure ``panic_dodges`` (``experiments.panic``); False (or a
             planner without predictions) reports None. The episode itself is
             the same either way.
+        rear_walkers: how walkers behind a slower body behave
+            (``sim.steering.REAR_WALKERS``; None: the scenario's, ``legacy``).
+            Every episode reports ``rear_contacts`` and ``robot_rear_contacts``
+            (``experiments.rear_contacts``).
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -127,6 +134,10 @@ def run_episode(
         scenario = make_scenario(scenario, seed=seed, human_speed=human_speed, width_m=width_m, density=density)
     if max_time_s is not None:
         scenario = dataclasses.replace(scenario, max_time_s=float(max_time_s))
+    if rear_walkers is not None:
+        if rear_walkers not in REAR_WALKERS:
+            raise ScenarioError(f"unknown rear_walkers {rear_walkers!r}; valid: {', '.join(REAR_WALKERS)}")
+        scenario = dataclasses.replace(scenario, rear_walkers=rear_walkers)
     plan_obj = _build_planner(planner, predictor)
     plan_obj.reset()
     backend = SimBackend(scenario)
@@ -137,6 +148,7 @@ def run_episode(
     oncoming = [i for i, h in enumerate(scenario.placed) if h.role == "oncoming"]
     gone_by_s: float | None = None
     meter = PanicMeter(dt_s) if panic and measures_panic(plan_obj) else None
+    rear = RearContactMeter(dt_s)
     bar = _progress_bar(scenario.max_time_s) if progress else None
     start = time.perf_counter()
     with backend:
@@ -151,6 +163,7 @@ def run_episode(
                 meter.tick(backend, plan_obj, obs, result.command)
             backend.send(result.command)
             backend.advance(dt_s)
+            rear.tick(backend)
             if on_tick is not None:
                 on_tick(backend, plan_obj, obs, result)
             labels.append(str(result.maneuver))
@@ -169,6 +182,8 @@ def run_episode(
     metrics["failed_peeks"] = int(round(failed_peeks))
     metrics["dodge_episodes"] = None if meter is None else meter.dodges
     metrics["panic_dodges"] = None if meter is None else meter.panic_dodges
+    metrics["rear_contacts"] = rear.rear_contacts
+    metrics["robot_rear_contacts"] = rear.robot_rear_contacts
     metrics["planner_ms_mean"] = float(np.mean(plan_ms)) if plan_ms else 0.0
     metrics["planner_ms_max"] = float(np.max(plan_ms)) if plan_ms else 0.0
     if oncoming:

@@ -28,6 +28,10 @@ RESULT_SCHEMA = 3
 ENVS = ("peekpass", "highway")
 
 
+#: Optional named fields, left out of ``to_dict`` and the key when None (old keys stay valid).
+_OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers")
+
+
 class ConfigError(ValueError):
     """An episode configuration is invalid (names the offending field)."""
 
@@ -51,6 +55,12 @@ class EpisodeConfig:
             (``planner.prediction.factory.PREDICTORS``), None for the planner's
             default. Left out of ``to_dict`` and the key when None, so the
             episodes of sweeps without predictor arms keep their keys.
+        rear_model: rear model of a peek-family planner's prediction
+            (``planner.prediction.rear_yield.REAR_MODELS``), None for the
+            planner's default; left out of ``to_dict`` and the key when None.
+        rear_walkers: how the simulated walkers behave behind a slower body
+            (``sim.steering.REAR_WALKERS``), None for the scenario's
+            (``legacy``); left out of ``to_dict`` and the key when None.
     """
 
     scenario: str
@@ -63,6 +73,8 @@ class EpisodeConfig:
     planner_params: tuple[tuple[str, float], ...] = field(default=())
     env: str = "peekpass"
     predictor: str | None = None
+    rear_model: str | None = None
+    rear_walkers: str | None = None
 
     def __post_init__(self) -> None:
         if not self.scenario:
@@ -75,8 +87,10 @@ class EpisodeConfig:
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value}")
-        if self.predictor is not None and not self.predictor:
-            raise ConfigError("predictor must be a non-empty name or None")
+        for name in _OPTIONAL_NAMES:
+            value = getattr(self, name)
+            if value is not None and not value:
+                raise ConfigError(f"{name} must be a non-empty name or None")
         names = [name for name, _ in self.planner_params]
         if names != sorted(set(names)):
             raise ConfigError("planner_params must be sorted by name without repeats")
@@ -95,16 +109,25 @@ class EpisodeConfig:
         return dict(self.planner_params)
 
     @property
+    def planner_choices(self) -> dict[str, str]:
+        """The named choices of the planner (``predictor``, ``rear_model``) that are set."""
+        return {k: v for k, v in (("predictor", self.predictor), ("rear_model", self.rear_model)) if v is not None}
+
+    @property
     def arm(self) -> str:
-        """The arm's label in rows and figures: the planner, ``+predictor`` when one is chosen."""
-        return self.planner if self.predictor is None else f"{self.planner}+{self.predictor}"
+        """The arm's label in rows and figures: the planner, ``+predictor`` when one is chosen,
+        ``+rear-<model>`` when a rear model is."""
+        label = self.planner if self.predictor is None else f"{self.planner}+{self.predictor}"
+        return label if self.rear_model is None else f"{label}+rear-{self.rear_model}"
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form (planner_params as a dict; no ``predictor`` entry when it is None)."""
+        """JSON-ready form (planner_params as a dict; no ``predictor``, ``rear_model``,
+        ``rear_walkers`` entries when they are None)."""
         data = asdict(self)
         data["planner_params"] = self.params
-        if self.predictor is None:
-            del data["predictor"]
+        for name in _OPTIONAL_NAMES:
+            if data[name] is None:
+                del data[name]
         return data
 
     @staticmethod

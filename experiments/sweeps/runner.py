@@ -127,8 +127,7 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
     from experiments.episode import run_episode
     from planner.registry import make_planner
 
-    predictor = {} if config.predictor is None else {"predictor": config.predictor}
-    planner = make_planner(config.planner, **config.params, **predictor)
+    planner = make_planner(config.planner, **config.params, **config.planner_choices)
     result = run_episode(
         config.scenario,
         planner,
@@ -137,6 +136,7 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
         width_m=config.width_m,
         density=config.density,
         max_time_s=config.max_time_s,
+        rear_walkers=config.rear_walkers,
     )
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))
@@ -149,8 +149,7 @@ def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
     from experiments.highway import HighwayLanedConfig, run_highway_episode
     from planner.registry import make_planner
 
-    predictor = {} if config.predictor is None else {"predictor": config.predictor}
-    planner = make_planner(config.planner, **config.params, **predictor)
+    planner = make_planner(config.planner, **config.params, **config.planner_choices)
     settings = HighwayLanedConfig()
     if config.max_time_s is not None:
         settings = settings.replace(max_time_s=config.max_time_s)
@@ -160,6 +159,8 @@ def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
     # The panic meter forks the peekpass simulator; highway-env episodes are not forked.
     metrics.setdefault("dodge_episodes", None)
     metrics.setdefault("panic_dodges", None)
+    metrics.setdefault("rear_contacts", None)
+    metrics.setdefault("robot_rear_contacts", None)
     return metrics
 
 
