@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 from app.bench.dispatch import BENCHMARKS
 from experiments.errors import UsageError
 from planner.prediction.factory import PREDICTORS
+from planner.prediction.rear_yield import REAR_MODELS
 
 __all__ = ["HANDLERS", "UsageError", "build_parser", "main"]
 
@@ -56,6 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--planner", default=None)
     serve.add_argument("--predictor", choices=PREDICTORS, default=None,
                        help="human predictor at start (PEEKPASS_PREDICTOR; default: the planner's, cv)")
+    serve.add_argument("--rear-model", choices=REAR_MODELS, default=None,
+                       help="rear model of the prediction at start (PEEKPASS_REAR_MODEL; default: the planner's, none)")
     serve.add_argument("--no-demo", action="store_true", help="do not start the demo mission")
     serve.add_argument("--fake-odrive", action="store_true", help="simulated ODrive nodes on a virtual CAN bus")
     serve.add_argument("--viser-port", type=int, default=None)
@@ -75,6 +78,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.add_argument("--predictor", choices=PREDICTORS, default=None,
                      help="human predictor of the peek planners (default: the planner's, cv)")
+    run.add_argument("--rear-model", choices=REAR_MODELS, default=None,
+                     help="how the peek planners predict humans closing in from behind (default: the planner's, none)")
+    run.add_argument("--rear-walkers", default=None,
+                     help="simulated walkers behind a slower body: legacy (default), yield, blind (never yield)")
     run.add_argument("--record", default=None, metavar="FILE", help="record every tick to this MCAP file")
 
     replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
@@ -110,6 +117,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help=f"comma-separated predictors run as arms of the peek planners ({', '.join(PREDICTORS)})")
     arms.add_argument("--predictor", choices=PREDICTORS, default=None,
                       help="one predictor for every peek planner (same as --predictors NAME)")
+    rear_arms = sweep.add_mutually_exclusive_group()
+    rear_arms.add_argument("--rear-models", default=None,
+                           help=f"comma-separated rear models run as arms of the peek planners ({', '.join(REAR_MODELS)})")
+    rear_arms.add_argument("--rear-model", choices=REAR_MODELS, default=None,
+                           help="one rear model for every peek planner (same as --rear-models NAME)")
     sweep.add_argument(
         "--vary",
         choices=["both", "c1", "c3"],

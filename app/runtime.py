@@ -160,15 +160,17 @@ class Runtime:
 
     def _build_planner(self, name: str) -> Planner:
         """A registered planner, in its own process when ``settings.planner_process``,
-        with ``settings.predictor`` when it takes one."""
+        with ``settings.predictor`` and ``settings.rear_model`` when it takes them."""
         planner: Planner
         if self.settings.planner_process:
             planner = ProcessPlanner(name, timeout_s=self.settings.planner_timeout_s)
         else:
             planner = make_planner(name)
         update = getattr(planner, "update_params", None)
-        if self.settings.predictor is not None and uses_predictor(name) and update is not None:
-            update({"predictor": self.settings.predictor})
+        choices = {k: v for k, v in (("predictor", self.settings.predictor), ("rear_model", self.settings.rear_model))
+                   if v is not None}
+        if choices and uses_predictor(name) and update is not None:
+            update(choices)
         return planner
 
     @property

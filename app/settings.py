@@ -111,6 +111,10 @@ class Settings(BaseSettings):
     predictor: str | None = None
     """Human predictor of every peek-family planner the app builds (``cv``, ``sgan``, ``resmix``);
     None keeps the planner's default (cv). Changed live through ``PATCH /api/params``."""
+    rear_model: str | None = None
+    """Rear model of every peek-family planner's prediction (``none``, ``yield``;
+    ``planner.prediction.rear_yield``); None keeps the planner's default (none).
+    Changed live through ``PATCH /api/params``."""
     demo: bool = True
     """Start a demo mission to the far end of the hallway that restarts when done."""
     mission_queue_max: int = Field(default=100, ge=1, le=10_000)
@@ -238,6 +242,15 @@ class Settings(BaseSettings):
 
         if value is not None and value not in PREDICTORS:
             raise ValueError(f"unknown predictor {value!r}; valid: {', '.join(PREDICTORS)}")
+        return value
+
+    @field_validator("rear_model")
+    @classmethod
+    def _known_rear_model(cls, value: str | None) -> str | None:
+        from planner.prediction.rear_yield import REAR_MODELS
+
+        if value is not None and value not in REAR_MODELS:
+            raise ValueError(f"unknown rear model {value!r}; valid: {', '.join(REAR_MODELS)}")
         return value
 
     @field_validator("can_interface")

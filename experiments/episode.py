@@ -41,6 +41,7 @@ import numpy as np
 from experiments.panic import PanicMeter, measures_panic
 from experiments.rear_contacts import RearContactMeter
 from planner.prediction.factory import PREDICTORS, UnknownPredictorError
+from planner.prediction.rear_yield import REAR_MODELS
 from planner.registry import PREDICTING_PLANNERS, UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Maneuver, Observation, Planner, PlanResult
 from sim.backend import SimBackend
@@ -97,6 +98,7 @@ def run_episode(
     on_tick: TickHook | None = None,
     panic: bool = True,
     rear_walkers: str | None = None,
+    rear_model: str | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision or timeout.
 
@@ -118,6 +120,8 @@ def run_episode(
             (``sim.steering.REAR_WALKERS``; None: the scenario's, ``legacy``).
             Every episode reports ``rear_contacts`` and ``robot_rear_contacts``
             (``experiments.rear_contacts``).
+        rear_model: rear model of a planner given by name
+            (``planner.prediction.rear_yield.REAR_MODELS``; None: the planner's).
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -138,7 +142,7 @@ def run_episode(
         if rear_walkers not in REAR_WALKERS:
             raise ScenarioError(f"unknown rear_walkers {rear_walkers!r}; valid: {', '.join(REAR_WALKERS)}")
         scenario = dataclasses.replace(scenario, rear_walkers=rear_walkers)
-    plan_obj = _build_planner(planner, predictor)
+    plan_obj = _build_planner(planner, predictor, rear_model)
     plan_obj.reset()
     backend = SimBackend(scenario)
     labels: list[str] = []
@@ -193,15 +197,17 @@ def run_episode(
     return EpisodeResult(metrics=metrics, trajectory=np.array(states), maneuvers=tuple(labels), wall_time_s=wall)
 
 
-def _build_planner(planner: str | Planner, predictor: str | None) -> Planner:
-    """The planner object, with ``predictor`` chosen for a planner given by name.
+def _build_planner(planner: str | Planner, predictor: str | None, rear_model: str | None = None) -> Planner:
+    """The planner object, with ``predictor`` and ``rear_model`` chosen for a planner given by name.
 
     Raises: UnknownPlannerError; UnknownPredictorError (see :func:`run_episode`).
     """
-    if predictor is None:
+    if predictor is None and rear_model is None:
         return make_planner(planner) if isinstance(planner, str) else planner
-    if predictor not in PREDICTORS:
+    if predictor is not None and predictor not in PREDICTORS:
         raise UnknownPredictorError(f"unknown predictor {predictor!r}; valid predictors: {', '.join(PREDICTORS)}")
+    if rear_model is not None and rear_model not in REAR_MODELS:
+        raise UnknownPredictorError(f"unknown rear model {rear_model!r}; valid rear models: {', '.join(REAR_MODELS)}")
     if not isinstance(planner, str):
         raise UnknownPredictorError("a predictor is chosen with a planner name, not a Planner object")
     if not uses_predictor(planner):
@@ -209,7 +215,8 @@ def _build_planner(planner: str | Planner, predictor: str | None) -> Planner:
         raise UnknownPredictorError(
             f"planner {planner!r} takes no predictor; planners with one: {', '.join(sorted(PREDICTING_PLANNERS))}"
         )
-    return make_planner(planner, predictor=predictor)
+    choices = {k: v for k, v in (("predictor", predictor), ("rear_model", rear_model)) if v is not None}
+    return make_planner(planner, **choices)
 
 
 def _behind_robot(backend: SimBackend, slots: list[int]) -> bool:
@@ -270,6 +277,8 @@ def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
             progress=not args.json and sys.stderr.isatty(),
             predictor=getattr(args, "predictor", None),
             on_tick=on_tick,
+            rear_walkers=getattr(args, "rear_walkers", None),
+            rear_model=getattr(args, "rear_model", None),
         )
     except (ScenarioError, UnknownPlannerError, UnknownPredictorError) as exc:
         raise UsageError(_cli_message(str(exc))) from None

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from experiments.errors import UsageError
 from experiments.sweeps import plots, summary
-from experiments.sweeps.config import ConfigError, EpisodeConfig, predictor_arms
+from experiments.sweeps.config import ConfigError, EpisodeConfig, predictor_arms, rear_model_arms
 from experiments.sweeps.figures import FIGURES, VARY_CHOICES, Figure, SweepOptions
 from experiments.sweeps.runner import SweepReport, run_sweep
 from experiments.sweeps.stats import Row
@@ -48,6 +48,7 @@ PLOTTERS: dict[str, Callable[[Sequence[Row], Path], None]] = {
     "speed": plots.plot_speed,
     "demos": plots.plot_demos,
     "occlusion": plots.plot_occlusion,
+    "rear": plots.plot_rear,
 }
 
 
@@ -149,10 +150,13 @@ def sweep(
         c1, c3 = _peek_weights()
         opts = dataclasses.replace(opts, c1=c1, c3=c3)
     configs, notes = _filter(figure.build(opts), planners, scenarios)
-    if opts.predictors is not None:
+    if opts.predictors is not None and figure_name != "rear":  # the rear figure builds its own arms
         configs = _with_predictor_arms(configs, opts.predictors)
         notes.append(f"Predictor arms: {', '.join(opts.predictors)} (rows of planner+predictor; "
                      "the default predictor's arm keeps the plain planner name).")
+    if opts.rear_models is not None and figure_name != "rear":
+        configs = _with_rear_model_arms(configs, opts.rear_models)
+        notes.append(f"Rear-model arms: {', '.join(opts.rear_models)} (rows of planner[+predictor]+rear-<model>).")
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
     if opts.speeds is not None or opts.scenarios is not None or opts.max_time_s is not None:
@@ -188,6 +192,19 @@ def _with_predictor_arms(configs: list[EpisodeConfig], predictors: Sequence[str]
         return predictor_arms(configs, predictors, PlannerParams().predictor, uses_predictor)
     except ConfigError as exc:
         raise UsageError(f"--predictors: {exc}") from None
+
+
+def _with_rear_model_arms(configs: list[EpisodeConfig], rear_models: Sequence[str]) -> list[EpisodeConfig]:
+    from planner.prediction.rear_yield import REAR_MODELS
+    from planner.registry import uses_predictor
+
+    unknown = [m for m in rear_models if m not in REAR_MODELS]
+    if unknown:
+        raise UsageError(f"unknown rear model(s) {', '.join(unknown)}; valid rear models: {', '.join(REAR_MODELS)}")
+    try:
+        return rear_model_arms(configs, rear_models, uses_predictor)
+    except ConfigError as exc:
+        raise UsageError(f"--rear-models: {exc}") from None
 
 
 def _floats(text: str | None) -> tuple[float, ...] | None:
@@ -228,6 +245,7 @@ def cli_sweep(args: argparse.Namespace,
         vary=getattr(args, "vary", "both"),
         first_seed=getattr(args, "first_seed", None),
         predictors=_names(getattr(args, "predictors", None) or getattr(args, "predictor", None), "--predictors"),
+        rear_models=_names(getattr(args, "rear_models", None) or getattr(args, "rear_model", None), "--rear-models"),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

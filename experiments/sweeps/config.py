@@ -187,3 +187,28 @@ def predictor_arms(
         for name in predictors:
             out.append(replace(config, predictor=None if name == default else name))
     return out
+
+
+def rear_model_arms(
+    configs: Sequence[EpisodeConfig], rear_models: Sequence[str], uses_predictor: Callable[[str], bool]
+) -> list[EpisodeConfig]:
+    """Run every rear model as an arm: each config of a predicting planner once per rear model.
+
+    Args:
+        configs: the figure's episodes.
+        rear_models: rear model names, in arm order (each arm sets ``rear_model``).
+        uses_predictor: whether a planner name takes a predictor (and so a rear
+            model); other planners' configs are kept once, unchanged.
+
+    Raises:
+        ConfigError: no rear models, or one named twice.
+    """
+    if not rear_models or len(set(rear_models)) != len(rear_models):
+        raise ConfigError(f"rear models must be distinct names, got {list(rear_models)}")
+    out: list[EpisodeConfig] = []
+    for config in configs:
+        if not uses_predictor(config.planner):
+            out.append(config)
+            continue
+        out.extend(replace(config, rear_model=name) for name in rear_models)
+    return out

@@ -40,6 +40,9 @@ class SweepOptions:
             range of docs/DESIGN.md §4; below 1000 for tuning runs).
         predictors: human predictors run as arms of the peek-family planners
             (None: the planners' default only).
+        rear_models: rear models of the prediction run as arms of the peek-family
+            planners (``planner.prediction.rear_yield.REAR_MODELS``; None: the
+            planners' default only, or both in the ``rear`` figure).
     """
 
     quick: bool = False
@@ -53,6 +56,7 @@ class SweepOptions:
     max_time_s: float | None = None
     first_seed: int | None = None
     predictors: tuple[str, ...] | None = None
+    rear_models: tuple[str, ...] | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""
@@ -118,6 +122,18 @@ OCCLUSION_PLANNERS = ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb")
 #: door walkers, crossers and corner walkers in the others (see sim/layouts.py).
 OCCLUSION_SPEEDS = (0.5, 1.0, 1.5)
 OCCLUSION_SPEEDS_QUICK = (0.5,)
+#: The rear-end panic grid (issue 17): R2's hallways (R4's 50 m among them) with fast walkers.
+REAR_SCENARIOS = LENGTH_SCENARIOS
+REAR_SCENARIOS_QUICK = ("hallway-25",)
+REAR_SPEEDS = (2.5, 3.0, 3.5)
+REAR_SPEEDS_QUICK = (3.0,)
+#: Rear models of the prediction compared in every cell (``planner.prediction.rear_yield``).
+REAR_MODELS = ("none", "yield")
+#: Walker behaviours: the ETH/UCY-fitted yielding walkers, and the stress arm that never yields.
+REAR_WALKER_ARMS = ("yield", "blind")
+#: Predictors of the rear grid (the quick grid: cv only, unless ``--predictors`` names more).
+REAR_PREDICTORS = ("cv", "resmix")
+REAR_PREDICTORS_QUICK = ("cv",)
 #: First evaluation seed (docs/DESIGN.md §4: tune below 1000, evaluate from 1000 up).
 EVAL_SEED_START = 1000
 
@@ -210,6 +226,23 @@ def _occlusion(opts: SweepOptions) -> list[EpisodeConfig]:
     ]
 
 
+def _rear(opts: SweepOptions) -> list[EpisodeConfig]:
+    predictors = opts.predictors or (REAR_PREDICTORS_QUICK if opts.quick else REAR_PREDICTORS)
+    max_time = opts.pick_max_time(20.0)
+    return [
+        EpisodeConfig(
+            scenario, "peek", seed, human_speed_mps=speed, max_time_s=max_time,
+            predictor=None if predictor == "cv" else predictor, rear_model=rear_model, rear_walkers=walkers,
+        )
+        for walkers in REAR_WALKER_ARMS
+        for scenario in opts.pick_scenarios(REAR_SCENARIOS, REAR_SCENARIOS_QUICK)
+        for speed in opts.pick_speeds(REAR_SPEEDS, REAR_SPEEDS_QUICK)
+        for predictor in predictors
+        for rear_model in opts.rear_models or REAR_MODELS
+        for seed in opts.seed_range(3)
+    ]
+
+
 FIGURES: dict[str, Figure] = {
     fig.name: fig
     for fig in (
@@ -261,6 +294,16 @@ FIGURES: dict[str, Figure] = {
             "leaps blind far less often than the same planner without fear of unseen space "
             "(blind), at little cost in time, and is faster than fear without credit (nopeek).",
             _occlusion,
+        ),
+        Figure(
+            "rear",
+            "R4/R2 rear",
+            "The paper's open problem (issue 17): fast humans behind the robot make it dodge needlessly "
+            "(rear-end panic). Predicting them as humans behave behind a slower walker (rear model "
+            "yield) removes at least 80 % of the panic dodges against rear model none, without a worse "
+            "time to goal and without more collisions or personal-space entries, with walkers who "
+            "yield and with walkers who never yield to the robot, per predictor.",
+            _rear,
         ),
     )
 }

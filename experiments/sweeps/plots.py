@@ -272,3 +272,29 @@ def plot_occlusion(rows: Sequence[Row], path: Path) -> None:
         if j == 0:
             ax.legend(fontsize=7)
     _save(fig, path)
+
+
+def plot_rear(rows: Sequence[Row], path: Path) -> None:
+    """Rear-end panic (issue 17): panic dodges and time to goal vs walker speed, one row per walker arm.
+
+    Lines are the arms (``peek[+predictor]+rear-<model>``), pooled over hallways.
+    """
+    walkers = [str(k[0]) for k in group(rows, ["rear_walkers"])] or ["?"]
+    fig = Figure(figsize=(10, 3.4 * len(walkers)))
+    panels = (
+        ("panic dodges / episode", lambda r: float(r.get("panic_dodges") or 0.0)),
+        ("time to goal [s] (successful runs)", time_to_goal),
+    )
+    for i, walker in enumerate(walkers):
+        mine = [r for r in rows if str(r.get("rear_walkers")) == walker]
+        for j, (label, value) in enumerate(panels):
+            ax = fig.add_subplot(len(walkers), 2, 2 * i + j + 1)
+            for arm, arow in _by_planner(mine):
+                by_speed = group(arow, ["human_speed_mps"])
+                _line_with_band(ax, [k[0] for k in by_speed], [[value(r) for r in rs] for rs in by_speed.values()], arm)
+            ax.set_title(f"walkers: {walker}", fontsize=9)
+            ax.set_xlabel("human speed [m/s]")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+    _save(fig, path)

@@ -161,8 +161,10 @@ def length(rows: Sequence[Row]) -> str:
     body = []
     for (scenario, planner), rs in group(rows, ["scenario", "planner"]).items():
         t = Spread.of(time_to_goal(r) for r in rs)
-        body.append([str(scenario), str(planner), t.text(1), f"{fraction(rs, 'success'):.2f}", str(len(rs))])
-    out.append(_table(["hallway", "planner", "time to goal [s] (successes)", "success rate", "episodes"], body))
+        body.append([str(scenario), str(planner), t.text(1), f"{fraction(rs, 'success'):.2f}",
+                     spread(rs, "panic_dodges").text(1), str(len(rs))])
+    out.append(_table(["hallway", "planner", "time to goal [s] (successes)", "success rate", "panic dodges",
+                       "episodes"], body))
     lines = []
     beats: dict[str, dict[str, bool | None]] = {}
     for (scenario,), rs in group(rows, ["scenario"]).items():
@@ -262,9 +264,10 @@ def speed(rows: Sequence[Row]) -> str:
         cells = [f"{speed_mps:.2f}"]
         for planner in arms:
             mine = [r for r in rs if r.get("planner") == planner]
-            cells += [spread(mine, "avg_speed").text(), spread(mine, "rear_dodges").text(1)]
+            cells += [spread(mine, "avg_speed").text(), spread(mine, "rear_dodges").text(1),
+                      spread(mine, "panic_dodges").text(1)]
         body.append(cells)
-    header = ["human speed"] + [f"{p} {what}" for p in arms for what in ("avg speed", "rear dodges")]
+    header = ["human speed"] + [f"{p} {what}" for p in arms for what in ("avg speed", "rear dodges", "panic dodges")]
     out = [_table(header, body)]
     slow = [r for r in rows if float(r.get("human_speed_mps") or 0.0) < 1.25]
 
@@ -549,8 +552,15 @@ def occlusion(rows: Sequence[Row]) -> str:
     return "\n\n".join(out)
 
 
+def rear(rows: Sequence[Row]) -> str:
+    """Rear-end panic, rear model none vs yield (``experiments.sweeps.rear_summary``)."""
+    from experiments.sweeps.rear_summary import rear_end
+
+    return rear_end(rows)
+
+
 SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos,
-             "occlusion": occlusion}
+             "occlusion": occlusion, "rear": rear}
 
 
 def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]) -> str:

@@ -11,10 +11,12 @@ swerve moves the follower a median 1.2 m sideways; the smallest centre gap
 kept is 1.0 m at p25.
 
 This module rewrites the samples of every tracked human who is behind the
-robot (along the route tangent), inside its corridor and closing in on it:
+robot (along the route tangent), inside or beside its corridor and closing
+in on it:
 
 - a ``SWERVE_SHARE`` of the samples (the measured swerve share of those who
-  adjust) moves sideways by ``SWERVE_OFFSET_M`` to the side the human is on
+  adjust) moves sideways to ``SWERVE_OFFSET_M`` off the robot's line (never
+  closer than the human is now) on the side the human is on
   (the robot's left on a tie, the passing side in keep-right traffic), ramped
   over ``ONSET_TTC_S`` from the step the sample's time to contact falls to
   ``ONSET_TTC_S``, so the swerve is complete when it would have reached the
@@ -42,12 +44,14 @@ SWERVE_SHARE = 0.41
 SWERVE_OFFSET_M = 1.2
 #: Centre gap a slowing follower keeps behind the one ahead (ETH/UCY p25 of the smallest gap) [m].
 KEEP_GAP_M = 1.0
-#: A human counts as closing in when faster along the route than the robot by this [m/s].
-MIN_CLOSING_MPS = 0.3
+#: A human counts as closing in when faster along the route than the robot by more than this [m/s].
+MIN_CLOSING_MPS = 0.0
 #: Human body radius assumed for the corridor [m].
 HUMAN_RADIUS_M = 0.3
 #: Extra lateral room of the corridor beyond both bodies [m].
 CORRIDOR_MARGIN_M = 0.1
+#: Humans this far beyond the corridor (overtaking beside the robot) are modelled too [m].
+BESIDE_MARGIN_M = 0.6
 
 
 def closing_rear(
@@ -58,7 +62,10 @@ def closing_rear(
     tangent: np.ndarray,
     robot_radius_m: float,
 ) -> np.ndarray:
-    """``(H,)`` which humans are behind the robot, in its corridor and closing in on it.
+    """``(H,)`` which humans are behind the robot, in or beside its corridor and closing in on it.
+
+    Beside: up to ``BESIDE_MARGIN_M`` past the corridor, so a human overtaking
+    the robot is predicted to keep the room they have.
 
     Args:
         positions_W: ``(H, 2)`` [m] tracked positions.
@@ -73,8 +80,8 @@ def closing_rear(
     along = rel @ tangent
     lateral = rel @ normal
     closing = np.asarray(velocities_W, dtype=float).reshape(-1, 2) @ tangent - float(robot_velocity_W @ tangent)
-    corridor = robot_radius_m + HUMAN_RADIUS_M + CORRIDOR_MARGIN_M
-    return np.asarray((along < 0.0) & (np.abs(lateral) < corridor) & (closing > MIN_CLOSING_MPS))
+    reach = robot_radius_m + HUMAN_RADIUS_M + CORRIDOR_MARGIN_M + BESIDE_MARGIN_M
+    return np.asarray((along < 0.0) & (np.abs(lateral) < reach) & (closing > MIN_CLOSING_MPS))
 
 
 def apply_rear_yield(
@@ -132,7 +139,8 @@ def apply_rear_yield(
         started = np.cumsum(onset, axis=1) > 0
         since_s = np.cumsum(started, axis=1) * dt_s
         ramp = np.clip(since_s / ONSET_TTC_S, 0.0, 1.0)
-        lateral = np.where(swerving[:, None], lateral + side * SWERVE_OFFSET_M * ramp, lateral)
+        extra = max(SWERVE_OFFSET_M - abs(lateral_now), 0.0)
+        lateral = np.where(swerving[:, None], lateral + side * extra * ramp, lateral)
         # Slow: inside the corridor, the along-route speed keeps the gap behind the robot's path.
         new_along = np.empty_like(along)
         prev = np.full(s, float(start @ tangent))
