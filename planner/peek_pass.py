@@ -98,7 +98,7 @@ def _cv_predictor(params: PlannerParams) -> ConstantVelocityPredictor:
     )
 
 
-def _rear_yield(samples_W: np.ndarray, obs: Observation, dt_s: float) -> np.ndarray:
+def _rear_yield(samples_W: np.ndarray, obs: Observation, dt_s: float, brake_mps2: float) -> np.ndarray:
     """``samples_W`` with the humans closing in from behind yielding (``planner.prediction.rear_yield``)."""
     robot = obs.robot
     velocity = robot.v_mps * np.array([np.cos(robot.theta_rad), np.sin(robot.theta_rad)])
@@ -111,6 +111,7 @@ def _rear_yield(samples_W: np.ndarray, obs: Observation, dt_s: float) -> np.ndar
         route_tangent(obs),
         obs.robot_radius_m,
         dt_s,
+        robot_brake_mps2=brake_mps2,
     )
 
 
@@ -308,7 +309,7 @@ class PeekPassPlanner:
         samples, fallback = self._predict(obs, params, seed)
         tracks = obs.tracks
         if params.rear_model == "yield" and tracks:
-            samples = _rear_yield(samples, obs, params.dt_s)
+            samples = _rear_yield(samples, obs, params.dt_s, params.a_brake_mps2)
         if self.drop_rear_samples and tracks:
             keep = ~rear_tracks(obs)
             samples = samples[keep]

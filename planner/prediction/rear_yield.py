@@ -22,10 +22,13 @@ in on it:
   ``ONSET_TTC_S``, so the swerve is complete when it would have reached the
   robot;
 - every sample still in the robot's corridor keeps its centre gap behind the
-  robot's constant-velocity path: its along-route speed is at most
+  robot's path: its along-route speed is at most
   ``v_robot + (gap - KEEP_GAP_M) / ONSET_TTC_S`` (zero or more, never above
   the sample's own), which starts slowing it exactly when its time to reach
-  ``KEEP_GAP_M`` is ``ONSET_TTC_S`` and settles at ``KEEP_GAP_M``.
+  ``KEEP_GAP_M`` is ``ONSET_TTC_S`` and settles at ``KEEP_GAP_M``. The
+  robot's path is its braking path at the planner's braking limit: the
+  prediction cannot depend on the candidate, and a yielding human keeps
+  their clearance whatever the robot does, braking included.
 
 Samples of every other human are returned untouched (the same array values).
 """
@@ -93,6 +96,7 @@ def apply_rear_yield(
     tangent: np.ndarray,
     robot_radius_m: float,
     dt_s: float,
+    robot_brake_mps2: float = 0.0,
 ) -> np.ndarray:
     """Samples ``(H, S, T, 2)`` [m] with the closing rear humans' futures yielding to the robot.
 
@@ -101,7 +105,12 @@ def apply_rear_yield(
         positions_W: ``(H, 2)`` [m] the humans now.
         velocities_W: ``(H, 2)`` [m/s] their tracked velocities.
         robot_xy_W: ``(2,)`` [m] the robot now.
-        robot_velocity_W: ``(2,)`` [m/s] its velocity (its path is extrapolated at it).
+        robot_velocity_W: ``(2,)`` [m/s] its velocity.
+        robot_brake_mps2: the robot's path the humans keep their gap to brakes at
+            this rate from ``robot_velocity_W`` to a stop (0: constant velocity).
+            The planner passes its braking limit: whatever its candidates do,
+            a yielding human keeps their clearance (the prediction does not
+            depend on the candidate).
         tangent: ``(2,)`` unit along-route direction.
         robot_radius_m: [m].
         dt_s: step of the samples [s].
@@ -111,18 +120,26 @@ def apply_rear_yield(
     """
     if samples_W.shape[0] == 0:
         return samples_W
+    _, s, t, _ = samples_W.shape
+    v_robot_now = float(robot_velocity_W @ tangent)
+    times = dt_s * np.arange(0, t + 1)  # (T + 1,): now, then each sample step
+    if robot_brake_mps2 > 0.0 and v_robot_now > 0.0:
+        moving = np.minimum(times, v_robot_now / robot_brake_mps2)
+        path = float(robot_xy_W @ tangent) + v_robot_now * moving - 0.5 * robot_brake_mps2 * moving**2
+        speeds = np.maximum(v_robot_now - robot_brake_mps2 * times, 0.0)
+    else:
+        path = float(robot_xy_W @ tangent) + v_robot_now * times
+        speeds = np.full(t + 1, v_robot_now)
+    # Closing in on the robot's path: faster than the robot at the end of the horizon.
     rows = np.flatnonzero(
-        closing_rear(positions_W, velocities_W, robot_xy_W, robot_velocity_W, tangent, robot_radius_m)
+        closing_rear(positions_W, velocities_W, robot_xy_W, speeds[-1] * tangent, tangent, robot_radius_m)
     )
     if len(rows) == 0:
         return samples_W
     out = np.array(samples_W, dtype=float, copy=True)
-    _, s, t, _ = out.shape
     normal = np.array([-tangent[1], tangent[0]])
-    robot_along_now = float(robot_xy_W @ tangent)
     robot_lateral_now = float(robot_xy_W @ normal)
-    v_robot = float(robot_velocity_W @ tangent)
-    robot_along = robot_along_now + v_robot * dt_s * np.arange(1, t + 1)  # (T,)
+    robot_along = path[1:]  # (T,)
     corridor = robot_radius_m + HUMAN_RADIUS_M + CORRIDOR_MARGIN_M
     swerving = np.arange(s) < int(round(SWERVE_SHARE * s))  # (S,)
     for h in rows:
@@ -133,7 +150,7 @@ def apply_rear_yield(
         side = 1.0 if lateral_now >= 0.0 else -1.0
         # Swerve: ramp the sideways offset in from the step the sample's time to contact is ONSET_TTC_S.
         steps_along = np.diff(np.concatenate([np.full((s, 1), float(start @ tangent)), along], axis=1), axis=1)
-        closing = steps_along / dt_s - v_robot
+        closing = steps_along / dt_s - speeds[None, 1:]
         gap = robot_along[None, :] - along
         onset = (gap - KEEP_GAP_M) <= np.maximum(closing, 0.0) * ONSET_TTC_S
         started = np.cumsum(onset, axis=1) > 0
@@ -146,8 +163,8 @@ def apply_rear_yield(
         prev = np.full(s, float(start @ tangent))
         for k in range(t):
             step_v = steps_along[:, k] / dt_s
-            gap_k = robot_along_now + v_robot * dt_s * k - prev
-            cap = np.maximum(v_robot + (gap_k - KEEP_GAP_M) / ONSET_TTC_S, 0.0)
+            gap_k = path[k] - prev
+            cap = np.maximum(speeds[k] + (gap_k - KEEP_GAP_M) / ONSET_TTC_S, 0.0)
             inside = np.abs(lateral[:, k]) < corridor
             v = np.where(inside, np.minimum(step_v, cap), step_v)
             prev = prev + v * dt_s
