@@ -38,6 +38,7 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "seed": ("7", 7),
     "planner": ("nopeek", "nopeek"),
     "predictor": ("resmix", "resmix"),
+    "rear_model": ("yield", "yield"),
     "demo": ("0", False),
     "mission_queue_max": ("50", 50),
     "tick_hz": ("20", 20.0),
