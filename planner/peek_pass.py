@@ -47,7 +47,7 @@ from planner.mapping import (
 from planner.prediction.base import PredictionRequest, Predictor
 from planner.prediction.cv import ConstantVelocityPredictor
 from planner.prediction.factory import make_predictor
-from planner.prediction.rear_yield import apply_rear_yield
+from planner.prediction.rear_yield import apply_rear_yield, not_yielding
 from planner.primitives import (
     OMEGA,
     Limits,
@@ -99,9 +99,13 @@ def _cv_predictor(params: PlannerParams) -> ConstantVelocityPredictor:
 
 
 def _rear_yield(samples_W: np.ndarray, obs: Observation, dt_s: float, brake_mps2: float) -> np.ndarray:
-    """``samples_W`` with the humans closing in from behind yielding (``planner.prediction.rear_yield``)."""
+    """``samples_W`` with the humans closing in from behind yielding (``planner.prediction.rear_yield``),
+    except those who are due to have adjusted and have not."""
     robot = obs.robot
     velocity = robot.v_mps * np.array([np.cos(robot.theta_rad), np.sin(robot.theta_rad)])
+    tangent = route_tangent(obs)
+    robot_xy = np.asarray(robot.position_W, dtype=float)
+    skip = not_yielding(_histories(obs, dt_s), dt_s, robot_xy, velocity, tangent, obs.robot_radius_m)
     return apply_rear_yield(
         samples_W,
         np.array([t.position_W for t in obs.tracks], dtype=float),
@@ -112,6 +116,7 @@ def _rear_yield(samples_W: np.ndarray, obs: Observation, dt_s: float, brake_mps2
         obs.robot_radius_m,
         dt_s,
         robot_brake_mps2=brake_mps2,
+        skip=skip,
     )
 
 

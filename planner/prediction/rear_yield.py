@@ -31,6 +31,11 @@ in on it:
   their clearance whatever the robot does, braking included.
 
 Samples of every other human are returned untouched (the same array values).
+So are those of a closing human who is due to have adjusted and has not
+(``not_yielding``: nearer than ``DUE_TTC_S``, the time to contact by which 90 %
+of the measured followers had adjusted, with no slow-down or swerve in the
+last ``LOOKBACK_S``): someone who does not yield is predicted as the
+predictor says.
 """
 
 from __future__ import annotations
@@ -55,6 +60,15 @@ HUMAN_RADIUS_M = 0.3
 CORRIDOR_MARGIN_M = 0.1
 #: Humans this far beyond the corridor (overtaking beside the robot) are modelled too [m].
 BESIDE_MARGIN_M = 0.6
+#: Time to contact by which 90 % of the ETH/UCY followers who adjust have started (p10) [s]:
+#: a closing human who is nearer than this and has shown no adjustment is not yielding.
+DUE_TTC_S = 1.7
+#: How far back the track is read for an adjustment [s].
+LOOKBACK_S = 1.5
+#: A drop of the along-route speed by this fraction of the recent top marks a slow-down (as measured) [-].
+SLOW_FRACTION = 0.15
+#: Speed across the route above this marks a swerve (as measured) [m/s].
+SWERVE_MPS = 0.3
 
 
 def closing_rear(
@@ -87,6 +101,49 @@ def closing_rear(
     return np.asarray((along < 0.0) & (np.abs(lateral) < reach) & (closing > MIN_CLOSING_MPS))
 
 
+def not_yielding(
+    histories_W: np.ndarray,
+    dt_s: float,
+    robot_xy_W: np.ndarray,
+    robot_velocity_W: np.ndarray,
+    tangent: np.ndarray,
+    robot_radius_m: float,
+) -> np.ndarray:
+    """``(H,)`` humans closing in on the robot who are due to have adjusted and have not.
+
+    Due: their time to contact at today's speeds (surface gap over closing
+    speed) is below ``DUE_TTC_S``. Adjusted: over the last ``LOOKBACK_S`` their
+    along-route speed fell by ``SLOW_FRACTION`` of its top, or they moved across
+    the route faster than ``SWERVE_MPS`` (the thresholds of the ETH/UCY
+    measurement, ``training.rear_approach``).
+
+    Args:
+        histories_W: ``(H, K, 2)`` [m] positions at ``dt_s``, oldest first, the last one now.
+        dt_s: spacing of the histories [s].
+        robot_xy_W: ``(2,)`` [m].
+        robot_velocity_W: ``(2,)`` [m/s].
+        tangent: ``(2,)`` unit along-route direction.
+        robot_radius_m: [m].
+    """
+    hist = np.asarray(histories_W, dtype=float)
+    if hist.shape[0] == 0 or hist.shape[1] < 2:
+        return np.zeros(hist.shape[0], dtype=bool)
+    normal = np.array([-tangent[1], tangent[0]])
+    k = min(hist.shape[1] - 1, max(1, int(round(LOOKBACK_S / dt_s))))
+    recent = hist[:, -(k + 1):]
+    vel = np.diff(recent, axis=1) / dt_s  # (H, k, 2)
+    along = vel @ tangent
+    across = vel @ normal
+    now_along = along[:, -1]
+    slowed = now_along < (1.0 - SLOW_FRACTION) * np.max(along, axis=1)
+    swerved = np.max(np.abs(across), axis=1) > SWERVE_MPS
+    rel = hist[:, -1] - robot_xy_W
+    gap = np.hypot(rel[:, 0], rel[:, 1]) - robot_radius_m - HUMAN_RADIUS_M
+    closing = now_along - float(robot_velocity_W @ tangent)
+    due = (closing > 0.0) & (np.maximum(gap, 0.0) < DUE_TTC_S * np.maximum(closing, 0.0))
+    return np.asarray(due & ~slowed & ~swerved)
+
+
 def apply_rear_yield(
     samples_W: np.ndarray,
     positions_W: np.ndarray,
@@ -97,6 +154,7 @@ def apply_rear_yield(
     robot_radius_m: float,
     dt_s: float,
     robot_brake_mps2: float = 0.0,
+    skip: np.ndarray | None = None,
 ) -> np.ndarray:
     """Samples ``(H, S, T, 2)`` [m] with the closing rear humans' futures yielding to the robot.
 
@@ -111,6 +169,7 @@ def apply_rear_yield(
             The planner passes its braking limit: whatever its candidates do,
             a yielding human keeps their clearance (the prediction does not
             depend on the candidate).
+        skip: ``(H,)`` humans left as predicted (e.g. ``not_yielding``); None: none.
         tangent: ``(2,)`` unit along-route direction.
         robot_radius_m: [m].
         dt_s: step of the samples [s].
@@ -131,9 +190,10 @@ def apply_rear_yield(
         path = float(robot_xy_W @ tangent) + v_robot_now * times
         speeds = np.full(t + 1, v_robot_now)
     # Closing in on the robot's path: faster than the robot at the end of the horizon.
-    rows = np.flatnonzero(
-        closing_rear(positions_W, velocities_W, robot_xy_W, speeds[-1] * tangent, tangent, robot_radius_m)
-    )
+    closing = closing_rear(positions_W, velocities_W, robot_xy_W, speeds[-1] * tangent, tangent, robot_radius_m)
+    if skip is not None:
+        closing &= ~np.asarray(skip, dtype=bool)
+    rows = np.flatnonzero(closing)
     if len(rows) == 0:
         return samples_W
     out = np.array(samples_W, dtype=float, copy=True)

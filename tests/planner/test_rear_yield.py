@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from planner.peek_pass import make_peek_planner
@@ -11,8 +13,10 @@ from sim.backend import SimBackend
 from tests.experiments.test_panic import rear_runner
 
 
-def _first_observation(speed_mps: float = 3.0) -> Observation:
-    backend = SimBackend(rear_runner(speed_mps))
+def _first_observation(speed_mps: float = 3.0, robot_x_m: float = 12.0) -> Observation:
+    """After 0.5 s: the robot standing at ``robot_x_m``, a walker that started at x = 2 m coming up behind."""
+    scenario = dataclasses.replace(rear_runner(speed_mps), robot_start=(robot_x_m, -0.75, 0.0))
+    backend = SimBackend(scenario)
     with backend:
         for _ in range(5):
             backend.observe()
@@ -36,6 +40,14 @@ def test_a_fast_rear_human_is_predicted_to_slow_or_swerve() -> None:
     slowed = plain[0, :, -1, 0] - yielded[0, :, -1, 0]
     assert (lateral_moved > 0.5).sum() >= 4
     assert (slowed > 0.5).sum() >= 4
+
+
+def test_a_closing_human_who_shows_no_adjustment_by_the_measured_onset_is_not_yielding() -> None:
+    # 4 m behind at 3 m/s: time to contact 0.6 s, under the 1.7 s by which 90 % of people adjust.
+    obs = _first_observation(robot_x_m=6.0)
+    plain = make_peek_planner(rear_model="none").build_context(obs).samples_W
+    yielded = make_peek_planner(rear_model="yield").build_context(obs).samples_W
+    np.testing.assert_array_equal(plain, yielded)
 
 
 def test_rear_model_none_is_bit_for_bit_the_plain_prediction() -> None:
