@@ -68,10 +68,12 @@ def _save(fig: Figure, path: Path) -> None:
     fig.savefig(path, dpi=90)
 
 
-def _line_with_band(ax: Axes, xs: Sequence[float], groups: Sequence[Sequence[float]], label: str) -> None:
+def _line_with_band(
+    ax: Axes, xs: Sequence[float], groups: Sequence[Sequence[float]], label: str, colour: str | None = None
+) -> None:
     means = np.array([np.nanmean(g) if np.isfinite(g).any() else np.nan for g in map(np.asarray, groups)])
     stds = np.array([np.nanstd(g) if np.isfinite(g).any() else np.nan for g in map(np.asarray, groups)])
-    colour = COLOURS.get(label)
+    colour = colour or COLOURS.get(label)
     ax.plot(xs, means, marker="o", ms=3, label=label, color=colour)
     ax.fill_between(xs, means - stds, means + stds, alpha=0.2, color=colour)
 
@@ -289,9 +291,10 @@ def plot_rear(rows: Sequence[Row], path: Path) -> None:
         mine = [r for r in rows if str(r.get("rear_walkers")) == walker]
         for j, (label, value) in enumerate(panels):
             ax = fig.add_subplot(len(walkers), 2, 2 * i + j + 1)
-            for arm, arow in _by_planner(mine):
+            for k, (arm, arow) in enumerate(_by_planner(mine)):
                 by_speed = group(arow, ["human_speed_mps"])
-                _line_with_band(ax, [k[0] for k in by_speed], [[value(r) for r in rs] for rs in by_speed.values()], arm)
+                _line_with_band(ax, [key[0] for key in by_speed], [[value(r) for r in rs] for rs in by_speed.values()],
+                                arm, colour=f"C{k}")
             ax.set_title(f"walkers: {walker}", fontsize=9)
             ax.set_xlabel("human speed [m/s]")
             ax.set_ylabel(label)
