@@ -39,11 +39,14 @@ from typing import Any
 import numpy as np
 
 from experiments.panic import PanicMeter, measures_panic
+from experiments.rear_contacts import RearContactMeter
 from planner.prediction.factory import PREDICTORS, UnknownPredictorError
+from planner.prediction.rear_yield import REAR_MODELS
 from planner.registry import PREDICTING_PLANNERS, UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Maneuver, Observation, Planner, PlanResult
 from sim.backend import SimBackend
 from sim.scenarios import Scenario, ScenarioError, make_scenario
+from sim.steering import REAR_WALKERS
 
 #: Metrics that depend on wall-clock time, not on the seed.
 TIMING_KEYS = ("planner_ms_mean", "planner_ms_max")
@@ -94,6 +97,8 @@ def run_episode(
     predictor: str | None = None,
     on_tick: TickHook | None = None,
     panic: bool = True,
+    rear_walkers: str | None = None,
+    rear_model: str | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision or timeout.
 
@@ -111,6 +116,12 @@ def run_episode(
         panic: measure ``panic_dodges`` (``experiments.panic``); False (or a
             planner without predictions) reports None. The episode itself is
             the same either way.
+        rear_walkers: how walkers behind a slower body behave
+            (``sim.steering.REAR_WALKERS``; None: the scenario's, ``legacy``).
+            Every episode reports ``rear_contacts`` and ``robot_rear_contacts``
+            (``experiments.rear_contacts``).
+        rear_model: rear model of a planner given by name
+            (``planner.prediction.rear_yield.REAR_MODELS``; None: the planner's).
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -127,7 +138,11 @@ def run_episode(
         scenario = make_scenario(scenario, seed=seed, human_speed=human_speed, width_m=width_m, density=density)
     if max_time_s is not None:
         scenario = dataclasses.replace(scenario, max_time_s=float(max_time_s))
-    plan_obj = _build_planner(planner, predictor)
+    if rear_walkers is not None:
+        if rear_walkers not in REAR_WALKERS:
+            raise ScenarioError(f"unknown rear_walkers {rear_walkers!r}; valid: {', '.join(REAR_WALKERS)}")
+        scenario = dataclasses.replace(scenario, rear_walkers=rear_walkers)
+    plan_obj = _build_planner(planner, predictor, rear_model)
     plan_obj.reset()
     backend = SimBackend(scenario)
     labels: list[str] = []
@@ -137,6 +152,7 @@ def run_episode(
     oncoming = [i for i, h in enumerate(scenario.placed) if h.role == "oncoming"]
     gone_by_s: float | None = None
     meter = PanicMeter(dt_s) if panic and measures_panic(plan_obj) else None
+    rear = RearContactMeter(dt_s)
     bar = _progress_bar(scenario.max_time_s) if progress else None
     start = time.perf_counter()
     with backend:
@@ -151,6 +167,7 @@ def run_episode(
                 meter.tick(backend, plan_obj, obs, result.command)
             backend.send(result.command)
             backend.advance(dt_s)
+            rear.tick(backend)
             if on_tick is not None:
                 on_tick(backend, plan_obj, obs, result)
             labels.append(str(result.maneuver))
@@ -169,6 +186,8 @@ def run_episode(
     metrics["failed_peeks"] = int(round(failed_peeks))
     metrics["dodge_episodes"] = None if meter is None else meter.dodges
     metrics["panic_dodges"] = None if meter is None else meter.panic_dodges
+    metrics["rear_contacts"] = rear.rear_contacts
+    metrics["robot_rear_contacts"] = rear.robot_rear_contacts
     metrics["planner_ms_mean"] = float(np.mean(plan_ms)) if plan_ms else 0.0
     metrics["planner_ms_max"] = float(np.max(plan_ms)) if plan_ms else 0.0
     if oncoming:
@@ -178,15 +197,17 @@ def run_episode(
     return EpisodeResult(metrics=metrics, trajectory=np.array(states), maneuvers=tuple(labels), wall_time_s=wall)
 
 
-def _build_planner(planner: str | Planner, predictor: str | None) -> Planner:
-    """The planner object, with ``predictor`` chosen for a planner given by name.
+def _build_planner(planner: str | Planner, predictor: str | None, rear_model: str | None = None) -> Planner:
+    """The planner object, with ``predictor`` and ``rear_model`` chosen for a planner given by name.
 
     Raises: UnknownPlannerError; UnknownPredictorError (see :func:`run_episode`).
     """
-    if predictor is None:
+    if predictor is None and rear_model is None:
         return make_planner(planner) if isinstance(planner, str) else planner
-    if predictor not in PREDICTORS:
+    if predictor is not None and predictor not in PREDICTORS:
         raise UnknownPredictorError(f"unknown predictor {predictor!r}; valid predictors: {', '.join(PREDICTORS)}")
+    if rear_model is not None and rear_model not in REAR_MODELS:
+        raise UnknownPredictorError(f"unknown rear model {rear_model!r}; valid rear models: {', '.join(REAR_MODELS)}")
     if not isinstance(planner, str):
         raise UnknownPredictorError("a predictor is chosen with a planner name, not a Planner object")
     if not uses_predictor(planner):
@@ -194,7 +215,8 @@ def _build_planner(planner: str | Planner, predictor: str | None) -> Planner:
         raise UnknownPredictorError(
             f"planner {planner!r} takes no predictor; planners with one: {', '.join(sorted(PREDICTING_PLANNERS))}"
         )
-    return make_planner(planner, predictor=predictor)
+    choices = {k: v for k, v in (("predictor", predictor), ("rear_model", rear_model)) if v is not None}
+    return make_planner(planner, **choices)
 
 
 def _behind_robot(backend: SimBackend, slots: list[int]) -> bool:
@@ -255,6 +277,8 @@ def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
             progress=not args.json and sys.stderr.isatty(),
             predictor=getattr(args, "predictor", None),
             on_tick=on_tick,
+            rear_walkers=getattr(args, "rear_walkers", None),
+            rear_model=getattr(args, "rear_model", None),
         )
     except (ScenarioError, UnknownPlannerError, UnknownPredictorError) as exc:
         raise UsageError(_cli_message(str(exc))) from None
