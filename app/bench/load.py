@@ -47,6 +47,7 @@ import httpx
 import numpy as np
 import websockets
 
+from app.settings import Settings
 from experiments.errors import UsageError
 
 HOST = "127.0.0.1"
@@ -459,7 +460,7 @@ def run(args: argparse.Namespace) -> int:
     duration = DEFAULT_DURATION_S if args.duration is None else float(args.duration)
     if not 1.0 <= duration <= 600.0:
         raise UsageError("--duration must be between 1 and 600 seconds")
-    nominal_hz = float(os.environ.get("PEEKPASS_TICK_HZ", "10.0"))
+    nominal_hz = Settings().tick_hz  # the server child reads the same PEEKPASS_TICK_HZ
     port = free_port()
     extra = {"PEEKPASS_PLANNER": args.planner} if getattr(args, "planner", None) else {}
     extra["PEEKPASS_RECORD"] = "false" if mode == "off" else "true"

@@ -38,6 +38,7 @@ from app.bench.load import (
 from app.recording import channels as topics
 from app.recording.missions import RECORDINGS_DIR
 from app.recording.reader import read_recording
+from app.settings import Settings
 from experiments.errors import UsageError
 
 #: allowed growth of tick p95 and jitter with recording on [fraction]
@@ -93,12 +94,10 @@ def _ratio(on: float, off: float) -> float:
 
 def run_compare(args: argparse.Namespace) -> int:
     """Both halves; exit code 1 when recording grows tick p95 or jitter past ``BOUND``."""
-    import os
-
     duration = DEFAULT_DURATION_S if args.duration is None else float(args.duration)
     if not 1.0 <= duration <= 600.0:
         raise UsageError("--duration must be between 1 and 600 seconds")
-    nominal_hz = float(os.environ.get("PEEKPASS_TICK_HZ", "10.0"))
+    nominal_hz = Settings().tick_hz  # the server child reads the same PEEKPASS_TICK_HZ
     extra = {"PEEKPASS_PLANNER": args.planner} if getattr(args, "planner", None) else {}
     repeats = max(1, int(getattr(args, "repeats", None) or 1))
     offs: list[LoadReport] = []

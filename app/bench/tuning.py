@@ -28,6 +28,7 @@ from typing import Any
 import httpx
 
 from app.bench.load import HOST, WARMUP_S, free_port, serve_child
+from app.settings import Settings
 from experiments.errors import UsageError
 
 DEFAULT_DURATION_S = 30.0
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     duration = DEFAULT_DURATION_S if args.duration is None else float(args.duration)
     if not 1.0 <= duration <= 600.0:
         raise UsageError("--duration must be between 1 and 600 seconds")
-    nominal_hz = float(os.environ.get("PEEKPASS_TICK_HZ", "10.0"))
+    nominal_hz = Settings().tick_hz  # the server child reads the same PEEKPASS_TICK_HZ
     port = free_port()
     extra = {"PEEKPASS_PLANNER": args.planner} if getattr(args, "planner", None) else {}
     load_before = os.getloadavg()[0]

@@ -40,7 +40,7 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "predictor": ("resmix", "resmix"),
     "demo": ("0", False),
     "mission_queue_max": ("50", 50),
-    "tick_hz": ("20", 20.0),
+    "tick_hz": ("12.5", 12.5),
     "realtime": ("false", False),
     "planner_process": ("false", False),
     "planner_timeout_s": ("1.5", 1.5),

@@ -17,6 +17,7 @@ from fastapi.testclient import TestClient
 from app.main import create_app
 from app.runtime import Runtime
 from app.safety import Source
+from app.settings import Settings
 from app.tick_budget import MISSES_FOR_FAULT, DeadlineMonitor, TickBudget, TooCostly
 from planner.config import PlannerParams
 from planner.peek_pass import PeekPassPlanner
@@ -168,3 +169,24 @@ def test_a_deadline_fault_stops_the_robot(tmp_path: Path) -> None:
     assert first.decision is not None and first.decision.source is Source.PLANNER
     assert second.decision is not None and second.decision.source is Source.FAULT
     assert second.decision.command.v_mps == 0.0
+
+
+def test_the_default_20_hz_loop_gives_the_planner_half_of_its_50_ms_period(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("PEEKPASS_TICK_HZ", raising=False)
+    default_hz = Settings().tick_hz
+    assert default_hz == 20.0
+    runtime = Runtime(fast_settings(data_dir=tmp_path, tick_hz=default_hz, demo=False, store=False),
+                      backend=HallwayBackend(), planner=PeekPassPlanner(), s_per_op=S_PER_OP)
+    assert runtime.tick_budget is not None
+    assert runtime.tick_budget.period_s == pytest.approx(0.05)
+    assert runtime.tick_budget.budget_s == pytest.approx(0.025)
+    assert runtime.deadlines.period_s == pytest.approx(0.05)  # a miss is a tick over 50 ms
+    defaults = PlannerParams()
+    # on the machine where the defaults take 10 ms, psi_samples=1024 takes about 32 ms: over
+    # half the 50 ms period, so refused at 20 Hz, while the 10 Hz budget (50 ms) would take it
+    costly = defaults.with_changes({"psi_samples": 1024})
+    runtime.tick_budget.check(defaults, defaults, ())
+    with pytest.raises(TooCostly):
+        runtime.tick_budget.check(defaults, costly, ("psi_samples",))
+    TickBudget(S_PER_OP, period_s=0.1).check(defaults, costly, ("psi_samples",))
