@@ -10,7 +10,13 @@ the loop's own rate and tick time, and the server process's CPU time per tick
 (loop, encoding, web server; a planner process is not included), which
 contention on a shared machine does not inflate the way it inflates latency.
 
-Targets (issue 5): >= 10 Hz per client, latency p95 <= 50 ms, REST p99 <= 25 ms.
+It also weighs the grid's encoding on the grids of the run (``grid_encodings``:
+the base64 PNG in JSON that is sent, the same PNG as a binary message, and a
+PNG of the XOR with the previous grid, a delta) and the frame's bytes after the
+per-message deflate that the WebSocket connections negotiate.
+
+Targets (issue 20, the server's 20 Hz loop): >= 20 frames/s per client,
+publish-to-client latency p95 <= 30 ms, REST p99 <= 25 ms.
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ import socket
 import sys
 import threading
 import time
+import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,14 +39,23 @@ import numpy as np
 import uvicorn
 import websockets
 
+from app.frames import encode_png_rgb
 from app.main import create_app
+from app.recording.convert import decode_grid_png
 from app.runtime import Runtime
 from app.server import GIL_SWITCH_INTERVAL_S
 from app.settings import Settings
+from app.snapshot import Snapshot
 
 CLIENTS = 4
 DEFAULT_DURATION_S = 10.0
 STATE_POLL_HZ = 20.0
+#: frames kept to measure their deflated size (every n-th tick)
+DEFLATE_SAMPLE_EVERY = 10
+#: target frames per second per client, latency p95 [ms], REST p99 [ms]
+TARGET_CLIENT_HZ = 20.0
+TARGET_LATENCY_P95_MS = 30.0
+TARGET_STATE_P99_MS = 25.0
 
 
 @dataclass
@@ -116,6 +133,49 @@ def _client_process(port: int, duration_s: float, out: Any) -> None:
     out.put(([vars(s) for s in stats], state_ms))
 
 
+def grid_encodings(grids: Sequence[bytes]) -> dict[str, float]:
+    """Mean bytes per grid message of three encodings, over consecutive grid messages.
+
+    Args:
+        grids: grid messages as the stream sends them (JSON with a base64 PNG), in order.
+
+    Returns:
+        ``png_base64_json`` (what is sent), ``png_base64_json_deflated`` (what
+        it costs on the wire after per-message deflate), ``png_binary`` (the
+        PNG as a binary message plus its JSON header without the image),
+        ``xor_delta_png`` (a PNG of the XOR with the previous grid, the first
+        one whole, plus the header), and ``grids``, the count.
+    """
+    if not grids:
+        return {"grids": 0}
+    sent, binary, delta = [], [], []
+    previous: np.ndarray | None = None
+    for message in grids:
+        header, rgb = decode_grid_png(message)
+        png = encode_png_rgb(rgb)
+        header_bytes = len(json.dumps({**header, "png": ""}, separators=(",", ":")))
+        changed = rgb if previous is None or previous.shape != rgb.shape else rgb ^ previous
+        sent.append(len(message))
+        binary.append(header_bytes + len(png))
+        delta.append(header_bytes + len(encode_png_rgb(changed)))
+        previous = rgb
+    return {"grids": len(grids), "png_base64_json": round(float(np.mean(sent))),
+            "png_base64_json_deflated": round(deflated_bytes(grids)),
+            "png_binary": round(float(np.mean(binary))), "xor_delta_png": round(float(np.mean(delta)))}
+
+
+def deflated_bytes(messages: Sequence[bytes]) -> float:
+    """Mean size of ``messages`` after a raw deflate at level 6 [bytes] (a fresh context each:
+    an upper bound of what permessage-deflate with context takeover sends)."""
+    if not messages:
+        return float("nan")
+    sizes = []
+    for message in messages:
+        packer = zlib.compressobj(6, zlib.DEFLATED, -15)
+        sizes.append(len(packer.compress(message) + packer.flush()))
+    return float(np.mean(sizes))
+
+
 def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
 
@@ -142,7 +202,18 @@ def run(args: argparse.Namespace) -> int:
     time.sleep(1.0)  # warm-up: first plans, first grid
     seq0, t0, cpu0 = runtime.snapshot.seq, time.monotonic(), time.process_time()
     tick_ms: list[float] = []
-    unsubscribe = runtime.subscribe(lambda snap: tick_ms.append(snap.tick_ms))
+    grids: list[bytes] = []
+    frames_sample: list[bytes] = []
+
+    def collect(snap: Snapshot) -> None:
+        # references only: the weighing runs after the measurement
+        tick_ms.append(snap.tick_ms)
+        if snap.grid and (not grids or grids[-1] is not snap.grid):
+            grids.append(snap.grid)
+        if snap.seq % DEFLATE_SAMPLE_EVERY == 0:
+            frames_sample.append(snap.frame)
+
+    unsubscribe = runtime.subscribe(collect)
     ctx = multiprocessing.get_context("spawn")
     queue = ctx.Queue()
     child = ctx.Process(target=_client_process, args=(port, duration, queue))
@@ -162,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
     rates = [s.rate_hz for s in stats]
     latencies = [v for s in stats for v in s.latencies_ms]
     frames = sum(s.frames for s in stats)
-    grids = sum(s.grids for s in stats)
+    grid_count = sum(s.grids for s in stats)
     skipped = [int(np.sum(np.diff(s.seqs) - 1)) if len(s.seqs) > 1 else 0 for s in stats]
     client_hz_min = min(rates)
     latency_p95 = _pct(latencies, 95)
@@ -171,6 +242,7 @@ def run(args: argparse.Namespace) -> int:
         "planner": runtime.planner_name,
         "duration_s": duration,
         "clients": CLIENTS,
+        "tick_hz": settings.tick_hz,
         "loop_hz": round(loop_hz, 2),
         "tick_ms_median": round(_pct(tick_ms, 50), 2),
         "tick_ms_p95": round(_pct(tick_ms, 95), 2),
@@ -181,16 +253,18 @@ def run(args: argparse.Namespace) -> int:
         "latency_ms_median": round(_pct(latencies, 50), 2),
         "latency_ms_p95": round(latency_p95, 2),
         "frame_bytes_mean": round(sum(s.frame_bytes for s in stats) / max(frames, 1)),
-        "grid_bytes_mean": round(sum(s.grid_bytes for s in stats) / max(grids, 1)),
-        "grids_per_client_s": round(grids / CLIENTS / duration, 2),
+        "frame_deflated_bytes_mean": round(deflated_bytes(frames_sample)),
+        "grid_bytes_mean": round(sum(s.grid_bytes for s in stats) / max(grid_count, 1)),
+        "grids_per_client_s": round(grid_count / CLIENTS / duration, 2),
+        "grid_encodings": grid_encodings(grids),
         "state_requests": len(state_ms),
         "state_ms_median": round(_pct(state_ms, 50), 2),
         "state_ms_p99": round(state_p99, 2),
     }
     result["targets_met"] = {
-        "client_hz>=10": client_hz_min >= 10.0,
-        "latency_p95<=50ms": latency_p95 <= 50.0,
-        "state_p99<=25ms": state_p99 <= 25.0,
+        f"client_hz>={TARGET_CLIENT_HZ:g}": client_hz_min >= TARGET_CLIENT_HZ,
+        f"latency_p95<={TARGET_LATENCY_P95_MS:g}ms": latency_p95 <= TARGET_LATENCY_P95_MS,
+        f"state_p99<={TARGET_STATE_P99_MS:g}ms": state_p99 <= TARGET_STATE_P99_MS,
     }
     if args.json:
         print(json.dumps(result))

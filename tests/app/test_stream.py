@@ -6,6 +6,8 @@ import asyncio
 import base64
 import json
 import zlib
+from collections.abc import Awaitable, Callable
+from typing import Any
 
 import jsonschema_rs
 import numpy as np
@@ -187,3 +189,53 @@ def test_slow_client_skips_stale_frames_and_never_slows_the_loop(runtime: Runtim
 def test_png_encoder_roundtrip() -> None:
     rgb = np.random.default_rng(0).integers(0, 256, (7, 5, 3), dtype=np.uint8)
     assert (decode_png_rgb(encode_png_rgb(rgb)) == rgb).all()
+
+
+#: WebSocket clients of the encode-once test
+CLIENTS = 4
+#: ticks it runs by hand
+TICKS = 6
+
+
+def test_each_tick_is_encoded_once_for_all_clients(runtime: Runtime) -> None:
+    """With several clients the encoder runs once per tick, and every client gets the same text."""
+    encoder = runtime._encoder
+    encoded: list[int] = []
+    real_encode = encoder.encode
+
+    def counting_encode(*args: Any, **kwargs: Any) -> Any:
+        snap = real_encode(*args, **kwargs)
+        encoded.append(snap.seq)
+        return snap
+
+    encoder.encode = counting_encode  # type: ignore[method-assign]
+    sent: dict[int, dict[int, str]] = {i: {} for i in range(CLIENTS)}
+
+    def sender(client_id: int) -> Callable[[str], Awaitable[None]]:
+        async def send(text: str) -> None:
+            message = json.loads(text)
+            if message["type"] == "frame":
+                sent[client_id][message["seq"]] = text
+        return send
+
+    async def drive() -> None:
+        pumps = [asyncio.create_task(pump_frames(runtime, sender(i))) for i in range(CLIENTS)]
+        await asyncio.sleep(0)
+        for _ in range(TICKS):
+            runtime.tick()  # by hand, in the event loop's thread: no loop thread runs
+            for _ in range(200):  # every client has sent this tick's frame (bounded wait)
+                if all(runtime.snapshot.seq in got for got in sent.values()):
+                    break
+                await asyncio.sleep(0.001)
+        for task in pumps:
+            task.cancel()
+        await asyncio.gather(*pumps, return_exceptions=True)
+
+    with runtime.lock:
+        runtime.backend.start()
+    asyncio.run(drive())
+    seqs = list(range(1, TICKS + 1))
+    assert encoded == seqs  # one encode per tick, none per client
+    for got in sent.values():
+        assert sorted(got) == seqs  # every client got every tick's frame
+        assert all(got[seq] == sent[0][seq] for seq in seqs)  # the same text for all
