@@ -127,6 +127,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--duration", type=float, default=None, help="seconds")
     bench.add_argument("--recording", choices=["on", "off", "compare"], default=None,
                        help="load: mission recording on (the server's default), off, or both in one run")
+    bench.add_argument("--episodes", type=int, default=None,
+                       help="sweep: a fixed random subset of this many episodes of the R2 grid")
+    bench.add_argument("--quick", action="store_true", help="sweep: the length figure's quick grid")
+    bench.add_argument("--engines", default=None,
+                       help="sweep: comma-separated KIND:WORKERS, KIND pool or dask (default pool:2,dask:1,dask:2)")
+    bench.add_argument("--max-time", type=float, default=None, help="sweep: cap every episode's simulated time [s]")
 
     train = sub.add_parser("train-predictor", help="train a learned predictor (Social GAN or resmix)")
     train.add_argument("--model", choices=["sgan", "resmix"], default="sgan")

@@ -1,6 +1,6 @@
 """``peekpass bench TARGET``: each target is a module with ``run(args) -> int``.
 
-Benchmarks of the planner, simulator and predictor live in the top-level
+Benchmarks of the planner, simulator, predictor and sweep engines live in the top-level
 ``bench`` package, which never imports ``app``; those of the web app itself
 (``stream``, ``load``) and the CAN drive under the app's safety governor
 (``can``) live here in ``app.bench``. This table is the one place that names
@@ -19,6 +19,7 @@ BENCHMARKS: dict[str, str] = {
     "sim": "bench.sim",
     "planner": "bench.planner",
     "predictor": "bench.predictor",
+    "sweep": "bench.sweep",
     "stream": "app.bench.stream",
     "load": "app.bench.load",
     "tuning": "app.bench.tuning",
