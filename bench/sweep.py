@@ -11,8 +11,11 @@ iter_outcomes`` (no episode store, so nothing is reused): ``pool:N`` the local
 process pool of ``peekpass sweep --workers N``, ``dask:N`` a Dask LocalCluster
 of N single-threaded worker processes on 127.0.0.1, as ``peekpass sweep
 --cluster`` drives one. Per engine it reports wall time, episodes/s, episodes/s
-per worker, the mean episode time inside the workers, and the full grid's
-wall time estimated from the measured rate. The Dask cluster's start-up is
+per worker, the mean wall and CPU time of an episode inside the workers, and
+the full grid's wall time estimated two ways: from the measured rate, and
+from the CPU time on as many free cores as workers (what a quiet machine
+gives when the engine scales; on a shared machine the rate mostly measures
+the other processes). The Dask cluster's start-up is
 timed apart from its episodes; the pool's start is inside its wall time.
 
 ``--episodes N`` runs a fixed random subset (seed 0) of the grid, the same for
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -60,8 +64,12 @@ class EngineResult:
         startup_s: cluster start-up before the first episode (0 for the pool) [s].
         wall_s: from submitting the first episode to the last result [s].
         episodes_per_s: ``episodes / wall_s``; ``per_worker`` divides it by ``workers``.
-        episode_s_mean: mean time of one episode inside its worker [s].
+        episode_s_mean: mean wall time of one episode inside its worker [s].
+        episode_cpu_s_mean: mean CPU time of one episode in its worker [s]:
+            what an episode costs whatever else runs on the machine.
         full_grid_s: the full grid's estimated wall time at this rate [s].
+        full_grid_cpu_s: the full grid's wall time on ``workers`` free cores,
+            from the CPU time (``grid_size * episode_cpu_s_mean / workers``) [s].
     """
 
     engine: str
@@ -73,7 +81,9 @@ class EngineResult:
     episodes_per_s: float
     per_worker: float
     episode_s_mean: float
+    episode_cpu_s_mean: float
     full_grid_s: float
+    full_grid_cpu_s: float
 
 
 def r2_grid(quick: bool = False) -> list[EpisodeConfig]:
@@ -127,13 +137,16 @@ def run_engine(kind: str, workers: int, configs: Sequence[EpisodeConfig], grid_s
         done = time.perf_counter()
     wall = done - ready
     rate = len(outcomes) / wall if wall > 0 else float("nan")
+    cpu_mean = float(np.mean([o.cpu_s for o in outcomes])) if outcomes else float("nan")
     return EngineResult(
         engine=f"{kind}:{workers}", workers=workers, episodes=len(outcomes),
         failed=sum(not o.ok for o in outcomes),
         startup_s=round(ready - start, 2), wall_s=round(wall, 2),
         episodes_per_s=round(rate, 3), per_worker=round(rate / workers, 3),
         episode_s_mean=round(float(np.mean([o.wall_s for o in outcomes])), 3) if outcomes else float("nan"),
+        episode_cpu_s_mean=round(cpu_mean, 3),
         full_grid_s=round(grid_size / rate, 1) if rate > 0 else float("nan"),
+        full_grid_cpu_s=round(grid_size * cpu_mean / workers, 1),
     )
 
 
@@ -153,7 +166,10 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError("--max-time must be above 0 seconds")
         configs = [replace(c, max_time_s=float(max_time)) for c in configs]
     engines = parse_engines(getattr(args, "engines", None))
-    results = [run_engine(kind, workers, configs, len(grid)) for kind, workers in engines]
+    results: list[EngineResult] = []
+    for kind, workers in engines:
+        results.append(run_engine(kind, workers, configs, len(grid)))
+        print(f"bench sweep: {kind}:{workers} done, {results[-1].wall_s:.1f} s", file=sys.stderr, flush=True)
     by_name = {r.engine: r for r in results}
     report: dict[str, object] = {
         "grid": "R2 quick" if quick else "R2",
@@ -175,7 +191,8 @@ def run(args: argparse.Namespace) -> int:
         for r in results:
             print(f"  {r.engine:<7} {r.episodes:4d} ep ({r.failed} failed) in {r.wall_s:8.1f} s "
                   f"(+{r.startup_s:.1f} s start): {r.episodes_per_s:.3f} ep/s, {r.per_worker:.3f} ep/s "
-                  f"per worker, episode {r.episode_s_mean:.2f} s; full grid ~{r.full_grid_s:.0f} s")
+                  f"per worker, episode {r.episode_s_mean:.2f} s ({r.episode_cpu_s_mean:.2f} s CPU); "
+                  f"full grid ~{r.full_grid_s:.0f} s (~{r.full_grid_cpu_s:.0f} s on free cores)")
         for key in ("dask_speedup_2_over_1", "targets_met"):
             if key in report:
                 print(f"  {key}: {report[key]}")

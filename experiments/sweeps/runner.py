@@ -50,12 +50,16 @@ class EpisodeOutcome:
         metrics: flat metric name -> value (empty when the episode failed).
         wall_s: wall-clock time the episode took [s].
         error: empty on success, else the exception's one-line description.
+        cpu_s: CPU time of the worker process over the episode [s] (0 in
+            outcomes stored before it was recorded); unlike ``wall_s`` it does
+            not grow when other processes compete for the cores.
     """
 
     config: EpisodeConfig
     metrics: dict[str, Any] = field(default_factory=dict)
     wall_s: float = 0.0
     error: str = ""
+    cpu_s: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -67,6 +71,7 @@ class EpisodeOutcome:
             "config": self.config.to_dict(),
             "metrics": self.metrics,
             "wall_s": self.wall_s,
+            "cpu_s": self.cpu_s,
             "error": self.error,
         }
 
@@ -77,6 +82,7 @@ class EpisodeOutcome:
             metrics=dict(data["metrics"]),
             wall_s=float(data["wall_s"]),
             error=str(data.get("error", "")),
+            cpu_s=float(data.get("cpu_s", 0.0)),
         )
 
     def row(self) -> dict[str, Any]:
@@ -170,15 +176,17 @@ def run_one(config_data: dict[str, Any]) -> dict[str, Any]:
     """
     _limit_threads()
     config = EpisodeConfig.from_dict(config_data)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     try:
         raw = _run_highway(config) if config.env == "highway" else _run_peekpass(config)
         metrics = {name: _plain(value) for name, value in raw.items()}
-        outcome = EpisodeOutcome(config, metrics, time.perf_counter() - start)
+        outcome = EpisodeOutcome(config, metrics, time.perf_counter() - start,
+                                 cpu_s=time.process_time() - cpu_start)
     except Exception as exc:  # an episode failing must not stop the sweep
         last = traceback.extract_tb(exc.__traceback__)[-1]
         where = f"{Path(last.filename).name}:{last.lineno}"
-        outcome = EpisodeOutcome(config, {}, time.perf_counter() - start, f"{type(exc).__name__}: {exc} ({where})")
+        outcome = EpisodeOutcome(config, {}, time.perf_counter() - start, f"{type(exc).__name__}: {exc} ({where})",
+                                 cpu_s=time.process_time() - cpu_start)
     return outcome.to_json()
 
 

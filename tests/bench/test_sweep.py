@@ -11,6 +11,7 @@ from app.cli import build_parser
 from bench.sweep import R2_PLANNERS, parse_engines, pick_episodes, r2_grid, run
 from experiments.errors import UsageError
 from experiments.sweeps.figures import LENGTH_SCENARIOS, LENGTH_SPEEDS
+from experiments.sweeps.runner import EpisodeOutcome, run_one
 
 
 def test_the_r2_grid_is_900_episodes_of_four_planners_with_the_default_predictor() -> None:
@@ -59,3 +60,14 @@ def test_a_tiny_run_on_the_pool_and_a_dask_cluster_reports_every_episode(
     assert [e["engine"] for e in report["engines"]] == ["pool:1", "dask:1"]
     assert [(e["episodes"], e["failed"], e["workers"]) for e in report["engines"]] == [(2, 0, 1), (2, 0, 1)]
     assert "targets_met" not in report  # a quick grid says nothing about the full one
+    assert all(e["episode_cpu_s_mean"] > 0 for e in report["engines"])  # the workers' CPU came back
+
+
+def test_an_outcome_carries_its_cpu_time_and_old_stored_outcomes_read_as_zero() -> None:
+    config = r2_grid(quick=True)[0]
+    outcome = EpisodeOutcome.from_json(run_one({**config.to_dict(), "max_time_s": 0.2}))
+    assert outcome.ok and outcome.cpu_s > 0
+    assert EpisodeOutcome.from_json(outcome.to_json()) == outcome
+    stored = outcome.to_json()
+    del stored["cpu_s"]
+    assert EpisodeOutcome.from_json(stored).cpu_s == 0.0
