@@ -5,7 +5,8 @@ Runs the dashboard app (simulator backend, the peek-and-pass planner of Sharma
 127.0.0.1 port, connects 4 WebSocket clients to ``/ws/stream`` and polls
 ``GET /api/state`` while the control loop runs. Reports per-client frame rate,
 publish-to-client frame latency (the snapshot's publish time to its arrival at
-the client, same clock), mean frame and grid message sizes, REST latency, and
+the client, same clock) and the server's share of it (publish to the frame
+handed to the socket, ``server_send_ms``), mean frame and grid message sizes, REST latency, and
 the loop's own rate and tick time, and the server process's CPU time per tick
 (loop, encoding, web server; a planner process is not included), which
 contention on a shared machine does not inflate the way it inflates latency.
@@ -25,6 +26,7 @@ import argparse
 import asyncio
 import json
 import multiprocessing
+import re
 import socket
 import sys
 import threading
@@ -176,6 +178,36 @@ def deflated_bytes(messages: Sequence[bytes]) -> float:
     return float(np.mean(sizes))
 
 
+#: the head of a frame message: its publish stamp (``StreamFrame`` puts type, seq and wall first)
+_FRAME_HEAD = re.compile(r'^\{"type":"frame","seq":\d+,"wall":([0-9.eE+-]+)')
+
+
+class SendTimer:
+    """ASGI middleware: for each frame the server sends on a WebSocket, the time from its
+    publish stamp to the moment the server handed it to the socket [ms], in ``sent_ms``.
+
+    This is the server's share of the publish-to-client latency; the rest is
+    the network and the client process getting a core.
+    """
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+        self.sent_ms: list[float] = []
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] != "websocket":
+            await self.app(scope, receive, send)
+            return
+
+        async def timed_send(message: Any) -> None:
+            await send(message)
+            head = _FRAME_HEAD.match(message.get("text") or "") if message["type"] == "websocket.send" else None
+            if head:
+                self.sent_ms.append((time.time() - float(head.group(1))) * 1e3)
+
+        await self.app(scope, receive, timed_send)
+
+
 def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
 
@@ -189,7 +221,8 @@ def run(args: argparse.Namespace) -> int:
     settings = Settings(**overrides)
     runtime = Runtime(settings)
     port = _free_port()
-    config = uvicorn.Config(create_app(settings, runtime=runtime), host="127.0.0.1", port=port,
+    timer = SendTimer(create_app(settings, runtime=runtime))
+    config = uvicorn.Config(timer, host="127.0.0.1", port=port,
                             log_level="warning")
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, daemon=True)
@@ -252,6 +285,8 @@ def run(args: argparse.Namespace) -> int:
         "frames_skipped": skipped,
         "latency_ms_median": round(_pct(latencies, 50), 2),
         "latency_ms_p95": round(latency_p95, 2),
+        "server_send_ms_median": round(_pct(timer.sent_ms, 50), 2),
+        "server_send_ms_p95": round(_pct(timer.sent_ms, 95), 2),
         "frame_bytes_mean": round(sum(s.frame_bytes for s in stats) / max(frames, 1)),
         "frame_deflated_bytes_mean": round(deflated_bytes(frames_sample)),
         "grid_bytes_mean": round(sum(s.grid_bytes for s in stats) / max(grid_count, 1)),

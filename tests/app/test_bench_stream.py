@@ -40,3 +40,28 @@ def test_deflated_bytes_is_the_mean_compressed_size() -> None:
     assert np.isnan(deflated_bytes([]))
     repetitive = b'{"xy_cm":[[100,200],[100,200],[100,200]]}' * 100
     assert deflated_bytes([repetitive]) < len(repetitive) / 10
+
+
+def test_the_send_timer_times_frames_only_and_passes_everything_through() -> None:
+    import asyncio
+    import time
+
+    from app.bench.stream import SendTimer
+
+    wall = time.time()
+    texts = [f'{{"type":"frame","seq":7,"wall":{wall},"t":1.0}}', '{"type":"grid","version":1}']
+
+    async def app(scope: dict, receive: object, send: object) -> None:  # type: ignore[type-arg]
+        for text in texts:
+            await send({"type": "websocket.send", "text": text})  # type: ignore[operator]
+
+    passed: list[dict] = []  # type: ignore[type-arg]
+
+    async def send(message: dict) -> None:  # type: ignore[type-arg]
+        passed.append(message)
+
+    timer = SendTimer(app)
+    asyncio.run(timer({"type": "websocket"}, None, send))
+    asyncio.run(timer({"type": "http"}, None, send))  # not a WebSocket: passed on, not timed
+    assert [m["text"] for m in passed] == texts * 2
+    assert len(timer.sent_ms) == 1 and timer.sent_ms[0] >= 0.0
