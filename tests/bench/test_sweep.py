@@ -53,6 +53,7 @@ def test_the_cli_takes_the_sweep_options() -> None:
 
 def test_a_tiny_run_on_the_pool_and_a_dask_cluster_reports_every_episode(
         capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("distributed")  # the `cluster` extra, which `make test` installs
     args = argparse.Namespace(quick=True, episodes=2, max_time=0.5, engines="pool:1,dask:1", json=True)
     assert run(args) == 0
     report = json.loads(capsys.readouterr().out)
