@@ -115,9 +115,11 @@ class Settings(BaseSettings):
     """Start a demo mission to the far end of the hallway that restarts when done."""
     mission_queue_max: int = Field(default=100, ge=1, le=10_000)
     """Most queued or active missions; ``POST /api/missions`` past it is a 409."""
-    tick_hz: float = Field(default=20.0, ge=1.0, le=100.0)
-    """Control-loop rate [Hz] (20 Hz: a 50 ms period, half of it the planner's budget); the
-    simulator advances in real time. Headless episodes keep their own 0.1 s step."""
+    tick_hz: float = Field(default=10.0, ge=1.0, le=100.0)
+    """Control-loop rate [Hz]; the simulator advances in real time. 20 Hz (a 50 ms period,
+    25 ms of planner budget) is issue 20's target rate, not yet the default: on the 2-core
+    machine its targets were missed and, under load, it faults on planner deadlines
+    (docs/BENCHMARKS.md, "20 Hz server loop"). Headless episodes keep their own 0.1 s step."""
     realtime: bool = True
     """Sleep to hold the tick rate (False: run ticks back to back, for tests)."""
     planner_process: bool = True

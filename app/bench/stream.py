@@ -7,7 +7,9 @@ Runs the dashboard app (simulator backend, the peek-and-pass planner of Sharma
 publish-to-client frame latency (the snapshot's publish time to its arrival at
 the client, same clock) and the server's share of it (publish to the frame
 handed to the socket, ``server_send_ms``), mean frame and grid message sizes, REST latency, and
-the loop's own rate and tick time, and the server process's CPU time per tick
+the loop's own rate and tick time, the planner's deadline misses (ticks
+whose planning overran the period) and the ticks spent in a deadline fault,
+and the server process's CPU time per tick
 (loop, encoding, web server; a planner process is not included), which
 contention on a shared machine does not inflate the way it inflates latency.
 
@@ -16,8 +18,9 @@ the base64 PNG in JSON that is sent, the same PNG as a binary message, and a
 PNG of the XOR with the previous grid, a delta) and the frame's bytes after the
 per-message deflate that the WebSocket connections negotiate.
 
-Targets (issue 20, the server's 20 Hz loop): >= 20 frames/s per client,
-publish-to-client latency p95 <= 30 ms, REST p99 <= 25 ms.
+Targets (issue 20): with the loop at 20 Hz, which the bench sets unless
+``PEEKPASS_TICK_HZ`` is given (the server's default is still 10 Hz), >= 20
+frames/s per client, publish-to-client latency p95 <= 30 ms, REST p99 <= 25 ms.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import argparse
 import asyncio
 import json
 import multiprocessing
+import os
 import re
 import socket
 import sys
@@ -46,7 +50,7 @@ from app.main import create_app
 from app.recording.convert import decode_grid_png
 from app.runtime import Runtime
 from app.server import GIL_SWITCH_INTERVAL_S
-from app.settings import Settings
+from app.settings import Settings, env_name
 from app.snapshot import Snapshot
 
 CLIENTS = 4
@@ -54,6 +58,8 @@ DEFAULT_DURATION_S = 10.0
 STATE_POLL_HZ = 20.0
 #: frames kept to measure their deflated size (every n-th tick)
 DEFLATE_SAMPLE_EVERY = 10
+#: the loop rate the bench runs at unless ``PEEKPASS_TICK_HZ`` says otherwise [Hz]
+TARGET_TICK_HZ = 20.0
 #: target frames per second per client, latency p95 [ms], REST p99 [ms]
 TARGET_CLIENT_HZ = 20.0
 TARGET_LATENCY_P95_MS = 30.0
@@ -215,6 +221,8 @@ def _pct(values: list[float], q: float) -> float:
 def run(args: argparse.Namespace) -> int:
     duration = float(args.duration or DEFAULT_DURATION_S)
     overrides: dict[str, Any] = {"viser": False, "demo": True}
+    if env_name("tick_hz") not in os.environ:  # the targets are for the 20 Hz loop
+        overrides["tick_hz"] = TARGET_TICK_HZ
     sys.setswitchinterval(getattr(args, "switch_interval", None) or GIL_SWITCH_INTERVAL_S)
     if args.planner:
         overrides["planner"] = args.planner
@@ -238,9 +246,14 @@ def run(args: argparse.Namespace) -> int:
     grids: list[bytes] = []
     frames_sample: list[bytes] = []
 
+    fault_ticks: list[int] = []
+    misses0 = runtime.deadlines.misses
+
     def collect(snap: Snapshot) -> None:
         # references only: the weighing runs after the measurement
         tick_ms.append(snap.tick_ms)
+        if any("deadline" in fault for fault in snap.faults):
+            fault_ticks.append(snap.seq)
         if snap.grid and (not grids or grids[-1] is not snap.grid):
             grids.append(snap.grid)
         if snap.seq % DEFLATE_SAMPLE_EVERY == 0:
@@ -280,6 +293,8 @@ def run(args: argparse.Namespace) -> int:
         "tick_ms_median": round(_pct(tick_ms, 50), 2),
         "tick_ms_p95": round(_pct(tick_ms, 95), 2),
         "server_cpu_ms_per_tick": round(cpu_ms_per_tick, 2),
+        "deadline_misses": runtime.deadlines.misses - misses0,
+        "deadline_fault_ticks": len(fault_ticks),
         "client_hz": [round(r, 2) for r in rates],
         "client_hz_min": round(client_hz_min, 2),
         "frames_skipped": skipped,

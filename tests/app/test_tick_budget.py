@@ -171,12 +171,10 @@ def test_a_deadline_fault_stops_the_robot(tmp_path: Path) -> None:
     assert second.decision.command.v_mps == 0.0
 
 
-def test_the_default_20_hz_loop_gives_the_planner_half_of_its_50_ms_period(
+def test_a_20_hz_loop_gives_the_planner_half_of_its_50_ms_period(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("PEEKPASS_TICK_HZ", raising=False)
-    default_hz = Settings().tick_hz
-    assert default_hz == 20.0
-    runtime = Runtime(fast_settings(data_dir=tmp_path, tick_hz=default_hz, demo=False, store=False),
+    runtime = Runtime(fast_settings(data_dir=tmp_path, tick_hz=20.0, demo=False, store=False),
                       backend=HallwayBackend(), planner=PeekPassPlanner(), s_per_op=S_PER_OP)
     assert runtime.tick_budget is not None
     assert runtime.tick_budget.period_s == pytest.approx(0.05)
@@ -184,9 +182,12 @@ def test_the_default_20_hz_loop_gives_the_planner_half_of_its_50_ms_period(
     assert runtime.deadlines.period_s == pytest.approx(0.05)  # a miss is a tick over 50 ms
     defaults = PlannerParams()
     # on the machine where the defaults take 10 ms, psi_samples=1024 takes about 32 ms: over
-    # half the 50 ms period, so refused at 20 Hz, while the 10 Hz budget (50 ms) would take it
+    # half the 50 ms period, so refused at 20 Hz, while the 10 Hz budget (50 ms) takes it
     costly = defaults.with_changes({"psi_samples": 1024})
     runtime.tick_budget.check(defaults, defaults, ())
     with pytest.raises(TooCostly):
         runtime.tick_budget.check(defaults, costly, ("psi_samples",))
-    TickBudget(S_PER_OP, period_s=0.1).check(defaults, costly, ("psi_samples",))
+    slow = Runtime(fast_settings(data_dir=tmp_path, tick_hz=Settings().tick_hz, demo=False, store=False),
+                   backend=HallwayBackend(), planner=PeekPassPlanner(), s_per_op=S_PER_OP)
+    assert slow.tick_budget is not None and slow.tick_budget.period_s == pytest.approx(0.1)
+    slow.tick_budget.check(defaults, costly, ("psi_samples",))
