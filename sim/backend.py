@@ -365,7 +365,9 @@ class SimBackend(SimulatedWorld):
         robot_vel = self.robot.velocity_W
         radius = self.profile.radius_m
         # Contacts are judged after the robot moved and before the crowd reacts
-        # (the crowd's hard projection would otherwise hide them).
+        # (the crowd's hard projection would otherwise hide them), and from the gaps
+        # the crowd's previous step reached before that projection (a human who
+        # walked into the robot is a contact too).
         self._metrics.update(
             dt_s,
             robot_xy,
@@ -378,6 +380,7 @@ class SimBackend(SimulatedWorld):
             crowd.radii_m,
             crowd.robot_deviation_W,
             wall_contact,
+            crowd.robot_gap_before_projection_m,
         )
         self._blind.step(
             dt_s, self.time_s + dt_s, robot_xy, self.robot.state.v_mps, radius, crowd.ids, crowd.positions_W, crowd.radii_m

@@ -187,6 +187,11 @@ class Crowd:
         self.active = np.ones(n, dtype=bool)
         self.robot_accel_W = np.zeros((n, 2))
         self.robot_deviation_W = np.zeros((n, 2))
+        #: ``(N,)`` [m] each slot's surface gap to the robot after the last step's Euler move and
+        #: before its projection pushed overlaps apart (inf without a robot or for parked slots):
+        #: a human who walked into the robot shows a gap <= 0 here even though the projection
+        #: leaves them touching or, once the robot moves on, clear of it.
+        self.robot_gap_before_projection_m = np.full(n, np.inf)
         self.total_accel_W = np.zeros((n, 2))
         self.last_forces: forces.ForceTerms | None = None
         self._since_entry_try_s = 0.0
@@ -569,6 +574,7 @@ class Crowd:
             )
         else:
             i, j = self._euler_and_near_pairs(dt_s, accel_W, pairs.human_gaps_m())
+        self._note_robot_gaps(robot_xy_W, robot_radius_m)
         if self.kernels == "numba" and self.hallway.straight and len(self.hallway.boxes) == 0:
             crowd_kernels.project_straight(
                 self.positions_W, self.radii_m, act, i, j, robot_xy_W, robot_radius_m, self.hallway.half_width_m,
@@ -583,6 +589,16 @@ class Crowd:
             self._advance_routes()
         if self.respawn:
             self._cycle_ends(dt_s, robot_xy_W, robot_radius_m)
+
+    def _note_robot_gaps(self, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
+        """Keep ``robot_gap_before_projection_m`` for the positions just integrated."""
+        gaps = self.robot_gap_before_projection_m
+        if robot_xy_W is None:
+            gaps.fill(np.inf)
+            return
+        d = self.positions_W - robot_xy_W
+        np.subtract(np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]), self.radii_m + robot_radius_m, out=gaps)
+        gaps[~self.active] = np.inf
 
     def _euler_and_near_pairs(
         self, dt_s: float, accel_W: np.ndarray, human_gaps_m: np.ndarray

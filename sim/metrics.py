@@ -100,8 +100,16 @@ class EpisodeMetrics:
         radii_m: np.ndarray,
         robot_deviation_W: np.ndarray,
         wall_contact: bool,
+        gaps_before_projection_m: np.ndarray | None = None,
     ) -> None:
-        """Fold in one physics step (arrays cover active humans only)."""
+        """Fold in one physics step (arrays cover active humans only).
+
+        ``gaps_before_projection_m`` (aligned with ``human_ids``) are the surface
+        gaps the crowd's last step reached before its hard projection separated
+        bodies (``sim.crowd.Crowd.robot_gap_before_projection_m``): a human who
+        walked into the robot during that step is a contact even though the
+        projection moved them out of it.
+        """
         self.elapsed_s += dt_s
         if self._prev_xy is not None:
             self.path_length_m += float(np.hypot(*(robot_xy_W - self._prev_xy)))
@@ -124,11 +132,17 @@ class EpisodeMetrics:
         if len(humans_W):
             d = humans_W - robot_xy_W
             gap = np.hypot(d[:, 0], d[:, 1]) - radii_m - robot_radius_m
+            touching = gap < CONTACT_GAP_M
+            if gaps_before_projection_m is not None and len(gaps_before_projection_m) == len(gap):
+                pushed = gaps_before_projection_m < CONTACT_GAP_M
+                touching |= pushed
+                if np.any(pushed):
+                    gap = np.where(pushed, np.minimum(gap, np.maximum(gaps_before_projection_m, 0.0)), gap)
             self.min_gap_m = min(self.min_gap_m, float(gap.min()))
             in_ps = gap < PERSONAL_SPACE_M
             if np.any(in_ps):
                 self.time_in_personal_space_s += dt_s
-            self._collisions.update(human_ids, gap < CONTACT_GAP_M)
+            self._collisions.update(human_ids, touching)
             self._personal.update(human_ids, in_ps)
             dev = np.hypot(robot_deviation_W[:, 0], robot_deviation_W[:, 1])
             self._path_changes.update(human_ids, dev > PATH_CHANGE_MPS, release=dev < PATH_CHANGE_REARM_MPS)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from planner.state import Command
 from sim.backend import SimBackend
 from sim.metrics import PERSONAL_SPACE_M, EpisodeMetrics
-from sim.scenarios import HumanSpec
+from sim.scenarios import HumanSpec, make_scenario
 from tests.scenes import placed_scenario
 
 
@@ -149,3 +150,24 @@ def test_a_rear_dodge_is_read_along_a_bent_route() -> None:
             )
         counts.append(m.rear_dodges)
     assert counts == [1, 0]
+
+
+def test_a_walker_who_runs_into_a_moving_robot_from_behind_is_a_contact() -> None:
+    # The robot drives on at 1 m/s; a 1.6 m/s walker who ignores it ("blind") closes from 2 m
+    # behind. The crowd's projection pushes them back out of the robot each step and the robot
+    # moves on before the next check, so only the gap before the projection shows the contact.
+    base = make_scenario("hallway-50", seed=0, density=0.0)
+    walker = HumanSpec(2.0, -0.75, 1, 1.6, -0.75)
+    scenario = dataclasses.replace(
+        base, placed=(walker,), crowd_humans=0, max_time_s=8.0, robot_start=(4.0, -0.75, 0.0),
+        profile="hardware", rear_walkers="blind",
+    )
+    sim = SimBackend(scenario, stop_on_collision=False)
+    with sim:
+        while not sim.done:
+            sim.observe()
+            sim.send(Command(1.0, 0.0))
+            sim.advance(0.1)
+    m = sim.metrics()
+    assert m["collisions_human"] == 1
+    assert m["min_distance_m"] <= 0.0
