@@ -10,7 +10,12 @@ p50/p95 tick time (wall clock, and the process's CPU time, which is less
 disturbed by other work on a shared machine) and candidate-sample
 evaluations per second (candidates x (human samples + Psi samples) / tick).
 For ``peek`` the planner it replaced (``peek-frontier``, the frontier-only
-rho) is timed in the same run on the same scenes, tick for tick.
+rho) is timed in the same run on the same scenes, tick for tick. The numpy
+reference path of the same planner (``planner.pair_kernels.backend("numpy")``)
+is timed tick for tick too, and the report gives the fast path's speedup over
+it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``).
+``--scaling`` instead sweeps candidates, humans and Psi samples
+(``bench.planner_scaling``).
 """
 
 from __future__ import annotations
@@ -76,6 +81,9 @@ def run(args: argparse.Namespace) -> int:
     except UnknownPlannerError as exc:
         raise UsageError(str(exc)) from None
     reference_cpu_ms: list[float] = []
+    numpy_planner = make_planner(name) if predictor is None else make_planner(name, predictor=predictor)
+    numpy_cpu_ms: list[float] = []
+    stages: dict[str, list[float]] = {}
     rng = np.random.default_rng(0)
     scenes = [standard_scene(humans, rng, 0.1 * k) for k in range(8)]
     ticks_ms: list[float] = []
@@ -90,11 +98,17 @@ def run(args: argparse.Namespace) -> int:
         result = planner.plan(obs)
         elapsed = (time.perf_counter() - start) * 1000.0
         cpu = (time.process_time() - cpu_start) * 1000.0
+        stage_ms = dict(getattr(planner, "last_stage_ms", {}))
         if reference is not None:
             ref_start = time.process_time()
             reference.plan(obs)
             if k >= WARMUP:
                 reference_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
+        with pair_kernels.backend("numpy"):
+            ref_start = time.process_time()
+            numpy_planner.plan(obs)
+            if k >= WARMUP:
+                numpy_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
         if result.reason and result.chosen is None:
             raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
         if predictor is not None and getattr(planner, "predictor_name", predictor) != predictor:
@@ -103,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
             continue
         ticks_ms.append(elapsed)
         cpu_ms.append(cpu)
+        for stage, value in stage_ms.items():
+            stages.setdefault(stage, []).append(value)
         candidates = int(result.extras.get("n_candidates", 0))
         feasible = int(result.extras.get("n_feasible", 0))
         psi = 0 if result.psi_W is None else int(result.psi_W.shape[0])
@@ -135,6 +151,12 @@ def run(args: argparse.Namespace) -> int:
             if reference_cpu_ms
             else {}
         ),
+        "numpy_reference_cpu_ms_p50": round(float(np.percentile(numpy_cpu_ms, 50)), 3),
+        "numpy_reference_cpu_ms_p95": round(float(np.percentile(numpy_cpu_ms, 95)), 3),
+        "speedup_over_numpy_reference_p50": round(
+            float(np.percentile(numpy_cpu_ms, 50)) / max(float(np.percentile(cpu_ms, 50)), 1e-9), 2
+        ),
+        "stage_cpu_ms_p50": {stage: round(float(np.median(v)), 3) for stage, v in stages.items()},
         "pair_kernels": pair_kernels.BACKEND,
         "target_p95_ms": TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS),
         "meets_target": bool(

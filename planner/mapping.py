@@ -247,6 +247,7 @@ def build_local_map(
     inflation_peak: float,
     track_margin_m: float = 0.25,
     static_clearance: StaticClearance | None = None,
+    costmap: Costmap | None = None,
 ) -> LocalMap:
     """Costmap, visibility and frontier in the window ``bounds_W``.
 
@@ -259,9 +260,12 @@ def build_local_map(
         track_margin_m: cells and laser hits this close to a tracked body are
             explained by the track (they are the human, not a wall or a hidden space).
         static_clearance: the static map's clearance, computed once (None: from scratch).
+        costmap: ``build_costmap`` of these very arguments, when already built (the planner
+            builds it first to time the two stages apart).
     """
-    costmap = build_costmap(obs, bounds_W, resolution_m, inflation_m, inflation_peak,
-                            track_margin_m, static_clearance)
+    if costmap is None:
+        costmap = build_costmap(obs, bounds_W, resolution_m, inflation_m, inflation_peak,
+                                track_margin_m, static_clearance)
     grid, occupied, clearance, cost = costmap.grid, costmap.occupied, costmap.clearance_m, costmap.cost
 
     visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)

@@ -15,7 +15,9 @@ the numpy reference (also used when numba cannot be imported).
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -26,6 +28,31 @@ except ImportError:  # pragma: no cover
 
 #: ``"numba"`` or ``"numpy"``: which implementation the planner calls.
 BACKEND = "numpy" if numba is None or os.environ.get("PEEKPASS_KERNELS", "").lower() == "numpy" else "numba"
+
+
+def fast() -> bool:
+    """Whether the fast path runs (compiled kernels, pruned pairs, cached rollouts); else the numpy reference."""
+    return BACKEND == "numba"
+
+
+@contextlib.contextmanager
+def backend(name: str) -> Iterator[None]:
+    """Run the planner with ``name`` (``"numba"``: the fast path, ``"numpy"``: the reference) inside the block.
+
+    For the equality tests and the benchmark's same-run reference, which time
+    and compare both paths in one process; the planner itself never switches.
+
+    Raises:
+        ValueError: ``name`` is not a backend, or numba is not importable for ``"numba"``.
+    """
+    global BACKEND
+    if name not in ("numba", "numpy") or (name == "numba" and numba is None):
+        raise ValueError(f"unknown or unavailable kernel backend {name!r} (numba, numpy)")
+    old, BACKEND = BACKEND, name
+    try:
+        yield
+    finally:
+        BACKEND = old
 
 
 def kernel_numpy(d2: np.ndarray, contact_m: float, band_m: float) -> np.ndarray:

@@ -40,6 +40,7 @@ from planner.labels import ManeuverLabeler
 from planner.mapping import (
     LocalMap,
     StaticClearance,
+    build_costmap,
     build_local_map,
     static_collision_prob,
     window_around,
@@ -58,6 +59,7 @@ from planner.primitives import (
 )
 from planner.risk import sample_hypothetical_humans
 from planner.route_frame import rear_tracks
+from planner.stage_clock import StageClock
 from planner.state import Command, GridSpec, Observation, PlanResult, ScoredCandidate
 
 log = logging.getLogger(__name__)
@@ -146,6 +148,9 @@ class PeekPassPlanner:
         self.drop_rear_samples = False
         #: Weighted cost terms of every candidate of the last scored tick, name -> ``(N,)``.
         self.last_terms: dict[str, np.ndarray] = {}
+        #: CPU time of each stage of the last tick [ms] (rollouts, map, visibility, prediction,
+        #: psi, one entry per critic, selection), for ``peekpass bench planner``.
+        self.last_stage_ms: dict[str, float] = {}
 
     # -- parameters ------------------------------------------------------------
     @property
@@ -240,24 +245,39 @@ class PeekPassPlanner:
         if goal.shape != (2,) or not np.all(np.isfinite(goal)):
             return PlanResult.stopped("goal is not a finite (2,) point")
 
-        ctx = self.build_context(obs, params)
+        clock = StageClock()
+        ctx = self.build_context(obs, params, clock)
+        # The hypothetical humans each critic scores, sampled here so the profile shows them apart.
+        for critic in self.critics:
+            critic.psi_W(ctx)
+        clock.lap("psi")
         # The cost: every critic's weighted term, summed in order.
-        terms = {critic.name: critic.score(ctx) for critic in self.critics}
+        terms: dict[str, np.ndarray] = {}
+        for critic in self.critics:
+            terms[critic.name] = critic.score(ctx)
+            clock.lap(f"critic:{critic.name}")
         total = sum(terms.values(), np.zeros(ctx.size))
         self.last_terms = {**terms, "total": total}
-        return self._pick(obs, ctx, terms, total)
+        result = self._pick(obs, ctx, terms, total)
+        clock.lap("selection")
+        self.last_stage_ms = clock.ms
+        return result
 
-    def build_context(self, obs: Observation, params: PlannerParams | None = None) -> TickContext:
+    def build_context(
+        self, obs: Observation, params: PlannerParams | None = None, clock: StageClock | None = None
+    ) -> TickContext:
         """What the critics score this tick: roll out the candidates, map, predict, sample Psi.
 
         Args:
             obs: an observation with a finite robot state and goal (``plan`` checks both first).
             params: the parameters of the tick (default: ``self.params``).
+            clock: charged with the time of each stage (None: not timed).
 
         Raises:
             ValueError: the observation has no goal.
         """
         params = params if params is not None else self._params
+        clock = clock if clock is not None else StageClock()
         if obs.goal_W is None:
             raise ValueError("the observation has no goal")
         goal = np.asarray(obs.goal_W, dtype=float)
@@ -266,19 +286,18 @@ class PeekPassPlanner:
         limits = Limits.from_params(params, float(v_max))
         library = self._get_library(params, limits)
         states = rollout(library, robot, limits, params.horizon_steps)
+        clock.lap("rollouts")
 
         # Hypothetical humans that matter start within reach of a candidate before the
         # time discount has faded their conflicts (two time constants).
         margin = params.human_top_speed_mps * min(params.horizon_s, 2.0 * params.psi_time_constant_s)
         margin = max(margin, params.inflation_m + obs.robot_radius_m) + params.costmap_resolution_m
-        local = build_local_map(
-            obs,
-            window_around(states[:, :, :2], margin),
-            params.costmap_resolution_m,
-            params.inflation_m,
-            params.inflation_peak,
-            static_clearance=self._clearance,
-        )
+        bounds = window_around(states[:, :, :2], margin)
+        res_m, infl_m, peak = params.costmap_resolution_m, params.inflation_m, params.inflation_peak
+        costmap = build_costmap(obs, bounds, res_m, infl_m, peak, static_clearance=self._clearance)
+        clock.lap("map")
+        local = build_local_map(obs, bounds, res_m, infl_m, peak, static_clearance=self._clearance, costmap=costmap)
+        clock.lap("visibility")
         p_static = static_collision_prob(local, states[:, 1:, :2])
         if params.braking_check:
             # Recursive feasibility: the next tick's full stop, from where this candidate takes the robot.
@@ -286,9 +305,11 @@ class PeekPassPlanner:
             p_static = np.where(static_collision_prob(local, stops[:, 1:, :2]) >= 1.0, 1.0, p_static)
         # Rollouts that hit a wall are out whatever else they do: the risk terms score the rest only.
         free = np.flatnonzero(p_static < 1.0)
+        clock.lap("static")
 
         seed = _tick_seed(params, obs)
         samples, fallback = self._predict(obs, params, seed)
+        clock.lap("prediction")
         tracks = obs.tracks
         if self.drop_rear_samples and tracks:
             keep = ~rear_tracks(obs)
@@ -300,9 +321,11 @@ class PeekPassPlanner:
         walls = self._walls.get(obs.grid, static_occupied).within(
             (g.origin_x_m, g.origin_x_m + g.cols * g.resolution_m, g.origin_y_m, g.origin_y_m + g.rows * g.resolution_m)
         )
+        clock.lap("walls")
         psi = np.zeros((0, params.horizon_steps, 2))
         if any(critic.uses_frontier_psi for critic in self.critics):
             psi = self._frontier_psi(local, params, seed, wall_layers)
+        clock.lap("psi")
         return TickContext(
             params=params,
             states=states,
