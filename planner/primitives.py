@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import fast_kernels, pair_kernels
 from planner.config import PlannerParams
 from planner.state import RobotState
 
@@ -217,6 +218,13 @@ def rollout(library: PrimitiveLibrary, robot: RobotState, limits: Limits, horizo
     """
     n = library.size
     dt = library.dt_s
+    if pair_kernels.fast():  # the same operations as below, as compiled loops
+        return fast_kernels.rollout_states(
+            library.v_targets, library.omega_targets, library.steps_per_primitive, dt,
+            (robot.x_m, robot.y_m, robot.theta_rad, robot.v_mps, robot.omega_radps),
+            (limits.a_max_mps2 * dt, limits.a_brake_mps2 * dt, limits.omega_acc_max_radps2 * dt),
+            horizon_steps,
+        )
     t_steps = horizon_steps
     v = np.empty((n, t_steps + 1))
     w = np.empty((n, t_steps + 1))

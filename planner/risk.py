@@ -29,6 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import ndimage
 
+from planner import fast_kernels, pair_kernels
 from planner.closest_approach import (
     closest_approach_parts,
     hit_kernel,
@@ -37,6 +38,7 @@ from planner.closest_approach import (
 )
 from planner.mapping import LocalMap
 from planner.primitives import SharedPrefix
+from planner.pruned_pairs import human_risk_pruned
 from planner.state import GridSpec
 
 
@@ -131,6 +133,11 @@ def human_risk_terms(
     h, s = samples_W.shape[:2]
     if h == 0:
         return np.zeros((n, 0)), np.zeros((n, 0))
+    if pair_kernels.fast() and n and band_m > 0.0:
+        # The distance-pruned compiled loop (planner.pruned_pairs); below, the numpy reference.
+        return human_risk_pruned(
+            cand_xy, samples_W, contact_m, band_m, alpha_coll, prefix, band_weight, human_weight, alpha_contact
+        )
     out = np.zeros((n, h))
     touch = np.zeros((n, h))
     # Humans share contact distances in practice; group them to batch the pair search.
@@ -366,6 +373,10 @@ def free_run_m(
     (short of the wall, never through it).
     """
     grid, clearance = local.grid, local.clearance_m
+    if pair_kernels.fast():  # the same strides, one walker at a time, compiled
+        return fast_kernels.free_run_m(
+            start_W, unit_W, clearance, grid.origin_x_m, grid.origin_y_m, grid.resolution_m, limit_m, max_strides
+        )
     # Clearance is measured between cell centres: a point anywhere in its cell is at least this
     # much (half a diagonal, plus half a cell to the wall cell's edge) closer to the wall's surface.
     stop_m = 1.5 * grid.resolution_m

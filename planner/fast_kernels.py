@@ -1,0 +1,181 @@
+"""Compiled per-candidate and per-walker loops of the planning tick (the fast path's non-pair stages).
+
+Stages of the planner of Sharma & How, "Look Before You Leap: Socially
+Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV) that
+are many small numpy operations on ``(N, T)`` arrays, each a loop here that
+does the same float64 operations in the same order (so the same values):
+
+- ``rollout_positions``: the unicycle's speed and turn-rate ramps and the
+  midpoint-rule sums of ``planner.primitives.rollout`` (cos and sin stay
+  numpy's, whose SIMD routines libm does not match to the last bit);
+- ``goal_cost``: ``planner.critics.goal.goal_cost``, the mean over the horizon
+  summed in numpy's pairwise order;
+- ``free_run_m``: the sphere tracing of ``planner.risk.free_run_m``, one
+  walker at a time instead of one stride of all walkers at a time.
+
+``planner.pair_kernels.fast()`` selects these; the numpy functions they
+mirror stay the reference (``tests/planner/test_fast_path.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.pair_kernels import numba
+
+if numba is not None:
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _pairwise_sum(a, lo, n):  # type: ignore[no-untyped-def]
+        """numpy's pairwise summation of ``a[lo:lo + n]`` (n <= 128: eight accumulators, then the tail)."""
+        if n < 8:
+            res = -0.0
+            for i in range(n):
+                res += a[lo + i]
+            return res
+        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+        i = 8
+        while i < n - (n % 8):
+            r0 += a[lo + i]
+            r1 += a[lo + i + 1]
+            r2 += a[lo + i + 2]
+            r3 += a[lo + i + 3]
+            r4 += a[lo + i + 4]
+            r5 += a[lo + i + 5]
+            r6 += a[lo + i + 6]
+            r7 += a[lo + i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[lo + i]
+            i += 1
+        return res
+
+    @numba.njit(cache=True, nogil=True)
+    def _goal_cost(xy, gx, gy, gain, linear):  # type: ignore[no-untyped-def]
+        n, t_steps = xy.shape[0], xy.shape[1]
+        out = np.empty(n)
+        row = np.empty(t_steps)
+        for a in range(n):
+            for t in range(t_steps):
+                dx = xy[a, t, 0] - gx
+                dy = xy[a, t, 1] - gy
+                sq = dx * dx + dy * dy
+                row[t] = np.sqrt(sq) if linear else sq
+            mean = _pairwise_sum(row, 0, t_steps) / t_steps
+            out[a] = gain * mean if linear else mean
+        return out
+
+    @numba.njit(cache=True, nogil=True)
+    def _ramps(v0, w0, v_targets, w_targets, per, t_steps, dv_up, dv_down, dw, dt):  # type: ignore[no-untyped-def]
+        """Speed and turn rate ``(N, T+1)`` of ``rollout``: ramps to each primitive's targets."""
+        n, segments = v_targets.shape
+        v = np.empty((n, t_steps + 1))
+        w = np.empty((n, t_steps + 1))
+        for a in range(n):
+            v[a, 0] = v0
+            w[a, 0] = w0
+            for k in range(segments):
+                lo = k * per
+                hi = t_steps if k == segments - 1 else min(lo + per, t_steps)
+                if lo >= hi:
+                    break
+                sv, tv = v[a, lo], v_targets[a, k]
+                sw, tw = w[a, lo], w_targets[a, k]
+                for j in range(1, hi - lo + 1):
+                    jf = float(j)
+                    v[a, lo + j] = min(tv, sv + dv_up * jf) if tv >= sv else max(tv, sv - dv_down * jf)
+                    w[a, lo + j] = min(tw, sw + dw * jf) if tw >= sw else max(tw, sw - dw * jf)
+        return v, w
+
+    @numba.njit(cache=True, nogil=True)
+    def _integrate(x0, y0, v, cos_mid, sin_mid, dt, out):  # type: ignore[no-untyped-def]
+        n, t_steps = cos_mid.shape
+        for a in range(n):
+            out[a, 0, 0] = x0
+            out[a, 0, 1] = y0
+            sx = 0.0
+            sy = 0.0
+            for t in range(t_steps):
+                step = 0.5 * (v[a, t] + v[a, t + 1]) * dt
+                sx += step * cos_mid[a, t]
+                sy += step * sin_mid[a, t]
+                out[a, t + 1, 0] = x0 + sx
+                out[a, t + 1, 1] = y0 + sy
+        return out
+
+    @numba.njit(cache=True, nogil=True)
+    def _free_run(start, unit, clearance, ox, oy, res, rows, cols, limit, max_strides):  # type: ignore[no-untyped-def]
+        p = start.shape[0]
+        stop_m = 1.5 * res
+        out = np.zeros(p)
+        for i in range(p):
+            s = 0.0
+            for _ in range(max_strides):
+                px = start[i, 0] + unit[i, 0] * s
+                py = start[i, 1] + unit[i, 1] * s
+                col = int(np.floor((px - ox) / res))
+                row = int(np.floor((py - oy) / res))
+                gap = 0.0
+                if row >= 0 and row < rows and col >= 0 and col < cols:
+                    gap = clearance[row, col] - stop_m
+                if gap <= 0.25 * res:
+                    break
+                s = min(s + gap, limit)
+                if s >= limit:
+                    break
+            out[i] = s
+        return out
+
+
+#: Longest horizon whose mean ``goal_cost`` sums as numpy does (one pairwise block).
+GOAL_MAX_STEPS = 128
+
+
+def goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -> np.ndarray:
+    """``planner.critics.goal.goal_cost`` by the compiled loop (horizons up to ``GOAL_MAX_STEPS``)."""
+    linear = linear_gain_m is not None
+    return _goal_cost(  # type: ignore[no-any-return]
+        xy, float(goal_W[0]), float(goal_W[1]), float(linear_gain_m) if linear else 1.0, linear
+    )
+
+
+def rollout_states(
+    v_targets: np.ndarray, omega_targets: np.ndarray, steps_per_primitive: int, dt_s: float,
+    start: tuple[float, float, float, float, float], limits: tuple[float, float, float], horizon_steps: int,
+) -> np.ndarray:
+    """``planner.primitives.rollout`` by compiled loops: ``(N, T+1, 5)``.
+
+    Args:
+        start: ``(x, y, theta, v, omega)`` of the robot.
+        limits: ``(a_max dt, a_brake dt, omega_acc_max dt)`` per-step changes.
+    """
+    x0, y0, th0, v0, w0 = start
+    dv_up, dv_down, dw = limits
+    v, w = _ramps(float(v0), float(w0), v_targets, omega_targets, int(steps_per_primitive), int(horizon_steps),
+                     dv_up, dv_down, dw, dt_s)
+    n, t_steps = v.shape[0], horizon_steps
+    th = np.empty((n, t_steps + 1))
+    th[:, 0] = th0
+    th[:, 1:] = th0 + np.cumsum(0.5 * (w[:, :-1] + w[:, 1:]) * dt_s, axis=1)
+    th_mid = 0.5 * (th[:, :-1] + th[:, 1:])
+    out = np.empty((n, t_steps + 1, 5))
+    _integrate(float(x0), float(y0), v, np.cos(th_mid), np.sin(th_mid), dt_s, out)
+    out[:, :, 2] = th
+    out[:, :, 3] = v
+    out[:, :, 4] = w
+    return out
+
+
+def free_run_m(
+    start_W: np.ndarray, unit_W: np.ndarray, clearance_m: np.ndarray,
+    origin_x_m: float, origin_y_m: float, resolution_m: float, limit_m: float, max_strides: int,
+) -> np.ndarray:
+    """``planner.risk.free_run_m`` by the compiled loop."""
+    rows, cols = clearance_m.shape
+    return _free_run(  # type: ignore[no-any-return]
+        np.ascontiguousarray(start_W, dtype=float), np.ascontiguousarray(unit_W, dtype=float),
+        np.ascontiguousarray(clearance_m, dtype=float), float(origin_x_m), float(origin_y_m),
+        float(resolution_m), int(rows), int(cols), float(limit_m), int(max_strides),
+    )

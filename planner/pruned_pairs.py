@@ -1,0 +1,212 @@
+"""Distance-pruned, compiled pair terms: the fast path of the tracked-human risk and the Psi pair search.
+
+The collision losses of Sharma & How, "Look Before You Leap: Socially
+Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV) are
+kernels of the distance between a candidate and another agent's sampled
+trajectory, zero beyond contact plus a band (the reach). The numpy reference
+(``planner.risk.human_risk_terms``, ``planner.reveal_risk``) forms every
+pair's closest approach (``planner.closest_approach``, one small matrix
+product per step) and then, array by array, the kernels, the speed-weighted
+band of the close pairs and the CVaR over each human's samples. The fast path:
+
+- ``reachable``: drops the sampled trajectories that stay farther than the
+  reach plus ``PRUNE_MARGIN_M`` from the box around all candidates at every
+  step; their pairs' kernels are exactly 0 in the reference (the 1 cm margin
+  covers the float32 rounding of its squared distances, about 1e-5 m^2), so
+  dropping them changes no value;
+- computes the closest approach of the rest exactly as the reference does
+  (the same function, so the same float32 values);
+- fuses everything after it into one compiled loop over the pairs (kernels,
+  the weighted band of the close pairs with ``planner.pair_kernels``'s
+  arithmetic, the CVaR per candidate and human) with no temporaries.
+
+The values are the reference's (same float32 operations in the same order;
+the CVaR sums a handful of float64 values in sorted rather than partition
+order). ``tests/planner/test_fast_path.py`` checks both paths on the test scenes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.closest_approach import closest_approach_parts
+from planner.pair_kernels import numba
+from planner.primitives import SharedPrefix
+
+#: Trajectories only this much farther than the reach from every candidate are dropped [m].
+PRUNE_MARGIN_M = 0.01
+
+
+def reachable(cand_xy: np.ndarray, other_xy: np.ndarray, reach_m: float) -> np.ndarray:
+    """``(K,)`` sorted indices of the ``other_xy (M, T, 2)`` trajectories that come within
+    ``reach_m + PRUNE_MARGIN_M`` of the box around all ``cand_xy (N, T, 2)`` at some step."""
+    lo, hi = cand_xy.min(axis=0), cand_xy.max(axis=0)  # (T, 2)
+    gap = np.maximum(np.maximum(lo[None] - other_xy, other_xy - hi[None]), 0.0)  # (M, T, 2)
+    near = (gap * gap).sum(axis=-1) < (reach_m + PRUNE_MARGIN_M) ** 2
+    return np.flatnonzero(near.any(axis=1))
+
+
+if numba is not None:
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _band32(d2, reach2, offset, slope):  # type: ignore[no-untyped-def]
+        """``planner.pair_kernels._kernel_at``: float32 constants from float32 contact and band."""
+        if d2 >= reach2:
+            return np.float32(0.0)
+        v = offset - np.sqrt(d2) * slope
+        v = min(max(v, np.float32(0.0)), np.float32(1.0))
+        return v * v
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _band_np(d2, neg_slope, offset):  # type: ignore[no-untyped-def]
+        """``planner.pair_kernels.kernel_numpy`` (band > 0): ``clip(sqrt(d2) * -1/band + offset, 0, 1)^2``."""
+        v = np.sqrt(d2) * neg_slope + offset
+        v = min(max(v, np.float32(0.0)), np.float32(1.0))
+        return v * v
+
+    @numba.njit(cache=True, nogil=True)
+    def _cvar_row(values, alpha, buf):  # type: ignore[no-untyped-def]
+        """``planner.risk.cvar`` of one row of float64 losses (``buf``: scratch of the same size)."""
+        s = values.size
+        mass = alpha * s
+        whole = min(int(np.floor(mass + 1e-12)), s)
+        frac = mass - whole
+        if whole >= s:
+            return values.sum() / s
+        for i in range(s):  # insertion sort into the scratch row, ascending
+            v = values[i]
+            j = i
+            while j > 0 and buf[j - 1] > v:
+                buf[j] = buf[j - 1]
+                j -= 1
+            buf[j] = v
+        total = 0.0
+        for i in range(s - whole, s):
+            total += buf[i]
+        if frac > 1e-12:
+            total = total + frac * buf[s - whole - 1]
+        return total / mass
+
+    @numba.njit(cache=True, nogil=True, fastmath={"nnan", "ninf"})
+    def _weighted_max(cx, cy, ox, oy, bw, a, j, t0, t1, reach2, offset, slope):  # type: ignore[no-untyped-def]
+        """``max_t bw[a, t] _band32(|c[a, t] - o[j, t]|^2)`` over steps ``t0 <= t < t1``, branch-free
+        (so it vectorises; no NaN or infinity ever enters, so the flags change no value)."""
+        best = np.float32(0.0)
+        for t in range(t0, t1):
+            dx = cx[a, t] - ox[j, t]
+            dy = cy[a, t] - oy[j, t]
+            d2 = dx * dx + dy * dy
+            v = offset - np.sqrt(d2) * slope
+            v = min(max(v, np.float32(0.0)), np.float32(1.0))
+            v = np.float32(0.0) if d2 >= reach2 else v * v
+            best = max(best, v * bw[a, t])
+        return best
+
+    @numba.njit(cache=True, nogil=True)
+    def _human_risk(  # type: ignore[no-untyped-def]
+        rest, shared, group, k_prefix, kept, human_of, s, h, contact, band,
+        cx, cy, ox, oy, bw, hw, use_bw, alpha, alpha_contact,
+    ):
+        n, t_steps = cx.shape
+        p_coll = np.zeros((n, h))
+        p_touch = np.zeros((n, h))
+        loss = np.zeros((h, s))
+        touch = np.zeros((h, s))
+        dirty = np.zeros(h, dtype=np.bool_)
+        buf = np.zeros(s)
+        band32 = np.float32(band)
+        # Per-human constants, rounded as the reference rounds them (python floats cast to float32).
+        reach2 = np.empty(h, dtype=np.float32)
+        far2 = np.empty(h, dtype=np.float32)
+        r2 = np.empty(h, dtype=np.float32)
+        offset = np.empty(h, dtype=np.float32)
+        reach2_32 = np.empty(h, dtype=np.float32)
+        offset32 = np.empty(h, dtype=np.float32)
+        for i in range(h):
+            r = contact[i]
+            r32 = np.float32(r)
+            reach2[i] = np.float32((r + band) * (r + band))
+            far2[i] = np.float32((r + band + 0.01) * (r + band + 0.01))
+            r2[i] = np.float32(r * r)
+            offset[i] = np.float32((r + band) / band)
+            reach2_32[i] = np.float32((r32 + band32) * (r32 + band32))
+            offset32[i] = np.float32((r32 + band32) / band32)
+        neg_slope = np.float32(-1.0 / band)
+        slope32 = np.float32(np.float32(1.0) / band32)
+        for a in range(n):
+            g = group[a]
+            for q in range(kept.size):
+                i = human_of[q]
+                d_rest = rest[a, q]
+                d_head = shared[g, q] if k_prefix > 0 else np.float32(np.inf)
+                d2 = min(d_rest, d_head)
+                if d2 >= far2[i]:
+                    continue  # 1 cm beyond every kernel's reach: the reference's loss and touch are exactly 0
+                hit = np.float32(1.0) if d2 < r2[i] else np.float32(0.0)
+                band_loss = _band_np(d2, neg_slope, offset[i])
+                if use_bw:
+                    j = kept[q]
+                    value = np.float32(0.0)
+                    if d_rest < reach2[i]:
+                        value = _weighted_max(cx, cy, ox, oy, bw, a, j, k_prefix, t_steps, reach2_32[i], offset32[i], slope32)
+                    if d_head < reach2[i]:
+                        head = _weighted_max(cx, cy, ox, oy, bw, a, j, 0, k_prefix, reach2_32[i], offset32[i], slope32)
+                        value = max(value, head)
+                    value = max(value, hit)
+                    if hw.size:
+                        value = max(value, band_loss * hw[i])
+                else:
+                    value = band_loss
+                slot = kept[q] - i * s
+                loss[i, slot] = value
+                touch[i, slot] = hit
+                dirty[i] = True
+            for i in range(h):
+                if not dirty[i]:
+                    continue
+                if loss[i].max() > 0.0:
+                    p_coll[a, i] = _cvar_row(loss[i], alpha, buf)
+                if touch[i].max() > 0.0:
+                    p_touch[a, i] = _cvar_row(touch[i], alpha_contact, buf)
+                loss[i] = 0.0
+                touch[i] = 0.0
+                dirty[i] = False
+        return p_coll, p_touch
+
+
+def human_risk_pruned(
+    cand_xy: np.ndarray,
+    samples_W: np.ndarray,
+    contact_m: np.ndarray,
+    band_m: float,
+    alpha_coll: float,
+    prefix: SharedPrefix | None,
+    band_weight: np.ndarray | None,
+    human_weight: np.ndarray | None,
+    alpha_contact: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``planner.risk.human_risk_terms`` (same arguments; ``band_m > 0``) by the pruned, fused loop."""
+    n, t_steps = cand_xy.shape[:2]
+    h, s = samples_W.shape[:2]
+    flat = samples_W.reshape(h * s, t_steps, 2)
+    contact = np.asarray(contact_m, dtype=np.float64)
+    kept = reachable(cand_xy, flat, float(contact.max()) + band_m)
+    if kept.size == 0:
+        return np.zeros((n, h)), np.zeros((n, h))
+    rest, shared, k = closest_approach_parts(cand_xy, flat[kept], prefix)
+    np.maximum(rest, 0.0, out=rest)
+    if shared is None or prefix is None:
+        shared, group, k = np.zeros((1, kept.size), np.float32), np.zeros(n, np.int64), 0
+    else:
+        np.maximum(shared, 0.0, out=shared)
+        group = prefix.group.astype(np.int64)
+    use_bw = band_weight is not None
+    f32 = np.float32
+    cx, cy = (np.ascontiguousarray(cand_xy[..., i], dtype=f32) for i in (0, 1))
+    ox, oy = (np.ascontiguousarray(flat[..., i], dtype=f32) for i in (0, 1))
+    bw = np.ascontiguousarray(band_weight, dtype=f32) if use_bw else np.zeros((n, t_steps), f32)
+    hw = np.asarray(human_weight, dtype=f32) if (use_bw and human_weight is not None) else np.zeros(0, f32)
+    return _human_risk(  # type: ignore[no-any-return]
+        rest, shared, group, int(k), kept, (kept // s).astype(np.int64), s, h, contact, float(band_m),
+        cx, cy, ox, oy, bw, hw, use_bw, float(alpha_coll), float(alpha_contact),
+    )
