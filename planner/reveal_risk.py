@@ -32,10 +32,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import pair_kernels
 from planner.closest_approach import closest_approach_parts, min_d2_from_parts
 from planner.footprint import Footprint, WallSegments, blocked_by_walls
 from planner.pair_kernels import capped_max, pair_steps
 from planner.primitives import SharedPrefix
+from planner.reveal_kernels import reveal_steps
 from planner.risk import cvar
 
 
@@ -114,6 +116,53 @@ def _sees(
     return seen
 
 
+def _reveal_steps_numpy(
+    ca: np.ndarray,
+    pb: np.ndarray,
+    last: np.ndarray,
+    stop_steps: np.ndarray,
+    cand_xy: np.ndarray,
+    cand_heading_rad: np.ndarray,
+    psi_W: np.ndarray,
+    occluders: Occluders,
+    footprint: Footprint,
+    check_every: int,
+    prefix: SharedPrefix | None,
+) -> np.ndarray:
+    """``(K,)`` first check step at which each pair's candidate sees its hypothetical human (``T + 1``:
+    never), one numpy pass over the pairs still hidden per check step (the reference)."""
+    t_steps = cand_xy.shape[1]
+    p = psi_W.shape[0]
+    reveal = np.full(ca.size, t_steps + 1, dtype=np.int64)
+    group = prefix.group if prefix is not None else None
+    shared = prefix.steps if prefix is not None else 0
+    for step in range(max(1, check_every), t_steps + 1, max(1, check_every)):
+        useful = last >= step + stop_steps[ca, step - 1]
+        active = np.flatnonzero((reveal > t_steps) & useful)
+        if active.size == 0:
+            break
+        if group is not None and step <= shared:
+            # Over the shared first primitive, members of a group stand at the same pose.
+            key = group[ca[active]] * p + pb[active]
+            _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+            rep = active[first]
+        else:
+            rep, inverse = active, np.arange(active.size)
+        rel = occluders.centre_W[None, :, step - 1] - psi_W[:, None, step - 1]  # (P, H, 2)
+        to_occ = np.moveaxis(rel, -1, 0).astype(np.float32)  # (2, P, H)
+        seen = _sees(
+            cand_xy[ca[rep], step - 1],
+            cand_heading_rad[ca[rep], step - 1],
+            psi_W[pb[rep], step - 1],
+            pb[rep],
+            to_occ,
+            occluders,
+            footprint,
+        )
+        reveal[active[seen[inverse.reshape(-1)]]] = step
+    return reveal
+
+
 def reveal_aware_risk(
     cand_xy: np.ndarray,
     cand_heading_rad: np.ndarray,
@@ -171,32 +220,17 @@ def reveal_aware_risk(
         # A reveal at step k removes the loss from step k + stop(k) on, stop(k) the steps
         # to react and brake from the speed at k: pairs with no loss that late need no check.
         stop_steps = (reaction_time_s + cand_speed_mps / brake_mps2) / dt_s  # (N, T)
-        group = prefix.group if prefix is not None else None
-        shared = prefix.steps if prefix is not None else 0
-        for step in range(max(1, check_every), t_steps + 1, max(1, check_every)):
-            useful = last >= step + stop_steps[ca, step - 1]
-            active = np.flatnonzero((reveal > t_steps) & useful)
-            if active.size == 0:
-                break
-            if group is not None and step <= shared:
-                # Over the shared first primitive, members of a group stand at the same pose.
-                key = group[ca[active]] * p + pb[active]
-                _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-                rep = active[first]
-            else:
-                rep, inverse = active, np.arange(active.size)
-            rel = occluders.centre_W[None, :, step - 1] - psi_W[:, None, step - 1]  # (P, H, 2)
-            to_occ = np.moveaxis(rel, -1, 0).astype(np.float32)  # (2, P, H)
-            seen = _sees(
-                cand_xy[ca[rep], step - 1],
-                cand_heading_rad[ca[rep], step - 1],
-                psi_W[pb[rep], step - 1],
-                pb[rep],
-                to_occ,
-                occluders,
-                footprint,
+        if pair_kernels.fast():  # the same passes, pair by pair, compiled (planner.reveal_kernels)
+            walls = occluders.walls
+            reveal = reveal_steps(
+                ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders.centre_W,
+                occluders.radius_m, walls.start_W, walls.end_W, footprint.lidar_range_m,
+                footprint.camera_range_m, footprint.camera_half_fov_rad, check_every,
             )
-            reveal[active[seen[inverse.reshape(-1)]]] = step
+        else:
+            reveal = _reveal_steps_numpy(
+                ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders, footprint, check_every, prefix
+            )
         # The robot stops by step c: reaction, then braking from its speed at the reveal.
         at = np.minimum(reveal, t_steps) - 1
         stop_s = reaction_time_s + cand_speed_mps[ca, at] / brake_mps2
