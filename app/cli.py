@@ -124,6 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--planner", default=None)
     bench.add_argument("--predictor", choices=PREDICTORS, default=None, help="planner bench: the human predictor")
     bench.add_argument("--repeats", type=int, default=None)
+    bench.add_argument("--scaling", action="store_true",
+                       help="planner: tick time against candidates, humans and Psi samples (bench.planner_scaling)")
+    bench.add_argument("--plot", default=None, help="planner --scaling: write the figure (PNG) here")
     bench.add_argument("--duration", type=float, default=None, help="seconds")
     bench.add_argument("--recording", choices=["on", "off", "compare"], default=None,
                        help="load: mission recording on (the server's default), off, or both in one run")

@@ -64,6 +64,8 @@ def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Obse
 
 def run(args: argparse.Namespace) -> int:
     """Time ``--repeats`` ticks of ``--planner`` (default ``peek``) with ``--predictor``; print a table or ``--json``."""
+    if getattr(args, "scaling", False):
+        return _run_scaling(args)
     name = args.planner or "peek"
     predictor = getattr(args, "predictor", None)
     humans = DEFAULT_HUMANS if args.humans is None else int(args.humans)
@@ -170,6 +172,35 @@ def run(args: argparse.Namespace) -> int:
         width = max(len(k) for k in report)
         for key, value in report.items():
             print(f"{key:<{width}}  {value}")
+    return 0
+
+
+def _run_scaling(args: argparse.Namespace) -> int:
+    """``--scaling``: the sweep of ``bench.planner_scaling``, as a table or ``--json``, and ``--plot FILE``."""
+    from bench import planner_scaling
+
+    if args.planner not in (None, "peek") or getattr(args, "predictor", None) is not None or args.humans is not None:
+        raise UsageError("--scaling sweeps the peek planner with cv on its own axes (no --planner/--predictor/--humans)")
+    ticks = planner_scaling.TICKS if args.repeats is None else int(args.repeats)
+    if ticks < 1:
+        raise UsageError("--repeats must be >= 1")
+    points = planner_scaling.sweep(ticks=ticks)
+    out = {
+        **planner_scaling.report(points),
+        "ticks_per_point": ticks,
+        "pair_kernels": pair_kernels.BACKEND,
+        "machine": f"{platform.machine()}, {_cpu_count()} cores, python {platform.python_version()}",
+    }
+    if getattr(args, "plot", None):
+        planner_scaling.plot(points, args.plot)
+        out["plot"] = args.plot
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{'axis':<11} {'value':>6} {'cand':>5} {'humans':>6} {'psi':>5} {'tick_cpu_ms':>11}")
+    for p in points:
+        print(f"{p.axis:<11} {p.value:>6} {p.candidates:>5} {p.humans:>6} {p.psi:>5} {p.cpu_ms_p50:>11.3f}")
+    print("growth exponent (log-log slope, upper half):", out["growth_exponent"])
     return 0
 
 

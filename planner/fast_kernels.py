@@ -135,9 +135,9 @@ GOAL_MAX_STEPS = 128
 
 def goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -> np.ndarray:
     """``planner.critics.goal.goal_cost`` by the compiled loop (horizons up to ``GOAL_MAX_STEPS``)."""
-    linear = linear_gain_m is not None
+    gain = 1.0 if linear_gain_m is None else float(linear_gain_m)
     return _goal_cost(  # type: ignore[no-any-return]
-        xy, float(goal_W[0]), float(goal_W[1]), float(linear_gain_m) if linear else 1.0, linear
+        xy, float(goal_W[0]), float(goal_W[1]), gain, linear_gain_m is not None
     )
 
 

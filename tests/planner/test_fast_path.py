@@ -1,0 +1,103 @@
+"""The fast path (compiled, distance-pruned) gives the numpy reference's commands and candidate costs.
+
+``planner.pair_kernels.backend("numpy")`` runs the reference path in the same
+process; the test scenes are the golden set's recorded observations (hallway
+scenarios with walls, doors and corners), the benchmark's standard scene and
+variants of it (a turning, braking robot; no humans). Tolerance: 1e-6
+relative plus 1e-9 absolute on every cost term of every candidate (on this
+machine the two paths agree to the bit).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from bench.planner import standard_scene
+from experiments import golden
+from planner import pair_kernels
+from planner.config import PlannerParams
+from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_planner
+from planner.pruned_pairs import reachable
+from planner.risk import human_risk_terms
+from planner.state import Observation, RobotState
+
+pytestmark = pytest.mark.skipif(not pair_kernels.fast(), reason="the fast path is not selected (numba missing or off)")
+
+RTOL, ATOL = 1e-6, 1e-9
+
+
+def _scenes() -> list[Observation]:
+    rng = np.random.default_rng(3)
+    scenes = golden.load_observations()[::10]
+    for k in range(3):
+        scenes.append(standard_scene(20, rng, 0.1 * k))
+    moving = standard_scene(20, rng, 0.5)
+    scenes.append(dataclasses.replace(moving, robot=RobotState(10.0, -0.6, 0.2, 1.3, -0.4)))
+    scenes.append(dataclasses.replace(moving, tracks=(), time_s=0.7))
+    return scenes
+
+
+def _compare(fast: PeekPassPlanner, ref: PeekPassPlanner, scenes: list[Observation]) -> int:
+    """Scenes on which both paths chose the same command with the same terms (every scene, or it fails)."""
+    compared = 0
+    for obs in scenes:
+        got = fast.plan(obs)
+        with pair_kernels.backend("numpy"):
+            want = ref.plan(obs)
+        assert got.command == want.command, obs.time_s
+        assert got.maneuver == want.maneuver
+        assert set(fast.last_terms) == set(ref.last_terms)
+        for name, values in fast.last_terms.items():
+            np.testing.assert_allclose(values, ref.last_terms[name], rtol=RTOL, atol=ATOL, err_msg=name)
+        compared += 1
+    return compared
+
+
+def test_peek_chooses_the_same_commands_with_the_same_costs_on_either_path() -> None:
+    scenes = _scenes()
+    assert len(scenes) >= 25
+    assert _compare(make_peek_planner(), make_peek_planner(), scenes) == len(scenes)
+
+
+def test_nopeek_and_a_finer_tree_agree_too() -> None:
+    scenes = _scenes()[::4]
+    assert _compare(make_nopeek_planner(), make_nopeek_planner(), scenes) == len(scenes)
+    finer = {"first_turn_levels": 9, "branch_turn_levels": 7, "psi_samples": 512, "reveal_check_steps": 3}
+    assert _compare(make_peek_planner(**finer), make_peek_planner(**finer), scenes) == len(scenes)
+
+
+@pytest.mark.parametrize("weighted", [True, False])
+@pytest.mark.parametrize("alpha_coll", [0.2, 0.33, 1.0])
+def test_the_fused_human_risk_matches_the_reference_and_prunes_far_samples(weighted: bool, alpha_coll: float) -> None:
+    planner = make_peek_planner()
+    ctx = planner.build_context(standard_scene(20, np.random.default_rng(5), 0.0))
+    flat = ctx.samples_W.reshape(-1, ctx.samples_W.shape[2], 2)
+    contact = np.array([ctx.robot_radius_m + t.radius_m for t in ctx.tracks])
+    contact[::3] += 0.1  # two contact distances: the reference groups humans by them
+    band = PlannerParams().human_band_m
+    kept = reachable(ctx.free_xy, flat, float(contact.max()) + band)
+    assert 0 < kept.size < flat.shape[0]  # the scene has samples the pruning drops, and some it keeps
+    weights = {}
+    if weighted:
+        speed = np.clip(ctx.free_speed_mps / ctx.v_max_mps, 0.0, 1.0) ** 2
+        weights = {"band_weight": np.maximum(0.2, speed), "human_weight": np.linspace(0.0, 1.0, contact.size)}
+    args = (ctx.free_xy, ctx.samples_W, contact, band, alpha_coll, ctx.prefix)
+    got = human_risk_terms(*args, alpha_contact=0.5, **weights)
+    with pair_kernels.backend("numpy"):
+        want = human_risk_terms(*args, alpha_contact=0.5, **weights)
+    assert (want[0] > 0).sum() > 100 and (want[1] > 0).sum() > 10  # conflicts and contacts, not just zeros
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=RTOL, atol=ATOL)
+
+
+def test_the_backend_switch_restores_the_previous_backend_and_rejects_unknown_names() -> None:
+    before = pair_kernels.BACKEND
+    with pair_kernels.backend("numpy"):
+        assert not pair_kernels.fast()
+    assert pair_kernels.BACKEND == before
+    with pytest.raises(ValueError, match="numba, numpy"):
+        with pair_kernels.backend("torch"):
+            pass
