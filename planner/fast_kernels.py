@@ -53,6 +53,26 @@ if numba is not None:
         return res
 
     @numba.njit(cache=True, nogil=True)
+    def _frontier_gradient(unknown, rows, cols):  # type: ignore[no-untyped-def]
+        n_rows, n_cols = unknown.shape
+        out = np.zeros((rows.size, 2))
+        for k in range(rows.size):
+            r, c = rows[k], cols[k]
+            g_col = 0.0
+            g_row = 0.0
+            for d in range(-1, 2):
+                w = 2.0 if d == 0 else 1.0
+                rr = min(max(r + d, 0), n_rows - 1)
+                cc = min(max(c + d, 0), n_cols - 1)
+                right, left = min(c + 1, n_cols - 1), max(c - 1, 0)
+                down, up = min(r + 1, n_rows - 1), max(r - 1, 0)
+                g_col += w * (unknown[rr, right] - unknown[rr, left])
+                g_row += w * (unknown[down, cc] - unknown[up, cc])
+            out[k, 0] = g_col
+            out[k, 1] = g_row
+        return out
+
+    @numba.njit(cache=True, nogil=True)
     def _goal_cost(xy, gx, gy, gain, linear):  # type: ignore[no-untyped-def]
         n, t_steps = xy.shape[0], xy.shape[1]
         out = np.empty(n)
@@ -131,6 +151,23 @@ if numba is not None:
 
 #: Longest horizon whose mean ``goal_cost`` sums as numpy does (one pairwise block).
 GOAL_MAX_STEPS = 128
+
+
+def frontier_gradient(unknown: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """``(F, 2)`` the Sobel gradient ``(d/dcol, d/drow)`` of the 0/1 ``unknown`` indicator at the cells
+    ``(rows, cols)``, borders repeated: ``scipy.ndimage.sobel(..., mode="nearest")`` at those cells only
+    (small integers, exact in any order, so the same values)."""
+    return _frontier_gradient(np.ascontiguousarray(unknown, dtype=np.float64), rows, cols)  # type: ignore[no-any-return]
+
+
+def dilate_cross(mask: np.ndarray) -> np.ndarray:
+    """``mask`` or any of its 4-neighbours (``scipy.ndimage.binary_dilation`` with the cross, border False)."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    out[:, 1:] |= mask[:, :-1]
+    out[:, :-1] |= mask[:, 1:]
+    return out
 
 
 def goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -> np.ndarray:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from planner import fast_kernels, pair_kernels
 from planner.state import GridSpec, Observation
 
 
@@ -272,17 +273,24 @@ def build_local_map(
     explained = _track_disc_mask(obs, grid, track_margin_m)
     unknown = ~visible & ~occupied & ~explained
     seen_free = visible & ~occupied
-    touching = ndimage.binary_dilation(unknown, structure=ndimage.generate_binary_structure(2, 1))
+    fast = pair_kernels.fast()  # the same cells and gradients by shifts and a compiled loop
+    if fast:
+        touching = fast_kernels.dilate_cross(unknown)
+    else:
+        touching = ndimage.binary_dilation(unknown, structure=ndimage.generate_binary_structure(2, 1))
     frontier = seen_free & touching
     rows, cols = np.nonzero(frontier)
     xs, ys = grid.cell_centres()
     frontier_W = np.stack([xs[cols], ys[rows]], axis=1) if rows.size else np.zeros((0, 2))
     if rows.size:
         # Inward normal: down the Sobel gradient of the unknown-space indicator, at the frontier.
-        density = unknown.astype(np.float32)
-        g_col = ndimage.sobel(density, axis=1, mode="nearest")[rows, cols]
-        g_row = ndimage.sobel(density, axis=0, mode="nearest")[rows, cols]
-        normal = -np.stack([g_col, g_row], axis=1).astype(float)
+        if fast:
+            normal = -fast_kernels.frontier_gradient(unknown, rows, cols)
+        else:
+            density = unknown.astype(np.float32)
+            g_col = ndimage.sobel(density, axis=1, mode="nearest")[rows, cols]
+            g_row = ndimage.sobel(density, axis=0, mode="nearest")[rows, cols]
+            normal = -np.stack([g_col, g_row], axis=1).astype(float)
         norm = np.linalg.norm(normal, axis=1, keepdims=True)
         normal = np.where(norm > 1e-9, normal / np.maximum(norm, 1e-9), 0.0)
     else:

@@ -37,6 +37,7 @@ from planner.closest_approach import closest_approach_parts, min_d2_from_parts
 from planner.footprint import Footprint, WallSegments, blocked_by_walls
 from planner.pair_kernels import capped_max, pair_steps
 from planner.primitives import SharedPrefix
+from planner.pruned_pairs import reachable
 from planner.reveal_kernels import reveal_steps
 from planner.risk import cvar
 
@@ -206,9 +207,13 @@ def reveal_aware_risk(
     if p == 0 or n == 0:
         zeros = np.zeros(n)
         return RevealRisk(zeros, zeros, np.zeros((n, p)), none, none, none)
-    parts = closest_approach_parts(cand_xy, psi_W, prefix)
+    # The fast path drops the hypothetical humans that never come within reach of any candidate
+    # (planner.pruned_pairs.reachable: they make no close pair) before the all-pairs search.
+    kept = reachable(cand_xy, psi_W, contact_m + band_m) if pair_kernels.fast() else np.arange(p)
+    parts = closest_approach_parts(cand_xy, psi_W[kept], prefix)
     d2 = min_d2_from_parts(parts, prefix)
     ca, pb = np.nonzero(d2 < (contact_m + band_m) ** 2)
+    pb = kept[pb]
     loss = np.zeros((n, p))
     reveal = np.full(ca.size, t_steps + 1, dtype=np.int64)
     if ca.size:
