@@ -53,6 +53,35 @@ if numba is not None:
         return res
 
     @numba.njit(cache=True, nogil=True)
+    def _static_max(xy, cost, ox, oy, res):  # type: ignore[no-untyped-def]
+        n, t_steps = xy.shape[0], xy.shape[1]
+        rows, cols = cost.shape
+        out = np.empty(n)
+        for a in range(n):
+            best = -np.inf
+            for t in range(t_steps):
+                col = int(np.floor((xy[a, t, 0] - ox) / res))
+                row = int(np.floor((xy[a, t, 1] - oy) / res))
+                v = cost[row, col] if (row >= 0 and row < rows and col >= 0 and col < cols) else 1.0
+                best = max(best, v)
+            out[a] = best
+        return out
+
+    @numba.njit(cache=True, nogil=True)
+    def _disc_mask(xs, ys, px, py, radius, mask):  # type: ignore[no-untyped-def]
+        for k in range(px.size):
+            r = radius[k]
+            c0, c1 = np.searchsorted(xs, px[k] - r), np.searchsorted(xs, px[k] + r)
+            r0, r1 = np.searchsorted(ys, py[k] - r), np.searchsorted(ys, py[k] + r)
+            for i in range(r0, r1):
+                dy = ys[i] - py[k]
+                for j in range(c0, c1):
+                    dx = xs[j] - px[k]
+                    if dx * dx + dy * dy <= r * r:
+                        mask[i, j] = True
+        return mask
+
+    @numba.njit(cache=True, nogil=True)
     def _frontier_gradient(unknown, rows, cols):  # type: ignore[no-untyped-def]
         n_rows, n_cols = unknown.shape
         out = np.zeros((rows.size, 2))
@@ -151,6 +180,25 @@ if numba is not None:
 
 #: Longest horizon whose mean ``goal_cost`` sums as numpy does (one pairwise block).
 GOAL_MAX_STEPS = 128
+
+
+def static_collision_prob(xy_W: np.ndarray, cost: np.ndarray, origin_x_m: float, origin_y_m: float,
+                          resolution_m: float) -> np.ndarray:
+    """``planner.mapping.static_collision_prob`` by the compiled loop: ``(N,)`` worst cost along each
+    ``(N, T, 2)`` trajectory, 1 outside the window."""
+    return _static_max(  # type: ignore[no-any-return]
+        np.ascontiguousarray(xy_W, dtype=float), np.ascontiguousarray(cost, dtype=float),
+        float(origin_x_m), float(origin_y_m), float(resolution_m),
+    )
+
+
+def disc_mask(xs: np.ndarray, ys: np.ndarray, centre_W: np.ndarray, radius_m: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Set the cells of ``mask (rows, cols)`` (centres ``xs (cols,)``, ``ys (rows,)``) within ``radius_m (K,)``
+    of ``centre_W (K, 2)``: ``planner.mapping._track_disc_mask``'s loop, compiled."""
+    return _disc_mask(  # type: ignore[no-any-return]
+        xs, ys, np.ascontiguousarray(centre_W[:, 0], dtype=float), np.ascontiguousarray(centre_W[:, 1], dtype=float),
+        np.asarray(radius_m, dtype=float), mask,
+    )
 
 
 def frontier_gradient(unknown: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:

@@ -103,6 +103,9 @@ def _track_disc_mask(obs: Observation, grid: GridSpec, margin_m: float) -> np.nd
     if not obs.tracks:
         return mask
     xs, ys = grid.cell_centres()
+    if pair_kernels.fast():  # the same cells, compiled
+        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in obs.tracks])
+        return fast_kernels.disc_mask(xs, ys, centres, np.array([t.radius_m + margin_m for t in obs.tracks]), mask)
     for track in obs.tracks:
         r = track.radius_m + margin_m
         px, py = float(track.position_W[0]), float(track.position_W[1])
@@ -327,6 +330,9 @@ def static_collision_prob(local_map: LocalMap, xy_W: np.ndarray) -> np.ndarray:
     Points outside the window count as lethal.
     """
     grid = local_map.grid
+    if pair_kernels.fast() and np.ndim(xy_W) == 3:  # the same cells and maximum, compiled
+        return fast_kernels.static_collision_prob(xy_W, local_map.cost, grid.origin_x_m, grid.origin_y_m,
+                                                  grid.resolution_m)
     row, col = grid.world_to_cell(xy_W)
     inside = (row >= 0) & (row < grid.rows) & (col >= 0) & (col < grid.cols)
     values = np.ones(row.shape)
