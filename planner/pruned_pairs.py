@@ -104,7 +104,7 @@ if numba is not None:
 
     @numba.njit(cache=True, nogil=True)
     def _human_risk(  # type: ignore[no-untyped-def]
-        rest, shared, group, k_prefix, kept, human_of, s, h, contact, band,
+        rest, shared, group, rep, k_prefix, kept, human_of, s, h, contact, band,
         cx, cy, ox, oy, bw, hw, use_bw, alpha, alpha_contact,
     ):
         n, t_steps = cx.shape
@@ -133,6 +133,16 @@ if numba is not None:
             offset32[i] = np.float32((r32 + band32) / band32)
         neg_slope = np.float32(-1.0 / band)
         slope32 = np.float32(np.float32(1.0) / band32)
+        # The weighted band over the shared prefix, once per group (its representative), as the reference.
+        head_w = np.zeros((rep.size, kept.size), dtype=np.float32)
+        if use_bw and k_prefix > 0:
+            for g in range(rep.size):
+                for q in range(kept.size):
+                    i = human_of[q]
+                    if shared[g, q] < reach2[i]:
+                        head_w[g, q] = _weighted_max(
+                            cx, cy, ox, oy, bw, rep[g], kept[q], 0, k_prefix, reach2_32[i], offset32[i], slope32
+                        )
         for a in range(n):
             g = group[a]
             for q in range(kept.size):
@@ -150,8 +160,7 @@ if numba is not None:
                     if d_rest < reach2[i]:
                         value = _weighted_max(cx, cy, ox, oy, bw, a, j, k_prefix, t_steps, reach2_32[i], offset32[i], slope32)
                     if d_head < reach2[i]:
-                        head = _weighted_max(cx, cy, ox, oy, bw, a, j, 0, k_prefix, reach2_32[i], offset32[i], slope32)
-                        value = max(value, head)
+                        value = max(value, head_w[g, q])
                     value = max(value, hit)
                     if hw.size:
                         value = max(value, band_loss * hw[i])
@@ -197,9 +206,10 @@ def human_risk_pruned(
     np.maximum(rest, 0.0, out=rest)
     if shared is None or prefix is None:
         shared, group, k = np.zeros((1, kept.size), np.float32), np.zeros(n, np.int64), 0
+        rep = np.zeros(1, np.int64)
     else:
         np.maximum(shared, 0.0, out=shared)
-        group = prefix.group.astype(np.int64)
+        group, rep = prefix.group.astype(np.int64), prefix.representative.astype(np.int64)
     use_bw = band_weight is not None
     f32 = np.float32
     cx, cy = (np.ascontiguousarray(cand_xy[..., i], dtype=f32) for i in (0, 1))
@@ -207,6 +217,6 @@ def human_risk_pruned(
     bw = np.ascontiguousarray(band_weight, dtype=f32) if use_bw else np.zeros((n, t_steps), f32)
     hw = np.asarray(human_weight, dtype=f32) if (use_bw and human_weight is not None) else np.zeros(0, f32)
     return _human_risk(  # type: ignore[no-any-return]
-        rest, shared, group, int(k), kept, (kept // s).astype(np.int64), s, h, contact, float(band_m),
+        rest, shared, group, rep, int(k), kept, (kept // s).astype(np.int64), s, h, contact, float(band_m),
         cx, cy, ox, oy, bw, hw, use_bw, float(alpha_coll), float(alpha_contact),
     )
