@@ -71,13 +71,14 @@ def closest_approach_parts(
     o_t = np.moveaxis(np.asarray(other_xy - centre, dtype=np.float32), 1, 0)  # (T, M, 2)
     lhs = np.empty((t_steps, n, 4), dtype=np.float32)
     lhs[..., :2] = c_t
-    lhs[..., 2] = (c_t**2).sum(axis=-1)
+    # x^2 + y^2 written out: numpy's sum over an axis of two adds the same two terms, slower.
+    lhs[..., 2] = c_t[..., 0] ** 2 + c_t[..., 1] ** 2
     lhs[..., 3] = 1.0
     rhs = np.empty((t_steps, 4, m), dtype=np.float32)
     rhs[:, 0] = -2.0 * o_t[..., 0]
     rhs[:, 1] = -2.0 * o_t[..., 1]
     rhs[:, 2] = 1.0
-    rhs[:, 3] = (o_t**2).sum(axis=-1)
+    rhs[:, 3] = o_t[..., 0] ** 2 + o_t[..., 1] ** 2
     k = 0 if prefix is None else min(prefix.steps, t_steps)
     rest = _min_d2_steps(lhs[k:], rhs[k:])
     np.maximum(rest, 0.0, out=rest)

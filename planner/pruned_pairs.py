@@ -42,7 +42,7 @@ def reachable(cand_xy: np.ndarray, other_xy: np.ndarray, reach_m: float) -> np.n
     ``reach_m + PRUNE_MARGIN_M`` of the box around all ``cand_xy (N, T, 2)`` at some step."""
     lo, hi = cand_xy.min(axis=0), cand_xy.max(axis=0)  # (T, 2)
     gap = np.maximum(np.maximum(lo[None] - other_xy, other_xy - hi[None]), 0.0)  # (M, T, 2)
-    near = (gap * gap).sum(axis=-1) < (reach_m + PRUNE_MARGIN_M) ** 2
+    near = gap[..., 0] ** 2 + gap[..., 1] ** 2 < (reach_m + PRUNE_MARGIN_M) ** 2
     return np.flatnonzero(near.any(axis=1))
 
 
