@@ -39,8 +39,8 @@ DEFAULT_HUMANS = 20
 #: Timed ticks after the warm-up.
 DEFAULT_REPEATS = 200
 WARMUP = 5
-#: p95 tick-time targets [ms]: the paper's planner (issue target) and the 10 Hz loop's budget.
-TARGET_P95_MS = {"peek": 20.0, "nopeek": 20.0, "peek-frontier": 20.0}
+#: p95 tick-time targets [ms]: the paper's planner (issue 20: 20 Hz with margin) and the 10 Hz loop's budget.
+TARGET_P95_MS = {"peek": 5.0, "nopeek": 20.0, "peek-frontier": 20.0}
 #: Planners timed in the same run as another, tick for tick on the same scenes: the term they replaced.
 REFERENCE = {"peek": "peek-frontier"}
 LOOP_BUDGET_P95_MS = 50.0

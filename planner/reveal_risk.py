@@ -241,5 +241,12 @@ def reveal_aware_risk(
         stop_s = reaction_time_s + cand_speed_mps[ca, at] / brake_mps2
         cutoff = np.where(reveal > t_steps, t_steps + 1, reveal + stop_s / dt_s)
         loss[ca, pb] = capped_max(per_step, cutoff)  # the loss before the robot could have stopped
-    risk = cvar(loss, alpha_peek, axis=-1)
+    if pair_kernels.fast():
+        # Only candidates with some loss need the CVaR (the others' is exactly 0).
+        risk = np.zeros(n)
+        rows = np.unique(ca[loss[ca, pb] > 0.0])
+        if rows.size:
+            risk[rows] = cvar(loss[rows], alpha_peek, axis=-1)
+    else:
+        risk = cvar(loss, alpha_peek, axis=-1)
     return RevealRisk(np.maximum(0.0, risk - eps_peek), risk, loss, ca, pb, reveal)
