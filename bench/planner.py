@@ -26,6 +26,7 @@ import platform
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from experiments.errors import UsageError
@@ -63,9 +64,19 @@ def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Obse
 
 
 def run(args: argparse.Namespace) -> int:
-    """Time ``--repeats`` ticks of ``--planner`` (default ``peek``) with ``--predictor``; print a table or ``--json``."""
-    if getattr(args, "scaling", False):
-        return _run_scaling(args)
+    """Time ``--repeats`` ticks of ``--planner`` (default ``peek``) with ``--predictor``; print a table or ``--json``.
+
+    On one BLAS thread (as the control loop's tick should run): OpenBLAS's own threads only
+    pay for matrices larger than the standard scene's, and on a busy 2-core machine they
+    slowed the 4096-candidate point of ``--scaling`` about fourfold.
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        if getattr(args, "scaling", False):
+            return _run_scaling(args)
+        return _run_standard(args)
+
+
+def _run_standard(args: argparse.Namespace) -> int:
     name = args.planner or "peek"
     predictor = getattr(args, "predictor", None)
     humans = DEFAULT_HUMANS if args.humans is None else int(args.humans)

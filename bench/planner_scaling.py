@@ -10,7 +10,8 @@ candidates (the primitive tree's levels, 128 to 4096), tracked humans (0 to
 (``app.tick_budget``), which refuses parameter sets that would not fit a
 control tick, does not apply. Each point reports the median CPU time of the
 tick and of each stage; ``growth_exponent`` is the log-log slope of the tick
-time over the top half of each axis (1: linear).
+time over the top half of each axis (1: linear), ``stage_growth_exponent``
+the same per stage.
 """
 
 from __future__ import annotations
@@ -130,9 +131,14 @@ def sweep(
     return points
 
 
-def growth_exponent(points: list[Point], axis: str) -> float | None:
-    """Log-log slope of the tick time over the upper half of ``axis`` (None with fewer than 2 positive sizes)."""
-    rows = sorted((p.value, p.cpu_ms_p50) for p in points if p.axis == axis and p.value > 0)
+def growth_exponent(points: list[Point], axis: str, stage: str | None = None) -> float | None:
+    """Log-log slope of the tick time (or of one ``stage``'s) over the upper half of ``axis``
+    (None with fewer than 2 positive sizes)."""
+    rows = sorted(
+        (p.value, p.cpu_ms_p50 if stage is None else p.stage_cpu_ms_p50.get(stage, 0.0))
+        for p in points
+        if p.axis == axis and p.value > 0
+    )
     if len(rows) < 2:
         return None
     upper = rows[(len(rows) - 1) // 2 :]
@@ -143,9 +149,12 @@ def growth_exponent(points: list[Point], axis: str) -> float | None:
 
 def report(points: list[Point]) -> dict[str, Any]:
     """The sweep as plain data: the points and each axis's growth exponent."""
+    axes = ("candidates", "humans", "psi")
+    stages = sorted({stage for p in points for stage in p.stage_cpu_ms_p50})
     return {
         "points": [p.__dict__ for p in points],
-        "growth_exponent": {axis: growth_exponent(points, axis) for axis in ("candidates", "humans", "psi")},
+        "growth_exponent": {axis: growth_exponent(points, axis) for axis in axes},
+        "stage_growth_exponent": {axis: {s: growth_exponent(points, axis, s) for s in stages} for axis in axes},
     }
 
 

@@ -244,7 +244,9 @@ def reveal_aware_risk(
     if pair_kernels.fast():
         # Only candidates with some loss need the CVaR (the others' is exactly 0).
         risk = np.zeros(n)
-        rows = np.unique(ca[loss[ca, pb] > 0.0])
+        has_loss = np.zeros(n, dtype=bool)
+        has_loss[ca[loss[ca, pb] > 0.0]] = True
+        rows = np.flatnonzero(has_loss)
         if rows.size:
             risk[rows] = cvar(loss[rows], alpha_peek, axis=-1)
     else:

@@ -35,6 +35,7 @@ def test_the_sweep_times_every_point_of_each_axis_at_the_standard_workload_on_th
     report = planner_scaling.report(points)
     assert set(report["growth_exponent"]) == {"candidates", "humans", "psi"}
     assert report["growth_exponent"]["humans"] is None  # one positive size only: no slope
+    assert set(report["stage_growth_exponent"]["psi"]) >= {"critic:rho", "psi"}
 
 
 def test_the_cli_prints_the_sweep_as_json_and_writes_the_plot(
