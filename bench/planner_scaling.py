@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from bench.planner import DEFAULT_HUMANS, standard_scene
+from planner.config import PlannerParams
 from planner.peek_pass import make_peek_planner
 from planner.state import Observation, RobotState
 from planner.synthetic import hallway_observation
@@ -65,16 +66,20 @@ class Point:
 
 
 def tree_levels(target: int) -> dict[str, int]:
-    """Primitive-tree levels whose candidate count is nearest ``target`` in ratio (odd turn levels)."""
-    best: tuple[float, dict[str, int]] | None = None
-    for fs, ft, bs, bt in itertools.product(range(2, 21), range(1, 32, 2), (1, 3), range(1, 16, 2)):
-        levels = {"first_speed_levels": fs, "first_turn_levels": ft, "branch_speed_levels": bs, "branch_turn_levels": bt}
-        count = 1 + fs * ft * bs * bt
-        score = abs(math.log(count / target))
-        if best is None or score < best[0] - 1e-12:
-            best = (score, levels)
+    """First-primitive speed and turn levels whose candidate count is within 10 % of ``target``
+    (else the nearest in ratio), the later primitives' levels kept at the defaults (3 x 5), with
+    the shape nearest the default tree (5 x 7): the axis changes the tree's size, not its kind."""
+    defaults = PlannerParams()
+    branch = defaults.branch_speed_levels * defaults.branch_turn_levels
+    best: tuple[bool, float, dict[str, int]] | None = None
+    for fs, ft in itertools.product(range(2, 21), range(1, 32, 2)):
+        ratio = abs(math.log((1 + fs * ft * branch) / target))
+        shape = abs(math.log(fs / defaults.first_speed_levels)) + abs(math.log(ft / defaults.first_turn_levels))
+        key = (ratio > math.log(1.1), ratio if ratio > math.log(1.1) else shape)
+        if best is None or key < (best[0], best[1]):
+            best = (key[0], key[1], {"first_speed_levels": fs, "first_turn_levels": ft})
     assert best is not None
-    return best[1]
+    return best[2]
 
 
 def _scene(humans: int, seed: int, time_s: float) -> Observation:
@@ -122,7 +127,7 @@ def sweep(
     points = []
     for target in candidates:
         levels = tree_levels(target)
-        count = 1 + int(np.prod(list(levels.values())))
+        count = candidate_count(PlannerParams(**levels))
         points.append(time_point("candidates", count, DEFAULT_HUMANS, DEFAULT_PSI, levels, ticks))
     for h in humans:
         points.append(time_point("humans", h, h, DEFAULT_PSI, standard, ticks))
