@@ -5,9 +5,10 @@ Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV) that
 are many small numpy operations on ``(N, T)`` arrays, each a loop here that
 does the same float64 operations in the same order (so the same values):
 
-- ``rollout_positions``: the unicycle's speed and turn-rate ramps and the
-  midpoint-rule sums of ``planner.primitives.rollout`` (cos and sin stay
-  numpy's, whose SIMD routines libm does not match to the last bit);
+- ``rollout_states``: the unicycle's speed and turn-rate ramps and the
+  midpoint-rule sums of ``planner.primitives.rollout``, with no temporaries
+  (numba's cos and sin are libm's, which numpy's match to the bit on this
+  machine: 2 million random angles; the equality test would show otherwise);
 - ``goal_cost``: ``planner.critics.goal.goal_cost``, the mean over the horizon
   summed in numpy's pairwise order;
 - ``free_run_m``: the sphere tracing of ``planner.risk.free_run_m``, one
@@ -139,19 +140,31 @@ if numba is not None:
         return v, w
 
     @numba.njit(cache=True, nogil=True)
-    def _integrate(x0, y0, v, cos_mid, sin_mid, dt, out):  # type: ignore[no-untyped-def]
-        n, t_steps = cos_mid.shape
+    def _integrate(x0, y0, th0, v, w, dt, out):  # type: ignore[no-untyped-def]
+        """Heading, position (midpoint rule, cumulative sums in order) and the rows of ``out``."""
+        n, t_steps = v.shape[0], v.shape[1] - 1
         for a in range(n):
             out[a, 0, 0] = x0
             out[a, 0, 1] = y0
+            turned = 0.0
             sx = 0.0
             sy = 0.0
+            th_prev = th0
+            out[a, 0, 2] = th0
             for t in range(t_steps):
+                turned += 0.5 * (w[a, t] + w[a, t + 1]) * dt
+                th = th0 + turned
+                th_mid = 0.5 * (th_prev + th)
                 step = 0.5 * (v[a, t] + v[a, t + 1]) * dt
-                sx += step * cos_mid[a, t]
-                sy += step * sin_mid[a, t]
+                sx += step * np.cos(th_mid)
+                sy += step * np.sin(th_mid)
                 out[a, t + 1, 0] = x0 + sx
                 out[a, t + 1, 1] = y0 + sy
+                out[a, t + 1, 2] = th
+                th_prev = th
+            for t in range(t_steps + 1):
+                out[a, t, 3] = v[a, t]
+                out[a, t, 4] = w[a, t]
         return out
 
     @numba.njit(cache=True, nogil=True)
@@ -240,16 +253,8 @@ def rollout_states(
     dv_up, dv_down, dw = limits
     v, w = _ramps(float(v0), float(w0), v_targets, omega_targets, int(steps_per_primitive), int(horizon_steps),
                      dv_up, dv_down, dw, dt_s)
-    n, t_steps = v.shape[0], horizon_steps
-    th = np.empty((n, t_steps + 1))
-    th[:, 0] = th0
-    th[:, 1:] = th0 + np.cumsum(0.5 * (w[:, :-1] + w[:, 1:]) * dt_s, axis=1)
-    th_mid = 0.5 * (th[:, :-1] + th[:, 1:])
-    out = np.empty((n, t_steps + 1, 5))
-    _integrate(float(x0), float(y0), v, np.cos(th_mid), np.sin(th_mid), dt_s, out)
-    out[:, :, 2] = th
-    out[:, :, 3] = v
-    out[:, :, 4] = w
+    out = np.empty((v.shape[0], horizon_steps + 1, 5))
+    _integrate(float(x0), float(y0), float(th0), v, w, dt_s, out)
     return out
 
 
