@@ -105,7 +105,7 @@ if numba is not None:
     @numba.njit(cache=True, nogil=True)
     def _human_risk(  # type: ignore[no-untyped-def]
         rest, shared, group, rep, k_prefix, kept, human_of, s, h, contact, band,
-        cx, cy, ox, oy, bw, hw, use_bw, alpha, alpha_contact,
+        cx, cy, ox, oy, bw, hw, use_bw, hit_saturates, alpha, alpha_contact,
     ):
         n, t_steps = cx.shape
         p_coll = np.zeros((n, h))
@@ -154,7 +154,9 @@ if numba is not None:
                     continue  # 1 cm beyond every kernel's reach: the reference's loss and touch are exactly 0
                 hit = np.float32(1.0) if d2 < r2[i] else np.float32(0.0)
                 band_loss = _band_np(d2, neg_slope, offset[i])
-                if use_bw:
+                if use_bw and hit > 0.0 and hit_saturates:
+                    value = hit  # contact: 1, which no weighted band (weights and kernels <= 1) exceeds
+                elif use_bw:
                     j = kept[q]
                     value = np.float32(0.0)
                     if d_rest < reach2[i]:
@@ -218,5 +220,5 @@ def human_risk_pruned(
     hw = np.asarray(human_weight, dtype=f32) if (use_bw and human_weight is not None) else np.zeros(0, f32)
     return _human_risk(  # type: ignore[no-any-return]
         rest, shared, group, rep, int(k), kept, (kept // s).astype(np.int64), s, h, contact, float(band_m),
-        cx, cy, ox, oy, bw, hw, use_bw, float(alpha_coll), float(alpha_contact),
+        cx, cy, ox, oy, bw, hw, use_bw, bool(bw.size == 0 or bw.max() <= 1.0), float(alpha_coll), float(alpha_contact),
     )

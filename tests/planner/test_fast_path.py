@@ -69,9 +69,11 @@ def test_nopeek_and_a_finer_tree_agree_too() -> None:
     assert _compare(make_peek_planner(**finer), make_peek_planner(**finer), scenes) == len(scenes)
 
 
-@pytest.mark.parametrize("weighted", [True, False])
+@pytest.mark.parametrize("weight_scale", [1.0, 1.5, None])  # None: unweighted; 1.5: weights above 1
 @pytest.mark.parametrize("alpha_coll", [0.2, 0.33, 1.0])
-def test_the_fused_human_risk_matches_the_reference_and_prunes_far_samples(weighted: bool, alpha_coll: float) -> None:
+def test_the_fused_human_risk_matches_the_reference_and_prunes_far_samples(
+    weight_scale: float | None, alpha_coll: float
+) -> None:
     planner = make_peek_planner()
     ctx = planner.build_context(standard_scene(20, np.random.default_rng(5), 0.0))
     flat = ctx.samples_W.reshape(-1, ctx.samples_W.shape[2], 2)
@@ -81,9 +83,12 @@ def test_the_fused_human_risk_matches_the_reference_and_prunes_far_samples(weigh
     kept = reachable(ctx.free_xy, flat, float(contact.max()) + band)
     assert 0 < kept.size < flat.shape[0]  # the scene has samples the pruning drops, and some it keeps
     weights = {}
-    if weighted:
+    if weight_scale is not None:
         speed = np.clip(ctx.free_speed_mps / ctx.v_max_mps, 0.0, 1.0) ** 2
-        weights = {"band_weight": np.maximum(0.2, speed), "human_weight": np.linspace(0.0, 1.0, contact.size)}
+        weights = {
+            "band_weight": weight_scale * np.maximum(0.2, speed),
+            "human_weight": np.linspace(0.0, 1.0, contact.size),
+        }
     args = (ctx.free_xy, ctx.samples_W, contact, band, alpha_coll, ctx.prefix)
     got = human_risk_terms(*args, alpha_contact=0.5, **weights)
     with pair_kernels.backend("numpy"):
