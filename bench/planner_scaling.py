@@ -127,7 +127,7 @@ def sweep(
     points = []
     for target in candidates:
         levels = tree_levels(target)
-        count = candidate_count(PlannerParams(**levels))
+        count = candidate_count(PlannerParams().with_changes(dict(levels)))
         points.append(time_point("candidates", count, DEFAULT_HUMANS, DEFAULT_PSI, levels, ticks))
     for h in humans:
         points.append(time_point("humans", h, h, DEFAULT_PSI, standard, ticks))
