@@ -66,25 +66,41 @@ if numba is not None:
 
     @numba.njit(cache=True, nogil=True)
     def _cvar_row(values, alpha, buf):  # type: ignore[no-untyped-def]
-        """``planner.risk.cvar`` of one row of float64 losses (``buf``: scratch of the same size)."""
+        """``planner.risk.cvar`` of one row of float64 losses (``buf``: scratch of the same size).
+
+        Keeps only the ``whole + 1`` largest values, ascending (the same values, summed in the
+        same ascending order as after a full sort)."""
         s = values.size
         mass = alpha * s
         whole = min(int(np.floor(mass + 1e-12)), s)
         frac = mass - whole
         if whole >= s:
             return values.sum() / s
-        for i in range(s):  # insertion sort into the scratch row, ascending
+        m = whole + 1
+        count = 0
+        for i in range(s):
             v = values[i]
-            j = i
+            if count < m:
+                j = count
+                count += 1
+            elif v > buf[0]:
+                j = 0
+                while j + 1 < m and buf[j + 1] < v:  # drop the smallest, slide the rest down
+                    buf[j] = buf[j + 1]
+                    j += 1
+                buf[j] = v
+                continue
+            else:
+                continue
             while j > 0 and buf[j - 1] > v:
                 buf[j] = buf[j - 1]
                 j -= 1
             buf[j] = v
         total = 0.0
-        for i in range(s - whole, s):
+        for i in range(m - whole, m):
             total += buf[i]
         if frac > 1e-12:
-            total = total + frac * buf[s - whole - 1]
+            total = total + frac * buf[0]
         return total / mass
 
     @numba.njit(cache=True, nogil=True, fastmath={"nnan", "ninf"})
