@@ -176,14 +176,15 @@ def plot(points: list[Point], path: str) -> None:
         rows = sorted((p.value, p.cpu_ms_p50) for p in points if p.axis == axis)
         xs = np.array([r[0] for r in rows], dtype=float)
         ys = np.array([r[1] for r in rows])
-        ax.plot(xs, ys, "o-", label="tick (CPU, median)")
-        pos = xs > 0
+        pos = xs > 0  # a size of 0 (no humans) cannot sit on a log axis: named in the label
+        ax.plot(xs[pos], ys[pos], "o-", label="tick (CPU, median)")
         if pos.sum() >= 2:
             x0, y0 = xs[pos][0], ys[pos][0]
             ax.plot(xs[pos], y0 * xs[pos] / x0, "k:", label="linear from the first point")
             ax.set_xscale("log")
             ax.set_yscale("log")
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+            ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             ax.set_xticks(xs[pos])
             ax.set_xticklabels([str(int(v)) for v in xs[pos]], fontsize=8)
         if (~pos).any():
