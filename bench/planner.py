@@ -10,7 +10,12 @@ p50/p95 tick time (wall clock, and the process's CPU time, which is less
 disturbed by other work on a shared machine) and candidate-sample
 evaluations per second (candidates x (human samples + Psi samples) / tick).
 For ``peek`` the planner it replaced (``peek-frontier``, the frontier-only
-rho) is timed in the same run on the same scenes, tick for tick.
+rho) is timed in the same run on the same scenes, tick for tick. The numpy
+reference path of the same planner (``planner.pair_kernels.backend("numpy")``)
+is timed tick for tick too, and the report gives the fast path's speedup over
+it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``).
+``--scaling`` instead sweeps candidates, humans and Psi samples
+(``bench.planner_scaling``).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import platform
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from experiments.errors import UsageError
@@ -34,8 +40,8 @@ DEFAULT_HUMANS = 20
 #: Timed ticks after the warm-up.
 DEFAULT_REPEATS = 200
 WARMUP = 5
-#: p95 tick-time targets [ms]: the paper's planner (issue target) and the 10 Hz loop's budget.
-TARGET_P95_MS = {"peek": 20.0, "nopeek": 20.0, "peek-frontier": 20.0}
+#: p95 tick-time targets [ms]: the paper's planner (issue 20: 20 Hz with margin) and the 10 Hz loop's budget.
+TARGET_P95_MS = {"peek": 5.0, "nopeek": 20.0, "peek-frontier": 20.0}
 #: Planners timed in the same run as another, tick for tick on the same scenes: the term they replaced.
 REFERENCE = {"peek": "peek-frontier"}
 LOOP_BUDGET_P95_MS = 50.0
@@ -58,7 +64,19 @@ def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Obse
 
 
 def run(args: argparse.Namespace) -> int:
-    """Time ``--repeats`` ticks of ``--planner`` (default ``peek``) with ``--predictor``; print a table or ``--json``."""
+    """Time ``--repeats`` ticks of ``--planner`` (default ``peek``) with ``--predictor``; print a table or ``--json``.
+
+    On one BLAS thread (as the control loop's tick should run): OpenBLAS's own threads only
+    pay for matrices larger than the standard scene's, and on a busy 2-core machine they
+    slowed the 4096-candidate point of ``--scaling`` about fourfold.
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        if getattr(args, "scaling", False):
+            return _run_scaling(args)
+        return _run_standard(args)
+
+
+def _run_standard(args: argparse.Namespace) -> int:
     name = args.planner or "peek"
     predictor = getattr(args, "predictor", None)
     humans = DEFAULT_HUMANS if args.humans is None else int(args.humans)
@@ -76,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
     except UnknownPlannerError as exc:
         raise UsageError(str(exc)) from None
     reference_cpu_ms: list[float] = []
+    numpy_planner = make_planner(name) if predictor is None else make_planner(name, predictor=predictor)
+    numpy_cpu_ms: list[float] = []
+    stages: dict[str, list[float]] = {}
     rng = np.random.default_rng(0)
     scenes = [standard_scene(humans, rng, 0.1 * k) for k in range(8)]
     ticks_ms: list[float] = []
@@ -90,11 +111,17 @@ def run(args: argparse.Namespace) -> int:
         result = planner.plan(obs)
         elapsed = (time.perf_counter() - start) * 1000.0
         cpu = (time.process_time() - cpu_start) * 1000.0
+        stage_ms = dict(getattr(planner, "last_stage_ms", {}))
         if reference is not None:
             ref_start = time.process_time()
             reference.plan(obs)
             if k >= WARMUP:
                 reference_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
+        with pair_kernels.backend("numpy"):
+            ref_start = time.process_time()
+            numpy_planner.plan(obs)
+            if k >= WARMUP:
+                numpy_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
         if result.reason and result.chosen is None:
             raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
         if predictor is not None and getattr(planner, "predictor_name", predictor) != predictor:
@@ -103,6 +130,8 @@ def run(args: argparse.Namespace) -> int:
             continue
         ticks_ms.append(elapsed)
         cpu_ms.append(cpu)
+        for stage, value in stage_ms.items():
+            stages.setdefault(stage, []).append(value)
         candidates = int(result.extras.get("n_candidates", 0))
         feasible = int(result.extras.get("n_feasible", 0))
         psi = 0 if result.psi_W is None else int(result.psi_W.shape[0])
@@ -135,6 +164,12 @@ def run(args: argparse.Namespace) -> int:
             if reference_cpu_ms
             else {}
         ),
+        "numpy_reference_cpu_ms_p50": round(float(np.percentile(numpy_cpu_ms, 50)), 3),
+        "numpy_reference_cpu_ms_p95": round(float(np.percentile(numpy_cpu_ms, 95)), 3),
+        "speedup_over_numpy_reference_p50": round(
+            float(np.percentile(numpy_cpu_ms, 50)) / max(float(np.percentile(cpu_ms, 50)), 1e-9), 2
+        ),
+        "stage_cpu_ms_p50": {stage: round(float(np.median(v)), 3) for stage, v in stages.items()},
         "pair_kernels": pair_kernels.BACKEND,
         "target_p95_ms": TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS),
         "meets_target": bool(
@@ -148,6 +183,35 @@ def run(args: argparse.Namespace) -> int:
         width = max(len(k) for k in report)
         for key, value in report.items():
             print(f"{key:<{width}}  {value}")
+    return 0
+
+
+def _run_scaling(args: argparse.Namespace) -> int:
+    """``--scaling``: the sweep of ``bench.planner_scaling``, as a table or ``--json``, and ``--plot FILE``."""
+    from bench import planner_scaling
+
+    if args.planner not in (None, "peek") or getattr(args, "predictor", None) is not None or args.humans is not None:
+        raise UsageError("--scaling sweeps the peek planner with cv on its own axes (no --planner/--predictor/--humans)")
+    ticks = planner_scaling.TICKS if args.repeats is None else int(args.repeats)
+    if ticks < 1:
+        raise UsageError("--repeats must be >= 1")
+    points = planner_scaling.sweep(ticks=ticks)
+    out = {
+        **planner_scaling.report(points),
+        "ticks_per_point": ticks,
+        "pair_kernels": pair_kernels.BACKEND,
+        "machine": f"{platform.machine()}, {_cpu_count()} cores, python {platform.python_version()}",
+    }
+    if getattr(args, "plot", None):
+        planner_scaling.plot(points, args.plot)
+        out["plot"] = args.plot
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{'axis':<11} {'value':>6} {'cand':>5} {'humans':>6} {'psi':>5} {'tick_cpu_ms':>11}")
+    for p in points:
+        print(f"{p.axis:<11} {p.value:>6} {p.candidates:>5} {p.humans:>6} {p.psi:>5} {p.cpu_ms_p50:>11.3f}")
+    print("growth exponent (log-log slope, upper half):", out["growth_exponent"])
     return 0
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from planner import fast_kernels, pair_kernels
 from planner.state import GridSpec, Observation
 
 
@@ -102,6 +103,9 @@ def _track_disc_mask(obs: Observation, grid: GridSpec, margin_m: float) -> np.nd
     if not obs.tracks:
         return mask
     xs, ys = grid.cell_centres()
+    if pair_kernels.fast():  # the same cells, compiled
+        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in obs.tracks])
+        return fast_kernels.disc_mask(xs, ys, centres, np.array([t.radius_m + margin_m for t in obs.tracks]), mask)
     for track in obs.tracks:
         r = track.radius_m + margin_m
         px, py = float(track.position_W[0]), float(track.position_W[1])
@@ -247,6 +251,7 @@ def build_local_map(
     inflation_peak: float,
     track_margin_m: float = 0.25,
     static_clearance: StaticClearance | None = None,
+    costmap: Costmap | None = None,
 ) -> LocalMap:
     """Costmap, visibility and frontier in the window ``bounds_W``.
 
@@ -259,26 +264,36 @@ def build_local_map(
         track_margin_m: cells and laser hits this close to a tracked body are
             explained by the track (they are the human, not a wall or a hidden space).
         static_clearance: the static map's clearance, computed once (None: from scratch).
+        costmap: ``build_costmap`` of these very arguments, when already built (the planner
+            builds it first to time the two stages apart).
     """
-    costmap = build_costmap(obs, bounds_W, resolution_m, inflation_m, inflation_peak,
-                            track_margin_m, static_clearance)
+    if costmap is None:
+        costmap = build_costmap(obs, bounds_W, resolution_m, inflation_m, inflation_peak,
+                                track_margin_m, static_clearance)
     grid, occupied, clearance, cost = costmap.grid, costmap.occupied, costmap.clearance_m, costmap.cost
 
     visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
     explained = _track_disc_mask(obs, grid, track_margin_m)
     unknown = ~visible & ~occupied & ~explained
     seen_free = visible & ~occupied
-    touching = ndimage.binary_dilation(unknown, structure=ndimage.generate_binary_structure(2, 1))
+    fast = pair_kernels.fast()  # the same cells and gradients by shifts and a compiled loop
+    if fast:
+        touching = fast_kernels.dilate_cross(unknown)
+    else:
+        touching = ndimage.binary_dilation(unknown, structure=ndimage.generate_binary_structure(2, 1))
     frontier = seen_free & touching
     rows, cols = np.nonzero(frontier)
     xs, ys = grid.cell_centres()
     frontier_W = np.stack([xs[cols], ys[rows]], axis=1) if rows.size else np.zeros((0, 2))
     if rows.size:
         # Inward normal: down the Sobel gradient of the unknown-space indicator, at the frontier.
-        density = unknown.astype(np.float32)
-        g_col = ndimage.sobel(density, axis=1, mode="nearest")[rows, cols]
-        g_row = ndimage.sobel(density, axis=0, mode="nearest")[rows, cols]
-        normal = -np.stack([g_col, g_row], axis=1).astype(float)
+        if fast:
+            normal = -fast_kernels.frontier_gradient(unknown, rows, cols)
+        else:
+            density = unknown.astype(np.float32)
+            g_col = ndimage.sobel(density, axis=1, mode="nearest")[rows, cols]
+            g_row = ndimage.sobel(density, axis=0, mode="nearest")[rows, cols]
+            normal = -np.stack([g_col, g_row], axis=1).astype(float)
         norm = np.linalg.norm(normal, axis=1, keepdims=True)
         normal = np.where(norm > 1e-9, normal / np.maximum(norm, 1e-9), 0.0)
     else:
@@ -315,6 +330,9 @@ def static_collision_prob(local_map: LocalMap, xy_W: np.ndarray) -> np.ndarray:
     Points outside the window count as lethal.
     """
     grid = local_map.grid
+    if pair_kernels.fast() and np.ndim(xy_W) == 3:  # the same cells and maximum, compiled
+        return fast_kernels.static_collision_prob(xy_W, local_map.cost, grid.origin_x_m, grid.origin_y_m,
+                                                  grid.resolution_m)
     row, col = grid.world_to_cell(xy_W)
     inside = (row >= 0) & (row < grid.rows) & (col >= 0) & (col < grid.cols)
     values = np.ones(row.shape)
