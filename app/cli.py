@@ -137,13 +137,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--predictor", choices=PREDICTORS, default=None, help="planner bench: the human predictor")
     bench.add_argument("--repeats", type=int, default=None)
     bench.add_argument("--scaling", action="store_true",
-                       help="planner: tick time against candidates, humans and Psi samples (bench.planner_scaling)")
+                       help="planner: tick time against candidates, humans and Psi samples (bench.planner_scaling); "
+                       "sim: crowd step time from 10 to 1000 humans at constant density (CSV + PNG)")
     bench.add_argument("--plot", default=None, help="planner --scaling: write the figure (PNG) here")
     bench.add_argument("--duration", type=float, default=None, help="seconds")
     bench.add_argument("--recording", choices=["on", "off", "compare"], default=None,
                        help="load: mission recording on (the server's default), off, or both in one run")
-    bench.add_argument("--scaling", action="store_true",
-                       help="sim: crowd step time from 10 to 1000 humans at constant density (CSV + PNG)")
     bench.add_argument("--out", default=None, help="sim --scaling: folder for crowd-scaling.csv/png (default docs/figures)")
     bench.add_argument("--episodes", type=int, default=None,
                        help="sweep: a fixed random subset of this many episodes of the R2 grid")

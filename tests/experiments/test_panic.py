@@ -35,8 +35,11 @@ def runner_episode() -> EpisodeResult:
 
 def test_needless_dodge_from_a_rear_runner_is_panic(runner_episode: EpisodeResult) -> None:
     m = runner_episode.metrics
-    # The walker yields and overtakes: nothing would have touched the robot, yet it swerved.
-    assert m["collisions_human"] == 0
+    # Nothing would have touched a robot that drove on, yet it swerved: left, into the lane the
+    # walker takes to overtake, and the walker runs into it (a 4 cm overlap at t = 1.6 s, which
+    # the crowd's projection pushes apart: counted since the contact rule reads the gaps before
+    # that projection; before that fix this episode showed no contact).
+    assert m["collisions_human"] == 1
     assert m["dodge_episodes"] >= 1
     assert 1 <= m["panic_dodges"] <= m["dodge_episodes"]
     assert np.max(np.abs(runner_episode.trajectory[:, 1] + 0.75)) > 0.3
