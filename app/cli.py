@@ -32,6 +32,7 @@ HANDLERS: dict[str, str] = {
     "train-predictor": "training.predictor:cli_train",
     "eval-predictor": "training.predictor:cli_eval",
     "train-baseline": "training.baseline:cli_train",
+    "train-distilled": "training.distilled:cli_train",
     "golden": "experiments.golden:cli_golden",
     "tune": "experiments.tuning.cli:cli_tune",
 }
@@ -149,6 +150,16 @@ def build_parser() -> argparse.ArgumentParser:
     tb.add_argument("--seed", type=int, default=0)
     tb.add_argument("--episodes", type=int, default=None)
     tb.add_argument("--out", default=None)
+
+    td = sub.add_parser("train-distilled", help="train the distilled planner's policy by DAgger on the peek planner")
+    td.add_argument("--iterations", type=int, default=None, help="DAgger iterations (default 6)")
+    td.add_argument("--episodes", type=int, default=None, help="episodes per iteration (default 40)")
+    td.add_argument("--epochs", type=int, default=None, help="training epochs after each iteration (default 12)")
+    td.add_argument("--episode-time", type=float, default=None, help="simulated seconds per episode (default 25)")
+    td.add_argument("--seed", type=int, default=0)
+    td.add_argument("--out", default=None, help="weights .npz (default planner/weights/distilled.npz)")
+    td.add_argument("--plot", default=None, help="write the accuracy-per-iteration figure here")
+    td.add_argument("--quiet", action="store_true", help="no progress bar")
 
     tune = sub.add_parser("tune", help="sweep planner parameters and print the speed-safety Pareto front")
     tune.add_argument("--scenario", default=None, help="scenario name (required unless --resume)")

@@ -10,7 +10,11 @@ p50/p95 tick time (wall clock, and the process's CPU time, which is less
 disturbed by other work on a shared machine) and candidate-sample
 evaluations per second (candidates x (human samples + Psi samples) / tick).
 For ``peek`` the planner it replaced (``peek-frontier``, the frontier-only
-rho) is timed in the same run on the same scenes, tick for tick.
+rho) is timed in the same run on the same scenes, tick for tick. For
+``distilled`` the reference is ``peek``, timed stage by stage (context: rollouts,
+map and prediction; Psi; search: every critic over every candidate), beside the
+distilled planner's own stages (policy: features and forward pass; the guard's
+context, Psi and critics over the chosen subtree) and its fallback rate.
 """
 
 from __future__ import annotations
@@ -19,12 +23,14 @@ import argparse
 import json
 import platform
 import time
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
 from experiments.errors import UsageError
 from planner import pair_kernels
+from planner.critics.visibility_rho import unseen_psi
 from planner.registry import UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Observation, RobotState
 from planner.synthetic import Walker, hallway_observation
@@ -37,7 +43,11 @@ WARMUP = 5
 #: p95 tick-time targets [ms]: the paper's planner (issue target) and the 10 Hz loop's budget.
 TARGET_P95_MS = {"peek": 20.0, "nopeek": 20.0, "peek-frontier": 20.0}
 #: Planners timed in the same run as another, tick for tick on the same scenes: the term they replaced.
-REFERENCE = {"peek": "peek-frontier"}
+REFERENCE = {"peek": "peek-frontier", "distilled": "peek"}
+#: Whole-tick p50 target of the ``distilled`` planner (issue 21) [ms].
+DISTILLED_TARGET_P50_MS = 2.0
+#: The ``distilled`` policy's decision must be at least this many times faster than peek's search.
+DISTILLED_TARGET_SPEEDUP = 10.0
 LOOP_BUDGET_P95_MS = 50.0
 
 
@@ -76,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     except UnknownPlannerError as exc:
         raise UsageError(str(exc)) from None
     reference_cpu_ms: list[float] = []
+    stages: dict[str, list[float]] = {}
     rng = np.random.default_rng(0)
     scenes = [standard_scene(humans, rng, 0.1 * k) for k in range(8)]
     ticks_ms: list[float] = []
@@ -95,6 +106,9 @@ def run(args: argparse.Namespace) -> int:
             reference.plan(obs)
             if k >= WARMUP:
                 reference_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
+                if name == "distilled":
+                    for key, value in {**_peek_stages(reference, obs), **_distilled_stages(result.extras)}.items():
+                        stages.setdefault(key, []).append(value)
         if result.reason and result.chosen is None:
             raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
         if predictor is not None and getattr(planner, "predictor_name", predictor) != predictor:
@@ -135,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
             if reference_cpu_ms
             else {}
         ),
+        **(_distilled_report(stages, arr) if name == "distilled" else {}),
         "pair_kernels": pair_kernels.BACKEND,
         "target_p95_ms": TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS),
         "meets_target": bool(
@@ -149,6 +164,49 @@ def run(args: argparse.Namespace) -> int:
         for key, value in report.items():
             print(f"{key:<{width}}  {value}")
     return 0
+
+
+def _peek_stages(peek: Any, obs: Observation) -> dict[str, float]:
+    """Wall time [ms] of peek's stages on ``obs``: context (rollouts, map, prediction), Psi, search."""
+    t0 = time.perf_counter()
+    ctx = peek.build_context(obs)
+    t1 = time.perf_counter()
+    ctx.shared(unseen_psi)
+    t2 = time.perf_counter()
+    total = sum((critic.score(ctx) for critic in peek.critics), np.zeros(ctx.size))
+    int(np.argmin(np.where(ctx.p_static < 1.0, total, np.inf)))
+    t3 = time.perf_counter()
+    return {"peek_context_ms": (t1 - t0) * 1e3, "peek_psi_ms": (t2 - t1) * 1e3, "peek_search_ms": (t3 - t2) * 1e3}
+
+
+def _distilled_stages(extras: dict[str, float]) -> dict[str, float]:
+    """The distilled planner's own stage times and fallback flag of one tick (from its extras)."""
+    keys = ("distilled_policy_ms", "distilled_fallback", "distilled_context_ms", "distilled_psi_ms", "distilled_critics_ms")
+    return {k: float(extras[k]) for k in keys if k in extras}
+
+
+def _distilled_report(stages: dict[str, list[float]], ticks_ms: np.ndarray) -> dict[str, Any]:
+    """p50 of every stage, the policy's speed-up over peek's search, the fallback rate, the targets."""
+
+    def p50(key: str) -> float | None:
+        values = stages.get(key)
+        return round(float(np.percentile(values, 50)), 4) if values else None
+
+    out: dict[str, Any] = {f"{key}_p50": p50(key) for key in sorted(stages) if key != "distilled_fallback"}
+    fallback = np.asarray(stages.get("distilled_fallback", [0.0]), dtype=float)
+    policy, search = p50("distilled_policy_ms"), p50("peek_search_ms")
+    speedup = round(search / policy, 1) if policy and search else None
+    out.update(
+        {
+            "fallback_rate": round(float(fallback.mean()), 4),
+            "guarded_tick_ms_p50": round(float(np.percentile(ticks_ms[fallback == 0], 50)), 3) if (fallback == 0).any() else None,
+            "policy_speedup_vs_peek_search": speedup,
+            "meets_speedup_target": bool(speedup is not None and speedup >= DISTILLED_TARGET_SPEEDUP),
+            "target_tick_ms_p50": DISTILLED_TARGET_P50_MS,
+            "meets_tick_p50_target": bool(np.percentile(ticks_ms, 50) <= DISTILLED_TARGET_P50_MS),
+        }
+    )
+    return out
 
 
 def _cpu_count() -> int:

@@ -247,12 +247,16 @@ class PeekPassPlanner:
         self.last_terms = {**terms, "total": total}
         return self._pick(obs, ctx, terms, total)
 
-    def build_context(self, obs: Observation, params: PlannerParams | None = None) -> TickContext:
+    def build_context(
+        self, obs: Observation, params: PlannerParams | None = None, rows: np.ndarray | None = None
+    ) -> TickContext:
         """What the critics score this tick: roll out the candidates, map, predict, sample Psi.
 
         Args:
             obs: an observation with a finite robot state and goal (``plan`` checks both first).
             params: the parameters of the tick (default: ``self.params``).
+            rows: only these candidates of the primitive library, in this order (default: all);
+                the map window then covers just them (the ``distilled`` planner's guard).
 
         Raises:
             ValueError: the observation has no goal.
@@ -265,6 +269,8 @@ class PeekPassPlanner:
         v_max = min(params.v_max_mps or np.inf, obs.v_max_mps)
         limits = Limits.from_params(params, float(v_max))
         library = self._get_library(params, limits)
+        if rows is not None:
+            library = library.subset(rows)
         states = rollout(library, robot, limits, params.horizon_steps)
 
         # Hypothetical humans that matter start within reach of a candidate before the

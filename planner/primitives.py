@@ -107,6 +107,10 @@ class PrimitiveLibrary:
     def size(self) -> int:
         return int(self.v_targets.shape[0])
 
+    def subset(self, rows: np.ndarray) -> PrimitiveLibrary:
+        """The candidates ``rows`` only, in that order (the distilled planner's guard scores a subtree)."""
+        return PrimitiveLibrary(self.v_targets[rows], self.omega_targets[rows], self.steps_per_primitive, self.dt_s)
+
     @property
     def horizon_steps(self) -> int:
         return int(self.v_targets.shape[1] * self.steps_per_primitive)

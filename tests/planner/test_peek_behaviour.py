@@ -13,16 +13,20 @@ sampling (predictions and hypothetical humans), which changes its choices.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pytest
 
 from experiments.episode import run_episode
+from planner.distilled import make_distilled_planner
 from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_planner
 from planner.state import Maneuver
 from sim.backend import SimBackend
 
 SEEDS = (0, 1, 2)
+#: The peek planner and the ``distilled`` planner that imitates it (issue 21): both must behave so.
+PEEK_FAMILY = pytest.mark.parametrize("make", [make_peek_planner, make_distilled_planner], ids=["peek", "distilled"])
 #: Personal-space bubble of the metrics: body gap below this is an entry [m].
 PERSONAL_SPACE_M = 0.5
 
@@ -76,11 +80,12 @@ def drive(scenario: str, planner: PeekPassPlanner, seed: int) -> tuple[Trace, di
     return trace, roles
 
 
-def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off() -> None:
+@PEEK_FAMILY
+def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off(make: Any) -> None:
     walker = 0.5
     times_on, times_off = [], []
     for seed in SEEDS:
-        peek, roles = drive("overtake", make_peek_planner(seed=seed), seed)
+        peek, roles = drive("overtake", make(seed=seed), seed)
         m = peek.metrics
         assert m["outcome"] == "success"
         assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
@@ -104,9 +109,10 @@ def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off() -> None
     assert np.mean(times_off) >= 1.1 * np.mean(times_on), (times_on, times_off)
 
 
+@PEEK_FAMILY
 @pytest.mark.parametrize("seed", SEEDS)
-def test_demo_oncoming_postpones_the_pass_until_the_unseen_walker_has_gone_by(seed: int) -> None:
-    trace, roles = drive("demo-oncoming", make_peek_planner(seed=seed), seed)
+def test_demo_oncoming_postpones_the_pass_until_the_unseen_walker_has_gone_by(seed: int, make: Any) -> None:
+    trace, roles = drive("demo-oncoming", make(seed=seed), seed)
     m = trace.metrics
     assert m["outcome"] == "success"
     assert m["collisions_human"] == 0 and m["collisions_wall"] == 0

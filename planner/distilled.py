@@ -1,0 +1,225 @@
+"""The ``distilled`` planner: a learned policy picks the first primitive, the risk critics guard it.
+
+Sharma & How, "Look Before You Leap" (§VI) propose imitation learning to make
+peek-and-pass fast. Every tick:
+
+1. the policy (``planner.distilled_policy``, an MLP trained by DAgger on the
+   ``peek`` planner's choices, ``training.distilled``) reads the robot-centred
+   static map and visibility grid, the nearest tracked humans, the goal
+   direction and the robot's speed, and picks one first primitive (a class of
+   the candidate tree's first level);
+2. the guard builds the tick context (map, prediction, Psi) for that first
+   primitive's subtree only (its continuations in the peek library: 15 of the
+   default 526 candidates), sums every critic over it exactly as ``peek`` does,
+   takes the cheapest continuation and checks its risk terms (static p_coll^0,
+   observed-human p_coll, contact, unseen-space rho) against caps set on
+   tuning seeds (``GuardCaps``, stored with the weights);
+3. above any cap, or with no continuation clear of walls, the full peek
+   planner decides the tick (the fallback). ``PlanResult.extras`` carries
+   ``distilled_fallback`` (0/1 this tick), ``distilled_fallback_rate`` (since
+   ``reset``), ``distilled_policy_ms``, ``distilled_guard_ms``, the policy's
+   ``distilled_class`` and its auxiliary ``distilled_label`` (index in
+   ``planner.distilled_policy.LABELS``), and the guard's stages
+   (``distilled_context_ms``: rollouts, map, prediction; ``distilled_psi_ms``;
+   ``distilled_critics_ms``).
+
+The guard's map window covers the subtree only (with the reach of a hidden
+human as margin, as ``peek``'s does), so its Psi are drawn in that smaller
+window: its rho for a candidate is close to, not equal to, peek's.
+
+The label reported is the labeller's reading of the executed plan, as for
+``peek``; the network's own label head is only the auxiliary output above.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.config import PlannerParams
+from planner.critics import CRITICS
+from planner.critics.observed_humans import observed_human_risk
+from planner.critics.visibility_rho import unseen_psi
+from planner.distilled_policy import (
+    LABELS,
+    WEIGHTS_PATH,
+    DistilledPolicy,
+    class_count,
+    class_targets,
+    features,
+)
+from planner.peek_pass import PeekPassPlanner
+from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, rollout
+from planner.state import Command, Observation, PlanResult, RobotState
+
+__all__ = ["DistilledPlanner", "make_distilled_planner", "plan_class"]
+
+
+def plan_class(params: PlannerParams, v_max_mps: float, robot: RobotState, chosen_states: np.ndarray) -> int:
+    """The first-primitive class whose rollout from ``robot`` matches ``chosen_states`` over the first primitive.
+
+    Args:
+        params: the planner parameters of the tick.
+        v_max_mps: the tick's top speed [m/s].
+        robot: the start state of the tick.
+        chosen_states: ``(T+1, 5)`` the chosen candidate's rollout (row 0 is the start).
+    """
+    v_t, w_t = class_targets(params, v_max_mps)
+    per = params.steps_per_primitive
+    first = PrimitiveLibrary(v_t[:, None], w_t[:, None], per, params.dt_s)
+    states = rollout(first, robot, Limits.from_params(params, v_max_mps), per)
+    err = np.abs(states[:, 1:, :2] - chosen_states[None, 1 : per + 1, :2]).sum(axis=(1, 2))
+    return int(np.argmin(err))
+
+
+class DistilledPlanner(PeekPassPlanner):
+    """The policy picks, the critics guard, the full peek planner decides when the guard refuses.
+
+    Args:
+        policy: the trained policy (default: the shipped weights, ``WEIGHTS_PATH``).
+        params: planner parameters (default: ``PlannerParams()``); the fallback uses them too.
+        guard: check the caps (False: execute the policy's first primitive unscored, labelled by
+            its label head; DAgger's learner rollouts).
+
+    Attributes:
+        ticks: ticks planned since ``reset``.
+        fallbacks: ticks of those that the full planner decided.
+    """
+
+    def __init__(self, policy: DistilledPolicy, params: PlannerParams | None = None, guard: bool = True) -> None:
+        super().__init__(params, name="distilled", critics=CRITICS)
+        self.policy = policy
+        self.guard = guard
+        self.ticks = 0
+        self.fallbacks = 0
+        self._subtrees: dict[tuple[int, int], np.ndarray] = {}
+        #: The guard's stages of the last guarded tick [ms]: context (map, prediction), Psi, critics.
+        self.stage_ms: dict[str, float] = {}
+
+    def reset(self) -> None:
+        """Forget per-episode memory (labels, fallback counts)."""
+        super().reset()
+        self.ticks = 0
+        self.fallbacks = 0
+
+    @property
+    def fallback_rate(self) -> float:
+        """Share of the ticks since ``reset`` that fell back to the full planner."""
+        return self.fallbacks / self.ticks if self.ticks else 0.0
+
+    def choose(self, obs: Observation, params: PlannerParams | None = None) -> tuple[int, int]:
+        """The policy's first-primitive class and auxiliary label index for ``obs``."""
+        action, label = self.policy.logits(features(obs, params if params is not None else self.params))
+        return int(np.argmax(action)), int(np.argmax(label))
+
+    def _subtree(self, library: PrimitiveLibrary, params: PlannerParams, v_max_mps: float, choice: int) -> np.ndarray:
+        """Rows of ``library`` whose first primitive is class ``choice``."""
+        key = (id(library), choice)
+        rows = self._subtrees.get(key)
+        if rows is None:
+            if len(self._subtrees) > 512:
+                self._subtrees.clear()
+            v_t, w_t = class_targets(params, v_max_mps)
+            rows = np.flatnonzero(
+                np.isclose(library.v_targets[:, 0], v_t[choice]) & np.isclose(library.omega_targets[:, 0], w_t[choice])
+            )
+            self._subtrees[key] = rows
+        return rows
+
+    def _plan(self, obs: Observation, params: PlannerParams) -> PlanResult:
+        robot = obs.robot
+        state = np.array([robot.x_m, robot.y_m, robot.theta_rad, robot.v_mps, robot.omega_radps])
+        if not np.all(np.isfinite(state)) or obs.goal_W is None:
+            return super()._plan(obs, params)
+        self.ticks += 1
+        self.stage_ms = {}
+        t0 = time.perf_counter()
+        choice, label = self.choose(obs, params)
+        t1 = time.perf_counter()
+        guarded = self._guard(obs, params, choice) if self.guard else self._unguarded(obs, params, choice, label)
+        t2 = time.perf_counter()
+        refused = not isinstance(guarded, PlanResult)
+        if isinstance(guarded, PlanResult):
+            result = guarded
+        else:
+            self.fallbacks += 1
+            result = super()._plan(obs, params)
+            why = f"distilled guard: {', '.join(guarded)}; full planner"
+            result = dataclasses.replace(result, reason=f"{result.reason}; {why}" if result.reason else why)
+        extras = {
+            **result.extras,
+            "distilled_fallback": 1.0 if refused else 0.0,
+            "distilled_fallback_rate": self.fallback_rate,
+            "distilled_policy_ms": (t1 - t0) * 1e3,
+            "distilled_guard_ms": (t2 - t1) * 1e3,
+            "distilled_class": float(choice),
+            "distilled_label": float(label),
+            **self.stage_ms,
+        }
+        return dataclasses.replace(result, extras=extras)
+
+    def _tick_library(self, obs: Observation, params: PlannerParams) -> tuple[PrimitiveLibrary, float]:
+        v_max = float(min(params.v_max_mps or np.inf, obs.v_max_mps))
+        return self._get_library(params, Limits.from_params(params, v_max)), v_max
+
+    def _guard(self, obs: Observation, params: PlannerParams, choice: int) -> PlanResult | list[str]:
+        """The plan of the chosen subtree, or the names of the caps it exceeds (fallback)."""
+        if choice >= class_count(params):
+            return ["the policy was trained for other primitive levels"]
+        library, v_max = self._tick_library(obs, params)
+        rows = self._subtree(library, params, v_max, choice)
+        if rows.size == 0:
+            return ["no candidate has the chosen first primitive"]
+        t0 = time.perf_counter()
+        ctx = self.build_context(obs, params, rows=rows)
+        t1 = time.perf_counter()
+        ctx.shared(unseen_psi)  # memoised: the rho critic scores these
+        t2 = time.perf_counter()
+        terms = {critic.name: critic.score(ctx) for critic in self.critics}
+        total = sum(terms.values(), np.zeros(ctx.size))
+        self.stage_ms = {
+            "distilled_context_ms": (t1 - t0) * 1e3,
+            "distilled_psi_ms": (t2 - t1) * 1e3,
+            "distilled_critics_ms": (time.perf_counter() - t2) * 1e3,
+        }
+        feasible = (ctx.p_static < 1.0) & np.isfinite(total)
+        if not feasible.any():
+            return ["p_static (every continuation hits a wall)"]
+        best = int(np.argmin(np.where(feasible, total, np.inf)))
+        humans = ctx.shared(observed_human_risk)
+        risk = {
+            "p_static": float(ctx.p_static[best]),
+            "p_human": float(humans.p_coll[best]),
+            "p_contact": float(humans.p_contact[best]),
+        }
+        for critic in self.critics:
+            risk.update(critic.extras(ctx, best))
+        over = self.policy.caps.exceeded(risk)
+        if over:
+            return over
+        self.last_terms = {**terms, "total": total}
+        return self._pick(obs, ctx, terms, total)
+
+    def _unguarded(self, obs: Observation, params: PlannerParams, choice: int, label: int) -> PlanResult:
+        """The policy's choice as is: the first step of its primitive, labelled by the label head."""
+        v_max = float(min(params.v_max_mps or np.inf, obs.v_max_mps))
+        v_t, w_t = class_targets(params, v_max)
+        choice = min(choice, v_t.size - 1)
+        first = PrimitiveLibrary(v_t[choice : choice + 1, None], w_t[choice : choice + 1, None], params.steps_per_primitive, params.dt_s)
+        states = rollout(first, obs.robot, Limits.from_params(params, v_max), params.steps_per_primitive)
+        return PlanResult(command=Command(float(states[0, 1, V]), float(states[0, 1, OMEGA])), maneuver=LABELS[label])
+
+
+def make_distilled_planner(weights: str | Path | None = None, guard: bool = True, **overrides: Any) -> DistilledPlanner:
+    """The ``distilled`` planner with the shipped weights (or ``weights``); overrides go to ``PlannerParams``.
+
+    Raises:
+        FileNotFoundError: no weights file.
+        pydantic.ValidationError: a bad parameter field.
+    """
+    policy = DistilledPolicy.load(WEIGHTS_PATH if weights is None else weights)
+    return DistilledPlanner(policy, PlannerParams(**overrides), guard=guard)

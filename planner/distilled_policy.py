@@ -1,0 +1,227 @@
+"""The distilled policy: a small network that imitates the peek-and-pass planner's first primitive.
+
+Sharma & How, "Look Before You Leap" (§VI) name imitation learning as the way
+to make their planner fast enough for a robot at full speed. This module is
+the policy's run-time half: the features it reads (the planner's own inputs,
+robot-centred), the fixed set of choices it picks from, and a numpy forward
+pass of the exported weights (no torch at run time; ``training.distilled``
+trains the network in torch and writes the ``.npz`` this module loads).
+
+**Choices.** The policy picks the *first primitive* of the peek planner's
+candidate tree (``planner.primitives.build_library``): class
+``c = i * first_turn_levels + j`` holds the speed target
+``i / (first_speed_levels - 1) * v_max`` and the turn-rate target
+``omega_levels[j]`` (``first_turn_levels`` values evenly spaced in
+``[-omega_max, omega_max]``). With the default ``PlannerParams`` that is
+5 x 7 = 35 classes for every robot profile: the speed targets scale with the
+profile's top speed (3 m/s default, 1 m/s hardware), the index set stays the
+same. Class ``(0, middle)`` is the full stop (candidate 0).
+
+**Features** (one flat float vector, all in the robot frame ``R``, x ahead):
+
+- the known static map and the visibility grid Y(t), sampled on a robot-centred
+  ``CROP_ROWS x CROP_COLS`` lattice (``CROP_STEP_M`` apart, ``CROP_BACK_M`` behind
+  to ``CROP_AHEAD_M`` ahead, ``CROP_HALF_WIDTH_M`` either side), each lattice
+  cell the max over 2 x 2 sub-samples (so a 0.25 m wall is never stepped over);
+  cells outside the map read as occupied and unseen;
+- the ``NEAREST_HUMANS`` nearest tracked humans: position / ``POSITION_SCALE_M``,
+  velocity / ``SPEED_SCALE_MPS``, a presence flag (zeros when fewer are tracked);
+- the goal direction (unit vector) and distance / ``GOAL_SCALE_M`` (clipped to 1);
+- speed / v_max, turn rate / omega_max, v_max / ``SPEED_SCALE_MPS``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from planner.config import PlannerParams
+from planner.state import Maneuver, Observation
+
+#: Where the shipped weights live (``peekpass train-distilled --out`` default).
+WEIGHTS_PATH = Path(__file__).with_name("weights") / "distilled.npz"
+
+CROP_BACK_M = 2.0
+"""Crop extent behind the robot [m]."""
+CROP_AHEAD_M = 6.0
+"""Crop extent ahead of the robot [m]."""
+CROP_HALF_WIDTH_M = 2.5
+"""Crop extent either side of the robot [m]."""
+CROP_STEP_M = 0.25
+"""Crop lattice spacing [m]."""
+CROP_ROWS = int(round((CROP_AHEAD_M + CROP_BACK_M) / CROP_STEP_M))
+CROP_COLS = int(round(2 * CROP_HALF_WIDTH_M / CROP_STEP_M)) + 1
+NEAREST_HUMANS = 6
+POSITION_SCALE_M = 5.0
+"""Scale of human positions [m]."""
+SPEED_SCALE_MPS = 3.0
+"""Scale of velocities and of v_max [m/s]."""
+GOAL_SCALE_M = 10.0
+"""Scale of the goal distance [m]."""
+HUMAN_FEATURES = 5
+FEATURE_SIZE = 2 * CROP_ROWS * CROP_COLS + NEAREST_HUMANS * HUMAN_FEATURES + 3 + 3
+#: Auxiliary label head's classes, in order.
+LABELS: tuple[Maneuver, ...] = tuple(Maneuver)
+
+
+def _crop_lattice() -> np.ndarray:
+    """``(CROP_ROWS * CROP_COLS * 4, 2)`` [m] sub-sample points in the robot frame."""
+    ahead = -CROP_BACK_M + CROP_STEP_M * (np.arange(CROP_ROWS) + 0.5)
+    side = -CROP_HALF_WIDTH_M + CROP_STEP_M * np.arange(CROP_COLS)
+    xx, yy = np.meshgrid(ahead, side, indexing="ij")
+    quarter = CROP_STEP_M / 4.0
+    offsets = np.array([[-quarter, -quarter], [-quarter, quarter], [quarter, -quarter], [quarter, quarter]])
+    base = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    return (base[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
+
+
+_LATTICE_R = _crop_lattice()
+
+
+def features(obs: Observation, params: PlannerParams) -> np.ndarray:
+    """``(FEATURE_SIZE,)`` float32 policy input of ``obs`` (see the module docstring).
+
+    Raises:
+        ValueError: the observation has no goal.
+    """
+    if obs.goal_W is None:
+        raise ValueError("the observation has no goal")
+    robot = obs.robot
+    c, s = math.cos(robot.theta_rad), math.sin(robot.theta_rad)
+    here = np.array([robot.x_m, robot.y_m])
+    # R -> W: p_W = here + rot @ p_R; W -> R: rot.T @ (p_W - here)
+    rot_W_R = np.array([[c, -s], [s, c]])
+    pts_W = here + _LATTICE_R @ rot_W_R.T
+    g = obs.grid
+    col = np.floor((pts_W[:, 0] - g.origin_x_m) / g.resolution_m).astype(np.int64)
+    row = np.floor((pts_W[:, 1] - g.origin_y_m) / g.resolution_m).astype(np.int64)
+    inside = (row >= 0) & (row < g.rows) & (col >= 0) & (col < g.cols)
+    row_c, col_c = np.clip(row, 0, g.rows - 1), np.clip(col, 0, g.cols - 1)
+    occupied = np.where(inside, obs.static_occupied[row_c, col_c], True).reshape(-1, 4).max(axis=1)
+    unseen = np.where(inside, ~obs.visible[row_c, col_c], True).reshape(-1, 4).max(axis=1)
+
+    humans = np.zeros((NEAREST_HUMANS, HUMAN_FEATURES))
+    if obs.tracks:
+        pos = np.array([t.position_W for t in obs.tracks], dtype=float).reshape(-1, 2) - here
+        vel = np.array([t.velocity_W for t in obs.tracks], dtype=float).reshape(-1, 2)
+        nearest = np.argsort(np.hypot(pos[:, 0], pos[:, 1]), kind="stable")[:NEAREST_HUMANS]
+        k = nearest.size
+        humans[:k, 0:2] = (pos[nearest] @ rot_W_R) / POSITION_SCALE_M
+        humans[:k, 2:4] = (vel[nearest] @ rot_W_R) / SPEED_SCALE_MPS
+        humans[:k, 4] = 1.0
+
+    to_goal_R = (np.asarray(obs.goal_W, dtype=float) - here) @ rot_W_R
+    dist = float(np.hypot(*to_goal_R))
+    goal = np.array([*(to_goal_R / max(dist, 1e-9)), min(1.0, dist / GOAL_SCALE_M)])
+    v_max = min(params.v_max_mps or np.inf, obs.v_max_mps)
+    ego = np.array([robot.v_mps / v_max, robot.omega_radps / params.omega_max_radps, v_max / SPEED_SCALE_MPS])
+    return np.concatenate([occupied, unseen, humans.ravel(), goal, ego]).astype(np.float32)
+
+
+def class_count(params: PlannerParams) -> int:
+    """Number of first-primitive classes: ``first_speed_levels * first_turn_levels``."""
+    return params.first_speed_levels * params.first_turn_levels
+
+
+def class_targets(params: PlannerParams, v_max_mps: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(C,)`` speed targets [m/s] and ``(C,)`` turn-rate targets [rad/s] of each class."""
+    v_first = np.linspace(0.0, v_max_mps, params.first_speed_levels)
+    if params.first_turn_levels == 1:
+        w_first = np.zeros(1)
+    else:
+        w_first = np.linspace(-params.omega_max_radps, params.omega_max_radps, params.first_turn_levels)
+    v, w = np.meshgrid(v_first, w_first, indexing="ij")
+    return v.ravel(), w.ravel()
+
+
+def stop_class(params: PlannerParams) -> int:
+    """The class of the full stop (speed 0, turn rate 0)."""
+    return params.first_turn_levels // 2
+
+
+@dataclass(frozen=True)
+class GuardCaps:
+    """Caps on the chosen candidate's risk terms; above any, the tick falls back to the full planner.
+
+    Attributes:
+        p_static: static collision probability p_coll^0 (costmap) [-].
+        p_human: observed-human collision CVaR, summed over humans [-].
+        p_contact: observed-human contact CVaR, summed over humans [-].
+        rho: unseen-space risk rho [-].
+    """
+
+    p_static: float
+    p_human: float
+    p_contact: float
+    rho: float
+
+    def exceeded(self, extras: dict[str, float]) -> list[str]:
+        """Names of the terms in ``extras`` above their caps (a missing term counts as 0)."""
+        return [name for name, cap in self.__dict__.items() if float(extras.get(name, 0.0)) > cap]
+
+
+@dataclass(frozen=True)
+class DistilledPolicy:
+    """The MLP's weights (numpy forward pass) and the guard's caps.
+
+    Attributes:
+        layers: ``(W, b)`` of each hidden layer (ReLU), ``W: (in, out)``.
+        action_head: ``(W, b)`` of the first-primitive logits ``(C,)``.
+        label_head: ``(W, b)`` of the maneuver-label logits ``(len(LABELS),)``.
+        mean: ``(FEATURE_SIZE,)`` feature normalisation offset.
+        scale: ``(FEATURE_SIZE,)`` feature normalisation divisor.
+        caps: the guard's caps.
+    """
+
+    layers: tuple[tuple[np.ndarray, np.ndarray], ...]
+    action_head: tuple[np.ndarray, np.ndarray]
+    label_head: tuple[np.ndarray, np.ndarray]
+    mean: np.ndarray
+    scale: np.ndarray
+    caps: GuardCaps
+
+    def logits(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Action logits ``(..., C)`` and label logits ``(..., L)`` of features ``x: (..., FEATURE_SIZE)``."""
+        h = (np.asarray(x, dtype=np.float32) - self.mean) / self.scale
+        for w, b in self.layers:
+            h = np.maximum(h @ w + b, 0.0)
+        return h @ self.action_head[0] + self.action_head[1], h @ self.label_head[0] + self.label_head[1]
+
+    def save(self, path: str | Path) -> None:
+        """Write the weights and caps to an ``.npz``."""
+        arrays: dict[str, np.ndarray] = {"mean": self.mean, "scale": self.scale}
+        for i, (w, b) in enumerate(self.layers):
+            arrays[f"layer{i}_w"], arrays[f"layer{i}_b"] = w, b
+        arrays["action_w"], arrays["action_b"] = self.action_head
+        arrays["label_w"], arrays["label_b"] = self.label_head
+        for name, cap in self.caps.__dict__.items():
+            arrays[f"cap_{name}"] = np.asarray(cap)
+        arrays["feature_size"] = np.asarray(FEATURE_SIZE)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, **arrays)
+
+    @staticmethod
+    def load(path: str | Path = WEIGHTS_PATH) -> DistilledPolicy:
+        """Read weights written by ``save``.
+
+        Raises:
+            FileNotFoundError: no file at ``path``.
+            ValueError: the file was written for another feature layout.
+        """
+        with np.load(path) as data:
+            if int(data["feature_size"]) != FEATURE_SIZE:
+                raise ValueError(f"{path}: weights for {int(data['feature_size'])} features, this code makes {FEATURE_SIZE}")
+            count = sum(1 for key in data.files if key.startswith("layer") and key.endswith("_w"))
+            layers = tuple((data[f"layer{i}_w"].astype(np.float32), data[f"layer{i}_b"].astype(np.float32)) for i in range(count))
+            caps = GuardCaps(**{name: float(data[f"cap_{name}"]) for name in GuardCaps.__dataclass_fields__})
+            return DistilledPolicy(
+                layers=layers,
+                action_head=(data["action_w"].astype(np.float32), data["action_b"].astype(np.float32)),
+                label_head=(data["label_w"].astype(np.float32), data["label_b"].astype(np.float32)),
+                mean=data["mean"].astype(np.float32),
+                scale=data["scale"].astype(np.float32),
+                caps=caps,
+            )

@@ -1,0 +1,161 @@
+"""The ``distilled`` planner: registered by name, its choices, its features, and the guard's fallback."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.config import PlannerParams
+from planner.distilled import DistilledPlanner, make_distilled_planner, plan_class
+from planner.distilled_policy import (
+    FEATURE_SIZE,
+    LABELS,
+    NEAREST_HUMANS,
+    POSITION_SCALE_M,
+    DistilledPolicy,
+    GuardCaps,
+    class_count,
+    class_targets,
+    features,
+    stop_class,
+)
+from planner.peek_pass import make_peek_planner
+from planner.primitives import Limits, build_library, rollout
+from planner.registry import PLANNERS, PREDICTING_PLANNERS, available_planners, make_planner
+from planner.state import Maneuver, RobotState
+from planner.synthetic import Walker, hallway_observation
+
+PARAMS = PlannerParams()
+#: Full speed, turn rate 0: the class of (top speed level, middle turn level).
+FULL_AHEAD = (PARAMS.first_speed_levels - 1) * PARAMS.first_turn_levels + PARAMS.first_turn_levels // 2
+LOOSE = GuardCaps(p_static=1.0, p_human=100.0, p_contact=100.0, rho=100.0)
+
+
+def constant_policy(choice: int, caps: GuardCaps, label: Maneuver = Maneuver.CRUISE) -> DistilledPolicy:
+    """A policy that picks ``choice`` (and labels ``label``) whatever it sees."""
+    classes = class_count(PARAMS)
+    action_b = np.full(classes, -10.0, dtype=np.float32)
+    action_b[choice] = 10.0
+    label_b = np.zeros(len(LABELS), dtype=np.float32)
+    label_b[LABELS.index(label)] = 1.0
+    return DistilledPolicy(
+        layers=((np.zeros((FEATURE_SIZE, 2), np.float32), np.zeros(2, np.float32)),),
+        action_head=(np.zeros((2, classes), np.float32), action_b),
+        label_head=(np.zeros((2, len(LABELS)), np.float32), label_b),
+        mean=np.zeros(FEATURE_SIZE, np.float32),
+        scale=np.ones(FEATURE_SIZE, np.float32),
+        caps=caps,
+    )
+
+
+def walker_ahead(gap_m: float = 1.6, time_s: float = 0.0):
+    """The robot at 2 m/s on the hallway's right lane, a standing walker ``gap_m`` ahead of it."""
+    return hallway_observation(RobotState(10.0, -0.75, 0.0, 2.0), (Walker(10.0 + gap_m, -0.75),), goal_x_m=45.0, time_s=time_s)
+
+
+def test_distilled_is_registered_listed_and_takes_a_predictor() -> None:
+    assert "distilled" in PLANNERS and "distilled" in available_planners()
+    assert "distilled" in PREDICTING_PLANNERS
+    planner = make_planner("distilled", c1=2.0)
+    assert planner.name == "distilled" and planner.params.c1 == 2.0
+
+
+def test_cli_lists_distilled_among_the_planners_of_run(capsys: pytest.CaptureFixture[str]) -> None:
+    from app.cli import main
+
+    assert main(["run", "--scenario", "overtake", "--planner", "nope"]) != 0
+    assert "distilled" in capsys.readouterr().err.split("valid planners:")[1]
+
+
+def test_every_class_is_recovered_from_its_candidates_rollout() -> None:
+    robot = RobotState(3.0, 0.2, 0.3, 1.2, 0.1)
+    limits = Limits.from_params(PARAMS, 3.0)
+    library = build_library(PARAMS, limits)
+    states = rollout(library, robot, limits, PARAMS.horizon_steps)
+    v_t, w_t = class_targets(PARAMS, 3.0)
+    seen = set()
+    for row in range(library.size):
+        c = plan_class(PARAMS, 3.0, robot, states[row])
+        assert np.isclose(v_t[c], library.v_targets[row, 0]) and np.isclose(w_t[c], library.omega_targets[row, 0])
+        seen.add(c)
+    assert seen == set(range(class_count(PARAMS)))
+    assert plan_class(PARAMS, 3.0, robot, states[0]) == stop_class(PARAMS)  # candidate 0 is the full stop
+
+
+def test_features_place_the_nearest_human_in_the_robot_frame() -> None:
+    obs = hallway_observation(
+        RobotState(10.0, -0.75, np.pi / 2, 1.0), (Walker(10.0, 0.25, 0.5, 0.0), Walker(20.0, -0.75)), goal_x_m=45.0
+    )
+    x = features(obs, PARAMS)
+    assert x.shape == (FEATURE_SIZE,) and x.dtype == np.float32
+    crop = x.size - NEAREST_HUMANS * 5 - 6
+    first = x[crop : crop + 5]
+    # 1 m ahead of a robot facing +y, walking to its right (world +x is robot -y).
+    assert np.allclose(first, [1.0 / POSITION_SCALE_M, 0.0, 0.0, -0.5 / 3.0, 1.0], atol=1e-6)
+    assert x[crop + 5 + 4] == 1.0 and x[crop + 2 * 5 + 4] == 0.0  # two tracked, the rest padding
+
+
+def test_policy_round_trips_through_its_npz(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    policy = DistilledPolicy(
+        layers=((rng.normal(size=(FEATURE_SIZE, 8)).astype(np.float32), rng.normal(size=8).astype(np.float32)),),
+        action_head=(rng.normal(size=(8, 35)).astype(np.float32), rng.normal(size=35).astype(np.float32)),
+        label_head=(rng.normal(size=(8, len(LABELS))).astype(np.float32), np.zeros(len(LABELS), np.float32)),
+        mean=rng.normal(size=FEATURE_SIZE).astype(np.float32),
+        scale=np.ones(FEATURE_SIZE, np.float32),
+        caps=GuardCaps(0.1, 0.2, 0.3, 0.4),
+    )
+    policy.save(tmp_path / "p.npz")
+    loaded = DistilledPolicy.load(tmp_path / "p.npz")
+    x = features(walker_ahead(), PARAMS)
+    for a, b in zip(policy.logits(x), loaded.logits(x), strict=True):
+        assert np.array_equal(a, b)
+    assert loaded.caps == policy.caps
+
+
+def test_guard_falls_back_to_peek_when_the_choice_exceeds_the_contact_cap() -> None:
+    obs = walker_ahead()
+    caps = GuardCaps(p_static=1.0, p_human=100.0, p_contact=0.05, rho=100.0)
+    planner = DistilledPlanner(constant_policy(FULL_AHEAD, caps), PARAMS)
+    result = planner.plan(obs)
+    expected = make_peek_planner().plan(obs)
+    assert result.extras["distilled_fallback"] == 1.0 and result.extras["distilled_class"] == FULL_AHEAD
+    assert "p_contact" in result.reason
+    assert result.command == expected.command
+    assert planner.ticks == 1 and planner.fallbacks == 1
+
+
+def test_guard_keeps_the_choice_under_loose_caps_and_executes_its_first_step() -> None:
+    obs = walker_ahead()
+    planner = DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE), PARAMS)
+    result = planner.plan(obs)
+    assert result.extras["distilled_fallback"] == 0.0 and result.reason == ""
+    assert plan_class(PARAMS, 3.0, obs.robot, result.chosen.states) == FULL_AHEAD
+    # The same choice as peek's gives peek's command.
+    peek = make_peek_planner().plan(obs)
+    agreeing = DistilledPlanner(constant_policy(plan_class(PARAMS, 3.0, obs.robot, peek.chosen.states), LOOSE), PARAMS)
+    assert agreeing.plan(obs).command == peek.command
+
+
+def test_fallback_rate_counts_ticks_since_reset() -> None:
+    caps = GuardCaps(p_static=1.0, p_human=100.0, p_contact=0.05, rho=100.0)
+    planner = DistilledPlanner(constant_policy(FULL_AHEAD, caps), PARAMS)
+    far = hallway_observation(RobotState(10.0, -0.75, 0.0, 2.0), (), goal_x_m=45.0)
+    rates = [planner.plan(o).extras["distilled_fallback_rate"] for o in (walker_ahead(), far, walker_ahead(time_s=0.1))]
+    assert rates == [1.0, 0.5, 2.0 / 3.0]
+    planner.reset()
+    assert (planner.ticks, planner.fallbacks, planner.fallback_rate) == (0, 0, 0.0)
+
+
+def test_unguarded_learner_executes_the_first_primitive_and_its_label() -> None:
+    planner = DistilledPlanner(constant_policy(stop_class(PARAMS), LOOSE, Maneuver.FOLLOW), PARAMS, guard=False)
+    result = planner.plan(walker_ahead())
+    assert result.maneuver == Maneuver.FOLLOW and result.extras["distilled_fallback"] == 0.0
+    assert result.command.v_mps < 2.0 and result.command.omega_radps == 0.0  # braking towards the stop
+
+
+def test_shipped_weights_load() -> None:
+    planner = make_distilled_planner()
+    assert planner.policy.action_head[1].shape == (class_count(PARAMS),)

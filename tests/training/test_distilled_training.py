@@ -1,0 +1,56 @@
+"""``peekpass train-distilled``: a tiny DAgger run end to end, and its weights plan (a smoke run, seconds)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from app.cli import main
+from planner.distilled import DistilledPlanner
+from planner.distilled_policy import DistilledPolicy
+from planner.peek_pass import make_peek_planner
+from planner.state import RobotState
+from planner.synthetic import Walker, hallway_observation
+from training.distilled import DaggerConfig, Dataset, rollout_episode, train_distilled
+
+TINY = DaggerConfig(
+    iterations=2, episodes_per_iteration=1, episode_time_s=1.0, epochs=1, scenarios=("overtake", "occluded-oncoming")
+)
+
+
+def test_two_iterations_write_weights_a_record_and_a_plot(tmp_path: Path) -> None:
+    out = tmp_path / "d.npz"
+    meta = train_distilled(TINY, out, plot=tmp_path / "d.png", progress=False)
+    assert [r["iteration"] for r in meta["iterations"]] == [0, 1]
+    assert [r["beta"] for r in meta["iterations"]] == [1.0, TINY.beta0]
+    first, second = meta["iterations"]
+    assert first["on_policy_action_accuracy"] is None and 0.0 <= second["on_policy_action_accuracy"] <= 1.0
+    # 1 s at 10 Hz per episode, every tick labelled, aggregated across iterations.
+    assert first["new_states"] == second["new_states"] == 10 and second["states"] == 20
+    stored = json.loads(out.with_suffix(".json").read_text())
+    assert stored["iterations"] == meta["iterations"] and set(stored["caps"]) == {"p_static", "p_human", "p_contact", "rho"}
+    assert (tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"
+    planner = DistilledPlanner(DistilledPolicy.load(out))
+    obs = hallway_observation(RobotState(5.0, -0.75, 0.0, 1.0), (Walker(8.0, -0.75, 0.5),), goal_x_m=20.0)
+    result = planner.plan(obs)
+    assert result.chosen is not None and np.isfinite(result.command.v_mps)
+
+
+def test_every_visited_state_gets_peeks_label() -> None:
+    data = Dataset()
+    ticks, agree = rollout_episode(
+        "occluded-oncoming", 3, 1.0, make_peek_planner(), None, 1.0, np.random.default_rng(0), 0.5, data
+    )
+    assert (ticks, agree) == (5, 0) and len(data) == 5 and len(data.risk) == 5
+
+
+def test_cli_runs_one_iteration(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "cli.npz"
+    code = main(
+        ["train-distilled", "--iterations", "1", "--episodes", "1", "--epochs", "1", "--episode-time", "0.5",
+         "--seed", "3", "--out", str(out), "--quiet"]
+    )
+    assert code == 0 and out.exists()
+    assert "wrote" in capsys.readouterr().out
