@@ -33,6 +33,7 @@ HANDLERS: dict[str, str] = {
     "eval-predictor": "training.predictor:cli_eval",
     "train-baseline": "training.baseline:cli_train",
     "train-distilled": "training.distilled:cli_train",
+    "eval-distilled": "training.distilled_eval:cli_eval",
     "golden": "experiments.golden:cli_golden",
     "tune": "experiments.tuning.cli:cli_tune",
 }
@@ -160,6 +161,11 @@ def build_parser() -> argparse.ArgumentParser:
     td.add_argument("--out", default=None, help="weights .npz (default planner/weights/distilled.npz)")
     td.add_argument("--plot", default=None, help="write the accuracy-per-iteration figure here")
     td.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    ed = sub.add_parser("eval-distilled", help="distilled vs peek on evaluation seeds: agreement, paired metrics")
+    ed.add_argument("--seeds", type=int, default=2, help="seeds per cell, from 1000 (default 2)")
+    ed.add_argument("--json", action="store_true")
+    ed.add_argument("--out", default=None, help="write the full report (with per-episode rows) as JSON here")
 
     tune = sub.add_parser("tune", help="sweep planner parameters and print the speed-safety Pareto front")
     tune.add_argument("--scenario", default=None, help="scenario name (required unless --resume)")

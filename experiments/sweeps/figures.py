@@ -97,10 +97,11 @@ LENGTH_SPEEDS = tuple(round(float(s), 2) for s in np.arange(0.0, 3.5 + 1e-9, 0.2
 LENGTH_SPEEDS_QUICK = (0.5, 1.5)
 #: The paper's baselines (the R2/R3 verdicts compare peek with these).
 PAPER_BASELINES = ("cadrl", "psmm", "hateb")
-#: R2/R3 planners: peek, the blind arm (c3 = 0, a reference outside the verdicts), the baselines.
-LENGTH_PLANNERS = ("peek", "blind", *PAPER_BASELINES)
-#: R4's arms: peek on, peek off, and blind (c3 = 0) as the no-fear reference.
-SPEED_PLANNERS = ("peek", "nopeek", "blind")
+#: R2/R3 planners: peek, the blind arm (c3 = 0, a reference outside the verdicts), the baselines,
+#: and ``distilled`` (peek's learned imitation, issue 21; outside the paper's verdicts).
+LENGTH_PLANNERS = ("peek", "blind", *PAPER_BASELINES, "distilled")
+#: R4's arms: peek on, peek off, and blind (c3 = 0) as the no-fear reference; ``distilled`` beside them.
+SPEED_PLANNERS = ("peek", "nopeek", "blind", "distilled")
 #: R5's planners: peek (the verdict) and blind (a contrast: what leaping without looking does).
 DEMO_PLANNERS = ("peek", "blind")
 LENGTH_SCENARIOS = ("hallway-25", "hallway-50", "hallway-100")
@@ -112,8 +113,8 @@ DEMO_SCENARIOS = ("demo-follow", "demo-pass-slowing", "demo-oncoming")
 OCCLUSION_SCENARIOS = ("occluded-oncoming", "doorways", "crossing", "blind-corner")
 #: The three arms of the planner (peek: fear of unseen space and credit for looking, the
 #: visibility-aware rho; nopeek: fear only, the frontier rho; blind: no fear), then the
-#: paper's baselines.
-OCCLUSION_PLANNERS = ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb")
+#: paper's baselines, and ``distilled`` (peek's learned imitation).
+OCCLUSION_PLANNERS = ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb", "distilled")
 #: Walker speeds [m/s]: the slow walker's in ``occluded-oncoming``, the base speed of the
 #: door walkers, crossers and corner walkers in the others (see sim/layouts.py).
 OCCLUSION_SPEEDS = (0.5, 1.0, 1.5)

@@ -27,6 +27,7 @@ COLOURS = {
     "nopeek": "tab:orange",
     "blind": "tab:brown",
     "peek-frontier": "tab:cyan",
+    "distilled": "tab:olive",
     "cadrl": "tab:green",
     "psmm": "tab:red",
     "hateb": "tab:purple",
@@ -34,7 +35,7 @@ COLOURS = {
 }
 
 
-PLANNER_ORDER = ("peek", "nopeek", "blind", "peek-frontier", "cadrl", "psmm", "hateb", "follow")
+PLANNER_ORDER = ("peek", "nopeek", "blind", "peek-frontier", "distilled", "cadrl", "psmm", "hateb", "follow")
 
 
 def _by_planner(rows: Sequence[Row]) -> list[tuple[str, list[Row]]]:

@@ -125,7 +125,7 @@ def test_bad_figure_and_env_are_usage_errors(tmp_path: Path) -> None:
 
 def test_full_length_grid_is_the_papers() -> None:
     configs = FIGURES["length"].build(SweepOptions())
-    assert len(configs) == 3 * 15 * 5 * 5  # peek, blind and the three baselines
+    assert len(configs) == 3 * 15 * 6 * 5  # peek, blind, the three baselines and distilled
     assert max(c.human_speed_mps or 0.0 for c in configs) == 3.5
     assert FIGURES["social"].build(SweepOptions()) == configs
 
@@ -210,10 +210,10 @@ def test_full_sweep_estimate_extrapolates_measured_cells_and_names_stand_ins() -
             for s in ("hallway-25", "hallway-50", "hallway-100")
             for p, w in (("peek", 4.0), ("psmm", 1.0), ("hateb", 3.0))]
     cells = estimate(rows)
-    assert sum(c.episodes for c in cells) == 1125
-    unmeasured = [c for c in cells if c.planner in ("cadrl", "blind")]
-    assert len(unmeasured) == 6 and all(c.stand_in and c.mean_wall_s == 2.0 for c in unmeasured)
-    assert sum(c.total_s for c in cells) == pytest.approx(75 * 3 * (4.0 + 1.0 + 3.0 + 2.0 + 2.0))
+    assert sum(c.episodes for c in cells) == 1350
+    unmeasured = [c for c in cells if c.planner in ("cadrl", "blind", "distilled")]
+    assert len(unmeasured) == 9 and all(c.stand_in and c.mean_wall_s == 2.0 for c in unmeasured)
+    assert sum(c.total_s for c in cells) == pytest.approx(75 * 3 * (4.0 + 1.0 + 3.0 + 2.0 + 2.0 + 2.0))
 
 
 def test_social_rule_lets_hateb_be_comparable_but_not_better() -> None:

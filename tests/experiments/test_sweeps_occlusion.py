@@ -19,15 +19,15 @@ from experiments.sweeps.stats import bootstrap_mean, bootstrap_ratio
 from sim.layouts import LAYOUTS
 
 
-def test_full_grid_is_four_scenes_six_planners_three_speeds_ten_fresh_seeds() -> None:
+def test_full_grid_is_four_scenes_seven_planners_three_speeds_ten_fresh_seeds() -> None:
     configs = FIGURES["occlusion"].build(SweepOptions())
     assert set(OCCLUSION_SCENARIOS) == set(LAYOUTS)
-    assert OCCLUSION_PLANNERS == ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb")
-    assert len(configs) == 4 * 6 * 3 * 10 == len({c.key for c in configs})
+    assert OCCLUSION_PLANNERS == ("peek", "nopeek", "blind", "cadrl", "psmm", "hateb", "distilled")
+    assert len(configs) == 4 * 7 * 3 * 10 == len({c.key for c in configs})
     assert sorted({c.seed for c in configs}) == list(range(EVAL_SEED_START, EVAL_SEED_START + 10))
     assert min(c.seed for c in configs) >= 1000
     quick = FIGURES["occlusion"].build(SweepOptions(quick=True))
-    assert len(quick) == 4 * 6 and {c.seed for c in quick} == {1000}
+    assert len(quick) == 4 * 7 and {c.seed for c in quick} == {1000}
     assert {c.seed for c in FIGURES["occlusion"].build(SweepOptions(seeds=3))} == {1000, 1001, 1002}
 
 
