@@ -79,6 +79,8 @@ def _crop_lattice() -> np.ndarray:
 
 
 _LATTICE_R = _crop_lattice()
+_LATTICE_X_R = np.ascontiguousarray(_LATTICE_R[:, 0])
+_LATTICE_Y_R = np.ascontiguousarray(_LATTICE_R[:, 1])
 
 
 def features(obs: Observation, params: PlannerParams) -> np.ndarray:
@@ -92,16 +94,17 @@ def features(obs: Observation, params: PlannerParams) -> np.ndarray:
     robot = obs.robot
     c, s = math.cos(robot.theta_rad), math.sin(robot.theta_rad)
     here = np.array([robot.x_m, robot.y_m])
-    # R -> W: p_W = here + rot @ p_R; W -> R: rot.T @ (p_W - here)
+    # R -> W: p_W = here + rot_W_R @ p_R; W -> R: rot_W_R.T @ (p_W - here)
     rot_W_R = np.array([[c, -s], [s, c]])
-    pts_W = here + _LATTICE_R @ rot_W_R.T
     g = obs.grid
-    col = np.floor((pts_W[:, 0] - g.origin_x_m) / g.resolution_m).astype(np.int64)
-    row = np.floor((pts_W[:, 1] - g.origin_y_m) / g.resolution_m).astype(np.int64)
-    inside = (row >= 0) & (row < g.rows) & (col >= 0) & (col < g.cols)
-    row_c, col_c = np.clip(row, 0, g.rows - 1), np.clip(col, 0, g.cols - 1)
-    occupied = np.where(inside, obs.static_occupied[row_c, col_c], True).reshape(-1, 4).max(axis=1)
-    unseen = np.where(inside, ~obs.visible[row_c, col_c], True).reshape(-1, 4).max(axis=1)
+    inv_res = 1.0 / g.resolution_m
+    # Lattice points in fractional cells of the global grid (column, row).
+    col_f = (robot.x_m - g.origin_x_m) * inv_res + (_LATTICE_X_R * c - _LATTICE_Y_R * s) * inv_res
+    row_f = (robot.y_m - g.origin_y_m) * inv_res + (_LATTICE_X_R * s + _LATTICE_Y_R * c) * inv_res
+    inside = (col_f >= 0.0) & (col_f < g.cols) & (row_f >= 0.0) & (row_f < g.rows)
+    flat = np.clip(row_f, 0, g.rows - 1).astype(np.intp) * g.cols + np.clip(col_f, 0, g.cols - 1).astype(np.intp)
+    occupied = (np.take(obs.static_occupied.ravel(), flat) | ~inside).reshape(-1, 4).max(axis=1)
+    unseen = (~np.take(obs.visible.ravel(), flat) | ~inside).reshape(-1, 4).max(axis=1)
 
     humans = np.zeros((NEAREST_HUMANS, HUMAN_FEATURES))
     if obs.tracks:
