@@ -15,3 +15,11 @@ def test_switching_to_blind_serves_its_zero_c3(client: TestClient) -> None:
     assert r.status_code == 200 and r.json()["name"] == "blind"
     params = client.get("/api/params").json()
     assert params["planner"] == "blind" and params["params"]["c3"] == 0.0
+
+
+def test_dashboard_offers_distilled_and_switching_serves_peeks_parameters(client: TestClient) -> None:
+    assert "distilled" in client.get("/api/planner").json()["available"]
+    r = client.put("/api/planner", json={"name": "distilled"})
+    assert r.status_code == 200 and r.json()["name"] == "distilled"
+    params = client.get("/api/params").json()
+    assert params["planner"] == "distilled" and "alpha_peek" in params["params"] and "c3" in params["params"]
