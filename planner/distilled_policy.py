@@ -204,7 +204,7 @@ class DistilledPolicy:
             arrays[f"cap_{name}"] = np.asarray(cap)
         arrays["feature_size"] = np.asarray(FEATURE_SIZE)
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, **arrays)
+        np.savez_compressed(path, **arrays)  # type: ignore[arg-type]  # numpy stubs type **kwds as bool
 
     @staticmethod
     def load(path: str | Path = WEIGHTS_PATH) -> DistilledPolicy:
