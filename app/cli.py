@@ -161,6 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
     td.add_argument("--out", default=None, help="weights .npz (default planner/weights/distilled.npz)")
     td.add_argument("--plot", default=None, help="write the accuracy-per-iteration figure here")
     td.add_argument("--quiet", action="store_true", help="no progress bar")
+    td.add_argument("--calibrate-caps", type=int, default=None, metavar="EPISODES",
+                    help="keep the network in --out, set its guard caps anew from this many expert episodes")
 
     ed = sub.add_parser("eval-distilled", help="distilled vs peek on evaluation seeds: agreement, paired metrics")
     ed.add_argument("--seeds", type=int, default=2, help="seeds per cell, from 1000 (default 2)")

@@ -14,8 +14,10 @@ peek-and-pass fast. Every tick:
    takes the cheapest continuation and checks its risk terms (static p_coll^0,
    observed-human p_coll, contact, unseen-space rho) against caps set on
    tuning seeds (``GuardCaps``, stored with the weights);
-3. above any cap, or with no continuation clear of walls, the full peek
-   planner decides the tick (the fallback). ``PlanResult.extras`` carries
+3. above any cap, with no continuation clear of walls, or when the policy picks
+   a speed-0 primitive with the robot at rest (a stall: always within the
+   caps, and repeated it never moves the robot), the full peek planner decides
+   the tick (the fallback). ``PlanResult.extras`` carries
    ``distilled_fallback`` (0/1 this tick), ``distilled_fallback_rate`` (since
    ``reset``), ``distilled_policy_ms``, ``distilled_guard_ms``, the policy's
    ``distilled_class`` and its auxiliary ``distilled_label`` (index in
@@ -54,9 +56,15 @@ from planner.distilled_policy import (
 )
 from planner.peek_pass import PeekPassPlanner
 from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, rollout
-from planner.state import Command, Observation, PlanResult, RobotState
+from planner.state import Command, Maneuver, Observation, PlanResult, RobotState
 
-__all__ = ["DistilledPlanner", "make_distilled_planner", "plan_class"]
+__all__ = ["DEFER_LABELS", "STALL_SPEED_MPS", "DistilledPlanner", "make_distilled_planner", "plan_class"]
+
+#: Below this speed a speed-0 choice is a stall, not a choice the guard can accept [m/s].
+STALL_SPEED_MPS = 0.05
+#: Ticks whose label head says one of these are decided by peek (the peek-and-pass maneuvers
+#: themselves; the policy drives the rest). Empty: the policy decides every tick the caps allow.
+DEFER_LABELS: frozenset[Maneuver] = frozenset({Maneuver.FOLLOW, Maneuver.PEEK, Maneuver.PASS, Maneuver.MERGE})
 
 
 def plan_class(params: PlannerParams, v_max_mps: float, robot: RobotState, chosen_states: np.ndarray) -> int:
@@ -90,10 +98,17 @@ class DistilledPlanner(PeekPassPlanner):
         fallbacks: ticks of those that the full planner decided.
     """
 
-    def __init__(self, policy: DistilledPolicy, params: PlannerParams | None = None, guard: bool = True) -> None:
+    def __init__(
+        self,
+        policy: DistilledPolicy,
+        params: PlannerParams | None = None,
+        guard: bool = True,
+        defer_labels: frozenset[Maneuver] = DEFER_LABELS,
+    ) -> None:
         super().__init__(params, name="distilled", critics=CRITICS)
         self.policy = policy
         self.guard = guard
+        self.defer_labels = defer_labels
         self.ticks = 0
         self.fallbacks = 0
         self._subtrees: dict[tuple[int, int], np.ndarray] = {}
@@ -140,7 +155,13 @@ class DistilledPlanner(PeekPassPlanner):
         t0 = time.perf_counter()
         choice, label = self.choose(obs, params)
         t1 = time.perf_counter()
-        guarded = self._guard(obs, params, choice) if self.guard else self._unguarded(obs, params, choice, label)
+        guarded: PlanResult | list[str]
+        if not self.guard:
+            guarded = self._unguarded(obs, params, choice, label)
+        elif LABELS[label] in self.defer_labels:
+            guarded = [f"maneuver {LABELS[label]} (deferred to peek)"]
+        else:
+            guarded = self._guard(obs, params, choice)
         t2 = time.perf_counter()
         refused = not isinstance(guarded, PlanResult)
         if isinstance(guarded, PlanResult):
@@ -170,6 +191,10 @@ class DistilledPlanner(PeekPassPlanner):
         """The plan of the chosen subtree, or the names of the caps it exceeds (fallback)."""
         if choice >= class_count(params):
             return ["the policy was trained for other primitive levels"]
+        if choice < params.first_turn_levels and abs(obs.robot.v_mps) < STALL_SPEED_MPS:
+            # A speed-0 choice at rest is always within the caps, and repeated it never moves the
+            # robot again (seen in demo-oncoming, seed 0, after a merge): peek decides these ticks.
+            return ["stall (a speed-0 primitive with the robot at rest)"]
         library, v_max = self._tick_library(obs, params)
         rows = self._subtree(library, params, v_max, choice)
         if rows.size == 0:

@@ -55,8 +55,10 @@ from planner.state import Maneuver
 from sim.backend import SimBackend
 from sim.scenarios import SCENARIOS, make_scenario
 
-#: Quantile of peek's own chosen risk values that caps the distilled choice.
-CAP_QUANTILE = 0.99
+#: Quantile of peek's own chosen risk values that caps the distilled choice. At 0.99 the
+#: guard let the policy drift close to the oncoming walker of ``demo-oncoming`` (tuning seed 0):
+#: peek's chosen contact CVaR is 0 on about 96 % of ticks, so 0.95 makes any contact risk refuse.
+CAP_QUANTILE = 0.95
 #: Walker speeds drawn for the scenarios that take one [m/s] (R2's range, 0 to 3.5 in 0.25 steps).
 WALKER_SPEEDS_MPS = tuple(0.25 * k for k in range(15))
 #: Training seeds stay below this (seeds from 1000 up are for evaluation only).
@@ -147,10 +149,32 @@ def _export(net: PolicyNet, mean: np.ndarray, scale: np.ndarray, caps: GuardCaps
     )
 
 
-def _caps(data: Dataset) -> GuardCaps:
+def _caps(data: Dataset, quantile: float = CAP_QUANTILE) -> GuardCaps:
     risk = np.asarray(data.risk, dtype=float).reshape(-1, 4)
     names = list(GuardCaps.__dataclass_fields__)
-    return GuardCaps(**{n: float(np.quantile(risk[:, i], CAP_QUANTILE)) for i, n in enumerate(names)})
+    return GuardCaps(**{n: float(np.quantile(risk[:, i], quantile)) for i, n in enumerate(names)})
+
+
+def calibrate_caps(
+    weights: Path, episodes: int, seed: int, quantile: float = CAP_QUANTILE, episode_time_s: float = 25.0,
+    progress: bool = True,
+) -> GuardCaps:
+    """Set the caps of the policy in ``weights`` anew from ``episodes`` expert episodes (seeds < 1000).
+
+    The episodes are drawn as DAgger draws them (every scenario, walker speeds, tuning seeds),
+    with the expert driving; the file is rewritten with the new caps, the network untouched.
+    """
+    cfg = DaggerConfig(seed=seed, episode_time_s=episode_time_s)
+    rng = np.random.default_rng([seed, 7])
+    expert = make_peek_planner()
+    data = Dataset()
+    for _ in tqdm(range(episodes), desc="calibrate caps", unit="episode", disable=not progress):
+        scenario, ep_seed, speed = _draw_episode(rng, cfg)
+        rollout_episode(scenario, ep_seed, speed, expert, None, 1.0, rng, cfg.episode_time_s, data)
+    caps = _caps(data, quantile)
+    policy = DistilledPolicy.load(weights)
+    dataclasses.replace(policy, caps=caps).save(weights)
+    return caps
 
 
 def _draw_episode(rng: np.random.Generator, cfg: DaggerConfig) -> tuple[str, int, float | None]:
@@ -334,7 +358,11 @@ def plot_history(history: list[dict[str, Any]], path: Path) -> None:
 
 
 def cli_train(args: argparse.Namespace) -> int:
-    """``peekpass train-distilled [--iterations N] [--episodes N] [--seed S] [--out PATH] [--plot PATH]``."""
+    """``peekpass train-distilled [--iterations N] [--episodes N] [--seed S] [--out PATH] [--plot PATH]``.
+
+    ``--calibrate-caps N`` instead keeps the network in ``--out`` and sets its guard caps from N
+    expert episodes on tuning seeds (``calibrate_caps``).
+    """
     cfg = DaggerConfig(seed=int(args.seed))
     if args.iterations is not None:
         cfg = dataclasses.replace(cfg, iterations=int(args.iterations))
@@ -347,6 +375,10 @@ def cli_train(args: argparse.Namespace) -> int:
     if cfg.iterations < 1 or cfg.episodes_per_iteration < 1 or cfg.epochs < 1 or not cfg.episode_time_s > 0:
         raise UsageError("--iterations, --episodes and --epochs must be >= 1 and --episode-time > 0")
     out = Path(args.out) if args.out else WEIGHTS_PATH
+    if args.calibrate_caps is not None:
+        caps = calibrate_caps(out, int(args.calibrate_caps), cfg.seed, progress=not getattr(args, "quiet", False))
+        print(f"rewrote the caps of {out} (quantile {CAP_QUANTILE} of peek's own choices): {dataclasses.asdict(caps)}")
+        return 0
     meta = train_distilled(cfg, out, Path(args.plot) if args.plot else None, progress=not getattr(args, "quiet", False))
     print(f"wrote {out} and {out.with_suffix('.json')}")
     for record in meta["iterations"]:

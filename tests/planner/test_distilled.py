@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner.config import PlannerParams
-from planner.distilled import DistilledPlanner, make_distilled_planner, plan_class
+from planner.distilled import DEFER_LABELS, DistilledPlanner, make_distilled_planner, plan_class
 from planner.distilled_policy import (
     FEATURE_SIZE,
     LABELS,
@@ -159,3 +159,25 @@ def test_unguarded_learner_executes_the_first_primitive_and_its_label() -> None:
 def test_shipped_weights_load() -> None:
     planner = make_distilled_planner()
     assert planner.policy.action_head[1].shape == (class_count(PARAMS),)
+
+
+def test_a_deferred_label_hands_the_tick_to_peek_and_a_cruise_label_does_not() -> None:
+    obs = walker_ahead()
+    expected = make_peek_planner().plan(obs)
+    for label in DEFER_LABELS:
+        result = DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE, label), PARAMS).plan(obs)
+        assert result.extras["distilled_fallback"] == 1.0 and "deferred" in result.reason
+        assert result.command == expected.command
+    kept = DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE, Maneuver.CRUISE), PARAMS).plan(obs)
+    assert kept.extras["distilled_fallback"] == 0.0
+
+
+def test_a_speed_zero_choice_at_rest_is_a_stall_that_peek_decides() -> None:
+    at_rest = hallway_observation(RobotState(10.0, -0.75, 0.0, 0.0), (), goal_x_m=45.0)
+    result = DistilledPlanner(constant_policy(stop_class(PARAMS), LOOSE), PARAMS).plan(at_rest)
+    assert result.extras["distilled_fallback"] == 1.0 and "stall" in result.reason
+    assert result.command == make_peek_planner().plan(at_rest).command
+    assert result.command.v_mps > 0.0  # peek drives off towards the goal
+    moving = hallway_observation(RobotState(10.0, -0.75, 0.0, 1.0), (), goal_x_m=45.0)
+    braking = DistilledPlanner(constant_policy(stop_class(PARAMS), LOOSE), PARAMS).plan(moving)
+    assert braking.extras["distilled_fallback"] == 0.0  # a stop while moving is a choice the caps judge
