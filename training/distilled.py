@@ -174,6 +174,13 @@ def calibrate_caps(
     caps = _caps(data, quantile)
     policy = DistilledPolicy.load(weights)
     dataclasses.replace(policy, caps=caps).save(weights)
+    record = weights.with_suffix(".json")
+    if record.exists():
+        meta = json.loads(record.read_text())
+        meta["caps"] = dataclasses.asdict(caps)
+        meta["cap_quantile"] = quantile
+        meta["caps_calibration"] = {"episodes": episodes, "seed": seed, "states": len(data)}
+        record.write_text(json.dumps(meta, indent=2) + "\n")
     return caps
 
 
