@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -54,3 +55,16 @@ def test_cli_runs_one_iteration(tmp_path: Path, capsys) -> None:  # type: ignore
     )
     assert code == 0 and out.exists()
     assert "wrote" in capsys.readouterr().out
+
+
+def test_calibrate_caps_rewrites_only_the_caps(tmp_path: Path) -> None:
+    from training.distilled import calibrate_caps
+
+    out = tmp_path / "c.npz"
+    train_distilled(dataclasses.replace(TINY, iterations=1), out, progress=False)
+    before = DistilledPolicy.load(out)
+    caps = calibrate_caps(out, episodes=1, seed=5, quantile=1.0, episode_time_s=1.0, progress=False)
+    after = DistilledPolicy.load(out)
+    assert after.caps == caps and caps.p_static >= 0.0
+    assert all(np.array_equal(a[0], b[0]) for a, b in zip(before.layers, after.layers, strict=True))
+    assert json.loads(out.with_suffix(".json").read_text())["caps_calibration"]["states"] == 10
