@@ -87,6 +87,11 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     reference_cpu_ms: list[float] = []
     stages: dict[str, list[float]] = {}
+    # The guard alone: the shipped planner defers FOLLOW/PEEK/PASS/MERGE ticks to peek, and the
+    # standard scene (behind a slow walker) is a FOLLOW scene, so time the guard without deferral too.
+    guard_only = make_planner("distilled") if name == "distilled" else None
+    if guard_only is not None:
+        guard_only.defer_labels = frozenset()  # type: ignore[attr-defined]
     rng = np.random.default_rng(0)
     scenes = [standard_scene(humans, rng, 0.1 * k) for k in range(8)]
     ticks_ms: list[float] = []
@@ -106,8 +111,13 @@ def run(args: argparse.Namespace) -> int:
             reference.plan(obs)
             if k >= WARMUP:
                 reference_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
-                if name == "distilled":
-                    for key, value in {**_peek_stages(reference, obs), **_distilled_stages(result.extras)}.items():
+                if guard_only is not None:
+                    t_guard = time.perf_counter()
+                    alone = guard_only.plan(obs)
+                    alone_ms = {"guard_only_tick_ms": (time.perf_counter() - t_guard) * 1e3}
+                    alone_ms.update({f"guard_only_{k}": v for k, v in _distilled_stages(alone.extras).items()})
+                    both = {**_peek_stages(reference, obs), **_distilled_stages(result.extras), **alone_ms}
+                    for key, value in both.items():
                         stages.setdefault(key, []).append(value)
         if result.reason and result.chosen is None:
             raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
@@ -192,8 +202,14 @@ def _distilled_report(stages: dict[str, list[float]], ticks_ms: np.ndarray) -> d
         values = stages.get(key)
         return round(float(np.percentile(values, 50)), 4) if values else None
 
-    out: dict[str, Any] = {f"{key}_p50": p50(key) for key in sorted(stages) if key != "distilled_fallback"}
+    out: dict[str, Any] = {f"{key}_p50": p50(key) for key in sorted(stages) if not key.endswith("distilled_fallback")}
     fallback = np.asarray(stages.get("distilled_fallback", [0.0]), dtype=float)
+    alone = np.asarray(stages.get("guard_only_distilled_fallback", [0.0]), dtype=float)
+    alone_ms = np.asarray(stages.get("guard_only_tick_ms", [np.nan]), dtype=float)
+    out["guard_only_fallback_rate"] = round(float(alone.mean()), 4)
+    out["guard_only_guarded_tick_ms_p50"] = (
+        round(float(np.percentile(alone_ms[alone == 0], 50)), 3) if (alone == 0).any() else None
+    )
     policy, search = p50("distilled_policy_ms"), p50("peek_search_ms")
     speedup = round(search / policy, 1) if policy and search else None
     out.update(
