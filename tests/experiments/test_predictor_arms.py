@@ -66,7 +66,7 @@ def test_a_figure_sweep_runs_each_predictor_as_its_own_arm(tmp_path: Path) -> No
     with out.csv.open() as handle:
         rows = list(csv.DictReader(handle))
     assert sorted(r["planner"] for r in rows) == sorted(
-        ["peek", "peek+resmix", "nopeek", "nopeek+resmix", "blind", "blind+resmix"]
+        ["peek", "peek+resmix", "nopeek", "nopeek+resmix", "blind", "blind+resmix", "distilled", "distilled+resmix"]
     )
     assert {r["predictor_used"] for r in rows if r["planner"].endswith("+resmix")} == {"resmix"}
     assert any("Predictor arms: cv, resmix" in note for note in out.notes)
