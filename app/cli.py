@@ -166,6 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     ed = sub.add_parser("eval-distilled", help="distilled vs peek on evaluation seeds: agreement, paired metrics")
     ed.add_argument("--seeds", type=int, default=2, help="seeds per cell, from 1000 (default 2)")
+    ed.add_argument("--no-defer", action="store_true",
+                    help="the guard alone: the policy also drives FOLLOW/PEEK/PASS/MERGE ticks the caps allow")
     ed.add_argument("--json", action="store_true")
     ed.add_argument("--out", default=None, help="write the full report (with per-episode rows) as JSON here")
 

@@ -130,8 +130,12 @@ def _collisions(m: dict[str, Any]) -> float:
     return float(m["collisions_human"]) + float(m["collisions_wall"])
 
 
-def evaluate(seeds: int, progress: bool = True) -> dict[str, Any]:
-    """Run every cell of ``CELLS`` for ``seeds`` seeds from 1000 with peek and distilled; the report."""
+def evaluate(seeds: int, progress: bool = True, defer: bool = True) -> dict[str, Any]:
+    """Run every cell of ``CELLS`` for ``seeds`` seeds from 1000 with peek and distilled; the report.
+
+    ``defer=False`` evaluates the guard alone (no label deferral: the policy drives every tick
+    the caps allow).
+    """
     agreement = Agreement()
     rows: list[dict[str, Any]] = []
     cells = [(fig, sc, sp, EVAL_SEED_START + k) for fig, sc, speeds in CELLS for sp in speeds for k in range(seeds)]
@@ -139,6 +143,8 @@ def evaluate(seeds: int, progress: bool = True) -> dict[str, Any]:
     for fig, scenario, speed, seed in tqdm(cells, desc="eval-distilled", disable=not progress):
         peek = run_episode(scenario, make_peek_planner(seed=seed), seed=seed, human_speed=speed, max_time_s=MAX_TIME_S, panic=False)
         distilled: DistilledPlanner = make_distilled_planner(seed=seed)
+        if not defer:
+            distilled.defer_labels = frozenset()
         shadow = make_peek_planner(seed=seed)
         shadow.reset()
         mine = run_episode(
@@ -176,6 +182,7 @@ def evaluate(seeds: int, progress: bool = True) -> dict[str, Any]:
         "episodes_per_arm": len(rows),
         "seeds_per_cell": seeds,
         "first_seed": EVAL_SEED_START,
+        "defer_labels": defer,
         "agreement": agreement.report(),
         "success": {
             "peek": float(np.mean([r["peek_success"] for r in rows])),
@@ -199,11 +206,11 @@ def evaluate(seeds: int, progress: bool = True) -> dict[str, Any]:
 
 
 def cli_eval(args: argparse.Namespace) -> int:
-    """``peekpass eval-distilled [--seeds N] [--json] [--out FILE]``."""
+    """``peekpass eval-distilled [--seeds N] [--no-defer] [--json] [--out FILE]``."""
     seeds = int(args.seeds)
     if seeds < 1:
         raise UsageError(f"--seeds must be >= 1, got {seeds}")
-    report = evaluate(seeds, progress=not args.json)
+    report = evaluate(seeds, progress=not args.json, defer=not getattr(args, "no_defer", False))
     if args.out:
         with open(args.out, "w") as handle:
             json.dump(report, handle, indent=2)
