@@ -15,7 +15,10 @@ reference path of the same planner (``planner.pair_kernels.backend("numpy")``)
 is timed tick for tick too, and the report gives the fast path's speedup over
 it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``).
 ``--scaling`` instead sweeps candidates, humans and Psi samples
-(``bench.planner_scaling``).
+(``bench.planner_scaling``). For ``distilled`` the reference is ``peek``, timed stage by stage (context: rollouts,
+map and prediction; Psi; search: every critic over every candidate), beside the
+distilled planner's own stages (policy: features and forward pass; the guard's
+context, Psi and critics over the chosen subtree) and its fallback rate.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import argparse
 import json
 import platform
 import time
+from typing import Any
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -31,6 +35,7 @@ from tqdm import tqdm
 
 from experiments.errors import UsageError
 from planner import pair_kernels
+from planner.critics.visibility_rho import unseen_psi
 from planner.registry import UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Observation, RobotState
 from planner.synthetic import Walker, hallway_observation
@@ -43,7 +48,11 @@ WARMUP = 5
 #: p95 tick-time targets [ms]: the paper's planner (issue 20: 20 Hz with margin) and the 10 Hz loop's budget.
 TARGET_P95_MS = {"peek": 5.0, "nopeek": 20.0, "peek-frontier": 20.0}
 #: Planners timed in the same run as another, tick for tick on the same scenes: the term they replaced.
-REFERENCE = {"peek": "peek-frontier"}
+REFERENCE = {"peek": "peek-frontier", "distilled": "peek"}
+#: Whole-tick p50 target of the ``distilled`` planner (issue 21) [ms].
+DISTILLED_TARGET_P50_MS = 2.0
+#: The ``distilled`` policy's decision must be at least this many times faster than peek's search.
+DISTILLED_TARGET_SPEEDUP = 10.0
 LOOP_BUDGET_P95_MS = 50.0
 
 
@@ -97,6 +106,12 @@ def _run_standard(args: argparse.Namespace) -> int:
     numpy_planner = make_planner(name) if predictor is None else make_planner(name, predictor=predictor)
     numpy_cpu_ms: list[float] = []
     stages: dict[str, list[float]] = {}
+    distilled_stages: dict[str, list[float]] = {}
+    # The guard alone: the shipped planner defers FOLLOW/PEEK/PASS/MERGE ticks to peek, and the
+    # standard scene (behind a slow walker) is a FOLLOW scene, so time the guard without deferral too.
+    guard_only = make_planner("distilled") if name == "distilled" else None
+    if guard_only is not None:
+        guard_only.defer_labels = frozenset()  # type: ignore[attr-defined]
     rng = np.random.default_rng(0)
     scenes = [standard_scene(humans, rng, 0.1 * k) for k in range(8)]
     ticks_ms: list[float] = []
@@ -117,6 +132,14 @@ def _run_standard(args: argparse.Namespace) -> int:
             reference.plan(obs)
             if k >= WARMUP:
                 reference_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
+                if guard_only is not None:
+                    t_guard = time.perf_counter()
+                    alone = guard_only.plan(obs)
+                    alone_ms = {"guard_only_tick_ms": (time.perf_counter() - t_guard) * 1e3}
+                    alone_ms.update({f"guard_only_{k}": v for k, v in _distilled_stages(alone.extras).items()})
+                    both = {**_peek_stages(reference, obs), **_distilled_stages(result.extras), **alone_ms}
+                    for key, value in both.items():
+                        distilled_stages.setdefault(key, []).append(value)
         with pair_kernels.backend("numpy"):
             ref_start = time.process_time()
             numpy_planner.plan(obs)
@@ -170,6 +193,7 @@ def _run_standard(args: argparse.Namespace) -> int:
             float(np.percentile(numpy_cpu_ms, 50)) / max(float(np.percentile(cpu_ms, 50)), 1e-9), 2
         ),
         "stage_cpu_ms_p50": {stage: round(float(np.median(v)), 3) for stage, v in stages.items()},
+        **(_distilled_report(distilled_stages, arr) if name == "distilled" else {}),
         "pair_kernels": pair_kernels.BACKEND,
         "target_p95_ms": TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS),
         "meets_target": bool(
@@ -213,6 +237,55 @@ def _run_scaling(args: argparse.Namespace) -> int:
         print(f"{p.axis:<11} {p.value:>6} {p.candidates:>5} {p.humans:>6} {p.psi:>5} {p.cpu_ms_p50:>11.3f}")
     print("growth exponent (log-log slope, upper half):", out["growth_exponent"])
     return 0
+
+
+def _peek_stages(peek: Any, obs: Observation) -> dict[str, float]:
+    """Wall time [ms] of peek's stages on ``obs``: context (rollouts, map, prediction), Psi, search."""
+    t0 = time.perf_counter()
+    ctx = peek.build_context(obs)
+    t1 = time.perf_counter()
+    ctx.shared(unseen_psi)
+    t2 = time.perf_counter()
+    total = sum((critic.score(ctx) for critic in peek.critics), np.zeros(ctx.size))
+    int(np.argmin(np.where(ctx.p_static < 1.0, total, np.inf)))
+    t3 = time.perf_counter()
+    return {"peek_context_ms": (t1 - t0) * 1e3, "peek_psi_ms": (t2 - t1) * 1e3, "peek_search_ms": (t3 - t2) * 1e3}
+
+
+def _distilled_stages(extras: dict[str, float]) -> dict[str, float]:
+    """The distilled planner's own stage times and fallback flag of one tick (from its extras)."""
+    keys = ("distilled_policy_ms", "distilled_fallback", "distilled_context_ms", "distilled_psi_ms", "distilled_critics_ms")
+    return {k: float(extras[k]) for k in keys if k in extras}
+
+
+def _distilled_report(stages: dict[str, list[float]], ticks_ms: np.ndarray) -> dict[str, Any]:
+    """p50 of every stage, the policy's speed-up over peek's search, the fallback rate, the targets."""
+
+    def p50(key: str) -> float | None:
+        values = stages.get(key)
+        return round(float(np.percentile(values, 50)), 4) if values else None
+
+    out: dict[str, Any] = {f"{key}_p50": p50(key) for key in sorted(stages) if not key.endswith("distilled_fallback")}
+    fallback = np.asarray(stages.get("distilled_fallback", [0.0]), dtype=float)
+    alone = np.asarray(stages.get("guard_only_distilled_fallback", [0.0]), dtype=float)
+    alone_ms = np.asarray(stages.get("guard_only_tick_ms", [np.nan]), dtype=float)
+    out["guard_only_fallback_rate"] = round(float(alone.mean()), 4)
+    out["guard_only_guarded_tick_ms_p50"] = (
+        round(float(np.percentile(alone_ms[alone == 0], 50)), 3) if (alone == 0).any() else None
+    )
+    policy, search = p50("distilled_policy_ms"), p50("peek_search_ms")
+    speedup = round(search / policy, 1) if policy and search else None
+    out.update(
+        {
+            "fallback_rate": round(float(fallback.mean()), 4),
+            "guarded_tick_ms_p50": round(float(np.percentile(ticks_ms[fallback == 0], 50)), 3) if (fallback == 0).any() else None,
+            "policy_speedup_vs_peek_search": speedup,
+            "meets_speedup_target": bool(speedup is not None and speedup >= DISTILLED_TARGET_SPEEDUP),
+            "target_tick_ms_p50": DISTILLED_TARGET_P50_MS,
+            "meets_tick_p50_target": bool(np.percentile(ticks_ms, 50) <= DISTILLED_TARGET_P50_MS),
+        }
+    )
+    return out
 
 
 def _cpu_count() -> int:

@@ -287,7 +287,11 @@ class PeekPassPlanner:
         return result
 
     def build_context(
-        self, obs: Observation, params: PlannerParams | None = None, clock: StageClock | None = None
+        self,
+        obs: Observation,
+        params: PlannerParams | None = None,
+        clock: StageClock | None = None,
+        rows: np.ndarray | None = None,
     ) -> TickContext:
         """What the critics score this tick: roll out the candidates, map, predict, sample Psi.
 
@@ -295,6 +299,8 @@ class PeekPassPlanner:
             obs: an observation with a finite robot state and goal (``plan`` checks both first).
             params: the parameters of the tick (default: ``self.params``).
             clock: charged with the time of each stage (None: not timed).
+            rows: only these candidates of the primitive library, in this order (default: all);
+                the map window then covers just them (the ``distilled`` planner's guard).
 
         Raises:
             ValueError: the observation has no goal.
@@ -308,6 +314,8 @@ class PeekPassPlanner:
         v_max = min(params.v_max_mps or np.inf, obs.v_max_mps)
         limits = Limits.from_params(params, float(v_max))
         library = self._get_library(params, limits)
+        if rows is not None:
+            library = library.subset(rows)
         states = rollout(library, robot, limits, params.horizon_steps)
         clock.lap("rollouts")
 
