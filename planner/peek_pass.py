@@ -129,6 +129,30 @@ def _local_goal(here_W: np.ndarray, goal_W: np.ndarray, pull_m: float) -> np.nda
     return np.asarray(here_W + to_goal * min(1.0, pull_m / max(dist, 1e-9)), dtype=float)
 
 
+_tick_warm = False
+
+
+def _warm_up_tick() -> None:
+    """Plan one tick of a small synthetic scene with each critic set, once per process.
+
+    The compiled kernels of the tick (``planner.fast_kernels``,
+    ``planner.pruned_pairs``, ``planner.reveal_kernels``) compile, or load from
+    numba's cache, on first use: seconds on a fresh install. Doing it here
+    moves that out of the control loop's first tick into construction.
+    """
+    global _tick_warm
+    if _tick_warm:
+        return
+    _tick_warm = True
+    from planner.state import RobotState
+    from planner.synthetic import Walker, hallway_observation
+
+    walkers = (Walker(12.0, -0.75, 0.5, 0.0), Walker(15.0, 0.75, -1.0, 0.0))
+    obs = hallway_observation(RobotState(10.0, -0.75, 0.0, 2.0), walkers, goal_x_m=48.0, track_hidden=True)
+    for critics in (CRITICS, NOPEEK_CRITICS):
+        PeekPassPlanner(critics=critics).plan(obs)
+
+
 def _tick_seed(params: PlannerParams, obs: Observation) -> int:
     """Deterministic per-tick seed: same observation and parameters, same samples."""
     return int(params.seed * 1_000_003 + int(round(obs.time_s * 1000.0))) % (2**32)
@@ -152,6 +176,7 @@ class PeekPassPlanner:
         self, params: PlannerParams | None = None, name: str = "peek", critics: Sequence[Critic] = CRITICS
     ) -> None:
         pair_kernels.warm_up()
+        _warm_up_tick()
         self.name = name
         self.critics = tuple(critics)
         names = [c.name for c in self.critics]

@@ -1,0 +1,52 @@
+"""Constructing the peek planner compiles every kernel of its tick, so the first live tick compiles nothing."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("numba")
+
+ROOT = Path(__file__).resolve().parents[2]
+
+SCRIPT = r"""
+import json
+import numba
+from planner import fast_kernels, pair_kernels, pruned_pairs, reveal_kernels
+from planner.registry import make_planner
+from planner.state import RobotState
+from planner.synthetic import Walker, hallway_observation
+
+
+def compiled():
+    out = {}
+    for module in (fast_kernels, pair_kernels, pruned_pairs, reveal_kernels):
+        for name, value in vars(module).items():
+            if hasattr(value, "signatures") and hasattr(value, "py_func"):
+                out[f"{module.__name__}.{name}"] = len(value.signatures)
+    return out
+
+
+planners = [make_planner(name) for name in ("peek", "nopeek", "peek-frontier")]
+before = compiled()
+walkers = tuple(Walker(x, y, v, 0.0) for x, y, v in ((12.0, -0.75, 0.5), (16.0, 0.75, -1.2), (7.0, -0.6, 1.4)))
+obs = hallway_observation(RobotState(10.0, -0.75, 0.05, 1.5), walkers, goal_x_m=40.0, track_hidden=True)
+for planner in planners:
+    planner.plan(obs)
+print(json.dumps({"before": before, "after": compiled()}))
+"""
+
+
+def test_the_first_tick_after_construction_compiles_no_kernel() -> None:
+    run = subprocess.run(
+        [sys.executable, "-c", SCRIPT], cwd=ROOT, capture_output=True, text=True, timeout=300, check=True,
+        env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1"},
+    )
+    counts = json.loads(run.stdout.strip().splitlines()[-1])
+    assert counts["before"], "no compiled kernels found"
+    grew = {k: (counts["before"][k], v) for k, v in counts["after"].items() if v != counts["before"].get(k)}
+    assert grew == {}
