@@ -26,6 +26,8 @@ from typing import Annotated, Any, Literal, TextIO
 from pydantic import Field, SecretStr, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from experiments.names import PlannerName, PredictorName, RearModelName, ScenarioName
+
 log = logging.getLogger(__name__)
 
 #: prefix of every setting's environment variable
@@ -102,16 +104,16 @@ class Settings(BaseSettings):
     # -- runtime ------------------------------------------------------------
     backend: Literal["sim", "can"] = "sim"
     """Robot backend name (see ``backend.BACKENDS``)."""
-    scenario: str = "hallway-50"
+    scenario: ScenarioName = "hallway-50"
     """Simulator scenario at start (one of ``sim.scenarios.SCENARIOS``)."""
     seed: int = Field(default=0, ge=0, le=2**32 - 1)
     """Simulator seed at start."""
-    planner: str = "peek"
+    planner: PlannerName = "peek"
     """Planner at start (a name of ``planner.registry.PLANNERS``); falls back to the first available one."""
-    predictor: str | None = None
+    predictor: PredictorName | None = None
     """Human predictor of every peek-family planner the app builds (``cv``, ``sgan``, ``resmix``);
     None keeps the planner's default (cv). Changed live through ``PATCH /api/params``."""
-    rear_model: str | None = None
+    rear_model: RearModelName | None = None
     """Rear model of every peek-family planner's prediction (``none``, ``yield``;
     ``planner.prediction.rear_yield``); None keeps the planner's default (none).
     Changed live through ``PATCH /api/params``."""
@@ -219,42 +221,6 @@ class Settings(BaseSettings):
             raise ValueError(
                 'must be a JSON list of origins, e.g. ["https://console.lab:9000"]'
             ) from None
-
-    @field_validator("scenario")
-    @classmethod
-    def _known_scenario(cls, value: str) -> str:
-        from sim.scenarios import SCENARIOS
-
-        if value not in SCENARIOS:
-            raise ValueError(f"unknown scenario {value!r}; valid: {', '.join(SCENARIOS)}")
-        return value
-
-    @field_validator("planner")
-    @classmethod
-    def _known_planner(cls, value: str) -> str:
-        from planner.registry import PLANNERS
-
-        if value not in PLANNERS:
-            raise ValueError(f"unknown planner {value!r}; valid: {', '.join(PLANNERS)}")
-        return value
-
-    @field_validator("predictor")
-    @classmethod
-    def _known_predictor(cls, value: str | None) -> str | None:
-        from planner.prediction.factory import PREDICTORS
-
-        if value is not None and value not in PREDICTORS:
-            raise ValueError(f"unknown predictor {value!r}; valid: {', '.join(PREDICTORS)}")
-        return value
-
-    @field_validator("rear_model")
-    @classmethod
-    def _known_rear_model(cls, value: str | None) -> str | None:
-        from planner.prediction.rear_yield import REAR_MODELS
-
-        if value is not None and value not in REAR_MODELS:
-            raise ValueError(f"unknown rear model {value!r}; valid: {', '.join(REAR_MODELS)}")
-        return value
 
     @field_validator("can_interface")
     @classmethod

@@ -29,6 +29,7 @@ from pydantic import (
     model_validator,
 )
 
+from experiments.names import PlannerName, ScenarioName
 from experiments.sweeps.config import EpisodeConfig
 
 #: seeds at or above this are the evaluation range (docs/RESULTS.md) and refused
@@ -138,8 +139,8 @@ class TuningSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    scenario: str = Field(min_length=1, max_length=64, description="scenario name (sim.scenarios.SCENARIOS)")
-    planner: str = Field(default="peek", min_length=1, max_length=64, description="planner name")
+    scenario: ScenarioName = Field(min_length=1, max_length=64, description="scenario name (sim.scenarios.SCENARIOS)")
+    planner: PlannerName = Field(default="peek", min_length=1, max_length=64, description="planner name")
     base_params: dict[str, float] = Field(
         default_factory=dict, description="values of the parameters not varied (live values at the start)")
     ranges: tuple[ParamRange, ...] = Field(min_length=1, max_length=4, description="parameters to vary")
@@ -149,24 +150,6 @@ class TuningSpec(BaseModel):
         default=(), max_length=20, description="walker speeds [m/s] (empty: the scenario's own)")
     max_time_s: float | None = Field(default=None, gt=0.0, le=3600.0,
                                      description="episode time limit [s] (None: the scenario's)")
-
-    @field_validator("scenario")
-    @classmethod
-    def _known_scenario(cls, value: str) -> str:
-        from sim.scenarios import SCENARIOS
-
-        if value not in SCENARIOS:
-            raise ValueError(f"unknown scenario {value!r}; valid: {', '.join(SCENARIOS)}")
-        return value
-
-    @field_validator("planner")
-    @classmethod
-    def _known_planner(cls, value: str) -> str:
-        from planner.registry import PLANNERS
-
-        if value not in PLANNERS:
-            raise ValueError(f"unknown planner {value!r}; valid: {', '.join(PLANNERS)}")
-        return value
 
     @field_validator("seeds")
     @classmethod
