@@ -93,6 +93,24 @@ def _histories(obs: Observation, dt_s: float) -> np.ndarray:
     return out
 
 
+def _last_two_rows(obs: Observation, dt_s: float) -> np.ndarray:
+    """``(H, 2, 2)``: ``_histories(obs, dt_s)[:, -2:]``, the rows the cv predictor reads, the same values.
+
+    A track sampled at ``dt_s`` with two or more rows gives its own last two rows
+    (``np.interp`` at a sample time returns that sample); any other track is
+    interpolated as ``_histories`` does.
+    """
+    out = np.empty((len(obs.tracks), 2, 2))
+    for i, track in enumerate(obs.tracks):
+        hist = np.asarray(track.history_W, dtype=float).reshape(-1, 2)
+        if hist.shape[0] >= 2 and track.history_dt_s == dt_s:
+            out[i] = hist[-2:]
+        else:
+            single = dataclasses.replace(obs, tracks=(track,))
+            out[i] = _histories(single, dt_s)[0, -2:]
+    return out
+
+
 def _cv_predictor(params: PlannerParams) -> ConstantVelocityPredictor:
     """The cv predictor with the parameters' noise caps (also the stand-in for a failing one)."""
     return ConstantVelocityPredictor(
@@ -254,7 +272,21 @@ class PeekPassPlanner:
         return self._library
 
     def _predict(self, obs: Observation, params: PlannerParams, seed: int) -> tuple[np.ndarray, str]:
-        """Samples ``(H, S, T, 2)`` and a fallback reason ('' when the chosen predictor ran)."""
+        """Samples ``(H, S, T, 2)`` and a fallback reason ('' when the chosen predictor ran).
+
+        On the fast path the cv predictor runs compiled from the histories' last two rows
+        (``ConstantVelocityPredictor.predict_compiled``): the same values as ``predict``.
+        """
+        predictor = self._get_predictor(params)
+        if type(predictor) is ConstantVelocityPredictor and pair_kernels.fast():
+            rows = _last_two_rows(obs, params.dt_s)
+            samples = predictor.predict_compiled(
+                rows[:, 1], rows[:, 0], params.dt_s, params.prediction_samples, params.horizon_steps, seed
+            )
+            if not np.all(np.isfinite(samples)):
+                raise ValueError(f"prediction shaped {samples.shape} or not finite")
+            self.predictor_name = predictor.name
+            return samples, ""
         request = PredictionRequest(
             histories_W=_histories(obs, params.dt_s),
             dt_s=params.dt_s,
@@ -262,7 +294,6 @@ class PeekPassPlanner:
             samples=params.prediction_samples,
             seed=seed,
         )
-        predictor = self._get_predictor(params)
         reason = ""
         try:
             prediction = predictor.predict(request)
@@ -317,6 +348,7 @@ class PeekPassPlanner:
         params: PlannerParams | None = None,
         clock: StageClock | None = None,
         rows: np.ndarray | None = None,
+        compiled_psi_transform: bool = False,
     ) -> TickContext:
         """What the critics score this tick: roll out the candidates, map, predict, sample Psi.
 
@@ -326,6 +358,8 @@ class PeekPassPlanner:
             clock: charged with the time of each stage (None: not timed).
             rows: only these candidates of the primitive library, in this order (default: all);
                 the map window then covers just them (the ``distilled`` planner's guard).
+            compiled_psi_transform: the hidden Psi's distance transform is the compiled one
+                (``TickContext.compiled_psi_transform``; the guard's).
 
         Raises:
             ValueError: the observation has no goal.
@@ -400,6 +434,7 @@ class PeekPassPlanner:
             prediction_fallback=fallback,
             seed=seed,
             walls=walls,
+            compiled_psi_transform=compiled_psi_transform,
         )
 
     @staticmethod

@@ -36,6 +36,7 @@ from planner.closest_approach import (
     min_d2_from_parts,
     pairwise_max_loss,
 )
+from planner.edt_kernels import nearest_cells
 from planner.mapping import LocalMap
 from planner.primitives import SharedPrefix
 from planner.pruned_pairs import human_risk_pruned
@@ -314,6 +315,7 @@ def sample_unseen_humans(
     dt_s: float,
     rng: np.random.Generator,
     toward_eye_fraction: float = 0.5,
+    compiled_transform: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Psi of the visibility-aware rho: hypothetical humans *in* unseen free space.
 
@@ -328,6 +330,12 @@ def sample_unseen_humans(
     ``[min_fraction, 1] * top speed``, constant velocity, stopped half a cell
     before the first wall on the way (``free_run_m``).
 
+    ``compiled_transform``: the distance to the nearest seen free cell comes from
+    ``planner.edt_kernels.nearest_cells`` (the ``distilled`` guard) instead of scipy's
+    transform: the same exact distances, compared with the reach in whole cells squared
+    (``d2 <= (reach / res)^2``, where scipy's metres may round the other way at exactly
+    the reach), and ties between equally near seen cells broken the other way.
+
     Returns:
         ``(start (P, 2), path (P, T, 2))`` [m]; P = 0 when no unseen free cell is in reach.
     """
@@ -336,8 +344,13 @@ def sample_unseen_humans(
     if count == 0 or not local.unknown.any() or not seen_free.any():
         return empty
     res = local.grid.resolution_m
-    dist_m, nearest = ndimage.distance_transform_edt(~seen_free, sampling=res, return_indices=True)
-    reach = local.unknown & (dist_m <= top_speed_mps * horizon_steps * dt_s)
+    if compiled_transform:
+        d2_cells, near_row, near_col = nearest_cells(seen_free)
+        nearest = (near_row, near_col)
+        reach = local.unknown & (d2_cells <= (top_speed_mps * horizon_steps * dt_s / res) ** 2)
+    else:
+        dist_m, nearest = ndimage.distance_transform_edt(~seen_free, sampling=res, return_indices=True)
+        reach = local.unknown & (dist_m <= top_speed_mps * horizon_steps * dt_s)
     rows, cols = np.nonzero(reach)
     if rows.size == 0:
         return empty

@@ -55,6 +55,8 @@ class TickContext:
         prediction_fallback: why the chosen predictor did not give ``samples_W`` ('' when it did).
         seed: the tick's sampling seed (a critic that samples draws from ``[seed, its own stream]``).
         walls: the static map's walls as segments near the candidates (``planner.footprint``).
+        compiled_psi_transform: the hidden Psi's nearest-seen-cell transform is the compiled
+            one (``planner.edt_kernels``, the ``distilled`` guard's): ties broken differently.
     """
 
     params: PlannerParams
@@ -72,6 +74,7 @@ class TickContext:
     prediction_fallback: str = ""
     seed: int = 0
     walls: WallSegments = field(default_factory=WallSegments.empty)
+    compiled_psi_transform: bool = False
     # Results of ``shared``; not an argument, so ``dataclasses.replace`` starts a fresh one.
     _memo: dict[Callable[..., Any], Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 

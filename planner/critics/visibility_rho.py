@@ -38,6 +38,7 @@ def unseen_psi(ctx: TickContext) -> np.ndarray:
         params.dt_s,
         np.random.default_rng([ctx.seed, PSI_STREAM]),
         toward_eye_fraction=params.psi_toward_eye_fraction,
+        compiled_transform=ctx.compiled_psi_transform,
     )
     return path
 

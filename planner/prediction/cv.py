@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.prediction.base import Prediction, PredictionRequest
+from planner.prediction.cv_kernel import cv_samples
 
 
 class ConstantVelocityPredictor:
@@ -72,20 +73,58 @@ class ConstantVelocityPredictor:
             velocity = (hist[:, -1] - hist[:, -2]) / dt
         else:
             velocity = np.zeros((h, 2))
-        rng = np.random.default_rng(request.seed)
-        offset = rng.normal(0.0, self.heading_sigma_rad, size=(h, s, 1))
-        walk = np.cumsum(
-            rng.normal(0.0, self.heading_walk_sigma_radps * np.sqrt(dt), size=(h, s, t)), axis=-1
-        )
-        speed = np.hypot(velocity[:, 0], velocity[:, 1])
-        angle = (offset + walk) * self._noise_scale(speed, self.heading_sigma_rad, self.lateral_sigma_cap_mps)
-        speed_scale = self._noise_scale(speed, self.speed_sigma, self.speed_sigma_cap_mps)
-        factor = np.clip(1.0 + rng.normal(0.0, self.speed_sigma, size=(h, s, 1)) * speed_scale, 0.0, None)
+        offset, walk, angle_scale, factor = self._draws(velocity, s, t, dt, request.seed)
+        angle = (offset + walk) * angle_scale
         cos, sin = np.cos(angle), np.sin(angle)
         vx, vy = velocity[:, None, None, 0], velocity[:, None, None, 1]
         step = np.stack([cos * vx - sin * vy, sin * vx + cos * vy], axis=-1) * factor[..., None] * dt
         samples = last[:, None, None, :] + np.cumsum(step, axis=2)
         return Prediction(samples_W=samples, dt_s=dt, predictor=self.name)
+
+    def _draws(
+        self, velocity: np.ndarray, s: int, t: int, dt: float, seed: int | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The sampled noise of ``predict``, in its draw order.
+
+        Returns:
+            ``(offset (H, S, 1), walk (H, S, T), angle_scale (H, 1, 1), factor (H, S, 1))``: the
+            heading offset, the cumulated heading walk [rad], the cap's factor on both and the
+            speed factor (>= 0).
+        """
+        h = velocity.shape[0]
+        rng = np.random.default_rng(seed)
+        offset = rng.normal(0.0, self.heading_sigma_rad, size=(h, s, 1))
+        walk = np.cumsum(rng.normal(0.0, self.heading_walk_sigma_radps * np.sqrt(dt), size=(h, s, t)), axis=-1)
+        speed = np.hypot(velocity[:, 0], velocity[:, 1])
+        angle_scale = self._noise_scale(speed, self.heading_sigma_rad, self.lateral_sigma_cap_mps)
+        speed_scale = self._noise_scale(speed, self.speed_sigma, self.speed_sigma_cap_mps)
+        factor = np.clip(1.0 + rng.normal(0.0, self.speed_sigma, size=(h, s, 1)) * speed_scale, 0.0, None)
+        return offset, walk, angle_scale, factor
+
+    def predict_compiled(
+        self, last_W: np.ndarray, previous_W: np.ndarray, dt_s: float, samples: int, horizon_steps: int, seed: int | None
+    ) -> np.ndarray:
+        """``predict``'s samples ``(H, S, T, 2)`` [m] from the last two history rows, in one compiled loop.
+
+        The same draws and the same float64 operations in the same order as ``predict``
+        (``planner.prediction.cv_kernel``), without its ``(H, S, T)`` temporaries; numpy when
+        numba is not importable. The ``distilled`` planner's guard predicts with this.
+
+        Args:
+            last_W: ``(H, 2)`` [m] each human now (the history's last row).
+            previous_W: ``(H, 2)`` [m] one ``dt_s`` before (its row before; ``last_W`` for none).
+            dt_s: step [s].
+            samples: S.
+            horizon_steps: T.
+            seed: the request's seed.
+        """
+        last = np.asarray(last_W, dtype=float).reshape(-1, 2)
+        h = last.shape[0]
+        if h == 0:
+            return np.zeros((0, samples, horizon_steps, 2))
+        velocity = (last - np.asarray(previous_W, dtype=float).reshape(-1, 2)) / dt_s
+        offset, walk, angle_scale, factor = self._draws(velocity, samples, horizon_steps, dt_s, seed)
+        return cv_samples(last, velocity, offset[..., 0], walk, angle_scale[:, 0, 0], factor[..., 0], dt_s)
 
     @staticmethod
     def _noise_scale(speed: np.ndarray, sigma: float, cap_mps: float | None) -> np.ndarray:

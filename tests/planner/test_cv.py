@@ -87,3 +87,17 @@ def test_noise_caps_bound_the_spread_of_a_runner_and_leave_a_walker_alone() -> N
     assert end_capped.mean(axis=0)[0] == pytest.approx(0.3 + 9.0, abs=0.1)
     with pytest.raises(ValueError, match="lateral_sigma_cap_mps"):
         ConstantVelocityPredictor(lateral_sigma_cap_mps=-1.0)
+
+
+@pytest.mark.parametrize("caps", [(None, None), (0.15, 0.15)])
+def test_the_compiled_cv_samples_equal_predict_value_for_value(caps: tuple[float | None, float | None]) -> None:
+    rng = np.random.default_rng(11)
+    predictor = ConstantVelocityPredictor(lateral_sigma_cap_mps=caps[0], speed_sigma_cap_mps=caps[1])
+    hist = np.cumsum(rng.normal(0.0, 0.15, size=(9, 29, 2)), axis=1) + rng.uniform(-10, 10, size=(9, 1, 2))
+    hist[3, -2:] = hist[3, -1]  # one standing walker
+    request = PredictionRequest(histories_W=hist, dt_s=0.1, horizon_steps=30, samples=20, seed=42)
+    expected = predictor.predict(request).samples_W
+    got = predictor.predict_compiled(hist[:, -1], hist[:, -2], 0.1, 20, 30, 42)
+    assert got.shape == (9, 20, 30, 2)
+    np.testing.assert_array_equal(got, expected)
+    assert predictor.predict_compiled(np.zeros((0, 2)), np.zeros((0, 2)), 0.1, 20, 30, 42).shape == (0, 20, 30, 2)

@@ -106,3 +106,18 @@ def test_the_backend_switch_restores_the_previous_backend_and_rejects_unknown_na
     with pytest.raises(ValueError, match="numba, numpy"):
         with pair_kernels.backend("torch"):
             pass
+
+
+def test_the_last_two_history_rows_are_those_of_the_full_histories() -> None:
+    from planner.peek_pass import _histories, _last_two_rows
+
+    rng = np.random.default_rng(5)
+    base = standard_scene(6, rng, 0.0)
+    tracks = []
+    for k, track in enumerate(base.tracks):
+        rows = int(rng.integers(1, 12))
+        history_dt = (0.1, 0.05, 0.2, 1.0 / 30.0, 0.1, 0.0)[k % 6]
+        tracks.append(dataclasses.replace(track, history_W=rng.normal(size=(rows, 2)) * 5.0, history_dt_s=history_dt))
+    obs = dataclasses.replace(base, tracks=tuple(tracks))
+    for dt_s in (0.1, 0.05):
+        np.testing.assert_array_equal(_last_two_rows(obs, dt_s), _histories(obs, dt_s)[:, -2:])

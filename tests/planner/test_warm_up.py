@@ -16,7 +16,8 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = r"""
 import json
 import numba
-from planner import fast_kernels, pair_kernels, pruned_pairs, reveal_kernels
+from planner import edt_kernels, fast_kernels, pair_kernels, pruned_pairs, reveal_kernels
+from planner.prediction import cv_kernel
 from planner.registry import make_planner
 from planner.state import RobotState
 from planner.synthetic import Walker, hallway_observation
@@ -24,14 +25,15 @@ from planner.synthetic import Walker, hallway_observation
 
 def compiled():
     out = {}
-    for module in (fast_kernels, pair_kernels, pruned_pairs, reveal_kernels):
+    for module in (fast_kernels, pair_kernels, pruned_pairs, reveal_kernels, cv_kernel, edt_kernels):
         for name, value in vars(module).items():
             if hasattr(value, "signatures") and hasattr(value, "py_func"):
                 out[f"{module.__name__}.{name}"] = len(value.signatures)
     return out
 
 
-planners = [make_planner(name) for name in ("peek", "nopeek", "peek-frontier")]
+planners = [make_planner(name) for name in ("peek", "nopeek", "peek-frontier", "distilled")]
+planners[-1].defer_labels = frozenset()  # the guard runs whatever the label head says
 before = compiled()
 walkers = tuple(Walker(x, y, v, 0.0) for x, y, v in ((12.0, -0.75, 0.5), (16.0, 0.75, -1.2), (7.0, -0.6, 1.4)))
 obs = hallway_observation(RobotState(10.0, -0.75, 0.05, 1.5), walkers, goal_x_m=40.0, track_hidden=True)

@@ -1,0 +1,124 @@
+"""Compiled exact Euclidean distance transform with nearest-cell indices (Felzenszwalb & Huttenlocher).
+
+The visibility-aware rho of Sharma & How, "Look Before You Leap" (§IV) draws
+its hypothetical humans in unseen free cells from which a walker reaches the
+seen region within the horizon, each aimed at its nearest seen free cell
+(``planner.risk.sample_unseen_humans``). That needs, for every cell of the
+window, the distance to the nearest seen free cell and which cell it is:
+scipy's ``distance_transform_edt(..., return_indices=True)``, about 0.5 ms on
+the guard's 70 x 281 window. ``nearest_cells`` computes the same exact
+distance in two compiled passes (Felzenszwalb and Huttenlocher, "Distance
+Transforms of Sampled Functions", Theory of Computing 2012): a 1-D scan down
+every column, then the lower envelope of parabolas along every row.
+
+Same distances as scipy's (both exact); where two seen cells are equally near,
+the nearest cell reported may be the other one (the tie is broken by the
+envelope's order, not scipy's). The ``distilled`` planner's guard uses this;
+peek keeps scipy's, so its Psi are unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from planner.pair_kernels import numba
+
+if numba is not None:
+
+    @numba.njit(cache=True, nogil=True)
+    def _nearest_compiled(target):  # type: ignore[no-untyped-def]
+        rows, cols = target.shape
+        big = rows + cols + 1
+        # Pass 1, down and up every column (row by row, in memory order): the nearest target row.
+        col_gap = np.empty((rows, cols), dtype=np.int64)
+        col_row = np.empty((rows, cols), dtype=np.int64)
+        last = np.full(cols, -1, dtype=np.int64)
+        for i in range(rows):
+            for j in range(cols):
+                if target[i, j]:
+                    last[j] = i
+                if last[j] >= 0:
+                    col_gap[i, j] = i - last[j]
+                    col_row[i, j] = last[j]
+                else:
+                    col_gap[i, j] = big
+                    col_row[i, j] = -1
+        last[:] = -1
+        for i in range(rows - 1, -1, -1):
+            for j in range(cols):
+                if target[i, j]:
+                    last[j] = i
+                if last[j] >= 0 and last[j] - i < col_gap[i, j]:
+                    col_gap[i, j] = last[j] - i
+                    col_row[i, j] = last[j]
+        # Pass 2, along every row: the lower envelope of the parabolas (j - q)^2 + gap(q)^2.
+        d2 = np.empty((rows, cols), dtype=np.int64)
+        near_row = np.empty((rows, cols), dtype=np.int64)
+        near_col = np.empty((rows, cols), dtype=np.int64)
+        v = np.empty(cols, dtype=np.int64)  # columns of the envelope's parabolas
+        z = np.empty(cols + 1)  # where each takes over
+        f = np.empty(cols)  # gap(q)^2 + q^2
+        for i in range(rows):
+            k = -1
+            for q in range(cols):
+                g = col_gap[i, q]
+                if g >= big:
+                    continue
+                fq = float(g * g + q * q)
+                f[q] = fq
+                s = -np.inf
+                while k >= 0:
+                    s = (fq - f[v[k]]) / (2.0 * (q - v[k]))
+                    if s <= z[k]:
+                        k -= 1
+                        s = -np.inf
+                    else:
+                        break
+                k += 1
+                v[k] = q
+                z[k] = s
+                z[k + 1] = np.inf
+            if k < 0:  # not reached: every row sees the targets of some column
+                for j in range(cols):
+                    d2[i, j] = -1
+                    near_row[i, j] = -1
+                    near_col[i, j] = -1
+                continue
+            m = 0
+            for j in range(cols):
+                while z[m + 1] < j:
+                    m += 1
+                p = v[m]
+                g = col_gap[i, p]
+                d2[i, j] = (j - p) * (j - p) + g * g
+                near_row[i, j] = col_row[i, p]
+                near_col[i, j] = p
+        return d2, near_row, near_col
+
+
+def nearest_cells(target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Squared distance [cells^2] to the nearest ``True`` cell of ``target``, and that cell.
+
+    Args:
+        target: ``(rows, cols)`` bool.
+
+    Returns:
+        ``(d2, row, col)``, each ``(rows, cols)`` int64; -1 everywhere when ``target`` has no
+        ``True`` cell. Without numba, scipy's transform (its ties).
+    """
+    target = np.ascontiguousarray(target, dtype=np.bool_)
+    if not target.any():
+        full = np.full(target.shape, -1, dtype=np.int64)
+        return full, full.copy(), full.copy()
+    if numba is None:
+        _, (row, col) = ndimage.distance_transform_edt(~target, return_indices=True)
+        r_idx, c_idx = np.indices(target.shape)
+        return (row - r_idx) ** 2 + (col - c_idx) ** 2, row, col
+    d2, row, col = _nearest_compiled(target)
+    return d2, row, col
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the transform now, not in the first guarded tick."""
+    nearest_cells(np.eye(3, dtype=bool))

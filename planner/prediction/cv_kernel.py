@@ -1,0 +1,98 @@
+"""The compiled sample loop of the constant-velocity predictor (CVM-S, Schöller et al., RA-L 2020).
+
+``planner.prediction.cv.ConstantVelocityPredictor.predict`` turns each
+sample's heading noise and speed factor into a path with a dozen numpy
+operations on ``(H, S, T)`` arrays. ``cv_samples`` does the same float64
+operations, in the same order, one sample at a time: the turned velocity
+``(cos a vx - sin a vy, sin a vx + cos a vy)``, times the speed factor, times
+``dt``, summed step after step as ``np.cumsum`` does, added to the last
+position. numba's cos and sin are libm's, which numpy's match to the bit on
+this machine (``planner.fast_kernels`` says how that was checked); the test
+``tests/planner/test_cv.py`` compares both paths value for value. Without
+numba the numpy expression runs instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.pair_kernels import numba
+
+
+def _cv_samples_numpy(
+    last: np.ndarray,
+    velocity: np.ndarray,
+    offset: np.ndarray,
+    walk: np.ndarray,
+    angle_scale: np.ndarray,
+    factor: np.ndarray,
+    dt: float,
+) -> np.ndarray:
+    """``predict``'s own expression (the reference, and the path without numba)."""
+    angle = (offset[..., None] + walk) * angle_scale[:, None, None]
+    cos, sin = np.cos(angle), np.sin(angle)
+    vx, vy = velocity[:, None, None, 0], velocity[:, None, None, 1]
+    step = np.stack([cos * vx - sin * vy, sin * vx + cos * vy], axis=-1) * factor[..., None, None] * dt
+    return np.asarray(last[:, None, None, :] + np.cumsum(step, axis=2))
+
+
+if numba is not None:
+
+    @numba.njit(cache=True, nogil=True)
+    def _cv_samples_compiled(last, velocity, offset, walk, angle_scale, factor, dt):  # type: ignore[no-untyped-def]
+        h, s, t = walk.shape
+        out = np.empty((h, s, t, 2))
+        for i in range(h):
+            vx, vy, scale = velocity[i, 0], velocity[i, 1], angle_scale[i]
+            for j in range(s):
+                f = factor[i, j]
+                sum_x = 0.0
+                sum_y = 0.0
+                for k in range(t):
+                    a = (offset[i, j] + walk[i, j, k]) * scale
+                    c, sn = np.cos(a), np.sin(a)
+                    step_x = (c * vx - sn * vy) * f * dt
+                    step_y = (sn * vx + c * vy) * f * dt
+                    if k == 0:
+                        sum_x, sum_y = step_x, step_y
+                    else:
+                        sum_x += step_x
+                        sum_y += step_y
+                    out[i, j, k, 0] = last[i, 0] + sum_x
+                    out[i, j, k, 1] = last[i, 1] + sum_y
+        return out
+
+
+def cv_samples(
+    last: np.ndarray,
+    velocity: np.ndarray,
+    offset: np.ndarray,
+    walk: np.ndarray,
+    angle_scale: np.ndarray,
+    factor: np.ndarray,
+    dt: float,
+) -> np.ndarray:
+    """``(H, S, T, 2)`` [m] CVM-S sample paths from their drawn noise.
+
+    Args:
+        last: ``(H, 2)`` [m] each human now.
+        velocity: ``(H, 2)`` [m/s] each human's velocity.
+        offset: ``(H, S)`` [rad] each sample's heading offset.
+        walk: ``(H, S, T)`` [rad] each sample's cumulated heading walk.
+        angle_scale: ``(H,)`` the lateral cap's factor on the heading noise.
+        factor: ``(H, S)`` each sample's speed factor.
+        dt: step [s].
+    """
+    if numba is None:
+        return _cv_samples_numpy(last, velocity, offset, walk, angle_scale, factor, dt)
+    return np.asarray(
+        _cv_samples_compiled(
+            np.ascontiguousarray(last, dtype=np.float64),
+            np.ascontiguousarray(velocity, dtype=np.float64),
+            np.ascontiguousarray(offset, dtype=np.float64),
+            np.ascontiguousarray(walk, dtype=np.float64),
+            np.ascontiguousarray(angle_scale, dtype=np.float64),
+            np.ascontiguousarray(factor, dtype=np.float64),
+            float(dt),
+        )
+    )

@@ -1,0 +1,50 @@
+"""The compiled nearest-cell distance transform, against scipy's, and the guard's Psi drawn with it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from planner.critics.visibility_rho import unseen_psi
+from planner.edt_kernels import nearest_cells
+from planner.peek_pass import make_peek_planner
+from planner.state import RobotState
+from planner.synthetic import Walker, hallway_observation
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_distances_are_scipys_and_each_nearest_cell_is_a_target_that_far(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    rows, cols = (int(n) for n in rng.integers(1, 90, size=2))
+    target = rng.random((rows, cols)) < rng.uniform(0.002, 0.8)
+    target[int(rng.integers(rows)), int(rng.integers(cols))] = True
+    d2, near_row, near_col = nearest_cells(target)
+    _, (s_row, s_col) = ndimage.distance_transform_edt(~target, return_indices=True)
+    r_idx, c_idx = np.indices(target.shape)
+    np.testing.assert_array_equal(d2, (s_row - r_idx) ** 2 + (s_col - c_idx) ** 2)
+    assert target[near_row, near_col].all()
+    np.testing.assert_array_equal(d2, (near_row - r_idx) ** 2 + (near_col - c_idx) ** 2)
+
+
+def test_no_target_gives_minus_one_everywhere() -> None:
+    d2, row, col = nearest_cells(np.zeros((3, 4), dtype=bool))
+    assert (d2 == -1).all() and (row == -1).all() and (col == -1).all()
+
+
+def test_the_guard_psi_start_in_the_same_reachable_unseen_cells_as_peeks() -> None:
+    """Same draws from the same reachable cells: only the aim of equally near seen cells may differ."""
+    obs = hallway_observation(
+        RobotState(10.0, -0.75, 0.0, 2.0), (Walker(12.0, -0.75, 0.5, 0.0), Walker(17.0, 0.7, -1.0, 0.0)), goal_x_m=48.0
+    )
+    ctx = make_peek_planner().build_context(obs)
+    guard_ctx = dataclasses.replace(ctx, compiled_psi_transform=True)
+    peek_psi, guard_psi = unseen_psi(ctx), unseen_psi(guard_ctx)
+    assert peek_psi.shape == guard_psi.shape and peek_psi.shape[0] == ctx.params.psi_samples
+    # The start cells (step 0 of the walk is one step on from them) lie in the same unknown region.
+    speed_m = ctx.params.human_top_speed_mps * ctx.params.dt_s + 1e-9
+    start_gap = np.linalg.norm(peek_psi[:, 0] - guard_psi[:, 0], axis=1)
+    assert (start_gap <= 2 * speed_m).all()
+    assert np.mean(start_gap < 1e-12) > 0.5  # most walkers aim the same way
