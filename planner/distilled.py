@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from planner import edt_kernels, pair_kernels
+from planner import edt_kernels, pair_kernels, pruned_pairs
 from planner.config import PlannerParams
 from planner.critics import CRITICS
 from planner.critics.observed_humans import observed_human_risk
@@ -107,7 +107,9 @@ class DistilledPlanner(PeekPassPlanner):
         defer_labels: frozenset[Maneuver] = DEFER_LABELS,
     ) -> None:
         super().__init__(params, name="distilled", critics=CRITICS)
-        edt_kernels.warm_up()  # the guard's Psi transform compiles here, not in its first tick
+        # The guard's own compiled paths compile here, not in its first tick.
+        edt_kernels.warm_up()
+        pruned_pairs.warm_up_guard()
         self.policy = policy
         self.guard = guard
         self.defer_labels = defer_labels
@@ -202,7 +204,7 @@ class DistilledPlanner(PeekPassPlanner):
         if rows.size == 0:
             return ["no candidate has the chosen first primitive"]
         t0 = time.perf_counter()
-        ctx = self.build_context(obs, params, rows=rows, compiled_psi_transform=pair_kernels.fast())
+        ctx = self.build_context(obs, params, rows=rows, guard_approximations=pair_kernels.fast())
         t1 = time.perf_counter()
         ctx.shared(unseen_psi)  # memoised: the rho critic scores these
         t2 = time.perf_counter()

@@ -97,6 +97,38 @@ if numba is not None:
         return d2, near_row, near_col
 
 
+    @numba.njit(cache=True, nogil=True)
+    def _unseen_in_reach_compiled(visible, occupied, unknown, reach2_cells):  # type: ignore[no-untyped-def]
+        rows, cols = visible.shape
+        seen_free = np.empty((rows, cols), dtype=np.bool_)
+        any_seen = False
+        for i in range(rows):
+            for j in range(cols):
+                seen_free[i, j] = visible[i, j] and not occupied[i, j]
+                any_seen = any_seen or seen_free[i, j]
+        none = np.zeros(0, dtype=np.int64)
+        if not any_seen:
+            return none, none, none, none
+        d2, near_row, near_col = _nearest_compiled(seen_free)
+        count = 0
+        for i in range(rows):
+            for j in range(cols):
+                if unknown[i, j] and d2[i, j] <= reach2_cells:
+                    count += 1
+        out_row = np.empty(count, dtype=np.int64)
+        out_col = np.empty(count, dtype=np.int64)
+        out_near_row = np.empty(count, dtype=np.int64)
+        out_near_col = np.empty(count, dtype=np.int64)
+        k = 0
+        for i in range(rows):
+            for j in range(cols):
+                if unknown[i, j] and d2[i, j] <= reach2_cells:
+                    out_row[k], out_col[k] = i, j
+                    out_near_row[k], out_near_col[k] = near_row[i, j], near_col[i, j]
+                    k += 1
+        return out_row, out_col, out_near_row, out_near_col
+
+
 def nearest_cells(target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Squared distance [cells^2] to the nearest ``True`` cell of ``target``, and that cell.
 
@@ -119,6 +151,39 @@ def nearest_cells(target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return d2, row, col
 
 
+def unseen_in_reach(
+    visible: np.ndarray, occupied: np.ndarray, unknown: np.ndarray, reach_cells: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The unknown cells within ``reach_cells`` of a seen free cell, and that nearest seen free cell.
+
+    Args:
+        visible, occupied, unknown: ``(rows, cols)`` bool layers of a ``planner.mapping.LocalMap``.
+        reach_cells: the reach [cells]; a cell is in reach when its squared distance [cells^2]
+            is at most ``reach_cells ** 2``.
+
+    Returns:
+        ``(row, col, near_row, near_col)``, each ``(K,)`` int64, in ``np.nonzero``'s (row-major)
+        order; empty when no cell is seen and free.
+    """
+    if numba is None:
+        seen_free = visible & ~occupied
+        if not seen_free.any():
+            none = np.zeros(0, dtype=np.int64)
+            return none, none, none, none
+        d2, near_row, near_col = nearest_cells(seen_free)
+        row, col = np.nonzero(unknown & (d2 <= reach_cells**2))
+        return row, col, near_row[row, col], near_col[row, col]
+    out = _unseen_in_reach_compiled(
+        np.ascontiguousarray(visible, dtype=np.bool_),
+        np.ascontiguousarray(occupied, dtype=np.bool_),
+        np.ascontiguousarray(unknown, dtype=np.bool_),
+        float(reach_cells) ** 2,
+    )
+    return out[0], out[1], out[2], out[3]
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) the transform now, not in the first guarded tick."""
     nearest_cells(np.eye(3, dtype=bool))
+    layer = np.eye(3, dtype=bool)
+    unseen_in_reach(layer, ~layer, ~layer, 2.0)

@@ -243,39 +243,8 @@ def build_costmap(
     return Costmap(grid=grid, occupied=occupied, clearance_m=clearance, cost=cost)
 
 
-def build_local_map(
-    obs: Observation,
-    bounds_W: tuple[float, float, float, float],
-    resolution_m: float,
-    inflation_m: float,
-    inflation_peak: float,
-    track_margin_m: float = 0.25,
-    static_clearance: StaticClearance | None = None,
-    costmap: Costmap | None = None,
-) -> LocalMap:
-    """Costmap, visibility and frontier in the window ``bounds_W``.
-
-    Args:
-        obs: this tick's observation.
-        bounds_W: window ``(x_lo, x_hi, y_lo, y_hi)`` [m] (see ``window_around``).
-        resolution_m: window cell size [m].
-        inflation_m: width of the decaying band beyond the robot radius [m].
-        inflation_peak: band cost at the edge of the lethal zone, in [0, 1].
-        track_margin_m: cells and laser hits this close to a tracked body are
-            explained by the track (they are the human, not a wall or a hidden space).
-        static_clearance: the static map's clearance, computed once (None: from scratch).
-        costmap: ``build_costmap`` of these very arguments, when already built (the planner
-            builds it first to time the two stages apart).
-    """
-    if costmap is None:
-        costmap = build_costmap(obs, bounds_W, resolution_m, inflation_m, inflation_peak,
-                                track_margin_m, static_clearance)
-    grid, occupied, clearance, cost = costmap.grid, costmap.occupied, costmap.clearance_m, costmap.cost
-
-    visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
-    explained = _track_disc_mask(obs, grid, track_margin_m)
-    unknown = ~visible & ~occupied & ~explained
-    seen_free = visible & ~occupied
+def _frontier(grid: GridSpec, unknown: np.ndarray, seen_free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(F, 2)`` [m] centres of the seen free cells bordering unknown space and ``(F, 2)`` their inward normals."""
     fast = pair_kernels.fast()  # the same cells and gradients by shifts and a compiled loop
     if fast:
         touching = fast_kernels.dilate_cross(unknown)
@@ -298,6 +267,48 @@ def build_local_map(
         normal = np.where(norm > 1e-9, normal / np.maximum(norm, 1e-9), 0.0)
     else:
         normal = np.zeros((0, 2))
+    return frontier_W, normal
+
+
+def build_local_map(
+    obs: Observation,
+    bounds_W: tuple[float, float, float, float],
+    resolution_m: float,
+    inflation_m: float,
+    inflation_peak: float,
+    track_margin_m: float = 0.25,
+    static_clearance: StaticClearance | None = None,
+    costmap: Costmap | None = None,
+    frontier: bool = True,
+) -> LocalMap:
+    """Costmap, visibility and frontier in the window ``bounds_W``.
+
+    Args:
+        obs: this tick's observation.
+        bounds_W: window ``(x_lo, x_hi, y_lo, y_hi)`` [m] (see ``window_around``).
+        resolution_m: window cell size [m].
+        inflation_m: width of the decaying band beyond the robot radius [m].
+        inflation_peak: band cost at the edge of the lethal zone, in [0, 1].
+        track_margin_m: cells and laser hits this close to a tracked body are
+            explained by the track (they are the human, not a wall or a hidden space).
+        static_clearance: the static map's clearance, computed once (None: from scratch).
+        costmap: ``build_costmap`` of these very arguments, when already built (the planner
+            builds it first to time the two stages apart).
+        frontier: find the frontier and its normals (False: both empty, for a planner none of
+            whose critics reads them, as the ``distilled`` guard's).
+    """
+    if costmap is None:
+        costmap = build_costmap(obs, bounds_W, resolution_m, inflation_m, inflation_peak,
+                                track_margin_m, static_clearance)
+    grid, occupied, clearance, cost = costmap.grid, costmap.occupied, costmap.clearance_m, costmap.cost
+
+    visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
+    explained = _track_disc_mask(obs, grid, track_margin_m)
+    unknown = ~visible & ~occupied & ~explained
+    seen_free = visible & ~occupied
+    frontier_W, normal = np.zeros((0, 2)), np.zeros((0, 2))
+    if frontier:
+        frontier_W, normal = _frontier(grid, unknown, seen_free)
     return LocalMap(
         grid=grid,
         occupied=occupied,

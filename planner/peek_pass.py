@@ -348,7 +348,7 @@ class PeekPassPlanner:
         params: PlannerParams | None = None,
         clock: StageClock | None = None,
         rows: np.ndarray | None = None,
-        compiled_psi_transform: bool = False,
+        guard_approximations: bool = False,
     ) -> TickContext:
         """What the critics score this tick: roll out the candidates, map, predict, sample Psi.
 
@@ -358,8 +358,8 @@ class PeekPassPlanner:
             clock: charged with the time of each stage (None: not timed).
             rows: only these candidates of the primitive library, in this order (default: all);
                 the map window then covers just them (the ``distilled`` planner's guard).
-            compiled_psi_transform: the hidden Psi's distance transform is the compiled one
-                (``TickContext.compiled_psi_transform``; the guard's).
+            guard_approximations: the critics take the guard's compiled paths
+                (``TickContext.guard_approximations``).
 
         Raises:
             ValueError: the observation has no goal.
@@ -386,7 +386,11 @@ class PeekPassPlanner:
         res_m, infl_m, peak = params.costmap_resolution_m, params.inflation_m, params.inflation_peak
         costmap = build_costmap(obs, bounds, res_m, infl_m, peak, static_clearance=self._clearance)
         clock.lap("map")
-        local = build_local_map(obs, bounds, res_m, infl_m, peak, static_clearance=self._clearance, costmap=costmap)
+        # The guard's critics read no frontier (only the frontier Psi of NOPEEK_CRITICS does).
+        frontier = not guard_approximations or any(critic.uses_frontier_psi for critic in self.critics)
+        local = build_local_map(
+            obs, bounds, res_m, infl_m, peak, static_clearance=self._clearance, costmap=costmap, frontier=frontier
+        )
         clock.lap("visibility")
         p_static = static_collision_prob(local, states[:, 1:, :2])
         if params.braking_check:
@@ -434,7 +438,7 @@ class PeekPassPlanner:
             prediction_fallback=fallback,
             seed=seed,
             walls=walls,
-            compiled_psi_transform=compiled_psi_transform,
+            guard_approximations=guard_approximations,
         )
 
     @staticmethod

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.closest_approach import closest_approach_parts
+from planner.closest_approach import ClosestApproachParts, closest_approach_parts
 from planner.pair_kernels import numba
 from planner.primitives import SharedPrefix
 
@@ -211,16 +211,25 @@ def human_risk_pruned(
     band_weight: np.ndarray | None,
     human_weight: np.ndarray | None,
     alpha_contact: float,
+    compiled_pairs: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``planner.risk.human_risk_terms`` (same arguments; ``band_m > 0``) by the pruned, fused loop."""
+    """``planner.risk.human_risk_terms`` (same arguments; ``band_m > 0``) by the pruned, fused loop.
+
+    ``compiled_pairs``: prune and form the closest approach in ``planner.guard_pairs``'s one
+    compiled loop (the ``distilled`` guard; float64 distances, so not bit-equal).
+    """
     n, t_steps = cand_xy.shape[:2]
     h, s = samples_W.shape[:2]
     flat = samples_W.reshape(h * s, t_steps, 2)
     contact = np.asarray(contact_m, dtype=np.float64)
-    kept = reachable(cand_xy, flat, float(contact.max()) + band_m)
+    if compiled_pairs:
+        kept, (rest, shared, k) = closest_approach_pruned(cand_xy, flat, float(contact.max()) + band_m, prefix)
+    else:
+        kept = reachable(cand_xy, flat, float(contact.max()) + band_m)
     if kept.size == 0:
         return np.zeros((n, h)), np.zeros((n, h))
-    rest, shared, k = closest_approach_parts(cand_xy, flat[kept], prefix)
+    if not compiled_pairs:
+        rest, shared, k = closest_approach_parts(cand_xy, flat[kept], prefix)
     np.maximum(rest, 0.0, out=rest)
     if shared is None or prefix is None:
         shared, group, k = np.zeros((1, kept.size), np.float32), np.zeros(n, np.int64), 0
@@ -238,3 +247,115 @@ def human_risk_pruned(
         rest, shared, group, rep, int(k), kept, (kept // s).astype(np.int64), s, h, contact, float(band_m),
         cx, cy, ox, oy, bw, hw, use_bw, bool(bw.size == 0 or bw.max() <= 1.0), float(alpha_coll), float(alpha_contact),
     )
+
+
+# -- the distilled guard's pair search ------------------------------------------------------
+# peek's fast path above prunes with ``reachable`` and forms the closest approach of the rest as
+# one float32 matrix product per step (``planner.closest_approach``): about 30 small numpy calls,
+# which for the guard's 15 candidates cost more than the arithmetic. ``closest_approach_pruned``
+# does both in one compiled loop: the same pruning (float64, the same box test and margin: the
+# same trajectories kept), then the closest approach of the kept pairs from float64 differences
+# ``(x_c - x_o)^2 + (y_c - y_o)^2``, rounded to float32 at the end, where the reference forms
+# float32 ``|c|^2 - 2 c.o + |o|^2`` in coordinates centred on the robot. The guard's squared
+# distances are the more accurate; the two differ by the reference's rounding (under 1e-5 m^2
+# within 10 m of the robot), so a kernel value at the edge of the reach may differ by as much,
+# either way. peek keeps the reference (its values are unchanged).
+
+if numba is not None:
+
+    @numba.njit(cache=True, nogil=True)
+    def _pruned_compiled(cand_xy, other_xy, reach_m, margin_m, k, rep):  # type: ignore[no-untyped-def]
+        n, t_steps = cand_xy.shape[0], cand_xy.shape[1]
+        m = other_xy.shape[0]
+        lo = np.empty((t_steps, 2))
+        hi = np.empty((t_steps, 2))
+        for t in range(t_steps):
+            for d in range(2):
+                a = cand_xy[0, t, d]
+                b = a
+                for i in range(1, n):
+                    v = cand_xy[i, t, d]
+                    if v < a:
+                        a = v
+                    if v > b:
+                        b = v
+                lo[t, d] = a
+                hi[t, d] = b
+        limit2 = (reach_m + margin_m) ** 2
+        keep = np.empty(m, dtype=np.int64)
+        kept = 0
+        for q in range(m):
+            for t in range(t_steps):
+                gx = max(max(lo[t, 0] - other_xy[q, t, 0], other_xy[q, t, 0] - hi[t, 0]), 0.0)
+                gy = max(max(lo[t, 1] - other_xy[q, t, 1], other_xy[q, t, 1] - hi[t, 1]), 0.0)
+                if gx * gx + gy * gy < limit2:
+                    keep[kept] = q
+                    kept += 1
+                    break
+        keep = keep[:kept]
+        rest = np.empty((n, kept), dtype=np.float32)
+        shared = np.empty((rep.size, kept), dtype=np.float32)
+        for j in range(kept):
+            q = keep[j]
+            for i in range(n):
+                best = np.inf
+                for t in range(k, t_steps):
+                    dx = cand_xy[i, t, 0] - other_xy[q, t, 0]
+                    dy = cand_xy[i, t, 1] - other_xy[q, t, 1]
+                    d2 = dx * dx + dy * dy
+                    if d2 < best:
+                        best = d2
+                rest[i, j] = best
+            for g in range(rep.size):
+                best = np.inf
+                for t in range(k):
+                    dx = cand_xy[rep[g], t, 0] - other_xy[q, t, 0]
+                    dy = cand_xy[rep[g], t, 1] - other_xy[q, t, 1]
+                    d2 = dx * dx + dy * dy
+                    if d2 < best:
+                        best = d2
+                shared[g, j] = best
+        return keep, rest, shared
+
+
+def closest_approach_pruned(
+    cand_xy: np.ndarray, other_xy: np.ndarray, reach_m: float, prefix: SharedPrefix | None
+) -> tuple[np.ndarray, ClosestApproachParts]:
+    """The trajectories within reach and their closest approach to every candidate.
+
+    Args:
+        cand_xy: ``(N, T, 2)`` [m] candidate positions at steps 1..T.
+        other_xy: ``(M, T, 2)`` [m] sampled trajectories at the same times.
+        reach_m: contact plus band [m]; trajectories farther than this plus ``PRUNE_MARGIN_M``
+            from the candidates' box at every step are dropped (``reachable``'s test).
+        prefix: candidates known to coincide over their first steps.
+
+    Returns:
+        ``(kept (K,), parts)``: the sorted indices kept and ``closest_approach_parts``'s parts of
+        them (``(N, K)`` after the prefix, ``(G, K)`` over it, float32 [m^2]). Without numba, the
+        reference functions.
+    """
+    if numba is None or cand_xy.shape[0] == 0:
+        kept = reachable(cand_xy, other_xy, reach_m)
+        return kept, closest_approach_parts(cand_xy, other_xy[kept], prefix)
+    t_steps = cand_xy.shape[1]
+    k = 0 if prefix is None else min(prefix.steps, t_steps)
+    rep = np.zeros(0, np.int64) if k == 0 or prefix is None else prefix.representative.astype(np.int64)
+    keep, rest, shared = _pruned_compiled(
+        np.ascontiguousarray(cand_xy, dtype=np.float64),
+        np.ascontiguousarray(other_xy, dtype=np.float64),
+        float(reach_m),
+        PRUNE_MARGIN_M,
+        k,
+        rep,
+    )
+    if k == 0 or prefix is None:
+        return keep, ClosestApproachParts(rest, None, 0)
+    return keep, ClosestApproachParts(rest, shared, k)
+
+
+def warm_up_guard() -> None:
+    """Compile (or load from numba's cache) ``closest_approach_pruned`` now, not in the first guarded tick."""
+    xy = np.zeros((2, 3, 2))
+    closest_approach_pruned(xy, xy, 0.5, SharedPrefix(1, np.zeros(2, np.int64), np.zeros(1, np.int64)))
+    closest_approach_pruned(xy, xy, 0.5, None)

@@ -37,7 +37,7 @@ from planner.closest_approach import closest_approach_parts, min_d2_from_parts
 from planner.footprint import Footprint, WallSegments, blocked_by_walls
 from planner.pair_kernels import capped_max, pair_steps
 from planner.primitives import SharedPrefix
-from planner.pruned_pairs import reachable
+from planner.pruned_pairs import closest_approach_pruned, reachable
 from planner.reveal_kernels import reveal_steps
 from planner.risk import cvar
 
@@ -181,6 +181,7 @@ def reveal_aware_risk(
     alpha_peek: float,
     eps_peek: float,
     prefix: SharedPrefix | None = None,
+    compiled_pairs: bool = False,
 ) -> RevealRisk:
     """rho for every candidate against hypothetical humans in unseen space.
 
@@ -200,6 +201,8 @@ def reveal_aware_risk(
         check_every: reveal checks at steps check_every, 2 check_every, ... (1: every step).
         alpha_peek, eps_peek: CVaR level and tolerance.
         prefix: candidates known to coincide over their first steps.
+        compiled_pairs: on the fast path, prune and form the closest approach in the guard's one
+            compiled loop (``planner.pruned_pairs.closest_approach_pruned``; float64 distances, so not bit-equal).
     """
     n, t_steps = cand_speed_mps.shape
     p = psi_W.shape[0]
@@ -209,8 +212,11 @@ def reveal_aware_risk(
         return RevealRisk(zeros, zeros, np.zeros((n, p)), none, none, none)
     # The fast path drops the hypothetical humans that never come within reach of any candidate
     # (planner.pruned_pairs.reachable: they make no close pair) before the all-pairs search.
-    kept = reachable(cand_xy, psi_W, contact_m + band_m) if pair_kernels.fast() else np.arange(p)
-    parts = closest_approach_parts(cand_xy, psi_W[kept], prefix)
+    if compiled_pairs and pair_kernels.fast():
+        kept, parts = closest_approach_pruned(cand_xy, psi_W, contact_m + band_m, prefix)
+    else:
+        kept = reachable(cand_xy, psi_W, contact_m + band_m) if pair_kernels.fast() else np.arange(p)
+        parts = closest_approach_parts(cand_xy, psi_W[kept], prefix)
     d2 = min_d2_from_parts(parts, prefix)
     ca, pb = np.nonzero(d2 < (contact_m + band_m) ** 2)
     pb = kept[pb]

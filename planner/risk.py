@@ -36,7 +36,7 @@ from planner.closest_approach import (
     min_d2_from_parts,
     pairwise_max_loss,
 )
-from planner.edt_kernels import nearest_cells
+from planner.edt_kernels import unseen_in_reach
 from planner.mapping import LocalMap
 from planner.primitives import SharedPrefix
 from planner.pruned_pairs import human_risk_pruned
@@ -108,6 +108,7 @@ def human_risk_terms(
     band_weight: np.ndarray | None = None,
     human_weight: np.ndarray | None = None,
     alpha_contact: float = 1.0,
+    compiled_pairs: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """p_coll^i (contact or band) and the contact-only CVaR, per candidate and tracked human.
 
@@ -126,6 +127,7 @@ def human_risk_terms(
         band_weight: ``(N, T)`` weight of the band at each step (None: 1); contact always counts 1.
         human_weight: ``(H,)`` least weight of each human's band (None: 0), used with ``band_weight``.
         alpha_contact: CVaR level of the contact-only term (1: the fraction of samples that touch).
+        compiled_pairs: on the fast path, the guard's compiled pair search (``planner.pruned_pairs.closest_approach_pruned``).
 
     Returns:
         ``(p_coll (N, H), p_contact (N, H))``, both in [0, 1].
@@ -137,7 +139,8 @@ def human_risk_terms(
     if pair_kernels.fast() and n and band_m > 0.0:
         # The distance-pruned compiled loop (planner.pruned_pairs); below, the numpy reference.
         return human_risk_pruned(
-            cand_xy, samples_W, contact_m, band_m, alpha_coll, prefix, band_weight, human_weight, alpha_contact
+            cand_xy, samples_W, contact_m, band_m, alpha_coll, prefix, band_weight, human_weight, alpha_contact,
+            compiled_pairs=compiled_pairs,
         )
     out = np.zeros((n, h))
     touch = np.zeros((n, h))
@@ -331,7 +334,7 @@ def sample_unseen_humans(
     before the first wall on the way (``free_run_m``).
 
     ``compiled_transform``: the distance to the nearest seen free cell comes from
-    ``planner.edt_kernels.nearest_cells`` (the ``distilled`` guard) instead of scipy's
+    ``planner.edt_kernels.unseen_in_reach`` (the ``distilled`` guard) instead of scipy's
     transform: the same exact distances, compared with the reach in whole cells squared
     (``d2 <= (reach / res)^2``, where scipy's metres may round the other way at exactly
     the reach), and ties between equally near seen cells broken the other way.
@@ -340,26 +343,26 @@ def sample_unseen_humans(
         ``(start (P, 2), path (P, T, 2))`` [m]; P = 0 when no unseen free cell is in reach.
     """
     empty = (np.zeros((0, 2)), np.zeros((0, horizon_steps, 2)))
-    seen_free = local.visible & ~local.occupied
-    if count == 0 or not local.unknown.any() or not seen_free.any():
+    if count == 0:
         return empty
     res = local.grid.resolution_m
     if compiled_transform:
-        d2_cells, near_row, near_col = nearest_cells(seen_free)
-        nearest = (near_row, near_col)
-        reach = local.unknown & (d2_cells <= (top_speed_mps * horizon_steps * dt_s / res) ** 2)
+        reach_cells = top_speed_mps * horizon_steps * dt_s / res
+        rows, cols, near_rows, near_cols = unseen_in_reach(local.visible, local.occupied, local.unknown, reach_cells)
     else:
+        seen_free = local.visible & ~local.occupied
+        if not local.unknown.any() or not seen_free.any():
+            return empty
         dist_m, nearest = ndimage.distance_transform_edt(~seen_free, sampling=res, return_indices=True)
         reach = local.unknown & (dist_m <= top_speed_mps * horizon_steps * dt_s)
-    rows, cols = np.nonzero(reach)
+        rows, cols = np.nonzero(reach)
+        near_rows, near_cols = nearest[0][rows, cols], nearest[1][rows, cols]
     if rows.size == 0:
         return empty
     pick = rng.integers(0, rows.size, size=count)
     xs, ys = local.grid.cell_centres()
     start = np.stack([xs[cols[pick]], ys[rows[pick]]], axis=1) + rng.uniform(-0.5, 0.5, size=(count, 2)) * res
-    to_seen = np.stack(
-        [xs[nearest[1][rows[pick], cols[pick]]], ys[nearest[0][rows[pick], cols[pick]]]], axis=1
-    ) - start
+    to_seen = np.stack([xs[near_cols[pick]], ys[near_rows[pick]]], axis=1) - start
     to_eye = np.asarray(eye_W, dtype=float)[None, :] - start
     aim = np.where((rng.random(count) < toward_eye_fraction)[:, None], to_eye, to_seen)
     heading = np.arctan2(aim[:, 1], aim[:, 0]) + rng.uniform(-spread_rad, spread_rad, size=count)

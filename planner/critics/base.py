@@ -55,8 +55,10 @@ class TickContext:
         prediction_fallback: why the chosen predictor did not give ``samples_W`` ('' when it did).
         seed: the tick's sampling seed (a critic that samples draws from ``[seed, its own stream]``).
         walls: the static map's walls as segments near the candidates (``planner.footprint``).
-        compiled_psi_transform: the hidden Psi's nearest-seen-cell transform is the compiled
-            one (``planner.edt_kernels``, the ``distilled`` guard's): ties broken differently.
+        guard_approximations: built by the ``distilled`` planner's guard, whose compiled
+            paths approximate peek's (docs/PLANNER.md, "Distilled planner"): the hidden Psi's
+            nearest-seen-cell transform breaks ties differently (``planner.edt_kernels``) and
+            the pair terms' closest approach is float64 (``planner.pruned_pairs.closest_approach_pruned``).
     """
 
     params: PlannerParams
@@ -74,7 +76,7 @@ class TickContext:
     prediction_fallback: str = ""
     seed: int = 0
     walls: WallSegments = field(default_factory=WallSegments.empty)
-    compiled_psi_transform: bool = False
+    guard_approximations: bool = False
     # Results of ``shared``; not an argument, so ``dataclasses.replace`` starts a fresh one.
     _memo: dict[Callable[..., Any], Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 

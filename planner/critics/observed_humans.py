@@ -60,6 +60,7 @@ def observed_human_risk(ctx: TickContext) -> ObservedHumanRisk:
         band_weight=band_weight,
         human_weight=human_weight,
         alpha_contact=params.alpha_contact,
+        compiled_pairs=ctx.guard_approximations,
     )
     return ObservedHumanRisk(p_coll=ctx.scatter(p_each.sum(axis=1)), p_contact=ctx.scatter(touch_each.sum(axis=1)))
 

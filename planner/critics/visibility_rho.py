@@ -38,7 +38,7 @@ def unseen_psi(ctx: TickContext) -> np.ndarray:
         params.dt_s,
         np.random.default_rng([ctx.seed, PSI_STREAM]),
         toward_eye_fraction=params.psi_toward_eye_fraction,
-        compiled_transform=ctx.compiled_psi_transform,
+        compiled_transform=ctx.guard_approximations,
     )
     return path
 
@@ -79,6 +79,7 @@ def visibility_rho(ctx: TickContext) -> RevealRisk:
         params.alpha_peek,
         params.eps_peek,
         prefix=ctx.prefix,
+        compiled_pairs=ctx.guard_approximations,
     )
     loss = np.zeros((ctx.size, risk.loss.shape[1]))
     loss[free] = risk.loss

@@ -40,7 +40,7 @@ def test_the_guard_psi_start_in_the_same_reachable_unseen_cells_as_peeks() -> No
         RobotState(10.0, -0.75, 0.0, 2.0), (Walker(12.0, -0.75, 0.5, 0.0), Walker(17.0, 0.7, -1.0, 0.0)), goal_x_m=48.0
     )
     ctx = make_peek_planner().build_context(obs)
-    guard_ctx = dataclasses.replace(ctx, compiled_psi_transform=True)
+    guard_ctx = dataclasses.replace(ctx, guard_approximations=True)
     peek_psi, guard_psi = unseen_psi(ctx), unseen_psi(guard_ctx)
     assert peek_psi.shape == guard_psi.shape and peek_psi.shape[0] == ctx.params.psi_samples
     # The start cells (step 0 of the walk is one step on from them) lie in the same unknown region.
