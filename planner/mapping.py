@@ -141,6 +141,9 @@ class StaticClearance:
     def __init__(self) -> None:
         self._key: tuple[object, ...] | None = None
         self._clearance: np.ndarray | None = None
+        self._cost_key: tuple[object, ...] | None = None
+        self._cost: np.ndarray | None = None
+        self._cost_outside = 1.0
 
     @staticmethod
     def _key_of(obs: Observation) -> tuple[object, ...]:
@@ -171,6 +174,28 @@ class StaticClearance:
         cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
         if rs < re_ and cs < ce:
             out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = self._clearance[rs:re_, cs:ce]
+        return out
+
+    def cost_window(
+        self, obs: Observation, grid: GridSpec, robot_radius_m: float, inflation_m: float, peak: float
+    ) -> np.ndarray:
+        """``static_cost_from_clearance`` of ``window(obs, grid)``, from the whole map's cost kept per
+        map and arguments: the function is per cell, so the same values (outside the map: its value
+        at clearance 0, as ``window``'s zeros give)."""
+        assert self._clearance is not None
+        key = (self._key, robot_radius_m, inflation_m, peak)
+        if key != self._cost_key or self._cost is None:
+            self._cost = static_cost_from_clearance(self._clearance, robot_radius_m, inflation_m, peak)
+            self._cost_outside = float(static_cost_from_clearance(np.zeros((1, 1)), robot_radius_m, inflation_m, peak)[0, 0])
+            self._cost_key = key
+        src = obs.grid
+        out = np.full((grid.rows, grid.cols), self._cost_outside)
+        c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
+        r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
+        rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
+        cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
+        if rs < re_ and cs < ce:
+            out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = self._cost[rs:re_, cs:ce]
         return out
 
 
@@ -218,7 +243,9 @@ def build_costmap(
     grid = window_grid(obs, bounds_W, resolution_m)
     occupied = _resample(obs, grid, np.asarray(obs.static_occupied, dtype=bool), outside=True)
     clearance = None
-    if static_clearance is not None and static_clearance.matches(obs, resolution_m):
+    cached = static_clearance is not None and static_clearance.matches(obs, resolution_m)
+    if cached:
+        assert static_clearance is not None
         clearance = static_clearance.window(obs, grid)
     hits = unexplained_laser(obs, track_margin_m)
     if hits.size:
@@ -232,6 +259,7 @@ def build_costmap(
             occupied[row[new], col[new]] = True
             clearance = None
     if clearance is None:
+        cached = False
         clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=resolution_m), dtype=float)
     # Half a cell of margin beyond the robot radius. Rollouts are checked at their
     # 0.1 s points in the cell each falls in, and the robot's executed motion differs
@@ -239,7 +267,10 @@ def build_costmap(
     # margin the robot touched a wall in hallway-50 (1 m/s walkers, seed 0) while its
     # chosen rollout never entered the lethal zone.
     lethal_m = obs.robot_radius_m + 0.5 * resolution_m
-    cost = static_cost_from_clearance(clearance, lethal_m, inflation_m, inflation_peak)
+    if cached and static_clearance is not None:
+        cost = static_clearance.cost_window(obs, grid, lethal_m, inflation_m, inflation_peak)
+    else:
+        cost = static_cost_from_clearance(clearance, lethal_m, inflation_m, inflation_peak)
     return Costmap(grid=grid, occupied=occupied, clearance_m=clearance, cost=cost)
 
 

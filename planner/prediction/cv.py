@@ -82,19 +82,21 @@ class ConstantVelocityPredictor:
         return Prediction(samples_W=samples, dt_s=dt, predictor=self.name)
 
     def _draws(
-        self, velocity: np.ndarray, s: int, t: int, dt: float, seed: int | None
+        self, velocity: np.ndarray, s: int, t: int, dt: float, seed: int | None, cumulate: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The sampled noise of ``predict``, in its draw order.
 
         Returns:
             ``(offset (H, S, 1), walk (H, S, T), angle_scale (H, 1, 1), factor (H, S, 1))``: the
-            heading offset, the cumulated heading walk [rad], the cap's factor on both and the
-            speed factor (>= 0).
+            heading offset, the cumulated heading walk [rad] (its steps when not ``cumulate``),
+            the cap's factor on both and the speed factor (>= 0).
         """
         h = velocity.shape[0]
         rng = np.random.default_rng(seed)
         offset = rng.normal(0.0, self.heading_sigma_rad, size=(h, s, 1))
-        walk = np.cumsum(rng.normal(0.0, self.heading_walk_sigma_radps * np.sqrt(dt), size=(h, s, t)), axis=-1)
+        walk = rng.normal(0.0, self.heading_walk_sigma_radps * np.sqrt(dt), size=(h, s, t))
+        if cumulate:
+            walk = np.cumsum(walk, axis=-1)
         speed = np.hypot(velocity[:, 0], velocity[:, 1])
         angle_scale = self._noise_scale(speed, self.heading_sigma_rad, self.lateral_sigma_cap_mps)
         speed_scale = self._noise_scale(speed, self.speed_sigma, self.speed_sigma_cap_mps)
@@ -123,8 +125,8 @@ class ConstantVelocityPredictor:
         if h == 0:
             return np.zeros((0, samples, horizon_steps, 2))
         velocity = (last - np.asarray(previous_W, dtype=float).reshape(-1, 2)) / dt_s
-        offset, walk, angle_scale, factor = self._draws(velocity, samples, horizon_steps, dt_s, seed)
-        return cv_samples(last, velocity, offset[..., 0], walk, angle_scale[:, 0, 0], factor[..., 0], dt_s)
+        offset, walk_steps, angle_scale, factor = self._draws(velocity, samples, horizon_steps, dt_s, seed, cumulate=False)
+        return cv_samples(last, velocity, offset[..., 0], walk_steps, angle_scale[:, 0, 0], factor[..., 0], dt_s)
 
     @staticmethod
     def _noise_scale(speed: np.ndarray, sigma: float, cap_mps: float | None) -> np.ndarray:

@@ -6,7 +6,7 @@ operations on ``(H, S, T)`` arrays. ``cv_samples`` does the same float64
 operations, in the same order, one sample at a time: the turned velocity
 ``(cos a vx - sin a vy, sin a vx + cos a vy)``, times the speed factor, times
 ``dt``, summed step after step as ``np.cumsum`` does, added to the last
-position. numba's cos and sin are libm's, which numpy's match to the bit on
+position; the heading walk is summed the same way from its drawn steps. numba's cos and sin are libm's, which numpy's match to the bit on
 this machine (``planner.fast_kernels`` says how that was checked); the test
 ``tests/planner/test_cv.py`` compares both paths value for value. Without
 numba the numpy expression runs instead.
@@ -23,12 +23,13 @@ def _cv_samples_numpy(
     last: np.ndarray,
     velocity: np.ndarray,
     offset: np.ndarray,
-    walk: np.ndarray,
+    walk_steps: np.ndarray,
     angle_scale: np.ndarray,
     factor: np.ndarray,
     dt: float,
 ) -> np.ndarray:
     """``predict``'s own expression (the reference, and the path without numba)."""
+    walk = np.cumsum(walk_steps, axis=-1)
     angle = (offset[..., None] + walk) * angle_scale[:, None, None]
     cos, sin = np.cos(angle), np.sin(angle)
     vx, vy = velocity[:, None, None, 0], velocity[:, None, None, 1]
@@ -39,8 +40,8 @@ def _cv_samples_numpy(
 if numba is not None:
 
     @numba.njit(cache=True, nogil=True)
-    def _cv_samples_compiled(last, velocity, offset, walk, angle_scale, factor, dt):  # type: ignore[no-untyped-def]
-        h, s, t = walk.shape
+    def _cv_samples_compiled(last, velocity, offset, walk_steps, angle_scale, factor, dt):  # type: ignore[no-untyped-def]
+        h, s, t = walk_steps.shape
         out = np.empty((h, s, t, 2))
         for i in range(h):
             vx, vy, scale = velocity[i, 0], velocity[i, 1], angle_scale[i]
@@ -48,8 +49,10 @@ if numba is not None:
                 f = factor[i, j]
                 sum_x = 0.0
                 sum_y = 0.0
+                walk = 0.0
                 for k in range(t):
-                    a = (offset[i, j] + walk[i, j, k]) * scale
+                    walk = walk_steps[i, j, 0] if k == 0 else walk + walk_steps[i, j, k]
+                    a = (offset[i, j] + walk) * scale
                     c, sn = np.cos(a), np.sin(a)
                     step_x = (c * vx - sn * vy) * f * dt
                     step_y = (sn * vx + c * vy) * f * dt
@@ -67,7 +70,7 @@ def cv_samples(
     last: np.ndarray,
     velocity: np.ndarray,
     offset: np.ndarray,
-    walk: np.ndarray,
+    walk_steps: np.ndarray,
     angle_scale: np.ndarray,
     factor: np.ndarray,
     dt: float,
@@ -78,19 +81,19 @@ def cv_samples(
         last: ``(H, 2)`` [m] each human now.
         velocity: ``(H, 2)`` [m/s] each human's velocity.
         offset: ``(H, S)`` [rad] each sample's heading offset.
-        walk: ``(H, S, T)`` [rad] each sample's cumulated heading walk.
+        walk_steps: ``(H, S, T)`` [rad] each sample's heading walk steps (summed here).
         angle_scale: ``(H,)`` the lateral cap's factor on the heading noise.
         factor: ``(H, S)`` each sample's speed factor.
         dt: step [s].
     """
     if numba is None:
-        return _cv_samples_numpy(last, velocity, offset, walk, angle_scale, factor, dt)
+        return _cv_samples_numpy(last, velocity, offset, walk_steps, angle_scale, factor, dt)
     return np.asarray(
         _cv_samples_compiled(
             np.ascontiguousarray(last, dtype=np.float64),
             np.ascontiguousarray(velocity, dtype=np.float64),
             np.ascontiguousarray(offset, dtype=np.float64),
-            np.ascontiguousarray(walk, dtype=np.float64),
+            np.ascontiguousarray(walk_steps, dtype=np.float64),
             np.ascontiguousarray(angle_scale, dtype=np.float64),
             np.ascontiguousarray(factor, dtype=np.float64),
             float(dt),

@@ -96,3 +96,17 @@ def test_cached_static_clearance_matches_a_fresh_transform_inside_the_hallway() 
     box = dataclasses.replace(obs, laser_W=np.array([[9.0, 0.0]]))
     with_hit = build_local_map(box, (-5.0, 15.0, -5.0, 5.0), 0.05, 0.4, 0.5, static_clearance=StaticClearance())
     assert static_collision_prob(with_hit, np.array([[[9.0, 0.1]]]))[0] == 1.0
+
+
+def test_the_kept_static_cost_is_the_cost_of_the_cached_clearance_cell_for_cell() -> None:
+    """The whole map's cost is kept per map and arguments; windows slice it, inside the map and out."""
+    from planner.mapping import build_costmap, static_cost_from_clearance
+
+    obs, _ = _scene()
+    cache = StaticClearance()
+    for bounds in ((-5.0, 15.0, -5.0, 5.0), (3.01, 9.37, -1.0, 1.2), (40.0, 80.0, -2.0, 2.0)):
+        for radius_m, inflation_m in ((0.3, 0.4), (0.25, 0.0)):
+            costmap = build_costmap(dataclasses.replace(obs, robot_radius_m=radius_m), bounds, 0.05, inflation_m, 0.5,
+                                    static_clearance=cache)
+            expected = static_cost_from_clearance(costmap.clearance_m, radius_m + 0.025, inflation_m, 0.5)
+            np.testing.assert_array_equal(costmap.cost, expected)
