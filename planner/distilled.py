@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from planner import edt_kernels, pair_kernels, pruned_pairs
+from planner import pair_kernels
 from planner.config import PlannerParams
 from planner.critics import CRITICS
 from planner.critics.observed_humans import observed_human_risk
@@ -60,6 +60,8 @@ from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, rollout
 from planner.state import Command, Maneuver, Observation, PlanResult, RobotState
 
 __all__ = ["DEFER_LABELS", "STALL_SPEED_MPS", "DistilledPlanner", "make_distilled_planner", "plan_class"]
+
+_guard_warm = False
 
 #: Below this speed a speed-0 choice is a stall, not a choice the guard can accept [m/s].
 STALL_SPEED_MPS = 0.05
@@ -107,9 +109,6 @@ class DistilledPlanner(PeekPassPlanner):
         defer_labels: frozenset[Maneuver] = DEFER_LABELS,
     ) -> None:
         super().__init__(params, name="distilled", critics=CRITICS)
-        # The guard's own compiled paths compile here, not in its first tick.
-        edt_kernels.warm_up()
-        pruned_pairs.warm_up_guard()
         self.policy = policy
         self.guard = guard
         self.defer_labels = defer_labels
@@ -118,6 +117,25 @@ class DistilledPlanner(PeekPassPlanner):
         self._subtrees: dict[tuple[int, int], np.ndarray] = {}
         #: The guard's stages of the last guarded tick [ms]: context (map, prediction), Psi, critics.
         self.stage_ms: dict[str, float] = {}
+        self._warm_up_guard()
+
+    def _warm_up_guard(self) -> None:
+        """Score one subtree of a synthetic scene once per process: the guard's own compiled paths
+        (``planner.edt_kernels``, ``planner.psi_kernels``, the pair search of ``planner.pruned_pairs``)
+        compile here, at construction, not in the control loop's first guarded tick."""
+        global _guard_warm
+        if _guard_warm or not pair_kernels.fast():
+            return
+        _guard_warm = True
+        from planner.synthetic import Walker, hallway_observation
+
+        walkers = (Walker(12.0, -0.75, 0.5, 0.0), Walker(15.0, 0.75, -1.0, 0.0))
+        obs = hallway_observation(RobotState(10.0, -0.75, 0.0, 2.0), walkers, goal_x_m=48.0, track_hidden=True)
+        params = self.params
+        full_ahead = (params.first_speed_levels - 1) * params.first_turn_levels + params.first_turn_levels // 2
+        self._guard(obs, params, min(full_ahead, class_count(params) - 1))
+        self.reset()
+        self.stage_ms = {}
 
     def reset(self) -> None:
         """Forget per-episode memory (labels, fallback counts)."""

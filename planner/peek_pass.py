@@ -204,6 +204,8 @@ class PeekPassPlanner:
         self._predictors: dict[tuple[Any, ...], Predictor] = {}
         self._library_key: tuple[Any, ...] | None = None
         self._library: PrimitiveLibrary | None = None
+        # Subtrees of ``_library`` the guard scores, by rows: each keeps its shared prefix.
+        self._subsets: dict[bytes, PrimitiveLibrary] = {}
         self._labeler = ManeuverLabeler()
         self._clearance = StaticClearance()
         self._walls = WallSegmentCache()
@@ -269,7 +271,21 @@ class PeekPassPlanner:
         if self._library is None or self._library_key != key:
             self._library = build_library(params, limits)
             self._library_key = key
+            self._subsets = {}
         return self._library
+
+    def _get_subset(self, library: PrimitiveLibrary, rows: np.ndarray) -> PrimitiveLibrary:
+        """``library.subset(rows)``, kept while ``library`` is the planner's current one (so its
+        shared prefix is found once, not every tick)."""
+        if library is not self._library:
+            return library.subset(rows)
+        key = np.asarray(rows, dtype=np.int64).tobytes()
+        subset = self._subsets.get(key)
+        if subset is None:
+            if len(self._subsets) > 256:
+                self._subsets.clear()
+            subset = self._subsets[key] = library.subset(rows)
+        return subset
 
     def _predict(self, obs: Observation, params: PlannerParams, seed: int) -> tuple[np.ndarray, str]:
         """Samples ``(H, S, T, 2)`` and a fallback reason ('' when the chosen predictor ran).
@@ -374,7 +390,7 @@ class PeekPassPlanner:
         limits = Limits.from_params(params, float(v_max))
         library = self._get_library(params, limits)
         if rows is not None:
-            library = library.subset(rows)
+            library = self._get_subset(library, rows)
         states = rollout(library, robot, limits, params.horizon_steps)
         clock.lap("rollouts")
 

@@ -40,6 +40,7 @@ from planner.edt_kernels import unseen_in_reach
 from planner.mapping import LocalMap
 from planner.primitives import SharedPrefix
 from planner.pruned_pairs import human_risk_pruned
+from planner.psi_kernels import psi_walks
 from planner.state import GridSpec
 
 
@@ -337,7 +338,9 @@ def sample_unseen_humans(
     ``planner.edt_kernels.unseen_in_reach`` (the ``distilled`` guard) instead of scipy's
     transform: the same exact distances, compared with the reach in whole cells squared
     (``d2 <= (reach / res)^2``, where scipy's metres may round the other way at exactly
-    the reach), and ties between equally near seen cells broken the other way.
+    the reach), and ties between equally near seen cells broken the other way; the walk
+    from the same draws is ``planner.psi_kernels.psi_walks``'s compiled loop (the same
+    arithmetic).
 
     Returns:
         ``(start (P, 2), path (P, T, 2))`` [m]; P = 0 when no unseen free cell is in reach.
@@ -360,6 +363,18 @@ def sample_unseen_humans(
     if rows.size == 0:
         return empty
     pick = rng.integers(0, rows.size, size=count)
+    if compiled_transform and pair_kernels.numba is not None:
+        # The same draws in the same order; the walk from them in one compiled loop.
+        jitter = rng.uniform(-0.5, 0.5, size=(count, 2))
+        toward = rng.random(count) < toward_eye_fraction
+        turn = rng.uniform(-spread_rad, spread_rad, size=count)
+        fraction = rng.uniform(min_speed_fraction, 1.0, size=count)
+        g = local.grid
+        return psi_walks(
+            rows[pick], cols[pick], near_rows[pick], near_cols[pick], jitter, toward, turn, fraction,
+            np.asarray(eye_W, dtype=float), g.origin_x_m, g.origin_y_m, res, top_speed_mps, dt_s, horizon_steps,
+            local.clearance_m,
+        )
     xs, ys = local.grid.cell_centres()
     start = np.stack([xs[cols[pick]], ys[rows[pick]]], axis=1) + rng.uniform(-0.5, 0.5, size=(count, 2)) * res
     to_seen = np.stack([xs[near_cols[pick]], ys[near_rows[pick]]], axis=1) - start

@@ -48,3 +48,22 @@ def test_the_guard_psi_start_in_the_same_reachable_unseen_cells_as_peeks() -> No
     start_gap = np.linalg.norm(peek_psi[:, 0] - guard_psi[:, 0], axis=1)
     assert (start_gap <= 2 * speed_m).all()
     assert np.mean(start_gap < 1e-12) > 0.5  # most walkers aim the same way
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``planner.psi_kernels.psi_walks`` against the numpy walk (numba hidden from ``planner.risk``)."""
+    from bench.planner import standard_scene
+    from planner import pair_kernels
+    from planner.risk import sample_unseen_humans
+
+    ctx = make_peek_planner().build_context(standard_scene(20, np.random.default_rng(seed), 0.1 * seed))
+    p = ctx.params
+    args = (ctx.local, ctx.states[0, 0, :2], p.psi_samples, p.human_top_speed_mps, p.psi_min_speed_fraction,
+            p.psi_spread_rad, p.horizon_steps, p.dt_s)
+    start, path = sample_unseen_humans(*args, np.random.default_rng(seed), compiled_transform=True)
+    monkeypatch.setattr(pair_kernels, "numba", None)
+    start_np, path_np = sample_unseen_humans(*args, np.random.default_rng(seed), compiled_transform=True)
+    assert path.shape == (p.psi_samples, p.horizon_steps, 2)
+    np.testing.assert_array_equal(start, start_np)
+    np.testing.assert_allclose(path, path_np, rtol=0.0, atol=1e-12)  # numpy's arctan2 is not libm's to the bit
