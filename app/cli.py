@@ -142,6 +142,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="planner: tick time against candidates, humans and Psi samples (bench.planner_scaling); "
                        "sim: crowd step time from 10 to 1000 humans at constant density (CSV + PNG)")
     bench.add_argument("--plot", default=None, help="planner --scaling: write the figure (PNG) here")
+    bench.add_argument("--heldout-seeds", type=int, default=None,
+                       help="planner --planner distilled: held-out seeds (from 1000) per scenario of the held-out section")
+    bench.add_argument("--heldout-time", type=float, default=None,
+                       help="planner --planner distilled: simulated seconds recorded per held-out episode")
     bench.add_argument("--duration", type=float, default=None, help="seconds")
     bench.add_argument("--recording", choices=["on", "off", "compare"], default=None,
                        help="load: mission recording on (the server's default), off, or both in one run")

@@ -18,7 +18,12 @@ it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``).
 (``bench.planner_scaling``). For ``distilled`` the reference is ``peek``, timed stage by stage (context: rollouts,
 map and prediction; Psi; search: every critic over every candidate), beside the
 distilled planner's own stages (policy: features and forward pass; the guard's
-context, Psi and critics over the chosen subtree) and its fallback rate.
+context, Psi and critics over the chosen subtree) and its fallback rate. The
+standard scene is one the shipped distilled planner defers to peek on every
+tick, so the same run adds ``heldout``: the three planners (distilled, the
+guard alone, peek) replayed on peek's observations of short held-out episodes
+of the occlusion and hallway scenarios (``bench.planner_heldout``; sized by
+``--heldout-seeds`` and ``--heldout-time``).
 """
 
 from __future__ import annotations
@@ -33,9 +38,10 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
+from bench import planner_heldout
+from bench.planner_heldout import peek_stages
 from experiments.errors import UsageError
 from planner import pair_kernels
-from planner.critics.visibility_rho import unseen_psi
 from planner.registry import UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Observation, RobotState
 from planner.synthetic import Walker, hallway_observation
@@ -94,6 +100,14 @@ def _run_standard(args: argparse.Namespace) -> int:
         raise UsageError("--humans and --repeats must be >= 1")
     if predictor is not None and not uses_predictor(name):
         raise UsageError(f"planner {name!r} takes no predictor")
+    heldout_seeds = getattr(args, "heldout_seeds", None)
+    heldout_time_s = getattr(args, "heldout_time", None)
+    if (heldout_seeds is not None or heldout_time_s is not None) and name != "distilled":
+        raise UsageError("--heldout-seeds/--heldout-time size the distilled planner's held-out section")
+    heldout_seeds = planner_heldout.HELDOUT_SEEDS if heldout_seeds is None else int(heldout_seeds)
+    heldout_time_s = planner_heldout.HELDOUT_TIME_S if heldout_time_s is None else float(heldout_time_s)
+    if heldout_seeds < 1 or not heldout_time_s > 0:
+        raise UsageError("--heldout-seeds must be >= 1 and --heldout-time > 0")
     try:
         planner = make_planner(name) if predictor is None else make_planner(name, predictor=predictor)
         reference = None
@@ -137,7 +151,7 @@ def _run_standard(args: argparse.Namespace) -> int:
                     alone = guard_only.plan(obs)
                     alone_ms = {"guard_only_tick_ms": (time.perf_counter() - t_guard) * 1e3}
                     alone_ms.update({f"guard_only_{k}": v for k, v in _distilled_stages(alone.extras).items()})
-                    both = {**_peek_stages(reference, obs), **_distilled_stages(result.extras), **alone_ms}
+                    both = {**peek_stages(reference, obs), **_distilled_stages(result.extras), **alone_ms}
                     for key, value in both.items():
                         distilled_stages.setdefault(key, []).append(value)
         with pair_kernels.backend("numpy"):
@@ -194,6 +208,7 @@ def _run_standard(args: argparse.Namespace) -> int:
         ),
         "stage_cpu_ms_p50": {stage: round(float(np.median(v)), 3) for stage, v in stages.items()},
         **(_distilled_report(distilled_stages, arr) if name == "distilled" else {}),
+        **({"heldout": planner_heldout.run(heldout_seeds, heldout_time_s)} if name == "distilled" else {}),
         "pair_kernels": pair_kernels.BACKEND,
         "target_p95_ms": TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS),
         "meets_target": bool(
@@ -237,19 +252,6 @@ def _run_scaling(args: argparse.Namespace) -> int:
         print(f"{p.axis:<11} {p.value:>6} {p.candidates:>5} {p.humans:>6} {p.psi:>5} {p.cpu_ms_p50:>11.3f}")
     print("growth exponent (log-log slope, upper half):", out["growth_exponent"])
     return 0
-
-
-def _peek_stages(peek: Any, obs: Observation) -> dict[str, float]:
-    """Wall time [ms] of peek's stages on ``obs``: context (rollouts, map, prediction), Psi, search."""
-    t0 = time.perf_counter()
-    ctx = peek.build_context(obs)
-    t1 = time.perf_counter()
-    ctx.shared(unseen_psi)
-    t2 = time.perf_counter()
-    total = sum((critic.score(ctx) for critic in peek.critics), np.zeros(ctx.size))
-    int(np.argmin(np.where(ctx.p_static < 1.0, total, np.inf)))
-    t3 = time.perf_counter()
-    return {"peek_context_ms": (t1 - t0) * 1e3, "peek_psi_ms": (t2 - t1) * 1e3, "peek_search_ms": (t3 - t2) * 1e3}
 
 
 def _distilled_stages(extras: dict[str, float]) -> dict[str, float]:
