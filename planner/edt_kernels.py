@@ -99,34 +99,86 @@ if numba is not None:
 
     @numba.njit(cache=True, nogil=True)
     def _unseen_in_reach_compiled(visible, occupied, unknown, reach2_cells):  # type: ignore[no-untyped-def]
+        """``nearest_cells`` of the seen free cells fused with the selection of the unknown cells in
+        reach: one column scan each way (signed row offsets, int32), then per row the envelope,
+        evaluated only at the unknown cells."""
         rows, cols = visible.shape
-        seen_free = np.empty((rows, cols), dtype=np.bool_)
+        big = rows + cols + 1
+        delta = np.empty((rows, cols), dtype=np.int32)  # row offset to the column's nearest target
+        last = np.full(cols, -1, dtype=np.int64)
         any_seen = False
         for i in range(rows):
             for j in range(cols):
-                seen_free[i, j] = visible[i, j] and not occupied[i, j]
-                any_seen = any_seen or seen_free[i, j]
+                if visible[i, j] and not occupied[i, j]:
+                    last[j] = i
+                    any_seen = True
+                delta[i, j] = last[j] - i if last[j] >= 0 else big
         none = np.zeros(0, dtype=np.int64)
         if not any_seen:
             return none, none, none, none
-        d2, near_row, near_col = _nearest_compiled(seen_free)
+        last[:] = -1
+        for i in range(rows - 1, -1, -1):
+            for j in range(cols):
+                if visible[i, j] and not occupied[i, j]:
+                    last[j] = i
+                if last[j] >= 0 and last[j] - i < abs(delta[i, j]):
+                    delta[i, j] = last[j] - i
+        n_unknown = 0
+        for i in range(rows):
+            for j in range(cols):
+                if unknown[i, j]:
+                    n_unknown += 1
+        out_row = np.empty(n_unknown, dtype=np.int64)
+        out_col = np.empty(n_unknown, dtype=np.int64)
+        out_near_row = np.empty(n_unknown, dtype=np.int64)
+        out_near_col = np.empty(n_unknown, dtype=np.int64)
+        v = np.empty(cols, dtype=np.int64)
+        z = np.empty(cols + 1)
+        f = np.empty(cols)
         count = 0
         for i in range(rows):
+            has_unknown = False
             for j in range(cols):
-                if unknown[i, j] and d2[i, j] <= reach2_cells:
+                if unknown[i, j]:
+                    has_unknown = True
+                    break
+            if not has_unknown:
+                continue
+            k = -1
+            for q in range(cols):
+                g = abs(delta[i, q])
+                if g >= big:
+                    continue
+                fq = float(g * g + q * q)
+                f[q] = fq
+                s = -np.inf
+                while k >= 0:
+                    s = (fq - f[v[k]]) / (2.0 * (q - v[k]))
+                    if s <= z[k]:
+                        k -= 1
+                        s = -np.inf
+                    else:
+                        break
+                k += 1
+                v[k] = q
+                z[k] = s
+                z[k + 1] = np.inf
+            m = 0
+            for j in range(cols):
+                if not unknown[i, j]:
+                    continue
+                while z[m + 1] < j:
+                    m += 1
+                p = v[m]
+                g = delta[i, p]
+                d2 = (j - p) * (j - p) + g * g
+                if d2 <= reach2_cells:
+                    out_row[count] = i
+                    out_col[count] = j
+                    out_near_row[count] = i + g
+                    out_near_col[count] = p
                     count += 1
-        out_row = np.empty(count, dtype=np.int64)
-        out_col = np.empty(count, dtype=np.int64)
-        out_near_row = np.empty(count, dtype=np.int64)
-        out_near_col = np.empty(count, dtype=np.int64)
-        k = 0
-        for i in range(rows):
-            for j in range(cols):
-                if unknown[i, j] and d2[i, j] <= reach2_cells:
-                    out_row[k], out_col[k] = i, j
-                    out_near_row[k], out_near_col[k] = near_row[i, j], near_col[i, j]
-                    k += 1
-        return out_row, out_col, out_near_row, out_near_col
+        return out_row[:count], out_col[:count], out_near_row[:count], out_near_col[:count]
 
 
 def nearest_cells(target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

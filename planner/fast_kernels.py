@@ -12,7 +12,10 @@ does the same float64 operations in the same order (so the same values):
 - ``goal_cost``: ``planner.critics.goal.goal_cost``, the mean over the horizon
   summed in numpy's pairwise order;
 - ``free_run_m``: the sphere tracing of ``planner.risk.free_run_m``, one
-  walker at a time instead of one stride of all walkers at a time.
+  walker at a time instead of one stride of all walkers at a time;
+- ``far_from_all``: the laser hits no track explains
+  (``planner.mapping.unexplained_laser``), one hit at a time, stopping at the
+  first track that explains it.
 
 ``planner.pair_kernels.fast()`` selects these; the numpy functions they
 mirror stay the reference (``tests/planner/test_fast_path.py``).
@@ -168,6 +171,20 @@ if numba is not None:
         return out
 
     @numba.njit(cache=True, nogil=True)
+    def _far_from_all(points, centres, radius2):  # type: ignore[no-untyped-def]
+        out = np.empty(points.shape[0], dtype=np.bool_)
+        for i in range(points.shape[0]):
+            far = True
+            for k in range(centres.shape[0]):
+                dx = points[i, 0] - centres[k, 0]
+                dy = points[i, 1] - centres[k, 1]
+                if not dx * dx + dy * dy > radius2[k]:
+                    far = False
+                    break
+            out[i] = far
+        return out
+
+    @numba.njit(cache=True, nogil=True)
     def _free_run(start, unit, clearance, ox, oy, res, rows, cols, limit, max_strides):  # type: ignore[no-untyped-def]
         p = start.shape[0]
         stop_m = 1.5 * res
@@ -256,6 +273,15 @@ def rollout_states(
     out = np.empty((v.shape[0], horizon_steps + 1, 5))
     _integrate(float(x0), float(y0), float(th0), v, w, dt_s, out)
     return out
+
+
+def far_from_all(points_W: np.ndarray, centres_W: np.ndarray, radius2_m2: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: ``planner.mapping.unexplained_laser``'s test, each point farther than its radius
+    from every centre (``|p - c|^2 > r^2``, the same float64 squares and sum)."""
+    return _far_from_all(  # type: ignore[no-any-return]
+        np.ascontiguousarray(points_W, dtype=float), np.ascontiguousarray(centres_W, dtype=float),
+        np.ascontiguousarray(radius2_m2, dtype=float),
+    )
 
 
 def free_run_m(

@@ -126,6 +126,8 @@ def unexplained_laser(obs: Observation, margin_m: float) -> np.ndarray:
         return hits
     centres = np.stack([np.asarray(t.position_W, dtype=float) for t in obs.tracks])
     radii = np.array([t.radius_m for t in obs.tracks]) + margin_m
+    if pair_kernels.fast():  # the same squared distances and test, hit by hit, compiled
+        return hits[fast_kernels.far_from_all(hits, centres, radii**2)]
     d2 = ((hits[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
     return hits[np.all(d2 > radii[None, :] ** 2, axis=1)]
 

@@ -67,3 +67,26 @@ def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int, mo
     assert path.shape == (p.psi_samples, p.horizon_steps, 2)
     np.testing.assert_array_equal(start, start_np)
     np.testing.assert_allclose(path, path_np, rtol=0.0, atol=1e-12)  # numpy's arctan2 is not libm's to the bit
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_unseen_cells_in_reach_are_those_of_the_plain_transform(seed: int) -> None:
+    """The fused pass selects the same cells, in ``np.nonzero``'s order, each with a seen free cell as near."""
+    from planner.edt_kernels import unseen_in_reach
+
+    rng = np.random.default_rng(seed)
+    rows, cols = (int(n) for n in rng.integers(2, 80, size=2))
+    visible = rng.random((rows, cols)) < rng.uniform(0.05, 0.95)
+    occupied = rng.random((rows, cols)) < 0.2
+    unknown = ~visible & ~occupied
+    reach_cells = float(rng.uniform(1.0, 40.0))
+    row, col, near_row, near_col = unseen_in_reach(visible, occupied, unknown, reach_cells)
+    seen_free = visible & ~occupied
+    d2, ref_near_row, ref_near_col = nearest_cells(seen_free)
+    ref_row, ref_col = np.nonzero(unknown & (d2 <= reach_cells**2))
+    np.testing.assert_array_equal(row, ref_row)
+    np.testing.assert_array_equal(col, ref_col)
+    assert seen_free[near_row, near_col].all()
+    np.testing.assert_array_equal((near_row - row) ** 2 + (near_col - col) ** 2, d2[row, col])
+    none = unseen_in_reach(visible, np.ones_like(occupied), unknown, reach_cells)
+    assert all(a.size == 0 for a in none)

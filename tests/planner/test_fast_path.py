@@ -121,3 +121,18 @@ def test_the_last_two_history_rows_are_those_of_the_full_histories() -> None:
     obs = dataclasses.replace(base, tracks=tuple(tracks))
     for dt_s in (0.1, 0.05):
         np.testing.assert_array_equal(_last_two_rows(obs, dt_s), _histories(obs, dt_s)[:, -2:])
+
+
+def test_the_compiled_unexplained_laser_test_is_the_numpy_one() -> None:
+    from planner import fast_kernels
+
+    rng = np.random.default_rng(9)
+    hits = rng.uniform(-5.0, 5.0, size=(700, 2))
+    centres = rng.uniform(-5.0, 5.0, size=(6, 2))
+    radius2 = rng.uniform(0.1, 1.5, size=6) ** 2
+    hits[0] = centres[2] + [np.sqrt(radius2[2]), 0.0]  # on the circle: not farther
+    d2 = ((hits[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
+    expected = np.all(d2 > radius2[None, :], axis=1)
+    got = fast_kernels.far_from_all(hits, centres, radius2)
+    np.testing.assert_array_equal(got, expected)
+    assert 0 < got.sum() < hits.shape[0]
