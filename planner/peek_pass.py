@@ -206,6 +206,9 @@ class PeekPassPlanner:
         self._library: PrimitiveLibrary | None = None
         # Subtrees of ``_library`` the guard scores, by rows: each keeps its shared prefix.
         self._subsets: dict[bytes, PrimitiveLibrary] = {}
+        # The last cv prediction: (observation, parameters, seed, samples). A guard refusal of the
+        # ``distilled`` planner plans the same observation again, with the same seed.
+        self._last_cv: tuple[Observation, PlannerParams, int, np.ndarray] | None = None
         self._labeler = ManeuverLabeler()
         self._clearance = StaticClearance()
         self._walls = WallSegmentCache()
@@ -291,16 +294,24 @@ class PeekPassPlanner:
         """Samples ``(H, S, T, 2)`` and a fallback reason ('' when the chosen predictor ran).
 
         On the fast path the cv predictor runs compiled from the histories' last two rows
-        (``ConstantVelocityPredictor.predict_compiled``): the same values as ``predict``.
+        (``ConstantVelocityPredictor.predict_compiled``): the same values as ``predict``; the
+        samples of the last observation planned are kept (read-only) and served again for that
+        very observation object, parameters and seed (the ``distilled`` guard's fallback).
         """
         predictor = self._get_predictor(params)
         if type(predictor) is ConstantVelocityPredictor and pair_kernels.fast():
+            last = self._last_cv
+            if last is not None and last[0] is obs and last[1] is params and last[2] == seed:
+                self.predictor_name = predictor.name
+                return last[3], ""
             rows = _last_two_rows(obs, params.dt_s)
             samples = predictor.predict_compiled(
                 rows[:, 1], rows[:, 0], params.dt_s, params.prediction_samples, params.horizon_steps, seed
             )
             if not np.all(np.isfinite(samples)):
                 raise ValueError(f"prediction shaped {samples.shape} or not finite")
+            samples.flags.writeable = False  # shared with a second plan of the same tick
+            self._last_cv = (obs, params, seed, samples)
             self.predictor_name = predictor.name
             return samples, ""
         request = PredictionRequest(

@@ -9,6 +9,8 @@ to peek's own on the same subtree, on the golden observations and the bench scen
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -104,3 +106,28 @@ def test_the_guard_builds_its_context_with_its_approximations() -> None:
     planner.plan(standard_scene(20, np.random.default_rng(0), 0.0))
     assert seen[0] is True  # the guard's; a fallback then builds peek's own
     assert all(flag is False for flag in seen[1:])
+
+
+def test_a_refused_tick_predicts_once_and_the_next_observation_anew(monkeypatch: pytest.MonkeyPatch) -> None:
+    from planner.distilled_policy import GuardCaps
+    from planner.prediction.cv import ConstantVelocityPredictor
+
+    calls: list[int] = []
+    compiled = ConstantVelocityPredictor.predict_compiled
+
+    def counting(self: ConstantVelocityPredictor, *args: object) -> np.ndarray:
+        calls.append(1)
+        return compiled(self, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ConstantVelocityPredictor, "predict_compiled", counting)
+    planner = make_distilled_planner()
+    planner.defer_labels = frozenset()
+    planner.policy = dataclasses.replace(planner.policy, caps=GuardCaps(p_static=-1.0, p_human=-1.0, p_contact=-1.0, rho=-1.0))
+    obs = standard_scene(20, np.random.default_rng(0), 0.0)
+    first = planner.plan(obs)
+    assert "distilled_context_ms" in first.extras  # the guard predicted, then refused
+    assert first.extras["distilled_fallback"] == 1.0 and len(calls) == 1  # guard and fallback share it
+    again = dataclasses.replace(obs)
+    planner.plan(again)
+    assert len(calls) == 2
+    np.testing.assert_array_equal(first.predicted_W, make_distilled_planner().plan(obs).predicted_W)
