@@ -27,7 +27,13 @@ peek-and-pass fast. Every tick:
 
 The guard's map window covers the subtree only (with the reach of a hidden
 human as margin, as ``peek``'s does), so its Psi are drawn in that smaller
-window: its rho for a candidate is close to, not equal to, peek's.
+window: its rho for a candidate is close to, not equal to, peek's. On the fast
+path the guard builds its context with ``guard_approximations``: compiled paths
+for the Psi draw (``planner.edt_kernels``, ``planner.psi_kernels``: ties between
+equally near seen cells aimed differently) and the pair terms
+(``planner.pruned_pairs.closest_approach_pruned``: float64 distances), no
+frontier; docs/PLANNER.md ("Distilled planner") lists each and its size. Its
+compiled paths are warmed by one synthetic guarded subtree at construction.
 
 The label reported is the labeller's reading of the executed plan, as for
 ``peek``; the network's own label head is only the auxiliary output above.
