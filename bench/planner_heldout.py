@@ -95,12 +95,19 @@ def _p(values: list[float], q: float) -> float | None:
 def _summary(ticks_ms: list[float], results: list[PlanResult]) -> dict[str, Any]:
     fallback = [bool(r.extras.get("distilled_fallback")) for r in results]
     accepted = [t for t, f in zip(ticks_ms, fallback, strict=True) if not f]
+    stages = ("distilled_policy_ms", "distilled_context_ms", "distilled_psi_ms", "distilled_critics_ms")
     return {
         "tick_ms_p50": _p(ticks_ms, 50),
         "tick_ms_p95": _p(ticks_ms, 95),
         "fallback_rate": round(float(np.mean(fallback)), 4) if fallback else 0.0,
         "guarded_ticks": len(accepted),
         "guarded_tick_ms_p50": _p(accepted, 50),
+        # The accepted ticks' stages: policy, the guard's context (rollouts, map, prediction), Psi, critics.
+        "guarded_stage_ms_p50": {
+            key.removeprefix("distilled_"): _p([float(r.extras[key]) for r, f in zip(results, fallback, strict=True)
+                                                if not f and key in r.extras], 50)
+            for key in stages
+        },
         "refusals": dict(Counter(_refusal(r) for r in results if r.extras.get("distilled_fallback")).most_common()),
         "meets_tick_p50_target": bool(ticks_ms and np.percentile(ticks_ms, 50) <= TARGET_TICK_P50_MS),
     }

@@ -13,8 +13,8 @@ from app.cli import main
 from bench import planner_heldout
 
 SUMMARY_KEYS = {
-    "tick_ms_p50", "tick_ms_p95", "fallback_rate", "guarded_ticks", "guarded_tick_ms_p50", "refusals",
-    "meets_tick_p50_target",
+    "tick_ms_p50", "tick_ms_p95", "fallback_rate", "guarded_ticks", "guarded_tick_ms_p50", "guarded_stage_ms_p50",
+    "refusals", "meets_tick_p50_target",
 }
 
 
@@ -50,6 +50,7 @@ def test_the_heldout_section_replays_every_recorded_tick_to_each_planner(report:
         assert refused + summary["guarded_ticks"] == held["observations"], arm
         assert summary["fallback_rate"] == pytest.approx(refused / held["observations"], abs=1e-4)
         assert summary["meets_tick_p50_target"] == (summary["tick_ms_p50"] <= held["target_tick_ms_p50"])
+        assert set(summary["guarded_stage_ms_p50"]) == {"policy_ms", "context_ms", "psi_ms", "critics_ms"}
     assert held["meets_tick_p50_target"] == held["distilled"]["meets_tick_p50_target"]
     for key in ("peek_tick_ms_p50", "peek_tick_ms_p95", "policy_ms_p50", "peek_search_ms_p50",
                 "policy_speedup_vs_peek_search"):
