@@ -27,7 +27,13 @@ peek-and-pass fast. Every tick:
 
 The guard's map window covers the subtree only (with the reach of a hidden
 human as margin, as ``peek``'s does), so its Psi are drawn in that smaller
-window: its rho for a candidate is close to, not equal to, peek's.
+window: its rho for a candidate is close to, not equal to, peek's. On the fast
+path the guard builds its context with ``guard_approximations``: compiled paths
+for the Psi draw (``planner.edt_kernels``, ``planner.psi_kernels``: ties between
+equally near seen cells aimed differently) and the pair terms
+(``planner.pruned_pairs.closest_approach_pruned``: float64 distances), no
+frontier; docs/PLANNER.md ("Distilled planner") lists each and its size. Its
+compiled paths are warmed by one synthetic guarded subtree at construction.
 
 The label reported is the labeller's reading of the executed plan, as for
 ``peek``; the network's own label head is only the auxiliary output above.
@@ -42,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from planner import pair_kernels
 from planner.config import PlannerParams
 from planner.critics import CRITICS
 from planner.critics.observed_humans import observed_human_risk
@@ -59,6 +66,8 @@ from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, rollout
 from planner.state import Command, Maneuver, Observation, PlanResult, RobotState
 
 __all__ = ["DEFER_LABELS", "STALL_SPEED_MPS", "DistilledPlanner", "make_distilled_planner", "plan_class"]
+
+_guard_warm = False
 
 #: Below this speed a speed-0 choice is a stall, not a choice the guard can accept [m/s].
 STALL_SPEED_MPS = 0.05
@@ -114,6 +123,25 @@ class DistilledPlanner(PeekPassPlanner):
         self._subtrees: dict[tuple[int, int], np.ndarray] = {}
         #: The guard's stages of the last guarded tick [ms]: context (map, prediction), Psi, critics.
         self.stage_ms: dict[str, float] = {}
+        self._warm_up_guard()
+
+    def _warm_up_guard(self) -> None:
+        """Score one subtree of a synthetic scene once per process: the guard's own compiled paths
+        (``planner.edt_kernels``, ``planner.psi_kernels``, the pair search of ``planner.pruned_pairs``)
+        compile here, at construction, not in the control loop's first guarded tick."""
+        global _guard_warm
+        if _guard_warm or not pair_kernels.fast():
+            return
+        _guard_warm = True
+        from planner.synthetic import Walker, hallway_observation
+
+        walkers = (Walker(12.0, -0.75, 0.5, 0.0), Walker(15.0, 0.75, -1.0, 0.0))
+        obs = hallway_observation(RobotState(10.0, -0.75, 0.0, 2.0), walkers, goal_x_m=48.0, track_hidden=True)
+        params = self.params
+        full_ahead = (params.first_speed_levels - 1) * params.first_turn_levels + params.first_turn_levels // 2
+        self._guard(obs, params, min(full_ahead, class_count(params) - 1))
+        self.reset()
+        self.stage_ms = {}
 
     def reset(self) -> None:
         """Forget per-episode memory (labels, fallback counts)."""
@@ -200,7 +228,7 @@ class DistilledPlanner(PeekPassPlanner):
         if rows.size == 0:
             return ["no candidate has the chosen first primitive"]
         t0 = time.perf_counter()
-        ctx = self.build_context(obs, params, rows=rows)
+        ctx = self.build_context(obs, params, rows=rows, guard_approximations=pair_kernels.fast())
         t1 = time.perf_counter()
         ctx.shared(unseen_psi)  # memoised: the rho critic scores these
         t2 = time.perf_counter()

@@ -126,6 +126,8 @@ def unexplained_laser(obs: Observation, margin_m: float) -> np.ndarray:
         return hits
     centres = np.stack([np.asarray(t.position_W, dtype=float) for t in obs.tracks])
     radii = np.array([t.radius_m for t in obs.tracks]) + margin_m
+    if pair_kernels.fast():  # the same squared distances and test, hit by hit, compiled
+        return hits[fast_kernels.far_from_all(hits, centres, radii**2)]
     d2 = ((hits[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
     return hits[np.all(d2 > radii[None, :] ** 2, axis=1)]
 
@@ -141,6 +143,9 @@ class StaticClearance:
     def __init__(self) -> None:
         self._key: tuple[object, ...] | None = None
         self._clearance: np.ndarray | None = None
+        self._cost_key: tuple[object, ...] | None = None
+        self._cost: np.ndarray | None = None
+        self._cost_outside = 1.0
 
     @staticmethod
     def _key_of(obs: Observation) -> tuple[object, ...]:
@@ -171,6 +176,28 @@ class StaticClearance:
         cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
         if rs < re_ and cs < ce:
             out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = self._clearance[rs:re_, cs:ce]
+        return out
+
+    def cost_window(
+        self, obs: Observation, grid: GridSpec, robot_radius_m: float, inflation_m: float, peak: float
+    ) -> np.ndarray:
+        """``static_cost_from_clearance`` of ``window(obs, grid)``, from the whole map's cost kept per
+        map and arguments: the function is per cell, so the same values (outside the map: its value
+        at clearance 0, as ``window``'s zeros give)."""
+        assert self._clearance is not None
+        key = (self._key, robot_radius_m, inflation_m, peak)
+        if key != self._cost_key or self._cost is None:
+            self._cost = static_cost_from_clearance(self._clearance, robot_radius_m, inflation_m, peak)
+            self._cost_outside = float(static_cost_from_clearance(np.zeros((1, 1)), robot_radius_m, inflation_m, peak)[0, 0])
+            self._cost_key = key
+        src = obs.grid
+        out = np.full((grid.rows, grid.cols), self._cost_outside)
+        c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
+        r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
+        rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
+        cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
+        if rs < re_ and cs < ce:
+            out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = self._cost[rs:re_, cs:ce]
         return out
 
 
@@ -218,7 +245,9 @@ def build_costmap(
     grid = window_grid(obs, bounds_W, resolution_m)
     occupied = _resample(obs, grid, np.asarray(obs.static_occupied, dtype=bool), outside=True)
     clearance = None
-    if static_clearance is not None and static_clearance.matches(obs, resolution_m):
+    cached = static_clearance is not None and static_clearance.matches(obs, resolution_m)
+    if cached:
+        assert static_clearance is not None
         clearance = static_clearance.window(obs, grid)
     hits = unexplained_laser(obs, track_margin_m)
     if hits.size:
@@ -232,6 +261,7 @@ def build_costmap(
             occupied[row[new], col[new]] = True
             clearance = None
     if clearance is None:
+        cached = False
         clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=resolution_m), dtype=float)
     # Half a cell of margin beyond the robot radius. Rollouts are checked at their
     # 0.1 s points in the cell each falls in, and the robot's executed motion differs
@@ -239,43 +269,15 @@ def build_costmap(
     # margin the robot touched a wall in hallway-50 (1 m/s walkers, seed 0) while its
     # chosen rollout never entered the lethal zone.
     lethal_m = obs.robot_radius_m + 0.5 * resolution_m
-    cost = static_cost_from_clearance(clearance, lethal_m, inflation_m, inflation_peak)
+    if cached and static_clearance is not None:
+        cost = static_clearance.cost_window(obs, grid, lethal_m, inflation_m, inflation_peak)
+    else:
+        cost = static_cost_from_clearance(clearance, lethal_m, inflation_m, inflation_peak)
     return Costmap(grid=grid, occupied=occupied, clearance_m=clearance, cost=cost)
 
 
-def build_local_map(
-    obs: Observation,
-    bounds_W: tuple[float, float, float, float],
-    resolution_m: float,
-    inflation_m: float,
-    inflation_peak: float,
-    track_margin_m: float = 0.25,
-    static_clearance: StaticClearance | None = None,
-    costmap: Costmap | None = None,
-) -> LocalMap:
-    """Costmap, visibility and frontier in the window ``bounds_W``.
-
-    Args:
-        obs: this tick's observation.
-        bounds_W: window ``(x_lo, x_hi, y_lo, y_hi)`` [m] (see ``window_around``).
-        resolution_m: window cell size [m].
-        inflation_m: width of the decaying band beyond the robot radius [m].
-        inflation_peak: band cost at the edge of the lethal zone, in [0, 1].
-        track_margin_m: cells and laser hits this close to a tracked body are
-            explained by the track (they are the human, not a wall or a hidden space).
-        static_clearance: the static map's clearance, computed once (None: from scratch).
-        costmap: ``build_costmap`` of these very arguments, when already built (the planner
-            builds it first to time the two stages apart).
-    """
-    if costmap is None:
-        costmap = build_costmap(obs, bounds_W, resolution_m, inflation_m, inflation_peak,
-                                track_margin_m, static_clearance)
-    grid, occupied, clearance, cost = costmap.grid, costmap.occupied, costmap.clearance_m, costmap.cost
-
-    visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
-    explained = _track_disc_mask(obs, grid, track_margin_m)
-    unknown = ~visible & ~occupied & ~explained
-    seen_free = visible & ~occupied
+def _frontier(grid: GridSpec, unknown: np.ndarray, seen_free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(F, 2)`` [m] centres of the seen free cells bordering unknown space and ``(F, 2)`` their inward normals."""
     fast = pair_kernels.fast()  # the same cells and gradients by shifts and a compiled loop
     if fast:
         touching = fast_kernels.dilate_cross(unknown)
@@ -298,6 +300,48 @@ def build_local_map(
         normal = np.where(norm > 1e-9, normal / np.maximum(norm, 1e-9), 0.0)
     else:
         normal = np.zeros((0, 2))
+    return frontier_W, normal
+
+
+def build_local_map(
+    obs: Observation,
+    bounds_W: tuple[float, float, float, float],
+    resolution_m: float,
+    inflation_m: float,
+    inflation_peak: float,
+    track_margin_m: float = 0.25,
+    static_clearance: StaticClearance | None = None,
+    costmap: Costmap | None = None,
+    frontier: bool = True,
+) -> LocalMap:
+    """Costmap, visibility and frontier in the window ``bounds_W``.
+
+    Args:
+        obs: this tick's observation.
+        bounds_W: window ``(x_lo, x_hi, y_lo, y_hi)`` [m] (see ``window_around``).
+        resolution_m: window cell size [m].
+        inflation_m: width of the decaying band beyond the robot radius [m].
+        inflation_peak: band cost at the edge of the lethal zone, in [0, 1].
+        track_margin_m: cells and laser hits this close to a tracked body are
+            explained by the track (they are the human, not a wall or a hidden space).
+        static_clearance: the static map's clearance, computed once (None: from scratch).
+        costmap: ``build_costmap`` of these very arguments, when already built (the planner
+            builds it first to time the two stages apart).
+        frontier: find the frontier and its normals (False: both empty, for a planner none of
+            whose critics reads them, as the ``distilled`` guard's).
+    """
+    if costmap is None:
+        costmap = build_costmap(obs, bounds_W, resolution_m, inflation_m, inflation_peak,
+                                track_margin_m, static_clearance)
+    grid, occupied, clearance, cost = costmap.grid, costmap.occupied, costmap.clearance_m, costmap.cost
+
+    visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
+    explained = _track_disc_mask(obs, grid, track_margin_m)
+    unknown = ~visible & ~occupied & ~explained
+    seen_free = visible & ~occupied
+    frontier_W, normal = np.zeros((0, 2)), np.zeros((0, 2))
+    if frontier:
+        frontier_W, normal = _frontier(grid, unknown, seen_free)
     return LocalMap(
         grid=grid,
         occupied=occupied,

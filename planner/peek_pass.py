@@ -93,6 +93,24 @@ def _histories(obs: Observation, dt_s: float) -> np.ndarray:
     return out
 
 
+def _last_two_rows(obs: Observation, dt_s: float) -> np.ndarray:
+    """``(H, 2, 2)``: ``_histories(obs, dt_s)[:, -2:]``, the rows the cv predictor reads, the same values.
+
+    A track sampled at ``dt_s`` with two or more rows gives its own last two rows
+    (``np.interp`` at a sample time returns that sample); any other track is
+    interpolated as ``_histories`` does.
+    """
+    out = np.empty((len(obs.tracks), 2, 2))
+    for i, track in enumerate(obs.tracks):
+        hist = np.asarray(track.history_W, dtype=float).reshape(-1, 2)
+        if hist.shape[0] >= 2 and track.history_dt_s == dt_s:
+            out[i] = hist[-2:]
+        else:
+            single = dataclasses.replace(obs, tracks=(track,))
+            out[i] = _histories(single, dt_s)[0, -2:]
+    return out
+
+
 def _cv_predictor(params: PlannerParams) -> ConstantVelocityPredictor:
     """The cv predictor with the parameters' noise caps (also the stand-in for a failing one)."""
     return ConstantVelocityPredictor(
@@ -186,6 +204,11 @@ class PeekPassPlanner:
         self._predictors: dict[tuple[Any, ...], Predictor] = {}
         self._library_key: tuple[Any, ...] | None = None
         self._library: PrimitiveLibrary | None = None
+        # Subtrees of ``_library`` the guard scores, by rows: each keeps its shared prefix.
+        self._subsets: dict[bytes, PrimitiveLibrary] = {}
+        # The last cv prediction: (observation, parameters, seed, samples). A guard refusal of the
+        # ``distilled`` planner plans the same observation again, with the same seed.
+        self._last_cv: tuple[Observation, PlannerParams, int, np.ndarray] | None = None
         self._labeler = ManeuverLabeler()
         self._clearance = StaticClearance()
         self._walls = WallSegmentCache()
@@ -251,10 +274,46 @@ class PeekPassPlanner:
         if self._library is None or self._library_key != key:
             self._library = build_library(params, limits)
             self._library_key = key
+            self._subsets = {}
         return self._library
 
+    def _get_subset(self, library: PrimitiveLibrary, rows: np.ndarray) -> PrimitiveLibrary:
+        """``library.subset(rows)``, kept while ``library`` is the planner's current one (so its
+        shared prefix is found once, not every tick)."""
+        if library is not self._library:
+            return library.subset(rows)
+        key = np.asarray(rows, dtype=np.int64).tobytes()
+        subset = self._subsets.get(key)
+        if subset is None:
+            if len(self._subsets) > 256:
+                self._subsets.clear()
+            subset = self._subsets[key] = library.subset(rows)
+        return subset
+
     def _predict(self, obs: Observation, params: PlannerParams, seed: int) -> tuple[np.ndarray, str]:
-        """Samples ``(H, S, T, 2)`` and a fallback reason ('' when the chosen predictor ran)."""
+        """Samples ``(H, S, T, 2)`` and a fallback reason ('' when the chosen predictor ran).
+
+        On the fast path the cv predictor runs compiled from the histories' last two rows
+        (``ConstantVelocityPredictor.predict_compiled``): the same values as ``predict``; the
+        samples of the last observation planned are kept (read-only) and served again for that
+        very observation object, parameters and seed (the ``distilled`` guard's fallback).
+        """
+        predictor = self._get_predictor(params)
+        if type(predictor) is ConstantVelocityPredictor and pair_kernels.fast():
+            last = self._last_cv
+            if last is not None and last[0] is obs and last[1] is params and last[2] == seed:
+                self.predictor_name = predictor.name
+                return last[3], ""
+            rows = _last_two_rows(obs, params.dt_s)
+            samples = predictor.predict_compiled(
+                rows[:, 1], rows[:, 0], params.dt_s, params.prediction_samples, params.horizon_steps, seed
+            )
+            if not np.all(np.isfinite(samples)):
+                raise ValueError(f"prediction shaped {samples.shape} or not finite")
+            samples.flags.writeable = False  # shared with a second plan of the same tick
+            self._last_cv = (obs, params, seed, samples)
+            self.predictor_name = predictor.name
+            return samples, ""
         request = PredictionRequest(
             histories_W=_histories(obs, params.dt_s),
             dt_s=params.dt_s,
@@ -262,7 +321,6 @@ class PeekPassPlanner:
             samples=params.prediction_samples,
             seed=seed,
         )
-        predictor = self._get_predictor(params)
         reason = ""
         try:
             prediction = predictor.predict(request)
@@ -317,6 +375,7 @@ class PeekPassPlanner:
         params: PlannerParams | None = None,
         clock: StageClock | None = None,
         rows: np.ndarray | None = None,
+        guard_approximations: bool = False,
     ) -> TickContext:
         """What the critics score this tick: roll out the candidates, map, predict, sample Psi.
 
@@ -326,6 +385,8 @@ class PeekPassPlanner:
             clock: charged with the time of each stage (None: not timed).
             rows: only these candidates of the primitive library, in this order (default: all);
                 the map window then covers just them (the ``distilled`` planner's guard).
+            guard_approximations: the critics take the guard's compiled paths
+                (``TickContext.guard_approximations``).
 
         Raises:
             ValueError: the observation has no goal.
@@ -340,7 +401,7 @@ class PeekPassPlanner:
         limits = Limits.from_params(params, float(v_max))
         library = self._get_library(params, limits)
         if rows is not None:
-            library = library.subset(rows)
+            library = self._get_subset(library, rows)
         states = rollout(library, robot, limits, params.horizon_steps)
         clock.lap("rollouts")
 
@@ -352,7 +413,11 @@ class PeekPassPlanner:
         res_m, infl_m, peak = params.costmap_resolution_m, params.inflation_m, params.inflation_peak
         costmap = build_costmap(obs, bounds, res_m, infl_m, peak, static_clearance=self._clearance)
         clock.lap("map")
-        local = build_local_map(obs, bounds, res_m, infl_m, peak, static_clearance=self._clearance, costmap=costmap)
+        # The guard's critics read no frontier (only the frontier Psi of NOPEEK_CRITICS does).
+        frontier = not guard_approximations or any(critic.uses_frontier_psi for critic in self.critics)
+        local = build_local_map(
+            obs, bounds, res_m, infl_m, peak, static_clearance=self._clearance, costmap=costmap, frontier=frontier
+        )
         clock.lap("visibility")
         p_static = static_collision_prob(local, states[:, 1:, :2])
         if params.braking_check:
@@ -400,6 +465,7 @@ class PeekPassPlanner:
             prediction_fallback=fallback,
             seed=seed,
             walls=walls,
+            guard_approximations=guard_approximations,
         )
 
     @staticmethod

@@ -106,3 +106,33 @@ def test_the_backend_switch_restores_the_previous_backend_and_rejects_unknown_na
     with pytest.raises(ValueError, match="numba, numpy"):
         with pair_kernels.backend("torch"):
             pass
+
+
+def test_the_last_two_history_rows_are_those_of_the_full_histories() -> None:
+    from planner.peek_pass import _histories, _last_two_rows
+
+    rng = np.random.default_rng(5)
+    base = standard_scene(6, rng, 0.0)
+    tracks = []
+    for k, track in enumerate(base.tracks):
+        rows = int(rng.integers(1, 12))
+        history_dt = (0.1, 0.05, 0.2, 1.0 / 30.0, 0.1, 0.0)[k % 6]
+        tracks.append(dataclasses.replace(track, history_W=rng.normal(size=(rows, 2)) * 5.0, history_dt_s=history_dt))
+    obs = dataclasses.replace(base, tracks=tuple(tracks))
+    for dt_s in (0.1, 0.05):
+        np.testing.assert_array_equal(_last_two_rows(obs, dt_s), _histories(obs, dt_s)[:, -2:])
+
+
+def test_the_compiled_unexplained_laser_test_is_the_numpy_one() -> None:
+    from planner import fast_kernels
+
+    rng = np.random.default_rng(9)
+    hits = rng.uniform(-5.0, 5.0, size=(700, 2))
+    centres = rng.uniform(-5.0, 5.0, size=(6, 2))
+    radius2 = rng.uniform(0.1, 1.5, size=6) ** 2
+    hits[0] = centres[2] + [np.sqrt(radius2[2]), 0.0]  # on the circle: not farther
+    d2 = ((hits[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
+    expected = np.all(d2 > radius2[None, :], axis=1)
+    got = fast_kernels.far_from_all(hits, centres, radius2)
+    np.testing.assert_array_equal(got, expected)
+    assert 0 < got.sum() < hits.shape[0]
