@@ -127,7 +127,8 @@ class DistilledPlanner(PeekPassPlanner):
 
     def _warm_up_guard(self) -> None:
         """Score one subtree of a synthetic scene once per process: the guard's own compiled paths
-        (``planner.edt_kernels``, ``planner.psi_kernels``, the pair search of ``planner.pruned_pairs``)
+        (``planner.edt_kernels``, ``planner.psi_kernels``, the pair search of ``planner.pruned_pairs``,
+        the policy's map crop of ``planner.crop_kernel``)
         compile here, at construction, not in the control loop's first guarded tick."""
         global _guard_warm
         if _guard_warm or not pair_kernels.fast():
@@ -140,6 +141,7 @@ class DistilledPlanner(PeekPassPlanner):
         params = self.params
         full_ahead = (params.first_speed_levels - 1) * params.first_turn_levels + params.first_turn_levels // 2
         self._guard(obs, params, min(full_ahead, class_count(params) - 1))
+        features(obs, params)  # the policy's map crop (planner.crop_kernel)
         self.reset()
         self.stage_ms = {}
 

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.config import PlannerParams
+from planner.crop_kernel import crop_cells
 from planner.state import Maneuver, Observation
 
 #: Where the shipped weights live (``peekpass train-distilled --out`` default).
@@ -98,13 +99,11 @@ def features(obs: Observation, params: PlannerParams) -> np.ndarray:
     rot_W_R = np.array([[c, -s], [s, c]])
     g = obs.grid
     inv_res = 1.0 / g.resolution_m
-    # Lattice points in fractional cells of the global grid (column, row).
-    col_f = (robot.x_m - g.origin_x_m) * inv_res + (_LATTICE_X_R * c - _LATTICE_Y_R * s) * inv_res
-    row_f = (robot.y_m - g.origin_y_m) * inv_res + (_LATTICE_X_R * s + _LATTICE_Y_R * c) * inv_res
-    inside = (col_f >= 0.0) & (col_f < g.cols) & (row_f >= 0.0) & (row_f < g.rows)
-    flat = np.clip(row_f, 0, g.rows - 1).astype(np.intp) * g.cols + np.clip(col_f, 0, g.cols - 1).astype(np.intp)
-    occupied = (np.take(obs.static_occupied.ravel(), flat) | ~inside).reshape(-1, 4).max(axis=1)
-    unseen = (~np.take(obs.visible.ravel(), flat) | ~inside).reshape(-1, 4).max(axis=1)
+    # The lattice in fractional cells of the global grid: the robot's cell plus the rotated offsets.
+    occupied, unseen = crop_cells(
+        obs.static_occupied, obs.visible, (robot.x_m - g.origin_x_m) * inv_res, (robot.y_m - g.origin_y_m) * inv_res,
+        inv_res, c, s, _LATTICE_X_R, _LATTICE_Y_R,
+    )
 
     humans = np.zeros((NEAREST_HUMANS, HUMAN_FEATURES))
     if obs.tracks:

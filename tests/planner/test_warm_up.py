@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = r"""
 import json
 import numba
-from planner import edt_kernels, fast_kernels, pair_kernels, pruned_pairs, psi_kernels, reveal_kernels
+from planner import crop_kernel, edt_kernels, fast_kernels, pair_kernels, pruned_pairs, psi_kernels, reveal_kernels
 from planner.prediction import cv_kernel
 from planner.registry import make_planner
 from planner.state import RobotState
@@ -25,7 +25,7 @@ from planner.synthetic import Walker, hallway_observation
 
 def compiled():
     out = {}
-    for module in (fast_kernels, pair_kernels, pruned_pairs, reveal_kernels, cv_kernel, edt_kernels, psi_kernels):
+    for module in (crop_kernel, fast_kernels, pair_kernels, pruned_pairs, reveal_kernels, cv_kernel, edt_kernels, psi_kernels):
         for name, value in vars(module).items():
             if hasattr(value, "signatures") and hasattr(value, "py_func"):
                 out[f"{module.__name__}.{name}"] = len(value.signatures)
