@@ -188,7 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="keep the network in --out, set its guard caps anew from this many expert episodes")
 
     ed = sub.add_parser("eval-distilled", help="distilled vs peek on evaluation seeds: agreement, paired metrics")
-    ed.add_argument("--seeds", type=int, default=2, help="seeds per cell, from 1000 (default 2)")
+    ed.add_argument("--seeds", type=int, default=2, help="seeds per cell, from --first-seed (default 2)")
+    ed.add_argument("--first-seed", type=int, default=1000,
+                    help="first seed (default 1000, held out; below 1000 for tuning the deferral rule)")
     ed.add_argument("--no-defer", action="store_true",
                     help="the guard alone: the policy also drives FOLLOW/PEEK/PASS/MERGE ticks the caps allow")
     ed.add_argument("--json", action="store_true")

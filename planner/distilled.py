@@ -48,8 +48,10 @@ from planner.critics.observed_humans import observed_human_risk
 from planner.critics.visibility_rho import unseen_psi
 from planner.distilled_policy import (
     LABELS,
+    NO_MEMORY,
     WEIGHTS_PATH,
     DistilledPolicy,
+    PolicyMemory,
     class_count,
     class_targets,
     features,
@@ -112,6 +114,10 @@ class DistilledPlanner(PeekPassPlanner):
         self.ticks = 0
         self.fallbacks = 0
         self._subtrees: dict[tuple[int, int], np.ndarray] = {}
+        #: What the policy reads from the last tick (executed class, label, labeller state).
+        self.memory: PolicyMemory = NO_MEMORY
+        #: The last tick fell back on a stall; a speed-0 choice stays a stall until the policy moves.
+        self._stalled = False
         #: The guard's stages of the last guarded tick [ms]: context (map, prediction), Psi, critics.
         self.stage_ms: dict[str, float] = {}
 
@@ -120,6 +126,8 @@ class DistilledPlanner(PeekPassPlanner):
         super().reset()
         self.ticks = 0
         self.fallbacks = 0
+        self.memory = NO_MEMORY
+        self._stalled = False
 
     @property
     def fallback_rate(self) -> float:
@@ -127,8 +135,8 @@ class DistilledPlanner(PeekPassPlanner):
         return self.fallbacks / self.ticks if self.ticks else 0.0
 
     def choose(self, obs: Observation, params: PlannerParams | None = None) -> tuple[int, int]:
-        """The policy's first-primitive class and auxiliary label index for ``obs``."""
-        action, label = self.policy.logits(features(obs, params if params is not None else self.params))
+        """The policy's first-primitive class and auxiliary label index for ``obs`` (and ``self.memory``)."""
+        action, label = self.policy.logits(features(obs, params if params is not None else self.params, self.memory))
         return int(np.argmax(action)), int(np.argmax(label))
 
     def _subtree(self, library: PrimitiveLibrary, params: PlannerParams, v_max_mps: float, choice: int) -> np.ndarray:
@@ -160,10 +168,15 @@ class DistilledPlanner(PeekPassPlanner):
             guarded = self._unguarded(obs, params, choice, label)
         elif LABELS[label] in self.defer_labels:
             guarded = [f"maneuver {LABELS[label]} (deferred to peek)"]
+        elif self._stalled and choice < params.first_turn_levels:
+            # After a stall, a speed-0 choice again would stop the robot peek just set moving
+            # (demo-oncoming seed 2: 3 s of stop-and-go); peek decides until the policy moves.
+            guarded = ["stall (a speed-0 primitive right after a stall)"]
         else:
             guarded = self._guard(obs, params, choice)
         t2 = time.perf_counter()
         refused = not isinstance(guarded, PlanResult)
+        self._stalled = refused and any(why.startswith("stall") for why in guarded)
         if isinstance(guarded, PlanResult):
             result = guarded
         else:
@@ -181,7 +194,18 @@ class DistilledPlanner(PeekPassPlanner):
             "distilled_label": float(label),
             **self.stage_ms,
         }
+        self._remember(obs, params, choice if not refused else None, result)
         return dataclasses.replace(result, extras=extras)
+
+    def _remember(self, obs: Observation, params: PlannerParams, executed: int | None, result: PlanResult) -> None:
+        """Keep what the next tick's features read: the executed class, the label, the labeller state."""
+        if executed is None:
+            v_max = float(min(params.v_max_mps or np.inf, obs.v_max_mps))
+            executed = (
+                plan_class(params, v_max, obs.robot, result.chosen.states) if result.chosen is not None else None
+            )
+        target, phase, max_sep = self._labeler.memory
+        self.memory = PolicyMemory(executed, Maneuver(result.maneuver), phase, max_sep, target)
 
     def _tick_library(self, obs: Observation, params: PlannerParams) -> tuple[PrimitiveLibrary, float]:
         v_max = float(min(params.v_max_mps or np.inf, obs.v_max_mps))

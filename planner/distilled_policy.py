@@ -25,9 +25,22 @@ same. Class ``(0, middle)`` is the full stop (candidate 0).
   cell the max over 2 x 2 sub-samples (so a 0.25 m wall is never stepped over);
   cells outside the map read as occupied and unseen;
 - the ``NEAREST_HUMANS`` nearest tracked humans: position / ``POSITION_SCALE_M``,
-  velocity / ``SPEED_SCALE_MPS``, a presence flag (zeros when fewer are tracked);
+  velocity / ``SPEED_SCALE_MPS``, a presence flag, and their recent motion (the
+  displacement from the oldest point of the track's history to now, /
+  ``POSITION_SCALE_M``; zeros when fewer are tracked);
 - the goal direction (unit vector) and distance / ``GOAL_SCALE_M`` (clipped to 1);
-- speed / v_max, turn rate / omega_max, v_max / ``SPEED_SCALE_MPS``.
+- speed / v_max, turn rate / omega_max, v_max / ``SPEED_SCALE_MPS``;
+- the planner's memory of the last tick (``PolicyMemory``): the executed
+  first-primitive class (its speed level in [0, 1], its turn level in [-1, 1],
+  a presence flag), the last maneuver label (one-hot over ``LABELS``), and the
+  labeller's state (``planner.labels.ManeuverLabeler.memory``): its phase
+  (one-hot over ``PHASES``), its largest lateral separation /
+  ``POSITION_SCALE_M``, and the human it is about (relative position,
+  velocity, presence; zeros when none or no longer tracked). The maneuver label
+  of a plan depends on that state, so without it the label is not a function
+  of the inputs.
+
+``FEATURE_LAYOUT`` names the blocks in order with their sizes.
 """
 
 from __future__ import annotations
@@ -61,10 +74,57 @@ SPEED_SCALE_MPS = 3.0
 """Scale of velocities and of v_max [m/s]."""
 GOAL_SCALE_M = 10.0
 """Scale of the goal distance [m]."""
-HUMAN_FEATURES = 5
-FEATURE_SIZE = 2 * CROP_ROWS * CROP_COLS + NEAREST_HUMANS * HUMAN_FEATURES + 3 + 3
+HUMAN_FEATURES = 7
 #: Auxiliary label head's classes, in order.
 LABELS: tuple[Maneuver, ...] = tuple(Maneuver)
+#: Phases of the labeller's memory (``planner.labels.ManeuverLabeler``), one-hot in the features.
+PHASES: tuple[str, ...] = ("peek", "pass", "merge", "back")
+#: The feature vector's blocks, in order: (name, size).
+FEATURE_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("occupied", CROP_ROWS * CROP_COLS),
+    ("unseen", CROP_ROWS * CROP_COLS),
+    ("humans", NEAREST_HUMANS * HUMAN_FEATURES),
+    ("goal", 3),
+    ("ego", 3),
+    ("last_class", 3),
+    ("last_label", len(LABELS)),
+    ("phase", len(PHASES)),
+    ("max_sep", 1),
+    ("target", 5),
+)
+FEATURE_SIZE = sum(size for _, size in FEATURE_LAYOUT)
+
+
+def feature_slice(name: str) -> slice:
+    """Where block ``name`` of ``FEATURE_LAYOUT`` lies in the feature vector."""
+    start = 0
+    for block, size in FEATURE_LAYOUT:
+        if block == name:
+            return slice(start, start + size)
+        start += size
+    raise KeyError(name)
+
+
+@dataclass(frozen=True)
+class PolicyMemory:
+    """What the planner remembers from the last tick, as the policy reads it.
+
+    Attributes:
+        last_class: first-primitive class executed last tick (None: first tick).
+        last_label: maneuver label of last tick's plan (None: first tick).
+        phase: the labeller's phase (``PHASES`` or None).
+        max_sep_m: the labeller's largest lateral separation from its human [m].
+        target_id: track id of the human the labeller's maneuver is about (None: none).
+    """
+
+    last_class: int | None = None
+    last_label: Maneuver | None = None
+    phase: str | None = None
+    max_sep_m: float = 0.0
+    target_id: int | None = None
+
+
+NO_MEMORY = PolicyMemory()
 
 
 def _crop_lattice() -> np.ndarray:
@@ -83,8 +143,8 @@ _LATTICE_X_R = np.ascontiguousarray(_LATTICE_R[:, 0])
 _LATTICE_Y_R = np.ascontiguousarray(_LATTICE_R[:, 1])
 
 
-def features(obs: Observation, params: PlannerParams) -> np.ndarray:
-    """``(FEATURE_SIZE,)`` float32 policy input of ``obs`` (see the module docstring).
+def features(obs: Observation, params: PlannerParams, memory: PolicyMemory = NO_MEMORY) -> np.ndarray:
+    """``(FEATURE_SIZE,)`` float32 policy input of ``obs`` and ``memory`` (see the module docstring).
 
     Raises:
         ValueError: the observation has no goal.
@@ -107,21 +167,46 @@ def features(obs: Observation, params: PlannerParams) -> np.ndarray:
     unseen = (~np.take(obs.visible.ravel(), flat) | ~inside).reshape(-1, 4).max(axis=1)
 
     humans = np.zeros((NEAREST_HUMANS, HUMAN_FEATURES))
+    target = np.zeros(5)
     if obs.tracks:
         pos = np.array([t.position_W for t in obs.tracks], dtype=float).reshape(-1, 2) - here
         vel = np.array([t.velocity_W for t in obs.tracks], dtype=float).reshape(-1, 2)
         nearest = np.argsort(np.hypot(pos[:, 0], pos[:, 1]), kind="stable")[:NEAREST_HUMANS]
         k = nearest.size
+        moved = np.array(
+            [np.asarray(obs.tracks[i].position_W, dtype=float) - np.asarray(obs.tracks[i].history_W, dtype=float)[0]
+             if len(obs.tracks[i].history_W) else np.zeros(2) for i in nearest]
+        ).reshape(-1, 2)
         humans[:k, 0:2] = (pos[nearest] @ rot_W_R) / POSITION_SCALE_M
         humans[:k, 2:4] = (vel[nearest] @ rot_W_R) / SPEED_SCALE_MPS
         humans[:k, 4] = 1.0
+        humans[:k, 5:7] = (moved @ rot_W_R) / POSITION_SCALE_M
+        if memory.target_id is not None:
+            for i, track in enumerate(obs.tracks):
+                if track.track_id == memory.target_id:
+                    target[0:2] = (pos[i] @ rot_W_R) / POSITION_SCALE_M
+                    target[2:4] = (vel[i] @ rot_W_R) / SPEED_SCALE_MPS
+                    target[4] = 1.0
+                    break
 
     to_goal_R = (np.asarray(obs.goal_W, dtype=float) - here) @ rot_W_R
     dist = float(np.hypot(*to_goal_R))
     goal = np.array([*(to_goal_R / max(dist, 1e-9)), min(1.0, dist / GOAL_SCALE_M)])
     v_max = min(params.v_max_mps or np.inf, obs.v_max_mps)
     ego = np.array([robot.v_mps / v_max, robot.omega_radps / params.omega_max_radps, v_max / SPEED_SCALE_MPS])
-    return np.concatenate([occupied, unseen, humans.ravel(), goal, ego]).astype(np.float32)
+    last = np.zeros(3 + len(LABELS) + len(PHASES) + 1)
+    if memory.last_class is not None:
+        turns = params.first_turn_levels
+        speed_level, turn_level = divmod(int(memory.last_class), turns)
+        last[0] = speed_level / max(params.first_speed_levels - 1, 1)
+        last[1] = (2.0 * turn_level / (turns - 1) - 1.0) if turns > 1 else 0.0
+        last[2] = 1.0
+    if memory.last_label is not None:
+        last[3 + LABELS.index(Maneuver(memory.last_label))] = 1.0
+    if memory.phase in PHASES:
+        last[3 + len(LABELS) + PHASES.index(memory.phase)] = 1.0
+    last[-1] = memory.max_sep_m / POSITION_SCALE_M
+    return np.concatenate([occupied, unseen, humans.ravel(), goal, ego, last, target]).astype(np.float32)
 
 
 def class_count(params: PlannerParams) -> int:

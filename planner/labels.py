@@ -75,6 +75,14 @@ class ManeuverLabeler:
     def _forget(self) -> None:
         self.reset()
 
+    @property
+    def memory(self) -> tuple[int | None, str | None, float]:
+        """``(target track id, phase, largest lateral separation [m])`` the next label starts from.
+
+        Read-only view for the ``distilled`` policy's features (the label depends on it).
+        """
+        return self._target, self._phase, self._max_sep
+
     def label(
         self,
         robot: RobotState,

@@ -47,6 +47,7 @@ from planner.distilled_policy import (
     WEIGHTS_PATH,
     DistilledPolicy,
     GuardCaps,
+    PolicyMemory,
     class_count,
     features,
 )
@@ -82,20 +83,25 @@ class DaggerConfig:
         batch_size: examples per step.
         label_weight: weight of the auxiliary label loss.
         scenarios: scenarios drawn from (default: all).
+        heavy: scenarios drawn ``heavy_weight`` times as often as the rest (where the first
+            policy agreed least with peek on tuning seeds: the hallways, the hidden-human ones).
+        heavy_weight: draw weight of ``heavy`` (1: uniform over ``scenarios``).
     """
 
-    iterations: int = 6
+    iterations: int = 8
     episodes_per_iteration: int = 40
     seed: int = 0
     episode_time_s: float = 25.0
     beta0: float = 0.5
     beta_decay: float = 0.5
     epochs: int = 12
-    hidden: int = 128
+    hidden: int = 192
     lr: float = 1e-3
     batch_size: int = 256
     label_weight: float = 0.5
     scenarios: tuple[str, ...] = field(default=SCENARIOS)
+    heavy: tuple[str, ...] = ("hallway-25", "hallway-50", "occluded-oncoming", "blind-corner", "demo-oncoming")
+    heavy_weight: float = 2.0
 
 
 @dataclass
@@ -107,12 +113,14 @@ class Dataset:
         action: expert first-primitive class per row.
         label: expert label index (``LABELS``) per row.
         risk: expert chosen-candidate risk terms per row, ``(n, 4)`` in ``GuardCaps`` field order.
+        scenario: scenario name per row.
     """
 
     x: list[np.ndarray] = field(default_factory=list)
     action: list[int] = field(default_factory=list)
     label: list[int] = field(default_factory=list)
     risk: list[list[float]] = field(default_factory=list)
+    scenario: list[str] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.action)
@@ -185,7 +193,8 @@ def calibrate_caps(
 
 
 def _draw_episode(rng: np.random.Generator, cfg: DaggerConfig) -> tuple[str, int, float | None]:
-    scenario = cfg.scenarios[int(rng.integers(len(cfg.scenarios)))]
+    weights = np.array([cfg.heavy_weight if name in cfg.heavy else 1.0 for name in cfg.scenarios])
+    scenario = cfg.scenarios[int(rng.choice(len(cfg.scenarios), p=weights / weights.sum()))]
     seed = int(rng.integers(TUNING_SEED_LIMIT))
     speed: float | None = None
     if not scenario.startswith("demo-") and rng.random() < 0.8:
@@ -217,24 +226,37 @@ def rollout_episode(
         learner.reset()
     params = expert.params
     ticks = agree = 0
+    last_class: int | None = None
+    last_label: Maneuver | None = None
     with backend:
         while not backend.done:
             obs = backend.observe()
+            # The expert's labeller defines the label of this tick's plan; the policy reads the state
+            # it starts from, and the class executed last tick (the expert's or the learner's).
+            target, phase, max_sep = expert._labeler.memory
+            memory = PolicyMemory(last_class, last_label, phase, max_sep, target)
             plan = expert.plan(obs)
             command = plan.command
+            executed: int | None = None
             if plan.chosen is not None and obs.goal_W is not None:
                 v_max = float(min(params.v_max_mps or np.inf, obs.v_max_mps))
                 action = plan_class(params, v_max, obs.robot, plan.chosen.states)
-                data.x.append(features(obs, params))
+                executed = action
+                data.x.append(features(obs, params, memory))
                 data.action.append(action)
                 data.label.append(LABELS.index(Maneuver(plan.maneuver)))
                 data.risk.append([float(plan.extras.get(n, 0.0)) for n in GuardCaps.__dataclass_fields__])
+                data.scenario.append(scenario)
                 ticks += 1
                 if learner is not None:
+                    learner.memory = memory
                     mine = learner.plan(obs)
-                    agree += int(mine.extras.get("distilled_class", -1.0) == action)
+                    choice = int(mine.extras.get("distilled_class", -1.0))
+                    agree += int(choice == action)
                     if rng.random() >= beta:
                         command = mine.command
+                        executed = choice
+            last_class, last_label = executed, Maneuver(plan.maneuver)
             backend.send(command)
             backend.advance(0.1)
     return ticks, agree
@@ -293,6 +315,7 @@ def train_distilled(cfg: DaggerConfig, out: Path, plot: Path | None = None, prog
         beta = 1.0 if it == 0 else cfg.beta0 * cfg.beta_decay ** (it - 1)
         before = len(data)
         visited = agreed = 0
+        by_scenario: dict[str, list[int]] = {}
         for _ in range(cfg.episodes_per_iteration):
             scenario, seed, speed = _draw_episode(rng, cfg)
             ticks, agree = rollout_episode(
@@ -300,6 +323,9 @@ def train_distilled(cfg: DaggerConfig, out: Path, plot: Path | None = None, prog
             )
             visited += ticks
             agreed += agree
+            counts = by_scenario.setdefault(scenario, [0, 0])
+            counts[0] += ticks
+            counts[1] += agree
             bar.update(1)
             bar.set_postfix(iteration=it, states=len(data))
         stacked = np.stack(data.x)
@@ -316,6 +342,9 @@ def train_distilled(cfg: DaggerConfig, out: Path, plot: Path | None = None, prog
             "states": len(data),
             # The previous iteration's learner on the states this iteration's mixture visited.
             "on_policy_action_accuracy": (agreed / visited) if it > 0 and visited else None,
+            "on_policy_by_scenario": (
+                {k: round(v[1] / v[0], 3) for k, v in sorted(by_scenario.items()) if v[0]} if it > 0 else None
+            ),
             "train_action_accuracy": train_acc,
             "train_label_accuracy": train_label_acc,
         }

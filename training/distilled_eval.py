@@ -77,10 +77,19 @@ class Agreement:
     same_head_label: int = 0
     fallbacks: int = 0
     per_label: dict[str, list[int]] = field(default_factory=dict)  # peek label -> [ticks, distilled agreed]
+    confusion: dict[str, dict[str, int]] = field(default_factory=dict)  # peek label -> distilled label -> ticks
+    per_scenario: dict[str, list[int]] = field(default_factory=dict)  # scenario -> [ticks, same label, fallbacks]
+    scenario: str = ""
 
     def add(self, mine: PlanResult, peek: PlanResult, same_class: bool) -> None:
         self.ticks += 1
         agreed = str(mine.maneuver) == str(peek.maneuver)
+        cell = self.confusion.setdefault(str(peek.maneuver), {})
+        cell[str(mine.maneuver)] = cell.get(str(mine.maneuver), 0) + 1
+        scene = self.per_scenario.setdefault(self.scenario, [0, 0, 0])
+        scene[0] += 1
+        scene[1] += int(agreed)
+        scene[2] += int(mine.extras.get("distilled_fallback", 0.0) > 0)
         self.same_label += int(agreed)
         self.same_class += int(same_class)
         head = LABELS[int(mine.extras.get("distilled_label", 0))]
@@ -100,6 +109,11 @@ class Agreement:
             "fallback_rate": self.fallbacks / n,
             "recall": {k: (v[1] / v[0] if v[0] else None) for k, v in sorted(self.per_label.items())},
             "peek_label_ticks": {k: v[0] for k, v in sorted(self.per_label.items())},
+            "confusion": {k: dict(sorted(v.items())) for k, v in sorted(self.confusion.items())},
+            "per_scenario": {
+                k: {"ticks": v[0], "label_agreement": v[1] / max(v[0], 1), "fallback_rate": v[2] / max(v[0], 1)}
+                for k, v in sorted(self.per_scenario.items())
+            },
         }
 
 
@@ -130,15 +144,18 @@ def _collisions(m: dict[str, Any]) -> float:
     return float(m["collisions_human"]) + float(m["collisions_wall"])
 
 
-def evaluate(seeds: int, progress: bool = True, defer: bool = True) -> dict[str, Any]:
-    """Run every cell of ``CELLS`` for ``seeds`` seeds from 1000 with peek and distilled; the report.
+def evaluate(
+    seeds: int, progress: bool = True, defer: bool = True, first_seed: int = EVAL_SEED_START
+) -> dict[str, Any]:
+    """Run every cell of ``CELLS`` for ``seeds`` seeds from ``first_seed`` with peek and distilled; the report.
 
     ``defer=False`` evaluates the guard alone (no label deferral: the policy drives every tick
-    the caps allow).
+    the caps allow). ``first_seed`` below 1000 runs the same cells on tuning seeds (for choosing
+    the deferral rule before any held-out run).
     """
     agreement = Agreement()
     rows: list[dict[str, Any]] = []
-    cells = [(fig, sc, sp, EVAL_SEED_START + k) for fig, sc, speeds in CELLS for sp in speeds for k in range(seeds)]
+    cells = [(fig, sc, sp, first_seed + k) for fig, sc, speeds in CELLS for sp in speeds for k in range(seeds)]
     start = time.perf_counter()
     for fig, scenario, speed, seed in tqdm(cells, desc="eval-distilled", disable=not progress):
         peek = run_episode(scenario, make_peek_planner(seed=seed), seed=seed, human_speed=speed, max_time_s=MAX_TIME_S, panic=False)
@@ -147,6 +164,7 @@ def evaluate(seeds: int, progress: bool = True, defer: bool = True) -> dict[str,
             distilled.defer_labels = frozenset()
         shadow = make_peek_planner(seed=seed)
         shadow.reset()
+        agreement.scenario = f"{scenario}@{speed}"
         mine = run_episode(
             scenario, distilled, seed=seed, human_speed=speed, max_time_s=MAX_TIME_S, panic=False,
             on_tick=_shadow_hook(shadow, agreement),
@@ -181,7 +199,7 @@ def evaluate(seeds: int, progress: bool = True, defer: bool = True) -> dict[str,
     return {
         "episodes_per_arm": len(rows),
         "seeds_per_cell": seeds,
-        "first_seed": EVAL_SEED_START,
+        "first_seed": first_seed,
         "defer_labels": defer,
         "agreement": agreement.report(),
         "success": {
@@ -206,11 +224,14 @@ def evaluate(seeds: int, progress: bool = True, defer: bool = True) -> dict[str,
 
 
 def cli_eval(args: argparse.Namespace) -> int:
-    """``peekpass eval-distilled [--seeds N] [--no-defer] [--json] [--out FILE]``."""
+    """``peekpass eval-distilled [--seeds N] [--first-seed S] [--no-defer] [--json] [--out FILE]``."""
     seeds = int(args.seeds)
     if seeds < 1:
         raise UsageError(f"--seeds must be >= 1, got {seeds}")
-    report = evaluate(seeds, progress=not args.json, defer=not getattr(args, "no_defer", False))
+    first = int(getattr(args, "first_seed", EVAL_SEED_START))
+    if first < 0:
+        raise UsageError(f"--first-seed must be >= 0, got {first}")
+    report = evaluate(seeds, progress=not args.json, defer=not getattr(args, "no_defer", False), first_seed=first)
     if args.out:
         with open(args.out, "w") as handle:
             json.dump(report, handle, indent=2)
