@@ -176,7 +176,7 @@ class DistilledPlanner(PeekPassPlanner):
             guarded = self._guard(obs, params, choice)
         t2 = time.perf_counter()
         refused = not isinstance(guarded, PlanResult)
-        self._stalled = refused and any(why.startswith("stall") for why in guarded)
+        self._stalled = not isinstance(guarded, PlanResult) and any(why.startswith("stall") for why in guarded)
         if isinstance(guarded, PlanResult):
             result = guarded
         else:

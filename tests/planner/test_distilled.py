@@ -10,14 +10,22 @@ import pytest
 from planner.config import PlannerParams
 from planner.distilled import DEFER_LABELS, DistilledPlanner, make_distilled_planner, plan_class
 from planner.distilled_policy import (
+    CROP_COLS,
+    CROP_ROWS,
+    FEATURE_LAYOUT,
     FEATURE_SIZE,
+    HUMAN_FEATURES,
     LABELS,
     NEAREST_HUMANS,
+    PHASES,
     POSITION_SCALE_M,
+    SPEED_SCALE_MPS,
     DistilledPolicy,
     GuardCaps,
+    PolicyMemory,
     class_count,
     class_targets,
+    feature_slice,
     features,
     stop_class,
 )
@@ -90,11 +98,70 @@ def test_features_place_the_nearest_human_in_the_robot_frame() -> None:
     )
     x = features(obs, PARAMS)
     assert x.shape == (FEATURE_SIZE,) and x.dtype == np.float32
-    crop = x.size - NEAREST_HUMANS * 5 - 6
-    first = x[crop : crop + 5]
+    humans = x[feature_slice("humans")].reshape(NEAREST_HUMANS, HUMAN_FEATURES)
     # 1 m ahead of a robot facing +y, walking to its right (world +x is robot -y).
-    assert np.allclose(first, [1.0 / POSITION_SCALE_M, 0.0, 0.0, -0.5 / 3.0, 1.0], atol=1e-6)
-    assert x[crop + 5 + 4] == 1.0 and x[crop + 2 * 5 + 4] == 0.0  # two tracked, the rest padding
+    assert np.allclose(humans[0, :5], [1.0 / POSITION_SCALE_M, 0.0, 0.0, -0.5 / 3.0, 1.0], atol=1e-6)
+    assert humans[1, 4] == 1.0 and humans[2, 4] == 0.0  # two tracked, the rest padding
+
+
+def test_feature_layout_adds_up_to_the_feature_vector() -> None:
+    assert [name for name, _ in FEATURE_LAYOUT] == [
+        "occupied", "unseen", "humans", "goal", "ego", "last_class", "last_label", "phase", "max_sep", "target"
+    ]
+    assert dict(FEATURE_LAYOUT)["occupied"] == CROP_ROWS * CROP_COLS == dict(FEATURE_LAYOUT)["unseen"]
+    assert sum(size for _, size in FEATURE_LAYOUT) == FEATURE_SIZE == features(walker_ahead(), PARAMS).size
+    assert feature_slice("target").stop == FEATURE_SIZE and feature_slice("occupied").start == 0
+
+
+def test_features_carry_the_walkers_recent_motion() -> None:
+    """The displacement over the track's history, in the robot frame (robot facing +y: world +x is robot -y)."""
+    obs = hallway_observation(RobotState(10.0, -0.75, np.pi / 2, 1.0), (Walker(10.0, 0.25, 0.5, 0.0),), goal_x_m=45.0)
+    (track,) = obs.tracks
+    moved_W = np.asarray(track.position_W) - np.asarray(track.history_W)[0]
+    assert np.linalg.norm(moved_W) > 0.0
+    humans = features(obs, PARAMS)[feature_slice("humans")].reshape(NEAREST_HUMANS, HUMAN_FEATURES)
+    assert np.allclose(humans[0, 5:7], [moved_W[1] / POSITION_SCALE_M, -moved_W[0] / POSITION_SCALE_M], atol=1e-6)
+
+
+def test_memory_inputs_change_only_their_own_blocks() -> None:
+    obs = walker_ahead()
+    (track,) = obs.tracks
+    blank = features(obs, PARAMS)
+    assert not blank[feature_slice("last_class").start :].any()  # no memory: all memory blocks zero
+    memory = PolicyMemory(last_class=FULL_AHEAD, last_label=Maneuver.PEEK, phase="peek", max_sep_m=1.0, target_id=track.track_id)
+    x = features(obs, PARAMS, memory)
+    assert np.array_equal(x[: feature_slice("last_class").start], blank[: feature_slice("last_class").start])
+    assert np.allclose(x[feature_slice("last_class")], [1.0, 0.0, 1.0])  # top speed level, straight, present
+    assert x[feature_slice("last_label")].tolist() == [float(lab == Maneuver.PEEK) for lab in LABELS]
+    assert x[feature_slice("phase")].tolist() == [float(p == "peek") for p in PHASES]
+    assert np.isclose(x[feature_slice("max_sep")][0], 1.0 / POSITION_SCALE_M)
+    # The remembered human: 1.6 m ahead, standing, present.
+    assert np.allclose(x[feature_slice("target")], [1.6 / POSITION_SCALE_M, 0.0, 0.0, 0.0, 1.0], atol=1e-6)
+    # Another last class moves only the last-class block; hard left at speed 0 is (0, +1).
+    other = features(obs, PARAMS, PolicyMemory(last_class=PARAMS.first_turn_levels - 1))
+    assert np.allclose(other[feature_slice("last_class")], [0.0, 1.0, 1.0])
+    assert np.array_equal(other[: feature_slice("last_class").start], blank[: feature_slice("last_class").start])
+    # A remembered human that is no longer tracked reads as absent.
+    assert not features(obs, PARAMS, PolicyMemory(target_id=track.track_id + 99))[feature_slice("target")].any()
+    assert SPEED_SCALE_MPS > 0
+
+
+def test_the_planner_remembers_the_executed_class_and_label_for_the_next_tick() -> None:
+    obs = walker_ahead()
+    planner = DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE), PARAMS)
+    assert planner.memory == PolicyMemory()
+    accepted = planner.plan(obs)
+    assert accepted.extras["distilled_fallback"] == 0.0
+    assert planner.memory.last_class == FULL_AHEAD and planner.memory.last_label == accepted.maneuver
+    assert planner.memory.target_id == obs.tracks[0].track_id  # the labeller's walker
+    # On a fallback tick it is the class peek executed.
+    caps = GuardCaps(p_static=1.0, p_human=100.0, p_contact=0.05, rho=100.0)
+    refused_planner = DistilledPlanner(constant_policy(FULL_AHEAD, caps), PARAMS)
+    refused = refused_planner.plan(obs)
+    assert refused.extras["distilled_fallback"] == 1.0
+    assert refused_planner.memory.last_class == plan_class(PARAMS, 3.0, obs.robot, refused.chosen.states)
+    planner.reset()
+    assert planner.memory == PolicyMemory()
 
 
 def test_policy_round_trips_through_its_npz(tmp_path: Path) -> None:
@@ -181,3 +248,20 @@ def test_a_speed_zero_choice_at_rest_is_a_stall_that_peek_decides() -> None:
     moving = hallway_observation(RobotState(10.0, -0.75, 0.0, 1.0), (), goal_x_m=45.0)
     braking = DistilledPlanner(constant_policy(stop_class(PARAMS), LOOSE), PARAMS).plan(moving)
     assert braking.extras["distilled_fallback"] == 0.0  # a stop while moving is a choice the caps judge
+
+
+def test_a_speed_zero_choice_right_after_a_stall_stays_a_stall_until_the_policy_moves() -> None:
+    """demo-oncoming seed 2: stop at rest (stall), peek moves off, the policy stops again: stop-and-go for 3 s."""
+    planner = DistilledPlanner(constant_policy(stop_class(PARAMS), LOOSE), PARAMS)
+    at_rest = hallway_observation(RobotState(10.0, -0.75, 0.0, 0.0), (), goal_x_m=45.0)
+    creeping = hallway_observation(RobotState(10.0, -0.75, 0.0, 0.1), (), goal_x_m=45.0, time_s=0.1)
+    first, second = planner.plan(at_rest), planner.plan(creeping)
+    assert "stall (a speed-0 primitive with the robot at rest)" in first.reason
+    assert second.extras["distilled_fallback"] == 1.0 and "right after a stall" in second.reason
+    assert second.command == make_peek_planner().plan(creeping).command
+    assert (planner.ticks, planner.fallbacks) == (2, 2)
+    # A moving choice clears the latch: the next speed-0 choice at speed is the caps' again.
+    planner.policy = constant_policy(FULL_AHEAD, LOOSE)
+    assert planner.plan(creeping).extras["distilled_fallback"] == 0.0
+    planner.policy = constant_policy(stop_class(PARAMS), LOOSE)
+    assert planner.plan(creeping).extras["distilled_fallback"] == 0.0

@@ -68,3 +68,20 @@ def test_calibrate_caps_rewrites_only_the_caps(tmp_path: Path) -> None:
     assert after.caps == caps and caps.p_static >= 0.0
     assert all(np.array_equal(a[0], b[0]) for a, b in zip(before.layers, after.layers, strict=True))
     assert json.loads(out.with_suffix(".json").read_text())["caps_calibration"]["states"] == 10
+
+
+def test_each_state_carries_the_class_executed_and_the_label_of_the_tick_before() -> None:
+    from planner.config import PlannerParams
+    from planner.distilled_policy import LABELS, feature_slice
+
+    data = Dataset()
+    rollout_episode("overtake", 1, None, make_peek_planner(), None, 1.0, np.random.default_rng(0), 0.5, data)
+    params = PlannerParams()
+    turns = params.first_turn_levels
+    assert not np.stack(data.x)[0, feature_slice("last_class")].any()  # the first tick remembers nothing
+    for k in range(1, len(data)):
+        speed_level, turn_level = divmod(data.action[k - 1], turns)  # the expert drove: its class was executed
+        expected = [speed_level / (params.first_speed_levels - 1), 2.0 * turn_level / (turns - 1) - 1.0, 1.0]
+        assert np.allclose(data.x[k][feature_slice("last_class")], expected)
+        assert data.x[k][feature_slice("last_label")].tolist() == [float(i == data.label[k - 1]) for i in range(len(LABELS))]
+    assert data.scenario == ["overtake"] * len(data)
