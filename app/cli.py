@@ -193,6 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="first seed (default 1000, held out; below 1000 for tuning the deferral rule)")
     ed.add_argument("--no-defer", action="store_true",
                     help="the guard alone: the policy also drives FOLLOW/PEEK/PASS/MERGE ticks the caps allow")
+    ed.add_argument("--defer", default=None, metavar="LABELS",
+                    help="comma-separated labels deferred to peek instead of the shipped set (tuning the rule)")
     ed.add_argument("--json", action="store_true")
     ed.add_argument("--out", default=None, help="write the full report (with per-episode rows) as JSON here")
 

@@ -69,6 +69,14 @@ STALL_SPEED_MPS = 0.05
 DEFER_LABELS: frozenset[Maneuver] = frozenset({Maneuver.FOLLOW, Maneuver.PEEK, Maneuver.PASS, Maneuver.MERGE})
 
 
+def _wrong_way(obs: Observation) -> bool:
+    """The goal lies behind the robot: more than 90 degrees off its heading."""
+    assert obs.goal_W is not None
+    robot = obs.robot
+    dx, dy = float(obs.goal_W[0]) - robot.x_m, float(obs.goal_W[1]) - robot.y_m
+    return dx * np.cos(robot.theta_rad) + dy * np.sin(robot.theta_rad) < 0.0
+
+
 def plan_class(params: PlannerParams, v_max_mps: float, robot: RobotState, chosen_states: np.ndarray) -> int:
     """The first-primitive class whose rollout from ``robot`` matches ``chosen_states`` over the first primitive.
 
@@ -168,6 +176,10 @@ class DistilledPlanner(PeekPassPlanner):
             guarded = self._unguarded(obs, params, choice, label)
         elif LABELS[label] in self.defer_labels:
             guarded = [f"maneuver {LABELS[label]} (deferred to peek)"]
+        elif _wrong_way(obs):
+            # The caps judge risk, not progress: a policy facing away from the goal (out of its
+            # training states) can drive away at full speed within every cap (demo-oncoming seed 1).
+            guarded = ["wrong way (the goal is behind the robot)"]
         elif self._stalled and choice < params.first_turn_levels:
             # After a stall, a speed-0 choice again would stop the robot peek just set moving
             # (demo-oncoming seed 2: 3 s of stop-and-go); peek decides until the policy moves.

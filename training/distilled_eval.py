@@ -33,7 +33,7 @@ from tqdm import tqdm
 
 from experiments.episode import run_episode
 from experiments.errors import UsageError
-from planner.distilled import DistilledPlanner, make_distilled_planner, plan_class
+from planner.distilled import DEFER_LABELS, DistilledPlanner, make_distilled_planner, plan_class
 from planner.distilled_policy import LABELS
 from planner.peek_pass import PeekPassPlanner, make_peek_planner
 from planner.state import Maneuver, Observation, Planner, PlanResult
@@ -145,13 +145,18 @@ def _collisions(m: dict[str, Any]) -> float:
 
 
 def evaluate(
-    seeds: int, progress: bool = True, defer: bool = True, first_seed: int = EVAL_SEED_START
+    seeds: int,
+    progress: bool = True,
+    defer: bool = True,
+    first_seed: int = EVAL_SEED_START,
+    defer_labels: frozenset[Maneuver] | None = None,
 ) -> dict[str, Any]:
     """Run every cell of ``CELLS`` for ``seeds`` seeds from ``first_seed`` with peek and distilled; the report.
 
     ``defer=False`` evaluates the guard alone (no label deferral: the policy drives every tick
     the caps allow). ``first_seed`` below 1000 runs the same cells on tuning seeds (for choosing
-    the deferral rule before any held-out run).
+    the deferral rule before any held-out run). ``defer_labels`` replaces the shipped deferral
+    set (``planner.distilled.DEFER_LABELS``) when ``defer`` is on.
     """
     agreement = Agreement()
     rows: list[dict[str, Any]] = []
@@ -162,6 +167,8 @@ def evaluate(
         distilled: DistilledPlanner = make_distilled_planner(seed=seed)
         if not defer:
             distilled.defer_labels = frozenset()
+        elif defer_labels is not None:
+            distilled.defer_labels = defer_labels
         shadow = make_peek_planner(seed=seed)
         shadow.reset()
         agreement.scenario = f"{scenario}@{speed}"
@@ -201,6 +208,7 @@ def evaluate(
         "seeds_per_cell": seeds,
         "first_seed": first_seed,
         "defer_labels": defer,
+        "deferred": sorted(str(m) for m in (frozenset() if not defer else defer_labels if defer_labels is not None else DEFER_LABELS)),
         "agreement": agreement.report(),
         "success": {
             "peek": float(np.mean([r["peek_success"] for r in rows])),
@@ -224,14 +232,21 @@ def evaluate(
 
 
 def cli_eval(args: argparse.Namespace) -> int:
-    """``peekpass eval-distilled [--seeds N] [--first-seed S] [--no-defer] [--json] [--out FILE]``."""
+    """``peekpass eval-distilled [--seeds N] [--first-seed S] [--no-defer | --defer L,L] [--json] [--out FILE]``."""
     seeds = int(args.seeds)
     if seeds < 1:
         raise UsageError(f"--seeds must be >= 1, got {seeds}")
     first = int(getattr(args, "first_seed", EVAL_SEED_START))
     if first < 0:
         raise UsageError(f"--first-seed must be >= 0, got {first}")
-    report = evaluate(seeds, progress=not args.json, defer=not getattr(args, "no_defer", False), first_seed=first)
+    labels: frozenset[Maneuver] | None = None
+    if getattr(args, "defer", None) is not None:
+        try:
+            labels = frozenset(Maneuver(name.strip().upper()) for name in args.defer.split(",") if name.strip())
+        except ValueError as exc:
+            raise UsageError(f"--defer takes maneuver labels ({', '.join(Maneuver)}): {exc}") from exc
+    no_defer = bool(getattr(args, "no_defer", False)) or labels == frozenset()
+    report = evaluate(seeds, progress=not args.json, defer=not no_defer, first_seed=first, defer_labels=labels)
     if args.out:
         with open(args.out, "w") as handle:
             json.dump(report, handle, indent=2)

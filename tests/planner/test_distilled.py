@@ -265,3 +265,13 @@ def test_a_speed_zero_choice_right_after_a_stall_stays_a_stall_until_the_policy_
     assert planner.plan(creeping).extras["distilled_fallback"] == 0.0
     planner.policy = constant_policy(stop_class(PARAMS), LOOSE)
     assert planner.plan(creeping).extras["distilled_fallback"] == 0.0
+
+
+def test_a_robot_facing_away_from_the_goal_is_peeks_to_turn() -> None:
+    """demo-oncoming seed 1: after peek's retreat the policy drove away from the goal at full speed, within every cap."""
+    away = hallway_observation(RobotState(10.0, -0.75, np.pi, 1.0), (), goal_x_m=45.0)
+    result = DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE), PARAMS).plan(away)
+    assert result.extras["distilled_fallback"] == 1.0 and "wrong way" in result.reason
+    assert result.command == make_peek_planner().plan(away).command
+    ahead = hallway_observation(RobotState(10.0, -0.75, 0.3, 1.0), (), goal_x_m=45.0)
+    assert DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE), PARAMS).plan(ahead).extras["distilled_fallback"] == 0.0
