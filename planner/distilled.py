@@ -6,18 +6,21 @@ peek-and-pass fast. Every tick:
 1. the policy (``planner.distilled_policy``, an MLP trained by DAgger on the
    ``peek`` planner's choices, ``training.distilled``) reads the robot-centred
    static map and visibility grid, the nearest tracked humans, the goal
-   direction and the robot's speed, and picks one first primitive (a class of
-   the candidate tree's first level);
+   direction, the robot's speed and the planner's memory of the last tick
+   (``memory``: executed class, label, the labeller's state), and picks one
+   first primitive (a class of the candidate tree's first level);
 2. the guard builds the tick context (map, prediction, Psi) for that first
    primitive's subtree only (its continuations in the peek library: 15 of the
    default 526 candidates), sums every critic over it exactly as ``peek`` does,
    takes the cheapest continuation and checks its risk terms (static p_coll^0,
    observed-human p_coll, contact, unseen-space rho) against caps set on
    tuning seeds (``GuardCaps``, stored with the weights);
-3. above any cap, with no continuation clear of walls, or when the policy picks
-   a speed-0 primitive with the robot at rest (a stall: always within the
-   caps, and repeated it never moves the robot), the full peek planner decides
-   the tick (the fallback). ``PlanResult.extras`` carries
+3. above any cap, with no continuation clear of walls, when the label head
+   names a maneuver of ``DEFER_LABELS``, when the policy picks a speed-0
+   primitive with the robot at rest (a stall: always within the caps, and
+   repeated it never moves the robot) or again right after a stall, or when the
+   goal lies behind the robot (the caps judge risk, not progress), the full
+   peek planner decides the tick (the fallback). ``PlanResult.extras`` carries
    ``distilled_fallback`` (0/1 this tick), ``distilled_fallback_rate`` (since
    ``reset``), ``distilled_policy_ms``, ``distilled_guard_ms``, the policy's
    ``distilled_class`` and its auxiliary ``distilled_label`` (index in
