@@ -67,9 +67,10 @@ __all__ = ["DEFER_LABELS", "STALL_SPEED_MPS", "DistilledPlanner", "make_distille
 
 #: Below this speed a speed-0 choice is a stall, not a choice the guard can accept [m/s].
 STALL_SPEED_MPS = 0.05
-#: Ticks whose label head says one of these are decided by peek (the peek-and-pass maneuvers
-#: themselves; the policy drives the rest). Empty: the policy decides every tick the caps allow.
-DEFER_LABELS: frozenset[Maneuver] = frozenset({Maneuver.FOLLOW, Maneuver.PEEK, Maneuver.PASS, Maneuver.MERGE})
+#: Ticks whose label head says one of these are decided by peek; the policy drives the rest.
+#: Empty: the policy decides every tick the caps allow. Chosen on tuning seeds as the narrowest
+#: set that met the label goals (docs/RESULTS.md, "Distilled planner"); was FOLLOW/PEEK/PASS/MERGE.
+DEFER_LABELS: frozenset[Maneuver] = frozenset({Maneuver.PASS})
 
 
 def _wrong_way(obs: Observation) -> bool:

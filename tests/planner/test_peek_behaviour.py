@@ -109,15 +109,9 @@ def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off(make: Any
     assert np.mean(times_off) >= 1.1 * np.mean(times_on), (times_on, times_off)
 
 
-#: ``distilled`` on demo-oncoming seed 2 follows the walker to the goal and never passes it
-#: (docs/RESULTS.md, "Distilled planner"): a known failure of the shipped weights, kept visible.
-_DISTILLED_NO_PASS = pytest.mark.xfail(strict=True, reason="distilled never passes on demo-oncoming seed 2")
-
-
 @pytest.mark.parametrize(
     ("seed", "make"),
-    [(seed, make_peek_planner) for seed in SEEDS]
-    + [pytest.param(seed, make_distilled_planner, marks=_DISTILLED_NO_PASS if seed == 2 else ()) for seed in SEEDS],
+    [(seed, make_peek_planner) for seed in SEEDS] + [(seed, make_distilled_planner) for seed in SEEDS],
     ids=[f"{seed}-peek" for seed in SEEDS] + [f"{seed}-distilled" for seed in SEEDS],
 )
 def test_demo_oncoming_postpones_the_pass_until_the_unseen_walker_has_gone_by(seed: int, make: Any) -> None:
