@@ -192,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
     ed.add_argument("--first-seed", type=int, default=1000,
                     help="first seed (default 1000, held out; below 1000 for tuning the deferral rule)")
     ed.add_argument("--no-defer", action="store_true",
-                    help="the guard alone: the policy also drives FOLLOW/PEEK/PASS/MERGE ticks the caps allow")
+                    help="the guard alone: the policy also drives the ticks DEFER_LABELS would defer, where the caps allow")
     ed.add_argument("--defer", default=None, metavar="LABELS",
                     help="comma-separated labels deferred to peek instead of the shipped set (tuning the rule)")
     ed.add_argument("--json", action="store_true")
