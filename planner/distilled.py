@@ -6,18 +6,21 @@ peek-and-pass fast. Every tick:
 1. the policy (``planner.distilled_policy``, an MLP trained by DAgger on the
    ``peek`` planner's choices, ``training.distilled``) reads the robot-centred
    static map and visibility grid, the nearest tracked humans, the goal
-   direction and the robot's speed, and picks one first primitive (a class of
-   the candidate tree's first level);
+   direction, the robot's speed and the planner's memory of the last tick
+   (``memory``: executed class, label, the labeller's state), and picks one
+   first primitive (a class of the candidate tree's first level);
 2. the guard builds the tick context (map, prediction, Psi) for that first
    primitive's subtree only (its continuations in the peek library: 15 of the
    default 526 candidates), sums every critic over it exactly as ``peek`` does,
    takes the cheapest continuation and checks its risk terms (static p_coll^0,
    observed-human p_coll, contact, unseen-space rho) against caps set on
    tuning seeds (``GuardCaps``, stored with the weights);
-3. above any cap, with no continuation clear of walls, or when the policy picks
-   a speed-0 primitive with the robot at rest (a stall: always within the
-   caps, and repeated it never moves the robot), the full peek planner decides
-   the tick (the fallback). ``PlanResult.extras`` carries
+3. above any cap, with no continuation clear of walls, when the label head
+   names a maneuver of ``DEFER_LABELS``, when the policy picks a speed-0
+   primitive with the robot at rest (a stall: always within the caps, and
+   repeated it never moves the robot) or again right after a stall, or when the
+   goal lies behind the robot (the caps judge risk, not progress), the full
+   peek planner decides the tick (the fallback). ``PlanResult.extras`` carries
    ``distilled_fallback`` (0/1 this tick), ``distilled_fallback_rate`` (since
    ``reset``), ``distilled_policy_ms``, ``distilled_guard_ms``, the policy's
    ``distilled_class`` and its auxiliary ``distilled_label`` (index in
@@ -55,8 +58,10 @@ from planner.critics.observed_humans import observed_human_risk
 from planner.critics.visibility_rho import unseen_psi
 from planner.distilled_policy import (
     LABELS,
+    NO_MEMORY,
     WEIGHTS_PATH,
     DistilledPolicy,
+    PolicyMemory,
     class_count,
     class_targets,
     features,
@@ -71,9 +76,18 @@ _guard_warm = False
 
 #: Below this speed a speed-0 choice is a stall, not a choice the guard can accept [m/s].
 STALL_SPEED_MPS = 0.05
-#: Ticks whose label head says one of these are decided by peek (the peek-and-pass maneuvers
-#: themselves; the policy drives the rest). Empty: the policy decides every tick the caps allow.
-DEFER_LABELS: frozenset[Maneuver] = frozenset({Maneuver.FOLLOW, Maneuver.PEEK, Maneuver.PASS, Maneuver.MERGE})
+#: Ticks whose label head says one of these are decided by peek; the policy drives the rest.
+#: Empty: the policy decides every tick the caps allow. Chosen on tuning seeds as the narrowest
+#: set that met the label goals (docs/RESULTS.md, "Distilled planner"); was FOLLOW/PEEK/PASS/MERGE.
+DEFER_LABELS: frozenset[Maneuver] = frozenset({Maneuver.PASS})
+
+
+def _wrong_way(obs: Observation) -> bool:
+    """The goal lies behind the robot: more than 90 degrees off its heading."""
+    assert obs.goal_W is not None
+    robot = obs.robot
+    dx, dy = float(obs.goal_W[0]) - robot.x_m, float(obs.goal_W[1]) - robot.y_m
+    return dx * np.cos(robot.theta_rad) + dy * np.sin(robot.theta_rad) < 0.0
 
 
 def plan_class(params: PlannerParams, v_max_mps: float, robot: RobotState, chosen_states: np.ndarray) -> int:
@@ -121,6 +135,10 @@ class DistilledPlanner(PeekPassPlanner):
         self.ticks = 0
         self.fallbacks = 0
         self._subtrees: dict[tuple[int, int], np.ndarray] = {}
+        #: What the policy reads from the last tick (executed class, label, labeller state).
+        self.memory: PolicyMemory = NO_MEMORY
+        #: The last tick fell back on a stall; a speed-0 choice stays a stall until the policy moves.
+        self._stalled = False
         #: The guard's stages of the last guarded tick [ms]: context (map, prediction), Psi, critics.
         self.stage_ms: dict[str, float] = {}
         self._warm_up_guard()
@@ -150,6 +168,8 @@ class DistilledPlanner(PeekPassPlanner):
         super().reset()
         self.ticks = 0
         self.fallbacks = 0
+        self.memory = NO_MEMORY
+        self._stalled = False
 
     @property
     def fallback_rate(self) -> float:
@@ -157,8 +177,8 @@ class DistilledPlanner(PeekPassPlanner):
         return self.fallbacks / self.ticks if self.ticks else 0.0
 
     def choose(self, obs: Observation, params: PlannerParams | None = None) -> tuple[int, int]:
-        """The policy's first-primitive class and auxiliary label index for ``obs``."""
-        action, label = self.policy.logits(features(obs, params if params is not None else self.params))
+        """The policy's first-primitive class and auxiliary label index for ``obs`` (and ``self.memory``)."""
+        action, label = self.policy.logits(features(obs, params if params is not None else self.params, self.memory))
         return int(np.argmax(action)), int(np.argmax(label))
 
     def _subtree(self, library: PrimitiveLibrary, params: PlannerParams, v_max_mps: float, choice: int) -> np.ndarray:
@@ -190,10 +210,19 @@ class DistilledPlanner(PeekPassPlanner):
             guarded = self._unguarded(obs, params, choice, label)
         elif LABELS[label] in self.defer_labels:
             guarded = [f"maneuver {LABELS[label]} (deferred to peek)"]
+        elif _wrong_way(obs):
+            # The caps judge risk, not progress: a policy facing away from the goal (out of its
+            # training states) can drive away at full speed within every cap (demo-oncoming seed 1).
+            guarded = ["wrong way (the goal is behind the robot)"]
+        elif self._stalled and choice < params.first_turn_levels:
+            # After a stall, a speed-0 choice again would stop the robot peek just set moving
+            # (demo-oncoming seed 2: 3 s of stop-and-go); peek decides until the policy moves.
+            guarded = ["stall (a speed-0 primitive right after a stall)"]
         else:
             guarded = self._guard(obs, params, choice)
         t2 = time.perf_counter()
         refused = not isinstance(guarded, PlanResult)
+        self._stalled = not isinstance(guarded, PlanResult) and any(why.startswith("stall") for why in guarded)
         if isinstance(guarded, PlanResult):
             result = guarded
         else:
@@ -211,7 +240,18 @@ class DistilledPlanner(PeekPassPlanner):
             "distilled_label": float(label),
             **self.stage_ms,
         }
+        self._remember(obs, params, choice if not refused else None, result)
         return dataclasses.replace(result, extras=extras)
+
+    def _remember(self, obs: Observation, params: PlannerParams, executed: int | None, result: PlanResult) -> None:
+        """Keep what the next tick's features read: the executed class, the label, the labeller state."""
+        if executed is None:
+            v_max = float(min(params.v_max_mps or np.inf, obs.v_max_mps))
+            executed = (
+                plan_class(params, v_max, obs.robot, result.chosen.states) if result.chosen is not None else None
+            )
+        target, phase, max_sep = self._labeler.memory
+        self.memory = PolicyMemory(executed, Maneuver(result.maneuver), phase, max_sep, target)
 
     def _tick_library(self, obs: Observation, params: PlannerParams) -> tuple[PrimitiveLibrary, float]:
         v_max = float(min(params.v_max_mps or np.inf, obs.v_max_mps))
