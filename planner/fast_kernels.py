@@ -185,6 +185,40 @@ if numba is not None:
         return out
 
     @numba.njit(cache=True, nogil=True)
+    def _new_hit_cells(points, centres, radius2, ox, oy, res, occupied, clearance, use_clearance, min_clearance):  # type: ignore[no-untyped-def]
+        rows, cols = occupied.shape
+        out_row = np.empty(points.shape[0], dtype=np.int64)
+        out_col = np.empty(points.shape[0], dtype=np.int64)
+        n = 0
+        for i in range(points.shape[0]):
+            px = points[i, 0]
+            py = points[i, 1]
+            far = True
+            for k in range(centres.shape[0]):
+                dx = px - centres[k, 0]
+                dy = py - centres[k, 1]
+                if not dx * dx + dy * dy > radius2[k]:
+                    far = False
+                    break
+            if not far:
+                continue
+            # GridSpec.world_to_cell and contains, compared as floats (NaN and overflow: outside).
+            fc = np.floor((px - ox) / res)
+            fr = np.floor((py - oy) / res)
+            if not (fr >= 0.0 and fr < rows and fc >= 0.0 and fc < cols):
+                continue
+            r = int(fr)
+            c = int(fc)
+            if occupied[r, c]:
+                continue
+            if use_clearance and not clearance[r, c] > min_clearance:
+                continue
+            out_row[n] = r
+            out_col[n] = c
+            n += 1
+        return out_row[:n], out_col[:n]
+
+    @numba.njit(cache=True, nogil=True)
     def _free_run(start, unit, clearance, ox, oy, res, rows, cols, limit, max_strides):  # type: ignore[no-untyped-def]
         p = start.shape[0]
         stop_m = 1.5 * res
@@ -294,4 +328,24 @@ def free_run_m(
         np.ascontiguousarray(start_W, dtype=float), np.ascontiguousarray(unit_W, dtype=float),
         np.ascontiguousarray(clearance_m, dtype=float), float(origin_x_m), float(origin_y_m),
         float(resolution_m), int(rows), int(cols), float(limit_m), int(max_strides),
+    )
+
+
+def new_hit_cells(
+    points_W: np.ndarray, centres_W: np.ndarray, radius2_m2: np.ndarray, origin_x_m: float, origin_y_m: float,
+    resolution_m: float, occupied: np.ndarray, clearance_m: np.ndarray | None, min_clearance_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(row, col)`` of the laser hits ``planner.mapping.build_costmap`` adds to ``occupied``, in one loop.
+
+    The same tests, hit by hit, as ``unexplained_laser`` (farther than its radius from every centre,
+    ``|p - c|^2 > r^2``), ``GridSpec.contains`` and ``world_to_cell`` (``floor((x - origin) / res)``),
+    then: the cell is free in ``occupied`` and, with ``clearance_m``, its clearance is above
+    ``min_clearance_m``. Cells may repeat.
+    """
+    use_clearance = clearance_m is not None
+    clearance = np.ascontiguousarray(clearance_m, dtype=float) if clearance_m is not None else np.zeros((1, 1))
+    return _new_hit_cells(  # type: ignore[no-any-return]
+        np.ascontiguousarray(points_W, dtype=float), np.ascontiguousarray(centres_W, dtype=float),
+        np.ascontiguousarray(radius2_m2, dtype=float), float(origin_x_m), float(origin_y_m), float(resolution_m),
+        np.ascontiguousarray(occupied, dtype=np.bool_), clearance, use_clearance, float(min_clearance_m),
     )

@@ -229,6 +229,34 @@ def resample_layer(obs: Observation, grid: GridSpec, layer: np.ndarray, outside:
     return _resample(obs, grid, np.asarray(layer, dtype=bool), outside)
 
 
+def _new_obstacle_cells(
+    obs: Observation,
+    grid: GridSpec,
+    occupied: np.ndarray,
+    clearance_m: np.ndarray | None,
+    resolution_m: float,
+    track_margin_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(row, col)`` of the window cells that laser hits no track explains show occupied, where
+    ``occupied`` is free and (with the static map's ``clearance_m``) more than 1.5 cells from it."""
+    min_clearance_m = 1.5 * resolution_m
+    if pair_kernels.fast():  # the same hits, cells and tests, one compiled loop over the hits
+        hits = np.asarray(obs.laser_W, dtype=float).reshape(-1, 2)
+        if hits.size == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        tracks = obs.tracks
+        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in tracks]).reshape(-1, 2)
+        radii = np.array([t.radius_m for t in tracks], dtype=float) + track_margin_m
+        return fast_kernels.new_hit_cells(hits, centres, radii**2, grid.origin_x_m, grid.origin_y_m,
+                                          grid.resolution_m, occupied, clearance_m, min_clearance_m)
+    hits = unexplained_laser(obs, track_margin_m)
+    row, col = grid.world_to_cell(hits[grid.contains(hits)])
+    new = ~occupied[row, col]
+    if clearance_m is not None:
+        new &= clearance_m[row, col] > min_clearance_m
+    return row[new], col[new]
+
+
 def build_costmap(
     obs: Observation,
     bounds_W: tuple[float, float, float, float],
@@ -249,17 +277,11 @@ def build_costmap(
     if cached:
         assert static_clearance is not None
         clearance = static_clearance.window(obs, grid)
-    hits = unexplained_laser(obs, track_margin_m)
-    if hits.size:
-        inside = grid.contains(hits)
-        row, col = grid.world_to_cell(hits[inside])
-        # A hit next to a known obstacle is that obstacle's surface; only new ones need a new transform.
-        new = ~occupied[row, col]
-        if clearance is not None:
-            new &= clearance[row, col] > 1.5 * resolution_m
-        if new.any():
-            occupied[row[new], col[new]] = True
-            clearance = None
+    # A hit next to a known obstacle is that obstacle's surface; only new ones need a new transform.
+    row, col = _new_obstacle_cells(obs, grid, occupied, clearance, resolution_m, track_margin_m)
+    if row.size:
+        occupied[row, col] = True
+        clearance = None
     if clearance is None:
         cached = False
         clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=resolution_m), dtype=float)

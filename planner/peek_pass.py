@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from planner import pair_kernels
+from planner import fast_kernels, pair_kernels
 from planner.config import NOPEEK_C3, PlannerParams
 from planner.critics import CRITICS, NOPEEK_CRITICS, Critic, TickContext
 from planner.critics.observed_humans import observed_human_risk
@@ -169,6 +169,9 @@ def _warm_up_tick() -> None:
     obs = hallway_observation(RobotState(10.0, -0.75, 0.0, 2.0), walkers, goal_x_m=48.0, track_hidden=True)
     for critics in (CRITICS, NOPEEK_CRITICS):
         PeekPassPlanner(critics=critics).plan(obs)
+    if pair_kernels.fast():  # the synthetic scene has no laser hits: the map's hit filter compiles here
+        fast_kernels.new_hit_cells(np.zeros((1, 2)), np.zeros((0, 2)), np.zeros(0), 0.0, 0.0, 1.0,
+                                   np.zeros((1, 1), dtype=bool), np.ones((1, 1)), 0.5)
 
 
 def _tick_seed(params: PlannerParams, obs: Observation) -> int:

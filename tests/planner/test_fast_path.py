@@ -136,3 +136,26 @@ def test_the_compiled_unexplained_laser_test_is_the_numpy_one() -> None:
     got = fast_kernels.far_from_all(hits, centres, radius2)
     np.testing.assert_array_equal(got, expected)
     assert 0 < got.sum() < hits.shape[0]
+
+
+@pytest.mark.parametrize("with_clearance", [True, False])
+def test_the_compiled_new_obstacle_cells_are_the_numpy_ones(with_clearance: bool) -> None:
+    """``planner.mapping``'s hit filter: the same cells (as a set) on either path, hits outside the
+    window, on its edges, not finite, near a track and next to a known wall included."""
+    from planner.mapping import _new_obstacle_cells
+    from planner.state import GridSpec, HumanTrack
+
+    rng = np.random.default_rng(11)
+    grid = GridSpec(1.0, -1.5, 0.05, 60, 90)
+    occupied = rng.random((grid.rows, grid.cols)) < 0.3
+    clearance = rng.uniform(0.0, 0.2, size=(grid.rows, grid.cols)) if with_clearance else None
+    hits = rng.uniform([0.5, -2.0], [6.0, 2.0], size=(900, 2))
+    hits[:4] = [[1.0, -1.5], [1.0 + 90 * 0.05, 0.0], [np.nan, 0.0], [np.inf, 1e300]]
+    centres = rng.uniform([1.0, -1.5], [5.5, 1.5], size=(3, 2))
+    tracks = tuple(HumanTrack(k, c, np.zeros(2), c[None, :], 0.1) for k, c in enumerate(centres))
+    obs = dataclasses.replace(standard_scene(0, rng, 0.0), laser_W=hits, tracks=tracks)
+    got = _new_obstacle_cells(obs, grid, occupied, clearance, 0.05, 0.25)
+    with pair_kernels.backend("numpy"), np.errstate(invalid="ignore", over="ignore"):
+        want = _new_obstacle_cells(obs, grid, occupied, clearance, 0.05, 0.25)
+    assert set(zip(*got, strict=True)) == set(zip(*want, strict=True))
+    assert 0 < len(want[0]) < hits.shape[0]

@@ -14,7 +14,10 @@ pytest.importorskip("numba")
 ROOT = Path(__file__).resolve().parents[2]
 
 SCRIPT = r"""
+import dataclasses
 import json
+
+import numpy as np
 import numba
 from planner import crop_kernel, edt_kernels, fast_kernels, pair_kernels, pruned_pairs, psi_kernels, reveal_kernels
 from planner.prediction import cv_kernel
@@ -37,6 +40,8 @@ planners[-1].defer_labels = frozenset()  # the guard runs whatever the label hea
 before = compiled()
 walkers = tuple(Walker(x, y, v, 0.0) for x, y, v in ((12.0, -0.75, 0.5), (16.0, 0.75, -1.2), (7.0, -0.6, 1.4)))
 obs = hallway_observation(RobotState(10.0, -0.75, 0.05, 1.5), walkers, goal_x_m=40.0, track_hidden=True)
+# Laser hits on a wall and on an obstacle the map lacks (the costmap's hit filter, planner.mapping).
+obs = dataclasses.replace(obs, laser_W=np.array([[12.0, -1.5], [14.0, 0.0], [12.1, -0.75]]))
 for planner in planners:
     planner.plan(obs)
 print(json.dumps({"before": before, "after": compiled()}))
