@@ -53,6 +53,7 @@ from planner.primitives import (
     OMEGA,
     Limits,
     PrimitiveLibrary,
+    SharedPrefix,
     V,
     braking_rollouts,
     build_library,
@@ -209,6 +210,8 @@ class PeekPassPlanner:
         self._library: PrimitiveLibrary | None = None
         # Subtrees of ``_library`` the guard scores, by rows: each keeps its shared prefix.
         self._subsets: dict[bytes, PrimitiveLibrary] = {}
+        # Shared-prefix structures of free rows, by library (held, so its id stays its own) (``_prefix_of``).
+        self._prefixes: dict[int, tuple[PrimitiveLibrary, dict[bytes, SharedPrefix]]] = {}
         # The last cv prediction: (observation, parameters, seed, samples). A guard refusal of the
         # ``distilled`` planner plans the same observation again, with the same seed.
         self._last_cv: tuple[Observation, PlannerParams, int, np.ndarray] | None = None
@@ -292,6 +295,23 @@ class PeekPassPlanner:
                 self._subsets.clear()
             subset = self._subsets[key] = library.subset(rows)
         return subset
+
+    def _prefix_of(self, library: PrimitiveLibrary, free: np.ndarray) -> SharedPrefix:
+        """``library.shared_prefix.subset(free)``, kept per library and ``free`` rows (a guarded subtree
+        has the same free rows tick after tick): the same structure, found once."""
+        held = self._prefixes.get(id(library))
+        if held is None or held[0] is not library:
+            if len(self._prefixes) > 64:
+                self._prefixes.clear()
+            held = self._prefixes[id(library)] = (library, {})
+        by_rows = held[1]
+        key = np.asarray(free, dtype=np.int64).tobytes()
+        prefix = by_rows.get(key)
+        if prefix is None:
+            if len(by_rows) > 256:
+                by_rows.clear()
+            prefix = by_rows[key] = library.shared_prefix.subset(free)
+        return prefix
 
     def _predict(self, obs: Observation, params: PlannerParams, seed: int) -> tuple[np.ndarray, str]:
         """Samples ``(H, S, T, 2)`` and a fallback reason ('' when the chosen predictor ran).
@@ -462,7 +482,7 @@ class PeekPassPlanner:
             local=local,
             p_static=p_static,
             free=free,
-            prefix=library.shared_prefix.subset(free),
+            prefix=self._prefix_of(library, free),
             samples_W=samples,
             psi_W=psi,
             prediction_fallback=fallback,
@@ -512,11 +532,13 @@ class PeekPassPlanner:
         order = np.argsort(masked, kind="stable")[: min(TOP_CANDIDATES, int(feasible.sum()))]
         best = int(order[0])
 
-        def scored(k: int) -> ScoredCandidate:
-            values = {name: float(term[k]) for name, term in terms.items()}
-            return ScoredCandidate(states=states[k], terms=values, total=float(total[k]))
-
-        candidates = tuple(scored(int(k)) for k in order)
+        # Every term of the shown candidates in one gather: ``tolist`` gives ``float(term[k])``'s values.
+        names = tuple(terms)
+        table = np.stack([np.asarray(terms[name], dtype=float)[order] for name in names], axis=1).tolist() if names else [[] for _ in order]
+        candidates = tuple(
+            ScoredCandidate(states=states[k], terms=dict(zip(names, values, strict=True)), total=cost)
+            for k, values, cost in zip(order.tolist(), table, np.asarray(total, dtype=float)[order].tolist(), strict=True)
+        )
         mean_path = samples.mean(axis=1) if samples.shape[0] else np.zeros((0, params.horizon_steps, 2))
         goal = np.asarray(obs.goal_W, dtype=float)
         label = self._labeler.label(
