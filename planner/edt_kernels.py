@@ -100,19 +100,29 @@ if numba is not None:
     @numba.njit(cache=True, nogil=True)
     def _unseen_in_reach_compiled(visible, occupied, unknown, reach2_cells):  # type: ignore[no-untyped-def]
         """``nearest_cells`` of the seen free cells fused with the selection of the unknown cells in
-        reach: one column scan each way (signed row offsets, int32), then per row the envelope,
-        evaluated only at the unknown cells."""
+        reach: one column scan each way (signed row offsets, int32; the first also counts each row's
+        unknown cells), then per row the envelope, evaluated only at the unknown cells.
+
+        The envelope's breakpoints are kept as exact fractions ``num / den`` (``den > 0``; ``den = 0``
+        stands for -inf, +inf by the sign of ``num``) and compared by cross-multiplying in int64:
+        the comparisons of ``_nearest_compiled``'s float quotients, without a division (on windows
+        of up to some thousand cells a side the quotients compare as the fractions do: distinct
+        ones differ by more than float64 rounding, equal ones round alike)."""
         rows, cols = visible.shape
         big = rows + cols + 1
         delta = np.empty((rows, cols), dtype=np.int32)  # row offset to the column's nearest target
         last = np.full(cols, -1, dtype=np.int64)
+        row_unknown = np.zeros(rows, dtype=np.int64)
         any_seen = False
         for i in range(rows):
+            n = 0
             for j in range(cols):
                 if visible[i, j] and not occupied[i, j]:
                     last[j] = i
                     any_seen = True
                 delta[i, j] = last[j] - i if last[j] >= 0 else big
+                n += unknown[i, j]
+            row_unknown[i] = n
         none = np.zeros(0, dtype=np.int64)
         if not any_seen:
             return none, none, none, none
@@ -123,51 +133,44 @@ if numba is not None:
                     last[j] = i
                 if last[j] >= 0 and last[j] - i < abs(delta[i, j]):
                     delta[i, j] = last[j] - i
-        n_unknown = 0
-        for i in range(rows):
-            for j in range(cols):
-                if unknown[i, j]:
-                    n_unknown += 1
+        n_unknown = row_unknown.sum()
         out_row = np.empty(n_unknown, dtype=np.int64)
         out_col = np.empty(n_unknown, dtype=np.int64)
         out_near_row = np.empty(n_unknown, dtype=np.int64)
         out_near_col = np.empty(n_unknown, dtype=np.int64)
         v = np.empty(cols, dtype=np.int64)
-        z = np.empty(cols + 1)
-        f = np.empty(cols)
+        z_num = np.empty(cols + 1, dtype=np.int64)
+        z_den = np.empty(cols + 1, dtype=np.int64)
+        f = np.empty(cols, dtype=np.int64)
         count = 0
         for i in range(rows):
-            has_unknown = False
-            for j in range(cols):
-                if unknown[i, j]:
-                    has_unknown = True
-                    break
-            if not has_unknown:
+            if row_unknown[i] == 0:
                 continue
             k = -1
             for q in range(cols):
                 g = abs(delta[i, q])
                 if g >= big:
                     continue
-                fq = float(g * g + q * q)
+                fq = g * g + q * q
                 f[q] = fq
-                s = -np.inf
+                s_num, s_den = -1, 0  # -inf
                 while k >= 0:
-                    s = (fq - f[v[k]]) / (2.0 * (q - v[k]))
-                    if s <= z[k]:
+                    s_num = fq - f[v[k]]
+                    s_den = 2 * (q - v[k])
+                    if z_den[k] != 0 and s_num * z_den[k] <= z_num[k] * s_den:  # s <= z[k] (z[k] > -inf)
                         k -= 1
-                        s = -np.inf
+                        s_num, s_den = -1, 0
                     else:
                         break
                 k += 1
                 v[k] = q
-                z[k] = s
-                z[k + 1] = np.inf
+                z_num[k], z_den[k] = s_num, s_den
+                z_num[k + 1], z_den[k + 1] = 1, 0  # +inf
             m = 0
             for j in range(cols):
                 if not unknown[i, j]:
                     continue
-                while z[m + 1] < j:
+                while z_den[m + 1] != 0 and z_num[m + 1] < j * z_den[m + 1]:  # z[m + 1] < j
                     m += 1
                 p = v[m]
                 g = delta[i, p]

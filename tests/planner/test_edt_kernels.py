@@ -69,7 +69,7 @@ def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int, mo
     np.testing.assert_allclose(path, path_np, rtol=0.0, atol=1e-12)  # numpy's arctan2 is not libm's to the bit
 
 
-@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("seed", range(40))
 def test_the_unseen_cells_in_reach_are_those_of_the_plain_transform(seed: int) -> None:
     """The fused pass selects the same cells, in ``np.nonzero``'s order, each with a seen free cell as near."""
     from planner.edt_kernels import unseen_in_reach
@@ -78,6 +78,8 @@ def test_the_unseen_cells_in_reach_are_those_of_the_plain_transform(seed: int) -
     rows, cols = (int(n) for n in rng.integers(2, 80, size=2))
     visible = rng.random((rows, cols)) < rng.uniform(0.05, 0.95)
     occupied = rng.random((rows, cols)) < 0.2
+    seen = int(rng.integers(rows)), int(rng.integers(cols))
+    visible[seen], occupied[seen] = True, False  # one seen free cell at least (none: the case below)
     unknown = ~visible & ~occupied
     reach_cells = float(rng.uniform(1.0, 40.0))
     row, col, near_row, near_col = unseen_in_reach(visible, occupied, unknown, reach_cells)
@@ -88,5 +90,8 @@ def test_the_unseen_cells_in_reach_are_those_of_the_plain_transform(seed: int) -
     np.testing.assert_array_equal(col, ref_col)
     assert seen_free[near_row, near_col].all()
     np.testing.assert_array_equal((near_row - row) ** 2 + (near_col - col) ** 2, d2[row, col])
+    # The same nearest cell as the float envelope's, ties included (the fused pass compares fractions).
+    np.testing.assert_array_equal(near_row, ref_near_row[row, col])
+    np.testing.assert_array_equal(near_col, ref_near_col[row, col])
     none = unseen_in_reach(visible, np.ones_like(occupied), unknown, reach_cells)
     assert all(a.size == 0 for a in none)
