@@ -360,10 +360,9 @@ def build_local_map(
     visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
     explained = _track_disc_mask(obs, grid, track_margin_m)
     unknown = ~visible & ~occupied & ~explained
-    seen_free = visible & ~occupied
     frontier_W, normal = np.zeros((0, 2)), np.zeros((0, 2))
     if frontier:
-        frontier_W, normal = _frontier(grid, unknown, seen_free)
+        frontier_W, normal = _frontier(grid, unknown, visible & ~occupied)
     return LocalMap(
         grid=grid,
         occupied=occupied,

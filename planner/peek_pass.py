@@ -539,7 +539,7 @@ class PeekPassPlanner:
             ScoredCandidate(states=states[k], terms=dict(zip(names, values, strict=True)), total=cost)
             for k, values, cost in zip(order.tolist(), table, np.asarray(total, dtype=float)[order].tolist(), strict=True)
         )
-        mean_path = samples.mean(axis=1) if samples.shape[0] else np.zeros((0, params.horizon_steps, 2))
+        mean_path = ctx.mean_path_W  # the rho critic's occluders are these too
         goal = np.asarray(obs.goal_W, dtype=float)
         label = self._labeler.label(
             obs.robot, goal, states[best, :, :2], ctx.tracks, mean_path, ctx.v_max_mps, params.steps_per_primitive

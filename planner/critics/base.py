@@ -100,6 +100,12 @@ class TickContext:
         """``(F, T)`` [m/s] speeds of the ``free`` candidates at steps 1..T."""
         return self.states[:, 1:, V][self.free]
 
+    @functools.cached_property
+    def mean_path_W(self) -> np.ndarray:
+        """``(H, T, 2)`` [m] each tracked human's mean predicted path (the mean over its samples)."""
+        samples = self.samples_W
+        return samples.mean(axis=1) if samples.shape[0] else np.zeros((0, self.params.horizon_steps, 2))
+
     def scatter(self, values_free: np.ndarray) -> np.ndarray:
         """``(N,)`` with ``values_free`` ``(F,)`` at the ``free`` candidates, 0 elsewhere."""
         out = np.zeros(self.size)

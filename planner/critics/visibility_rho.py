@@ -51,11 +51,9 @@ def footprint_of(ctx: TickContext) -> Footprint:
 
 def occluders_of(ctx: TickContext) -> Occluders:
     """Seen humans along their mean predicted paths, and the walls near the candidates."""
-    samples = ctx.samples_W
-    h, t_steps = samples.shape[0], ctx.params.horizon_steps
-    centres = samples.mean(axis=1) if h else np.zeros((0, t_steps, 2))
+    h = ctx.samples_W.shape[0]
     radii = np.array([t.radius_m for t in ctx.tracks], dtype=float) if h else np.zeros(0)
-    return Occluders(centres, radii, ctx.walls)
+    return Occluders(ctx.mean_path_W, radii, ctx.walls)
 
 
 def visibility_rho(ctx: TickContext) -> RevealRisk:
