@@ -168,15 +168,7 @@ class StaticClearance:
     def window(self, obs: Observation, grid: GridSpec) -> np.ndarray:
         """The cached clearance on a window snapped to the map's cells (0 outside the map)."""
         assert self._clearance is not None
-        src = obs.grid
-        out = np.zeros((grid.rows, grid.cols))
-        c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
-        r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
-        rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
-        cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
-        if rs < re_ and cs < ce:
-            out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = self._clearance[rs:re_, cs:ce]
-        return out
+        return _snapped_window(self._clearance, obs.grid, grid, 0.0)
 
     def cost_window(
         self, obs: Observation, grid: GridSpec, robot_radius_m: float, inflation_m: float, peak: float
@@ -190,15 +182,19 @@ class StaticClearance:
             self._cost = static_cost_from_clearance(self._clearance, robot_radius_m, inflation_m, peak)
             self._cost_outside = float(static_cost_from_clearance(np.zeros((1, 1)), robot_radius_m, inflation_m, peak)[0, 0])
             self._cost_key = key
-        src = obs.grid
-        out = np.full((grid.rows, grid.cols), self._cost_outside)
-        c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
-        r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
-        rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
-        cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
-        if rs < re_ and cs < ce:
-            out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = self._cost[rs:re_, cs:ce]
-        return out
+        return _snapped_window(self._cost, obs.grid, grid, self._cost_outside)
+
+
+def _snapped_window(values: np.ndarray, src: GridSpec, grid: GridSpec, outside: float) -> np.ndarray:
+    """``values`` (on ``src``'s cells) on the window ``grid``, whose cells are ``src``'s; ``outside`` off the map."""
+    out = np.full((grid.rows, grid.cols), outside)
+    c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
+    r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
+    rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
+    cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
+    if rs < re_ and cs < ce:
+        out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = values[rs:re_, cs:ce]
+    return out
 
 
 @dataclass(frozen=True)
