@@ -67,18 +67,25 @@ def window_grid(obs: Observation, bounds_W: tuple[float, float, float, float], r
     return GridSpec(float(x_lo), float(y_lo), resolution_m, rows, cols)
 
 
+def _snapped_window(values: np.ndarray, src: GridSpec, grid: GridSpec, outside: float | bool) -> np.ndarray:
+    """``values`` (on ``src``'s cells) on the window ``grid``, whose cells are ``src``'s; ``outside`` off the map
+    (bool layers stay bool, anything else comes out float64)."""
+    out: np.ndarray = np.full((grid.rows, grid.cols), outside, dtype=np.bool_ if values.dtype == np.bool_ else np.float64)
+    c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
+    r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
+    rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
+    cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
+    if rs < re_ and cs < ce:
+        out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = values[rs:re_, cs:ce]
+    return out
+
+
 def _resample(obs: Observation, grid: GridSpec, layer: np.ndarray, outside: bool) -> np.ndarray:
     """An observation layer at the window's cells (nearest cell; outside the map: ``outside``)."""
     src = obs.grid
-    out = np.full((grid.rows, grid.cols), outside, dtype=bool)
     if abs(src.resolution_m - grid.resolution_m) < 1e-9:
-        c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
-        r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
-        rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
-        cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
-        if rs < re_ and cs < ce:
-            out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = layer[rs:re_, cs:ce]
-        return out
+        return _snapped_window(layer, src, grid, outside)
+    out = np.full((grid.rows, grid.cols), outside, dtype=bool)
     xs, ys = grid.cell_centres()
     col = np.floor((xs - src.origin_x_m) / src.resolution_m).astype(np.int64)
     row = np.floor((ys - src.origin_y_m) / src.resolution_m).astype(np.int64)
@@ -183,18 +190,6 @@ class StaticClearance:
             self._cost_outside = float(static_cost_from_clearance(np.zeros((1, 1)), robot_radius_m, inflation_m, peak)[0, 0])
             self._cost_key = key
         return _snapped_window(self._cost, obs.grid, grid, self._cost_outside)
-
-
-def _snapped_window(values: np.ndarray, src: GridSpec, grid: GridSpec, outside: float) -> np.ndarray:
-    """``values`` (on ``src``'s cells) on the window ``grid``, whose cells are ``src``'s; ``outside`` off the map."""
-    out = np.full((grid.rows, grid.cols), outside)
-    c0 = int(round((grid.origin_x_m - src.origin_x_m) / src.resolution_m))
-    r0 = int(round((grid.origin_y_m - src.origin_y_m) / src.resolution_m))
-    rs, re_ = max(r0, 0), min(r0 + grid.rows, src.rows)
-    cs, ce = max(c0, 0), min(c0 + grid.cols, src.cols)
-    if rs < re_ and cs < ce:
-        out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = values[rs:re_, cs:ce]
-    return out
 
 
 @dataclass(frozen=True)
