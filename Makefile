@@ -3,15 +3,28 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+UV_VERSION := 0.13.15
 
-.PHONY: run test lint imports typecheck pytest browser-deps bench clean
+.PHONY: lock run test lint imports typecheck pytest browser-deps bench clean
 
-$(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q "torch==2.13.0"
-	$(BIN)/python -m pip install -q -e ".[dev,cluster,highway]"
-	touch $(STAMP)
+# Everything installs from requirements.lock (exact versions with hashes, torch's CPU wheel
+# included); `make lock` regenerates it from pyproject.toml and tests/test_lock.py fails when the
+# two disagree. The project itself goes in editable, without dependencies (they are the lock's).
+$(STAMP): pyproject.toml requirements.lock
+	@test -x $(BIN)/python || { echo "peekpass: creating $(VENV)"; $(PY) -m venv $(VENV); }
+	@echo "peekpass: installing $$(grep -c '^[a-z0-9]' requirements.lock) locked packages into $(VENV) (a few minutes on a fresh machine)"
+	@$(BIN)/python -m pip install -q --require-hashes --no-deps -r requirements.lock
+	@echo "peekpass: installing peekpass itself (editable)"
+	@$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+	@echo "peekpass: environment ready"
+
+# Regenerate the lock from pyproject.toml (all extras; torch resolves to the CPU wheel on disk).
+lock:
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	@$(BIN)/python -m pip install -q "uv==$(UV_VERSION)"
+	$(BIN)/uv pip compile pyproject.toml --all-extras --python-version 3.11 --generate-hashes \
+	  --find-links /opt/wheels --custom-compile-command "make lock" -o requirements.lock
 
 # Debian's chromium for the Playwright browser tests (never a downloaded browser).
 browser-deps:
