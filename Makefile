@@ -34,8 +34,10 @@ browser-deps:
 	  else echo "chromium missing and cannot apt-get it: browser tests will skip"; fi; \
 	fi
 
+# Ports: `make run PORT=8010 VISER_PORT=8090 ESTOP_PORT=8011` (or PEEKPASS_PORT, ... in the environment).
 run: $(STAMP)
-	$(BIN)/peekpass serve --backend sim
+	$(BIN)/peekpass serve --backend sim $(if $(PORT),--port $(PORT)) \
+	  $(if $(VISER_PORT),--viser-port $(VISER_PORT)) $(if $(ESTOP_PORT),--estop-port $(ESTOP_PORT))
 
 lint: $(STAMP)
 	$(BIN)/ruff check app backend bench drivers experiments planner sim training tests

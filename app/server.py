@@ -80,9 +80,11 @@ def cli_serve(args: argparse.Namespace) -> int:
 
     from app.http_guard import uvicorn_config
     from app.main import create_app
+    from app.ports import check_ports, serve_ports
 
     settings = settings_from_args(args)
     check_serve_settings(settings)
+    check_ports(serve_ports(settings))  # a taken port: one line naming its flag, exit 2
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     app = create_app(settings)
     viser = f", 3D view on http://{settings.viser_host}:{settings.viser_port}" if settings.viser else ""

@@ -183,11 +183,20 @@ def replay_tick(rec_id: RecId, tick: Annotated[int, PathParam(ge=0, le=10_000_00
     return Response(index.tick_json(tick), media_type="application/json")
 
 
-def create_replay_app(path: Path) -> FastAPI:
-    """The dashboard in replay mode over one file (``peekpass replay``)."""
+def create_replay_app(path: Path, host: str = "127.0.0.1") -> FastAPI:
+    """The dashboard in replay mode over one file (``peekpass replay``).
+
+    Args:
+        path: the recording.
+        host: the bind address, answered to as a Host name besides the loopback ones.
+    """
     from app.main import STATIC_DIR
+    from app.security import DEFAULT_ALLOWED_HOSTS, AccessControl, AccessPolicy
 
     app = FastAPI(title="peekpass replay", docs_url=None, redoc_url=None, openapi_url=None)
+    # The live app's Host/Origin rules (no token: loopback names only), so a
+    # DNS-rebinding page cannot read the recording either.
+    app.add_middleware(AccessControl, policy=AccessPolicy.build(None, (), (*DEFAULT_ALLOWED_HOSTS, host)))
     app.state.replays = ReplayCache(lambda rec_id: path if rec_id == FILE_ID else None)
     app.include_router(router)
 
@@ -205,6 +214,7 @@ def cli_replay(args: argparse.Namespace) -> int:
     """``peekpass replay FILE``: serve the replay page on loopback (``--host``/``--port``)."""
     import uvicorn
 
+    from app.ports import PortUse, listen
     from app.security import InsecureBindError, check_bind
     from experiments.errors import UsageError
 
@@ -219,10 +229,14 @@ def cli_replay(args: argparse.Namespace) -> int:
         index = ReplayIndex.load(path)  # fail early on a non-MCAP file
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    sock = listen(PortUse("the replay page", args.host, args.port, "--port"))
+    port = int(sock.getsockname()[1])
     state = "truncated (read up to its last complete chunk)" if index.rec.truncated else "complete"
+    config = uvicorn.Config(create_replay_app(path, args.host), log_level="warning")
+    # The socket listens already: the URL printed is served (connections queue until uvicorn accepts).
     print(f"peekpass replay of {path} ({index.ticks} ticks, {state}) on "
-          f"http://{args.host}:{args.port}/?rec={FILE_ID}", flush=True)
-    uvicorn.run(create_replay_app(path), host=args.host, port=args.port, log_level="warning")
+          f"http://{args.host}:{port}/?rec={FILE_ID}", flush=True)
+    uvicorn.Server(config).run(sockets=[sock])
     return 0
 
 

@@ -70,3 +70,13 @@ def test_a_truncated_recording_replays_and_says_so(recording: Path, tmp_path: Pa
         assert 0 < summary["ticks"] < 30
         last = client.get(f"/api/replay/{FILE_ID}/ticks/{summary['ticks'] - 1}")
         assert last.status_code == 200 and json.loads(last.content)["frame"]["type"] == "frame"
+
+
+def test_the_replay_server_checks_host_and_origin_like_the_live_app(recording: Path) -> None:
+    with TestClient(create_replay_app(recording)) as client:
+        for path in ("/", f"/api/replay/{FILE_ID}", "/static/replay.js"):
+            refused = client.get(path, headers={"Host": "evil.com"})
+            assert refused.status_code == 421, path  # the live app's answer (app.security)
+            assert refused.json()["detail"][0]["loc"] == ["header", "host"]
+            assert client.get(path, headers={"Host": "localhost:8000"}).status_code == 200
+        assert client.post(f"/api/replay/{FILE_ID}", headers={"Origin": "http://evil.com"}).status_code == 403
