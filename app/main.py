@@ -24,6 +24,8 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
+from app.api_docs import mount_api_docs
+from app.csp import ContentSecurityPolicy
 from app.http_guard import MAX_BODY_BYTES
 from app.recording.missions import open_recordings
 from app.recording.replay import mount_replays
@@ -144,12 +146,15 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         description="Risk-aware peek-and-pass navigation: live planner, safety governor, stream.",
         version="0.1.0",
         lifespan=lifespan,
-        docs_url="/docs" if docs else None,
-        redoc_url="/redoc" if docs else None,
+        docs_url=None,  # /docs: app.api_docs (local assets, no CDN); no /redoc
+        redoc_url=None,
         openapi_url="/openapi.json" if docs else None,
         max_body_size=MAX_BODY_BYTES,  # a 413 before a larger body is read
     )
     app.add_middleware(AccessControl, policy=policy)
+    app.add_middleware(ContentSecurityPolicy)  # outermost: refusals carry it too
+    if docs:
+        mount_api_docs(app, "/openapi.json")
     app.state.settings = settings
     app.add_exception_handler(RequestValidationError, _validation_error)
     for module in (health, state, params, missions, control, sim, stream, runs, tuning):

@@ -190,6 +190,7 @@ def create_replay_app(path: Path, host: str = "127.0.0.1") -> FastAPI:
         path: the recording.
         host: the bind address, answered to as a Host name besides the loopback ones.
     """
+    from app.csp import ContentSecurityPolicy
     from app.main import STATIC_DIR
     from app.security import DEFAULT_ALLOWED_HOSTS, AccessControl, AccessPolicy
 
@@ -197,6 +198,7 @@ def create_replay_app(path: Path, host: str = "127.0.0.1") -> FastAPI:
     # The live app's Host/Origin rules (no token: loopback names only), so a
     # DNS-rebinding page cannot read the recording either.
     app.add_middleware(AccessControl, policy=AccessPolicy.build(None, (), (*DEFAULT_ALLOWED_HOSTS, host)))
+    app.add_middleware(ContentSecurityPolicy)
     app.state.replays = ReplayCache(lambda rec_id: path if rec_id == FILE_ID else None)
     app.include_router(router)
 
