@@ -29,7 +29,7 @@ CONTENT_SECURITY_POLICY = "; ".join([
     "object-src 'none'",
     "base-uri 'none'",
     "form-action 'self'",
-    "frame-ancestors 'none'",
+    "frame-ancestors 'self'",  # the history page's compare view frames replays
 ])
 #: headers added to every HTTP answer (lower-case names)
 SECURITY_HEADERS: tuple[tuple[bytes, bytes], ...] = (

@@ -123,19 +123,19 @@ function fmt(v) {
 }
 
 function updateCost(chosen, reason) {
-  const body = $("cost-table").tBodies[0];
   const rows = [];
   if (chosen) {
     const terms = Object.entries(chosen.terms);
     const maxAbs = Math.max(1e-9, ...terms.map(([, v]) => Math.abs(v || 0)));
     for (const [k, v] of terms) {
       if (k === "total") continue;
-      const w = Math.round(80 * Math.abs(v || 0) / maxAbs);
-      rows.push(`<tr><td>${k}</td><td><span class="bar" style="width:${w}px"></span></td><td>${fmt(v)}</td></tr>`);
+      const bar = dom.el("span", { class: "bar" });
+      bar.style.width = `${Math.round(80 * Math.abs(v || 0) / maxAbs)}px`;
+      rows.push(dom.row([k, bar, fmt(v)]));
     }
-    rows.push(`<tr class="total"><td>total J</td><td></td><td>${fmt(chosen.total)}</td></tr>`);
-  } else rows.push("<tr><td>no plan</td><td></td><td></td></tr>");
-  body.innerHTML = rows.join("");
+    rows.push(dom.row(["total J", "", fmt(chosen.total)], { class: "total" }));
+  } else rows.push(dom.row(["no plan", "", ""]));
+  dom.fill($("cost-table").tBodies[0], rows);
   $("reason").textContent = reason ? `reason: ${reason}` : "";
 }
 
@@ -149,7 +149,7 @@ function updateMetrics(f) {
   const rows = [["planner", f.planner], ["predictor", f.predictor || "—"], ["drive", f.drive], ["speed", f.robot ? `${f.robot.v.toFixed(2)} m/s` : "—"],
     ["nearest human", f.nearest_human_m === null || f.nearest_human_m === undefined ? "—" : `${f.nearest_human_m.toFixed(2)} m`]]
     .concat(keys.map((k) => [k, fmt(m[k])]));
-  $("metrics-table").tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${v}</td></tr>`).join("");
+  dom.fill($("metrics-table").tBodies[0], rows.map(([k, v]) => dom.row([k, v])));
 }
 
 // ---- parameters ----------------------------------------------------------------------------
@@ -218,15 +218,14 @@ async function loadRanges() {
 
 function buildSliders(params) {
   const box = $("sliders");
-  box.innerHTML = "";
+  box.replaceChildren();
   for (const r of ui.ranges) {
     if (!(r.name in params)) continue;
-    const row = document.createElement("div");
-    row.className = "slider";
     const scale = r.scale === "symlog" ? " (log)" : "";
-    row.innerHTML = `<label for="p-${r.name}" title="${r.description.replace(/"/g, "&quot;")}">${LABELS[r.name] || r.name}${scale}</label>
-      <input id="p-${r.name}" name="${r.name}" data-param="${r.name}" data-scale="${r.scale}" type="range">
-      <output id="p-${r.name}-out"></output>`;
+    const row = dom.el("div", { class: "slider" },
+      dom.el("label", { for: `p-${r.name}`, title: r.description, text: (LABELS[r.name] || r.name) + scale }),
+      dom.el("input", { id: `p-${r.name}`, name: r.name, "data-param": r.name, "data-scale": r.scale, type: "range" }),
+      dom.el("output", { id: `p-${r.name}-out` }));
     box.appendChild(row);
     const input = row.querySelector("input");
     setInputRange(input, r);
@@ -246,7 +245,7 @@ function buildSliders(params) {
       if (ui.lastFrame && !(r.name in pendingPatch)) syncSliders(ui.lastFrame.params, ui.lastFrame.params_version);
     });
   }
-  if (!box.children.length) box.innerHTML = '<div class="muted">this planner has no tunable risk parameters</div>';
+  if (!box.children.length) box.append(dom.el("div", { class: "muted", text: "this planner has no tunable risk parameters" }));
 }
 
 // One PATCH in flight at a time: concurrent requests may reach the server out of order,
@@ -292,7 +291,7 @@ function syncPredictor(params) {
   label.hidden = !has;
   if (!has) return;
   if (select.dataset.names !== ui.predictors.join()) {
-    select.innerHTML = ui.predictors.map((n) => `<option value="${n}">${n}</option>`).join("");
+    dom.options(select, ui.predictors.map((n) => [n, n]));
     select.dataset.names = ui.predictors.join();
   }
   if (document.activeElement !== select) select.value = params.predictor;
@@ -356,10 +355,10 @@ $("teleop-speed").addEventListener("input", () => { $("teleop-speed-out").textCo
 // ---- planner and scenario pickers ---------------------------------------------------------------------
 async function loadPickers() {
   const planner = await api("GET", "/api/planner");
-  $("planner-select").innerHTML = planner.available.map((n) => `<option ${n === planner.name ? "selected" : ""}>${n}</option>`).join("");
+  dom.options($("planner-select"), planner.available.map((n) => [n, n]), planner.name);
   const sc = await api("GET", "/api/scenarios").catch(() => ({ scenarios: [], current: "" }));
   const names = sc.scenarios.length ? sc.scenarios : [sc.current];
-  $("scenario-select").innerHTML = names.map((n) => `<option ${n === sc.current ? "selected" : ""}>${n}</option>`).join("");
+  dom.options($("scenario-select"), names.map((n) => [n, n]), sc.current);
   const params = await api("GET", "/api/params");
   await syncSliders(params.params, params.version, params.planner);
   const health = await api("GET", "/api/health");

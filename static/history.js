@@ -10,10 +10,6 @@ function fmt(v) {
   return String(v);
 }
 
-function esc(text) {
-  return String(text).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" }[c]));
-}
-
 function collisions(m) {
   const keys = ["collisions_human", "collisions_wall", "collisions"];
   return keys.some((k) => typeof m[k] === "number") ? keys.reduce((s, k) => s + (m[k] || 0), 0) : null;
@@ -21,7 +17,7 @@ function collisions(m) {
 
 function fillSelect(id, values) {
   const el = $(id), keep = el.value;
-  el.innerHTML = '<option value="">all</option>' + [...new Set(values)].sort().map((v) => `<option>${esc(v)}</option>`).join("");
+  dom.options(el, [["", "all"], ...[...new Set(values)].sort().map((v) => [String(v), String(v)])]);
   el.value = keep;
 }
 
@@ -31,24 +27,28 @@ function shown() {
 }
 
 function recordingCell(r) {
-  if (!r.recording) return '<span class="muted">none</span>';
-  const cut = r.recording.complete ? "" : ' <span class="pill bad" title="not closed: still being written, or cut short (readable up to its last flushed chunk)">truncated</span>';
-  return `<a class="replay" href="/static/replay.html?rec=${encodeURIComponent(r.id)}">replay</a> · ` +
-    `<a href="${esc(r.recording.url)}" download>${(r.recording.bytes / 1e6).toFixed(2)} MB</a>${cut}`;
+  if (!r.recording) return dom.el("span", { class: "muted", text: "none" });
+  const cell = dom.el("span", {},
+    dom.el("a", { class: "replay", href: `/static/replay.html?rec=${encodeURIComponent(r.id)}`, text: "replay" }), " · ",
+    dom.el("a", { href: r.recording.url, download: true, text: `${(r.recording.bytes / 1e6).toFixed(2)} MB` }));
+  if (!r.recording.complete) {
+    cell.append(" ", dom.el("span", { class: "pill bad", text: "truncated",
+      title: "not closed: cut short (readable up to its last flushed chunk)" }));
+  }
+  return cell;
 }
 
 function render() {
   const rows = shown();
   $("count").textContent = `${rows.length} of ${state.runs.length} runs`;
-  $("runs").tBodies[0].innerHTML = rows.map((r) => {
+  dom.fill($("runs").tBodies[0], rows.map((r) => {
     const m = r.metrics || {};
     const started = r.started_s ? new Date(r.started_s * 1000).toLocaleString() : "—";
-    const ticked = state.ticked.includes(r.id) ? "checked" : "";
-    return `<tr data-run="${esc(r.id)}"><td><input type="checkbox" class="pick" ${ticked}></td>` +
-      `<td>${esc(r.id)}</td><td>${esc(started)}</td><td>${esc(r.scenario)}</td><td>${esc(r.planner)}</td>` +
-      `<td>${esc(r.status)}</td><td>${esc(r.outcome)}</td><td>${fmt(m.time_to_goal_s)}</td><td>${fmt(m.avg_speed)}</td>` +
-      `<td>${fmt(collisions(m))}</td><td>${fmt(m.personal_space_violations)}</td><td>${recordingCell(r)}</td></tr>`;
-  }).join("");
+    const pick = dom.el("input", { type: "checkbox", class: "pick", checked: state.ticked.includes(r.id) });
+    return dom.row([pick, r.id, started, fmt(r.scenario), fmt(r.planner), fmt(r.status), fmt(r.outcome),
+      fmt(m.time_to_goal_s), fmt(m.avg_speed), fmt(collisions(m)), fmt(m.personal_space_violations), recordingCell(r)],
+    { "data-run": r.id });
+  }));
   for (const box of document.querySelectorAll("#runs .pick")) {
     box.addEventListener("change", (ev) => {
       const id = ev.target.closest("tr").dataset.run;
@@ -64,15 +64,18 @@ function render() {
 function compare() {
   const [a, b] = state.ticked.map((id) => state.runs.find((r) => r.id === id));
   const keys = [...new Set(Object.keys(a.metrics || {}).concat(Object.keys(b.metrics || {})))].sort();
-  const head = `<tr><th>metric</th><th>${esc(a.id)} (${esc(a.planner)})</th><th>${esc(b.id)} (${esc(b.planner)})</th></tr>`;
   const rows = [["scenario", a.scenario, b.scenario], ["planner", a.planner, b.planner], ["status", a.status, b.status],
     ...keys.map((k) => [k, (a.metrics || {})[k], (b.metrics || {})[k]])];
-  $("compare-table").tHead.innerHTML = head;
-  $("compare-table").tBodies[0].innerHTML = rows.map(([k, x, y]) =>
-    `<tr><td>${esc(k)}</td><td class="${x !== y ? "diff" : ""}">${esc(fmt(x))}</td><td class="${x !== y ? "diff" : ""}">${esc(fmt(y))}</td></tr>`).join("");
-  $("compare-replays").innerHTML = [a, b].map((r) => r.recording
-    ? `<iframe title="replay of ${esc(r.id)}" src="/static/replay.html?rec=${encodeURIComponent(r.id)}"></iframe>`
-    : `<div class="muted">${esc(r.id)}: no recording</div>`).join("");
+  dom.fill($("compare-table").tHead, [dom.el("tr", {}, dom.el("th", { text: "metric" }),
+    ...[a, b].map((r) => dom.el("th", { text: `${r.id} (${r.planner})` })))]);
+  dom.fill($("compare-table").tBodies[0], rows.map(([k, x, y]) => {
+    const diff = x !== y ? "diff" : null;
+    return dom.el("tr", {}, dom.el("td", { text: k }), dom.el("td", { class: diff, text: fmt(x) }),
+      dom.el("td", { class: diff, text: fmt(y) }));
+  }));
+  dom.fill($("compare-replays"), [a, b].map((r) => r.recording
+    ? dom.el("iframe", { title: `replay of ${r.id}`, src: `/static/replay.html?rec=${encodeURIComponent(r.id)}` })
+    : dom.el("div", { class: "muted", text: `${r.id}: no recording` })));
   $("comparison").hidden = false;
   document.body.dataset.compared = state.ticked.join(",");
 }

@@ -32,7 +32,7 @@ function fmt(v) {
 }
 
 function table(id, rows) {
-  $(id).tBodies[0].innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${fmt(v)}</td></tr>`).join("");
+  dom.fill($(id).tBodies[0], rows.map(([k, v]) => dom.row([k, fmt(v)])));
 }
 
 function tickData(i) {

@@ -2,6 +2,9 @@
 
 Skipped when /usr/bin/chromium is absent (``make browser-deps`` installs it).
 The server runs in a thread on a free 127.0.0.1 port over the fake hallway.
+Pages open with ``bypass_csp``: Playwright's polling ``wait_for_function``
+evaluates its predicate as a string, which the app's Content-Security-Policy
+refuses; tests/app/test_csp.py opens every page under the policy.
 """
 
 from __future__ import annotations
@@ -65,7 +68,7 @@ def browser() -> Iterator[Any]:
 @pytest.fixture
 def page(browser: Any, served: tuple[str, Runtime]) -> Iterator[Any]:
     url, runtime = served
-    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(url + "/")
@@ -196,7 +199,7 @@ def test_nopeek_c3_slider_shows_the_servers_value_and_other_sliders_leave_it(
         return dict(httpx.get(url + "/api/params").json()["params"])
 
     before = params()
-    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     try:
@@ -235,7 +238,7 @@ def test_predictor_picker_switches_the_live_predictor_and_the_metrics_show_it(
     browser: Any, served_nopeek: tuple[str, Runtime]
 ) -> None:
     url, runtime = served_nopeek
-    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     try:

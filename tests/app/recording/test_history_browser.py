@@ -72,7 +72,7 @@ def browser() -> Iterator[Any]:
 
 def test_history_lists_filters_replays_and_compares(browser: Any, served: tuple[str, Runtime]) -> None:
     url, _ = served
-    page = browser.new_page(viewport={"width": 1400, "height": 950})
+    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(url + "/static/history.html")
