@@ -10,14 +10,12 @@ Debian's Chromium through Playwright, as tests/app/test_browser.py.
 from __future__ import annotations
 
 import json
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
@@ -28,9 +26,10 @@ from app.recording.episode import EpisodeRecorder
 from app.recording.replay import create_replay_app
 from app.runtime import Runtime
 from experiments.episode import run_episode
-from tests.app.conftest import fast_settings, wait_for
+from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner, HallwayBackend
-from tests.app.test_browser import ARGS, CHROMIUM, free_port
+from tests.app.serving import serve_app
+from tests.app.test_browser import ARGS, CHROMIUM
 
 pytestmark = [
     pytest.mark.browser,
@@ -67,18 +66,6 @@ def _hostile_copy(source: Path, target: Path) -> None:
         writer.finish()
 
 
-def _serve(app: Any) -> Iterator[str]:
-    port = free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
-                                           ws="websockets-sansio"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    wait_for(lambda: server.started, timeout_s=10.0)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=10.0)
-
-
 @pytest.fixture(scope="module")
 def hostile_replay(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     folder = tmp_path_factory.mktemp("hostile")
@@ -88,13 +75,13 @@ def hostile_replay(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     finally:
         hook.close()
     _hostile_copy(folder / "run.mcap", folder / "hostile.mcap")
-    yield from _serve(create_replay_app(folder / "hostile.mcap"))
+    yield from serve_app(create_replay_app(folder / "hostile.mcap"))
 
 
 @pytest.fixture(scope="module")
 def live() -> Iterator[str]:
     runtime = Runtime(fast_settings(), backend=HallwayBackend(), planner=GoalPlanner(speed_mps=0.6))
-    yield from _serve(create_app(runtime.settings, runtime=runtime))
+    yield from serve_app(create_app(runtime.settings, runtime=runtime))
 
 
 @pytest.fixture(scope="module")
