@@ -495,9 +495,13 @@ class Runtime:
             self.backend.advance(dt)
         except BackendError as exc:
             self._faults["backend"] = f"advance failed: {exc}"
+        # This tick's observation, plan and step belong to the mission active when it began, and
+        # so does its snapshot (the tick that ends a mission is that mission's last, never the
+        # next demo lap's first), with the metrics read before a new lap resets the episode.
+        driven = self.missions.active
+        metrics = plain_metrics(self.backend.metrics())
         if obs is not None:
             self.mission_control.update(obs)
-        metrics = plain_metrics(self.backend.metrics())
         self._seq += 1
         snapshot = Snapshot(
             seq=self._seq,
@@ -509,7 +513,7 @@ class Runtime:
             estop=self.governor.estopped,
             drive=drive,
             faults=tuple(drive.faults) + tuple(self._faults.values()),
-            mission=self.missions.active,
+            mission=None if driven is None else self.missions.get(driven.mission_id),
             metrics=metrics,
             params=planner_params(self.planner),
             params_version=self.params_version,

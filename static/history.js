@@ -31,7 +31,10 @@ function recordingCell(r) {
   const cell = dom.el("span", {},
     dom.el("a", { class: "replay", href: `/static/replay.html?rec=${encodeURIComponent(r.id)}`, text: "replay" }), " · ",
     dom.el("a", { href: r.recording.url, download: true, text: `${(r.recording.bytes / 1e6).toFixed(2)} MB` }));
-  if (!r.recording.complete) {
+  if (!r.recording.complete && r.status === "running") {
+    cell.append(" ", dom.el("span", { class: "pill live", text: "recording",
+      title: "the run is in progress: its file is still being written" }));
+  } else if (!r.recording.complete) {
     cell.append(" ", dom.el("span", { class: "pill bad", text: "truncated",
       title: "not closed: cut short (readable up to its last flushed chunk)" }));
   }

@@ -138,9 +138,12 @@ class MissionRecordings:
     def _route(self, snap: Snapshot) -> FileSpec | None:
         """The file of the snapshot's mission (None: no mission, or recording off)."""
         m = snap.mission
-        if not self.settings.record or m is None or m.status is not MissionStatus.ACTIVE:
+        if not self.settings.record or m is None:
             return None
         key = self._run_id(m)
+        if m.status is not MissionStatus.ACTIVE:
+            # the tick that ended the mission (``Runtime`` gives it that mission) is its file's last
+            return self._spec if self._spec is not None and self._spec.key == key else None
         if self._spec is None or self._spec.key != key:
             self._spec = FileSpec(key, self.folder / f"{key}.mcap", file_metadata(
                 scenario=snap.scenario, seed=snap.metrics.get("seed", self.settings.seed),

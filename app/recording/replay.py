@@ -98,11 +98,19 @@ class ReplayIndex:
         i = bisect.bisect_right(self.grid_ticks, tick) - 1
         return self.grids[i] if i >= 0 else (self.grids[0] if self.grids else None)
 
-    def summary(self, rec_id: str) -> dict[str, Any]:
+    def summary(self, rec_id: str, recording: bool = False, history: bool = False) -> dict[str, Any]:
+        """What the replay page shows first.
+
+        Args:
+            rec_id: the id the page asked for.
+            recording: the file is still being written (a run in progress).
+            history: the server has the run history page (the live server; not ``peekpass replay``).
+        """
         times = [json.loads(f).get("t") for f in (self.frames[:1] + self.frames[-1:])]
         return {
             "id": rec_id, "file": self.rec.path.name, "metadata": self.rec.metadata,
             "ticks": self.ticks, "truncated": self.rec.truncated, "error": self.rec.error,
+            "recording": recording, "history": history,
             "events": self.events, "t_first": times[0] if times else None,
             "t_last": times[-1] if times else None,
             "maneuvers": [p["maneuver"] for p in self.plans],
@@ -125,11 +133,16 @@ class ReplayCache:
     Args:
         resolve: recording id -> file, None when there is none.
         size: recordings kept loaded.
+        writing: recording id -> whether the server is writing that file now (a run in progress).
+        history: the server serves the run history (``/api/runs``).
     """
 
-    def __init__(self, resolve: Callable[[str], Path | None], size: int = 3) -> None:
+    def __init__(self, resolve: Callable[[str], Path | None], size: int = 3,
+                 writing: Callable[[str], bool] = lambda rec_id: False, history: bool = False) -> None:
         self.resolve = resolve
         self.size = size
+        self.writing = writing
+        self.history = history
         self._lock = threading.Lock()
         self._loaded: dict[Path, tuple[tuple[float, int], ReplayIndex]] = {}
 
@@ -169,8 +182,9 @@ router = APIRouter(prefix="/api/replay", tags=["replay"])
 
 @router.get("/{rec_id}")
 def replay_summary(rec_id: RecId, request: Request) -> dict[str, Any]:
-    """A recording's metadata, tick count, truncation and the timeline's events."""
-    return _cache(request).get(rec_id).summary(rec_id)
+    """A recording's metadata, tick count, truncation (or still being recorded) and the timeline's events."""
+    cache = _cache(request)
+    return cache.get(rec_id).summary(rec_id, recording=cache.writing(rec_id), history=cache.history)
 
 
 @router.get("/{rec_id}/ticks/{tick}")
@@ -246,5 +260,11 @@ def mount_replays(app: FastAPI, settings: Any) -> None:
     """Serve the run store's recordings to the replay page of the live dashboard (by run id)."""
     from app.recording.missions import recording_path
 
-    app.state.replays = ReplayCache(lambda run_id: recording_path(settings, run_id))
+    def writing(run_id: str) -> bool:
+        recordings = getattr(app.state, "recordings", None)  # set by the lifespan; None: recording off
+        current = None if recordings is None else recordings.recorder.current
+        return current is not None and current.key == run_id
+
+    app.state.replays = ReplayCache(lambda run_id: recording_path(settings, run_id), writing=writing,
+                                    history=True)
     app.include_router(router)

@@ -100,3 +100,43 @@ def test_history_lists_filters_replays_and_compares(browser: Any, served: tuple[
     assert "replay.html?rec=" in page.url and int(page.get_attribute("body", "data-ticks")) > 0
     page.close()
     assert errors == []
+
+
+#: where each card of a page is, and how wide the page is and scrolls
+CARD_BOXES = """() => ({ width: window.innerWidth, scroll: document.documentElement.scrollWidth,
+  cards: [...document.querySelectorAll('.card, .map-panel')].map((c) => {
+    const r = c.getBoundingClientRect(); return [r.left, r.right, c.scrollWidth, c.clientWidth]; }) })"""
+
+
+@pytest.mark.parametrize("width", [1280, 1920])
+def test_the_compare_view_shows_both_replays_whole(browser: Any, served: tuple[str, Runtime], width: int) -> None:
+    url, _ = served
+    page = browser.new_page(viewport={"width": width, "height": 900}, bypass_csp=True)
+    page.goto(url + "/static/history.html")
+    page.wait_for_selector("body[data-ready='1']", timeout=10_000)
+    page.locator("#runs .pick").nth(0).click()
+    page.locator("#runs .pick").nth(1).click()
+    page.click("#compare")
+    frames = page.frames[1:]
+    assert len(frames) == 2
+    for frame in frames:
+        frame.wait_for_selector("body[data-ready='1']", timeout=10_000)
+        layout = frame.evaluate(CARD_BOXES)
+        assert layout["scroll"] <= layout["width"]  # nothing cut off at the frame's right edge
+        assert len(layout["cards"]) == 4  # the map and the three side panels
+        for left, right, scroll_w, client_w in layout["cards"]:
+            assert 0 <= left and right <= layout["width"] + 0.5 and scroll_w <= client_w + 1
+    page.close()
+
+
+def test_the_replay_pages_of_the_live_server_link_the_history(browser: Any, served: tuple[str, Runtime]) -> None:
+    url, _ = served
+    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
+    page.goto(url + "/static/history.html")
+    page.wait_for_selector("body[data-ready='1']", timeout=10_000)
+    page.click("#runs tbody tr:nth-child(1) a.replay")
+    page.wait_for_selector("body[data-ready='1']", timeout=10_000)
+    assert page.is_visible("#history-link")
+    page.click("#history-link")
+    page.wait_for_selector("body[data-rows='2']", timeout=10_000)
+    page.close()

@@ -69,8 +69,9 @@ def test_a_mission_is_recorded_tick_for_tick(served: tuple[TestClient, Runtime, 
     wait_for(lambda: is_complete(path), timeout_s=10.0)  # closed once the mission is over
     rec = read_recording(path)
     assert not rec.truncated
-    mine = [s for s in list(seen) if s.mission is not None and s.mission.mission_id == mission["id"]
-            and s.mission.status is MissionStatus.ACTIVE]
+    # its ticks: every one it was active in, the last being the tick that reached the goal
+    mine = [s for s in list(seen) if s.mission is not None and s.mission.mission_id == mission["id"]]
+    assert [s.mission.status for s in mine] == [MissionStatus.ACTIVE] * (len(mine) - 1) + [MissionStatus.SUCCEEDED]
     decoded = decode_all(rec)
     plans = decoded[topics.PLAN.name]
     assert [p["seq"] for p in plans] == [s.seq for s in mine]
