@@ -4,6 +4,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 UV_VERSION := 0.13.15
+# pipefail, so that a filtered install still fails when pip fails
+SHELL := bash
+.SHELLFLAGS := -o pipefail -c
+# pip's notes on this machine's absent local mirrors ("Location ... is ignored"), one per package
+PIPQUIET := grep -v "is ignored: it is neither a file nor a directory" || true
 
 .PHONY: lock run test lint imports typecheck pytest browser-deps bench clean
 
@@ -13,16 +18,17 @@ UV_VERSION := 0.13.15
 $(STAMP): pyproject.toml requirements.lock
 	@test -x $(BIN)/python || { echo "peekpass: creating $(VENV)"; $(PY) -m venv $(VENV); }
 	@echo "peekpass: installing $$(grep -c '^[a-z0-9]' requirements.lock) locked packages into $(VENV) (a few minutes on a fresh machine)"
-	@$(BIN)/python -m pip install -q --require-hashes --no-deps -r requirements.lock
+	@$(BIN)/python -m pip install --require-hashes --no-deps -r requirements.lock 2>&1 | { $(PIPQUIET); } \
+	  | awk -v n="$$(grep -c '^[a-z0-9]' requirements.lock)" '/^Collecting / {i++; printf "\r  %d/%d %-40s", i, n, $$2; fflush(); next} /^Requirement already satisfied/ {i++; printf "\r  %d/%d %-40s", i, n, $$4; fflush(); next} /^(ERROR|error)/ {print} END {print ""}' 
 	@echo "peekpass: installing peekpass itself (editable)"
-	@$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
+	@$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e . 2>&1 | { $(PIPQUIET); }
 	@touch $(STAMP)
 	@echo "peekpass: environment ready"
 
 # Regenerate the lock from pyproject.toml (all extras; torch resolves to the CPU wheel on disk).
 lock:
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	@$(BIN)/python -m pip install -q "uv==$(UV_VERSION)"
+	@$(BIN)/python -m pip install -q "uv==$(UV_VERSION)" 2>&1 | { $(PIPQUIET); }
 	$(BIN)/uv pip compile pyproject.toml --all-extras --python-version 3.11 --generate-hashes \
 	  --find-links /opt/wheels --custom-compile-command "make lock" -o requirements.lock
 

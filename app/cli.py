@@ -48,7 +48,13 @@ def _non_negative(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="peekpass", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="peekpass",
+        description="Risk-aware peek-and-pass navigation for fast ground robots in crowded hallways: "
+        "the dashboard server, headless episodes, sweeps, benchmarks and training.",
+        epilog="Each command has its own --help. The README (README.md in the project) explains "
+        "every command, its settings and the PEEKPASS_* environment variables.",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     serve = sub.add_parser("serve", help="start the dashboard server")
@@ -71,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run one headless episode and print its metrics")
     run.add_argument("--scenario", required=True)
-    run.add_argument("--planner", required=True)
+    run.add_argument("--planner", default="peek", help="planner name (default peek)")
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--human-speed", type=float, default=None, help="walker speed [m/s]")
     run.add_argument("--width", type=float, default=None, help="hallway width [m]")

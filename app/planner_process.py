@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import multiprocessing.connection
+import signal
 import threading
 import time
 from typing import Any
@@ -37,6 +38,9 @@ RETRY_AFTER_S = 5.0
 
 def _serve(conn: multiprocessing.connection.Connection, name: str) -> None:
     """Child process: build the planner, then answer one observation at a time."""
+    # Ctrl-C reaches the whole process group; the parent decides when this child ends
+    # (a KeyboardInterrupt here printed a traceback and made the parent restart it).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     planner = make_planner(name)
     conn.send("ready")
     while True:

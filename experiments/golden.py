@@ -161,7 +161,8 @@ def record(directory: Path = DEFAULT_DIR) -> None:
     """Write the whole golden set into ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
     observations = record_observations()
-    with gzip.open(directory / OBSERVATIONS_FILE, "wb") as fh:
+    # mtime=0: the same observations give the same bytes (no timestamp in the gzip header).
+    with gzip.GzipFile(directory / OBSERVATIONS_FILE, "wb", mtime=0) as fh:
         pickle.dump([observation_to_plain(o) for o in observations], fh, protocol=4)
     loop = open_loop(observations)
     arrays: dict[str, Any] = {f"term_{k}": v for k, v in loop.terms.items()}

@@ -60,3 +60,34 @@ def test_hardware_doc_says_the_software_estop_is_not_a_safety_function() -> None
     section = text.split("## Emergency stop", 1)[1].split("\n## ", 1)[0]
     assert "cut motor power" in section.lower()
     assert "enable input" in section.lower()
+
+
+#: a Markdown link or image target: ``[text](target)`` / ``![alt](target)``
+MD_LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
+
+
+def test_every_relative_link_in_the_readme_and_docs_resolves() -> None:
+    broken = []
+    docs = (ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md")))
+    for doc in docs:
+        for match in MD_LINK.finditer(doc.read_text()):
+            target = match.group(1)
+            if re.match(r"^[a-z][a-z0-9+.-]*:", target) or target.startswith("#"):
+                continue  # a URL (http:, mailto:) or an anchor on the same page
+            path = (doc.parent / target.split("#", 1)[0]).resolve()
+            if not path.exists():
+                broken.append(f"{doc.relative_to(ROOT)}: {target}")
+    assert not broken, broken
+
+
+def test_every_design_doc_the_code_and_docs_cite_exists() -> None:
+    cited = []
+    for path in [ROOT / "README.md", *(ROOT / "docs").rglob("*.md")] + [
+        p for pkg in ("app", "planner", "sim", "experiments", "bench", "training", "drivers", "backend")
+        for p in (ROOT / pkg).rglob("*.py")
+    ]:
+        for name in re.findall(r"\b((?:docs/)?[A-Z][A-Z_]+\.md)\b", path.read_text()):
+            target = ROOT / (name if name.startswith("docs/") else f"docs/{name}")
+            if name != "README.md" and not target.exists():
+                cited.append(f"{path.relative_to(ROOT)}: {name}")
+    assert not cited, cited

@@ -38,7 +38,8 @@ def test_every_python_package_is_listed_for_the_wheel() -> None:
     listed = set(_pyproject()["tool"]["setuptools"]["packages"])
     found = set(find_packages(str(ROOT), include=[f"{name}*" for name in PACKAGES]))
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
-    assert listed - found == {"app.static"}
+    data_only = {"planner.weights", "planner.prediction.weights", "planner.baselines.weights"}
+    assert listed - found == {"app.static", *data_only}
 
 
 def test_every_top_level_package_is_listed_and_in_the_import_contracts() -> None:
@@ -128,8 +129,8 @@ def test_the_wheel_serves_the_dashboard_without_the_source_tree(tmp_path: Path) 
 
 
 def test_the_shipped_predictor_weights_are_package_data() -> None:
-    patterns = _pyproject()["tool"]["setuptools"]["package-data"]["planner"]
+    patterns = _pyproject()["tool"]["setuptools"]["package-data"]["planner.prediction.weights"]
     weights = sorted((ROOT / "planner" / "prediction" / "weights").iterdir())
     assert weights, "no shipped predictor weights"
-    missing = [p.name for p in weights if not any(p.relative_to(ROOT / "planner").match(pat) for pat in patterns)]
-    assert not missing, f"add to [tool.setuptools.package-data] planner: {missing}"
+    missing = [p.name for p in weights if not any(p.match(pat) for pat in patterns)]
+    assert not missing, f"add to [tool.setuptools.package-data] planner.prediction.weights: {missing}"

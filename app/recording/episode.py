@@ -11,6 +11,7 @@ simulated time, so a replay plays at the simulator's pace.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -80,6 +81,11 @@ def cli_run(args: argparse.Namespace) -> int:
         return run(args)
     hook = EpisodeRecorder(Path(path))
     try:
-        return run(args, on_tick=hook)
+        code = run(args, on_tick=hook)
     finally:
         hook.close()
+    # stderr: with --json, stdout stays one JSON object
+    size_kb = Path(path).stat().st_size / 1024 if Path(path).exists() else 0.0
+    print(f"peekpass run: recorded to {path} ({size_kb:.0f} KB); replay it with: peekpass replay {path}",
+          file=sys.stderr)
+    return code
