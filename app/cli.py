@@ -227,7 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--json", action="store_true", help="print one JSON object")
 
     golden = sub.add_parser("golden", help="record or check the behaviour golden set (refactors must keep it)")
-    golden.add_argument("action", choices=["record", "check"])
+    golden.add_argument("action", choices=["record", "check", "sensitivity"])
+    golden.add_argument("--planner", default="peek",
+                        help="sensitivity: the planner whose commands are re-planned with the robot nudged 1e-12 m")
     golden.add_argument("--dir", default=None, help="golden set folder (default tests/golden)")
     return parser
 

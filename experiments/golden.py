@@ -16,6 +16,12 @@ Two parts, both written by ``peekpass golden record`` and checked by
 
 A change that alters behaviour on purpose regenerates the set with
 ``peekpass golden record`` and says so in its commit.
+
+The set is recorded under the locked install (``requirements.lock``): the
+episodes compare exactly, so a numpy or scipy patch release that moves a sum
+by one ulp shows here. ``peekpass golden sensitivity --planner NAME`` says how
+much such a nudge matters to a planner: it re-plans the recorded observations
+with the robot moved by 1e-12 m and reports how far the commands move.
 """
 
 from __future__ import annotations
@@ -230,9 +236,54 @@ def check(directory: Path = DEFAULT_DIR, episodes: bool = True) -> list[str]:
     return problems
 
 
+@dataclass(frozen=True)
+class Sensitivity:
+    """How far a planner's commands move when its input moves by ``nudge_m``.
+
+    Attributes:
+        ticks: observations re-planned (in order, the planner keeping its state).
+        nudge_m: shift of the robot's x on every observation [m].
+        max_dv_mps: largest change of the commanded speed [m/s].
+        max_domega_radps: largest change of the commanded turn rate [rad/s].
+        ticks_moved: ticks whose command moved by more than 1e-6.
+    """
+
+    ticks: int
+    nudge_m: float
+    max_dv_mps: float
+    max_domega_radps: float
+    ticks_moved: int
+
+
+def sensitivity(planner: str, observations: list[Observation], nudge_m: float = 1e-12) -> Sensitivity:
+    """Re-plan ``observations`` twice, as recorded and with the robot nudged by ``nudge_m``."""
+    from dataclasses import replace
+
+    from planner.registry import make_planner
+
+    runs = []
+    for shift in (0.0, nudge_m):
+        p = make_planner(planner)
+        cmds = [p.plan(replace(o, robot=replace(o.robot, x_m=o.robot.x_m + shift))).command for o in observations]
+        runs.append(np.array([(c.v_mps, c.omega_radps) for c in cmds]))
+    diff = np.abs(runs[0] - runs[1])
+    return Sensitivity(
+        ticks=len(observations),
+        nudge_m=nudge_m,
+        max_dv_mps=float(diff[:, 0].max()),
+        max_domega_radps=float(diff[:, 1].max()),
+        ticks_moved=int((diff.max(axis=1) > 1e-6).sum()),
+    )
+
+
 def cli_golden(args: argparse.Namespace) -> int:
-    """``peekpass golden record|check [--dir DIR]``."""
+    """``peekpass golden record|check|sensitivity [--dir DIR] [--planner NAME]``."""
     directory = Path(args.dir) if args.dir else DEFAULT_DIR
+    if args.action == "sensitivity":
+        s = sensitivity(args.planner, load_observations(directory))
+        print(f"{args.planner}: robot nudged {s.nudge_m:g} m on {s.ticks} recorded ticks: commands moved by up to "
+              f"{s.max_dv_mps:.3g} m/s and {s.max_domega_radps:.3g} rad/s; {s.ticks_moved} ticks moved by > 1e-6")
+        return 0
     if args.action == "record":
         record(directory)
         print(f"golden set written to {directory}")

@@ -51,3 +51,16 @@ def test_observations_round_trip_through_plain_data() -> None:
     for a, b in zip(obs, again, strict=True):
         assert a.time_s == b.time_s and a.robot == b.robot and len(a.tracks) == len(b.tracks)
         assert np.array_equal(a.visible, b.visible)
+
+
+@pytest.mark.parametrize("planner", ["peek", "psmm"])
+def test_a_one_ulp_nudge_of_the_robot_moves_the_commands_by_about_as_little(planner: str) -> None:
+    """peek and PSMM are well conditioned: a 1e-12 m shift of the robot moves no command by 1e-9.
+
+    (HATEB is not: docs/BASELINES.md, "Numerical conditioning", has its figures.)
+    """
+    observations = golden.load_observations(golden.DEFAULT_DIR)[:60]
+    s = golden.sensitivity(planner, observations)
+    assert s.ticks == 60
+    assert s.max_dv_mps < 1e-9 and s.max_domega_radps < 1e-9
+    assert s.ticks_moved == 0
