@@ -21,6 +21,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any, Protocol
 
 from app.backends import build_backend
@@ -469,6 +470,7 @@ class Runtime:
         self, obs: Observation | None, plan: PlanResult, now: float, dt: float, t0: float
     ) -> Snapshot:
         """Govern, send, advance, update missions and build the snapshot, not yet encoded (lock held)."""
+        driven = self.missions.active  # the mission this tick's observation, plan and step belong to
         drive = self.backend.status()
         faults = tuple(drive.faults) + tuple(self._faults.values())
         decision: Decision | None = None
@@ -495,11 +497,7 @@ class Runtime:
             self.backend.advance(dt)
         except BackendError as exc:
             self._faults["backend"] = f"advance failed: {exc}"
-        # This tick's observation, plan and step belong to the mission active when it began, and
-        # so does its snapshot (the tick that ends a mission is that mission's last, never the
-        # next demo lap's first), with the metrics read before a new lap resets the episode.
-        driven = self.missions.active
-        metrics = plain_metrics(self.backend.metrics())
+        metrics = plain_metrics(self.backend.metrics())  # this step's, before a new demo lap resets
         if obs is not None:
             self.mission_control.update(obs)
         self._seq += 1
@@ -513,7 +511,7 @@ class Runtime:
             estop=self.governor.estopped,
             drive=drive,
             faults=tuple(drive.faults) + tuple(self._faults.values()),
-            mission=None if driven is None else self.missions.get(driven.mission_id),
+            mission=self.missions.active,
             metrics=metrics,
             params=planner_params(self.planner),
             params_version=self.params_version,
@@ -524,7 +522,14 @@ class Runtime:
             tick_ms=(time.perf_counter() - t0) * 1e3,
             rate_hz=self._rate_hz,
         )
-        return snapshot
+        return self._of_driven(snapshot, driven)
+
+    def _of_driven(self, snapshot: Snapshot, driven: Mission | None) -> Snapshot:
+        """``snapshot`` naming the mission its tick drove, as it stands after the tick (e.g. just
+        finished), not the one the tick activated: the tick that ends a mission is that mission's
+        last (its recording's too), never the next demo lap's first."""
+        current = None if driven is None else self.missions.get(driven.mission_id)
+        return snapshot if snapshot.mission is current else replace(snapshot, mission=current)
 
     def _plan(self, planner: Planner, obs: Observation) -> PlanResult:
         try:
