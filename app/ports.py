@@ -6,21 +6,23 @@ WebSocket). ``check_ports`` binds each of them for a moment before anything
 starts, all at once (so two settings naming one port are caught too), and
 raises a ``UsageError`` naming the port and the flag or variable that moves
 it instead of letting a viser traceback and uvicorn's own error through.
-``listen`` is ``peekpass replay``'s socket: bound before the URL is printed,
-then handed to uvicorn.
+``serve_bound`` is ``peekpass replay``'s server: its socket is bound before
+the URL is printed, then handed to uvicorn.
 """
 
 from __future__ import annotations
 
 import errno
 import socket
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass
+from typing import Any
 
 from app.settings import Settings
 from experiments.errors import UsageError
 
-__all__ = ["PortUse", "check_ports", "listen", "serve_ports"]
+__all__ = ["PortUse", "check_ports", "listen", "serve_bound", "serve_ports"]
 
 
 @dataclass(frozen=True)
@@ -110,3 +112,15 @@ def listen(use: PortUse, backlog: int = 128) -> socket.socket:
     sock.listen(backlog)
     return sock
 
+
+
+def serve_bound(app: Any, use: PortUse, announce: Callable[[int], None]) -> None:
+    """Bind ``use``, call ``announce(port)`` (the socket listens: what it prints is served), serve ``app``.
+
+    Raises: UsageError when the port is taken, before anything is announced.
+    """
+    import uvicorn
+
+    sock = listen(use)
+    announce(int(sock.getsockname()[1]))
+    uvicorn.Server(uvicorn.Config(app, log_level="warning")).run(sockets=[sock])

@@ -98,19 +98,11 @@ class ReplayIndex:
         i = bisect.bisect_right(self.grid_ticks, tick) - 1
         return self.grids[i] if i >= 0 else (self.grids[0] if self.grids else None)
 
-    def summary(self, rec_id: str, recording: bool = False, history: bool = False) -> dict[str, Any]:
-        """What the replay page shows first.
-
-        Args:
-            rec_id: the id the page asked for.
-            recording: the file is still being written (a run in progress).
-            history: the server has the run history page (the live server; not ``peekpass replay``).
-        """
+    def summary(self, rec_id: str) -> dict[str, Any]:
         times = [json.loads(f).get("t") for f in (self.frames[:1] + self.frames[-1:])]
         return {
             "id": rec_id, "file": self.rec.path.name, "metadata": self.rec.metadata,
             "ticks": self.ticks, "truncated": self.rec.truncated, "error": self.rec.error,
-            "recording": recording, "history": history,
             "events": self.events, "t_first": times[0] if times else None,
             "t_last": times[-1] if times else None,
             "maneuvers": [p["maneuver"] for p in self.plans],
@@ -133,16 +125,16 @@ class ReplayCache:
     Args:
         resolve: recording id -> file, None when there is none.
         size: recordings kept loaded.
-        writing: recording id -> whether the server is writing that file now (a run in progress).
-        history: the server serves the run history (``/api/runs``).
     """
 
-    def __init__(self, resolve: Callable[[str], Path | None], size: int = 3,
-                 writing: Callable[[str], bool] = lambda rec_id: False, history: bool = False) -> None:
+    #: recording id -> whether the server is writing that file now (a run in progress)
+    writing: Callable[[str], bool] = staticmethod(lambda rec_id: False)
+    #: whether the server serves the run history (``/api/runs``; not ``peekpass replay``)
+    history: bool = False
+
+    def __init__(self, resolve: Callable[[str], Path | None], size: int = 3) -> None:
         self.resolve = resolve
         self.size = size
-        self.writing = writing
-        self.history = history
         self._lock = threading.Lock()
         self._loaded: dict[Path, tuple[tuple[float, int], ReplayIndex]] = {}
 
@@ -182,9 +174,10 @@ router = APIRouter(prefix="/api/replay", tags=["replay"])
 
 @router.get("/{rec_id}")
 def replay_summary(rec_id: RecId, request: Request) -> dict[str, Any]:
-    """A recording's metadata, tick count, truncation (or still being recorded) and the timeline's events."""
+    """A recording's metadata, tick count, truncation and the timeline's events; ``recording``:
+    the file is still being written (a run in progress); ``history``: the server has the run history."""
     cache = _cache(request)
-    return cache.get(rec_id).summary(rec_id, recording=cache.writing(rec_id), history=cache.history)
+    return {**cache.get(rec_id).summary(rec_id), "recording": cache.writing(rec_id), "history": cache.history}
 
 
 @router.get("/{rec_id}/ticks/{tick}")
@@ -197,24 +190,14 @@ def replay_tick(rec_id: RecId, tick: Annotated[int, PathParam(ge=0, le=10_000_00
     return Response(index.tick_json(tick), media_type="application/json")
 
 
-def create_replay_app(path: Path, host: str = "127.0.0.1") -> FastAPI:
-    """The dashboard in replay mode over one file (``peekpass replay``).
-
-    Args:
-        path: the recording.
-        host: the bind address, answered to as a Host name besides the loopback ones.
-    """
-    from app.csp import ContentSecurityPolicy
+def create_replay_app(path: Path) -> FastAPI:
+    """The dashboard in replay mode over one file (``peekpass replay``)."""
     from app.main import STATIC_DIR
-    from app.security import DEFAULT_ALLOWED_HOSTS, AccessControl, AccessPolicy
 
     app = FastAPI(title="peekpass replay", docs_url=None, redoc_url=None, openapi_url=None)
-    # The live app's Host/Origin rules (no token: loopback names only), so a
-    # DNS-rebinding page cannot read the recording either.
-    app.add_middleware(AccessControl, policy=AccessPolicy.build(None, (), (*DEFAULT_ALLOWED_HOSTS, host)))
-    app.add_middleware(ContentSecurityPolicy)
     app.state.replays = ReplayCache(lambda rec_id: path if rec_id == FILE_ID else None)
     app.include_router(router)
+    guard_replay_app(app)
 
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:
@@ -228,9 +211,7 @@ def create_replay_app(path: Path, host: str = "127.0.0.1") -> FastAPI:
 
 def cli_replay(args: argparse.Namespace) -> int:
     """``peekpass replay FILE``: serve the replay page on loopback (``--host``/``--port``)."""
-    import uvicorn
-
-    from app.ports import PortUse, listen
+    from app.ports import PortUse, serve_bound
     from app.security import InsecureBindError, check_bind
     from experiments.errors import UsageError
 
@@ -245,26 +226,34 @@ def cli_replay(args: argparse.Namespace) -> int:
         index = ReplayIndex.load(path)  # fail early on a non-MCAP file
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    sock = listen(PortUse("the replay page", args.host, args.port, "--port"))
-    port = int(sock.getsockname()[1])
     state = "truncated (read up to its last complete chunk)" if index.rec.truncated else "complete"
-    config = uvicorn.Config(create_replay_app(path, args.host), log_level="warning")
-    # The socket listens already: the URL printed is served (connections queue until uvicorn accepts).
-    print(f"peekpass replay of {path} ({index.ticks} ticks, {state}) on "
-          f"http://{args.host}:{port}/?rec={FILE_ID}", flush=True)
-    uvicorn.Server(config).run(sockets=[sock])
+    serve_bound(create_replay_app(path), PortUse("the replay page", args.host, args.port, "--port"),
+                lambda port: print(f"peekpass replay of {path} ({index.ticks} ticks, {state}) on "
+                                   f"http://{args.host}:{port}/?rec={FILE_ID}", flush=True))
     return 0
+
+
+def guard_replay_app(app: FastAPI) -> None:
+    """The live app's Host and Origin rules (no token: loopback names only, so a DNS-rebinding
+    page cannot read the recording) and its Content-Security-Policy, in front of ``app``."""
+    from app.csp import ContentSecurityPolicy
+    from app.security import AccessControl, AccessPolicy
+
+    app.add_middleware(AccessControl, policy=AccessPolicy.build(None))
+    app.add_middleware(ContentSecurityPolicy)
 
 
 def mount_replays(app: FastAPI, settings: Any) -> None:
     """Serve the run store's recordings to the replay page of the live dashboard (by run id)."""
     from app.recording.missions import recording_path
 
+    app.state.replays = ReplayCache(lambda run_id: recording_path(settings, run_id))
+    app.state.replays.history = True
+
     def writing(run_id: str) -> bool:
         recordings = getattr(app.state, "recordings", None)  # set by the lifespan; None: recording off
         current = None if recordings is None else recordings.recorder.current
         return current is not None and current.key == run_id
 
-    app.state.replays = ReplayCache(lambda run_id: recording_path(settings, run_id), writing=writing,
-                                    history=True)
+    app.state.replays.writing = writing
     app.include_router(router)
