@@ -127,11 +127,6 @@ class ReplayCache:
         size: recordings kept loaded.
     """
 
-    #: recording id -> whether the server is writing that file now (a run in progress)
-    writing: Callable[[str], bool] = staticmethod(lambda rec_id: False)
-    #: whether the server serves the run history (``/api/runs``; not ``peekpass replay``)
-    history: bool = False
-
     def __init__(self, resolve: Callable[[str], Path | None], size: int = 3) -> None:
         self.resolve = resolve
         self.size = size
@@ -158,6 +153,11 @@ class ReplayCache:
             while len(self._loaded) > self.size:
                 self._loaded.pop(next(iter(self._loaded)))
         return index
+
+    #: recording id -> whether the server is writing that file now (a run in progress)
+    writing: Callable[[str], bool] = staticmethod(lambda rec_id: False)
+    #: whether the server serves the run history (``/api/runs``; not ``peekpass replay``)
+    history: bool = False
 
 
 def _cache(request: Request) -> ReplayCache:
@@ -233,21 +233,12 @@ def cli_replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def guard_replay_app(app: FastAPI) -> None:
-    """The live app's Host and Origin rules (no token: loopback names only, so a DNS-rebinding
-    page cannot read the recording) and its Content-Security-Policy, in front of ``app``."""
-    from app.csp import ContentSecurityPolicy
-    from app.security import AccessControl, AccessPolicy
-
-    app.add_middleware(AccessControl, policy=AccessPolicy.build(None))
-    app.add_middleware(ContentSecurityPolicy)
-
-
 def mount_replays(app: FastAPI, settings: Any) -> None:
     """Serve the run store's recordings to the replay page of the live dashboard (by run id)."""
     from app.recording.missions import recording_path
 
     app.state.replays = ReplayCache(lambda run_id: recording_path(settings, run_id))
+    app.include_router(router)
     app.state.replays.history = True
 
     def writing(run_id: str) -> bool:
@@ -256,4 +247,13 @@ def mount_replays(app: FastAPI, settings: Any) -> None:
         return current is not None and current.key == run_id
 
     app.state.replays.writing = writing
-    app.include_router(router)
+
+
+def guard_replay_app(app: FastAPI) -> None:
+    """The live app's Host and Origin rules (no token: loopback names only, so a DNS-rebinding
+    page cannot read the recording) and its Content-Security-Policy, in front of ``app``."""
+    from app.csp import ContentSecurityPolicy
+    from app.security import AccessControl, AccessPolicy
+
+    app.add_middleware(AccessControl, policy=AccessPolicy.build(None))
+    app.add_middleware(ContentSecurityPolicy)
