@@ -17,7 +17,8 @@ log = logging.getLogger(__name__)
 
 
 def simulated_world(scenario: str, seed: int = 0) -> SimulatedWorld:
-    """The simulator's world for ``scenario`` (its robot is then driven from odometry).
+    """The simulator's world for ``scenario`` (its robot is then driven from odometry),
+    with goals as missions (legs of one episode, see ``sim.backend``).
 
     Falls back to ``drivers.world.OpenFloorWorld`` when the simulator is not installed.
     Raises: sim.scenarios.ScenarioError for an unknown scenario.
@@ -29,7 +30,7 @@ def simulated_world(scenario: str, seed: int = 0) -> SimulatedWorld:
 
         log.warning("simulator not available: the CAN backend runs on an empty open floor")
         return OpenFloorWorld()
-    return SimBackend(scenario, seed=seed)
+    return SimBackend(scenario, seed=seed, missions=True)
 
 
 def build_backend(settings: Settings) -> RobotBackend:

@@ -201,6 +201,8 @@ class FrameEncoder:
             "rate_hz": round(snap.rate_hz, 2),
             "metrics": {k: v for k, v in snap.metrics.items() if _json_scalar(v)},
             "grid_version": self._grid_version,
+            "held": None if snap.held is None else {"kind": str(snap.held.kind), "reason": snap.held.reason},
+            "demo": snap.demo,
         }
         if snap.mission is not None:
             m = snap.mission

@@ -3,12 +3,26 @@
 Part of the dashboard app for the peek-and-pass planner of Sharma & How ("Look
 Before You Leap", MIT). The ``MissionQueue`` (``app.missions``) is plain data;
 this controller decides what happens to it: goals are checked against the
-hallway and the map before they are queued, the active mission's goal goes to
-the backend (``set_goal``), a mission succeeds within its tolerance and fails
-when the backend's episode ends, and the demo keeps a mission to the far end
-of the hallway running, restarting the episode with the next seed when one
-ends. The control loop stays in ``app.runtime``; it calls this controller with
-its lock held.
+hallway and the map before they are queued, the active mission's goal (and
+tolerance) goes to the backend (``set_goal``, once per mission), and after
+each step a mission succeeds exactly when its goal was reached and fails,
+with the episode's outcome as its reason, when the episode ended first.
+
+Who judges arrival: the backend, when it has a simulated episode
+(``RobotBackend.goal_reached``: the simulator checks every physics step, so
+the mission's status, its stored ``success`` and its ``time_to_goal_s`` all
+come from the same check); on hardware alone (``goal_reached`` is None) the
+controller checks the tick's observation against the mission's tolerance.
+On the simulator built for ``serve`` (``missions=True``) reaching a goal ends
+the mission, not the episode, so queued goals run one after the other in the
+same world; a collision or a timeout ends the episode, fails the active
+mission and every queued one, and new goals are refused until a reset.
+
+The demo keeps a mission to the far end of the hallway running; each new lap
+starts a fresh episode with the next seed, and no lap starts while the robot
+cannot move (held by an e-stop, a fault, a hold or a teleop timeout). The
+control loop stays in ``app.runtime``; it calls this controller with its lock
+held.
 """
 
 from __future__ import annotations
@@ -54,6 +68,14 @@ class MissionController:
         self._default_seed = default_seed
         self._reset_planner = reset_planner
         self._record = record
+        #: the mission whose goal the backend has (None: none), once ``_goal_known``
+        self._goal_of: str | None = None
+        #: False until the controller first set the goal of this episode (at start, after a reset)
+        self._goal_known = False
+        #: a demo lap ended: the next lap starts a fresh episode
+        self._lap_over = False
+        #: whether the robot could move at the last tick
+        self._can_move = True
 
     def hallway(self) -> tuple[float, float] | None:
         """``(length_m, width_m)`` of the hallway when the backend knows it."""
@@ -96,8 +118,11 @@ class MissionController:
         return mission
 
     def set_demo(self, on: bool) -> None:
+        """Turn the demo on or off; on, a lap starts now when nothing is pending, the episode
+        runs and the robot can move, else at the first tick where it can (an ended episode
+        is restarted first). Off, the running lap goes on to its end."""
         self.demo = on
-        if on and not self.queue.pending():
+        if on and not self.queue.pending() and self._can_move and not self.backend.done:
             self.queue_demo()
             self.activate()
 
@@ -111,6 +136,8 @@ class MissionController:
         for mission in self.queue.all():
             if not mission.status.finished:
                 self.queue.finish(mission.mission_id, MissionStatus.CANCELLED, "sim reset")
+        self._goal_known = False  # the fresh episode's goal is the backend's until activate()
+        self._lap_over = False
         if self.demo:
             self.queue_demo()
         self.activate()
@@ -146,38 +173,71 @@ class MissionController:
         self.queue.add(max(0.0, length - 1.0), 0.0, 1.0, demo=True)
 
     def activate(self) -> None:
-        """Start the next queued mission when none is active and hand its goal to the backend."""
+        """Start the next queued mission when none is active; its goal goes to the backend once."""
         mission = self.queue.activate_next()
-        self.backend.set_goal(None if mission is None else (mission.goal_x_m, mission.goal_y_m))
+        key = None if mission is None else mission.mission_id
+        if key != self._goal_of or not self._goal_known:
+            if mission is None:
+                self.backend.set_goal(None)
+            else:
+                self.backend.set_goal((mission.goal_x_m, mission.goal_y_m), mission.tolerance_m)
+            self._goal_of, self._goal_known = key, True
         self._record(False)
 
     # -- per tick -----------------------------------------------------------------
-    def update(self, obs: Observation) -> None:
-        """Finish the active mission on arrival or episode end; keep the demo going."""
+    def update(self, obs: Observation, can_move: bool = True) -> None:
+        """After the tick's step: finish the active mission on arrival or episode end; keep the demo going.
+
+        Args:
+            obs: the tick's observation (from before the step; used only where the
+                backend does not judge goals itself).
+            can_move: whether the robot could move this tick (not held); no new demo
+                lap starts while it cannot.
+        """
+        self._can_move = can_move
         done = self.backend.done
+        outcome = self.backend.outcome or "episode ended"
         mission = self.queue.active
-        finished_demo = False
         if mission is not None:
-            dist = math.hypot(obs.robot.x_m - mission.goal_x_m, obs.robot.y_m - mission.goal_y_m)
-            if dist <= mission.tolerance_m:
+            if self.reached(mission, obs):
                 self.queue.finish(mission.mission_id, MissionStatus.SUCCEEDED)
-                finished_demo = mission.demo
+                self._lap_over = self._lap_over or mission.demo
             elif done:
-                outcome = self.backend.outcome or "episode ended"
                 self.queue.finish(mission.mission_id, MissionStatus.FAILED, outcome)
-                finished_demo = mission.demo
+                self._lap_over = self._lap_over or mission.demo
+        if done:
+            for queued in self.queue.all():
+                if queued.status is MissionStatus.QUEUED:
+                    self.queue.finish(queued.mission_id, MissionStatus.FAILED,
+                                      f"not started: the episode ended ({outcome}); reset the simulation")
         self._record(True)
-        if self.demo and (finished_demo or done) and not self.queue.pending():
-            self._restart_demo_episode()
+        if self.demo and can_move and not self.queue.pending() and self.hallway() is not None:
+            if self._lap_over or done:
+                self._restart_demo_episode()
+            else:
+                self.queue_demo()
         self.activate()
 
+    def reached(self, mission: Mission, obs: Observation) -> bool:
+        """Whether ``mission`` (the active one) has reached its goal: the backend's verdict when it
+        judges goals, else the observation's distance against the mission's tolerance."""
+        if mission.mission_id != self._goal_of or not self._goal_known:
+            return False
+        verdict = self.backend.goal_reached
+        if verdict is not None:
+            return verdict
+        dist = math.hypot(obs.robot.x_m - mission.goal_x_m, obs.robot.y_m - mission.goal_y_m)
+        return dist <= mission.tolerance_m
+
     def _restart_demo_episode(self) -> None:
-        """A new demo episode: next seed, same scenario, a fresh mission to the far end."""
+        """A new demo lap: a fresh episode (next seed, same scenario) and a mission to the far end."""
         seed = self.backend.seed
         try:
             self.backend.reset(seed=(self._default_seed if seed is None else seed) + 1)
         except BackendNotSupported:
             pass
         else:
+            self._goal_known = False
             self._reset_planner()
+        self._lap_over = False
         self.queue_demo()

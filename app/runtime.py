@@ -29,7 +29,7 @@ from app.mission_controller import MissionController
 from app.missions import Mission, MissionQueue
 from app.planner_process import ProcessPlanner
 from app.runtime_errors import Conflict, InvalidRequest, NotSupported, RuntimeError_
-from app.safety import Decision, Mode, SafetyGovernor, SafetyLimits
+from app.safety import Decision, Held, Mode, SafetyGovernor, SafetyLimits, held_by
 from app.settings import Settings
 from app.snapshot import (
     Snapshot,
@@ -140,6 +140,7 @@ class Runtime:
         self._last_tick_mono: float | None = None
         self._rate_hz = 0.0
         self._last_obs: Observation | None = None
+        self._held: Held | None = None  # what held the robot at the last tick (logged on change)
         self._snapshot = Snapshot(
             seq=0, wall_s=time.time(), obs=None, plan=PlanResult.stopped("starting"),
             decision=None, mode="auto", estop=False, drive=DriveStatus(state=DriveState.IDLE),
@@ -210,6 +211,11 @@ class Runtime:
     @property
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def starting(self) -> bool:
+        """True until the control loop finished its first tick (the planner may still be compiling)."""
+        return self._seq == 0
 
     # -- reading ------------------------------------------------------------
     @property
@@ -495,8 +501,11 @@ class Runtime:
             self.backend.advance(dt)
         except BackendError as exc:
             self._faults["backend"] = f"advance failed: {exc}"
+        tick_faults = tuple(drive.faults) + tuple(self._faults.values())  # with this tick's send/advance
+        held = held_by(decision, tick_faults)
+        self._log_held(held)
         if obs is not None:
-            self.mission_control.update(obs)
+            self.mission_control.update(obs, can_move=held is None)
         metrics = plain_metrics(self.backend.metrics())
         self._seq += 1
         snapshot = Snapshot(
@@ -508,7 +517,7 @@ class Runtime:
             mode=self.governor.mode,
             estop=self.governor.estopped,
             drive=drive,
-            faults=tuple(drive.faults) + tuple(self._faults.values()),
+            faults=tick_faults,
             mission=self.missions.active,
             metrics=metrics,
             params=planner_params(self.planner),
@@ -519,8 +528,20 @@ class Runtime:
             truth=self._truth(),
             tick_ms=(time.perf_counter() - t0) * 1e3,
             rate_hz=self._rate_hz,
+            held=held,
+            demo=self.mission_control.demo,
         )
         return snapshot
+
+    def _log_held(self, held: Held | None) -> None:
+        """Log when the robot becomes held, changes what holds it, or is released (not every tick)."""
+        before, self._held = self._held, held
+        if (None if before is None else before.kind) == (None if held is None else held.kind):
+            return
+        if held is None:
+            log.info("robot released: it may move again")
+        else:
+            log.warning("robot held (%s): %s", held.kind, held.reason)
 
     def _plan(self, planner: Planner, obs: Observation) -> PlanResult:
         try:

@@ -57,13 +57,24 @@ Mode = Literal["auto", "teleop"]
 
 
 class Source(StrEnum):
-    """Which layer decided the command sent this tick."""
+    """Which layer decided the command sent this tick.
+
+    ``ESTOP``: the latched e-stop; ``FAULT``: an active drive or runtime fault;
+    ``HOLD``: the planner waits for a resume after a fault, an e-stop or a reset;
+    ``TIMEOUT``: the driving source's last command is stale (teleop silence);
+    ``TELEOP``, ``PLANNER``: the command of that source.
+    """
 
     ESTOP = "estop"
     FAULT = "fault"
+    HOLD = "hold"
     TELEOP = "teleop"
     PLANNER = "planner"
     TIMEOUT = "timeout"
+
+
+#: sources under which the robot is held (it cannot move this tick)
+HOLDING_SOURCES = frozenset({Source.ESTOP, Source.FAULT, Source.HOLD, Source.TIMEOUT})
 
 
 @dataclass(frozen=True)
@@ -129,6 +140,32 @@ class Decision:
     v_allowed_mps: float
     unseen_ahead_m: float = math.inf
     v_visibility_mps: float = math.inf
+
+
+@dataclass(frozen=True)
+class Held:
+    """Why the robot cannot move this tick.
+
+    Attributes:
+        kind: ``estop``, ``fault``, ``hold`` or ``timeout`` (a ``Source`` value).
+        reason: the governor's reason, e.g. ``"e-stop latched: operator e-stop"``.
+    """
+
+    kind: Source
+    reason: str
+
+
+def held_by(decision: Decision | None, faults: tuple[str, ...] = ()) -> Held | None:
+    """What holds the robot after a tick's ``decision`` (None: it may move).
+
+    A tick without a decision (no observation) is held by its ``faults`` when
+    it has any; without either (before the first tick) nothing is known to hold it.
+    """
+    if decision is None:
+        return Held(Source.FAULT, "; ".join(faults)) if faults else None
+    if decision.source not in HOLDING_SOURCES:
+        return None
+    return Held(Source(decision.source), decision.reasons[0] if decision.reasons else str(decision.source))
 
 
 @dataclass(frozen=True)
@@ -354,7 +391,7 @@ class SafetyGovernor:
             source, requested, v_cap = Source.PLANNER, self._planner.command, lim.v_max_mps
         else:
             if self._hold_reason and self._mode == "auto":
-                return halt(Source.TIMEOUT, f"on hold after {self._hold_reason}: resume to drive")
+                return halt(Source.HOLD, f"on hold after {self._hold_reason}: resume to drive")
             what = "teleop" if self._mode == "teleop" else "planner"
             return halt(Source.TIMEOUT, f"no fresh {what} command")
         if not requested.is_finite():

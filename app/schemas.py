@@ -95,6 +95,16 @@ class DriveOut(BaseModel):
     details: dict[str, Any]
 
 
+class HeldOut(BaseModel):
+    """What holds the robot this tick (it cannot move)."""
+
+    kind: Literal["estop", "fault", "hold", "timeout"]
+    """``estop``: latched e-stop; ``fault``: an active fault (drive, planner, deadline misses,
+    backend); ``hold``: waiting for Auto / resume after a fault, an e-stop or a reset;
+    ``timeout``: no fresh command from the driving source (teleop silence)."""
+    reason: str
+
+
 class StateOut(BaseModel):
     """The latest tick as seen by operators."""
 
@@ -129,18 +139,23 @@ class StateOut(BaseModel):
     """Recent warnings, oldest first: each planner deadline miss (a run of them is a fault)."""
     deadline_misses: int = 0
     """Planner deadline misses since start."""
+    held: HeldOut | None = None
+    """What holds the robot this tick; null when it may move (``source`` is then planner or teleop)."""
+    demo: bool = False
+    """Whether the demo runs (an operator goal turns it off; ``PUT /api/demo`` turns it back on)."""
 
 
 class HealthOut(BaseModel):
-    """``degraded`` when the loop is down, a fault is active, or run history lost something."""
+    """``starting`` until the control loop's first tick; ``degraded`` when the loop is down,
+    the robot is held (fault, e-stop, hold, timeout), or run history lost something."""
 
-    status: Literal["ok", "degraded"]
+    status: Literal["starting", "ok", "degraded"]
     loop_running: bool
     seq: int
     backend: str
     viser_port: int | None
     reasons: list[str] = Field(default_factory=list)
-    """Why the status is ``degraded`` (empty when ``ok``)."""
+    """Why the status is ``starting`` or ``degraded`` (empty when ``ok``)."""
 
 
 class ParamsOut(BaseModel):
@@ -170,6 +185,15 @@ class SimResetIn(Request):
     width_m: Annotated[float, Field(gt=0.5, le=20.0, allow_inf_nan=False)] | None = None
     density: Annotated[float, Field(ge=0.0, le=50.0, allow_inf_nan=False)] | None = None
     demo: bool | None = None
+
+
+class DemoIn(Request):
+    on: bool
+
+
+class DemoOut(BaseModel):
+    on: bool
+    """Whether the demo is on; a lap starts when nothing else is queued and the robot can move."""
 
 
 class SimResetOut(BaseModel):

@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import BaseModel
 
 from app.missions import Mission
-from app.safety import Decision, Mode, Source
+from app.safety import Decision, Held, Mode, Source
 from backend import DriveStatus
 from planner.state import Observation, Planner, PlanResult
 
@@ -45,6 +45,8 @@ class Snapshot:
         planner: active planner name; ``predictor``: predictor in use.
         truth: simulator ground truth for display (all humans, seen or not).
         tick_ms: time the tick took to compute [ms]; ``rate_hz``: measured loop rate.
+        held: what holds the robot this tick (e-stop, fault, hold, timeout), None when it may move.
+        demo: whether the demo is on.
         frame: the stream frame, JSON-encoded once for every client.
         grid: the costmap/visibility grid message, JSON-encoded; ``grid_version`` changes with it.
     """
@@ -68,6 +70,8 @@ class Snapshot:
     truth: dict[str, Any] = field(default_factory=dict)
     tick_ms: float = 0.0
     rate_hz: float = 0.0
+    held: Held | None = None
+    demo: bool = False
     frame: bytes = b""
     grid: bytes = b""
     grid_version: int = 0

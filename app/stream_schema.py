@@ -33,6 +33,13 @@ class MissionOut(_Message):
     demo: bool
 
 
+class HeldOut(_Message):
+    kind: Literal["estop", "fault", "hold", "timeout"] = Field(
+        description="estop: e-stop latched; fault: an active fault; hold: waiting for Auto / resume; "
+                    "timeout: no fresh command from the driving source")
+    reason: str = Field(description="the safety governor's reason")
+
+
 class CommandOut(_Message):
     v: float = Field(description="commanded forward speed [m/s]")
     omega: float = Field(description="commanded turn rate [rad/s]")
@@ -86,6 +93,9 @@ class StreamFrame(_Message):
     rate_hz: float
     metrics: dict[str, bool | int | float | str | None]
     grid_version: int = Field(description="version of the latest grid message")
+    held: HeldOut | None = Field(default=None, description="what holds the robot (null: it may move); "
+                                 "the plan is then not what drives it")
+    demo: bool = Field(default=False, description="whether the demo runs")
     mission: MissionOut | None
     command: CommandOut | None = None
     source: str | None = Field(default=None, description="who commanded: planner, teleop, ...")

@@ -169,8 +169,17 @@ class RobotBackend(ABC):
         """
         raise BackendNotSupported(f"the {self.name} backend has no simulated world to reset")
 
-    def set_goal(self, xy_W: tuple[float, float] | None) -> None:  # noqa: B027 - optional
-        """Set (or clear, with None) the episode's goal in ``W`` [m]. Default: ignored."""
+    def set_goal(  # noqa: B027 - optional
+        self, xy_W: tuple[float, float] | None, tolerance_m: float | None = None
+    ) -> None:
+        """Set (or clear, with None) the episode's goal in ``W`` [m], reached within
+        ``tolerance_m`` [m] (None: the backend's own). Default: ignored."""
+
+    @property
+    def goal_reached(self) -> bool | None:
+        """Whether the robot has reached the goal set last, judged by the backend at its own
+        steps; None when the backend does not judge goals (the default: hardware alone)."""
+        return None
 
     def metrics(self) -> dict[str, Any]:
         """Live metrics of the current episode (see ``sim.metrics``). Default: none."""

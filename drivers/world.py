@@ -116,9 +116,14 @@ class WorldView:
         """The world's episode metrics (empty without a simulator)."""
         return dict(self._world.metrics())
 
-    def set_goal(self, xy_W: tuple[float, float] | None) -> None:
+    def set_goal(self, xy_W: tuple[float, float] | None, tolerance_m: float | None = None) -> None:
         """Set or clear (None) the mission goal in the world."""
-        self._world.set_goal(xy_W)
+        self._world.set_goal(xy_W, tolerance_m)
+
+    @property
+    def goal_reached(self) -> bool | None:
+        """Whether the world saw the robot reach its goal (None: the world does not judge goals)."""
+        return self._world.goal_reached
 
     def truth(self) -> GroundTruth | None:
         """The world's humans, seen or not (None without a simulator)."""

@@ -15,6 +15,15 @@ the time since it was (continuously) seen, up to ``HISTORY_S``, at
 For hardware-in-the-loop it is a ``backend.SimulatedWorld``:
 ``set_robot_state`` lets the CAN backend drive the robot pose from odometry
 while this simulator provides humans, sensors and the episode.
+
+With ``missions=True`` (what ``peekpass serve`` builds) a goal set with
+``set_goal`` is a mission, one leg of a longer episode: reaching it (within
+its tolerance) ends the leg, not the episode, so the world keeps running and
+the next goal is driven at once; each leg's metrics and time limit run from
+its ``set_goal``; and a contact ends the episode only when it is the robot's
+doing (a wall, or a person it was driving towards), not a walker bumping
+into a robot that stands still. Experiments keep the default: one goal, and
+reaching it ends the episode.
 """
 
 from __future__ import annotations
@@ -28,7 +37,7 @@ from backend import GroundTruth, SimulatedWorld
 from planner.state import Command, HumanTrack, Observation, RobotState
 from sim.blind_metrics import BlindMetrics
 from sim.crowd import Crowd
-from sim.metrics import EpisodeMetrics
+from sim.metrics import CONTACT_GAP_M, EpisodeMetrics
 from sim.populate import build_crowd
 from sim.robot import PROFILES, SimRobot
 from sim.route import Route
@@ -42,6 +51,8 @@ HISTORY_DT_S = 0.1
 HISTORY_S = 3.2
 #: Success tolerance around a goal set with ``set_goal`` [m].
 GOAL_TOLERANCE_M = 0.5
+#: Missions: a contact ends the episode only while the robot closes on the person faster than this [m/s].
+CLOSING_CONTACT_MPS = 0.05
 #: Ground-truth positions are buffered this often for track histories [s].
 _RECORD_EVERY_S = 0.5 * HISTORY_DT_S
 
@@ -58,6 +69,8 @@ class SimBackend(SimulatedWorld):
         sensor_params: sensor geometry and noise.
         stop_on_collision: end the episode at the first collision.
         physics_dt_s: largest physics step [s].
+        missions: goals from ``set_goal`` are missions (legs of one episode, see
+            the module docstring) rather than the end of the episode.
 
     Raises:
         sim.scenarios.ScenarioError: unknown scenario or bad parameter.
@@ -76,22 +89,24 @@ class SimBackend(SimulatedWorld):
         sensor_params: SensorParams | None = None,
         stop_on_collision: bool = True,
         physics_dt_s: float = 0.05,
+        missions: bool = False,
     ) -> None:
         super().__init__()
         self.sensor_params = sensor_params or SensorParams()
         self.stop_on_collision = stop_on_collision
         self.physics_dt_s = physics_dt_s
+        self.missions = missions
         self._source: str | Scenario = scenario
         self._args: dict[str, float | None] = {"human_speed": human_speed, "width_m": width_m, "density": density}
         self._build(scenario, seed, self._args)
 
     @classmethod
     def from_settings(cls, settings: Any, world: SimulatedWorld | None = None) -> SimBackend:
-        """The settings' ``scenario`` with its ``seed`` (``world`` is unused: this is the world).
+        """The settings' ``scenario`` with its ``seed``, goals as missions (``world`` is unused: this is the world).
 
         Raises: sim.scenarios.ScenarioError for an unknown scenario.
         """
-        return cls(scenario=settings.scenario, seed=settings.seed)
+        return cls(scenario=settings.scenario, seed=settings.seed, missions=True)
 
     # -- construction ------------------------------------------------------
     def _build(self, scenario: str | Scenario, seed: int, args: dict[str, float | None]) -> None:
@@ -114,15 +129,19 @@ class SimBackend(SimulatedWorld):
         self.sensors = SensorSuite(self.hallway, self.sensor_params, np.random.default_rng(sc.seed + 1))
         self._noise_rng = np.random.default_rng(sc.seed + 2)
         self.route = Route(sc.route)
-        self.goal_W: np.ndarray | None = np.array(sc.goal_xy, dtype=float)
-        self._goal_is_far_end = True
+        # With missions there is no goal until the first ``set_goal``.
+        self.goal_W: np.ndarray | None = None if self.missions else np.array(sc.goal_xy, dtype=float)
+        self._goal_is_far_end = not self.missions
+        self._goal_tolerance_m = GOAL_TOLERANCE_M
+        self._goal_reached = False
         self.time_s = 0.0
         self._done = False
         self._outcome: str | None = None
-        self._metrics = EpisodeMetrics(self.goal_W, route=self.route)
-        self._blind = BlindMetrics(
-            hallway.grid, hallway.static_occupied, brake_mps2=self.profile.a_max_mps2, v_max_mps=self.profile.v_max_mps
-        )
+        #: missions: whether a leg is running (its metrics accumulate), and when its time runs out [s]
+        self._leg_open = not self.missions
+        self._leg_deadline_s: float | None = None
+        self._robot_collided = False
+        self._new_metrics(np.array(sc.goal_xy, dtype=float))
         self._slow = [
             (i, h.slow_at_s, h.slow_to_mps) for i, h in enumerate(sc.placed) if h.slow_at_s is not None
         ]
@@ -168,12 +187,38 @@ class SimBackend(SimulatedWorld):
         else:
             self._build(source, self.seed if seed is None else seed, args)
 
-    def set_goal(self, xy_W: np.ndarray | tuple[float, float] | None) -> None:
-        """Set (or clear, with None) the goal; success is then reaching it within 0.5 m."""
+    def _new_metrics(self, goal_xy_W: np.ndarray) -> None:
+        self._metrics = EpisodeMetrics(goal_xy_W, route=self.route)
+        self._blind = BlindMetrics(
+            self.hallway.grid, self.hallway.static_occupied, brake_mps2=self.profile.a_max_mps2,
+            v_max_mps=self.profile.v_max_mps,
+        )
+
+    def set_goal(self, xy_W: np.ndarray | tuple[float, float] | None, tolerance_m: float | None = None) -> None:
+        """Set (or clear, with None) the goal; success is then reaching it within ``tolerance_m``.
+
+        Args:
+            xy_W: the goal in ``W`` [m], None for none.
+            tolerance_m: success radius [m]; ``GOAL_TOLERANCE_M`` when None.
+
+        With ``missions`` each goal starts a leg: fresh metrics, the scenario's
+        time limit counted from now, and reaching it ends the leg (``goal_reached``),
+        not the episode. Clearing the goal ends the leg (its metrics stay as they were).
+        """
         self.goal_W = None if xy_W is None else np.asarray(xy_W, dtype=float).reshape(2)
         self._goal_is_far_end = False
-        if self.goal_W is not None:
-            self._metrics.goal_xy_W = self.goal_W
+        self._goal_tolerance_m = GOAL_TOLERANCE_M if tolerance_m is None else float(tolerance_m)
+        self._goal_reached = False
+        if not self.missions:
+            if self.goal_W is not None:
+                self._metrics.goal_xy_W = self.goal_W
+            return
+        self._leg_open = self.goal_W is not None
+        if self.goal_W is None:
+            self._leg_deadline_s = None
+            return
+        self._new_metrics(self.goal_W)
+        self._leg_deadline_s = self.time_s + self.scenario.max_time_s
 
     def set_robot_state(self, state: RobotState) -> None:
         """Overwrite the robot state (odometry from hardware in the loop)."""
@@ -189,6 +234,11 @@ class SimBackend(SimulatedWorld):
     def outcome(self) -> str | None:
         """``"success"``, ``"collision"`` or ``"timeout"`` once ``done``, else None."""
         return self._outcome
+
+    @property
+    def goal_reached(self) -> bool:
+        """Whether the robot came within the tolerance of the goal set last (or crossed the finish line)."""
+        return self._goal_reached
 
     @property
     def seed(self) -> int:
@@ -236,14 +286,21 @@ class SimBackend(SimulatedWorld):
         return self.robot.state
 
     def metrics(self) -> dict[str, Any]:
-        """Live metrics of the current episode (see ``sim.metrics``) plus its identity."""
+        """Live metrics of the current episode (see ``sim.metrics``) plus its identity.
+
+        With ``missions``: of the current (or last) leg, from its ``set_goal``;
+        ``outcome`` is then ``"success"`` once the leg's goal is reached.
+        """
+        outcome = self.outcome
+        if self.missions and self._goal_reached:
+            outcome = "success"
         out: dict[str, Any] = {
             "scenario": self.scenario.name,
             "seed": self.seed,
             "human_speed": self.scenario.human_speed_mps,
             "width_m": self.scenario.width_m,
             "density": self.scenario.density,
-            "outcome": self.outcome,
+            "outcome": outcome,
         }
         out.update(self._metrics.as_dict())
         out.update(self._blind.as_dict())
@@ -263,10 +320,11 @@ class SimBackend(SimulatedWorld):
         self._seen_since[~seen] = np.inf
         visible = reading.visible
         visible.flags.writeable = False
-        self._blind.observe(
-            self.time_s, self.robot.position_W, s.theta_rad, s.v_mps, self.profile.radius_m,
-            crowd.ids, crowd.positions_W, crowd.velocities_W, crowd.radii_m, seen, visible,
-        )
+        if self._leg_open:
+            self._blind.observe(
+                self.time_s, self.robot.position_W, s.theta_rad, s.v_mps, self.profile.radius_m,
+                crowd.ids, crowd.positions_W, crowd.velocities_W, crowd.radii_m, seen, visible,
+            )
         return Observation(
             time_s=self.time_s,
             robot=s,
@@ -368,27 +426,34 @@ class SimBackend(SimulatedWorld):
         # (the crowd's hard projection would otherwise hide them), and from the gaps
         # the crowd's previous step reached before that projection (a human who
         # walked into the robot is a contact too).
-        self._metrics.update(
-            dt_s,
-            robot_xy,
-            self.robot.state.theta_rad,
-            robot_vel,
-            radius,
-            crowd.ids,
-            crowd.positions_W,
-            crowd.velocities_W,
-            crowd.radii_m,
-            crowd.robot_deviation_W,
-            wall_contact,
-            crowd.robot_gap_before_projection_m,
-        )
-        self._blind.step(
-            dt_s, self.time_s + dt_s, robot_xy, self.robot.state.v_mps, radius, crowd.ids, crowd.positions_W, crowd.radii_m
-        )
+        if self._leg_open:
+            self._metrics.update(
+                dt_s,
+                robot_xy,
+                self.robot.state.theta_rad,
+                robot_vel,
+                radius,
+                crowd.ids,
+                crowd.positions_W,
+                crowd.velocities_W,
+                crowd.radii_m,
+                crowd.robot_deviation_W,
+                wall_contact,
+                crowd.robot_gap_before_projection_m,
+            )
+            self._blind.step(
+                dt_s, self.time_s + dt_s, robot_xy, self.robot.state.v_mps, radius, crowd.ids, crowd.positions_W,
+                crowd.radii_m,
+            )
+        if self.missions:
+            self._robot_collided = wall_contact or self._drove_into_someone(robot_xy, robot_vel, radius)
         crowd.step(dt_s, robot_xy, robot_vel, radius)
         self.time_s += dt_s
         self._record_history()
-        self._check_done(robot_xy)
+        if self.missions:
+            self._check_leg(robot_xy)
+        else:
+            self._check_done(robot_xy)
 
     def _keep_robot_inside(self, before: RobotState) -> bool:
         """Stop the robot at walls and boxes; returns whether it touched one."""
@@ -418,6 +483,35 @@ class SimBackend(SimulatedWorld):
         self._hist_head = (i + 1) % len(self._hist_t)
         self._last_record_s = self.time_s
 
+    def _drove_into_someone(self, robot_xy: np.ndarray, robot_vel: np.ndarray, radius: float) -> bool:
+        """A contact with an active human while the robot closes on them (``CLOSING_CONTACT_MPS``)."""
+        crowd = self.crowd
+        offset = crowd.positions_W - robot_xy
+        centre = np.hypot(offset[:, 0], offset[:, 1])
+        gap = centre - crowd.radii_m - radius
+        touching = (gap < CONTACT_GAP_M) | (crowd.robot_gap_before_projection_m < CONTACT_GAP_M)
+        touching &= crowd.active
+        if not np.any(touching):
+            return False
+        closing = (offset @ robot_vel) / np.maximum(centre, 1e-9)
+        return bool(np.any(touching & (closing > CLOSING_CONTACT_MPS)))
+
+    def _check_leg(self, robot_xy: np.ndarray) -> None:
+        """Missions: a collision of the robot's doing or the leg's time limit ends the episode;
+        the goal ends the leg."""
+        if self.stop_on_collision and self._robot_collided:
+            self._done, self._outcome = True, "collision"
+            return
+        if self._leg_open and self.goal_W is not None and not self._goal_reached:
+            if float(np.hypot(*(robot_xy - self.goal_W))) <= self._goal_tolerance_m:
+                self._metrics.mark_success()
+                self._goal_reached = True
+                self._leg_open = False
+                self._leg_deadline_s = None
+                return
+        if self._leg_deadline_s is not None and self.time_s >= self._leg_deadline_s - 1e-9:
+            self._done, self._outcome = True, "timeout"
+
     def _check_done(self, robot_xy: np.ndarray) -> None:
         m = self._metrics
         if self.stop_on_collision and (m.collisions_human or m.collisions_wall):
@@ -429,9 +523,10 @@ class SimBackend(SimulatedWorld):
             elif self._goal_is_far_end:
                 reached = robot_xy[0] >= self.goal_W[0] - FINISH_BEFORE_GOAL_M
             else:
-                reached = float(np.hypot(*(robot_xy - self.goal_W))) <= GOAL_TOLERANCE_M
+                reached = float(np.hypot(*(robot_xy - self.goal_W))) <= self._goal_tolerance_m
             if reached:
                 m.mark_success()
+                self._goal_reached = True
                 self._done, self._outcome = True, "success"
                 return
         if self.time_s >= self.scenario.max_time_s - 1e-9:

@@ -2,14 +2,15 @@
 
 Arbitration lives in ``app.safety.SafetyGovernor``: e-stop > drive fault >
 teleop > planner. Teleop is hold-to-drive: each command is valid for the
-teleop timeout, so a client that goes silent stops the robot. The e-stop
+teleop timeout, so a client that goes silent stops the robot; before the
+control loop's first tick teleop is a 503 (it could not be used in time). The e-stop
 latches; its reset (like any fault) leaves the planner on hold until the
 operator resumes it (``POST /api/mode``): no automatic restart.
 """
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, HTTPException
 
 from app.routes.deps import RuntimeDep
 from app.schemas import EstopOut, ModeIn, ModeOut, TeleopIn, TeleopOut
@@ -24,9 +25,18 @@ async def set_mode(body: ModeIn, runtime: RuntimeDep) -> ModeOut:
     return ModeOut(mode=runtime.governor.mode, on_hold=runtime.governor.on_hold)
 
 
-@router.post("/teleop", response_model=TeleopOut)
+#: the 503 answer to teleop before the control loop's first tick
+TELEOP_STARTING = ("the control loop is starting (no tick yet; the planner may still be compiling): "
+                   "teleop is not accepted; retry when GET /api/health no longer says 'starting'")
+
+
+@router.post("/teleop", response_model=TeleopOut,
+             responses={503: {"description": "the control loop has not ticked yet (start-up)"}})
 async def teleop(body: TeleopIn, runtime: RuntimeDep) -> TeleopOut:
-    """Drive by hand; keep sending (e.g. every 100 ms) to keep moving."""
+    """Drive by hand; keep sending (e.g. every 100 ms) to keep moving. A 503 during start-up."""
+    if runtime.starting:
+        # A command now would be stale by the first tick: refuse it instead of dropping it.
+        raise HTTPException(status_code=503, detail=TELEOP_STARTING, headers={"Retry-After": "1"})
     runtime.teleop(body.v, body.omega)
     gov = runtime.governor
     return TeleopOut(

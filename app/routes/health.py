@@ -1,6 +1,9 @@
-"""``GET /api/health``: is the control loop alive, and is anything degraded (faults, run history)."""
+"""``GET /api/health``: is the control loop alive and ticking, and is anything degraded
+(faults, a held robot, run history)."""
 
 from __future__ import annotations
+
+from typing import Literal
 
 from fastapi import APIRouter, Request
 
@@ -23,15 +26,25 @@ def history_problems(request: Request) -> list[str]:
     return problems
 
 
+#: why ``/api/health`` says ``starting``
+STARTING_REASON = "control loop starting: no tick yet (the planner may still be compiling); teleop is refused until then"
+
+
 @router.get("", response_model=HealthOut)
 async def health(request: Request, runtime: RuntimeDep) -> HealthOut:
+    """``starting`` until the loop's first tick, then ``ok`` or ``degraded`` with the reasons."""
     snap = runtime.snapshot
     reasons = [] if runtime.running else ["control loop not running"]
     reasons += [f"fault: {fault}" for fault in snap.faults]
+    if snap.held is not None:
+        reasons.append(f"robot held ({snap.held.kind}): {snap.held.reason}")
     reasons += history_problems(request)
+    status: Literal["starting", "ok", "degraded"] = "degraded" if reasons else "ok"
+    if runtime.running and runtime.starting and status == "ok":
+        status, reasons = "starting", [STARTING_REASON]
     viz = getattr(request.app.state, "viz", None)
     return HealthOut(
-        status="degraded" if reasons else "ok",
+        status=status,
         loop_running=runtime.running,
         seq=snap.seq,
         backend=runtime.backend.name,

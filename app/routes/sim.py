@@ -1,4 +1,4 @@
-"""Simulator: ``GET /api/scenarios`` and ``POST /api/sim/reset`` (simulator backend only)."""
+"""Simulator: ``GET /api/scenarios``, ``POST /api/sim/reset`` (simulator backend only) and ``PUT /api/demo``."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from fastapi import APIRouter, HTTPException
 
 from app.routes.deps import RuntimeDep, unprocessable
 from app.runtime_errors import NotSupported
-from app.schemas import ScenariosOut, SimResetIn, SimResetOut
+from app.schemas import DemoIn, DemoOut, ScenariosOut, SimResetIn, SimResetOut
 
 router = APIRouter(prefix="/api", tags=["simulator"])
 
@@ -56,3 +56,14 @@ def reset_sim(body: SimResetIn, runtime: RuntimeDep) -> SimResetOut:
         raise unprocessable((field,), str(exc)) from None
     return SimResetOut(scenario=runtime.snapshot.scenario if not body.scenario else body.scenario,
                        reset=True)
+
+
+@router.put("/demo", response_model=DemoOut)
+def set_demo(body: DemoIn, runtime: RuntimeDep) -> DemoOut:
+    """Turn the demo on or off without resetting anything; an operator goal turns it off.
+
+    On, a lap starts once nothing else is queued and the robot can move (an
+    episode that ended is restarted for it); off, the running lap goes on.
+    """
+    runtime.set_demo(body.on)
+    return DemoOut(on=runtime.demo)

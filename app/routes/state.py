@@ -6,7 +6,7 @@ from fastapi import APIRouter
 
 from app.routes.deps import RuntimeDep
 from app.routes.missions import mission_out
-from app.schemas import DriveOut, RobotOut, StateOut, Twist
+from app.schemas import DriveOut, HeldOut, RobotOut, StateOut, Twist
 from app.snapshot import source_label
 
 router = APIRouter(prefix="/api/state", tags=["state"])
@@ -50,4 +50,7 @@ async def get_state(runtime: RuntimeDep) -> StateOut:
         compute_ms=snap.plan.compute_ms,
         warnings=list(runtime.warnings()),
         deadline_misses=runtime.deadlines.misses,
+        held=None if snap.held is None else HeldOut.model_validate(
+            {"kind": str(snap.held.kind), "reason": snap.held.reason}),
+        demo=snap.demo,
     )

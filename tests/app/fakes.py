@@ -7,6 +7,7 @@ tests that need the real simulator use ``sim.backend.SimBackend`` directly.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -63,7 +64,7 @@ class HallwayBackend(RobotBackend):
         self.time_s = 0.0
         self.done = False
 
-    def set_goal(self, xy: tuple[float, float] | None) -> None:
+    def set_goal(self, xy: tuple[float, float] | None, tolerance_m: float | None = None) -> None:
         self.goal = None if xy is None else np.array(xy, dtype=float)
 
     @property
@@ -130,6 +131,8 @@ class GoalPlanner:
         self.params = FakeParams()
         self.speed = speed_mps
         self.fail = False
+        #: seconds each plan takes (tests set it to miss the tick's deadline)
+        self.delay_s = 0.0
         self.plans = 0
 
     def update_params(self, changes: dict[str, Any]) -> FakeParams:
@@ -141,6 +144,8 @@ class GoalPlanner:
 
     def plan(self, obs: Observation) -> PlanResult:
         self.plans += 1
+        if self.delay_s > 0.0:
+            time.sleep(self.delay_s)
         if self.fail:
             raise RuntimeError("planner blew up")
         if obs.goal_W is None:
