@@ -373,7 +373,7 @@ class SafetyGovernor:
         if faults:
             # No automatic restart once the fault is gone: the planner waits for a resume.
             self._hold_locked("fault: " + "; ".join(faults))
-            return halt(Source.FAULT, "drive fault: " + "; ".join(faults))
+            return halt(Source.FAULT, "fault: " + "; ".join(faults))
 
         teleop_fresh = (
             self._teleop is not None

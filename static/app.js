@@ -67,12 +67,12 @@ function onFrame(f) {
   ui.frames += 1;
   map.setFrame(f);
   document.body.dataset.seq = String(f.seq);
-  const m = $("maneuver");
-  m.textContent = f.maneuver;
-  m.className = "pill maneuver " + f.maneuver;
+  showState(f.held || null, f.maneuver);
   $("mode-pill").textContent = `mode: ${f.mode}`;
   $("source-pill").textContent = `source: ${f.source || "—"}`;
-  const faults = (f.faults || []).join("; ");
+  // the faults area lists what holds the robot too (a fault is listed once, as itself)
+  const heldLine = f.held && f.held.kind !== "fault" ? [`${MapView.HELD_LABELS[f.held.kind]}: ${f.held.reason}`] : [];
+  const faults = (f.faults || []).concat(heldLine).join("; ");
   if (faults) $("faults").textContent = faults;
   else if ($("faults").dataset.fromFrame) $("faults").textContent = "";
   $("faults").dataset.fromFrame = faults ? "1" : "";
@@ -95,12 +95,26 @@ function onFrame(f) {
   syncSelect("planner-select", f.planner);
   if (f.scenario !== ui.scenario) { ui.scenario = f.scenario; syncSelect("scenario-select", f.scenario); }
   updateMission(f.mission);
-  updateCost(f.chosen, f.reason);
+  if (document.activeElement !== $("demo-toggle")) $("demo-toggle").checked = !!f.demo;
+  updateCost(f.held ? null : f.chosen, f.held ? `plan not followed: ${f.held.reason}` : f.reason);
   updateMetrics(f);
   if (f.params_version !== ui.paramsVersion || (ui.rangesPlanner !== null && f.planner !== ui.rangesPlanner)) {
     ui.paramsVersion = f.params_version;
     syncSliders(f.params, f.params_version, f.planner);
   }
+}
+
+// ---- robot state: what holds it (e-stop, fault, hold, timeout) replaces the maneuver ------
+function showState(held, maneuver) {
+  const pill = $("maneuver"), reason = $("state-reason");
+  pill.textContent = held ? MapView.HELD_LABELS[held.kind] || held.kind : maneuver;
+  pill.className = "pill maneuver " + (held ? `held held-${held.kind}` : maneuver);
+  pill.dataset.state = held ? held.kind : "moving";
+  reason.textContent = held ? held.reason : "";
+  reason.className = held ? `state-reason held-${held.kind}` : "state-reason";
+  const planState = held ? "held" : "live";  // a held robot does not follow its plan: hidden
+  $("map").dataset.planState = planState;
+  $("plan-card").dataset.planState = planState;
 }
 
 // ---- panels ----------------------------------------------------------------------------
@@ -373,6 +387,9 @@ async function loadPickers() {
 $("planner-select").addEventListener("change", async () => {
   const out = await api("PUT", "/api/planner", { name: $("planner-select").value }).catch(() => null);
   if (out) { const p = await api("GET", "/api/params"); syncSliders(p.params, p.version, p.planner); }
+});
+$("demo-toggle").addEventListener("change", () => {
+  api("PUT", "/api/demo", { on: $("demo-toggle").checked }).catch(() => null);
 });
 $("sim-reset").addEventListener("click", () => {
   const body = { scenario: $("scenario-select").value };

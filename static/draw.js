@@ -150,7 +150,9 @@ class MapView {
                g.cols * g.resolution * this.pxPerM, g.rows * g.resolution * this.pxPerM);
       ctx.clip();
     }
-    if (this.on("psi") && f.psi) {
+    // A held robot is not following its plan (e-stop, fault, hold, timeout): the plan is not drawn.
+    const planShown = !f.held;
+    if (planShown && this.on("psi") && f.psi) {
       for (const traj of f.psi) {
         this.polyline(traj, "#16a085", 1, 0.35);
         const end = traj[traj.length - 1];
@@ -159,11 +161,11 @@ class MapView {
         ctx.fillRect(this.sx(end[0]) - 1, this.sy(end[1]) - 1, 2, 2);
       }
     }
-    if (this.on("predicted") && f.predicted) {
+    if (planShown && this.on("predicted") && f.predicted) {
       for (const human of f.predicted) for (const sample of human) this.polyline(sample, "#9b59b6", 1, 0.45);
     }
     ctx.restore();
-    if (this.on("candidates") && f.candidates && f.candidates.length) {
+    if (planShown && this.on("candidates") && f.candidates && f.candidates.length) {
       const totals = f.candidates.map((c) => c.total).filter((t) => t !== null);
       const lo = Math.min(...totals), hi = Math.max(...totals);
       for (let i = f.candidates.length - 1; i >= 0; i--) {
@@ -172,7 +174,7 @@ class MapView {
         this.polyline(c.xy, MapView.costColor(t), 1.5, 0.8);
       }
     }
-    if (this.on("chosen") && f.chosen) this.polyline(f.chosen.xy, "#2e86de", 4, 0.95);
+    if (planShown && this.on("chosen") && f.chosen) this.polyline(f.chosen.xy, "#2e86de", 4, 0.95);
     if (this.on("humans") && f.humans) {
       for (const h of f.humans) {
         this.disc(h.x, h.y, h.r, "#f39c12", "#7e5109");
@@ -194,15 +196,22 @@ class MapView {
       this.polyline([[r.x, r.y], [hx, hy]], "#ffffff", 3);
       ctx.fillStyle = "#ffffff";
       ctx.font = "bold 14px system-ui, sans-serif";
-      ctx.fillText(f.maneuver, this.sx(r.x) - 20, this.sy(r.y) - (r.radius || 0.3) * this.pxPerM - 10);
+      const label = f.held ? (MapView.HELD_LABELS[f.held.kind] || f.held.kind) : f.maneuver;
+      ctx.fillText(label, this.sx(r.x) - 20, this.sy(r.y) - (r.radius || 0.3) * this.pxPerM - 10);
     }
-    if (f.estop) {
-      ctx.fillStyle = "rgba(208,2,27,0.85)";
+    if (f.estop || f.held) {
+      const kind = f.held ? f.held.kind : "estop";
+      ctx.fillStyle = MapView.HELD_COLOURS[kind] || MapView.HELD_COLOURS.estop;
       ctx.fillRect(0, 0, W, 34);
       ctx.fillStyle = "#fff"; ctx.font = "bold 20px system-ui, sans-serif";
-      ctx.fillText("E-STOP LATCHED", 12, 24);
+      ctx.fillText(kind === "estop" ? "E-STOP LATCHED" : `${MapView.HELD_LABELS[kind] || kind}: ${f.held.reason}`, 12, 24);
     }
   }
+
+  // What holds the robot (the frame's `held.kind`): label and colour, shared with the header.
+  static HELD_LABELS = { estop: "E-STOP", fault: "FAULT", hold: "ON HOLD", timeout: "NO COMMAND" };
+  static HELD_COLOURS = { estop: "rgba(208,2,27,0.85)", fault: "rgba(192,57,43,0.85)",
+    hold: "rgba(214,137,16,0.85)", timeout: "rgba(82,96,109,0.85)" };
 
   drawMetreTicks() {
     const ctx = this.ctx, H = this.canvas.height;
