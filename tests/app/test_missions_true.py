@@ -6,8 +6,9 @@ reached and ``failed`` with the episode's reason otherwise (never
 each stored with its own metrics; a collision or a timeout still needs a
 reset (409); demo laps are stored as what they were; the demo can be turned
 back on. The loop runs unpaced (``realtime=False``: 0.05 s of simulated time
-per tick, as fast as the machine goes), so nothing here waits on wall time
-except as a liveness bound.
+per tick, as fast as the machine goes) on the simulator's clock (the governor's
+ramps and timeouts count simulated seconds too), so what happens does not
+depend on the machine's speed; wall time is only a liveness bound.
 """
 
 from __future__ import annotations
@@ -31,12 +32,29 @@ from tests.scenes import placed_scenario
 WALKER = HumanSpec(x_m=6.0, y_m=0.75, direction=1, speed_mps=0.8, lane_y_m=0.75)
 LANE_Y = -0.75  # the robot's lane in ``placed_scenario``
 #: the scenario's time limit, counted from each mission's activation [s]
-LIMIT_S = 6.5
+LIMIT_S = 5.0
+
+
+class SimClock:
+    """Simulated seconds, monotonic across episode resets (the runtime's clock in these tests)."""
+
+    def __init__(self, sim: SimBackend) -> None:
+        self.sim = sim
+        self.offset_s = 0.0
+        self.last_s = 0.0
+
+    def __call__(self) -> float:
+        t = self.sim.time_s
+        if t < self.last_s:  # a new episode started at 0
+            self.offset_s += self.last_s
+        self.last_s = t
+        return self.offset_s + t
 
 
 def serve(tmp_path: Path, scenario: Scenario, demo: bool = False) -> tuple[TestClient, Runtime]:
     settings = fast_settings(data_dir=tmp_path, demo=demo, realtime=False, tick_hz=20.0)
-    runtime = Runtime(settings, backend=SimBackend(scenario, missions=True), planner=GoalPlanner(speed_mps=1.5))
+    sim = SimBackend(scenario, missions=True)
+    runtime = Runtime(settings, backend=sim, planner=GoalPlanner(speed_mps=1.5), clock=SimClock(sim))
     return TestClient(create_app(settings, runtime=runtime)), runtime
 
 
@@ -73,7 +91,7 @@ def test_queued_goals_succeed_in_order_in_a_running_world_each_with_its_own_metr
     served: tuple[TestClient, Runtime],
 ) -> None:
     client, runtime = served
-    first, second = post(client, 6.0), post(client, 10.0)
+    first, second = post(client, 6.0), post(client, 12.0)
     assert (first["status"], second["status"]) == ("active", "queued")
     one, two = finished(client, first["id"]), finished(client, second["id"])
     assert (one["status"], one["reason"]) == ("succeeded", "")
@@ -86,9 +104,9 @@ def test_queued_goals_succeed_in_order_in_a_running_world_each_with_its_own_metr
     for m in (a, b):
         assert m["success"] is True and m["outcome"] == "success"
         assert m["time_to_goal_s"] == m["elapsed_s"] > 1.0
-    # each mission's metrics run from its own activation: 3.5 m from the start, then 4 m more
+    # each mission's metrics run from its own activation: 3.5 m from the start, then 6 m more
     assert a["path_length_m"] == pytest.approx(3.5, abs=0.3)
-    assert b["path_length_m"] == pytest.approx(4.0, abs=0.3)
+    assert b["path_length_m"] == pytest.approx(6.0, abs=0.3)
     assert a["time_to_goal_s"] != b["time_to_goal_s"]
     # together the two legs took longer than the time limit, each within its own
     assert a["time_to_goal_s"] + b["time_to_goal_s"] > LIMIT_S
@@ -99,7 +117,7 @@ def test_queued_goals_succeed_in_order_in_a_running_world_each_with_its_own_metr
     t0, walker_x = state["time_s"], runtime.backend.humans_W[0, 0]  # type: ignore[attr-defined]
     wait_for(lambda: client.get("/api/state").json()["time_s"] > t0 + 1.0, timeout_s=10.0)
     assert runtime.backend.humans_W[0, 0] > walker_x + 0.5  # type: ignore[attr-defined]
-    third = post(client, 14.0)
+    third = post(client, 16.0)
     assert third["status"] == "active"
     assert finished(client, third["id"])["status"] == "succeeded"
 
@@ -110,7 +128,7 @@ def test_a_timeout_fails_the_mission_and_goals_are_refused_until_a_reset(
     client, runtime = served
     near = post(client, 5.0)
     assert finished(client, near["id"])["status"] == "succeeded"
-    far, queued = post(client, 24.0), post(client, 20.0)  # 18 m at 1.5 m/s: past the 6.5 s limit
+    far, queued = post(client, 24.0), post(client, 20.0)  # 18 m at 1.5 m/s: past the 5 s limit
     assert (finished(client, far["id"])["status"], mission(client, far["id"])["reason"]) == ("failed", "timeout")
     left = finished(client, queued["id"])
     assert left["status"] == "failed" and left["started_s"] is None
