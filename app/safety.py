@@ -257,7 +257,7 @@ class SafetyGovernor:
         with self._lock:
             was = bool(self._estop_reason)
             self._estop_reason = ""
-            if not (was and self._hold_reason):  # keep the first cause on display
+            if not self._hold_reason:  # else keep the first cause (e-stop, fault) on display
                 self._hold_locked(reason)
             else:
                 self._teleop = None
