@@ -138,7 +138,7 @@ class MissionController:
                 self.queue.finish(mission.mission_id, MissionStatus.CANCELLED, "sim reset")
         self._goal_known = False  # the fresh episode's goal is the backend's until activate()
         self._lap_over = False
-        if self.demo:
+        if self.demo and self._can_move:  # else the first tick where the robot can move starts it
             self.queue_demo()
         self.activate()
 
