@@ -150,3 +150,54 @@ def test_resetting_the_can_drive_without_a_simulator_is_not_supported() -> None:
             runtime.reset_sim(seed=1)
     finally:
         drive.close()
+
+
+class JudgingBackend(HallwayBackend):
+    """A backend that judges goals itself (as the simulator does) and counts ``set_goal`` calls."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.reached = False
+        self.goals: list[tuple[tuple[float, float] | None, float | None]] = []
+
+    def set_goal(self, xy: tuple[float, float] | None, tolerance_m: float | None = None) -> None:
+        super().set_goal(xy, tolerance_m)
+        self.goals.append((xy, tolerance_m))
+        self.reached = False
+
+    @property
+    def goal_reached(self) -> bool | None:
+        return self.reached
+
+
+def test_the_backends_verdict_decides_and_each_goal_is_set_once_with_its_tolerance() -> None:
+    backend = JudgingBackend()
+    ctl, _ = controller(backend)
+    first = ctl.add(10.0, 0.0, 0.7, None)
+    second = ctl.add(15.0, 0.0, 0.3, None)
+    # the observation is at the goal, but the backend has not seen it reached: not yet
+    for _ in range(5):
+        ctl.update(at(backend.observe(), 10.0, 0.0))
+    assert ctl.queue.active == ctl.queue.get(first.mission_id)
+    backend.reached = True
+    ctl.update(at(backend.observe(), 9.0, 0.0))  # reached between observations: it counts
+    assert ctl.queue.get(first.mission_id).status is MissionStatus.SUCCEEDED  # type: ignore[union-attr]
+    for _ in range(5):
+        ctl.update(backend.observe())
+    assert backend.goals == [((10.0, 0.0), 0.7), ((15.0, 0.0), 0.3)]
+    assert ctl.queue.active is not None and ctl.queue.active.mission_id == second.mission_id
+
+
+def test_an_ended_episode_fails_the_active_mission_and_every_queued_one() -> None:
+    backend = JudgingBackend()
+    ctl, _ = controller(backend)
+    first, second = ctl.add(10.0, 0.0, 0.5, None), ctl.add(15.0, 0.0, 0.5, None)
+    backend.done, backend.outcome = True, "collision"
+    ctl.update(backend.observe())
+    statuses = [(m.mission_id, m.status, m.reason) for m in ctl.queue.all()]
+    assert statuses == [
+        (first.mission_id, MissionStatus.FAILED, "collision"),
+        (second.mission_id, MissionStatus.FAILED,
+         "not started: the episode ended (collision); reset the simulation"),
+    ]
+    assert backend.goals[-1] == (None, None)  # nothing left to drive to

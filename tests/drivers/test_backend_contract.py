@@ -203,6 +203,7 @@ def test_hardware_alone_keeps_the_base_defaults() -> None:
         assert (drive.done, drive.outcome, drive.seed, drive.scenario_name) == (False, None, None, None)
         assert (drive.hallway_length_m, drive.hallway_width_m) == (None, None)
         drive.set_goal((5.0, 0.0))  # harmless: nothing judges the goal
+        assert drive.goal_reached is None  # the mission controller checks the pose itself
         with pytest.raises(BackendNotSupported, match="no simulated world"):
             drive.reset(seed=1)
         assert drive.status().state in (DriveState.READY, DriveState.IDLE)
@@ -260,3 +261,26 @@ def test_nothing_probes_a_backend_with_getattr() -> None:
     root = Path(__file__).resolve().parents[2]
     probes = [p for pkg in ("app", "drivers") for f in sorted((root / pkg).rglob("*.py")) for p in _probes(f)]
     assert probes == []
+
+
+@pytest.mark.parametrize("kind", ["sim", "can"])
+def test_a_reached_mission_goal_is_reported_and_the_episode_goes_on(kind: str) -> None:
+    """The world built for ``serve`` (goals as missions) judges arrival; the CAN backend forwards it."""
+    world = sim_backend.SimBackend("hallway-25", seed=3, missions=True)
+    if kind == "sim":
+        backend: RobotBackend = world
+    else:
+        from drivers.odrive import OdriveBackend, OdriveConfig
+
+        config = OdriveConfig(channel=f"contract-{uuid.uuid4().hex[:8]}", fake_odrive=True)
+        backend = OdriveBackend(config, world=world)
+    with backend:
+        here = backend.observe().robot
+        assert backend.goal_reached is False
+        backend.set_goal((here.x_m + 0.2, here.y_m), 0.5)
+        backend.send(Command.stop())
+        backend.advance(0.05)
+        assert backend.goal_reached is True and backend.done is False
+        assert backend.metrics()["success"] is True
+        backend.set_goal((here.x_m + 5.0, here.y_m), 0.5)
+        assert backend.goal_reached is False and backend.metrics()["success"] is False
