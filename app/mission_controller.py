@@ -113,7 +113,11 @@ class MissionController:
         return found if found is not None else mission
 
     def cancel(self, mission_id: str) -> Mission | None:
+        """Cancel a queued or active mission; cancelling a running demo lap turns the demo off."""
+        before = self.queue.get(mission_id)
         mission = self.queue.cancel(mission_id)
+        if before is not None and before.demo and not before.status.finished:
+            self.demo = False
         self.activate()
         return mission
 

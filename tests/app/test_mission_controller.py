@@ -201,3 +201,15 @@ def test_an_ended_episode_fails_the_active_mission_and_every_queued_one() -> Non
          "not started: the episode ended (collision); reset the simulation"),
     ]
     assert backend.goals[-1] == (None, None)  # nothing left to drive to
+
+
+def test_cancelling_the_demo_lap_turns_the_demo_off() -> None:
+    backend = HallwayBackend()
+    ctl, _ = controller(backend, demo=True)
+    ctl.start()
+    ctl.activate()
+    (lap,) = ctl.queue.all()
+    ctl.cancel(lap.mission_id)
+    for _ in range(3):
+        ctl.update(backend.observe())
+    assert ctl.demo is False and [m.status for m in ctl.queue.all()] == [MissionStatus.CANCELLED]
