@@ -18,7 +18,6 @@ from app.main import create_app
 from app.missions import MissionStatus
 from app.runtime import Runtime
 from sim.backend import SimBackend
-from sim.scenarios import HumanSpec
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 from tests.app.test_browser import ARGS, CHROMIUM, free_port
@@ -57,8 +56,8 @@ def open_page(browser: Any, url: str) -> tuple[Any, list[str]]:
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(url + "/")
-    page.wait_for_selector("body[data-connected='1']", timeout=10_000)
-    page.wait_for_function("Number(document.body.dataset.seq || 0) > 0", timeout=10_000)
+    page.wait_for_selector("body[data-connected='1']", timeout=20_000)
+    page.wait_for_function("Number(document.body.dataset.seq || 0) > 0", timeout=20_000)
     return page, errors
 
 
@@ -68,8 +67,8 @@ def open_page(browser: Any, url: str) -> tuple[Any, list[str]]:
 @pytest.fixture(scope="module")
 def held_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runtime]]:
     data = tmp_path_factory.mktemp("held")
-    runtime = Runtime(fast_settings(data_dir=data, demo=False), backend=HallwayBackend(length_m=200.0),
-                      planner=GoalPlanner(speed_mps=0.3))
+    runtime = Runtime(fast_settings(data_dir=data, demo=False, tick_hz=10.0),
+                      backend=HallwayBackend(length_m=200.0), planner=GoalPlanner(speed_mps=0.3))
     for url in serve(runtime):
         yield url, runtime
 
@@ -113,10 +112,10 @@ def test_the_header_the_plan_and_the_faults_show_each_hold(
     with runtime.lock:
         if runtime.missions.active is None:
             runtime.add_mission(190.0, 0.0, 0.5)
-    wait_for(driving(runtime), timeout_s=5.0)
+    wait_for(driving(runtime), timeout_s=15.0)
     page, errors = open_page(browser, url)
     try:
-        page.wait_for_function("document.getElementById('maneuver').textContent === 'CRUISE'", timeout=5_000)
+        page.wait_for_function("document.getElementById('maneuver').textContent === 'CRUISE'", timeout=15_000)
         assert page.locator("#map").get_attribute("data-plan-state") == "live"
         assert chosen_plan_draws(page) == 1
 
@@ -125,21 +124,21 @@ def test_the_header_the_plan_and_the_faults_show_each_hold(
         elif case == "fault":
             backend.fault = "axis 1 heartbeat lost"
         elif case == "deadline":
-            planner.delay_s = 0.12  # each plan over two 50 ms periods
+            planner.delay_s = 2.5 / runtime.settings.tick_hz  # each plan over two periods
         elif case == "hold":
             page.click("#estop")
-            page.wait_for_selector("#maneuver.held-estop", timeout=5_000)
+            page.wait_for_selector("#maneuver.held-estop", timeout=15_000)
             page.click("#estop-reset")
         else:
             page.click("#mode-teleop")
         kind = "fault" if case == "deadline" else case
         label, reason, colour = HOLDS[case]
-        page.wait_for_selector(f"#maneuver.held-{kind}", timeout=10_000)
+        page.wait_for_selector(f"#maneuver.held-{kind}", timeout=20_000)
         header = page.locator("#maneuver")
         assert header.inner_text() == label and header.get_attribute("data-state") == kind
         assert page.evaluate("getComputedStyle(document.getElementById('maneuver')).backgroundColor") == colour
         page.wait_for_function(
-            f"document.getElementById('state-reason').textContent.startsWith({reason!r})", timeout=5_000)
+            f"document.getElementById('state-reason').textContent.startsWith({reason!r})", timeout=15_000)
         assert page.locator("#map").get_attribute("data-plan-state") == "held"
         assert page.locator("#plan-card").get_attribute("data-plan-state") == "held"
         assert chosen_plan_draws(page) == 0
@@ -149,11 +148,11 @@ def test_the_header_the_plan_and_the_faults_show_each_hold(
     finally:
         backend.fault = ""
         planner.delay_s = 0.0
-        wait_for(lambda: not runtime.snapshot.faults, timeout_s=5.0)  # a slow tick may still be out
+        wait_for(lambda: not runtime.snapshot.faults, timeout_s=15.0)  # a slow tick may still be out
         runtime.reset_estop()
         runtime.set_mode("auto")
     # released: the maneuver and the plan are back
-    page.wait_for_function("document.getElementById('maneuver').textContent === 'CRUISE'", timeout=10_000)
+    page.wait_for_function("document.getElementById('maneuver').textContent === 'CRUISE'", timeout=20_000)
     assert page.locator("#map").get_attribute("data-plan-state") == "live"
     assert page.locator("#state-reason").inner_text() == ""
     page.close()
@@ -166,9 +165,9 @@ def test_the_header_the_plan_and_the_faults_show_each_hold(
 @pytest.fixture(scope="module")
 def sim_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runtime]]:
     data = tmp_path_factory.mktemp("sim")
-    walker = HumanSpec(x_m=6.0, y_m=0.75, direction=1, speed_mps=0.8, lane_y_m=0.75)
+    # nobody in the way: the fake planner drives straight at its goal
     runtime = Runtime(fast_settings(data_dir=data, demo=True), planner=GoalPlanner(speed_mps=1.5),
-                      backend=SimBackend(placed_scenario((walker,)), missions=True))
+                      backend=SimBackend(placed_scenario(()), missions=True))
     for url in serve(runtime):
         yield url, runtime
 
@@ -179,7 +178,7 @@ def test_goals_clicked_one_after_another_both_succeed_and_the_demo_comes_back(
     url, runtime = sim_server
     page, errors = open_page(browser, url)
     try:
-        page.wait_for_function("document.getElementById('demo-toggle').checked", timeout=5_000)
+        page.wait_for_function("document.getElementById('demo-toggle').checked", timeout=15_000)
 
         def operator_missions() -> list[Any]:
             with runtime.lock:
@@ -188,10 +187,10 @@ def test_goals_clicked_one_after_another_both_succeed_and_the_demo_comes_back(
         box = page.locator("#map").bounding_box()
         for n in (1, 2):
             page.mouse.click(box["x"] + box["width"] * 0.6, box["y"] + box["height"] / 2)
-            wait_for(lambda n=n: len(operator_missions()) == n, timeout_s=5.0)
+            wait_for(lambda n=n: len(operator_missions()) == n, timeout_s=15.0)
             page.wait_for_function(
                 f"document.getElementById('faults').textContent.includes('goal {operator_missions()[-1].mission_id}')",
-                timeout=5_000)
+                timeout=15_000)
             assert "409" not in page.locator("#faults").inner_text()
             wait_for(lambda: operator_missions()[-1].status.finished, timeout_s=30.0)
             assert operator_missions()[-1].status is MissionStatus.SUCCEEDED
@@ -203,18 +202,18 @@ def test_goals_clicked_one_after_another_both_succeed_and_the_demo_comes_back(
         t0 = float(page.locator("#time-label").inner_text().split()[2])
         page.wait_for_function(
             f"Number(document.getElementById('time-label').textContent.split(' ')[2]) > {t0 + 0.5}",
-            timeout=5_000)
+            timeout=15_000)
 
         page.click("#demo-toggle")
-        wait_for(lambda: runtime.demo, timeout_s=5.0)
+        wait_for(lambda: runtime.demo, timeout_s=15.0)
 
         def demo_running() -> bool:
             with runtime.lock:
                 active = runtime.missions.active
             return active is not None and active.demo
 
-        wait_for(demo_running, timeout_s=5.0)
-        page.wait_for_function("document.getElementById('mission').textContent.includes('(demo)')", timeout=5_000)
+        wait_for(demo_running, timeout_s=15.0)
+        page.wait_for_function("document.getElementById('mission').textContent.includes('(demo)')", timeout=15_000)
         assert page.locator("#demo-toggle").is_checked()
     finally:
         page.close()

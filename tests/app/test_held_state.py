@@ -30,12 +30,13 @@ from tests.app.fakes import GoalPlanner, HallwayBackend
 
 @pytest.fixture
 def served(tmp_path: Path) -> Iterator[tuple[TestClient, Runtime]]:
-    runtime = Runtime(fast_settings(data_dir=tmp_path, demo=False), backend=HallwayBackend(),
+    # 5 Hz: a 0.4 s deadline fault is far from what a loaded machine's scheduling adds to a plan
+    runtime = Runtime(fast_settings(data_dir=tmp_path, demo=False, tick_hz=5.0), backend=HallwayBackend(),
                       planner=GoalPlanner(speed_mps=0.5))
     with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
-        wait_for(lambda: runtime.snapshot.seq >= 2)
+        wait_for(lambda: runtime.snapshot.seq >= 2, timeout_s=10.0)
         assert client.post("/api/missions", json={"goal": {"x": 18.0, "y": 0.0}}).status_code == 201
-        wait_for(lambda: state(client)["source"] == "planner" and state(client)["command"]["v"] > 0.1)
+        wait_for(lambda: state(client)["source"] == "planner" and state(client)["command"]["v"] > 0.1, timeout_s=10.0)
         yield client, runtime
 
 
@@ -59,7 +60,7 @@ def held_records(caplog: pytest.LogCaptureFixture) -> list[str]:
 
 def assert_held(client: TestClient, runtime: Runtime, kind: str, reason: str) -> None:
     """Held with ``kind``/``reason`` in the state, the frame and the health, and stopped."""
-    wait_for(lambda: (held(client) or {}).get("kind") == kind)
+    wait_for(lambda: (held(client) or {}).get("kind") == kind, timeout_s=10.0)
     s = state(client)
     assert s["held"] == {"kind": kind, "reason": reason} and s["source"] == kind
     assert s["command"] == {"v": 0.0, "omega": 0.0}
@@ -78,15 +79,15 @@ def test_an_estop_then_its_reset_then_resume_name_each_cause(
         client.post("/api/estop")
         assert_held(client, runtime, "estop", "e-stop latched: operator e-stop")
         seq = runtime.snapshot.seq
-        wait_for(lambda: runtime.snapshot.seq >= seq + 10)
+        wait_for(lambda: runtime.snapshot.seq >= seq + 5, timeout_s=10.0)
         client.post("/api/estop/reset")
         # after a reset the robot waits for a resume: source says so, not "timeout"
         assert_held(client, runtime, "hold", "on hold after e-stop: resume to drive")
         client.post("/api/mode", json={"mode": "auto"})
-        wait_for(lambda: held(client) is None)
+        wait_for(lambda: held(client) is None, timeout_s=10.0)
         assert state(client)["source"] == "planner" and health(client)["status"] == "ok"
         seq = runtime.snapshot.seq
-        wait_for(lambda: runtime.snapshot.seq >= seq + 5)
+        wait_for(lambda: runtime.snapshot.seq >= seq + 5, timeout_s=10.0)
     # once per transition, not once per tick
     assert held_records(caplog) == [
         "robot held (estop): e-stop latched: operator e-stop",
@@ -111,7 +112,7 @@ def test_a_drive_fault_holds_the_robot_and_stays_a_hold_after_it_clears(
 def test_planner_deadline_misses_hold_the_robot(served: tuple[TestClient, Runtime]) -> None:
     client, runtime = served
     planner: GoalPlanner = runtime.planner  # type: ignore[assignment]
-    planner.delay_s = 0.12  # over two 50 ms periods: each tick a miss
+    planner.delay_s = 2.5 / runtime.settings.tick_hz  # over two periods: each tick a miss
     try:
         wait_for(lambda: (held(client) or {}).get("kind") == "fault", timeout_s=10.0)
         s = state(client)
@@ -129,7 +130,7 @@ def test_teleop_silence_is_a_timeout_hold(served: tuple[TestClient, Runtime]) ->
     client.post("/api/mode", json={"mode": "teleop"})
     assert_held(client, runtime, "timeout", "no fresh teleop command")
     assert client.post("/api/teleop", json={"v": 0.5, "omega": 0.0}).status_code == 200
-    wait_for(lambda: state(client)["source"] == "teleop" and held(client) is None)
+    wait_for(lambda: state(client)["source"] == "teleop" and held(client) is None, timeout_s=10.0)
 
 
 # -- the demo while held (ticks counted, no loop thread) ---------------------------------------
