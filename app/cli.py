@@ -90,6 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("file")
     replay.add_argument("--host", default="127.0.0.1")
     replay.add_argument("--port", type=int, default=8000)
+    replay.add_argument("--check", action="store_true",
+                        help="read the file, print its ticks and what was skipped as damaged, and exit")
 
     replan = sub.add_parser("replan", help="re-plan a recording open loop and diff it per tick")
     replan.add_argument("file")

@@ -90,6 +90,11 @@ class Settings(BaseSettings):
     """Record each mission to MCAP under ``data_dir/recordings`` (``app.recording``)."""
     recordings_max_mb: float = Field(default=2000.0, ge=1.0, le=10_000_000.0)
     """Size cap of ``data_dir/recordings`` [MB]; past it the oldest recordings are deleted first."""
+    replay_max_chunk_mb: float = Field(default=64.0, ge=1.0, le=4096.0)
+    """Most one MCAP chunk may decompress to when a recording is read (replay, history) [MB];
+    a chunk that declares or inflates to more is refused (``app.recording.reader.ReadLimits``)."""
+    replay_max_file_mb: float = Field(default=2000.0, ge=1.0, le=1_000_000.0)
+    """Most one recording may decompress to in all when it is read [MB]; past it, refused."""
     foxglove_port: int | None = Field(default=None, ge=0, le=65535)
     """Publish the recorded channels live to Foxglove on 127.0.0.1 at this port (None: off;
     refused with a token: the SDK's WebSocket server cannot check one)."""

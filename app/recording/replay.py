@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import bisect
 import json
+import sys
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,7 +29,7 @@ from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, Response
 
 from app.recording import channels as topics
-from app.recording.reader import Recording, read_recording
+from app.recording.reader import ReadLimits, Recording, read_recording
 
 #: metric counters whose growth marks an event: event name -> metric keys (summed)
 EVENT_COUNTERS: dict[str, tuple[str, ...]] = {
@@ -43,6 +44,41 @@ def _counter(metrics: dict[str, Any], keys: tuple[str, ...]) -> float:
     return float(sum(v for k in keys if isinstance(v := metrics.get(k), int | float)))
 
 
+def _decode(data: bytes, valid: Callable[[Any], bool]) -> Any:
+    """The JSON value of one message, None when it is not JSON (or nested too deep) or not ``valid``."""
+    try:
+        value = json.loads(data)
+    except (ValueError, RecursionError):
+        return None
+    return value if valid(value) else None
+
+
+def _frame_ok(v: Any) -> bool:
+    return isinstance(v, dict) and v.get("type") == "frame" and isinstance(v.get("t", 0.0), int | float | None)
+
+
+def _plan_ok(v: Any) -> bool:
+    if not (isinstance(v, dict) and isinstance(v.get("maneuver"), str)):
+        return False
+    chosen = v.get("chosen")
+    return chosen is None or (isinstance(chosen, dict) and isinstance(chosen.get("terms", {}), dict))
+
+
+def _metrics_ok(v: Any) -> bool:
+    return isinstance(v, dict) and isinstance(v.get("metrics", {}), dict)
+
+
+def _keyed(messages: list[tuple[int, bytes]]) -> dict[tuple[int, int], bytes]:
+    """Messages by (log time, n-th at that time): a tick's channels share its log time."""
+    seen: dict[int, int] = {}
+    out = {}
+    for t_ns, data in messages:
+        k = seen.get(t_ns, 0)
+        seen[t_ns] = k + 1
+        out[(t_ns, k)] = data
+    return out
+
+
 @dataclass
 class ReplayIndex:
     """A recording ready to replay.
@@ -50,34 +86,89 @@ class ReplayIndex:
     Attributes:
         rec: the recording.
         frames: the dashboard frame of each tick (JSON bytes), in tick order.
+        times: each tick's frame time ``t`` [s] (None where it has none).
         grid_ticks: ticks at which a grid message was recorded, ascending; ``grids`` holds them.
         plans, metrics: each tick's ``/planner/plan`` and ``/metrics`` message.
         events: event name -> tick indices where it happens (``maneuver``, ``collision``,
             ``personal_space``).
+        malformed: messages of those three channels skipped as malformed (not JSON, nested too
+            deep, or without what the page needs, e.g. a plan without ``maneuver``), with their tick.
+        incomplete: ticks skipped because a channel's message is missing (a truncated file's
+            last tick, a damaged chunk's ticks).
     """
 
     rec: Recording
     frames: list[bytes] = field(default_factory=list)
+    times: list[float | None] = field(default_factory=list)
     grid_ticks: list[int] = field(default_factory=list)
     grids: list[bytes] = field(default_factory=list)
     plans: list[dict[str, Any]] = field(default_factory=list)
     metrics: list[dict[str, Any]] = field(default_factory=list)
     events: dict[str, list[int]] = field(default_factory=dict)
+    malformed: int = 0
+    incomplete: int = 0
 
     @classmethod
-    def load(cls, path: Path) -> ReplayIndex:
-        rec = read_recording(path)
-        frames = rec.messages.get(topics.FRAME.name, [])
-        plans = rec.json(topics.PLAN.name)
-        metrics = rec.json(topics.METRICS.name)
-        n = min(len(frames), len(plans), len(metrics))  # a truncated file may end mid-tick
-        index = cls(rec=rec, frames=[d for _, d in frames[:n]], plans=plans[:n], metrics=metrics[:n])
-        times = [t for t, _ in frames[:n]]
+    def load(cls, path: Path, limits: ReadLimits | None = None) -> ReplayIndex:
+        """Read ``path`` and pair each tick's frame, plan and metrics; damaged ticks are skipped and counted.
+
+        Raises:
+            OSError: the file cannot be read.
+            ValueError: it is not MCAP, or ``RecordingTooLarge`` (past ``limits``).
+        """
+        rec = read_recording(path, limits)
+        index = cls(rec=rec)
+        channels = [_keyed(rec.messages.get(t.name, [])) for t in (topics.FRAME, topics.PLAN, topics.METRICS)]
+        checks = (_frame_ok, _plan_ok, _metrics_ok)
+        keys = sorted(set().union(*channels))
+        kept: list[int] = []
+        for key in keys:
+            raw = [c.get(key) for c in channels]
+            if any(d is None for d in raw):
+                index.incomplete += 1
+                continue
+            values = [_decode(d, ok) for d, ok in zip(raw, checks, strict=True)]  # type: ignore[arg-type]
+            if any(v is None for v in values):
+                index.malformed += sum(1 for v in values if v is None)
+                continue
+            frame, plan, metrics = values
+            index.frames.append(raw[0])  # type: ignore[arg-type]
+            index.times.append(frame.get("t"))
+            index.plans.append(plan)
+            index.metrics.append(metrics)
+            kept.append(key[0])
         for t_ns, data in rec.messages.get(topics.GRID.name, []):
-            index.grid_ticks.append(max(0, bisect.bisect_left(times, t_ns)))
+            index.grid_ticks.append(max(0, bisect.bisect_left(kept, t_ns)))
             index.grids.append(data)
         index.events = index._find_events()
         return index
+
+    @property
+    def damaged(self) -> bool:
+        """Whether anything of the file was skipped (a damaged chunk, message or frame)."""
+        r = self.rec
+        return bool(r.problems or r.data_crc_mismatch or self.malformed)
+
+    def describe(self) -> str:
+        """One line: ticks, complete or truncated, and what was skipped."""
+        r = self.rec
+        cut = f"truncated (read up to its last complete chunk{': ' + r.error if r.error else ''})"
+        parts = [f"{self.ticks} ticks", cut if r.truncated else "complete"]
+        if r.corrupt_chunks:
+            parts.append(f"{r.corrupt_chunks} damaged chunk{'s' * (r.corrupt_chunks != 1)} skipped")
+        if self.malformed:
+            parts.append(f"{self.malformed} malformed message{'s' * (self.malformed != 1)} skipped")
+        if self.incomplete:
+            parts.append(f"{self.incomplete} incomplete tick{'s' * (self.incomplete != 1)} skipped")
+        if r.skipped_records:
+            parts.append(f"{r.skipped_records} damaged record{'s' * (r.skipped_records != 1)} skipped")
+        if r.orphan_messages:
+            parts.append(f"{r.orphan_messages} messages of undefined channels skipped")
+        if r.data_crc_mismatch:
+            parts.append("data section CRC mismatch")
+        if r.problems and not (r.corrupt_chunks or r.skipped_records or r.orphan_messages or r.data_crc_mismatch):
+            parts.append(r.problems[0])
+        return ", ".join(parts)
 
     def _find_events(self) -> dict[str, list[int]]:
         events: dict[str, list[int]] = {"maneuver": []}
@@ -99,13 +190,18 @@ class ReplayIndex:
         return self.grids[i] if i >= 0 else (self.grids[0] if self.grids else None)
 
     def summary(self, rec_id: str) -> dict[str, Any]:
-        times = [json.loads(f).get("t") for f in (self.frames[:1] + self.frames[-1:])]
+        times = self.times[:1] + self.times[-1:]
         return {
             "id": rec_id, "file": self.rec.path.name, "metadata": self.rec.metadata,
             "ticks": self.ticks, "truncated": self.rec.truncated, "error": self.rec.error,
             "events": self.events, "t_first": times[0] if times else None,
             "t_last": times[-1] if times else None,
             "maneuvers": [p["maneuver"] for p in self.plans],
+            "damage": {"corrupt_chunks": self.rec.corrupt_chunks, "malformed_messages": self.malformed,
+                       "incomplete_ticks": self.incomplete, "skipped_records": self.rec.skipped_records,
+                       "orphan_messages": self.rec.orphan_messages,
+                       "data_crc_mismatch": self.rec.data_crc_mismatch, "problems": self.rec.problems,
+                       "summary": self.describe()},
         }
 
     def tick_json(self, tick: int) -> bytes:
@@ -125,16 +221,20 @@ class ReplayCache:
     Args:
         resolve: recording id -> file, None when there is none.
         size: recordings kept loaded.
+        limits: what loading one may decompress (None: ``ReadLimits()``).
     """
 
-    def __init__(self, resolve: Callable[[str], Path | None], size: int = 3) -> None:
+    def __init__(self, resolve: Callable[[str], Path | None], size: int = 3,
+                 limits: ReadLimits | None = None) -> None:
         self.resolve = resolve
         self.size = size
+        self.limits = limits or ReadLimits()
         self._lock = threading.Lock()
         self._loaded: dict[Path, tuple[tuple[float, int], ReplayIndex]] = {}
 
     def get(self, rec_id: str) -> ReplayIndex:
-        """Raises: HTTPException 404 when there is no such recording, 422 when it is not MCAP."""
+        """Raises: HTTPException 404 when there is no such recording, 422 when it is not MCAP or
+        decompresses past the limits (``RecordingTooLarge``)."""
         path = self.resolve(rec_id)
         if path is None:
             raise HTTPException(status_code=404, detail=f"no recording {rec_id!r}")
@@ -145,9 +245,9 @@ class ReplayCache:
             if hit is not None and hit[0] == key:
                 return hit[1]
         try:
-            index = ReplayIndex.load(path)
+            index = ReplayIndex.load(path, self.limits)
         except ValueError as exc:
-            raise HTTPException(status_code=422, detail=str(exc)) from None
+            raise HTTPException(status_code=422, detail=f"{path.name}: {exc}") from None
         with self._lock:
             self._loaded[path] = (key, index)
             while len(self._loaded) > self.size:
@@ -183,12 +283,12 @@ def replay_tick(rec_id: RecId, tick: Annotated[int, PathParam(ge=0, le=10_000_00
     return Response(index.tick_json(tick), media_type="application/json")
 
 
-def create_replay_app(path: Path) -> FastAPI:
+def create_replay_app(path: Path, limits: ReadLimits | None = None) -> FastAPI:
     """The dashboard in replay mode over one file (``peekpass replay``)."""
     from app.main import STATIC_DIR
 
     app = FastAPI(title="peekpass replay", docs_url=None, redoc_url=None, openapi_url=None)
-    app.state.replays = ReplayCache(lambda rec_id: path if rec_id == FILE_ID else None)
+    app.state.replays = ReplayCache(lambda rec_id: path if rec_id == FILE_ID else None, limits=limits)
     app.include_router(router)
 
     @app.get("/", include_in_schema=False)
@@ -215,20 +315,43 @@ def cli_replay(args: argparse.Namespace) -> int:
         check_bind(args.host, None)
     except InsecureBindError as exc:
         raise UsageError(str(exc)) from None
+    limits = replay_limits()
     try:
-        index = ReplayIndex.load(path)  # fail early on a non-MCAP file
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+        index = ReplayIndex.load(path, limits)  # fail early on a non-MCAP file or one past the limits
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"{path}: {exc}") from None
+    if args.check or index.damaged:
+        print(f"peekpass replay: {path}: {index.describe()}", file=sys.stdout if args.check else sys.stderr,
+              flush=True)
+    if args.check:
+        return 0
     state = "truncated (read up to its last complete chunk)" if index.rec.truncated else "complete"
     print(f"peekpass replay of {path} ({index.ticks} ticks, {state}) on "
           f"http://{args.host}:{args.port}/?rec={FILE_ID}", flush=True)
-    uvicorn.run(create_replay_app(path), host=args.host, port=args.port, log_level="warning")
+    uvicorn.run(create_replay_app(path, limits), host=args.host, port=args.port, log_level="warning")
     return 0
+
+
+def replay_limits() -> ReadLimits:
+    """The read limits of ``PEEKPASS_REPLAY_MAX_CHUNK_MB`` / ``PEEKPASS_REPLAY_MAX_FILE_MB``.
+
+    Raises: UsageError naming a bad setting.
+    """
+    from pydantic import ValidationError
+
+    from app.settings import Settings, describe_error
+    from experiments.errors import UsageError
+
+    try:
+        return ReadLimits.from_settings(Settings())
+    except ValidationError as exc:
+        raise UsageError(describe_error(exc)) from None
 
 
 def mount_replays(app: FastAPI, settings: Any) -> None:
     """Serve the run store's recordings to the replay page of the live dashboard (by run id)."""
     from app.recording.missions import recording_path
 
-    app.state.replays = ReplayCache(lambda run_id: recording_path(settings, run_id))
+    app.state.replays = ReplayCache(lambda run_id: recording_path(settings, run_id),
+                                    limits=ReadLimits.from_settings(settings))
     app.include_router(router)

@@ -29,6 +29,8 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "store": ("false", False),
     "record": ("false", False),
     "recordings_max_mb": ("250", 250.0),
+    "replay_max_chunk_mb": ("16", 16.0),
+    "replay_max_file_mb": ("500", 500.0),
     "foxglove_port": ("8765", 8765),
     "tuning_workers": ("2", 2),
     "tuning_nice": ("19", 19),
