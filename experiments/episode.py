@@ -42,7 +42,13 @@ from experiments.panic import PanicMeter, measures_panic
 from experiments.rear_contacts import RearContactMeter
 from planner.prediction.factory import PREDICTORS, UnknownPredictorError
 from planner.prediction.rear_yield import REAR_MODELS
-from planner.registry import PREDICTING_PLANNERS, UnknownPlannerError, make_planner, uses_predictor
+from planner.registry import (
+    PREDICTING_PLANNERS,
+    UnknownPlannerError,
+    make_episode_planner,
+    make_planner,
+    uses_predictor,
+)
 from planner.state import Maneuver, Observation, Planner, PlanResult
 from sim.backend import SimBackend
 from sim.scenarios import Scenario, ScenarioError, make_scenario
@@ -104,8 +110,10 @@ def run_episode(
 
     Args:
         scenario: a name from ``sim.scenarios.SCENARIOS`` or a ``Scenario``.
-        planner: a name from ``planner.registry`` or a Planner object.
-        seed, human_speed, width_m, density: scenario overrides (names only).
+        planner: a name from ``planner.registry`` or a Planner object (a planner given by
+            name that samples draws with ``seed``: ``planner.registry.make_episode_planner``).
+        seed: seed of the scenario's random crowd and sensor noise, and of a named planner's samples.
+        human_speed, width_m, density: scenario overrides (names only).
         max_time_s: episode time limit [s] (None: the scenario's).
         dt_s: control period [s].
         progress: show a tqdm bar of simulated time on stderr.
@@ -142,7 +150,7 @@ def run_episode(
         if rear_walkers not in REAR_WALKERS:
             raise ScenarioError(f"unknown rear_walkers {rear_walkers!r}; valid: {', '.join(REAR_WALKERS)}")
         scenario = dataclasses.replace(scenario, rear_walkers=rear_walkers)
-    plan_obj = _build_planner(planner, predictor, rear_model)
+    plan_obj = _build_planner(planner, seed, predictor, rear_model)
     plan_obj.reset()
     backend = SimBackend(scenario)
     labels: list[str] = []
@@ -197,13 +205,13 @@ def run_episode(
     return EpisodeResult(metrics=metrics, trajectory=np.array(states), maneuvers=tuple(labels), wall_time_s=wall)
 
 
-def _build_planner(planner: str | Planner, predictor: str | None, rear_model: str | None = None) -> Planner:
-    """The planner object, with ``predictor`` and ``rear_model`` chosen for a planner given by name.
+def _build_planner(planner: str | Planner, seed: int, predictor: str | None, rear_model: str | None = None) -> Planner:
+    """The planner object; one given by name samples with the episode's ``seed`` and gets ``predictor`` and ``rear_model``.
 
     Raises: UnknownPlannerError; UnknownPredictorError (see :func:`run_episode`).
     """
     if predictor is None and rear_model is None:
-        return make_planner(planner) if isinstance(planner, str) else planner
+        return make_episode_planner(planner, seed) if isinstance(planner, str) else planner
     if predictor is not None and predictor not in PREDICTORS:
         raise UnknownPredictorError(f"unknown predictor {predictor!r}; valid predictors: {', '.join(PREDICTORS)}")
     if rear_model is not None and rear_model not in REAR_MODELS:
@@ -216,7 +224,7 @@ def _build_planner(planner: str | Planner, predictor: str | None, rear_model: st
             f"planner {planner!r} takes no predictor; planners with one: {', '.join(sorted(PREDICTING_PLANNERS))}"
         )
     choices = {k: v for k, v in (("predictor", predictor), ("rear_model", rear_model)) if v is not None}
-    return make_planner(planner, **choices)
+    return make_episode_planner(planner, seed, **choices)
 
 
 def _behind_robot(backend: SimBackend, slots: list[int]) -> bool:

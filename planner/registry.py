@@ -29,6 +29,11 @@ PLANNERS: dict[str, tuple[str, str]] = {
 PREDICTING_PLANNERS: frozenset[str] = frozenset({"peek", "nopeek", "blind", "peek-frontier", "distilled"})
 
 
+#: Planners that draw random samples (their parameters have a ``seed``): an episode seeds them with its own
+#: seed (``make_episode_planner``), so two seeds of a scene without a random crowd are two episodes.
+SEEDED_PLANNERS: frozenset[str] = PREDICTING_PLANNERS | {"cadrl"}
+
+
 def uses_predictor(name: str) -> bool:
     """Whether the planner registered as ``name`` takes a ``predictor`` parameter."""
     return name in PREDICTING_PLANNERS
@@ -70,3 +75,16 @@ def make_planner(name: str, **overrides: Any) -> Planner:
         )
     planner: Planner = factory(**overrides)
     return planner
+
+
+def make_episode_planner(name: str, episode_seed: int, /, **overrides: Any) -> Planner:
+    """The planner ``name`` for one episode of seed ``episode_seed``.
+
+    A planner that samples (``SEEDED_PLANNERS``) samples with the episode's
+    seed; a ``seed`` in ``overrides`` wins. Others are built as by ``make_planner``.
+
+    Raises: UnknownPlannerError naming the valid planners.
+    """
+    if name in SEEDED_PLANNERS:
+        overrides.setdefault("seed", int(episode_seed))
+    return make_planner(name, **overrides)

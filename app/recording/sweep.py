@@ -33,13 +33,13 @@ def chosen(report: SweepReport, which: str) -> list[EpisodeOutcome]:
 def rerun_recorded(config: EpisodeConfig, path: Path) -> dict[str, Any]:
     """Run one ``peekpass`` episode config again in this process, recorded to ``path``; its metrics."""
     from experiments.episode import run_episode
-    from planner.registry import make_planner
+    from planner.registry import make_episode_planner
 
     c = config
     predictor = {} if c.predictor is None else {"predictor": c.predictor}
     hook = EpisodeRecorder(path)
     try:
-        result = run_episode(c.scenario, make_planner(c.planner, **c.params, **predictor), seed=c.seed,
+        result = run_episode(c.scenario, make_episode_planner(c.planner, c.seed, **c.params, **predictor), seed=c.seed,
                              human_speed=c.human_speed_mps, width_m=c.width_m, density=c.density,
                              max_time_s=c.max_time_s, on_tick=hook)
     finally:

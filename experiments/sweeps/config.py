@@ -22,7 +22,8 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 #: Bump when the meaning of a stored result changes, so old results are not reused.
-RESULT_SCHEMA = 3
+#: 4: a sampling planner samples with the episode's seed (it used seed 0 for every episode before).
+RESULT_SCHEMA = 4
 
 #: Environments an episode can run in.
 ENVS = ("peekpass", "highway")

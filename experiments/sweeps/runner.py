@@ -131,9 +131,9 @@ def maneuver_timeline(labels: Sequence[str], dt_s: float) -> str:
 
 def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
     from experiments.episode import run_episode
-    from planner.registry import make_planner
+    from planner.registry import make_episode_planner
 
-    planner = make_planner(config.planner, **config.params, **config.planner_choices)
+    planner = make_episode_planner(config.planner, config.seed, **config.params, **config.planner_choices)
     result = run_episode(
         config.scenario,
         planner,
@@ -153,9 +153,9 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
 
 def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
     from experiments.highway import HighwayLanedConfig, run_highway_episode
-    from planner.registry import make_planner
+    from planner.registry import make_episode_planner
 
-    planner = make_planner(config.planner, **config.params, **config.planner_choices)
+    planner = make_episode_planner(config.planner, config.seed, **config.params, **config.planner_choices)
     settings = HighwayLanedConfig()
     if config.max_time_s is not None:
         settings = settings.replace(max_time_s=config.max_time_s)

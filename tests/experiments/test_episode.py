@@ -46,6 +46,35 @@ def test_same_seed_same_metrics() -> None:
     assert a.deterministic_metrics != c.deterministic_metrics
 
 
+def test_two_seeds_of_a_scene_without_a_random_crowd_are_two_episodes() -> None:
+    # overtake places one walker and draws no crowd: the seed reaches the episode through the
+    # planner's samples (issue 28: seeds 0 and 1 gave the very same episode)
+    a = run_episode("overtake", "peek", seed=0)
+    b = run_episode("overtake", "peek", seed=1)
+    again = run_episode("overtake", "peek", seed=1)
+    assert (b.trajectory == again.trajectory).all()
+    assert a.trajectory.shape != b.trajectory.shape or (a.trajectory != b.trajectory).any()
+    assert a.deterministic_metrics != b.deterministic_metrics
+    assert a.metrics["seed"] == 0 and b.metrics["seed"] == 1
+
+
+def test_peekpass_run_seed_0_and_1_differ(capsys: pytest.CaptureFixture[str]) -> None:
+    out = []
+    for seed in ("0", "1"):
+        assert main(["run", "--scenario", "overtake", "--planner", "peek", "--seed", seed, "--json"]) == 0
+        out.append(json.loads(capsys.readouterr().out))
+    drop = ("seed", "planner_ms_mean", "planner_ms_max")
+    assert {k: v for k, v in out[0].items() if k not in drop} != {k: v for k, v in out[1].items() if k not in drop}
+
+
+def test_an_explicit_planner_seed_wins_over_the_episode_seed() -> None:
+    from planner.registry import SEEDED_PLANNERS, make_episode_planner
+
+    assert make_episode_planner("peek", 7).params.seed == 7  # type: ignore[attr-defined]
+    assert make_episode_planner("peek", 7, seed=3).params.seed == 3  # type: ignore[attr-defined]
+    assert "follow" not in SEEDED_PLANNERS and make_episode_planner("follow", 7).name == "follow"
+
+
 def test_metrics_are_flat_json_with_every_measure() -> None:
     result = run_episode("overtake", "follow", seed=0, human_speed=1.0, max_time_s=8.0)
     m = json.loads(json.dumps(result.metrics))

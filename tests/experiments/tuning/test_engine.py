@@ -42,6 +42,21 @@ def test_a_job_runs_every_episode_stores_it_and_gives_one_point_per_setting(tmp_
     assert len(again.episodes(job.job_id)) == 4
 
 
+def test_seeds_0_and_1_of_a_job_are_different_episodes(tmp_path: Path) -> None:
+    # overtake has no random crowd: the seed reaches the episode through the planner's samples
+    store = TuningStore(tmp_path / "t.sqlite3")
+    job = store.create_job(TuningSpec(scenario="overtake", ranges=({"name": "alpha_peek", "lo": 0.2, "hi": 0.2,
+                                                                    "n": 1},), seeds=(0, 1)))  # type: ignore[arg-type]
+    TuningEngine(store, nice=0).run(job.job_id)
+    by_seed = {o.config.seed: o.metrics for _, o in store.episodes(job.job_id)}
+    assert sorted(by_seed) == [0, 1]
+    drop = {"seed", "planner_ms_mean", "planner_ms_max"}
+    a, b = ({k: v for k, v in m.items() if k not in drop} for m in (by_seed[0], by_seed[1]))
+    assert a != b and a["min_distance_m"] != b["min_distance_m"]
+    (point,) = job_points(store, store.get_job(job.job_id), "time_to_goal_s", "min_distance_m")  # type: ignore[arg-type]
+    assert point.safety.lo < point.safety.hi  # the seed spread bar is not a dot
+
+
 def test_a_second_job_reuses_the_episodes_another_job_ran(tmp_path: Path) -> None:
     store = TuningStore(tmp_path / "t.sqlite3")
     engine = TuningEngine(store, nice=0)
