@@ -19,7 +19,8 @@ const tuning = (() => {
   const num = (id) => document.getElementById(id);
   const fmt = (v) => (Math.abs(v) >= 100 ? v.toFixed(0) : Math.abs(v) >= 10 ? v.toFixed(1) : v.toFixed(3).replace(/\.?0+$/, "") || "0");
   const state = { job: null, timer: null, selected: null, pixels: [], measures: null, fillForm: false,
-    opened: new Map() };  // episode key -> replay URL, or "" while it is being recorded
+    opened: new Map(),  // episode key -> replay URL, or "" while it is being recorded
+    axes: { x: "", y: "" } };  // measures the operator picked ("": the server's choice for the job)
   const PLOT = { left: 64, right: 14, top: 14, bottom: 40 };
 
   function rangeRow(i, name, lo, hi, n) {
@@ -84,6 +85,8 @@ const tuning = (() => {
       state.measures = jobs;
       for (const m of jobs.progress_measures) num("tuning-x").append(el("option", { value: m.name, text: m.label }));
       for (const m of jobs.safety_measures) num("tuning-y").append(el("option", { value: m.name, text: m.label }));
+      if (jobs.defaults) fillForm({ ...jobs.defaults, scenario: num("tuning-scenario").value,
+        human_speeds_mps: [], max_time_s: null });
       const latest = jobs.running || (jobs.jobs[0] && jobs.jobs[0].id);
       if (latest) { state.fillForm = true; watch(latest); }
     }
@@ -93,8 +96,8 @@ const tuning = (() => {
     num("tuning-resume").addEventListener("click", () => state.job && api("POST", `/api/tuning/${state.job.id}/resume`)
       .then((j) => watch(j.id)).catch(() => null));
     num("tuning-apply").addEventListener("click", apply);
-    num("tuning-x").addEventListener("change", () => state.job && refresh(state.job.id));
-    num("tuning-y").addEventListener("change", () => state.job && refresh(state.job.id));
+    num("tuning-x").addEventListener("change", () => { state.axes.x = num("tuning-x").value; if (state.job) refresh(state.job.id); });
+    num("tuning-y").addEventListener("change", () => { state.axes.y = num("tuning-y").value; if (state.job) refresh(state.job.id); });
     num("tuning-plot").addEventListener("click", pick);
   }
 
@@ -117,8 +120,10 @@ const tuning = (() => {
   }
 
   async function refresh(id) {
-    const q = new URLSearchParams({ progress: num("tuning-x").value || "time_to_goal_s",
-      safety: num("tuning-y").value || "late_detections" });
+    // unpicked axes: the server shows the first default measure that tells the job's settings apart
+    const q = new URLSearchParams();
+    if (state.axes.x) q.set("progress", state.axes.x);
+    if (state.axes.y) q.set("safety", state.axes.y);
     const job = await fetch(`/api/tuning/${id}?${q}`).then((r) => (r.ok ? r.json() : null)).catch(() => null);
     if (job) show(job);
   }
@@ -138,6 +143,8 @@ const tuning = (() => {
   function show(job) {
     if (state.fillForm) { state.fillForm = false; fillForm(job.spec); }
     state.job = job;
+    num("tuning-x").value = job.progress_measure.name;
+    num("tuning-y").value = job.safety_measure.name;
     const running = job.status === "running";
     if (!running) clearInterval(state.timer);
     num("tuning-progress").value = job.fraction;

@@ -27,15 +27,17 @@ from app.recording.tuning import RecordFailed, RecordTimeout
 from app.routes.deps import RuntimeDep
 from app.tuning import JobRunning, NotResumable, TuningManager
 from experiments.sweeps.runner import EpisodeOutcome
-from experiments.tuning.engine import job_points
+from experiments.tuning.engine import job_plot
 from experiments.tuning.grid import (
+    DEFAULT_RANGES,
+    DEFAULT_SEEDS,
     MAX_TUNING_SEED,
     ParamRange,
     TuningSpec,
     default_params,
     overrides_from,
 )
-from experiments.tuning.pareto import PROGRESS, SAFETY, Point
+from experiments.tuning.pareto import DEFAULT_PROGRESS, DEFAULT_SAFETY, PROGRESS, SAFETY, Point
 from experiments.tuning.store import JobRecord
 from planner.registry import PLANNERS
 
@@ -147,11 +149,22 @@ class JobSummaryOut(BaseModel):
     created_s: float
 
 
+class DefaultsOut(BaseModel):
+    """The workbench's starting job; a job's plot measures, when none is asked for, are the first of
+    these lists that tell its settings apart (two distinct values or more)."""
+
+    ranges: list[ParamRange]
+    seeds: list[int]
+    progress_measures: list[str]
+    safety_measures: list[str]
+
+
 class JobsOut(BaseModel):
     running: str | None
     jobs: list[JobSummaryOut]
     progress_measures: list[MeasureOut]
     safety_measures: list[MeasureOut]
+    defaults: DefaultsOut
 
 
 def get_tuning(conn: HTTPConnection) -> TuningManager:
@@ -177,21 +190,24 @@ def _point_out(p: Point, outcomes: dict[str, EpisodeOutcome]) -> PointOut:
                     progress=SpreadOut(**p.progress.__dict__), safety=SpreadOut(**p.safety.__dict__))
 
 
-def _job_out(manager: TuningManager, runtime: RuntimeDep, job: JobRecord, progress: str, safety: str) -> JobOut:
+def _job_out(manager: TuningManager, runtime: RuntimeDep, job: JobRecord, progress: str | None = None,
+             safety: str | None = None) -> JobOut:
+    """The job with its plot (measures None: chosen by ``pareto.choose_measures``)."""
     live_now = manager.progress(job.job_id)
     total_done = job.done + job.failed
     fraction = live_now.fraction if live_now is not None else (1.0 if job.total == 0 else total_done / job.total)
     live = runtime.params() if runtime.planner_name == job.spec.planner else {}
     names = [r.name for r in job.spec.ranges]
     outcomes = {o.config.key: o for _, o in manager.store.episodes(job.job_id)}
+    x, y, points = job_plot(manager.store, job, progress, safety)
     return JobOut(
         id=job.job_id, status=job.status, spec=job.spec.model_dump(mode="json"), total=job.total,
         done=job.done, failed=job.failed, fraction=min(1.0, fraction),
         eta_s=live_now.eta_s if live_now is not None and job.status == "running" else None,
         created_s=job.created_s, started_s=job.started_s, finished_s=job.finished_s, error=job.error,
-        progress_measure=_measure(progress, PROGRESS), safety_measure=_measure(safety, SAFETY),
+        progress_measure=_measure(x.name, PROGRESS), safety_measure=_measure(y.name, SAFETY),
         live={n: float(live[n]) for n in names if isinstance(live.get(n), int | float)},
-        points=[_point_out(p, outcomes) for p in job_points(manager.store, job, progress, safety)],
+        points=[_point_out(p, outcomes) for p in points],
     )
 
 
@@ -232,7 +248,13 @@ def list_jobs(conn: HTTPConnection) -> JobsOut:
                           created_s=j.created_s) for j in manager.store.list_jobs(limit=20)]
     return JobsOut(running=manager.running_id, jobs=jobs,
                    progress_measures=[_measure(n, PROGRESS) for n in PROGRESS],
-                   safety_measures=[_measure(n, SAFETY) for n in SAFETY])
+                   safety_measures=[_measure(n, SAFETY) for n in SAFETY], defaults=_defaults())
+
+
+def _defaults() -> DefaultsOut:
+    ranges = [ParamRange(name=name, lo=lo, hi=hi, n=n) for name, lo, hi, n in DEFAULT_RANGES]
+    return DefaultsOut(ranges=ranges, seeds=list(DEFAULT_SEEDS), progress_measures=list(DEFAULT_PROGRESS),
+                       safety_measures=list(DEFAULT_SAFETY))
 
 
 @router.post("", response_model=JobOut, status_code=201, responses={409: {"description": "a job is running"}})
@@ -247,13 +269,14 @@ def start_job(body: TuningIn, conn: HTTPConnection, runtime: RuntimeDep) -> JobO
         job = manager.start(spec)
     except JobRunning as exc:
         return _running(exc)
-    return _job_out(manager, runtime, job, "time_to_goal_s", "late_detections")
+    return _job_out(manager, runtime, job)
 
 
 @router.get("/{job_id}", response_model=JobOut)
-def get_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep, progress: ProgressName = "time_to_goal_s",
-            safety: SafetyName = "late_detections") -> JobOut:
-    """Progress, ETA and the points so far, scored by the chosen measures."""
+def get_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep, progress: ProgressName | None = None,
+            safety: SafetyName | None = None) -> JobOut:
+    """Progress, ETA and the points so far, scored by the measures asked for; without one, the first
+    of ``defaults`` (``GET /api/tuning``) that tells the job's settings apart."""
     manager = get_tuning(conn)
     job = manager.store.get_job(job_id)
     if job is None:
@@ -272,7 +295,7 @@ def cancel_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep) -> JobOut
         raise HTTPException(status_code=409, detail=f"tuning job {job_id} is {job.status}, not running")
     job = manager.store.get_job(job_id)
     assert job is not None
-    return _job_out(manager, runtime, job, "time_to_goal_s", "late_detections")
+    return _job_out(manager, runtime, job)
 
 
 @router.post("/{job_id}/resume", response_model=JobOut, responses={409: {"description": "not resumable"}})
@@ -287,7 +310,7 @@ def resume_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep) -> JobOut
         return _running(exc)
     except NotResumable as exc:
         raise HTTPException(status_code=409, detail=str(exc)) from None
-    return _job_out(manager, runtime, job, "time_to_goal_s", "late_detections")
+    return _job_out(manager, runtime, job)
 
 
 def _close(a: float | None, b: float | None) -> bool:

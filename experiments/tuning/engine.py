@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from experiments.sweeps.config import EpisodeConfig
 from experiments.sweeps.runner import iter_outcomes
 from experiments.tuning.grid import time_limit_s
-from experiments.tuning.pareto import Episode, Point, build_points, progress_measure, safety_measure
+from experiments.tuning.pareto import Episode, Measure, Point, build_points, choose_measures
 from experiments.tuning.store import JobRecord, TuningStore
 
 #: niceness of local tuning workers (19 is the lowest priority)
@@ -154,6 +154,28 @@ class TuningEngine:
         return todo
 
 
+def job_episodes(store: TuningStore, job: JobRecord) -> list[Episode]:
+    """The job's finished episodes, as the front needs them."""
+    return [
+        Episode(setting=setting, seed=o.config.seed, human_speed_mps=o.config.human_speed_mps, metrics=o.metrics,
+                max_time_s=time_limit_s(o.config), key=o.config.key)
+        for setting, o in store.episodes(job.job_id)
+    ]
+
+
+def job_plot(store: TuningStore, job: JobRecord, progress: str | None = None,
+             safety: str | None = None) -> tuple[Measure, Measure, list[Point]]:
+    """The job's plot so far: its two measures (those asked for, or the first of the defaults that
+    tell the job's settings apart: ``pareto.choose_measures``) and its points, the front marked.
+
+    Raises:
+        experiments.tuning.pareto.MeasureError: an unknown measure name.
+    """
+    episodes = job_episodes(store, job)
+    x, y = choose_measures(episodes, progress, safety)
+    return x, y, build_points(episodes, x, y)
+
+
 def job_points(store: TuningStore, job: JobRecord, progress: str = "time_to_goal_s",
                safety: str = "late_detections") -> list[Point]:
     """The job's points so far (one per setting with a finished episode), the front marked.
@@ -161,10 +183,4 @@ def job_points(store: TuningStore, job: JobRecord, progress: str = "time_to_goal
     Raises:
         experiments.tuning.pareto.MeasureError: an unknown measure name.
     """
-    x, y = progress_measure(progress), safety_measure(safety)
-    episodes = [
-        Episode(setting=setting, seed=o.config.seed, human_speed_mps=o.config.human_speed_mps, metrics=o.metrics,
-                max_time_s=time_limit_s(o.config), key=o.config.key)
-        for setting, o in store.episodes(job.job_id)
-    ]
-    return build_points(episodes, x, y)
+    return job_plot(store, job, progress, safety)[2]

@@ -42,6 +42,10 @@ MAX_EPISODES = 5000
 MAX_HUMAN_SPEED_MPS = 3.5
 #: digits kept of a grid value, so 0.1 + 0.2 style noise never changes a content hash
 GRID_DIGITS = 10
+#: the dashboard workbench's starting job (``GET /api/tuning`` ``defaults``): planner parameters as
+#: ``(name, lo, hi, n)``, and seeds
+DEFAULT_RANGES: tuple[tuple[str, float, float, int], ...] = (("alpha_peek", 0.05, 0.5, 4), ("eps_peek", 0.0, 0.1, 3))
+DEFAULT_SEEDS: tuple[int, ...] = (0, 1)
 
 
 class ParamRange(BaseModel):

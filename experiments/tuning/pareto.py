@@ -251,3 +251,48 @@ def build_points(episodes: Sequence[Episode], progress: Measure, safety: Measure
         ))
     mask = front_mask([(p.progress.mean, p.safety.mean) for p in points], (progress, safety))
     return [dataclasses.replace(p, on_front=on) for p, on in zip(points, mask, strict=True)]
+
+
+#: the progress measures a plot shows unless one is asked for, in order of preference
+DEFAULT_PROGRESS: tuple[str, ...] = ("time_to_goal_s", "avg_speed")
+#: the safety measures a plot shows unless one is asked for, in order of preference: the leap-blind
+#: metrics first, then personal space, distance and collisions
+DEFAULT_SAFETY: tuple[str, ...] = ("late_detections", "blind_overspeed", "hidden_ps_entries",
+                                   "personal_space_violations", "min_distance_m", "hidden_collisions", "collisions")
+#: significant digits two point values are compared at (``distinct_values``)
+DISTINCT_DIGITS = 9
+
+
+def distinct_values(values: Sequence[float]) -> int:
+    """How many different values ``values`` holds, compared at ``DISTINCT_DIGITS`` significant digits."""
+    return len({float(f"{v:.{DISTINCT_DIGITS}g}") for v in values})
+
+
+def _setting_means(episodes: Sequence[Episode], values: Sequence[float]) -> list[float]:
+    groups: dict[tuple[tuple[str, float], ...], list[float]] = {}
+    for episode, value in zip(episodes, values, strict=True):
+        groups.setdefault(_setting_key(episode.setting), []).append(value)
+    return [sum(v) / len(v) for v in groups.values()]
+
+
+def choose_measures(episodes: Sequence[Episode], progress: str | None = None,
+                    safety: str | None = None) -> tuple[Measure, Measure]:
+    """The plot's two measures: those asked for, else the first of ``DEFAULT_PROGRESS`` /
+    ``DEFAULT_SAFETY`` whose points (setting means) take two distinct values or more, so that the
+    first plot of a job tells its settings apart (on ``overtake`` nobody is ever hidden, so
+    late detections are 0 for every setting); the first of each list when none does.
+
+    Raises:
+        MeasureError: an unknown measure name.
+    """
+    x = progress_measure(progress) if progress is not None else None
+    y = safety_measure(safety) if safety is not None else None
+    if x is None:
+        x = next((PROGRESS[n] for n in DEFAULT_PROGRESS
+                  if distinct_values(_setting_means(episodes, [progress_value(PROGRESS[n], e) for e in episodes]))
+                  >= 2), PROGRESS[DEFAULT_PROGRESS[0]])
+    if y is None:
+        y = next((SAFETY[n] for n in DEFAULT_SAFETY
+                  if distinct_values(_setting_means(episodes, safety_values(SAFETY[n], episodes))) >= 2),
+                 SAFETY[DEFAULT_SAFETY[0]])
+    return x, y
