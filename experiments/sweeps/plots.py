@@ -1,10 +1,13 @@
 """Matplotlib figures in the form of the paper's result plots (Agg, no display).
 
-Each function takes the sweep rows of one figure and writes a PNG. Figures are
-built with ``matplotlib.figure.Figure`` directly (no pyplot state), so they
-render headless in any process. Means are over seeds with a one-standard-
-deviation band; single episodes are drawn as dots where the spread matters
-(R1).
+Each ``*_figure`` function takes the sweep rows of one figure and returns it;
+``plot_*`` writes it as a PNG. Figures are built with
+``matplotlib.figure.Figure`` directly (no pyplot state, constrained layout),
+so they render headless in any process. Means are over seeds with a
+one-standard-deviation band; single episodes are drawn as dots where the
+spread matters (R1). Legends sit outside the axes, above the panels
+(``_legend``), so they never hide data: with seven planners' bars in a
+panel there is no empty corner to put one in.
 
 Reference: A. Sharma and J. P. How, "Look Before You Leap: Socially Acceptable
 High-Speed Ground Robot Navigation in Crowded Hallways", Figs. of §V-§VI.
@@ -16,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
@@ -63,9 +67,24 @@ def exploration_ratio(row: Row) -> float:
         return float("nan")
 
 
+def _figure(width: float, height: float) -> Figure:
+    return Figure(figsize=(width, height), layout="constrained")
+
+
+def _legend(fig: Figure, fontsize: float = 8, ncol: int = 6) -> None:
+    """One legend for the whole figure, above its panels (outside every axes), each label once."""
+    entries: dict[str, Artist] = {}
+    for ax in fig.axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            if not label.startswith("_"):
+                entries.setdefault(label, handle)
+    if entries:
+        fig.legend(list(entries.values()), list(entries), loc="outside upper center", fontsize=fontsize,
+                   ncol=min(ncol, len(entries)), frameon=False)
+
+
 def _save(fig: Figure, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
     fig.savefig(path, dpi=90)
 
 
@@ -90,7 +109,7 @@ def laned_figure(rows: Sequence[Row], title: str) -> Figure:
     dropped from the figure. The blind arm (c3 = 0, an infinite ratio) is a
     dashed horizontal reference in both panels.
     """
-    fig = Figure(figsize=(6, 5.5))
+    fig = _figure(6, 5.5)
     ax = fig.add_subplot(2, 1, 1)
     rate_ax = fig.add_subplot(2, 1, 2, sharex=ax)
     blind = [r for r in rows if r.get("planner") == "blind"]
@@ -117,8 +136,7 @@ def laned_figure(rows: Sequence[Row], title: str) -> Figure:
     rate_ax.set_ylabel("collision rate")
     rate_ax.set_ylim(-0.05, 1.05)
     rate_ax.set_xlabel("exploration ratio 1/(c1 c3)")
-    if blind:
-        ax.legend(fontsize=8)
+    _legend(fig)
     for axis in (ax, rate_ax):
         axis.grid(alpha=0.3)
     return fig
@@ -130,9 +148,14 @@ def plot_laned(rows: Sequence[Row], path: Path, title: str) -> None:
 
 
 def plot_length(rows: Sequence[Row], path: Path) -> None:
+    """R2: ``length_figure`` written as a PNG."""
+    _save(length_figure(rows), path)
+
+
+def length_figure(rows: Sequence[Row]) -> Figure:
     """R2: time to goal vs walker speed, one panel per hallway length, line per planner."""
     scenarios = _scenarios(rows)
-    fig = Figure(figsize=(4.2 * max(1, len(scenarios)), 6.5))
+    fig = _figure(4.2 * max(1, len(scenarios)), 6.5)
     for i, scenario in enumerate(scenarios):
         top = fig.add_subplot(2, len(scenarios), i + 1)
         bottom = fig.add_subplot(2, len(scenarios), len(scenarios) + i + 1)
@@ -150,13 +173,18 @@ def plot_length(rows: Sequence[Row], path: Path) -> None:
         bottom.set_xlabel("human speed [m/s]")
         for ax in (top, bottom):
             ax.grid(alpha=0.3)
-        top.legend(fontsize=8)
-    _save(fig, path)
+    _legend(fig)
+    return fig
 
 
 def plot_social(rows: Sequence[Row], path: Path) -> None:
+    """R3: ``social_figure`` written as a PNG."""
+    _save(social_figure(rows), path)
+
+
+def social_figure(rows: Sequence[Row]) -> Figure:
     """R3: mean human path changes and personal-space violations per planner and length."""
-    fig = Figure(figsize=(10, 4))
+    fig = _figure(10, 4)
     scenarios = _scenarios(rows)
     planners = [name for name, _ in _by_planner(rows)]
     width = 0.8 / max(1, len(planners))
@@ -174,13 +202,18 @@ def plot_social(rows: Sequence[Row], path: Path) -> None:
         ax.set_xticks(np.arange(len(scenarios)), scenarios)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3, axis="y")
-        ax.legend(fontsize=8)
-    _save(fig, path)
+    _legend(fig)
+    return fig
 
 
 def plot_speed(rows: Sequence[Row], path: Path) -> None:
+    """R4: ``speed_figure`` written as a PNG."""
+    _save(speed_figure(rows), path)
+
+
+def speed_figure(rows: Sequence[Row]) -> Figure:
     """R4: average speed, time to goal and rear-end dodges vs walker speed, peek on vs off."""
-    fig = Figure(figsize=(12, 3.8))
+    fig = _figure(12, 3.8)
     panels = (
         ("average speed [m/s]", lambda r: float(r.get("avg_speed") or np.nan)),
         ("time to goal [s] (successful runs)", time_to_goal),
@@ -196,8 +229,8 @@ def plot_speed(rows: Sequence[Row], path: Path) -> None:
         ax.set_xlabel("human speed [m/s]")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    _save(fig, path)
+    _legend(fig)
+    return fig
 
 
 def _timeline(text: object) -> list[tuple[str, float, float]]:
@@ -215,10 +248,15 @@ def _timeline(text: object) -> list[tuple[str, float, float]]:
 
 
 def plot_demos(rows: Sequence[Row], path: Path) -> None:
+    """R5: ``demos_figure`` written as a PNG."""
+    _save(demos_figure(rows), path)
+
+
+def demos_figure(rows: Sequence[Row]) -> Figure:
     """R5: each demo episode's maneuvers over time (one strip per episode), outcome beside it."""
     ordered = sorted(rows, key=lambda r: (str(r.get("scenario")), str(r.get("planner") or "peek"),
                                           int(r.get("seed") or 0)))
-    fig = Figure(figsize=(10, 1.4 + 0.5 * max(1, len(ordered))))
+    fig = _figure(10, 1.4 + 0.5 * max(1, len(ordered)))
     ax = fig.add_subplot()
     seen: set[str] = set()
     for i, row in enumerate(ordered):
@@ -235,14 +273,18 @@ def plot_demos(rows: Sequence[Row], path: Path) -> None:
     ax.set_yticks(range(len(ordered)), [f"{r.get('scenario')} {r.get('planner') or 'peek'} s{r.get('seed')}"
                                         for r in ordered])
     ax.set_xlabel("time [s]")
-    if seen:
-        ax.legend(fontsize=8, ncol=6, loc="lower center", bbox_to_anchor=(0.5, 1.0))
+    _legend(fig)
     ax.margins(x=0.2)
     ax.grid(alpha=0.3, axis="x")
-    _save(fig, path)
+    return fig
 
 
 def plot_occlusion(rows: Sequence[Row], path: Path) -> None:
+    """R6: ``occlusion_figure`` written as a PNG."""
+    _save(occlusion_figure(rows), path)
+
+
+def occlusion_figure(rows: Sequence[Row]) -> Figure:
     """R6: one panel per column of the occlusion table, a bar per planner and scenario, bootstrap 95 % whiskers.
 
     The panels are ``summary.occlusion_columns`` (success, collisions, the
@@ -256,7 +298,7 @@ def plot_occlusion(rows: Sequence[Row], path: Path) -> None:
     planners = [name for name, _ in _by_planner(rows)]
     n_cols = min(4, len(cols))
     n_rows = -(-len(cols) // n_cols)
-    fig = Figure(figsize=(4.2 * n_cols, 3.6 * n_rows))
+    fig = _figure(4.2 * n_cols, 3.6 * n_rows)
     width = 0.8 / max(1, len(planners))
     for j, (label, value) in enumerate(cols):
         ax = fig.add_subplot(n_rows, n_cols, j + 1)
@@ -272,18 +314,24 @@ def plot_occlusion(rows: Sequence[Row], path: Path) -> None:
         ax.set_xticks(np.arange(len(scenarios)), scenarios, fontsize=7, rotation=15)
         ax.set_title(f"{label} / episode" if label not in ("success", "time to goal [s]") else label, fontsize=9)
         ax.grid(alpha=0.3, axis="y")
-        if j == 0:
-            ax.legend(fontsize=7)
-    _save(fig, path)
+    _legend(fig, fontsize=8, ncol=len(planners))
+    return fig
 
 
 def plot_rear(rows: Sequence[Row], path: Path) -> None:
+    """Rear-end panic: ``rear_figure`` written as a PNG."""
+    _save(rear_figure(rows), path)
+
+
+def rear_figure(rows: Sequence[Row]) -> Figure:
     """Rear-end panic (issue 17): panic dodges and time to goal vs walker speed, one row per walker arm.
 
-    Lines are the arms (``peek[+predictor]+rear-<model>``), pooled over hallways.
+    Lines are the arms (``peek[+predictor]+rear-<model>``), pooled over hallways, one colour per arm
+    in every panel.
     """
     walkers = [str(k[0]) for k in group(rows, ["rear_walkers"])] or ["?"]
-    fig = Figure(figsize=(10, 3.4 * len(walkers)))
+    colours = {arm: f"C{k}" for k, (arm, _) in enumerate(_by_planner(rows))}
+    fig = _figure(10, 3.4 * len(walkers))
     panels = (
         ("panic dodges / episode", lambda r: float(r.get("panic_dodges") or 0.0)),
         ("time to goal [s] (successful runs)", time_to_goal),
@@ -292,13 +340,13 @@ def plot_rear(rows: Sequence[Row], path: Path) -> None:
         mine = [r for r in rows if str(r.get("rear_walkers")) == walker]
         for j, (label, value) in enumerate(panels):
             ax = fig.add_subplot(len(walkers), 2, 2 * i + j + 1)
-            for k, (arm, arow) in enumerate(_by_planner(mine)):
+            for arm, arow in _by_planner(mine):
                 by_speed = group(arow, ["human_speed_mps"])
                 _line_with_band(ax, [key[0] for key in by_speed], [[value(r) for r in rs] for rs in by_speed.values()],
-                                arm, colour=f"C{k}")
+                                arm, colour=colours[arm])
             ax.set_title(f"walkers: {walker}", fontsize=9)
             ax.set_xlabel("human speed [m/s]")
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
-    _save(fig, path)
+    _legend(fig, ncol=3)
+    return fig
