@@ -24,6 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from app.ids import is_stored_recording_id
 from app.missions import Mission, MissionStatus
 from app.recording.metadata import file_metadata, source_commit
 from app.recording.process import RecorderProcess
@@ -47,8 +48,9 @@ def recordings_dir(settings: Settings) -> Path:
 
 
 def recording_path(settings: Settings, run_id: str) -> Path | None:
-    """The recording of a run, None when the id is not a plain file name or has no file."""
-    if not run_id or "/" in run_id or "\\" in run_id or run_id.startswith("."):
+    """The recording of a run (or a tuning episode), None when the id has neither format (``app.ids``)
+    or no file."""
+    if not is_stored_recording_id(run_id):
         return None
     path = recordings_dir(settings) / f"{run_id}.mcap"
     return path if path.is_file() else None

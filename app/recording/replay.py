@@ -28,6 +28,7 @@ from fastapi import APIRouter, FastAPI, HTTPException, Request
 from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, Response
 
+from app.ids import FILE_RECORDING_ID, RecordingId
 from app.recording import channels as topics
 from app.recording.reader import ReadLimits, Recording, read_recording
 
@@ -37,7 +38,7 @@ EVENT_COUNTERS: dict[str, tuple[str, ...]] = {
     "personal_space": ("personal_space_violations",),
 }
 #: the recording id ``peekpass replay`` serves its file under
-FILE_ID = "file"
+FILE_ID = FILE_RECORDING_ID
 
 
 def _counter(metrics: dict[str, Any], keys: tuple[str, ...]) -> float:
@@ -262,7 +263,7 @@ def _cache(request: Request) -> ReplayCache:
     return cache
 
 
-RecId = Annotated[str, PathParam(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_-]+$")]
+RecId = RecordingId
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
 

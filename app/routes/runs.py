@@ -14,6 +14,7 @@ from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field
 from starlette.requests import HTTPConnection
 
+from app.ids import RunId
 from app.recording.missions import recording_path
 from app.recording.reader import is_complete
 from app.store import RunRecord, RunStore
@@ -100,7 +101,7 @@ def list_runs(
 
 
 @router.get("/{run_id}", response_model=RunOut)
-def get_run(run_id: str, conn: HTTPConnection) -> RunOut:
+def get_run(run_id: RunId, conn: HTTPConnection) -> RunOut:
     record = get_store(conn).get_run(run_id)
     if record is None:
         raise HTTPException(status_code=404, detail=f"no run {run_id!r}")
@@ -109,7 +110,7 @@ def get_run(run_id: str, conn: HTTPConnection) -> RunOut:
 
 @router.get("/{run_id}/recording", response_class=FileResponse,
             responses={200: {"content": {"application/octet-stream": {}}}, 404: {}})
-def get_recording(run_id: str, conn: HTTPConnection) -> FileResponse:
+def get_recording(run_id: RunId, conn: HTTPConnection) -> FileResponse:
     """The run's MCAP file (open it in Foxglove or with ``peekpass replay``)."""
     path = recording_path(conn.app.state.settings, run_id)
     if path is None:

@@ -23,6 +23,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from starlette.requests import HTTPConnection
 
+from app.ids import JobId
 from app.recording.tuning import RecordFailed, RecordTimeout
 from app.routes.deps import RuntimeDep
 from app.tuning import JobRunning, NotResumable, TuningManager
@@ -273,7 +274,7 @@ def start_job(body: TuningIn, conn: HTTPConnection, runtime: RuntimeDep) -> JobO
 
 
 @router.get("/{job_id}", response_model=JobOut)
-def get_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep, progress: ProgressName | None = None,
+def get_job(job_id: JobId, conn: HTTPConnection, runtime: RuntimeDep, progress: ProgressName | None = None,
             safety: SafetyName | None = None) -> JobOut:
     """Progress, ETA and the points so far, scored by the measures asked for; without one, the first
     of ``defaults`` (``GET /api/tuning``) that tells the job's settings apart."""
@@ -285,7 +286,7 @@ def get_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep, progress: Pr
 
 
 @router.delete("/{job_id}", response_model=JobOut)
-def cancel_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep) -> JobOut:
+def cancel_job(job_id: JobId, conn: HTTPConnection, runtime: RuntimeDep) -> JobOut:
     """Cancel the running job (it keeps what finished and can be resumed); 409 if it is not running."""
     manager = get_tuning(conn)
     job = manager.store.get_job(job_id)
@@ -299,7 +300,7 @@ def cancel_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep) -> JobOut
 
 
 @router.post("/{job_id}/resume", response_model=JobOut, responses={409: {"description": "not resumable"}})
-def resume_job(job_id: str, conn: HTTPConnection, runtime: RuntimeDep) -> JobOut | JSONResponse:
+def resume_job(job_id: JobId, conn: HTTPConnection, runtime: RuntimeDep) -> JobOut | JSONResponse:
     """Continue an interrupted or cancelled job with the episodes it lacks."""
     manager = get_tuning(conn)
     try:
@@ -336,7 +337,7 @@ def _find_episode(manager: TuningManager, job_id: str, body: EpisodeIn) -> Episo
 
 @router.post("/{job_id}/recording", response_model=EpisodeRecordingOut,
              responses={404: {"description": "no such job or episode"}, 504: {"description": "re-run too slow"}})
-def record_episode(job_id: str, body: EpisodeIn, conn: HTTPConnection) -> EpisodeRecordingOut:
+def record_episode(job_id: JobId, body: EpisodeIn, conn: HTTPConnection) -> EpisodeRecordingOut:
     """Record one episode of a job's point by running it again (deterministic), or reuse its file.
 
     Runs in FastAPI's threadpool; the episode itself runs in a low-priority child process, bounded in

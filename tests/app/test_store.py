@@ -75,8 +75,9 @@ def test_a_finished_mission_is_stored_with_its_result(served: tuple[TestClient, 
     assert run["metrics"]["time_s"] > 0.5
     assert run["finished_s"] >= run["started_s"] >= run["created_s"]
     assert client.get(f"/api/runs/{run['id']}").json() == run
-    missing = client.get("/api/runs/nope")
-    assert missing.status_code == 404 and "nope" in missing.json()["detail"]
+    missing = client.get("/api/runs/00000000-m1")
+    assert missing.status_code == 404 and "00000000-m1" in missing.json()["detail"]
+    assert client.get("/api/runs/nope").status_code == 422  # not a run id
 
 
 def test_cancelled_and_queued_missions_are_stored(served: tuple[TestClient, Runtime]) -> None:

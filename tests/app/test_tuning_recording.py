@@ -71,7 +71,8 @@ def test_unknown_jobs_and_episodes_are_404_and_bad_bodies_422(done: tuple[TestCl
     client, job = done
     point, run = job["points"][0], job["points"][0]["runs"][0]
     url = f"/api/tuning/{job['id']}/recording"
-    assert client.post("/api/tuning/nope/recording", json=_body(point, run)).status_code == 404
+    assert client.post("/api/tuning/000000000000/recording", json=_body(point, run)).status_code == 404
+    assert client.post("/api/tuning/nope/recording", json=_body(point, run)).status_code == 422
     absent: list[dict[str, Any]] = [{"seed": 7}, {"human_speed_mps": 1.0}, {"setting": {"alpha_peek": 0.4}},
                                     {"setting": {"alpha_peek": 0.3, "eps_peek": 0.0}}]
     for change in absent:
@@ -106,4 +107,4 @@ def test_recording_an_episode_needs_the_token(tmp_path: Path) -> None:
         auth = {"Authorization": f"Bearer {TOKEN}"}
         evil = client.post("/api/tuning/any/recording", json=body, headers={**auth, "Origin": "http://evil.example"})
         assert evil.status_code == 403
-        assert client.post("/api/tuning/any/recording", json=body, headers=auth).status_code == 404
+        assert client.post("/api/tuning/000000000000/recording", json=body, headers=auth).status_code == 404

@@ -94,9 +94,10 @@ def test_bad_jobs_are_422_naming_the_field(client: TestClient, change: dict[str,
 
 
 def test_unknown_jobs_and_measures(client: TestClient) -> None:
-    assert client.get("/api/tuning/nope").status_code == 404
-    assert client.delete("/api/tuning/nope").status_code == 404
-    assert client.post("/api/tuning/nope/resume").status_code == 404
+    assert client.get("/api/tuning/000000000000").status_code == 404
+    assert client.delete("/api/tuning/000000000000").status_code == 404
+    assert client.post("/api/tuning/000000000000/resume").status_code == 404
+    assert client.get("/api/tuning/nope").status_code == 422  # not a job id
     job = client.post("/api/tuning", json=JOB).json()
     assert client.get(f"/api/tuning/{job['id']}", params={"safety": "speediness"}).status_code == 422
 

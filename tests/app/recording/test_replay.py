@@ -40,7 +40,8 @@ def test_the_replay_serves_every_recorded_tick_with_its_grid(recording: Path) ->
             assert tick["frame"] == frames[i] and tick["plan"]["seq"] == frames[i]["seq"]
             assert tick["grid"]["type"] == "grid"
         assert client.get(f"/api/replay/{FILE_ID}/ticks/30").status_code == 404
-        assert client.get("/api/replay/other").status_code == 404
+        assert client.get("/api/replay/00000000-m1").status_code == 404
+        assert client.get("/api/replay/other").status_code == 422  # not a recording id
 
 
 def test_events_are_the_ticks_where_the_label_changes_or_a_counter_grows(recording: Path) -> None:

@@ -89,8 +89,9 @@ def test_a_mission_is_recorded_tick_for_tick(served: tuple[TestClient, Runtime, 
     body = client.get(run["recording"]["url"])
     assert body.status_code == 200 and body.content == path.read_bytes()
     assert body.content.startswith(MAGIC)
-    assert client.get("/api/runs/nope/recording").status_code == 404
-    assert client.get("/api/runs/..%2Fruns/recording").status_code == 404
+    assert client.get("/api/runs/00000000-m1/recording").status_code == 404
+    assert client.get("/api/runs/nope/recording").status_code == 422  # not a run id
+    assert client.get("/api/runs/..%2Fruns/recording").status_code == 404  # no such route
 
 
 def test_record_false_writes_no_file(tmp_path: Path) -> None:
