@@ -44,7 +44,8 @@ def _quick(defaults: dict[str, Any]) -> list[dict[str, Any]]:
     return [{**r, "n": 2} for r in defaults["ranges"]]
 
 
-def _first_plot(client: TestClient, scenario: str, ranges: list[dict[str, Any]], seeds: list[int]) -> dict[str, Any]:
+def _first_plot(client: TestClient, scenario: str, ranges: list[dict[str, Any]], seeds: list[int],
+                timeout_s: float = 280.0) -> dict[str, Any]:
     started = client.post("/api/tuning", json={"scenario": scenario, "ranges": ranges, "seeds": seeds})
     assert started.status_code == 201, started.text
     job_id = started.json()["id"]
@@ -55,7 +56,7 @@ def _first_plot(client: TestClient, scenario: str, ranges: list[dict[str, Any]],
         seen.update(client.get(f"/api/tuning/{job_id}").json())
         return seen["status"] in ("succeeded", "failed")
 
-    wait_for(done, timeout_s=280.0, step_s=0.5)
+    wait_for(done, timeout_s=timeout_s, step_s=0.5)
     assert seen["status"] == "succeeded" and seen["failed"] == 0, seen["error"]
     return seen
 
@@ -103,10 +104,11 @@ def test_a_quick_default_job_plots_two_values_or_more(client: TestClient, scenar
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)  # blind-corner's episodes run to their 60 s limit: about 3 min on a loaded 2-core machine
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_every_scenario_has_a_first_plot_with_two_values_or_more(client: TestClient, scenario: str) -> None:
     defaults = _defaults(client)
-    job = _first_plot(client, scenario, _quick(defaults), defaults["seeds"])
+    job = _first_plot(client, scenario, _quick(defaults), defaults["seeds"], timeout_s=850.0)
     assert _distinct(job, "safety") >= 2 and _distinct(job, "progress") >= 2, (scenario, job["safety_measure"])
 
 
