@@ -119,24 +119,22 @@ class ReplayIndex:
         """
         rec = read_recording(path, limits)
         index = cls(rec=rec)
-        channels = [_keyed(rec.messages.get(t.name, [])) for t in (topics.FRAME, topics.PLAN, topics.METRICS)]
-        checks = (_frame_ok, _plan_ok, _metrics_ok)
-        keys = sorted(set().union(*channels))
+        frames, plans, metrics = (_keyed(rec.messages.get(t.name, []))
+                                  for t in (topics.FRAME, topics.PLAN, topics.METRICS))
         kept: list[int] = []
-        for key in keys:
-            raw = [c.get(key) for c in channels]
-            if any(d is None for d in raw):
+        for key in sorted(frames.keys() | plans.keys() | metrics.keys()):
+            frame_raw, plan_raw, metrics_raw = frames.get(key), plans.get(key), metrics.get(key)
+            if frame_raw is None or plan_raw is None or metrics_raw is None:
                 index.incomplete += 1
                 continue
-            values = [_decode(d, ok) for d, ok in zip(raw, checks, strict=True)]  # type: ignore[arg-type]
-            if any(v is None for v in values):
-                index.malformed += sum(1 for v in values if v is None)
+            values = (_decode(frame_raw, _frame_ok), _decode(plan_raw, _plan_ok), _decode(metrics_raw, _metrics_ok))
+            if None in values:
+                index.malformed += values.count(None)
                 continue
-            frame, plan, metrics = values
-            index.frames.append(raw[0])  # type: ignore[arg-type]
-            index.times.append(frame.get("t"))
-            index.plans.append(plan)
-            index.metrics.append(metrics)
+            index.frames.append(frame_raw)
+            index.times.append(values[0].get("t"))
+            index.plans.append(values[1])
+            index.metrics.append(values[2])
             kept.append(key[0])
         for t_ns, data in rec.messages.get(topics.GRID.name, []):
             index.grid_ticks.append(max(0, bisect.bisect_left(kept, t_ns)))

@@ -66,6 +66,17 @@ class EpisodeRecording:
     reused: bool
 
 
+def _reusable_ticks(path: Path) -> int | None:
+    """The ticks of a complete, undamaged recording at ``path``; None when it must be recorded again."""
+    if not (path.is_file() and is_complete(path)):
+        return None
+    try:
+        rec = read_recording(path)
+    except (OSError, ValueError):  # not MCAP, or past the read limits
+        return None
+    return None if rec.truncated or rec.problems or rec.data_crc_mismatch else rec.ticks
+
+
 def recording_id(outcome: EpisodeOutcome) -> str:
     return f"{ID_PREFIX}{outcome.config.key}"
 
@@ -121,9 +132,10 @@ class TuningRecordings:
         if not self._lock.acquire(timeout=self.timeout_s):
             raise RecordTimeout(f"another episode is being recorded; none free within {self.timeout_s:.0f} s")
         try:
-            if path.is_file() and is_complete(path):
+            ticks = _reusable_ticks(path)
+            if ticks is not None:
                 stored = str(outcome.metrics.get("outcome", ""))
-                return EpisodeRecording(rec_id, path, read_recording(path).ticks, stored, "", reused=True)
+                return EpisodeRecording(rec_id, path, ticks, stored, "", reused=True)
             result = self._rerun(outcome, path, deadline)
         finally:
             self._lock.release()

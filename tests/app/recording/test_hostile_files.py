@@ -294,3 +294,18 @@ def test_a_clean_recording_reports_nothing_skipped(recording: Path) -> None:
     assert code == 0 and err == "" and out.strip().endswith(": 30 ticks, complete")
     index = ReplayIndex.load(recording)
     assert not index.damaged and index.incomplete == 0 and index.malformed == 0
+
+
+def test_a_tuning_recording_is_reused_only_when_it_reads_whole(tmp_path: Path, recording: Path) -> None:
+    from app.recording.tuning import _reusable_ticks
+
+    assert _reusable_ticks(recording) == 30
+    bomb = tmp_path / "bomb.mcap"
+    bomb.write_bytes(_bomb(4096))
+    assert _reusable_ticks(bomb) is None  # recorded again, not a 500
+    data = bytearray(recording.read_bytes())
+    start, end, _ = next(r for r in _layout(bytes(data)) if r[2] == Opcode.CHUNK)
+    data[end - 10] ^= 0x01
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    assert _reusable_ticks(damaged) is None and _reusable_ticks(tmp_path / "none.mcap") is None
