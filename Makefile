@@ -10,7 +10,7 @@ SHELL := bash
 # pip's notes on this machine's absent local mirrors ("Location ... is ignored"), one per package
 PIPQUIET := grep -v "is ignored: it is neither a file nor a directory" || true
 
-.PHONY: lock run test lint imports typecheck pytest browser-deps bench clean
+.PHONY: lock run test test-slow lint imports typecheck pytest browser-deps bench clean
 
 # Everything installs from requirements.lock (exact versions with hashes, torch's CPU wheel
 # included); `make lock` regenerates it from pyproject.toml and tests/test_lock.py fails when the
@@ -56,7 +56,12 @@ typecheck: $(STAMP)
 	$(BIN)/mypy
 
 pytest: $(STAMP) browser-deps
-	$(BIN)/python -m pytest -q -p no:cacheprovider
+	$(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow"
+
+# The long checks (marked slow: the wheel in a fresh virtualenv, every scenario's tuning defaults);
+# .ci/run runs them after `make test`.
+test-slow: $(STAMP) browser-deps
+	$(BIN)/python -m pytest -q -p no:cacheprovider -m slow
 
 test: lint imports typecheck pytest
 

@@ -1,34 +1,32 @@
-"""Read a recording back with the ``mcap`` library, whole or truncated.
+"""Read a recording back, whole, truncated or damaged, within bounds on what it may decompress.
 
-``read_recording`` walks the file's records in order (``mcap.stream_reader``,
-chunks decompressed, CRCs checked), so it needs no summary section: a file
-whose writer was killed (SIGKILL, power loss) reads up to its last complete
-chunk, and ``Recording.truncated`` says the footer is missing or the file
-ends inside a record. JSON channels decode here; the Foxglove protobuf
-channels keep their bytes (``mcap-protobuf-support`` decodes them, e.g. in
-the tests). ``observation_from`` rebuilds the planner's input of a tick for
-``peekpass replan``.
+``read_recording`` walks the file's records in order (``app.recording.mcap_walk``:
+bounded decompression, damaged chunks skipped and counted), so it needs no
+summary section: a file whose writer was killed (SIGKILL, power loss) reads
+up to its last complete record, and ``Recording.truncated`` says the footer
+is missing or the file ends inside a record. JSON channels decode here; the
+Foxglove protobuf channels keep their bytes (``mcap-protobuf-support``
+decodes them, e.g. in the tests). ``observation_from`` rebuilds the
+planner's input of a tick for ``peekpass replan``.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 
 from app.recording import channels as topics
 from app.recording.convert import unpack_bits, unpack_laser
-from app.recording.recorder import METADATA_NAME
+from app.recording.mcap_walk import MAGIC, MAX_PROBLEMS, ReadLimits, RecordingTooLarge, walk
 from planner.state import GridSpec, HumanTrack, Observation, RobotState
 
-#: MCAP magic, at both ends of a complete file
-MAGIC = b"\x89MCAP0\r\n"
+__all__ = ["MAGIC", "ReadLimits", "Recording", "RecordingTooLarge", "is_complete", "observation_from",
+           "read_recording", "static_maps"]
 
 
 @dataclass
@@ -42,6 +40,13 @@ class Recording:
         messages: topic -> ``[(log_time_ns, data)]`` in file order.
         truncated: the file ends without its footer (the writer did not close it).
         error: what stopped the reading early, if anything.
+        corrupt_chunks: damaged chunks skipped (their messages are missing).
+        skipped_records: other records skipped as damaged (they do not parse, or a footer
+            in the middle of the file).
+        orphan_messages: messages of a channel the file never defined (skipped).
+        data_crc_mismatch: the data section's CRC (over every record before the summary) fails.
+        problems: what was wrong, one line each (the first ``MAX_PROBLEMS``).
+        held_bytes: decompressed bytes of the chunks and messages read.
     """
 
     path: Path
@@ -50,18 +55,32 @@ class Recording:
     messages: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
     truncated: bool = False
     error: str = ""
+    corrupt_chunks: int = 0
+    skipped_records: int = 0
+    orphan_messages: int = 0
+    data_crc_mismatch: bool = False
+    problems: list[str] = field(default_factory=list)
+    held_bytes: int = 0
 
     def count(self, topic: str) -> int:
         return len(self.messages.get(topic, []))
 
     def json(self, topic: str) -> list[Any]:
-        """Every message of a JSON topic, decoded, in order."""
+        """Every message of a JSON topic, decoded, in order.
+
+        Raises: ValueError (or RecursionError) for a message that is not JSON.
+        """
         return [json.loads(data) for _, data in self.messages.get(topic, [])]
 
     @property
     def ticks(self) -> int:
         """Control ticks recorded (messages on the plan channel, one per tick)."""
         return self.count(topics.PLAN.name)
+
+    def note(self, problem: str) -> None:
+        """Keep one line about damage found (the first ``MAX_PROBLEMS``)."""
+        if len(self.problems) < MAX_PROBLEMS:
+            self.problems.append(problem)
 
 
 def is_complete(path: Path) -> bool:
@@ -77,38 +96,24 @@ def is_complete(path: Path) -> bool:
         return False
 
 
-def read_recording(path: str | Path) -> Recording:
-    """Read every message of ``path``.
+def read_recording(path: str | Path, limits: ReadLimits | None = None) -> Recording:
+    """Read every message of ``path``, skipping damaged chunks.
+
+    Args:
+        path: the file.
+        limits: what it may decompress (None: ``ReadLimits()``, the settings' defaults).
 
     Raises:
         OSError: the file cannot be opened.
         ValueError: the file is not MCAP (bad magic).
+        RecordingTooLarge: (a ValueError) a chunk or the file decompresses past ``limits``.
     """
     rec = Recording(Path(path))
-    channels: dict[int, str] = {}
-    schemas: dict[int, str] = {}
     with rec.path.open("rb") as f:
+        size = os.fstat(f.fileno()).st_size
         if f.read(len(MAGIC)) != MAGIC:
             raise ValueError(f"{path} is not an MCAP file")
-        f.seek(0)
-        footer = False
-        try:
-            for record in StreamReader(f, skip_magic=False, validate_crcs=True).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record.name
-                elif isinstance(record, Channel):
-                    channels[record.id] = record.topic
-                    rec.schemas[record.topic] = schemas.get(record.schema_id, "")
-                    rec.messages.setdefault(record.topic, [])
-                elif isinstance(record, Message):
-                    rec.messages[channels[record.channel_id]].append((record.log_time, record.data))
-                elif isinstance(record, Metadata) and record.name == METADATA_NAME:
-                    rec.metadata = dict(record.metadata)
-                elif isinstance(record, Footer):
-                    footer = True
-        except (McapError, EOFError, ValueError, KeyError) as exc:
-            rec.error = f"{type(exc).__name__}: {exc}"
-        rec.truncated = not footer
+        walk(f, size, limits or ReadLimits(), rec)
     return rec
 
 
