@@ -37,6 +37,9 @@ HANDLERS: dict[str, str] = {
     "eval-distilled": "training.distilled_eval:cli_eval",
     "golden": "experiments.golden:cli_golden",
     "tune": "experiments.tuning.cli:cli_tune",
+    "export-rosbag": "app.ros.export:cli_export",
+    "replan-rosbag": "app.ros.replan:cli_replan",
+    "ros-check": "app.ros.check:cli_check",
 }
 
 
@@ -58,7 +61,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     serve = sub.add_parser("serve", help="start the dashboard server")
-    serve.add_argument("--backend", choices=["sim", "can"], default=None)
+    serve.add_argument("--backend", choices=["sim", "can", "ros"], default=None)
+    serve.add_argument("--rosbridge", default=None, metavar="URL",
+                       help="ros backend: the robot's rosbridge, ws://HOST:9090 (PEEKPASS_ROS_ROSBRIDGE)")
+    serve.add_argument("--distro", choices=["humble", "jazzy"], default=None,
+                       help="ros backend: the robot's ROS 2 distribution (PEEKPASS_ROS_DISTRO)")
     serve.add_argument("--host", default=None)
     serve.add_argument("--port", type=int, default=None)
     serve.add_argument("--scenario", default=None)
@@ -91,6 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rear-walkers", default=None,
                      help="simulated walkers behind a slower body: legacy (default), yield, blind (never yield)")
     run.add_argument("--record", default=None, metavar="FILE", help="record every tick to this MCAP file")
+    run.add_argument("--rosbag", default=None, metavar="OUT_DIR",
+                     help="also write the run as a ROS 2 bag (rosbag2, MCAP) in this new folder")
 
     replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
     replay.add_argument("file")
@@ -225,6 +234,32 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--cluster", default=None, help="Dask scheduler address (as for sweep)")
     tune.add_argument("--resume", default=None, metavar="JOB", help="continue an interrupted job")
     tune.add_argument("--json", action="store_true", help="print one JSON object")
+
+    export = sub.add_parser("export-rosbag", help="write a recording as a ROS 2 bag (rosbag2, MCAP storage)")
+    export.add_argument("run", metavar="RUN.mcap")
+    export.add_argument("out_dir", metavar="OUT_DIR", help="the bag folder to create (must not exist)")
+    export.add_argument("--distro", choices=["humble", "jazzy"], default="humble",
+                        help="message definitions (default humble; jazzy stamps /cmd_vel)")
+
+    rb = sub.add_parser("replan-rosbag", help="run a planner on a robot's recorded ROS 2 bag (scan + odometry)")
+    rb.add_argument("bag_dir", metavar="BAG_DIR")
+    rb.add_argument("--planner", required=True)
+    rb.add_argument("--scan-topic", default="/scan")
+    rb.add_argument("--odom-topic", default="/odom")
+    rb.add_argument("--people-topic", default=None, help="person tracks (people_msgs/People or a PoseArray)")
+    rb.add_argument("--goal", default=None, metavar="X,Y",
+                    help="goal in the odometry frame [m] (default: where the bag's odometry ends)")
+    rb.add_argument("--tick-hz", type=float, default=10.0, help="planner ticks per second of bag time")
+    rb.add_argument("--json", action="store_true", help="one JSON line per tick, then a summary line")
+    rb.add_argument("--record", default=None, metavar="OUT.mcap", help="record the ticks for peekpass replay")
+
+    rc = sub.add_parser("ros-check", help="connect to a robot's rosbridge, list its topics with rates, exit")
+    rc.add_argument("--rosbridge", default="ws://127.0.0.1:9090", metavar="URL")
+    rc.add_argument("--duration", type=_non_negative, default=2.0, help="seconds to count messages")
+    rc.add_argument("--scan-topic", default="/scan")
+    rc.add_argument("--odom-topic", default="/odom")
+    rc.add_argument("--timeout", type=_non_negative, default=5.0, help="seconds to wait for the connection")
+    rc.add_argument("--json", action="store_true")
 
     golden = sub.add_parser("golden", help="record or check the behaviour golden set (refactors must keep it)")
     golden.add_argument("action", choices=["record", "check", "sensitivity"])

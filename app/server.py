@@ -39,6 +39,10 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         if value is not None:
             overrides[flag] = value
             flags[flag] = "--" + flag.replace("_", "-")
+    for flag, name in (("rosbridge", "ros_rosbridge"), ("distro", "ros_distro")):
+        if getattr(args, flag, None) is not None:
+            overrides[name] = getattr(args, flag)
+            flags[name] = "--" + flag
     if getattr(args, "no_demo", False):
         overrides["demo"] = False
         flags["demo"] = "--no-demo"

@@ -102,7 +102,7 @@ class Settings(BaseSettings):
     """Dask scheduler address for tuning jobs (as ``peekpass sweep --cluster``); None: local workers."""
 
     # -- runtime ------------------------------------------------------------
-    backend: Literal["sim", "can"] = "sim"
+    backend: Literal["sim", "can", "ros"] = "sim"
     """Robot backend name (see ``backend.BACKENDS``)."""
     scenario: ScenarioName = "hallway-50"
     """Simulator scenario at start (one of ``sim.scenarios.SCENARIOS``)."""
@@ -209,6 +209,40 @@ class Settings(BaseSettings):
     """+1 if a positive motor velocity drives the right wheel forward, else -1."""
     fake_odrive: bool = False
     """Run fake ODrive nodes in-process on the virtual bus (no hardware)."""
+
+    # -- ROS 2 robot over rosbridge (drivers.ros; docs/HARDWARE.md) -------------
+    ros_rosbridge: str = Field(default="ws://127.0.0.1:9090", pattern=r"^wss?://[^/\s]+", max_length=200)
+    """The robot's rosbridge websocket (``rosbridge_server``), ``ws://HOST:PORT``."""
+    ros_distro: Literal["humble", "jazzy"] = "humble"
+    """ROS 2 distribution of the robot (message definitions; Jazzy stamps ``/cmd_vel`` by default)."""
+    ros_scan_topic: str = "/scan"
+    """``sensor_msgs/LaserScan`` topic."""
+    ros_odom_topic: str = "/odom"
+    """``nav_msgs/Odometry`` topic."""
+    ros_cmd_vel_topic: str = "/cmd_vel"
+    """Velocity command topic (published once per control tick)."""
+    ros_cmd_vel_stamped: bool | None = None
+    """Publish ``TwistStamped`` (true) or ``Twist`` (false) on the command topic; unset: by distribution."""
+    ros_people_topic: str | None = None
+    """Person tracks topic (e.g. ``/people``); unset: none (people from the lidar, see drivers.ros.observation)."""
+    ros_people_type: Literal["people_msgs/People", "geometry_msgs/PoseArray"] = "people_msgs/People"
+    """Message type of the person tracks topic."""
+    ros_map_topic: str | None = None
+    """``nav_msgs/OccupancyGrid`` in the odometry frame; unset: the map is accumulated from the scans."""
+    ros_odom_frame: str = "odom"
+    """Odometry frame (the planner's world frame on a ROS robot)."""
+    ros_base_frame: str = "base_link"
+    """The robot's base frame (odometry's child frame, the stamped command's frame)."""
+    ros_laser_frame: str = "laser"
+    """The laser scan's frame (assumed at the base frame's origin, facing forward)."""
+    ros_stale_after_s: float = Field(default=0.5, ge=0.05, le=5.0)
+    """Scan or odometry older than this puts the robot on hold until an explicit resume [s]."""
+    ros_clock_jump_s: float = Field(default=1.0, ge=0.1, le=60.0)
+    """A stamp running ahead of the local clock by more than this (or going back) holds the robot [s]."""
+    ros_connect_timeout_s: float = Field(default=5.0, ge=0.5, le=60.0)
+    """Longest wait for rosbridge and the first scan and odometry at start [s]."""
+    ros_throttle_ms: int = Field(default=0, ge=0, le=1000)
+    """rosbridge ``throttle_rate`` of the subscriptions [ms] (0: every message)."""
 
     @field_validator("allowed_origins", mode="before")
     @classmethod

@@ -17,6 +17,7 @@ from backend.errors import UnknownBackendError
 BACKENDS: dict[str, tuple[str, str]] = {
     "sim": ("sim.backend", "SimBackend"),
     "can": ("drivers.odrive", "OdriveBackend"),
+    "ros": ("drivers.ros.backend", "RosBackend"),
 }
 
 

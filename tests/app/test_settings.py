@@ -76,6 +76,22 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "left_sign": ("-1", -1),
     "right_sign": ("+1", 1),
     "fake_odrive": ("true", True),
+    "ros_rosbridge": ("ws://robot.lab:9091", "ws://robot.lab:9091"),
+    "ros_distro": ("jazzy", "jazzy"),
+    "ros_scan_topic": ("/front/scan", "/front/scan"),
+    "ros_odom_topic": ("/wheel/odom", "/wheel/odom"),
+    "ros_cmd_vel_topic": ("/nav/cmd_vel", "/nav/cmd_vel"),
+    "ros_cmd_vel_stamped": ("true", True),
+    "ros_people_topic": ("/people", "/people"),
+    "ros_people_type": ("geometry_msgs/PoseArray", "geometry_msgs/PoseArray"),
+    "ros_map_topic": ("/map", "/map"),
+    "ros_odom_frame": ("odom_wheel", "odom_wheel"),
+    "ros_base_frame": ("base_footprint", "base_footprint"),
+    "ros_laser_frame": ("base_scan", "base_scan"),
+    "ros_stale_after_s": ("0.3", 0.3),
+    "ros_clock_jump_s": ("2", 2.0),
+    "ros_connect_timeout_s": ("10", 10.0),
+    "ros_throttle_ms": ("50", 50),
 }
 
 
@@ -136,6 +152,9 @@ def test_all_settings_at_once(clean_env: pytest.MonkeyPatch) -> None:
         ("planner", "warp"),
         ("can_interface", "bogus"),
         ("allowed_origins", "http://x"),
+        ("ros_rosbridge", "http://robot:9090"),
+        ("ros_distro", "noetic"),
+        ("ros_stale_after_s", "0"),
     ],
 )
 def test_out_of_bounds_values_are_refused(field: str, text: str, clean_env: pytest.MonkeyPatch) -> None:
