@@ -153,7 +153,7 @@ class RosBackend(RobotBackend):
         try:
             ros.run(timeout=cfg.connect_timeout_s)
         except Exception as exc:  # noqa: BLE001 - roslibpy raises its own timeout, or OS errors
-            _stop_reconnecting(ros)
+            stop_reconnecting(ros)
             self._ros = None
             raise BackendInitError(f"cannot reach rosbridge at {cfg.rosbridge}: {exc}") from exc
         subs = [(cfg.scan_topic, SCAN_TYPE, self._on_scan), (cfg.odom_topic, ODOM_TYPE, self._on_odom)]
@@ -196,7 +196,7 @@ class RosBackend(RobotBackend):
             ros.close(timeout=2.0)
         except Exception:  # noqa: BLE001 - closing
             log.debug("rosbridge close timed out")
-        _stop_reconnecting(ros)
+        stop_reconnecting(ros)
         self._ros = None
 
     # -- per tick ------------------------------------------------------------------
@@ -279,7 +279,10 @@ class RosBackend(RobotBackend):
         with self._lock:
             self._received[key] += 1
             clk = self._clocks.get(key)
-            jump = clk.accept(value.stamp_s, now) if clk is not None else ""
+            jump = ""
+            if clk is not None:
+                jump = clk.check(value.stamp_s, now)
+                clk.record(value.stamp_s, now)  # a jump re-bases the clock: fresh data can resume
             if jump:
                 self._latch(f"jump:{key}", jump)
                 self._pending.clear()
@@ -356,7 +359,7 @@ class RosBackend(RobotBackend):
                 self._check(self._clock())
 
 
-def _stop_reconnecting(ros: Any) -> None:
+def stop_reconnecting(ros: Any) -> None:
     """Stop roslibpy's automatic reconnects for a connection given up (its factory's stop flag)."""
     factory = ros.factory
     factory._stop = True  # noqa: SLF001 - roslibpy's asyncio factory has no public stop

@@ -33,23 +33,23 @@ class StreamClock:
     last_stamp_s: float = math.nan
     last_received_s: float = math.nan
 
-    def accept(self, stamp_s: float, received_s: float) -> str:
-        """Record a message; returns why it is a clock jump, or ``""`` (then it is recorded).
+    def check(self, stamp_s: float, received_s: float) -> str:
+        """Why a message stamped ``stamp_s``, received at ``received_s``, is a clock jump, or ``""``."""
+        if not self.count:
+            return ""
+        d_stamp = stamp_s - self.last_stamp_s
+        d_recv = received_s - self.last_received_s
+        if d_stamp < 0.0:
+            return (f"clock jump on {self.topic}: stamp went back {-d_stamp:.3f} s "
+                    f"({self.last_stamp_s:.3f} -> {stamp_s:.3f})")
+        if d_stamp - d_recv > self.clock_jump_s:
+            return f"clock jump on {self.topic}: stamp ran {d_stamp - d_recv:.3f} s ahead (> {self.clock_jump_s:g} s)"
+        return ""
 
-        A jumping message is not recorded: the topic stays as fresh as it was.
-        """
-        if self.count:
-            d_stamp = stamp_s - self.last_stamp_s
-            d_recv = received_s - self.last_received_s
-            if d_stamp < 0.0:
-                return (f"clock jump on {self.topic}: stamp went back {-d_stamp:.3f} s "
-                        f"({self.last_stamp_s:.3f} -> {stamp_s:.3f})")
-            if d_stamp - d_recv > self.clock_jump_s:
-                return (f"clock jump on {self.topic}: stamp ran {d_stamp - d_recv:.3f} s ahead "
-                        f"(> {self.clock_jump_s:g} s)")
+    def record(self, stamp_s: float, received_s: float) -> None:
+        """Count a message in: the topic is fresh from ``received_s`` and later stamps compare with ``stamp_s``."""
         self.count += 1
         self.last_stamp_s, self.last_received_s = stamp_s, received_s
-        return ""
 
     def age_s(self, now_s: float) -> float:
         """Seconds since the last accepted message (inf before one)."""
