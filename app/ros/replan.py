@@ -207,7 +207,7 @@ def replan_rosbag(
             t0_ns = t_ns
             next_tick = t_ns + period_ns
         assert next_tick is not None
-        while next_tick <= t_ns:
+        while next_tick < t_ns:  # a tick sees the messages logged at its own time
             tick(next_tick)
             next_tick += period_ns
         try:
