@@ -1,4 +1,5 @@
-"""One contract, two backends: the simulator and the CAN drive (fake ODrive nodes + simulated world).
+"""One contract, three backends: the simulator, the CAN drive (fake ODrive nodes + simulated world)
+and the ROS 2 link (the test rosbridge server and its simulated robot, ``fake_rosbridge``).
 
 Like python-can's back-to-back tests, the same behaviour is required of both:
 lifecycle, context manager, observation shapes, non-finite commands become a
@@ -6,13 +7,17 @@ stop, time advances, status (a ``DriveState``), idempotent close, and the
 episode and ground-truth members the app reads (the CAN backend forwards them
 to its simulated world). Hardware alone (the CAN backend on an open floor)
 keeps the base class's defaults: no episode, no metrics, ``truth()`` is None.
-On the CAN backend the robot really moves (wall-clock time through the fake
-motors), so "driving" waits in real time as well as advancing the world.
+On the CAN and ROS backends the robot really moves (wall-clock time through the
+fake motors, or the fake robot's odometry), so "driving" waits in real time as
+well as advancing the world. The ROS backend has no simulated world: it runs
+the lifecycle, observation, command, status and goal tests (``any_backend``),
+not the episode and ground-truth ones.
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import math
 import time
 import uuid
@@ -56,6 +61,25 @@ def backend(request: pytest.FixtureRequest) -> Iterator[RobotBackend]:
     be.close()
 
 
+@pytest.fixture(params=["sim", "can", "ros"])
+def any_backend(request: pytest.FixtureRequest) -> Iterator[RobotBackend]:
+    """Every backend, the ROS link included (its rosbridge server and robot live as long as the test)."""
+    with contextlib.ExitStack() as stack:
+        if request.param == "ros":
+            from drivers.ros.backend import RosBackend
+            from drivers.ros.config import RosConfig
+            from tests.drivers.fake_rosbridge import FakeRobot, FakeRosbridge
+
+            bridge = stack.enter_context(FakeRosbridge())
+            stack.enter_context(FakeRobot(bridge))
+            # a generous stale limit: these tests check the contract, not the holds (test_ros_backend)
+            be: RobotBackend = RosBackend(RosConfig(rosbridge=bridge.url, stale_after_s=3.0))
+        else:
+            be = make_backend(request.param)
+        stack.callback(be.close)
+        yield be
+
+
 def drive_for(
     backend: RobotBackend, command: Command, seconds: float, dt: float = 0.05
 ) -> Observation:
@@ -64,7 +88,7 @@ def drive_for(
     for _ in range(steps):
         backend.send(command)
         backend.advance(dt)
-        if backend.name == "can":
+        if backend.name in ("can", "ros"):
             time.sleep(dt)
     return backend.observe()
 
@@ -72,34 +96,36 @@ def drive_for(
 def test_registry_names_both_backends() -> None:
     assert backend_class("sim").__name__ == "SimBackend"
     assert backend_class("can").__name__ == "OdriveBackend"
-    with pytest.raises(UnknownBackendError, match="valid backends: can, sim"):
+    assert backend_class("ros").__name__ == "RosBackend"
+    with pytest.raises(UnknownBackendError, match="valid backends: can, ros, sim"):
         backend_class("serial")
 
 
 def test_only_hardware_asks_for_a_simulated_world() -> None:
     assert backend_class("sim").uses_world is False
     assert backend_class("can").uses_world is True
+    assert backend_class("ros").uses_world is False
 
 
-def test_lifecycle_start_is_idempotent(backend: RobotBackend) -> None:
-    backend.start()
-    backend.start()
-    assert isinstance(backend.observe(), Observation)
+def test_lifecycle_start_is_idempotent(any_backend: RobotBackend) -> None:
+    any_backend.start()
+    any_backend.start()
+    assert isinstance(any_backend.observe(), Observation)
 
 
-def test_context_manager_opens_and_closes(backend: RobotBackend) -> None:
-    with backend as be:
-        assert be is backend
+def test_context_manager_opens_and_closes(any_backend: RobotBackend) -> None:
+    with any_backend as be:
+        assert be is any_backend
         be.observe()
-    assert backend.status().state is DriveState.CLOSED
+    assert any_backend.status().state is DriveState.CLOSED
     with pytest.raises(BackendError):
-        backend.observe()
+        any_backend.observe()
     with pytest.raises(BackendError):
-        backend.start()
+        any_backend.start()
 
 
-def test_observation_shapes(backend: RobotBackend) -> None:
-    obs = backend.observe()
+def test_observation_shapes(any_backend: RobotBackend) -> None:
+    obs = any_backend.observe()
     grid = obs.grid
     assert obs.static_occupied.shape == (grid.rows, grid.cols) == obs.visible.shape
     assert obs.static_occupied.dtype == bool and obs.visible.dtype == bool
@@ -113,20 +139,20 @@ def test_observation_shapes(backend: RobotBackend) -> None:
     assert obs.v_max_mps > 0.0
 
 
-def test_forward_command_moves_the_robot_forward(backend: RobotBackend) -> None:
-    start = backend.observe().robot
-    obs = drive_for(backend, Command(0.5, 0.0), 0.6)
+def test_forward_command_moves_the_robot_forward(any_backend: RobotBackend) -> None:
+    start = any_backend.observe().robot
+    obs = drive_for(any_backend, Command(0.5, 0.0), 0.6)
     assert obs.robot.x_m - start.x_m > 0.1
     assert abs(obs.robot.y_m - start.y_m) < 0.05
     assert obs.robot.v_mps > 0.3
 
 
-def test_non_finite_command_becomes_a_stop(backend: RobotBackend) -> None:
-    drive_for(backend, Command(0.5, 0.0), 0.4)
-    obs = drive_for(backend, Command(math.nan, 1.0), 1.0)
+def test_non_finite_command_becomes_a_stop(any_backend: RobotBackend) -> None:
+    drive_for(any_backend, Command(0.5, 0.0), 0.4)
+    obs = drive_for(any_backend, Command(math.nan, 1.0), 1.0)
     assert abs(obs.robot.v_mps) < 0.05
     assert abs(obs.robot.omega_radps) < 0.05
-    obs = drive_for(backend, Command(0.2, math.inf), 0.3)
+    obs = drive_for(any_backend, Command(0.2, math.inf), 0.3)
     assert abs(obs.robot.v_mps) < 0.05
 
 
@@ -137,21 +163,21 @@ def test_advance_moves_time_on(backend: RobotBackend) -> None:
     assert backend.observe().time_s == pytest.approx(t0 + 0.5, abs=1e-6)
 
 
-def test_status_is_healthy_and_reset_is_harmless(backend: RobotBackend) -> None:
-    backend.start()
-    status = backend.status()
+def test_status_is_healthy_and_reset_is_harmless(any_backend: RobotBackend) -> None:
+    any_backend.start()
+    status = any_backend.status()
     assert isinstance(status, DriveStatus)
     assert status.state in (DriveState.READY, DriveState.IDLE) and not status.faulted
-    backend.reset_faults()
-    assert not backend.status().faulted
+    any_backend.reset_faults()
+    assert not any_backend.status().faulted
 
 
-def test_close_is_idempotent(backend: RobotBackend) -> None:
-    backend.start()
-    backend.close()
-    backend.close()
-    assert backend.status().state is DriveState.CLOSED
-    assert backend.status().faults == ()
+def test_close_is_idempotent(any_backend: RobotBackend) -> None:
+    any_backend.start()
+    any_backend.close()
+    any_backend.close()
+    assert any_backend.status().state is DriveState.CLOSED
+    assert any_backend.status().faults == ()
 
 
 def test_world_attributes_match_on_both(backend: RobotBackend) -> None:
@@ -175,12 +201,12 @@ def test_truth_is_typed_ground_truth_on_both(backend: RobotBackend) -> None:
     assert truth.radii_m.shape == (n,) and bool(np.all(truth.radii_m > 0.0))
 
 
-def test_set_goal_reaches_the_observation(backend: RobotBackend) -> None:
-    backend.set_goal((10.0, 0.5))
-    goal = backend.observe().goal_W
+def test_set_goal_reaches_the_observation(any_backend: RobotBackend) -> None:
+    any_backend.set_goal((10.0, 0.5))
+    goal = any_backend.observe().goal_W
     assert goal is not None and tuple(goal) == pytest.approx((10.0, 0.5))
-    backend.set_goal(None)
-    assert backend.observe().goal_W is None
+    any_backend.set_goal(None)
+    assert any_backend.observe().goal_W is None
 
 
 def test_reset_starts_a_new_episode_with_the_seed_asked_for(backend: RobotBackend) -> None:
