@@ -75,7 +75,7 @@ def _value(store: Typestore, node: tuple[Any, Any], data: Any) -> Any:
     sub, count = detail  # ARRAY (3) or SEQUENCE (4)
     items = [] if data is None else data
     if int(sub[0]) == 1 and sub[1][0] != "string":
-        arr = np.asarray(items, dtype=_NUMPY[sub[1][0]]).reshape(-1)
+        arr: np.ndarray = np.asarray(items, dtype=_NUMPY[sub[1][0]]).reshape(-1)
         if kind == 3 and len(arr) == 0:
             arr = np.zeros(count, dtype=_NUMPY[sub[1][0]])
         return arr

@@ -36,7 +36,14 @@ from typing import Any
 
 import numpy as np
 
-from backend import BackendError, BackendInitError, DriveState, DriveStatus, MotorFault, RobotBackend
+from backend import (
+    BackendError,
+    BackendInitError,
+    DriveState,
+    DriveStatus,
+    MotorFault,
+    RobotBackend,
+)
 from backend.world import SimulatedWorld
 from drivers.ros.config import RosConfig, config_from_settings
 from drivers.ros.health import StreamClock
@@ -49,7 +56,13 @@ from drivers.ros.messages import (
     twist_msg,
     twist_type,
 )
-from drivers.ros.observation import BuilderConfig, NotReady, ObservationBuilder, PeopleSource, no_people
+from drivers.ros.observation import (
+    BuilderConfig,
+    NotReady,
+    ObservationBuilder,
+    PeopleSource,
+    no_people,
+)
 from planner.state import Command, Observation
 
 log = logging.getLogger(__name__)
