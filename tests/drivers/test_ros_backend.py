@@ -22,7 +22,7 @@ from drivers.ros.backend import RosBackend, RosHold
 from drivers.ros.config import RosConfig
 from planner.state import Command
 from tests.drivers.conftest import wait_until
-from tests.drivers.fake_rosbridge import FakeRobot, FakeRosbridge
+from tests.drivers.fake_rosbridge import FakeRobot, FakeRosbridge, stamp
 
 #: generous: the hold tests wait for it, the healthy ones must not trip it on a loaded machine
 HEALTHY_STALE_S = 2.0
@@ -276,3 +276,25 @@ def test_close_publishes_a_final_zero_and_leaves(bridge: FakeRosbridge, robot: F
     wait_until(lambda: ("unadvertise", "/cmd_vel") in bridge.ops, timeout_s=5.0)
     assert ("unsubscribe", "/scan") in bridge.ops and ("unsubscribe", "/odom") in bridge.ops
     assert backend.status().state is DriveState.CLOSED
+
+
+def test_person_tracks_topic_reaches_the_observation(bridge: FakeRosbridge, robot: FakeRobot) -> None:
+    bridge.advertise("/people", "people_msgs/msg/People")
+    backend = make(bridge, people_topic="/people", stale_after_s=HEALTHY_STALE_S)
+    try:
+        wait_until(lambda: bridge.subscribers("/people") == 1, timeout_s=5.0)
+        for k in range(5):
+            bridge.publish("/people", {
+                "header": {"stamp": stamp(time.time()), "frame_id": "odom"},
+                "people": [{"name": "anna", "position": {"x": 4.0 - 0.1 * k, "y": 0.5, "z": 0.0},
+                            "velocity": {"x": -1.0, "y": 0.0, "z": 0.0}, "reliability": 0.9,
+                            "tagnames": [], "tags": []}]})
+            time.sleep(0.1)
+        wait_until(lambda: backend.status().details["received"]["people"] == 5, timeout_s=5.0)
+        (track,) = backend.observe().tracks
+        assert track.position_W.tolist() == pytest.approx([3.6, 0.5])
+        assert track.velocity_W.tolist() == pytest.approx([-1.0, 0.0])
+        assert len(track.history_W) >= 4
+        assert ("subscribe", "/people") in bridge.ops
+    finally:
+        backend.close()

@@ -78,3 +78,16 @@ def test_a_stale_scan_holds_until_reset_and_resume(robot: tuple[FakeRosbridge, F
     for _ in range(5):
         runtime.tick()
     wait_until(lambda: any(m["linear"]["x"] > 0 for _, m in bridge.received["/cmd_vel"][5:]), timeout_s=5.0)
+
+
+def test_serve_flags_set_the_ros_settings() -> None:
+    from app.cli import build_parser
+    from app.server import settings_from_args
+    from experiments.errors import UsageError
+
+    args = build_parser().parse_args(["serve", "--backend", "ros", "--rosbridge", "ws://robot.lab:9091",
+                                      "--distro", "jazzy"])
+    settings = settings_from_args(args)
+    assert (settings.backend, settings.ros_rosbridge, settings.ros_distro) == ("ros", "ws://robot.lab:9091", "jazzy")
+    with pytest.raises(UsageError, match="--rosbridge"):
+        settings_from_args(build_parser().parse_args(["serve", "--backend", "ros", "--rosbridge", "robot:9090"]))
