@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import logging
 import math
+import queue
 import threading
 import time
 from collections import deque
@@ -127,6 +128,10 @@ class RosBackend(RobotBackend):
         self._cmd: Any = None
         self._topics: list[Any] = []
         self._watch: threading.Thread | None = None
+        self._sender: threading.Thread | None = None
+        # twists to publish, in order; the sender thread hands them to roslibpy outside ``_lock``
+        # (roslibpy calls our callbacks under its own lock: calling it under ours could deadlock)
+        self._outbox: queue.Queue[dict[str, Any] | None] = queue.Queue()
         self._clocks = {
             "scan": StreamClock(cfg.scan_topic, cfg.stale_after_s, cfg.clock_jump_s),
             "odom": StreamClock(cfg.odom_topic, cfg.stale_after_s, cfg.clock_jump_s),
@@ -186,6 +191,8 @@ class RosBackend(RobotBackend):
         with self._lock:
             self._monitoring = True
             self._check(self._clock())
+        self._sender = threading.Thread(target=self._send_loop, name="ros-cmd-vel", daemon=True)
+        self._sender.start()
         self._watch = threading.Thread(target=self._watchdog, name="ros-watchdog", daemon=True)
         self._watch.start()
 
@@ -200,7 +207,11 @@ class RosBackend(RobotBackend):
         if ros is None:
             return
         if connected and self._cmd is not None:
-            self._publish(Command.stop())
+            with self._lock:
+                self._publish(Command.stop())
+        self._outbox.put(None)
+        if self._sender is not None:
+            self._sender.join(timeout=2.0)
         for topic in self._topics:
             topic.unsubscribe()
         if self._cmd is not None:
@@ -360,10 +371,18 @@ class RosBackend(RobotBackend):
             self._publish(Command.stop())
 
     def _publish(self, command: Command) -> None:
+        """Queue one twist for the sender thread (lock held); it goes out in this order."""
         cfg = self.config
         stamp = self._clocks["odom"].stamp_now_s(self._clock())
-        self._cmd.publish(twist_msg(command, cfg.stamped, cfg.base_frame, stamp if math.isfinite(stamp) else 0.0))
+        self._outbox.put(twist_msg(command, cfg.stamped, cfg.base_frame, stamp if math.isfinite(stamp) else 0.0))
         self._published += 1
+
+    def _send_loop(self) -> None:
+        while True:
+            message = self._outbox.get()
+            if message is None:
+                return
+            self._cmd.publish(message)
 
     def _watchdog(self) -> None:
         period = 1.0 / self.config.watch_hz
