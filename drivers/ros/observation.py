@@ -16,7 +16,8 @@ planner's world frame ``W`` here.
 - laser hits: the newest scan's returns, in ``W``;
 - people: the tracks topic when one is given, else the ``people_source``
   seam (a callable from a ``ScanFrame`` to ``HumanTrack``s: the lidar people
-  tracker plugs in here); ``no_people`` until one does.
+  tracker plugs in here, its update taking the scan's time, returns, sensor
+  position, grid and map before the scan); ``no_people`` until one does.
 """
 
 from __future__ import annotations
@@ -193,11 +194,14 @@ class ObservationBuilder:
         half = 0.5 * self.config.map_size_m if not self._map_from_topic else math.inf
         lengths = np.minimum(np.where(hits, scan.ranges_m, scan.range_max_m), min(scan.range_max_m, half))
         points = origin + dirs[hits] * scan.ranges_m[hits, None]
-        seen, passed = self._cast(origin, dirs, lengths, hits)
+        seen, passed = self._cast(origin, dirs, lengths)
         hit_cells = self._cells(points)
         if not self._map_from_topic:
             lo = self._logodds.reshape(-1)
-            lo[np.setdiff1d(passed, hit_cells, assume_unique=False)] -= L_MISS
+            miss = np.zeros(lo.shape, dtype=bool)  # each cell once per scan, however many beams cross it
+            miss[passed] = True
+            miss[hit_cells] = False
+            lo[miss] -= L_MISS
             lo[hit_cells] += L_HIT
             np.clip(lo, L_MIN, L_MAX, out=lo)
         before = self._static
@@ -329,23 +333,32 @@ class ObservationBuilder:
         return hist
 
     def _cells(self, xy: np.ndarray) -> np.ndarray:
-        """Flat indices of the grid cells holding ``xy`` (points off the grid dropped)."""
+        """Flat indices of the grid cells holding ``xy``, unique (points off the grid dropped)."""
         g = self._grid
         row, col = g.world_to_cell(xy)
         inside = (row >= 0) & (row < g.rows) & (col >= 0) & (col < g.cols)
         return np.unique(row[inside] * g.cols + col[inside])
 
-    def _cast(self, origin: np.ndarray, dirs: np.ndarray, lengths: np.ndarray,
-              hits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Cells each beam crosses (seen) and those short of its return (passed), flat indices."""
-        step = 0.5 * self._grid.resolution_m
+    def _cast(self, origin: np.ndarray, dirs: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cells each beam crosses (seen) and those short of its return (passed), flat indices.
+
+        Each beam is sampled every half cell up to its own length only; the indices may repeat.
+        """
+        g = self._grid
+        step = 0.5 * g.resolution_m
         if len(lengths) == 0 or not np.isfinite(lengths).all():
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        s = (np.arange(int(np.ceil(float(lengths.max()) / step))) + 0.5) * step
-        along = s[None, :] < lengths[:, None]
-        short = along & (s[None, :] < (lengths - self._grid.resolution_m)[:, None])
-        pts = origin + dirs[:, None, :] * s[None, :, None]
-        return self._cells(pts[along]), self._cells(pts[short])
+        counts = np.ceil(np.maximum(lengths, 0.0) / step).astype(np.int64)
+        beam = np.repeat(np.arange(len(lengths)), counts)
+        starts = np.cumsum(counts) - counts
+        s = (np.arange(int(counts.sum())) - starts[beam] + 0.5) * step
+        inside_beam = s < lengths[beam]
+        col = np.floor((origin[0] + dirs[beam, 0] * s - g.origin_x_m) / g.resolution_m).astype(np.int64)
+        row = np.floor((origin[1] + dirs[beam, 1] * s - g.origin_y_m) / g.resolution_m).astype(np.int64)
+        ok = inside_beam & (row >= 0) & (row < g.rows) & (col >= 0) & (col < g.cols)
+        flat = row * g.cols + col
+        short = ok & (s < lengths[beam] - g.resolution_m)
+        return flat[ok], flat[short]
 
     def _follow(self, origin: np.ndarray) -> None:
         """Re-centre the map window when the robot nears its edge (the map moves along)."""
