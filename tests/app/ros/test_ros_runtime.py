@@ -91,3 +91,21 @@ def test_serve_flags_set_the_ros_settings() -> None:
     assert (settings.backend, settings.ros_rosbridge, settings.ros_distro) == ("ros", "ws://robot.lab:9091", "jazzy")
     with pytest.raises(UsageError, match="--rosbridge"):
         settings_from_args(build_parser().parse_args(["serve", "--backend", "ros", "--rosbridge", "robot:9090"]))
+
+
+def test_the_running_loop_publishes_once_per_tick(robot: tuple[FakeRosbridge, FakeRobot]) -> None:
+    """The loop thread at its tick rate: as many twists on /cmd_vel as ticks, then the stop and close zeros."""
+    bridge, bot = robot
+    rt = Runtime(fast_settings(backend="ros", ros_rosbridge=bridge.url, ros_stale_after_s=2.0, demo=False,
+                               tick_hz=20.0), planner=GoalPlanner(speed_mps=0.4))
+    rt.start()
+    try:
+        rt.add_mission(3.0, 0.0, 0.3)
+        wait_until(lambda: rt.snapshot.seq >= 30, timeout_s=30.0)
+    finally:
+        rt.stop()
+    ticks = rt.snapshot.seq
+    wait_until(lambda: bridge.count("/cmd_vel") >= ticks + 2, timeout_s=5.0)
+    published = [m["linear"]["x"] for _, m in bridge.received["/cmd_vel"]]
+    assert len(published) == ticks + 2 and published[-2:] == [0.0, 0.0]  # runtime.stop(), then close()
+    assert max(published) > 0.0 and bot.x > 0.0
