@@ -102,3 +102,14 @@ def test_record_writes_a_recording_the_dashboard_replays(tmp_path: Path) -> None
     assert rec.count(topics.FRAME.name) == 19
     assert rec.count(topics.OBSERVATION.name) == 19 - 2  # two ticks held (no observation)
     assert rec.metadata["source"] == "replan-rosbag" and rec.metadata["planner"] == "peek"
+    from fastapi.testclient import TestClient
+
+    from app.recording.replay import FILE_ID, create_replay_app
+
+    with TestClient(create_replay_app(out)) as client:  # what `peekpass replay OUT.mcap` serves
+        summary = client.get(f"/api/replay/{FILE_ID}").json()
+        assert summary["ticks"] == 19 and summary["metadata"]["scenario"] == "rosbag:bag"
+        held = client.get(f"/api/replay/{FILE_ID}/ticks/9").json()  # t = 1.0 s: stale since 0.95 s
+        assert held["frame"]["drive"] == "fault" and held["frame"]["maneuver"] == "STOP"
+        moving = client.get(f"/api/replay/{FILE_ID}/ticks/18").json()
+        assert moving["frame"]["robot"]["x"] > 0.5 and moving["grid"]["type"] == "grid"
