@@ -124,12 +124,9 @@ class FakeRosbridge:
         with self._lock:
             self.topics[topic] = msg_type
 
-    def publish(self, topic: str, msg: dict[str, Any], msg_type: str | None = None) -> None:
-        """Publish from the robot side to every subscriber of ``topic``.
-
-        ``msg_type``: the type the publisher claims; a subscriber of another type
-        gets the message anyway (a wrong-typed publisher on the topic).
-        """
+    def publish(self, topic: str, msg: dict[str, Any]) -> None:
+        """Publish from the robot side to every subscriber of ``topic``, whatever ``msg`` holds
+        (a wrongly typed publisher on a topic is what ``FakeRobot.wrong_type`` injects)."""
         asyncio.run_coroutine_threadsafe(self._fan_out(topic, msg), self._loop)
 
     def send_raw(self, text: str) -> None:
