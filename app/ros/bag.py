@@ -50,28 +50,27 @@ def typestore(distro: str = "humble") -> Typestore:
     return store
 
 
-def _base_default(kind: str) -> Any:
+_FLOATS = {"float32", "float64"}
+
+
+def _base(kind: str, data: Any) -> Any:
+    """A primitive field's value (its default for None)."""
     if kind == "string":
-        return ""
+        return "" if data is None else str(data)
     if kind == "bool":
-        return False
-    return _NUMPY[kind](0).item()
+        return bool(data)
+    if kind in _FLOATS:
+        return 0.0 if data is None else float(data)
+    return 0 if data is None else int(data)
 
 
 def _value(store: Typestore, node: tuple[Any, Any], data: Any) -> Any:
     nodetype, detail = node
     kind = int(nodetype)
     if kind == 1:  # BASE
-        name = detail[0]
-        if data is None:
-            return _base_default(name)
-        if name == "string":
-            return str(data)
-        if name == "bool":
-            return bool(data)
-        return _NUMPY[name](data).item()
-    if kind == 2:  # NAME: a nested message
-        return to_ros(store, detail, data)
+        return _base(detail[0], data)
+    if kind == 2:  # NAME: a nested message (a dict, or already one of the store's messages)
+        return to_ros(store, detail, data) if data is None or isinstance(data, dict) else data
     sub, count = detail  # ARRAY (3) or SEQUENCE (4)
     items = [] if data is None else data
     if int(sub[0]) == 1 and sub[1][0] != "string":
@@ -85,19 +84,39 @@ def _value(store: Typestore, node: tuple[Any, Any], data: Any) -> Any:
     return values
 
 
+def _fields(store: Typestore, msgtype: str) -> tuple[Any, list[tuple[str, Any]], frozenset[str]]:
+    """The message class, its ``(name, node)`` fields and their names (cached per typestore)."""
+    kept, cache = _CACHE.setdefault(id(store), (store, {}))
+    assert kept is store  # the entry keeps its store alive, so its id is never reused
+    if msgtype not in cache:
+        _consts, defs = store.fielddefs[msgtype]
+        cache[msgtype] = (store.types[msgtype], list(defs), frozenset(name for name, _ in defs))
+    out: tuple[Any, list[tuple[str, Any]], frozenset[str]] = cache[msgtype]
+    return out
+
+
+_CACHE: dict[int, tuple[Typestore, dict[str, Any]]] = {}
+
+
 def to_ros(store: Typestore, msgtype: str, data: dict[str, Any] | None = None) -> Any:
     """The ``msgtype`` message of ``data`` (a dict of ROS field names; missing fields default).
+
+    A nested field may also be given as the store's message object itself (e.g. many
+    ``geometry_msgs/Point`` built at once by ``points``).
 
     Raises: KeyError for a field name the type lacks or an unknown type.
     """
     data = {} if data is None else data
-    _consts, defs = store.fielddefs[msgtype]
-    names = {name for name, _ in defs}
-    unknown = set(data) - names
-    if unknown:
-        raise KeyError(f"{msgtype} has no field {', '.join(sorted(unknown))}")
-    cls = store.types[msgtype]
+    cls, defs, names = _fields(store, msgtype)
+    if not names.issuperset(data):
+        raise KeyError(f"{msgtype} has no field {', '.join(sorted(set(data) - names))}")
     return cls(**{name: _value(store, node, data.get(name)) for name, node in defs})
+
+
+def points(store: Typestore, xy: np.ndarray) -> list[Any]:
+    """``geometry_msgs/Point`` messages (z = 0) of ``xy`` ``(K, 2)`` [m]."""
+    point = store.types["geometry_msgs/msg/Point"]
+    return [point(x=x, y=y, z=0.0) for x, y in np.asarray(xy, dtype=float).reshape(-1, 2).tolist()]
 
 
 def header(t_ns: int, frame: str) -> dict[str, Any]:

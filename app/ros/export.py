@@ -42,7 +42,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from app.recording import channels as topics
 from app.recording.convert import decode_grid_png
 from app.recording.reader import Recording, read_recording, static_maps
-from app.ros.bag import header, to_ros, typestore, yaw_quaternion
+from app.ros.bag import header, points, to_ros, typestore, yaw_quaternion
 
 ODOM, BASE, LASER = "odom", "base_link", "laser"
 #: lidar bins over a full turn, and the range written as the sensor's maximum [m]
@@ -120,13 +120,14 @@ def path_dict(xy: np.ndarray, t_ns: int) -> dict[str, Any]:
     return {"header": header(t_ns, ODOM), "poses": poses}
 
 
-def _strip(ns: str, marker_id: int, xy: np.ndarray, color: dict[str, float], t_ns: int) -> dict[str, Any]:
+def _strip(store: Any, ns: str, marker_id: int, xy: np.ndarray, color: dict[str, float],
+           t_ns: int) -> dict[str, Any]:
     return {"header": header(t_ns, ODOM), "ns": ns, "id": marker_id, "type": 4, "action": 0,
             "pose": {"orientation": {"w": 1.0}}, "scale": {"x": 0.03}, "color": color,
-            "points": [{"x": float(x), "y": float(y)} for x, y in np.asarray(xy).reshape(-1, 2)]}
+            "points": points(store, xy)}
 
 
-def markers_dict(obs: dict[str, Any], frame: dict[str, Any] | None, t_ns: int) -> dict[str, Any]:
+def markers_dict(store: Any, obs: dict[str, Any], frame: dict[str, Any] | None, t_ns: int) -> dict[str, Any]:
     """This tick's humans: a DELETEALL, then ``tracked`` cylinders, ``predicted`` and ``hypothetical`` lines."""
     markers: list[dict[str, Any]] = [{"header": header(t_ns, ODOM), "action": 3}]
     for track in obs["tracks"]:
@@ -140,12 +141,12 @@ def markers_dict(obs: dict[str, Any], frame: dict[str, Any] | None, t_ns: int) -
         pred = np.asarray(frame.get("predicted_cm") or [], dtype=float) / 100.0
         if pred.size:
             lines = pred.reshape(-1, pred.shape[-2], 2)
-            markers += [_strip("predicted", i, line, _color(0.61, 0.35, 0.71, 0.6), t_ns)
+            markers += [_strip(store, "predicted", i, line, _color(0.61, 0.35, 0.71, 0.6), t_ns)
                         for i, line in enumerate(lines)]
         psi = np.asarray(frame.get("psi_cm") or [], dtype=float) / 100.0
         if psi.size:
             lines = psi.reshape(-1, psi.shape[-2], 2)
-            markers += [_strip("hypothetical", i, line, _color(0.09, 0.63, 0.52, 0.6), t_ns)
+            markers += [_strip(store, "hypothetical", i, line, _color(0.09, 0.63, 0.52, 0.6), t_ns)
                         for i, line in enumerate(lines)]
     return {"markers": markers}
 
@@ -228,7 +229,7 @@ def export_rosbag(run: str | Path, out_dir: str | Path, distro: str = "humble") 
             chosen = None if frame is None else frame.get("chosen")
             xy = np.asarray(chosen["xy_cm"], dtype=float).reshape(-1, 2) / 100.0 if chosen else np.zeros((0, 2))
             write("/plan", t_ns, path_dict(xy, t_ns))
-            write("/peekpass/markers", t_ns, markers_dict(obs, frame, t_ns))
+            write("/peekpass/markers", t_ns, markers_dict(store, obs, frame, t_ns))
     finally:
         writer.close()
     return report
