@@ -38,7 +38,7 @@ import numpy as np
 from app.ros.bag import typestore
 from drivers.ros.health import StreamClock
 from drivers.ros.messages import MessageError, parse_odom, parse_people, parse_scan, plain
-from drivers.ros.observation import NotReady, ObservationBuilder
+from drivers.ros.observation import NotReady, ObservationBuilder, PeopleSource, no_people
 from planner.state import Maneuver, Observation, Planner, PlanResult
 
 #: ``--json``'s label of a tick the link rules held
@@ -137,8 +137,12 @@ def replan_rosbag(
     clock_jump_s: float = 1.0,
     on_tick: Callable[[BagTick, Planner], None] | None = None,
     planner: Planner | None = None,
+    people_source: PeopleSource = no_people,
 ) -> tuple[list[BagTick], BagSummary]:
     """Tick ``planner_name`` over the bag (module docstring); returns the ticks and the summary.
+
+    ``people_source`` finds people in the scans when ``people_topic`` is None (the seam the
+    live backend has too: ``drivers.ros.observation.PeopleSource``).
 
     Raises:
         ValueError: the bag lacks the scan or odometry topic (or they have other types), or
@@ -164,7 +168,7 @@ def replan_rosbag(
     goal_xy = list(goal) if goal is not None else _final_odom(bag, odom_topic, store)
     planner = planner if planner is not None else make_planner(planner_name)
     planner.reset()
-    builder = ObservationBuilder()
+    builder = ObservationBuilder(people_source=people_source)
     clocks = {scan_topic: StreamClock(scan_topic, stale_after_s, clock_jump_s),
               odom_topic: StreamClock(odom_topic, stale_after_s, clock_jump_s)}
     summary = BagSummary(bag=str(bag), planner=planner_name, goal=[float(v) for v in goal_xy])
