@@ -29,6 +29,7 @@ import selectors
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,11 +43,19 @@ log = logging.getLogger(__name__)
 #: request paths that e-stop the robot
 ESTOP_PATHS = frozenset({"/estop", "/api/estop"})
 #: connections handled at once; a newcomer beyond this evicts the oldest
-MAX_CLIENTS = 16
+MAX_CLIENTS = 64
 #: a connection must deliver its whole request within this [s]
 REQUEST_DEADLINE_S = 2.0
 #: largest request head accepted [bytes]
 MAX_REQUEST_BYTES = 4096
+#: connections the kernel queues for accept (a flood must not make it drop a real e-stop's SYN)
+BACKLOG = 1024
+#: the loop has not come round for this long: reported as a fault [s]
+STALL_S = 5.0
+#: pause after an unexpected error in a round, so a repeating one cannot spin [s]
+ERROR_PAUSE_S = 0.01
+#: at most one warning per this many seconds [s]
+WARN_PERIOD_S = 10.0
 #: reason latched in the governor
 ESTOP_REASON = "operator e-stop (reserved listener)"
 
@@ -100,6 +109,12 @@ class EstopListener:
         self.dropped = 0
         self._sock: socket.socket | None = None
         self._wake_r, self._wake_w = socket.socketpair()
+        #: per-connection or per-round errors survived (each logged, rate-limited)
+        self.errors = 0
+        #: why the thread ended, when it did without ``stop``
+        self.failure = ""
+        self._beat_s = time.monotonic()
+        self._warned_s = -float("inf")
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -114,7 +129,7 @@ class EstopListener:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             sock.bind((self.host.strip("[]"), self.port))
-            sock.listen(self.max_clients)
+            sock.listen(BACKLOG)
         except OSError:
             sock.close()
             raise
@@ -143,6 +158,22 @@ class EstopListener:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    # -- health -----------------------------------------------------------------
+    def problem(self) -> str:
+        """Why the listener cannot stop the robot ("" while it serves, or after ``stop``).
+
+        Non-empty when its thread has ended or its loop has not come round for
+        ``STALL_S``; the app makes this a runtime fault (the robot holds) and a
+        ``degraded`` reason in ``/api/health``.
+        """
+        if self._stop.is_set() or self._thread is None:
+            return ""
+        if not self._thread.is_alive():
+            return f"reserved e-stop listener on port {self.port} stopped: {self.failure or 'thread ended'}"
+        if time.monotonic() - self._beat_s > STALL_S:
+            return f"reserved e-stop listener on port {self.port} not responding for over {STALL_S:g} s"
+        return ""
+
     # -- the loop ---------------------------------------------------------------
     def _serve(self) -> None:
         assert self._sock is not None
@@ -152,44 +183,88 @@ class EstopListener:
         pending: dict[socket.socket, _Pending] = {}  # insertion order: oldest first
         try:
             while not self._stop.is_set():
-                now = time.monotonic()
-                timeout = min((p.deadline_s for p in pending.values()), default=now + 1.0) - now
-                for key, _events in selector.select(max(0.0, timeout)):
-                    if key.data == "listen":
-                        self._accept(selector, pending)
-                    elif key.data == "wake":
-                        return
-                    else:
-                        self._read(selector, pending, pending[key.fileobj])  # type: ignore[index]
-                now = time.monotonic()
-                for p in [p for p in pending.values() if p.deadline_s <= now]:
-                    self._drop(selector, pending, p)
-        except Exception:  # noqa: BLE001 - log, never take the app down
+                self._beat_s = time.monotonic()
+                try:
+                    self._round(selector, pending)
+                except Exception as exc:  # noqa: BLE001 - a bug in one round must not end the door
+                    self.errors += 1
+                    self._warn(f"e-stop listener round failed ({type(exc).__name__}: {exc}); going on")
+                    time.sleep(ERROR_PAUSE_S)
+        except BaseException as exc:
+            self.failure = f"{type(exc).__name__}: {exc}"
             log.exception("e-stop listener stopped")
         finally:
             for p in list(pending.values()):
-                self._drop(selector, pending, p)
+                self._close(selector, pending, p)
             selector.close()
 
+    def _round(self, selector: selectors.BaseSelector, pending: dict[socket.socket, _Pending]) -> None:
+        """One select: read the clients that have data (before accepting, so a newcomer cannot
+        evict a connection whose request is already here), accept, drop the late."""
+        now = time.monotonic()
+        timeout = min((p.deadline_s for p in pending.values()), default=now + 1.0) - now
+        accept = False
+        for key, _events in selector.select(min(1.0, max(0.0, timeout))):
+            if key.data == "listen":
+                accept = True
+            elif key.data == "wake":
+                self._stop.set()
+                return
+            else:
+                p = pending.get(key.fileobj)  # type: ignore[call-overload]
+                if p is not None:  # else: already closed in this round
+                    self._guarded(self._read, selector, pending, p)
+        if accept:
+            self._accept(selector, pending)
+        now = time.monotonic()
+        for p in [p for p in pending.values() if p.deadline_s <= now]:
+            self._drop(selector, pending, p)
+
+    def _guarded(self, handler: Callable[..., None], selector: selectors.BaseSelector,
+                 pending: dict[socket.socket, _Pending], p: _Pending) -> None:
+        """``handler(selector, pending, p)``; an error is that connection's end, never the loop's."""
+        try:
+            handler(selector, pending, p)
+        except Exception as exc:  # noqa: BLE001 - one client's trouble is only its own
+            self.errors += 1
+            self._warn(f"e-stop listener dropped a client after an error ({type(exc).__name__}: {exc})")
+            self._drop(selector, pending, p)
+
+    def _warn(self, message: str) -> None:
+        now = time.monotonic()
+        if now - self._warned_s >= WARN_PERIOD_S:
+            log.warning("%s (%d errors so far)", message, self.errors)
+            self._warned_s = now
+
     def _accept(self, selector: selectors.BaseSelector, pending: dict[socket.socket, _Pending]) -> None:
+        """Accept up to half the budget per round and read each newcomer at once: a client that
+        sent its request with its connection is answered before anyone can evict it."""
         assert self._sock is not None
-        for _ in range(4 * self.max_clients):
+        for _ in range(max(1, self.max_clients // 2)):
             try:
                 conn, peer = self._sock.accept()
             except (BlockingIOError, InterruptedError):
                 return
             except OSError as exc:  # e.g. out of descriptors: try again next round
-                log.warning("e-stop listener could not accept: %s", exc)
+                self._warn(f"e-stop listener could not accept: {exc}")
                 return
             if len(pending) >= self.max_clients:
                 self._drop(selector, pending, next(iter(pending.values())))
-            conn.setblocking(False)
             p = _Pending(conn, peer, time.monotonic() + self.deadline_s)
-            pending[conn] = p
-            selector.register(conn, selectors.EVENT_READ, "client")
+            try:
+                conn.setblocking(False)
+                pending[conn] = p
+                selector.register(conn, selectors.EVENT_READ, "client")
+            except (OSError, ValueError) as exc:
+                self._warn(f"e-stop listener could not watch a client: {exc}")
+                self._drop(selector, pending, p)
+                continue
+            self._guarded(self._read, selector, pending, p)
 
     def _read(self, selector: selectors.BaseSelector, pending: dict[socket.socket, _Pending],
               p: _Pending) -> None:
+        if p.sock not in pending:
+            return
         try:
             data = p.sock.recv(MAX_REQUEST_BYTES)
         except (BlockingIOError, InterruptedError):
@@ -244,10 +319,8 @@ class EstopListener:
     def _answer(self, selector: selectors.BaseSelector, pending: dict[socket.socket, _Pending],
                 p: _Pending, status: int, body: bytes) -> None:
         self.answered[status] = self.answered.get(status, 0) + 1
-        try:
-            p.sock.setblocking(True)
-            p.sock.settimeout(0.2)
-            p.sock.sendall(_response(status, body))
+        try:  # never blocks: the answer is far smaller than a socket's send buffer
+            p.sock.send(_response(status, body))
         except OSError:
             pass
         self._close(selector, pending, p)
@@ -263,6 +336,9 @@ class EstopListener:
         pending.pop(p.sock, None)
         try:
             selector.unregister(p.sock)
-        except (KeyError, ValueError):
+        except (KeyError, ValueError, OSError):
             pass
-        p.sock.close()
+        try:
+            p.sock.close()
+        except OSError:
+            pass

@@ -86,6 +86,7 @@ def _start_estop_listener(settings: Settings, runtime: Runtime, policy: AccessPo
                   settings.estop_host, settings.estop_port, exc)
         return None
     log.info("reserved e-stop listener on http://%s:%d/estop", settings.estop_host, listener.port)
+    runtime.fault_checks.append(listener.problem)  # should it ever stop: a fault, the robot holds
     return listener
 
 

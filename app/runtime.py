@@ -133,6 +133,9 @@ class Runtime:
         #: told about every operator command: ``(kind, data)``, from the caller's thread; must return quickly
         self.operator_listeners: list[Callable[[str, dict[str, Any]], object]] = []
         self._faults: dict[str, str] = {}
+        #: checks run every tick (lock held), each returning a fault or "": a non-empty one stops
+        #: and holds the robot like any fault (e.g. ``EstopListener.problem``); must return quickly
+        self.fault_checks: list[Callable[[], str]] = []
         self._seq = 0
         self._scenario = self.backend.scenario_name or settings.scenario
         self._stop = threading.Event()
@@ -470,7 +473,8 @@ class Runtime:
     ) -> Snapshot:
         """Govern, send, advance, update missions and build the snapshot, not yet encoded (lock held)."""
         drive = self.backend.status()
-        faults = tuple(drive.faults) + tuple(self._faults.values())
+        checked = tuple(fault for fault in (check() for check in self.fault_checks) if fault)
+        faults = tuple(drive.faults) + tuple(self._faults.values()) + checked
         decision: Decision | None = None
         if obs is not None:
             self.governor.planner_command(plan.command, now)
@@ -508,7 +512,7 @@ class Runtime:
             mode=self.governor.mode,
             estop=self.governor.estopped,
             drive=drive,
-            faults=tuple(drive.faults) + tuple(self._faults.values()),
+            faults=tuple(drive.faults) + tuple(self._faults.values()) + checked,
             mission=self.missions.active,
             metrics=metrics,
             params=planner_params(self.planner),

@@ -29,6 +29,10 @@ async def health(request: Request, runtime: RuntimeDep) -> HealthOut:
     reasons = [] if runtime.running else ["control loop not running"]
     reasons += [f"fault: {fault}" for fault in snap.faults]
     reasons += history_problems(request)
+    listener = getattr(request.app.state, "estop_listener", None)
+    problem = "" if listener is None else listener.problem()
+    if problem and problem not in snap.faults:  # before the loop's next tick reports it
+        reasons.append(problem)
     viz = getattr(request.app.state, "viz", None)
     return HealthOut(
         status="degraded" if reasons else "ok",

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import socket
+import struct
+import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
@@ -16,6 +20,7 @@ from app.main import create_app
 from app.runtime import Runtime
 from app.security import AccessPolicy
 from planner.state import Command
+from tests.app.attacks import KEEP_OPEN, start_connect_flood
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 
@@ -120,3 +125,65 @@ def test_a_network_facing_estop_listener_needs_a_token(
     monkeypatch.setenv("PEEKPASS_ESTOP_HOST", "0.0.0.0")
     assert cli_main(["serve", "--port", "0", "--estop-port", "0"]) == 2
     assert "refusing to listen on 0.0.0.0" in capsys.readouterr().err
+
+
+def test_connect_floods_and_malformed_clients_cannot_end_it(runtime: Runtime) -> None:
+    listener = EstopListener(runtime, AccessPolicy.build(TOKEN))
+    accept = listener._accept
+
+    def loaded_accept(*args: Any) -> None:  # a busy server process: each round comes late
+        time.sleep(0.01)
+        accept(*args)
+
+    listener._accept = loaded_accept  # type: ignore[method-assign,assignment]
+    with listener:
+        for _ in range(3):  # three one-second floods, the newest 50 connections held open
+            flood = start_connect_flood(listener.port, 1.0)
+            junk = [socket.create_connection(("127.0.0.1", listener.port), timeout=5.0)
+                    for _ in range(20)]
+            for i, sock in enumerate(junk):  # during the flood: junk, halves, resets
+                with contextlib.suppress(OSError):
+                    sock.sendall([b"\x00\xff" * 100, b"POST /estop HTTP/1.1\r\n",
+                                  b"GET / HTTP/9.9\r\n\r\n", b""][i % 4])
+                if i % 5 == 0:
+                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+                sock.close()
+            out, _ = flood.communicate(timeout=30.0)
+            assert int(out) > KEEP_OPEN  # the flood did open connections
+        assert listener.dropped > 0  # evictions happened
+        assert not runtime.governor.estopped
+        status, body = ask(listener.port, post("/estop", f"X-Peekpass-Token: {TOKEN}"))
+        assert status == 200 and body["estop"] is True
+        assert runtime.governor.estopped
+        assert runtime.backend.sent[-1] == Command.stop()  # type: ignore[attr-defined]
+        assert listener.problem() == ""
+
+
+def test_if_it_ever_stops_health_degrades_and_the_robot_holds(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    runtime = Runtime(fast_settings(data_dir=tmp_path, demo=True), backend=HallwayBackend(),
+                      planner=GoalPlanner())
+    app = create_app(runtime.settings, runtime=runtime)
+    with TestClient(app) as client:
+        wait_for(lambda: runtime.snapshot.decision is not None
+                 and runtime.snapshot.decision.command.v_mps > 0)
+        assert client.get("/api/health").json()["status"] == "ok"
+        listener = app.state.estop_listener
+
+        def fail(*_: object) -> None:
+            raise SystemExit("a failure no loop survives")
+
+        monkeypatch.setattr(listener, "_round", fail)
+        wait_for(lambda: listener.problem() != "")
+        health = client.get("/api/health").json()
+        assert health["status"] == "degraded"
+        assert any("reserved e-stop listener" in r and "stopped" in r for r in health["reasons"])
+        wait_for(lambda: any("reserved e-stop listener" in f for f in runtime.snapshot.faults))
+        seq = runtime.snapshot.seq
+        wait_for(lambda: runtime.snapshot.seq >= seq + 3)
+        assert runtime.snapshot.decision is not None
+        assert runtime.snapshot.decision.command.v_mps == 0.0
+        assert runtime.governor.on_hold
+        assert any("reserved e-stop listener" in f
+                   for f in client.get("/api/state").json()["faults"])
