@@ -12,8 +12,11 @@ connection protocol:
 - ``guarded_protocol`` wraps uvicorn's HTTP protocol class. A connection that
   has not delivered a whole request (head and body) ``header_timeout_s`` after
   it opened, or after its previous answer, is closed. A connection that would
-  go past ``max_connections`` is answered 503 and closed at once, so the
-  descriptors in use stay below the process limit (``connection_cap``). A
+  go past ``max_connections`` evicts the open one that has waited longest for
+  its client to deliver a request (so half-open connections cannot hold every
+  slot); when every one has a request in progress it is answered 503 and closed
+  at once. Either way the descriptors in use stay below the process limit
+  (``connection_cap``). A
   request larger than ``MAX_HEAD_BYTES + MAX_BODY_BYTES`` is cut off.
 - ``uvicorn_config`` builds the one server configuration ``peekpass serve``,
   the tests and the load bench use: that protocol, WebSocket messages capped
@@ -95,6 +98,12 @@ class _RequestDeadline:
     max_connections: int = 256
     max_request_bytes: int = MAX_HEAD_BYTES + MAX_BODY_BYTES
 
+    #: connections of this server being closed by this module (evicted or refused), not yet gone;
+    #: each ``guarded_protocol`` class has its own
+    closing: set[Any] = set()
+    #: connections whose request clock runs, longest waiting first (a dict as an ordered set)
+    waiting: dict[Any, None] = {}
+
     connections: set[Any]
     transport: asyncio.Transport
     loop: asyncio.AbstractEventLoop
@@ -104,12 +113,36 @@ class _RequestDeadline:
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)  # type: ignore[misc]
-        if len(self.connections) > self.max_connections:
-            _Warner.warn(f"HTTP connection refused: {self.max_connections} connections open")
+        self._arm()
+        if len(self.connections) - len(self.closing) > self.max_connections and not self._evict():
+            _Warner.warn(f"HTTP connection refused: {self.max_connections} connections open, "
+                         "each with a request in progress")
+            self._disarm()
+            self.waiting.pop(self, None)
+            self.closing.add(self)
             transport.write(_OVER_CAP)
             transport.close()
-            return
-        self._arm()
+
+    def _evict(self) -> bool:
+        """Close the connection that has waited longest for its client to deliver a request.
+
+        Past the cap a newcomer takes the slot of the oldest connection with no
+        request in progress (its head or body still arriving, or idle between
+        requests), so half-open connections cannot hold every slot; only when
+        each one has a request in progress is the newcomer refused.
+        """
+        victim = next((conn for conn in self.waiting
+                       if conn is not self and conn not in self.closing and conn._waiting_on_client()),
+                      None)
+        if victim is None:
+            return False
+        _Warner.warn(f"HTTP connection evicted: {self.max_connections} connections open, the one "
+                     "waiting longest for a request made way for a new one")
+        victim._disarm()
+        self.waiting.pop(victim, None)
+        self.closing.add(victim)
+        victim.transport.close()
+        return True
 
     def data_received(self, data: bytes) -> None:
         self._request_bytes += len(data)
@@ -127,16 +160,21 @@ class _RequestDeadline:
 
     def handle_websocket_upgrade(self, *args: Any) -> None:
         self._disarm()  # the WebSocket protocol takes over, with its own limits
+        self.waiting.pop(self, None)
         super().handle_websocket_upgrade(*args)  # type: ignore[misc]
 
     def connection_lost(self, exc: Exception | None) -> None:
         self._disarm()
+        self.closing.discard(self)
+        self.waiting.pop(self, None)
         super().connection_lost(exc)  # type: ignore[misc]
 
     def _arm(self) -> None:
         """Start the clock for the next request: it must arrive whole within the deadline."""
         self._disarm()
         self._request_bytes = 0
+        self.waiting.pop(self, None)
+        self.waiting[self] = None  # now the one waiting least
         self._deadline = self.loop.call_later(self.header_timeout_s, self._deadline_passed)
 
     def _disarm(self) -> None:
@@ -167,7 +205,8 @@ def guarded_protocol(header_timeout_s: float, max_connections: int) -> type[asyn
     """
     from uvicorn.protocols.http.auto import AutoHTTPProtocol
 
-    attrs = {"header_timeout_s": float(header_timeout_s), "max_connections": int(max_connections)}
+    attrs = {"header_timeout_s": float(header_timeout_s), "max_connections": int(max_connections),
+             "closing": set(), "waiting": {}}
     guarded: type[asyncio.Protocol] = type(
         f"Guarded{AutoHTTPProtocol.__name__}", (_RequestDeadline, AutoHTTPProtocol), attrs)
     return guarded

@@ -28,6 +28,7 @@ from app.http_guard import FD_RESERVE, MAX_BODY_BYTES, MAX_WS_MESSAGE_BYTES, con
 from app.main import create_app
 from app.runtime import Runtime
 from planner.state import Command
+from tests.app.attacks import start_connect_flood
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 
@@ -99,7 +100,15 @@ def need_fds(n: int) -> None:
 # -- item 2: the e-stop cannot be starved -------------------------------------------------
 
 
-def test_slowloris_cannot_starve_the_reserved_estop(tmp_path: Path) -> None:
+def estop_through(port: int, path: str) -> tuple[bytes, float]:
+    """``POST path`` on ``port``: the answer and the seconds from connecting to the answer."""
+    start = time.monotonic()
+    answer = raw_request(port, f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 0\r\n"
+                               "Connection: close\r\n\r\n".encode())
+    return answer, time.monotonic() - start
+
+
+def test_slowloris_cannot_hold_every_slot(tmp_path: Path) -> None:
     n, cap = 300, 64
     need_fds(n + cap + 256)
     # a long header deadline: the attack's connections stay as long as the test needs
@@ -110,14 +119,18 @@ def test_slowloris_cannot_starve_the_reserved_estop(tmp_path: Path) -> None:
         socks = slowloris(server.port, n)
         try:
             wait_for(lambda: sum(server_closed(s) for s in socks) >= n - cap, timeout_s=10.0)
-            refused = [s for s in socks if server_closed(s)]
-            assert len(refused) == n - cap  # the first `cap` are held, every later one refused
-            # the HTTP port refuses at once rather than hanging: 503 (or a reset, when the
-            # request was already in the socket the server closes) while the cap is full
-            answer = raw_request(server.port, b"POST /api/estop HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                                              b"Content-Length: 0\r\n\r\n")
-            assert answer == RESET or answer.startswith(b"HTTP/1.1 503")
+            closed = [server_closed(s) for s in socks]
+            # each newcomer past the cap evicted the oldest half-open one: the newest `cap` are held
+            assert closed == [True] * (n - cap) + [False] * cap
             assert not runtime.governor.estopped
+            # a real request takes the slot of the oldest half-open connection and is served
+            answer, _ = estop_through(server.port, "/api/estop")
+            assert answer.startswith(b"HTTP/1.1 200"), answer[:80]
+            assert json.loads(answer.partition(b"\r\n\r\n")[2])["estop"] is True
+            assert runtime.governor.estopped
+            assert runtime.backend.sent[-1] == Command.stop()  # type: ignore[attr-defined]
+            assert server_closed(socks[n - cap])  # the one it evicted
+            runtime.reset_estop()
             seq = runtime.snapshot.seq
             listener = app.state.estop_listener
             answer = raw_request(listener.port, b"POST /estop HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
@@ -130,10 +143,49 @@ def test_slowloris_cannot_starve_the_reserved_estop(tmp_path: Path) -> None:
             assert runtime.snapshot.decision is not None
             assert runtime.snapshot.decision.command.v_mps == 0.0
             assert runtime.backend.robot.v_mps == 0.0  # type: ignore[attr-defined]
-            assert sum(not server_closed(s) for s in socks) == cap  # the held ones, still held
+            assert sum(not server_closed(s) for s in socks) == cap - 1  # the rest, still held
         finally:
             for s in socks:
                 s.close()
+
+
+def test_both_doors_stop_the_robot_under_both_attacks_at_once(tmp_path: Path) -> None:
+    """Issue 29's bound: latched and a zero command sent within 0.5 s of the request, by each
+    door, while ~1100 half-open connections press on the API and a connect flood on the
+    reserved listener. (Typically a few ms here; the margin is for a loaded machine.)"""
+    n, cap = 1100, 256
+    need_fds(n + cap + 512)
+    with serving(tmp_path, demo=True, http_max_connections=cap, http_header_timeout_s=30.0) \
+            as (server, runtime, app):
+        wait_for(lambda: runtime.snapshot.decision is not None
+                 and runtime.snapshot.decision.command.v_mps > 0.0)
+        listener = app.state.estop_listener
+        flood = start_connect_flood(listener.port, 4.0)
+        socks: list[socket.socket] = []
+        opener = threading.Thread(target=lambda: socks.extend(slowloris(server.port, n)))
+        opener.start()
+        try:
+            wait_for(lambda: len(socks) >= n // 2 or not opener.is_alive(), timeout_s=20.0)
+            wait_for(lambda: listener.dropped >= 200, timeout_s=10.0)  # the flood is on
+            seconds = {}
+            for port, path in ((server.port, "/api/estop"), (listener.port, "/estop")):
+                runtime.reset_estop()
+                assert not runtime.governor.estopped
+                answer, seconds[path] = estop_through(port, path)
+                assert answer.startswith(b"HTTP/1.1 200"), (path, answer[:80])
+                assert runtime.governor.estopped
+                assert runtime.backend.sent[-1] == Command.stop()  # type: ignore[attr-defined]
+                assert seconds[path] <= 0.5, seconds
+            opener.join(timeout=30.0)
+            assert flood.poll() is None  # both attacks were still on
+            assert sum(not server_closed(s) for s in socks) <= cap
+        finally:
+            flood.kill()
+            flood.wait()
+            opener.join(timeout=30.0)
+            for s in socks:
+                s.close()
+        assert listener.problem() == ""
 
 
 def test_unfinished_requests_are_closed_by_the_header_deadline(tmp_path: Path) -> None:
