@@ -287,6 +287,7 @@ class OdriveBackend(WorldView, RobotBackend):
                 "left": dataclasses.replace(self._link.left),
                 "right": dataclasses.replace(self._link.right),
             }
+            error_frames = self._link.error_frames
         rate = (
             (len(ticks) - 1) / (ticks[-1] - ticks[0])
             if len(ticks) > 2 and ticks[-1] > ticks[0]
@@ -299,6 +300,7 @@ class OdriveBackend(WorldView, RobotBackend):
             "motor_loop_scheduling": self._priority_note,
             "frames_sent": sent,
             "send_errors": errors,
+            "error_frames": error_frames,
             "setpoint_turns_s": {"left": setpoint.left_turns_s, "right": setpoint.right_turns_s},
         }
         for side, rep in reports.items():

@@ -75,6 +75,8 @@ class DriveListener(can.Listener):
         self._geometry = geometry
         self._wake = wake
         self._by_node = {left_node: self.left, right_node: self.right}
+        #: CAN error frames received (bus trouble reported by a controller), never read as data
+        self.error_frames = 0
 
     def filters(self) -> list[can.typechecking.CanFilter]:
         """python-can filters passing only what the nodes send to the host."""
@@ -86,6 +88,10 @@ class DriveListener(can.Listener):
         return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids]
 
     def on_message_received(self, msg: can.Message) -> None:
+        if msg.is_error_frame:  # its id and data describe the error, not a node's report
+            with self.lock:
+                self.error_frames += 1
+            return
         if msg.is_extended_id or msg.is_remote_frame:
             return
         node, cmd = cs.split_id(msg.arbitration_id)

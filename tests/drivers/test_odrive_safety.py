@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 
+import can
 import pytest
 
 from backend import BackendInitError, BackendTimeout, MotorFault
@@ -216,3 +217,20 @@ def test_reset_does_not_resume_the_command_from_before_the_fault(
     for node in (0, 1):
         assert fake.axis(node).state == AxisState.CLOSED_LOOP_CONTROL
         assert fake.axis(node).vel_setpoint_turns_s == 0.0
+
+
+def test_can_error_frames_are_counted_never_read_as_data(
+    drive: OdriveBackend, fake: FakeOdrive, channel: str
+) -> None:
+    node0_heartbeat_id = 0x001  # (node 0 << 5) | Heartbeat: an error frame with this id and
+    # all-zero data would read as "node 0: no error, state UNDEFINED" (left closed loop)
+    with can.Bus(interface="virtual", channel=channel) as bus:
+        for _ in range(5):
+            bus.send(can.Message(arbitration_id=node0_heartbeat_id, is_error_frame=True,
+                                 is_extended_id=False, data=bytes(8)))
+    time.sleep(4 * HEARTBEAT_S)  # a few real heartbeats later: nothing latched
+    status = drive.status()
+    assert status.faults == ()
+    assert status.details["left"]["axis_state"] == "CLOSED_LOOP_CONTROL"
+    assert fake.axis(0).state == AxisState.CLOSED_LOOP_CONTROL
+    assert status.details["error_frames"] == 5
