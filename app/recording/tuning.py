@@ -35,10 +35,17 @@ from experiments.sweeps.runner import EpisodeOutcome
 ID_PREFIX = "tuning-"
 #: wall-clock bound of one re-run, child start included [s]
 DEFAULT_TIMEOUT_S = 300.0
+#: record requests running or waiting at once; more are refused at once (each waiting one holds
+#: a thread of the web server's pool, which every other synchronous route needs too)
+MAX_REQUESTS = 4
 
 
 class RecordTimeout(TimeoutError):
     """The re-run did not finish within the time bound (its process was killed)."""
+
+
+class RecordBusy(RuntimeError):
+    """``MAX_REQUESTS`` record requests are already running or waiting for the re-run slot."""
 
 
 class RecordFailed(RuntimeError):
@@ -105,6 +112,7 @@ class TuningRecordings:
         self.nice = nice
         self.timeout_s = timeout_s
         self._lock = threading.Lock()
+        self._requests = threading.BoundedSemaphore(MAX_REQUESTS)
         #: re-runs started (a reused file starts none)
         self.runs = 0
 
@@ -112,9 +120,18 @@ class TuningRecordings:
         """The episode's recording: the file there, or a re-run now.
 
         Raises:
+            RecordBusy: ``MAX_REQUESTS`` requests are running or waiting already (nothing waits).
             RecordTimeout: no re-run slot, or the re-run, within ``timeout_s``.
             RecordFailed: the re-run raised or its process died.
         """
+        if not self._requests.acquire(blocking=False):
+            raise RecordBusy(f"{MAX_REQUESTS} episode recordings are running or waiting; try again later")
+        try:
+            return self._record(outcome)
+        finally:
+            self._requests.release()
+
+    def _record(self, outcome: EpisodeOutcome) -> EpisodeRecording:
         rec_id = recording_id(outcome)
         path = self.folder / f"{rec_id}.mcap"
         deadline = time.monotonic() + self.timeout_s

@@ -23,7 +23,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from starlette.requests import HTTPConnection
 
-from app.recording.tuning import RecordFailed, RecordTimeout
+from app.recording.tuning import RecordBusy, RecordFailed, RecordTimeout
 from app.routes.deps import RuntimeDep
 from app.tuning import JobRunning, NotResumable, TuningManager
 from experiments.sweeps.runner import EpisodeOutcome
@@ -312,12 +312,15 @@ def _find_episode(manager: TuningManager, job_id: str, body: EpisodeIn) -> Episo
 
 
 @router.post("/{job_id}/recording", response_model=EpisodeRecordingOut,
-             responses={404: {"description": "no such job or episode"}, 504: {"description": "re-run too slow"}})
+             responses={404: {"description": "no such job or episode"},
+                        429: {"description": "too many recordings running or waiting"},
+                        504: {"description": "re-run too slow"}})
 def record_episode(job_id: str, body: EpisodeIn, conn: HTTPConnection) -> EpisodeRecordingOut:
     """Record one episode of a job's point by running it again (deterministic), or reuse its file.
 
     Runs in FastAPI's threadpool; the episode itself runs in a low-priority child process, bounded in
-    time (504 past it). The answer's ``replay_url`` opens it in the replay page.
+    time (504 past it). At most ``app.recording.tuning.MAX_REQUESTS`` requests run or wait at once
+    (one re-run at a time); more get 429 at once, so they cannot take the threads other routes need. The answer's ``replay_url`` opens it in the replay page.
     """
     manager = get_tuning(conn)
     if manager.recordings is None:
@@ -325,6 +328,8 @@ def record_episode(job_id: str, body: EpisodeIn, conn: HTTPConnection) -> Episod
     outcome = _find_episode(manager, job_id, body)
     try:
         rec = manager.recordings.record(outcome)
+    except RecordBusy as exc:
+        raise HTTPException(status_code=429, detail=str(exc), headers={"Retry-After": "5"}) from None
     except RecordTimeout as exc:
         raise HTTPException(status_code=504, detail=str(exc)) from None
     except RecordFailed as exc:

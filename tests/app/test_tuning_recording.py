@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import httpx
 import pytest
 from fastapi.testclient import TestClient
 
+from app.bench.load import ThreadedServer
 from app.main import create_app
 from app.recording.reader import read_recording
+from app.recording.tuning import MAX_REQUESTS, TuningRecordings
+from tests.app.conftest import wait_for
 from tests.app.test_tuning_routes import JOB, TOKEN, _runtime, _wait_status
 
 #: one setting, one seed: the smallest job that has an episode to open
@@ -107,3 +112,49 @@ def test_recording_an_episode_needs_the_token(tmp_path: Path) -> None:
         evil = client.post("/api/tuning/any/recording", json=body, headers={**auth, "Origin": "http://evil.example"})
         assert evil.status_code == 403
         assert client.post("/api/tuning/any/recording", json=body, headers=auth).status_code == 404
+
+
+def test_concurrent_recordings_past_the_bound_are_429_and_other_routes_keep_answering(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    release = threading.Event()
+    started: list[int] = []
+
+    def slow_rerun(self: TuningRecordings, outcome: Any, path: Path, deadline: float) -> dict[str, Any]:
+        started.append(1)
+        release.wait(timeout=60.0)  # a re-run that takes long
+        return {"ticks": 1, "outcome": "succeeded", "note": ""}
+
+    monkeypatch.setattr(TuningRecordings, "_rerun", slow_rerun)
+    runtime = _runtime(tmp_path)
+    app = create_app(runtime.settings, runtime=runtime)
+    n = 45
+    with ThreadedServer(app) as server, httpx.Client(base_url=server.base_url, timeout=60.0) as http:
+        job = http.post("/api/tuning", json=ONE).json()
+
+        def finished() -> bool:
+            return bool(http.get(f"/api/tuning/{job['id']}").json()["status"] == "succeeded")
+
+        wait_for(finished, timeout_s=180.0, step_s=0.2)
+        point = http.get(f"/api/tuning/{job['id']}").json()["points"][0]
+        body = _body(point, point["runs"][0])
+        statuses: list[int] = []
+
+        def record() -> None:
+            with httpx.Client(base_url=server.base_url, timeout=60.0) as own:
+                statuses.append(own.post(f"/api/tuning/{job['id']}/recording", json=body).status_code)
+
+        threads = [threading.Thread(target=record) for _ in range(n)]
+        for t in threads:
+            t.start()
+        try:
+            wait_for(lambda: len(statuses) >= n - MAX_REQUESTS, timeout_s=30.0)
+            assert statuses.count(429) == n - MAX_REQUESTS  # refused at once, nothing waits
+            assert len(started) == 1  # one re-run at a time, the rest of the bound waiting for it
+            params = http.get("/api/params", timeout=5.0)  # the thread pool is not exhausted
+            assert params.status_code == 200
+        finally:
+            release.set()
+            for t in threads:
+                t.join(timeout=60.0)
+        assert sorted(statuses) == [200] * MAX_REQUESTS + [429] * (n - MAX_REQUESTS)
