@@ -6,10 +6,21 @@ every predicted sample of every tracked human, at every rollout step, after
 building a local costmap around the candidates. Its cost per tick therefore
 grows as
 
-    N_candidates * T * (psi_samples + H * prediction_samples) + costmap cells
+    N_candidates * T * (psi_samples + H * prediction_samples)
+      + OPS_PER_CELL * costmap cells
+      + REVEAL_OPS * N_candidates * ceil(T / reveal_check_steps) * psi_samples
 
 with ``N_candidates`` the primitive tree's size, ``T`` the rollout steps and
-``H`` the tracked humans. This module counts those operations (pure; no
+``H`` the tracked humans. The costmap and reveal weights are in units of one
+candidate-step-sample operation, measured with ``PeekPassPlanner`` on the
+synthetic four-walker hallway of ``app.tick_budget.calibrate_s_per_op`` (0.94 ns
+per operation there): a costmap cell (building the window, its inflation band,
+the local map's visibility) costs about 16 of them (0.02 m, 0.01 m and 0.006 m
+cells: 15, 14 and 12.5 ns per cell), one reveal check of one candidate against
+one hypothetical human about 1.5 (``reveal_check_steps`` 1 against 5: +4.3 ms
+over 526 x 24 x 256 more checks).
+The footprint ranges did not change the tick time measurably (3.1 ms at 8/12 m
+and at 50 m) and are not counted. This module counts those operations (pure; no
 timing); ``app.tick_budget`` turns the count into seconds with a constant
 measured on the machine, and refuses parameter sets that would not fit the
 control tick.
@@ -28,6 +39,11 @@ REFERENCE_V_MAX_MPS = 3.0
 #: robot radius assumed for the costmap margin [m]
 REFERENCE_ROBOT_RADIUS_M = 0.3
 
+#: cost of one costmap cell, in candidate-step-sample operations (measured, see above)
+OPS_PER_CELL = 16.0
+#: cost of one reveal check of one candidate against one hypothetical human, same unit
+REVEAL_OPS = 1.5
+
 #: the parameters the count depends on (the ones a refusal can name)
 COST_FIELDS: tuple[str, ...] = (
     "psi_samples",
@@ -44,6 +60,7 @@ COST_FIELDS: tuple[str, ...] = (
     "psi_time_constant_s",
     "inflation_m",
     "v_max_mps",
+    "reveal_check_steps",
 )
 
 
@@ -73,7 +90,12 @@ def operation_count(params: PlannerParams, humans: int = REFERENCE_HUMANS) -> fl
         humans: tracked humans H.
 
     Returns:
-        ``N * T * (psi_samples + H * prediction_samples) + costmap cells`` (a count).
+        ``N * T * (psi_samples + H * prediction_samples)``, plus the costmap cells and the
+        reveal checks in the same unit (a count; see the module docstring).
     """
+    candidates = candidate_count(params)
     per_step = params.psi_samples + max(0, humans) * params.prediction_samples
-    return float(candidate_count(params) * params.horizon_steps * per_step) + costmap_cells(params)
+    checks = math.ceil(params.horizon_steps / params.reveal_check_steps)
+    reveal = REVEAL_OPS * candidates * checks * params.psi_samples
+    return (float(candidates * params.horizon_steps * per_step)
+            + OPS_PER_CELL * costmap_cells(params) + reveal)

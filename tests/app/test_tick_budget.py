@@ -191,3 +191,30 @@ def test_a_20_hz_loop_gives_the_planner_half_of_its_50_ms_period(
                    backend=HallwayBackend(), planner=PeekPassPlanner(), s_per_op=S_PER_OP)
     assert slow.tick_budget is not None and slow.tick_budget.period_s == pytest.approx(0.1)
     slow.tick_budget.check(defaults, costly, ("psi_samples",))
+
+
+#: issue 29's set: fine cells, the widest band, the longest footprints, a reveal check every
+#: step; each in range, together the loop ran at 2.6 Hz (on this machine's planner about 70x
+#: the defaults' tick time)
+FINE_MAP = {"costmap_resolution_m": 0.006, "inflation_m": 3.0, "footprint_lidar_range_m": 50.0,
+            "footprint_camera_range_m": 50.0, "reveal_check_steps": 1}
+
+
+def test_the_map_and_reveal_fields_are_counted() -> None:
+    base = operation_count(PlannerParams())
+    assert operation_count(PlannerParams(reveal_check_steps=1)) > base
+    assert operation_count(PlannerParams(inflation_m=3.0)) > base
+    # a 0.006 m map is ~1300x the cells of the 0.05 m default: it must weigh like it
+    assert operation_count(PlannerParams(**FINE_MAP)) > 20 * base
+
+
+def test_patch_params_refuses_the_fine_map_set_naming_its_cost_fields(tmp_path: Path) -> None:
+    runtime = runtime_with_peek(tmp_path, s_per_op=S_PER_OP)
+    client = unstarted_client(runtime)
+    before = client.get("/api/params").json()
+    response = client.patch("/api/params", json=FINE_MAP)
+    assert response.status_code == 422, response.text
+    assert [item["loc"] for item in response.json()["detail"]] == [
+        ["body", "costmap_resolution_m"], ["body", "inflation_m"], ["body", "reveal_check_steps"]]
+    assert client.get("/api/params").json() == before  # nothing applied
+    assert client.patch("/api/params", json={"reveal_check_steps": 2}).status_code == 200
