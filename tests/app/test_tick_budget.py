@@ -196,7 +196,7 @@ def test_a_20_hz_loop_gives_the_planner_half_of_its_50_ms_period(
 #: issue 29's set: fine cells, the widest band, the longest footprints, a reveal check every
 #: step; each in range, together the loop ran at 2.6 Hz (on this machine's planner about 70x
 #: the defaults' tick time)
-FINE_MAP = {"costmap_resolution_m": 0.006, "inflation_m": 3.0, "footprint_lidar_range_m": 50.0,
+FINE_MAP: dict[str, Any] = {"costmap_resolution_m": 0.006, "inflation_m": 3.0, "footprint_lidar_range_m": 50.0,
             "footprint_camera_range_m": 50.0, "reveal_check_steps": 1}
 
 
