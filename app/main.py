@@ -108,7 +108,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         rt = runtime if runtime is not None else Runtime(settings)
         app.state.runtime = rt
         app.state.store, recorder = open_recorder(settings, rt)
-        app.state.recordings = open_recordings(settings, rt, recorder)
+        app.state.recordings = open_recordings(settings, rt, recorder, policy)
         app.state.tuning = open_tuning(settings, app.state.store.path if app.state.store else None)
         rt.start()
         app.state.estop_listener = _start_estop_listener(settings, rt, policy)

@@ -8,8 +8,10 @@ finds it. Operator commands go to the same file. The writing happens in a
 child process (``app.recording.process``); this module decides, on the loop
 thread and cheaply, which file each tick belongs to. ``PEEKPASS_RECORD=false``
 switches files off; ``PEEKPASS_FOXGLOVE_PORT`` publishes the same channels
-live (``foxglove.start_server`` on 127.0.0.1 in the recorder process, a sink
-of the same context as the files).
+live (``foxglove.start_server`` on an internal 127.0.0.1 port in the recorder
+process, a sink of the same context as the files), behind an
+``app.viz.gate.AccessGate`` on that port: the API's Host and Origin rules, which
+the SDK's server cannot apply itself (``FOXGLOVE_ORIGINS`` are allowed there too).
 
 Retention: after each file closes (and at start) the folder is cut to
 ``PEEKPASS_RECORDINGS_MAX_MB``, oldest modification time first; the file
@@ -18,6 +20,7 @@ being written is never deleted.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import uuid
 from collections.abc import Callable
@@ -31,8 +34,10 @@ from app.recording.recorder import FileSpec
 
 if TYPE_CHECKING:
     from app.runtime import Runtime
+    from app.security import AccessPolicy
     from app.settings import Settings
     from app.snapshot import Snapshot
+    from app.viz.gate import AccessGate
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +45,8 @@ log = logging.getLogger(__name__)
 RECORDINGS_DIR = "recordings"
 #: loopback only: the SDK's WebSocket server has no token check
 FOXGLOVE_HOST = "127.0.0.1"
+#: browser origins the Foxglove gate admits besides the API's: the Foxglove web app
+FOXGLOVE_ORIGINS = frozenset({"https://app.foxglove.dev"})
 
 
 def recordings_dir(settings: Settings) -> Path:
@@ -116,6 +123,8 @@ class MissionRecordings:
         self._runtime = runtime
         self._spec: FileSpec | None = None
         self.deleted: list[Path] = []
+        #: the access gate in front of the Foxglove live server (``start_live``)
+        self.live_gate: AccessGate | None = None
         if settings.record:
             self.folder.mkdir(parents=True, exist_ok=True)
             self.deleted += enforce_cap(self.folder, self.max_bytes)
@@ -124,12 +133,26 @@ class MissionRecordings:
         self._unsubscribe = runtime.subscribe(self._on_snapshot)
         runtime.operator_listeners.append(self.recorder.operator)
 
-    def start_live(self, port: int) -> int:
-        """Start the Foxglove WebSocket server on 127.0.0.1 (in the recorder process); returns its port.
+    def start_live(self, port: int, policy: AccessPolicy | None = None) -> int:
+        """Start the Foxglove WebSocket server (in the recorder process, on a free internal port of
+        127.0.0.1) behind an access gate on ``FOXGLOVE_HOST:port``; returns the gate's port.
 
-        Raises: RuntimeError when it cannot start.
+        Args:
+            port: the public port (0: a free one).
+            policy: the API's access policy (default: loopback only, no token), with
+                ``FOXGLOVE_ORIGINS`` added.
+
+        Raises: RuntimeError or OSError when it cannot start.
         """
-        return self.recorder.start_live(FOXGLOVE_HOST, port)
+        from app.security import AccessPolicy
+        from app.viz.gate import AccessGate
+
+        policy = policy or AccessPolicy()
+        policy = dataclasses.replace(policy, allowed_origins=policy.allowed_origins | FOXGLOVE_ORIGINS)
+        internal = self.recorder.start_live(FOXGLOVE_HOST, 0)
+        self.live_gate = AccessGate(policy, FOXGLOVE_HOST, port, internal,
+                                    name="the Foxglove live server").start()
+        return self.live_gate.port
 
     def _on_snapshot(self, snap: Snapshot) -> None:
         # The loop thread: a queue put; a full queue drops the tick and counts it.
@@ -154,16 +177,20 @@ class MissionRecordings:
     def close(self) -> None:
         """Stop recording (after the loop stopped): close the open file and the live server."""
         self._unsubscribe()
+        if self.live_gate is not None:
+            self.live_gate.stop()
         if self.recorder.operator in self._runtime.operator_listeners:
             self._runtime.operator_listeners.remove(self.recorder.operator)
         self.recorder.close()
 
 
-def open_recordings(settings: Settings, runtime: Runtime, store_recorder: Any = None) -> MissionRecordings | None:
+def open_recordings(settings: Settings, runtime: Runtime, store_recorder: Any = None,
+                    policy: AccessPolicy | None = None) -> MissionRecordings | None:
     """Mission recordings of a runtime (None when neither files nor the live server are on).
 
     Args:
         store_recorder: the run store's ``RunRecorder`` (its run ids name the files).
+        policy: the API's access policy, for the gate in front of the live server.
 
     A live server that cannot start is logged; the files are still recorded.
     """
@@ -177,7 +204,7 @@ def open_recordings(settings: Settings, runtime: Runtime, store_recorder: Any = 
         return None
     if settings.foxglove_port is not None:
         try:
-            port = recordings.start_live(settings.foxglove_port)
+            port = recordings.start_live(settings.foxglove_port, policy)
             log.info("Foxglove live server on ws://%s:%d", FOXGLOVE_HOST, port)
         except Exception:  # noqa: BLE001 - the dashboard works without it
             log.exception("Foxglove live server failed to start")

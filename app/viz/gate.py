@@ -1,11 +1,14 @@
-"""The viser gate: the API's access rules in front of the viser 3D view.
+"""The access gate: the API's access rules in front of the viser 3D view and the Foxglove live server.
 
 viser (the 3D view of the peek-and-pass planner, Sharma & How, "Look Before You
 Leap") serves its page and its WebSocket on one port and offers no hook to look
 at a connection's headers, so on its own it takes GUI updates (the risk
 sliders) from any page in the operator's browser. ``VizScene`` therefore binds
-viser to an internal port on 127.0.0.1 and puts this gate on the configured
-``PEEKPASS_VISER_HOST:PEEKPASS_VISER_PORT``:
+viser to a Unix socket in a private folder (no TCP port at all) and puts this
+gate on the configured ``PEEKPASS_VISER_HOST:PEEKPASS_VISER_PORT``. The
+Foxglove SDK's live server has no such hook either; it listens on an internal
+loopback port and a gate serves ``PEEKPASS_FOXGLOVE_PORT``
+(``app.recording.missions``). Each gate:
 
 - it reads each connection's request head (at most ``MAX_HEAD_BYTES``, within
   ``HEAD_TIMEOUT_S``), decides with ``AccessPolicy.refusal`` exactly as the API
@@ -18,8 +21,10 @@ viser to an internal port on 127.0.0.1 and puts this gate on the configured
   ``Connection: close``);
 - at most ``MAX_CLIENTS`` connections at once; more are closed at accept.
 
-What stays open: viser's internal port is reachable by processes on the
-robot's computer (loopback only, a new free port at every start).
+What stays open: the Foxglove server's internal port is reachable by processes
+on the robot's computer (loopback only, a new free port at every start; the
+SDK cannot listen anywhere else). viser's socket is reachable only by the
+server's own user (the folder is 0700).
 """
 
 from __future__ import annotations
@@ -67,21 +72,24 @@ def _scope(request: h11.Request, peer: Any) -> dict[str, Any]:
             "query_string": query.encode("latin-1"), "headers": headers, "client": client}
 
 
-class ViserGate:
-    """An access-checking TCP proxy in front of viser, in its own thread and event loop.
+class AccessGate:
+    """An access-checking TCP proxy, in its own thread and event loop.
 
     Args:
         policy: the API's access policy.
         host: public bind address.
         port: public port (0: a free one, see ``port`` after ``start``).
-        upstream_port: viser's internal port on 127.0.0.1.
+        upstream: where admitted connections go: a Unix socket's path, or a port on 127.0.0.1.
+        name: what is behind the gate, for the 502 answer when it is not there.
     """
 
-    def __init__(self, policy: AccessPolicy, host: str, port: int, upstream_port: int) -> None:
+    def __init__(self, policy: AccessPolicy, host: str, port: int, upstream: str | int,
+                 name: str = "the 3D view") -> None:
         self.policy = policy
         self.host = host
         self.port = port
-        self.upstream_port = upstream_port
+        self.upstream = upstream
+        self.name = name
         #: connections refused, by status code (for tests and logs)
         self.refused: dict[int, int] = {}
         self._open = 0
@@ -89,13 +97,13 @@ class ViserGate:
         self._thread: threading.Thread | None = None
         self._server: asyncio.Server | None = None
 
-    def start(self) -> ViserGate:
+    def start(self) -> AccessGate:
         """Bind and serve (callable from inside another running event loop, e.g. a lifespan).
 
         Raises:
             OSError: the public address cannot be bound.
         """
-        self._thread = threading.Thread(target=self._loop.run_forever, name="peekpass-viser-gate",
+        self._thread = threading.Thread(target=self._loop.run_forever, name="peekpass-access-gate",
                                         daemon=True)
         self._thread.start()
 
@@ -159,7 +167,7 @@ class ViserGate:
         scope = _scope(request, writer.get_extra_info("peername"))
         refusal = self.policy.refusal(scope)
         if refusal is not None:
-            log.warning("viser gate refused %s %s: %s", scope["type"], scope["path"], refusal.message)
+            log.warning("%s gate refused %s %s: %s", self.name, scope["type"], scope["path"], refusal.message)
             await self._refuse(writer, refusal.status, refusal.loc, refusal.message, refusal.kind)
             return
         if scope["type"] == "http" and self.policy.signs_in(scope):
@@ -167,9 +175,12 @@ class ViserGate:
             await writer.drain()
             return
         try:
-            up_reader, up_writer = await asyncio.open_connection("127.0.0.1", self.upstream_port)
+            if isinstance(self.upstream, str):
+                up_reader, up_writer = await asyncio.open_unix_connection(self.upstream)
+            else:
+                up_reader, up_writer = await asyncio.open_connection("127.0.0.1", self.upstream)
         except OSError:
-            await self._refuse(writer, 502, ["viser"], "the 3D view is not running", "unavailable")
+            await self._refuse(writer, 502, ["upstream"], f"{self.name} is not running", "unavailable")
             return
         up_writer.write(head)
         pipes = [asyncio.create_task(self._pipe(reader, up_writer)),

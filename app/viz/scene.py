@@ -8,9 +8,10 @@ fan and the chosen plan. Scene nodes are created once under tree paths
 (``/world/...``, ``/plan/...``) and updated through their handles inside
 ``server.atomic()``.
 
-Access: viser has no access control of its own, so it listens on an internal
-loopback port and ``app.viz.gate.ViserGate`` serves the configured host and
-port with the API's rules (Host, Origin, token) in front of it.
+Access: viser has no access control of its own, so it listens on a Unix socket
+in a private folder (``app.viz.unix_socket``; no TCP port) and
+``app.viz.gate.AccessGate`` serves the configured host and port with the API's
+rules (Host, Origin, token) in front of it.
 
 Threads: the scene is updated from this module's own thread, which only reads
 immutable snapshots. GUI callbacks run in viser's thread pool and call
@@ -24,6 +25,7 @@ import logging
 import math
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,7 +36,8 @@ from app.param_ranges import slider_ranges
 from app.runtime import Runtime
 from app.security import AccessPolicy
 from app.snapshot import Snapshot, planner_params_model
-from app.viz.gate import ViserGate
+from app.viz.gate import AccessGate
+from app.viz.unix_socket import private_socket_path, remove_socket_folder, viser_on_unix_socket
 from planner.mapping import Costmap, StaticClearance, resample_layer
 from planner.state import Observation
 
@@ -90,7 +93,8 @@ class VizScene:
         self.port = port
         self.policy = policy if policy is not None else AccessPolicy()
         self.server: viser.ViserServer | None = None
-        self.gate: ViserGate | None = None
+        self.gate: AccessGate | None = None
+        self.socket_path: Path | None = None
         self._sliders: dict[str, Any] = {}
         self._handles: dict[str, Any] = {}
         self._fresh = threading.Event()
@@ -107,12 +111,14 @@ class VizScene:
 
     # -- lifecycle ----------------------------------------------------------
     def start(self) -> None:
-        self.server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)  # internal
+        self.socket_path = private_socket_path()
+        with viser_on_unix_socket(self.socket_path) as internal:  # no TCP port: only the gate's
+            self.server = viser.ViserServer(host=internal, port=0, verbose=False)
         try:
-            self.gate = ViserGate(self.policy, self.host, self.port,
-                                  int(self.server.get_port())).start()
+            self.gate = AccessGate(self.policy, self.host, self.port, str(self.socket_path)).start()
         except OSError:
             self.server.stop()
+            remove_socket_folder(self.socket_path)
             raise
         self.port = self.gate.port
         obs = self.runtime.snapshot.obs
@@ -136,6 +142,8 @@ class VizScene:
             self.gate.stop()
         if self.server is not None:
             self.server.stop()
+        if self.socket_path is not None:
+            remove_socket_folder(self.socket_path)
 
     # -- GUI ------------------------------------------------------------------
     def _build_gui(self) -> None:

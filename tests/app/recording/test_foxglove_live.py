@@ -84,3 +84,27 @@ def test_the_live_server_is_refused_in_token_mode() -> None:
     with pytest.raises(UsageError, match="foxglove"):
         check_serve_settings(settings)
     check_serve_settings(fast_settings(foxglove_port=8765))  # loopback, no token: allowed
+
+
+def test_the_live_port_refuses_a_page_from_another_origin(tmp_path: Path) -> None:
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    port = free_port()
+    settings = fast_settings(data_dir=tmp_path, demo=True, record=False, foxglove_port=port)
+    runtime = Runtime(settings, backend=HallwayBackend(), planner=GoalPlanner())
+    with TestClient(create_app(settings, runtime=runtime)) as client:
+        wait_for(lambda: client.app.state.recordings.recorder.ticks_written >= 2, timeout_s=10.0)
+        for origin, host in (("http://evil.com", "127.0.0.1"), (None, "evil.com")):
+            sock = socket.create_connection(("127.0.0.1", port), timeout=5.0)
+            with pytest.raises(InvalidStatus) as info:
+                connect(f"ws://{host}:{port}", sock=sock, subprotocols=["foxglove.sdk.v1"],  # type: ignore[list-item]
+                        origin=origin, open_timeout=10)
+            sock.close()
+            assert info.value.response.status_code == (403 if origin else 421)
+        assert client.app.state.recordings.live_gate.refused == {403: 1, 421: 1}
+        # the Foxglove web app and a local client without an Origin are served
+        for origin in ("https://app.foxglove.dev", None):
+            with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"],  # type: ignore[list-item]
+                         origin=origin, open_timeout=10) as ws:
+                assert json.loads(ws.recv(timeout=10))["op"] == "serverInfo"
