@@ -10,6 +10,7 @@ lifespan. Routes live in ``app.routes``, one router per resource.
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import math
@@ -25,6 +26,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from app.http_guard import MAX_BODY_BYTES
+from app.pacing import RequestPacer
 from app.recording.missions import open_recordings
 from app.recording.replay import mount_replays
 from app.routes import control, health, missions, params, runs, sim, state, stream, tuning
@@ -124,6 +126,12 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
                 log.exception("viser 3D view failed to start")
                 viz = None
         app.state.viz = viz
+        # Everything built so far (modules, torch, the planner) lives as long as the server:
+        # moved out of the collector's sight, a full collection triggered by web garbage scans
+        # only what came after, not the whole heap with the GIL held (0.3-0.7 s stalls of the
+        # control loop under a REST flood, issue 29).
+        gc.collect()
+        gc.freeze()
         try:
             yield
         finally:
@@ -151,6 +159,8 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         max_body_size=MAX_BODY_BYTES,  # a 413 before a larger body is read
     )
     app.add_middleware(AccessControl, policy=policy)
+    # outside the access rules: junk is paced too (the e-stop never is), see app.pacing
+    app.add_middleware(RequestPacer, rate_per_s=settings.http_rate_per_s, burst=settings.http_burst)
     app.state.settings = settings
     app.add_exception_handler(RequestValidationError, _validation_error)
     for module in (health, state, params, missions, control, sim, stream, runs, tuning):

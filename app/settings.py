@@ -65,6 +65,10 @@ class Settings(BaseSettings):
     """Open HTTP/WebSocket connections at most (lowered to stay below the fd limit)."""
     http_header_timeout_s: float = Field(default=5.0, ge=0.2, le=60.0)
     """A whole request (head and body) must arrive within this [s] (see app.http_guard)."""
+    http_rate_per_s: float = Field(default=100.0, ge=1.0, le=100_000.0)
+    """HTTP requests per second served to each client address; more wait their turn (app.pacing)."""
+    http_burst: int = Field(default=100, ge=1, le=100_000)
+    """HTTP requests a client address may send at once before pacing starts (app.pacing)."""
     estop_listener: bool = True
     """Serve the reserved e-stop listener (app.estop_listener) beside the HTTP server."""
     estop_host: str = "127.0.0.1"

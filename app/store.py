@@ -210,6 +210,8 @@ class RunStore:
         self.session = uuid.uuid4().hex[:8]
         self.dropped = 0
         self.write_errors = 0
+        #: committed write batches so far: a reader's cache of a query is stale once it moves
+        self.version = 0
         self.moved_aside: Path | None = None
         self.corrupt_reason: str | None = None
         self._queue: queue.Queue[tuple[str, dict[str, Any]] | threading.Event | None] = (
@@ -372,6 +374,7 @@ class RunStore:
                     op, row = item
                     conn.execute(_INSERT if op == "insert" else _FINISH, row)
             conn.commit()
+            self.version += 1
         except sqlite3.Error:
             self.write_errors += 1
             log.exception("run store write failed (%d failures)", self.write_errors)

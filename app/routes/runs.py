@@ -3,14 +3,26 @@
 Every mission the peek-and-pass planner of Sharma & How ("Look Before You
 Leap", MIT) ran, with its scenario, parameters, metrics and outcome, as kept
 by ``app.store`` across server restarts. Read-only; newest first.
+
+A page of 500 runs is about 1 MB of JSON and tens of milliseconds of Python
+(SQLite rows, JSON columns, models), all under the GIL the control loop needs
+too; 40 clients looping on it starved the loop (issue 29). So ``GET /api/runs``
+builds one page at a time (``RunPages``: the rest wait on the event loop, not
+on threads), serialises it once with pydantic, and serves the same bytes to
+every request for that page until the store commits a write or ``PAGE_TTL_S``
+passes (a running run's recording grows).
 """
 
 from __future__ import annotations
 
+import threading
+import time
+from collections import OrderedDict
 from typing import Annotated, Any, Literal
 
+import anyio
 from fastapi import APIRouter, HTTPException, Query
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, Field
 from starlette.requests import HTTPConnection
 
@@ -19,6 +31,11 @@ from app.recording.reader import is_complete
 from app.store import RunRecord, RunStore
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
+
+#: longest time a built page of ``GET /api/runs`` is served again [s]
+PAGE_TTL_S = 1.0
+#: built pages kept (distinct limit/offset/status queries)
+PAGES_KEPT = 16
 
 RunStatus = Literal["running", "succeeded", "failed", "cancelled", "interrupted"]
 
@@ -86,17 +103,70 @@ def get_store(conn: HTTPConnection) -> RunStore:
     return store
 
 
+class RunPages:
+    """Built pages of ``GET /api/runs`` (JSON bytes), one built at a time.
+
+    A page is reused while the store's ``version`` is the one it was built at
+    and it is younger than ``PAGE_TTL_S``; at most ``PAGES_KEPT`` are kept.
+    """
+
+    def __init__(self) -> None:
+        self.limiter = anyio.CapacityLimiter(1)
+        #: pages built (for tests: a flood of one query builds few)
+        self.built = 0
+        self._pages: OrderedDict[tuple[Any, ...], tuple[int, float, bytes]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: tuple[Any, ...], version: int) -> bytes | None:
+        with self._lock:
+            page = self._pages.get(key)
+        if page is None or page[0] != version or time.monotonic() - page[1] > PAGE_TTL_S:
+            return None
+        return page[2]
+
+    def put(self, key: tuple[Any, ...], version: int, body: bytes) -> None:
+        with self._lock:
+            self.built += 1
+            self._pages[key] = (version, time.monotonic(), body)
+            self._pages.move_to_end(key)
+            while len(self._pages) > PAGES_KEPT:
+                self._pages.popitem(last=False)
+
+
+def run_pages(conn: HTTPConnection) -> RunPages:
+    """The app's ``RunPages`` (made on first use, on the event loop)."""
+    pages: RunPages | None = getattr(conn.app.state, "run_pages", None)
+    if pages is None:
+        pages = conn.app.state.run_pages = RunPages()
+    return pages
+
+
 @router.get("", response_model=RunsOut)
-def list_runs(
+async def list_runs(
     conn: HTTPConnection,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
     status: RunStatus | None = None,
-) -> RunsOut:
+) -> Response:
     """Stored runs, newest first; ``status`` filters (e.g. ``interrupted``)."""
     store = get_store(conn)
-    records = store.list_runs(limit=limit, offset=offset, status=status)
-    return RunsOut(total=store.count_runs(status), runs=[run_out(r, conn) for r in records])
+    pages = run_pages(conn)
+    key = (limit, offset, status)
+    body = pages.get(key, store.version)
+    if body is None:
+        def build() -> bytes:
+            version = store.version
+            ready = pages.get(key, version)  # built while this request waited for its turn
+            if ready is not None:
+                return ready
+            records = store.list_runs(limit=limit, offset=offset, status=status)
+            page = RunsOut(total=store.count_runs(status), runs=[run_out(r, conn) for r in records])
+            built = page.model_dump_json().encode()
+            pages.put(key, version, built)
+            return built
+
+        body = await anyio.to_thread.run_sync(build, limiter=pages.limiter)
+    return Response(content=body, media_type="application/json")
 
 
 @router.get("/{run_id}", response_model=RunOut)

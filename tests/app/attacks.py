@@ -3,7 +3,10 @@
 ``python -m tests.app.attacks connect-flood PORT SECONDS`` opens connections to
 127.0.0.1:PORT as fast as it can for SECONDS, keeping the newest
 ``KEEP_OPEN`` open (the older ones are closed), and prints how many it opened.
-A separate process, so the flood does not share the server's GIL.
+``python -m tests.app.attacks rest-flood PORT SECONDS CLIENTS PATH`` runs
+CLIENTS keep-alive clients, each sending ``GET PATH`` in a loop for SECONDS,
+and prints the answers by status. Separate processes, so a flood does not
+share the server's GIL.
 """
 
 from __future__ import annotations
@@ -43,6 +46,46 @@ def connect_flood(port: int, seconds: float) -> int:
     return count
 
 
+def rest_flood(port: int, seconds: float, clients: int, path: str) -> dict[int, int]:
+    """``clients`` threads looping ``GET path`` on keep-alive connections; answers by status."""
+    import http.client
+    import threading
+
+    statuses: dict[int, int] = {}
+    lock = threading.Lock()
+    end = time.monotonic() + seconds
+
+    def client() -> None:
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10.0)
+        while time.monotonic() < end:
+            try:
+                conn.request("GET", path)
+                response = conn.getresponse()
+                response.read()
+                status = response.status
+            except (OSError, http.client.HTTPException):
+                conn.close()
+                conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10.0)
+                status = 0
+            with lock:
+                statuses[status] = statuses.get(status, 0) + 1
+        conn.close()
+
+    threads = [threading.Thread(target=client) for _ in range(clients)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return statuses
+
+
+def start_rest_flood(port: int, seconds: float, clients: int, path: str) -> subprocess.Popen[str]:
+    """``rest_flood`` in a child process (its answers by status, as JSON, on stdout when it ends)."""
+    return subprocess.Popen([sys.executable, "-m", "tests.app.attacks", "rest-flood", str(port),
+                             str(seconds), str(clients), path], cwd=ROOT, stdout=subprocess.PIPE,
+                            text=True)
+
+
 def start_connect_flood(port: int, seconds: float) -> subprocess.Popen[str]:
     """``connect_flood`` in a child process (read its count from stdout when it ends)."""
     return subprocess.Popen([sys.executable, "-m", "tests.app.attacks", "connect-flood", str(port),
@@ -50,10 +93,16 @@ def start_connect_flood(port: int, seconds: float) -> subprocess.Popen[str]:
 
 
 def main(argv: list[str]) -> int:
-    kind, port, seconds = argv
-    if kind != "connect-flood":
+    import json
+
+    kind, port, seconds, *rest = argv
+    if kind == "connect-flood":
+        print(connect_flood(int(port), float(seconds)), flush=True)
+    elif kind == "rest-flood":
+        clients, path = rest
+        print(json.dumps(rest_flood(int(port), float(seconds), int(clients), path)), flush=True)
+    else:
         raise SystemExit(f"unknown attack {kind!r}")
-    print(connect_flood(int(port), float(seconds)), flush=True)
     return 0
 
 
