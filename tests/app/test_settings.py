@@ -19,6 +19,8 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "port": ("9001", 9001),
     "http_max_connections": ("128", 128),
     "http_header_timeout_s": ("2.5", 2.5),
+    "http_rate_per_s": ("40", 40.0),
+    "http_burst": ("20", 20),
     "estop_listener": ("false", False),
     "estop_host": ("::1", "::1"),
     "estop_port": ("9002", 9002),
