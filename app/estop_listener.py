@@ -17,6 +17,13 @@ rules (token, Origin, Host). Its budget is small and fixed: at most
 one, so idle connections cannot lock it), ``REQUEST_DEADLINE_S`` to deliver the
 request, ``MAX_REQUEST_BYTES`` per request, one request per connection.
 
+Nothing a client does ends the loop: each round reads the clients with data
+before it accepts (and reads each newcomer at once), so a request that came
+with its connection is answered before a flood can evict it; an error on one
+connection closes that connection only. Should the thread still end or stall,
+``problem()`` says so: the app turns it into a runtime fault (the robot stops
+and holds) and a ``degraded`` reason in ``/api/health``.
+
 This is a software e-stop: it stops the commands the robot is sent, it does not
 cut motor power (see docs/HARDWARE.md for the hardware e-stop).
 """

@@ -24,8 +24,9 @@ from typing import Any
 
 import websockets.asyncio.server
 
-#: the host viser is given; ``serve`` binds the Unix socket for it
-UNIX_HOST = "peekpass-unix-socket"
+#: the host viser is given; ``serve`` binds the Unix socket for it (viser prints it in its
+#: start-up banner, with a meaningless port: the way in is the gate)
+UNIX_HOST = "private-unix-socket"
 
 _PATCH_LOCK = threading.Lock()
 
