@@ -112,6 +112,13 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         app.state.store, recorder = open_recorder(settings, rt)
         app.state.recordings = open_recordings(settings, rt, recorder, policy)
         app.state.tuning = open_tuning(settings, app.state.store.path if app.state.store else None)
+        # Everything built so far (modules, torch, the planner) lives as long as the server:
+        # moved out of the collector's sight, a full collection triggered by web garbage scans
+        # only what came after, not the whole heap with the GIL held (0.3-0.7 s stalls of the
+        # control loop under a REST flood, issue 29). Before the loop and the drive start: the
+        # collection here holds the GIL for as long.
+        gc.collect()
+        gc.freeze()
         rt.start()
         app.state.estop_listener = _start_estop_listener(settings, rt, policy)
         viz = None
@@ -126,12 +133,6 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
                 log.exception("viser 3D view failed to start")
                 viz = None
         app.state.viz = viz
-        # Everything built so far (modules, torch, the planner) lives as long as the server:
-        # moved out of the collector's sight, a full collection triggered by web garbage scans
-        # only what came after, not the whole heap with the GIL held (0.3-0.7 s stalls of the
-        # control loop under a REST flood, issue 29).
-        gc.collect()
-        gc.freeze()
         try:
             yield
         finally:
@@ -146,6 +147,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
                 app.state.recordings.close()
             if recorder is not None:
                 recorder.close(rt)
+            gc.unfreeze()  # collectable again (an app built in a longer-lived process, e.g. tests)
 
     docs = docs_enabled(settings.host, settings.docs)
     app = FastAPI(
