@@ -11,7 +11,8 @@ client looping on 429s loops faster.
 
 ``RequestPacer`` (outermost ASGI middleware) therefore paces HTTP requests per
 client address with a token bucket (``rate_per_s``, ``burst``): a request
-within the budget goes straight on; one beyond it waits for its turn, asleep
+within the budget goes straight on (a page of run history or a replay counts
+``HEAVY_WEIGHT`` requests); one beyond it waits for its turn, asleep
 (no CPU, no GIL), so a closed-loop flood slows to the budget; one whose turn
 is more than ``MAX_WAIT_S`` away waits ``MAX_WAIT_S`` and gets 429 with
 ``Retry-After``. ``POST /api/estop`` is never paced, nor are WebSockets (the
@@ -35,6 +36,10 @@ MAX_WAIT_S = 2.0
 CLIENTS_KEPT = 1024
 #: requests never paced: (method, path)
 EXEMPT = frozenset({("POST", "/api/estop")})
+#: reads that answer with whole pages of history (a 500-run page is ~1 MB) count this many
+#: requests each, so a flood of them moves a tenth of the bytes
+HEAVY_PREFIXES = ("/api/runs", "/api/replay")
+HEAVY_WEIGHT = 10
 
 
 class _Bucket:
@@ -101,7 +106,8 @@ class RequestPacer:
         due = max(bucket.next_s, now)
         wait_s = max(0.0, due - self.burst_s - now)
         if wait_s <= MAX_WAIT_S:
-            bucket.next_s = due + self.interval_s
+            heavy = scope["method"] == "GET" and str(scope["path"]).startswith(HEAVY_PREFIXES)
+            bucket.next_s = due + self.interval_s * (HEAVY_WEIGHT if heavy else 1)
         return wait_s
 
 

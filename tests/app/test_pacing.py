@@ -9,7 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.main import create_app
-from app.pacing import MAX_WAIT_S, RequestPacer
+from app.pacing import HEAVY_WEIGHT, MAX_WAIT_S, RequestPacer
 from app.runtime import Runtime
 from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner, HallwayBackend
@@ -19,8 +19,8 @@ async def _app(scope: Any, receive: Any, send: Any) -> None:  # never called by 
     raise AssertionError
 
 
-def scope(client: str = "127.0.0.1") -> dict[str, Any]:
-    return {"type": "http", "method": "GET", "path": "/api/runs", "client": (client, 5000)}
+def scope(client: str = "127.0.0.1", path: str = "/api/state") -> dict[str, Any]:
+    return {"type": "http", "method": "GET", "path": path, "client": (client, 5000)}
 
 
 def test_turns_follow_the_rate_after_the_burst_and_past_the_wait_are_refused() -> None:
@@ -36,6 +36,9 @@ def test_turns_follow_the_rate_after_the_burst_and_past_the_wait_are_refused() -
     assert pacer._turn(scope("10.0.0.7")) == 0.0  # another address has its own bucket
     now[0] += 10.0  # an idle client saves up its burst again
     assert [pacer._turn(scope()) for _ in range(4)] == [0.0] * 4
+    now[0] += 10.0  # a page of run history counts HEAVY_WEIGHT requests
+    assert [pacer._turn(scope(path="/api/runs")) for _ in range(3)] == pytest.approx(
+        [0.0, HEAVY_WEIGHT * 0.1 - 0.3, 2 * HEAVY_WEIGHT * 0.1 - 0.3])
 
 
 def pacer_of(app: Any) -> RequestPacer:
