@@ -6,9 +6,9 @@ loop of a real ``peekpass serve`` to 3.4 ticks/s. Here the same server setup
 flooded from a separate process for ``FLOOD_S`` seconds while the test counts
 the loop's ticks and e-stops through ``POST /api/estop``. The bounds are the
 issue's own: at least 9.5 ticks/s in every 5 s window, no deadline fault,
-e-stop p99 at most 0.25 s. (Here the flood takes the loop from ~10 to ~9.4-10 ticks/s
-per window with the e-stop p99 at ~0.06-0.09 s; before the fix 3.8 ticks/s, 18 deadline misses,
-e-stops of 4.4 s.)
+e-stop p99 at most 0.25 s. (Here, at a load average of ~10 from other work, the flooded loop
+kept 9.8-10.2 ticks/s per window with the e-stop p99 at 0.09 s; before the fix 3.8 ticks/s,
+18 deadline misses, e-stops of 4.4 s.)
 
 The machine is shared: when other processes keep the loop from 9.5 ticks/s before any flood
 (measured first, for ``WINDOW_S`` seconds and more), the test is skipped rather than blamed on
