@@ -10,6 +10,7 @@ lifespan. Routes live in ``app.routes``, one router per resource.
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import math
@@ -27,6 +28,7 @@ from fastapi.staticfiles import StaticFiles
 from app.api_docs import mount_api_docs
 from app.csp import ContentSecurityPolicy
 from app.http_guard import MAX_BODY_BYTES
+from app.pacing import RequestPacer
 from app.recording.missions import open_recordings
 from app.recording.replay import mount_replays
 from app.routes import control, health, missions, params, runs, sim, state, stream, tuning
@@ -88,6 +90,7 @@ def _start_estop_listener(settings: Settings, runtime: Runtime, policy: AccessPo
                   settings.estop_host, settings.estop_port, exc)
         return None
     log.info("reserved e-stop listener on http://%s:%d/estop", settings.estop_host, listener.port)
+    runtime.fault_checks.append(listener.problem)  # should it ever stop: a fault, the robot holds
     return listener
 
 
@@ -109,8 +112,15 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         rt = runtime if runtime is not None else Runtime(settings)
         app.state.runtime = rt
         app.state.store, recorder = open_recorder(settings, rt)
-        app.state.recordings = open_recordings(settings, rt, recorder)
+        app.state.recordings = open_recordings(settings, rt, recorder, policy)
         app.state.tuning = open_tuning(settings, app.state.store.path if app.state.store else None)
+        # Everything built so far (modules, torch, the planner) lives as long as the server:
+        # moved out of the collector's sight, a full collection triggered by web garbage scans
+        # only what came after, not the whole heap with the GIL held (0.3-0.7 s stalls of the
+        # control loop under a REST flood, issue 29). Before the loop and the drive start: the
+        # collection here holds the GIL for as long.
+        gc.collect()
+        gc.freeze()
         rt.start()
         app.state.estop_listener = _start_estop_listener(settings, rt, policy)
         viz = None
@@ -139,6 +149,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
                 app.state.recordings.close()
             if recorder is not None:
                 recorder.close(rt)
+            gc.unfreeze()  # collectable again (an app built in a longer-lived process, e.g. tests)
 
     docs = docs_enabled(settings.host, settings.docs)
     app = FastAPI(
@@ -152,7 +163,9 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         max_body_size=MAX_BODY_BYTES,  # a 413 before a larger body is read
     )
     app.add_middleware(AccessControl, policy=policy)
-    app.add_middleware(ContentSecurityPolicy)  # outermost: refusals carry it too
+    # outside the access rules: junk is paced too (the e-stop never is), see app.pacing
+    app.add_middleware(RequestPacer, rate_per_s=settings.http_rate_per_s, burst=settings.http_burst)
+    app.add_middleware(ContentSecurityPolicy)  # outermost: refusals (and pacing's 429s) carry it too
     if docs:
         mount_api_docs(app, "/openapi.json")
     app.state.settings = settings

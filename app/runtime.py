@@ -134,6 +134,9 @@ class Runtime:
         #: told about every operator command: ``(kind, data)``, from the caller's thread; must return quickly
         self.operator_listeners: list[Callable[[str, dict[str, Any]], object]] = []
         self._faults: dict[str, str] = {}
+        #: checks run every tick (lock held), each returning a fault or "": a non-empty one stops
+        #: and holds the robot like any fault (e.g. ``EstopListener.problem``); must return quickly
+        self.fault_checks: list[Callable[[], str]] = []
         self._seq = 0
         self._scenario = self.backend.scenario_name or settings.scenario
         self._stop = threading.Event()
@@ -478,7 +481,8 @@ class Runtime:
         """Govern, send, advance, update missions and build the snapshot, not yet encoded (lock held)."""
         driven = self.missions.active  # the mission this tick's observation, plan and step belong to
         drive = self.backend.status()
-        faults = tuple(drive.faults) + tuple(self._faults.values())
+        checked = tuple(fault for fault in (check() for check in self.fault_checks) if fault)
+        faults = tuple(drive.faults) + tuple(self._faults.values()) + checked
         decision: Decision | None = None
         if obs is not None:
             self.governor.planner_command(plan.command, now)
@@ -503,7 +507,7 @@ class Runtime:
             self.backend.advance(dt)
         except BackendError as exc:
             self._faults["backend"] = f"advance failed: {exc}"
-        tick_faults = tuple(drive.faults) + tuple(self._faults.values())  # with this tick's send/advance
+        tick_faults = tuple(drive.faults) + tuple(self._faults.values()) + checked  # with this tick's send/advance
         held = held_by(decision, tick_faults)
         self._log_held(held)
         metrics = plain_metrics(self.backend.metrics())  # this step's, before a new demo lap resets

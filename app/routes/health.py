@@ -39,6 +39,10 @@ async def health(request: Request, runtime: RuntimeDep) -> HealthOut:
     if snap.held is not None:
         reasons.append(f"robot held ({snap.held.kind}): {snap.held.reason}")
     reasons += history_problems(request)
+    listener = getattr(request.app.state, "estop_listener", None)
+    problem = "" if listener is None else listener.problem()
+    if problem and problem not in snap.faults:  # before the loop's next tick reports it
+        reasons.append(problem)
     status: Literal["starting", "ok", "degraded"] = "degraded" if reasons else "ok"
     if runtime.running and runtime.starting and status == "ok":
         status, reasons = "starting", [STARTING_REASON]

@@ -285,8 +285,9 @@ class RosBackend(RobotBackend):
             self._faults.clear()
             self._zero_sent = False
 
-    def set_goal(self, xy_W: tuple[float, float] | None) -> None:
-        """Set or clear the mission goal, in the odometry frame [m]."""
+    def set_goal(self, xy_W: tuple[float, float] | None, tolerance_m: float | None = None) -> None:
+        """Set or clear the mission goal, in the odometry frame [m]; the robot does not judge
+        arrival (``goal_reached`` stays None), so ``tolerance_m`` is the mission controller's."""
         with self._lock:
             self._goal = None if xy_W is None else np.array(xy_W, dtype=float)
 
