@@ -99,8 +99,9 @@ def run_episode(
     panic: bool = True,
     rear_walkers: str | None = None,
     rear_model: str | None = None,
+    hold_m: float | None = None,
 ) -> EpisodeResult:
-    """Run one episode to success, collision or timeout.
+    """Run one episode to success, collision, stuck or timeout (``sim.backend.SimBackend.outcome``).
 
     Args:
         scenario: a name from ``sim.scenarios.SCENARIOS`` or a ``Scenario``.
@@ -122,6 +123,8 @@ def run_episode(
             (``experiments.rear_contacts``).
         rear_model: rear model of a planner given by name
             (``planner.prediction.rear_yield.REAR_MODELS``; None: the planner's).
+        hold_m: hold distance of a forced-emergence scene given by name
+            (``sim.emergence``; None: the scene's default).
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -135,7 +138,9 @@ def run_episode(
     if max_time_s is not None and not max_time_s > 0:
         raise ScenarioError(f"max_time must be > 0, got {max_time_s:g}")
     if isinstance(scenario, str):
-        scenario = make_scenario(scenario, seed=seed, human_speed=human_speed, width_m=width_m, density=density)
+        scenario = make_scenario(
+            scenario, seed=seed, human_speed=human_speed, width_m=width_m, density=density, hold_m=hold_m
+        )
     if max_time_s is not None:
         scenario = dataclasses.replace(scenario, max_time_s=float(max_time_s))
     if rear_walkers is not None:

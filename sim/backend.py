@@ -20,6 +20,7 @@ while this simulator provides humans, sensors and the episode.
 from __future__ import annotations
 
 import dataclasses
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,7 @@ from backend import GroundTruth, SimulatedWorld
 from planner.state import Command, HumanTrack, Observation, RobotState
 from sim.blind_metrics import BlindMetrics
 from sim.crowd import Crowd
+from sim.exposure import EXPOSURE_BOUND_MPS, ExposureMeter
 from sim.metrics import EpisodeMetrics
 from sim.populate import build_crowd
 from sim.robot import PROFILES, SimRobot
@@ -44,6 +46,10 @@ HISTORY_S = 3.2
 GOAL_TOLERANCE_M = 0.5
 #: Ground-truth positions are buffered this often for track histories [s].
 _RECORD_EVERY_S = 0.5 * HISTORY_DT_S
+#: An episode toward the scenario's own goal ends ``"stuck"`` when the robot's best progress
+#: along its route grew by less than ``STUCK_PROGRESS_M`` over the last ``STUCK_WINDOW_S``.
+STUCK_WINDOW_S = 10.0
+STUCK_PROGRESS_M = 0.5
 
 
 class SimBackend(SimulatedWorld):
@@ -56,8 +62,15 @@ class SimBackend(SimulatedWorld):
         width_m: hallway width override [m].
         density: crowd density override [humans per 10 m].
         sensor_params: sensor geometry and noise.
-        stop_on_collision: end the episode at the first collision.
+        stop_on_collision: end the episode at the first contact with the robot
+            moving (``EpisodeMetrics.moving_contacts``: at fault or other moving)
+            or with a wall; contacts with the robot at rest never end it.
         physics_dt_s: largest physics step [s].
+        stuck_window_s: end an episode toward the scenario's goal as ``"stuck"``
+            after this long with less than ``STUCK_PROGRESS_M`` of route progress
+            [s] (None: never; a goal set with ``set_goal`` never ends so).
+        hidden_speed_bound_mps: walking-speed bound of hidden people in ``exposure_s``
+            (``sim.exposure``) [m/s].
 
     Raises:
         sim.scenarios.ScenarioError: unknown scenario or bad parameter.
@@ -76,11 +89,15 @@ class SimBackend(SimulatedWorld):
         sensor_params: SensorParams | None = None,
         stop_on_collision: bool = True,
         physics_dt_s: float = 0.05,
+        stuck_window_s: float | None = STUCK_WINDOW_S,
+        hidden_speed_bound_mps: float = EXPOSURE_BOUND_MPS,
     ) -> None:
         super().__init__()
         self.sensor_params = sensor_params or SensorParams()
         self.stop_on_collision = stop_on_collision
         self.physics_dt_s = physics_dt_s
+        self.stuck_window_s = stuck_window_s
+        self.hidden_speed_bound_mps = hidden_speed_bound_mps
         self._source: str | Scenario = scenario
         self._args: dict[str, float | None] = {"human_speed": human_speed, "width_m": width_m, "density": density}
         self._build(scenario, seed, self._args)
@@ -123,6 +140,9 @@ class SimBackend(SimulatedWorld):
         self._blind = BlindMetrics(
             hallway.grid, hallway.static_occupied, brake_mps2=self.profile.a_max_mps2, v_max_mps=self.profile.v_max_mps
         )
+        self._exposure = ExposureMeter(self.profile.a_max_mps2, self.hidden_speed_bound_mps)
+        self._best_along_m = float(self.route.locate(self.robot.position_W).along_m)
+        self._progress: deque[tuple[float, float]] = deque([(0.0, self._best_along_m)])
         self._slow = [
             (i, h.slow_at_s, h.slow_to_mps) for i, h in enumerate(sc.placed) if h.slow_at_s is not None
         ]
@@ -182,12 +202,12 @@ class SimBackend(SimulatedWorld):
     # -- the episode ------------------------------------------------------------
     @property
     def done(self) -> bool:
-        """Whether the episode ended (goal, collision or time limit)."""
+        """Whether the episode ended (goal, collision, stuck or time limit)."""
         return self._done
 
     @property
     def outcome(self) -> str | None:
-        """``"success"``, ``"collision"`` or ``"timeout"`` once ``done``, else None."""
+        """``"success"``, ``"collision"``, ``"stuck"`` or ``"timeout"`` once ``done``, else None."""
         return self._outcome
 
     @property
@@ -247,6 +267,7 @@ class SimBackend(SimulatedWorld):
         }
         out.update(self._metrics.as_dict())
         out.update(self._blind.as_dict())
+        out["exposure_s"] = round(self._exposure.exposure_s, 4)
         return out
 
     # -- hooks ---------------------------------------------------------------
@@ -256,6 +277,7 @@ class SimBackend(SimulatedWorld):
         positions = np.where(crowd.active[:, None], crowd.positions_W, np.inf)
         reading = self.sensors.update(s.x_m, s.y_m, s.theta_rad, positions, crowd.radii_m)
         seen = reading.seen_humans & crowd.active
+        self._exposure.observe(crowd.ids[seen])
         # Tracks start when a human is first seen (again) and end when unseen.
         restart = seen & ((self._seen_ids != crowd.ids) | ~np.isfinite(self._seen_since))
         self._seen_since[restart] = self.time_s
@@ -385,6 +407,9 @@ class SimBackend(SimulatedWorld):
         self._blind.step(
             dt_s, self.time_s + dt_s, robot_xy, self.robot.state.v_mps, radius, crowd.ids, crowd.positions_W, crowd.radii_m
         )
+        self._exposure.step(
+            dt_s, self.robot.state, radius, crowd.ids, crowd.positions_W, crowd.radii_m, crowd.active
+        )
         crowd.step(dt_s, robot_xy, robot_vel, radius)
         self.time_s += dt_s
         self._record_history()
@@ -420,7 +445,7 @@ class SimBackend(SimulatedWorld):
 
     def _check_done(self, robot_xy: np.ndarray) -> None:
         m = self._metrics
-        if self.stop_on_collision and (m.collisions_human or m.collisions_wall):
+        if self.stop_on_collision and (m.moving_contacts or m.collisions_wall):
             self._done, self._outcome = True, "collision"
             return
         if self.goal_W is not None:
@@ -434,5 +459,25 @@ class SimBackend(SimulatedWorld):
                 m.mark_success()
                 self._done, self._outcome = True, "success"
                 return
+        if self._stuck(robot_xy):
+            self._done, self._outcome = True, "stuck"
+            return
         if self.time_s >= self.scenario.max_time_s - 1e-9:
             self._done, self._outcome = True, "timeout"
+
+    def _stuck(self, robot_xy: np.ndarray) -> bool:
+        """Whether the best route progress grew by less than ``STUCK_PROGRESS_M`` in the last window.
+
+        Only for the scenario's own goal (route progress is measured along its
+        route) and with ``stuck_window_s`` set.
+        """
+        window = self.stuck_window_s
+        if window is None or not self._goal_is_far_end:
+            return False
+        self._best_along_m = max(self._best_along_m, float(self.route.locate(robot_xy).along_m))
+        q = self._progress
+        q.append((self.time_s, self._best_along_m))
+        cut = self.time_s - window + 1e-9
+        while len(q) >= 2 and q[1][0] <= cut:
+            q.popleft()
+        return q[0][0] <= cut and self._best_along_m - q[0][1] < STUCK_PROGRESS_M

@@ -134,6 +134,15 @@ class Crowd:
             numba, crowds of ``grid_min_humans`` slots or more in a straight
             hallway without boxes, routes or sight use the neighbour grid
             (``sim.crowd_grid``: pairs beyond 5 m dropped, under 1e-6 m/s^2 each).
+        oblivious: ``(N,)`` bool, humans who never react to anyone: no force term
+            moves them; they walk exactly their desired speed towards their next
+            waypoint (or along their direction, unrouted), and only the hard
+            projection that keeps bodies apart can push them (None: nobody).
+        hold_m: ``(N,)`` [m] hold distances: such a human stands still at its
+            start until the robot's centre is within this distance of
+            ``hold_from_W`` and then walks (NaN: no hold; None: nobody holds).
+        hold_from_W: ``(N, 2)`` [m] the points hold distances are measured from
+            (None: each human's start).
 
     Attributes:
         last_forces: the force terms of the latest ``step`` (None before one).
@@ -146,6 +155,9 @@ class Crowd:
         time_s: crowd time since construction [s].
         kernels: the kernels in use, ``"numba"`` or ``"numpy"``.
         grid_min_humans: slots from which the numba kernels use the neighbour grid.
+        oblivious: ``(N,)`` bool, read-only.
+        holding: ``(N,)`` bool, humans still standing at their start until the robot comes near.
+        released_s: ``(N,)`` [s] crowd time at which each held human was released (NaN: not yet or never held).
     """
 
     def __init__(
@@ -162,6 +174,9 @@ class Crowd:
         routes: list[np.ndarray | None] | None = None,
         depart_s: np.ndarray | None = None,
         kernels: str | None = None,
+        oblivious: np.ndarray | None = None,
+        hold_m: np.ndarray | None = None,
+        hold_from_W: np.ndarray | None = None,
     ) -> None:
         self.hallway = hallway
         self.kernels = crowd_kernels.resolve(kernels)
@@ -214,6 +229,17 @@ class Crowd:
         self._waiting_departure = self.routed & (self.depart_s > 0)
         for i in np.flatnonzero(self._waiting_departure):
             self._park(int(i))
+        self.oblivious = np.zeros(n, dtype=bool) if oblivious is None else np.asarray(oblivious, dtype=bool).reshape(n).copy()
+        self.oblivious.flags.writeable = False
+        self.hold_m = np.full(n, np.nan) if hold_m is None else np.asarray(hold_m, dtype=float).reshape(n).copy()
+        self.holding = np.isfinite(self.hold_m)
+        self.hold_from_W = (
+            self.positions_W.copy() if hold_from_W is None else np.asarray(hold_from_W, dtype=float).reshape(n, 2).copy()
+        )
+        self.released_s = np.full(n, np.nan)
+        #: Whether any slot is oblivious or held (fixed at construction; those slots move kinematically).
+        self._any_kinematic = bool(self.oblivious.any() or self.holding.any())
+        self.velocities_W[self.holding] = 0.0
 
     @property
     def size(self) -> int:
@@ -260,6 +286,8 @@ class Crowd:
         self._robot_xy_W = None if robot_xy_W is None else np.asarray(robot_xy_W, dtype=float)
         if self._any_routed:
             self._depart(robot_xy_W, robot_radius_m)
+        if self._any_kinematic:
+            self._release_holds(robot_xy_W)
         if self._grid_applies(dt_s, robot_radius_m):
             self._step_grid(dt_s, robot_xy_W, robot_velocity_W, robot_radius_m)
             self.time_s += dt_s
@@ -274,6 +302,8 @@ class Crowd:
             pairs = forces.pair_geometry(self.positions_W, self.velocities_W, robot_xy_W, robot_velocity_W, gain, reach)
         terms = self.force_terms(pairs)
         accel = self._total(terms)
+        if self._any_kinematic:
+            self._drive_kinematic(accel, terms)
         self.last_forces = terms
         self.total_accel_W = accel
         self.robot_accel_W = terms.robot_W
@@ -285,7 +315,7 @@ class Crowd:
         h = self.hallway
         if self.kernels != "numba" or self.size < self.grid_min_humans or not h.straight or len(h.boxes) > 0:
             return False
-        if self._any_routed or self.params.robot_by_sight or self.params.rear_walkers != "legacy":
+        if self._any_routed or self._any_kinematic or self.params.robot_by_sight or self.params.rear_walkers != "legacy":
             # The grid step carries the legacy decisions only.
             return False
         # Every pair the projection may check must lie inside the cutoff.
@@ -495,6 +525,49 @@ class Crowd:
         target[ignore & by_robot] = lanes[ignore & by_robot]
         result: np.ndarray = by_robot & ~ignore
         return result
+
+    def _release_holds(self, robot_xy_W: np.ndarray | None) -> None:
+        """Release the held humans the robot's centre has come within their hold distance of."""
+        if robot_xy_W is None or not self.holding.any():
+            return
+        d = self.hold_from_W - np.asarray(robot_xy_W, dtype=float)
+        near = self.holding & self.active & (np.hypot(d[:, 0], d[:, 1]) <= self.hold_m)
+        if near.any():
+            self.holding[near] = False
+            self.released_s[near] = self.time_s
+            self.velocities_W[near] = self.desired_speeds_mps[near, None] * self._walk_directions(near)
+
+    def _walk_directions(self, mask: np.ndarray) -> np.ndarray:
+        """Unit directions ``(k, 2)`` of the ``mask`` slots: to their next waypoint, or along their direction."""
+        idx = np.flatnonzero(mask)
+        out = np.zeros((len(idx), 2))
+        out[:, 0] = self.directions[idx]
+        for row, i in enumerate(idx):
+            route = self.routes[i]
+            if route is None:
+                continue
+            d = route[min(self.route_index[i], len(route) - 1)] - self.positions_W[i]
+            norm = float(np.hypot(d[0], d[1]))
+            if norm > 1e-9:
+                out[row] = d / norm
+        return out
+
+    def _drive_kinematic(self, accel_W: np.ndarray, terms: forces.ForceTerms) -> None:
+        """Held humans stand still and oblivious ones walk exactly their desired speed, in place.
+
+        Their rows of ``accel_W`` and of the robot's share ``terms.robot_W`` are
+        zeroed and their velocities set, so the Euler step moves them kinematically.
+        """
+        held = self.holding & self.active
+        walking = self.oblivious & self.active & ~held
+        kinematic = held | walking
+        if not kinematic.any():
+            return
+        accel_W[kinematic] = 0.0
+        terms.robot_W[kinematic] = 0.0
+        self.velocities_W[held] = 0.0
+        if walking.any():
+            self.velocities_W[walking] = self.desired_speeds_mps[walking, None] * self._walk_directions(walking)
 
     def _depart(self, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
         """Put routed humans whose departure time has come on their route's first point, if free."""

@@ -31,6 +31,10 @@ DODGE_LATERAL_MPS = 0.3
 DODGE_BEHIND_M = 3.0
 #: Rear dodge: how much faster along the hallway the human must be [m/s].
 DODGE_CLOSING_MPS = 0.2
+#: A contact is the robot's fault when, at its first step, the robot's velocity towards the person is at least this [m/s].
+AT_FAULT_MPS = 0.1
+#: A contact is at rest when, at its first step, the robot's speed is below this [m/s].
+AT_REST_MPS = 0.1
 
 
 @dataclass
@@ -54,6 +58,46 @@ class _Events:
             self.inside = condition.copy()
         else:
             self.inside = (self.inside | condition) & ~release
+
+
+@dataclass
+class _Contacts:
+    """Contacts with humans, classified at their first step (a slot re-used by a new id starts fresh).
+
+    A contact is one continuous run of steps in contact with one human. At its
+    first step it is *at fault* when the robot's velocity towards the person
+    (along the centre line) is at least ``AT_FAULT_MPS``, *at rest* when the
+    robot's speed is below ``AT_REST_MPS``, and *other moving* otherwise (the
+    robot moving, but not towards them: a person walking into its side or back).
+    """
+
+    inside: np.ndarray
+    ids: np.ndarray
+    at_fault: int = 0
+    at_rest: int = 0
+    other_moving: int = 0
+
+    def update(self, ids: np.ndarray, touching: np.ndarray, rel_W: np.ndarray, robot_velocity_W: np.ndarray) -> None:
+        if len(ids) != len(self.ids):
+            self.inside = np.zeros(len(ids), dtype=bool)
+            self.ids = ids.copy()
+        self.inside[ids != self.ids] = False
+        self.ids = ids.copy()
+        entering = touching & ~self.inside
+        self.inside = touching.copy()
+        if not entering.any():
+            return
+        rel = rel_W[entering]
+        dist = np.hypot(rel[:, 0], rel[:, 1])
+        unit = rel / np.maximum(dist, 1e-12)[:, None]
+        toward = unit @ np.asarray(robot_velocity_W, dtype=float)
+        speed = float(np.hypot(*robot_velocity_W))
+        fault = toward >= AT_FAULT_MPS
+        self.at_fault += int(fault.sum())
+        if speed < AT_REST_MPS:
+            self.at_rest += int((~fault).sum())
+        else:
+            self.other_moving += int((~fault).sum())
 
 
 class EpisodeMetrics:
@@ -82,6 +126,7 @@ class EpisodeMetrics:
         empty = np.zeros(0, dtype=bool)
         no_ids = np.zeros(0, dtype=np.int64)
         self._collisions = _Events(empty, no_ids)
+        self._contacts = _Contacts(empty, no_ids)
         self._personal = _Events(empty, no_ids)
         self._path_changes = _Events(empty, no_ids)
         self._dodging = False
@@ -143,12 +188,14 @@ class EpisodeMetrics:
             if np.any(in_ps):
                 self.time_in_personal_space_s += dt_s
             self._collisions.update(human_ids, touching)
+            self._contacts.update(human_ids, touching, d, robot_velocity_W)
             self._personal.update(human_ids, in_ps)
             dev = np.hypot(robot_deviation_W[:, 0], robot_deviation_W[:, 1])
             self._path_changes.update(human_ids, dev > PATH_CHANGE_MPS, release=dev < PATH_CHANGE_REARM_MPS)
             self._update_dodge(robot_velocity_W, d, human_velocities_W)
         else:
             self._collisions.update(human_ids, np.zeros(0, dtype=bool))
+            self._contacts.update(human_ids, np.zeros(0, dtype=bool), np.zeros((0, 2)), robot_velocity_W)
             self._personal.update(human_ids, np.zeros(0, dtype=bool))
             self._path_changes.update(human_ids, np.zeros(0, dtype=bool))
             self._dodging = False
@@ -205,6 +252,26 @@ class EpisodeMetrics:
         return self._collisions.count
 
     @property
+    def at_fault_contacts(self) -> int:
+        """Contacts whose first step had the robot moving towards the person at >= ``AT_FAULT_MPS`` (``_Contacts``)."""
+        return self._contacts.at_fault
+
+    @property
+    def at_rest_contacts(self) -> int:
+        """Contacts whose first step had the robot's speed below ``AT_REST_MPS`` (passive safety allows them)."""
+        return self._contacts.at_rest
+
+    @property
+    def other_moving_contacts(self) -> int:
+        """Contacts with the robot moving (speed >= ``AT_REST_MPS``) but not towards the person at ``AT_FAULT_MPS``."""
+        return self._contacts.other_moving
+
+    @property
+    def moving_contacts(self) -> int:
+        """Contacts with the robot not at rest (at fault or other moving): the ones that end an episode."""
+        return self._contacts.at_fault + self._contacts.other_moving
+
+    @property
     def personal_space_violations(self) -> int:
         """Entries of the robot into a human's bubble (gap < ``PERSONAL_SPACE_M``), once per entry per human."""
         return self._personal.count
@@ -229,6 +296,9 @@ class EpisodeMetrics:
         - ``avg_speed``: path length / elapsed time [m/s].
         - ``path_length_m``: distance the robot's centre travelled [m].
         - ``collisions_human``, ``collisions_wall``: contact entries (walls and boxes for the latter).
+        - ``at_fault_contacts``, ``at_rest_contacts``, ``other_moving_contacts``: the human
+          contacts by the robot's motion at their first step (see ``_Contacts``); they add
+          up to ``collisions_human``.
         - ``personal_space_violations``, ``time_in_personal_space_s``: bubble entries; time with
           any human's gap below 0.5 m [s].
         - ``human_path_changes``: see the property.
@@ -245,6 +315,9 @@ class EpisodeMetrics:
             "path_length_m": self.path_length_m,
             "collisions_human": self.collisions_human,
             "collisions_wall": self.collisions_wall,
+            "at_fault_contacts": self.at_fault_contacts,
+            "at_rest_contacts": self.at_rest_contacts,
+            "other_moving_contacts": self.other_moving_contacts,
             "personal_space_violations": self.personal_space_violations,
             "time_in_personal_space_s": round(self.time_in_personal_space_s, 4),
             "human_path_changes": self.human_path_changes,

@@ -6,7 +6,9 @@ then holds them there; fixed lanes for the laned trial) and rejected when they
 would overlap anyone, the walls, a box or the robot's start. Scenarios with
 ``group_sizes`` draw groups walking abreast (same speed, side-by-side lanes)
 and with ``speed_spread`` a per-group speed spread; placed humans with a
-route walk it (``sim.crowd.Crowd`` ``routes``) from their departure time.
+route walk it (``sim.crowd.Crowd`` ``routes``) from their departure time;
+oblivious and held humans (``HumanSpec.oblivious``, ``hold_until_within_m``)
+keep those flags.
 """
 
 from __future__ import annotations
@@ -38,7 +40,14 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
     lanes: list[float] = []
     routes: list[np.ndarray | None] = []
     departs: list[float] = []
+    oblivious: list[bool] = []
+    holds: list[float] = []
+    hold_from: list[tuple[float, float]] = []
     for h in scenario.placed:
+        start = h.route[0] if h.route else (h.x_m, h.y_m)
+        oblivious.append(h.oblivious)
+        holds.append(np.nan if h.hold_until_within_m is None else float(h.hold_until_within_m))
+        hold_from.append(start if h.hold_from_xy is None else h.hold_from_xy)
         routes.append(np.asarray(h.route, dtype=float) if h.route else None)
         departs.append(h.depart_s if h.route else 0.0)
         xs.append(h.route[0][0] if h.route else h.x_m)
@@ -86,6 +95,10 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
         routes.append(None)
         departs.append(0.0)
     n = len(xs)
+    extra = n - len(oblivious)
+    oblivious += [False] * extra
+    holds += [np.nan] * extra
+    hold_from += list(zip(xs[len(hold_from):], ys[len(hold_from):], strict=True))
     params = CrowdParams(
         lane_gain_per_m=scenario.lane_gain_per_m,
         robot_by_sight=scenario.robot_by_sight,
@@ -102,6 +115,9 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
         params=params,
         routes=routes if any(r is not None for r in routes) else None,
         depart_s=np.array(departs) if n else None,
+        oblivious=np.array(oblivious, dtype=bool) if any(oblivious) else None,
+        hold_m=np.array(holds) if np.isfinite(holds).any() else None,
+        hold_from_W=np.array(hold_from, dtype=float).reshape(n, 2) if n else None,
     )
 
 

@@ -35,6 +35,10 @@ SCENARIOS: tuple[str, ...] = (
     "doorways",
     "crossing",
     "blind-corner",
+    "emerge-door",
+    "emerge-cross",
+    "emerge-bend",
+    "emerge-shadow",
 )
 
 #: Highest trial-wide human speed accepted [m/s] (the paper sweeps 0 to 3.5).
@@ -75,6 +79,16 @@ class HumanSpec:
             (empty: walk the hallway along ``direction`` in a lane).
         depart_s: when a routed human appears at its route's first point [s].
         group: index of the group walking abreast it belongs to (-1: alone).
+        oblivious: never reacts to the robot or anyone else: no social force, no wall
+            force, no steering; walks exactly ``speed_mps`` along its route (or its
+            lane direction). Only the crowd's hard projection, which keeps bodies
+            from overlapping, can move it off that line.
+        hold_until_within_m: stands still (hidden, if the scene puts it out of
+            sight) at its first route point until the robot's centre is within this
+            straight-line distance of ``hold_from_xy``, then walks its route (None:
+            walks from the start).
+        hold_from_xy: the point ``hold_until_within_m`` is measured from, e.g. the
+            door or corner the walker waits behind (None: its first route point).
     """
 
     x_m: float
@@ -88,6 +102,9 @@ class HumanSpec:
     route: tuple[tuple[float, float], ...] = ()
     depart_s: float = 0.0
     group: int = -1
+    oblivious: bool = False
+    hold_until_within_m: float | None = None
+    hold_from_xy: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -202,6 +219,7 @@ def make_scenario(
     width_m: float | None = None,
     density: float | None = None,
     humans: int | None = None,
+    hold_m: float | None = None,
 ) -> Scenario:
     """Describe the scenario ``name`` with optional overrides.
 
@@ -212,14 +230,16 @@ def make_scenario(
         width_m: hallway width [m]; must fit the robot with a margin, at most 20 (None: 3.0).
         density: random crowd humans per 10 m (None: the scenario's default).
         humans: exact number of random crowd humans (overrides ``density``).
+        hold_m: the forced-emergence scenes' hold distance [m] in (0, 50]
+            (``sim.emergence``; None: their default); refused for other scenes.
 
     Raises:
         ScenarioError: unknown name (message lists the valid ones) or a bad
             parameter (message names it).
     """
-    from sim import layouts  # the scenes with hidden people build on this module
+    from sim import emergence, layouts  # the scenes with hidden people build on this module
 
-    if name not in _TEMPLATES and name not in layouts.LAYOUTS:
+    if name not in _TEMPLATES and name not in layouts.LAYOUTS and name not in emergence.EMERGENCE_SCENES:
         raise ScenarioError(f"unknown scenario {name!r}; valid scenarios: {', '.join(SCENARIOS)}")
     t = _TEMPLATES.get(name, _Template(0.0, 0.0, 0.0))
     if not (isinstance(seed, int | np.integer) and seed >= 0):
@@ -229,6 +249,9 @@ def make_scenario(
     _check("density", density, minimum=0.0, maximum=20.0)
     if humans is not None and humans < 0:
         raise ScenarioError(f"humans must be >= 0, got {humans}")
+    _check("hold_m", hold_m, minimum=0.0, strict=True, maximum=50.0)
+    if hold_m is not None and name not in emergence.EMERGENCE_SCENES:
+        raise ScenarioError(f"hold_m applies to the forced-emergence scenes only ({', '.join(emergence.EMERGENCE_SCENES)})")
     robot_radius = PROFILES[t.profile].radius_m
     min_width = 2 * robot_radius + 0.1
     if width_m is not None and not width_m >= min_width:
@@ -237,6 +260,8 @@ def make_scenario(
         )
     if name in layouts.LAYOUTS:
         return layouts.make_layout_scenario(name, int(seed), human_speed, width_m, density, humans)
+    if name in emergence.EMERGENCE_SCENES:
+        return emergence.make_emergence_scenario(name, int(seed), human_speed, width_m, density, humans, hold_m)
     width = 3.0 if width_m is None else float(width_m)
     speed = t.human_speed_mps if human_speed is None else float(human_speed)
     dens = t.density if density is None else float(density)

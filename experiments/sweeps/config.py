@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 #: Bump when the meaning of a stored result changes, so old results are not reused.
-RESULT_SCHEMA = 3
+RESULT_SCHEMA = 4
 
 #: Environments an episode can run in.
 ENVS = ("peekpass", "highway")
@@ -30,6 +30,8 @@ ENVS = ("peekpass", "highway")
 
 #: Optional named fields, left out of ``to_dict`` and the key when None (old keys stay valid).
 _OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers")
+#: Optional numeric fields, likewise left out when None.
+_OPTIONAL_NUMBERS = ("hold_m",)
 
 
 class ConfigError(ValueError):
@@ -61,6 +63,8 @@ class EpisodeConfig:
         rear_walkers: how the simulated walkers behave behind a slower body
             (``sim.steering.REAR_WALKERS``), None for the scenario's
             (``legacy``); left out of ``to_dict`` and the key when None.
+        hold_m: hold distance of a forced-emergence scene [m] (``sim.emergence``),
+            None for the scene's default; left out of ``to_dict`` and the key when None.
     """
 
     scenario: str
@@ -75,6 +79,7 @@ class EpisodeConfig:
     predictor: str | None = None
     rear_model: str | None = None
     rear_walkers: str | None = None
+    hold_m: float | None = None
 
     def __post_init__(self) -> None:
         if not self.scenario:
@@ -83,7 +88,7 @@ class EpisodeConfig:
             raise ConfigError("planner must be a non-empty name")
         if self.env not in ENVS:
             raise ConfigError(f"env must be one of {ENVS}, got {self.env!r}")
-        for name in ("human_speed_mps", "width_m", "density", "max_time_s"):
+        for name in ("human_speed_mps", "width_m", "density", "max_time_s", *_OPTIONAL_NUMBERS):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value >= 0.0):
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value}")
@@ -122,10 +127,10 @@ class EpisodeConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (planner_params as a dict; no ``predictor``, ``rear_model``,
-        ``rear_walkers`` entries when they are None)."""
+        ``rear_walkers``, ``hold_m`` entries when they are None)."""
         data = asdict(self)
         data["planner_params"] = self.params
-        for name in _OPTIONAL_NAMES:
+        for name in (*_OPTIONAL_NAMES, *_OPTIONAL_NUMBERS):
             if data[name] is None:
                 del data[name]
         return data

@@ -143,6 +143,7 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
         density=config.density,
         max_time_s=config.max_time_s,
         rear_walkers=config.rear_walkers,
+        hold_m=config.hold_m,
     )
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))
