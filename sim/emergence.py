@@ -94,6 +94,8 @@ def make_emergence_scenario(
     hold = DEFAULT_HOLD_M if hold_m is None else float(hold_m)
     areas: list[Area] = []
     placed: list[HumanSpec] = []
+    route: tuple[tuple[float, float], ...]
+    robot_route: tuple[tuple[float, float], ...]
     open_ends = (True, True)
     xh = HAZARD_X_M
     if name == "emerge-door":

@@ -49,6 +49,7 @@ PLOTTERS: dict[str, Callable[[Sequence[Row], Path], None]] = {
     "demos": plots.plot_demos,
     "occlusion": plots.plot_occlusion,
     "rear": plots.plot_rear,
+    "emergence": plots.plot_emergence,
 }
 
 

@@ -137,6 +137,19 @@ REAR_PREDICTORS = ("cv", "resmix")
 REAR_PREDICTORS_QUICK = ("cv",)
 #: First evaluation seed (docs/DESIGN.md §4: tune below 1000, evaluate from 1000 up).
 EVAL_SEED_START = 1000
+#: The forced-emergence scenes (``sim.emergence``) and the three arms of the planner run on them.
+EMERGENCE_SCENARIOS = ("emerge-door", "emerge-cross", "emerge-bend", "emerge-shadow")
+EMERGENCE_SCENARIOS_QUICK = ("emerge-door", "emerge-cross")
+EMERGENCE_PLANNERS = ("peek", "nopeek", "blind")
+#: Hold distances [m]: 31, from 0.5 to 8 in 0.25 m steps.
+EMERGENCE_HOLDS = tuple(round(float(h), 2) for h in np.linspace(0.5, 8.0, 31))
+EMERGENCE_HOLDS_QUICK = (2.0, 5.0)
+#: The hidden-speed bound the walker speeds are set against [m/s] (``PlannerParams.human_top_speed_mps``).
+EMERGENCE_BOUND_MPS = 1.5
+#: Walker speeds as multiples of the bound: slower, at it, faster.
+EMERGENCE_SPEED_FACTORS = (0.5, 1.0, 1.3)
+EMERGENCE_SPEEDS = tuple(round(f * EMERGENCE_BOUND_MPS, 3) for f in EMERGENCE_SPEED_FACTORS)
+EMERGENCE_SPEEDS_QUICK = (EMERGENCE_BOUND_MPS,)
 
 
 #: Ways R1 can move the exploration ratio.
@@ -244,6 +257,19 @@ def _rear(opts: SweepOptions) -> list[EpisodeConfig]:
     ]
 
 
+def _emergence(opts: SweepOptions) -> list[EpisodeConfig]:
+    max_time = opts.pick_max_time(20.0)
+    holds = EMERGENCE_HOLDS_QUICK if opts.quick else EMERGENCE_HOLDS
+    return [
+        EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time, hold_m=hold)
+        for scenario in opts.pick_scenarios(EMERGENCE_SCENARIOS, EMERGENCE_SCENARIOS_QUICK)
+        for planner in EMERGENCE_PLANNERS
+        for speed in opts.pick_speeds(EMERGENCE_SPEEDS, EMERGENCE_SPEEDS_QUICK)
+        for hold in holds
+        for seed in opts.seed_range(2)
+    ]
+
+
 FIGURES: dict[str, Figure] = {
     fig.name: fig
     for fig in (
@@ -305,6 +331,15 @@ FIGURES: dict[str, Figure] = {
             "time to goal and without more collisions or personal-space entries, with walkers who "
             "yield and with walkers who never yield to the robot, per predictor.",
             _rear,
+        ),
+        Figure(
+            "emergence",
+            "issue 30",
+            "Safe where it cannot see: a walker who never notices the robot steps out of unseen space "
+            "(a door, a cross corridor's near corner, a bend, a slow walker's shadow) when the robot comes "
+            "within a hold distance; with a fail-safe against people from unseen space, peek as shipped "
+            "never touches a walker who keeps within the hidden-speed bound while the robot moves.",
+            _emergence,
         ),
     )
 }

@@ -302,3 +302,49 @@ def plot_rear(rows: Sequence[Row], path: Path) -> None:
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
     _save(fig, path)
+
+
+def plot_emergence(rows: Sequence[Row], path: Path) -> None:
+    """Forced emergence (issue 30): at-fault contacts and time to goal against hold distance, per scene and arm.
+
+    One column per scene. Top: at-fault contacts per episode, mean over seeds,
+    solid over walker speeds up to the hidden-speed bound, dashed over faster
+    walkers. Bottom: mean time to goal of the successful episodes at walker
+    speeds up to the bound. Arms are planner and stack (``summary.emergence_stack``).
+    """
+    from experiments.sweeps.summary import emergence_stack, within_bound
+
+    scenes = sorted({str(r.get("scenario")) for r in rows})
+    fig = Figure(figsize=(4.2 * max(1, len(scenes)), 6.4))
+    for j, scene in enumerate(scenes):
+        top = fig.add_subplot(2, max(1, len(scenes)), j + 1)
+        bottom = fig.add_subplot(2, max(1, len(scenes)), len(scenes) + j + 1)
+        mine = [r for r in rows if r.get("scenario") == scene]
+        for planner, prs in _by_planner(mine):
+            for stack in sorted({emergence_stack(r) for r in prs}):
+                srs = [r for r in prs if emergence_stack(r) == stack]
+                label = f"{planner} ({stack})"
+                colour = COLOURS.get(planner)
+                style = "-" if stack == "shipped" else ":"
+                for inside, dash in ((True, style), (False, "--")):
+                    part = [r for r in srs if within_bound(r) == inside]
+                    by_hold = group([r for r in part if r.get("hold_m") is not None], ["hold_m"])
+                    if not by_hold:
+                        continue
+                    xs = [float(k[0]) for k in by_hold]
+                    faults = [np.mean([float(r.get("at_fault_contacts") or 0) for r in g]) for g in by_hold.values()]
+                    top.plot(xs, faults, dash, marker="o", ms=2, color=colour,
+                             label=label if inside else f"{label}, faster walkers")
+                    if inside:
+                        times = [np.nanmean(t) if np.isfinite(t := np.array([time_to_goal(r) for r in g])).any()
+                                 else np.nan for g in by_hold.values()]
+                        bottom.plot(xs, times, style, marker="o", ms=2, color=colour, label=label)
+        top.set_title(scene, fontsize=9)
+        top.set_ylabel("at-fault contacts / episode", fontsize=8)
+        bottom.set_ylabel("time to goal [s] (successes)", fontsize=8)
+        bottom.set_xlabel("hold distance [m]", fontsize=8)
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3)
+        if j == 0:
+            top.legend(fontsize=6)
+    _save(fig, path)

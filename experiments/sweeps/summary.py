@@ -552,6 +552,85 @@ def occlusion(rows: Sequence[Row]) -> str:
     return "\n\n".join(out)
 
 
+#: The walker-speed bound of the emergence evidence [m/s]: contacts with walkers up to it are judged,
+#: those with faster walkers are reported apart (issue 30).
+EMERGENCE_BOUND_MPS = 1.5
+#: The emergence figure's rule, fixed before any emergence run (issue 30, item 7).
+EMERGENCE_RULE = (
+    "over every emergence episode whose walker speed is at most the hidden-speed bound (1.5 m/s): (1) peek as "
+    "shipped has 0 at-fault contacts (a contact whose first step had the robot moving towards the person at "
+    ">= 0.1 m/s, docs/METRICS.md); (2) peek as shipped has 0 wall contacts; (3) blind raw (the planner alone, "
+    "no fail-safe) has at least one at-fault contact there, so the scenes bite. Contacts with walkers faster "
+    "than the bound are counted and reported apart and do not enter the verdict. Episodes without a `stack` "
+    "key ran the planner alone and count as raw. Agrees when all three hold; disagrees when (1) or (2) fails; "
+    "not measured when an arm is missing or (3) fails (scenes that catch nobody prove nothing)."
+)
+
+
+def emergence_stack(row: Row) -> str:
+    """``"shipped"`` or ``"raw"``: the row's ``stack`` (rows from before it was recorded ran the planner alone)."""
+    value = row.get("stack")
+    return str(value) if value else "raw"
+
+
+def within_bound(row: Row, bound_mps: float = EMERGENCE_BOUND_MPS) -> bool:
+    """Whether the row's walker speed is at most the bound (no override: the scenes' default, the bound)."""
+    speed = row.get("human_speed_mps")
+    return speed is None or float(speed) <= bound_mps + 1e-9
+
+
+def three_way(row: Row) -> str:
+    """The outcome in the three-way form: ``success``, ``collision`` or ``stuck-or-timeout``."""
+    outcome = row.get("outcome")
+    if outcome == "success" or (outcome is None and bool(row.get("success"))):
+        return "success"
+    if outcome == "collision" or (outcome is None and collided(row)):
+        return "collision"
+    return "stuck-or-timeout"
+
+
+def _count(rows: Sequence[Row], name: str) -> int:
+    return int(sum(float(r.get(name) or 0) for r in rows))
+
+
+def emergence_verdict(rows: Sequence[Row]) -> tuple[str, list[str]]:
+    """The emergence figure's verdict word and one line per part of ``EMERGENCE_RULE``."""
+    judged = [r for r in rows if within_bound(r)]
+    peek = [r for r in judged if r.get("planner") == "peek" and emergence_stack(r) == "shipped"]
+    blind = [r for r in judged if r.get("planner") == "blind" and emergence_stack(r) == "raw"]
+    parts: list[bool | None] = []
+    lines: list[str] = []
+    if not peek:
+        parts += [None, None]
+        lines.append("- (1) at-fault contacts of peek as shipped: **not measured** (no peek episode of the shipped "
+                     "stack at walker speeds up to the bound).")
+        lines.append("- (2) wall contacts of peek as shipped: **not measured** (likewise).")
+    else:
+        fault, walls = _count(peek, "at_fault_contacts"), _count(peek, "collisions_wall")
+        parts += [fault == 0, walls == 0]
+        lines.append(f"- (1) at-fault contacts of peek as shipped over {len(peek)} episodes: {fault} (0 needed): "
+                     f"**{'holds' if fault == 0 else 'fails'}**.")
+        lines.append(f"- (2) wall contacts of peek as shipped: {walls} (0 needed): "
+                     f"**{'holds' if walls == 0 else 'fails'}**.")
+    if not blind:
+        parts.append(None)
+        lines.append("- (3) the scenes bite: **not measured** (no blind raw episode at walker speeds up to the bound).")
+    else:
+        fault = _count(blind, "at_fault_contacts")
+        parts.append(True if fault > 0 else None)
+        lines.append(f"- (3) at-fault contacts of blind raw over {len(blind)} episodes: {fault} (> 0 needed): "
+                     f"**{'holds' if fault > 0 else 'fails (not measured)'}**.")
+    word = "disagrees" if False in parts[:2] else ("not measured" if None in parts else "agrees")
+    return word, lines
+
+
+def emergence(rows: Sequence[Row]) -> str:
+    """Forced emergence (issue 30): contacts and outcomes per scene, arm and walker-speed class; the rule."""
+    from experiments.sweeps.emergence_summary import emergence_tables
+
+    return emergence_tables(rows)
+
+
 def rear(rows: Sequence[Row]) -> str:
     """Rear-end panic, rear model none vs yield (``experiments.sweeps.rear_summary``)."""
     from experiments.sweeps.rear_summary import rear_end
@@ -560,7 +639,7 @@ def rear(rows: Sequence[Row]) -> str:
 
 
 SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos,
-             "occlusion": occlusion, "rear": rear}
+             "occlusion": occlusion, "rear": rear, "emergence": emergence}
 
 
 def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]) -> str:
