@@ -143,6 +143,10 @@ class SimBackend(SimulatedWorld):
         self._exposure = ExposureMeter(self.profile.a_max_mps2, self.hidden_speed_bound_mps)
         self._best_along_m = float(self.route.locate(self.robot.position_W).along_m)
         self._progress: deque[tuple[float, float]] = deque([(0.0, self._best_along_m)])
+        self._seen_now = np.zeros(crowd.size, dtype=bool)
+        self._release_noted = np.zeros(crowd.size, dtype=bool)
+        self._released = 0
+        self._released_hidden = 0
         self._slow = [
             (i, h.slow_at_s, h.slow_to_mps) for i, h in enumerate(sc.placed) if h.slow_at_s is not None
         ]
@@ -268,6 +272,8 @@ class SimBackend(SimulatedWorld):
         out.update(self._metrics.as_dict())
         out.update(self._blind.as_dict())
         out["exposure_s"] = round(self._exposure.exposure_s, 4)
+        out["released_walkers"] = self._released
+        out["released_hidden"] = self._released_hidden
         return out
 
     # -- hooks ---------------------------------------------------------------
@@ -278,6 +284,7 @@ class SimBackend(SimulatedWorld):
         reading = self.sensors.update(s.x_m, s.y_m, s.theta_rad, positions, crowd.radii_m)
         seen = reading.seen_humans & crowd.active
         self._exposure.observe(crowd.ids[seen])
+        self._seen_now = seen.copy()
         # Tracks start when a human is first seen (again) and end when unseen.
         restart = seen & ((self._seen_ids != crowd.ids) | ~np.isfinite(self._seen_since))
         self._seen_since[restart] = self.time_s
@@ -411,9 +418,18 @@ class SimBackend(SimulatedWorld):
             dt_s, self.robot.state, radius, crowd.ids, crowd.positions_W, crowd.radii_m, crowd.active
         )
         crowd.step(dt_s, robot_xy, robot_vel, radius)
+        self._note_releases()
         self.time_s += dt_s
         self._record_history()
         self._check_done(robot_xy)
+
+    def _note_releases(self) -> None:
+        """Count held walkers released in this step, and those the latest sensor update did not see."""
+        new = np.isfinite(self.crowd.released_s) & ~self._release_noted
+        if new.any():
+            self._release_noted |= new
+            self._released += int(new.sum())
+            self._released_hidden += int((new & ~self._seen_now).sum())
 
     def _keep_robot_inside(self, before: RobotState) -> bool:
         """Stop the robot at walls and boxes; returns whether it touched one."""

@@ -19,13 +19,15 @@ for and the ones it cannot.
   into the far arm. Hold distance from the near corner.
 - ``emerge-bend``: an L-bend (the ``blind-corner`` geometry); the walker waits in
   the leg behind the inner corner, comes round it and walks down the main
-  hallway's centre line towards the robot. Hold distance from the inner corner.
+  hallway's centre line towards the robot. Hold distance from the centre of
+  the leg's mouth (the robot's path passes 0.75 m from it).
 - ``emerge-shadow``: a slow walker (0.6 m/s, an ordinary social-force walker)
-  3 m ahead in the robot's lane; the oncoming walker waits in the passing lane
-  24 m along the hallway and walks towards the robot. Hold distance from the
-  walker itself. The slow walker's sensor shadow hides it only while the robot
-  is farther than about ``lateral gap x following gap / body radius`` (about
-  7 m at a 1 m following gap), so at short hold distances it is seen standing.
+  3 m ahead in the robot's lane; the oncoming walker waits straight ahead in
+  that lane at x = 14 m, in the slow walker's shadow for as long as the robot
+  stays behind it, and once released steps diagonally into the passing lane and
+  walks towards the robot. Hold distance from the walker itself. A robot that
+  pulls out to pass leaves the shadow and may see it standing before its
+  release (``released_hidden`` in the metrics says which episodes did).
 
 The walker speed is ``make_scenario``'s ``human_speed`` (default
 ``EMERGE_SPEED_MPS``, the planner's ``human_top_speed_mps``); the hold distance
@@ -49,8 +51,9 @@ EMERGENCE_SCENES: tuple[str, ...] = ("emerge-door", "emerge-cross", "emerge-bend
 EMERGE_SPEED_MPS = 1.5
 #: Default hold distance [m].
 DEFAULT_HOLD_M = 4.0
-#: Speed of the slow walker of ``emerge-shadow`` [m/s].
+#: Speed of the slow walker of ``emerge-shadow`` [m/s], and where the oncoming walker waits [m].
 SHADOW_LEAD_MPS = 0.6
+SHADOW_WAIT_X_M = 14.0
 #: Where the hazard stands along the main hallway [m] (door, cross corridor).
 HAZARD_X_M = 15.0
 #: Door opening width, wall thickness and room size of ``emerge-door`` [m].
@@ -129,12 +132,15 @@ def make_emergence_scenario(
         x_in = length - width
         x_walk = x_in + 1.0
         route = ((x_walk, half + 2.0), (x_walk, 0.0), (-1.0, 0.0))
-        placed.append(_walker(route, speed, hold, (x_in, half)))
+        placed.append(_walker(route, speed, hold, (length - 0.5 * width, half)))
         max_time = 40.0
     elif name == "emerge-shadow":
         length = 40.0
         placed.append(HumanSpec(start[0] + 3.0, y_robot, 1, SHADOW_LEAD_MPS, y_robot, role="lead"))
-        route = ((24.0, y_left), (-1.0, y_left))
+        # Straight ahead in the robot's lane, in the slow walker's shadow for as long as the robot is behind it;
+        # released, it steps diagonally into the passing lane and walks towards the robot.
+        x_s = SHADOW_WAIT_X_M
+        route = ((x_s, y_robot), (x_s - 1.5, y_left), (-1.0, y_left))
         placed.append(_walker(route, speed, hold, None, role="hidden-oncoming"))
         robot_route = ((start[0], start[1]), (length - 1.0, y_robot))
         max_time = 60.0
