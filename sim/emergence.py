@@ -20,7 +20,8 @@ for and the ones it cannot.
 - ``emerge-bend``: an L-bend (the ``blind-corner`` geometry); the walker waits in
   the leg behind the inner corner, comes round it and walks down the main
   hallway's centre line towards the robot. Hold distance from the centre of
-  the leg's mouth (the robot's path passes 0.75 m from it).
+  the leg's mouth (the robot's path passes 0.75 m from it); below about 3 m
+  the robot has seen the walker standing before it is released.
 - ``emerge-shadow``: a slow walker (0.6 m/s, an ordinary social-force walker)
   3 m ahead in the robot's lane; the oncoming walker waits straight ahead in
   that lane at x = 14 m, in the slow walker's shadow for as long as the robot
@@ -130,8 +131,10 @@ def make_emergence_scenario(
         x_leg = length - 0.25 * width
         robot_route = ((start[0], start[1]), (x_leg, y_robot), (x_leg, half + LEG_M - 2.0))
         x_in = length - width
-        x_walk = x_in + 1.0
-        route = ((x_walk, half + 2.0), (x_walk, 0.0), (-1.0, 0.0))
+        # Close along the leg's inner wall: hidden behind the inner corner until the robot is about 3 m from
+        # the leg's mouth.
+        x_walk = x_in + 0.35
+        route = ((x_walk, half + 2.5), (x_walk, 0.0), (-1.0, 0.0))
         placed.append(_walker(route, speed, hold, (length - 0.5 * width, half)))
         max_time = 40.0
     elif name == "emerge-shadow":

@@ -49,7 +49,7 @@ def emergence_tables(rows: Sequence[Row]) -> str:
     """The markdown body: one row per scene, arm and speed class, then the rule and its verdict."""
     header = ["scenario", "arm", "walker speed [m/s]", "episodes", "at-fault contacts", "episodes with one",
               "at-rest contacts", "other moving contacts", "wall contacts", "success / collision / stuck-or-timeout",
-              "time to goal [s]", "exposure [s]", "holds with an at-fault contact [m]"]
+              "time to goal [s]", "exposure [s]", "released hidden / released", "holds with an at-fault contact [m]"]
     body = []
     scenes = [(str(k[0]), rs) for k, rs in group(rows, ["scenario"]).items()] + [("all", list(rows))]
     for scene, rs in scenes:
@@ -65,12 +65,14 @@ def emergence_tables(rows: Sequence[Row]) -> str:
                     " / ".join(str(outcomes.count(o)) for o in ("success", "collision", "stuck-or-timeout")),
                     bootstrap_mean(time_to_goal(r) for r in cell).text(),
                     bootstrap_mean(r.get("exposure_s") for r in cell).text(),
+                    f"{_count(cell, 'released_hidden')} / {_count(cell, 'released_walkers')}",
                     _holds_with_fault(cell) if scene != "all" else "",
                 ])
     out = [_table(header, body)]
     out.append("Contacts are counted per episode and summed; time to goal over successful episodes only, "
-               "exposure over all (docs/METRICS.md). Rows with walker speeds above the bound are reported "
-               "apart and stay out of the verdict.")
+               "exposure over all (docs/METRICS.md). Released hidden / released: walkers the robot's sensors "
+               "did not see at their release, of those released (a hold the robot never came within releases "
+               "nobody). Rows with walker speeds above the bound are reported apart and stay out of the verdict.")
     word, lines = emergence_verdict(rows)
     out.append(f"Rule (fixed before the runs): {EMERGENCE_RULE}")
     out.append("\n".join(lines))

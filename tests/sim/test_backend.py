@@ -160,7 +160,7 @@ def test_reset_restarts_a_hand_made_scenario(walker: HumanSpec) -> None:
 
 
 def test_a_standing_robot_in_a_busy_hallway_is_walked_around_not_into() -> None:
-    sim = SimBackend("hallway-50", seed=2, density=6.0)
+    sim = SimBackend("hallway-50", seed=2, density=6.0, stuck_window_s=None)  # standing still on purpose
     _drive(sim, 25.0, Command(0.0, 0.0))
     m = sim.metrics()
     assert sim.outcome is None and m["collisions_human"] == 0

@@ -90,7 +90,7 @@ def _door_scenario() -> tuple[int, int]:
 def test_a_door_walker_is_hidden_in_its_room_then_steps_out_across_the_route() -> None:
     seed, i = _door_scenario()
     sc = make_scenario("doorways", seed=seed, density=0.0)
-    b = SimBackend(sc)
+    b = SimBackend(sc, stuck_window_s=None)  # the robot is held still on purpose
     start = RobotState(*sc.robot_start)
     half = 0.5 * sc.width_m
     log = _walk(b, sc.placed[i].depart_s + 8.0, hold=start)
@@ -103,7 +103,7 @@ def test_a_door_walker_is_hidden_in_its_room_then_steps_out_across_the_route() -
 
 def test_the_crossing_walkers_are_invisible_behind_the_corner_walls() -> None:
     sc = make_scenario("crossing", seed=2)
-    b = SimBackend(sc)
+    b = SimBackend(sc, stuck_window_s=None)  # the robot is held still on purpose
     half = 0.5 * sc.width_m
     log = _walk(b, 12.0, hold=RobotState(*sc.robot_start))
     crossers = [k for k, h in enumerate(sc.placed) if h.role == "crosser"]
@@ -115,7 +115,7 @@ def test_the_crossing_walkers_are_invisible_behind_the_corner_walls() -> None:
 
 def test_blind_corner_walkers_are_hidden_in_the_leg_and_come_round_it() -> None:
     sc = make_scenario("blind-corner", seed=0)
-    b = SimBackend(sc)
+    b = SimBackend(sc, stuck_window_s=None)  # the robot is held still on purpose
     half = 0.5 * sc.width_m
     log = _walk(b, 25.0, hold=RobotState(10.0, sc.robot_start[1], 0.0))
     k = 0  # the first corner walker

@@ -5,11 +5,13 @@ from __future__ import annotations
 import pytest
 
 from sim.backend import SimBackend
+from sim.emergence import EMERGENCE_SCENES
 from sim.layouts import LAYOUTS
 from sim.scenarios import GOAL_MARGIN_M, SCENARIOS, ScenarioError, make_scenario
 
-#: The paper's hallway trials; the scenes of ``sim.layouts`` (doors, corners) start otherwise.
-HALLWAY_TRIALS = tuple(name for name in SCENARIOS if name not in LAYOUTS)
+#: The paper's hallway trials; the scenes of ``sim.layouts`` (doors, corners) and the forced-emergence
+#: scenes of ``sim.emergence`` start otherwise.
+HALLWAY_TRIALS = tuple(name for name in SCENARIOS if name not in LAYOUTS and name not in EMERGENCE_SCENES)
 
 
 @pytest.mark.parametrize("name", HALLWAY_TRIALS)
