@@ -160,6 +160,10 @@ def sweep(
         notes.append(f"Rear-model arms: {', '.join(opts.rear_models)} (rows of planner[+predictor]+rear-<model>).")
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
+    if opts.holds is not None:
+        if figure_name != "emergence":
+            raise UsageError(f"hold distances apply to figure 'emergence' only, not {figure_name!r}")
+        notes.append(f"Reduced grid: hold distances {', '.join(f'{h:g}' for h in opts.holds)} m.")
     if opts.speeds is not None or opts.scenarios is not None or opts.max_time_s is not None:
         notes.append(f"Reduced grid: speeds={opts.speeds or 'figure default'}, scenarios="
                      f"{opts.scenarios or 'figure default'}, max_time_s={opts.max_time_s or 'scenario default'}.")
@@ -208,15 +212,15 @@ def _with_rear_model_arms(configs: list[EpisodeConfig], rear_models: Sequence[st
         raise UsageError(f"--rear-models: {exc}") from None
 
 
-def _floats(text: str | None) -> tuple[float, ...] | None:
+def _floats(text: str | None, flag: str = "--speeds") -> tuple[float, ...] | None:
     if text is None:
         return None
     try:
         values = tuple(float(v) for v in text.split(",") if v.strip())
     except ValueError:
-        raise UsageError(f"--speeds must be comma-separated numbers, got {text!r}") from None
+        raise UsageError(f"{flag} must be comma-separated numbers, got {text!r}") from None
     if not values or any(not (v >= 0.0) for v in values):
-        raise UsageError(f"--speeds must be numbers >= 0, got {text!r}")
+        raise UsageError(f"{flag} must be numbers >= 0, got {text!r}")
     return values
 
 
@@ -247,6 +251,7 @@ def cli_sweep(args: argparse.Namespace,
         first_seed=getattr(args, "first_seed", None),
         predictors=_names(getattr(args, "predictors", None) or getattr(args, "predictor", None), "--predictors"),
         rear_models=_names(getattr(args, "rear_models", None) or getattr(args, "rear_model", None), "--rear-models"),
+        holds=_floats(getattr(args, "holds", None), "--holds"),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

@@ -43,6 +43,7 @@ class SweepOptions:
         rear_models: rear models of the prediction run as arms of the peek-family
             planners (``planner.prediction.rear_yield.REAR_MODELS``; None: the
             planners' default only, or both in the ``rear`` figure).
+        holds: hold distances replacing the emergence figure's grid [m] (None: the grid).
     """
 
     quick: bool = False
@@ -57,6 +58,7 @@ class SweepOptions:
     first_seed: int | None = None
     predictors: tuple[str, ...] | None = None
     rear_models: tuple[str, ...] | None = None
+    holds: tuple[float, ...] | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""
@@ -259,7 +261,7 @@ def _rear(opts: SweepOptions) -> list[EpisodeConfig]:
 
 def _emergence(opts: SweepOptions) -> list[EpisodeConfig]:
     max_time = opts.pick_max_time(20.0)
-    holds = EMERGENCE_HOLDS_QUICK if opts.quick else EMERGENCE_HOLDS
+    holds = opts.holds if opts.holds is not None else (EMERGENCE_HOLDS_QUICK if opts.quick else EMERGENCE_HOLDS)
     return [
         EpisodeConfig(scenario, planner, seed, human_speed_mps=speed, max_time_s=max_time, hold_m=hold)
         for scenario in opts.pick_scenarios(EMERGENCE_SCENARIOS, EMERGENCE_SCENARIOS_QUICK)
