@@ -6,8 +6,12 @@ import csv
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from app.cli import main
+from experiments.errors import UsageError
 from experiments.sweeps import summary
+from experiments.sweeps.cli import sweep
 from experiments.sweeps.config import EpisodeConfig
 from experiments.sweeps.figures import (
     EMERGENCE_HOLDS,
@@ -32,6 +36,13 @@ def test_the_full_grid_sweeps_holds_speeds_and_the_three_arms() -> None:
     assert {c.hold_m for c in configs} == set(EMERGENCE_HOLDS) and min(c.seed for c in configs) == 1000
     quick = FIGURES["emergence"].build(SweepOptions(quick=True))
     assert len(quick) == 2 * 3 * 1 * 2 and {c.seed for c in quick} == {1000}
+
+
+def test_hold_distances_can_be_chosen_for_the_emergence_figure_only(tmp_path: Path) -> None:
+    configs = FIGURES["emergence"].build(SweepOptions(holds=(1.0, 2.5), seeds=1, scenarios=("emerge-door",)))
+    assert sorted({c.hold_m for c in configs}) == [1.0, 2.5] and len(configs) == 3 * 3 * 2
+    with pytest.raises(UsageError, match="emergence"):
+        sweep("speed", SweepOptions(quick=True, holds=(1.0,)), tmp_path, progress=False)
 
 
 def test_a_hold_distance_is_part_of_the_key_only_when_set() -> None:
