@@ -54,6 +54,9 @@ FIGURE_ROWS: dict[str, tuple[Callable[..., Figure], Callable[[], list[dict[str, 
     "social": (plots.social_figure, lambda: _grid(("hallway-25", "hallway-50", "hallway-100"), OCCLUSION_PLANNERS)),
     "speed": (plots.speed_figure, lambda: _grid(("hallway-50",), ("peek", "nopeek", "blind"))),
     "demos": (plots.demos_figure, lambda: _grid(("demo-follow", "demo-oncoming"), ("peek",))[:4]),
+    "emergence": (plots.emergence_figure, lambda: [
+        {**r, "hold_m": hold, "at_fault_contacts": int(hold < 2.0)}
+        for hold in (1.0, 3.0) for r in _grid(("emerge-door", "emerge-cross"), ("peek", "blind"))]),
     "rear": (plots.rear_figure, lambda: _grid(("hallway-50",), ("peek+rear-none", "peek+rear-yield"))
              + _grid(("hallway-50",), ("peek+rear-none", "peek+rear-yield"), rear_walkers="blind")),
 }

@@ -100,15 +100,18 @@ def test_driving_into_a_standing_person_ends_the_episode() -> None:
 
 
 @pytest.mark.parametrize("missions", [False, True])
-def test_a_walker_bumping_into_the_standing_robot_ends_only_an_experiment(missions: bool) -> None:
-    """In a 1.6 m hallway the walker cannot pass: it walks into the robot, which stands still."""
+def test_a_walker_bumping_into_the_standing_robot_ends_nothing(missions: bool) -> None:
+    """In a 1.6 m hallway the walker cannot pass: it walks into the robot, which stands still.
+
+    A contact with the robot at rest is passive safety's allowed case: it is counted, and it
+    ends neither a mission nor an experiment (only a contact with the robot moving does)."""
     walker = HumanSpec(x_m=8.0, y_m=0.0, direction=-1, speed_mps=1.2, lane_y_m=0.0)
     sim = SimBackend(placed_scenario((walker,), robot_start=(4.0, 0.0, 0.0), width_m=1.6), missions=missions)
     sim.set_goal((1.0, 0.0), 0.5)
     _steps(sim, 60, Command.stop())
     assert sim.metrics()["collisions_human"] == 1
-    assert sim.done is (not missions)
-    assert sim.outcome == (None if missions else "collision")
+    assert sim.metrics()["at_rest_contacts"] == 1 and sim.metrics()["at_fault_contacts"] == 0
+    assert not sim.done and sim.outcome is None
 
 
 def test_hardware_in_the_loop_pose_counts_too() -> None:
