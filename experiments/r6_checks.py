@@ -3,7 +3,8 @@
 ``python -m experiments.r6_checks c3`` compares peek at c3 = 200 and 1000 with
 blind in ``crossing`` and ``doorways`` (seeds 0-4, walkers at 1.0 m/s, the
 planner seeded with the episode seed); ``python -m experiments.r6_checks
-braking`` compares peek with and without the braking check in
+failsafe`` compares peek with and without the fail-safe (which replaced the
+braking check of R6) in
 ``blind-corner`` (seeds 0-9, walkers at 1.0 and 1.5 m/s, default planner
 seed). Tuning seeds only (below 1000): these choose the next change, they are
 not evidence.
@@ -41,17 +42,18 @@ def c3_check() -> None:
                   f" successes {sum(m['outcome'] == 'success' for m in rows)}/5", flush=True)
 
 
-def braking_check() -> None:
-    """Wall and human contacts and successes of peek with and without ``braking_check``."""
+def failsafe_check() -> None:
+    """Wall and human contacts and successes of peek with and without the fail-safe (``failsafe``,
+    which replaced the braking check)."""
     for speed in (1.0, 1.5):
         for check in (0, 1):
-            rows = [run_episode("blind-corner", make_planner("peek", braking_check=check), seed=s,
+            rows = [run_episode("blind-corner", make_planner("peek", failsafe=check), seed=s,
                                 human_speed=speed).metrics for s in range(10)]
-            print(f"{speed} m/s braking_check={check}: wall {sum(int(m['collisions_wall']) for m in rows)}"
+            print(f"{speed} m/s failsafe={check}: wall {sum(int(m['collisions_wall']) for m in rows)}"
                   f" human {sum(int(m['collisions_human']) for m in rows)}"
                   f" successes {sum(m['outcome'] == 'success' for m in rows)}/10"
                   f" times {[m['time_to_goal_s'] for m in rows]}", flush=True)
 
 
 if __name__ == "__main__":
-    {"c3": c3_check, "braking": braking_check}[sys.argv[1] if len(sys.argv) > 1 else "c3"]()
+    {"c3": c3_check, "failsafe": failsafe_check}[sys.argv[1] if len(sys.argv) > 1 else "c3"]()

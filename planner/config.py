@@ -102,13 +102,6 @@ class PlannerParams(BaseModel):
     reaction_time_s: float = Field(
         default=0.3, ge=0.0, le=5.0, description="visibility-aware rho: time from seeing a human to braking [s]"
     )
-    braking_check: int = Field(
-        default=0,
-        ge=0,
-        le=1,
-        description="1: accept a candidate only if the full stop from its state one step ahead is clear of walls "
-        "(so the next tick keeps a clear plan; off in the frozen results, docs/PLANNER.md)",
-    )
     reveal_check_steps: int = Field(
         default=5, ge=1, le=50, description="visibility-aware rho: a candidate's footprint is checked every this many steps"
     )
@@ -123,6 +116,43 @@ class PlannerParams(BaseModel):
         gt=0.0,
         le=1.5707963267948966,
         description="visibility-aware rho: half the field of view of each modelled camera [rad] (43.5 deg)",
+    )
+
+    # -- fail-safe against people from unseen space (planner.failsafe) --------
+    failsafe: int = Field(
+        default=1,
+        ge=0,
+        le=1,
+        description="1: every candidate must be admissible (its one-tick-then-brake contingency keeps ahead "
+        "of every hidden person and clear of walls; docs/PLANNER.md, Fail-safe), else the stored "
+        "contingency runs; 0: no such test",
+    )
+    hidden_speed_bound_mps: float = Field(
+        default=1.5, gt=0.0, le=10.0, description="fail-safe: top speed of a person hidden in unseen space [m/s]"
+    )
+    failsafe_emerged_hold_s: float = Field(
+        default=2.0,
+        ge=0.0,
+        le=30.0,
+        description="fail-safe: a human first seen, or seen again after 0.5 s hidden, stays a source at its "
+        "observed position this long [s]",
+    )
+    actuation_latency_s: float = Field(
+        default=0.1,
+        ge=0.0,
+        le=1.0,
+        description="fail-safe: time from a brake command to braking; contingencies brake after 0 and after "
+        "this (rounded up to a quarter of dt_s) [s]",
+    )
+    failsafe_resolution_m: float = Field(
+        default=0.1, ge=0.02, le=0.5, description="fail-safe: cell size of the travel-time field [m]"
+    )
+    failsafe_budget_ms: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=1000.0,
+        description="fail-safe: CPU time the test may take per tick before the stored contingency runs "
+        "instead [ms] (0: no budget, for reproducible simulated runs)",
     )
 
     # -- horizon and motion primitives ---------------------------------------

@@ -281,8 +281,10 @@ class DistilledPlanner(PeekPassPlanner):
             "distilled_psi_ms": (t2 - t1) * 1e3,
             "distilled_critics_ms": (time.perf_counter() - t2) * 1e3,
         }
-        feasible = (ctx.p_static < 1.0) & np.isfinite(total)
+        feasible = ctx.feasible(total)
         if not feasible.any():
+            if ctx.failsafe is not None and bool((ctx.p_static < 1.0).any()):
+                return ["fail-safe (no continuation is admissible)"]
             return ["p_static (every continuation hits a wall)"]
         best = int(np.argmin(np.where(feasible, total, np.inf)))
         humans = ctx.shared(observed_human_risk)

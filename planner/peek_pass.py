@@ -31,10 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from planner import fast_kernels, pair_kernels
+from planner import failsafe_kernels, fast_kernels, pair_kernels
 from planner.config import NOPEEK_C3, PlannerParams
 from planner.critics import CRITICS, NOPEEK_CRITICS, Critic, TickContext
 from planner.critics.observed_humans import observed_human_risk
+from planner.failsafe import Failsafe, FailsafeLimits, FailsafeTick
 from planner.footprint import WallSegmentCache
 from planner.labels import ManeuverLabeler
 from planner.mapping import (
@@ -55,14 +56,21 @@ from planner.primitives import (
     PrimitiveLibrary,
     SharedPrefix,
     V,
-    braking_rollouts,
     build_library,
     rollout,
 )
 from planner.risk import sample_hypothetical_humans
 from planner.route_frame import rear_tracks, route_tangent
 from planner.stage_clock import StageClock
-from planner.state import Command, GridSpec, Observation, PlanResult, ScoredCandidate
+from planner.state import (
+    Command,
+    FailsafeView,
+    GridSpec,
+    Maneuver,
+    Observation,
+    PlanResult,
+    ScoredCandidate,
+)
 
 log = logging.getLogger(__name__)
 
@@ -163,6 +171,7 @@ def _warm_up_tick() -> None:
     if _tick_warm:
         return
     _tick_warm = True
+    failsafe_kernels.warm_up()
     from planner.state import RobotState
     from planner.synthetic import Walker, hallway_observation
 
@@ -218,6 +227,8 @@ class PeekPassPlanner:
         self._labeler = ManeuverLabeler()
         self._clearance = StaticClearance()
         self._walls = WallSegmentCache()
+        #: The fail-safe's memory: humans just seen, the map's clearance, the stored contingency.
+        self.failsafe = Failsafe()
         self.predictor_name = ""
         #: Drop the predicted samples of tracks behind the robot along the route (the
         #: ``panic_dodges`` counterfactual of ``experiments.panic``); the tracks still
@@ -249,8 +260,9 @@ class PeekPassPlanner:
         return new
 
     def reset(self) -> None:
-        """Forget per-episode memory (label history)."""
+        """Forget per-episode memory (label history, the fail-safe's memory and stored contingency)."""
         self._labeler.reset()
+        self.failsafe.reset()
 
     # -- the tick ----------------------------------------------------------------
     def plan(self, obs: Observation) -> PlanResult:
@@ -443,13 +455,23 @@ class PeekPassPlanner:
         )
         clock.lap("visibility")
         p_static = static_collision_prob(local, states[:, 1:, :2])
-        if params.braking_check:
-            # Recursive feasibility: the next tick's full stop, from where this candidate takes the robot.
-            stops = braking_rollouts(states[:, 1], limits, params.horizon_steps, params.dt_s)
-            p_static = np.where(static_collision_prob(local, stops[:, 1:, :2]) >= 1.0, 1.0, p_static)
-        # Rollouts that hit a wall are out whatever else they do: the risk terms score the rest only.
-        free = np.flatnonzero(p_static < 1.0)
         clock.lap("static")
+        clear = p_static < 1.0
+        failsafe: FailsafeTick | None = None
+        if params.failsafe:
+            # Every candidate must keep a way to stop ahead of anyone hidden (planner.failsafe).
+            fs_limits = FailsafeLimits.from_params(params, float(v_max), obs.robot_radius_m, obs.brake_mps2)
+            field = self.failsafe.field(obs, params, fs_limits)
+            field_ms = clock.lap_ms("failsafe_field")
+            prefix_all = library.shared_prefix
+            failsafe = self.failsafe.assess(
+                obs, params, fs_limits, field, states, prefix_all.group, prefix_all.representative, field_ms
+            )
+            clear &= failsafe.admissible
+            clock.lap("failsafe_check")
+        # Rollouts that hit a wall (or fail the fail-safe) are out whatever else they do: the risk
+        # terms score the rest only.
+        free = np.flatnonzero(clear)
 
         seed = _tick_seed(params, obs)
         samples, fallback = self._predict(obs, params, seed)
@@ -489,6 +511,7 @@ class PeekPassPlanner:
             seed=seed,
             walls=walls,
             guard_approximations=guard_approximations,
+            failsafe=failsafe,
         )
 
     @staticmethod
@@ -516,7 +539,7 @@ class PeekPassPlanner:
         # The hypothetical humans shown are those the rho critic scored.
         psi = next((p for p in (c.psi_W(ctx) for c in self.critics) if p is not None), ctx.psi_W)
         fallback = ctx.prediction_fallback
-        feasible = (ctx.p_static < 1.0) & np.isfinite(total)
+        feasible = ctx.feasible(total)
         extras: dict[str, float] = {
             "n_candidates": float(ctx.size),
             "n_feasible": float(feasible.sum()),
@@ -524,7 +547,11 @@ class PeekPassPlanner:
             "failed_peek": 0.0,
             "predictor_fallback": 1.0 if fallback else 0.0,
         }
+        if ctx.failsafe is not None:
+            extras.update(_failsafe_extras(ctx.failsafe))
         if not feasible.any():
+            if ctx.failsafe is not None:
+                return self._run_contingency(obs, ctx.failsafe, samples, psi, extras)
             result = PlanResult.stopped("no feasible candidate (every rollout hits a static obstacle)")
             return dataclasses.replace(result, predicted_W=samples, psi_W=psi, extras=extras)
 
@@ -559,6 +586,12 @@ class PeekPassPlanner:
         for critic in self.critics:
             extras.update(critic.extras(ctx, best))
         command = Command(float(states[best, 1, V]), float(states[best, 1, OMEGA]))
+        view = None
+        if ctx.failsafe is not None:
+            stored = self.failsafe.store(ctx.failsafe, best, obs.time_s)
+            margin = float(ctx.failsafe.verdict.margin_s[ctx.failsafe.group[best]])
+            extras["failsafe_margin_s"] = min(margin, ctx.failsafe.field.cap_s)
+            view = _failsafe_view(ctx.failsafe, stored.states[:, :2], stored.t_s, running=False)
         return PlanResult(
             command=command,
             maneuver=label.maneuver,
@@ -568,7 +601,66 @@ class PeekPassPlanner:
             psi_W=psi,
             reason=f"predictor fallback: {fallback}" if fallback else "",
             extras=extras,
+            failsafe=view,
         )
+
+    def _run_contingency(
+        self, obs: Observation, tick: FailsafeTick, samples: np.ndarray, psi: np.ndarray, extras: dict[str, float]
+    ) -> PlanResult:
+        """No candidate passed the fail-safe test: execute the stored contingency (or, with none
+        stored since ``reset``, brake at the limit from here, candidate 0's ramps)."""
+        params = self._params
+        stored = self.failsafe.stored
+        robot = obs.robot
+        if stored is not None:
+            command = stored.command_at(obs.time_s, params.dt_s)
+            path, t_s = stored.remaining_W(obs.time_s), stored.t_s - (obs.time_s - stored.start_time_s)
+            t_s = t_s[t_s >= -1e-9]
+        else:
+            limits = tick.limits.motion
+            v = max(0.0, robot.v_mps - limits.a_brake_mps2 * params.dt_s)
+            dw = limits.omega_acc_max_radps2 * params.dt_s
+            w = max(0.0, robot.omega_radps - dw) if robot.omega_radps >= 0.0 else min(0.0, robot.omega_radps + dw)
+            command = Command(v, w if v > 0.0 else 0.0)
+            path, t_s = robot.position_W[None, :], np.zeros(1)
+        why = "timed out" if tick.timed_out else "no admissible candidate"
+        extras = {**extras, "failsafe_contingency": 1.0, "failsafe_margin_s": 0.0}
+        return PlanResult(
+            command=command,
+            maneuver=Maneuver.STOP,
+            predicted_W=samples,
+            psi_W=psi,
+            reason=f"fail-safe: {why}; running the stored contingency",
+            extras=extras,
+            failsafe=_failsafe_view(tick, path, t_s, running=True),
+        )
+
+
+def _failsafe_extras(tick: FailsafeTick) -> dict[str, float]:
+    """The fail-safe's scalars of a tick (``PlanResult.extras``)."""
+    return {
+        "failsafe_v_bound_mps": tick.v_bound_mps,
+        "failsafe_admissible": float(tick.admissible.sum()),
+        "failsafe_contingency": 0.0,
+        "failsafe_field_ms": tick.field_ms,
+        "failsafe_check_ms": tick.check_ms,
+    }
+
+
+def _failsafe_view(tick: FailsafeTick, path_W: np.ndarray, t_s: np.ndarray, running: bool) -> FailsafeView:
+    """The tick's test as plain arrays for display."""
+    field = tick.field
+    return FailsafeView(
+        v_bound_mps=tick.v_bound_mps,
+        running_contingency=running,
+        admissible=int(tick.admissible.sum()),
+        contingency_W=np.asarray(path_W, dtype=float),
+        contingency_t_s=np.asarray(t_s, dtype=float),
+        field_grid=field.grid,
+        travel_time_s=np.minimum(field.time_s, field.cap_s).astype(np.float32),
+        cap_s=field.cap_s,
+        front_W=field.front_W(0.0),
+    )
 
 
 def _with_time(result: PlanResult, compute_ms: float) -> PlanResult:

@@ -26,6 +26,12 @@ class StageClock:
 
     def lap(self, stage: str) -> None:
         """Charge the CPU time since the previous lap (or the start) to ``stage``."""
+        self.lap_ms(stage)
+
+    def lap_ms(self, stage: str) -> float:
+        """``lap(stage)``, returning the milliseconds charged by this lap."""
         now = time.thread_time_ns()
-        self.ms[stage] = self.ms.get(stage, 0.0) + (now - self._last_ns) / 1.0e6
+        ms = (now - self._last_ns) / 1.0e6
+        self.ms[stage] = self.ms.get(stage, 0.0) + ms
         self._last_ns = now
+        return ms

@@ -118,6 +118,8 @@ class Observation:
         v_max_mps: robot top speed of the active profile [m/s].
         route_W: ``(K, 2)`` [m] the robot's route from start to goal when it bends
             (``goal_W`` is then its current waypoint), else None.
+        brake_mps2: the braking limit of the active profile [m/s^2], or None when the backend
+            does not say (the planner's ``a_brake_mps2``; the lower of the two wins).
     """
 
     time_s: float
@@ -131,6 +133,7 @@ class Observation:
     robot_radius_m: float = 0.3
     v_max_mps: float = 3.0
     route_W: np.ndarray | None = None
+    brake_mps2: float | None = None
 
 
 class Maneuver(StrEnum):
@@ -159,6 +162,38 @@ class ScoredCandidate:
 
 
 @dataclass(frozen=True)
+class FailsafeView:
+    """The fail-safe test of one tick as plain arrays, for display (``planner.failsafe``).
+
+    Attributes:
+        v_bound_mps: ``failsafe_v_bound_mps``: the highest speed at which the robot, at its pose
+            and turn rate, could drive for a tick and then brake to rest ahead of every hidden
+            person (docs/PLANNER.md, "Fail-safe") [m/s].
+        running_contingency: no candidate passed: the stored contingency is being executed.
+        admissible: how many candidates passed.
+        contingency_W: ``(K, 2)`` [m] the contingency the robot runs if nothing passes next tick
+            (the chosen candidate's tick, then braking; while one runs, what is left of it).
+        contingency_t_s: ``(K,)`` [s] time of each point from this observation.
+        field_grid: geometry of ``travel_time_s``.
+        travel_time_s: ``(rows, cols)`` float32 [s] T(p), a lower bound on the earliest time a
+            hidden person can touch the robot's disc centred at p, capped at ``cap_s``.
+        cap_s: the longest contingency [s]: ``travel_time_s == cap_s`` means no hidden person
+            gets there within it.
+        front_W: ``(F, 2)`` [m] the reachable front now: cells where T = 0 that border T > 0.
+    """
+
+    v_bound_mps: float
+    running_contingency: bool
+    admissible: int
+    contingency_W: np.ndarray
+    contingency_t_s: np.ndarray
+    field_grid: GridSpec
+    travel_time_s: np.ndarray
+    cap_s: float
+    front_W: np.ndarray
+
+
+@dataclass(frozen=True)
 class PlanResult:
     """What a planner returns each tick.
 
@@ -171,6 +206,8 @@ class PlanResult:
         psi_W: ``(P, T, 2)`` [m] hypothetical-human rollouts used, or None.
         reason: why the planner stopped or fell back, empty when all is well.
         compute_ms: planning time [ms].
+        extras: named scalars of the tick (risk terms, counts, stage times).
+        failsafe: the fail-safe test of the tick for display (None when off or not run).
     """
 
     command: Command
@@ -182,6 +219,7 @@ class PlanResult:
     reason: str = ""
     compute_ms: float = 0.0
     extras: dict[str, float] = field(default_factory=dict)
+    failsafe: FailsafeView | None = None
 
     @staticmethod
     def stopped(reason: str) -> PlanResult:

@@ -105,3 +105,82 @@ def hallway_observation(
         robot_radius_m=robot_radius_m,
         v_max_mps=v_max_mps,
     )
+
+
+def raycast_visibility(
+    grid: GridSpec, occupied: np.ndarray, eye_W: np.ndarray, range_m: float, rays: int = 4096
+) -> np.ndarray:
+    """``(rows, cols)`` bool: cells a ray from ``eye_W`` reaches within ``range_m`` before an
+    occupied cell (the first occupied cell of each ray is seen too, as a laser sees a wall).
+
+    For maps with walls that hide space (doors, side rooms, bends), unlike ``shadow_visibility``.
+    """
+    visible = np.zeros((grid.rows, grid.cols), dtype=bool)
+    step = 0.5 * grid.resolution_m
+    dist = np.arange(0.0, range_m + step, step)
+    ang = np.linspace(0.0, 2.0 * np.pi, rays, endpoint=False)
+    px = eye_W[0] + np.cos(ang)[:, None] * dist[None, :]
+    py = eye_W[1] + np.sin(ang)[:, None] * dist[None, :]
+    row, col = grid.world_to_cell(np.stack([px, py], axis=-1))
+    inside = (row >= 0) & (row < grid.rows) & (col >= 0) & (col < grid.cols)
+    r, c = np.clip(row, 0, grid.rows - 1), np.clip(col, 0, grid.cols - 1)
+    hit = occupied[r, c] & inside
+    # A ray ends at its first occupied cell (or where it leaves the grid).
+    blocked_before = np.cumsum(hit | ~inside, axis=1) - (hit | ~inside)
+    reach = inside & (blocked_before == 0)
+    visible[r[reach], c[reach]] = True
+    return visible
+
+
+def box_map(length_m: float, y_lo_m: float, y_hi_m: float, free_boxes: tuple[tuple[float, float, float, float], ...],
+            resolution_m: float = 0.05) -> tuple[GridSpec, np.ndarray]:
+    """Grid over ``[0, length] x [y_lo, y_hi]`` occupied everywhere but in the ``free_boxes``
+    ``(x_lo, x_hi, y_lo, y_hi)`` [m] (a cell is free when its centre is in one)."""
+    rows = int(round((y_hi_m - y_lo_m) / resolution_m))
+    cols = int(round(length_m / resolution_m))
+    grid = GridSpec(0.0, y_lo_m, resolution_m, rows, cols)
+    xs, ys = grid.cell_centres()
+    free = np.zeros((rows, cols), dtype=bool)
+    for x0, x1, y0, y1 in free_boxes:
+        free |= ((xs[None, :] > x0) & (xs[None, :] < x1)) & ((ys[:, None] > y0) & (ys[:, None] < y1))
+    return grid, ~free
+
+
+def door_observation(
+    robot: RobotState,
+    door_x_m: float,
+    door_width_m: float = 1.0,
+    hallway_width_m: float = 3.0,
+    room_depth_m: float = 4.0,
+    room_length_m: float = 6.0,
+    length_m: float = 50.0,
+    range_m: float = 12.0,
+    time_s: float = 0.0,
+    walkers: tuple[Walker, ...] = (),
+) -> Observation:
+    """A hallway along +x (``|y| < width/2``) with a door in its left wall (``y = +width/2``,
+    ``|x - door_x| < door_width/2``, through a 0.25 m wall) into a room ``room_length`` long
+    and ``room_depth`` deep; visibility by ray casting from the robot, goal at the far end."""
+    half = hallway_width_m / 2.0
+    wall = 0.25
+    room = (door_x_m - room_length_m / 2.0, door_x_m + room_length_m / 2.0, half + wall, half + wall + room_depth_m)
+    gap = (door_x_m - door_width_m / 2.0, door_x_m + door_width_m / 2.0, half - 0.01, half + wall + 0.01)
+    grid, occupied = box_map(length_m, -half - wall, half + wall + room_depth_m + wall,
+                             ((-1.0, length_m + 1.0, -half, half), room, gap))
+    visible = raycast_visibility(grid, occupied, robot.position_W, range_m)
+    tracks = tuple(
+        HumanTrack(i, np.array([w.x_m, w.y_m]), np.array([w.vx_mps, w.vy_mps]),
+                   np.array([[w.x_m, w.y_m]]), 0.1, w.radius_m)
+        for i, w in enumerate(walkers)
+    )
+    return Observation(
+        time_s=time_s,
+        robot=robot,
+        goal_W=np.array([length_m - 1.0, 0.0]),
+        tracks=tracks,
+        grid=grid,
+        static_occupied=occupied,
+        visible=visible,
+        robot_radius_m=0.3,
+        v_max_mps=3.0,
+    )

@@ -25,6 +25,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 
 from planner.config import PlannerParams
+from planner.failsafe import FailsafeTick
 from planner.footprint import WallSegments
 from planner.mapping import LocalMap
 from planner.primitives import SharedPrefix, V
@@ -46,8 +47,8 @@ class TickContext:
         tracks: the tracked humans, in the order of ``samples_W``.
         local: the local costmap, visibility and frontier.
         p_static: ``(N,)`` p_coll^0, the worst costmap value along each rollout (1: hits a wall).
-        free: ``(F,)`` indices of the candidates clear of walls (``p_static < 1``); the
-            risk terms score only these and are 0 elsewhere.
+        free: ``(F,)`` indices of the candidates clear of walls (``p_static < 1``) and, with the
+            fail-safe on, admissible; the risk terms score only these and are 0 elsewhere.
         prefix: shared-prefix structure of the ``free`` candidates, in that order.
         samples_W: ``(H, S, T, 2)`` [m] predicted samples of each tracked human.
         psi_W: ``(P, T, 2)`` [m] hypothetical humans entering from the frontier (P = 0 when no
@@ -59,6 +60,7 @@ class TickContext:
             paths approximate peek's (docs/PLANNER.md, "Distilled planner"): the hidden Psi's
             nearest-seen-cell transform breaks ties differently (``planner.edt_kernels``) and
             the pair terms' closest approach is float64 (``planner.pruned_pairs.closest_approach_pruned``).
+        failsafe: the fail-safe test of the candidates (``planner.failsafe``; None when off).
     """
 
     params: PlannerParams
@@ -77,6 +79,7 @@ class TickContext:
     seed: int = 0
     walls: WallSegments = field(default_factory=WallSegments.empty)
     guard_approximations: bool = False
+    failsafe: FailsafeTick | None = None
     # Results of ``shared``; not an argument, so ``dataclasses.replace`` starts a fresh one.
     _memo: dict[Callable[..., Any], Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
@@ -105,6 +108,14 @@ class TickContext:
         """``(H, T, 2)`` [m] each tracked human's mean predicted path (the mean over its samples)."""
         samples = self.samples_W
         return samples.mean(axis=1) if samples.shape[0] else np.zeros((0, self.params.horizon_steps, 2))
+
+    def feasible(self, total: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: the candidates a planner may pick: clear of walls, a finite cost and,
+        with the fail-safe on, admissible."""
+        ok = (self.p_static < 1.0) & np.isfinite(total)
+        if self.failsafe is not None:
+            ok &= self.failsafe.admissible
+        return np.asarray(ok)
 
     def scatter(self, values_free: np.ndarray) -> np.ndarray:
         """``(N,)`` with ``values_free`` ``(F,)`` at the ``free`` candidates, 0 elsewhere."""

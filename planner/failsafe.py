@@ -1,0 +1,727 @@
+"""The fail-safe against people from unseen space: a travel-time field and the admissibility test.
+
+Public API (stable; the planner and the safety governor both call it, docs/PLANNER.md "Fail-safe"):
+
+- ``FailsafeLimits``: the plain numbers the test reads (``FailsafeLimits.from_params``).
+- ``EmergenceMemory``: which tracked humans were just seen (first, or again after
+  ``REAPPEAR_GAP_S`` hidden); ``update(time_s, tracks, hold_s)`` gives their positions,
+  sources for ``failsafe_emerged_hold_s``.
+- ``travel_time_field(obs, limits, emerged_W)``: ``TravelTimeField``, the lower bound T(p)
+  on the time a hidden person can touch the robot's disc centred at p.
+- ``contingency_paths(starts, firsts, limits)``: the contingency of each first step (that
+  step for one tick, then braking to rest at the braking limit, after 0 and after the
+  actuation latency).
+- ``check_paths(field, paths, clearance)``: ``Verdict``, which contingencies are admissible.
+- ``check_motion(obs, command, limits, ...)``: the whole test for one commanded motion
+  (the governor's call: a plain observation, the robot state in it, the command).
+- ``Failsafe``: the planner's per-episode state (emergence memory, map clearance, the field
+  of the last observation, the stored contingency and how to execute it).
+
+The test (Pek & Althoff's fail-safe trajectories; Bouraine & Fraichard's passive motion
+safety): a hidden person is a disc of ``human_radius_m`` moving at most
+``hidden_speed_bound_mps`` through free space, starting at any **source**: the centre of a
+disc of that radius holding no visible cell and no occupied cell (a cell is in the disc when
+its centre is), or a human just seen (``EmergenceMemory``). T(p) is the earliest time one
+can touch the robot's disc at p. A motion is **admissible** iff along its contingency
+``T(p(t)) > t`` for every t until the robot is at rest, and the swept disc meets no static
+obstacle. Contact with the robot at rest is allowed.
+
+The grid field is a lower bound of the true T (tested on analytic cases in
+tests/planner/test_failsafe.py): distances are 8-connected Dijkstra path lengths on a
+``failsafe_resolution_m`` grid with every step scaled by cos(pi/8) (so a grid path is never
+longer than the straight segment between its cells' centres), a person passes any cell
+holding one free map cell (a point, not a disc: shorter paths than a body can take), cells
+off the map are unseen and free, and one coarse-cell diagonal is taken off every distance
+(a source and the robot each lie within half a diagonal of their cells' centres). Distances
+beyond what the longest contingency can use are not computed (T = inf there).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from planner import edt_kernels, failsafe_kernels, pair_kernels
+from planner.config import PlannerParams
+from planner.primitives import OMEGA, THETA, Limits, PrimitiveLibrary, V, X, Y, rollout
+from planner.state import Command, GridSpec, HumanTrack, Observation, RobotState
+
+__all__ = [
+    "REAPPEAR_GAP_S",
+    "Contingency",
+    "ContingencyPaths",
+    "EmergenceMemory",
+    "Failsafe",
+    "FailsafeLimits",
+    "MotionVerdict",
+    "TravelTimeField",
+    "Verdict",
+    "check_motion",
+    "check_paths",
+    "contingency_paths",
+    "travel_time_field",
+]
+
+#: A track seen again after at least this long hidden counts as just seen (a source again) [s].
+REAPPEAR_GAP_S = 0.5
+#: Scale of every grid step: an 8-connected path is at most 1/cos(pi/8) longer than the segment.
+GRID_STEP_SCALE = math.cos(math.pi / 8.0)
+#: Sub-samples per ``tick_s`` along a contingency.
+SUBSTEPS = 4
+
+
+@dataclass(frozen=True)
+class FailsafeLimits:
+    """The numbers of the test (SI units).
+
+    Attributes:
+        speed_bound_mps: top speed of a hidden person [m/s] (``hidden_speed_bound_mps``).
+        human_radius_m: body radius of a hidden person [m].
+        robot_radius_m: body radius of the robot [m].
+        motion: the robot's limits (its first tick ramps at them; braking at ``a_brake_mps2``,
+            the turn rate to 0 at ``omega_acc_max_radps2``).
+        latency_s: actuation latency: time from a brake command to braking [s].
+        tick_s: how long a command is held before the next one [s].
+        resolution_m: cell size of the travel-time field [m].
+    """
+
+    speed_bound_mps: float
+    human_radius_m: float
+    robot_radius_m: float
+    motion: Limits
+    latency_s: float
+    tick_s: float
+    resolution_m: float
+
+    @staticmethod
+    def from_params(
+        params: PlannerParams, v_max_mps: float, robot_radius_m: float, brake_mps2: float | None = None
+    ) -> FailsafeLimits:
+        """The planner's limits; ``brake_mps2`` (the backend profile's braking limit, when known)
+        lowers ``params.a_brake_mps2``, never raises it."""
+        motion = Limits.from_params(params, v_max_mps)
+        if brake_mps2 is not None and brake_mps2 < motion.a_brake_mps2:
+            motion = dataclasses.replace(motion, a_brake_mps2=float(brake_mps2))
+        return FailsafeLimits(
+            speed_bound_mps=params.hidden_speed_bound_mps,
+            human_radius_m=params.human_radius_m,
+            robot_radius_m=robot_radius_m,
+            motion=motion,
+            latency_s=params.actuation_latency_s,
+            tick_s=params.dt_s,
+            resolution_m=params.failsafe_resolution_m,
+        )
+
+    @property
+    def contact_m(self) -> float:
+        """Centre distance at which a person touches the robot [m]."""
+        return self.human_radius_m + self.robot_radius_m
+
+    @property
+    def longest_contingency_s(self) -> float:
+        """The longest a contingency lasts: a tick, the latency, braking from top speed [s]."""
+        return self.tick_s + self.latency_s + self.motion.v_max_mps / self.motion.a_brake_mps2
+
+    @property
+    def reach_m(self) -> float:
+        """The farthest a contingency takes the robot from its start [m]."""
+        v = self.motion.v_max_mps
+        return v * (self.tick_s + self.latency_s) + v * v / (2.0 * self.motion.a_brake_mps2)
+
+    @property
+    def offset_m(self) -> float:
+        """Taken off every grid distance: one cell diagonal (source and robot snapped to cell centres) [m]."""
+        return math.sqrt(2.0) * self.resolution_m
+
+    @property
+    def cap_m(self) -> float:
+        """Grid distances beyond this cannot matter to any contingency (T = inf there) [m]."""
+        return self.speed_bound_mps * self.longest_contingency_s + self.contact_m + self.offset_m
+
+
+@dataclass(frozen=True)
+class TravelTimeField:
+    """T(p): a lower bound on the time a hidden person can touch the robot's disc at p [s].
+
+    Attributes:
+        grid: geometry of ``time_s`` (cells of ``FailsafeLimits.resolution_m``).
+        time_s: ``(rows, cols)`` float64 [s]; inf where no person gets within the longest
+            contingency (or the cell is a wall); 0 where one may touch already.
+        sources: ``(rows, cols)`` bool, the grid cells holding a source.
+        cap_s: the longest contingency: values up to it are exact lower bounds [s].
+    """
+
+    grid: GridSpec
+    time_s: np.ndarray
+    sources: np.ndarray
+    cap_s: float
+
+    def at(self, xy_W: np.ndarray) -> np.ndarray:
+        """T at points ``(..., 2)`` [m]; 0 outside the grid (nothing is known there)."""
+        row, col = self.grid.world_to_cell(xy_W)
+        inside = (row >= 0) & (row < self.grid.rows) & (col >= 0) & (col < self.grid.cols)
+        out = np.zeros(row.shape)
+        out[inside] = self.time_s[row[inside], col[inside]]
+        return out
+
+    def front_W(self, t_s: float = 0.0) -> np.ndarray:
+        """``(F, 2)`` [m] centres of the cells on the front ``T = t_s``: reachable by then, with a
+        neighbour that is not (the dashboard's reachable front)."""
+        reach = self.time_s <= t_s
+        inner = ndimage.binary_erosion(reach, structure=np.ones((3, 3), dtype=bool), border_value=1)
+        rows, cols = np.nonzero(reach & ~inner)
+        xs, ys = self.grid.cell_centres()
+        return np.stack([xs[cols], ys[rows]], axis=1) if rows.size else np.zeros((0, 2))
+
+
+class EmergenceMemory:
+    """Tracks seen for the first time, or again after ``REAPPEAR_GAP_S`` hidden, and since when."""
+
+    def __init__(self) -> None:
+        self._last_seen: dict[int, float] = {}
+        self._emerged_at: dict[int, float] = {}
+        self._position: dict[int, np.ndarray] = {}
+        self._time_s = -math.inf
+
+    def reset(self) -> None:
+        """Forget every track (a new episode)."""
+        self.__init__()  # type: ignore[misc]
+
+    def update(self, time_s: float, tracks: Sequence[HumanTrack], hold_s: float) -> np.ndarray:
+        """Record this tick's tracks; ``(K, 2)`` [m] where the humans just seen are (last seen).
+
+        Idempotent for the same ``time_s``; a time before the last one starts afresh.
+        """
+        if time_s < self._time_s:
+            self.reset()
+        self._time_s = time_s
+        for track in tracks:
+            tid = int(track.track_id)
+            last = self._last_seen.get(tid)
+            if last is None or time_s - last >= REAPPEAR_GAP_S:
+                self._emerged_at[tid] = time_s
+            self._last_seen[tid] = time_s
+            self._position[tid] = np.asarray(track.position_W, dtype=float).reshape(2)
+        keep = [tid for tid, at in self._emerged_at.items() if time_s - at < hold_s]
+        for tid in [tid for tid in self._emerged_at if tid not in keep]:
+            del self._emerged_at[tid]
+        return np.array([self._position[tid] for tid in keep]).reshape(-1, 2)
+
+
+def _fine_window(obs: Observation, centre_W: np.ndarray, half_m: float, block: int) -> tuple[int, int, int, int]:
+    """Fine-cell index ranges ``(r0, r1, c0, c1)`` of a window around ``centre_W``, cut to the map
+    and aligned to ``block`` cells (the last block may reach past the map's edge)."""
+    g = obs.grid
+    row, col = g.world_to_cell(np.asarray(centre_W, dtype=float))
+    half = int(math.ceil(half_m / g.resolution_m))
+    r0 = max(0, (int(row) - half) // block * block)
+    c0 = max(0, (int(col) - half) // block * block)
+    r1 = max(r0 + block, min(-(-(int(row) + half + 1) // block) * block, -(-g.rows // block) * block))
+    c1 = max(c0 + block, min(-(-(int(col) + half + 1) // block) * block, -(-g.cols // block) * block))
+    return r0, r1, c0, c1
+
+
+def _crop(layer: np.ndarray, r0: int, r1: int, c0: int, c1: int, outside: bool) -> np.ndarray:
+    """``layer[r0:r1, c0:c1]`` with ``outside`` off its edges."""
+    out = np.full((r1 - r0, c1 - c0), outside, dtype=bool)
+    rows, cols = layer.shape
+    rs, re_, cs, ce = max(r0, 0), min(r1, rows), max(c0, 0), min(c1, cols)
+    if rs < re_ and cs < ce:
+        out[rs - r0 : re_ - r0, cs - c0 : ce - c0] = layer[rs:re_, cs:ce]
+    return out
+
+
+def _body_cells(tracks: Sequence[HumanTrack], grid: GridSpec) -> np.ndarray:
+    """``(rows, cols)`` bool: cells whose centre lies in a tracked human's body."""
+    mask = np.zeros((grid.rows, grid.cols), dtype=bool)
+    if not tracks:
+        return mask
+    xs, ys = grid.cell_centres()
+    for track in tracks:
+        px, py = float(track.position_W[0]), float(track.position_W[1])
+        r = float(track.radius_m)
+        c0, c1 = np.searchsorted(xs, [px - r, px + r])
+        r0, r1 = np.searchsorted(ys, [py - r, py + r])
+        if c0 < c1 and r0 < r1:
+            dx = xs[c0:c1][None, :] - px
+            dy = ys[r0:r1][:, None] - py
+            mask[r0:r1, c0:c1] |= dx * dx + dy * dy <= r * r
+    return mask
+
+
+def _squared_gap_cells(blocked: np.ndarray) -> np.ndarray:
+    """Squared distance [cells^2] from every cell centre to the nearest blocked one (-1: none)."""
+    if pair_kernels.fast():
+        d2, _, _ = edt_kernels.nearest_cells(blocked)
+        return d2
+    if not blocked.any():
+        return np.full(blocked.shape, -1, dtype=np.int64)
+    _, (row, col) = ndimage.distance_transform_edt(~blocked, return_indices=True)
+    r_idx, c_idx = np.indices(blocked.shape)
+    return np.asarray((row - r_idx) ** 2 + (col - c_idx) ** 2, dtype=np.int64)
+
+
+def travel_time_field(
+    obs: Observation, limits: FailsafeLimits, emerged_W: np.ndarray | None = None, centre_W: np.ndarray | None = None
+) -> TravelTimeField:
+    """T(p) around the robot (or ``centre_W``), over every point a contingency can reach.
+
+    Args:
+        obs: the tick's observation: ``grid``, ``static_occupied``, ``visible`` and ``tracks``
+            (tracked bodies are seen, not hidden space); the window is centred on ``obs.robot``.
+        limits: the test's numbers.
+        emerged_W: ``(K, 2)`` [m] humans just seen, sources too (``EmergenceMemory.update``).
+        centre_W: centre of the window (default: the robot).
+
+    Returns:
+        The field on a window of ``limits.resolution_m`` cells aligned with the map's cells,
+        ``reach_m + cap_m`` around the centre, cut to the map (whose free edge cells are sources:
+        anyone may stand beyond it).
+    """
+    g = obs.grid
+    block = max(1, int(round(limits.resolution_m / g.resolution_m)))
+    res = block * g.resolution_m
+    centre = obs.robot.position_W if centre_W is None else np.asarray(centre_W, dtype=float)
+    r0, r1, c0, c1 = _fine_window(obs, centre, limits.reach_m + limits.cap_m + res, block)
+    # Sources, on the map's cells: a disc of the person's radius holds no blocked cell centre.
+    # Snapping a true source to its cell's centre moves it by half a cell diagonal, hence the threshold.
+    pad = int(math.ceil(limits.human_radius_m / g.resolution_m)) + 1
+    occupied = np.asarray(obs.static_occupied, dtype=bool)
+    visible = np.asarray(obs.visible, dtype=bool)
+    occ_pad = _crop(occupied, r0 - pad, r1 + pad, c0 - pad, c1 + pad, outside=False)
+    blocked = occ_pad | _crop(visible, r0 - pad, r1 + pad, c0 - pad, c1 + pad, outside=False)
+    pad_grid = GridSpec(g.origin_x_m + (c0 - pad) * g.resolution_m, g.origin_y_m + (r0 - pad) * g.resolution_m,
+                        g.resolution_m, r1 - r0 + 2 * pad, c1 - c0 + 2 * pad)
+    blocked |= _body_cells(obs.tracks, pad_grid)
+    d2 = _squared_gap_cells(blocked)
+    threshold = max(0.0, limits.human_radius_m / g.resolution_m - math.sqrt(0.5))
+    source_fine = ((d2 < 0) | (d2 > threshold * threshold))[pad:-pad, pad:-pad]
+    free_fine = ~occ_pad[pad:-pad, pad:-pad]
+    # Anyone may stand beyond the map: its free edge cells are sources (a lower bound of any
+    # path from outside, which has to cross them).
+    rr = np.arange(r0, r1)[:, None]
+    cc = np.arange(c0, c1)[None, :]
+    source_fine |= free_fine & ((rr <= 0) | (rr >= g.rows - 1) | (cc <= 0) | (cc >= g.cols - 1))
+    rows, cols = (r1 - r0) // block, (c1 - c0) // block
+    sources = np.asarray(source_fine.reshape(rows, block, cols, block).any(axis=(1, 3)))
+    passable = np.asarray(free_fine.reshape(rows, block, cols, block).any(axis=(1, 3)))
+    grid = GridSpec(g.origin_x_m + c0 * g.resolution_m, g.origin_y_m + r0 * g.resolution_m, res, rows, cols)
+    if emerged_W is not None and len(emerged_W):
+        er, ec = grid.world_to_cell(np.asarray(emerged_W, dtype=float).reshape(-1, 2))
+        inside = (er >= 0) & (er < rows) & (ec >= 0) & (ec < cols)
+        sources[er[inside], ec[inside]] = True
+        passable[er[inside], ec[inside]] = True
+    step = GRID_STEP_SCALE * res
+    dist = failsafe_kernels.geodesic_distance(passable, sources, step, math.sqrt(2.0) * step, limits.cap_m)
+    time_s = np.maximum(0.0, dist - limits.offset_m - limits.contact_m) / limits.speed_bound_mps
+    return TravelTimeField(grid=grid, time_s=time_s, sources=sources & passable, cap_s=limits.longest_contingency_s)
+
+
+@dataclass(frozen=True)
+class ContingencyPaths:
+    """Contingencies of M first steps, each braking after each of P delays.
+
+    Attributes:
+        states: ``(M, P, K, 5)`` rows ``(x, y, theta, v, omega)`` every ``t_s`` step; after
+            the robot is at rest the rows repeat the rest state.
+        t_s: ``(K,)`` [s] time of each row from the start of the tick.
+        stop: ``(M, P)`` index of the first row at rest after the last moving one (0 when the
+            robot never moves).
+        delays_s: ``(P,)`` [s] brake delays after the first tick: 0 and the latency.
+    """
+
+    states: np.ndarray
+    t_s: np.ndarray
+    stop: np.ndarray
+    delays_s: np.ndarray
+
+
+def _arc(start: np.ndarray, steps: int, dt_s: float) -> np.ndarray:
+    """``(M, steps + 1, 5)``: constant ``(v, omega)`` of each start row for ``steps`` steps (exact arcs)."""
+    j = np.arange(steps + 1, dtype=float)[None, :] * dt_s
+    x, y, th, v, w = (start[:, i, None] for i in range(5))
+    th_t = th + w * j
+    small = np.abs(w) < 1e-9
+    safe_w = np.where(small, 1.0, w)
+    x_t = np.where(small, x + v * np.cos(th) * j, x + v / safe_w * (np.sin(th_t) - np.sin(th)))
+    y_t = np.where(small, y + v * np.sin(th) * j, y - v / safe_w * (np.cos(th_t) - np.cos(th)))
+    out = np.empty((start.shape[0], steps + 1, 5))
+    out[..., X], out[..., Y], out[..., THETA] = x_t, y_t, th_t
+    out[..., V] = np.broadcast_to(v, x_t.shape)
+    out[..., OMEGA] = np.broadcast_to(w, x_t.shape)
+    return out
+
+
+def _brake(start: np.ndarray, limits: Limits, steps: int, dt_s: float) -> np.ndarray:
+    """``(M, steps + 1, 5)``: v to 0 at the braking limit, omega to 0 at its acceleration limit
+    (candidate 0's ramps, ``planner.primitives.braking_rollouts``), midpoint rule."""
+    n = start.shape[0]
+    j = np.arange(1, steps + 1, dtype=float)[None, :]
+    v = np.empty((n, steps + 1))
+    w = np.empty((n, steps + 1))
+    v[:, 0], w[:, 0] = start[:, V], start[:, OMEGA]
+    v[:, 1:] = np.maximum(0.0, start[:, V, None] - limits.a_brake_mps2 * dt_s * j)
+    dw = limits.omega_acc_max_radps2 * dt_s * j
+    w0 = start[:, OMEGA, None]
+    w[:, 1:] = np.where(w0 >= 0.0, np.maximum(0.0, w0 - dw), np.minimum(0.0, w0 + dw))
+    th = np.empty((n, steps + 1))
+    th[:, 0] = start[:, THETA]
+    th[:, 1:] = start[:, THETA, None] + np.cumsum(0.5 * (w[:, :-1] + w[:, 1:]) * dt_s, axis=1)
+    th_mid = 0.5 * (th[:, :-1] + th[:, 1:])
+    ds = 0.5 * (v[:, :-1] + v[:, 1:]) * dt_s
+    out = np.empty((n, steps + 1, 5))
+    out[:, 0] = start
+    out[:, 1:, X] = start[:, X, None] + np.cumsum(ds * np.cos(th_mid), axis=1)
+    out[:, 1:, Y] = start[:, Y, None] + np.cumsum(ds * np.sin(th_mid), axis=1)
+    out[:, :, THETA], out[:, :, V], out[:, :, OMEGA] = th, v, w
+    return out
+
+
+def contingency_paths(starts: np.ndarray, firsts: np.ndarray, limits: FailsafeLimits) -> ContingencyPaths:
+    """The contingency of each first step: that step over the tick, then braking to rest.
+
+    The first tick is the straight chord from ``starts`` to ``firsts`` with the speed
+    interpolated (the rollout's own step); then the command of the first step is held for a
+    delay (0 and ``latency_s``: the drive brakes somewhere in between) and the robot brakes
+    at ``motion.a_brake_mps2``, its turn rate ramping to 0 at ``motion.omega_acc_max_radps2``.
+
+    Args:
+        starts: ``(M, 5)`` states at the start of the tick.
+        firsts: ``(M, 5)`` states one tick later (a candidate's step 1).
+        limits: the test's numbers.
+    """
+    starts = np.asarray(starts, dtype=float).reshape(-1, 5)
+    firsts = np.asarray(firsts, dtype=float).reshape(-1, 5)
+    m = starts.shape[0]
+    tau = limits.tick_s / SUBSTEPS
+    delays = np.array([0.0] if limits.latency_s <= 0.0 else [0.0, limits.latency_s])
+    hold_steps = [int(math.ceil(d / tau - 1e-9)) for d in delays]
+    v_top = max(float(np.max(np.abs(firsts[:, V]), initial=0.0)), 1e-9)
+    brake_steps = int(math.ceil(v_top / (limits.motion.a_brake_mps2 * tau) + 1e-9)) + 1
+    k = SUBSTEPS + max(hold_steps) + brake_steps + 1
+    frac = np.arange(SUBSTEPS + 1, dtype=float)[None, :, None] / SUBSTEPS
+    tick = starts[:, None, :] + frac * (firsts - starts)[:, None, :]
+    tick[:, -1] = firsts
+    out = np.empty((m, len(delays), k, 5))
+    for p, hold in enumerate(hold_steps):
+        held = _arc(firsts, hold, tau)
+        braking = _brake(held[:, -1], limits.motion, k - SUBSTEPS - hold - 1, tau)
+        out[:, p] = np.concatenate([tick[:, :-1], held[:, :-1], braking], axis=1)
+    moving = np.abs(out[..., V]) > 0.0
+    last = k - 1 - np.argmax(moving[..., ::-1], axis=-1)
+    stop = np.where(moving.any(axis=-1), np.minimum(last + 1, k - 1), 0)
+    return ContingencyPaths(states=out, t_s=tau * np.arange(k), stop=stop, delays_s=delays)
+
+
+@dataclass(frozen=True)
+class MapClearance:
+    """Distance from every map cell centre to the nearest occupied one [m] (off the map: free)."""
+
+    grid: GridSpec
+    clearance_m: np.ndarray
+
+    @staticmethod
+    def of(obs: Observation) -> MapClearance:
+        occupied = np.asarray(obs.static_occupied, dtype=bool)
+        if not occupied.any():
+            return MapClearance(obs.grid, np.full(occupied.shape, np.inf))
+        clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=obs.grid.resolution_m), dtype=float)
+        return MapClearance(obs.grid, clearance)
+
+    def at(self, xy_W: np.ndarray) -> np.ndarray:
+        row, col = self.grid.world_to_cell(xy_W)
+        inside = (row >= 0) & (row < self.grid.rows) & (col >= 0) & (col < self.grid.cols)
+        out = np.full(row.shape, np.inf)
+        out[inside] = self.clearance_m[row[inside], col[inside]]
+        return out
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The test's answer for M contingencies.
+
+    Attributes:
+        admissible: ``(M,)`` bool, every delay's contingency passes.
+        first_violation: ``(M, P)`` row index of the first failing row (-1: none).
+        margin_s: ``(M,)`` [s] the least ``T(p(t)) - t`` along the contingencies (inf: no
+            person can come within the longest contingency).
+    """
+
+    admissible: np.ndarray
+    first_violation: np.ndarray
+    margin_s: np.ndarray
+
+
+def _lethal_m(limits: FailsafeLimits, clearance: MapClearance, paths: ContingencyPaths) -> float:
+    """Clearance at or below which a row's disc meets the map: the costmap's lethal distance
+    (radius plus half a map cell) plus half the longest step between rows."""
+    xy = paths.states[..., :2]
+    step = float(np.max(np.linalg.norm(np.diff(xy, axis=2), axis=-1), initial=0.0))
+    return limits.robot_radius_m + 0.5 * clearance.grid.resolution_m + 0.5 * step
+
+
+def _first_violation_numpy(
+    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, lethal_m: float, speed_mps: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(first, margin)`` of every ``(M * P)`` path: the first row ``j <= stop`` where
+    ``T(p_j) - |p_{j+1} - p_j| / speed <= t_{j+1}`` (at ``stop``: ``T(p_j) <= t_j``) or the disc
+    meets the map (-1: none), and the least ``T(p_j) - need_j`` over those rows."""
+    xy = paths.states[..., :2].reshape(-1, paths.t_s.size, 2)
+    stop = paths.stop.reshape(-1)
+    k = paths.t_s.size
+    j = np.arange(k)[None, :]
+    t_here = field.at(xy)
+    seg = np.zeros(xy.shape[:2])
+    seg[:, :-1] = np.linalg.norm(np.diff(xy, axis=1), axis=-1)
+    t_next = np.append(paths.t_s[1:], paths.t_s[-1])
+    need = np.where(j < stop[:, None], t_next[None, :] + seg / speed_mps, paths.t_s[None, :])
+    active = j <= stop[:, None]
+    gap = np.where(active, t_here - need, np.inf)
+    bad = active & ((gap <= 0.0) | (clearance.at(xy) <= lethal_m))
+    first = np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1)
+    return first, gap.min(axis=1)
+
+
+def check_paths(
+    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, limits: FailsafeLimits
+) -> Verdict:
+    """Which contingencies keep ahead of every hidden person and clear of the map.
+
+    Between rows the robot moves at most ``|p_{j+1} - p_j|`` and T, a travel time at a bounded
+    speed, drops at most that over ``speed_bound_mps``: row j passes when
+    ``T(p_j) - |p_{j+1} - p_j| / speed > t_{j+1}``, the rest row when ``T > t``.
+    """
+    m, p = paths.stop.shape
+    lethal_m = _lethal_m(limits, clearance, paths)
+    if pair_kernels.fast():
+        g, c = field.grid, clearance.grid
+        first, margin = failsafe_kernels.first_violation_compiled(
+            paths.states[..., :2].reshape(m * p, -1, 2), paths.t_s, paths.stop.reshape(-1),
+            field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m),
+            clearance.clearance_m, (c.origin_x_m, c.origin_y_m, c.resolution_m), lethal_m,
+            1.0 / limits.speed_bound_mps,
+        )
+    else:
+        first, margin = _first_violation_numpy(field, paths, clearance, lethal_m, limits.speed_bound_mps)
+    first = first.reshape(m, p)
+    return Verdict(admissible=np.asarray((first < 0).all(axis=1)), first_violation=first, margin_s=margin.reshape(m, p).min(axis=1))
+
+
+def first_step(robot: RobotState, command: Command, limits: Limits, tick_s: float) -> np.ndarray:
+    """``(5,)`` the state one tick after ``robot`` starts tracking ``command`` at the limits
+    (the planner's rollout of a one-primitive candidate)."""
+    library = PrimitiveLibrary(np.array([[command.v_mps]]), np.array([[command.omega_radps]]), 1, tick_s)
+    return rollout(library, robot, limits, 1)[0, 1]
+
+
+@dataclass(frozen=True)
+class MotionVerdict:
+    """``check_motion``'s answer.
+
+    Attributes:
+        admissible: the commanded motion passes the test.
+        margin_s: the least ``T(p(t)) - t`` along its contingency [s].
+        contingency: the contingency checked, braking right after the tick (rows, times).
+        field: the travel-time field used.
+    """
+
+    admissible: bool
+    margin_s: float
+    contingency: Contingency
+    field: TravelTimeField
+
+
+@dataclass(frozen=True)
+class Contingency:
+    """A stored contingency: what the robot does if no later motion passes the test.
+
+    Attributes:
+        start_time_s: observation time at which it was checked [s].
+        t_s: ``(K,)`` [s] time of each row from ``start_time_s``.
+        states: ``(K, 5)`` rows ``(x, y, theta, v, omega)``: the tick of the chosen candidate,
+            then braking to rest at once (the delay-0 path; the latency one passed too).
+    """
+
+    start_time_s: float
+    t_s: np.ndarray
+    states: np.ndarray
+
+    def command_at(self, time_s: float, tick_s: float) -> Command:
+        """The twist to hold from ``time_s``: the contingency's speed and turn rate one tick later
+        (interpolated; at rest past its end)."""
+        t = time_s - self.start_time_s + tick_s
+        if t >= float(self.t_s[-1]):
+            return Command(0.0, 0.0)
+        v = float(np.interp(t, self.t_s, self.states[:, V]))
+        w = float(np.interp(t, self.t_s, self.states[:, OMEGA]))
+        return Command(v, w if v > 0.0 else 0.0)
+
+    def remaining_W(self, time_s: float) -> np.ndarray:
+        """``(K', 2)`` [m] the path still ahead at ``time_s`` (for display)."""
+        keep = self.t_s >= time_s - self.start_time_s - 1e-9
+        return np.asarray(self.states[keep, :2])
+
+
+def _contingency_of(paths: ContingencyPaths, index: int, time_s: float) -> Contingency:
+    stop = int(paths.stop[index, 0])
+    return Contingency(time_s, paths.t_s[: stop + 1].copy(), paths.states[index, 0, : stop + 1].copy())
+
+
+def check_motion(
+    obs: Observation,
+    command: Command,
+    limits: FailsafeLimits,
+    emerged_W: np.ndarray | None = None,
+    field: TravelTimeField | None = None,
+    clearance: MapClearance | None = None,
+) -> MotionVerdict:
+    """The whole test for one commanded motion from the observation's robot state.
+
+    Args:
+        obs: the tick's observation (map, visibility, tracks, robot state and radius).
+        command: the twist the robot would hold for the tick.
+        limits: the test's numbers (``limits.robot_radius_m`` should be ``obs.robot_radius_m``).
+        emerged_W: humans just seen (``EmergenceMemory.update``), sources too.
+        field: the field of this observation when already built (else built here).
+        clearance: the map's clearance when already computed (else computed here).
+    """
+    field = field if field is not None else travel_time_field(obs, limits, emerged_W)
+    clearance = clearance if clearance is not None else MapClearance.of(obs)
+    robot = obs.robot
+    start = np.array([robot.x_m, robot.y_m, robot.theta_rad, robot.v_mps, robot.omega_radps])
+    first = first_step(robot, command, limits.motion, limits.tick_s)
+    paths = contingency_paths(start[None, :], first[None, :], limits)
+    verdict = check_paths(field, paths, clearance, limits)
+    return MotionVerdict(
+        admissible=bool(verdict.admissible[0]),
+        margin_s=float(verdict.margin_s[0]),
+        contingency=_contingency_of(paths, 0, obs.time_s),
+        field=field,
+    )
+
+
+def speed_bound_mps(field: TravelTimeField, robot: RobotState, limits: FailsafeLimits, levels: int = 31) -> float:
+    """``failsafe_v_bound_mps``: the highest speed v of ``levels`` in ``[0, v_max]`` such that the
+    robot, at its pose and turn rate moving at v for a tick, then braking (after 0 and after the
+    latency), keeps ahead of every hidden person (walls not considered); 0 when none does."""
+    v = np.linspace(0.0, limits.motion.v_max_mps, levels)
+    start = np.tile([robot.x_m, robot.y_m, robot.theta_rad, 0.0, robot.omega_radps], (levels, 1))
+    start[:, V] = v
+    first = _arc(start, 1, limits.tick_s)[:, 1]
+    paths = contingency_paths(start, first, limits)
+    no_walls = MapClearance(field.grid, np.full((1, 1), np.inf))
+    ok = check_paths(field, paths, no_walls, limits).admissible
+    return float(v[ok].max()) if ok.any() else 0.0
+
+
+@dataclass(frozen=True)
+class FailsafeTick:
+    """The test of one planning tick (the planner keeps it in its ``TickContext``).
+
+    Attributes:
+        limits: the numbers used.
+        field: the travel-time field.
+        paths: the contingencies of the candidates' first steps, one per prefix group.
+        verdict: the test's answer per group.
+        admissible: ``(N,)`` bool per candidate (its group's answer).
+        group: ``(N,)`` the prefix group of each candidate (row of ``paths``).
+        v_bound_mps: ``speed_bound_mps`` of the tick [m/s].
+        timed_out: the test ran past its budget (nothing counts as admissible).
+        field_ms, check_ms: CPU time of the field and of the rest [ms].
+    """
+
+    limits: FailsafeLimits
+    field: TravelTimeField
+    paths: ContingencyPaths
+    verdict: Verdict
+    admissible: np.ndarray
+    group: np.ndarray
+    v_bound_mps: float
+    timed_out: bool = False
+    field_ms: float = 0.0
+    check_ms: float = 0.0
+
+    def contingency(self, candidate: int, time_s: float) -> Contingency:
+        """The contingency of ``candidate`` (braking right after the tick), from ``time_s``."""
+        return _contingency_of(self.paths, int(self.group[candidate]), time_s)
+
+
+class Failsafe:
+    """The planner's fail-safe state: emergence memory, the map's clearance, the last field and
+    the stored contingency.
+
+    Attributes:
+        stored: the last admissible contingency (None: none since ``reset``).
+    """
+
+    def __init__(self) -> None:
+        self.memory = EmergenceMemory()
+        self.stored: Contingency | None = None
+        self._clearance_key: tuple[object, ...] | None = None
+        self._clearance: MapClearance | None = None
+        self._field_key: tuple[object, ...] | None = None
+        self._field: TravelTimeField | None = None
+
+    def reset(self) -> None:
+        """Forget the episode: emergence memory, stored contingency and cached field."""
+        self.memory.reset()
+        self.stored = None
+        self._field_key = None
+        self._field = None
+
+    def clearance(self, obs: Observation) -> MapClearance:
+        """The map's clearance, computed once per map."""
+        occupied = np.asarray(obs.static_occupied, dtype=bool)
+        key: tuple[object, ...] = (obs.grid, occupied.shape, hash(np.packbits(occupied).tobytes()))
+        if self._clearance is None or self._clearance_key != key:
+            self._clearance = MapClearance.of(obs)
+            self._clearance_key = key
+        return self._clearance
+
+    def field(self, obs: Observation, params: PlannerParams, limits: FailsafeLimits) -> TravelTimeField:
+        """The field of ``obs`` (kept for the same observation object and limits: a guard
+        refusal plans the same tick again)."""
+        key = (id(obs), obs.time_s, limits, params.failsafe_emerged_hold_s)
+        if self._field is None or self._field_key != key:
+            emerged = self.memory.update(obs.time_s, obs.tracks, params.failsafe_emerged_hold_s)
+            self._field = travel_time_field(obs, limits, emerged)
+            self._field_key = key
+        return self._field
+
+    def assess(
+        self, obs: Observation, params: PlannerParams, limits: FailsafeLimits, field: TravelTimeField, states: np.ndarray,
+        group: np.ndarray, representative: np.ndarray, field_ms: float = 0.0,
+    ) -> FailsafeTick:
+        """Test every candidate's contingency (one per prefix group: candidates of a group share
+        their first step).
+
+        Args:
+            obs: the tick's observation.
+            params: the tick's parameters.
+            limits: ``FailsafeLimits.from_params`` of the tick.
+            field: ``self.field`` of the tick, with these limits.
+            states: ``(N, T+1, 5)`` the candidates' rollouts.
+            group: ``(N,)`` the prefix group of each candidate.
+            representative: ``(G,)`` one candidate of each group.
+            field_ms: CPU time the field took [ms] (counted against ``failsafe_budget_ms``).
+        """
+        t0 = time.thread_time_ns()
+        reps = states[representative]
+        paths = contingency_paths(reps[:, 0], reps[:, 1], limits)
+        verdict = check_paths(field, paths, self.clearance(obs), limits)
+        v_bound = speed_bound_mps(field, obs.robot, limits)
+        check_ms = (time.thread_time_ns() - t0) / 1e6
+        timed_out = params.failsafe_budget_ms > 0.0 and field_ms + check_ms > params.failsafe_budget_ms
+        admissible = verdict.admissible[group] & (not timed_out)
+        return FailsafeTick(limits, field, paths, verdict, admissible, group, v_bound, timed_out, field_ms, check_ms)
+
+    def store(self, tick: FailsafeTick, candidate: int, time_s: float) -> Contingency:
+        """Keep ``candidate``'s contingency as the one to run if no later candidate passes."""
+        self.stored = tick.contingency(candidate, time_s)
+        return self.stored
