@@ -278,6 +278,7 @@ class SimBackend(SimulatedWorld):
             laser_W=reading.laser_W,
             robot_radius_m=self.profile.radius_m,
             v_max_mps=self.profile.v_max_mps,
+            brake_mps2=self.profile.a_max_mps2,
             route_W=self.route.waypoints_W if self._goal_is_far_end and len(self.route.waypoints_W) > 2 else None,
         )
 
