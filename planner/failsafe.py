@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from planner import edt_kernels, failsafe_kernels, pair_kernels
+from planner import failsafe_kernels, pair_kernels
 from planner.config import PlannerParams
 from planner.primitives import OMEGA, THETA, Limits, PrimitiveLibrary, V, X, Y, rollout
 from planner.state import Command, GridSpec, HumanTrack, Observation, RobotState
@@ -172,9 +172,13 @@ class TravelTimeField:
 
     def front_W(self, t_s: float = 0.0) -> np.ndarray:
         """``(F, 2)`` [m] centres of the cells on the front ``T = t_s``: reachable by then, with a
-        neighbour that is not (the dashboard's reachable front)."""
+        side neighbour that is not (the dashboard's reachable front)."""
         reach = self.time_s <= t_s
-        inner = ndimage.binary_erosion(reach, structure=np.ones((3, 3), dtype=bool), border_value=1)
+        inner = reach.copy()
+        inner[1:] &= reach[:-1]
+        inner[:-1] &= reach[1:]
+        inner[:, 1:] &= reach[:, :-1]
+        inner[:, :-1] &= reach[:, 1:]
         rows, cols = np.nonzero(reach & ~inner)
         xs, ys = self.grid.cell_centres()
         return np.stack([xs[cols], ys[rows]], axis=1) if rows.size else np.zeros((0, 2))
@@ -255,18 +259,6 @@ def _body_cells(tracks: Sequence[HumanTrack], grid: GridSpec) -> np.ndarray:
     return mask
 
 
-def _squared_gap_cells(blocked: np.ndarray) -> np.ndarray:
-    """Squared distance [cells^2] from every cell centre to the nearest blocked one (-1: none)."""
-    if pair_kernels.fast():
-        d2, _, _ = edt_kernels.nearest_cells(blocked)
-        return d2
-    if not blocked.any():
-        return np.full(blocked.shape, -1, dtype=np.int64)
-    _, (row, col) = ndimage.distance_transform_edt(~blocked, return_indices=True)
-    r_idx, c_idx = np.indices(blocked.shape)
-    return np.asarray((row - r_idx) ** 2 + (col - c_idx) ** 2, dtype=np.int64)
-
-
 def travel_time_field(
     obs: Observation, limits: FailsafeLimits, emerged_W: np.ndarray | None = None, centre_W: np.ndarray | None = None
 ) -> TravelTimeField:
@@ -299,18 +291,15 @@ def travel_time_field(
     pad_grid = GridSpec(g.origin_x_m + (c0 - pad) * g.resolution_m, g.origin_y_m + (r0 - pad) * g.resolution_m,
                         g.resolution_m, r1 - r0 + 2 * pad, c1 - c0 + 2 * pad)
     blocked |= _body_cells(obs.tracks, pad_grid)
-    d2 = _squared_gap_cells(blocked)
     threshold = max(0.0, limits.human_radius_m / g.resolution_m - math.sqrt(0.5))
-    source_fine = ((d2 < 0) | (d2 > threshold * threshold))[pad:-pad, pad:-pad]
-    free_fine = ~occ_pad[pad:-pad, pad:-pad]
+    free_fine = np.ascontiguousarray(~occ_pad[pad:-pad, pad:-pad])
     # Anyone may stand beyond the map: its free edge cells are sources (a lower bound of any
     # path from outside, which has to cross them).
     rr = np.arange(r0, r1)[:, None]
     cc = np.arange(c0, c1)[None, :]
-    source_fine |= free_fine & ((rr <= 0) | (rr >= g.rows - 1) | (cc <= 0) | (cc >= g.cols - 1))
-    rows, cols = (r1 - r0) // block, (c1 - c0) // block
-    sources = np.asarray(source_fine.reshape(rows, block, cols, block).any(axis=(1, 3)))
-    passable = np.asarray(free_fine.reshape(rows, block, cols, block).any(axis=(1, 3)))
+    border = (rr <= 0) | (rr >= g.rows - 1) | (cc <= 0) | (cc >= g.cols - 1)
+    sources, passable = failsafe_kernels.coarse_layers(blocked, free_fine, border, pad, block, threshold * threshold)
+    rows, cols = sources.shape
     grid = GridSpec(g.origin_x_m + c0 * g.resolution_m, g.origin_y_m + r0 * g.resolution_m, res, rows, cols)
     if emerged_W is not None and len(emerged_W):
         er, ec = grid.world_to_cell(np.asarray(emerged_W, dtype=float).reshape(-1, 2))
@@ -398,25 +387,38 @@ def contingency_paths(starts: np.ndarray, firsts: np.ndarray, limits: FailsafeLi
     """
     starts = np.asarray(starts, dtype=float).reshape(-1, 5)
     firsts = np.asarray(firsts, dtype=float).reshape(-1, 5)
-    m = starts.shape[0]
     tau = limits.tick_s / SUBSTEPS
     delays = np.array([0.0] if limits.latency_s <= 0.0 else [0.0, limits.latency_s])
-    hold_steps = [int(math.ceil(d / tau - 1e-9)) for d in delays]
+    hold_steps = np.array([int(math.ceil(d / tau - 1e-9)) for d in delays], dtype=np.int64)
     v_top = max(float(np.max(np.abs(firsts[:, V]), initial=0.0)), 1e-9)
     brake_steps = int(math.ceil(v_top / (limits.motion.a_brake_mps2 * tau) + 1e-9)) + 1
-    k = SUBSTEPS + max(hold_steps) + brake_steps + 1
+    k = SUBSTEPS + int(hold_steps.max()) + brake_steps + 1
+    if pair_kernels.fast():
+        states, stop = failsafe_kernels.contingency_compiled(
+            starts, firsts, hold_steps, k, SUBSTEPS, tau, limits.motion.a_brake_mps2 * tau,
+            limits.motion.omega_acc_max_radps2 * tau,
+        )
+    else:
+        states, stop = _contingency_numpy(starts, firsts, hold_steps, k, tau, limits.motion)
+    return ContingencyPaths(states=states, t_s=tau * np.arange(k), stop=stop, delays_s=delays)
+
+
+def _contingency_numpy(
+    starts: np.ndarray, firsts: np.ndarray, hold_steps: np.ndarray, k: int, tau: float, motion: Limits
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(states, stop)`` of ``contingency_paths``, the numpy reference."""
+    m = starts.shape[0]
     frac = np.arange(SUBSTEPS + 1, dtype=float)[None, :, None] / SUBSTEPS
     tick = starts[:, None, :] + frac * (firsts - starts)[:, None, :]
-    tick[:, -1] = firsts
-    out = np.empty((m, len(delays), k, 5))
-    for p, hold in enumerate(hold_steps):
+    out = np.empty((m, len(hold_steps), k, 5))
+    for p, hold in enumerate(hold_steps.tolist()):
         held = _arc(firsts, hold, tau)
-        braking = _brake(held[:, -1], limits.motion, k - SUBSTEPS - hold - 1, tau)
+        braking = _brake(held[:, -1], motion, k - SUBSTEPS - hold - 1, tau)
         out[:, p] = np.concatenate([tick[:, :-1], held[:, :-1], braking], axis=1)
     moving = np.abs(out[..., V]) > 0.0
     last = k - 1 - np.argmax(moving[..., ::-1], axis=-1)
     stop = np.where(moving.any(axis=-1), np.minimum(last + 1, k - 1), 0)
-    return ContingencyPaths(states=out, t_s=tau * np.arange(k), stop=stop, delays_s=delays)
+    return out, stop
 
 
 @dataclass(frozen=True)
@@ -460,10 +462,11 @@ class Verdict:
 
 def _lethal_m(limits: FailsafeLimits, clearance: MapClearance, paths: ContingencyPaths) -> float:
     """Clearance at or below which a row's disc meets the map: the costmap's lethal distance
-    (radius plus half a map cell) plus half the longest step between rows."""
-    xy = paths.states[..., :2]
-    step = float(np.max(np.linalg.norm(np.diff(xy, axis=2), axis=-1), initial=0.0))
-    return limits.robot_radius_m + 0.5 * clearance.grid.resolution_m + 0.5 * step
+    (radius plus half a map cell) plus half the longest step between rows (at most the top
+    speed over one row's time)."""
+    tau = float(paths.t_s[1]) if paths.t_s.size > 1 else 0.0
+    v_top = float(np.max(np.abs(paths.states[..., V]), initial=0.0))
+    return limits.robot_radius_m + 0.5 * clearance.grid.resolution_m + 0.5 * v_top * tau
 
 
 def _first_violation_numpy(
@@ -502,7 +505,7 @@ def check_paths(
     if pair_kernels.fast():
         g, c = field.grid, clearance.grid
         first, margin = failsafe_kernels.first_violation_compiled(
-            paths.states[..., :2].reshape(m * p, -1, 2), paths.t_s, paths.stop.reshape(-1),
+            paths.states.reshape(m * p, -1, 5), paths.t_s, paths.stop.reshape(-1),
             field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m),
             clearance.clearance_m, (c.origin_x_m, c.origin_y_m, c.resolution_m), lethal_m,
             1.0 / limits.speed_bound_mps,
@@ -606,7 +609,7 @@ def check_motion(
     )
 
 
-def speed_bound_mps(field: TravelTimeField, robot: RobotState, limits: FailsafeLimits, levels: int = 31) -> float:
+def speed_bound_mps(field: TravelTimeField, robot: RobotState, limits: FailsafeLimits, levels: int = 16) -> float:
     """``failsafe_v_bound_mps``: the highest speed v of ``levels`` in ``[0, v_max]`` such that the
     robot, at its pose and turn rate moving at v for a tick, then braking (after 0 and after the
     latency), keeps ahead of every hidden person (walls not considered); 0 when none does."""

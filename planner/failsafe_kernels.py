@@ -1,6 +1,8 @@
 """Compiled loops of the fail-safe test (``planner.failsafe``), with the numpy/scipy reference beside each.
 
-Two loops run every tick: the multi-source Dijkstra that turns the hidden-person
+Three loops run every tick: the hidden-person sources and passable cells of the
+coarse grid from the map's cells (``coarse_layers``; reference: scipy's exact
+distance transform), the multi-source Dijkstra that turns the hidden-person
 sources into a travel-distance field over the passable cells of a 0.1 m grid
 (``geodesic_distance``), and the lookup of that field along every contingency
 (``first_violation``). The reference of the first is scipy's
@@ -13,7 +15,7 @@ selects the references (``planner.pair_kernels.fast``);
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
+from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
 from planner.pair_kernels import numba
@@ -61,7 +63,87 @@ def geodesic_distance_reference(
     return out
 
 
+def coarse_layers_reference(
+    blocked: np.ndarray, free: np.ndarray, border: np.ndarray, pad: int, block: int, threshold2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The source and passable cells of the coarse grid, from the map's cells.
+
+    Args:
+        blocked: ``(R + 2 pad, C + 2 pad)`` bool, cells no hidden body may overlap (seen,
+            occupied, tracked bodies), ``pad`` cells beyond the window on every side.
+        free: ``(R, C)`` bool, the window's cells that are not occupied.
+        border: ``(R, C)`` bool, the window's free cells on the map's edge (sources: anyone may
+            stand beyond it).
+        pad: the margin of ``blocked`` [cells], at least ``sqrt(threshold2)``.
+        block: map cells per coarse cell along each axis (R and C are multiples of it).
+        threshold2: a fine cell is a source when every blocked cell centre is farther than
+            this squared [cells^2].
+
+    Returns:
+        ``(sources, passable)``, each ``(R / block, C / block)`` bool: any of its map cells is
+        a source (or a border cell), any is free.
+    """
+    rows, cols = free.shape
+    if blocked.any():
+        _, (row, col) = ndimage.distance_transform_edt(~blocked, return_indices=True)
+        r_idx, c_idx = np.indices(blocked.shape)
+        d2 = (row - r_idx) ** 2 + (col - c_idx) ** 2
+        fine = d2[pad : pad + rows, pad : pad + cols] > threshold2
+    else:
+        fine = np.ones((rows, cols), dtype=bool)
+    fine = fine | (border & free)
+    shape = (rows // block, block, cols // block, block)
+    return np.asarray(fine.reshape(shape).any(axis=(1, 3))), np.asarray(free.reshape(shape).any(axis=(1, 3)))
+
+
 if numba is not None:
+
+    @numba.njit(cache=True, nogil=True)
+    def _coarse_layers_compiled(blocked, free, border, pad, block, threshold2):  # type: ignore[no-untyped-def]
+        prow, pcol = blocked.shape
+        rows, cols = free.shape
+        big = prow + pcol + 1
+        # Each cell's distance to the nearest blocked cell of its column [cells].
+        gap = np.empty((prow, pcol), dtype=np.int64)
+        last = np.full(pcol, -big, dtype=np.int64)
+        for i in range(prow):
+            for j in range(pcol):
+                if blocked[i, j]:
+                    last[j] = i
+                gap[i, j] = i - last[j]
+        last[:] = 2 * big
+        for i in range(prow - 1, -1, -1):
+            for j in range(pcol):
+                if blocked[i, j]:
+                    last[j] = i
+                if last[j] - i < gap[i, j]:
+                    gap[i, j] = last[j] - i
+        reach = int(np.floor(np.sqrt(threshold2)))
+        sources = np.zeros((rows // block, cols // block), dtype=np.bool_)
+        passable = np.zeros((rows // block, cols // block), dtype=np.bool_)
+        for i in range(rows):
+            for j in range(cols):
+                ci, cj = i // block, j // block
+                if free[i, j]:
+                    passable[ci, cj] = True
+                if sources[ci, cj]:
+                    continue
+                if border[i, j] and free[i, j]:
+                    sources[ci, cj] = True
+                    continue
+                ok = True
+                for step in range(2 * reach + 1):  # nearest columns first: most cells fail at once
+                    dj = (step + 1) // 2 if step % 2 else -(step // 2)
+                    jj = j + pad + dj
+                    if jj < 0 or jj >= pcol:
+                        continue
+                    g = gap[i + pad, jj]
+                    if g < big and g * g + dj * dj <= threshold2:
+                        ok = False
+                        break
+                if ok:
+                    sources[ci, cj] = True
+        return sources, passable
 
     @numba.njit(cache=True, nogil=True)
     def _push(heap_d, heap_i, size, d, i):  # type: ignore[no-untyped-def]
@@ -105,13 +187,25 @@ if numba is not None:
         heap_d = np.empty(9 * n + 1)
         heap_i = np.empty(9 * n + 1, dtype=np.int64)
         size = 0
+        dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+        dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
         for r in range(rows):
             for c in range(cols):
                 if sources[r, c] and passable[r, c]:
                     dist[r, c] = 0.0
+        for r in range(rows):
+            for c in range(cols):
+                if dist[r, c] != 0.0:
+                    continue
+                # Only sources with a passable neighbour that is not a source relax anything.
+                edge = False
+                for k in range(8):
+                    rr, cc = r + dr[k], c + dc[k]
+                    if 0 <= rr < rows and 0 <= cc < cols and passable[rr, cc] and dist[rr, cc] != 0.0:
+                        edge = True
+                        break
+                if edge:
                     size = _push(heap_d, heap_i, size, 0.0, r * cols + c)
-        dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
-        dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
         w = np.array([diagonal_m, step_m, diagonal_m, step_m, step_m, diagonal_m, step_m, diagonal_m])
         while size > 0:
             d, i, size = _pop(heap_d, heap_i, size)
@@ -129,23 +223,81 @@ if numba is not None:
         return dist
 
     @numba.njit(cache=True, nogil=True)
-    def _first_violation_compiled(xy, t_s, stop, time_grid, ox, oy, res, clear_grid, cx, cy, cres,  # type: ignore[no-untyped-def]
+    def _contingency_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step):  # type: ignore[no-untyped-def]
+        m, p_count = starts.shape[0], hold_steps.shape[0]
+        out = np.empty((m, p_count, k, 5))
+        stop = np.zeros((m, p_count), dtype=np.int64)
+        for a in range(m):
+            for p in range(p_count):
+                # The tick: the chord from the start to the first step, all five columns interpolated.
+                for j in range(substeps):
+                    f = j / substeps
+                    for c in range(5):
+                        out[a, p, j, c] = starts[a, c] + f * (firsts[a, c] - starts[a, c])
+                x, y, th, v, w = firsts[a, 0], firsts[a, 1], firsts[a, 2], firsts[a, 3], firsts[a, 4]
+                # The held command: exact arcs.
+                hold = hold_steps[p]
+                for h in range(hold):
+                    t = h * tau
+                    row = substeps + h
+                    if abs(w) < 1e-9:
+                        out[a, p, row, 0] = x + v * np.cos(th) * t
+                        out[a, p, row, 1] = y + v * np.sin(th) * t
+                    else:
+                        out[a, p, row, 0] = x + v / w * (np.sin(th + w * t) - np.sin(th))
+                        out[a, p, row, 1] = y - v / w * (np.cos(th + w * t) - np.cos(th))
+                    out[a, p, row, 2] = th + w * t
+                    out[a, p, row, 3] = v
+                    out[a, p, row, 4] = w
+                t = hold * tau
+                if abs(w) < 1e-9:
+                    bx, by = x + v * np.cos(th) * t, y + v * np.sin(th) * t
+                else:
+                    bx = x + v / w * (np.sin(th + w * t) - np.sin(th))
+                    by = y - v / w * (np.cos(th + w * t) - np.cos(th))
+                bth = th + w * t
+                # Braking: v to 0 and omega to 0 at their limits, midpoint rule.
+                base = substeps + hold
+                out[a, p, base, 0], out[a, p, base, 1], out[a, p, base, 2] = bx, by, bth
+                out[a, p, base, 3], out[a, p, base, 4] = v, w
+                cx, cy, cth, cv, cw = bx, by, bth, v, w
+                for j in range(1, k - base):
+                    nv = max(0.0, v - brake_step * j)
+                    nw = max(0.0, w - turn_step * j) if w >= 0.0 else min(0.0, w + turn_step * j)
+                    nth = cth + 0.5 * (cw + nw) * tau
+                    mid = 0.5 * (cth + nth)
+                    ds = 0.5 * (cv + nv) * tau
+                    cx = cx + ds * np.cos(mid)
+                    cy = cy + ds * np.sin(mid)
+                    cth, cv, cw = nth, nv, nw
+                    row = base + j
+                    out[a, p, row, 0], out[a, p, row, 1], out[a, p, row, 2] = cx, cy, cth
+                    out[a, p, row, 3], out[a, p, row, 4] = cv, cw
+                last = -1
+                for j in range(k):
+                    if abs(out[a, p, j, 3]) > 0.0:
+                        last = j
+                stop[a, p] = min(last + 1, k - 1) if last >= 0 else 0
+        return out, stop
+
+    @numba.njit(cache=True, nogil=True)
+    def _first_violation_compiled(states, t_s, stop, time_grid, ox, oy, res, clear_grid, cx, cy, cres,  # type: ignore[no-untyped-def]
                                   clear_min_m, inv_speed):
-        m = xy.shape[0]
+        m = states.shape[0]
         rows, cols = time_grid.shape
         crows, ccols = clear_grid.shape
         out = np.full(m, -1, dtype=np.int64)
         margin = np.full(m, np.inf)
         for a in range(m):
             for j in range(stop[a] + 1):
-                x, y = xy[a, j, 0], xy[a, j, 1]
+                x, y = states[a, j, 0], states[a, j, 1]
                 col = int(np.floor((x - ox) / res))
                 row = int(np.floor((y - oy) / res))
                 tt = 0.0
                 if 0 <= row < rows and 0 <= col < cols:
                     tt = time_grid[row, col]
                 if j < stop[a]:
-                    ddx, ddy = xy[a, j + 1, 0] - x, xy[a, j + 1, 1] - y
+                    ddx, ddy = states[a, j + 1, 0] - x, states[a, j + 1, 1] - y
                     need = t_s[j + 1] + np.sqrt(ddx * ddx + ddy * ddy) * inv_speed
                 else:
                     need = t_s[j]
@@ -177,13 +329,42 @@ def geodesic_distance(
     return dist
 
 
+def coarse_layers(
+    blocked: np.ndarray, free: np.ndarray, border: np.ndarray, pad: int, block: int, threshold2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``coarse_layers_reference``'s layers, by one compiled pass on the fast path (a column scan
+    for the nearest blocked cell, then the cells of each row within reach)."""
+    from planner import pair_kernels
+
+    if numba is None or not pair_kernels.fast():
+        return coarse_layers_reference(blocked, free, border, pad, block, threshold2)
+    sources, passable = _coarse_layers_compiled(
+        np.ascontiguousarray(blocked, dtype=np.bool_), np.ascontiguousarray(free, dtype=np.bool_),
+        np.ascontiguousarray(border, dtype=np.bool_), int(pad), int(block), float(threshold2),
+    )
+    return sources, passable
+
+
+def contingency_compiled(
+    starts: np.ndarray, firsts: np.ndarray, hold_steps: np.ndarray, k: int, substeps: int, tau_s: float,
+    brake_step_mps: float, turn_step_radps: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled form of ``planner.failsafe._contingency_numpy``: ``(states, stop)``."""
+    out, stop = _contingency_compiled(
+        np.ascontiguousarray(starts, dtype=np.float64), np.ascontiguousarray(firsts, dtype=np.float64),
+        np.ascontiguousarray(hold_steps, dtype=np.int64), int(k), int(substeps), float(tau_s),
+        float(brake_step_mps), float(turn_step_radps),
+    )
+    return out, stop
+
+
 def first_violation_compiled(
-    xy: np.ndarray, t_s: np.ndarray, stop: np.ndarray, time_grid: np.ndarray, origin: tuple[float, float, float],
+    states: np.ndarray, t_s: np.ndarray, stop: np.ndarray, time_grid: np.ndarray, origin: tuple[float, float, float],
     clear_grid: np.ndarray, clear_origin: tuple[float, float, float], clear_min_m: float, inv_speed: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The compiled form of ``planner.failsafe._first_violation_numpy`` (same arguments, same values)."""
+    """The compiled form of ``planner.failsafe._first_violation_numpy``: ``states`` ``(M, K, 5)``."""
     out, margin = _first_violation_compiled(
-        np.ascontiguousarray(xy, dtype=np.float64), np.ascontiguousarray(t_s, dtype=np.float64),
+        np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(t_s, dtype=np.float64),
         np.ascontiguousarray(stop, dtype=np.int64), time_grid, origin[0], origin[1], origin[2],
         clear_grid, clear_origin[0], clear_origin[1], clear_origin[2], float(clear_min_m), float(inv_speed),
     )
@@ -196,6 +377,8 @@ def warm_up() -> None:
         return
     layer = np.ones((3, 3), dtype=bool)
     _geodesic_compiled(layer, np.eye(3, dtype=bool), 0.1, 0.14, 1.0)
+    _coarse_layers_compiled(np.eye(5, dtype=bool), np.ones((2, 2), dtype=bool), np.zeros((2, 2), dtype=bool), 1, 2, 1.0)
+    contingency_compiled(np.zeros((1, 5)), np.ones((1, 5)), np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2)
     grid = np.zeros((3, 3))
-    first_violation_compiled(np.zeros((1, 2, 2)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
+    first_violation_compiled(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
                              grid, (0.0, 0.0, 1.0), 0.0, 1.0)

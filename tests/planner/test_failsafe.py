@@ -314,8 +314,10 @@ def test_the_compiled_check_and_field_are_the_numpy_references(seed: int) -> Non
         with pair_kernels.backend(name):
             field = travel_time_field(obs, limits, emerged)
             paths = contingency_paths(starts, firsts, limits)
-            answers.append((field, check_paths(field, paths, MapClearance.of(obs), limits)))
-    (f_ref, v_ref), (f_fast, v_fast) = answers
+            answers.append((field, paths, check_paths(field, paths, MapClearance.of(obs), limits)))
+    (f_ref, p_ref, v_ref), (f_fast, p_fast, v_fast) = answers
+    np.testing.assert_array_equal(p_ref.stop, p_fast.stop)
+    np.testing.assert_allclose(p_ref.states, p_fast.states, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(f_ref.sources, f_fast.sources)
     np.testing.assert_allclose(f_ref.time_s, f_fast.time_s, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(v_ref.first_violation, v_fast.first_violation)
