@@ -13,7 +13,10 @@ For ``peek`` the planner it replaced (``peek-frontier``, the frontier-only
 rho) is timed in the same run on the same scenes, tick for tick. The numpy
 reference path of the same planner (``planner.pair_kernels.backend("numpy")``)
 is timed tick for tick too, and the report gives the fast path's speedup over
-it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``).
+it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``); with the
+fail-safe on (``planner.failsafe``), the travel-time field and the admissibility test
+get their own p50/p95 rows (``failsafe_field_cpu_ms_*``, ``failsafe_check_cpu_ms_*``),
+the median count of admissible candidates and the ticks that ran the stored contingency.
 ``--scaling`` instead sweeps candidates, humans and Psi samples
 (``bench.planner_scaling``). For ``distilled`` the reference is ``peek``, timed stage by stage (context: rollouts,
 map and prediction; Psi; search: every critic over every candidate), beside the
@@ -60,6 +63,8 @@ DISTILLED_TARGET_P50_MS = 2.0
 #: The ``distilled`` policy's decision must be at least this many times faster than peek's search.
 DISTILLED_TARGET_SPEEDUP = 10.0
 LOOP_BUDGET_P95_MS = 50.0
+#: p95 goal of each of the fail-safe's two stages, the travel-time field and the test (issue 30) [ms].
+FAILSAFE_TARGET_P95_MS = 1.0
 
 
 def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Observation:
@@ -133,6 +138,8 @@ def _run_standard(args: argparse.Namespace) -> int:
     evaluations: list[float] = []
     feasible = 0
     candidates = psi = samples = steps = 0
+    failsafe_admissible: list[float] = []
+    failsafe_contingency = 0
     for k in tqdm(range(WARMUP + repeats), desc=f"bench planner {name}", disable=args.json, leave=False):
         scene = scenes[k % len(scenes)]
         obs = Observation(**{**scene.__dict__, "time_s": 0.1 * k})
@@ -159,7 +166,7 @@ def _run_standard(args: argparse.Namespace) -> int:
             numpy_planner.plan(obs)
             if k >= WARMUP:
                 numpy_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
-        if result.reason and result.chosen is None:
+        if result.reason and result.chosen is None and not result.extras.get("failsafe_contingency"):
             raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
         if predictor is not None and getattr(planner, "predictor_name", predictor) != predictor:
             raise UsageError(f"predictor {predictor!r} did not run: {result.reason or 'fell back'}")
@@ -169,6 +176,9 @@ def _run_standard(args: argparse.Namespace) -> int:
         cpu_ms.append(cpu)
         for stage, value in stage_ms.items():
             stages.setdefault(stage, []).append(value)
+        if "failsafe_admissible" in result.extras:
+            failsafe_admissible.append(result.extras["failsafe_admissible"])
+            failsafe_contingency += int(result.extras["failsafe_contingency"])
         candidates = int(result.extras.get("n_candidates", 0))
         feasible = int(result.extras.get("n_feasible", 0))
         psi = 0 if result.psi_W is None else int(result.psi_W.shape[0])
@@ -207,6 +217,7 @@ def _run_standard(args: argparse.Namespace) -> int:
             float(np.percentile(numpy_cpu_ms, 50)) / max(float(np.percentile(cpu_ms, 50)), 1e-9), 2
         ),
         "stage_cpu_ms_p50": {stage: round(float(np.median(v)), 3) for stage, v in stages.items()},
+        **_failsafe_report(stages, failsafe_admissible, failsafe_contingency),
         **(_distilled_report(distilled_stages, arr) if name == "distilled" else {}),
         **({"heldout": planner_heldout.run(heldout_seeds, heldout_time_s)} if name == "distilled" else {}),
         "pair_kernels": pair_kernels.BACKEND,
@@ -223,6 +234,23 @@ def _run_standard(args: argparse.Namespace) -> int:
         for key, value in report.items():
             print(f"{key:<{width}}  {value}")
     return 0
+
+
+def _failsafe_report(stages: dict[str, list[float]], admissible: list[float], contingency_ticks: int) -> dict[str, Any]:
+    """The fail-safe's own rows: CPU time of the travel-time field and of the admissibility
+    test (p50/p95, the issue's goal is p95 <= 1 ms each), the median count of admissible
+    candidates and the ticks that ran the stored contingency (empty when the fail-safe is off)."""
+    if not admissible:
+        return {}
+    out: dict[str, Any] = {}
+    for stage in ("failsafe_field", "failsafe_check"):
+        values = np.asarray(stages.get(stage, [np.nan]), dtype=float)
+        out[f"{stage}_cpu_ms_p50"] = round(float(np.percentile(values, 50)), 3)
+        out[f"{stage}_cpu_ms_p95"] = round(float(np.percentile(values, 95)), 3)
+    out["failsafe_target_p95_ms"] = FAILSAFE_TARGET_P95_MS
+    out["failsafe_admissible_p50"] = float(np.median(admissible))
+    out["failsafe_contingency_ticks"] = contingency_ticks
+    return out
 
 
 def _run_scaling(args: argparse.Namespace) -> int:

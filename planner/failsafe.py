@@ -430,13 +430,20 @@ class MapClearance:
 
     @staticmethod
     def of(obs: Observation) -> MapClearance:
+        """The clearance of ``obs.static_occupied`` (scipy's exact transform)."""
         occupied = np.asarray(obs.static_occupied, dtype=bool)
         if not occupied.any():
             return MapClearance(obs.grid, np.full(occupied.shape, np.inf))
         clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=obs.grid.resolution_m), dtype=float)
         return MapClearance(obs.grid, clearance)
 
+    @staticmethod
+    def none() -> MapClearance:
+        """No walls anywhere."""
+        return MapClearance(GridSpec(0.0, 0.0, 1.0, 1, 1), np.full((1, 1), np.inf))
+
     def at(self, xy_W: np.ndarray) -> np.ndarray:
+        """Clearance at points ``(..., 2)`` [m] (inf off the map)."""
         row, col = self.grid.world_to_cell(xy_W)
         inside = (row >= 0) & (row < self.grid.rows) & (col >= 0) & (col < self.grid.cols)
         out = np.full(row.shape, np.inf)
@@ -618,8 +625,7 @@ def speed_bound_mps(field: TravelTimeField, robot: RobotState, limits: FailsafeL
     start[:, V] = v
     first = _arc(start, 1, limits.tick_s)[:, 1]
     paths = contingency_paths(start, first, limits)
-    no_walls = MapClearance(field.grid, np.full((1, 1), np.inf))
-    ok = check_paths(field, paths, no_walls, limits).admissible
+    ok = check_paths(field, paths, MapClearance.none(), limits).admissible
     return float(v[ok].max()) if ok.any() else 0.0
 
 

@@ -26,6 +26,12 @@ COST_PARAMS = {
 }  # fmt: skip
 
 
+#: The scenes below are single ticks right after the walker is first seen, so the fail-safe
+#: counts the walker as a source (``failsafe_emerged_hold_s``) and admits no candidate
+#: moving at 1.5 m/s towards it: the critics are scored without it.
+NO_FAILSAFE = PlannerParams(failsafe=0)
+
+
 def _close_walker() -> Observation:
     """Robot at 1.5 m/s, 1.2 m behind a 0.3 m/s walker in its lane: some candidates touch the walker,
     some hit the wall, and the walker hides part of the hallway."""
@@ -34,7 +40,7 @@ def _close_walker() -> Observation:
 
 @pytest.fixture(scope="module")
 def ctx() -> TickContext:
-    return PeekPassPlanner().build_context(_close_walker())
+    return PeekPassPlanner(NO_FAILSAFE).build_context(_close_walker())
 
 
 def test_the_registry_holds_one_critic_per_term_in_summation_order() -> None:
@@ -104,7 +110,7 @@ def test_terms_computed_together_are_evaluated_once_per_tick(monkeypatch: pytest
         return real(*args, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(observed, "human_risk_terms", counting)
-    fresh = PeekPassPlanner().build_context(_close_walker())
+    fresh = PeekPassPlanner(NO_FAILSAFE).build_context(_close_walker())
     human, contact = (c for c in CRITICS if c.name in ("human", "contact"))
     human.score(fresh), contact.score(fresh), contact.score(fresh)
     assert len(calls) == 1
@@ -116,7 +122,7 @@ def test_terms_computed_together_are_evaluated_once_per_tick(monkeypatch: pytest
 
 
 def test_the_plan_sums_the_critics_in_order_and_reports_contact_apart_from_human() -> None:
-    planner = PeekPassPlanner()
+    planner = PeekPassPlanner(NO_FAILSAFE)
     result = planner.plan(_close_walker())
     params, terms = planner.params, planner.last_terms
     assert list(terms) == ["goal", "heading", "static", "human", "contact", "rho", "total"]
@@ -153,7 +159,7 @@ def test_a_new_critic_is_summed_and_reported_without_touching_the_planner() -> N
 
 
 def test_a_planner_sums_only_the_critics_it_is_given() -> None:
-    planner = PeekPassPlanner(critics=(GoalCritic(),))
+    planner = PeekPassPlanner(NO_FAILSAFE, critics=(GoalCritic(),))
     result = planner.plan(_close_walker())
     assert list(planner.last_terms) == ["goal", "total"]
     assert np.array_equal(planner.last_terms["total"], planner.last_terms["goal"])

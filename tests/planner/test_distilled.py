@@ -35,7 +35,11 @@ from planner.registry import PLANNERS, PREDICTING_PLANNERS, available_planners, 
 from planner.state import Maneuver, RobotState
 from planner.synthetic import Walker, hallway_observation
 
-PARAMS = PlannerParams()
+#: The guard's logic on single ticks with a walker just seen 1.6 m ahead of the robot at 2 m/s:
+#: the fail-safe admits none of its candidates there (the walker is a source, and nothing stops
+#: in time; ``test_the_guard_refuses_a_subtree_the_fail_safe_admits_nothing_of``), so these run
+#: without it.
+PARAMS = PlannerParams(failsafe=0)
 #: Full speed, turn rate 0: the class of (top speed level, middle turn level).
 FULL_AHEAD = (PARAMS.first_speed_levels - 1) * PARAMS.first_turn_levels + PARAMS.first_turn_levels // 2
 LOOSE = GuardCaps(p_static=1.0, p_human=100.0, p_contact=100.0, rho=100.0)
@@ -187,7 +191,7 @@ def test_guard_falls_back_to_peek_when_the_choice_exceeds_the_contact_cap() -> N
     caps = GuardCaps(p_static=1.0, p_human=100.0, p_contact=0.05, rho=100.0)
     planner = DistilledPlanner(constant_policy(FULL_AHEAD, caps), PARAMS)
     result = planner.plan(obs)
-    expected = make_peek_planner().plan(obs)
+    expected = make_peek_planner(failsafe=0).plan(obs)
     assert result.extras["distilled_fallback"] == 1.0 and result.extras["distilled_class"] == FULL_AHEAD
     assert "p_contact" in result.reason
     assert result.command == expected.command
@@ -201,7 +205,7 @@ def test_guard_keeps_the_choice_under_loose_caps_and_executes_its_first_step() -
     assert result.extras["distilled_fallback"] == 0.0 and result.reason == ""
     assert plan_class(PARAMS, 3.0, obs.robot, result.chosen.states) == FULL_AHEAD
     # The same choice as peek's gives peek's command.
-    peek = make_peek_planner().plan(obs)
+    peek = make_peek_planner(failsafe=0).plan(obs)
     agreeing = DistilledPlanner(constant_policy(plan_class(PARAMS, 3.0, obs.robot, peek.chosen.states), LOOSE), PARAMS)
     assert agreeing.plan(obs).command == peek.command
 
@@ -230,7 +234,7 @@ def test_shipped_weights_load() -> None:
 
 def test_a_deferred_label_hands_the_tick_to_peek_and_a_cruise_label_does_not() -> None:
     obs = walker_ahead()
-    expected = make_peek_planner().plan(obs)
+    expected = make_peek_planner(failsafe=0).plan(obs)
     for label in DEFER_LABELS:
         result = DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE, label), PARAMS).plan(obs)
         assert result.extras["distilled_fallback"] == 1.0 and "deferred" in result.reason
@@ -243,7 +247,7 @@ def test_a_speed_zero_choice_at_rest_is_a_stall_that_peek_decides() -> None:
     at_rest = hallway_observation(RobotState(10.0, -0.75, 0.0, 0.0), (), goal_x_m=45.0)
     result = DistilledPlanner(constant_policy(stop_class(PARAMS), LOOSE), PARAMS).plan(at_rest)
     assert result.extras["distilled_fallback"] == 1.0 and "stall" in result.reason
-    assert result.command == make_peek_planner().plan(at_rest).command
+    assert result.command == make_peek_planner(failsafe=0).plan(at_rest).command
     assert result.command.v_mps > 0.0  # peek drives off towards the goal
     moving = hallway_observation(RobotState(10.0, -0.75, 0.0, 1.0), (), goal_x_m=45.0)
     braking = DistilledPlanner(constant_policy(stop_class(PARAMS), LOOSE), PARAMS).plan(moving)
@@ -258,7 +262,7 @@ def test_a_speed_zero_choice_right_after_a_stall_stays_a_stall_until_the_policy_
     first, second = planner.plan(at_rest), planner.plan(creeping)
     assert "stall (a speed-0 primitive with the robot at rest)" in first.reason
     assert second.extras["distilled_fallback"] == 1.0 and "right after a stall" in second.reason
-    assert second.command == make_peek_planner().plan(creeping).command
+    assert second.command == make_peek_planner(failsafe=0).plan(creeping).command
     assert (planner.ticks, planner.fallbacks) == (2, 2)
     # A moving choice clears the latch: the next speed-0 choice at speed is the caps' again.
     planner.policy = constant_policy(FULL_AHEAD, LOOSE)
@@ -272,6 +276,17 @@ def test_a_robot_facing_away_from_the_goal_is_peeks_to_turn() -> None:
     away = hallway_observation(RobotState(10.0, -0.75, np.pi, 1.0), (), goal_x_m=45.0)
     result = DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE), PARAMS).plan(away)
     assert result.extras["distilled_fallback"] == 1.0 and "wrong way" in result.reason
-    assert result.command == make_peek_planner().plan(away).command
+    assert result.command == make_peek_planner(failsafe=0).plan(away).command
     ahead = hallway_observation(RobotState(10.0, -0.75, 0.3, 1.0), (), goal_x_m=45.0)
     assert DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE), PARAMS).plan(ahead).extras["distilled_fallback"] == 0.0
+
+
+def test_the_guard_refuses_a_subtree_the_fail_safe_admits_nothing_of() -> None:
+    """With the fail-safe on, a continuation must be admissible too: none is at 2 m/s 1.6 m behind
+    a walker just seen, so the guard hands the tick to peek, which runs its contingency."""
+    obs = walker_ahead()
+    planner = DistilledPlanner(constant_policy(FULL_AHEAD, LOOSE), PlannerParams())
+    result = planner.plan(obs)
+    assert result.extras["distilled_fallback"] == 1.0
+    assert "fail-safe (no continuation is admissible)" in result.reason
+    assert result.extras["failsafe_contingency"] == 1.0 and result.command.v_mps < 2.0

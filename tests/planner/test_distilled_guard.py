@@ -36,7 +36,9 @@ def _observations() -> list[Observation]:
 
 
 def _contexts(obs: Observation, choice: int) -> tuple[TickContext, TickContext]:
-    planner = make_distilled_planner()
+    # Without the fail-safe: in the benchmark scene (2 m/s, 2 m behind a walker) it admits no
+    # candidate, and the approximations are compared over the candidates the critics score.
+    planner = make_distilled_planner(failsafe=0)
     params = planner.params
     library, v_max = planner._tick_library(obs, params)
     rows = planner._subtree(library, params, v_max, choice)

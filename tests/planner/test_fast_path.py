@@ -56,15 +56,20 @@ def _compare(fast: PeekPassPlanner, ref: PeekPassPlanner, scenes: list[Observati
     return compared
 
 
-def test_peek_chooses_the_same_commands_with_the_same_costs_on_either_path() -> None:
+@pytest.mark.parametrize("failsafe", [1, 0])
+def test_peek_chooses_the_same_commands_with_the_same_costs_on_either_path(failsafe: int) -> None:
+    """With the fail-safe (its field and test compiled too) and without it: in the benchmark
+    scenes (2 m/s, 2 m behind a walker) it admits no candidate and no critic scores any, so
+    without it every critic is compared on every candidate."""
     scenes = _scenes()
     assert len(scenes) >= 25
-    assert _compare(make_peek_planner(), make_peek_planner(), scenes) == len(scenes)
+    assert _compare(make_peek_planner(failsafe=failsafe), make_peek_planner(failsafe=failsafe), scenes) == len(scenes)
 
 
 def test_nopeek_and_a_finer_tree_agree_too() -> None:
     scenes = _scenes()[::4]
     assert _compare(make_nopeek_planner(), make_nopeek_planner(), scenes) == len(scenes)
+    assert _compare(make_nopeek_planner(failsafe=0), make_nopeek_planner(failsafe=0), scenes) == len(scenes)
     finer = {"first_turn_levels": 9, "branch_turn_levels": 7, "psi_samples": 512, "reveal_check_steps": 3}
     assert _compare(make_peek_planner(**finer), make_peek_planner(**finer), scenes) == len(scenes)
 
@@ -74,7 +79,7 @@ def test_nopeek_and_a_finer_tree_agree_too() -> None:
 def test_the_fused_human_risk_matches_the_reference_and_prunes_far_samples(
     weight_scale: float | None, alpha_coll: float
 ) -> None:
-    planner = make_peek_planner()
+    planner = make_peek_planner(failsafe=0)  # the fail-safe admits no candidate in this scene
     ctx = planner.build_context(standard_scene(20, np.random.default_rng(5), 0.0))
     flat = ctx.samples_W.reshape(-1, ctx.samples_W.shape[2], 2)
     contact = np.array([ctx.robot_radius_m + t.radius_m for t in ctx.tracks])

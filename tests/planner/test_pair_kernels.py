@@ -43,8 +43,9 @@ from planner.registry import make_planner
 from planner.state import Observation
 rng = np.random.default_rng(0)
 out = []
-for name in ("peek", "nopeek"):
-    planner = make_planner(name)
+for name, failsafe in (("peek", 1), ("nopeek", 1), ("peek", 0), ("nopeek", 0)):
+    # Without the fail-safe too: it admits no candidate in the benchmark scene, so no critic scores any.
+    planner = make_planner(name, failsafe=failsafe)
     for k in range(4):
         scene = standard_scene(20, rng, 0.1 * k)
         result = planner.plan(Observation(**{**scene.__dict__, "time_s": 0.1 * k}))
@@ -65,7 +66,7 @@ def _run(backend: str) -> list:
 @pytest.mark.skipif(k.BACKEND != "numba", reason="numba is not the selected backend")
 def test_the_planner_chooses_the_same_command_with_either_backend() -> None:
     fast, ref = _run("numba"), _run("numpy")
-    assert len(fast) == len(ref) == 8
+    assert len(fast) == len(ref) == 16
     for (v, w, total), (v_ref, w_ref, total_ref) in zip(fast, ref, strict=True):
         assert (v, w) == (v_ref, w_ref)
         np.testing.assert_allclose(total, total_ref, rtol=1e-6, atol=1e-6)

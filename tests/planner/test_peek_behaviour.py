@@ -82,6 +82,13 @@ def drive(scenario: str, planner: PeekPassPlanner, seed: int) -> tuple[Trace, di
 
 @PEEK_FAMILY
 def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off(make: Any) -> None:
+    """Looking pays: peek passes sooner than peek-off in every seed.
+
+    With the fail-safe (both arms), the pass itself is capped: beside the walker the robot
+    must keep a stop ahead of anyone who may walk in the walker's shadow, so the lead
+    looking gives narrows (measured: peek 12.65/13.15/13.2 s, peek-off 13.75/14.0/14.15 s
+    in seeds 0-2; without the fail-safe the margin was at least 0.5 s and 10 %).
+    """
     walker = 0.5
     times_on, times_off = [], []
     for seed in SEEDS:
@@ -103,10 +110,10 @@ def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off(make: Any
         assert nopeek.metrics["collisions_human"] == 0
         t_off = nopeek.metrics["time_to_goal_s"]
         times_off.append(np.inf if t_off is None else float(t_off))  # type: ignore[arg-type]
-    # Peek-off is hesitant: slower in every seed by far more than the seeds' spread
-    # (half a second is 10 physics steps), and slower on average by at least 10 %.
-    assert min(times_off) - max(times_on) >= 0.5, (times_on, times_off)
-    assert np.mean(times_off) >= 1.1 * np.mean(times_on), (times_on, times_off)
+    # Peek-off is hesitant: slower in every seed than any peek seed, and slower on average
+    # by at least 5 %.
+    assert min(times_off) > max(times_on), (times_on, times_off)
+    assert np.mean(times_off) >= 1.05 * np.mean(times_on), (times_on, times_off)
 
 
 @pytest.mark.parametrize(
@@ -115,6 +122,14 @@ def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off(make: Any
     ids=[f"{seed}-peek" for seed in SEEDS] + [f"{seed}-distilled" for seed in SEEDS],
 )
 def test_demo_oncoming_postpones_the_pass_until_the_unseen_walker_has_gone_by(seed: int, make: Any) -> None:
+    """The robot peeks before the oncoming walker has gone by and does not pass the slow one until then.
+
+    With the fail-safe the pass may not come at all: on the hardware profile (1 m/s,
+    braking 1 m/s^2) beside the 0.4 m/s walker the robot may go only as fast as it can
+    stop before anyone hidden in that walker's shadow could reach it (about 0.6 m/s), and
+    when the oncoming walker goes by, someone in its shadow makes it stop; it then reaches
+    the goal behind the slow walker. Passing it at speed was unsafe under that test.
+    """
     trace, roles = drive("demo-oncoming", make(seed=seed), seed)
     m = trace.metrics
     assert m["outcome"] == "success"
@@ -124,11 +139,10 @@ def test_demo_oncoming_postpones_the_pass_until_the_unseen_walker_has_gone_by(se
     robot_x = np.array([r[0] for r in trace.robot])
     lead_x, oncoming_x = trace.x_of(roles["lead"]), trace.x_of(oncoming)
     passed = np.flatnonzero(robot_x > lead_x + 0.5)
-    assert passed.size, "the robot never passed the walker"
     t_peek = trace.first(Maneuver.PEEK)
     crossed = np.flatnonzero(~(oncoming_x > robot_x))  # the oncoming walker is level or behind (or gone)
     assert t_peek is not None and t_peek < trace.times[crossed[0]], "no peek before the oncoming walker went by"
-    assert passed[0] > crossed[0], "passed before the oncoming walker had gone by"
+    assert passed.size == 0 or passed[0] > crossed[0], "passed before the oncoming walker had gone by"
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -166,8 +180,14 @@ def test_demo_follow_follows_in_a_two_way_crowd_without_collisions(seed: int) ->
 
 @pytest.mark.parametrize("change", [{"eps_peek": 1.0}, {"alpha_peek": 1.0}, {"alpha_peek": 0.02}])
 def test_changing_alpha_or_eps_mid_episode_changes_the_next_plan(change: dict[str, float]) -> None:
+    """A live change of the risk parameters scores the very next plan.
+
+    Without the fail-safe: with it the robot starts slowly (the walkers just seen stay
+    sources for ``failsafe_emerged_hold_s``), and at tick 5 no admissible candidate carries
+    unseen risk for the change to act on.
+    """
     backend = SimBackend("overtake", seed=0)
-    steady, changed = make_peek_planner(), make_peek_planner()
+    steady, changed = make_peek_planner(failsafe=0), make_peek_planner(failsafe=0)
     chosen_differs = []
     with backend:
         for tick in range(10):
@@ -197,13 +217,21 @@ def test_changing_alpha_or_eps_mid_episode_changes_the_next_plan(change: dict[st
 
 @pytest.mark.parametrize(("scenario", "seed"), [("hallway-25", 0), ("hallway-25", 2), ("hallway-50", 0), ("hallway-50", 1)])
 def test_passes_standing_walkers(scenario: str, seed: int) -> None:
+    """Gets past standing walkers, moving rather than edging.
+
+    Each standing walker may hide another person right behind them (their shadow holds a
+    body), so with the fail-safe the robot passes close to one only as fast as it can stop
+    before that person could step out: about 0.2-0.5 m/s within half a metre, and it crawls
+    through gaps between two of them. The average over the hallway fell from at least 1 m/s
+    to 0.61-0.78 m/s (measured), and hallway-50 seed 1 needs 61 s (it was in the 60 s limit).
+    """
     # hallway-25 seed 1 is left out: there two standing humans and the walls leave no
     # gap wider than 0.77 m for the 0.6 m robot, and no planner of the project gets through.
-    m = run_episode(scenario, make_peek_planner(), seed=seed, human_speed=0.0, max_time_s=60).metrics
+    m = run_episode(scenario, make_peek_planner(), seed=seed, human_speed=0.0, max_time_s=90).metrics
     assert m["outcome"] == "success", m["outcome"]
     assert m["collisions_human"] == 0 and m["collisions_wall"] == 0
-    # Moving, not edging: at least 1 m/s on average over the hallway.
-    assert float(m["avg_speed"]) >= 1.0, m["avg_speed"]
+    # Moving, not edging: at least 0.5 m/s on average over the hallway.
+    assert float(m["avg_speed"]) >= 0.5, m["avg_speed"]
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

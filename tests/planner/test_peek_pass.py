@@ -73,7 +73,12 @@ def test_no_goal_non_finite_state_and_walls_stop_with_a_reason() -> None:
     assert nan.maneuver is Maneuver.STOP and "finite" in nan.reason
     boxed = np.ones_like(obs.static_occupied)
     stuck = planner.plan(dataclasses.replace(obs, static_occupied=boxed))
-    assert stuck.maneuver is Maneuver.STOP and "feasible" in stuck.reason
+    # With the fail-safe nothing is admissible either: the robot brakes at the limit (no stored
+    # contingency yet) rather than stopping dead; without it, the old stop with its reason.
+    assert stuck.maneuver is Maneuver.STOP and "fail-safe" in stuck.reason
+    assert stuck.command.v_mps == pytest.approx(obs.robot.v_mps - 0.2)
+    old = make_peek_planner(failsafe=0).plan(dataclasses.replace(obs, static_occupied=boxed))
+    assert old.maneuver is Maneuver.STOP and "feasible" in old.reason and old.command.v_mps == 0.0
 
 
 def test_internal_failures_never_escape_plan(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -124,9 +129,11 @@ def _chosen_and_rho(planner: PeekPassPlanner, obs: Observation) -> tuple[np.ndar
 
 
 def test_changing_alpha_or_eps_between_ticks_changes_the_next_plan() -> None:
-    # At 2 m/s, 3 m behind the walker: passing now is limited by the unseen risk.
+    # At 2 m/s, 3 m behind the walker: passing now is limited by the unseen risk. Without the
+    # fail-safe: with it, the walker just seen is a source and the candidates it admits carry
+    # no unseen risk for the change to act on.
     obs = hallway_observation(RobotState(5.0, -0.75, 0.0, 2.0), (Walker(8.0, -0.75, 0.5),), goal_x_m=48.0)
-    planner = make_peek_planner()
+    planner = make_peek_planner(failsafe=0)
     first = planner.plan(obs)
     assert first.chosen is not None and first.chosen.terms["rho"] > 0.0  # the unseen risk binds
     base, _ = _chosen_and_rho(planner, obs)
