@@ -122,6 +122,12 @@ def _run_standard(args: argparse.Namespace) -> int:
     except UnknownPlannerError as exc:
         raise UsageError(str(exc)) from None
     reference_cpu_ms: list[float] = []
+    # The same planner without the fail-safe, tick for tick: what the test costs, and the tick
+    # when every candidate is scored (the standard scene admits none: see _failsafe_report).
+    off_planner = None
+    if uses_predictor(name):
+        off_planner = make_planner(name, failsafe=0) if predictor is None else make_planner(name, predictor=predictor, failsafe=0)
+    off_cpu_ms: list[float] = []
     numpy_planner = make_planner(name) if predictor is None else make_planner(name, predictor=predictor)
     numpy_cpu_ms: list[float] = []
     stages: dict[str, list[float]] = {}
@@ -161,6 +167,11 @@ def _run_standard(args: argparse.Namespace) -> int:
                     both = {**peek_stages(reference, obs), **_distilled_stages(result.extras), **alone_ms}
                     for key, value in both.items():
                         distilled_stages.setdefault(key, []).append(value)
+        if off_planner is not None:
+            off_start = time.process_time()
+            off_planner.plan(obs)
+            if k >= WARMUP:
+                off_cpu_ms.append((time.process_time() - off_start) * 1000.0)
         with pair_kernels.backend("numpy"):
             ref_start = time.process_time()
             numpy_planner.plan(obs)
@@ -217,7 +228,7 @@ def _run_standard(args: argparse.Namespace) -> int:
             float(np.percentile(numpy_cpu_ms, 50)) / max(float(np.percentile(cpu_ms, 50)), 1e-9), 2
         ),
         "stage_cpu_ms_p50": {stage: round(float(np.median(v)), 3) for stage, v in stages.items()},
-        **_failsafe_report(stages, failsafe_admissible, failsafe_contingency),
+        **_failsafe_report(stages, failsafe_admissible, failsafe_contingency, off_cpu_ms),
         **(_distilled_report(distilled_stages, arr) if name == "distilled" else {}),
         **({"heldout": planner_heldout.run(heldout_seeds, heldout_time_s)} if name == "distilled" else {}),
         "pair_kernels": pair_kernels.BACKEND,
@@ -236,13 +247,25 @@ def _run_standard(args: argparse.Namespace) -> int:
     return 0
 
 
-def _failsafe_report(stages: dict[str, list[float]], admissible: list[float], contingency_ticks: int) -> dict[str, Any]:
+def _failsafe_report(
+    stages: dict[str, list[float]], admissible: list[float], contingency_ticks: int, off_cpu_ms: list[float]
+) -> dict[str, Any]:
     """The fail-safe's own rows: CPU time of the travel-time field and of the admissibility
     test (p50/p95, the issue's goal is p95 <= 1 ms each), the median count of admissible
-    candidates and the ticks that ran the stored contingency (empty when the fail-safe is off)."""
+    candidates, the ticks that ran the stored contingency, and the same planner's tick CPU
+    time with ``failsafe=0`` on the same scenes (empty when the fail-safe is off).
+
+    In the standard scene (2 m/s, 2 m behind a walker) no candidate is admissible: nothing
+    stops before someone hidden behind the walker could reach the robot. The planner then
+    runs its stored contingency and the critics score no candidate, so its tick is cheaper
+    than with ``failsafe=0``; the worst tick is about ``failsafe_off`` plus both stages.
+    """
     if not admissible:
         return {}
     out: dict[str, Any] = {}
+    if off_cpu_ms:
+        out["failsafe_off_cpu_ms_p50"] = round(float(np.percentile(off_cpu_ms, 50)), 3)
+        out["failsafe_off_cpu_ms_p95"] = round(float(np.percentile(off_cpu_ms, 95)), 3)
     for stage in ("failsafe_field", "failsafe_check"):
         values = np.asarray(stages.get(stage, [np.nan]), dtype=float)
         out[f"{stage}_cpu_ms_p50"] = round(float(np.percentile(values, 50)), 3)

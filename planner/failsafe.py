@@ -569,8 +569,9 @@ class Contingency:
         if t >= float(self.t_s[-1]):
             return Command(0.0, 0.0)
         v = float(np.interp(t, self.t_s, self.states[:, V]))
-        w = float(np.interp(t, self.t_s, self.states[:, OMEGA]))
-        return Command(v, w if v > 0.0 else 0.0)
+        if v <= 1e-9:  # at rest (interpolation leaves rounding dust)
+            return Command(0.0, 0.0)
+        return Command(v, float(np.interp(t, self.t_s, self.states[:, OMEGA])))
 
     def remaining_W(self, time_s: float) -> np.ndarray:
         """``(K', 2)`` [m] the path still ahead at ``time_s`` (for display)."""

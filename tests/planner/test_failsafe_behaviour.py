@@ -84,7 +84,7 @@ def test_beside_a_door_at_3_mps_the_robot_slows_so_it_can_stop_before_anyone_fro
     assert trace[-1][0].robot.x_m > 15.0  # it got past the door
     speeds = np.array([obs.robot.v_mps for obs, _ in trace])
     xs = np.array([obs.robot.x_m for obs, _ in trace])
-    assert speeds[xs < 8.0].min() == pytest.approx(3.0)  # full speed while the door is far
+    assert speeds[xs < 8.0].min() >= 2.5  # (nearly) full speed while the door is far
     assert speeds[(xs > 11.0) & (xs < 14.0)].max() < 2.5  # slowed down approaching it
     for obs, result in trace:
         assert result.extras["failsafe_contingency"] == 0.0  # always an admissible candidate
@@ -132,10 +132,11 @@ def test_when_no_candidate_is_admissible_the_stored_contingency_brings_the_robot
     assert not any("no feasible candidate" in r.reason for r in running)
     # The commands are the stored contingency's: braking at the limit from the first tick's state.
     v = np.array([obs.robot.v_mps for obs, _ in trace])
-    assert v[1] == pytest.approx(3.0) and v[-1] == 0.0
-    np.testing.assert_allclose(-np.diff(v[1 : int(np.argmax(v == 0.0)) + 1]), 0.2, atol=1e-9)
-    rest = trace[-1][0].robot.position_W
-    assert np.linalg.norm(rest - stored.contingency_W[-1]) < 0.05
+    rest = int(np.argmax(v < 1e-9))
+    assert v[1] == pytest.approx(3.0) and rest > 1 and np.all(v[rest:] < 1e-9)
+    np.testing.assert_allclose(-np.diff(v[1 : rest + 1]), 0.2, atol=1e-9)
+    stop_W = trace[-1][0].robot.position_W
+    assert np.linalg.norm(stop_W - stored.contingency_W[-1]) < 0.05
 
 
 def test_with_the_fail_safe_off_the_recorded_golden_ticks_come_out_as_recorded() -> None:

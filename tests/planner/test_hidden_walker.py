@@ -60,25 +60,27 @@ def measure(planner_name: str, seed: int) -> dict[str, float]:
 
 
 def test_peek_and_blind_with_the_walkers_hidden_in_the_passing_lane() -> None:
-    """Measured on Tue Dec 15 2026 (commit 6557f60), per seed 0..9, (closest gap to a hidden walker
-    [m], entries into a hidden walker's personal space, closest gap to the slow walker, entries):
+    """Measured per seed 0..9, (closest gap to a hidden walker [m], entries into a hidden walker's
+    personal space, closest gap to the slow walker, entries), with the fail-safe (issue 30):
 
-    - peek:  hidden 0.50-0.69 m, 1 entry (seed 2, at 0.50 m); slow walker 0.65-0.78 m except seed 4
-      (0.36 m, 2 entries).
-    - blind: hidden 0.41-0.69 m, 1 entry (seed 4, 0.41 m); slow walker 0.39-0.48 m on every seed,
-      1 entry each (10).
+    - peek:  hidden 0.49-0.76 m, 2 entries (seeds 7 and 8, at 0.49 and 0.50 m); slow walker
+      0.64-0.98 m, no entry.
+    - blind: hidden 0.04-0.68 m, 6 entries (seeds 0, 1 (two), 7, 8: 0.04-0.21 m); slow walker
+      0.56-0.86 m, no entry.
 
-    So in this scene neither arm leaps into the hidden walkers (the robot does not close in fast
-    enough on the hidden lane for that); the arms differ in how they pass the slow walker: blind cuts
-    back in within the slow walker's personal space on every seed, peek on one.
+    Before it (Tue Dec 15 2026, commit 6557f60) neither arm came within 0.41 m of a hidden walker,
+    and blind cut back in within the slow walker's personal space on every seed. The fail-safe
+    keeps both arms' passes slow enough to stop short of anyone hidden who moves within its
+    1.5 m/s bound; these hidden walkers come at 1.5-2.5 m/s, beyond it, and blind, which does
+    not fear unseen space, now waits beside the slow walker where they come by closely.
     """
     peek = [measure("peek", s) for s in SEEDS]
     blind = [measure("blind", s) for s in SEEDS]
     assert all(r["success"] and r["collisions"] == 0 for r in peek + blind)
     hidden = {arm: sum(r["hidden_entries"] for r in rows) for arm, rows in (("peek", peek), ("blind", blind))}
     lead = {arm: sum(r["lead_entries"] for r in rows) for arm, rows in (("peek", peek), ("blind", blind))}
-    assert hidden["peek"] <= 1 and hidden["blind"] <= 1, hidden
-    assert min(r["hidden_closest_m"] for r in peek + blind) > 0.35  # nobody comes near contact
-    assert lead["blind"] >= 9 and lead["peek"] <= 2, lead
-    closer_to_lead = sum(b["lead_closest_m"] < p["lead_closest_m"] for p, b in zip(peek, blind, strict=True))
-    assert closer_to_lead >= 8, closer_to_lead
+    assert hidden["peek"] <= 2 and hidden["blind"] >= 4, hidden
+    assert min(r["hidden_closest_m"] for r in peek) > 0.45  # peek keeps clear of them
+    assert lead["peek"] == 0 and lead["blind"] == 0, lead
+    closer_to_hidden = sum(b["hidden_closest_m"] < p["hidden_closest_m"] for p, b in zip(peek, blind, strict=True))
+    assert closer_to_hidden >= 4, closer_to_hidden
