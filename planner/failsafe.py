@@ -273,8 +273,8 @@ def travel_time_field(
 
     Returns:
         The field on a window of ``limits.resolution_m`` cells aligned with the map's cells,
-        ``reach_m + cap_m`` around the centre, cut to the map (whose free edge cells are sources:
-        anyone may stand beyond it).
+        ``reach_m + cap_m`` around the centre, cut to the map (whose free edge cells, where not
+        seen, are sources: anyone may stand beyond them).
     """
     g = obs.grid
     block = max(1, int(round(limits.resolution_m / g.resolution_m)))
@@ -293,11 +293,13 @@ def travel_time_field(
     blocked |= _body_cells(obs.tracks, pad_grid)
     threshold = max(0.0, limits.human_radius_m / g.resolution_m - math.sqrt(0.5))
     free_fine = np.ascontiguousarray(~occ_pad[pad:-pad, pad:-pad])
-    # Anyone may stand beyond the map: its free edge cells are sources (a lower bound of any
-    # path from outside, which has to cross them).
+    # Anyone may stand beyond the map where its edge is not seen: those free edge cells are
+    # sources (a lower bound of any path from outside, which has to cross them). Beyond a seen
+    # edge a body would be seen too (the sensors' rays do not stop at the map's edge).
     rr = np.arange(r0, r1)[:, None]
     cc = np.arange(c0, c1)[None, :]
     border = (rr <= 0) | (rr >= g.rows - 1) | (cc <= 0) | (cc >= g.cols - 1)
+    border &= ~_crop(visible, r0, r1, c0, c1, outside=False)
     sources, passable = failsafe_kernels.coarse_layers(blocked, free_fine, border, pad, block, threshold * threshold)
     rows, cols = sources.shape
     grid = GridSpec(g.origin_x_m + c0 * g.resolution_m, g.origin_y_m + r0 * g.resolution_m, res, rows, cols)
@@ -492,7 +494,8 @@ def _first_violation_numpy(
     t_next = np.append(paths.t_s[1:], paths.t_s[-1])
     need = np.where(j < stop[:, None], t_next[None, :] + seg / speed_mps, paths.t_s[None, :])
     active = j <= stop[:, None]
-    gap = np.where(active, t_here - need, np.inf)
+    # A robot that never moves is at rest throughout: contact with it is allowed.
+    gap = np.where(active & (stop[:, None] > 0), t_here - need, np.inf)
     bad = active & ((gap <= 0.0) | (clearance.at(xy) <= lethal_m))
     first = np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1)
     return first, gap.min(axis=1)
@@ -505,7 +508,9 @@ def check_paths(
 
     Between rows the robot moves at most ``|p_{j+1} - p_j|`` and T, a travel time at a bounded
     speed, drops at most that over ``speed_bound_mps``: row j passes when
-    ``T(p_j) - |p_{j+1} - p_j| / speed > t_{j+1}``, the rest row when ``T > t``.
+    ``T(p_j) - |p_{j+1} - p_j| / speed > t_{j+1}``, the rest row when ``T > t``. A contingency
+    that never moves (at rest from the start: standing, or turning on the spot) is at rest
+    throughout and passes whatever T (only the wall check applies).
     """
     m, p = paths.stop.shape
     lethal_m = _lethal_m(limits, clearance, paths)

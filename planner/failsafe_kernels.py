@@ -302,6 +302,8 @@ if numba is not None:
                 else:
                     need = t_s[j]
                 gap = tt - need
+                if stop[a] == 0:
+                    gap = np.inf  # never moves: at rest throughout
                 if gap < margin[a]:
                     margin[a] = gap
                 ccol = int(np.floor((x - cx) / cres))

@@ -196,10 +196,14 @@ def test_walls_and_tracked_bodies_are_not_hidden_space() -> None:
     assert not travel_time_field(tracked, limits).sources.any()
 
 
-def test_people_off_the_map_are_sources_at_its_free_edge() -> None:
+def test_people_off_the_map_are_sources_at_its_free_edge_where_it_is_not_seen() -> None:
     limits = _limits()
-    obs = _observation(8.0, ((0.0, 8.0, 0.0, 3.0), (0.0, 8.0, 5.0, 8.0), (0.0, 0.2, 0.0, 8.0)), (6.5, 4.0))  # open at x = 8
-    field = travel_time_field(obs, limits)
+    corridor = ((0.0, 8.0, 0.0, 3.0), (0.0, 8.0, 5.0, 8.0), (0.0, 0.2, 0.0, 8.0))  # open at x = 8
+    seen = _observation(8.0, corridor, (6.5, 4.0))
+    assert not travel_time_field(seen, limits).sources.any()  # a body beyond a seen edge would be seen
+    xs, _ = seen.grid.cell_centres()
+    unseen_edge = np.broadcast_to(xs[None, :] < 7.9, seen.visible.shape)
+    field = travel_time_field(_observation(8.0, corridor, (6.5, 4.0), visible=unseen_edge), limits)
     t = field.at(np.array([[7.5, 4.0], [3.5, 4.0]]))
     assert t[0] < 0.3 and math.isinf(t[1])
 
@@ -261,6 +265,12 @@ def test_check_motion_refuses_full_speed_towards_unseen_space_and_admits_braking
     near = _hallway(10.0, 13.0)
     assert not check_motion(near, Command(3.0, 0.0), limits).admissible
     assert not check_motion(near, Command(0.0, 0.0), limits).admissible
+    # At rest, standing (or turning on the spot) is admissible whoever may come: contact with a
+    # robot at rest is allowed; creeping off is not with someone hidden within reach.
+    touching = _hallway(10.0, 10.6)
+    at_rest = Observation(**{**touching.__dict__, "robot": RobotState(10.0, 3.0, 0.0, 0.0)})
+    assert check_motion(at_rest, Command(0.0, 0.5), limits).admissible
+    assert not check_motion(at_rest, Command(0.2, 0.0), limits).admissible
     far = _hallway(10.0, 16.0)
     assert not check_motion(far, Command(3.0, 0.0), limits).admissible
     verdict = check_motion(far, Command(0.0, 0.0), limits)

@@ -127,13 +127,15 @@ def test_when_no_candidate_is_admissible_the_stored_contingency_brings_the_robot
     first = trace[0][1]
     assert first.failsafe is not None and first.extras["failsafe_contingency"] == 0.0
     stored = first.failsafe
-    running = [result for _, result in trace[1:]]
-    assert all(r.extras["failsafe_contingency"] == 1.0 and "stored contingency" in r.reason for r in running)
-    assert not any("no feasible candidate" in r.reason for r in running)
-    # The commands are the stored contingency's: braking at the limit from the first tick's state.
     v = np.array([obs.robot.v_mps for obs, _ in trace])
     rest = int(np.argmax(v < 1e-9))
     assert v[1] == pytest.approx(3.0) and rest > 1 and np.all(v[rest:] < 1e-9)
+    # Until the robot is at rest nothing passes and the stored contingency runs; at rest,
+    # standing is admissible (contact with a robot at rest is allowed) and it stays there.
+    running = [result for _, result in trace[1:rest]]
+    assert all(r.extras["failsafe_contingency"] == 1.0 and "stored contingency" in r.reason for r in running)
+    assert not any("no feasible candidate" in r.reason for _, r in trace)
+    # The commands are the stored contingency's: braking at the limit from the first tick's state.
     np.testing.assert_allclose(-np.diff(v[1 : rest + 1]), 0.2, atol=1e-9)
     stop_W = trace[-1][0].robot.position_W
     assert np.linalg.norm(stop_W - stored.contingency_W[-1]) < 0.05
