@@ -11,11 +11,16 @@ Public API (stable; the planner and the safety governor both call it, docs/PLANN
 - ``contingency_paths(starts, firsts, limits)``: the contingency of each first step (that
   step for one tick, then braking to rest at the braking limit, after 0 and after the
   actuation latency).
-- ``check_paths(field, paths, clearance)``: ``Verdict``, which contingencies are admissible.
-- ``check_motion(obs, command, limits, ...)``: the whole test for one commanded motion
-  (the governor's call: a plain observation, the robot state in it, the command).
+- ``check_paths(field, paths, clearance, limits)``: ``Verdict``, which contingencies are
+  admissible (``MapClearance.of(obs)``: the static map's clearance, for the wall check).
+- ``check_motion(obs, command, limits, emerged_W)``: ``MotionVerdict``, the whole test for
+  one commanded twist from ``obs.robot`` (the governor's call: a plain observation, the
+  robot state in it, the command); its ``contingency`` (``Contingency``) is what to run on
+  a hold (``Contingency.command_at(time_s, tick_s)``).
+- ``speed_bound_mps(field, robot, limits)``: ``failsafe_v_bound_mps``, the highest speed
+  at the robot's pose that passes.
 - ``Failsafe``: the planner's per-episode state (emergence memory, map clearance, the field
-  of the last observation, the stored contingency and how to execute it).
+  of the last observation, the stored contingency).
 
 The test (Pek & Althoff's fail-safe trajectories; Bouraine & Fraichard's passive motion
 safety): a hidden person is a disc of ``human_radius_m`` moving at most
@@ -24,14 +29,23 @@ disc of that radius holding no visible cell and no occupied cell (a cell is in t
 its centre is), or a human just seen (``EmergenceMemory``). T(p) is the earliest time one
 can touch the robot's disc at p. A motion is **admissible** iff along its contingency
 ``T(p(t)) > t`` for every t until the robot is at rest, and the swept disc meets no static
-obstacle. Contact with the robot at rest is allowed.
+obstacle. Contact with the robot at rest is allowed (a motion that never moves passes).
+
+Typical use by a governor (one ``EmergenceMemory`` per episode)::
+
+    limits = FailsafeLimits.from_params(params, v_max_mps, obs.robot_radius_m, obs.brake_mps2)
+    emerged = memory.update(obs.time_s, obs.tracks, params.failsafe_emerged_hold_s)
+    verdict = check_motion(obs, command, limits, emerged)
+    if verdict.admissible:
+        stored = verdict.contingency  # run stored.command_at(now, tick) if a later one fails
 
 The grid field is a lower bound of the true T (tested on analytic cases in
 tests/planner/test_failsafe.py): distances are 8-connected Dijkstra path lengths on a
 ``failsafe_resolution_m`` grid with every step scaled by cos(pi/8) (so a grid path is never
 longer than the straight segment between its cells' centres), a person passes any cell
-holding one free map cell (a point, not a disc: shorter paths than a body can take), cells
-off the map are unseen and free, and one coarse-cell diagonal is taken off every distance
+holding one free map cell (a point, not a disc: shorter paths than a body can take), free
+map-edge cells that are not seen are sources (anyone may stand beyond them), and one
+coarse-cell diagonal is taken off every distance
 (a source and the robot each lie within half a diagonal of their cells' centres). Distances
 beyond what the longest contingency can use are not computed (T = inf there).
 """
@@ -59,12 +73,16 @@ __all__ = [
     "EmergenceMemory",
     "Failsafe",
     "FailsafeLimits",
+    "FailsafeTick",
+    "MapClearance",
     "MotionVerdict",
     "TravelTimeField",
     "Verdict",
     "check_motion",
     "check_paths",
     "contingency_paths",
+    "first_step",
+    "speed_bound_mps",
     "travel_time_field",
 ]
 
