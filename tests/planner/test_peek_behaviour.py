@@ -223,7 +223,7 @@ def test_passes_standing_walkers(scenario: str, seed: int) -> None:
     body), so with the fail-safe the robot passes close to one only as fast as it can stop
     before that person could step out: about 0.2-0.5 m/s within half a metre, and it crawls
     through gaps between two of them. The average over the hallway fell from at least 1 m/s
-    to 0.61-0.78 m/s (measured), and hallway-50 seed 1 needs 61 s (it was in the 60 s limit).
+    to 0.61-0.78 m/s (measured), and hallway-50 seed 1 needs 60.1 s (over the old 60 s limit).
     """
     # hallway-25 seed 1 is left out: there two standing humans and the walls leave no
     # gap wider than 0.77 m for the 0.6 m robot, and no planner of the project gets through.
