@@ -61,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from planner import failsafe_kernels, pair_kernels
+from planner import failsafe_kernels, fast_kernels, pair_kernels
 from planner.config import PlannerParams
 from planner.primitives import OMEGA, THETA, Limits, PrimitiveLibrary, V, X, Y, rollout
 from planner.state import Command, GridSpec, HumanTrack, Observation, RobotState
@@ -265,6 +265,9 @@ def _body_cells(tracks: Sequence[HumanTrack], grid: GridSpec) -> np.ndarray:
     if not tracks:
         return mask
     xs, ys = grid.cell_centres()
+    if pair_kernels.fast():  # the same cells, compiled (planner.mapping's track discs)
+        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in tracks])
+        return fast_kernels.disc_mask(xs, ys, centres, np.array([float(t.radius_m) for t in tracks]), mask)
     for track in tracks:
         px, py = float(track.position_W[0]), float(track.position_W[1])
         r = float(track.radius_m)

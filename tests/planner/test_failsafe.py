@@ -310,7 +310,8 @@ def test_the_compiled_check_and_field_are_the_numpy_references(seed: int) -> Non
     obs = _observation(8.0, rects, (2.0, 4.0))
     xs, ys = obs.grid.cell_centres()
     visible = np.hypot(xs[None, :] - 2.0, ys[:, None] - 4.0) < rng.uniform(2.0, 4.0)
-    obs = Observation(**{**obs.__dict__, "visible": visible})
+    tracks = tuple(HumanTrack(i, p, np.zeros(2), p[None, :], 0.1, 0.25) for i, p in enumerate(rng.uniform(1.0, 7.0, (3, 2))))
+    obs = Observation(**{**obs.__dict__, "visible": visible, "tracks": tracks})
     limits = _limits()
     starts = np.column_stack([np.full(40, 2.0), np.full(40, 4.0), rng.uniform(-1, 1, 40), rng.uniform(0, 3, 40),
                               rng.uniform(-1, 1, 40)])
