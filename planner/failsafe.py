@@ -119,15 +119,24 @@ class FailsafeLimits:
 
     @staticmethod
     def from_params(
-        params: PlannerParams, v_max_mps: float, robot_radius_m: float, brake_mps2: float | None = None
+        params: PlannerParams,
+        v_max_mps: float,
+        robot_radius_m: float,
+        brake_mps2: float | None = None,
+        speed_floor_mps: float | None = None,
     ) -> FailsafeLimits:
         """The planner's limits; ``brake_mps2`` (the backend profile's braking limit, when known)
-        lowers ``params.a_brake_mps2``, never raises it."""
+        lowers ``params.a_brake_mps2``, never raises it; ``speed_floor_mps`` (a deploy-time floor,
+        e.g. ``PEEKPASS_HIDDEN_SPEED_BOUND_MPS``) raises ``params.hidden_speed_bound_mps``, never
+        lowers it."""
         motion = Limits.from_params(params, v_max_mps)
         if brake_mps2 is not None and brake_mps2 < motion.a_brake_mps2:
             motion = dataclasses.replace(motion, a_brake_mps2=float(brake_mps2))
+        bound = params.hidden_speed_bound_mps
+        if speed_floor_mps is not None:
+            bound = max(bound, float(speed_floor_mps))
         return FailsafeLimits(
-            speed_bound_mps=params.hidden_speed_bound_mps,
+            speed_bound_mps=bound,
             human_radius_m=params.human_radius_m,
             robot_radius_m=robot_radius_m,
             motion=motion,

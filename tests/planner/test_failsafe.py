@@ -230,6 +230,14 @@ def test_emerged_humans_stay_sources_for_the_hold_then_stop_being_sources() -> N
     assert memory.update(0.0, seen_at(1.0), 2.0).tolist() == [[1.0, 1.0]]
 
 
+def test_the_profile_may_lower_the_braking_limit_and_a_deploy_floor_raise_the_speed_bound() -> None:
+    params = PlannerParams(hidden_speed_bound_mps=1.5)
+    assert FailsafeLimits.from_params(params, 3.0, 0.3, brake_mps2=1.0).motion.a_brake_mps2 == 1.0
+    assert FailsafeLimits.from_params(params, 3.0, 0.3, brake_mps2=5.0).motion.a_brake_mps2 == 2.0
+    assert FailsafeLimits.from_params(params, 3.0, 0.3, speed_floor_mps=2.0).speed_bound_mps == 2.0
+    assert FailsafeLimits.from_params(params, 3.0, 0.3, speed_floor_mps=1.0).speed_bound_mps == 1.5
+
+
 def test_a_contingency_holds_the_tick_then_brakes_at_the_limit_to_rest() -> None:
     limits = _limits()
     start = np.array([[0.0, 0.0, 0.0, 3.0, 0.5]])
