@@ -13,7 +13,10 @@ For ``peek`` the planner it replaced (``peek-frontier``, the frontier-only
 rho) is timed in the same run on the same scenes, tick for tick. The numpy
 reference path of the same planner (``planner.pair_kernels.backend("numpy")``)
 is timed tick for tick too, and the report gives the fast path's speedup over
-it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``).
+it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``); with the
+fail-safe on (``planner.failsafe``), the travel-time field and the admissibility test
+get their own p50/p95 rows (``failsafe_field_cpu_ms_*``, ``failsafe_check_cpu_ms_*``),
+the median count of admissible candidates and the ticks that ran the stored contingency.
 ``--scaling`` instead sweeps candidates, humans and Psi samples
 (``bench.planner_scaling``). For ``distilled`` the reference is ``peek``, timed stage by stage (context: rollouts,
 map and prediction; Psi; search: every critic over every candidate), beside the
@@ -60,6 +63,8 @@ DISTILLED_TARGET_P50_MS = 2.0
 #: The ``distilled`` policy's decision must be at least this many times faster than peek's search.
 DISTILLED_TARGET_SPEEDUP = 10.0
 LOOP_BUDGET_P95_MS = 50.0
+#: p95 goal of each of the fail-safe's two stages, the travel-time field and the test (issue 30) [ms].
+FAILSAFE_TARGET_P95_MS = 1.0
 
 
 def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Observation:
@@ -117,6 +122,12 @@ def _run_standard(args: argparse.Namespace) -> int:
     except UnknownPlannerError as exc:
         raise UsageError(str(exc)) from None
     reference_cpu_ms: list[float] = []
+    # The same planner without the fail-safe, tick for tick: what the test costs, and the tick
+    # when every candidate is scored (the standard scene admits none: see _failsafe_report).
+    off_planner = None
+    if uses_predictor(name):
+        off_planner = make_planner(name, failsafe=0) if predictor is None else make_planner(name, predictor=predictor, failsafe=0)
+    off_cpu_ms: list[float] = []
     numpy_planner = make_planner(name) if predictor is None else make_planner(name, predictor=predictor)
     numpy_cpu_ms: list[float] = []
     stages: dict[str, list[float]] = {}
@@ -133,6 +144,8 @@ def _run_standard(args: argparse.Namespace) -> int:
     evaluations: list[float] = []
     feasible = 0
     candidates = psi = samples = steps = 0
+    failsafe_admissible: list[float] = []
+    failsafe_contingency = 0
     for k in tqdm(range(WARMUP + repeats), desc=f"bench planner {name}", disable=args.json, leave=False):
         scene = scenes[k % len(scenes)]
         obs = Observation(**{**scene.__dict__, "time_s": 0.1 * k})
@@ -154,12 +167,17 @@ def _run_standard(args: argparse.Namespace) -> int:
                     both = {**peek_stages(reference, obs), **_distilled_stages(result.extras), **alone_ms}
                     for key, value in both.items():
                         distilled_stages.setdefault(key, []).append(value)
+        if off_planner is not None:
+            off_start = time.process_time()
+            off_planner.plan(obs)
+            if k >= WARMUP:
+                off_cpu_ms.append((time.process_time() - off_start) * 1000.0)
         with pair_kernels.backend("numpy"):
             ref_start = time.process_time()
             numpy_planner.plan(obs)
             if k >= WARMUP:
                 numpy_cpu_ms.append((time.process_time() - ref_start) * 1000.0)
-        if result.reason and result.chosen is None:
+        if result.reason and result.chosen is None and not result.extras.get("failsafe_contingency"):
             raise UsageError(f"planner stopped on the benchmark scene: {result.reason}")
         if predictor is not None and getattr(planner, "predictor_name", predictor) != predictor:
             raise UsageError(f"predictor {predictor!r} did not run: {result.reason or 'fell back'}")
@@ -169,6 +187,9 @@ def _run_standard(args: argparse.Namespace) -> int:
         cpu_ms.append(cpu)
         for stage, value in stage_ms.items():
             stages.setdefault(stage, []).append(value)
+        if "failsafe_admissible" in result.extras:
+            failsafe_admissible.append(result.extras["failsafe_admissible"])
+            failsafe_contingency += int(result.extras["failsafe_contingency"])
         candidates = int(result.extras.get("n_candidates", 0))
         feasible = int(result.extras.get("n_feasible", 0))
         psi = 0 if result.psi_W is None else int(result.psi_W.shape[0])
@@ -207,6 +228,7 @@ def _run_standard(args: argparse.Namespace) -> int:
             float(np.percentile(numpy_cpu_ms, 50)) / max(float(np.percentile(cpu_ms, 50)), 1e-9), 2
         ),
         "stage_cpu_ms_p50": {stage: round(float(np.median(v)), 3) for stage, v in stages.items()},
+        **_failsafe_report(stages, failsafe_admissible, failsafe_contingency, off_cpu_ms),
         **(_distilled_report(distilled_stages, arr) if name == "distilled" else {}),
         **({"heldout": planner_heldout.run(heldout_seeds, heldout_time_s)} if name == "distilled" else {}),
         "pair_kernels": pair_kernels.BACKEND,
@@ -223,6 +245,35 @@ def _run_standard(args: argparse.Namespace) -> int:
         for key, value in report.items():
             print(f"{key:<{width}}  {value}")
     return 0
+
+
+def _failsafe_report(
+    stages: dict[str, list[float]], admissible: list[float], contingency_ticks: int, off_cpu_ms: list[float]
+) -> dict[str, Any]:
+    """The fail-safe's own rows: CPU time of the travel-time field and of the admissibility
+    test (p50/p95, the issue's goal is p95 <= 1 ms each), the median count of admissible
+    candidates, the ticks that ran the stored contingency, and the same planner's tick CPU
+    time with ``failsafe=0`` on the same scenes (empty when the fail-safe is off).
+
+    In the standard scene (2 m/s, 2 m behind a walker) no candidate is admissible: nothing
+    stops before someone hidden behind the walker could reach the robot. The planner then
+    runs its stored contingency and the critics score no candidate, so its tick is cheaper
+    than with ``failsafe=0``; the worst tick is about ``failsafe_off`` plus both stages.
+    """
+    if not admissible:
+        return {}
+    out: dict[str, Any] = {}
+    if off_cpu_ms:
+        out["failsafe_off_cpu_ms_p50"] = round(float(np.percentile(off_cpu_ms, 50)), 3)
+        out["failsafe_off_cpu_ms_p95"] = round(float(np.percentile(off_cpu_ms, 95)), 3)
+    for stage in ("failsafe_field", "failsafe_check"):
+        values = np.asarray(stages.get(stage, [np.nan]), dtype=float)
+        out[f"{stage}_cpu_ms_p50"] = round(float(np.percentile(values, 50)), 3)
+        out[f"{stage}_cpu_ms_p95"] = round(float(np.percentile(values, 95)), 3)
+    out["failsafe_target_p95_ms"] = FAILSAFE_TARGET_P95_MS
+    out["failsafe_admissible_p50"] = float(np.median(admissible))
+    out["failsafe_contingency_ticks"] = contingency_ticks
+    return out
 
 
 def _run_scaling(args: argparse.Namespace) -> int:

@@ -1,0 +1,386 @@
+"""Compiled loops of the fail-safe test (``planner.failsafe``), with the numpy/scipy reference beside each.
+
+Three loops run every tick: the hidden-person sources and passable cells of the
+coarse grid from the map's cells (``coarse_layers``; reference: scipy's exact
+distance transform), the multi-source Dijkstra that turns the hidden-person
+sources into a travel-distance field over the passable cells of a 0.1 m grid
+(``geodesic_distance``), and the lookup of that field along every contingency
+(``first_violation``). The reference of the first is scipy's
+``scipy.sparse.csgraph.dijkstra`` on the same graph; of the second, the
+vectorised numpy expression in ``planner.failsafe``. ``PEEKPASS_KERNELS=numpy``
+selects the references (``planner.pair_kernels.fast``);
+``tests/planner/test_failsafe.py`` checks both against each other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
+
+from planner.pair_kernels import numba
+
+#: Row and column offsets of the 8 neighbours of a cell, and whether each is diagonal.
+_NEIGHBOURS = ((-1, -1, True), (-1, 0, False), (-1, 1, True), (0, -1, False),
+               (0, 1, False), (1, -1, True), (1, 0, False), (1, 1, True))
+
+
+def geodesic_distance_reference(
+    passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
+) -> np.ndarray:
+    """Shortest 8-connected path length [m] from any source cell to every cell, scipy's Dijkstra.
+
+    Args:
+        passable: ``(rows, cols)`` bool, cells a path may enter (sources outside it are dropped).
+        sources: ``(rows, cols)`` bool, cells at distance 0.
+        step_m: length of a step to a side neighbour [m].
+        diagonal_m: length of a step to a diagonal neighbour [m] (corners may be cut).
+        cap_m: distances above this are not computed (inf).
+
+    Returns:
+        ``(rows, cols)`` float64, inf where no source is within ``cap_m`` (and on impassable cells).
+    """
+    rows, cols = passable.shape
+    out = np.full((rows, cols), np.inf)
+    start = np.flatnonzero((sources & passable).ravel())
+    if start.size == 0:
+        return out
+    index = np.arange(rows * cols).reshape(rows, cols)
+    heads, tails, weights = [], [], []
+    for dr, dc, diagonal in _NEIGHBOURS:
+        r_lo, r_hi = max(0, -dr), rows - max(0, dr)
+        c_lo, c_hi = max(0, -dc), cols - max(0, dc)
+        both = passable[r_lo:r_hi, c_lo:c_hi] & passable[r_lo + dr : r_hi + dr, c_lo + dc : c_hi + dc]
+        heads.append(index[r_lo:r_hi, c_lo:c_hi][both])
+        tails.append(index[r_lo + dr : r_hi + dr, c_lo + dc : c_hi + dc][both])
+        weights.append(np.full(int(both.sum()), diagonal_m if diagonal else step_m))
+    graph = sparse.csr_matrix(
+        (np.concatenate(weights), (np.concatenate(heads), np.concatenate(tails))), shape=(rows * cols, rows * cols)
+    )
+    dist = csgraph.dijkstra(graph, directed=True, indices=start, min_only=True, limit=cap_m)
+    out = np.asarray(dist, dtype=float).reshape(rows, cols)
+    out[~passable] = np.inf
+    return out
+
+
+def coarse_layers_reference(
+    blocked: np.ndarray, free: np.ndarray, border: np.ndarray, pad: int, block: int, threshold2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The source and passable cells of the coarse grid, from the map's cells.
+
+    Args:
+        blocked: ``(R + 2 pad, C + 2 pad)`` bool, cells no hidden body may overlap (seen,
+            occupied, tracked bodies), ``pad`` cells beyond the window on every side.
+        free: ``(R, C)`` bool, the window's cells that are not occupied.
+        border: ``(R, C)`` bool, the window's free cells on the map's edge (sources: anyone may
+            stand beyond it).
+        pad: the margin of ``blocked`` [cells], at least ``sqrt(threshold2)``.
+        block: map cells per coarse cell along each axis (R and C are multiples of it).
+        threshold2: a fine cell is a source when every blocked cell centre is farther than
+            this squared [cells^2].
+
+    Returns:
+        ``(sources, passable)``, each ``(R / block, C / block)`` bool: any of its map cells is
+        a source (or a border cell), any is free.
+    """
+    rows, cols = free.shape
+    if blocked.any():
+        _, (row, col) = ndimage.distance_transform_edt(~blocked, return_indices=True)
+        r_idx, c_idx = np.indices(blocked.shape)
+        d2 = (row - r_idx) ** 2 + (col - c_idx) ** 2
+        fine = d2[pad : pad + rows, pad : pad + cols] > threshold2
+    else:
+        fine = np.ones((rows, cols), dtype=bool)
+    fine = fine | (border & free)
+    shape = (rows // block, block, cols // block, block)
+    return np.asarray(fine.reshape(shape).any(axis=(1, 3))), np.asarray(free.reshape(shape).any(axis=(1, 3)))
+
+
+if numba is not None:
+
+    @numba.njit(cache=True, nogil=True)
+    def _coarse_layers_compiled(blocked, free, border, pad, block, threshold2):  # type: ignore[no-untyped-def]
+        prow, pcol = blocked.shape
+        rows, cols = free.shape
+        big = prow + pcol + 1
+        # Each cell's distance to the nearest blocked cell of its column [cells].
+        gap = np.empty((prow, pcol), dtype=np.int64)
+        last = np.full(pcol, -big, dtype=np.int64)
+        for i in range(prow):
+            for j in range(pcol):
+                if blocked[i, j]:
+                    last[j] = i
+                gap[i, j] = i - last[j]
+        last[:] = 2 * big
+        for i in range(prow - 1, -1, -1):
+            for j in range(pcol):
+                if blocked[i, j]:
+                    last[j] = i
+                if last[j] - i < gap[i, j]:
+                    gap[i, j] = last[j] - i
+        reach = int(np.floor(np.sqrt(threshold2)))
+        sources = np.zeros((rows // block, cols // block), dtype=np.bool_)
+        passable = np.zeros((rows // block, cols // block), dtype=np.bool_)
+        for i in range(rows):
+            for j in range(cols):
+                ci, cj = i // block, j // block
+                if free[i, j]:
+                    passable[ci, cj] = True
+                if sources[ci, cj]:
+                    continue
+                if border[i, j] and free[i, j]:
+                    sources[ci, cj] = True
+                    continue
+                ok = True
+                for step in range(2 * reach + 1):  # nearest columns first: most cells fail at once
+                    dj = (step + 1) // 2 if step % 2 else -(step // 2)
+                    jj = j + pad + dj
+                    if jj < 0 or jj >= pcol:
+                        continue
+                    g = gap[i + pad, jj]
+                    if g < big and g * g + dj * dj <= threshold2:
+                        ok = False
+                        break
+                if ok:
+                    sources[ci, cj] = True
+        return sources, passable
+
+    @numba.njit(cache=True, nogil=True)
+    def _push(heap_d, heap_i, size, d, i):  # type: ignore[no-untyped-def]
+        k = size
+        heap_d[k] = d
+        heap_i[k] = i
+        while k > 0:
+            parent = (k - 1) >> 1
+            if heap_d[parent] <= heap_d[k]:
+                break
+            heap_d[parent], heap_d[k] = heap_d[k], heap_d[parent]
+            heap_i[parent], heap_i[k] = heap_i[k], heap_i[parent]
+            k = parent
+        return size + 1
+
+    @numba.njit(cache=True, nogil=True)
+    def _pop(heap_d, heap_i, size):  # type: ignore[no-untyped-def]
+        d, i = heap_d[0], heap_i[0]
+        size -= 1
+        heap_d[0], heap_i[0] = heap_d[size], heap_i[size]
+        k = 0
+        while True:
+            left = 2 * k + 1
+            if left >= size:
+                break
+            child = left
+            if left + 1 < size and heap_d[left + 1] < heap_d[left]:
+                child = left + 1
+            if heap_d[k] <= heap_d[child]:
+                break
+            heap_d[child], heap_d[k] = heap_d[k], heap_d[child]
+            heap_i[child], heap_i[k] = heap_i[k], heap_i[child]
+            k = child
+        return d, i, size
+
+    @numba.njit(cache=True, nogil=True)
+    def _geodesic_compiled(passable, sources, step_m, diagonal_m, cap_m):  # type: ignore[no-untyped-def]
+        rows, cols = passable.shape
+        dist = np.full((rows, cols), np.inf)
+        n = rows * cols
+        heap_d = np.empty(9 * n + 1)
+        heap_i = np.empty(9 * n + 1, dtype=np.int64)
+        size = 0
+        dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+        dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+        for r in range(rows):
+            for c in range(cols):
+                if sources[r, c] and passable[r, c]:
+                    dist[r, c] = 0.0
+        for r in range(rows):
+            for c in range(cols):
+                if dist[r, c] != 0.0:
+                    continue
+                # Only sources with a passable neighbour that is not a source relax anything.
+                edge = False
+                for k in range(8):
+                    rr, cc = r + dr[k], c + dc[k]
+                    if 0 <= rr < rows and 0 <= cc < cols and passable[rr, cc] and dist[rr, cc] != 0.0:
+                        edge = True
+                        break
+                if edge:
+                    size = _push(heap_d, heap_i, size, 0.0, r * cols + c)
+        w = np.array([diagonal_m, step_m, diagonal_m, step_m, step_m, diagonal_m, step_m, diagonal_m])
+        while size > 0:
+            d, i, size = _pop(heap_d, heap_i, size)
+            r, c = i // cols, i % cols
+            if d > dist[r, c]:
+                continue  # a stale entry
+            for k in range(8):
+                rr, cc = r + dr[k], c + dc[k]
+                if rr < 0 or rr >= rows or cc < 0 or cc >= cols or not passable[rr, cc]:
+                    continue
+                nd = d + w[k]
+                if nd < dist[rr, cc] and nd <= cap_m:
+                    dist[rr, cc] = nd
+                    size = _push(heap_d, heap_i, size, nd, rr * cols + cc)
+        return dist
+
+    @numba.njit(cache=True, nogil=True)
+    def _contingency_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step):  # type: ignore[no-untyped-def]
+        m, p_count = starts.shape[0], hold_steps.shape[0]
+        out = np.empty((m, p_count, k, 5))
+        stop = np.zeros((m, p_count), dtype=np.int64)
+        for a in range(m):
+            for p in range(p_count):
+                # The tick: the chord from the start to the first step, all five columns interpolated.
+                for j in range(substeps):
+                    f = j / substeps
+                    for c in range(5):
+                        out[a, p, j, c] = starts[a, c] + f * (firsts[a, c] - starts[a, c])
+                x, y, th, v, w = firsts[a, 0], firsts[a, 1], firsts[a, 2], firsts[a, 3], firsts[a, 4]
+                # The held command: exact arcs.
+                hold = hold_steps[p]
+                for h in range(hold):
+                    t = h * tau
+                    row = substeps + h
+                    if abs(w) < 1e-9:
+                        out[a, p, row, 0] = x + v * np.cos(th) * t
+                        out[a, p, row, 1] = y + v * np.sin(th) * t
+                    else:
+                        out[a, p, row, 0] = x + v / w * (np.sin(th + w * t) - np.sin(th))
+                        out[a, p, row, 1] = y - v / w * (np.cos(th + w * t) - np.cos(th))
+                    out[a, p, row, 2] = th + w * t
+                    out[a, p, row, 3] = v
+                    out[a, p, row, 4] = w
+                t = hold * tau
+                if abs(w) < 1e-9:
+                    bx, by = x + v * np.cos(th) * t, y + v * np.sin(th) * t
+                else:
+                    bx = x + v / w * (np.sin(th + w * t) - np.sin(th))
+                    by = y - v / w * (np.cos(th + w * t) - np.cos(th))
+                bth = th + w * t
+                # Braking: v to 0 and omega to 0 at their limits, midpoint rule.
+                base = substeps + hold
+                out[a, p, base, 0], out[a, p, base, 1], out[a, p, base, 2] = bx, by, bth
+                out[a, p, base, 3], out[a, p, base, 4] = v, w
+                cx, cy, cth, cv, cw = bx, by, bth, v, w
+                for j in range(1, k - base):
+                    nv = max(0.0, v - brake_step * j)
+                    nw = max(0.0, w - turn_step * j) if w >= 0.0 else min(0.0, w + turn_step * j)
+                    nth = cth + 0.5 * (cw + nw) * tau
+                    mid = 0.5 * (cth + nth)
+                    ds = 0.5 * (cv + nv) * tau
+                    cx = cx + ds * np.cos(mid)
+                    cy = cy + ds * np.sin(mid)
+                    cth, cv, cw = nth, nv, nw
+                    row = base + j
+                    out[a, p, row, 0], out[a, p, row, 1], out[a, p, row, 2] = cx, cy, cth
+                    out[a, p, row, 3], out[a, p, row, 4] = cv, cw
+                last = -1
+                for j in range(k):
+                    if abs(out[a, p, j, 3]) > 0.0:
+                        last = j
+                stop[a, p] = min(last + 1, k - 1) if last >= 0 else 0
+        return out, stop
+
+    @numba.njit(cache=True, nogil=True)
+    def _first_violation_compiled(states, t_s, stop, time_grid, ox, oy, res, clear_grid, cx, cy, cres,  # type: ignore[no-untyped-def]
+                                  clear_min_m, inv_speed):
+        m = states.shape[0]
+        rows, cols = time_grid.shape
+        crows, ccols = clear_grid.shape
+        out = np.full(m, -1, dtype=np.int64)
+        margin = np.full(m, np.inf)
+        for a in range(m):
+            for j in range(stop[a] + 1):
+                x, y = states[a, j, 0], states[a, j, 1]
+                col = int(np.floor((x - ox) / res))
+                row = int(np.floor((y - oy) / res))
+                tt = 0.0
+                if 0 <= row < rows and 0 <= col < cols:
+                    tt = time_grid[row, col]
+                if j < stop[a]:
+                    ddx, ddy = states[a, j + 1, 0] - x, states[a, j + 1, 1] - y
+                    need = t_s[j + 1] + np.sqrt(ddx * ddx + ddy * ddy) * inv_speed
+                else:
+                    need = t_s[j]
+                gap = tt - need
+                if stop[a] == 0:
+                    gap = np.inf  # never moves: at rest throughout
+                if gap < margin[a]:
+                    margin[a] = gap
+                ccol = int(np.floor((x - cx) / cres))
+                crow = int(np.floor((y - cy) / cres))
+                wall = False
+                if 0 <= crow < crows and 0 <= ccol < ccols:
+                    wall = clear_grid[crow, ccol] <= clear_min_m
+                if (gap <= 0.0 or wall) and out[a] < 0:
+                    out[a] = j
+        return out, margin
+
+
+def geodesic_distance(
+    passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
+) -> np.ndarray:
+    """``geodesic_distance_reference``'s distances, by a compiled Dijkstra on the fast path."""
+    from planner import pair_kernels
+
+    if numba is None or not pair_kernels.fast():
+        return geodesic_distance_reference(passable, sources, step_m, diagonal_m, cap_m)
+    dist: np.ndarray = _geodesic_compiled(
+        np.ascontiguousarray(passable, dtype=np.bool_), np.ascontiguousarray(sources, dtype=np.bool_),
+        float(step_m), float(diagonal_m), float(cap_m),
+    )
+    return dist
+
+
+def coarse_layers(
+    blocked: np.ndarray, free: np.ndarray, border: np.ndarray, pad: int, block: int, threshold2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``coarse_layers_reference``'s layers, by one compiled pass on the fast path (a column scan
+    for the nearest blocked cell, then the cells of each row within reach)."""
+    from planner import pair_kernels
+
+    if numba is None or not pair_kernels.fast():
+        return coarse_layers_reference(blocked, free, border, pad, block, threshold2)
+    sources, passable = _coarse_layers_compiled(
+        np.ascontiguousarray(blocked, dtype=np.bool_), np.ascontiguousarray(free, dtype=np.bool_),
+        np.ascontiguousarray(border, dtype=np.bool_), int(pad), int(block), float(threshold2),
+    )
+    return sources, passable
+
+
+def contingency_compiled(
+    starts: np.ndarray, firsts: np.ndarray, hold_steps: np.ndarray, k: int, substeps: int, tau_s: float,
+    brake_step_mps: float, turn_step_radps: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled form of ``planner.failsafe._contingency_numpy``: ``(states, stop)``."""
+    out, stop = _contingency_compiled(
+        np.ascontiguousarray(starts, dtype=np.float64), np.ascontiguousarray(firsts, dtype=np.float64),
+        np.ascontiguousarray(hold_steps, dtype=np.int64), int(k), int(substeps), float(tau_s),
+        float(brake_step_mps), float(turn_step_radps),
+    )
+    return out, stop
+
+
+def first_violation_compiled(
+    states: np.ndarray, t_s: np.ndarray, stop: np.ndarray, time_grid: np.ndarray, origin: tuple[float, float, float],
+    clear_grid: np.ndarray, clear_origin: tuple[float, float, float], clear_min_m: float, inv_speed: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled form of ``planner.failsafe._first_violation_numpy``: ``states`` ``(M, K, 5)``."""
+    out, margin = _first_violation_compiled(
+        np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(t_s, dtype=np.float64),
+        np.ascontiguousarray(stop, dtype=np.int64), time_grid, origin[0], origin[1], origin[2],
+        clear_grid, clear_origin[0], clear_origin[1], clear_origin[2], float(clear_min_m), float(inv_speed),
+    )
+    return out, margin
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) both loops now, not in the first tick."""
+    if numba is None:
+        return
+    layer = np.ones((3, 3), dtype=bool)
+    _geodesic_compiled(layer, np.eye(3, dtype=bool), 0.1, 0.14, 1.0)
+    _coarse_layers_compiled(np.eye(5, dtype=bool), np.ones((2, 2), dtype=bool), np.zeros((2, 2), dtype=bool), 1, 2, 1.0)
+    contingency_compiled(np.zeros((1, 5)), np.ones((1, 5)), np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2)
+    grid = np.zeros((3, 3))
+    first_violation_compiled(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
+                             grid, (0.0, 0.0, 1.0), 0.0, 1.0)
