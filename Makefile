@@ -44,7 +44,7 @@ run: $(STAMP)
 	$(BIN)/peekpass serve --backend sim
 
 lint: $(STAMP)
-	$(BIN)/ruff check app backend bench drivers experiments planner sim training tests
+	$(BIN)/ruff check app backend bench drivers experiments perception planner sim training tests
 
 # The import graph of pyproject.toml's [tool.importlinter] contracts (dependencies point one way).
 imports: $(STAMP)

@@ -12,6 +12,13 @@ Humans are tracked only while some ray hits them; a track's history covers
 the time since it was (continuously) seen, up to ``HISTORY_S``, at
 ``HISTORY_DT_S`` spacing, newest last.
 
+With ``perception=PerceptionConfig(mode="tracker")`` the planner's tracks come
+instead from ``perception.LidarPerception``: the lidar scan's returns,
+clustered, classified and tracked, through the config's fault model (missed
+detections, false positives, noise, latency). ``lidar_truth()`` gives the
+humans the last observation's lidar rays hit, the ground truth a tracker is
+scored against.
+
 For hardware-in-the-loop it is a ``backend.SimulatedWorld``:
 ``set_robot_state`` lets the CAN backend drive the robot pose from odometry
 while this simulator provides humans, sensors and the episode.
@@ -25,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from backend import GroundTruth, SimulatedWorld
+from perception import LidarPerception, PerceptionConfig
 from planner.state import Command, HumanTrack, Observation, RobotState
 from sim.blind_metrics import BlindMetrics
 from sim.crowd import Crowd
@@ -58,6 +66,7 @@ class SimBackend(SimulatedWorld):
         sensor_params: sensor geometry and noise.
         stop_on_collision: end the episode at the first collision.
         physics_dt_s: largest physics step [s].
+        perception: where the planner's tracks come from (None: truth, the visible humans).
 
     Raises:
         sim.scenarios.ScenarioError: unknown scenario or bad parameter.
@@ -76,8 +85,10 @@ class SimBackend(SimulatedWorld):
         sensor_params: SensorParams | None = None,
         stop_on_collision: bool = True,
         physics_dt_s: float = 0.05,
+        perception: PerceptionConfig | None = None,
     ) -> None:
         super().__init__()
+        self.perception = perception or PerceptionConfig()
         self.sensor_params = sensor_params or SensorParams()
         self.stop_on_collision = stop_on_collision
         self.physics_dt_s = physics_dt_s
@@ -113,6 +124,10 @@ class SimBackend(SimulatedWorld):
         self.robot = SimRobot(self.profile, RobotState(x, y, th))
         self.sensors = SensorSuite(self.hallway, self.sensor_params, np.random.default_rng(sc.seed + 1))
         self._noise_rng = np.random.default_rng(sc.seed + 2)
+        self._tracker: LidarPerception | None = None
+        if self.perception.mode == "tracker":
+            self._tracker = LidarPerception(self.perception, np.random.default_rng(sc.seed + 3))
+        self._lidar_truth: tuple[np.ndarray, np.ndarray] = (np.zeros(0, dtype=np.int64), np.zeros((0, 2)))
         self.route = Route(sc.route)
         self.goal_W: np.ndarray | None = np.array(sc.goal_xy, dtype=float)
         self._goal_is_far_end = True
@@ -263,6 +278,13 @@ class SimBackend(SimulatedWorld):
         self._seen_since[~seen] = np.inf
         visible = reading.visible
         visible.flags.writeable = False
+        lidar_seen = seen if reading.lidar_seen_humans is None else reading.lidar_seen_humans & crowd.active
+        self._lidar_truth = (crowd.ids[lidar_seen].copy(), crowd.positions_W[lidar_seen].copy())
+        if self._tracker is not None:
+            tracks = self._tracker.update(self.time_s, reading.laser_W, self.robot.position_W,
+                                          self.hallway.grid, self.hallway.static_occupied)
+        else:
+            tracks = self._tracks(np.flatnonzero(seen))
         self._blind.observe(
             self.time_s, self.robot.position_W, s.theta_rad, s.v_mps, self.profile.radius_m,
             crowd.ids, crowd.positions_W, crowd.velocities_W, crowd.radii_m, seen, visible,
@@ -271,7 +293,7 @@ class SimBackend(SimulatedWorld):
             time_s=self.time_s,
             robot=s,
             goal_W=self._planner_goal(s),
-            tracks=self._tracks(np.flatnonzero(seen)),
+            tracks=tracks,
             grid=self.hallway.grid,
             static_occupied=self.hallway.static_occupied,
             visible=visible,
@@ -280,6 +302,10 @@ class SimBackend(SimulatedWorld):
             v_max_mps=self.profile.v_max_mps,
             route_W=self.route.waypoints_W if self._goal_is_far_end and len(self.route.waypoints_W) > 2 else None,
         )
+
+    def lidar_truth(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ids ``(H,)`` and positions ``(H, 2)`` [m] of the humans the last observation's lidar rays hit."""
+        return self._lidar_truth
 
     def _planner_goal(self, s: RobotState) -> np.ndarray | None:
         """The goal planners steer to: the route's current waypoint on a bent route, else the goal."""

@@ -70,12 +70,15 @@ class SensorReading:
         laser_W: ``(K, 2)`` [m] lidar hit points (rays that hit something in range).
         seen_humans: ``(H,)`` bool, humans some ray hit first.
         visible: ``(rows, cols)`` bool visibility grid on the hallway grid.
+        lidar_seen_humans: ``(H,)`` bool, humans some lidar ray hit first (the
+            cameras' rays left out: what a lidar tracker can see).
     """
 
     lidar_ranges_m: np.ndarray
     laser_W: np.ndarray
     seen_humans: np.ndarray
     visible: np.ndarray
+    lidar_seen_humans: np.ndarray | None = None
 
 
 def cast_rays(
@@ -257,6 +260,8 @@ class SensorSuite:
 
         seen = np.zeros(len(humans_W), dtype=bool)
         seen[near[hits[hits >= 0]]] = True
+        lidar_seen = np.zeros(len(humans_W), dtype=bool)
+        lidar_seen[near[hits[:nl][hits[:nl] >= 0]]] = True
 
         ranges = r_lidar
         if p.range_noise_std_m > 0:
@@ -275,7 +280,8 @@ class SensorSuite:
             facing = k_theta + (p.lidar_rays // 2 if k else 0)
             extent = _sector_x_extent(theta_rad + (np.pi if k else 0.0), 0.5 * p.camera_fov_rad, p.camera_range_m)
             self._mark(visible, cam, extent, r_ext, facing, self._cam_lookup)
-        return SensorReading(lidar_ranges_m=ranges, laser_W=laser, seen_humans=seen, visible=visible)
+        return SensorReading(lidar_ranges_m=ranges, laser_W=laser, seen_humans=seen, visible=visible,
+                             lidar_seen_humans=lidar_seen)
 
     def _mark(
         self,

@@ -83,7 +83,7 @@ def test_every_relative_link_in_the_readme_and_docs_resolves() -> None:
 def test_every_design_doc_the_code_and_docs_cite_exists() -> None:
     cited = []
     for path in [ROOT / "README.md", *(ROOT / "docs").rglob("*.md")] + [
-        p for pkg in ("app", "planner", "sim", "experiments", "bench", "training", "drivers", "backend")
+        p for pkg in ("app", "planner", "perception", "sim", "experiments", "bench", "training", "drivers", "backend")
         for p in (ROOT / pkg).rglob("*.py")
     ]:
         for name in re.findall(r"\b((?:docs/)?[A-Z][A-Z_]+\.md)\b", path.read_text()):

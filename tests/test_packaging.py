@@ -24,8 +24,8 @@ import pytest
 from setuptools import find_packages
 
 ROOT = Path(__file__).resolve().parents[1]
-#: the top-level packages: the six of the design, plus the consumers cut by role (issue 14)
-PACKAGES = ("app", "backend", "bench", "drivers", "experiments", "planner", "sim", "training")
+#: the top-level packages: the six of the design, the consumers cut by role (issue 14) and perception (issue 33)
+PACKAGES = ("app", "backend", "bench", "drivers", "experiments", "perception", "planner", "sim", "training")
 #: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
 TREE = (*PACKAGES, "static", "pyproject.toml", "README.md")
 
