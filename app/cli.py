@@ -47,6 +47,18 @@ def _non_negative(text: str) -> float:
     return value
 
 
+def _perception_options(sub: argparse.ArgumentParser) -> None:
+    """``--perception truth|tracker`` and the tracker path's fault parameters (run and sweep)."""
+    sub.add_argument("--perception", choices=["truth", "tracker"], default=None,
+                     help="the planner's people: the simulator's visible humans (truth, default) or the lidar tracker")
+    sub.add_argument("--miss-rate", type=_non_negative, default=None, help="tracker: missed detections, 0-1 (default 0.1)")
+    sub.add_argument("--false-positives", type=_non_negative, default=None,
+                     help="tracker: false detections per scan (default 0.05)")
+    sub.add_argument("--position-noise", type=_non_negative, default=None,
+                     help="tracker: detection position noise [m] (default 0.05)")
+    sub.add_argument("--latency", type=_non_negative, default=None, help="tracker: detection latency [s] (default 0.1)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="peekpass",
@@ -91,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rear-walkers", default=None,
                      help="simulated walkers behind a slower body: legacy (default), yield, blind (never yield)")
     run.add_argument("--record", default=None, metavar="FILE", help="record every tick to this MCAP file")
+    _perception_options(run)
 
     replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
     replay.add_argument("file")
@@ -162,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--engines", default=None,
                        help="sweep: comma-separated KIND:WORKERS, KIND pool or dask (default pool:2,dask:1,dask:2)")
     bench.add_argument("--max-time", type=float, default=None, help="sweep: cap every episode's simulated time [s]")
+    bench.add_argument("--first-seed", type=int, default=None, help="tracker: first seed (default 1000; < 1000 to tune)")
 
     train = sub.add_parser("train-predictor", help="train a learned predictor (Social GAN or resmix)")
     train.add_argument("--model", choices=["sgan", "resmix"], default="sgan")

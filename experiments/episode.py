@@ -23,6 +23,13 @@ ground-truth metrics (``sim.metrics``) the runner records each tick's
   Ticks are labelled at the same observation times, so R5's rule "the pass
   starts only after the oncoming walker has gone by" compares it with the
   first PASS tick of the maneuver timeline.
+
+With ``perception=PerceptionConfig(mode="tracker", ...)`` (``peekpass run
+--perception tracker``) the planner's tracks come from the lidar tracker
+through its fault model instead of the simulator's visible humans; the
+metrics then carry ``perception`` and the fault parameters
+(``perception_miss_rate``, ``perception_false_positives``,
+``perception_position_noise_m``, ``perception_latency_s``).
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ import numpy as np
 
 from experiments.panic import PanicMeter, measures_panic
 from experiments.rear_contacts import RearContactMeter
+from perception import FaultParams, PerceptionConfig
 from planner.prediction.factory import PREDICTORS, UnknownPredictorError
 from planner.prediction.rear_yield import REAR_MODELS
 from planner.registry import PREDICTING_PLANNERS, UnknownPlannerError, make_planner, uses_predictor
@@ -99,6 +107,7 @@ def run_episode(
     panic: bool = True,
     rear_walkers: str | None = None,
     rear_model: str | None = None,
+    perception: PerceptionConfig | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision or timeout.
 
@@ -122,6 +131,7 @@ def run_episode(
             (``experiments.rear_contacts``).
         rear_model: rear model of a planner given by name
             (``planner.prediction.rear_yield.REAR_MODELS``; None: the planner's).
+        perception: where the planner's tracks come from (None: truth).
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -144,7 +154,7 @@ def run_episode(
         scenario = dataclasses.replace(scenario, rear_walkers=rear_walkers)
     plan_obj = _build_planner(planner, predictor, rear_model)
     plan_obj.reset()
-    backend = SimBackend(scenario)
+    backend = SimBackend(scenario, perception=perception)
     labels: list[str] = []
     states = [_row(backend)]
     failed_peeks = 0.0
@@ -192,9 +202,39 @@ def run_episode(
     metrics["planner_ms_max"] = float(np.max(plan_ms)) if plan_ms else 0.0
     if oncoming:
         metrics["oncoming_gone_by_s"] = gone_by_s
+    if perception is not None and perception.mode == "tracker":
+        metrics.update(perception_metrics(perception))
     if predictor is not None:
         metrics["predictor"] = str(getattr(plan_obj, "predictor_name", "")) or predictor
     return EpisodeResult(metrics=metrics, trajectory=np.array(states), maneuvers=tuple(labels), wall_time_s=wall)
+
+
+def perception_metrics(config: PerceptionConfig) -> dict[str, Any]:
+    """The metrics entries naming a tracker episode's perception and its faults."""
+    f = config.faults
+    return {"perception": config.mode, "perception_miss_rate": f.miss_rate,
+            "perception_false_positives": f.false_positives_per_scan,
+            "perception_position_noise_m": f.position_noise_m, "perception_latency_s": f.latency_s}
+
+
+def perception_from_args(args: argparse.Namespace) -> PerceptionConfig | None:
+    """``--perception`` and its fault options as a config (None for truth, today's path).
+
+    Raises:
+        ValueError: a fault parameter out of range (naming it).
+    """
+    mode = getattr(args, "perception", None) or "truth"
+    if mode == "truth":
+        return None
+    d = FaultParams()
+    faults = FaultParams(
+        miss_rate=d.miss_rate if getattr(args, "miss_rate", None) is None else float(args.miss_rate),
+        false_positives_per_scan=(d.false_positives_per_scan if getattr(args, "false_positives", None) is None
+                                  else float(args.false_positives)),
+        position_noise_m=d.position_noise_m if getattr(args, "position_noise", None) is None else float(args.position_noise),
+        latency_s=d.latency_s if getattr(args, "latency", None) is None else float(args.latency),
+    )
+    return PerceptionConfig(mode="tracker", faults=faults)
 
 
 def _build_planner(planner: str | Planner, predictor: str | None, rear_model: str | None = None) -> Planner:
@@ -266,6 +306,10 @@ def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
     from experiments.errors import UsageError
 
     try:
+        perception = perception_from_args(args)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    try:
         result = run_episode(
             args.scenario,
             args.planner,
@@ -279,6 +323,7 @@ def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
             on_tick=on_tick,
             rear_walkers=getattr(args, "rear_walkers", None),
             rear_model=getattr(args, "rear_model", None),
+            perception=perception,
         )
     except (ScenarioError, UnknownPlannerError, UnknownPredictorError) as exc:
         raise UsageError(_cli_message(str(exc))) from None

@@ -20,6 +20,7 @@ BENCHMARKS: dict[str, str] = {
     "planner": "bench.planner",
     "predictor": "bench.predictor",
     "sweep": "bench.sweep",
+    "tracker": "bench.tracker",
     "stream": "app.bench.stream",
     "load": "app.bench.load",
     "tuning": "app.bench.tuning",
