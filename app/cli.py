@@ -133,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--speeds", default=None, help="comma-separated walker speeds [m/s] (overrides the grid)")
     sweep.add_argument("--scenarios", default=None, help="comma-separated scenarios (overrides the figure's)")
     sweep.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
+    _perception_options(sweep)
     arms = sweep.add_mutually_exclusive_group()
     arms.add_argument("--predictors", default=None,
                       help=f"comma-separated predictors run as arms of the peek planners ({', '.join(PREDICTORS)})")

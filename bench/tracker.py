@@ -28,7 +28,7 @@ import motmetrics as mm
 import numpy as np
 
 from experiments.episode import run_episode
-from perception import FaultParams, PerceptionConfig
+from perception import FaultParams, PerceptionConfig, TrackerParams
 from planner.state import Observation, Planner, PlanResult
 from sim.backend import SimBackend
 
@@ -86,12 +86,17 @@ def _summary(accs: list[mm.MOTAccumulator], travel_m: float) -> dict[str, Any]:
 
 
 def measure(
-    scenes: tuple[str, ...], seeds: list[int], planner: str, max_time_s: float | None, arms: dict[str, FaultParams]
+    scenes: tuple[str, ...],
+    seeds: list[int],
+    planner: str,
+    max_time_s: float | None,
+    arms: dict[str, FaultParams],
+    tracker: TrackerParams | None = None,
 ) -> dict[str, Any]:
-    """Every arm's per-scene and overall scores (see the module doc)."""
+    """Every arm's per-scene and overall scores (see the module doc); ``tracker``: its settings (None: defaults)."""
     out: dict[str, Any] = {}
     for arm, faults in arms.items():
-        config = PerceptionConfig(mode="tracker", faults=faults)
+        config = PerceptionConfig(mode="tracker", faults=faults, tracker=tracker or TrackerParams())
         per_scene: dict[str, Any] = {}
         all_accs: list[mm.MOTAccumulator] = []
         all_travel = 0.0

@@ -14,6 +14,8 @@ The API, all in the world frame ``W`` of ``planner.state`` (metres, seconds):
   (the simulator's visible humans) or ``"tracker"``; ``FaultParams`` (missed
   detections, false positives per scan, position noise, latency; ``FaultParams.none()``
   for a clean detector) perturb the detections between detector and tracker.
+  ``perception_spec`` / ``parse_perception_spec`` write and read a tracker config as
+  one canonical text (a sweep episode's ``perception``).
 - Lower levels: ``segment_scan`` / ``StaticMap`` (``perception.detect``) split a scan
   into map returns, clusters and ``Detection``s; ``LidarTracker`` (``perception.tracker``)
   tracks detections ``(D, 2)`` with constant-velocity Kalman filters
@@ -32,6 +34,8 @@ from perception.pipeline import (
     LidarPerception,
     PerceptionConfig,
     obstacle_returns,
+    parse_perception_spec,
+    perception_spec,
 )
 from perception.tracker import LidarTracker, ScanView, TrackerParams
 
@@ -49,5 +53,7 @@ __all__ = [
     "TrackerParams",
     "apply_faults",
     "obstacle_returns",
+    "parse_perception_spec",
+    "perception_spec",
     "segment_scan",
 ]

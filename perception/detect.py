@@ -97,12 +97,17 @@ class StaticMap:
         self.clearance_m = np.asarray(ndimage.distance_transform_edt(~occ, sampling=grid.resolution_m), dtype=float)
 
     def explains(self, points_W: np.ndarray, tolerance_m: float) -> np.ndarray:
-        """``(N,)`` bool: points within ``tolerance_m`` of an occupied cell (off the map: False)."""
+        """``(N,)`` bool: points within ``tolerance_m`` of an occupied cell.
+
+        Off the map, the map continues as its border cells (a hallway's walls go on past an
+        open end): a point there is explained when the nearest border cell's clearance is
+        within ``tolerance_m``.
+        """
         pts = np.asarray(points_W, dtype=float).reshape(-1, 2)
-        inside = self.grid.contains(pts)
-        out = np.zeros(len(pts), dtype=bool)
-        row, col = self.grid.world_to_cell(pts[inside])
-        out[inside] = self.clearance_m[row, col] <= tolerance_m
+        row, col = self.grid.world_to_cell(pts)
+        row = np.clip(row, 0, self.grid.rows - 1)
+        col = np.clip(col, 0, self.grid.cols - 1)
+        out: np.ndarray = self.clearance_m[row, col] <= tolerance_m
         return out
 
 

@@ -46,6 +46,38 @@ class PerceptionConfig:
             raise ValueError(f"unknown perception {self.mode!r}; valid: {', '.join(PERCEPTION_MODES)}")
 
 
+#: ``perception_spec`` field names of the fault parameters, in order
+_SPEC_FIELDS = (("miss", "miss_rate"), ("fp", "false_positives_per_scan"), ("noise", "position_noise_m"),
+                ("latency", "latency_s"))
+
+
+def perception_spec(faults: FaultParams) -> str:
+    """The tracker path with ``faults`` as a canonical text, ``tracker:miss=0.1,fp=0.05,noise=0.05,latency=0.1``
+    (a sweep's episode config holds it; ``parse_perception_spec`` reads it back)."""
+    return "tracker:" + ",".join(f"{short}={getattr(faults, name):g}" for short, name in _SPEC_FIELDS)
+
+
+def parse_perception_spec(spec: str) -> PerceptionConfig:
+    """``"truth"``, ``"tracker"`` (the default faults) or a ``perception_spec`` text as a config.
+
+    Raises:
+        ValueError: an unknown mode or field, or a fault parameter out of range.
+    """
+    mode, _, fields = spec.partition(":")
+    if mode == "truth" and not fields:
+        return PerceptionConfig()
+    if mode != "tracker":
+        raise ValueError(f"unknown perception {spec!r}; valid: {', '.join(PERCEPTION_MODES)}")
+    names = dict(_SPEC_FIELDS)
+    values: dict[str, float] = {}
+    for item in filter(None, fields.split(",")):
+        short, _, text = item.partition("=")
+        if short not in names:
+            raise ValueError(f"unknown perception field {short!r} in {spec!r}; valid: {', '.join(names)}")
+        values[names[short]] = float(text)
+    return PerceptionConfig(mode="tracker", faults=FaultParams(**{**FaultParams().__dict__, **values}))
+
+
 class LidarPerception:
     """People tracked from a robot's own 2D lidar.
 

@@ -7,11 +7,15 @@ a tentative track; a tentative track is confirmed (and gets its id) after
 ``confirm_hits`` hits, and dies once it has missed more than
 ``tentative_max_misses`` scans, so a one-scan false positive never becomes a
 person. A confirmed track that misses coasts on its velocity: through an
-occlusion it lives up to ``max_coast_s`` and keeps its id when the person
+occlusion it lives up to ``max_coast_s`` (``max_hidden_s`` while the scan
+shows its place hidden) and keeps its id when the person
 reappears; when the scan shows its place empty (the rays across the body's
 place reach past it) for ``clear_kill_s`` it dies sooner. Confirmed tracks
 are emitted as the planner's ``HumanTrack`` while their last hit is at most
-``emit_coast_s`` old, so a missed scan or two does not drop a person.
+``emit_coast_s`` old, so a missed scan or two does not drop a person; a
+coasting track whose place the scan shows hidden (every ray across it ends
+short of the body) is kept but not emitted: the planner's own occlusion
+reasoning covers what no ray reaches.
 """
 
 from __future__ import annotations
@@ -24,6 +28,9 @@ from scipy.optimize import linear_sum_assignment
 from perception.kalman import ConstantVelocityKF
 from planner.state import HumanTrack
 
+#: a return this much nearer than a body's front hides the body [m]
+HIDDEN_MARGIN_M = 0.15
+
 
 @dataclass(frozen=True)
 class TrackerParams:
@@ -35,7 +42,8 @@ class TrackerParams:
         gate_max_m: the widest gate [m].
         confirm_hits: hits that confirm a tentative track.
         tentative_max_misses: misses a tentative track survives.
-        max_coast_s: a confirmed track unseen this long dies [s].
+        max_coast_s: a confirmed track unseen this long dies [s] ...
+        max_hidden_s: ... unless the scan shows its place hidden: then it lives this long [s].
         clear_kill_s: a confirmed track whose place the scan shows empty this long dies [s].
         emit_coast_s: confirmed tracks unseen longer than this are kept but not emitted [s].
         radius_m: body radius of emitted tracks [m].
@@ -52,6 +60,7 @@ class TrackerParams:
     confirm_hits: int = 3
     tentative_max_misses: int = 1
     max_coast_s: float = 2.0
+    max_hidden_s: float = 2.0
     clear_kill_s: float = 0.25
     emit_coast_s: float = 0.3
     radius_m: float = 0.25
@@ -83,6 +92,7 @@ class _Track:
     hits: int = 1
     misses: int = 0
     clear_since_s: float | None = None
+    hidden: bool = False
     track_id: int | None = None
     times: list[float] = field(default_factory=list)
     points: list[np.ndarray] = field(default_factory=list)
@@ -139,6 +149,7 @@ class LidarTracker:
             tr.hits += 1
             tr.last_hit_s = t
             tr.clear_since_s = None
+            tr.hidden = False
             if tr.track_id is None and tr.hits >= p.confirm_hits:
                 tr.track_id = self._next_id
                 self._next_id += 1
@@ -170,7 +181,7 @@ class LidarTracker:
             return ()
         t = self.time_s
         out = [self._emit(tr, t) for tr in self._tracks
-               if tr.track_id is not None and t - tr.last_hit_s <= p.emit_coast_s + 1e-9]
+               if tr.track_id is not None and not tr.hidden and t - tr.last_hit_s <= p.emit_coast_s + 1e-9]
         return tuple(sorted(out, key=lambda h: h.track_id))
 
     def _associate(self, t: float, dets: np.ndarray) -> tuple[list[int], list[int]]:
@@ -195,30 +206,35 @@ class LidarTracker:
         tr.misses += 1
         if tr.track_id is None:
             return tr.misses <= p.tentative_max_misses
-        if t - tr.last_hit_s > p.max_coast_s + 1e-9:
+        place = "unknown" if scan is None else self._place(tr.kf.position_W, scan)
+        tr.hidden = place == "hidden"
+        if t - tr.last_hit_s > (p.max_hidden_s if tr.hidden else p.max_coast_s) + 1e-9:
             return False
-        if scan is not None and self._place_empty(tr.kf.position_W, scan):
+        if place == "empty":
             if tr.clear_since_s is None:
                 tr.clear_since_s = t
             return t - tr.clear_since_s < p.clear_kill_s - 1e-9
         tr.clear_since_s = None
         return True
 
-    def _place_empty(self, xy_W: np.ndarray, scan: ScanView) -> bool:
-        """Whether the scan's rays across a body at ``xy_W`` all reach past it (nothing there)."""
+    def _place(self, xy_W: np.ndarray, scan: ScanView) -> str:
+        """What the rays across a body at ``xy_W`` show: ``"empty"`` (all reach past it), ``"hidden"``
+        (all end short of it), ``"unknown"`` (out of range) or ``"seen"`` (something is there)."""
         p = self.params
         rel = xy_W - np.asarray(scan.sensor_W, dtype=float)
         d = float(np.hypot(*rel))
         if d + p.radius_m >= p.lidar_range_m or d <= p.radius_m:
-            return False
+            return "unknown"
         half = 0.5 * float(np.arcsin(p.radius_m / d))
         pts = np.asarray(scan.points_W, dtype=float).reshape(-1, 2) - np.asarray(scan.sensor_W, dtype=float)
-        if not len(pts):
-            return True
         bearing = np.arctan2(pts[:, 1], pts[:, 0])
         off = (bearing - np.arctan2(rel[1], rel[0]) + np.pi) % (2 * np.pi) - np.pi
-        near = np.abs(off) <= half
-        return bool(np.all(np.hypot(pts[near, 0], pts[near, 1]) > d + p.radius_m))
+        ranges = np.hypot(pts[np.abs(off) <= half, 0], pts[np.abs(off) <= half, 1])
+        if np.all(ranges > d + p.radius_m):
+            return "empty"
+        if np.all(ranges < d - p.radius_m - HIDDEN_MARGIN_M):
+            return "hidden"
+        return "seen"
 
     def _emit(self, tr: _Track, t: float) -> HumanTrack:
         p = self.params

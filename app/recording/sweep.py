@@ -33,6 +33,7 @@ def chosen(report: SweepReport, which: str) -> list[EpisodeOutcome]:
 def rerun_recorded(config: EpisodeConfig, path: Path) -> dict[str, Any]:
     """Run one ``peekpass`` episode config again in this process, recorded to ``path``; its metrics."""
     from experiments.episode import run_episode
+    from perception import parse_perception_spec
     from planner.registry import make_planner
 
     c = config
@@ -41,7 +42,8 @@ def rerun_recorded(config: EpisodeConfig, path: Path) -> dict[str, Any]:
     try:
         result = run_episode(c.scenario, make_planner(c.planner, **c.params, **predictor), seed=c.seed,
                              human_speed=c.human_speed_mps, width_m=c.width_m, density=c.density,
-                             max_time_s=c.max_time_s, on_tick=hook)
+                             max_time_s=c.max_time_s, on_tick=hook,
+                             perception=None if c.perception is None else parse_perception_spec(c.perception))
     finally:
         hook.close()
     return dict(result.metrics)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from experiments.errors import UsageError
-from experiments.sweeps import plots, summary
+from experiments.sweeps import perception_figure, plots, summary
 from experiments.sweeps.config import ConfigError, EpisodeConfig, predictor_arms, rear_model_arms
 from experiments.sweeps.figures import FIGURES, VARY_CHOICES, Figure, SweepOptions
 from experiments.sweeps.runner import SweepReport, run_sweep
@@ -49,6 +49,7 @@ PLOTTERS: dict[str, Callable[[Sequence[Row], Path], None]] = {
     "demos": plots.plot_demos,
     "occlusion": plots.plot_occlusion,
     "rear": plots.plot_rear,
+    "perception": perception_figure.plot,
 }
 
 
@@ -157,6 +158,11 @@ def sweep(
     if opts.rear_models is not None and figure_name != "rear":
         configs = _with_rear_model_arms(configs, opts.rear_models)
         notes.append(f"Rear-model arms: {', '.join(opts.rear_models)} (rows of planner[+predictor]+rear-<model>).")
+    if opts.perception is not None and figure_name != "perception":
+        if opts.env != "peekpass":
+            raise UsageError("--perception tracker runs in the peekpass simulator only")
+        configs = [dataclasses.replace(c, perception=opts.perception) for c in configs]
+        notes.append(f"Perception: the lidar tracker ({opts.perception}) instead of truth, in every episode.")
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
     if opts.speeds is not None or opts.scenarios is not None or opts.max_time_s is not None:
@@ -228,6 +234,18 @@ def _names(text: str | None, flag: str = "--scenarios") -> tuple[str, ...] | Non
     return names
 
 
+def _perception(args: argparse.Namespace) -> str | None:
+    """``--perception`` and its fault options as a ``perception_spec`` text (None: truth)."""
+    from experiments.episode import perception_from_args
+    from perception import perception_spec
+
+    try:
+        config = perception_from_args(args)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return None if config is None else perception_spec(config.faults)
+
+
 def cli_sweep(args: argparse.Namespace,
               after: Callable[[SweepReport, Path], None] | None = None) -> int:
     """Handler of ``peekpass sweep``; returns 0 when every episode ran, 1 otherwise.
@@ -246,6 +264,7 @@ def cli_sweep(args: argparse.Namespace,
         first_seed=getattr(args, "first_seed", None),
         predictors=_names(getattr(args, "predictors", None) or getattr(args, "predictor", None), "--predictors"),
         rear_models=_names(getattr(args, "rear_models", None) or getattr(args, "rear_model", None), "--rear-models"),
+        perception=_perception(args),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

@@ -29,7 +29,7 @@ ENVS = ("peekpass", "highway")
 
 
 #: Optional named fields, left out of ``to_dict`` and the key when None (old keys stay valid).
-_OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers")
+_OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers", "perception")
 
 
 class ConfigError(ValueError):
@@ -61,6 +61,9 @@ class EpisodeConfig:
         rear_walkers: how the simulated walkers behave behind a slower body
             (``sim.steering.REAR_WALKERS``), None for the scenario's
             (``legacy``); left out of ``to_dict`` and the key when None.
+        perception: where the planner's tracks come from, a ``perception.perception_spec``
+            text (the lidar tracker and its faults), None for truth (the simulator's visible
+            humans); left out of ``to_dict`` and the key when None.
     """
 
     scenario: str
@@ -75,6 +78,7 @@ class EpisodeConfig:
     predictor: str | None = None
     rear_model: str | None = None
     rear_walkers: str | None = None
+    perception: str | None = None
 
     def __post_init__(self) -> None:
         if not self.scenario:
@@ -116,13 +120,14 @@ class EpisodeConfig:
     @property
     def arm(self) -> str:
         """The arm's label in rows and figures: the planner, ``+predictor`` when one is chosen,
-        ``+rear-<model>`` when a rear model is."""
+        ``+rear-<model>`` when a rear model is, ``+<perception spec>`` with the tracker."""
         label = self.planner if self.predictor is None else f"{self.planner}+{self.predictor}"
-        return label if self.rear_model is None else f"{label}+rear-{self.rear_model}"
+        label = label if self.rear_model is None else f"{label}+rear-{self.rear_model}"
+        return label if self.perception is None else f"{label}+{self.perception}"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (planner_params as a dict; no ``predictor``, ``rear_model``,
-        ``rear_walkers`` entries when they are None)."""
+        ``rear_walkers``, ``perception`` entries when they are None)."""
         data = asdict(self)
         data["planner_params"] = self.params
         for name in _OPTIONAL_NAMES:

@@ -14,7 +14,7 @@ High-Speed Ground Robot Navigation in Crowded Hallways", §V (simulation) and
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -43,6 +43,9 @@ class SweepOptions:
         rear_models: rear models of the prediction run as arms of the peek-family
             planners (``planner.prediction.rear_yield.REAR_MODELS``; None: the
             planners' default only, or both in the ``rear`` figure).
+        perception: a ``perception.perception_spec`` text: every episode's planner gets the
+            lidar tracker's tracks with those faults (None: truth; the ``perception`` figure
+            takes its faults but the missed-detection rate from it).
     """
 
     quick: bool = False
@@ -57,6 +60,7 @@ class SweepOptions:
     first_seed: int | None = None
     predictors: tuple[str, ...] | None = None
     rear_models: tuple[str, ...] | None = None
+    perception: str | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""
@@ -244,6 +248,26 @@ def _rear(opts: SweepOptions) -> list[EpisodeConfig]:
     ]
 
 
+#: the perception figure (issue 33): the standard hallway and the occlusion scenes
+PERCEPTION_SCENARIOS = ("hallway-50", *OCCLUSION_SCENARIOS)
+PERCEPTION_SCENARIOS_QUICK = ("hallway-25", "occluded-oncoming")
+
+
+def _perception(opts: SweepOptions) -> list[EpisodeConfig]:
+    from experiments.sweeps.perception_figure import MISS_RATES, MISS_RATES_QUICK
+    from perception import FaultParams, parse_perception_spec, perception_spec
+
+    base = FaultParams() if opts.perception is None else parse_perception_spec(opts.perception).faults
+    specs = [None] + [perception_spec(replace(base, miss_rate=m)) for m in (MISS_RATES_QUICK if opts.quick else MISS_RATES)]
+    max_time = opts.pick_max_time(25.0)
+    return [
+        EpisodeConfig(scenario, "peek", seed, max_time_s=max_time, perception=spec)
+        for scenario in opts.pick_scenarios(PERCEPTION_SCENARIOS, PERCEPTION_SCENARIOS_QUICK)
+        for spec in specs
+        for seed in opts.seed_range(10)
+    ]
+
+
 FIGURES: dict[str, Figure] = {
     fig.name: fig
     for fig in (
@@ -305,6 +329,14 @@ FIGURES: dict[str, Figure] = {
             "time to goal and without more collisions or personal-space entries, with walkers who "
             "yield and with walkers who never yield to the robot, per predictor.",
             _rear,
+        ),
+        Figure(
+            "perception",
+            "P33",
+            "People from the robot's own lidar (issue 33): with the tracker at the default faults instead "
+            "of the simulator's truth, peek keeps 0 at-fault contacts on hallway-50 and the occlusion scenes "
+            "and its time to goal within 10 %; contacts and time against missed-detection rate 0-40 %.",
+            _perception,
         ),
     )
 }

@@ -131,6 +131,7 @@ def maneuver_timeline(labels: Sequence[str], dt_s: float) -> str:
 
 def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
     from experiments.episode import run_episode
+    from perception import parse_perception_spec
     from planner.registry import make_planner
 
     planner = make_planner(config.planner, **config.params, **config.planner_choices)
@@ -143,6 +144,7 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
         density=config.density,
         max_time_s=config.max_time_s,
         rear_walkers=config.rear_walkers,
+        perception=None if config.perception is None else parse_perception_spec(config.perception),
     )
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))

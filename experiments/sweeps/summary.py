@@ -552,6 +552,13 @@ def occlusion(rows: Sequence[Row]) -> str:
     return "\n\n".join(out)
 
 
+def perception(rows: Sequence[Row]) -> str:
+    """The perception figure: tracker vs truth (``experiments.sweeps.perception_figure``)."""
+    from experiments.sweeps.perception_figure import summary as perception_summary
+
+    return perception_summary(rows)
+
+
 def rear(rows: Sequence[Row]) -> str:
     """Rear-end panic, rear model none vs yield (``experiments.sweeps.rear_summary``)."""
     from experiments.sweeps.rear_summary import rear_end
@@ -560,7 +567,7 @@ def rear(rows: Sequence[Row]) -> str:
 
 
 SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos,
-             "occlusion": occlusion, "rear": rear}
+             "occlusion": occlusion, "rear": rear, "perception": perception}
 
 
 def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]) -> str:
