@@ -8,7 +8,10 @@ cluster is a person when its size and shape fit a body seen from one side: enoug
 returns, a width (its extent across the bearing) between ``min_width_m`` and
 ``max_width_m``, and not a straight segment (a flat face wider than a body's half
 is an unmapped wall or box, not a person). The body centre lies behind the
-returns: ``person_radius_m`` beyond the nearest return, along the cluster's bearing.
+returns: a circle of ``person_radius_m`` fitted to them (Gauss-Newton from the
+point ``person_radius_m`` beyond the nearest return along the cluster's bearing,
+which it stays at when the fit has too few returns or lands in front of them),
+so a body half hidden behind another is still put where it is.
 """
 
 from __future__ import annotations
@@ -140,8 +143,39 @@ def _classify(pts: np.ndarray, sensor_W: np.ndarray, params: DetectorParams) -> 
         if spread[1] < params.flat_ratio * spread[0]:
             return None
     nearest = float(np.min((pts - sensor_W) @ bearing))
-    centre = sensor_W + bearing * (nearest + params.person_radius_m)
+    guess = sensor_W + bearing * (nearest + params.person_radius_m)
+    centre = _fit_circle(pts, guess, params.person_radius_m)
+    if centre is None or float((centre - sensor_W) @ bearing) < nearest:
+        centre = guess
     return Detection(position_W=centre, width_m=width, points=len(pts))
+
+
+def _fit_circle(pts: np.ndarray, guess: np.ndarray, radius_m: float, steps: int = 8) -> np.ndarray | None:
+    """Centre ``(2,)`` of the circle of ``radius_m`` nearest the points (least squares), None without one.
+
+    Gauss-Newton on ``sum (|p - c| - r)^2`` from ``guess``; None for fewer than 4 points,
+    a singular step, or a centre farther than ``radius_m`` from the guess.
+    """
+    if len(pts) < 4:
+        return None
+    c = guess.astype(float).copy()
+    for _ in range(steps):
+        diff = c - pts
+        dist = np.hypot(diff[:, 0], diff[:, 1])
+        if np.any(dist < 1e-9):
+            return None
+        J = diff / dist[:, None]
+        res = dist - radius_m
+        JTJ = J.T @ J
+        if abs(float(np.linalg.det(JTJ))) < 1e-12:
+            return None
+        step = np.linalg.solve(JTJ, -J.T @ res)
+        c = c + step
+        if float(np.hypot(*step)) < 1e-6:
+            break
+    if not np.all(np.isfinite(c)) or float(np.hypot(*(c - guess))) > radius_m:
+        return None
+    return c
 
 
 def segment_scan(

@@ -14,8 +14,8 @@ place reach past it) for ``clear_kill_s`` it dies sooner. Confirmed tracks
 are emitted as the planner's ``HumanTrack`` while their last hit is at most
 ``emit_coast_s`` old, so a missed scan or two does not drop a person; a
 coasting track whose place the scan shows hidden (every ray across it ends
-short of the body) is kept but not emitted: the planner's own occlusion
-reasoning covers what no ray reaches.
+short of the body) or beyond the scanner's range is kept but not emitted:
+the planner's own occlusion reasoning covers what no ray reaches.
 """
 
 from __future__ import annotations
@@ -43,7 +43,8 @@ class TrackerParams:
         confirm_hits: hits that confirm a tentative track.
         tentative_max_misses: misses a tentative track survives.
         max_coast_s: a confirmed track unseen this long dies [s] ...
-        max_hidden_s: ... unless the scan shows its place hidden: then it lives this long [s].
+        max_hidden_s: ... unless the scan shows its place hidden or out of range: then it lives
+            this long [s].
         clear_kill_s: a confirmed track whose place the scan shows empty this long dies [s].
         emit_coast_s: confirmed tracks unseen longer than this are kept but not emitted [s].
         radius_m: body radius of emitted tracks [m].
@@ -60,7 +61,7 @@ class TrackerParams:
     confirm_hits: int = 3
     tentative_max_misses: int = 1
     max_coast_s: float = 2.0
-    max_hidden_s: float = 2.0
+    max_hidden_s: float = 6.0
     clear_kill_s: float = 0.25
     emit_coast_s: float = 0.3
     radius_m: float = 0.25
@@ -207,7 +208,7 @@ class LidarTracker:
         if tr.track_id is None:
             return tr.misses <= p.tentative_max_misses
         place = "unknown" if scan is None else self._place(tr.kf.position_W, scan)
-        tr.hidden = place == "hidden"
+        tr.hidden = place in ("hidden", "beyond")
         if t - tr.last_hit_s > (p.max_hidden_s if tr.hidden else p.max_coast_s) + 1e-9:
             return False
         if place == "empty":
@@ -219,11 +220,14 @@ class LidarTracker:
 
     def _place(self, xy_W: np.ndarray, scan: ScanView) -> str:
         """What the rays across a body at ``xy_W`` show: ``"empty"`` (all reach past it), ``"hidden"``
-        (all end short of it), ``"unknown"`` (out of range) or ``"seen"`` (something is there)."""
+        (all end short of it), ``"beyond"`` (out of the scanner's range), ``"unknown"`` (at the
+        scanner) or ``"seen"`` (something is there)."""
         p = self.params
         rel = xy_W - np.asarray(scan.sensor_W, dtype=float)
         d = float(np.hypot(*rel))
-        if d + p.radius_m >= p.lidar_range_m or d <= p.radius_m:
+        if d + p.radius_m >= p.lidar_range_m:
+            return "beyond"
+        if d <= p.radius_m:
             return "unknown"
         half = 0.5 * float(np.arcsin(p.radius_m / d))
         pts = np.asarray(scan.points_W, dtype=float).reshape(-1, 2) - np.asarray(scan.sensor_W, dtype=float)
