@@ -1,0 +1,60 @@
+"""The detector: map returns, clusters, people by size and shape; the Kalman filter; obstacle returns."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from perception import StaticMap, obstacle_returns, segment_scan
+from perception.kalman import ConstantVelocityKF
+from planner.state import HumanTrack
+from sim.sensors import SensorSuite
+from sim.world import Box
+from tests.perception.scenes import ROBOT_W, hallway
+
+
+def _scan(boxes: tuple[Box, ...], humans: np.ndarray) -> tuple[np.ndarray, StaticMap]:
+    hall = hallway(*boxes)
+    reading = SensorSuite(hall).update(float(ROBOT_W[0]), float(ROBOT_W[1]), 0.0, humans, np.full(len(humans), 0.25))
+    return reading.laser_W, StaticMap(hall.grid, hall.static_occupied)
+
+
+def test_walls_are_the_map_and_two_bodies_are_two_people_where_they_stand() -> None:
+    bodies = np.array([[5.0, 1.0], [7.0, -0.8]])
+    points, smap = _scan((), bodies)
+    seg = segment_scan(points, ROBOT_W, smap)
+    assert seg.static.sum() > 0.8 * len(points)  # the walls (also past the open ends)
+    found = np.array([d.position_W for d in seg.detections])
+    assert len(found) == 2
+    for body in bodies:
+        assert np.min(np.hypot(*(found - body).T)) < 0.03  # the fitted circle is the body
+
+
+def test_an_unmapped_wall_is_no_person_and_a_narrow_post_is() -> None:
+    # The box is left out of the map the detector gets: its face is a wide straight cluster.
+    hall = hallway(Box(6.0, -1.0, 6.2, 1.0))
+    reading = SensorSuite(hall).update(float(ROBOT_W[0]), float(ROBOT_W[1]), 0.0, np.zeros((0, 2)), np.zeros(0))
+    bare = hallway()
+    seg = segment_scan(reading.laser_W, ROBOT_W, StaticMap(bare.grid, bare.static_occupied))
+    assert seg.detections == ()
+    assert len(seg.people) >= 1 and not seg.people.any()
+    obstacles = obstacle_returns(reading.laser_W, StaticMap(bare.grid, bare.static_occupied), ())
+    assert len(obstacles) > 20 and np.all(np.abs(obstacles[:, 0] - 6.0) < 0.01)
+
+
+def test_obstacle_returns_leave_out_the_map_and_the_tracked_bodies() -> None:
+    bodies = np.array([[5.0, 1.0], [7.0, -0.8]])
+    points, smap = _scan((), bodies)
+    track = HumanTrack(track_id=1, position_W=bodies[0], velocity_W=np.zeros(2), history_W=bodies[:1], history_dt_s=0.1)
+    rest = obstacle_returns(points, smap, (track,))
+    assert len(rest) > 0
+    # Only the untracked body's returns are left.
+    assert np.all(np.hypot(*(rest - bodies[1]).T) < 0.3)
+
+
+def test_the_kalman_filter_learns_a_constant_velocity() -> None:
+    kf = ConstantVelocityKF(np.array([0.0, 0.0]), 0.0)
+    for k in range(1, 30):
+        kf.predict(0.1 * k)
+        kf.update(np.array([1.2 * 0.1 * k, -0.5 * 0.1 * k]))
+    assert np.allclose(kf.velocity_W, [1.2, -0.5], atol=0.05)
+    assert np.allclose(kf.predicted(3.9), [1.2 * 3.9, -0.5 * 3.9], atol=0.1)
