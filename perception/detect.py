@@ -11,7 +11,9 @@ is an unmapped wall or box, not a person). The body centre lies behind the
 returns: a circle of ``person_radius_m`` fitted to them (Gauss-Newton from the
 point ``person_radius_m`` beyond the nearest return along the cluster's bearing,
 which it stays at when the fit has too few returns or lands in front of them),
-so a body half hidden behind another is still put where it is.
+so a body half hidden behind another is still put where it is. A detection
+is ``partial`` when it has few returns or a nearer return just beyond one of its
+edges (something in front hides part of the body): the tracker trusts it less.
 """
 
 from __future__ import annotations
@@ -41,6 +43,9 @@ class DetectorParams:
             axis is below this fraction of its spread along it is a flat face, not a body.
         flat_min_width_m: clusters narrower than this are never judged flat [m].
         person_radius_m: the body radius put behind the returns [m].
+        edge_margin_m: a return this far (as arc length) beyond a cluster's edge ...
+        edge_depth_m: ... and this much nearer than the cluster hides part of the body [m].
+        partial_points: clusters with fewer returns are partial views too.
     """
 
     static_tolerance_m: float = 0.12
@@ -51,6 +56,9 @@ class DetectorParams:
     flat_ratio: float = 0.04
     flat_min_width_m: float = 0.3
     person_radius_m: float = 0.25
+    edge_margin_m: float = 0.06
+    edge_depth_m: float = 0.1
+    partial_points: int = 4
 
 
 @dataclass(frozen=True)
@@ -61,11 +69,13 @@ class Detection:
         position_W: ``(2,)`` [m] estimated body centre.
         width_m: the cluster's extent across its bearing [m].
         points: how many returns the cluster has.
+        partial: part of the body is hidden (a nearer return beyond an edge) or few returns.
     """
 
     position_W: np.ndarray
     width_m: float
     points: int
+    partial: bool = False
 
 
 @dataclass(frozen=True)
@@ -126,8 +136,11 @@ def cluster(points_W: np.ndarray, gap_m: float) -> np.ndarray:
     return np.asarray(labels, dtype=np.int64)
 
 
-def _classify(pts: np.ndarray, sensor_W: np.ndarray, params: DetectorParams) -> Detection | None:
-    """The person a cluster of returns ``(K, 2)`` is, or None when its size or shape is no body's."""
+def _classify(pts: np.ndarray, sensor_W: np.ndarray, params: DetectorParams, others: np.ndarray) -> Detection | None:
+    """The person a cluster of returns ``(K, 2)`` is, or None when its size or shape is no body's.
+
+    ``others`` ``(M, 2)``: the scan's other returns (to tell whether something hides an edge).
+    """
     if len(pts) < params.min_points:
         return None
     centroid = pts.mean(axis=0)
@@ -147,7 +160,29 @@ def _classify(pts: np.ndarray, sensor_W: np.ndarray, params: DetectorParams) -> 
     centre = _fit_circle(pts, guess, params.person_radius_m)
     if centre is None or float((centre - sensor_W) @ bearing) < nearest:
         centre = guess
-    return Detection(position_W=centre, width_m=width, points=len(pts))
+    partial = len(pts) < params.partial_points or _edge_hidden(pts, sensor_W, bearing, nearest, others, params)
+    return Detection(position_W=centre, width_m=width, points=len(pts), partial=partial)
+
+
+def _edge_hidden(
+    pts: np.ndarray, sensor_W: np.ndarray, bearing: np.ndarray, nearest: float, others: np.ndarray,
+    params: DetectorParams,
+) -> bool:
+    """Whether a return nearer than the cluster lies just beyond one of its angular edges."""
+    if not len(others):
+        return False
+    base = float(np.arctan2(bearing[1], bearing[0]))
+
+    def offsets(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rel = xy - sensor_W
+        off = (np.arctan2(rel[:, 1], rel[:, 0]) - base + np.pi) % (2 * np.pi) - np.pi
+        return off, np.hypot(rel[:, 0], rel[:, 1])
+
+    own, _ = offsets(pts)
+    off, rng = offsets(others)
+    margin = params.edge_margin_m / max(nearest, 1e-6)
+    beyond = ((off > own.max()) & (off <= own.max() + margin)) | ((off < own.min()) & (off >= own.min() - margin))
+    return bool(np.any(beyond & (rng < nearest - params.edge_depth_m)))
 
 
 def _fit_circle(pts: np.ndarray, guess: np.ndarray, radius_m: float, steps: int = 8) -> np.ndarray | None:
@@ -206,7 +241,8 @@ def segment_scan(
     bounds = np.searchsorted(labels[rest][order], np.arange(count + 1))
     for c in range(count):
         members = rest[order[bounds[c]:bounds[c + 1]]]
-        det = _classify(pts[members], sensor, p)
+        others = np.delete(pts, members, axis=0)
+        det = _classify(pts[members], sensor, p, others)
         if det is not None:
             people[c] = True
             found.append(det)

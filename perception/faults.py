@@ -58,26 +58,32 @@ def apply_faults(
     rng: np.random.Generator,
     range_m: float,
 ) -> np.ndarray:
-    """The detections ``(D, 2)`` [m] after misses, noise and false positives (not latency).
+    """The detections after misses, noise and false positives (not latency).
 
     Args:
-        detections_W: ``(D, 2)`` [m] detected body centres.
+        detections_W: ``(D, 2 + k)``: detected body centres [m], then ``k`` columns of
+            per-detection data that travel with them (false positives get the first
+            row's, or zeros).
         sensor_W: ``(2,)`` [m] the scanner's position.
         static_map: where false positives may not appear (within 0.3 m of the map).
         faults: the fault rates.
         rng: the faults' random generator.
         range_m: false positives appear within this distance of the scanner [m].
     """
-    dets = np.asarray(detections_W, dtype=float).reshape(-1, 2)
+    dets = np.asarray(detections_W, dtype=float)
+    dets = dets.reshape(-1, dets.shape[-1] if dets.ndim == 2 else 2)
     if faults.miss_rate > 0 and len(dets):
         dets = dets[rng.random(len(dets)) >= faults.miss_rate]
     if faults.position_noise_m > 0 and len(dets):
-        dets = dets + rng.normal(0.0, faults.position_noise_m, dets.shape)
+        dets = dets.copy()
+        dets[:, :2] += rng.normal(0.0, faults.position_noise_m, (len(dets), 2))
     extra = int(rng.poisson(faults.false_positives_per_scan)) if faults.false_positives_per_scan > 0 else 0
     fakes = [_free_place(np.asarray(sensor_W, dtype=float), static_map, rng, range_m) for _ in range(extra)]
     found = [f for f in fakes if f is not None]
     if found:
-        dets = np.vstack([dets, np.array(found)])
+        fakes_W = np.zeros((len(found), dets.shape[1]))
+        fakes_W[:, :2] = found
+        dets = np.vstack([dets, fakes_W])
     return dets
 
 

@@ -68,10 +68,11 @@ class ConstantVelocityKF:
         self.P = F @ self.P @ F.T + Q
         self.time_s = float(time_s)
 
-    def update(self, position_W: np.ndarray) -> None:
-        """Fuse a measured position ``(2,)`` [m] at the current time."""
+    def update(self, position_W: np.ndarray, std_m: float | None = None) -> None:
+        """Fuse a measured position ``(2,)`` [m] at the current time (``std_m``: its noise, None: the filter's)."""
         z = np.asarray(position_W, dtype=float).reshape(2)
-        S = _H @ self.P @ _H.T + self._R
+        R = self._R if std_m is None else np.eye(2) * std_m**2
+        S = _H @ self.P @ _H.T + R
         K = self.P @ _H.T @ np.linalg.inv(S)
         self.x = self.x + K @ (z - _H @ self.x)
         self.P = (np.eye(4) - K @ _H) @ self.P

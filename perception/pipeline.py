@@ -130,14 +130,14 @@ class LidarPerception:
         sensor = np.asarray(sensor_W, dtype=float).reshape(2)
         pts = np.asarray(points_W, dtype=float).reshape(-1, 2)
         seg = segment_scan(pts, sensor, smap, self.config.detector)
-        dets = np.array([d.position_W for d in seg.detections]).reshape(-1, 2)
-        self.last_detections_W = dets
+        dets = np.array([[*d.position_W, float(d.partial)] for d in seg.detections]).reshape(-1, 3)
+        self.last_detections_W = dets[:, :2]
         faulty = apply_faults(dets, sensor, smap, self.config.faults, self.rng, self.config.tracker.lidar_range_m)
         self._pending.append((float(time_s), faulty, ScanView(sensor, pts)))
         due = float(time_s) - self.config.faults.latency_s + 1e-9
         while self._pending and self._pending[0][0] <= due:
             t, d, view = self._pending.popleft()
-            self.tracker.update(t, d, view)
+            self.tracker.update(t, d[:, :2], view, d[:, 2] > 0.5)
         return self.tracker.tracks()
 
 

@@ -53,6 +53,7 @@ class TrackerParams:
         history_s: span of emitted histories [s].
         accel_std_mps2: Kalman process noise [m/s^2].
         measurement_std_m: Kalman measurement noise [m].
+        partial_std_m: measurement noise of a partial view (a body half hidden, few returns) [m].
     """
 
     gate_m: float = 0.8
@@ -70,6 +71,7 @@ class TrackerParams:
     history_s: float = 3.2
     accel_std_mps2: float = 2.0
     measurement_std_m: float = 0.08
+    partial_std_m: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -128,7 +130,13 @@ class LidarTracker:
         """Tentative tracks alive."""
         return sum(1 for t in self._tracks if t.track_id is None)
 
-    def update(self, time_s: float, detections_W: np.ndarray, scan: ScanView | None = None) -> tuple[HumanTrack, ...]:
+    def update(
+        self,
+        time_s: float,
+        detections_W: np.ndarray,
+        scan: ScanView | None = None,
+        partial: np.ndarray | None = None,
+    ) -> tuple[HumanTrack, ...]:
         """Fuse one scan's detections and return the tracks to emit.
 
         Args:
@@ -136,17 +144,20 @@ class LidarTracker:
             detections_W: ``(D, 2)`` [m] detected body centres.
             scan: the scan itself, so that coasting tracks whose place it shows empty die
                 (None: tracks only coast).
+            partial: ``(D,)`` bool, detections that see only part of a body: fused with
+                ``partial_std_m`` (None: none).
         """
         p = self.params
         t = float(time_s) if self.time_s is None else max(float(time_s), self.time_s)
         self.time_s = t
         dets = np.asarray(detections_W, dtype=float).reshape(-1, 2)
+        weak = np.zeros(len(dets), dtype=bool) if partial is None else np.asarray(partial, dtype=bool).reshape(-1)
         for tr in self._tracks:
             tr.kf.predict(t)
         matched_tracks, matched_dets = self._associate(t, dets)
         for ti, di in zip(matched_tracks, matched_dets, strict=True):
             tr = self._tracks[ti]
-            tr.kf.update(dets[di])
+            tr.kf.update(dets[di], p.partial_std_m if weak[di] else None)
             tr.hits += 1
             tr.last_hit_s = t
             tr.clear_since_s = None

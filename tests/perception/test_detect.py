@@ -58,3 +58,15 @@ def test_the_kalman_filter_learns_a_constant_velocity() -> None:
         kf.update(np.array([1.2 * 0.1 * k, -0.5 * 0.1 * k]))
     assert np.allclose(kf.velocity_W, [1.2, -0.5], atol=0.05)
     assert np.allclose(kf.predicted(3.9), [1.2 * 3.9, -0.5 * 3.9], atol=0.1)
+
+
+def test_a_body_half_hidden_behind_another_is_a_partial_view_put_where_it_stands() -> None:
+    # The near body hides the left half of the far one, seen from the robot at (2, 0).
+    bodies = np.array([[4.0, 0.25], [7.0, 0.0]])
+    points, smap = _scan((), bodies)
+    seg = segment_scan(points, ROBOT_W, smap)
+    by_x = sorted(seg.detections, key=lambda d: float(d.position_W[0]))
+    assert len(by_x) == 2
+    near, far = by_x
+    assert not near.partial and far.partial
+    assert np.hypot(*(far.position_W - bodies[1])) < 0.05
