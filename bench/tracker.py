@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"tracker vs lidar ground truth ({planner} driving, seeds {seeds[0]}-{seeds[-1]}, match {MATCH_M} m)")
     for arm, res in arms.items():
-        print(f"\n[{arm}]  {'scene':<18} {'mota':>6} {'idf1':>6} {'idsw':>5} {'/100m':>6} {'travel':>7}")
+        print(f"\n{'[' + arm + ']':<9}{'scene':<18} {'mota':>6} {'idf1':>6} {'idsw':>5} {'/100m':>6} {'travel':>7}")
         rows = [*res["scenes"].items(), ("overall", res["overall"])]
         for scene, r in rows:
             per = "-" if r["switches_per_100m"] is None else f"{r['switches_per_100m']:.2f}"
