@@ -50,6 +50,18 @@ def _non_negative(text: str) -> float:
     return value
 
 
+def _perception_options(sub: argparse.ArgumentParser) -> None:
+    """``--perception truth|tracker`` and the tracker path's fault parameters (run and sweep)."""
+    sub.add_argument("--perception", choices=["truth", "tracker"], default=None,
+                     help="the planner's people: the simulator's visible humans (truth, default) or the lidar tracker")
+    sub.add_argument("--miss-rate", type=_non_negative, default=None, help="tracker: missed detections, 0-1 (default 0.1)")
+    sub.add_argument("--false-positives", type=_non_negative, default=None,
+                     help="tracker: false detections per scan (default 0.05)")
+    sub.add_argument("--position-noise", type=_non_negative, default=None,
+                     help="tracker: detection position noise [m] (default 0.05)")
+    sub.add_argument("--latency", type=_non_negative, default=None, help="tracker: detection latency [s] (default 0.1)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="peekpass",
@@ -100,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--record", default=None, metavar="FILE", help="record every tick to this MCAP file")
     run.add_argument("--rosbag", default=None, metavar="OUT_DIR",
                      help="also write the run as a ROS 2 bag (rosbag2, MCAP) in this new folder")
+    _perception_options(run)
 
     replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
     replay.add_argument("file")
@@ -133,6 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
     sweep.add_argument("--holds", default=None, metavar="M,M,..",
                        help="emergence: hold distances [m] replacing the figure's grid")
+    _perception_options(sweep)
     arms = sweep.add_mutually_exclusive_group()
     arms.add_argument("--predictors", default=None,
                       help=f"comma-separated predictors run as arms of the peek planners ({', '.join(PREDICTORS)})")
@@ -175,6 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--engines", default=None,
                        help="sweep: comma-separated KIND:WORKERS, KIND pool or dask (default pool:2,dask:1,dask:2)")
     bench.add_argument("--max-time", type=float, default=None, help="sweep: cap every episode's simulated time [s]")
+    bench.add_argument("--first-seed", type=int, default=None, help="tracker: first seed (default 1000; < 1000 to tune)")
 
     train = sub.add_parser("train-predictor", help="train a learned predictor (Social GAN or resmix)")
     train.add_argument("--model", choices=["sgan", "resmix"], default="sgan")

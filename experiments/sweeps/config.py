@@ -31,7 +31,7 @@ ENVS = ("peekpass", "highway")
 
 
 #: Optional named fields, left out of ``to_dict`` and the key when None (old keys stay valid).
-_OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers")
+_OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers", "perception")
 #: Optional numeric fields, likewise left out when None.
 _OPTIONAL_NUMBERS = ("hold_m",)
 
@@ -67,6 +67,9 @@ class EpisodeConfig:
             (``legacy``); left out of ``to_dict`` and the key when None.
         hold_m: hold distance of a forced-emergence scene [m] (``sim.emergence``),
             None for the scene's default; left out of ``to_dict`` and the key when None.
+        perception: where the planner's tracks come from, a ``perception.perception_spec``
+            text (the lidar tracker and its faults), None for truth (the simulator's visible
+            humans); left out of ``to_dict`` and the key when None.
     """
 
     scenario: str
@@ -82,6 +85,7 @@ class EpisodeConfig:
     rear_model: str | None = None
     rear_walkers: str | None = None
     hold_m: float | None = None
+    perception: str | None = None
 
     def __post_init__(self) -> None:
         if not self.scenario:
@@ -123,13 +127,14 @@ class EpisodeConfig:
     @property
     def arm(self) -> str:
         """The arm's label in rows and figures: the planner, ``+predictor`` when one is chosen,
-        ``+rear-<model>`` when a rear model is."""
+        ``+rear-<model>`` when a rear model is, ``+<perception spec>`` with the tracker."""
         label = self.planner if self.predictor is None else f"{self.planner}+{self.predictor}"
-        return label if self.rear_model is None else f"{label}+rear-{self.rear_model}"
+        label = label if self.rear_model is None else f"{label}+rear-{self.rear_model}"
+        return label if self.perception is None else f"{label}+{self.perception}"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (planner_params as a dict; no ``predictor``, ``rear_model``,
-        ``rear_walkers``, ``hold_m`` entries when they are None)."""
+        ``rear_walkers``, ``hold_m``, ``perception`` entries when they are None)."""
         data = asdict(self)
         data["planner_params"] = self.params
         for name in (*_OPTIONAL_NAMES, *_OPTIONAL_NUMBERS):

@@ -631,6 +631,13 @@ def emergence(rows: Sequence[Row]) -> str:
     return emergence_tables(rows)
 
 
+def perception(rows: Sequence[Row]) -> str:
+    """The perception figure: tracker vs truth (``experiments.sweeps.perception_figure``)."""
+    from experiments.sweeps.perception_figure import summary as perception_summary
+
+    return perception_summary(rows)
+
+
 def rear(rows: Sequence[Row]) -> str:
     """Rear-end panic, rear model none vs yield (``experiments.sweeps.rear_summary``)."""
     from experiments.sweeps.rear_summary import rear_end
@@ -639,7 +646,7 @@ def rear(rows: Sequence[Row]) -> str:
 
 
 SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos,
-             "occlusion": occlusion, "rear": rear, "emergence": emergence}
+             "occlusion": occlusion, "rear": rear, "emergence": emergence, "perception": perception}
 
 
 def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]) -> str:
