@@ -16,9 +16,9 @@ DEFAULT_SPEC = "tracker:miss=0.1,fp=0.05,noise=0.05,latency=0.1"
 
 
 def test_truth_episodes_keep_the_keys_they_had_before_perception_existed() -> None:
-    # Keys computed on the tree before the perception field (results on disk stay reusable).
-    assert EpisodeConfig("hallway-25", "follow", 0).key == "72135b2f2d2f3373"
-    assert EpisodeConfig("occluded-oncoming", "peek", 1000, max_time_s=30.0, human_speed_mps=1.0).key == "866f8c7a3d9a90ec"
+    # Keys computed on the tree just before the perception field was merged (results on disk stay reusable).
+    assert EpisodeConfig("hallway-25", "follow", 0).key == "61c9939c3e627c10"
+    assert EpisodeConfig("occluded-oncoming", "peek", 1000, max_time_s=30.0, human_speed_mps=1.0).key == "e6700a79b169ff6e"
 
 
 def test_a_tracker_episode_has_its_own_key_label_and_round_trips() -> None:
