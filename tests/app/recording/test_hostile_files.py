@@ -17,7 +17,6 @@ import struct
 import subprocess
 import sys
 import tempfile
-import threading
 from collections.abc import Callable
 from pathlib import Path
 
@@ -61,21 +60,36 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
+#: Runs ``peekpass replay --check`` and writes the child's own peak RSS (``VmHWM`` of its own
+#: address space) to the file named by ``PEAK_FILE``. ``ru_maxrss`` from ``wait4`` would not do:
+#: Linux folds the parent's resident size at fork into the child's, so a child of a large pytest
+#: process reports the parent's size whatever it did itself.
+_MEASURED = """
+import os, sys
+from app.cli import main
+try:
+    code = main(["replay", "--check", sys.argv[1]])
+finally:
+    with open("/proc/self/status") as status, open(os.environ["PEAK_FILE"], "w") as out:
+        out.write(next(line for line in status if line.startswith("VmHWM:")).split()[1])
+sys.exit(code)
+"""
+
+
 def check(path: Path, env: dict[str, str] | None = None) -> tuple[int, str, str, int]:
     """``peekpass replay --check path`` in a child: exit code, stdout, stderr, the child's peak RSS [bytes]."""
-    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "app.cli", "replay", "--check", str(path)], cwd=REPO,
-                                stdout=out, stderr=err, env={**os.environ, "PYTHONPATH": str(REPO), **(env or {})})
-        killer = threading.Timer(300.0, proc.kill)
-        killer.start()
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err, \
+            tempfile.NamedTemporaryFile("r") as peak:
+        proc = subprocess.Popen([sys.executable, "-c", _MEASURED, str(path)], cwd=REPO, stdout=out, stderr=err,
+                                env={**os.environ, "PYTHONPATH": str(REPO), "PEAK_FILE": peak.name, **(env or {})})
         try:
-            _, status, usage = os.wait4(proc.pid, 0)  # this child's own resource usage
-        finally:
-            killer.cancel()
-        proc.returncode = os.waitstatus_to_exitcode(status)
+            proc.wait(timeout=300.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
         out.seek(0)
         err.seek(0)
-        return proc.returncode, out.read(), err.read(), usage.ru_maxrss * 1024  # ru_maxrss is in KiB
+        return proc.returncode, out.read(), err.read(), int(peak.read() or 0) * 1024  # VmHWM is in kB
 
 
 def _records(*records: object) -> bytes:
