@@ -91,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rear-walkers", default=None,
                      help="simulated walkers behind a slower body: legacy (default), yield, blind (never yield)")
     run.add_argument("--record", default=None, metavar="FILE", help="record every tick to this MCAP file")
+    run.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
 
     replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
     replay.add_argument("file")
@@ -138,6 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="both",
         help="laned (R1): which weights move the ratio 1/(c1 c3) (both: each by the square root)",
     )
+    sweep.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
 
     bench = sub.add_parser("bench", help="benchmarks")
     bench.add_argument("target", choices=list(BENCHMARKS))
@@ -227,12 +229,14 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--cluster", default=None, help="Dask scheduler address (as for sweep)")
     tune.add_argument("--resume", default=None, metavar="JOB", help="continue an interrupted job")
     tune.add_argument("--json", action="store_true", help="print one JSON object")
+    tune.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
 
     golden = sub.add_parser("golden", help="record or check the behaviour golden set (refactors must keep it)")
     golden.add_argument("action", choices=["record", "check", "sensitivity"])
     golden.add_argument("--planner", default="peek",
                         help="sensitivity: the planner whose commands are re-planned with the robot nudged 1e-12 m")
     golden.add_argument("--dir", default=None, help="golden set folder (default tests/golden)")
+    golden.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
     return parser
 
 

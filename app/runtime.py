@@ -30,7 +30,7 @@ from app.mission_controller import MissionController
 from app.missions import Mission, MissionQueue
 from app.planner_process import ProcessPlanner
 from app.runtime_errors import Conflict, InvalidRequest, NotSupported, RuntimeError_
-from app.safety import Decision, Held, Mode, SafetyGovernor, SafetyLimits, held_by
+from safety import Decision, Held, Mode, SafetyGovernor, SafetyLimits, admitted, held_by, hidden_speed_bound
 from app.settings import Settings
 from app.snapshot import (
     Snapshot,
@@ -111,9 +111,8 @@ class Runtime:
                 separation_gain_per_s=settings.separation_gain_per_s,
                 separation_min_m=settings.separation_min_m,
                 teleop_v_max_mps=settings.teleop_v_max_mps,
-                visibility_cap=settings.visibility_cap,
-                visibility_margin_m=settings.visibility_margin_m,
-                visibility_reaction_s=settings.visibility_reaction_s,
+                failsafe=settings.failsafe,
+                hidden_speed_bound_mps=settings.hidden_speed_bound_mps,
             )
         )
         if 1.0 / settings.tick_hz >= settings.teleop_timeout_s:
@@ -126,7 +125,7 @@ class Runtime:
         self.recorder: MissionRecorder | None = None
         self.mission_control = MissionController(
             self.backend, self.missions, demo=settings.demo, default_seed=settings.seed,
-            reset_planner=lambda: self.planner.reset(), record=self._record_missions,
+            reset_planner=self._reset_episode, record=self._record_missions,
         )
         self.params_version = 1
         self._encoder = FrameEncoder(settings)
@@ -374,10 +373,16 @@ class Runtime:
                     f"backend {self.backend.name!r} has no simulator to reset"
                 ) from None
             self.planner.reset()
+            self.governor.reset_failsafe()
             self._scenario = str(self.backend.scenario_name or kwargs.get("scenario"))
             self._last_obs = None
             self.mission_control.episode_reset()
         self._operator("sim_reset", **{k: v for k, v in kwargs.items() if v is not None})
+
+    def _reset_episode(self) -> None:
+        """A new episode (demo lap, mission reset): the planner's and the governor's memory go."""
+        self.planner.reset()
+        self.governor.reset_failsafe()
 
     def set_demo(self, on: bool) -> None:
         with self.lock:
@@ -485,7 +490,8 @@ class Runtime:
             # the command stays in force until the next tick, one period from now
             decision = self.governor.govern(
                 now, obs.robot, obs.tracks, obs.robot_radius_m, faults,
-                hold_s=1.0 / self.settings.tick_hz, obs=obs,
+                hold_s=1.0 / self.settings.tick_hz, obs=obs, admitted=admitted(plan),
+                hidden_speed_bound_mps=hidden_speed_bound(self.params_model()),
             )
             command = decision.command
         else:
@@ -507,6 +513,8 @@ class Runtime:
         held = held_by(decision, tick_faults)
         self._log_held(held)
         metrics = plain_metrics(self.backend.metrics())  # this step's, before a new demo lap resets
+        metrics["governor_clips"] = self.governor.failsafe_clips
+        metrics["governor_admitted_clips"] = self.governor.admitted_clips
         if obs is not None:
             self.mission_control.update(obs, can_move=held is None)
         self._seq += 1

@@ -171,17 +171,18 @@ class Settings(BaseSettings):
     """d_min: surface-to-surface clearance at which the robot must be stopped [m]."""
     teleop_v_max_mps: float = Field(default=1.5, gt=0.0, le=10.0)
     """Teleop speed limit [m/s]."""
-    visibility_cap: bool = True
-    """Visibility speed cap: never faster than the speed that stops short of the nearest
-    unseen free space along the commanded path (planner and teleop alike; see app.visibility_cap).
+    failsafe: bool = True
+    """The governor's fail-safe (``safety.law``): every command, planner and teleop alike, must
+    keep a way to stop ahead of anyone hidden in unseen space (the planner's test,
+    ``planner.failsafe.check_motion``); on a hold it runs the stored contingency.
 
-    On for ``serve`` on either backend; experiment episodes never run the governor.
+    On for ``serve`` on either backend and for headless episodes (``peekpass run``, sweeps,
+    tune, golden) unless they run ``--raw``.
     """
-    visibility_margin_m: float = Field(default=0.3, ge=0.05, le=3.0)
-    """Distance the visibility cap keeps between the stopped robot and unseen space [m]."""
-    visibility_reaction_s: float = Field(default=0.2, ge=0.05, le=2.0)
-    """Reaction time of the visibility cap before braking starts, added to the tick period [s]
-    (perception and drive latency)."""
+    hidden_speed_bound_mps: float = Field(default=1.5, gt=0.0, le=10.0)
+    """Deploy-time floor of the top speed of a person hidden in unseen space [m/s]
+    (``PEEKPASS_HIDDEN_SPEED_BOUND_MPS``): the governor tests against the larger of it and the
+    planner's ``hidden_speed_bound_mps``, so the dashboard may raise the bound, never lower it."""
 
     # -- viser 3D view ------------------------------------------------------
     viser: bool = True

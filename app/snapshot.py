@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import BaseModel
 
 from app.missions import Mission
-from app.safety import Decision, Held, Mode, Source
+from safety import Decision, Held, Mode, Source
 from backend import DriveStatus
 from planner.state import Observation, Planner, PlanResult
 

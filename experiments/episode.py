@@ -1,8 +1,15 @@
 """Headless episodes: one planner against one simulated scenario, and ``peekpass run``.
 
 The loop is the pipeline of Sharma & How ("Look Before You Leap") without the
-app: ``observe -> plan -> send -> advance`` every ``dt_s`` until the robot
-reaches the far end, collides or runs out of time. Besides the simulator's
+app: ``observe -> plan -> govern -> send -> advance`` every ``dt_s`` until the
+robot reaches the far end, collides or runs out of time. By default it runs the
+shipped stack: the planner and the safety governor (``safety.SafetyGovernor``
+with ``serve``'s default limits, its fail-safe included) in simulated time, with
+no wall-clock deadlines; ``raw=True`` runs the planner alone (no governor, and
+the planner's ``failsafe=0``). Every result's metrics carry ``stack``
+(``"shipped"`` or ``"raw"``) and, shipped, ``governor_clips`` (ticks where the
+governor's fail-safe changed the command) and ``governor_admitted_clips`` (of
+those, ticks where the planner's own test had admitted the plan). Besides the simulator's
 ground-truth metrics (``sim.metrics``) the runner records each tick's
 ``PlanResult.maneuver`` label and adds:
 
@@ -49,10 +56,15 @@ from planner.registry import (
     make_planner,
     uses_predictor,
 )
-from planner.state import Maneuver, Observation, Planner, PlanResult
+from planner.config import PlannerParams
+from planner.state import Command, Maneuver, Observation, Planner, PlanResult
+from safety import SafetyGovernor, SafetyLimits, admitted, hidden_speed_bound
 from sim.backend import SimBackend
 from sim.scenarios import Scenario, ScenarioError, make_scenario
 from sim.steering import REAR_WALKERS
+
+#: ``metrics["stack"]``: planner + governor as ``serve`` runs them, or the planner alone.
+STACKS = ("shipped", "raw")
 
 #: Metrics that depend on wall-clock time, not on the seed.
 TIMING_KEYS = ("planner_ms_mean", "planner_ms_max")
@@ -105,6 +117,7 @@ def run_episode(
     panic: bool = True,
     rear_walkers: str | None = None,
     rear_model: str | None = None,
+    raw: bool = False,
 ) -> EpisodeResult:
     """Run one episode to success, collision or timeout.
 
@@ -130,6 +143,9 @@ def run_episode(
             (``experiments.rear_contacts``).
         rear_model: rear model of a planner given by name
             (``planner.prediction.rear_yield.REAR_MODELS``; None: the planner's).
+        raw: run the planner alone: no governor, and a planner with ``PlannerParams`` gets
+            ``failsafe=0`` (a Planner object given is changed so). False: the shipped stack,
+            planner + ``SafetyGovernor(SafetyLimits())`` ticking in simulated time.
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -151,7 +167,10 @@ def run_episode(
             raise ScenarioError(f"unknown rear_walkers {rear_walkers!r}; valid: {', '.join(REAR_WALKERS)}")
         scenario = dataclasses.replace(scenario, rear_walkers=rear_walkers)
     plan_obj = _build_planner(planner, seed, predictor, rear_model)
+    if raw:
+        _without_failsafe(plan_obj)
     plan_obj.reset()
+    governor = None if raw else SafetyGovernor(SafetyLimits())
     backend = SimBackend(scenario)
     labels: list[str] = []
     states = [_row(backend)]
@@ -171,9 +190,12 @@ def run_episode(
             t0 = time.perf_counter()
             result = plan_obj.plan(obs)
             plan_ms.append((time.perf_counter() - t0) * 1e3)
+            command = result.command
+            if governor is not None:
+                command = _govern(governor, plan_obj, obs, result, dt_s)
             if meter is not None:
-                meter.tick(backend, plan_obj, obs, result.command)
-            backend.send(result.command)
+                meter.tick(backend, plan_obj, obs, command)
+            backend.send(command)
             backend.advance(dt_s)
             rear.tick(backend)
             if on_tick is not None:
@@ -188,6 +210,9 @@ def run_episode(
     if bar is not None:
         bar.close()
     metrics["planner"] = getattr(plan_obj, "name", type(plan_obj).__name__)
+    metrics["stack"] = "raw" if raw else "shipped"
+    metrics["governor_clips"] = None if governor is None else governor.failsafe_clips
+    metrics["governor_admitted_clips"] = None if governor is None else governor.admitted_clips
     metrics["dt_s"] = dt_s
     metrics["ticks"] = len(labels)
     metrics.update(_maneuver_metrics(labels, dt_s))
@@ -203,6 +228,29 @@ def run_episode(
     if predictor is not None:
         metrics["predictor"] = str(getattr(plan_obj, "predictor_name", "")) or predictor
     return EpisodeResult(metrics=metrics, trajectory=np.array(states), maneuvers=tuple(labels), wall_time_s=wall)
+
+
+def _without_failsafe(planner: Planner) -> None:
+    """``failsafe=0`` on a planner with ``PlannerParams`` that has it on (the raw stack)."""
+    params = _params_of(planner)
+    if isinstance(params, PlannerParams) and params.failsafe:
+        planner.update_params({"failsafe": 0})  # type: ignore[attr-defined]
+
+
+def _params_of(planner: Planner) -> object:
+    """The planner's parameter model (None when it has none)."""
+    return getattr(planner, "params", None)
+
+
+def _govern(governor: SafetyGovernor, planner: Planner, obs: Observation, plan: PlanResult, dt_s: float) -> Command:
+    """The governor's command for this tick's plan, at the observation's simulated time."""
+    now = float(obs.time_s)
+    governor.planner_command(plan.command, now)
+    decision = governor.govern(
+        now, obs.robot, obs.tracks, obs.robot_radius_m, (), hold_s=dt_s, obs=obs,
+        admitted=admitted(plan), hidden_speed_bound_mps=hidden_speed_bound(_params_of(planner)),
+    )
+    return decision.command
 
 
 def _build_planner(planner: str | Planner, seed: int, predictor: str | None, rear_model: str | None = None) -> Planner:
@@ -287,6 +335,7 @@ def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
             on_tick=on_tick,
             rear_walkers=getattr(args, "rear_walkers", None),
             rear_model=getattr(args, "rear_model", None),
+            raw=bool(getattr(args, "raw", False)),
         )
     except (ScenarioError, UnknownPlannerError, UnknownPredictorError) as exc:
         raise UsageError(_cli_message(str(exc))) from None
@@ -299,6 +348,7 @@ def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
             text = f"{value:.3f}" if isinstance(value, float) else str(value)
             print(f"{key:<{width}}  {text}")
         print(f"{'real_time_factor':<{width}}  {result.real_time_factor:.1f}")
+        print(f"stack: {result.metrics['stack']}")
     return 0
 
 

@@ -115,14 +115,15 @@ def record_observations(ticks: int = OPEN_LOOP_TICKS) -> list[Observation]:
     return out
 
 
-def episode_metrics() -> dict[str, dict[str, Any]]:
-    """Deterministic metrics of the twelve golden episodes, keyed ``planner/scenario``."""
+def episode_metrics(raw: bool = False) -> dict[str, dict[str, Any]]:
+    """Deterministic metrics of the twelve golden episodes, keyed ``planner/scenario``: the shipped
+    stack (planner + governor), or the planner alone with ``raw``."""
     from experiments.episode import run_episode
 
     out: dict[str, dict[str, Any]] = {}
     for scenario in EPISODE_SCENARIOS:
         for planner in EPISODE_PLANNERS:
-            result = run_episode(scenario, planner, seed=0)
+            result = run_episode(scenario, planner, seed=0, raw=raw)
             # Through JSON, as ``peekpass run --json`` prints them.
             out[f"{planner}/{scenario}"] = json.loads(json.dumps(result.deterministic_metrics, sort_keys=True))
     return out
@@ -163,7 +164,7 @@ def open_loop(observations: list[Observation]) -> OpenLoop:
     return OpenLoop(terms=terms, commands=commands)
 
 
-def record(directory: Path = DEFAULT_DIR) -> None:
+def record(directory: Path = DEFAULT_DIR, raw: bool = False) -> None:
     """Write the whole golden set into ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
     observations = record_observations()
@@ -173,7 +174,7 @@ def record(directory: Path = DEFAULT_DIR) -> None:
     loop = open_loop(observations)
     arrays: dict[str, Any] = {f"term_{k}": v for k, v in loop.terms.items()}
     np.savez_compressed(directory / OPEN_LOOP_FILE, commands=loop.commands, **arrays)
-    (directory / EPISODES_FILE).write_text(json.dumps(episode_metrics(), indent=1, sort_keys=True) + "\n")
+    (directory / EPISODES_FILE).write_text(json.dumps(episode_metrics(raw), indent=1, sort_keys=True) + "\n")
 
 
 # -- checking ---------------------------------------------------------------------
@@ -227,12 +228,12 @@ def compare_episodes(expected: dict[str, dict[str, Any]], actual: dict[str, dict
     return problems
 
 
-def check(directory: Path = DEFAULT_DIR, episodes: bool = True) -> list[str]:
+def check(directory: Path = DEFAULT_DIR, episodes: bool = True, raw: bool = False) -> list[str]:
     """Everything that no longer matches the golden set in ``directory``."""
     problems = compare_open_loop(load_open_loop(directory), open_loop(load_observations(directory)))
     if episodes:
         recorded = json.loads((directory / EPISODES_FILE).read_text())
-        problems += compare_episodes(recorded, episode_metrics())
+        problems += compare_episodes(recorded, episode_metrics(raw))
     return problems
 
 
@@ -284,12 +285,14 @@ def cli_golden(args: argparse.Namespace) -> int:
         print(f"{args.planner}: robot nudged {s.nudge_m:g} m on {s.ticks} recorded ticks: commands moved by up to "
               f"{s.max_dv_mps:.3g} m/s and {s.max_domega_radps:.3g} rad/s; {s.ticks_moved} ticks moved by > 1e-6")
         return 0
+    raw = bool(getattr(args, "raw", False))
+    stack = "raw" if raw else "shipped"
     if args.action == "record":
-        record(directory)
-        print(f"golden set written to {directory}")
+        record(directory, raw)
+        print(f"golden set written to {directory} ({stack} stack)")
         return 0
-    problems = check(directory)
+    problems = check(directory, raw=raw)
     for line in problems:
         print(line)
-    print("golden set: " + ("matches" if not problems else f"{len(problems)} differences"))
+    print(f"golden set ({stack} stack): " + ("matches" if not problems else f"{len(problems)} differences"))
     return 0 if not problems else 1

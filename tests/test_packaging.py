@@ -25,7 +25,7 @@ from setuptools import find_packages
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the top-level packages: the six of the design, plus the consumers cut by role (issue 14)
-PACKAGES = ("app", "backend", "bench", "drivers", "experiments", "planner", "sim", "training")
+PACKAGES = ("app", "backend", "bench", "drivers", "experiments", "planner", "safety", "sim", "training")
 #: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
 TREE = (*PACKAGES, "static", "pyproject.toml", "README.md")
 

@@ -97,7 +97,7 @@ class _LoopRecord:
 
 
 def _planning_loop(drive: OdriveBackend, planner_name: str, duration_s: float) -> _LoopRecord:
-    from app.safety import SafetyGovernor
+    from safety import SafetyGovernor
 
     planner = make_planner(planner_name)
     governor = SafetyGovernor()

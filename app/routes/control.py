@@ -1,6 +1,6 @@
 """Operator control: ``POST /api/mode``, ``/api/teleop``, ``/api/estop``, ``/api/estop/reset``.
 
-Arbitration lives in ``app.safety.SafetyGovernor``: e-stop > drive fault >
+Arbitration lives in ``safety.SafetyGovernor``: e-stop > drive fault >
 teleop > planner. Teleop is hold-to-drive: each command is valid for the
 teleop timeout, so a client that goes silent stops the robot; before the
 control loop's first tick teleop is a 503 (it could not be used in time). The e-stop

@@ -157,12 +157,16 @@ def sweep(
     if opts.rear_models is not None and figure_name != "rear":
         configs = _with_rear_model_arms(configs, opts.rear_models)
         notes.append(f"Rear-model arms: {', '.join(opts.rear_models)} (rows of planner[+predictor]+rear-<model>).")
+    stack = "raw" if opts.raw or opts.env == "highway" else "shipped"
+    configs = [dataclasses.replace(c, stack=stack) for c in configs]
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
     if opts.speeds is not None or opts.scenarios is not None or opts.max_time_s is not None:
         notes.append(f"Reduced grid: speeds={opts.speeds or 'figure default'}, scenarios="
                      f"{opts.scenarios or 'figure default'}, max_time_s={opts.max_time_s or 'scenario default'}.")
     stem = figure_name if opts.env == "peekpass" else f"{figure_name}-{opts.env}"
+    if stack == "raw" and opts.env == "peekpass":
+        stem += "-raw"
     if opts.vary != "both":
         stem += f"-vary-{opts.vary}"
         notes.append(f"R1 moves the ratio 1/(c1 c3) with {opts.vary} alone (the other weight at its default).")
@@ -246,6 +250,7 @@ def cli_sweep(args: argparse.Namespace,
         first_seed=getattr(args, "first_seed", None),
         predictors=_names(getattr(args, "predictors", None) or getattr(args, "predictor", None), "--predictors"),
         rear_models=_names(getattr(args, "rear_models", None) or getattr(args, "rear_model", None), "--rear-models"),
+        raw=bool(getattr(args, "raw", False)),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

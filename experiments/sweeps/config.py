@@ -23,10 +23,15 @@ from typing import Any
 
 #: Bump when the meaning of a stored result changes, so old results are not reused.
 #: 4: a sampling planner samples with the episode's seed (it used seed 0 for every episode before).
-RESULT_SCHEMA = 4
+#: 5: episodes run the shipped stack (planner + governor) unless ``stack == "raw"``; ``stack`` is keyed.
+RESULT_SCHEMA = 5
 
 #: Environments an episode can run in.
 ENVS = ("peekpass", "highway")
+
+#: What runs: planner + governor as ``serve`` runs them, or the planner alone
+#: (``experiments.episode.run_episode``'s ``raw``; highway-env episodes are always raw).
+STACKS = ("shipped", "raw")
 
 
 #: Optional named fields, left out of ``to_dict`` and the key when None (old keys stay valid).
@@ -62,6 +67,8 @@ class EpisodeConfig:
         rear_walkers: how the simulated walkers behave behind a slower body
             (``sim.steering.REAR_WALKERS``), None for the scenario's
             (``legacy``); left out of ``to_dict`` and the key when None.
+        stack: ``"shipped"`` (planner + governor, as ``serve``) or ``"raw"`` (the planner
+            alone, its fail-safe off); always in ``to_dict`` and the key.
     """
 
     scenario: str
@@ -76,6 +83,7 @@ class EpisodeConfig:
     predictor: str | None = None
     rear_model: str | None = None
     rear_walkers: str | None = None
+    stack: str = "shipped"
 
     def __post_init__(self) -> None:
         if not self.scenario:
@@ -84,6 +92,8 @@ class EpisodeConfig:
             raise ConfigError("planner must be a non-empty name")
         if self.env not in ENVS:
             raise ConfigError(f"env must be one of {ENVS}, got {self.env!r}")
+        if self.stack not in STACKS:
+            raise ConfigError(f"stack must be one of {STACKS}, got {self.stack!r}")
         for name in ("human_speed_mps", "width_m", "density", "max_time_s"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value >= 0.0):

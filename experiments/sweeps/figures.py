@@ -43,6 +43,7 @@ class SweepOptions:
         rear_models: rear models of the prediction run as arms of the peek-family
             planners (``planner.prediction.rear_yield.REAR_MODELS``; None: the
             planners' default only, or both in the ``rear`` figure).
+        raw: run the planner alone (``EpisodeConfig.stack == "raw"``) instead of the shipped stack.
     """
 
     quick: bool = False
@@ -57,6 +58,7 @@ class SweepOptions:
     first_seed: int | None = None
     predictors: tuple[str, ...] | None = None
     rear_models: tuple[str, ...] | None = None
+    raw: bool = False
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""

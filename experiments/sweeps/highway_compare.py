@@ -81,7 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
     configs = [
-        EpisodeConfig("laned", planner, seed, max_time_s=args.max_time, env="highway")
+        EpisodeConfig("laned", planner, seed, max_time_s=args.max_time, env="highway", stack="raw")
         for planner in planners
         for seed in parse_seeds(args.seeds)
     ]

@@ -143,6 +143,7 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
         density=config.density,
         max_time_s=config.max_time_s,
         rear_walkers=config.rear_walkers,
+        raw=config.stack == "raw",
     )
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))
@@ -167,6 +168,7 @@ def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
     metrics.setdefault("panic_dodges", None)
     metrics.setdefault("rear_contacts", None)
     metrics.setdefault("robot_rear_contacts", None)
+    metrics["stack"] = "raw"  # the highway adapter drives the planner's command (no governor)
     return metrics
 
 

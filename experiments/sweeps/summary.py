@@ -563,10 +563,25 @@ SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed,
              "occlusion": occlusion, "rear": rear}
 
 
+#: What each ``stack`` of ``experiments.sweeps.config.STACKS`` measures.
+STACK_WORDS = {
+    "shipped": "the shipped stack (planner + safety governor with its fail-safe, as `serve` runs them)",
+    "raw": "the planner alone (`--raw`: no governor, the planner's `failsafe=0`)",
+}
+
+
+def stack_line(rows: Sequence[Row]) -> str:
+    """Which stack the rows measured (every table of the summary), from their ``stack`` column."""
+    stacks = sorted({str(r.get("stack") or "unrecorded") for r in rows})
+    words = "; ".join(f"**{s}**: {STACK_WORDS.get(s, 'stack not recorded')}" for s in stacks)
+    return f"Stack: {words}." if stacks else "Stack: no episodes."
+
+
 def render(figure: Figure, rows: Sequence[Row], image: str, notes: Sequence[str]) -> str:
     """The whole markdown summary of one figure."""
     parts = [f"# {figure.claim_id}: `{figure.name}`", f"Paper: {figure.claim}", f"![{figure.name}]({image})"]
     parts += [f"> {note}" for note in notes]
+    parts.append(stack_line(rows))
     ran = [r for r in rows if not r.get("error")]
     failed = len(rows) - len(ran)
     parts.append(f"Episodes: {len(ran)} ran" + (f", {failed} crashed (left out)" if failed else "") + ". "

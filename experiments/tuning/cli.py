@@ -58,7 +58,8 @@ def spec_from_args(args: argparse.Namespace) -> TuningSpec:
         raise UsageError(f"--speeds must be comma-separated numbers, got {args.speeds!r}") from None
     try:
         return TuningSpec(scenario=args.scenario, planner=args.planner, ranges=ranges,
-                          seeds=tuple(range(args.seeds)), human_speeds_mps=speeds, max_time_s=args.max_time)
+                          seeds=tuple(range(args.seeds)), human_speeds_mps=speeds, max_time_s=args.max_time,
+                          stack="raw" if getattr(args, "raw", False) else "shipped")
     except ValidationError as exc:
         raise UsageError(_field_message(exc)) from None
 
@@ -74,7 +75,8 @@ def point_json(point: Point) -> dict[str, Any]:
 
 def _print_front(job: JobRecord, points: list[Point], progress: str, safety: str) -> None:
     front = sorted((p for p in points if p.on_front), key=lambda p: p.progress.mean)
-    print(f"job {job.job_id}: {job.status}, {job.done}/{job.total} episodes ({job.failed} failed to run); "
+    print(f"job {job.job_id} ({job.spec.stack} stack): {job.status}, {job.done}/{job.total} episodes "
+          f"({job.failed} failed to run); "
           f"front {len(front)} of {len(points)} settings ({progress} vs {safety})")
     for p in front:
         setting = " ".join(f"{k}={v:g}" for k, v in p.setting.items())
@@ -122,7 +124,7 @@ def cli_tune(args: argparse.Namespace) -> int:
     points = job_points(store, job, args.progress_measure, args.safety)
     if args.json:
         print(json.dumps({"job": job.job_id, "status": job.status, "total": job.total, "done": job.done,
-                          "failed": job.failed, "progress_measure": args.progress_measure, "safety": args.safety,
+                          "failed": job.failed, "stack": job.spec.stack, "progress_measure": args.progress_measure, "safety": args.safety,
                           "points": [point_json(p) for p in points],
                           "front": [point_json(p) for p in points if p.on_front]}, sort_keys=True))
     else:

@@ -17,7 +17,7 @@ import itertools
 import math
 from collections.abc import Mapping
 from functools import lru_cache
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -154,6 +154,8 @@ class TuningSpec(BaseModel):
         default=(), max_length=20, description="walker speeds [m/s] (empty: the scenario's own)")
     max_time_s: float | None = Field(default=None, gt=0.0, le=3600.0,
                                      description="episode time limit [s] (None: the scenario's)")
+    stack: Literal["shipped", "raw"] = Field(
+        default="shipped", description="shipped: planner + governor as serve runs them; raw: the planner alone")
 
     @field_validator("seeds")
     @classmethod
@@ -225,7 +227,8 @@ class TuningSpec(BaseModel):
             for seed in self.seeds:
                 for speed in speeds:
                     config = EpisodeConfig.with_params(self.scenario, self.planner, seed, params,
-                                                       human_speed_mps=speed, max_time_s=self.max_time_s)
+                                                       human_speed_mps=speed, max_time_s=self.max_time_s,
+                                                       stack=self.stack)
                     out.append((setting, config))
         return out
 

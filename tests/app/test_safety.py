@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from app.safety import SafetyGovernor, SafetyLimits, Source, separation_bound
+from safety import SafetyGovernor, SafetyLimits, Source, separation_bound
 from planner.state import Command, HumanTrack, RobotState
 
 ROBOT = RobotState(0.0, 0.0, 0.0)

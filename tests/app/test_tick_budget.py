@@ -16,7 +16,7 @@ from fastapi.testclient import TestClient
 
 from app.main import create_app
 from app.runtime import Runtime
-from app.safety import Source
+from safety import Source
 from app.settings import Settings
 from app.tick_budget import MISSES_FOR_FAULT, DeadlineMonitor, TickBudget, TooCostly
 from planner.config import PlannerParams

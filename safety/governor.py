@@ -21,11 +21,16 @@ order they act on each tick:
    ``k * (d - d_min)``, ``d`` the surface-to-surface distance. Motion away from
    or sideways to a human is not restricted by that human. ``k`` and ``d_min``
    come from deploy-time settings; no runtime parameter can loosen them.
-7. Visibility speed cap (``app.visibility_cap``): no faster than the speed from
-   which the robot, after a reaction time and braking at ``accel_max``, stops
-   a margin short of the nearest unseen free space along its commanded arc.
-   It needs the tick's ``Observation`` (``govern(..., obs=...)``); it caps
-   teleop too, and like the separation clamp it only ever lowers ``|v|``.
+7. The fail-safe (``safety.law``): the planner's test against people from
+   unseen space (``planner.failsafe``), with the governor's own travel-time
+   field, on whatever is commanded, teleop included. An admissible command
+   passes and its contingency is stored; braking is never refused; anything
+   else is clipped to the largest admissible fraction of it, or the stored
+   contingency runs. It needs the tick's ``Observation`` (``govern(..., obs=...)``).
+
+On a hold, a timeout or a fault (not the e-stop) the governor sends the stored
+contingency's twist, never faster than the robot moves, instead of a hard zero:
+the robot brakes along the path the test verified.
 
 The e-stop latches: it clears only on an explicit ``reset_estop()``. No
 automatic restart (ISO 3691-4): an e-stop, any fault the governor sees and any
@@ -45,13 +50,8 @@ from typing import Literal
 
 import numpy as np
 
-from app.visibility_cap import (
-    FreeRegions,
-    stopping_distance_m,
-    stopping_speed_mps,
-    unseen_distance_m,
-)
 from planner.state import Command, HumanTrack, Observation, RobotState
+from safety.law import FailsafeGate, GateOutcome
 
 Mode = Literal["auto", "teleop"]
 
@@ -91,10 +91,9 @@ class SafetyLimits:
         separation_gain_per_s: ``k`` of the separation clamp [1/s].
         separation_min_m: ``d_min`` of the separation clamp [m].
         teleop_v_max_mps: teleop speed cap [m/s].
-        visibility_cap: apply the visibility speed cap (when ``govern`` gets an observation).
-        visibility_margin_m: distance kept short of unseen free space [m].
-        visibility_reaction_s: delay before braking starts, on top of the tick's
-            hold (perception and drive latency) [s].
+        failsafe: apply the fail-safe (when ``govern`` gets an observation).
+        hidden_speed_bound_mps: deploy-time floor of a hidden person's top speed [m/s]
+            (``govern``'s ``hidden_speed_bound_mps`` may raise it, never lower it).
     """
 
     v_max_mps: float = 3.0
@@ -106,9 +105,8 @@ class SafetyLimits:
     separation_gain_per_s: float = 1.5
     separation_min_m: float = 0.15
     teleop_v_max_mps: float = 1.5
-    visibility_cap: bool = True
-    visibility_margin_m: float = 0.3
-    visibility_reaction_s: float = 0.2
+    failsafe: bool = True
+    hidden_speed_bound_mps: float = 1.5
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -127,9 +125,11 @@ class Decision:
         requested: the twist the chosen source asked for (before limits).
         nearest_human_m: surface distance to the nearest seen human [m] (inf if none).
         v_allowed_mps: the separation clamp's closing-speed bound towards that human [m/s].
-        unseen_ahead_m: travel to the nearest unseen free space along the
-            commanded arc, within the stopping distance [m] (inf if none or not checked).
-        v_visibility_mps: the visibility cap's speed bound [m/s] (inf if none).
+        failsafe_v_bound_mps: the fail-safe's speed bound at the robot's pose [m/s] (nan: not tested).
+        failsafe_margin_s: least ``T(p(t)) - t`` along the sent command's contingency [s]
+            (inf: nobody hidden gets near; nan: not tested).
+        failsafe_clipped: the fail-safe changed the command this tick.
+        failsafe_contingency: the stored contingency runs this tick (nothing admissible, or a hold).
     """
 
     command: Command
@@ -138,8 +138,10 @@ class Decision:
     requested: Command
     nearest_human_m: float
     v_allowed_mps: float
-    unseen_ahead_m: float = math.inf
-    v_visibility_mps: float = math.inf
+    failsafe_v_bound_mps: float = math.nan
+    failsafe_margin_s: float = math.nan
+    failsafe_clipped: bool = False
+    failsafe_contingency: bool = False
 
 
 @dataclass(frozen=True)
@@ -227,7 +229,11 @@ class SafetyGovernor:
         self._last = Command.stop()
         self._last_time_s: float | None = None
         self._hold_reason = ""
-        self._regions = FreeRegions()
+        self.gate = FailsafeGate(self.limits.v_max_mps, self.limits.hidden_speed_bound_mps)
+        #: ticks where the fail-safe changed the command, and those of them where the planner's
+        #: plan was admitted by its own test (the same law: expect about 0)
+        self.failsafe_clips = 0
+        self.admitted_clips = 0
 
     # -- operator inputs ----------------------------------------------------
     def estop(self, reason: str = "operator e-stop") -> None:
@@ -317,6 +323,11 @@ class SafetyGovernor:
         with self._lock:
             self._planner = _Stamped(command, now_s)
 
+    def reset_failsafe(self) -> None:
+        """Forget the episode's fail-safe memory (a new episode: the robot was moved)."""
+        with self._lock:
+            self.gate.reset()
+
     # -- per tick -----------------------------------------------------------
     def govern(
         self,
@@ -327,6 +338,8 @@ class SafetyGovernor:
         faults: tuple[str, ...] = (),
         hold_s: float = 0.0,
         obs: Observation | None = None,
+        admitted: bool = False,
+        hidden_speed_bound_mps: float | None = None,
     ) -> Decision:
         """Decide the twist to send at ``now_s`` [s].
 
@@ -339,16 +352,50 @@ class SafetyGovernor:
             hold_s: how long the decided command stays in force, i.e. until the
                 next tick [s]; a teleop command is used only if it is still
                 fresh at ``now_s + hold_s``.
-            obs: this tick's observation; its ``visible`` and ``static_occupied``
-                grids feed the visibility speed cap (None: no cap this tick).
+            obs: this tick's observation; the fail-safe tests the command against
+                it (None: no test this tick).
+            admitted: the planner's own fail-safe admitted its plan (a clip of it is
+                counted in ``admitted_clips``).
+            hidden_speed_bound_mps: the planner's hidden speed bound, when it has one
+                (raises ``SafetyLimits.hidden_speed_bound_mps``, never lowers it).
         """
         with self._lock:
             decision = self._decide(now_s, robot, tracks, robot_radius_m, faults, hold_s)
-            if obs is not None and self.limits.visibility_cap and decision.command.v_mps != 0.0:
-                decision = self._visibility_capped(decision, robot, tracks, robot_radius_m, hold_s, obs)
+            if obs is not None and self.limits.failsafe:
+                decision = self._failsafe(decision, obs, hold_s, admitted, hidden_speed_bound_mps)
             self._last = decision.command
             self._last_time_s = now_s
             return decision
+
+    def _failsafe(
+        self, decision: Decision, obs: Observation, hold_s: float, admitted: bool, bound_mps: float | None
+    ) -> Decision:
+        """The fail-safe layer: test a driving command; run the stored contingency when held."""
+        if decision.source is Source.ESTOP:
+            return decision
+        if decision.source in HOLDING_SOURCES:
+            along = self.gate.contingency_command(obs, hold_s)
+            if along == decision.command:
+                return decision
+            return replace(
+                decision, command=along, failsafe_contingency=True,
+                reasons=(*decision.reasons, "running the stored contingency"),
+            )
+        outcome: GateOutcome = self.gate.gate(obs, decision.command, hold_s, bound_mps)
+        decision = replace(
+            decision,
+            command=outcome.command,
+            failsafe_v_bound_mps=outcome.v_bound_mps,
+            failsafe_margin_s=outcome.margin_s,
+            failsafe_clipped=outcome.clipped,
+            failsafe_contingency=outcome.contingency,
+            reasons=(*decision.reasons, outcome.reason) if outcome.reason else decision.reasons,
+        )
+        if outcome.clipped:
+            self.failsafe_clips += 1
+            if admitted and decision.source is Source.PLANNER:
+                self.admitted_clips += 1
+        return decision
 
     def _decide(
         self,
@@ -427,40 +474,3 @@ class SafetyGovernor:
             v = direction * bound
             reasons.append(f"separation clamp: {nearest:.2f} m")
         return Decision(Command(v, w), source, tuple(reasons), requested, nearest, nearest_bound)
-
-    def _visibility_capped(
-        self,
-        decision: Decision,
-        robot: RobotState,
-        tracks: tuple[HumanTrack, ...],
-        robot_radius_m: float,
-        hold_s: float,
-        obs: Observation,
-    ) -> Decision:
-        """Lower ``|v|`` to the speed that stops short of the nearest unseen free space ahead.
-
-        The corridor follows the arc of the command as limited so far; only
-        space within the stopping distance at that speed is searched. The
-        command stays in force for ``hold_s`` before the next tick can brake,
-        so that hold adds to the reaction time.
-        """
-        lim = self.limits
-        v, w = decision.command.v_mps, decision.command.omega_radps
-        reaction_s = lim.visibility_reaction_s + max(0.0, hold_s)
-        accel = max(lim.accel_max_mps2, 1e-6)
-        horizon_m = stopping_distance_m(v, reaction_s, accel, lim.visibility_margin_m)
-        ahead_m = unseen_distance_m(
-            robot, v, w, robot_radius_m, horizon_m, obs.grid, obs.static_occupied, obs.visible,
-            self._regions, tracks,
-        )
-        bound = stopping_speed_mps(ahead_m, reaction_s, accel, lim.visibility_margin_m)
-        if abs(v) <= bound:
-            return replace(decision, unseen_ahead_m=ahead_m, v_visibility_mps=bound)
-        reason = f"visibility cap {bound:.2f} m/s (unseen space {ahead_m:.2f} m ahead)"
-        return replace(
-            decision,
-            command=Command(math.copysign(bound, v), w),
-            reasons=(*decision.reasons, reason),
-            unseen_ahead_m=ahead_m,
-            v_visibility_mps=bound,
-        )
