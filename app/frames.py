@@ -40,7 +40,7 @@ from app.settings import Settings
 from app.stream_schema import GridMessage, StreamFrame
 from planner.config import PlannerParams
 from planner.mapping import Costmap, StaticClearance, build_costmap, map_bounds, resample_layer
-from planner.state import GridSpec, Observation, ScoredCandidate
+from planner.state import GridSpec, Observation, PlanResult, ScoredCandidate
 
 if TYPE_CHECKING:
     from app.snapshot import Snapshot
@@ -104,6 +104,27 @@ def _cm(array: np.ndarray) -> Any:
     """Positions [m] as nested lists of integer centimetres (compact, fast to encode)."""
     arr = np.nan_to_num(np.asarray(array, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
     return np.rint(arr * 100.0).astype(np.int32).tolist()
+
+
+def failsafe_v_bound(snap: Snapshot) -> float | None:
+    """``failsafe_v_bound_mps`` of the tick: the planner's test when it ran, else the governor's [m/s]."""
+    if snap.plan.failsafe is not None:
+        return _finite(snap.plan.failsafe.v_bound_mps)
+    return None if snap.decision is None else _finite(snap.decision.failsafe_v_bound_mps)
+
+
+def _failsafe(plan: PlanResult, front_points: int) -> dict[str, Any] | None:
+    """The planner's stored contingency and reachable front (decimated) for drawing."""
+    view = plan.failsafe
+    if view is None:
+        return None
+    front = np.asarray(view.front_W, dtype=float).reshape(-1, 2)
+    return {
+        "running": view.running_contingency,
+        "admissible": int(view.admissible),
+        "contingency_cm": _cm(np.asarray(view.contingency_W, dtype=float).reshape(-1, 2)),
+        "front_cm": _cm(front[_decimate(len(front), front_points)]),
+    }
 
 
 def _finite(value: float) -> float | None:
@@ -216,6 +237,9 @@ class FrameEncoder:
             frame["source"] = str(dec.source)
             frame["safety"] = list(dec.reasons)
             frame["nearest_human_m"] = _finite(dec.nearest_human_m)
+            frame["governor_clipped"] = dec.failsafe_clipped
+        frame["failsafe_v_bound_mps"] = failsafe_v_bound(snap)
+        frame["failsafe"] = _failsafe(plan, s.stream_front)
         if obs is not None:
             r = obs.robot
             frame["robot"] = {"x": round(r.x_m, 3), "y": round(r.y_m, 3),

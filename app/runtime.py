@@ -30,7 +30,6 @@ from app.mission_controller import MissionController
 from app.missions import Mission, MissionQueue
 from app.planner_process import ProcessPlanner
 from app.runtime_errors import Conflict, InvalidRequest, NotSupported, RuntimeError_
-from safety import Decision, Held, Mode, SafetyGovernor, SafetyLimits, admitted, held_by, hidden_speed_bound
 from app.settings import Settings
 from app.snapshot import (
     Snapshot,
@@ -44,6 +43,19 @@ from backend import BackendError, BackendNotSupported, DriveState, DriveStatus, 
 from planner.config import PlannerParams
 from planner.registry import available_planners, make_planner, uses_predictor
 from planner.state import Command, Observation, Planner, PlanResult
+from safety import (
+    Decision,
+    Held,
+    Mode,
+    SafetyGovernor,
+    SafetyLimits,
+    admitted,
+    held_by,
+    hidden_speed_bound,
+)
+from safety import (
+    warm_up as warm_up_governor,
+)
 
 log = logging.getLogger(__name__)
 
@@ -184,6 +196,8 @@ class Runtime:
         start = getattr(self.planner, "start", None)
         if callable(start):
             start()
+        if self.settings.failsafe:
+            warm_up_governor()
         if self.tick_budget is None and isinstance(self.params_model(), PlannerParams):
             self.tick_budget = TickBudget(calibrate_s_per_op(), 1.0 / self.settings.tick_hz)
             log.info("tick budget: %.2f ns per planner operation, %.0f ms per tick",

@@ -143,6 +143,13 @@ class StateOut(BaseModel):
     """What holds the robot this tick; null when it may move (``source`` is then planner or teleop)."""
     demo: bool = False
     """Whether the demo runs (an operator goal turns it off; ``PUT /api/demo`` turns it back on)."""
+    failsafe_v_bound_mps: float | None = None
+    """The fail-safe's speed bound at the robot's pose this tick [m/s]: the planner's test, else the
+    governor's (null when neither ran)."""
+    governor_clips: int = 0
+    """Ticks where the governor's fail-safe changed the command (teleop included)."""
+    governor_admitted_clips: int = 0
+    """Of those, ticks where the planner's own fail-safe had admitted its plan (the same law: about 0)."""
 
 
 class HealthOut(BaseModel):

@@ -143,6 +143,8 @@ class Settings(BaseSettings):
     """Predicted samples per human sent per stream frame (decimated)."""
     stream_psi: int = Field(default=40, ge=0, le=1000)
     """Hypothetical-human (Psi) rollouts sent per stream frame (decimated)."""
+    stream_front: int = Field(default=300, ge=0, le=5000)
+    """Points of the fail-safe's reachable front sent per stream frame (decimated)."""
     stream_time_stride: int = Field(default=2, ge=1, le=10)
     """Send every n-th time step of predicted and Psi rollouts."""
     grid_period_s: float = Field(default=1.0, ge=0.1, le=60.0)

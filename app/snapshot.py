@@ -17,9 +17,9 @@ import numpy as np
 from pydantic import BaseModel
 
 from app.missions import Mission
-from safety import Decision, Held, Mode, Source
 from backend import DriveStatus
 from planner.state import Observation, Planner, PlanResult
+from safety import Decision, Held, Mode, Source
 
 #: called with every new snapshot, from the loop thread; must return quickly.
 Subscriber = Callable[["Snapshot"], None]

@@ -63,6 +63,17 @@ class HumanOut(_Message):
     r: float = Field(description="body radius [m]")
 
 
+class FailsafeOut(_Message):
+    """The planner's fail-safe test of the tick (``planner.state.FailsafeView``), for drawing."""
+
+    running: bool = Field(description="no candidate passed: the stored contingency is being executed")
+    admissible: int = Field(description="how many candidates passed the test")
+    contingency_cm: list[PointCm] = Field(
+        description="the stored contingency: the chosen candidate's tick, then braking to rest [cm]")
+    front_cm: list[PointCm] = Field(
+        description="the reachable front now: cells a hidden person may already occupy, on their border [cm]")
+
+
 class CandidateOut(_Message):
     xy_cm: list[PointCm] = Field(description="rollout positions, steps 0..T [cm]")
     total: float | None = Field(description="total cost J (null when not finite)")
@@ -101,6 +112,11 @@ class StreamFrame(_Message):
     source: str | None = Field(default=None, description="who commanded: planner, teleop, ...")
     safety: list[str] = Field(default_factory=list, description="governor decisions this tick")
     nearest_human_m: float | None = None
+    failsafe_v_bound_mps: float | None = Field(
+        default=None, description="the fail-safe's speed bound at the robot's pose this tick [m/s] (the planner's "
+        "test, else the governor's; null when neither ran)")
+    governor_clipped: bool = Field(default=False, description="the governor's fail-safe changed the command this tick")
+    failsafe: FailsafeOut | None = Field(default=None, description="the planner's fail-safe test (null when off)")
     robot: RobotOut | None = None
     goal: tuple[float, float] | None = None
     humans: list[HumanOut] = Field(default_factory=list, description="seen (tracked) humans")

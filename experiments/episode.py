@@ -47,6 +47,7 @@ import numpy as np
 
 from experiments.panic import PanicMeter, measures_panic
 from experiments.rear_contacts import RearContactMeter
+from planner.config import PlannerParams
 from planner.prediction.factory import PREDICTORS, UnknownPredictorError
 from planner.prediction.rear_yield import REAR_MODELS
 from planner.registry import (
@@ -56,7 +57,6 @@ from planner.registry import (
     make_planner,
     uses_predictor,
 )
-from planner.config import PlannerParams
 from planner.state import Command, Maneuver, Observation, Planner, PlanResult
 from safety import SafetyGovernor, SafetyLimits, admitted, hidden_speed_bound
 from sim.backend import SimBackend

@@ -19,7 +19,7 @@ from safety.governor import (
     held_by,
     separation_bound,
 )
-from safety.law import FailsafeGate, GateOutcome, admitted, hidden_speed_bound
+from safety.law import FailsafeGate, GateOutcome, admitted, hidden_speed_bound, warm_up
 
 __all__ = [
     "HOLDING_SOURCES",
@@ -35,4 +35,5 @@ __all__ = [
     "held_by",
     "hidden_speed_bound",
     "separation_bound",
+    "warm_up",
 ]

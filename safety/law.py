@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import failsafe_kernels
 from planner.config import PlannerParams
 from planner.failsafe import (
     Contingency,
@@ -45,7 +46,7 @@ from planner.failsafe import (
 from planner.primitives import PrimitiveLibrary, rollout
 from planner.state import Command, Observation, PlanResult, RobotState
 
-__all__ = ["CLIP_LEVELS", "FailsafeGate", "GateOutcome", "admitted", "hidden_speed_bound"]
+__all__ = ["CLIP_LEVELS", "FailsafeGate", "GateOutcome", "admitted", "hidden_speed_bound", "warm_up"]
 
 #: Fractions of a refused command tried, largest first (the last, 0, brakes).
 CLIP_LEVELS = np.linspace(1.0, 0.0, 9)
@@ -208,6 +209,14 @@ class FailsafeGate:
         along = self.contingency_command(obs, limits.tick_s)
         reason = "fail-safe: nothing admissible, running the stored contingency"
         return GateOutcome(along, False, True, True, False, math.nan, v_bound, reason)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the test's loops now, not in the first governed tick
+    (a first tick that takes a second would also let the acceleration limit jump a second's worth)."""
+    failsafe_kernels.warm_up()
+    limits = FailsafeLimits.from_params(PlannerParams(), 1.0, 0.3)
+    rollout(PrimitiveLibrary(np.ones((1, 1)), np.zeros((1, 1)), 1, 0.1), RobotState(0.0, 0.0, 0.0), limits.motion, 1)
 
 
 def admitted(plan: PlanResult) -> bool:

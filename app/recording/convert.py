@@ -301,7 +301,8 @@ def governor_dict(snap: Snapshot) -> dict[str, Any]:
         "command": {"v_mps": d.command.v_mps, "omega_radps": d.command.omega_radps},
         "requested": {"v_mps": d.requested.v_mps, "omega_radps": d.requested.omega_radps},
         "nearest_human_m": _finite(d.nearest_human_m), "v_allowed_mps": _finite(d.v_allowed_mps),
-        "unseen_ahead_m": _finite(d.unseen_ahead_m), "v_visibility_mps": _finite(d.v_visibility_mps),
+        "failsafe_v_bound_mps": _finite(d.failsafe_v_bound_mps), "failsafe_margin_s": _finite(d.failsafe_margin_s),
+        "failsafe_clipped": d.failsafe_clipped, "failsafe_contingency": d.failsafe_contingency,
     })
     return out
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
+from app.frames import failsafe_v_bound
 from app.routes.deps import RuntimeDep
 from app.routes.missions import mission_out
 from app.schemas import DriveOut, HeldOut, RobotOut, StateOut, Twist
@@ -53,4 +54,7 @@ async def get_state(runtime: RuntimeDep) -> StateOut:
         held=None if snap.held is None else HeldOut.model_validate(
             {"kind": str(snap.held.kind), "reason": snap.held.reason}),
         demo=snap.demo,
+        failsafe_v_bound_mps=failsafe_v_bound(snap),
+        governor_clips=runtime.governor.failsafe_clips,
+        governor_admitted_clips=runtime.governor.admitted_clips,
     )

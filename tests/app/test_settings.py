@@ -50,6 +50,7 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "stream_candidates": ("5", 5),
     "stream_samples": ("3", 3),
     "stream_psi": ("10", 10),
+    "stream_front": ("50", 50),
     "stream_time_stride": ("3", 3),
     "grid_period_s": ("2.5", 2.5),
     "v_max_mps": ("1.0", 1.0),
