@@ -1,5 +1,5 @@
 // Top-down map of the hallway: costmap, unseen region, humans, predictions, Psi,
-// candidate fan, chosen plan. World frame W: x along the hallway, y across (up on screen).
+// candidate fan, chosen plan, the fail-safe's reachable front and stored contingency. World frame W: x along the hallway, y across (up on screen).
 "use strict";
 
 class MapView {
@@ -175,6 +175,7 @@ class MapView {
       }
     }
     if (planShown && this.on("chosen") && f.chosen) this.polyline(f.chosen.xy, "#2e86de", 4, 0.95);
+    this.drawFailsafe(f.failsafe && this.on("failsafe") ? f.failsafe : null);
     if (this.on("humans") && f.humans) {
       for (const h of f.humans) {
         this.disc(h.x, h.y, h.r, "#f39c12", "#7e5109");
@@ -205,6 +206,27 @@ class MapView {
       ctx.fillRect(0, 0, W, 34);
       ctx.fillStyle = "#fff"; ctx.font = "bold 20px system-ui, sans-serif";
       ctx.fillText(kind === "estop" ? "E-STOP LATCHED" : `${MapView.HELD_LABELS[kind] || kind}: ${f.held.reason}`, 12, 24);
+    }
+  }
+
+  // The planner's fail-safe: cells a hidden person may occupy now (the reachable front, dots) and
+  // the stored contingency (the chosen tick, then braking to rest; dashed, red while it runs).
+  // What was drawn is on the canvas's data-front-points / data-contingency-points (browser tests).
+  drawFailsafe(fs) {
+    const ctx = this.ctx, ds = this.canvas.dataset;
+    ds.frontPoints = String(fs ? fs.front.length : 0);
+    ds.contingencyPoints = String(fs ? fs.contingency.length : 0);
+    ds.contingencyRunning = fs && fs.running ? "1" : "0";
+    if (!fs) return;
+    ctx.fillStyle = "rgba(231,76,60,0.8)";
+    for (const [x, y] of fs.front) ctx.fillRect(this.sx(x) - 1.5, this.sy(y) - 1.5, 3, 3);
+    ctx.save();
+    ctx.setLineDash([6, 4]);
+    this.polyline(fs.contingency, fs.running ? "#e74c3c" : "#f1c40f", 3, 0.95);
+    ctx.restore();
+    if (fs.contingency.length) {
+      const [x, y] = fs.contingency[fs.contingency.length - 1];
+      this.disc(x, y, 0.08, fs.running ? "#e74c3c" : "#f1c40f", "#000");
     }
   }
 

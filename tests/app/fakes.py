@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from backend import DriveStatus, GroundTruth, RobotBackend
 from planner.state import (
     Command,
+    FailsafeView,
     GridSpec,
     HumanTrack,
     Maneuver,
@@ -166,5 +167,19 @@ class GoalPlanner:
         return PlanResult(
             command=Command(self.speed, omega), maneuver=Maneuver.CRUISE, chosen=cands[1],
             candidates=tuple(cands), predicted_W=predicted, psi_W=np.zeros((5, 10, 2)) + 8.0,
-            compute_ms=1.0,
+            compute_ms=1.0, failsafe=fake_failsafe(r, self.speed),
         )
+
+
+def fake_failsafe(robot: RobotState, speed_mps: float) -> FailsafeView:
+    """A fail-safe view for display: braking to rest straight ahead at 2 m/s^2, and a front of
+    five cells 3 m ahead across the hallway."""
+    t = np.linspace(0.0, speed_mps / 2.0 + 0.1, 6)
+    along = speed_mps * t - np.maximum(0.0, t - 0.1) ** 2
+    path = np.stack([robot.x_m + along, np.full_like(t, robot.y_m)], axis=1)
+    front = np.stack([np.full(5, robot.x_m + 3.0), np.linspace(-1.0, 1.0, 5)], axis=1)
+    grid = GridSpec(robot.x_m - 1.0, -1.5, 0.1, 30, 60)
+    return FailsafeView(
+        v_bound_mps=1.25, running_contingency=False, admissible=3, contingency_W=path, contingency_t_s=t,
+        field_grid=grid, travel_time_s=np.ones((30, 60), dtype=np.float32), cap_s=2.0, front_W=front,
+    )

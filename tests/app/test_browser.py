@@ -260,3 +260,17 @@ def test_predictor_picker_switches_the_live_predictor_and_the_metrics_show_it(
         page.close()
         runtime.update_params({"predictor": "cv"})
     assert errors == []
+
+
+def test_the_failsafe_front_and_contingency_are_drawn(page: Any) -> None:
+    """The planner's reachable front (5 cells) and stored contingency (6 points) reach the canvas,
+    and the failsafe layer's checkbox takes them off it."""
+    page.wait_for_function("document.getElementById('map').dataset.contingencyPoints === '6'", timeout=10_000)
+    canvas = page.locator("#map")
+    assert canvas.get_attribute("data-front-points") == "5"
+    assert canvas.get_attribute("data-contingency-running") == "0"
+    page.locator("#layers input[data-layer='failsafe']").uncheck()
+    page.wait_for_function("document.getElementById('map').dataset.contingencyPoints === '0'", timeout=10_000)
+    assert canvas.get_attribute("data-front-points") == "0"
+    page.locator("#layers input[data-layer='failsafe']").check()
+    page.wait_for_function("document.getElementById('map').dataset.frontPoints === '5'", timeout=10_000)
