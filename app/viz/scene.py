@@ -36,7 +36,7 @@ from app.security import AccessPolicy
 from app.snapshot import Snapshot, planner_params_model
 from app.viz.gate import ViserGate
 from planner.mapping import Costmap, StaticClearance, resample_layer
-from planner.state import Observation
+from planner.state import Observation, PlanResult
 
 log = logging.getLogger(__name__)
 
@@ -371,3 +371,17 @@ class VizScene:
         if plan.chosen is not None:
             seg = _segments(np.asarray(plan.chosen.states)[None, :, :2], 0.12)
         self._lines("/plan/chosen", seg, (46, 134, 222), 0.08)
+        self._update_failsafe(plan)
+
+    def _update_failsafe(self, plan: PlanResult) -> None:
+        """The planner's fail-safe: the reachable front (red points) and the stored contingency
+        (yellow, red while it runs)."""
+        view = plan.failsafe
+        front = np.zeros((0, 2)) if view is None else np.asarray(view.front_W, dtype=np.float32)
+        self._points("/plan/failsafe_front", front[:: max(1, len(front) // self.runtime.settings.stream_front + 1)],
+                     0.04, (231, 76, 60), 0.05)
+        seg = np.zeros((0, 2, 3), dtype=np.float32)
+        if view is not None and len(view.contingency_W) >= 2:
+            seg = _segments(np.asarray(view.contingency_W, dtype=np.float32)[None, :, :], 0.14)
+        colour = (231, 76, 60) if view is not None and view.running_contingency else (241, 196, 15)
+        self._lines("/plan/failsafe_contingency", seg, colour, 0.06)

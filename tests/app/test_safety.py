@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from safety import SafetyGovernor, SafetyLimits, Source, separation_bound
 from planner.state import Command, HumanTrack, RobotState
+from safety import SafetyGovernor, SafetyLimits, Source, separation_bound
 
 ROBOT = RobotState(0.0, 0.0, 0.0)
 

@@ -16,7 +16,6 @@ from fastapi.testclient import TestClient
 
 from app.main import create_app
 from app.runtime import Runtime
-from safety import Source
 from app.settings import Settings
 from app.tick_budget import MISSES_FOR_FAULT, DeadlineMonitor, TickBudget, TooCostly
 from planner.config import PlannerParams
@@ -24,6 +23,7 @@ from planner.peek_pass import PeekPassPlanner
 from planner.primitives import Limits, build_library
 from planner.state import Observation, PlanResult
 from planner.tick_cost import candidate_count, operation_count
+from safety import Source
 from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner, HallwayBackend
 

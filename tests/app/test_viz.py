@@ -83,3 +83,12 @@ def test_viser_controls_come_from_the_schema_and_hold_nopeeks_c3() -> None:
         assert c3.max >= NOPEEK_C3 and c3.value == NOPEEK_C3
     finally:
         scene.stop()
+
+
+def test_scene_draws_the_failsafe_front_and_contingency(viz: VizScene, runtime: Runtime) -> None:
+    """The fake planner's fail-safe view: a 6-point contingency (5 segments) and a 5-cell front."""
+    viz.update(runtime.tick())
+    contingency = viz._handles["/plan/failsafe_contingency"]
+    assert contingency.visible and contingency.points.shape == (5, 2, 3)
+    front = viz._handles["/plan/failsafe_front"]
+    assert front.visible and front.points.shape == (5, 3)
