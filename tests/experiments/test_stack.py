@@ -1,0 +1,90 @@
+"""The shipped stack is what is measured: headless episodes run planner + governor unless ``raw``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from typing import Any
+
+import pytest
+
+import experiments.episode
+from app.cli import main
+from app.runtime import Runtime
+from app.settings import Settings
+from experiments.episode import run_episode
+from experiments.sweeps.config import EpisodeConfig
+from planner.state import Command, Maneuver, Observation, PlanResult
+from safety import SafetyGovernor, SafetyLimits
+from tests.app.fakes import GoalPlanner, HallwayBackend
+
+
+class _NoGovernor(SafetyGovernor):
+    def govern(self, *args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("the raw stack ran the governor")
+
+
+def test_peekpass_run_json_says_which_stack_ran_and_raw_runs_without_the_governor(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    argv = ["run", "--scenario", "overtake", "--planner", "peek", "--max-time", "2", "--json"]
+    assert main(argv) == 0
+    shipped = json.loads(capsys.readouterr().out)
+    assert shipped["stack"] == "shipped" and shipped["governor_clips"] == 0
+    monkeypatch.setattr(experiments.episode, "SafetyGovernor", _NoGovernor)
+    assert main([*argv, "--raw"]) == 0
+    raw = json.loads(capsys.readouterr().out)
+    assert raw["stack"] == "raw" and raw["governor_clips"] is None
+    with pytest.raises(AssertionError, match="raw stack ran the governor"):
+        main(argv)
+
+
+def test_the_table_of_peekpass_run_names_the_stack(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--scenario", "overtake", "--planner", "follow", "--max-time", "1", "--raw"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "stack: raw"
+
+
+class _Flat:
+    """Asks 3 m/s straight on, whatever it sees (a planner with no test of its own)."""
+
+    name = "flat"
+
+    def reset(self) -> None:
+        pass
+
+    def plan(self, obs: Observation) -> PlanResult:
+        return PlanResult(command=Command(3.0, 0.0), maneuver=Maneuver.CRUISE)
+
+
+def test_the_governor_holds_a_planner_without_a_fail_safe_to_the_law_and_raw_does_not() -> None:
+    """Baselines get the governor's version of the law: its clips are counted, none of them of an
+    admitted plan (this planner admits nothing), and the robot goes slower than it asks."""
+    shipped = run_episode("doorways", _Flat(), seed=1000, max_time_s=6.0)
+    raw = run_episode("doorways", _Flat(), seed=1000, max_time_s=6.0, raw=True)
+    assert shipped.metrics["governor_clips"] > 0 and shipped.metrics["governor_admitted_clips"] == 0
+    assert shipped.trajectory[:, 3].max() < raw.trajectory[:, 3].max()
+
+
+def test_shipped_and_raw_differ_on_a_hidden_walker_scene_in_the_expected_direction() -> None:
+    """At the cross corridor the shipped stack slows for the corridor nobody can see into: no late
+    detection of a hidden walker, and slower to the goal than the planner alone, which sees one late."""
+    shipped = run_episode("crossing", "blind", seed=1000, max_time_s=20.0)
+    raw = run_episode("crossing", "blind", seed=1000, max_time_s=20.0, raw=True)
+    assert (shipped.metrics["stack"], raw.metrics["stack"]) == ("shipped", "raw")
+    assert shipped.metrics["success"] and raw.metrics["success"]
+    assert shipped.metrics["late_detections"] == 0 < raw.metrics["late_detections"]
+    assert shipped.metrics["time_to_goal_s"] > raw.metrics["time_to_goal_s"]
+    assert shipped.metrics["governor_admitted_clips"] == 0
+
+
+def test_the_sweep_key_and_row_carry_the_stack() -> None:
+    shipped = EpisodeConfig("crossing", "blind", 1000)
+    raw = replace(shipped, stack="raw")
+    assert shipped.stack == "shipped" and shipped.key != raw.key
+    assert shipped.row_fields()["stack"] == "shipped" and raw.row_fields()["stack"] == "raw"
+    assert EpisodeConfig.from_dict(raw.to_dict()) == raw
+
+
+def test_headless_episodes_use_the_limits_serve_builds_from_the_default_settings() -> None:
+    runtime = Runtime(Settings(viser=False, record=False), backend=HallwayBackend(), planner=GoalPlanner())
+    assert runtime.governor.limits == SafetyLimits()
