@@ -58,10 +58,6 @@ function metres(a) { return Array.isArray(a) ? a.map(metres) : a / 100; }
 function decodeFrame(f) {
   for (const key of ["predicted", "psi", "laser"]) if (f[key + "_cm"]) f[key] = metres(f[key + "_cm"]);
   for (const c of (f.candidates || []).concat(f.chosen ? [f.chosen] : [])) c.xy = metres(c.xy_cm);
-  if (f.failsafe) {
-    f.failsafe.contingency = metres(f.failsafe.contingency_cm);
-    f.failsafe.front = metres(f.failsafe.front_cm);
-  }
   return f;
 }
 

@@ -214,18 +214,20 @@ class MapView {
   // What was drawn is on the canvas's data-front-points / data-contingency-points (browser tests).
   drawFailsafe(fs) {
     const ctx = this.ctx, ds = this.canvas.dataset;
-    ds.frontPoints = String(fs ? fs.front.length : 0);
-    ds.contingencyPoints = String(fs ? fs.contingency.length : 0);
+    const metres = (cm) => (cm || []).map(([x, y]) => [x / 100, y / 100]);  // the frame's integer cm
+    const front = fs ? metres(fs.front_cm) : [], path = fs ? metres(fs.contingency_cm) : [];
+    ds.frontPoints = String(front.length);
+    ds.contingencyPoints = String(path.length);
     ds.contingencyRunning = fs && fs.running ? "1" : "0";
     if (!fs) return;
     ctx.fillStyle = "rgba(231,76,60,0.8)";
-    for (const [x, y] of fs.front) ctx.fillRect(this.sx(x) - 1.5, this.sy(y) - 1.5, 3, 3);
+    for (const [x, y] of front) ctx.fillRect(this.sx(x) - 1.5, this.sy(y) - 1.5, 3, 3);
     ctx.save();
     ctx.setLineDash([6, 4]);
-    this.polyline(fs.contingency, fs.running ? "#e74c3c" : "#f1c40f", 3, 0.95);
+    this.polyline(path, fs.running ? "#e74c3c" : "#f1c40f", 3, 0.95);
     ctx.restore();
-    if (fs.contingency.length) {
-      const [x, y] = fs.contingency[fs.contingency.length - 1];
+    if (path.length) {
+      const [x, y] = path[path.length - 1];
       this.disc(x, y, 0.08, fs.running ? "#e74c3c" : "#f1c40f", "#000");
     }
   }

@@ -1,8 +1,8 @@
 """``peekpass run --record FILE``: a headless episode recorded like a server mission.
 
 Each tick of ``experiments.episode.run_episode`` becomes the same
-``app.snapshot.Snapshot`` the server's loop publishes (no governor: the
-planner's command is sent as is, so ``/governor`` carries no decision), is
+``app.snapshot.Snapshot`` the server's loop publishes (the governor's decision is not
+passed to the hook, so ``/governor`` carries none; ``--raw`` sends the plan as is), is
 encoded for the dashboard by ``app.frames.FrameEncoder`` and written by a
 ``Recorder``. Message times are the episode start's wall clock plus
 simulated time, so a replay plays at the simulator's pace.
