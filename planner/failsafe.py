@@ -11,11 +11,16 @@ Public API (stable; the planner and the safety governor both call it, docs/PLANN
 - ``contingency_paths(starts, firsts, limits)``: the contingency of each first step (that
   step for one tick, then braking to rest at the braking limit, after 0 and after the
   actuation latency).
-- ``check_paths(field, paths, clearance)``: ``Verdict``, which contingencies are admissible.
-- ``check_motion(obs, command, limits, ...)``: the whole test for one commanded motion
-  (the governor's call: a plain observation, the robot state in it, the command).
+- ``check_paths(field, paths, clearance, limits)``: ``Verdict``, which contingencies are
+  admissible (``MapClearance.of(obs)``: the static map's clearance, for the wall check).
+- ``check_motion(obs, command, limits, emerged_W)``: ``MotionVerdict``, the whole test for
+  one commanded twist from ``obs.robot`` (the governor's call: a plain observation, the
+  robot state in it, the command); its ``contingency`` (``Contingency``) is what to run on
+  a hold (``Contingency.command_at(time_s, tick_s)``).
+- ``speed_bound_mps(field, robot, limits)``: ``failsafe_v_bound_mps``, the highest speed
+  at the robot's pose that passes.
 - ``Failsafe``: the planner's per-episode state (emergence memory, map clearance, the field
-  of the last observation, the stored contingency and how to execute it).
+  of the last observation, the stored contingency).
 
 The test (Pek & Althoff's fail-safe trajectories; Bouraine & Fraichard's passive motion
 safety): a hidden person is a disc of ``human_radius_m`` moving at most
@@ -24,14 +29,23 @@ disc of that radius holding no visible cell and no occupied cell (a cell is in t
 its centre is), or a human just seen (``EmergenceMemory``). T(p) is the earliest time one
 can touch the robot's disc at p. A motion is **admissible** iff along its contingency
 ``T(p(t)) > t`` for every t until the robot is at rest, and the swept disc meets no static
-obstacle. Contact with the robot at rest is allowed.
+obstacle. Contact with the robot at rest is allowed (a motion that never moves passes).
+
+Typical use by a governor (one ``EmergenceMemory`` per episode)::
+
+    limits = FailsafeLimits.from_params(params, v_max_mps, obs.robot_radius_m, obs.brake_mps2)
+    emerged = memory.update(obs.time_s, obs.tracks, params.failsafe_emerged_hold_s)
+    verdict = check_motion(obs, command, limits, emerged)
+    if verdict.admissible:
+        stored = verdict.contingency  # run stored.command_at(now, tick) if a later one fails
 
 The grid field is a lower bound of the true T (tested on analytic cases in
 tests/planner/test_failsafe.py): distances are 8-connected Dijkstra path lengths on a
 ``failsafe_resolution_m`` grid with every step scaled by cos(pi/8) (so a grid path is never
 longer than the straight segment between its cells' centres), a person passes any cell
-holding one free map cell (a point, not a disc: shorter paths than a body can take), cells
-off the map are unseen and free, and one coarse-cell diagonal is taken off every distance
+holding one free map cell (a point, not a disc: shorter paths than a body can take), free
+map-edge cells that are not seen are sources (anyone may stand beyond them), and one
+coarse-cell diagonal is taken off every distance
 (a source and the robot each lie within half a diagonal of their cells' centres). Distances
 beyond what the longest contingency can use are not computed (T = inf there).
 """
@@ -47,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from planner import failsafe_kernels, pair_kernels
+from planner import failsafe_kernels, fast_kernels, pair_kernels
 from planner.config import PlannerParams
 from planner.primitives import OMEGA, THETA, Limits, PrimitiveLibrary, V, X, Y, rollout
 from planner.state import Command, GridSpec, HumanTrack, Observation, RobotState
@@ -59,12 +73,16 @@ __all__ = [
     "EmergenceMemory",
     "Failsafe",
     "FailsafeLimits",
+    "FailsafeTick",
+    "MapClearance",
     "MotionVerdict",
     "TravelTimeField",
     "Verdict",
     "check_motion",
     "check_paths",
     "contingency_paths",
+    "first_step",
+    "speed_bound_mps",
     "travel_time_field",
 ]
 
@@ -101,15 +119,24 @@ class FailsafeLimits:
 
     @staticmethod
     def from_params(
-        params: PlannerParams, v_max_mps: float, robot_radius_m: float, brake_mps2: float | None = None
+        params: PlannerParams,
+        v_max_mps: float,
+        robot_radius_m: float,
+        brake_mps2: float | None = None,
+        speed_floor_mps: float | None = None,
     ) -> FailsafeLimits:
         """The planner's limits; ``brake_mps2`` (the backend profile's braking limit, when known)
-        lowers ``params.a_brake_mps2``, never raises it."""
+        lowers ``params.a_brake_mps2``, never raises it; ``speed_floor_mps`` (a deploy-time floor,
+        e.g. ``PEEKPASS_HIDDEN_SPEED_BOUND_MPS``) raises ``params.hidden_speed_bound_mps``, never
+        lowers it."""
         motion = Limits.from_params(params, v_max_mps)
         if brake_mps2 is not None and brake_mps2 < motion.a_brake_mps2:
             motion = dataclasses.replace(motion, a_brake_mps2=float(brake_mps2))
+        bound = params.hidden_speed_bound_mps
+        if speed_floor_mps is not None:
+            bound = max(bound, float(speed_floor_mps))
         return FailsafeLimits(
-            speed_bound_mps=params.hidden_speed_bound_mps,
+            speed_bound_mps=bound,
             human_radius_m=params.human_radius_m,
             robot_radius_m=robot_radius_m,
             motion=motion,
@@ -247,6 +274,9 @@ def _body_cells(tracks: Sequence[HumanTrack], grid: GridSpec) -> np.ndarray:
     if not tracks:
         return mask
     xs, ys = grid.cell_centres()
+    if pair_kernels.fast():  # the same cells, compiled (planner.mapping's track discs)
+        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in tracks])
+        return fast_kernels.disc_mask(xs, ys, centres, np.array([float(t.radius_m) for t in tracks]), mask)
     for track in tracks:
         px, py = float(track.position_W[0]), float(track.position_W[1])
         r = float(track.radius_m)
@@ -273,8 +303,8 @@ def travel_time_field(
 
     Returns:
         The field on a window of ``limits.resolution_m`` cells aligned with the map's cells,
-        ``reach_m + cap_m`` around the centre, cut to the map (whose free edge cells are sources:
-        anyone may stand beyond it).
+        ``reach_m + cap_m`` around the centre, cut to the map (whose free edge cells, where not
+        seen, are sources: anyone may stand beyond them).
     """
     g = obs.grid
     block = max(1, int(round(limits.resolution_m / g.resolution_m)))
@@ -293,11 +323,13 @@ def travel_time_field(
     blocked |= _body_cells(obs.tracks, pad_grid)
     threshold = max(0.0, limits.human_radius_m / g.resolution_m - math.sqrt(0.5))
     free_fine = np.ascontiguousarray(~occ_pad[pad:-pad, pad:-pad])
-    # Anyone may stand beyond the map: its free edge cells are sources (a lower bound of any
-    # path from outside, which has to cross them).
+    # Anyone may stand beyond the map where its edge is not seen: those free edge cells are
+    # sources (a lower bound of any path from outside, which has to cross them). Beyond a seen
+    # edge a body would be seen too (the sensors' rays do not stop at the map's edge).
     rr = np.arange(r0, r1)[:, None]
     cc = np.arange(c0, c1)[None, :]
     border = (rr <= 0) | (rr >= g.rows - 1) | (cc <= 0) | (cc >= g.cols - 1)
+    border &= ~_crop(visible, r0, r1, c0, c1, outside=False)
     sources, passable = failsafe_kernels.coarse_layers(blocked, free_fine, border, pad, block, threshold * threshold)
     rows, cols = sources.shape
     grid = GridSpec(g.origin_x_m + c0 * g.resolution_m, g.origin_y_m + r0 * g.resolution_m, res, rows, cols)
@@ -492,7 +524,8 @@ def _first_violation_numpy(
     t_next = np.append(paths.t_s[1:], paths.t_s[-1])
     need = np.where(j < stop[:, None], t_next[None, :] + seg / speed_mps, paths.t_s[None, :])
     active = j <= stop[:, None]
-    gap = np.where(active, t_here - need, np.inf)
+    # A robot that never moves is at rest throughout: contact with it is allowed.
+    gap = np.where(active & (stop[:, None] > 0), t_here - need, np.inf)
     bad = active & ((gap <= 0.0) | (clearance.at(xy) <= lethal_m))
     first = np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1)
     return first, gap.min(axis=1)
@@ -505,7 +538,9 @@ def check_paths(
 
     Between rows the robot moves at most ``|p_{j+1} - p_j|`` and T, a travel time at a bounded
     speed, drops at most that over ``speed_bound_mps``: row j passes when
-    ``T(p_j) - |p_{j+1} - p_j| / speed > t_{j+1}``, the rest row when ``T > t``.
+    ``T(p_j) - |p_{j+1} - p_j| / speed > t_{j+1}``, the rest row when ``T > t``. A contingency
+    that never moves (at rest from the start: standing, or turning on the spot) is at rest
+    throughout and passes whatever T (only the wall check applies).
     """
     m, p = paths.stop.shape
     lethal_m = _lethal_m(limits, clearance, paths)

@@ -196,10 +196,14 @@ def test_walls_and_tracked_bodies_are_not_hidden_space() -> None:
     assert not travel_time_field(tracked, limits).sources.any()
 
 
-def test_people_off_the_map_are_sources_at_its_free_edge() -> None:
+def test_people_off_the_map_are_sources_at_its_free_edge_where_it_is_not_seen() -> None:
     limits = _limits()
-    obs = _observation(8.0, ((0.0, 8.0, 0.0, 3.0), (0.0, 8.0, 5.0, 8.0), (0.0, 0.2, 0.0, 8.0)), (6.5, 4.0))  # open at x = 8
-    field = travel_time_field(obs, limits)
+    corridor = ((0.0, 8.0, 0.0, 3.0), (0.0, 8.0, 5.0, 8.0), (0.0, 0.2, 0.0, 8.0))  # open at x = 8
+    seen = _observation(8.0, corridor, (6.5, 4.0))
+    assert not travel_time_field(seen, limits).sources.any()  # a body beyond a seen edge would be seen
+    xs, _ = seen.grid.cell_centres()
+    unseen_edge = np.broadcast_to(xs[None, :] < 7.9, seen.visible.shape)
+    field = travel_time_field(_observation(8.0, corridor, (6.5, 4.0), visible=unseen_edge), limits)
     t = field.at(np.array([[7.5, 4.0], [3.5, 4.0]]))
     assert t[0] < 0.3 and math.isinf(t[1])
 
@@ -224,6 +228,14 @@ def test_emerged_humans_stay_sources_for_the_hold_then_stop_being_sources() -> N
     assert out[4.9].shape == (1, 2) and out[5.0].shape == (0, 2) and out[5.9].shape == (0, 2)
     # A new episode (time goes back) starts afresh: first seen again.
     assert memory.update(0.0, seen_at(1.0), 2.0).tolist() == [[1.0, 1.0]]
+
+
+def test_the_profile_may_lower_the_braking_limit_and_a_deploy_floor_raise_the_speed_bound() -> None:
+    params = PlannerParams(hidden_speed_bound_mps=1.5)
+    assert FailsafeLimits.from_params(params, 3.0, 0.3, brake_mps2=1.0).motion.a_brake_mps2 == 1.0
+    assert FailsafeLimits.from_params(params, 3.0, 0.3, brake_mps2=5.0).motion.a_brake_mps2 == 2.0
+    assert FailsafeLimits.from_params(params, 3.0, 0.3, speed_floor_mps=2.0).speed_bound_mps == 2.0
+    assert FailsafeLimits.from_params(params, 3.0, 0.3, speed_floor_mps=1.0).speed_bound_mps == 1.5
 
 
 def test_a_contingency_holds_the_tick_then_brakes_at_the_limit_to_rest() -> None:
@@ -261,6 +273,12 @@ def test_check_motion_refuses_full_speed_towards_unseen_space_and_admits_braking
     near = _hallway(10.0, 13.0)
     assert not check_motion(near, Command(3.0, 0.0), limits).admissible
     assert not check_motion(near, Command(0.0, 0.0), limits).admissible
+    # At rest, standing (or turning on the spot) is admissible whoever may come: contact with a
+    # robot at rest is allowed; creeping off is not with someone hidden within reach.
+    touching = _hallway(10.0, 10.6)
+    at_rest = Observation(**{**touching.__dict__, "robot": RobotState(10.0, 3.0, 0.0, 0.0)})
+    assert check_motion(at_rest, Command(0.0, 0.5), limits).admissible
+    assert not check_motion(at_rest, Command(0.2, 0.0), limits).admissible
     far = _hallway(10.0, 16.0)
     assert not check_motion(far, Command(3.0, 0.0), limits).admissible
     verdict = check_motion(far, Command(0.0, 0.0), limits)
@@ -300,7 +318,8 @@ def test_the_compiled_check_and_field_are_the_numpy_references(seed: int) -> Non
     obs = _observation(8.0, rects, (2.0, 4.0))
     xs, ys = obs.grid.cell_centres()
     visible = np.hypot(xs[None, :] - 2.0, ys[:, None] - 4.0) < rng.uniform(2.0, 4.0)
-    obs = Observation(**{**obs.__dict__, "visible": visible})
+    tracks = tuple(HumanTrack(i, p, np.zeros(2), p[None, :], 0.1, 0.25) for i, p in enumerate(rng.uniform(1.0, 7.0, (3, 2))))
+    obs = Observation(**{**obs.__dict__, "visible": visible, "tracks": tracks})
     limits = _limits()
     starts = np.column_stack([np.full(40, 2.0), np.full(40, 4.0), rng.uniform(-1, 1, 40), rng.uniform(0, 3, 40),
                               rng.uniform(-1, 1, 40)])
