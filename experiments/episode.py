@@ -23,6 +23,8 @@ ground-truth metrics (``sim.metrics``) the runner records each tick's
   planners without predictions or with ``panic=False``;
 - ``planner_ms_mean`` / ``planner_ms_max``: planning time per tick [ms]
   (wall-clock, so they are left out of ``deterministic_metrics``);
+- ``governor_ms_mean`` / ``governor_ms_max``: the governor's time per tick [ms]
+  (wall-clock; None with ``raw``);
 - ``oncoming_gone_by_s``: in scenes with placed walkers of role
   ``"oncoming"`` (``demo-oncoming``), the time of the first tick whose
   observation has every one of them behind the robot along the route (or
@@ -67,7 +69,7 @@ from sim.steering import REAR_WALKERS
 STACKS = ("shipped", "raw")
 
 #: Metrics that depend on wall-clock time, not on the seed.
-TIMING_KEYS = ("planner_ms_mean", "planner_ms_max")
+TIMING_KEYS = ("planner_ms_mean", "planner_ms_max", "governor_ms_mean", "governor_ms_max")
 
 #: called after every tick's advance with the backend, the planner, the tick's
 #: observation and its plan (``peekpass run --record`` records through it)
@@ -176,6 +178,7 @@ def run_episode(
     states = [_row(backend)]
     failed_peeks = 0.0
     plan_ms: list[float] = []
+    govern_ms: list[float] = []
     oncoming = [i for i, h in enumerate(scenario.placed) if h.role == "oncoming"]
     gone_by_s: float | None = None
     meter = PanicMeter(dt_s) if panic and measures_panic(plan_obj) else None
@@ -192,7 +195,9 @@ def run_episode(
             plan_ms.append((time.perf_counter() - t0) * 1e3)
             command = result.command
             if governor is not None:
+                t1 = time.perf_counter()
                 command = _govern(governor, plan_obj, obs, result, dt_s)
+                govern_ms.append((time.perf_counter() - t1) * 1e3)
             if meter is not None:
                 meter.tick(backend, plan_obj, obs, command)
             backend.send(command)
@@ -223,6 +228,8 @@ def run_episode(
     metrics["robot_rear_contacts"] = rear.robot_rear_contacts
     metrics["planner_ms_mean"] = float(np.mean(plan_ms)) if plan_ms else 0.0
     metrics["planner_ms_max"] = float(np.max(plan_ms)) if plan_ms else 0.0
+    metrics["governor_ms_mean"] = float(np.mean(govern_ms)) if govern_ms else None
+    metrics["governor_ms_max"] = float(np.max(govern_ms)) if govern_ms else None
     if oncoming:
         metrics["oncoming_gone_by_s"] = gone_by_s
     if predictor is not None:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from experiments.episode import TIMING_KEYS
 from experiments.errors import UsageError
 from experiments.sweeps import summary
 from experiments.sweeps.cli import _filter, cli_sweep, sweep
@@ -97,7 +98,7 @@ def test_local_processes_and_dask_cluster_give_the_same_metrics(tmp_path: Path) 
                                   dashboard_address=None) as cluster:
         remote = run_sweep(configs, tmp_path / "dask", cluster=cluster.scheduler_address, progress=False)
     assert remote.ran == 2 and not remote.failed
-    drop = {"planner_ms_mean", "planner_ms_max"}
+    drop = set(TIMING_KEYS)
     for a, b in zip(local.outcomes, remote.outcomes, strict=True):
         assert {k: v for k, v in a.metrics.items() if k not in drop} == {
             k: v for k, v in b.metrics.items() if k not in drop

@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 
+from experiments.episode import TIMING_KEYS
 from experiments.sweeps import runner
 from experiments.tuning.engine import Progress, StopSignal, TuningEngine, job_points
 from experiments.tuning.grid import TuningSpec
@@ -50,7 +51,7 @@ def test_seeds_0_and_1_of_a_job_are_different_episodes(tmp_path: Path) -> None:
     TuningEngine(store, nice=0).run(job.job_id)
     by_seed = {o.config.seed: o.metrics for _, o in store.episodes(job.job_id)}
     assert sorted(by_seed) == [0, 1]
-    drop = {"seed", "planner_ms_mean", "planner_ms_max"}
+    drop = {"seed", *TIMING_KEYS}
     a, b = ({k: v for k, v in m.items() if k not in drop} for m in (by_seed[0], by_seed[1]))
     assert a != b and a["min_distance_m"] != b["min_distance_m"]
     (point,) = job_points(store, store.get_job(job.job_id), "time_to_goal_s", "min_distance_m")  # type: ignore[arg-type]
