@@ -28,9 +28,11 @@ order they act on each tick:
    else is clipped to the largest admissible fraction of it, or the stored
    contingency runs. It needs the tick's ``Observation`` (``govern(..., obs=...)``).
 
-On a hold, a timeout or a fault (not the e-stop) the governor sends the stored
-contingency's twist, never faster than the robot moves, instead of a hard zero:
-the robot brakes along the path the test verified.
+On a hold, a fault (a planner deadline fault included) or a stale planner
+command the governor sends the stored contingency's twist, at least braking at
+the limit from the robot's speed, instead of a hard zero: the robot brakes along
+the path the test verified. The e-stop and teleop silence (hold-to-drive) stay
+hard zeros.
 
 The e-stop latches: it clears only on an explicit ``reset_estop()``. No
 automatic restart (ISO 3691-4): an e-stop, any fault the governor sees and any
@@ -371,8 +373,8 @@ class SafetyGovernor:
         self, decision: Decision, obs: Observation, hold_s: float, admitted: bool, bound_mps: float | None
     ) -> Decision:
         """The fail-safe layer: test a driving command; run the stored contingency when held."""
-        if decision.source is Source.ESTOP:
-            return decision
+        if decision.source is Source.ESTOP or (decision.source is Source.TIMEOUT and self._mode == "teleop"):
+            return decision  # a hard zero: the e-stop, and teleop's hold-to-drive on silence
         if decision.source in HOLDING_SOURCES:
             along = self.gate.contingency_command(obs, hold_s)
             if along == decision.command:

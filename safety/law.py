@@ -14,8 +14,9 @@ stores the last admissible contingency. The governor applies the same test, with
 - when no fraction is admissible the stored contingency runs (braking at the limit from here
   when none is stored).
 
-On a hold, a timeout or a fault the governor runs the stored contingency instead of a hard zero
-(``FailsafeGate.contingency_command``): never faster than the robot moves now.
+On a hold, a fault or a stale planner command the governor runs the stored contingency instead
+of a hard zero (``FailsafeGate.contingency_command``): at least braking at the limit from the
+robot's speed now.
 
 The planner may run in a child process (``app.planner_process``), so the gate builds its own
 travel-time field from the observation and keeps its own emergence memory; nothing the planner
@@ -50,6 +51,8 @@ __all__ = ["CLIP_LEVELS", "FailsafeGate", "GateOutcome", "admitted", "hidden_spe
 
 #: Fractions of a refused command tried, largest first (the last, 0, brakes).
 CLIP_LEVELS = np.linspace(1.0, 0.0, 9)
+#: Below this a contingency's speed is rest: the held command is a stop [m/s].
+REST_MPS = 1e-3
 #: A command counts as braking when it is at least this fraction of the braking limit slower.
 BRAKING_FRACTION = 0.5
 
@@ -153,19 +156,20 @@ class FailsafeGate:
         return False
 
     def contingency_command(self, obs: Observation, tick_s: float) -> Command:
-        """The stored contingency's twist at ``obs.time_s``, never faster than the robot moves now
-        (after a stop the robot may have braked harder); braking at the limit with none stored."""
+        """The stored contingency's twist at ``obs.time_s``, and at least braking at the limit from
+        the robot's speed now (after a stop the robot may be slower than the contingency says);
+        braking at the limit with none stored. A stop once that reaches rest."""
         robot = obs.robot
         limits = self.limits(obs, tick_s)
-        if self.stored is not None and obs.time_s >= self.stored.start_time_s:
-            along = self.stored.command_at(obs.time_s, limits.tick_s)
-            v = math.copysign(min(abs(along.v_mps), abs(robot.v_mps)), robot.v_mps) if along.v_mps * robot.v_mps > 0 else 0.0
-            return Command(v, along.omega_radps if v != 0.0 else 0.0)
         v = max(0.0, abs(robot.v_mps) - limits.motion.a_brake_mps2 * limits.tick_s)
         dw = limits.motion.omega_acc_max_radps2 * limits.tick_s
         w = robot.omega_radps
         w = max(0.0, w - dw) if w >= 0.0 else min(0.0, w + dw)
-        return Command(math.copysign(v, robot.v_mps), w) if v > 0.0 else Command.stop()
+        if self.stored is not None and obs.time_s >= self.stored.start_time_s:
+            along = self.stored.command_at(obs.time_s, limits.tick_s)
+            v = min(v, abs(along.v_mps)) if along.v_mps * robot.v_mps > 0.0 else 0.0
+            w = along.omega_radps
+        return Command(math.copysign(v, robot.v_mps), w) if v > REST_MPS else Command.stop()
 
     def gate(self, obs: Observation, command: Command, tick_s: float, bound_mps: float | None = None) -> GateOutcome:
         """Apply the fail-safe test to ``command`` held for ``tick_s`` from ``obs``'s robot state.

@@ -51,8 +51,8 @@ class SimClock:
         return self.offset_s + t
 
 
-def serve(tmp_path: Path, scenario: Scenario, demo: bool = False) -> tuple[TestClient, Runtime]:
-    settings = fast_settings(data_dir=tmp_path, demo=demo, realtime=False, tick_hz=20.0)
+def serve(tmp_path: Path, scenario: Scenario, demo: bool = False, failsafe: bool = True) -> tuple[TestClient, Runtime]:
+    settings = fast_settings(data_dir=tmp_path, demo=demo, realtime=False, tick_hz=20.0, failsafe=failsafe)
     sim = SimBackend(scenario, missions=True)
     runtime = Runtime(settings, backend=sim, planner=GoalPlanner(speed_mps=1.5), clock=SimClock(sim))
     return TestClient(create_app(settings, runtime=runtime)), runtime
@@ -144,17 +144,28 @@ def test_a_timeout_fails_the_mission_and_goals_are_refused_until_a_reset(
     assert finished(client, again["id"])["status"] == "succeeded"
 
 
-def test_a_wall_collision_fails_the_mission_with_its_reason_and_needs_a_reset(
-    served: tuple[TestClient, Runtime],
-) -> None:
+def test_a_wall_collision_fails_the_mission_with_its_reason_and_needs_a_reset(tmp_path: Path) -> None:
+    """The governor's fail-safe keeps the robot off walls (its contingencies' swept discs), so it is
+    off here: a planner that drives into the wall."""
+    client, runtime = serve(tmp_path, placed_scenario((WALKER,), max_time_s=LIMIT_S), failsafe=False)
+    with client:
+        wait_for(lambda: runtime.snapshot.seq >= 2, timeout_s=10.0)
+        wall = post(client, 4.0, 1.4, tolerance_m=0.05)  # the centre cannot come within 0.05 m of it
+        done = finished(client, wall["id"])
+        assert (done["status"], done["reason"]) == ("failed", "collision")
+        assert runtime.backend.outcome == "collision"
+        r = client.post("/api/missions", json={"goal": {"x": 8.0, "y": LANE_Y}})
+        assert r.status_code == 409 and "collision" in r.json()["detail"]
+        assert stored(client)[wall["id"]]["metrics"]["collisions_wall"] == 1
+
+
+def test_the_governor_keeps_a_planner_that_aims_at_the_wall_off_it(served: tuple[TestClient, Runtime]) -> None:
     client, runtime = served
-    wall = post(client, 4.0, 1.4, tolerance_m=0.05)  # the centre cannot come within 0.05 m of it
+    wall = post(client, 4.0, 1.4, tolerance_m=0.05)
     done = finished(client, wall["id"])
-    assert (done["status"], done["reason"]) == ("failed", "collision")
-    assert runtime.backend.outcome == "collision"
-    r = client.post("/api/missions", json={"goal": {"x": 8.0, "y": LANE_Y}})
-    assert r.status_code == 409 and "collision" in r.json()["detail"]
-    assert stored(client)[wall["id"]]["metrics"]["collisions_wall"] == 1
+    assert (done["status"], done["reason"]) == ("failed", "timeout")
+    assert stored(client)[wall["id"]]["metrics"]["collisions_wall"] == 0
+    assert runtime.governor.failsafe_clips > 0
 
 
 def test_demo_laps_are_stored_as_what_they_were(tmp_path: Path) -> None:

@@ -2,9 +2,10 @@
 
 Each test runs a mission in ``auto`` on the simulator, injects a stop (drive
 fault, planner exception, observe failure, e-stop), removes its cause, resets,
-and counts the non-zero commands that reach the backend over the next ticks:
-none until the operator resumes (``POST /api/mode`` -> ``Runtime.set_mode``),
-then the planner drives again. Ticks are run by hand (``realtime=False``), so
+and checks the commands that reach the backend over the next ticks: braking
+(the governor runs its stored contingency, never speeding up) to a stop within
+``BRAKE_TICKS``, then zeros until the operator resumes (``POST /api/mode`` ->
+``Runtime.set_mode``), then the planner drives again. Ticks are run by hand (``realtime=False``), so
 the counts do not depend on the machine's speed.
 """
 
@@ -22,6 +23,8 @@ from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner
 
 HOLD_TICKS = 30
+#: a stop runs the governor's stored contingency: from 0.5 m/s at 2 m/s^2 and 20 Hz, at rest in 5 ticks
+BRAKE_TICKS = 6
 
 
 class RecordingSim(SimBackend):
@@ -54,6 +57,13 @@ def moving(commands: list[Command]) -> int:
     return sum(1 for c in commands if c.v_mps != 0.0 or c.omega_radps != 0.0)
 
 
+def braking_to_rest(commands: list[Command], speeds: list[float]) -> bool:
+    """Each command slower than the robot moved when it was sent (``speeds``, observed at those
+    ticks), and at rest after ``BRAKE_TICKS``."""
+    braking = all(abs(c.v_mps) < v or c == Command.stop() for c, v in zip(commands, speeds, strict=True))
+    return braking and moving(commands[BRAKE_TICKS:]) == 0
+
+
 @pytest.fixture
 def driving(tmp_path: Path) -> tuple[Runtime, RecordingSim, GoalPlanner]:
     """A runtime driving a mission in auto on the simulator (no loop thread)."""
@@ -67,17 +77,21 @@ def driving(tmp_path: Path) -> tuple[Runtime, RecordingSim, GoalPlanner]:
     return runtime, backend, planner
 
 
-def ticks(runtime: Runtime, n: int) -> None:
+def ticks(runtime: Runtime, n: int) -> list[float]:
+    """Run ``n`` ticks; the robot's observed speed at each (0 without an observation)."""
+    speeds = []
     for _ in range(n):
-        runtime.tick()
+        obs = runtime.tick().obs
+        speeds.append(0.0 if obs is None else abs(obs.robot.v_mps))
+    return speeds
 
 
 def assert_held_then_resumed(runtime: Runtime, backend: RecordingSim) -> None:
-    """After the reset: HOLD_TICKS ticks of zero commands, then resume drives."""
+    """After the reset: HOLD_TICKS ticks braking to rest and staying there, then resume drives."""
     mark = len(backend.sent)
-    ticks(runtime, HOLD_TICKS)
+    speeds = ticks(runtime, HOLD_TICKS)
     assert len(backend.sent) - mark == HOLD_TICKS
-    assert moving(backend.sent[mark:]) == 0, "the planner restarted without a resume"
+    assert braking_to_rest(backend.sent[mark:], speeds), "the planner restarted without a resume"
     assert runtime.governor.on_hold and runtime.snapshot.decision is not None
     assert "resume" in runtime.snapshot.decision.reasons[0]
     assert runtime.missions.active is not None, "the mission is still there, waiting"
@@ -93,8 +107,9 @@ def test_a_drive_fault_reset_leaves_the_planner_on_hold(
 ) -> None:
     runtime, backend, _ = driving
     backend.fault = "right node 1: no heartbeat"
-    ticks(runtime, 3)
-    assert backend.sent[-1] == Command.stop()
+    mark = len(backend.sent)
+    speeds = ticks(runtime, 3)
+    assert braking_to_rest(backend.sent[mark:], speeds)
     assert runtime.governor.hold_reason.startswith("fault: right node 1")
     backend.fault = ""  # the cause is gone (heartbeats back) ...
     runtime.reset_estop()  # ... and the operator resets
@@ -154,8 +169,8 @@ def test_resuming_while_the_fault_is_still_there_does_not_drive(
     ticks(runtime, 2)
     runtime.set_mode("auto")  # pressed too early: the fault is still active
     mark = len(backend.sent)
-    ticks(runtime, 5)
-    assert moving(backend.sent[mark:]) == 0
+    speeds = ticks(runtime, 5)
+    assert braking_to_rest(backend.sent[mark:], speeds)
     backend.fault = ""
     assert_held_then_resumed(runtime, backend)
 
