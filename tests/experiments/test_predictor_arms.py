@@ -40,7 +40,7 @@ def test_predictor_arms_repeat_only_the_predicting_planners() -> None:
     arms = predictor_arms([peek, psmm], ("cv", "resmix"), "cv", uses_predictor)
     assert [(c.planner, c.predictor) for c in arms] == [("peek", None), ("peek", "resmix"), ("psmm", None)]
     # the default predictor's arm is the very episode a sweep without arms runs (same key as before arms existed)
-    assert arms[0] == peek and arms[0].key == "55eee3d72f27457e"  # RESULT_SCHEMA 4, no predictor field in it
+    assert arms[0] == peek and arms[0].key == "b8ab90627b10a15d"  # RESULT_SCHEMA 5 (stack shipped), no predictor field
     assert arms[1].key != peek.key
     assert [c.row_fields()["planner"] for c in arms] == ["peek", "peek+resmix", "psmm"]
     assert arms[1].row_fields()["predictor"] == "resmix" and "predictor" not in arms[0].row_fields()

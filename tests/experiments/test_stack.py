@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -13,7 +14,9 @@ from app.cli import main
 from app.runtime import Runtime
 from app.settings import Settings
 from experiments.episode import run_episode
-from experiments.sweeps.config import EpisodeConfig
+from experiments.sweeps import summary
+from experiments.sweeps.config import STACKS, EpisodeConfig
+from experiments.sweeps.runner import run_sweep
 from planner.state import Command, Maneuver, Observation, PlanResult
 from safety import SafetyGovernor, SafetyLimits
 from tests.app.fakes import GoalPlanner, HallwayBackend
@@ -88,3 +91,12 @@ def test_the_sweep_key_and_row_carry_the_stack() -> None:
 def test_headless_episodes_use_the_limits_serve_builds_from_the_default_settings() -> None:
     runtime = Runtime(Settings(viser=False, record=False), backend=HallwayBackend(), planner=GoalPlanner())
     assert runtime.governor.limits == SafetyLimits()
+
+
+def test_sweep_rows_and_summaries_name_the_stack_each_episode_ran(tmp_path: Path) -> None:
+    configs = [EpisodeConfig("overtake", "follow", 0, max_time_s=1.0, stack=stack) for stack in STACKS]
+    report = run_sweep(configs, tmp_path, progress=False)
+    rows = sorted((o.row() for o in report.outcomes), key=lambda r: str(r["stack"]))
+    assert [(r["stack"], r["governor_clips"]) for r in rows] == [("raw", None), ("shipped", 0)]
+    line = summary.stack_line(rows)
+    assert line.startswith("Stack: **raw**") and "**shipped**" in line
