@@ -59,8 +59,10 @@ def held_records(caplog: pytest.LogCaptureFixture) -> list[str]:
 
 
 def assert_held(client: TestClient, runtime: Runtime, kind: str, reason: str) -> None:
-    """Held with ``kind``/``reason`` in the state, the frame and the health, and stopped."""
+    """Held with ``kind``/``reason`` in the state, the frame and the health, and stopped (a robot
+    that was moving first brakes to rest along the governor's stored contingency)."""
     wait_for(lambda: (held(client) or {}).get("kind") == kind, timeout_s=10.0)
+    wait_for(lambda: state(client)["command"] == {"v": 0.0, "omega": 0.0}, timeout_s=10.0)
     s = state(client)
     assert s["held"] == {"kind": kind, "reason": reason} and s["source"] == kind
     assert s["command"] == {"v": 0.0, "omega": 0.0}
@@ -115,6 +117,7 @@ def test_planner_deadline_misses_hold_the_robot(served: tuple[TestClient, Runtim
     planner.delay_s = 2.5 / runtime.settings.tick_hz  # over two periods: each tick a miss
     try:
         wait_for(lambda: (held(client) or {}).get("kind") == "fault", timeout_s=10.0)
+        wait_for(lambda: state(client)["command"]["v"] == 0.0, timeout_s=10.0)  # braked to rest
         s = state(client)
         assert s["held"]["reason"].startswith("fault: planner ")  # missed N deadlines / took ... ms
         assert s["source"] == "fault" and s["command"]["v"] == 0.0
