@@ -113,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rosbag", default=None, metavar="OUT_DIR",
                      help="also write the run as a ROS 2 bag (rosbag2, MCAP) in this new folder")
     _perception_options(run)
+    run.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
 
     replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
     replay.add_argument("file")
@@ -163,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="both",
         help="laned (R1): which weights move the ratio 1/(c1 c3) (both: each by the square root)",
     )
+    sweep.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
 
     bench = sub.add_parser("bench", help="benchmarks")
     bench.add_argument("target", choices=list(BENCHMARKS))
@@ -253,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--cluster", default=None, help="Dask scheduler address (as for sweep)")
     tune.add_argument("--resume", default=None, metavar="JOB", help="continue an interrupted job")
     tune.add_argument("--json", action="store_true", help="print one JSON object")
+    tune.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
 
     export = sub.add_parser("export-rosbag", help="write a recording as a ROS 2 bag (rosbag2, MCAP storage)")
     export.add_argument("run", metavar="RUN.mcap")
@@ -285,6 +288,7 @@ def build_parser() -> argparse.ArgumentParser:
     golden.add_argument("--planner", default="peek",
                         help="sensitivity: the planner whose commands are re-planned with the robot nudged 1e-12 m")
     golden.add_argument("--dir", default=None, help="golden set folder (default tests/golden)")
+    golden.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
     return parser
 
 

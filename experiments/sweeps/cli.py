@@ -164,6 +164,8 @@ def sweep(
             raise UsageError("--perception tracker runs in the peekpass simulator only")
         configs = [dataclasses.replace(c, perception=opts.perception) for c in configs]
         notes.append(f"Perception: the lidar tracker ({opts.perception}) instead of truth, in every episode.")
+    stack = "raw" if opts.raw or opts.env == "highway" else "shipped"
+    configs = [dataclasses.replace(c, stack=stack) for c in configs]
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
     if opts.holds is not None:
@@ -174,6 +176,8 @@ def sweep(
         notes.append(f"Reduced grid: speeds={opts.speeds or 'figure default'}, scenarios="
                      f"{opts.scenarios or 'figure default'}, max_time_s={opts.max_time_s or 'scenario default'}.")
     stem = figure_name if opts.env == "peekpass" else f"{figure_name}-{opts.env}"
+    if stack == "raw" and opts.env == "peekpass":
+        stem += "-raw"
     if opts.vary != "both":
         stem += f"-vary-{opts.vary}"
         notes.append(f"R1 moves the ratio 1/(c1 c3) with {opts.vary} alone (the other weight at its default).")
@@ -271,6 +275,7 @@ def cli_sweep(args: argparse.Namespace,
         rear_models=_names(getattr(args, "rear_models", None) or getattr(args, "rear_model", None), "--rear-models"),
         holds=_floats(getattr(args, "holds", None), "--holds"),
         perception=_perception(args),
+        raw=bool(getattr(args, "raw", False)),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

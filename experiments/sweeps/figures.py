@@ -47,6 +47,7 @@ class SweepOptions:
         perception: a ``perception.perception_spec`` text: every episode's planner gets the
             lidar tracker's tracks with those faults (None: truth; the ``perception`` figure
             takes its faults but the missed-detection rate from it).
+        raw: run the planner alone (``EpisodeConfig.stack == "raw"``) instead of the shipped stack.
     """
 
     quick: bool = False
@@ -63,6 +64,7 @@ class SweepOptions:
     rear_models: tuple[str, ...] | None = None
     holds: tuple[float, ...] | None = None
     perception: str | None = None
+    raw: bool = False
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""

@@ -146,6 +146,7 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
         rear_walkers=config.rear_walkers,
         hold_m=config.hold_m,
         perception=None if config.perception is None else parse_perception_spec(config.perception),
+        raw=config.stack == "raw",
     )
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))
@@ -170,6 +171,7 @@ def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
     metrics.setdefault("panic_dodges", None)
     metrics.setdefault("rear_contacts", None)
     metrics.setdefault("robot_rear_contacts", None)
+    metrics["stack"] = "raw"  # the highway adapter drives the planner's command (no governor)
     return metrics
 
 
