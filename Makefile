@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml requirements.lock
 	@test -x $(BIN)/python || { echo "peekpass: creating $(VENV)"; $(PY) -m venv $(VENV); }
 	@echo "peekpass: installing $$(grep -c '^[a-z0-9]' requirements.lock) locked packages into $(VENV) (a few minutes on a fresh machine)"
 	@$(BIN)/python -m pip install --require-hashes --no-deps -r requirements.lock 2>&1 | { $(PIPQUIET); } \
-	  | awk -v n="$$(grep -c '^[a-z0-9]' requirements.lock)" '/^Collecting / {i++; printf "\r  %d/%d %-40s", i, n, $$2; fflush(); next} /^Requirement already satisfied/ {i++; printf "\r  %d/%d %-40s", i, n, $$4; fflush(); next} /^(ERROR|error)/ {print} END {print ""}' 
+	  | awk -v n="$$(grep -c '^[a-z0-9]' requirements.lock)" '/^(Collecting|Processing) / {i++; printf "\r  %d/%d %-40s", i, n, $$2; fflush(); next} /^Requirement already satisfied/ {i++; printf "\r  %d/%d %-40s", i, n, $$4; fflush(); next} /^(ERROR|error)/ {print} END {printf "\r  %d packages from the lock are in place%-40s\n", n, ""}' 
 	@echo "peekpass: installing peekpass itself (editable)"
 	@$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e . 2>&1 | { $(PIPQUIET); }
 	@touch $(STAMP)
