@@ -180,10 +180,13 @@ def test_if_it_ever_stops_health_degrades_and_the_robot_holds(
         assert health["status"] == "degraded"
         assert any("reserved e-stop listener" in r and "stopped" in r for r in health["reasons"])
         wait_for(lambda: any("reserved e-stop listener" in f for f in runtime.snapshot.faults))
+        # A hold brakes along the stored fail-safe contingency to rest (not a jump to zero).
+        wait_for(lambda: runtime.snapshot.decision is not None and runtime.snapshot.decision.command.v_mps == 0.0,
+                 timeout_s=10.0)
         seq = runtime.snapshot.seq
         wait_for(lambda: runtime.snapshot.seq >= seq + 3)
         assert runtime.snapshot.decision is not None
-        assert runtime.snapshot.decision.command.v_mps == 0.0
+        assert runtime.snapshot.decision.command.v_mps == 0.0  # and it stays at rest
         assert runtime.governor.on_hold
         assert any("reserved e-stop listener" in f
                    for f in client.get("/api/state").json()["faults"])

@@ -142,11 +142,13 @@ def test_when_no_candidate_is_admissible_the_stored_contingency_brings_the_robot
 
 
 def test_with_the_fail_safe_off_the_recorded_golden_ticks_come_out_as_recorded() -> None:
-    """failsafe=0 restores the old behaviour: the golden open loop (recorded before the fail-safe)
-    is reproduced term for term and command for command."""
-    observations = golden.load_observations()
+    """failsafe=0 restores the old behaviour: the golden open loop recorded before the fail-safe
+    (kept in tests/golden/failsafe-off/, from the commit before the set was re-recorded for the
+    shipped stack) is reproduced term for term and command for command."""
+    before = golden.DEFAULT_DIR / "failsafe-off"
+    observations = golden.load_observations(before)
     planner = PeekPassPlanner(PlannerParams(failsafe=0), name="peek")
-    recorded = golden.load_open_loop()
+    recorded = golden.load_open_loop(before)
     commands = np.zeros((len(observations), 2))
     rows = []
     for i, obs in enumerate(observations):
