@@ -340,7 +340,8 @@ def test_params_patched_during_a_tick_apply_together_on_the_next(tmp_path: Path)
 
     with TestClient(create_app(runtime.settings, runtime=runtime)) as client:
         version = client.get("/api/params").json()["version"]  # (also warms the thread pool)
-        wait_for(lambda: len(planner.seen) >= 1 and not planner.planning.is_set())
+        # the first plan waits for start-up (the governor's fail-safe kernels compile on a cold cache)
+        wait_for(lambda: len(planner.seen) >= 1 and not planner.planning.is_set(), timeout_s=30.0)
         assert planner.planning.wait(3.0)  # a plan has just begun: 0.25 s to land the patch
         in_flight = len(planner.seen)  # index of the plan now running
         watching.set()
