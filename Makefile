@@ -55,8 +55,14 @@ imports: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
+# Two pytest-xdist workers (the 2-core machine's cores), a test file per worker at a time so
+# module-scoped servers and fixtures are built once, the slowest tests listed at the end; then,
+# alone, the few tests (marked serial) whose bounds are wall-clock times an issue states.
+PYTEST_WORKERS ?= 2
 pytest: $(STAMP) browser-deps
-	$(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow"
+	$(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow and not serial" -n $(PYTEST_WORKERS) \
+	  --dist loadfile --durations=25
+	$(BIN)/python -m pytest -q -p no:cacheprovider -m "serial and not slow"
 
 # The long checks (marked slow: the wheel in a fresh virtualenv, every scenario's tuning defaults);
 # .ci/run runs them after `make test`.

@@ -40,7 +40,9 @@ def _fingerprint(directory: Path) -> list[tuple[str, int, int]]:
     return out
 
 
-REAL_DATA_DIR = _real_data_dir()
+#: Found once, by the first process: pytest-xdist's workers inherit the sandboxed environment, so
+#: they read the real directory from this variable rather than from their (sandboxed) HOME.
+REAL_DATA_DIR = Path(os.environ.setdefault("PEEKPASS_TESTS_REAL_DATA_DIR", str(_real_data_dir())))
 _REAL_BEFORE = _fingerprint(REAL_DATA_DIR)
 SANDBOX = Path(tempfile.mkdtemp(prefix="peekpass-tests-"))
 for _name, _sub in (("HOME", "home"), ("XDG_DATA_HOME", "xdg-data"), ("PEEKPASS_DATA_DIR", "data")):

@@ -43,7 +43,9 @@ def free_port() -> int:
 
 @pytest.fixture(scope="module")
 def served() -> Iterator[tuple[str, Runtime]]:
-    runtime = Runtime(fast_settings(), backend=HallwayBackend(), planner=GoalPlanner(speed_mps=0.6))
+    # a 2 s teleop timeout: a browser starved of CPU (a loaded CI machine) may repeat a held
+    # key late; the timeout itself is tested with an injected clock (test_teleop_timeout.py)
+    runtime = Runtime(fast_settings(teleop_timeout_s=2.0), backend=HallwayBackend(), planner=GoalPlanner(speed_mps=0.6))
     port = free_port()
     config = uvicorn.Config(create_app(runtime.settings, runtime=runtime), host="127.0.0.1",
                             port=port, log_level="warning", ws="websockets-sansio")
@@ -152,13 +154,13 @@ def test_estop_button_stops_the_robot(page: Any, served: tuple[str, Runtime]) ->
 def test_holding_w_drives_and_letting_go_stops(page: Any, served: tuple[str, Runtime]) -> None:
     _, runtime = served
     page.click("#mode-teleop")
-    wait_for(lambda: runtime.governor.mode == "teleop", timeout_s=2.0)
+    wait_for(lambda: runtime.governor.mode == "teleop", timeout_s=10.0)
     page.locator("#map").hover()
     page.keyboard.down("w")
     try:
         wait_for(lambda: runtime.snapshot.decision is not None
                  and runtime.snapshot.decision.source == "teleop"
-                 and runtime.snapshot.decision.command.v_mps > 0.3, timeout_s=2.0)
+                 and runtime.snapshot.decision.command.v_mps > 0.3, timeout_s=10.0)
     finally:
         page.keyboard.up("w")
     # the page sends a stop and stops repeating (the teleop timeout, counted in ticks with

@@ -135,7 +135,8 @@ def test_predictor_failure_falls_back_to_constant_velocity_and_says_so(
     backend = HallwayBackend(human_x_m=4.0)
     planner = PeekPassPlanner()
     planner.update_params({"predictor": "sgan"})  # the operator picks the learned predictor
-    runtime = Runtime(fast_settings(data_dir=tmp_path, realtime=False, demo=True),
+    # a 2 Hz loop: its 0.5 s deadline leaves a loaded machine room for the real planner's ticks
+    runtime = Runtime(fast_settings(data_dir=tmp_path, realtime=False, demo=True, tick_hz=2.0),
                       backend=backend, planner=planner)
     runtime.missions.add(15.0, 0.0, 0.5)
     snaps = [runtime.tick() for _ in range(4)]

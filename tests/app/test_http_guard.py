@@ -32,6 +32,9 @@ from tests.app.attacks import start_connect_flood
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 
+#: Their bounds are wall-clock times: `make test` runs this file alone, after the parallel tests.
+pytestmark = pytest.mark.serial
+
 #: the start of a request that never finishes (no blank line)
 PARTIAL_HEAD = b"POST /api/estop HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: appl"
 

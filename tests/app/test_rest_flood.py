@@ -37,6 +37,9 @@ from planner.config import PlannerParams
 from tests.app.attacks import start_rest_flood
 from tests.app.conftest import wait_for
 
+#: Their bounds are wall-clock times: `make test` runs this file alone, after the parallel tests.
+pytestmark = pytest.mark.serial
+
 RUNS = 830
 CLIENTS = 40
 FLOOD_S = 16.0

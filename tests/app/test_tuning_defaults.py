@@ -88,6 +88,7 @@ def test_the_default_job_on_overtake_plots_more_than_a_flat_line(client: TestCli
                for p in job["points"])
 
 
+@pytest.mark.slow  # both scenarios are also cases of the every-scenario test below
 @pytest.mark.parametrize("scenario", ["overtake", "crossing"])
 def test_a_quick_default_job_plots_two_values_or_more(client: TestClient, scenario: str) -> None:
     defaults = _defaults(client)
