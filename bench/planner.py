@@ -11,7 +11,7 @@ disturbed by other work on a shared machine) and candidate-sample
 evaluations per second (candidates x (human samples + Psi samples) / tick).
 For ``peek`` the planner it replaced (``peek-frontier``, the frontier-only
 rho) is timed in the same run on the same scenes, tick for tick. The numpy
-reference path of the same planner (``planner.pair_kernels.backend("numpy")``)
+reference path of the same planner (``planner.fast.base.backend("numpy")``)
 is timed tick for tick too, and the report gives the fast path's speedup over
 it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``); with the
 fail-safe on (``planner.failsafe``), the travel-time field and the admissibility test
@@ -44,7 +44,7 @@ from tqdm import tqdm
 from bench import planner_heldout
 from bench.planner_heldout import peek_stages
 from experiments.errors import UsageError
-from planner import pair_kernels
+from planner.fast import base as kernels
 from planner.registry import UnknownPlannerError, make_planner, uses_predictor
 from planner.state import Observation, RobotState
 from planner.synthetic import Walker, hallway_observation
@@ -172,7 +172,7 @@ def _run_standard(args: argparse.Namespace) -> int:
             off_planner.plan(obs)
             if k >= WARMUP:
                 off_cpu_ms.append((time.process_time() - off_start) * 1000.0)
-        with pair_kernels.backend("numpy"):
+        with kernels.backend("numpy"):
             ref_start = time.process_time()
             numpy_planner.plan(obs)
             if k >= WARMUP:
@@ -231,7 +231,7 @@ def _run_standard(args: argparse.Namespace) -> int:
         **_failsafe_report(stages, failsafe_admissible, failsafe_contingency, off_cpu_ms),
         **(_distilled_report(distilled_stages, arr) if name == "distilled" else {}),
         **({"heldout": planner_heldout.run(heldout_seeds, heldout_time_s)} if name == "distilled" else {}),
-        "pair_kernels": pair_kernels.BACKEND,
+        "pair_kernels": kernels.BACKEND,
         "target_p95_ms": TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS),
         "meets_target": bool(
             np.percentile(arr, 95) <= TARGET_P95_MS.get(name, LOOP_BUDGET_P95_MS)
@@ -289,7 +289,7 @@ def _run_scaling(args: argparse.Namespace) -> int:
     out = {
         **planner_scaling.report(points),
         "ticks_per_point": ticks,
-        "pair_kernels": pair_kernels.BACKEND,
+        "pair_kernels": kernels.BACKEND,
         "machine": f"{platform.machine()}, {_cpu_count()} cores, python {platform.python_version()}",
     }
     if getattr(args, "plot", None):

@@ -5,7 +5,7 @@ Three figures, each against its target (issues #2 and #20):
 - crowd: social-force steps (Helbing & Molnár 1995) of ``--humans`` humans
   (default 50) on the 50 m hallway with the robot present, in agent-steps/s
   (target >= 300,000, issue #20), with the compiled kernels
-  (``sim.crowd_kernels``); the numpy reference steps the same crowd in the
+  (``sim.fast``); the numpy reference steps the same crowd in the
   same run (``reference_numpy``, and the speedup), and pysocialforce steps
   the same humans on the same hallway (walls as its line obstacles, the same
   0.05 s step) and the ratio is printed (aim: 10x);

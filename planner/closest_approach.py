@@ -12,7 +12,11 @@ those kernels, shared by the observed-human and unseen-space critics:
   distance over time of every pair, one small matrix product per step, with a
   shared prefix of the primitive tree evaluated once per group.
 - ``pairwise_max_loss``: the worst per-step (optionally weighted) kernel loss
-  of every pair; only pairs that come close are evaluated step by step.
+  of every pair; only pairs that come close are evaluated step by step
+  (``weighted_max_numpy``, compiled on the fast path: ``planner.fast.closest_approach``).
+- ``reachable`` and ``closest_approach_pruned``: the fast path's pruning of
+  the trajectories that never come within reach of any candidate, and the
+  ``distilled`` guard's pruned pair search in one compiled loop.
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from planner import pair_kernels
+from planner.fast import base as kernels
+from planner.fast import closest_approach as fast
 from planner.primitives import SharedPrefix
 
 
@@ -39,8 +44,46 @@ class ClosestApproachParts(NamedTuple):
     prefix_steps: int
 
 
-#: Collision loss of a squared centre distance: 1 at contact, decaying to 0 over a band.
-hit_kernel = pair_kernels.kernel_numpy
+def hit_kernel(d2: np.ndarray, contact_m: float, band_m: float) -> np.ndarray:
+    """Collision loss of a squared centre distance: 1 at contact, decaying to 0 over ``band_m``."""
+    if band_m <= 0.0:
+        return (d2 < contact_m * contact_m).astype(d2.dtype)
+    out = np.sqrt(d2)
+    out *= -1.0 / band_m
+    out += (contact_m + band_m) / band_m
+    np.clip(out, 0.0, 1.0, out=out)
+    out *= out
+    return out
+
+
+
+def weighted_max_numpy(
+    cx: np.ndarray, cy: np.ndarray, ox: np.ndarray, oy: np.ndarray, w: np.ndarray,
+    ci: np.ndarray, oi: np.ndarray, contact_m: float, band_m: float, out: np.ndarray, chunk: int = 16384,
+) -> np.ndarray:
+    """``out[ci, oi] = max_t w[ci, t] kernel(|c[ci, t] - o[oi, t]|)``; other entries untouched.
+
+    Args:
+        cx, cy: ``(A, T)`` float32 candidate coordinates [m]; ox, oy: ``(B, T)`` the others'.
+        w: ``(A, T)`` float32 per-step weight of each candidate.
+        ci, oi: ``(K,)`` int64 pairs to evaluate.
+        contact_m, band_m: kernel geometry [m].
+        out: ``(A, B)`` float32, written in place and returned.
+    """
+    for lo in range(0, ci.size, chunk):
+        a, b = ci[lo : lo + chunk], oi[lo : lo + chunk]
+        dx = cx[a]
+        dx -= ox[b]
+        dy = cy[a]
+        dy -= oy[b]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        val = hit_kernel(dx, contact_m, band_m)
+        val *= w[a]
+        out[a, b] = val.max(axis=1)
+    return out
+
 
 
 def _min_d2_steps(lhs: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -131,9 +174,9 @@ def _weighted_max_on_pairs(
     """``max_t w * kernel`` for the pairs where ``near`` (A, B) is set; 0 elsewhere."""
     loss = np.zeros(near.shape, dtype=np.float32)
     ci, oi = np.nonzero(near)
-    if pair_kernels.BACKEND == "numpy":
-        return pair_kernels.weighted_max_numpy(cx, cy, ox, oy, w, ci, oi, contact_m, band_m, loss, chunk)
-    return pair_kernels.weighted_max(cx, cy, ox, oy, w, ci, oi, contact_m, band_m, loss)
+    if kernels.compiled() and ci.size:
+        return fast.weighted_max(cx, cy, ox, oy, w, ci, oi, contact_m, band_m, loss)
+    return weighted_max_numpy(cx, cy, ox, oy, w, ci, oi, contact_m, band_m, loss, chunk)
 
 
 def pairwise_max_loss(
@@ -207,3 +250,46 @@ def pairwise_max_loss(
         )
         np.maximum(loss, head[prefix.group], out=loss)
     return loss
+
+
+#: Trajectories only this much farther than the reach from every candidate are dropped [m].
+PRUNE_MARGIN_M = 0.01
+
+
+def reachable(cand_xy: np.ndarray, other_xy: np.ndarray, reach_m: float) -> np.ndarray:
+    """``(K,)`` sorted indices of the ``other_xy (M, T, 2)`` trajectories that come within
+    ``reach_m + PRUNE_MARGIN_M`` of the box around all ``cand_xy (N, T, 2)`` at some step."""
+    lo, hi = cand_xy.min(axis=0), cand_xy.max(axis=0)  # (T, 2)
+    gap = np.maximum(np.maximum(lo[None] - other_xy, other_xy - hi[None]), 0.0)  # (M, T, 2)
+    near = gap[..., 0] ** 2 + gap[..., 1] ** 2 < (reach_m + PRUNE_MARGIN_M) ** 2
+    return np.flatnonzero(near.any(axis=1))
+
+
+def closest_approach_pruned(
+    cand_xy: np.ndarray, other_xy: np.ndarray, reach_m: float, prefix: SharedPrefix | None
+) -> tuple[np.ndarray, ClosestApproachParts]:
+    """The trajectories within reach and their closest approach to every candidate.
+
+    Args:
+        cand_xy: ``(N, T, 2)`` [m] candidate positions at steps 1..T.
+        other_xy: ``(M, T, 2)`` [m] sampled trajectories at the same times.
+        reach_m: contact plus band [m]; trajectories farther than this plus ``PRUNE_MARGIN_M``
+            from the candidates' box at every step are dropped (``reachable``'s test).
+        prefix: candidates known to coincide over their first steps.
+
+    Returns:
+        ``(kept (K,), parts)``: the sorted indices kept and ``closest_approach_parts``'s parts of
+        them (``(N, K)`` after the prefix, ``(G, K)`` over it, float32 [m^2]). Without numba, the
+        reference functions.
+    """
+    if kernels.numba is None or cand_xy.shape[0] == 0:
+        kept = reachable(cand_xy, other_xy, reach_m)
+        return kept, closest_approach_parts(cand_xy, other_xy[kept], prefix)
+    t_steps = cand_xy.shape[1]
+    k = 0 if prefix is None else min(prefix.steps, t_steps)
+    rep = np.zeros(0, np.int64) if k == 0 or prefix is None else prefix.representative.astype(np.int64)
+    keep, rest, shared = fast.pruned(cand_xy, other_xy, reach_m, PRUNE_MARGIN_M, k, rep)
+    if k == 0 or prefix is None:
+        return keep, ClosestApproachParts(rest, None, 0)
+    return keep, ClosestApproachParts(rest, shared, k)
+

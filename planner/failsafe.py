@@ -59,10 +59,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
 
-from planner import failsafe_kernels, fast_kernels, pair_kernels
 from planner.config import PlannerParams
+from planner.fast import base as kernels
+from planner.fast import failsafe as fast
+from planner.mapping import track_disc_mask
 from planner.primitives import OMEGA, THETA, Limits, PrimitiveLibrary, V, X, Y, rollout
 from planner.state import Command, GridSpec, HumanTrack, Observation, RobotState
 
@@ -270,23 +273,102 @@ def _crop(layer: np.ndarray, r0: int, r1: int, c0: int, c1: int, outside: bool) 
 
 def _body_cells(tracks: Sequence[HumanTrack], grid: GridSpec) -> np.ndarray:
     """``(rows, cols)`` bool: cells whose centre lies in a tracked human's body."""
-    mask = np.zeros((grid.rows, grid.cols), dtype=bool)
-    if not tracks:
-        return mask
-    xs, ys = grid.cell_centres()
-    if pair_kernels.fast():  # the same cells, compiled (planner.mapping's track discs)
-        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in tracks])
-        return fast_kernels.disc_mask(xs, ys, centres, np.array([float(t.radius_m) for t in tracks]), mask)
-    for track in tracks:
-        px, py = float(track.position_W[0]), float(track.position_W[1])
-        r = float(track.radius_m)
-        c0, c1 = np.searchsorted(xs, [px - r, px + r])
-        r0, r1 = np.searchsorted(ys, [py - r, py + r])
-        if c0 < c1 and r0 < r1:
-            dx = xs[c0:c1][None, :] - px
-            dy = ys[r0:r1][:, None] - py
-            mask[r0:r1, c0:c1] |= dx * dx + dy * dy <= r * r
-    return mask
+    return track_disc_mask(tracks, grid, 0.0)
+
+
+#: Row and column offsets of the 8 neighbours of a cell, and whether each is diagonal.
+_NEIGHBOURS = ((-1, -1, True), (-1, 0, False), (-1, 1, True), (0, -1, False),
+               (0, 1, False), (1, -1, True), (1, 0, False), (1, 1, True))
+
+
+def geodesic_distance_reference(
+    passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
+) -> np.ndarray:
+    """Shortest 8-connected path length [m] from any source cell to every cell, scipy's Dijkstra.
+
+    Args:
+        passable: ``(rows, cols)`` bool, cells a path may enter (sources outside it are dropped).
+        sources: ``(rows, cols)`` bool, cells at distance 0.
+        step_m: length of a step to a side neighbour [m].
+        diagonal_m: length of a step to a diagonal neighbour [m] (corners may be cut).
+        cap_m: distances above this are not computed (inf).
+
+    Returns:
+        ``(rows, cols)`` float64, inf where no source is within ``cap_m`` (and on impassable cells).
+    """
+    rows, cols = passable.shape
+    out = np.full((rows, cols), np.inf)
+    start = np.flatnonzero((sources & passable).ravel())
+    if start.size == 0:
+        return out
+    index = np.arange(rows * cols).reshape(rows, cols)
+    heads, tails, weights = [], [], []
+    for dr, dc, diagonal in _NEIGHBOURS:
+        r_lo, r_hi = max(0, -dr), rows - max(0, dr)
+        c_lo, c_hi = max(0, -dc), cols - max(0, dc)
+        both = passable[r_lo:r_hi, c_lo:c_hi] & passable[r_lo + dr : r_hi + dr, c_lo + dc : c_hi + dc]
+        heads.append(index[r_lo:r_hi, c_lo:c_hi][both])
+        tails.append(index[r_lo + dr : r_hi + dr, c_lo + dc : c_hi + dc][both])
+        weights.append(np.full(int(both.sum()), diagonal_m if diagonal else step_m))
+    graph = sparse.csr_matrix(
+        (np.concatenate(weights), (np.concatenate(heads), np.concatenate(tails))), shape=(rows * cols, rows * cols)
+    )
+    dist = csgraph.dijkstra(graph, directed=True, indices=start, min_only=True, limit=cap_m)
+    out = np.asarray(dist, dtype=float).reshape(rows, cols)
+    out[~passable] = np.inf
+    return out
+
+
+def coarse_layers_reference(
+    blocked: np.ndarray, free: np.ndarray, border: np.ndarray, pad: int, block: int, threshold2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The source and passable cells of the coarse grid, from the map's cells.
+
+    Args:
+        blocked: ``(R + 2 pad, C + 2 pad)`` bool, cells no hidden body may overlap (seen,
+            occupied, tracked bodies), ``pad`` cells beyond the window on every side.
+        free: ``(R, C)`` bool, the window's cells that are not occupied.
+        border: ``(R, C)`` bool, the window's free cells on the map's edge (sources: anyone may
+            stand beyond it).
+        pad: the margin of ``blocked`` [cells], at least ``sqrt(threshold2)``.
+        block: map cells per coarse cell along each axis (R and C are multiples of it).
+        threshold2: a fine cell is a source when every blocked cell centre is farther than
+            this squared [cells^2].
+
+    Returns:
+        ``(sources, passable)``, each ``(R / block, C / block)`` bool: any of its map cells is
+        a source (or a border cell), any is free.
+    """
+    rows, cols = free.shape
+    if blocked.any():
+        _, (row, col) = ndimage.distance_transform_edt(~blocked, return_indices=True)
+        r_idx, c_idx = np.indices(blocked.shape)
+        d2 = (row - r_idx) ** 2 + (col - c_idx) ** 2
+        fine = d2[pad : pad + rows, pad : pad + cols] > threshold2
+    else:
+        fine = np.ones((rows, cols), dtype=bool)
+    fine = fine | (border & free)
+    shape = (rows // block, block, cols // block, block)
+    return np.asarray(fine.reshape(shape).any(axis=(1, 3))), np.asarray(free.reshape(shape).any(axis=(1, 3)))
+
+
+
+def geodesic_distance(
+    passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
+) -> np.ndarray:
+    """``geodesic_distance_reference``'s distances, by a compiled Dijkstra on the fast path."""
+    if kernels.numba is None or not kernels.compiled():
+        return geodesic_distance_reference(passable, sources, step_m, diagonal_m, cap_m)
+    return fast.geodesic_distance(passable, sources, step_m, diagonal_m, cap_m)
+
+
+def coarse_layers(
+    blocked: np.ndarray, free: np.ndarray, border: np.ndarray, pad: int, block: int, threshold2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``coarse_layers_reference``'s layers, by one compiled pass on the fast path."""
+    if kernels.numba is None or not kernels.compiled():
+        return coarse_layers_reference(blocked, free, border, pad, block, threshold2)
+    return fast.coarse_layers(blocked, free, border, pad, block, threshold2)
 
 
 def travel_time_field(
@@ -330,7 +412,7 @@ def travel_time_field(
     cc = np.arange(c0, c1)[None, :]
     border = (rr <= 0) | (rr >= g.rows - 1) | (cc <= 0) | (cc >= g.cols - 1)
     border &= ~_crop(visible, r0, r1, c0, c1, outside=False)
-    sources, passable = failsafe_kernels.coarse_layers(blocked, free_fine, border, pad, block, threshold * threshold)
+    sources, passable = coarse_layers(blocked, free_fine, border, pad, block, threshold * threshold)
     rows, cols = sources.shape
     grid = GridSpec(g.origin_x_m + c0 * g.resolution_m, g.origin_y_m + r0 * g.resolution_m, res, rows, cols)
     if emerged_W is not None and len(emerged_W):
@@ -339,7 +421,7 @@ def travel_time_field(
         sources[er[inside], ec[inside]] = True
         passable[er[inside], ec[inside]] = True
     step = GRID_STEP_SCALE * res
-    dist = failsafe_kernels.geodesic_distance(passable, sources, step, math.sqrt(2.0) * step, limits.cap_m)
+    dist = geodesic_distance(passable, sources, step, math.sqrt(2.0) * step, limits.cap_m)
     time_s = np.maximum(0.0, dist - limits.offset_m - limits.contact_m) / limits.speed_bound_mps
     return TravelTimeField(grid=grid, time_s=time_s, sources=sources & passable, cap_s=limits.longest_contingency_s)
 
@@ -425,8 +507,8 @@ def contingency_paths(starts: np.ndarray, firsts: np.ndarray, limits: FailsafeLi
     v_top = max(float(np.max(np.abs(firsts[:, V]), initial=0.0)), 1e-9)
     brake_steps = int(math.ceil(v_top / (limits.motion.a_brake_mps2 * tau) + 1e-9)) + 1
     k = SUBSTEPS + int(hold_steps.max()) + brake_steps + 1
-    if pair_kernels.fast():
-        states, stop = failsafe_kernels.contingency_compiled(
+    if kernels.compiled():
+        states, stop = fast.contingency(
             starts, firsts, hold_steps, k, SUBSTEPS, tau, limits.motion.a_brake_mps2 * tau,
             limits.motion.omega_acc_max_radps2 * tau,
         )
@@ -544,9 +626,9 @@ def check_paths(
     """
     m, p = paths.stop.shape
     lethal_m = _lethal_m(limits, clearance, paths)
-    if pair_kernels.fast():
+    if kernels.compiled():
         g, c = field.grid, clearance.grid
-        first, margin = failsafe_kernels.first_violation_compiled(
+        first, margin = fast.first_violation(
             paths.states.reshape(m * p, -1, 5), paths.t_s, paths.stop.reshape(-1),
             field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m),
             clearance.clearance_m, (c.origin_x_m, c.origin_y_m, c.resolution_m), lethal_m,

@@ -14,13 +14,15 @@ indicator. Hypothetical humans (planner.risk) enter from there.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
 
-from planner import fast_kernels, pair_kernels
-from planner.state import GridSpec, Observation
+from planner.fast import base as kernels
+from planner.fast import mapping as fast
+from planner.state import GridSpec, HumanTrack, Observation
 
 
 @dataclass(frozen=True)
@@ -104,16 +106,16 @@ def window_around(xy_W: np.ndarray, margin_m: float) -> tuple[float, float, floa
     return float(x.min()) - margin_m, float(x.max()) + margin_m, float(y.min()) - margin_m, float(y.max()) + margin_m
 
 
-def _track_disc_mask(obs: Observation, grid: GridSpec, margin_m: float) -> np.ndarray:
-    """Cells within ``radius + margin`` of any tracked human."""
+def track_disc_mask(tracks: Sequence[HumanTrack], grid: GridSpec, margin_m: float) -> np.ndarray:
+    """``(rows, cols)`` bool: the cells whose centre lies within ``radius + margin`` of a tracked human."""
     mask = np.zeros((grid.rows, grid.cols), dtype=bool)
-    if not obs.tracks:
+    if not tracks:
         return mask
     xs, ys = grid.cell_centres()
-    if pair_kernels.fast():  # the same cells, compiled
-        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in obs.tracks])
-        return fast_kernels.disc_mask(xs, ys, centres, np.array([t.radius_m + margin_m for t in obs.tracks]), mask)
-    for track in obs.tracks:
+    if kernels.compiled():  # the same cells, compiled
+        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in tracks])
+        return fast.disc_mask(xs, ys, centres, np.array([t.radius_m + margin_m for t in tracks]), mask)
+    for track in tracks:
         r = track.radius_m + margin_m
         px, py = float(track.position_W[0]), float(track.position_W[1])
         c0, c1 = np.searchsorted(xs, [px - r, px + r])
@@ -133,8 +135,8 @@ def unexplained_laser(obs: Observation, margin_m: float) -> np.ndarray:
         return hits
     centres = np.stack([np.asarray(t.position_W, dtype=float) for t in obs.tracks])
     radii = np.array([t.radius_m for t in obs.tracks]) + margin_m
-    if pair_kernels.fast():  # the same squared distances and test, hit by hit, compiled
-        return hits[fast_kernels.far_from_all(hits, centres, radii**2)]
+    if kernels.compiled():  # the same squared distances and test, hit by hit, compiled
+        return hits[fast.far_from_all(hits, centres, radii**2)]
     d2 = ((hits[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
     return hits[np.all(d2 > radii[None, :] ** 2, axis=1)]
 
@@ -231,15 +233,15 @@ def _new_obstacle_cells(
     """``(row, col)`` of the window cells that laser hits no track explains show occupied, where
     ``occupied`` is free and (with the static map's ``clearance_m``) more than 1.5 cells from it."""
     min_clearance_m = 1.5 * resolution_m
-    if pair_kernels.fast():  # the same hits, cells and tests, one compiled loop over the hits
+    if kernels.compiled():  # the same hits, cells and tests, one compiled loop over the hits
         hits = np.asarray(obs.laser_W, dtype=float).reshape(-1, 2)
         if hits.size == 0:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         tracks = obs.tracks
         centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in tracks]).reshape(-1, 2)
         radii = np.array([t.radius_m for t in tracks], dtype=float) + track_margin_m
-        return fast_kernels.new_hit_cells(hits, centres, radii**2, grid.origin_x_m, grid.origin_y_m,
-                                          grid.resolution_m, occupied, clearance_m, min_clearance_m)
+        return fast.new_hit_cells(hits, centres, radii**2, grid.origin_x_m, grid.origin_y_m,
+                                  grid.resolution_m, occupied, clearance_m, min_clearance_m)
     hits = unexplained_laser(obs, track_margin_m)
     row, col = grid.world_to_cell(hits[grid.contains(hits)])
     new = ~occupied[row, col]
@@ -289,26 +291,43 @@ def build_costmap(
     return Costmap(grid=grid, occupied=occupied, clearance_m=clearance, cost=cost)
 
 
+def _dilate_cross(mask: np.ndarray) -> np.ndarray:
+    """``mask`` or any of its 4-neighbours (``scipy.ndimage.binary_dilation`` with the cross, border False)."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    out[:, 1:] |= mask[:, :-1]
+    out[:, :-1] |= mask[:, 1:]
+    return out
+
+
+def _touching_unknown(unknown: np.ndarray) -> np.ndarray:
+    """``unknown`` dilated by the 4-neighbour cross: scipy's reference, or the same cells by shifts."""
+    if kernels.compiled():
+        return _dilate_cross(unknown)
+    return np.asarray(ndimage.binary_dilation(unknown, structure=ndimage.generate_binary_structure(2, 1)))
+
+
+def _unknown_gradient(unknown: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """``(F, 2)`` the Sobel gradient ``(d/dcol, d/drow)`` of the unknown-cell indicator at ``(rows, cols)``
+    (borders repeated): scipy's on the whole grid, or the compiled loop at those cells only."""
+    if kernels.compiled():
+        return fast.frontier_gradient(unknown, rows, cols)
+    density = unknown.astype(np.float32)
+    g_col = ndimage.sobel(density, axis=1, mode="nearest")[rows, cols]
+    g_row = ndimage.sobel(density, axis=0, mode="nearest")[rows, cols]
+    return np.stack([g_col, g_row], axis=1).astype(float)
+
+
 def _frontier(grid: GridSpec, unknown: np.ndarray, seen_free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(F, 2)`` [m] centres of the seen free cells bordering unknown space and ``(F, 2)`` their inward normals."""
-    fast = pair_kernels.fast()  # the same cells and gradients by shifts and a compiled loop
-    if fast:
-        touching = fast_kernels.dilate_cross(unknown)
-    else:
-        touching = ndimage.binary_dilation(unknown, structure=ndimage.generate_binary_structure(2, 1))
-    frontier = seen_free & touching
+    frontier = seen_free & _touching_unknown(unknown)
     rows, cols = np.nonzero(frontier)
     xs, ys = grid.cell_centres()
     frontier_W = np.stack([xs[cols], ys[rows]], axis=1) if rows.size else np.zeros((0, 2))
     if rows.size:
         # Inward normal: down the Sobel gradient of the unknown-space indicator, at the frontier.
-        if fast:
-            normal = -fast_kernels.frontier_gradient(unknown, rows, cols)
-        else:
-            density = unknown.astype(np.float32)
-            g_col = ndimage.sobel(density, axis=1, mode="nearest")[rows, cols]
-            g_row = ndimage.sobel(density, axis=0, mode="nearest")[rows, cols]
-            normal = -np.stack([g_col, g_row], axis=1).astype(float)
+        normal = -_unknown_gradient(unknown, rows, cols)
         norm = np.linalg.norm(normal, axis=1, keepdims=True)
         normal = np.where(norm > 1e-9, normal / np.maximum(norm, 1e-9), 0.0)
     else:
@@ -349,7 +368,7 @@ def build_local_map(
     grid, occupied, clearance, cost = costmap.grid, costmap.occupied, costmap.clearance_m, costmap.cost
 
     visible = _resample(obs, grid, np.asarray(obs.visible, dtype=bool), outside=False)
-    explained = _track_disc_mask(obs, grid, track_margin_m)
+    explained = track_disc_mask(obs.tracks, grid, track_margin_m)
     unknown = ~visible & ~occupied & ~explained
     frontier_W, normal = np.zeros((0, 2)), np.zeros((0, 2))
     if frontier:
@@ -386,9 +405,9 @@ def static_collision_prob(local_map: LocalMap, xy_W: np.ndarray) -> np.ndarray:
     Points outside the window count as lethal.
     """
     grid = local_map.grid
-    if pair_kernels.fast() and np.ndim(xy_W) == 3:  # the same cells and maximum, compiled
-        return fast_kernels.static_collision_prob(xy_W, local_map.cost, grid.origin_x_m, grid.origin_y_m,
-                                                  grid.resolution_m)
+    if kernels.compiled() and np.ndim(xy_W) == 3:  # the same cells and maximum, compiled
+        return fast.static_collision_prob(xy_W, local_map.cost, grid.origin_x_m, grid.origin_y_m,
+                                          grid.resolution_m)
     row, col = grid.world_to_cell(xy_W)
     inside = (row >= 0) & (row < grid.rows) & (col >= 0) & (col < grid.cols)
     values = np.ones(row.shape)

@@ -31,11 +31,15 @@ from typing import Any
 
 import numpy as np
 
-from planner import failsafe_kernels, fast_kernels, pair_kernels
 from planner.config import NOPEEK_C3, PlannerParams
 from planner.critics import CRITICS, NOPEEK_CRITICS, Critic, TickContext
 from planner.critics.observed_humans import observed_human_risk
 from planner.failsafe import Failsafe, FailsafeLimits, FailsafeTick
+from planner.fast import base as kernels
+from planner.fast import closest_approach as fast_closest_approach
+from planner.fast import failsafe as fast_failsafe
+from planner.fast import mapping as fast_mapping
+from planner.fast import reveal_risk as fast_reveal_risk
 from planner.footprint import WallSegmentCache
 from planner.labels import ManeuverLabeler
 from planner.mapping import (
@@ -162,8 +166,7 @@ _tick_warm = False
 def _warm_up_tick() -> None:
     """Plan one tick of a small synthetic scene with each critic set, once per process.
 
-    The compiled kernels of the tick (``planner.fast_kernels``,
-    ``planner.pruned_pairs``, ``planner.reveal_kernels``) compile, or load from
+    The compiled loops of the tick (``planner.fast``) compile, or load from
     numba's cache, on first use: seconds on a fresh install. Doing it here
     moves that out of the control loop's first tick into construction.
     """
@@ -171,7 +174,8 @@ def _warm_up_tick() -> None:
     if _tick_warm:
         return
     _tick_warm = True
-    failsafe_kernels.warm_up()
+    fast_failsafe.warm_up()
+    kernels.warm_up(fast_closest_approach.warm_up, fast_reveal_risk.warm_up)
     from planner.state import RobotState
     from planner.synthetic import Walker, hallway_observation
 
@@ -179,9 +183,7 @@ def _warm_up_tick() -> None:
     obs = hallway_observation(RobotState(10.0, -0.75, 0.0, 2.0), walkers, goal_x_m=48.0, track_hidden=True)
     for critics in (CRITICS, NOPEEK_CRITICS):
         PeekPassPlanner(critics=critics).plan(obs)
-    if pair_kernels.fast():  # the synthetic scene has no laser hits: the map's hit filter compiles here
-        fast_kernels.new_hit_cells(np.zeros((1, 2)), np.zeros((0, 2)), np.zeros(0), 0.0, 0.0, 1.0,
-                                   np.zeros((1, 1), dtype=bool), np.ones((1, 1)), 0.5)
+    kernels.warm_up(fast_mapping.warm_up)  # the synthetic scene has no laser hits: the map's hit filter
 
 
 def _tick_seed(params: PlannerParams, obs: Observation) -> int:
@@ -206,7 +208,6 @@ class PeekPassPlanner:
     def __init__(
         self, params: PlannerParams | None = None, name: str = "peek", critics: Sequence[Critic] = CRITICS
     ) -> None:
-        pair_kernels.warm_up()
         _warm_up_tick()
         self.name = name
         self.critics = tuple(critics)
@@ -334,7 +335,7 @@ class PeekPassPlanner:
         very observation object, parameters and seed (the ``distilled`` guard's fallback).
         """
         predictor = self._get_predictor(params)
-        if type(predictor) is ConstantVelocityPredictor and pair_kernels.fast():
+        if type(predictor) is ConstantVelocityPredictor and kernels.compiled():
             last = self._last_cv
             if last is not None and last[0] is obs and last[1] is params and last[2] == seed:
                 self.predictor_name = predictor.name

@@ -22,8 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner import fast_kernels, pair_kernels
 from planner.config import PlannerParams
+from planner.fast import base as kernels
+from planner.fast import primitives as fast
 from planner.state import RobotState
 
 #: Column indices of a rollout row ``(x, y, theta, v, omega)``.
@@ -222,8 +223,8 @@ def rollout(library: PrimitiveLibrary, robot: RobotState, limits: Limits, horizo
     """
     n = library.size
     dt = library.dt_s
-    if pair_kernels.fast():  # the same operations as below, as compiled loops
-        return fast_kernels.rollout_states(
+    if kernels.compiled():  # the same operations as below, as compiled loops
+        return fast.rollout_states(
             library.v_targets, library.omega_targets, library.steps_per_primitive, dt,
             (robot.x_m, robot.y_m, robot.theta_rad, robot.v_mps, robot.omega_radps),
             (limits.a_max_mps2 * dt, limits.a_brake_mps2 * dt, limits.omega_acc_max_radps2 * dt),

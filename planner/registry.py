@@ -18,7 +18,7 @@ PLANNERS: dict[str, tuple[str, str]] = {
     "nopeek": ("planner.peek_pass", "make_nopeek_planner"),
     "blind": ("planner.blind", "make_blind_planner"),
     "peek-frontier": ("planner.peek_pass", "make_peek_frontier_planner"),
-    "distilled": ("planner.distilled", "make_distilled_planner"),
+    "distilled": ("planner.distilled.planner", "make_distilled_planner"),
     "cadrl": ("planner.baselines.cadrl", "CadrlPlanner"),
     "psmm": ("planner.baselines.psmm", "PsmmPlanner"),
     "hateb": ("planner.baselines.hateb", "HatebPlanner"),

@@ -32,14 +32,64 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner import pair_kernels
-from planner.closest_approach import closest_approach_parts, min_d2_from_parts
+from planner.closest_approach import (
+    ClosestApproachParts,
+    closest_approach_parts,
+    closest_approach_pruned,
+    hit_kernel,
+    min_d2_from_parts,
+    reachable,
+)
+from planner.fast import base as kernels
+from planner.fast import reveal_risk as fast
 from planner.footprint import Footprint, WallSegments, blocked_by_walls
-from planner.pair_kernels import capped_max, pair_steps
 from planner.primitives import SharedPrefix
-from planner.pruned_pairs import closest_approach_pruned, reachable
-from planner.reveal_kernels import reveal_steps
 from planner.risk import cvar
+
+
+# -- per-step loss of the listed pairs, and the last step with a loss --------------------------
+def pair_steps_numpy(
+    cx: np.ndarray, cy: np.ndarray, hx: np.ndarray, hy: np.ndarray, w: np.ndarray,
+    ca: np.ndarray, pb: np.ndarray, contact_m: float, band_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(K, T)`` float32 ``w[ca, t] kernel(|c[ca, t] - h[pb, t]|)`` and ``(K,)`` its last positive step.
+
+    Steps are numbered 1..T; a pair with no loss has last step 0.
+    """
+    dx, dy = cx[ca] - hx[pb], cy[ca] - hy[pb]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    per_step = hit_kernel(dx, contact_m, band_m)
+    per_step *= w[ca]
+    t_steps = per_step.shape[1]
+    backwards = np.ascontiguousarray((per_step > 0.0)[:, ::-1])
+    first_back = backwards.argmax(axis=1)
+    last = np.where(backwards[np.arange(ca.size), first_back], t_steps - first_back, 0).astype(np.int64)
+    return per_step, last
+
+
+def capped_max_numpy(per_step: np.ndarray, cutoff: np.ndarray) -> np.ndarray:
+    """``(K,)`` max of ``per_step[k, t]`` over steps ``t + 1 < cutoff[k]`` (steps numbered 1..T)."""
+    steps = np.arange(1, per_step.shape[1] + 1)
+    return np.asarray((per_step * (steps[None, :] < cutoff[:, None])).max(axis=1), dtype=np.float32)
+
+
+def pair_steps(
+    cx: np.ndarray, cy: np.ndarray, hx: np.ndarray, hy: np.ndarray, w: np.ndarray,
+    ca: np.ndarray, pb: np.ndarray, contact_m: float, band_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``pair_steps_numpy``, compiled on the fast path (``planner.fast.reveal_risk``)."""
+    if kernels.compiled():
+        return fast.pair_steps(cx, cy, hx, hy, w, ca, pb, contact_m, band_m)
+    return pair_steps_numpy(cx, cy, hx, hy, w, ca, pb, contact_m, band_m)
+
+
+def capped_max(per_step: np.ndarray, cutoff: np.ndarray) -> np.ndarray:
+    """``capped_max_numpy``, compiled on the fast path."""
+    if kernels.compiled():
+        return fast.capped_max(per_step, cutoff)
+    return capped_max_numpy(per_step, cutoff)
 
 
 @dataclass(frozen=True)
@@ -164,6 +214,63 @@ def _reveal_steps_numpy(
     return reveal
 
 
+def _reveal_steps(
+    ca: np.ndarray,
+    pb: np.ndarray,
+    last: np.ndarray,
+    stop_steps: np.ndarray,
+    cand_xy: np.ndarray,
+    cand_heading_rad: np.ndarray,
+    psi_W: np.ndarray,
+    occluders: Occluders,
+    footprint: Footprint,
+    check_every: int,
+    prefix: SharedPrefix | None,
+) -> np.ndarray:
+    """``_reveal_steps_numpy``'s steps; on the fast path the same passes, pair by pair, compiled."""
+    if kernels.compiled():
+        walls = occluders.walls
+        return fast.reveal_steps(
+            ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders.centre_W,
+            occluders.radius_m, walls.start_W, walls.end_W, footprint.lidar_range_m,
+            footprint.camera_range_m, footprint.camera_half_fov_rad, check_every,
+        )
+    return _reveal_steps_numpy(
+        ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders, footprint, check_every, prefix
+    )
+
+
+def _pairs_in_reach(
+    cand_xy: np.ndarray, psi_W: np.ndarray, reach_m: float, prefix: SharedPrefix | None, compiled_pairs: bool
+) -> tuple[np.ndarray, ClosestApproachParts]:
+    """The hypothetical humans searched and their closest approach to every candidate.
+
+    The reference searches all; the fast path drops those that never come within reach of any
+    candidate (``planner.closest_approach.reachable``: they make no close pair), with
+    ``compiled_pairs`` in the guard's one compiled loop.
+    """
+    if not kernels.compiled():
+        return np.arange(psi_W.shape[0]), closest_approach_parts(cand_xy, psi_W, prefix)
+    if compiled_pairs:
+        return closest_approach_pruned(cand_xy, psi_W, reach_m, prefix)
+    kept = reachable(cand_xy, psi_W, reach_m)
+    return kept, closest_approach_parts(cand_xy, psi_W[kept], prefix)
+
+
+def _cvar_of_losses(loss: np.ndarray, ca: np.ndarray, pb: np.ndarray, alpha: float) -> np.ndarray:
+    """``(N,)`` CVaR of each candidate's losses; the fast path forms it only for candidates with
+    some loss among the close pairs ``(ca, pb)`` (the others' is exactly 0)."""
+    if not kernels.compiled():
+        return np.asarray(cvar(loss, alpha, axis=-1))
+    risk = np.zeros(loss.shape[0])
+    has_loss = np.zeros(loss.shape[0], dtype=bool)
+    has_loss[ca[loss[ca, pb] > 0.0]] = True
+    rows = np.flatnonzero(has_loss)
+    if rows.size:
+        risk[rows] = cvar(loss[rows], alpha, axis=-1)
+    return risk
+
+
 def reveal_aware_risk(
     cand_xy: np.ndarray,
     cand_heading_rad: np.ndarray,
@@ -202,7 +309,7 @@ def reveal_aware_risk(
         alpha_peek, eps_peek: CVaR level and tolerance.
         prefix: candidates known to coincide over their first steps.
         compiled_pairs: on the fast path, prune and form the closest approach in the guard's one
-            compiled loop (``planner.pruned_pairs.closest_approach_pruned``; float64 distances, so not bit-equal).
+            compiled loop (``planner.closest_approach.closest_approach_pruned``; float64 distances, so not bit-equal).
     """
     n, t_steps = cand_speed_mps.shape
     p = psi_W.shape[0]
@@ -210,13 +317,7 @@ def reveal_aware_risk(
     if p == 0 or n == 0:
         zeros = np.zeros(n)
         return RevealRisk(zeros, zeros, np.zeros((n, p)), none, none, none)
-    # The fast path drops the hypothetical humans that never come within reach of any candidate
-    # (planner.pruned_pairs.reachable: they make no close pair) before the all-pairs search.
-    if compiled_pairs and pair_kernels.fast():
-        kept, parts = closest_approach_pruned(cand_xy, psi_W, contact_m + band_m, prefix)
-    else:
-        kept = reachable(cand_xy, psi_W, contact_m + band_m) if pair_kernels.fast() else np.arange(p)
-        parts = closest_approach_parts(cand_xy, psi_W[kept], prefix)
+    kept, parts = _pairs_in_reach(cand_xy, psi_W, contact_m + band_m, prefix, compiled_pairs)
     d2 = min_d2_from_parts(parts, prefix)
     ca, pb = np.nonzero(d2 < (contact_m + band_m) ** 2)
     pb = kept[pb]
@@ -231,30 +332,13 @@ def reveal_aware_risk(
         # A reveal at step k removes the loss from step k + stop(k) on, stop(k) the steps
         # to react and brake from the speed at k: pairs with no loss that late need no check.
         stop_steps = (reaction_time_s + cand_speed_mps / brake_mps2) / dt_s  # (N, T)
-        if pair_kernels.fast():  # the same passes, pair by pair, compiled (planner.reveal_kernels)
-            walls = occluders.walls
-            reveal = reveal_steps(
-                ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders.centre_W,
-                occluders.radius_m, walls.start_W, walls.end_W, footprint.lidar_range_m,
-                footprint.camera_range_m, footprint.camera_half_fov_rad, check_every,
-            )
-        else:
-            reveal = _reveal_steps_numpy(
-                ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders, footprint, check_every, prefix
-            )
+        reveal = _reveal_steps(
+            ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders, footprint, check_every, prefix
+        )
         # The robot stops by step c: reaction, then braking from its speed at the reveal.
         at = np.minimum(reveal, t_steps) - 1
         stop_s = reaction_time_s + cand_speed_mps[ca, at] / brake_mps2
         cutoff = np.where(reveal > t_steps, t_steps + 1, reveal + stop_s / dt_s)
         loss[ca, pb] = capped_max(per_step, cutoff)  # the loss before the robot could have stopped
-    if pair_kernels.fast():
-        # Only candidates with some loss need the CVaR (the others' is exactly 0).
-        risk = np.zeros(n)
-        has_loss = np.zeros(n, dtype=bool)
-        has_loss[ca[loss[ca, pb] > 0.0]] = True
-        rows = np.flatnonzero(has_loss)
-        if rows.size:
-            risk[rows] = cvar(loss[rows], alpha_peek, axis=-1)
-    else:
-        risk = cvar(loss, alpha_peek, axis=-1)
+    risk = _cvar_of_losses(loss, ca, pb, alpha_peek)
     return RevealRisk(np.maximum(0.0, risk - eps_peek), risk, loss, ca, pb, reveal)

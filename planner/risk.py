@@ -29,18 +29,18 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import ndimage
 
-from planner import fast_kernels, pair_kernels
 from planner.closest_approach import (
     closest_approach_parts,
+    closest_approach_pruned,
     hit_kernel,
     min_d2_from_parts,
     pairwise_max_loss,
+    reachable,
 )
-from planner.edt_kernels import unseen_in_reach
+from planner.fast import base as kernels
+from planner.fast import risk as fast
 from planner.mapping import LocalMap
 from planner.primitives import SharedPrefix
-from planner.pruned_pairs import human_risk_pruned
-from planner.psi_kernels import psi_walks
 from planner.state import GridSpec
 
 
@@ -128,7 +128,7 @@ def human_risk_terms(
         band_weight: ``(N, T)`` weight of the band at each step (None: 1); contact always counts 1.
         human_weight: ``(H,)`` least weight of each human's band (None: 0), used with ``band_weight``.
         alpha_contact: CVaR level of the contact-only term (1: the fraction of samples that touch).
-        compiled_pairs: on the fast path, the guard's compiled pair search (``planner.pruned_pairs.closest_approach_pruned``).
+        compiled_pairs: on the fast path, the guard's compiled pair search (``planner.closest_approach.closest_approach_pruned``).
 
     Returns:
         ``(p_coll (N, H), p_contact (N, H))``, both in [0, 1].
@@ -137,8 +137,8 @@ def human_risk_terms(
     h, s = samples_W.shape[:2]
     if h == 0:
         return np.zeros((n, 0)), np.zeros((n, 0))
-    if pair_kernels.fast() and n and band_m > 0.0:
-        # The distance-pruned compiled loop (planner.pruned_pairs); below, the numpy reference.
+    if kernels.compiled() and n and band_m > 0.0:
+        # The distance-pruned compiled loop (human_risk_pruned); below, the numpy reference.
         return human_risk_pruned(
             cand_xy, samples_W, contact_m, band_m, alpha_coll, prefix, band_weight, human_weight, alpha_contact,
             compiled_pairs=compiled_pairs,
@@ -172,6 +172,62 @@ def human_risk_terms(
             dest[:, idx] = block
     return out, touch
 
+
+
+def human_risk_pruned(
+    cand_xy: np.ndarray,
+    samples_W: np.ndarray,
+    contact_m: np.ndarray,
+    band_m: float,
+    alpha_coll: float,
+    prefix: SharedPrefix | None,
+    band_weight: np.ndarray | None,
+    human_weight: np.ndarray | None,
+    alpha_contact: float,
+    compiled_pairs: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``planner.risk.human_risk_terms`` (same arguments; ``band_m > 0``) by the pruned, fused loop.
+
+    The fast path of the tracked-human risk: drops the sampled trajectories that stay farther than
+    the reach plus ``planner.closest_approach.PRUNE_MARGIN_M`` from the box around all candidates at
+    every step (their pairs' kernels are exactly 0 in the reference: the 1 cm margin covers the
+    float32 rounding of its squared distances, about 1e-5 m^2), forms the closest approach of the
+    rest exactly as the reference does, and fuses everything after it into one compiled loop
+    (``planner.fast.risk.human_risk``).
+
+    ``compiled_pairs``: prune and form the closest approach in
+    ``planner.closest_approach.closest_approach_pruned``'s one compiled loop (the ``distilled``
+    guard; float64 distances, so not bit-equal).
+    """
+    n, t_steps = cand_xy.shape[:2]
+    h, s = samples_W.shape[:2]
+    flat = samples_W.reshape(h * s, t_steps, 2)
+    contact = np.asarray(contact_m, dtype=np.float64)
+    if compiled_pairs:
+        kept, (rest, shared, k) = closest_approach_pruned(cand_xy, flat, float(contact.max()) + band_m, prefix)
+    else:
+        kept = reachable(cand_xy, flat, float(contact.max()) + band_m)
+    if kept.size == 0:
+        return np.zeros((n, h)), np.zeros((n, h))
+    if not compiled_pairs:
+        rest, shared, k = closest_approach_parts(cand_xy, flat[kept], prefix)
+    np.maximum(rest, 0.0, out=rest)
+    if shared is None or prefix is None:
+        shared, group, k = np.zeros((1, kept.size), np.float32), np.zeros(n, np.int64), 0
+        rep = np.zeros(1, np.int64)
+    else:
+        np.maximum(shared, 0.0, out=shared)
+        group, rep = prefix.group.astype(np.int64), prefix.representative.astype(np.int64)
+    use_bw = band_weight is not None
+    f32 = np.float32
+    cx, cy = (np.ascontiguousarray(cand_xy[..., i], dtype=f32) for i in (0, 1))
+    ox, oy = (np.ascontiguousarray(flat[..., i], dtype=f32) for i in (0, 1))
+    bw = np.ascontiguousarray(band_weight, dtype=f32) if use_bw else np.zeros((n, t_steps), f32)
+    hw = np.asarray(human_weight, dtype=f32) if (use_bw and human_weight is not None) else np.zeros(0, f32)
+    return fast.human_risk(
+        rest, shared, group, rep, int(k), kept, (kept // s).astype(np.int64), s, h, contact, float(band_m),
+        cx, cy, ox, oy, bw, hw, use_bw, bool(bw.size == 0 or bw.max() <= 1.0), float(alpha_coll), float(alpha_contact),
+    )
 
 def sample_hypothetical_humans(
     frontier_W: np.ndarray,
@@ -308,6 +364,53 @@ def unseen_risk(
     return np.maximum(0.0, risk - eps_peek), risk
 
 
+def nearest_cells(target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Squared distance [cells^2] to the nearest ``True`` cell of ``target``, and that cell.
+
+    Args:
+        target: ``(rows, cols)`` bool.
+
+    Returns:
+        ``(d2, row, col)``, each ``(rows, cols)`` int64; -1 everywhere when ``target`` has no
+        ``True`` cell. Without numba, scipy's transform (its ties); with it, the compiled exact
+        transform of ``planner.fast.risk`` (the same distances, ties broken the envelope's way).
+    """
+    target = np.ascontiguousarray(target, dtype=np.bool_)
+    if not target.any():
+        full = np.full(target.shape, -1, dtype=np.int64)
+        return full, full.copy(), full.copy()
+    if kernels.numba is None:
+        _, (row, col) = ndimage.distance_transform_edt(~target, return_indices=True)
+        r_idx, c_idx = np.indices(target.shape)
+        return (row - r_idx) ** 2 + (col - c_idx) ** 2, row, col
+    return fast.nearest_cells(target)
+
+
+def unseen_in_reach(
+    visible: np.ndarray, occupied: np.ndarray, unknown: np.ndarray, reach_cells: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The unknown cells within ``reach_cells`` of a seen free cell, and that nearest seen free cell.
+
+    Args:
+        visible, occupied, unknown: ``(rows, cols)`` bool layers of a ``planner.mapping.LocalMap``.
+        reach_cells: the reach [cells]; a cell is in reach when its squared distance [cells^2]
+            is at most ``reach_cells ** 2``.
+
+    Returns:
+        ``(row, col, near_row, near_col)``, each ``(K,)`` int64, in ``np.nonzero``'s (row-major)
+        order; empty when no cell is seen and free.
+    """
+    if kernels.numba is None:
+        seen_free = visible & ~occupied
+        if not seen_free.any():
+            none = np.zeros(0, dtype=np.int64)
+            return none, none, none, none
+        d2, near_row, near_col = nearest_cells(seen_free)
+        row, col = np.nonzero(unknown & (d2 <= reach_cells**2))
+        return row, col, near_row[row, col], near_col[row, col]
+    return fast.unseen_in_reach(visible, occupied, unknown, reach_cells)
+
+
 def sample_unseen_humans(
     local: LocalMap,
     eye_W: np.ndarray,
@@ -335,11 +438,11 @@ def sample_unseen_humans(
     before the first wall on the way (``free_run_m``).
 
     ``compiled_transform``: the distance to the nearest seen free cell comes from
-    ``planner.edt_kernels.unseen_in_reach`` (the ``distilled`` guard) instead of scipy's
+    ``unseen_in_reach`` (the ``distilled`` guard) instead of scipy's
     transform: the same exact distances, compared with the reach in whole cells squared
     (``d2 <= (reach / res)^2``, where scipy's metres may round the other way at exactly
     the reach), and ties between equally near seen cells broken the other way; the walk
-    from the same draws is ``planner.psi_kernels.psi_walks``'s compiled loop (the same
+    from the same draws is ``planner.fast.risk.psi_walks``'s compiled loop (the same
     arithmetic).
 
     Returns:
@@ -363,25 +466,44 @@ def sample_unseen_humans(
     if rows.size == 0:
         return empty
     pick = rng.integers(0, rows.size, size=count)
-    if compiled_transform and pair_kernels.numba is not None:
-        # The same draws in the same order; the walk from them in one compiled loop.
-        jitter = rng.uniform(-0.5, 0.5, size=(count, 2))
-        toward = rng.random(count) < toward_eye_fraction
-        turn = rng.uniform(-spread_rad, spread_rad, size=count)
-        fraction = rng.uniform(min_speed_fraction, 1.0, size=count)
+    # The draws, in this order: the offset within the start cell, the aim, the turn, the speed.
+    jitter = rng.uniform(-0.5, 0.5, size=(count, 2))
+    toward = rng.random(count) < toward_eye_fraction
+    turn = rng.uniform(-spread_rad, spread_rad, size=count)
+    fraction = rng.uniform(min_speed_fraction, 1.0, size=count)
+    cells = (rows[pick], cols[pick], near_rows[pick], near_cols[pick])
+    if compiled_transform and kernels.numba is not None:  # the guard's walk from them, one compiled loop
         g = local.grid
-        return psi_walks(
-            rows[pick], cols[pick], near_rows[pick], near_cols[pick], jitter, toward, turn, fraction,
+        return fast.psi_walks(
+            *cells, jitter, toward, turn, fraction,
             np.asarray(eye_W, dtype=float), g.origin_x_m, g.origin_y_m, res, top_speed_mps, dt_s, horizon_steps,
             local.clearance_m,
         )
+    return _psi_walks_numpy(local, eye_W, cells, jitter, toward, turn, fraction * top_speed_mps, horizon_steps, dt_s)
+
+
+def _psi_walks_numpy(
+    local: LocalMap,
+    eye_W: np.ndarray,
+    cells: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    jitter: np.ndarray,
+    toward: np.ndarray,
+    turn_rad: np.ndarray,
+    speed_mps: np.ndarray,
+    horizon_steps: int,
+    dt_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(start (P, 2), path (P, T, 2))`` [m] of ``sample_unseen_humans``'s walkers from their drawn
+    ``cells`` (start row and column, nearest seen row and column) and noise, in numpy."""
+    start_row, start_col, near_row, near_col = cells
+    res = local.grid.resolution_m
     xs, ys = local.grid.cell_centres()
-    start = np.stack([xs[cols[pick]], ys[rows[pick]]], axis=1) + rng.uniform(-0.5, 0.5, size=(count, 2)) * res
-    to_seen = np.stack([xs[near_cols[pick]], ys[near_rows[pick]]], axis=1) - start
+    start = np.stack([xs[start_col], ys[start_row]], axis=1) + jitter * res
+    to_seen = np.stack([xs[near_col], ys[near_row]], axis=1) - start
     to_eye = np.asarray(eye_W, dtype=float)[None, :] - start
-    aim = np.where((rng.random(count) < toward_eye_fraction)[:, None], to_eye, to_seen)
-    heading = np.arctan2(aim[:, 1], aim[:, 0]) + rng.uniform(-spread_rad, spread_rad, size=count)
-    speed = top_speed_mps * rng.uniform(min_speed_fraction, 1.0, size=count)
+    aim = np.where(toward[:, None], to_eye, to_seen)
+    heading = np.arctan2(aim[:, 1], aim[:, 0]) + turn_rad
+    speed = speed_mps
     vel = np.stack([np.cos(heading), np.sin(heading)], axis=1) * speed[:, None]
     times = dt_s * np.arange(1, horizon_steps + 1)
     travel = speed[:, None] * times[None, :]  # (P, T) [m]
@@ -404,8 +526,8 @@ def free_run_m(
     (short of the wall, never through it).
     """
     grid, clearance = local.grid, local.clearance_m
-    if pair_kernels.fast():  # the same strides, one walker at a time, compiled
-        return fast_kernels.free_run_m(
+    if kernels.compiled():  # the same strides, one walker at a time, compiled
+        return fast.free_run_m(
             start_W, unit_W, clearance, grid.origin_x_m, grid.origin_y_m, grid.resolution_m, limit_m, max_strides
         )
     # Clearance is measured between cell centres: a point anywhere in its cell is at least this

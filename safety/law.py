@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner import failsafe_kernels
 from planner.config import PlannerParams
 from planner.failsafe import (
     Contingency,
@@ -44,6 +43,7 @@ from planner.failsafe import (
     speed_bound_mps,
     travel_time_field,
 )
+from planner.fast import failsafe as fast_failsafe
 from planner.primitives import PrimitiveLibrary, rollout
 from planner.state import Command, Observation, PlanResult, RobotState
 
@@ -218,7 +218,7 @@ class FailsafeGate:
 def warm_up() -> None:
     """Compile (or load from numba's cache) the test's loops now, not in the first governed tick
     (a first tick that takes a second would also let the acceleration limit jump a second's worth)."""
-    failsafe_kernels.warm_up()
+    fast_failsafe.warm_up()
     limits = FailsafeLimits.from_params(PlannerParams(), 1.0, 0.3)
     rollout(PrimitiveLibrary(np.ones((1, 1)), np.zeros((1, 1)), 1, 0.1), RobotState(0.0, 0.0, 0.0), limits.motion, 1)
 

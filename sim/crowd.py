@@ -29,7 +29,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim import crowd_grid, crowd_kernels, forces, projection, sight, steering
+from planner.fast import base as kernels_base
+from sim import crowd_grid, forces, projection, sight, steering
+from sim.fast import crowd as fast_crowd
+from sim.fast import forces as fast_forces
+from sim.fast import projection as fast_projection
 from sim.world import Hallway
 
 #: A routed human moves on to their next waypoint within this distance of it [m].
@@ -128,8 +132,8 @@ class Crowd:
             never re-enter.
         depart_s: ``(N,)`` [s] when each routed human appears at its route's
             first point (before: parked); 0 for everyone present from the start.
-        kernels: ``"numba"`` (compiled loops, ``sim.crowd_kernels``) or
-            ``"numpy"`` (the reference); None: ``crowd_kernels.BACKEND``
+        kernels: ``"numba"`` (compiled loops, ``sim.fast``) or
+            ``"numpy"`` (the reference); None: ``planner.fast.base.BACKEND``
             (``PEEKPASS_KERNELS``). Both give bit-identical states. With
             numba, crowds of ``grid_min_humans`` slots or more in a straight
             hallway without boxes, routes or sight use the neighbour grid
@@ -179,9 +183,9 @@ class Crowd:
         hold_from_W: np.ndarray | None = None,
     ) -> None:
         self.hallway = hallway
-        self.kernels = crowd_kernels.resolve(kernels)
+        self.kernels = kernels_base.resolve(kernels)
         if self.kernels == "numba":
-            crowd_kernels.warm_up()
+            fast_crowd.warm_up()
         self.grid_min_humans = crowd_grid.GRID_MIN_HUMANS
         self.params = params or CrowdParams()
         self.rng = rng
@@ -294,7 +298,7 @@ class Crowd:
             return
         gain, reach = self._pair_constants(robot_radius_m if with_robot else None)
         if self.kernels == "numba":
-            dx, dy, dist, inv, others_y, others_vx = crowd_kernels.pair_geometry(
+            dx, dy, dist, inv, others_y, others_vx = fast_forces.pair_geometry(
                 self.positions_W, self.velocities_W, robot_xy_W, robot_velocity_W
             )
             pairs = forces.Pairs(dx, dy, dist, inv, reach, gain, others_y, others_vx, with_robot)
@@ -368,7 +372,7 @@ class Crowd:
         """``terms.total_W()`` with parked slots zeroed."""
         if self.kernels == "numba":
             t = terms
-            return crowd_kernels.total(t.driving_W, t.anchors_W, t.agents_W, t.walls_W, t.obstacles_W, self.active)
+            return fast_forces.total(t.driving_W, t.anchors_W, t.agents_W, t.walls_W, t.obstacles_W, self.active)
         accel = terms.total_W()
         accel[~self.active] = 0.0
         return accel
@@ -378,7 +382,7 @@ class Crowd:
         p = self.params
         pos, vel, v0 = self.positions_W, self.velocities_W, self.desired_speeds_mps
         if self.kernels == "numba":
-            return crowd_kernels.driving_and_anchors(
+            return fast_forces.driving_and_anchors(
                 v0, e, vel, p.tau_s, pos, self.anchors_W, p.anchor_gain_per_s2, forces.STANDING_SPEED_MPS
             )
         return forces.driving_accel(v0, e, vel, p.tau_s), forces.anchor_accel(pos, self.anchors_W, v0, p.anchor_gain_per_s2)
@@ -386,7 +390,7 @@ class Crowd:
     def _headings(self, e: np.ndarray) -> np.ndarray:
         """``forces.headings`` of the current velocities."""
         if self.kernels == "numba":
-            return crowd_kernels.headings(self.velocities_W, e, forces.HEADING_MIN_SPEED_MPS)
+            return fast_forces.headings(self.velocities_W, e, forces.HEADING_MIN_SPEED_MPS)
         return forces.headings(self.velocities_W, e)
 
     def force_terms(self, pairs: forces.Pairs) -> forces.ForceTerms:
@@ -421,7 +425,7 @@ class Crowd:
         heading = self._headings(e)
         fast = self.kernels == "numba"
         if fast:
-            weights = crowd_kernels.fov_weights(pairs.dx_m, pairs.dy_m, pairs.inv_dist_per_m, heading, p.fov_lambda)
+            weights = fast_forces.fov_weights(pairs.dx_m, pairs.dy_m, pairs.inv_dist_per_m, heading, p.fov_lambda)
         else:
             weights = forces.fov_weights(pairs, heading, p.fov_lambda)
         if p.robot_by_sight and pairs.with_robot:
@@ -436,7 +440,7 @@ class Crowd:
             if self._any_routed:
                 e = self._route_directions(e)
         if fast:
-            agents, pair_x, pair_y = crowd_kernels.agent_sums(
+            agents, pair_x, pair_y = fast_forces.agent_sums(
                 pairs.gain_mps2, pairs.dist_m, weights, pairs.inv_dist_per_m, pairs.dx_m, pairs.dy_m, p.agent_range_m
             )
         else:
@@ -641,7 +645,7 @@ class Crowd:
                 p.min_speed_cap_mps, _PROJECTION_MARGIN_M,
             )
         elif self.kernels == "numba":
-            i, j = crowd_kernels.euler_and_near_pairs(
+            i, j = fast_crowd.euler_and_near_pairs(
                 self.positions_W, vel, accel_W, self.desired_speeds_mps, act, dt_s, p.max_speed_factor,
                 p.min_speed_cap_mps, pairs.dist_m, pairs.reach_m, _PROJECTION_MARGIN_M,
             )
@@ -649,7 +653,7 @@ class Crowd:
             i, j = self._euler_and_near_pairs(dt_s, accel_W, pairs.human_gaps_m())
         self._note_robot_gaps(robot_xy_W, robot_radius_m)
         if self.kernels == "numba" and self.hallway.straight and len(self.hallway.boxes) == 0:
-            crowd_kernels.project_straight(
+            fast_projection.project_straight(
                 self.positions_W, self.radii_m, act, i, j, robot_xy_W, robot_radius_m, self.hallway.half_width_m,
                 p.projection_tolerance_m, p.projection_iterations,
             )
@@ -717,7 +721,7 @@ class Crowd:
         pos = self.positions_W
         length = self.hallway.length_m
         if self.kernels == "numba":
-            gone = crowd_kernels.exits(pos, self.directions, self.active, self.routed, length)
+            gone = fast_crowd.exits(pos, self.directions, self.active, self.routed, length)
         else:
             gone = self.active & (
                 ((self.directions > 0) & (pos[:, 0] > length)) | ((self.directions < 0) & (pos[:, 0] < 0.0))

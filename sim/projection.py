@@ -3,7 +3,7 @@
 The social force of Helbing & Molnár ("Social force model for pedestrian
 dynamics", Phys. Rev. E 51, 1995) repels but does not forbid overlaps; after
 each Euler step ``sim.crowd.Crowd`` projects positions back to a feasible
-set. This is the numpy reference; ``sim.crowd_kernels.project_straight`` is
+set. This is the numpy reference; ``sim.fast.projection.project_straight`` is
 its compiled twin for the straight hallway without boxes (bit-identical).
 """
 

@@ -1,7 +1,7 @@
 """``peekpass train-distilled``: DAgger imitation of the peek planner (the ``distilled`` planner's policy).
 
 Sharma & How ("Look Before You Leap", §VI) propose a learned imitation of
-peek-and-pass to make it fast. The policy (``planner.distilled_policy``) is
+peek-and-pass to make it fast. The policy (``planner.distilled.policy``) is
 trained with DAgger (Ross, Gordon & Bagnell, AISTATS 2011):
 
 1. iteration 0 rolls out the expert (``peek``) itself; iteration ``i`` rolls out
@@ -40,8 +40,8 @@ from torch import nn
 from tqdm import tqdm
 
 from experiments.errors import UsageError
-from planner.distilled import DistilledPlanner, plan_class
-from planner.distilled_policy import (
+from planner.distilled.planner import DistilledPlanner, plan_class
+from planner.distilled.policy import (
     FEATURE_SIZE,
     LABELS,
     WEIGHTS_PATH,

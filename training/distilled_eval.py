@@ -33,8 +33,13 @@ from tqdm import tqdm
 
 from experiments.episode import run_episode
 from experiments.errors import UsageError
-from planner.distilled import DEFER_LABELS, DistilledPlanner, make_distilled_planner, plan_class
-from planner.distilled_policy import LABELS
+from planner.distilled.planner import (
+    DEFER_LABELS,
+    DistilledPlanner,
+    make_distilled_planner,
+    plan_class,
+)
+from planner.distilled.policy import LABELS
 from planner.peek_pass import PeekPassPlanner, make_peek_planner
 from planner.state import Maneuver, Observation, Planner, PlanResult
 from sim.backend import SimBackend
@@ -156,7 +161,7 @@ def evaluate(
     ``defer=False`` evaluates the guard alone (no label deferral: the policy drives every tick
     the caps allow). ``first_seed`` below 1000 runs the same cells on tuning seeds (for choosing
     the deferral rule before any held-out run). ``defer_labels`` replaces the shipped deferral
-    set (``planner.distilled.DEFER_LABELS``) when ``defer`` is on.
+    set (``planner.distilled.guard.DEFER_LABELS``) when ``defer`` is on.
     """
     agreement = Agreement()
     rows: list[dict[str, Any]] = []

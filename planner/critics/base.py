@@ -58,8 +58,8 @@ class TickContext:
         walls: the static map's walls as segments near the candidates (``planner.footprint``).
         guard_approximations: built by the ``distilled`` planner's guard, whose compiled
             paths approximate peek's (docs/PLANNER.md, "Distilled planner"): the hidden Psi's
-            nearest-seen-cell transform breaks ties differently (``planner.edt_kernels``) and
-            the pair terms' closest approach is float64 (``planner.pruned_pairs.closest_approach_pruned``).
+            nearest-seen-cell transform breaks ties differently (``planner.risk.unseen_in_reach``) and
+            the pair terms' closest approach is float64 (``planner.closest_approach.closest_approach_pruned``).
         failsafe: the fail-safe test of the candidates (``planner.failsafe``; None when off).
     """
 

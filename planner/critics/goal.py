@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner import fast_kernels, pair_kernels
 from planner.critics.base import Critic, TickContext
+from planner.fast import base as kernels
+from planner.fast.critics import goal as fast
 
 
 def goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -> np.ndarray:
@@ -23,8 +24,8 @@ def goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -
         goal_W: ``(2,)`` the (local) goal [m].
         linear_gain_m: None for the squared distance.
     """
-    if pair_kernels.fast() and xy.shape[1] <= fast_kernels.GOAL_MAX_STEPS:
-        return fast_kernels.goal_cost(np.ascontiguousarray(xy, dtype=float), goal_W, linear_gain_m)
+    if kernels.compiled() and xy.shape[1] <= fast.GOAL_MAX_STEPS:
+        return fast.goal_cost(np.ascontiguousarray(xy, dtype=float), goal_W, linear_gain_m)
     squared = ((xy - goal_W) ** 2).sum(axis=-1)
     if linear_gain_m is None:
         return np.asarray(squared.mean(axis=1), dtype=float)

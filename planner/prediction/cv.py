@@ -13,8 +13,53 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.fast import base as kernels
+from planner.fast.prediction import cv as fast
 from planner.prediction.base import Prediction, PredictionRequest
-from planner.prediction.cv_kernel import cv_samples
+
+
+def cv_samples_numpy(
+    last: np.ndarray,
+    velocity: np.ndarray,
+    offset: np.ndarray,
+    walk_steps: np.ndarray,
+    angle_scale: np.ndarray,
+    factor: np.ndarray,
+    dt: float,
+) -> np.ndarray:
+    """``(H, S, T, 2)`` [m] CVM-S sample paths from their drawn noise: ``predict``'s own expression
+    (the reference, and the path without numba)."""
+    walk = np.cumsum(walk_steps, axis=-1)
+    angle = (offset[..., None] + walk) * angle_scale[:, None, None]
+    cos, sin = np.cos(angle), np.sin(angle)
+    vx, vy = velocity[:, None, None, 0], velocity[:, None, None, 1]
+    step = np.stack([cos * vx - sin * vy, sin * vx + cos * vy], axis=-1) * factor[..., None, None] * dt
+    return np.asarray(last[:, None, None, :] + np.cumsum(step, axis=2))
+
+
+def cv_samples(
+    last: np.ndarray,
+    velocity: np.ndarray,
+    offset: np.ndarray,
+    walk_steps: np.ndarray,
+    angle_scale: np.ndarray,
+    factor: np.ndarray,
+    dt: float,
+) -> np.ndarray:
+    """``cv_samples_numpy``'s paths, in one compiled loop (``planner.fast.prediction.cv``) where numba imports.
+
+    Args:
+        last: ``(H, 2)`` [m] each human now.
+        velocity: ``(H, 2)`` [m/s] each human's velocity.
+        offset: ``(H, S)`` [rad] each sample's heading offset.
+        walk_steps: ``(H, S, T)`` [rad] each sample's heading walk steps (summed here).
+        angle_scale: ``(H,)`` the lateral cap's factor on the heading noise.
+        factor: ``(H, S)`` each sample's speed factor.
+        dt: step [s].
+    """
+    if kernels.numba is None:
+        return cv_samples_numpy(last, velocity, offset, walk_steps, angle_scale, factor, dt)
+    return fast.cv_samples(last, velocity, offset, walk_steps, angle_scale, factor, dt)
 
 
 class ConstantVelocityPredictor:
@@ -109,7 +154,7 @@ class ConstantVelocityPredictor:
         """``predict``'s samples ``(H, S, T, 2)`` [m] from the last two history rows, in one compiled loop.
 
         The same draws and the same float64 operations in the same order as ``predict``
-        (``planner.prediction.cv_kernel``), without its ``(H, S, T)`` temporaries; numpy when
+        (``planner.fast.prediction.cv``), without its ``(H, S, T)`` temporaries; numpy when
         numba is not importable. The ``distilled`` planner's guard predicts with this.
 
         Args:

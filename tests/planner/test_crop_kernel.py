@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner import pair_kernels
 from planner.config import PlannerParams
-from planner.crop_kernel import crop_cells
-from planner.distilled_policy import _LATTICE_X_R, _LATTICE_Y_R, features
+from planner.distilled.policy import _LATTICE_X_R, _LATTICE_Y_R, crop_cells, features
+from planner.fast import base as kernels
 from planner.state import RobotState
 from planner.synthetic import Walker, hallway_observation
 
-pytestmark = pytest.mark.skipif(pair_kernels.numba is None, reason="numba is not installed")
+pytestmark = pytest.mark.skipif(kernels.numba is None, reason="numba is not installed")
 
 
 def _random_grids(rng: np.random.Generator, rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
@@ -29,9 +28,9 @@ def test_the_compiled_crop_equals_the_numpy_crop_cell_for_cell(seed: int) -> Non
         base_col, base_row = rng.uniform(-30.0, 241.0), rng.uniform(-30.0, 67.0)
         theta = rng.uniform(-np.pi, np.pi)
         args = (occupied, visible, base_col, base_row, inv_res, float(np.cos(theta)), float(np.sin(theta)), _LATTICE_X_R, _LATTICE_Y_R)
-        with pair_kernels.backend("numba"):
+        with kernels.backend("numba"):
             fast = crop_cells(*args)
-        with pair_kernels.backend("numpy"):
+        with kernels.backend("numpy"):
             ref = crop_cells(*args)
         assert fast[0].dtype == ref[0].dtype == np.bool_
         np.testing.assert_array_equal(fast[0], ref[0])
@@ -44,8 +43,8 @@ def test_features_are_the_same_on_both_paths() -> None:
     walkers = (Walker(12.0, -0.75, 0.5, 0.0), Walker(15.0, 0.75, -1.0, 0.0))
     for x_m in (1.0, 10.0, 30.0, 49.5):  # near both ends of the map too
         obs = hallway_observation(RobotState(x_m, -0.75, 0.3, 2.0), walkers, goal_x_m=48.0, track_hidden=True)
-        with pair_kernels.backend("numba"):
+        with kernels.backend("numba"):
             fast = features(obs, PlannerParams())
-        with pair_kernels.backend("numpy"):
+        with kernels.backend("numpy"):
             ref = features(obs, PlannerParams())
         np.testing.assert_array_equal(fast, ref)

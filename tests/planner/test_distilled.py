@@ -8,8 +8,13 @@ import numpy as np
 import pytest
 
 from planner.config import PlannerParams
-from planner.distilled import DEFER_LABELS, DistilledPlanner, make_distilled_planner, plan_class
-from planner.distilled_policy import (
+from planner.distilled.planner import (
+    DEFER_LABELS,
+    DistilledPlanner,
+    make_distilled_planner,
+    plan_class,
+)
+from planner.distilled.policy import (
     CROP_COLS,
     CROP_ROWS,
     FEATURE_LAYOUT,

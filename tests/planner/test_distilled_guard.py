@@ -1,6 +1,6 @@
 """The distilled guard's compiled paths: what they approximate of peek's values, and by how much.
 
-The guard (``planner.distilled.DistilledPlanner._guard``) builds the tick context of the
+The guard (``planner.distilled.planner.DistilledPlanner._guard``) builds the tick context of the
 policy's subtree with ``guard_approximations``: the pair terms' closest approach comes from
 one compiled float64 loop (``planner.pruned_pairs.closest_approach_pruned``) and the hidden
 Psi's nearest seen cell from ``planner.edt_kernels``. These tests hold the guard's risk terms
@@ -13,6 +13,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from planner.pruned_pairs import closest_approach_pruned, reachable
 
 from bench.planner import standard_scene
 from experiments import golden
@@ -20,8 +21,7 @@ from planner.closest_approach import closest_approach_parts
 from planner.critics.base import TickContext
 from planner.critics.observed_humans import observed_human_risk
 from planner.critics.visibility_rho import unseen_psi, visibility_rho
-from planner.distilled import make_distilled_planner
-from planner.pruned_pairs import closest_approach_pruned, reachable
+from planner.distilled.planner import make_distilled_planner
 from planner.state import Observation
 
 #: The guard's squared distances are float64, the reference's float32 (|c|^2 - 2 c.o + |o|^2).
@@ -111,7 +111,7 @@ def test_the_guard_builds_its_context_with_its_approximations() -> None:
 
 
 def test_a_refused_tick_predicts_once_and_the_next_observation_anew(monkeypatch: pytest.MonkeyPatch) -> None:
-    from planner.distilled_policy import GuardCaps
+    from planner.distilled.policy import GuardCaps
     from planner.prediction.cv import ConstantVelocityPredictor
 
     calls: list[int] = []

@@ -1,4 +1,4 @@
-"""The compiled nearest-cell distance transform, against scipy's, and the guard's Psi drawn with it."""
+"""The compiled nearest-cell distance transform (``planner.fast.risk``), against scipy's, and the guard's Psi drawn with it."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from scipy import ndimage
 
 from planner.critics.visibility_rho import unseen_psi
-from planner.edt_kernels import nearest_cells
 from planner.peek_pass import make_peek_planner
+from planner.risk import nearest_cells
 from planner.state import RobotState
 from planner.synthetic import Walker, hallway_observation
 
@@ -51,19 +51,38 @@ def test_the_guard_psi_start_in_the_same_reachable_unseen_cells_as_peeks() -> No
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
-    """``planner.psi_kernels.psi_walks`` against the numpy walk (numba hidden from ``planner.risk``)."""
+def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int) -> None:
+    """``planner.fast.risk.psi_walks`` against the numpy walk of ``planner.risk`` from the same cells and draws."""
     from bench.planner import standard_scene
-    from planner import pair_kernels
-    from planner.risk import sample_unseen_humans
+    from planner.fast import risk as fast_risk
+    from planner.risk import _psi_walks_numpy, sample_unseen_humans, unseen_in_reach
 
     ctx = make_peek_planner().build_context(standard_scene(20, np.random.default_rng(seed), 0.1 * seed))
-    p = ctx.params
-    args = (ctx.local, ctx.states[0, 0, :2], p.psi_samples, p.human_top_speed_mps, p.psi_min_speed_fraction,
+    p, local, eye = ctx.params, ctx.local, ctx.states[0, 0, :2]
+    res = local.grid.resolution_m
+    args = (local, eye, p.psi_samples, p.human_top_speed_mps, p.psi_min_speed_fraction,
             p.psi_spread_rad, p.horizon_steps, p.dt_s)
     start, path = sample_unseen_humans(*args, np.random.default_rng(seed), compiled_transform=True)
-    monkeypatch.setattr(pair_kernels, "numba", None)
-    start_np, path_np = sample_unseen_humans(*args, np.random.default_rng(seed), compiled_transform=True)
+    # The same cells and draws, in sample_unseen_humans's order, walked by the numpy reference.
+    reach_cells = p.human_top_speed_mps * p.horizon_steps * p.dt_s / res
+    rows, cols, near_rows, near_cols = unseen_in_reach(local.visible, local.occupied, local.unknown, reach_cells)
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, rows.size, size=p.psi_samples)
+    jitter = rng.uniform(-0.5, 0.5, size=(p.psi_samples, 2))
+    toward = rng.random(p.psi_samples) < 0.5
+    turn = rng.uniform(-p.psi_spread_rad, p.psi_spread_rad, size=p.psi_samples)
+    fraction = rng.uniform(p.psi_min_speed_fraction, 1.0, size=p.psi_samples)
+    cells = (rows[pick], cols[pick], near_rows[pick], near_cols[pick])
+    start_np, path_np = _psi_walks_numpy(
+        local, eye, cells, jitter, toward, turn, fraction * p.human_top_speed_mps, p.horizon_steps, p.dt_s
+    )
+    g = local.grid
+    start_fast, path_fast = fast_risk.psi_walks(
+        *cells, jitter, toward, turn, fraction, np.asarray(eye, dtype=float), g.origin_x_m, g.origin_y_m, res,
+        p.human_top_speed_mps, p.dt_s, p.horizon_steps, local.clearance_m,
+    )
+    np.testing.assert_array_equal(start, start_fast)
+    np.testing.assert_array_equal(path, path_fast)
     assert path.shape == (p.psi_samples, p.horizon_steps, 2)
     np.testing.assert_array_equal(start, start_np)
     np.testing.assert_allclose(path, path_np, rtol=0.0, atol=1e-12)  # numpy's arctan2 is not libm's to the bit
@@ -72,7 +91,7 @@ def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int, mo
 @pytest.mark.parametrize("seed", range(40))
 def test_the_unseen_cells_in_reach_are_those_of_the_plain_transform(seed: int) -> None:
     """The fused pass selects the same cells, in ``np.nonzero``'s order, each with a seen free cell as near."""
-    from planner.edt_kernels import unseen_in_reach
+    from planner.risk import unseen_in_reach
 
     rng = np.random.default_rng(seed)
     rows, cols = (int(n) for n in rng.integers(2, 80, size=2))

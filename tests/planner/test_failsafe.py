@@ -15,7 +15,6 @@ import math
 import numpy as np
 import pytest
 
-from planner import pair_kernels
 from planner.config import PlannerParams
 from planner.failsafe import (
     GRID_STEP_SCALE,
@@ -26,9 +25,11 @@ from planner.failsafe import (
     check_motion,
     check_paths,
     contingency_paths,
+    geodesic_distance,
+    geodesic_distance_reference,
     travel_time_field,
 )
-from planner.failsafe_kernels import geodesic_distance, geodesic_distance_reference
+from planner.fast import base as kernels
 from planner.primitives import V
 from planner.state import Command, GridSpec, HumanTrack, Observation, RobotState
 
@@ -305,7 +306,7 @@ def test_the_compiled_dijkstra_gives_scipys_distances(seed: int) -> None:
     sources = rng.random((rows, cols)) < rng.uniform(0.001, 0.05)
     cap = float(rng.uniform(0.3, 5.0))
     ref = geodesic_distance_reference(passable, sources, 0.0924, 0.1307, cap)
-    with pair_kernels.backend("numba"):
+    with kernels.backend("numba"):
         fast = geodesic_distance(passable, sources, 0.0924, 0.1307, cap)
     np.testing.assert_array_equal(np.isinf(fast), np.isinf(ref))
     np.testing.assert_allclose(fast[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0, atol=1e-12)
@@ -330,7 +331,7 @@ def test_the_compiled_check_and_field_are_the_numpy_references(seed: int) -> Non
     emerged = np.array([[5.5, 2.0]])
     answers = []
     for name in ("numpy", "numba"):
-        with pair_kernels.backend(name):
+        with kernels.backend(name):
             field = travel_time_field(obs, limits, emerged)
             paths = contingency_paths(starts, firsts, limits)
             answers.append((field, paths, check_paths(field, paths, MapClearance.of(obs), limits)))

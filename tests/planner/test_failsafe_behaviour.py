@@ -20,7 +20,7 @@ from scipy import ndimage
 
 from experiments import golden
 from planner.config import PlannerParams
-from planner.distilled import make_distilled_planner
+from planner.distilled.planner import make_distilled_planner
 from planner.failsafe import FailsafeLimits, check_motion, first_step
 from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_planner
 from planner.primitives import V

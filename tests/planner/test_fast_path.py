@@ -1,6 +1,6 @@
 """The fast path (compiled, distance-pruned) gives the numpy reference's commands and candidate costs.
 
-``planner.pair_kernels.backend("numpy")`` runs the reference path in the same
+``planner.fast.base.backend("numpy")`` runs the reference path in the same
 process; the test scenes are the golden set's recorded observations (hallway
 scenarios with walls, doors and corners), the benchmark's standard scene and
 variants of it (a turning, braking robot; no humans). Tolerance: 1e-6
@@ -17,14 +17,14 @@ import pytest
 
 from bench.planner import standard_scene
 from experiments import golden
-from planner import pair_kernels
+from planner.closest_approach import reachable
 from planner.config import PlannerParams
+from planner.fast import base as kernels
 from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_planner
-from planner.pruned_pairs import reachable
 from planner.risk import human_risk_terms
 from planner.state import Observation, RobotState
 
-pytestmark = pytest.mark.skipif(not pair_kernels.fast(), reason="the fast path is not selected (numba missing or off)")
+pytestmark = pytest.mark.skipif(not kernels.compiled(), reason="the fast path is not selected (numba missing or off)")
 
 RTOL, ATOL = 1e-6, 1e-9
 
@@ -45,7 +45,7 @@ def _compare(fast: PeekPassPlanner, ref: PeekPassPlanner, scenes: list[Observati
     compared = 0
     for obs in scenes:
         got = fast.plan(obs)
-        with pair_kernels.backend("numpy"):
+        with kernels.backend("numpy"):
             want = ref.plan(obs)
         assert got.command == want.command, obs.time_s
         assert got.maneuver == want.maneuver
@@ -96,7 +96,7 @@ def test_the_fused_human_risk_matches_the_reference_and_prunes_far_samples(
         }
     args = (ctx.free_xy, ctx.samples_W, contact, band, alpha_coll, ctx.prefix)
     got = human_risk_terms(*args, alpha_contact=0.5, **weights)
-    with pair_kernels.backend("numpy"):
+    with kernels.backend("numpy"):
         want = human_risk_terms(*args, alpha_contact=0.5, **weights)
     assert (want[0] > 0).sum() > 100 and (want[1] > 0).sum() > 10  # conflicts and contacts, not just zeros
     for g, w in zip(got, want, strict=True):
@@ -104,12 +104,12 @@ def test_the_fused_human_risk_matches_the_reference_and_prunes_far_samples(
 
 
 def test_the_backend_switch_restores_the_previous_backend_and_rejects_unknown_names() -> None:
-    before = pair_kernels.BACKEND
-    with pair_kernels.backend("numpy"):
-        assert not pair_kernels.fast()
-    assert pair_kernels.BACKEND == before
+    before = kernels.BACKEND
+    with kernels.backend("numpy"):
+        assert not kernels.compiled()
+    assert kernels.BACKEND == before
     with pytest.raises(ValueError, match="numba, numpy"):
-        with pair_kernels.backend("torch"):
+        with kernels.backend("torch"):
             pass
 
 
@@ -129,7 +129,7 @@ def test_the_last_two_history_rows_are_those_of_the_full_histories() -> None:
 
 
 def test_the_compiled_unexplained_laser_test_is_the_numpy_one() -> None:
-    from planner import fast_kernels
+    from planner.fast import mapping as fast_mapping
 
     rng = np.random.default_rng(9)
     hits = rng.uniform(-5.0, 5.0, size=(700, 2))
@@ -138,7 +138,7 @@ def test_the_compiled_unexplained_laser_test_is_the_numpy_one() -> None:
     hits[0] = centres[2] + [np.sqrt(radius2[2]), 0.0]  # on the circle: not farther
     d2 = ((hits[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
     expected = np.all(d2 > radius2[None, :], axis=1)
-    got = fast_kernels.far_from_all(hits, centres, radius2)
+    got = fast_mapping.far_from_all(hits, centres, radius2)
     np.testing.assert_array_equal(got, expected)
     assert 0 < got.sum() < hits.shape[0]
 
@@ -160,7 +160,7 @@ def test_the_compiled_new_obstacle_cells_are_the_numpy_ones(with_clearance: bool
     tracks = tuple(HumanTrack(k, c, np.zeros(2), c[None, :], 0.1) for k, c in enumerate(centres))
     obs = dataclasses.replace(standard_scene(0, rng, 0.0), laser_W=hits, tracks=tracks)
     got = _new_obstacle_cells(obs, grid, occupied, clearance, 0.05, 0.25)
-    with pair_kernels.backend("numpy"), np.errstate(invalid="ignore", over="ignore"):
+    with kernels.backend("numpy"), np.errstate(invalid="ignore", over="ignore"):
         want = _new_obstacle_cells(obs, grid, occupied, clearance, 0.05, 0.25)
     assert set(zip(*got, strict=True)) == set(zip(*want, strict=True))
     assert 0 < len(want[0]) < hits.shape[0]

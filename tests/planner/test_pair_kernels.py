@@ -8,7 +8,10 @@ import sys
 import numpy as np
 import pytest
 
-from planner import pair_kernels as k
+from planner import closest_approach, reveal_risk
+from planner.fast import base as kernels
+from planner.fast import closest_approach as fast_closest_approach
+from planner.fast import reveal_risk as fast_reveal_risk
 
 
 def _pairs(seed: int, a: int = 37, b: int = 53, t: int = 30) -> tuple[np.ndarray, ...]:
@@ -20,20 +23,20 @@ def _pairs(seed: int, a: int = 37, b: int = 53, t: int = 30) -> tuple[np.ndarray
     return cx, cy, ox, oy, w, ci.astype(np.int64), oi.astype(np.int64)
 
 
-@pytest.mark.skipif(k.BACKEND != "numba", reason="numba is not the selected backend")
+@pytest.mark.skipif(kernels.BACKEND != "numba", reason="numba is not the selected backend")
 @pytest.mark.parametrize("band_m", [0.3, 0.0])
 def test_compiled_kernels_match_the_numpy_reference(band_m: float) -> None:
     cx, cy, ox, oy, w, ci, oi = _pairs(0)
-    ref = k.weighted_max_numpy(cx, cy, ox, oy, w, ci, oi, 0.6, band_m, np.zeros((37, 53), np.float32))
-    got = k.weighted_max(cx, cy, ox, oy, w, ci, oi, 0.6, band_m, np.zeros((37, 53), np.float32))
+    ref = closest_approach.weighted_max_numpy(cx, cy, ox, oy, w, ci, oi, 0.6, band_m, np.zeros((37, 53), np.float32))
+    got = fast_closest_approach.weighted_max(cx, cy, ox, oy, w, ci, oi, 0.6, band_m, np.zeros((37, 53), np.float32))
     assert (ref > 0).sum() > 50  # the test exercises conflicts, not just zeros
     np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-7)
-    ref_steps, ref_last = k.pair_steps_numpy(cx, cy, ox, oy, w, ci, oi, 0.6, band_m)
-    steps, last = k.pair_steps(cx, cy, ox, oy, w, ci, oi, 0.6, band_m)
+    ref_steps, ref_last = reveal_risk.pair_steps_numpy(cx, cy, ox, oy, w, ci, oi, 0.6, band_m)
+    steps, last = fast_reveal_risk.pair_steps(cx, cy, ox, oy, w, ci, oi, 0.6, band_m)
     np.testing.assert_allclose(steps, ref_steps, rtol=1e-6, atol=1e-7)
     np.testing.assert_array_equal(last, ref_last)
     cutoff = np.random.default_rng(1).uniform(0.0, 32.0, size=ci.size)
-    np.testing.assert_allclose(k.capped_max(steps, cutoff), k.capped_max_numpy(ref_steps, cutoff), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(fast_reveal_risk.capped_max(steps, cutoff), reveal_risk.capped_max_numpy(ref_steps, cutoff), rtol=1e-6, atol=1e-7)
 
 
 _SCRIPT = """
@@ -63,7 +66,7 @@ def _run(backend: str) -> list:
     return json.loads(done.stdout)
 
 
-@pytest.mark.skipif(k.BACKEND != "numba", reason="numba is not the selected backend")
+@pytest.mark.skipif(kernels.BACKEND != "numba", reason="numba is not the selected backend")
 def test_the_planner_chooses_the_same_command_with_either_backend() -> None:
     fast, ref = _run("numba"), _run("numpy")
     assert len(fast) == len(ref) == 16

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from experiments.episode import run_episode
-from planner.distilled import make_distilled_planner
+from planner.distilled.planner import make_distilled_planner
 from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_planner
 from planner.state import Maneuver
 from sim.backend import SimBackend

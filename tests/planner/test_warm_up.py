@@ -17,18 +17,23 @@ SCRIPT = r"""
 import dataclasses
 import json
 
+import importlib
+import pkgutil
+
 import numpy as np
 import numba
-from planner import crop_kernel, edt_kernels, fast_kernels, pair_kernels, pruned_pairs, psi_kernels, reveal_kernels
-from planner.prediction import cv_kernel
+from planner import fast as fast_package
 from planner.registry import make_planner
 from planner.state import RobotState
 from planner.synthetic import Walker, hallway_observation
 
 
+MODULES = [importlib.import_module(info.name) for info in pkgutil.walk_packages(fast_package.__path__, "planner.fast.")]
+
+
 def compiled():
     out = {}
-    for module in (crop_kernel, fast_kernels, pair_kernels, pruned_pairs, reveal_kernels, cv_kernel, edt_kernels, psi_kernels):
+    for module in MODULES:
         for name, value in vars(module).items():
             if hasattr(value, "signatures") and hasattr(value, "py_func"):
                 out[f"{module.__name__}.{name}"] = len(value.signatures)

@@ -10,12 +10,13 @@ import sys
 import numpy as np
 import pytest
 
-from sim import crowd_grid, crowd_kernels, forces, steering
+from planner.fast import base as kernels
+from sim import crowd_grid, forces, steering
 from sim.backend import SimBackend
 from sim.crowd import Crowd
 from sim.scenarios import make_scenario
 
-pytestmark = pytest.mark.skipif(crowd_kernels.numba is None, reason="numba not installed")
+pytestmark = pytest.mark.skipif(kernels.numba is None, reason="numba not installed")
 
 
 def _twin(crowd: Crowd, kernels: str) -> Crowd:
@@ -56,7 +57,7 @@ def test_an_episode_gives_identical_metrics_with_either_kernels(monkeypatch: pyt
     from experiments.episode import run_episode
 
     fast = run_episode("overtake", "follow", seed=0).deterministic_metrics
-    monkeypatch.setattr(crowd_kernels, "BACKEND", "numpy")
+    monkeypatch.setattr(kernels, "BACKEND", "numpy")
     ref = run_episode("overtake", "follow", seed=0).deterministic_metrics
     assert fast == ref
 
@@ -65,12 +66,12 @@ def test_an_episode_gives_identical_metrics_with_either_kernels(monkeypatch: pyt
 def test_row_sums_follow_numpys_pairwise_order(length: int) -> None:
     rng = np.random.default_rng(length)
     rows = rng.standard_normal((20, length)) * np.exp(rng.uniform(-20.0, 5.0, (20, length)))
-    got = np.array([crowd_kernels._pairwise_sum(row, 0, length) for row in rows])
+    got = np.array([kernels.pairwise_sum(row, 0, length) for row in rows])
     np.testing.assert_array_equal(got, rows.sum(axis=1))
 
 
 def test_peekpass_kernels_numpy_selects_the_reference_for_new_crowds() -> None:
-    script = "from sim import crowd_kernels as k; print(k.BACKEND, k.resolve(None), k.resolve('numba'))"
+    script = "from planner.fast import base as k; print(k.BACKEND, k.resolve(None), k.resolve('numba'))"
     env = {**os.environ, "PEEKPASS_KERNELS": "numpy"}
     done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120, check=True)
     assert done.stdout.split() == ["numpy", "numpy", "numba"]
@@ -78,7 +79,7 @@ def test_peekpass_kernels_numpy_selects_the_reference_for_new_crowds() -> None:
 
 def test_unknown_kernels_are_named_in_the_error() -> None:
     with pytest.raises(ValueError, match="numba, numpy"):
-        crowd_kernels.resolve("fortran")
+        kernels.resolve("fortran")
 
 
 # Neighbour grid ----------------------------------------------------------

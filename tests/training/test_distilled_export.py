@@ -7,7 +7,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from planner.distilled_policy import FEATURE_SIZE, LABELS, DistilledPolicy, GuardCaps  # noqa: E402
+from planner.distilled.policy import FEATURE_SIZE, LABELS, DistilledPolicy, GuardCaps  # noqa: E402
 from training.distilled import PolicyNet, _export  # noqa: E402
 
 

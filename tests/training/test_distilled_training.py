@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from app.cli import main
-from planner.distilled import DistilledPlanner
-from planner.distilled_policy import DistilledPolicy
+from planner.distilled.planner import DistilledPlanner
+from planner.distilled.policy import DistilledPolicy
 from planner.peek_pass import make_peek_planner
 from planner.state import RobotState
 from planner.synthetic import Walker, hallway_observation
@@ -72,7 +72,7 @@ def test_calibrate_caps_rewrites_only_the_caps(tmp_path: Path) -> None:
 
 def test_each_state_carries_the_class_executed_and_the_label_of_the_tick_before() -> None:
     from planner.config import PlannerParams
-    from planner.distilled_policy import LABELS, feature_slice
+    from planner.distilled.policy import LABELS, feature_slice
 
     data = Dataset()
     rollout_episode("overtake", 1, None, make_peek_planner(), None, 1.0, np.random.default_rng(0), 0.5, data)

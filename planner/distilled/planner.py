@@ -3,13 +3,13 @@
 Sharma & How, "Look Before You Leap" (§VI) propose imitation learning to make
 peek-and-pass fast. Every tick:
 
-1. the policy (``planner.distilled_policy``, an MLP trained by DAgger on the
+1. the policy (``planner.distilled.policy``, an MLP trained by DAgger on the
    ``peek`` planner's choices, ``training.distilled``) reads the robot-centred
    static map and visibility grid, the nearest tracked humans, the goal
    direction, the robot's speed and the planner's memory of the last tick
    (``memory``: executed class, label, the labeller's state), and picks one
    first primitive (a class of the candidate tree's first level);
-2. the guard builds the tick context (map, prediction, Psi) for that first
+2. the guard (``planner.distilled.guard``) builds the tick context (map, prediction, Psi) for that first
    primitive's subtree only (its continuations in the peek library: 15 of the
    default 526 candidates), sums every critic over it exactly as ``peek`` does,
    takes the cheapest continuation and checks its risk terms (static p_coll^0,
@@ -24,7 +24,7 @@ peek-and-pass fast. Every tick:
    ``distilled_fallback`` (0/1 this tick), ``distilled_fallback_rate`` (since
    ``reset``), ``distilled_policy_ms``, ``distilled_guard_ms``, the policy's
    ``distilled_class`` and its auxiliary ``distilled_label`` (index in
-   ``planner.distilled_policy.LABELS``), and the guard's stages
+   ``planner.distilled.policy.LABELS``), and the guard's stages
    (``distilled_context_ms``: rollouts, map, prediction; ``distilled_psi_ms``;
    ``distilled_critics_ms``).
 
@@ -32,9 +32,10 @@ The guard's map window covers the subtree only (with the reach of a hidden
 human as margin, as ``peek``'s does), so its Psi are drawn in that smaller
 window: its rho for a candidate is close to, not equal to, peek's. On the fast
 path the guard builds its context with ``guard_approximations``: compiled paths
-for the Psi draw (``planner.edt_kernels``, ``planner.psi_kernels``: ties between
-equally near seen cells aimed differently) and the pair terms
-(``planner.pruned_pairs.closest_approach_pruned``: float64 distances), no
+for the Psi draw (``planner.risk.unseen_in_reach`` and the walk of
+``planner.fast.risk``: ties between equally near seen cells aimed differently)
+and the pair terms (``planner.closest_approach.closest_approach_pruned``:
+float64 distances), no
 frontier; docs/PLANNER.md ("Distilled planner") lists each and its size. Its
 compiled paths are warmed by one synthetic guarded subtree at construction.
 
@@ -51,12 +52,11 @@ from typing import Any
 
 import numpy as np
 
-from planner import pair_kernels
 from planner.config import PlannerParams
 from planner.critics import CRITICS
-from planner.critics.observed_humans import observed_human_risk
-from planner.critics.visibility_rho import unseen_psi
-from planner.distilled_policy import (
+from planner.distilled import guard
+from planner.distilled.guard import DEFER_LABELS, STALL_SPEED_MPS, wrong_way
+from planner.distilled.policy import (
     LABELS,
     NO_MEMORY,
     WEIGHTS_PATH,
@@ -66,6 +66,7 @@ from planner.distilled_policy import (
     class_targets,
     features,
 )
+from planner.fast import base as kernels
 from planner.peek_pass import PeekPassPlanner
 from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, rollout
 from planner.state import Command, Maneuver, Observation, PlanResult, RobotState
@@ -73,22 +74,6 @@ from planner.state import Command, Maneuver, Observation, PlanResult, RobotState
 __all__ = ["DEFER_LABELS", "STALL_SPEED_MPS", "DistilledPlanner", "make_distilled_planner", "plan_class"]
 
 _guard_warm = False
-
-#: Below this speed a speed-0 choice is a stall, not a choice the guard can accept [m/s].
-STALL_SPEED_MPS = 0.05
-#: Ticks whose label head says one of these are decided by peek; the policy drives the rest.
-#: Empty: the policy decides every tick the caps allow. Chosen on tuning seeds as the narrowest
-#: set that met the label goals (docs/RESULTS.md, "Distilled planner"); was FOLLOW/PEEK/PASS/MERGE.
-DEFER_LABELS: frozenset[Maneuver] = frozenset({Maneuver.PASS})
-
-
-def _wrong_way(obs: Observation) -> bool:
-    """The goal lies behind the robot: more than 90 degrees off its heading."""
-    assert obs.goal_W is not None
-    robot = obs.robot
-    dx, dy = float(obs.goal_W[0]) - robot.x_m, float(obs.goal_W[1]) - robot.y_m
-    return dx * np.cos(robot.theta_rad) + dy * np.sin(robot.theta_rad) < 0.0
-
 
 def plan_class(params: PlannerParams, v_max_mps: float, robot: RobotState, chosen_states: np.ndarray) -> int:
     """The first-primitive class whose rollout from ``robot`` matches ``chosen_states`` over the first primitive.
@@ -145,11 +130,11 @@ class DistilledPlanner(PeekPassPlanner):
 
     def _warm_up_guard(self) -> None:
         """Score one subtree of a synthetic scene once per process: the guard's own compiled paths
-        (``planner.edt_kernels``, ``planner.psi_kernels``, the pair search of ``planner.pruned_pairs``,
-        the policy's map crop of ``planner.crop_kernel``)
+        (``planner.fast.risk``'s transform and walk, the pair search of ``planner.fast.closest_approach``,
+        the policy's map crop of ``planner.fast.distilled.policy``)
         compile here, at construction, not in the control loop's first guarded tick."""
         global _guard_warm
-        if _guard_warm or not pair_kernels.fast():
+        if _guard_warm or not kernels.compiled():
             return
         _guard_warm = True
         from planner.synthetic import Walker, hallway_observation
@@ -159,7 +144,7 @@ class DistilledPlanner(PeekPassPlanner):
         params = self.params
         full_ahead = (params.first_speed_levels - 1) * params.first_turn_levels + params.first_turn_levels // 2
         self._guard(obs, params, min(full_ahead, class_count(params) - 1))
-        features(obs, params)  # the policy's map crop (planner.crop_kernel)
+        features(obs, params)  # the policy's map crop (planner.fast.distilled.policy)
         self.reset()
         self.stage_ms = {}
 
@@ -210,7 +195,7 @@ class DistilledPlanner(PeekPassPlanner):
             guarded = self._unguarded(obs, params, choice, label)
         elif LABELS[label] in self.defer_labels:
             guarded = [f"maneuver {LABELS[label]} (deferred to peek)"]
-        elif _wrong_way(obs):
+        elif wrong_way(obs):
             # The caps judge risk, not progress: a policy facing away from the goal (out of its
             # training states) can drive away at full speed within every cap (demo-oncoming seed 1).
             guarded = ["wrong way (the goal is behind the robot)"]
@@ -259,47 +244,15 @@ class DistilledPlanner(PeekPassPlanner):
 
     def _guard(self, obs: Observation, params: PlannerParams, choice: int) -> PlanResult | list[str]:
         """The plan of the chosen subtree, or the names of the caps it exceeds (fallback)."""
-        if choice >= class_count(params):
-            return ["the policy was trained for other primitive levels"]
-        if choice < params.first_turn_levels and abs(obs.robot.v_mps) < STALL_SPEED_MPS:
-            # A speed-0 choice at rest is always within the caps, and repeated it never moves the
-            # robot again (seen in demo-oncoming, seed 0, after a merge): peek decides these ticks.
-            return ["stall (a speed-0 primitive with the robot at rest)"]
+        refused = guard.refusals_before_scoring(obs, params, choice)
+        if refused:
+            return refused
         library, v_max = self._tick_library(obs, params)
         rows = self._subtree(library, params, v_max, choice)
         if rows.size == 0:
             return ["no candidate has the chosen first primitive"]
-        t0 = time.perf_counter()
-        ctx = self.build_context(obs, params, rows=rows, guard_approximations=pair_kernels.fast())
-        t1 = time.perf_counter()
-        ctx.shared(unseen_psi)  # memoised: the rho critic scores these
-        t2 = time.perf_counter()
-        terms = {critic.name: critic.score(ctx) for critic in self.critics}
-        total = sum(terms.values(), np.zeros(ctx.size))
-        self.stage_ms = {
-            "distilled_context_ms": (t1 - t0) * 1e3,
-            "distilled_psi_ms": (t2 - t1) * 1e3,
-            "distilled_critics_ms": (time.perf_counter() - t2) * 1e3,
-        }
-        feasible = ctx.feasible(total)
-        if not feasible.any():
-            if ctx.failsafe is not None and bool((ctx.p_static < 1.0).any()):
-                return ["fail-safe (no continuation is admissible)"]
-            return ["p_static (every continuation hits a wall)"]
-        best = int(np.argmin(np.where(feasible, total, np.inf)))
-        humans = ctx.shared(observed_human_risk)
-        risk = {
-            "p_static": float(ctx.p_static[best]),
-            "p_human": float(humans.p_coll[best]),
-            "p_contact": float(humans.p_contact[best]),
-        }
-        for critic in self.critics:
-            risk.update(critic.extras(ctx, best))
-        over = self.policy.caps.exceeded(risk)
-        if over:
-            return over
-        self.last_terms = {**terms, "total": total}
-        return self._pick(obs, ctx, terms, total)
+        result, self.stage_ms = guard.score_subtree(self, obs, params, rows, self.policy.caps)
+        return result
 
     def _unguarded(self, obs: Observation, params: PlannerParams, choice: int, label: int) -> PlanResult:
         """The policy's choice as is: the first step of its primitive, labelled by the label head."""

@@ -1,100 +1,22 @@
-"""Compiled loops of the fail-safe test (``planner.failsafe``), with the numpy/scipy reference beside each.
+"""Compiled loops of ``planner.failsafe``, with the numpy/scipy references beside them there.
 
-Three loops run every tick: the hidden-person sources and passable cells of the
-coarse grid from the map's cells (``coarse_layers``; reference: scipy's exact
-distance transform), the multi-source Dijkstra that turns the hidden-person
-sources into a travel-distance field over the passable cells of a 0.1 m grid
-(``geodesic_distance``), and the lookup of that field along every contingency
-(``first_violation``). The reference of the first is scipy's
-``scipy.sparse.csgraph.dijkstra`` on the same graph; of the second, the
-vectorised numpy expression in ``planner.failsafe``. ``PEEKPASS_KERNELS=numpy``
-selects the references (``planner.pair_kernels.fast``);
-``tests/planner/test_failsafe.py`` checks both against each other.
+Four loops run every tick: the hidden-person sources and passable cells of the
+coarse grid from the map's cells (``coarse_layers``; reference:
+``planner.failsafe.coarse_layers_reference``, scipy's exact distance
+transform), the multi-source Dijkstra that turns the hidden-person sources into
+a travel-distance field over the passable cells of a 0.1 m grid
+(``geodesic_distance``; reference: scipy's ``scipy.sparse.csgraph.dijkstra``
+on the same graph), the contingencies (``contingency``) and the lookup of that
+field along every contingency (``first_violation``; references: the vectorised
+numpy expressions in ``planner.failsafe``). ``tests/planner/test_failsafe.py``
+checks both against each other.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage, sparse
-from scipy.sparse import csgraph
 
-from planner.pair_kernels import numba
-
-#: Row and column offsets of the 8 neighbours of a cell, and whether each is diagonal.
-_NEIGHBOURS = ((-1, -1, True), (-1, 0, False), (-1, 1, True), (0, -1, False),
-               (0, 1, False), (1, -1, True), (1, 0, False), (1, 1, True))
-
-
-def geodesic_distance_reference(
-    passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
-) -> np.ndarray:
-    """Shortest 8-connected path length [m] from any source cell to every cell, scipy's Dijkstra.
-
-    Args:
-        passable: ``(rows, cols)`` bool, cells a path may enter (sources outside it are dropped).
-        sources: ``(rows, cols)`` bool, cells at distance 0.
-        step_m: length of a step to a side neighbour [m].
-        diagonal_m: length of a step to a diagonal neighbour [m] (corners may be cut).
-        cap_m: distances above this are not computed (inf).
-
-    Returns:
-        ``(rows, cols)`` float64, inf where no source is within ``cap_m`` (and on impassable cells).
-    """
-    rows, cols = passable.shape
-    out = np.full((rows, cols), np.inf)
-    start = np.flatnonzero((sources & passable).ravel())
-    if start.size == 0:
-        return out
-    index = np.arange(rows * cols).reshape(rows, cols)
-    heads, tails, weights = [], [], []
-    for dr, dc, diagonal in _NEIGHBOURS:
-        r_lo, r_hi = max(0, -dr), rows - max(0, dr)
-        c_lo, c_hi = max(0, -dc), cols - max(0, dc)
-        both = passable[r_lo:r_hi, c_lo:c_hi] & passable[r_lo + dr : r_hi + dr, c_lo + dc : c_hi + dc]
-        heads.append(index[r_lo:r_hi, c_lo:c_hi][both])
-        tails.append(index[r_lo + dr : r_hi + dr, c_lo + dc : c_hi + dc][both])
-        weights.append(np.full(int(both.sum()), diagonal_m if diagonal else step_m))
-    graph = sparse.csr_matrix(
-        (np.concatenate(weights), (np.concatenate(heads), np.concatenate(tails))), shape=(rows * cols, rows * cols)
-    )
-    dist = csgraph.dijkstra(graph, directed=True, indices=start, min_only=True, limit=cap_m)
-    out = np.asarray(dist, dtype=float).reshape(rows, cols)
-    out[~passable] = np.inf
-    return out
-
-
-def coarse_layers_reference(
-    blocked: np.ndarray, free: np.ndarray, border: np.ndarray, pad: int, block: int, threshold2: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """The source and passable cells of the coarse grid, from the map's cells.
-
-    Args:
-        blocked: ``(R + 2 pad, C + 2 pad)`` bool, cells no hidden body may overlap (seen,
-            occupied, tracked bodies), ``pad`` cells beyond the window on every side.
-        free: ``(R, C)`` bool, the window's cells that are not occupied.
-        border: ``(R, C)`` bool, the window's free cells on the map's edge (sources: anyone may
-            stand beyond it).
-        pad: the margin of ``blocked`` [cells], at least ``sqrt(threshold2)``.
-        block: map cells per coarse cell along each axis (R and C are multiples of it).
-        threshold2: a fine cell is a source when every blocked cell centre is farther than
-            this squared [cells^2].
-
-    Returns:
-        ``(sources, passable)``, each ``(R / block, C / block)`` bool: any of its map cells is
-        a source (or a border cell), any is free.
-    """
-    rows, cols = free.shape
-    if blocked.any():
-        _, (row, col) = ndimage.distance_transform_edt(~blocked, return_indices=True)
-        r_idx, c_idx = np.indices(blocked.shape)
-        d2 = (row - r_idx) ** 2 + (col - c_idx) ** 2
-        fine = d2[pad : pad + rows, pad : pad + cols] > threshold2
-    else:
-        fine = np.ones((rows, cols), dtype=bool)
-    fine = fine | (border & free)
-    shape = (rows // block, block, cols // block, block)
-    return np.asarray(fine.reshape(shape).any(axis=(1, 3))), np.asarray(free.reshape(shape).any(axis=(1, 3)))
-
+from planner.fast.base import numba
 
 if numba is not None:
 
@@ -316,14 +238,11 @@ if numba is not None:
         return out, margin
 
 
+
 def geodesic_distance(
     passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
 ) -> np.ndarray:
-    """``geodesic_distance_reference``'s distances, by a compiled Dijkstra on the fast path."""
-    from planner import pair_kernels
-
-    if numba is None or not pair_kernels.fast():
-        return geodesic_distance_reference(passable, sources, step_m, diagonal_m, cap_m)
+    """``planner.failsafe.geodesic_distance_reference``'s distances, by a compiled Dijkstra."""
     dist: np.ndarray = _geodesic_compiled(
         np.ascontiguousarray(passable, dtype=np.bool_), np.ascontiguousarray(sources, dtype=np.bool_),
         float(step_m), float(diagonal_m), float(cap_m),
@@ -334,12 +253,8 @@ def geodesic_distance(
 def coarse_layers(
     blocked: np.ndarray, free: np.ndarray, border: np.ndarray, pad: int, block: int, threshold2: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``coarse_layers_reference``'s layers, by one compiled pass on the fast path (a column scan
+    """``planner.failsafe.coarse_layers_reference``'s layers, by one compiled pass (a column scan
     for the nearest blocked cell, then the cells of each row within reach)."""
-    from planner import pair_kernels
-
-    if numba is None or not pair_kernels.fast():
-        return coarse_layers_reference(blocked, free, border, pad, block, threshold2)
     sources, passable = _coarse_layers_compiled(
         np.ascontiguousarray(blocked, dtype=np.bool_), np.ascontiguousarray(free, dtype=np.bool_),
         np.ascontiguousarray(border, dtype=np.bool_), int(pad), int(block), float(threshold2),
@@ -347,7 +262,7 @@ def coarse_layers(
     return sources, passable
 
 
-def contingency_compiled(
+def contingency(
     starts: np.ndarray, firsts: np.ndarray, hold_steps: np.ndarray, k: int, substeps: int, tau_s: float,
     brake_step_mps: float, turn_step_radps: float,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -360,7 +275,7 @@ def contingency_compiled(
     return out, stop
 
 
-def first_violation_compiled(
+def first_violation(
     states: np.ndarray, t_s: np.ndarray, stop: np.ndarray, time_grid: np.ndarray, origin: tuple[float, float, float],
     clear_grid: np.ndarray, clear_origin: tuple[float, float, float], clear_min_m: float, inv_speed: float,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -374,13 +289,13 @@ def first_violation_compiled(
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) both loops now, not in the first tick."""
+    """Compile (or load from numba's cache) the loops now, not in the first tick."""
     if numba is None:
         return
     layer = np.ones((3, 3), dtype=bool)
     _geodesic_compiled(layer, np.eye(3, dtype=bool), 0.1, 0.14, 1.0)
     _coarse_layers_compiled(np.eye(5, dtype=bool), np.ones((2, 2), dtype=bool), np.zeros((2, 2), dtype=bool), 1, 2, 1.0)
-    contingency_compiled(np.zeros((1, 5)), np.ones((1, 5)), np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2)
+    contingency(np.zeros((1, 5)), np.ones((1, 5)), np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2)
     grid = np.zeros((3, 3))
-    first_violation_compiled(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
-                             grid, (0.0, 0.0, 1.0), 0.0, 1.0)
+    first_violation(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
+                    grid, (0.0, 0.0, 1.0), 0.0, 1.0)

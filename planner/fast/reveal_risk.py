@@ -1,24 +1,58 @@
-"""Compiled reveal checks of the visibility-aware rho (the fast path of ``planner.reveal_risk``).
+"""Compiled loops of ``planner.reveal_risk``: the per-step loss of listed pairs and the reveal checks.
 
-Sharma & How, "Look Before You Leap: Socially Acceptable High-Speed Ground
-Robot Navigation in Crowded Hallways" (§IV), as extended in
-``planner.reveal_risk``: a hypothetical human costs a candidate only until
-the candidate's own sensor footprint would have seen it early enough to stop.
-The reference finds, for every close (candidate, hypothetical human) pair, the
-first check step at which the candidate sees it, one numpy pass over all
-still-hidden pairs per check step. This loop does the same passes pair by
-pair with the reference's arithmetic (float64 footprint and wall tests, the
-float32 occluding-disc test), without the per-step temporaries; cos and sin
-of the headings come from numpy, as in the reference.
+- ``pair_steps`` and ``capped_max``: ``planner.reveal_risk.pair_steps_numpy``
+  and ``capped_max_numpy`` (the kernel is ``planner.fast.closest_approach.kernel_at``,
+  float32 arithmetic in the same order; ``tests/planner/test_pair_kernels.py``);
+- ``reveal_steps``: the reveal loop of ``planner.reveal_risk.reveal_aware_risk``.
+  A hypothetical human costs a candidate only until the candidate's own sensor
+  footprint would have seen it early enough to stop (Sharma & How, "Look Before
+  You Leap", §IV, as extended there). The reference finds, for every close
+  (candidate, hypothetical human) pair, the first check step at which the
+  candidate sees it, one numpy pass over all still-hidden pairs per check step;
+  this loop does the same passes pair by pair with the reference's arithmetic
+  (float64 footprint and wall tests, the float32 occluding-disc test), without
+  the per-step temporaries; cos and sin of the headings come from numpy, as in
+  the reference.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from planner.pair_kernels import numba
+from planner.fast.base import numba
+from planner.fast.closest_approach import kernel_at
 
 if numba is not None:
+
+    @numba.njit(cache=True, nogil=True)
+    def _pair_steps_numba(cx, cy, hx, hy, w, ca, pb, contact, band):  # type: ignore[no-untyped-def]
+        k_pairs, t_steps = ca.size, cx.shape[1]
+        per_step = np.zeros((k_pairs, t_steps), dtype=np.float32)
+        last = np.zeros(k_pairs, dtype=np.int64)
+        for k in range(k_pairs):
+            a, b = ca[k], pb[k]
+            for t in range(t_steps):
+                dx = cx[a, t] - hx[b, t]
+                dy = cy[a, t] - hy[b, t]
+                v = kernel_at(dx * dx + dy * dy, contact, band) * w[a, t]
+                per_step[k, t] = v
+                if v > 0.0:
+                    last[k] = t + 1
+        return per_step, last
+
+    @numba.njit(cache=True, nogil=True)
+    def _capped_max_numba(per_step, cutoff):  # type: ignore[no-untyped-def]
+        out = np.zeros(per_step.shape[0], dtype=np.float32)
+        for k in range(per_step.shape[0]):
+            best = np.float32(0.0)
+            for t in range(per_step.shape[1]):
+                if t + 1 >= cutoff[k]:
+                    break
+                if per_step[k, t] > best:
+                    best = per_step[k, t]
+            out[k] = best
+        return out
+
 
     @numba.njit(cache=True, nogil=True)
     def _reveal_steps(  # type: ignore[no-untyped-def]
@@ -83,6 +117,20 @@ if numba is not None:
         return reveal
 
 
+
+def pair_steps(
+    cx: np.ndarray, cy: np.ndarray, hx: np.ndarray, hy: np.ndarray, w: np.ndarray,
+    ca: np.ndarray, pb: np.ndarray, contact_m: float, band_m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``planner.reveal_risk.pair_steps_numpy`` compiled."""
+    return _pair_steps_numba(cx, cy, hx, hy, w, ca, pb, np.float32(contact_m), np.float32(band_m))  # type: ignore[no-any-return]
+
+
+def capped_max(per_step: np.ndarray, cutoff: np.ndarray) -> np.ndarray:
+    """``planner.reveal_risk.capped_max_numpy`` compiled."""
+    return _capped_max_numba(per_step, np.asarray(cutoff, dtype=np.float64))  # type: ignore[no-any-return]
+
+
 def reveal_steps(
     ca: np.ndarray, pb: np.ndarray, last: np.ndarray, stop_steps: np.ndarray,
     cand_xy: np.ndarray, cand_heading_rad: np.ndarray, psi_W: np.ndarray,
@@ -103,3 +151,11 @@ def reveal_steps(
         float(lidar_range_m**2), float(camera_range_m**2), float(np.cos(camera_half_fov_rad)),
         bool(camera_range_m > lidar_range_m), int(check_every), int(t_steps),
     )
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the pair loops now, not inside the first timed tick."""
+    xy = np.zeros((1, 2), dtype=np.float32)
+    pair = np.zeros(1, dtype=np.int64)
+    per_step, _ = pair_steps(xy, xy, xy, xy, xy, pair, pair, 0.5, 0.3)
+    capped_max(per_step, np.ones(1))

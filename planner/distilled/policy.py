@@ -52,11 +52,12 @@ from pathlib import Path
 import numpy as np
 
 from planner.config import PlannerParams
-from planner.crop_kernel import crop_cells
+from planner.fast import base as kernels
+from planner.fast.distilled import policy as fast
 from planner.state import Maneuver, Observation
 
 #: Where the shipped weights live (``peekpass train-distilled --out`` default).
-WEIGHTS_PATH = Path(__file__).with_name("weights") / "distilled.npz"
+WEIGHTS_PATH = Path(__file__).parents[1] / "weights" / "distilled.npz"
 
 CROP_BACK_M = 2.0
 """Crop extent behind the robot [m]."""
@@ -142,6 +143,54 @@ def _crop_lattice() -> np.ndarray:
 _LATTICE_R = _crop_lattice()
 _LATTICE_X_R = np.ascontiguousarray(_LATTICE_R[:, 0])
 _LATTICE_Y_R = np.ascontiguousarray(_LATTICE_R[:, 1])
+
+
+def crop_cells_numpy(
+    occupied: np.ndarray, visible: np.ndarray, base_col: float, base_row: float, inv_res: float,
+    c: float, s: float, lx: np.ndarray, ly: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``crop_cells`` in numpy (the reference)."""
+    rows, cols = occupied.shape
+    col_f = base_col + (lx * c - ly * s) * inv_res
+    row_f = base_row + (lx * s + ly * c) * inv_res
+    inside = (col_f >= 0.0) & (col_f < cols) & (row_f >= 0.0) & (row_f < rows)
+    flat = np.clip(row_f, 0, rows - 1).astype(np.intp) * cols + np.clip(col_f, 0, cols - 1).astype(np.intp)
+    occ = (np.take(occupied.ravel(), flat) | ~inside).reshape(-1, 4).max(axis=1)
+    unseen = (~np.take(visible.ravel(), flat) | ~inside).reshape(-1, 4).max(axis=1)
+    return occ, unseen
+
+
+def crop_cells(
+    occupied: np.ndarray,
+    visible: np.ndarray,
+    base_col: float,
+    base_row: float,
+    inv_res: float,
+    cos_theta: float,
+    sin_theta: float,
+    lattice_x_R: np.ndarray,
+    lattice_y_R: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per crop cell, whether any of its four sub-samples is occupied, and whether any is unseen
+    (compiled on the fast path: ``planner.fast.distilled.policy``).
+
+    Args:
+        occupied: ``(rows, cols)`` bool known static map.
+        visible: ``(rows, cols)`` bool visibility grid.
+        base_col: the robot's column in fractional cells, ``(x - origin_x) / res``.
+        base_row: the robot's row in fractional cells, ``(y - origin_y) / res``.
+        inv_res: ``1 / resolution`` [1/m].
+        cos_theta: cosine of the robot's heading.
+        sin_theta: sine of the robot's heading.
+        lattice_x_R: ``(4 K,)`` [m] sub-sample x in the robot frame (four per crop cell, in order).
+        lattice_y_R: ``(4 K,)`` [m] sub-sample y in the robot frame.
+
+    Returns:
+        ``(K,)`` bool occupied and ``(K,)`` bool unseen; a sub-sample off the map counts as both.
+    """
+    if kernels.numba is None or not kernels.compiled():
+        return crop_cells_numpy(occupied, visible, base_col, base_row, inv_res, cos_theta, sin_theta, lattice_x_R, lattice_y_R)
+    return fast.crop_cells(occupied, visible, base_col, base_row, inv_res, cos_theta, sin_theta, lattice_x_R, lattice_y_R)
 
 
 def features(obs: Observation, params: PlannerParams, memory: PolicyMemory = NO_MEMORY) -> np.ndarray:
