@@ -507,14 +507,19 @@ def contingency_paths(starts: np.ndarray, firsts: np.ndarray, limits: FailsafeLi
     v_top = max(float(np.max(np.abs(firsts[:, V]), initial=0.0)), 1e-9)
     brake_steps = int(math.ceil(v_top / (limits.motion.a_brake_mps2 * tau) + 1e-9)) + 1
     k = SUBSTEPS + int(hold_steps.max()) + brake_steps + 1
-    if kernels.compiled():
-        states, stop = fast.contingency(
-            starts, firsts, hold_steps, k, SUBSTEPS, tau, limits.motion.a_brake_mps2 * tau,
-            limits.motion.omega_acc_max_radps2 * tau,
-        )
-    else:
-        states, stop = _contingency_numpy(starts, firsts, hold_steps, k, tau, limits.motion)
+    states, stop = _contingency(starts, firsts, hold_steps, k, tau, limits.motion)
     return ContingencyPaths(states=states, t_s=tau * np.arange(k), stop=stop, delays_s=delays)
+
+
+def _contingency(
+    starts: np.ndarray, firsts: np.ndarray, hold_steps: np.ndarray, k: int, tau: float, motion: Limits
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(states, stop)`` of ``contingency_paths``: ``_contingency_numpy``'s, compiled on the fast path."""
+    if kernels.compiled():
+        return fast.contingency(
+            starts, firsts, hold_steps, k, SUBSTEPS, tau, motion.a_brake_mps2 * tau, motion.omega_acc_max_radps2 * tau
+        )
+    return _contingency_numpy(starts, firsts, hold_steps, k, tau, motion)
 
 
 def _contingency_numpy(
@@ -590,6 +595,21 @@ def _lethal_m(limits: FailsafeLimits, clearance: MapClearance, paths: Contingenc
     return limits.robot_radius_m + 0.5 * clearance.grid.resolution_m + 0.5 * v_top * tau
 
 
+def _first_violation(
+    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, lethal_m: float, speed_mps: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``_first_violation_numpy``'s ``(first, margin)``, compiled on the fast path."""
+    if kernels.compiled():
+        m, p = paths.stop.shape
+        g, c = field.grid, clearance.grid
+        return fast.first_violation(
+            paths.states.reshape(m * p, -1, 5), paths.t_s, paths.stop.reshape(-1),
+            field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m),
+            clearance.clearance_m, (c.origin_x_m, c.origin_y_m, c.resolution_m), lethal_m, 1.0 / speed_mps,
+        )
+    return _first_violation_numpy(field, paths, clearance, lethal_m, speed_mps)
+
+
 def _first_violation_numpy(
     field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, lethal_m: float, speed_mps: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -626,16 +646,7 @@ def check_paths(
     """
     m, p = paths.stop.shape
     lethal_m = _lethal_m(limits, clearance, paths)
-    if kernels.compiled():
-        g, c = field.grid, clearance.grid
-        first, margin = fast.first_violation(
-            paths.states.reshape(m * p, -1, 5), paths.t_s, paths.stop.reshape(-1),
-            field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m),
-            clearance.clearance_m, (c.origin_x_m, c.origin_y_m, c.resolution_m), lethal_m,
-            1.0 / limits.speed_bound_mps,
-        )
-    else:
-        first, margin = _first_violation_numpy(field, paths, clearance, lethal_m, limits.speed_bound_mps)
+    first, margin = _first_violation(field, paths, clearance, lethal_m, limits.speed_bound_mps)
     first = first.reshape(m, p)
     return Verdict(admissible=np.asarray((first < 0).all(axis=1)), first_violation=first, margin_s=margin.reshape(m, p).min(axis=1))
 

@@ -472,14 +472,28 @@ def sample_unseen_humans(
     turn = rng.uniform(-spread_rad, spread_rad, size=count)
     fraction = rng.uniform(min_speed_fraction, 1.0, size=count)
     cells = (rows[pick], cols[pick], near_rows[pick], near_cols[pick])
-    if compiled_transform and kernels.numba is not None:  # the guard's walk from them, one compiled loop
-        g = local.grid
-        return fast.psi_walks(
-            *cells, jitter, toward, turn, fraction,
-            np.asarray(eye_W, dtype=float), g.origin_x_m, g.origin_y_m, res, top_speed_mps, dt_s, horizon_steps,
-            local.clearance_m,
-        )
-    return _psi_walks_numpy(local, eye_W, cells, jitter, toward, turn, fraction * top_speed_mps, horizon_steps, dt_s)
+    walk = _psi_walks_compiled if compiled_transform and kernels.numba is not None else _psi_walks_numpy
+    return walk(local, eye_W, cells, jitter, toward, turn, fraction, top_speed_mps, horizon_steps, dt_s)
+
+
+def _psi_walks_compiled(
+    local: LocalMap,
+    eye_W: np.ndarray,
+    cells: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    jitter: np.ndarray,
+    toward: np.ndarray,
+    turn_rad: np.ndarray,
+    speed_fraction: np.ndarray,
+    top_speed_mps: float,
+    horizon_steps: int,
+    dt_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``_psi_walks_numpy``'s walk in one compiled loop (the guard's, ``planner.fast.risk.psi_walks``)."""
+    g = local.grid
+    return fast.psi_walks(
+        *cells, jitter, toward, turn_rad, speed_fraction, np.asarray(eye_W, dtype=float), g.origin_x_m, g.origin_y_m,
+        g.resolution_m, top_speed_mps, dt_s, horizon_steps, local.clearance_m,
+    )
 
 
 def _psi_walks_numpy(
@@ -489,7 +503,8 @@ def _psi_walks_numpy(
     jitter: np.ndarray,
     toward: np.ndarray,
     turn_rad: np.ndarray,
-    speed_mps: np.ndarray,
+    speed_fraction: np.ndarray,
+    top_speed_mps: float,
     horizon_steps: int,
     dt_s: float,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -503,7 +518,7 @@ def _psi_walks_numpy(
     to_eye = np.asarray(eye_W, dtype=float)[None, :] - start
     aim = np.where(toward[:, None], to_eye, to_seen)
     heading = np.arctan2(aim[:, 1], aim[:, 0]) + turn_rad
-    speed = speed_mps
+    speed = speed_fraction * top_speed_mps
     vel = np.stack([np.cos(heading), np.sin(heading)], axis=1) * speed[:, None]
     times = dt_s * np.arange(1, horizon_steps + 1)
     travel = speed[:, None] * times[None, :]  # (P, T) [m]

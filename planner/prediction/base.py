@@ -49,3 +49,25 @@ class Predictor(Protocol):
     name: str
 
     def predict(self, request: PredictionRequest) -> Prediction: ...
+
+
+def checked_histories(request: PredictionRequest) -> np.ndarray:
+    """``request.histories_W`` as float64 ``(H, K, 2)``: the learned predictors' input check.
+
+    Raises:
+        ValueError: histories not ``(H, K, 2)`` with K >= 1, or non-finite.
+    """
+    hist = np.asarray(request.histories_W, dtype=np.float64)
+    if hist.ndim != 3 or hist.shape[2] != 2 or hist.shape[1] < 1:
+        raise ValueError(f"histories_W must be (H, K>=1, 2), got {hist.shape}")
+    if not np.all(np.isfinite(hist)):
+        raise ValueError("histories_W holds non-finite values")
+    return hist
+
+
+def empty_prediction(request: PredictionRequest, humans: int, predictor: str) -> Prediction | None:
+    """The all-zero ``(H, S, T, 2)`` prediction when there is nothing to sample (no human, no
+    step or no sample), else None."""
+    if humans == 0 or request.horizon_steps == 0 or request.samples == 0:
+        return Prediction(np.zeros((humans, request.samples, request.horizon_steps, 2)), request.dt_s, predictor)
+    return None

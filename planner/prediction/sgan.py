@@ -33,7 +33,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from planner.prediction.base import Prediction, PredictionRequest
+from planner.prediction.base import (
+    Prediction,
+    PredictionRequest,
+    checked_histories,
+    empty_prediction,
+)
 from planner.prediction.resample import MODEL_STEP_S, resample_futures, resample_histories
 from planner.prediction.sgan_model import FoldedDecoder, Generator, SganConfig
 
@@ -153,15 +158,12 @@ class SganPredictor:
         Raises:
             ValueError: histories not ``(H, K, 2)`` with K >= 1, or non-finite.
         """
-        hist = np.asarray(request.histories_W, dtype=np.float64)
-        if hist.ndim != 3 or hist.shape[2] != 2 or hist.shape[1] < 1:
-            raise ValueError(f"histories_W must be (H, K>=1, 2), got {hist.shape}")
-        if not np.all(np.isfinite(hist)):
-            raise ValueError("histories_W holds non-finite values")
+        hist = checked_histories(request)
         h = hist.shape[0]
         t = request.horizon_steps
-        if h == 0 or t == 0 or request.samples == 0:
-            return Prediction(np.zeros((h, request.samples, t, 2)), request.dt_s, self.name)
+        empty = empty_prediction(request, h, self.name)
+        if empty is not None:
+            return empty
         obs = resample_histories(hist, request.dt_s, self.generator.cfg.obs_len)
         future = self.sample_model_steps(obs, request.samples, request.seed)
         samples = resample_futures(future, hist[:, -1], request.dt_s, t)

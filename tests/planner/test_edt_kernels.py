@@ -74,7 +74,7 @@ def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int) ->
     fraction = rng.uniform(p.psi_min_speed_fraction, 1.0, size=p.psi_samples)
     cells = (rows[pick], cols[pick], near_rows[pick], near_cols[pick])
     start_np, path_np = _psi_walks_numpy(
-        local, eye, cells, jitter, toward, turn, fraction * p.human_top_speed_mps, p.horizon_steps, p.dt_s
+        local, eye, cells, jitter, toward, turn, fraction, p.human_top_speed_mps, p.horizon_steps, p.dt_s
     )
     g = local.grid
     start_fast, path_fast = fast_risk.psi_walks(
