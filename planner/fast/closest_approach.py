@@ -164,10 +164,3 @@ def warm_up() -> None:
     xy = np.zeros((1, 2), dtype=np.float32)
     pair = np.zeros(1, dtype=np.int64)
     weighted_max(xy, xy, xy, xy, xy, pair, pair, 0.5, 0.3, np.zeros((1, 1), dtype=np.float32))
-
-
-def warm_up_guard() -> None:
-    """Compile (or load from numba's cache) ``pruned`` now, not in the first guarded tick."""
-    xy = np.zeros((2, 3, 2))
-    pruned(xy, xy, 0.5, 0.01, 1, np.zeros(1, np.int64))
-    pruned(xy, xy, 0.5, 0.01, 0, np.zeros(0, np.int64))

@@ -1,0 +1,1 @@
+"""Compiled loops of ``planner.distilled`` (``fast/distilled/X.py`` for ``distilled/X.py``)."""
