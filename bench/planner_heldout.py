@@ -59,7 +59,8 @@ def record(seeds: int = HELDOUT_SEEDS, time_s: float = HELDOUT_TIME_S) -> list[t
         for seed in range(HELDOUT_FIRST_SEED, HELDOUT_FIRST_SEED + seeds):
             seen: list[Observation] = []
 
-            def keep(_backend: Any, _planner: Any, obs: Observation, _result: Any, seen: list[Observation] = seen) -> None:
+            def keep(_backend: Any, _planner: Any, obs: Observation, _result: Any, _decision: Any,
+                     seen: list[Observation] = seen) -> None:
                 seen.append(obs)
 
             run_episode(scenario, "peek", seed=seed, max_time_s=time_s, panic=False, on_tick=keep)

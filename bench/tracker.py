@@ -52,7 +52,9 @@ class TrackScorer:
     travel_m: float = 0.0
     _last_xy: np.ndarray | None = None
 
-    def __call__(self, backend: SimBackend, planner: Planner, obs: Observation, plan: PlanResult) -> None:
+    def __call__(
+        self, backend: SimBackend, planner: Planner, obs: Observation, plan: PlanResult, decision: object
+    ) -> None:
         ids, truth_W = backend.lidar_truth()
         hyp_ids = [t.track_id for t in obs.tracks]
         hyp_W = np.array([t.position_W for t in obs.tracks]).reshape(-1, 2)

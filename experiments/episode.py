@@ -67,8 +67,8 @@ from planner.registry import (
     make_planner,
     uses_predictor,
 )
-from planner.state import Command, Maneuver, Observation, Planner, PlanResult
-from safety import SafetyGovernor, SafetyLimits, admitted, hidden_speed_bound
+from planner.state import Maneuver, Observation, Planner, PlanResult
+from safety import Decision, SafetyGovernor, SafetyLimits, admitted, hidden_speed_bound
 from sim.backend import SimBackend
 from sim.scenarios import Scenario, ScenarioError, make_scenario
 from sim.steering import REAR_WALKERS
@@ -80,8 +80,9 @@ STACKS = ("shipped", "raw")
 TIMING_KEYS = ("planner_ms_mean", "planner_ms_max", "governor_ms_mean", "governor_ms_max")
 
 #: called after every tick's advance with the backend, the planner, the tick's
-#: observation and its plan (``peekpass run --record`` records through it)
-TickHook = Callable[[SimBackend, Planner, Observation, PlanResult], None]
+#: observation, its plan and the governor's decision (None on the raw stack; ``peekpass run
+#: --record`` records through it)
+TickHook = Callable[[SimBackend, Planner, Observation, PlanResult, Decision | None], None]
 
 
 @dataclass(frozen=True)
@@ -209,9 +210,11 @@ def run_episode(
             result = plan_obj.plan(obs)
             plan_ms.append((time.perf_counter() - t0) * 1e3)
             command = result.command
+            decision = None
             if governor is not None:
                 t1 = time.perf_counter()
-                command = _govern(governor, plan_obj, obs, result, dt_s)
+                decision = _govern(governor, plan_obj, obs, result, dt_s)
+                command = decision.command
                 govern_ms.append((time.perf_counter() - t1) * 1e3)
             if meter is not None:
                 meter.tick(backend, plan_obj, obs, command)
@@ -219,7 +222,7 @@ def run_episode(
             backend.advance(dt_s)
             rear.tick(backend)
             if on_tick is not None:
-                on_tick(backend, plan_obj, obs, result)
+                on_tick(backend, plan_obj, obs, result, decision)
             labels.append(str(result.maneuver))
             failed_peeks += float(result.extras.get("failed_peek", 0.0))
             states.append(_row(backend))
@@ -294,15 +297,15 @@ def _params_of(planner: Planner) -> object:
     return getattr(planner, "params", None)
 
 
-def _govern(governor: SafetyGovernor, planner: Planner, obs: Observation, plan: PlanResult, dt_s: float) -> Command:
-    """The governor's command for this tick's plan, at the observation's simulated time."""
+def _govern(governor: SafetyGovernor, planner: Planner, obs: Observation, plan: PlanResult, dt_s: float) -> Decision:
+    """The governor's decision on this tick's plan, at the observation's simulated time."""
     now = float(obs.time_s)
     governor.planner_command(plan.command, now)
     decision = governor.govern(
         now, obs.robot, obs.tracks, obs.robot_radius_m, (), hold_s=dt_s, obs=obs,
         admitted=admitted(plan), hidden_speed_bound_mps=hidden_speed_bound(_params_of(planner)),
     )
-    return decision.command
+    return decision
 
 
 def _build_planner(planner: str | Planner, seed: int, predictor: str | None, rear_model: str | None = None) -> Planner:

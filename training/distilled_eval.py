@@ -42,6 +42,7 @@ from planner.distilled.planner import (
 from planner.distilled.policy import LABELS
 from planner.peek_pass import PeekPassPlanner, make_peek_planner
 from planner.state import Maneuver, Observation, Planner, PlanResult
+from safety import Decision
 from sim.backend import SimBackend
 
 #: First evaluation seed (docs/DESIGN.md §4).
@@ -123,7 +124,9 @@ class Agreement:
 
 
 def _shadow_hook(shadow: PeekPassPlanner, agreement: Agreement) -> Any:
-    def on_tick(backend: SimBackend, planner: Planner, obs: Observation, result: PlanResult) -> None:
+    def on_tick(
+        backend: SimBackend, planner: Planner, obs: Observation, result: PlanResult, decision: Decision | None
+    ) -> None:
         peek = shadow.plan(obs)
         same = False
         if peek.chosen is not None and result.chosen is not None and obs.goal_W is not None:

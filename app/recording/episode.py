@@ -1,8 +1,8 @@
 """``peekpass run --record FILE``: a headless episode recorded like a server mission.
 
 Each tick of ``experiments.episode.run_episode`` becomes the same
-``app.snapshot.Snapshot`` the server's loop publishes (the governor's decision is not
-passed to the hook, so ``/governor`` carries none; ``--raw`` sends the plan as is), is
+``app.snapshot.Snapshot`` the server's loop publishes, the governor's decision included
+(so ``/governor`` says what was sent and why; ``--raw`` runs no governor and records none), is
 encoded for the dashboard by ``app.frames.FrameEncoder`` and written by a
 ``Recorder``. Message times are the episode start's wall clock plus
 simulated time, so a replay plays at the simulator's pace.
@@ -22,6 +22,7 @@ from app.recording.recorder import FileSpec, Recorder
 from app.settings import Settings
 from app.snapshot import Snapshot, plain_metrics, planner_params, predictor_name
 from planner.state import Observation, Planner, PlanResult
+from safety import Decision
 from sim.backend import SimBackend
 
 
@@ -44,7 +45,9 @@ class EpisodeRecorder:
         self.snapshots: list[Snapshot] = []
         self.keep = keep
 
-    def __call__(self, backend: SimBackend, planner: Planner, obs: Observation, plan: PlanResult) -> None:
+    def __call__(
+        self, backend: SimBackend, planner: Planner, obs: Observation, plan: PlanResult, decision: Decision | None
+    ) -> None:
         self._seq += 1
         params = planner_params(planner)
         name = str(getattr(planner, "name", type(planner).__name__))
@@ -54,7 +57,7 @@ class EpisodeRecorder:
                 predictor=predictor_name(planner, plan), params=params, source="run")))
         truth = backend.truth()
         snap = Snapshot(
-            seq=self._seq, wall_s=self._t0_s + obs.time_s, obs=obs, plan=plan, decision=None,
+            seq=self._seq, wall_s=self._t0_s + obs.time_s, obs=obs, plan=plan, decision=decision,
             mode="auto", estop=False, drive=backend.status(), faults=(), mission=None,
             metrics=plain_metrics(backend.metrics()), params=params, params_version=1, planner=name,
             predictor=predictor_name(planner, plan), scenario=str(backend.scenario_name),

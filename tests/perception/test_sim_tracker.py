@@ -73,7 +73,7 @@ def test_a_person_the_tracker_misses_in_plain_view_stays_an_obstacle() -> None:
 def test_run_episode_in_tracker_mode_reports_its_perception_and_feeds_the_planner() -> None:
     seen: list[tuple[int, ...]] = []
 
-    def hook(backend: SimBackend, planner: Planner, obs: Observation, plan: PlanResult) -> None:
+    def hook(backend: SimBackend, planner: Planner, obs: Observation, plan: PlanResult, decision: object) -> None:
         seen.append(tuple(t.track_id for t in obs.tracks))
 
     result = run_episode(placed_scenario((WALKER,)), "peek", max_time_s=3.0, on_tick=hook, panic=False,

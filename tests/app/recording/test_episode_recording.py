@@ -64,3 +64,16 @@ def test_file_metadata_names_the_run(recorded) -> None:
     assert (meta["scenario"], meta["seed"], meta["planner"], meta["source"]) == ("hallway-25", "3", "peek", "run")
     assert json.loads(meta["params"])["alpha_peek"] > 0
     assert meta["commit"] and meta["version"]
+
+
+def test_the_governor_channel_carries_each_ticks_sent_command(recorded) -> None:
+    """The shipped stack's governor decides what is sent: the recording says what and why."""
+    path, hook, ticks = recorded
+    governor = decode_all(read_recording(path))[topics.GOVERNOR.name]
+    assert len(governor) == ticks
+    for snap, message in zip(hook.snapshots, governor, strict=True):
+        assert snap.decision is not None
+        assert message["seq"] == snap.seq and message["source"] == str(snap.decision.source)
+        assert message["command"] == {"v_mps": snap.decision.command.v_mps,
+                                      "omega_radps": snap.decision.command.omega_radps}
+        assert "failsafe_v_bound_mps" in message
