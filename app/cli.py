@@ -182,6 +182,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--heldout-time", type=float, default=None,
                        help="planner --planner distilled: simulated seconds recorded per held-out episode")
     bench.add_argument("--duration", type=float, default=None, help="seconds")
+    bench.add_argument("--busy", type=int, default=None,
+                       help="load: serve at 20 Hz beside this many busy processes (pure-Python spin loops) and "
+                       "report deadline misses, holds, tick p95 and stream rate (default --duration 180)")
     bench.add_argument("--recording", choices=["on", "off", "compare"], default=None,
                        help="load: mission recording on (the server's default), off, or both in one run")
     bench.add_argument("--out", default=None, help="sim --scaling: folder for crowd-scaling.csv/png (default docs/figures)")

@@ -28,9 +28,14 @@ BENCHMARKS: dict[str, str] = {
 }
 
 
+#: ``bench load --busy N``: the loop's deadlines beside busy processes, not the client load
+BUSY_LOAD = "app.bench.busy"
+
+
 def cli_bench(args: argparse.Namespace) -> int:
+    name = BUSY_LOAD if args.target == "load" and getattr(args, "busy", None) is not None else None
     try:
-        module = importlib.import_module(BENCHMARKS[args.target])
+        module = importlib.import_module(name or BENCHMARKS[args.target])
     except (KeyError, ModuleNotFoundError):
         raise UsageError(f"benchmark {args.target!r} is not available yet") from None
     code: int = module.run(args)
