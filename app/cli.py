@@ -78,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="ros backend: the robot's rosbridge, ws://HOST:9090 (PEEKPASS_ROS_ROSBRIDGE)")
     serve.add_argument("--distro", choices=["humble", "jazzy"], default=None,
                        help="ros backend: the robot's ROS 2 distribution (PEEKPASS_ROS_DISTRO)")
+    serve.add_argument("--people", choices=["tracker", "none"], default=None,
+                       help="ros backend without a tracks topic: people from the lidar tracker (default) "
+                       "or none (PEEKPASS_ROS_PEOPLE)")
     serve.add_argument("--host", default=None)
     serve.add_argument("--port", type=int, default=None)
     serve.add_argument("--scenario", default=None)
@@ -269,6 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--scan-topic", default="/scan")
     rb.add_argument("--odom-topic", default="/odom")
     rb.add_argument("--people-topic", default=None, help="person tracks (people_msgs/People or a PoseArray)")
+    rb.add_argument("--people", choices=["tracker", "none"], default="tracker",
+                    help="without --people-topic: people from the lidar tracker on the scans (default) or none")
     rb.add_argument("--goal", default=None, metavar="X,Y",
                     help="goal in the odometry frame [m] (default: where the bag's odometry ends)")
     rb.add_argument("--tick-hz", type=float, default=10.0, help="planner ticks per second of bag time")

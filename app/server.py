@@ -39,7 +39,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         if value is not None:
             overrides[flag] = value
             flags[flag] = "--" + flag.replace("_", "-")
-    for flag, name in (("rosbridge", "ros_rosbridge"), ("distro", "ros_distro")):
+    for flag, name in (("rosbridge", "ros_rosbridge"), ("distro", "ros_distro"), ("people", "ros_people")):
         if getattr(args, flag, None) is not None:
             overrides[name] = getattr(args, flag)
             flags[name] = "--" + flag

@@ -236,7 +236,9 @@ class Settings(BaseSettings):
     ros_cmd_vel_stamped: bool | None = None
     """Publish ``TwistStamped`` (true) or ``Twist`` (false) on the command topic; unset: by distribution."""
     ros_people_topic: str | None = None
-    """Person tracks topic (e.g. ``/people``); unset: none (people from the lidar, see drivers.ros.observation)."""
+    """Person tracks topic (e.g. ``/people``); unset: none (people from the lidar, ``ros_people``)."""
+    ros_people: Literal["tracker", "none"] = "tracker"
+    """Without a person tracks topic: people from the lidar tracker (``tracker``) or nobody (``none``)."""
     ros_people_type: Literal["people_msgs/People", "geometry_msgs/PoseArray"] = "people_msgs/People"
     """Message type of the person tracks topic."""
     ros_map_topic: str | None = None

@@ -7,7 +7,8 @@ are in one cluster (the connected components of scipy's ``cKDTree`` pair graph).
 cluster is a person when its size and shape fit a body seen from one side: enough
 returns, a width (its extent across the bearing) between ``min_width_m`` and
 ``max_width_m``, and not a straight segment (a flat face wider than a body's half
-is an unmapped wall or box, not a person). The body centre lies behind the
+is an unmapped wall or box, not a person) and, where ``max_depth_ratio`` is set,
+not much deeper along the bearing than it is wide (a wall seen edge-on). The body centre lies behind the
 returns: a circle of ``person_radius_m`` fitted to them (Gauss-Newton from the
 point ``person_radius_m`` beyond the nearest return along the cluster's bearing,
 which it stays at when the fit has too few returns or lands in front of them),
@@ -18,6 +19,7 @@ edges (something in front hides part of the body): the tracker trusts it less.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +48,12 @@ class DetectorParams:
         edge_margin_m: a return this far (as arc length) beyond a cluster's edge ...
         edge_depth_m: ... and this much nearer than the cluster hides part of the body [m].
         partial_points: clusters with fewer returns are partial views too.
+        max_depth_ratio: a cluster deeper along its bearing than this times its width across
+            it is a surface seen edge-on (a wall at a grazing angle, whose returns are sparse
+            enough to fall apart into small clusters), not a body: a body's visible arc is at
+            most about half as deep as it is wide. ``inf``: off (the simulator, whose map
+            holds every wall); the ROS path, whose map is accumulated from the scans and
+            lags behind them at grazing angles, sets 1.5 (``drivers.ros.people``).
     """
 
     static_tolerance_m: float = 0.12
@@ -59,6 +67,7 @@ class DetectorParams:
     edge_margin_m: float = 0.06
     edge_depth_m: float = 0.1
     partial_points: int = 4
+    max_depth_ratio: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -151,6 +160,10 @@ def _classify(pts: np.ndarray, sensor_W: np.ndarray, params: DetectorParams, oth
     width = float(across.max() - across.min())
     if not params.min_width_m <= width <= params.max_width_m:
         return None
+    if math.isfinite(params.max_depth_ratio):
+        along = pts @ bearing
+        if float(along.max() - along.min()) > params.max_depth_ratio * width:
+            return None
     if width >= params.flat_min_width_m and len(pts) >= 4:
         spread = np.linalg.svd(pts - centroid, compute_uv=False)
         if spread[1] < params.flat_ratio * spread[0]:

@@ -2,7 +2,9 @@
 
 The bag (rosbag2, read with ``rosbags``; ``people_msgs`` registered) must hold
 a ``sensor_msgs/LaserScan`` and a ``nav_msgs/Odometry`` topic; person tracks
-(``people_msgs/People`` or a ``geometry_msgs/PoseArray``) are optional. Its
+(``people_msgs/People`` or a ``geometry_msgs/PoseArray``, ``--people-topic``)
+are optional: without them the people come from the lidar tracker on the
+bag's scans (``drivers.ros.people``; ``--people none``: nobody). Its
 messages are fed, in the bag's order, to the same ``ObservationBuilder`` as
 the live ``ros`` backend uses, and the planner ticks at ``tick_hz`` of bag
 time; each tick sees only the messages logged up to it (causal). The same
@@ -38,7 +40,8 @@ import numpy as np
 from app.ros.bag import typestore
 from drivers.ros.health import StreamClock
 from drivers.ros.messages import MessageError, parse_odom, parse_people, parse_scan, plain
-from drivers.ros.observation import NotReady, ObservationBuilder, PeopleSource, no_people
+from drivers.ros.observation import NotReady, ObservationBuilder
+from drivers.ros.people import PEOPLE_SOURCES, PeopleSource, people_source
 from planner.state import Maneuver, Observation, Planner, PlanResult
 
 #: ``--json``'s label of a tick the link rules held
@@ -77,11 +80,13 @@ class BagTick:
 
 @dataclass
 class BagSummary:
-    """What a replan of a bag saw (the ``--json`` summary line)."""
+    """What a replan of a bag saw (the ``--json`` summary line); ``people_source``: where the
+    tracks came from (``topic``, ``tracker`` or ``none``)."""
 
     bag: str
     planner: str
     goal: list[float]
+    people_source: str = "tracker"
     ticks: int = 0
     held_ticks: int = 0
     scans: int = 0
@@ -137,12 +142,13 @@ def replan_rosbag(
     clock_jump_s: float = 1.0,
     on_tick: Callable[[BagTick, Planner], None] | None = None,
     planner: Planner | None = None,
-    people_source: PeopleSource = no_people,
+    people: str | PeopleSource = "tracker",
 ) -> tuple[list[BagTick], BagSummary]:
     """Tick ``planner_name`` over the bag (module docstring); returns the ticks and the summary.
 
-    ``people_source`` finds people in the scans when ``people_topic`` is None (the seam the
-    live backend has too: ``drivers.ros.observation.PeopleSource``).
+    ``people`` finds people in the scans when ``people_topic`` is None: ``"tracker"`` (the
+    lidar tracker), ``"none"`` (nobody) or any ``drivers.ros.people.PeopleSource`` (the seam
+    the live backend has too).
 
     Raises:
         ValueError: the bag lacks the scan or odometry topic (or they have other types), or
@@ -153,6 +159,8 @@ def replan_rosbag(
 
     if not tick_hz > 0.0:
         raise ValueError(f"tick_hz must be > 0, got {tick_hz}")
+    if isinstance(people, str) and people not in PEOPLE_SOURCES:
+        raise ValueError(f"unknown people source {people!r}; valid: {', '.join(PEOPLE_SOURCES)}")
     bag = Path(bag_dir)
     types = bag_topics(bag)
     for topic, kind in ((scan_topic, SCAN_TYPE), (odom_topic, ODOM_TYPE)):
@@ -168,10 +176,11 @@ def replan_rosbag(
     goal_xy = list(goal) if goal is not None else _final_odom(bag, odom_topic, store)
     planner = planner if planner is not None else make_planner(planner_name)
     planner.reset()
-    builder = ObservationBuilder(people_source=people_source)
+    builder = ObservationBuilder(people_source=people_source(people) if isinstance(people, str) else people)
     clocks = {scan_topic: StreamClock(scan_topic, stale_after_s, clock_jump_s),
               odom_topic: StreamClock(odom_topic, stale_after_s, clock_jump_s)}
-    summary = BagSummary(bag=str(bag), planner=planner_name, goal=[float(v) for v in goal_xy])
+    source = "topic" if people_topic else people if isinstance(people, str) else "custom"
+    summary = BagSummary(bag=str(bag), planner=planner_name, goal=[float(v) for v in goal_xy], people_source=source)
     ticks: list[BagTick] = []
     wanted = {scan_topic: SCAN_TYPE, odom_topic: ODOM_TYPE} | ({people_topic: types[people_topic]}
                                                               if people_topic else {})
@@ -337,7 +346,7 @@ def cli_replan(args: argparse.Namespace) -> int:
     try:
         _, summary = replan_rosbag(bag, args.planner, scan_topic=args.scan_topic, odom_topic=args.odom_topic,
                                    people_topic=args.people_topic, goal=_goal(args.goal), tick_hz=args.tick_hz,
-                                   on_tick=on_tick)
+                                   people=args.people, on_tick=on_tick)
     except (ValueError, ReaderError, UnknownPlannerError) as exc:
         raise UsageError(str(exc)) from None
     finally:

@@ -3,7 +3,9 @@
 The robot runs ``rosbridge_server``; ``roslibpy`` (its asyncio transport)
 connects to it. The backend subscribes the laser scan and odometry (and, when
 configured, person tracks and a map), builds each tick's ``Observation`` with
-``drivers.ros.observation.ObservationBuilder`` and publishes the governed
+``drivers.ros.observation.ObservationBuilder`` (people from the tracks topic,
+else from the lidar tracker on the scans, ``drivers.ros.people``, unless
+``RosConfig.people`` is ``"none"``) and publishes the governed
 twist on ``/cmd_vel`` once per ``send`` (the app's loop calls it every tick,
 after the safety governor).
 
@@ -57,13 +59,8 @@ from drivers.ros.messages import (
     twist_msg,
     twist_type,
 )
-from drivers.ros.observation import (
-    BuilderConfig,
-    NotReady,
-    ObservationBuilder,
-    PeopleSource,
-    no_people,
-)
+from drivers.ros.observation import BuilderConfig, NotReady, ObservationBuilder
+from drivers.ros.people import PeopleSource, people_source
 from planner.state import Command, Observation
 
 log = logging.getLogger(__name__)
@@ -98,7 +95,8 @@ class RosBackend(RobotBackend):
 
     Args:
         config: topics, frames and timing.
-        people_source: people from the scans when no tracks topic is configured.
+        people: people from the scans when no tracks topic is configured (None: by
+            ``config.people``, the lidar tracker by default).
         robot_radius_m, v_max_mps: the robot's body radius and top speed, copied into observations.
         clock: monotonic seconds (the receive clock of the freshness checks).
     """
@@ -108,7 +106,7 @@ class RosBackend(RobotBackend):
     def __init__(
         self,
         config: RosConfig | None = None,
-        people_source: PeopleSource = no_people,
+        people: PeopleSource | None = None,
         robot_radius_m: float = 0.3,
         v_max_mps: float = 1.5,
         clock: Callable[[], float] = time.monotonic,
@@ -120,7 +118,7 @@ class RosBackend(RobotBackend):
             BuilderConfig(odom_frame=cfg.odom_frame, base_frame=cfg.base_frame, laser_frame=cfg.laser_frame,
                           map_size_m=cfg.map_size_m, resolution_m=cfg.resolution_m,
                           robot_radius_m=robot_radius_m, v_max_mps=v_max_mps),
-            people_source=people_source,
+            people_source=people if people is not None else people_source(cfg.people),
         )
         self._lock = threading.RLock()
         self._halt = threading.Event()

@@ -12,6 +12,7 @@ from urllib.parse import urlparse
 
 Distro = Literal["humble", "jazzy"]
 PeopleType = Literal["people_msgs/People", "geometry_msgs/PoseArray"]
+People = Literal["tracker", "none"]
 
 #: the ROS 2 distributions whose message definitions peekpass speaks
 DISTROS: tuple[str, ...] = ("humble", "jazzy")
@@ -30,6 +31,8 @@ class RosConfig:
         people_type: ``people_msgs/People`` (ids, positions, velocities) or a
             ``geometry_msgs/PoseArray`` of people (positions only: ids and velocities
             come from nearest-neighbour association across messages).
+        people: without a ``people_topic``, the people of the observation: ``"tracker"``
+            (the lidar tracker on the scans, ``drivers.ros.people``) or ``"none"`` (nobody).
         map_topic: a ``nav_msgs/OccupancyGrid`` in the odometry frame, None: the map is
             accumulated from the scans.
         cmd_vel_stamped: publish ``TwistStamped`` (True) or ``Twist`` (False); None: by distro.
@@ -51,6 +54,7 @@ class RosConfig:
     cmd_vel_topic: str = "/cmd_vel"
     people_topic: str | None = None
     people_type: PeopleType = "people_msgs/People"
+    people: People = "tracker"
     map_topic: str | None = None
     cmd_vel_stamped: bool | None = None
     odom_frame: str = "odom"
@@ -67,6 +71,8 @@ class RosConfig:
     def __post_init__(self) -> None:
         if self.distro not in DISTROS:
             raise ValueError(f"unknown ROS 2 distribution {self.distro!r}; valid: {', '.join(DISTROS)}")
+        if self.people not in ("tracker", "none"):
+            raise ValueError(f"unknown people source {self.people!r}; valid: tracker, none")
         url = urlparse(self.rosbridge)
         if url.scheme not in ("ws", "wss") or not url.hostname:
             raise ValueError(f"rosbridge must be ws://HOST:PORT, got {self.rosbridge!r}")
@@ -105,6 +111,7 @@ def config_from_settings(settings: Any) -> RosConfig:
         cmd_vel_topic=settings.ros_cmd_vel_topic,
         people_topic=settings.ros_people_topic or None,
         people_type=settings.ros_people_type,
+        people=settings.ros_people,
         map_topic=settings.ros_map_topic or None,
         cmd_vel_stamped=settings.ros_cmd_vel_stamped,
         odom_frame=settings.ros_odom_frame,

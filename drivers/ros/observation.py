@@ -15,22 +15,30 @@ planner's world frame ``W`` here.
   return (or the sensor's range when they returned nothing);
 - laser hits: the newest scan's returns, in ``W``;
 - people: the tracks topic when one is given, else the ``people_source``
-  seam (a callable from a ``ScanFrame`` to ``HumanTrack``s: the lidar people
-  tracker plugs in here, its update taking the scan's time, returns, sensor
-  position, grid and map before the scan); ``no_people`` until one does.
+  seam (``drivers.ros.people``: a callable from a ``ScanFrame``, the scan's
+  time, returns, laser position, grid and map before the scan, to
+  ``HumanTrack``s); by default the lidar people tracker
+  (``drivers.ros.people.TrackerPeople``), ``no_people`` for nobody. The
+  returns a track from the seam explains (within its radius plus
+  ``TRACK_MARGIN_M``, the planner's own test) do not raise the accumulated
+  map, so a tracked person who stands still stays a person and does not turn
+  into map; every other return does, and stays a laser hit the planner keeps
+  clear of, so a person the tracker misses is never free space.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from drivers.ros.messages import MapMsg, MessageError, Odom, People, Scan
+from drivers.ros.people import PeopleSource, ScanFrame, TrackerPeople, no_people
 from planner.state import GridSpec, HumanTrack, Observation, RobotState
+
+__all__ = ["BuilderConfig", "NotReady", "ObservationBuilder", "PeopleSource", "ScanFrame", "no_people"]
 
 #: spacing and span of track histories [s] (as the simulator's)
 HISTORY_DT_S = 0.1
@@ -39,35 +47,11 @@ HISTORY_S = 3.2
 TRACK_TIMEOUT_S = 0.5
 #: nearest-neighbour gate of the ``PoseArray`` association [m]
 ASSOCIATION_GATE_M = 1.0
+#: a return this much farther than a track's radius from its centre is not that track's [m]
+#: (``planner.mapping.unexplained_laser``'s margin)
+TRACK_MARGIN_M = 0.25
 #: log-odds of a return, of a beam passing through, clamp and occupied threshold
 L_HIT, L_MISS, L_MIN, L_MAX, L_OCCUPIED = 0.7, 0.4, -2.0, 3.5, 2.0
-
-
-@dataclass(frozen=True)
-class ScanFrame:
-    """What a people detector gets per scan, everything in ``W``.
-
-    Attributes:
-        time_s: observation time of the scan [s].
-        origin_W: ``(2,)`` the laser's position [m].
-        points_W: ``(N, 2)`` the returns [m].
-        grid: the map's geometry; ``static_occupied``: the map before this scan.
-    """
-
-    time_s: float
-    origin_W: np.ndarray
-    points_W: np.ndarray
-    grid: GridSpec
-    static_occupied: np.ndarray
-
-
-#: the seam for people from the robot's own lidar: scans in, tracks out
-PeopleSource = Callable[[ScanFrame], tuple[HumanTrack, ...]]
-
-
-def no_people(frame: ScanFrame) -> tuple[HumanTrack, ...]:
-    """The fallback ``PeopleSource``: nobody (every return is an obstacle to the planner)."""
-    return ()
 
 
 class NotReady(RuntimeError):
@@ -113,12 +97,13 @@ class ObservationBuilder:
 
     Args:
         config: frames and geometry.
-        people_source: people from scans when no tracks topic feeds ``add_people``.
+        people_source: people from scans when no tracks topic feeds ``add_people``
+            (None: a lidar tracker of its own, ``TrackerPeople``; ``no_people``: nobody).
     """
 
-    def __init__(self, config: BuilderConfig | None = None, people_source: PeopleSource = no_people) -> None:
+    def __init__(self, config: BuilderConfig | None = None, people_source: PeopleSource | None = None) -> None:
         self.config = config or BuilderConfig()
-        self.people_source = people_source
+        self.people_source: PeopleSource = TrackerPeople() if people_source is None else people_source
         self.epoch_s: float | None = None
         self._odoms: deque[Odom] = deque(maxlen=64)
         self._scan: Scan | None = None
@@ -196,15 +181,18 @@ class ObservationBuilder:
         points = origin + dirs[hits] * scan.ranges_m[hits, None]
         seen, passed = self._cast(origin, dirs, lengths)
         hit_cells = self._cells(points)
+        if not self._people_topic:  # people first, on the map before this scan
+            self._scan_tracks = tuple(self.people_source(ScanFrame(
+                time_s=t, origin_W=origin, points_W=points, grid=self._grid, static_occupied=self._static,
+                range_max_m=float(scan.range_max_m))))
         if not self._map_from_topic:
             lo = self._logodds.reshape(-1)
             miss = np.zeros(lo.shape, dtype=bool)  # each cell once per scan, however many beams cross it
             miss[passed] = True
             miss[hit_cells] = False
             lo[miss] -= L_MISS
-            lo[hit_cells] += L_HIT
+            lo[self._cells(_untracked(points, self._scan_tracks))] += L_HIT
             np.clip(lo, L_MIN, L_MAX, out=lo)
-        before = self._static
         visible = np.zeros(self._grid.rows * self._grid.cols, dtype=bool)
         visible[seen] = True
         visible[hit_cells] = True
@@ -213,9 +201,6 @@ class ObservationBuilder:
             self._static = self._logodds > L_OCCUPIED
         self._scan, self._laser_W = scan, points
         self.scans += 1
-        if not self._people_topic:
-            self._scan_tracks = tuple(self.people_source(ScanFrame(
-                time_s=t, origin_W=origin, points_W=points, grid=self._grid, static_occupied=before)))
 
     def add_people(self, msg: People) -> None:
         """Update the person tracks from a tracks message (frame: odometry, base or laser).
@@ -375,6 +360,17 @@ class ObservationBuilder:
         self._static = self._logodds > L_OCCUPIED
         self._visible = _shifted(self._visible, int(shift[1]), int(shift[0]), False)
         self._grid = new
+
+
+def _untracked(points_W: np.ndarray, tracks: tuple[HumanTrack, ...]) -> np.ndarray:
+    """The returns ``(K, 2)`` no track explains (farther than radius + ``TRACK_MARGIN_M`` from each)."""
+    if not tracks or not len(points_W):
+        return points_W
+    centres = np.array([tr.position_W for tr in tracks], dtype=float)
+    radii = np.array([tr.radius_m for tr in tracks], dtype=float) + TRACK_MARGIN_M
+    d2 = ((points_W[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
+    out: np.ndarray = points_W[np.all(d2 > radii[None, :] ** 2, axis=1)]
+    return out
 
 
 def _shifted(a: np.ndarray, drow: int, dcol: int, fill: float | bool) -> np.ndarray:

@@ -88,6 +88,7 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "ros_cmd_vel_stamped": ("true", True),
     "ros_people_topic": ("/people", "/people"),
     "ros_people_type": ("geometry_msgs/PoseArray", "geometry_msgs/PoseArray"),
+    "ros_people": ("none", "none"),
     "ros_map_topic": ("/map", "/map"),
     "ros_odom_frame": ("odom_wheel", "odom_wheel"),
     "ros_base_frame": ("base_footprint", "base_footprint"),
