@@ -14,7 +14,8 @@ to the clients, ``send_raw`` sends any text.
 ``FakeRobot`` is the robot: a differential-drive base in a straight hallway
 (walls at ``y = +-width/2`` of its odometry frame) that drives by the latest
 ``/cmd_vel`` it got (``Twist`` or ``TwistStamped``) and publishes
-``nav_msgs/Odometry`` and ``sensor_msgs/LaserScan``, with per-topic faults:
+``nav_msgs/Odometry`` and ``sensor_msgs/LaserScan`` (its scans see the walls
+and any ``Walker`` bodies walking the hallway), with per-topic faults:
 pause a topic, offset its stamps (a clock jump), make its messages malformed
 or of the wrong type.
 """
@@ -29,6 +30,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.exceptions import ConnectionClosed
 
@@ -273,6 +275,42 @@ def quaternion(yaw: float) -> dict[str, float]:
     return {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2), "w": math.cos(yaw / 2)}
 
 
+#: body radius of a walker in the scans [m]
+BODY_RADIUS_M = 0.25
+
+
+def scan_ranges(x: float, y: float, yaw: float, width_m: float, beams: int, bodies: list[tuple[float, float]],
+                range_max_m: float = 10.0) -> np.ndarray:
+    """``(beams,)`` ranges [m] over 360 degrees from ``-pi`` (robot frame) of a laser at ``(x, y, yaw)`` in a
+    straight hallway (walls at ``y = +-width_m/2``) with round bodies of ``BODY_RADIUS_M`` at ``bodies``;
+    ``inf`` where a beam returns nothing within ``range_max_m``."""
+    a = yaw - math.pi + np.arange(beams) * (2 * math.pi / beams)
+    dx, dy = np.cos(a), np.sin(a)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(dy > 1e-9, (width_m / 2 - y) / dy, np.where(dy < -1e-9, (-width_m / 2 - y) / dy, np.inf))
+        for bx, by in bodies:
+            along = (bx - x) * dx + (by - y) * dy
+            disc = along**2 - ((bx - x) ** 2 + (by - y) ** 2 - BODY_RADIUS_M**2)
+            near = along - np.sqrt(np.maximum(disc, 0.0))
+            r = np.where((disc >= 0.0) & (near > 0.0), np.minimum(r, near), r)
+    return np.where(r < range_max_m, r, np.inf)
+
+
+@dataclass(frozen=True)
+class Walker:
+    """A body walking the fake robot's hallway at constant velocity, from ``start_xy`` when the robot starts.
+
+    Attributes:
+        start_xy: ``(x, y)`` in the odometry frame [m]; ``velocity``: ``(vx, vy)`` [m/s].
+    """
+
+    start_xy: tuple[float, float]
+    velocity: tuple[float, float]
+
+    def at(self, t_s: float) -> tuple[float, float]:
+        return (self.start_xy[0] + self.velocity[0] * t_s, self.start_xy[1] + self.velocity[1] * t_s)
+
+
 class FakeRobot:
     """A simulated base behind a ``FakeRosbridge`` (module docstring). Use as a context manager.
 
@@ -280,11 +318,15 @@ class FakeRobot:
         bridge: the server it publishes through.
         width_m: hallway width [m]; ``beams``: laser beams over 360 degrees.
         scan_hz, odom_hz: publishing rates [Hz].
+        walkers: bodies in the hallway the scans see.
     """
 
     def __init__(self, bridge: FakeRosbridge, width_m: float = 3.0, beams: int = 180,
-                 scan_hz: float = 20.0, odom_hz: float = 40.0, start_xy: tuple[float, float] = (0.0, 0.0)) -> None:
+                 scan_hz: float = 20.0, odom_hz: float = 40.0, start_xy: tuple[float, float] = (0.0, 0.0),
+                 walkers: tuple[Walker, ...] = ()) -> None:
         self.bridge = bridge
+        self.walkers = walkers
+        self.started = time.monotonic()
         self.width_m = width_m
         self.beams = beams
         self.scan_hz, self.odom_hz = scan_hz, odom_hz
@@ -302,6 +344,7 @@ class FakeRobot:
         bridge.on_publish.append(self._on_publish)
 
     def __enter__(self) -> FakeRobot:
+        self.started = time.monotonic()
         self._thread.start()
         return self
 
@@ -330,13 +373,9 @@ class FakeRobot:
 
     def scan_msg(self) -> dict[str, Any]:
         inc = 2 * math.pi / self.beams
-        ranges: list[float | None] = []
-        for i in range(self.beams):
-            a = self.yaw - math.pi + i * inc
-            dy = math.sin(a)
-            r = ((self.width_m / 2 - self.y) / dy if dy > 1e-9 else
-                 (-self.width_m / 2 - self.y) / dy if dy < -1e-9 else math.inf)
-            ranges.append(r if r < 10.0 else None)  # rosbridge writes inf as null
+        bodies = [w.at(time.monotonic() - self.started) for w in self.walkers]
+        ranges = [float(r) if math.isfinite(r) else None  # rosbridge writes inf as null
+                  for r in scan_ranges(self.x, self.y, self.yaw, self.width_m, self.beams, bodies)]
         return {
             "header": {"stamp": self._stamp("/scan"), "frame_id": "laser"},
             "angle_min": -math.pi, "angle_max": math.pi - inc, "angle_increment": inc,

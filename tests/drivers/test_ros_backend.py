@@ -6,7 +6,9 @@ ahead) is injected at the server or the simulated robot: the backend latches
 a fault, publishes zero velocity exactly once, then nothing, refuses motion,
 and only an explicit ``reset_faults()`` resumes it, and only once the cause is
 gone. Commands arrive on ``/cmd_vel`` one per ``send`` (one per control tick
-in the app's loop), in order. Waits are bounded liveness checks, never rates.
+in the app's loop), in order. Without a tracks topic the people come from the
+lidar tracker on the scans (a walker in the simulated robot's hallway), or
+nobody with ``people="none"``. Waits are bounded liveness checks, never rates.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from drivers.ros.backend import RosBackend, RosHold
 from drivers.ros.config import RosConfig
 from planner.state import Command
 from tests.drivers.conftest import wait_until
-from tests.drivers.fake_rosbridge import FakeRobot, FakeRosbridge, stamp
+from tests.drivers.fake_rosbridge import FakeRobot, FakeRosbridge, Walker, stamp
 
 #: generous: the hold tests wait for it, the healthy ones must not trip it on a loaded machine
 HEALTHY_STALE_S = 2.0
@@ -113,7 +115,7 @@ def test_observation_comes_from_the_scans_and_odometry(robot: FakeRobot, ros: Ro
     assert obs.static_occupied[row, col].mean() > 0.9
     r0, c0 = grid.world_to_cell(obs.robot.position_W)
     assert obs.visible[r0, c0] and not obs.static_occupied[r0, c0]
-    assert obs.tracks == ()  # no tracks topic, no tracker yet: nobody
+    assert obs.tracks == ()  # no tracks topic: the lidar tracker, and nobody walks this hallway
 
 
 def test_each_send_publishes_one_twist_in_order(bridge: FakeRosbridge, ros: RosBackend) -> None:
@@ -298,3 +300,43 @@ def test_person_tracks_topic_reaches_the_observation(bridge: FakeRosbridge, robo
         assert ("subscribe", "/people") in bridge.ops
     finally:
         backend.close()
+
+
+WALKER = Walker(start_xy=(6.0, 0.5), velocity=(-0.5, 0.0))
+
+
+def test_without_a_tracks_topic_the_lidar_tracker_finds_a_walker_in_the_scans(bridge: FakeRosbridge) -> None:
+    with FakeRobot(bridge, walkers=(WALKER,)) as bot:
+        backend = make(bridge, stale_after_s=HEALTHY_STALE_S)
+        try:
+            assert backend.config.people == "tracker"
+            tracks: list[tuple] = []
+
+            def tracked() -> bool:
+                tracks.append(backend.observe().tracks)
+                return len(tracks[-1]) > 0 and len(tracks) > 1
+
+            wait_until(tracked, timeout_s=5.0)
+            wait_until(lambda: backend.status().details["received"]["scan"] >= 30, timeout_s=5.0)
+            (track,) = backend.observe().tracks
+            walker = WALKER.at(time.monotonic() - bot.started)
+            assert track.track_id == 1
+            assert track.position_W.tolist() == pytest.approx(walker, abs=0.3)
+            assert track.velocity_W.tolist() == pytest.approx(WALKER.velocity, abs=0.25)
+            assert [s for s, _ in bridge.ops if s == "subscribe"] == ["subscribe", "subscribe"]  # scan, odom
+        finally:
+            backend.close()
+
+
+def test_people_none_tracks_nobody_and_the_walker_stays_a_laser_hit(bridge: FakeRosbridge) -> None:
+    with FakeRobot(bridge, walkers=(WALKER,)) as bot:
+        backend = make(bridge, stale_after_s=HEALTHY_STALE_S, people="none")
+        try:
+            wait_until(lambda: backend.status().details["received"]["scan"] >= 10, timeout_s=5.0)
+            obs = backend.observe()
+            walker = WALKER.at(time.monotonic() - bot.started)
+            assert obs.tracks == ()
+            near = [p for p in obs.laser_W if math.hypot(p[0] - walker[0], p[1] - walker[1]) < 0.5]
+            assert len(near) >= 2  # its returns reach the planner, as obstacles
+        finally:
+            backend.close()

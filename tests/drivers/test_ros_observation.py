@@ -5,12 +5,17 @@ keep returning become map and a return that moves on does not; visibility
 follows the beams; tracks come from ``people_msgs/People`` (ids and velocities
 as sent, any of the three frames) or a ``PoseArray`` (ids by association); a
 map topic replaces the accumulated map; nothing later than a message is used
-before it; malformed or wrongly framed messages are refused.
+before it; malformed or wrongly framed messages are refused. Without a tracks
+topic the people come from the lidar tracker on the scans: a walker is
+tracked under one id, a tracked person who stops stays a person (their
+returns never become map), a person nobody tracks becomes map and stays an
+obstacle, and walls seen edge-on from a moving robot are no people.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -25,8 +30,10 @@ from drivers.ros.messages import (
     twist_msg,
 )
 from drivers.ros.observation import HISTORY_DT_S, NotReady, ObservationBuilder, ScanFrame
+from drivers.ros.people import ROS_DETECTOR, TrackerPeople, people_source
+from perception import DetectorParams, FaultParams, PerceptionConfig
 from planner.state import Command, HumanTrack
-from tests.drivers.fake_rosbridge import quaternion, stamp
+from tests.drivers.fake_rosbridge import quaternion, scan_ranges, stamp
 
 
 def odom(t: float, x: float = 0.0, y: float = 0.0, yaw: float = 0.0, v: float = 0.0) -> dict:
@@ -223,3 +230,75 @@ def test_rosbags_objects_parse_like_rosbridge_json_and_the_twist_out() -> None:
         "linear": {"x": 0.5, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": -0.1}}
     stamped = twist_msg(Command(0.5, -0.1), stamped=True, frame="base_link", t_s=12.5)
     assert stamped["header"] == {"stamp": {"sec": 12, "nanosec": 500_000_000}, "frame_id": "base_link"}
+
+
+def walk(b: ObservationBuilder, seconds: float, walker: Callable[[float], tuple[float, float]] | None,
+         robot_speed_mps: float = 0.0, beams: int = 720, hz: float = 10.0) -> list[tuple[HumanTrack, ...]]:
+    """Feed ``seconds`` of a hallway (robot along y = 0, a walker at ``walker(t)``); each scan's tracks."""
+    out = []
+    for k in range(int(round(seconds * hz))):
+        t = k / hz
+        x = robot_speed_mps * t
+        ranges = scan_ranges(x, 0.0, 0.0, 3.0, beams, [walker(t)] if walker else [])
+        b.add_odom(parse_odom(odom(100.0 + t, x=x, v=robot_speed_mps)))
+        b.add_scan(parse_scan(scan(100.0 + t, [float(r) if math.isfinite(r) else None for r in ranges])))
+        out.append(b.build().tracks)
+    return out
+
+
+def test_without_a_tracks_topic_the_lidar_tracker_tracks_a_walker_under_one_id() -> None:
+    b = ObservationBuilder()  # the default people source: the lidar tracker
+    assert isinstance(b.people_source, TrackerPeople)
+    frames = walk(b, 4.0, lambda t: (6.0 - t, 0.5), robot_speed_mps=0.5)
+    assert [len(f) for f in frames] == [0, 0] + [1] * 38  # confirmed on the third scan
+    assert {h.track_id for f in frames for h in f} == {1}
+    (last,) = frames[-1]
+    assert last.position_W == pytest.approx([6.0 - 3.9, 0.5], abs=0.03)
+    assert last.velocity_W == pytest.approx([-1.0, 0.0], abs=0.05)
+    assert b.people_source.perception.tracker.params.lidar_range_m == 10.0  # the scans' range_max
+
+
+def test_a_tracked_person_who_stops_stays_a_person_and_never_becomes_map() -> None:
+    def stop_and_go(t: float) -> tuple[float, float]:  # walks 1 s, stands 2 s, walks on
+        return (5.0 - min(t, 1.0) - max(t - 3.0, 0.0), 0.5)
+
+    tracked = ObservationBuilder()
+    frames = walk(tracked, 4.0, stop_and_go)
+    assert all(len(f) == 1 for f in frames[2:]) and {h.track_id for f in frames for h in f} == {1}
+    standing = frames[29][0]  # 2.9 s: two seconds standing at (4, 0.5)
+    assert standing.position_W == pytest.approx([4.0, 0.5], abs=0.03)
+    assert np.hypot(*standing.velocity_W) < 0.05
+    obs = tracked.build()
+    body = obs.laser_W[np.hypot(*(obs.laser_W - [3.0, 0.5]).T) < 0.3]
+    row, col = obs.grid.world_to_cell(body)
+    assert len(body) >= 10 and not obs.static_occupied[row, col].any()
+
+    untracked = ObservationBuilder(people_source=people_source("none"))
+    walk(untracked, 3.0, stop_and_go)
+    obs = untracked.build()
+    body = obs.laser_W[np.hypot(*(obs.laser_W - [4.0, 0.5]).T) < 0.3]
+    row, col = obs.grid.world_to_cell(body)
+    assert len(body) >= 10 and obs.static_occupied[row, col].all()  # nobody tracks it: an obstacle in the map
+
+
+def test_a_person_the_tracker_misses_becomes_map_and_stays_an_obstacle() -> None:
+    blind = TrackerPeople(PerceptionConfig(mode="tracker", faults=FaultParams(1.0, 0.0, 0.0, 0.0),
+                                           detector=ROS_DETECTOR))  # every detection dropped
+    b = ObservationBuilder(people_source=blind)
+    frames = walk(b, 1.0, lambda t: (4.0, 0.5))
+    assert all(f == () for f in frames)
+    obs = b.build()
+    body = obs.laser_W[np.hypot(*(obs.laser_W - [4.0, 0.5]).T) < 0.3]
+    row, col = obs.grid.world_to_cell(body)
+    assert len(body) >= 10 and obs.static_occupied[row, col].all()
+
+
+@pytest.mark.parametrize("beams", [180, 720, 1440])
+def test_walls_seen_edge_on_from_a_moving_robot_are_no_people(beams: int) -> None:
+    frames = walk(ObservationBuilder(), 6.0, None, robot_speed_mps=1.0, beams=beams)
+    assert all(f == () for f in frames)
+    # the simulator's detector (no edge-on rule, a map that holds every wall) takes the sparse
+    # far wall returns, which the accumulated map does not hold yet, for people
+    sim_like = TrackerPeople(PerceptionConfig(mode="tracker", faults=FaultParams.none(), detector=DetectorParams()))
+    frames = walk(ObservationBuilder(people_source=sim_like), 6.0, None, robot_speed_mps=1.0, beams=beams)
+    assert any(f != () for f in frames)

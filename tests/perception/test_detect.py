@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from perception import StaticMap, obstacle_returns, segment_scan
+from perception import DetectorParams, StaticMap, obstacle_returns, segment_scan
 from perception.kalman import ConstantVelocityKF
-from planner.state import HumanTrack
+from planner.state import GridSpec, HumanTrack
 from sim.sensors import SensorSuite
 from sim.world import Box
 from tests.perception.scenes import ROBOT_W, hallway
@@ -70,3 +70,33 @@ def test_a_body_half_hidden_behind_another_is_a_partial_view_put_where_it_stands
     near, far = by_x
     assert not near.partial and far.partial
     assert np.hypot(*(far.position_W - bodies[1])) < 0.05
+
+
+def _body_returns(distance_m: float, beam_deg: float, radius_m: float = 0.25) -> np.ndarray:
+    """The returns ``(K, 2)`` of a body of ``radius_m`` at ``(distance_m, 0)`` seen from the origin."""
+    half = np.arcsin(radius_m / distance_m)
+    a = np.arange(-half, half, np.deg2rad(beam_deg)) + 0.37 * np.deg2rad(beam_deg)  # beams off its centre
+    a = a[np.abs(a) < half]
+    along = distance_m * np.cos(a) - np.sqrt(np.maximum(radius_m**2 - (distance_m * np.sin(a)) ** 2, 0.0))
+    return np.stack([along * np.cos(a), along * np.sin(a)], axis=1)
+
+
+def test_a_wall_seen_edge_on_is_no_person_with_max_depth_ratio_and_bodies_stay_people() -> None:
+    empty = StaticMap(GridSpec(-10.0, -10.0, 0.1, 200, 200), np.zeros((200, 200), dtype=bool))
+    sensor = np.zeros(2)
+    edge_on = DetectorParams(max_depth_ratio=1.5)
+    # two returns 0.19 m apart on a wall 1.5 m to the side, 6 m ahead: sparse enough to be a cluster of their own
+    wall = np.array([[5.85, -1.5], [6.04, -1.5]])
+    assert len(segment_scan(wall, sensor, empty).detections) == 1  # the default detector (the simulator's) takes it
+    assert segment_scan(wall, sensor, empty, edge_on).detections == ()
+    found = 0
+    for beam_deg in (0.25, 0.5, 1.0, 2.0):
+        for distance in (1.0, 2.0, 4.0, 6.0, 8.0):
+            pts = _body_returns(distance, beam_deg)
+            plain = segment_scan(pts, sensor, empty).detections
+            edge = segment_scan(pts, sensor, empty, edge_on).detections
+            assert len(edge) == len(plain)  # a body the default detector finds, the edge-on rule keeps
+            for det in edge:
+                assert abs(det.position_W[0] - distance) < 0.3 and abs(det.position_W[1]) < 0.1
+            found += len(edge)
+    assert found == 18  # all but 2 degree beams at 6 and 8 m (returns over 0.2 m apart: no cluster)

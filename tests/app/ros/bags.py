@@ -3,9 +3,9 @@
 ``write_hallway_bag`` drives a base down a straight hallway (walls at
 ``y = +-width/2`` of its odometry frame) at constant speed, logging
 ``sensor_msgs/LaserScan`` and ``nav_msgs/Odometry`` (and, when asked,
-``people_msgs/People`` or a ``geometry_msgs/PoseArray`` of one walker), with
-optional faults: a gap with no messages at all, and scans whose header stamps
-are out of order.
+``people_msgs/People`` or a ``geometry_msgs/PoseArray`` of one walker; the
+scans see that walker's body when asked), with optional faults: a gap with no
+messages at all, and scans whose header stamps are out of order.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from app.ros.bag import header, to_ros, typestore, yaw_quaternion
+from tests.drivers.fake_rosbridge import scan_ranges
 
 T0_NS = 1_700_000_000_000_000_000
 
@@ -32,6 +33,9 @@ class BagSpec:
         swap_scans: indices of scans whose stamp is swapped with the next one's (out of order).
         people: ``None``, ``"people_msgs/People"`` or ``"geometry_msgs/PoseArray"``: one walker
             coming the other way at 1 m/s along y = 0.5.
+        walker_in_scans: the scans see that walker's body (radius 0.25 m), whether or not a
+            people topic is written.
+        beams: laser beams over 360 degrees.
     """
 
     seconds: float = 3.0
@@ -42,14 +46,13 @@ class BagSpec:
     gap: tuple[float, float] | None = None
     swap_scans: tuple[int, ...] = ()
     people: str | None = None
+    walker_in_scans: bool = False
+    beams: int = 180
 
 
-def _scan(x: float, y: float, width_m: float, beams: int = 180) -> np.ndarray:
-    angles = -math.pi + np.arange(beams) * (2 * math.pi / beams)
-    dy = np.sin(angles)
-    with np.errstate(divide="ignore"):
-        r = np.where(dy > 1e-9, (width_m / 2 - y) / dy, np.where(dy < -1e-9, (-width_m / 2 - y) / dy, np.inf))
-    return np.where(r < 10.0, r, np.inf).astype(np.float32)
+def walker_xy(t_s: float) -> tuple[float, float]:
+    """Where the bag's walker is at ``t_s`` seconds into the bag (odometry frame) [m]."""
+    return (6.0 - 1.0 * t_s, 0.5)
 
 
 def write_hallway_bag(path: Path, spec: BagSpec = BagSpec()) -> Path:
@@ -87,12 +90,13 @@ def write_hallway_bag(path: Path, spec: BagSpec = BagSpec()) -> Path:
         elif topic == "/scan":
             stamp = scan_stamps[scan_index]
             scan_index += 1
-            inc = 2 * math.pi / 180
+            inc = 2 * math.pi / spec.beams
+            bodies = [walker_xy(t)] if spec.walker_in_scans else []
             data = {"header": header(stamp, "laser"), "angle_min": -math.pi, "angle_max": math.pi - inc,
                     "angle_increment": inc, "range_min": 0.05, "range_max": 10.0,
-                    "ranges": _scan(x, 0.0, spec.width_m)}
+                    "ranges": scan_ranges(x, 0.0, 0.0, spec.width_m, spec.beams, bodies).astype(np.float32)}
         else:
-            px = 6.0 - 1.0 * t
+            px = walker_xy(t)[0]
             if spec.people == "people_msgs/People":
                 data = {"header": header(t_ns, "odom"),
                         "people": [{"name": "walker-7", "position": {"x": px, "y": 0.5},

@@ -1,9 +1,12 @@
 """``peekpass replan-rosbag``: the planner on bags written directly with ``rosbags`` (``tests/app/ros/bags.py``).
 
 A plain hallway bag, one with a gap (no messages for a second), one with
-scans whose stamps are out of order, and bags with ``people_msgs/People`` or
-a ``PoseArray`` of people. Each tick sees only what was logged up to it: the
-ticks of a bag cut short equal the first ticks of the whole bag.
+scans whose stamps are out of order, bags with ``people_msgs/People`` or
+a ``PoseArray`` of people, and bags with no people topic whose scans see a
+walker: the lidar tracker finds them (``--people none``: nobody), and a
+walker the tracker misses stays an obstacle. Each tick sees only what was
+logged up to it: the ticks of a bag cut short equal the first ticks of the
+whole bag.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
@@ -18,7 +22,10 @@ from app.cli import main
 from app.recording import channels as topics
 from app.recording.reader import read_recording
 from app.ros.replan import HOLD, replan_rosbag
-from tests.app.ros.bags import BagSpec, write_hallway_bag
+from drivers.ros.people import ROS_DETECTOR, TrackerPeople
+from perception import FaultParams, PerceptionConfig
+from planner.mapping import build_costmap, map_bounds, unexplained_laser
+from tests.app.ros.bags import BagSpec, walker_xy, write_hallway_bag
 
 
 def json_lines(capsys: pytest.CaptureFixture[str]) -> list[dict]:
@@ -113,3 +120,53 @@ def test_record_writes_a_recording_the_dashboard_replays(tmp_path: Path) -> None
         assert held["frame"]["drive"] == "fault" and held["frame"]["maneuver"] == "STOP"
         moving = client.get(f"/api/replay/{FILE_ID}/ticks/18").json()
         assert moving["frame"]["robot"]["x"] > 0.5 and moving["grid"]["type"] == "grid"
+
+
+def test_people_from_the_lidar_tracker_when_the_bag_has_no_people_topic(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = write_hallway_bag(tmp_path / "bag", BagSpec(seconds=3.0, walker_in_scans=True))
+    with Reader(bag) as reader:
+        assert sorted(c.topic for c in reader.connections) == ["/odom", "/scan"]
+    assert main(["replan-rosbag", str(bag), "--planner", "peek", "--json"]) == 0
+    lines = json_lines(capsys)
+    ticks, summary = lines[:-1], lines[-1]
+    assert (summary["people_source"], summary["people"], summary["scans"]) == ("tracker", 0, 30)
+    # 6 m away at first, the walker shows one return at 2 degree beams: detected from the scan at
+    # 0.1 s, confirmed on its third hit (0.3 s), then one id to the end of the bag
+    assert [bool(t["tracks"]) for t in ticks] == [False, False] + [True] * 27
+    assert {tr["id"] for t in ticks for tr in t["tracks"]} == {1}
+    for t in ticks[8:]:  # the filter has settled (0.9 s on)
+        (walker,) = t["tracks"]
+        assert (walker["x"], walker["y"]) == pytest.approx(walker_xy(t["t"]), abs=0.05)
+        assert (walker["vx"], walker["vy"]) == pytest.approx((-1.0, 0.0), abs=0.1)
+
+
+def test_people_none_tracks_nobody(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = write_hallway_bag(tmp_path / "bag", BagSpec(seconds=2.0, walker_in_scans=True))
+    assert main(["replan-rosbag", str(bag), "--planner", "peek", "--people", "none", "--json"]) == 0
+    lines = json_lines(capsys)
+    assert len(lines) == 20 and all(t["tracks"] == [] for t in lines[:-1])
+    assert lines[-1]["people_source"] == "none"
+
+
+def test_a_walker_the_tracker_misses_stays_an_obstacle(tmp_path: Path) -> None:
+    bag = write_hallway_bag(tmp_path / "bag", BagSpec(seconds=2.0, walker_in_scans=True))
+    blind = TrackerPeople(PerceptionConfig(mode="tracker", faults=FaultParams(1.0, 0.0, 0.0, 0.0),
+                                           detector=ROS_DETECTOR))  # every detection dropped
+    missed, _ = replan_rosbag(bag, "peek", people=blind, goal=(5.0, 0.0))
+    tracked, _ = replan_rosbag(bag, "peek", goal=(5.0, 0.0))
+    for ticks, expect_tracks in ((missed, False), (tracked, True)):
+        obs = ticks[-1].obs
+        assert obs is not None and bool(obs.tracks) is expect_tracks
+        body = np.asarray(walker_xy(ticks[-1].t_s))
+        near = obs.laser_W[np.hypot(*(obs.laser_W - body).T) < 0.3]
+        assert len(near) >= 3  # the walker's returns are in the scan either way
+        unexplained = unexplained_laser(obs, 0.25)
+        on_body = np.hypot(*(unexplained - body).T) < 0.3
+        if expect_tracks:
+            assert not on_body.any()  # the track explains them: a person, predicted as one
+        else:
+            assert on_body.sum() == len(near)  # no track: each return is an obstacle ...
+            cost = build_costmap(obs, map_bounds(obs.grid), obs.grid.resolution_m, 0.3, 0.5)
+            row, col = cost.grid.world_to_cell(near)
+            assert bool(cost.occupied[row, col].all())  # ... never free space
