@@ -4,7 +4,7 @@ A plain hallway bag, one with a gap (no messages for a second), one with
 scans whose stamps are out of order, bags with ``people_msgs/People`` or
 a ``PoseArray`` of people, and bags with no people topic whose scans see a
 walker: the lidar tracker finds them (``--people none``: nobody), and a
-walker the tracker misses stays an obstacle. Each tick sees only what was
+walker the tracker misses stays an obstacle and a fail-safe source. Each tick sees only what was
 logged up to it: the ticks of a bag cut short equal the first ticks of the
 whole bag.
 """
@@ -24,6 +24,8 @@ from app.recording.reader import read_recording
 from app.ros.replan import HOLD, replan_rosbag
 from drivers.ros.people import ROS_DETECTOR, TrackerPeople
 from perception import FaultParams, PerceptionConfig
+from planner.config import PlannerParams
+from planner.failsafe import FailsafeLimits, travel_time_field
 from planner.mapping import build_costmap, map_bounds, unexplained_laser
 from tests.app.ros.bags import BagSpec, walker_xy, write_hallway_bag
 
@@ -149,7 +151,7 @@ def test_people_none_tracks_nobody(tmp_path: Path, capsys: pytest.CaptureFixture
     assert lines[-1]["people_source"] == "none"
 
 
-def test_a_walker_the_tracker_misses_stays_an_obstacle(tmp_path: Path) -> None:
+def test_a_walker_the_tracker_misses_stays_an_obstacle_and_a_failsafe_source(tmp_path: Path) -> None:
     bag = write_hallway_bag(tmp_path / "bag", BagSpec(seconds=2.0, walker_in_scans=True))
     blind = TrackerPeople(PerceptionConfig(mode="tracker", faults=FaultParams(1.0, 0.0, 0.0, 0.0),
                                            detector=ROS_DETECTOR))  # every detection dropped
@@ -170,3 +172,10 @@ def test_a_walker_the_tracker_misses_stays_an_obstacle(tmp_path: Path) -> None:
             cost = build_costmap(obs, map_bounds(obs.grid), obs.grid.resolution_m, 0.3, 0.5)
             row, col = cost.grid.world_to_cell(near)
             assert bool(cost.occupied[row, col].all())  # ... never free space
+        # and for the fail-safe the missed walker's body is unseen space: a source of a hidden person
+        field = travel_time_field(obs, FailsafeLimits.from_params(PlannerParams(), 1.5, 0.3))
+        row, col = np.nonzero(field.sources)
+        res = field.grid.resolution_m
+        sources = np.stack([field.grid.origin_x_m + (col + 0.5) * res, field.grid.origin_y_m + (row + 0.5) * res], 1)
+        nearest = float(np.hypot(*(sources - body).T).min())
+        assert nearest > 1.0 if expect_tracks else nearest < 0.2

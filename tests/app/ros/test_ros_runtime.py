@@ -89,6 +89,10 @@ def test_serve_flags_set_the_ros_settings() -> None:
                                       "--distro", "jazzy"])
     settings = settings_from_args(args)
     assert (settings.backend, settings.ros_rosbridge, settings.ros_distro) == ("ros", "ws://robot.lab:9091", "jazzy")
+    assert settings.ros_people == "tracker" and RosBackend.from_settings(settings).config.people == "tracker"
+    args = build_parser().parse_args(["serve", "--backend", "ros", "--people", "none"])
+    settings = settings_from_args(args)
+    assert settings.ros_people == "none" and RosBackend.from_settings(settings).config.people == "none"
     with pytest.raises(UsageError, match="--rosbridge"):
         settings_from_args(build_parser().parse_args(["serve", "--backend", "ros", "--rosbridge", "robot:9090"]))
 
