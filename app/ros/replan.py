@@ -176,10 +176,11 @@ def replan_rosbag(
     goal_xy = list(goal) if goal is not None else _final_odom(bag, odom_topic, store)
     planner = planner if planner is not None else make_planner(planner_name)
     planner.reset()
-    builder = ObservationBuilder(people_source=people_source(people) if isinstance(people, str) else people)
+    source = "topic" if people_topic else people if isinstance(people, str) else "custom"
+    builder = ObservationBuilder(people_source=people if not isinstance(people, str)
+                                 else people_source("none" if people_topic else people))
     clocks = {scan_topic: StreamClock(scan_topic, stale_after_s, clock_jump_s),
               odom_topic: StreamClock(odom_topic, stale_after_s, clock_jump_s)}
-    source = "topic" if people_topic else people if isinstance(people, str) else "custom"
     summary = BagSummary(bag=str(bag), planner=planner_name, goal=[float(v) for v in goal_xy], people_source=source)
     ticks: list[BagTick] = []
     wanted = {scan_topic: SCAN_TYPE, odom_topic: ODOM_TYPE} | ({people_topic: types[people_topic]}

@@ -96,7 +96,7 @@ class RosBackend(RobotBackend):
     Args:
         config: topics, frames and timing.
         people: people from the scans when no tracks topic is configured (None: by
-            ``config.people``, the lidar tracker by default).
+            ``config.people``, the lidar tracker by default; nobody when a tracks topic is).
         robot_radius_m, v_max_mps: the robot's body radius and top speed, copied into observations.
         clock: monotonic seconds (the receive clock of the freshness checks).
     """
@@ -118,7 +118,7 @@ class RosBackend(RobotBackend):
             BuilderConfig(odom_frame=cfg.odom_frame, base_frame=cfg.base_frame, laser_frame=cfg.laser_frame,
                           map_size_m=cfg.map_size_m, resolution_m=cfg.resolution_m,
                           robot_radius_m=robot_radius_m, v_max_mps=v_max_mps),
-            people_source=people if people is not None else people_source(cfg.people),
+            people_source=people if people is not None else people_source("none" if cfg.people_topic else cfg.people),
         )
         self._lock = threading.RLock()
         self._halt = threading.Event()

@@ -209,6 +209,7 @@ class ObservationBuilder:
         base or laser frame before any odometry.
         """
         self._people_topic = True
+        self._scan_tracks = ()  # the topic's tracks from now on, for the map too
         t = self.rel(msg.stamp_s)
         frame = msg.frame.lstrip("/")
         if frame == self.config.odom_frame:

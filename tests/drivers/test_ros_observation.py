@@ -302,3 +302,22 @@ def test_walls_seen_edge_on_from_a_moving_robot_are_no_people(beams: int) -> Non
     sim_like = TrackerPeople(PerceptionConfig(mode="tracker", faults=FaultParams.none(), detector=DetectorParams()))
     frames = walk(ObservationBuilder(people_source=sim_like), 6.0, None, robot_speed_mps=1.0, beams=beams)
     assert any(f != () for f in frames)
+
+
+def test_once_a_tracks_topic_speaks_its_tracks_replace_the_lidar_trackers() -> None:
+    b = ObservationBuilder()
+    assert len(walk(b, 1.0, lambda t: (5.0, 0.5))[-1]) == 1  # the tracker's standing person
+    people = {"header": {"stamp": stamp(101.0), "frame_id": "odom"},
+              "people": [{"name": "anna", "position": {"x": 2.0, "y": -0.5, "z": 0.0},
+                          "velocity": {"x": 0.0, "y": 0.0, "z": 0.0}, "reliability": 1.0,
+                          "tagnames": [], "tags": []}]}
+    b.add_people(parse_people(people, "people_msgs/People"))
+    b.add_odom(parse_odom(odom(101.0)))
+    for k in range(3):  # the tracker's person is the topic's no more: its returns become map
+        b.add_scan(parse_scan(scan(101.0 + 0.1 * k, [float(r) if math.isfinite(r) else None
+                                                     for r in scan_ranges(0.0, 0.0, 0.0, 3.0, 720, [(5.0, 0.5)])])))
+    obs = b.build(time_s=1.2)
+    assert [(t.track_id, *t.position_W.tolist()) for t in obs.tracks] == [(1, 2.0, -0.5)]
+    body = obs.laser_W[np.hypot(*(obs.laser_W - [5.0, 0.5]).T) < 0.3]
+    row, col = obs.grid.world_to_cell(body)
+    assert len(body) >= 10 and obs.static_occupied[row, col].all()
