@@ -149,9 +149,13 @@ class ObservationBuilder:
         return best
 
     def discontinuity(self) -> None:
-        """Forget the odometry and scan kept so far (after a clock jump: their stamps no longer compare)."""
+        """Forget the odometry, scan and lidar tracks kept so far (after a clock jump: their stamps
+        no longer compare)."""
         self._odoms.clear()
         self._scan = None
+        self._scan_tracks = ()
+        if isinstance(self.people_source, TrackerPeople):
+            self.people_source.reset()
 
     def add_map(self, msg: MapMsg) -> None:
         """Use a map message as the static map from now on (it replaces the accumulated one)."""

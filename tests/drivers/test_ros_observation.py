@@ -321,3 +321,21 @@ def test_once_a_tracks_topic_speaks_its_tracks_replace_the_lidar_trackers() -> N
     body = obs.laser_W[np.hypot(*(obs.laser_W - [5.0, 0.5]).T) < 0.3]
     row, col = obs.grid.world_to_cell(body)
     assert len(body) >= 10 and obs.static_occupied[row, col].all()
+
+
+def test_a_clock_jump_starts_the_lidar_tracker_afresh() -> None:
+    b = ObservationBuilder()
+    walk(b, 1.0, lambda t: (6.0 - t, 0.5))
+    b.discontinuity()  # what the backend does on a stamp going back
+    assert b.tracks(0.0) == () and isinstance(b.people_source, TrackerPeople)
+    assert b.people_source.perception.tracker.confirmed_count == 0
+    frames = []
+    for k in range(10):  # stamps 50 s earlier than before: a walker at 1 m/s again, tracked as one
+        t = 50.0 + 0.1 * k
+        b.add_odom(parse_odom(odom(t)))
+        ranges = scan_ranges(0.0, 0.0, 0.0, 3.0, 720, [(4.0 - 0.1 * k, -0.5)])
+        b.add_scan(parse_scan(scan(t, [float(r) if math.isfinite(r) else None for r in ranges])))
+        frames.append(b.build().tracks)
+    (last,) = frames[-1]
+    assert [len(f) for f in frames] == [0, 0] + [1] * 8
+    assert last.velocity_W == pytest.approx([-1.0, 0.0], abs=0.1)
