@@ -10,5 +10,8 @@ tracks and map, and publishes the governed twist on ``/cmd_vel`` every tick.
 - ``health``: stale data and clock jumps, the causes of a hold;
 - ``observation``: the planner's ``Observation`` built causally from scans
   and odometry (shared with ``peekpass replan-rosbag``);
+- ``people``: the seam for people from the scans (``PeopleSource``) and the
+  lidar tracker of ``perception`` in it (``TrackerPeople``, the default
+  without a tracks topic);
 - ``backend``: ``RosBackend``, registered as ``ros`` in ``backend.BACKENDS``.
 """
