@@ -8,10 +8,12 @@ wait behind it. ``ProcessPlanner`` moves ``plan()`` into a child process: the
 control loop sends the observation over a pipe and blocks on the answer
 without holding the GIL.
 
-Parameters stay validated in the parent: a local instance of the same planner
-checks every change (so a bad value is refused at once, naming the field) and
-is what ``params`` shows; accepted changes and resets travel with the next
-observation. If the child dies or does not answer within ``timeout_s``, the
+Parameters are validated once, by the caller (``Runtime.update_params``), and
+handed down as the planner's own model: ``TunableProcessPlanner.set_params``
+gives it to a local instance of the same planner (which builds a newly chosen
+predictor, so a predictor that cannot load is refused at once) and is what
+``params`` shows; the model and resets travel with the next observation, and
+the child only deserialises it. If the child dies or does not answer within ``timeout_s``, the
 tick returns a stop with the reason and the child is restarted.
 """
 
@@ -23,10 +25,10 @@ import multiprocessing.connection
 import signal
 import threading
 import time
-from typing import Any
+from typing import Any, Generic
 
 from planner.registry import make_planner
-from planner.state import Observation, PlanResult
+from planner.state import Observation, P, Planner, PlanResult, PredictingPlanner, TunablePlanner
 
 log = logging.getLogger(__name__)
 
@@ -50,57 +52,65 @@ def _serve(conn: multiprocessing.connection.Connection, name: str) -> None:
             return
         if message is None:
             return
-        changes, reset, obs = message
-        if changes:
-            planner.update_params(changes)  # type: ignore[attr-defined]
+        params, reset, obs = message
+        if params is not None and isinstance(planner, TunablePlanner):
+            planner.set_params(params)  # validated in the parent; unpickling rebuilt it as it was
         if reset:
             planner.reset()
         plan = planner.plan(obs)
+        predictor = planner.predictor_name if isinstance(planner, PredictingPlanner) else ""
         try:
-            conn.send((plan, str(getattr(planner, "predictor_name", ""))))
+            conn.send((plan, predictor))
         except (BrokenPipeError, OSError):
             return  # the parent closed this planner (e.g. switched to another one)
 
 
+def spawn_planner(name: str, timeout_s: float = 2.0) -> ProcessPlanner:
+    """The registered planner ``name`` in its own process: a ``TunableProcessPlanner``
+    when that planner is a ``TunablePlanner``, else a ``ProcessPlanner``.
+
+    Raises:
+        planner.registry.UnknownPlannerError: unknown name (raised at once, in the parent).
+    """
+    local = make_planner(name)
+    if isinstance(local, TunablePlanner):
+        return TunableProcessPlanner(name, timeout_s, local)
+    return ProcessPlanner(name, timeout_s, local)
+
+
 class ProcessPlanner:
-    """A registered planner running in its own process.
+    """A registered planner running in its own process (one without tunable parameters;
+    ``spawn_planner`` picks ``TunableProcessPlanner`` for one with them).
 
     Args:
         name: registered planner name (``planner.registry``).
         timeout_s: longest a tick may wait for a plan before it is a fault [s].
+        local: a local instance of the same planner (default: built from ``name``).
 
     Raises:
         planner.registry.UnknownPlannerError: unknown name (raised at once, in the parent).
     """
 
-    def __init__(self, name: str, timeout_s: float = 2.0) -> None:
-        self._local = make_planner(name)
-        self.name = str(getattr(self._local, "name", name))
+    def __init__(self, name: str, timeout_s: float = 2.0, local: Planner | None = None) -> None:
+        self._local: Planner = make_planner(name) if local is None else local
+        self.name = self._local.name
         self._registered = name
         self.timeout_s = timeout_s
         self.predictor_name = ""
         self._lock = threading.Lock()
-        self._changes: dict[str, Any] = {}
+        #: the parameter model the child takes before its next plan (None: keep its own)
+        self._pending: Any = None
         self._reset = False
         self._ctx = multiprocessing.get_context("spawn")
         self._proc: Any = None
         self._conn: multiprocessing.connection.Connection | None = None
         self._retry_at = 0.0
         self._closed = False
-        if hasattr(self._local, "update_params"):
-            self.update_params = self._update_params
 
     # -- the Planner interface -------------------------------------------------
-    @property
-    def params(self) -> Any:
-        return getattr(self._local, "params", None)
-
-    def _update_params(self, changes: dict[str, Any]) -> Any:
-        """Validate in the parent (raises pydantic.ValidationError), apply in the child next tick."""
-        new = self._local.update_params(changes)  # type: ignore[attr-defined]
-        with self._lock:
-            self._changes.update(changes)
-        return new
+    def _params_in_effect(self) -> Any:
+        """The model a fresh child must take (None: the planner has no parameters)."""
+        return None
 
     def reset(self) -> None:
         self._local.reset()
@@ -116,9 +126,9 @@ class ProcessPlanner:
         try:
             conn = self._ensure_started()
             with self._lock:
-                changes, reset = self._changes, self._reset
-                self._changes, self._reset = {}, False
-            conn.send((changes, reset, obs))
+                params, reset = self._pending, self._reset
+                self._pending, self._reset = None, False
+            conn.send((params, reset, obs))
             if not conn.poll(self.timeout_s):
                 self._restart(f"no plan within {self.timeout_s:g} s")
                 return PlanResult.stopped(f"planner process timed out ({self.timeout_s:g} s)")
@@ -163,11 +173,11 @@ class ProcessPlanner:
             parent.close()
             raise OSError(f"planner process {self._registered!r} did not start")
         self._proc, self._conn = proc, parent
-        # the fresh child starts from defaults: replay the parameters in effect
-        params = self.params
+        # the fresh child starts from defaults: hand it the parameters in effect
+        params = self._params_in_effect()
         with self._lock:
-            if params is not None and hasattr(params, "model_dump"):
-                self._changes = {**params.model_dump(), **self._changes}
+            if params is not None:
+                self._pending = params
         return parent
 
     def _restart(self, why: str) -> None:
@@ -194,3 +204,32 @@ class ProcessPlanner:
             if proc.is_alive():
                 proc.kill()
                 proc.join(timeout=1.0)
+
+
+class TunableProcessPlanner(ProcessPlanner, Generic[P]):
+    """A registered ``TunablePlanner`` in its own process; itself a ``TunablePlanner``.
+
+    Args:
+        name: registered planner name (``planner.registry``).
+        timeout_s: longest a tick may wait for a plan before it is a fault [s].
+        local: a local instance of the same planner, the one ``params`` shows.
+    """
+
+    def __init__(self, name: str, timeout_s: float, local: TunablePlanner[P]) -> None:
+        super().__init__(name, timeout_s, local)
+        self._tunable = local
+
+    @property
+    def params(self) -> P:
+        """The model the next ``plan`` uses."""
+        return self._tunable.params
+
+    def set_params(self, params: P) -> None:
+        """Swap in ``params`` (validated by the caller): in the local instance now (which may
+        refuse it, e.g. a predictor that cannot load), in the child before its next plan."""
+        self._tunable.set_params(params)
+        with self._lock:
+            self._pending = params
+
+    def _params_in_effect(self) -> P:
+        return self._tunable.params

@@ -28,8 +28,8 @@ from app.backends import build_backend
 from app.frames import FrameEncoder
 from app.mission_controller import MissionController
 from app.missions import Mission, MissionQueue
-from app.planner_process import ProcessPlanner
-from app.runtime_errors import Conflict, InvalidRequest, NotSupported, RuntimeError_
+from app.planner_process import ProcessPlanner, spawn_planner
+from app.runtime_errors import Conflict, InvalidRequest, NotSupported, ParamRefused, RuntimeError_
 from app.settings import Settings
 from app.snapshot import (
     Snapshot,
@@ -42,7 +42,14 @@ from app.tick_budget import DeadlineMonitor, TickBudget, calibrate_s_per_op
 from backend import BackendError, BackendNotSupported, DriveState, DriveStatus, RobotBackend
 from planner.config import PlannerParams
 from planner.registry import available_planners, make_planner, uses_predictor
-from planner.state import Command, Observation, Planner, PlanResult
+from planner.state import (
+    Command,
+    Observation,
+    Planner,
+    PlanResult,
+    TunablePlanner,
+    validated_changes,
+)
 from safety import (
     Decision,
     Held,
@@ -76,10 +83,9 @@ class MissionRecorder(Protocol):
 
 
 def _close_planner(planner: Planner) -> None:
-    close = getattr(planner, "close", None)
-    if callable(close):
+    if isinstance(planner, ProcessPlanner):
         try:
-            close()
+            planner.close()
         except Exception:  # noqa: BLE001 - shutting down
             log.exception("closing planner failed")
 
@@ -179,26 +185,24 @@ class Runtime:
         with ``settings.predictor`` and ``settings.rear_model`` when it takes them."""
         planner: Planner
         if self.settings.planner_process:
-            planner = ProcessPlanner(name, timeout_s=self.settings.planner_timeout_s)
+            planner = spawn_planner(name, timeout_s=self.settings.planner_timeout_s)
         else:
             planner = make_planner(name)
-        update = getattr(planner, "update_params", None)
         choices = {k: v for k, v in (("predictor", self.settings.predictor), ("rear_model", self.settings.rear_model))
                    if v is not None}
-        if choices and uses_predictor(name) and update is not None:
-            update(choices)
+        if choices and uses_predictor(name) and isinstance(planner, TunablePlanner):
+            planner.set_params(validated_changes(planner.params, choices))
         return planner
 
     @property
     def planner_name(self) -> str:
-        return str(getattr(self.planner, "name", type(self.planner).__name__))
+        return self.planner.name
 
     def start(self) -> None:
         """Start the planner process (if any), open the backend, queue the demo mission
         and start the loop thread."""
-        start = getattr(self.planner, "start", None)
-        if callable(start):
-            start()
+        if isinstance(self.planner, ProcessPlanner):
+            self.planner.start()
         if self.settings.failsafe:
             warm_up_governor()
         if self.tick_budget is None and isinstance(self.params_model(), PlannerParams):
@@ -268,7 +272,7 @@ class Runtime:
     # -- commands (REST, viser) -----------------------------------------------
     def params_model(self) -> Any:
         """The planner's parameter model itself (None when it has none)."""
-        return getattr(self.planner, "params", None)
+        return self.planner.params if isinstance(self.planner, TunablePlanner) else None
 
     def warnings(self) -> tuple[str, ...]:
         """Recent warnings, oldest first (each planner deadline miss)."""
@@ -277,26 +281,46 @@ class Runtime:
     def update_params(self, changes: dict[str, Any]) -> dict[str, Any]:
         """Apply a partial parameter update; effective on the next tick.
 
+        The one validation of a change: the planner's own model builds the new set
+        (``planner.state.validated_changes``), the deploy-time floor of the hidden speed
+        bound and the tick budget check it, and the planner takes it as it is
+        (``TunablePlanner.set_params``).
+
         Raises:
             NotSupported: the planner has no tunable parameters.
-            pydantic.ValidationError: from the planner, naming the field.
+            pydantic.ValidationError: from the planner's model, naming the field.
+            ParamRefused: a ``hidden_speed_bound_mps`` below ``settings.hidden_speed_bound_mps``.
             app.tick_budget.TooCostly: the new set's estimated tick cost exceeds
                 half the tick period (``fields`` names the culprits).
         """
         with self.lock:
-            update = getattr(self.planner, "update_params", None)
-            if update is None:
+            planner = self.planner
+            if not isinstance(planner, TunablePlanner):
                 raise NotSupported(f"planner {self.planner_name!r} has no tunable parameters")
-            current = self.params_model()
-            if changes and self.tick_budget is not None and isinstance(current, PlannerParams):
-                new = current.with_changes(changes)  # raises ValidationError first
-                self.tick_budget.check(current, new, tuple(changes))
             if changes:
-                update(changes)
+                current = planner.params
+                new = validated_changes(current, changes)  # raises ValidationError first
+                if isinstance(new, PlannerParams):
+                    self._check_hidden_speed_floor(new, changes)
+                    if self.tick_budget is not None and isinstance(current, PlannerParams):
+                        self.tick_budget.check(current, new, tuple(changes))
+                planner.set_params(new)
                 self.params_version += 1
                 self._warm_up = True
                 self._operator("params", changes=changes, params_version=self.params_version)
-            return planner_params(self.planner)
+            return planner_params(planner)
+
+    def _check_hidden_speed_floor(self, new: PlannerParams, changes: dict[str, Any]) -> None:
+        """Refuse a change that lowers the planner's hidden speed bound below the deploy-time floor
+        (the dashboard may raise the bound, never lower it)."""
+        floor = self.settings.hidden_speed_bound_mps
+        if "hidden_speed_bound_mps" in changes and new.hidden_speed_bound_mps < floor:
+            raise ParamRefused(
+                "hidden_speed_bound_mps",
+                f"hidden_speed_bound_mps {new.hidden_speed_bound_mps:g} m/s is below the deploy-time floor "
+                f"{floor:g} m/s (PEEKPASS_HIDDEN_SPEED_BOUND_MPS): the dashboard may raise the bound, "
+                "never lower it",
+            )
 
     def params(self) -> dict[str, Any]:
         """Parameters in effect now. No lock: planners swap their (frozen) params
@@ -310,10 +334,9 @@ class Runtime:
         Raises: planner.registry.UnknownPlannerError.
         """
         new = self._build_planner(name)
-        start = getattr(new, "start", None)
-        if callable(start):
-            start()
-        if self.tick_budget is None and isinstance(getattr(new, "params", None), PlannerParams):
+        if isinstance(new, ProcessPlanner):
+            new.start()
+        if self.tick_budget is None and isinstance(new, TunablePlanner) and isinstance(new.params, PlannerParams):
             self.tick_budget = TickBudget(calibrate_s_per_op(), 1.0 / self.settings.tick_hz)
         with self.lock:
             old, self.planner = self.planner, new

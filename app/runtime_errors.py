@@ -26,3 +26,13 @@ class InvalidRequest(RuntimeError_):
         super().__init__(message)
         self.field_path = field_path
         self.message = message
+
+
+class ParamRefused(RuntimeError_):
+    """A valid parameter value the deployment refuses (e.g. below a deploy-time floor);
+    ``field`` names the parameter."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+        self.message = message

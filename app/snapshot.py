@@ -18,7 +18,7 @@ from pydantic import BaseModel
 
 from app.missions import Mission
 from backend import DriveStatus
-from planner.state import Observation, Planner, PlanResult
+from planner.state import Observation, Planner, PlanResult, PredictingPlanner, TunablePlanner
 from safety import Decision, Held, Mode, Source
 
 #: called with every new snapshot, from the loop thread; must return quickly.
@@ -79,8 +79,7 @@ class Snapshot:
 
 def planner_params_model(planner: Planner) -> BaseModel | None:
     """The planner's parameter model (pydantic), or None for a planner without one."""
-    params = getattr(planner, "params", None)
-    return params if isinstance(params, BaseModel) else None
+    return planner.params if isinstance(planner, TunablePlanner) else None
 
 
 def planner_params(planner: Planner) -> dict[str, Any]:
@@ -105,13 +104,8 @@ def plain_metrics(values: Any) -> dict[str, Any]:
 
 
 def predictor_name(planner: Planner, plan: PlanResult) -> str:
-    for attr in ("predictor_name", "predictor"):
-        value = getattr(planner, attr, None)
-        if isinstance(value, str):
-            return value
-        if value is not None and isinstance(getattr(value, "name", None), str):
-            return str(value.name)
-    return ""
+    """The predictor of the planner's last prediction ("" for a planner that does not predict)."""
+    return planner.predictor_name if isinstance(planner, PredictingPlanner) else ""
 
 
 def source_label(decision: Decision | None) -> str:

@@ -67,7 +67,7 @@ from planner.registry import (
     make_planner,
     uses_predictor,
 )
-from planner.state import Command, Maneuver, Observation, Planner, PlanResult
+from planner.state import Command, Maneuver, Observation, Planner, PlanResult, TunablePlanner
 from safety import SafetyGovernor, SafetyLimits, admitted, hidden_speed_bound
 from sim.backend import SimBackend
 from sim.scenarios import Scenario, ScenarioError, make_scenario
@@ -284,14 +284,15 @@ def perception_from_args(args: argparse.Namespace) -> PerceptionConfig | None:
 
 def _without_failsafe(planner: Planner) -> None:
     """``failsafe=0`` on a planner with ``PlannerParams`` that has it on (the raw stack)."""
-    params = _params_of(planner)
-    if isinstance(params, PlannerParams) and params.failsafe:
-        planner.update_params({"failsafe": 0})  # type: ignore[attr-defined]
+    if isinstance(planner, TunablePlanner):
+        params = planner.params
+        if isinstance(params, PlannerParams) and params.failsafe:
+            planner.set_params(params.with_changes({"failsafe": 0}))
 
 
 def _params_of(planner: Planner) -> object:
     """The planner's parameter model (None when it has none)."""
-    return getattr(planner, "params", None)
+    return planner.params if isinstance(planner, TunablePlanner) else None
 
 
 def _govern(governor: SafetyGovernor, planner: Planner, obs: Observation, plan: PlanResult, dt_s: float) -> Command:

@@ -25,6 +25,8 @@ from typing import Any, Literal, get_origin
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from planner.state import validated_changes
+
 
 class PlannerParams(BaseModel):
     """Every parameter of the peek-and-pass planner (SI units).
@@ -269,9 +271,7 @@ class PlannerParams(BaseModel):
 
         Raises: pydantic.ValidationError naming the offending field.
         """
-        merged = self.model_dump()
-        merged.update(changes)
-        return PlannerParams.model_validate(merged)
+        return validated_changes(self, changes)
 
 
 #: c3 of the paper's "peek-off" variant: unseen-space risk above eps is never worth taking.

@@ -247,18 +247,16 @@ class PeekPassPlanner:
         """The parameters the next ``plan`` uses."""
         return self._params
 
-    def update_params(self, changes: dict[str, Any]) -> PlannerParams:
-        """Validate ``changes`` and swap them in for the next ``plan``.
+    def set_params(self, params: PlannerParams) -> None:
+        """Swap in ``params`` (already validated, e.g. by ``PlannerParams.with_changes``) for the next ``plan``.
 
         A newly chosen predictor is built here, before the swap, so that loading
         it (torch and weights for ``sgan``) does not stall a control tick.
 
-        Raises: pydantic.ValidationError naming the field; the old parameters stay.
+        Raises: whatever building the predictor raises; the old parameters stay.
         """
-        new = self._params.with_changes(changes)
-        self._get_predictor(new)
-        self._params = new
-        return new
+        self._get_predictor(params)
+        self._params = params
 
     def reset(self) -> None:
         """Forget per-episode memory (label history, the fail-safe's memory and stored contingency)."""

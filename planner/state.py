@@ -11,11 +11,13 @@ after construction.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Protocol, runtime_checkable
+from typing import Protocol, TypeVar, runtime_checkable
 
 import numpy as np
+from pydantic import BaseModel
 
 
 @dataclass(frozen=True)
@@ -239,3 +241,42 @@ class Planner(Protocol):
     def plan(self, obs: Observation) -> PlanResult: ...
 
     def reset(self) -> None: ...
+
+
+#: A planner's own parameter model: a frozen, validating pydantic model (``PlannerParams`` for the peek family).
+P = TypeVar("P", bound=BaseModel)
+
+
+@runtime_checkable
+class TunablePlanner(Planner, Protocol[P]):
+    """A planner whose parameters can change between ticks, through one validated model.
+
+    ``params`` is the model the next ``plan`` uses. ``set_params`` takes a model already
+    validated by its caller (built with ``PlannerParams.with_changes`` or the model's own
+    ``model_validate``) and swaps it in for the next ``plan``: it does not validate again.
+    A planner may still refuse a model it cannot run (e.g. a predictor that fails to load)
+    by raising before the swap; the old model then stays.
+    """
+
+    @property
+    def params(self) -> P: ...
+
+    def set_params(self, params: P) -> None: ...
+
+
+@runtime_checkable
+class PredictingPlanner(Planner, Protocol):
+    """A planner that says which human predictor produced its last prediction."""
+
+    predictor_name: str
+
+
+def validated_changes(params: P, changes: Mapping[str, object]) -> P:
+    """A validated copy of ``params`` with ``changes`` applied (the one validation of a change).
+
+    Raises: pydantic.ValidationError naming the offending field (unknown names included when
+    the model forbids extra fields).
+    """
+    merged = params.model_dump()
+    merged.update(changes)
+    return type(params).model_validate(merged)

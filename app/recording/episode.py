@@ -47,7 +47,7 @@ class EpisodeRecorder:
     def __call__(self, backend: SimBackend, planner: Planner, obs: Observation, plan: PlanResult) -> None:
         self._seq += 1
         params = planner_params(planner)
-        name = str(getattr(planner, "name", type(planner).__name__))
+        name = planner.name
         if self._seq == 1:
             self.recorder.open(FileSpec("run", self.path, file_metadata(
                 scenario=str(backend.scenario_name), seed=backend.metrics().get("seed"), planner=name,

@@ -30,7 +30,7 @@ from typing import Any
 from app.recording import channels as topics
 from app.recording.reader import observation_from, read_recording, static_maps
 from planner.registry import UnknownPlannerError, make_planner
-from planner.state import Planner, PlanResult
+from planner.state import Planner, PlanResult, TunablePlanner, validated_changes
 
 
 @dataclass(frozen=True)
@@ -96,15 +96,13 @@ def _differs(a: Any, b: Any, tolerance: float) -> bool:
 
 
 def _apply_params(planner: Planner, params: dict[str, Any]) -> None:
-    update = getattr(planner, "update_params", None)
-    model = getattr(planner, "params", None)
-    fields = getattr(type(model), "model_fields", None)
-    if update is None or model is None or fields is None:
+    if not isinstance(planner, TunablePlanner):
         return
+    model = planner.params
     current = model.model_dump()
-    changes = {k: v for k, v in params.items() if k in fields and current.get(k) != v}
+    changes = {k: v for k, v in params.items() if k in type(model).model_fields and current.get(k) != v}
     if changes:
-        update(changes)
+        planner.set_params(validated_changes(model, changes))
 
 
 def replan(path: str | Path, planner_name: str, tolerance: float = 1e-6) -> ReplanReport:

@@ -4,14 +4,14 @@
 eps_peek, c1, c2, c3; returns the full new set, effective on the next tick);
 ``GET /api/planner``, ``PUT /api/planner`` (choose a planner by name);
 ``GET /api/params/schema`` (slider ranges from the parameter model's schema).
-Validation belongs to the planner's own parameter model; a bad value is a 422
-naming the field. A set whose estimated tick cost exceeds half the tick period
+Validation belongs to the planner's own parameter model (``Runtime.update_params``
+builds the new set once); a bad value is a 422 naming the field, and so is a hidden
+speed bound below the deploy-time floor (``PEEKPASS_HIDDEN_SPEED_BOUND_MPS``). A set whose estimated tick cost exceeds half the tick period
 (``app.tick_budget``) is a 422 naming the fields that drive the cost.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, HTTPException
@@ -19,7 +19,7 @@ from pydantic import ValidationError
 
 from app.param_ranges import ParamsSchemaOut, slider_ranges
 from app.routes.deps import RuntimeDep, unprocessable
-from app.runtime_errors import NotSupported
+from app.runtime_errors import NotSupported, ParamRefused
 from app.schemas import ParamsOut, PlannerIn, PlannerOut
 from app.snapshot import planner_params_model
 from app.tick_budget import TooCostly
@@ -49,18 +49,9 @@ def get_params(runtime: RuntimeDep) -> ParamsOut:
 
 @router.patch("/params", response_model=ParamsOut)
 def patch_params(changes: ParamsPatch, runtime: RuntimeDep) -> ParamsOut:
-    """Change some parameters; unknown names and non-finite numbers are refused."""
+    """Change some parameters; the planner's own model validates them (unknown names and
+    non-finite numbers are refused), the runtime checks them once, this only translates the error."""
     with runtime.lock:
-        current = runtime.params()
-        for name, value in changes.items():
-            if name not in current:
-                known = ", ".join(sorted(current)) or "none"
-                raise unprocessable(
-                    (name,), f"unknown parameter {name!r} of planner {runtime.planner_name!r}; "
-                    f"known: {known}", "extra_forbidden",
-                )
-            if isinstance(value, float) and not math.isfinite(value):
-                raise unprocessable((name,), f"{name} must be a finite number", "finite_number")
         try:
             params = runtime.update_params(dict(changes))
         except NotSupported as exc:
@@ -70,6 +61,8 @@ def patch_params(changes: ParamsPatch, runtime: RuntimeDep) -> ParamsOut:
                 {"loc": ["body", name], "msg": str(exc), "type": "tick_budget"}
                 for name in exc.fields
             ]) from None
+        except ParamRefused as exc:
+            raise unprocessable((exc.field,), exc.message, "deploy_floor") from None
         except ValidationError as exc:
             errors = exc.errors()
             first = errors[0] if errors else {"loc": (), "msg": str(exc), "type": "value_error"}

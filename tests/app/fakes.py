@@ -136,9 +136,8 @@ class GoalPlanner:
         self.delay_s = 0.0
         self.plans = 0
 
-    def update_params(self, changes: dict[str, Any]) -> FakeParams:
-        self.params = FakeParams(**{**self.params.model_dump(), **changes})
-        return self.params
+    def set_params(self, params: FakeParams) -> None:
+        self.params = params
 
     def reset(self) -> None:
         self.plans = 0

@@ -134,7 +134,7 @@ def test_predictor_failure_falls_back_to_constant_velocity_and_says_so(
                         lambda name: BrokenPredictor() if name == "sgan" else real_factory(name))
     backend = HallwayBackend(human_x_m=4.0)
     planner = PeekPassPlanner()
-    planner.update_params({"predictor": "sgan"})  # the operator picks the learned predictor
+    planner.set_params(planner.params.with_changes({"predictor": "sgan"}))  # the operator picks the learned predictor
     # a 2 Hz loop: its 0.5 s deadline leaves a loaded machine room for the real planner's ticks
     runtime = Runtime(fast_settings(data_dir=tmp_path, realtime=False, demo=True, tick_hz=2.0),
                       backend=backend, planner=planner)

@@ -1,4 +1,4 @@
-"""The planner in a child process: same answers, parameters validated in the parent, restarts."""
+"""The planner in a child process: same answers, the validated model handed down to the child, restarts."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ from collections.abc import Iterator
 import pydantic
 import pytest
 
-from app.planner_process import ProcessPlanner
-from planner.state import Observation
+from app.planner_process import ProcessPlanner, TunableProcessPlanner, spawn_planner
+from planner.config import PlannerParams
+from planner.state import Observation, TunablePlanner
 
 sim_backend = pytest.importorskip("sim.backend")
 
@@ -21,35 +22,51 @@ def obs() -> Observation:
 
 
 @pytest.fixture(scope="module")
-def planner() -> Iterator[ProcessPlanner]:
-    p = ProcessPlanner("peek", timeout_s=20.0)
+def planner() -> Iterator[TunableProcessPlanner[PlannerParams]]:
+    p = spawn_planner("peek", timeout_s=20.0)
+    assert isinstance(p, TunableProcessPlanner) and isinstance(p, TunablePlanner)
     p.start()
     yield p
     p.close()
 
 
-def test_plans_in_the_child_and_applies_parameter_changes(
-    planner: ProcessPlanner, obs: Observation
+def test_plans_in_the_child_and_takes_the_validated_model(
+    planner: TunableProcessPlanner[PlannerParams], obs: Observation
 ) -> None:
     first = planner.plan(obs)
     assert first.chosen is not None and first.chosen.terms["goal"] > 0.0
     assert planner.predictor_name == "cv"
-    planner.update_params({"c1": 0.0})
-    assert planner.params.c1 == 0.0
+    new = planner.params.with_changes({"c1": 0.0})
+    planner.set_params(new)
+    assert planner.params is new  # what params shows is the model handed down, not a copy
     second = planner.plan(obs)
     assert second.chosen is not None and second.chosen.terms["goal"] == 0.0
+    planner.set_params(new.with_changes({"c1": 1.0}))  # and back: the child follows each model
+    third = planner.plan(obs)
+    assert third.chosen is not None and third.chosen.terms["goal"] == first.chosen.terms["goal"]
 
 
-def test_bad_parameters_are_refused_in_the_parent(planner: ProcessPlanner) -> None:
+def test_the_model_is_validated_before_it_reaches_the_planner(
+    planner: TunableProcessPlanner[PlannerParams],
+) -> None:
+    before = planner.params
     with pytest.raises(pydantic.ValidationError, match="alpha_peek"):
-        planner.update_params({"alpha_peek": 2.0})
-    assert planner.params.alpha_peek <= 1.0
+        planner.set_params(before.with_changes({"alpha_peek": 2.0}))
+    assert planner.params is before
+
+
+def test_a_planner_without_parameters_is_not_tunable() -> None:
+    p = spawn_planner("follow")
+    try:
+        assert type(p) is ProcessPlanner and not isinstance(p, TunablePlanner)
+    finally:
+        p.close()
 
 
 def test_a_dead_child_is_replaced_with_the_same_params(
-    planner: ProcessPlanner, obs: Observation
+    planner: TunableProcessPlanner[PlannerParams], obs: Observation
 ) -> None:
-    planner.update_params({"c1": 0.0})
+    planner.set_params(planner.params.with_changes({"c1": 0.0}))
     old_pid = planner._proc.pid
     planner._proc.kill()
     planner._proc.join()
@@ -59,7 +76,7 @@ def test_a_dead_child_is_replaced_with_the_same_params(
 
 
 def test_a_slow_child_becomes_a_stop_with_the_reason(obs: Observation) -> None:
-    slow = ProcessPlanner("peek", timeout_s=1e-6)  # waits ~1 ms (poll granularity)
+    slow = spawn_planner("peek", timeout_s=1e-6)  # waits ~1 ms (poll granularity)
     slow.start()
     try:
         result = slow.plan(obs)

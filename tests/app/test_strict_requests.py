@@ -25,9 +25,8 @@ class ParamsPlanner:
         self.params = PlannerParams()
         self._drive = GoalPlanner()
 
-    def update_params(self, changes: dict[str, Any]) -> PlannerParams:
-        self.params = self.params.with_changes(changes)
-        return self.params
+    def set_params(self, params: PlannerParams) -> None:
+        self.params = params
 
     def reset(self) -> None:
         self._drive.reset()

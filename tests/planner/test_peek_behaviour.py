@@ -203,7 +203,7 @@ def test_changing_alpha_or_eps_mid_episode_changes_the_next_plan(change: dict[st
                 assert a.chosen.terms["rho"] > 0.0  # the unseen risk binds here
                 assert b.extras["cvar_peek"] != a.extras["cvar_peek"] or b.chosen.terms["rho"] != a.chosen.terms["rho"]
             if tick == 4:
-                changed.update_params(change)
+                changed.set_params(changed.params.with_changes(change))
             backend.send(a.command)
             backend.advance(0.1)
     # ... and the choice changes within the next half second of the same scene.

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from planner.config import NOPEEK_C3
+from planner.config import NOPEEK_C3, PlannerParams
 from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_planner
 from planner.prediction.base import Prediction, PredictionRequest
 from planner.registry import make_planner
-from planner.state import Maneuver, Observation, Planner, RobotState
+from planner.state import Maneuver, Observation, Planner, RobotState, TunablePlanner
 from planner.synthetic import Walker, hallway_observation
 
 
@@ -110,16 +110,25 @@ def test_a_failing_predictor_falls_back_to_cv_and_says_so(monkeypatch: pytest.Mo
     assert planner.predictor_name == "cv"
 
 
-def test_update_params_validates_and_keeps_the_old_model_on_error() -> None:
+def test_set_params_swaps_in_the_validated_model_and_keeps_the_old_one_when_refused(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     planner = make_peek_planner()
+    assert isinstance(planner, TunablePlanner)
     before = planner.params
     with pytest.raises(ValidationError, match="alpha_peek"):
-        planner.update_params({"alpha_peek": 0.0})
-    with pytest.raises(ValidationError, match="c2"):
-        planner.update_params({"c2": -3.0})
-    assert planner.params is before
-    after = planner.update_params({"alpha_peek": 0.9, "eps_peek": 0.2})
+        before.with_changes({"alpha_peek": 0.0})  # validation is the caller's, once
+    after = before.with_changes({"alpha_peek": 0.9, "eps_peek": 0.2})
+    planner.set_params(after)
     assert planner.params is after and after.alpha_peek == 0.9
+
+    def no_predictor(params: PlannerParams) -> None:
+        raise FileNotFoundError("no weights file")
+
+    monkeypatch.setattr(planner, "_get_predictor", no_predictor)
+    with pytest.raises(FileNotFoundError):
+        planner.set_params(after.with_changes({"predictor": "sgan"}))
+    assert planner.params is after
 
 
 def _chosen_and_rho(planner: PeekPassPlanner, obs: Observation) -> tuple[np.ndarray, float]:
@@ -139,11 +148,11 @@ def test_changing_alpha_or_eps_between_ticks_changes_the_next_plan() -> None:
     base, _ = _chosen_and_rho(planner, obs)
     again, _ = _chosen_and_rho(planner, obs)
     np.testing.assert_array_equal(base, again)  # same input, same plan
-    planner.update_params({"eps_peek": 1.0})  # tolerate any unseen risk: pass blind
+    planner.set_params(planner.params.with_changes({"eps_peek": 1.0}))  # tolerate any unseen risk: pass blind
     relaxed, _ = _chosen_and_rho(planner, obs)
     assert not np.array_equal(relaxed, base)
     assert relaxed[-1, 0] > base[-1, 0]  # more progress when unseen risk is tolerated
-    planner.update_params({"eps_peek": 0.0, "alpha_peek": 0.02})  # only the worst cases: more careful
+    planner.set_params(planner.params.with_changes({"eps_peek": 0.0, "alpha_peek": 0.02}))  # only the worst cases: more careful
     careful, _ = _chosen_and_rho(planner, obs)
     assert not np.array_equal(careful, base)
     assert careful[-1, 0] <= base[-1, 0] + 1e-9
@@ -170,7 +179,7 @@ def test_switching_to_an_unavailable_sgan_reports_the_cv_fallback(monkeypatch: p
     broken.load_default_predictor = load_default_predictor  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "planner.prediction.sgan", broken)
     planner = make_peek_planner()
-    planner.update_params({"predictor": "sgan"})
+    planner.set_params(planner.params.with_changes({"predictor": "sgan"}))
     result = planner.plan(_behind_walker())
     assert result.chosen is not None
     assert "sgan unavailable" in result.reason and "no weights file" in result.reason
