@@ -1,7 +1,7 @@
 """One tick of the visibility-aware rho, drawn: ``python -m experiments.visibility_figure [OUT.png]``.
 
 The figure of docs/PLANNER.md, "Visibility-aware rho" (Sharma & How, "Look
-Before You Leap", §IV, with the reveal credit of ``planner.reveal_risk``). A
+Before You Leap", §IV, with the reveal credit of ``planner.critics.visibility_rho.reveal``). A
 robot at 2 m/s closes in on a 0.5 m/s walker in its lane of a 3 m hallway;
 the walker hides the passing lane beyond it. Two candidates of equal speed
 that both end in the passing lane: the one that edges out at once (a peek,

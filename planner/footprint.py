@@ -1,6 +1,6 @@
 """The sensor footprint of a candidate's future pose: what it would see, and when.
 
-The visibility-aware unseen risk (``planner.reveal_risk``) credits a candidate
+The visibility-aware unseen risk (``planner.critics.visibility_rho.reveal``) credits a candidate
 for the hidden space its own motion reveals, the "look before you leap" of
 Sharma & How, "Look Before You Leap: Socially Acceptable High-Speed Ground
 Robot Navigation in Crowded Hallways" (§IV). This module answers the one

@@ -39,7 +39,7 @@ from planner.fast import base as kernels
 from planner.fast import closest_approach as fast_closest_approach
 from planner.fast import failsafe as fast_failsafe
 from planner.fast import mapping as fast_mapping
-from planner.fast import reveal_risk as fast_reveal_risk
+from planner.fast.critics.visibility_rho import reveal as fast_reveal_risk
 from planner.footprint import WallSegmentCache
 from planner.labels import ManeuverLabeler
 from planner.mapping import (

@@ -3,7 +3,7 @@ of listed pairs, and the guard's pruned pair search.
 
 - ``kernel_at``: ``planner.closest_approach.hit_kernel`` of one float32 squared
   distance, the same operations in the same order (inlined into the loops here
-  and in ``planner.fast.reveal_risk``);
+  and in ``planner.fast.critics.visibility_rho.reveal``);
 - ``weighted_max``: ``planner.closest_approach.weighted_max_numpy``, gather,
   kernel, weight and reduction fused into one loop with no temporaries (float32
   arithmetic in the same order up to rounding; ``tests/planner/test_pair_kernels.py``);

@@ -8,10 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from planner import closest_approach, reveal_risk
+from planner import closest_approach
+from planner.critics.visibility_rho import reveal as reveal_risk
 from planner.fast import base as kernels
 from planner.fast import closest_approach as fast_closest_approach
-from planner.fast import reveal_risk as fast_reveal_risk
+from planner.fast.critics.visibility_rho import reveal as fast_reveal_risk
 
 
 def _pairs(seed: int, a: int = 37, b: int = 53, t: int = 30) -> tuple[np.ndarray, ...]:

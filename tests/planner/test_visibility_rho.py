@@ -7,12 +7,15 @@ occluders, not sampling noise.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from planner.blind import make_blind_planner
+from planner.config import PlannerParams
+from planner.critics.visibility_rho import Occluders, RevealRisk, RhoParams, reveal_aware_risk
 from planner.footprint import Footprint, WallSegments, blocked_by_walls, extract_wall_segments
 from planner.peek_pass import make_nopeek_planner, make_peek_frontier_planner, make_peek_planner
-from planner.reveal_risk import Occluders, RevealRisk, reveal_aware_risk
 from planner.state import GridSpec, RobotState
 from planner.synthetic import Walker, hallway_observation
 
@@ -37,13 +40,21 @@ def _oncoming(start_x_m: float, y_m: float, speed_mps: float) -> np.ndarray:
     return np.stack([start_x_m - speed_mps * DT_S * t, np.full(T, y_m)], axis=-1)
 
 
+#: The term's parameters of these cases: contact at 0.30 + 0.25 m, a 0.3 m band, a reaction of
+#: 0.3 s and braking at 2 m/s^2, a reveal check every step, the mean over Psi (alpha 1), no tolerance.
+RHO = dataclasses.replace(
+    RhoParams.of(PlannerParams()), human_radius_m=0.25, psi_band_m=0.3, dt_s=DT_S, reaction_time_s=0.3,
+    a_brake_mps2=2.0, reveal_check_steps=1, alpha_peek=1.0, eps_peek=0.0,
+    footprint_lidar_range_m=Footprint().lidar_range_m, footprint_camera_range_m=Footprint().camera_range_m,
+    footprint_camera_half_fov_rad=Footprint().camera_half_fov_rad,
+)
+
+
 def _risk(cands: list[tuple[np.ndarray, ...]], psi: np.ndarray, occluders: Occluders) -> RevealRisk:
     xy = np.stack([c[0] for c in cands])
     heading = np.stack([c[1] for c in cands])
     speed = np.stack([c[2] for c in cands])
-    return reveal_aware_risk(
-        xy, heading, speed, psi, occluders, Footprint(), 0.55, 0.3, V_MAX, DT_S, 0.3, 2.0, 1, 1.0, 0.0
-    )
+    return reveal_aware_risk(xy, heading, speed, psi, occluders, 0.30, V_MAX, RHO)
 
 
 def _walker_ahead(radius_m: float = 0.5, speed_mps: float = 2.0) -> Occluders:
@@ -142,3 +153,17 @@ def test_walls_become_merged_segments_that_hide_what_is_behind_them() -> None:
     eye = np.array([[0.1, 1.0], [0.1, 0.1]])
     target = np.array([[1.9, 1.0], [1.9, 0.1]])
     assert blocked_by_walls(eye, target, walls).tolist() == [True, False]
+
+
+def test_the_critic_reads_a_typed_view_of_its_own_parameters() -> None:
+    from planner.critics.visibility_rho import VisibilityRhoCritic
+
+    fields = set(RhoParams.names()) - {"horizon_steps"}  # derived: dt_s and the horizon's length
+    assert set(VisibilityRhoCritic.params) <= fields <= set(PlannerParams.model_fields)
+    params = PlannerParams().with_changes({"eps_peek": 0.3, "reveal_check_steps": 2, "c3": 50.0})
+    view = RhoParams.of(params)
+    dumped = {**params.model_dump(), "horizon_steps": params.horizon_steps}
+    assert dataclasses.asdict(view) == {name: dumped[name] for name in RhoParams.names()}
+    assert view.footprint == Footprint(
+        params.footprint_lidar_range_m, params.footprint_camera_range_m, params.footprint_camera_half_fov_rad
+    )

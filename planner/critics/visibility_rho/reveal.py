@@ -1,4 +1,4 @@
-"""Visibility-aware unseen risk: a hidden human costs only until the candidate would see it in time.
+"""The math of the visibility-aware rho: a hidden human costs only until the candidate would see it in time.
 
 The paper's rho (Sharma & How, "Look Before You Leap: Socially Acceptable
 High-Speed Ground Robot Navigation in Crowded Hallways", §IV) is
@@ -40,8 +40,9 @@ from planner.closest_approach import (
     min_d2_from_parts,
     reachable,
 )
+from planner.critics.visibility_rho.params import RhoParams
 from planner.fast import base as kernels
-from planner.fast import reveal_risk as fast
+from planner.fast.critics.visibility_rho import reveal as fast
 from planner.footprint import Footprint, WallSegments, blocked_by_walls
 from planner.primitives import SharedPrefix
 from planner.risk import cvar
@@ -79,7 +80,7 @@ def pair_steps(
     cx: np.ndarray, cy: np.ndarray, hx: np.ndarray, hy: np.ndarray, w: np.ndarray,
     ca: np.ndarray, pb: np.ndarray, contact_m: float, band_m: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``pair_steps_numpy``, compiled on the fast path (``planner.fast.reveal_risk``)."""
+    """``pair_steps_numpy``, compiled on the fast path (``planner.fast.critics.visibility_rho.reveal``)."""
     if kernels.compiled():
         return fast.pair_steps(cx, cy, hx, hy, w, ca, pb, contact_m, band_m)
     return pair_steps_numpy(cx, cy, hx, hy, w, ca, pb, contact_m, band_m)
@@ -277,16 +278,9 @@ def reveal_aware_risk(
     cand_speed_mps: np.ndarray,
     psi_W: np.ndarray,
     occluders: Occluders,
-    footprint: Footprint,
-    contact_m: float,
-    band_m: float,
+    robot_radius_m: float,
     v_ref_mps: float,
-    dt_s: float,
-    reaction_time_s: float,
-    brake_mps2: float,
-    check_every: int,
-    alpha_peek: float,
-    eps_peek: float,
+    params: RhoParams,
     prefix: SharedPrefix | None = None,
     compiled_pairs: bool = False,
 ) -> RevealRisk:
@@ -298,19 +292,18 @@ def reveal_aware_risk(
         cand_speed_mps: ``(N, T)`` [m/s] speeds at the same steps.
         psi_W: ``(P, T, 2)`` [m] hypothetical humans (all unseen at step 0).
         occluders: seen humans' mean paths and the walls.
-        footprint: the sensors' ranges and fields of view.
-        contact_m: robot radius + hypothetical human radius [m].
-        band_m: soft band beyond contact [m].
+        robot_radius_m: robot body radius [m] (contact: it plus ``params.human_radius_m``).
         v_ref_mps: speed at which a conflict costs its full loss (the robot's top speed).
-        dt_s: step [s].
-        reaction_time_s: time from seeing a human to braking [s].
-        brake_mps2: braking deceleration [m/s^2].
-        check_every: reveal checks at steps check_every, 2 check_every, ... (1: every step).
-        alpha_peek, eps_peek: CVaR level and tolerance.
+        params: the term's parameters: the footprint (the sensors' ranges and fields of
+            view), the band beyond contact, reaction time and braking, the step, the reveal
+            checks (every ``reveal_check_steps`` steps), the CVaR level and tolerance.
         prefix: candidates known to coincide over their first steps.
         compiled_pairs: on the fast path, prune and form the closest approach in the guard's one
             compiled loop (``planner.closest_approach.closest_approach_pruned``; float64 distances, so not bit-equal).
     """
+    contact_m = robot_radius_m + params.human_radius_m
+    band_m, dt_s, footprint = params.psi_band_m, params.dt_s, params.footprint
+    reaction_time_s, brake_mps2 = params.reaction_time_s, params.a_brake_mps2
     n, t_steps = cand_speed_mps.shape
     p = psi_W.shape[0]
     none = np.zeros(0, dtype=np.int64)
@@ -333,12 +326,13 @@ def reveal_aware_risk(
         # to react and brake from the speed at k: pairs with no loss that late need no check.
         stop_steps = (reaction_time_s + cand_speed_mps / brake_mps2) / dt_s  # (N, T)
         reveal = _reveal_steps(
-            ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders, footprint, check_every, prefix
+            ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders, footprint,
+            params.reveal_check_steps, prefix,
         )
         # The robot stops by step c: reaction, then braking from its speed at the reveal.
         at = np.minimum(reveal, t_steps) - 1
         stop_s = reaction_time_s + cand_speed_mps[ca, at] / brake_mps2
         cutoff = np.where(reveal > t_steps, t_steps + 1, reveal + stop_s / dt_s)
         loss[ca, pb] = capped_max(per_step, cutoff)  # the loss before the robot could have stopped
-    risk = _cvar_of_losses(loss, ca, pb, alpha_peek)
-    return RevealRisk(np.maximum(0.0, risk - eps_peek), risk, loss, ca, pb, reveal)
+    risk = _cvar_of_losses(loss, ca, pb, params.alpha_peek)
+    return RevealRisk(np.maximum(0.0, risk - params.eps_peek), risk, loss, ca, pb, reveal)

@@ -1,10 +1,11 @@
-"""Visibility-aware unseen-space critic: ``c3 rho`` that credits a candidate for what it reveals.
+"""The visibility-aware unseen-space critic: ``c3 rho`` that credits a candidate for what it reveals.
 
 Sharma & How (§IV): ``rho = max(0, CVaR_alpha_peek(Psi) - eps_peek)``. Here Psi
 are hypothetical humans in unseen free space walking into the seen region
 (``planner.risk.sample_unseen_humans``), and one of them costs a candidate only
 for the part driven before the candidate's own sensor footprint would have
-revealed it early enough to stop (``planner.reveal_risk``). The derivation and
+revealed it early enough to stop (``planner.critics.visibility_rho.reveal``). It reads
+its own parameters through ``RhoParams`` (``planner.critics.visibility_rho.params``). The derivation and
 a figure of one tick are in docs/PLANNER.md, "Visibility-aware rho". This is
 the ``peek`` arm's term; ``nopeek`` keeps the frontier-only one
 (``planner.critics.unseen_space``).
@@ -15,9 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from planner.critics.base import Critic, TickContext
+from planner.critics.visibility_rho.params import rho_params
+from planner.critics.visibility_rho.reveal import Occluders, RevealRisk, reveal_aware_risk
 from planner.footprint import Footprint
 from planner.primitives import THETA
-from planner.reveal_risk import Occluders, RevealRisk, reveal_aware_risk
 from planner.risk import sample_unseen_humans
 
 #: Stream of the tick's seed the hidden Psi are drawn from (the frontier Psi use 1).
@@ -26,7 +28,7 @@ PSI_STREAM = 2
 
 def unseen_psi(ctx: TickContext) -> np.ndarray:
     """``(P, T, 2)`` [m] hypothetical humans in unseen free space; call through ``ctx.shared``."""
-    params = ctx.params
+    params = ctx.shared(rho_params)
     _, path = sample_unseen_humans(
         ctx.local,
         ctx.states[0, 0, :2],
@@ -45,8 +47,7 @@ def unseen_psi(ctx: TickContext) -> np.ndarray:
 
 def footprint_of(ctx: TickContext) -> Footprint:
     """The modelled sensors of the tick's parameters."""
-    p = ctx.params
-    return Footprint(p.footprint_lidar_range_m, p.footprint_camera_range_m, p.footprint_camera_half_fov_rad)
+    return ctx.shared(rho_params).footprint
 
 
 def occluders_of(ctx: TickContext) -> Occluders:
@@ -58,7 +59,6 @@ def occluders_of(ctx: TickContext) -> Occluders:
 
 def visibility_rho(ctx: TickContext) -> RevealRisk:
     """The visibility-aware rho of every candidate; call through ``ctx.shared``."""
-    params = ctx.params
     free = ctx.free
     risk = reveal_aware_risk(
         ctx.free_xy,
@@ -66,16 +66,9 @@ def visibility_rho(ctx: TickContext) -> RevealRisk:
         ctx.free_speed_mps,
         ctx.shared(unseen_psi),
         occluders_of(ctx),
-        footprint_of(ctx),
-        ctx.robot_radius_m + params.human_radius_m,
-        params.psi_band_m,
+        ctx.robot_radius_m,
         float(ctx.v_max_mps),
-        params.dt_s,
-        params.reaction_time_s,
-        params.a_brake_mps2,
-        params.reveal_check_steps,
-        params.alpha_peek,
-        params.eps_peek,
+        ctx.shared(rho_params),
         prefix=ctx.prefix,
         compiled_pairs=ctx.guard_approximations,
     )
@@ -111,7 +104,7 @@ class VisibilityRhoCritic(Critic):
     )
 
     def score(self, ctx: TickContext) -> np.ndarray:
-        return ctx.params.c3 * ctx.shared(visibility_rho).rho
+        return ctx.shared(rho_params).c3 * ctx.shared(visibility_rho).rho
 
     def extras(self, ctx: TickContext, best: int) -> dict[str, float]:
         risk = ctx.shared(visibility_rho)

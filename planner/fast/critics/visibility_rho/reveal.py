@@ -1,9 +1,9 @@
-"""Compiled loops of ``planner.reveal_risk``: the per-step loss of listed pairs and the reveal checks.
+"""Compiled loops of ``planner.critics.visibility_rho.reveal``: the per-step loss of listed pairs and the reveal checks.
 
-- ``pair_steps`` and ``capped_max``: ``planner.reveal_risk.pair_steps_numpy``
+- ``pair_steps`` and ``capped_max``: ``planner.critics.visibility_rho.reveal.pair_steps_numpy``
   and ``capped_max_numpy`` (the kernel is ``planner.fast.closest_approach.kernel_at``,
   float32 arithmetic in the same order; ``tests/planner/test_pair_kernels.py``);
-- ``reveal_steps``: the reveal loop of ``planner.reveal_risk.reveal_aware_risk``.
+- ``reveal_steps``: the reveal loop of ``planner.critics.visibility_rho.reveal.reveal_aware_risk``.
   A hypothetical human costs a candidate only until the candidate's own sensor
   footprint would have seen it early enough to stop (Sharma & How, "Look Before
   You Leap", §IV, as extended there). The reference finds, for every close
@@ -99,7 +99,7 @@ if numba is not None:
                     if seen:
                         reveal[q] = step
                     continue
-                # Occluding humans along their mean paths (planner.reveal_risk._sees, float32).
+                # Occluding humans along their mean paths (planner.critics.visibility_rho.reveal._sees, float32).
                 u0, u1 = np.float32(ex - tx), np.float32(ey - ty)
                 length2 = max(u0 * u0 + u1 * u1, np.float32(1e-9))
                 for i in range(h):
@@ -122,12 +122,12 @@ def pair_steps(
     cx: np.ndarray, cy: np.ndarray, hx: np.ndarray, hy: np.ndarray, w: np.ndarray,
     ca: np.ndarray, pb: np.ndarray, contact_m: float, band_m: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``planner.reveal_risk.pair_steps_numpy`` compiled."""
+    """``planner.critics.visibility_rho.reveal.pair_steps_numpy`` compiled."""
     return _pair_steps_numba(cx, cy, hx, hy, w, ca, pb, np.float32(contact_m), np.float32(band_m))  # type: ignore[no-any-return]
 
 
 def capped_max(per_step: np.ndarray, cutoff: np.ndarray) -> np.ndarray:
-    """``planner.reveal_risk.capped_max_numpy`` compiled."""
+    """``planner.critics.visibility_rho.reveal.capped_max_numpy`` compiled."""
     return _capped_max_numba(per_step, np.asarray(cutoff, dtype=np.float64))  # type: ignore[no-any-return]
 
 
@@ -138,7 +138,7 @@ def reveal_steps(
     lidar_range_m: float, camera_range_m: float, camera_half_fov_rad: float, check_every: int,
 ) -> np.ndarray:
     """``(K,)`` first check step (1..T) at which each pair's candidate sees its hypothetical human,
-    ``T + 1`` when never: the reveal loop of ``planner.reveal_risk.reveal_aware_risk``."""
+    ``T + 1`` when never: the reveal loop of ``planner.critics.visibility_rho.reveal.reveal_aware_risk``."""
     t_steps = cand_xy.shape[1]
     r32 = np.asarray(occ_radius_m, dtype=np.float32)
     centre = np.ascontiguousarray(occ_centre_W, dtype=float) if r32.size else np.zeros((0, t_steps, 2))

@@ -1,0 +1,1 @@
+"""Compiled loops of ``planner.critics.visibility_rho`` (``reveal`` for its ``reveal``)."""
