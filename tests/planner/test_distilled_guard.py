@@ -2,7 +2,7 @@
 
 The guard (``planner.distilled.planner.DistilledPlanner._guard``) builds the tick context of the
 policy's subtree with ``guard_approximations``: the pair terms' closest approach comes from
-one compiled float64 loop (``planner.pruned_pairs.closest_approach_pruned``) and the hidden
+one compiled float64 loop (``planner.closest_approach.closest_approach_pruned``) and the hidden
 Psi's nearest seen cell from ``planner.edt_kernels``. These tests hold the guard's risk terms
 to peek's own on the same subtree, on the golden observations and the bench scene.
 """
@@ -13,11 +13,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-from planner.pruned_pairs import closest_approach_pruned, reachable
 
 from bench.planner import standard_scene
 from experiments import golden
-from planner.closest_approach import closest_approach_parts
+from planner.closest_approach import closest_approach_parts, closest_approach_pruned, reachable
 from planner.critics.base import TickContext
 from planner.critics.observed_humans import observed_human_risk
 from planner.critics.visibility_rho import unseen_psi, visibility_rho
