@@ -50,7 +50,7 @@ class EpisodeRecorder:
     ) -> None:
         self._seq += 1
         params = planner_params(planner)
-        name = str(getattr(planner, "name", type(planner).__name__))
+        name = planner.name
         if self._seq == 1:
             self.recorder.open(FileSpec("run", self.path, file_metadata(
                 scenario=str(backend.scenario_name), seed=backend.metrics().get("seed"), planner=name,
