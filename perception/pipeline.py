@@ -117,7 +117,12 @@ class LidarPerception:
         grid: GridSpec,
         static_occupied: np.ndarray,
     ) -> tuple[HumanTrack, ...]:
-        """Fuse one scan; the confirmed tracks as of ``time_s - latency``.
+        """Fuse one scan; the confirmed tracks predicted to ``time_s``.
+
+        The tracker has fused the scans up to ``time_s - latency`` (the fault model's late
+        detections); each emitted track is predicted forward on its filter's constant
+        velocity to ``time_s``, the observation's time, so the known latency is compensated
+        (with no latency the tracks are as of the scan itself).
 
         Args:
             time_s: the scan's time [s].
@@ -138,7 +143,7 @@ class LidarPerception:
         while self._pending and self._pending[0][0] <= due:
             t, d, view = self._pending.popleft()
             self.tracker.update(t, d[:, :2], view, d[:, 2] > 0.5)
-        return self.tracker.tracks()
+        return self.tracker.tracks(at_time_s=float(time_s))
 
 
 def obstacle_returns(

@@ -186,13 +186,21 @@ class LidarTracker:
                 tr.points.pop(0)
         return self.tracks()
 
-    def tracks(self) -> tuple[HumanTrack, ...]:
-        """The confirmed tracks seen within ``emit_coast_s`` of the last update, by id."""
+    def tracks(self, at_time_s: float | None = None) -> tuple[HumanTrack, ...]:
+        """The confirmed tracks seen within ``emit_coast_s`` of the last update, by id.
+
+        Args:
+            at_time_s: the time the tracks are for [s]: each is predicted forward to it on its
+                filter's constant velocity (position and the newest history samples), e.g. the
+                observation's time when the detections arrive late (None, or a time not after the
+                last update: as of the last update).
+        """
         p = self.params
         if self.time_s is None:
             return ()
         t = self.time_s
-        out = [self._emit(tr, t) for tr in self._tracks
+        at = t if at_time_s is None else max(float(at_time_s), t)
+        out = [self._emit(tr, at) for tr in self._tracks
                if tr.track_id is not None and not tr.hidden and t - tr.last_hit_s <= p.emit_coast_s + 1e-9]
         return tuple(sorted(out, key=lambda h: h.track_id))
 
@@ -252,15 +260,16 @@ class LidarTracker:
         return "seen"
 
     def _emit(self, tr: _Track, t: float) -> HumanTrack:
+        """``tr`` as a ``HumanTrack`` at time ``t`` (not before its filter's), predicted forward to it."""
         p = self.params
         assert tr.track_id is not None
         k = np.arange(int(round(p.history_s / p.history_dt_s)), -1, -1)
         query = t - k * p.history_dt_s
         query = query[query >= tr.first_s - 1e-9]
-        times = np.array(tr.times)
-        pts = np.array(tr.points)
+        pos = tr.kf.predicted(t)
+        times = np.array([*tr.times, t]) if t > tr.kf.time_s else np.array(tr.times)
+        pts = np.array([*tr.points, pos]) if t > tr.kf.time_s else np.array(tr.points)
         hist = np.stack([np.interp(query, times, pts[:, 0]), np.interp(query, times, pts[:, 1])], axis=1)
-        pos = tr.kf.position_W
         hist[-1] = pos
         vel = tr.kf.velocity_W
         for a in (hist, pos, vel):

@@ -100,8 +100,43 @@ def test_latency_delays_the_tracks_by_one_scan_per_tick_of_latency() -> None:
                      faults=FaultParams(miss_rate=0.0, false_positives_per_scan=0.0, position_noise_m=0.0, latency_s=0.1))
     assert [len(f) for f in clean] == [0, 0] + [1] * 10
     assert [len(f) for f in late] == [0, 0, 0] + [1] * 9
-    # The late track shows where the walker was one tick before.
-    assert np.allclose(late[-1][0].position_W, clean[-2][0].position_W, atol=1e-9)
+    # The late track is the one of a tick before, predicted forward a tick on its velocity.
+    before = clean[-2][0]
+    assert np.allclose(late[-1][0].position_W, before.position_W + 0.1 * before.velocity_W, atol=1e-9)
+    assert np.allclose(late[-1][0].velocity_W, before.velocity_W, atol=1e-9)
+
+
+def _oncoming(t: float) -> np.ndarray:
+    """One person walking towards the robot at 1.65 m/s, 1 m to its left (the occluded-oncoming walker's speed)."""
+    return np.array([[9.0 - 1.65 * t, 1.0]])
+
+
+def test_a_late_track_is_emitted_where_the_walker_is_at_the_observation_time() -> None:
+    for latency in (0.1, 0.2):
+        faults = FaultParams(miss_rate=0.0, false_positives_per_scan=0.0, position_noise_m=0.0, latency_s=latency)
+        frames = run_scene(hallway(), _oncoming, 30, faults=faults)
+        for k in range(20, 30):  # the filter has settled on the walker's velocity
+            (track,) = frames[k]
+            error = float(np.hypot(*(track.position_W - _oncoming(k * DT_S)[0])))
+            # Not where the detections put it, 1.65 m/s * latency = 0.165 / 0.33 m behind.
+            assert error < 0.06, (latency, k, error)
+            assert abs(float(track.velocity_W[0]) + 1.65) < 0.15
+            # The history ends at the emitted position, still 0.1 s apart and moving with the walker.
+            assert np.array_equal(track.history_W[-1], track.position_W)
+            assert np.allclose(track.history_W[-1] - track.history_W[-2], 0.1 * track.velocity_W, atol=0.03)
+
+
+def test_without_latency_the_tracks_are_as_of_the_scan_itself() -> None:
+    tracker = LidarTracker()
+    for k in range(5):
+        tracker.update(k * DT_S, np.array([[4.0 + 0.1 * k, 1.0]]))
+    (now,) = tracker.tracks()
+    (same,) = tracker.tracks(at_time_s=0.4)
+    (earlier,) = tracker.tracks(at_time_s=0.1)  # a time before the last update: as of the update
+    (ahead,) = tracker.tracks(at_time_s=0.6)
+    assert np.array_equal(same.position_W, now.position_W) and np.array_equal(same.history_W, now.history_W)
+    assert np.array_equal(earlier.position_W, now.position_W)
+    assert np.allclose(ahead.position_W, now.position_W + 0.2 * now.velocity_W, atol=1e-12)
 
 
 def test_two_walkers_crossing_paths_keep_their_ids() -> None:
