@@ -150,6 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
     sweep.add_argument("--holds", default=None, metavar="M,M,..",
                        help="emergence: hold distances [m] replacing the figure's grid")
+    sweep.add_argument("--miss-rates", default=None, metavar="R,R,..",
+                       help="perception: the tracker arms' missed-detection rates (default 0,0.1,0.2,0.3,0.4; truth always runs)")
     _perception_options(sweep)
     arms = sweep.add_mutually_exclusive_group()
     arms.add_argument("--predictors", default=None,

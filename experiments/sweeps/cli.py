@@ -145,6 +145,11 @@ def sweep(
         raise UsageError(f"--vary must be one of {', '.join(VARY_CHOICES)}, got {opts.vary!r}")
     if opts.vary != "both" and figure_name != "laned":
         raise UsageError(f"--vary applies to figure 'laned' only, not {figure_name!r}")
+    if opts.miss_rates is not None:
+        if figure_name != "perception":
+            raise UsageError(f"--miss-rates applies to figure 'perception' only, not {figure_name!r}")
+        if any(m > 1.0 for m in opts.miss_rates):
+            raise UsageError(f"--miss-rates must be in [0, 1], got {','.join(f'{m:g}' for m in opts.miss_rates)}")
     planners, scenarios = _available(opts.env)
     if figure_name == "laned":
         if "peek" not in planners:
@@ -168,6 +173,9 @@ def sweep(
     configs = [dataclasses.replace(c, stack=stack) for c in configs]
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
+    if opts.miss_rates is not None:
+        notes.append(f"Reduced grid: tracker arms at missed-detection rates {', '.join(f'{m:g}' for m in opts.miss_rates)} "
+                     "only (and truth).")
     if opts.holds is not None:
         if figure_name != "emergence":
             raise UsageError(f"hold distances apply to figure 'emergence' only, not {figure_name!r}")
@@ -276,6 +284,7 @@ def cli_sweep(args: argparse.Namespace,
         holds=_floats(getattr(args, "holds", None), "--holds"),
         perception=_perception(args),
         raw=bool(getattr(args, "raw", False)),
+        miss_rates=_floats(getattr(args, "miss_rates", None), "--miss-rates"),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

@@ -48,6 +48,8 @@ class SweepOptions:
             lidar tracker's tracks with those faults (None: truth; the ``perception`` figure
             takes its faults but the missed-detection rate from it).
         raw: run the planner alone (``EpisodeConfig.stack == "raw"``) instead of the shipped stack.
+        miss_rates: the perception figure's tracker arms, missed-detection rates replacing
+            ``MISS_RATES`` (None: those; the truth arm always runs).
     """
 
     quick: bool = False
@@ -65,6 +67,7 @@ class SweepOptions:
     holds: tuple[float, ...] | None = None
     perception: str | None = None
     raw: bool = False
+    miss_rates: tuple[float, ...] | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""
@@ -288,7 +291,8 @@ def _perception(opts: SweepOptions) -> list[EpisodeConfig]:
     from perception import FaultParams, parse_perception_spec, perception_spec
 
     base = FaultParams() if opts.perception is None else parse_perception_spec(opts.perception).faults
-    specs = [None] + [perception_spec(replace(base, miss_rate=m)) for m in (MISS_RATES_QUICK if opts.quick else MISS_RATES)]
+    rates = opts.miss_rates if opts.miss_rates is not None else (MISS_RATES_QUICK if opts.quick else MISS_RATES)
+    specs = [None] + [perception_spec(replace(base, miss_rate=m)) for m in rates]
     max_time = opts.pick_max_time(25.0)
     return [
         EpisodeConfig(scenario, "peek", seed, max_time_s=max_time, perception=spec)

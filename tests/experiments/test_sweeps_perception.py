@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import pytest
+
 from app.cli import main
 from experiments.sweeps.cli import sweep
 from experiments.sweeps.config import EpisodeConfig
@@ -114,3 +116,25 @@ def test_the_sweep_flags_become_one_spec_text() -> None:
                                       "--latency", "0.2"])
     assert _perception(args) == "tracker:miss=0.3,fp=0.05,noise=0.05,latency=0.2"
     assert _perception(build_parser().parse_args(["sweep", "--figure", "demos"])) is None
+
+
+def test_miss_rates_pick_the_perception_figures_tracker_arms_and_truth_still_runs() -> None:
+    configs = FIGURES["perception"].build(SweepOptions(first_seed=1010, seeds=2, miss_rates=(0.1,)))
+    assert [(c.scenario, c.perception, c.seed) for c in configs] == [
+        (scene, spec, seed)
+        for scene in ("hallway-50", "occluded-oncoming", "doorways", "crossing", "blind-corner")
+        for spec in (None, DEFAULT_SPEC)
+        for seed in (1010, 1011)
+    ]
+    # The same episodes (keys) as the full figure's truth and default arms: a full run reuses them.
+    full = {c.key for c in FIGURES["perception"].build(SweepOptions(first_seed=1010, seeds=2))}
+    assert {c.key for c in configs} <= full
+
+
+def test_miss_rates_is_a_usage_error_outside_the_perception_figure_or_above_one(tmp_path: Path,
+                                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sweep", "--figure", "demos", "--miss-rates", "0.1", "--out", str(tmp_path)]) == 2
+    assert "--miss-rates applies to figure 'perception' only" in capsys.readouterr().err
+    assert main(["sweep", "--figure", "perception", "--miss-rates", "0.1,1.5", "--out", str(tmp_path)]) == 2
+    assert "--miss-rates must be in [0, 1]" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
