@@ -258,6 +258,18 @@ def test_without_a_tracks_topic_the_lidar_tracker_tracks_a_walker_under_one_id()
     assert b.people_source.perception.tracker.params.lidar_range_m == 10.0  # the scans' range_max
 
 
+def test_the_ros_tracker_has_no_latency_and_a_configured_one_is_predicted_to_the_scan_stamp() -> None:
+    assert TrackerPeople().perception.config.faults.latency_s == 0.0  # a robot's lidar: tracks as of each scan
+    late = TrackerPeople(PerceptionConfig(mode="tracker", faults=FaultParams(0.0, 0.0, 0.0, 0.2),
+                                          detector=ROS_DETECTOR))  # the detections 0.2 s (two scans) late
+    frames = walk(ObservationBuilder(people_source=late), 3.0, lambda t: (6.0 - 1.5 * t, 0.5))
+    assert [len(f) for f in frames] == [0, 0, 0, 0] + [1] * 26  # confirmed two scans later than without latency
+    for k in range(15, 30):
+        (track,) = frames[k]
+        # Where the walker is at the scan's stamp, not the 0.3 m behind where the late detections put it.
+        assert track.position_W == pytest.approx([6.0 - 1.5 * k / 10, 0.5], abs=0.06)
+
+
 def test_a_tracked_person_who_stops_stays_a_person_and_never_becomes_map() -> None:
     def stop_and_go(t: float) -> tuple[float, float]:  # walks 1 s, stands 2 s, walks on
         return (5.0 - min(t, 1.0) - max(t - 3.0, 0.0), 0.5)
