@@ -36,6 +36,7 @@ HANDLERS: dict[str, str] = {
     "train-distilled": "training.distilled:cli_train",
     "eval-distilled": "training.distilled_eval:cli_eval",
     "golden": "experiments.golden:cli_golden",
+    "socnav": "experiments.socnav:cli_socnav",
     "tune": "experiments.tuning.cli:cli_tune",
     "export-rosbag": "app.ros.export:cli_export",
     "replan-rosbag": "app.ros.replan:cli_replan",
@@ -282,6 +283,19 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--odom-topic", default="/odom")
     rc.add_argument("--timeout", type=_non_negative, default=5.0, help="seconds to wait for the connection")
     rc.add_argument("--json", action="store_true")
+
+    sn = sub.add_parser("socnav", help="the robot in place of recorded people (ETH/UCY replay, SocNavBench protocol)")
+    sn.add_argument("--data", required=True, metavar="FILE[,FILE..]",
+                    help="recordings in the four-column 'frame ped x y' format (comma-separated: one scene)")
+    sn.add_argument("--episodes", type=int, default=None, help="episodes to run (default: every eligible person)")
+    sn.add_argument("--first-episode", type=int, default=0, help="offset into the selection (default 0)")
+    sn.add_argument("--planners", default=None, help="comma-separated planners (default peek,blind,nopeek,cadrl,psmm,hateb)")
+    sn.add_argument("--min-length-m", type=float, default=6.0,
+                    help="shortest start-to-goal distance of a replaced person [m] (default 6)")
+    sn.add_argument("--workers", type=int, default=1)
+    sn.add_argument("--json", action="store_true", help="print one summary object")
+    sn.add_argument("--out", default=None, metavar="DIR",
+                    help="write socnav-episodes.jsonl/.csv, socnav-summary.json and socnav-paths.png here")
 
     golden = sub.add_parser("golden", help="record or check the behaviour golden set (refactors must keep it)")
     golden.add_argument("action", choices=["record", "check", "sensitivity"])

@@ -163,8 +163,10 @@ class SimBackend(SimulatedWorld):
         self.route = Route(sc.route)
         # With missions there is no goal until the first ``set_goal``.
         self.goal_W: np.ndarray | None = None if self.missions else np.array(sc.goal_xy, dtype=float)
-        self._goal_is_far_end = not self.missions
-        self._goal_tolerance_m = GOAL_TOLERANCE_M
+        # A scenario's point goal (``Scenario.goal_tolerance_m``, the replayed plazas) is reached within
+        # its tolerance, like a goal set with ``set_goal``; the hallways' far end on its finish line.
+        self._goal_is_far_end = not self.missions and sc.goal_tolerance_m is None
+        self._goal_tolerance_m = GOAL_TOLERANCE_M if sc.goal_tolerance_m is None else float(sc.goal_tolerance_m)
         self._goal_reached = False
         self.time_s = 0.0
         self._done = False

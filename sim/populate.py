@@ -30,9 +30,14 @@ _MAX_TRIES_PER_HUMAN = 200
 def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) -> Crowd:
     """Place the scenario's humans and draw its random crowd.
 
+    A scenario that replays a recording (``Scenario.replay``) gets that
+    recording's people instead (``sim.replay.ReplayCrowd``).
+
     Raises:
         ScenarioError: naming ``density`` (or ``humans``) when the crowd does not fit.
     """
+    if scenario.replay is not None:
+        return scenario.replay.crowd(hallway)
     xs: list[float] = []
     ys: list[float] = []
     dirs: list[float] = []

@@ -16,11 +16,15 @@ the scenario with its seed.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim.robot import PROFILES
 from sim.world import Area, Box
+
+if TYPE_CHECKING:
+    from sim.replay import ReplayScene
 
 SCENARIOS: tuple[str, ...] = (
     "hallway-25",
@@ -41,6 +45,8 @@ SCENARIOS: tuple[str, ...] = (
     "emerge-shadow",
 )
 
+#: Who moves the simulated people (``Scenario.crowd_model``).
+CROWD_MODELS: tuple[str, ...] = ("social-force", "jupedsim")
 #: Highest trial-wide human speed accepted [m/s] (the paper sweeps 0 to 3.5).
 MAX_HUMAN_SPEED_MPS = 3.5
 #: Widest hallway accepted [m].
@@ -138,6 +144,13 @@ class Scenario:
         rear_walkers: how walkers closing in on a slower body from behind behave
             (``sim.steering.REAR_WALKERS``: legacy, yield, or blind, the stress arm
             that never yields to the robot from behind).
+        crowd_model: who moves the people (``CROWD_MODELS``): ``social-force``, the
+            built-in crowd (``sim.crowd``), or ``jupedsim``, JuPedSim's collision-free
+            speed model with the robot as an obstacle agent (``sim.jupedsim_crowd``).
+        replay: recorded people replayed instead of a simulated crowd
+            (``sim.replay``; None: the crowd above).
+        goal_tolerance_m: the goal is a point reached within this distance [m]
+            (None: a far-end goal, reached on its finish line; see ``sim.backend``).
     """
 
     name: str
@@ -164,6 +177,9 @@ class Scenario:
     speed_spread: float = 0.0
     group_sizes: tuple[int, ...] = ()
     rear_walkers: str = "legacy"
+    crowd_model: str = "social-force"
+    replay: ReplayScene | None = None
+    goal_tolerance_m: float | None = None
 
     @property
     def route(self) -> tuple[tuple[float, float], ...]:

@@ -1,0 +1,340 @@
+"""Replayed real crowds: recorded pedestrian trajectories as the simulator's people.
+
+SocNavBench (Biswas et al., 2021) puts the robot among real people's recorded
+motion: it replays the ETH/UCY pedestrians and has the robot take the place of
+one of them, from that person's start to that person's goal. This module reads
+the four-column text format of those recordings (``frame ped x y``, one row per
+pedestrian per annotated frame, 2.5 Hz) and replays it as a crowd:
+
+- times come from frames: ``t = (frame - first frame) / frame step * 0.4 s``,
+  the frame step being the most common gap between a person's consecutive
+  frames (10 in most files, 6 in biwi_eth);
+- positions are interpolated linearly between a person's annotated frames at
+  any simulator time (velocities are that segment's slope); a person is
+  present from their first annotated frame to their last and parked far away
+  otherwise, so people appear and leave as they did in the recording;
+- replayed people are bodies like any walker (sensor rays stop at them, the
+  contact and personal-space measures see them) but they **do not react to
+  the robot**: they walk where the recording says, through the robot if it is
+  in their way. That is the protocol, not a bug; it is why a contact counts
+  against the robot only when the robot drove into the person
+  (``sim.metrics.AT_FAULT_MPS``).
+
+The scene is an open plaza (``plaza_scenario``): no walls but the edges of the
+map, ``PLAZA_MARGIN_M`` beyond everywhere anyone in the recording walked. The
+robot's map, visibility and unseen space come from its sensors as always.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim.crowd import Crowd
+from sim.scenarios import HUMAN_RADIUS_M, Scenario, ScenarioError
+from sim.world import Hallway
+
+#: Seconds between consecutive annotated frames of the ETH/UCY recordings (2.5 Hz).
+FRAME_PERIOD_S = 0.4
+#: Free space kept round everywhere anyone walked, to the map's edge [m].
+PLAZA_MARGIN_M = 4.0
+#: x where a replayed person is parked while absent from the recording [m] (as ``sim.crowd``).
+PARKED_X_M = -1.0e4
+
+
+class ReplayError(ScenarioError):
+    """A recording that cannot be read or replayed (names the file and line)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """One recorded person.
+
+    Attributes:
+        ped_id: the recording's pedestrian id.
+        t_s: ``(K,)`` times of their annotated frames [s], increasing.
+        xy_m: ``(K, 2)`` positions at those times [m], in the recording's frame.
+    """
+
+    ped_id: int
+    t_s: np.ndarray
+    xy_m: np.ndarray
+
+    @property
+    def start_s(self) -> float:
+        """Time of their first annotated frame [s]."""
+        return float(self.t_s[0])
+
+    @property
+    def end_s(self) -> float:
+        """Time of their last annotated frame [s]."""
+        return float(self.t_s[-1])
+
+    @property
+    def duration_s(self) -> float:
+        """How long they were tracked [s]."""
+        return self.end_s - self.start_s
+
+    @property
+    def path_length_m(self) -> float:
+        """Length of the polyline through their annotated positions [m]."""
+        return float(np.hypot(*np.diff(self.xy_m, axis=0).T).sum()) if len(self.xy_m) > 1 else 0.0
+
+    @property
+    def displacement_m(self) -> float:
+        """Straight-line distance from their first to their last position [m]."""
+        return float(np.hypot(*(self.xy_m[-1] - self.xy_m[0])))
+
+
+@dataclass(frozen=True, eq=False)
+class Recording:
+    """A whole recording file.
+
+    Attributes:
+        name: the file's stem (``biwi_eth``).
+        frame_step: frame-id gap between consecutive annotated frames.
+        first_frame: the smallest frame id (time 0).
+        tracks: every person, in id order.
+    """
+
+    name: str
+    frame_step: float
+    first_frame: float
+    tracks: tuple[Track, ...]
+
+    def track(self, ped_id: int) -> Track:
+        """The person with this id.
+
+        Raises:
+            KeyError: no such person.
+        """
+        for t in self.tracks:
+            if t.ped_id == ped_id:
+                return t
+        raise KeyError(ped_id)
+
+    def bounds_m(self) -> tuple[float, float, float, float]:
+        """``(x_min, y_min, x_max, y_max)`` of every recorded position [m]."""
+        xy = np.concatenate([t.xy_m for t in self.tracks])
+        return float(xy[:, 0].min()), float(xy[:, 1].min()), float(xy[:, 0].max()), float(xy[:, 1].max())
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Read an ETH/UCY four-column file (``frame ped x y``, whitespace separated).
+
+    Rows of one person may come in any order; a person's rows are sorted by
+    frame. Blank lines are skipped.
+
+    Raises:
+        ReplayError: the file is missing, a row does not have four numbers, a
+            person has the same frame twice, or the file has no rows.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ReplayError(f"cannot read {p}: {exc.strerror or exc}") from None
+    rows: list[tuple[float, int, float, float]] = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        parts = line.split()
+        if not parts:
+            continue
+        try:
+            if len(parts) != 4:
+                raise ValueError
+            frame, ped, x, y = (float(v) for v in parts)
+        except ValueError:
+            raise ReplayError(f"{p}:{number}: expected four numbers 'frame ped x y', got {line.strip()!r}") from None
+        if not all(np.isfinite((frame, ped, x, y))):
+            raise ReplayError(f"{p}:{number}: not a finite number in {line.strip()!r}")
+        rows.append((frame, int(round(ped)), x, y))
+    if not rows:
+        raise ReplayError(f"{p}: no rows")
+    data = np.array([(f, i, x, y) for f, i, x, y in rows], dtype=float)
+    by_ped: dict[int, np.ndarray] = {}
+    for ped in sorted({r[1] for r in rows}):
+        mine = data[data[:, 1] == ped]
+        mine = mine[np.argsort(mine[:, 0], kind="stable")]
+        if np.any(np.diff(mine[:, 0]) <= 0):
+            raise ReplayError(f"{p}: pedestrian {ped} has the same frame twice")
+        by_ped[ped] = mine
+    gaps: Counter[float] = Counter()
+    for mine in by_ped.values():
+        gaps.update(np.diff(mine[:, 0]).tolist())
+    step = gaps.most_common(1)[0][0] if gaps else 1.0
+    first = float(data[:, 0].min())
+    tracks = tuple(
+        Track(ped, (mine[:, 0] - first) / step * FRAME_PERIOD_S, mine[:, 2:4].copy()) for ped, mine in by_ped.items()
+    )
+    return Recording(p.stem, float(step), first, tracks)
+
+
+class ReplayCrowd(Crowd):
+    """Recorded people as the simulator's crowd: replayed, never reacting to the robot.
+
+    A ``sim.crowd.Crowd`` to the backend (the same arrays: ``positions_W``,
+    ``velocities_W``, ``active``, ``ids``, ``radii_m``, ...), whose ``step``
+    moves every person to where the recording has them at the new time and
+    ignores the robot. Slots are people (``ids`` are their recording ids);
+    absent people are inactive and parked at ``PARKED_X_M``.
+
+    Args:
+        hallway: the plaza.
+        tracks: the people to replay.
+        offset_m: added to recorded positions to give world positions [m].
+        start_s: recording time at crowd time 0 [s].
+        radius_m: body radius of everyone [m].
+    """
+
+    def __init__(
+        self,
+        hallway: Hallway,
+        tracks: tuple[Track, ...],
+        offset_m: tuple[float, float],
+        start_s: float,
+        radius_m: float = HUMAN_RADIUS_M,
+    ) -> None:
+        n = len(tracks)
+        super().__init__(
+            hallway, np.zeros((n, 2)), np.ones(n), np.zeros(n), np.zeros(n), np.full(n, radius_m),
+            np.random.default_rng(0), respawn=False, kernels="numpy",
+        )
+        self.tracks = tracks
+        self.start_s = float(start_s)
+        self.ids = np.array([t.ped_id for t in tracks], dtype=np.int64)
+        k = max((len(t.t_s) for t in tracks), default=1)
+        # Padded per-person arrays: times beyond a person's last frame are +inf.
+        self._t = np.full((n, k), np.inf)
+        self._xy = np.zeros((n, k, 2))
+        self._count = np.zeros(n, dtype=np.int64)
+        for i, t in enumerate(tracks):
+            m = len(t.t_s)
+            self._t[i, :m] = t.t_s
+            self._xy[i, :m] = t.xy_m + np.asarray(offset_m, dtype=float)
+            self._xy[i, m:] = self._xy[i, m - 1]
+            self._count[i] = m
+        self._place()
+
+    @property
+    def recording_time_s(self) -> float:
+        """The recording's time now [s]."""
+        return self.start_s + self.time_s
+
+    def step(
+        self,
+        dt_s: float,
+        robot_xy_W: np.ndarray | None = None,
+        robot_velocity_W: np.ndarray | None = None,
+        robot_radius_m: float = 0.0,
+    ) -> None:
+        """Advance ``dt_s`` of recording time; the robot's arguments are ignored (people do not react)."""
+        self.time_s += dt_s
+        self._place()
+
+    def _place(self) -> None:
+        """Positions and velocities of everyone at the recording's time now."""
+        n = len(self.tracks)
+        if n == 0:
+            return
+        t = self.recording_time_s
+        first = self._t[:, 0]
+        last = self._t[np.arange(n), self._count - 1]
+        eps = 1e-9
+        self.active = (first <= t + eps) & (t <= last + eps)
+        # Segment k..k+1 holding t (the last segment at the last frame).
+        k = np.clip((self._t <= t + eps).sum(axis=1) - 1, 0, np.maximum(self._count - 2, 0))
+        rows = np.arange(n)
+        t0, t1 = self._t[rows, k], self._t[rows, np.minimum(k + 1, self._count - 1)]
+        p0, p1 = self._xy[rows, k], self._xy[rows, np.minimum(k + 1, self._count - 1)]
+        span = np.where(t1 > t0, t1 - t0, 1.0)
+        w = np.clip((t - t0) / span, 0.0, 1.0)[:, None]
+        pos = p0 + (p1 - p0) * w
+        vel = np.where((t1 > t0)[:, None], (p1 - p0) / span[:, None], 0.0)
+        self.positions_W = np.where(self.active[:, None], pos, np.array([PARKED_X_M, 0.0]))
+        self.velocities_W = np.where(self.active[:, None], vel, 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class ReplayScene:
+    """What a plaza scenario replays: who, from when, shifted by how much.
+
+    Attributes:
+        tracks: the replayed people (the robot's person left out).
+        offset_m: added to recorded positions to give world positions [m].
+        start_s: recording time at the episode's start [s].
+    """
+
+    tracks: tuple[Track, ...]
+    offset_m: tuple[float, float]
+    start_s: float
+
+    def crowd(self, hallway: Hallway) -> ReplayCrowd:
+        """A fresh replayed crowd in ``hallway``."""
+        return ReplayCrowd(hallway, self.tracks, self.offset_m, self.start_s)
+
+
+def plaza_offset(recording: Recording) -> tuple[tuple[float, float], float, float]:
+    """The shift from the recording's frame to the plaza's world frame, and the plaza's size.
+
+    The plaza is the straight world of ``sim.world.Hallway`` (x from 0, y about
+    0) sized to the recording's extent plus ``PLAZA_MARGIN_M`` on every side.
+
+    Returns:
+        ``((dx, dy), length_m, width_m)``: world = recorded + (dx, dy).
+    """
+    x0, y0, x1, y1 = recording.bounds_m()
+    m = PLAZA_MARGIN_M
+    length = (x1 - x0) + 2 * m
+    width = (y1 - y0) + 2 * m
+    return (m - x0, -0.5 * (y0 + y1)), length, width
+
+
+def plaza_scenario(
+    recording: Recording, ped_id: int, *, time_factor: float = 3.0, goal_tolerance_m: float = 0.5
+) -> Scenario:
+    """The robot in place of person ``ped_id``: their start, time, heading and goal.
+
+    The robot starts at the person's first position at their first time,
+    facing their second position, and is given their last position as a goal
+    (reached within ``goal_tolerance_m``); the person is left out of the
+    replay; the time limit is ``time_factor`` times their tracked duration.
+
+    Raises:
+        ReplayError: no such person, or one with fewer than two frames.
+    """
+    try:
+        me = recording.track(ped_id)
+    except KeyError:
+        raise ReplayError(f"{recording.name}: no pedestrian {ped_id}") from None
+    if len(me.t_s) < 2:
+        raise ReplayError(f"{recording.name}: pedestrian {ped_id} has one frame only")
+    offset, length, width = plaza_offset(recording)
+    d = np.asarray(offset)
+    start = me.xy_m[0] + d
+    heading = me.xy_m[1] - me.xy_m[0]
+    goal = me.xy_m[-1] + d
+    others = tuple(t for t in recording.tracks if t.ped_id != ped_id)
+    return Scenario(
+        name=f"socnav-{recording.name}",
+        seed=int(ped_id),
+        length_m=length,
+        width_m=width,
+        human_speed_mps=0.0,
+        density=0.0,
+        crowd_humans=0,
+        two_way=True,
+        lanes_y_m=(),
+        lane_speed_factors=(),
+        lane_gain_per_m=0.0,
+        placed=(),
+        profile="default",
+        robot_start=(float(start[0]), float(start[1]), float(np.arctan2(heading[1], heading[0]))),
+        goal_xy=(float(goal[0]), float(goal[1])),
+        max_time_s=round(time_factor * me.duration_s, 4),
+        replay=ReplayScene(others, (float(d[0]), float(d[1])), me.start_s),
+        goal_tolerance_m=goal_tolerance_m,
+    )
+
