@@ -1,0 +1,95 @@
+"""``peekpass socnav``: episode selection, one tiny run end to end, its summary and files, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from app.cli import main
+from experiments.socnav import PROTOCOL, select_episodes, summarise
+
+
+def _scene(tmp_path: Path) -> Path:
+    """Person 1: 6.6 m in 8.8 s (an episode); 2: 3 m only; 3: 8 m in 4 s only; 4: 7 m in 8.8 s (an episode).
+
+    Person 5 walks across person 1's way later, 1.5 m aside of their line.
+    """
+    rows = [f"{k * 10} 1 {k * 0.3:.3f} 0.0" for k in range(23)]
+    rows += [f"{k * 10} 2 {k * 0.15:.3f} 5.0" for k in range(21)]
+    rows += [f"{k * 10} 3 {k * 0.8:.3f} -5.0" for k in range(11)]
+    rows += [f"{k * 10} 4 {7.0 - k * 7.0 / 22:.3f} -3.0" for k in range(23)]
+    rows += [f"{(k + 5) * 10} 5 4.0 {-3.0 + k * 0.3:.3f}" for k in range(12)]
+    path = tmp_path / "tiny_scene.txt"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_selection_is_far_and_long_enough_people_in_id_order_from_the_offset(tmp_path: Path) -> None:
+    data = str(_scene(tmp_path))
+    assert [e.ped_id for e in select_episodes([data])] == [1, 4]
+    assert [(e.index, e.ped_id) for e in select_episodes([data], first=1)] == [(1, 4)]
+    assert [e.ped_id for e in select_episodes([data], count=1)] == [1]
+    assert [e.ped_id for e in select_episodes([data], min_length_m=2.0)] == [1, 2, 4]
+    # Two files are one scene, listed file by file.
+    assert [e.ped_id for e in select_episodes([data, data], first=1, count=2)] == [4, 1]
+
+
+def test_summary_ratios_are_over_successes() -> None:
+    base = {"at_fault_contacts": 0, "at_rest_contacts": 1, "other_moving_contacts": 0,
+            "personal_space_violations": 2, "min_distance_m": 0.4, "jerk": 1.0}
+    rows = [
+        {**base, "success": True, "outcome": "success", "time_to_goal_ratio": 0.8, "path_length_ratio": 1.0},
+        {**base, "success": True, "outcome": "success", "time_to_goal_ratio": 1.4, "path_length_ratio": 1.2},
+        {**base, "success": False, "outcome": "collision", "at_fault_contacts": 1, "min_distance_m": -0.1,
+         "time_to_goal_ratio": None, "path_length_ratio": None},
+    ]
+    s = summarise(rows)
+    assert s["success_rate"] == pytest.approx(2 / 3)
+    assert s["time_to_goal_ratio"] == pytest.approx(1.1) and s["time_to_goal_ratio_median"] == pytest.approx(1.1)
+    assert s["path_length_ratio"] == pytest.approx(1.1)
+    assert (s["at_fault_contacts"], s["at_rest_contacts"], s["personal_space_violations"]) == (1, 3, 6)
+    assert s["episodes_with_at_fault_contact"] == 1
+    assert s["outcomes"] == {"collision": 1, "success": 2}
+    assert s["min_distance_m"] == pytest.approx(-0.1)
+
+
+def test_a_tiny_socnav_run_prints_one_summary_and_writes_its_files(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = _scene(tmp_path)
+    out = tmp_path / "out"
+    code = main(["socnav", "--data", str(data), "--episodes", "1", "--planners", "peek", "--json", "--out", str(out)])
+    assert code == 0
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    assert result["protocol"] == PROTOCOL and "do not react to the robot" in captured.err
+    assert result["stack"] == "shipped" and result["predictor"] == "cv" and result["episodes"] == 1
+    peek = result["planners"]["peek"]
+    for key in ("success_rate", "at_fault_contacts", "at_rest_contacts", "time_to_goal_ratio",
+                "time_to_goal_ratio_median", "path_length_ratio", "personal_space_violations", "min_distance_m", "jerk"):
+        assert key in peek
+    assert peek["episodes"] == 1
+    assert peek["success_rate"] == 1.0 and peek["at_fault_contacts"] == 0
+    assert 0.2 < peek["time_to_goal_ratio"] < 3.0
+    rows = [json.loads(line) for line in (out / "socnav-episodes.jsonl").read_text().splitlines()]
+    assert [(r["ped_id"], r["planner"], r["stack"], r["predictor"]) for r in rows] == [(1, "peek", "shipped", "cv")]
+    assert rows[0]["human_time_s"] == pytest.approx(8.8)
+    assert rows[0]["path_xy"][0] == pytest.approx([0.0, 0.0])  # the recording's own frame
+    assert (out / "socnav-paths.png").stat().st_size > 0
+    assert (out / "socnav-episodes.csv").read_text().startswith("scene,episode,ped_id,planner")
+    # Run again on the same folder: the finished episode is not run again.
+    assert main(["socnav", "--data", str(data), "--episodes", "1", "--planners", "peek", "--json", "--out", str(out)]) == 0
+    assert "(0 to run)" in capsys.readouterr().err
+    assert len((out / "socnav-episodes.jsonl").read_text().splitlines()) == 1
+
+
+def test_bad_input_is_a_usage_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = str(_scene(tmp_path))
+    assert main(["socnav", "--data", data, "--planners", "peek,nope"]) == 2
+    assert "unknown planner nope" in capsys.readouterr().err
+    assert main(["socnav", "--data", str(tmp_path / "missing.txt")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+    assert main(["socnav", "--data", data, "--first-episode", "5"]) == 2
+    assert "no episode" in capsys.readouterr().err
