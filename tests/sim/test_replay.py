@@ -10,7 +10,15 @@ import pytest
 
 from planner.state import Command, RobotState
 from sim.backend import SimBackend
-from sim.replay import FRAME_PERIOD_S, PARKED_X_M, ReplayCrowd, ReplayError, plaza_offset, plaza_scenario, read_recording
+from sim.replay import (
+    FRAME_PERIOD_S,
+    PARKED_X_M,
+    ReplayCrowd,
+    ReplayError,
+    plaza_offset,
+    plaza_scenario,
+    read_recording,
+)
 from sim.world import Hallway
 
 # Person 1 walks +x at 2.5 m/s (1 m per 0.4 s frame) from frame 100 to 140; person 2 appears at frame 120,
