@@ -63,6 +63,13 @@ def _perception_options(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("--latency", type=_non_negative, default=None, help="tracker: detection latency [s] (default 0.1)")
 
 
+def _crowd_model_option(sub: argparse.ArgumentParser) -> None:
+    """``--crowd-model social-force|jupedsim`` (run, sweep and serve)."""
+    sub.add_argument("--crowd-model", choices=["social-force", "jupedsim"], default=None,
+                     help="who moves the simulated people: the built-in social force (default) or JuPedSim's "
+                     "collision-free speed model (the 'jupedsim' extra; docs/SOCNAV.md)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="peekpass",
@@ -87,6 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="human predictor at start (PEEKPASS_PREDICTOR; default: the planner's, cv)")
     serve.add_argument("--rear-model", choices=REAR_MODELS, default=None,
                        help="rear model of the prediction at start (PEEKPASS_REAR_MODEL; default: the planner's, none)")
+    _crowd_model_option(serve)
     serve.add_argument("--no-demo", action="store_true", help="do not start the demo mission")
     serve.add_argument("--fake-odrive", action="store_true", help="simulated ODrive nodes on a virtual CAN bus")
     serve.add_argument("--viser-port", type=int, default=None)
@@ -114,6 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rosbag", default=None, metavar="OUT_DIR",
                      help="also write the run as a ROS 2 bag (rosbag2, MCAP) in this new folder")
     _perception_options(run)
+    _crowd_model_option(run)
     run.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
 
     replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
@@ -149,6 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--holds", default=None, metavar="M,M,..",
                        help="emergence: hold distances [m] replacing the figure's grid")
     _perception_options(sweep)
+    _crowd_model_option(sweep)
     arms = sweep.add_mutually_exclusive_group()
     arms.add_argument("--predictors", default=None,
                       help=f"comma-separated predictors run as arms of the peek planners ({', '.join(PREDICTORS)})")

@@ -33,7 +33,7 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
     """
     overrides: dict[str, Any] = {}
     flags: dict[str, str] = {}
-    for flag in ("backend", "host", "port", "scenario", "planner", "predictor", "rear_model", "viser_port",
+    for flag in ("backend", "host", "port", "scenario", "planner", "predictor", "rear_model", "crowd_model", "viser_port",
                  "estop_port", "foxglove_port"):
         value = getattr(args, flag, None)
         if value is not None:

@@ -117,6 +117,8 @@ class Settings(BaseSettings):
     """Simulator scenario at start (one of ``sim.scenarios.SCENARIOS``)."""
     seed: int = Field(default=0, ge=0, le=2**32 - 1)
     """Simulator seed at start."""
+    crowd_model: Literal["social-force", "jupedsim"] = "social-force"
+    """Who moves the simulator's people: the built-in social force or JuPedSim (docs/SOCNAV.md)."""
     planner: PlannerName = "peek"
     """Planner at start (a name of ``planner.registry.PLANNERS``); falls back to the first available one."""
     predictor: PredictorName | None = None

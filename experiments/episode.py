@@ -70,7 +70,7 @@ from planner.registry import (
 from planner.state import Command, Maneuver, Observation, Planner, PlanResult
 from safety import SafetyGovernor, SafetyLimits, admitted, hidden_speed_bound
 from sim.backend import SimBackend
-from sim.scenarios import Scenario, ScenarioError, make_scenario
+from sim.scenarios import Scenario, ScenarioError, make_scenario, with_crowd_model
 from sim.steering import REAR_WALKERS
 
 #: ``metrics["stack"]``: planner + governor as ``serve`` runs them, or the planner alone.
@@ -130,6 +130,7 @@ def run_episode(
     hold_m: float | None = None,
     perception: PerceptionConfig | None = None,
     raw: bool = False,
+    crowd_model: str | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision, stuck or timeout (``sim.backend.SimBackend.outcome``).
 
@@ -161,6 +162,9 @@ def run_episode(
         raw: run the planner alone: no governor, and a planner with ``PlannerParams`` gets
             ``failsafe=0`` (a Planner object given is changed so). False: the shipped stack,
             planner + ``SafetyGovernor(SafetyLimits())`` ticking in simulated time.
+        crowd_model: who moves the people (``sim.scenarios.CROWD_MODELS``; None: the
+            scenario's, ``social-force``). The metrics carry ``crowd_model`` when it is not the
+            built-in social force (``replay`` for a replayed recording).
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -183,6 +187,8 @@ def run_episode(
         if rear_walkers not in REAR_WALKERS:
             raise ScenarioError(f"unknown rear_walkers {rear_walkers!r}; valid: {', '.join(REAR_WALKERS)}")
         scenario = dataclasses.replace(scenario, rear_walkers=rear_walkers)
+    if crowd_model is not None:
+        scenario = with_crowd_model(scenario, crowd_model)
     plan_obj = _build_planner(planner, seed, predictor, rear_model)
     if raw:
         _without_failsafe(plan_obj)
@@ -231,6 +237,8 @@ def run_episode(
         bar.close()
     metrics["planner"] = getattr(plan_obj, "name", type(plan_obj).__name__)
     metrics["stack"] = "raw" if raw else "shipped"
+    if scenario.replay is not None or scenario.crowd_model != "social-force":
+        metrics["crowd_model"] = "replay" if scenario.replay is not None else scenario.crowd_model
     metrics["governor_clips"] = None if governor is None else governor.failsafe_clips
     metrics["governor_admitted_clips"] = None if governor is None else governor.admitted_clips
     metrics["dt_s"] = dt_s
@@ -393,6 +401,7 @@ def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
             rear_model=getattr(args, "rear_model", None),
             perception=perception,
             raw=bool(getattr(args, "raw", False)),
+            crowd_model=getattr(args, "crowd_model", None),
         )
     except (ScenarioError, UnknownPlannerError, UnknownPredictorError) as exc:
         raise UsageError(_cli_message(str(exc))) from None

@@ -51,7 +51,7 @@ from sim.metrics import CONTACT_GAP_M, EpisodeMetrics
 from sim.populate import build_crowd
 from sim.robot import PROFILES, SimRobot
 from sim.route import Route
-from sim.scenarios import FINISH_BEFORE_GOAL_M, Scenario, make_scenario
+from sim.scenarios import FINISH_BEFORE_GOAL_M, Scenario, make_scenario, with_crowd_model
 from sim.sensors import SensorParams, SensorSuite
 from sim.world import Hallway
 
@@ -93,6 +93,8 @@ class SimBackend(SimulatedWorld):
         hidden_speed_bound_mps: walking-speed bound of hidden people in ``exposure_s``
             (``sim.exposure``) [m/s].
         perception: where the planner's tracks come from (None: truth, the visible humans).
+        crowd_model: who moves the people of scenarios built from a name
+            (``sim.scenarios.CROWD_MODELS``; a ``Scenario`` given keeps its own).
 
     Raises:
         sim.scenarios.ScenarioError: unknown scenario or bad parameter.
@@ -115,8 +117,10 @@ class SimBackend(SimulatedWorld):
         stuck_window_s: float | None = STUCK_WINDOW_S,
         hidden_speed_bound_mps: float = EXPOSURE_BOUND_MPS,
         perception: PerceptionConfig | None = None,
+        crowd_model: str = "social-force",
     ) -> None:
         super().__init__()
+        self.crowd_model = crowd_model
         self.perception = perception or PerceptionConfig()
         self.sensor_params = sensor_params or SensorParams()
         self.stop_on_collision = stop_on_collision
@@ -134,7 +138,7 @@ class SimBackend(SimulatedWorld):
 
         Raises: sim.scenarios.ScenarioError for an unknown scenario.
         """
-        return cls(scenario=settings.scenario, seed=settings.seed, missions=True)
+        return cls(scenario=settings.scenario, seed=settings.seed, missions=True, crowd_model=settings.crowd_model)
 
     # -- construction ------------------------------------------------------
     def _build(self, scenario: str | Scenario, seed: int, args: dict[str, float | None]) -> None:
@@ -142,7 +146,7 @@ class SimBackend(SimulatedWorld):
         if isinstance(scenario, Scenario):
             sc = scenario
         else:
-            sc = make_scenario(scenario, seed=seed, **args)  # type: ignore[arg-type]
+            sc = with_crowd_model(make_scenario(scenario, seed=seed, **args), self.crowd_model)  # type: ignore[arg-type]
         rng = np.random.default_rng(sc.seed)
         hallway = Hallway(sc.length_m, sc.width_m, sc.obstacles, sc.areas, sc.open_ends)
         crowd = build_crowd(sc, hallway, rng)

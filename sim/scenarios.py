@@ -15,6 +15,7 @@ the scenario with its seed.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -341,3 +342,23 @@ def make_scenario(
         goal_xy=(t.length_m - GOAL_MARGIN_M, robot_y),
         max_time_s=max_time,
     )
+
+
+def with_crowd_model(scenario: Scenario, crowd_model: str) -> Scenario:
+    """``scenario`` with its people moved by ``crowd_model`` (one of ``CROWD_MODELS``).
+
+    Raises:
+        ScenarioError: an unknown model, or one that cannot run the scenario
+            (``sim.jupedsim_crowd.check_scenario``: JuPedSim not installed, held or
+            oblivious walkers, a replayed recording).
+    """
+    if crowd_model not in CROWD_MODELS:
+        raise ScenarioError(f"unknown crowd model {crowd_model!r}; valid: {', '.join(CROWD_MODELS)}")
+    if crowd_model == scenario.crowd_model:
+        return scenario
+    scenario = dataclasses.replace(scenario, crowd_model=crowd_model)
+    if crowd_model == "jupedsim":
+        from sim.jupedsim_crowd import check_scenario
+
+        check_scenario(scenario)
+    return scenario

@@ -43,7 +43,8 @@ def rerun_recorded(config: EpisodeConfig, path: Path) -> dict[str, Any]:
         result = run_episode(c.scenario, make_episode_planner(c.planner, c.seed, **c.params, **predictor), seed=c.seed,
                              human_speed=c.human_speed_mps, width_m=c.width_m, density=c.density,
                              max_time_s=c.max_time_s, on_tick=hook,
-                             perception=None if c.perception is None else parse_perception_spec(c.perception))
+                             perception=None if c.perception is None else parse_perception_spec(c.perception),
+                             crowd_model=c.crowd_model)
     finally:
         hook.close()
     return dict(result.metrics)

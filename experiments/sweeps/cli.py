@@ -166,6 +166,11 @@ def sweep(
         notes.append(f"Perception: the lidar tracker ({opts.perception}) instead of truth, in every episode.")
     stack = "raw" if opts.raw or opts.env == "highway" else "shipped"
     configs = [dataclasses.replace(c, stack=stack) for c in configs]
+    if opts.crowd_model is not None and opts.crowd_model != "social-force":
+        if opts.env != "peekpass":
+            raise UsageError("--crowd-model runs in the peekpass simulator only")
+        configs = [dataclasses.replace(c, crowd_model=opts.crowd_model) for c in configs]
+        notes.append(f"Crowd model: {opts.crowd_model} instead of the built-in social force, in every episode.")
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
     if opts.holds is not None:
@@ -178,6 +183,8 @@ def sweep(
     stem = figure_name if opts.env == "peekpass" else f"{figure_name}-{opts.env}"
     if stack == "raw" and opts.env == "peekpass":
         stem += "-raw"
+    if opts.crowd_model is not None and opts.crowd_model != "social-force":
+        stem += f"-{opts.crowd_model}"
     if opts.vary != "both":
         stem += f"-vary-{opts.vary}"
         notes.append(f"R1 moves the ratio 1/(c1 c3) with {opts.vary} alone (the other weight at its default).")
@@ -276,6 +283,7 @@ def cli_sweep(args: argparse.Namespace,
         holds=_floats(getattr(args, "holds", None), "--holds"),
         perception=_perception(args),
         raw=bool(getattr(args, "raw", False)),
+        crowd_model=getattr(args, "crowd_model", None),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

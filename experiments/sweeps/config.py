@@ -36,7 +36,7 @@ STACKS = ("shipped", "raw")
 
 
 #: Optional named fields, left out of ``to_dict`` and the key when None (old keys stay valid).
-_OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers", "perception")
+_OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers", "perception", "crowd_model")
 #: Optional numeric fields, likewise left out when None.
 _OPTIONAL_NUMBERS = ("hold_m",)
 
@@ -77,6 +77,8 @@ class EpisodeConfig:
             humans); left out of ``to_dict`` and the key when None.
         stack: ``"shipped"`` (planner + governor, as ``serve``) or ``"raw"`` (the planner
             alone, its fail-safe off); always in ``to_dict`` and the key.
+        crowd_model: who moves the simulated people (``sim.scenarios.CROWD_MODELS``), None
+            for the built-in social force; left out of ``to_dict`` and the key when None.
     """
 
     scenario: str
@@ -94,6 +96,7 @@ class EpisodeConfig:
     hold_m: float | None = None
     perception: str | None = None
     stack: str = "shipped"
+    crowd_model: str | None = None
 
     def __post_init__(self) -> None:
         if not self.scenario:
@@ -144,7 +147,7 @@ class EpisodeConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (planner_params as a dict; no ``predictor``, ``rear_model``,
-        ``rear_walkers``, ``hold_m``, ``perception`` entries when they are None)."""
+        ``rear_walkers``, ``hold_m``, ``perception``, ``crowd_model`` entries when they are None)."""
         data = asdict(self)
         data["planner_params"] = self.params
         for name in (*_OPTIONAL_NAMES, *_OPTIONAL_NUMBERS):

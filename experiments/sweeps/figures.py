@@ -48,6 +48,8 @@ class SweepOptions:
             lidar tracker's tracks with those faults (None: truth; the ``perception`` figure
             takes its faults but the missed-detection rate from it).
         raw: run the planner alone (``EpisodeConfig.stack == "raw"``) instead of the shipped stack.
+        crowd_model: who moves the simulated people in every episode (``sim.scenarios.CROWD_MODELS``;
+            None: the built-in social force).
     """
 
     quick: bool = False
@@ -65,6 +67,7 @@ class SweepOptions:
     holds: tuple[float, ...] | None = None
     perception: str | None = None
     raw: bool = False
+    crowd_model: str | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""

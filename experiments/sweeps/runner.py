@@ -147,6 +147,7 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
         hold_m=config.hold_m,
         perception=None if config.perception is None else parse_perception_spec(config.perception),
         raw=config.stack == "raw",
+        crowd_model=config.crowd_model,
     )
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))
