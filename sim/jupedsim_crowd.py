@@ -260,11 +260,17 @@ class JuPedSimCrowd(Crowd):
         agent = self._sim.agent(self._robot_agent)
         here = np.array(agent.position, dtype=float)
         dist = float(np.hypot(xy[0] - here[0], xy[1] - here[1]))
-        if dist > 1e-12:
+        if dist > 1e-12 and self._inside(xy):
             agent.target = xy
             agent.model.desired_speed = dist / span_s
         else:
             agent.model.desired_speed = 0.0
+
+    def _inside(self, xy: tuple[float, float]) -> bool:
+        """Whether a point is in the walkable area (JuPedSim refuses targets outside it)."""
+        import shapely
+
+        return bool(shapely.contains_xy(self._polygon, xy[0], xy[1]))
 
     def _sync_speeds(self) -> None:
         """Desired speeds changed by the scenario (a walker slowing down) reach JuPedSim."""

@@ -17,6 +17,7 @@ from experiments.errors import UsageError
 #: target -> module holding ``run(args) -> int`` (order: as ``peekpass bench --help`` lists them)
 BENCHMARKS: dict[str, str] = {
     "sim": "bench.sim",
+    "crowd-models": "bench.crowd_models",
     "planner": "bench.planner",
     "predictor": "bench.predictor",
     "sweep": "bench.sweep",
