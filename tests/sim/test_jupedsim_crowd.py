@@ -134,3 +134,33 @@ def test_a_short_hallway_episode_and_run_crowd_model(capsys: pytest.CaptureFixtu
                  "--max-time", "2", "--json"])
     assert code == 0
     assert json.loads(capsys.readouterr().out)["crowd_model"] == "jupedsim"
+
+
+def test_serve_builds_its_world_with_the_crowd_model_and_keeps_it_across_resets() -> None:
+    from app.cli import build_parser
+    from app.server import settings_from_args
+
+    settings = settings_from_args(build_parser().parse_args(["serve", "--crowd-model", "jupedsim", "--scenario", "crossing"]))
+    assert settings.crowd_model == "jupedsim"
+    world = SimBackend.from_settings(settings)
+    assert isinstance(world.crowd, JuPedSimCrowd) and world.missions
+    world.reset(scenario="doorways", seed=4)
+    assert isinstance(world.crowd, JuPedSimCrowd) and world.scenario.name == "doorways"
+    with pytest.raises(ScenarioError, match="held or oblivious"):
+        world.reset(scenario="emerge-door")
+    assert world.scenario.name == "doorways"  # a refused reset changes nothing
+    default = settings_from_args(build_parser().parse_args(["serve"]))
+    assert default.crowd_model == "social-force"
+    assert not isinstance(SimBackend.from_settings(default).crowd, JuPedSimCrowd)
+
+
+def test_a_sweep_episode_carries_its_crowd_model_in_its_key_and_its_run() -> None:
+    from experiments.sweeps.config import EpisodeConfig
+    from experiments.sweeps.runner import run_one
+
+    plain = EpisodeConfig("hallway-25", "follow", 1000, max_time_s=1.0)
+    jps = EpisodeConfig("hallway-25", "follow", 1000, max_time_s=1.0, crowd_model="jupedsim")
+    assert "crowd_model" not in plain.to_dict() and jps.to_dict()["crowd_model"] == "jupedsim"
+    assert plain.key != jps.key and EpisodeConfig.from_dict(jps.to_dict()) == jps
+    out = run_one(jps.to_dict())
+    assert not out["error"] and out["metrics"]["crowd_model"] == "jupedsim"
