@@ -40,6 +40,7 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "backend": ("can", "can"),
     "scenario": ("hallway-25", "hallway-25"),
     "seed": ("7", 7),
+    "crowd_model": ("jupedsim", "jupedsim"),
     "planner": ("nopeek", "nopeek"),
     "predictor": ("resmix", "resmix"),
     "rear_model": ("yield", "yield"),

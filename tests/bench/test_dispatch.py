@@ -14,8 +14,10 @@ APP_TARGETS = {"stream", "load", "can", "tuning"}
 
 
 def test_every_target_of_the_cli_contract_parses_and_has_a_module_with_run() -> None:
-    # DESIGN.md section 6 names planner|sim|predictor|stream; load, can, tuning, sweep and tracker came later
-    assert set(BENCHMARKS) == {"planner", "sim", "predictor", "sweep", "tracker", "stream", "load", "can", "tuning"}
+    # DESIGN.md section 6 names planner|sim|predictor|stream; load, can, tuning, sweep, tracker and
+    # crowd-models (issue 32) came later
+    assert set(BENCHMARKS) == {"planner", "sim", "crowd-models", "predictor", "sweep", "tracker", "stream", "load",
+                               "can", "tuning"}
     for target, module_name in BENCHMARKS.items():
         assert build_parser().parse_args(["bench", target]).target == target
         assert callable(importlib.import_module(module_name).run), target
@@ -29,5 +31,5 @@ def test_an_unknown_target_is_refused_by_the_parser() -> None:
 def test_headless_benchmarks_live_in_the_top_level_bench_package() -> None:
     outside = {t for t, m in BENCHMARKS.items() if m.startswith("bench.")}
     inside = {t for t, m in BENCHMARKS.items() if m.startswith("app.bench.")}
-    assert outside == {"planner", "sim", "predictor", "sweep", "tracker"}
+    assert outside == {"planner", "sim", "crowd-models", "predictor", "sweep", "tracker"}
     assert inside == APP_TARGETS
