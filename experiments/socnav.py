@@ -228,7 +228,8 @@ def plot_paths(rows: Sequence[dict[str, Any]], episodes: Sequence[Episode], path
     """The robot's paths (one colour per planner) over the recorded people, one panel per episode.
 
     Grey: everyone else's recorded track over the episode's time window; black
-    dashed: the replaced person's; a cross marks where an episode ended in a collision.
+    dashed: the replaced person's, from the dot (start) to the star (goal); a cross
+    marks where an episode ended in a collision.
     """
     import matplotlib
 
@@ -253,7 +254,8 @@ def plot_paths(rows: Sequence[dict[str, Any]], episodes: Sequence[Episode], path
             if keep.sum() >= 2:
                 ax.plot(*other.xy_m[keep].T, color="0.75", lw=0.8)
         ax.plot(*me.xy_m.T, "k--", lw=1.2, label="replaced person")
-        ax.plot(*me.xy_m[-1], "k*", ms=9)
+        ax.plot(*me.xy_m[0], "ko", ms=5, label="start")
+        ax.plot(*me.xy_m[-1], "k*", ms=9, label="goal")
         for row in rows:
             if (row["scene"], row["ped_id"]) != (rec.name, ep.ped_id):
                 continue
