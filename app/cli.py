@@ -36,6 +36,7 @@ HANDLERS: dict[str, str] = {
     "train-distilled": "training.distilled:cli_train",
     "eval-distilled": "training.distilled_eval:cli_eval",
     "golden": "experiments.golden:cli_golden",
+    "socnav": "experiments.socnav:cli_socnav",
     "tune": "experiments.tuning.cli:cli_tune",
     "export-rosbag": "app.ros.export:cli_export",
     "replan-rosbag": "app.ros.replan:cli_replan",
@@ -60,6 +61,13 @@ def _perception_options(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("--position-noise", type=_non_negative, default=None,
                      help="tracker: detection position noise [m] (default 0.05)")
     sub.add_argument("--latency", type=_non_negative, default=None, help="tracker: detection latency [s] (default 0.1)")
+
+
+def _crowd_model_option(sub: argparse.ArgumentParser) -> None:
+    """``--crowd-model social-force|jupedsim`` (run, sweep and serve)."""
+    sub.add_argument("--crowd-model", choices=["social-force", "jupedsim"], default=None,
+                     help="who moves the simulated people: the built-in social force (default) or JuPedSim's "
+                     "collision-free speed model (the 'jupedsim' extra; docs/SOCNAV.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -89,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="human predictor at start (PEEKPASS_PREDICTOR; default: the planner's, cv)")
     serve.add_argument("--rear-model", choices=REAR_MODELS, default=None,
                        help="rear model of the prediction at start (PEEKPASS_REAR_MODEL; default: the planner's, none)")
+    _crowd_model_option(serve)
     serve.add_argument("--no-demo", action="store_true", help="do not start the demo mission")
     serve.add_argument("--fake-odrive", action="store_true", help="simulated ODrive nodes on a virtual CAN bus")
     serve.add_argument("--viser-port", type=int, default=None)
@@ -116,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rosbag", default=None, metavar="OUT_DIR",
                      help="also write the run as a ROS 2 bag (rosbag2, MCAP) in this new folder")
     _perception_options(run)
+    _crowd_model_option(run)
     run.add_argument("--raw", action="store_true", help="the planner alone: no governor and the planner's failsafe=0 (default: the shipped stack, planner + governor as serve runs them)")
 
     replay = sub.add_parser("replay", help="serve the dashboard replaying an MCAP recording")
@@ -153,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--miss-rates", default=None, metavar="R,R,..",
                        help="perception: the tracker arms' missed-detection rates (default 0,0.1,0.2,0.3,0.4; truth always runs)")
     _perception_options(sweep)
+    _crowd_model_option(sweep)
     arms = sweep.add_mutually_exclusive_group()
     arms.add_argument("--predictors", default=None,
                       help=f"comma-separated predictors run as arms of the peek planners ({', '.join(PREDICTORS)})")
@@ -292,6 +303,19 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--odom-topic", default="/odom")
     rc.add_argument("--timeout", type=_non_negative, default=5.0, help="seconds to wait for the connection")
     rc.add_argument("--json", action="store_true")
+
+    sn = sub.add_parser("socnav", help="the robot in place of recorded people (ETH/UCY replay, SocNavBench protocol)")
+    sn.add_argument("--data", required=True, metavar="FILE[,FILE..]",
+                    help="recordings in the four-column 'frame ped x y' format (comma-separated: one scene)")
+    sn.add_argument("--episodes", type=int, default=None, help="episodes to run (default: every eligible person)")
+    sn.add_argument("--first-episode", type=int, default=0, help="offset into the selection (default 0)")
+    sn.add_argument("--planners", default=None, help="comma-separated planners (default peek,blind,nopeek,cadrl,psmm,hateb)")
+    sn.add_argument("--min-length-m", type=float, default=6.0,
+                    help="shortest start-to-goal distance of a replaced person [m] (default 6)")
+    sn.add_argument("--workers", type=int, default=1)
+    sn.add_argument("--json", action="store_true", help="print one summary object")
+    sn.add_argument("--out", default=None, metavar="DIR",
+                    help="write socnav-episodes.jsonl/.csv, socnav-summary.json and socnav-paths.png here")
 
     golden = sub.add_parser("golden", help="record or check the behaviour golden set (refactors must keep it)")
     golden.add_argument("action", choices=["record", "check", "sensitivity"])

@@ -50,6 +50,8 @@ class SweepOptions:
         raw: run the planner alone (``EpisodeConfig.stack == "raw"``) instead of the shipped stack.
         miss_rates: the perception figure's tracker arms, missed-detection rates replacing
             ``MISS_RATES`` (None: those; the truth arm always runs).
+        crowd_model: who moves the simulated people in every episode (``sim.scenarios.CROWD_MODELS``;
+            None: the built-in social force).
     """
 
     quick: bool = False
@@ -68,6 +70,7 @@ class SweepOptions:
     perception: str | None = None
     raw: bool = False
     miss_rates: tuple[float, ...] | None = None
+    crowd_model: str | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""
