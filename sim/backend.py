@@ -17,7 +17,10 @@ instead from ``perception.LidarPerception``: the lidar scan's returns,
 clustered, classified and tracked, through the config's fault model (missed
 detections, false positives, noise, latency). ``lidar_truth()`` gives the
 humans the last observation's lidar rays hit, the ground truth a tracker is
-scored against.
+scored against. The observation's visibility grid is then the lidar's alone
+(``SensorReading.lidar_visible``): space only the 12 m depth cameras cover is
+space where the tracker cannot detect a person, so the planner's CVaR terms
+and the fail-safe's sources count it as unseen.
 
 For hardware-in-the-loop it is a ``backend.SimulatedWorld``:
 ``set_robot_state`` lets the CAN backend drive the robot pose from odometry
@@ -353,7 +356,8 @@ class SimBackend(SimulatedWorld):
         crowd = self.crowd
         s = self.robot.state
         positions = np.where(crowd.active[:, None], crowd.positions_W, np.inf)
-        reading = self.sensors.update(s.x_m, s.y_m, s.theta_rad, positions, crowd.radii_m)
+        reading = self.sensors.update(s.x_m, s.y_m, s.theta_rad, positions, crowd.radii_m,
+                                      lidar_visibility=self._tracker is not None)
         seen = reading.seen_humans & crowd.active
         self._exposure.observe(crowd.ids[seen])
         self._seen_now = seen.copy()
@@ -364,6 +368,11 @@ class SimBackend(SimulatedWorld):
         self._seen_since[~seen] = np.inf
         visible = reading.visible
         visible.flags.writeable = False
+        # The planner counts as seen only where its perception can detect a person: on the
+        # tracker path the lidar's coverage (the cameras reach 12 m, the lidar 8 m); the
+        # blind-spot metrics keep the whole sensor suite's view.
+        planner_visible = visible if reading.lidar_visible is None else reading.lidar_visible
+        planner_visible.flags.writeable = False
         lidar_seen = seen if reading.lidar_seen_humans is None else reading.lidar_seen_humans & crowd.active
         self._lidar_truth = (crowd.ids[lidar_seen].copy(), crowd.positions_W[lidar_seen].copy())
         if self._tracker is not None:
@@ -383,7 +392,7 @@ class SimBackend(SimulatedWorld):
             tracks=tracks,
             grid=self.hallway.grid,
             static_occupied=self.hallway.static_occupied,
-            visible=visible,
+            visible=planner_visible,
             laser_W=reading.laser_W,
             robot_radius_m=self.profile.radius_m,
             v_max_mps=self.profile.v_max_mps,

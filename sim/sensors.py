@@ -15,6 +15,10 @@ doors and a corner hides what is round it. From the ray ranges follow:
   sensor, inside the fan and no farther than the range of the ray through it
   (plus half a cell, so the cell a ray ends in counts as seen). Cells behind a
   human's body, beyond a wall or out of range stay unseen.
+- optionally the lidar's own visibility grid (``update(..., lidar_visibility=True)``):
+  the cells the lidar's rays and 8 m range cover, the cameras left out. A planner whose
+  people come from a lidar tracker must count only those as seen: space only the
+  cameras cover is space where that perception cannot detect a person.
 """
 
 from __future__ import annotations
@@ -72,6 +76,8 @@ class SensorReading:
         visible: ``(rows, cols)`` bool visibility grid on the hallway grid.
         lidar_seen_humans: ``(H,)`` bool, humans some lidar ray hit first (the
             cameras' rays left out: what a lidar tracker can see).
+        lidar_visible: ``(rows, cols)`` bool, the cells the lidar alone sees (its rays
+            and range, the cameras left out), or None when not asked for.
     """
 
     lidar_ranges_m: np.ndarray
@@ -79,6 +85,7 @@ class SensorReading:
     seen_humans: np.ndarray
     visible: np.ndarray
     lidar_seen_humans: np.ndarray | None = None
+    lidar_visible: np.ndarray | None = None
 
 
 def cast_rays(
@@ -233,8 +240,26 @@ class SensorSuite:
         j = np.rint((rel + 0.5 * p.camera_fov_rad) / cam_step).astype(np.int64)
         self._cam_lookup = np.where((j >= 0) & (j < p.camera_rays), j, -1)
 
-    def update(self, x_m: float, y_m: float, theta_rad: float, humans_W: np.ndarray, radii_m: np.ndarray) -> SensorReading:
-        """Cast every ray from the robot pose and build the visibility grid."""
+    def update(
+        self,
+        x_m: float,
+        y_m: float,
+        theta_rad: float,
+        humans_W: np.ndarray,
+        radii_m: np.ndarray,
+        lidar_visibility: bool = False,
+    ) -> SensorReading:
+        """Cast every ray from the robot pose and build the visibility grid.
+
+        Args:
+            x_m: robot x [m].
+            y_m: robot y [m].
+            theta_rad: robot heading [rad].
+            humans_W: ``(H, 2)`` [m] body centres (inf: absent).
+            radii_m: ``(H,)`` [m] body radii.
+            lidar_visibility: also return the lidar's own visibility grid
+                (``SensorReading.lidar_visible``).
+        """
         p = self.params
         grid = self.hallway.grid
         robot = np.array([x_m, y_m])
@@ -274,6 +299,7 @@ class SensorSuite:
         k_theta = int(np.rint(theta_rad / self._lidar_step))
         reach = p.lidar_range_m
         self._mark(visible, robot, (-reach, reach), (r_lidar + half_cell).astype(np.float32), k_theta, None)
+        lidar_visible = visible.copy() if lidar_visibility else None
         n = p.camera_rays
         for k, cam in enumerate(cams):
             r_ext = np.append(r_cam[k * n:(k + 1) * n] + half_cell, -np.inf).astype(np.float32)
@@ -281,7 +307,7 @@ class SensorSuite:
             extent = _sector_x_extent(theta_rad + (np.pi if k else 0.0), 0.5 * p.camera_fov_rad, p.camera_range_m)
             self._mark(visible, cam, extent, r_ext, facing, self._cam_lookup)
         return SensorReading(lidar_ranges_m=ranges, laser_W=laser, seen_humans=seen, visible=visible,
-                             lidar_seen_humans=lidar_seen)
+                             lidar_seen_humans=lidar_seen, lidar_visible=lidar_visible)
 
     def _mark(
         self,
