@@ -10,6 +10,8 @@ import pytest
 from app.cli import main
 from experiments.episode import run_episode
 from perception import FaultParams, PerceptionConfig
+from planner.config import PlannerParams
+from planner.failsafe import FailsafeLimits, travel_time_field
 from planner.mapping import build_costmap, map_bounds
 from planner.state import Command, Observation, Planner, PlanResult
 from sim.backend import SimBackend
@@ -104,3 +106,31 @@ def test_peekpass_run_without_perception_is_todays_truth_path(capsys: pytest.Cap
 def test_a_miss_rate_above_one_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--scenario", "overtake", "--perception", "tracker", "--miss-rate", "1.5"]) == 2
     assert "miss_rate" in capsys.readouterr().err
+
+
+def _seen_and_source_10m_ahead(perception: PerceptionConfig | None) -> tuple[bool, bool]:
+    """Whether the cell 10 m ahead of the robot (empty hallway, in the front camera's clear
+    view, beyond the lidar's 8 m) is seen, and whether it holds a fail-safe source."""
+    with SimBackend(placed_scenario(()), perception=perception) as sim:
+        obs = sim.observe()
+    point = obs.robot.position_W + np.array([10.0, 0.75])
+    row, col = obs.grid.world_to_cell(point[None, :])
+    limits = FailsafeLimits.from_params(PlannerParams(), v_max_mps=obs.v_max_mps, robot_radius_m=obs.robot_radius_m)
+    field = travel_time_field(obs, limits, centre_W=point)
+    frow, fcol = field.grid.world_to_cell(point[None, :])
+    return bool(obs.visible[row[0], col[0]]), bool(field.sources[frow[0], fcol[0]])
+
+
+def test_on_the_tracker_path_space_beyond_the_lidar_is_unseen_and_a_failsafe_source() -> None:
+    # The depth cameras see 12 m, the lidar 8 m; the tracker detects people with the lidar
+    # only, so space 10 m ahead is not seen (and a body fits there: a fail-safe source),
+    # while the truth path, whose people come from every sensor, sees it.
+    assert _seen_and_source_10m_ahead(None) == (True, False)
+    assert _seen_and_source_10m_ahead(_tracker()) == (False, True)
+
+
+def test_on_the_tracker_path_space_within_the_lidars_range_stays_seen() -> None:
+    with SimBackend(placed_scenario(()), perception=_tracker()) as sim:
+        obs = sim.observe()
+    row, col = obs.grid.world_to_cell(obs.robot.position_W[None, :] + np.array([[6.0, 0.75], [7.5, 0.0]]))
+    assert obs.visible[row, col].tolist() == [True, True]

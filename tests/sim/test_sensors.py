@@ -83,6 +83,18 @@ def test_cameras_see_farther_than_the_lidar_only_inside_their_fans() -> None:
     assert not _cell_visible(reading.visible, hall, 34.0, 0.0)  # beyond every range
 
 
+def test_the_lidars_own_visibility_is_asked_for_and_ends_at_its_range() -> None:
+    hall = Hallway(50.0, 3.0)
+    suite = SensorSuite(hall)
+    assert suite.update(20.0, 0.0, 0.0, np.zeros((0, 2)), np.zeros(0)).lidar_visible is None
+    reading = suite.update(20.0, 0.0, 0.0, np.zeros((0, 2)), np.zeros(0), lidar_visibility=True)
+    lidar = reading.lidar_visible
+    assert lidar is not None
+    assert _cell_visible(lidar, hall, 27.5, 0.0) and _cell_visible(lidar, hall, 12.5, 0.0)  # within 8 m
+    assert not _cell_visible(lidar, hall, 30.0, 0.0) and not _cell_visible(lidar, hall, 10.5, 0.0)  # cameras only
+    assert not (lidar & ~reading.visible).any()  # a part of the whole suite's view
+
+
 def test_a_room_is_seen_only_through_its_door_and_a_corner_hides_a_cross_corridor() -> None:
     room = Hallway(20.0, 3.0, areas=(Area(9.5, 1.5, 10.5, 1.7, "door"), Area(8.0, 1.7, 12.0, 4.7, "room")))
     suite = SensorSuite(room)
