@@ -249,7 +249,7 @@ def test_ground_truth_rows_must_agree() -> None:
 
 
 def test_from_settings_builds_the_sim_for_the_settings_scenario() -> None:
-    sim = backend_class("sim").from_settings(SimpleNamespace(scenario="overtake", seed=5))
+    sim = backend_class("sim").from_settings(SimpleNamespace(scenario="overtake", seed=5, crowd_model="social-force"))
     assert (sim.scenario_name, sim.seed) == ("overtake", 5)
 
 
