@@ -112,7 +112,7 @@ def estop_through(port: int, path: str) -> tuple[bytes, float]:
 
 
 # A known failure, open: on the 2-core machine the reserved listener's answer under the connect
-# flood took ~1.0 s (a dropped SYN, retransmitted) in 6 of 9 runs of the serial phase on Dec 24
+# flood took ~1.0 s (a dropped SYN, retransmitted) in 6 of 8 runs on the quiet machine on Dec 24
 # 2026 (0.05-0.1 s when it passes); a larger accept backlog (4096) did not help. The bound is not
 # bent: the test still measures it and reports XPASS when it holds (docs/SECURITY.md).
 @pytest.mark.xfail(reason="issue 29's 0.5 s bound for the reserved listener under a connect flood is not "
