@@ -5,6 +5,7 @@ Debian's Chromium through Playwright, as tests/app/test_browser.py; skipped with
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -93,10 +94,13 @@ def test_playback_that_cannot_keep_up_shows_the_rate_it_achieves(browser: Any, r
     assert not page.is_visible("#pace")
     page.click("#play")
     page.wait_for_selector("#pace:not([hidden])", timeout=15_000)
-    achieved = float(page.get_attribute("body", "data-achieved-rate"))
+    # one read of both: the page re-measures the rate while it plays, so two reads can disagree
+    rate, text = page.evaluate("[document.body.dataset.achievedRate, document.getElementById('pace').textContent]")
+    achieved = float(rate)
     assert 0.0 < achieved < 0.7  # at most 0.1 / 0.3 of 1x, whatever else slows it
-    text = page.text_content("#pace")
-    assert f"playing at {achieved:.2f}×" in text and "asked 1×" in text
+    shown = re.fullmatch(r"playing at (\d+\.\d\d)× \(asked 1×\): this machine cannot keep up", text)
+    assert shown is not None, text
+    assert abs(float(shown.group(1)) - achieved) <= 0.0051  # the same measurement, to two places
     page.click("#play")  # pause: the indicator goes
     assert not page.is_visible("#pace")
     page.close()
