@@ -46,7 +46,8 @@ import numpy as np
 
 from experiments.errors import UsageError
 from planner.registry import PLANNERS, uses_predictor
-from sim.replay import Recording, ReplayError, Track, plaza_offset, plaza_scenario, read_recording
+from sim.replay import Recording, ReplayError, plaza_offset, plaza_scenario, read_recording
+from sim.scene import Track
 
 #: Planners run by default: the peek family and the paper's baselines.
 DEFAULT_PLANNERS: tuple[str, ...] = ("peek", "blind", "nopeek", "cadrl", "psmm", "hateb")

@@ -8,6 +8,7 @@ data-flow order:
 - ``crowd``: the social-force humans (Helbing & Molnár 1995);
 - ``robot``: the unicycle and its profiles (``default`` 3 m/s, ``hardware`` 1 m/s);
 - ``sensors``: lidar and depth-camera ray casting, visibility grid;
+- ``scene``: the frozen types a scenario is made of (``Scenario``, ``HumanSpec``);
 - ``scenarios`` and ``populate``: named scenarios and the seeded crowd they draw;
 - ``metrics``: per-episode social-navigation measures (docs/METRICS.md);
 - ``backend``: ``SimBackend``, all of the above behind ``backend.RobotBackend``.

@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.robot import PROFILES
-from sim.scenarios import ROBOT_START_X_M, HumanSpec, Scenario
+from sim.scene import ROBOT_START_X_M, HumanSpec, Scenario
 from sim.world import Area
 
 EMERGENCE_SCENES: tuple[str, ...] = ("emerge-door", "emerge-cross", "emerge-bend", "emerge-shadow")

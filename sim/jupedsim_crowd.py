@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from sim.crowd import WAYPOINT_REACHED_M, Crowd, CrowdParams
-from sim.scenarios import Scenario, ScenarioError
+from sim.scene import Scenario, ScenarioError
 from sim.world import Hallway
 
 #: How far the walkable area reaches beyond an open hallway end [m].

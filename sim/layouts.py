@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.robot import PROFILES
-from sim.scenarios import HUMAN_RADIUS_M, ROBOT_START_X_M, HumanSpec, Scenario
+from sim.scene import HUMAN_RADIUS_M, ROBOT_START_X_M, HumanSpec, Scenario
 from sim.world import Area
 
 LAYOUTS: tuple[str, ...] = ("occluded-oncoming", "doorways", "crossing", "blind-corner")

@@ -16,8 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 from sim.crowd import Crowd, CrowdParams
+from sim.jupedsim_crowd import JuPedSimCrowd, check_scenario
+from sim.replay import ReplayCrowd
 from sim.robot import PROFILES
-from sim.scenarios import HUMAN_RADIUS_M, Scenario, ScenarioError
+from sim.scene import HUMAN_RADIUS_M, Scenario, ScenarioError
 from sim.world import Hallway
 
 #: Free gap kept between drawn humans [m].
@@ -37,7 +39,8 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
         ScenarioError: naming ``density`` (or ``humans``) when the crowd does not fit.
     """
     if scenario.replay is not None:
-        return scenario.replay.crowd(hallway)
+        replay = scenario.replay
+        return ReplayCrowd(hallway, replay.tracks, replay.offset_m, replay.start_s)
     xs: list[float] = []
     ys: list[float] = []
     dirs: list[float] = []
@@ -110,8 +113,6 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
         rear_walkers=scenario.rear_walkers,
     )
     if scenario.crowd_model == "jupedsim":
-        from sim.jupedsim_crowd import JuPedSimCrowd, check_scenario
-
         check_scenario(scenario)
         return JuPedSimCrowd(
             hallway,

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.crowd import Crowd
-from sim.scenarios import HUMAN_RADIUS_M, Scenario, ScenarioError
+from sim.scene import HUMAN_RADIUS_M, ReplayScene, Scenario, ScenarioError, Track
 from sim.world import Hallway
 
 #: Seconds between consecutive annotated frames of the ETH/UCY recordings (2.5 Hz).
@@ -47,46 +47,6 @@ PARKED_X_M = -1.0e4
 
 class ReplayError(ScenarioError):
     """A recording that cannot be read or replayed (names the file and line)."""
-
-
-@dataclass(frozen=True, eq=False)
-class Track:
-    """One recorded person.
-
-    Attributes:
-        ped_id: the recording's pedestrian id.
-        t_s: ``(K,)`` times of their annotated frames [s], increasing.
-        xy_m: ``(K, 2)`` positions at those times [m], in the recording's frame.
-    """
-
-    ped_id: int
-    t_s: np.ndarray
-    xy_m: np.ndarray
-
-    @property
-    def start_s(self) -> float:
-        """Time of their first annotated frame [s]."""
-        return float(self.t_s[0])
-
-    @property
-    def end_s(self) -> float:
-        """Time of their last annotated frame [s]."""
-        return float(self.t_s[-1])
-
-    @property
-    def duration_s(self) -> float:
-        """How long they were tracked [s]."""
-        return self.end_s - self.start_s
-
-    @property
-    def path_length_m(self) -> float:
-        """Length of the polyline through their annotated positions [m]."""
-        return float(np.hypot(*np.diff(self.xy_m, axis=0).T).sum()) if len(self.xy_m) > 1 else 0.0
-
-    @property
-    def displacement_m(self) -> float:
-        """Straight-line distance from their first to their last position [m]."""
-        return float(np.hypot(*(self.xy_m[-1] - self.xy_m[0])))
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,25 +215,6 @@ class ReplayCrowd(Crowd):
         vel = np.where((t1 > t0)[:, None], (p1 - p0) / span[:, None], 0.0)
         self.positions_W = np.where(self.active[:, None], pos, np.array([PARKED_X_M, 0.0]))
         self.velocities_W = np.where(self.active[:, None], vel, 0.0)
-
-
-@dataclass(frozen=True, eq=False)
-class ReplayScene:
-    """What a plaza scenario replays: who, from when, shifted by how much.
-
-    Attributes:
-        tracks: the replayed people (the robot's person left out).
-        offset_m: added to recorded positions to give world positions [m].
-        start_s: recording time at the episode's start [s].
-    """
-
-    tracks: tuple[Track, ...]
-    offset_m: tuple[float, float]
-    start_s: float
-
-    def crowd(self, hallway: Hallway) -> ReplayCrowd:
-        """A fresh replayed crowd in ``hallway``."""
-        return ReplayCrowd(hallway, self.tracks, self.offset_m, self.start_s)
 
 
 def plaza_offset(recording: Recording) -> tuple[tuple[float, float], float, float]:

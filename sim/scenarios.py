@@ -10,22 +10,37 @@ postponing a pass while an unseen walker comes down the passing lane.
 
 ``make_scenario`` validates every parameter and raises ``ScenarioError`` (a
 ``ValueError``) naming the bad one; nothing is random until a backend builds
-the scenario with its seed.
+the scenario with its seed. The types it builds (``Scenario``, ``HumanSpec``,
+``ScenarioError``) live in ``sim.scene`` and are re-exported here.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sim import emergence, layouts
+from sim.jupedsim_crowd import check_scenario
 from sim.robot import PROFILES
-from sim.world import Area, Box
+from sim.scene import HUMAN_RADIUS_M, ROBOT_START_X_M, HumanSpec, Scenario, ScenarioError
 
-if TYPE_CHECKING:
-    from sim.replay import ReplayScene
+__all__ = [
+    "CROWD_MODELS",
+    "FINISH_BEFORE_GOAL_M",
+    "GOAL_MARGIN_M",
+    "HUMAN_RADIUS_M",
+    "MAX_HUMAN_SPEED_MPS",
+    "MAX_WIDTH_M",
+    "ROBOT_START_X_M",
+    "SCENARIOS",
+    "HumanSpec",
+    "Scenario",
+    "ScenarioError",
+    "make_scenario",
+    "with_crowd_model",
+]
 
 SCENARIOS: tuple[str, ...] = (
     "hallway-25",
@@ -52,147 +67,13 @@ CROWD_MODELS: tuple[str, ...] = ("social-force", "jupedsim")
 MAX_HUMAN_SPEED_MPS = 3.5
 #: Widest hallway accepted [m].
 MAX_WIDTH_M = 20.0
-#: Default human body radius [m].
-HUMAN_RADIUS_M = 0.25
-#: Robot start x [m] and its goal's distance from the far end [m].
-ROBOT_START_X_M = 2.0
+#: The goal's distance from the hallway's far end [m].
 GOAL_MARGIN_M = 1.0
 #: A far-end goal counts as reached on crossing the finish line this far before it
 #: [m]: the robot is sent to the end of the hallway and crosses the line at speed,
 #: with room to brake before the end wall, so braking (and people catching up with a
 #: robot that slows to stop at its goal) does not enter the time to goal.
 FINISH_BEFORE_GOAL_M = 2.5
-
-
-class ScenarioError(ValueError):
-    """An unknown scenario name or an invalid scenario parameter."""
-
-
-@dataclass(frozen=True)
-class HumanSpec:
-    """A human placed by the scenario (not drawn at random).
-
-    Attributes:
-        x_m, y_m: start position [m].
-        direction: +1 walks to +x, -1 to -x.
-        speed_mps: desired speed [m/s].
-        lane_y_m: lane centre they drift to [m].
-        slow_at_s: time at which they slow down [s], or None.
-        slow_to_mps: their desired speed from ``slow_at_s`` on [m/s].
-        role: ``"lead"`` (the walker ahead of the robot), ``"oncoming"``, ``"crowd"``,
-            or, for walkers that come out of unseen space, ``"hidden-oncoming"``,
-            ``"door"``, ``"crosser"``, ``"corner"``.
-        route: waypoints ``((x, y), ...)`` [m] the human walks and then leaves
-            (empty: walk the hallway along ``direction`` in a lane).
-        depart_s: when a routed human appears at its route's first point [s].
-        group: index of the group walking abreast it belongs to (-1: alone).
-        oblivious: never reacts to the robot or anyone else: no social force, no wall
-            force, no steering; walks exactly ``speed_mps`` along its route (or its
-            lane direction). Only the crowd's hard projection, which keeps bodies
-            from overlapping, can move it off that line.
-        hold_until_within_m: stands still (hidden, if the scene puts it out of
-            sight) at its first route point until the robot's centre is within this
-            straight-line distance of ``hold_from_xy``, then walks its route (None:
-            walks from the start).
-        hold_from_xy: the point ``hold_until_within_m`` is measured from, e.g. the
-            door or corner the walker waits behind (None: its first route point).
-    """
-
-    x_m: float
-    y_m: float
-    direction: int
-    speed_mps: float
-    lane_y_m: float
-    slow_at_s: float | None = None
-    slow_to_mps: float = 0.0
-    role: str = "crowd"
-    route: tuple[tuple[float, float], ...] = ()
-    depart_s: float = 0.0
-    group: int = -1
-    oblivious: bool = False
-    hold_until_within_m: float | None = None
-    hold_from_xy: tuple[float, float] | None = None
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A frozen scenario description; ``SimBackend`` turns it into a world.
-
-    Attributes:
-        name: scenario name (one of ``SCENARIOS``).
-        seed: seed for the random crowd and sensor noise.
-        length_m, width_m: hallway size [m].
-        human_speed_mps: trial-wide human speed [m/s].
-        density: random crowd humans per 10 m of hallway.
-        crowd_humans: number of random crowd humans (from density, or set directly).
-        two_way: random crowd walks both ways (else all to +x).
-        lanes_y_m: lane centres of a laned crowd (empty: keep-right two-way lanes).
-        lane_speed_factors: per-lane multiple of ``human_speed_mps`` (laned only).
-        lane_gain_per_m: how strongly humans hold their lane centre.
-        placed: humans the scenario places itself (the lead walker etc.).
-        profile: robot profile name (``default`` or ``hardware``).
-        robot_start: ``(x, y, theta)`` [m, m, rad].
-        goal_xy: ``(x, y)`` [m], the far end.
-        max_time_s: episode time limit [s].
-        obstacles: static boxes.
-        areas: free space joined to the main hallway (rooms, doors, corridors, a bend's leg).
-        open_ends: whether the hallway's ``x = 0`` and ``x = length_m`` ends are open.
-        route_W: the robot's waypoints from start to goal (empty: start, then goal).
-        robot_by_sight: humans react to the robot only once they see it (``sim.sight``).
-        speed_spread: relative standard deviation of random crowd humans' speeds (0: all equal).
-        group_sizes: sizes of the random crowd's groups walking abreast, drawn per
-            group with equal chance (empty: everyone alone).
-        rear_walkers: how walkers closing in on a slower body from behind behave
-            (``sim.steering.REAR_WALKERS``: legacy, yield, or blind, the stress arm
-            that never yields to the robot from behind).
-        crowd_model: who moves the people (``CROWD_MODELS``): ``social-force``, the
-            built-in crowd (``sim.crowd``), or ``jupedsim``, JuPedSim's collision-free
-            speed model with the robot as an obstacle agent (``sim.jupedsim_crowd``).
-        replay: recorded people replayed instead of a simulated crowd
-            (``sim.replay``; None: the crowd above).
-        goal_tolerance_m: the goal is a point reached within this distance [m]
-            (None: a far-end goal, reached on its finish line; see ``sim.backend``).
-    """
-
-    name: str
-    seed: int
-    length_m: float
-    width_m: float
-    human_speed_mps: float
-    density: float
-    crowd_humans: int
-    two_way: bool
-    lanes_y_m: tuple[float, ...]
-    lane_speed_factors: tuple[float, ...]
-    lane_gain_per_m: float
-    placed: tuple[HumanSpec, ...]
-    profile: str
-    robot_start: tuple[float, float, float]
-    goal_xy: tuple[float, float]
-    max_time_s: float
-    obstacles: tuple[Box, ...] = ()
-    areas: tuple[Area, ...] = ()
-    open_ends: tuple[bool, bool] = (True, True)
-    route_W: tuple[tuple[float, float], ...] = ()
-    robot_by_sight: bool = False
-    speed_spread: float = 0.0
-    group_sizes: tuple[int, ...] = ()
-    rear_walkers: str = "legacy"
-    crowd_model: str = "social-force"
-    replay: ReplayScene | None = None
-    goal_tolerance_m: float | None = None
-
-    @property
-    def route(self) -> tuple[tuple[float, float], ...]:
-        """The robot's waypoints from start to goal [m]."""
-        if self.route_W:
-            return self.route_W
-        return ((self.robot_start[0], self.robot_start[1]), self.goal_xy)
-
-    @property
-    def total_humans(self) -> int:
-        """Placed plus random crowd humans."""
-        return len(self.placed) + self.crowd_humans
 
 
 @dataclass(frozen=True)
@@ -254,8 +135,6 @@ def make_scenario(
         ScenarioError: unknown name (message lists the valid ones) or a bad
             parameter (message names it).
     """
-    from sim import emergence, layouts  # the scenes with hidden people build on this module
-
     if name not in _TEMPLATES and name not in layouts.LAYOUTS and name not in emergence.EMERGENCE_SCENES:
         raise ScenarioError(f"unknown scenario {name!r}; valid scenarios: {', '.join(SCENARIOS)}")
     t = _TEMPLATES.get(name, _Template(0.0, 0.0, 0.0))
@@ -358,7 +237,5 @@ def with_crowd_model(scenario: Scenario, crowd_model: str) -> Scenario:
         return scenario
     scenario = dataclasses.replace(scenario, crowd_model=crowd_model)
     if crowd_model == "jupedsim":
-        from sim.jupedsim_crowd import check_scenario
-
         check_scenario(scenario)
     return scenario
