@@ -4,8 +4,8 @@ It imports only ``planner.state`` types, so the simulator and the CAN driver
 depend on it without depending on each other; ``app`` wires them together.
 
 - ``base``: ``RobotBackend``, the abstract backend (lifecycle, per-tick calls,
-  episode and ground-truth members with hardware defaults);
-- ``world``: ``SimulatedWorld``, the simulated surroundings hardware overlays;
+  episode and ground-truth members with hardware defaults), and
+  ``SimulatedWorld``, the simulated surroundings hardware overlays;
 - ``drive``: ``DriveState``, ``DriveStatus``; ``truth``: ``GroundTruth``;
 - ``errors``: the ``BackendError`` hierarchy;
 - ``registry``: ``BACKENDS`` by name, imported on demand.
@@ -13,7 +13,7 @@ depend on it without depending on each other; ``app`` wires them together.
 
 from __future__ import annotations
 
-from backend.base import RobotBackend
+from backend.base import RobotBackend, SimulatedWorld
 from backend.drive import DriveState, DriveStatus
 from backend.errors import (
     BackendError,
@@ -25,7 +25,6 @@ from backend.errors import (
 )
 from backend.registry import BACKENDS, backend_class
 from backend.truth import GroundTruth
-from backend.world import SimulatedWorld
 
 __all__ = [
     "BACKENDS",

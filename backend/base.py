@@ -9,21 +9,28 @@ backend with ``getattr``. Each backend fills in ``_observe`` and ``_send``
 overrides the episode members (``done``, ``reset``, ``set_goal``,
 ``metrics``, ...) and ``truth()``. Hardware alone keeps the defaults: the
 episode never ends, there is nothing to reset, no metrics and no ground truth.
+
+``SimulatedWorld`` (hardware in the loop) is the simulated surroundings a
+hardware backend overlays: with the CAN drive, the robot moves for real (its
+pose comes from wheel odometry) while the hallway, the humans, the sensors and
+the episode come from a simulated world. The hardware backend hands the world
+its pose before every observation (``set_robot_state``) and forwards the
+episode members (``done``, ``reset``, ``set_goal``, ``metrics``, ``truth`` ...)
+to it. ``sim.backend.SimBackend`` is one, ``drivers.world.OpenFloorWorld`` (an
+empty floor, for when no simulator is installed) another. ``app`` builds the
+world and passes it in, so ``drivers`` never imports ``sim``.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 from backend.drive import DriveState, DriveStatus
 from backend.errors import BackendError, BackendInitError, BackendNotSupported
 from backend.truth import GroundTruth
-from planner.state import Command, Observation
-
-if TYPE_CHECKING:
-    from backend.world import SimulatedWorld
+from planner.state import Command, Observation, RobotState
 
 
 class RobotBackend(ABC):
@@ -36,7 +43,7 @@ class RobotBackend(ABC):
     Attributes:
         name: the name the backend is registered under (``BACKENDS``).
         uses_world: True for hardware that overlays a simulated world
-            (``backend.world.SimulatedWorld``) on its real robot; the app then
+            (``SimulatedWorld``, below) on its real robot; the app then
             builds one and passes it to ``from_settings``.
     """
 
@@ -216,3 +223,11 @@ class RobotBackend(ABC):
             raise BackendError(f"{self.name} backend is closed")
         if not self._started:
             self.start()
+
+
+class SimulatedWorld(RobotBackend):
+    """A backend whose robot pose is set from outside (odometry of real hardware)."""
+
+    @abstractmethod
+    def set_robot_state(self, state: RobotState) -> None:
+        """Place the robot before the world is sensed (the next ``observe()``)."""

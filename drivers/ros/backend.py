@@ -47,7 +47,7 @@ from backend import (
     MotorFault,
     RobotBackend,
 )
-from backend.world import SimulatedWorld
+from backend.base import SimulatedWorld
 from drivers.ros.config import RosConfig, config_from_settings
 from drivers.ros.health import StreamClock
 from drivers.ros.messages import (
