@@ -23,6 +23,12 @@ from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from experiments.sweeps.measures import (
+    emergence_stack,
+    exploration_ratio,
+    occlusion_columns,
+    within_bound,
+)
 from experiments.sweeps.stats import Row, bootstrap_mean, collided, group, spread, time_to_goal
 
 MANEUVERS = ("CRUISE", "FOLLOW", "PEEK", "PASS", "MERGE", "STOP")
@@ -57,14 +63,6 @@ def _scenarios(rows: Sequence[Row]) -> list[str]:
         return (head, int(tail)) if tail.isdigit() else (name, 0)
 
     return sorted({str(r.get("scenario")) for r in rows}, key=key)
-
-
-def exploration_ratio(row: Row) -> float:
-    """The row's 1/(c1 c3) (NaN when the weights are not in the config)."""
-    try:
-        return 1.0 / (float(row["param_c1"]) * float(row["param_c3"]))
-    except (KeyError, TypeError, ValueError, ZeroDivisionError):
-        return float("nan")
 
 
 def _figure(width: float, height: float) -> Figure:
@@ -287,12 +285,10 @@ def plot_occlusion(rows: Sequence[Row], path: Path) -> None:
 def occlusion_figure(rows: Sequence[Row]) -> Figure:
     """R6: one panel per column of the occlusion table, a bar per planner and scenario, bootstrap 95 % whiskers.
 
-    The panels are ``summary.occlusion_columns`` (success, collisions, the
+    The panels are ``measures.occlusion_columns`` (success, collisions, the
     leap-blind metrics the rows record, hidden harm, time to goal), so the
     figure draws exactly the numbers the table states.
     """
-    from experiments.sweeps.summary import occlusion_columns
-
     cols = occlusion_columns(rows)
     scenarios = sorted({str(r.get("scenario")) for r in rows})
     planners = [name for name, _ in _by_planner(rows)]
@@ -363,10 +359,8 @@ def emergence_figure(rows: Sequence[Row]) -> Figure:
     One column per scene. Top: at-fault contacts per episode, mean over seeds,
     solid over walker speeds up to the hidden-speed bound, dashed over faster
     walkers. Bottom: mean time to goal of the successful episodes at walker
-    speeds up to the bound. Arms are planner and stack (``summary.emergence_stack``).
+    speeds up to the bound. Arms are planner and stack (``measures.emergence_stack``).
     """
-    from experiments.sweeps.summary import emergence_stack, within_bound
-
     scenes = sorted({str(r.get("scenario")) for r in rows})
     fig = _figure(4.2 * max(1, len(scenes)), 6.4)
     for j, scene in enumerate(scenes):

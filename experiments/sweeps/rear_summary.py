@@ -10,7 +10,7 @@ speed, seed):
    when ``none`` has none);
 2. time to goal not worse: over cells where both succeeded, the paired
    increase (yield - none) is not a clear gain in the sense of
-   ``summary.clear_gain`` (above 5 % of none's mean and two standard errors);
+   ``measures.clear_gain`` (above 5 % of none's mean and two standard errors);
 3. collisions (human and wall contacts) not more, in total;
 4. personal-space entries not more, in total.
 
@@ -20,18 +20,15 @@ Robot-caused rear contacts (``experiments.rear_contacts``) are shown beside.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
+from experiments.sweeps.measures import clear_gain, markdown_table, total
 from experiments.sweeps.stats import Row, collided, group, spread, time_to_goal
 
 #: Share of ``none``'s panic dodges that ``yield`` must remove.
 PANIC_REDUCTION = 0.8
-
-
-def _total(rows: Sequence[Row], metric: str) -> float:
-    return float(sum(float(r.get(metric) or 0) for r in rows))
 
 
 def _cells(rows: Sequence[Row], model: str) -> dict[tuple[object, ...], Row]:
@@ -41,19 +38,13 @@ def _cells(rows: Sequence[Row], model: str) -> dict[tuple[object, ...], Row]:
     }
 
 
-def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in body]
-    return "\n".join(lines)
-
-
-def judge(rows: Sequence[Row], clear_gain: Callable[[Sequence[float], float], bool | None]) -> dict[str, bool | None]:
+def judge(rows: Sequence[Row]) -> dict[str, bool | None]:
     """The four checks of the rule on one predictor's rows of one walker arm, over shared cells."""
     none, yld = _cells(rows, "none"), _cells(rows, "yield")
     shared = sorted(set(none) & set(yld), key=str)
     a = [none[k] for k in shared]
     b = [yld[k] for k in shared]
-    panic_none, panic_yield = _total(a, "panic_dodges"), _total(b, "panic_dodges")
+    panic_none, panic_yield = total(a, "panic_dodges"), total(b, "panic_dodges")
     panic = None if not shared or panic_none == 0 else panic_yield <= (1.0 - PANIC_REDUCTION) * panic_none
     pairs = [(time_to_goal(p), time_to_goal(q)) for p, q in zip(a, b, strict=True)]
     pairs = [(p, q) for p, q in pairs if math.isfinite(p) and math.isfinite(q)]
@@ -63,32 +54,30 @@ def judge(rows: Sequence[Row], clear_gain: Callable[[Sequence[float], float], bo
         "time to goal not worse": None if worse is None else not worse,
         "collisions not more": None if not shared else sum(map(collided, b)) <= sum(map(collided, a)),
         "PS entries not more": None if not shared else (
-            _total(b, "personal_space_violations") <= _total(a, "personal_space_violations")),
+            total(b, "personal_space_violations") <= total(a, "personal_space_violations")),
     }
 
 
 def rear_end(rows: Sequence[Row]) -> str:
     """Table per walker arm, predictor and rear model, then the verdict of each (walkers, predictor)."""
-    from experiments.sweeps.summary import clear_gain
-
     out = []
     body = []
     for (walkers, predictor, model), rs in group(rows, ["rear_walkers", "predictor", "rear_model"]).items():
         body.append([
             str(walkers), str(predictor or "cv"), str(model), str(len(rs)),
-            f"{_total(rs, 'panic_dodges'):.0f}", f"{_total(rs, 'dodge_episodes'):.0f}",
+            f"{total(rs, 'panic_dodges'):.0f}", f"{total(rs, 'dodge_episodes'):.0f}",
             spread([r for r in rs if math.isfinite(time_to_goal(r))], "time_to_goal_s").text(1),
-            f"{sum(map(collided, rs))}", f"{_total(rs, 'personal_space_violations'):.0f}",
-            f"{_total(rs, 'robot_rear_contacts'):.0f}", f"{_total(rs, 'rear_contacts'):.0f}",
+            f"{sum(map(collided, rs))}", f"{total(rs, 'personal_space_violations'):.0f}",
+            f"{total(rs, 'robot_rear_contacts'):.0f}", f"{total(rs, 'rear_contacts'):.0f}",
             f"{sum(1 for r in rs if r.get('success') in (True, 'True', 1))}",
         ])
-    out.append(_table(
+    out.append(markdown_table(
         ["walkers", "predictor", "rear model", "episodes", "panic dodges", "dodge episodes", "time to goal [s]",
          "collisions", "PS entries", "robot rear contacts", "rear contacts", "successes"], body))
     verdicts = []
     lines = []
     for (walkers, predictor), rs in group(rows, ["rear_walkers", "predictor"]).items():
-        checks = judge(rs, clear_gain)
+        checks = judge(rs)
         ok = [c for c in checks.values()]
         word = "disagrees" if any(c is False for c in ok) else ("not measured" if any(c is None for c in ok)
                                                                  else "agrees")

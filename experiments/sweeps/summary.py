@@ -15,8 +15,21 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from experiments.sweeps.emergence_summary import emergence_tables
 from experiments.sweeps.figures import PAPER_BASELINES, Figure
-from experiments.sweeps.plots import exploration_ratio
+from experiments.sweeps.measures import (
+    HIDDEN_HARM_METRICS,
+    LEAP_BLIND_METRICS,
+    clear_gain,
+    conflict_harm,
+    exploration_ratio,
+    hidden_harm,
+    markdown_table,
+    occlusion_columns,
+    recorded,
+)
+from experiments.sweeps.perception_figure import summary as perception_summary
+from experiments.sweeps.rear_summary import rear_end
 from experiments.sweeps.stats import (
     BOOTSTRAP_RESAMPLES,
     BOOTSTRAP_SEED,
@@ -30,12 +43,6 @@ from experiments.sweeps.stats import (
     spread,
     time_to_goal,
 )
-
-
-def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in body]
-    return "\n".join(lines)
 
 
 def _standard_error(s: Spread) -> float:
@@ -67,7 +74,7 @@ def laned(rows: Sequence[Row]) -> str:
          f"{c}/{len(rs)}"]
         for (ratio, s), c, rs in zip(stats, crashes, by_ratio.values(), strict=True)
     ]
-    out = [_table(["1/(c1 c3)", "avg speed [m/s] (collision-free)", "range",
+    out = [markdown_table(["1/(c1 c3)", "avg speed [m/s] (collision-free)", "range",
                    "avg speed [m/s] (all, a crash counts up to it)", "collisions"], body)]
     out.append(f"Collisions: {sum(crashes)} of {sum(len(rs) for rs in by_ratio.values())} episodes "
                "(highway-env's crash or a contact, counted alike for every planner).")
@@ -111,25 +118,6 @@ def _blind_reference(blind: Sequence[Row]) -> str:
             f"{free.text()} collision-free, collisions {crashes}/{len(blind)}.")
 
 
-#: A gain must be at least this share of the reference value to count (practical significance).
-MIN_RELATIVE_GAIN = 0.05
-
-
-def clear_gain(diffs: Sequence[float], reference: float) -> bool | None:
-    """Whether paired differences show a clear positive gain.
-
-    Clear means: mean difference above ``MIN_RELATIVE_GAIN * |reference|`` and
-    above two standard errors of the paired differences. None when fewer than
-    two pairs exist (no spread to judge by).
-    """
-    d = np.array([x for x in diffs if np.isfinite(x)], dtype=float)
-    if d.size < 2:
-        return None
-    mean = float(d.mean())
-    se = float(d.std(ddof=1)) / math.sqrt(d.size)
-    return mean > MIN_RELATIVE_GAIN * abs(reference) and mean > 2.0 * se
-
-
 def _pairs(rows: Sequence[Row], value: Callable[[Row], float], a: str, b: str) -> list[tuple[float, float]]:
     """``(a, b)`` values of planners a and b in the same (scenario, speed, seed) cell, both finite."""
     cells: dict[tuple[object, ...], dict[str, float]] = {}
@@ -163,7 +151,7 @@ def length(rows: Sequence[Row]) -> str:
         t = Spread.of(time_to_goal(r) for r in rs)
         body.append([str(scenario), str(planner), t.text(1), f"{fraction(rs, 'success'):.2f}",
                      spread(rs, "panic_dodges").text(1), str(len(rs))])
-    out.append(_table(["hallway", "planner", "time to goal [s] (successes)", "success rate", "panic dodges",
+    out.append(markdown_table(["hallway", "planner", "time to goal [s] (successes)", "success rate", "panic dodges",
                        "episodes"], body))
     lines = []
     beats: dict[str, dict[str, bool | None]] = {}
@@ -213,7 +201,7 @@ def social(rows: Sequence[Row]) -> str:
         changes[str(planner)] = spread(rs, "human_path_changes")
         entries[str(planner)] = spread(rs, "personal_space_violations")
         body.append([str(planner), changes[str(planner)].text(), entries[str(planner)].text()])
-    out = [_table(["planner", "human path changes / episode", "personal-space entries / episode"], body)]
+    out = [markdown_table(["planner", "human path changes / episode", "personal-space entries / episode"], body)]
     if "peek" not in changes or not set(changes) & set(PAPER_BASELINES):
         out.append("Verdict: **not measured** (needs peek and at least one baseline).")
         return "\n\n".join(out)
@@ -268,7 +256,7 @@ def speed(rows: Sequence[Row]) -> str:
                       spread(mine, "panic_dodges").text(1)]
         body.append(cells)
     header = ["human speed"] + [f"{p} {what}" for p in arms for what in ("avg speed", "rear dodges", "panic dodges")]
-    out = [_table(header, body)]
+    out = [markdown_table(header, body)]
     slow = [r for r in rows if float(r.get("human_speed_mps") or 0.0) < 1.25]
 
     def avg(r: Row) -> float:
@@ -383,7 +371,7 @@ def demos(rows: Sequence[Row]) -> str:
             line = _rule_line(f"{scenario}" if planner == "peek" else f"{scenario} ({planner})", rule,
                               [check(r) for r in rs])
             (verdicts if planner == "peek" else contrasts).append(line)
-    table = _table(["scenario", "planner", "success", "human collisions", "min distance [m]",
+    table = markdown_table(["scenario", "planner", "success", "human collisions", "min distance [m]",
                     "personal-space entries", "peeks", "time passing [s]", "time following [s]"], body)
     timelines = "\n".join(f"- {r.get('scenario')} {r.get('planner') or 'peek'} seed {r.get('seed')}: "
                           f"`{r.get('maneuver_timeline', '')}`"
@@ -396,12 +384,6 @@ def demos(rows: Sequence[Row]) -> str:
     return "\n\n".join([*parts, "Maneuver timelines:\n" + timelines])
 
 
-#: The leap-blind metrics of docs/METRICS.md, in the order the tables show them.
-LEAP_BLIND_METRICS = ("late_detections", "late_conflicts", "hidden_collisions", "hidden_ps_entries", "blind_overspeed")
-#: The counts summed into an episode's "hidden harm" (one leap into unseen space gone wrong each).
-HIDDEN_HARM_METRICS = ("hidden_collisions", "hidden_ps_entries", "late_detections")
-#: The same with late conflicts (late detections on a conflict course) in place of late detections.
-CONFLICT_HARM_METRICS = ("hidden_collisions", "hidden_ps_entries", "late_conflicts")
 #: R6 bounds: peek's hidden harm at most this share of blind's; its time to goal at most this factor of blind's.
 HARM_RATIO_MAX = 0.5
 TIME_RATIO_MAX = 1.15
@@ -422,58 +404,6 @@ OCCLUSION_CONFLICT_RULE = (
     "entries + late conflicts (late detections of people on a conflict course, docs/METRICS.md) in place "
     "of hidden harm: peek / blind <= 0.5. Reported beside the first rule, which stays as it was."
 )
-
-
-def hidden_harm(row: Row, names: Sequence[str] = HIDDEN_HARM_METRICS) -> float:
-    """Hidden collisions + hidden personal-space entries + late detections of one episode (NaN if any is missing).
-
-    ``names``: the counts summed (``CONFLICT_HARM_METRICS`` for conflict harm).
-    """
-    total = 0.0
-    for name in names:
-        value = row.get(name)
-        if value is None or isinstance(value, str) or not math.isfinite(float(value)):
-            return math.nan
-        total += float(value)
-    return total
-
-
-def conflict_harm(row: Row) -> float:
-    """Hidden collisions + hidden personal-space entries + late conflicts of one episode (NaN if any is missing)."""
-    return hidden_harm(row, CONFLICT_HARM_METRICS)
-
-
-def _collisions(row: Row) -> float:
-    return float(row.get("collisions_human") or 0) + float(row.get("collisions_wall") or 0)
-
-
-def _recorded(rows: Sequence[Row], name: str) -> bool:
-    return any(r.get(name) is not None and not isinstance(r.get(name), str) for r in rows)
-
-
-def _metric(name: str) -> Callable[[Row], float]:
-    def value(row: Row) -> float:
-        v = row.get(name)
-        return float(v) if v is not None and not isinstance(v, str) else math.nan
-
-    return value
-
-
-def occlusion_columns(rows: Sequence[Row]) -> list[tuple[str, Callable[[Row], float]]]:
-    """(header, value per episode) of the R6 table; leap-blind metrics only when the rows record them."""
-    cols: list[tuple[str, Callable[[Row], float]]] = [
-        ("success", lambda r: 1.0 if bool(r.get("success")) else 0.0),
-        ("collisions", _collisions),
-    ]
-    for name in LEAP_BLIND_METRICS:
-        if _recorded(rows, name):
-            cols.append((name, _metric(name)))
-    if all(_recorded(rows, n) for n in HIDDEN_HARM_METRICS):
-        cols.append(("hidden harm", hidden_harm))
-    if all(_recorded(rows, n) for n in CONFLICT_HARM_METRICS):
-        cols.append(("conflict harm", conflict_harm))
-    cols.append(("time to goal [s]", time_to_goal))
-    return cols
 
 
 def occlusion_verdict(
@@ -534,8 +464,8 @@ def occlusion(rows: Sequence[Row]) -> str:
         for planner in planners:
             mine = [r for r in rs if r.get("planner") == planner]
             body.append([scenario, planner, *(bootstrap_mean(value(r) for r in mine).text() for _, value in cols)])
-    out = [_table(header, body)]
-    missing = [n for n in LEAP_BLIND_METRICS if not _recorded(rows, n)]
+    out = [markdown_table(header, body)]
+    missing = [n for n in LEAP_BLIND_METRICS if not recorded(rows, n)]
     out.append("Cells: mean [bootstrap 95 % interval] (episodes); time to goal over successful episodes only. "
                "Collisions count human and wall contacts. Hidden harm = " + " + ".join(HIDDEN_HARM_METRICS) + ".")
     if missing:
@@ -544,7 +474,7 @@ def occlusion(rows: Sequence[Row]) -> str:
     out.append(f"Rule (fixed before the run): {OCCLUSION_RULE}")
     out.append("\n".join(lines))
     out.append(f"Verdict: **{word}**.")
-    if _recorded(rows, "late_conflicts"):
+    if recorded(rows, "late_conflicts"):
         word, lines = occlusion_verdict(rows, conflict_harm, "conflict harm")
         out.append(f"Second rule (fixed before runs on seeds from 1010): {OCCLUSION_CONFLICT_RULE}")
         out.append("\n".join(lines))
@@ -552,101 +482,8 @@ def occlusion(rows: Sequence[Row]) -> str:
     return "\n\n".join(out)
 
 
-#: The walker-speed bound of the emergence evidence [m/s]: contacts with walkers up to it are judged,
-#: those with faster walkers are reported apart (issue 30).
-EMERGENCE_BOUND_MPS = 1.5
-#: The emergence figure's rule, fixed before any emergence run (issue 30, item 7).
-EMERGENCE_RULE = (
-    "over every emergence episode whose walker speed is at most the hidden-speed bound (1.5 m/s): (1) peek as "
-    "shipped has 0 at-fault contacts (a contact whose first step had the robot moving towards the person at "
-    ">= 0.1 m/s, docs/METRICS.md); (2) peek as shipped has 0 wall contacts; (3) blind raw (the planner alone, "
-    "no fail-safe) has at least one at-fault contact there, so the scenes bite. Contacts with walkers faster "
-    "than the bound are counted and reported apart and do not enter the verdict. Episodes without a `stack` "
-    "key ran the planner alone and count as raw. Agrees when all three hold; disagrees when (1) or (2) fails; "
-    "not measured when an arm is missing or (3) fails (scenes that catch nobody prove nothing)."
-)
-
-
-def emergence_stack(row: Row) -> str:
-    """``"shipped"`` or ``"raw"``: the row's ``stack`` (rows from before it was recorded ran the planner alone)."""
-    value = row.get("stack")
-    return str(value) if value else "raw"
-
-
-def within_bound(row: Row, bound_mps: float = EMERGENCE_BOUND_MPS) -> bool:
-    """Whether the row's walker speed is at most the bound (no override: the scenes' default, the bound)."""
-    speed = row.get("human_speed_mps")
-    return speed is None or float(speed) <= bound_mps + 1e-9
-
-
-def three_way(row: Row) -> str:
-    """The outcome in the three-way form: ``success``, ``collision`` or ``stuck-or-timeout``."""
-    outcome = row.get("outcome")
-    if outcome == "success" or (outcome is None and bool(row.get("success"))):
-        return "success"
-    if outcome == "collision" or (outcome is None and collided(row)):
-        return "collision"
-    return "stuck-or-timeout"
-
-
-def _count(rows: Sequence[Row], name: str) -> int:
-    return int(sum(float(r.get(name) or 0) for r in rows))
-
-
-def emergence_verdict(rows: Sequence[Row]) -> tuple[str, list[str]]:
-    """The emergence figure's verdict word and one line per part of ``EMERGENCE_RULE``."""
-    judged = [r for r in rows if within_bound(r)]
-    peek = [r for r in judged if r.get("planner") == "peek" and emergence_stack(r) == "shipped"]
-    blind = [r for r in judged if r.get("planner") == "blind" and emergence_stack(r) == "raw"]
-    parts: list[bool | None] = []
-    lines: list[str] = []
-    if not peek:
-        parts += [None, None]
-        lines.append("- (1) at-fault contacts of peek as shipped: **not measured** (no peek episode of the shipped "
-                     "stack at walker speeds up to the bound).")
-        lines.append("- (2) wall contacts of peek as shipped: **not measured** (likewise).")
-    else:
-        fault, walls = _count(peek, "at_fault_contacts"), _count(peek, "collisions_wall")
-        parts += [fault == 0, walls == 0]
-        lines.append(f"- (1) at-fault contacts of peek as shipped over {len(peek)} episodes: {fault} (0 needed): "
-                     f"**{'holds' if fault == 0 else 'fails'}**.")
-        lines.append(f"- (2) wall contacts of peek as shipped: {walls} (0 needed): "
-                     f"**{'holds' if walls == 0 else 'fails'}**.")
-    if not blind:
-        parts.append(None)
-        lines.append("- (3) the scenes bite: **not measured** (no blind raw episode at walker speeds up to the bound).")
-    else:
-        fault = _count(blind, "at_fault_contacts")
-        parts.append(True if fault > 0 else None)
-        lines.append(f"- (3) at-fault contacts of blind raw over {len(blind)} episodes: {fault} (> 0 needed): "
-                     f"**{'holds' if fault > 0 else 'fails (not measured)'}**.")
-    word = "disagrees" if False in parts[:2] else ("not measured" if None in parts else "agrees")
-    return word, lines
-
-
-def emergence(rows: Sequence[Row]) -> str:
-    """Forced emergence (issue 30): contacts and outcomes per scene, arm and walker-speed class; the rule."""
-    from experiments.sweeps.emergence_summary import emergence_tables
-
-    return emergence_tables(rows)
-
-
-def perception(rows: Sequence[Row]) -> str:
-    """The perception figure: tracker vs truth (``experiments.sweeps.perception_figure``)."""
-    from experiments.sweeps.perception_figure import summary as perception_summary
-
-    return perception_summary(rows)
-
-
-def rear(rows: Sequence[Row]) -> str:
-    """Rear-end panic, rear model none vs yield (``experiments.sweeps.rear_summary``)."""
-    from experiments.sweeps.rear_summary import rear_end
-
-    return rear_end(rows)
-
-
 SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos,
-             "occlusion": occlusion, "rear": rear, "emergence": emergence, "perception": perception}
+             "occlusion": occlusion, "rear": rear_end, "emergence": emergence_tables, "perception": perception_summary}
 
 
 #: What each ``stack`` of ``experiments.sweeps.config.STACKS`` measures.

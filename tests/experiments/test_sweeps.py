@@ -10,7 +10,7 @@ import pytest
 
 from experiments.episode import TIMING_KEYS
 from experiments.errors import UsageError
-from experiments.sweeps import summary
+from experiments.sweeps import measures, summary
 from experiments.sweeps.cli import _filter, cli_sweep, sweep
 from experiments.sweeps.config import ConfigError, EpisodeConfig
 from experiments.sweeps.figures import FIGURES, SweepOptions, exploration_weights
@@ -159,10 +159,10 @@ def test_length_verdict_uses_paired_successful_runs() -> None:
 
 
 def test_a_tiny_or_noisy_gain_is_not_a_clear_gain() -> None:
-    assert summary.clear_gain([0.5, 0.6, 0.55], reference=1.5) is True
-    assert summary.clear_gain([0.02, 0.01, 0.03], reference=1.3) is False  # below 5 %
-    assert summary.clear_gain([0.9, -0.8, 0.3], reference=1.5) is False  # within the noise
-    assert summary.clear_gain([0.5], reference=1.5) is None
+    assert measures.clear_gain([0.5, 0.6, 0.55], reference=1.5) is True
+    assert measures.clear_gain([0.02, 0.01, 0.03], reference=1.3) is False  # below 5 %
+    assert measures.clear_gain([0.9, -0.8, 0.3], reference=1.5) is False  # within the noise
+    assert measures.clear_gain([0.5], reference=1.5) is None
 
 
 def test_collided_episodes_do_not_count_as_speed() -> None:

@@ -10,7 +10,7 @@ import pytest
 
 from app.cli import main
 from experiments.errors import UsageError
-from experiments.sweeps import summary
+from experiments.sweeps import emergence_summary, measures
 from experiments.sweeps.cli import sweep
 from experiments.sweeps.config import EpisodeConfig
 from experiments.sweeps.figures import (
@@ -66,30 +66,30 @@ def _row(planner: str, *, fault: int = 0, walls: int = 0, speed: float = 1.5, st
 
 def test_the_rule_agrees_only_with_a_clean_shipped_peek_and_scenes_that_bite() -> None:
     bite = _row("blind", fault=1, outcome="collision")
-    word, lines = summary.emergence_verdict([_row("peek", stack="shipped"), bite])
+    word, lines = emergence_summary.emergence_verdict([_row("peek", stack="shipped"), bite])
     assert word == "agrees" and len(lines) == 3 and all("**holds**" in line for line in lines)
     # Faster walkers stay out of the verdict.
     faster = _row("peek", stack="shipped", fault=1, speed=1.95, outcome="collision")
-    assert summary.emergence_verdict([_row("peek", stack="shipped"), faster, bite])[0] == "agrees"
+    assert emergence_summary.emergence_verdict([_row("peek", stack="shipped"), faster, bite])[0] == "agrees"
     # An at-fault contact or a wall contact of peek as shipped within the bound fails it.
-    assert summary.emergence_verdict([_row("peek", stack="shipped", fault=1), bite])[0] == "disagrees"
-    assert summary.emergence_verdict([_row("peek", stack="shipped", walls=1), bite])[0] == "disagrees"
+    assert emergence_summary.emergence_verdict([_row("peek", stack="shipped", fault=1), bite])[0] == "disagrees"
+    assert emergence_summary.emergence_verdict([_row("peek", stack="shipped", walls=1), bite])[0] == "disagrees"
     # Rows without a stack ran the planner alone: no shipped peek, nothing to judge.
-    word, lines = summary.emergence_verdict([_row("peek"), bite])
+    word, lines = emergence_summary.emergence_verdict([_row("peek"), bite])
     assert word == "not measured" and "not measured" in lines[0]
     # Scenes that catch nobody prove nothing.
-    assert summary.emergence_verdict([_row("peek", stack="shipped"), _row("blind")])[0] == "not measured"
+    assert emergence_summary.emergence_verdict([_row("peek", stack="shipped"), _row("blind")])[0] == "not measured"
 
 
 def test_outcomes_are_three_way() -> None:
-    assert [summary.three_way(_row("peek", outcome=o)) for o in ("success", "collision", "stuck", "timeout")] == [
+    assert [measures.three_way(_row("peek", outcome=o)) for o in ("success", "collision", "stuck", "timeout")] == [
         "success", "collision", "stuck-or-timeout", "stuck-or-timeout"]
 
 
 def test_the_table_reports_faster_walkers_apart() -> None:
     rows = [_row("peek", fault=1, speed=1.95, outcome="collision", hold=3.0), _row("peek"),
             _row("blind", fault=1, outcome="collision", hold=4.5)]
-    text = summary.emergence(rows)
+    text = emergence_summary.emergence_tables(rows)
     lines = [line for line in text.splitlines() if line.startswith("| emerge-door |")]
     assert [line.split(" | ")[1:3] for line in lines] == [["peek (raw)", "<= 1.5"], ["peek (raw)", "> 1.5"],
                                                           ["blind (raw)", "<= 1.5"]]
@@ -110,4 +110,4 @@ def test_the_quick_sweep_writes_csv_png_and_summary(tmp_path: Path) -> None:
         assert row["released_walkers"] == "1"
     assert (out / "emergence.png").read_bytes().startswith(PNG_MAGIC)
     text = (out / "emergence.md").read_text()
-    assert f"Episodes: {len(rows)} ran" in text and summary.EMERGENCE_RULE in text and "Verdict: **" in text
+    assert f"Episodes: {len(rows)} ran" in text and emergence_summary.EMERGENCE_RULE in text and "Verdict: **" in text

@@ -7,7 +7,7 @@ import csv
 from pathlib import Path
 from typing import Any
 
-from experiments.sweeps import rear_summary, summary
+from experiments.sweeps import rear_summary
 from experiments.sweeps.cli import cli_sweep
 from experiments.sweeps.figures import FIGURES, REAR_SCENARIOS, REAR_SPEEDS, SweepOptions
 
@@ -50,15 +50,15 @@ def _row(model: str, seed: int, panic: int, time_s: float = 10.0, ps: int = 0, c
 def test_the_rule_needs_an_80_percent_cut_and_nothing_worse() -> None:
     none = [_row("none", s, 2, 10.0) for s in range(5)]
     good = [_row("yield", s, 1 if s == 0 else 0, 10.0) for s in range(5)]  # 10 -> 1: 90 % fewer
-    assert set(rear_summary.judge(none + good, summary.clear_gain).values()) == {True}
+    assert set(rear_summary.judge(none + good).values()) == {True}
     weak = [_row("yield", s, 1 if s < 3 else 0, 10.0) for s in range(5)]  # 10 -> 3: 70 %
-    assert rear_summary.judge(none + weak, summary.clear_gain)["panic reduced >= 80 %"] is False
+    assert rear_summary.judge(none + weak)["panic reduced >= 80 %"] is False
     slow = [_row("yield", s, 0, 12.0 + 0.1 * s) for s in range(5)]
-    assert rear_summary.judge(none + slow, summary.clear_gain)["time to goal not worse"] is False
+    assert rear_summary.judge(none + slow)["time to goal not worse"] is False
     crowded = [_row("yield", s, 0, 10.0, ps=1 if s == 0 else 0) for s in range(5)]
-    checks = rear_summary.judge(none + crowded, summary.clear_gain)
+    checks = rear_summary.judge(none + crowded)
     assert checks["PS entries not more"] is False and checks["panic reduced >= 80 %"] is True
     crash = [_row("yield", s, 0, 10.0, collided=s == 0) for s in range(5)]
-    assert rear_summary.judge(none + crash, summary.clear_gain)["collisions not more"] is False
+    assert rear_summary.judge(none + crash)["collisions not more"] is False
     no_panic = [_row("none", s, 0) for s in range(5)]
-    assert rear_summary.judge(no_panic + good, summary.clear_gain)["panic reduced >= 80 %"] is None
+    assert rear_summary.judge(no_panic + good)["panic reduced >= 80 %"] is None
