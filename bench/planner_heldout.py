@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.episode import run_episode
 from planner.critics.visibility_rho import unseen_psi
 from planner.registry import make_planner
 from planner.state import Observation, PlanResult
@@ -52,8 +53,6 @@ TARGET_TICK_P50_MS = 2.0
 
 def record(seeds: int = HELDOUT_SEEDS, time_s: float = HELDOUT_TIME_S) -> list[tuple[str, int, list[Observation]]]:
     """``(scenario, seed, observations)`` of peek's short episodes on the held-out seeds."""
-    from experiments.episode import run_episode
-
     episodes = []
     for scenario in HELDOUT_SCENARIOS:
         for seed in range(HELDOUT_FIRST_SEED, HELDOUT_FIRST_SEED + seeds):

@@ -30,7 +30,9 @@ import numpy as np
 import torch
 
 from experiments.errors import UsageError
+from planner.prediction import resmix, sgan
 from planner.prediction.base import PredictionRequest, Predictor
+from planner.prediction.cv import ConstantVelocityPredictor
 
 SAMPLES = 20
 WARMUP = 30
@@ -72,9 +74,7 @@ def time_predictor(predictor: Predictor, request: PredictionRequest, repeats: in
 
 
 def run(args: argparse.Namespace) -> int:
-    """Time the shipped Social GAN and resmix (and CV if present); print a table or JSON."""
-    from planner.prediction import resmix, sgan
-
+    """Time the shipped Social GAN, resmix and CV; print a table or JSON."""
     humans = args.humans or 20
     repeats = args.repeats or 300
     if humans < 1 or repeats < 1:
@@ -83,12 +83,7 @@ def run(args: argparse.Namespace) -> int:
         predictors: list[Predictor] = [sgan.load_default_predictor(), resmix.load_default_predictor()]
     except (sgan.WeightsError, resmix.WeightsError) as exc:
         raise UsageError(str(exc)) from None
-    try:
-        from planner.prediction.cv import ConstantVelocityPredictor
-
-        predictors.append(ConstantVelocityPredictor())
-    except ImportError:
-        pass
+    predictors.append(ConstantVelocityPredictor())
     cases = {
         "model_step": PredictionRequest(_walkers(humans, 8, 0.4, 0), 0.4, 12, SAMPLES, seed=0),
         "planner_step": PredictionRequest(_walkers(humans, 33, 0.1, 0), 0.1, 48, SAMPLES, seed=0),

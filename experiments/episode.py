@@ -54,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.errors import UsageError
 from experiments.panic import PanicMeter, measures_panic
 from experiments.rear_contacts import RearContactMeter
 from perception import FaultParams, PerceptionConfig
@@ -383,8 +384,6 @@ def cli_run(args: argparse.Namespace, on_tick: TickHook | None = None) -> int:
         app.cli.UsageError: unknown scenario or planner (listing the valid
             names) or a bad parameter (naming it).
     """
-    from experiments.errors import UsageError
-
     try:
         perception = perception_from_args(args)
     except ValueError as exc:

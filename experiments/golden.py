@@ -30,14 +30,18 @@ import argparse
 import gzip
 import json
 import pickle
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from experiments.episode import run_episode
 from planner.peek_pass import PeekPassPlanner
+from planner.registry import make_planner
 from planner.state import GridSpec, HumanTrack, Observation, RobotState
+from sim.backend import SimBackend
+from sim.scenarios import make_scenario
 
 #: Where the set lives in the repository.
 DEFAULT_DIR = Path(__file__).resolve().parent.parent / "tests" / "golden"
@@ -100,9 +104,6 @@ def observation_from_plain(d: dict[str, Any]) -> Observation:
 # -- recording --------------------------------------------------------------------
 def record_observations(ticks: int = OPEN_LOOP_TICKS) -> list[Observation]:
     """The first ``ticks`` observations of a closed-loop peek episode in hallway-50, seed 0."""
-    from sim.backend import SimBackend
-    from sim.scenarios import make_scenario
-
     planner = PeekPassPlanner(name="peek")
     backend = SimBackend(make_scenario(OPEN_LOOP_SCENARIO, seed=0))
     out: list[Observation] = []
@@ -118,8 +119,6 @@ def record_observations(ticks: int = OPEN_LOOP_TICKS) -> list[Observation]:
 def episode_metrics(raw: bool = False) -> dict[str, dict[str, Any]]:
     """Deterministic metrics of the twelve golden episodes, keyed ``planner/scenario``: the shipped
     stack (planner + governor), or the planner alone with ``raw``."""
-    from experiments.episode import run_episode
-
     out: dict[str, dict[str, Any]] = {}
     for scenario in EPISODE_SCENARIOS:
         for planner in EPISODE_PLANNERS:
@@ -258,10 +257,6 @@ class Sensitivity:
 
 def sensitivity(planner: str, observations: list[Observation], nudge_m: float = 1e-12) -> Sensitivity:
     """Re-plan ``observations`` twice, as recorded and with the robot nudged by ``nudge_m``."""
-    from dataclasses import replace
-
-    from planner.registry import make_planner
-
     runs = []
     for shift in (0.0, nudge_m):
         p = make_planner(planner)

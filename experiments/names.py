@@ -26,24 +26,28 @@ def _one_of(value: str, names: Iterable[str], what: str) -> str:
 
 
 def _scenario(value: str) -> str:
+    # start-up cost: the registry is loaded when a name is checked, not with the settings model
     from sim.scenarios import SCENARIOS
 
     return _one_of(value, SCENARIOS, "scenario")
 
 
 def _planner(value: str) -> str:
+    # start-up cost: the registry is loaded when a name is checked, not with the settings model
     from planner.registry import PLANNERS
 
     return _one_of(value, PLANNERS, "planner")
 
 
 def _predictor(value: str) -> str:
+    # start-up cost: the registry is loaded when a name is checked, not with the settings model
     from planner.prediction.factory import PREDICTORS
 
     return _one_of(value, PREDICTORS, "predictor")
 
 
 def _rear_model(value: str) -> str:
+    # start-up cost: the registry is loaded when a name is checked, not with the settings model
     from planner.prediction.rear_yield import REAR_MODELS
 
     return _one_of(value, REAR_MODELS, "rear model")

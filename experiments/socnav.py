@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.episode import run_episode
 from experiments.errors import UsageError
 from planner.registry import PLANNERS, uses_predictor
 from sim.replay import Recording, ReplayError, plaza_offset, plaza_scenario, read_recording
@@ -118,8 +119,6 @@ def select_episodes(
 
 def run_one(episode: Episode, planner: str, predictor: str | None = PREDICTOR) -> dict[str, Any]:
     """Run one episode with the shipped stack; a plain row (the robot's path under ``path_xy``)."""
-    from experiments.episode import run_episode
-
     rec = _recording(episode.data)
     me = rec.track(episode.ped_id)
     scenario = plaza_scenario(rec, episode.ped_id, time_factor=TIME_FACTOR, goal_tolerance_m=GOAL_TOLERANCE_M)
@@ -237,7 +236,7 @@ def plot_paths(rows: Sequence[dict[str, Any]], episodes: Sequence[Episode], path
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    from experiments.sweeps.plots import COLOURS
+    from experiments.sweeps.plots import COLOURS  # start-up cost: matplotlib, for the plot only
 
     shown = list(episodes)[:PLOT_EPISODES]
     if not shown:

@@ -73,8 +73,10 @@ from planner.state import (
     Maneuver,
     Observation,
     PlanResult,
+    RobotState,
     ScoredCandidate,
 )
+from planner.synthetic import Walker, hallway_observation
 
 log = logging.getLogger(__name__)
 
@@ -176,9 +178,6 @@ def _warm_up_tick() -> None:
     _tick_warm = True
     fast_failsafe.warm_up()
     kernels.warm_up(fast_closest_approach.warm_up, fast_reveal_risk.warm_up)
-    from planner.state import RobotState
-    from planner.synthetic import Walker, hallway_observation
-
     walkers = (Walker(12.0, -0.75, 0.5, 0.0), Walker(15.0, 0.75, -1.0, 0.0))
     obs = hallway_observation(RobotState(10.0, -0.75, 0.0, 2.0), walkers, goal_x_m=48.0, track_hidden=True)
     for critics in (CRITICS, NOPEEK_CRITICS):

@@ -21,12 +21,19 @@ from typing import Any
 import torch
 
 from experiments.errors import UsageError
+from planner.prediction import resmix, sgan
+from planner.prediction.cv import ConstantVelocityPredictor
+from training.metrics import evaluate, format_table
+from training.resmix_training import ResmixTrainConfig, train_resmix
+from training.sgan_training import TrainConfig, train_sgan
 from training.trajectories import (
     SCENES,
     TrajectoryFormatError,
     data_files,
     load_windows,
+    read_track_file,
     split_leave_out,
+    windows_of,
 )
 
 DEFAULT_EPOCHS = 20
@@ -56,9 +63,6 @@ def cli_train(args: argparse.Namespace) -> int:
     """Train ``--model`` on every file of ``--data`` except the ``--leave-out`` scene."""
     if getattr(args, "model", "sgan") == "resmix":
         return _train_resmix(args)
-    from planner.prediction.sgan import save_weights
-    from training.sgan_training import TrainConfig, train_sgan
-
     device = _pick_device(args.device)
     if device == "cpu":
         torch.set_num_threads(1)
@@ -81,7 +85,7 @@ def cli_train(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     gen, report = train_sgan(windows, cfg, device=device)
-    save_weights(out, gen, _meta(args, scene, train_files, device, report))
+    sgan.save_weights(out, gen, _meta(args, scene, train_files, device, report))
     print(
         f"wrote {out}: {report.steps} steps in {report.wall_s:.0f} s, "
         f"final variety loss {report.final_variety_m:.3f} m",
@@ -92,10 +96,6 @@ def cli_train(args: argparse.Namespace) -> int:
 
 def _train_resmix(args: argparse.Namespace) -> int:
     """Train the residual mixture (CPU, one thread; early stopping on a validation split)."""
-    from planner.prediction.resmix import save_weights
-    from training.resmix_training import ResmixTrainConfig, train_resmix
-    from training.trajectories import read_track_file, windows_of
-
     torch.set_num_threads(1)
     try:
         files = data_files(Path(args.data))
@@ -117,7 +117,7 @@ def _train_resmix(args: argparse.Namespace) -> int:
         net, report = train_resmix(per_file, cfg)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    save_weights(out, net.cfg, net.layer_arrays(), _meta(args, scene, train_files, "cpu", report))
+    resmix.save_weights(out, net.cfg, net.layer_arrays(), _meta(args, scene, train_files, "cpu", report))
     print(
         f"wrote {out}: {report.epochs} epochs (best {report.best_epoch}) in {report.wall_s:.0f} s, "
         f"validation NLL {report.best_val_nll:.2f}",
@@ -128,8 +128,6 @@ def _train_resmix(args: argparse.Namespace) -> int:
 
 def cli_eval(args: argparse.Namespace) -> int:
     """minADE/minFDE and KDE NLL of ``--predictor`` and of CVM-S on ``--data``."""
-    from training.metrics import evaluate, format_table
-
     torch.set_num_threads(1)
     try:
         files = data_files(Path(args.data))
@@ -159,21 +157,13 @@ def cli_eval(args: argparse.Namespace) -> int:
 
 def _make(name: str, weights: str | None) -> Any:
     if name == "cv":
-        try:
-            from planner.prediction.cv import ConstantVelocityPredictor
-        except ImportError:
-            raise UsageError("the constant-velocity predictor (planner.prediction.cv) is not available") from None
         return ConstantVelocityPredictor()
     if name == "resmix":
-        from planner.prediction import resmix
-
         try:
             return resmix.load_default_predictor(weights)
         except resmix.WeightsError as exc:
             raise UsageError(str(exc)) from None
-    from planner.prediction.sgan import WeightsError, load_default_predictor
-
     try:
-        return load_default_predictor(weights)
-    except WeightsError as exc:
+        return sgan.load_default_predictor(weights)
+    except sgan.WeightsError as exc:
         raise UsageError(str(exc)) from None

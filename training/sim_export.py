@@ -23,6 +23,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from planner.state import Command
+from sim.backend import SimBackend
+from sim.scenarios import ScenarioError
+
 STEP_S = 0.4
 """Sampling period of the exported tracks [s] (ETH/UCY annotation rate)."""
 
@@ -43,9 +47,6 @@ def export_sim_tracks(
     Raises:
         sim.scenarios.ScenarioError: unknown scenario or bad parameter.
     """
-    from planner.state import Command
-    from sim.backend import SimBackend
-
     rows: list[str] = []
     frame = 0
     steps = int(round(duration_s / STEP_S))
@@ -67,8 +68,6 @@ def export_sim_tracks(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (``python -m training.sim_export``)."""
-    from sim.scenarios import ScenarioError
-
     parser = argparse.ArgumentParser(description="export simulator crowds as ETH/UCY-format tracks")
     parser.add_argument("--scenario", default="hallway-50")
     parser.add_argument("--seeds", type=int, default=1, help="runs with seeds 0..N-1")

@@ -51,6 +51,7 @@ def run_highway_episode(
 ) -> HighwayEpisodeResult:
     """Run one laned episode in highway-env with ``planner`` (see ``experiments.highway.episode``)."""
     require_highway()
+    # optional dependency: the episode imports highway-env and gymnasium (checked just above)
     from experiments.highway.episode import run_highway_episode as run
 
     return run(planner, settings or HighwayLanedConfig(), seed=seed, on_tick=on_tick)

@@ -30,7 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from experiments.highway import run_highway_episode
 from experiments.highway.config import HighwayLanedConfig
+from planner.registry import make_planner
 from planner.state import Observation, PlanResult
 
 #: Agents whose centre is this close to the robot's are recorded [m].
@@ -149,8 +151,6 @@ class _Recorder:
 
 def trace_highway_episode(planner: Any, settings: HighwayLanedConfig, *, seed: int = 0) -> HighwayTrace:
     """Run one episode (``experiments.highway.run_highway_episode``) and record every tick."""
-    from experiments.highway import run_highway_episode
-
     recorder = _Recorder(settings)
     result = run_highway_episode(planner, settings, seed=seed, on_tick=recorder)
     return HighwayTrace(recorder.ticks, dict(result.metrics), settings)
@@ -214,8 +214,6 @@ def collision_summary(trace: HighwayTrace, lookback_s: float = 1.0) -> dict[str,
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m experiments.highway.trace``: trace one episode, write JSON lines, print the crash."""
-    from planner.registry import make_planner
-
     parser = argparse.ArgumentParser(prog="python -m experiments.highway.trace", description=main.__doc__)
     parser.add_argument("--planner", default="peek")
     parser.add_argument("--seed", type=int, default=0)

@@ -22,12 +22,19 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from experiments.episode import perception_from_args
 from experiments.errors import UsageError
+from experiments.highway import require_highway
 from experiments.sweeps import perception_figure, plots, summary
 from experiments.sweeps.config import ConfigError, EpisodeConfig, predictor_arms, rear_model_arms
 from experiments.sweeps.figures import FIGURES, VARY_CHOICES, Figure, SweepOptions
 from experiments.sweeps.runner import SweepReport, run_sweep
 from experiments.sweeps.stats import Row
+from perception import perception_spec
+from planner.config import PlannerParams
+from planner.prediction.factory import PREDICTORS
+from planner.prediction.rear_yield import REAR_MODELS
+from planner.registry import available_planners, make_planner, uses_predictor
 
 
 @dataclass
@@ -56,8 +63,6 @@ PLOTTERS: dict[str, Callable[[Sequence[Row], Path], None]] = {
 
 def _peek_weights() -> tuple[float, float]:
     """The peek planner's default c1 and c3 (R1 scales both)."""
-    from planner.registry import make_planner
-
     planner = make_planner("peek")
     for attr in ("params", "config", "parameters"):
         params = getattr(planner, attr, None)
@@ -68,12 +73,8 @@ def _peek_weights() -> tuple[float, float]:
 
 def _available(env: str) -> tuple[set[str], set[str] | None]:
     """Planners that can be built, and scenario names (None: any name, checked by the env)."""
-    from planner.registry import available_planners
-
     planners = set(available_planners())
     if env == "highway":
-        from experiments.highway import require_highway
-
         try:
             require_highway()
         except ImportError as exc:
@@ -211,10 +212,6 @@ def sweep(
 
 
 def _with_predictor_arms(configs: list[EpisodeConfig], predictors: Sequence[str]) -> list[EpisodeConfig]:
-    from planner.config import PlannerParams
-    from planner.prediction.factory import PREDICTORS
-    from planner.registry import uses_predictor
-
     unknown = [p for p in predictors if p not in PREDICTORS]
     if unknown:
         raise UsageError(f"unknown predictor(s) {', '.join(unknown)}; valid predictors: {', '.join(PREDICTORS)}")
@@ -225,9 +222,6 @@ def _with_predictor_arms(configs: list[EpisodeConfig], predictors: Sequence[str]
 
 
 def _with_rear_model_arms(configs: list[EpisodeConfig], rear_models: Sequence[str]) -> list[EpisodeConfig]:
-    from planner.prediction.rear_yield import REAR_MODELS
-    from planner.registry import uses_predictor
-
     unknown = [m for m in rear_models if m not in REAR_MODELS]
     if unknown:
         raise UsageError(f"unknown rear model(s) {', '.join(unknown)}; valid rear models: {', '.join(REAR_MODELS)}")
@@ -260,9 +254,6 @@ def _names(text: str | None, flag: str = "--scenarios") -> tuple[str, ...] | Non
 
 def _perception(args: argparse.Namespace) -> str | None:
     """``--perception`` and its fault options as a ``perception_spec`` text (None: truth)."""
-    from experiments.episode import perception_from_args
-    from perception import perception_spec
-
     try:
         config = perception_from_args(args)
     except ValueError as exc:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from experiments.sweeps.config import EpisodeConfig
+from perception import FaultParams, parse_perception_spec, perception_spec
 
 
 @dataclass(frozen=True)
@@ -284,15 +285,15 @@ def _emergence(opts: SweepOptions) -> list[EpisodeConfig]:
     ]
 
 
+#: the missed-detection rates of the curves (0.1 is the evidence runs' default)
+MISS_RATES = (0.0, 0.1, 0.2, 0.3, 0.4)
+MISS_RATES_QUICK = (0.1, 0.4)
 #: the perception figure (issue 33): the standard hallway and the occlusion scenes
 PERCEPTION_SCENARIOS = ("hallway-50", *OCCLUSION_SCENARIOS)
 PERCEPTION_SCENARIOS_QUICK = ("hallway-25", "occluded-oncoming")
 
 
 def _perception(opts: SweepOptions) -> list[EpisodeConfig]:
-    from experiments.sweeps.perception_figure import MISS_RATES, MISS_RATES_QUICK
-    from perception import FaultParams, parse_perception_spec, perception_spec
-
     base = FaultParams() if opts.perception is None else parse_perception_spec(opts.perception).faults
     rates = opts.miss_rates if opts.miss_rates is not None else (MISS_RATES_QUICK if opts.quick else MISS_RATES)
     specs = [None] + [perception_spec(replace(base, miss_rate=m)) for m in rates]

@@ -1,7 +1,7 @@
 """The perception figure (issue 33, item 5): peek on the lidar tracker that fails, against truth.
 
 Arms: ``truth`` (the simulator's visible humans, today's path) and the tracker
-at missed-detection rates ``MISS_RATES`` (the other faults at their defaults:
+at missed-detection rates ``figures.MISS_RATES`` (the other faults at their defaults:
 0.05 false positives per scan, 0.05 m noise, 0.1 s latency), on hallway-50
 and the occlusion scenes. The plot draws contacts and time to goal against
 the missed-detection rate, truth as a dashed line; the summary tabulates them
@@ -24,9 +24,6 @@ from matplotlib.figure import Figure
 from experiments.sweeps.stats import Row, bootstrap_mean, bootstrap_ratio, time_to_goal
 from perception import FaultParams, parse_perception_spec
 
-#: the missed-detection rates of the curves (0.1 is the evidence runs' default)
-MISS_RATES = (0.0, 0.1, 0.2, 0.3, 0.4)
-MISS_RATES_QUICK = (0.1, 0.4)
 #: the default faults' missed-detection rate, the arm the rule judges
 DEFAULT_MISS = FaultParams().miss_rate
 #: time to goal with the tracker at most this times truth's (paired successes)

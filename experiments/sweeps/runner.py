@@ -35,7 +35,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from experiments.episode import run_episode
+from experiments.highway import HighwayLanedConfig, run_highway_episode
 from experiments.sweeps.config import EpisodeConfig
+from perception import parse_perception_spec
+from planner.registry import make_episode_planner
 
 #: how often a waiting local run checks its stop event [s]
 STOP_POLL_S = 0.2
@@ -130,10 +134,6 @@ def maneuver_timeline(labels: Sequence[str], dt_s: float) -> str:
 
 
 def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
-    from experiments.episode import run_episode
-    from perception import parse_perception_spec
-    from planner.registry import make_episode_planner
-
     planner = make_episode_planner(config.planner, config.seed, **config.params, **config.planner_choices)
     result = run_episode(
         config.scenario,
@@ -157,9 +157,6 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
 
 
 def _run_highway(config: EpisodeConfig) -> dict[str, Any]:
-    from experiments.highway import HighwayLanedConfig, run_highway_episode
-    from planner.registry import make_episode_planner
-
     planner = make_episode_planner(config.planner, config.seed, **config.params, **config.planner_choices)
     settings = HighwayLanedConfig()
     if config.max_time_s is not None:

@@ -31,6 +31,8 @@ from pydantic import (
 
 from experiments.names import PlannerName, ScenarioName
 from experiments.sweeps.config import EpisodeConfig
+from planner.registry import make_planner
+from sim.scenarios import make_scenario
 
 #: seeds at or above this are the evaluation range (docs/RESULTS.md) and refused
 MAX_TUNING_SEED = 1000
@@ -91,8 +93,6 @@ class ParamRange(BaseModel):
 @lru_cache(maxsize=16)
 def _default_params(planner: str) -> tuple[type[BaseModel], tuple[tuple[str, Any], ...]] | None:
     """The planner's parameter model and its default values (None: the planner has none)."""
-    from planner.registry import make_planner
-
     params = getattr(make_planner(planner), "params", None)
     if not isinstance(params, BaseModel):
         return None
@@ -235,8 +235,6 @@ class TuningSpec(BaseModel):
 
 @lru_cache(maxsize=4096)
 def _scenario_limit_s(scenario: str, seed: int, human_speed_mps: float | None) -> float:
-    from sim.scenarios import make_scenario
-
     return float(make_scenario(scenario, seed=seed, human_speed=human_speed_mps).max_time_s)
 
 

@@ -161,6 +161,7 @@ class CadrlPlanner:
         self._load_error = ""
         self.meta: dict[str, Any] = {}
         if self._value is None:
+            # start-up cost: cadrl_value imports torch, needed only when no value network is passed in
             from planner.baselines.cadrl_value import DEFAULT_WEIGHTS, load_weights
 
             path = Path(weights) if weights is not None else DEFAULT_WEIGHTS

@@ -70,6 +70,7 @@ from planner.fast import base as kernels
 from planner.peek_pass import PeekPassPlanner
 from planner.primitives import OMEGA, Limits, PrimitiveLibrary, V, rollout
 from planner.state import Command, Maneuver, Observation, PlanResult, RobotState
+from planner.synthetic import Walker, hallway_observation
 
 __all__ = ["DEFER_LABELS", "STALL_SPEED_MPS", "DistilledPlanner", "make_distilled_planner", "plan_class"]
 
@@ -137,8 +138,6 @@ class DistilledPlanner(PeekPassPlanner):
         if _guard_warm or not kernels.compiled():
             return
         _guard_warm = True
-        from planner.synthetic import Walker, hallway_observation
-
         walkers = (Walker(12.0, -0.75, 0.5, 0.0), Walker(15.0, 0.75, -1.0, 0.0))
         obs = hallway_observation(RobotState(10.0, -0.75, 0.0, 2.0), walkers, goal_x_m=48.0, track_hidden=True)
         params = self.params
