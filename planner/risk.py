@@ -472,11 +472,11 @@ def sample_unseen_humans(
     turn = rng.uniform(-spread_rad, spread_rad, size=count)
     fraction = rng.uniform(min_speed_fraction, 1.0, size=count)
     cells = (rows[pick], cols[pick], near_rows[pick], near_cols[pick])
-    walk = _psi_walks_compiled if compiled_transform and kernels.numba is not None else _psi_walks_numpy
-    return walk(local, eye_W, cells, jitter, toward, turn, fraction, top_speed_mps, horizon_steps, dt_s)
+    return _psi_walks(local, eye_W, cells, jitter, toward, turn, fraction, top_speed_mps, horizon_steps, dt_s,
+                      compiled=compiled_transform and kernels.numba is not None)
 
 
-def _psi_walks_compiled(
+def _psi_walks(
     local: LocalMap,
     eye_W: np.ndarray,
     cells: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
@@ -487,29 +487,18 @@ def _psi_walks_compiled(
     top_speed_mps: float,
     horizon_steps: int,
     dt_s: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """``_psi_walks_numpy``'s walk in one compiled loop (the guard's, ``planner.fast.risk.psi_walks``)."""
-    g = local.grid
-    return fast.psi_walks(
-        *cells, jitter, toward, turn_rad, speed_fraction, np.asarray(eye_W, dtype=float), g.origin_x_m, g.origin_y_m,
-        g.resolution_m, top_speed_mps, dt_s, horizon_steps, local.clearance_m,
-    )
-
-
-def _psi_walks_numpy(
-    local: LocalMap,
-    eye_W: np.ndarray,
-    cells: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    jitter: np.ndarray,
-    toward: np.ndarray,
-    turn_rad: np.ndarray,
-    speed_fraction: np.ndarray,
-    top_speed_mps: float,
-    horizon_steps: int,
-    dt_s: float,
+    *,
+    compiled: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(start (P, 2), path (P, T, 2))`` [m] of ``sample_unseen_humans``'s walkers from their drawn
-    ``cells`` (start row and column, nearest seen row and column) and noise, in numpy."""
+    ``cells`` (start row and column, nearest seen row and column) and noise, in numpy; with
+    ``compiled``, the same walk in one compiled loop (the guard's, ``planner.fast.risk.psi_walks``)."""
+    if compiled:
+        g = local.grid
+        return fast.psi_walks(
+            *cells, jitter, toward, turn_rad, speed_fraction, np.asarray(eye_W, dtype=float), g.origin_x_m,
+            g.origin_y_m, g.resolution_m, top_speed_mps, dt_s, horizon_steps, local.clearance_m,
+        )
     start_row, start_col, near_row, near_col = cells
     res = local.grid.resolution_m
     xs, ys = local.grid.cell_centres()

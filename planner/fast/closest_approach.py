@@ -49,36 +49,6 @@ if numba is not None:
         return out
 
     @numba.njit(cache=True, nogil=True)
-    def _pair_steps_numba(cx, cy, hx, hy, w, ca, pb, contact, band):  # type: ignore[no-untyped-def]
-        k_pairs, t_steps = ca.size, cx.shape[1]
-        per_step = np.zeros((k_pairs, t_steps), dtype=np.float32)
-        last = np.zeros(k_pairs, dtype=np.int64)
-        for k in range(k_pairs):
-            a, b = ca[k], pb[k]
-            for t in range(t_steps):
-                dx = cx[a, t] - hx[b, t]
-                dy = cy[a, t] - hy[b, t]
-                v = kernel_at(dx * dx + dy * dy, contact, band) * w[a, t]
-                per_step[k, t] = v
-                if v > 0.0:
-                    last[k] = t + 1
-        return per_step, last
-
-    @numba.njit(cache=True, nogil=True)
-    def _capped_max_numba(per_step, cutoff):  # type: ignore[no-untyped-def]
-        out = np.zeros(per_step.shape[0], dtype=np.float32)
-        for k in range(per_step.shape[0]):
-            best = np.float32(0.0)
-            for t in range(per_step.shape[1]):
-                if t + 1 >= cutoff[k]:
-                    break
-                if per_step[k, t] > best:
-                    best = per_step[k, t]
-            out[k] = best
-        return out
-
-
-    @numba.njit(cache=True, nogil=True)
     def _pruned_compiled(cand_xy, other_xy, reach_m, margin_m, k, rep):  # type: ignore[no-untyped-def]
         n, t_steps = cand_xy.shape[0], cand_xy.shape[1]
         m = other_xy.shape[0]

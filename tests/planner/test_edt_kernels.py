@@ -55,7 +55,7 @@ def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int) ->
     """``planner.fast.risk.psi_walks`` against the numpy walk of ``planner.risk`` from the same cells and draws."""
     from bench.planner import standard_scene
     from planner.fast import risk as fast_risk
-    from planner.risk import _psi_walks_numpy, sample_unseen_humans, unseen_in_reach
+    from planner.risk import _psi_walks, sample_unseen_humans, unseen_in_reach
 
     ctx = make_peek_planner().build_context(standard_scene(20, np.random.default_rng(seed), 0.1 * seed))
     p, local, eye = ctx.params, ctx.local, ctx.states[0, 0, :2]
@@ -73,8 +73,9 @@ def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int) ->
     turn = rng.uniform(-p.psi_spread_rad, p.psi_spread_rad, size=p.psi_samples)
     fraction = rng.uniform(p.psi_min_speed_fraction, 1.0, size=p.psi_samples)
     cells = (rows[pick], cols[pick], near_rows[pick], near_cols[pick])
-    start_np, path_np = _psi_walks_numpy(
-        local, eye, cells, jitter, toward, turn, fraction, p.human_top_speed_mps, p.horizon_steps, p.dt_s
+    start_np, path_np = _psi_walks(
+        local, eye, cells, jitter, toward, turn, fraction, p.human_top_speed_mps, p.horizon_steps, p.dt_s,
+        compiled=False,
     )
     g = local.grid
     start_fast, path_fast = fast_risk.psi_walks(

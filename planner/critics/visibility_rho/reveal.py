@@ -168,7 +168,7 @@ def _sees(
     return seen
 
 
-def _reveal_steps_numpy(
+def _reveal_steps(
     ca: np.ndarray,
     pb: np.ndarray,
     last: np.ndarray,
@@ -182,7 +182,15 @@ def _reveal_steps_numpy(
     prefix: SharedPrefix | None,
 ) -> np.ndarray:
     """``(K,)`` first check step at which each pair's candidate sees its hypothetical human (``T + 1``:
-    never), one numpy pass over the pairs still hidden per check step (the reference)."""
+    never), one numpy pass over the pairs still hidden per check step (the reference); on the fast
+    path the same passes, pair by pair, compiled (``planner.fast.critics.visibility_rho.reveal``)."""
+    if kernels.compiled():
+        walls = occluders.walls
+        return fast.reveal_steps(
+            ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders.centre_W,
+            occluders.radius_m, walls.start_W, walls.end_W, footprint.lidar_range_m,
+            footprint.camera_range_m, footprint.camera_half_fov_rad, check_every,
+        )
     t_steps = cand_xy.shape[1]
     p = psi_W.shape[0]
     reveal = np.full(ca.size, t_steps + 1, dtype=np.int64)
@@ -213,32 +221,6 @@ def _reveal_steps_numpy(
         )
         reveal[active[seen[inverse.reshape(-1)]]] = step
     return reveal
-
-
-def _reveal_steps(
-    ca: np.ndarray,
-    pb: np.ndarray,
-    last: np.ndarray,
-    stop_steps: np.ndarray,
-    cand_xy: np.ndarray,
-    cand_heading_rad: np.ndarray,
-    psi_W: np.ndarray,
-    occluders: Occluders,
-    footprint: Footprint,
-    check_every: int,
-    prefix: SharedPrefix | None,
-) -> np.ndarray:
-    """``_reveal_steps_numpy``'s steps; on the fast path the same passes, pair by pair, compiled."""
-    if kernels.compiled():
-        walls = occluders.walls
-        return fast.reveal_steps(
-            ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders.centre_W,
-            occluders.radius_m, walls.start_W, walls.end_W, footprint.lidar_range_m,
-            footprint.camera_range_m, footprint.camera_half_fov_rad, check_every,
-        )
-    return _reveal_steps_numpy(
-        ca, pb, last, stop_steps, cand_xy, cand_heading_rad, psi_W, occluders, footprint, check_every, prefix
-    )
 
 
 def _pairs_in_reach(
