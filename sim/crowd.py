@@ -26,6 +26,7 @@ would have had without the robot.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -183,7 +184,7 @@ class Crowd:
         hold_from_W: np.ndarray | None = None,
     ) -> None:
         self.hallway = hallway
-        self.kernels = kernels_base.resolve(kernels)
+        self.kernels = kernels_base.resolve(self.fixed_kernels or kernels)
         if self.kernels == "numba":
             fast_crowd.warm_up()
         self.grid_min_humans = crowd_grid.GRID_MIN_HUMANS
@@ -244,6 +245,13 @@ class Crowd:
         #: Whether any slot is oblivious or held (fixed at construction; those slots move kinematically).
         self._any_kinematic = bool(self.oblivious.any() or self.holding.any())
         self.velocities_W[self.holding] = 0.0
+        self._start_model()
+
+    #: The kernels a subclass always uses, whatever ``kernels`` says (None: ``kernels``).
+    fixed_kernels: ClassVar[str | None] = None
+
+    def _start_model(self) -> None:
+        """Called once, at the end of construction: a crowd model of its own (a subclass) starts here."""
 
     @property
     def size(self) -> int:

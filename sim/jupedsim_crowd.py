@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.crowd import WAYPOINT_REACHED_M, Crowd, CrowdParams
+from sim.crowd import WAYPOINT_REACHED_M, Crowd
 from sim.scene import Scenario, ScenarioError
 from sim.world import Hallway
 
@@ -113,29 +113,19 @@ class JuPedSimCrowd(Crowd):
 
     A ``sim.crowd.Crowd`` to the backend (same constructor, same arrays; slots,
     ids, parking and re-entry as there); ``step`` iterates JuPedSim instead of
-    the social force.
+    the social force. Held and oblivious walkers are not modelled
+    (``check_scenario`` refuses them).
     """
 
-    def __init__(
-        self,
-        hallway: Hallway,
-        positions_W: np.ndarray,
-        directions: np.ndarray,
-        desired_speeds_mps: np.ndarray,
-        lane_y_m: np.ndarray,
-        radii_m: np.ndarray,
-        rng: np.random.Generator,
-        params: CrowdParams | None = None,
-        respawn: bool = True,
-        routes: list[np.ndarray | None] | None = None,
-        depart_s: np.ndarray | None = None,
-    ) -> None:
-        super().__init__(hallway, positions_W, directions, desired_speeds_mps, lane_y_m, radii_m, rng,
-                         params=params, respawn=respawn, routes=routes, depart_s=depart_s, kernels="numpy")
+    #: The social force's compiled kernels are never run: JuPedSim moves the people.
+    fixed_kernels = "numpy"
+
+    def _start_model(self) -> None:
+        """Start the JuPedSim simulation and place every present person in it."""
         self.kernels = "jupedsim"
         n = self.size
         self.robot_lag_m = 0.0
-        self._polygon = walkable_polygon(hallway)
+        self._polygon = walkable_polygon(self.hallway)
         self._agent = np.full(n, -1, dtype=np.int64)  # JuPedSim agent id of each slot (-1: none)
         self._stage = np.full(n, -1, dtype=np.int64)  # current stage index within the slot's journey
         self._robot_agent = -1

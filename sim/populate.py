@@ -112,21 +112,11 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
         robot_by_sight=scenario.robot_by_sight,
         rear_walkers=scenario.rear_walkers,
     )
+    model = Crowd
     if scenario.crowd_model == "jupedsim":
-        check_scenario(scenario)
-        return JuPedSimCrowd(
-            hallway,
-            positions_W=np.column_stack([xs, ys]) if n else np.zeros((0, 2)),
-            directions=np.array(dirs),
-            desired_speeds_mps=np.array(speeds),
-            lane_y_m=np.array(lanes),
-            radii_m=np.full(n, r),
-            rng=rng,
-            params=params,
-            routes=routes if any(r is not None for r in routes) else None,
-            depart_s=np.array(departs) if n else None,
-        )
-    return Crowd(
+        check_scenario(scenario)  # no held or oblivious walkers: JuPedSim does not model them
+        model = JuPedSimCrowd
+    return model(
         hallway,
         positions_W=np.column_stack([xs, ys]) if n else np.zeros((0, 2)),
         directions=np.array(dirs),
