@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from planner.route_frame import route_frame
-from planner.state import Command, Maneuver, Observation, PlanResult, ScoredCandidate
+from planner.state import Command, Maneuver, Observation, PlanResult, ScoredCandidate, check_numbers
 
 
 @dataclass(frozen=True)
@@ -57,9 +57,7 @@ class FollowParams:
     horizon_s: float = 2.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            if not getattr(self, f.name) >= 0:
-                raise ValueError(f"{f.name} must be >= 0, got {getattr(self, f.name)}")
+        check_numbers(self, zero_ok=True)
 
 
 class FollowPlanner:

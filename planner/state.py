@@ -11,10 +11,10 @@ after construction.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass, field, fields
 from enum import StrEnum
-from typing import Protocol, TypeVar, runtime_checkable
+from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from pydantic import BaseModel
@@ -280,3 +280,32 @@ def validated_changes(params: P, changes: Mapping[str, object]) -> P:
     merged = params.model_dump()
     merged.update(changes)
     return type(params).model_validate(merged)
+
+
+def check_numbers(
+    params: Any,
+    *,
+    zero_ok: Collection[str] | bool = (),
+    fractions: Collection[str] = (),
+    skip: Collection[str] = (),
+) -> None:
+    """Refuse a parameter dataclass whose numbers are out of range (the baselines' and follow's ``__post_init__``).
+
+    Every number field (``bool`` and other types are left alone) must be > 0, or >= 0 where
+    ``zero_ok`` names it (True: every field), or in [0, 1] where ``fractions`` names it; the
+    fields in ``skip`` the caller checks itself. NaN is refused everywhere.
+
+    Raises: ValueError naming the first field out of range and its value.
+    """
+    for f in fields(params):
+        value = getattr(params, f.name)
+        if f.name in skip or isinstance(value, bool) or not isinstance(value, int | float):
+            continue
+        if f.name in fractions:
+            ok, rule = 0.0 <= value <= 1.0, "in [0, 1]"
+        elif zero_ok is True or (zero_ok is not False and f.name in zero_ok):
+            ok, rule = value >= 0, ">= 0"
+        else:
+            ok, rule = value > 0, "> 0"
+        if not ok:
+            raise ValueError(f"{f.name} must be {rule}, got {value}")

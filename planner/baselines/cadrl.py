@@ -42,7 +42,7 @@ Departures from the paper, and why:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -68,7 +68,7 @@ from planner.baselines.common import (
     rollout_twist,
     timed_plan,
 )
-from planner.state import Observation, PlanResult, ScoredCandidate
+from planner.state import Observation, PlanResult, ScoredCandidate, check_numbers
 
 
 @dataclass(frozen=True)
@@ -111,9 +111,7 @@ class CadrlParams:
             raise ValueError("gamma must be in (0, 1)")
         if not 0.0 <= self.epsilon <= 1.0:
             raise ValueError("epsilon must be in [0, 1]")
-        for f in fields(self):
-            if f.name not in {"gamma", "epsilon", "seed"} and not getattr(self, f.name) > 0:
-                raise ValueError(f"{f.name} must be > 0")
+        check_numbers(self, skip={"gamma", "epsilon", "seed"})
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,7 @@ Departures from the paper, and why:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -64,7 +64,7 @@ from planner.baselines.common import (
     timed_plan,
     wrap_angle,
 )
-from planner.state import HumanTrack, Observation, PlanResult, ScoredCandidate
+from planner.state import HumanTrack, Observation, PlanResult, ScoredCandidate, check_numbers
 
 
 @dataclass(frozen=True)
@@ -104,10 +104,7 @@ class HatebParams:
     weights: BandWeights = BandWeights()
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, int | float) and not isinstance(value, bool) and not value > 0:
-                raise ValueError(f"{f.name} must be > 0, got {value}")
+        check_numbers(self)
         if self.dt_min_s >= self.dt_max_s:
             raise ValueError("dt_min_s must be below dt_max_s")
 

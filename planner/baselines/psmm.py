@@ -50,7 +50,7 @@ Departures from the paper, and why:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -65,7 +65,7 @@ from planner.baselines.common import (
     timed_plan,
     track_velocity,
 )
-from planner.state import HumanTrack, Observation, PlanResult, ScoredCandidate
+from planner.state import HumanTrack, Observation, PlanResult, ScoredCandidate, check_numbers
 
 
 @dataclass(frozen=True)
@@ -125,16 +125,7 @@ class PsmmParams:
     horizon_steps: int = 15
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "anisotropy":
-                if not 0.0 <= value <= 1.0:
-                    raise ValueError("anisotropy must be in [0, 1]")
-            elif f.name in {"front_stretch", "proactive_gain", "pass_bias"}:
-                if value < 0:
-                    raise ValueError(f"{f.name} must be >= 0")
-            elif not value > 0:
-                raise ValueError(f"{f.name} must be > 0, got {value}")
+        check_numbers(self, zero_ok={"front_stretch", "proactive_gain", "pass_bias"}, fractions={"anisotropy"})
 
 
 class PsmmPlanner:
