@@ -1,25 +1,19 @@
-"""Risk terms: sample CVaR, collision losses against sampled humans, hypothetical humans Psi.
+"""Risk terms: sample CVaR, hypothetical humans Psi.
 
 Implements the risk side of Sharma & How, "Look Before You Leap: Socially
-Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV):
+Acceptable High-Speed Ground Robot Navigation in Crowded Hallways" (§IV); the
+tracked humans' p_coll^i lives with its critic, ``planner.critics.observed_humans.risk``:
 
 - ``cvar``: the sample conditional value-at-risk of Rockafellar & Uryasev
   (2000), ``CVaR_alpha(L) = min_z z + E[(L - z)+] / alpha``: for S equally likely
   samples it is the mean of the worst ``alpha * S`` of them, the boundary sample
   counted fractionally. alpha = 1 is the mean; small alpha looks at the worst
   cases (Majumdar & Pavone 2020 argue for CVaR as the risk metric in robotics).
-- ``human_risk_terms``: p_coll^i against each tracked human's predicted
-  samples, and the contact-only CVaR, from the pairwise kernels of
-  ``planner.closest_approach``.
 - ``sample_hypothetical_humans``: Psi, humans that may enter the seen region
   from the frontier, sampled uniformly along it with headings around the
   inward normal and speeds up to the human top speed, rolled forward at
   constant velocity; a human that would walk into a wall stops at its last
   free position (and still counts as a sample).
-- ``unseen_risk``: rho = max(0, CVaR_alpha_peek(loss over Psi) - eps_peek), where
-  a conflict weighs ``(v / v_max)^2`` (the robot's speed at the conflict, so a
-  slow peek is cheap and a blind fast pass is expensive) times
-  ``exp(-t / tau)`` (a later conflict leaves time to see and react).
 """
 
 from __future__ import annotations
@@ -29,18 +23,9 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import ndimage
 
-from planner.closest_approach import (
-    closest_approach_parts,
-    closest_approach_pruned,
-    hit_kernel,
-    min_d2_from_parts,
-    pairwise_max_loss,
-    reachable,
-)
 from planner.fast import base as kernels
 from planner.fast import risk as fast
 from planner.mapping import LocalMap
-from planner.primitives import SharedPrefix
 from planner.state import GridSpec
 
 
@@ -76,158 +61,6 @@ def cvar(losses: np.ndarray, alpha: float, axis: int = -1) -> np.ndarray:
         total = total + frac * part[..., s - whole - 1]
     return np.asarray(total / mass, dtype=float)
 
-
-def human_collision_probs(
-    cand_xy: np.ndarray,
-    samples_W: np.ndarray,
-    contact_m: np.ndarray,
-    band_m: float,
-    alpha_coll: float,
-    prefix: SharedPrefix | None = None,
-    band_weight: np.ndarray | None = None,
-    human_weight: np.ndarray | None = None,
-) -> np.ndarray:
-    """p_coll^i for every candidate and tracked human: CVaR over the human's samples.
-
-    The first output of ``human_risk_terms``; see there for the arguments.
-
-    Returns:
-        ``(N, H)`` in [0, 1].
-    """
-    return human_risk_terms(
-        cand_xy, samples_W, contact_m, band_m, alpha_coll, prefix, band_weight, human_weight
-    )[0]
-
-
-def human_risk_terms(
-    cand_xy: np.ndarray,
-    samples_W: np.ndarray,
-    contact_m: np.ndarray,
-    band_m: float,
-    alpha_coll: float,
-    prefix: SharedPrefix | None = None,
-    band_weight: np.ndarray | None = None,
-    human_weight: np.ndarray | None = None,
-    alpha_contact: float = 1.0,
-    compiled_pairs: bool = False,
-) -> tuple[np.ndarray, np.ndarray]:
-    """p_coll^i (contact or band) and the contact-only CVaR, per candidate and tracked human.
-
-    A sample's loss is 1 when it touches the candidate's body at some step; otherwise
-    the soft band's kernel times ``max(band_weight[t], human_weight[i])``: the
-    band counts in full when the robot or the human moves fast, and little when a
-    robot creeps past a standing human. The contact CVaR counts touching samples only.
-
-    Args:
-        cand_xy: ``(N, T, 2)`` [m] candidate positions at steps 1..T.
-        samples_W: ``(H, S, T, 2)`` [m] predicted samples.
-        contact_m: ``(H,)`` [m] contact distance (robot radius + human radius).
-        band_m: soft band beyond contact [m] (personal space).
-        alpha_coll: CVaR level over the S samples.
-        prefix: candidates known to coincide over their first steps.
-        band_weight: ``(N, T)`` weight of the band at each step (None: 1); contact always counts 1.
-        human_weight: ``(H,)`` least weight of each human's band (None: 0), used with ``band_weight``.
-        alpha_contact: CVaR level of the contact-only term (1: the fraction of samples that touch).
-        compiled_pairs: on the fast path, the guard's compiled pair search (``planner.closest_approach.closest_approach_pruned``).
-
-    Returns:
-        ``(p_coll (N, H), p_contact (N, H))``, both in [0, 1].
-    """
-    n = cand_xy.shape[0]
-    h, s = samples_W.shape[:2]
-    if h == 0:
-        return np.zeros((n, 0)), np.zeros((n, 0))
-    if kernels.compiled() and n and band_m > 0.0:
-        # The distance-pruned compiled loop (human_risk_pruned); below, the numpy reference.
-        return human_risk_pruned(
-            cand_xy, samples_W, contact_m, band_m, alpha_coll, prefix, band_weight, human_weight, alpha_contact,
-            compiled_pairs=compiled_pairs,
-        )
-    out = np.zeros((n, h))
-    touch = np.zeros((n, h))
-    # Humans share contact distances in practice; group them to batch the pair search.
-    for radius in np.unique(contact_m):
-        idx = np.nonzero(contact_m == radius)[0]
-        flat = samples_W[idx].reshape(idx.size * s, samples_W.shape[2], 2)
-        parts = closest_approach_parts(cand_xy, flat, prefix)
-        d2 = min_d2_from_parts(parts, prefix)
-        hit = hit_kernel(d2, float(radius), 0.0)
-        if band_weight is None:
-            loss = hit_kernel(d2, float(radius), band_m)
-        else:
-            loss = pairwise_max_loss(
-                cand_xy, flat, float(radius), band_m, weight=band_weight, prefix=prefix, parts=parts
-            )
-            np.maximum(loss, hit, out=loss)
-            if human_weight is not None:
-                per_sample = np.repeat(np.asarray(human_weight, dtype=np.float32)[idx], s)
-                np.maximum(loss, hit_kernel(d2, float(radius), band_m) * per_sample[None, :], out=loss)
-        for values, dest, alpha in ((loss, out, alpha_coll), (hit, touch, alpha_contact)):
-            values = values.reshape(n, idx.size, s)
-            # Only (candidate, human) rows with some loss need the CVaR; the rest are 0.
-            risky = values.max(axis=-1) > 0.0
-            block = np.zeros((n, idx.size))
-            if risky.any():
-                block[risky] = cvar(values[risky], alpha, axis=-1)
-            dest[:, idx] = block
-    return out, touch
-
-
-
-def human_risk_pruned(
-    cand_xy: np.ndarray,
-    samples_W: np.ndarray,
-    contact_m: np.ndarray,
-    band_m: float,
-    alpha_coll: float,
-    prefix: SharedPrefix | None,
-    band_weight: np.ndarray | None,
-    human_weight: np.ndarray | None,
-    alpha_contact: float,
-    compiled_pairs: bool = False,
-) -> tuple[np.ndarray, np.ndarray]:
-    """``planner.risk.human_risk_terms`` (same arguments; ``band_m > 0``) by the pruned, fused loop.
-
-    The fast path of the tracked-human risk: drops the sampled trajectories that stay farther than
-    the reach plus ``planner.closest_approach.PRUNE_MARGIN_M`` from the box around all candidates at
-    every step (their pairs' kernels are exactly 0 in the reference: the 1 cm margin covers the
-    float32 rounding of its squared distances, about 1e-5 m^2), forms the closest approach of the
-    rest exactly as the reference does, and fuses everything after it into one compiled loop
-    (``planner.fast.risk.human_risk``).
-
-    ``compiled_pairs``: prune and form the closest approach in
-    ``planner.closest_approach.closest_approach_pruned``'s one compiled loop (the ``distilled``
-    guard; float64 distances, so not bit-equal).
-    """
-    n, t_steps = cand_xy.shape[:2]
-    h, s = samples_W.shape[:2]
-    flat = samples_W.reshape(h * s, t_steps, 2)
-    contact = np.asarray(contact_m, dtype=np.float64)
-    if compiled_pairs:
-        kept, (rest, shared, k) = closest_approach_pruned(cand_xy, flat, float(contact.max()) + band_m, prefix)
-    else:
-        kept = reachable(cand_xy, flat, float(contact.max()) + band_m)
-    if kept.size == 0:
-        return np.zeros((n, h)), np.zeros((n, h))
-    if not compiled_pairs:
-        rest, shared, k = closest_approach_parts(cand_xy, flat[kept], prefix)
-    np.maximum(rest, 0.0, out=rest)
-    if shared is None or prefix is None:
-        shared, group, k = np.zeros((1, kept.size), np.float32), np.zeros(n, np.int64), 0
-        rep = np.zeros(1, np.int64)
-    else:
-        np.maximum(shared, 0.0, out=shared)
-        group, rep = prefix.group.astype(np.int64), prefix.representative.astype(np.int64)
-    use_bw = band_weight is not None
-    f32 = np.float32
-    cx, cy = (np.ascontiguousarray(cand_xy[..., i], dtype=f32) for i in (0, 1))
-    ox, oy = (np.ascontiguousarray(flat[..., i], dtype=f32) for i in (0, 1))
-    bw = np.ascontiguousarray(band_weight, dtype=f32) if use_bw else np.zeros((n, t_steps), f32)
-    hw = np.asarray(human_weight, dtype=f32) if (use_bw and human_weight is not None) else np.zeros(0, f32)
-    return fast.human_risk(
-        rest, shared, group, rep, int(k), kept, (kept // s).astype(np.int64), s, h, contact, float(band_m),
-        cx, cy, ox, oy, bw, hw, use_bw, bool(bw.size == 0 or bw.max() <= 1.0), float(alpha_coll), float(alpha_contact),
-    )
 
 def sample_hypothetical_humans(
     frontier_W: np.ndarray,
@@ -320,48 +153,6 @@ def stop_at_walls(
     step_end = (np.arange(t_steps) + 1) * sub - 1  # fine index of each step's end point
     stopped = step_end[None, :] >= first[:, None]  # (P, T)
     return np.where(stopped[..., None], last_free[:, None, :], path_W)
-
-
-def unseen_risk(
-    cand_xy: np.ndarray,
-    cand_speed: np.ndarray,
-    psi_W: np.ndarray,
-    contact_m: float,
-    band_m: float,
-    v_ref_mps: float,
-    time_constant_s: float,
-    dt_s: float,
-    alpha_peek: float,
-    eps_peek: float,
-    prefix: SharedPrefix | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """rho for every candidate, and the CVaR it came from.
-
-    Args:
-        cand_xy: ``(N, T, 2)`` [m] candidate positions at steps 1..T.
-        cand_speed: ``(N, T)`` [m/s] candidate speeds at the same steps.
-        psi_W: ``(P, T, 2)`` [m] hypothetical-human rollouts.
-        contact_m: robot radius + hypothetical human radius [m].
-        band_m: soft band beyond contact [m].
-        v_ref_mps: speed at which a conflict costs its full loss (the robot's top speed).
-        time_constant_s: conflicts at time t weigh ``exp(-t / tau)``.
-        dt_s: step [s].
-        alpha_peek, eps_peek: CVaR level and tolerance.
-        prefix: candidates known to coincide over their first steps.
-
-    Returns:
-        ``(rho (N,), cvar (N,))``.
-    """
-    n, t_steps = cand_speed.shape
-    if psi_W.shape[0] == 0:
-        zeros = np.zeros(n)
-        return zeros, zeros
-    times = dt_s * np.arange(1, t_steps + 1)
-    speed_factor = np.clip(cand_speed / max(v_ref_mps, 1e-6), 0.0, None) ** 2
-    weight = speed_factor * np.exp(-times / time_constant_s)[None, :]
-    loss = pairwise_max_loss(cand_xy, psi_W, contact_m, band_m, weight=weight, prefix=prefix)
-    risk = cvar(loss, alpha_peek, axis=-1)
-    return np.maximum(0.0, risk - eps_peek), risk
 
 
 def nearest_cells(target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -11,7 +11,9 @@ structure) and sums the critics' scores.
 Parameters stay flat fields of ``planner.config.PlannerParams`` (the names the
 dashboard PATCHes, the CLI and the tests use); a critic declares which of them
 it reads, and a declaration that names no field fails when the class is
-defined.
+defined. It reads them through a typed view of its own (a ``CriticParams``
+dataclass, as Nav2 MPPI's critics read theirs under their own name), built once
+per tick: ``ctx.shared(GoalParams.of_tick)``.
 """
 
 from __future__ import annotations
@@ -19,8 +21,8 @@ from __future__ import annotations
 import functools
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any, ClassVar, TypeVar
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar, Self, TypeVar
 
 import numpy as np
 
@@ -136,19 +138,46 @@ class TickContext:
         return result
 
 
+@dataclass(frozen=True)
+class CriticParams:
+    """A critic's typed view of the ``PlannerParams`` it reads (subclass it as a frozen dataclass).
+
+    Each field is named as the ``PlannerParams`` field (or derived property, such as
+    ``horizon_steps``) it copies, so the view is built from the names alone.
+    """
+
+    @classmethod
+    def of(cls, p: PlannerParams) -> Self:
+        """The view of ``p``."""
+        return cls(**{f.name: getattr(p, f.name) for f in fields(cls)})
+
+    @classmethod
+    def of_tick(cls, ctx: TickContext) -> Self:
+        """The view of the tick's parameters; call through ``ctx.shared(View.of_tick)``."""
+        return cls.of(ctx.params)
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The names of the view, in its order."""
+        return tuple(f.name for f in fields(cls))
+
+
 class Critic(ABC):
     """One weighted cost term over every candidate.
 
     Class attributes:
         name: key of the term in ``ScoredCandidate.terms`` and ``PeekPassPlanner.last_terms``.
         weight: the ``PlannerParams`` field that weighs the term.
-        params: every ``PlannerParams`` field the term reads, ``weight`` included.
+        params: every ``PlannerParams`` field the term owns, ``weight`` included.
+        view: the typed view the term reads its parameters through (``params`` and any
+            shared ones, such as ``dt_s``).
         uses_frontier_psi: the term reads ``TickContext.psi_W``.
     """
 
     name: ClassVar[str]
     weight: ClassVar[str]
     params: ClassVar[tuple[str, ...]]
+    view: ClassVar[type[CriticParams]]
     #: Whether the term scores ``TickContext.psi_W`` (the frontier Psi); the planner samples it only then.
     uses_frontier_psi: ClassVar[bool] = False
 
@@ -159,6 +188,15 @@ class Critic(ABC):
             raise TypeError(f"critic {cls.__name__} declares unknown PlannerParams fields {unknown}")
         if cls.weight not in cls.params:
             raise TypeError(f"critic {cls.__name__} must declare its weight {cls.weight!r} among its params")
+        unread = [p for p in cls.params if p not in cls.view.names()]
+        if unread:
+            raise TypeError(f"critic {cls.__name__} declares params its view {cls.view.__name__} lacks: {unread}")
+        readable = set(PlannerParams.model_fields) | {
+            n for n, member in vars(PlannerParams).items() if isinstance(member, property)
+        }
+        foreign = [n for n in cls.view.names() if n not in readable]
+        if foreign:
+            raise TypeError(f"view {cls.view.__name__} of critic {cls.__name__} names no PlannerParams field: {foreign}")
 
     @abstractmethod
     def score(self, ctx: TickContext) -> np.ndarray:

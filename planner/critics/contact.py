@@ -10,10 +10,25 @@ term, in one pass over the pairwise distances.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from planner.critics.base import Critic, TickContext
+from planner.critics.base import Critic, CriticParams, TickContext
 from planner.critics.observed_humans import observed_human_risk
+
+
+@dataclass(frozen=True)
+class ContactParams(CriticParams):
+    """What ``c_contact`` times the contact CVaR reads.
+
+    Attributes:
+        c_contact: weight of the term.
+        alpha_contact: CVaR level of the contact-only term (computed with the observed humans' risk).
+    """
+
+    c_contact: float
+    alpha_contact: float
 
 
 class ContactCritic(Critic):
@@ -22,6 +37,7 @@ class ContactCritic(Critic):
     name = "contact"
     weight = "c_contact"
     params = ("c_contact", "alpha_contact")
+    view = ContactParams
 
     def score(self, ctx: TickContext) -> np.ndarray:
-        return ctx.params.c_contact * ctx.shared(observed_human_risk).p_contact
+        return ctx.shared(ContactParams.of_tick).c_contact * ctx.shared(observed_human_risk).p_contact

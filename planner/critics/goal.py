@@ -8,9 +8,11 @@ the squared distance when the gain is None), to the goal pulled to at most
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from planner.critics.base import Critic, TickContext
+from planner.critics.base import Critic, CriticParams, TickContext
 from planner.fast import base as kernels
 from planner.fast.critics import goal as fast
 
@@ -32,13 +34,27 @@ def goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -
     return np.asarray(linear_gain_m * np.sqrt(squared).mean(axis=1), dtype=float)
 
 
+@dataclass(frozen=True)
+class GoalParams(CriticParams):
+    """What ``c1 goal_cost`` reads (the meaning of each is ``PlannerParams``').
+
+    Attributes:
+        c1: weight of the term.
+        goal_linear_gain_m: None for the squared distance, else the gain of the distance [m].
+    """
+
+    c1: float
+    goal_linear_gain_m: float | None
+
+
 class GoalCritic(Critic):
     """``c1 * goal_cost`` towards the local goal."""
 
     name = "goal"
     weight = "c1"
     params = ("c1", "goal_linear_gain_m")
+    view = GoalParams
 
     def score(self, ctx: TickContext) -> np.ndarray:
-        p = ctx.params
+        p = ctx.shared(GoalParams.of_tick)
         return p.c1 * goal_cost(ctx.xy, ctx.local_goal_W, p.goal_linear_gain_m)

@@ -9,9 +9,11 @@ distance within 3 s) and stays stopped.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from planner.critics.base import Critic, TickContext
+from planner.critics.base import Critic, CriticParams, TickContext
 from planner.primitives import THETA
 
 
@@ -31,12 +33,24 @@ def heading_error_cost(final: np.ndarray, goal_W: np.ndarray) -> np.ndarray:
     return np.asarray(np.maximum(0.0, -np.cos(final[:, THETA] - bearing)) * fade, dtype=float)
 
 
+@dataclass(frozen=True)
+class HeadingParams(CriticParams):
+    """What ``c_heading heading_error_cost`` reads.
+
+    Attributes:
+        c_heading: weight of the term.
+    """
+
+    c_heading: float
+
+
 class HeadingCritic(Critic):
     """``c_heading * heading_error_cost`` of the final rollout row."""
 
     name = "heading"
     weight = "c_heading"
     params = ("c_heading",)
+    view = HeadingParams
 
     def score(self, ctx: TickContext) -> np.ndarray:
-        return ctx.params.c_heading * heading_error_cost(ctx.states[:, -1], ctx.local_goal_W)
+        return ctx.shared(HeadingParams.of_tick).c_heading * heading_error_cost(ctx.states[:, -1], ctx.local_goal_W)

@@ -9,9 +9,22 @@ reaches 1 hits a wall and is infeasible whatever the other terms say.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from planner.critics.base import Critic, TickContext
+from planner.critics.base import Critic, CriticParams, TickContext
+
+
+@dataclass(frozen=True)
+class StaticParams(CriticParams):
+    """What ``c2 p_coll^0`` reads.
+
+    Attributes:
+        c2: weight of the term (shared with the observed humans' term).
+    """
+
+    c2: float
 
 
 class StaticObstacleCritic(Critic):
@@ -20,6 +33,7 @@ class StaticObstacleCritic(Critic):
     name = "static"
     weight = "c2"
     params = ("c2",)
+    view = StaticParams
 
     def score(self, ctx: TickContext) -> np.ndarray:
-        return ctx.params.c2 * ctx.p_static
+        return ctx.shared(StaticParams.of_tick).c2 * ctx.p_static

@@ -10,7 +10,9 @@ import pytest
 
 from planner.config import PlannerParams
 from planner.critics import CRITICS, NOPEEK_CRITICS, Critic, TickContext
-from planner.critics.goal import GoalCritic
+from planner.critics.base import CriticParams
+from planner.critics.goal import GoalCritic, GoalParams
+from planner.critics.heading import HeadingParams
 from planner.critics.observed_humans import observed_human_risk
 from planner.peek_pass import PeekPassPlanner
 from planner.state import Observation, RobotState
@@ -54,6 +56,39 @@ def test_every_cost_parameter_is_declared_by_a_critic_and_every_declaration_is_a
     assert declared <= set(PlannerParams.model_fields)
     for critic in CRITICS:
         assert critic.weight in critic.params
+
+
+def test_every_critic_reads_its_own_parameters_through_a_typed_view() -> None:
+    params = PlannerParams().with_changes({"c1": 2.5, "alpha_contact": 0.3, "psi_time_constant_s": 1.7})
+    views = {}
+    for critic in CRITICS + NOPEEK_CRITICS:
+        names = critic.view.names()
+        assert set(critic.params) <= set(names), critic.name
+        view = critic.view.of(params)
+        assert dataclasses.is_dataclass(view) and isinstance(view, CriticParams)
+        assert dataclasses.asdict(view) == {n: getattr(params, n) for n in names}
+        views[critic.name] = type(view).__name__
+    assert views == {"goal": "GoalParams", "heading": "HeadingParams", "static": "StaticParams",
+                     "human": "HumanParams", "contact": "ContactParams", "rho": "UnseenSpaceParams"}
+    assert [type(c.view.of(params)).__name__ for c in CRITICS][-1] == "RhoParams"
+
+
+def test_a_view_is_built_once_per_tick(ctx: TickContext) -> None:
+    assert ctx.shared(HeadingParams.of_tick) is ctx.shared(HeadingParams.of_tick)
+    assert ctx.shared(HeadingParams.of_tick) == HeadingParams(c_heading=ctx.params.c_heading)
+
+
+def test_a_critic_whose_view_lacks_a_declared_parameter_fails_when_defined() -> None:
+    with pytest.raises(TypeError, match="its view HeadingParams lacks"):
+
+        class Mismatch(Critic):
+            name = "mismatch"
+            weight = "c1"
+            params = ("c1",)
+            view = HeadingParams
+
+            def score(self, ctx: TickContext) -> np.ndarray:
+                return np.zeros(ctx.size)
 
 
 def test_a_critic_that_declares_an_unknown_parameter_or_omits_its_weight_fails_when_defined() -> None:
@@ -100,7 +135,7 @@ def test_the_risk_critics_score_zero_for_candidates_that_hit_a_wall(ctx: TickCon
 
 
 def test_terms_computed_together_are_evaluated_once_per_tick(monkeypatch: pytest.MonkeyPatch) -> None:
-    import planner.critics.observed_humans as observed
+    import planner.critics.observed_humans.critic as observed
 
     calls = []
     real = observed.human_risk_terms
@@ -142,9 +177,11 @@ class _StayRight(Critic):
     name = "stay-right"
     weight = "c1"
     params: ClassVar[tuple[str, ...]] = ("c1",)
+    view = GoalParams
 
     def score(self, ctx: TickContext) -> np.ndarray:
-        return np.asarray(ctx.params.c1 * 100.0 * np.abs(ctx.states[:, -1, 1] + 1.5), dtype=float)
+        c1 = ctx.shared(GoalParams.of_tick).c1
+        return np.asarray(c1 * 100.0 * np.abs(ctx.states[:, -1, 1] + 1.5), dtype=float)
 
 
 def test_a_new_critic_is_summed_and_reported_without_touching_the_planner() -> None:

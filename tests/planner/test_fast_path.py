@@ -19,9 +19,9 @@ from bench.planner import standard_scene
 from experiments import golden
 from planner.closest_approach import reachable
 from planner.config import PlannerParams
+from planner.critics.observed_humans import human_risk_terms
 from planner.fast import base as kernels
 from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_planner
-from planner.risk import human_risk_terms
 from planner.state import Observation, RobotState
 
 pytestmark = pytest.mark.skipif(not kernels.compiled(), reason="the fast path is not selected (numba missing or off)")

@@ -12,13 +12,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from planner.config import PlannerParams
-from planner.risk import (
-    cvar,
-    human_collision_probs,
-    sample_hypothetical_humans,
-    stop_at_walls,
-    unseen_risk,
-)
+from planner.critics.observed_humans import human_collision_probs
+from planner.critics.unseen_space import unseen_risk
+from planner.risk import cvar, sample_hypothetical_humans, stop_at_walls
 from planner.state import GridSpec, RobotState
 
 losses = arrays(np.float64, st.integers(1, 60), elements=st.floats(0.0, 10.0, allow_nan=False))

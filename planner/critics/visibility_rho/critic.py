@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.critics.base import Critic, TickContext
-from planner.critics.visibility_rho.params import rho_params
+from planner.critics.visibility_rho.params import RhoParams, rho_params
 from planner.critics.visibility_rho.reveal import Occluders, RevealRisk, reveal_aware_risk
 from planner.footprint import Footprint
 from planner.primitives import THETA
@@ -102,6 +102,7 @@ class VisibilityRhoCritic(Critic):
         "footprint_camera_range_m",
         "footprint_camera_half_fov_rad",
     )
+    view = RhoParams
 
     def score(self, ctx: TickContext) -> np.ndarray:
         return ctx.shared(rho_params).c3 * ctx.shared(visibility_rho).rho

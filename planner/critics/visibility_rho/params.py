@@ -7,15 +7,14 @@ once per tick (``rho_params``), so what the term depends on is one type.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from planner.config import PlannerParams
-from planner.critics.base import TickContext
+from planner.critics.base import CriticParams, TickContext
 from planner.footprint import Footprint
 
 
 @dataclass(frozen=True)
-class RhoParams:
+class RhoParams(CriticParams):
     """What ``c3 rho`` reads (SI units; the meaning of each is ``PlannerParams``').
 
     Attributes:
@@ -57,35 +56,6 @@ class RhoParams:
     psi_spread_rad: float
     psi_toward_eye_fraction: float
     horizon_steps: int
-
-    @staticmethod
-    def of(p: PlannerParams) -> RhoParams:
-        """The view of ``p``."""
-        return RhoParams(
-            c3=p.c3,
-            alpha_peek=p.alpha_peek,
-            eps_peek=p.eps_peek,
-            psi_band_m=p.psi_band_m,
-            human_radius_m=p.human_radius_m,
-            reaction_time_s=p.reaction_time_s,
-            reveal_check_steps=p.reveal_check_steps,
-            a_brake_mps2=p.a_brake_mps2,
-            dt_s=p.dt_s,
-            footprint_lidar_range_m=p.footprint_lidar_range_m,
-            footprint_camera_range_m=p.footprint_camera_range_m,
-            footprint_camera_half_fov_rad=p.footprint_camera_half_fov_rad,
-            psi_samples=p.psi_samples,
-            human_top_speed_mps=p.human_top_speed_mps,
-            psi_min_speed_fraction=p.psi_min_speed_fraction,
-            psi_spread_rad=p.psi_spread_rad,
-            psi_toward_eye_fraction=p.psi_toward_eye_fraction,
-            horizon_steps=p.horizon_steps,
-        )
-
-    @staticmethod
-    def names() -> tuple[str, ...]:
-        """The names of the view, in its order (``PlannerParams`` fields, and the derived ``horizon_steps``)."""
-        return tuple(f.name for f in fields(RhoParams))
 
     @property
     def footprint(self) -> Footprint:

@@ -3,7 +3,7 @@
 Sharma & How (§IV): ``p_coll^i`` is a CVaR (level ``alpha_coll``) over human
 i's predicted samples of the candidate's loss against that sample, 1 at body
 contact and decaying over ``human_band_m`` beyond it
-(``planner.risk.human_risk_terms``). One departure, "Human band weighed by
+(``planner.critics.observed_humans.risk``). One departure, "Human band weighed by
 speed" in docs/PLANNER.md: the band (personal space, not contact) weighs the
 faster of the robot's share ``(v / v_max)^power`` (at least the floor) and the
 human's own ``|v_h| / human_band_walking_mps``, so the robot may creep past a
@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.critics.base import Critic, TickContext
-from planner.risk import human_risk_terms
+from planner.critics.observed_humans.params import HumanParams
+from planner.critics.observed_humans.risk import human_risk_terms
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,7 @@ class ObservedHumanRisk:
 
 def observed_human_risk(ctx: TickContext) -> ObservedHumanRisk:
     """Both tracked-human sums of one tick; call through ``ctx.shared``."""
-    params = ctx.params
+    params = ctx.shared(HumanParams.of_tick)
     contact = np.array([ctx.robot_radius_m + t.radius_m for t in ctx.tracks])
     floor = params.human_band_speed_floor
     band_weight = human_weight = None
@@ -78,6 +79,7 @@ class ObservedHumanCritic(Critic):
         "human_band_speed_power",
         "human_band_walking_mps",
     )
+    view = HumanParams
 
     def score(self, ctx: TickContext) -> np.ndarray:
-        return ctx.params.c2 * ctx.shared(observed_human_risk).p_coll
+        return ctx.shared(HumanParams.of_tick).c2 * ctx.shared(observed_human_risk).p_coll

@@ -1,0 +1,1 @@
+"""Compiled loops of ``planner.critics.observed_humans`` (``risk`` for its ``risk``)."""
