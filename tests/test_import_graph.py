@@ -1,4 +1,5 @@
-"""The import graph's second rule (issue 31, item 5): an import inside a function says why.
+"""The import graph's second rule (issue 31, item 5): an import inside a function says why; and the
+compiled loops' rule (item 1): every module of `planner/fast/` and `sim/fast/` mirrors a domain module.
 
 Import circles are refused by import-linter's ``no-circles`` contract
 (pyproject.toml, ``make test``'s ``lint-imports``). What a contract cannot see
@@ -63,3 +64,16 @@ def test_every_import_inside_a_function_says_why() -> None:
         if not reason
     ]
     assert bare == []
+
+
+def test_every_compiled_module_mirrors_a_domain_module() -> None:
+    """``planner/fast/X.py`` holds the compiled loops of ``planner/X.py`` (``sim/fast/`` likewise):
+    a compiled module without its domain module names no home for its loops."""
+    orphans = [
+        f"{fast.relative_to(ROOT)}"
+        for package in ("planner", "sim")
+        for fast in sorted((ROOT / package / "fast").rglob("*.py"))
+        if fast.name != "__init__.py" and fast.relative_to(ROOT / package / "fast") != Path("base.py")
+        and not (ROOT / package / fast.relative_to(ROOT / package / "fast")).is_file()
+    ]
+    assert orphans == []
