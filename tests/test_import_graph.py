@@ -1,5 +1,5 @@
 """The import graph's second rule (issue 31, item 5): an import inside a function says why; and the
-compiled loops' rule (item 1): every module of `planner/fast/` and `sim/fast/` mirrors a domain module.
+compiled loops' rule (item 1): every module of ``planner/fast/`` and ``sim/fast/`` mirrors a domain module.
 
 Import circles are refused by import-linter's ``no-circles`` contract
 (pyproject.toml, ``make test``'s ``lint-imports``). What a contract cannot see
