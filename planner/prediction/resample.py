@@ -6,12 +6,22 @@ residual mixture of :mod:`planner.prediction.resmix`) work at the datasets'
 samples at its own step (0.1 s). These two functions convert in and out:
 linear interpolation, backward extrapolation at the mean velocity for a short
 history, and forward continuation of each sample's last segment past the
-model's horizon.
+model's horizon; ``predict_at_model_step`` is both predictors' ``predict``
+around them.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+
+from planner.prediction.base import (
+    Prediction,
+    PredictionRequest,
+    checked_histories,
+    empty_prediction,
+)
 
 MODEL_STEP_S = 0.4
 """Time step the ETH/UCY models are trained at (the annotation rate) [s]."""
@@ -72,3 +82,28 @@ def resample_futures(future: np.ndarray, current: np.ndarray, dt_s: float, horiz
     # frac > 1 past the last knot: linear continuation of the last segment.
     out: np.ndarray = knots[:, :, idx] + frac * (knots[:, :, idx + 1] - knots[:, :, idx])
     return out
+
+
+def predict_at_model_step(
+    request: PredictionRequest,
+    predictor: str,
+    obs_len: int,
+    sample_model_steps: Callable[[np.ndarray, int, int | None], np.ndarray],
+) -> Prediction:
+    """Sample futures for all walkers of ``request`` with a model that works at ``MODEL_STEP_S``.
+
+    The histories are checked, resampled to the model's ``obs_len`` points, sampled by
+    ``sample_model_steps(obs_W, samples, seed)`` (``(H, S, pred_len, 2)`` at the model's step)
+    and resampled to the request's step and horizon.
+
+    Raises:
+        ValueError: histories not ``(H, K, 2)`` with K >= 1, or non-finite.
+    """
+    hist = checked_histories(request)
+    empty = empty_prediction(request, hist.shape[0], predictor)
+    if empty is not None:
+        return empty
+    obs = resample_histories(hist, request.dt_s, obs_len)
+    future = sample_model_steps(obs, request.samples, request.seed)
+    samples = resample_futures(future, hist[:, -1], request.dt_s, request.horizon_steps)
+    return Prediction(samples_W=samples, dt_s=request.dt_s, predictor=predictor)

@@ -38,13 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from planner.prediction.base import (
-    Prediction,
-    PredictionRequest,
-    checked_histories,
-    empty_prediction,
-)
-from planner.prediction.resample import MODEL_STEP_S, resample_futures, resample_histories
+from planner.prediction.base import Prediction, PredictionRequest
+from planner.prediction.resample import MODEL_STEP_S, predict_at_model_step
 
 WEIGHTS_FORMAT = "peekpass-resmix-v1"
 """Tag stored in every weights file."""
@@ -329,15 +324,7 @@ class ResmixPredictor:
         Raises:
             ValueError: histories not ``(H, K, 2)`` with K >= 1, or non-finite.
         """
-        hist = checked_histories(request)
-        h, t = hist.shape[0], request.horizon_steps
-        empty = empty_prediction(request, h, self.name)
-        if empty is not None:
-            return empty
-        obs = resample_histories(hist, request.dt_s, self.cfg.obs_len)
-        future = self.sample_model_steps(obs, request.samples, request.seed)
-        samples = resample_futures(future, hist[:, -1], request.dt_s, t)
-        return Prediction(samples_W=samples, dt_s=request.dt_s, predictor=self.name)
+        return predict_at_model_step(request, self.name, self.cfg.obs_len, self.sample_model_steps)
 
 
 def save_weights(

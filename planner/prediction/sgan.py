@@ -33,13 +33,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from planner.prediction.base import (
-    Prediction,
-    PredictionRequest,
-    checked_histories,
-    empty_prediction,
+from planner.prediction.base import Prediction, PredictionRequest
+from planner.prediction.resample import (
+    MODEL_STEP_S,
+    predict_at_model_step,
+    resample_futures,
+    resample_histories,
 )
-from planner.prediction.resample import MODEL_STEP_S, resample_futures, resample_histories
 from planner.prediction.sgan_model import FoldedDecoder, Generator, SganConfig
 
 __all__ = [
@@ -158,16 +158,7 @@ class SganPredictor:
         Raises:
             ValueError: histories not ``(H, K, 2)`` with K >= 1, or non-finite.
         """
-        hist = checked_histories(request)
-        h = hist.shape[0]
-        t = request.horizon_steps
-        empty = empty_prediction(request, h, self.name)
-        if empty is not None:
-            return empty
-        obs = resample_histories(hist, request.dt_s, self.generator.cfg.obs_len)
-        future = self.sample_model_steps(obs, request.samples, request.seed)
-        samples = resample_futures(future, hist[:, -1], request.dt_s, t)
-        return Prediction(samples_W=samples, dt_s=request.dt_s, predictor=self.name)
+        return predict_at_model_step(request, self.name, self.generator.cfg.obs_len, self.sample_model_steps)
 
 
 def load_predictor(weights_path: str | Path, device: str | None = None) -> SganPredictor:
