@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.layouts import hidden_people_scene
 from sim.robot import PROFILES
 from sim.scene import ROBOT_START_X_M, HumanSpec, Scenario
 from sim.world import Area
@@ -151,27 +152,7 @@ def make_emergence_scenario(
         raise KeyError(name)
     dens = 0.0 if density is None else float(density)
     crowd = round(dens * length / 10.0) if humans is None else int(humans)
-    return Scenario(
-        name=name,
-        seed=seed,
-        length_m=length,
-        width_m=width,
-        human_speed_mps=speed,
-        density=dens,
-        crowd_humans=crowd,
-        two_way=True,
-        lanes_y_m=(),
-        lane_speed_factors=(),
-        lane_gain_per_m=0.8,
-        placed=tuple(placed),
-        profile="default",
-        robot_start=start,
-        goal_xy=robot_route[-1],
-        max_time_s=max_time,
-        areas=tuple(areas),
-        open_ends=open_ends,
-        route_W=robot_route,
-        robot_by_sight=True,
-        speed_spread=0.15 if crowd else 0.0,
-        group_sizes=(1, 2) if crowd else (),
+    return hidden_people_scene(
+        name, seed, length, width, speed, dens, crowd, tuple(placed), start, robot_route, max_time, tuple(areas),
+        open_ends, 0.15 if crowd else 0.0, (1, 2) if crowd else (),
     )

@@ -89,6 +89,51 @@ def _abreast(route: tuple[tuple[float, float], ...], size: int, speed: float, ro
     return [_walker(offset_polyline(route, float(o)), speed, role, depart, group if size > 1 else -1) for o in offsets]
 
 
+def hidden_people_scene(
+    name: str,
+    seed: int,
+    length_m: float,
+    width_m: float,
+    human_speed_mps: float,
+    density: float,
+    crowd_humans: int,
+    placed: tuple[HumanSpec, ...],
+    robot_start: tuple[float, float, float],
+    route_W: tuple[tuple[float, float], ...],
+    max_time_s: float,
+    areas: tuple[Area, ...],
+    open_ends: tuple[bool, bool],
+    speed_spread: float,
+    group_sizes: tuple[int, ...],
+) -> Scenario:
+    """A scene with hidden people (these layouts, ``sim.emergence``'s scenes): the robot routed to
+    its route's end, people who see the robot before they react to it, a two-way random crowd."""
+    return Scenario(
+        name=name,
+        seed=seed,
+        length_m=length_m,
+        width_m=width_m,
+        human_speed_mps=human_speed_mps,
+        density=density,
+        crowd_humans=crowd_humans,
+        two_way=True,
+        lanes_y_m=(),
+        lane_speed_factors=(),
+        lane_gain_per_m=0.8,
+        placed=placed,
+        profile="default",
+        robot_start=robot_start,
+        goal_xy=route_W[-1],
+        max_time_s=max_time_s,
+        areas=areas,
+        open_ends=open_ends,
+        route_W=route_W,
+        robot_by_sight=True,
+        speed_spread=speed_spread,
+        group_sizes=group_sizes,
+    )
+
+
 def make_layout_scenario(
     name: str,
     seed: int,
@@ -185,28 +230,8 @@ def make_layout_scenario(
     else:  # pragma: no cover - make_scenario checks the name
         raise KeyError(name)
     crowd = round(dens * length / 10.0) if humans is None else int(humans)
-    return Scenario(
-        name=name,
-        seed=seed,
-        length_m=length,
-        width_m=width,
-        human_speed_mps=speed,
-        density=dens,
-        crowd_humans=crowd,
-        two_way=True,
-        lanes_y_m=(),
-        lane_speed_factors=(),
-        lane_gain_per_m=0.8,
-        placed=tuple(placed),
-        profile="default",
-        robot_start=start,
-        goal_xy=route[-1],
-        max_time_s=max_time,
-        areas=tuple(areas),
-        open_ends=open_ends,
-        route_W=route,
-        robot_by_sight=True,
-        speed_spread=SPEED_SPREAD,
-        group_sizes=GROUP_SIZES,
+    return hidden_people_scene(
+        name, seed, length, width, speed, dens, crowd, tuple(placed), start, route, max_time, tuple(areas),
+        open_ends, SPEED_SPREAD, GROUP_SIZES,
     )
 
