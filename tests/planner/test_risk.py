@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from planner.config import PlannerParams
-from planner.critics.observed_humans import human_collision_probs
+from planner.critics.observed_humans import human_risk_terms
 from planner.critics.unseen_space import unseen_risk
 from planner.risk import cvar, sample_hypothetical_humans, stop_at_walls
 from planner.state import GridSpec, RobotState
@@ -228,8 +228,8 @@ def test_human_collision_probabilities_are_bounded_and_grow_as_alpha_shrinks(
     cand, humans, _ = scene
     contact = np.full(humans.shape[0], 0.55)
     lo, hi = sorted((a, b))
-    p_lo = human_collision_probs(cand, humans, contact, 0.5, lo)
-    p_hi = human_collision_probs(cand, humans, contact, 0.5, hi)
+    p_lo = human_risk_terms(cand, humans, contact, 0.5, lo)[0]
+    p_hi = human_risk_terms(cand, humans, contact, 0.5, hi)[0]
     assert p_lo.shape == (cand.shape[0], humans.shape[0])
     assert np.all((p_lo >= 0.0) & (p_lo <= 1.0 + 1e-9))
     assert np.all(p_lo >= p_hi - 1e-6)

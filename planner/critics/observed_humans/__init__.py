@@ -15,9 +15,8 @@ from planner.critics.observed_humans.critic import (
     observed_human_risk,
 )
 from planner.critics.observed_humans.params import HumanParams
-from planner.critics.observed_humans.risk import human_collision_probs, human_risk_terms
+from planner.critics.observed_humans.risk import human_risk_terms
 
 __all__ = [
-    "HumanParams", "ObservedHumanCritic", "ObservedHumanRisk", "human_collision_probs", "human_risk_terms",
-    "observed_human_risk",
+    "HumanParams", "ObservedHumanCritic", "ObservedHumanRisk", "human_risk_terms", "observed_human_risk",
 ]

@@ -27,28 +27,6 @@ from planner.primitives import SharedPrefix
 from planner.risk import cvar
 
 
-def human_collision_probs(
-    cand_xy: np.ndarray,
-    samples_W: np.ndarray,
-    contact_m: np.ndarray,
-    band_m: float,
-    alpha_coll: float,
-    prefix: SharedPrefix | None = None,
-    band_weight: np.ndarray | None = None,
-    human_weight: np.ndarray | None = None,
-) -> np.ndarray:
-    """p_coll^i for every candidate and tracked human: CVaR over the human's samples.
-
-    The first output of ``human_risk_terms``; see there for the arguments.
-
-    Returns:
-        ``(N, H)`` in [0, 1].
-    """
-    return human_risk_terms(
-        cand_xy, samples_W, contact_m, band_m, alpha_coll, prefix, band_weight, human_weight
-    )[0]
-
-
 def human_risk_terms(
     cand_xy: np.ndarray,
     samples_W: np.ndarray,
