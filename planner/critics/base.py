@@ -177,7 +177,8 @@ class Critic(ABC):
     name: ClassVar[str]
     weight: ClassVar[str]
     params: ClassVar[tuple[str, ...]]
-    view: ClassVar[type[CriticParams]]
+    #: The empty view: a critic that declares ``params`` names its own (defining one without fails).
+    view: ClassVar[type[CriticParams]] = CriticParams
     #: Whether the term scores ``TickContext.psi_W`` (the frontier Psi); the planner samples it only then.
     uses_frontier_psi: ClassVar[bool] = False
 

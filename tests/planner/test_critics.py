@@ -79,6 +79,16 @@ def test_a_view_is_built_once_per_tick(ctx: TickContext) -> None:
 
 
 def test_a_critic_whose_view_lacks_a_declared_parameter_fails_when_defined() -> None:
+    with pytest.raises(TypeError, match="its view CriticParams lacks"):
+
+        class NoView(Critic):
+            name = "no-view"
+            weight = "c1"
+            params = ("c1",)
+
+            def score(self, ctx: TickContext) -> np.ndarray:
+                return np.zeros(ctx.size)
+
     with pytest.raises(TypeError, match="its view HeadingParams lacks"):
 
         class Mismatch(Critic):
