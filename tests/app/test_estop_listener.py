@@ -6,6 +6,7 @@ import contextlib
 import json
 import socket
 import struct
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,6 +16,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.cli import main as cli_main
+from app.estop_door import DoorStats, EstopDoor
 from app.estop_listener import MAX_CLIENTS, MAX_REQUEST_BYTES, EstopListener
 from app.main import create_app
 from app.runtime import Runtime
@@ -127,30 +129,27 @@ def test_a_network_facing_estop_listener_needs_a_token(
     assert "refusing to listen on 0.0.0.0" in capsys.readouterr().err
 
 
+def flood_with_junk(port: int, floods: int) -> None:
+    """``floods`` one-second connect floods (the newest 50 connections held open), each with
+    20 junk connections beside it: garbage, half requests, bad versions, resets."""
+    for _ in range(floods):
+        flood = start_connect_flood(port, 1.0)
+        junk = [socket.create_connection(("127.0.0.1", port), timeout=5.0) for _ in range(20)]
+        for i, sock in enumerate(junk):
+            with contextlib.suppress(OSError):
+                sock.sendall([b"\x00\xff" * 100, b"POST /estop HTTP/1.1\r\n",
+                              b"GET / HTTP/9.9\r\n\r\n", b""][i % 4])
+            if i % 5 == 0:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+            sock.close()
+        out, _ = flood.communicate(timeout=30.0)
+        assert int(out) > KEEP_OPEN  # the flood did open connections
+
+
 def test_connect_floods_and_malformed_clients_cannot_end_it(runtime: Runtime) -> None:
-    listener = EstopListener(runtime, AccessPolicy.build(TOKEN))
-    accept = listener._accept
-
-    def loaded_accept(*args: Any) -> None:  # a busy server process: each round comes late
-        time.sleep(0.01)
-        accept(*args)
-
-    listener._accept = loaded_accept  # type: ignore[method-assign,assignment]
-    with listener:
-        for _ in range(3):  # three one-second floods, the newest 50 connections held open
-            flood = start_connect_flood(listener.port, 1.0)
-            junk = [socket.create_connection(("127.0.0.1", listener.port), timeout=5.0)
-                    for _ in range(20)]
-            for i, sock in enumerate(junk):  # during the flood: junk, halves, resets
-                with contextlib.suppress(OSError):
-                    sock.sendall([b"\x00\xff" * 100, b"POST /estop HTTP/1.1\r\n",
-                                  b"GET / HTTP/9.9\r\n\r\n", b""][i % 4])
-                if i % 5 == 0:
-                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
-                sock.close()
-            out, _ = flood.communicate(timeout=30.0)
-            assert int(out) > KEEP_OPEN  # the flood did open connections
-        assert listener.dropped > 0  # evictions happened
+    with EstopListener(runtime, AccessPolicy.build(TOKEN)) as listener:
+        flood_with_junk(listener.port, 2)
+        assert listener.dropped > 0  # the door closed what the floods left
         assert not runtime.governor.estopped
         status, body = ask(listener.port, post("/estop", f"X-Peekpass-Token: {TOKEN}"))
         assert status == 200 and body["estop"] is True
@@ -159,9 +158,43 @@ def test_connect_floods_and_malformed_clients_cannot_end_it(runtime: Runtime) ->
         assert listener.problem() == ""
 
 
-def test_if_it_ever_stops_health_degrades_and_the_robot_holds(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_the_door_survives_floods_even_when_each_round_comes_late(runtime: Runtime) -> None:
+    """The loop itself, in a thread here so a test can slow it: evictions happen, nothing ends it."""
+    sock = socket.create_server(("127.0.0.1", 0), backlog=1024)
+    sock.setblocking(False)
+    wake_r, wake_w = socket.socketpair()
+    latched: list[str] = []
+
+    def estop(host: str) -> tuple[int, bytes]:
+        latched.append(host)
+        return 200, b'{"estop": true}'
+
+    door = EstopDoor(sock, AccessPolicy.build(TOKEN), estop, DoorStats(), wake_r)
+    accept = door._accept
+
+    def loaded_accept(*args: Any) -> None:  # a busy machine: each round comes late
+        time.sleep(0.01)
+        accept(*args)
+
+    door._accept = loaded_accept  # type: ignore[method-assign,assignment]
+    thread = threading.Thread(target=door.serve, daemon=True)
+    thread.start()
+    try:
+        port = int(sock.getsockname()[1])
+        flood_with_junk(port, 2)
+        assert door.stats.dropped.value > 0  # evictions happened
+        assert latched == []
+        assert ask(port, post("/estop", f"X-Peekpass-Token: {TOKEN}"))[0] == 200
+        assert latched == ["127.0.0.1"] and thread.is_alive()
+    finally:
+        wake_w.close()
+        thread.join(timeout=5.0)
+        sock.close()
+        wake_r.close()
+    assert not thread.is_alive()  # the wake pipe's end ends it
+
+
+def test_if_it_ever_stops_health_degrades_and_the_robot_holds(tmp_path: Path) -> None:
     runtime = Runtime(fast_settings(data_dir=tmp_path, demo=True), backend=HallwayBackend(),
                       planner=GoalPlanner())
     app = create_app(runtime.settings, runtime=runtime)
@@ -171,10 +204,7 @@ def test_if_it_ever_stops_health_degrades_and_the_robot_holds(
         assert client.get("/api/health").json()["status"] == "ok"
         listener = app.state.estop_listener
 
-        def fail(*_: object) -> None:
-            raise SystemExit("a failure no loop survives")
-
-        monkeypatch.setattr(listener, "_round", fail)
+        listener.process.kill()  # the door's process dies (a crash, the OOM killer)
         wait_for(lambda: listener.problem() != "")
         health = client.get("/api/health").json()
         assert health["status"] == "degraded"

@@ -28,16 +28,17 @@ from app.http_guard import FD_RESERVE, MAX_BODY_BYTES, MAX_WS_MESSAGE_BYTES, con
 from app.main import create_app
 from app.runtime import Runtime
 from planner.state import Command
-from tests.app.attacks import start_connect_flood
+from tests.app.attacks import (
+    SlowlorisChild,
+    server_closed,
+    slowloris,
+    start_connect_flood,
+)
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 
 #: Their bounds are wall-clock times: `make test` runs this file alone, after the parallel tests.
 pytestmark = pytest.mark.serial
-
-#: the start of a request that never finishes (no blank line)
-PARTIAL_HEAD = b"POST /api/estop HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: appl"
-
 
 @contextmanager
 def serving(tmp_path: Path, **overrides: Any) -> Iterator[tuple[ThreadedServer, Runtime, Any]]:
@@ -47,35 +48,6 @@ def serving(tmp_path: Path, **overrides: Any) -> Iterator[tuple[ThreadedServer, 
     with ThreadedServer(app) as server:
         wait_for(lambda: runtime.snapshot.seq >= 2, timeout_s=10.0)
         yield server, runtime, app
-
-
-def slowloris(port: int, n: int) -> list[socket.socket]:
-    socks = []
-    for _ in range(n):
-        sock = socket.create_connection(("127.0.0.1", port), timeout=5.0)
-        try:
-            sock.sendall(PARTIAL_HEAD)
-        except OSError:
-            pass  # refused at once: counted as closed below
-        socks.append(sock)
-    return socks
-
-
-def server_closed(sock: socket.socket) -> bool:
-    """Whether the server has ended this connection (EOF, reset, or a 503/413 then EOF)."""
-    sock.setblocking(False)
-    try:
-        data = sock.recv(65536)
-    except BlockingIOError:
-        return False
-    except OSError:
-        return True
-    finally:
-        sock.setblocking(True)
-    if not data:
-        return True
-    assert data.startswith(b"HTTP/1.1 "), data[:40]
-    return server_closed(sock) or b"Connection: close" in data
 
 
 RESET = b"<connection reset>"
@@ -111,16 +83,12 @@ def estop_through(port: int, path: str) -> tuple[bytes, float]:
     return answer, time.monotonic() - start
 
 
-# A known failure, open: on the 2-core machine the reserved listener's answer under the connect
-# flood took ~1.0 s (a dropped SYN, retransmitted) in 6 of 8 runs on the quiet machine on Dec 24
-# 2026 (0.05-0.1 s when it passes); a larger accept backlog (4096) did not help. The bound is not
-# bent: the test still measures it and reports XPASS when it holds (docs/SECURITY.md).
-@pytest.mark.xfail(reason="issue 29's 0.5 s bound for the reserved listener under a connect flood is not "
-                   "reliably met: a dropped SYN costs a 1 s retransmission (docs/SECURITY.md)", strict=False)
 def test_both_doors_stop_the_robot_under_both_attacks_at_once(tmp_path: Path) -> None:
     """Issue 29's bound: latched and a zero command sent within 0.5 s of the request, by each
     door, while ~1100 half-open connections press on the API and a connect flood on the
-    reserved listener. (Typically a few ms here; the margin is for a loaded machine.)"""
+    reserved listener, each attacker in a process of its own as a real one is (an attacker
+    thread inside the server's process once took the listener's GIL turns and cost a 1 s SYN
+    retransmission). (Typically a few ms here; the margin is for a loaded machine.)"""
     n, cap = 1100, 256
     need_fds(n + cap + 512)
     with serving(tmp_path, demo=True, http_max_connections=cap, http_header_timeout_s=30.0) \
@@ -129,30 +97,25 @@ def test_both_doors_stop_the_robot_under_both_attacks_at_once(tmp_path: Path) ->
                  and runtime.snapshot.decision.command.v_mps > 0.0)
         listener = app.state.estop_listener
         flood = start_connect_flood(listener.port, 4.0)
-        socks: list[socket.socket] = []
-        opener = threading.Thread(target=lambda: socks.extend(slowloris(server.port, n)))
-        opener.start()
-        try:
-            wait_for(lambda: len(socks) >= n // 2 or not opener.is_alive(), timeout_s=20.0)
-            wait_for(lambda: listener.dropped >= 200, timeout_s=10.0)  # the flood is on
-            seconds = {}
-            for port, path in ((server.port, "/api/estop"), (listener.port, "/estop")):
-                runtime.reset_estop()
-                assert not runtime.governor.estopped
-                answer, seconds[path] = estop_through(port, path)
-                assert answer.startswith(b"HTTP/1.1 200"), (path, answer[:80])
-                assert runtime.governor.estopped
-                assert runtime.backend.sent[-1] == Command.stop()  # type: ignore[attr-defined]
-                assert seconds[path] <= 0.5, seconds
-            opener.join(timeout=30.0)
-            assert flood.poll() is None  # both attacks were still on
-            assert sum(not server_closed(s) for s in socks) <= cap
-        finally:
-            flood.kill()
-            flood.wait()
-            opener.join(timeout=30.0)
-            for s in socks:
-                s.close()
+        with SlowlorisChild(server.port, n, 60.0) as opener:
+            try:
+                wait_for(lambda: opener.opened >= n // 2 or opener.done.is_set(), timeout_s=20.0)
+                wait_for(lambda: listener.dropped >= 200, timeout_s=10.0)  # the flood is on
+                seconds = {}
+                for port, path in ((server.port, "/api/estop"), (listener.port, "/estop")):
+                    runtime.reset_estop()
+                    assert not runtime.governor.estopped
+                    answer, seconds[path] = estop_through(port, path)
+                    assert answer.startswith(b"HTTP/1.1 200"), (path, answer[:80])
+                    assert runtime.governor.estopped
+                    assert runtime.backend.sent[-1] == Command.stop()  # type: ignore[attr-defined]
+                    assert seconds[path] <= 0.5, seconds
+                assert flood.poll() is None  # both attacks were still on
+                assert opener.done.wait(timeout=30.0) and opener.opened == n
+                wait_for(lambda: opener.held() <= cap, timeout_s=10.0)  # the server closes the rest
+            finally:
+                flood.kill()
+                flood.wait()
         assert listener.problem() == ""
 
 
