@@ -64,10 +64,10 @@ pytest: $(STAMP) browser-deps
 	  --dist loadfile --durations=25
 	$(BIN)/python -m pytest -q -p no:cacheprovider -m "serial and not slow"
 
-# The long checks (marked slow: the wheel in a fresh virtualenv, every scenario's tuning defaults);
-# .ci/run runs them after `make test`.
+# The long checks (marked slow: the wheel in a fresh virtualenv, every scenario's tuning defaults,
+# every figure's quick sweep); .ci/run runs them after `make test`, on the same two workers.
 test-slow: $(STAMP) browser-deps
-	$(BIN)/python -m pytest -q -p no:cacheprovider -m slow
+	$(BIN)/python -m pytest -q -p no:cacheprovider -m slow -n $(PYTEST_WORKERS) --dist loadfile --durations=10
 
 test: lint imports typecheck pytest
 

@@ -75,6 +75,7 @@ def test_the_workbench_defaults_are_served(client: TestClient) -> None:
     assert set(defaults["progress_measures"]) == {m["name"] for m in measures["progress_measures"]}
 
 
+@pytest.mark.slow  # ~60 s: `make test-slow` (issue 34: make test within 10 min)
 def test_the_default_job_on_overtake_plots_more_than_a_flat_line(client: TestClient) -> None:
     defaults = _defaults(client)
     job = _first_plot(client, "overtake", defaults["ranges"], defaults["seeds"])

@@ -12,6 +12,9 @@ from experiments.sweeps.cli import sweep
 from experiments.sweeps.figures import FIGURES, SweepOptions
 from planner.registry import available_planners
 
+#: every figure's sweep takes ~2 min together: `make test-slow` (issue 34: make test within 10 min)
+pytestmark = pytest.mark.slow
+
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 RUNS = [("laned", "peekpass"), ("length", "peekpass"), ("social", "peekpass"), ("speed", "peekpass"),
         ("demos", "peekpass"), ("occlusion", "peekpass"), ("laned", "highway")]

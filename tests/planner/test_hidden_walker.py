@@ -15,6 +15,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+import pytest
 
 from planner.registry import make_planner
 from sim.backend import SimBackend
@@ -59,6 +60,7 @@ def measure(planner_name: str, seed: int) -> dict[str, float]:
     return out
 
 
+@pytest.mark.slow  # ~60 s: `make test-slow` (issue 34: make test within 10 min)
 def test_peek_and_blind_with_the_walkers_hidden_in_the_passing_lane() -> None:
     """Measured per seed 0..9, (closest gap to a hidden walker [m], entries into a hidden walker's
     personal space, closest gap to the slow walker, entries), with the fail-safe (issue 30):
