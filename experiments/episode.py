@@ -46,6 +46,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -132,6 +133,7 @@ def run_episode(
     perception: PerceptionConfig | None = None,
     raw: bool = False,
     crowd_model: str | None = None,
+    walker_speed_limit: float | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision, stuck or timeout (``sim.backend.SimBackend.outcome``).
 
@@ -166,6 +168,9 @@ def run_episode(
         crowd_model: who moves the people (``sim.scenarios.CROWD_MODELS``; None: the
             scenario's, ``social-force``). The metrics carry ``crowd_model`` when it is not the
             built-in social force (``replay`` for a replayed recording).
+        walker_speed_limit: every simulated person's speed at most this [m/s]
+            (``Scenario.walker_speed_limit_mps``; None: the scenario's). The metrics carry
+            ``walker_speed_limit_mps`` when one is set.
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -190,6 +195,12 @@ def run_episode(
         scenario = dataclasses.replace(scenario, rear_walkers=rear_walkers)
     if crowd_model is not None:
         scenario = with_crowd_model(scenario, crowd_model)
+    if walker_speed_limit is not None:
+        if not (math.isfinite(walker_speed_limit) and walker_speed_limit > 0.0):
+            raise ScenarioError(f"walker_speed_limit must be > 0, got {walker_speed_limit:g}")
+        if scenario.crowd_model != "social-force" or scenario.replay is not None:
+            raise ScenarioError("a walker speed limit applies to the built-in social-force crowd only")
+        scenario = dataclasses.replace(scenario, walker_speed_limit_mps=float(walker_speed_limit))
     plan_obj = _build_planner(planner, seed, predictor, rear_model)
     if raw:
         _without_failsafe(plan_obj)
@@ -240,6 +251,8 @@ def run_episode(
         bar.close()
     metrics["planner"] = getattr(plan_obj, "name", type(plan_obj).__name__)
     metrics["stack"] = "raw" if raw else "shipped"
+    if scenario.walker_speed_limit_mps is not None:
+        metrics["walker_speed_limit_mps"] = scenario.walker_speed_limit_mps
     if scenario.replay is not None or scenario.crowd_model != "social-force":
         metrics["crowd_model"] = "replay" if scenario.replay is not None else scenario.crowd_model
     metrics["governor_clips"] = None if governor is None else governor.failsafe_clips

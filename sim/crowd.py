@@ -54,6 +54,9 @@ class CrowdParams:
         lane_gain_per_m: lateral tilt of the desired direction per metre off the lane centre.
         max_speed_factor: speed cap as a multiple of the desired speed.
         min_speed_cap_mps: speed cap floor, so standing people can step aside [m/s].
+        speed_limit_mps: every person's speed at most this, whatever their desired
+            speed and the cap above (None: that cap only) [m/s]; a scene's variant whose
+            walkers keep within a planner's hidden-speed bound.
         projection_iterations: most passes of the overlap projection per step.
         projection_tolerance_m: overlap left after which projection passes stop [m].
         spawn_clearance_m: free gap needed around a re-entering human [m].
@@ -83,6 +86,7 @@ class CrowdParams:
     lane_gain_per_m: float = 0.8
     max_speed_factor: float = 1.3
     min_speed_cap_mps: float = 0.5
+    speed_limit_mps: float | None = None
     projection_iterations: int = 20
     projection_tolerance_m: float = 0.002
     spawn_clearance_m: float = 0.4
@@ -639,15 +643,16 @@ class Crowd:
         vel = self.velocities_W
         self.robot_deviation_W += (self.robot_accel_W - self.robot_deviation_W / p.tau_s) * dt_s
         self.robot_deviation_W[~act] = 0.0
+        cap_speeds, min_cap = self._cap_basis()
         if isinstance(pairs, crowd_grid.NeighbourGrid):
             i, j = pairs.euler_and_near_pairs(
-                self.positions_W, vel, accel_W, self.desired_speeds_mps, act, dt_s, p.max_speed_factor,
-                p.min_speed_cap_mps, _PROJECTION_MARGIN_M,
+                self.positions_W, vel, accel_W, cap_speeds, act, dt_s, p.max_speed_factor,
+                min_cap, _PROJECTION_MARGIN_M,
             )
         elif self.kernels == "numba":
             i, j = fast_crowd.euler_and_near_pairs(
-                self.positions_W, vel, accel_W, self.desired_speeds_mps, act, dt_s, p.max_speed_factor,
-                p.min_speed_cap_mps, pairs.dist_m, pairs.reach_m, _PROJECTION_MARGIN_M,
+                self.positions_W, vel, accel_W, cap_speeds, act, dt_s, p.max_speed_factor,
+                min_cap, pairs.dist_m, pairs.reach_m, _PROJECTION_MARGIN_M,
             )
         else:
             i, j = self._euler_and_near_pairs(dt_s, accel_W, pairs.human_gaps_m())
@@ -666,6 +671,19 @@ class Crowd:
             self._advance_routes()
         if self.respawn:
             self._cycle_ends(dt_s, robot_xy_W, robot_radius_m)
+
+    def _cap_basis(self) -> tuple[np.ndarray, float]:
+        """The speeds and floor the Euler step's cap ``max(v factor, floor)`` is taken from.
+
+        Without ``speed_limit_mps`` they are the desired speeds and ``min_speed_cap_mps``.
+        With a limit L, ``min(v, L / factor)`` and ``min(floor, L)``: the cap becomes
+        ``min(max(v factor, floor), L)``, so the compiled steps need no other argument.
+        """
+        p = self.params
+        if p.speed_limit_mps is None:
+            return self.desired_speeds_mps, p.min_speed_cap_mps
+        limit = float(p.speed_limit_mps)
+        return np.minimum(self.desired_speeds_mps, limit / p.max_speed_factor), min(p.min_speed_cap_mps, limit)
 
     def _note_robot_gaps(self, robot_xy_W: np.ndarray | None, robot_radius_m: float) -> None:
         """Keep ``robot_gap_before_projection_m`` for the positions just integrated."""
@@ -692,7 +710,8 @@ class Crowd:
         act = self.active
         vel = self.velocities_W
         vel += accel_W * dt_s
-        cap = np.maximum(self.desired_speeds_mps * p.max_speed_factor, p.min_speed_cap_mps)
+        cap_speeds, min_cap = self._cap_basis()
+        cap = np.maximum(cap_speeds * p.max_speed_factor, min_cap)
         speed = np.sqrt(vel[:, 0] ** 2 + vel[:, 1] ** 2)
         over = speed > cap
         vel[over] *= (cap[over] / speed[over])[:, None]

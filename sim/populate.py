@@ -108,6 +108,7 @@ def build_crowd(scenario: Scenario, hallway: Hallway, rng: np.random.Generator) 
         lane_gain_per_m=scenario.lane_gain_per_m,
         robot_by_sight=scenario.robot_by_sight,
         rear_walkers=scenario.rear_walkers,
+        speed_limit_mps=scenario.walker_speed_limit_mps,
     )
     if scenario.crowd_model == "jupedsim":
         from sim.jupedsim_crowd import JuPedSimCrowd, check_scenario

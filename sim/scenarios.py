@@ -152,6 +152,8 @@ class Scenario:
             (``sim.replay``; None: the crowd above).
         goal_tolerance_m: the goal is a point reached within this distance [m]
             (None: a far-end goal, reached on its finish line; see ``sim.backend``).
+        walker_speed_limit_mps: every simulated person's speed at most this
+            (``sim.crowd.CrowdParams.speed_limit_mps``; None: the crowd's own cap) [m/s].
     """
 
     name: str
@@ -181,6 +183,7 @@ class Scenario:
     crowd_model: str = "social-force"
     replay: ReplayScene | None = None
     goal_tolerance_m: float | None = None
+    walker_speed_limit_mps: float | None = None
 
     @property
     def route(self) -> tuple[tuple[float, float], ...]:

@@ -176,6 +176,12 @@ def sweep(
             raise UsageError("--crowd-model runs in the peekpass simulator only")
         configs = [dataclasses.replace(c, crowd_model=opts.crowd_model) for c in configs]
         notes.append(f"Crowd model: {opts.crowd_model} instead of the built-in social force, in every episode.")
+    if opts.walker_speed_limit_mps is not None:
+        if opts.env != "peekpass":
+            raise UsageError("--walker-speed-limit runs in the peekpass simulator only")
+        configs = [dataclasses.replace(c, walker_speed_limit_mps=opts.walker_speed_limit_mps) for c in configs]
+        notes.append(f"Walker speed limit: every simulated person at most {opts.walker_speed_limit_mps:g} m/s, "
+                     "in every episode.")
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
     if opts.miss_rates is not None:
@@ -193,6 +199,8 @@ def sweep(
         stem += "-raw"
     if opts.crowd_model is not None and opts.crowd_model != "social-force":
         stem += f"-{opts.crowd_model}"
+    if opts.walker_speed_limit_mps is not None:
+        stem += f"-limit{opts.walker_speed_limit_mps:g}"
     if opts.vary != "both":
         stem += f"-vary-{opts.vary}"
         notes.append(f"R1 moves the ratio 1/(c1 c3) with {opts.vary} alone (the other weight at its default).")
@@ -293,6 +301,7 @@ def cli_sweep(args: argparse.Namespace,
         raw=bool(getattr(args, "raw", False)),
         miss_rates=_floats(getattr(args, "miss_rates", None), "--miss-rates"),
         crowd_model=getattr(args, "crowd_model", None),
+        walker_speed_limit_mps=getattr(args, "walker_speed_limit", None),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

@@ -38,7 +38,7 @@ STACKS = ("shipped", "raw")
 #: Optional named fields, left out of ``to_dict`` and the key when None (old keys stay valid).
 _OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers", "perception", "crowd_model")
 #: Optional numeric fields, likewise left out when None.
-_OPTIONAL_NUMBERS = ("hold_m",)
+_OPTIONAL_NUMBERS = ("hold_m", "walker_speed_limit_mps")
 
 
 class ConfigError(ValueError):
@@ -79,6 +79,8 @@ class EpisodeConfig:
             alone, its fail-safe off); always in ``to_dict`` and the key.
         crowd_model: who moves the simulated people (``sim.scenarios.CROWD_MODELS``), None
             for the built-in social force; left out of ``to_dict`` and the key when None.
+        walker_speed_limit_mps: every simulated person's speed at most this [m/s], None for
+            the crowd's own cap; left out of ``to_dict`` and the key when None.
     """
 
     scenario: str
@@ -97,6 +99,7 @@ class EpisodeConfig:
     perception: str | None = None
     stack: str = "shipped"
     crowd_model: str | None = None
+    walker_speed_limit_mps: float | None = None
 
     def __post_init__(self) -> None:
         if not self.scenario:
@@ -147,7 +150,8 @@ class EpisodeConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (planner_params as a dict; no ``predictor``, ``rear_model``,
-        ``rear_walkers``, ``hold_m``, ``perception``, ``crowd_model`` entries when they are None)."""
+        ``rear_walkers``, ``hold_m``, ``perception``, ``crowd_model``, ``walker_speed_limit_mps``
+        entries when they are None)."""
         data = asdict(self)
         data["planner_params"] = self.params
         for name in (*_OPTIONAL_NAMES, *_OPTIONAL_NUMBERS):

@@ -52,6 +52,9 @@ class SweepOptions:
             ``MISS_RATES`` (None: those; the truth arm always runs).
         crowd_model: who moves the simulated people in every episode (``sim.scenarios.CROWD_MODELS``;
             None: the built-in social force).
+        walker_speed_limit_mps: every simulated person's speed at most this in every episode
+            [m/s] (None: the crowd's own cap); e.g. R6's scenes with every hidden walker within
+            the planner's hidden-speed bound.
     """
 
     quick: bool = False
@@ -71,6 +74,7 @@ class SweepOptions:
     raw: bool = False
     miss_rates: tuple[float, ...] | None = None
     crowd_model: str | None = None
+    walker_speed_limit_mps: float | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""

@@ -148,6 +148,7 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
         perception=None if config.perception is None else parse_perception_spec(config.perception),
         raw=config.stack == "raw",
         crowd_model=config.crowd_model,
+        walker_speed_limit=config.walker_speed_limit_mps,
     )
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import pytest
 
 from experiments.sweeps import summary
+from experiments.sweeps.cli import sweep
+from experiments.sweeps.config import EpisodeConfig
 from experiments.sweeps.figures import (
     EVAL_SEED_START,
     FIGURES,
@@ -131,3 +134,18 @@ def test_every_figure_starts_at_the_evaluation_seeds_unless_told_otherwise() -> 
         assert min(seeds) == EVAL_SEED_START, name
         tuning = {c.seed for c in figure.build(SweepOptions(quick=True, first_seed=7))}
         assert tuning == {7}, name
+
+
+def test_a_walker_speed_limit_is_part_of_the_key_only_when_set_and_reaches_the_episode(tmp_path: Path) -> None:
+    plain = EpisodeConfig("crossing", "peek", 1000)
+    limited = EpisodeConfig("crossing", "peek", 1000, walker_speed_limit_mps=1.5)
+    assert "walker_speed_limit_mps" not in plain.to_dict() and limited.to_dict()["walker_speed_limit_mps"] == 1.5
+    assert plain.key != limited.key and EpisodeConfig.from_dict(limited.to_dict()) == limited
+    opts = SweepOptions(quick=True, scenarios=("crossing",), speeds=(1.5,), seeds=1, max_time_s=2.0,
+                        walker_speed_limit_mps=1.5)
+    out = sweep("occlusion", opts, tmp_path, progress=False)
+    assert out.csv.name == "occlusion-limit1.5.csv"
+    assert not out.report.failed
+    rows = [o.metrics for o in out.report.outcomes]
+    assert rows and all(m["walker_speed_limit_mps"] == 1.5 for m in rows)
+    assert any("Walker speed limit: every simulated person at most 1.5 m/s" in n for n in out.notes)

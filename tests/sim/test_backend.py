@@ -180,3 +180,35 @@ def test_a_far_end_goal_is_reached_on_the_finish_line_before_it() -> None:
     sim.set_robot_state(RobotState(finish + 0.01, -0.75, 0.0, v_mps=2.0))
     sim.advance(0.05)
     assert sim.done and sim.outcome == "success"
+
+
+@pytest.mark.parametrize("kernels", ["numpy", "numba"])
+def test_a_walker_speed_limit_keeps_every_walker_within_it_and_none_changes_nothing(kernels: str) -> None:
+    """R6's crossing scene at 1.5 m/s: its walkers' own cap (1.3x) lets them past 1.5 m/s;
+    the limit holds every one at or under it, in both kernels."""
+    from planner.fast import base as kernels_base
+    from sim.scenarios import make_scenario
+
+    if kernels == "numba" and kernels_base.numba is None:
+        pytest.skip("numba is not installed")
+
+    scene = make_scenario("crossing", seed=3, human_speed=1.5)
+
+    def fastest(scenario: object, seconds: float = 12.0) -> tuple[float, np.ndarray]:
+        with kernels_base.backend(kernels):
+            sim = SimBackend(scenario)  # type: ignore[arg-type]
+        top = 0.0
+        for _ in range(int(seconds / 0.1)):
+            sim.send(Command(0.0, 0.0))
+            sim.advance(0.1)
+            v = sim.human_velocities_W
+            if len(v):
+                top = max(top, float(np.hypot(v[:, 0], v[:, 1]).max()))
+        return top, sim.humans_W
+
+    free, free_end = fastest(scene)
+    limited, _ = fastest(dataclasses.replace(scene, walker_speed_limit_mps=1.5))
+    assert free > 1.5 + 1e-6  # the scene's walkers do exceed the bound on their own
+    assert limited <= 1.5 + 1e-9
+    again, again_end = fastest(dataclasses.replace(scene, walker_speed_limit_mps=None))
+    assert again == free and np.array_equal(again_end, free_end)
