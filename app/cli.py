@@ -160,6 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--max-time", type=float, default=None, help="episode time limit [s]")
     sweep.add_argument("--holds", default=None, metavar="M,M,..",
                        help="emergence: hold distances [m] replacing the figure's grid")
+    sweep.add_argument("--planners", default=None, metavar="A,B,..",
+                       help="comma-separated planners: only these of the figure's")
     sweep.add_argument("--walker-speed-limit", type=float, default=None, metavar="MPS",
                        help="every simulated person's speed at most MPS in every episode (e.g. the "
                             "hidden-speed bound, 1.5: R6's scenes with walkers the fail-safe covers)")

@@ -157,6 +157,13 @@ def sweep(
         c1, c3 = _peek_weights()
         opts = dataclasses.replace(opts, c1=c1, c3=c3)
     configs, notes = _filter(figure.build(opts), planners, scenarios)
+    if opts.planners is not None:
+        unknown = sorted(set(opts.planners) - {c.planner for c in configs})
+        if unknown:
+            raise UsageError(f"--planners: {', '.join(unknown)} not among figure {figure_name!r}'s planners "
+                             f"({', '.join(sorted({c.planner for c in configs}))})")
+        configs = [c for c in configs if c.planner in opts.planners]
+        notes.append(f"Reduced grid: planners {', '.join(opts.planners)} only.")
     if opts.predictors is not None and figure_name != "rear":  # the rear figure builds its own arms
         configs = _with_predictor_arms(configs, opts.predictors)
         notes.append(f"Predictor arms: {', '.join(opts.predictors)} (rows of planner+predictor; "
@@ -302,6 +309,7 @@ def cli_sweep(args: argparse.Namespace,
         miss_rates=_floats(getattr(args, "miss_rates", None), "--miss-rates"),
         crowd_model=getattr(args, "crowd_model", None),
         walker_speed_limit_mps=getattr(args, "walker_speed_limit", None),
+        planners=_names(getattr(args, "planners", None), "--planners"),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

@@ -55,6 +55,7 @@ class SweepOptions:
         walker_speed_limit_mps: every simulated person's speed at most this in every episode
             [m/s] (None: the crowd's own cap); e.g. R6's scenes with every hidden walker within
             the planner's hidden-speed bound.
+        planners: the figure's planners to run (None: all of them).
     """
 
     quick: bool = False
@@ -75,6 +76,7 @@ class SweepOptions:
     miss_rates: tuple[float, ...] | None = None
     crowd_model: str | None = None
     walker_speed_limit_mps: float | None = None
+    planners: tuple[str, ...] | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""

@@ -567,6 +567,23 @@ EMERGENCE_RULE = (
 )
 
 
+#: R6 under the fail-safe (issue 30, item 7), fixed before its runs (Thu Dec 24 2026): R6's four scenes,
+#: every walker's speed limited to the bound, evaluation seeds from 1000, frozen code
+#: (``experiments.sweeps.failsafe_summary`` computes it from the rows of both stacks).
+R6_FAILSAFE_RULE = (
+    "over R6's four occlusion scenes run with `--walker-speed-limit 1.5` (every simulated person at most the "
+    "1.5 m/s hidden-speed bound), walker speeds 0.5/1.0/1.5 m/s, seeds from 1000, at least 100 cases per scene: "
+    "(1) peek as shipped has 0 at-fault contacts; (2) peek as shipped has 0 wall contacts; (3) blind raw has at "
+    "least one at-fault contact (the scenes bite). (4) Price of safety: mean time to goal of peek as shipped over "
+    "blind raw's, over the cases both reach the goal (paired by scene, speed and seed), pooled over the four "
+    "scenes with a paired 95 % bootstrap interval, and per scene; the goal holds when the pooled point estimate "
+    "is at most 1.25 (the interval is reported beside it). Agrees when (1)-(4) hold; disagrees when (1), (2) or "
+    "(4) fails; not measured when an arm is missing or (3) fails. (5) Does looking pay, a hypothesis reported "
+    "either way and outside the verdict: with the fail-safe on for all three arms, peek's paired time ratio to "
+    "blind's and to nopeek's (both shipped) is below 1 with the interval's upper end below 1."
+)
+
+
 def emergence_stack(row: Row) -> str:
     """``"shipped"`` or ``"raw"``: the row's ``stack`` (rows from before it was recorded ran the planner alone)."""
     value = row.get("stack")
