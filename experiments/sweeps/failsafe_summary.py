@@ -142,12 +142,24 @@ def render(rows: Sequence[Row]) -> str:
     return "\n".join([f"Verdict: **{word}**.", "", *lines, "", outcomes_table(rows), ""])
 
 
+def _typed(text: str) -> object:
+    """A CSV cell back as the sweep wrote it: ``""`` None, ``True``/``False`` a bool, a number a float."""
+    if text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def read_rows(paths: Sequence[Path]) -> list[Row]:
-    """The rows of the CSV files, in order."""
+    """The rows of the sweeps' CSV files, in order, their cells typed (``_typed``)."""
     rows: list[Row] = []
     for path in paths:
         with path.open(newline="") as handle:
-            rows.extend(csv.DictReader(handle))
+            rows.extend({k: _typed(v) for k, v in row.items()} for row in csv.DictReader(handle))
     return rows
 
 
