@@ -158,6 +158,13 @@ def sweep(
         c1, c3 = _peek_weights()
         opts = dataclasses.replace(opts, c1=c1, c3=c3)
     configs, notes = _filter(figure.build(opts), planners, scenarios)
+    if opts.planners is not None:
+        unknown = sorted(set(opts.planners) - {c.planner for c in configs})
+        if unknown:
+            raise UsageError(f"--planners: {', '.join(unknown)} not among figure {figure_name!r}'s planners "
+                             f"({', '.join(sorted({c.planner for c in configs}))})")
+        configs = [c for c in configs if c.planner in opts.planners]
+        notes.append(f"Reduced grid: planners {', '.join(opts.planners)} only.")
     if opts.predictors is not None and figure_name != "rear":  # the rear figure builds its own arms
         configs = _with_predictor_arms(configs, opts.predictors)
         notes.append(f"Predictor arms: {', '.join(opts.predictors)} (rows of planner+predictor; "
@@ -177,6 +184,12 @@ def sweep(
             raise UsageError("--crowd-model runs in the peekpass simulator only")
         configs = [dataclasses.replace(c, crowd_model=opts.crowd_model) for c in configs]
         notes.append(f"Crowd model: {opts.crowd_model} instead of the built-in social force, in every episode.")
+    if opts.walker_speed_limit_mps is not None:
+        if opts.env != "peekpass":
+            raise UsageError("--walker-speed-limit runs in the peekpass simulator only")
+        configs = [dataclasses.replace(c, walker_speed_limit_mps=opts.walker_speed_limit_mps) for c in configs]
+        notes.append(f"Walker speed limit: every simulated person at most {opts.walker_speed_limit_mps:g} m/s, "
+                     "in every episode.")
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
     if opts.miss_rates is not None:
@@ -194,6 +207,8 @@ def sweep(
         stem += "-raw"
     if opts.crowd_model is not None and opts.crowd_model != "social-force":
         stem += f"-{opts.crowd_model}"
+    if opts.walker_speed_limit_mps is not None:
+        stem += f"-limit{opts.walker_speed_limit_mps:g}"
     if opts.vary != "both":
         stem += f"-vary-{opts.vary}"
         notes.append(f"R1 moves the ratio 1/(c1 c3) with {opts.vary} alone (the other weight at its default).")
@@ -284,6 +299,8 @@ def cli_sweep(args: argparse.Namespace,
         raw=bool(getattr(args, "raw", False)),
         miss_rates=_floats(getattr(args, "miss_rates", None), "--miss-rates"),
         crowd_model=getattr(args, "crowd_model", None),
+        walker_speed_limit_mps=getattr(args, "walker_speed_limit", None),
+        planners=_names(getattr(args, "planners", None), "--planners"),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:
