@@ -587,12 +587,20 @@ class Verdict:
 
 
 def _lethal_m(limits: FailsafeLimits, clearance: MapClearance, paths: ContingencyPaths) -> float:
-    """Clearance at or below which a row's disc meets the map: the costmap's lethal distance
-    (radius plus half a map cell) plus half the longest step between rows (at most the top
-    speed over one row's time)."""
+    """Clearance at or below which a row's disc may meet the map: the radius plus a map cell's
+    diagonal plus half the longest step between rows (at most the top speed over one row's time).
+
+    The clearance is between cell centres and looked up at the row's cell: a row's point is
+    within half a diagonal of its cell's centre, and an occupied square's nearest point within
+    half a diagonal of its own, so the true gap is at least the clearance minus one diagonal
+    (``res * sqrt(2)``), a bound from below in every case, corners of walls included. Half a
+    cell, the costmap's lethal distance, was not one: a robot at the edge of its cell was
+    admitted with 0.6 mm to the wall, drifted 1 mm further than its contingency predicted and
+    touched it (R6 blind-corner, seed 1003, docs/RESULTS.md).
+    """
     tau = float(paths.t_s[1]) if paths.t_s.size > 1 else 0.0
     v_top = float(np.max(np.abs(paths.states[..., V]), initial=0.0))
-    return limits.robot_radius_m + 0.5 * clearance.grid.resolution_m + 0.5 * v_top * tau
+    return limits.robot_radius_m + math.sqrt(2.0) * clearance.grid.resolution_m + 0.5 * v_top * tau
 
 
 def _first_violation(

@@ -6,11 +6,15 @@ out come the counts of parts (1)-(3), the paired price of safety (4), pooled
 and per scene, the hypothesis of part (5) and the three-way outcomes::
 
     python -m experiments.sweeps.failsafe_summary SHIPPED.csv RAW.csv [> OUT.md]
+
+A folder in place of a CSV is read as a sweep's episode store (``OUT/episodes``,
+one JSON file per episode), so a sweep still under way can be looked at.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import math
 import sys
 from collections.abc import Sequence
@@ -164,11 +168,24 @@ def read_rows(paths: Sequence[Path]) -> list[Row]:
     return rows
 
 
+def read_store(folder: Path) -> list[Row]:
+    """The rows of a sweep's episode store (``OUT/episodes/*.json``): config and metrics, flat."""
+    rows: list[Row] = []
+    for path in sorted(folder.glob("*.json")):
+        data = json.loads(path.read_text())
+        rows.append({**data.get("config", {}), **data.get("metrics", {}), "error": data.get("error", "")})
+    return rows
+
+
 def main(argv: Sequence[str]) -> int:
     if not argv:
         print(__doc__, file=sys.stderr)
         return 2
-    print(render(read_rows([Path(a) for a in argv])), end="")
+    rows: list[Row] = []
+    for arg in argv:
+        path = Path(arg)
+        rows += read_store(path) if path.is_dir() else read_rows([path])
+    print(render(rows), end="")
     return 0
 
 
