@@ -46,7 +46,7 @@ run: $(STAMP)
 	  $(if $(VISER_PORT),--viser-port $(VISER_PORT)) $(if $(ESTOP_PORT),--estop-port $(ESTOP_PORT))
 
 lint: $(STAMP)
-	$(BIN)/ruff check app backend bench drivers experiments perception planner sim training tests
+	$(BIN)/ruff check app backend bench drivers experiments perception planner recording safety sim training tests tools
 
 # The import graph of pyproject.toml's [tool.importlinter] contracts (dependencies point one way).
 imports: $(STAMP)

@@ -32,10 +32,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from app.missions import Mission, MissionQueue, MissionStatus, QueueFull
+from app.missions import MissionQueue, QueueFull
 from app.runtime_errors import Conflict, InvalidRequest, NotSupported
 from backend import BackendNotSupported, RobotBackend
 from planner.state import Observation
+from recording.mission import Mission, MissionStatus
 
 
 class MissionController:

@@ -25,19 +25,11 @@ from dataclasses import replace
 from typing import Any, Protocol
 
 from app.backends import build_backend
-from app.frames import FrameEncoder
 from app.mission_controller import MissionController
-from app.missions import Mission, MissionQueue
+from app.missions import MissionQueue
 from app.planner_process import ProcessPlanner, spawn_planner
 from app.runtime_errors import Conflict, InvalidRequest, NotSupported, ParamRefused, RuntimeError_
 from app.settings import Settings
-from app.snapshot import (
-    Snapshot,
-    Subscriber,
-    plain_metrics,
-    planner_params,
-    predictor_name,
-)
 from app.tick_budget import DeadlineMonitor, TickBudget, calibrate_s_per_op
 from backend import BackendError, BackendNotSupported, DriveState, DriveStatus, RobotBackend
 from planner.config import PlannerParams
@@ -49,6 +41,15 @@ from planner.state import (
     PlanResult,
     TunablePlanner,
     validated_changes,
+)
+from recording.frames import FrameEncoder
+from recording.mission import Mission
+from recording.snapshot import (
+    Snapshot,
+    Subscriber,
+    plain_metrics,
+    planner_params,
+    predictor_name,
 )
 from safety import (
     Decision,

@@ -96,7 +96,7 @@ class Settings(BaseSettings):
     """Size cap of ``data_dir/recordings`` [MB]; past it the oldest recordings are deleted first."""
     replay_max_chunk_mb: float = Field(default=64.0, ge=1.0, le=4096.0)
     """Most one MCAP chunk may decompress to when a recording is read (replay, history) [MB];
-    a chunk that declares or inflates to more is refused (``app.recording.reader.ReadLimits``)."""
+    a chunk that declares or inflates to more is refused (``recording.reader.ReadLimits``)."""
     replay_max_file_mb: float = Field(default=2000.0, ge=1.0, le=1_000_000.0)
     """Most one recording may decompress to in all when it is read [MB]; past it, refused."""
     foxglove_port: int | None = Field(default=None, ge=0, le=65535)

@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.missions import Mission, MissionStatus
+from recording.mission import Mission, MissionStatus
 
 if TYPE_CHECKING:
     from app.runtime import Runtime, Snapshot

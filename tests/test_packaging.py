@@ -26,7 +26,8 @@ from setuptools import find_packages
 ROOT = Path(__file__).resolve().parents[1]
 #: the top-level packages: the six of the design, the consumers cut by role (issue 14), perception
 #: (issue 33) and safety (the governor, below experiments: issue 30)
-PACKAGES = ("app", "backend", "bench", "drivers", "experiments", "perception", "planner", "safety", "sim", "training")
+PACKAGES = ("app", "backend", "bench", "drivers", "experiments", "perception", "planner", "recording", "safety", "sim",
+            "training")
 #: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
 TREE = (*PACKAGES, "static", "pyproject.toml", "README.md")
 

@@ -154,7 +154,7 @@ def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
 
 
-#: the start of a frame message: ``{"type": "frame", "seq": N, "wall": T, ...`` (see app.frames);
+#: the start of a frame message: ``{"type": "frame", "seq": N, "wall": T, ...`` (see recording.frames);
 #: the clients read only this, so their own CPU use does not distort the figures
 _FRAME_HEAD = re.compile(r'\{"type": ?"frame", ?"seq": ?(\d+), ?"wall": ?([0-9.eE+-]+)')
 _TICK_MS = re.compile(r'"tick_ms": ?([0-9.eE+-]+)')

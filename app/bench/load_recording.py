@@ -8,7 +8,7 @@ records it when recording is on), under the same stream and REST load for
 ``--duration`` seconds. Reported per half: loop rate, the loop's tick time
 (median, p95), the period between published ticks (p95, jitter as standard
 deviation); for the recording half also the recorded bytes per minute of
-recorded time (read back from the closed files with ``app.recording.reader``).
+recorded time (read back from the closed files with ``recording.reader``).
 The issue's bound: tick time p95 and jitter with recording within 5 % of
 without (``passed``).
 """
@@ -35,11 +35,11 @@ from app.bench.load import (
     measure,
     serve_child,
 )
-from app.recording import channels as topics
 from app.recording.missions import RECORDINGS_DIR
-from app.recording.reader import read_recording
 from app.settings import Settings
 from experiments.errors import UsageError
+from recording import channels as topics
+from recording.reader import read_recording
 
 #: allowed growth of tick p95 and jitter with recording on [fraction]
 BOUND = 0.05

@@ -45,13 +45,13 @@ import numpy as np
 import uvicorn
 import websockets
 
-from app.frames import encode_png_rgb
 from app.main import create_app
-from app.recording.convert import decode_grid_png
 from app.runtime import Runtime
 from app.server import GIL_SWITCH_INTERVAL_S
 from app.settings import Settings, env_name
-from app.snapshot import Snapshot
+from recording.convert import decode_grid_png
+from recording.frames import encode_png_rgb
+from recording.snapshot import Snapshot
 
 CLIENTS = 4
 DEFAULT_DURATION_S = 10.0

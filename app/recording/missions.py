@@ -5,7 +5,7 @@ loop (Sharma & How, "Look Before You Leap") goes to
 ``<data_dir>/recordings/<run id>.mcap``, the run id being the run store's
 (``app.store.RunRecorder.run_id``), so ``GET /api/runs/{id}/recording``
 finds it. Operator commands go to the same file. The writing happens in a
-child process (``app.recording.process``); this module decides, on the loop
+child process (``recording.process``); this module decides, on the loop
 thread and cheaply, which file each tick belongs to. ``PEEKPASS_RECORD=false``
 switches files off; ``PEEKPASS_FOXGLOVE_PORT`` publishes the same channels
 live (``foxglove.start_server`` on an internal 127.0.0.1 port in the recorder
@@ -28,17 +28,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from app.ids import is_stored_recording_id
-from app.missions import Mission, MissionStatus
-from app.recording.metadata import file_metadata, source_commit
-from app.recording.process import RecorderProcess
-from app.recording.recorder import FileSpec
+from recording.metadata import file_metadata, source_commit
+from recording.mission import Mission, MissionStatus
+from recording.process import RecorderProcess
+from recording.recorder import FileSpec
 
 if TYPE_CHECKING:
     from app.runtime import Runtime
     from app.security import AccessPolicy
     from app.settings import Settings
-    from app.snapshot import Snapshot
     from app.viz.gate import AccessGate
+    from recording.snapshot import Snapshot
 
 log = logging.getLogger(__name__)
 

@@ -5,7 +5,7 @@ byte for byte and ``/dashboard/grid`` each grid change, so the replay page
 (``static/replay.html``) draws them with the live dashboard's own map code
 (``static/draw.js``): the same layers, at the tick the timeline shows.
 
-``ReplayIndex`` reads a file once (``app.recording.reader``) and finds the
+``ReplayIndex`` reads a file once (``recording.reader``) and finds the
 events the timeline jumps to: maneuver changes (the plan's label differs
 from the previous tick's), collisions and personal-space entries (the
 episode metrics' counters grow). ``router`` serves recordings by id:
@@ -29,8 +29,8 @@ from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, Response
 
 from app.ids import FILE_RECORDING_ID, RecordingId
-from app.recording import channels as topics
-from app.recording.reader import ReadLimits, Recording, read_recording
+from recording import channels as topics
+from recording.reader import ReadLimits, Recording, read_recording
 
 #: metric counters whose growth marks an event: event name -> metric keys (summed)
 EVENT_COUNTERS: dict[str, tuple[str, ...]] = {

@@ -3,7 +3,7 @@
 A tuning job (``experiments.tuning``) stores each episode's config and
 outcome, not a recording. Episodes are deterministic under their config, so
 ``TuningRecordings.record`` runs the chosen one again with the episode
-recorder (``app.recording.sweep.rerun_recorded``) to
+recorder (``experiments.recorded.rerun_recorded``) to
 ``<data_dir>/recordings/tuning-<episode key>.mcap``, where the live server's
 replay page already finds recordings by id (``mount_replays``). The re-run
 happens in a spawned child process at the tuning workers' low priority
@@ -28,8 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from app.recording.missions import enforce_cap
-from app.recording.reader import is_complete, read_recording
 from experiments.sweeps.runner import EpisodeOutcome
+from recording.reader import is_complete, read_recording
 
 #: recording ids of tuning episodes: this prefix and the episode's content hash
 ID_PREFIX = "tuning-"
@@ -96,10 +96,11 @@ def _worker(nice: int, config: dict[str, Any], stored: dict[str, Any], path: str
         import torch
 
         torch.set_num_threads(1)
-        from app.recording.sweep import reproduction_note, rerun_recorded
+        from app.settings import Settings
+        from experiments.recorded import reproduction_note, rerun_recorded
         from experiments.sweeps.config import EpisodeConfig
 
-        metrics = rerun_recorded(EpisodeConfig.from_dict(config), Path(path))
+        metrics = rerun_recorded(EpisodeConfig.from_dict(config), Path(path), Settings(viser=False, store=False))
         results.put({"ticks": int(metrics.get("ticks", 0)), "outcome": str(metrics.get("outcome", "")),
                      "note": reproduction_note(metrics, stored)})
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which answers with it

@@ -1,6 +1,6 @@
 """``peekpass export-rosbag RUN.mcap OUT_DIR``: a peekpass recording as a ROS 2 bag (rosbag2, MCAP).
 
-Reads a recording (``app.recording.reader``: the planner's observations, the
+Reads a recording (``recording.reader``: the planner's observations, the
 plans, the governor's decisions, the dashboard frames and grids) and writes
 with ``rosbags`` a rosbag2 folder whose messages use the Humble or Jazzy
 definitions, so RViz, Foxglove and ``ros2 bag`` read it:
@@ -39,10 +39,10 @@ from typing import Any
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from app.recording import channels as topics
-from app.recording.convert import decode_grid_png
-from app.recording.reader import Recording, read_recording, static_maps
 from app.ros.bag import header, points, to_ros, typestore, yaw_quaternion
+from recording import channels as topics
+from recording.convert import decode_grid_png
+from recording.reader import Recording, read_recording, static_maps
 
 ODOM, BASE, LASER = "odom", "base_link", "laser"
 #: lidar bins over a full turn, and the range written as the sensor's maximum [m]
@@ -181,7 +181,7 @@ def export_rosbag(run: str | Path, out_dir: str | Path, distro: str = "humble") 
         OSError, ValueError: the recording cannot be read; ``rosbags.rosbag2.WriterError``:
         ``out_dir`` exists; ValueError: an unknown distribution.
     """
-    from app.recording.convert import unpack_laser
+    from recording.convert import unpack_laser
 
     store = typestore(distro)
     rec = read_recording(run)

@@ -273,9 +273,9 @@ class BagRecorder:
     """
 
     def __init__(self, path: Path, bag: str) -> None:
-        from app.frames import FrameEncoder
-        from app.recording.recorder import Recorder
         from app.settings import Settings
+        from recording.frames import FrameEncoder
+        from recording.recorder import Recorder
 
         self.path = Path(path)
         self.bag = bag
@@ -286,10 +286,10 @@ class BagRecorder:
         self._t0_s = time.time()
 
     def __call__(self, result: BagTick, planner: Planner) -> None:
-        from app.recording.metadata import file_metadata
-        from app.recording.recorder import FileSpec
-        from app.snapshot import Snapshot, planner_params, predictor_name
         from backend import DriveState, DriveStatus
+        from recording.metadata import file_metadata
+        from recording.recorder import FileSpec
+        from recording.snapshot import Snapshot, planner_params, predictor_name
 
         self._seq += 1
         params = planner_params(planner)

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, status
 
-from app.missions import Mission
 from app.routes.deps import RuntimeDep, unprocessable
 from app.runtime_errors import Conflict, InvalidRequest, NotSupported
 from app.schemas import MissionCreate, MissionOut, Point
+from recording.mission import Mission
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
 

@@ -21,9 +21,9 @@ from app.param_ranges import ParamsSchemaOut, slider_ranges
 from app.routes.deps import RuntimeDep, unprocessable
 from app.runtime_errors import NotSupported, ParamRefused
 from app.schemas import ParamsOut, PlannerIn, PlannerOut
-from app.snapshot import planner_params_model
 from app.tick_budget import TooCostly
 from planner.registry import UnknownPlannerError, available_planners
+from recording.snapshot import planner_params_model
 
 router = APIRouter(prefix="/api", tags=["params"])
 

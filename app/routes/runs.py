@@ -28,8 +28,8 @@ from starlette.requests import HTTPConnection
 
 from app.ids import RunId
 from app.recording.missions import recording_path
-from app.recording.reader import is_complete
 from app.store import RunRecord, RunStore
+from recording.reader import is_complete
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from app.frames import failsafe_v_bound
 from app.routes.deps import RuntimeDep
 from app.routes.missions import mission_out
 from app.schemas import DriveOut, HeldOut, RobotOut, StateOut, Twist
-from app.snapshot import source_label
+from recording.frames import failsafe_v_bound
+from recording.snapshot import source_label
 
 router = APIRouter(prefix="/api/state", tags=["state"])
 

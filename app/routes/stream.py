@@ -1,11 +1,11 @@
 """``WS /ws/stream``: one frame per control tick, latest-only for slow clients.
 
-The loop thread encodes each snapshot once (``app.frames``); this route only
+The loop thread encodes each snapshot once (``recording.frames``); this route only
 forwards bytes. A client that is slower than the loop skips to the newest
 frame instead of queueing old ones, so it never slows the loop or the other
 clients. The costmap/visibility grid goes out as its own ``grid`` message when
 it changes and at least every ``grid_period_s``. ``GET /api/stream/schema``
-publishes the JSON Schema of both messages (``app.stream_schema``).
+publishes the JSON Schema of both messages (``recording.stream_schema``).
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from app.routes.deps import RuntimeDep
 from app.runtime import Runtime
-from app.snapshot import Snapshot
-from app.stream_schema import stream_schema
 from app.ws_input import answer_client_messages, serialised
+from recording.snapshot import Snapshot
+from recording.stream_schema import stream_schema
 
 router = APIRouter(tags=["stream"])
 

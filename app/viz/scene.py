@@ -31,15 +31,15 @@ from typing import Any
 import numpy as np
 import viser
 
-from app.frames import planner_costmap
 from app.param_ranges import slider_ranges
 from app.runtime import Runtime
 from app.security import AccessPolicy
-from app.snapshot import Snapshot, planner_params_model
 from app.viz.gate import AccessGate
 from app.viz.unix_socket import private_socket_path, remove_socket_folder, viser_on_unix_socket
 from planner.mapping import Costmap, StaticClearance, resample_layer
 from planner.state import Observation, PlanResult
+from recording.frames import planner_costmap
+from recording.snapshot import Snapshot, planner_params_model
 
 log = logging.getLogger(__name__)
 

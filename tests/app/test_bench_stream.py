@@ -7,8 +7,8 @@ import json
 import numpy as np
 
 from app.bench.stream import deflated_bytes, grid_encodings
-from app.frames import FrameEncoder, encode_png_rgb
 from planner.state import GridSpec
+from recording.frames import FrameEncoder, encode_png_rgb
 
 
 def grid_message(rgb: np.ndarray, version: int) -> bytes:

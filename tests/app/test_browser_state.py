@@ -15,8 +15,8 @@ import pytest
 import uvicorn
 
 from app.main import create_app
-from app.missions import MissionStatus
 from app.runtime import Runtime
+from recording.mission import MissionStatus
 from sim.backend import SimBackend
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend

@@ -21,11 +21,11 @@ from mcap.writer import Writer
 
 from app.csp import CONTENT_SECURITY_POLICY
 from app.main import create_app
-from app.recording import channels as topics
-from app.recording.episode import EpisodeRecorder
 from app.recording.replay import create_replay_app
 from app.runtime import Runtime
 from experiments.episode import run_episode
+from recording import channels as topics
+from recording.episode import EpisodeRecorder
 from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner, HallwayBackend
 from tests.app.serving import serve_app

@@ -21,9 +21,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.main import create_app
-from app.missions import MissionStatus
 from app.runtime import Runtime
 from planner.state import Observation, PlanResult
+from recording.mission import MissionStatus
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 

@@ -13,11 +13,12 @@ import uuid
 import pytest
 
 from app.mission_controller import MissionController
-from app.missions import MissionQueue, MissionStatus
+from app.missions import MissionQueue
 from app.runtime import Runtime
 from app.runtime_errors import Conflict, InvalidRequest, NotSupported
 from backend import RobotBackend
 from planner.state import Command, Observation, RobotState
+from recording.mission import MissionStatus
 from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner, HallwayBackend
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import httpx
 import pytest
 
-from app.recording.episode import EpisodeRecorder
 from experiments.episode import run_episode
+from recording.episode import EpisodeRecorder
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from app.frames import encode_png_rgb, planner_costmap
 from app.routes.stream import pump_frames
 from app.runtime import Runtime
-from app.stream_schema import GridMessage, StreamFrame
 from planner.config import PlannerParams
 from planner.mapping import build_local_map, map_bounds
 from planner.state import RobotState
 from planner.synthetic import Walker, hallway_observation
+from recording.frames import encode_png_rgb, planner_costmap
+from recording.stream_schema import GridMessage, StreamFrame
 
 
 def read_messages(client: TestClient, count: int) -> list[dict]:  # type: ignore[type-arg]
@@ -83,7 +83,7 @@ def test_grid_image_matches_the_map(client: TestClient, runtime: Runtime) -> Non
 def test_streamed_cost_grid_is_the_planners_costmap() -> None:
     """The grid's R channel is p_coll^0 as the planner scores it (lethal zone plus the
     quadratic inflation band), not a display-only cost."""
-    from app.frames import FrameEncoder, grid_rgb
+    from recording.frames import FrameEncoder, grid_rgb
     from tests.app.conftest import fast_settings
 
     obs = hallway_observation(RobotState(3.0, 0.0, 0.0, 1.0, 0.0), (Walker(6.0, 0.3, 0.8),), goal_x_m=40.0,

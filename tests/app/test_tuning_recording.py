@@ -13,8 +13,8 @@ from fastapi.testclient import TestClient
 
 from app.bench.load import ThreadedServer
 from app.main import create_app
-from app.recording.reader import read_recording
 from app.recording.tuning import MAX_REQUESTS, TuningRecordings
+from recording.reader import read_recording
 from tests.app.conftest import wait_for
 from tests.app.test_tuning_routes import JOB, TOKEN, _runtime, _wait_status
 

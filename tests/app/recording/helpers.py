@@ -7,7 +7,7 @@ from typing import Any
 
 from mcap_protobuf.decoder import DecoderFactory
 
-from app.recording.reader import Recording
+from recording.reader import Recording
 
 
 def decode_all(rec: Recording) -> dict[str, list[Any]]:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from app.bench.load import _tick_figures
 from app.bench.load_recording import recorded_rate
-from app.recording.episode import EpisodeRecorder
 from experiments.episode import run_episode
+from recording.episode import EpisodeRecorder
 
 
 def test_period_jitter_uses_consecutive_ticks_only() -> None:

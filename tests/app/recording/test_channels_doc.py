@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from app.recording.channels import TOPICS
+from recording.channels import TOPICS
 
 DOC = Path(__file__).resolve().parents[3] / "docs" / "RECORDING.md"
 RATES = {"tick": "every tick", "change": "first tick of a file, then on change", "event": "when it happens"}

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from app.cli import build_parser, main
-from app.recording.reader import read_recording
 from app.server import settings_from_args
+from recording.reader import read_recording
 
 
 def test_run_record_writes_the_episode_and_prints_its_metrics(tmp_path: Path,

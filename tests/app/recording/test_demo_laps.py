@@ -13,10 +13,10 @@ from pathlib import Path
 from fastapi.testclient import TestClient
 
 from app.main import create_app
-from app.recording import channels as topics
 from app.recording.missions import recordings_dir
-from app.recording.reader import is_complete, read_recording
 from app.runtime import Runtime
+from recording import channels as topics
+from recording.reader import is_complete, read_recording
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 

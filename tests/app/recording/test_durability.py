@@ -6,16 +6,16 @@ import os
 import time
 from pathlib import Path
 
-from app.recording import channels as topics
-from app.recording.episode import EpisodeRecorder
 from app.recording.missions import enforce_cap
-from app.recording.reader import is_complete, read_recording
-from app.recording.recorder import FileSpec, Recorder
 from app.settings import Settings
-from app.snapshot import Snapshot
 from backend import DriveState, DriveStatus
 from experiments.episode import run_episode
 from planner.state import PlanResult
+from recording import channels as topics
+from recording.episode import EpisodeRecorder
+from recording.reader import is_complete, read_recording
+from recording.recorder import FileSpec, Recorder
+from recording.snapshot import Snapshot
 from tests.app.conftest import wait_for
 from tests.app.recording.helpers import decode_all
 

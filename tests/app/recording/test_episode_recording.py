@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from app.recording import channels as topics
-from app.recording.episode import EpisodeRecorder
-from app.recording.reader import read_recording
 from experiments.episode import run_episode
+from recording import channels as topics
+from recording.episode import EpisodeRecorder
+from recording.reader import read_recording
 from tests.app.recording.helpers import decode_all
 
 

@@ -18,10 +18,10 @@ from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory
 
 from app.main import create_app
-from app.recording import channels as topics
 from app.runtime import Runtime
 from app.server import check_serve_settings
 from experiments.errors import UsageError
+from recording import channels as topics
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 

@@ -30,11 +30,11 @@ from mcap.records import Channel, Chunk, DataEnd, Footer, Header
 from mcap.writer import Writer
 
 from app.cli import main
-from app.recording import channels as topics
-from app.recording.episode import EpisodeRecorder
-from app.recording.reader import MAGIC, ReadLimits, read_recording
 from app.recording.replay import FILE_ID, ReplayIndex, create_replay_app
 from experiments.episode import run_episode
+from recording import channels as topics
+from recording.episode import EpisodeRecorder
+from recording.reader import MAGIC, ReadLimits, read_recording
 
 REPO = Path(__file__).resolve().parents[3]
 #: what the bomb inflates to [bytes]

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from app.recording import channels as topics
-from app.recording.episode import EpisodeRecorder
-from app.recording.reader import observation_from, read_recording, static_maps
-from app.recording.replan import replan
 from experiments.episode import run_episode
+from recording import channels as topics
+from recording.episode import EpisodeRecorder
+from recording.reader import observation_from, read_recording, static_maps
+from recording.replan import replan
 
 
 @pytest.fixture(scope="module")

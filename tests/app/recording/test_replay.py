@@ -8,11 +8,11 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from app.recording import channels as topics
-from app.recording.episode import EpisodeRecorder
-from app.recording.reader import read_recording
 from app.recording.replay import FILE_ID, ReplayIndex, create_replay_app
 from experiments.episode import run_episode
+from recording import channels as topics
+from recording.episode import EpisodeRecorder
+from recording.reader import read_recording
 
 
 @pytest.fixture(scope="module")

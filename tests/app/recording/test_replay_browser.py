@@ -14,11 +14,11 @@ from typing import Any
 import pytest
 import uvicorn
 
-from app.recording import channels as topics
-from app.recording.episode import EpisodeRecorder
-from app.recording.reader import read_recording
 from app.recording.replay import create_replay_app
 from experiments.episode import run_episode
+from recording import channels as topics
+from recording.episode import EpisodeRecorder
+from recording.reader import read_recording
 from tests.app.conftest import wait_for
 from tests.app.recording.helpers import decode_all
 from tests.app.test_browser import ARGS, CHROMIUM, free_port

@@ -14,10 +14,10 @@ import httpx
 import pytest
 
 from app.main import create_app
-from app.recording.episode import EpisodeRecorder
 from app.recording.replay import FILE_ID, create_replay_app
 from app.runtime import Runtime
 from experiments.episode import run_episode
+from recording.episode import EpisodeRecorder
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 from tests.app.serving import serve_app

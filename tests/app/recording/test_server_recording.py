@@ -20,13 +20,13 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.main import create_app
-from app.missions import MissionStatus
-from app.recording import channels as topics
 from app.recording.missions import recordings_dir
-from app.recording.reader import MAGIC, is_complete, read_recording
 from app.runtime import Runtime
 from app.settings import Settings
-from app.snapshot import Snapshot
+from recording import channels as topics
+from recording.mission import MissionStatus
+from recording.reader import MAGIC, is_complete, read_recording
+from recording.snapshot import Snapshot
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 from tests.app.recording.helpers import decode_all

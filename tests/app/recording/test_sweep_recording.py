@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from app.recording.reader import read_recording
-from app.recording.sweep import chosen, record_outcome
+from experiments.recorded import chosen, record_outcome
 from experiments.sweeps.config import EpisodeConfig
 from experiments.sweeps.runner import EpisodeOutcome, SweepReport, run_one
+from recording.reader import read_recording
 
 
 def outcome(seed: int, max_time_s: float) -> EpisodeOutcome:

@@ -19,12 +19,12 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
 
 from app.cli import main
-from app.recording import channels as topics
-from app.recording.episode import EpisodeRecorder
-from app.recording.reader import read_recording
 from app.ros.bag import typestore
 from app.ros.export import NAMESPACES, TYPES, export_rosbag
 from experiments.episode import run_episode
+from recording import channels as topics
+from recording.episode import EpisodeRecorder
+from recording.reader import read_recording
 
 EXPECTED_TYPES = TYPES | {"/cmd_vel": "geometry_msgs/msg/Twist"}
 

@@ -19,14 +19,14 @@ import pytest
 from rosbags.rosbag2 import Reader
 
 from app.cli import main
-from app.recording import channels as topics
-from app.recording.reader import read_recording
 from app.ros.replan import HOLD, replan_rosbag
 from drivers.ros.people import ROS_DETECTOR, TrackerPeople
 from perception import FaultParams, PerceptionConfig
 from planner.config import PlannerParams
 from planner.failsafe import FailsafeLimits, travel_time_field
 from planner.mapping import build_costmap, map_bounds, unexplained_laser
+from recording import channels as topics
+from recording.reader import read_recording
 from tests.app.ros.bags import BagSpec, walker_xy, write_hallway_bag
 
 

@@ -1,7 +1,9 @@
 """The ``peekpass`` command line.
 
-Each subcommand's handler lives in the module that owns the feature and is
-imported only when that subcommand runs, so ``peekpass run`` never pays for
+Each subcommand's handler lives in the module that owns the feature (the
+handlers of ``run``, ``sweep`` and ``replan``, which wrap the headless runners
+and the recording library, live here in ``app.cli``) and is imported only when
+that subcommand runs, so ``peekpass run`` never pays for
 torch or FastAPI imports it does not need. Handlers take the parsed arguments
 and return an exit code; a ``UsageError`` becomes exit code 2 with its message.
 """
@@ -25,10 +27,10 @@ Handler = Callable[[argparse.Namespace], int]
 #: subcommand -> "module:function"
 HANDLERS: dict[str, str] = {
     "serve": "app.server:cli_serve",
-    "run": "app.recording.episode:cli_run",
+    "run": "app.cli.run:cli_run",
     "replay": "app.recording.replay:cli_replay",
-    "replan": "app.recording.replan:cli_replan",
-    "sweep": "app.recording.sweep:cli_sweep",
+    "replan": "app.cli.replan:cli_replan",
+    "sweep": "app.cli.sweep:cli_sweep",
     "bench": "app.bench.dispatch:cli_bench",
     "train-predictor": "training.predictor:cli_train",
     "eval-predictor": "training.predictor:cli_eval",
@@ -358,9 +360,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.close()
         return 0
 
-
-if __name__ == "__main__":
-    # Run through the package module so UsageError is the class handlers raise.
-    from app.cli import main as package_main
-
-    sys.exit(package_main())

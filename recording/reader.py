@@ -1,6 +1,6 @@
 """Read a recording back, whole, truncated or damaged, within bounds on what it may decompress.
 
-``read_recording`` walks the file's records in order (``app.recording.mcap_walk``:
+``read_recording`` walks the file's records in order (``recording.mcap_walk``:
 bounded decompression, damaged chunks skipped and counted), so it needs no
 summary section: a file whose writer was killed (SIGKILL, power loss) reads
 up to its last complete record, and ``Recording.truncated`` says the footer
@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from app.recording import channels as topics
-from app.recording.convert import unpack_bits, unpack_laser
-from app.recording.mcap_walk import MAGIC, MAX_PROBLEMS, ReadLimits, RecordingTooLarge, walk
 from planner.state import GridSpec, HumanTrack, Observation, RobotState
+from recording import channels as topics
+from recording.convert import unpack_bits, unpack_laser
+from recording.mcap_walk import MAGIC, MAX_PROBLEMS, ReadLimits, RecordingTooLarge, walk
 
 __all__ = ["MAGIC", "ReadLimits", "Recording", "RecordingTooLarge", "is_complete", "observation_from",
            "read_recording", "static_maps"]

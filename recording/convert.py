@@ -1,14 +1,14 @@
 """One tick's snapshot as recording messages (Foxglove schemas and JSON).
 
 The control loop of the peek-and-pass planner (Sharma & How, "Look Before You
-Leap") publishes one immutable ``app.snapshot.Snapshot`` per tick; the
+Leap") publishes one immutable ``recording.snapshot.Snapshot`` per tick; the
 recording's writer thread hands each one to ``TickConverter.log``, which logs
-it on the ``app.recording.channels.Channels``. Nothing here runs on the
+it on the ``recording.channels.Channels``. Nothing here runs on the
 control thread.
 
 Frames: ``world`` is the hallway frame W (x along the hallway, y across, z
 up); ``base_link`` is the robot (x forward). The grids are decoded from the
-dashboard's own grid PNG (``app.frames``), so Foxglove, the dashboard and the
+dashboard's own grid PNG (``recording.frames``), so Foxglove, the dashboard and the
 replay show the very costmap the planner scored on.
 
 Observations (``/planner/observation``) keep the planner's input exactly:
@@ -47,13 +47,13 @@ from foxglove.messages import (
     Vector3,
 )
 
-from app.recording import channels as topics
-from app.recording.channels import Channels
 from planner.state import Observation, ScoredCandidate
+from recording import channels as topics
+from recording.channels import Channels
 
 if TYPE_CHECKING:
-    from app.settings import Settings
-    from app.snapshot import Snapshot
+    from recording.snapshot import Snapshot
+    from recording.stream_settings import StreamSettings
 
 WORLD = "world"
 BASE = "base_link"
@@ -120,7 +120,7 @@ def _entity(ts: Timestamp, name: str, **primitives: Any) -> SceneEntity:
     return SceneEntity(timestamp=ts, frame_id=WORLD, id=name, **primitives)
 
 
-def scene_update(snap: Snapshot, ts: Timestamp, settings: Settings) -> SceneUpdate:
+def scene_update(snap: Snapshot, ts: Timestamp, settings: StreamSettings) -> SceneUpdate:
     """The scene of one tick: seven entities with fixed ids, each replacing its previous self."""
     obs, plan = snap.obs, snap.plan
     stride = settings.stream_time_stride
@@ -184,7 +184,7 @@ def laser_scan(obs: Observation, ts: Timestamp) -> LaserScan:
 
 
 def decode_grid_png(grid_message: bytes) -> tuple[dict[str, Any], np.ndarray]:
-    """The dashboard grid message (``app.frames``) and its ``(rows, cols, 3)`` uint8 pixels."""
+    """The dashboard grid message (``recording.frames``) and its ``(rows, cols, 3)`` uint8 pixels."""
     msg = json.loads(grid_message)
     png = base64.b64decode(msg["png"])
     rows, cols = int(msg["rows"]), int(msg["cols"])
@@ -196,7 +196,7 @@ def decode_grid_png(grid_message: bytes) -> tuple[dict[str, Any], np.ndarray]:
             idat += png[pos + 8:pos + 8 + length]
         pos += 12 + length
     raw = np.frombuffer(zlib.decompress(idat), dtype=np.uint8).reshape(rows, 1 + cols * 3)
-    return msg, raw[:, 1:].reshape(rows, cols, 3)  # filter byte 0 on every row (app.frames)
+    return msg, raw[:, 1:].reshape(rows, cols, 3)  # filter byte 0 on every row (recording.frames)
 
 
 def _grid(msg: dict[str, Any], ts: Timestamp, layers: dict[str, np.ndarray]) -> Grid:
@@ -246,7 +246,7 @@ def static_crc(obs: Observation) -> int:
 
 
 def observation_dict(obs: Observation, crc: int) -> dict[str, Any]:
-    """The planner input as JSON-ready data (``app.recording.reader.observation_from`` inverts it)."""
+    """The planner input as JSON-ready data (``recording.reader.observation_from`` inverts it)."""
     r = obs.robot
     g = obs.grid
     return {
@@ -334,7 +334,7 @@ class TickConverter:
     next tick resend every ``change`` channel, so each file stands alone.
     """
 
-    def __init__(self, channels: Channels, settings: Settings) -> None:
+    def __init__(self, channels: Channels, settings: StreamSettings) -> None:
         self.channels = channels
         self.settings = settings
         self.restart()

@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel
 
-from app.missions import Mission
 from backend import DriveStatus
 from planner.state import Observation, Planner, PlanResult, PredictingPlanner, TunablePlanner
+from recording.mission import Mission
 from safety import Decision, Held, Mode, Source
 
 #: called with every new snapshot, from the loop thread; must return quickly.

@@ -1,7 +1,7 @@
-"""``peekpass replan FILE --planner NAME``: re-plan a recording open loop and diff it per tick.
+"""Re-plan a recording open loop and diff it per tick (``peekpass replan FILE --planner NAME``, ``app.cli.replan``).
 
 Each recorded ``/planner/observation`` (the planner's whole input, see
-``app.recording.convert``) is rebuilt into an ``Observation`` and handed, in
+``recording.convert``) is rebuilt into an ``Observation`` and handed, in
 order, to a fresh planner of the given name; its ``PlanResult`` is compared
 with the recorded ``/planner/plan`` of the same tick: the maneuver label,
 the command, and every cost term of the chosen candidate and its total.
@@ -20,17 +20,15 @@ everything else round-trips exactly.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from app.recording import channels as topics
-from app.recording.reader import observation_from, read_recording, static_maps
-from planner.registry import UnknownPlannerError, make_planner
+from planner.registry import make_planner
 from planner.state import Planner, PlanResult, TunablePlanner, validated_changes
+from recording import channels as topics
+from recording.reader import observation_from, read_recording, static_maps
 
 
 @dataclass(frozen=True)
@@ -138,31 +136,3 @@ def replan(path: str | Path, planner_name: str, tolerance: float = 1e-6) -> Repl
                                          recorded={k: old.get(k) for k in names},
                                          replanned={k: new.get(k) for k in names}))
     return report
-
-
-def _text(v: Any) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else str(v)
-
-
-def cli_replan(args: argparse.Namespace) -> int:
-    """``peekpass replan``: print the per-tick differences; exit 1 when any tick differs."""
-    from experiments.errors import UsageError
-
-    if not Path(args.file).is_file():
-        raise UsageError(f"no such file: {args.file}")
-    try:
-        report = replan(args.file, args.planner, tolerance=args.tolerance)
-    except UnknownPlannerError as exc:
-        raise UsageError(str(exc)) from None
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    if args.json:
-        print(json.dumps(report.as_dict(), sort_keys=True))
-    else:
-        note = " (truncated file)" if report.truncated else ""
-        print(f"{report.file}{note}: {report.ticks} ticks recorded with {report.recorded_planner!r}, "
-              f"re-planned with {report.planner!r}: {len(report.diffs)} differ")
-        for d in report.diffs:
-            parts = [f"{k} {_text(d.recorded[k])} -> {_text(d.replanned[k])}" for k in d.fields]
-            print(f"  seq {d.seq:5d}  t {d.time_s:7.2f} s  " + "; ".join(parts))
-    return 1 if report.diffs else 0

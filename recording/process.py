@@ -31,11 +31,11 @@ import signal
 import uuid
 from typing import TYPE_CHECKING, Any
 
-from app.recording.recorder import FLUSH_PERIOD_S, KEEP, QUEUE_SIZE, FileSpec, Recorder, Route
+from recording.recorder import FLUSH_PERIOD_S, KEEP, QUEUE_SIZE, FileSpec, Recorder, Route
 
 if TYPE_CHECKING:
-    from app.settings import Settings
-    from app.snapshot import Snapshot
+    from recording.snapshot import Snapshot
+    from recording.stream_settings import StreamSettings
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +48,7 @@ START_TIMEOUT_S = 60.0
 CHILD_NICENESS = 10
 
 
-def _child(settings: Settings, flush_period_s: float, inbox: Any, replies: Any, parent_pid: int,
+def _child(settings: StreamSettings, flush_period_s: float, inbox: Any, replies: Any, parent_pid: int,
            on_closed: Any) -> None:
     """Child process: forward the inbox to a ``Recorder`` until told to stop or orphaned."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when recording ends
@@ -106,7 +106,7 @@ class RecorderProcess:
             (the size cap); None: nothing.
     """
 
-    def __init__(self, settings: Settings, *, flush_period_s: float = FLUSH_PERIOD_S,
+    def __init__(self, settings: StreamSettings, *, flush_period_s: float = FLUSH_PERIOD_S,
                  queue_size: int = QUEUE_SIZE, on_closed: Any = None) -> None:
         ctx = multiprocessing.get_context("spawn")
         self._inbox: Any = ctx.Queue(maxsize=queue_size)

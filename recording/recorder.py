@@ -8,7 +8,7 @@ compressing and writing all happen in the writer thread.
 Durability: the MCAP writer closes its chunk and flushes the file at least
 every ``flush_period_s`` (``MCAPWriter.flush``), so a process killed with
 SIGKILL loses at most about that much; the file then has no summary or
-footer, and ``app.recording.reader`` reads it up to the last whole chunk and
+footer, and ``recording.reader`` reads it up to the last whole chunk and
 reports it truncated.
 """
 
@@ -28,13 +28,13 @@ from typing import TYPE_CHECKING, Any, Final, Literal
 import foxglove
 from foxglove.mcap import MCAPWriteOptions
 
-from app.recording import channels as topics
-from app.recording.channels import Channels
-from app.recording.convert import TickConverter, log_time_ns
+from recording import channels as topics
+from recording.channels import Channels
+from recording.convert import TickConverter, log_time_ns
 
 if TYPE_CHECKING:
-    from app.settings import Settings
-    from app.snapshot import Snapshot
+    from recording.snapshot import Snapshot
+    from recording.stream_settings import StreamSettings
 
 log = logging.getLogger(__name__)
 
@@ -83,7 +83,7 @@ class Recorder:
 
     def __init__(
         self,
-        settings: Settings,
+        settings: StreamSettings,
         *,
         on_closed: Callable[[FileSpec], None] | None = None,
         flush_period_s: float = FLUSH_PERIOD_S,

@@ -1,7 +1,7 @@
 """The typed messages of ``WS /ws/stream``: one ``StreamFrame`` per tick, a ``GridMessage`` when the grid changes.
 
 The dashboard of the peek-and-pass planner (Sharma & How, "Look Before You
-Leap") draws these; ``app.frames`` builds them from the loop's snapshots and
+Leap") draws these; ``recording.frames`` builds them from the loop's snapshots and
 ``GET /api/stream/schema`` publishes their JSON Schema. Units: metres, seconds,
 radians, m/s, except the bulk position arrays whose keys end in ``_cm``
 (integer centimetres, to keep the frame small and fast to encode).

@@ -1,10 +1,10 @@
-"""``peekpass sweep --record failures|all``: MCAP recordings of chosen sweep episodes.
+"""Episodes run again, recorded: ``peekpass sweep --record failures|all`` and the tuning workbench.
 
 Sweeps run their episodes in worker processes (or on a Dask cluster) through
 ``experiments.sweeps``, which cannot import the app. Episodes are
 deterministic under their config (the behaviour golden set checks it), so
 once the sweep has written its outputs, the chosen episodes are run again
-here, in this process, with an ``EpisodeRecorder``, to
+in this process, with an ``EpisodeRecorder`` (``recording.episode``), to
 ``<out>/recordings/<episode key>.mcap``. ``failures``: every episode whose
 ``success`` is false (collision, timeout); ``all``: every episode. Episodes
 that raised have nothing to replay; HighwayEnv episodes are not recorded.
@@ -14,14 +14,13 @@ it would mean the episode was not reproducible.
 
 from __future__ import annotations
 
-import argparse
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from app.recording.episode import EpisodeRecorder
 from experiments.sweeps.config import EpisodeConfig
 from experiments.sweeps.runner import EpisodeOutcome, SweepReport
+from recording.episode import EpisodeRecorder
+from recording.stream_settings import StreamSettings
 
 
 def chosen(report: SweepReport, which: str) -> list[EpisodeOutcome]:
@@ -30,15 +29,21 @@ def chosen(report: SweepReport, which: str) -> list[EpisodeOutcome]:
     return ran if which == "all" else [o for o in ran if not o.metrics.get("success", False)]
 
 
-def rerun_recorded(config: EpisodeConfig, path: Path) -> dict[str, Any]:
-    """Run one ``peekpass`` episode config again in this process, recorded to ``path``; its metrics."""
+def rerun_recorded(config: EpisodeConfig, path: Path, settings: StreamSettings | None = None) -> dict[str, Any]:
+    """Run one ``peekpass`` episode config again in this process, recorded to ``path``; its metrics.
+
+    Args:
+        config: the episode.
+        path: the ``.mcap`` file.
+        settings: the stream decimation counts (the app's ``Settings``; defaults when None).
+    """
     from experiments.episode import run_episode
     from perception import parse_perception_spec
     from planner.registry import make_episode_planner
 
     c = config
     predictor = {} if c.predictor is None else {"predictor": c.predictor}
-    hook = EpisodeRecorder(path)
+    hook = EpisodeRecorder(path, settings)
     try:
         result = run_episode(c.scenario, make_episode_planner(c.planner, c.seed, **c.params, **predictor), seed=c.seed,
                              human_speed=c.human_speed_mps, width_m=c.width_m, density=c.density,
@@ -60,33 +65,8 @@ def reproduction_note(rerun: dict[str, Any], stored: dict[str, Any]) -> str:
     return note
 
 
-def record_outcome(outcome: EpisodeOutcome, folder: Path) -> tuple[Path, str]:
+def record_outcome(outcome: EpisodeOutcome, folder: Path, settings: StreamSettings | None = None) -> tuple[Path, str]:
     """Run one sweep episode again, recorded; returns the file and a note (empty when it matches)."""
     path = folder / f"{outcome.config.key}.mcap"
-    metrics = rerun_recorded(outcome.config, path)
+    metrics = rerun_recorded(outcome.config, path, settings)
     return path, reproduction_note(metrics, outcome.metrics)
-
-
-def recorder(which: str) -> Callable[[SweepReport, Path], None]:
-    """The ``cli_sweep`` hook that records the ``which`` episodes of the finished sweep."""
-
-    def after(report: SweepReport, out: Path) -> None:
-        outcomes = chosen(report, which)
-        folder = out / "recordings"
-        for outcome in outcomes:
-            path, note = record_outcome(outcome, folder)
-            print(f"recorded {outcome.config.scenario} {outcome.config.planner} seed "
-                  f"{outcome.config.seed}: {path}" + (f" ({note})" if note else ""))
-        print(f"{len(outcomes)} episodes recorded ({which}) under {folder}")
-
-    return after
-
-
-def cli_sweep(args: argparse.Namespace) -> int:
-    """``peekpass sweep``, and with ``--record`` the chosen episodes recorded afterwards."""
-    from experiments.sweeps import cli_sweep as run
-
-    which = getattr(args, "record", None)
-    if not which:
-        return run(args)
-    return run(args, after=recorder(which))

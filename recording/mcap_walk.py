@@ -1,4 +1,4 @@
-"""A bounded walk over an MCAP file's records: what ``app.recording.reader`` reads a recording with.
+"""A bounded walk over an MCAP file's records: what ``recording.reader`` reads a recording with.
 
 Records are framed by their declared lengths, each checked against the
 bytes left in the file, and parsed with the ``mcap`` library's record types;
@@ -37,10 +37,10 @@ from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 
-from app.recording.recorder import METADATA_NAME
+from recording.recorder import METADATA_NAME
 
 if TYPE_CHECKING:
-    from app.recording.reader import Recording
+    from recording.reader import Recording
 
 #: MCAP magic, at both ends of a complete file
 MAGIC = b"\x89MCAP0\r\n"
@@ -74,7 +74,7 @@ class ReadLimits:
 
     @classmethod
     def from_settings(cls, settings: Any) -> ReadLimits:
-        """The limits of ``app.settings.Settings`` (``replay_max_chunk_mb``, ``replay_max_file_mb``)."""
+        """The limits of the app's settings (``replay_max_chunk_mb``, ``replay_max_file_mb``)."""
         return cls(chunk_bytes=int(settings.replay_max_chunk_mb * 1e6),
                    file_bytes=int(settings.replay_max_file_mb * 1e6))
 

@@ -19,7 +19,7 @@ at the planner's cell size, inflation band and peak), row 0 at ``origin_y``
 where the sensors see the cell now (Y(t)), B = 255 on occupied cells. Sent
 when it changes; the stream resends the latest one at least once a second.
 
-Both messages are pydantic models (``app.stream_schema``), so the frame has a
+Both messages are pydantic models (``recording.stream_schema``), so the frame has a
 published JSON Schema; pydantic-core encodes them. Encoding runs in the loop
 thread after the loop has released its lock.
 """
@@ -36,14 +36,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.settings import Settings
-from app.stream_schema import GridMessage, StreamFrame
 from planner.config import PlannerParams
 from planner.mapping import Costmap, StaticClearance, build_costmap, map_bounds, resample_layer
 from planner.state import GridSpec, Observation, PlanResult, ScoredCandidate
+from recording.stream_schema import GridMessage, StreamFrame
+from recording.stream_settings import StreamSettings
 
 if TYPE_CHECKING:
-    from app.snapshot import Snapshot
+    from recording.snapshot import Snapshot
 
 #: the peek-and-pass planner's defaults, for planners whose parameters have no costmap fields
 _DEFAULTS = PlannerParams()
@@ -159,7 +159,7 @@ class FrameEncoder:
     Used by the loop thread only (not thread-safe).
     """
 
-    def __init__(self, settings: Settings) -> None:
+    def __init__(self, settings: StreamSettings) -> None:
         self.settings = settings
         self._clearance = StaticClearance()
         self._grid_key: tuple[GridSpec, int] | None = None
