@@ -64,19 +64,19 @@ class Settings(BaseSettings):
     http_max_connections: int = Field(default=256, ge=8, le=4096)
     """Open HTTP/WebSocket connections at most (lowered to stay below the fd limit)."""
     http_header_timeout_s: float = Field(default=5.0, ge=0.2, le=60.0)
-    """A whole request (head and body) must arrive within this [s] (see app.http_guard)."""
+    """A whole request (head and body) must arrive within this [s] (see app.web.http_guard)."""
     http_rate_per_s: float = Field(default=100.0, ge=1.0, le=100_000.0)
-    """HTTP requests per second served to each client address; more wait their turn (app.pacing)."""
+    """HTTP requests per second served to each client address; more wait their turn (app.web.pacing)."""
     http_burst: int = Field(default=100, ge=1, le=100_000)
-    """HTTP requests a client address may send at once before pacing starts (app.pacing)."""
+    """HTTP requests a client address may send at once before pacing starts (app.web.pacing)."""
     estop_listener: bool = True
-    """Serve the reserved e-stop listener (app.estop_listener) beside the HTTP server."""
+    """Serve the reserved e-stop listener (app.web.estop_listener) beside the HTTP server."""
     estop_host: str = "127.0.0.1"
     """Bind address of the e-stop listener (non-loopback needs a token)."""
     estop_port: int = Field(default=8001, ge=0, le=65535)
     """Port of the e-stop listener (0 picks a free one)."""
 
-    # -- access and records (see app.security, app.store) ---------------------
+    # -- access and records (see app.web.security, app.runtime.store) ---------------------
     token: SecretStr | None = None
     """Access token (``PEEKPASS_TOKEN``); required to bind anything but loopback."""
     allowed_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
@@ -104,7 +104,7 @@ class Settings(BaseSettings):
     refused with a token: the SDK's WebSocket server cannot check one)."""
 
     tuning_workers: int = Field(default=1, ge=1, le=64)
-    """Local worker processes of a tuning job (``app.tuning``)."""
+    """Local worker processes of a tuning job (``app.web.tuning``)."""
     tuning_nice: int = Field(default=10, ge=0, le=19)
     """Niceness of local tuning workers: they run at low priority beside the control loop."""
     tuning_cluster: str | None = Field(default=None, max_length=200)
@@ -196,7 +196,7 @@ class Settings(BaseSettings):
     viser: bool = True
     """Start the viser 3D view (tests switch it off)."""
     viser_host: str = "127.0.0.1"
-    """Bind address of the viser server (loopback only, see app.security)."""
+    """Bind address of the viser server (loopback only, see app.web.security)."""
     viser_port: int = Field(default=8080, ge=0, le=65535)
     """Port of the viser server."""
 

@@ -7,7 +7,7 @@ one of the three sizes moves and the others stay at the standard workload:
 candidates (the primitive tree's levels, 128 to 4096), tracked humans (0 to
 100) and Psi samples (64 to 1024). It builds the planner with
 ``PlannerParams`` directly, so the server's tick-budget guard
-(``app.tick_budget``), which refuses parameter sets that would not fit a
+(``app.runtime.tick_budget``), which refuses parameter sets that would not fit a
 control tick, does not apply. Each point reports the median CPU time of the
 tick and of each stage; ``growth_exponent`` is the log-log slope of the tick
 time over the top half of each axis (1: linear), ``stage_growth_exponent``

@@ -13,7 +13,7 @@ grows as
 with ``N_candidates`` the primitive tree's size, ``T`` the rollout steps and
 ``H`` the tracked humans. The costmap and reveal weights are in units of one
 candidate-step-sample operation, measured with ``PeekPassPlanner`` on the
-synthetic four-walker hallway of ``app.tick_budget.calibrate_s_per_op`` (0.94 ns
+synthetic four-walker hallway of ``app.runtime.tick_budget.calibrate_s_per_op`` (0.94 ns
 per operation there): a costmap cell (building the window, its inflation band,
 the local map's visibility) costs about 16 of them (0.02 m, 0.01 m and 0.006 m
 cells: 15, 14 and 12.5 ns per cell), one reveal check of one candidate against
@@ -21,7 +21,7 @@ one hypothetical human about 1.5 (``reveal_check_steps`` 1 against 5: +4.3 ms
 over 526 x 24 x 256 more checks).
 The footprint ranges did not change the tick time measurably (3.1 ms at 8/12 m
 and at 50 m) and are not counted. This module counts those operations (pure; no
-timing); ``app.tick_budget`` turns the count into seconds with a constant
+timing); ``app.runtime.tick_budget`` turns the count into seconds with a constant
 measured on the machine, and refuses parameter sets that would not fit the
 control tick.
 """

@@ -3,7 +3,7 @@
 Converting one tick to Foxglove messages is about 10 ms of Python (protobuf
 objects for every drawn point, JSON for the observation); in the server's
 process that time would hold the GIL the control loop and the web server
-need (the same reason the planner runs in a child, ``app.planner_process``).
+need (the same reason the planner runs in a child, ``app.runtime.planner_process``).
 ``RecorderProcess`` runs a ``Recorder`` in a spawned child; the loop only
 puts the tick's immutable snapshot on a bounded ``multiprocessing`` queue
 (``put_nowait``: a full queue drops the tick and counts it; the pickling

@@ -1,6 +1,6 @@
 """The immutable per-tick snapshot and the helpers that fill it.
 
-The control loop of ``app.runtime`` (running the peek-and-pass planner of
+The control loop of ``app.runtime.loop`` (running the peek-and-pass planner of
 Sharma & How, "Look Before You Leap", MIT) publishes one ``Snapshot`` per
 tick; REST routes, the stream and the viser view read only snapshots, so they
 never wait for the loop.

@@ -2,7 +2,7 @@
 
 A top-level package below ``experiments`` in the import layers, so that headless episodes
 (``experiments.episode.run_episode``, sweeps, tune, golden) run the same governor as ``serve``
-(``app.runtime``). ``safety.governor`` arbitrates and limits commands; ``safety.law`` is its
+(``app.runtime.loop``). ``safety.governor`` arbitrates and limits commands; ``safety.law`` is its
 fail-safe against people from unseen space (the planner's ``planner.failsafe`` test).
 """
 

@@ -18,7 +18,7 @@ On a hold, a fault or a stale planner command the governor runs the stored conti
 of a hard zero (``FailsafeGate.contingency_command``): at least braking at the limit from the
 robot's speed now.
 
-The planner may run in a child process (``app.planner_process``), so the gate builds its own
+The planner may run in a child process (``app.runtime.planner_process``), so the gate builds its own
 travel-time field from the observation and keeps its own emergence memory; nothing the planner
 computed is trusted here.
 """

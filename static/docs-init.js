@@ -1,4 +1,4 @@
-// Starts Swagger UI on /docs (app/api_docs.py): a file of its own, since the page's
+// Starts Swagger UI on /docs (app/web/api_docs.py): a file of its own, since the page's
 // Content-Security-Policy runs no inline script.
 "use strict";
 (() => {

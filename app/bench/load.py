@@ -384,17 +384,17 @@ class ThreadedServer:
     """The app served by uvicorn in a thread on 127.0.0.1 (tests); a context manager.
 
     Args:
-        app: the app of ``app.main.create_app`` (its ``state.settings`` give the limits).
+        app: the app of ``app.web.main.create_app`` (its ``state.settings`` give the limits).
         port: port to bind (0: a free one, see ``port`` after start).
     """
 
     def __init__(self, app: Any, port: int = 0) -> None:
         import uvicorn
 
-        from app.http_guard import uvicorn_config
+        from app.web.http_guard import uvicorn_config
 
         self.port = port or free_port()
-        # the limits ``peekpass serve`` runs with (app.http_guard), from the app's own settings
+        # the limits ``peekpass serve`` runs with (app.web.http_guard), from the app's own settings
         config = uvicorn_config(app, app.state.settings, host=HOST, port=self.port)
         self.server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self.server.run, name="uvicorn", daemon=True)

@@ -35,8 +35,8 @@ from app.bench.load import (
     measure,
     serve_child,
 )
-from app.recording.missions import RECORDINGS_DIR
 from app.settings import Settings
+from app.web.recordings import RECORDINGS_DIR
 from experiments.errors import UsageError
 from recording import channels as topics
 from recording.reader import read_recording

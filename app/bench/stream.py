@@ -45,10 +45,10 @@ import numpy as np
 import uvicorn
 import websockets
 
-from app.main import create_app
-from app.runtime import Runtime
-from app.server import GIL_SWITCH_INTERVAL_S
+from app.runtime.loop import Runtime
 from app.settings import Settings, env_name
+from app.web.main import create_app
+from app.web.server import GIL_SWITCH_INTERVAL_S
 from recording.convert import decode_grid_png
 from recording.frames import encode_png_rgb
 from recording.snapshot import Snapshot

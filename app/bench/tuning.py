@@ -2,7 +2,7 @@
 
 The risk-tuning workbench runs simulated episodes of the peek-and-pass planner
 of Sharma & How ("Look Before You Leap") beside the live loop; its workers are
-separate low-priority processes (``app.tuning``) so the loop keeps its tick
+separate low-priority processes (``app.web.tuning``) so the loop keeps its tick
 time. This benchmark starts ``peekpass serve`` in a child process on a free
 127.0.0.1 port (simulator ``hallway-50`` with its demo mission, the default
 planner unless ``--planner`` names another, throw-away data directory, no

@@ -26,9 +26,9 @@ Handler = Callable[[argparse.Namespace], int]
 
 #: subcommand -> "module:function"
 HANDLERS: dict[str, str] = {
-    "serve": "app.server:cli_serve",
+    "serve": "app.web.server:cli_serve",
     "run": "app.cli.run:cli_run",
-    "replay": "app.recording.replay:cli_replay",
+    "replay": "app.web.replay:cli_replay",
     "replan": "app.cli.replan:cli_replan",
     "sweep": "app.cli.sweep:cli_sweep",
     "bench": "app.bench.dispatch:cli_bench",

@@ -9,14 +9,14 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from app.main import create_app
-from app.runtime import Runtime
+from app.runtime.loop import Runtime
 from app.settings import Settings
+from app.web.main import create_app
 from tests.app.fakes import GoalPlanner, HallwayBackend
 
 
 def fast_settings(**overrides: Any) -> Settings:
-    # record: no MCAP recorder process per test app (tests/app/recording/ switch it on)
+    # record: no MCAP recorder process per test app (tests/app/web/recording/ switch it on)
     base: dict[str, Any] = {"viser": False, "tick_hz": 20.0, "demo": True, "port": 0,
                             "planner_process": False, "estop_port": 0, "record": False}
     return Settings(**{**base, **overrides})

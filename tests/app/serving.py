@@ -9,7 +9,7 @@ from typing import Any
 import uvicorn
 
 from tests.app.conftest import wait_for
-from tests.app.test_browser import free_port
+from tests.app.web.test_browser import free_port
 
 
 def serve_app(app: Any) -> Iterator[str]:

@@ -13,13 +13,13 @@ from collections.abc import Iterator
 
 import pytest
 
-pytest.importorskip("app.main")
+pytest.importorskip("app.web.main")
 pytest.importorskip("sim.backend")
 
 from fastapi.testclient import TestClient  # noqa: E402
 
-from app.main import create_app  # noqa: E402
 from app.settings import Settings  # noqa: E402
+from app.web.main import create_app  # noqa: E402
 from drivers.kinematics import command_to_motors  # noqa: E402
 from drivers.odrive import OdriveBackend  # noqa: E402
 from planner.state import Command  # noqa: E402

@@ -11,7 +11,7 @@ import pytest
 
 import experiments.episode
 from app.cli import main
-from app.runtime import Runtime
+from app.runtime.loop import Runtime
 from app.settings import Settings
 from experiments.episode import run_episode
 from experiments.sweeps import summary

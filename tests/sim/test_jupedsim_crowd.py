@@ -138,7 +138,7 @@ def test_a_short_hallway_episode_and_run_crowd_model(capsys: pytest.CaptureFixtu
 
 def test_serve_builds_its_world_with_the_crowd_model_and_keeps_it_across_resets() -> None:
     from app.cli import build_parser
-    from app.server import settings_from_args
+    from app.web.server import settings_from_args
 
     settings = settings_from_args(build_parser().parse_args(["serve", "--crowd-model", "jupedsim", "--scenario", "crossing"]))
     assert settings.crowd_model == "jupedsim"

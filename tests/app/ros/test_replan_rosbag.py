@@ -113,7 +113,7 @@ def test_record_writes_a_recording_the_dashboard_replays(tmp_path: Path) -> None
     assert rec.metadata["source"] == "replan-rosbag" and rec.metadata["planner"] == "peek"
     from fastapi.testclient import TestClient
 
-    from app.recording.replay import FILE_ID, create_replay_app
+    from app.web.replay import FILE_ID, create_replay_app
 
     with TestClient(create_replay_app(out)) as client:  # what `peekpass replay OUT.mcap` serves
         summary = client.get(f"/api/replay/{FILE_ID}").json()

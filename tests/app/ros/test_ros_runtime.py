@@ -14,7 +14,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from app.runtime import Runtime
+from app.runtime.loop import Runtime
 from drivers.ros.backend import RosBackend
 from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner
@@ -82,7 +82,7 @@ def test_a_stale_scan_holds_until_reset_and_resume(robot: tuple[FakeRosbridge, F
 
 def test_serve_flags_set_the_ros_settings() -> None:
     from app.cli import build_parser
-    from app.server import settings_from_args
+    from app.web.server import settings_from_args
     from experiments.errors import UsageError
 
     args = build_parser().parse_args(["serve", "--backend", "ros", "--rosbridge", "ws://robot.lab:9091",

@@ -1,1 +1,0 @@
-"""HTTP and WebSocket routes of the dashboard: one router per resource (see ``app.main``)."""

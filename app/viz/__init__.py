@@ -1,1 +1,0 @@
-"""The viser 3D view of the planner scene (``app.viz.scene.VizScene``)."""

@@ -1,0 +1,1 @@
+"""HTTP and WebSocket routes of the dashboard: one router per resource (see ``app.web.main``)."""

@@ -1,0 +1,1 @@
+"""The viser 3D view of the planner scene (``app.web.viz.scene.VizScene``)."""

@@ -1,0 +1,220 @@
+"""Browser tests of what the page says about the robot: holds, missions that chain, the demo toggle.
+
+Debian's Chromium drives the dashboard through Playwright (skipped without
+/usr/bin/chromium, as in ``tests/app/web/test_browser.py``). Each server runs in
+a thread on a free 127.0.0.1 port, its data in a temporary folder.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+import uvicorn
+
+from app.runtime.loop import Runtime
+from app.web.main import create_app
+from recording.mission import MissionStatus
+from sim.backend import SimBackend
+from tests.app.conftest import fast_settings, wait_for
+from tests.app.fakes import GoalPlanner, HallwayBackend
+from tests.app.web.test_browser import ARGS, CHROMIUM, free_port
+from tests.scenes import placed_scenario
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
+]
+
+
+def serve(runtime: Runtime) -> Iterator[str]:
+    port = free_port()
+    config = uvicorn.Config(create_app(runtime.settings, runtime=runtime), host="127.0.0.1",
+                            port=port, log_level="warning", ws="websockets-sansio")
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    wait_for(lambda: server.started, timeout_s=10.0)
+    yield f"http://127.0.0.1:{port}"
+    server.should_exit = True
+    thread.join(timeout=10.0)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
+        yield b
+        b.close()
+
+
+def open_page(browser: Any, url: str) -> tuple[Any, list[str]]:
+    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url + "/")
+    page.wait_for_selector("body[data-connected='1']", timeout=20_000)
+    page.wait_for_function("Number(document.body.dataset.seq || 0) > 0", timeout=20_000)
+    return page, errors
+
+
+# -- holds ------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def held_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runtime]]:
+    data = tmp_path_factory.mktemp("held")
+    runtime = Runtime(fast_settings(data_dir=data, demo=False, tick_hz=10.0),
+                      backend=HallwayBackend(length_m=200.0), planner=GoalPlanner(speed_mps=0.3))
+    for url in serve(runtime):
+        yield url, runtime
+
+
+def chosen_plan_draws(page: Any) -> int:
+    """How many times one redraw of the map strokes the chosen plan (blue, 4 px)."""
+    return int(page.evaluate("""() => {
+        let n = 0;
+        map.polyline = (pts, colour, width, alpha) => {
+            if (colour === "#2e86de" && width === 4) n += 1;
+            return MapView.prototype.polyline.call(map, pts, colour, width, alpha);
+        };
+        try { map.draw(); } finally { delete map.polyline; }
+        return n;
+    }"""))
+
+
+def driving(runtime: Runtime) -> Callable[[], bool]:
+    return lambda: (runtime.snapshot.held is None and runtime.snapshot.decision is not None
+                    and runtime.snapshot.decision.source == "planner"
+                    and runtime.snapshot.decision.command.v_mps > 0.1)
+
+
+HOLDS = {
+    # kind: (header label, reason the header shows (a prefix), state colour)
+    "estop": ("E-STOP", "e-stop latched: operator e-stop", "rgb(208, 2, 27)"),
+    "fault": ("FAULT", "fault: axis 1 heartbeat lost", "rgb(192, 57, 43)"),
+    "deadline": ("FAULT", "fault: planner ", "rgb(192, 57, 43)"),
+    "hold": ("ON HOLD", "on hold after e-stop: resume to drive", "rgb(214, 137, 16)"),
+    "timeout": ("NO COMMAND", "no fresh teleop command", "rgb(82, 96, 109)"),
+}
+
+
+@pytest.mark.parametrize("case", list(HOLDS))
+def test_the_header_the_plan_and_the_faults_show_each_hold(
+    browser: Any, held_server: tuple[str, Runtime], case: str
+) -> None:
+    url, runtime = held_server
+    backend: HallwayBackend = runtime.backend  # type: ignore[assignment]
+    planner: GoalPlanner = runtime.planner  # type: ignore[assignment]
+    with runtime.lock:
+        if runtime.missions.active is None:
+            runtime.add_mission(190.0, 0.0, 0.5)
+    wait_for(driving(runtime), timeout_s=15.0)
+    page, errors = open_page(browser, url)
+    try:
+        page.wait_for_function("document.getElementById('maneuver').textContent === 'CRUISE'", timeout=15_000)
+        assert page.locator("#map").get_attribute("data-plan-state") == "live"
+        assert chosen_plan_draws(page) == 1
+
+        if case == "estop":
+            page.click("#estop")
+        elif case == "fault":
+            backend.fault = "axis 1 heartbeat lost"
+        elif case == "deadline":
+            planner.delay_s = 2.5 / runtime.settings.tick_hz  # each plan over two periods
+        elif case == "hold":
+            page.click("#estop")
+            page.wait_for_selector("#maneuver.held-estop", timeout=15_000)
+            page.click("#estop-reset")
+        else:
+            page.click("#mode-teleop")
+        kind = "fault" if case == "deadline" else case
+        label, reason, colour = HOLDS[case]
+        page.wait_for_selector(f"#maneuver.held-{kind}", timeout=20_000)
+        header = page.locator("#maneuver")
+        assert header.inner_text() == label and header.get_attribute("data-state") == kind
+        assert page.evaluate("getComputedStyle(document.getElementById('maneuver')).backgroundColor") == colour
+        page.wait_for_function(
+            f"document.getElementById('state-reason').textContent.startsWith({reason!r})", timeout=15_000)
+        assert page.locator("#map").get_attribute("data-plan-state") == "held"
+        assert page.locator("#plan-card").get_attribute("data-plan-state") == "held"
+        assert chosen_plan_draws(page) == 0
+        shown = page.locator("#faults").inner_text()
+        assert (reason.removeprefix("fault: ") if kind == "fault" else f"{label}: {reason}") in shown
+        assert page.locator("#source-pill").inner_text() == f"source: {kind}"
+    finally:
+        backend.fault = ""
+        planner.delay_s = 0.0
+        wait_for(lambda: not runtime.snapshot.faults, timeout_s=15.0)  # a slow tick may still be out
+        runtime.reset_estop()
+        runtime.set_mode("auto")
+    # released: the maneuver and the plan are back
+    page.wait_for_function("document.getElementById('maneuver').textContent === 'CRUISE'", timeout=20_000)
+    assert page.locator("#map").get_attribute("data-plan-state") == "live"
+    assert page.locator("#state-reason").inner_text() == ""
+    page.close()
+    assert errors == []
+
+
+# -- missions chain, the demo comes back ---------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def sim_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runtime]]:
+    data = tmp_path_factory.mktemp("sim")
+    # nobody in the way: the fake planner drives straight at its goal
+    runtime = Runtime(fast_settings(data_dir=data, demo=True), planner=GoalPlanner(speed_mps=1.5),
+                      backend=SimBackend(placed_scenario(()), missions=True))
+    for url in serve(runtime):
+        yield url, runtime
+
+
+def test_goals_clicked_one_after_another_both_succeed_and_the_demo_comes_back(
+    browser: Any, sim_server: tuple[str, Runtime]
+) -> None:
+    url, runtime = sim_server
+    page, errors = open_page(browser, url)
+    try:
+        page.wait_for_function("document.getElementById('demo-toggle').checked", timeout=15_000)
+
+        def operator_missions() -> list[Any]:
+            with runtime.lock:
+                return [m for m in runtime.missions.all() if not m.demo]
+
+        box = page.locator("#map").bounding_box()
+        for n in (1, 2):
+            page.mouse.click(box["x"] + box["width"] * 0.6, box["y"] + box["height"] / 2)
+            wait_for(lambda n=n: len(operator_missions()) == n, timeout_s=15.0)
+            page.wait_for_function(
+                f"document.getElementById('faults').textContent.includes('goal {operator_missions()[-1].mission_id}')",
+                timeout=15_000)
+            assert "409" not in page.locator("#faults").inner_text()
+            wait_for(lambda: operator_missions()[-1].status.finished, timeout_s=30.0)
+            assert operator_missions()[-1].status is MissionStatus.SUCCEEDED
+        assert [m.reason for m in operator_missions()] == ["", ""]
+        assert not runtime.backend.done
+        assert not page.locator("#demo-toggle").is_checked()  # a goal turned the demo off
+
+        # the world keeps running with nothing to do
+        t0 = float(page.locator("#time-label").inner_text().split()[2])
+        page.wait_for_function(
+            f"Number(document.getElementById('time-label').textContent.split(' ')[2]) > {t0 + 0.5}",
+            timeout=15_000)
+
+        page.click("#demo-toggle")
+        wait_for(lambda: runtime.demo, timeout_s=15.0)
+
+        def demo_running() -> bool:
+            with runtime.lock:
+                active = runtime.missions.active
+            return active is not None and active.demo
+
+        wait_for(demo_running, timeout_s=15.0)
+        page.wait_for_function("document.getElementById('mission').textContent.includes('(demo)')", timeout=15_000)
+        assert page.locator("#demo-toggle").is_checked()
+    finally:
+        page.close()
+    assert errors == []
