@@ -41,16 +41,15 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from bench import planner_heldout
+from bench import planner_heldout, planner_scaling
 from bench.planner_heldout import peek_stages
+from bench.scenes import DEFAULT_HUMANS, standard_scene
 from experiments.errors import UsageError
 from planner.fast import base as kernels
 from planner.registry import UnknownPlannerError, make_planner, uses_predictor
-from planner.state import Observation, RobotState
-from planner.synthetic import Walker, hallway_observation
+from planner.state import Observation
 
 #: Humans in the standard scene.
-DEFAULT_HUMANS = 20
 #: Timed ticks after the warm-up.
 DEFAULT_REPEATS = 200
 WARMUP = 5
@@ -65,22 +64,6 @@ DISTILLED_TARGET_SPEEDUP = 10.0
 LOOP_BUDGET_P95_MS = 50.0
 #: p95 goal of each of the fail-safe's two stages, the travel-time field and the test (issue 30) [ms].
 FAILSAFE_TARGET_P95_MS = 1.0
-
-
-def standard_scene(humans: int, rng: np.random.Generator, time_s: float) -> Observation:
-    """The benchmark scene: robot at x = 10 m, 2 m/s, a 0.5 m/s walker 2 m ahead, others around."""
-    walkers = [Walker(12.0, -0.75, 0.5, 0.0)]
-    for _ in range(max(0, humans - 1)):
-        direction = 1.0 if rng.random() < 0.5 else -1.0
-        y = -0.75 * direction + rng.uniform(-0.35, 0.35)
-        walkers.append(Walker(float(rng.uniform(4.0, 22.0)), float(y), direction * float(rng.uniform(0.5, 1.5)), 0.0))
-    return hallway_observation(
-        RobotState(10.0, -0.75, 0.0, 2.0),
-        tuple(walkers),
-        goal_x_m=48.0,
-        time_s=time_s,
-        track_hidden=True,
-    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -278,8 +261,6 @@ def _failsafe_report(
 
 def _run_scaling(args: argparse.Namespace) -> int:
     """``--scaling``: the sweep of ``bench.planner_scaling``, as a table or ``--json``, and ``--plot FILE``."""
-    from bench import planner_scaling
-
     if args.planner not in (None, "peek") or getattr(args, "predictor", None) is not None or args.humans is not None:
         raise UsageError("--scaling sweeps the peek planner with cv on its own axes (no --planner/--predictor/--humans)")
     ticks = planner_scaling.TICKS if args.repeats is None else int(args.repeats)

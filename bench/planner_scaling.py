@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.planner import DEFAULT_HUMANS, standard_scene
+from bench.scenes import DEFAULT_HUMANS, standard_scene
 from planner.config import PlannerParams
 from planner.peek_pass import make_peek_planner
 from planner.state import Observation, RobotState

@@ -1,5 +1,8 @@
 """A bounded walk over an MCAP file's records: what ``recording.reader`` reads a recording with.
 
+The walk fills a ``Recording`` (defined here, with the walk that fills it;
+``recording.reader`` hands it out).
+
 Records are framed by their declared lengths, each checked against the
 bytes left in the file, and parsed with the ``mcap`` library's record types;
 chunks are decompressed here, bounded (``ReadLimits``), never trusting a size
@@ -23,12 +26,14 @@ summary section.
 
 from __future__ import annotations
 
+import json
 import os
 import struct
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from io import BytesIO
-from typing import TYPE_CHECKING, Any, BinaryIO
+from pathlib import Path
+from typing import Any, BinaryIO
 
 import lz4.frame
 import zstandard
@@ -37,10 +42,8 @@ from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 
+from recording import channels as topics
 from recording.recorder import METADATA_NAME
-
-if TYPE_CHECKING:
-    from recording.reader import Recording
 
 #: MCAP magic, at both ends of a complete file
 MAGIC = b"\x89MCAP0\r\n"
@@ -52,6 +55,61 @@ DATA_END_BYTES, FOOTER_BYTES = 4, 20
 MESSAGE_HEAD_BYTES = 22
 #: problems kept in ``Recording.problems`` (the count goes on)
 MAX_PROBLEMS = 20
+
+
+@dataclass
+class Recording:
+    """A recording's content.
+
+    Attributes:
+        path: the file.
+        metadata: the ``peekpass`` metadata record (version, commit, scenario, seed, planner, params).
+        schemas: topic -> schema name (``foxglove.Grid``, ... or a JSON schema id).
+        messages: topic -> ``[(log_time_ns, data)]`` in file order.
+        truncated: the file ends without its footer (the writer did not close it).
+        error: what stopped the reading early, if anything.
+        corrupt_chunks: damaged chunks skipped (their messages are missing).
+        skipped_records: other records skipped as damaged (they do not parse, or a footer
+            in the middle of the file).
+        orphan_messages: messages of a channel the file never defined (skipped).
+        data_crc_mismatch: the data section's CRC (over every record before the summary) fails.
+        problems: what was wrong, one line each (the first ``MAX_PROBLEMS``).
+        held_bytes: decompressed bytes of the chunks and messages read.
+    """
+
+    path: Path
+    metadata: dict[str, str] = field(default_factory=dict)
+    schemas: dict[str, str] = field(default_factory=dict)
+    messages: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
+    truncated: bool = False
+    error: str = ""
+    corrupt_chunks: int = 0
+    skipped_records: int = 0
+    orphan_messages: int = 0
+    data_crc_mismatch: bool = False
+    problems: list[str] = field(default_factory=list)
+    held_bytes: int = 0
+
+    def count(self, topic: str) -> int:
+        return len(self.messages.get(topic, []))
+
+    def json(self, topic: str) -> list[Any]:
+        """Every message of a JSON topic, decoded, in order.
+
+        Raises: ValueError (or RecursionError) for a message that is not JSON.
+        """
+        return [json.loads(data) for _, data in self.messages.get(topic, [])]
+
+    @property
+    def ticks(self) -> int:
+        """Control ticks recorded (messages on the plan channel, one per tick)."""
+        return self.count(topics.PLAN.name)
+
+    def note(self, problem: str) -> None:
+        """Keep one line about damage found (the first ``MAX_PROBLEMS``)."""
+        if len(self.problems) < MAX_PROBLEMS:
+            self.problems.append(problem)
+
 #: what a malformed record raises while it is parsed
 PARSE_ERRORS = (McapError, struct.error, ValueError, EOFError, OverflowError)
 #: data-section records read (others are passed over)

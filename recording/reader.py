@@ -12,9 +12,7 @@ planner's input of a tick for ``peekpass replan``.
 
 from __future__ import annotations
 
-import json
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -23,64 +21,10 @@ import numpy as np
 from planner.state import GridSpec, HumanTrack, Observation, RobotState
 from recording import channels as topics
 from recording.convert import unpack_bits, unpack_laser
-from recording.mcap_walk import MAGIC, MAX_PROBLEMS, ReadLimits, RecordingTooLarge, walk
+from recording.mcap_walk import MAGIC, ReadLimits, Recording, RecordingTooLarge, walk
 
 __all__ = ["MAGIC", "ReadLimits", "Recording", "RecordingTooLarge", "is_complete", "observation_from",
            "read_recording", "static_maps"]
-
-
-@dataclass
-class Recording:
-    """A recording's content.
-
-    Attributes:
-        path: the file.
-        metadata: the ``peekpass`` metadata record (version, commit, scenario, seed, planner, params).
-        schemas: topic -> schema name (``foxglove.Grid``, ... or a JSON schema id).
-        messages: topic -> ``[(log_time_ns, data)]`` in file order.
-        truncated: the file ends without its footer (the writer did not close it).
-        error: what stopped the reading early, if anything.
-        corrupt_chunks: damaged chunks skipped (their messages are missing).
-        skipped_records: other records skipped as damaged (they do not parse, or a footer
-            in the middle of the file).
-        orphan_messages: messages of a channel the file never defined (skipped).
-        data_crc_mismatch: the data section's CRC (over every record before the summary) fails.
-        problems: what was wrong, one line each (the first ``MAX_PROBLEMS``).
-        held_bytes: decompressed bytes of the chunks and messages read.
-    """
-
-    path: Path
-    metadata: dict[str, str] = field(default_factory=dict)
-    schemas: dict[str, str] = field(default_factory=dict)
-    messages: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
-    truncated: bool = False
-    error: str = ""
-    corrupt_chunks: int = 0
-    skipped_records: int = 0
-    orphan_messages: int = 0
-    data_crc_mismatch: bool = False
-    problems: list[str] = field(default_factory=list)
-    held_bytes: int = 0
-
-    def count(self, topic: str) -> int:
-        return len(self.messages.get(topic, []))
-
-    def json(self, topic: str) -> list[Any]:
-        """Every message of a JSON topic, decoded, in order.
-
-        Raises: ValueError (or RecursionError) for a message that is not JSON.
-        """
-        return [json.loads(data) for _, data in self.messages.get(topic, [])]
-
-    @property
-    def ticks(self) -> int:
-        """Control ticks recorded (messages on the plan channel, one per tick)."""
-        return self.count(topics.PLAN.name)
-
-    def note(self, problem: str) -> None:
-        """Keep one line about damage found (the first ``MAX_PROBLEMS``)."""
-        if len(self.problems) < MAX_PROBLEMS:
-            self.problems.append(problem)
 
 
 def is_complete(path: Path) -> bool:

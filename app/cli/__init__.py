@@ -15,7 +15,7 @@ import importlib
 import sys
 from collections.abc import Callable, Sequence
 
-from app.bench.dispatch import BENCHMARKS
+from bench.dispatch import BENCHMARKS
 from experiments.errors import UsageError
 from planner.prediction.factory import PREDICTORS
 from planner.prediction.rear_yield import REAR_MODELS
@@ -31,7 +31,7 @@ HANDLERS: dict[str, str] = {
     "replay": "app.web.replay:cli_replay",
     "replan": "app.cli.replan:cli_replan",
     "sweep": "app.cli.sweep:cli_sweep",
-    "bench": "app.bench.dispatch:cli_bench",
+    "bench": "bench.dispatch:cli_bench",
     "train-predictor": "training.predictor:cli_train",
     "eval-predictor": "training.predictor:cli_eval",
     "train-baseline": "training.baseline:cli_train",

@@ -8,8 +8,8 @@ import time
 
 import pytest
 
-from app.bench.busy import Frame, spin, summarise
 from app.cli import main
+from bench.busy import Frame, spin, summarise
 
 
 def _frames(tick_ms: list[float], held: list[bool], period_s: float = 0.05) -> list[Frame]:

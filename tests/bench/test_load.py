@@ -16,9 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from app.bench.load import LoadReport, ThreadedServer, measure
 from app.runtime.loop import Runtime
 from app.web.main import create_app
+from bench.child import ThreadedServer
+from bench.load import LoadReport, measure
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from app.bench.load import _tick_figures
-from app.bench.load_recording import recorded_rate
+from bench.load import _tick_figures
+from bench.load_recording import recorded_rate
 from experiments.episode import run_episode
 from recording.episode import EpisodeRecorder
 

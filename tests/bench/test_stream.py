@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from app.bench.stream import deflated_bytes, grid_encodings
+from bench.stream import deflated_bytes, grid_encodings
 from planner.state import GridSpec
 from recording.frames import FrameEncoder, encode_png_rgb
 
@@ -46,7 +46,7 @@ def test_the_send_timer_times_frames_only_and_passes_everything_through() -> Non
     import asyncio
     import time
 
-    from app.bench.stream import SendTimer
+    from bench.stream import SendTimer
 
     wall = time.time()
     texts = [f'{{"type":"frame","seq":7,"wall":{wall},"t":1.0}}', '{"type":"grid","version":1}']

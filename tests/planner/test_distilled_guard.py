@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bench.planner import standard_scene
+from bench.scenes import standard_scene
 from experiments import golden
 from planner.closest_approach import closest_approach_parts, closest_approach_pruned, reachable
 from planner.critics.base import TickContext

@@ -53,7 +53,7 @@ def test_the_guard_psi_start_in_the_same_reachable_unseen_cells_as_peeks() -> No
 @pytest.mark.parametrize("seed", range(3))
 def test_the_compiled_psi_walk_is_the_numpy_walk_of_the_same_draws(seed: int) -> None:
     """``planner.fast.risk.psi_walks`` against the numpy walk of ``planner.risk`` from the same cells and draws."""
-    from bench.planner import standard_scene
+    from bench.scenes import standard_scene
     from planner.fast import risk as fast_risk
     from planner.risk import _psi_walks, sample_unseen_humans, unseen_in_reach
 

@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bench.planner import standard_scene
+from bench.scenes import standard_scene
 from experiments import golden
 from planner.closest_approach import reachable
 from planner.config import PlannerParams

@@ -42,7 +42,7 @@ def test_compiled_kernels_match_the_numpy_reference(band_m: float) -> None:
 
 _SCRIPT = """
 import json, numpy as np
-from bench.planner import standard_scene
+from bench.scenes import standard_scene
 from planner.registry import make_planner
 from planner.state import Observation
 rng = np.random.default_rng(0)

@@ -26,9 +26,9 @@ import pytest
 from fastapi.testclient import TestClient
 from websockets.sync.client import connect as ws_connect
 
-from app.bench.load import ThreadedServer
 from app.runtime.loop import Runtime
 from app.web.main import create_app
+from bench.child import ThreadedServer
 from planner.peek_pass import PeekPassPlanner
 from planner.prediction.base import PredictionRequest
 from planner.state import Command, Observation, PlanResult

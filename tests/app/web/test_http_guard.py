@@ -23,10 +23,10 @@ from fastapi.testclient import TestClient
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect as ws_connect
 
-from app.bench.load import ThreadedServer
 from app.runtime.loop import Runtime
 from app.web.http_guard import FD_RESERVE, MAX_BODY_BYTES, MAX_WS_MESSAGE_BYTES, connection_cap
 from app.web.main import create_app
+from bench.child import ThreadedServer
 from planner.state import Command
 from tests.app.attacks import (
     SlowlorisChild,

@@ -20,8 +20,8 @@ import httpx
 import pytest
 from websockets.exceptions import InvalidStatus
 
-from app.bench.load import serve_child
 from app.runtime.loop import Runtime
+from bench.child import serve_child
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 from tests.app.proc_sockets import descendants, listening_ports

@@ -27,12 +27,12 @@ from pathlib import Path
 
 import pytest
 
-from app.bench.load import ThreadedServer
 from app.runtime.loop import Runtime
 from app.runtime.store import RunStore, to_json
 from app.settings import Settings
 from app.web.main import create_app
 from app.web.server import GIL_SWITCH_INTERVAL_S
+from bench.child import ThreadedServer
 from planner.config import PlannerParams
 from tests.app.attacks import start_rest_flood
 from tests.app.conftest import wait_for

@@ -11,9 +11,9 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from app.bench.load import ThreadedServer
 from app.web.main import create_app
 from app.web.tuning_recordings import MAX_REQUESTS, TuningRecordings
+from bench.child import ThreadedServer
 from recording.reader import read_recording
 from tests.app.conftest import wait_for
 from tests.app.web.test_tuning_routes import JOB, TOKEN, _runtime, _wait_status

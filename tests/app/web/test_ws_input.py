@@ -25,11 +25,11 @@ from starlette.websockets import WebSocketDisconnect
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect as ws_connect
 
-from app.bench.load import ThreadedServer
 from app.runtime.loop import Runtime
 from app.web import ws_input
 from app.web.main import create_app
 from app.web.ws_input import MAX_MESSAGE_BYTES
+from bench.child import ThreadedServer
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 

@@ -3,7 +3,7 @@
 ``--repeats N`` alternates off and on N times and compares the medians.
 
 Both halves run in one invocation against a fresh ``peekpass serve`` child
-each (``app.bench.load.serve_child``; the demo mission, so the server
+each (``bench.load.serve_child``; the demo mission, so the server
 records it when recording is on), under the same stream and REST load for
 ``--duration`` seconds. Reported per half: loop rate, the loop's tick time
 (median, p95), the period between published ticks (p95, jitter as standard
@@ -24,19 +24,10 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from app.bench.load import (
-    DEFAULT_DURATION_S,
-    HOST,
-    REST_RPS,
-    STREAM_CLIENTS,
-    WARMUP_S,
-    LoadReport,
-    free_port,
-    measure,
-    serve_child,
-)
 from app.settings import Settings
 from app.web.recordings import RECORDINGS_DIR
+from bench.child import HOST, WARMUP_S, free_port, serve_child
+from bench.load import DEFAULT_DURATION_S, REST_RPS, STREAM_CLIENTS, LoadReport, measure
 from experiments.errors import UsageError
 from recording import channels as topics
 from recording.reader import read_recording
@@ -92,7 +83,7 @@ def _ratio(on: float, off: float) -> float:
     return on / off if off > 0 else float("nan")
 
 
-def run_compare(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Both halves; exit code 1 when recording grows tick p95 or jitter past ``BOUND``."""
     duration = DEFAULT_DURATION_S if args.duration is None else float(args.duration)
     if not 1.0 <= duration <= 600.0:

@@ -27,8 +27,8 @@ from typing import Any
 
 import httpx
 
-from app.bench.load import HOST, WARMUP_S, free_port, serve_child
 from app.settings import Settings
+from bench.child import HOST, WARMUP_S, free_port, serve_child
 from experiments.errors import UsageError
 
 DEFAULT_DURATION_S = 30.0

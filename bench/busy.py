@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import websockets
 
-from app.bench.load import HOST, WARMUP_S, free_port, serve_child
+from bench.child import HOST, WARMUP_S, free_port, serve_child
 from experiments.errors import UsageError
 
 #: The control rate the benchmark runs ``serve`` at [Hz] (issue 34: a 20 Hz loop).
