@@ -91,7 +91,7 @@ class Settings(BaseSettings):
     store: bool = True
     """Record missions and run results in ``data_dir`` (tests may switch it off)."""
     record: bool = True
-    """Record each mission to MCAP under ``data_dir/recordings`` (``app.recording``)."""
+    """Record each mission to MCAP under ``data_dir/recordings`` (``app.web.recordings``)."""
     recordings_max_mb: float = Field(default=2000.0, ge=1.0, le=10_000_000.0)
     """Size cap of ``data_dir/recordings`` [MB]; past it the oldest recordings are deleted first."""
     replay_max_chunk_mb: float = Field(default=64.0, ge=1.0, le=4096.0)

@@ -42,7 +42,7 @@ RunStatus = Literal["running", "succeeded", "failed", "cancelled", "interrupted"
 
 
 class RecordingOut(BaseModel):
-    """The run's MCAP recording (``app.recording``)."""
+    """The run's MCAP recording (``app.web.recordings``)."""
 
     bytes: int = Field(description="file size [bytes]")
     complete: bool = Field(description="the writer closed it; False: still being written, or cut "
