@@ -51,6 +51,21 @@ def test_every_top_level_package_is_listed_and_in_the_import_contracts() -> None
     assert set(_pyproject()["tool"]["mypy"]["packages"]) == tops
 
 
+def test_the_stable_entry_points_name_the_new_layout() -> None:
+    # DESIGN.md section 6: the console script and the app factory's address stay as they were
+    assert _pyproject()["project"]["scripts"] == {"peekpass": "app.cli:main"}
+    import app.cli
+    import app.main
+    import app.web.main
+
+    assert app.main.create_app is app.web.main.create_app
+    assert (app.main.STATIC_DIR / "index.html").is_file()
+    assert callable(app.cli.main)
+    done = subprocess.run([sys.executable, "-m", "app.cli", "--help"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 0 and "serve" in done.stdout, done.stderr
+
+
 def test_the_dashboard_files_are_package_data() -> None:
     setuptools = _pyproject()["tool"]["setuptools"]
     assert setuptools["package-dir"]["app.static"] == "static"
