@@ -45,6 +45,7 @@ from drivers.odrive import OdriveBackend, OdriveConfig
 from experiments.errors import UsageError
 from planner.registry import available_planners, make_planner
 from planner.state import Command
+from safety import SafetyGovernor
 from sim.backend import SimBackend
 
 LATENCY_TARGET_P95_MS = 5.0
@@ -97,8 +98,6 @@ class _LoopRecord:
 
 
 def _planning_loop(drive: OdriveBackend, planner_name: str, duration_s: float) -> _LoopRecord:
-    from safety import SafetyGovernor
-
     planner = make_planner(planner_name)
     governor = SafetyGovernor()
     rec = _LoopRecord()

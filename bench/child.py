@@ -22,6 +22,8 @@ from typing import Any
 
 import httpx
 
+from app.web.http_guard import uvicorn_config
+
 HOST = "127.0.0.1"
 #: seconds a fresh server runs before a benchmark starts measuring it
 WARMUP_S = 5.0
@@ -87,8 +89,6 @@ class ThreadedServer:
 
     def __init__(self, app: Any, port: int = 0) -> None:
         import uvicorn
-
-        from app.web.http_guard import uvicorn_config
 
         self.port = port or free_port()
         # the limits ``peekpass serve`` runs with (app.web.http_guard), from the app's own settings

@@ -17,8 +17,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from experiments.episode import run_episode
 from experiments.sweeps.config import EpisodeConfig
 from experiments.sweeps.runner import EpisodeOutcome, SweepReport
+from perception import parse_perception_spec
+from planner.registry import make_episode_planner
 from recording.episode import EpisodeRecorder
 from recording.stream_settings import StreamSettings
 
@@ -37,9 +40,6 @@ def rerun_recorded(config: EpisodeConfig, path: Path, settings: StreamSettings |
         path: the ``.mcap`` file.
         settings: the stream decimation counts (the app's ``Settings``; defaults when None).
     """
-    from experiments.episode import run_episode
-    from perception import parse_perception_spec
-    from planner.registry import make_episode_planner
 
     c = config
     predictor = {} if c.predictor is None else {"predictor": c.predictor}

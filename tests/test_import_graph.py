@@ -7,8 +7,8 @@ is an import tucked into a function for no reason left: once no circle needs
 it, it belongs at the top of the module. An import of the project's own
 packages inside a function stays only with a comment beside it (on its line or
 the line above) naming the cycle-free reason: an optional dependency, or a
-start-up cost. ``app`` and ``bench`` join this check once ``app/`` is cut by
-role (issue 31, item 3).
+start-up cost. Every package is checked, ``app``, ``bench`` and ``recording``
+since ``app/`` was cut by role (issue 31, item 3).
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The packages checked, and every project package an import may name.
-CHECKED = ("planner", "perception", "backend", "sim", "drivers", "safety", "experiments", "training")
-PROJECT = (*CHECKED, "app", "bench")
+CHECKED = ("app", "bench", "recording", "planner", "perception", "backend", "sim", "drivers", "safety", "experiments",
+           "training")
+PROJECT = CHECKED
 
 
 def _own(node: ast.Import | ast.ImportFrom) -> bool:

@@ -8,19 +8,19 @@ import tempfile
 from pathlib import Path
 
 from app.settings import Settings
+from experiments.episode import cli_run as run
+from experiments.errors import UsageError
 from recording.episode import EpisodeRecorder
 
 
 def cli_run(args: argparse.Namespace) -> int:
     """``peekpass run``: the episode of ``experiments.episode.cli_run``, recorded with ``--record``."""
-    from experiments.episode import cli_run as run
 
     path = getattr(args, "record", None)
     rosbag = getattr(args, "rosbag", None)
     if not path and not rosbag:
         return run(args)
     if rosbag and Path(rosbag).exists():
-        from experiments.errors import UsageError
 
         raise UsageError(f"{rosbag} exists already; the bag folder must be new")
     with tempfile.TemporaryDirectory(prefix="peekpass-run-") as tmp:
@@ -36,6 +36,7 @@ def cli_run(args: argparse.Namespace) -> int:
             print(f"peekpass run: recorded to {path} ({size_kb:.0f} KB); replay it with: peekpass replay {path}",
                   file=sys.stderr)
         if rosbag:
+            # start-up cost: rosbags only for --rosbag
             from app.ros.export import export_rosbag
 
             report = export_rosbag(mcap, rosbag)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from app.settings import Settings
 from experiments.recorded import chosen, record_outcome
+from experiments.sweeps import cli_sweep as run
 from experiments.sweeps.runner import SweepReport
 
 
@@ -28,7 +29,6 @@ def recorder(which: str) -> Callable[[SweepReport, Path], None]:
 
 def cli_sweep(args: argparse.Namespace) -> int:
     """``peekpass sweep``, and with ``--record`` the chosen episodes recorded afterwards."""
-    from experiments.sweeps import cli_sweep as run
 
     which = getattr(args, "record", None)
     if not which:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from drivers.ros.config import RosConfig
+from experiments.errors import UsageError
 
 
 @dataclass
@@ -58,6 +59,7 @@ def check_link(url: str, duration_s: float = 2.0, timeout_s: float = 5.0,
     """Connect, list and count (module docstring). Raises: ValueError for a URL that is not ws://."""
     import roslibpy
 
+    # optional dependency: drivers.ros.backend needs roslibpy, imported just above
     from drivers.ros.backend import stop_reconnecting
 
     config = RosConfig(rosbridge=url)
@@ -110,7 +112,6 @@ def check_link(url: str, duration_s: float = 2.0, timeout_s: float = 5.0,
 
 def cli_check(args: argparse.Namespace) -> int:
     """``peekpass ros-check``: print the topics with rates; exit 0 (usable), 1 (data missing), 2 (no link)."""
-    from experiments.errors import UsageError
 
     try:
         report = check_link(args.rosbridge, duration_s=args.duration, timeout_s=args.timeout,

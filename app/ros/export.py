@@ -40,8 +40,9 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from app.ros.bag import header, points, to_ros, typestore, yaw_quaternion
+from experiments.errors import UsageError
 from recording import channels as topics
-from recording.convert import decode_grid_png
+from recording.convert import decode_grid_png, unpack_laser
 from recording.reader import Recording, read_recording, static_maps
 
 ODOM, BASE, LASER = "odom", "base_link", "laser"
@@ -181,7 +182,6 @@ def export_rosbag(run: str | Path, out_dir: str | Path, distro: str = "humble") 
         OSError, ValueError: the recording cannot be read; ``rosbags.rosbag2.WriterError``:
         ``out_dir`` exists; ValueError: an unknown distribution.
     """
-    from recording.convert import unpack_laser
 
     store = typestore(distro)
     rec = read_recording(run)
@@ -238,8 +238,6 @@ def export_rosbag(run: str | Path, out_dir: str | Path, distro: str = "humble") 
 def cli_export(args: argparse.Namespace) -> int:
     """``peekpass export-rosbag``: write the bag and print what it holds."""
     from rosbags.rosbag2 import WriterError
-
-    from experiments.errors import UsageError
 
     if not Path(args.run).is_file():
         raise UsageError(f"no such file: {args.run}")

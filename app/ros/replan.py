@@ -38,11 +38,19 @@ from typing import Any
 import numpy as np
 
 from app.ros.bag import typestore
+from app.settings import Settings
+from backend import DriveState, DriveStatus
 from drivers.ros.health import StreamClock
 from drivers.ros.messages import MessageError, parse_odom, parse_people, parse_scan, plain
 from drivers.ros.observation import NotReady, ObservationBuilder
 from drivers.ros.people import PEOPLE_SOURCES, PeopleSource, people_source
+from experiments.errors import UsageError
+from planner.registry import UnknownPlannerError, make_planner
 from planner.state import Maneuver, Observation, Planner, PlanResult
+from recording.frames import FrameEncoder
+from recording.metadata import file_metadata
+from recording.recorder import FileSpec, Recorder
+from recording.snapshot import Snapshot, planner_params, predictor_name
 
 #: ``--json``'s label of a tick the link rules held
 HOLD = "HOLD"
@@ -155,7 +163,6 @@ def replan_rosbag(
             ``tick_hz`` is not positive.
         planner.registry.UnknownPlannerError: no such planner.
     """
-    from planner.registry import make_planner
 
     if not tick_hz > 0.0:
         raise ValueError(f"tick_hz must be > 0, got {tick_hz}")
@@ -273,10 +280,6 @@ class BagRecorder:
     """
 
     def __init__(self, path: Path, bag: str) -> None:
-        from app.settings import Settings
-        from recording.frames import FrameEncoder
-        from recording.recorder import Recorder
-
         self.path = Path(path)
         self.bag = bag
         self.settings = Settings(viser=False, store=False)
@@ -286,11 +289,6 @@ class BagRecorder:
         self._t0_s = time.time()
 
     def __call__(self, result: BagTick, planner: Planner) -> None:
-        from backend import DriveState, DriveStatus
-        from recording.metadata import file_metadata
-        from recording.recorder import FileSpec
-        from recording.snapshot import Snapshot, planner_params, predictor_name
-
         self._seq += 1
         params = planner_params(planner)
         name = str(planner.name)
@@ -313,8 +311,6 @@ class BagRecorder:
 
 
 def _goal(text: str | None) -> tuple[float, float] | None:
-    from experiments.errors import UsageError
-
     if text is None:
         return None
     try:
@@ -329,9 +325,6 @@ def _goal(text: str | None) -> tuple[float, float] | None:
 def cli_replan(args: argparse.Namespace) -> int:
     """``peekpass replan-rosbag``: tick the planner over the bag; print per tick (``--json``) and a summary."""
     from rosbags.rosbag2 import ReaderError
-
-    from experiments.errors import UsageError
-    from planner.registry import UnknownPlannerError
 
     bag = Path(args.bag_dir)
     if not bag.is_dir():

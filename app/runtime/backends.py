@@ -24,8 +24,10 @@ def simulated_world(scenario: str, seed: int = 0) -> SimulatedWorld:
     Raises: sim.scenarios.ScenarioError for an unknown scenario.
     """
     try:
+        # optional dependency: the simulator (the fallback below runs without it)
         from sim.backend import SimBackend
     except ImportError:
+        # optional dependency: the simulator's absence
         from drivers.world import OpenFloorWorld
 
         log.warning("simulator not available: the CAN backend runs on an empty open floor")

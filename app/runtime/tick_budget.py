@@ -20,6 +20,9 @@ from collections import deque
 from dataclasses import dataclass
 
 from planner.config import PlannerParams
+from planner.peek_pass import PeekPassPlanner
+from planner.state import RobotState
+from planner.synthetic import Walker, hallway_observation
 from planner.tick_cost import COST_FIELDS, operation_count
 
 #: share of the tick period the planner may use by estimate
@@ -56,9 +59,6 @@ def calibrate_s_per_op(repeats: int = 3) -> float:
     """Seconds per planner operation on this machine: the fastest of ``repeats`` timed ticks
     of the real planner (after a warm-up tick) over their operation count. Cached per process.
     """
-    from planner.peek_pass import PeekPassPlanner
-    from planner.state import RobotState
-    from planner.synthetic import Walker, hallway_observation
 
     walkers = (Walker(8.0, 0.3, 1.0), Walker(12.0, -0.8, -1.0), Walker(15.0, 0.5, 0.5),
                Walker(9.5, -0.9, 0.8))

@@ -29,6 +29,7 @@ from app.runtime.store import open_recorder
 from app.settings import Settings
 from app.web.api_docs import mount_api_docs
 from app.web.csp import ContentSecurityPolicy
+from app.web.estop_listener import EstopListener
 from app.web.http_guard import MAX_BODY_BYTES
 from app.web.pacing import RequestPacer
 from app.web.recordings import open_recordings
@@ -75,7 +76,6 @@ def _start_estop_listener(settings: Settings, runtime: Runtime, policy: AccessPo
     """The reserved e-stop listener (``app.web.estop_listener``), or None when off or unbindable."""
     if not settings.estop_listener:
         return None
-    from app.web.estop_listener import EstopListener
 
     try:
         listener = EstopListener(runtime, policy, settings.estop_host, settings.estop_port).start()
@@ -121,6 +121,7 @@ def create_app(settings: Settings | None = None, *, runtime: Runtime | None = No
         viz = None
         if settings.viser:
             try:
+                # optional dependency: viser, only when the 3D view is on
                 from app.web.viz.scene import VizScene
 
                 viz = VizScene(rt, host=settings.viser_host, port=settings.viser_port,

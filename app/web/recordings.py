@@ -28,6 +28,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from app.web.ids import is_stored_recording_id
+from app.web.security import AccessPolicy
+from app.web.viz.gate import AccessGate
 from recording.metadata import file_metadata, source_commit
 from recording.mission import Mission, MissionStatus
 from recording.process import RecorderProcess
@@ -146,8 +148,6 @@ class MissionRecordings:
 
         Raises: RuntimeError or OSError when it cannot start.
         """
-        from app.web.security import AccessPolicy
-        from app.web.viz.gate import AccessGate
 
         policy = policy or AccessPolicy()
         policy = dataclasses.replace(policy, allowed_origins=policy.allowed_origins | FOXGLOVE_ORIGINS)

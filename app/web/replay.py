@@ -28,8 +28,14 @@ from fastapi import APIRouter, FastAPI, HTTPException, Request
 from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, Response
 
+from app.settings import Settings, describe_error
+from app.web.csp import ContentSecurityPolicy
 from app.web.ids import FILE_RECORDING_ID, RecordingId
+from app.web.ports import PortUse, serve_bound
+from app.web.recordings import recording_path
+from app.web.security import AccessControl, AccessPolicy, InsecureBindError, check_bind
 from app.web.static import STATIC_DIR
+from experiments.errors import UsageError
 from recording import channels as topics
 from recording.reader import ReadLimits, Recording, read_recording
 
@@ -309,9 +315,6 @@ def create_replay_app(path: Path, limits: ReadLimits | None = None) -> FastAPI:
 
 def cli_replay(args: argparse.Namespace) -> int:
     """``peekpass replay FILE``: serve the replay page on loopback (``--host``/``--port``)."""
-    from app.web.ports import PortUse, serve_bound
-    from app.web.security import InsecureBindError, check_bind
-    from experiments.errors import UsageError
 
     path = Path(args.file)
     if not path.is_file():
@@ -344,9 +347,6 @@ def replay_limits() -> ReadLimits:
     """
     from pydantic import ValidationError
 
-    from app.settings import Settings, describe_error
-    from experiments.errors import UsageError
-
     try:
         return ReadLimits.from_settings(Settings())
     except ValidationError as exc:
@@ -355,7 +355,6 @@ def replay_limits() -> ReadLimits:
 
 def mount_replays(app: FastAPI, settings: Any) -> None:
     """Serve the run store's recordings to the replay page of the live dashboard (by run id)."""
-    from app.web.recordings import recording_path
 
     app.state.replays = ReplayCache(lambda run_id: recording_path(settings, run_id),
                                     limits=ReadLimits.from_settings(settings))
@@ -373,8 +372,6 @@ def mount_replays(app: FastAPI, settings: Any) -> None:
 def guard_replay_app(app: FastAPI) -> None:
     """The live app's Host and Origin rules (no token: loopback names only, so a DNS-rebinding
     page cannot read the recording) and its Content-Security-Policy, in front of ``app``."""
-    from app.web.csp import ContentSecurityPolicy
-    from app.web.security import AccessControl, AccessPolicy
 
     app.add_middleware(AccessControl, policy=AccessPolicy.build(None))
     app.add_middleware(ContentSecurityPolicy)

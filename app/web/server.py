@@ -15,6 +15,10 @@ from pydantic import ValidationError
 from pydantic_settings import SettingsError
 
 from app.settings import Settings, describe_error, warn_unknown_variables
+from app.web.http_guard import uvicorn_config
+from app.web.main import create_app
+from app.web.ports import check_ports, serve_ports
+from app.web.security import InsecureBindError, check_bind
 from experiments.errors import UsageError
 
 #: The control loop (planner, simulator) and the web server share one GIL; a
@@ -64,7 +68,6 @@ def check_serve_settings(settings: Settings) -> None:
 
     Raises: UsageError saying why.
     """
-    from app.web.security import InsecureBindError, check_bind
 
     token = settings.token.get_secret_value() if settings.token is not None else None
     try:
@@ -81,10 +84,6 @@ def check_serve_settings(settings: Settings) -> None:
 
 def cli_serve(args: argparse.Namespace) -> int:
     import uvicorn
-
-    from app.web.http_guard import uvicorn_config
-    from app.web.main import create_app
-    from app.web.ports import check_ports, serve_ports
 
     settings = settings_from_args(args)
     check_serve_settings(settings)

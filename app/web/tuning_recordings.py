@@ -96,9 +96,10 @@ def _worker(nice: int, config: dict[str, Any], stored: dict[str, Any], path: str
         import torch
 
         torch.set_num_threads(1)
+        # start-up cost: the child imports the episode stack after torch.set_num_threads(1)
         from app.settings import Settings
-        from experiments.recorded import reproduction_note, rerun_recorded
-        from experiments.sweeps.config import EpisodeConfig
+        from experiments.recorded import reproduction_note, rerun_recorded  # the same start-up cost
+        from experiments.sweeps.config import EpisodeConfig  # the same start-up cost
 
         metrics = rerun_recorded(EpisodeConfig.from_dict(config), Path(path), Settings(viser=False, store=False))
         results.put({"ticks": int(metrics.get("ticks", 0)), "outcome": str(metrics.get("outcome", "")),
