@@ -26,7 +26,8 @@ from setuptools import find_packages
 ROOT = Path(__file__).resolve().parents[1]
 #: the top-level packages: the six of the design, the consumers cut by role (issue 14), perception
 #: (issue 33) and safety (the governor, below experiments: issue 30)
-PACKAGES = ("app", "backend", "bench", "drivers", "experiments", "perception", "planner", "safety", "sim", "training")
+PACKAGES = ("app", "backend", "bench", "drivers", "experiments", "perception", "planner", "recording", "safety", "sim",
+            "training")
 #: what a wheel is built from (what pyproject.toml and its package-dir mapping read)
 TREE = (*PACKAGES, "static", "pyproject.toml", "README.md")
 
@@ -48,6 +49,21 @@ def test_every_top_level_package_is_listed_and_in_the_import_contracts() -> None
     assert tops == set(PACKAGES)
     assert set(_pyproject()["tool"]["importlinter"]["root_packages"]) == tops
     assert set(_pyproject()["tool"]["mypy"]["packages"]) == tops
+
+
+def test_the_stable_entry_points_name_the_new_layout() -> None:
+    # DESIGN.md section 6: the console script and the app factory's address stay as they were
+    assert _pyproject()["project"]["scripts"] == {"peekpass": "app.cli:main"}
+    import app.cli
+    import app.main
+    import app.web.main
+
+    assert app.main.create_app is app.web.main.create_app
+    assert (app.main.STATIC_DIR / "index.html").is_file()
+    assert callable(app.cli.main)
+    done = subprocess.run([sys.executable, "-m", "app.cli", "--help"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 0 and "serve" in done.stdout, done.stderr
 
 
 def test_the_dashboard_files_are_package_data() -> None:
