@@ -5,7 +5,7 @@ the raw one (blind) go in together, each run with ``--walker-speed-limit``;
 out come the counts of parts (1)-(3), the paired price of safety (4), pooled
 and per scene, the hypothesis of part (5) and the three-way outcomes::
 
-    python -m experiments.sweeps.failsafe_summary SHIPPED.csv RAW.csv [> OUT.md]
+    python -m experiments.sweeps.failsafe_summary SHIPPED.csv RAW.csv [> REPORT]
 
 A folder in place of a CSV is read as a sweep's episode store (``OUT/episodes``,
 one JSON file per episode), so a sweep still under way can be looked at.

@@ -81,10 +81,12 @@ def test_serve_listens_only_on_the_api_the_viser_gate_the_estop_and_foxglove(tmp
         health = httpx.get(f"http://127.0.0.1:{api}/api/health", timeout=5.0).json()
         assert health["viser_port"] == viser
         wait_for(lambda: foxglove in listening_ports(child.pid), timeout_s=30.0)
-        assert listening_ports(child.pid) == {api, viser, estop, foxglove}
+        assert listening_ports(child.pid) == {api, viser, foxglove}
         children = {pid: listening_ports(pid) for pid in descendants(child.pid)}
+        # the reserved e-stop's door, a process of its own (app.web.estop_door)
+        assert [ports for ports in children.values() if estop in ports] == [{estop}]
         # the Foxglove SDK's own server, in the recorder process, behind the gate on `foxglove`
-        assert sorted(len(ports) for ports in children.values() if ports) == [1]
+        assert sorted(len(ports) for ports in children.values() if ports and estop not in ports) == [1]
         # a page on evil.com cannot open the Foxglove stream through its port
         refused = httpx.get(f"http://127.0.0.1:{foxglove}/", timeout=5.0,
                             headers={"Origin": "http://evil.com", "Connection": "Upgrade",
