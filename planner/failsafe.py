@@ -587,20 +587,26 @@ class Verdict:
 
 
 def _lethal_m(limits: FailsafeLimits, clearance: MapClearance, paths: ContingencyPaths) -> float:
-    """Clearance at or below which a row's disc may meet the map: the radius plus a map cell's
-    diagonal plus half the longest step between rows (at most the top speed over one row's time).
+    """Clearance at or below which a row's disc meets the map: the costmap's lethal distance
+    (radius plus half a map cell) plus half the longest step between rows (at most the top
+    speed over one row's time).
 
-    The clearance is between cell centres and looked up at the row's cell: a row's point is
-    within half a diagonal of its cell's centre, and an occupied square's nearest point within
-    half a diagonal of its own, so the true gap is at least the clearance minus one diagonal
-    (``res * sqrt(2)``), a bound from below in every case, corners of walls included. Half a
-    cell, the costmap's lethal distance, was not one: a robot at the edge of its cell was
-    admitted with 0.6 mm to the wall, drifted 1 mm further than its contingency predicted and
-    touched it (R6 blind-corner, seed 1003, docs/RESULTS.md).
+    Not a bound from below: the clearance is between cell centres and looked up at the row's
+    cell, so the true gap can be smaller by up to a cell's diagonal less half a cell
+    (``WALL_CHECK_SHORTFALL``). A robot at the edge of its cell was admitted with 0.6 mm to a
+    wall and touched it (R6 blind-corner, seed 1003, docs/RESULTS.md). The diagonal in place of
+    the half cell is sound but refused the 5 cm a baseline keeps from a wall, and the governor,
+    which only slows a command, then held it there for good; a sound check that keeps such gaps
+    needs the walls' exact geometry or a finer clearance near the robot (docs/PLANNER.md).
     """
     tau = float(paths.t_s[1]) if paths.t_s.size > 1 else 0.0
     v_top = float(np.max(np.abs(paths.states[..., V]), initial=0.0))
-    return limits.robot_radius_m + math.sqrt(2.0) * clearance.grid.resolution_m + 0.5 * v_top * tau
+    return limits.robot_radius_m + 0.5 * clearance.grid.resolution_m + 0.5 * v_top * tau
+
+
+#: How much the wall check may overestimate a row's true gap, per map cell [cells]: the
+#: diagonal (``sqrt(2)``) less the half cell ``_lethal_m`` allows for.
+WALL_CHECK_SHORTFALL = math.sqrt(2.0) - 0.5
 
 
 def _first_violation(

@@ -54,9 +54,7 @@ class HallwayBackend(RobotBackend):
         occ = np.zeros((self.grid.rows, self.grid.cols), dtype=bool)
         occ[:2, :] = True
         occ[-2:, :] = True
-        # a pillar at x ~ 5.5-5.9 m, y ~ -0.9 to -0.5 m: a robot driving y = 0 clears it by 0.2 m (the
-        # fail-safe's wall check, a bound from below, refuses the 0 m it once had)
-        occ[8:12, 60:64] = True
+        occ[10:14, 60:64] = True  # a pillar at x ~ 5.6 m, y ~ -0.6 m
         self.occupied = occ
         self.reset()
 
