@@ -38,7 +38,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -179,14 +179,18 @@ class RunRecord:
 
     @classmethod
     def from_row(cls, row: sqlite3.Row) -> RunRecord:
-        return cls(
-            run_id=row["id"], mission_id=row["mission_id"], demo=bool(row["demo"]),
-            status=row["status"], goal_x_m=row["goal_x_m"], goal_y_m=row["goal_y_m"],
-            tolerance_m=row["tolerance_m"], scenario=row["scenario"], planner=row["planner"],
-            params=json.loads(row["params"]), metrics=json.loads(row["metrics"]),
-            outcome=row["outcome"], created_s=row["created_s"], started_s=row["started_s"],
-            finished_s=row["finished_s"],
-        )
+        """The record of one row of the ``runs`` table (its columns carry the field names)."""
+        values = {f.name: row[_COLUMN_OF.get(f.name, f.name)] for f in fields(cls)}
+        values["demo"] = bool(values["demo"])
+        for name in _JSON_COLUMNS:
+            values[name] = json.loads(values[name])
+        return cls(**values)
+
+
+#: ``RunRecord`` fields stored under another column name
+_COLUMN_OF = {"run_id": "id"}
+#: columns holding JSON text
+_JSON_COLUMNS = ("params", "metrics")
 
 
 class RunStore:

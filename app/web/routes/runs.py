@@ -85,16 +85,14 @@ def _recording(conn: HTTPConnection | None, run_id: str) -> RecordingOut | None:
                         url=f"/api/runs/{run_id}/recording")
 
 
+#: ``RunRecord`` fields the API names differently
+_API_NAME = {"run_id": "id", "goal_x_m": "goal_x", "goal_y_m": "goal_y"}
+
+
 def run_out(record: RunRecord, conn: HTTPConnection | None = None) -> RunOut:
-    return RunOut(
-        id=record.run_id, mission_id=record.mission_id, demo=record.demo,
-        status=record.status,  # type: ignore[arg-type]
-        goal_x=record.goal_x_m, goal_y=record.goal_y_m, tolerance_m=record.tolerance_m,
-        scenario=record.scenario, planner=record.planner, params=record.params,
-        metrics=record.metrics, outcome=record.outcome, created_s=record.created_s,
-        started_s=record.started_s, finished_s=record.finished_s,
-        recording=_recording(conn, record.run_id),
-    )
+    """The API form of a stored run (its fields renamed, its recording looked up)."""
+    values = {_API_NAME.get(name, name): value for name, value in vars(record).items()}
+    return RunOut(**values, recording=_recording(conn, record.run_id))
 
 
 def get_store(conn: HTTPConnection) -> RunStore:
