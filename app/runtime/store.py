@@ -38,11 +38,11 @@ import threading
 import time
 import uuid
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
 
 from recording.mission import Mission, MissionStatus
 
@@ -144,51 +144,41 @@ def owner_alive(owner: str) -> bool:
     return _process_start_ticks(pid) == start
 
 
-@dataclass(frozen=True)
-class RunRecord:
-    """One stored run (a mission and its result).
+RunStatus = Literal["running", "succeeded", "failed", "cancelled", "interrupted"]
 
-    Attributes:
-        run_id: unique across restarts (``<server session>-<mission id>``).
-        mission_id: the mission's id within its server session.
-        demo: the automatic demo mission.
-        status: running, succeeded, failed, cancelled or interrupted.
-        goal_x_m, goal_y_m, tolerance_m: the goal in the hallway frame W [m].
-        scenario, planner: what ran.
-        params: planner parameters when the run started.
-        metrics: live episode metrics when it ended (empty while running).
-        outcome: why it ended (empty while running).
-        created_s, started_s, finished_s: epoch times [s].
-    """
 
-    run_id: str
-    mission_id: str
-    demo: bool
-    status: str
-    goal_x_m: float
-    goal_y_m: float
+class RunRecord(BaseModel):
+    """One stored run: a mission and its result (``GET /api/runs`` serves these fields as they are)."""
+
+    model_config = ConfigDict(frozen=True)
+
+    id: str = Field(description="unique across restarts (``<server session>-<mission id>``)")
+    mission_id: str = Field(description="the mission's id within its server session")
+    demo: bool = Field(description="the automatic demo mission")
+    status: RunStatus
+    goal_x: float = Field(description="goal x in the hallway frame W [m]")
+    goal_y: float = Field(description="goal y in the hallway frame W [m]")
     tolerance_m: float
     scenario: str
     planner: str
-    params: dict[str, Any]
-    metrics: dict[str, Any]
-    outcome: str
-    created_s: float
+    params: dict[str, Any] = Field(description="planner parameters when the run started")
+    metrics: dict[str, Any] = Field(description="live episode metrics when it ended (empty while running)")
+    outcome: str = Field(description="why it ended (empty while running)")
+    created_s: float = Field(description="epoch time [s]")
     started_s: float | None
     finished_s: float | None
 
     @classmethod
     def from_row(cls, row: sqlite3.Row) -> RunRecord:
-        """The record of one row of the ``runs`` table (its columns carry the field names)."""
-        values = {f.name: row[_COLUMN_OF.get(f.name, f.name)] for f in fields(cls)}
-        values["demo"] = bool(values["demo"])
+        """The record of one row of the ``runs`` table (columns named as the fields, but for the goal's)."""
+        values = {name: row[_COLUMN_OF.get(name, name)] for name in cls.model_fields}
         for name in _JSON_COLUMNS:
             values[name] = json.loads(values[name])
-        return cls(**values)
+        return cls.model_validate(values)
 
 
 #: ``RunRecord`` fields stored under another column name
-_COLUMN_OF = {"run_id": "id"}
+_COLUMN_OF = {"goal_x": "goal_x_m", "goal_y": "goal_y_m"}
 #: columns holding JSON text
 _JSON_COLUMNS = ("params", "metrics")
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import OrderedDict
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 import anyio
 from fastapi import APIRouter, HTTPException, Query
@@ -26,7 +26,7 @@ from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, Field
 from starlette.requests import HTTPConnection
 
-from app.runtime.store import RunRecord, RunStore
+from app.runtime.store import RunRecord, RunStatus, RunStore
 from app.web.ids import RunId
 from app.web.recordings import recording_path
 from recording.reader import is_complete
@@ -38,9 +38,6 @@ PAGE_TTL_S = 1.0
 #: built pages kept (distinct limit/offset/status queries)
 PAGES_KEPT = 16
 
-RunStatus = Literal["running", "succeeded", "failed", "cancelled", "interrupted"]
-
-
 class RecordingOut(BaseModel):
     """The run's MCAP recording (``app.web.recordings``)."""
 
@@ -50,24 +47,9 @@ class RecordingOut(BaseModel):
     url: str = Field(description="where to download it")
 
 
-class RunOut(BaseModel):
-    """One stored run: a mission and its result."""
+class RunOut(RunRecord):
+    """One stored run and where its recording is."""
 
-    id: str
-    mission_id: str
-    demo: bool
-    status: RunStatus
-    goal_x: float
-    goal_y: float
-    tolerance_m: float
-    scenario: str
-    planner: str
-    params: dict[str, Any]
-    metrics: dict[str, Any]
-    outcome: str
-    created_s: float
-    started_s: float | None
-    finished_s: float | None
     recording: RecordingOut | None = None
 
 
@@ -85,14 +67,9 @@ def _recording(conn: HTTPConnection | None, run_id: str) -> RecordingOut | None:
                         url=f"/api/runs/{run_id}/recording")
 
 
-#: ``RunRecord`` fields the API names differently
-_API_NAME = {"run_id": "id", "goal_x_m": "goal_x", "goal_y_m": "goal_y"}
-
-
 def run_out(record: RunRecord, conn: HTTPConnection | None = None) -> RunOut:
-    """The API form of a stored run (its fields renamed, its recording looked up)."""
-    values = {_API_NAME.get(name, name): value for name, value in vars(record).items()}
-    return RunOut(**values, recording=_recording(conn, record.run_id))
+    """The API form of a stored run: the record and its recording, looked up."""
+    return RunOut(**dict(record), recording=_recording(conn, record.id))
 
 
 def get_store(conn: HTTPConnection) -> RunStore:
