@@ -21,7 +21,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import fields, replace
 from typing import Any, Protocol
 
 from app.runtime.backends import build_backend
@@ -66,6 +66,9 @@ from safety import (
 )
 
 log = logging.getLogger(__name__)
+
+#: the governor's limits, each read from the setting of its name
+_SAFETY_LIMITS = {f.name for f in fields(SafetyLimits)}
 
 __all__ = [
     "Conflict", "InvalidRequest", "MissionRecorder", "NotSupported", "Runtime", "RuntimeError_",
@@ -119,21 +122,8 @@ class Runtime:
         self.deadlines = DeadlineMonitor(period_s)
         self._warm_up = True  # the next tick rebuilds the planner's caches
         self.lock = threading.RLock()
-        self.governor = SafetyGovernor(
-            SafetyLimits(
-                v_max_mps=settings.v_max_mps,
-                omega_max_radps=settings.omega_max_radps,
-                accel_max_mps2=settings.accel_max_mps2,
-                ang_accel_max_radps2=settings.ang_accel_max_radps2,
-                command_timeout_s=settings.command_timeout_s,
-                teleop_timeout_s=settings.teleop_timeout_s,
-                separation_gain_per_s=settings.separation_gain_per_s,
-                separation_min_m=settings.separation_min_m,
-                teleop_v_max_mps=settings.teleop_v_max_mps,
-                failsafe=settings.failsafe,
-                hidden_speed_bound_mps=settings.hidden_speed_bound_mps,
-            )
-        )
+        # Every limit is a setting of the same name.
+        self.governor = SafetyGovernor(SafetyLimits(**settings.model_dump(include=_SAFETY_LIMITS)))
         if 1.0 / settings.tick_hz >= settings.teleop_timeout_s:
             log.warning("tick period %.3f s >= teleop timeout %.3f s: teleop cannot drive "
                         "(each command would outlive its timeout)", 1.0 / settings.tick_hz,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -100,3 +100,10 @@ def test_sweep_rows_and_summaries_name_the_stack_each_episode_ran(tmp_path: Path
     assert [(r["stack"], r["governor_clips"]) for r in rows] == [("raw", None), ("shipped", 0)]
     line = summary.stack_line(rows)
     assert line.startswith("Stack: **raw**") and "**shipped**" in line
+
+
+def test_every_governor_limit_is_the_setting_of_its_name() -> None:
+    changed: dict[str, Any] = {f.name: (not f.default if isinstance(f.default, bool) else 0.5 * float(f.default))  # type: ignore[arg-type]
+                               for f in fields(SafetyLimits)}
+    runtime = Runtime(Settings(viser=False, record=False, **changed), backend=HallwayBackend(), planner=GoalPlanner())
+    assert runtime.governor.limits == SafetyLimits(**changed)
