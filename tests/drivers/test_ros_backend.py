@@ -42,6 +42,25 @@ def robot(bridge: FakeRosbridge) -> Iterator[FakeRobot]:
         yield bot
 
 
+@pytest.fixture
+def prompt_reconnects() -> Iterator[None]:
+    """roslibpy retries a lost connection every 0.1 s while the test runs.
+
+    Its own schedule starts 1 s after the loss and grows 2.7-fold per failed try
+    (1 s, then 3.7 s, 11 s after it, ...): a try or two that fail under a loaded
+    suite made the reconnect outlast the test's 10 s waits. What the test checks
+    is the backend around the reconnect, not roslibpy's backoff.
+    """
+    from roslibpy.comm.comm_asyncio import AsyncioRosBridgeClientFactory as Factory
+
+    initial, most = Factory.initialDelay, Factory.maxDelay
+    Factory.set_initial_delay(0.1)
+    Factory.set_max_delay(0.1)
+    yield
+    Factory.set_initial_delay(initial)
+    Factory.set_max_delay(most)
+
+
 def make(bridge: FakeRosbridge, **overrides: object) -> RosBackend:
     config = RosConfig(**{"rosbridge": bridge.url, "connect_timeout_s": 5.0, **overrides})  # type: ignore[arg-type]
     backend = RosBackend(config)
@@ -203,25 +222,31 @@ def test_malformed_or_wrongly_typed_scans_are_dropped_and_the_scan_goes_stale(
         backend.close()
 
 
-def test_dropped_connection_holds_and_resumes_after_the_reconnect(bridge: FakeRosbridge, robot: FakeRobot) -> None:
+def test_dropped_connection_holds_and_resumes_after_the_reconnect(
+    bridge: FakeRosbridge, robot: FakeRobot, prompt_reconnects: None
+) -> None:
     backend = make(bridge, stale_after_s=HEALTHY_STALE_S)
     try:
         backend.send(Command(0.3, 0.0))
         wait_until(lambda: bridge.count("/cmd_vel") >= 1, timeout_s=5.0)
-        bridge.drop()
+        assert (bridge.connections, backend.status().details["connects"]) == (1, 1)
+        bridge.drop()  # the server goes on accepting: the next try connects
         wait_until(lambda: backend.status().faulted, timeout_s=5.0)
         assert any("connection" in f and "lost" in f for f in backend.status().faults)
         with pytest.raises(RosHold):
             backend.send(Command(0.3, 0.0))
         backend.send(Command.stop())
-        # roslibpy reconnects by itself (about 1 s); the subscriptions and the advertisement come back
-        wait_until(lambda: backend.status().details["connects"] >= 2, timeout_s=10.0)
-        wait_until(lambda: bridge.subscribers("/scan") == 1 and bridge.subscribers("/odom") == 1, timeout_s=10.0)
-        wait_until(lambda: (backend.status().details["scan_age_s"] or 9.0) < 0.3, timeout_s=10.0)
+        # roslibpy reconnects by itself; the subscriptions and the advertisement come back (bounded
+        # generously: liveness on a loaded machine, not a rate)
+        wait_until(lambda: backend.status().details["connected"] and backend.status().details["connects"] >= 2,
+                   timeout_s=30.0)
+        wait_until(lambda: bridge.connections >= 2, timeout_s=30.0)  # the server runs its handler after the handshake
+        wait_until(lambda: bridge.subscribers("/scan") == 1 and bridge.subscribers("/odom") == 1, timeout_s=30.0)
+        wait_until(lambda: (backend.status().details["scan_age_s"] or 9.0) < 0.3, timeout_s=30.0)
         assert backend.status().faulted  # reconnected, still held
         backend.reset_faults()
         backend.send(Command(0.1, 0.0))
-        wait_until(lambda: cmd_vels(bridge)[-1:] == [(0.1, 0.0)], timeout_s=10.0)
+        wait_until(lambda: cmd_vels(bridge)[-1:] == [(0.1, 0.0)], timeout_s=30.0)
         assert (0.3, 0.0) in cmd_vels(bridge) and cmd_vels(bridge).count((0.1, 0.0)) == 1
     finally:
         backend.close()
