@@ -7,41 +7,29 @@ with every other origin cut off and must render the API with no CSP violation.
 from __future__ import annotations
 
 import re
-import threading
 from collections.abc import Iterator
 from typing import Any
 from urllib.parse import urljoin, urlsplit
 
 import httpx
 import pytest
-import uvicorn
 
 from app.runtime.loop import Runtime
 from app.web.csp import CONTENT_SECURITY_POLICY
-from app.web.main import create_app
-from tests.app.conftest import fast_settings, wait_for
+from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner, HallwayBackend
-from tests.app.web.test_browser import ARGS, CHROMIUM, free_port
+from tests.app.serving import serve_runtime
+from tests.app.web.chromium import VIOLATIONS
 
 #: what each asset of the docs pages must be served as
 CONTENT_TYPES = {".js": "text/javascript", ".css": "text/css", ".png": "image/png"}
-#: records Content-Security-Policy violations in the page (installed before any page script)
-VIOLATIONS = ("window.__csp = []; document.addEventListener('securitypolicyviolation', "
-              "(e) => window.__csp.push(e.violatedDirective + ' ' + e.blockedURI));")
 
 
 @pytest.fixture(scope="module")
 def served() -> Iterator[str]:
     runtime = Runtime(fast_settings(demo=False), backend=HallwayBackend(), planner=GoalPlanner())
-    port = free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(runtime.settings, runtime=runtime), host="127.0.0.1",
-                                           port=port, log_level="warning", ws="websockets-sansio"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    wait_for(lambda: server.started, timeout_s=10.0)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=10.0)
+    for url, _ in serve_runtime(runtime):
+        yield url
 
 
 def _assets(html: str) -> list[str]:
@@ -64,17 +52,6 @@ def test_the_docs_page_references_only_same_origin_assets_and_they_are_served(se
         suffix = ref[ref.rfind("."):]
         assert asset.headers["content-type"].startswith(CONTENT_TYPES[suffix]), (ref, asset.headers)
         assert len(asset.content) > 100
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    if not CHROMIUM.exists():
-        pytest.skip("Debian chromium not installed")
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
-        yield b
-        b.close()
 
 
 def _offline_page(browser: Any, served: str) -> tuple[Any, list[str], list[str]]:

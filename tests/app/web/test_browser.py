@@ -1,81 +1,40 @@
 """Browser tests: Debian's Chromium drives the dashboard through Playwright.
 
 Skipped when /usr/bin/chromium is absent (``make browser-deps`` installs it).
-The server runs in a thread on a free 127.0.0.1 port over the fake hallway.
-Pages open with ``bypass_csp``: Playwright's polling ``wait_for_function``
-evaluates its predicate as a string, which the app's Content-Security-Policy
-refuses; tests/app/web/test_csp.py opens every page under the policy.
+The server runs in a thread on a free 127.0.0.1 port over the fake hallway; the
+browser is the test process's shared Chromium (tests/app/web/chromium.py).
 """
 
 from __future__ import annotations
 
-import socket
-import threading
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 
 from app.runtime.loop import Runtime
-from app.web.main import create_app
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
+from tests.app.serving import serve_runtime
+from tests.app.web.chromium import BROWSER, open_dashboard, open_page
 
-CHROMIUM = Path("/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync"]
-
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
-]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+pytestmark = BROWSER
 
 
 @pytest.fixture(scope="module")
 def served() -> Iterator[tuple[str, Runtime]]:
     # a 2 s teleop timeout: a browser starved of CPU (a loaded CI machine) may repeat a held
     # key late; the timeout itself is tested with an injected clock (test_teleop_timeout.py)
-    runtime = Runtime(fast_settings(teleop_timeout_s=2.0), backend=HallwayBackend(), planner=GoalPlanner(speed_mps=0.6))
-    port = free_port()
-    config = uvicorn.Config(create_app(runtime.settings, runtime=runtime), host="127.0.0.1",
-                            port=port, log_level="warning", ws="websockets-sansio")
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    wait_for(lambda: server.started, timeout_s=10.0)
-    yield f"http://127.0.0.1:{port}", runtime
-    server.should_exit = True
-    thread.join(timeout=10.0)
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
-        yield b
-        b.close()
+    yield from serve_runtime(Runtime(fast_settings(teleop_timeout_s=2.0), backend=HallwayBackend(),
+                                     planner=GoalPlanner(speed_mps=0.6)))
 
 
 @pytest.fixture
 def page(browser: Any, served: tuple[str, Runtime]) -> Iterator[Any]:
     url, runtime = served
-    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url + "/")
-    page.wait_for_selector("body[data-connected='1']", timeout=10_000)
-    page.wait_for_function("Number(document.body.dataset.seq || 0) > 0", timeout=10_000)
+    page, errors = open_dashboard(browser, url)
     yield page
     page.close()
     assert errors == []
@@ -176,17 +135,7 @@ def test_holding_w_drives_and_letting_go_stops(page: Any, served: tuple[str, Run
 @pytest.fixture(scope="module")
 def served_nopeek() -> Iterator[tuple[str, Runtime]]:
     """The real peek-off planner (c3 = 1e4) over the fake hallway."""
-    runtime = Runtime(fast_settings(planner="nopeek", tick_hz=10.0), backend=HallwayBackend())
-    port = free_port()
-    config = uvicorn.Config(create_app(runtime.settings, runtime=runtime), host="127.0.0.1",
-                            port=port, log_level="warning", ws="websockets-sansio")
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    wait_for(lambda: server.started, timeout_s=10.0)
-    yield f"http://127.0.0.1:{port}", runtime
-    server.should_exit = True
-    thread.join(timeout=10.0)
+    yield from serve_runtime(Runtime(fast_settings(planner="nopeek", tick_hz=10.0), backend=HallwayBackend()))
 
 
 def test_nopeek_c3_slider_shows_the_servers_value_and_other_sliders_leave_it(
@@ -201,12 +150,8 @@ def test_nopeek_c3_slider_shows_the_servers_value_and_other_sliders_leave_it(
         return dict(httpx.get(url + "/api/params").json()["params"])
 
     before = params()
-    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
+    page, errors = open_page(browser, url + "/", "[data-param='c3']")
     try:
-        page.goto(url + "/")
-        page.wait_for_selector("[data-param='c3']", timeout=10_000)
         c3 = page.locator("[data-param='c3']")
         assert float(c3.get_attribute("data-value") or "nan") == NOPEEK_C3
         assert page.locator("#p-c3-out").inner_text() == "10000"
@@ -240,11 +185,8 @@ def test_predictor_picker_switches_the_live_predictor_and_the_metrics_show_it(
     browser: Any, served_nopeek: tuple[str, Runtime]
 ) -> None:
     url, runtime = served_nopeek
-    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
+    page, errors = open_page(browser, url + "/")
     try:
-        page.goto(url + "/")
         page.wait_for_selector("#predictor-select option[value='resmix']", state="attached", timeout=10_000)
         picker = page.locator("#predictor-select")
         options = picker.locator("option").all_inner_texts()

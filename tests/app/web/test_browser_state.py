@@ -1,64 +1,27 @@
 """Browser tests of what the page says about the robot: holds, missions that chain, the demo toggle.
 
 Debian's Chromium drives the dashboard through Playwright (skipped without
-/usr/bin/chromium, as in ``tests/app/web/test_browser.py``). Each server runs in
-a thread on a free 127.0.0.1 port, its data in a temporary folder.
+/usr/bin/chromium; the shared browser of tests/app/web/chromium.py). Each
+server runs in a thread on a free 127.0.0.1 port, its data in a temporary folder.
 """
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
-import uvicorn
 
 from app.runtime.loop import Runtime
-from app.web.main import create_app
 from recording.mission import MissionStatus
 from sim.backend import SimBackend
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
-from tests.app.web.test_browser import ARGS, CHROMIUM, free_port
+from tests.app.serving import serve_runtime
+from tests.app.web.chromium import BROWSER, open_dashboard
 from tests.scenes import placed_scenario
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
-]
-
-
-def serve(runtime: Runtime) -> Iterator[str]:
-    port = free_port()
-    config = uvicorn.Config(create_app(runtime.settings, runtime=runtime), host="127.0.0.1",
-                            port=port, log_level="warning", ws="websockets-sansio")
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    wait_for(lambda: server.started, timeout_s=10.0)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=10.0)
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
-        yield b
-        b.close()
-
-
-def open_page(browser: Any, url: str) -> tuple[Any, list[str]]:
-    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url + "/")
-    page.wait_for_selector("body[data-connected='1']", timeout=20_000)
-    page.wait_for_function("Number(document.body.dataset.seq || 0) > 0", timeout=20_000)
-    return page, errors
+pytestmark = BROWSER
 
 
 # -- holds ------------------------------------------------------------------------------------
@@ -67,10 +30,8 @@ def open_page(browser: Any, url: str) -> tuple[Any, list[str]]:
 @pytest.fixture(scope="module")
 def held_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runtime]]:
     data = tmp_path_factory.mktemp("held")
-    runtime = Runtime(fast_settings(data_dir=data, demo=False, tick_hz=10.0),
-                      backend=HallwayBackend(length_m=200.0), planner=GoalPlanner(speed_mps=0.3))
-    for url in serve(runtime):
-        yield url, runtime
+    yield from serve_runtime(Runtime(fast_settings(data_dir=data, demo=False, tick_hz=10.0),
+                                     backend=HallwayBackend(length_m=200.0), planner=GoalPlanner(speed_mps=0.3)))
 
 
 def chosen_plan_draws(page: Any) -> int:
@@ -113,7 +74,7 @@ def test_the_header_the_plan_and_the_faults_show_each_hold(
         if runtime.missions.active is None:
             runtime.add_mission(190.0, 0.0, 0.5)
     wait_for(driving(runtime), timeout_s=15.0)
-    page, errors = open_page(browser, url)
+    page, errors = open_dashboard(browser, url, timeout_ms=20_000)
     try:
         page.wait_for_function("document.getElementById('maneuver').textContent === 'CRUISE'", timeout=15_000)
         assert page.locator("#map").get_attribute("data-plan-state") == "live"
@@ -166,17 +127,15 @@ def test_the_header_the_plan_and_the_faults_show_each_hold(
 def sim_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runtime]]:
     data = tmp_path_factory.mktemp("sim")
     # nobody in the way: the fake planner drives straight at its goal
-    runtime = Runtime(fast_settings(data_dir=data, demo=True), planner=GoalPlanner(speed_mps=1.5),
-                      backend=SimBackend(placed_scenario(()), missions=True))
-    for url in serve(runtime):
-        yield url, runtime
+    yield from serve_runtime(Runtime(fast_settings(data_dir=data, demo=True), planner=GoalPlanner(speed_mps=1.5),
+                                     backend=SimBackend(placed_scenario(()), missions=True)))
 
 
 def test_goals_clicked_one_after_another_both_succeed_and_the_demo_comes_back(
     browser: Any, sim_server: tuple[str, Runtime]
 ) -> None:
     url, runtime = sim_server
-    page, errors = open_page(browser, url)
+    page, errors = open_dashboard(browser, url, timeout_ms=20_000)
     try:
         page.wait_for_function("document.getElementById('demo-toggle').checked", timeout=15_000)
 

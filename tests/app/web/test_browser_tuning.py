@@ -1,61 +1,41 @@
 """Browser test of the risk-tuning workbench: a tiny job to 100 %, pick a front point, apply it live, open an episode.
 
-Debian's Chromium through Playwright, as in ``tests/app/web/test_browser.py``; skipped without it.
+Debian's Chromium through Playwright (the shared browser of tests/app/web/chromium.py); skipped without it.
 """
 
 from __future__ import annotations
 
 import json
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 
 from app.runtime.loop import Runtime
-from app.web.main import create_app
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
-from tests.app.web.test_browser import ARGS, CHROMIUM, free_port
+from tests.app.serving import serve_runtime
+from tests.app.web.chromium import BROWSER, open_page
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
-]
+pytestmark = BROWSER
 
 
 @pytest.fixture
 def served(tmp_path: Path) -> Iterator[tuple[str, Runtime]]:
-    runtime = Runtime(fast_settings(data_dir=tmp_path), backend=HallwayBackend(), planner=GoalPlanner(speed_mps=0.6))
-    port = free_port()
-    config = uvicorn.Config(create_app(runtime.settings, runtime=runtime), host="127.0.0.1", port=port,
-                            log_level="warning", ws="websockets-sansio")
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    wait_for(lambda: server.started, timeout_s=10.0)
-    yield f"http://127.0.0.1:{port}", runtime
-    server.should_exit = True
-    thread.join(timeout=15.0)
+    yield from serve_runtime(Runtime(fast_settings(data_dir=tmp_path), backend=HallwayBackend(),
+                                     planner=GoalPlanner(speed_mps=0.6)))
 
 
 @pytest.fixture
-def page(served: tuple[str, Runtime]) -> Iterator[Any]:
-    sync_api = pytest.importorskip("playwright.sync_api")
+def page(browser: Any, served: tuple[str, Runtime]) -> Iterator[Any]:
     url, _ = served
-    with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
-        page = browser.new_page(viewport={"width": 1400, "height": 1300}, bypass_csp=True)
-        errors: list[str] = []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(url + "/")
-        page.wait_for_selector("#tuning-x option", state="attached", timeout=10_000)
-        yield page
-        browser.close()
-        assert errors == []
+    page, errors = open_page(browser, url + "/", viewport={"width": 1400, "height": 1300})
+    page.wait_for_selector("#tuning-x option", state="attached", timeout=10_000)
+    yield page
+    page.close()
+    assert errors == []
 
 
 def test_a_2x2_job_reaches_100_percent_and_a_front_point_applies_and_opens_its_episode(

@@ -4,7 +4,7 @@ A recording whose metadata and metric names hold markup (``<img src=x
 onerror=...>``) must show that markup as text in the replay page: with the
 policy, and with the policy bypassed (the pages' own escaping alone). The live
 dashboard and the history page must work under the policy with no violation.
-Debian's Chromium through Playwright, as tests/app/web/test_browser.py.
+Debian's Chromium through Playwright (tests/app/web/chromium.py).
 """
 
 from __future__ import annotations
@@ -29,18 +29,12 @@ from recording.episode import EpisodeRecorder
 from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner, HallwayBackend
 from tests.app.serving import serve_app
-from tests.app.web.test_browser import ARGS, CHROMIUM
+from tests.app.web.chromium import BROWSER, VIOLATIONS
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
-]
+pytestmark = BROWSER
 
 #: markup that runs script when inserted as HTML
 PAYLOAD = '<img src=x onerror="document.body.dataset.pwned=1">'
-#: records policy violations in the page, before any page script runs
-VIOLATIONS = ("window.__csp = []; document.addEventListener('securitypolicyviolation', "
-              "(e) => window.__csp.push(e.violatedDirective + ' ' + e.blockedURI));")
 
 
 def _hostile_copy(source: Path, target: Path) -> None:
@@ -82,15 +76,6 @@ def hostile_replay(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 def live() -> Iterator[str]:
     runtime = Runtime(fast_settings(), backend=HallwayBackend(), planner=GoalPlanner(speed_mps=0.6))
     yield from serve_app(create_app(runtime.settings, runtime=runtime))
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
-        yield b
-        b.close()
 
 
 def _open(browser: Any, url: str, ready: str, *, bypass_csp: bool = False) -> tuple[Any, list[str]]:

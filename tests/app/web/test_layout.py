@@ -4,7 +4,7 @@ At each size no two card boxes intersect, no card's content is clipped (its
 scroll size fits its box) and the page does not scroll sideways. The backend
 reports the simulator's full set of episode metrics, so the Live metrics card
 is as long and as wide as on a real server. Debian's Chromium through
-Playwright, as tests/app/web/test_browser.py.
+Playwright (tests/app/web/chromium.py).
 """
 
 from __future__ import annotations
@@ -19,12 +19,9 @@ from app.web.main import create_app
 from tests.app.conftest import fast_settings
 from tests.app.fakes import GoalPlanner, HallwayBackend
 from tests.app.serving import serve_app
-from tests.app.web.test_browser import ARGS, CHROMIUM
+from tests.app.web.chromium import BROWSER
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
-]
+pytestmark = BROWSER
 
 #: the simulator's episode metrics (sim.metrics), with values as wide as a run's
 SIM_METRICS: dict[str, Any] = {
@@ -57,15 +54,6 @@ class SimMetricsBackend(HallwayBackend):
 def served() -> Iterator[str]:
     runtime = Runtime(fast_settings(), backend=SimMetricsBackend(), planner=GoalPlanner(speed_mps=0.6))
     yield from serve_app(create_app(runtime.settings, runtime=runtime))
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
-        yield b
-        b.close()
 
 
 def _intersect(a: list[float], b: list[float]) -> bool:

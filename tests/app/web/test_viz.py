@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 from collections.abc import Iterator
 
 import pytest
@@ -10,12 +9,7 @@ import pytest
 from app.runtime.loop import Runtime
 from app.web.viz.scene import VizScene
 from tests.app.conftest import wait_for
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from tests.app.serving import free_port
 
 
 @pytest.fixture

@@ -24,12 +24,7 @@ from experiments.errors import UsageError
 from recording import channels as topics
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from tests.app.serving import free_port
 
 
 async def first_tf_messages(port: int, count: int) -> tuple[dict[str, dict], list[bytes]]:

@@ -1,30 +1,26 @@
 """The run history page: lists the stored runs, filters them, opens a replay, compares two.
 
-Debian's Chromium through Playwright, as tests/app/web/test_browser.py; skipped without it.
+Debian's Chromium through Playwright (tests/app/web/chromium.py); skipped without it.
 """
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 
 from app.runtime.loop import Runtime
 from app.web.main import create_app
 from recording.mission import MissionStatus
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
-from tests.app.web.test_browser import ARGS, CHROMIUM, free_port
+from tests.app.serving import serve_app
+from tests.app.web.chromium import BROWSER, open_page
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
-]
+pytestmark = BROWSER
 
 
 @pytest.fixture(scope="module")
@@ -33,13 +29,13 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runt
     runtime = Runtime(fast_settings(data_dir=data_dir, demo=False, tick_hz=50.0, record=True), backend=HallwayBackend(),
                       planner=GoalPlanner(speed_mps=2.0))
     app = create_app(runtime.settings, runtime=runtime)
-    port = free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
-                                           ws="websockets-sansio"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    wait_for(lambda: server.started, timeout_s=10.0)
-    url = f"http://127.0.0.1:{port}"
+    for url in serve_app(app):
+        _record_two_runs(app, runtime, url)
+        yield url, runtime
+
+
+def _record_two_runs(app: Any, runtime: Runtime, url: str) -> None:
+    """Two runs on the served app, both closed: one succeeded, one cancelled mid-way."""
     with httpx.Client(base_url=url, timeout=10.0) as client:
         done = client.post("/api/missions", json={"goal": {"x": 4.0, "y": 0.0}}).json()["id"]
         wait_for(lambda: runtime.missions.get(done).status is MissionStatus.SUCCEEDED, timeout_s=10.0)
@@ -56,27 +52,11 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, Runt
             return len(runs) == 2 and all((r.get("recording") or {}).get("complete") for r in runs)
 
         wait_for(both_closed, timeout_s=30.0, step_s=0.1)
-    yield url, runtime
-    server.should_exit = True
-    thread.join(timeout=10.0)
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
-        yield b
-        b.close()
 
 
 def test_history_lists_filters_replays_and_compares(browser: Any, served: tuple[str, Runtime]) -> None:
     url, _ = served
-    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url + "/static/history.html")
-    page.wait_for_selector("body[data-ready='1']", timeout=10_000)
+    page, errors = open_page(browser, url + "/static/history.html", "body[data-ready='1']")
     assert page.get_attribute("body", "data-rows") == "2"
     page.select_option("#filter-status", "cancelled")
     assert page.get_attribute("body", "data-rows") == "1"

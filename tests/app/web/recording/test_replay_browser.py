@@ -1,46 +1,28 @@
 """Replay in the browser: open a recording, step to a tick, the robot is drawn where the file says.
 
-Debian's Chromium through Playwright, as tests/app/web/test_browser.py; skipped without it.
+Debian's Chromium through Playwright (tests/app/web/chromium.py); skipped without it.
 """
 
 from __future__ import annotations
 
 import math
-import threading
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-import uvicorn
 
 from app.web.replay import create_replay_app
 from experiments.episode import run_episode
 from recording import channels as topics
 from recording.episode import EpisodeRecorder
 from recording.reader import read_recording
-from tests.app.conftest import wait_for
-from tests.app.web.test_browser import ARGS, CHROMIUM, free_port
+from tests.app.serving import serve_app
+from tests.app.web.chromium import BROWSER, open_page
 from tests.recording.helpers import decode_all
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
-]
+pytestmark = BROWSER
 
 ROBOT_RGB = (46, 134, 222)  # draw.js robot fill #2e86de
-
-
-def serve(path: Path) -> Iterator[str]:
-    port = free_port()
-    server = uvicorn.Server(uvicorn.Config(create_replay_app(path), host="127.0.0.1", port=port,
-                                           log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    wait_for(lambda: server.started, timeout_s=10.0)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=10.0)
 
 
 @pytest.fixture(scope="module")
@@ -55,22 +37,8 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
-        yield b
-        b.close()
-
-
 def open_replay(browser: Any, url: str) -> tuple[Any, list[str]]:
-    page = browser.new_page(viewport={"width": 1400, "height": 950}, bypass_csp=True)
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url + "/")
-    page.wait_for_selector("body[data-ready='1']", timeout=10_000)
-    return page, errors
+    return open_page(browser, url + "/", "body[data-ready='1']")
 
 
 def pixel(page: Any, x_m: float, y_m: float, back_m: float, theta: float) -> tuple[int, int, int]:
@@ -87,7 +55,7 @@ def test_stepping_to_a_tick_draws_the_robot_where_the_file_says(browser: Any, re
     tfs = decode_all(read_recording(recording))[topics.TF.name]
     target = 25
     assert tfs[target].translation.x - tfs[0].translation.x > 1.0  # it moved: the two poses differ
-    for url in serve(recording):
+    for url in serve_app(create_replay_app(recording)):
         page, errors = open_replay(browser, url)
         assert page.get_attribute("body", "data-ticks") == "30"
         assert page.get_attribute("body", "data-truncated") == "0"
@@ -116,7 +84,7 @@ def test_a_truncated_recording_opens_and_says_it_is_truncated(browser: Any, reco
     cut = tmp_path / "cut.mcap"
     data = recording.read_bytes()
     cut.write_bytes(data[: len(data) // 2])
-    for url in serve(cut):
+    for url in serve_app(create_replay_app(cut)):
         page, errors = open_replay(browser, url)
         assert page.get_attribute("body", "data-truncated") == "1"
         assert page.is_visible("#truncated")

@@ -1,6 +1,6 @@
 """The replay page: the maneuver strip's legend, the history link, the playback rate, a run in progress.
 
-Debian's Chromium through Playwright, as tests/app/web/test_browser.py; skipped without it.
+Debian's Chromium through Playwright (tests/app/web/chromium.py); skipped without it.
 """
 
 from __future__ import annotations
@@ -21,12 +21,9 @@ from recording.episode import EpisodeRecorder
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 from tests.app.serving import serve_app
-from tests.app.web.test_browser import ARGS, CHROMIUM
+from tests.app.web.chromium import BROWSER, open_page
 
-pytestmark = [
-    pytest.mark.browser,
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium not installed"),
-]
+pytestmark = BROWSER
 #: the strip's legend: replay.js's maneuver colours, the rest, and the two event marks
 LEGEND = ["PEEK", "PASS", "FOLLOW", "CRUISE", "MERGE", "STOP", "other", "collision (mark)",
           "personal-space entry (mark)"]
@@ -46,22 +43,8 @@ def replay_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     yield from serve_app(create_replay_app(path))
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, timeout=30_000)
-        yield b
-        b.close()
-
-
 def _open(browser: Any, url: str) -> tuple[Any, list[str]]:
-    page = browser.new_page(viewport={"width": 1400, "height": 950})
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url)
-    page.wait_for_selector("body[data-ready='1']", timeout=10_000)
-    return page, errors
+    return open_page(browser, url, "body[data-ready='1']", bypass_csp=False)
 
 
 def test_the_maneuver_strip_has_a_legend(browser: Any, replay_url: str) -> None:
