@@ -10,8 +10,8 @@ open the main thread counts as running an asyncio loop, which breaks
 ``asyncio.run`` in the test files after it on the same worker
 (tests/app/web/test_stream.py, recording/test_foxglove_live.py). A Chromium
 started once and reached over CDP (``connect_over_cdp``) avoids that, but its
-pages opened about 2.4 times slower than a launched browser's
-(docs/BENCHMARKS.md, "Fresh-clone make test"): more than the launch it saves.
+pages opened over twice as slowly as a launched browser's (docs/BENCHMARKS.md,
+"Fresh-clone make test"), which costs more than the launch it saves.
 
 Pages opened with ``bypass_csp``: Playwright's polling ``wait_for_function``
 evaluates its predicate as a string, which the app's Content-Security-Policy
