@@ -14,7 +14,8 @@ Scenes: hallway-50, overtake and the hidden-people scenes; seeds from
 ``--first-seed`` (default 1000, the evaluation range; below 1000 for tuning),
 ``--episodes`` per scene (default 2); ``--max-time`` caps each episode;
 ``--quick`` runs one short episode of two scenes (tests). Goal (issue 33):
-MOTA >= 0.85 and at most 1 ID switch per 100 m.
+MOTA >= 0.85 and at most 1 ID switch per 100 m, judged (``goal_met``) for
+every scene of every arm and for each arm's scenes pooled.
 """
 
 from __future__ import annotations
@@ -87,6 +88,12 @@ def _summary(accs: list[mm.MOTAccumulator], travel_m: float) -> dict[str, Any]:
     }
 
 
+def goal_met(summary: dict[str, Any]) -> bool:
+    """Whether one ``_summary`` meets the goal: MOTA >= ``GOAL_MOTA`` and <= ``GOAL_SWITCHES_PER_100M``."""
+    per_100 = summary["switches_per_100m"]
+    return bool(summary["mota"] >= GOAL_MOTA and per_100 is not None and per_100 <= GOAL_SWITCHES_PER_100M)
+
+
 def measure(
     scenes: tuple[str, ...],
     seeds: list[int],
@@ -111,12 +118,11 @@ def measure(
                 accs.append(scorer.acc)
                 travel += scorer.travel_m
             per_scene[scene] = _summary(accs, travel)
+            per_scene[scene]["goal_met"] = goal_met(per_scene[scene])
             all_accs += accs
             all_travel += travel
         overall = _summary(all_accs, all_travel)
-        per_100 = overall["switches_per_100m"]
-        overall["goal_met"] = bool(overall["mota"] >= GOAL_MOTA and per_100 is not None
-                                   and per_100 <= GOAL_SWITCHES_PER_100M)
+        overall["goal_met"] = goal_met(overall)
         out[arm] = {"scenes": per_scene, "overall": overall}
     return out
 
@@ -140,11 +146,14 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"tracker vs lidar ground truth ({planner} driving, seeds {seeds[0]}-{seeds[-1]}, match {MATCH_M} m)")
     for arm, res in arms.items():
-        print(f"\n{'[' + arm + ']':<9}{'scene':<18} {'mota':>6} {'idf1':>6} {'idsw':>5} {'/100m':>6} {'travel':>7}")
+        print(f"\n{'[' + arm + ']':<9}{'scene':<18} {'mota':>6} {'idf1':>6} {'idsw':>5} {'/100m':>6} {'travel':>7}  goal")
         rows = [*res["scenes"].items(), ("overall", res["overall"])]
         for scene, r in rows:
             per = "-" if r["switches_per_100m"] is None else f"{r['switches_per_100m']:.2f}"
-            print(f"{'':9}{scene:<18} {r['mota']:6.3f} {r['idf1']:6.3f} {r['id_switches']:5d} {per:>6} {r['travel_m']:7.1f}")
-        met = "met" if res["overall"]["goal_met"] else "missed"
-        print(f"{'':9}goal (MOTA >= {GOAL_MOTA}, <= {GOAL_SWITCHES_PER_100M:g} switch / 100 m): {met}")
+            met = "met" if r["goal_met"] else "missed"
+            print(f"{'':9}{scene:<18} {r['mota']:6.3f} {r['idf1']:6.3f} {r['id_switches']:5d} {per:>6} "
+                  f"{r['travel_m']:7.1f}  {met}")
+        missed = [scene for scene, r in res["scenes"].items() if not r["goal_met"]]
+        print(f"{'':9}goal (MOTA >= {GOAL_MOTA}, <= {GOAL_SWITCHES_PER_100M:g} switch / 100 m) per scene: "
+              + ("met in every scene" if not missed else "missed in " + ", ".join(missed)))
     return 0

@@ -7,8 +7,8 @@ a tentative track; a tentative track is confirmed (and gets its id) after
 ``confirm_hits`` hits, and dies once it has missed more than
 ``tentative_max_misses`` scans, so a one-scan false positive never becomes a
 person. A confirmed track that misses coasts on its velocity: through an
-occlusion it lives up to ``max_coast_s`` (``max_hidden_s`` while the scan
-shows its place hidden) and keeps its id when the person
+occlusion it lives up to ``max_coast_s`` from its last hit or from when the
+scan last showed its place hidden, and at most ``max_hidden_s``, and keeps its id when the person
 reappears; when the scan shows its place empty (the rays across the body's
 place reach past it) for ``clear_kill_s`` it dies sooner. Confirmed tracks
 are emitted as the planner's ``HumanTrack`` while their last hit is at most
@@ -16,6 +16,16 @@ are emitted as the planner's ``HumanTrack`` while their last hit is at most
 coasting track whose place the scan shows hidden (every ray across it ends
 short of the body) or beyond the scanner's range is kept but not emitted:
 the planner's own occlusion reasoning covers what no ray reaches.
+
+A coasting track is kept in the shadows (``perception.occlusion``): when its
+predicted place shows empty but a place up to ``shadow_search_m`` across its
+line of sight is hidden, it moves there (the person went behind something,
+the prediction drifted out of the shadow) and loses the velocity that carried
+it out. While it is hidden behind another confirmed track that moves
+(``hold_occluder_offset``), its velocity across the occluder's motion is the
+occluder's (it keeps its offset across the lane, a walker behind another in
+a platoon), and it is re-associated inside a gate stretched along that motion
+(up to ``lane_gate_max_m``) and ``gate_m`` across it.
 """
 
 from __future__ import annotations
@@ -26,10 +36,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from perception.kalman import ConstantVelocityKF
+from perception.occlusion import ScanPolar, places, shadow_place
 from planner.state import HumanTrack
-
-#: a return this much nearer than a body's front hides the body [m]
-HIDDEN_MARGIN_M = 0.15
 
 
 @dataclass(frozen=True)
@@ -54,6 +62,12 @@ class TrackerParams:
         accel_std_mps2: Kalman process noise [m/s^2].
         measurement_std_m: Kalman measurement noise [m].
         partial_std_m: measurement noise of a partial view (a body half hidden, few returns) [m].
+        shadow_search_m: a coasting track whose place shows empty moves to the nearest hidden
+            place this far across its line of sight, if there is one [m] (0: off).
+        hold_occluder_offset: a track hidden behind a moving confirmed track takes the
+            occluder's velocity across its motion, and is gated along it.
+        occluder_min_speed_mps: an occluder slower than this has no motion to follow [m/s].
+        lane_gate_max_m: the widest gate along an occluder's motion [m].
     """
 
     gate_m: float = 0.8
@@ -72,6 +86,10 @@ class TrackerParams:
     accel_std_mps2: float = 2.0
     measurement_std_m: float = 0.08
     partial_std_m: float = 0.3
+    shadow_search_m: float = 0.6
+    hold_occluder_offset: bool = True
+    occluder_min_speed_mps: float = 0.3
+    lane_gate_max_m: float = 2.4
 
 
 @dataclass(frozen=True)
@@ -96,6 +114,8 @@ class _Track:
     misses: int = 0
     clear_since_s: float | None = None
     hidden: bool = False
+    hidden_s: float | None = None
+    lane_W: np.ndarray | None = None
     track_id: int | None = None
     times: list[float] = field(default_factory=list)
     points: list[np.ndarray] = field(default_factory=list)
@@ -152,6 +172,7 @@ class LidarTracker:
         self.time_s = t
         dets = np.asarray(detections_W, dtype=float).reshape(-1, 2)
         weak = np.zeros(len(dets), dtype=bool) if partial is None else np.asarray(partial, dtype=bool).reshape(-1)
+        polar = None if scan is None else ScanPolar.of(scan.sensor_W, scan.points_W)
         for tr in self._tracks:
             tr.kf.predict(t)
         matched_tracks, matched_dets = self._associate(t, dets)
@@ -162,13 +183,16 @@ class LidarTracker:
             tr.last_hit_s = t
             tr.clear_since_s = None
             tr.hidden = False
+            tr.hidden_s = None
+            tr.lane_W = None
             if tr.track_id is None and tr.hits >= p.confirm_hits:
                 tr.track_id = self._next_id
                 self._next_id += 1
         hit = set(matched_tracks)
+        seen = [tr for i, tr in enumerate(self._tracks) if i in hit and tr.track_id is not None]
         keep: list[_Track] = []
         for i, tr in enumerate(self._tracks):
-            if i not in hit and not self._survives_miss(tr, t, scan):
+            if i not in hit and not self._survives_miss(tr, t, polar, seen):
                 continue
             keep.append(tr)
         for di in sorted(set(range(len(dets))) - set(matched_dets)):
@@ -186,7 +210,7 @@ class LidarTracker:
                 tr.points.pop(0)
         return self.tracks()
 
-    def tracks(self, at_time_s: float | None = None) -> tuple[HumanTrack, ...]:
+    def tracks(self, at_time_s: float | None = None, scan: ScanView | None = None) -> tuple[HumanTrack, ...]:
         """The confirmed tracks seen within ``emit_coast_s`` of the last update, by id.
 
         Args:
@@ -194,6 +218,9 @@ class LidarTracker:
                 filter's constant velocity (position and the newest history samples), e.g. the
                 observation's time when the detections arrive late (None, or a time not after the
                 last update: as of the last update).
+            scan: the scan of ``at_time_s``, newer than the detections fused (they arrive late):
+                a track whose predicted place it shows hidden is not emitted, as a coasting
+                hidden one is not (None: no such scan).
         """
         p = self.params
         if self.time_s is None:
@@ -202,6 +229,10 @@ class LidarTracker:
         at = t if at_time_s is None else max(float(at_time_s), t)
         out = [self._emit(tr, at) for tr in self._tracks
                if tr.track_id is not None and not tr.hidden and t - tr.last_hit_s <= p.emit_coast_s + 1e-9]
+        if scan is not None and out:
+            polar = ScanPolar.of(scan.sensor_W, scan.points_W)
+            shown = places(polar, np.array([h.position_W for h in out]), p.radius_m, p.lidar_range_m)
+            out = [h for h, place in zip(out, shown, strict=True) if place != "hidden"]
         return tuple(sorted(out, key=lambda h: h.track_id))
 
     def _associate(self, t: float, dets: np.ndarray) -> tuple[list[int], list[int]]:
@@ -211,24 +242,44 @@ class LidarTracker:
             return [], []
         pred = np.array([tr.kf.position_W for tr in self._tracks])
         dist = np.hypot(*(pred[:, None, :] - dets[None, :, :]).transpose(2, 0, 1))
-        gates = np.array([min(p.gate_m + p.gate_growth_mps * (t - tr.last_hit_s), p.gate_max_m) for tr in self._tracks])
+        grown = np.array([p.gate_m + p.gate_growth_mps * (t - tr.last_hit_s) for tr in self._tracks])
+        inside = dist <= np.minimum(grown, p.gate_max_m)[:, None]
+        for i, tr in enumerate(self._tracks):
+            if tr.lane_W is not None:
+                # Hidden behind a moving body: a gate stretched along its motion, gate_m across it.
+                rel = dets - pred[i]
+                along = rel @ tr.lane_W / min(grown[i], p.lane_gate_max_m)
+                across = rel @ np.array([-tr.lane_W[1], tr.lane_W[0]]) / p.gate_m
+                inside[i] = along**2 + across**2 <= 1.0
         # Confirmed tracks win a contested detection: a small penalty on tentative ones.
         penalty = np.array([0.0 if tr.track_id is not None else 0.05 for tr in self._tracks])
-        inside = dist <= gates[:, None]
         cost = np.where(inside, dist + penalty[:, None], 1e6)
         rows, cols = linear_sum_assignment(cost)
         ok = inside[rows, cols]
         return [int(r) for r in rows[ok]], [int(c) for c in cols[ok]]
 
-    def _survives_miss(self, tr: _Track, t: float, scan: ScanView | None) -> bool:
-        """Count a missed scan against a track; whether it lives on."""
+    def _survives_miss(self, tr: _Track, t: float, scan: ScanPolar | None, seen: list[_Track]) -> bool:
+        """Count a missed scan against a track; whether it lives on (``seen``: the confirmed tracks hit)."""
         p = self.params
         tr.misses += 1
         if tr.track_id is None:
             return tr.misses <= p.tentative_max_misses
-        place = "unknown" if scan is None else self._place(tr.kf.position_W, scan)
+        place = "unknown" if scan is None else places(scan, tr.kf.x[None, :2], p.radius_m, p.lidar_range_m)[0]
+        if place == "empty" and scan is not None:
+            shadow = shadow_place(scan, tr.kf.x[:2], p.radius_m, p.lidar_range_m, p.shadow_search_m)
+            if shadow is not None:
+                _move_into_shadow(tr.kf, shadow)
+                place = "hidden"
         tr.hidden = place in ("hidden", "beyond")
-        if t - tr.last_hit_s > (p.max_hidden_s if tr.hidden else p.max_coast_s) + 1e-9:
+        tr.lane_W = None
+        if tr.hidden:
+            tr.hidden_s = t
+            if place == "hidden" and scan is not None and p.hold_occluder_offset:
+                tr.lane_W = self._follow_occluder(tr, scan, seen)
+        # In view, a track lives max_coast_s from its last hit or, after hiding, from when it
+        # was last hidden (a person stepping out is not yet detected); at most max_hidden_s.
+        in_view_s = t - max(tr.last_hit_s, -np.inf if tr.hidden_s is None else tr.hidden_s)
+        if t - tr.last_hit_s > p.max_hidden_s + 1e-9 or (not tr.hidden and in_view_s > p.max_coast_s + 1e-9):
             return False
         if place == "empty":
             if tr.clear_since_s is None:
@@ -237,27 +288,39 @@ class LidarTracker:
         tr.clear_since_s = None
         return True
 
-    def _place(self, xy_W: np.ndarray, scan: ScanView) -> str:
-        """What the rays across a body at ``xy_W`` show: ``"empty"`` (all reach past it), ``"hidden"``
-        (all end short of it), ``"beyond"`` (out of the scanner's range), ``"unknown"`` (at the
-        scanner) or ``"seen"`` (something is there)."""
+    def _follow_occluder(self, tr: _Track, scan: ScanPolar, seen: list[_Track]) -> np.ndarray | None:
+        """Give a hidden track its moving occluder's velocity across the occluder's motion.
+
+        The occluder is the confirmed track hit in this scan that is nearer the scanner and
+        whose body overlaps ``tr``'s in bearing, the nearest in bearing. Returns the unit
+        direction ``(2,)`` of its motion (None: no occluder, or one slower than
+        ``occluder_min_speed_mps``; ``tr`` is then unchanged).
+        """
         p = self.params
-        rel = xy_W - np.asarray(scan.sensor_W, dtype=float)
+        rel = tr.kf.x[:2] - scan.sensor_W
         d = float(np.hypot(*rel))
-        if d + p.radius_m >= p.lidar_range_m:
-            return "beyond"
         if d <= p.radius_m:
-            return "unknown"
-        half = 0.5 * float(np.arcsin(p.radius_m / d))
-        pts = np.asarray(scan.points_W, dtype=float).reshape(-1, 2) - np.asarray(scan.sensor_W, dtype=float)
-        bearing = np.arctan2(pts[:, 1], pts[:, 0])
-        off = (bearing - np.arctan2(rel[1], rel[0]) + np.pi) % (2 * np.pi) - np.pi
-        ranges = np.hypot(pts[np.abs(off) <= half, 0], pts[np.abs(off) <= half, 1])
-        if np.all(ranges > d + p.radius_m):
-            return "empty"
-        if np.all(ranges < d - p.radius_m - HIDDEN_MARGIN_M):
-            return "hidden"
-        return "seen"
+            return None
+        best: tuple[float, _Track] | None = None
+        for other in seen:
+            orel = other.kf.x[:2] - scan.sensor_W
+            od = float(np.hypot(*orel))
+            if not p.radius_m < od < d:
+                continue
+            sep = abs((float(np.arctan2(orel[1], orel[0]) - np.arctan2(rel[1], rel[0])) + np.pi) % (2 * np.pi) - np.pi)
+            if sep <= float(np.arcsin(p.radius_m / od) + np.arcsin(p.radius_m / d)) and (best is None or sep < best[0]):
+                best = (sep, other)
+        if best is None:
+            return None
+        v_occ = best[1].kf.x[2:]
+        speed = float(np.hypot(*v_occ))
+        if speed < p.occluder_min_speed_mps:
+            return None
+        lane = v_occ / speed
+        normal = np.array([-lane[1], lane[0]])
+        v = tr.kf.x[2:]
+        tr.kf.x[2:] = float(v @ lane) * lane + float(v_occ @ normal) * normal
+        return lane
 
     def _emit(self, tr: _Track, t: float) -> HumanTrack:
         """``tr`` as a ``HumanTrack`` at time ``t`` (not before its filter's), predicted forward to it."""
@@ -276,3 +339,14 @@ class LidarTracker:
             a.flags.writeable = False
         return HumanTrack(track_id=tr.track_id, position_W=pos, velocity_W=vel, history_W=hist,
                           history_dt_s=p.history_dt_s, radius_m=p.radius_m)
+
+
+def _move_into_shadow(kf: ConstantVelocityKF, shadow_W: np.ndarray) -> None:
+    """Move a filter's position to ``shadow_W`` ``(2,)`` [m] and drop its velocity out of the shadow."""
+    inward = np.asarray(shadow_W, dtype=float) - kf.x[:2]
+    norm = float(np.hypot(*inward))
+    if norm > 0.0:
+        out = -float(kf.x[2:] @ inward) / norm
+        if out > 0.0:
+            kf.x[2:] += out * inward / norm
+    kf.x[:2] = shadow_W

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from bench.tracker import _summary
+from bench.tracker import _summary, goal_met
 
 
 def test_bench_tracker_quick_json_reports_both_arms_per_scene(capsys: pytest.CaptureFixture[str]) -> None:
@@ -20,6 +20,8 @@ def test_bench_tracker_quick_json_reports_both_arms_per_scene(capsys: pytest.Cap
     assert list(report["arms"]) == ["clean", "faults"]
     for arm in report["arms"].values():
         assert list(arm["scenes"]) == ["hallway-50", "overtake"]
+        for scene in arm["scenes"].values():
+            assert scene["goal_met"] == goal_met(scene)
         overall = arm["overall"]
         assert {"mota", "idf1", "id_switches", "switches_per_100m", "travel_m", "goal_met"} <= set(overall)
         assert overall["frames"] == 40  # two 2 s episodes at 10 Hz
@@ -36,3 +38,11 @@ def test_the_summary_counts_an_id_switch_and_the_switches_per_100_m() -> None:
     assert (out["id_switches"], out["switches_per_100m"], out["misses"], out["frames"]) == (1, 2.0, 1, 5)
     assert out["mota"] == pytest.approx(1 - 2 / 5)
 
+
+
+def test_the_goal_is_judged_on_mota_and_the_switches_per_100_m() -> None:
+    base = {"mota": 0.9, "switches_per_100m": 1.0}
+    assert goal_met(base)
+    assert not goal_met({**base, "mota": 0.849})
+    assert not goal_met({**base, "switches_per_100m": 1.01})
+    assert not goal_met({**base, "switches_per_100m": None})  # no travel: not judged met
