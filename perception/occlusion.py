@@ -2,7 +2,7 @@
 
 A scan is read in polar form around its scanner (``ScanPolar``). For a body of
 radius ``r`` at distance ``d``, the rays within half its angular half-width
-decide (``place``):
+decide (``places``):
 
 - ``"seen"``: some such ray ends at the body's place (``d - r - HIDDEN_MARGIN_M <= range
   <= d + r``): something is there;

@@ -138,16 +138,12 @@ class LidarPerception:
         dets = np.array([[*d.position_W, float(d.partial)] for d in seg.detections]).reshape(-1, 3)
         self.last_detections_W = dets[:, :2]
         faulty = apply_faults(dets, sensor, smap, self.config.faults, self.rng, self.config.tracker.lidar_range_m)
-        now = ScanView(sensor, pts)
-        self._pending.append((float(time_s), faulty, now))
+        self._pending.append((float(time_s), faulty, ScanView(sensor, pts)))
         due = float(time_s) - self.config.faults.latency_s + 1e-9
-        fused_now = False
         while self._pending and self._pending[0][0] <= due:
             t, d, view = self._pending.popleft()
             self.tracker.update(t, d[:, :2], view, d[:, 2] > 0.5)
-            fused_now = view is now
-        # The scan itself is not late, only its detections: a track it shows hidden is not emitted.
-        return self.tracker.tracks(at_time_s=float(time_s), scan=None if fused_now else now)
+        return self.tracker.tracks(at_time_s=float(time_s))
 
 
 def obstacle_returns(

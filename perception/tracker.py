@@ -210,7 +210,7 @@ class LidarTracker:
                 tr.points.pop(0)
         return self.tracks()
 
-    def tracks(self, at_time_s: float | None = None, scan: ScanView | None = None) -> tuple[HumanTrack, ...]:
+    def tracks(self, at_time_s: float | None = None) -> tuple[HumanTrack, ...]:
         """The confirmed tracks seen within ``emit_coast_s`` of the last update, by id.
 
         Args:
@@ -218,9 +218,6 @@ class LidarTracker:
                 filter's constant velocity (position and the newest history samples), e.g. the
                 observation's time when the detections arrive late (None, or a time not after the
                 last update: as of the last update).
-            scan: the scan of ``at_time_s``, newer than the detections fused (they arrive late):
-                a track whose predicted place it shows hidden is not emitted, as a coasting
-                hidden one is not (None: no such scan).
         """
         p = self.params
         if self.time_s is None:
@@ -229,10 +226,6 @@ class LidarTracker:
         at = t if at_time_s is None else max(float(at_time_s), t)
         out = [self._emit(tr, at) for tr in self._tracks
                if tr.track_id is not None and not tr.hidden and t - tr.last_hit_s <= p.emit_coast_s + 1e-9]
-        if scan is not None and out:
-            polar = ScanPolar.of(scan.sensor_W, scan.points_W)
-            shown = places(polar, np.array([h.position_W for h in out]), p.radius_m, p.lidar_range_m)
-            out = [h for h, place in zip(out, shown, strict=True) if place != "hidden"]
         return tuple(sorted(out, key=lambda h: h.track_id))
 
     def _associate(self, t: float, dets: np.ndarray) -> tuple[list[int], list[int]]:

@@ -39,14 +39,3 @@ def run_scene(
         out.append(perception.update(t, reading.laser_W, ROBOT_W, hall.grid, hall.static_occupied))
     return out
 
-
-def lidar_hits(hall: Hallway, bodies: Callable[[float], np.ndarray], ticks: int) -> list[np.ndarray]:
-    """Each tick's ``(H,)`` bool: which of ``bodies(t)`` some lidar ray hits (``run_scene``'s robot)."""
-    sensors = SensorSuite(hall, SensorParams())
-    out = []
-    for k in range(ticks):
-        humans = np.asarray(bodies(k * DT_S), dtype=float).reshape(-1, 2)
-        reading = sensors.update(float(ROBOT_W[0]), float(ROBOT_W[1]), 0.0, humans, np.full(len(humans), 0.25))
-        assert reading.lidar_seen_humans is not None
-        out.append(reading.lidar_seen_humans.copy())
-    return out

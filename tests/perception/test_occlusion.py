@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from perception import FaultParams, LidarTracker, ScanView, TrackerParams
+from perception import LidarTracker, ScanView, TrackerParams
 from perception.occlusion import ScanPolar, places, shadow_place
 from sim.world import Box
-from tests.perception.scenes import DT_S, hallway, lidar_hits, run_scene
+from tests.perception.scenes import DT_S, hallway, run_scene
 
 SENSOR_W = np.zeros(2)
 
@@ -111,17 +111,3 @@ def test_a_walker_hidden_for_seconds_behind_another_keeps_their_id() -> None:
     assert all(f == (1, 2) for f in ids[88:])
     assert {i for f in ids for i in f} == {1, 2}
 
-
-def test_with_late_detections_a_walker_the_newest_scan_shows_hidden_is_not_emitted() -> None:
-    # The walker goes behind a pillar; the detections arrive 0.1 s late, the scan does not.
-    def walker(t: float) -> np.ndarray:
-        return np.array([[4.0 + 1.0 * t, 1.5]])
-
-    hall = hallway(Box(4.4, 0.9, 5.8, 1.1))
-    late = FaultParams(miss_rate=0.0, false_positives_per_scan=0.0, position_noise_m=0.0, latency_s=0.1)
-    frames = run_scene(hall, walker, 50, faults=late)
-    hit = [bool(h[0]) for h in lidar_hits(hall, walker, 50)]
-    gone = [k for k in range(3, 50) if not hit[k]]
-    assert gone and hit[gone[0] - 1]  # in view, then hidden
-    assert all(not frames[k] for k in gone)
-    assert {t.track_id for f in frames for t in f} == {1}
