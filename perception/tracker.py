@@ -76,7 +76,7 @@ class TrackerParams:
     confirm_hits: int = 3
     tentative_max_misses: int = 1
     max_coast_s: float = 2.0
-    max_hidden_s: float = 6.0
+    max_hidden_s: float = 10.0
     clear_kill_s: float = 0.25
     emit_coast_s: float = 0.3
     radius_m: float = 0.25

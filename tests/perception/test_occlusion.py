@@ -68,6 +68,20 @@ def test_a_track_drifting_out_of_a_shadow_is_moved_back_into_it_and_keeps_its_id
         assert ids == ([1, 2] if survives else [1])
 
 
+def test_a_person_hidden_for_eight_seconds_keeps_their_id() -> None:
+    # A person stands in the shadow of a body at (3, 0) for 8 s (a platoon walker is hidden for
+    # 6-8.5 s at a time in hallway-50), then is seen again where they were.
+    scan = ScanView(SENSOR_W, _scan(np.array([3.0, 0.0])))
+    blocker = np.array([[3.0, 0.0]])
+    tracker = LidarTracker()
+    for k in range(5):
+        tracker.update(k * DT_S, np.vstack([blocker, [[5.0, 0.2]]]), scan)
+    for k in range(5, 85):
+        tracker.update(k * DT_S, blocker, scan)
+    assert [t.track_id for t in tracker.tracks()] == [1]
+    assert [t.track_id for t in tracker.update(85 * DT_S, np.vstack([blocker, [[5.0, 0.2]]]), scan)] == [1, 2]
+
+
 def _behind_pillar(t: float) -> np.ndarray:
     """A walker crossing the hallway behind a pillar, standing in its shadow for 3 s, then going on."""
     if t < 2.8:
