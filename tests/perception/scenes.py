@@ -38,3 +38,4 @@ def run_scene(
         reading = sensors.update(float(ROBOT_W[0]), float(ROBOT_W[1]), 0.0, humans, np.full(len(humans), 0.25))
         out.append(perception.update(t, reading.laser_W, ROBOT_W, hall.grid, hall.static_occupied))
     return out
+
