@@ -499,6 +499,22 @@ R6_FAILSAFE_RULE = (
 )
 
 
+#: The exact wall check (issue 30, docs/PLANNER.md "The wall check"), fixed before its runs.
+R6_WALL_CHECK_RULE = (
+    "the exact wall check against the code before it (the same commands, `--walker-speed-limit 1.5`, walker speeds "
+    "0.5/1.0/1.5 m/s, peek as shipped, `--workers 1`, nice 10). Tuning first: seeds 0-11 at `blind-corner`, looked "
+    "at for wall contacts and goals only; nothing is tuned on them unless a wall contact shows, and then the check "
+    "is fixed before the fresh seeds run. Then fresh seeds 1200-1211 on R6's four occlusion scenes (36 cases a "
+    "scene), the new code and the old one (a worktree at the commit before the change) on the same seeds: "
+    "(1) peek as shipped with the new check has 0 wall contacts; (2) it has 0 at-fault contacts; (3) outcomes "
+    "(success / collision / stuck or timeout) per scene, both codes; (4) mean time to goal of the new code over "
+    "the old, over the cases both reach the goal (paired by scene, speed and seed), pooled with a paired 95 % "
+    "bootstrap interval and per scene, reported (a pooled point estimate above 1.05 is called a cost of the "
+    "check). Agrees when (1) and (2) hold; disagrees otherwise. 36 cases a scene is short of R6_FAILSAFE_RULE's "
+    "100: a check of the change, not that rule's verdict."
+)
+
+
 SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos,
              "occlusion": occlusion, "rear": rear_end, "emergence": emergence_tables, "perception": perception_summary}
 
