@@ -12,7 +12,8 @@ Public API (stable; the planner and the safety governor both call it, docs/PLANN
   step for one tick, then braking to rest at the braking limit, after 0 and after the
   actuation latency).
 - ``check_paths(field, paths, clearance, limits)``: ``Verdict``, which contingencies are
-  admissible (``MapClearance.of(obs)``: the static map's clearance, for the wall check).
+  admissible (``MapClearance.of(obs)``: the static map's occupied squares, for the wall check;
+  ``wall_hits(clearance, from, to, need)`` that check alone).
 - ``check_motion(obs, command, limits, emerged_W)``: ``MotionVerdict``, the whole test for
   one commanded twist from ``obs.robot`` (the governor's call: a plain observation, the
   robot state in it, the command); its ``contingency`` (``Contingency``) is what to run on
@@ -29,7 +30,9 @@ disc of that radius holding no visible cell and no occupied cell (a cell is in t
 its centre is), or a human just seen (``EmergenceMemory``). T(p) is the earliest time one
 can touch the robot's disc at p. A motion is **admissible** iff along its contingency
 ``T(p(t)) > t`` for every t until the robot is at rest, and the swept disc meets no static
-obstacle. Contact with the robot at rest is allowed (a motion that never moves passes).
+obstacle: no occupied map cell's square comes within the robot's radius of the path between
+its rows (exact distances, not cell centres: ``row_segments``, ``wall_hits``). Contact with the
+robot at rest is allowed (a motion that never moves passes).
 
 Typical use by a governor (one ``EmergenceMemory`` per episode)::
 
@@ -85,8 +88,11 @@ __all__ = [
     "check_paths",
     "contingency_paths",
     "first_step",
+    "row_segments",
     "speed_bound_mps",
     "travel_time_field",
+    "wall_hits",
+    "wall_hits_reference",
 ]
 
 #: A track seen again after at least this long hidden counts as just seen (a source again) [s].
@@ -542,24 +548,33 @@ def _contingency_numpy(
 
 @dataclass(frozen=True)
 class MapClearance:
-    """Distance from every map cell centre to the nearest occupied one [m] (off the map: free)."""
+    """The static map for the wall check: its occupied cells, and the distance from every cell
+    centre to the nearest occupied one (only used to skip rows far from any wall).
+
+    Attributes:
+        grid: geometry of both layers.
+        clearance_m: ``(rows, cols)`` [m] distance between cell centres to the nearest occupied
+            cell (inf without any).
+        occupied: ``(rows, cols)`` bool, the cells whose squares are obstacles (off the map: free).
+    """
 
     grid: GridSpec
     clearance_m: np.ndarray
+    occupied: np.ndarray
 
     @staticmethod
     def of(obs: Observation) -> MapClearance:
         """The clearance of ``obs.static_occupied`` (scipy's exact transform)."""
-        occupied = np.asarray(obs.static_occupied, dtype=bool)
+        occupied = np.ascontiguousarray(obs.static_occupied, dtype=bool)
         if not occupied.any():
-            return MapClearance(obs.grid, np.full(occupied.shape, np.inf))
+            return MapClearance(obs.grid, np.full(occupied.shape, np.inf), occupied)
         clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=obs.grid.resolution_m), dtype=float)
-        return MapClearance(obs.grid, clearance)
+        return MapClearance(obs.grid, clearance, occupied)
 
     @staticmethod
     def none() -> MapClearance:
         """No walls anywhere."""
-        return MapClearance(GridSpec(0.0, 0.0, 1.0, 1, 1), np.full((1, 1), np.inf))
+        return MapClearance(GridSpec(0.0, 0.0, 1.0, 1, 1), np.full((1, 1), np.inf), np.zeros((1, 1), dtype=bool))
 
     def at(self, xy_W: np.ndarray) -> np.ndarray:
         """Clearance at points ``(..., 2)`` [m] (inf off the map)."""
@@ -568,6 +583,84 @@ class MapClearance:
         out = np.full(row.shape, np.inf)
         out[inside] = self.clearance_m[row[inside], col[inside]]
         return out
+
+
+def _box_distance(x: np.ndarray | float, y: np.ndarray | float, x0: np.ndarray, y0: np.ndarray, size: float) -> np.ndarray:
+    """Distance from points ``(x, y)`` to the squares ``[x0, x0 + size] x [y0, y0 + size]`` [m]."""
+    dx = np.maximum(np.maximum(x0 - x, 0.0), x - (x0 + size))
+    dy = np.maximum(np.maximum(y0 - y, 0.0), y - (y0 + size))
+    result: np.ndarray = np.sqrt(dx * dx + dy * dy)
+    return result
+
+
+def _segment_distance(px: np.ndarray, py: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points ``(px, py)`` ``(N, W)`` to the segments ``a -> b`` ``(N, 2)`` [m]."""
+    ux, uy = (b[:, 0] - a[:, 0])[:, None], (b[:, 1] - a[:, 1])[:, None]
+    ax, ay = a[:, 0, None], a[:, 1, None]
+    length2 = ux * ux + uy * uy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(length2 > 0.0, np.minimum(1.0, np.maximum(0.0, ((px - ax) * ux + (py - ay) * uy) / length2)), 0.0)
+    dx, dy = ax + t * ux - px, ay + t * uy - py
+    result: np.ndarray = np.sqrt(dx * dx + dy * dy)
+    return result
+
+
+def wall_hits_reference(clearance: MapClearance, from_W: np.ndarray, to_W: np.ndarray, need_m: np.ndarray) -> np.ndarray:
+    """Whether each segment ``from -> to`` ``(N, 2)``, swept by a disc of radius ``need_m``
+    ``(N,)``, meets an occupied cell's square (distance ``<= need``); the numpy reference.
+
+    Exact: the distance between a segment and a square apart from it is attained at a vertex of
+    one of them (both are convex), so it is the least of the ends' distances to the square and
+    the square's corners' distances to the segment. A segment at least as long as its start's
+    distance to a square counts as meeting it (conservative; rows are a few centimetres apart
+    and every need at least the robot's radius, so it does not arise). Rows whose cell's centre
+    clearance, less a cell diagonal and the segment, exceeds ``need`` are skipped: every square
+    is at least that far.
+    """
+    a = np.asarray(from_W, dtype=float).reshape(-1, 2)
+    b = np.asarray(to_W, dtype=float).reshape(-1, 2)
+    need = np.asarray(need_m, dtype=float).reshape(-1)
+    out = np.zeros(len(a), dtype=bool)
+    g = clearance.grid
+    res = g.resolution_m
+    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    step = np.sqrt(dx * dx + dy * dy)
+    row, col = g.world_to_cell(a)
+    inside = (row >= 0) & (row < g.rows) & (col >= 0) & (col < g.cols)
+    clear = np.full(len(a), np.inf)
+    clear[inside] = clearance.clearance_m[row[inside], col[inside]]
+    near = np.flatnonzero(~inside | ~(clear - math.sqrt(2.0) * res - step > need))
+    if near.size == 0 or not clearance.occupied.any():
+        return out
+    half = int(math.ceil(float(np.max(need[near] + step[near])) / res)) + 1
+    offsets = np.arange(-half, half + 1)
+    for lo in range(0, near.size, 256):  # a window of cells round each row, 256 rows at a time
+        idx = near[lo : lo + 256]
+        rr = row[idx, None, None] + offsets[None, :, None]
+        cc = col[idx, None, None] + offsets[None, None, :]
+        rr, cc = np.broadcast_arrays(rr, cc)
+        rr, cc = rr.reshape(len(idx), -1), cc.reshape(len(idx), -1)
+        on_map = (rr >= 0) & (rr < g.rows) & (cc >= 0) & (cc < g.cols)
+        occ = np.zeros(rr.shape, dtype=bool)
+        occ[on_map] = clearance.occupied[rr[on_map], cc[on_map]]
+        x0 = g.origin_x_m + cc * res
+        y0 = g.origin_y_m + rr * res
+        ai, bi, ni, si = a[idx], b[idx], need[idx, None], step[idx, None]
+        d0 = _box_distance(ai[:, 0, None], ai[:, 1, None], x0, y0, res)
+        d = np.minimum(d0, _box_distance(bi[:, 0, None], bi[:, 1, None], x0, y0, res))
+        for cx, cy in ((x0, y0), (x0 + res, y0), (x0, y0 + res), (x0 + res, y0 + res)):
+            d = np.minimum(d, _segment_distance(cx, cy, ai, bi))
+        out[idx] = (occ & ((d0 <= ni) | (si >= d0) | (d <= ni))).any(axis=1)
+    return out
+
+
+def wall_hits(clearance: MapClearance, from_W: np.ndarray, to_W: np.ndarray, need_m: np.ndarray) -> np.ndarray:
+    """``wall_hits_reference``'s answer, compiled on the fast path."""
+    if kernels.compiled():
+        g = clearance.grid
+        return fast.wall_hits(from_W, to_W, need_m, clearance.clearance_m, clearance.occupied,
+                              (g.origin_x_m, g.origin_y_m, g.resolution_m))
+    return wall_hits_reference(clearance, from_W, to_W, need_m)
 
 
 @dataclass(frozen=True)
@@ -586,31 +679,31 @@ class Verdict:
     margin_s: np.ndarray
 
 
-def _lethal_m(limits: FailsafeLimits, clearance: MapClearance, paths: ContingencyPaths) -> float:
-    """Clearance at or below which a row's disc meets the map: the costmap's lethal distance
-    (radius plus half a map cell) plus half the longest step between rows (at most the top
-    speed over one row's time).
+def row_segments(paths: ContingencyPaths, robot_radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each row's swept segment for the wall check: ``(from, to, need)``, ``(M * P, K, 2)``,
+    ``(M * P, K, 2)`` and ``(M * P, K)``.
 
-    Not a bound from below: the clearance is between cell centres and looked up at the row's
-    cell, so the true gap can be smaller by up to a cell's diagonal less half a cell
-    (``WALL_CHECK_SHORTFALL``). A robot at the edge of its cell was admitted with 0.6 mm to a
-    wall and touched it (R6 blind-corner, seed 1003, docs/RESULTS.md). The diagonal in place of
-    the half cell is sound but refused the 5 cm a baseline keeps from a wall, and the governor,
-    which only slows a command, then held it there for good; a sound check that keeps such gaps
-    needs the walls' exact geometry or a finer clearance near the robot (docs/PLANNER.md).
+    A row before the rest row sweeps the segment to the next row; the robot's path between them
+    is an arc turning by ``dtheta`` (the rows' headings; under pi), at most
+    ``s / 2 * tan(dtheta / 4)`` off that chord, so the disc it sweeps keeps inside the chord's
+    swept by the radius plus that. The rest row (and rows past it) is a point with the radius.
     """
-    tau = float(paths.t_s[1]) if paths.t_s.size > 1 else 0.0
-    v_top = float(np.max(np.abs(paths.states[..., V]), initial=0.0))
-    return limits.robot_radius_m + 0.5 * clearance.grid.resolution_m + 0.5 * v_top * tau
-
-
-#: How much the wall check may overestimate a row's true gap, per map cell [cells]: the
-#: diagonal (``sqrt(2)``) less the half cell ``_lethal_m`` allows for.
-WALL_CHECK_SHORTFALL = math.sqrt(2.0) - 0.5
+    xy = paths.states[..., :2].reshape(-1, paths.t_s.size, 2)
+    theta = paths.states[..., THETA].reshape(-1, paths.t_s.size)
+    stop = paths.stop.reshape(-1)
+    before = np.arange(paths.t_s.size)[None, :] < stop[:, None]
+    to = xy.copy()
+    to[:, :-1] = np.where(before[:, :-1, None], xy[:, 1:], xy[:, :-1])
+    d = to - xy
+    step = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+    turn = np.zeros(theta.shape)
+    turn[:, :-1] = np.minimum(np.abs(theta[:, 1:] - theta[:, :-1]), math.pi)
+    need = np.where(before, robot_radius_m + 0.5 * step * np.tan(0.25 * turn), robot_radius_m)
+    return xy, to, need
 
 
 def _first_violation(
-    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, lethal_m: float, speed_mps: float
+    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, radius_m: float, speed_mps: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """``_first_violation_numpy``'s ``(first, margin)``, compiled on the fast path."""
     if kernels.compiled():
@@ -619,30 +712,34 @@ def _first_violation(
         return fast.first_violation(
             paths.states.reshape(m * p, -1, 5), paths.t_s, paths.stop.reshape(-1),
             field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m),
-            clearance.clearance_m, (c.origin_x_m, c.origin_y_m, c.resolution_m), lethal_m, 1.0 / speed_mps,
+            clearance.clearance_m, clearance.occupied, (c.origin_x_m, c.origin_y_m, c.resolution_m), radius_m,
+            1.0 / speed_mps,
         )
-    return _first_violation_numpy(field, paths, clearance, lethal_m, speed_mps)
+    return _first_violation_numpy(field, paths, clearance, radius_m, speed_mps)
 
 
 def _first_violation_numpy(
-    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, lethal_m: float, speed_mps: float
+    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, radius_m: float, speed_mps: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(first, margin)`` of every ``(M * P)`` path: the first row ``j <= stop`` where
-    ``T(p_j) - |p_{j+1} - p_j| / speed <= t_{j+1}`` (at ``stop``: ``T(p_j) <= t_j``) or the disc
-    meets the map (-1: none), and the least ``T(p_j) - need_j`` over those rows."""
-    xy = paths.states[..., :2].reshape(-1, paths.t_s.size, 2)
+    ``T(p_j) - |p_{j+1} - p_j| / speed <= t_{j+1}`` (at ``stop``: ``T(p_j) <= t_j``) or the
+    row's swept disc meets an occupied square (``row_segments``, ``wall_hits``; -1: none), and
+    the least ``T(p_j) - need_j`` over those rows."""
+    xy, to, wall_need = row_segments(paths, radius_m)
     stop = paths.stop.reshape(-1)
     k = paths.t_s.size
     j = np.arange(k)[None, :]
     t_here = field.at(xy)
-    seg = np.zeros(xy.shape[:2])
-    seg[:, :-1] = np.linalg.norm(np.diff(xy, axis=1), axis=-1)
+    d = to - xy
+    seg = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
     t_next = np.append(paths.t_s[1:], paths.t_s[-1])
     need = np.where(j < stop[:, None], t_next[None, :] + seg / speed_mps, paths.t_s[None, :])
     active = j <= stop[:, None]
     # A robot that never moves is at rest throughout: contact with it is allowed.
     gap = np.where(active & (stop[:, None] > 0), t_here - need, np.inf)
-    bad = active & ((gap <= 0.0) | (clearance.at(xy) <= lethal_m))
+    wall = np.zeros(active.shape, dtype=bool)
+    wall[active] = wall_hits_reference(clearance, xy[active], to[active], wall_need[active])
+    bad = active & ((gap <= 0.0) | wall)
     first = np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1)
     return first, gap.min(axis=1)
 
@@ -657,10 +754,14 @@ def check_paths(
     ``T(p_j) - |p_{j+1} - p_j| / speed > t_{j+1}``, the rest row when ``T > t``. A contingency
     that never moves (at rest from the start: standing, or turning on the spot) is at rest
     throughout and passes whatever T (only the wall check applies).
+
+    The wall check is exact against the map's occupied squares: a row passes when the segment
+    to the next row, swept by the robot's radius plus the arc's bulge off that chord
+    (``row_segments``), keeps strictly clear of every occupied cell's square (``wall_hits``);
+    the rest row when its disc does. docs/PLANNER.md states what it assumes of the walls.
     """
     m, p = paths.stop.shape
-    lethal_m = _lethal_m(limits, clearance, paths)
-    first, margin = _first_violation(field, paths, clearance, lethal_m, limits.speed_bound_mps)
+    first, margin = _first_violation(field, paths, clearance, limits.robot_radius_m, limits.speed_bound_mps)
     first = first.reshape(m, p)
     return Verdict(admissible=np.asarray((first < 0).all(axis=1)), first_violation=first, margin_s=margin.reshape(m, p).min(axis=1))
 

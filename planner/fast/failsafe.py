@@ -7,8 +7,10 @@ transform), the multi-source Dijkstra that turns the hidden-person sources into
 a travel-distance field over the passable cells of a 0.1 m grid
 (``geodesic_distance``; reference: scipy's ``scipy.sparse.csgraph.dijkstra``
 on the same graph), the contingencies (``contingency``) and the lookup of that
-field along every contingency (``first_violation``; references: the vectorised
-numpy expressions in ``planner.failsafe``). ``tests/planner/test_failsafe.py``
+field along every contingency with the exact wall check of each row's swept
+segment against the occupied cells' squares (``first_violation``, its wall part
+alone ``wall_hits``; references: the vectorised numpy expressions in
+``planner.failsafe``, ``wall_hits_reference``). ``tests/planner/test_failsafe.py``
 checks both against each other.
 """
 
@@ -203,11 +205,72 @@ if numba is not None:
         return out, stop
 
     @numba.njit(cache=True, nogil=True)
-    def _first_violation_compiled(states, t_s, stop, time_grid, ox, oy, res, clear_grid, cx, cy, cres,  # type: ignore[no-untyped-def]
-                                  clear_min_m, inv_speed):
+    def _box_distance(x, y, x0, y0, size):  # type: ignore[no-untyped-def]
+        dx = max(x0 - x, 0.0, x - (x0 + size))
+        dy = max(y0 - y, 0.0, y - (y0 + size))
+        return np.sqrt(dx * dx + dy * dy)
+
+    @numba.njit(cache=True, nogil=True)
+    def _segment_distance(px, py, ax, ay, bx, by):  # type: ignore[no-untyped-def]
+        ux, uy = bx - ax, by - ay
+        length2 = ux * ux + uy * uy
+        t = 0.0
+        if length2 > 0.0:
+            t = min(1.0, max(0.0, ((px - ax) * ux + (py - ay) * uy) / length2))
+        dx, dy = ax + t * ux - px, ay + t * uy - py
+        return np.sqrt(dx * dx + dy * dy)
+
+    @numba.njit(cache=True, nogil=True)
+    def _meets_wall(ax, ay, bx, by, step, need, clear_grid, occupied, cx, cy, cres):  # type: ignore[no-untyped-def]
+        """Whether the segment ``a -> b`` (length ``step``), swept by a disc of radius ``need``,
+        meets an occupied cell's square (``planner.failsafe.wall_hits_reference``)."""
+        rows, cols = occupied.shape
+        col = int(np.floor((ax - cx) / cres))
+        row = int(np.floor((ay - cy) / cres))
+        if 0 <= row < rows and 0 <= col < cols:
+            # Every square is at least the centres' clearance less a cell diagonal from a.
+            if clear_grid[row, col] - np.sqrt(2.0) * cres - step > need:
+                return False
+        reach = need + step
+        r0 = max(0, int(np.floor((ay - reach - cy) / cres)))
+        r1 = min(rows - 1, int(np.floor((ay + reach - cy) / cres)))
+        c0 = max(0, int(np.floor((ax - reach - cx) / cres)))
+        c1 = min(cols - 1, int(np.floor((ax + reach - cx) / cres)))
+        for i in range(r0, r1 + 1):
+            y0 = cy + i * cres
+            for k in range(c0, c1 + 1):
+                if not occupied[i, k]:
+                    continue
+                x0 = cx + k * cres
+                d0 = _box_distance(ax, ay, x0, y0, cres)
+                if d0 <= need or step >= d0:
+                    return True
+                if d0 > need + step:
+                    continue
+                # Two convex sets apart: their distance is at a vertex of one of them.
+                d = min(d0, _box_distance(bx, by, x0, y0, cres))
+                d = min(d, _segment_distance(x0, y0, ax, ay, bx, by))
+                d = min(d, _segment_distance(x0 + cres, y0, ax, ay, bx, by))
+                d = min(d, _segment_distance(x0, y0 + cres, ax, ay, bx, by))
+                d = min(d, _segment_distance(x0 + cres, y0 + cres, ax, ay, bx, by))
+                if d <= need:
+                    return True
+        return False
+
+    @numba.njit(cache=True, nogil=True)
+    def _wall_hits_compiled(a, b, need, clear_grid, occupied, cx, cy, cres):  # type: ignore[no-untyped-def]
+        out = np.zeros(a.shape[0], dtype=np.bool_)
+        for i in range(a.shape[0]):
+            dx, dy = b[i, 0] - a[i, 0], b[i, 1] - a[i, 1]
+            out[i] = _meets_wall(a[i, 0], a[i, 1], b[i, 0], b[i, 1], np.sqrt(dx * dx + dy * dy), need[i],
+                                 clear_grid, occupied, cx, cy, cres)
+        return out
+
+    @numba.njit(cache=True, nogil=True)
+    def _first_violation_compiled(states, t_s, stop, time_grid, ox, oy, res, clear_grid, occupied, cx, cy, cres,  # type: ignore[no-untyped-def]
+                                  radius_m, inv_speed):
         m = states.shape[0]
         rows, cols = time_grid.shape
-        crows, ccols = clear_grid.shape
         out = np.full(m, -1, dtype=np.int64)
         margin = np.full(m, np.inf)
         for a in range(m):
@@ -218,25 +281,29 @@ if numba is not None:
                 tt = 0.0
                 if 0 <= row < rows and 0 <= col < cols:
                     tt = time_grid[row, col]
+                step = 0.0
+                need = radius_m
+                bx, by = x, y
                 if j < stop[a]:
-                    ddx, ddy = states[a, j + 1, 0] - x, states[a, j + 1, 1] - y
-                    need = t_s[j + 1] + np.sqrt(ddx * ddx + ddy * ddy) * inv_speed
+                    bx, by = states[a, j + 1, 0], states[a, j + 1, 1]
+                    ddx, ddy = bx - x, by - y
+                    step = np.sqrt(ddx * ddx + ddy * ddy)
+                    need = t_s[j + 1] + step * inv_speed
+                    turn = min(abs(states[a, j + 1, 2] - states[a, j, 2]), np.pi)
+                    wall_need = radius_m + 0.5 * step * np.tan(0.25 * turn)
                 else:
                     need = t_s[j]
+                    wall_need = radius_m
                 gap = tt - need
                 if stop[a] == 0:
                     gap = np.inf  # never moves: at rest throughout
                 if gap < margin[a]:
                     margin[a] = gap
-                ccol = int(np.floor((x - cx) / cres))
-                crow = int(np.floor((y - cy) / cres))
-                wall = False
-                if 0 <= crow < crows and 0 <= ccol < ccols:
-                    wall = clear_grid[crow, ccol] <= clear_min_m
-                if (gap <= 0.0 or wall) and out[a] < 0:
+                if out[a] >= 0:
+                    continue
+                if gap <= 0.0 or _meets_wall(x, y, bx, by, step, wall_need, clear_grid, occupied, cx, cy, cres):
                     out[a] = j
         return out, margin
-
 
 
 def geodesic_distance(
@@ -277,15 +344,30 @@ def contingency(
 
 def first_violation(
     states: np.ndarray, t_s: np.ndarray, stop: np.ndarray, time_grid: np.ndarray, origin: tuple[float, float, float],
-    clear_grid: np.ndarray, clear_origin: tuple[float, float, float], clear_min_m: float, inv_speed: float,
+    clear_grid: np.ndarray, occupied: np.ndarray, clear_origin: tuple[float, float, float], radius_m: float,
+    inv_speed: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The compiled form of ``planner.failsafe._first_violation_numpy``: ``states`` ``(M, K, 5)``."""
     out, margin = _first_violation_compiled(
         np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(t_s, dtype=np.float64),
         np.ascontiguousarray(stop, dtype=np.int64), time_grid, origin[0], origin[1], origin[2],
-        clear_grid, clear_origin[0], clear_origin[1], clear_origin[2], float(clear_min_m), float(inv_speed),
+        clear_grid, np.ascontiguousarray(occupied, dtype=np.bool_), clear_origin[0], clear_origin[1],
+        clear_origin[2], float(radius_m), float(inv_speed),
     )
     return out, margin
+
+
+def wall_hits(
+    from_W: np.ndarray, to_W: np.ndarray, need_m: np.ndarray, clear_grid: np.ndarray, occupied: np.ndarray,
+    clear_origin: tuple[float, float, float],
+) -> np.ndarray:
+    """The compiled form of ``planner.failsafe.wall_hits_reference``: ``(N,)`` bool."""
+    a = np.ascontiguousarray(from_W, dtype=np.float64).reshape(-1, 2)
+    b = np.ascontiguousarray(to_W, dtype=np.float64).reshape(-1, 2)
+    need = np.ascontiguousarray(need_m, dtype=np.float64).reshape(-1)
+    out: np.ndarray = _wall_hits_compiled(a, b, need, clear_grid, np.ascontiguousarray(occupied, dtype=np.bool_),
+                                          clear_origin[0], clear_origin[1], clear_origin[2])
+    return out
 
 
 def warm_up() -> None:
@@ -298,4 +380,4 @@ def warm_up() -> None:
     contingency(np.zeros((1, 5)), np.ones((1, 5)), np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2)
     grid = np.zeros((3, 3))
     first_violation(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
-                    grid, (0.0, 0.0, 1.0), 0.0, 1.0)
+                    grid, np.eye(3, dtype=bool), (0.0, 0.0, 1.0), 0.0, 1.0)

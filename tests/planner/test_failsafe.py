@@ -19,7 +19,6 @@ from planner.config import PlannerParams
 from planner.failsafe import (
     GRID_STEP_SCALE,
     REAPPEAR_GAP_S,
-    WALL_CHECK_SHORTFALL,
     EmergenceMemory,
     FailsafeLimits,
     MapClearance,
@@ -344,39 +343,3 @@ def test_the_compiled_check_and_field_are_the_numpy_references(seed: int) -> Non
     np.testing.assert_array_equal(v_ref.first_violation, v_fast.first_violation)
     np.testing.assert_allclose(v_ref.margin_s, v_fast.margin_s, rtol=0, atol=1e-12)
     assert 0 < v_ref.admissible.sum() < 40
-
-
-def _true_gap(obs: Observation, xy: np.ndarray) -> np.ndarray:
-    """Exact distance from points ``(N, 2)`` to the union of the occupied cells' squares [m]."""
-    g = obs.grid
-    xs, ys = g.cell_centres()
-    rows, cols = np.nonzero(obs.static_occupied)
-    cx, cy, h = xs[cols], ys[rows], 0.5 * g.resolution_m
-    dx = np.maximum(np.abs(xy[:, None, 0] - cx[None, :]) - h, 0.0)
-    dy = np.maximum(np.abs(xy[:, None, 1] - cy[None, :]) - h, 0.0)
-    return np.sqrt(dx * dx + dy * dy).min(axis=1)
-
-
-def test_the_wall_check_errs_by_at_most_its_stated_shortfall_at_edges_and_corners() -> None:
-    """A robot at rest is admissible only where its disc clears every occupied square but for
-    ``WALL_CHECK_SHORTFALL`` cells: the clearance between cell centres, looked up at the
-    robot's cell, is off by up to a cell's diagonal and the check allows half a cell of it. It
-    is not a bound from below (docs/PLANNER.md): positions admitted with less than the radius
-    exist, and the test pins both facts so a change to either shows. Points sweep a wall's
-    face and its convex corner."""
-    limits = _limits()
-    walls = FRAME + ((4.0, 8.0, 4.0, 8.0),)  # a block whose corner (4, 4) faces the robot's side
-    rng = np.random.default_rng(5)
-    face = np.column_stack([rng.uniform(3.55, 3.75, 150), rng.uniform(5.0, 7.0, 150)])
-    corner = 4.0 - rng.uniform(0.15, 0.5, (150, 2))
-    admitted, gaps = [], []
-    for x, y in np.vstack([face, corner]):
-        obs = _observation(8.0, walls, (float(x), float(y)))
-        admitted.append(check_motion(obs, Command(0.0, 0.0), limits).admissible)
-        gaps.append(float(_true_gap(obs, np.array([[x, y]]))[0]))
-    admitted_a, gaps_a = np.array(admitted), np.array(gaps)
-    assert admitted_a.any() and not admitted_a.all()  # both sides of the line are sampled
-    assert (gaps_a[admitted_a] >= limits.robot_radius_m - WALL_CHECK_SHORTFALL * RES - 1e-9).all()
-    assert (gaps_a[admitted_a] < limits.robot_radius_m).any()  # the shortfall is real
-    # and whatever clears by a diagonal is admitted
-    assert admitted_a[gaps_a >= limits.robot_radius_m + np.sqrt(2.0) * RES].all()
