@@ -8,8 +8,9 @@ with ``serve``'s default limits, its fail-safe included) in simulated time, with
 no wall-clock deadlines; ``raw=True`` runs the planner alone (no governor, and
 the planner's ``failsafe=0``). Every result's metrics carry ``stack``
 (``"shipped"`` or ``"raw"``) and, shipped, ``governor_clips`` (ticks where the
-governor's fail-safe changed the command) and ``governor_admitted_clips`` (of
-those, ticks where the planner's own test had admitted the plan). Besides the simulator's
+governor's fail-safe changed the command), ``governor_admitted_clips`` (of
+those, ticks where the planner's own test had admitted the plan) and ``governor_steers`` (of
+those, ticks where it steered a command refused only for a wall). Besides the simulator's
 ground-truth metrics (``sim.metrics``) the runner records each tick's
 ``PlanResult.maneuver`` label and adds:
 
@@ -258,6 +259,7 @@ def run_episode(
         metrics["crowd_model"] = "replay" if scenario.replay is not None else scenario.crowd_model
     metrics["governor_clips"] = None if governor is None else governor.failsafe_clips
     metrics["governor_admitted_clips"] = None if governor is None else governor.admitted_clips
+    metrics["governor_steers"] = None if governor is None else governor.failsafe_steers
     metrics["dt_s"] = dt_s
     metrics["ticks"] = len(labels)
     metrics.update(_maneuver_metrics(labels, dt_s))

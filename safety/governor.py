@@ -24,9 +24,11 @@ order they act on each tick:
 7. The fail-safe (``safety.law``): the planner's test against people from
    unseen space (``planner.failsafe``), with the governor's own travel-time
    field, on whatever is commanded, teleop included. An admissible command
-   passes and its contingency is stored; braking is never refused; anything
-   else is clipped to the largest admissible fraction of it, or the stored
-   contingency runs. It needs the tick's ``Observation`` (``govern(..., obs=...)``).
+   passes and its contingency is stored; braking is never refused; a planner
+   command refused only for a wall is steered (its speed with the nearest
+   admissible turn rate; teleop is only slowed);
+   anything else is clipped to the largest admissible fraction of it, or the
+   stored contingency runs. It needs the tick's ``Observation`` (``govern(..., obs=...)``).
 
 On a hold, a fault (a planner deadline fault included) or a stale planner
 command the governor sends the stored contingency's twist, at least braking at
@@ -132,6 +134,8 @@ class Decision:
             (inf: nobody hidden gets near; nan: not tested).
         failsafe_clipped: the fail-safe changed the command this tick.
         failsafe_contingency: the stored contingency runs this tick (nothing admissible, or a hold).
+        failsafe_steered: the fail-safe sent the command with another turn rate (refused only for
+            a wall; ``failsafe_clipped`` too).
     """
 
     command: Command
@@ -144,6 +148,7 @@ class Decision:
     failsafe_margin_s: float = math.nan
     failsafe_clipped: bool = False
     failsafe_contingency: bool = False
+    failsafe_steered: bool = False
 
 
 @dataclass(frozen=True)
@@ -236,6 +241,8 @@ class SafetyGovernor:
         #: plan was admitted by its own test (the same law: expect about 0)
         self.failsafe_clips = 0
         self.admitted_clips = 0
+        #: ticks of those where it steered a command refused only for a wall
+        self.failsafe_steers = 0
 
     # -- operator inputs ----------------------------------------------------
     def estop(self, reason: str = "operator e-stop") -> None:
@@ -383,7 +390,9 @@ class SafetyGovernor:
                 decision, command=along, failsafe_contingency=True,
                 reasons=(*decision.reasons, "running the stored contingency"),
             )
-        outcome: GateOutcome = self.gate.gate(obs, decision.command, hold_s, bound_mps)
+        outcome: GateOutcome = self.gate.gate(
+            obs, decision.command, hold_s, bound_mps, steer=decision.source is Source.PLANNER
+        )
         decision = replace(
             decision,
             command=outcome.command,
@@ -391,10 +400,12 @@ class SafetyGovernor:
             failsafe_margin_s=outcome.margin_s,
             failsafe_clipped=outcome.clipped,
             failsafe_contingency=outcome.contingency,
+            failsafe_steered=outcome.steered,
             reasons=(*decision.reasons, outcome.reason) if outcome.reason else decision.reasons,
         )
         if outcome.clipped:
             self.failsafe_clips += 1
+            self.failsafe_steers += int(outcome.steered)
             if admitted and decision.source is Source.PLANNER:
                 self.admitted_clips += 1
         return decision

@@ -9,6 +9,11 @@ stores the last admissible contingency. The governor applies the same test, with
 - an admissible command passes and its contingency becomes the governor's stored one;
 - a command that brakes (slower than the robot by at least half the braking limit over the
   tick, at rest, or no faster than the stored contingency now) is never refused;
+- a command refused only for a wall (its contingency keeps ahead of every hidden person but its
+  swept disc meets the map) is steered: the commanded speed with the admissible turn rate nearest
+  the commanded one, among the stored contingency's and ``STEER_LEVELS`` across what the drive
+  can reach in the tick (slowing along the arc alone could hold a robot against a wall for good;
+  teleop is only slowed, its operator steers);
 - any other command is clipped to the largest admissible fraction of it (speed and turn rate
   scaled together, so the arc keeps its curvature, ``CLIP_LEVELS`` fractions);
 - when no fraction is admissible the stored contingency runs (braking at the limit from here
@@ -47,10 +52,13 @@ from planner.fast import failsafe as fast_failsafe
 from planner.primitives import PrimitiveLibrary, rollout
 from planner.state import Command, Observation, PlanResult, RobotState
 
-__all__ = ["CLIP_LEVELS", "FailsafeGate", "GateOutcome", "admitted", "hidden_speed_bound", "warm_up"]
+__all__ = ["CLIP_LEVELS", "STEER_LEVELS", "FailsafeGate", "GateOutcome", "admitted", "hidden_speed_bound", "warm_up"]
 
 #: Fractions of a refused command tried, largest first (the last, 0, brakes).
 CLIP_LEVELS = np.linspace(1.0, 0.0, 9)
+#: Turn rates tried for a command refused only for a wall: the robot's turn rate plus these
+#: fractions of the most the drive can change it in a tick (``omega_acc_max_radps2 * tick``).
+STEER_LEVELS = np.linspace(-1.0, 1.0, 9)
 #: Below this a contingency's speed is rest: the held command is a stop [m/s].
 REST_MPS = 1e-3
 #: A command counts as braking when it is at least this fraction of the braking limit slower.
@@ -67,6 +75,8 @@ class GateOutcome:
         clipped: the gate changed the command (a smaller fraction or the stored contingency).
         contingency: the stored contingency runs (nothing admissible, or a hold).
         braking: the command brakes and passed although the test refused it.
+        steered: the command was refused only for a wall and the gate sent it with another turn
+            rate (``clipped`` too).
         margin_s: least ``T(p(t)) - t`` along the sent command's contingency [s] (inf: no hidden
             person gets within the longest contingency; nan: not tested).
         v_bound_mps: ``failsafe_v_bound_mps`` of the governor's field [m/s].
@@ -81,6 +91,7 @@ class GateOutcome:
     margin_s: float
     v_bound_mps: float
     reason: str = ""
+    steered: bool = False
 
 
 class FailsafeGate:
@@ -171,7 +182,9 @@ class FailsafeGate:
             w = along.omega_radps
         return Command(math.copysign(v, robot.v_mps), w) if v > REST_MPS else Command.stop()
 
-    def gate(self, obs: Observation, command: Command, tick_s: float, bound_mps: float | None = None) -> GateOutcome:
+    def gate(
+        self, obs: Observation, command: Command, tick_s: float, bound_mps: float | None = None, steer: bool = True
+    ) -> GateOutcome:
         """Apply the fail-safe test to ``command`` held for ``tick_s`` from ``obs``'s robot state.
 
         Args:
@@ -179,6 +192,8 @@ class FailsafeGate:
             command: the twist decided so far (after the governor's other layers).
             tick_s: how long it stays in force [s].
             bound_mps: the planner's hidden speed bound, when it has one (raises the floor only).
+            steer: a command refused only for a wall may be steered (the governor's planner
+                commands; teleop is only slowed: its operator steers).
         """
         limits = self.limits(obs, tick_s, bound_mps)
         field = self.field(obs, limits)
@@ -203,6 +218,13 @@ class FailsafeGate:
             return GateOutcome(command, True, False, False, False, float(margin[0]), v_bound)
         if self._braking(command, robot, limits, obs.time_s):
             return GateOutcome(command, False, False, False, True, float(margin[0]), v_bound)
+        if steer and check_paths(field, paths, MapClearance.none(), limits).admissible[0]:
+            steered = self._steer(obs, command, field, limits)
+            if steered is not None:
+                sent, contingency, steer_margin = steered
+                self.stored = contingency
+                reason = f"fail-safe steer {sent.omega_radps:+.2f} rad/s off a wall (asked {command.omega_radps:+.2f})"
+                return GateOutcome(sent, False, True, False, False, steer_margin, v_bound, reason, steered=True)
         passing = np.flatnonzero(verdict.admissible[1:]) + 1
         if passing.size:
             k = int(passing[0])
@@ -213,6 +235,33 @@ class FailsafeGate:
         along = self.contingency_command(obs, limits.tick_s)
         reason = "fail-safe: nothing admissible, running the stored contingency"
         return GateOutcome(along, False, True, True, False, math.nan, v_bound, reason)
+
+
+    def _steer(
+        self, obs: Observation, command: Command, field: TravelTimeField, limits: FailsafeLimits
+    ) -> tuple[Command, Contingency, float] | None:
+        """The commanded speed with the admissible turn rate nearest the commanded one (None: none
+        passes): the stored contingency's turn rate now, and the robot's plus ``STEER_LEVELS`` of
+        a tick's reach, within the turn-rate limit; each under the whole test."""
+        robot = obs.robot
+        reach = limits.motion.omega_acc_max_radps2 * limits.tick_s
+        top = limits.motion.omega_max_radps
+        omegas = np.clip(robot.omega_radps + STEER_LEVELS * reach, -top, top)
+        if self.stored is not None and obs.time_s >= self.stored.start_time_s:
+            omegas = np.append(omegas, self.stored.command_at(obs.time_s, limits.tick_s).omega_radps)
+        library = PrimitiveLibrary(np.full((len(omegas), 1), command.v_mps), omegas[:, None], 1, limits.tick_s)
+        states = rollout(library, robot, limits.motion, 1)
+        paths = contingency_paths(states[:, 0], states[:, 1], limits)
+        verdict = check_paths(field, paths, self._clearance_of(obs), limits)
+        passing = np.flatnonzero(verdict.admissible)
+        if passing.size == 0:
+            return None
+        k = int(passing[np.argmin(np.abs(omegas[passing] - command.omega_radps))])
+        stop = int(paths.stop[k, 0])
+        contingency = Contingency(obs.time_s, paths.t_s[: stop + 1].copy(), paths.states[k, 0, : stop + 1].copy())
+        margin = float(verdict.margin_s[k])
+        margin = min(margin, field.cap_s) if math.isfinite(margin) else math.inf
+        return Command(float(command.v_mps), float(omegas[k])), contingency, margin
 
 
 def warm_up() -> None:
