@@ -74,6 +74,7 @@ from planner.state import Command, GridSpec, HumanTrack, Observation, RobotState
 
 __all__ = [
     "REAPPEAR_GAP_S",
+    "WALL_MARGIN_M",
     "Contingency",
     "ContingencyPaths",
     "EmergenceMemory",
@@ -101,6 +102,11 @@ REAPPEAR_GAP_S = 0.5
 GRID_STEP_SCALE = math.cos(math.pi / 8.0)
 #: Sub-samples per ``tick_s`` along a contingency.
 SUBSTEPS = 4
+#: Added to the robot's radius in the wall check: what the robot may drift off a modelled
+#: contingency in a tick [m]. The check is exact for the model; the drive is not the model (it
+#: ramps its turn rate at its own limit): at R6 ``blind-corner`` seed 1003 a contingency admitted
+#: 0.2 mm clear left the robot 0.3 mm into the radius a tick later, and it touched the wall.
+WALL_MARGIN_M = 0.005
 
 
 @dataclass(frozen=True)
@@ -756,12 +762,14 @@ def check_paths(
     throughout and passes whatever T (only the wall check applies).
 
     The wall check is exact against the map's occupied squares: a row passes when the segment
-    to the next row, swept by the robot's radius plus the arc's bulge off that chord
-    (``row_segments``), keeps strictly clear of every occupied cell's square (``wall_hits``);
-    the rest row when its disc does. docs/PLANNER.md states what it assumes of the walls.
+    to the next row, swept by the robot's radius and ``WALL_MARGIN_M`` plus the arc's bulge off
+    that chord (``row_segments``), keeps strictly clear of every occupied cell's square
+    (``wall_hits``); the rest row when its disc does. docs/PLANNER.md states what it assumes of the walls.
     """
     m, p = paths.stop.shape
-    first, margin = _first_violation(field, paths, clearance, limits.robot_radius_m, limits.speed_bound_mps)
+    first, margin = _first_violation(
+        field, paths, clearance, limits.robot_radius_m + WALL_MARGIN_M, limits.speed_bound_mps
+    )
     first = first.reshape(m, p)
     return Verdict(admissible=np.asarray((first < 0).all(axis=1)), first_violation=first, margin_s=margin.reshape(m, p).min(axis=1))
 

@@ -18,6 +18,7 @@ import pytest
 
 from planner.config import PlannerParams
 from planner.failsafe import (
+    WALL_MARGIN_M,
     FailsafeLimits,
     MapClearance,
     check_motion,
@@ -93,7 +94,8 @@ def _limits() -> FailsafeLimits:
 @pytest.mark.parametrize("res", [0.05, 0.1])
 @pytest.mark.parametrize("wall", list(WALLS))
 def test_a_robot_at_rest_is_admitted_exactly_when_its_disc_clears_every_occupied_square(wall: str, res: float) -> None:
-    """At rest the contingency is one row: admitted iff the exact gap exceeds the radius. The old
+    """At rest the contingency is one row: admitted iff the exact gap exceeds the radius and the
+    drift margin (``WALL_MARGIN_M``). The old
     check (the centres' clearance against radius plus half a cell) admitted discs up to
     sqrt(2) - 1/2 cells into a square and refused some 1 cm clear."""
     obs = _observation(res, WALLS[wall])
@@ -107,9 +109,9 @@ def test_a_robot_at_rest_is_admitted_exactly_when_its_disc_clears_every_occupied
     admitted = check_paths(field, paths, MapClearance.of(obs), limits).admissible
     gap = _true_gap(obs, xy)
     assert (gap > RADIUS).any() and (gap < RADIUS).any()  # both sides sampled
-    assert (gap[admitted] > RADIUS).all()  # never admits a disc that overlaps a square
+    assert (gap[admitted] > RADIUS + WALL_MARGIN_M).all()  # never admits a disc that overlaps a square
     assert admitted[gap >= RADIUS + 0.01].all()  # admits every disc 1 cm clear
-    assert admitted[gap > RADIUS + 1e-9].all()  # in fact exact
+    assert admitted[gap > RADIUS + WALL_MARGIN_M + 1e-9].all()  # in fact exact, with the drift margin
 
 
 @pytest.mark.parametrize("res", [0.05, 0.1])
@@ -158,7 +160,7 @@ def test_the_compiled_wall_check_is_the_numpy_reference(res: float) -> None:
 def test_no_admitted_contingency_brings_the_disc_onto_a_square(wall: str) -> None:
     """Random moving starts near the wall (speeds to 3 m/s, turn rates to 1 rad/s): every row
     of every admitted contingency, and 20 points on each segment between rows, keep the disc off
-    every occupied square; both backends agree."""
+    every occupied square by the drift margin; both backends agree."""
     obs = _observation(0.05, WALLS[wall])
     limits = _limits()
     clearance = MapClearance.of(obs)
@@ -187,7 +189,7 @@ def test_no_admitted_contingency_brings_the_disc_onto_a_square(wall: str) -> Non
     f = np.linspace(0.0, 1.0, 20)
     ok = np.repeat(admitted, paths.stop.shape[1])
     pts = frm[ok][active[ok]][:, None, :] + f[None, :, None] * (to[ok][active[ok]] - frm[ok][active[ok]])[:, None, :]
-    assert (_true_gap(obs, pts.reshape(-1, 2)) > RADIUS).all()
+    assert (_true_gap(obs, pts.reshape(-1, 2)) > RADIUS + WALL_MARGIN_M).all()
 
 
 @pytest.mark.parametrize("res", [0.05, 0.1])
