@@ -147,6 +147,8 @@ def plot(rows: Sequence[Row], path: Path) -> None:
         ax.set_title(f"{label} (dashed: truth)", fontsize=9)
         ax.grid(alpha=0.3)
         if j == 0:
+            # counts: from 0, and a readable scale when every mean is 0
+            ax.set_ylim(bottom=0.0, top=max(1.0, ax.get_ylim()[1]))
             ax.legend(fontsize=7)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
