@@ -15,6 +15,7 @@ import httpx
 import pytest
 
 from app.runtime.loop import Runtime
+from planner.state import RobotState
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
 from tests.app.serving import serve_runtime
@@ -114,6 +115,11 @@ def test_holding_w_drives_and_letting_go_stops(page: Any, served: tuple[str, Run
     _, runtime = served
     page.click("#mode-teleop")
     wait_for(lambda: runtime.governor.mode == "teleop", timeout_s=10.0)
+    # the earlier tests' missions may have driven the robot up to the standing person, whose
+    # separation clamp then caps any forward command: the fake hallway's robot starts over
+    with runtime.lock:
+        assert isinstance(runtime.backend, HallwayBackend)
+        runtime.backend.robot = RobotState(1.0, 0.0, 0.0)
     page.locator("#map").hover()
     page.keyboard.down("w")
     try:
