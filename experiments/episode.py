@@ -136,6 +136,7 @@ def run_episode(
     raw: bool = False,
     crowd_model: str | None = None,
     walker_speed_limit: float | None = None,
+    hidden_speed_bound: float | None = None,
 ) -> EpisodeResult:
     """Run one episode to success, collision, stuck or timeout (``sim.backend.SimBackend.outcome``).
 
@@ -173,6 +174,12 @@ def run_episode(
         walker_speed_limit: every simulated person's speed at most this [m/s]
             (``Scenario.walker_speed_limit_mps``; None: the scenario's). The metrics carry
             ``walker_speed_limit_mps`` when one is set.
+        hidden_speed_bound: the fail-safe's top speed of a hidden person [m/s], for the planner
+            (``PlannerParams.hidden_speed_bound_mps`` of a planner that has it) and as the
+            governor's deploy-time floor (``SafetyLimits.hidden_speed_bound_mps``), as a robot
+            deployed with ``PEEKPASS_HIDDEN_SPEED_BOUND_MPS`` at this value and the planner at the
+            same (None: both at their defaults). The metrics carry ``hidden_speed_bound_mps`` when
+            one is set.
 
     Raises:
         ScenarioError: unknown scenario or bad parameter.
@@ -203,11 +210,16 @@ def run_episode(
         if scenario.crowd_model != "social-force" or scenario.replay is not None:
             raise ScenarioError("a walker speed limit applies to the built-in social-force crowd only")
         scenario = dataclasses.replace(scenario, walker_speed_limit_mps=float(walker_speed_limit))
+    if hidden_speed_bound is not None and not (math.isfinite(hidden_speed_bound) and hidden_speed_bound > 0.0):
+        raise ValueError(f"hidden_speed_bound must be > 0, got {hidden_speed_bound:g}")
     plan_obj = _build_planner(planner, seed, predictor, rear_model)
+    if hidden_speed_bound is not None:
+        _with_hidden_speed_bound(plan_obj, float(hidden_speed_bound))
     if raw:
         _without_failsafe(plan_obj)
     plan_obj.reset()
-    governor = None if raw else SafetyGovernor(SafetyLimits())
+    limits = SafetyLimits() if hidden_speed_bound is None else SafetyLimits(hidden_speed_bound_mps=float(hidden_speed_bound))
+    governor = None if raw else SafetyGovernor(limits)
     backend = SimBackend(scenario, perception=perception)
     labels: list[str] = []
     states = [_row(backend)]
@@ -255,6 +267,8 @@ def run_episode(
     metrics["stack"] = "raw" if raw else "shipped"
     if scenario.walker_speed_limit_mps is not None:
         metrics["walker_speed_limit_mps"] = scenario.walker_speed_limit_mps
+    if hidden_speed_bound is not None:
+        metrics["hidden_speed_bound_mps"] = float(hidden_speed_bound)
     if scenario.replay is not None or scenario.crowd_model != "social-force":
         metrics["crowd_model"] = "replay" if scenario.replay is not None else scenario.crowd_model
     metrics["governor_clips"] = None if governor is None else governor.failsafe_clips
@@ -315,6 +329,14 @@ def _without_failsafe(planner: Planner) -> None:
         params = planner.params
         if isinstance(params, PlannerParams) and params.failsafe:
             planner.set_params(params.with_changes({"failsafe": 0}))
+
+
+def _with_hidden_speed_bound(planner: Planner, bound_mps: float) -> None:
+    """``hidden_speed_bound_mps`` of a planner with ``PlannerParams`` set to ``bound_mps``."""
+    if isinstance(planner, TunablePlanner):
+        params = planner.params
+        if isinstance(params, PlannerParams):
+            planner.set_params(params.with_changes({"hidden_speed_bound_mps": bound_mps}))
 
 
 def _params_of(planner: Planner) -> object:

@@ -66,6 +66,13 @@ class PlannerParams(BaseModel):
         le=1.0e4,
         description="weight of max(0, -cos(heading error to the goal)) at the end of the horizon",
     )
+    c_failsafe_speed: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=1.0e4,
+        description="weight of the speed the fail-safe's travel-time field would withhold along a candidate's "
+        "first 1.5 s (mean of 1 - v_ok / v_max; 0 with the fail-safe off; docs/PLANNER.md, Fail-safe speed term)",
+    )
     alpha_coll: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over a human's predicted samples")
     alpha_peek: float = Field(default=0.2, gt=0.0, le=1.0, description="CVaR level over the hypothetical humans Psi")
     eps_peek: float = Field(default=0.02, ge=0.0, le=1.0, description="tolerated unseen-human risk before rho counts")

@@ -167,6 +167,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--walker-speed-limit", type=float, default=None, metavar="MPS",
                        help="every simulated person's speed at most MPS in every episode (e.g. the "
                             "hidden-speed bound, 1.5: R6's scenes with walkers the fail-safe covers)")
+    sweep.add_argument("--hidden-speed-bound", type=float, default=None, metavar="MPS",
+                       help="the fail-safe's top speed of a hidden person, for planner and governor alike, "
+                            "in every episode (default 1.5; a sweep of the bound runs one per value)")
     sweep.add_argument("--miss-rates", default=None, metavar="R,R,..",
                        help="perception: the tracker arms' missed-detection rates (default 0,0.1,0.2,0.3,0.4; truth always runs)")
     _perception_options(sweep)

@@ -190,6 +190,12 @@ def sweep(
         configs = [dataclasses.replace(c, walker_speed_limit_mps=opts.walker_speed_limit_mps) for c in configs]
         notes.append(f"Walker speed limit: every simulated person at most {opts.walker_speed_limit_mps:g} m/s, "
                      "in every episode.")
+    if opts.hidden_speed_bound_mps is not None:
+        if opts.env != "peekpass":
+            raise UsageError("--hidden-speed-bound runs in the peekpass simulator only")
+        configs = [dataclasses.replace(c, hidden_speed_bound_mps=opts.hidden_speed_bound_mps) for c in configs]
+        notes.append(f"Hidden-speed bound: the fail-safe of planner and governor assumes hidden people at most "
+                     f"{opts.hidden_speed_bound_mps:g} m/s (default 1.5), in every episode.")
     if opts.quick:
         notes.append("Quick version: fewer speeds and seeds and a shorter hallway/time limit than the paper's.")
     if opts.miss_rates is not None:
@@ -209,6 +215,8 @@ def sweep(
         stem += f"-{opts.crowd_model}"
     if opts.walker_speed_limit_mps is not None:
         stem += f"-limit{opts.walker_speed_limit_mps:g}"
+    if opts.hidden_speed_bound_mps is not None:
+        stem += f"-bound{opts.hidden_speed_bound_mps:g}"
     if opts.vary != "both":
         stem += f"-vary-{opts.vary}"
         notes.append(f"R1 moves the ratio 1/(c1 c3) with {opts.vary} alone (the other weight at its default).")
@@ -300,6 +308,7 @@ def cli_sweep(args: argparse.Namespace,
         miss_rates=_floats(getattr(args, "miss_rates", None), "--miss-rates"),
         crowd_model=getattr(args, "crowd_model", None),
         walker_speed_limit_mps=getattr(args, "walker_speed_limit", None),
+        hidden_speed_bound_mps=getattr(args, "hidden_speed_bound", None),
         planners=_names(getattr(args, "planners", None), "--planners"),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)

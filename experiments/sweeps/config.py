@@ -38,7 +38,7 @@ STACKS = ("shipped", "raw")
 #: Optional named fields, left out of ``to_dict`` and the key when None (old keys stay valid).
 _OPTIONAL_NAMES = ("predictor", "rear_model", "rear_walkers", "perception", "crowd_model")
 #: Optional numeric fields, likewise left out when None.
-_OPTIONAL_NUMBERS = ("hold_m", "walker_speed_limit_mps")
+_OPTIONAL_NUMBERS = ("hold_m", "walker_speed_limit_mps", "hidden_speed_bound_mps")
 
 
 class ConfigError(ValueError):
@@ -81,6 +81,9 @@ class EpisodeConfig:
             for the built-in social force; left out of ``to_dict`` and the key when None.
         walker_speed_limit_mps: every simulated person's speed at most this [m/s], None for
             the crowd's own cap; left out of ``to_dict`` and the key when None.
+        hidden_speed_bound_mps: the fail-safe's hidden-speed bound of planner and governor
+            (``run_episode``'s ``hidden_speed_bound``) [m/s], None for the defaults; left out of
+            ``to_dict`` and the key when None.
     """
 
     scenario: str
@@ -100,6 +103,7 @@ class EpisodeConfig:
     stack: str = "shipped"
     crowd_model: str | None = None
     walker_speed_limit_mps: float | None = None
+    hidden_speed_bound_mps: float | None = None
 
     def __post_init__(self) -> None:
         if not self.scenario:
@@ -150,8 +154,8 @@ class EpisodeConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (planner_params as a dict; no ``predictor``, ``rear_model``,
-        ``rear_walkers``, ``hold_m``, ``perception``, ``crowd_model``, ``walker_speed_limit_mps``
-        entries when they are None)."""
+        ``rear_walkers``, ``hold_m``, ``perception``, ``crowd_model``, ``walker_speed_limit_mps``,
+        ``hidden_speed_bound_mps`` entries when they are None)."""
         data = asdict(self)
         data["planner_params"] = self.params
         for name in (*_OPTIONAL_NAMES, *_OPTIONAL_NUMBERS):

@@ -56,6 +56,8 @@ class SweepOptions:
         walker_speed_limit_mps: every simulated person's speed at most this in every episode
             [m/s] (None: the crowd's own cap); e.g. R6's scenes with every hidden walker within
             the planner's hidden-speed bound.
+        hidden_speed_bound_mps: the fail-safe's hidden-speed bound of planner and governor in
+            every episode [m/s] (None: the defaults, 1.5); a sweep of the bound runs one per value.
         planners: the figure's planners to run (None: all of them).
     """
 
@@ -77,6 +79,7 @@ class SweepOptions:
     miss_rates: tuple[float, ...] | None = None
     crowd_model: str | None = None
     walker_speed_limit_mps: float | None = None
+    hidden_speed_bound_mps: float | None = None
     planners: tuple[str, ...] | None = None
 
     def seed_range(self, full: int, quick: int = 1) -> range:

@@ -149,6 +149,7 @@ def _run_peekpass(config: EpisodeConfig) -> dict[str, Any]:
         raw=config.stack == "raw",
         crowd_model=config.crowd_model,
         walker_speed_limit=config.walker_speed_limit_mps,
+        hidden_speed_bound=config.hidden_speed_bound_mps,
     )
     metrics = dict(result.metrics)
     metrics["maneuver_timeline"] = maneuver_timeline(result.maneuvers, float(metrics.get("dt_s", 0.1)))

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from planner.critics.base import Critic, TickContext
 from planner.critics.contact import ContactCritic
+from planner.critics.failsafe_speed import FailsafeSpeedCritic
 from planner.critics.goal import GoalCritic
 from planner.critics.heading import HeadingCritic
 from planner.critics.observed_humans import ObservedHumanCritic
@@ -29,6 +30,7 @@ _SHARED: tuple[Critic, ...] = (
     StaticObstacleCritic(),
     ObservedHumanCritic(),
     ContactCritic(),
+    FailsafeSpeedCritic(),
 )
 
 #: Every critic of the peek planner, in summation order: rho credits what a candidate reveals.

@@ -15,8 +15,12 @@ from app.runtime.loop import Runtime
 from app.settings import Settings
 from experiments.episode import run_episode
 from experiments.sweeps import summary
+from experiments.sweeps.cli import sweep
 from experiments.sweeps.config import STACKS, EpisodeConfig
+from experiments.sweeps.figures import SweepOptions
 from experiments.sweeps.runner import run_sweep
+from planner.peek_pass import PeekPassPlanner
+from planner.registry import make_episode_planner
 from planner.state import Command, Maneuver, Observation, PlanResult
 from safety import SafetyGovernor, SafetyLimits
 from tests.app.fakes import GoalPlanner, HallwayBackend
@@ -107,3 +111,43 @@ def test_every_governor_limit_is_the_setting_of_its_name() -> None:
                                for f in fields(SafetyLimits)}
     runtime = Runtime(Settings(viser=False, record=False, **changed), backend=HallwayBackend(), planner=GoalPlanner())
     assert runtime.governor.limits == SafetyLimits(**changed)
+
+
+def test_a_hidden_speed_bound_reaches_planner_and_governor_and_a_lower_one_lets_the_robot_go_faster(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A sweep of the bound changes both halves of the law alike, as a robot deployed with
+    ``PEEKPASS_HIDDEN_SPEED_BOUND_MPS`` at that value whose planner assumes the same."""
+    built: list[SafetyLimits] = []
+
+    class _Recording(SafetyGovernor):
+        def __init__(self, limits: SafetyLimits) -> None:
+            built.append(limits)
+            super().__init__(limits)
+
+    monkeypatch.setattr(experiments.episode, "SafetyGovernor", _Recording)
+    planner = make_episode_planner("peek", 1000)
+    assert isinstance(planner, PeekPassPlanner)
+    low = run_episode("doorways", planner, seed=1000, max_time_s=6.0, hidden_speed_bound=1.0)
+    assert planner.params.hidden_speed_bound_mps == 1.0 and built[-1].hidden_speed_bound_mps == 1.0
+    high = run_episode("doorways", "peek", seed=1000, max_time_s=6.0, hidden_speed_bound=2.5)
+    assert built[-1].hidden_speed_bound_mps == 2.5
+    assert (low.metrics["hidden_speed_bound_mps"], high.metrics["hidden_speed_bound_mps"]) == (1.0, 2.5)
+    assert "hidden_speed_bound_mps" not in run_episode("overtake", "follow", seed=0, max_time_s=0.5).metrics
+    # Fewer hidden-people scenarios to stop for: farther down the hallway of doors in the same 6 s.
+    assert low.trajectory[-1, 0] > high.trajectory[-1, 0]
+
+
+def test_a_sweep_of_the_bound_keys_and_names_its_episodes_by_it(tmp_path: Path) -> None:
+    plain = EpisodeConfig("crossing", "peek", 1000)
+    bound = EpisodeConfig("crossing", "peek", 1000, hidden_speed_bound_mps=2.0)
+    assert "hidden_speed_bound_mps" not in plain.to_dict() and bound.to_dict()["hidden_speed_bound_mps"] == 2.0
+    assert plain.key != bound.key and EpisodeConfig.from_dict(bound.to_dict()) == bound
+    opts = SweepOptions(quick=True, scenarios=("crossing",), speeds=(1.0,), seeds=1, max_time_s=1.0,
+                        planners=("peek",), hidden_speed_bound_mps=2.0)
+    out = sweep("occlusion", opts, tmp_path, progress=False)
+    assert out.csv.name == "occlusion-bound2.csv" and not out.report.failed
+    assert [o.metrics["hidden_speed_bound_mps"] for o in out.report.outcomes] == [2.0]
+    assert any("Hidden-speed bound" in n for n in out.notes)
+    with pytest.raises(ValueError, match="hidden_speed_bound"):
+        run_episode("crossing", "peek", seed=0, max_time_s=0.5, hidden_speed_bound=0.0)

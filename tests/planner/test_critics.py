@@ -16,7 +16,7 @@ from planner.critics.heading import HeadingParams
 from planner.critics.observed_humans import observed_human_risk
 from planner.peek_pass import PeekPassPlanner
 from planner.state import Observation, RobotState
-from planner.synthetic import Walker, hallway_observation
+from planner.synthetic import Walker, door_observation, hallway_observation
 
 #: Cost parameters: each must be read by some critic (the others shape the tick context).
 COST_PARAMS = {
@@ -24,7 +24,7 @@ COST_PARAMS = {
     "goal_linear_gain_m", "human_band_m", "human_band_speed_floor", "human_band_speed_power",
     "human_band_walking_mps", "psi_band_m", "psi_time_constant_s", "human_radius_m",
     "psi_toward_eye_fraction", "reaction_time_s", "reveal_check_steps", "footprint_lidar_range_m",
-    "footprint_camera_range_m", "footprint_camera_half_fov_rad",
+    "footprint_camera_range_m", "footprint_camera_half_fov_rad", "c_failsafe_speed",
 }  # fmt: skip
 
 
@@ -46,8 +46,8 @@ def ctx() -> TickContext:
 
 
 def test_the_registry_holds_one_critic_per_term_in_summation_order() -> None:
-    assert [c.name for c in CRITICS] == ["goal", "heading", "static", "human", "contact", "rho"]
-    assert [c.weight for c in CRITICS] == ["c1", "c_heading", "c2", "c2", "c_contact", "c3"]
+    assert [c.name for c in CRITICS] == ["goal", "heading", "static", "human", "contact", "failsafe_speed", "rho"]
+    assert [c.weight for c in CRITICS] == ["c1", "c_heading", "c2", "c2", "c_contact", "c_failsafe_speed", "c3"]
 
 
 def test_every_cost_parameter_is_declared_by_a_critic_and_every_declaration_is_a_field() -> None:
@@ -69,7 +69,8 @@ def test_every_critic_reads_its_own_parameters_through_a_typed_view() -> None:
         assert dataclasses.asdict(view) == {n: getattr(params, n) for n in names}
         views[critic.name] = type(view).__name__
     assert views == {"goal": "GoalParams", "heading": "HeadingParams", "static": "StaticParams",
-                     "human": "HumanParams", "contact": "ContactParams", "rho": "UnseenSpaceParams"}
+                     "human": "HumanParams", "contact": "ContactParams", "failsafe_speed": "FailsafeSpeedParams",
+                     "rho": "UnseenSpaceParams"}
     assert [type(c.view.of(params)).__name__ for c in CRITICS][-1] == "RhoParams"
 
 
@@ -123,10 +124,19 @@ def test_a_critic_that_declares_an_unknown_parameter_or_omits_its_weight_fails_w
                 return np.zeros(ctx.size)
 
 
+def _beside_a_door() -> TickContext:
+    """A tick with the fail-safe on and its speed term weighted, beside a door (the scenes above
+    run with the fail-safe off, where the term is 0)."""
+    obs = door_observation(RobotState(12.0, 0.6, 0.0, 1.0), door_x_m=14.0, range_m=10.0)
+    return PeekPassPlanner(PlannerParams(c_failsafe_speed=50.0)).build_context(obs)
+
+
 @pytest.mark.parametrize("critic", CRITICS, ids=lambda c: c.name)
 def test_each_score_is_one_finite_value_per_candidate_and_linear_in_its_weight(
     ctx: TickContext, critic: Critic
 ) -> None:
+    if critic.name == "failsafe_speed":
+        ctx = _beside_a_door()
     base = critic.score(ctx)
     assert base.shape == (ctx.size,) and np.all(np.isfinite(base))
     assert np.any(base > 0.0)  # the scene exercises every term
@@ -170,13 +180,14 @@ def test_the_plan_sums_the_critics_in_order_and_reports_contact_apart_from_human
     planner = PeekPassPlanner(NO_FAILSAFE)
     result = planner.plan(_close_walker())
     params, terms = planner.params, planner.last_terms
-    assert list(terms) == ["goal", "heading", "static", "human", "contact", "rho", "total"]
-    expected = terms["goal"] + terms["heading"] + terms["static"] + terms["human"] + terms["contact"] + terms["rho"]
+    assert list(terms) == ["goal", "heading", "static", "human", "contact", "failsafe_speed", "rho", "total"]
+    expected = (terms["goal"] + terms["heading"] + terms["static"] + terms["human"] + terms["contact"]
+                + terms["failsafe_speed"] + terms["rho"])
     assert np.array_equal(terms["total"], expected)
     assert terms["contact"].max() > 0.0
     chosen = result.chosen
     assert chosen is not None
-    assert list(chosen.terms) == ["goal", "heading", "static", "human", "contact", "rho"]
+    assert list(chosen.terms) == ["goal", "heading", "static", "human", "contact", "failsafe_speed", "rho"]
     assert chosen.terms["human"] == pytest.approx(params.c2 * result.extras["p_human"], rel=1e-12)
     assert chosen.terms["contact"] == pytest.approx(params.c_contact * result.extras["p_contact"], rel=1e-12)
 

@@ -42,7 +42,7 @@ def test_plan_result_carries_scored_candidates_samples_and_psi() -> None:
     totals = [c.total for c in result.candidates]
     assert totals == sorted(totals)
     for cand in result.candidates:
-        assert list(cand.terms) == ["goal", "heading", "static", "human", "contact", "rho"]
+        assert list(cand.terms) == ["goal", "heading", "static", "human", "contact", "failsafe_speed", "rho"]
         assert sum(cand.terms.values()) == pytest.approx(cand.total)
         assert cand.states.shape == (params.horizon_steps + 1, 5)
     assert result.predicted_W is not None
