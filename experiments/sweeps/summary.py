@@ -515,6 +515,20 @@ R6_WALL_CHECK_RULE = (
 )
 
 
+#: The sweep of the fail-safe's hidden-speed bound (issue 30, item 7), fixed before its runs.
+R6_BOUND_SWEEP_RULE = (
+    "what each hidden-speed bound costs: R6's four occlusion scenes with `--walker-speed-limit 1.5`, walker speeds "
+    "0.5/1.0/1.5 m/s, fresh seeds 1300-1303 (12 cases a scene, 48 a bound), peek as shipped with "
+    "`--hidden-speed-bound B` (planner and governor alike) for B = 1.0, 1.5, 2.0 and 2.5 m/s, against blind raw "
+    "on the same cases; the code frozen at the commit that adds this rule. Reported per bound, with no verdict: "
+    "the price of safety (mean time to goal over blind raw's, over the cases both reach the goal, paired by scene, "
+    "speed and seed; pooled with a paired 95 % bootstrap interval, and per scene), the outcomes (success / "
+    "collision / stuck or timeout), at-fault contacts split into walkers at or under B and faster than B, and wall "
+    "contacts. A hypothesis written before the run and reported either way: the price falls as B falls, and "
+    "at-fault contacts show only with walkers faster than B (so only at B = 1.0)."
+)
+
+
 SUMMARIES = {"laned": laned, "length": length, "social": social, "speed": speed, "demos": demos,
              "occlusion": occlusion, "rear": rear_end, "emergence": emergence_tables, "perception": perception_summary}
 
