@@ -91,6 +91,7 @@ __all__ = [
     "first_step",
     "row_segments",
     "speed_bound_mps",
+    "speed_bound_mps_reference",
     "travel_time_field",
     "wall_hits",
     "wall_hits_reference",
@@ -513,14 +514,21 @@ def contingency_paths(starts: np.ndarray, firsts: np.ndarray, limits: FailsafeLi
     """
     starts = np.asarray(starts, dtype=float).reshape(-1, 5)
     firsts = np.asarray(firsts, dtype=float).reshape(-1, 5)
+    tau, delays, hold_steps, k = _schedule(limits, float(np.max(np.abs(firsts[:, V]), initial=0.0)))
+    states, stop = _contingency(starts, firsts, hold_steps, k, tau, limits.motion)
+    return ContingencyPaths(states=states, t_s=tau * np.arange(k), stop=stop, delays_s=delays)
+
+
+def _schedule(limits: FailsafeLimits, v_top_mps: float) -> tuple[float, np.ndarray, np.ndarray, int]:
+    """The contingencies' rows: ``(tau, delays, hold_steps, k)``, the row spacing [s], the brake
+    delays [s], the rows each delay holds the command and the rows of a path braking from ``v_top_mps``."""
     tau = limits.tick_s / SUBSTEPS
     delays = np.array([0.0] if limits.latency_s <= 0.0 else [0.0, limits.latency_s])
     hold_steps = np.array([int(math.ceil(d / tau - 1e-9)) for d in delays], dtype=np.int64)
-    v_top = max(float(np.max(np.abs(firsts[:, V]), initial=0.0)), 1e-9)
+    v_top = max(v_top_mps, 1e-9)
     brake_steps = int(math.ceil(v_top / (limits.motion.a_brake_mps2 * tau) + 1e-9)) + 1
     k = SUBSTEPS + int(hold_steps.max()) + brake_steps + 1
-    states, stop = _contingency(starts, firsts, hold_steps, k, tau, limits.motion)
-    return ContingencyPaths(states=states, t_s=tau * np.arange(k), stop=stop, delays_s=delays)
+    return tau, delays, hold_steps, k
 
 
 def _contingency(
@@ -871,7 +879,23 @@ def check_motion(
 def speed_bound_mps(field: TravelTimeField, robot: RobotState, limits: FailsafeLimits, levels: int = 16) -> float:
     """``failsafe_v_bound_mps``: the highest speed v of ``levels`` in ``[0, v_max]`` such that the
     robot, at its pose and turn rate moving at v for a tick, then braking (after 0 and after the
-    latency), keeps ahead of every hidden person (walls not considered); 0 when none does."""
+    latency), keeps ahead of every hidden person (walls not considered); 0 when none does.
+    Compiled on the fast path (``speed_bound_mps_reference``: the numpy reference)."""
+    if not kernels.compiled():
+        return speed_bound_mps_reference(field, robot, limits, levels)
+    v = np.linspace(0.0, limits.motion.v_max_mps, levels)
+    tau, _, hold_steps, k = _schedule(limits, float(np.max(np.abs(v))))
+    g = field.grid
+    motion = limits.motion
+    return fast.speed_bound(
+        (robot.x_m, robot.y_m, robot.theta_rad, robot.omega_radps), v, limits.tick_s, hold_steps, k, SUBSTEPS, tau,
+        motion.a_brake_mps2 * tau, motion.omega_acc_max_radps2 * tau, tau * np.arange(k), field.time_s,
+        (g.origin_x_m, g.origin_y_m, g.resolution_m), 1.0 / limits.speed_bound_mps,
+    )
+
+
+def speed_bound_mps_reference(field: TravelTimeField, robot: RobotState, limits: FailsafeLimits, levels: int = 16) -> float:
+    """``speed_bound_mps`` by the numpy paths: ``contingency_paths`` and ``check_paths`` without walls."""
     v = np.linspace(0.0, limits.motion.v_max_mps, levels)
     start = np.tile([robot.x_m, robot.y_m, robot.theta_rad, 0.0, robot.omega_radps], (levels, 1))
     start[:, V] = v

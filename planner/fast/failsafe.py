@@ -20,6 +20,10 @@ import numpy as np
 
 from planner.fast.base import numba
 
+#: Rounds of raster sweeps before ``geodesic_distance`` gives up on them for Dijkstra: a round
+#: settles every path that turns back against the scan order at most once per round.
+SWEEP_ROUNDS = 8
+
 if numba is not None:
 
     @numba.njit(cache=True, nogil=True)
@@ -145,6 +149,72 @@ if numba is not None:
                     dist[rr, cc] = nd
                     size = _push(heap_d, heap_i, size, nd, rr * cols + cc)
         return dist
+
+    @numba.njit(cache=True, nogil=True)
+    def _sweep_row(dist, passable, r, prev, step_m, diagonal_m, cap_m):  # type: ignore[no-untyped-def]
+        """Relax row ``r`` from row ``prev`` (its three neighbours there; none when ``prev < 0``),
+        then along the row both ways; whether any distance dropped."""
+        cols = passable.shape[1]
+        changed = False
+        for c in range(cols if prev >= 0 else 0):
+            if not passable[r, c]:
+                continue
+            d = dist[r, c]
+            if c > 0 and passable[prev, c - 1]:
+                nd = dist[prev, c - 1] + diagonal_m
+                if nd < d and nd <= cap_m:
+                    d = nd
+            if passable[prev, c]:
+                nd = dist[prev, c] + step_m
+                if nd < d and nd <= cap_m:
+                    d = nd
+            if c + 1 < cols and passable[prev, c + 1]:
+                nd = dist[prev, c + 1] + diagonal_m
+                if nd < d and nd <= cap_m:
+                    d = nd
+            if d < dist[r, c]:
+                dist[r, c] = d
+                changed = True
+        for c in range(1, cols):
+            if passable[r, c] and passable[r, c - 1]:
+                nd = dist[r, c - 1] + step_m
+                if nd < dist[r, c] and nd <= cap_m:
+                    dist[r, c] = nd
+                    changed = True
+        for c in range(cols - 2, -1, -1):
+            if passable[r, c] and passable[r, c + 1]:
+                nd = dist[r, c + 1] + step_m
+                if nd < dist[r, c] and nd <= cap_m:
+                    dist[r, c] = nd
+                    changed = True
+        return changed
+
+    @numba.njit(cache=True, nogil=True)
+    def _geodesic_sweeps(passable, sources, step_m, diagonal_m, cap_m, max_rounds):  # type: ignore[no-untyped-def]
+        """The capped distances by sweeps, row by row down then up (each row relaxed from the row
+        before it, then along itself both ways), until a round changes nothing: the fixed point
+        of Dijkstra (``d(v) = min_u d(u) + w(u, v)``, kept only up to the cap), the same sums
+        along the same paths. A round settles every path that turns between going down and
+        going up at most once. ``(dist, converged)``; not converged after ``max_rounds``
+        rounds (a maze), the caller runs Dijkstra instead."""
+        rows, cols = passable.shape
+        dist = np.full((rows, cols), np.inf)
+        for r in range(rows):
+            for c in range(cols):
+                if sources[r, c] and passable[r, c]:
+                    dist[r, c] = 0.0
+        # The first row along itself (it has no row before it in the first pass).
+        first = _sweep_row(dist, passable, 0, -1, step_m, diagonal_m, cap_m)
+        for _ in range(max_rounds):
+            changed = first
+            first = False
+            for r in range(1, rows):
+                changed |= _sweep_row(dist, passable, r, r - 1, step_m, diagonal_m, cap_m)
+            for r in range(rows - 2, -1, -1):
+                changed |= _sweep_row(dist, passable, r, r + 1, step_m, diagonal_m, cap_m)
+            if not changed:
+                return dist, True
+        return dist, False
 
     @numba.njit(cache=True, nogil=True)
     def _contingency_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step):  # type: ignore[no-untyped-def]
@@ -306,10 +376,74 @@ if numba is not None:
         return out, margin
 
 
+    @numba.njit(cache=True, nogil=True)
+    def _speed_bound_compiled(x, y, th, w, levels_v, tick_s, hold_steps, k, substeps, tau, brake_step, turn_step,  # type: ignore[no-untyped-def]
+                              t_s, time_grid, ox, oy, res, inv_speed):
+        n = levels_v.shape[0]
+        starts = np.empty((n, 5))
+        firsts = np.empty((n, 5))
+        th_t = th + w * tick_s
+        for i in range(n):
+            v = levels_v[i]
+            starts[i, 0], starts[i, 1], starts[i, 2], starts[i, 3], starts[i, 4] = x, y, th, v, w
+            # One tick of the constant (v, omega) arc (planner.failsafe._arc's step).
+            if abs(w) < 1e-9:
+                firsts[i, 0] = x + v * np.cos(th) * tick_s
+                firsts[i, 1] = y + v * np.sin(th) * tick_s
+            else:
+                firsts[i, 0] = x + v / w * (np.sin(th_t) - np.sin(th))
+                firsts[i, 1] = y - v / w * (np.cos(th_t) - np.cos(th))
+            firsts[i, 2], firsts[i, 3], firsts[i, 4] = th_t, v, w
+        out, stop = _contingency_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step)
+        rows, cols = time_grid.shape
+        best = 0.0
+        for i in range(n):
+            ok = True
+            for p in range(hold_steps.shape[0]):
+                last = stop[i, p]
+                if last == 0:
+                    continue  # never moves: at rest throughout
+                for j in range(last + 1):
+                    px, py = out[i, p, j, 0], out[i, p, j, 1]
+                    col = int(np.floor((px - ox) / res))
+                    row = int(np.floor((py - oy) / res))
+                    tt = 0.0
+                    if 0 <= row < rows and 0 <= col < cols:
+                        tt = time_grid[row, col]
+                    if j < last:
+                        ddx, ddy = out[i, p, j + 1, 0] - px, out[i, p, j + 1, 1] - py
+                        need = t_s[j + 1] + np.sqrt(ddx * ddx + ddy * ddy) * inv_speed
+                    else:
+                        need = t_s[j]
+                    if tt - need <= 0.0:
+                        ok = False
+                        break
+                if not ok:
+                    break
+            if ok and levels_v[i] > best:
+                best = levels_v[i]
+        return best
+
+
 def geodesic_distance(
     passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
 ) -> np.ndarray:
-    """``planner.failsafe.geodesic_distance_reference``'s distances, by a compiled Dijkstra."""
+    """``planner.failsafe.geodesic_distance_reference``'s distances: raster sweeps to the fixed
+    point (a few rounds in hallways and rooms), a compiled Dijkstra where they do not settle
+    within ``SWEEP_ROUNDS`` rounds."""
+    passable = np.ascontiguousarray(passable, dtype=np.bool_)
+    sources = np.ascontiguousarray(sources, dtype=np.bool_)
+    dist, converged = _geodesic_sweeps(passable, sources, float(step_m), float(diagonal_m), float(cap_m), SWEEP_ROUNDS)
+    if not converged:
+        dist = _geodesic_compiled(passable, sources, float(step_m), float(diagonal_m), float(cap_m))
+    out: np.ndarray = dist
+    return out
+
+
+def geodesic_distance_dijkstra(
+    passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
+) -> np.ndarray:
+    """The compiled Dijkstra alone (``geodesic_distance``'s fallback; for the equality tests)."""
     dist: np.ndarray = _geodesic_compiled(
         np.ascontiguousarray(passable, dtype=np.bool_), np.ascontiguousarray(sources, dtype=np.bool_),
         float(step_m), float(diagonal_m), float(cap_m),
@@ -357,6 +491,32 @@ def first_violation(
     return out, margin
 
 
+def speed_bound(
+    robot: tuple[float, float, float, float], levels_v: np.ndarray, tick_s: float, hold_steps: np.ndarray, k: int,
+    substeps: int, tau_s: float, brake_step_mps: float, turn_step_radps: float, t_s: np.ndarray,
+    time_grid: np.ndarray, origin: tuple[float, float, float], inv_speed: float,
+) -> float:
+    """The compiled form of ``planner.failsafe.speed_bound_mps`` (its first steps, contingencies
+    and the field's part of the test, walls not considered): the highest level that passes.
+
+    Args:
+        robot: ``(x, y, theta, omega)`` of the robot.
+        levels_v: ``(L,)`` the speeds tried [m/s], ascending.
+        tick_s: the tick's length [s].
+        hold_steps, k, substeps, tau_s, brake_step_mps, turn_step_radps: the contingencies'
+            schedule (``contingency``'s arguments).
+        t_s: ``(k,)`` [s] time of each row.
+        time_grid, origin: the field's times and ``(x0, y0, resolution)``.
+        inv_speed: 1 / the hidden speed bound [s/m].
+    """
+    return float(_speed_bound_compiled(
+        float(robot[0]), float(robot[1]), float(robot[2]), float(robot[3]),
+        np.ascontiguousarray(levels_v, dtype=np.float64), float(tick_s), np.ascontiguousarray(hold_steps, dtype=np.int64),
+        int(k), int(substeps), float(tau_s), float(brake_step_mps), float(turn_step_radps),
+        np.ascontiguousarray(t_s, dtype=np.float64), time_grid, origin[0], origin[1], origin[2], float(inv_speed),
+    ))
+
+
 def wall_hits(
     from_W: np.ndarray, to_W: np.ndarray, need_m: np.ndarray, clear_grid: np.ndarray, occupied: np.ndarray,
     clear_origin: tuple[float, float, float],
@@ -376,8 +536,11 @@ def warm_up() -> None:
         return
     layer = np.ones((3, 3), dtype=bool)
     _geodesic_compiled(layer, np.eye(3, dtype=bool), 0.1, 0.14, 1.0)
+    _geodesic_sweeps(layer, np.eye(3, dtype=bool), 0.1, 0.14, 1.0, 1)
     _coarse_layers_compiled(np.eye(5, dtype=bool), np.ones((2, 2), dtype=bool), np.zeros((2, 2), dtype=bool), 1, 2, 1.0)
     contingency(np.zeros((1, 5)), np.ones((1, 5)), np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2)
     grid = np.zeros((3, 3))
+    speed_bound((0.0, 0.0, 0.0, 0.0), np.array([0.0, 1.0]), 0.1, np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2,
+                0.05 * np.arange(8), grid, (0.0, 0.0, 1.0), 1.0)
     first_violation(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
                     grid, np.eye(3, dtype=bool), (0.0, 0.0, 1.0), 0.0, 1.0)

@@ -27,9 +27,11 @@ from planner.failsafe import (
     contingency_paths,
     geodesic_distance,
     geodesic_distance_reference,
+    speed_bound_mps,
     travel_time_field,
 )
 from planner.fast import base as kernels
+from planner.fast import failsafe as fast_failsafe
 from planner.primitives import V
 from planner.state import Command, GridSpec, HumanTrack, Observation, RobotState
 
@@ -310,6 +312,71 @@ def test_the_compiled_dijkstra_gives_scipys_distances(seed: int) -> None:
         fast = geodesic_distance(passable, sources, 0.0924, 0.1307, cap)
     np.testing.assert_array_equal(np.isinf(fast), np.isinf(ref))
     np.testing.assert_allclose(fast[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0, atol=1e-12)
+
+
+def _serpentine(rows: int, cols: int) -> np.ndarray:
+    """Passable cells of a maze whose only path turns back up and down the rows: walls on every
+    other column, open at the bottom and the top by turns."""
+    passable = np.ones((rows, cols), dtype=bool)
+    for k, c in enumerate(range(1, cols - 1, 2)):
+        passable[:-1, c] = k % 2 == 1  # open at the last row ...
+        passable[1:, c] &= k % 2 == 0  # ... or at the first
+    return passable
+
+
+@pytest.mark.skipif(kernels.numba is None, reason="numba is not installed")
+@pytest.mark.parametrize("seed", range(3))
+def test_the_sweeps_and_the_compiled_dijkstra_give_the_same_distances_bit_for_bit(seed: int) -> None:
+    """The fast path's raster sweeps reach Dijkstra's fixed point exactly (the same sums along the
+    same paths), also on a maze they cannot settle in ``SWEEP_ROUNDS`` rounds (where the fast path
+    hands over to the compiled Dijkstra)."""
+    rng = np.random.default_rng(seed)
+    passable = _serpentine(30, 41)
+    sources = np.zeros_like(passable)
+    sources[0, 0] = True
+    cap = 1000.0  # the whole maze: its one path turns back 20 times
+    sweeps, converged = fast_failsafe._geodesic_sweeps(passable, sources, 0.0924, 0.1307, cap,
+                                                       fast_failsafe.SWEEP_ROUNDS)
+    assert not converged
+    ref = geodesic_distance_reference(passable, sources, 0.0924, 0.1307, cap)
+    with kernels.backend("numba"):
+        np.testing.assert_array_equal(geodesic_distance(passable, sources, 0.0924, 0.1307, cap), ref)
+    np.testing.assert_array_equal(fast_failsafe.geodesic_distance_dijkstra(passable, sources, 0.0924, 0.1307, cap), ref)
+    # Random open layouts with many sources, as the field's windows are: settled in a few rounds.
+    for _ in range(20):
+        rows, cols = (int(n) for n in rng.integers(2, 90, size=2))
+        passable = rng.random((rows, cols)) > rng.uniform(0.0, 0.3)
+        sources = rng.random((rows, cols)) < rng.uniform(0.001, 0.2)
+        cap = float(rng.uniform(0.3, 5.0))
+        sweeps, converged = fast_failsafe._geodesic_sweeps(passable, sources, 0.0924, 0.1307, cap, 100)
+        assert converged
+        np.testing.assert_array_equal(sweeps, fast_failsafe.geodesic_distance_dijkstra(passable, sources, 0.0924, 0.1307, cap))
+        np.testing.assert_array_equal(sweeps, geodesic_distance_reference(passable, sources, 0.0924, 0.1307, cap))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_compiled_speed_bound_is_the_numpy_references(seed: int) -> None:
+    """``failsafe_v_bound_mps`` by the compiled loop and by the numpy paths, poses all over a map
+    with unseen space, turning and not; several levels found, 0 among them."""
+    rng = np.random.default_rng(seed)
+    obs = _observation(8.0, FRAME + ((3.0, 3.2, 0.0, 5.0),), (2.0, 4.0))
+    xs, ys = obs.grid.cell_centres()
+    visible = np.hypot(xs[None, :] - 2.0, ys[:, None] - 4.0) < rng.uniform(2.0, 4.0)
+    obs = Observation(**{**obs.__dict__, "visible": visible})
+    limits = _limits()
+    with kernels.backend("numpy"):
+        field = travel_time_field(obs, limits)
+    found = set()
+    for k in range(40):
+        robot = RobotState(float(rng.uniform(0.5, 7.5)), float(rng.uniform(0.5, 7.5)), float(rng.uniform(-3.2, 3.2)),
+                           0.0, float(rng.uniform(-1.2, 1.2)) if k % 2 else 0.0)
+        answers = []
+        for name in ("numpy", "numba"):
+            with kernels.backend(name):
+                answers.append(speed_bound_mps(field, robot, limits))
+        assert answers[0] == answers[1]
+        found.add(answers[0])
+    assert 0.0 in found and len(found) >= 4
 
 
 @pytest.mark.parametrize("seed", range(4))
