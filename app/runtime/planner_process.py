@@ -19,6 +19,7 @@ tick returns a stop with the reason and the child is restarted.
 
 from __future__ import annotations
 
+import gc
 import logging
 import multiprocessing
 import multiprocessing.connection
@@ -44,6 +45,13 @@ def _serve(conn: multiprocessing.connection.Connection, name: str) -> None:
     # (a KeyboardInterrupt here printed a traceback and made the parent restart it).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     planner = make_planner(name)
+    # The modules, the planner and its compiled kernels live as long as the child: frozen out of
+    # the collector's sight (as the server does, app/web/main.py), a collection that lands in a
+    # tick scans only what came after: the standard bench scene's one generation-1 collection in
+    # 4000 ticks took 1.6 ms with the 132k start-up objects still young, 0.05 ms frozen
+    # (docs/BENCHMARKS.md). Collections are rare (about 10 per 4000 ticks): not the p95 tail.
+    gc.collect()
+    gc.freeze()
     conn.send("ready")
     while True:
         try:
