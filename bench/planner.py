@@ -15,7 +15,8 @@ reference path of the same planner (``planner.fast.base.backend("numpy")``)
 is timed tick for tick too, and the report gives the fast path's speedup over
 it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``); with the
 fail-safe on (``planner.failsafe``), the travel-time field and the admissibility test
-get their own p50/p95 rows (``failsafe_field_cpu_ms_*``, ``failsafe_check_cpu_ms_*``),
+get their own p50/p95 rows (``failsafe_field_cpu_ms_*``, ``failsafe_check_cpu_ms_*``, and
+both per tick ``failsafe_total_cpu_ms_*``),
 the median count of admissible candidates and the ticks that ran the stored contingency.
 ``--scaling`` instead sweeps candidates, humans and Psi samples
 (``bench.planner_scaling``). For ``distilled`` the reference is ``peek``, timed stage by stage (context: rollouts,
@@ -62,7 +63,7 @@ DISTILLED_TARGET_P50_MS = 2.0
 #: The ``distilled`` policy's decision must be at least this many times faster than peek's search.
 DISTILLED_TARGET_SPEEDUP = 10.0
 LOOP_BUDGET_P95_MS = 50.0
-#: p95 goal of each of the fail-safe's two stages, the travel-time field and the test (issue 30) [ms].
+#: p95 goal of the fail-safe's two stages together, the travel-time field and the test (issue 34) [ms].
 FAILSAFE_TARGET_P95_MS = 1.0
 
 
@@ -234,7 +235,8 @@ def _failsafe_report(
     stages: dict[str, list[float]], admissible: list[float], contingency_ticks: int, off_cpu_ms: list[float]
 ) -> dict[str, Any]:
     """The fail-safe's own rows: CPU time of the travel-time field and of the admissibility
-    test (p50/p95, the issue's goal is p95 <= 1 ms each), the median count of admissible
+    test (p50/p95 each, and of the two together per tick: issue 34's goal is p95 <= 1 ms for
+    both), the median count of admissible
     candidates, the ticks that ran the stored contingency, and the same planner's tick CPU
     time with ``failsafe=0`` on the same scenes (empty when the fail-safe is off).
 
@@ -253,6 +255,11 @@ def _failsafe_report(
         values = np.asarray(stages.get(stage, [np.nan]), dtype=float)
         out[f"{stage}_cpu_ms_p50"] = round(float(np.percentile(values, 50)), 3)
         out[f"{stage}_cpu_ms_p95"] = round(float(np.percentile(values, 95)), 3)
+    # Both stages of each tick together (issue 34's goal: p95 <= 1 ms for the two).
+    field, check = stages.get("failsafe_field", []), stages.get("failsafe_check", [])
+    both = np.asarray(field, dtype=float) + np.asarray(check, dtype=float) if len(field) == len(check) else np.array([np.nan])
+    out["failsafe_total_cpu_ms_p50"] = round(float(np.percentile(both, 50)), 3)
+    out["failsafe_total_cpu_ms_p95"] = round(float(np.percentile(both, 95)), 3)
     out["failsafe_target_p95_ms"] = FAILSAFE_TARGET_P95_MS
     out["failsafe_admissible_p50"] = float(np.median(admissible))
     out["failsafe_contingency_ticks"] = contingency_ticks

@@ -56,6 +56,7 @@ beyond what the longest contingency can use are not computed (T = inf there).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Sequence
@@ -409,6 +410,23 @@ def travel_time_field(
     # Sources, on the map's cells: a disc of the person's radius holds no blocked cell centre.
     # Snapping a true source to its cell's centre moves it by half a cell diagonal, hence the threshold.
     pad = int(math.ceil(limits.human_radius_m / g.resolution_m)) + 1
+    threshold = max(0.0, limits.human_radius_m / g.resolution_m - math.sqrt(0.5))
+    grid = GridSpec(g.origin_x_m + c0 * g.resolution_m, g.origin_y_m + r0 * g.resolution_m, res,
+                    (r1 - r0) // block, (c1 - c0) // block)
+    step = GRID_STEP_SCALE * res
+    if kernels.numba is not None and kernels.compiled():
+        # The same cells and sums in one compiled call (the numpy path below is its reference).
+        if emerged_W is not None and len(emerged_W):
+            emerged = grid.world_to_cell(np.asarray(emerged_W, dtype=float).reshape(-1, 2))
+        else:
+            emerged = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in obs.tracks]).reshape(-1, 2)
+        time_s, sources = fast.travel_time_layers(
+            obs.static_occupied, obs.visible, (r0, r1, c0, c1), pad, (g.origin_x_m, g.origin_y_m, g.resolution_m),
+            centres, np.array([t.radius_m for t in obs.tracks], dtype=float), block, threshold * threshold, emerged,
+            (step, math.sqrt(2.0) * step), limits.cap_m, limits.offset_m, limits.contact_m, limits.speed_bound_mps,
+        )
+        return TravelTimeField(grid=grid, time_s=time_s, sources=sources, cap_s=limits.longest_contingency_s)
     occupied = np.asarray(obs.static_occupied, dtype=bool)
     visible = np.asarray(obs.visible, dtype=bool)
     occ_pad = _crop(occupied, r0 - pad, r1 + pad, c0 - pad, c1 + pad, outside=False)
@@ -416,7 +434,6 @@ def travel_time_field(
     pad_grid = GridSpec(g.origin_x_m + (c0 - pad) * g.resolution_m, g.origin_y_m + (r0 - pad) * g.resolution_m,
                         g.resolution_m, r1 - r0 + 2 * pad, c1 - c0 + 2 * pad)
     blocked |= _body_cells(obs.tracks, pad_grid)
-    threshold = max(0.0, limits.human_radius_m / g.resolution_m - math.sqrt(0.5))
     free_fine = np.ascontiguousarray(~occ_pad[pad:-pad, pad:-pad])
     # Anyone may stand beyond the map where its edge is not seen: those free edge cells are
     # sources (a lower bound of any path from outside, which has to cross them). Beyond a seen
@@ -427,13 +444,11 @@ def travel_time_field(
     border &= ~_crop(visible, r0, r1, c0, c1, outside=False)
     sources, passable = coarse_layers(blocked, free_fine, border, pad, block, threshold * threshold)
     rows, cols = sources.shape
-    grid = GridSpec(g.origin_x_m + c0 * g.resolution_m, g.origin_y_m + r0 * g.resolution_m, res, rows, cols)
     if emerged_W is not None and len(emerged_W):
         er, ec = grid.world_to_cell(np.asarray(emerged_W, dtype=float).reshape(-1, 2))
         inside = (er >= 0) & (er < rows) & (ec >= 0) & (ec < cols)
         sources[er[inside], ec[inside]] = True
         passable[er[inside], ec[inside]] = True
-    step = GRID_STEP_SCALE * res
     dist = geodesic_distance(passable, sources, step, math.sqrt(2.0) * step, limits.cap_m)
     time_s = np.maximum(0.0, dist - limits.offset_m - limits.contact_m) / limits.speed_bound_mps
     return TravelTimeField(grid=grid, time_s=time_s, sources=sources & passable, cap_s=limits.longest_contingency_s)
@@ -521,14 +536,40 @@ def contingency_paths(starts: np.ndarray, firsts: np.ndarray, limits: FailsafeLi
 
 def _schedule(limits: FailsafeLimits, v_top_mps: float) -> tuple[float, np.ndarray, np.ndarray, int]:
     """The contingencies' rows: ``(tau, delays, hold_steps, k)``, the row spacing [s], the brake
-    delays [s], the rows each delay holds the command and the rows of a path braking from ``v_top_mps``."""
+    delays [s], the rows each delay holds the command and the rows of a path braking from
+    ``v_top_mps`` (the arrays are shared: read only)."""
+    tau, delays, hold_steps, most = _delays(limits)
+    v_top = max(v_top_mps, 1e-9)
+    brake_steps = int(math.ceil(v_top / (limits.motion.a_brake_mps2 * tau) + 1e-9)) + 1
+    return tau, delays, hold_steps, SUBSTEPS + most + brake_steps + 1
+
+
+@functools.lru_cache(maxsize=64)
+def _delays(limits: FailsafeLimits) -> tuple[float, np.ndarray, np.ndarray, int]:
+    """``(tau, delays, hold_steps, max(hold_steps))`` of ``_schedule``, once per limits."""
     tau = limits.tick_s / SUBSTEPS
     delays = np.array([0.0] if limits.latency_s <= 0.0 else [0.0, limits.latency_s])
     hold_steps = np.array([int(math.ceil(d / tau - 1e-9)) for d in delays], dtype=np.int64)
-    v_top = max(v_top_mps, 1e-9)
-    brake_steps = int(math.ceil(v_top / (limits.motion.a_brake_mps2 * tau) + 1e-9)) + 1
-    k = SUBSTEPS + int(hold_steps.max()) + brake_steps + 1
-    return tau, delays, hold_steps, k
+    delays.flags.writeable = False
+    hold_steps.flags.writeable = False
+    return tau, delays, hold_steps, int(hold_steps.max())
+
+
+@functools.lru_cache(maxsize=256)
+def _row_times(tau_s: float, k: int) -> np.ndarray:
+    """``tau_s * arange(k)`` [s], read only, once per schedule."""
+    t_s = tau_s * np.arange(k)
+    t_s.flags.writeable = False
+    return t_s
+
+
+@functools.lru_cache(maxsize=64)
+def _speed_levels(limits: FailsafeLimits, levels: int) -> tuple[np.ndarray, int, np.ndarray]:
+    """``speed_bound_mps``'s speeds, and the rows and their times of their contingencies, once per limits."""
+    v = np.linspace(0.0, limits.motion.v_max_mps, levels)
+    v.flags.writeable = False
+    tau, _, _, k = _schedule(limits, float(np.max(np.abs(v))))
+    return v, k, _row_times(tau, k)
 
 
 def _contingency(
@@ -883,13 +924,13 @@ def speed_bound_mps(field: TravelTimeField, robot: RobotState, limits: FailsafeL
     Compiled on the fast path (``speed_bound_mps_reference``: the numpy reference)."""
     if not kernels.compiled():
         return speed_bound_mps_reference(field, robot, limits, levels)
-    v = np.linspace(0.0, limits.motion.v_max_mps, levels)
-    tau, _, hold_steps, k = _schedule(limits, float(np.max(np.abs(v))))
+    v, k, t_s = _speed_levels(limits, levels)
+    tau, _, hold_steps, _ = _delays(limits)
     g = field.grid
     motion = limits.motion
     return fast.speed_bound(
         (robot.x_m, robot.y_m, robot.theta_rad, robot.omega_radps), v, limits.tick_s, hold_steps, k, SUBSTEPS, tau,
-        motion.a_brake_mps2 * tau, motion.omega_acc_max_radps2 * tau, tau * np.arange(k), field.time_s,
+        motion.a_brake_mps2 * tau, motion.omega_acc_max_radps2 * tau, t_s, field.time_s,
         (g.origin_x_m, g.origin_y_m, g.resolution_m), 1.0 / limits.speed_bound_mps,
     )
 
@@ -903,6 +944,28 @@ def speed_bound_mps_reference(field: TravelTimeField, robot: RobotState, limits:
     paths = contingency_paths(start, first, limits)
     ok = check_paths(field, paths, MapClearance.none(), limits).admissible
     return float(v[ok].max()) if ok.any() else 0.0
+
+
+def _assess_compiled(
+    field: TravelTimeField, starts: np.ndarray, firsts: np.ndarray, clearance: MapClearance, limits: FailsafeLimits,
+    robot: RobotState,
+) -> tuple[ContingencyPaths, Verdict, float]:
+    """``contingency_paths``, ``check_paths`` and ``speed_bound_mps`` of one tick in one compiled call
+    (the same rows, verdicts and bound: ``Failsafe.assess`` runs those three on the numpy path)."""
+    motion = limits.motion
+    tau, delays, hold_steps, k = _schedule(limits, float(np.max(np.abs(firsts[:, V]), initial=0.0)))
+    t_s = _row_times(tau, k)
+    levels_v, k_levels, t_levels = _speed_levels(limits, 16)
+    g, c = field.grid, clearance.grid
+    states, stop, admissible, first, margin, v_bound = fast.assess(
+        starts, firsts, (hold_steps, k, SUBSTEPS, tau, motion.a_brake_mps2 * tau, motion.omega_acc_max_radps2 * tau, t_s),
+        (field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m)),
+        (clearance.clearance_m, clearance.occupied, (c.origin_x_m, c.origin_y_m, c.resolution_m)),
+        limits.robot_radius_m + WALL_MARGIN_M, 1.0 / limits.speed_bound_mps,
+        (robot.x_m, robot.y_m, robot.theta_rad, robot.omega_radps), (levels_v, limits.tick_s, k_levels, t_levels),
+    )
+    paths = ContingencyPaths(states=states, t_s=t_s, stop=stop, delays_s=delays)
+    return paths, Verdict(admissible=admissible, first_violation=first, margin_s=margin), v_bound
 
 
 @dataclass(frozen=True)
@@ -998,9 +1061,12 @@ class Failsafe:
         """
         t0 = time.thread_time_ns()
         reps = states[representative]
-        paths = contingency_paths(reps[:, 0], reps[:, 1], limits)
-        verdict = check_paths(field, paths, self.clearance(obs), limits)
-        v_bound = speed_bound_mps(field, obs.robot, limits)
+        if kernels.compiled():
+            paths, verdict, v_bound = _assess_compiled(field, reps[:, 0], reps[:, 1], self.clearance(obs), limits, obs.robot)
+        else:
+            paths = contingency_paths(reps[:, 0], reps[:, 1], limits)
+            verdict = check_paths(field, paths, self.clearance(obs), limits)
+            v_bound = speed_bound_mps(field, obs.robot, limits)
         check_ms = (time.thread_time_ns() - t0) / 1e6
         timed_out = params.failsafe_budget_ms > 0.0 and field_ms + check_ms > params.failsafe_budget_ms
         admissible = verdict.admissible[group] & (not timed_out)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.fast.base import numba
+from planner.fast.mapping import _disc_mask
 
 #: Rounds of raster sweeps before ``geodesic_distance`` gives up on them for Dijkstra: a round
 #: settles every path that turns back against the scan order at most once per round.
@@ -194,9 +195,9 @@ if numba is not None:
         """The capped distances by sweeps, row by row down then up (each row relaxed from the row
         before it, then along itself both ways), until a round changes nothing: the fixed point
         of Dijkstra (``d(v) = min_u d(u) + w(u, v)``, kept only up to the cap), the same sums
-        along the same paths. A round settles every path that turns between going down and
-        going up at most once. ``(dist, converged)``; not converged after ``max_rounds``
-        rounds (a maze), the caller runs Dijkstra instead."""
+        along the same paths. A round (a pass down and a pass up) settles every path that turns
+        between going down and going up at most once. ``(dist, converged)``; not converged
+        after ``max_rounds`` rounds (a maze), the caller runs Dijkstra instead."""
         rows, cols = passable.shape
         dist = np.full((rows, cols), np.inf)
         for r in range(rows):
@@ -204,17 +205,72 @@ if numba is not None:
                 if sources[r, c] and passable[r, c]:
                     dist[r, c] = 0.0
         # The first row along itself (it has no row before it in the first pass).
-        first = _sweep_row(dist, passable, 0, -1, step_m, diagonal_m, cap_m)
-        for _ in range(max_rounds):
-            changed = first
-            first = False
-            for r in range(1, rows):
-                changed |= _sweep_row(dist, passable, r, r - 1, step_m, diagonal_m, cap_m)
-            for r in range(rows - 2, -1, -1):
-                changed |= _sweep_row(dist, passable, r, r + 1, step_m, diagonal_m, cap_m)
-            if not changed:
+        _sweep_row(dist, passable, 0, -1, step_m, diagonal_m, cap_m)
+        # A pass down leaves every edge from a row to the next one and along every row relaxed,
+        # a pass up every edge to the row before; so once a pass after the first changes
+        # nothing, the edges of both directions are relaxed: the fixed point.
+        for k in range(2 * max_rounds):
+            changed = False
+            if k % 2 == 0:
+                for r in range(1, rows):
+                    changed |= _sweep_row(dist, passable, r, r - 1, step_m, diagonal_m, cap_m)
+            else:
+                for r in range(rows - 2, -1, -1):
+                    changed |= _sweep_row(dist, passable, r, r + 1, step_m, diagonal_m, cap_m)
+            if not changed and k > 0:
                 return dist, True
         return dist, False
+
+    @numba.njit(cache=True, nogil=True)
+    def _field_compiled(occupied, visible, r0, r1, c0, c1, pad, ox, oy, res, px, py, radius, block, threshold2,  # type: ignore[no-untyped-def]
+                        er, ec, step_m, diagonal_m, cap_m, offset_m, contact_m, speed_mps, max_rounds):
+        map_rows, map_cols = occupied.shape
+        prow, pcol = r1 - r0 + 2 * pad, c1 - c0 + 2 * pad
+        # The window's cells no hidden body may overlap (occupied, seen; off the map: neither),
+        # ``pad`` cells beyond it on every side, then the tracked bodies.
+        blocked = np.zeros((prow, pcol), dtype=np.bool_)
+        free = np.ones((r1 - r0, c1 - c0), dtype=np.bool_)
+        border = np.zeros((r1 - r0, c1 - c0), dtype=np.bool_)
+        for i in range(prow):
+            r = r0 - pad + i
+            if r < 0 or r >= map_rows:
+                continue
+            for j in range(pcol):
+                c = c0 - pad + j
+                if 0 <= c < map_cols and (occupied[r, c] or visible[r, c]):
+                    blocked[i, j] = True
+        if px.size:
+            xs = np.empty(pcol)
+            ys = np.empty(prow)
+            for j in range(pcol):
+                xs[j] = (ox + (c0 - pad) * res) + (j + 0.5) * res
+            for i in range(prow):
+                ys[i] = (oy + (r0 - pad) * res) + (i + 0.5) * res
+            _disc_mask(xs, ys, px, py, radius, blocked)
+        for i in range(r1 - r0):
+            r = r0 + i
+            for j in range(c1 - c0):
+                c = c0 + j
+                on_map = 0 <= r < map_rows and 0 <= c < map_cols
+                if on_map and occupied[r, c]:
+                    free[i, j] = False
+                edge = r <= 0 or r >= map_rows - 1 or c <= 0 or c >= map_cols - 1
+                border[i, j] = edge and not (on_map and visible[r, c])
+        sources, passable = _coarse_layers_compiled(blocked, free, border, pad, block, threshold2)
+        rows, cols = sources.shape
+        for k in range(er.size):
+            if 0 <= er[k] < rows and 0 <= ec[k] < cols:
+                sources[er[k], ec[k]] = True
+                passable[er[k], ec[k]] = True
+        dist, converged = _geodesic_sweeps(passable, sources, step_m, diagonal_m, cap_m, max_rounds)
+        if not converged:
+            dist = _geodesic_compiled(passable, sources, step_m, diagonal_m, cap_m)
+        time_s = np.empty((rows, cols))
+        for r in range(rows):
+            for c in range(cols):
+                time_s[r, c] = max(0.0, dist[r, c] - offset_m - contact_m) / speed_mps
+                sources[r, c] = sources[r, c] and passable[r, c]
+        return time_s, sources
 
     @numba.njit(cache=True, nogil=True)
     def _contingency_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step):  # type: ignore[no-untyped-def]
@@ -425,6 +481,29 @@ if numba is not None:
         return best
 
 
+    @numba.njit(cache=True, nogil=True)
+    def _assess_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step, t_s,  # type: ignore[no-untyped-def]
+                         time_grid, ox, oy, res, clear_grid, occupied, cx, cy, cres, radius_m, inv_speed,
+                         robot, levels_v, tick_s, k_levels, t_levels):
+        out, stop = _contingency_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step)
+        m, p_count = stop.shape
+        first, margin = _first_violation_compiled(
+            out.reshape(m * p_count, k, 5), t_s, stop.reshape(m * p_count), time_grid, ox, oy, res, clear_grid,
+            occupied, cx, cy, cres, radius_m, inv_speed,
+        )
+        first = first.reshape(m, p_count)
+        admissible = np.ones(m, dtype=np.bool_)
+        least = np.full(m, np.inf)
+        for a in range(m):
+            for p in range(p_count):
+                if first[a, p] >= 0:
+                    admissible[a] = False
+                least[a] = min(least[a], margin[a * p_count + p])
+        v_bound = _speed_bound_compiled(robot[0], robot[1], robot[2], robot[3], levels_v, tick_s, hold_steps, k_levels,
+                                        substeps, tau, brake_step, turn_step, t_levels, time_grid, ox, oy, res, inv_speed)
+        return out, stop, admissible, first, least, v_bound
+
+
 def geodesic_distance(
     passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
 ) -> np.ndarray:
@@ -449,6 +528,43 @@ def geodesic_distance_dijkstra(
         float(step_m), float(diagonal_m), float(cap_m),
     )
     return dist
+
+
+def travel_time_layers(
+    occupied: np.ndarray, visible: np.ndarray, window: tuple[int, int, int, int], pad: int,
+    map_origin: tuple[float, float, float], centre_W: np.ndarray, radius_m: np.ndarray, block: int,
+    threshold2: float, emerged: tuple[np.ndarray, np.ndarray], steps_m: tuple[float, float], cap_m: float,
+    offset_m: float, contact_m: float, speed_mps: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The whole of ``planner.failsafe.travel_time_field`` after its window, in one compiled call:
+    the window's blocked, free and border cells, the tracked bodies, ``coarse_layers``, the
+    emerged humans, ``geodesic_distance`` and the times. ``(time_s, sources)`` on the coarse grid.
+
+    Args:
+        occupied, visible: ``(rows, cols)`` bool, the map's layers.
+        window: ``(r0, r1, c0, c1)`` the fine cells of the window (may reach past the map).
+        pad: fine cells beyond the window the source test looks at.
+        map_origin: ``(x0, y0, resolution)`` of the map.
+        centre_W, radius_m: ``(K, 2)`` and ``(K,)`` the tracked bodies [m].
+        block: fine cells per coarse cell along each axis.
+        threshold2: the source test's squared distance [cells^2].
+        emerged: ``(rows, cols)`` coarse cells of the humans just seen.
+        steps_m: the grid's side and diagonal steps [m].
+        cap_m, offset_m, contact_m, speed_mps: the distance cap, the offset, the contact distance
+            and the speed bound of the times.
+    """
+    r0, r1, c0, c1 = window
+    centres = np.asarray(centre_W, dtype=np.float64).reshape(-1, 2)
+    time_s, sources = _field_compiled(
+        np.ascontiguousarray(occupied, dtype=np.bool_), np.ascontiguousarray(visible, dtype=np.bool_),
+        int(r0), int(r1), int(c0), int(c1), int(pad), float(map_origin[0]), float(map_origin[1]), float(map_origin[2]),
+        np.ascontiguousarray(centres[:, 0]), np.ascontiguousarray(centres[:, 1]),
+        np.ascontiguousarray(radius_m, dtype=np.float64), int(block), float(threshold2),
+        np.ascontiguousarray(emerged[0], dtype=np.int64), np.ascontiguousarray(emerged[1], dtype=np.int64),
+        float(steps_m[0]), float(steps_m[1]), float(cap_m), float(offset_m), float(contact_m), float(speed_mps),
+        SWEEP_ROUNDS,
+    )
+    return time_s, sources
 
 
 def coarse_layers(
@@ -517,6 +633,41 @@ def speed_bound(
     ))
 
 
+def assess(
+    starts: np.ndarray, firsts: np.ndarray, schedule: tuple[np.ndarray, int, int, float, float, float, np.ndarray],
+    field: tuple[np.ndarray, tuple[float, float, float]], walls: tuple[np.ndarray, np.ndarray, tuple[float, float, float]],
+    radius_m: float, inv_speed: float, robot: tuple[float, float, float, float], levels: tuple[np.ndarray, float, int, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """``contingency``, ``first_violation`` and ``speed_bound`` of one planning tick in one compiled call.
+
+    Args:
+        starts, firsts: ``(M, 5)`` the candidates' states at the start of the tick and one tick later.
+        schedule: ``(hold_steps, k, substeps, tau_s, brake_step_mps, turn_step_radps, t_s)`` of
+            the candidates' contingencies (``contingency``'s arguments, ``t_s`` its rows' times).
+        field: the field's ``time_s`` and ``(x0, y0, resolution)``.
+        walls: the map's ``clearance_m``, ``occupied`` and ``(x0, y0, resolution)``.
+        radius_m: the robot's radius in the wall check (with the margin) [m].
+        inv_speed: 1 / the hidden speed bound [s/m].
+        robot: ``(x, y, theta, omega)`` of the robot, for the speed bound.
+        levels: ``(levels_v, tick_s, k, t_s)`` of the speed bound's contingencies.
+
+    Returns:
+        ``(states (M, P, k, 5), stop (M, P), admissible (M,), first (M, P), margin (M,), v_bound)``.
+    """
+    hold_steps, k, substeps, tau, brake_step, turn_step, t_s = schedule
+    time_grid, origin = field
+    clear_grid, occupied, corigin = walls
+    levels_v, tick_s, k_levels, t_levels = levels
+    out, stop, admissible, first, margin, v_bound = _assess_compiled(
+        np.ascontiguousarray(starts, dtype=np.float64), np.ascontiguousarray(firsts, dtype=np.float64),
+        hold_steps, int(k), int(substeps), float(tau), float(brake_step), float(turn_step), t_s,
+        time_grid, origin[0], origin[1], origin[2], clear_grid, occupied, corigin[0], corigin[1], corigin[2],
+        float(radius_m), float(inv_speed), np.array(robot, dtype=np.float64), levels_v, float(tick_s), int(k_levels),
+        t_levels,
+    )
+    return out, stop, admissible, first, margin, float(v_bound)
+
+
 def wall_hits(
     from_W: np.ndarray, to_W: np.ndarray, need_m: np.ndarray, clear_grid: np.ndarray, occupied: np.ndarray,
     clear_origin: tuple[float, float, float],
@@ -542,5 +693,9 @@ def warm_up() -> None:
     grid = np.zeros((3, 3))
     speed_bound((0.0, 0.0, 0.0, 0.0), np.array([0.0, 1.0]), 0.1, np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2,
                 0.05 * np.arange(8), grid, (0.0, 0.0, 1.0), 1.0)
+    t8 = 0.05 * np.arange(8)
+    assess(np.zeros((1, 5)), np.ones((1, 5)), (np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2, t8), (grid, (0.0, 0.0, 1.0)),
+           (grid, np.eye(3, dtype=bool), (0.0, 0.0, 1.0)), 0.3, 1.0, (0.0, 0.0, 0.0, 0.0),
+           (np.array([0.0, 1.0]), 0.1, 8, t8))
     first_violation(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
                     grid, np.eye(3, dtype=bool), (0.0, 0.0, 1.0), 0.0, 1.0)

@@ -20,6 +20,7 @@ from planner.failsafe import (
     GRID_STEP_SCALE,
     REAPPEAR_GAP_S,
     EmergenceMemory,
+    Failsafe,
     FailsafeLimits,
     MapClearance,
     check_motion,
@@ -410,3 +411,43 @@ def test_the_compiled_check_and_field_are_the_numpy_references(seed: int) -> Non
     np.testing.assert_array_equal(v_ref.first_violation, v_fast.first_violation)
     np.testing.assert_allclose(v_ref.margin_s, v_fast.margin_s, rtol=0, atol=1e-12)
     assert 0 < v_ref.admissible.sum() < 40
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_planners_compiled_test_of_a_tick_is_the_numpy_paths(seed: int) -> None:
+    """``Failsafe.assess`` on the fast path (contingencies, verdicts and the speed bound in one
+    compiled call) against the numpy paths: the same rows, verdicts, margins and bound."""
+    rng = np.random.default_rng(seed)
+    rects = FRAME + ((3.0, 3.2, 0.0, float(rng.uniform(2.0, 6.0))),)
+    obs = _observation(8.0, rects, (2.0, 4.0))
+    xs, ys = obs.grid.cell_centres()
+    visible = np.hypot(xs[None, :] - 2.0, ys[:, None] - 4.0) < rng.uniform(2.0, 4.0)
+    obs = Observation(**{**obs.__dict__, "visible": visible,
+                         "robot": RobotState(2.0, 4.0, float(rng.uniform(-1, 1)), float(rng.uniform(0, 3)), 0.3)})
+    params = PlannerParams()
+    limits = _limits()
+    starts = np.column_stack([np.full(30, 2.0), np.full(30, 4.0), rng.uniform(-1, 1, 30), rng.uniform(0, 3, 30),
+                              rng.uniform(-1, 1, 30)])
+    firsts = starts.copy()
+    firsts[:, V] = np.clip(starts[:, V] + rng.uniform(-0.2, 0.2, 30), 0.0, 3.0)
+    firsts[:, 0] += np.cos(starts[:, 2]) * 0.5 * (starts[:, V] + firsts[:, V]) * 0.1
+    firsts[:, 1] += np.sin(starts[:, 2]) * 0.5 * (starts[:, V] + firsts[:, V]) * 0.1
+    states = np.stack([starts, firsts], axis=1)
+    group = np.repeat(np.arange(15), 2)  # two candidates per prefix group
+    representative = np.arange(0, 30, 2)
+    ticks = []
+    for name in ("numpy", "numba"):
+        with kernels.backend(name):
+            failsafe = Failsafe()
+            field = failsafe.field(obs, params, limits)
+            ticks.append(failsafe.assess(obs, params, limits, field, states, group, representative))
+    ref, fast = ticks
+    np.testing.assert_array_equal(ref.paths.stop, fast.paths.stop)
+    np.testing.assert_allclose(ref.paths.states, fast.paths.states, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref.paths.t_s, fast.paths.t_s, rtol=0, atol=0)
+    np.testing.assert_array_equal(ref.verdict.first_violation, fast.verdict.first_violation)
+    np.testing.assert_array_equal(ref.verdict.admissible, fast.verdict.admissible)
+    np.testing.assert_allclose(ref.verdict.margin_s, fast.verdict.margin_s, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(ref.admissible, fast.admissible)
+    assert ref.v_bound_mps == fast.v_bound_mps
+    assert 0 < ref.verdict.admissible.sum() < 15
