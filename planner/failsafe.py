@@ -262,11 +262,14 @@ class EmergenceMemory:
         return np.array([self._position[tid] for tid in keep]).reshape(-1, 2)
 
 
-def _fine_window(obs: Observation, centre_W: np.ndarray, half_m: float, block: int) -> tuple[int, int, int, int]:
+def _fine_window(obs: Observation, centre_W: np.ndarray | tuple[float, float], half_m: float, block: int) -> tuple[int, int, int, int]:
     """Fine-cell index ranges ``(r0, r1, c0, c1)`` of a window around ``centre_W``, cut to the map
     and aligned to ``block`` cells (the last block may reach past the map's edge)."""
     g = obs.grid
-    row, col = g.world_to_cell(np.asarray(centre_W, dtype=float))
+    centre = np.asarray(centre_W, dtype=float)
+    # GridSpec.world_to_cell's arithmetic on two scalars.
+    col = math.floor((float(centre[0]) - g.origin_x_m) / g.resolution_m)
+    row = math.floor((float(centre[1]) - g.origin_y_m) / g.resolution_m)
     half = int(math.ceil(half_m / g.resolution_m))
     r0 = max(0, (int(row) - half) // block * block)
     c0 = max(0, (int(col) - half) // block * block)
@@ -405,7 +408,7 @@ def travel_time_field(
     g = obs.grid
     block = max(1, int(round(limits.resolution_m / g.resolution_m)))
     res = block * g.resolution_m
-    centre = obs.robot.position_W if centre_W is None else np.asarray(centre_W, dtype=float)
+    centre = (obs.robot.x_m, obs.robot.y_m) if centre_W is None else np.asarray(centre_W, dtype=float)
     r0, r1, c0, c1 = _fine_window(obs, centre, limits.reach_m + limits.cap_m + res, block)
     # Sources, on the map's cells: a disc of the person's radius holds no blocked cell centre.
     # Snapping a true source to its cell's centre moves it by half a cell diagonal, hence the threshold.
@@ -420,7 +423,7 @@ def travel_time_field(
             emerged = grid.world_to_cell(np.asarray(emerged_W, dtype=float).reshape(-1, 2))
         else:
             emerged = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
-        centres = np.array([[float(t.position_W[0]), float(t.position_W[1])] for t in obs.tracks]).reshape(-1, 2)
+        centres = np.array([t.position_W for t in obs.tracks], dtype=float).reshape(-1, 2)
         time_s, sources = fast.travel_time_layers(
             obs.static_occupied, obs.visible, (r0, r1, c0, c1), pad, (g.origin_x_m, g.origin_y_m, g.resolution_m),
             centres, np.array([t.radius_m for t in obs.tracks], dtype=float), block, threshold * threshold, emerged,

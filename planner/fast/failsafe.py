@@ -33,8 +33,8 @@ if numba is not None:
         rows, cols = free.shape
         big = prow + pcol + 1
         # Each cell's distance to the nearest blocked cell of its column [cells].
-        gap = np.empty((prow, pcol), dtype=np.int64)
-        last = np.full(pcol, -big, dtype=np.int64)
+        gap = np.empty((prow, pcol), dtype=np.int32)
+        last = np.full(pcol, -big, dtype=np.int32)
         for i in range(prow):
             for j in range(pcol):
                 if blocked[i, j]:
@@ -317,8 +317,9 @@ if numba is not None:
                     nth = cth + 0.5 * (cw + nw) * tau
                     mid = 0.5 * (cth + nth)
                     ds = 0.5 * (cv + nv) * tau
-                    cx = cx + ds * np.cos(mid)
-                    cy = cy + ds * np.sin(mid)
+                    if ds != 0.0:  # at rest: x + 0 * cos(...) is x
+                        cx = cx + ds * np.cos(mid)
+                        cy = cy + ds * np.sin(mid)
                     cth, cv, cw = nth, nv, nw
                     row = base + j
                     out[a, p, row, 0], out[a, p, row, 1], out[a, p, row, 2] = cx, cy, cth
@@ -397,6 +398,7 @@ if numba is not None:
                                   radius_m, inv_speed):
         m = states.shape[0]
         rows, cols = time_grid.shape
+        c_rows, c_cols = occupied.shape
         out = np.full(m, -1, dtype=np.int64)
         margin = np.full(m, np.inf)
         for a in range(m):
@@ -415,11 +417,8 @@ if numba is not None:
                     ddx, ddy = bx - x, by - y
                     step = np.sqrt(ddx * ddx + ddy * ddy)
                     need = t_s[j + 1] + step * inv_speed
-                    turn = min(abs(states[a, j + 1, 2] - states[a, j, 2]), np.pi)
-                    wall_need = radius_m + 0.5 * step * np.tan(0.25 * turn)
                 else:
                     need = t_s[j]
-                    wall_need = radius_m
                 gap = tt - need
                 if stop[a] == 0:
                     gap = np.inf  # never moves: at rest throughout
@@ -427,7 +426,21 @@ if numba is not None:
                     margin[a] = gap
                 if out[a] >= 0:
                     continue
-                if gap <= 0.0 or _meets_wall(x, y, bx, by, step, wall_need, clear_grid, occupied, cx, cy, cres):
+                if gap <= 0.0:
+                    out[a] = j
+                    continue
+                # The arc's bulge is at most half the chord (turns up to pi); a row far from every
+                # wall even with the whole chord added passes without it (the same answer).
+                wall_need = radius_m
+                if j < stop[a]:
+                    col_c = int(np.floor((x - cx) / cres))
+                    row_c = int(np.floor((y - cy) / cres))
+                    if (0 <= row_c < c_rows and 0 <= col_c < c_cols
+                            and clear_grid[row_c, col_c] - np.sqrt(2.0) * cres - step > radius_m + step):
+                        continue
+                    turn = min(abs(states[a, j + 1, 2] - states[a, j, 2]), np.pi)
+                    wall_need = radius_m + 0.5 * step * np.tan(0.25 * turn)
+                if _meets_wall(x, y, bx, by, step, wall_need, clear_grid, occupied, cx, cy, cres):
                     out[a] = j
         return out, margin
 
