@@ -43,7 +43,7 @@ Typical use by a governor (one ``EmergenceMemory`` per episode)::
         stored = verdict.contingency  # run stored.command_at(now, tick) if a later one fails
 
 The grid field is a lower bound of the true T (tested on analytic cases in
-tests/planner/test_failsafe.py): distances are 8-connected Dijkstra path lengths on a
+tests/planner/test_failsafe.py): distances are 8-connected shortest path lengths on a
 ``failsafe_resolution_m`` grid with every step scaled by cos(pi/8) (so a grid path is never
 longer than the straight segment between its cells' centres), a person passes any cell
 holding one free map cell (a point, not a disc: shorter paths than a body can take), free
@@ -373,7 +373,7 @@ def coarse_layers_reference(
 def geodesic_distance(
     passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
 ) -> np.ndarray:
-    """``geodesic_distance_reference``'s distances, by a compiled Dijkstra on the fast path."""
+    """``geodesic_distance_reference``'s distances, by compiled row sweeps (or Dijkstra) on the fast path."""
     if kernels.numba is None or not kernels.compiled():
         return geodesic_distance_reference(passable, sources, step_m, diagonal_m, cap_m)
     return fast.geodesic_distance(passable, sources, step_m, diagonal_m, cap_m)

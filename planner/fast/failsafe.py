@@ -1,17 +1,21 @@
 """Compiled loops of ``planner.failsafe``, with the numpy/scipy references beside them there.
 
-Four loops run every tick: the hidden-person sources and passable cells of the
-coarse grid from the map's cells (``coarse_layers``; reference:
+Two calls run every planning tick. ``travel_time_layers`` builds the whole
+travel-time field: the hidden-person sources and passable cells of the coarse
+grid from the map's cells (``coarse_layers``; reference:
 ``planner.failsafe.coarse_layers_reference``, scipy's exact distance
-transform), the multi-source Dijkstra that turns the hidden-person sources into
-a travel-distance field over the passable cells of a 0.1 m grid
-(``geodesic_distance``; reference: scipy's ``scipy.sparse.csgraph.dijkstra``
-on the same graph), the contingencies (``contingency``) and the lookup of that
-field along every contingency with the exact wall check of each row's swept
-segment against the occupied cells' squares (``first_violation``, its wall part
-alone ``wall_hits``; references: the vectorised numpy expressions in
-``planner.failsafe``, ``wall_hits_reference``). ``tests/planner/test_failsafe.py``
-checks both against each other.
+transform), then the multi-source shortest paths that turn the sources into a
+travel-distance field over the passable cells of a 0.1 m grid
+(``geodesic_distance``: row sweeps to Dijkstra's fixed point, a compiled
+Dijkstra where they do not settle; reference: scipy's
+``scipy.sparse.csgraph.dijkstra`` on the same graph). ``assess`` runs the
+contingencies (``contingency``), the lookup of that field along every
+contingency with the exact wall check of each row's swept segment against the
+occupied cells' squares (``first_violation``, its wall part alone
+``wall_hits``) and the speed bound (``speed_bound``); references: the
+vectorised numpy expressions in ``planner.failsafe``, ``wall_hits_reference``,
+``speed_bound_mps_reference``. ``tests/planner/test_failsafe.py`` checks each
+against its reference.
 """
 
 from __future__ import annotations
@@ -704,11 +708,15 @@ def warm_up() -> None:
     _coarse_layers_compiled(np.eye(5, dtype=bool), np.ones((2, 2), dtype=bool), np.zeros((2, 2), dtype=bool), 1, 2, 1.0)
     contingency(np.zeros((1, 5)), np.ones((1, 5)), np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2)
     grid = np.zeros((3, 3))
-    speed_bound((0.0, 0.0, 0.0, 0.0), np.array([0.0, 1.0]), 0.1, np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2,
-                0.05 * np.arange(8), grid, (0.0, 0.0, 1.0), 1.0)
-    t8 = 0.05 * np.arange(8)
-    assess(np.zeros((1, 5)), np.ones((1, 5)), (np.array([0, 1]), 8, 2, 0.05, 0.1, 0.2, t8), (grid, (0.0, 0.0, 1.0)),
-           (grid, np.eye(3, dtype=bool), (0.0, 0.0, 1.0)), 0.3, 1.0, (0.0, 0.0, 0.0, 0.0),
-           (np.array([0.0, 1.0]), 0.1, 8, t8))
+    # The schedule's arrays are shared read-only ones in planner.failsafe: the same types here.
+    t8, holds, levels = 0.05 * np.arange(8), np.array([0, 1]), np.array([0.0, 1.0])
+    for shared in (t8, holds, levels):
+        shared.flags.writeable = False
+    speed_bound((0.0, 0.0, 0.0, 0.0), levels, 0.1, holds, 8, 2, 0.05, 0.1, 0.2, t8, grid, (0.0, 0.0, 1.0), 1.0)
+    assess(np.zeros((1, 5)), np.ones((1, 5)), (holds, 8, 2, 0.05, 0.1, 0.2, t8), (grid, (0.0, 0.0, 1.0)),
+           (grid, np.eye(3, dtype=bool), (0.0, 0.0, 1.0)), 0.3, 1.0, (0.0, 0.0, 0.0, 0.0), (levels, 0.1, 8, t8))
+    occupied = np.zeros((4, 4), dtype=bool)
+    travel_time_layers(occupied, occupied, (0, 2, 0, 2), 1, (0.0, 0.0, 0.1), np.zeros((1, 2)), np.ones(1), 2, 1.0,
+                       (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)), (0.1, 0.14), 1.0, 0.1, 0.5, 1.5)
     first_violation(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
                     grid, np.eye(3, dtype=bool), (0.0, 0.0, 1.0), 0.0, 1.0)
