@@ -610,29 +610,44 @@ class MapClearance:
     centre to the nearest occupied one (only used to skip rows far from any wall).
 
     Attributes:
-        grid: geometry of both layers.
+        grid: geometry of the layers.
         clearance_m: ``(rows, cols)`` [m] distance between cell centres to the nearest occupied
-            cell (inf without any).
+            cell (inf without any; 0 on an occupied cell).
         occupied: ``(rows, cols)`` bool, the cells whose squares are obstacles (off the map: free).
+        edge: ``(rows, cols)`` bool, the occupied cells with a free side neighbour (or one off
+            the map): the union of the occupied squares is nearest a point outside it at one of
+            these, so the compiled wall check scans only them (and the cell a row starts in).
+        edge_start, edge_cols: ``edge`` row by row: the columns of row i's edge cells are
+            ``edge_cols[edge_start[i]:edge_start[i + 1]]``, ascending.
     """
 
     grid: GridSpec
     clearance_m: np.ndarray
     occupied: np.ndarray
+    edge: np.ndarray
+    edge_start: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
+    edge_cols: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        rows, cols = np.nonzero(self.edge)
+        object.__setattr__(self, "edge_cols", np.ascontiguousarray(cols, dtype=np.int64))
+        start = np.searchsorted(rows, np.arange(self.edge.shape[0] + 1)).astype(np.int64)
+        object.__setattr__(self, "edge_start", start)
 
     @staticmethod
     def of(obs: Observation) -> MapClearance:
         """The clearance of ``obs.static_occupied`` (scipy's exact transform)."""
         occupied = np.ascontiguousarray(obs.static_occupied, dtype=bool)
         if not occupied.any():
-            return MapClearance(obs.grid, np.full(occupied.shape, np.inf), occupied)
+            return MapClearance(obs.grid, np.full(occupied.shape, np.inf), occupied, occupied.copy())
         clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=obs.grid.resolution_m), dtype=float)
-        return MapClearance(obs.grid, clearance, occupied)
+        return MapClearance(obs.grid, clearance, occupied, _edge_cells(occupied))
 
     @staticmethod
     def none() -> MapClearance:
         """No walls anywhere."""
-        return MapClearance(GridSpec(0.0, 0.0, 1.0, 1, 1), np.full((1, 1), np.inf), np.zeros((1, 1), dtype=bool))
+        empty = np.zeros((1, 1), dtype=bool)
+        return MapClearance(GridSpec(0.0, 0.0, 1.0, 1, 1), np.full((1, 1), np.inf), empty, empty)
 
     def at(self, xy_W: np.ndarray) -> np.ndarray:
         """Clearance at points ``(..., 2)`` [m] (inf off the map)."""
@@ -641,6 +656,13 @@ class MapClearance:
         out = np.full(row.shape, np.inf)
         out[inside] = self.clearance_m[row[inside], col[inside]]
         return out
+
+
+def _edge_cells(occupied: np.ndarray) -> np.ndarray:
+    """``(rows, cols)`` bool: occupied cells with a side neighbour that is free or off the map."""
+    inner = np.zeros(occupied.shape, dtype=bool)
+    inner[1:-1, 1:-1] = occupied[:-2, 1:-1] & occupied[2:, 1:-1] & occupied[1:-1, :-2] & occupied[1:-1, 2:]
+    return np.ascontiguousarray(occupied & ~inner)
 
 
 def _box_distance(x: np.ndarray | float, y: np.ndarray | float, x0: np.ndarray, y0: np.ndarray, size: float) -> np.ndarray:
@@ -716,7 +738,7 @@ def wall_hits(clearance: MapClearance, from_W: np.ndarray, to_W: np.ndarray, nee
     """``wall_hits_reference``'s answer, compiled on the fast path."""
     if kernels.compiled():
         g = clearance.grid
-        return fast.wall_hits(from_W, to_W, need_m, clearance.clearance_m, clearance.occupied,
+        return fast.wall_hits(from_W, to_W, need_m, clearance.clearance_m, (clearance.edge_start, clearance.edge_cols),
                               (g.origin_x_m, g.origin_y_m, g.resolution_m))
     return wall_hits_reference(clearance, from_W, to_W, need_m)
 
@@ -770,7 +792,7 @@ def _first_violation(
         return fast.first_violation(
             paths.states.reshape(m * p, -1, 5), paths.t_s, paths.stop.reshape(-1),
             field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m),
-            clearance.clearance_m, clearance.occupied, (c.origin_x_m, c.origin_y_m, c.resolution_m), radius_m,
+            clearance.clearance_m, (clearance.edge_start, clearance.edge_cols), (c.origin_x_m, c.origin_y_m, c.resolution_m), radius_m,
             1.0 / speed_mps,
         )
     return _first_violation_numpy(field, paths, clearance, radius_m, speed_mps)
@@ -963,7 +985,7 @@ def _assess_compiled(
     states, stop, admissible, first, margin, v_bound = fast.assess(
         starts, firsts, (hold_steps, k, SUBSTEPS, tau, motion.a_brake_mps2 * tau, motion.omega_acc_max_radps2 * tau, t_s),
         (field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m)),
-        (clearance.clearance_m, clearance.occupied, (c.origin_x_m, c.origin_y_m, c.resolution_m)),
+        (clearance.clearance_m, (clearance.edge_start, clearance.edge_cols), (c.origin_x_m, c.origin_y_m, c.resolution_m)),
         limits.robot_radius_m + WALL_MARGIN_M, 1.0 / limits.speed_bound_mps,
         (robot.x_m, robot.y_m, robot.theta_rad, robot.omega_radps), (levels_v, limits.tick_s, k_levels, t_levels),
     )

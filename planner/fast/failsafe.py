@@ -352,16 +352,27 @@ if numba is not None:
         return np.sqrt(dx * dx + dy * dy)
 
     @numba.njit(cache=True, nogil=True)
-    def _meets_wall(ax, ay, bx, by, step, need, clear_grid, occupied, cx, cy, cres):  # type: ignore[no-untyped-def]
+    def _meets_wall(ax, ay, bx, by, step, need, clear_grid, edge_start, edge_cols, cx, cy, cres):  # type: ignore[no-untyped-def]
         """Whether the segment ``a -> b`` (length ``step``), swept by a disc of radius ``need``,
-        meets an occupied cell's square (``planner.failsafe.wall_hits_reference``)."""
-        rows, cols = occupied.shape
+        meets an occupied cell's square (``planner.failsafe.wall_hits_reference``, which looks at
+        every occupied square; ``edge_start``/``edge_cols`` list, row by row, the columns of those
+        with a free side neighbour: ``MapClearance.edge_start``, ``MapClearance.edge_cols``).
+
+        Only the edge squares and the square ``a`` lies in are looked at: ``a`` in an occupied
+        square meets it; otherwise every point of the occupied squares' union nearest to ``a`` or
+        to the segment lies on an edge square (a square whose side neighbours are all occupied
+        is covered round its boundary by theirs), so an edge square is as near as any, and a
+        segment that enters an occupied square crosses an edge square first, no longer than
+        ``step`` from ``a``."""
+        rows, cols = clear_grid.shape
         col = int(np.floor((ax - cx) / cres))
         row = int(np.floor((ay - cy) / cres))
         if 0 <= row < rows and 0 <= col < cols:
             # Every square is at least the centres' clearance less a cell diagonal from a.
             if clear_grid[row, col] - np.sqrt(2.0) * cres - step > need:
                 return False
+            if clear_grid[row, col] == 0.0:
+                return True  # a is in an occupied square (the transform is 0 exactly there)
         reach = need + step
         r0 = max(0, int(np.floor((ay - reach - cy) / cres)))
         r1 = min(rows - 1, int(np.floor((ay + reach - cy) / cres)))
@@ -369,9 +380,11 @@ if numba is not None:
         c1 = min(cols - 1, int(np.floor((ax + reach - cx) / cres)))
         for i in range(r0, r1 + 1):
             y0 = cy + i * cres
-            for k in range(c0, c1 + 1):
-                if not occupied[i, k]:
-                    continue
+            lo, hi = edge_start[i], edge_start[i + 1]
+            for e in range(lo + np.searchsorted(edge_cols[lo:hi], c0), hi):
+                k = edge_cols[e]
+                if k > c1:
+                    break
                 x0 = cx + k * cres
                 d0 = _box_distance(ax, ay, x0, y0, cres)
                 if d0 <= need or step >= d0:
@@ -389,20 +402,20 @@ if numba is not None:
         return False
 
     @numba.njit(cache=True, nogil=True)
-    def _wall_hits_compiled(a, b, need, clear_grid, occupied, cx, cy, cres):  # type: ignore[no-untyped-def]
+    def _wall_hits_compiled(a, b, need, clear_grid, edge_start, edge_cols, cx, cy, cres):  # type: ignore[no-untyped-def]
         out = np.zeros(a.shape[0], dtype=np.bool_)
         for i in range(a.shape[0]):
             dx, dy = b[i, 0] - a[i, 0], b[i, 1] - a[i, 1]
             out[i] = _meets_wall(a[i, 0], a[i, 1], b[i, 0], b[i, 1], np.sqrt(dx * dx + dy * dy), need[i],
-                                 clear_grid, occupied, cx, cy, cres)
+                                 clear_grid, edge_start, edge_cols, cx, cy, cres)
         return out
 
     @numba.njit(cache=True, nogil=True)
-    def _first_violation_compiled(states, t_s, stop, time_grid, ox, oy, res, clear_grid, occupied, cx, cy, cres,  # type: ignore[no-untyped-def]
-                                  radius_m, inv_speed):
+    def _first_violation_compiled(states, t_s, stop, time_grid, ox, oy, res, clear_grid, edge_start, edge_cols,  # type: ignore[no-untyped-def]
+                                  cx, cy, cres, radius_m, inv_speed):
         m = states.shape[0]
         rows, cols = time_grid.shape
-        c_rows, c_cols = occupied.shape
+        c_rows, c_cols = clear_grid.shape
         out = np.full(m, -1, dtype=np.int64)
         margin = np.full(m, np.inf)
         for a in range(m):
@@ -444,7 +457,7 @@ if numba is not None:
                         continue
                     turn = min(abs(states[a, j + 1, 2] - states[a, j, 2]), np.pi)
                     wall_need = radius_m + 0.5 * step * np.tan(0.25 * turn)
-                if _meets_wall(x, y, bx, by, step, wall_need, clear_grid, occupied, cx, cy, cres):
+                if _meets_wall(x, y, bx, by, step, wall_need, clear_grid, edge_start, edge_cols, cx, cy, cres):
                     out[a] = j
         return out, margin
 
@@ -500,13 +513,13 @@ if numba is not None:
 
     @numba.njit(cache=True, nogil=True)
     def _assess_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step, t_s,  # type: ignore[no-untyped-def]
-                         time_grid, ox, oy, res, clear_grid, occupied, cx, cy, cres, radius_m, inv_speed,
+                         time_grid, ox, oy, res, clear_grid, edge_start, edge_cols, cx, cy, cres, radius_m, inv_speed,
                          robot, levels_v, tick_s, k_levels, t_levels):
         out, stop = _contingency_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step)
         m, p_count = stop.shape
         first, margin = _first_violation_compiled(
             out.reshape(m * p_count, k, 5), t_s, stop.reshape(m * p_count), time_grid, ox, oy, res, clear_grid,
-            occupied, cx, cy, cres, radius_m, inv_speed,
+            edge_start, edge_cols, cx, cy, cres, radius_m, inv_speed,
         )
         first = first.reshape(m, p_count)
         admissible = np.ones(m, dtype=np.bool_)
@@ -611,14 +624,17 @@ def contingency(
 
 def first_violation(
     states: np.ndarray, t_s: np.ndarray, stop: np.ndarray, time_grid: np.ndarray, origin: tuple[float, float, float],
-    clear_grid: np.ndarray, occupied: np.ndarray, clear_origin: tuple[float, float, float], radius_m: float,
+    clear_grid: np.ndarray, edge: tuple[np.ndarray, np.ndarray], clear_origin: tuple[float, float, float],
+    radius_m: float,
     inv_speed: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The compiled form of ``planner.failsafe._first_violation_numpy``: ``states`` ``(M, K, 5)``."""
+    """The compiled form of ``planner.failsafe._first_violation_numpy``: ``states`` ``(M, K, 5)``;
+    ``edge`` is ``(MapClearance.edge_start, MapClearance.edge_cols)``: the occupied cells with a free
+    side neighbour, row by row."""
     out, margin = _first_violation_compiled(
         np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(t_s, dtype=np.float64),
         np.ascontiguousarray(stop, dtype=np.int64), time_grid, origin[0], origin[1], origin[2],
-        clear_grid, np.ascontiguousarray(occupied, dtype=np.bool_), clear_origin[0], clear_origin[1],
+        clear_grid, edge[0], edge[1], clear_origin[0], clear_origin[1],
         clear_origin[2], float(radius_m), float(inv_speed),
     )
     return out, margin
@@ -652,7 +668,8 @@ def speed_bound(
 
 def assess(
     starts: np.ndarray, firsts: np.ndarray, schedule: tuple[np.ndarray, int, int, float, float, float, np.ndarray],
-    field: tuple[np.ndarray, tuple[float, float, float]], walls: tuple[np.ndarray, np.ndarray, tuple[float, float, float]],
+    field: tuple[np.ndarray, tuple[float, float, float]],
+    walls: tuple[np.ndarray, tuple[np.ndarray, np.ndarray], tuple[float, float, float]],
     radius_m: float, inv_speed: float, robot: tuple[float, float, float, float], levels: tuple[np.ndarray, float, int, np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """``contingency``, ``first_violation`` and ``speed_bound`` of one planning tick in one compiled call.
@@ -662,7 +679,8 @@ def assess(
         schedule: ``(hold_steps, k, substeps, tau_s, brake_step_mps, turn_step_radps, t_s)`` of
             the candidates' contingencies (``contingency``'s arguments, ``t_s`` its rows' times).
         field: the field's ``time_s`` and ``(x0, y0, resolution)``.
-        walls: the map's ``clearance_m``, ``occupied`` and ``(x0, y0, resolution)``.
+        walls: the map's ``clearance_m``, ``(edge_start, edge_cols)`` (``MapClearance``) and
+            ``(x0, y0, resolution)``.
         radius_m: the robot's radius in the wall check (with the margin) [m].
         inv_speed: 1 / the hidden speed bound [s/m].
         robot: ``(x, y, theta, omega)`` of the robot, for the speed bound.
@@ -673,12 +691,13 @@ def assess(
     """
     hold_steps, k, substeps, tau, brake_step, turn_step, t_s = schedule
     time_grid, origin = field
-    clear_grid, occupied, corigin = walls
+    clear_grid, edge, corigin = walls
     levels_v, tick_s, k_levels, t_levels = levels
     out, stop, admissible, first, margin, v_bound = _assess_compiled(
         np.ascontiguousarray(starts, dtype=np.float64), np.ascontiguousarray(firsts, dtype=np.float64),
         hold_steps, int(k), int(substeps), float(tau), float(brake_step), float(turn_step), t_s,
-        time_grid, origin[0], origin[1], origin[2], clear_grid, occupied, corigin[0], corigin[1], corigin[2],
+        time_grid, origin[0], origin[1], origin[2], clear_grid, edge[0], edge[1], corigin[0], corigin[1],
+        corigin[2],
         float(radius_m), float(inv_speed), np.array(robot, dtype=np.float64), levels_v, float(tick_s), int(k_levels),
         t_levels,
     )
@@ -686,14 +705,16 @@ def assess(
 
 
 def wall_hits(
-    from_W: np.ndarray, to_W: np.ndarray, need_m: np.ndarray, clear_grid: np.ndarray, occupied: np.ndarray,
+    from_W: np.ndarray, to_W: np.ndarray, need_m: np.ndarray, clear_grid: np.ndarray,
+    edge: tuple[np.ndarray, np.ndarray],
     clear_origin: tuple[float, float, float],
 ) -> np.ndarray:
-    """The compiled form of ``planner.failsafe.wall_hits_reference``: ``(N,)`` bool."""
+    """The compiled form of ``planner.failsafe.wall_hits_reference``: ``(N,)`` bool (``edge``:
+    ``(MapClearance.edge_start, MapClearance.edge_cols)``)."""
     a = np.ascontiguousarray(from_W, dtype=np.float64).reshape(-1, 2)
     b = np.ascontiguousarray(to_W, dtype=np.float64).reshape(-1, 2)
     need = np.ascontiguousarray(need_m, dtype=np.float64).reshape(-1)
-    out: np.ndarray = _wall_hits_compiled(a, b, need, clear_grid, np.ascontiguousarray(occupied, dtype=np.bool_),
+    out: np.ndarray = _wall_hits_compiled(a, b, need, clear_grid, edge[0], edge[1],
                                           clear_origin[0], clear_origin[1], clear_origin[2])
     return out
 
@@ -713,10 +734,11 @@ def warm_up() -> None:
     for shared in (t8, holds, levels):
         shared.flags.writeable = False
     speed_bound((0.0, 0.0, 0.0, 0.0), levels, 0.1, holds, 8, 2, 0.05, 0.1, 0.2, t8, grid, (0.0, 0.0, 1.0), 1.0)
+    edge = (np.array([0, 1, 2, 3]), np.array([0, 1, 2]))
     assess(np.zeros((1, 5)), np.ones((1, 5)), (holds, 8, 2, 0.05, 0.1, 0.2, t8), (grid, (0.0, 0.0, 1.0)),
-           (grid, np.eye(3, dtype=bool), (0.0, 0.0, 1.0)), 0.3, 1.0, (0.0, 0.0, 0.0, 0.0), (levels, 0.1, 8, t8))
+           (grid, edge, (0.0, 0.0, 1.0)), 0.3, 1.0, (0.0, 0.0, 0.0, 0.0), (levels, 0.1, 8, t8))
     occupied = np.zeros((4, 4), dtype=bool)
     travel_time_layers(occupied, occupied, (0, 2, 0, 2), 1, (0.0, 0.0, 0.1), np.zeros((1, 2)), np.ones(1), 2, 1.0,
                        (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)), (0.1, 0.14), 1.0, 0.1, 0.5, 1.5)
     first_violation(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
-                    grid, np.eye(3, dtype=bool), (0.0, 0.0, 1.0), 0.0, 1.0)
+                    grid, edge, (0.0, 0.0, 1.0), 0.0, 1.0)

@@ -208,3 +208,40 @@ def test_driving_along_a_wall_a_centimetre_clear_is_admitted_and_turning_into_it
         _observation(res, BLOCK, RobotState(x, 5.0, math.pi / 2 - math.radians(5.0), 1.0, 0.0)), Command(1.0, 0.0), limits
     )
     assert not into.admissible
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_compiled_wall_check_scans_the_edge_squares_only_and_agrees_with_the_reference(seed: int) -> None:
+    """The compiled check looks at the occupied squares with a free side neighbour (and the square
+    a row starts in); on clutter (single cells, pillars with holes, thin and thick walls, cells on
+    the map's edge) and segments everywhere, in and out of walls, it gives the reference's answers."""
+    rng = np.random.default_rng(seed)
+    res = 0.05
+    n = 120
+    occupied = rng.random((n, n)) < 0.01  # single cells
+    for _ in range(12):  # blocks of random size, some with holes
+        r, c = (int(v) for v in rng.integers(0, n - 10, 2))
+        h, w = (int(v) for v in rng.integers(1, 12, 2))
+        occupied[r : r + h, c : c + w] = True
+        if h > 4 and w > 4 and rng.random() < 0.5:
+            occupied[r + 2 : r + h - 2, c + 2 : c + w - 2] = False
+    occupied[:, :3] = True  # a wall on the map's edge
+    grid = GridSpec(ORIGIN[0], ORIGIN[1], res, n, n)
+    obs = Observation(time_s=0.0, robot=RobotState(1.0, 1.0, 0.0), goal_W=None, tracks=(), grid=grid,
+                      static_occupied=occupied, visible=np.ones((n, n), dtype=bool))
+    clearance = MapClearance.of(obs)
+    inner = occupied & ~clearance.edge
+    assert inner.any() and clearance.edge.any()
+    # An edge cell is occupied with a free (or off-map) side neighbour; every other occupied cell has none.
+    padded = np.pad(occupied, 1, constant_values=False)
+    sides = padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:]
+    np.testing.assert_array_equal(clearance.edge, occupied & ~sides)
+    a = rng.uniform(-0.2, n * res + 0.2, (3000, 2))
+    angle = rng.uniform(-math.pi, math.pi, len(a))
+    b = a + rng.uniform(0.0, 0.1, len(a))[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
+    need = RADIUS * rng.uniform(0.1, 1.2, len(a))
+    ref = wall_hits_reference(clearance, a, b, need)
+    with kernels.backend("numba"):
+        fast = wall_hits(clearance, a, b, need)
+    np.testing.assert_array_equal(ref, fast)
+    assert 0.1 < ref.mean() < 0.9
