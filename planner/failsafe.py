@@ -267,9 +267,13 @@ def _fine_window(obs: Observation, centre_W: np.ndarray | tuple[float, float], h
     and aligned to ``block`` cells (the last block may reach past the map's edge)."""
     g = obs.grid
     centre = np.asarray(centre_W, dtype=float)
-    # GridSpec.world_to_cell's arithmetic on two scalars.
-    col = math.floor((float(centre[0]) - g.origin_x_m) / g.resolution_m)
-    row = math.floor((float(centre[1]) - g.origin_y_m) / g.resolution_m)
+    x, y = float(centre[0]), float(centre[1])
+    if math.isfinite(x) and math.isfinite(y):  # GridSpec.world_to_cell's arithmetic on two scalars
+        col = math.floor((x - g.origin_x_m) / g.resolution_m)
+        row = math.floor((y - g.origin_y_m) / g.resolution_m)
+    else:  # as world_to_cell casts it (no exception in the governor's call)
+        row_a, col_a = g.world_to_cell(centre)
+        row, col = int(row_a), int(col_a)
     half = int(math.ceil(half_m / g.resolution_m))
     r0 = max(0, (int(row) - half) // block * block)
     c0 = max(0, (int(col) - half) // block * block)
