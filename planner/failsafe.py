@@ -43,7 +43,7 @@ Typical use by a governor (one ``EmergenceMemory`` per episode)::
         stored = verdict.contingency  # run stored.command_at(now, tick) if a later one fails
 
 The grid field is a lower bound of the true T (tested on analytic cases in
-tests/planner/test_failsafe.py): distances are 8-connected Dijkstra path lengths on a
+tests/planner/test_failsafe.py): distances are 8-connected shortest path lengths on a
 ``failsafe_resolution_m`` grid with every step scaled by cos(pi/8) (so a grid path is never
 longer than the straight segment between its cells' centres), a person passes any cell
 holding one free map cell (a point, not a disc: shorter paths than a body can take), free
@@ -56,6 +56,7 @@ beyond what the longest contingency can use are not computed (T = inf there).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Sequence
@@ -91,6 +92,7 @@ __all__ = [
     "first_step",
     "row_segments",
     "speed_bound_mps",
+    "speed_bound_mps_reference",
     "travel_time_field",
     "wall_hits",
     "wall_hits_reference",
@@ -260,11 +262,18 @@ class EmergenceMemory:
         return np.array([self._position[tid] for tid in keep]).reshape(-1, 2)
 
 
-def _fine_window(obs: Observation, centre_W: np.ndarray, half_m: float, block: int) -> tuple[int, int, int, int]:
+def _fine_window(obs: Observation, centre_W: np.ndarray | tuple[float, float], half_m: float, block: int) -> tuple[int, int, int, int]:
     """Fine-cell index ranges ``(r0, r1, c0, c1)`` of a window around ``centre_W``, cut to the map
     and aligned to ``block`` cells (the last block may reach past the map's edge)."""
     g = obs.grid
-    row, col = g.world_to_cell(np.asarray(centre_W, dtype=float))
+    centre = np.asarray(centre_W, dtype=float)
+    x, y = float(centre[0]), float(centre[1])
+    if math.isfinite(x) and math.isfinite(y):  # GridSpec.world_to_cell's arithmetic on two scalars
+        col = math.floor((x - g.origin_x_m) / g.resolution_m)
+        row = math.floor((y - g.origin_y_m) / g.resolution_m)
+    else:  # as world_to_cell casts it (no exception in the governor's call)
+        row_a, col_a = g.world_to_cell(centre)
+        row, col = int(row_a), int(col_a)
     half = int(math.ceil(half_m / g.resolution_m))
     r0 = max(0, (int(row) - half) // block * block)
     c0 = max(0, (int(col) - half) // block * block)
@@ -368,7 +377,7 @@ def coarse_layers_reference(
 def geodesic_distance(
     passable: np.ndarray, sources: np.ndarray, step_m: float, diagonal_m: float, cap_m: float
 ) -> np.ndarray:
-    """``geodesic_distance_reference``'s distances, by a compiled Dijkstra on the fast path."""
+    """``geodesic_distance_reference``'s distances, by compiled row sweeps (or Dijkstra) on the fast path."""
     if kernels.numba is None or not kernels.compiled():
         return geodesic_distance_reference(passable, sources, step_m, diagonal_m, cap_m)
     return fast.geodesic_distance(passable, sources, step_m, diagonal_m, cap_m)
@@ -403,11 +412,28 @@ def travel_time_field(
     g = obs.grid
     block = max(1, int(round(limits.resolution_m / g.resolution_m)))
     res = block * g.resolution_m
-    centre = obs.robot.position_W if centre_W is None else np.asarray(centre_W, dtype=float)
+    centre = (obs.robot.x_m, obs.robot.y_m) if centre_W is None else np.asarray(centre_W, dtype=float)
     r0, r1, c0, c1 = _fine_window(obs, centre, limits.reach_m + limits.cap_m + res, block)
     # Sources, on the map's cells: a disc of the person's radius holds no blocked cell centre.
     # Snapping a true source to its cell's centre moves it by half a cell diagonal, hence the threshold.
     pad = int(math.ceil(limits.human_radius_m / g.resolution_m)) + 1
+    threshold = max(0.0, limits.human_radius_m / g.resolution_m - math.sqrt(0.5))
+    grid = GridSpec(g.origin_x_m + c0 * g.resolution_m, g.origin_y_m + r0 * g.resolution_m, res,
+                    (r1 - r0) // block, (c1 - c0) // block)
+    step = GRID_STEP_SCALE * res
+    if kernels.numba is not None and kernels.compiled():
+        # The same cells and sums in one compiled call (the numpy path below is its reference).
+        if emerged_W is not None and len(emerged_W):
+            emerged = grid.world_to_cell(np.asarray(emerged_W, dtype=float).reshape(-1, 2))
+        else:
+            emerged = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+        centres = np.array([t.position_W for t in obs.tracks], dtype=float).reshape(-1, 2)
+        time_s, sources = fast.travel_time_layers(
+            obs.static_occupied, obs.visible, (r0, r1, c0, c1), pad, (g.origin_x_m, g.origin_y_m, g.resolution_m),
+            centres, np.array([t.radius_m for t in obs.tracks], dtype=float), block, threshold * threshold, emerged,
+            (step, math.sqrt(2.0) * step), limits.cap_m, limits.offset_m, limits.contact_m, limits.speed_bound_mps,
+        )
+        return TravelTimeField(grid=grid, time_s=time_s, sources=sources, cap_s=limits.longest_contingency_s)
     occupied = np.asarray(obs.static_occupied, dtype=bool)
     visible = np.asarray(obs.visible, dtype=bool)
     occ_pad = _crop(occupied, r0 - pad, r1 + pad, c0 - pad, c1 + pad, outside=False)
@@ -415,7 +441,6 @@ def travel_time_field(
     pad_grid = GridSpec(g.origin_x_m + (c0 - pad) * g.resolution_m, g.origin_y_m + (r0 - pad) * g.resolution_m,
                         g.resolution_m, r1 - r0 + 2 * pad, c1 - c0 + 2 * pad)
     blocked |= _body_cells(obs.tracks, pad_grid)
-    threshold = max(0.0, limits.human_radius_m / g.resolution_m - math.sqrt(0.5))
     free_fine = np.ascontiguousarray(~occ_pad[pad:-pad, pad:-pad])
     # Anyone may stand beyond the map where its edge is not seen: those free edge cells are
     # sources (a lower bound of any path from outside, which has to cross them). Beyond a seen
@@ -426,13 +451,11 @@ def travel_time_field(
     border &= ~_crop(visible, r0, r1, c0, c1, outside=False)
     sources, passable = coarse_layers(blocked, free_fine, border, pad, block, threshold * threshold)
     rows, cols = sources.shape
-    grid = GridSpec(g.origin_x_m + c0 * g.resolution_m, g.origin_y_m + r0 * g.resolution_m, res, rows, cols)
     if emerged_W is not None and len(emerged_W):
         er, ec = grid.world_to_cell(np.asarray(emerged_W, dtype=float).reshape(-1, 2))
         inside = (er >= 0) & (er < rows) & (ec >= 0) & (ec < cols)
         sources[er[inside], ec[inside]] = True
         passable[er[inside], ec[inside]] = True
-    step = GRID_STEP_SCALE * res
     dist = geodesic_distance(passable, sources, step, math.sqrt(2.0) * step, limits.cap_m)
     time_s = np.maximum(0.0, dist - limits.offset_m - limits.contact_m) / limits.speed_bound_mps
     return TravelTimeField(grid=grid, time_s=time_s, sources=sources & passable, cap_s=limits.longest_contingency_s)
@@ -513,14 +536,47 @@ def contingency_paths(starts: np.ndarray, firsts: np.ndarray, limits: FailsafeLi
     """
     starts = np.asarray(starts, dtype=float).reshape(-1, 5)
     firsts = np.asarray(firsts, dtype=float).reshape(-1, 5)
+    tau, delays, hold_steps, k = _schedule(limits, float(np.max(np.abs(firsts[:, V]), initial=0.0)))
+    states, stop = _contingency(starts, firsts, hold_steps, k, tau, limits.motion)
+    return ContingencyPaths(states=states, t_s=tau * np.arange(k), stop=stop, delays_s=delays)
+
+
+def _schedule(limits: FailsafeLimits, v_top_mps: float) -> tuple[float, np.ndarray, np.ndarray, int]:
+    """The contingencies' rows: ``(tau, delays, hold_steps, k)``, the row spacing [s], the brake
+    delays [s], the rows each delay holds the command and the rows of a path braking from
+    ``v_top_mps`` (the arrays are shared: read only)."""
+    tau, delays, hold_steps, most = _delays(limits)
+    v_top = max(v_top_mps, 1e-9)
+    brake_steps = int(math.ceil(v_top / (limits.motion.a_brake_mps2 * tau) + 1e-9)) + 1
+    return tau, delays, hold_steps, SUBSTEPS + most + brake_steps + 1
+
+
+@functools.lru_cache(maxsize=64)
+def _delays(limits: FailsafeLimits) -> tuple[float, np.ndarray, np.ndarray, int]:
+    """``(tau, delays, hold_steps, max(hold_steps))`` of ``_schedule``, once per limits."""
     tau = limits.tick_s / SUBSTEPS
     delays = np.array([0.0] if limits.latency_s <= 0.0 else [0.0, limits.latency_s])
     hold_steps = np.array([int(math.ceil(d / tau - 1e-9)) for d in delays], dtype=np.int64)
-    v_top = max(float(np.max(np.abs(firsts[:, V]), initial=0.0)), 1e-9)
-    brake_steps = int(math.ceil(v_top / (limits.motion.a_brake_mps2 * tau) + 1e-9)) + 1
-    k = SUBSTEPS + int(hold_steps.max()) + brake_steps + 1
-    states, stop = _contingency(starts, firsts, hold_steps, k, tau, limits.motion)
-    return ContingencyPaths(states=states, t_s=tau * np.arange(k), stop=stop, delays_s=delays)
+    delays.flags.writeable = False
+    hold_steps.flags.writeable = False
+    return tau, delays, hold_steps, int(hold_steps.max())
+
+
+@functools.lru_cache(maxsize=256)
+def _row_times(tau_s: float, k: int) -> np.ndarray:
+    """``tau_s * arange(k)`` [s], read only, once per schedule."""
+    t_s = tau_s * np.arange(k)
+    t_s.flags.writeable = False
+    return t_s
+
+
+@functools.lru_cache(maxsize=64)
+def _speed_levels(limits: FailsafeLimits, levels: int) -> tuple[np.ndarray, int, np.ndarray]:
+    """``speed_bound_mps``'s speeds, and the rows and their times of their contingencies, once per limits."""
+    v = np.linspace(0.0, limits.motion.v_max_mps, levels)
+    v.flags.writeable = False
+    tau, _, _, k = _schedule(limits, float(np.max(np.abs(v))))
+    return v, k, _row_times(tau, k)
 
 
 def _contingency(
@@ -558,29 +614,44 @@ class MapClearance:
     centre to the nearest occupied one (only used to skip rows far from any wall).
 
     Attributes:
-        grid: geometry of both layers.
+        grid: geometry of the layers.
         clearance_m: ``(rows, cols)`` [m] distance between cell centres to the nearest occupied
-            cell (inf without any).
+            cell (inf without any; 0 on an occupied cell).
         occupied: ``(rows, cols)`` bool, the cells whose squares are obstacles (off the map: free).
+        edge: ``(rows, cols)`` bool, the occupied cells with a free side neighbour (or one off
+            the map): the union of the occupied squares is nearest a point outside it at one of
+            these, so the compiled wall check scans only them (and the cell a row starts in).
+        edge_start, edge_cols: ``edge`` row by row: the columns of row i's edge cells are
+            ``edge_cols[edge_start[i]:edge_start[i + 1]]``, ascending.
     """
 
     grid: GridSpec
     clearance_m: np.ndarray
     occupied: np.ndarray
+    edge: np.ndarray
+    edge_start: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
+    edge_cols: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        rows, cols = np.nonzero(self.edge)
+        object.__setattr__(self, "edge_cols", np.ascontiguousarray(cols, dtype=np.int64))
+        start = np.searchsorted(rows, np.arange(self.edge.shape[0] + 1)).astype(np.int64)
+        object.__setattr__(self, "edge_start", start)
 
     @staticmethod
     def of(obs: Observation) -> MapClearance:
         """The clearance of ``obs.static_occupied`` (scipy's exact transform)."""
         occupied = np.ascontiguousarray(obs.static_occupied, dtype=bool)
         if not occupied.any():
-            return MapClearance(obs.grid, np.full(occupied.shape, np.inf), occupied)
+            return MapClearance(obs.grid, np.full(occupied.shape, np.inf), occupied, occupied.copy())
         clearance = np.asarray(ndimage.distance_transform_edt(~occupied, sampling=obs.grid.resolution_m), dtype=float)
-        return MapClearance(obs.grid, clearance, occupied)
+        return MapClearance(obs.grid, clearance, occupied, _edge_cells(occupied))
 
     @staticmethod
     def none() -> MapClearance:
         """No walls anywhere."""
-        return MapClearance(GridSpec(0.0, 0.0, 1.0, 1, 1), np.full((1, 1), np.inf), np.zeros((1, 1), dtype=bool))
+        empty = np.zeros((1, 1), dtype=bool)
+        return MapClearance(GridSpec(0.0, 0.0, 1.0, 1, 1), np.full((1, 1), np.inf), empty, empty)
 
     def at(self, xy_W: np.ndarray) -> np.ndarray:
         """Clearance at points ``(..., 2)`` [m] (inf off the map)."""
@@ -589,6 +660,13 @@ class MapClearance:
         out = np.full(row.shape, np.inf)
         out[inside] = self.clearance_m[row[inside], col[inside]]
         return out
+
+
+def _edge_cells(occupied: np.ndarray) -> np.ndarray:
+    """``(rows, cols)`` bool: occupied cells with a side neighbour that is free or off the map."""
+    inner = np.zeros(occupied.shape, dtype=bool)
+    inner[1:-1, 1:-1] = occupied[:-2, 1:-1] & occupied[2:, 1:-1] & occupied[1:-1, :-2] & occupied[1:-1, 2:]
+    return np.ascontiguousarray(occupied & ~inner)
 
 
 def _box_distance(x: np.ndarray | float, y: np.ndarray | float, x0: np.ndarray, y0: np.ndarray, size: float) -> np.ndarray:
@@ -664,7 +742,7 @@ def wall_hits(clearance: MapClearance, from_W: np.ndarray, to_W: np.ndarray, nee
     """``wall_hits_reference``'s answer, compiled on the fast path."""
     if kernels.compiled():
         g = clearance.grid
-        return fast.wall_hits(from_W, to_W, need_m, clearance.clearance_m, clearance.occupied,
+        return fast.wall_hits(from_W, to_W, need_m, clearance.clearance_m, (clearance.edge_start, clearance.edge_cols),
                               (g.origin_x_m, g.origin_y_m, g.resolution_m))
     return wall_hits_reference(clearance, from_W, to_W, need_m)
 
@@ -718,7 +796,7 @@ def _first_violation(
         return fast.first_violation(
             paths.states.reshape(m * p, -1, 5), paths.t_s, paths.stop.reshape(-1),
             field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m),
-            clearance.clearance_m, clearance.occupied, (c.origin_x_m, c.origin_y_m, c.resolution_m), radius_m,
+            clearance.clearance_m, (clearance.edge_start, clearance.edge_cols), (c.origin_x_m, c.origin_y_m, c.resolution_m), radius_m,
             1.0 / speed_mps,
         )
     return _first_violation_numpy(field, paths, clearance, radius_m, speed_mps)
@@ -871,7 +949,23 @@ def check_motion(
 def speed_bound_mps(field: TravelTimeField, robot: RobotState, limits: FailsafeLimits, levels: int = 16) -> float:
     """``failsafe_v_bound_mps``: the highest speed v of ``levels`` in ``[0, v_max]`` such that the
     robot, at its pose and turn rate moving at v for a tick, then braking (after 0 and after the
-    latency), keeps ahead of every hidden person (walls not considered); 0 when none does."""
+    latency), keeps ahead of every hidden person (walls not considered); 0 when none does.
+    Compiled on the fast path (``speed_bound_mps_reference``: the numpy reference)."""
+    if not kernels.compiled():
+        return speed_bound_mps_reference(field, robot, limits, levels)
+    v, k, t_s = _speed_levels(limits, levels)
+    tau, _, hold_steps, _ = _delays(limits)
+    g = field.grid
+    motion = limits.motion
+    return fast.speed_bound(
+        (robot.x_m, robot.y_m, robot.theta_rad, robot.omega_radps), v, limits.tick_s, hold_steps, k, SUBSTEPS, tau,
+        motion.a_brake_mps2 * tau, motion.omega_acc_max_radps2 * tau, t_s, field.time_s,
+        (g.origin_x_m, g.origin_y_m, g.resolution_m), 1.0 / limits.speed_bound_mps,
+    )
+
+
+def speed_bound_mps_reference(field: TravelTimeField, robot: RobotState, limits: FailsafeLimits, levels: int = 16) -> float:
+    """``speed_bound_mps`` by the numpy paths: ``contingency_paths`` and ``check_paths`` without walls."""
     v = np.linspace(0.0, limits.motion.v_max_mps, levels)
     start = np.tile([robot.x_m, robot.y_m, robot.theta_rad, 0.0, robot.omega_radps], (levels, 1))
     start[:, V] = v
@@ -879,6 +973,28 @@ def speed_bound_mps(field: TravelTimeField, robot: RobotState, limits: FailsafeL
     paths = contingency_paths(start, first, limits)
     ok = check_paths(field, paths, MapClearance.none(), limits).admissible
     return float(v[ok].max()) if ok.any() else 0.0
+
+
+def _assess_compiled(
+    field: TravelTimeField, starts: np.ndarray, firsts: np.ndarray, clearance: MapClearance, limits: FailsafeLimits,
+    robot: RobotState,
+) -> tuple[ContingencyPaths, Verdict, float]:
+    """``contingency_paths``, ``check_paths`` and ``speed_bound_mps`` of one tick in one compiled call
+    (the same rows, verdicts and bound: ``Failsafe.assess`` runs those three on the numpy path)."""
+    motion = limits.motion
+    tau, delays, hold_steps, k = _schedule(limits, float(np.max(np.abs(firsts[:, V]), initial=0.0)))
+    t_s = _row_times(tau, k)
+    levels_v, k_levels, t_levels = _speed_levels(limits, 16)
+    g, c = field.grid, clearance.grid
+    states, stop, admissible, first, margin, v_bound = fast.assess(
+        starts, firsts, (hold_steps, k, SUBSTEPS, tau, motion.a_brake_mps2 * tau, motion.omega_acc_max_radps2 * tau, t_s),
+        (field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m)),
+        (clearance.clearance_m, (clearance.edge_start, clearance.edge_cols), (c.origin_x_m, c.origin_y_m, c.resolution_m)),
+        limits.robot_radius_m + WALL_MARGIN_M, 1.0 / limits.speed_bound_mps,
+        (robot.x_m, robot.y_m, robot.theta_rad, robot.omega_radps), (levels_v, limits.tick_s, k_levels, t_levels),
+    )
+    paths = ContingencyPaths(states=states, t_s=t_s, stop=stop, delays_s=delays)
+    return paths, Verdict(admissible=admissible, first_violation=first, margin_s=margin), v_bound
 
 
 @dataclass(frozen=True)
@@ -974,9 +1090,12 @@ class Failsafe:
         """
         t0 = time.thread_time_ns()
         reps = states[representative]
-        paths = contingency_paths(reps[:, 0], reps[:, 1], limits)
-        verdict = check_paths(field, paths, self.clearance(obs), limits)
-        v_bound = speed_bound_mps(field, obs.robot, limits)
+        if kernels.compiled():
+            paths, verdict, v_bound = _assess_compiled(field, reps[:, 0], reps[:, 1], self.clearance(obs), limits, obs.robot)
+        else:
+            paths = contingency_paths(reps[:, 0], reps[:, 1], limits)
+            verdict = check_paths(field, paths, self.clearance(obs), limits)
+            v_bound = speed_bound_mps(field, obs.robot, limits)
         check_ms = (time.thread_time_ns() - t0) / 1e6
         timed_out = params.failsafe_budget_ms > 0.0 and field_ms + check_ms > params.failsafe_budget_ms
         admissible = verdict.admissible[group] & (not timed_out)
