@@ -1,0 +1,31 @@
+"""``experiments.socnav_trace``: a socnav episode re-run tick by tick, each contact with what led to it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from experiments.socnav_trace import contact_lines, report, trace_episode
+
+
+def _pop_in_scene(tmp_path: Path) -> Path:
+    """Person 1 (the robot's) walks 6.6 m along y = 0; person 9 appears standing 1.2 m ahead at 0.8 s."""
+    rows = [f"{k * 10} 1 {k * 0.3:.3f} 0.0" for k in range(23)]
+    rows += [f"{(k + 2) * 10} 9 1.2 0.0" for k in range(10)]
+    path = tmp_path / "pop_in.txt"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_a_person_appearing_on_the_robot_is_traced_as_an_at_fault_pop_in(tmp_path: Path) -> None:
+    trace, metrics = trace_episode(str(_pop_in_scene(tmp_path)), 1)
+    # The trace re-runs the episode as socnav does: the same outcome and contact counts.
+    assert metrics["outcome"] == "collision" and metrics["at_fault_contacts"] == 1
+    assert len(trace.ticks) == metrics["ticks"]
+    assert [(c["id"], c["kind"]) for c in trace.contacts] == [(9, "at_fault")]
+    (line,) = contact_lines(trace, metrics)
+    # Nobody was there before 0.8 s: one tick present and seen, the robot braking from it on.
+    assert (line["present_ticks"], line["seen_ticks"], line["stop_sent"]) == (1, 1, True)
+    assert line["v_at_appear"] > 1.0 and line["gap_at_appear_m"] < 0.05
+    assert all(9 not in row["near"] for row in trace.ticks[:8])
+    text = report(trace, metrics, window_s=1.0)
+    assert text[0].startswith("outcome collision") and text[1].startswith("-- contact at_fault with 9")
