@@ -22,13 +22,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from experiments.sweeps.failsafe_summary import (
-    BOUND_MPS,
-    Case,
-    paired_time_ratio,
-    read_rows,
-    read_store,
-)
+from experiments.sweeps.failsafe_summary import BOUND_MPS, Case, paired_time_ratio, read_any
 from experiments.sweeps.measures import emergence_stack, three_way
 from experiments.sweeps.stats import Interval, Row
 from experiments.sweeps.summary import R6_BOUND_SWEEP_RULE
@@ -159,11 +153,7 @@ def main(argv: Sequence[str]) -> int:
     if not args:
         print(__doc__, file=sys.stderr)
         return 2
-    rows: list[Row] = []
-    for arg in args:
-        path = Path(arg)
-        rows += read_store(path) if path.is_dir() else read_rows([path])
-    lines = bound_lines(rows)
+    lines = bound_lines(read_any(args))
     print(render(lines), end="")
     if target is not None:
         plot(lines, target)

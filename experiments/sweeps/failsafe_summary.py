@@ -177,15 +177,20 @@ def read_store(folder: Path) -> list[Row]:
     return rows
 
 
+def read_any(args: Sequence[str]) -> list[Row]:
+    """The rows of each argument: a sweep's CSV file, or a folder read as its episode store."""
+    rows: list[Row] = []
+    for arg in args:
+        path = Path(arg)
+        rows += read_store(path) if path.is_dir() else read_rows([path])
+    return rows
+
+
 def main(argv: Sequence[str]) -> int:
     if not argv:
         print(__doc__, file=sys.stderr)
         return 2
-    rows: list[Row] = []
-    for arg in argv:
-        path = Path(arg)
-        rows += read_store(path) if path.is_dir() else read_rows([path])
-    print(render(rows), end="")
+    print(render(read_any(argv)), end="")
     return 0
 
 
