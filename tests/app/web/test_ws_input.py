@@ -14,7 +14,7 @@ import math
 import os
 import socket
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -249,10 +249,13 @@ def guarded_viz(tmp_path: Path) -> Iterator[tuple[Any, Runtime]]:
         runtime.stop()
 
 
-def move_slider(viz: Any, value: float, host: str = "127.0.0.1", **connect: Any) -> None:
+def move_slider(viz: Any, value: float, host: str = "127.0.0.1", until: Callable[[], bool] | None = None,
+                **connect: Any) -> None:
     """What the issue's attacker did: a viser GUI update for alpha_peek, sent over the viser socket.
 
-    viser counts a client as connected once it reports its camera, so that comes first.
+    viser counts a client as connected once it reports its camera, so that comes first. With
+    ``until``, the socket stays open until it holds (at most 10 s): viser runs the slider's
+    callback on its thread pool, and a client that leaves first may take its update with it.
     """
     import msgspec
     import viser
@@ -269,7 +272,10 @@ def move_slider(viz: Any, value: float, host: str = "127.0.0.1", **connect: Any)
         ws.recv(timeout=5.0)
         ws.send(msgspec.msgpack.encode(camera))
         ws.send(msgspec.msgpack.encode(update))
-        time.sleep(0.3)  # let viser's thread pool run the callback before closing
+        if until is None:
+            time.sleep(0.3)  # let viser's thread pool run the callback before closing
+        else:
+            wait_for(until, timeout_s=10.0)
 
 
 def test_viser_refuses_other_origins_and_tokenless_sockets(guarded_viz: tuple[Any, Runtime]) -> None:
@@ -292,8 +298,8 @@ def test_viser_refuses_other_origins_and_tokenless_sockets(guarded_viz: tuple[An
     assert runtime.params()["alpha_peek"] == alpha
     assert viz.gate.refused == {403: 2, 401: 2, 421: 1}
     # the same message from the signed-in viewer's own page moves the slider: the attack was real
-    move_slider(viz, 0.9, origin=f"http://127.0.0.1:{viz.port}", additional_headers=cookie)
-    wait_for(lambda: runtime.params()["alpha_peek"] == pytest.approx(0.9))
+    move_slider(viz, 0.9, origin=f"http://127.0.0.1:{viz.port}", additional_headers=cookie,
+                until=lambda: runtime.params()["alpha_peek"] == pytest.approx(0.9))
 
 
 def test_viser_page_signs_in_and_serves_without_the_token(guarded_viz: tuple[Any, Runtime]) -> None:
@@ -315,8 +321,8 @@ def test_viser_refuses_other_origins_without_a_token_too(viz: Any) -> None:
         move_slider(viz, 1.0, origin="http://evil.com")
     assert info.value.response.status_code == 403
     assert viz.runtime.params()["alpha_peek"] == alpha
-    move_slider(viz, 0.8)  # a local script without a browser Origin is a loopback client
-    wait_for(lambda: viz.runtime.params()["alpha_peek"] == pytest.approx(0.8))
+    # a local script without a browser Origin is a loopback client
+    move_slider(viz, 0.8, until=lambda: viz.runtime.params()["alpha_peek"] == pytest.approx(0.8))
 
 
 def test_the_app_starts_the_gated_viser_view_in_its_lifespan(tmp_path: Path) -> None:
