@@ -9,7 +9,7 @@ is the fail-safe's bound on hidden space alone:
 Peek as shipped and blind raw drive each; the figure shows the robot's speed and, as
 shipped, ``failsafe_v_bound_mps`` against the distance along the hallway::
 
-    python -m experiments.price_trace --out docs/figures/failsafe-price.png [--lead-speed 1.0] [--seed 0]
+    python -m experiments.price_trace --out docs/figures/failsafe-price.png [--lead-speed 1.0] [--seed 0] [--table]
 
 It prints each run's time to goal and the ratio (peek as shipped over blind raw).
 """
@@ -54,9 +54,18 @@ class Trace:
     time_to_goal_s: float | None
 
 
+#: The slow walker's speeds of ``--table`` [m/s].
+TABLE_LEAD_SPEEDS_MPS = (0.5, 1.0, 1.5)
+
+
+def empty(name: str, seed: int) -> Scenario:
+    """The scene ``name`` with nobody in it (its walls, doors and rooms stay)."""
+    return dataclasses.replace(make_scenario(name, seed=seed, density=0.0), placed=())
+
+
 def empty_doorways(seed: int) -> Scenario:
     """``doorways`` with nobody in it."""
-    return dataclasses.replace(make_scenario("doorways", seed=seed, density=0.0), placed=())
+    return empty("doorways", seed)
 
 
 def lead_only(seed: int, lead_speed_mps: float) -> Scenario:
@@ -115,7 +124,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="scene seed (below 1000: a tuning seed)")
     ap.add_argument("--lead-speed", type=float, default=1.0, help="the slow walker's speed [m/s]")
     ap.add_argument("--max-time", type=float, default=None, help="episode time limit [s] (default: the scene's)")
+    ap.add_argument("--table", action="store_true",
+                    help="also print the ratios of crossing and blind-corner emptied, and of the slow walker "
+                         "alone at 0.5, 1.0 and 1.5 m/s")
     args = ap.parse_args(argv)
+    if args.table:
+        extra = [(f"{name}, nobody in it", empty(name, args.seed)) for name in ("crossing", "blind-corner")]
+        extra += [(f"occluded-oncoming, the {v:g} m/s walker ahead only", lead_only(args.seed, v))
+                  for v in TABLE_LEAD_SPEEDS_MPS]
+        for title, scenario in extra:
+            runs = [trace(scenario, args.seed, raw=raw, max_time_s=args.max_time) for raw in (False, True)]
+            print(_line(title, runs))
     panels = []
     for title, scenario in (("doorways, nobody in it", empty_doorways(args.seed)),
                             (f"occluded-oncoming, the {args.lead_speed:g} m/s walker ahead only",
