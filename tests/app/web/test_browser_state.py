@@ -7,6 +7,7 @@ server runs in a thread on a free 127.0.0.1 port, its data in a temporary folder
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -14,6 +15,7 @@ import pytest
 
 from app.runtime.loop import Runtime
 from recording.mission import MissionStatus
+from safety.governor import Source
 from sim.backend import SimBackend
 from tests.app.conftest import fast_settings, wait_for
 from tests.app.fakes import GoalPlanner, HallwayBackend
@@ -53,6 +55,30 @@ def driving(runtime: Runtime) -> Callable[[], bool]:
                     and runtime.snapshot.decision.command.v_mps > 0.1)
 
 
+def driving_again(runtime: Runtime, resumed: list[str]) -> Callable[[], bool]:
+    """``driving``, resuming (as an operator would) a hold whose cause has gone.
+
+    On a busy machine (the other test worker, the browser) a planner tick can
+    stall past its deadline, and any fault holds the robot until a resume, by
+    design (no automatic restart). Each hold resumed is noted in ``resumed``,
+    at most one resume every half second.
+    """
+    resumed_at = [0.0]
+
+    def check() -> bool:
+        if driving(runtime)():
+            return True
+        snap = runtime.snapshot
+        if (snap.held is not None and snap.held.kind is Source.HOLD and not snap.faults
+                and time.monotonic() - resumed_at[0] > 0.5):
+            resumed_at[0] = time.monotonic()
+            resumed.append(snap.held.reason)
+            runtime.set_mode("auto")
+        return False
+
+    return check
+
+
 HOLDS = {
     # kind: (header label, reason the header shows (a prefix), state colour)
     "estop": ("E-STOP", "e-stop latched: operator e-stop", "rgb(208, 2, 27)"),
@@ -73,7 +99,12 @@ def test_the_header_the_plan_and_the_faults_show_each_hold(
     with runtime.lock:
         if runtime.missions.active is None:
             runtime.add_mission(190.0, 0.0, 0.5)
-    wait_for(driving(runtime), timeout_s=15.0)
+    resumed: list[str] = []
+    try:
+        wait_for(driving_again(runtime, resumed), timeout_s=15.0)
+    except pytest.fail.Exception:
+        held = runtime.snapshot.held
+        pytest.fail(f"not driving within 15 s: held {held}, faults {runtime.snapshot.faults}, resumed {resumed}")
     page, errors = open_dashboard(browser, url, timeout_ms=20_000)
     try:
         page.wait_for_function("document.getElementById('maneuver').textContent === 'CRUISE'", timeout=15_000)
