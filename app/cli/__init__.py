@@ -170,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--hidden-speed-bound", type=float, default=None, metavar="MPS",
                        help="the fail-safe's top speed of a hidden person, for planner and governor alike, "
                             "in every episode (default 1.5; a sweep of the bound runs one per value)")
+    sweep.add_argument("--set", action="append", default=None, metavar="NAME=VALUE",
+                       help="a planner parameter (PlannerParams) in every peek-family episode, e.g. "
+                            "c_failsafe_speed=50; repeatable; part of each episode's key and the files' names")
     sweep.add_argument("--miss-rates", default=None, metavar="R,R,..",
                        help="perception: the tracker arms' missed-detection rates (default 0,0.1,0.2,0.3,0.4; truth always runs)")
     _perception_options(sweep)

@@ -22,6 +22,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pydantic import ValidationError
+
 from experiments.episode import perception_from_args
 from experiments.errors import UsageError
 from experiments.highway import require_highway
@@ -177,6 +179,10 @@ def sweep(
             raise UsageError("--perception tracker runs in the peekpass simulator only")
         configs = [dataclasses.replace(c, perception=opts.perception) for c in configs]
         notes.append(f"Perception: the lidar tracker ({opts.perception}) instead of truth, in every episode.")
+    if opts.planner_overrides:
+        configs = with_planner_overrides(configs, opts.planner_overrides, figure_name)
+        notes.append("Planner overrides in every peek-family episode (the baselines take none): "
+                     + ", ".join(f"{name}={value:g}" for name, value in opts.planner_overrides) + ".")
     stack = "raw" if opts.raw or opts.env == "highway" else "shipped"
     configs = [dataclasses.replace(c, stack=stack) for c in configs]
     if opts.crowd_model is not None and opts.crowd_model != "social-force":
@@ -217,6 +223,8 @@ def sweep(
         stem += f"-limit{opts.walker_speed_limit_mps:g}"
     if opts.hidden_speed_bound_mps is not None:
         stem += f"-bound{opts.hidden_speed_bound_mps:g}"
+    for name, value in opts.planner_overrides:
+        stem += f"-{name}{value:g}"
     if opts.vary != "both":
         stem += f"-vary-{opts.vary}"
         notes.append(f"R1 moves the ratio 1/(c1 c3) with {opts.vary} alone (the other weight at its default).")
@@ -232,6 +240,72 @@ def sweep(
         PLOTTERS[figure_name](ok_rows, out.png)
     out.markdown.write_text(summary.render(figure, rows, out.png.name, notes))
     return out
+
+
+def with_planner_overrides(
+    configs: Sequence[EpisodeConfig], overrides: Sequence[tuple[str, float]], figure_name: str = ""
+) -> list[EpisodeConfig]:
+    """``configs`` with ``overrides`` added to every peek-family planner's parameters.
+
+    The overrides enter each episode's key, so they never reuse an episode run
+    without them; the baselines (other parameter sets) are left as they are.
+
+    Raises:
+        UsageError: a name the figure already sets per cell (e.g. R1's ``c1``, ``c3``).
+    """
+    out = []
+    for config in configs:
+        if not uses_predictor(config.planner):
+            out.append(config)
+            continue
+        params = config.params
+        clash = sorted(name for name, _ in overrides if name in params)
+        if clash:
+            raise UsageError(f"--set {', '.join(clash)}: figure {figure_name!r} sets it in its own cells")
+        params.update(overrides)
+        out.append(dataclasses.replace(config, planner_params=tuple(sorted(params.items()))))
+    return out
+
+
+#: Planner parameters ``--set`` refuses, with the flag that sets them for planner and stack alike.
+_SET_BY_FLAGS = {
+    "seed": "each episode's planner samples with the episode's seed (--first-seed, --seeds)",
+    "failsafe": "the fail-safe is on in the shipped stack and off with --raw",
+    "hidden_speed_bound_mps": "use --hidden-speed-bound (it sets the planner's and the governor's bound alike)",
+}
+
+
+def planner_overrides(texts: Sequence[str] | None) -> tuple[tuple[str, float], ...]:
+    """Parse ``--set NAME=VALUE`` options into sorted ``PlannerParams`` overrides.
+
+    Raises:
+        UsageError: not NAME=VALUE, an unknown or non-numeric parameter, a value its
+            field refuses, or a name given twice.
+    """
+    fields = PlannerParams.model_fields
+    numeric = sorted(n for n, f in fields.items() if f.annotation in (float, int) and n not in _SET_BY_FLAGS)
+    values: dict[str, float] = {}
+    for text in texts or ():
+        name, sep, raw = text.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise UsageError(f"--set takes NAME=VALUE, got {text!r}")
+        if name in _SET_BY_FLAGS:
+            raise UsageError(f"--set {name}: {_SET_BY_FLAGS[name]}")
+        if name not in numeric:
+            raise UsageError(f"--set: {name!r} is not a numeric planner parameter; valid: {', '.join(numeric)}")
+        if name in values:
+            raise UsageError(f"--set: {name} given twice")
+        try:
+            value = float(raw)
+        except ValueError:
+            raise UsageError(f"--set {name}: {raw.strip()!r} is not a number") from None
+        try:
+            PlannerParams.model_validate({name: value})
+        except ValidationError as exc:
+            raise UsageError(f"--set {name}={value:g}: {exc.errors()[0]['msg']}") from None
+        values[name] = value
+    return tuple(sorted(values.items()))
 
 
 def _with_predictor_arms(configs: list[EpisodeConfig], predictors: Sequence[str]) -> list[EpisodeConfig]:
@@ -310,6 +384,7 @@ def cli_sweep(args: argparse.Namespace,
         walker_speed_limit_mps=getattr(args, "walker_speed_limit", None),
         hidden_speed_bound_mps=getattr(args, "hidden_speed_bound", None),
         planners=_names(getattr(args, "planners", None), "--planners"),
+        planner_overrides=planner_overrides(getattr(args, "set", None)),
     )
     out = sweep(args.figure, opts, Path(args.out), workers=args.workers or 1, cluster=args.cluster)
     for note in out.notes:

@@ -59,6 +59,8 @@ class SweepOptions:
         hidden_speed_bound_mps: the fail-safe's hidden-speed bound of planner and governor in
             every episode [m/s] (None: the defaults, 1.5); a sweep of the bound runs one per value.
         planners: the figure's planners to run (None: all of them).
+        planner_overrides: ``PlannerParams`` values set in every peek-family episode
+            (``peekpass sweep --set NAME=VALUE``), sorted by name; the baselines take none.
     """
 
     quick: bool = False
@@ -81,6 +83,7 @@ class SweepOptions:
     walker_speed_limit_mps: float | None = None
     hidden_speed_bound_mps: float | None = None
     planners: tuple[str, ...] | None = None
+    planner_overrides: tuple[tuple[str, float], ...] = ()
 
     def seed_range(self, full: int, quick: int = 1) -> range:
         """``seeds`` (or the figure's full / quick count) consecutive seeds from ``first_seed``."""
