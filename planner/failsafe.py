@@ -75,6 +75,7 @@ from planner.state import Command, GridSpec, HumanTrack, Observation, RobotState
 
 __all__ = [
     "REAPPEAR_GAP_S",
+    "WALL_HOLD_SLACK_M",
     "WALL_MARGIN_M",
     "Contingency",
     "ContingencyPaths",
@@ -109,6 +110,10 @@ SUBSTEPS = 4
 #: ramps its turn rate at its own limit): at R6 ``blind-corner`` seed 1003 a contingency admitted
 #: 0.2 mm clear left the robot 0.3 mm into the radius a tick later, and it touched the wall.
 WALL_MARGIN_M = 0.005
+#: A start already inside the drift margin (the drive left the robot nearer a wall than its
+#: contingency was checked for): its paths may stand still or move away, but none may bring the
+#: disc nearer the wall than the start's own clearance less this [m] (``wall_radius_m``).
+WALL_HOLD_SLACK_M = 1e-4
 
 
 @dataclass(frozen=True)
@@ -661,6 +666,40 @@ class MapClearance:
         out[inside] = self.clearance_m[row[inside], col[inside]]
         return out
 
+    def distance_m(self, xy_W: np.ndarray, reach_m: float) -> np.ndarray:
+        """Exact distance from points ``(N, 2)`` to the nearest occupied square [m]; inf where
+        none is within ``reach_m`` (off the map is free)."""
+        xy = np.asarray(xy_W, dtype=float).reshape(-1, 2)
+        g = self.grid
+        out = np.full(len(xy), np.inf)
+        for i, (x, y) in enumerate(xy):
+            c0, c1 = (int(np.floor((v - g.origin_x_m) / g.resolution_m)) for v in (x - reach_m, x + reach_m))
+            r0, r1 = (int(np.floor((v - g.origin_y_m) / g.resolution_m)) for v in (y - reach_m, y + reach_m))
+            c0, r0 = max(c0, 0), max(r0, 0)
+            rows, cols = np.nonzero(self.occupied[r0 : r1 + 1, c0 : c1 + 1])
+            if rows.size:
+                d = float(_box_distance(x, y, g.origin_x_m + (cols + c0) * g.resolution_m,
+                                        g.origin_y_m + (rows + r0) * g.resolution_m, g.resolution_m).min())
+                out[i] = d if d <= reach_m else np.inf
+        return out
+
+
+def wall_radius_m(clearance: MapClearance, starts_W: np.ndarray, robot_radius_m: float) -> np.ndarray:
+    """``(N,)`` the disc radius of the wall check for paths that start at ``starts_W`` ``(N, 2)`` [m].
+
+    The robot's radius plus ``WALL_MARGIN_M``; for a start already nearer an occupied square than
+    that but clear of it (the drive drifted off its modelled contingency), the start's own
+    clearance less ``WALL_HOLD_SLACK_M`` (never under the radius): from there standing still and
+    moving away pass, moving nearer does not. Without this every path, standing still included,
+    fails at its first row and the robot holds beside the wall for good.
+    """
+    full = robot_radius_m + WALL_MARGIN_M
+    xy = np.asarray(starts_W, dtype=float).reshape(-1, 2)
+    points, index = np.unique(xy, axis=0, return_inverse=True)
+    d0 = clearance.distance_m(points, full + 2.0 * clearance.grid.resolution_m)[index.reshape(-1)]
+    inside = (d0 <= full) & (d0 > robot_radius_m)
+    return np.where(inside, np.maximum(d0 - WALL_HOLD_SLACK_M, robot_radius_m), full)
+
 
 def _edge_cells(occupied: np.ndarray) -> np.ndarray:
     """``(rows, cols)`` bool: occupied cells with a side neighbour that is free or off the map."""
@@ -763,9 +802,11 @@ class Verdict:
     margin_s: np.ndarray
 
 
-def row_segments(paths: ContingencyPaths, robot_radius_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def row_segments(
+    paths: ContingencyPaths, robot_radius_m: float | np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each row's swept segment for the wall check: ``(from, to, need)``, ``(M * P, K, 2)``,
-    ``(M * P, K, 2)`` and ``(M * P, K)``.
+    ``(M * P, K, 2)`` and ``(M * P, K)`` (``robot_radius_m``: one radius, or one per path).
 
     A row before the rest row sweeps the segment to the next row; the robot's path between them
     is an arc turning by ``dtheta`` (the rows' headings; under pi), at most
@@ -782,28 +823,30 @@ def row_segments(paths: ContingencyPaths, robot_radius_m: float) -> tuple[np.nda
     step = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
     turn = np.zeros(theta.shape)
     turn[:, :-1] = np.minimum(np.abs(theta[:, 1:] - theta[:, :-1]), math.pi)
-    need = np.where(before, robot_radius_m + 0.5 * step * np.tan(0.25 * turn), robot_radius_m)
+    radius = np.broadcast_to(np.asarray(robot_radius_m, dtype=float).reshape(-1, 1), step.shape)
+    need = np.where(before, radius + 0.5 * step * np.tan(0.25 * turn), radius)
     return xy, to, need
 
 
 def _first_violation(
-    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, radius_m: float, speed_mps: float
+    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, radius_m: np.ndarray, speed_mps: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``_first_violation_numpy``'s ``(first, margin)``, compiled on the fast path."""
+    """``_first_violation_numpy``'s ``(first, margin)``, compiled on the fast path (``radius_m``:
+    ``(M * P,)`` each path's disc radius in the wall check)."""
     if kernels.compiled():
         m, p = paths.stop.shape
         g, c = field.grid, clearance.grid
         return fast.first_violation(
             paths.states.reshape(m * p, -1, 5), paths.t_s, paths.stop.reshape(-1),
             field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m),
-            clearance.clearance_m, (clearance.edge_start, clearance.edge_cols), (c.origin_x_m, c.origin_y_m, c.resolution_m), radius_m,
-            1.0 / speed_mps,
+            clearance.clearance_m, (clearance.edge_start, clearance.edge_cols), (c.origin_x_m, c.origin_y_m, c.resolution_m),
+            radius_m, 1.0 / speed_mps,
         )
     return _first_violation_numpy(field, paths, clearance, radius_m, speed_mps)
 
 
 def _first_violation_numpy(
-    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, radius_m: float, speed_mps: float
+    field: TravelTimeField, paths: ContingencyPaths, clearance: MapClearance, radius_m: np.ndarray, speed_mps: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(first, margin)`` of every ``(M * P)`` path: the first row ``j <= stop`` where
     ``T(p_j) - |p_{j+1} - p_j| / speed <= t_{j+1}`` (at ``stop``: ``T(p_j) <= t_j``) or the
@@ -842,12 +885,13 @@ def check_paths(
     The wall check is exact against the map's occupied squares: a row passes when the segment
     to the next row, swept by the robot's radius and ``WALL_MARGIN_M`` plus the arc's bulge off
     that chord (``row_segments``), keeps strictly clear of every occupied cell's square
-    (``wall_hits``); the rest row when its disc does. docs/PLANNER.md states what it assumes of the walls.
+    (``wall_hits``); the rest row when its disc does. A path from a start already inside that
+    margin keeps to the start's own clearance instead (``wall_radius_m``). docs/PLANNER.md states
+    what it assumes of the walls.
     """
     m, p = paths.stop.shape
-    first, margin = _first_violation(
-        field, paths, clearance, limits.robot_radius_m + WALL_MARGIN_M, limits.speed_bound_mps
-    )
+    radius = wall_radius_m(clearance, paths.states[:, :, 0, :2], limits.robot_radius_m)
+    first, margin = _first_violation(field, paths, clearance, radius, limits.speed_bound_mps)
     first = first.reshape(m, p)
     return Verdict(admissible=np.asarray((first < 0).all(axis=1)), first_violation=first, margin_s=margin.reshape(m, p).min(axis=1))
 
@@ -990,7 +1034,7 @@ def _assess_compiled(
         starts, firsts, (hold_steps, k, SUBSTEPS, tau, motion.a_brake_mps2 * tau, motion.omega_acc_max_radps2 * tau, t_s),
         (field.time_s, (g.origin_x_m, g.origin_y_m, g.resolution_m)),
         (clearance.clearance_m, (clearance.edge_start, clearance.edge_cols), (c.origin_x_m, c.origin_y_m, c.resolution_m)),
-        limits.robot_radius_m + WALL_MARGIN_M, 1.0 / limits.speed_bound_mps,
+        wall_radius_m(clearance, starts[:, :2], limits.robot_radius_m), 1.0 / limits.speed_bound_mps,
         (robot.x_m, robot.y_m, robot.theta_rad, robot.omega_radps), (levels_v, limits.tick_s, k_levels, t_levels),
     )
     paths = ContingencyPaths(states=states, t_s=t_s, stop=stop, delays_s=delays)

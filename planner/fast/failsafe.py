@@ -427,7 +427,6 @@ if numba is not None:
                 if 0 <= row < rows and 0 <= col < cols:
                     tt = time_grid[row, col]
                 step = 0.0
-                need = radius_m
                 bx, by = x, y
                 if j < stop[a]:
                     bx, by = states[a, j + 1, 0], states[a, j + 1, 1]
@@ -448,15 +447,15 @@ if numba is not None:
                     continue
                 # The arc's bulge is at most half the chord (turns up to pi); a row far from every
                 # wall even with the whole chord added passes without it (the same answer).
-                wall_need = radius_m
+                wall_need = radius_m[a]
                 if j < stop[a]:
                     col_c = int(np.floor((x - cx) / cres))
                     row_c = int(np.floor((y - cy) / cres))
                     if (0 <= row_c < c_rows and 0 <= col_c < c_cols
-                            and clear_grid[row_c, col_c] - np.sqrt(2.0) * cres - step > radius_m + step):
+                            and clear_grid[row_c, col_c] - np.sqrt(2.0) * cres - step > radius_m[a] + step):
                         continue
                     turn = min(abs(states[a, j + 1, 2] - states[a, j, 2]), np.pi)
-                    wall_need = radius_m + 0.5 * step * np.tan(0.25 * turn)
+                    wall_need = radius_m[a] + 0.5 * step * np.tan(0.25 * turn)
                 if _meets_wall(x, y, bx, by, step, wall_need, clear_grid, edge_start, edge_cols, cx, cy, cres):
                     out[a] = j
         return out, margin
@@ -517,9 +516,13 @@ if numba is not None:
                          robot, levels_v, tick_s, k_levels, t_levels):
         out, stop = _contingency_compiled(starts, firsts, hold_steps, k, substeps, tau, brake_step, turn_step)
         m, p_count = stop.shape
+        path_radius = np.empty(m * p_count)
+        for a in range(m):
+            for p in range(p_count):
+                path_radius[a * p_count + p] = radius_m[a]
         first, margin = _first_violation_compiled(
             out.reshape(m * p_count, k, 5), t_s, stop.reshape(m * p_count), time_grid, ox, oy, res, clear_grid,
-            edge_start, edge_cols, cx, cy, cres, radius_m, inv_speed,
+            edge_start, edge_cols, cx, cy, cres, path_radius, inv_speed,
         )
         first = first.reshape(m, p_count)
         admissible = np.ones(m, dtype=np.bool_)
@@ -625,17 +628,19 @@ def contingency(
 def first_violation(
     states: np.ndarray, t_s: np.ndarray, stop: np.ndarray, time_grid: np.ndarray, origin: tuple[float, float, float],
     clear_grid: np.ndarray, edge: tuple[np.ndarray, np.ndarray], clear_origin: tuple[float, float, float],
-    radius_m: float,
+    radius_m: np.ndarray,
     inv_speed: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The compiled form of ``planner.failsafe._first_violation_numpy``: ``states`` ``(M, K, 5)``;
-    ``edge`` is ``(MapClearance.edge_start, MapClearance.edge_cols)``: the occupied cells with a free
-    side neighbour, row by row."""
+    """The compiled form of ``planner.failsafe._first_violation_numpy``: ``states`` ``(M, K, 5)``,
+    ``radius_m`` ``(M,)`` each path's disc radius in the wall check; ``edge`` is
+    ``(MapClearance.edge_start, MapClearance.edge_cols)``: the occupied cells with a free side
+    neighbour, row by row."""
     out, margin = _first_violation_compiled(
         np.ascontiguousarray(states, dtype=np.float64), np.ascontiguousarray(t_s, dtype=np.float64),
         np.ascontiguousarray(stop, dtype=np.int64), time_grid, origin[0], origin[1], origin[2],
         clear_grid, edge[0], edge[1], clear_origin[0], clear_origin[1],
-        clear_origin[2], float(radius_m), float(inv_speed),
+        clear_origin[2], np.ascontiguousarray(np.broadcast_to(radius_m, stop.shape), dtype=np.float64).reshape(-1),
+        float(inv_speed),
     )
     return out, margin
 
@@ -670,7 +675,7 @@ def assess(
     starts: np.ndarray, firsts: np.ndarray, schedule: tuple[np.ndarray, int, int, float, float, float, np.ndarray],
     field: tuple[np.ndarray, tuple[float, float, float]],
     walls: tuple[np.ndarray, tuple[np.ndarray, np.ndarray], tuple[float, float, float]],
-    radius_m: float, inv_speed: float, robot: tuple[float, float, float, float], levels: tuple[np.ndarray, float, int, np.ndarray],
+    radius_m: np.ndarray, inv_speed: float, robot: tuple[float, float, float, float], levels: tuple[np.ndarray, float, int, np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """``contingency``, ``first_violation`` and ``speed_bound`` of one planning tick in one compiled call.
 
@@ -681,7 +686,7 @@ def assess(
         field: the field's ``time_s`` and ``(x0, y0, resolution)``.
         walls: the map's ``clearance_m``, ``(edge_start, edge_cols)`` (``MapClearance``) and
             ``(x0, y0, resolution)``.
-        radius_m: the robot's radius in the wall check (with the margin) [m].
+        radius_m: ``(M,)`` each start's disc radius in the wall check (``planner.failsafe.wall_radius_m``) [m].
         inv_speed: 1 / the hidden speed bound [s/m].
         robot: ``(x, y, theta, omega)`` of the robot, for the speed bound.
         levels: ``(levels_v, tick_s, k, t_s)`` of the speed bound's contingencies.
@@ -698,7 +703,8 @@ def assess(
         hold_steps, int(k), int(substeps), float(tau), float(brake_step), float(turn_step), t_s,
         time_grid, origin[0], origin[1], origin[2], clear_grid, edge[0], edge[1], corigin[0], corigin[1],
         corigin[2],
-        float(radius_m), float(inv_speed), np.array(robot, dtype=np.float64), levels_v, float(tick_s), int(k_levels),
+        np.ascontiguousarray(np.broadcast_to(radius_m, (len(starts),)), dtype=np.float64), float(inv_speed),
+        np.array(robot, dtype=np.float64), levels_v, float(tick_s), int(k_levels),
         t_levels,
     )
     return out, stop, admissible, first, margin, float(v_bound)
@@ -736,9 +742,9 @@ def warm_up() -> None:
     speed_bound((0.0, 0.0, 0.0, 0.0), levels, 0.1, holds, 8, 2, 0.05, 0.1, 0.2, t8, grid, (0.0, 0.0, 1.0), 1.0)
     edge = (np.array([0, 1, 2, 3]), np.array([0, 1, 2]))
     assess(np.zeros((1, 5)), np.ones((1, 5)), (holds, 8, 2, 0.05, 0.1, 0.2, t8), (grid, (0.0, 0.0, 1.0)),
-           (grid, edge, (0.0, 0.0, 1.0)), 0.3, 1.0, (0.0, 0.0, 0.0, 0.0), (levels, 0.1, 8, t8))
+           (grid, edge, (0.0, 0.0, 1.0)), np.full(1, 0.3), 1.0, (0.0, 0.0, 0.0, 0.0), (levels, 0.1, 8, t8))
     occupied = np.zeros((4, 4), dtype=bool)
     travel_time_layers(occupied, occupied, (0, 2, 0, 2), 1, (0.0, 0.0, 0.1), np.zeros((1, 2)), np.ones(1), 2, 1.0,
                        (np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)), (0.1, 0.14), 1.0, 0.1, 0.5, 1.5)
     first_violation(np.zeros((1, 2, 5)), np.zeros(2), np.zeros(1, dtype=np.int64), grid, (0.0, 0.0, 1.0),
-                    grid, edge, (0.0, 0.0, 1.0), 0.0, 1.0)
+                    grid, edge, (0.0, 0.0, 1.0), np.zeros(1), 1.0)

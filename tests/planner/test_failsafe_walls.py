@@ -18,7 +18,9 @@ import pytest
 
 from planner.config import PlannerParams
 from planner.failsafe import (
+    WALL_HOLD_SLACK_M,
     WALL_MARGIN_M,
+    Failsafe,
     FailsafeLimits,
     MapClearance,
     check_motion,
@@ -94,8 +96,8 @@ def _limits() -> FailsafeLimits:
 @pytest.mark.parametrize("res", [0.05, 0.1])
 @pytest.mark.parametrize("wall", list(WALLS))
 def test_a_robot_at_rest_is_admitted_exactly_when_its_disc_clears_every_occupied_square(wall: str, res: float) -> None:
-    """At rest the contingency is one row: admitted iff the exact gap exceeds the radius and the
-    drift margin (``WALL_MARGIN_M``). The old
+    """At rest the contingency is one row: admitted iff the exact gap exceeds the radius (a start
+    inside the drift margin ``WALL_MARGIN_M`` may stay where it is: ``wall_radius_m``). The old
     check (the centres' clearance against radius plus half a cell) admitted discs up to
     sqrt(2) - 1/2 cells into a square and refused some 1 cm clear."""
     obs = _observation(res, WALLS[wall])
@@ -109,9 +111,9 @@ def test_a_robot_at_rest_is_admitted_exactly_when_its_disc_clears_every_occupied
     admitted = check_paths(field, paths, MapClearance.of(obs), limits).admissible
     gap = _true_gap(obs, xy)
     assert (gap > RADIUS).any() and (gap < RADIUS).any()  # both sides sampled
-    assert (gap[admitted] > RADIUS + WALL_MARGIN_M).all()  # never admits a disc that overlaps a square
-    assert admitted[gap >= RADIUS + 0.01].all()  # admits every disc 1 cm clear
-    assert admitted[gap > RADIUS + WALL_MARGIN_M + 1e-9].all()  # in fact exact, with the drift margin
+    assert ((gap > RADIUS) & (gap <= RADIUS + WALL_MARGIN_M)).any()  # and inside the drift margin
+    assert (gap[admitted] > RADIUS).all()  # never admits a disc that overlaps a square
+    assert admitted[gap > RADIUS + 1e-9].all()  # in fact exact
 
 
 @pytest.mark.parametrize("res", [0.05, 0.1])
@@ -160,7 +162,8 @@ def test_the_compiled_wall_check_is_the_numpy_reference(res: float) -> None:
 def test_no_admitted_contingency_brings_the_disc_onto_a_square(wall: str) -> None:
     """Random moving starts near the wall (speeds to 3 m/s, turn rates to 1 rad/s): every row
     of every admitted contingency, and 20 points on each segment between rows, keep the disc off
-    every occupied square by the drift margin; both backends agree."""
+    every occupied square by the drift margin, or, from a start already inside it, no nearer than
+    the start (less ``WALL_HOLD_SLACK_M``); both backends agree."""
     obs = _observation(0.05, WALLS[wall])
     limits = _limits()
     clearance = MapClearance.of(obs)
@@ -189,7 +192,10 @@ def test_no_admitted_contingency_brings_the_disc_onto_a_square(wall: str) -> Non
     f = np.linspace(0.0, 1.0, 20)
     ok = np.repeat(admitted, paths.stop.shape[1])
     pts = frm[ok][active[ok]][:, None, :] + f[None, :, None] * (to[ok][active[ok]] - frm[ok][active[ok]])[:, None, :]
-    assert (_true_gap(obs, pts.reshape(-1, 2)) > RADIUS + WALL_MARGIN_M).all()
+    start_gap = np.repeat(_true_gap(obs, xy), paths.stop.shape[1])[ok]
+    keep = np.minimum(RADIUS + WALL_MARGIN_M, np.maximum(start_gap - WALL_HOLD_SLACK_M, RADIUS))
+    row_keep = np.broadcast_to(keep[:, None], active[ok].shape)[active[ok]]
+    assert (_true_gap(obs, pts.reshape(-1, 2)).reshape(len(row_keep), -1) > row_keep[:, None]).all()
 
 
 @pytest.mark.parametrize("res", [0.05, 0.1])
@@ -208,6 +214,50 @@ def test_driving_along_a_wall_a_centimetre_clear_is_admitted_and_turning_into_it
         _observation(res, BLOCK, RobotState(x, 5.0, math.pi / 2 - math.radians(5.0), 1.0, 0.0)), Command(1.0, 0.0), limits
     )
     assert not into.admissible
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_a_robot_left_inside_the_drift_margin_may_stand_or_move_away_but_not_nearer(backend: str) -> None:
+    """R6 ``blind-corner`` seed 1303 at 1.0 m/s: a contingency admitted 6 mm clear left the robot
+    at rest 3 mm clear of the wall (the drive is not the model), inside ``WALL_MARGIN_M``. Every
+    path then failed at its first row, standing still included: the robot ran its contingency,
+    at rest, for the last 7.7 s of the episode and ended stuck. Now standing still, driving along
+    the wall and turning away pass; turning into it does not, nor does a start 1 cm clear that
+    would end inside the margin."""
+    res = 0.05
+    obs = _observation(res, BLOCK)
+    face_x = obs.grid.origin_x_m + res * math.ceil((4.0 - obs.grid.origin_x_m) / res - 0.5)
+    x = face_x - RADIUS - 0.003
+    assert math.isclose(float(_true_gap(obs, np.array([[x, 5.0]]))[0]), RADIUS + 0.003, abs_tol=1e-9)
+    limits = _limits()
+    params = PlannerParams()
+
+    def motion(theta: float, v: float, command: Command) -> bool:
+        robot_obs = _observation(res, BLOCK, RobotState(x, 5.0, theta, v, 0.0))
+        return check_motion(robot_obs, command, limits).admissible
+
+    with kernels.backend(backend):
+        assert motion(math.pi / 2, 0.0, Command(0.0, 0.0))  # stand still
+        assert motion(math.pi / 2, 0.0, Command(1.0, 0.0))  # along the face
+        assert motion(math.pi / 2 + math.radians(20.0), 0.5, Command(0.5, 0.0))  # away from it
+        assert not motion(math.pi / 2 - math.radians(5.0), 0.5, Command(0.5, 0.0))  # into it
+        # the planner's tick: the same answers through Failsafe.assess (one compiled call)
+        robot = RobotState(x, 5.0, math.pi / 2, 0.0, 0.0)
+        tick_obs = _observation(res, BLOCK, robot)
+        failsafe = Failsafe()
+        field = failsafe.field(tick_obs, params, limits)
+        start = np.array([x, 5.0, math.pi / 2, 0.0, 0.0])
+        stand, into = start.copy(), start.copy()
+        into[:2] += np.array([0.01, 0.0])  # one tick 1 cm towards the face
+        into[V] = 0.1
+        tick = failsafe.assess(tick_obs, params, limits, field, np.stack([np.stack([start, stand]), np.stack([start, into])]),
+                               np.arange(2), np.arange(2))
+        assert tick.admissible.tolist() == [True, False]
+        # outside the band the margin stays: from 1 cm clear, creeping at the face passes while
+        # every contingency keeps 5 mm clear (0.03 m/s) and fails once one comes nearer (0.07 m/s)
+        clear_obs = _observation(res, BLOCK, RobotState(face_x - RADIUS - 0.01, 5.0, 0.0, 0.0, 0.0))
+        assert check_motion(clear_obs, Command(0.03, 0.0), limits).admissible
+        assert not check_motion(clear_obs, Command(0.07, 0.0), limits).admissible
 
 
 @pytest.mark.parametrize("seed", range(3))
