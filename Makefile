@@ -56,12 +56,13 @@ typecheck: $(STAMP)
 	$(BIN)/mypy
 
 # Two pytest-xdist workers (the 2-core machine's cores), a test file per worker at a time so
-# module-scoped servers and fixtures are built once, the slowest tests listed at the end; then,
+# module-scoped servers and fixtures are built once, every test over 2 s listed at the end (where
+# the time goes: issue 34 item 6); then,
 # alone, the few tests (marked serial) whose bounds are wall-clock times an issue states.
 PYTEST_WORKERS ?= 2
 pytest: $(STAMP) browser-deps
 	$(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow and not serial" -n $(PYTEST_WORKERS) \
-	  --dist loadfile --durations=25
+	  --dist loadfile --durations=0 --durations-min=2
 	$(BIN)/python -m pytest -q -p no:cacheprovider -m "serial and not slow"
 
 # The long checks (marked slow: the wheel in a fresh virtualenv, every scenario's tuning defaults,
