@@ -27,6 +27,12 @@ did. Here (``sim.replay``):
   ``other_moving_contacts``, personal-space entries, minimum distance, jerk,
   and time to goal and path length as **ratios to the replaced person's**
   (tracked duration; length of their recorded polyline), over successes only.
+
+``--outside-field unseen`` runs the protocol variant ``unseen-field/1``
+(docs/SOCNAV.md): the robot's sensors see nothing outside the recording's
+annotated field (its annotated positions' convex hull grown by
+``--field-margin-m``); the default, ``visible``, is ``visible-plaza/1``, the
+protocol above unchanged. Every row and summary records the variant.
 """
 
 from __future__ import annotations
@@ -47,7 +53,16 @@ import numpy as np
 from experiments.episode import run_episode
 from experiments.errors import UsageError
 from planner.registry import PLANNERS, uses_predictor
-from sim.replay import Recording, ReplayError, plaza_offset, plaza_scenario, read_recording
+from sim.replay import (
+    FIELD_MARGIN_M,
+    OUTSIDE_FIELD,
+    PROTOCOL_VARIANTS,
+    Recording,
+    ReplayError,
+    plaza_offset,
+    plaza_scenario,
+    read_recording,
+)
 from sim.scene import Track
 
 #: Planners run by default: the peek family and the paper's baselines.
@@ -71,6 +86,35 @@ PROTOCOL = (
 )
 #: Summary keys (besides counts) and the per-episode measures they summarise.
 SUMMED = ("at_fault_contacts", "at_rest_contacts", "other_moving_contacts", "personal_space_violations")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """Which protocol variant runs: the plaza outside the annotated field ``visible`` or ``unseen``.
+
+    Attributes:
+        outside_field: ``visible`` (``visible-plaza/1``) or ``unseen`` (``unseen-field/1``).
+        field_margin_m: how far the field reaches beyond the annotated positions' hull [m]
+            (used with ``unseen`` only).
+    """
+
+    outside_field: str = "visible"
+    field_margin_m: float = FIELD_MARGIN_M
+
+    @property
+    def name(self) -> str:
+        """The variant's name (``visible-plaza/1`` or ``unseen-field/1``)."""
+        return PROTOCOL_VARIANTS[self.outside_field]
+
+    def record(self) -> dict[str, Any]:
+        """What every row and summary records of the variant."""
+        unseen = self.outside_field == "unseen"
+        return {"protocol_variant": self.name, "outside_field": self.outside_field,
+                "field_margin_m": float(self.field_margin_m) if unseen else None}
+
+
+#: The protocol as shipped (the default of ``peekpass socnav``).
+VISIBLE = Variant()
 
 
 @dataclass(frozen=True)
@@ -117,11 +161,20 @@ def select_episodes(
     return tail if count is None else tail[:count]
 
 
-def run_one(episode: Episode, planner: str, predictor: str | None = PREDICTOR) -> dict[str, Any]:
+def episode_scenario(episode: Episode, variant: Variant = VISIBLE) -> Any:
+    """The episode's ``sim.scene.Scenario`` under the protocol variant (``sim.replay.plaza_scenario``)."""
+    return plaza_scenario(_recording(episode.data), episode.ped_id, time_factor=TIME_FACTOR,
+                          goal_tolerance_m=GOAL_TOLERANCE_M, outside_field=variant.outside_field,
+                          field_margin_m=variant.field_margin_m)
+
+
+def run_one(
+    episode: Episode, planner: str, predictor: str | None = PREDICTOR, variant: Variant = VISIBLE
+) -> dict[str, Any]:
     """Run one episode with the shipped stack; a plain row (the robot's path under ``path_xy``)."""
     rec = _recording(episode.data)
     me = rec.track(episode.ped_id)
-    scenario = plaza_scenario(rec, episode.ped_id, time_factor=TIME_FACTOR, goal_tolerance_m=GOAL_TOLERANCE_M)
+    scenario = episode_scenario(episode, variant)
     start = time.perf_counter()
     result = run_episode(
         scenario, planner, seed=scenario.seed, panic=False,
@@ -139,6 +192,7 @@ def run_one(episode: Episode, planner: str, predictor: str | None = PREDICTOR) -
         "planner": planner,
         "predictor": m.get("predictor"),
         "stack": m["stack"],
+        **variant.record(),
         "outcome": m["outcome"],
         "success": success,
         "at_fault_contacts": int(m["at_fault_contacts"]),
@@ -198,10 +252,13 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def summary(rows: Sequence[dict[str, Any]], planners: Sequence[str], data: Sequence[str]) -> dict[str, Any]:
-    """The whole run: protocol, data, and one summary per planner (``planners`` map)."""
+def summary(
+    rows: Sequence[dict[str, Any]], planners: Sequence[str], data: Sequence[str], variant: Variant = VISIBLE
+) -> dict[str, Any]:
+    """The whole run: protocol and its variant, data, and one summary per planner (``planners`` map)."""
     return {
         "protocol": PROTOCOL,
+        **variant.record(),
         "data": [Path(p).name for p in data],
         "stack": "shipped",
         "predictor": PREDICTOR,
@@ -214,14 +271,19 @@ def _key(row: dict[str, Any]) -> tuple[str, int, str]:
     return (str(row["scene"]), int(row["ped_id"]), str(row["planner"]))
 
 
-def _results(tasks: list[tuple[Episode, str]], workers: int) -> Iterator[dict[str, Any]]:
+def _same_variant(row: dict[str, Any], variant: Variant) -> bool:
+    """Whether a stored row ran under ``variant`` (rows from before the variants ran ``visible-plaza/1``)."""
+    return all(row.get(k, VISIBLE.record()[k]) == v for k, v in variant.record().items())
+
+
+def _results(tasks: list[tuple[Episode, str]], workers: int, variant: Variant) -> Iterator[dict[str, Any]]:
     if workers <= 1:
-        yield from (run_one(e, p) for e, p in tasks)
+        yield from (run_one(e, p, variant=variant) for e, p in tasks)
         return
     from joblib import Parallel, delayed
 
     parallel = Parallel(n_jobs=workers, backend="loky", return_as="generator_unordered")
-    yield from parallel(delayed(run_one)(e, p) for e, p in tasks)
+    yield from parallel(delayed(run_one)(e, p, variant=variant) for e, p in tasks)
 
 
 def plot_paths(rows: Sequence[dict[str, Any]], episodes: Sequence[Episode], path: Path) -> None:
@@ -306,6 +368,8 @@ def _write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
 
 def _print_table(result: dict[str, Any]) -> None:
     print(f"protocol: {result['protocol']}")
+    margin = "" if result["field_margin_m"] is None else f", field margin {result['field_margin_m']:g} m"
+    print(f"variant: {result['protocol_variant']} (outside the annotated field: {result['outside_field']}{margin})")
     print(f"data: {', '.join(result['data'])}; stack: shipped; predictor: {result['predictor']}; "
           f"episodes: {result['episodes']}")
     cols = ("success_rate", "at_fault_contacts", "at_rest_contacts", "other_moving_contacts",
@@ -333,6 +397,12 @@ def cli_socnav(args: argparse.Namespace) -> int:
         raise UsageError(f"--first-episode must be >= 0, got {args.first_episode}")
     if not args.min_length_m >= 0:
         raise UsageError(f"--min-length-m must be >= 0, got {args.min_length_m}")
+    if args.outside_field not in OUTSIDE_FIELD:
+        raise UsageError(f"--outside-field must be one of {', '.join(OUTSIDE_FIELD)}, got {args.outside_field!r}")
+    margin = FIELD_MARGIN_M if args.field_margin_m is None else float(args.field_margin_m)
+    if not margin >= 0:
+        raise UsageError(f"--field-margin-m must be >= 0, got {margin:g}")
+    variant = Variant(args.outside_field, margin)
     try:
         episodes = select_episodes(paths, min_length_m=args.min_length_m, first=args.first_episode,
                                    count=args.episodes)
@@ -346,13 +416,13 @@ def cli_socnav(args: argparse.Namespace) -> int:
     if out:
         out.mkdir(parents=True, exist_ok=True)
     wanted = {(_recording(e.data).name, e.ped_id, p) for e in episodes for p in planners}
-    rows = [r for r in (_load_rows(log) if log else []) if _key(r) in wanted]
+    rows = [r for r in (_load_rows(log) if log else []) if _key(r) in wanted and _same_variant(r, variant)]
     done = {_key(r) for r in rows}
     tasks = [(e, p) for e in episodes for p in planners if (_recording(e.data).name, e.ped_id, p) not in done]
     print(f"peekpass socnav: {len(episodes)} episodes x {len(planners)} planners"
-          f" ({len(tasks)} to run); {PROTOCOL}", file=sys.stderr)
+          f" ({len(tasks)} to run); {variant.name}; {PROTOCOL}", file=sys.stderr)
     bar = tqdm(total=len(tasks), unit="episode", file=sys.stderr, disable=None)
-    for row in _results(tasks, max(1, int(args.workers or 1))):
+    for row in _results(tasks, max(1, int(args.workers or 1)), variant):
         rows.append(row)
         if log:
             with log.open("a") as handle:
@@ -361,7 +431,7 @@ def cli_socnav(args: argparse.Namespace) -> int:
     bar.close()
     order = {(_recording(e.data).name, e.ped_id): e.index for e in episodes}
     rows.sort(key=lambda r: (order[(r["scene"], r["ped_id"])], planners.index(r["planner"])))
-    result = summary(rows, planners, paths)
+    result = summary(rows, planners, paths, variant)
     if out:
         _write_csv(rows, out / "socnav-episodes.csv")
         (out / "socnav-summary.json").write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")

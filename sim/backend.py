@@ -22,6 +22,11 @@ scored against. The observation's visibility grid is then the lidar's alone
 space where the tracker cannot detect a person, so the planner's CVaR terms
 and the fail-safe's sources count it as unseen.
 
+A replayed recording with an annotated field (``ReplayScene.unseen_outside``,
+protocol ``unseen-field/1`` of ``peekpass socnav``) limits the sensors to it:
+cells outside the field are unseen and people outside it are not there for
+the rays, so the planner's hidden people and the fail-safe's sources sit there.
+
 For hardware-in-the-loop it is a ``backend.SimulatedWorld``:
 ``set_robot_state`` lets the CAN backend drive the robot pose from odometry
 while this simulator provides humans, sensors and the episode.
@@ -162,6 +167,13 @@ class SimBackend(SimulatedWorld):
         x, y, th = sc.robot_start
         self.robot = SimRobot(self.profile, RobotState(x, y, th))
         self.sensors = SensorSuite(self.hallway, self.sensor_params, np.random.default_rng(sc.seed + 1))
+        # Protocol ``unseen-field/1`` (docs/SOCNAV.md): outside a replay's annotated field the sensors see nothing.
+        self._field = None if sc.replay is None else sc.replay.unseen_outside
+        self._field_cells: np.ndarray | None = None
+        if self._field is not None:
+            xs, ys = hallway.grid.cell_centres()
+            cx, cy = np.meshgrid(xs, ys)
+            self._field_cells = self._field.contains(np.stack([cx, cy], axis=-1))
         self._noise_rng = np.random.default_rng(sc.seed + 2)
         self._tracker: LidarPerception | None = None
         if self.perception.mode == "tracker":
@@ -361,9 +373,16 @@ class SimBackend(SimulatedWorld):
     def _observe(self) -> Observation:
         crowd = self.crowd
         s = self.robot.state
-        positions = np.where(crowd.active[:, None], crowd.positions_W, np.inf)
+        present = crowd.active
+        if self._field is not None:
+            present = present & self._field.contains(crowd.positions_W)
+        positions = np.where(present[:, None], crowd.positions_W, np.inf)
         reading = self.sensors.update(s.x_m, s.y_m, s.theta_rad, positions, crowd.radii_m,
                                       lidar_visibility=self._tracker is not None)
+        if self._field_cells is not None:
+            np.logical_and(reading.visible, self._field_cells, out=reading.visible)
+            if reading.lidar_visible is not None:
+                np.logical_and(reading.lidar_visible, self._field_cells, out=reading.lidar_visible)
         seen = reading.seen_humans & crowd.active
         self._exposure.observe(crowd.ids[seen])
         self._seen_now = seen.copy()

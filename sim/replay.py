@@ -22,7 +22,11 @@ pedestrian per annotated frame, 2.5 Hz) and replays it as a crowd:
 
 The scene is an open plaza (``plaza_scenario``): no walls but the edges of the
 map, ``PLAZA_MARGIN_M`` beyond everywhere anyone in the recording walked. The
-robot's map, visibility and unseen space come from its sensors as always.
+robot's map, visibility and unseen space come from its sensors as always; in
+the protocol variant ``unseen-field/1`` (``outside_field="unseen"``) the
+sensors see nothing outside the recording's annotated field (``sim.field``:
+the convex hull of every annotated position grown by ``FIELD_MARGIN_M``), so
+that space is unseen, as the space people come from is in the real scene.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.crowd import Crowd
+from sim.field import AnnotatedField, annotated_field
 from sim.scene import HUMAN_RADIUS_M, ReplayScene, Scenario, ScenarioError, Track
 from sim.world import Hallway
 
@@ -41,6 +46,13 @@ from sim.world import Hallway
 FRAME_PERIOD_S = 0.4
 #: Free space kept round everywhere anyone walked, to the map's edge [m].
 PLAZA_MARGIN_M = 4.0
+#: How far the annotated field reaches beyond the hull of the annotated positions [m]
+#: (``unseen-field/1``; chosen on the tuning files, docs/SOCNAV.md).
+FIELD_MARGIN_M = 1.0
+#: ``outside_field`` choices: the plaza round the field is ``visible`` (and empty) or ``unseen``.
+OUTSIDE_FIELD = ("visible", "unseen")
+#: The protocol variant of each ``outside_field`` choice (recorded with every result).
+PROTOCOL_VARIANTS = {"visible": "visible-plaza/1", "unseen": "unseen-field/1"}
 #: x where a replayed person is parked while absent from the recording [m] (as ``sim.crowd``).
 PARKED_X_M = -1.0e4
 
@@ -80,6 +92,18 @@ class Recording:
         """``(x_min, y_min, x_max, y_max)`` of every recorded position [m]."""
         xy = np.concatenate([t.xy_m for t in self.tracks])
         return float(xy[:, 0].min()), float(xy[:, 1].min()), float(xy[:, 0].max()), float(xy[:, 1].max())
+
+    def field(self, margin_m: float, offset_m: tuple[float, float] = (0.0, 0.0)) -> AnnotatedField:
+        """The annotated field: the hull of every recorded position, grown by ``margin_m``, shifted by ``offset_m``.
+
+        Raises:
+            ReplayError: the positions span no area.
+        """
+        xy = np.concatenate([t.xy_m for t in self.tracks]) + np.asarray(offset_m, dtype=float)
+        try:
+            return annotated_field(xy, margin_m)
+        except ValueError as exc:
+            raise ReplayError(f"{self.name}: {exc}") from None
 
 
 def read_recording(path: str | Path) -> Recording:
@@ -234,7 +258,13 @@ def plaza_offset(recording: Recording) -> tuple[tuple[float, float], float, floa
 
 
 def plaza_scenario(
-    recording: Recording, ped_id: int, *, time_factor: float = 3.0, goal_tolerance_m: float = 0.5
+    recording: Recording,
+    ped_id: int,
+    *,
+    time_factor: float = 3.0,
+    goal_tolerance_m: float = 0.5,
+    outside_field: str = "visible",
+    field_margin_m: float = FIELD_MARGIN_M,
 ) -> Scenario:
     """The robot in place of person ``ped_id``: their start, time, heading and goal.
 
@@ -242,10 +272,18 @@ def plaza_scenario(
     facing their second position, and is given their last position as a goal
     (reached within ``goal_tolerance_m``); the person is left out of the
     replay; the time limit is ``time_factor`` times their tracked duration.
+    With ``outside_field="unseen"`` the robot's sensors see nothing outside
+    the recording's annotated field grown by ``field_margin_m`` (every
+    person's positions, the replaced one's included, make the field).
 
     Raises:
-        ReplayError: no such person, or one with fewer than two frames.
+        ReplayError: no such person, one with fewer than two frames, an
+            unknown ``outside_field`` or a negative margin.
     """
+    if outside_field not in OUTSIDE_FIELD:
+        raise ReplayError(f"outside_field must be one of {', '.join(OUTSIDE_FIELD)}, got {outside_field!r}")
+    if outside_field == "unseen" and not field_margin_m >= 0.0:
+        raise ReplayError(f"the field margin must be >= 0 m, got {field_margin_m}")
     try:
         me = recording.track(ped_id)
     except KeyError:
@@ -258,6 +296,8 @@ def plaza_scenario(
     heading = me.xy_m[1] - me.xy_m[0]
     goal = me.xy_m[-1] + d
     others = tuple(t for t in recording.tracks if t.ped_id != ped_id)
+    offset_W = (float(d[0]), float(d[1]))
+    field = recording.field(field_margin_m, offset_W) if outside_field == "unseen" else None
     return Scenario(
         name=f"socnav-{recording.name}",
         seed=int(ped_id),
@@ -275,7 +315,7 @@ def plaza_scenario(
         robot_start=(float(start[0]), float(start[1]), float(np.arctan2(heading[1], heading[0]))),
         goal_xy=(float(goal[0]), float(goal[1])),
         max_time_s=round(time_factor * me.duration_s, 4),
-        replay=ReplayScene(others, (float(d[0]), float(d[1])), me.start_s),
+        replay=ReplayScene(others, offset_W, me.start_s, unseen_outside=field),
         goal_tolerance_m=goal_tolerance_m,
     )
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.field import AnnotatedField
 from sim.world import Area, Box
 
 #: Default human body radius [m].
@@ -119,11 +120,15 @@ class ReplayScene:
         tracks: the replayed people (the robot's person left out).
         offset_m: added to recorded positions to give world positions [m].
         start_s: recording time at the episode's start [s].
+        unseen_outside: the recording's annotated field in the world frame, outside which
+            the robot's sensors see nothing (protocol ``unseen-field/1``, ``sim.field``);
+            None: the whole plaza is visible to them (``visible-plaza/1``).
     """
 
     tracks: tuple[Track, ...]
     offset_m: tuple[float, float]
     start_s: float
+    unseen_outside: AnnotatedField | None = None
 
 
 @dataclass(frozen=True)

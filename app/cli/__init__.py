@@ -322,6 +322,12 @@ def build_parser() -> argparse.ArgumentParser:
     sn.add_argument("--planners", default=None, help="comma-separated planners (default peek,blind,nopeek,cadrl,psmm,hateb)")
     sn.add_argument("--min-length-m", type=float, default=6.0,
                     help="shortest start-to-goal distance of a replaced person [m] (default 6)")
+    sn.add_argument("--outside-field", choices=("visible", "unseen"), default="visible",
+                    help="the plaza outside the recording's annotated field is visible and empty to the robot's "
+                         "sensors (visible-plaza/1, default) or unseen space (unseen-field/1; docs/SOCNAV.md)")
+    sn.add_argument("--field-margin-m", type=float, default=None,
+                    help="unseen: how far the annotated field reaches beyond the hull of the annotated positions "
+                         "[m] (default sim.replay.FIELD_MARGIN_M)")
     sn.add_argument("--workers", type=int, default=1)
     sn.add_argument("--json", action="store_true", help="print one summary object")
     sn.add_argument("--out", default=None, metavar="DIR",
