@@ -1,8 +1,9 @@
 """Trace one ``peekpass socnav`` episode tick by tick: what led to each contact.
 
-``python -m experiments.socnav_trace --data FILE[,FILE..] --ped ID [--planner peek] [--window-s 3]``
+``python -m experiments.socnav_trace --data FILE[,FILE..] --ped ID [--planner peek] [--window-s 3]
+[--outside-field visible|unseen] [--field-margin-m M]``
 re-runs the episode exactly as ``experiments.socnav.run_one`` does (same scenario,
-seed, shipped stack, ``cv`` predictor) and prints, for every human contact, the
+protocol variant, seed, shipped stack, ``cv`` predictor) and prints, for every human contact, the
 ticks before it: the robot's speed and heading, the planner's command and the
 one the governor sent (with its reasons and whether the fail-safe clipped),
 the maneuver, and the contacted person's true position and velocity relative to
@@ -22,13 +23,13 @@ from typing import Any
 import numpy as np
 
 from experiments.episode import run_episode
-from experiments.socnav import GOAL_TOLERANCE_M, PREDICTOR, TIME_FACTOR, _recording
+from experiments.socnav import PREDICTOR, VISIBLE, Episode, Variant, _recording, episode_scenario
 from planner.registry import uses_predictor
 from planner.state import Observation, Planner, PlanResult
 from safety import Decision
 from sim import metrics as sim_metrics
 from sim.backend import SimBackend
-from sim.replay import plaza_scenario
+from sim.replay import FIELD_MARGIN_M, OUTSIDE_FIELD
 
 #: Prediction look-aheads reported [s].
 LOOKAHEADS_S = (1.0, 2.0)
@@ -85,14 +86,15 @@ def _tick_row(truth: dict[int, tuple[np.ndarray, np.ndarray]], obs: Observation,
     }
 
 
-def trace_episode(data: str, ped_id: int, planner: str = "peek") -> tuple[Trace, dict[str, Any]]:
-    """Re-run one socnav episode with a recorder on every tick and every contact.
+def trace_episode(
+    data: str, ped_id: int, planner: str = "peek", variant: Variant = VISIBLE
+) -> tuple[Trace, dict[str, Any]]:
+    """Re-run one socnav episode (under the protocol ``variant``) with a recorder on every tick and every contact.
 
     Returns:
         The trace and the episode's metrics.
     """
-    rec = _recording(data)
-    scenario = plaza_scenario(rec, ped_id, time_factor=TIME_FACTOR, goal_tolerance_m=GOAL_TOLERANCE_M)
+    scenario = episode_scenario(Episode(0, data, ped_id), variant)
     trace = Trace()
     original = sim_metrics._Contacts.update
     clock = {"t": 0.0}
@@ -220,10 +222,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--window-s", type=float, default=3.0)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--summary", action="store_true", help="one JSON line per contact (contact_lines)")
+    ap.add_argument("--outside-field", choices=OUTSIDE_FIELD, default="visible",
+                    help="the protocol variant, as peekpass socnav's flag (default visible)")
+    ap.add_argument("--field-margin-m", type=float, default=FIELD_MARGIN_M)
     args = ap.parse_args(argv)
     paths = [p for p in args.data.split(",") if p]
     data = next(p for p in paths if any(t.ped_id == args.ped for t in _recording(p).tracks))
-    trace, metrics = trace_episode(data, args.ped, args.planner)
+    trace, metrics = trace_episode(data, args.ped, args.planner, Variant(args.outside_field, args.field_margin_m))
     if args.summary:
         for line in contact_lines(trace, metrics):
             print(json.dumps({"ped": args.ped, **line}))

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from app.cli import main
-from experiments.socnav import PROTOCOL, select_episodes, summarise
+from experiments.socnav import PROTOCOL, VISIBLE, Variant, _same_variant, select_episodes, summarise
 
 
 def _scene(tmp_path: Path) -> Path:
@@ -93,3 +93,39 @@ def test_bad_input_is_a_usage_error(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert "cannot read" in capsys.readouterr().err
     assert main(["socnav", "--data", data, "--first-episode", "5"]) == 2
     assert "no episode" in capsys.readouterr().err
+
+
+def test_the_protocol_variant_is_recorded_and_a_resumed_run_keeps_to_its_own(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = _scene(tmp_path)
+    out = tmp_path / "out"
+    base = ["socnav", "--data", str(data), "--episodes", "1", "--planners", "peek", "--json", "--out", str(out)]
+    assert main(base) == 0
+    visible = json.loads(capsys.readouterr().out)
+    assert (visible["protocol_variant"], visible["outside_field"], visible["field_margin_m"]) == (
+        "visible-plaza/1", "visible", None)
+    assert main([*base, "--outside-field", "unseen", "--field-margin-m", "1.5"]) == 0
+    captured = capsys.readouterr()
+    unseen = json.loads(captured.out)
+    assert "(1 to run); unseen-field/1" in captured.err  # the visible row is not reused
+    assert (unseen["protocol_variant"], unseen["outside_field"], unseen["field_margin_m"]) == (
+        "unseen-field/1", "unseen", 1.5)
+    rows = [json.loads(line) for line in (out / "socnav-episodes.jsonl").read_text().splitlines()]
+    assert [(r["protocol_variant"], r["field_margin_m"]) for r in rows] == [("visible-plaza/1", None),
+                                                                           ("unseen-field/1", 1.5)]
+    summary = json.loads((out / "socnav-summary.json").read_text())
+    assert summary["protocol_variant"] == "unseen-field/1" and summary["planners"]["peek"]["episodes"] == 1
+    # The same variant again: its row is reused; another margin is another variant's run.
+    assert main([*base, "--outside-field", "unseen", "--field-margin-m", "1.5"]) == 0
+    assert "(0 to run)" in capsys.readouterr().err
+    assert main([*base, "--outside-field", "unseen", "--field-margin-m", "-1"]) == 2
+    assert "--field-margin-m must be >= 0" in capsys.readouterr().err
+
+
+def test_rows_stored_before_the_variants_count_as_the_visible_plaza() -> None:
+    legacy = {"scene": "s", "ped_id": 1, "planner": "peek"}
+    assert _same_variant(legacy, VISIBLE)
+    assert not _same_variant(legacy, Variant("unseen", 1.0))
+    assert _same_variant({**legacy, **Variant("unseen", 1.0).record()}, Variant("unseen", 1.0))
+    assert not _same_variant({**legacy, **Variant("unseen", 1.0).record()}, Variant("unseen", 2.0))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from experiments.socnav import Episode, Variant, run_one
 from experiments.socnav_trace import contact_lines, report, trace_episode
 
 
@@ -29,3 +30,18 @@ def test_a_person_appearing_on_the_robot_is_traced_as_an_at_fault_pop_in(tmp_pat
     assert all(9 not in row["near"] for row in trace.ticks[:8])
     text = report(trace, metrics, window_s=1.0)
     assert text[0].startswith("outcome collision") and text[1].startswith("-- contact at_fault with 9")
+
+
+def test_the_trace_reruns_an_episode_under_its_protocol_variant(tmp_path: Path) -> None:
+    path = _pop_in_scene(tmp_path)
+    # A bystander 3 m aside gives the annotated field an area.
+    path.write_text(path.read_text() + "".join(f"{k * 10} 5 3.0 3.0\n" for k in range(23)))
+    variant = Variant("unseen", 1.0)
+    row = run_one(Episode(0, str(path), 1), "peek", variant=variant)
+    trace, metrics = trace_episode(str(path), 1, "peek", variant)
+    assert (metrics["outcome"], metrics["elapsed_s"], metrics["at_fault_contacts"]) == (
+        row["outcome"], row["elapsed_s"], row["at_fault_contacts"])
+    assert row["protocol_variant"] == "unseen-field/1"
+    # Unseen space 1 m behind the start: the fail-safe holds the robot back; on the visible plaza it sets off.
+    visible, _ = trace_episode(str(path), 1, "peek")
+    assert trace.ticks[5]["v"] < visible.ticks[5]["v"]
