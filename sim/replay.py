@@ -47,8 +47,9 @@ FRAME_PERIOD_S = 0.4
 #: Free space kept round everywhere anyone walked, to the map's edge [m].
 PLAZA_MARGIN_M = 4.0
 #: How far the annotated field reaches beyond the hull of the annotated positions [m]
-#: (``unseen-field/1``; chosen on the tuning files, docs/SOCNAV.md).
-FIELD_MARGIN_M = 1.0
+#: (``unseen-field/1``; chosen on the tuning files uni_examples_train/_val among 0.5, 1.0, 1.5 and
+#: 2.0 m by docs/SOCNAV.md's rule: success 0.24, 0.85, 0.92, 0.92, one at-fault contact each; the tie to the smaller).
+FIELD_MARGIN_M = 1.5
 #: ``outside_field`` choices: the plaza round the field is ``visible`` (and empty) or ``unseen``.
 OUTSIDE_FIELD = ("visible", "unseen")
 #: The protocol variant of each ``outside_field`` choice (recorded with every result).
