@@ -104,6 +104,9 @@ class VizScene:
         self._unsubscribe: Any = None
         self._hallway: tuple[float, float] | None = None
         self._params_version = -1
+        #: per slider, the runtime's value it last showed: a sync moves a slider only when the
+        #: runtime's value has moved since, so a viewer's edit still on its way is not undone
+        self._shown: dict[str, float] = {}
         self._texture_s = 0.0
         self._grid_version = -1
         self._clearance = StaticClearance()
@@ -168,6 +171,7 @@ class VizScene:
                     control = gui.add_slider(r.name, r.minimum, r.maximum, r.step, value, hint=hint)
                 control.on_update(functools.partial(self._on_slider_event, r.name))
                 self._sliders[r.name] = control
+                self._shown[r.name] = value
         self._follow = self.server.gui.add_checkbox("Camera follows robot", True)
         self._status = self.server.gui.add_markdown("starting")
 
@@ -180,13 +184,23 @@ class VizScene:
         current = self.runtime.params().get(name)
         if current is None or math.isclose(float(current), float(slider.value), abs_tol=1e-12):
             return
+        value = float(slider.value)
         try:
-            self.runtime.update_params({name: float(slider.value)})
+            self.runtime.update_params({name: value})
         except Exception as exc:  # noqa: BLE001 - refuse the value, keep the view alive
             log.warning("viser slider %s refused: %s", name, exc)
             slider.value = float(current)
+        else:
+            self._shown[name] = value
 
     def _sync_sliders(self, snap: Snapshot) -> None:
+        """Show parameter changes made elsewhere (REST, the dashboard) on the sliders.
+
+        A slider is moved only when the runtime's value differs from the one it last showed:
+        viser runs a viewer's edit on its thread pool, after it has set the slider, and a sync
+        that wrote a stale snapshot's value back in between would make that edit read the old
+        value and do nothing.
+        """
         if snap.params_version == self._params_version:
             return
         self._params_version = snap.params_version
@@ -198,6 +212,10 @@ class VizScene:
                     slider.max = value
                 if value < slider.min:
                     slider.min = value
+                shown = self._shown.get(name)
+                if shown is not None and math.isclose(shown, value, abs_tol=1e-12):
+                    continue  # the runtime's value has not moved since this slider showed it
+                self._shown[name] = value
                 if not math.isclose(float(slider.value), value, abs_tol=1e-12):
                     slider.value = value
             else:

@@ -46,6 +46,25 @@ def test_sliders_and_rest_params_stay_in_sync(viz: VizScene, runtime: Runtime) -
     assert viz._sliders["eps_peek"].value == pytest.approx(0.2)
 
 
+def test_a_viewers_edit_on_its_way_survives_a_scene_update_from_before_it(viz: VizScene, runtime: Runtime) -> None:
+    """viser sets a slider when a viewer's edit arrives and runs the callback later, on its thread
+    pool. A scene update in between, from a snapshot taken before the edit (its parameters
+    changed elsewhere, so it syncs), used to write the old value back: the callback then read it
+    and the edit was lost (the viser socket test missed a slider move so, on a quiet machine)."""
+    before = runtime.params()["alpha_peek"]
+    runtime.update_params({"eps_peek": 0.3})  # a change made elsewhere: the next snapshot syncs
+    stale = runtime.tick()
+    viz._sliders["alpha_peek"].value = 0.7  # the viewer's edit has arrived; its callback has not run
+    viz.update(stale)
+    assert stale.params["alpha_peek"] == pytest.approx(before) != pytest.approx(0.7)
+    assert viz._sliders["eps_peek"].value == pytest.approx(0.3)  # the change made elsewhere shows
+    viz._on_slider("alpha_peek")
+    assert runtime.params()["alpha_peek"] == pytest.approx(0.7)
+    runtime.update_params({"alpha_peek": 0.25})  # and a later change elsewhere still moves the slider
+    viz.update(runtime.tick())
+    assert viz._sliders["alpha_peek"].value == pytest.approx(0.25)
+
+
 def test_scene_thread_follows_the_loop(viz: VizScene, runtime: Runtime) -> None:
     runtime.start()
     try:
