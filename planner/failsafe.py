@@ -695,6 +695,10 @@ def wall_radius_m(clearance: MapClearance, starts_W: np.ndarray, robot_radius_m:
     """
     full = robot_radius_m + WALL_MARGIN_M
     xy = np.asarray(starts_W, dtype=float).reshape(-1, 2)
+    # the cell centres' clearance less a cell diagonal bounds the exact distance from below:
+    # the usual tick, far from every wall, needs no scan
+    if (clearance.at(xy) - math.sqrt(2.0) * clearance.grid.resolution_m > full).all():
+        return np.full(len(xy), full)
     points, index = np.unique(xy, axis=0, return_inverse=True)
     d0 = clearance.distance_m(points, full + 2.0 * clearance.grid.resolution_m)[index.reshape(-1)]
     inside = (d0 <= full) & (d0 > robot_radius_m)
