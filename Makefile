@@ -66,7 +66,9 @@ pytest: $(STAMP) browser-deps
 	$(BIN)/python -m pytest -q -p no:cacheprovider -m "serial and not slow"
 
 # The long checks (marked slow: the wheel in a fresh virtualenv, every scenario's tuning defaults,
-# every figure's quick sweep); .ci/run runs them after `make test`, on the same two workers.
+# every figure's quick sweep, the restart and resume paths of tuning jobs and recordings, and every
+# seed or variant after the first of a behaviour test: tests/marks.py); .ci/run runs them after
+# `make test`, on the same two workers.
 test-slow: $(STAMP) browser-deps
 	$(BIN)/python -m pytest -q -p no:cacheprovider -m slow -n $(PYTEST_WORKERS) --dist loadfile --durations=10
 

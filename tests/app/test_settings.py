@@ -12,6 +12,7 @@ import pytest
 from pydantic import SecretStr, ValidationError
 
 from app.settings import Settings, describe_error, env_name, unknown_variables
+from tests.marks import first_fast
 
 #: field -> (environment string, parsed value); every value differs from the default.
 ENV_VALUES: dict[str, tuple[str, Any]] = {
@@ -211,7 +212,7 @@ def _serve(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
 
 @pytest.mark.parametrize(
     ("variable", "text", "why"),
-    [
+    first_fast([
         ("PEEKPASS_SCENARIO", "mars", "unknown scenario 'mars'"),
         ("PEEKPASS_SEED", "-5", "greater than or equal to 0"),
         ("PEEKPASS_TICK_HZ", "inf", "finite number"),
@@ -219,7 +220,7 @@ def _serve(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
         ("PEEKPASS_ALLOWED_ORIGINS", "http://x", "must be a JSON list"),
         ("PEEKPASS_SEPARATION_GAIN_PER_S", "1e9", "less than or equal to 5"),
         ("PEEKPASS_LEFT_SIGN", "2", "must be 1 or -1"),
-    ],
+    ]),
 )
 def test_serve_refuses_a_bad_value_in_one_line(variable: str, text: str, why: str) -> None:
     done = _serve({variable: text})

@@ -41,6 +41,7 @@ def test_a_spin_process_ends_on_its_deadline() -> None:
     assert p.exitcode == 0
 
 
+@pytest.mark.slow
 def test_a_short_busy_run_reads_the_loop_and_stops_every_process(capsys: pytest.CaptureFixture[str]) -> None:
     before = {c.pid for c in multiprocessing.active_children()}
     code = main(["bench", "load", "--busy", "1", "--duration", "4", "--json"])

@@ -51,6 +51,7 @@ def test_the_cli_takes_the_sweep_options() -> None:
         ("sweep", 40, "dask:1,dask:2", False, None)
 
 
+@pytest.mark.slow
 def test_a_tiny_run_on_the_pool_and_a_dask_cluster_reports_every_episode(
         capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("distributed")  # the `cluster` extra, which `make test` installs

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from experiments.socnav import Episode, Variant, run_one
 from experiments.socnav_trace import contact_lines, report, trace_episode
 
@@ -32,6 +34,7 @@ def test_a_person_appearing_on_the_robot_is_traced_as_an_at_fault_pop_in(tmp_pat
     assert text[0].startswith("outcome collision") and text[1].startswith("-- contact at_fault with 9")
 
 
+@pytest.mark.slow
 def test_the_trace_reruns_an_episode_under_its_protocol_variant(tmp_path: Path) -> None:
     path = _pop_in_scene(tmp_path)
     # A bystander 3 m aside gives the annotated field an area.

@@ -90,6 +90,7 @@ def test_a_failing_episode_is_reported_not_stored(tmp_path: Path) -> None:
     assert report.outcomes[1].ok and report.outcomes[1].metrics["elapsed_s"] > 0
 
 
+@pytest.mark.slow
 def test_local_processes_and_dask_cluster_give_the_same_metrics(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     configs = [_cheap(0), _cheap(1, speed=1.0)]

@@ -97,6 +97,7 @@ def test_the_table_reports_faster_walkers_apart() -> None:
     assert "Verdict: **not measured**" in text
 
 
+@pytest.mark.slow
 def test_the_quick_sweep_writes_csv_png_and_summary(tmp_path: Path) -> None:
     out = tmp_path / "results"
     assert main(["sweep", "--figure", "emergence", "--quick", "--scenarios", "emerge-door", "--out", str(out)]) == 0

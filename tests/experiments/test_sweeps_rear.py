@@ -7,6 +7,8 @@ import csv
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from experiments.sweeps import rear_summary
 from experiments.sweeps.cli import cli_sweep
 from experiments.sweeps.figures import FIGURES, REAR_SCENARIOS, REAR_SPEEDS, SweepOptions
@@ -25,6 +27,7 @@ def test_full_grid_is_peek_over_rear_models_predictors_walkers_fast_speeds_and_f
     assert len(small) == 2 * 3 * 2 and {c.arm for c in small} == {"peek+rear-none", "peek+rear-yield"}
 
 
+@pytest.mark.slow
 def test_quick_rear_sweep_runs_both_rear_models_on_both_walker_arms(tmp_path: Path) -> None:
     args = argparse.Namespace(figure="rear", quick=True, seeds=None, out=str(tmp_path), workers=1, cluster=None,
                               max_time=12.0)

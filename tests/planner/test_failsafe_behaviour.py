@@ -26,6 +26,7 @@ from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_pl
 from planner.primitives import V
 from planner.state import Observation, PlanResult, RobotState
 from planner.synthetic import door_observation
+from tests.marks import first_fast
 
 DOOR_X_M = 14.0
 LIMITS = FailsafeLimits.from_params(PlannerParams(), v_max_mps=3.0, robot_radius_m=0.3)
@@ -73,7 +74,7 @@ def _room_people_time_s(obs: Observation, points_W: np.ndarray) -> np.ndarray:
     return np.maximum(0.0, dist - LIMITS.contact_m) / LIMITS.speed_bound_mps
 
 
-FAMILY = pytest.mark.parametrize("make", [make_peek_planner, make_distilled_planner], ids=["peek", "distilled"])
+FAMILY = pytest.mark.parametrize("make", first_fast([make_peek_planner, make_distilled_planner], ids=["peek", "distilled"]))
 
 
 @FAMILY

@@ -34,6 +34,7 @@ from planner.failsafe import (
 from planner.fast import base as kernels
 from planner.primitives import V
 from planner.state import Command, GridSpec, Observation, RobotState
+from tests.marks import first_fast
 
 RADIUS = 0.3
 #: Cell edges off the walls: the grid's origin is not on any wall's coordinate.
@@ -116,7 +117,7 @@ def test_a_robot_at_rest_is_admitted_exactly_when_its_disc_clears_every_occupied
     assert admitted[gap > RADIUS + 1e-9].all()  # in fact exact
 
 
-@pytest.mark.parametrize("res", [0.05, 0.1])
+@pytest.mark.parametrize("res", first_fast([0.1, 0.05]))
 @pytest.mark.parametrize("wall", list(WALLS))
 def test_a_swept_segment_is_refused_iff_its_disc_meets_an_occupied_square(wall: str, res: float) -> None:
     """Segments of up to 7.5 cm (3 m/s over a quarter tick) near the wall, swept by the radius:

@@ -23,10 +23,11 @@ from planner.distilled.planner import make_distilled_planner
 from planner.peek_pass import PeekPassPlanner, make_nopeek_planner, make_peek_planner
 from planner.state import Maneuver
 from sim.backend import SimBackend
+from tests.marks import first_fast
 
 SEEDS = (0, 1, 2)
 #: The peek planner and the ``distilled`` planner that imitates it (issue 21): both must behave so.
-PEEK_FAMILY = pytest.mark.parametrize("make", [make_peek_planner, make_distilled_planner], ids=["peek", "distilled"])
+PEEK_FAMILY = pytest.mark.parametrize("make", first_fast([make_peek_planner, make_distilled_planner], ids=["peek", "distilled"]))
 #: Personal-space bubble of the metrics: body gap below this is an entry [m].
 PERSONAL_SPACE_M = 0.5
 
@@ -118,8 +119,8 @@ def test_overtake_peeks_then_passes_a_slow_walker_faster_than_peek_off(make: Any
 
 @pytest.mark.parametrize(
     ("seed", "make"),
-    [(seed, make_peek_planner) for seed in SEEDS] + [(seed, make_distilled_planner) for seed in SEEDS],
-    ids=[f"{seed}-peek" for seed in SEEDS] + [f"{seed}-distilled" for seed in SEEDS],
+    first_fast([(seed, make_peek_planner) for seed in SEEDS], ids=[f"{seed}-peek" for seed in SEEDS])
+    + first_fast([(seed, make_distilled_planner) for seed in SEEDS], ids=[f"{seed}-distilled" for seed in SEEDS]),
 )
 def test_demo_oncoming_postpones_the_pass_until_the_unseen_walker_has_gone_by(seed: int, make: Any) -> None:
     """The robot peeks before the oncoming walker has gone by and does not pass the slow one until then.
@@ -145,7 +146,7 @@ def test_demo_oncoming_postpones_the_pass_until_the_unseen_walker_has_gone_by(se
     assert passed.size == 0 or passed[0] > crossed[0], "passed before the oncoming walker had gone by"
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("seed", first_fast(SEEDS))
 def test_demo_pass_slowing_follows_out_of_personal_space_then_passes(seed: int) -> None:
     trace, roles = drive("demo-pass-slowing", make_peek_planner(seed=seed), seed)
     m = trace.metrics
@@ -169,7 +170,7 @@ def test_demo_pass_slowing_follows_out_of_personal_space_then_passes(seed: int) 
     assert passed.size and times[passed[0]] > slow_at
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("seed", first_fast(SEEDS))
 def test_demo_follow_follows_in_a_two_way_crowd_without_collisions(seed: int) -> None:
     trace, _ = drive("demo-follow", make_peek_planner(seed=seed), seed)
     m = trace.metrics
@@ -215,7 +216,7 @@ def test_changing_alpha_or_eps_mid_episode_changes_the_next_plan(change: dict[st
 # over the seeds given; the scenario seed also draws the crowd.
 
 
-@pytest.mark.parametrize(("scenario", "seed"), [("hallway-25", 0), ("hallway-25", 2), ("hallway-50", 0), ("hallway-50", 1)])
+@pytest.mark.parametrize(("scenario", "seed"), first_fast([("hallway-25", 0), ("hallway-25", 2), ("hallway-50", 0), ("hallway-50", 1)]))
 def test_passes_standing_walkers(scenario: str, seed: int) -> None:
     """Gets past standing walkers, moving rather than edging.
 
@@ -234,7 +235,7 @@ def test_passes_standing_walkers(scenario: str, seed: int) -> None:
     assert float(m["avg_speed"]) >= 0.5, m["avg_speed"]
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", first_fast([0, 1, 2]))
 def test_low_exploration_ratio_in_laned_traffic_does_not_hit_the_walker_ahead(seed: int) -> None:
     # The R1 sweep's lowest ratio 1 / (c1 c3): c1 and c3 both ten times the defaults'
     # square-root split (c1 = 10, c3 = 2000). The goal term then outweighs c2 p_coll.

@@ -162,6 +162,7 @@ def sim_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, 
                                      backend=SimBackend(placed_scenario(()), missions=True)))
 
 
+@pytest.mark.slow
 def test_goals_clicked_one_after_another_both_succeed_and_the_demo_comes_back(
     browser: Any, sim_server: tuple[str, Runtime]
 ) -> None:

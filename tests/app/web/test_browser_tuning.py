@@ -38,6 +38,7 @@ def page(browser: Any, served: tuple[str, Runtime]) -> Iterator[Any]:
     assert errors == []
 
 
+@pytest.mark.slow
 def test_a_2x2_job_reaches_100_percent_and_a_front_point_applies_and_opens_its_episode(
     page: Any, served: tuple[str, Runtime], tmp_path: Path
 ) -> None:

@@ -19,6 +19,7 @@ import pytest
 
 from experiments.episode import run_episode
 from recording.episode import EpisodeRecorder
+from tests.marks import first_fast
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -47,11 +48,11 @@ def _serve(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
 
 @pytest.mark.parametrize(
     ("flag", "variable", "what"),
-    [
+    first_fast([
         ("--port", "PEEKPASS_PORT", "the dashboard (API)"),
         ("--viser-port", "PEEKPASS_VISER_PORT", "the 3D view (viser)"),
         ("--estop-port", "PEEKPASS_ESTOP_PORT", "the reserved e-stop listener"),
-    ],
+    ]),
 )
 def test_serve_on_a_taken_port_exits_2_with_one_line_naming_the_flag(
         taken: int, flag: str, variable: str, what: str) -> None:

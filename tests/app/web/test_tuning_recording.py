@@ -115,6 +115,7 @@ def test_recording_an_episode_needs_the_token(tmp_path: Path) -> None:
         assert client.post("/api/tuning/000000000000/recording", json=body, headers=auth).status_code == 404
 
 
+@pytest.mark.slow
 def test_concurrent_recordings_past_the_bound_are_429_and_other_routes_keep_answering(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

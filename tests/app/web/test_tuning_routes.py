@@ -102,6 +102,7 @@ def test_unknown_jobs_and_measures(client: TestClient) -> None:
     assert client.get(f"/api/tuning/{job['id']}", params={"safety": "speediness"}).status_code == 422
 
 
+@pytest.mark.slow
 def test_a_cancelled_job_keeps_its_episodes_and_resumes_to_the_end(client: TestClient) -> None:
     job = client.post("/api/tuning", json=_job(5)).json()
     wait_for(lambda: client.get(f"/api/tuning/{job['id']}").json()["done"] >= 1, timeout_s=180.0, step_s=0.2)
@@ -116,6 +117,7 @@ def test_a_cancelled_job_keeps_its_episodes_and_resumes_to_the_end(client: TestC
     assert done["done"] == 5 and len(done["points"]) == 5
 
 
+@pytest.mark.slow
 def test_a_job_under_way_at_shutdown_is_interrupted_and_resumes_after_the_restart(tmp_path: Path) -> None:
     runtime = _runtime(tmp_path)
     with TestClient(create_app(runtime.settings, runtime=runtime)) as first:

@@ -41,6 +41,7 @@ def test_bad_flags_exit_2_naming_them(tmp_path: Path, capsys: pytest.CaptureFixt
     assert named in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_resume_finishes_an_interrupted_job(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     store = TuningStore(tmp_path / DB_NAME, owner="gone")
     job = store.create_job(spec_from_args(build_parser().parse_args(_tune(tmp_path))))

@@ -83,6 +83,7 @@ def test_a_failed_run_is_counted_not_stored(tmp_path: Path, monkeypatch: pytest.
     assert [s for s, _ in store.episodes(final.job_id)] == [{"alpha_peek": 0.1}]
 
 
+@pytest.mark.slow
 def test_a_cancelled_job_stops_in_the_low_priority_worker_and_resumes_with_what_is_missing(tmp_path: Path) -> None:
     store = TuningStore(tmp_path / "t.sqlite3")
     engine = TuningEngine(store, nice=5)
@@ -118,6 +119,7 @@ def _worker_pids() -> list[int]:
     return pids
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_job_fails_the_job_instead_of_hanging_and_it_resumes(tmp_path: Path) -> None:
     store = TuningStore(tmp_path / "t.sqlite3")
     job = store.create_job(_spec(n_alpha=4))
@@ -163,6 +165,7 @@ def test_final_statuses_are_checked(tmp_path: Path) -> None:
         store.finish_job("x", "running")
 
 
+@pytest.mark.slow
 def test_a_job_runs_on_a_dask_cluster_stops_there_and_resumes(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     store = TuningStore(tmp_path / "t.sqlite3")

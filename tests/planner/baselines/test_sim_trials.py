@@ -13,10 +13,10 @@ from experiments.episode import run_episode
 
 TRIALS = [
     pytest.param(0.0, 0, id="empty-seed0"),
-    pytest.param(0.0, 1, id="empty-seed1"),
+    pytest.param(0.0, 1, id="empty-seed1", marks=pytest.mark.slow),
     pytest.param(None, 0, id="walkers-seed0"),
-    pytest.param(None, 1, id="walkers-seed1"),
-    pytest.param(None, 2, id="walkers-seed2"),
+    pytest.param(None, 1, id="walkers-seed1", marks=pytest.mark.slow),
+    pytest.param(None, 2, id="walkers-seed2", marks=pytest.mark.slow),
 ]
 
 

@@ -54,6 +54,7 @@ async def first_tf_messages(port: int, count: int) -> tuple[dict[str, dict], lis
         return advertised, messages
 
 
+@pytest.mark.slow
 def test_the_live_server_publishes_the_recorded_channels(tmp_path: Path) -> None:
     port = free_port()
     settings = fast_settings(data_dir=tmp_path, demo=True, record=False, foxglove_port=port)

@@ -135,6 +135,7 @@ KILLED_SERVER = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_a_killed_server_and_recorder_leave_a_readable_truncated_recording(tmp_path: Path) -> None:
     """Both processes die at once (a power cut, the process group killed)."""
     script = KILLED_SERVER.format(repo=str(REPO), data_dir=str(tmp_path), kill_recorder=True)
@@ -155,6 +156,7 @@ def test_a_killed_server_and_recorder_leave_a_readable_truncated_recording(tmp_p
         assert run["recording"]["complete"] is False
 
 
+@pytest.mark.slow
 def test_a_killed_server_s_recorder_writes_what_it_has_and_closes_the_file(tmp_path: Path) -> None:
     """Only the server dies: its recorder process sees it gone and closes the file properly."""
     script = KILLED_SERVER.format(repo=str(REPO), data_dir=str(tmp_path), kill_recorder=False)
