@@ -32,7 +32,12 @@ did. Here (``sim.replay``):
 (docs/SOCNAV.md): the robot's sensors see nothing outside the recording's
 annotated field (its annotated positions' convex hull grown by
 ``--field-margin-m``); the default, ``visible``, is ``visible-plaza/1``, the
-protocol above unchanged. Every row and summary records the variant.
+protocol above unchanged. ``--entry walk-in`` adds ``walk-in/1`` to either
+(``sim.replay.walk_in``): every replayed person walks in along their first
+segment, for at most ``--walk-in-s``, before their first annotated frame, a
+motion that is the protocol's, not recorded; the default, ``appear``, keeps
+people appearing at their first frame. Every row and summary records the
+variant.
 """
 
 from __future__ import annotations
@@ -54,9 +59,13 @@ from experiments.episode import run_episode
 from experiments.errors import UsageError
 from planner.registry import PLANNERS, uses_predictor
 from sim.replay import (
+    ENTRIES,
     FIELD_MARGIN_M,
     OUTSIDE_FIELD,
     PROTOCOL_VARIANTS,
+    WALK_IN_MAX_S,
+    WALK_IN_NOTE,
+    WALK_IN_VARIANT,
     Recording,
     ReplayError,
     plaza_offset,
@@ -90,27 +99,41 @@ SUMMED = ("at_fault_contacts", "at_rest_contacts", "other_moving_contacts", "per
 
 @dataclass(frozen=True)
 class Variant:
-    """Which protocol variant runs: the plaza outside the annotated field ``visible`` or ``unseen``.
+    """Which protocol variant runs: the plaza outside the field ``visible`` or ``unseen``; people appear or walk in.
 
     Attributes:
         outside_field: ``visible`` (``visible-plaza/1``) or ``unseen`` (``unseen-field/1``).
         field_margin_m: how far the field reaches beyond the annotated positions' hull [m]
             (used with ``unseen`` only).
+        entry: ``appear`` (at the first annotated frame) or ``walk-in`` (``walk-in/1``).
+        walk_in_max_s: the walk-in's cap [s] (used with ``walk-in`` only).
     """
 
     outside_field: str = "visible"
     field_margin_m: float = FIELD_MARGIN_M
+    entry: str = "appear"
+    walk_in_max_s: float = WALK_IN_MAX_S
 
     @property
     def name(self) -> str:
-        """The variant's name (``visible-plaza/1`` or ``unseen-field/1``)."""
-        return PROTOCOL_VARIANTS[self.outside_field]
+        """The variant's name (``visible-plaza/1``, ``unseen-field/1``, ``unseen-field/1+walk-in/1``, ...)."""
+        base = PROTOCOL_VARIANTS[self.outside_field]
+        return f"{base}+{WALK_IN_VARIANT}" if self.entry == "walk-in" else base
+
+    @property
+    def protocol(self) -> str:
+        """The protocol's text said with every result (``PROTOCOL``, and the walk-in's note with ``walk-in``)."""
+        if self.entry != "walk-in":
+            return PROTOCOL
+        return f"{PROTOCOL}; {WALK_IN_NOTE.format(cap=self.walk_in_max_s)}"
 
     def record(self) -> dict[str, Any]:
         """What every row and summary records of the variant."""
         unseen = self.outside_field == "unseen"
+        walks = self.entry == "walk-in"
         return {"protocol_variant": self.name, "outside_field": self.outside_field,
-                "field_margin_m": float(self.field_margin_m) if unseen else None}
+                "field_margin_m": float(self.field_margin_m) if unseen else None,
+                "entry": self.entry, "walk_in_max_s": float(self.walk_in_max_s) if walks else None}
 
 
 #: The protocol as shipped (the default of ``peekpass socnav``).
@@ -165,7 +188,8 @@ def episode_scenario(episode: Episode, variant: Variant = VISIBLE) -> Any:
     """The episode's ``sim.scene.Scenario`` under the protocol variant (``sim.replay.plaza_scenario``)."""
     return plaza_scenario(_recording(episode.data), episode.ped_id, time_factor=TIME_FACTOR,
                           goal_tolerance_m=GOAL_TOLERANCE_M, outside_field=variant.outside_field,
-                          field_margin_m=variant.field_margin_m)
+                          field_margin_m=variant.field_margin_m, entry=variant.entry,
+                          walk_in_max_s=variant.walk_in_max_s)
 
 
 def run_one(
@@ -257,7 +281,7 @@ def summary(
 ) -> dict[str, Any]:
     """The whole run: protocol and its variant, data, and one summary per planner (``planners`` map)."""
     return {
-        "protocol": PROTOCOL,
+        "protocol": variant.protocol,
         **variant.record(),
         "data": [Path(p).name for p in data],
         "stack": "shipped",
@@ -272,7 +296,7 @@ def _key(row: dict[str, Any]) -> tuple[str, int, str]:
 
 
 def _same_variant(row: dict[str, Any], variant: Variant) -> bool:
-    """Whether a stored row ran under ``variant`` (rows from before the variants ran ``visible-plaza/1``)."""
+    """Whether a stored row ran under ``variant`` (rows from before a flag ran its default: visible, appear)."""
     return all(row.get(k, VISIBLE.record()[k]) == v for k, v in variant.record().items())
 
 
@@ -369,7 +393,9 @@ def _write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
 def _print_table(result: dict[str, Any]) -> None:
     print(f"protocol: {result['protocol']}")
     margin = "" if result["field_margin_m"] is None else f", field margin {result['field_margin_m']:g} m"
-    print(f"variant: {result['protocol_variant']} (outside the annotated field: {result['outside_field']}{margin})")
+    cap = "" if result["walk_in_max_s"] is None else f", at most {result['walk_in_max_s']:g} s"
+    print(f"variant: {result['protocol_variant']} (outside the annotated field: {result['outside_field']}{margin}; "
+          f"entry: {result['entry']}{cap})")
     print(f"data: {', '.join(result['data'])}; stack: shipped; predictor: {result['predictor']}; "
           f"episodes: {result['episodes']}")
     cols = ("success_rate", "at_fault_contacts", "at_rest_contacts", "other_moving_contacts",
@@ -379,6 +405,33 @@ def _print_table(result: dict[str, Any]) -> None:
     for name, s in result["planners"].items():
         cells = [("-" if s[c] is None else f"{s[c]:.3f}" if isinstance(s[c], float) else str(s[c])) for c in cols]
         print(f"{name:<8} " + "  ".join(f"{v:>{len(c)}}" for v, c in zip(cells, cols, strict=True)))
+
+
+def variant_from_args(args: argparse.Namespace) -> Variant:
+    """The protocol variant of ``--outside-field``, ``--field-margin-m``, ``--entry`` and ``--walk-in-s``.
+
+    A parameter flag is used by its own variant only: ``--field-margin-m`` with
+    ``--outside-field unseen``, ``--walk-in-s`` with ``--entry walk-in``; given
+    with the other choice it is an error whatever its value.
+
+    Raises:
+        app.cli.UsageError: an unknown choice, a flag given where it has no use, or a number out of range.
+    """
+    if args.outside_field not in OUTSIDE_FIELD:
+        raise UsageError(f"--outside-field must be one of {', '.join(OUTSIDE_FIELD)}, got {args.outside_field!r}")
+    if args.entry not in ENTRIES:
+        raise UsageError(f"--entry must be one of {', '.join(ENTRIES)}, got {args.entry!r}")
+    if args.field_margin_m is not None and args.outside_field != "unseen":
+        raise UsageError("--field-margin-m is used with --outside-field unseen only (the visible plaza has no field)")
+    if args.walk_in_s is not None and args.entry != "walk-in":
+        raise UsageError("--walk-in-s is used with --entry walk-in only (people who appear do not walk in)")
+    margin = FIELD_MARGIN_M if args.field_margin_m is None else float(args.field_margin_m)
+    if not margin >= 0:
+        raise UsageError(f"--field-margin-m must be >= 0, got {margin:g}")
+    cap = WALK_IN_MAX_S if args.walk_in_s is None else float(args.walk_in_s)
+    if not cap > 0:
+        raise UsageError(f"--walk-in-s must be > 0, got {cap:g}")
+    return Variant(args.outside_field, margin, args.entry, cap)
 
 
 def cli_socnav(args: argparse.Namespace) -> int:
@@ -397,12 +450,7 @@ def cli_socnav(args: argparse.Namespace) -> int:
         raise UsageError(f"--first-episode must be >= 0, got {args.first_episode}")
     if not args.min_length_m >= 0:
         raise UsageError(f"--min-length-m must be >= 0, got {args.min_length_m}")
-    if args.outside_field not in OUTSIDE_FIELD:
-        raise UsageError(f"--outside-field must be one of {', '.join(OUTSIDE_FIELD)}, got {args.outside_field!r}")
-    margin = FIELD_MARGIN_M if args.field_margin_m is None else float(args.field_margin_m)
-    if not margin >= 0:
-        raise UsageError(f"--field-margin-m must be >= 0, got {margin:g}")
-    variant = Variant(args.outside_field, margin)
+    variant = variant_from_args(args)
     try:
         episodes = select_episodes(paths, min_length_m=args.min_length_m, first=args.first_episode,
                                    count=args.episodes)
@@ -420,7 +468,7 @@ def cli_socnav(args: argparse.Namespace) -> int:
     done = {_key(r) for r in rows}
     tasks = [(e, p) for e in episodes for p in planners if (_recording(e.data).name, e.ped_id, p) not in done]
     print(f"peekpass socnav: {len(episodes)} episodes x {len(planners)} planners"
-          f" ({len(tasks)} to run); {variant.name}; {PROTOCOL}", file=sys.stderr)
+          f" ({len(tasks)} to run); {variant.name}; {variant.protocol}", file=sys.stderr)
     bar = tqdm(total=len(tasks), unit="episode", file=sys.stderr, disable=None)
     for row in _results(tasks, max(1, int(args.workers or 1)), variant):
         rows.append(row)

@@ -1,7 +1,7 @@
 """Trace one ``peekpass socnav`` episode tick by tick: what led to each contact.
 
 ``python -m experiments.socnav_trace --data FILE[,FILE..] --ped ID [--planner peek] [--window-s 3]
-[--outside-field visible|unseen] [--field-margin-m M]``
+[--outside-field visible|unseen] [--field-margin-m M] [--entry appear|walk-in] [--walk-in-s S]``
 re-runs the episode exactly as ``experiments.socnav.run_one`` does (same scenario,
 protocol variant, seed, shipped stack, ``cv`` predictor) and prints, for every human contact, the
 ticks before it: the robot's speed and heading, the planner's command and the
@@ -10,6 +10,8 @@ the maneuver, and the contacted person's true position and velocity relative to
 the robot, whether the robot saw them and what it predicted for them (the mean
 of the planner's predicted samples one and two seconds ahead, against where
 they really were). ``--json`` prints the contacts and their ticks as one object.
+Under ``--entry walk-in`` a contact that came before the person's first annotated
+frame, during their walk-in (``walk-in/1``: not recorded motion), is marked ``in_walk_in``.
 """
 
 from __future__ import annotations
@@ -23,13 +25,22 @@ from typing import Any
 import numpy as np
 
 from experiments.episode import run_episode
-from experiments.socnav import PREDICTOR, VISIBLE, Episode, Variant, _recording, episode_scenario
+from experiments.errors import UsageError
+from experiments.socnav import (
+    PREDICTOR,
+    VISIBLE,
+    Episode,
+    Variant,
+    _recording,
+    episode_scenario,
+    variant_from_args,
+)
 from planner.registry import uses_predictor
 from planner.state import Observation, Planner, PlanResult
 from safety import Decision
 from sim import metrics as sim_metrics
 from sim.backend import SimBackend
-from sim.replay import FIELD_MARGIN_M, OUTSIDE_FIELD
+from sim.replay import ENTRIES, OUTSIDE_FIELD
 
 #: Prediction look-aheads reported [s].
 LOOKAHEADS_S = (1.0, 2.0)
@@ -37,11 +48,20 @@ LOOKAHEADS_S = (1.0, 2.0)
 
 @dataclass
 class Trace:
-    """Everything recorded for one episode."""
+    """Everything recorded for one episode.
+
+    Attributes:
+        ticks: one row per planner tick (``_tick_row``).
+        contacts: one entry per human contact, at its first step.
+        truth: every person's true ``(t, x, y)`` per tick.
+        annotated_from_s: each replayed person's first annotated frame in episode time [s]
+            (before it, under ``walk-in/1``, they were walking in).
+    """
 
     ticks: list[dict[str, Any]] = field(default_factory=list)
     contacts: list[dict[str, Any]] = field(default_factory=list)
     truth: dict[int, list[tuple[float, float, float]]] = field(default_factory=dict)
+    annotated_from_s: dict[int, float] = field(default_factory=dict)
 
 
 def _snapshot(backend: SimBackend) -> dict[int, tuple[np.ndarray, np.ndarray]]:
@@ -95,7 +115,9 @@ def trace_episode(
         The trace and the episode's metrics.
     """
     scenario = episode_scenario(Episode(0, data, ped_id), variant)
-    trace = Trace()
+    start_s = scenario.replay.start_s if scenario.replay is not None else 0.0
+    trace = Trace(annotated_from_s={t.ped_id: round(t.start_s - start_s, 4)
+                                    for t in _recording(data).tracks if t.ped_id != ped_id})
     original = sim_metrics._Contacts.update
     clock = {"t": 0.0}
     last: dict[str, dict[int, tuple[np.ndarray, np.ndarray]]] = {"truth": {}}
@@ -149,8 +171,11 @@ def report(trace: Trace, metrics: dict[str, Any], window_s: float) -> list[str]:
     for c in trace.contacts:
         present = trace.truth.get(c["id"], [])
         since = f"{present[0][0]:.2f}" if present else "-"
+        annotated = trace.annotated_from_s.get(c["id"])
+        frame = "" if annotated is None else f", first annotated frame at {annotated:.2f} s"
+        walking_in = " (during their walk-in: not recorded motion)" if _in_walk_in(trace, c) else ""
         lines.append(f"-- contact {c['kind']} with {c['id']} at {c['t']:.2f} s (robot {c['robot_speed']} m/s, "
-                     f"{c['toward_mps']} m/s towards them); person present from {since} s")
+                     f"{c['toward_mps']} m/s towards them); person present from {since} s{frame}{walking_in}")
         for row in trace.ticks:
             if not (c["t"] - window_s - 1e-9 <= row["t"] <= c["t"] + 1e-9):
                 continue
@@ -178,6 +203,12 @@ def report(trace: Trace, metrics: dict[str, Any], window_s: float) -> list[str]:
     return lines
 
 
+def _in_walk_in(trace: Trace, contact: dict[str, Any]) -> bool:
+    """Whether the contact came before the person's first annotated frame (during a ``walk-in/1`` walk-in)."""
+    annotated = trace.annotated_from_s.get(int(contact["id"]))
+    return annotated is not None and float(contact["t"]) < annotated - 1e-6
+
+
 def contact_lines(trace: Trace, metrics: dict[str, Any]) -> list[dict[str, Any]]:
     """One summary per contact: how long the person had been present and seen, and what the robot did.
 
@@ -186,7 +217,8 @@ def contact_lines(trace: Trace, metrics: dict[str, Any]) -> list[dict[str, Any]]
     ``gap_at_appear_m``: the surface gap at the run's first tick; ``v_at_appear``: the robot's
     speed then; ``stop_sent``: the command sent on every tick they were seen before
     the contact was below the robot's speed (it was braking); ``plan_stop``: the planner's
-    own label on the last tick before the contact.
+    own label on the last tick before the contact; ``annotated_from_s``: the person's first
+    annotated frame (episode time) and ``in_walk_in``: whether the contact came before it.
     """
     out = []
     radius = 0.3 + 0.25
@@ -202,6 +234,7 @@ def contact_lines(trace: Trace, metrics: dict[str, Any]) -> list[dict[str, Any]]
             "id": c["id"], "kind": c["kind"], "t": c["t"], "toward_mps": c["toward_mps"],
             "robot_speed": c["robot_speed"],
             "present_ticks": len(run), "seen_ticks": len(seen),
+            "annotated_from_s": trace.annotated_from_s.get(c["id"]), "in_walk_in": _in_walk_in(trace, c),
             "gap_at_appear_m": None if first is None else round(first["near"][c["id"]]["d"] - radius, 2),
             "v_at_appear": None if first is None else first["v"],
             "stop_sent": bool(seen) and all(r["sent_v"] is not None and r["sent_v"] < r["v"] + 1e-9 for r in seen),
@@ -224,11 +257,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--summary", action="store_true", help="one JSON line per contact (contact_lines)")
     ap.add_argument("--outside-field", choices=OUTSIDE_FIELD, default="visible",
                     help="the protocol variant, as peekpass socnav's flag (default visible)")
-    ap.add_argument("--field-margin-m", type=float, default=FIELD_MARGIN_M)
+    ap.add_argument("--field-margin-m", type=float, default=None, help="unseen only, as peekpass socnav's")
+    ap.add_argument("--entry", choices=ENTRIES, default="appear", help="as peekpass socnav's (default appear)")
+    ap.add_argument("--walk-in-s", type=float, default=None, help="walk-in only, as peekpass socnav's")
     args = ap.parse_args(argv)
+    try:
+        variant = variant_from_args(args)
+    except UsageError as exc:
+        ap.error(str(exc))
     paths = [p for p in args.data.split(",") if p]
     data = next(p for p in paths if any(t.ped_id == args.ped for t in _recording(p).tracks))
-    trace, metrics = trace_episode(data, args.ped, args.planner, Variant(args.outside_field, args.field_margin_m))
+    trace, metrics = trace_episode(data, args.ped, args.planner, variant)
     if args.summary:
         for line in contact_lines(trace, metrics):
             print(json.dumps({"ped": args.ped, **line}))

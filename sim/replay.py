@@ -26,7 +26,11 @@ robot's map, visibility and unseen space come from its sensors as always; in
 the protocol variant ``unseen-field/1`` (``outside_field="unseen"``) the
 sensors see nothing outside the recording's annotated field (``sim.field``:
 the convex hull of every annotated position grown by ``FIELD_MARGIN_M``), so
-that space is unseen, as the space people come from is in the real scene.
+that space is unseen, as the space people come from is in the real scene. With
+either, the variant ``walk-in/1`` (``entry="walk-in"``, ``walk_in``) has every
+replayed person walk in along their first segment before their first annotated
+frame instead of appearing there; that walked-in motion is the protocol's, not
+the recording's.
 """
 
 from __future__ import annotations
@@ -56,6 +60,22 @@ OUTSIDE_FIELD = ("visible", "unseen")
 PROTOCOL_VARIANTS = {"visible": "visible-plaza/1", "unseen": "unseen-field/1"}
 #: x where a replayed person is parked while absent from the recording [m] (as ``sim.crowd``).
 PARKED_X_M = -1.0e4
+#: ``entry`` choices: people ``appear`` at their first annotated frame, or ``walk-in`` before it (``walk-in/1``).
+ENTRIES = ("appear", "walk-in")
+#: The protocol variant a walk-in adds to the plaza's (``visible-plaza/1+walk-in/1``).
+WALK_IN_VARIANT = "walk-in/1"
+#: Longest walk-in before a person's first annotated frame [s] (``walk-in/1``, docs/SOCNAV.md; chosen on the
+#: tuning files uni_examples_train/_val among 1, 2, 4 and 8 s).
+WALK_IN_MAX_S = 4.0
+#: Below this first-segment speed a person stands at their first position during their walk-in [m/s].
+WALK_IN_STANDING_MPS = 0.2
+#: A walk-in starts no nearer the plaza's walls than this [m].
+WALK_IN_EDGE_M = 0.5
+#: Said with every ``walk-in/1`` result: the walked-in motion is the protocol's, not the recording's.
+WALK_IN_NOTE = (
+    "walk-in/1: before their first annotated frame each person walks in along their first segment's velocity "
+    "for up to {cap:g} s (standing people stand): that motion is the protocol's, not recorded"
+)
 
 
 class ReplayError(ScenarioError):
@@ -105,6 +125,48 @@ class Recording:
             return annotated_field(xy, margin_m)
         except ValueError as exc:
             raise ReplayError(f"{self.name}: {exc}") from None
+
+
+def walk_in(
+    track: Track,
+    max_s: float,
+    bounds_m: tuple[float, float, float, float],
+    standing_mps: float = WALK_IN_STANDING_MPS,
+) -> Track:
+    """The person walked in before their first annotated frame (``walk-in/1``): one point put before it.
+
+    They walk a straight line at their first segment's velocity that ends at
+    their first position at their first time, for ``max_s`` or until its start
+    would leave the rectangle ``bounds_m`` (``(x_min, y_min, x_max, y_max)``,
+    in the recording's frame), whichever is shorter. A person slower than
+    ``standing_mps`` on their first segment (or with one frame) stands at their
+    first position for ``max_s``. The new first point is not recorded motion.
+
+    Raises:
+        ValueError: a cap that is not positive.
+    """
+    if not max_s > 0.0:
+        raise ValueError(f"the walk-in cap must be > 0 s, got {max_s}")
+    p0 = track.xy_m[0]
+    v = np.zeros(2)
+    if len(track.t_s) > 1:
+        v = (track.xy_m[1] - p0) / (track.t_s[1] - track.t_s[0])
+    duration = float(max_s)
+    if float(np.hypot(*v)) < standing_mps:
+        v = np.zeros(2)
+    else:
+        lo, hi = np.asarray(bounds_m[:2], dtype=float), np.asarray(bounds_m[2:], dtype=float)
+        for a in range(2):  # the time back along -v to each side of the rectangle
+            if v[a] > 0.0:
+                duration = min(duration, float((p0[a] - lo[a]) / v[a]))
+            elif v[a] < 0.0:
+                duration = min(duration, float((hi[a] - p0[a]) / -v[a]))
+        duration = max(duration, 0.0)
+    if duration <= 1e-9:
+        return track
+    t_s = np.concatenate([[track.t_s[0] - duration], track.t_s])
+    xy_m = np.concatenate([[p0 - v * duration], track.xy_m])
+    return Track(track.ped_id, t_s, xy_m)
 
 
 def read_recording(path: str | Path) -> Recording:
@@ -266,6 +328,8 @@ def plaza_scenario(
     goal_tolerance_m: float = 0.5,
     outside_field: str = "visible",
     field_margin_m: float = FIELD_MARGIN_M,
+    entry: str = "appear",
+    walk_in_max_s: float = WALK_IN_MAX_S,
 ) -> Scenario:
     """The robot in place of person ``ped_id``: their start, time, heading and goal.
 
@@ -276,15 +340,24 @@ def plaza_scenario(
     With ``outside_field="unseen"`` the robot's sensors see nothing outside
     the recording's annotated field grown by ``field_margin_m`` (every
     person's positions, the replaced one's included, make the field).
+    With ``entry="walk-in"`` everyone else walks in before their first
+    annotated frame (``walk_in``, for at most ``walk_in_max_s``, starting no
+    nearer the plaza's walls than ``WALK_IN_EDGE_M``); the replaced person
+    and the field are as recorded.
 
     Raises:
         ReplayError: no such person, one with fewer than two frames, an
-            unknown ``outside_field`` or a negative margin.
+            unknown ``outside_field`` or ``entry``, a negative margin or a
+            walk-in cap that is not positive (under every variant).
     """
     if outside_field not in OUTSIDE_FIELD:
         raise ReplayError(f"outside_field must be one of {', '.join(OUTSIDE_FIELD)}, got {outside_field!r}")
-    if outside_field == "unseen" and not field_margin_m >= 0.0:
+    if entry not in ENTRIES:
+        raise ReplayError(f"entry must be one of {', '.join(ENTRIES)}, got {entry!r}")
+    if not field_margin_m >= 0.0:
         raise ReplayError(f"the field margin must be >= 0 m, got {field_margin_m}")
+    if not walk_in_max_s > 0.0:
+        raise ReplayError(f"the walk-in cap must be > 0 s, got {walk_in_max_s}")
     try:
         me = recording.track(ped_id)
     except KeyError:
@@ -297,6 +370,10 @@ def plaza_scenario(
     heading = me.xy_m[1] - me.xy_m[0]
     goal = me.xy_m[-1] + d
     others = tuple(t for t in recording.tracks if t.ped_id != ped_id)
+    if entry == "walk-in":
+        x0, y0, x1, y1 = recording.bounds_m()
+        inner = PLAZA_MARGIN_M - WALK_IN_EDGE_M
+        others = tuple(walk_in(t, walk_in_max_s, (x0 - inner, y0 - inner, x1 + inner, y1 + inner)) for t in others)
     offset_W = (float(d[0]), float(d[1]))
     field = recording.field(field_margin_m, offset_W) if outside_field == "unseen" else None
     return Scenario(

@@ -329,8 +329,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the plaza outside the recording's annotated field is visible and empty to the robot's "
                          "sensors (visible-plaza/1, default) or unseen space (unseen-field/1; docs/SOCNAV.md)")
     sn.add_argument("--field-margin-m", type=float, default=None,
-                    help="unseen: how far the annotated field reaches beyond the hull of the annotated positions "
-                         "[m] (default sim.replay.FIELD_MARGIN_M)")
+                    help="unseen only: how far the annotated field reaches beyond the hull of the annotated "
+                         "positions [m] (default sim.replay.FIELD_MARGIN_M)")
+    sn.add_argument("--entry", choices=("appear", "walk-in"), default="appear",
+                    help="people appear at their first annotated frame (default) or walk in along their first "
+                         "segment before it (walk-in/1, not recorded motion; docs/SOCNAV.md)")
+    sn.add_argument("--walk-in-s", type=float, default=None,
+                    help="walk-in only: the longest walk-in [s] (default sim.replay.WALK_IN_MAX_S)")
     sn.add_argument("--workers", type=int, default=1)
     sn.add_argument("--json", action="store_true", help="print one summary object")
     sn.add_argument("--out", default=None, metavar="DIR",
