@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -37,9 +38,9 @@ def test_selection_is_far_and_long_enough_people_in_id_order_from_the_offset(tmp
 
 
 def test_summary_ratios_are_over_successes() -> None:
-    base = {"at_fault_contacts": 0, "at_rest_contacts": 1, "other_moving_contacts": 0,
+    base: dict[str, Any] = {"at_fault_contacts": 0, "at_rest_contacts": 1, "other_moving_contacts": 0,
             "personal_space_violations": 2, "min_distance_m": 0.4, "jerk": 1.0}
-    rows = [
+    rows: list[dict[str, Any]] = [
         {**base, "success": True, "outcome": "success", "time_to_goal_ratio": 0.8, "path_length_ratio": 1.0},
         {**base, "success": True, "outcome": "success", "time_to_goal_ratio": 1.4, "path_length_ratio": 1.2},
         {**base, "success": False, "outcome": "collision", "at_fault_contacts": 1, "min_distance_m": -0.1,
@@ -123,9 +124,65 @@ def test_the_protocol_variant_is_recorded_and_a_resumed_run_keeps_to_its_own(
     assert "--field-margin-m must be >= 0" in capsys.readouterr().err
 
 
+def test_a_parameter_flag_given_where_its_variant_does_not_run_is_a_usage_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = str(_scene(tmp_path))
+    # The visible plaza has no field: a margin there is refused whatever its value, in range or not.
+    for margin in ("1.5", "-1"):
+        assert main(["socnav", "--data", data, "--field-margin-m", margin]) == 2
+        assert "--field-margin-m is used with --outside-field unseen only" in capsys.readouterr().err
+    # People who appear do not walk in: a cap without --entry walk-in is refused; with it, it must be > 0.
+    assert main(["socnav", "--data", data, "--walk-in-s", "2"]) == 2
+    assert "--walk-in-s is used with --entry walk-in only" in capsys.readouterr().err
+    assert main(["socnav", "--data", data, "--entry", "walk-in", "--walk-in-s", "0"]) == 2
+    assert "--walk-in-s must be > 0" in capsys.readouterr().err
+
+
+def test_the_walk_in_variant_is_said_recorded_and_kept_by_a_resumed_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = _scene(tmp_path)
+    out = tmp_path / "out"
+    base = ["socnav", "--data", str(data), "--episodes", "1", "--planners", "peek", "--json", "--out", str(out)]
+    assert main(base) == 0
+    appear = json.loads(capsys.readouterr().out)
+    assert (appear["entry"], appear["walk_in_max_s"], appear["protocol"]) == ("appear", None, PROTOCOL)
+    assert main([*base, "--entry", "walk-in", "--walk-in-s", "2"]) == 0
+    captured = capsys.readouterr()
+    walked = json.loads(captured.out)
+    assert "(1 to run); visible-plaza/1+walk-in/1" in captured.err  # the appear row is not reused
+    assert (walked["protocol_variant"], walked["entry"], walked["walk_in_max_s"]) == (
+        "visible-plaza/1+walk-in/1", "walk-in", 2.0)
+    # Said with the result: the walked-in part is the protocol's, not recorded motion.
+    assert walked["protocol"].startswith(PROTOCOL) and "not recorded" in walked["protocol"]
+    assert "not recorded" in captured.err
+    rows = [json.loads(line) for line in (out / "socnav-episodes.jsonl").read_text().splitlines()]
+    assert [(r["protocol_variant"], r["entry"], r["walk_in_max_s"]) for r in rows] == [
+        ("visible-plaza/1", "appear", None), ("visible-plaza/1+walk-in/1", "walk-in", 2.0)]
+    # Resumed: the same variant and cap reuse their row; another cap, or the unseen field, is another run.
+    assert main([*base, "--entry", "walk-in", "--walk-in-s", "2"]) == 0
+    assert "(0 to run)" in capsys.readouterr().err
+    assert main([*base, "--entry", "walk-in", "--walk-in-s", "3"]) == 0
+    assert "(1 to run)" in capsys.readouterr().err
+    assert main([*base, "--entry", "walk-in", "--walk-in-s", "2", "--outside-field", "unseen",
+                 "--field-margin-m", "1.5"]) == 0
+    captured = capsys.readouterr()
+    assert "(1 to run); unseen-field/1+walk-in/1" in captured.err
+    summary = json.loads(captured.out)
+    assert (summary["field_margin_m"], summary["walk_in_max_s"]) == (1.5, 2.0)
+    assert main(base) == 0
+    assert "(0 to run); visible-plaza/1" in capsys.readouterr().err
+
+
 def test_rows_stored_before_the_variants_count_as_the_visible_plaza() -> None:
     legacy = {"scene": "s", "ped_id": 1, "planner": "peek"}
     assert _same_variant(legacy, VISIBLE)
     assert not _same_variant(legacy, Variant("unseen", 1.0))
     assert _same_variant({**legacy, **Variant("unseen", 1.0).record()}, Variant("unseen", 1.0))
     assert not _same_variant({**legacy, **Variant("unseen", 1.0).record()}, Variant("unseen", 2.0))
+    # Rows stored before --entry appeared: people appeared, under either plaza.
+    unseen_before = {**legacy, "protocol_variant": "unseen-field/1", "outside_field": "unseen", "field_margin_m": 1.5}
+    assert _same_variant(unseen_before, Variant("unseen", 1.5))
+    assert not _same_variant(unseen_before, Variant("unseen", 1.5, "walk-in", 4.0))
+    assert not _same_variant(legacy, Variant(entry="walk-in"))

@@ -45,3 +45,26 @@ def test_the_trace_reruns_an_episode_under_its_protocol_variant(tmp_path: Path) 
     # Unseen space 1 m behind the start: the fail-safe holds the robot back; on the visible plaza it sets off.
     visible, _ = trace_episode(str(path), 1, "peek")
     assert trace.ticks[5]["v"] < visible.ticks[5]["v"]
+
+
+def test_under_the_walk_in_a_pop_in_is_a_person_seen_coming_and_a_walk_in_contact_is_marked(tmp_path: Path) -> None:
+    # Person 9 of the pop-in scene stands 1.2 m ahead from 0.8 s; walked in (standing for 4 s) they are
+    # there from the start: the robot sees them before it moves and does not drive into them.
+    path = _pop_in_scene(tmp_path)
+    variant = Variant(entry="walk-in", walk_in_max_s=4.0)
+    trace, metrics = trace_episode(str(path), 1, "peek", variant)
+    assert trace.annotated_from_s[9] == 0.8
+    assert 9 in trace.ticks[0]["seen"] and 9 in trace.ticks[1]["near"]
+    assert metrics["at_fault_contacts"] == 0
+    # Person 8 walks along the robot's line from behind it at 2 m/s while it waits for person 9: they walk
+    # into it during their walk-in (before their first frame at 1.2 s), which the trace marks.
+    rows = [f"{(k + 3) * 10} 8 {0.5 + k * 0.8:.3f} 0.0" for k in range(8)]
+    path = tmp_path / "walk_in_behind.txt"  # a new file: recordings are cached by path
+    path.write_text(_pop_in_scene(tmp_path).read_text() + "\n".join(rows) + "\n")
+    trace, metrics = trace_episode(str(path), 1, "peek", Variant(entry="walk-in", walk_in_max_s=2.0))
+    lines = [line for line in contact_lines(trace, metrics) if line["id"] == 8]
+    assert lines and lines[0]["in_walk_in"] and lines[0]["annotated_from_s"] == 1.2
+    assert "during their walk-in" in "\n".join(report(trace, metrics, window_s=0.5))
+    # Appearing as recorded, the same person has no walk-in.
+    plain, plain_metrics = trace_episode(str(path), 1, "peek")
+    assert not any(line["in_walk_in"] for line in contact_lines(plain, plain_metrics))
