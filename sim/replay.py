@@ -65,7 +65,8 @@ ENTRIES = ("appear", "walk-in")
 #: The protocol variant a walk-in adds to the plaza's (``visible-plaza/1+walk-in/1``).
 WALK_IN_VARIANT = "walk-in/1"
 #: Longest walk-in before a person's first annotated frame [s] (``walk-in/1``, docs/SOCNAV.md; chosen on the
-#: tuning files uni_examples_train/_val among 1, 2, 4 and 8 s).
+#: tuning files uni_examples_train/_val among 1, 2, 4 and 8 s by its rule, peek under ``unseen-field/1`` at 1.5 m:
+#: success 0.984, 0.952, 0.984, 0.984 with 1, 1, 0, 0 at-fault contacts; the tie to the shorter cap).
 WALK_IN_MAX_S = 4.0
 #: Below this first-segment speed a person stands at their first position during their walk-in [m/s].
 WALK_IN_STANDING_MPS = 0.2
