@@ -96,12 +96,17 @@ def test_bad_input_is_a_usage_error(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert "no episode" in capsys.readouterr().err
 
 
+def _one_episode_run(tmp_path: Path) -> tuple[list[str], Path]:
+    """A resumable one-episode ``socnav --json`` command on the hand-written scene, and its output folder."""
+    out = tmp_path / "out"
+    data = str(_scene(tmp_path))
+    return ["socnav", "--data", data, "--episodes", "1", "--planners", "peek", "--json", "--out", str(out)], out
+
+
 def test_the_protocol_variant_is_recorded_and_a_resumed_run_keeps_to_its_own(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    data = _scene(tmp_path)
-    out = tmp_path / "out"
-    base = ["socnav", "--data", str(data), "--episodes", "1", "--planners", "peek", "--json", "--out", str(out)]
+    base, out = _one_episode_run(tmp_path)
     assert main(base) == 0
     visible = json.loads(capsys.readouterr().out)
     assert (visible["protocol_variant"], visible["outside_field"], visible["field_margin_m"]) == (
@@ -142,9 +147,7 @@ def test_a_parameter_flag_given_where_its_variant_does_not_run_is_a_usage_error(
 def test_the_walk_in_variant_is_said_recorded_and_kept_by_a_resumed_run(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    data = _scene(tmp_path)
-    out = tmp_path / "out"
-    base = ["socnav", "--data", str(data), "--episodes", "1", "--planners", "peek", "--json", "--out", str(out)]
+    base, out = _one_episode_run(tmp_path)
     assert main(base) == 0
     appear = json.loads(capsys.readouterr().out)
     assert (appear["entry"], appear["walk_in_max_s"], appear["protocol"]) == ("appear", None, PROTOCOL)
