@@ -246,6 +246,11 @@ def sample_unseen_humans(
     if compiled_transform:
         reach_cells = top_speed_mps * horizon_steps * dt_s / res
         rows, cols, near_rows, near_cols = unseen_in_reach(local.visible, local.occupied, local.unknown, reach_cells)
+    elif kernels.compiled():  # scipy's transform below, cell for cell and tie for tie, compiled
+        reach_m = top_speed_mps * horizon_steps * dt_s
+        rows, cols, near_rows, near_cols = fast.unseen_in_reach_m(
+            local.visible, local.occupied, local.unknown, res, reach_m
+        )
     else:
         seen_free = local.visible & ~local.occupied
         if not local.unknown.any() or not seen_free.any():
@@ -300,11 +305,15 @@ def _psi_walks(
     heading = np.arctan2(aim[:, 1], aim[:, 0]) + turn_rad
     speed = speed_fraction * top_speed_mps
     vel = np.stack([np.cos(heading), np.sin(heading)], axis=1) * speed[:, None]
+    unit = vel / np.maximum(speed, 1e-9)[:, None]
+    if kernels.compiled():  # the (P, T) part below, the same arithmetic in one compiled loop
+        g = local.grid
+        return start, fast.straight_walks(start, unit, speed, dt_s, horizon_steps, local.clearance_m,
+                                          g.origin_x_m, g.origin_y_m, g.resolution_m)
     times = dt_s * np.arange(1, horizon_steps + 1)
     travel = speed[:, None] * times[None, :]  # (P, T) [m]
-    free_m = free_run_m(local, start, vel / np.maximum(speed, 1e-9)[:, None], float(travel[:, -1].max()))
+    free_m = free_run_m(local, start, unit, float(travel[:, -1].max()))
     travel = np.minimum(travel, free_m[:, None])
-    unit = vel / np.maximum(speed, 1e-9)[:, None]
     return start, start[:, None, :] + unit[:, None, :] * travel[..., None]
 
 

@@ -16,8 +16,12 @@ Robot Navigation in Crowded Hallways" (§IV):
   1-D scan down every column, then the lower envelope of parabolas along every
   row. Same distances as scipy's ``distance_transform_edt`` (both exact);
   where two seen cells are equally near, the nearest cell reported may be the
-  other one (the envelope's order, not scipy's). The guard uses these; peek
-  keeps scipy's, so its Psi are unchanged.
+  other one (the envelope's order, not scipy's). The guard uses these.
+- ``unseen_in_reach_m`` and ``straight_walks``: peek's Psi on the fast path,
+  to the bit those of the numpy reference (scipy's transform in metres and the
+  numpy walk): the Voronoi feature transform of Maurer, Qi & Raghavan (IEEE
+  PAMI 2003) with scipy's float64 arithmetic and its order of ties, and the
+  walk's (P, T) part after the heading's trigonometry, which stays numpy's.
 """
 
 from __future__ import annotations
@@ -88,6 +92,23 @@ if numba is not None:
                 path[i, t, 0] = start[i, 0] + unit[i, 0] * travel
                 path[i, t, 1] = start[i, 1] + unit[i, 1] * travel
         return start, path
+
+
+    @numba.njit(cache=True, nogil=True)
+    def _straight_walks(start, unit, speed, dt, horizon_steps, clearance, ox, oy, res, max_strides):  # type: ignore[no-untyped-def]
+        p = start.shape[0]
+        limit = -np.inf
+        for i in range(p):
+            limit = max(limit, speed[i] * (dt * horizon_steps))
+        rows, cols = clearance.shape
+        free_m = _free_run(start, unit, clearance, ox, oy, res, rows, cols, limit, max_strides)
+        path = np.empty((p, horizon_steps, 2))
+        for i in range(p):
+            for t in range(horizon_steps):
+                travel = min(speed[i] * (dt * (t + 1)), free_m[i])
+                path[i, t, 0] = start[i, 0] + unit[i, 0] * travel
+                path[i, t, 1] = start[i, 1] + unit[i, 1] * travel
+        return path
 
     @numba.njit(cache=True, nogil=True)
     def _nearest_compiled(target):  # type: ignore[no-untyped-def]
@@ -246,6 +267,100 @@ if numba is not None:
                     count += 1
         return out_row[:count], out_col[:count], out_near_row[:count], out_near_col[:count]
 
+    @numba.njit(cache=True, nogil=True)
+    def _unseen_in_reach_voronoi(visible, occupied, unknown, res, reach_m):  # type: ignore[no-untyped-def]
+        """The unknown cells within ``reach_m`` of a seen free cell and that cell, by the Voronoi
+        feature transform of Maurer, Qi & Raghavan ("A Linear Time Algorithm for Computing Exact
+        Euclidean Distance Transforms of Binary Images in Arbitrary Dimensions", IEEE PAMI 2003),
+        in float64 metres as scipy's ``distance_transform_edt(..., sampling=res)`` computes it, so
+        that equally near seen cells resolve alike: axis 0 first (every column's nearest target
+        row, the lower row on a tie), then along every row the stack of the columns whose targets
+        can be nearest (a column is dropped only when the test is strictly positive), read left to
+        right, moving on only to a strictly nearer one."""
+        rows, cols = visible.shape
+        # Axis 0: per column, the nearest target row (-1 none); a tie keeps the lower row.
+        near = np.full((rows, cols), -1, dtype=np.int64)
+        last = np.full(cols, -1, dtype=np.int64)
+        row_unknown = np.zeros(rows, dtype=np.int64)
+        any_seen = False
+        for i in range(rows):
+            n = 0
+            for j in range(cols):
+                if visible[i, j] and not occupied[i, j]:
+                    last[j] = i
+                    any_seen = True
+                near[i, j] = last[j]
+                n += unknown[i, j]
+            row_unknown[i] = n
+        none = np.zeros(0, dtype=np.int64)
+        if not any_seen:
+            return none, none, none, none
+        last[:] = -1
+        for i in range(rows - 1, -1, -1):
+            for j in range(cols):
+                if visible[i, j] and not occupied[i, j]:
+                    last[j] = i
+                if last[j] >= 0 and (near[i, j] < 0 or last[j] - i < i - near[i, j]):
+                    near[i, j] = last[j]
+        n_unknown = row_unknown.sum()
+        out_row = np.empty(n_unknown, dtype=np.int64)
+        out_col = np.empty(n_unknown, dtype=np.int64)
+        out_near_row = np.empty(n_unknown, dtype=np.int64)
+        out_near_col = np.empty(n_unknown, dtype=np.int64)
+        stack = np.empty(cols, dtype=np.int64)
+        count = 0
+        for i in range(rows):
+            if row_unknown[i] == 0:
+                continue
+            ci = float(i)
+            top = -1
+            for q in range(cols):
+                rq = near[i, q]
+                if rq < 0:
+                    continue
+                tw = (rq - ci) * res
+                w2 = tw * tw
+                fq = float(q)
+                while top >= 1:
+                    v, u = stack[top], stack[top - 1]
+                    fv = float(v)
+                    a = (fv - float(u)) * res
+                    b = (fq - fv) * res
+                    c = a + b
+                    tu = (near[i, u] - ci) * res
+                    tv = (near[i, v] - ci) * res
+                    u2 = tu * tu
+                    v2 = tv * tv
+                    if c * v2 - b * u2 - a * w2 - a * b * c <= 0.0:
+                        break
+                    top -= 1
+                top += 1
+                stack[top] = q
+            if top < 0:
+                continue
+            m = 0
+            for j in range(cols):
+                p = stack[m]
+                t0 = (near[i, p] - ci) * res
+                t1 = (p - float(j)) * res
+                d1 = t0 * t0 + t1 * t1
+                while m < top:
+                    p2 = stack[m + 1]
+                    t0 = (near[i, p2] - ci) * res
+                    t1 = (p2 - float(j)) * res
+                    d2 = t0 * t0 + t1 * t1
+                    if d1 <= d2:
+                        break
+                    d1 = d2
+                    m += 1
+                if unknown[i, j] and np.sqrt(d1) <= reach_m:
+                    out_row[count] = i
+                    out_col[count] = j
+                    out_near_row[count] = near[i, stack[m]]
+                    out_near_col[count] = stack[m]
+                    count += 1
+        return out_row[:count], out_col[:count], out_near_row[:count], out_near_col[:count]
+
 
 def free_run_m(
     start_W: np.ndarray, unit_W: np.ndarray, clearance_m: np.ndarray,
@@ -324,3 +439,37 @@ def unseen_in_reach(
         float(reach_cells) ** 2,
     )
     return out[0], out[1], out[2], out[3]
+
+
+def unseen_in_reach_m(
+    visible: np.ndarray, occupied: np.ndarray, unknown: np.ndarray, resolution_m: float, reach_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The unknown cells whose distance [m] to the nearest seen free cell is at most ``reach_m``, and
+    that cell: ``(row, col, near_row, near_col)``, each ``(K,)`` int64 in ``np.nonzero``'s order.
+
+    What ``planner.risk.sample_unseen_humans`` reads from scipy's ``distance_transform_edt(~seen_free,
+    sampling=resolution_m, return_indices=True)``, cell for cell and tie for tie, in one compiled pass
+    (``_unseen_in_reach_voronoi``); empty when no cell is seen and free.
+    """
+    out = _unseen_in_reach_voronoi(
+        np.ascontiguousarray(visible, dtype=np.bool_),
+        np.ascontiguousarray(occupied, dtype=np.bool_),
+        np.ascontiguousarray(unknown, dtype=np.bool_),
+        float(resolution_m),
+        float(reach_m),
+    )
+    return out[0], out[1], out[2], out[3]
+
+
+def straight_walks(
+    start_W: np.ndarray, unit_W: np.ndarray, speed_mps: np.ndarray, dt_s: float, horizon_steps: int,
+    clearance_m: np.ndarray, origin_x_m: float, origin_y_m: float, resolution_m: float, max_strides: int = 24,
+) -> np.ndarray:
+    """``(P, T, 2)`` [m] the numpy reference walk's path (``planner.risk._psi_walks``) from its start,
+    heading and speed: constant speed along ``unit_W``, stopped at ``free_run_m``; one compiled loop."""
+    return _straight_walks(  # type: ignore[no-any-return]
+        np.ascontiguousarray(start_W, dtype=np.float64), np.ascontiguousarray(unit_W, dtype=np.float64),
+        np.ascontiguousarray(speed_mps, dtype=np.float64), float(dt_s), int(horizon_steps),
+        np.ascontiguousarray(clearance_m, dtype=np.float64), float(origin_x_m), float(origin_y_m),
+        float(resolution_m), int(max_strides),
+    )

@@ -115,3 +115,81 @@ def test_the_unseen_cells_in_reach_are_those_of_the_plain_transform(seed: int) -
     np.testing.assert_array_equal(near_col, ref_near_col[row, col])
     none = unseen_in_reach(visible, np.ones_like(occupied), unknown, reach_cells)
     assert all(a.size == 0 for a in none)
+
+
+def _scipy_unseen_in_reach_m(
+    visible: np.ndarray, occupied: np.ndarray, unknown: np.ndarray, res: float, reach_m: float
+) -> tuple[np.ndarray, ...]:
+    """What the numpy reference of ``sample_unseen_humans`` reads from scipy's transform."""
+    dist_m, nearest = ndimage.distance_transform_edt(~(visible & ~occupied), sampling=res, return_indices=True)
+    row, col = np.nonzero(unknown & (dist_m <= reach_m))
+    return row, col, nearest[0][row, col], nearest[1][row, col]
+
+
+def _layouts(rng: np.random.Generator) -> list[np.ndarray]:
+    """Seen cells scattered, in blocks, a few points, and lattices (equally near seen cells everywhere)."""
+    out = []
+    for kind in range(4):
+        rows, cols = (int(n) for n in rng.integers(4, 70, size=2))
+        if kind == 0:
+            visible = rng.random((rows, cols)) < rng.uniform(0.01, 0.6)
+        elif kind == 1:
+            visible = np.zeros((rows, cols), dtype=bool)
+            for _ in range(int(rng.integers(1, 5))):
+                r0, c0 = int(rng.integers(rows)), int(rng.integers(cols))
+                visible[r0:r0 + int(rng.integers(1, 20)), c0:c0 + int(rng.integers(1, 30))] = True
+        elif kind == 2:
+            visible = np.zeros((rows, cols), dtype=bool)
+            visible.flat[rng.integers(0, rows * cols, size=int(rng.integers(1, 6)))] = True
+        else:
+            visible = np.zeros((rows, cols), dtype=bool)
+            step_r, step_c = (int(n) for n in rng.integers(2, 9, size=2))
+            visible[int(rng.integers(step_r))::step_r, int(rng.integers(step_c))::step_c] = True
+        out.append(visible)
+    return out
+
+
+def test_the_compiled_reach_is_scipys_transform_cell_for_cell_and_tie_for_tie() -> None:
+    """``planner.fast.risk.unseen_in_reach_m``: the cells, their order and each one's nearest seen cell,
+    ties included, as scipy's transform in metres gives them (peek's fast path of Psi relies on it)."""
+    from planner.fast import risk as fast_risk
+
+    rng = np.random.default_rng(7)
+    compared = 0
+    for _ in range(40):
+        for visible in _layouts(rng):
+            occupied = rng.random(visible.shape) < 0.1
+            occupied[visible] &= rng.random(int(visible.sum())) < 0.5
+            unknown = ~visible & ~occupied if rng.random() < 0.5 else rng.random(visible.shape) < 0.5
+            res = float(rng.choice([0.05, 0.1, 0.025, 0.07]))
+            # The reach at random, and exactly at a distance some pairs of cells are apart (5 cells).
+            for reach_m in (float(rng.uniform(0.0, 3.0)), float(np.hypot(3 * res, 4 * res))):
+                got = fast_risk.unseen_in_reach_m(visible, occupied, unknown, res, reach_m)
+                if not (visible & ~occupied).any():
+                    assert all(a.size == 0 for a in got)
+                    continue
+                want = _scipy_unseen_in_reach_m(visible, occupied, unknown, res, reach_m)
+                for a, b in zip(got, want, strict=True):
+                    np.testing.assert_array_equal(a, b)
+                compared += int(want[0].size)
+    assert compared > 10_000
+
+
+def test_peeks_psi_on_the_fast_path_are_the_numpy_references_to_the_bit() -> None:
+    """``sample_unseen_humans`` (peek's transform, not the guard's) on both backends, same draws."""
+    from bench.scenes import standard_scene
+    from planner.fast import base as kernels
+    from planner.risk import sample_unseen_humans
+
+    planner = make_peek_planner()
+    for seed in range(4):
+        ctx = planner.build_context(standard_scene(20, np.random.default_rng(seed), 0.1 * seed))
+        p = ctx.params
+        args = (ctx.local, ctx.states[0, 0, :2], p.psi_samples, p.human_top_speed_mps, p.psi_min_speed_fraction,
+                p.psi_spread_rad, p.horizon_steps, p.dt_s)
+        fast_start, fast_path = sample_unseen_humans(*args, np.random.default_rng(seed))
+        with kernels.backend("numpy"):
+            ref_start, ref_path = sample_unseen_humans(*args, np.random.default_rng(seed))
+        assert fast_path.shape == (p.psi_samples, p.horizon_steps, 2)
+        np.testing.assert_array_equal(fast_start, ref_start)
+        np.testing.assert_array_equal(fast_path, ref_path)

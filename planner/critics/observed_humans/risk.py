@@ -63,8 +63,8 @@ def human_risk_terms(
     """
     n = cand_xy.shape[0]
     h, s = samples_W.shape[:2]
-    if h == 0:
-        return np.zeros((n, 0)), np.zeros((n, 0))
+    if h == 0 or n == 0:  # nothing to pair (no candidate scored: the fail-safe admitted none)
+        return np.zeros((n, h)), np.zeros((n, h))
     if kernels.compiled() and n and band_m > 0.0:
         # The distance-pruned compiled loop (human_risk_pruned); below, the numpy reference.
         return human_risk_pruned(
