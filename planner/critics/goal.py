@@ -27,7 +27,7 @@ def goal_cost(xy: np.ndarray, goal_W: np.ndarray, linear_gain_m: float | None) -
         linear_gain_m: None for the squared distance.
     """
     if kernels.compiled() and xy.shape[1] <= fast.GOAL_MAX_STEPS:
-        return fast.goal_cost(np.ascontiguousarray(xy, dtype=float), goal_W, linear_gain_m)
+        return fast.goal_cost(np.asarray(xy, dtype=float), goal_W, linear_gain_m)  # strided views read in place
     squared = ((xy - goal_W) ** 2).sum(axis=-1)
     if linear_gain_m is None:
         return np.asarray(squared.mean(axis=1), dtype=float)

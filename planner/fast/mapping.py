@@ -124,7 +124,7 @@ def static_collision_prob(xy_W: np.ndarray, cost: np.ndarray, origin_x_m: float,
     """``planner.mapping.static_collision_prob`` by the compiled loop: ``(N,)`` worst cost along each
     ``(N, T, 2)`` trajectory, 1 outside the window."""
     return _static_max(  # type: ignore[no-any-return]
-        np.ascontiguousarray(xy_W, dtype=float), np.ascontiguousarray(cost, dtype=float),
+        np.asarray(xy_W, dtype=float), np.ascontiguousarray(cost, dtype=float),  # a strided view is read in place
         float(origin_x_m), float(origin_y_m), float(resolution_m),
     )
 
