@@ -17,7 +17,9 @@ it and the median CPU time of each stage of the tick (``stage_cpu_ms_p50``); wit
 fail-safe on (``planner.failsafe``), the travel-time field and the admissibility test
 get their own p50/p95 rows (``failsafe_field_cpu_ms_*``, ``failsafe_check_cpu_ms_*``, and
 both per tick ``failsafe_total_cpu_ms_*``),
-the median count of admissible candidates and the ticks that ran the stored contingency.
+the median count of admissible candidates and the ticks that ran the stored contingency; the
+standard scene admits none, so ``scored_cpu_ms_*`` time the same planner alone on the same scenes
+at 0.5 m/s, over the ticks whose critics scored some candidate.
 ``--scaling`` instead sweeps candidates, humans and Psi samples
 (``bench.planner_scaling``). For ``distilled`` the reference is ``peek``, timed stage by stage (context: rollouts,
 map and prediction; Psi; search: every critic over every candidate), beside the
@@ -44,7 +46,7 @@ from tqdm import tqdm
 
 from bench import planner_heldout, planner_scaling
 from bench.planner_heldout import peek_stages
-from bench.scenes import DEFAULT_HUMANS, standard_scene
+from bench.scenes import DEFAULT_HUMANS, SCORED_SPEED_MPS, standard_scene
 from experiments.errors import UsageError
 from planner.fast import base as kernels
 from planner.registry import UnknownPlannerError, make_planner, uses_predictor
@@ -213,6 +215,7 @@ def _run_standard(args: argparse.Namespace) -> int:
         ),
         "stage_cpu_ms_p50": {stage: round(float(np.median(v)), 3) for stage, v in stages.items()},
         **_failsafe_report(stages, failsafe_admissible, failsafe_contingency, off_cpu_ms),
+        **(_scored_report(planner, humans, repeats, args.json) if failsafe_admissible else {}),
         **(_distilled_report(distilled_stages, arr) if name == "distilled" else {}),
         **({"heldout": planner_heldout.run(heldout_seeds, heldout_time_s)} if name == "distilled" else {}),
         "pair_kernels": kernels.BACKEND,
@@ -264,6 +267,39 @@ def _failsafe_report(
     out["failsafe_admissible_p50"] = float(np.median(admissible))
     out["failsafe_contingency_ticks"] = contingency_ticks
     return out
+
+
+def _scored_report(planner: Any, humans: int, repeats: int, quiet: bool) -> dict[str, Any]:
+    """The same planner's tick when the fail-safe admits candidates and the critics score them.
+
+    The standard scene admits none (see ``_failsafe_report``), so its ticks are the stored
+    contingency's. This times ``repeats`` more ticks of ``planner`` alone on the same eight
+    scenes with the robot at ``bench.scenes.SCORED_SPEED_MPS`` (0.5 m/s), and reports the CPU
+    time of the ticks that scored some candidate (``scored_cpu_ms_*``), their count and their
+    median count of candidates scored (clear of walls and admissible).
+    """
+    rng = np.random.default_rng(0)
+    scenes = [standard_scene(humans, rng, 0.1 * k, speed_mps=SCORED_SPEED_MPS) for k in range(8)]
+    cpu_ms: list[float] = []
+    scored: list[float] = []
+    for k in tqdm(range(WARMUP + repeats), desc="bench planner, scored scenes", disable=quiet, leave=False):
+        obs = Observation(**{**scenes[k % len(scenes)].__dict__, "time_s": 0.1 * k})
+        cpu_start = time.process_time()
+        result = planner.plan(obs)
+        cpu = (time.process_time() - cpu_start) * 1000.0
+        feasible = int(result.extras.get("n_feasible", 0))
+        if k >= WARMUP and feasible > 0:
+            cpu_ms.append(cpu)
+            scored.append(feasible)
+    if not cpu_ms:
+        return {"scored_ticks": 0}
+    return {
+        "scored_robot_speed_mps": SCORED_SPEED_MPS,
+        "scored_ticks": len(cpu_ms),
+        "scored_candidates_p50": float(np.median(scored)),
+        "scored_cpu_ms_p50": round(float(np.percentile(cpu_ms, 50)), 3),
+        "scored_cpu_ms_p95": round(float(np.percentile(cpu_ms, 95)), 3),
+    }
 
 
 def _run_scaling(args: argparse.Namespace) -> int:
