@@ -181,6 +181,35 @@ if numba is not None:
         return d2, near_row, near_col
 
 
+
+    @numba.njit(cache=True, nogil=True)
+    def _column_nearest(visible, occupied, unknown, big):  # type: ignore[no-untyped-def]
+        """Down and up every column (row by row, in memory order): the signed row offset to the
+        column's nearest seen free cell (``big`` for none; the upper one on a tie), each row's
+        count of unknown cells, and whether any cell is seen and free."""
+        rows, cols = visible.shape
+        delta = np.empty((rows, cols), dtype=np.int32)
+        last = np.full(cols, -1, dtype=np.int64)
+        row_unknown = np.zeros(rows, dtype=np.int64)
+        any_seen = False
+        for i in range(rows):
+            n = 0
+            for j in range(cols):
+                if visible[i, j] and not occupied[i, j]:
+                    last[j] = i
+                    any_seen = True
+                delta[i, j] = last[j] - i if last[j] >= 0 else big
+                n += unknown[i, j]
+            row_unknown[i] = n
+        last[:] = -1
+        for i in range(rows - 1, -1, -1):
+            for j in range(cols):
+                if visible[i, j] and not occupied[i, j]:
+                    last[j] = i
+                if last[j] >= 0 and last[j] - i < abs(delta[i, j]):
+                    delta[i, j] = last[j] - i
+        return delta, row_unknown, any_seen
+
     @numba.njit(cache=True, nogil=True)
     def _unseen_in_reach_compiled(visible, occupied, unknown, reach2_cells):  # type: ignore[no-untyped-def]
         """``nearest_cells`` of the seen free cells fused with the selection of the unknown cells in
@@ -194,29 +223,10 @@ if numba is not None:
         ones differ by more than float64 rounding, equal ones round alike)."""
         rows, cols = visible.shape
         big = rows + cols + 1
-        delta = np.empty((rows, cols), dtype=np.int32)  # row offset to the column's nearest target
-        last = np.full(cols, -1, dtype=np.int64)
-        row_unknown = np.zeros(rows, dtype=np.int64)
-        any_seen = False
-        for i in range(rows):
-            n = 0
-            for j in range(cols):
-                if visible[i, j] and not occupied[i, j]:
-                    last[j] = i
-                    any_seen = True
-                delta[i, j] = last[j] - i if last[j] >= 0 else big
-                n += unknown[i, j]
-            row_unknown[i] = n
+        delta, row_unknown, any_seen = _column_nearest(visible, occupied, unknown, big)
         none = np.zeros(0, dtype=np.int64)
         if not any_seen:
             return none, none, none, none
-        last[:] = -1
-        for i in range(rows - 1, -1, -1):
-            for j in range(cols):
-                if visible[i, j] and not occupied[i, j]:
-                    last[j] = i
-                if last[j] >= 0 and last[j] - i < abs(delta[i, j]):
-                    delta[i, j] = last[j] - i
         n_unknown = row_unknown.sum()
         out_row = np.empty(n_unknown, dtype=np.int64)
         out_col = np.empty(n_unknown, dtype=np.int64)
@@ -278,30 +288,12 @@ if numba is not None:
         can be nearest (a column is dropped only when the test is strictly positive), read left to
         right, moving on only to a strictly nearer one."""
         rows, cols = visible.shape
-        # Axis 0: per column, the nearest target row (-1 none); a tie keeps the lower row.
-        near = np.full((rows, cols), -1, dtype=np.int64)
-        last = np.full(cols, -1, dtype=np.int64)
-        row_unknown = np.zeros(rows, dtype=np.int64)
-        any_seen = False
-        for i in range(rows):
-            n = 0
-            for j in range(cols):
-                if visible[i, j] and not occupied[i, j]:
-                    last[j] = i
-                    any_seen = True
-                near[i, j] = last[j]
-                n += unknown[i, j]
-            row_unknown[i] = n
+        # Axis 0: per column, the nearest seen free row (the lower row on a tie), as a signed offset.
+        big = rows + cols + 1
+        delta, row_unknown, any_seen = _column_nearest(visible, occupied, unknown, big)
         none = np.zeros(0, dtype=np.int64)
         if not any_seen:
             return none, none, none, none
-        last[:] = -1
-        for i in range(rows - 1, -1, -1):
-            for j in range(cols):
-                if visible[i, j] and not occupied[i, j]:
-                    last[j] = i
-                if last[j] >= 0 and (near[i, j] < 0 or last[j] - i < i - near[i, j]):
-                    near[i, j] = last[j]
         n_unknown = row_unknown.sum()
         out_row = np.empty(n_unknown, dtype=np.int64)
         out_col = np.empty(n_unknown, dtype=np.int64)
@@ -312,13 +304,12 @@ if numba is not None:
         for i in range(rows):
             if row_unknown[i] == 0:
                 continue
-            ci = float(i)
             top = -1
             for q in range(cols):
-                rq = near[i, q]
-                if rq < 0:
+                dq = delta[i, q]
+                if dq >= big:
                     continue
-                tw = (rq - ci) * res
+                tw = float(dq) * res
                 w2 = tw * tw
                 fq = float(q)
                 while top >= 1:
@@ -327,8 +318,8 @@ if numba is not None:
                     a = (fv - float(u)) * res
                     b = (fq - fv) * res
                     c = a + b
-                    tu = (near[i, u] - ci) * res
-                    tv = (near[i, v] - ci) * res
+                    tu = float(delta[i, u]) * res
+                    tv = float(delta[i, v]) * res
                     u2 = tu * tu
                     v2 = tv * tv
                     if c * v2 - b * u2 - a * w2 - a * b * c <= 0.0:
@@ -341,12 +332,12 @@ if numba is not None:
             m = 0
             for j in range(cols):
                 p = stack[m]
-                t0 = (near[i, p] - ci) * res
+                t0 = float(delta[i, p]) * res
                 t1 = (p - float(j)) * res
                 d1 = t0 * t0 + t1 * t1
                 while m < top:
                     p2 = stack[m + 1]
-                    t0 = (near[i, p2] - ci) * res
+                    t0 = float(delta[i, p2]) * res
                     t1 = (p2 - float(j)) * res
                     d2 = t0 * t0 + t1 * t1
                     if d1 <= d2:
@@ -356,7 +347,7 @@ if numba is not None:
                 if unknown[i, j] and np.sqrt(d1) <= reach_m:
                     out_row[count] = i
                     out_col[count] = j
-                    out_near_row[count] = near[i, stack[m]]
+                    out_near_row[count] = i + delta[i, stack[m]]
                     out_near_col[count] = stack[m]
                     count += 1
         return out_row[:count], out_col[:count], out_near_row[:count], out_near_col[:count]
