@@ -143,6 +143,12 @@ class Settings(BaseSettings):
     """Run the planner in its own process so planning never holds the web server's GIL."""
     planner_timeout_s: float = Field(default=2.0, ge=0.05, le=30.0)
     """A planner process that does not answer a tick within this is restarted [s]."""
+    degrade: bool = True
+    """While ticks run late (a smoothed tick time over 70 % of the period), plan with a smaller
+    soft search: ``psi_samples`` and ``prediction_samples`` halved per level, up to an eighth, and
+    from level 2 fewer candidates (``branch_turn_levels`` at most 3), back up once ticks fit again;
+    the fail-safe's test still runs on every candidate and the state says so (``degraded``;
+    ``app.runtime.soft_search``). False: always plan as set."""
     stream_candidates: int = Field(default=12, ge=0, le=200)
     """Top-N candidate trajectories sent per stream frame."""
     stream_samples: int = Field(default=6, ge=0, le=100)

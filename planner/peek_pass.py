@@ -265,8 +265,12 @@ class PeekPassPlanner:
     # -- the tick ----------------------------------------------------------------
     def plan(self, obs: Observation) -> PlanResult:
         """One tick; never raises (failures stop the robot and say why)."""
+        return self.plan_with(obs, self._params)
+
+    def plan_with(self, obs: Observation, params: PlannerParams) -> PlanResult:
+        """One tick with ``params`` instead of ``self.params``, which stay as they are (the live
+        loop's smaller soft search on a busy machine, ``app.runtime.soft_search``); never raises."""
         start = time.perf_counter()
-        params = self._params
         try:
             result = self._plan(obs, params)
         except Exception as exc:  # the control loop must never see an exception

@@ -48,6 +48,16 @@ if TYPE_CHECKING:
 #: the peek-and-pass planner's defaults, for planners whose parameters have no costmap fields
 _DEFAULTS = PlannerParams()
 
+def degraded_dict(snap: Snapshot) -> dict[str, Any] | None:
+    """How the tick's soft search was shrunk because ticks ran late (None: planned as set);
+    the stream frame's and ``/api/state``'s ``degraded``."""
+    d = snap.degraded
+    if d is None:
+        return None
+    return {"level": d.level, "shrunk": dict(d.shrunk), "configured": dict(d.configured),
+            "smoothed_ms": d.smoothed_ms, "reason": d.reason}
+
+
 def encode_png_rgb(rgb: np.ndarray) -> bytes:
     """Encode an ``(rows, cols, 3)`` uint8 image as PNG (filter 0, zlib level 6)."""
     rows, cols, _ = rgb.shape
@@ -224,6 +234,7 @@ class FrameEncoder:
             "grid_version": self._grid_version,
             "held": None if snap.held is None else {"kind": str(snap.held.kind), "reason": snap.held.reason},
             "demo": snap.demo,
+            "degraded": degraded_dict(snap),
         }
         if snap.mission is not None:
             m = snap.mission

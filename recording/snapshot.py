@@ -26,6 +26,25 @@ Subscriber = Callable[["Snapshot"], None]
 
 
 @dataclass(frozen=True)
+class Degraded:
+    """What the soft search was shrunk to this tick (``app.runtime.soft_search``).
+
+    Attributes:
+        level: 1 (halved) .. ``MAX_LEVEL``.
+        shrunk: each shrunk field's value this tick, e.g. ``{"psi_samples": 128, ...}``.
+        configured: the same fields as the operator set them.
+        smoothed_ms: the smoothed tick time that set the level [ms].
+        reason: one line for operators.
+    """
+
+    level: int
+    shrunk: dict[str, int]
+    configured: dict[str, int]
+    smoothed_ms: float
+    reason: str
+
+
+@dataclass(frozen=True)
 class Snapshot:
     """Everything one tick produced; never mutated after publishing.
 
@@ -49,6 +68,7 @@ class Snapshot:
         demo: whether the demo is on.
         frame: the stream frame, JSON-encoded once for every client.
         grid: the costmap/visibility grid message, JSON-encoded; ``grid_version`` changes with it.
+        degraded: how the soft search was shrunk this tick because ticks ran late (None: as set).
     """
 
     seq: int
@@ -75,6 +95,7 @@ class Snapshot:
     frame: bytes = b""
     grid: bytes = b""
     grid_version: int = 0
+    degraded: Degraded | None = None
 
 
 def planner_params_model(planner: Planner) -> BaseModel | None:

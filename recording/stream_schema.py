@@ -74,6 +74,18 @@ class FailsafeOut(_Message):
         description="the reachable front now: cells a hidden person may already occupy, on their border [cm]")
 
 
+class DegradedOut(_Message):
+    """The soft search shrunk because ticks ran late (``app.runtime.soft_search``); the fail-safe's
+    admissibility test still ran on every candidate."""
+
+    level: int = Field(description="1 (halved) to 3 (an eighth)")
+    shrunk: dict[str, int] = Field(description="each shrunk parameter's value this tick (of psi_samples, "
+                                   "prediction_samples, branch_turn_levels)")
+    configured: dict[str, int] = Field(description="the same parameters as set (what `params` shows)")
+    smoothed_ms: float = Field(description="the smoothed tick time that set the level [ms]")
+    reason: str
+
+
 class CandidateOut(_Message):
     xy_cm: list[PointCm] = Field(description="rollout positions, steps 0..T [cm]")
     total: float | None = Field(description="total cost J (null when not finite)")
@@ -107,6 +119,9 @@ class StreamFrame(_Message):
     held: HeldOut | None = Field(default=None, description="what holds the robot (null: it may move); "
                                  "the plan is then not what drives it")
     demo: bool = Field(default=False, description="whether the demo runs")
+    degraded: DegradedOut | None = Field(
+        default=None, description="the soft search shrunk this tick because ticks ran late (null: planned "
+        "with the parameters as set)")
     mission: MissionOut | None
     command: CommandOut | None = None
     source: str | None = Field(default=None, description="who commanded: planner, teleop, ...")

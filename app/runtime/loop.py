@@ -29,6 +29,7 @@ from app.runtime.errors import Conflict, InvalidRequest, NotSupported, ParamRefu
 from app.runtime.mission_controller import MissionController
 from app.runtime.missions import MissionQueue
 from app.runtime.planner_process import ProcessPlanner, spawn_planner
+from app.runtime.soft_search import SoftSearch, SoftSearchPlanner
 from app.runtime.tick_budget import DeadlineMonitor, TickBudget, calibrate_s_per_op
 from app.settings import Settings
 from backend import BackendError, BackendNotSupported, DriveState, DriveStatus, RobotBackend
@@ -45,6 +46,7 @@ from planner.state import (
 from recording.frames import FrameEncoder
 from recording.mission import Mission
 from recording.snapshot import (
+    Degraded,
     Snapshot,
     Subscriber,
     plain_metrics,
@@ -120,6 +122,8 @@ class Runtime:
         period_s = 1.0 / settings.tick_hz
         self.tick_budget = None if s_per_op is None else TickBudget(s_per_op, period_s)
         self.deadlines = DeadlineMonitor(period_s)
+        #: the soft search's degradation level while ticks run late (``settings.degrade``)
+        self.soft_search = SoftSearch(period_s, enabled=settings.degrade)
         self._warm_up = True  # the next tick rebuilds the planner's caches
         self.lock = threading.RLock()
         # Every limit is a setting of the same name.
@@ -471,14 +475,20 @@ class Runtime:
             planner = self.planner
         # Planning runs without the lock, so REST and viser changes never wait for it.
         plan_started = self._clock()
-        plan = PlanResult.stopped("no observation") if obs is None else self._plan(planner, obs)
+        degraded: Degraded | None = None
+        if obs is None:
+            plan = PlanResult.stopped("no observation")
+        else:
+            plan, degraded = self._plan(planner, obs)
         plan_s = self._clock() - plan_started
         with self.lock:
             if obs is not None:
                 self._check_deadline(plan_s)
-            snapshot = self._act(obs, plan, now, dt, t0)
+            snapshot = self._act(obs, plan, now, dt, t0, degraded)
             hallway = self.hallway()
             subscribers = list(self._subscribers)
+        if obs is not None:  # how late this tick ran sets the next ticks' soft search
+            self.soft_search.record(snapshot.seq, self._clock() - now)
         # Encoding reads only the immutable snapshot: outside the lock (the loop thread owns the encoder).
         snapshot = self._encoder.encode(snapshot, hallway)
         self._snapshot = snapshot
@@ -509,7 +519,8 @@ class Runtime:
         return obs
 
     def _act(
-        self, obs: Observation | None, plan: PlanResult, now: float, dt: float, t0: float
+        self, obs: Observation | None, plan: PlanResult, now: float, dt: float, t0: float,
+        degraded: Degraded | None = None,
     ) -> Snapshot:
         """Govern, send, advance, update missions and build the snapshot, not yet encoded (lock held)."""
         driven = self.missions.active  # the mission this tick's observation, plan and step belong to
@@ -572,6 +583,7 @@ class Runtime:
             rate_hz=self._rate_hz,
             held=held,
             demo=self.mission_control.demo,
+            degraded=degraded,
         )
         return self._of_driven(snapshot, driven)
 
@@ -592,18 +604,29 @@ class Runtime:
         else:
             log.warning("robot held (%s): %s", held.kind, held.reason)
 
-    def _plan(self, planner: Planner, obs: Observation) -> PlanResult:
+    def _plan(self, planner: Planner, obs: Observation) -> tuple[PlanResult, Degraded | None]:
+        """The planner's tick, with a smaller soft search while ticks run late (``soft_search``):
+        the plan and what was shrunk (None: planned as set)."""
+        degraded: Degraded | None = None
         try:
-            plan = planner.plan(obs)
+            shrunk = None
+            if isinstance(planner, SoftSearchPlanner) and isinstance(planner.params, PlannerParams):
+                params = planner.params
+                shrunk = self.soft_search.params_for(params)
+                if shrunk is not None:
+                    degraded = self.soft_search.state(params, shrunk)
+                    plan = planner.plan_with(obs, shrunk)
+            if shrunk is None:
+                plan = planner.plan(obs)
         except Exception as exc:  # noqa: BLE001 - the loop must go on
             log.exception("planner failed")
             self._faults["planner"] = f"planner error: {type(exc).__name__}: {exc}"
-            return PlanResult.stopped(f"planner error: {exc}")
+            return PlanResult.stopped(f"planner error: {exc}"), degraded
         if not plan.command.is_finite():
             self._faults["planner"] = "planner returned a non-finite command"
-            return PlanResult.stopped("non-finite command")
+            return PlanResult.stopped("non-finite command"), degraded
         self._faults.pop("planner", None)
-        return plan
+        return plan, degraded
 
     def _truth(self) -> dict[str, Any]:
         truth = self.backend.truth()

@@ -127,6 +127,15 @@ class ProcessPlanner:
 
     def plan(self, obs: Observation) -> PlanResult:
         """One tick in the child; never raises."""
+        return self._round_trip(obs, None)
+
+    def _outgoing(self, override: Any) -> Any:
+        """The parameter model to send with the next observation (None: the child keeps its own);
+        ``self._lock`` held. A planner without parameters has none to send."""
+        return self._pending
+
+    def _round_trip(self, obs: Observation, override: Any) -> PlanResult:
+        """One tick in the child with ``override`` (None: the parameters in effect); never raises."""
         if self._closed:
             return PlanResult.stopped("planner closed")
         if time.monotonic() < self._retry_at:
@@ -134,7 +143,7 @@ class ProcessPlanner:
         try:
             conn = self._ensure_started()
             with self._lock:
-                params, reset = self._pending, self._reset
+                params, reset = self._outgoing(override), self._reset
                 self._pending, self._reset = None, False
             conn.send((params, reset, obs))
             if not conn.poll(self.timeout_s):
@@ -226,6 +235,8 @@ class TunableProcessPlanner(ProcessPlanner, Generic[P]):
     def __init__(self, name: str, timeout_s: float, local: TunablePlanner[P]) -> None:
         super().__init__(name, timeout_s, local)
         self._tunable = local
+        #: the model the child plans with now (None: its own defaults, before the first send)
+        self._sent: P | None = None
 
     @property
     def params(self) -> P:
@@ -241,3 +252,17 @@ class TunableProcessPlanner(ProcessPlanner, Generic[P]):
 
     def _params_in_effect(self) -> P:
         return self._tunable.params
+
+    def plan_with(self, obs: Observation, params: P) -> PlanResult:
+        """One tick in the child with ``params`` instead of ``self.params``, which stay as they are
+        (the live loop's smaller soft search, ``app.runtime.soft_search``); never raises. The child
+        is sent a model only when it differs from the one it has (the next ``plan`` sends
+        ``self.params`` back)."""
+        return self._round_trip(obs, params)
+
+    def _outgoing(self, override: Any) -> P | None:
+        wanted = override if override is not None else self._tunable.params
+        if self._pending is None and wanted is self._sent:
+            return None
+        self._sent = wanted
+        return wanted

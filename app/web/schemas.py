@@ -105,6 +105,21 @@ class HeldOut(BaseModel):
     reason: str
 
 
+class DegradedOut(BaseModel):
+    """The soft search shrunk because ticks ran late (``app.runtime.soft_search``); the fail-safe's
+    admissibility test still ran on every candidate."""
+
+    level: int
+    """1 (halved) to 3 (an eighth)."""
+    shrunk: dict[str, int]
+    """Each shrunk parameter's value this tick (of ``psi_samples``, ``prediction_samples``, ``branch_turn_levels``)."""
+    configured: dict[str, int]
+    """The same parameters as set (what ``GET /api/params`` shows)."""
+    smoothed_ms: float
+    """The smoothed tick time that set the level [ms]."""
+    reason: str
+
+
 class StateOut(BaseModel):
     """The latest tick as seen by operators."""
 
@@ -150,6 +165,8 @@ class StateOut(BaseModel):
     """Ticks where the governor's fail-safe changed the command (teleop included)."""
     governor_admitted_clips: int = 0
     """Of those, ticks where the planner's own fail-safe had admitted its plan (the same law: about 0)."""
+    degraded: DegradedOut | None = None
+    """The soft search shrunk this tick because ticks ran late; null: planned with the parameters as set."""
 
 
 class HealthOut(BaseModel):

@@ -6,8 +6,8 @@ from fastapi import APIRouter
 
 from app.web.routes.deps import RuntimeDep
 from app.web.routes.missions import mission_out
-from app.web.schemas import DriveOut, HeldOut, RobotOut, StateOut, Twist
-from recording.frames import failsafe_v_bound
+from app.web.schemas import DegradedOut, DriveOut, HeldOut, RobotOut, StateOut, Twist
+from recording.frames import degraded_dict, failsafe_v_bound
 from recording.snapshot import source_label
 
 router = APIRouter(prefix="/api/state", tags=["state"])
@@ -57,4 +57,5 @@ async def get_state(runtime: RuntimeDep) -> StateOut:
         failsafe_v_bound_mps=failsafe_v_bound(snap),
         governor_clips=runtime.governor.failsafe_clips,
         governor_admitted_clips=runtime.governor.admitted_clips,
+        degraded=None if snap.degraded is None else DegradedOut.model_validate(degraded_dict(snap)),
     )

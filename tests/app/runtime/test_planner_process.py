@@ -8,6 +8,7 @@ import pydantic
 import pytest
 
 from app.runtime.planner_process import ProcessPlanner, TunableProcessPlanner, spawn_planner
+from app.runtime.soft_search import CANDIDATE_LEVEL, shrink
 from planner.config import PlannerParams
 from planner.state import Observation, TunablePlanner
 
@@ -93,3 +94,20 @@ def test_a_closed_planner_only_stops(obs: Observation) -> None:
     result = p.plan(obs)
     assert result.command.v_mps == 0.0 and result.reason == "planner closed"
     assert p._proc is None
+
+
+def test_a_tick_planned_with_another_set_leaves_the_params_and_the_next_tick_plans_with_them(
+    planner: TunableProcessPlanner[PlannerParams], obs: Observation
+) -> None:
+    configured = planner.params
+    full = planner.plan(obs)
+    shrunk = shrink(configured, CANDIDATE_LEVEL)  # the live loop's smaller soft search
+    small = planner.plan_with(obs, shrunk)
+    assert planner.params is configured
+    again = planner.plan(obs)
+    # the child scored the candidate subset with the shrunk set, the whole tree before and after;
+    # the fail-safe's test ran on every tick
+    assert small.extras["failsafe_admissible"] < full.extras["failsafe_admissible"]
+    assert again.extras["failsafe_admissible"] == full.extras["failsafe_admissible"]
+    assert small.psi_W is not None and full.psi_W is not None and again.psi_W is not None
+    assert small.psi_W.shape[0] < full.psi_W.shape[0] == again.psi_W.shape[0]
