@@ -70,6 +70,7 @@ function onFrame(f) {
   showState(f.held || null, f.maneuver);
   $("mode-pill").textContent = `mode: ${f.mode}`;
   $("source-pill").textContent = `source: ${f.source || "—"}`;
+  showDegraded(f.degraded || null);
   // the faults area lists what holds the robot too (a fault is listed once, as itself)
   const heldLine = f.held && f.held.kind !== "fault" ? [`${MapView.HELD_LABELS[f.held.kind]}: ${f.held.reason}`] : [];
   const faults = (f.faults || []).concat(heldLine).join("; ");
@@ -115,6 +116,15 @@ function showState(held, maneuver) {
   const planState = held ? "held" : "live";  // a held robot does not follow its plan: hidden
   $("map").dataset.planState = planState;
   $("plan-card").dataset.planState = planState;
+}
+
+// ---- graceful degradation: the soft search shrunk while ticks run late ---------------------
+function showDegraded(d) {
+  const pill = $("degraded-pill");
+  pill.hidden = !d;
+  pill.dataset.level = d ? String(d.level) : "0";
+  pill.textContent = d ? `degraded ${d.level}` : "";
+  pill.title = d ? d.reason : "";
 }
 
 // ---- panels ----------------------------------------------------------------------------
