@@ -13,8 +13,8 @@ Linux's ``SCHED_IDLE`` policy where there is one (it runs only on a core no
 other task wants, and never preempts one), else ``CHILD_NICENESS``. Lowering
 one's own priority needs no privilege. At niceness 10 its conversion (about
 7 ms of CPU a tick, 15 % of a core at 20 Hz) still took its share of a busy
-core beside the loop and doubled the loop's tick p95 and period jitter in
-``peekpass bench load --recording compare`` (docs/BENCHMARKS.md); idle, it
+core beside the loop (in one ``peekpass bench load --recording compare`` on the
+2-core machine it doubled the loop's tick p95 and period jitter); idle, it
 catches up from its queue when a core is free (a full queue drops ticks,
 counted in ``dropped``).
 
