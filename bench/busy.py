@@ -18,7 +18,10 @@ minutes) with one WebSocket client, which parses every frame. It reports:
 - ``holds``: how often the robot went on hold (a frame's ``held`` turning
   from none to something), the seconds it spent held (goal: no hold) and
   each kind of hold reason (numbers folded to ``N``);
-- tick p50/p95 and the stream's frame rate.
+- tick p50/p95 and the stream's frame rate;
+- ``degraded_ticks``: frames whose soft search was shrunk because ticks ran
+  late (the frame's ``degraded``, ``app.runtime.soft_search``), and the
+  deepest level seen.
 
 The busy processes and the server are stopped at the end in every case; the
 server listens on 127.0.0.1 only. Figures are wall-clock measurements: they go
@@ -70,6 +73,8 @@ class Frame:
     wall_s: float
     tick_ms: float
     held: bool
+    #: the soft search's degradation level of the tick (0: planned as set)
+    degraded: int = 0
 
 
 @dataclass
@@ -90,6 +95,8 @@ class BusyReport:
     tick_ms_p95: float
     tick_ms_max: float
     stream_hz: float
+    degraded_ticks: int = 0
+    degraded_max_level: int = 0
     hold_reasons: list[str] = field(default_factory=list)
     error: str = ""
     passed: dict[str, bool] = field(default_factory=dict)
@@ -125,6 +132,8 @@ def summarise(frames: list[Frame], held_reasons: list[str], busy: int, duration_
         holds=holds, held_s=round(held_s, 3), tick_ms_p50=pct(50), tick_ms_p95=pct(95),
         tick_ms_max=round(float(tick_ms.max()), 3) if len(tick_ms) else float("nan"),
         stream_hz=round((len(frames) - 1) / span, 3) if span > 0 else 0.0,
+        degraded_ticks=sum(1 for f in frames if f.degraded),
+        degraded_max_level=max((f.degraded for f in frames), default=0),
         hold_reasons=held_reasons, error=error,
     )
     if busy == 1:
@@ -151,8 +160,9 @@ async def read_stream(ws_url: str, duration_s: float) -> tuple[list[Frame], list
                 reason = re.sub(r"\d+", "N", str(held.get("reason") or "")) if held else ""
                 if reason and reason not in reasons:  # counts and times folded: one line per kind
                     reasons.append(reason)
+                degraded = msg.get("degraded")
                 frames.append(Frame(int(msg["seq"]), float(msg["wall"]), float(msg.get("tick_ms") or 0.0),
-                                    bool(held)))
+                                    bool(held), int(degraded["level"]) if degraded else 0))
     except Exception as exc:  # noqa: BLE001 - reported, the figures so far still count
         return frames, reasons, f"{type(exc).__name__}: {exc}"
     return frames, reasons, ""
@@ -195,6 +205,8 @@ def _print(r: BusyReport) -> None:
     for reason in r.hold_reasons:
         print(f"    held: {reason}")
     print(f"  tick           {r.tick_ms_p50:.1f} ms median, {r.tick_ms_p95:.1f} ms p95, {r.tick_ms_max:.1f} ms max")
+    print(f"  degraded       {r.degraded_ticks} ticks planned with a smaller soft search "
+          f"(deepest level {r.degraded_max_level})")
     if r.error:
         print(f"  error: {r.error}")
 

@@ -34,6 +34,14 @@ def test_a_gap_over_one_and_a_half_periods_is_a_late_tick_and_a_dropped_frame_is
     assert r.passed == {}  # the goals are stated at one busy process
 
 
+def test_ticks_planned_with_a_smaller_soft_search_are_counted_with_the_deepest_level() -> None:
+    frames = [Frame(1, 0.0, 5.0, False), Frame(2, 0.05, 60.0, False, degraded=1),
+              Frame(3, 0.1, 40.0, False, degraded=2), Frame(4, 0.15, 10.0, False)]
+    r = summarise(frames, [], busy=1, duration_s=1.0, tick_hz=20.0)
+    assert (r.degraded_ticks, r.degraded_max_level) == (2, 2)
+    assert summarise(frames[:1], [], busy=1, duration_s=1.0, tick_hz=20.0).degraded_ticks == 0
+
+
 def test_a_spin_process_ends_on_its_deadline() -> None:
     p = multiprocessing.get_context("spawn").Process(target=spin, args=(time.monotonic() + 0.5,))
     p.start()
@@ -51,4 +59,5 @@ def test_a_short_busy_run_reads_the_loop_and_stops_every_process(capsys: pytest.
     assert report["frames"] > 0 and report["ticks"] >= report["frames"]
     assert 0 <= report["deadline_misses"] <= report["frames"]
     assert set(report["passed"]) == {"no_hold", "misses"}
+    assert 0 <= report["degraded_ticks"] <= report["frames"] and 0 <= report["degraded_max_level"] <= 3
     assert {c.pid for c in multiprocessing.active_children()} <= before
