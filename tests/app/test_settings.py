@@ -51,6 +51,7 @@ ENV_VALUES: dict[str, tuple[str, Any]] = {
     "realtime": ("false", False),
     "planner_process": ("false", False),
     "planner_timeout_s": ("1.5", 1.5),
+    "degrade": ("false", False),
     "stream_candidates": ("5", 5),
     "stream_samples": ("3", 3),
     "stream_psi": ("10", 10),
