@@ -8,15 +8,8 @@ need (the same reason the planner runs in a child, ``app.runtime.planner_process
 puts the tick's immutable snapshot on a bounded ``multiprocessing`` queue
 (``put_nowait``: a full queue drops the tick and counts it; the pickling
 happens in the queue's feeder thread, about 0.3 ms a tick, mostly memcpy).
-The child runs below everything else of the server (``lower_priority``):
-Linux's ``SCHED_IDLE`` policy where there is one (it runs only on a core no
-other task wants, and never preempts one), else ``CHILD_NICENESS``. Lowering
-one's own priority needs no privilege. At niceness 10 its conversion (about
-7 ms of CPU a tick, 15 % of a core at 20 Hz) still took its share of a busy
-core beside the loop (in one ``peekpass bench load --recording compare`` on the
-2-core machine it doubled the loop's tick p95 and period jitter); idle, it
-catches up from its queue when a core is free (a full queue drops ticks,
-counted in ``dropped``).
+The child runs at a lower priority (``CHILD_NICENESS``), so on a machine
+short of cores the control loop's process is scheduled first.
 
 File changes travel with the ticks (the route of each tick), so a file
 always holds exactly the ticks routed to it, in order. The Foxglove live
@@ -35,7 +28,6 @@ import multiprocessing
 import os
 import queue
 import signal
-import sys
 import uuid
 from typing import TYPE_CHECKING, Any
 
@@ -51,32 +43,19 @@ log = logging.getLogger(__name__)
 PARENT_POLL_S = 0.5
 #: how long the child may take to start (imports) before a reply is given up on [s]
 START_TIMEOUT_S = 60.0
-#: scheduling niceness the child adds where ``SCHED_IDLE`` is missing: on a busy machine the
-#: control loop's process gets the CPU first; the recorder catches up from its queue (or drops, counted)
+#: scheduling niceness the child adds: on a busy machine the control loop's process
+#: gets the CPU first; the recorder catches up from its queue (or drops, counted)
 CHILD_NICENESS = 10
-
-
-def lower_priority() -> str:
-    """Put the calling process below every normal task: ``SCHED_IDLE`` (Linux), else
-    ``CHILD_NICENESS`` more niceness. Returns which (``"idle"``, ``"nice"`` or ``""``: neither took)."""
-    if sys.platform == "linux":
-        try:
-            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-            return "idle"
-        except OSError:
-            pass
-    try:
-        os.nice(CHILD_NICENESS)
-        return "nice"
-    except OSError:
-        return ""
 
 
 def _child(settings: StreamSettings, flush_period_s: float, inbox: Any, replies: Any, parent_pid: int,
            on_closed: Any) -> None:
     """Child process: forward the inbox to a ``Recorder`` until told to stop or orphaned."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when recording ends
-    lower_priority()
+    try:
+        os.nice(CHILD_NICENESS)
+    except OSError:
+        pass
     recorder = Recorder(settings, flush_period_s=flush_period_s, on_closed=on_closed)
     server = None
     try:
