@@ -199,15 +199,18 @@ class VizScene:
         A slider is moved only when the runtime's value differs from the one it last showed:
         viser runs a viewer's edit on its thread pool, after it has set the slider, and a sync
         that wrote a stale snapshot's value back in between would make that edit read the old
-        value and do nothing.
+        value and do nothing. The values are the runtime's now, not the snapshot's: a snapshot
+        published before an edit was applied would write the old value back after it, and
+        viser runs the slider's callback for that write too, which undid the edit.
         """
         if snap.params_version == self._params_version:
             return
         self._params_version = snap.params_version
+        live = self.runtime.params()
         for name, slider in self._sliders.items():
-            if name in snap.params:
+            if name in live:
                 slider.disabled = False
-                value = float(snap.params[name])
+                value = float(live[name])
                 if value > slider.max:  # never clamp the value in effect
                     slider.max = value
                 if value < slider.min:

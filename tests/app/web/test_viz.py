@@ -65,6 +65,28 @@ def test_a_viewers_edit_on_its_way_survives_a_scene_update_from_before_it(viz: V
     assert viz._sliders["alpha_peek"].value == pytest.approx(0.25)
 
 
+def test_a_viewers_applied_edit_survives_a_scene_update_from_before_it(viz: VizScene, runtime: Runtime) -> None:
+    """The edit's callback has run and the runtime holds the new value, but the scene's next update
+    is a snapshot published before it (its parameters changed elsewhere, so it syncs). That update
+    used to write the old value back on the slider, and viser ran the callback for that write
+    too, which set the runtime back: the edit was lost (the viser socket test, 1 run in 8)."""
+    viz._stop.set()  # the scene's own thread stops, so the test orders the updates
+    viz._fresh.set()
+    assert viz._thread is not None
+    viz._thread.join(timeout=5.0)
+    before = runtime.params()["alpha_peek"]
+    runtime.update_params({"eps_peek": 0.3})  # a change made elsewhere: the next snapshot syncs
+    stale = runtime.tick()
+    viz._sliders["alpha_peek"].value = 0.7  # the viewer's edit arrives
+    viz._on_slider("alpha_peek")  # and its callback runs
+    assert runtime.params()["alpha_peek"] == pytest.approx(0.7) != pytest.approx(before)
+    viz.update(stale)
+    assert stale.params["alpha_peek"] == pytest.approx(before)
+    assert viz._sliders["alpha_peek"].value == pytest.approx(0.7)
+    assert viz._sliders["eps_peek"].value == pytest.approx(0.3)  # the change made elsewhere shows
+    assert runtime.params()["alpha_peek"] == pytest.approx(0.7)
+
+
 def test_scene_thread_follows_the_loop(viz: VizScene, runtime: Runtime) -> None:
     runtime.start()
     try:
