@@ -19,7 +19,12 @@ A change that alters behaviour on purpose regenerates the set with
 
 The set is recorded under the locked install (``requirements.lock``): the
 episodes compare exactly, so a numpy or scipy patch release that moves a sum
-by one ulp shows here. ``peekpass golden sensitivity --planner NAME`` says how
+by one ulp shows here. The CPU moves sums too: numpy and OpenBLAS pick their
+kernels by the instructions the CPU has (numpy's AVX-512 sine and cosine
+are not libm's), and HATEB and PSMM episodes recorded on an AVX-512 Xeon did not
+reproduce on an AVX2 EPYC. So the episodes run in a child process under
+``PINNED_DISPATCH``: numpy without its AVX-512 kernels, OpenBLAS on its Haswell
+kernels and one thread, which every x86-64 CPU with AVX2 runs alike. ``peekpass golden sensitivity --planner NAME`` says how
 much such a nudge matters to a planner: it re-plans the recorded observations
 with the robot moved by 1e-12 m and reports how far the commands move.
 """
@@ -29,7 +34,10 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
+import os
 import pickle
+import subprocess
+import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -55,6 +63,16 @@ RTOL = 1e-9
 EPISODES_FILE = "episodes.json"
 OBSERVATIONS_FILE = "observations.pkl.gz"
 OPEN_LOOP_FILE = "open_loop.npz"
+#: Environment of the child process that runs the episodes: the same kernels on any x86-64 CPU
+#: with AVX2 (numpy reads these when it is imported, OpenBLAS when it is loaded).
+PINNED_DISPATCH = {
+    "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
+    "OPENBLAS_CORETYPE": "Haswell",
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+}
+#: Longest the child process may take to run the twelve episodes [s].
+EPISODES_TIMEOUT_S = 900.0
 
 
 # -- observations as plain data (robust to moves of the classes) -----------------
@@ -128,6 +146,31 @@ def episode_metrics(raw: bool = False) -> dict[str, dict[str, Any]]:
     return out
 
 
+def dispatch_is_pinned() -> bool:
+    """Whether this process started under ``PINNED_DISPATCH``."""
+    return all(os.environ.get(name) == value for name, value in PINNED_DISPATCH.items())
+
+
+def pinned_episode_metrics(raw: bool = False) -> dict[str, dict[str, Any]]:
+    """``episode_metrics`` under ``PINNED_DISPATCH``: here if this process runs under it, else in a
+    child process that does (numpy and OpenBLAS read it only when they load)."""
+    if dispatch_is_pinned():
+        return episode_metrics(raw)
+    code = f"import json, sys; from experiments.golden import episode_metrics; json.dump(episode_metrics({raw!r}), sys.stdout)"
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        env={**os.environ, **PINNED_DISPATCH},
+        capture_output=True,
+        text=True,
+        timeout=EPISODES_TIMEOUT_S,
+        check=False,
+    )
+    if done.returncode != 0:
+        raise RuntimeError(f"the golden episodes' child process exited {done.returncode}: {done.stderr.strip()[-2000:]}")
+    metrics: dict[str, dict[str, Any]] = json.loads(done.stdout)
+    return metrics
+
+
 @dataclass(frozen=True)
 class OpenLoop:
     """The peek planner on the recorded observations.
@@ -173,7 +216,7 @@ def record(directory: Path = DEFAULT_DIR, raw: bool = False) -> None:
     loop = open_loop(observations)
     arrays: dict[str, Any] = {f"term_{k}": v for k, v in loop.terms.items()}
     np.savez_compressed(directory / OPEN_LOOP_FILE, commands=loop.commands, **arrays)
-    (directory / EPISODES_FILE).write_text(json.dumps(episode_metrics(raw), indent=1, sort_keys=True) + "\n")
+    (directory / EPISODES_FILE).write_text(json.dumps(pinned_episode_metrics(raw), indent=1, sort_keys=True) + "\n")
 
 
 # -- checking ---------------------------------------------------------------------
@@ -232,7 +275,7 @@ def check(directory: Path = DEFAULT_DIR, episodes: bool = True, raw: bool = Fals
     problems = compare_open_loop(load_open_loop(directory), open_loop(load_observations(directory)))
     if episodes:
         recorded = json.loads((directory / EPISODES_FILE).read_text())
-        problems += compare_episodes(recorded, episode_metrics(raw))
+        problems += compare_episodes(recorded, pinned_episode_metrics(raw))
     return problems
 
 

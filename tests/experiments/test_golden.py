@@ -26,7 +26,28 @@ def test_the_twelve_golden_episodes_are_identical() -> None:
 
     expected = json.loads((golden.DEFAULT_DIR / golden.EPISODES_FILE).read_text())
     assert len(expected) == len(golden.EPISODE_PLANNERS) * len(golden.EPISODE_SCENARIOS)
-    assert golden.compare_episodes(expected, golden.episode_metrics()) == []
+    assert golden.compare_episodes(expected, golden.pinned_episode_metrics()) == []
+
+
+def test_the_episodes_child_process_runs_on_the_pinned_kernels() -> None:
+    """numpy without its AVX-512 loops, OpenBLAS (numpy's and scipy's) on Haswell kernels and one
+    thread: what the child that runs the golden episodes reports of itself."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, numpy, scipy.linalg, threadpoolctl; "
+        "from numpy._core._multiarray_umath import __cpu_features__ as f, __cpu_dispatch__ as d; "
+        "print(json.dumps({'simd': [x for x in d if f[x]], 'blas': [(i['architecture'], i['num_threads']) "
+        "for i in threadpoolctl.threadpool_info() if i['internal_api'] == 'openblas']}))"
+    )
+    report = json.loads(subprocess.run([sys.executable, "-c", code], env={**os.environ, **golden.PINNED_DISPATCH},
+                                       capture_output=True, text=True, check=True, timeout=120).stdout)
+    assert report["blas"] and all(arch == "Haswell" and threads == 1 for arch, threads in report["blas"])
+    assert len(report["blas"]) == 2  # numpy's OpenBLAS and scipy's
+    assert not {"X86_V4", "AVX512_ICL", "AVX512_SPR"} & set(report["simd"])
 
 
 def test_a_cost_moved_beyond_the_tolerance_or_a_changed_command_is_reported(recorded: golden.OpenLoop) -> None:
