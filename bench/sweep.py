@@ -33,14 +33,14 @@ import sys
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from experiments.errors import UsageError
 from experiments.sweeps.config import EpisodeConfig
 from experiments.sweeps.figures import FIGURES, PAPER_BASELINES, SweepOptions
-from experiments.sweeps.runner import iter_outcomes
+from experiments.sweeps.runner import EpisodeOutcome, iter_outcomes
 
 #: the planners of R2's verdict (the length figure's arms without the blind reference)
 R2_PLANNERS = ("peek", *PAPER_BASELINES)
@@ -70,6 +70,8 @@ class EngineResult:
         full_grid_s: the full grid's estimated wall time at this rate [s].
         full_grid_cpu_s: the full grid's wall time on ``workers`` free cores,
             from the CPU time (``grid_size * episode_cpu_s_mean / workers``) [s].
+        cpu_by_planner: per planner, its episodes, their mean CPU time [s] and their share
+            of the run's CPU time: where the grid's time goes.
     """
 
     engine: str
@@ -84,6 +86,21 @@ class EngineResult:
     episode_cpu_s_mean: float
     full_grid_s: float
     full_grid_cpu_s: float
+    cpu_by_planner: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
+def planner_cpu(outcomes: Sequence[EpisodeOutcome]) -> dict[str, dict[str, float]]:
+    """Per planner (in order of first appearance): ``episodes``, ``cpu_s_mean`` and ``cpu_share``
+    (its episodes' CPU time over all of ``outcomes``')."""
+    total = sum(o.cpu_s for o in outcomes)
+    by: dict[str, list[float]] = {}
+    for o in outcomes:
+        by.setdefault(o.config.planner, []).append(o.cpu_s)
+    return {
+        name: {"episodes": len(cpu), "cpu_s_mean": round(float(np.mean(cpu)), 3),
+               "cpu_share": round(sum(cpu) / total, 3) if total > 0 else float("nan")}
+        for name, cpu in by.items()
+    }
 
 
 def r2_grid(quick: bool = False) -> list[EpisodeConfig]:
@@ -147,6 +164,7 @@ def run_engine(kind: str, workers: int, configs: Sequence[EpisodeConfig], grid_s
         episode_cpu_s_mean=round(cpu_mean, 3),
         full_grid_s=round(grid_size / rate, 1) if rate > 0 else float("nan"),
         full_grid_cpu_s=round(grid_size * cpu_mean / workers, 1),
+        cpu_by_planner=planner_cpu(outcomes),
     )
 
 
@@ -193,6 +211,9 @@ def run(args: argparse.Namespace) -> int:
                   f"(+{r.startup_s:.1f} s start): {r.episodes_per_s:.3f} ep/s, {r.per_worker:.3f} ep/s "
                   f"per worker, episode {r.episode_s_mean:.2f} s ({r.episode_cpu_s_mean:.2f} s CPU); "
                   f"full grid ~{r.full_grid_s:.0f} s (~{r.full_grid_cpu_s:.0f} s on free cores)")
+            print("          CPU by planner: " + ", ".join(
+                f"{name} {c['cpu_s_mean']:.2f} s/episode ({100 * c['cpu_share']:.0f} %)"
+                for name, c in r.cpu_by_planner.items()))
         for key in ("dask_speedup_2_over_1", "targets_met"):
             if key in report:
                 print(f"  {key}: {report[key]}")

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from app.cli import build_parser
-from bench.sweep import R2_PLANNERS, parse_engines, pick_episodes, r2_grid, run
+from bench.sweep import R2_PLANNERS, parse_engines, pick_episodes, planner_cpu, r2_grid, run
 from experiments.errors import UsageError
 from experiments.sweeps.figures import LENGTH_SCENARIOS, LENGTH_SPEEDS
 from experiments.sweeps.runner import EpisodeOutcome, run_one
@@ -73,3 +73,16 @@ def test_an_outcome_carries_its_cpu_time_and_old_stored_outcomes_read_as_zero() 
     stored = outcome.to_json()
     del stored["cpu_s"]
     assert EpisodeOutcome.from_json(stored).cpu_s == 0.0
+
+
+def test_the_cpu_by_planner_splits_the_run_by_planner_and_its_shares_sum_to_one() -> None:
+    grid = r2_grid()
+    peek = next(c for c in grid if c.planner == "peek")
+    hateb = next(c for c in grid if c.planner == "hateb")
+    outcomes = [EpisodeOutcome(peek, {}, 2.0, cpu_s=1.0), EpisodeOutcome(hateb, {}, 5.0, cpu_s=4.0),
+                EpisodeOutcome(peek, {}, 3.0, cpu_s=3.0)]
+    split = planner_cpu(outcomes)
+    assert list(split) == ["peek", "hateb"]
+    assert split["peek"] == {"episodes": 2, "cpu_s_mean": 2.0, "cpu_share": 0.5}
+    assert split["hateb"] == {"episodes": 1, "cpu_s_mean": 4.0, "cpu_share": 0.5}
+    assert planner_cpu([]) == {}
