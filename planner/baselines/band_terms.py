@@ -21,7 +21,10 @@ toward the robot); and ``goal`` (the last pose's offset from the local goal).
 
 Every residual is computed for a batch of variable vectors at once, so the
 forward-difference Jacobian costs one vectorised evaluation instead of one per
-variable (g2o gets the same effect from per-edge analytic Jacobians).
+variable (g2o gets the same effect from per-edge analytic Jacobians). On the
+fast path (``planner.fast.base.compiled()``) the stacked residuals come from the
+compiled loop of ``planner.fast.band``, to the bit the numpy reference's
+``_blocks``, which ``term_costs`` and the numpy path keep using.
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.baselines.common import UnicycleLimits, WallField, wrap_angle
+from planner.fast import band as band_kernels
+from planner.fast import base as kernels
 from planner.state import HumanTrack, RobotState
 
 TERMS = ("kinematics", "forward", "speed", "turn", "accel", "time", "walls", "safety", "ttc", "direction", "goal")
@@ -109,6 +114,11 @@ class BandProblem:
             self.human_vel = np.zeros((0, 2))
             self.human_at = np.zeros((0, self.n, 2))
             self.contact = np.zeros(0)
+        self._robot = np.array([robot.x_m, robot.y_m, robot.theta_rad, robot.v_mps], dtype=float)
+        given = {**{name: getattr(weights, name) for name in band_kernels.WEIGHT_ORDER[:14]},
+                 "v_max_mps": limits.v_max_mps, "omega_max_radps": limits.omega_max_radps,
+                 "accel_mps2": limits.accel_mps2}
+        self._weights = np.array([float(given[name]) for name in band_kernels.WEIGHT_ORDER])
 
     # --- packing ------------------------------------------------------------------
 
@@ -211,8 +221,21 @@ class BandProblem:
         return blocks
 
     def _stacked(self, z: np.ndarray) -> np.ndarray:
+        if kernels.numba is not None and kernels.compiled():
+            return self._stacked_compiled(z)
         blocks = self._blocks(z)
         return np.concatenate([blocks[name] for name in TERMS], axis=1)
+
+    def _stacked_compiled(self, z: np.ndarray) -> np.ndarray:
+        """``_stacked`` by the compiled loop; the wall clearance is the reference's interpolation."""
+        z = np.asarray(z, dtype=float)
+        n = self.n
+        pts = np.stack([z[:, :n], z[:, n : 2 * n]], axis=-1).reshape(-1, 2)
+        clearance = self.walls.distance(pts).reshape(z.shape[0], n) - self.robot_radius_m
+        return band_kernels.band_residuals(
+            z, self._robot, self.goal_W, np.ascontiguousarray(self.human_at), np.ascontiguousarray(self.human_vel),
+            np.ascontiguousarray(self.contact, dtype=float), clearance, self._weights,
+        )
 
     def residuals(self, z: np.ndarray) -> np.ndarray:
         """The stacked residual vector ``(M,)`` at ``z (4N,)``."""
