@@ -21,12 +21,13 @@ The set is recorded under the locked install (``requirements.lock``): the
 episodes compare exactly, so a numpy or scipy patch release that moves a sum
 by one ulp shows here. The CPU moves sums too: numpy and OpenBLAS pick their
 kernels by the instructions the CPU has (numpy's AVX-512 sine and cosine
-are not libm's), and HATEB and PSMM episodes recorded on an AVX-512 Xeon did not
-reproduce on an AVX2 EPYC. So the episodes run in a child process under
-``PINNED_DISPATCH``: numpy without its AVX-512 kernels, OpenBLAS on its Haswell
-kernels and one thread, which every x86-64 CPU with AVX2 runs alike. ``peekpass golden sensitivity --planner NAME`` says how
-much such a nudge matters to a planner: it re-plans the recorded observations
-with the robot moved by 1e-12 m and reports how far the commands move.
+are not libm's), and HATEB and PSMM episodes recorded on a CPU with
+AVX-512 did not reproduce on an AMD EPYC with AVX2 only. So the episodes run
+in a child process under ``PINNED_DISPATCH``: numpy without its AVX-512 kernels, OpenBLAS on its Haswell
+kernels and one thread, which every x86-64 CPU with AVX2 runs alike.
+``peekpass golden sensitivity --planner NAME`` says how much such a nudge
+matters to a planner: it re-plans the recorded observations with the robot
+moved by 1e-12 m and reports how far the commands move.
 """
 
 from __future__ import annotations
