@@ -23,7 +23,7 @@ Every residual is computed for a batch of variable vectors at once, so the
 forward-difference Jacobian costs one vectorised evaluation instead of one per
 variable (g2o gets the same effect from per-edge analytic Jacobians). On the
 fast path (``planner.fast.base.compiled()``) the stacked residuals come from the
-compiled loop of ``planner.fast.band``, to the bit the numpy reference's
+compiled loop of ``planner.fast.baselines.band_terms``, to the bit the numpy reference's
 ``_blocks``, which ``term_costs`` and the numpy path keep using.
 """
 
@@ -34,8 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.baselines.common import UnicycleLimits, WallField, wrap_angle
-from planner.fast import band as band_kernels
 from planner.fast import base as kernels
+from planner.fast.baselines import band_terms as band_kernels
 from planner.state import HumanTrack, RobotState
 
 TERMS = ("kinematics", "forward", "speed", "turn", "accel", "time", "walls", "safety", "ttc", "direction", "goal")

@@ -29,7 +29,7 @@ if numba is not None:
         """``out (B, M)`` the stacked weighted residuals of ``z (B, 4N)`` (the reference's ``TERMS`` order).
 
         ``robot`` is ``(x, y, theta, v)``; ``w`` holds the weights and limits in the order of
-        ``planner.fast.band.WEIGHT_ORDER``; ``clearance (B, N)`` is the wall distance less the
+        ``WEIGHT_ORDER``; ``clearance (B, N)`` is the wall distance less the
         robot's radius at poses 1..N.
         """
         bsz = z.shape[0]

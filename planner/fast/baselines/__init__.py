@@ -1,0 +1,1 @@
+"""Compiled loops of ``planner.baselines`` (``fast/baselines/X.py`` for ``baselines/X.py``)."""
