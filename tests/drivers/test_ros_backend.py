@@ -229,6 +229,9 @@ def test_dropped_connection_holds_and_resumes_after_the_reconnect(
     try:
         backend.send(Command(0.3, 0.0))
         wait_until(lambda: bridge.count("/cmd_vel") >= 1, timeout_s=5.0)
+        # the bridge can count the publish before the backend's "ready" listener has counted the
+        # connect (seen once, fc20): wait for the count, then check there was exactly one
+        wait_until(lambda: backend.status().details["connects"] >= 1, timeout_s=5.0)
         assert (bridge.connections, backend.status().details["connects"]) == (1, 1)
         bridge.drop()  # the server goes on accepting: the next try connects
         wait_until(lambda: backend.status().faulted, timeout_s=5.0)
