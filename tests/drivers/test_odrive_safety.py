@@ -7,6 +7,7 @@ margin for a loaded two-core test machine.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import can
@@ -14,7 +15,7 @@ import pytest
 
 from backend import BackendInitError, BackendTimeout, MotorFault
 from drivers.cansimple import AxisError, AxisState, ControlMode
-from drivers.fake_odrive import FakeOdrive
+from drivers.fake_odrive import FakeOdrive, FakeOdriveConfig
 from drivers.faults import AxisErrorFault, BusFault, HeartbeatLost
 from drivers.kinematics import command_to_motors
 from drivers.odrive import OdriveBackend, OdriveConfig
@@ -219,18 +220,23 @@ def test_reset_does_not_resume_the_command_from_before_the_fault(
         assert fake.axis(node).vel_setpoint_turns_s == 0.0
 
 
-def test_can_error_frames_are_counted_never_read_as_data(
-    drive: OdriveBackend, fake: FakeOdrive, channel: str
-) -> None:
-    node0_heartbeat_id = 0x001  # (node 0 << 5) | Heartbeat: an error frame with this id and
-    # all-zero data would read as "node 0: no error, state UNDEFINED" (left closed loop)
-    with can.Bus(interface="virtual", channel=channel) as bus:
-        for _ in range(5):
-            bus.send(can.Message(arbitration_id=node0_heartbeat_id, is_error_frame=True,
-                                 is_extended_id=False, data=bytes(8)))
-    time.sleep(4 * HEARTBEAT_S)  # a few real heartbeats later: nothing latched
-    status = drive.status()
-    assert status.faults == ()
-    assert status.details["left"]["axis_state"] == "CLOSED_LOOP_CONTROL"
-    assert fake.axis(0).state == AxisState.CLOSED_LOOP_CONTROL
-    assert status.details["error_frames"] == 5
+def test_can_error_frames_are_counted_never_read_as_data(channel: str, fake_config: FakeOdriveConfig) -> None:
+    """Its own drive and nodes, with heartbeat-loss and watchdog times of 2 s: the fixtures' 0.15 s
+    and 0.2 s latched a heartbeat loss when the test process was stalled 0.48 s (fc21), which
+    says nothing of error frames; the frames' effect, a node read as UNDEFINED, is checked the same."""
+    relaxed = dataclasses.replace(fake_config, watchdog_timeout_s=2.0)
+    config = OdriveConfig(channel=channel, heartbeat_period_s=HEARTBEAT_S, startup_timeout_s=1.0,
+                          heartbeat_loss_periods=2.0 / HEARTBEAT_S)
+    with FakeOdrive(channel, (0, 1), relaxed) as fake, OdriveBackend(config) as drive:
+        node0_heartbeat_id = 0x001  # (node 0 << 5) | Heartbeat: an error frame with this id and
+        # all-zero data would read as "node 0: no error, state UNDEFINED" (left closed loop)
+        with can.Bus(interface="virtual", channel=channel) as bus:
+            for _ in range(5):
+                bus.send(can.Message(arbitration_id=node0_heartbeat_id, is_error_frame=True,
+                                     is_extended_id=False, data=bytes(8)))
+        time.sleep(4 * HEARTBEAT_S)  # a few real heartbeats later: nothing latched
+        status = drive.status()
+        assert status.faults == ()
+        assert status.details["left"]["axis_state"] == "CLOSED_LOOP_CONTROL"
+        assert fake.axis(0).state == AxisState.CLOSED_LOOP_CONTROL
+        assert status.details["error_frames"] == 5
